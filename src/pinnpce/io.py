@@ -1,0 +1,283 @@
+"""HDF5 and JSON artifacts, written atomically and stamped with provenance.
+
+Every artifact the pipeline passes between rules goes through this module:
+
+* writes go to a temporary file in the destination folder and are moved into
+  place with :func:`os.replace`, so a killed job never leaves a half-written
+  file that a later rule would read;
+* each HDF5 artifact carries its ``kind`` and provenance attributes (the config
+  subsection that produced it as JSON, the seed, package versions, git
+  revision, creation time);
+* reading checks the kind and the required datasets and raises
+  :class:`ArtifactError` naming the path, what is wrong and what to run.
+
+This module imports nothing else from the package (a leaf in the import layers).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import json
+import os
+import subprocess
+import tempfile
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "Artifact",
+    "ArtifactError",
+    "atomic_output",
+    "package_versions",
+    "git_revision",
+    "read_artifact",
+    "read_json",
+    "write_artifact",
+    "write_json",
+]
+
+ARTIFACT_FORMAT_VERSION = 1
+
+#: Which rule produces each artifact kind: used in error messages.
+PRODUCER = {
+    "pce_fields": "project (snakemake results/<case>/pce/fields.h5)",
+    "reference_fields": "reference (snakemake results/<case>/reference/reference.h5)",
+    "train_log": "train (snakemake results/<case>/pinn/model.pt)",
+    "decay": "decay (snakemake results/<case>/decay/decay.h5)",
+    "validation": "validate (snakemake results/<case>/validation/validation.h5)",
+    "closed_loop": "smpc (snakemake results/<case>/smpc/closed_loop.h5)",
+    "mc_smpc": "baseline (snakemake results/<case>/baseline/mc_smpc.h5)",
+    "polynomial_chaos": "pinnpce.pce.PolynomialChaos.save",
+}
+
+
+class ArtifactError(RuntimeError):
+    """A missing, truncated, foreign or incompatible artifact."""
+
+
+@dataclass
+class Artifact:
+    """An artifact read back from disk.
+
+    Attributes:
+        path: where it was read from.
+        kind: the artifact kind stored in the file.
+        datasets: name -> numpy array (all loaded eagerly).
+        attrs: user attributes, JSON-decoded where they were encoded.
+        provenance: config, seed, versions, git revision, created.
+    """
+
+    path: Path
+    kind: str
+    datasets: dict[str, np.ndarray] = field(default_factory=dict)
+    attrs: dict[str, Any] = field(default_factory=dict)
+    provenance: dict[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.datasets[name]
+        except KeyError:
+            raise ArtifactError(
+                f"{self.path}: artifact of kind {self.kind!r} has no dataset {name!r} "
+                f"(has: {sorted(self.datasets)}); rerun {PRODUCER.get(self.kind, 'its rule')}"
+            ) from None
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of the packages whose behaviour the numbers depend on."""
+    versions: dict[str, str] = {}
+    for name in ("pinnpce", "numpy", "scipy", "torch", "h5py", "cvxpy", "snakemake"):
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+    return versions
+
+
+def git_revision() -> str:
+    """The git revision of the working tree (with ``-dirty``), or ``unknown``."""
+    here = Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(
+            ["git", "describe", "--always", "--dirty", "--abbrev=12"],
+            cwd=here, capture_output=True, text=True, timeout=5, check=False,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return out.stdout.strip() or "unknown"
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | os.PathLike[str], suffix: str | None = None) -> Iterator[Path]:
+    """Yield a temporary path next to ``path``; move it onto ``path`` on success.
+
+    On an exception the temporary file is removed and ``path`` is untouched.
+    ``suffix`` defaults to the suffix of ``path`` (matplotlib picks the format
+    from it).
+    """
+    final = Path(path)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(
+        prefix=f".{final.name}.tmp.",
+        suffix=final.suffix if suffix is None else suffix,
+        dir=final.parent,
+    )
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        os.replace(tmp, final)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+
+
+def _encode_attr(value: Any) -> Any:
+    if isinstance(value, str | bool | int | float | np.integer | np.floating):
+        return value
+    return "json:" + json.dumps(value, default=_json_default, sort_keys=True)
+
+
+def _decode_attr(value: Any) -> Any:
+    if isinstance(value, bytes):
+        value = value.decode()
+    if isinstance(value, str) and value.startswith("json:"):
+        return json.loads(value[5:])
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def write_artifact(
+    path: str | os.PathLike[str],
+    kind: str,
+    datasets: Mapping[str, np.ndarray],
+    attrs: Mapping[str, Any] | None = None,
+    provenance: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write an HDF5 artifact atomically.
+
+    Args:
+        path: destination ``.h5`` file.
+        kind: artifact kind (e.g. ``"pce_fields"``), checked on read.
+        datasets: name -> array; non-finite values are allowed (they are data).
+        attrs: small metadata; non-scalars are stored as JSON strings.
+        provenance: ``{"config": dict, "seed": int, ...}``; versions, git
+            revision and creation time are added here.
+
+    Returns:
+        The final path.
+    """
+    import h5py
+
+    prov = dict(provenance or {})
+    prov.setdefault("versions", package_versions())
+    prov.setdefault("git_revision", git_revision())
+    prov.setdefault("created", _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"))
+    final = Path(path)
+    with atomic_output(final) as tmp, h5py.File(tmp, "w") as h5:
+        h5.attrs["pinnpce_kind"] = kind
+        h5.attrs["pinnpce_format"] = ARTIFACT_FORMAT_VERSION
+        for key, value in (attrs or {}).items():
+            h5.attrs[key] = _encode_attr(value)
+        h5.attrs["provenance"] = json.dumps(prov, default=_json_default, sort_keys=True)
+        for name, array in datasets.items():
+            h5.create_dataset(name, data=np.asarray(array))
+    return final
+
+
+def read_artifact(
+    path: str | os.PathLike[str], kind: str, required: Iterable[str] = ()
+) -> Artifact:
+    """Read an HDF5 artifact, checking its kind and required datasets.
+
+    Raises:
+        ArtifactError: file missing, unreadable/truncated, of another kind, or
+            lacking a required dataset; the message names the path and the
+            rule to rerun.
+    """
+    import h5py
+
+    p = Path(path)
+    producer = PRODUCER.get(kind, "the rule that writes it")
+    if not p.exists():
+        raise ArtifactError(f"{p}: missing artifact of kind {kind!r}; run {producer}")
+    try:
+        with h5py.File(p, "r") as h5:
+            found = _decode_attr(h5.attrs.get("pinnpce_kind", ""))
+            if found != kind:
+                raise ArtifactError(
+                    f"{p}: expected an artifact of kind {kind!r} but found "
+                    f"{found or 'a foreign HDF5 file'}; rerun {producer}"
+                )
+            datasets = {name: h5[name][()] for name in h5 if isinstance(h5[name], h5py.Dataset)}
+            attrs = {
+                k: _decode_attr(v)
+                for k, v in h5.attrs.items()
+                if k not in ("pinnpce_kind", "pinnpce_format", "provenance")
+            }
+            prov_raw = h5.attrs.get("provenance", "{}")
+            provenance = json.loads(prov_raw.decode() if isinstance(prov_raw, bytes) else prov_raw)
+    except ArtifactError:
+        raise
+    except (OSError, KeyError, ValueError) as exc:
+        raise ArtifactError(
+            f"{p}: unreadable or truncated HDF5 file ({exc}); delete it and rerun {producer}"
+        ) from exc
+    missing = [name for name in required if name not in datasets]
+    if missing:
+        raise ArtifactError(
+            f"{p}: artifact of kind {kind!r} lacks datasets {missing}; "
+            f"it was written by an incompatible version: rerun {producer}"
+        )
+    return Artifact(path=p, kind=kind, datasets=datasets, attrs=attrs, provenance=provenance)
+
+
+def write_json(path: str | os.PathLike[str], obj: Any) -> Path:
+    """Write ``obj`` as pretty JSON atomically (sorted keys, NaN written as null)."""
+
+    def clean(value: Any) -> Any:
+        if isinstance(value, dict):
+            return {str(k): clean(v) for k, v in value.items()}
+        if isinstance(value, list | tuple):
+            return [clean(v) for v in value]
+        if isinstance(value, np.ndarray):
+            return clean(value.tolist())
+        if isinstance(value, np.generic):
+            value = value.item()
+        if isinstance(value, float) and not np.isfinite(value):
+            return None
+        return value
+
+    final = Path(path)
+    with atomic_output(final) as tmp:
+        tmp.write_text(json.dumps(clean(obj), indent=2, sort_keys=True, default=_json_default) + "\n")
+    return final
+
+
+def read_json(path: str | os.PathLike[str]) -> Any:
+    """Read a JSON file, raising :class:`ArtifactError` naming the path on failure."""
+    p = Path(path)
+    if not p.exists():
+        raise ArtifactError(f"{p}: missing JSON file; run the rule that writes it")
+    try:
+        return json.loads(p.read_text())
+    except json.JSONDecodeError as exc:
+        raise ArtifactError(f"{p}: not valid JSON ({exc}); delete it and rerun its rule") from exc

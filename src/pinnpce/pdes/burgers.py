@@ -1,0 +1,82 @@
+"""Viscous Burgers' equation with uncertain viscosity (paper Section "Case Study I", eq. burgers).
+
+    u_t + u u_x = ν(ξ) u_xx + U(t),   x ∈ [0, 4) periodic,  t ∈ [0, 5],
+    ν(ξ) = 0.01 + 0.002 ξ,  ξ ~ U[-1, 1]  (ν ~ U[0.008, 0.012]),
+
+with the initial condition taken from the closed form eq. burgers_analytical at
+t = 0. For U = 0 the Cole–Hopf solution (eq. burgers_analytical) is exact:
+
+    u_an = 2νπ e^{−π²ν(t−5)} sin(πx) / (2 + e^{−π²ν(t−5)} cos(πx)).
+
+The control U(t) is spatially uniform; then u = s(t) + ũ(x − X(t), t) with
+s' = U, X' = s (Galilean speed c = 1).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pinnpce.pdes.base import UncertainParameter
+
+__all__ = ["Burgers", "cole_hopf_solution"]
+
+
+def cole_hopf_solution(x: Any, t: Any, nu: Any, t_shift: float = 5.0) -> np.ndarray:
+    """Eq. burgers_analytical: u_an(x, t; ν), numpy-broadcast over x, t, ν. Float64."""
+    x, t, nu = (np.asarray(a, dtype=np.float64) for a in (x, t, nu))
+    e = np.exp(-np.pi**2 * nu * (t - t_shift))
+    return 2.0 * nu * np.pi * e * np.sin(np.pi * x) / (2.0 + e * np.cos(np.pi * x))
+
+
+@dataclass(frozen=True)
+class Burgers:
+    """The paper's Burgers benchmark (defaults = paper settings)."""
+
+    nu_range: tuple[float, float] = (0.008, 0.012)
+    L: float = 4.0
+    T: float = 5.0
+    family: str = "legendre"
+    name: str = "burgers"
+    components: tuple[str, ...] = ("u",)
+    ic_components: tuple[str, ...] = ("u",)
+    space_names: tuple[str, ...] = ("x",)
+    derivatives_needed: tuple[str, ...] = ("u", "u_t", "u_x", "u_xx")
+    control: str = "uniform"
+    galilean_speed: float | None = 1.0
+    default_grid: Mapping[str, int] = field(default_factory=lambda: {"nx": 256, "nt": 251})
+
+    @property
+    def lengths(self) -> tuple[float, ...]:
+        return (self.L,)
+
+    @property
+    def parameter(self) -> UncertainParameter:
+        return UncertainParameter("nu", *self.nu_range, family=self.family)
+
+    def exact_solution(self, x: Any, t: Any, nu: Any) -> np.ndarray:
+        """Cole–Hopf closed form for U = 0 (eq. burgers_analytical)."""
+        return cole_hopf_solution(x, t, nu, t_shift=5.0)
+
+    def initial_condition(self, *coords: np.ndarray, nu: Any = None) -> dict[str, np.ndarray]:
+        """u(x, 0; ν) = u_an(x, 0; ν); depends on ν (pass ``nu``)."""
+        if nu is None:
+            raise ValueError("Burgers initial condition depends on nu: pass nu=")
+        (x,) = coords
+        return {"u": cole_hopf_solution(x, 0.0, nu)}
+
+    def residual(self, d: Mapping[str, Any], nu: Any, forcing: Any = 0.0) -> tuple[Any, ...]:
+        """u_t + u u_x − ν u_xx − U (eq. burgers)."""
+        return (d["u_t"] + d["u"] * d["u_x"] - nu * d["u_xx"] - forcing,)
+
+    def reference_trajectory(self, t: np.ndarray, *coords: np.ndarray) -> np.ndarray:
+        """u_ref = 0.4 sin(3πx/8)(0.9 + 0.3 cos(3πt/50)) + 0.1 sin(3πt/10) (Burgers section)."""
+        (x,) = coords
+        t = np.asarray(t, dtype=np.float64)
+        x = np.asarray(x, dtype=np.float64)
+        return 0.4 * np.sin(3 * np.pi * x / 8) * (0.9 + 0.3 * np.cos(3 * np.pi * t / 50)) + (
+            0.1 * np.sin(3 * np.pi * t / 10)
+        )

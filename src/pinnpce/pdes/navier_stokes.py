@@ -1,0 +1,109 @@
+"""2D incompressible Navier–Stokes, Taylor–Green vortex with uncertain viscosity (Section "Case Study III").
+
+Eqs. NS_u–NS_cont on the periodic box [0, 2π)², t ∈ [0, 5]:
+
+    u_t + u u_x + v u_y = −p_x + ν(ξ)(u_xx + u_yy) + f_x,
+    v_t + u v_x + v v_y = −p_y + ν(ξ)(v_xx + v_yy) + f_y,
+    u_x + v_y = 0,
+
+ν(ξ) = 0.01(1 + 0.2ξ), ξ ~ U[-1, 1]. Initial condition u = −sin y cos x,
+v = sin x cos y. With the forcing eqs. NS_fx–NS_fy, f = a(t)·(−sin y cos x,
+sin x cos y), the solution keeps the Taylor–Green shape with amplitude
+A' = −2νA + a (eq. NS_amplitude); for a = 0, A = exp(−2νt) (eqs. ns_u, ns_v)
+and p = −A²/4 (cos 2x + cos 2y) (eq. NS_exact_p).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pinnpce.pdes.base import UncertainParameter
+
+__all__ = ["TaylorGreen", "taylor_green_fields", "taylor_green_amplitude"]
+
+
+def taylor_green_amplitude(t: Any, nu: Any) -> np.ndarray:
+    """A(t, ν) = exp(−2νt) for the unforced vortex."""
+    return np.exp(-2.0 * np.asarray(nu, dtype=np.float64) * np.asarray(t, dtype=np.float64))
+
+
+def taylor_green_fields(x: Any, y: Any, amplitude: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(u, v, p) of eqs. ns_u, ns_v, NS_exact_p for a given amplitude A (broadcast)."""
+    x, y, a = (np.asarray(v, dtype=np.float64) for v in (x, y, amplitude))
+    u = -a * np.sin(y) * np.cos(x)
+    v = a * np.sin(x) * np.cos(y)
+    p = -0.25 * a**2 * (np.cos(2 * x) + np.cos(2 * y))
+    return u, v, p
+
+
+@dataclass(frozen=True)
+class TaylorGreen:
+    """The paper's Navier–Stokes benchmark (defaults = paper settings)."""
+
+    nu_range: tuple[float, float] = (0.008, 0.012)
+    T: float = 5.0
+    family: str = "legendre"
+    name: str = "ns"
+    components: tuple[str, ...] = ("u", "v", "p")
+    ic_components: tuple[str, ...] = ("u", "v")
+    space_names: tuple[str, ...] = ("x", "y")
+    derivatives_needed: tuple[str, ...] = (
+        "u", "v", "u_t", "v_t", "u_x", "u_y", "v_x", "v_y",
+        "u_xx", "u_yy", "v_xx", "v_yy", "p_x", "p_y",
+    )
+    control: str = "taylor_green_amplitude"
+    galilean_speed: float | None = None
+    default_grid: Mapping[str, int] = field(
+        default_factory=lambda: {"nx": 64, "ny": 64, "nt": 51}
+    )
+
+    @property
+    def lengths(self) -> tuple[float, ...]:
+        return (2 * np.pi, 2 * np.pi)
+
+    @property
+    def parameter(self) -> UncertainParameter:
+        return UncertainParameter("nu", *self.nu_range, family=self.family)
+
+    def exact_solution(self, x: Any, y: Any, t: Any, nu: Any) -> tuple[np.ndarray, ...]:
+        """Unforced Taylor–Green (u, v, p) (eqs. ns_u, ns_v, NS_exact_p)."""
+        return taylor_green_fields(x, y, taylor_green_amplitude(t, nu))
+
+    def initial_condition(self, *coords: np.ndarray, nu: Any = None) -> dict[str, np.ndarray]:
+        x, y = coords
+        u, v, _ = taylor_green_fields(x, y, 1.0)
+        return {"u": u, "v": v}
+
+    def forcing_shape(self, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
+        """(f_x, f_y)/a(t) of eqs. NS_fx–NS_fy."""
+        u, v, _ = taylor_green_fields(x, y, 1.0)
+        return u, v
+
+    def residual(self, d: Mapping[str, Any], nu: Any, forcing: Any = 0.0) -> tuple[Any, ...]:
+        """Momentum x, momentum y and continuity residuals (eqs. NS_u, NS_v, NS_cont).
+
+        ``forcing`` is a pair (f_x, f_y) at the points, or 0.
+        """
+        if isinstance(forcing, tuple):
+            fx, fy = forcing
+        else:
+            fx = fy = forcing
+        u, v = d["u"], d["v"]
+        r_u = d["u_t"] + u * d["u_x"] + v * d["u_y"] + d["p_x"] - nu * (d["u_xx"] + d["u_yy"]) - fx
+        r_v = d["v_t"] + u * d["v_x"] + v * d["v_y"] + d["p_y"] - nu * (d["v_xx"] + d["v_yy"]) - fy
+        r_c = d["u_x"] + d["v_y"]
+        return (r_u, r_v, r_c)
+
+    def reference_amplitude(self, t: Any) -> np.ndarray:
+        """A_ref(t) = 0.95 + 0.05 cos(2πt/T) (eq. NS_Aref)."""
+        return 0.95 + 0.05 * np.cos(2 * np.pi * np.asarray(t, dtype=np.float64) / self.T)
+
+    def reference_trajectory(self, t: np.ndarray, *coords: np.ndarray) -> np.ndarray:
+        """(u_ref, v_ref) stacked on a leading axis (eq. NS_reference)."""
+        x, y = coords
+        u, v, _ = taylor_green_fields(x, y, self.reference_amplitude(t))
+        return np.stack([u, v])
