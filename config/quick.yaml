@@ -1,0 +1,41 @@
+# Smoke configuration: the whole pipeline at small sizes (every stage runs, every artifact appears) in a few minutes.
+# Edit a value and rerun `snakemake -j2`: only the rules reading that section rerun.
+seed: 0
+device: auto
+cases: [burgers, kdv, ns]
+
+burgers:
+  pde: {nu_range: [0.008, 0.012]}
+  quadrature: {family: legendre, n_nodes: 5}
+  pce: {order: 3}
+  grid: {nx: 64, nt: 251}
+  pinn: {}
+  reference: {}
+  decay: {}
+  validate: {}
+  smpc: {}
+  baseline: {}
+
+kdv:
+  pde: {nu_range: [0.8, 1.2]}
+  quadrature: {family: legendre, n_nodes: 5}
+  pce: {order: 2}
+  grid: {nx: 64, nt: 101}
+  pinn: {}
+  reference: {}
+  decay: {}
+  validate: {}
+  smpc: {}
+  baseline: {}
+
+ns:
+  pde: {nu_range: [0.008, 0.012]}
+  quadrature: {family: legendre, n_nodes: 5}
+  pce: {order: 3}
+  grid: {nx: 16, ny: 16, nt: 51}
+  pinn: {}
+  reference: {}
+  decay: {}
+  validate: {}
+  smpc: {}
+  baseline: {}
