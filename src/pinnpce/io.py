@@ -268,7 +268,8 @@ def write_json(path: str | os.PathLike[str], obj: Any) -> Path:
 
     final = Path(path)
     with atomic_output(final) as tmp:
-        tmp.write_text(json.dumps(clean(obj), indent=2, sort_keys=True, default=_json_default) + "\n")
+        text = json.dumps(clean(obj), indent=2, sort_keys=True, default=_json_default)
+        tmp.write_text(text + "\n")
     return final
 
 

@@ -49,7 +49,9 @@ class UncertainParameter:
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.low) and np.isfinite(self.high)):
-            raise PDEConfigError(f"pde.{self.name}_range must be finite, got [{self.low}, {self.high}]")
+            raise PDEConfigError(
+                f"pde.{self.name}_range must be finite, got [{self.low}, {self.high}]"
+            )
         if not self.low < self.high:
             raise PDEConfigError(
                 f"pde.{self.name}_range must satisfy low < high, got [{self.low}, {self.high}]"

@@ -34,8 +34,10 @@ _IMAGES = 6
 
 def soliton(x: Any, t: Any, c: float, nu: Any, x0: float) -> np.ndarray:
     """(c/2) sech²(√(c/ν)/2 (x − ct − x₀)), numpy-broadcast."""
-    arg = 0.5 * np.sqrt(c / np.asarray(nu, dtype=np.float64)) * (np.asarray(x) - c * np.asarray(t) - x0)
-    return 0.5 * c / np.cosh(arg) ** 2
+    width = 0.5 * np.sqrt(c / np.asarray(nu, dtype=np.float64))
+    arg = width * (np.asarray(x) - c * np.asarray(t) - x0)
+    decay = np.exp(-2.0 * np.abs(arg))  # sech²(a) = 4e^{-2|a|}/(1+e^{-2|a|})², overflow-free
+    return 0.5 * c * 4.0 * decay / (1.0 + decay) ** 2
 
 
 def periodised_soliton(x: Any, t: Any, c: float, nu: Any, x0: float, L: float) -> np.ndarray:

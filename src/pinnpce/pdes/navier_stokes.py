@@ -1,4 +1,4 @@
-"""2D incompressible Navier–Stokes, Taylor–Green vortex with uncertain viscosity (Section "Case Study III").
+"""2D incompressible Navier–Stokes: Taylor–Green vortex, uncertain viscosity ("Case Study III").
 
 Eqs. NS_u–NS_cont on the periodic box [0, 2π)², t ∈ [0, 5]:
 
@@ -31,7 +31,9 @@ def taylor_green_amplitude(t: Any, nu: Any) -> np.ndarray:
     return np.exp(-2.0 * np.asarray(nu, dtype=np.float64) * np.asarray(t, dtype=np.float64))
 
 
-def taylor_green_fields(x: Any, y: Any, amplitude: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def taylor_green_fields(
+    x: Any, y: Any, amplitude: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(u, v, p) of eqs. ns_u, ns_v, NS_exact_p for a given amplitude A (broadcast)."""
     x, y, a = (np.asarray(v, dtype=np.float64) for v in (x, y, amplitude))
     u = -a * np.sin(y) * np.cos(x)
