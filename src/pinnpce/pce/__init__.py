@@ -1,0 +1,46 @@
+"""Polynomial chaos: orthonormal families, Gauss and Smolyak rules, projection, moments.
+
+Usage (the README snippet)::
+
+    from pinnpce import pce
+    rule = pce.gauss_rule(["legendre"], n=5)          # rule.nodes (5, 1), rule.weights (5,)
+    basis = pce.total_degree(["legendre"], order=3)   # 4 terms
+    pc = pce.project(values, rule, basis)             # values: (5, *field)
+    pc.mean(), pc.std(), pc.cov(), pc(xi), pc.sobol()
+
+numpy float64 throughout; a leaf of the package (imports only ``pinnpce.io``,
+lazily, in save/load).
+"""
+
+from __future__ import annotations
+
+from .basis import Basis, total_degree
+from .chaos import ARTIFACT_KIND, PolynomialChaos
+from .errors import PCEError
+from .families import FAMILIES, OrthonormalFamily, get_family, register_family
+from .multi_index import hyperbolic_indices, total_degree_indices
+from .projection import check_exactness, project, regress
+from .quadrature import QuadratureRule, gauss_rule, gauss_rule_1d, tensor_rule
+from .sparse_grids import smolyak_rule
+
+__all__ = [
+    "ARTIFACT_KIND",
+    "FAMILIES",
+    "Basis",
+    "OrthonormalFamily",
+    "PCEError",
+    "PolynomialChaos",
+    "QuadratureRule",
+    "check_exactness",
+    "gauss_rule",
+    "gauss_rule_1d",
+    "get_family",
+    "hyperbolic_indices",
+    "project",
+    "register_family",
+    "regress",
+    "smolyak_rule",
+    "tensor_rule",
+    "total_degree",
+    "total_degree_indices",
+]

@@ -1,0 +1,132 @@
+"""Multivariate orthonormal polynomial bases Ψ_α(ξ) = Π_i ψ^{(i)}_{α_i}(ξ_i).
+
+With independent standard variables and orthonormal univariate families,
+E[Ψ_α Ψ_β] = δ_αβ (the basis of eq. pce).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import PCEError
+from .families import OrthonormalFamily, resolve_families
+from .multi_index import hyperbolic_indices, total_degree_indices
+
+__all__ = ["Basis", "check_xi", "total_degree"]
+
+
+@dataclass(frozen=True)
+class Basis:
+    """A set of multivariate orthonormal polynomials.
+
+    Attributes:
+        multi_indices: ``(N_P, M)`` int64 exponents α, one row per term.
+        families: the M univariate families.
+    """
+
+    multi_indices: np.ndarray
+    families: tuple[OrthonormalFamily, ...]
+
+    def __post_init__(self) -> None:
+        alpha = np.asarray(self.multi_indices)
+        if alpha.ndim != 2 or alpha.shape[0] < 1 or alpha.shape[1] != len(self.families):
+            raise PCEError(
+                f"multi_indices: expected shape (N_P >= 1, M={len(self.families)}), one column "
+                f"per family; got {alpha.shape}"
+            )
+        if not np.issubdtype(alpha.dtype, np.integer) or np.any(alpha < 0):
+            raise PCEError("multi_indices: exponents must be non-negative integers")
+        object.__setattr__(self, "multi_indices", alpha.astype(np.int64))
+
+    @classmethod
+    def from_multi_indices(
+        cls, families: str | Sequence[str | OrthonormalFamily], multi_indices: np.ndarray
+    ) -> Basis:
+        """Basis of the given families and exponents ``multi_indices (N_P, M)``."""
+        return cls(multi_indices=np.asarray(multi_indices), families=resolve_families(families))
+
+    def __len__(self) -> int:
+        return int(self.multi_indices.shape[0])
+
+    @property
+    def dimension(self) -> int:
+        """Number of stochastic dimensions M."""
+        return int(self.multi_indices.shape[1])
+
+    @property
+    def order(self) -> int:
+        """Largest total degree max_α |α|."""
+        return int(self.multi_indices.sum(axis=1).max())
+
+    @property
+    def family_names(self) -> tuple[str, ...]:
+        """The family names, one per dimension."""
+        return tuple(f.name for f in self.families)
+
+    @property
+    def zero_index(self) -> int | None:
+        """Row of α = 0 (whose coefficient is the mean), or ``None`` if absent."""
+        rows = np.flatnonzero(self.multi_indices.sum(axis=1) == 0)
+        return int(rows[0]) if rows.size else None
+
+    def evaluate(self, xi: np.ndarray) -> np.ndarray:
+        """All Ψ_α at a batch of standard variables.
+
+        Args:
+            xi: ``(n, M)`` points (``(n,)`` is accepted when M = 1).
+
+        Returns:
+            ``(n, N_P)`` float64, entry [j, a] = Ψ_{α_a}(ξ_j).
+
+        Raises:
+            PCEError: wrong shape, non-finite ξ, or ξ outside a family's support.
+        """
+        points = check_xi(xi, self.families)
+        psi = np.ones((points.shape[0], len(self)), dtype=np.float64)
+        for dim, fam in enumerate(self.families):
+            exponents = self.multi_indices[:, dim]
+            table = fam.evaluate(points[:, dim], int(exponents.max()))
+            psi *= table[:, exponents]
+        return psi
+
+
+def check_xi(xi: np.ndarray, families: Sequence[OrthonormalFamily], argument: str = "xi"
+             ) -> np.ndarray:
+    """Validate standard variables ``xi (n, M)`` against the families' supports; return float64."""
+    dimension = len(families)
+    try:
+        points = np.asarray(xi, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise PCEError(f"{argument}: expected a numeric array of shape (n, M={dimension}); "
+                       f"{exc}") from None
+    if points.ndim == 1 and dimension == 1:
+        points = points[:, None]
+    if points.ndim != 2 or points.shape[1] != dimension:
+        raise PCEError(
+            f"{argument}: expected shape (n, M={dimension}), one column per family "
+            f"{[f.name for f in families]}; got {points.shape}"
+        )
+    for dim, fam in enumerate(families):
+        fam.check_support(points[:, dim], argument=argument, dimension=dim)
+    return points
+
+
+def total_degree(
+    families: str | Sequence[str | OrthonormalFamily], order: int, q: float = 1.0
+) -> Basis:
+    """Total-degree basis A_{M,P} (eq. number_of_terms: N_P = C(M+P, P)), or hyperbolic if q < 1.
+
+    Args:
+        families: one family name per dimension, e.g. ``["legendre"]``.
+        order: highest total degree P.
+        q: q-norm of the hyperbolic truncation, 0 < q <= 1.
+    """
+    fams = resolve_families(families)
+    if q == 1.0:
+        alpha = total_degree_indices(len(fams), order)
+    else:
+        alpha = hyperbolic_indices(len(fams), order, q)
+    return Basis(multi_indices=alpha, families=fams)

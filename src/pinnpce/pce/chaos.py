@@ -1,0 +1,196 @@
+"""The polynomial-chaos expansion of a field and its moments.
+
+w_P(ξ) = Σ_α c_α Ψ_α(ξ) (eq. pinn_pce_surrogate) with orthonormal Ψ_α, so
+
+* mean     μ = c_0                                   (eq. smpc_mean_dyn)
+* variance σ² = Σ_{α≠0} c_α²
+* covariance of the flattened field Σ = Σ_{α≠0} c_α c_αᵀ  (eq. smpc_cov_dyn)
+* Sobol indices (Sudret 2008): S_i = Σ_{α ∈ A_i} c_α² / σ² with A_i the α
+  whose only non-zero exponent is α_i; total S_i^T = Σ_{α_i > 0} c_α² / σ².
+
+The object only evaluates and takes moments; the fitters live in
+:mod:`pinnpce.pce.projection`.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+
+from .basis import Basis
+from .errors import PCEError
+from .families import resolve_families
+
+__all__ = ["ARTIFACT_KIND", "PolynomialChaos"]
+
+#: Artifact kind written by :meth:`PolynomialChaos.save`.
+ARTIFACT_KIND = "polynomial_chaos"
+
+
+class PolynomialChaos:
+    """A field-valued PCE.
+
+    Args:
+        coefficients: ``(N_P, *field)`` c_α, rows in the order of ``basis.multi_indices``.
+        basis: the :class:`~pinnpce.pce.basis.Basis` of the expansion.
+    """
+
+    def __init__(self, coefficients: np.ndarray, basis: Basis) -> None:
+        c = np.asarray(coefficients, dtype=np.float64)
+        if c.ndim == 0 or c.shape[0] != len(basis):
+            raise PCEError(
+                f"coefficients: leading axis must have the basis' N_P={len(basis)} terms; "
+                f"got shape {c.shape}"
+            )
+        self.coefficients = c
+        self.basis = basis
+
+    # -- shape -------------------------------------------------------------------------------
+    @property
+    def field_shape(self) -> tuple[int, ...]:
+        """Shape of one realisation of the field."""
+        return tuple(self.coefficients.shape[1:])
+
+    @property
+    def dimension(self) -> int:
+        """Number of stochastic dimensions M."""
+        return self.basis.dimension
+
+    @property
+    def families(self) -> tuple[str, ...]:
+        """Family names, one per dimension."""
+        return self.basis.family_names
+
+    @property
+    def multi_indices(self) -> np.ndarray:
+        """``(N_P, M)`` exponents α."""
+        return self.basis.multi_indices
+
+    def __len__(self) -> int:
+        return len(self.basis)
+
+    def __repr__(self) -> str:
+        return (
+            f"PolynomialChaos(families={list(self.families)}, order={self.basis.order}, "
+            f"N_P={len(self)}, field_shape={self.field_shape})"
+        )
+
+    def _flat(self) -> np.ndarray:
+        return self.coefficients.reshape(len(self), -1)
+
+    def _fluctuation_rows(self) -> np.ndarray:
+        return np.flatnonzero(self.basis.multi_indices.sum(axis=1) > 0)
+
+    # -- moments -----------------------------------------------------------------------------
+    def mean(self) -> np.ndarray:
+        """E[w_P] = c_0 (eq. smpc_mean_dyn); ``(*field,)``."""
+        zero = self.basis.zero_index
+        if zero is None:
+            return np.zeros(self.field_shape)
+        return self.coefficients[zero].copy()
+
+    def var(self) -> np.ndarray:
+        """Var[w_P] = Σ_{α≠0} c_α²; ``(*field,)``."""
+        rows = self._fluctuation_rows()
+        return np.einsum("a...,a...->...", self.coefficients[rows], self.coefficients[rows])
+
+    def std(self) -> np.ndarray:
+        """Standard deviation sqrt(Var[w_P]); ``(*field,)``."""
+        return np.sqrt(self.var())
+
+    def cov(self) -> np.ndarray:
+        """Covariance of the flattened field Σ = Σ_{α≠0} c_α c_αᵀ (eq. smpc_cov_dyn).
+
+        Returns:
+            ``(F, F)``, F = prod(field_shape), C-order flattening. Memory is F²
+            doubles: use :meth:`cov_trace` or :meth:`var` for large fields.
+        """
+        fluct = self._flat()[self._fluctuation_rows()]
+        return fluct.T @ fluct
+
+    def cov_trace(self) -> float:
+        """tr Σ = Σ_{α≠0} ||c_α||² without forming Σ; a float."""
+        fluct = self._flat()[self._fluctuation_rows()]
+        return float(np.einsum("ab,ab->", fluct, fluct))
+
+    # -- evaluation --------------------------------------------------------------------------
+    def __call__(self, xi: np.ndarray) -> np.ndarray:
+        """w_P(ξ) = Σ_α c_α Ψ_α(ξ); ``xi (n, M)`` -> ``(n, *field)``."""
+        psi = self.basis.evaluate(xi)
+        return (psi @ self._flat()).reshape(psi.shape[0], *self.field_shape)
+
+    def sample(
+        self, n: int, rng: np.random.Generator | int | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Draw ξ from the families' measures and evaluate the expansion.
+
+        Args:
+            n: number of samples.
+            rng: a ``numpy.random.Generator`` or a seed.
+
+        Returns:
+            ``xi (n, M)`` and ``values (n, *field)``.
+        """
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
+            raise PCEError(f"n: number of samples must be an int >= 0; got {n!r}")
+        generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        xi = np.stack(
+            [fam.sampler(generator, (int(n),)) for fam in self.basis.families], axis=1
+        ).reshape(int(n), self.dimension)
+        return xi, self(xi)
+
+    def sobol(self) -> dict[str, np.ndarray]:
+        """First-order and total Sobol indices from the coefficients.
+
+        Returns:
+            ``{"first": (M, *field), "total": (M, *field)}``; NaN where the
+            variance is zero (the indices are undefined for a constant).
+        """
+        alpha = self.basis.multi_indices
+        active = alpha > 0                                       # (N_P, M)
+        only = active & (active.sum(axis=1, keepdims=True) == 1)  # α with one non-zero exponent
+        squares = self._flat() ** 2                              # (N_P, F)
+        variance = squares[active.any(axis=1)].sum(axis=0)       # (F,)
+        first_num = only.T.astype(np.float64) @ squares          # (M, F)
+        total_num = active.T.astype(np.float64) @ squares
+        shape = (self.dimension, *self.field_shape)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            first = np.where(variance > 0, first_num / variance, np.nan)
+            total = np.where(variance > 0, total_num / variance, np.nan)
+        return {"first": first.reshape(shape), "total": total.reshape(shape)}
+
+    # -- persistence -------------------------------------------------------------------------
+    def save(
+        self,
+        path: str | os.PathLike[str],
+        attrs: dict[str, Any] | None = None,
+        provenance: dict[str, Any] | None = None,
+    ) -> None:
+        """Write an HDF5 artifact of kind ``"polynomial_chaos"`` through ``pinnpce.io``.
+
+        Datasets ``coefficients (N_P, *field)``, ``multi_indices (N_P, M)``;
+        attrs ``families``, ``order`` and any extra ``attrs``.
+        """
+        from pinnpce.io import write_artifact
+
+        meta = {"families": list(self.families), "order": self.basis.order, **(attrs or {})}
+        write_artifact(
+            path,
+            ARTIFACT_KIND,
+            {"coefficients": self.coefficients, "multi_indices": self.basis.multi_indices},
+            attrs=meta,
+            provenance=provenance,
+        )
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> PolynomialChaos:
+        """Read an expansion written by :meth:`save` (raises ``ArtifactError`` on a bad file)."""
+        from pinnpce.io import read_artifact
+
+        art = read_artifact(path, ARTIFACT_KIND, required=("coefficients", "multi_indices"))
+        basis = Basis(
+            multi_indices=art["multi_indices"], families=resolve_families(art.attrs["families"])
+        )
+        return cls(art["coefficients"], basis)

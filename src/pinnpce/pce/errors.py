@@ -1,0 +1,13 @@
+"""The single error type of :mod:`pinnpce.pce`."""
+
+from __future__ import annotations
+
+__all__ = ["PCEError"]
+
+
+class PCEError(ValueError):
+    """Bad input to the polynomial-chaos engine.
+
+    Every message names the offending argument, what is wrong with it and how
+    to fix it.
+    """

@@ -1,0 +1,64 @@
+"""Multi-index sets of the truncated expansion.
+
+The total-degree set A_{M,P} = {α ∈ N_0^M : |α| <= P} has
+N_P = C(M+P, P) elements (eq. number_of_terms). The hyperbolic set keeps the
+α with (Σ_i α_i^q)^{1/q} <= P, 0 < q <= 1 (q = 1 is the total-degree set).
+Both are returned in graded order: by total degree, then lexicographically
+with the first variable's exponent largest first, so α = 0 comes first and
+the mean is coefficient 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import PCEError
+
+__all__ = ["hyperbolic_indices", "total_degree_indices"]
+
+
+def _compositions(total: int, parts: int) -> list[tuple[int, ...]]:
+    """All α ∈ N_0^parts with |α| = total, first entry descending."""
+    if parts == 1:
+        return [(total,)]
+    out: list[tuple[int, ...]] = []
+    for first in range(total, -1, -1):
+        out.extend((first, *rest) for rest in _compositions(total - first, parts - 1))
+    return out
+
+
+def _check(dimension: object, order: object) -> tuple[int, int]:
+    if isinstance(dimension, bool) or not isinstance(dimension, int | np.integer) or dimension < 1:
+        raise PCEError(f"dimension: number of stochastic variables M must be an int >= 1; "
+                       f"got {dimension!r}")
+    if isinstance(order, bool) or not isinstance(order, int | np.integer) or order < 0:
+        raise PCEError(f"order: polynomial order P must be an int >= 0; got {order!r}")
+    return int(dimension), int(order)
+
+
+def total_degree_indices(dimension: int, order: int) -> np.ndarray:
+    """The total-degree set A_{M,P} in graded order.
+
+    Returns:
+        ``(N_P, M)`` int64, N_P = C(M+P, P) (eq. number_of_terms).
+    """
+    dimension, order = _check(dimension, order)
+    rows = [alpha for degree in range(order + 1) for alpha in _compositions(degree, dimension)]
+    return np.asarray(rows, dtype=np.int64).reshape(-1, dimension)
+
+
+def hyperbolic_indices(dimension: int, order: int, q: float) -> np.ndarray:
+    """The hyperbolic (q-norm) set {α : (Σ α_i^q)^{1/q} <= P}, graded order.
+
+    Args:
+        q: 0 < q <= 1; q = 1 gives A_{M,P}.
+
+    Returns:
+        ``(n, M)`` int64, a subset of A_{M,P} containing all pure powers up to P.
+    """
+    dimension, order = _check(dimension, order)
+    if not (isinstance(q, int | float | np.floating) and 0.0 < float(q) <= 1.0):
+        raise PCEError(f"q: hyperbolic truncation needs 0 < q <= 1; got {q!r}")
+    full = total_degree_indices(dimension, order)
+    qnorm = np.sum(full.astype(np.float64) ** float(q), axis=1) ** (1.0 / float(q))
+    return full[qnorm <= order * (1.0 + 1e-12)]

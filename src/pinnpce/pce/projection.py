@@ -1,0 +1,144 @@
+"""Fitters that build a :class:`PolynomialChaos` from node evaluations.
+
+``project`` is non-intrusive spectral projection (eq. projection):
+
+    ĉ_α = Σ_{j=1}^{N_s} ω_j ŵ(ξ_j) Ψ_α(ξ_j),
+
+with quadrature weights summing to 1. The paper's eq. coefficient_error
+carries an extra factor 1/N_s; it is not used here (with probability weights
+it would scale every coefficient by 1/N_s). ``regress`` is least squares
+min_c Σ_j (Σ_α c_α Ψ_α(ξ_j) - w(ξ_j))² from arbitrary samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .basis import Basis
+from .chaos import PolynomialChaos
+from .errors import PCEError
+from .quadrature import QuadratureRule
+
+__all__ = ["check_exactness", "check_values", "project", "regress"]
+
+
+def check_values(values: np.ndarray, n_nodes: int, argument: str = "values") -> np.ndarray:
+    """Validate node evaluations ``values (N, *field)``; return them as float64 ``(N, F)``.
+
+    Raises:
+        PCEError: the leading axis is not ``n_nodes`` or some entry is NaN/inf
+            (the message gives the count and the index of the first).
+    """
+    try:
+        v = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise PCEError(f"{argument}: expected a numeric array of shape (N={n_nodes}, *field); "
+                       f"{exc}") from None
+    if v.ndim == 0 or v.shape[0] != n_nodes:
+        raise PCEError(
+            f"{argument}: leading axis must index the {n_nodes} nodes/samples, i.e. shape "
+            f"(N={n_nodes}, *field); got shape {v.shape}"
+        )
+    flat = v.reshape(n_nodes, -1)
+    finite = np.isfinite(flat)
+    if not finite.all():
+        bad = int(flat.size - np.count_nonzero(finite))
+        first = np.unravel_index(int(np.argmin(finite.ravel())), v.shape)
+        raise PCEError(
+            f"{argument}: {bad} non-finite entr{'y' if bad == 1 else 'ies'} (NaN/inf); the first "
+            f"is at index {tuple(int(i) for i in first)} (node {int(first[0])}); fix the "
+            f"model/solver evaluations at those nodes before projecting"
+        )
+    return flat
+
+
+def check_exactness(rule: QuadratureRule, basis: Basis) -> None:
+    """Refuse a rule that cannot integrate Ψ_α Ψ_β exactly for all α, β of ``basis``.
+
+    With P_i = max α_i and P = max |α|, projection is alias-free when
+    2 P_i <= d_i for every dimension and 2 P <= the rule's total degree. For a
+    Gauss rule of N_s points d_i = 2 N_s - 1, i.e. 2P <= 2N_s - 1.
+
+    Raises:
+        PCEError: naming the order and the rule size that conflict.
+    """
+    per_dim = basis.multi_indices.max(axis=0)
+    order = basis.order
+    for dim, (p_i, d_i) in enumerate(zip(per_dim, rule.degree_per_dimension, strict=True)):
+        if 2 * int(p_i) > d_i:
+            where = f" in dimension {dim}" if basis.dimension > 1 else ""
+            if rule.points_per_dimension is not None:
+                raise PCEError(
+                    f"order P={int(p_i)}{where} needs at least {int(p_i) + 1} Gauss nodes per "
+                    f"dimension (2P <= 2N_s-1); got N_s={rule.points_per_dimension[dim]}"
+                )
+            raise PCEError(
+                f"order P={int(p_i)}{where} needs a rule exact to degree 2P={2 * int(p_i)} in "
+                f"each dimension; the {rule.description} is exact to degree {d_i}; "
+                f"raise its level"
+            )
+    if 2 * order > rule.total_degree:
+        raise PCEError(
+            f"order P={order} needs a rule exact to total degree 2P={2 * order}; the "
+            f"{rule.description} is exact to total degree {rule.total_degree}; raise its level"
+        )
+
+
+def project(
+    values: np.ndarray, rule: QuadratureRule, basis: Basis, allow_aliasing: bool = False
+) -> PolynomialChaos:
+    """Non-intrusive spectral projection (eq. projection).
+
+    One matrix product: coefficients (N_P, F) = (Ψᵀ diag ω) (N_P, N_s) @ values (N_s, F).
+
+    Args:
+        values: ``(N_s, *field)`` evaluations at ``rule.nodes``.
+        rule: the quadrature rule (weights summing to 1).
+        basis: the expansion basis; its families must match the rule's.
+        allow_aliasing: skip :func:`check_exactness` (deliberately
+            under-integrated projections only).
+
+    Returns:
+        :class:`PolynomialChaos` with coefficients ``(N_P, *field)``.
+    """
+    if rule.family_names != basis.family_names:
+        raise PCEError(
+            f"rule/basis: the quadrature families {list(rule.family_names)} differ from the "
+            f"basis families {list(basis.family_names)}; build both from the same list"
+        )
+    if not allow_aliasing:
+        check_exactness(rule, basis)
+    v = np.asarray(values)
+    flat = check_values(v, rule.n_nodes)
+    projector = basis.evaluate(rule.nodes).T * rule.weights       # (N_P, N_s)
+    coefficients = projector @ flat                               # (N_P, F)
+    return PolynomialChaos(coefficients.reshape(len(basis), *v.shape[1:]), basis)
+
+
+def regress(xi: np.ndarray, values: np.ndarray, basis: Basis) -> PolynomialChaos:
+    """Least-squares PCE from arbitrary samples.
+
+    Args:
+        xi: ``(n, M)`` standard variables, n >= N_P.
+        values: ``(n, *field)`` evaluations at ``xi``.
+        basis: the expansion basis.
+
+    Returns:
+        :class:`PolynomialChaos` with coefficients ``(N_P, *field)`` minimising
+        the sum of squared residuals at the samples.
+    """
+    psi = basis.evaluate(xi)                                       # (n, N_P)
+    if psi.shape[0] < len(basis):
+        raise PCEError(
+            f"xi: least squares for N_P={len(basis)} terms needs at least {len(basis)} samples "
+            f"(2-3 times more is advisable); got {psi.shape[0]}"
+        )
+    v = np.asarray(values)
+    flat = check_values(v, psi.shape[0])
+    coefficients, _, rank, _ = np.linalg.lstsq(psi, flat, rcond=None)
+    if rank < len(basis):
+        raise PCEError(
+            f"xi: the samples make the regression rank-deficient (rank {rank} < N_P="
+            f"{len(basis)}); use more or better-spread samples"
+        )
+    return PolynomialChaos(coefficients.reshape(len(basis), *v.shape[1:]), basis)

@@ -1,0 +1,180 @@
+"""Gauss quadrature rules (Golub–Welsch) and their tensor products.
+
+The rules integrate against the probability measure of the standard variable,
+so the weights sum to 1: E[f(ξ)] ≈ Σ_j ω_j f(ξ_j) (the weights ω_j of
+eq. projection). An N-point Gauss rule is exact for polynomials of degree
+2N - 1; a tensor rule with n_i points in dimension i is exact for every
+polynomial whose degree in dimension i is at most 2 n_i - 1.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import eigh_tridiagonal
+
+from .errors import PCEError
+from .families import OrthonormalFamily, resolve_families
+
+__all__ = ["QuadratureRule", "gauss_rule", "gauss_rule_1d", "tensor_rule"]
+
+
+@dataclass(frozen=True)
+class QuadratureRule:
+    """Nodes and weights of a cubature rule for a product probability measure.
+
+    Attributes:
+        nodes: ``(N, M)`` standard variables ξ_j.
+        weights: ``(N,)`` weights ω_j, summing to 1 (Smolyak weights may be negative).
+        families: the M univariate families, one per dimension.
+        degree_per_dimension: ``(M,)`` d_i: together with ``total_degree``, the
+            rule is exact for every polynomial of degree <= d_i in ξ_i and total
+            degree <= ``total_degree``.
+        total_degree: see ``degree_per_dimension``.
+        description: how the rule was built, e.g. ``"tensor Gauss n=(5,)"``.
+        points_per_dimension: ``(M,)`` Gauss points per dimension for tensor
+            rules, ``None`` for sparse rules.
+        level: Smolyak level for sparse rules, ``None`` for tensor rules.
+    """
+
+    nodes: np.ndarray
+    weights: np.ndarray
+    families: tuple[OrthonormalFamily, ...]
+    degree_per_dimension: tuple[int, ...]
+    total_degree: int
+    description: str
+    points_per_dimension: tuple[int, ...] | None = None
+    level: int | None = None
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of nodes N."""
+        return int(self.nodes.shape[0])
+
+    @property
+    def dimension(self) -> int:
+        """Number of stochastic dimensions M."""
+        return int(self.nodes.shape[1])
+
+    @property
+    def family_names(self) -> tuple[str, ...]:
+        """The family names, one per dimension."""
+        return tuple(f.name for f in self.families)
+
+    def __len__(self) -> int:
+        return self.n_nodes
+
+    def integrate(self, values: np.ndarray) -> np.ndarray:
+        """E[f] ≈ Σ_j ω_j f(ξ_j); ``values: (N, *field)`` -> ``(*field,)``."""
+        v = np.asarray(values, dtype=np.float64)
+        if v.ndim == 0 or v.shape[0] != self.n_nodes:
+            raise PCEError(
+                f"values: leading axis must have the rule's {self.n_nodes} nodes; "
+                f"got shape {v.shape}"
+            )
+        return np.tensordot(self.weights, v, axes=(0, 0))
+
+    def is_exact_for(self, multi_index: Sequence[int]) -> bool:
+        """Whether the monomial ξ^β, ``multi_index (M,)`` = β, is integrated exactly."""
+        beta = np.asarray(multi_index, dtype=np.int64)
+        return bool(
+            np.all(beta <= np.asarray(self.degree_per_dimension))
+            and beta.sum() <= self.total_degree
+        )
+
+
+def gauss_rule_1d(family: str | OrthonormalFamily, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The n-point Gauss rule of one family by Golub–Welsch.
+
+    The nodes are the eigenvalues of the Jacobi matrix (diagonal a_0..a_{n-1},
+    off-diagonal sqrt(b_1)..sqrt(b_{n-1})); the weights are the Christoffel
+    numbers ω_j = 1 / Σ_{k<n} ψ_k(ξ_j)², which equal the squared first
+    eigenvector components but keep full relative accuracy for small weights.
+
+    Returns:
+        ``nodes (n,)`` ascending and ``weights (n,)`` summing to 1.
+    """
+    fam = resolve_families(family)[0]
+    n = _check_count(n, "n")
+    a, b = fam.recurrence_coefficients(n)
+    if n == 1:
+        nodes = a[:1].copy()
+    else:
+        nodes = eigh_tridiagonal(a, np.sqrt(b[1:]), eigvals_only=True)
+    nodes = np.sort(nodes)
+    if np.allclose(a, 0.0):
+        nodes = 0.5 * (nodes - nodes[::-1])  # exact symmetry for symmetric measures
+    psi = fam.evaluate(nodes, n - 1)
+    weights = 1.0 / np.einsum("jk,jk->j", psi, psi)
+    return nodes, weights / weights.sum()
+
+
+def _check_count(n: object, argument: str) -> int:
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or int(n) < 1:
+        raise PCEError(f"{argument}: number of Gauss nodes must be an integer >= 1; got {n!r}")
+    return int(n)
+
+
+def tensor_rule(
+    rules: Sequence[tuple[np.ndarray, np.ndarray]],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Tensor product of univariate rules.
+
+    Args:
+        rules: M pairs ``(nodes (n_i,), weights (n_i,))``.
+
+    Returns:
+        ``nodes (Π n_i, M)`` (first dimension slowest, C order) and
+        ``weights (Π n_i,)`` = products of the univariate weights.
+    """
+    grids = np.meshgrid(*[r[0] for r in rules], indexing="ij")
+    nodes = np.stack([g.ravel() for g in grids], axis=1)
+    weights = np.ones(1)
+    for _, w in rules:
+        weights = np.multiply.outer(weights, w).ravel()
+    return nodes, weights
+
+
+def gauss_rule(
+    families: str | Sequence[str | OrthonormalFamily], n: int | Sequence[int]
+) -> QuadratureRule:
+    """Tensor Gauss rule for M = len(families) independent standard variables.
+
+    Args:
+        families: one family name per dimension, e.g. ``["legendre"]``.
+        n: Gauss points per dimension (one int for all, or one per dimension).
+
+    Returns:
+        A :class:`QuadratureRule` with ``nodes (Π n_i, M)``, ``weights`` summing
+        to 1, exact to degree 2 n_i - 1 in dimension i.
+    """
+    fams = resolve_families(families)
+    counts = _per_dimension(n, len(fams))
+    nodes, weights = tensor_rule([gauss_rule_1d(f, k) for f, k in zip(fams, counts, strict=True)])
+    degrees = tuple(2 * k - 1 for k in counts)
+    return QuadratureRule(
+        nodes=nodes,
+        weights=weights,
+        families=fams,
+        degree_per_dimension=degrees,
+        total_degree=int(sum(degrees)),
+        description=f"tensor Gauss n={counts}",
+        points_per_dimension=counts,
+    )
+
+
+def _per_dimension(n: int | Sequence[int], dimension: int) -> tuple[int, ...]:
+    if isinstance(n, int | np.integer) and not isinstance(n, bool):
+        return (_check_count(n, "n"),) * dimension
+    try:
+        counts = tuple(_check_count(k, "n") for k in n)  # type: ignore[union-attr]
+    except TypeError:
+        raise PCEError(f"n: expected an int or one int per dimension; got {n!r}") from None
+    if len(counts) != dimension:
+        raise PCEError(
+            f"n: got {len(counts)} node counts for {dimension} families; give one per dimension "
+            f"or a single int"
+        )
+    return counts

@@ -1,0 +1,45 @@
+"""The usage snippet of docs/INTERFACES.md and README runs as documented."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pinnpce import pce
+
+
+def test_interfaces_snippet_runs_with_documented_shapes() -> None:
+    rule = pce.gauss_rule(["legendre"], n=5)
+    assert rule.nodes.shape == (5, 1) and rule.weights.shape == (5,)
+    assert abs(rule.weights.sum() - 1.0) < 1e-15
+    basis = pce.total_degree(["legendre"], order=3)
+    assert len(basis) == 4 and basis.multi_indices.shape == (4, 1)
+    xi_field = np.linspace(0.0, 1.0, 6)
+    values = np.sin(rule.nodes[:, :1] + xi_field[None, :]).reshape(5, 2, 3)  # (N_s, *field)
+    assert basis.evaluate(rule.nodes).shape == (5, 4)
+    pc = pce.project(values, rule, basis)
+    assert pc.coefficients.shape == (4, 2, 3)
+    assert pc.mean().shape == (2, 3) and pc.var().shape == (2, 3) and pc.std().shape == (2, 3)
+    assert pc.cov().shape == (6, 6)
+    assert np.isclose(pc.cov_trace(), np.trace(pc.cov()), rtol=1e-14)
+    xi = np.array([[0.1], [-0.3]])
+    assert pc(xi).shape == (2, 2, 3)
+    sample_xi, sample_values = pc.sample(7, np.random.default_rng(0))
+    assert sample_xi.shape == (7, 1) and sample_values.shape == (7, 2, 3)
+    indices = pc.sobol()
+    assert indices["first"].shape == (1, 2, 3) and indices["total"].shape == (1, 2, 3)
+    regressed = pce.regress(sample_xi, sample_values, basis)
+    assert regressed.coefficients.shape == (4, 2, 3)
+    assert issubclass(pce.PCEError, ValueError)
+
+
+def test_save_load_round_trip(tmp_path) -> None:
+    rule = pce.gauss_rule(["legendre", "hermite"], n=[4, 5])
+    basis = pce.total_degree(["legendre", "hermite"], order=3)
+    values = np.cos(rule.nodes @ np.array([[0.4, 0.2, -0.1], [0.3, 0.0, 0.5]]))
+    pc = pce.project(values, rule, basis)
+    path = tmp_path / "chaos.h5"
+    pc.save(path, provenance={"config": {"order": 3}, "seed": 0})
+    loaded = pce.PolynomialChaos.load(path)
+    np.testing.assert_array_equal(loaded.coefficients, pc.coefficients)
+    np.testing.assert_array_equal(loaded.multi_indices, pc.multi_indices)
+    assert loaded.families == ("legendre", "hermite")
