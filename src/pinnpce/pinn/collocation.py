@@ -1,0 +1,138 @@
+"""Collocation pools for eq. loss_terms: Latin-hypercube points in (x[, y], t, ξ).
+
+The pool holds, per quadrature node, the paper's counts (``n_interior`` = N_q,
+``n_ic`` = N_IC, ``n_bc`` = N_BC), so its size is N_s × (N_q, N_IC, N_BC) and
+the mean of a loss over the whole pool is the paper's realisation average
+(1/N_s) Σ_j L^(j). How ξ is chosen (``xi_sampling``):
+
+* ``"mixed"`` (default): a fraction ``node_fraction`` of the points sits at the
+  N_s Gauss nodes (equal counts per node, (x, t) from one Latin hypercube),
+  the rest draws ξ jointly with (x, t) from a Latin hypercube over the whole
+  support, so the network is usable between the nodes (Monte Carlo, refined
+  quadrature) while still being trained hardest where the PCE reads it;
+* ``"nodes"``: the paper's nodes-only training: every (x, t) point is used at
+  every node.
+
+Columns of every point array: ``[x, (y), t, ξ]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.stats import norm, qmc
+
+from pinnpce.pdes.base import PDECase
+
+__all__ = ["CollocationPools", "build_pools", "XI_SAMPLING"]
+
+XI_SAMPLING = ("mixed", "nodes")
+
+
+@dataclass(frozen=True)
+class CollocationPools:
+    """Point pools (float64 numpy).
+
+    Attributes:
+        interior: ``(N_s·N_q, n_space + 2)`` interior points.
+        ic: ``(N_s·N_IC, n_space + 2)`` points with t = 0.
+        ic_targets: ``(N_s·N_IC, len(case.ic_components))`` w_0 at ``ic``.
+        bc_low, bc_high: ``(N_s·N_BC, n_space + 2)`` paired points on opposite
+            faces (coordinate s = 0 and s = L_s, equal counts per space dimension),
+            used only by the penalty boundary loss.
+        bc_face: ``(N_s·N_BC,)`` int, the space coordinate that is on its face.
+    """
+
+    interior: np.ndarray
+    ic: np.ndarray
+    ic_targets: np.ndarray
+    bc_low: np.ndarray
+    bc_high: np.ndarray
+    bc_face: np.ndarray
+
+
+def _xi_from_unit(u: np.ndarray, family: str) -> np.ndarray:
+    """Map U(0, 1) samples to the standard variable of ``family``."""
+    if family == "legendre":
+        return 2.0 * u - 1.0
+    if family == "hermite":
+        return norm.ppf(np.clip(u, 1e-12, 1.0 - 1e-12))
+    raise ValueError(f"unknown polynomial family {family!r}")
+
+
+def _sample(
+    n_total: int, n_coords: int, nodes: np.ndarray, xi_sampling: str, node_fraction: float,
+    family: str, rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(unit coordinates (n_total, n_coords) in [0, 1), ξ (n_total,))."""
+    n_at_nodes = n_total if xi_sampling == "nodes" else int(round(node_fraction * n_total))
+    n_free = n_total - n_at_nodes
+    parts_u, parts_xi = [], []
+    if n_at_nodes:
+        if xi_sampling == "nodes":
+            per_node = n_total // len(nodes)
+            base = qmc.LatinHypercube(d=n_coords, seed=rng).random(per_node)
+            parts_u.append(np.tile(base, (len(nodes), 1)))
+            parts_xi.append(np.repeat(nodes, per_node))
+            n_rest = n_total - per_node * len(nodes)
+            if n_rest:
+                parts_u.append(qmc.LatinHypercube(d=n_coords, seed=rng).random(n_rest))
+                parts_xi.append(nodes[np.arange(n_rest) % len(nodes)])
+        else:
+            parts_u.append(qmc.LatinHypercube(d=n_coords, seed=rng).random(n_at_nodes))
+            parts_xi.append(nodes[np.arange(n_at_nodes) % len(nodes)])
+    if n_free:
+        sample = qmc.LatinHypercube(d=n_coords + 1, seed=rng).random(n_free)
+        parts_u.append(sample[:, :n_coords])
+        parts_xi.append(_xi_from_unit(sample[:, n_coords], family))
+    return np.concatenate(parts_u), np.concatenate(parts_xi)
+
+
+def build_pools(
+    case: PDECase,
+    nodes: np.ndarray,
+    n_interior: int,
+    n_ic: int,
+    n_bc: int,
+    xi_sampling: str = "mixed",
+    node_fraction: float = 0.5,
+    seed: int = 0,
+) -> CollocationPools:
+    """Latin-hypercube pools (module docstring).
+
+    Args:
+        case: the PDE case (domain, T, parameter map, initial condition).
+        nodes: ``(N_s,)`` or ``(N_s, 1)`` standard Gauss nodes ξ^(j).
+        n_interior, n_ic, n_bc: N_q, N_IC, N_BC per node.
+        xi_sampling: ``"mixed"`` or ``"nodes"``.
+        node_fraction: share of points at the nodes for ``"mixed"`` (0..1).
+        seed: seed of the Latin hypercubes.
+    """
+    if xi_sampling not in XI_SAMPLING:
+        raise ValueError(f"pinn.xi_sampling: {xi_sampling!r} is not one of {XI_SAMPLING}")
+    if not 0.0 <= node_fraction <= 1.0:
+        raise ValueError(f"pinn.node_fraction must be in [0, 1], got {node_fraction}")
+    nodes = np.asarray(nodes, dtype=np.float64).reshape(-1)
+    rng = np.random.default_rng(seed)
+    lengths = np.asarray(case.lengths, dtype=np.float64)
+    n_space = len(lengths)
+    family = case.parameter.family
+    n_s = len(nodes)
+
+    u, xi = _sample(n_s * n_interior, n_space + 1, nodes, xi_sampling, node_fraction, family, rng)
+    interior = np.column_stack([u[:, :n_space] * lengths, u[:, n_space] * case.T, xi])
+
+    u, xi = _sample(n_s * n_ic, n_space, nodes, xi_sampling, node_fraction, family, rng)
+    coords = u * lengths
+    ic = np.column_stack([coords, np.zeros(len(u)), xi])
+    w0 = case.initial_condition(*coords.T, nu=case.parameter.from_standard(xi))
+    ic_targets = np.column_stack([np.broadcast_to(w0[c], xi.shape) for c in case.ic_components])
+
+    u, xi = _sample(n_s * n_bc, n_space + 1, nodes, xi_sampling, node_fraction, family, rng)
+    low = np.column_stack([u[:, :n_space] * lengths, u[:, n_space] * case.T, xi])
+    face = np.arange(len(u)) % n_space  # which coordinate sits on its boundary
+    low[np.arange(len(u)), face] = 0.0
+    high = low.copy()
+    high[np.arange(len(u)), face] = lengths[face]
+    return CollocationPools(interior, ic, ic_targets.astype(np.float64), low, high, face)

@@ -1,0 +1,108 @@
+"""The ``<case>.pinn`` config section as a typed object.
+
+Schema: workflow/schemas/sections/pinn.schema.yaml.
+
+Defaults here are generic; the per-case values (the paper's architecture and
+collocation counts) live in ``config/config.yaml``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+__all__ = ["PinnConfig", "PinnConfigError", "pinn_config_from_params"]
+
+
+class PinnConfigError(ValueError):
+    """An invalid ``pinn`` setting (the message names the key and the fix)."""
+
+
+@dataclass(frozen=True)
+class PinnConfig:
+    """Network, collocation and optimiser settings of one case (see config/README.md)."""
+
+    # network
+    hidden: tuple[int, ...] = (60, 60, 40)
+    activation: str = "tanh"
+    fourier_modes: int = 8
+    bc: str = "fourier"
+    derivatives: str = "taylor"
+    dtype: str = "float32"
+    compile: bool = False
+    # collocation (per quadrature node, as in the paper)
+    n_interior: int = 8000
+    n_ic: int = 120
+    n_bc: int = 120
+    xi_sampling: str = "mixed"
+    node_fraction: float = 0.5
+    batch_interior: int = 2048
+    batch_ic: int = 512
+    batch_bc: int = 256
+    # loss (eq. loss_terms)
+    lambda_pde: float = 1.0
+    lambda_ic: float = 1.0
+    lambda_bc: float = 1.0
+    # optimiser
+    optimizer: str = "adamw"
+    lr: float = 1e-3
+    lr_min: float = 1e-5
+    weight_decay: float = 0.0
+    schedule: str = "cosine"
+    steps: int = 3000
+    lbfgs_steps: int = 0
+    lbfgs_batch: int = 8192
+    # bookkeeping
+    log_every: int = 50
+    val_every: int = 250
+    val_nx: int = 64
+    val_nt: int = 21
+    patience: int = 0
+    checkpoint_every: int = 500
+    time_limit_seconds: float = 0.0
+
+    def __post_init__(self) -> None:
+        choices = {
+            "activation": ("tanh", "silu", "sin"), "bc": ("fourier", "penalty"),
+            "derivatives": ("taylor", "autograd"), "dtype": ("float32", "float64"),
+            "xi_sampling": ("mixed", "nodes"), "optimizer": ("adam", "adamw"),
+            "schedule": ("cosine", "constant"),
+        }
+        for key, allowed in choices.items():
+            if getattr(self, key) not in allowed:
+                raise PinnConfigError(
+                    f"pinn.{key}: {getattr(self, key)!r} is not one of {allowed}"
+                )
+        positive = ("n_interior", "n_ic", "batch_interior", "batch_ic", "steps", "log_every",
+                    "val_every", "checkpoint_every", "val_nx", "val_nt")
+        for key in positive:
+            if int(getattr(self, key)) < 1:
+                raise PinnConfigError(f"pinn.{key} must be >= 1, got {getattr(self, key)}")
+        for key in ("lr", "lr_min", "weight_decay", "lambda_pde", "lambda_ic", "lambda_bc",
+                    "time_limit_seconds", "n_bc", "lbfgs_steps", "patience", "batch_bc"):
+            if getattr(self, key) < 0:
+                raise PinnConfigError(f"pinn.{key} must be >= 0, got {getattr(self, key)}")
+        if self.lr <= 0:
+            raise PinnConfigError(f"pinn.lr must be > 0, got {self.lr}")
+        if not 0.0 <= self.node_fraction <= 1.0:
+            raise PinnConfigError(f"pinn.node_fraction must be in [0, 1], got {self.node_fraction}")
+        if self.bc == "penalty" and (self.n_bc < 1 or self.batch_bc < 1):
+            raise PinnConfigError("pinn.bc: penalty needs pinn.n_bc >= 1 and pinn.batch_bc >= 1")
+
+    def to_dict(self) -> dict[str, Any]:
+        out = asdict(self)
+        out["hidden"] = list(self.hidden)
+        return out
+
+
+def pinn_config_from_params(params: Mapping[str, Any] | None) -> PinnConfig:
+    """A :class:`PinnConfig` from the ``pinn`` config section; unknown keys are refused."""
+    params = dict(params or {})
+    known = {f.name for f in fields(PinnConfig)}
+    unknown = sorted(set(params) - known)
+    if unknown:
+        raise PinnConfigError(f"pinn: unknown key(s) {unknown}; accepted: {sorted(known)}")
+    if "hidden" in params:
+        params["hidden"] = tuple(int(w) for w in params["hidden"])
+    return PinnConfig(**params)

@@ -1,0 +1,417 @@
+"""Training of the parametric PINN: the loss eq. loss_terms, optimiser, checkpoints, guard, log.
+
+Loss (eq. loss_terms, fixed weights from the config):
+
+    J(θ) = (1/N_s) Σ_j [λ_PDE L_PDE^(j) + λ_IC L_IC^(j) + λ_BC L_BC^(j)],
+
+with L_PDE the mean squared residual (eq. pinn_6; summed over the equations
+of a system), L_IC the mean squared initial-condition misfit (eq. pinn_7;
+summed over ``case.ic_components``) and L_BC (eq. pinn_8) the periodic
+penalty w(0) = w(L) on the value and the normal derivatives up to one below
+the highest spatial order of the residual (``bc: penalty`` only; with the
+Fourier embedding periodicity is exact and L_BC ≡ 0). The realisation average
+is the mean over mini-batches drawn uniformly from pools that hold equal point
+counts per node (:mod:`pinnpce.pinn.collocation`); points with ξ between the
+nodes (``xi_sampling: mixed``) extend it to the whole support.
+
+Optimiser: Adam or AdamW with cosine annealing to ``lr_min`` over ``steps``
+mini-batch steps (the paper: AdamW + cosine, 6000 epochs for Burgers),
+optionally followed by an L-BFGS polish on a fixed batch. Checkpoints
+(model, optimiser, scheduler, batch RNG, log, step) every ``checkpoint_every``
+steps make a killed run resume to the same result as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from pinnpce.io import atomic_output, write_artifact
+from pinnpce.pdes.base import PDECase
+from pinnpce.pinn.collocation import CollocationPools, build_pools
+from pinnpce.pinn.config import PinnConfig
+from pinnpce.pinn.derivatives import compute_derivatives
+from pinnpce.pinn.network import NetworkConfig, ParametricMLP
+
+__all__ = [
+    "TrainingDivergedError", "ValidationSet", "TrainResult", "make_network", "resolve_device",
+    "loss_terms", "train", "write_train_log", "checkpoint_path_for",
+]
+
+LOSS_TERMS = ("loss_pde", "loss_ic", "loss_bc")
+
+
+class TrainingDivergedError(FloatingPointError):
+    """A loss term became NaN or Inf (the message names the term, the step and the fix)."""
+
+
+@dataclass(frozen=True)
+class ValidationSet:
+    """Reference values at independent points, for the validation error.
+
+    Attributes:
+        inputs: ``(N, n_space + 2)`` points ``[x, (y), t, ξ]``.
+        targets: ``(N, len(component_index))`` reference values.
+        component_index: which network outputs are compared (NS: u, v; the
+            pressure is only defined up to a constant).
+        node_id: ``(N,)`` int, the quadrature node each point belongs to.
+    """
+
+    inputs: np.ndarray
+    targets: np.ndarray
+    component_index: tuple[int, ...]
+    node_id: np.ndarray
+
+    def relative_l2(self, model: ParametricMLP, chunk: int = 65536) -> float:
+        """max_j ‖w − ŵ‖ / ‖w‖ over the points of node j (discrete L²(D), relative E_p)."""
+        param = next(model.parameters())
+        with torch.no_grad():
+            preds = [
+                model(torch.as_tensor(self.inputs[i : i + chunk], dtype=param.dtype,
+                                      device=param.device)).double().cpu().numpy()
+                for i in range(0, len(self.inputs), chunk)
+            ]
+        pred = np.concatenate(preds)[:, list(self.component_index)]
+        err2 = np.bincount(self.node_id, weights=((pred - self.targets) ** 2).sum(axis=1))
+        ref2 = np.bincount(self.node_id, weights=(self.targets**2).sum(axis=1))
+        return float(np.max(np.sqrt(err2 / np.maximum(ref2, 1e-300))))
+
+
+@dataclass
+class TrainResult:
+    """What :func:`train` returns.
+
+    Attributes:
+        model: the trained network (on the training device and dtype).
+        log: arrays of the ``train_log`` artifact (INTERFACES.md).
+        train_seconds: wall time of all runs together (resumed runs add up).
+        final_losses: the last logged loss terms.
+        val_rel_l2: the last validation error (NaN without a validation set).
+        stop_reason: ``"steps"``, ``"early_stopping"`` or ``"time_limit"``.
+    """
+
+    model: ParametricMLP
+    log: dict[str, np.ndarray]
+    train_seconds: float
+    final_losses: dict[str, float]
+    val_rel_l2: float
+    stop_reason: str
+    resumed_from_step: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def resolve_device(device: str) -> torch.device:
+    """``auto`` → CUDA when present, else CPU; ``cpu``/``cuda`` as given."""
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if device not in ("cpu", "cuda"):
+        raise ValueError(f"device: {device!r} is not one of ('auto', 'cpu', 'cuda')")
+    if device == "cuda" and not torch.cuda.is_available():
+        raise ValueError("device: cuda requested but torch sees no CUDA device; use auto or cpu")
+    return torch.device(device)
+
+
+def make_network(case: PDECase, cfg: PinnConfig) -> ParametricMLP:
+    """The network for ``case`` with the architecture of ``cfg`` (float32, CPU)."""
+    xi_scale = 3.0 if case.parameter.family == "hermite" else 1.0
+    net_cfg = NetworkConfig(
+        lengths=tuple(float(v) for v in case.lengths), T=float(case.T),
+        n_outputs=len(case.components), hidden=tuple(cfg.hidden), activation=cfg.activation,
+        fourier_modes=cfg.fourier_modes, bc=cfg.bc, xi_scale=xi_scale,
+    )
+    return ParametricMLP(net_cfg)
+
+
+def _bc_derivatives(case: PDECase) -> dict[int, list[str]]:
+    """Per face coordinate s: names matched across the faces (value, ∂_s^k for k < max order)."""
+    space = case.space_names
+    out: dict[int, list[str]] = {}
+    for s, sname in enumerate(space):
+        names: list[str] = []
+        for comp in case.components:
+            orders = [
+                len(n.partition("_")[2]) for n in case.derivatives_needed
+                if n.startswith(comp + "_") and set(n.partition("_")[2]) <= set(space)
+            ]
+            top = max(orders, default=1)
+            names += [comp] + [f"{comp}_{sname * k}" for k in range(1, top)]
+        out[s] = names
+    return out
+
+
+def loss_terms(
+    model: ParametricMLP,
+    case: PDECase,
+    cfg: PinnConfig,
+    interior: torch.Tensor,
+    ic: torch.Tensor,
+    ic_targets: torch.Tensor,
+    bc_low: torch.Tensor | None = None,
+    bc_high: torch.Tensor | None = None,
+    bc_face: torch.Tensor | None = None,
+) -> dict[str, torch.Tensor]:
+    """The three terms of eq. loss_terms on one mini-batch (unweighted).
+
+    interior ``(B_q, d)``, ic ``(B_ic, d)``, ic_targets ``(B_ic, n_ic_comp)``,
+    bc_low/bc_high ``(B_bc, d)`` paired face points, bc_face ``(B_bc,)``.
+    """
+    d = compute_derivatives(cfg.derivatives, model, interior, case.derivatives_needed,
+                            case.components, case.space_names)
+    nu = case.parameter.from_standard(interior[:, -1])
+    residuals = case.residual(d, nu)
+    loss_pde = sum(r.square().mean() for r in residuals)
+    ic_index = [case.components.index(c) for c in case.ic_components]
+    loss_ic = (model(ic)[:, ic_index] - ic_targets).square().sum(dim=1).mean()
+    loss_bc = interior.new_zeros(())
+    if cfg.bc == "penalty" and bc_low is not None and bc_high is not None and len(bc_low):
+        total = interior.new_zeros(())
+        for s, names in _bc_derivatives(case).items():
+            mask = bc_face == s
+            if not bool(mask.any()):
+                continue
+            lo = compute_derivatives(cfg.derivatives, model, bc_low[mask], names,
+                                     case.components, case.space_names)
+            hi = compute_derivatives(cfg.derivatives, model, bc_high[mask], names,
+                                     case.components, case.space_names)
+            total = total + sum((lo[n] - hi[n]).square().sum() for n in names)
+        loss_bc = total / len(bc_low)
+    return {"loss_pde": loss_pde, "loss_ic": loss_ic, "loss_bc": loss_bc}
+
+
+def _check_finite(terms: Mapping[str, torch.Tensor], step: int, lr: float) -> None:
+    for name, value in terms.items():
+        v = float(value.detach())
+        if not np.isfinite(v):
+            raise TrainingDivergedError(
+                f"training diverged at step {step}: {name} is {v}; lower pinn.lr (now {lr:.3g}), "
+                "raise the weight of the term that blew up less, or train with pinn.dtype: float64"
+            )
+
+
+def checkpoint_path_for(model_path: str | Path) -> Path:
+    """``…/model.pt`` → ``…/checkpoint.pt`` (beside the model; not a Snakemake output)."""
+    return Path(model_path).with_name("checkpoint.pt")
+
+
+def _fingerprint(case: PDECase, cfg: PinnConfig, nodes: np.ndarray, seed: int) -> str:
+    keep = {k: v for k, v in cfg.to_dict().items()
+            if k not in ("checkpoint_every", "time_limit_seconds", "log_every")}
+    return json.dumps({"case": repr(case), "pinn": keep, "nodes": nodes.tolist(), "seed": seed},
+                      sort_keys=True)
+
+
+def _to_tensors(pools: CollocationPools, device: torch.device, dtype: torch.dtype
+                ) -> dict[str, torch.Tensor]:
+    out = {name: torch.as_tensor(getattr(pools, name), dtype=dtype, device=device)
+           for name in ("interior", "ic", "ic_targets", "bc_low", "bc_high")}
+    out["bc_face"] = torch.as_tensor(pools.bc_face, device=device)
+    return out
+
+
+def _batch(pool: dict[str, torch.Tensor], cfg: PinnConfig, gen: torch.Generator
+           ) -> dict[str, torch.Tensor]:
+    """One mini-batch drawn uniformly (with replacement) from each pool."""
+    def pick(n_pool: int, n: int) -> torch.Tensor:
+        return torch.randint(n_pool, (min(n, n_pool),), generator=gen)
+
+    i_q = pick(len(pool["interior"]), cfg.batch_interior).to(pool["interior"].device)
+    i_ic = pick(len(pool["ic"]), cfg.batch_ic).to(pool["interior"].device)
+    batch = {"interior": pool["interior"][i_q], "ic": pool["ic"][i_ic],
+             "ic_targets": pool["ic_targets"][i_ic]}
+    if cfg.bc == "penalty":
+        i_bc = pick(len(pool["bc_low"]), cfg.batch_bc).to(pool["interior"].device)
+        batch |= {"bc_low": pool["bc_low"][i_bc], "bc_high": pool["bc_high"][i_bc],
+                  "bc_face": pool["bc_face"][i_bc]}
+    return batch
+
+
+def _weighted(terms: Mapping[str, torch.Tensor], cfg: PinnConfig) -> torch.Tensor:
+    return (cfg.lambda_pde * terms["loss_pde"] + cfg.lambda_ic * terms["loss_ic"]
+            + cfg.lambda_bc * terms["loss_bc"])
+
+
+def train(
+    case: PDECase,
+    cfg: PinnConfig,
+    nodes: np.ndarray,
+    seed: int = 0,
+    device: str = "auto",
+    *,
+    checkpoint_path: str | Path | None = None,
+    resume: bool = True,
+    validation: ValidationSet | None = None,
+    callbacks: Sequence[Callable[[int, dict[str, float]], None]] = (),
+    progress: bool = True,
+) -> TrainResult:
+    """Train the parametric PINN of ``case`` (module docstring).
+
+    Args:
+        case: PDE case; cfg: the ``pinn`` section; nodes: ``(N_s,)`` Gauss nodes ξ^(j).
+        seed: seeds the initial weights, the Latin hypercubes and the mini-batches.
+        device: ``auto`` | ``cpu`` | ``cuda``.
+        checkpoint_path: where checkpoints go (``None``: no checkpoints).
+        resume: continue from ``checkpoint_path`` when it exists and was
+            written by the same settings (else it is ignored and overwritten).
+        validation: reference values for the validation error and early stopping.
+        callbacks: called after every step as ``f(step, logged_values)``.
+        progress: tqdm progress bar on stderr.
+
+    Raises:
+        TrainingDivergedError: a loss term is NaN/Inf (names the term and step).
+    """
+    from tqdm.auto import tqdm
+
+    nodes = np.asarray(nodes, dtype=np.float64).reshape(-1)
+    dev = resolve_device(device)
+    dtype = torch.float64 if cfg.dtype == "float64" else torch.float32
+    torch.manual_seed(seed)
+    model = make_network(case, cfg).to(device=dev, dtype=dtype)
+    pools = build_pools(case, nodes, cfg.n_interior, cfg.n_ic, cfg.n_bc, cfg.xi_sampling,
+                        cfg.node_fraction, seed)
+    pool = _to_tensors(pools, dev, dtype)
+    opt_cls = torch.optim.AdamW if cfg.optimizer == "adamw" else torch.optim.Adam
+    optimizer = opt_cls(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    if cfg.schedule == "cosine":
+        scheduler: Any = torch.optim.lr_scheduler.CosineAnnealingLR(
+            optimizer, T_max=cfg.steps, eta_min=cfg.lr_min)
+    else:
+        scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda _: 1.0)
+    gen = torch.Generator().manual_seed(seed + 1)
+    log: dict[str, list[float]] = {k: [] for k in (
+        "step", "loss", *LOSS_TERMS, "lr", "wall_seconds", "val_step", "val_rel_l2",
+        "val_wall_seconds")}
+    step, elapsed_before, best_val, bad_evals = 0, 0.0, np.inf, 0
+    fingerprint = _fingerprint(case, cfg, nodes, seed)
+    ckpt = Path(checkpoint_path) if checkpoint_path is not None else None
+    if ckpt is not None and resume and ckpt.exists():
+        state = torch.load(ckpt, map_location=dev, weights_only=False)
+        if state.get("fingerprint") == fingerprint:
+            model.load_state_dict(state["model"])
+            optimizer.load_state_dict(state["optimizer"])
+            scheduler.load_state_dict(state["scheduler"])
+            gen.set_state(state["generator"])
+            log = state["log"]
+            step, elapsed_before = state["step"], state["elapsed"]
+            best_val, bad_evals = state["best_val"], state["bad_evals"]
+        else:
+            print(f"pinnpce: ignoring {ckpt}: written by other settings", file=sys.stderr)
+    resumed_from = step
+
+    def save_checkpoint() -> None:
+        if ckpt is None:
+            return
+        with atomic_output(ckpt) as tmp:
+            torch.save({"fingerprint": fingerprint, "model": model.state_dict(),
+                        "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
+                        "generator": gen.get_state(), "log": log, "step": step,
+                        "elapsed": elapsed_before + time.perf_counter() - start,
+                        "best_val": best_val, "bad_evals": bad_evals}, tmp)
+
+    def validate() -> float:
+        val = validation.relative_l2(model) if validation is not None else float("nan")
+        log["val_step"].append(step)
+        log["val_rel_l2"].append(val)
+        log["val_wall_seconds"].append(elapsed_before + time.perf_counter() - start)
+        return val
+
+    start = time.perf_counter()
+    stop_reason = "steps"
+    last: dict[str, float] = {}
+    bar = tqdm(total=cfg.steps, initial=step, file=sys.stderr, disable=not progress,
+               desc=f"train {case.name}", mininterval=2.0, leave=False)
+    while step < cfg.steps:
+        batch = _batch(pool, cfg, gen)
+        optimizer.zero_grad(set_to_none=True)
+        terms = loss_terms(model, case, cfg, **batch)
+        lr = optimizer.param_groups[0]["lr"]
+        _check_finite(terms, step + 1, lr)
+        total = _weighted(terms, cfg)
+        total.backward()
+        optimizer.step()
+        scheduler.step()
+        step += 1
+        bar.update(1)
+        if step % cfg.log_every == 0 or step == cfg.steps:
+            last = {k: float(v.detach()) for k, v in terms.items()}
+            last["loss"] = float(total.detach())
+            for k, v in last.items():
+                log[k].append(v)
+            log["step"].append(step)
+            log["lr"].append(lr)
+            log["wall_seconds"].append(elapsed_before + time.perf_counter() - start)
+            bar.set_postfix(loss=f"{last['loss']:.3e}", refresh=False)
+        if validation is not None and step % cfg.val_every == 0:
+            val = validate()
+            if cfg.patience:
+                if val < best_val * (1.0 - 1e-3):
+                    best_val, bad_evals = val, 0
+                else:
+                    bad_evals += 1
+                if bad_evals >= cfg.patience:
+                    stop_reason = "early_stopping"
+        for callback in callbacks:
+            callback(step, last)
+        if step % cfg.checkpoint_every == 0:
+            save_checkpoint()
+        if stop_reason != "steps":
+            break
+        if cfg.time_limit_seconds and (elapsed_before + time.perf_counter() - start
+                                       > cfg.time_limit_seconds):
+            stop_reason = "time_limit"
+            break
+    bar.close()
+    if cfg.lbfgs_steps:
+        last = _lbfgs_polish(model, case, cfg, pool, seed)
+        log["step"].append(step + cfg.lbfgs_steps)
+        for k, v in last.items():
+            log[k].append(v)
+        log["lr"].append(float("nan"))
+        log["wall_seconds"].append(elapsed_before + time.perf_counter() - start)
+        step += cfg.lbfgs_steps
+    val = validate() if validation is not None else float("nan")
+    seconds = elapsed_before + time.perf_counter() - start
+    arrays = {k: np.asarray(v, dtype=np.float64) for k, v in log.items()}
+    final = {k: last.get(k, float("nan")) for k in ("loss", *LOSS_TERMS)}
+    return TrainResult(model=model, log=arrays, train_seconds=seconds, final_losses=final,
+                       val_rel_l2=val, stop_reason=stop_reason, resumed_from_step=resumed_from)
+
+
+def _lbfgs_polish(model: ParametricMLP, case: PDECase, cfg: PinnConfig,
+                  pool: dict[str, torch.Tensor], seed: int) -> dict[str, float]:
+    """L-BFGS (strong Wolfe) on one fixed batch of ``lbfgs_batch`` interior points."""
+    gen = torch.Generator().manual_seed(seed + 2)
+    fixed_cfg = PinnConfig(**(cfg.to_dict() | {"hidden": tuple(cfg.hidden),
+                                               "batch_interior": cfg.lbfgs_batch}))
+    batch = _batch(pool, fixed_cfg, gen)
+    optimizer = torch.optim.LBFGS(model.parameters(), lr=1.0, max_iter=cfg.lbfgs_steps,
+                                  history_size=50, line_search_fn="strong_wolfe")
+    values: dict[str, float] = {}
+
+    def closure() -> torch.Tensor:
+        optimizer.zero_grad(set_to_none=True)
+        terms = loss_terms(model, case, cfg, **batch)
+        _check_finite(terms, -1, 1.0)
+        total = _weighted(terms, cfg)
+        total.backward()
+        values.update({k: float(v.detach()) for k, v in terms.items()})
+        values["loss"] = float(total.detach())
+        return total
+
+    optimizer.step(closure)
+    return values
+
+
+def write_train_log(path: str | Path, result: TrainResult, provenance: Mapping[str, Any]
+                    ) -> Path:
+    """Write the ``train_log`` artifact (INTERFACES.md layout) from a :class:`TrainResult`."""
+    attrs = {"train_seconds": result.train_seconds, "stop_reason": result.stop_reason,
+             "val_rel_l2": result.val_rel_l2, "resumed_from_step": result.resumed_from_step}
+    return write_artifact(path, "train_log", result.log, attrs=attrs, provenance=dict(provenance))

@@ -1,0 +1,110 @@
+"""Stage ``train``: fit the parametric PINN of one case and write the model, its log and metrics.
+
+params: ``{pde, pinn, quadrature, seed, device}``; outputs: ``model``
+(``results/<case>/pinn/model.pt``), ``log_h5`` (``train_log.h5``), ``metrics``.
+The checkpoint lives beside the model (``checkpoint.pt``, not a Snakemake
+output) so a killed job resumes where it stopped; it is removed once the model
+is written.
+
+Validation error (``<case>.pinn.train_val_rel_l2``, also logged against wall
+time): max over the N_s Gauss nodes of the relative discrete L² error over
+D = Ω × [0, T] on a uniform ``val_nx``^d × ``val_nt`` grid, against the closed
+form where the case has one (Burgers: Cole–Hopf; Navier–Stokes: Taylor–Green,
+velocity only since the pressure is defined up to a constant) and
+``pinnpce.solvers.reference_solution`` otherwise (KdV).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from pinnpce import pce
+from pinnpce.io import write_json
+from pinnpce.pdes import get_case, output_grid
+from pinnpce.pdes.base import PDECase
+from pinnpce.pinn.config import pinn_config_from_params
+from pinnpce.pinn.surrogate import save_model
+from pinnpce.pinn.training import ValidationSet, checkpoint_path_for, train, write_train_log
+
+__all__ = ["run", "reference_on_grid", "validation_set"]
+
+
+def reference_on_grid(case: PDECase, nu: np.ndarray, grid: Mapping[str, np.ndarray]
+                      ) -> np.ndarray | None:
+    """Uncontrolled reference ``(B, n_comp, nt, *space)`` at physical ``nu (B,)``, or ``None``.
+
+    Closed forms where the case has them (``exact_solution``), otherwise
+    ``pinnpce.solvers.reference_solution`` (``None`` if that solver is unavailable).
+    """
+    t = grid["t"]
+    space = [grid[s] for s in case.space_names]
+    exact = getattr(case, "exact_solution", None)
+    if exact is not None:
+        mesh = np.meshgrid(nu, t, *space, indexing="ij")
+        nu_m, t_m, coords = mesh[0], mesh[1], mesh[2:]
+        fields = exact(*coords, t_m, nu_m)
+        fields = fields if isinstance(fields, tuple) else (fields,)
+        return np.stack(fields, axis=1)
+    try:
+        from pinnpce.solvers import reference_solution
+    except ImportError:
+        return None
+    return np.asarray(reference_solution(case, np.asarray(nu), dict(grid)), dtype=np.float64)
+
+
+def validation_set(case: PDECase, nodes: np.ndarray, nx: int, nt: int) -> ValidationSet | None:
+    """Reference values at the Gauss ``nodes (N_s,)`` on a ``nx``^d × ``nt`` grid (module doc)."""
+    grid = output_grid(case, {"nt": nt, **{f"n{s}": nx for s in case.space_names}})
+    ref = reference_on_grid(case, case.parameter.from_standard(nodes), grid)
+    if ref is None:
+        print(f"pinnpce train {case.name}: no reference solver available; training without "
+              "validation error", file=sys.stderr)
+        return None
+    compared = tuple(i for i, c in enumerate(case.components) if c != "p")
+    space = [grid[s] for s in case.space_names]
+    mesh = np.meshgrid(nodes, grid["t"], *space, indexing="ij")
+    inputs = np.stack([m.reshape(-1) for m in (*mesh[2:], mesh[1], mesh[0])], axis=1)
+    targets = np.moveaxis(ref[:, list(compared)], 1, -1).reshape(-1, len(compared))
+    node_id = np.repeat(np.arange(len(nodes)), inputs.shape[0] // len(nodes))
+    return ValidationSet(inputs, targets, compared, node_id)
+
+
+def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
+        threads: int = 1, log: Path | None = None) -> dict[str, float]:
+    """Train, write ``outputs["model"]``, ``outputs["log_h5"]`` and ``outputs["metrics"]``."""
+    torch.set_num_threads(max(1, int(threads)))
+    for key in ("model", "log_h5", "metrics"):
+        if key not in outputs:
+            raise ValueError(f"train stage: outputs lack {key!r} (need model, log_h5, metrics)")
+    pde = dict(params.get("pde") or {})
+    cfg = pinn_config_from_params(params.get("pinn"))
+    quadrature = dict(params.get("quadrature") or {})
+    seed = int(params.get("seed", 0))
+    device = str(params.get("device", "auto"))
+    pde_case = get_case(case, **pde)
+    family = quadrature.get("family", pde_case.parameter.family)
+    if family != pde_case.parameter.family:
+        raise ValueError(f"{case}.quadrature.family {family!r} differs from the case's "
+                         f"parameter family {pde_case.parameter.family!r}")
+    rule = pce.gauss_rule([family], n=int(quadrature.get("n_nodes", 5)))
+    nodes = rule.nodes[:, 0]
+    validation = validation_set(pde_case, nodes, cfg.val_nx, cfg.val_nt)
+    checkpoint = checkpoint_path_for(outputs["model"])
+    result = train(pde_case, cfg, nodes, seed=seed, device=device, checkpoint_path=checkpoint,
+                   resume=True, validation=validation, progress=sys.stderr.isatty())
+    save_model(outputs["model"], result.model, case, pde, cfg.to_dict(),
+               extra={"quadrature": quadrature, "seed": seed,
+                      "train_seconds": result.train_seconds})
+    write_train_log(outputs["log_h5"], result, provenance={"config": params, "seed": seed})
+    checkpoint.unlink(missing_ok=True)
+    metrics = {f"{case}.pinn.train_seconds": result.train_seconds,
+               f"{case}.pinn.train_val_rel_l2": result.val_rel_l2}
+    metrics |= {f"{case}.pinn.final_{k}": v for k, v in result.final_losses.items()}
+    write_json(outputs["metrics"], metrics)
+    return metrics
