@@ -1,0 +1,136 @@
+"""PCE moments against Monte Carlo moments of the same model (the paper's NS check, every case).
+
+Two comparisons separate the error sources:
+
+* PINN-PCE mean/std (eq. pinn_pce_surrogate moments, ``fields.h5``) against
+  Monte Carlo of the *same PINN*: the projection (truncation + quadrature)
+  error of the surrogate actually used, plus Monte Carlo noise;
+* reference-PCE mean/std (Gauss projection of the solver, ``reference.h5``)
+  against Monte Carlo of the *reference solver*.
+
+Metric (the paper's "relative discrepancy of the temporal mean / std over the
+full horizon"), for mean m and std s on the Monte Carlo grid G (a strided
+subset of the output grid, all components passed in):
+
+    mean_rel = ‖m_PCE − m_MC‖₂ / ‖m_MC‖₂,   std_rel = ‖s_PCE − s_MC‖₂ / ‖s_MC‖₂,
+
+‖·‖₂ the Euclidean norm over every point of G (components × times × space).
+For the Taylor–Green amplitude (u = A(t)φ) this equals the discrepancy of the
+amplitude series ‖m_PCE(t) − m_MC(t)‖₂ / ‖m_MC(t)‖₂ over the t grid, because
+the spatial factor cancels. Each Monte Carlo run uses ``n_samples`` seeded
+draws; repeating it over seeds 0..S−1 (offset by the stage seed) gives the
+spread, i.e. the Monte Carlo noise, beside the CLT prediction
+``mean_noise = ‖σ_MC/√N‖₂ / ‖m_MC‖₂`` (the expected size of mean_rel when the
+PCE is exact).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from pinnpce.analysis.spacetime_norms import AnalysisError
+
+__all__ = [
+    "MonteCarloRuns",
+    "MonteCarloComparison",
+    "compare_moments",
+    "relative_discrepancy",
+    "run_monte_carlo",
+]
+
+FieldFunction = Callable[[np.ndarray], np.ndarray]
+
+
+def relative_discrepancy(estimate: np.ndarray, reference: np.ndarray) -> float:
+    """‖estimate − reference‖₂ / ‖reference‖₂ over all entries (same shapes)."""
+    est = np.asarray(estimate, dtype=np.float64)
+    ref = np.asarray(reference, dtype=np.float64)
+    if est.shape != ref.shape:
+        raise AnalysisError(f"estimate, reference: shapes differ, {est.shape} vs {ref.shape}")
+    denom = float(np.linalg.norm(ref.ravel()))
+    if denom == 0.0:
+        raise AnalysisError("reference: all zero, the relative discrepancy is undefined")
+    return float(np.linalg.norm((est - ref).ravel()) / denom)
+
+
+@dataclass(frozen=True)
+class MonteCarloRuns:
+    """Monte Carlo moments from independent seeded runs.
+
+    Attributes:
+        means, stds: ``(S, *field)`` one row per seed.
+        seeds: ``(S,)``.
+        n_samples: samples per run.
+        seconds: wall time of all runs.
+    """
+
+    means: np.ndarray
+    stds: np.ndarray
+    seeds: np.ndarray
+    n_samples: int
+    seconds: float
+
+
+def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int], chunk: int,
+                    family: str = "legendre") -> MonteCarloRuns:
+    """Seeded Monte Carlo mean and std of ``field_fn`` (ξ ``(b, M)`` -> ``(b, *field)``).
+
+    Streams ``chunk`` samples at a time through
+    :func:`pinnpce.solvers.monte_carlo_moments` (Welford), once per seed.
+    """
+    import time
+
+    from pinnpce.solvers import monte_carlo_moments
+
+    if n_samples < 2:
+        raise AnalysisError(f"validate.mc_samples: need >= 2 samples, got {n_samples}")
+    if len(seeds) < 1:
+        raise AnalysisError("validate.mc_seeds: need >= 1 seed")
+    start = time.perf_counter()
+    means, stds = [], []
+    for seed in seeds:  # a handful of independent runs; each run is chunk-vectorised
+        moments = monte_carlo_moments(field_fn, n_samples=int(n_samples), seed=int(seed),
+                                      chunk=int(chunk), family=family)
+        means.append(np.asarray(moments.mean, dtype=np.float64))
+        stds.append(np.asarray(moments.std, dtype=np.float64))
+    return MonteCarloRuns(np.stack(means), np.stack(stds), np.asarray(seeds, dtype=np.int64),
+                          int(n_samples), time.perf_counter() - start)
+
+
+@dataclass(frozen=True)
+class MonteCarloComparison:
+    """PCE moments against each Monte Carlo run (see module docstring for the metric).
+
+    Attributes:
+        mean_rel, std_rel: ``(S,)`` discrepancy per seed.
+        mean_noise: CLT-predicted mean_rel of an exact PCE, ‖σ/√N‖₂/‖m‖₂ (seed 0).
+    """
+
+    mean_rel: np.ndarray
+    std_rel: np.ndarray
+    mean_noise: float
+
+    def summary(self, prefix: str) -> dict[str, float]:
+        """``{prefix.mean_rel: mean over seeds, ..._seed_std, ..._seed_min/max, std_rel ...}``."""
+        out: dict[str, float] = {}
+        for name, values in (("mean_rel", self.mean_rel), ("std_rel", self.std_rel)):
+            out[f"{prefix}{name}"] = float(np.mean(values))
+            spread = float(np.std(values, ddof=1)) if values.size > 1 else 0.0
+            out[f"{prefix}{name}_seed_std"] = spread
+            out[f"{prefix}{name}_seed_min"] = float(np.min(values))
+            out[f"{prefix}{name}_seed_max"] = float(np.max(values))
+        out[f"{prefix}mean_noise"] = self.mean_noise
+        return out
+
+
+def compare_moments(pce_mean: np.ndarray, pce_std: np.ndarray, runs: MonteCarloRuns
+                    ) -> MonteCarloComparison:
+    """Discrepancies of the PCE mean/std ``(*field,)`` against every run of ``runs``."""
+    mean_rel = np.array([relative_discrepancy(pce_mean, m) for m in runs.means])
+    std_rel = np.array([relative_discrepancy(pce_std, s) for s in runs.stds])
+    noise = float(np.linalg.norm(runs.stds[0].ravel()) / np.sqrt(runs.n_samples)
+                  / np.linalg.norm(runs.means[0].ravel()))
+    return MonteCarloComparison(mean_rel, std_rel, noise)
