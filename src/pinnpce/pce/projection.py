@@ -56,14 +56,20 @@ def check_exactness(rule: QuadratureRule, basis: Basis) -> None:
     """Refuse a rule that cannot integrate Ψ_α Ψ_β exactly for all α, β of ``basis``.
 
     With P_i = max α_i and P = max |α|, projection is alias-free when
-    2 P_i <= d_i for every dimension and 2 P <= the rule's total degree. For a
-    Gauss rule of N_s points d_i = 2 N_s - 1, i.e. 2P <= 2N_s - 1.
+    2 P_i <= d_i for every dimension and 2 P <= the rule's total degree (implied
+    by the first for tensor rules). For a Gauss rule of N_s points
+    d_i = 2 N_s - 1, i.e. 2P <= 2N_s - 1.
 
     Raises:
         PCEError: naming the order and the rule size that conflict.
     """
     per_dim = basis.multi_indices.max(axis=0)
     order = basis.order
+    if rule.points_per_dimension is None and 2 * order > rule.total_degree:
+        raise PCEError(
+            f"order P={order} needs a rule exact to total degree 2P={2 * order}; the "
+            f"{rule.description} is exact to total degree {rule.total_degree}; raise its level"
+        )
     for dim, (p_i, d_i) in enumerate(zip(per_dim, rule.degree_per_dimension, strict=True)):
         if 2 * int(p_i) > d_i:
             where = f" in dimension {dim}" if basis.dimension > 1 else ""
@@ -73,15 +79,9 @@ def check_exactness(rule: QuadratureRule, basis: Basis) -> None:
                     f"dimension (2P <= 2N_s-1); got N_s={rule.points_per_dimension[dim]}"
                 )
             raise PCEError(
-                f"order P={int(p_i)}{where} needs a rule exact to degree 2P={2 * int(p_i)} in "
-                f"each dimension; the {rule.description} is exact to degree {d_i}; "
-                f"raise its level"
+                f"order P={int(p_i)}{where} needs a rule exact to degree 2P={2 * int(p_i)}; the "
+                f"{rule.description} is exact to degree {d_i} there; raise its level"
             )
-    if 2 * order > rule.total_degree:
-        raise PCEError(
-            f"order P={order} needs a rule exact to total degree 2P={2 * order}; the "
-            f"{rule.description} is exact to total degree {rule.total_degree}; raise its level"
-        )
 
 
 def project(

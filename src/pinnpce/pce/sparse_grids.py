@@ -116,7 +116,8 @@ def smolyak_rule(
     nodes = np.concatenate(all_nodes)
     weights = np.concatenate(all_weights)
     keys = np.round(nodes, _MERGE_DECIMALS) + 0.0  # + 0.0 turns -0.0 into 0.0
-    unique, inverse = np.unique(keys, axis=0, return_inverse=True)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    unique = nodes[first]  # exact coordinates; the rounded keys only decide identity
     merged = np.bincount(inverse.ravel(), weights=weights, minlength=unique.shape[0])
     keep = np.abs(merged) > 1e-14 * np.abs(weights).sum()
     top = 2 * points(level) - 1

@@ -1,0 +1,251 @@
+"""The ``pinnpce`` command: what every Snakemake rule calls, and the same stages without Snakemake.
+
+Usage::
+
+    pinnpce run <stage> --case C --params JSON --input name=path ... --output name=path ...
+                [--threads N] [--log F] [--debug]          # what the rules call
+    pinnpce <stage> --case C [--config config/config.yaml ...] [--results results]
+                [--figure NAME] [--threads N] [--log F]     # standalone: params and paths
+                                                           # from the config
+    pinnpce validate-config FILE [FILE ...]                # every bad key on one line
+
+A stage error (bad config, missing artifact, PCE input error, training
+divergence, ...) is printed as ONE line ``pinnpce <stage> <case>: <Error>: <message>``
+and the exit status is 1; the traceback goes to the ``--log`` file, and to the
+terminal with ``--debug``. Usage errors exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+import time
+import traceback
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from pinnpce.config import (
+    STAGES,
+    ConfigError,
+    artifact_paths,
+    load_config,
+    stage_params,
+)
+
+__all__ = ["main", "build_parser"]
+
+LOGGER = logging.getLogger("pinnpce")
+
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+class UsageError(ValueError):
+    """A malformed command line value (``--input`` without ``=``, bad ``--params`` JSON)."""
+
+
+def _named_paths(items: Sequence[str] | None, option: str) -> dict[str, Path]:
+    paths: dict[str, Path] = {}
+    for item in items or ():
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise UsageError(f"{option} expects name=path, got {item!r}")
+        if name in paths:
+            raise UsageError(f"{option} {name!r} given twice")
+        paths[name] = Path(path)
+    return paths
+
+
+def _parse_params(text: str) -> dict[str, Any]:
+    try:
+        params = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise UsageError(f"--params is not valid JSON ({err.msg} at column {err.colno})") from None
+    if not isinstance(params, dict):
+        raise UsageError(f"--params must be a JSON object, got {type(params).__name__}")
+    return params
+
+
+def _add_common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--threads", type=int, default=1, help="CPU threads (default 1)")
+    parser.add_argument("--log", type=Path, default=None, help="also log to this file")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (sub-commands ``run``, ``validate-config`` and one per stage)."""
+    parser = argparse.ArgumentParser(
+        prog="pinnpce",
+        description="PINN + polynomial chaos + stochastic MPC: run one pipeline stage.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = commands.add_parser("run", help="run a stage with explicit params and paths "
+                                          "(what the Snakemake rules call)")
+    run.add_argument("stage", choices=STAGES)
+    run.add_argument("--case", default=None, help="case name (per-case stages)")
+    run.add_argument("--params", required=True, help="the stage params as a JSON object")
+    run.add_argument("--input", action="append", metavar="NAME=PATH", default=[])
+    run.add_argument("--output", action="append", metavar="NAME=PATH", default=[])
+    _add_common(run)
+
+    check = commands.add_parser("validate-config", help="validate config file(s), merged "
+                                                        "left to right")
+    check.add_argument("files", nargs="+", type=Path)
+    check.add_argument("--debug", action="store_true")
+
+    for stage in STAGES:
+        standalone = commands.add_parser(
+            stage, help=f"run the {stage} stage with params and paths from the config")
+        standalone.add_argument("--case", default=None, help="case name (per-case stages)")
+        standalone.add_argument("--config", type=Path, nargs="+",
+                                default=[Path("config/config.yaml")],
+                                help="config file(s), merged left to right "
+                                     "(default config/config.yaml)")
+        standalone.add_argument("--results", type=Path, default=Path("results"))
+        if stage == "figures":
+            standalone.add_argument("--figure", action="append", default=None,
+                                    help="figure name (repeatable; default: all)")
+        _add_common(standalone)
+    return parser
+
+
+def _configure_logging(log: Path | None) -> None:
+    LOGGER.setLevel(logging.INFO)
+    LOGGER.handlers.clear()
+    console = logging.StreamHandler(sys.stderr)
+    console.setFormatter(logging.Formatter("%(message)s"))
+    console.setLevel(logging.WARNING)
+    console.addFilter(lambda record: not getattr(record, "file_only", False))
+    LOGGER.addHandler(console)
+    if log is not None:
+        log.parent.mkdir(parents=True, exist_ok=True)
+        handler = logging.FileHandler(log, mode="a")
+        handler.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s %(message)s"))
+        LOGGER.addHandler(handler)
+
+
+def _known_cases() -> list[str]:
+    from pinnpce.pdes import CASES
+
+    return list(CASES)
+
+
+def run_stage(stage: str, case: str | None, params: dict[str, Any], inputs: dict[str, Path],
+              outputs: dict[str, Path], threads: int, log: Path | None) -> dict[str, float]:
+    """Import ``pinnpce.stages.<stage>``, run it, and check that it wrote every output."""
+    if threads < 1:
+        raise UsageError(f"--threads must be >= 1, got {threads}")
+    for variable in _THREAD_VARIABLES:  # before numpy/torch are imported by the stage
+        os.environ[variable] = str(threads)
+    missing_inputs = [f"{name}={path}" for name, path in inputs.items() if not path.exists()]
+    if missing_inputs:
+        raise FileNotFoundError(
+            f"missing input(s) {', '.join(missing_inputs)}: run the rule that makes them "
+            f"(snakemake {' '.join(str(inputs[n.split('=')[0]]) for n in missing_inputs)})")
+    for path in outputs.values():
+        path.parent.mkdir(parents=True, exist_ok=True)
+
+    from pinnpce.stages import load_stage
+
+    module = load_stage(stage)
+    LOGGER.info("start %s case=%s threads=%d params=%s", stage, case, threads,
+                json.dumps(params, sort_keys=True))
+    started = time.perf_counter()
+    metrics = module.run(case, params, inputs, outputs, threads=threads, log=log)
+    elapsed = time.perf_counter() - started
+    not_written = [f"{name}={path}" for name, path in outputs.items() if not path.exists()]
+    if not_written:
+        raise RuntimeError(f"stage {stage!r} finished without writing {', '.join(not_written)}")
+    LOGGER.info("done %s case=%s in %.2f s: %d metrics", stage, case, elapsed,
+                len(metrics or {}))
+    return dict(metrics or {})
+
+
+def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+    """[(params, artifact_paths), ...] of a standalone stage command, from the config."""
+    config = load_config(args.config, known_cases=_known_cases())
+    stage = args.command
+    if stage == "tables":
+        params = stage_params(config, None, "tables")
+        return [(params, artifact_paths(None, "tables", args.results, cases=config["cases"],
+                                        paper_values=config["paper_values"]))]
+    if stage == "figures":
+        from pinnpce.stages import load_stage
+
+        figures = load_stage("figures").FIGURES
+        names = args.figure or list(figures)
+        unknown = [name for name in names if name not in figures]
+        if unknown:
+            raise ConfigError([f"--figure {unknown[0]!r} is not a figure; known: "
+                               f"{', '.join(figures)}"])
+        jobs = []
+        for name in names:
+            needs = [(case, src) for case, src in figures[name] if case in config["cases"]]
+            cases = sorted({case for case, _ in needs})
+            jobs.append((
+                stage_params(config, None, "figures", figure=name, figure_cases=cases),
+                artifact_paths(None, "figures", args.results, figure=name, figure_inputs=needs),
+            ))
+        return jobs
+    if args.case is None:
+        raise UsageError(f"pinnpce {stage} needs --case (one of {', '.join(config['cases'])})")
+    return [(stage_params(config, args.case, stage), artifact_paths(args.case, stage,
+                                                                      args.results))]
+
+
+def _one_line(err: BaseException) -> str:
+    text = " | ".join(line.strip() for line in str(err).splitlines() if line.strip())
+    if isinstance(err, ConfigError | UsageError):
+        return text
+    return f"{type(err).__name__}: {text}" if text else type(err).__name__
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``pinnpce`` console script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    debug = getattr(args, "debug", False)
+
+    if args.command == "validate-config":
+        try:
+            config = load_config(args.files, known_cases=_known_cases())
+        except ConfigError as err:
+            print(str(err), file=sys.stderr)
+            return 1
+        print(f"config OK: {' + '.join(map(str, args.files))} (cases: "
+              f"{', '.join(config['cases'])})")
+        return 0
+
+    _configure_logging(args.log)
+    stage = args.stage if args.command == "run" else args.command
+    label = f"pinnpce {stage}" + (f" {args.case}" if getattr(args, "case", None) else "")
+    try:
+        if args.command == "run":
+            jobs = [(_parse_params(args.params), {
+                "inputs": _named_paths(args.input, "--input"),
+                "outputs": _named_paths(args.output, "--output"),
+            })]
+        else:
+            jobs = _standalone_jobs(args)
+        for params, paths in jobs:
+            run_stage(stage, getattr(args, "case", None), params, paths["inputs"],
+                      paths["outputs"], args.threads, args.log)
+    except KeyboardInterrupt:
+        print(f"{label}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as err:  # every stage error becomes one line (traceback in the log)
+        message = f"{label}: {_one_line(err)}"
+        LOGGER.error("%s\n%s", message, traceback.format_exc(), extra={"file_only": True})
+        if debug:
+            traceback.print_exc()
+        print(message + ("" if debug else " (--debug for the traceback)"), file=sys.stderr)
+        return 2 if isinstance(err, UsageError) else 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,637 @@
+"""The validated configuration: load, check, and cut into the exact params of each stage.
+
+``config/config.yaml`` has global keys (``seed``, ``device``, ``cases``) and one
+section per case (``burgers``, ``kdv``, ``ns`` or a case you add), each with the
+sub-sections ``pde, quadrature, pce, grid, pinn, reference, decay, validate,
+smpc, baseline``. Its JSON Schema is ``workflow/schemas/config.schema.yaml``,
+which ``$ref``-s one file per sub-section in ``workflow/schemas/sections/``.
+
+* :func:`load_config` reads one or more YAML files (later ones deep-merged over
+  earlier ones, as ``snakemake --configfile a.yaml b.yaml`` does), fills the
+  schema defaults and validates.
+* :func:`validate_config` reports EVERY problem in one line, each with its key
+  path and what was expected, e.g.
+  ``config error: burgers.pinn.epochs: expected integer >= 1, got 'many'``;
+  beyond the schema it checks the projection order against the quadrature
+  (2P <= 2N_s - 1), inverted/negative ranges, bounds with lower > upper, a
+  zero horizon, risk levels δ outside (0, 1) and case names without a PDE
+  module (``known_cases``: the CLI and Snakefile pass ``pinnpce.pdes.CASES``).
+* :func:`stage_params` is the one dict a stage receives (docs/INTERFACES.md);
+  :func:`artifact_paths` names every path of every rule, used by both the
+  Snakemake rules and the CLI.
+
+This module is a leaf: it imports nothing else of the package.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import json
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+__all__ = [
+    "ConfigError",
+    "GLOBAL_KEYS",
+    "SECTIONS",
+    "STAGES",
+    "CASE_STAGES",
+    "STAGE_DIRS",
+    "RULE_NAMES",
+    "default_schema_path",
+    "load_config",
+    "load_yaml",
+    "merge_configs",
+    "validate_config",
+    "stage_params",
+    "artifact_paths",
+    "params_json",
+]
+
+
+class ConfigError(ValueError):
+    """An invalid configuration. ``problems`` lists each one (key path: what is wrong)."""
+
+    def __init__(self, problems: Sequence[str], source: str | None = None) -> None:
+        self.problems = list(problems)
+        where = f" in {source}" if source else ""
+        super().__init__(f"config error{where}: " + "; ".join(self.problems))
+
+
+#: Top-level keys that are not case sections.
+GLOBAL_KEYS: tuple[str, ...] = ("seed", "device", "cases", "paper_values")
+
+#: The sub-sections of every case section (each has a schema in workflow/schemas/sections/).
+SECTIONS: tuple[str, ...] = (
+    "pde", "quadrature", "pce", "grid", "pinn", "reference", "decay", "validate", "smpc",
+    "baseline",
+)
+
+#: Per-case stages, in pipeline order, then the whole-config stages.
+CASE_STAGES: tuple[str, ...] = (
+    "train", "reference", "project", "decay", "validate", "smpc", "baseline",
+)
+STAGES: tuple[str, ...] = (*CASE_STAGES, "figures", "tables")
+
+#: results/<case>/<dir>/ of each per-case stage.
+STAGE_DIRS: dict[str, str] = {
+    "train": "pinn", "reference": "reference", "project": "pce", "decay": "decay",
+    "validate": "validation", "smpc": "smpc", "baseline": "baseline",
+}
+
+#: Snakemake rule name of each stage (DESIGN.md's pipeline arrows).
+RULE_NAMES: dict[str, str] = {
+    "train": "train_pinn", "reference": "reference", "project": "project_pce",
+    "decay": "decay_check", "validate": "validate", "smpc": "smpc",
+    "baseline": "mc_smpc_baseline", "figures": "figures", "tables": "tables",
+}
+
+#: Which config pieces each per-case stage reads (docs/INTERFACES.md, "Stage functions").
+#: Case sub-sections by name; ``seed``/``device`` are the global keys.
+_STAGE_KEYS: dict[str, tuple[str, ...]] = {
+    "train": ("pde", "pinn", "quadrature", "seed", "device"),
+    "reference": ("pde", "quadrature", "grid", "reference"),
+    "project": ("pde", "pce", "grid"),
+    "decay": ("pde", "decay", "grid", "reference"),
+    "validate": ("pde", "pce", "grid", "validate", "seed"),
+    "smpc": ("pde", "pce", "smpc", "seed"),
+    "baseline": ("pde", "pce", "smpc", "baseline", "seed"),
+}
+
+#: Range keys whose values must be positive (physical parameters).
+_POSITIVE_RANGES = ("nu_range",)
+#: Pairs of keys that bound one quantity from below and above.
+_BOUND_SUFFIXES = (("_min", "_max"), ("_lower", "_upper"), ("_lo", "_hi"))
+
+
+# --------------------------------------------------------------------------- loading
+
+def default_schema_path() -> Path:
+    """``workflow/schemas/config.schema.yaml`` of the source tree this module lives in."""
+    return Path(__file__).resolve().parents[2] / "workflow" / "schemas" / "config.schema.yaml"
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """One YAML mapping from ``path`` (a clear :class:`ConfigError` if unreadable)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ConfigError([f"cannot read {path}: {err.strerror}"]) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ConfigError([f"{path}:{where}: YAML syntax error: {problem}"]) from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError([f"{path}: expected a mapping at the top level, got {_kind(data)}"])
+    return data
+
+
+def merge_configs(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
+    """Deep merge: mappings merge key by key, anything else in ``override`` replaces ``base``.
+
+    The same rule as ``snakemake --configfile base.yaml override.yaml`` (ablations).
+    """
+    merged = copy.deepcopy(dict(base))
+    for key, value in override.items():
+        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
+            merged[key] = merge_configs(merged[key], value)
+        else:
+            merged[key] = copy.deepcopy(value)
+    return merged
+
+
+def load_config(
+    paths: str | Path | Iterable[str | Path],
+    *,
+    known_cases: Iterable[str] | None = None,
+    schema_path: str | Path | None = None,
+) -> dict[str, Any]:
+    """Read, merge (left to right), fill defaults and validate config file(s).
+
+    Returns the validated config with the schema's defaults filled in.
+    Raises :class:`ConfigError` listing every problem, with the file names.
+    """
+    if isinstance(paths, str | Path):
+        paths = [paths]
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise ConfigError(["no config file given"])
+    merged: dict[str, Any] = {}
+    for path in paths:
+        merged = merge_configs(merged, load_yaml(path))
+    try:
+        return validate_config(merged, known_cases=known_cases, schema_path=schema_path)
+    except ConfigError as err:
+        raise ConfigError(err.problems, source=" + ".join(str(p) for p in paths)) from None
+
+
+# --------------------------------------------------------------------------- schema
+
+def _schema_validator(schema_path: Path) -> Any:
+    """A Draft 2020-12 validator that fills ``default`` values and resolves relative ``$ref``."""
+    from jsonschema import Draft202012Validator, validators
+    from referencing import Registry, Resource
+    from referencing.jsonschema import DRAFT202012
+
+    if not schema_path.is_file():
+        raise ConfigError([f"schema file {schema_path} not found (pass schema_path=)"])
+    schema = load_yaml(schema_path)
+    schema["$id"] = schema_path.resolve().as_uri()
+
+    def retrieve(uri: str) -> Resource:
+        from urllib.parse import urlparse
+        from urllib.request import url2pathname
+
+        file = Path(url2pathname(urlparse(uri).path))
+        if not file.is_file():
+            raise ConfigError([
+                f"schema {schema_path.name} refers to {file.name}, which does not exist "
+                f"in {file.parent} (each section schema is written by the stage that reads it)"
+            ])
+        return Resource.from_contents(load_yaml(file), default_specification=DRAFT202012)
+
+    validate_properties = Draft202012Validator.VALIDATORS["properties"]
+
+    def properties_with_defaults(validator: Any, properties: Any, instance: Any,
+                                 schema: Any) -> Any:
+        if isinstance(instance, dict):
+            for name, subschema in properties.items():
+                if isinstance(subschema, dict) and "default" in subschema:
+                    instance.setdefault(name, copy.deepcopy(subschema["default"]))
+        yield from validate_properties(validator, properties, instance, schema)
+
+    filling = validators.extend(Draft202012Validator, {"properties": properties_with_defaults})
+    return filling(schema, registry=Registry(retrieve=retrieve))
+
+
+def _path_text(path: Iterable[Any]) -> str:
+    text = ""
+    for part in path:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text or "(top level)"
+
+
+def _kind(value: Any) -> str:
+    return {
+        bool: "boolean", int: "integer", float: "number", str: "string", list: "array",
+        dict: "object", type(None): "null",
+    }.get(type(value), type(value).__name__)
+
+
+def _describe(schema: Mapping[str, Any]) -> str:
+    """What a (sub)schema expects, in words: ``integer >= 1``, ``one of ['cpu', 'cuda']``."""
+    parts: list[str] = []
+    kind = schema.get("type")
+    if isinstance(kind, list):
+        parts.append(" or ".join(kind))
+    elif kind == "array":
+        items = schema.get("items", {})
+        n_min, n_max = schema.get("minItems"), schema.get("maxItems")
+        count = (f"{n_min} " if n_min is not None and n_min == n_max
+                 else f"at least {n_min} " if n_min else "")
+        item = _describe(items) if isinstance(items, dict) and items else "item"
+        parts.append(f"array of {count}{item}{'s' if item.isalpha() else ''}".replace(
+            "array of 1 ", "array of one "))
+    elif kind and "enum" not in schema:
+        parts.append(kind)
+    if "enum" in schema:
+        parts.append(f"one of {schema['enum']}")
+    if "const" in schema:
+        parts.append(f"equal to {schema['const']!r}")
+    for keyword, sign in (("minimum", ">="), ("exclusiveMinimum", ">"),
+                          ("maximum", "<="), ("exclusiveMaximum", "<")):
+        if keyword in schema:
+            parts.append(f"{sign} {schema[keyword]}")
+    if "pattern" in schema:
+        parts.append(f"matching {schema['pattern']}")
+    if "minLength" in schema:
+        parts.append(f"of length >= {schema['minLength']}")
+    return " ".join(parts) or "a valid value"
+
+
+def _schema_problem(error: Any) -> tuple[str, str]:
+    """(key path, one-line message) of a jsonschema ValidationError."""
+    path = list(error.absolute_path)
+    where = _path_text(path)
+    instance = error.instance
+    if error.validator == "additionalProperties" and isinstance(instance, dict):
+        allowed = list(error.schema.get("properties", {}))
+        extra = [k for k in instance if k not in allowed]
+        hints = []
+        for key in extra:
+            close = difflib.get_close_matches(str(key), allowed, n=1)
+            hints.append(f"{_path_text([*path, key])}: unknown key"
+                         + (f" (did you mean {close[0]!r}?)" if close else "")
+                         + f"; allowed: {', '.join(allowed) or 'none'}")
+        return where, "; ".join(hints)
+    if error.validator == "required":
+        missing = error.message.split("'")[1] if "'" in error.message else error.message
+        return where, f"{_path_text([*path, missing])}: missing required key"
+    if error.validator == "uniqueItems":
+        return where, f"{where}: items must be unique, got {instance!r}"
+    if error.validator in ("type", "enum", "const", "minimum", "maximum", "exclusiveMinimum",
+                           "exclusiveMaximum", "pattern", "minItems", "maxItems", "minLength"):
+        return where, f"{where}: expected {_describe(error.schema)}, got {instance!r}"
+    return where, f"{where}: {error.message}"
+
+
+# --------------------------------------------------------------------------- semantics
+
+def _walk(section: Any, path: tuple[str, ...]) -> Iterable[tuple[tuple[str, ...], str, Any]]:
+    """Every (parent path, key, value) in nested mappings."""
+    if isinstance(section, dict):
+        for key, value in section.items():
+            yield path, str(key), value
+            yield from _walk(value, (*path, str(key)))
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _semantic_problems(config: Mapping[str, Any],
+                       known_cases: Sequence[str] | None) -> list[tuple[str, str]]:
+    problems: list[tuple[str, str]] = []
+    cases = config.get("cases") if isinstance(config.get("cases"), list) else []
+    case_keys = [k for k in config if k not in GLOBAL_KEYS]
+    for index, name in enumerate(cases):
+        if not isinstance(name, str):
+            continue
+        if known_cases is not None and name not in known_cases:
+            close = difflib.get_close_matches(name, list(known_cases), n=1)
+            problems.append((f"cases[{index}]", (
+                f"cases[{index}]: {name!r} has no PDE module"
+                + (f" (did you mean {close[0]!r}?)" if close else "")
+                + f"; known cases: {', '.join(known_cases)} (add a module to pinnpce/pdes "
+                "and register it in CASES)")))
+        elif name not in config:
+            problems.append((f"cases[{index}]", (
+                f"cases[{index}]: {name!r} is listed but the config has no {name!r} section "
+                "(copy another case's section as a template)")))
+    if known_cases is not None:
+        for key in case_keys:
+            if key not in known_cases:
+                close = difflib.get_close_matches(key, [*GLOBAL_KEYS, *known_cases], n=1)
+                problems.append((key, (
+                    f"{key}: unknown top-level key"
+                    + (f" (did you mean {close[0]!r}?)" if close else "")
+                    + f"; top-level keys are {', '.join(GLOBAL_KEYS)} and case sections "
+                    f"({', '.join(known_cases)})")))
+    for case in case_keys:
+        section = config.get(case)
+        if not isinstance(section, dict):
+            continue
+        problems += _order_vs_nodes(case, section)
+        problems += _value_problems(case, section)
+    return problems
+
+
+def _order_vs_nodes(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """N_s Gauss nodes are exact to degree 2N_s - 1: projecting order P needs 2P <= 2N_s - 1."""
+    checks = [(("pce", "order"), ("quadrature", "n_nodes")),
+              (("decay", "max_degree"), ("decay", "n_nodes"))]
+    problems = []
+    for (order_sec, order_key), (nodes_sec, nodes_key) in checks:
+        order = (section.get(order_sec) or {}).get(order_key) if isinstance(
+            section.get(order_sec), dict) else None
+        nodes = (section.get(nodes_sec) or {}).get(nodes_key) if isinstance(
+            section.get(nodes_sec), dict) else None
+        if isinstance(order, int) and isinstance(nodes, int) and not isinstance(order, bool) \
+                and nodes >= 1 and 2 * order > 2 * nodes - 1:
+            order_path = f"{case}.{order_sec}.{order_key}"
+            nodes_path = f"{case}.{nodes_sec}.{nodes_key}"
+            problems.append((order_path, (
+                f"{order_path} = {order} is too large for {nodes_path} = {nodes}: "
+                f"N_s Gauss nodes integrate exactly to degree 2N_s - 1 = {2 * nodes - 1} and "
+                f"projecting order P needs 2P = {2 * order} <= 2N_s - 1; set {nodes_path} >= "
+                f"{order + 1} or {order_path} <= {nodes - 1}")))
+    return problems
+
+
+def _value_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """Ranges, bounds, horizons and risk levels anywhere inside one case section."""
+    problems = []
+    pde, quadrature = section.get("pde"), section.get("quadrature")
+    if isinstance(pde, dict) and isinstance(quadrature, dict) and "family" in pde \
+            and "family" in quadrature and pde["family"] != quadrature["family"]:
+        problems.append((f"{case}.pde.family", (
+            f"{case}.pde.family = {pde['family']!r} differs from {case}.quadrature.family = "
+            f"{quadrature['family']!r}: the quadrature must match the distribution of xi")))
+    for parent, key, value in _walk(section, (case,)):
+        where = ".".join((*parent, key))
+        pair = isinstance(value, list) and len(value) == 2 and all(map(_is_number, value))
+        if pair and (key.endswith("_range") or key.endswith("bounds")):
+            low, high = value
+            strict = key.endswith("_range")
+            if (low >= high) if strict else (low > high):
+                relation = "below" if strict else "at most"
+                problems.append((where, (
+                    f"{where}: lower end {low} must be {relation} the upper end {high} "
+                    "(write [low, high])")))
+            elif key in _POSITIVE_RANGES and low <= 0:
+                problems.append((where, f"{where}: must be positive, got [{low}, {high}]"))
+        if key == "horizon" or key.endswith("_horizon"):
+            if _is_number(value) and value < 1:
+                problems.append((where, (
+                    f"{where}: the prediction horizon must be at least 1 step, got {value}")))
+        if key == "delta" or key.endswith("_delta") or key == "deltas":
+            values = value if isinstance(value, list) else [value]
+            bad = [v for v in values if _is_number(v) and not 0 < v < 1]
+            if bad:
+                problems.append((where, (
+                    f"{where}: risk level delta must lie in the open interval (0, 1), "
+                    f"got {bad[0] if not isinstance(value, list) else value}")))
+        for low_suffix, high_suffix in _BOUND_SUFFIXES:
+            if key.endswith(low_suffix):
+                partner = key[: -len(low_suffix)] + high_suffix
+                parent_section = _get(section, parent[1:])
+                high = parent_section.get(partner) if isinstance(parent_section, dict) else None
+                if _is_number(value) and _is_number(high) and value > high:
+                    high_where = ".".join((*parent, partner))
+                    problems.append((where, (
+                        f"{where} = {value} is above {high_where} = {high}: "
+                        "the lower bound must not exceed the upper bound")))
+    return problems
+
+
+def _get(section: Mapping[str, Any], path: Sequence[str]) -> Any:
+    for key in path:
+        section = section.get(key) if isinstance(section, dict) else None
+    return section
+
+
+def validate_config(
+    config: Mapping[str, Any],
+    *,
+    known_cases: Iterable[str] | None = None,
+    schema_path: str | Path | None = None,
+) -> dict[str, Any]:
+    """Validate ``config`` against the schema and the semantic rules; fill defaults.
+
+    Args:
+        config: the merged config mapping (not modified).
+        known_cases: case names that have a PDE module (``pinnpce.pdes.CASES``);
+            ``None`` skips that check.
+        schema_path: the top-level schema (default: :func:`default_schema_path`).
+
+    Returns:
+        A deep copy of ``config`` with the schema defaults filled in.
+
+    Raises:
+        ConfigError: every problem at once, one ``key.path: expectation`` each.
+    """
+    filled = copy.deepcopy(dict(config))
+    known = list(known_cases) if known_cases is not None else None
+    validator = _schema_validator(Path(schema_path) if schema_path else default_schema_path())
+    semantic = _semantic_problems(filled, known)
+    unknown_top = {path for path, _ in semantic if path in filled and path not in GLOBAL_KEYS}
+    schema_problems = []
+    try:
+        errors = sorted(validator.iter_errors(filled), key=lambda e: [str(p) for p in e.path])
+    except Exception as err:  # a broken or missing section schema, wrapped by `referencing`
+        cause: BaseException | None = err
+        while cause is not None and not isinstance(cause, ConfigError):
+            cause = cause.__cause__ or cause.__context__
+        if isinstance(cause, ConfigError):
+            raise ConfigError(cause.problems) from None
+        raise ConfigError([f"schema {validator.schema.get('$id')}: {err}"]) from None
+    for error in errors:
+        path = list(error.absolute_path)
+        if path and str(path[0]) in unknown_top:
+            continue
+        schema_problems.append(_schema_problem(error))
+    schema_paths = {path for path, _ in schema_problems}
+    problems = [message for _, message in schema_problems]
+    problems += [message for path, message in semantic
+                 if path not in schema_paths or path in unknown_top]
+    if problems:
+        raise ConfigError(list(dict.fromkeys(problems)))
+    return filled
+
+
+# --------------------------------------------------------------------------- stages
+
+def _case_section(config: Mapping[str, Any], case: str) -> Mapping[str, Any]:
+    cases = config.get("cases", [])
+    if case not in config or not isinstance(config[case], Mapping):
+        raise ConfigError([
+            f"case {case!r} has no section in the config (cases: {', '.join(map(str, cases))})"
+        ])
+    return config[case]
+
+
+def stage_params(config: Mapping[str, Any], case: str | None, stage: str, *,
+                 figure: str | None = None,
+                 figure_cases: Sequence[str] | None = None) -> dict[str, Any]:
+    """The exact params dict a stage receives (docs/INTERFACES.md, "Stage functions").
+
+    Per-case stages get the case sub-sections they read plus ``seed``/``device``
+    where listed; ``pce`` params are ``{"order": P, "family": ..., "n_nodes": N_s}``
+    (the quadrature rides along because the projection needs it).
+    ``figures`` (one job per figure) gets ``{"figure": name, "cases": [...],
+    <case>: <its whole section>}`` for the cases that figure reads
+    (``figure_cases``, default all), so an edit to one case redraws only its
+    figures. ``tables`` gets ``{"cases", "seed", "paper_values", <case>: <section>}``
+    for every case (the scaling table is regenerated from the config).
+    Nothing else: an edit elsewhere does not change these params, so Snakemake
+    reruns exactly the rules whose params changed.
+    """
+    if stage == "figures":
+        if not figure:
+            raise ConfigError(["stage 'figures' needs a figure name"])
+        cases = list(figure_cases if figure_cases is not None else config.get("cases", []))
+        return copy.deepcopy({"figure": figure, "cases": cases,
+                              **{name: _case_section(config, name) for name in cases}})
+    if stage == "tables":
+        cases = list(config.get("cases", []))
+        return copy.deepcopy({
+            "cases": cases, "seed": config.get("seed", 0),
+            "paper_values": config.get("paper_values", "config/paper_values.yaml"),
+            **{name: _case_section(config, name) for name in cases},
+        })
+    if stage not in _STAGE_KEYS:
+        raise ConfigError([f"unknown stage {stage!r}; stages: {', '.join(STAGES)}"])
+    if case is None:
+        raise ConfigError([f"stage {stage!r} needs a case"])
+    section = _case_section(config, case)
+    params: dict[str, Any] = {}
+    for key in _STAGE_KEYS[stage]:
+        if key in GLOBAL_KEYS:
+            params[key] = config.get(key, {"seed": 0, "device": "auto"}[key])
+        elif key == "pce":
+            quadrature = section.get("quadrature", {})
+            params["pce"] = {
+                **section.get("pce", {}),
+                "family": quadrature.get("family", "legendre"),
+                "n_nodes": quadrature.get("n_nodes"),
+            }
+        else:
+            params[key] = section.get(key, {})
+    return copy.deepcopy(params)
+
+
+def params_json(params: Mapping[str, Any]) -> str:
+    """Canonical JSON of a params dict (sorted keys): what rules pass on the command line."""
+    return json.dumps(params, sort_keys=True, separators=(",", ":"))
+
+
+def _stage_files(case: str, stage: str, root: Path) -> dict[str, Path]:
+    base = root / case / STAGE_DIRS[stage]
+    return {
+        "train": {"model": base / "model.pt", "log_h5": base / "train_log.h5"},
+        "reference": {"fields": base / "reference.h5"},
+        "project": {"fields": base / "fields.h5"},
+        "decay": {"decay": base / "decay.h5"},
+        "validate": {"validation": base / "validation.h5"},
+        "smpc": {"closed_loop": base / "closed_loop.h5"},
+        "baseline": {"baseline": base / "mc_smpc.h5"},
+    }[stage] | {"metrics": base / "metrics.json"}
+
+
+#: Inputs of each per-case stage: input name -> (producing stage, its output name).
+STAGE_INPUTS: dict[str, dict[str, tuple[str, str]]] = {
+    "train": {},
+    "reference": {},
+    "project": {"model": ("train", "model")},
+    "decay": {"model": ("train", "model")},
+    "validate": {"model": ("train", "model"), "fields": ("project", "fields"),
+                 "reference": ("reference", "fields")},
+    "smpc": {"fields": ("project", "fields")},
+    "baseline": {"fields": ("project", "fields")},
+}
+
+#: Files of the tables stage under results/tables/.
+TABLE_FILES: dict[str, str] = {
+    "metrics": "metrics.json",
+    "paper_comparison_md": "paper_comparison.md",
+    "paper_comparison_csv": "paper_comparison.csv",
+    "paper_comparison_tex": "paper_comparison.tex",
+    "scaling_parameters_md": "scaling_parameters.md",
+    "scaling_parameters_tex": "scaling_parameters.tex",
+    "timing_md": "timing.md",
+}
+
+
+def artifact_paths(
+    case: str | None,
+    stage: str,
+    results: str | Path = "results",
+    *,
+    cases: Sequence[str] = (),
+    figure: str | None = None,
+    figure_inputs: Sequence[tuple[str, str]] = (),
+    paper_values: str | Path | None = None,
+) -> dict[str, Any]:
+    """Every path of one job: ``{"inputs": {...}, "outputs": {...}, "log": p, "benchmark": p}``.
+
+    The one place that names files (DESIGN.md artifact contract); the Snakemake
+    rules and the standalone CLI both call it.
+
+    Args:
+        case: the case wildcard (``None`` for ``figures``/``tables``).
+        stage: one of :data:`STAGES`.
+        results: the results folder.
+        cases: for ``tables``: the cases whose metrics and benchmarks are merged.
+        figure: for ``figures``: the figure name (``results/figures/<name>.{pdf,png}``).
+        figure_inputs: for ``figures``: ``(case, stage)`` pairs whose artifacts the
+            figure reads (``pinnpce.stages.figures.FIGURES``); inputs are named
+            ``<case>_<stage>_<output name>`` (e.g. ``burgers_project_fields``).
+        paper_values: for ``tables``: the paper-values file (an input, so an edit reruns).
+
+    Layout: ``<results>/<case>/<stage dir>/...`` (:data:`STAGE_DIRS`), logs in
+    ``<results>/logs/<rule>/<case>.log``, Snakemake benchmarks in
+    ``<results>/benchmarks/<rule>/<case>.tsv`` (what pinnpce.reporting reads).
+    """
+    root = Path(results)
+    if stage in CASE_STAGES:
+        if not case:
+            raise ConfigError([f"stage {stage!r} needs --case"])
+        inputs = {name: _stage_files(case, src, root)[out]
+                  for name, (src, out) in STAGE_INPUTS[stage].items()}
+        return {
+            "inputs": inputs,
+            "outputs": _stage_files(case, stage, root),
+            "log": root / "logs" / RULE_NAMES[stage] / f"{case}.log",
+            "benchmark": root / "benchmarks" / RULE_NAMES[stage] / f"{case}.tsv",
+        }
+    if stage == "tables":
+        inputs: dict[str, Path] = {}
+        for name in cases:
+            for src in CASE_STAGES:
+                inputs[f"{name}_{src}_metrics"] = _stage_files(name, src, root)["metrics"]
+                inputs[f"{name}_{src}_benchmark"] = (
+                    root / "benchmarks" / RULE_NAMES[src] / f"{name}.tsv")
+        if paper_values is not None:
+            inputs["paper_values"] = Path(paper_values)
+        return {
+            "inputs": inputs,
+            "outputs": {key: root / "tables" / file for key, file in TABLE_FILES.items()},
+            "log": root / "logs" / "tables" / "all.log",
+            "benchmark": root / "benchmarks" / "tables" / "all.tsv",
+        }
+    if stage == "figures":
+        if not figure:
+            raise ConfigError(["stage 'figures' needs a figure name"])
+        inputs = {}
+        for name, src in figure_inputs:
+            for out, path in _stage_files(name, src, root).items():
+                if out != "metrics":
+                    inputs[f"{name}_{src}_{out}"] = path
+        return {
+            "inputs": inputs,
+            "outputs": {"pdf": root / "figures" / f"{figure}.pdf",
+                        "png": root / "figures" / f"{figure}.png"},
+            "log": root / "logs" / "figures" / f"{figure}.log",
+            "benchmark": root / "benchmarks" / "figures" / f"{figure}.tsv",
+        }
+    raise ConfigError([f"unknown stage {stage!r}; stages: {', '.join(STAGES)}"])

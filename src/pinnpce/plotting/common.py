@@ -1,0 +1,106 @@
+"""Shared plotting machinery: the Agg backend, atomic saving, artifact reading, time lookup.
+
+Every figure function of :mod:`pinnpce.plotting` reads artifacts through
+:func:`load` (so a missing artifact raises :class:`pinnpce.io.ArtifactError`
+naming the path and the rule to run) and writes through :func:`save_figure`
+(PDF and PNG, each atomically via :func:`pinnpce.io.atomic_output`).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from pinnpce.io import Artifact, ArtifactError, atomic_output, read_artifact  # noqa: E402
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = [
+    "PathLike", "component_index", "load", "nearest_time_indices", "new_figure", "save_figure",
+    "PRIMARY_COLOR", "SECONDARY_COLOR", "REFERENCE_COLOR",
+]
+
+PathLike = str | os.PathLike[str]
+
+#: The paper's inset colours: state on the primary axis in blue, error in orange.
+PRIMARY_COLOR = "tab:blue"
+SECONDARY_COLOR = "tab:orange"
+REFERENCE_COLOR = "black"
+
+plt.rcParams.update({
+    "figure.dpi": 100, "savefig.dpi": 150, "font.size": 9, "axes.titlesize": 9,
+    "axes.labelsize": 9, "legend.fontsize": 8, "xtick.labelsize": 8, "ytick.labelsize": 8,
+    "pdf.fonttype": 42,
+})
+
+
+def load(path: PathLike, kind: str, required: Iterable[str] = ()) -> Artifact:
+    """Read an artifact, checking its kind and the datasets the figure needs."""
+    return read_artifact(path, kind, required=tuple(required))
+
+
+def new_figure(width: float = 6.4, height: float = 4.0, **subplots: Any) -> tuple[Figure, Any]:
+    """A figure and its axes (``plt.subplots`` with ``constrained_layout``)."""
+    return plt.subplots(figsize=(width, height), layout="constrained", **subplots)
+
+
+def save_figure(fig: Figure, outputs: Sequence[PathLike]) -> list[Path]:
+    """Save ``fig`` to every path in ``outputs`` (format from the suffix), atomically, and close it.
+
+    Raises:
+        ValueError: no output path, or a suffix other than ``.pdf``/``.png``/``.svg``.
+    """
+    if not outputs:
+        raise ValueError("save_figure: give at least one output path (.pdf and/or .png)")
+    written = []
+    try:
+        for out in outputs:
+            path = Path(out)
+            if path.suffix not in (".pdf", ".png", ".svg"):
+                raise ValueError(f"figure output {path}: suffix must be .pdf, .png or .svg")
+            with atomic_output(path) as tmp:
+                fig.savefig(tmp, format=path.suffix[1:])
+            written.append(path)
+    finally:
+        plt.close(fig)
+    return written
+
+
+def nearest_time_indices(t: np.ndarray, times: Sequence[float], source: Path) -> list[int]:
+    """Indices of the grid times nearest to ``times`` (each must lie within the grid).
+
+    Raises:
+        ArtifactError: a requested time outside [t_0, t_end] of the artifact at ``source``.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    span = t[-1] - t[0]
+    tolerance = 0.5 * span / max(len(t) - 1, 1)
+    indices = []
+    for time in times:
+        if time < t[0] - tolerance or time > t[-1] + tolerance:
+            raise ArtifactError(
+                f"{source}: requested time t = {time} is outside the artifact's grid "
+                f"[{t[0]:g}, {t[-1]:g}]; change the figure's times or the case's grid"
+            )
+        indices.append(int(np.argmin(np.abs(t - time))))
+    return indices
+
+
+def component_index(artifact: Artifact, name: str) -> int:
+    """Position of field component ``name`` in the artifact's ``components`` attribute."""
+    components = list(artifact.attrs.get("components", ["u"]))
+    if name not in components:
+        raise ArtifactError(
+            f"{artifact.path}: artifact has components {components}, not {name!r}"
+        )
+    return components.index(name)

@@ -1,0 +1,254 @@
+"""``paper_comparison.{md,csv,tex}``: every number the paper reports beside the reproduced one.
+
+For each claim of ``config/paper_values.yaml`` the row holds the paper's value
+(or range), the reproduced value read from the merged metrics, the ratio
+reproduced / paper (for a range: against each end), a verdict following the
+claim's ``comparison`` and the metrics file the value was read from. A claim
+without a reproduced value stays in the table as ``not computed`` with the
+reason; nothing is dropped.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from pinnpce.reporting.formatting import (
+    csv_text,
+    format_number,
+    latex_tabular,
+    markdown_table,
+    write_text,
+)
+from pinnpce.reporting.paper_values import PaperClaim
+
+__all__ = [
+    "ComparisonRow", "TARGET_TOLERANCE", "compare_with_paper", "write_paper_comparison",
+]
+
+#: A ``target`` claim "matches" when the ratio is within 1 ± this (10 %).
+TARGET_TOLERANCE = 0.10
+
+NOT_COMPUTED = "not computed"
+NOT_APPLICABLE = "not applicable"
+
+
+@dataclass(frozen=True)
+class ComparisonRow:
+    """One claim against its reproduction.
+
+    Attributes:
+        claim: the paper's number.
+        reproduced: the reproduced value, ``None`` when not computed.
+        ratio: reproduced / paper value (single values), else ``None``.
+        ratio_low, ratio_high: reproduced / each end of a range, else ``None``.
+        verdict: ``meets``, ``worse``, ``exceeds``, ``in range``, ``below range``,
+            ``above range``, ``matches``, ``differs``, ``not computed``, ``not applicable``.
+        read_from: the metrics file the value came from (empty when not computed).
+        reason: why there is no reproduced value (empty when there is one).
+    """
+
+    claim: PaperClaim
+    reproduced: float | None
+    ratio: float | None
+    ratio_low: float | None
+    ratio_high: float | None
+    verdict: str
+    read_from: str
+    reason: str
+
+    def ratio_text(self) -> str:
+        if self.claim.is_range:
+            if self.ratio_low is None or self.ratio_high is None:
+                return "—"
+            return f"{format_number(self.ratio_low)} – {format_number(self.ratio_high)}"
+        return format_number(self.ratio)
+
+    def reproduced_text(self) -> str:
+        if self.reproduced is None:
+            return self.verdict
+        return format_number(self.reproduced)
+
+
+def _ratio(numerator: float, denominator: float | None) -> float | None:
+    if denominator is None or denominator == 0:
+        return None
+    return numerator / denominator
+
+
+def _verdict(claim: PaperClaim, value: float) -> str:
+    if claim.comparison == "within_range":
+        assert claim.low is not None and claim.high is not None
+        if value < claim.low:
+            return "below range"
+        return "above range" if value > claim.high else "in range"
+    assert claim.value is not None
+    if claim.comparison == "lower_is_better":
+        return "meets" if value <= claim.value else "worse"
+    if claim.comparison == "higher_is_better":
+        return "meets" if value >= claim.value else "worse"
+    if claim.comparison == "upper_bound":
+        return "meets" if value < claim.value else "exceeds"
+    ratio = _ratio(value, claim.value)
+    if ratio is None:
+        return "matches" if value == 0 else "differs"
+    return "matches" if abs(ratio - 1.0) <= TARGET_TOLERANCE else "differs"
+
+
+def _missing_reason(
+    claim: PaperClaim, values: Mapping[str, float | None], sources: Mapping[str, str]
+) -> str:
+    if claim.metric in values:
+        return f"the stage wrote a non-finite value (null) in {sources.get(claim.metric, '?')}"
+    case_files = sorted({src for key, src in sources.items() if key.startswith(claim.case + ".")})
+    group = claim.metric.split(".")[1]
+    if not case_files:
+        return (
+            f"no metrics of case {claim.case!r} were merged (its stages have not run or the "
+            "case is not in the config)"
+        )
+    return (
+        f"no merged metrics file defines {claim.metric!r} (group {group!r}); merged for "
+        f"{claim.case!r}: {', '.join(case_files)}"
+    )
+
+
+def compare_with_paper(
+    claims: Sequence[PaperClaim],
+    values: Mapping[str, float | None],
+    sources: Mapping[str, str],
+) -> list[ComparisonRow]:
+    """One :class:`ComparisonRow` per claim, in claim order.
+
+    Args:
+        claims: from :func:`pinnpce.reporting.load_paper_values`.
+        values: merged metrics ``key -> number | None``.
+        sources: ``key -> file`` the value was read from.
+    """
+    rows: list[ComparisonRow] = []
+    for claim in claims:
+        value = values.get(claim.metric)
+        if value is not None and not math.isfinite(value):
+            value = None
+        if claim.not_applicable and value is None:
+            rows.append(
+                ComparisonRow(claim, None, None, None, None, NOT_APPLICABLE, "",
+                              claim.not_applicable)
+            )
+            continue
+        if value is None:
+            rows.append(
+                ComparisonRow(claim, None, None, None, None, NOT_COMPUTED, "",
+                              _missing_reason(claim, values, sources))
+            )
+            continue
+        rows.append(
+            ComparisonRow(
+                claim=claim,
+                reproduced=float(value),
+                ratio=None if claim.is_range else _ratio(value, claim.value),
+                ratio_low=_ratio(value, claim.low) if claim.is_range else None,
+                ratio_high=_ratio(value, claim.high) if claim.is_range else None,
+                verdict=_verdict(claim, float(value)),
+                read_from=sources.get(claim.metric, ""),
+                reason="",
+            )
+        )
+    return rows
+
+
+def _relative(path: str, base: Path | None) -> str:
+    if not path or base is None:
+        return path
+    try:
+        return os.path.relpath(path, base)
+    except ValueError:
+        return path
+
+
+_COMPARISON_TEXT = {
+    "lower_is_better": "lower is better",
+    "higher_is_better": "higher is better",
+    "target": f"target (matches: ratio within 1 ± {TARGET_TOLERANCE:g})",
+    "upper_bound": "paper's upper bound",
+    "within_range": "paper's range",
+}
+
+
+def write_paper_comparison(
+    rows: Sequence[ComparisonRow],
+    md_path: str | os.PathLike[str] | None = None,
+    csv_path: str | os.PathLike[str] | None = None,
+    tex_path: str | os.PathLike[str] | None = None,
+    relative_to: str | os.PathLike[str] | None = None,
+) -> dict[str, Path]:
+    """Write the comparison as Markdown, CSV and LaTeX (each optional), atomically.
+
+    ``relative_to``: paths of metrics files are written relative to this folder.
+    Returns ``{"md" | "csv" | "tex": path}`` for the files written.
+    """
+    base = Path(relative_to) if relative_to is not None else None
+    written: dict[str, Path] = {}
+    if md_path is not None:
+        header = ["metric", "paper", "reproduced", "ratio", "verdict", "comparison",
+                  "what (paper source)", "read from / reason"]
+        body = [
+            [
+                f"`{r.claim.metric}`", r.claim.paper_text(), r.reproduced_text(), r.ratio_text(),
+                r.verdict, _COMPARISON_TEXT[r.claim.comparison],
+                f"{r.claim.description} ({r.claim.source})"
+                + (f" Note: {r.claim.note}" if r.claim.note else ""),
+                _relative(r.read_from, base) if r.read_from else r.reason,
+            ]
+            for r in rows
+        ]
+        counts: dict[str, int] = {}
+        for r in rows:
+            counts[r.verdict] = counts.get(r.verdict, 0) + 1
+        summary = ", ".join(f"{n} {verdict}" for verdict, n in sorted(counts.items()))
+        text = (
+            "# Paper values against the reproduction\n\n"
+            "Every number the paper reports (`config/paper_values.yaml`) beside the reproduced "
+            "one from `results/tables/metrics.json`; ratio = reproduced / paper (for a range: "
+            "against each end). Timings depend on the machine.\n\n"
+            f"{len(rows)} claims: {summary}.\n\n" + markdown_table(header, body)
+        )
+        written["md"] = write_text(md_path, text)
+    if csv_path is not None:
+        header = ["metric", "paper_value", "paper_low", "paper_high", "approx", "comparison",
+                  "reproduced", "ratio", "ratio_low", "ratio_high", "verdict", "read_from",
+                  "reason", "description", "source"]
+        body_csv = [
+            [
+                r.claim.metric, _csv_num(r.claim.value), _csv_num(r.claim.low),
+                _csv_num(r.claim.high), r.claim.approx, r.claim.comparison,
+                _csv_num(r.reproduced), _csv_num(r.ratio), _csv_num(r.ratio_low),
+                _csv_num(r.ratio_high), r.verdict, _relative(r.read_from, base), r.reason,
+                r.claim.description, r.claim.source,
+            ]
+            for r in rows
+        ]
+        written["csv"] = write_text(csv_path, csv_text(header, body_csv))
+    if tex_path is not None:
+        header = ["Metric", "Paper", "Reproduced", "Ratio", "Verdict"]
+        body_tex = [
+            [r.claim.metric, r.claim.paper_text(), r.reproduced_text(), r.ratio_text(), r.verdict]
+            for r in rows
+        ]
+        written["tex"] = write_text(
+            tex_path,
+            latex_tabular(
+                header, body_tex, "lllll",
+                "Numbers reported in the paper against the reproduction (ratio = reproduced / "
+                "paper).",
+                "tab:paper_comparison",
+            ),
+        )
+    return written
+
+
+def _csv_num(value: float | None) -> str:
+    return "" if value is None else repr(float(value))

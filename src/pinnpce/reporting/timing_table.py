@@ -1,0 +1,164 @@
+"""``timing.md``: each stage's wall time from Snakemake's ``benchmark:`` files, and the speedups.
+
+Snakemake writes ``results/benchmarks/<rule>/<case>.tsv`` (tab-separated, a
+header ``s  h:m:s  max_rss  max_vms  ...`` and one row per repeat). The wall
+time of a (rule, case) is the mean of column ``s`` over repeats; ``max_rss`` is
+in MB. Rule names are mapped to stage names (``train_pinn`` → ``train``) so
+that timing metrics are named ``<case>.timing.<stage>_seconds`` whatever the
+Snakefile calls its rules; ``<case>.timing.pipeline_seconds`` is the sum over
+the PINN-PCE-SMPC chain (train, project, smpc: the paper's "total execution
+time"), present only when every stage of the chain has a benchmark.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from pinnpce.reporting.formatting import format_number, markdown_table, write_text
+
+__all__ = [
+    "PIPELINE_STAGES", "RULE_ALIASES", "StageTiming", "TimingError", "read_benchmarks",
+    "timing_metrics", "write_timing_table",
+]
+
+#: Rule names of the DESIGN.md diagram -> stage names.
+RULE_ALIASES = {
+    "train_pinn": "train", "project_pce": "project", "decay_check": "decay",
+    "mc_smpc_baseline": "baseline", "mc_smpc": "baseline", "validation": "validate",
+}
+
+#: The stages whose wall times add up to the PINN-PCE-SMPC end-to-end time.
+PIPELINE_STAGES = ("train", "project", "smpc")
+
+#: Speedup and solve-time metrics shown below the wall times (DESIGN.md contract keys).
+SPEEDUP_METRICS = (
+    "smpc.solve_ms_median", "mc_smpc.solve_ms_median", "smpc.speedup_online",
+    "smpc.speedup_end_to_end",
+)
+
+
+class TimingError(ValueError):
+    """A benchmark file Snakemake did not write in its format (the message names the file)."""
+
+
+@dataclass(frozen=True)
+class StageTiming:
+    """Wall time of one rule for one case (or one target for rules without a case).
+
+    Attributes:
+        rule: the rule name (folder under ``benchmarks/``).
+        stage: the stage name (:data:`RULE_ALIASES` applied).
+        target: the benchmark file stem, the case for per-case rules.
+        seconds: mean wall time over repeats, s.
+        max_rss_mb: largest resident set size over repeats, MB (NaN if not recorded).
+        repeats: rows in the file.
+        path: the benchmark file.
+    """
+
+    rule: str
+    stage: str
+    target: str
+    seconds: float
+    max_rss_mb: float
+    repeats: int
+    path: Path
+
+
+def _float(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        return math.nan
+
+
+def read_benchmark_file(path: str | os.PathLike[str]) -> StageTiming:
+    """One Snakemake benchmark TSV (``<rule>/<target>.tsv``)."""
+    p = Path(path)
+    with p.open(newline="") as handle:
+        rows = list(csv.DictReader(handle, delimiter="\t"))
+    if not rows or "s" not in rows[0]:
+        raise TimingError(
+            f"{p}: not a Snakemake benchmark file (needs a header with column 's' and a row); "
+            "delete it and rerun its rule"
+        )
+    seconds = [_float(r["s"]) for r in rows]
+    if not all(math.isfinite(s) for s in seconds):
+        raise TimingError(f"{p}: column 's' has a non-numeric entry {[r['s'] for r in rows]}")
+    rss = [_float(r.get("max_rss", "nan")) for r in rows]
+    rule = p.parent.name
+    return StageTiming(
+        rule=rule, stage=RULE_ALIASES.get(rule, rule), target=p.stem,
+        seconds=sum(seconds) / len(seconds),
+        max_rss_mb=max(rss) if any(math.isfinite(v) for v in rss) else math.nan,
+        repeats=len(rows), path=p,
+    )
+
+
+def read_benchmarks(folder: str | os.PathLike[str]) -> list[StageTiming]:
+    """Every ``<rule>/<target>.tsv`` under ``folder`` (none if it does not exist), sorted."""
+    root = Path(folder)
+    if not root.is_dir():
+        return []
+    return [read_benchmark_file(p) for p in sorted(root.glob("*/*.tsv"))]
+
+
+def timing_metrics(timings: Iterable[StageTiming], cases: Sequence[str]) -> dict[str, float]:
+    """``<case>.timing.<stage>_seconds`` and ``<case>.timing.pipeline_seconds`` for ``cases``."""
+    out: dict[str, float] = {}
+    for timing in timings:
+        if timing.target in cases:
+            out[f"{timing.target}.timing.{timing.stage}_seconds"] = timing.seconds
+    for case in cases:
+        chain = [out.get(f"{case}.timing.{stage}_seconds") for stage in PIPELINE_STAGES]
+        if all(v is not None for v in chain):
+            out[f"{case}.timing.pipeline_seconds"] = float(sum(v for v in chain if v is not None))
+    return out
+
+
+def write_timing_table(
+    path: str | os.PathLike[str],
+    timings: Sequence[StageTiming],
+    metrics: Mapping[str, float | None],
+    cases: Sequence[str],
+    relative_to: str | os.PathLike[str] | None = None,
+) -> Path:
+    """Write ``timing.md``: wall time per (stage, target), then per-case speedups."""
+    lines = ["# Timing", ""]
+    if timings:
+        body = []
+        for t in timings:
+            shown = os.path.relpath(t.path, relative_to) if relative_to is not None else str(t.path)
+            body.append([t.stage, t.rule, t.target, format_number(t.seconds),
+                         format_number(t.max_rss_mb), str(t.repeats), shown])
+        lines += [
+            "Wall time of each rule from Snakemake's `benchmark:` files (mean over repeats).",
+            "",
+            markdown_table(["stage", "rule", "case / target", "wall s", "max RSS MB", "repeats",
+                            "benchmark file"], body),
+        ]
+    else:
+        lines += ["No benchmark files were found (run the workflow with Snakemake to record them).",
+                  ""]
+    chain = " + ".join(PIPELINE_STAGES)
+    header = ["case", f"pipeline s ({chain})", "baseline s", "PINN-PCE solve ms (median)",
+              "MC solve ms (median)", "speedup online", "speedup end to end"]
+    body = []
+    for case in cases:
+        def cell(key: str, case: str = case) -> str:
+            value = metrics.get(f"{case}.{key}")
+            return "not computed" if value is None else format_number(value)
+
+        body.append([case, cell("timing.pipeline_seconds"), cell("timing.baseline_seconds"),
+                     *(cell(k) for k in SPEEDUP_METRICS)])
+    lines += [
+        "## Speedups", "",
+        "Solve times and speedups from `results/tables/metrics.json` (Monte Carlo SMPC baseline "
+        "against PINN-PCE SMPC, same problem, same machine).", "",
+        markdown_table(header, body),
+    ]
+    return write_text(path, "\n".join(lines))

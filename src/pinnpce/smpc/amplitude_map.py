@@ -1,0 +1,141 @@
+"""The ``surrogate`` one-step map for the forced Taylor–Green vortex (eqs. NS_fx–NS_fy, NS_amplitude).
+
+The forcing f = a(t)·(−sin y cos x, sin x cos y) keeps the Taylor–Green shape,
+and the amplitude obeys the linear ODE A' = −2ν(ξ) A + a (eq. NS_amplitude).
+By superposition the controlled amplitude at node ξ^(j) is
+
+    A^(j)(t_k) = Ã^(j)(t_k) + F^(j)_k,
+    F^(j)_{k+1} = φ_j F^(j)_k + γ_j a_k,   F^(j)_0 = 0,
+
+where Ã^(j) is the *uncontrolled* PINN-PCE amplitude (the PINN-PCE velocity
+projected on the Taylor–Green mode, :func:`taylor_green_mode_amplitude`) and,
+for an input held constant over a step, φ_j = e^{−2ν_jΔt},
+γ_j = (1 − φ_j)/(2ν_j) (exact; ``scheme="euler"`` uses φ_j = 1 − 2ν_jΔt,
+γ_j = Δt). The prediction is affine in the inputs, so the SMPC is a convex QP.
+
+Beyond the surrogate's time window [0, T] the uncontrolled amplitude is
+continued by the same ODE, Ã^(j)(t) = Ã^(j)(T) e^{−2ν_j (t − T)}, so a
+prediction horizon may run past T (the paper's N_p = 15 at the last updates
+does).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["TaylorGreenAmplitudeMap", "taylor_green_mode_amplitude", "amplitude_coefficients"]
+
+
+def taylor_green_mode_amplitude(
+    velocity: np.ndarray, x: np.ndarray, y: np.ndarray
+) -> np.ndarray:
+    """Least-squares projection of a velocity field on the Taylor–Green mode.
+
+    A = Σ (u φ_u + v φ_v) / Σ (φ_u² + φ_v²), φ = (−sin y cos x, sin x cos y), sums
+    over the periodic grid (the discrete L² inner product; exact for the mode).
+
+    Args:
+        velocity: (..., 2, nt, nx, ny) components (u, v).
+        x, y: (nx,), (ny,) grid.
+
+    Returns:
+        (..., nt) amplitudes.
+    """
+    xx, yy = np.meshgrid(np.asarray(x), np.asarray(y), indexing="ij")
+    phi_u = -np.sin(yy) * np.cos(xx)
+    phi_v = np.sin(xx) * np.cos(yy)
+    norm = np.sum(phi_u**2 + phi_v**2)
+    inner = np.einsum("...txy,xy->...t", velocity[..., 0, :, :, :], phi_u) + np.einsum(
+        "...txy,xy->...t", velocity[..., 1, :, :, :], phi_v
+    )
+    return inner / norm
+
+
+def amplitude_coefficients(nu: np.ndarray, dt: float, scheme: str = "exact") -> tuple[np.ndarray, np.ndarray]:
+    """(φ, γ) of the one-step amplitude update A⁺ = φ A + γ a for each ν (shape of ``nu``)."""
+    nu = np.asarray(nu, dtype=np.float64)
+    if scheme == "exact":
+        phi = np.exp(-2.0 * nu * dt)
+        return phi, -np.expm1(-2.0 * nu * dt) / (2.0 * nu)
+    if scheme == "euler":
+        return 1.0 - 2.0 * nu * dt, np.full_like(nu, dt)
+    raise ValueError(f"scheme must be 'exact' or 'euler', got {scheme!r}")
+
+
+class TaylorGreenAmplitudeMap:
+    """Controlled Taylor–Green amplitudes at the nodes: uncontrolled surrogate + forced response.
+
+    Args:
+        uncontrolled: (N_s, nt) uncontrolled amplitudes Ã^(j)(t_k), t_k = k·dt.
+        nu: (N_s,) viscosity at each node.
+        dt: control step (= spacing of the field time grid).
+        scheme: ``"exact"`` (zero-order-hold solution) or ``"euler"`` (forward Euler).
+    """
+
+    n_inputs = 1
+    n_state = 1
+
+    def __init__(self, uncontrolled: np.ndarray, nu: np.ndarray, dt: float, scheme: str = "exact") -> None:
+        amp = np.asarray(uncontrolled, dtype=np.float64)
+        nu = np.asarray(nu, dtype=np.float64)
+        if amp.ndim != 2 or nu.shape != (amp.shape[0],):
+            raise ValueError(f"uncontrolled must be (N_s, nt) and nu (N_s,), got {amp.shape}, {nu.shape}")
+        self.n_members, self.n_times = amp.shape
+        self.dt = float(dt)
+        self.nu = nu
+        self.uncontrolled = amp
+        self.phi, self.gamma = amplitude_coefficients(nu, dt, scheme)
+        self._decay = np.exp(-2.0 * nu * dt)
+        self.reset()
+
+    def reset(self) -> None:
+        self.time_index = 0
+        self.forced = np.zeros(self.n_members)
+
+    def steps_available(self) -> int | None:
+        return None
+
+    def uncontrolled_at(self, k: np.ndarray) -> np.ndarray:
+        """Ã^(j)(t_k) for integer k (n,), continued past T by the ODE; returns (n, N_s)."""
+        k = np.asarray(k)
+        last = self.n_times - 1
+        inside = self.uncontrolled[:, np.minimum(k, last)].T
+        extra = np.maximum(k - last, 0)[:, None]
+        return inside * self._decay[None, :] ** extra
+
+    def current(self) -> np.ndarray:
+        return (self.uncontrolled_at(np.array([self.time_index]))[0] + self.forced)[:, None]
+
+    def affine(self, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        i = np.arange(1, n_steps + 1)
+        powers = self.phi[None, :] ** i[:, None]  # (N, N_s) φ^i
+        offset = self.uncontrolled_at(self.time_index + i) + powers * self.forced[None, :]
+        lag = i[:, None] - 1 - np.arange(n_steps)[None, :]  # i−1−l
+        gain = np.where(
+            lag[:, None, :] >= 0,
+            self.phi[None, :, None] ** np.maximum(lag, 0)[:, None, :] * self.gamma[None, :, None],
+            0.0,
+        )  # (N, N_s, N)
+        return offset[:, :, None], gain[:, :, None, :]
+
+    def predict(self, v: np.ndarray) -> np.ndarray:
+        v = self._check(v)
+        offset, gain = self.affine(len(v))
+        return offset + gain @ v[:, 0]
+
+    def vjp(self, v: np.ndarray, g: np.ndarray) -> np.ndarray:
+        v = self._check(v)
+        _, gain = self.affine(len(v))
+        return np.einsum("ijn,ijnl->l", g, gain)[:, None]
+
+    def advance(self, v: np.ndarray) -> None:
+        v = self._check(v)
+        for a in v[:, 0]:
+            self.forced = self.phi * self.forced + self.gamma * a
+        self.time_index += len(v)
+
+    def _check(self, v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, dtype=np.float64)
+        if v.ndim != 2 or v.shape[1] != 1:
+            raise ValueError(f"v must be (N, 1) for the scalar amplitude input, got {v.shape}")
+        return v

@@ -1,0 +1,169 @@
+"""The SMPC problem: cost eq. smpc_cost, input set eq. smpc_input, chance constraints eq. smpc_chance_tightened.
+
+Cost over a horizon of N steps from t_k (inputs v_0..v_{N−1}, predicted
+moments at t_{k+1}..t_{k+N}):
+
+    J = Σ_{i=1}^{N} w_i [ (μ_i − r_i)ᵀ Q (μ_i − r_i) + ρ tr(Q Σ_i) ] + Σ_{i=0}^{N−1} v_iᵀ R v_i,
+
+w_i = 1 for i < N and w_N = p (terminal weight P = p·Q). Q and R are diagonal.
+This is eq. smpc_cost written for tracking (the paper's μᵀQμ with the
+reference subtracted) with ρ·tr(QΣ) in place of ρ·tr Σ (equal up to the
+factor q when Q = q·I). With ρ = 1 the state terms are exactly
+E‖z_i − r_i‖²_Q, the paper's Burgers/KdV cost (eq. kdv_mpc: Σ E‖u − u_ref‖² + λU²,
+the i = 0 term being constant and the sum ending at N−1, i.e. p = 0). The
+Navier–Stokes cost eq. NS_SMPC_cost is Q = 1, ρ = 1 + ρ_paper (E[(A − A_ref)²]
++ ρ Var A), p = 1, R = λ_a with move blocking N_c: v_i = θ_{min(i, N_c−1)}.
+
+Chance constraints P[C_j z_i ≤ b_j] ≥ 1 − δ_j, i = 1..N, in the tightened form
+(eq. smpc_chance_tightened, Proposition prop:error_tightened_chance)
+
+    g_{ij} = C_j μ_i + Φ⁻¹(1 − δ_j) √(C_j Σ_i C_jᵀ) + ‖C_j‖ ε_P − b_j ≤ 0.
+
+All functions return exact gradients (hand-derived); the predictor carries
+them back to the inputs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.stats import norm
+
+__all__ = ["TrackingCost", "ChanceConstraints", "InputSet", "MoveBlocking", "tightening_margin"]
+
+
+def tightening_margin(delta: np.ndarray, std: np.ndarray, row_norm: np.ndarray, epsilon_p: float) -> np.ndarray:
+    """Φ⁻¹(1 − δ) σ + ‖C‖ ε_P, the back-off of eq. smpc_chance_tightened (broadcast)."""
+    return norm.ppf(1.0 - np.asarray(delta)) * std + np.asarray(row_norm) * epsilon_p
+
+
+@dataclass(frozen=True)
+class MoveBlocking:
+    """v_i = θ_{min(i, n_moves−1)}, i = 0..N−1 (eq. NS_SMPC_cost's a_{k+min(i−1, N_c−1)})."""
+
+    n_moves: int | None = None  # None: every step free (N_c = N)
+
+    def moves(self, n_steps: int) -> int:
+        return n_steps if self.n_moves is None else min(self.n_moves, n_steps)
+
+    def matrix(self, n_steps: int) -> np.ndarray:
+        """B (N, n_moves) with v = B θ (per input channel)."""
+        n_moves = self.moves(n_steps)
+        b = np.zeros((n_steps, n_moves))
+        b[np.arange(n_steps), np.minimum(np.arange(n_steps), n_moves - 1)] = 1.0
+        return b
+
+
+@dataclass(frozen=True)
+class InputSet:
+    """Box input set lower ≤ v ≤ upper per channel (eq. smpc_input). Shapes (m,)."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def __post_init__(self) -> None:
+        lower, upper = np.atleast_1d(self.lower), np.atleast_1d(self.upper)
+        if lower.shape != upper.shape or np.any(lower > upper):
+            raise ValueError(f"input bounds need lower <= upper per channel, got {lower} and {upper}")
+
+    def clip(self, v: np.ndarray) -> np.ndarray:
+        return np.clip(v, self.lower, self.upper)
+
+
+@dataclass(frozen=True)
+class TrackingCost:
+    """Weights of eq. smpc_cost (tracking form): Q diag (n,), R diag (m,), ρ, terminal factor p."""
+
+    state_weight: np.ndarray
+    input_weight: np.ndarray
+    variance_weight: float = 1.0
+    terminal_factor: float = 1.0
+
+    def time_weights(self, n_steps: int) -> np.ndarray:
+        w = np.ones(n_steps)
+        w[-1] = self.terminal_factor
+        return w
+
+    def evaluate(
+        self, mean: np.ndarray, deviations: np.ndarray, reference: np.ndarray, v: np.ndarray
+    ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """J and its gradients.
+
+        Args:
+            mean: (N, n) μ_i; deviations: (N, n_dev, n); reference: (N, n) r_i; v: (N, m).
+
+        Returns:
+            (J, ∂J/∂μ (N, n), ∂J/∂d (N, n_dev, n), ∂J/∂v (N, m)).
+        """
+        w = self.time_weights(mean.shape[0])[:, None]
+        q = self.state_weight
+        err = mean - reference
+        qe = w * q * err
+        qd = (self.variance_weight * w)[:, :, None] * q * deviations
+        value = float(np.sum(qe * err) + np.sum(qd * deviations) + np.sum(self.input_weight * v * v))
+        return value, 2.0 * qe, 2.0 * qd, 2.0 * self.input_weight * v
+
+    def parts(self, mean: np.ndarray, deviations: np.ndarray, reference: np.ndarray, v: np.ndarray) -> dict[str, float]:
+        """The three sums of J separately: tracking, variance, input."""
+        w = self.time_weights(mean.shape[0])[:, None]
+        err = mean - reference
+        return {
+            "tracking": float(np.sum(w * self.state_weight * err * err)),
+            "variance": float(
+                self.variance_weight * np.sum(w[:, :, None] * self.state_weight * deviations**2)
+            ),
+            "input": float(np.sum(self.input_weight * v * v)),
+        }
+
+
+@dataclass(frozen=True)
+class ChanceConstraints:
+    """Rows C_j (q, n), bounds b_j (q,), risk levels δ_j (q,) in (0, 1), surrogate error bound ε_P ≥ 0."""
+
+    rows: np.ndarray
+    bounds: np.ndarray
+    delta: np.ndarray
+    epsilon_p: float = 0.0
+    tightened: bool = True
+    labels: tuple[str, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        rows = np.atleast_2d(self.rows)
+        if np.any((np.asarray(self.delta) <= 0) | (np.asarray(self.delta) >= 1)):
+            raise ValueError(f"chance constraint delta must lie in (0, 1), got {self.delta}")
+        if np.asarray(self.bounds).shape != (rows.shape[0],):
+            raise ValueError(f"bounds must be (q,) = ({rows.shape[0]},), got {np.shape(self.bounds)}")
+        if self.epsilon_p < 0:
+            raise ValueError(f"epsilon_P must be >= 0, got {self.epsilon_p}")
+
+    @property
+    def n_rows(self) -> int:
+        return int(np.atleast_2d(self.rows).shape[0])
+
+    def with_tightening(self, tightened: bool) -> ChanceConstraints:
+        return ChanceConstraints(self.rows, self.bounds, self.delta, self.epsilon_p, tightened, self.labels)
+
+    def quantile(self) -> np.ndarray:
+        """Φ⁻¹(1 − δ_j) (q,), zero when the tightening is switched off."""
+        if not self.tightened:
+            return np.zeros(self.n_rows)
+        return norm.ppf(1.0 - np.asarray(self.delta, dtype=np.float64))
+
+    def error_margin(self) -> np.ndarray:
+        """‖C_j‖₂ ε_P (q,), zero when the tightening is switched off."""
+        if not self.tightened:
+            return np.zeros(self.n_rows)
+        return np.linalg.norm(np.atleast_2d(self.rows), axis=1) * self.epsilon_p
+
+    def evaluate(self, row_mean: np.ndarray, row_dev: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """g (N, q) of eq. smpc_chance_tightened from C μ (N, q) and C d_α (N, n_dev, q).
+
+        Returns (g, ∂g/∂(Cμ) (N, q) (= 1), ∂g/∂(C d) (N, n_dev, q)); g ≤ 0 is feasible.
+        """
+        std = np.sqrt(np.sum(row_dev**2, axis=1))  # (N, q)
+        kappa = self.quantile()
+        g = row_mean + kappa * std + self.error_margin() - self.bounds
+        safe = np.where(std > 1e-300, std, np.inf)
+        d_dev = kappa * row_dev / safe[:, None, :]
+        return g, np.ones_like(row_mean), d_dev

@@ -1,0 +1,137 @@
+"""The ``surrogate`` one-step map for a spatially uniform input: the Galilean shift identity.
+
+For u_t + c u u_x = 𝓛_ν u + U(t) (Burgers c = 1, eq. burgers; KdV c = 6,
+eq. kdv1) with 𝓛_ν a constant-coefficient linear operator, the controlled
+solution is exactly (DESIGN.md)
+
+    u(x, t) = s(t) + ũ(x − X(t), t),   s' = U,  X' = c·s,  s(0) = X(0) = 0,
+
+with ũ the uncontrolled solution. So the controlled node states follow from
+the uncontrolled PINN-PCE node fields ũ^(j)(x, t_k) without any time
+stepping. For an input held constant over each step (U_k on [t_k, t_{k+1}))
+the recursion is exact:
+
+    s_{k+1} = s_k + Δt U_k,   X_{k+1} = X_k + c (Δt s_k + Δt² U_k / 2),
+
+and the translation is applied by exact Fourier interpolation,
+ũ(x − X) = irfft(û_m e^{−iκ_m X}), κ_m = 2π m / L. The derivative needed for
+the exact gradient is ∂z/∂X = −irfft(iκ_m û_m e^{−iκ_m X}), ∂z/∂s = 1.
+
+Shapes: uncontrolled node fields ``(N_s, nt, nx)`` on t_k = k·Δt, k = 0..nt−1.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["GalileanShiftMap", "shift_kinematics"]
+
+
+def shift_kinematics(n_steps: int, dt: float, speed: float) -> tuple[np.ndarray, np.ndarray]:
+    """Linear maps from inputs to offsets and translations over a horizon.
+
+    Returns ``S (N, N)`` and ``Xv (N, N)`` with, for i = 1..N (row i−1) and
+    inputs U_0..U_{N−1}: s_i = s_0 + (S U)_i and
+    X_i = X_0 + c·i·Δt·s_0 + (Xv U)_i, i.e. S_{iq} = Δt [q < i] and
+    Xv_{iq} = c Δt² (i − q − 1/2) [q < i].
+    """
+    i = np.arange(1, n_steps + 1)[:, None]
+    q = np.arange(n_steps)[None, :]
+    below = q < i
+    s_map = dt * below.astype(np.float64)
+    x_map = speed * dt**2 * np.where(below, i - q - 0.5, 0.0)
+    return s_map, x_map
+
+
+class GalileanShiftMap:
+    """Controlled node states from the uncontrolled ones by the shift identity (no time stepping).
+
+    Args:
+        uncontrolled: (N_s, nt, nx) uncontrolled node fields ũ^(j)(x_i, t_k), t_k = k·dt.
+        length: period L of the domain (x_i = i·L/nx).
+        speed: Galilean speed c (``case.galilean_speed``).
+        dt: spacing of the field time grid, used as the control step.
+    """
+
+    n_inputs = 1
+
+    def __init__(self, uncontrolled: np.ndarray, length: float, speed: float, dt: float) -> None:
+        fields = np.asarray(uncontrolled, dtype=np.float64)
+        if fields.ndim != 3:
+            raise ValueError(f"uncontrolled node fields must be (N_s, nt, nx), got {fields.shape}")
+        if speed is None:
+            raise ValueError("speed: this case has no Galilean identity (galilean_speed is None)")
+        self.n_members, self.n_times, self.n_state = fields.shape
+        self.dt = float(dt)
+        self.speed = float(speed)
+        self.length = float(length)
+        self._hat = np.fft.rfft(fields, axis=-1)  # (N_s, nt, nx//2+1)
+        self._wavenumbers = 2 * np.pi * np.fft.rfftfreq(self.n_state, d=length / self.n_state)
+        self._cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        self.time_index = 0
+        self.offset = 0.0  # s_k
+        self.translation = 0.0  # X_k
+
+    def steps_available(self) -> int | None:
+        return self.n_times - 1 - self.time_index
+
+    def _kinematics(self, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        if n_steps not in self._cache:
+            self._cache[n_steps] = shift_kinematics(n_steps, self.dt, self.speed)
+        return self._cache[n_steps]
+
+    def _offsets_translations(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s_map, x_map = self._kinematics(u.shape[0])
+        i = np.arange(1, u.shape[0] + 1)
+        s = self.offset + s_map @ u
+        x = self.translation + self.speed * self.dt * i * self.offset + x_map @ u
+        return s, x
+
+    def _check(self, v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, dtype=np.float64)
+        if v.ndim != 2 or v.shape[1] != 1:
+            raise ValueError(f"v must be (N, 1) for a uniform input, got {v.shape}")
+        available = self.steps_available()
+        if v.shape[0] > available:
+            raise ValueError(
+                f"horizon of {v.shape[0]} steps from k={self.time_index} exceeds the "
+                f"{available} steps the surrogate fields cover (nt={self.n_times})"
+            )
+        return v[:, 0]
+
+    def _phases(self, x: np.ndarray) -> np.ndarray:
+        return np.exp(-1j * self._wavenumbers[None, :] * x[:, None])  # (N, nx//2+1)
+
+    def _window(self, n_steps: int) -> np.ndarray:
+        k = self.time_index
+        return self._hat[:, k + 1 : k + 1 + n_steps].transpose(1, 0, 2)  # (N, N_s, nk)
+
+    def current(self) -> np.ndarray:
+        phase = self._phases(np.array([self.translation]))
+        hat = self._hat[:, self.time_index] * phase
+        return self.offset + np.fft.irfft(hat, n=self.n_state, axis=-1)
+
+    def predict(self, v: np.ndarray) -> np.ndarray:
+        u = self._check(v)
+        s, x = self._offsets_translations(u)
+        shifted = self._window(len(u)) * self._phases(x)[:, None, :]
+        return s[:, None, None] + np.fft.irfft(shifted, n=self.n_state, axis=-1)
+
+    def vjp(self, v: np.ndarray, g: np.ndarray) -> np.ndarray:
+        u = self._check(v)
+        s, x = self._offsets_translations(u)
+        shifted = self._window(len(u)) * self._phases(x)[:, None, :]
+        dz_dx = np.fft.irfft(-1j * self._wavenumbers * shifted, n=self.n_state, axis=-1)
+        g_s = g.sum(axis=(1, 2))
+        g_x = np.einsum("ijn,ijn->i", g, dz_dx)
+        s_map, x_map = self._kinematics(len(u))
+        return (s_map.T @ g_s + x_map.T @ g_x)[:, None]
+
+    def advance(self, v: np.ndarray) -> None:
+        u = self._check(v)
+        s, x = self._offsets_translations(u)
+        self.offset, self.translation = float(s[-1]), float(x[-1])
+        self.time_index += len(u)

@@ -1,0 +1,90 @@
+"""Closed-form solutions the numerical solvers and surrogates are checked against.
+
+- :func:`cole_hopf_solution`: eq. burgers_analytical (re-exported from pdes.burgers);
+- :func:`taylor_green_fields`, :func:`taylor_green_amplitude`: eqs. ns_u, ns_v,
+  NS_exact_p (re-exported from pdes.navier_stokes);
+- :func:`amplitude_step`, :func:`amplitude_trajectory`: the forced Taylor–Green
+  amplitude ODE A' = −2νA + a(t) (eq. NS_amplitude) integrated exactly for an
+  input a held constant over each step.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from pinnpce.pdes.burgers import cole_hopf_solution
+from pinnpce.pdes.navier_stokes import taylor_green_amplitude, taylor_green_fields
+
+__all__ = [
+    "cole_hopf_solution",
+    "taylor_green_fields",
+    "taylor_green_amplitude",
+    "amplitude_step",
+    "amplitude_trajectory",
+]
+
+
+def _decay_integral(nu: np.ndarray, dt: float) -> np.ndarray:
+    """(1 − e^{−2νΔt})/(2ν), computed without cancellation (→ Δt as ν → 0)."""
+    return np.where(
+        np.abs(2.0 * nu * dt) > 1e-8,
+        -np.expm1(-2.0 * nu * dt) / np.where(nu == 0, 1.0, 2.0 * nu),
+        dt * (1.0 - nu * dt),
+    )
+
+
+def amplitude_step(A: Any, nu: Any, a: Any, dt: float) -> np.ndarray:
+    """Exact step of eq. NS_amplitude, A' = −2νA + a, with a constant over [t, t + Δt]:
+
+        A(t + Δt) = A e^{−2νΔt} + a (1 − e^{−2νΔt})/(2ν).
+
+    Args:
+        A, nu, a: numpy-broadcastable (e.g. A (B,), nu (B,), a scalar or (B,)).
+        dt: step Δt (≥ 0).
+
+    Returns:
+        A(t + Δt), float64, the broadcast shape.
+    """
+    if not dt >= 0:
+        raise ValueError(f"amplitude_step: dt must be >= 0, got {dt}")
+    A, nu, a = (np.asarray(v, dtype=np.float64) for v in (A, nu, a))
+    return A * np.exp(-2.0 * nu * dt) + a * _decay_integral(nu, dt)
+
+
+def amplitude_trajectory(A0: Any, nu: Any, a_seq: Any, dt: float) -> np.ndarray:
+    """Amplitudes at t_k = kΔt, k = 0..K, for inputs a_k held on [t_k, t_{k+1}).
+
+    Args:
+        A0: (B,) or scalar initial amplitude.
+        nu: (B,) or scalar viscosity.
+        a_seq: (K,) inputs shared by the batch, or (B, K) per sample.
+        dt: step Δt.
+
+    Returns:
+        (B, K + 1) amplitudes, A[:, 0] = A0 (B = 1 for scalar A0 and nu with (K,) input).
+
+    The recursion A_{k+1} = e^{−2νΔt} A_k + a_k (1 − e^{−2νΔt})/(2ν) runs over time
+    (K steps), vectorised over the batch.
+    """
+    A0 = np.atleast_1d(np.asarray(A0, dtype=np.float64))
+    nu = np.atleast_1d(np.asarray(nu, dtype=np.float64))
+    a = np.asarray(a_seq, dtype=np.float64)
+    if a.ndim == 1:
+        a = a[None, :]
+    if a.ndim != 2:
+        raise ValueError(f"amplitude_trajectory: a_seq must be (K,) or (B, K), got {a.shape}")
+    batch = np.broadcast_shapes(A0.shape, nu.shape, a.shape[:1])[0]
+    A0, nu = np.broadcast_to(A0, (batch,)), np.broadcast_to(nu, (batch,))
+    a = np.broadcast_to(a, (batch, a.shape[1]))
+    K = a.shape[1]
+    out = np.empty((batch, K + 1))
+    out[:, 0] = A0
+    decay = np.exp(-2.0 * nu * dt)
+    gain = _decay_integral(nu, dt)
+    A = A0.copy()
+    for k in range(K):
+        A = A * decay + gain * a[:, k]
+        out[:, k + 1] = A
+    return out

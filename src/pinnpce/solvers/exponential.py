@@ -1,0 +1,88 @@
+"""Exponential-integrator coefficients for ETDRK4 (Cox & Matthews 2002) and IF-RK4.
+
+For the semi-linear system v' = L v + N(v, t) with diagonal L (a Fourier
+symbol), the ETDRK4 step of size h uses, with z = hL,
+
+    E = e^z,  E2 = e^{z/2},  Q = h (e^{z/2} − 1)/z,
+    f1 = h (−4 − z + e^z (4 − 3z + z²))/z³ = h (φ1 − 3φ2 + 4φ3),
+    f2 = h (2 + z + e^z (z − 2))/z³        = h (φ2 − 2φ3),
+    f3 = h (−4 − 3z − z² + e^z (4 − z))/z³  = h (−φ2 + 4φ3),
+
+φ_k(z) = Σ_{j≥0} z^j/(j+k)!. The direct formulas cancel catastrophically for
+small |z|. Kassam & Trefethen (2005) average them over a circle around z; their
+half-circle variant that keeps only the real part assumes real z and is
+*wrong* for the purely imaginary symbol of KdV (iνk³). Here every entry with
+|z| < ``CONTOUR_THRESHOLD`` is averaged over the **full** circle of radius 1
+(complex result kept), and the rest uses the direct formulas, which are
+accurate there (|z| ≥ 0.5 costs at most ~2 digits of cancellation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["ETDRK4Coefficients", "etdrk4_coefficients", "CONTOUR_THRESHOLD", "CONTOUR_POINTS"]
+
+CONTOUR_THRESHOLD = 0.5
+CONTOUR_POINTS = 32
+
+
+@dataclass(frozen=True)
+class ETDRK4Coefficients:
+    """ETDRK4 coefficient arrays for one step size h, all of the shape of z = hL (complex)."""
+
+    E: np.ndarray
+    E2: np.ndarray
+    Q: np.ndarray
+    f1: np.ndarray
+    f2: np.ndarray
+    f3: np.ndarray
+
+
+def _direct(z: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(Q/h, f1/h, f2/h, f3/h) from the closed formulas (valid away from z = 0)."""
+    ez = np.exp(z)
+    q = (np.exp(z / 2) - 1.0) / z
+    z3 = z**3
+    f1 = (-4.0 - z + ez * (4.0 - 3.0 * z + z**2)) / z3
+    f2 = (2.0 + z + ez * (z - 2.0)) / z3
+    f3 = (-4.0 - 3.0 * z - z**2 + ez * (4.0 - z)) / z3
+    return q, f1, f2, f3
+
+
+def etdrk4_coefficients(linear_symbol: np.ndarray, h: float) -> ETDRK4Coefficients:
+    """ETDRK4 coefficients for z = h·L.
+
+    Args:
+        linear_symbol: L, any shape (e.g. (B, n_modes) for per-sample ν), real or complex.
+        h: step size (> 0).
+
+    Returns:
+        :class:`ETDRK4Coefficients`, each array complex128 of the shape of ``linear_symbol``.
+    """
+    if not h > 0:
+        raise ValueError(f"step size h must be > 0, got {h}")
+    z = h * np.asarray(linear_symbol, dtype=np.complex128)
+    q = np.empty_like(z)
+    f1 = np.empty_like(z)
+    f2 = np.empty_like(z)
+    f3 = np.empty_like(z)
+    small = np.abs(z) < CONTOUR_THRESHOLD
+    large = ~small
+    if np.any(large):
+        zl = z[large]
+        q[large], f1[large], f2[large], f3[large] = _direct(zl)
+    if np.any(small):
+        zs = z[small]
+        theta = 2.0 * np.pi * (np.arange(CONTOUR_POINTS) + 0.5) / CONTOUR_POINTS
+        r = zs[:, None] + np.exp(1j * theta)[None, :]  # full circle: complex z allowed
+        qc, f1c, f2c, f3c = _direct(r)
+        q[small] = qc.mean(axis=1)
+        f1[small] = f1c.mean(axis=1)
+        f2[small] = f2c.mean(axis=1)
+        f3[small] = f3c.mean(axis=1)
+    return ETDRK4Coefficients(
+        E=np.exp(z), E2=np.exp(z / 2), Q=h * q, f1=h * f1, f2=h * f2, f3=h * f3
+    )

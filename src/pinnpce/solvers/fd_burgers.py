@@ -1,0 +1,148 @@
+"""The paper's Monte Carlo baseline solver for Burgers: upwind finite differences + implicit Euler.
+
+Paper, Case Study I: "an upwind finite-difference scheme was used with an
+implicit Euler scheme for time integration". On the periodic grid
+x_i = iΔx (Δx = L/nx) the step n → n+1 solves, for every sample,
+
+    (u_i − u_i^n)/Δt + w_i⁺ (u_i − u_{i−1})/Δx + w_i⁻ (u_{i+1} − u_i)/Δx
+        = ν (u_{i+1} − 2u_i + u_{i−1})/Δx² + f_i,
+
+first-order upwind convection (w⁺ = max(w, 0), w⁻ = min(w, 0)), centred
+diffusion, indices mod nx. The nonlinearity is resolved by **Picard
+iteration** on the advecting velocity w: the first iterate uses w = u^n (the
+linearised implicit Euler scheme, first order in time like implicit Euler
+itself; the default, ``picard_iterations=1``); each further iteration re-solves
+with w = the latest iterate, converging to the fully implicit (nonlinear)
+Euler step. Each linear system is cyclic tridiagonal and diagonally dominant;
+the whole batch is solved at once by
+:func:`pinnpce.solvers.tridiagonal.solve_cyclic_tridiagonal`.
+
+The scheme is first order in Δx and Δt (tests/solvers/test_fd_burgers.py
+measures both against Cole–Hopf).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from pinnpce.pdes.base import PDECase, periodic_grid
+from pinnpce.solvers.spectral1d import SolverInputError, as_batch_parameter
+from pinnpce.solvers.tridiagonal import solve_cyclic_tridiagonal
+
+__all__ = ["UpwindImplicitBurgers"]
+
+
+class UpwindImplicitBurgers:
+    """Batched upwind/implicit-Euler Burgers solver (see module docstring).
+
+    Args:
+        case: the Burgers case (its length L sets the grid).
+        nx: grid points (≥ 3); x = periodic_grid(L, nx).
+        dt: time step.
+        picard_iterations: Picard iterations per step (1 = linearised implicit Euler).
+    """
+
+    def __init__(self, case: PDECase, nx: int, dt: float, picard_iterations: int = 1) -> None:
+        if case.name != "burgers":
+            raise SolverInputError(f"UpwindImplicitBurgers solves Burgers only, got {case.name!r}")
+        if int(nx) != nx or nx < 3:
+            raise SolverInputError(f"nx must be an integer >= 3, got {nx}")
+        if not (np.isfinite(dt) and dt > 0):
+            raise SolverInputError(f"dt must be a positive number, got {dt}")
+        if int(picard_iterations) != picard_iterations or picard_iterations < 1:
+            raise SolverInputError(
+                f"picard_iterations must be an integer >= 1, got {picard_iterations}"
+            )
+        self.case = case
+        self.nx = int(nx)
+        self.dt = float(dt)
+        self.picard_iterations = int(picard_iterations)
+        self.length = float(case.lengths[0])
+        self.x = periodic_grid(self.length, self.nx)
+        self.dx = self.length / self.nx
+
+    def _forcing_field(self, forcing: Any, batch: int) -> np.ndarray:
+        f = np.asarray(0.0 if forcing is None else forcing, dtype=np.float64)
+        if f.ndim == 0:
+            return np.full((batch, 1), float(f))
+        if f.ndim == 1 and f.shape[0] in (1, batch):
+            return np.broadcast_to(f, (batch,))[:, None]
+        if f.ndim == 2 and f.shape[1] == self.nx and f.shape[0] in (1, batch):
+            return np.broadcast_to(f, (batch, self.nx))
+        raise SolverInputError(
+            f"forcing of shape {f.shape} must be a scalar, (B,)=({batch},) uniform values "
+            f"or a (B, nx)=({batch}, {self.nx}) field"
+        )
+
+    def _implicit_step(self, u: np.ndarray, nu_col: np.ndarray, f: np.ndarray, h: float) -> np.ndarray:
+        diffusion = h * nu_col / self.dx**2
+        rhs = u + h * f
+        w = u
+        for _ in range(self.picard_iterations):
+            w_plus = np.maximum(w, 0.0) * (h / self.dx)
+            w_minus = np.minimum(w, 0.0) * (h / self.dx)
+            lower = -w_plus - diffusion
+            upper = w_minus - diffusion
+            diag = 1.0 + w_plus - w_minus + 2.0 * diffusion
+            w = solve_cyclic_tridiagonal(
+                np.broadcast_to(lower, u.shape), np.broadcast_to(diag, u.shape),
+                np.broadcast_to(upper, u.shape), rhs,
+            )
+        return w
+
+    def _check(self, u: Any, nu: Any) -> tuple[np.ndarray, np.ndarray]:
+        nu_col = as_batch_parameter(nu)
+        u = np.asarray(u, dtype=np.float64)
+        if u.ndim != 2 or u.shape[1] != self.nx:
+            raise SolverInputError(f"u must have shape (B, nx=(..., {self.nx})), got {u.shape}")
+        if nu_col.shape[0] not in (1, u.shape[0]):
+            raise SolverInputError(
+                f"nu has {nu_col.shape[0]} values but u has batch size {u.shape[0]}"
+            )
+        return u, nu_col
+
+    def step(self, u: Any, nu: Any, forcing: Any = 0.0, n_steps: int = 1) -> np.ndarray:
+        """Advance ``n_steps`` implicit-Euler steps of size dt with constant forcing.
+
+        Args:
+            u: (B, nx) state; nu: scalar or (B,); forcing: scalar, (B,) uniform or (B, nx) field.
+
+        Returns:
+            (B, nx) state after n_steps·dt.
+        """
+        u, nu_col = self._check(u, nu)
+        if int(n_steps) != n_steps or n_steps < 0:
+            raise SolverInputError(f"n_steps must be a non-negative integer, got {n_steps}")
+        f = self._forcing_field(forcing, u.shape[0])
+        for _ in range(int(n_steps)):
+            u = self._implicit_step(u, nu_col, f, self.dt)
+        return u
+
+    def solve(
+        self, u0: Any, nu: Any, t_out: Any, forcing: Callable[[float], Any] | None = None
+    ) -> np.ndarray:
+        """Trajectory at ``t_out`` ((nt,) increasing): (B, nt, nx), out[:, 0] = u0.
+
+        Each output interval is split into ceil(Δt_out/dt) equal steps; ``forcing``
+        is None or a callable t -> forcing as in :meth:`step`, held over each step.
+        """
+        u, nu_col = self._check(u0, nu)
+        t_out = np.asarray(t_out, dtype=np.float64)
+        if t_out.ndim != 1 or t_out.size < 1 or np.any(np.diff(t_out) <= 0):
+            raise SolverInputError("t_out must be a strictly increasing (nt,) array")
+        out = np.empty((u.shape[0], t_out.size, self.nx))
+        out[:, 0] = u
+        for j in range(1, t_out.size):
+            span = t_out[j] - t_out[j - 1]
+            n = max(1, int(np.ceil(span / self.dt - 1e-9)))
+            h = span / n
+            for i in range(n):
+                f = self._forcing_field(
+                    None if forcing is None else forcing(t_out[j - 1] + i * h), u.shape[0]
+                )
+                u = self._implicit_step(u, nu_col, f, h)
+            out[:, j] = u
+        return out

@@ -1,0 +1,289 @@
+"""Fourier pseudo-spectral solver for 1D periodic Burgers and KdV, batched over ν.
+
+Both cases are written as
+
+    u_t + c u u_x = 𝓛_ν u + f(x, t),     x ∈ [0, L) periodic,
+
+with c the case's Galilean speed (c = 1 Burgers eq. burgers, c = 6 KdV eq. kdv1)
+and 𝓛_ν = ν ∂²_x (Burgers) or −ν ∂³_x (KdV). In Fourier space (rfft, wave
+numbers k = 2πn/L) the linear symbol is −νk² or +iνk³ and the nonlinear term is
+N̂ = −(c/2) i k · FFT(u²), computed with the 2/3 rule (modes |n| ≥ nx/3 of u are
+zeroed before the product and of the product after it). The forcing f, the
+control input, is held constant over each step (piecewise-constant control);
+it enters the exponential integrator as part of N, which integrates a
+constant source exactly.
+
+Time stepping: ETDRK4 (Cox–Matthews, coefficients from
+:mod:`pinnpce.solvers.exponential` with the full-circle contour, valid for
+the imaginary KdV symbol) or integrating-factor RK4 (``scheme="ifrk4"``).
+Coefficients are per sample, shape (B, nx//2 + 1), so a whole batch of
+viscosities/dispersions advances in one vectorised step.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pinnpce.pdes.base import PDECase, periodic_grid
+from pinnpce.solvers.exponential import ETDRK4Coefficients, etdrk4_coefficients
+
+__all__ = ["SpectralModel1D", "SpectralSolver1D", "spectral_model", "SolverInputError"]
+
+SCHEMES = ("etdrk4", "ifrk4")
+_CACHE_SIZE = 8
+
+
+class SolverInputError(ValueError):
+    """Bad argument to a solver (the message names the argument and the fix)."""
+
+
+@dataclass(frozen=True)
+class SpectralModel1D:
+    """What a 1D case means to the spectral solver.
+
+    Attributes:
+        flux_coefficient: c in u_t + c u u_x = 𝓛_ν u + f.
+        linear_symbol: (k_even, k_odd, nu) -> Fourier symbol of 𝓛_ν, broadcast of
+            k (n_modes,) against nu (B, 1); ``k_odd`` has the Nyquist mode set to 0
+            (odd derivatives of a real grid function have no Nyquist component).
+        description: the operator in words.
+    """
+
+    flux_coefficient: float
+    linear_symbol: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+    description: str
+
+
+def _burgers_symbol(k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    return -nu * k**2 + 0j
+
+
+def _kdv_symbol(k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    return 1j * nu * k_odd**3
+
+
+_MODELS: dict[str, Callable[[PDECase], SpectralModel1D]] = {
+    "burgers": lambda case: SpectralModel1D(1.0, _burgers_symbol, "nu u_xx (symbol -nu k^2)"),
+    "kdv": lambda case: SpectralModel1D(6.0, _kdv_symbol, "-nu u_xxx (symbol +i nu k^3)"),
+}
+
+
+def spectral_model(case: PDECase) -> SpectralModel1D:
+    """Linear symbol and nonlinear flux coefficient of a 1D case (dispatch on ``case.name``)."""
+    try:
+        model = _MODELS[case.name](case)
+    except KeyError:
+        raise SolverInputError(
+            f"SpectralSolver1D has no model for case {case.name!r}; supported: {sorted(_MODELS)}"
+            " (add a SpectralModel1D to pinnpce.solvers.spectral1d._MODELS)"
+        ) from None
+    if case.galilean_speed is not None and case.galilean_speed != model.flux_coefficient:
+        raise SolverInputError(
+            f"case {case.name!r}: galilean_speed {case.galilean_speed} differs from the "
+            f"solver's flux coefficient {model.flux_coefficient}"
+        )
+    return model
+
+
+def as_batch_parameter(nu: Any, name: str = "nu") -> np.ndarray:
+    """ν as a float64 column (B, 1) from a scalar or a (B,) array."""
+    nu_arr = np.asarray(nu, dtype=np.float64)
+    if nu_arr.ndim == 0:
+        nu_arr = nu_arr[None]
+    if nu_arr.ndim != 1:
+        raise SolverInputError(f"{name} must be a scalar or a (B,) array, got shape {nu_arr.shape}")
+    if not np.all(np.isfinite(nu_arr)):
+        raise SolverInputError(f"{name} must be finite, got {nu_arr}")
+    return nu_arr[:, None]
+
+
+class SpectralSolver1D:
+    """Batched Fourier pseudo-spectral solver for Burgers/KdV (see module docstring).
+
+    Args:
+        case: a 1D case (``burgers`` or ``kdv``); its length L sets the grid.
+        nx: number of grid points (even, ≥ 8); x = periodic_grid(L, nx).
+        dt: time step (the step of :meth:`step`; :meth:`solve` shortens it to
+            land exactly on the output times).
+        scheme: ``"etdrk4"`` (default) or ``"ifrk4"`` (integrating factor RK4).
+    """
+
+    def __init__(self, case: PDECase, nx: int, dt: float, scheme: str = "etdrk4") -> None:
+        if len(case.space_names) != 1:
+            raise SolverInputError(f"SpectralSolver1D needs a 1D case, got {case.name!r}")
+        if int(nx) != nx or nx < 8 or nx % 2:
+            raise SolverInputError(f"nx must be an even integer >= 8, got {nx}")
+        if not (np.isfinite(dt) and dt > 0):
+            raise SolverInputError(f"dt must be a positive number, got {dt}")
+        if scheme not in SCHEMES:
+            raise SolverInputError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+        self.case = case
+        self.model = spectral_model(case)
+        self.nx = int(nx)
+        self.dt = float(dt)
+        self.scheme = scheme
+        self.length = float(case.lengths[0])
+        self.x = periodic_grid(self.length, self.nx)
+        modes = np.arange(self.nx // 2 + 1)
+        self.k = 2.0 * np.pi / self.length * modes
+        self.k_odd = self.k.copy()
+        self.k_odd[-1] = 0.0
+        self.dealias = modes < self.nx / 3.0
+        self._flux = -0.5 * self.model.flux_coefficient * 1j * self.k_odd * self.dealias
+        self._cache: OrderedDict[tuple[float, bytes], Any] = OrderedDict()
+
+    # -- coefficients -------------------------------------------------------------------
+    def linear_symbol(self, nu: Any) -> np.ndarray:
+        """Fourier symbol of 𝓛_ν: (B, nx//2 + 1) complex, nu scalar or (B,)."""
+        return self.model.linear_symbol(self.k, self.k_odd, as_batch_parameter(nu))
+
+    def _coefficients(self, nu_col: np.ndarray, h: float) -> Any:
+        key = (h, nu_col.tobytes())
+        if key in self._cache:
+            self._cache.move_to_end(key)
+            return self._cache[key]
+        symbol = self.model.linear_symbol(self.k, self.k_odd, nu_col)
+        if self.scheme == "etdrk4":
+            coeffs: Any = etdrk4_coefficients(symbol, h)
+        else:
+            coeffs = (np.exp(h * symbol), np.exp(0.5 * h * symbol))
+        self._cache[key] = coeffs
+        if len(self._cache) > _CACHE_SIZE:
+            self._cache.popitem(last=False)
+        return coeffs
+
+    # -- right-hand side ----------------------------------------------------------------
+    def _nonlinear(self, v_hat: np.ndarray, forcing_hat: np.ndarray | None) -> np.ndarray:
+        """N̂(v̂) = −(c/2) i k FFT(u²) (2/3-dealiased) + f̂. v_hat (B, n_modes)."""
+        u = np.fft.irfft(v_hat * self.dealias, n=self.nx, axis=-1)
+        n_hat = self._flux * np.fft.rfft(u * u, axis=-1)
+        if forcing_hat is not None:
+            n_hat = n_hat + forcing_hat
+        return n_hat
+
+    def forcing_hat(self, forcing: Any, batch: int) -> np.ndarray | None:
+        """Fourier transform of the forcing: scalar, (B,) uniform or (B, nx) field -> (B, n_modes)."""
+        if forcing is None:
+            return None
+        f = np.asarray(forcing, dtype=np.float64)
+        if f.ndim == 0 or f.ndim == 1:
+            if f.ndim == 1 and f.shape[0] not in (1, batch):
+                raise SolverInputError(
+                    f"forcing of shape {f.shape} must be a scalar, (B,)=({batch},) uniform values "
+                    f"or a (B, nx)=({batch}, {self.nx}) field"
+                )
+            if np.all(f == 0.0):
+                return None
+            out = np.zeros((batch, self.nx // 2 + 1), dtype=np.complex128)
+            out[:, 0] = self.nx * np.broadcast_to(f, (batch,))
+            return out
+        if f.ndim == 2 and f.shape[-1] == self.nx and f.shape[0] in (1, batch):
+            return np.broadcast_to(np.fft.rfft(f, axis=-1), (batch, self.nx // 2 + 1))
+        raise SolverInputError(
+            f"forcing of shape {f.shape} must be a scalar, (B,)=({batch},) uniform values "
+            f"or a (B, nx)=({batch}, {self.nx}) field"
+        )
+
+    # -- stepping -----------------------------------------------------------------------
+    def _advance(
+        self, v: np.ndarray, coeffs: Any, h: float, f_hat: np.ndarray | None, n_steps: int
+    ) -> np.ndarray:
+        N = self._nonlinear
+        if self.scheme == "etdrk4":
+            c: ETDRK4Coefficients = coeffs
+            for _ in range(n_steps):
+                nv = N(v, f_hat)
+                a = c.E2 * v + c.Q * nv
+                na = N(a, f_hat)
+                b = c.E2 * v + c.Q * na
+                nb = N(b, f_hat)
+                cc = c.E2 * a + c.Q * (2.0 * nb - nv)
+                nc = N(cc, f_hat)
+                v = c.E * v + c.f1 * nv + 2.0 * c.f2 * (na + nb) + c.f3 * nc
+            return v
+        E, E2 = coeffs
+        for _ in range(n_steps):
+            k1 = N(v, f_hat)
+            k2 = N(E2 * (v + 0.5 * h * k1), f_hat)
+            k3 = N(E2 * v + 0.5 * h * k2, f_hat)
+            k4 = N(E * v + h * E2 * k3, f_hat)
+            v = E * v + (h / 6.0) * (E * k1 + 2.0 * E2 * (k2 + k3) + k4)
+        return v
+
+    def _check_state(self, u: Any, nu_col: np.ndarray) -> np.ndarray:
+        u = np.asarray(u, dtype=np.float64)
+        if u.ndim != 2 or u.shape[1] != self.nx:
+            raise SolverInputError(f"u must have shape (B, nx=(..., {self.nx})), got {u.shape}")
+        if nu_col.shape[0] not in (1, u.shape[0]):
+            raise SolverInputError(
+                f"nu has {nu_col.shape[0]} values but u has batch size {u.shape[0]}"
+            )
+        return u
+
+    def step(self, u: Any, nu: Any, forcing: Any = 0.0, n_steps: int = 1) -> np.ndarray:
+        """Advance ``n_steps`` steps of size dt with the forcing held constant.
+
+        Args:
+            u: (B, nx) state on ``self.x``.
+            nu: scalar or (B,) viscosity/dispersion.
+            forcing: scalar, (B,) spatially uniform, or (B, nx) field Σ_k v_k b_k(x).
+            n_steps: number of steps (≥ 0).
+
+        Returns:
+            (B, nx) state after n_steps·dt.
+        """
+        nu_col = as_batch_parameter(nu)
+        u = self._check_state(u, nu_col)
+        if int(n_steps) != n_steps or n_steps < 0:
+            raise SolverInputError(f"n_steps must be a non-negative integer, got {n_steps}")
+        f_hat = self.forcing_hat(forcing, u.shape[0])
+        coeffs = self._coefficients(nu_col, self.dt)
+        v = self._advance(np.fft.rfft(u, axis=-1), coeffs, self.dt, f_hat, int(n_steps))
+        return np.fft.irfft(v, n=self.nx, axis=-1)
+
+    def solve(
+        self,
+        u0: Any,
+        nu: Any,
+        t_out: Any,
+        forcing: Callable[[float], Any] | None = None,
+    ) -> np.ndarray:
+        """Trajectory sampled at ``t_out``.
+
+        Args:
+            u0: (B, nx) state at t_out[0].
+            nu: scalar or (B,).
+            t_out: (nt,) strictly increasing output times; each interval is split
+                into ceil(Δt_out/dt) equal steps (≤ dt).
+            forcing: None (unforced) or a callable t -> forcing as in :meth:`step`,
+                evaluated at the start of every step (piecewise constant).
+
+        Returns:
+            (B, nt, nx) with out[:, 0] = u0.
+        """
+        nu_col = as_batch_parameter(nu)
+        u0 = self._check_state(u0, nu_col)
+        t_out = np.asarray(t_out, dtype=np.float64)
+        if t_out.ndim != 1 or t_out.size < 1 or np.any(np.diff(t_out) <= 0):
+            raise SolverInputError("t_out must be a strictly increasing (nt,) array")
+        out = np.empty((u0.shape[0], t_out.size, self.nx))
+        out[:, 0] = u0
+        v = np.fft.rfft(u0, axis=-1)
+        for j in range(1, t_out.size):
+            span = t_out[j] - t_out[j - 1]
+            n = max(1, int(np.ceil(span / self.dt - 1e-9)))
+            h = span / n
+            coeffs = self._coefficients(nu_col, h)
+            if forcing is None:
+                v = self._advance(v, coeffs, h, None, n)
+            else:
+                for i in range(n):
+                    f_hat = self.forcing_hat(forcing(t_out[j - 1] + i * h), u0.shape[0])
+                    v = self._advance(v, coeffs, h, f_hat, 1)
+            out[:, j] = np.fft.irfft(v, n=self.nx, axis=-1)
+        return out

@@ -1,0 +1,67 @@
+# Shared by every rule: config validation at load, the path helper, the CLI call.
+# Every path comes from pinnpce.config.artifact_paths (the one helper that names files).
+import os
+import shutil
+import sys
+from pathlib import Path
+
+from snakemake.utils import min_version, validate
+
+from pinnpce import config as pinnpce_config
+from pinnpce.pdes import CASES as PDE_CASES
+
+min_version("9.0")
+
+RESULTS = "results"
+SCHEMA = Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"
+
+# A typo or a wrong type stops here, before any job, with every bad key on one line.
+try:
+    pinnpce_config.validate_config(config, known_cases=list(PDE_CASES), schema_path=SCHEMA)
+except pinnpce_config.ConfigError as config_error:
+    sys.exit(str(config_error))
+validate(config, str(SCHEMA))  # the same schema; fills its defaults into `config`
+
+CASE_NAMES = list(config["cases"])
+
+wildcard_constraints:
+    case="|".join(CASE_NAMES),
+
+
+# Jobs run the `pinnpce` console script of the interpreter running Snakemake.
+if shutil.which("pinnpce") is None:
+    os.environ["PATH"] = os.path.dirname(sys.executable) + os.pathsep + os.environ["PATH"]
+
+
+def stage_paths(stage, case="{case}", **kwargs):
+    """artifact_paths with the case wildcard left in, as strings (rule input/output patterns)."""
+    paths = pinnpce_config.artifact_paths(case, stage, RESULTS, **kwargs)
+    return {
+        "inputs": {name: str(path) for name, path in paths["inputs"].items()},
+        "outputs": {name: str(path) for name, path in paths["outputs"].items()},
+        "log": str(paths["log"]),
+        "benchmark": str(paths["benchmark"]),
+    }
+
+
+def stage_params_json(stage, **kwargs):
+    """A params function: the stage's own config subsection as canonical JSON."""
+
+    def params(wildcards):
+        case = getattr(wildcards, "case", None)
+        return pinnpce_config.params_json(
+            pinnpce_config.stage_params(config, case, stage, **kwargs)
+        )
+
+    return params
+
+
+def cli_command(stage, paths, case="{wildcards.case}"):
+    """The shell command of a rule: `pinnpce run <stage>` with named inputs and outputs."""
+    inputs = " ".join(f"--input {name}={{input.{name}:q}}" for name in paths["inputs"])
+    outputs = " ".join(f"--output {name}={{output.{name}:q}}" for name in paths["outputs"])
+    case_arg = f"--case {case} " if case else ""
+    return (
+        f"pinnpce run {stage} {case_arg}--params {{params.section:q}} {inputs} {outputs} "
+        "--threads {threads} --log {log:q}"
+    )

@@ -1,0 +1,21 @@
+# decay_check: PCE coefficient decay at a refined rule, PINN vs reference (fig:pce_decay).
+DECAY = stage_paths("decay")
+
+
+rule decay_check:
+    input:
+        **DECAY["inputs"],
+    output:
+        **DECAY["outputs"],
+    log:
+        DECAY["log"],
+    benchmark:
+        DECAY["benchmark"]
+    params:
+        section=stage_params_json("decay"),
+    threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=30,
+    shell:
+        cli_command("decay", DECAY)

@@ -1,0 +1,50 @@
+# figures: one rule per figure of pinnpce.stages.figures.FIGURES (name -> the (case, stage)
+# artifacts it reads), so a figure reruns only when what it draws changes.
+#   snakemake results/figures/fig_pce_decay.pdf      one figure
+#   snakemake figure_fig_pce_decay                   the same, by rule name
+from pinnpce.stages.figures import FIGURES
+
+
+def figure_needs(name):
+    """The (case, stage) pairs a figure reads, restricted to the configured cases."""
+    return [(case, stage) for case, stage in FIGURES[name] if case in CASE_NAMES]
+
+
+FIGURE_NAMES = [
+    name for name, needs in FIGURES.items()
+    if all(case in CASE_NAMES for case, _ in needs)
+]
+FIGURE_FILES = []
+
+for figure_name in FIGURE_NAMES:
+    figure_paths = stage_paths("figures", case=None, figure=figure_name,
+                               figure_inputs=figure_needs(figure_name))
+    FIGURE_FILES += [figure_paths["outputs"]["pdf"], figure_paths["outputs"]["png"]]
+    caption = Path(workflow.basedir) / "workflow" / "report" / f"{figure_name}.rst"
+
+    rule:
+        name:
+            f"figure_{figure_name}"
+        input:
+            **figure_paths["inputs"],
+        output:
+            pdf=figure_paths["outputs"]["pdf"],
+            png=report(
+                figure_paths["outputs"]["png"],
+                caption=str(caption) if caption.exists() else None,
+                category="Figures",
+            ),
+        log:
+            figure_paths["log"],
+        benchmark:
+            figure_paths["benchmark"]
+        params:
+            section=stage_params_json("figures", figure=figure_name,
+                                      figure_cases=sorted({c for c, _ in
+                                                           figure_needs(figure_name)})),
+        threads: 1
+        resources:
+            mem_mb=2000,
+            runtime=10,
+        shell:
+            cli_command("figures", figure_paths, case=None)

@@ -1,0 +1,21 @@
+# project_pce: the trained PINN at the Gauss nodes, projected onto the PCE basis (eq. projection).
+PROJECT = stage_paths("project")
+
+
+rule project_pce:
+    input:
+        **PROJECT["inputs"],
+    output:
+        **PROJECT["outputs"],
+    log:
+        PROJECT["log"],
+    benchmark:
+        PROJECT["benchmark"]
+    params:
+        section=stage_params_json("project"),
+    threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=15,
+    shell:
+        cli_command("project", PROJECT)

@@ -1,0 +1,19 @@
+# reference: high-fidelity solutions at the quadrature nodes (pinnpce.stages.reference).
+REFERENCE = stage_paths("reference")
+
+
+rule reference:
+    output:
+        **REFERENCE["outputs"],
+    log:
+        REFERENCE["log"],
+    benchmark:
+        REFERENCE["benchmark"]
+    params:
+        section=stage_params_json("reference"),
+    threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=30,
+    shell:
+        cli_command("reference", REFERENCE)
