@@ -43,6 +43,7 @@ __all__ = [
     "STAGE_DIRS",
     "RULE_NAMES",
     "default_schema_path",
+    "missing_section_schemas",
     "load_config",
     "load_yaml",
     "merge_configs",
@@ -194,9 +195,15 @@ def _schema_validator(schema_path: Path) -> Any:
 
         file = Path(url2pathname(urlparse(uri).path))
         if not file.is_file():
+            if file.parent.name == "sections" and file.name.endswith(".schema.yaml"):
+                # A stage whose section schema is not written yet: accept any mapping
+                # (see missing_section_schemas) rather than refuse every config.
+                return Resource.from_contents(
+                    {"type": "object", "description": f"{file.name} not written yet"},
+                    default_specification=DRAFT202012)
             raise ConfigError([
                 f"schema {schema_path.name} refers to {file.name}, which does not exist "
-                f"in {file.parent} (each section schema is written by the stage that reads it)"
+                f"in {file.parent}"
             ])
         return Resource.from_contents(load_yaml(file), default_specification=DRAFT202012)
 
@@ -212,6 +219,16 @@ def _schema_validator(schema_path: Path) -> Any:
 
     filling = validators.extend(Draft202012Validator, {"properties": properties_with_defaults})
     return filling(schema, registry=Registry(retrieve=retrieve))
+
+
+def missing_section_schemas(schema_path: str | Path | None = None) -> list[str]:
+    """Section names whose ``workflow/schemas/sections/<name>.schema.yaml`` does not exist.
+
+    Such a section is accepted unvalidated (any mapping, no defaults filled); the
+    Snakefile warns about each one. Empty once every stage owner wrote its schema.
+    """
+    folder = Path(schema_path or default_schema_path()).parent / "sections"
+    return [name for name in SECTIONS if not (folder / f"{name}.schema.yaml").is_file()]
 
 
 def _path_text(path: Iterable[Any]) -> str:

@@ -17,10 +17,22 @@ SCHEMA = Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"
 
 # A typo or a wrong type stops here, before any job, with every bad key on one line.
 try:
-    pinnpce_config.validate_config(config, known_cases=list(PDE_CASES), schema_path=SCHEMA)
+    VALIDATED = pinnpce_config.validate_config(
+        config, known_cases=list(PDE_CASES), schema_path=SCHEMA
+    )
 except pinnpce_config.ConfigError as config_error:
     sys.exit(str(config_error))
-validate(config, str(SCHEMA))  # the same schema; fills its defaults into `config`
+config.update(VALIDATED)  # the schema defaults, filled in
+MISSING_SCHEMAS = pinnpce_config.missing_section_schemas(SCHEMA)
+if MISSING_SCHEMAS:
+    print(
+        "pinnpce: warning: no schema yet for section(s) "
+        + ", ".join(MISSING_SCHEMAS)
+        + " (workflow/schemas/sections/): those sections are not validated",
+        file=sys.stderr,
+    )
+else:
+    validate(config, str(SCHEMA))  # Snakemake's own check of the same schema
 
 CASE_NAMES = list(config["cases"])
 

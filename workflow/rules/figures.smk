@@ -2,7 +2,14 @@
 # artifacts it reads), so a figure reruns only when what it draws changes.
 #   snakemake results/figures/fig_pce_decay.pdf      one figure
 #   snakemake figure_fig_pce_decay                   the same, by rule name
-from pinnpce.stages.figures import FIGURES
+try:
+    from pinnpce.stages.figures import FIGURES
+except ModuleNotFoundError as missing_figures:
+    if missing_figures.name != "pinnpce.stages.figures":
+        raise
+    print("pinnpce: warning: src/pinnpce/stages/figures.py is missing: no figure rules",
+          file=sys.stderr)
+    FIGURES = {}
 
 
 def figure_needs(name):
