@@ -17,7 +17,7 @@ FAMILY_SETS = [
 
 
 @pytest.mark.parametrize("families", FAMILY_SETS, ids="-".join)
-@pytest.mark.parametrize("order", [0, 1, 4, 8])
+@pytest.mark.parametrize("order", range(9))
 def test_gram_matrix_is_identity_with_a_higher_order_rule(families, order) -> None:
     # n = P + 2 points are exact to degree 2P + 3 > 2P: products Ψ_α Ψ_β integrate exactly.
     rule = pce.gauss_rule(list(families), n=order + 2)

@@ -12,7 +12,7 @@ FAMILIES = ["legendre"] * 3
 
 
 def ishigami(xi: np.ndarray) -> np.ndarray:
-    """f = sin x1 + a sin² x2 + b x3⁴ sin x1 with x_i = π ξ_i ~ U[-π, π]; ``xi (n, 3)`` -> ``(n,)``."""
+    """f = sin x1 + a sin² x2 + b x3⁴ sin x1, x_i = π ξ_i ~ U[-π, π]; ``xi (n, 3)`` -> ``(n,)``."""
     x = np.pi * xi
     return np.sin(x[:, 0]) + A * np.sin(x[:, 1]) ** 2 + B * x[:, 2] ** 4 * np.sin(x[:, 0])
 
@@ -58,7 +58,10 @@ def test_low_order_misses_the_target() -> None:
 
 
 def test_sobol_of_an_additive_field() -> None:
-    """f = ψ_1(ξ_1) + 2 ψ_1(ξ_2) ψ_1(ξ_3): S = (1/5, 0, 0), S^T = (1/5, 4/5, 4/5); constant -> NaN."""
+    """f = ψ_1(ξ_1) + 2 ψ_1(ξ_2) ψ_1(ξ_3): S = (1/5, 0, 0), S^T = (1/5, 4/5, 4/5).
+
+    A constant field entry gets NaN indices.
+    """
     basis = pce.total_degree(FAMILIES, 2)
     coefficients = np.zeros((len(basis), 2))
     rows = {tuple(a): i for i, a in enumerate(basis.multi_indices)}

@@ -82,14 +82,23 @@ class Basis:
             ``(n, N_P)`` float64, entry [j, a] = Ψ_{α_a}(ξ_j).
 
         Raises:
-            PCEError: wrong shape, non-finite ξ, or ξ outside a family's support.
+            PCEError: wrong shape, non-finite ξ, ξ outside a family's support, or
+                Ψ_α overflowing float64 (|ξ| astronomically large for a Hermite family).
         """
         points = check_xi(xi, self.families)
         psi = np.ones((points.shape[0], len(self)), dtype=np.float64)
-        for dim, fam in enumerate(self.families):
-            exponents = self.multi_indices[:, dim]
-            table = fam.evaluate(points[:, dim], int(exponents.max()))
-            psi *= table[:, exponents]
+        with np.errstate(over="ignore", invalid="ignore"):
+            for dim, fam in enumerate(self.families):
+                exponents = self.multi_indices[:, dim]
+                table = fam.evaluate(points[:, dim], int(exponents.max()))
+                psi *= table[:, exponents]
+        if not np.isfinite(psi).all():
+            rows = ~np.isfinite(psi).all(axis=1)
+            raise PCEError(
+                f"xi: Ψ_α overflows float64 at {int(rows.sum())} point(s) (largest |xi| = "
+                f"{float(np.abs(points[rows]).max()):.6g}) for order {self.order}; such ξ have "
+                f"negligible probability: clip or drop them"
+            )
         return psi
 
 

@@ -44,6 +44,12 @@ class PolynomialChaos:
                 f"coefficients: leading axis must have the basis' N_P={len(basis)} terms; "
                 f"got shape {c.shape}"
             )
+        if not np.isfinite(c).all():
+            bad = int(c.size - np.count_nonzero(np.isfinite(c)))
+            raise PCEError(
+                f"coefficients: {bad} non-finite entr{'y' if bad == 1 else 'ies'} (NaN/inf); "
+                f"an expansion needs finite coefficients: check the values it was fitted to"
+            )
         self.coefficients = c
         self.basis = basis
 

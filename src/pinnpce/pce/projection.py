@@ -74,9 +74,12 @@ def check_exactness(rule: QuadratureRule, basis: Basis) -> None:
         if 2 * int(p_i) > d_i:
             where = f" in dimension {dim}" if basis.dimension > 1 else ""
             if rule.points_per_dimension is not None:
+                n_s = rule.points_per_dimension[dim]
                 raise PCEError(
-                    f"order P={int(p_i)}{where} needs at least {int(p_i) + 1} Gauss nodes per "
-                    f"dimension (2P <= 2N_s-1); got N_s={rule.points_per_dimension[dim]}"
+                    f"order P={int(p_i)}{where} needs 2P={2 * int(p_i)} <= 2N_s-1, i.e. at least "
+                    f"N_s={int(p_i) + 1} Gauss nodes per dimension; got N_s={n_s} (exact to "
+                    f"degree 2N_s-1={2 * n_s - 1}): raise n_nodes to {int(p_i) + 1} or lower the "
+                    f"order to {n_s - 1}"
                 )
             raise PCEError(
                 f"order P={int(p_i)}{where} needs a rule exact to degree 2P={2 * int(p_i)}; the "
