@@ -77,7 +77,9 @@ class UpwindImplicitBurgers:
             f"or a (B, nx)=({batch}, {self.nx}) field"
         )
 
-    def _implicit_step(self, u: np.ndarray, nu_col: np.ndarray, f: np.ndarray, h: float) -> np.ndarray:
+    def _implicit_step(
+        self, u: np.ndarray, nu_col: np.ndarray, f: np.ndarray, h: float
+    ) -> np.ndarray:
         diffusion = h * nu_col / self.dx**2
         rhs = u + h * f
         w = u

@@ -1,4 +1,4 @@
-"""2D incompressible Navier–Stokes on [0, 2π)², Fourier pseudo-spectral in vorticity form, batched over ν.
+"""2D incompressible Navier–Stokes on [0, 2π)², pseudo-spectral in vorticity form, batched over ν.
 
 Taking the curl of eqs. NS_u–NS_v (with eq. NS_cont) gives, for ω = v_x − u_y,
 
@@ -164,7 +164,9 @@ class SpectralNS2D:
         nu_col = as_batch_parameter(nu)
         omega = np.asarray(omega, dtype=np.float64)
         if omega.ndim != 3 or omega.shape[1:] != (self.n, self.n):
-            raise SolverInputError(f"omega must have shape (B, {self.n}, {self.n}), got {omega.shape}")
+            raise SolverInputError(
+                f"omega must have shape (B, {self.n}, {self.n}), got {omega.shape}"
+            )
         if int(n_steps) != n_steps or n_steps < 0:
             raise SolverInputError(f"n_steps must be a non-negative integer, got {n_steps}")
         batch = max(omega.shape[0], nu_col.shape[0])
@@ -206,7 +208,8 @@ class SpectralNS2D:
         u0, v0 = np.asarray(u0, dtype=np.float64), np.asarray(v0, dtype=np.float64)
         if u0.shape[-2:] != (self.n, self.n) or v0.shape != u0.shape or u0.ndim not in (2, 3):
             raise SolverInputError(
-                f"u0, v0 must both be (n, n) or (B, n, n) with n={self.n}, got {u0.shape}, {v0.shape}"
+                f"u0, v0 must both be (n, n) or (B, n, n) with n={self.n}, "
+                f"got {u0.shape}, {v0.shape}"
             )
         batch = max(nu_col.shape[0], u0.shape[0] if u0.ndim == 3 else 1)
         mean_u = np.broadcast_to(u0.mean(axis=(-2, -1)), (batch,))[:, None, None]

@@ -167,7 +167,7 @@ class SpectralSolver1D:
         return n_hat
 
     def forcing_hat(self, forcing: Any, batch: int) -> np.ndarray | None:
-        """Fourier transform of the forcing: scalar, (B,) uniform or (B, nx) field -> (B, n_modes)."""
+        """FFT of the forcing: scalar, (B,) uniform or (B, nx) field -> (B, n_modes)."""
         if forcing is None:
             return None
         f = np.asarray(forcing, dtype=np.float64)
