@@ -1,0 +1,205 @@
+"""Stage ``decay``: PCE coefficient norms ‖ĉ_k‖_{L²(D)} by total degree, PINN beside reference.
+
+fig:pce_decay and Assumption assume:pce_regular. The PINN and the reference
+solver (:func:`pinnpce.solvers.reference_solution`, settings ``<case>.reference``)
+are evaluated at the nodes of a refined Gauss rule (``decay.n_nodes``, the
+paper's N_s = 15) on the output grid and projected (eq. projection, weights
+summing to 1) onto the total-degree basis up to ``decay.max_degree`` (10).
+
+Norm: ‖c_k‖ = sqrt(Σ_{|α|=k} Σ_c ∫_0^T ∫_Ω c_{α,c}(x,t)² dx dt), the
+unnormalised L²(D) of :mod:`pinnpce.analysis.spacetime_norms` (periodic
+trapezoid in space, composite trapezoid in t on the output grid), summed over
+``decay.components`` (default all). For M = 1 each degree has one α.
+
+params: ``{pde, decay, grid, reference}``; input ``model``; outputs ``decay``
+(``decay.h5``, kind ``decay``) and ``metrics``.
+
+``decay.h5`` datasets: ``degree (K+1,)``, ``pinn_norms (K+1,)``,
+``reference_norms (K+1,)``, ``pinn_component_norms (n_comp, K+1)``,
+``reference_component_norms``, ``nodes (N_s, 1)``, ``weights (N_s,)``, and for the
+Taylor–Green case ``pinn_amplitude_norms``/``reference_amplitude_norms`` (‖c_k‖ of
+the scalar amplitude A(t), L²(0, T) by the trapezoid rule). Attrs: ``r_fit``,
+``r_fit_constant``, ``r_fit_residual_rms``, ``geometric_rate``,
+``geometric_constant``, ``reference_r_fit``, ``reference_geometric_rate``,
+``fit_min_degree``, ``noise_floor_degree``, ``n_nodes``, ``max_degree``,
+``components``, ``norm`` (text: the L²(D) quadrature), ``case``.
+
+Metrics (all from the arrays above):
+
+* ``<case>.decay.r_fit``: the paper's r_fit, least squares of log ‖ĉ_k‖ against
+  log(k+1) over k = fit_min_degree..max_degree, PINN norms (norms below
+  ``ROUNDOFF`` × ‖ĉ_0‖ = 1e-12 × ‖ĉ_0‖ are round-off and left out);
+  ``<case>.decay.r_fit_reference``: the same of the reference norms;
+* ``<case>.decay.geometric_rate`` (ρ of ‖ĉ_k‖ ≈ C e^{−ρk}, same degrees) and
+  ``..._reference``; ``<case>.decay.r_fit_residual_rms`` / ``geometric_residual_rms``:
+  RMS residual in ln ‖ĉ_k‖ of each fit (which model fits better);
+* ``<case>.decay.norm_degree_<k>`` (PINN) and ``reference_norm_degree_<k>``, k = 0..K;
+* ``<case>.decay.decades``: log10(‖ĉ_0‖/‖ĉ_K‖) of the PINN; ``decades_reference``;
+* ``<case>.decay.noise_floor_degree``: first k with PINN norm > ``noise_floor_factor`` ×
+  reference norm (K+1 when none): where the PINN error bends the curve;
+* ``<case>.decay.seconds``: wall time of the stage.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from pinnpce import pce
+from pinnpce.analysis import (
+    NORM_DESCRIPTION,
+    AnalysisError,
+    aliasing_safe,
+    coefficient_norms_by_degree,
+    fit_algebraic_decay,
+    fit_geometric_decay,
+    noise_floor_degree,
+    project_coefficients,
+    spacetime_weights,
+    taylor_green_amplitude_of,
+)
+from pinnpce.analysis.stage_support import (
+    case_components,
+    load_checked_surrogate,
+    section_settings,
+)
+from pinnpce.io import write_artifact, write_json
+from pinnpce.pdes import output_grid
+from pinnpce.solvers import reference_solution
+
+__all__ = ["DEFAULTS", "ROUNDOFF", "run", "degree_norms"]
+
+#: Norms at or below ROUNDOFF × ‖c_0‖ are round-off of the Gauss sums, not decay: the fits
+#: leave them out (the Taylor–Green amplitude reaches it by degree ~8).
+ROUNDOFF = 1e-12
+
+#: Defaults of the ``decay`` section (== workflow/schemas/sections/decay.schema.yaml).
+DEFAULTS: dict[str, Any] = {
+    "n_nodes": 15, "max_degree": 10, "fit_min_degree": 2, "noise_floor_factor": 2.0,
+    "components": None,
+}
+
+
+def degree_norms(node_values: np.ndarray, rule: pce.QuadratureRule, basis: pce.Basis,
+                 weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Total and per-component ‖c_k‖_{L²(D)} of ``node_values (N_s, n_comp, nt, *space)``.
+
+    Returns ``norms (K+1,)`` and ``component_norms (n_comp, K+1)``.
+    """
+    coefficients = project_coefficients(node_values, rule, basis)
+    _, norms = coefficient_norms_by_degree(coefficients, basis, weights)
+    per_component = np.stack([
+        coefficient_norms_by_degree(coefficients[:, [c]], basis, weights)[1]
+        for c in range(coefficients.shape[1])
+    ])
+    return norms, per_component
+
+
+def _amplitude_norms(node_values: np.ndarray, grid: dict[str, np.ndarray], components: list,
+                     rule: pce.QuadratureRule, basis: pce.Basis) -> np.ndarray:
+    """‖c_k‖_{L²(0,T)} of the Taylor–Green amplitude A(t; ξ) of the (u, v) node fields."""
+    velocity = node_values[:, [components.index("u"), components.index("v")]]
+    amplitude = taylor_green_amplitude_of(velocity, grid)[:, None]  # (N_s, 1, nt)
+    coefficients = project_coefficients(amplitude, rule, basis)
+    return coefficient_norms_by_degree(coefficients, basis, spacetime_weights(
+        {"t": grid["t"]}))[1]
+
+
+def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
+        threads: int = 1, log: Path | None = None) -> dict[str, float]:
+    """Coefficient decay of the PINN and the reference of ``case``; writes decay and metrics."""
+    torch.set_num_threads(max(1, int(threads)))
+    if "model" not in inputs:
+        raise AnalysisError("decay stage: inputs lack 'model' (results/<case>/pinn/model.pt)")
+    for key in ("decay", "metrics"):
+        if key not in outputs:
+            raise AnalysisError(f"decay stage: outputs lack {key!r} (need decay, metrics)")
+    start = time.perf_counter()
+    cfg = section_settings(params.get("decay"), DEFAULTS, f"{case}.decay")
+    n_nodes, max_degree = int(cfg["n_nodes"]), int(cfg["max_degree"])
+    min_degree = int(cfg["fit_min_degree"])
+    if not aliasing_safe(max_degree, n_nodes):
+        raise AnalysisError(f"{case}.decay.max_degree={max_degree} needs n_nodes >= "
+                            f"{max_degree + 1} (2P <= 2N_s - 1), got n_nodes={n_nodes}")
+    if min_degree > max_degree - 1:
+        raise AnalysisError(f"{case}.decay.fit_min_degree={min_degree}: the fit needs two "
+                            f"degrees <= max_degree={max_degree}")
+    surrogate = load_checked_surrogate(inputs["model"], case, params.get("pde"), "decay")
+    pde_case = surrogate.case
+    comp = case_components(pde_case, cfg["components"], f"{case}.decay.components")
+    names = [pde_case.components[i] for i in comp]
+    family = pde_case.parameter.family
+    grid = output_grid(pde_case, params.get("grid"))
+    weights = spacetime_weights(grid)
+    rule = pce.gauss_rule([family], n=n_nodes)
+    basis = pce.total_degree([family], order=max_degree)
+
+    pinn_nodes = surrogate.evaluate(grid, rule.nodes)
+    nu = pde_case.parameter.from_standard(rule.nodes[:, 0])
+    reference_nodes = reference_solution(pde_case, nu, grid, params.get("reference"))
+    pinn_norms, pinn_comp = degree_norms(pinn_nodes[:, comp], rule, basis, weights)
+    ref_norms, ref_comp = degree_norms(reference_nodes[:, comp], rule, basis, weights)
+    degrees = np.arange(max_degree + 1)
+
+    fits = {}
+    for label, norms in (("pinn", pinn_norms), ("reference", ref_norms)):
+        resolved = _above_roundoff(norms)
+        fits[label] = (fit_algebraic_decay(degrees, resolved, min_degree),
+                       fit_geometric_decay(degrees, resolved, min_degree))
+    floor = noise_floor_degree(pinn_norms, ref_norms, float(cfg["noise_floor_factor"]))
+
+    datasets: dict[str, np.ndarray] = {
+        "degree": degrees, "pinn_norms": pinn_norms, "reference_norms": ref_norms,
+        "pinn_component_norms": pinn_comp, "reference_component_norms": ref_comp,
+        "nodes": rule.nodes, "weights": rule.weights,
+    }
+    if pde_case.control == "taylor_green_amplitude":
+        components = list(pde_case.components)
+        datasets["pinn_amplitude_norms"] = _amplitude_norms(pinn_nodes, grid, components,
+                                                            rule, basis)
+        datasets["reference_amplitude_norms"] = _amplitude_norms(reference_nodes, grid,
+                                                                 components, rule, basis)
+    alg, geo = fits["pinn"]
+    ref_alg, ref_geo = fits["reference"]
+    attrs = {
+        "case": case, "r_fit": alg.rate, "r_fit_constant": alg.constant,
+        "r_fit_residual_rms": alg.residual_rms, "geometric_rate": geo.rate,
+        "geometric_constant": geo.constant, "reference_r_fit": ref_alg.rate,
+        "reference_geometric_rate": ref_geo.rate, "fit_min_degree": min_degree,
+        "noise_floor_degree": floor, "n_nodes": n_nodes, "max_degree": max_degree,
+        "components": names, "norm": NORM_DESCRIPTION + f"; components {names}",
+    }
+    write_artifact(outputs["decay"], "decay", datasets, attrs=attrs,
+                   provenance={"config": params, "seed": None})
+
+    g = f"{case}.decay."
+    metrics: dict[str, float] = {
+        g + "r_fit": alg.rate, g + "r_fit_reference": ref_alg.rate,
+        g + "r_fit_residual_rms": alg.residual_rms,
+        g + "geometric_rate": geo.rate, g + "geometric_rate_reference": ref_geo.rate,
+        g + "geometric_residual_rms": geo.residual_rms,
+        g + "decades": _decades(pinn_norms), g + "decades_reference": _decades(ref_norms),
+        g + "noise_floor_degree": float(floor),
+    }
+    for k in degrees:
+        metrics[g + f"norm_degree_{k}"] = float(pinn_norms[k])
+        metrics[g + f"reference_norm_degree_{k}"] = float(ref_norms[k])
+    metrics[g + "seconds"] = time.perf_counter() - start
+    write_json(outputs["metrics"], metrics)
+    return metrics
+
+
+def _above_roundoff(norms: np.ndarray) -> np.ndarray:
+    """``norms`` with entries at or below ROUNDOFF × ‖c_0‖ set to 0 (the fits skip them)."""
+    return np.where(norms > ROUNDOFF * norms[0], norms, 0.0)
+
+
+def _decades(norms: np.ndarray) -> float:
+    """log10(‖c_0‖ / ‖c_K‖) (orders of magnitude over the computed degrees)."""
+    if norms[-1] <= 0 or norms[0] <= 0:
+        return float("nan")
+    return float(np.log10(norms[0] / norms[-1]))

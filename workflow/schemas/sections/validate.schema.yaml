@@ -1,0 +1,76 @@
+# <case>.validate: PINN vs reference, PCE vs Monte Carlo, and the error budget of
+# Theorem lem:pce_truncation (stage pinnpce.stages.validate).
+$schema: "https://json-schema.org/draft/2020-12/schema"
+type: object
+properties:
+  mc_samples:
+    type: integer
+    minimum: 2
+    default: 50000
+    description: Monte Carlo samples of xi per run for the PINN (the paper's 5e4)
+  mc_seeds:
+    type: integer
+    minimum: 1
+    default: 20
+    description: independent Monte Carlo runs (seeds seed..seed+mc_seeds-1) giving the spread (MC noise)
+  reference_mc_samples:
+    type: [integer, "null"]
+    minimum: 2
+    default: null
+    description: Monte Carlo samples per run of the reference solver (null = mc_samples)
+  reference_mc_seeds:
+    type: [integer, "null"]
+    minimum: 1
+    default: null
+    description: Monte Carlo runs of the reference solver (null = mc_seeds)
+  mc_chunk:
+    type: integer
+    minimum: 1
+    default: 2000
+    description: samples evaluated per vectorised call (memory ~ mc_chunk x points of the MC grid)
+  mc_stride:
+    type: object
+    properties:
+      t: {type: integer, minimum: 1, description: every t-th output time (T always kept)}
+      x: {type: integer, minimum: 1, description: every x-th point in x (must divide nx)}
+      y: {type: integer, minimum: 1, description: every y-th point in y (must divide ny)}
+    additionalProperties: false
+    default: {t: 5, x: 4, y: 4}
+    description: the Monte Carlo comparison grid, a strided subset of the output grid
+  times:
+    type: [array, "null"]
+    items: {type: number, minimum: 0}
+    default: null
+    description: >-
+      times at which the PINN-PCE mean/std errors are also reported (nearest output time;
+      metrics <case>.pce.mean_rel_l2_at_t<time>); null reports only the max over time
+  components:
+    type: [array, "null"]
+    items: {type: string}
+    minItems: 1
+    default: null
+    description: field components entering every error norm (null = all of the case's components)
+  fine_nodes:
+    type: integer
+    minimum: 2
+    default: 15
+    description: >-
+      Gauss rule standing in for the integral over Xi: exact coefficients of the reference,
+      the measured L2(D x Xi) and L1 errors, and the independent validation points of E_p
+  max_degree:
+    type: integer
+    minimum: 1
+    default: 10
+    description: degrees 0..max_degree of the reference's coefficients (truncation tail, C_r); <= fine_nodes - 1
+  fit_min_degree:
+    type: integer
+    minimum: 0
+    default: 2
+    description: the fitted rate r of the truncation term uses degrees >= this
+  quadrature_sweep:
+    type: array
+    items: {type: integer, minimum: 1}
+    minItems: 2
+    default: [2, 3, 4, 5, 6, 7, 8]
+    description: Gauss sizes N_s of the refinement giving C_quad and kappa (the configured N_s is added)
+additionalProperties: false
