@@ -8,6 +8,7 @@ naming the path and the rule to run) and writes through :func:`save_figure`
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -26,9 +27,12 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 __all__ = [
-    "PathLike", "component_index", "load", "nearest_time_indices", "new_figure", "save_figure",
+    "PathLike", "component_index", "first_present", "load", "nearest_time_indices",
+    "new_figure", "save_figure", "scalar_attr", "times_in_grid", "unavailable",
     "PRIMARY_COLOR", "SECONDARY_COLOR", "REFERENCE_COLOR",
 ]
+
+LOGGER = logging.getLogger("pinnpce")
 
 PathLike = str | os.PathLike[str]
 
@@ -104,3 +108,48 @@ def component_index(artifact: Artifact, name: str) -> int:
             f"{artifact.path}: artifact has components {components}, not {name!r}"
         )
     return components.index(name)
+
+
+def times_in_grid(t: np.ndarray, times: Sequence[float], source: Path) -> list[float]:
+    """The requested ``times`` that lie in [t_0, t_end] of the artifact; the others are dropped
+    with a warning (a config may shorten the horizon). If none is left, three evenly spaced
+    times in (t_0, t_end] are used instead (also with a warning)."""
+    t = np.asarray(t, dtype=np.float64)
+    tolerance = 0.5 * (t[-1] - t[0]) / max(len(t) - 1, 1)
+    kept = [float(x) for x in times if t[0] - tolerance <= x <= t[-1] + tolerance]
+    if len(kept) < len(times):
+        LOGGER.warning("%s: times %s lie outside the grid [%g, %g]; showing %s", source,
+                       [x for x in times if x not in kept], t[0], t[-1], kept or "three others")
+    if not kept:
+        kept = [float(t[0] + (t[-1] - t[0]) * k / 3.0) for k in (1, 2, 3)]
+    return kept
+
+
+def first_present(artifact: Artifact, names: Sequence[str]) -> str | None:
+    """The first of ``names`` that is a dataset of ``artifact`` (``None`` if none is)."""
+    for name in names:
+        if name in artifact.datasets:
+            return name
+    return None
+
+
+def scalar_attr(artifact: Artifact, name: str) -> float | None:
+    """A finite numeric attribute or 0-d/1-element dataset ``name`` of ``artifact``, else None."""
+    value: Any = artifact.attrs.get(name)
+    if value is None and name in artifact.datasets and np.size(artifact.datasets[name]) == 1:
+        value = np.asarray(artifact.datasets[name]).reshape(())
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        return None
+    return number if np.isfinite(number) else None
+
+
+def unavailable(ax: Any, message: str, source: PathLike | None = None) -> None:
+    """Mark ``ax`` as not drawn: the panel states what is missing (also logged as a warning)."""
+    text = message if source is None else f"{message}\n({source})"
+    LOGGER.warning("figure panel not drawn: %s", text.replace("\n", " "))
+    ax.text(0.5, 0.5, "not available:\n" + text, ha="center", va="center", wrap=True,
+            transform=ax.transAxes, fontsize=7, color="0.35")
+    ax.set_xticks([])
+    ax.set_yticks([])

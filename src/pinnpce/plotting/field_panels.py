@@ -15,7 +15,7 @@ __all__ = ["plot_field_grid"]
 def plot_field_grid(
     x: np.ndarray, y: np.ndarray, times: np.ndarray,
     rows: Sequence[tuple[str, np.ndarray]], out: Sequence[PathLike], cmap: str = "RdBu_r",
-    symmetric: bool | None = None,
+    symmetric: bool | None = None, suptitle: str | None = None,
 ) -> list[Path]:
     """One row per field, one column per time, a shared colour bar per row.
 
@@ -23,6 +23,7 @@ def plot_field_grid(
         x: ``(nx,)``, y: ``(ny,)`` grid; times: ``(n_times,)`` column titles.
         rows: ``(label, values (n_times, nx, ny))`` with spatial index order ``[x, y]``.
         symmetric: colour limits ±max|values| (default: when a row has both signs).
+        suptitle: a line above the panels (e.g. how the fields were obtained).
     """
     n_rows, n_cols = len(rows), len(times)
     fig, axes = new_figure(3.0 * n_cols + 0.8, 2.7 * n_rows, nrows=n_rows, ncols=n_cols,
@@ -49,4 +50,6 @@ def plot_field_grid(
             if c == 0:
                 ax.set_ylabel("y")
         fig.colorbar(mesh, ax=list(axes[r]), shrink=0.9, label=label)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=8)
     return save_figure(fig, out)

@@ -25,6 +25,7 @@ from pinnpce.plotting.common import (
     nearest_time_indices,
     new_figure,
     save_figure,
+    times_in_grid,
 )
 from pinnpce.plotting.field_panels import plot_field_grid
 
@@ -70,7 +71,7 @@ def _forward_analysis(
     comp = component_index(pce, component)
     t, x = pce["t"], pce["x"]
     pce_mean, ref_mean = pce["mean"][comp], ref["mean"][comp]
-    indices = nearest_time_indices(t, times, Path(fields))
+    indices = nearest_time_indices(t, times_in_grid(t, times, Path(fields)), Path(fields))
     fig, ax = new_figure(6.4, 4.2)
     colors = [f"C{k}" for k in range(len(indices))]
     for k, (i, color) in enumerate(zip(indices, colors, strict=True)):
@@ -120,7 +121,8 @@ def _ns_moment_grid(
     label: str, cmap: str,
 ) -> list[Path]:
     pce = load(fields, "pce_fields", ("t", "x", "y", moment))
-    indices = nearest_time_indices(pce["t"], times, Path(fields))
+    indices = nearest_time_indices(pce["t"], times_in_grid(pce["t"], times, Path(fields)),
+                                   Path(fields))
     rows = []
     for name in ("u", "v"):
         comp = component_index(pce, name)

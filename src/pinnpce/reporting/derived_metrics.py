@@ -1,8 +1,19 @@
 """Metrics derived from other merged metrics (so the paper comparison can read them).
 
+Each is added only when the merged metrics lack the key (a stage that computes
+it itself wins) and every input is present and finite:
+
 * ``<case>.decay.decades``: log10(‖ĉ_0‖ / ‖ĉ_K‖), the decay of the PCE coefficient norms
   in orders of magnitude from |α| = 0 to the largest degree K with a metric
   ``<case>.decay.norm_degree_<K>`` (the paper: "nearly five orders of magnitude").
+* ``<case>.smpc.speedup_online``: ``<case>.mc_smpc.solve_ms_median`` /
+  ``<case>.smpc.solve_ms_median``, the ratio of the median wall times of one
+  receding-horizon solve (Monte Carlo SMPC over PINN-PCE SMPC, same problem, same
+  machine, same run of the workflow).
+* ``<case>.smpc.speedup_end_to_end``: ``<case>.timing.baseline_seconds`` /
+  ``<case>.timing.pipeline_seconds``, the Snakemake benchmark wall time of the Monte
+  Carlo SMPC baseline rule over the summed wall times of the train, project and smpc
+  rules (the whole PINN-PCE-SMPC chain, training included).
 """
 
 from __future__ import annotations
@@ -11,22 +22,49 @@ import math
 import re
 from collections.abc import Mapping
 
-__all__ = ["derived_metrics"]
+__all__ = ["RATIO_METRICS", "derived_metrics", "derived_metrics_with_formulas"]
 
 _NORM_KEY = re.compile(r"^(?P<case>[^.]+)\.decay\.norm_degree_(?P<degree>\d+)$")
 
+#: derived group.metric -> (numerator group.metric, denominator group.metric)
+RATIO_METRICS: dict[str, tuple[str, str]] = {
+    "smpc.speedup_online": ("mc_smpc.solve_ms_median", "smpc.solve_ms_median"),
+    "smpc.speedup_end_to_end": ("timing.baseline_seconds", "timing.pipeline_seconds"),
+}
 
-def derived_metrics(values: Mapping[str, float | None]) -> dict[str, float]:
-    """The derived metrics computable from ``values`` (keys not already present)."""
+
+def _finite(value: float | None) -> bool:
+    return value is not None and math.isfinite(value)
+
+
+def derived_metrics_with_formulas(values: Mapping[str, float | None]
+                                  ) -> dict[str, tuple[float, str]]:
+    """``key -> (value, formula text naming the metrics it was computed from)``."""
+    cases = sorted({key.split(".", 1)[0] for key in values})
+    out: dict[str, tuple[float, str]] = {}
     norms: dict[str, dict[int, float]] = {}
     for key, value in values.items():
         match = _NORM_KEY.match(key)
-        if match and value is not None and value > 0:
+        if match and _finite(value) and value is not None and value > 0:
             norms.setdefault(match["case"], {})[int(match["degree"])] = float(value)
-    out: dict[str, float] = {}
     for case, by_degree in norms.items():
         top = max(by_degree)
         key = f"{case}.decay.decades"
         if 0 in by_degree and top > 0 and key not in values:
-            out[key] = math.log10(by_degree[0] / by_degree[top])
+            out[key] = (math.log10(by_degree[0] / by_degree[top]),
+                        f"log10({case}.decay.norm_degree_0 / {case}.decay.norm_degree_{top})")
+    for case in cases:
+        for derived, (numerator, denominator) in RATIO_METRICS.items():
+            key = f"{case}.{derived}"
+            top, bottom = values.get(f"{case}.{numerator}"), values.get(f"{case}.{denominator}")
+            if key in values or not (_finite(top) and _finite(bottom)) or not bottom:
+                continue
+            assert top is not None and bottom is not None
+            out[key] = (float(top) / float(bottom),
+                        f"{case}.{numerator} / {case}.{denominator}")
     return out
+
+
+def derived_metrics(values: Mapping[str, float | None]) -> dict[str, float]:
+    """The derived metrics computable from ``values`` (keys not already present)."""
+    return {key: value for key, (value, _) in derived_metrics_with_formulas(values).items()}

@@ -161,7 +161,8 @@ def compare_with_paper(
 
 
 def _relative(path: str, base: Path | None) -> str:
-    if not path or base is None:
+    """A file path relative to ``base``; other source texts (``derived: a / b``) unchanged."""
+    if not path or base is None or not Path(path).exists():
         return path
     try:
         return os.path.relpath(path, base)

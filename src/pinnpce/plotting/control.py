@@ -1,0 +1,162 @@
+"""Closed-loop figures of the 1D cases: fig:Burgers_control and fig:kdv_control.
+
+The main axes show the piecewise-constant control input U(t) applied by the
+receding-horizon SMPC. Insets at the paper's times (Burgers t = 1, 2, 3 s; KdV
+t = 0.5, 1.0, 1.5 s) show, on the primary axis in blue, the mean of the
+PINN-PCE solution E[u](x, t) with the reference u_ref(x, t) dashed, and on the
+secondary axis in orange the pointwise relative error |(E[u] − u_ref)/E[u]|
+(the paper's definition, on a log scale because it spikes at zeros of E[u]).
+
+Input: the ``closed_loop`` artifact (``results/<case>/smpc/closed_loop.h5``,
+see ``pinnpce.smpc`` / docs/INTERFACES.md) with ``t (nt,)``, ``x (nx,)``, the
+applied inputs ``control (n_steps,)`` (held from ``control_t`` or, without it,
+from the first ``n_steps`` grid times), the closed-loop PINN-PCE mean
+``mean (nt, nx)`` (a leading component axis of length 1 is accepted) and the
+reference ``reference (nt, nx)``; optional ``plant_mean (nt, nx)`` (mean of the
+high-fidelity plant over the true-ξ batch) is drawn dotted in the insets.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from pinnpce.io import Artifact, ArtifactError
+from pinnpce.plotting.common import (
+    PRIMARY_COLOR,
+    REFERENCE_COLOR,
+    SECONDARY_COLOR,
+    PathLike,
+    first_present,
+    load,
+    nearest_time_indices,
+    new_figure,
+    save_figure,
+    times_in_grid,
+)
+
+__all__ = ["control_steps", "fig_Burgers_control", "fig_kdv_control", "state_series"]
+
+MEAN_NAMES = ("mean", "state_mean", "pce_mean")
+REFERENCE_NAMES = ("reference", "u_ref", "reference_field")
+PLANT_NAMES = ("plant_mean",)
+
+
+def state_series(artifact: Artifact, names: Sequence[str], nt: int, nx: int) -> np.ndarray:
+    """The first dataset of ``names`` as ``(nt, nx)`` (a leading length-1 component axis
+    is squeezed). Raises :class:`ArtifactError` if none exists or its shape differs."""
+    name = first_present(artifact, names)
+    if name is None:
+        raise ArtifactError(
+            f"{artifact.path}: closed_loop artifact has none of the datasets {list(names)} "
+            f"(has: {sorted(artifact.datasets)}); rerun the smpc rule "
+            "(snakemake results/<case>/smpc/closed_loop.h5)"
+        )
+    values = np.asarray(artifact[name], dtype=np.float64)
+    if values.ndim == 3 and values.shape[0] == 1:
+        values = values[0]
+    if values.shape != (nt, nx):
+        raise ArtifactError(
+            f"{artifact.path}: dataset {name!r} has shape {values.shape}, expected "
+            f"(nt, nx) = ({nt}, {nx}) on the artifact's t and x"
+        )
+    return values
+
+
+def control_steps(artifact: Artifact) -> tuple[np.ndarray, np.ndarray]:
+    """``(edges (n+1,), values (n,))`` of the piecewise-constant applied input.
+
+    Hold starts are ``control_t`` when stored, else the first ``n`` entries of ``t``;
+    the last hold ends one hold length later (or at ``t[-1]``, whichever is later).
+    """
+    values = np.asarray(artifact["control"], dtype=np.float64).reshape(-1)
+    if "control_t" in artifact.datasets:
+        starts = np.asarray(artifact["control_t"], dtype=np.float64).reshape(-1)
+    else:
+        t = np.asarray(artifact["t"], dtype=np.float64)
+        if len(values) > len(t):
+            raise ArtifactError(
+                f"{artifact.path}: {len(values)} control values but only {len(t)} times "
+                "and no 'control_t' dataset with the hold start times"
+            )
+        starts = t[: len(values)]
+    if starts.shape != values.shape:
+        raise ArtifactError(
+            f"{artifact.path}: control_t {starts.shape} and control {values.shape} differ"
+        )
+    step = float(np.median(np.diff(starts))) if len(starts) > 1 else 1.0
+    end = starts[-1] + step
+    if "t" in artifact.datasets:
+        end = max(end, float(np.asarray(artifact["t"])[-1]))
+    return np.append(starts, end), values
+
+
+def _control_figure(closed_loop: PathLike, out: Sequence[PathLike], times: Sequence[float],
+                    title: str) -> list[Path]:
+    artifact = load(closed_loop, "closed_loop", ("t", "x", "control"))
+    t = np.asarray(artifact["t"], dtype=np.float64)
+    x = np.asarray(artifact["x"], dtype=np.float64)
+    mean = state_series(artifact, MEAN_NAMES, len(t), len(x))
+    reference = state_series(artifact, REFERENCE_NAMES, len(t), len(x))
+    plant = (state_series(artifact, PLANT_NAMES, len(t), len(x))
+             if first_present(artifact, PLANT_NAMES) else None)
+    edges, values = control_steps(artifact)
+
+    fig, ax = new_figure(7.2, 4.6)
+    ax.stairs(values, edges, color=REFERENCE_COLOR, lw=1.3, baseline=None,
+              label="control input U(t) (applied, piecewise constant)")
+    ax.axhline(0.0, color="0.7", lw=0.6)
+    low, high = float(np.min(values)), float(np.max(values))
+    span = (high - low) or max(abs(high), 1e-3)
+    ax.set_ylim(low - 0.1 * span, high + 1.9 * span)  # the upper part holds the insets
+    ax.set_xlim(edges[0], edges[-1])
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("U(t)")
+    ax.set_title(title)
+    ax.legend(loc="lower right", frameon=False)
+
+    shown = times_in_grid(t, times, Path(closed_loop))
+    indices = nearest_time_indices(t, shown, Path(closed_loop))
+    width = 0.86 / len(indices)
+    for k, i in enumerate(indices):
+        inset = ax.inset_axes((0.04 + k * (width + 0.02 / len(indices)), 0.50, width * 0.78,
+                               0.42))
+        inset.plot(x, mean[i], "-", color=PRIMARY_COLOR, lw=1.2, label="E[u] PINN-PCE")
+        inset.plot(x, reference[i], "--", color=REFERENCE_COLOR, lw=0.9, label="u_ref")
+        if plant is not None:
+            inset.plot(x, plant[i], ":", color="tab:green", lw=1.0, label="plant mean")
+        inset.set_title(f"t = {t[i]:.3g} s", fontsize=7, pad=2)
+        inset.tick_params(labelsize=6, colors=PRIMARY_COLOR, axis="y")
+        inset.tick_params(labelsize=6, axis="x")
+        inset.set_xlabel("x", fontsize=6, labelpad=1)
+        if k == 0:
+            inset.set_ylabel("E[u]", fontsize=6, color=PRIMARY_COLOR, labelpad=1)
+            inset.legend(fontsize=5, frameon=False, loc="lower left")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            relative = np.abs((mean[i] - reference[i]) / mean[i])
+        secondary = inset.twinx()
+        finite = np.isfinite(relative) & (relative > 0)
+        if np.any(finite):
+            secondary.semilogy(x[finite], relative[finite], color=SECONDARY_COLOR, lw=0.8)
+        secondary.tick_params(labelsize=5, colors=SECONDARY_COLOR)
+        if k == len(indices) - 1:
+            secondary.set_ylabel("|(E[u] − u_ref)/E[u]|", fontsize=6, color=SECONDARY_COLOR,
+                                 labelpad=1)
+        ax.axvline(t[i], color="0.6", lw=0.6, ls=":")
+    return save_figure(fig, out)
+
+
+def fig_Burgers_control(closed_loop: PathLike, out: Sequence[PathLike],
+                        times: Sequence[float] = (1.0, 2.0, 3.0)) -> list[Path]:
+    """fig:Burgers_control: U(t); insets at t = 1, 2, 3 s with E[u] (blue) and the relative
+    error to the reference (orange)."""
+    return _control_figure(closed_loop, out, times, "Burgers: PINN-PCE SMPC closed loop")
+
+
+def fig_kdv_control(closed_loop: PathLike, out: Sequence[PathLike],
+                    times: Sequence[float] = (0.5, 1.0, 1.5)) -> list[Path]:
+    """fig:kdv_control: U(t); insets at t = 0.5, 1.0, 1.5 s with E[u] (blue) and the relative
+    error to the reference (orange, log scale)."""
+    return _control_figure(closed_loop, out, times, "KdV: PINN-PCE SMPC closed loop")

@@ -1,0 +1,262 @@
+"""Stage ``figures``: draw one figure of the paper (or one of the extra figures) from artifacts.
+
+One Snakemake job per figure (``workflow/rules/figures.smk``). :data:`FIGURES`
+maps each figure name (the paper's label with ``:`` → ``_``) to the
+``(case, stage)`` pairs whose artifacts it reads; the rule turns each pair into
+inputs named ``<case>_<stage>_<output>`` (``pinnpce.config.artifact_paths``),
+e.g. ``burgers_project_fields`` or ``ns_smpc_closed_loop``.
+
+params (``pinnpce.config.stage_params(config, None, "figures", figure=...)``):
+``{"figure": name, "cases": [...], <case>: <that case's whole config section>}``;
+outputs: ``pdf`` and ``png`` (``results/figures/<name>.{pdf,png}``). The figure
+options are read from the case sections (the PCE order for the decay plots);
+the times shown are the paper's (t = 1, 3, 5 for Burgers and Navier–Stokes,
+0.5, 1.0, 1.5 for KdV), clipped to the case's horizon when a config shortens it.
+
+A figure whose optional dataset is missing (a producer that does not write a
+sweep, say) still renders, with the panel saying what is missing and which
+setting makes it; a missing *required* artifact or dataset fails with
+:class:`pinnpce.io.ArtifactError` naming the path and the rule to run.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+__all__ = ["FIGURES", "FIGURE_SPECS", "FigureSpec", "run"]
+
+LOGGER = logging.getLogger("pinnpce")
+
+#: Cases whose per-case extra figures exist (one figure per case keeps each figure's
+#: inputs to the case it draws, so a case can be dropped from the config).
+EXTRA_FIGURE_CASES: tuple[str, ...] = ("burgers", "kdv", "ns")
+
+
+@dataclass(frozen=True)
+class FigureContext:
+    """What a drawing function receives: the stage params, input and output paths."""
+
+    name: str
+    params: Mapping[str, Any]
+    inputs: Mapping[str, Path]
+    outputs: Sequence[Path]
+
+    def artifact(self, case: str, stage: str, output: str) -> Path:
+        """The input path ``<case>_<stage>_<output>`` (a clear error when the rule lacks it)."""
+        key = f"{case}_{stage}_{output}"
+        if key not in self.inputs:
+            raise ValueError(
+                f"figure {self.name}: input {key!r} was not given (inputs: "
+                f"{', '.join(sorted(self.inputs)) or 'none'}); the rule must pass "
+                f"--input {key}=results/{case}/.../<file> (pinnpce.config.artifact_paths)"
+            )
+        return Path(self.inputs[key])
+
+    def section(self, case: str, name: str) -> Mapping[str, Any]:
+        """``params[case][name]`` (``{}`` when the config omits it)."""
+        case_section = self.params.get(case) or {}
+        value = case_section.get(name) if isinstance(case_section, Mapping) else None
+        return value if isinstance(value, Mapping) else {}
+
+    def order(self, case: str) -> int | None:
+        """The operational PCE order P of ``case`` (``<case>.pce.order``), if configured."""
+        order = self.section(case, "pce").get("order")
+        return int(order) if isinstance(order, int) and not isinstance(order, bool) else None
+
+
+@dataclass(frozen=True)
+class FigureSpec:
+    """One figure: the artifacts it reads and the function that draws it."""
+
+    needs: tuple[tuple[str, str], ...]
+    draw: Callable[[FigureContext], list[Path]]
+    description: str
+
+
+def _burgers_analysis(ctx: FigureContext) -> list[Path]:
+    from pinnpce.plotting.forward import fig_Burgers_analysis
+
+    return fig_Burgers_analysis(ctx.artifact("burgers", "project", "fields"),
+                                ctx.artifact("burgers", "reference", "fields"), ctx.outputs)
+
+
+def _kdv_analysis(ctx: FigureContext) -> list[Path]:
+    from pinnpce.plotting.forward import fig_kdv_analysis
+
+    return fig_kdv_analysis(ctx.artifact("kdv", "project", "fields"),
+                            ctx.artifact("kdv", "reference", "fields"), ctx.outputs)
+
+
+def _pce_decay(ctx: FigureContext) -> list[Path]:
+    from pinnpce.plotting.decay import fig_pce_decay
+
+    return fig_pce_decay(ctx.artifact("burgers", "decay", "decay"), ctx.outputs,
+                         order=ctx.order("burgers"))
+
+
+def _burgers_control(ctx: FigureContext) -> list[Path]:
+    from pinnpce.plotting.control import fig_Burgers_control
+
+    return fig_Burgers_control(ctx.artifact("burgers", "smpc", "closed_loop"), ctx.outputs)
+
+
+def _kdv_control(ctx: FigureContext) -> list[Path]:
+    from pinnpce.plotting.control import fig_kdv_control
+
+    return fig_kdv_control(ctx.artifact("kdv", "smpc", "closed_loop"), ctx.outputs)
+
+
+def _ns_forward_mean(ctx: FigureContext) -> list[Path]:
+    from pinnpce.plotting.forward import fig_NS_forward_mean
+
+    return fig_NS_forward_mean(ctx.artifact("ns", "project", "fields"), ctx.outputs)
+
+
+def _ns_forward_std(ctx: FigureContext) -> list[Path]:
+    from pinnpce.plotting.forward import fig_NS_forward_std
+
+    return fig_NS_forward_std(ctx.artifact("ns", "project", "fields"), ctx.outputs)
+
+
+def _ns_pce_validation(ctx: FigureContext) -> list[Path]:
+    from pinnpce.plotting.navier_stokes import fig_NS_pce_validation
+
+    return fig_NS_pce_validation(ctx.artifact("ns", "validate", "validation"),
+                                 ctx.artifact("ns", "decay", "decay"), ctx.outputs,
+                                 order=ctx.order("ns"))
+
+
+def _ns_control_performance(ctx: FigureContext) -> list[Path]:
+    from pinnpce.plotting.navier_stokes import fig_NS_control_performance
+
+    return fig_NS_control_performance(ctx.artifact("ns", "smpc", "closed_loop"), ctx.outputs)
+
+
+def _ns_controlled_mean(ctx: FigureContext) -> list[Path]:
+    from pinnpce.plotting.navier_stokes import fig_NS_controlled_mean
+
+    return fig_NS_controlled_mean(ctx.artifact("ns", "smpc", "closed_loop"), ctx.outputs)
+
+
+def _ns_tracking_error_fields(ctx: FigureContext) -> list[Path]:
+    from pinnpce.plotting.navier_stokes import fig_NS_tracking_error_fields
+
+    return fig_NS_tracking_error_fields(ctx.artifact("ns", "smpc", "closed_loop"), ctx.outputs)
+
+
+def _violation_rates(case: str) -> Callable[[FigureContext], list[Path]]:
+    def draw(ctx: FigureContext) -> list[Path]:
+        from pinnpce.plotting.violation import fig_violation_rates
+
+        return fig_violation_rates(ctx.artifact(case, "smpc", "closed_loop"), ctx.outputs,
+                                   case=case)
+
+    return draw
+
+
+def _time_to_accuracy(case: str) -> Callable[[FigureContext], list[Path]]:
+    def draw(ctx: FigureContext) -> list[Path]:
+        from pinnpce.plotting.training import fig_time_to_accuracy
+
+        return fig_time_to_accuracy(ctx.artifact(case, "train", "log_h5"), ctx.outputs,
+                                    case=case)
+
+    return draw
+
+
+def _speedup_vs_samples(case: str) -> Callable[[FigureContext], list[Path]]:
+    def draw(ctx: FigureContext) -> list[Path]:
+        from pinnpce.plotting.speedup import fig_speedup_vs_samples
+
+        return fig_speedup_vs_samples(ctx.artifact(case, "baseline", "baseline"),
+                                      ctx.artifact(case, "smpc", "closed_loop"), ctx.outputs,
+                                      case=case)
+
+    return draw
+
+
+def _error_budget(case: str) -> Callable[[FigureContext], list[Path]]:
+    def draw(ctx: FigureContext) -> list[Path]:
+        from pinnpce.plotting.error_budget import fig_error_budget
+
+        return fig_error_budget(ctx.artifact(case, "validate", "validation"), ctx.outputs,
+                                case=case)
+
+    return draw
+
+
+#: Every figure: name -> what it reads and how it is drawn.
+FIGURE_SPECS: dict[str, FigureSpec] = {
+    "fig_Burgers_analysis": FigureSpec(
+        (("burgers", "project"), ("burgers", "reference")), _burgers_analysis,
+        "PINN-PCE mean vs reference mean at t = 1, 3, 5; inset: relative L2 error over time"),
+    "fig_pce_decay": FigureSpec(
+        (("burgers", "decay"),), _pce_decay,
+        "coefficient norms vs |alpha|+1 (N_s = 15), tail fit r_fit"),
+    "fig_Burgers_control": FigureSpec(
+        (("burgers", "smpc"),), _burgers_control,
+        "control input over time; insets at t = 1, 2, 3: mean state and relative error"),
+    "fig_kdv_analysis": FigureSpec(
+        (("kdv", "project"), ("kdv", "reference")), _kdv_analysis,
+        "PINN-PCE mean vs reference mean at t = 0.5, 1.0, 1.5; inset: relative L2 error"),
+    "fig_kdv_control": FigureSpec(
+        (("kdv", "smpc"),), _kdv_control,
+        "control input over time; insets at t = 0.5, 1.0, 1.5: mean state and relative error"),
+    "fig_NS_forward_mean": FigureSpec(
+        (("ns", "project"),), _ns_forward_mean, "E[u], E[v] at t = 1, 3, 5"),
+    "fig_NS_forward_std": FigureSpec(
+        (("ns", "project"),), _ns_forward_std, "Std[u], Std[v] at t = 1, 3, 5"),
+    "fig_NS_pce_validation": FigureSpec(
+        (("ns", "validate"), ("ns", "decay")), _ns_pce_validation,
+        "(a) mean amplitude PCE vs MC (b) std (c) relative discrepancies (d) coefficient decay"),
+    "fig_NS_control_performance": FigureSpec(
+        (("ns", "smpc"),), _ns_control_performance,
+        "(a) amplitudes (b) control input (c) expected tracking error with/without control"),
+    "fig_NS_controlled_mean": FigureSpec(
+        (("ns", "smpc"),), _ns_controlled_mean, "controlled E[u], E[v] at t = 1, 3, 5"),
+    "fig_NS_tracking_error_fields": FigureSpec(
+        (("ns", "smpc"),), _ns_tracking_error_fields,
+        "|E[u] - u_ref|, |E[v] - v_ref| at t = 1, 3, 5"),
+}
+for _case in EXTRA_FIGURE_CASES:
+    FIGURE_SPECS[f"fig_violation_rates_{_case}"] = FigureSpec(
+        ((_case, "smpc"),), _violation_rates(_case),
+        "closed-loop chance-constraint violation rate vs risk level delta")
+    FIGURE_SPECS[f"fig_time_to_accuracy_{_case}"] = FigureSpec(
+        ((_case, "train"),), _time_to_accuracy(_case),
+        "validation relative L2 error of the PINN vs training wall time")
+    FIGURE_SPECS[f"fig_speedup_vs_samples_{_case}"] = FigureSpec(
+        ((_case, "baseline"), (_case, "smpc")), _speedup_vs_samples(_case),
+        "Monte Carlo SMPC solve time and speedup vs number of Monte Carlo samples")
+    FIGURE_SPECS[f"fig_error_budget_{_case}"] = FigureSpec(
+        ((_case, "validate"),), _error_budget(_case),
+        "terms of Theorem lem:pce_truncation, the bound and the measured error")
+
+#: name -> the (case, stage) pairs whose artifacts the figure reads (figures.smk, cli.py).
+FIGURES: dict[str, list[tuple[str, str]]] = {
+    name: list(spec.needs) for name, spec in FIGURE_SPECS.items()
+}
+
+
+def run(case: str | None, params: dict[str, Any], inputs: dict[str, Path],
+        outputs: dict[str, Path], threads: int = 1, log: Path | None = None
+        ) -> dict[str, float]:
+    """Draw ``params["figure"]`` into ``outputs["pdf"]`` and ``outputs["png"]``; no metrics."""
+    name = params.get("figure")
+    if name not in FIGURE_SPECS:
+        raise ValueError(f"figures stage: params['figure'] = {name!r} is not a figure; known: "
+                         f"{', '.join(FIGURE_SPECS)}")
+    missing = [key for key in ("pdf", "png") if key not in outputs]
+    if missing:
+        raise ValueError(f"figures stage: outputs lack {missing} (give --output pdf=... "
+                         "--output png=...)")
+    context = FigureContext(name=str(name), params=params,
+                            inputs={k: Path(v) for k, v in inputs.items()},
+                            outputs=[Path(outputs["pdf"]), Path(outputs["png"])])
+    written = FIGURE_SPECS[str(name)].draw(context)
+    LOGGER.info("figure %s: wrote %s", name, ", ".join(map(str, written)))
+    return {}

@@ -1,0 +1,125 @@
+"""Stage ``tables``: merged metrics, the paper comparison, tab:scaling_parameters, timing.
+
+params (``pinnpce.config.stage_params(config, None, "tables")``):
+``{"cases", "seed", "paper_values", <case>: <its whole config section>}``.
+inputs (``pinnpce.config.artifact_paths(None, "tables", cases=...)``):
+``<case>_<stage>_metrics`` (every ``results/<case>/<stage>/metrics.json``),
+``<case>_<stage>_benchmark`` (Snakemake's ``results/benchmarks/<rule>/<case>.tsv``;
+absent in a standalone run, then those timings are "not computed"), and
+``paper_values`` (``config/paper_values.yaml``).
+outputs: ``metrics`` (``results/tables/metrics.json``), ``paper_comparison_{md,csv,tex}``,
+``scaling_parameters_{md,tex}``, ``timing_md``.
+
+``metrics.json`` is the flat object ``{"<case>.<group>.<metric>": number | null}``
+of every stage metric, plus ``<case>.scaling.*`` (from the config), ``<case>.timing.*``
+(from the benchmark files) and the derived metrics of
+:mod:`pinnpce.reporting.derived_metrics`; ``metrics_sources.json`` beside it names the
+file (or formula) each value came from. The paper comparison names it per row.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from pinnpce.io import write_json
+from pinnpce.pdes import get_case
+from pinnpce.reporting import (
+    compare_with_paper,
+    load_paper_values,
+    merge_metrics,
+    scaling_metrics,
+    scaling_rows,
+    timing_metrics,
+    write_paper_comparison,
+    write_scaling_table,
+    write_timing_table,
+)
+from pinnpce.reporting.derived_metrics import derived_metrics_with_formulas
+from pinnpce.reporting.timing_table import read_benchmark_file
+
+__all__ = ["OUTPUT_KEYS", "run", "scaling_spec"]
+
+LOGGER = logging.getLogger("pinnpce")
+
+OUTPUT_KEYS = (
+    "metrics", "paper_comparison_md", "paper_comparison_csv", "paper_comparison_tex",
+    "scaling_parameters_md", "scaling_parameters_tex", "timing_md",
+)
+
+
+def scaling_spec(case: str, section: Mapping[str, Any]) -> dict[str, Any]:
+    """One row of tab:scaling_parameters from a case's config section.
+
+    The uncertain parameter (name, range, family) comes from the case's PDE module with
+    the section's ``pde`` overrides; P from ``pce.order``; N_s from ``quadrature.n_nodes``;
+    M = 1 (a ``PDECase`` carries one uncertain parameter).
+    """
+    pde = dict(section.get("pde") or {})
+    parameter = get_case(case, **pde).parameter
+    quadrature = section.get("quadrature") or {}
+    pce_section = section.get("pce") or {}
+    missing = [f"{case}.{sec}.{key}" for sec, key, value in
+               (("pce", "order", pce_section.get("order")),
+                ("quadrature", "n_nodes", quadrature.get("n_nodes"))) if value is None]
+    if missing:
+        raise ValueError(f"tables stage: the config lacks {', '.join(missing)} (needed for "
+                         "tab:scaling_parameters)")
+    return {"parameter": parameter.name, "family": parameter.family,
+            "range": [parameter.low, parameter.high], "M": 1,
+            "P": int(pce_section["order"]), "N_s": int(quadrature["n_nodes"])}
+
+
+def run(case: str | None, params: dict[str, Any], inputs: dict[str, Path],
+        outputs: dict[str, Path], threads: int = 1, log: Path | None = None
+        ) -> dict[str, float]:
+    """Write every table output (module docstring); returns the merged metrics (finite ones)."""
+    missing = [key for key in OUTPUT_KEYS if key not in outputs]
+    if missing:
+        raise ValueError(f"tables stage: outputs lack {missing} (pinnpce.config.TABLE_FILES)")
+    cases = list(params.get("cases") or [])
+    metric_files = [Path(p) for name, p in inputs.items() if name.endswith("_metrics")]
+    merged = merge_metrics(metric_files)
+
+    rows = scaling_rows({name: scaling_spec(name, params.get(name) or {}) for name in cases})
+    config_source = "config (tab:scaling_parameters)"
+    for key, value in scaling_metrics(rows).items():
+        merged.add(key, value, config_source)
+
+    timings = []
+    for name, path in sorted(inputs.items()):
+        if name.endswith("_benchmark"):
+            if Path(path).exists():
+                timings.append(read_benchmark_file(path))
+            else:
+                LOGGER.warning("tables: benchmark file %s not found (a standalone run has "
+                               "none); its timing is not computed", path)
+    by_file = {f"{t.target}.timing.{t.stage}_seconds": str(t.path) for t in timings}
+    for key, value in timing_metrics(timings, cases).items():
+        merged.add(key, value, by_file.get(key, "sum of the benchmark files of "
+                                                "train, project, smpc"))
+
+    for key, (value, formula) in derived_metrics_with_formulas(merged.values).items():
+        merged.add(key, value, f"derived: {formula}")
+
+    values = dict(sorted(merged.values.items()))
+    write_json(outputs["metrics"], values)
+    write_json(Path(outputs["metrics"]).with_name("metrics_sources.json"),
+               dict(sorted(merged.sources.items())))
+
+    paper_values = inputs.get("paper_values") or Path(str(params.get(
+        "paper_values", "config/paper_values.yaml")))
+    claims = load_paper_values(paper_values)
+    comparison = compare_with_paper(claims, merged.values, merged.sources)
+    tables_dir = Path(outputs["metrics"]).parent
+    relative_to = tables_dir.parent.parent  # the repository root above results/tables
+    write_paper_comparison(comparison, outputs["paper_comparison_md"],
+                           outputs["paper_comparison_csv"], outputs["paper_comparison_tex"],
+                           relative_to=relative_to)
+    write_scaling_table(rows, outputs["scaling_parameters_md"],
+                        outputs["scaling_parameters_tex"])
+    write_timing_table(outputs["timing_md"], timings, merged.values, cases,
+                       relative_to=relative_to)
+    return {key: value for key, value in values.items() if value is not None}
