@@ -26,9 +26,7 @@ import numpy as np
 __all__ = ["TaylorGreenAmplitudeMap", "taylor_green_mode_amplitude", "amplitude_coefficients"]
 
 
-def taylor_green_mode_amplitude(
-    velocity: np.ndarray, x: np.ndarray, y: np.ndarray
-) -> np.ndarray:
+def taylor_green_mode_amplitude(velocity: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Least-squares projection of a velocity field on the Taylor–Green mode.
 
     A = Σ (u φ_u + v φ_v) / Σ (φ_u² + φ_v²), φ = (−sin y cos x, sin x cos y), sums
@@ -51,7 +49,9 @@ def taylor_green_mode_amplitude(
     return inner / norm
 
 
-def amplitude_coefficients(nu: np.ndarray, dt: float, scheme: str = "exact") -> tuple[np.ndarray, np.ndarray]:
+def amplitude_coefficients(
+    nu: np.ndarray, dt: float, scheme: str = "exact"
+) -> tuple[np.ndarray, np.ndarray]:
     """(φ, γ) of the one-step amplitude update A⁺ = φ A + γ a for each ν (shape of ``nu``)."""
     nu = np.asarray(nu, dtype=np.float64)
     if scheme == "exact":
@@ -75,11 +75,15 @@ class TaylorGreenAmplitudeMap:
     n_inputs = 1
     n_state = 1
 
-    def __init__(self, uncontrolled: np.ndarray, nu: np.ndarray, dt: float, scheme: str = "exact") -> None:
+    def __init__(
+        self, uncontrolled: np.ndarray, nu: np.ndarray, dt: float, scheme: str = "exact"
+    ) -> None:
         amp = np.asarray(uncontrolled, dtype=np.float64)
         nu = np.asarray(nu, dtype=np.float64)
         if amp.ndim != 2 or nu.shape != (amp.shape[0],):
-            raise ValueError(f"uncontrolled must be (N_s, nt) and nu (N_s,), got {amp.shape}, {nu.shape}")
+            raise ValueError(
+                f"uncontrolled must be (N_s, nt) and nu (N_s,), got {amp.shape}, {nu.shape}"
+            )
         self.n_members, self.n_times = amp.shape
         self.dt = float(dt)
         self.nu = nu

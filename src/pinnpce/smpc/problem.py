@@ -33,7 +33,9 @@ from scipy.stats import norm
 __all__ = ["TrackingCost", "ChanceConstraints", "InputSet", "MoveBlocking", "tightening_margin"]
 
 
-def tightening_margin(delta: np.ndarray, std: np.ndarray, row_norm: np.ndarray, epsilon_p: float) -> np.ndarray:
+def tightening_margin(
+    delta: np.ndarray, std: np.ndarray, row_norm: np.ndarray, epsilon_p: float
+) -> np.ndarray:
     """Φ⁻¹(1 − δ) σ + ‖C‖ ε_P, the back-off of eq. smpc_chance_tightened (broadcast)."""
     return norm.ppf(1.0 - np.asarray(delta)) * std + np.asarray(row_norm) * epsilon_p
 
@@ -65,7 +67,9 @@ class InputSet:
     def __post_init__(self) -> None:
         lower, upper = np.atleast_1d(self.lower), np.atleast_1d(self.upper)
         if lower.shape != upper.shape or np.any(lower > upper):
-            raise ValueError(f"input bounds need lower <= upper per channel, got {lower} and {upper}")
+            raise ValueError(
+                f"input bounds need lower <= upper per channel, got {lower} and {upper}"
+            )
 
     def clip(self, v: np.ndarray) -> np.ndarray:
         return np.clip(v, self.lower, self.upper)
@@ -101,10 +105,14 @@ class TrackingCost:
         err = mean - reference
         qe = w * q * err
         qd = (self.variance_weight * w)[:, :, None] * q * deviations
-        value = float(np.sum(qe * err) + np.sum(qd * deviations) + np.sum(self.input_weight * v * v))
+        value = float(
+            np.sum(qe * err) + np.sum(qd * deviations) + np.sum(self.input_weight * v * v)
+        )
         return value, 2.0 * qe, 2.0 * qd, 2.0 * self.input_weight * v
 
-    def parts(self, mean: np.ndarray, deviations: np.ndarray, reference: np.ndarray, v: np.ndarray) -> dict[str, float]:
+    def parts(
+        self, mean: np.ndarray, deviations: np.ndarray, reference: np.ndarray, v: np.ndarray
+    ) -> dict[str, float]:
         """The three sums of J separately: tracking, variance, input."""
         w = self.time_weights(mean.shape[0])[:, None]
         err = mean - reference
@@ -133,7 +141,9 @@ class ChanceConstraints:
         if np.any((np.asarray(self.delta) <= 0) | (np.asarray(self.delta) >= 1)):
             raise ValueError(f"chance constraint delta must lie in (0, 1), got {self.delta}")
         if np.asarray(self.bounds).shape != (rows.shape[0],):
-            raise ValueError(f"bounds must be (q,) = ({rows.shape[0]},), got {np.shape(self.bounds)}")
+            raise ValueError(
+                f"bounds must be (q,) = ({rows.shape[0]},), got {np.shape(self.bounds)}"
+            )
         if self.epsilon_p < 0:
             raise ValueError(f"epsilon_P must be >= 0, got {self.epsilon_p}")
 
@@ -142,7 +152,9 @@ class ChanceConstraints:
         return int(np.atleast_2d(self.rows).shape[0])
 
     def with_tightening(self, tightened: bool) -> ChanceConstraints:
-        return ChanceConstraints(self.rows, self.bounds, self.delta, self.epsilon_p, tightened, self.labels)
+        return ChanceConstraints(
+            self.rows, self.bounds, self.delta, self.epsilon_p, tightened, self.labels
+        )
 
     def quantile(self) -> np.ndarray:
         """Φ⁻¹(1 − δ_j) (q,), zero when the tightening is switched off."""
@@ -156,7 +168,9 @@ class ChanceConstraints:
             return np.zeros(self.n_rows)
         return np.linalg.norm(np.atleast_2d(self.rows), axis=1) * self.epsilon_p
 
-    def evaluate(self, row_mean: np.ndarray, row_dev: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(
+        self, row_mean: np.ndarray, row_dev: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """g (N, q) of eq. smpc_chance_tightened from C μ (N, q) and C d_α (N, n_dev, q).
 
         Returns (g, ∂g/∂(Cμ) (N, q) (= 1), ∂g/∂(C d) (N, n_dev, q)); g ≤ 0 is feasible.

@@ -135,3 +135,21 @@ class GalileanShiftMap:
         s, x = self._offsets_translations(u)
         self.offset, self.translation = float(s[-1]), float(x[-1])
         self.time_index += len(u)
+
+    def rows_jacobian(self, v: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """∂(C z_i^(j))/∂v_l for rows C (q, n): returns (N, N_s, q, N).
+
+        C z_i = s_i (C 1) + C ũ(x − X_i); ∂/∂v_l = (C 1) S_il + (C ∂z/∂X)_i Xv_il.
+        """
+        u = self._check(v)
+        rows = np.atleast_2d(np.asarray(rows, dtype=np.float64))
+        s, x = self._offsets_translations(u)
+        shifted = self._window(len(u)) * self._phases(x)[:, None, :]
+        dz_dx = np.fft.irfft(-1j * self._wavenumbers * shifted, n=self.n_state, axis=-1)
+        row_dx = dz_dx @ rows.T  # (N, N_s, q)
+        row_one = rows.sum(axis=1)  # (q,)
+        s_map, x_map = self._kinematics(len(u))
+        return (
+            row_one[None, None, :, None] * s_map[:, None, None, :]
+            + row_dx[..., None] * x_map[:, None, None, :]
+        )

@@ -1,0 +1,200 @@
+"""Receding-horizon closed loop (Algorithm alg:pinn_pce_smpc, lines 5–11) and the open-loop optimum.
+
+At update times k = 0, r, 2r, … (r = ``update_every``) the controller solves
+the SMPC problem over the horizon from the current predicted node states,
+the first r inputs of the plan are applied to the plant (zero-order hold
+over each step Δt) and to the predictor's node states (the state estimate
+of line 10: the node states advanced by the surrogate with the applied
+inputs, as the paper does; the plant's ξ is unknown to the controller), and
+the next update is warm-started from the plan shifted by r steps.
+
+:func:`best_open_loop` solves the same cost over the whole horizon at once
+from t = 0 (what no receding-horizon controller can beat for this model),
+so the closed loop can be compared with it on equal terms
+(:func:`closed_loop_cost`).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pinnpce.smpc.controller import GradientController, QPController, SolveResult
+
+__all__ = ["ClosedLoopResult", "run_closed_loop", "closed_loop_cost", "best_open_loop"]
+
+logger = logging.getLogger(__name__)
+
+ReferenceFn = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass
+class ClosedLoopResult:
+    """One closed-loop run over K steps.
+
+    Attributes:
+        inputs: (K, m) applied inputs v_k on [t_k, t_{k+1}).
+        plant_states: (K + 1, B, n) plant states at t_0..t_K (B = true draws + nodes).
+        predicted_mean: (K + 1, n) the controller's predicted mean μ_k (PINN-PCE).
+        predicted_std: (K + 1, n) its standard deviation √diag Σ_k.
+        update_steps: (U,) k of every update.
+        solve_seconds: (U,) wall time of every update.
+        costs: (U,) J of every update's plan; slack: (U,) predicted constraint excess.
+        statuses: status word of every update.
+    """
+
+    inputs: np.ndarray
+    plant_states: np.ndarray
+    predicted_mean: np.ndarray
+    predicted_std: np.ndarray
+    update_steps: np.ndarray
+    solve_seconds: np.ndarray
+    costs: np.ndarray
+    slack: np.ndarray
+    statuses: list[str] = field(default_factory=list)
+    wall_seconds: float = 0.0
+
+
+def run_closed_loop(
+    controller: QPController | GradientController,
+    plant: Any,
+    reference: ReferenceFn,
+    n_steps: int,
+    update_every: int = 1,
+    progress: bool = False,
+) -> ClosedLoopResult:
+    """Run the receding-horizon loop for ``n_steps`` control steps from the map's current state.
+
+    Args:
+        controller: solves one update from the predictor's current node states.
+        plant: ``states() -> (B, n)``, ``advance(v (r, m)) -> (r, B, n)``.
+        reference: k (N,) integer step indices -> r (N, n), the target at t_k.
+        n_steps: K, control steps to simulate.
+        update_every: r, steps between re-solves (the first r inputs of each plan are applied).
+        progress: show a tqdm bar.
+
+    Returns:
+        The :class:`ClosedLoopResult`.
+    """
+    if int(update_every) < 1:
+        raise ValueError(f"smpc.update_every must be >= 1, got {update_every}")
+    predictor = controller.predictor
+    step_map = predictor.map
+    start = time.perf_counter()
+    m = step_map.n_inputs
+    inputs = np.zeros((n_steps, m))
+    states = [plant.states()]
+    now = predictor.current()
+    means, stds = [now.mean[0]], [np.sqrt(now.variance()[0])]
+    updates, seconds, costs, slack, statuses = [], [], [], [], []
+    plan: np.ndarray | None = None
+    k = 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_steps, desc="closed loop", unit="step", leave=False)
+    while k < n_steps:
+        k0 = step_map.time_index
+        horizon = controller.horizon_now()
+        if horizon < 1:
+            raise ValueError(
+                f"the prediction map covers no step beyond k = {k0}; the closed loop needs "
+                f"{n_steps} steps (extend the surrogate's time grid)"
+            )
+        result: SolveResult = controller.solve(reference(k0 + 1 + np.arange(horizon)), plan)
+        apply = result.v[: min(update_every, n_steps - k)]
+        applied = predictor.predict(apply)  # moments at t_{k+1..k+r} before moving on
+        means.extend(applied.mean)
+        stds.extend(np.sqrt(applied.variance()))
+        step_map.advance(apply)
+        states.extend(plant.advance(apply))
+        inputs[k : k + len(apply)] = apply
+        plan = result.v[len(apply):]
+        updates.append(k)
+        seconds.append(result.solve_seconds)
+        costs.append(result.cost)
+        slack.append(result.slack_max)
+        statuses.append(result.status)
+        k += len(apply)
+        if bar is not None:
+            bar.update(len(apply))
+    if bar is not None:
+        bar.close()
+    return ClosedLoopResult(
+        inputs=inputs,
+        plant_states=np.asarray(states),
+        predicted_mean=np.asarray(means),
+        predicted_std=np.asarray(stds),
+        update_steps=np.asarray(updates),
+        solve_seconds=np.asarray(seconds),
+        costs=np.asarray(costs),
+        slack=np.asarray(slack),
+        statuses=statuses,
+        wall_seconds=time.perf_counter() - start,
+    )
+
+
+def closed_loop_cost(
+    predictor: Any, cost: Any, inputs: np.ndarray, reference: ReferenceFn
+) -> float:
+    """J of an input sequence over the whole run, as the predictor sees it.
+
+    Σ_{k=1}^{K} w_k [(μ_k − r_k)ᵀQ(μ_k − r_k) + ρ tr(QΣ_k)] + Σ_{k=0}^{K−1} v_kᵀRv_k with the
+    moments predicted from k = 0 by the same map (the map is reset first and
+    left at k = 0). The terminal weight is 1 at every step here (a whole-run
+    sum, not a horizon).
+    """
+    predictor.map.reset()
+    pm = predictor.predict(np.asarray(inputs, dtype=np.float64))
+    ref = reference(1 + np.arange(len(inputs)))
+    err = pm.mean - ref
+    q = np.asarray(cost.state_weight)
+    value = np.sum(q * err**2) + cost.variance_weight * np.sum(q * pm.deviations**2)
+    value += np.sum(np.asarray(cost.input_weight) * np.asarray(inputs) ** 2)
+    predictor.map.reset()
+    return float(value)
+
+
+def best_open_loop(
+    controller: GradientController | QPController,
+    reference: ReferenceFn,
+    n_steps: int,
+    warm: np.ndarray | None = None,
+) -> np.ndarray:
+    """The input sequence (K, m) minimising the whole-run cost of :func:`closed_loop_cost`.
+
+    Solved from k = 0 with the controller's optimizer over all K steps at once
+    (no move blocking, terminal weight 1). The map is reset before and after.
+    """
+    from pinnpce.smpc.problem import MoveBlocking, TrackingCost
+
+    step_map = controller.predictor.map
+    step_map.reset()
+    saved = (controller.horizon, controller.blocking, controller.cost, controller.constraints)
+    c = controller.cost
+    controller.horizon = int(n_steps)
+    controller.blocking = MoveBlocking()
+    controller.cost = TrackingCost(c.state_weight, c.input_weight, c.variance_weight, 1.0)
+    controller.constraints = None
+    if isinstance(controller, GradientController):
+        max_iter = controller.max_iter
+        controller.max_iter = max(2000, max_iter)
+    try:
+        result = controller.solve(reference(1 + np.arange(n_steps)), warm)
+    finally:
+        controller.horizon, controller.blocking, controller.cost, controller.constraints = saved
+        if isinstance(controller, GradientController):
+            controller.max_iter = max_iter
+        step_map.reset()
+    if result.v.shape[0] != n_steps:
+        raise ValueError(
+            f"the map covers only {result.v.shape[0]} of the {n_steps} steps of the open-loop "
+            "problem"
+        )
+    return result.v

@@ -1,0 +1,412 @@
+"""Receding-horizon solvers of the SMPC problem eq. smpc_pinn_pce_discrete (one update each).
+
+Two controllers with one interface, ``solve(reference, warm) -> SolveResult``:
+
+* :class:`QPController` — for maps whose prediction is affine in the inputs
+  (:class:`~pinnpce.smpc.predictor.AffineMap`, e.g. the Taylor–Green amplitude).
+  The cost eq. smpc_cost is then a convex quadratic in the free moves θ and
+  the tightened chance constraint eq. smpc_chance_tightened is a second-order
+  cone constraint,
+
+      C_j μ_i(θ) + Φ⁻¹(1 − δ_j) ‖(C_j d_{α,i}(θ))_α‖₂ + ‖C_j‖ ε_P − b_j ≤ s_{ij},
+
+  so one update is a QP/SOCP solved by cvxpy with the solver named explicitly
+  (CLARABEL by default; OSQP only without cone constraints). The problem is
+  compiled once (cvxpy DPP parameters for everything that depends on the
+  current state) and re-solved with new parameter values at every update.
+* :class:`GradientController` — any map: scipy L-BFGS-B with the exact
+  gradient (predictor VJP) for bound-only problems; SLSQP with exact
+  constraint Jacobians when chance constraints are active.
+
+Both use move blocking (v = B θ, eq. NS_SMPC_cost), box input bounds
+(eq. smpc_input), warm starts from the shifted previous plan, and soften the
+chance constraints with slacks s ≥ 0 (penalty ``slack_penalty``·Σs in the QP;
+SLSQP falls back to the best feasible-or-not iterate): a failed or infeasible
+solve is logged, the previous plan is shifted and clipped, and the loop goes on.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+
+from pinnpce.smpc.predictor import MomentPredictor
+from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
+
+__all__ = ["SolveResult", "QPController", "GradientController", "QP_SOLVERS"]
+
+logger = logging.getLogger(__name__)
+
+#: cvxpy solvers accepted by :class:`QPController` (no ECOS; OSQP has no cone support).
+QP_SOLVERS = ("CLARABEL", "OSQP", "SCS")
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    """One SMPC update.
+
+    Attributes:
+        v: (N, m) planned inputs over the horizon (v[0] is applied first).
+        cost: J at the returned plan (eq. smpc_cost, tracking form of problem.py).
+        status: ``"optimal"``, ``"fallback"`` (previous plan shifted) or the solver's word.
+        solve_seconds: wall time of this update (problem setup + solver + unpacking).
+        slack_max: largest chance-constraint violation g_ij > 0 of the returned plan
+            as predicted (0 when the constraints hold or there are none).
+        iterations: optimizer iterations (or cost evaluations where iterations are not reported).
+    """
+
+    v: np.ndarray
+    cost: float
+    status: str
+    solve_seconds: float
+    slack_max: float
+    iterations: int
+
+
+def _blocking_matrix(blocking: MoveBlocking, n_steps: int, m: int) -> np.ndarray:
+    """(N·m, n_moves·m) matrix with vec(v) = B vec(θ) (C order: step-major, channel-minor)."""
+    return np.kron(blocking.matrix(n_steps), np.eye(m))
+
+
+def _warm_moves(warm: np.ndarray | None, n_moves: int, m: int, inputs: InputSet) -> np.ndarray:
+    """θ0 (n_moves, m): the warm plan's first moves, padded with its last one, clipped."""
+    theta = np.zeros((n_moves, m))
+    if warm is not None and len(warm):
+        warm = np.asarray(warm, dtype=np.float64).reshape(-1, m)
+        n = min(n_moves, len(warm))
+        theta[:n] = warm[:n]
+        theta[n:] = warm[n - 1]
+    return inputs.clip(theta)
+
+
+def _moves_to_inputs(theta: np.ndarray, blocking: MoveBlocking, n_steps: int, m: int) -> np.ndarray:
+    theta = np.asarray(theta, dtype=np.float64).reshape(-1, m)
+    idx = np.minimum(np.arange(n_steps), theta.shape[0] - 1)
+    return theta[idx]
+
+
+class QPController:
+    """Convex QP/SOCP SMPC update for an affine prediction map (see module docstring).
+
+    Args:
+        predictor: moment predictor whose map provides ``affine(n_steps)``.
+        cost: weights of eq. smpc_cost.
+        inputs: box input set (eq. smpc_input).
+        horizon: N (N_p); shortened where the map covers fewer steps.
+        blocking: move blocking (N_c free moves).
+        constraints: tightened chance constraints or ``None``.
+        solver: cvxpy solver name, one of :data:`QP_SOLVERS`.
+        slack_penalty: weight of Σ s in the cost (exact penalty of the softened constraints).
+        per_move_penalty: charge R once per free move θ_c instead of once per horizon step
+            (the paper's eq. NS_SMPC_cost charges every step: λ_a a_{k+min(i−1, N_c−1)}²).
+    """
+
+    def __init__(
+        self,
+        predictor: MomentPredictor,
+        cost: TrackingCost,
+        inputs: InputSet,
+        horizon: int,
+        blocking: MoveBlocking | None = None,
+        constraints: ChanceConstraints | None = None,
+        solver: str = "CLARABEL",
+        slack_penalty: float = 1.0e4,
+        per_move_penalty: bool = False,
+    ) -> None:
+        if not hasattr(predictor.map, "affine"):
+            raise ValueError(
+                "QPController needs an affine prediction map (with .affine(n_steps)); "
+                "use GradientController (controller: lbfgsb) for this map"
+            )
+        if solver not in QP_SOLVERS:
+            raise ValueError(f"smpc.qp_solver must be one of {QP_SOLVERS}, got {solver!r}")
+        if solver == "OSQP" and constraints is not None and constraints.tightened:
+            raise ValueError(
+                "smpc.qp_solver: OSQP cannot handle the second-order-cone tightened chance "
+                "constraint; use CLARABEL or SCS"
+            )
+        if int(horizon) < 1:
+            raise ValueError(f"smpc.horizon must be >= 1, got {horizon}")
+        self.predictor = predictor
+        self.cost = cost
+        self.inputs = inputs
+        self.horizon = int(horizon)
+        self.blocking = blocking or MoveBlocking()
+        self.constraints = constraints
+        self.solver = solver
+        self.slack_penalty = float(slack_penalty)
+        self.per_move_penalty = bool(per_move_penalty)
+        self._compiled: dict[int, dict] = {}
+
+    @property
+    def m(self) -> int:
+        return int(self.predictor.map.n_inputs)
+
+    def horizon_now(self) -> int:
+        available = self.predictor.map.steps_available()
+        return self.horizon if available is None else min(self.horizon, int(available))
+
+    # -- linear algebra of the affine prediction ------------------------------------------
+    def _affine_moments(self, n_steps: int) -> tuple[np.ndarray, ...]:
+        """Mean and deviations as affine maps of vec(θ)."""
+        offset, gain = self.predictor.map.affine(n_steps)  # (N, S, n), (N, S, n, N·m)
+        b = _blocking_matrix(self.blocking, n_steps, self.m)
+        gain = gain @ b  # (N, S, n, K)
+        moments = self.predictor.moments
+        g_t = np.moveaxis(gain, -1, 1)  # (N, K, S, n)
+        mean_gain = np.moveaxis(moments.mean(g_t), 1, -1)  # (N, n, K)
+        dev_gain = np.moveaxis(moments.deviations(g_t), 1, -1)  # (N, n_dev, n, K)
+        return moments.mean(offset), mean_gain, moments.deviations(offset), dev_gain, b
+
+    def _build(self, n_steps: int, mean_gain: np.ndarray, dev_gain: np.ndarray,
+               b: np.ndarray) -> dict:
+        import cvxpy as cp
+
+        n_moves = b.shape[1]
+        n = mean_gain.shape[1]
+        n_dev = dev_gain.shape[1]
+        w = self.cost.time_weights(n_steps)
+        q = np.broadcast_to(np.asarray(self.cost.state_weight, dtype=np.float64), (n,))
+        scale_mean = np.sqrt(w[:, None] * q[None, :])  # (N, n)
+        scale_dev = np.sqrt(self.cost.variance_weight) * scale_mean
+        a_mean = (scale_mean[:, :, None] * mean_gain).reshape(n_steps * n, n_moves)
+        a_dev = (scale_dev[:, None, :, None] * dev_gain).reshape(n_steps * n_dev * n, n_moves)
+        r = np.broadcast_to(np.asarray(self.cost.input_weight, dtype=np.float64), (self.m,))
+        if self.per_move_penalty:
+            r_half = np.diag(np.sqrt(np.tile(r, n_moves // self.m)))
+        else:
+            r_half = np.sqrt(np.tile(r, n_steps))[:, None] * b  # (N·m, K)
+        theta = cp.Variable(n_moves)
+        c_mean = cp.Parameter(n_steps * n)
+        c_dev = cp.Parameter(n_steps * n_dev * n)
+        objective = (
+            cp.sum_squares(a_mean @ theta + c_mean)
+            + cp.sum_squares(a_dev @ theta + c_dev)
+            + cp.sum_squares(r_half @ theta)
+        )
+        lower = np.tile(np.atleast_1d(self.inputs.lower), n_moves // self.m)
+        upper = np.tile(np.atleast_1d(self.inputs.upper), n_moves // self.m)
+        cons = [theta >= lower, theta <= upper]
+        built = {"theta": theta, "c_mean": c_mean, "c_dev": c_dev, "scale_mean": scale_mean,
+                 "scale_dev": scale_dev, "mean_gain": mean_gain, "dev_gain": dev_gain}
+        if self.constraints is not None:
+            rows = np.atleast_2d(self.constraints.rows)  # (q, n)
+            n_rows = rows.shape[0]
+            k_mean = np.einsum("qn,ink->iqk", rows, mean_gain).reshape(-1, n_moves)
+            k_dev = np.einsum("qn,iank->iqak", rows, dev_gain).reshape(-1, n_moves)
+            p_mean = cp.Parameter(n_steps * n_rows)
+            p_dev = cp.Parameter(n_steps * n_rows * n_dev)
+            slack = cp.Variable(n_steps * n_rows, nonneg=True)
+            margin = np.tile(self.constraints.bounds - self.constraints.error_margin(), n_steps)
+            kappa = np.tile(self.constraints.quantile(), n_steps)
+            lhs = k_mean @ theta + p_mean
+            if np.any(kappa > 0):
+                dev_expr = cp.reshape(k_dev @ theta + p_dev, (n_steps * n_rows, n_dev), order="C")
+                lhs = lhs + cp.multiply(kappa, cp.norm(dev_expr, 2, axis=1))
+            cons.append(lhs <= margin + slack)
+            objective = objective + self.slack_penalty * cp.sum(slack)
+            built.update(p_mean=p_mean, p_dev=p_dev, slack=slack, rows=rows)
+        built["problem"] = cp.Problem(cp.Minimize(objective), cons)
+        return built
+
+    def solve(self, reference: np.ndarray, warm: np.ndarray | None = None) -> SolveResult:
+        """One update: reference (N, n) at t_{k+1..k+N} (N ≥ horizon_now()); returns the plan."""
+        start = time.perf_counter()
+        n_steps = self.horizon_now()
+        reference = np.asarray(reference, dtype=np.float64)[:n_steps]
+        mean0, mean_gain, dev0, dev_gain, b = self._affine_moments(n_steps)
+        built = self._compiled.get(n_steps)
+        if built is None or not (
+            np.array_equal(built["mean_gain"], mean_gain)
+            and np.array_equal(built["dev_gain"], dev_gain)
+        ):
+            built = self._build(n_steps, mean_gain, dev_gain, b)
+            self._compiled[n_steps] = built
+        built["c_mean"].value = (built["scale_mean"] * (mean0 - reference)).reshape(-1)
+        built["c_dev"].value = (built["scale_dev"][:, None, :] * dev0).reshape(-1)
+        if self.constraints is not None:
+            rows = built["rows"]
+            built["p_mean"].value = (mean0 @ rows.T).reshape(-1)
+            built["p_dev"].value = np.einsum("qn,ian->iqa", rows, dev0).reshape(-1)
+        theta = built["theta"]
+        theta.value = _warm_moves(warm, b.shape[1] // self.m, self.m, self.inputs).reshape(-1)
+        problem = built["problem"]
+        status = "error"
+        try:
+            problem.solve(solver=self.solver, warm_start=True)
+            status = str(problem.status)
+        except Exception as err:  # solver failure: logged, handled by the fallback below
+            logger.warning("QP solve failed (%s): %s", self.solver, err)
+        if status in ("optimal", "optimal_inaccurate") and theta.value is not None:
+            v = _moves_to_inputs(self.inputs.clip(theta.value.reshape(-1, self.m)),
+                                 self.blocking, n_steps, self.m)
+            status = "optimal"
+        else:
+            logger.warning("QP status %s: applying the shifted previous plan", status)
+            v = _moves_to_inputs(_warm_moves(warm, n_steps, self.m, self.inputs),
+                                 MoveBlocking(), n_steps, self.m)
+            status = "fallback"
+        cost, slack_max = evaluate_plan(self.predictor, self.cost, self.constraints, v, reference)
+        return SolveResult(v, cost, status, time.perf_counter() - start, slack_max,
+                           int(problem.solver_stats.num_iters or 0)
+                           if problem.solver_stats is not None else 0)
+
+
+def evaluate_plan(
+    predictor: MomentPredictor,
+    cost: TrackingCost,
+    constraints: ChanceConstraints | None,
+    v: np.ndarray,
+    reference: np.ndarray,
+) -> tuple[float, float]:
+    """(J, max_ij max(g_ij, 0)) of a plan v (N, m) against reference (N, n) as predicted."""
+    pm = predictor.predict(v)
+    value = cost.evaluate(pm.mean, pm.deviations, reference, v)[0]
+    if constraints is None:
+        return value, 0.0
+    rows = np.atleast_2d(constraints.rows)
+    g = constraints.evaluate(pm.mean @ rows.T, pm.deviations @ rows.T)[0]
+    return value, float(max(0.0, np.max(g)))
+
+
+class GradientController:
+    """SMPC update by scipy L-BFGS-B (bounds only) or SLSQP (chance constraints), exact gradients.
+
+    Args:
+        predictor: moment predictor (any one-step map with ``vjp``).
+        cost, inputs, horizon, blocking, constraints: as :class:`QPController`.
+        max_iter: optimizer iteration limit per update.
+        tol: ``ftol`` of the optimizer (relative reduction of J).
+    """
+
+    def __init__(
+        self,
+        predictor: MomentPredictor,
+        cost: TrackingCost,
+        inputs: InputSet,
+        horizon: int,
+        blocking: MoveBlocking | None = None,
+        constraints: ChanceConstraints | None = None,
+        max_iter: int = 200,
+        tol: float = 1e-10,
+    ) -> None:
+        if int(horizon) < 1:
+            raise ValueError(f"smpc.horizon must be >= 1, got {horizon}")
+        self.predictor = predictor
+        self.cost = cost
+        self.inputs = inputs
+        self.horizon = int(horizon)
+        self.blocking = blocking or MoveBlocking()
+        self.constraints = constraints
+        self.max_iter = int(max_iter)
+        self.tol = float(tol)
+
+    @property
+    def m(self) -> int:
+        return int(self.predictor.map.n_inputs)
+
+    def horizon_now(self) -> int:
+        available = self.predictor.map.steps_available()
+        return self.horizon if available is None else min(self.horizon, int(available))
+
+    def objective(self, theta: np.ndarray, reference: np.ndarray, n_steps: int
+                  ) -> tuple[float, np.ndarray]:
+        """J(θ) and the exact ∂J/∂θ (chain rule through cost, moments and the map)."""
+        v = _moves_to_inputs(theta, self.blocking, n_steps, self.m)
+        pm = self.predictor.predict(v)
+        value, g_mean, g_dev, g_v = self.cost.evaluate(pm.mean, pm.deviations, reference, v)
+        grad_v = self.predictor.vjp(v, g_mean, g_dev) + g_v  # (N, m)
+        b = _blocking_matrix(self.blocking, n_steps, self.m)
+        return value, b.T @ grad_v.reshape(-1)
+
+    def constraint_values(self, theta: np.ndarray, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """g (N·q,) of eq. smpc_chance_tightened and its Jacobian (N·q, K) in θ, exactly.
+
+        The Jacobian of the rows C z at every member comes from the map's
+        ``rows_jacobian`` when it has one (cheap, e.g. the shift map), otherwise
+        from one VJP per (step, row).
+        """
+        assert self.constraints is not None
+        rows = np.atleast_2d(self.constraints.rows)
+        v = _moves_to_inputs(theta, self.blocking, n_steps, self.m)
+        pm = self.predictor.predict(v)
+        row_mean = pm.mean @ rows.T  # (N, q)
+        row_dev = pm.deviations @ rows.T  # (N, n_dev, q)
+        g, _, dg_dev = self.constraints.evaluate(row_mean, row_dev)
+        b = _blocking_matrix(self.blocking, n_steps, self.m)
+        jac_members = self._rows_jacobian(v, rows)  # (N, S, q, N·m)
+        moments = self.predictor.moments
+        jt = np.moveaxis(jac_members, -1, 1)  # (N, L, S, q)
+        jac_mean = np.moveaxis(moments.mean(jt), 1, -1)  # (N, q, L)
+        jac_dev = np.moveaxis(moments.deviations(jt), 1, -1)  # (N, n_dev, q, L)
+        jac = jac_mean + np.einsum("iaq,iaql->iql", dg_dev, jac_dev)
+        return g.reshape(-1), jac.reshape(-1, jac.shape[-1]) @ b
+
+    def _rows_jacobian(self, v: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        step_map = self.predictor.map
+        if hasattr(step_map, "rows_jacobian"):
+            return step_map.rows_jacobian(v, rows)
+        n_steps, m = v.shape
+        s, n = step_map.n_members, step_map.n_state
+        out = np.zeros((n_steps, s, rows.shape[0], n_steps * m))
+        for i in range(n_steps):
+            for j in range(s):
+                for r in range(rows.shape[0]):
+                    g = np.zeros((n_steps, s, n))
+                    g[i, j] = rows[r]
+                    out[i, j, r] = step_map.vjp(v, g).reshape(-1)
+        return out
+
+    def solve(self, reference: np.ndarray, warm: np.ndarray | None = None) -> SolveResult:
+        """One update: reference (N, n) at t_{k+1..k+N}; returns the optimal plan (N, m)."""
+        start = time.perf_counter()
+        n_steps = self.horizon_now()
+        reference = np.asarray(reference, dtype=np.float64)[:n_steps]
+        n_moves = self.blocking.moves(n_steps)
+        theta0 = _warm_moves(warm, n_moves, self.m, self.inputs).reshape(-1)
+        lower = np.tile(np.atleast_1d(self.inputs.lower), n_moves)
+        upper = np.tile(np.atleast_1d(self.inputs.upper), n_moves)
+        bounds = list(zip(lower, upper, strict=True))
+        fun = lambda th: self.objective(th, reference, n_steps)  # noqa: E731
+        try:
+            if self.constraints is None:
+                res = scipy.optimize.minimize(
+                    fun, theta0, jac=True, method="L-BFGS-B", bounds=bounds,
+                    options={"maxiter": self.max_iter, "ftol": self.tol, "gtol": 1e-12},
+                )
+            else:
+                cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+                def cons(th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                    key = th.tobytes()
+                    if key not in cache:
+                        cache.clear()
+                        cache[key] = self.constraint_values(th, n_steps)
+                    return cache[key]
+
+                res = scipy.optimize.minimize(
+                    fun, theta0, jac=True, method="SLSQP", bounds=bounds,
+                    constraints=[{"type": "ineq", "fun": lambda th: -cons(th)[0],
+                                  "jac": lambda th: -cons(th)[1]}],
+                    options={"maxiter": self.max_iter, "ftol": self.tol},
+                )
+            ok = bool(np.all(np.isfinite(res.x)))
+            status = "optimal" if res.success else f"stopped: {res.message}"
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError) as err:
+            logger.warning("gradient SMPC solve failed: %s", err)
+            ok, status, res = False, "error", None
+        if ok and res is not None:
+            v = _moves_to_inputs(self.inputs.clip(res.x.reshape(-1, self.m)), self.blocking,
+                                 n_steps, self.m)
+            iterations = int(getattr(res, "nit", 0) or 0)
+        else:
+            logger.warning("applying the shifted previous plan (%s)", status)
+            v = _moves_to_inputs(_warm_moves(warm, n_steps, self.m, self.inputs),
+                                 MoveBlocking(), n_steps, self.m)
+            status, iterations = "fallback", 0
+        cost, slack_max = evaluate_plan(self.predictor, self.cost, self.constraints, v, reference)
+        return SolveResult(v, cost, status, time.perf_counter() - start, slack_max, iterations)

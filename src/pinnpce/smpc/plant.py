@@ -1,0 +1,121 @@
+"""The high-fidelity plant of the closed loop: the true system at a batch of ξ values.
+
+The SMPC never sees ξ; the plant is simulated at (i) a batch of true ξ draws
+(closed-loop statistics, chance-constraint violation rates) and (ii) the
+Gauss nodes of the PCE (the quadrature expectation of the plant response,
+which is what the paper's mean-trajectory metrics are computed from). Both
+sets advance together, with the same inputs, held constant over each control
+step Δt (zero-order hold).
+
+* :class:`AmplitudePlant` — the forced Taylor–Green vortex, whose velocity is
+  A(t)·(−sin y cos x, sin x cos y) with A' = −2ν(ξ)A + a exactly
+  (eq. NS_amplitude); the state is the amplitude, stepped exactly by
+  :func:`pinnpce.solvers.closed_forms.amplitude_step`.
+* :class:`SpectralPlant` — Burgers or KdV with a uniform input U(t) or m
+  actuators Σ_k v_k b_k(x), stepped by the Fourier pseudo-spectral solver
+  (:class:`pinnpce.solvers.spectral1d.SpectralSolver1D`, ETDRK4) with
+  ``substeps`` solver steps per control step.
+
+Shapes: ``states()`` (B, n) with B the batch size; ``advance(v)`` takes
+v (n_steps, m) and returns the states after each step, (n_steps, B, n).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pinnpce.pdes.base import PDECase
+from pinnpce.solvers.closed_forms import amplitude_step
+from pinnpce.solvers.spectral1d import SpectralSolver1D
+
+__all__ = ["AmplitudePlant", "SpectralPlant"]
+
+
+class AmplitudePlant:
+    """Exact forced Taylor–Green amplitudes at a batch of viscosities.
+
+    Args:
+        nu: (B,) viscosities ν(ξ_b).
+        dt: control step Δt_c.
+        initial: A(0) (the initial condition has A = 1).
+    """
+
+    n_inputs = 1
+    n_state = 1
+
+    def __init__(self, nu: np.ndarray, dt: float, initial: float = 1.0) -> None:
+        self.nu = np.asarray(nu, dtype=np.float64).reshape(-1)
+        self.dt = float(dt)
+        self.initial = float(initial)
+        self.reset()
+
+    def reset(self) -> None:
+        self.amplitude = np.full(self.nu.shape, self.initial)
+
+    def states(self) -> np.ndarray:
+        return self.amplitude[:, None].copy()
+
+    def advance(self, v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, dtype=np.float64).reshape(-1, 1)
+        out = np.empty((len(v), self.nu.size, 1))
+        for i, a in enumerate(v[:, 0]):
+            self.amplitude = amplitude_step(self.amplitude, self.nu, a, self.dt)
+            out[i, :, 0] = self.amplitude
+        return out
+
+
+class SpectralPlant:
+    """Burgers/KdV at a batch of parameters, stepped spectrally with the inputs held per step.
+
+    Args:
+        case: the 1D case (its initial condition and operator).
+        nu: (B,) physical parameters ν(ξ_b).
+        x: (nx,) periodic grid (the surrogate's output grid).
+        dt: control step Δt.
+        substeps: solver steps per control step (solver dt = Δt/substeps).
+        shapes: (m, nx) actuator shape functions b_k(x); ``None`` for the uniform input.
+    """
+
+    def __init__(
+        self,
+        case: PDECase,
+        nu: np.ndarray,
+        x: np.ndarray,
+        dt: float,
+        substeps: int = 4,
+        shapes: np.ndarray | None = None,
+    ) -> None:
+        self.case = case
+        self.nu = np.asarray(nu, dtype=np.float64).reshape(-1)
+        self.x = np.asarray(x, dtype=np.float64)
+        if int(substeps) < 1:
+            raise ValueError(f"smpc.plant_substeps must be >= 1, got {substeps}")
+        self.substeps = int(substeps)
+        self.dt = float(dt)
+        self.solver = SpectralSolver1D(case, self.x.size, self.dt / self.substeps)
+        self.shapes = None if shapes is None else np.asarray(shapes, dtype=np.float64)
+        self.n_inputs = 1 if self.shapes is None else self.shapes.shape[0]
+        self.n_state = self.x.size
+        self.reset()
+
+    def reset(self) -> None:
+        u0 = [self.case.initial_condition(self.x, nu=nu)[self.case.components[0]]
+              for nu in self.nu]
+        self.u = np.asarray(u0, dtype=np.float64)
+
+    def states(self) -> np.ndarray:
+        return self.u.copy()
+
+    def _forcing(self, v: np.ndarray) -> float | np.ndarray:
+        if self.shapes is None:
+            return float(v[0])
+        return (v @ self.shapes)[None, :]
+
+    def advance(self, v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, dtype=np.float64).reshape(-1, self.n_inputs)
+        out = np.empty((len(v), *self.u.shape))
+        for i, vi in enumerate(v):
+            self.u = self.solver.step(self.u, self.nu, forcing=self._forcing(vi),
+                                      n_steps=self.substeps)
+            out[i] = self.u
+        return out
