@@ -1,0 +1,46 @@
+# <case>.reference: the high-fidelity solver behind reference.h5, the decay check and Monte Carlo
+# validation (pinnpce.solvers.reference_solution). null = the case default (see each key).
+# (No $schema key here: a $schema in a referenced section makes jsonschema validate it with a
+# fresh validator class, which skips the default-filling of pinnpce.config.)
+type: object
+properties:
+  method:
+    type: string
+    enum: [auto, closed_form, spectral, fd]
+    default: auto
+    description: >-
+      auto = the closed form where the case has one (Burgers Cole-Hopf, Taylor-Green), else the
+      Fourier pseudo-spectral solver (KdV); spectral = always the spectral solver; fd = the
+      paper's upwind/implicit-Euler Burgers scheme (first order; Burgers only); closed_form =
+      exact solution (Burgers, ns only)
+  nx:
+    type: [integer, "null"]
+    minimum: 8
+    default: null
+    description: >-
+      solver grid points per space direction (even); rounded up to a multiple of the output grid
+      when that costs at most 2x (exact subsampling), otherwise Fourier-interpolated onto it.
+      null = case default (burgers 256, kdv 256, ns 32)
+  dt:
+    type: [number, "null"]
+    exclusiveMinimum: 0
+    default: null
+    description: >-
+      solver time step (shortened to land on the output times). null = case default
+      (burgers 0.01, kdv 0.005, ns 0.01)
+  scheme:
+    type: string
+    enum: [etdrk4, ifrk4]
+    default: etdrk4
+    description: time stepping of the spectral solvers (ETDRK4 with full-circle contour, or integrating-factor RK4)
+  picard_iterations:
+    type: integer
+    minimum: 1
+    default: 1
+    description: Picard iterations per implicit-Euler step of the fd method (1 = linearised implicit Euler)
+  chunk:
+    type: integer
+    minimum: 1
+    default: 64
+    description: parameter samples solved together in one batched call (memory bound)
+additionalProperties: false
