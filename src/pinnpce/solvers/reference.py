@@ -19,7 +19,7 @@ output grid of :func:`pinnpce.pdes.output_grid`, computed by
 
 Solver settings (the ``<case>.reference`` config section) default per case to
 values whose error is far below any PINN error (tests/solvers measure them):
-Burgers nx = 256, dt = 0.01 (max error vs Cole–Hopf ~2e-13 at t = 5); KdV nx = 256,
+Burgers nx = 512, dt = 0.005 (max error vs Cole–Hopf over t ∈ [0, 5] ~3e-11); KdV nx = 256,
 dt = 0.005 (time error ~3e-10 on a soliton); NS nx = 32, dt = 0.01 (Taylor–Green to ~1e-14).
 """
 
@@ -47,7 +47,7 @@ DEFAULT_SETTINGS: dict[str, Any] = {
 }
 
 _CASE_DEFAULTS: dict[str, dict[str, Any]] = {
-    "burgers": {"nx": 256, "dt": 1e-2},
+    "burgers": {"nx": 512, "dt": 5e-3},
     "kdv": {"nx": 256, "dt": 5e-3},
     "ns": {"nx": 32, "dt": 1e-2},
 }

@@ -20,14 +20,14 @@ properties:
     description: >-
       solver grid points per space direction (even); rounded up to a multiple of the output grid
       when that costs at most 2x (exact subsampling), otherwise Fourier-interpolated onto it.
-      null = case default (burgers 256, kdv 256, ns 32)
+      null = case default (burgers 512, kdv 256, ns 32)
   dt:
     type: [number, "null"]
     exclusiveMinimum: 0
     default: null
     description: >-
       solver time step (shortened to land on the output times). null = case default
-      (burgers 0.01, kdv 0.005, ns 0.01)
+      (burgers 0.005, kdv 0.005, ns 0.01)
   scheme:
     type: string
     enum: [etdrk4, ifrk4]
