@@ -10,7 +10,7 @@ burgers:
   pce: {order: 3}
   grid: {nx: 256, nt: 251}
   pinn: {}
-  reference: {}
+  reference: {method: auto, nx: 512, dt: 0.005}   # Cole-Hopf closed form (auto); nx, dt used by method: spectral/fd
   decay: {}
   validate: {}
   smpc: {}
@@ -22,7 +22,7 @@ kdv:
   pce: {order: 2}
   grid: {nx: 256, nt: 101}
   pinn: {}
-  reference: {}
+  reference: {method: spectral, nx: 256, dt: 0.005}  # ETDRK4 pseudo-spectral (no closed form)
   decay: {}
   validate: {}
   smpc: {}
@@ -34,7 +34,7 @@ ns:
   pce: {order: 3}
   grid: {nx: 64, ny: 64, nt: 51}
   pinn: {}
-  reference: {}
+  reference: {method: auto, nx: 32, dt: 0.01}       # Taylor-Green closed form (auto); nx, dt for method: spectral
   decay: {}
   validate: {}
   smpc: {}
