@@ -92,7 +92,8 @@ def fig_NS_pce_validation(validation: PathLike, decay: PathLike, out: Sequence[P
     """fig:NS_pce_validation: (a) mean amplitude PCE vs MC, (b) std PCE vs MC, (c) relative
     PCE-vs-MC discrepancies |PCE − MC|/|MC| over t, (d) coefficient-norm decay, P dashed."""
     art = load(validation, "validation", ("t",))
-    t = np.asarray(art["t"], dtype=np.float64)
+    # the amplitude series live on the Monte Carlo times (validate stage: amplitude_t)
+    t = np.asarray(art["amplitude_t" if "amplitude_t" in art.datasets else "t"], dtype=np.float64)
     series = {key: _series(art, names, len(t)) for key, names in VALIDATION_SERIES.items()}
     fig, axes = new_figure(9.0, 6.6, nrows=2, ncols=2)
     (ax_a, ax_b), (ax_c, ax_d) = axes

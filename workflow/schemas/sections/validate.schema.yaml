@@ -50,6 +50,22 @@ properties:
     minItems: 1
     default: null
     description: field components entering every error norm (null = all of the case's components)
+  mc_components:
+    type: [array, "null"]
+    items: {type: string}
+    minItems: 1
+    default: null
+    description: >-
+      components of the Monte Carlo comparison (null = all but the pressure p, whose gauge
+      costs a 32^d PINN evaluation per sample and time; Taylor-Green compares the amplitude of u, v)
+  std_floor:
+    type: number
+    minimum: 0
+    exclusiveMaximum: 1
+    default: 0.01
+    description: >-
+      pce.std_rel_l2_max skips times where the reference std norm is at most this fraction of
+      its maximum over time (relative error of a near-zero std, e.g. at a deterministic t = 0)
   fine_nodes:
     type: integer
     minimum: 2
