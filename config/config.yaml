@@ -12,7 +12,7 @@ burgers:
   pinn: {}
   reference: {method: auto, nx: 512, dt: 0.005}   # Cole-Hopf closed form (auto); nx, dt used by method: spectral/fd
   decay: {}
-  validate: {}
+  validate: {mc_samples: 50000, mc_seeds: 20, mc_stride: {t: 25, x: 16}, times: [1, 3, 5]}
   smpc: {}
   baseline: {}
 
@@ -24,7 +24,7 @@ kdv:
   pinn: {}
   reference: {method: spectral, nx: 256, dt: 0.005}  # ETDRK4 pseudo-spectral (no closed form)
   decay: {}
-  validate: {}
+  validate: {mc_samples: 50000, mc_seeds: 20, reference_mc_samples: 2000, reference_mc_seeds: 5, mc_stride: {t: 10, x: 16}, times: [0.5, 1, 2]}
   smpc: {}
   baseline: {}
 
@@ -36,6 +36,6 @@ ns:
   pinn: {}
   reference: {method: auto, nx: 32, dt: 0.01}       # Taylor-Green closed form (auto); nx, dt for method: spectral
   decay: {}
-  validate: {}
+  validate: {mc_samples: 50000, mc_seeds: 20, mc_stride: {t: 10, x: 8, y: 8}, times: [1, 3, 5]}
   smpc: {}
   baseline: {}

@@ -12,7 +12,7 @@ burgers:
   pinn: {}
   reference: {}
   decay: {}
-  validate: {}
+  validate: {mc_samples: 1000, mc_seeds: 3, mc_stride: {t: 25, x: 4}, times: [1, 3, 5]}
   smpc: {}
   baseline: {}
 
@@ -24,7 +24,7 @@ kdv:
   pinn: {}
   reference: {}
   decay: {}
-  validate: {}
+  validate: {mc_samples: 1000, mc_seeds: 3, reference_mc_samples: 200, reference_mc_seeds: 2, mc_stride: {t: 10, x: 4}, times: [0.5, 1, 2]}
   smpc: {}
   baseline: {}
 
@@ -36,6 +36,6 @@ ns:
   pinn: {}
   reference: {}
   decay: {}
-  validate: {}
+  validate: {mc_samples: 1000, mc_seeds: 3, mc_stride: {t: 5, x: 2, y: 2}, times: [1, 3, 5]}
   smpc: {}
   baseline: {}
