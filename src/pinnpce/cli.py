@@ -93,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(run)
 
     check = commands.add_parser("validate-config", help="validate config file(s), merged "
-                                                        "left to right")
+                                                        "left to right over config/config.yaml")
     check.add_argument("files", nargs="+", type=Path)
     check.add_argument("--debug", action="store_true")
 
@@ -103,8 +103,8 @@ def build_parser() -> argparse.ArgumentParser:
         standalone.add_argument("--case", default=None, help="case name (per-case stages)")
         standalone.add_argument("--config", type=Path, nargs="+",
                                 default=[Path("config/config.yaml")],
-                                help="config file(s), merged left to right "
-                                     "(default config/config.yaml)")
+                                help="config file(s), merged left to right over "
+                                     "config/config.yaml as snakemake --configfile does")
         standalone.add_argument("--results", type=Path, default=Path("results"))
         if stage == "figures":
             standalone.add_argument("--figure", action="append", default=None,
@@ -128,10 +128,10 @@ def _configure_logging(log: Path | None) -> None:
         LOGGER.addHandler(handler)
 
 
-def _known_cases() -> list[str]:
+def _known_cases() -> dict[str, Any]:
     from pinnpce.pdes import CASES
 
-    return list(CASES)
+    return dict(CASES)
 
 
 def run_stage(stage: str, case: str | None, params: dict[str, Any], inputs: dict[str, Path],
@@ -165,9 +165,26 @@ def run_stage(stage: str, case: str | None, params: dict[str, Any], inputs: dict
     return dict(metrics or {})
 
 
+#: The Snakefile's ``configfile:``; ``snakemake --configfile X`` merges X over it.
+BASE_CONFIG = Path("config/config.yaml")
+
+
+def _with_base_config(files: Sequence[Path]) -> list[Path]:
+    """``files`` merged over config/config.yaml, exactly as Snakemake merges them.
+
+    So ``pinnpce train --config config/quick.yaml`` gets the same params as
+    ``snakemake --configfile config/quick.yaml`` (keys quick.yaml omits keep the
+    paper's values).
+    """
+    files = list(files)
+    if BASE_CONFIG.is_file() and files and files[0].resolve() != BASE_CONFIG.resolve():
+        files.insert(0, BASE_CONFIG)
+    return files
+
+
 def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dict[str, Any]]]:
     """[(params, artifact_paths), ...] of a standalone stage command, from the config."""
-    config = load_config(args.config, known_cases=_known_cases())
+    config = load_config(_with_base_config(args.config), known_cases=_known_cases())
     stage = args.command
     if stage == "tables":
         params = stage_params(config, None, "tables")
@@ -185,9 +202,8 @@ def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dic
         jobs = []
         for name in names:
             needs = [(case, src) for case, src in figures[name] if case in config["cases"]]
-            cases = sorted({case for case, _ in needs})
             jobs.append((
-                stage_params(config, None, "figures", figure=name, figure_cases=cases),
+                stage_params(config, None, "figures", figure=name, figure_needs=needs),
                 artifact_paths(None, "figures", args.results, figure=name, figure_inputs=needs),
             ))
         return jobs
@@ -212,11 +228,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     if args.command == "validate-config":
         try:
-            config = load_config(args.files, known_cases=_known_cases())
+            config = load_config(_with_base_config(args.files), known_cases=_known_cases())
         except ConfigError as err:
             print(str(err), file=sys.stderr)
             return 1
-        print(f"config OK: {' + '.join(map(str, args.files))} (cases: "
+        print(f"config OK: {' + '.join(map(str, _with_base_config(args.files)))} (cases: "
               f"{', '.join(config['cases'])})")
         return 0
 

@@ -26,6 +26,7 @@ This module is a leaf: it imports nothing else of the package.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import json
 from collections.abc import Iterable, Mapping, Sequence
@@ -154,7 +155,7 @@ def merge_configs(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[
 def load_config(
     paths: str | Path | Iterable[str | Path],
     *,
-    known_cases: Iterable[str] | None = None,
+    known_cases: Iterable[str] | Mapping[str, Any] | None = None,
     schema_path: str | Path | None = None,
 ) -> dict[str, Any]:
     """Read, merge (left to right), fill defaults and validate config file(s).
@@ -205,7 +206,11 @@ def _schema_validator(schema_path: Path) -> Any:
                 f"schema {schema_path.name} refers to {file.name}, which does not exist "
                 f"in {file.parent}"
             ])
-        return Resource.from_contents(load_yaml(file), default_specification=DRAFT202012)
+        contents = load_yaml(file)
+        # Without its own "$schema", the section is validated by this (default-filling)
+        # validator class; with it, jsonschema would switch to the plain Draft 2020-12 one.
+        contents.pop("$schema", None)
+        return Resource.from_contents(contents, default_specification=DRAFT202012)
 
     validate_properties = Draft202012Validator.VALIDATORS["properties"]
 
@@ -421,6 +426,41 @@ def _value_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, st
     return problems
 
 
+def _pde_keys(known_cases: Any) -> dict[str, list[str]]:
+    """Accepted ``<case>.pde`` keys: the dataclass fields of each case class, when given.
+
+    ``known_cases`` may be ``pinnpce.pdes.CASES`` (name -> case dataclass); a plain
+    list of names gives no per-case keys.
+    """
+    if not isinstance(known_cases, Mapping):
+        return {}
+    keys = {}
+    for name, cls in known_cases.items():
+        if dataclasses.is_dataclass(cls):
+            keys[name] = [f.name for f in dataclasses.fields(cls) if f.name != "name"]
+    return keys
+
+
+def _pde_key_problems(config: Mapping[str, Any],
+                      pde_keys: Mapping[str, Sequence[str]]) -> list[tuple[str, str]]:
+    """``<case>.pde`` keys the case's dataclass does not have (``get_case`` would refuse them)."""
+    problems = []
+    for case, allowed in pde_keys.items():
+        section = config.get(case)
+        pde = section.get("pde") if isinstance(section, dict) else None
+        if not isinstance(pde, dict):
+            continue
+        for key in pde:
+            if key not in allowed:
+                close = difflib.get_close_matches(str(key), list(allowed), n=1)
+                where = f"{case}.pde.{key}"
+                problems.append((where, (
+                    f"{where}: the {case} case has no parameter {key!r}"
+                    + (f" (did you mean {close[0]!r}?)" if close else "")
+                    + f"; accepted: {', '.join(allowed)}")))
+    return problems
+
+
 def _get(section: Mapping[str, Any], path: Sequence[str]) -> Any:
     for key in path:
         section = section.get(key) if isinstance(section, dict) else None
@@ -430,15 +470,16 @@ def _get(section: Mapping[str, Any], path: Sequence[str]) -> Any:
 def validate_config(
     config: Mapping[str, Any],
     *,
-    known_cases: Iterable[str] | None = None,
+    known_cases: Iterable[str] | Mapping[str, Any] | None = None,
     schema_path: str | Path | None = None,
 ) -> dict[str, Any]:
     """Validate ``config`` against the schema and the semantic rules; fill defaults.
 
     Args:
         config: the merged config mapping (not modified).
-        known_cases: case names that have a PDE module (``pinnpce.pdes.CASES``);
-            ``None`` skips that check.
+        known_cases: case names that have a PDE module; pass ``pinnpce.pdes.CASES``
+            (name -> case dataclass) to also check ``<case>.pde`` keys against the
+            case's fields; ``None`` skips both checks.
         schema_path: the top-level schema (default: :func:`default_schema_path`).
 
     Returns:
@@ -449,8 +490,9 @@ def validate_config(
     """
     filled = copy.deepcopy(dict(config))
     known = list(known_cases) if known_cases is not None else None
+    pde_keys = _pde_keys(known_cases)
     validator = _schema_validator(Path(schema_path) if schema_path else default_schema_path())
-    semantic = _semantic_problems(filled, known)
+    semantic = _semantic_problems(filled, known) + _pde_key_problems(filled, pde_keys)
     unknown_top = {path for path, _ in semantic if path in filled and path not in GLOBAL_KEYS}
     schema_problems = []
     try:
@@ -487,18 +529,43 @@ def _case_section(config: Mapping[str, Any], case: str) -> Mapping[str, Any]:
     return config[case]
 
 
+def _figure_sections(config: Mapping[str, Any],
+                     needs: Sequence[tuple[str, str]]) -> dict[str, dict[str, Any]]:
+    """Per needed case, the config sections read by the stages whose artifacts a figure draws.
+
+    Plus ``pce`` where the figure draws a decay artifact (the plot marks the order P).
+    An edit to any other section leaves the figure's params, hence the figure, alone.
+    """
+    sections: dict[str, dict[str, Any]] = {}
+    for case, stage in needs:
+        if stage not in _STAGE_KEYS:
+            raise ConfigError([f"figure needs unknown stage {stage!r}; stages: "
+                               f"{', '.join(CASE_STAGES)}"])
+        wanted = [key for key in _STAGE_KEYS[stage] if key not in GLOBAL_KEYS]
+        if stage == "decay":
+            wanted.append("pce")
+        case_section = _case_section(config, case)
+        chosen = sections.setdefault(case, {})
+        for key in wanted:
+            chosen[key] = case_section.get(key, {})
+    return {case: dict(sorted(chosen.items())) for case, chosen in sections.items()}
+
+
 def stage_params(config: Mapping[str, Any], case: str | None, stage: str, *,
                  figure: str | None = None,
-                 figure_cases: Sequence[str] | None = None) -> dict[str, Any]:
+                 figure_cases: Sequence[str] | None = None,
+                 figure_needs: Sequence[tuple[str, str]] | None = None) -> dict[str, Any]:
     """The exact params dict a stage receives (docs/INTERFACES.md, "Stage functions").
 
     Per-case stages get the case sub-sections they read plus ``seed``/``device``
     where listed; ``pce`` params are ``{"order": P, "family": ..., "n_nodes": N_s}``
     (the quadrature rides along because the projection needs it).
     ``figures`` (one job per figure) gets ``{"figure": name, "cases": [...],
-    <case>: <its whole section>}`` for the cases that figure reads
-    (``figure_cases``, default all), so an edit to one case redraws only its
-    figures. ``tables`` gets ``{"cases", "seed", "paper_values", <case>: <section>}``
+    <case>: {<section>: ...}}``: with ``figure_needs`` (the ``(case, stage)``
+    pairs it draws, ``pinnpce.stages.figures.FIGURES``) only the sections those
+    stages read (see :func:`_figure_sections`), so an SMPC edit redraws only the
+    figures of SMPC artifacts; without it, the whole sections of ``figure_cases``
+    (default all). ``tables`` gets ``{"cases", "seed", "paper_values", <case>: <section>}``
     for every case (the scaling table is regenerated from the config).
     Nothing else: an edit elsewhere does not change these params, so Snakemake
     reruns exactly the rules whose params changed.
@@ -506,6 +573,9 @@ def stage_params(config: Mapping[str, Any], case: str | None, stage: str, *,
     if stage == "figures":
         if not figure:
             raise ConfigError(["stage 'figures' needs a figure name"])
+        if figure_needs is not None:
+            sections = _figure_sections(config, figure_needs)
+            return copy.deepcopy({"figure": figure, "cases": sorted(sections), **sections})
         cases = list(figure_cases if figure_cases is not None else config.get("cases", []))
         return copy.deepcopy({"figure": figure, "cases": cases,
                               **{name: _case_section(config, name) for name in cases}})

@@ -18,7 +18,7 @@ SCHEMA = Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"
 # A typo or a wrong type stops here, before any job, with every bad key on one line.
 try:
     VALIDATED = pinnpce_config.validate_config(
-        config, known_cases=list(PDE_CASES), schema_path=SCHEMA
+        config, known_cases=dict(PDE_CASES), schema_path=SCHEMA
     )
 except pinnpce_config.ConfigError as config_error:
     sys.exit(str(config_error))

@@ -47,8 +47,7 @@ for figure_name in FIGURE_NAMES:
             figure_paths["benchmark"]
         params:
             section=stage_params_json("figures", figure=figure_name,
-                                      figure_cases=sorted({c for c, _ in
-                                                           figure_needs(figure_name)})),
+                                      figure_needs=figure_needs(figure_name)),
         threads: 1
         resources:
             mem_mb=2000,

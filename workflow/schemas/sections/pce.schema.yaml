@@ -5,6 +5,6 @@ properties:
   order:
     type: integer
     minimum: 0
+    default: 3
     description: P, total degree of the expansion; N_P = C(M + P, P) terms; needs 2P <= 2 N_s - 1
-required: [order]
 additionalProperties: false

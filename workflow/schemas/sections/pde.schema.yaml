@@ -1,5 +1,5 @@
 # <case>.pde: overrides of the case's defaults (the paper's values live in pinnpce/pdes/<case>.py).
-# A case you add with new dataclass fields adds them here.
+# A key left out keeps the case's paper value. A case you add with new fields adds them here.
 $schema: "https://json-schema.org/draft/2020-12/schema"
 type: object
 properties:

@@ -12,5 +12,4 @@ properties:
     minimum: 1
     default: 5
     description: N_s, number of Gauss nodes (exact to polynomial degree 2 N_s - 1)
-required: [family, n_nodes]
 additionalProperties: false

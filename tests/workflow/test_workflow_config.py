@@ -1,0 +1,244 @@
+"""pinnpce.config: loading, validation messages, stage params and artifact paths."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pinnpce import config as cfg
+from pinnpce.pdes import CASES
+
+REPO = Path(__file__).resolve().parents[2]
+PAPER = REPO / "config" / "config.yaml"
+QUICK = REPO / "config" / "quick.yaml"
+KNOWN = dict(CASES)  # name -> case dataclass: also checks <case>.pde keys
+
+
+@pytest.fixture(scope="module")
+def quick() -> dict:
+    return cfg.load_config([PAPER, QUICK], known_cases=KNOWN)
+
+
+def problems(config: dict) -> str:
+    with pytest.raises(cfg.ConfigError) as info:
+        cfg.validate_config(config, known_cases=KNOWN)
+    message = str(info.value)
+    assert "\n" not in message, "a config error must be one line"
+    return message
+
+
+def raw_quick() -> dict:
+    return cfg.merge_configs(cfg.load_yaml(PAPER), cfg.load_yaml(QUICK))
+
+
+def test_paper_and_quick_configs_validate() -> None:
+    for files in ([PAPER], [PAPER, QUICK]):
+        config = cfg.load_config(files, known_cases=KNOWN)
+        assert config["cases"] == ["burgers", "kdv", "ns"]
+        assert config["seed"] == 0 and config["device"] in ("auto", "cpu", "cuda")
+
+
+def test_schema_defaults_are_filled_into_empty_sections() -> None:
+    config = raw_quick()
+    config["burgers"]["quadrature"] = {}
+    filled = cfg.validate_config(config, known_cases=KNOWN)
+    assert filled["burgers"]["quadrature"] == {"family": "legendre", "n_nodes": 5}
+    assert config["burgers"]["quadrature"] == {}, "the input config must not be modified"
+
+
+def test_every_schema_property_has_a_description() -> None:
+    folder = REPO / "workflow" / "schemas"
+    for path in [folder / "config.schema.yaml", *sorted((folder / "sections").glob("*.yaml"))]:
+        schema = yaml.safe_load(path.read_text())
+        for key, spec in (schema.get("properties") or {}).items():
+            if "$ref" in spec:
+                continue
+            assert spec.get("description"), f"{path.name}: {key} has no description"
+
+
+def test_unknown_nested_key_names_path_and_suggests() -> None:
+    config = raw_quick()
+    config["burgers"]["grid"]["nxx"] = 3
+    message = problems(config)
+    assert "burgers.grid.nxx: unknown key (did you mean 'nx'?)" in message
+
+
+def test_unknown_top_level_key_suggests_seed() -> None:
+    config = raw_quick()
+    config["seeed"] = 1
+    assert "seeed: unknown top-level key (did you mean 'seed'?)" in problems(config)
+
+
+def test_wrong_type_names_key_and_expectation() -> None:
+    config = raw_quick()
+    config["kdv"]["grid"]["nt"] = "many"
+    assert "kdv.grid.nt: expected integer >= 2, got 'many'" in problems(config)
+
+
+def test_order_too_large_for_nodes_names_both_numbers() -> None:
+    config = raw_quick()
+    config["ns"]["pce"]["order"] = 5
+    message = problems(config)
+    assert "ns.pce.order = 5 is too large for ns.quadrature.n_nodes = 5" in message
+    assert "set ns.quadrature.n_nodes >= 6 or ns.pce.order <= 4" in message
+
+
+def test_order_at_the_limit_is_accepted() -> None:
+    config = raw_quick()
+    config["ns"]["pce"]["order"] = 4  # 2P = 8 <= 2 N_s - 1 = 9
+    cfg.validate_config(config, known_cases=KNOWN)
+
+
+def test_inverted_and_negative_ranges() -> None:
+    config = raw_quick()
+    config["burgers"]["pde"]["nu_range"] = [0.012, 0.008]
+    assert "burgers.pde.nu_range: lower end 0.012 must be below the upper end 0.008" in \
+        problems(config)
+    config["burgers"]["pde"]["nu_range"] = [-0.01, 0.01]
+    assert "burgers.pde.nu_range: must be positive" in problems(config)
+
+
+def test_semantic_checks_reach_any_section() -> None:
+    """Horizon, bounds and delta checks apply wherever the keys appear (schema or not)."""
+    base = copy.deepcopy(cfg.load_yaml(PAPER))
+    schema = REPO / "workflow" / "schemas" / "config.schema.yaml"
+    problems_found = cfg._value_problems("kdv", {
+        "smpc": {"horizon": 0, "u_bounds": [2.0, -2.0], "delta": 1.5, "u_min": 3, "u_max": 1},
+    })
+    text = "; ".join(message for _, message in problems_found)
+    assert "kdv.smpc.horizon: the prediction horizon must be at least 1 step, got 0" in text
+    assert "kdv.smpc.u_bounds: lower end 2.0 must be at most the upper end -2.0" in text
+    assert "kdv.smpc.delta: risk level delta must lie in the open interval (0, 1), got 1.5" \
+        in text
+    assert "kdv.smpc.u_min = 3 is above kdv.smpc.u_max = 1" in text
+    assert cfg.validate_config(base, known_cases=KNOWN, schema_path=schema)
+
+
+def test_case_without_pde_module() -> None:
+    config = raw_quick()
+    config["cases"] = ["burgers", "burgerz"]
+    config["burgerz"] = copy.deepcopy(config["burgers"])
+    message = problems(config)
+    assert "cases[1]: 'burgerz' has no PDE module (did you mean 'burgers'?)" in message
+
+
+def test_listed_case_without_section() -> None:
+    config = raw_quick()
+    del config["ns"]
+    assert "cases[2]: 'ns' is listed but the config has no 'ns' section" in problems(config)
+
+
+def test_every_problem_reported_at_once() -> None:
+    config = raw_quick()
+    config["burgers"]["grid"]["nx"] = 1
+    config["kdv"]["quadrature"]["family"] = "chebyshev"
+    message = problems(config)
+    assert "burgers.grid.nx: expected integer >= 2, got 1" in message
+    assert "kdv.quadrature.family: expected one of ['legendre', 'hermite'], got 'chebyshev'" \
+        in message
+
+
+def test_yaml_syntax_error_names_file_and_line(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("seed: 0\ncases: [burgers\n")
+    with pytest.raises(cfg.ConfigError, match=r"bad.yaml:.*line \d+.*YAML syntax error"):
+        cfg.load_config([bad], known_cases=KNOWN)
+
+
+def test_missing_file_is_reported(tmp_path: Path) -> None:
+    with pytest.raises(cfg.ConfigError, match="cannot read .*nope.yaml"):
+        cfg.load_config([tmp_path / "nope.yaml"])
+
+
+def test_later_files_override_earlier_ones(tmp_path: Path) -> None:
+    override = tmp_path / "ablation.yaml"
+    override.write_text("burgers:\n  pce: {order: 2}\n")
+    config = cfg.load_config([PAPER, override], known_cases=KNOWN)
+    assert config["burgers"]["pce"]["order"] == 2
+    assert config["burgers"]["grid"] == cfg.load_yaml(PAPER)["burgers"]["grid"]
+
+
+def test_stage_params_are_exactly_the_documented_keys(quick: dict) -> None:
+    expected = {
+        "train": {"pde", "pinn", "quadrature", "seed", "device"},
+        "reference": {"pde", "quadrature", "grid", "reference"},
+        "project": {"pde", "pce", "grid"},
+        "decay": {"pde", "decay", "grid", "reference"},
+        "validate": {"pde", "pce", "grid", "validate", "seed"},
+        "smpc": {"pde", "pce", "smpc", "seed"},
+        "baseline": {"pde", "pce", "smpc", "baseline", "seed"},
+    }
+    for stage, keys in expected.items():
+        params = cfg.stage_params(quick, "kdv", stage)
+        assert set(params) == keys, stage
+    pce_params = cfg.stage_params(quick, "kdv", "project")["pce"]
+    assert pce_params == {"order": quick["kdv"]["pce"]["order"], "family": "legendre",
+                          "n_nodes": quick["kdv"]["quadrature"]["n_nodes"]}
+
+
+def test_stage_params_ignore_other_sections_and_cases(quick: dict) -> None:
+    edited = copy.deepcopy(quick)
+    edited["burgers"]["smpc"]["extra_for_test"] = 1
+    edited["kdv"]["pinn"]["extra_for_test"] = 1
+    for stage in ("train", "reference", "project", "decay", "validate"):
+        assert cfg.stage_params(edited, "burgers", stage) == \
+            cfg.stage_params(quick, "burgers", stage), stage
+    assert cfg.stage_params(edited, "burgers", "smpc") != cfg.stage_params(quick, "burgers",
+                                                                           "smpc")
+
+
+def test_figure_params_hold_only_what_its_artifacts_depend_on(quick: dict) -> None:
+    params = cfg.stage_params(quick, None, "figures", figure="f",
+                              figure_needs=[("ns", "smpc")])
+    assert params["cases"] == ["ns"] and set(params) == {"figure", "cases", "ns"}
+    assert set(params["ns"]) == {"pde", "pce", "smpc"}
+    decay = cfg.stage_params(quick, None, "figures", figure="d",
+                             figure_needs=[("burgers", "decay")])
+    assert "pce" in decay["burgers"] and "pinn" not in decay["burgers"]
+    with pytest.raises(cfg.ConfigError, match="unknown stage 'smcp'"):
+        cfg.stage_params(quick, None, "figures", figure="f", figure_needs=[("ns", "smcp")])
+
+
+def test_stage_params_errors(quick: dict) -> None:
+    with pytest.raises(cfg.ConfigError, match="unknown stage 'trian'"):
+        cfg.stage_params(quick, "kdv", "trian")
+    with pytest.raises(cfg.ConfigError, match="case 'heat' has no section"):
+        cfg.stage_params(quick, "heat", "train")
+    with pytest.raises(cfg.ConfigError, match="needs a case"):
+        cfg.stage_params(quick, None, "train")
+
+
+def test_artifact_paths_follow_the_contract() -> None:
+    paths = cfg.artifact_paths("ns", "validate", "results")
+    assert {k: str(v) for k, v in paths["inputs"].items()} == {
+        "model": "results/ns/pinn/model.pt", "fields": "results/ns/pce/fields.h5",
+        "reference": "results/ns/reference/reference.h5"}
+    assert str(paths["outputs"]["validation"]) == "results/ns/validation/validation.h5"
+    assert str(paths["outputs"]["metrics"]) == "results/ns/validation/metrics.json"
+    assert str(paths["log"]) == "results/logs/validate/ns.log"
+    assert str(paths["benchmark"]) == "results/benchmarks/validate/ns.tsv"
+    tables = cfg.artifact_paths(None, "tables", "results", cases=["kdv"],
+                                paper_values="config/paper_values.yaml")
+    assert str(tables["outputs"]["metrics"]) == "results/tables/metrics.json"
+    assert "kdv_smpc_benchmark" in tables["inputs"]
+    figure = cfg.artifact_paths(None, "figures", "results", figure="fig_x",
+                                figure_inputs=[("kdv", "smpc")])
+    assert set(figure["inputs"]) == {"kdv_smpc_closed_loop"}
+    assert str(figure["outputs"]["png"]) == "results/figures/fig_x.png"
+    with pytest.raises(cfg.ConfigError, match="needs --case"):
+        cfg.artifact_paths(None, "train")
+
+
+def test_params_json_is_canonical() -> None:
+    assert cfg.params_json({"b": 1, "a": {"d": 2, "c": 3}}) == '{"a":{"c":3,"d":2},"b":1}'
+
+
+def test_pde_key_the_case_lacks() -> None:
+    config = raw_quick()
+    config["ns"]["pde"]["speeds"] = [0.5]  # a KdV parameter; Navier-Stokes has none
+    message = problems(config)
+    assert "ns.pde.speeds: the ns case has no parameter 'speeds'" in message
+    assert "accepted:" in message and "nu_range" in message

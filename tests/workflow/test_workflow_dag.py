@@ -1,0 +1,166 @@
+"""The DAG: rule declarations and partial reruns (issue 5, "Partial-rerun tests").
+
+The rerun tests record Snakemake's own job metadata without running the stages:
+every output of the quick DAG is created empty and ``snakemake --touch --forceall``
+marks each job done with its params (that is how Snakemake decides params-triggered
+reruns). An edit to config/quick.yaml must then schedule exactly the jobs whose
+params changed and their descendants. The same checks on real artifacts run in
+test_end_to_end.py.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+import yaml
+from workflow_helpers import (
+    REPO,
+    copy_repo,
+    dry_run,
+    edit_config,
+    job_files,
+    parse_jobs,
+    rule_counts,
+    snakemake,
+)
+
+from pinnpce.config import CASE_STAGES, RULE_NAMES
+from pinnpce.stages.figures import FIGURES
+
+QUICK = "config/quick.yaml"
+CASES = yaml.safe_load((REPO / QUICK).read_text())["cases"]
+SECTIONS_DIR = REPO / "workflow" / "schemas" / "sections"
+
+
+def figure_jobs(touched: set[tuple[str, str]]) -> set[tuple[str, None]]:
+    """Figure jobs that read an artifact of one of the (case, stage) pairs in ``touched``."""
+    return {(f"figure_{name}", None) for name, needs in FIGURES.items()
+            if all(case in CASES for case, _ in needs)
+            and any(tuple(need) in touched for need in needs)}
+
+
+def bumped_setting(section: str) -> tuple[str, object]:
+    """A numeric key of ``section``'s schema with a default, and a valid different value."""
+    path = SECTIONS_DIR / f"{section}.schema.yaml"
+    assert path.is_file(), f"{path} does not exist: the {section} stage owner writes it"
+    schema = yaml.safe_load(path.read_text())
+    for key, spec in (schema.get("properties") or {}).items():
+        kind, default = spec.get("type"), spec.get("default")
+        if kind not in ("integer", "number") or isinstance(default, bool) \
+                or not isinstance(default, int | float):
+            continue
+        new = default + 1 if kind == "integer" else default * 1.25 + 0.01
+        upper = spec.get("maximum", spec.get("exclusiveMaximum"))
+        if upper is not None and new >= upper:
+            new = default - 1 if kind == "integer" else default * 0.8
+        lower = spec.get("minimum", spec.get("exclusiveMinimum"))
+        if lower is not None and new <= lower:
+            continue
+        if key in ("delta",) or key.endswith("_delta"):
+            continue
+        return key, new
+    raise AssertionError(f"{path}: no numeric key with a default to edit")
+
+
+@pytest.fixture(scope="module")
+def fresh_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return copy_repo(tmp_path_factory.mktemp("dag") / "repo")
+
+
+@pytest.fixture(scope="module")
+def fresh_listing(fresh_copy: Path) -> str:
+    result = snakemake(fresh_copy, "-n", "--configfile", QUICK, check=True)
+    return result.stdout + result.stderr
+
+
+@pytest.fixture(scope="module")
+def touched_template(fresh_copy: Path, fresh_listing: str,
+                     tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A copy whose quick DAG is recorded as done (empty outputs, real job metadata)."""
+    repo = tmp_path_factory.mktemp("touched") / "repo"
+    shutil.copytree(fresh_copy, repo, symlinks=True)
+    for name in job_files(fresh_listing):
+        path = repo / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.touch()
+    snakemake(repo, "--touch", "--forceall", "-j1", "--configfile", QUICK, check=True)
+    return repo
+
+
+@pytest.fixture()
+def touched_copy(touched_template: Path, tmp_path: Path) -> Path:
+    """A private copy of the touched template (mtimes and .snakemake metadata kept)."""
+    repo = tmp_path / "repo"
+    shutil.copytree(touched_template, repo, symlinks=True)
+    return repo
+
+
+def test_dag_has_every_stage_for_every_case(fresh_listing: str) -> None:
+    dry_jobs = parse_jobs(fresh_listing)
+    counts = rule_counts(dry_jobs)
+    for stage in CASE_STAGES:
+        assert counts[RULE_NAMES[stage]] == len(CASES), (stage, counts)
+    assert counts["tables"] == 1 and counts["all"] == 1
+    figures = [name for name, needs in FIGURES.items() if all(c in CASES for c, _ in needs)]
+    assert figures, "no figure rule in the quick DAG"
+    for name in figures:
+        assert counts[f"figure_{name}"] == 1, name
+    assert {case for rule, case in dry_jobs if case} == set(CASES)
+
+
+def test_every_job_logs_benchmarks_and_declares_resources(fresh_listing: str) -> None:
+    blocks = fresh_listing.split("\nrule ")[1:]
+    assert blocks
+    for block in blocks:
+        name = block.split(":", 1)[0]
+        if name == "all":
+            continue
+        for field in ("log:", "benchmark:", "resources:"):
+            assert f"\n    {field}" in block, f"rule {name} has no {field}"
+        assert "results/logs/" in block and "results/benchmarks/" in block, name
+        resources = block.split("resources:", 1)[1].splitlines()[0]
+        assert "mem_mb=" in resources and "runtime=" in resources, (name, resources)
+
+
+def test_rules_pass_only_their_own_section(fresh_copy: Path) -> None:
+    """Each shell command carries the stage's params (not the whole config)."""
+    result = snakemake(fresh_copy, "-n", "-p", "--configfile", QUICK, check=True)
+    commands = [line for line in result.stdout.splitlines() if "pinnpce run " in line]
+    assert len(commands) >= len(CASE_STAGES) * len(CASES)
+    for line in commands:
+        if "pinnpce run smpc " in line:
+            assert '"pinn"' not in line and '"reference"' not in line, line
+
+
+def test_no_edit_schedules_nothing(touched_copy: Path) -> None:
+    assert dry_run(touched_copy, "--configfile", QUICK) == []
+
+
+@pytest.mark.parametrize("case", [CASES[0], CASES[-1]])
+def test_smpc_edit_reruns_only_smpc_and_downstream(touched_copy: Path, case: str) -> None:
+    key, value = bumped_setting("smpc")
+    edit_config(touched_copy / QUICK, case, "smpc", key, value)
+    jobs = set(dry_run(touched_copy, "--configfile", QUICK))
+    # The Monte Carlo baseline solves the same problem (cost, horizon, bounds):
+    # it reads the smpc section too, so it reruns with it.
+    expected = ({("smpc", case), ("mc_smpc_baseline", case), ("tables", None), ("all", None)}
+                | figure_jobs({(case, "smpc"), (case, "baseline")}))
+    assert jobs == expected, (f"edit {case}.smpc.{key}={value}: unexpected "
+                              f"{sorted(jobs - expected, key=str)}, missing "
+                              f"{sorted(expected - jobs, key=str)}")
+
+
+def test_pinn_edit_reruns_only_that_case_chain(touched_copy: Path) -> None:
+    case = CASES[0]
+    key, value = bumped_setting("pinn")
+    edit_config(touched_copy / QUICK, case, "pinn", key, value)
+    jobs = set(dry_run(touched_copy, "--configfile", QUICK))
+    chain = [s for s in CASE_STAGES if s != "reference"]
+    expected = ({(RULE_NAMES[s], case) for s in chain} | {("tables", None), ("all", None)}
+                | figure_jobs({(case, s) for s in chain}))
+    assert jobs == expected, (f"edit {case}.pinn.{key}={value}: unexpected "
+                              f"{sorted(jobs - expected, key=str)}, missing "
+                              f"{sorted(expected - jobs, key=str)}")
+    assert not any(c not in (case, None) for _, c in jobs)

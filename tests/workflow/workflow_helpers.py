@@ -1,0 +1,125 @@
+"""Shared by tests/workflow and tests/reliability: run Snakemake in a throw-away copy of the repo.
+
+Every workflow test works in a copy (``copy_repo``) so it never touches the
+developer's ``results/`` or ``.snakemake/``; Snakemake is the one installed
+beside the running interpreter, with one thread per job.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+import yaml
+
+REPO = Path(__file__).resolve().parents[2]
+BIN = Path(sys.executable).parent
+
+#: Folders never copied (build products, caches, previous results).
+_SKIP_PARTS = {".git", ".venv", ".snakemake", "results", "__pycache__", ".pytest_cache",
+               ".ruff_cache", ".hypothesis", "benchmarks"}
+
+
+def repo_files() -> list[Path]:
+    """Tracked and untracked-but-not-ignored files of the repo (relative paths)."""
+    try:
+        listed = subprocess.run(
+            ["git", "ls-files", "-co", "--exclude-standard"], cwd=REPO, check=True,
+            capture_output=True, text=True).stdout.splitlines()
+        files = [Path(line) for line in listed if line]
+    except (OSError, subprocess.CalledProcessError):
+        files = [p.relative_to(REPO) for p in REPO.rglob("*") if p.is_file()]
+    return [f for f in files
+            if not (set(f.parts) & _SKIP_PARTS) and (REPO / f).is_file()]
+
+
+def copy_repo(dest: Path) -> Path:
+    """Copy the workflow, sources and configs into ``dest`` (created); returns ``dest``."""
+    dest.mkdir(parents=True, exist_ok=True)
+    for rel in repo_files():
+        target = dest / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(REPO / rel, target)
+    return dest
+
+
+def job_env() -> dict[str, str]:
+    """The environment jobs run in: this venv first on PATH, one BLAS/torch thread."""
+    env = dict(os.environ)
+    env["PATH"] = str(BIN) + os.pathsep + env.get("PATH", "")
+    for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        env[name] = "1"
+    env.pop("SNAKEMAKE_PROFILE", None)
+    env["PYTHONHASHSEED"] = "0"
+    return env
+
+
+def snakemake(workdir: Path, *args: str, timeout: float = 600,
+              check: bool = False) -> subprocess.CompletedProcess[str]:
+    """``snakemake <args>`` in ``workdir``; stdout and stderr captured as text."""
+    result = subprocess.run(
+        [sys.executable, "-m", "snakemake", *args], cwd=workdir, env=job_env(),
+        capture_output=True, text=True, timeout=timeout)
+    if check and result.returncode != 0:
+        raise AssertionError(
+            f"snakemake {' '.join(args)} failed ({result.returncode}):\n"
+            f"{result.stdout[-6000:]}\n{result.stderr[-6000:]}")
+    return result
+
+
+_JOB_START = re.compile(r"^(?:local)?rule (\S+):$")
+_CASE = re.compile(r"^\s+wildcards: .*\bcase=([A-Za-z0-9_]+)")
+_FILES = re.compile(r"^\s+(output|benchmark|log): (.*)$")
+
+
+def dry_run(workdir: Path, *args: str) -> list[tuple[str, str | None]]:
+    """The jobs ``snakemake -n`` would run, as (rule, case or None) pairs."""
+    result = snakemake(workdir, "-n", *args, check=True, timeout=300)
+    return parse_jobs(result.stdout + result.stderr)
+
+
+def parse_jobs(text: str) -> list[tuple[str, str | None]]:
+    """(rule, case) of every job block in Snakemake's dry-run listing."""
+    jobs: list[tuple[str, str | None]] = []
+    for line in text.splitlines():
+        start = _JOB_START.match(line)
+        if start:
+            jobs.append((start.group(1), None))
+            continue
+        case = _CASE.match(line)
+        if case and jobs and jobs[-1][1] is None:
+            jobs[-1] = (jobs[-1][0], case.group(1))
+    return jobs
+
+
+def job_files(text: str) -> list[str]:
+    """Every output, benchmark and log path of the jobs in a dry-run listing."""
+    files: list[str] = []
+    for line in text.splitlines():
+        match = _FILES.match(line)
+        if match:
+            files += [part.strip() for part in match.group(2).split(",") if part.strip()]
+    return sorted(set(files))
+
+
+def rule_counts(jobs: list[tuple[str, str | None]]) -> Counter[str]:
+    """How many jobs of each rule."""
+    return Counter(rule for rule, _ in jobs)
+
+
+def edit_config(path: Path, case: str | None, section: str, key: str, value: object) -> None:
+    """Set ``config[case][section][key] = value`` (``case=None``: top level ``section``)."""
+    data = yaml.safe_load(path.read_text()) or {}
+    if case is None:
+        data[section] = value
+    else:
+        data.setdefault(case, {}).setdefault(section, {})
+        if data[case][section] is None:
+            data[case][section] = {}
+        data[case][section][key] = value
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
