@@ -67,9 +67,15 @@ class SolveResult:
     iterations: int
 
 
+_BLOCKING_CACHE: dict[tuple[int | None, int, int], np.ndarray] = {}
+
+
 def _blocking_matrix(blocking: MoveBlocking, n_steps: int, m: int) -> np.ndarray:
     """(N·m, n_moves·m) matrix with vec(v) = B vec(θ) (C order: step-major, channel-minor)."""
-    return np.kron(blocking.matrix(n_steps), np.eye(m))
+    key = (blocking.n_moves, n_steps, m)
+    if key not in _BLOCKING_CACHE:
+        _BLOCKING_CACHE[key] = np.kron(blocking.matrix(n_steps), np.eye(m))
+    return _BLOCKING_CACHE[key]
 
 
 def _warm_moves(warm: np.ndarray | None, n_moves: int, m: int, inputs: InputSet) -> np.ndarray:
@@ -281,6 +287,8 @@ class GradientController:
         cost, inputs, horizon, blocking, constraints: as :class:`QPController`.
         max_iter: optimizer iteration limit per update.
         tol: ``ftol`` of the optimizer (relative reduction of J).
+        fast_path: use the map's exact ``tracking_objective`` (Parseval form of the same J)
+            where it has one and Q = q·I.
     """
 
     def __init__(
@@ -293,6 +301,7 @@ class GradientController:
         constraints: ChanceConstraints | None = None,
         max_iter: int = 200,
         tol: float = 1e-10,
+        fast_path: bool = True,
     ) -> None:
         if int(horizon) < 1:
             raise ValueError(f"smpc.horizon must be >= 1, got {horizon}")
@@ -304,6 +313,11 @@ class GradientController:
         self.constraints = constraints
         self.max_iter = int(max_iter)
         self.tol = float(tol)
+        q = np.asarray(cost.state_weight, dtype=np.float64).reshape(-1)
+        self.fast_path = bool(
+            fast_path and hasattr(predictor.map, "tracking_objective")
+            and np.all(q == q[0]) and np.asarray(cost.input_weight).size == 1
+        )
 
     @property
     def m(self) -> int:
@@ -317,9 +331,15 @@ class GradientController:
                   ) -> tuple[float, np.ndarray]:
         """J(θ) and the exact ∂J/∂θ (chain rule through cost, moments and the map)."""
         v = _moves_to_inputs(theta, self.blocking, n_steps, self.m)
-        pm = self.predictor.predict(v)
-        value, g_mean, g_dev, g_v = self.cost.evaluate(pm.mean, pm.deviations, reference, v)
-        grad_v = self.predictor.vjp(v, g_mean, g_dev) + g_v  # (N, m)
+        if self.fast_path:
+            value, grad_v = self.predictor.map.tracking_objective(
+                v, reference, self.cost, self.predictor.moments)
+        else:
+            pm = self.predictor.predict(v)
+            value, g_mean, g_dev, g_v = self.cost.evaluate(pm.mean, pm.deviations, reference, v)
+            grad_v = self.predictor.vjp(v, g_mean, g_dev) + g_v  # (N, m)
+        if self.blocking.moves(n_steps) == n_steps:
+            return value, grad_v.reshape(-1)
         b = _blocking_matrix(self.blocking, n_steps, self.m)
         return value, b.T @ grad_v.reshape(-1)
 

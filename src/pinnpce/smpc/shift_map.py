@@ -17,6 +17,14 @@ and the translation is applied by exact Fourier interpolation,
 ũ(x − X) = irfft(û_m e^{−iκ_m X}), κ_m = 2π m / L. The derivative needed for
 the exact gradient is ∂z/∂X = −irfft(iκ_m û_m e^{−iκ_m X}), ∂z/∂s = 1.
 
+Because the translation X and the offset s are common to every node, the
+PCE mean is the shifted uncontrolled mean and the PCE covariance is the
+shifted uncontrolled covariance: tr Σ does not depend on the inputs, and the
+tracking cost ‖μ_i − r_i‖² can be evaluated mode by mode by Parseval's
+identity without any inverse FFT (:meth:`GalileanShiftMap.tracking_objective`,
+the fast exact path the gradient controller takes; equal to the node-state
+computation to round-off, tests/smpc/test_shift_map.py).
+
 Shapes: uncontrolled node fields ``(N_s, nt, nx)`` on t_k = k·Δt, k = 0..nt−1.
 """
 
@@ -66,6 +74,10 @@ class GalileanShiftMap:
         self.speed = float(speed)
         self.length = float(length)
         self._hat = np.fft.rfft(fields, axis=-1)  # (N_s, nt, nx//2+1)
+        if self.n_state % 2 == 0:
+            # a real Nyquist mode cannot be translated by a non-integer shift: drop it, so
+            # every translation is exact and energy preserving (smooth fields: it is ~0)
+            self._hat[..., -1] = 0.0
         self._wavenumbers = 2 * np.pi * np.fft.rfftfreq(self.n_state, d=length / self.n_state)
         self._cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.reset()
@@ -153,3 +165,57 @@ class GalileanShiftMap:
             row_one[None, None, :, None] * s_map[:, None, None, :]
             + row_dx[..., None] * x_map[:, None, None, :]
         )
+
+    def tracking_objective(
+        self, v: np.ndarray, reference: np.ndarray, cost: object, moments: object
+    ) -> tuple[float, np.ndarray]:
+        """J(v) of :class:`~pinnpce.smpc.problem.TrackingCost` and ∂J/∂v (N, 1), by Parseval.
+
+        J = Σ_i w_i q ‖μ_i − r_i‖² + ρ Σ_i w_i q Σ_α ‖d_{α,i}‖² + Σ_i R v_i², with
+        μ_i = s_i + m̃_i(x − X_i) and Σ_x f(x)² = (1/n) Σ_k ω_k |f̂_k|² (ω = 1 at k = 0 and
+        the Nyquist mode, 2 otherwise); the variance sum is constant (translation invariant).
+        Needs a uniform state weight Q = q·I and PCE/sample moments with a ``mean``
+        method (the mean row applied to the node spectra).
+
+        Args:
+            v: (N, 1) inputs; reference: (N, n) r_i at t_{k+1..k+N}.
+        """
+        u = self._check(v)
+        n_steps = len(u)
+        q_all = np.asarray(cost.state_weight, dtype=np.float64)
+        q = float(q_all.reshape(-1)[0])
+        s, x = self._offsets_translations(u)
+        k = self.time_index
+        key = (k, n_steps, id(moments))
+        if getattr(self, "_mean_key", None) != key:
+            window = self._hat[:, k + 1 : k + 1 + n_steps]  # (N_s, N, nk)
+            mean_hat = moments.mean(np.moveaxis(window, 0, 1))  # (N, nk)
+            dev_hat = moments.deviations(np.moveaxis(window, 0, 1))  # (N, n_dev, nk)
+            weights_k = np.full(mean_hat.shape[-1], 2.0)
+            weights_k[0] = 1.0
+            if self.n_state % 2 == 0:
+                weights_k[-1] = 1.0
+            trace = np.einsum("k,iak->i", weights_k, np.abs(dev_hat) ** 2) / self.n_state
+            self._mean_key = key
+            self._mean_cache = (mean_hat, weights_k, trace)
+        mean_hat, weights_k, trace = self._mean_cache
+        ref = np.asarray(reference, dtype=np.float64)
+        if getattr(self, "_ref_key", None) is not ref or self._ref_shape != ref.shape:
+            self._ref_hat = np.fft.rfft(ref, axis=-1)
+            self._ref_key, self._ref_shape = ref, ref.shape
+        phase = self._phases(x)  # (N, nk)
+        shifted = mean_hat * phase
+        f_hat = shifted - self._ref_hat
+        f_hat[:, 0] += self.n_state * s
+        w = cost.time_weights(n_steps) * q
+        energy = np.einsum("k,ik->i", weights_k, np.abs(f_hat) ** 2) / self.n_state
+        r_weight = float(np.asarray(cost.input_weight).reshape(-1)[0])
+        value = float(np.sum(w * energy) + cost.variance_weight * np.sum(w * trace)
+                      + r_weight * np.sum(u * u))
+        g_s = 2.0 * w * f_hat[:, 0].real
+        d_shift = -1j * self._wavenumbers * shifted
+        g_x = 2.0 * w * np.einsum("k,ik->i", weights_k,
+                                  (np.conj(f_hat) * d_shift).real) / self.n_state
+        s_map, x_map = self._kinematics(n_steps)
+        grad = s_map.T @ g_s + x_map.T @ g_x + 2.0 * r_weight * u
+        return value, grad[:, None]

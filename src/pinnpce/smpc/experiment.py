@@ -1,0 +1,305 @@
+"""The closed-loop experiment of one case: controlled, uncontrolled, open-loop optimum, risk.
+
+:func:`run_experiment` runs, from the PINN-PCE fields,
+
+1. the uncontrolled plant (all inputs 0);
+2. the PINN-PCE SMPC closed loop without state constraints (the paper's set-up):
+   tracking metrics and update times;
+3. the best open-loop input sequence over the whole horizon for the same
+   model and cost (:func:`pinnpce.smpc.closed_loop.best_open_loop`), and the
+   closed-loop cost relative to it;
+4. where a chance constraint is configured, the closed loop with it, once
+   tightened (eq. smpc_chance_tightened) and once nominal (C μ ≤ b), and the
+   empirical violation rates over the true-ξ plant batch.
+
+:func:`closed_loop_datasets` lays the results out as the ``closed_loop``
+artifact (documented in :mod:`pinnpce.stages.smpc`) and
+:func:`closed_loop_metrics` as flat metrics.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pinnpce.pdes.base import PDECase
+from pinnpce.smpc.builders import SMPCSetup, build_setup
+from pinnpce.smpc.closed_loop import (
+    ClosedLoopResult,
+    best_open_loop,
+    closed_loop_cost,
+    run_closed_loop,
+)
+from pinnpce.smpc.metrics import (
+    amplitude_rmse,
+    integrated_expected_error,
+    mean_squared_error_at,
+    pointwise_relative_max,
+    relative_l2_at,
+    violation_rates,
+)
+
+__all__ = ["Experiment", "run_experiment", "closed_loop_datasets", "closed_loop_metrics",
+           "true_parameter_batch"]
+
+logger = logging.getLogger(__name__)
+
+
+def true_parameter_batch(case: PDECase, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(ξ (n,), ν(ξ) (n,)): seeded true draws of the standard variable (U[−1, 1] or N(0, 1))."""
+    rng = np.random.default_rng(seed)
+    if case.parameter.family == "hermite":
+        xi = rng.standard_normal(n)
+    else:
+        xi = rng.uniform(-1.0, 1.0, n)
+    return xi, case.parameter.from_standard(xi)
+
+
+@dataclass
+class Experiment:
+    """Everything :func:`run_experiment` computed (arrays over t_0..t_K unless said)."""
+
+    case: PDECase
+    setup: SMPCSetup
+    weights: np.ndarray
+    xi_true: np.ndarray
+    controlled: ClosedLoopResult
+    uncontrolled_states: np.ndarray
+    open_loop_inputs: np.ndarray | None
+    closed_loop_cost: float
+    open_loop_cost: float
+    constrained: dict[str, ClosedLoopResult] = field(default_factory=dict)
+
+    @property
+    def n_true(self) -> int:
+        return int(self.xi_true.size)
+
+    def node_states(self, states: np.ndarray) -> np.ndarray:
+        """(K + 1, N_s, n) plant states at the Gauss nodes (the last N_s of the batch)."""
+        return states[:, self.n_true:]
+
+    def true_states(self, states: np.ndarray) -> np.ndarray:
+        """(K + 1, B, n) plant states at the true draws."""
+        return states[:, : self.n_true]
+
+    def quadrature_mean(self, states: np.ndarray) -> np.ndarray:
+        """(K + 1, n) E over the nodes."""
+        return np.einsum("kjn,j->kn", self.node_states(states), self.weights)
+
+    def quadrature_std(self, states: np.ndarray) -> np.ndarray:
+        mean = self.quadrature_mean(states)
+        var = np.einsum("kjn,j->kn", (self.node_states(states) - mean[:, None]) ** 2,
+                        self.weights)
+        return np.sqrt(np.maximum(var, 0.0))
+
+
+def run_experiment(
+    case: PDECase,
+    datasets: Mapping[str, np.ndarray],
+    smpc: Mapping[str, Any] | None,
+    seed: int = 0,
+    epsilon_p: float | None = None,
+    progress: bool = False,
+) -> Experiment:
+    """Run the closed loops of one case (see module docstring)."""
+    setup = build_setup(case, datasets, smpc, epsilon_p=epsilon_p)
+    settings = setup.settings
+    xi_true, nu_true = true_parameter_batch(case, int(settings["n_true"]), seed)
+    nu_nodes = case.parameter.from_standard(np.asarray(datasets["nodes"])[:, 0])
+    batch = np.concatenate([nu_true, nu_nodes])
+    weights = np.asarray(datasets["weights"], dtype=np.float64)
+
+    plant = setup.make_plant(batch)
+    uncontrolled = np.concatenate(
+        [plant.states()[None], plant.advance(np.zeros((setup.n_steps, plant.n_inputs)))])
+
+    setup.predictor.map.reset()
+    logger.info("%s: SMPC closed loop, %d steps, update every %d", case.name, setup.n_steps,
+                setup.update_every)
+    controlled = run_closed_loop(setup.controller, setup.make_plant(batch), setup.reference,
+                                 setup.n_steps, setup.update_every, progress=progress)
+    cl_cost = closed_loop_cost(setup.predictor, setup.controller.cost, controlled.inputs,
+                               setup.reference)
+    open_inputs, ol_cost = None, float("nan")
+    if settings["open_loop"]:
+        open_inputs = best_open_loop(setup.controller, setup.reference, setup.n_steps,
+                                     warm=controlled.inputs)
+        ol_cost = closed_loop_cost(setup.predictor, setup.controller.cost, open_inputs,
+                                   setup.reference)
+    experiment = Experiment(case, setup, weights, xi_true, controlled, uncontrolled,
+                            open_inputs, cl_cost, ol_cost)
+    if setup.constraints is not None:
+        for label, tightened in (("tightened", True), ("untightened", False)):
+            constrained_setup = build_setup(case, datasets, smpc, epsilon_p=epsilon_p,
+                                            with_constraints=True, tightened=tightened)
+            logger.info("%s: closed loop with the %s chance constraint", case.name, label)
+            experiment.constrained[label] = run_closed_loop(
+                constrained_setup.controller, constrained_setup.make_plant(batch),
+                constrained_setup.reference, constrained_setup.n_steps,
+                constrained_setup.update_every, progress=progress)
+    return experiment
+
+
+def _reference_series(exp: Experiment) -> np.ndarray:
+    return exp.setup.reference(np.arange(exp.setup.n_steps + 1))
+
+
+def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
+    """Flat ``<case>.smpc.*`` metrics (definitions in the docstrings of :mod:`metrics`).
+
+    All cases: ``solve_ms_median``/``solve_ms_max`` (wall time of one update,
+    measured in this process), ``closed_loop_cost``, ``open_loop_cost`` and
+    ``cost_ratio`` (closed/open, both the whole-run cost of
+    :func:`~pinnpce.smpc.closed_loop.closed_loop_cost` on the PINN-PCE model),
+    ``control_min``/``control_max``, ``n_updates``, ``n_fallback``; with a chance
+    constraint ``violation_rate`` (tightened) and ``violation_rate_untightened``
+    (max over steps and rows of the violating fraction of the true draws),
+    ``violation_rate_pooled``, ``violation_rate_any`` and ``delta``.
+    NS: ``rmse_uncontrolled``/``rmse_controlled`` (:func:`amplitude_rmse` of the
+    quadrature mean of the plant at t_k = 0, Δt_c, …, T), ``tracking_error`` and
+    ``tracking_error_uncontrolled`` (:func:`integrated_expected_error`),
+    ``tracking_reduction_pct`` = 100 (1 − controlled/uncontrolled).
+    Burgers/KdV at each report time τ (``smpc.report_times``; key suffix
+    ``t<τ>`` with ``.`` written ``p``): ``tracking_rel_l2_<t>``
+    (:func:`relative_l2_at` of the plant quadrature mean), ``tracking_rel_pointwise_<t>``
+    (:func:`pointwise_relative_max`), ``tracking_mse_<t>`` (:func:`mean_squared_error_at`),
+    and their summaries ``tracking_rel_l2_max``, ``tracking_rel_error_max`` (max of the
+    pointwise ones), ``tracking_error`` (mean of the ``tracking_mse`` values: the
+    paper's KdV "average tracking error").
+    """
+    name = exp.case.name
+    cl = exp.controlled
+    out: dict[str, float] = {
+        "solve_ms_median": 1e3 * float(np.median(cl.solve_seconds)),
+        "solve_ms_max": 1e3 * float(np.max(cl.solve_seconds)),
+        "closed_loop_cost": exp.closed_loop_cost,
+        "open_loop_cost": exp.open_loop_cost,
+        "cost_ratio": exp.closed_loop_cost / exp.open_loop_cost,
+        "control_min": float(cl.inputs.min()),
+        "control_max": float(cl.inputs.max()),
+        "n_updates": float(len(cl.update_steps)),
+        "n_fallback": float(sum(s == "fallback" for s in cl.statuses)),
+        "closed_loop_seconds": cl.wall_seconds,
+    }
+    ref = _reference_series(exp)
+    dt = exp.setup.dt
+    if exp.case.control == "taylor_green_amplitude":
+        mean_c = exp.quadrature_mean(cl.plant_states)[:, 0]
+        mean_u = exp.quadrature_mean(exp.uncontrolled_states)[:, 0]
+        err_c, _ = integrated_expected_error(exp.node_states(cl.plant_states)[..., 0],
+                                             exp.weights, ref[:, 0], dt)
+        err_u, _ = integrated_expected_error(exp.node_states(exp.uncontrolled_states)[..., 0],
+                                             exp.weights, ref[:, 0], dt)
+        out.update(
+            rmse_uncontrolled=amplitude_rmse(mean_u, ref[:, 0]),
+            rmse_controlled=amplitude_rmse(mean_c, ref[:, 0]),
+            rmse_controlled_predicted=amplitude_rmse(cl.predicted_mean[:, 0], ref[:, 0]),
+            tracking_error=err_c,
+            tracking_error_uncontrolled=err_u,
+            tracking_reduction_pct=100.0 * (1.0 - err_c / err_u),
+        )
+    else:
+        mean_c = exp.quadrature_mean(cl.plant_states)
+        rel_l2, rel_pt, mse = [], [], []
+        for tau in exp.setup.settings["report_times"]:
+            k = int(round(float(tau) / dt))
+            if k > exp.setup.n_steps:
+                continue
+            tag = f"t{float(tau):g}".replace(".", "p")
+            rel_l2.append(relative_l2_at(mean_c[k], ref[k]))
+            rel_pt.append(pointwise_relative_max(mean_c[k], ref[k]))
+            mse.append(mean_squared_error_at(mean_c[k], ref[k]))
+            out[f"tracking_rel_l2_{tag}"] = rel_l2[-1]
+            out[f"tracking_rel_pointwise_{tag}"] = rel_pt[-1]
+            out[f"tracking_mse_{tag}"] = mse[-1]
+        if rel_l2:
+            out.update(tracking_rel_l2_max=max(rel_l2), tracking_rel_error_max=max(rel_pt),
+                       tracking_error=float(np.mean(mse)))
+    constraints = exp.setup.constraints
+    if constraints is not None and exp.constrained:
+        out["delta"] = float(np.max(constraints.delta))
+        out["epsilon_p"] = float(constraints.epsilon_p)
+        for label, result in exp.constrained.items():
+            rates = violation_rates(constraints.rows, constraints.bounds,
+                                    exp.true_states(result.plant_states)[1:])
+            suffix = "" if label == "tightened" else "_untightened"
+            out[f"violation_rate{suffix}"] = rates["max_step"]
+            out[f"violation_rate_pooled{suffix}"] = rates["pooled"]
+            out[f"violation_rate_any{suffix}"] = rates["any"]
+            out[f"constrained_solve_ms_median{suffix}"] = 1e3 * float(
+                np.median(result.solve_seconds))
+    return {f"{name}.smpc.{key}": float(value) for key, value in out.items()}
+
+
+def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """(datasets, attrs) of the ``closed_loop`` artifact (layout in :mod:`pinnpce.stages.smpc`)."""
+    cl = exp.controlled
+    setup = exp.setup
+    k = np.arange(setup.n_steps + 1)
+    t = k * setup.dt
+    ref = _reference_series(exp)
+    ds: dict[str, np.ndarray] = {
+        "t": t,
+        "control": cl.inputs[:, 0] if cl.inputs.shape[1] == 1 else cl.inputs,
+        "control_t": t[:-1],
+        "update_steps": cl.update_steps,
+        "solve_seconds": cl.solve_seconds,
+        "update_cost": cl.costs,
+        "xi_true": exp.xi_true,
+        "predicted_mean": cl.predicted_mean,
+        "predicted_std": cl.predicted_std,
+    }
+    if exp.open_loop_inputs is not None:
+        ds["open_loop_control"] = exp.open_loop_inputs[:, 0]
+    if exp.case.control == "taylor_green_amplitude":
+        _, err_c = integrated_expected_error(exp.node_states(cl.plant_states)[..., 0],
+                                             exp.weights, ref[:, 0], setup.dt)
+        _, err_u = integrated_expected_error(exp.node_states(exp.uncontrolled_states)[..., 0],
+                                             exp.weights, ref[:, 0], setup.dt)
+        ds.update(
+            amplitude_reference=ref[:, 0],
+            amplitude_mean=exp.quadrature_mean(cl.plant_states)[:, 0],
+            amplitude_std=exp.quadrature_std(cl.plant_states)[:, 0],
+            amplitude_uncontrolled=exp.quadrature_mean(exp.uncontrolled_states)[:, 0],
+            amplitude_uncontrolled_std=exp.quadrature_std(exp.uncontrolled_states)[:, 0],
+            amplitude_true=exp.true_states(cl.plant_states)[..., 0].T,
+            tracking_error=err_c,
+            tracking_error_uncontrolled=err_u,
+        )
+    else:
+        ds.update(
+            x=np.asarray(setup.state_grid),
+            mean=exp.quadrature_mean(cl.plant_states),
+            plant_mean=exp.quadrature_mean(cl.plant_states),
+            plant_std=exp.quadrature_std(cl.plant_states),
+            plant_sample_mean=exp.true_states(cl.plant_states).mean(axis=1),
+            reference=ref,
+            uncontrolled_mean=exp.quadrature_mean(exp.uncontrolled_states),
+        )
+    attrs: dict[str, Any] = {
+        "case": exp.case.name, "dt": setup.dt, "n_steps": setup.n_steps,
+        "update_every": setup.update_every, "horizon": int(setup.settings["horizon"]),
+        "n_plant_samples": exp.n_true, "solve_ms_median": 1e3 * float(np.median(cl.solve_seconds)),
+        "settings": setup.settings,
+        "mean_definition": "Gauss quadrature over the plant simulated at the N_s PCE nodes",
+    }
+    constraints = setup.constraints
+    if constraints is not None and exp.constrained:
+        rows = np.atleast_2d(constraints.rows)
+        ds["constraint_rows"] = rows
+        ds["constraint_bounds"] = np.asarray(constraints.bounds)
+        attrs["delta"] = float(np.max(constraints.delta))
+        attrs["constraint_labels"] = list(constraints.labels)
+        for label, result in exp.constrained.items():
+            suffix = "" if label == "tightened" else "_untightened"
+            true = exp.true_states(result.plant_states)
+            ds[f"constrained_control{suffix}"] = result.inputs[:, 0]
+            ds[f"constrained_rows_true{suffix}"] = np.einsum("qn,kbn->bkq", rows, true)
+            ds[f"constrained_rows_mean{suffix}"] = exp.quadrature_mean(result.plant_states) @ rows.T
+            rates = violation_rates(rows, constraints.bounds, true[1:])
+            attrs[f"violation_rate{suffix}"] = rates["max_step"]
+    return ds, attrs

@@ -1,0 +1,83 @@
+"""Closed-loop metrics, each with the exact grid, norm and time points it uses.
+
+Notation: the closed loop runs K control steps of Δt; t_k = kΔt, k = 0..K.
+The plant is simulated at the N_s Gauss nodes ξ^(j) (weights ω_j summing to
+1) and at B true draws ξ_b. "E" below is the Gauss quadrature over the plant
+at the nodes, E[f] = Σ_j ω_j f(ξ^(j)) (the expectation the PCE of the plant
+response would give); sample statistics over the true draws are named so.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "amplitude_rmse", "integrated_expected_error", "relative_l2_at", "pointwise_relative_max",
+    "mean_squared_error_at", "violation_rates",
+]
+
+
+def amplitude_rmse(mean: np.ndarray, reference: np.ndarray) -> float:
+    """√( (1/(K+1)) Σ_{k=0}^{K} (Ā(t_k) − A_ref(t_k))² ): RMSE of a mean amplitude trajectory.
+
+    Args:
+        mean: (K + 1,) mean amplitude at t_0..t_K (every control step, both ends included).
+        reference: (K + 1,) A_ref(t_k) (eq. NS_Aref).
+    """
+    err = np.asarray(mean, dtype=np.float64) - np.asarray(reference, dtype=np.float64)
+    return float(np.sqrt(np.mean(err**2)))
+
+
+def integrated_expected_error(states: np.ndarray, weights: np.ndarray, reference: np.ndarray,
+                              dt: float) -> tuple[float, np.ndarray]:
+    """Δt Σ_{k=0}^{K} E[(A(t_k) − A_ref(t_k))²] (left-and-right-inclusive rectangle sum).
+
+    Args:
+        states: (K + 1, N_s) amplitudes at the nodes; weights: (N_s,) ω_j;
+        reference: (K + 1,); dt: Δt.
+
+    Returns:
+        (the sum, the per-time expected squared error (K + 1,)).
+    """
+    per_time = ((np.asarray(states) - np.asarray(reference)[:, None]) ** 2) @ np.asarray(weights)
+    return float(dt * np.sum(per_time)), per_time
+
+
+def relative_l2_at(mean: np.ndarray, reference: np.ndarray) -> float:
+    """‖ū − u_ref‖₂ / ‖u_ref‖₂ over the x grid at one time (discrete 2-norms). Shapes (nx,)."""
+    return float(np.linalg.norm(mean - reference) / np.linalg.norm(reference))
+
+
+def pointwise_relative_max(mean: np.ndarray, reference: np.ndarray) -> float:
+    """max_x |(ū − u_ref)/ū| at one time (the paper's |(u − u_ref)/u|; undefined where ū = 0)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.abs((mean - reference) / mean)
+    return float(np.nanmax(rel))
+
+
+def mean_squared_error_at(mean: np.ndarray, reference: np.ndarray) -> float:
+    """(1/nx) Σ_x (ū(x) − u_ref(x))² at one time: the spatially averaged squared tracking error."""
+    return float(np.mean((mean - reference) ** 2))
+
+
+def violation_rates(rows: np.ndarray, bounds: np.ndarray, samples: np.ndarray
+                    ) -> dict[str, float]:
+    """Empirical violations of C_j z_k ≤ b_j over true-ξ closed-loop trajectories.
+
+    Args:
+        rows: (q, n) C; bounds: (q,) b; samples: (K, B, n) plant states at t_1..t_K
+            of the B true draws.
+
+    Returns:
+        ``max_step``: max over steps k and rows j of the fraction of draws with
+        C_j z_k > b_j (what each chance constraint P[C_j z_k ≤ b_j] ≥ 1 − δ bounds by δ);
+        ``pooled``: the fraction over all (draw, step, row) triples;
+        ``any``: the fraction of draws violating some row at some step (joint; not bounded by δ).
+    """
+    values = np.einsum("qn,kbn->kbq", np.atleast_2d(rows), samples)
+    violated = values > np.asarray(bounds)[None, None, :]
+    return {
+        "max_step": float(violated.mean(axis=1).max()),
+        "pooled": float(violated.mean()),
+        "any": float(violated.any(axis=(0, 2)).mean()),
+    }

@@ -1,0 +1,105 @@
+"""Stage ``smpc``: the PINN-PCE chance-constrained SMPC in closed loop with the high-fidelity plant.
+
+params: ``{pde, pce, smpc, seed}``; inputs ``fields`` (``results/<case>/pce/fields.h5``,
+kind ``pce_fields``) and optionally ``budget`` (``validation.h5``, read for ε_P when
+``smpc.chance.epsilon_p: budget``); outputs ``closed_loop``
+(``results/<case>/smpc/closed_loop.h5``, kind ``closed_loop``) and ``metrics``
+(``<case>.smpc.*``, definitions in :func:`pinnpce.smpc.experiment.closed_loop_metrics`).
+
+``closed_loop.h5`` layout (float64; t_k = kΔt, k = 0..K; "E" = Gauss quadrature
+over the plant simulated at the N_s PCE nodes):
+
+* all cases: ``t (K+1,)``, ``control (K,)`` applied input on [t_k, t_{k+1}),
+  ``control_t (K,)`` its start times, ``update_steps (U,)`` k of every update,
+  ``solve_seconds (U,)``, ``update_cost (U,)``, ``xi_true (B,)`` the true draws,
+  ``predicted_mean``/``predicted_std (K+1, n)`` the controller's PINN-PCE moments,
+  ``open_loop_control (K,)`` the best open-loop sequence;
+* Burgers/KdV: ``x (nx,)``, ``mean`` = ``plant_mean (K+1, nx)`` E[u] of the
+  controlled plant, ``plant_std``, ``plant_sample_mean`` (mean over the true draws),
+  ``reference (K+1, nx)``, ``uncontrolled_mean (K+1, nx)``;
+* NS: ``amplitude_reference``, ``amplitude_mean``, ``amplitude_std``,
+  ``amplitude_uncontrolled``, ``amplitude_uncontrolled_std``, ``tracking_error``,
+  ``tracking_error_uncontrolled`` (each (K+1,); tracking_error = E[(A − A_ref)²](t_k)),
+  ``amplitude_true (B, K+1)``;
+* with a chance constraint: ``constraint_rows (q, n)``, ``constraint_bounds (q,)``,
+  and for the tightened run and the nominal one (suffix ``_untightened``):
+  ``constrained_control (K,)``, ``constrained_rows_true (B, K+1, q)`` C z of every true
+  draw, ``constrained_rows_mean (K+1, q)`` E[C z].
+
+attrs: ``case, dt, n_steps, update_every, horizon, n_plant_samples, solve_ms_median,
+settings`` (the resolved smpc section), and with constraints ``delta``,
+``constraint_labels``, ``violation_rate``, ``violation_rate_untightened``.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+from pinnpce.io import read_artifact, write_artifact, write_json
+from pinnpce.pdes import get_case
+from pinnpce.smpc.experiment import closed_loop_datasets, closed_loop_metrics, run_experiment
+
+__all__ = ["run", "FIELDS_REQUIRED", "resolve_epsilon", "stage_logging"]
+
+FIELDS_REQUIRED = ("t", "x", "nodes", "weights", "multi_indices", "node_fields")
+
+
+def stage_logging(log: Path | None) -> logging.Handler | None:
+    """Send pinnpce.smpc log records to ``log`` (None: leave logging alone)."""
+    if log is None:
+        return None
+    Path(log).parent.mkdir(parents=True, exist_ok=True)
+    handler = logging.FileHandler(log)
+    handler.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s %(message)s"))
+    root = logging.getLogger("pinnpce")
+    root.addHandler(handler)
+    root.setLevel(logging.INFO)
+    return handler
+
+
+def resolve_epsilon(smpc: dict[str, Any], inputs: dict[str, Path]) -> float | None:
+    """ε_P: a number from ``smpc.chance.epsilon_p``, or ``budget`` -> validation attr epsilon_P."""
+    value = (smpc.get("chance") or {}).get("epsilon_p")
+    if value is None or not isinstance(value, str):
+        return None if value is None else float(value)
+    if value != "budget":
+        raise ValueError(f"smpc.chance.epsilon_p must be a number >= 0 or 'budget', got {value!r}")
+    if "budget" not in inputs:
+        raise ValueError("smpc.chance.epsilon_p: 'budget' needs the input budget=validation.h5 "
+                         "(results/<case>/validation/validation.h5)")
+    art = read_artifact(inputs["budget"], "validation")
+    if "epsilon_P" not in art.attrs:
+        raise ValueError(f"{inputs['budget']}: validation artifact has no attribute epsilon_P")
+    return float(art.attrs["epsilon_P"])
+
+
+def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
+        threads: int = 1, log: Path | None = None) -> dict[str, float]:
+    """Run the closed loops of ``case``; write ``closed_loop`` and ``metrics``."""
+    for key in ("closed_loop", "metrics"):
+        if key not in outputs:
+            raise ValueError(f"smpc stage: outputs lack {key!r} (need closed_loop, metrics)")
+    if "fields" not in inputs:
+        raise ValueError("smpc stage: inputs lack 'fields' (results/<case>/pce/fields.h5)")
+    handler = stage_logging(log)
+    try:
+        art = read_artifact(inputs["fields"], "pce_fields", required=FIELDS_REQUIRED)
+        if art.attrs.get("case", case) != case:
+            raise ValueError(f"{inputs['fields']}: fields of case {art.attrs.get('case')!r}, "
+                             f"not {case!r}")
+        pde_case = get_case(case, **dict(params.get("pde") or {}))
+        smpc = dict(params.get("smpc") or {})
+        experiment = run_experiment(pde_case, art.datasets, smpc, seed=int(params.get("seed", 0)),
+                                    epsilon_p=resolve_epsilon(smpc, inputs))
+        datasets, attrs = closed_loop_datasets(experiment)
+        write_artifact(outputs["closed_loop"], "closed_loop", datasets, attrs=attrs,
+                       provenance={"config": params, "seed": int(params.get("seed", 0))})
+        metrics = closed_loop_metrics(experiment)
+        write_json(outputs["metrics"], metrics)
+        return metrics
+    finally:
+        if handler is not None:
+            logging.getLogger("pinnpce").removeHandler(handler)
+            handler.close()
