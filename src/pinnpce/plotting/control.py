@@ -105,24 +105,22 @@ def _control_figure(closed_loop: PathLike, out: Sequence[PathLike], times: Seque
     edges, values = control_steps(artifact)
 
     fig, ax = new_figure(7.2, 4.6)
-    ax.stairs(values, edges, color=REFERENCE_COLOR, lw=1.3, baseline=None,
-              label="control input U(t) (applied, piecewise constant)")
+    ax.stairs(values, edges, color=REFERENCE_COLOR, lw=1.3, baseline=None)
     ax.axhline(0.0, color="0.7", lw=0.6)
     low, high = float(np.min(values)), float(np.max(values))
     span = (high - low) or max(abs(high), 1e-3)
     ax.set_ylim(low - 0.1 * span, high + 1.9 * span)  # the upper part holds the insets
     ax.set_xlim(edges[0], edges[-1])
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("U(t)")
+    ax.set_ylabel("control input U(t) (applied, piecewise constant)")
     ax.set_title(title)
-    ax.legend(loc="lower right", frameon=False)
 
     shown = times_in_grid(t, times, Path(closed_loop))
     indices = nearest_time_indices(t, shown, Path(closed_loop))
     width = 0.86 / len(indices)
     for k, i in enumerate(indices):
-        inset = ax.inset_axes((0.04 + k * (width + 0.02 / len(indices)), 0.50, width * 0.78,
-                               0.42))
+        bounds = (0.09 + k * width * 0.97, 0.50, width * 0.66, 0.42)
+        inset = ax.inset_axes(bounds)
         inset.plot(x, mean[i], "-", color=PRIMARY_COLOR, lw=1.2, label="E[u] PINN-PCE")
         inset.plot(x, reference[i], "--", color=REFERENCE_COLOR, lw=0.9, label="u_ref")
         if plant is not None:
@@ -136,11 +134,17 @@ def _control_figure(closed_loop: PathLike, out: Sequence[PathLike], times: Seque
             inset.legend(fontsize=5, frameon=False, loc="lower left")
         with np.errstate(divide="ignore", invalid="ignore"):
             relative = np.abs((mean[i] - reference[i]) / mean[i])
-        secondary = inset.twinx()
+        # A second inset on the same bounds (not twinx: a twin of an inset axes becomes a
+        # figure-level axes drawn over the inset).
+        secondary = ax.inset_axes(bounds, sharex=inset)
+        secondary.patch.set_visible(False)
+        secondary.yaxis.tick_right()
+        secondary.yaxis.set_label_position("right")
+        secondary.xaxis.set_visible(False)
         finite = np.isfinite(relative) & (relative > 0)
         if np.any(finite):
             secondary.semilogy(x[finite], relative[finite], color=SECONDARY_COLOR, lw=0.8)
-        secondary.tick_params(labelsize=5, colors=SECONDARY_COLOR)
+        secondary.tick_params(labelsize=5, colors=SECONDARY_COLOR, which="both")
         if k == len(indices) - 1:
             secondary.set_ylabel("|(E[u] − u_ref)/E[u]|", fontsize=6, color=SECONDARY_COLOR,
                                  labelpad=1)

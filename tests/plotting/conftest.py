@@ -1,0 +1,183 @@
+"""Small synthetic artifacts in the layouts of docs/INTERFACES.md, written with pinnpce.io.
+
+These exercise the plotting functions (a unit test of plotting: the pipeline's own
+artifacts are checked by the end-to-end workflow test). The values are closed forms, so
+what a figure draws can be checked against them.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from pinnpce.config import artifact_paths  # noqa: E402
+from pinnpce.io import write_artifact  # noqa: E402
+
+NU = 0.01 * (1 + 0.2 * np.array([-0.9061798, -0.5384693, 0.0, 0.5384693, 0.9061798]))
+
+
+def burgers_mean(x: np.ndarray, t: np.ndarray, nu: float = 0.01) -> np.ndarray:
+    """Cole–Hopf solution (eq. burgers_analytical) on the (nt, nx) grid."""
+    tt, xx = np.meshgrid(t, x, indexing="ij")
+    e = np.exp(-np.pi**2 * nu * (tt - 5.0))
+    return 2 * nu * np.pi * e * np.sin(np.pi * xx) / (2 + e * np.cos(np.pi * xx))
+
+
+def _fields_1d(path: Path, kind: str, t: np.ndarray, x: np.ndarray, mean: np.ndarray,
+               std: np.ndarray) -> None:
+    nodes = np.linspace(-0.9, 0.9, 5)[:, None]
+    node_fields = mean[None, None] * (1 + 0.01 * nodes[:, :, None, None])
+    write_artifact(path, kind, {
+        "t": t, "x": x, "nodes": nodes, "weights": np.full(5, 0.2),
+        "node_fields": node_fields, "mean": mean[None], "std": std[None],
+        "coefficients": np.stack([mean[None], std[None]]),
+        "multi_indices": np.array([[0], [1]]),
+    }, attrs={"case": "burgers", "components": ["u"], "families": ["legendre"], "order": 1})
+
+
+def _decay(path: Path, rate: float = 6.0) -> None:
+    degree = np.arange(11)
+    reference = 0.24 * (degree + 1.0) ** (-rate)
+    write_artifact(path, "decay", {"degree": degree, "pinn_norms": reference * 1.05,
+                                   "reference_norms": reference},
+                   attrs={"r_fit": rate, "fit_min_degree": 2, "n_nodes": 15,
+                          "geometric_rate": 1.0, "norm": "L2(D) by the rectangle rule"})
+
+
+def _closed_loop_1d(path: Path, t_end: float, nx: int = 48) -> None:
+    t = np.linspace(0.0, t_end, 26)
+    x = np.linspace(0.0, 4.0, nx, endpoint=False)
+    reference = 0.4 * np.sin(3 * np.pi * x[None] / 8) * (0.9 + 0.3 * np.cos(t[:, None]))
+    mean = reference + 0.01 * np.cos(x[None]) + 0.3
+    control_t = t[:-1:2]
+    write_artifact(path, "closed_loop", {
+        "t": t, "x": x, "control": 0.1 * np.sin(control_t), "control_t": control_t,
+        "mean": mean, "reference": reference, "plant_mean": mean + 0.001,
+        "deltas": np.array([0.05, 0.1, 0.2]), "violation_rate": np.array([0.01, 0.04, 0.1]),
+        "violation_rate_untightened": np.array([0.2, 0.3, 0.4]),
+        "solve_seconds": np.full(len(control_t), 0.002),
+    }, attrs={"delta": 0.1, "n_plant_samples": 64})
+
+
+def taylor_green(x: np.ndarray, y: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
+    """(2, nt, nx, ny) velocity A(t) (−sin y cos x, sin x cos y)."""
+    xx, yy = np.meshgrid(x, y, indexing="ij")
+    phi = np.stack([-np.sin(yy) * np.cos(xx), np.sin(xx) * np.cos(yy)])
+    return amplitude[None, :, None, None] * phi[:, None]
+
+
+def _ns_fields(path: Path) -> None:
+    t = np.linspace(0.0, 5.0, 11)
+    x = y = np.linspace(0.0, 2 * np.pi, 12, endpoint=False)
+    amplitudes = np.exp(-2 * NU[:, None] * t[None])
+    mean_a, std_a = amplitudes.mean(0), amplitudes.std(0)
+    velocity = taylor_green(x, y, mean_a)
+    pressure = np.zeros((1, *velocity.shape[1:]))
+    write_artifact(path, "pce_fields", {
+        "t": t, "x": x, "y": y, "mean": np.concatenate([velocity, pressure]),
+        "std": np.concatenate([np.abs(taylor_green(x, y, std_a)), pressure]),
+    }, attrs={"case": "ns", "components": ["u", "v", "p"], "families": ["legendre"],
+              "order": 3})
+
+
+def _ns_closed_loop(path: Path) -> None:
+    t = np.linspace(0.0, 5.0, 51)
+    x = y = np.linspace(0.0, 2 * np.pi, 12, endpoint=False)
+    reference = 0.95 + 0.05 * np.cos(2 * np.pi * t / 5.0)
+    uncontrolled = np.exp(-0.02 * t)
+    controlled = reference + 1e-3 * np.sin(t)
+    control_t = t[:-1]
+    write_artifact(path, "closed_loop", {
+        "t": t, "x": x, "y": y, "control": 0.05 * np.cos(control_t), "control_t": control_t,
+        "amplitude_reference": reference, "amplitude_mean": controlled,
+        "amplitude_uncontrolled": uncontrolled, "amplitude_std": np.full_like(t, 1e-3),
+        "amplitude_uncontrolled_std": 0.004 * t,
+        "solve_seconds": np.full(len(control_t), 0.004),
+        "deltas": np.array([0.05, 0.1]), "violation_rate": np.array([0.0, 0.02]),
+    }, attrs={"control_lower": -0.1, "control_upper": 0.1})
+
+
+def _ns_validation(path: Path) -> None:
+    t = np.linspace(0.0, 5.0, 11)
+    amplitudes = np.exp(-2 * NU[:, None] * t[None])
+    mean, std = amplitudes.mean(0), amplitudes.std(0)
+    write_artifact(path, "validation", {
+        "t": t, "amplitude_pce_mean": mean, "amplitude_mc_mean": mean * (1 + 1e-5),
+        "amplitude_pce_std": std, "amplitude_mc_std": std * (1 + 2e-4),
+    }, attrs={"mc_samples": 50000, "mc_mean_rel": 1e-5, "mc_std_rel": 2e-4,
+              **_budget_attrs()})
+
+
+def _budget_attrs() -> dict[str, float]:
+    return {"budget_order": 3, "budget_n_nodes": 5, "budget_n_terms": 4,
+            "budget_truncation": 1e-5, "budget_truncation_fit": 3e-5,
+            "budget_quadrature_max": 1e-7, "budget_pinn_term": 2e-3,
+            "budget_pinn_term_paper": 5e-4, "budget_bound": 5.7e-3,
+            "budget_bound_paper": 1.4e-3, "budget_bound_measured_terms": 2e-3,
+            "budget_measured": 1e-3}
+
+
+def _train_log(path: Path) -> None:
+    steps = np.arange(0, 1000, 10)
+    wall = steps * 0.01
+    val_step = np.arange(0, 1000, 100)
+    val = 0.5 * np.exp(-val_step / 200.0)
+    write_artifact(path, "train_log", {
+        "step": steps, "loss": np.exp(-steps / 300.0), "loss_pde": np.exp(-steps / 300.0),
+        "loss_ic": np.exp(-steps / 250.0), "loss_bc": np.exp(-steps / 400.0),
+        "lr": np.full(len(steps), 1e-3), "wall_seconds": wall, "val_step": val_step,
+        "val_rel_l2": val, "val_wall_seconds": val_step * 0.01,
+    }, attrs={"train_seconds": 10.0, "stop_reason": "max_steps"})
+
+
+def _mc_smpc(path: Path) -> None:
+    samples = np.array([100, 1000, 10000])
+    write_artifact(path, "mc_smpc", {"n_samples": samples,
+                                     "solve_ms_median": 0.05 * samples + 1.0,
+                                     "extrapolated": np.array([False, False, True])},
+                   attrs={"n_samples": 10000})
+
+
+def write_all(results: Path) -> dict[tuple[str, str, str], Path]:
+    """Every artifact a figure reads, at its pipeline path under ``results``."""
+    paths: dict[tuple[str, str, str], Path] = {}
+    t_end = {"burgers": 5.0, "kdv": 2.0, "ns": 5.0}
+    for case in ("burgers", "kdv", "ns"):
+        for stage in ("train", "reference", "project", "decay", "validate", "smpc",
+                      "baseline"):
+            for out, path in artifact_paths(case, stage, results)["outputs"].items():
+                paths[(case, stage, out)] = path
+        _train_log(paths[(case, "train", "log_h5")])
+        paths[(case, "train", "model")].parent.mkdir(parents=True, exist_ok=True)
+        paths[(case, "train", "model")].write_bytes(b"not read by any figure")
+        _decay(paths[(case, "decay", "decay")])
+        _mc_smpc(paths[(case, "baseline", "baseline")])
+        if case == "ns":
+            _ns_fields(paths[(case, "project", "fields")])
+            _ns_closed_loop(paths[(case, "smpc", "closed_loop")])
+            _ns_validation(paths[(case, "validate", "validation")])
+            continue
+        t = np.linspace(0.0, t_end[case], 41)
+        x = np.linspace(0.0, 4.0, 64, endpoint=False)
+        mean = burgers_mean(x, t)
+        _fields_1d(paths[(case, "project", "fields")], "pce_fields", t, x, mean * 1.02,
+                   0.1 * np.abs(mean))
+        _fields_1d(paths[(case, "reference", "fields")], "reference_fields", t, x, mean,
+                   0.1 * np.abs(mean))
+        write_artifact(paths[(case, "validate", "validation")], "validation",
+                       {"t": t}, attrs=_budget_attrs())
+        _closed_loop_1d(paths[(case, "smpc", "closed_loop")], t_end[case])
+    return paths
+
+
+@pytest.fixture(scope="session")
+def synthetic_results(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A results folder holding every artifact a figure reads (session-wide, read-only)."""
+    root = tmp_path_factory.mktemp("results")
+    write_all(root)
+    return root

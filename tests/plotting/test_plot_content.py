@@ -1,0 +1,142 @@
+"""What the figures draw, checked against closed forms (the drawn data, not just the files)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from pinnpce.io import read_artifact, write_artifact
+from pinnpce.plotting import control, error_budget, forward, navier_stokes
+from pinnpce.plotting.common import times_in_grid
+from pinnpce.plotting.training import time_to_accuracy
+
+
+def _capture(monkeypatch: pytest.MonkeyPatch, module: Any) -> list[Any]:
+    """Replace ``module.save_figure`` so the figure is kept for inspection."""
+    figures: list[Any] = []
+
+    def keep(fig: Any, outputs: Any) -> list[Path]:
+        figures.append(fig)
+        return [Path(o) for o in outputs]
+
+    monkeypatch.setattr(module, "save_figure", keep)
+    return figures
+
+
+def test_relative_l2_over_space_closed_form() -> None:
+    x = np.linspace(0, 1, 50, endpoint=False)
+    reference = np.sin(2 * np.pi * x)[None] * np.array([1.0, 2.0, 3.0])[:, None]
+    estimate = reference * np.array([1.01, 1.05, 0.9])[:, None]
+    error = forward.relative_l2_over_space(estimate, reference)
+    np.testing.assert_allclose(error, [0.01, 0.05, 0.1], rtol=1e-12)
+
+
+def test_burgers_analysis_inset_is_the_relative_error_of_the_mean(
+        synthetic_results: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    figures = _capture(monkeypatch, forward)
+    fields = synthetic_results / "burgers" / "pce" / "fields.h5"
+    reference = synthetic_results / "burgers" / "reference" / "reference.h5"
+    forward.fig_Burgers_analysis(fields, reference, ["unused.png"])
+    main = figures[0].axes[0]
+    inset = main.child_axes[0]
+    t = read_artifact(fields, "pce_fields")["t"]
+    times, error = inset.lines[0].get_data()
+    np.testing.assert_allclose(times, t)
+    finite = np.isfinite(error)
+    # the synthetic PINN-PCE mean is 1.02 x the reference mean: a 2 % error at every time
+    np.testing.assert_allclose(error[finite], 2.0, rtol=1e-9)
+    # three solid mean profiles and three dotted reference profiles, at t = 1, 3, 5
+    assert len(main.lines) == 6
+    assert [line.get_linestyle() for line in main.lines[::2]] == ["-"] * 3
+
+
+def test_control_inset_draws_the_pointwise_relative_error(
+        synthetic_results: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    figures = _capture(monkeypatch, control)
+    loop_path = synthetic_results / "burgers" / "smpc" / "closed_loop.h5"
+    control.fig_Burgers_control(loop_path, ["unused.png"])
+    loop = read_artifact(loop_path, "closed_loop")
+    main = figures[0].axes[0]
+    insets = main.child_axes
+    assert len(insets) == 6  # three (state, error) pairs at t = 1, 2, 3
+    i = int(np.argmin(np.abs(loop["t"] - 2.0)))
+    mean, reference = loop["mean"][i], loop["reference"][i]
+    x, drawn = insets[3].lines[0].get_data()
+    expected = np.abs((mean - reference) / mean)
+    np.testing.assert_allclose(drawn, expected[np.isin(loop["x"], x)], rtol=1e-12)
+    np.testing.assert_allclose(insets[2].lines[0].get_ydata(), mean)
+
+
+def test_control_steps_holds_each_input_until_the_next() -> None:
+    from pinnpce.io import Artifact
+
+    artifact = Artifact(Path("cl.h5"), "closed_loop", {
+        "t": np.linspace(0, 1, 11), "control": np.array([1.0, -1.0, 0.5]),
+        "control_t": np.array([0.0, 0.4, 0.8])})
+    edges, values = control.control_steps(artifact)
+    np.testing.assert_allclose(edges, [0.0, 0.4, 0.8, 1.2])
+    np.testing.assert_allclose(values, [1.0, -1.0, 0.5])
+    no_times = Artifact(Path("cl.h5"), "closed_loop", {
+        "t": np.linspace(0, 1, 3), "control": np.ones(5)})
+    with pytest.raises(Exception, match="control_t"):
+        control.control_steps(no_times)
+
+
+def test_expected_tracking_error_is_bias_squared_plus_variance() -> None:
+    mean, ref, std = np.array([1.0, 2.0]), np.array([0.5, 2.0]), np.array([0.1, 0.2])
+    np.testing.assert_allclose(navier_stokes.expected_tracking_error(mean, ref, std),
+                               [0.25 + 0.01, 0.04])
+    np.testing.assert_allclose(navier_stokes.expected_tracking_error(mean, ref, None),
+                               [0.25, 0.0])
+
+
+def test_taylor_green_mode_matches_the_closed_form_and_has_norm_half_the_cells() -> None:
+    x = y = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    phi = navier_stokes.taylor_green_mode(x, y)
+    assert phi.shape == (2, 16, 16)
+    assert phi[0, 3, 5] == pytest.approx(-np.sin(y[5]) * np.cos(x[3]))
+    assert phi[1, 3, 5] == pytest.approx(np.sin(x[3]) * np.cos(y[5]))
+    assert float(np.sum(phi**2)) == pytest.approx(16 * 16 / 2)
+
+
+def test_controlled_fields_without_stored_fields_are_amplitude_times_mode(
+        synthetic_results: Path) -> None:
+    loop = read_artifact(synthetic_results / "ns" / "smpc" / "closed_loop.h5", "closed_loop")
+    mean, reference, note = navier_stokes._controlled_fields(loop, [10, 30])
+    phi = navier_stokes.taylor_green_mode(loop["x"], loop["y"])
+    np.testing.assert_allclose(mean[:, 1], loop["amplitude_mean"][30] * phi)
+    np.testing.assert_allclose(reference[:, 0], loop["amplitude_reference"][10] * phi)
+    assert "Taylor–Green" in note
+
+
+def test_error_budget_bars_scale_the_projection_terms_by_sqrt_2NP(tmp_path: Path) -> None:
+    path = tmp_path / "validation.h5"
+    write_artifact(path, "validation", {"t": np.zeros(1)},
+                   attrs={"budget_n_terms": 4, "budget_truncation": 1e-4,
+                          "budget_quadrature_max": 1e-6, "budget_pinn_term": 1e-3,
+                          "budget_bound": 2e-3})
+    bars, missing = error_budget.budget_bars(read_artifact(path, "validation"))
+    values = {label.split(" ")[0] + label.split(" ")[-1]: value for label, value, _ in bars}
+    assert len(bars) == 4
+    assert "budget_truncation_fit" in missing and "budget_pinn_term_paper" in missing
+    scaled = [value for label, value, _ in bars if label.startswith("√")]
+    np.testing.assert_allclose(scaled, [math.sqrt(8) * 1e-6, math.sqrt(8) * 1e-3])
+    assert any(v == pytest.approx(2e-3) for v in values.values())
+
+
+def test_time_to_accuracy_is_the_first_crossing() -> None:
+    seconds = np.array([0.0, 1.0, 2.0, 3.0])
+    errors = np.array([0.5, 0.08, 0.12, 0.009])
+    assert time_to_accuracy(seconds, errors, 0.1) == 1.0
+    assert time_to_accuracy(seconds, errors, 0.01) == 3.0
+    assert time_to_accuracy(seconds, errors, 1e-3) is None
+
+
+def test_times_in_grid_drops_times_beyond_the_horizon() -> None:
+    t = np.linspace(0.0, 2.0, 21)
+    assert times_in_grid(t, [1.0, 3.0, 5.0], Path("f.h5")) == [1.0]
+    assert times_in_grid(t, [7.0], Path("f.h5")) == pytest.approx([2 / 3, 4 / 3, 2.0])
