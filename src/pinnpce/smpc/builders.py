@@ -45,12 +45,12 @@ PAPER_SETTINGS: dict[str, dict[str, Any]] = {
     "burgers": {
         "horizon": 100, "control_moves": None, "update_every": 4, "input_weight": 0.01,
         "rho": 0.0, "input_bounds": None, "report_times": [1.0, 2.0, 3.0],
-        "chance": {"sensors": [0.5, 1.5, 2.5], "upper": 0.45, "lower": None},
+        "chance": {"sensors": [0.5, 2.5], "upper": 0.2, "lower": None},
     },
     "kdv": {
         "horizon": 20, "control_moves": None, "update_every": 5, "input_weight": 0.01,
         "rho": 0.0, "input_bounds": [-5.0, 5.0], "report_times": [0.5, 1.0, 1.5],
-        "chance": {"sensors": [5.0, 10.0, 15.0], "upper": 0.5, "lower": None},
+        "chance": {"sensors": [2.5, 17.5], "upper": None, "lower": -0.15},
     },
     "ns": {
         "horizon": 15, "control_moves": 5, "update_every": 1, "input_weight": 0.005,

@@ -1,0 +1,132 @@
+# <case>.smpc: the PINN-PCE SMPC closed loop (pinnpce.stages.smpc). A null key takes the
+# paper's value for the case (pinnpce.smpc.builders.PAPER_SETTINGS); `smpc: {}` is the paper.
+$schema: "https://json-schema.org/draft/2020-12/schema"
+type: object
+properties:
+  controller:
+    type: string
+    enum: [auto, qp, gradient]
+    default: auto
+    description: "update solver: qp (cvxpy QP/SOCP, affine maps such as the NS amplitude), gradient (scipy L-BFGS-B, SLSQP with chance constraints), auto = qp where the map is affine"
+  qp_solver:
+    type: string
+    enum: [CLARABEL, OSQP, SCS]
+    default: CLARABEL
+    description: cvxpy solver of the QP controller (OSQP cannot take the tightened cone constraint)
+  horizon:
+    type: [integer, "null"]
+    minimum: 1
+    default: null
+    description: prediction horizon N in control steps (null = paper, Burgers 100, KdV 20, NS 15); shortened where the surrogate's time grid ends
+  control_moves:
+    type: [integer, "null"]
+    minimum: 1
+    default: null
+    description: free moves N_c of move blocking, v_i = theta_min(i, N_c-1) (null = paper, NS 5, else N)
+  update_every:
+    type: [integer, "null"]
+    minimum: 1
+    default: null
+    description: control steps between re-solves; the first ones of each plan are applied (null = paper, Burgers 4, KdV 5, NS 1)
+  n_steps:
+    type: [integer, "null"]
+    minimum: 1
+    default: null
+    description: closed-loop steps K (null = nt - 1 of the fields grid; the control step is the grid spacing)
+  input_weight:
+    type: [number, "null"]
+    minimum: 0
+    default: null
+    description: input penalty R = lambda (null = paper, 0.01 Burgers and KdV, 0.005 NS)
+  rho:
+    type: [number, "null"]
+    minimum: 0
+    default: null
+    description: extra variance penalty of eq. NS_SMPC_cost, cost E||z - r||^2 + rho tr(Sigma) (null = paper, 0.2 NS, 0 Burgers and KdV)
+  input_bounds:
+    type: [array, "null"]
+    items: {type: number}
+    minItems: 2
+    maxItems: 2
+    default: null
+    description: "[lower, upper] bound of the input (null = paper: KdV [-5, 5], NS [-0.1, 0.1], Burgers unbounded as the paper states none)"
+  report_times:
+    type: [array, "null"]
+    items: {type: number, minimum: 0}
+    default: null
+    description: times of the per-time tracking metrics (null = paper, Burgers 1 2 3, KdV 0.5 1 1.5)
+  amplitude_scheme:
+    type: string
+    enum: [exact, euler]
+    default: exact
+    description: NS predictor step of eq. NS_amplitude (exact zero-order hold, or the forward Euler of the paper's KdV text)
+  input_penalty:
+    type: string
+    enum: [per_step, per_move]
+    default: per_step
+    description: "QP controller: charge R at every horizon step (eq. NS_SMPC_cost as written) or once per free move"
+  state_norm:
+    type: string
+    enum: [sum, mean]
+    default: sum
+    description: "Burgers/KdV: ||u - u_ref||^2 as the sum over the x grid (the paper's state vector z) or the grid mean"
+  plant_substeps:
+    type: integer
+    minimum: 1
+    default: 4
+    description: spectral plant solver steps per control step (Burgers, KdV)
+  n_true:
+    type: integer
+    minimum: 1
+    default: 64
+    description: true xi draws the plant is simulated at (closed-loop statistics, violation rates)
+  slack_penalty:
+    type: number
+    exclusiveMinimum: 0
+    default: 10000.0
+    description: weight of the slack of the softened chance constraints in the QP controller
+  max_iter:
+    type: integer
+    minimum: 1
+    default: 200
+    description: optimizer iterations per update (gradient controller)
+  open_loop:
+    type: boolean
+    default: true
+    description: also solve the best open-loop input sequence over the whole run (cost comparison)
+  chance:
+    type: object
+    default: {}
+    description: "one chance constraint per case, P[C z <= b] >= 1 - delta at every predicted step (null keys = the case default: NS A >= 0.905; Burgers u <= 0.2 at x = 0.5, 2.5; KdV u >= -0.15 at x = 2.5, 17.5)"
+    properties:
+      enabled:
+        type: boolean
+        default: true
+        description: run the closed loops with the constraint (tightened and nominal) and report violation rates
+      sensors:
+        type: [array, "null"]
+        items: {type: number}
+        default: null
+        description: x positions of the pointwise bounds (nearest grid points; 1D cases)
+      upper:
+        type: [number, "null"]
+        default: null
+        description: upper bound b of the state at the sensors (NS the amplitude)
+      lower:
+        type: [number, "null"]
+        default: null
+        description: lower bound of the state at the sensors (NS the amplitude)
+      delta:
+        type: number
+        exclusiveMinimum: 0
+        exclusiveMaximum: 1
+        default: 0.05
+        description: risk level delta of every row
+      epsilon_p:
+        anyOf:
+          - {type: number, minimum: 0}
+          - {type: string, enum: [budget]}
+        default: 0.0
+        description: surrogate error bound eps_P of eq. smpc_chance_tightened in state units, or budget (epsilon_P attribute of validation.h5)
+    additionalProperties: false
+additionalProperties: false
