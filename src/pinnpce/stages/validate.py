@@ -11,9 +11,10 @@ params: ``{pde, pce, grid, validate, seed}``; inputs ``model`` (the PINN),
 (``validation.h5``, kind ``validation``) and ``metrics``.
 
 The reference w is :func:`pinnpce.solvers.reference_solution` with the solver
-settings recorded in ``reference.h5``'s provenance (so every reference value
-here comes from the same solver as ``reference.h5``). The integral over Ξ is the
-``validate.fine_nodes``-point Gauss rule ("fine rule", default 15).
+settings recorded in ``reference.h5`` (attrs ``settings``, else its provenance),
+so every reference value here comes from the same solver as ``reference.h5``.
+The integral over Ξ is the ``validate.fine_nodes``-point Gauss rule ("fine
+rule", default 15).
 
 Norms (:mod:`pinnpce.analysis.spacetime_norms`): ‖f‖_{L²(D)} = sqrt(Σ_c ∫_0^T ∫_Ω f_c²),
 periodic trapezoid in space, composite trapezoid in t on the output grid, summed
@@ -47,7 +48,9 @@ Metrics (``<case>.<group>.<name>``):
   quantity, the amplitude A(t) of (u, v) over the MC times, and the field versions
   are ``mc.field_mean_rel`` / ``mc.field_std_rel``;
   ``mc.reference_mean_rel`` / ``mc.reference_std_rel`` (and spread): the reference's
-  N_s-node PCE (``reference.h5``) against Monte Carlo of the reference solver;
+  N_s-node quadrature moments (``reference.h5``: the projection of full degree N_s − 1)
+  against Monte Carlo of the reference solver (``reference_mc_samples`` per run,
+  ``reference_mc_seeds`` runs);
 * ``budget.<term>``: every field of :class:`pinnpce.analysis.ErrorBudget` (unnormalised
   L²(D × Ξ), see :mod:`pinnpce.analysis.error_budget`), ``budget.epsilon_P``
   (= ``budget.bound``, the valid form of eq. total_error_simplified),
@@ -308,7 +311,8 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
                             f" coefficients, pce.order={order} needs {len(basis)}; rerun project")
     comp = case_components(pde_case, cfg["components"], f"{case}.validate.components")
     names = [pde_case.components[i] for i in comp]
-    ref_settings = (reference.provenance.get("config") or {}).get("reference")
+    ref_settings = reference.attrs.get("settings") or (
+        reference.provenance.get("config") or {}).get("reference")
     ref_fn_full = reference_field_function(pde_case, grid, ref_settings)
     weights = spacetime_weights(grid)
     space_w = _space_weight(grid, pde_case.space_names)
@@ -377,7 +381,8 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         "pinn": (pinn_sub, seeds, n_mc, fields["mean"], fields["std"],
                  fields["coefficients"]),
         "reference": (ref_sub, ref_seeds, n_ref_mc, reference["mean"], reference["std"],
-                      pce.project(reference["node_fields"], rule, basis).coefficients),
+                      pce.project(reference["node_fields"], rule, pce.total_degree(
+                          [family], order=rule.n_nodes - 1)).coefficients),
     }
     for label, (fn, run_seeds, n, mean_full, std_full, coefficients) in estimates.items():
         pinn = label == "pinn"
