@@ -1,4 +1,4 @@
-"""The ``surrogate`` one-step map for the forced Taylor–Green vortex (eqs. NS_fx–NS_fy, NS_amplitude).
+"""The ``surrogate`` one-step map of the forced Taylor–Green vortex (eqs. NS_fx–NS_amplitude).
 
 The forcing f = a(t)·(−sin y cos x, sin x cos y) keeps the Taylor–Green shape,
 and the amplitude obeys the linear ODE A' = −2ν(ξ) A + a (eq. NS_amplitude).

@@ -177,14 +177,15 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
         "solve_ms_median": 1e3 * float(np.median(cl.solve_seconds)),
         "solve_ms_max": 1e3 * float(np.max(cl.solve_seconds)),
         "closed_loop_cost": exp.closed_loop_cost,
-        "open_loop_cost": exp.open_loop_cost,
-        "cost_ratio": exp.closed_loop_cost / exp.open_loop_cost,
         "control_min": float(cl.inputs.min()),
         "control_max": float(cl.inputs.max()),
         "n_updates": float(len(cl.update_steps)),
         "n_fallback": float(sum(s == "fallback" for s in cl.statuses)),
         "closed_loop_seconds": cl.wall_seconds,
     }
+    if np.isfinite(exp.open_loop_cost):
+        out["open_loop_cost"] = exp.open_loop_cost
+        out["cost_ratio"] = exp.closed_loop_cost / exp.open_loop_cost
     ref = _reference_series(exp)
     dt = exp.setup.dt
     if exp.case.control == "taylor_green_amplitude":

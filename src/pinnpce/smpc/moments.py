@@ -1,4 +1,4 @@
-"""Moments of the predicted state from node states (eqs. smpc_coeff_dyn, smpc_mean_dyn, smpc_cov_dyn).
+"""Moments of the predicted state from node states (eqs. smpc_coeff_dyn–smpc_cov_dyn).
 
 The SMPC never forms the covariance matrix: every quantity it needs is a
 linear or quadratic function of "deviation vectors" d_α with
@@ -51,7 +51,7 @@ class MomentMap(Protocol):
 
 
 class PCEMoments:
-    """Projection onto the total-degree chaos of order P at the quadrature nodes (eq. smpc_coeff_dyn).
+    """Projection on the total-degree chaos of order P at the nodes (eq. smpc_coeff_dyn).
 
     Args:
         nodes: (N_s, M) standard ξ of the quadrature rule.

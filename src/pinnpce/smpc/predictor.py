@@ -92,7 +92,7 @@ class AffineMap(OneStepMap, Protocol):
 
 @dataclass(frozen=True)
 class PredictedMoments:
-    """Predicted moments over the horizon: mean (N, n), deviations (N, n_dev, n), nodes (N, N_s, n)."""
+    """Predicted moments: mean (N, n), deviations (N, n_dev, n), nodes (N, N_s, n)."""
 
     mean: np.ndarray
     deviations: np.ndarray
@@ -122,7 +122,7 @@ class MomentPredictor:
         self.moments = moments
 
     def predict(self, v: np.ndarray) -> PredictedMoments:
-        """v (N, m) -> μ, deviations and node states at t_{k+1..k+N} (eqs. smpc_mean_dyn, smpc_cov_dyn)."""
+        """v (N, m) -> μ, d, node states at t_{k+1..k+N} (eqs. smpc_mean_dyn, smpc_cov_dyn)."""
         nodes = self.map.predict(v)
         return PredictedMoments(self.moments.mean(nodes), self.moments.deviations(nodes), nodes)
 
@@ -132,6 +132,6 @@ class MomentPredictor:
         return PredictedMoments(self.moments.mean(nodes), self.moments.deviations(nodes), nodes)
 
     def vjp(self, v: np.ndarray, g_mean: np.ndarray, g_dev: np.ndarray) -> np.ndarray:
-        """Gradient w.r.t. v (N, m) of a function of (μ, d) given ∂/∂μ (N, n) and ∂/∂d (N, n_dev, n)."""
+        """∂f/∂v (N, m) of a function f(μ, d), given ∂f/∂μ (N, n) and ∂f/∂d (N, n_dev, n)."""
         g_nodes = self.moments.mean_adjoint(g_mean) + self.moments.deviations_adjoint(g_dev)
         return self.map.vjp(v, g_nodes)

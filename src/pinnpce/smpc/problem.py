@@ -1,4 +1,4 @@
-"""The SMPC problem: cost eq. smpc_cost, input set eq. smpc_input, chance constraints eq. smpc_chance_tightened.
+"""The SMPC problem: cost eq. smpc_cost, inputs eq. smpc_input, eq. smpc_chance_tightened.
 
 Cost over a horizon of N steps from t_k (inputs v_0..v_{N−1}, predicted
 moments at t_{k+1}..t_{k+N}):
@@ -127,7 +127,7 @@ class TrackingCost:
 
 @dataclass(frozen=True)
 class ChanceConstraints:
-    """Rows C_j (q, n), bounds b_j (q,), risk levels δ_j (q,) in (0, 1), surrogate error bound ε_P ≥ 0."""
+    """Rows C_j (q, n), bounds b_j (q,), risk levels δ_j (q,) in (0, 1), error bound ε_P ≥ 0."""
 
     rows: np.ndarray
     bounds: np.ndarray

@@ -1,0 +1,106 @@
+"""Closed loops: the paper's Navier-Stokes verification numbers, open-loop optimality, risk."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pinnpce.io import read_artifact, write_artifact
+from pinnpce.pdes import get_case
+from pinnpce.smpc.builders import build_setup
+from pinnpce.smpc.closed_loop import best_open_loop, closed_loop_cost, run_closed_loop
+from pinnpce.smpc.controller import GradientController
+from pinnpce.smpc.experiment import closed_loop_metrics, run_experiment
+from pinnpce.stages import smpc as smpc_stage
+
+
+@pytest.fixture(scope="module")
+def ns_metrics(ns_fields: dict) -> dict:
+    exp = run_experiment(get_case("ns"), ns_fields, {"n_true": 64}, seed=0)
+    return closed_loop_metrics(exp)
+
+
+def test_ns_closed_loop_reproduces_paper_verification(ns_metrics: dict) -> None:
+    """Exact node amplitudes (the paper's verification set-up), paper settings.
+
+    Paper: RMSE 4.51e-2 -> 2.04e-4, a in [-0.0434, 0.0815], 1.06e-2 -> 1.90e-4 (98.2 %).
+    The controlled RMSE with the cost as written is 2.29e-4 (see docs/notes: charging
+    the blocked input once per move gives 2.11e-4); asserted here as measured.
+    """
+    m = ns_metrics
+    assert m["ns.smpc.rmse_uncontrolled"] == pytest.approx(4.51e-2, rel=5e-3)
+    assert m["ns.smpc.tracking_error_uncontrolled"] == pytest.approx(1.06e-2, rel=5e-3)
+    assert m["ns.smpc.control_min"] == pytest.approx(-0.0434, rel=5e-3)
+    assert m["ns.smpc.control_max"] == pytest.approx(0.0815, rel=5e-3)
+    assert m["ns.smpc.tracking_error"] == pytest.approx(1.90e-4, rel=1e-2)
+    assert m["ns.smpc.tracking_reduction_pct"] == pytest.approx(98.2, abs=0.05)
+    assert 1.9e-4 < m["ns.smpc.rmse_controlled"] < 2.4e-4
+    assert m["ns.smpc.n_fallback"] == 0
+    assert m["ns.smpc.cost_ratio"] < 1.01
+
+
+def test_ns_tightening_keeps_the_risk_level(ns_metrics: dict) -> None:
+    delta = ns_metrics["ns.smpc.delta"]
+    assert ns_metrics["ns.smpc.violation_rate"] <= delta
+    assert ns_metrics["ns.smpc.violation_rate_untightened"] > 4 * delta
+
+
+def test_qp_and_gradient_controllers_agree(ns_fields: dict) -> None:
+    case = get_case("ns")
+    qp = build_setup(case, ns_fields, {}).controller
+    setup = build_setup(case, ns_fields, {})
+    grad = GradientController(setup.predictor, setup.controller.cost, setup.controller.inputs,
+                              15, setup.controller.blocking, max_iter=500, tol=1e-14)
+    ref = setup.reference(1 + np.arange(15))
+    a = qp.solve(ref)
+    b = grad.solve(ref)
+    assert a.status == "optimal"
+    np.testing.assert_allclose(a.v, b.v, atol=2e-5)
+    assert b.cost == pytest.approx(a.cost, rel=1e-6)
+
+
+@pytest.mark.parametrize("name,nx,limit", [("burgers", 32, 1.01), ("kdv", 64, 1.03)])
+def test_closed_loop_cost_near_open_loop_optimum(name: str, nx: int, limit: float,
+                                                 request: pytest.FixtureRequest) -> None:
+    fields = request.getfixturevalue(f"{name}_fields")
+    case = get_case(name)
+    setup = build_setup(case, fields, {})
+    plant = setup.make_plant(case.parameter.from_standard(fields["nodes"][:, 0]))
+    result = run_closed_loop(setup.controller, plant, setup.reference, setup.n_steps,
+                             setup.update_every)
+    assert result.plant_states.shape == (setup.n_steps + 1, 5, nx)
+    j_cl = closed_loop_cost(setup.predictor, setup.controller.cost, result.inputs,
+                            setup.reference)
+    best = best_open_loop(setup.controller, setup.reference, setup.n_steps, warm=result.inputs)
+    j_ol = closed_loop_cost(setup.predictor, setup.controller.cost, best, setup.reference)
+    assert j_ol <= j_cl * (1 + 1e-9)
+    assert j_cl / j_ol < limit
+    if name == "kdv":
+        assert np.all(np.abs(result.inputs) <= 5.0 + 1e-12)
+
+
+def test_smpc_stage_writes_artifact_and_metrics(ns_fields: dict, tmp_path) -> None:
+    fields = tmp_path / "fields.h5"
+    write_artifact(fields, "pce_fields", ns_fields, attrs={"case": "ns"})
+    outputs = {"closed_loop": tmp_path / "closed_loop.h5", "metrics": tmp_path / "metrics.json"}
+    params = {"pde": {}, "pce": {"order": 3, "family": "legendre", "n_nodes": 5},
+              "smpc": {"n_true": 8, "open_loop": False}, "seed": 0}
+    metrics = smpc_stage.run("ns", params, {"fields": fields}, outputs, log=tmp_path / "log")
+    assert json.loads(outputs["metrics"].read_text()) == pytest.approx(metrics)
+    assert "ns.smpc.cost_ratio" not in metrics  # open_loop: false
+    art = read_artifact(outputs["closed_loop"], "closed_loop",
+                        ("t", "control", "amplitude_mean", "amplitude_reference",
+                         "amplitude_uncontrolled", "tracking_error"))
+    assert art["control"].shape == (50,)
+    assert art.attrs["violation_rate"] <= 0.05
+    assert all(k.startswith("ns.smpc.") for k in metrics)
+
+
+def test_smpc_stage_rejects_fields_of_another_case(ns_fields: dict, tmp_path) -> None:
+    fields = tmp_path / "fields.h5"
+    write_artifact(fields, "pce_fields", ns_fields, attrs={"case": "ns"})
+    with pytest.raises(ValueError, match="not 'burgers'"):
+        smpc_stage.run("burgers", {"smpc": {}}, {"fields": fields},
+                       {"closed_loop": tmp_path / "c.h5", "metrics": tmp_path / "m.json"})

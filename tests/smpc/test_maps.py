@@ -1,0 +1,130 @@
+"""One-step maps and moment maps: closed forms, the shift identity, exact gradients."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pinnpce import pce
+from pinnpce.pdes import get_case
+from pinnpce.smpc.amplitude_map import TaylorGreenAmplitudeMap
+from pinnpce.smpc.builders import build_setup
+from pinnpce.smpc.moments import PCEMoments, SampleMoments
+from pinnpce.smpc.problem import TrackingCost
+from pinnpce.smpc.shift_map import GalileanShiftMap
+from pinnpce.solvers.closed_forms import amplitude_trajectory
+from pinnpce.solvers.spectral1d import SpectralSolver1D
+
+
+def test_pce_moments_match_projection_and_adjoint_is_transpose() -> None:
+    rule = pce.gauss_rule(["legendre"], n=5)
+    basis = pce.total_degree(["legendre"], order=3)
+    rng = np.random.default_rng(0)
+    z = rng.standard_normal((5, 7))
+    mom = PCEMoments(rule.nodes, rule.weights, basis.multi_indices, ["legendre"])
+    pc = pce.project(z, rule, basis)
+    np.testing.assert_allclose(mom.mean(z), pc.mean(), atol=1e-13)
+    dev = mom.deviations(z)
+    np.testing.assert_allclose(dev.T @ dev, pc.cov(), atol=1e-12)  # eq. smpc_cov_dyn
+    g = rng.standard_normal(dev.shape)
+    assert np.isclose(np.sum(g * dev), np.sum(mom.deviations_adjoint(g) * z))
+    gm = rng.standard_normal(7)
+    assert np.isclose(gm @ mom.mean(z), np.sum(mom.mean_adjoint(gm) * z))
+    sm = SampleMoments(5)
+    np.testing.assert_allclose(sm.deviations(z).T @ sm.deviations(z), np.cov(z.T, bias=True),
+                               atol=1e-12)
+
+
+def test_amplitude_map_matches_closed_form_and_gradient() -> None:
+    nu = np.array([0.008, 0.01, 0.012])
+    dt = 0.1
+    t = np.arange(31) * dt
+    unc = np.exp(-2 * nu[:, None] * t[None])
+    amap = TaylorGreenAmplitudeMap(unc, nu, dt)
+    rng = np.random.default_rng(1)
+    v1 = rng.uniform(-0.1, 0.1, (4, 1))
+    amap.advance(v1)
+    v2 = rng.uniform(-0.1, 0.1, (40, 1))  # runs past the end of the stored grid
+    pred = amap.predict(v2)[:, :, 0]
+    exact = amplitude_trajectory(np.ones(3), nu, np.concatenate([v1[:, 0], v2[:, 0]]), dt)
+    np.testing.assert_allclose(pred, exact[:, 5:].T, rtol=1e-12)
+    g = rng.standard_normal(pred.shape)[:, :, None]
+    grad = amap.vjp(v2, g)
+    e = np.zeros_like(v2)
+    e[7] = 1e-6
+    fd = (np.sum(g * amap.predict(v2 + e)) - np.sum(g * amap.predict(v2 - e))) / 2e-6
+    assert np.isclose(grad[7, 0], fd, rtol=1e-7)
+
+
+def test_shift_map_is_the_controlled_solution() -> None:
+    """u = s + ũ(x − X) (DESIGN.md) against the spectral solver run with the input.
+
+    At nx = 128 the resolved solver obeys the identity to round-off (at nx = 64 the
+    2/3 dealiasing of unresolved modes leaves ~1e-5).
+    """
+    case = get_case("burgers")
+    nx, dt = 128, 0.02
+    x = np.arange(nx) * case.lengths[0] / nx
+    nu = np.array([0.008, 0.012])
+    u0 = np.array([case.initial_condition(x, nu=n)["u"] for n in nu])
+    solver = SpectralSolver1D(case, nx, dt / 8)
+    t = np.arange(41) * dt
+    unc = solver.solve(u0, nu, t)
+    rng = np.random.default_rng(2)
+    inputs = rng.uniform(-1, 1, 40)
+    forced = [u0]
+    u = u0
+    for a in inputs:
+        u = solver.step(u, nu, forcing=a, n_steps=8)
+        forced.append(u)
+    smap = GalileanShiftMap(unc, case.lengths[0], case.galilean_speed, dt)
+    smap.advance(inputs[:10, None])
+    pred = smap.predict(inputs[10:, None])
+    np.testing.assert_allclose(pred, np.asarray(forced)[11:], atol=1e-9)
+
+
+def test_shift_map_gradients_and_fast_objective_are_exact(burgers_fields: dict) -> None:
+    setup = build_setup(get_case("burgers"), burgers_fields, {"horizon": 30})
+    ctrl = setup.controller
+    assert ctrl.fast_path
+    smap = setup.predictor.map
+    smap.advance(np.full((7, 1), 0.3))
+    rng = np.random.default_rng(3)
+    theta = rng.uniform(-1, 1, 30)
+    ref = setup.reference(8 + np.arange(30))
+    fast = ctrl.objective(theta, ref, 30)
+    ctrl.fast_path = False
+    slow = ctrl.objective(theta, ref, 30)
+    assert np.isclose(fast[0], slow[0], rtol=1e-11)
+    np.testing.assert_allclose(fast[1], slow[1], rtol=1e-8, atol=1e-9)
+    e = np.zeros(30)
+    e[11] = 1e-6
+    fd = (ctrl.objective(theta + e, ref, 30)[0] - ctrl.objective(theta - e, ref, 30)[0]) / 2e-6
+    assert np.isclose(slow[1][11], fd, rtol=1e-6)
+    rows = np.zeros((2, smap.n_state))
+    rows[0, 3] = rows[1, 20] = 1.0
+    jac = smap.rows_jacobian(theta[:, None], rows)
+    plus = smap.predict((theta + e)[:, None]) @ rows.T
+    minus = smap.predict((theta - e)[:, None]) @ rows.T
+    np.testing.assert_allclose(jac[..., 11], (plus - minus) / 2e-6, rtol=1e-5, atol=1e-8)
+
+
+def test_tracking_cost_gradient() -> None:
+    rng = np.random.default_rng(4)
+    cost = TrackingCost(np.array([1.0, 2.0]), np.array([0.5]), variance_weight=1.2,
+                        terminal_factor=3.0)
+    mean, dev, ref, v = (rng.standard_normal(s) for s in ((4, 2), (4, 3, 2), (4, 2), (4, 1)))
+    value, g_mean, _, _ = cost.evaluate(mean, dev, ref, v)
+    e = np.zeros_like(mean)
+    e[3, 1] = 1e-6
+    fd = (cost.evaluate(mean + e, dev, ref, v)[0] - cost.evaluate(mean - e, dev, ref, v)[0]) / 2e-6
+    assert np.isclose(g_mean[3, 1], fd, rtol=1e-7)
+    parts = cost.parts(mean, dev, ref, v)
+    assert np.isclose(sum(parts.values()), value)
+
+
+@pytest.mark.parametrize("bad", [np.zeros((3, 2)), np.zeros(3)])
+def test_amplitude_map_rejects_bad_input_shape(bad: np.ndarray) -> None:
+    amap = TaylorGreenAmplitudeMap(np.ones((2, 5)), np.array([0.01, 0.01]), 0.1)
+    with pytest.raises(ValueError, match="v must be"):
+        amap.predict(bad)
