@@ -61,7 +61,10 @@ def test_cyclic_tridiagonal_matches_dense_solve() -> None:
     a, c = rng.uniform(-1, 0, (4, 9)), rng.uniform(-1, 0, (4, 9))
     b = 2.5 + rng.uniform(0, 1, (4, 9))
     r = rng.standard_normal((4, 9))
+    inputs = [v.copy() for v in (a, b, c, r)]
     x = solve_cyclic_tridiagonal(a, b, c, r)
+    for given, kept in zip((a, b, c, r), inputs, strict=True):
+        np.testing.assert_array_equal(given, kept)  # inputs untouched without overwrite=True
     for m in range(4):
         dense = np.diag(b[m]) + np.diag(a[m, 1:], -1) + np.diag(c[m, :-1], 1)
         dense[0, -1], dense[-1, 0] = a[m, 0], c[m, -1]

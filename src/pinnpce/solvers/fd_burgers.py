@@ -84,15 +84,15 @@ class UpwindImplicitBurgers:
         rhs = u + h * f
         w = u
         for _ in range(self.picard_iterations):
-            w_plus = np.maximum(w, 0.0) * (h / self.dx)
-            w_minus = np.minimum(w, 0.0) * (h / self.dx)
-            lower = -w_plus - diffusion
+            wr = w * (h / self.dx)
+            w_plus = np.maximum(wr, 0.0)
+            w_minus = wr - w_plus  # min(wr, 0)
+            lower = w_plus + diffusion
+            np.negative(lower, out=lower)
             upper = w_minus - diffusion
-            diag = 1.0 + w_plus - w_minus + 2.0 * diffusion
-            w = solve_cyclic_tridiagonal(
-                np.broadcast_to(lower, u.shape), np.broadcast_to(diag, u.shape),
-                np.broadcast_to(upper, u.shape), rhs,
-            )
+            diag = w_plus - w_minus  # |w| h/dx
+            diag += 1.0 + 2.0 * diffusion
+            w = solve_cyclic_tridiagonal(lower, diag, upper, rhs, overwrite=True)
         return w
 
     def _check(self, u: Any, nu: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -20,29 +20,9 @@ from scipy.linalg.lapack import dgtsv as _dgtsv
 __all__ = ["solve_cyclic_tridiagonal"]
 
 
-def _block_tridiagonal_solve(
-    a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray
-) -> np.ndarray:
-    """Non-periodic solves of all batch members as one decoupled banded system.
-
-    a, b, c: (B, n) (a[:, 0] and c[:, -1] ignored), d: (B, n, m) -> (B, n, m).
-    The B systems are laid end to end with zero couplings between blocks and
-    solved by one LAPACK ``dgtsv`` call (Gaussian elimination with partial pivoting).
-    """
-    batch, n = b.shape
-    sub = a.copy()
-    sub[:, 0] = 0.0
-    sup = c.copy()
-    sup[:, -1] = 0.0
-    rhs = np.ascontiguousarray(d.reshape(batch * n, -1))
-    _, _, _, x, info = _dgtsv(sub.reshape(-1)[1:], b.reshape(-1).copy(), sup.reshape(-1)[:-1], rhs)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"tridiagonal solve failed (LAPACK dgtsv info={info})")
-    return x.reshape(batch, n, -1)
-
-
 def solve_cyclic_tridiagonal(
-    lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: np.ndarray
+    lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: np.ndarray,
+    overwrite: bool = False,
 ) -> np.ndarray:
     """Solve the periodic tridiagonal systems above.
 
@@ -51,24 +31,49 @@ def solve_cyclic_tridiagonal(
         diag: b (B, n).
         upper: c (B, n), c_{n−1} is the corner coefficient of x_0 in row n−1.
         rhs: r (B, n).
+        overwrite: allow ``lower``, ``diag`` and ``upper`` (C-contiguous float64)
+            to be overwritten, saving three copies (the solvers pass fresh arrays).
 
     Returns:
         x (B, n), float64.
+
+    The B systems are laid end to end as one tridiagonal system of B·n unknowns
+    with zero couplings between blocks; the Sherman–Morrison vector is a second
+    right-hand side of the same LAPACK ``dgtsv`` call (one factorisation).
     """
-    a, b, c, r = (np.asarray(v, dtype=np.float64) for v in (lower, diag, upper, rhs))
-    n = b.shape[1]
+    def prepared(v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, dtype=np.float64)
+        return v if overwrite and v.flags.c_contiguous and v.flags.writeable else v.copy()
+
+    a, b, c = prepared(lower), prepared(diag), prepared(upper)
+    r = np.asarray(rhs, dtype=np.float64)
+    if not (a.shape == b.shape == c.shape == r.shape) or b.ndim != 2:
+        raise ValueError(
+            f"lower, diag, upper, rhs must share one (B, n) shape, got "
+            f"{a.shape}, {b.shape}, {c.shape}, {r.shape}"
+        )
+    batch, n = b.shape
     if n < 3:
         raise ValueError(f"cyclic tridiagonal solve needs n >= 3 unknowns, got {n}")
-    beta = a[:, 0]  # row 0, column n−1
-    alpha = c[:, n - 1]  # row n−1, column 0
+    beta = a[:, 0].copy()  # row 0, column n−1
+    alpha = c[:, n - 1].copy()  # row n−1, column 0
     gamma = -b[:, 0]
-    bb = b.copy()
-    bb[:, 0] = b[:, 0] - gamma
-    bb[:, n - 1] = b[:, n - 1] - alpha * beta / gamma
-    sm = np.zeros_like(b)
+    b[:, 0] -= gamma
+    b[:, n - 1] -= alpha * beta / gamma
+    a[:, 0] = 0.0  # no coupling between consecutive blocks
+    c[:, n - 1] = 0.0
+    both = np.empty((2, batch * n))  # Fortran-ordered (B·n, 2) right-hand sides
+    both[0] = r.reshape(-1)
+    both[1] = 0.0
+    sm = both[1].reshape(batch, n)
     sm[:, 0] = gamma
     sm[:, n - 1] = alpha
-    both = _block_tridiagonal_solve(a, bb, c, np.stack([r, sm], axis=-1))
-    x, z = both[..., 0], both[..., 1]
+    _, _, _, sol, info = _dgtsv(a.reshape(-1)[1:], b.reshape(-1), c.reshape(-1)[:-1], both.T,
+                                overwrite_dl=1, overwrite_d=1, overwrite_du=1, overwrite_b=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"tridiagonal solve failed (LAPACK dgtsv info={info})")
+    x = sol[:, 0].reshape(batch, n)
+    z = sol[:, 1].reshape(batch, n)
     fact = (x[:, 0] + beta * x[:, n - 1] / gamma) / (1.0 + z[:, 0] + beta * z[:, n - 1] / gamma)
-    return x - fact[:, None] * z
+    x -= fact[:, None] * z
+    return x

@@ -1,0 +1,205 @@
+"""Throughput of the batched solvers vs a per-sample loop, and MC vs PCE for Taylor–Green (issue 3).
+
+Part 1, ``throughput``: for each solver at the paper's grids and steps,
+
+* ``fd_burgers``: the paper's upwind/implicit-Euler Burgers solver, nx = 256,
+  Δt = 0.02, t ∈ [0, 5] (250 steps; the paper's Monte Carlo baseline);
+* ``spectral_burgers``: ETDRK4 pseudo-spectral Burgers, nx = 256, Δt = 0.02, 250 steps;
+* ``spectral_kdv``: ETDRK4 pseudo-spectral KdV, nx = 256, Δt = 0.02, t ∈ [0, 2] (100 steps);
+* ``spectral_ns``: 2D pseudo-spectral Navier–Stokes, 64 × 64, Δt = 0.1, t ∈ [0, 5] (50 steps),
+
+it times ``solver.step`` on a batch of ``--samples`` viscosities drawn from the
+case's range (one call, the batch as the leading axis) and on the same
+samples one at a time in a Python loop (the first ``--loop-samples`` of them),
+and reports throughput = samples · grid points · steps / wall seconds for both,
+and their ratio (the target: batched ≥ 10× the loop for 1,000 Burgers samples).
+Rates are per sample, so a loop over fewer samples measures the same rate.
+
+Part 2, ``mc_vs_pce``: the Taylor–Green amplitude A(t; ν) = exp(−2νt) on
+t = linspace(0, 5, 51), ν = 0.01(1 + 0.2ξ), ξ ~ U[−1, 1]. The PCE (Legendre,
+order ``--order``, ``--nodes`` Gauss nodes) mean and std are compared with
+Monte Carlo estimates (``--mc-samples`` samples, seeds 0..``--mc-seeds``−1):
+relative discrepancy = ‖m_PCE − m_MC‖₂ / ‖m_MC‖₂ over the 51 times (and the
+same for the std). It reports each seed's value, their mean, median, min and
+max, and the CLT value expected from Monte Carlo noise alone
+(mean: ‖σ/√N‖₂/‖m‖₂; std: √((κ + 2)/(4N)), κ = −1.2 the excess kurtosis of a
+uniform variable, since A is nearly affine in ξ).
+
+All wall times are ``time.perf_counter`` on this machine (state the number of
+threads and whether other jobs were running when you quote them).
+
+Usage::
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/solver_bench.py \
+        [--samples 1000] [--loop-samples 1000] [--json results/benchmarks/solvers.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from pinnpce import pce
+from pinnpce.io import write_json
+from pinnpce.pdes import get_case
+from pinnpce.solvers import (
+    SpectralNS2D,
+    SpectralSolver1D,
+    UpwindImplicitBurgers,
+    monte_carlo_moments,
+    taylor_green_amplitude,
+)
+
+SPEEDUP_TARGET = 10.0
+
+
+def _setup(name: str) -> tuple[Any, np.ndarray, int, int]:
+    """(solver, initial state builder input, grid points, steps) of one benchmark entry."""
+    if name == "fd_burgers":
+        case = get_case("burgers")
+        return UpwindImplicitBurgers(case, 256, 0.02), case, 256, 250
+    if name == "spectral_burgers":
+        case = get_case("burgers")
+        return SpectralSolver1D(case, 256, 0.02), case, 256, 250
+    if name == "spectral_kdv":
+        case = get_case("kdv")
+        return SpectralSolver1D(case, 256, 0.02), case, 256, 100
+    if name == "spectral_ns":
+        case = get_case("ns")
+        return SpectralNS2D(case, 64, 0.1), case, 64 * 64, 50
+    raise ValueError(f"unknown solver {name!r}")
+
+
+def _initial_state(solver: Any, case: Any, nu: np.ndarray) -> np.ndarray:
+    """(B, *space) initial state at the case's initial condition (vorticity for NS)."""
+    if case.name == "ns":
+        X, Y = np.meshgrid(solver.x, solver.y, indexing="ij")
+        ic = case.initial_condition(X, Y)
+        omega = np.fft.irfft2(solver.vorticity_hat(ic["u"], ic["v"]), s=(solver.n, solver.n))
+        return np.broadcast_to(omega, (nu.size, solver.n, solver.n)).copy()
+    u0 = case.initial_condition(solver.x[None, :], nu=nu[:, None])["u"]
+    return np.broadcast_to(u0, (nu.size, solver.nx)).copy()
+
+
+def _timed(fn: Callable[[], object]) -> float:
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
+def throughput(name: str, samples: int, loop_samples: int, seed: int = 0) -> dict[str, float]:
+    """Batched and looped throughput of one solver (module docstring)."""
+    solver, case, points, steps = _setup(name)
+    nu = case.parameter.from_standard(np.random.default_rng(seed).uniform(-1, 1, samples))
+    state = _initial_state(solver, case, nu)
+    solver.step(state[:2], nu[:2], n_steps=1)  # warm the coefficient cache / imports
+    batched_seconds = _timed(lambda: solver.step(state, nu, n_steps=steps))
+    n_loop = min(loop_samples, samples)
+
+    def loop() -> None:
+        for b in range(n_loop):
+            solver.step(state[b:b + 1], nu[b], n_steps=steps)
+
+    loop_seconds = _timed(loop)
+    batched_rate = samples * points * steps / batched_seconds
+    loop_rate = n_loop * points * steps / loop_seconds
+    return {"samples": samples, "loop_samples": n_loop, "grid_points": points, "steps": steps,
+            "batched_seconds": batched_seconds, "loop_seconds": loop_seconds,
+            "batched_rate": batched_rate, "loop_rate": loop_rate,
+            "speedup": batched_rate / loop_rate}
+
+
+def mc_vs_pce(n_samples: int, n_seeds: int, order: int, n_nodes: int,
+              chunk: int = 10_000) -> dict[str, Any]:
+    """Relative PCE-vs-MC discrepancies of the Taylor–Green amplitude's mean and std."""
+    t = np.linspace(0.0, 5.0, 51)
+    nu_of = get_case("ns").parameter.from_standard
+
+    def amplitude(xi: np.ndarray) -> np.ndarray:
+        return taylor_green_amplitude(t[None, :], nu_of(xi[:, :1]))
+
+    rule = pce.gauss_rule(["legendre"], n=n_nodes)
+    pc = pce.project(amplitude(rule.nodes), rule, pce.total_degree(["legendre"], order=order))
+    mean_rel, std_rel, seconds = [], [], []
+    for seed in range(n_seeds):
+        start = time.perf_counter()
+        mc = monte_carlo_moments(amplitude, n_samples, seed=seed, chunk=chunk)
+        seconds.append(time.perf_counter() - start)
+        mean_rel.append(float(np.linalg.norm(pc.mean() - mc.mean) / np.linalg.norm(mc.mean)))
+        std_rel.append(float(np.linalg.norm(pc.std() - mc.std) / np.linalg.norm(mc.std)))
+
+    def summary(values: list[float]) -> dict[str, float]:
+        arr = np.asarray(values)
+        return {"seed0": float(arr[0]), "mean": float(arr.mean()), "median": float(np.median(arr)),
+                "min": float(arr.min()), "max": float(arr.max()), "std": float(arr.std(ddof=1))
+                if arr.size > 1 else 0.0}
+
+    return {
+        "n_samples": n_samples, "n_seeds": n_seeds, "order": order, "n_nodes": n_nodes,
+        "mean_rel": summary(mean_rel), "std_rel": summary(std_rel),
+        "mean_rel_per_seed": mean_rel, "std_rel_per_seed": std_rel,
+        "clt_mean_rel": float(np.linalg.norm(pc.std() / np.sqrt(n_samples))
+                              / np.linalg.norm(pc.mean())),
+        "clt_std_rel": float(np.sqrt((-1.2 + 2.0) / (4.0 * n_samples))),
+        "mc_seconds_per_seed": float(np.median(seconds)),
+    }
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--samples", type=int, default=1000)
+    parser.add_argument("--loop-samples", type=int, default=1000,
+                        help="samples timed in the per-sample loop (rates are per sample)")
+    parser.add_argument("--solvers", nargs="+",
+                        default=["fd_burgers", "spectral_burgers", "spectral_kdv", "spectral_ns"])
+    parser.add_argument("--ns-samples", type=int, default=100,
+                        help="batch size for spectral_ns (64x64 fields; memory)")
+    parser.add_argument("--mc-samples", type=int, default=50_000)
+    parser.add_argument("--mc-seeds", type=int, default=20)
+    parser.add_argument("--order", type=int, default=3)
+    parser.add_argument("--nodes", type=int, default=5)
+    parser.add_argument("--skip-mc", action="store_true")
+    parser.add_argument("--json", type=str, default=None, help="write the results here")
+    args = parser.parse_args(argv)
+
+    results: dict[str, Any] = {
+        "machine": {"platform": platform.platform(), "processor": platform.processor(),
+                    "cpu_count": os.cpu_count(),
+                    "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "unset")},
+        "throughput": {},
+    }
+    for name in args.solvers:
+        samples = args.ns_samples if name == "spectral_ns" else args.samples
+        loop = min(args.loop_samples, samples)
+        res = throughput(name, samples, loop)
+        results["throughput"][name] = res
+        print(f"{name:17s} batched {res['batched_rate']:.3e} pts·steps/s "
+              f"({res['samples']} samples, {res['batched_seconds']:.2f} s)  loop "
+              f"{res['loop_rate']:.3e} ({res['loop_samples']} samples, "
+              f"{res['loop_seconds']:.2f} s)  speedup {res['speedup']:.1f}x", flush=True)
+    if "fd_burgers" in results["throughput"]:
+        fd = results["throughput"]["fd_burgers"]
+        results["target_met"] = bool(fd["speedup"] >= SPEEDUP_TARGET)
+    if not args.skip_mc:
+        mc = mc_vs_pce(args.mc_samples, args.mc_seeds, args.order, args.nodes)
+        results["mc_vs_pce"] = mc
+        print(f"MC vs PCE (TG amplitude, N={mc['n_samples']}, {mc['n_seeds']} seeds): "
+              f"mean_rel seed0 {mc['mean_rel']['seed0']:.3e}, median {mc['mean_rel']['median']:.3e}"
+              f" [{mc['mean_rel']['min']:.3e}, {mc['mean_rel']['max']:.3e}], CLT "
+              f"{mc['clt_mean_rel']:.3e}; std_rel seed0 {mc['std_rel']['seed0']:.3e}, median "
+              f"{mc['std_rel']['median']:.3e} [{mc['std_rel']['min']:.3e}, "
+              f"{mc['std_rel']['max']:.3e}], CLT {mc['clt_std_rel']:.3e}", flush=True)
+    if args.json:
+        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
+        write_json(args.json, results)
+    return results
+
+
+if __name__ == "__main__":
+    main()
