@@ -49,19 +49,28 @@ def _decay(path: Path, rate: float = 6.0) -> None:
                           "geometric_rate": 1.0, "norm": "L2(D) by the rectangle rule"})
 
 
-def _closed_loop_1d(path: Path, t_end: float, nx: int = 48) -> None:
+def _closed_loop_1d(path: Path, t_end: float, nx: int = 48, sweep: bool = False) -> None:
+    """The smpc stage's layout (pinnpce.stages.smpc) for Burgers/KdV."""
     t = np.linspace(0.0, t_end, 26)
     x = np.linspace(0.0, 4.0, nx, endpoint=False)
     reference = 0.4 * np.sin(3 * np.pi * x[None] / 8) * (0.9 + 0.3 * np.cos(t[:, None]))
-    mean = reference + 0.01 * np.cos(x[None]) + 0.3
-    control_t = t[:-1:2]
-    write_artifact(path, "closed_loop", {
+    predicted = reference + 0.01 * np.cos(x[None]) + 0.3
+    plant = predicted + 0.02
+    control_t = t[:-1]
+    datasets = {
         "t": t, "x": x, "control": 0.1 * np.sin(control_t), "control_t": control_t,
-        "mean": mean, "reference": reference, "plant_mean": mean + 0.001,
-        "deltas": np.array([0.05, 0.1, 0.2]), "violation_rate": np.array([0.01, 0.04, 0.1]),
-        "violation_rate_untightened": np.array([0.2, 0.3, 0.4]),
-        "solve_seconds": np.full(len(control_t), 0.002),
-    }, attrs={"delta": 0.1, "n_plant_samples": 64})
+        "predicted_mean": predicted, "predicted_std": np.full_like(predicted, 1e-3),
+        "mean": plant, "plant_mean": plant, "reference": reference,
+        "uncontrolled_mean": reference * 0.5, "update_steps": np.arange(0, 25, 5),
+        "solve_seconds": np.full(5, 0.002),
+    }
+    if sweep:
+        datasets.update({"deltas": np.array([0.05, 0.1, 0.2]),
+                         "violation_rate": np.array([0.01, 0.04, 0.1]),
+                         "violation_rate_untightened": np.array([0.2, 0.3, 0.4])})
+    write_artifact(path, "closed_loop", datasets, attrs={
+        "delta": 0.1, "violation_rate": 0.05, "violation_rate_untightened": 0.3,
+        "n_plant_samples": 64, "solve_ms_median": 2.0, "settings": {"input_bounds": None}})
 
 
 def taylor_green(x: np.ndarray, y: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
@@ -86,20 +95,23 @@ def _ns_fields(path: Path) -> None:
 
 
 def _ns_closed_loop(path: Path) -> None:
+    """The smpc stage's NS layout: amplitudes only, no spatial grid."""
     t = np.linspace(0.0, 5.0, 51)
-    x = y = np.linspace(0.0, 2 * np.pi, 12, endpoint=False)
     reference = 0.95 + 0.05 * np.cos(2 * np.pi * t / 5.0)
     uncontrolled = np.exp(-0.02 * t)
     controlled = reference + 1e-3 * np.sin(t)
     control_t = t[:-1]
+    std, std_unc = np.full_like(t, 1e-3), 0.004 * t
     write_artifact(path, "closed_loop", {
-        "t": t, "x": x, "y": y, "control": 0.05 * np.cos(control_t), "control_t": control_t,
+        "t": t, "control": 0.05 * np.cos(control_t), "control_t": control_t,
         "amplitude_reference": reference, "amplitude_mean": controlled,
-        "amplitude_uncontrolled": uncontrolled, "amplitude_std": np.full_like(t, 1e-3),
-        "amplitude_uncontrolled_std": 0.004 * t,
+        "amplitude_uncontrolled": uncontrolled, "amplitude_std": std,
+        "amplitude_uncontrolled_std": std_unc,
+        "tracking_error": (controlled - reference) ** 2 + std**2,
+        "tracking_error_uncontrolled": (uncontrolled - reference) ** 2 + std_unc**2,
         "solve_seconds": np.full(len(control_t), 0.004),
-        "deltas": np.array([0.05, 0.1]), "violation_rate": np.array([0.0, 0.02]),
-    }, attrs={"control_lower": -0.1, "control_upper": 0.1})
+    }, attrs={"settings": {"input_bounds": [-0.1, 0.1]}, "delta": 0.1,
+              "violation_rate": 0.0, "solve_ms_median": 4.0})
 
 
 def _ns_validation(path: Path) -> None:
@@ -171,7 +183,8 @@ def write_all(results: Path) -> dict[tuple[str, str, str], Path]:
                    0.1 * np.abs(mean))
         write_artifact(paths[(case, "validate", "validation")], "validation",
                        {"t": t}, attrs=_budget_attrs())
-        _closed_loop_1d(paths[(case, "smpc", "closed_loop")], t_end[case])
+        _closed_loop_1d(paths[(case, "smpc", "closed_loop")], t_end[case],
+                        sweep=case == "burgers")
     return paths
 
 

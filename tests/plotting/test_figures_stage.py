@@ -47,8 +47,7 @@ def test_every_figure_has_a_report_caption() -> None:
 def _run_figure(name: str, results: Path, out_dir: Path) -> dict[str, Path]:
     config = load_config(REPO / "config" / "quick.yaml", known_cases=list(CASES))
     needs = figures_stage.FIGURES[name]
-    params = stage_params(config, None, "figures", figure=name,
-                          figure_cases=sorted({c for c, _ in needs}))
+    params = stage_params(config, None, "figures", figure=name, figure_needs=needs)
     paths = artifact_paths(None, "figures", results, figure=name, figure_inputs=needs)
     outputs = {"pdf": out_dir / f"{name}.pdf", "png": out_dir / f"{name}.png"}
     assert figures_stage.run(None, params, paths["inputs"], outputs) == {}
@@ -58,7 +57,7 @@ def _run_figure(name: str, results: Path, out_dir: Path) -> dict[str, Path]:
 #: Every paper figure, and the extra figures of one case (the other cases run the same code).
 RENDERED = sorted(name for name in figures_stage.FIGURES
                   if not name.startswith(EXTRA_PREFIXES) or name.endswith("_burgers")
-                  or name == "fig_violation_rates_ns")
+                  or name == "fig_violation_rates_kdv")
 
 
 @pytest.mark.parametrize("name", RENDERED)
@@ -97,7 +96,8 @@ def test_missing_required_dataset_names_path_and_rule(tmp_path: Path) -> None:
 
     loop = tmp_path / "closed_loop.h5"
     write_artifact(loop, "closed_loop", {"t": np.linspace(0, 1, 5), "x": np.arange(4.0),
-                                         "control": np.zeros(4)})
+                                         "control": np.zeros(4),
+                                         "reference": np.zeros((5, 4))})
     with pytest.raises(ArtifactError, match=r"closed_loop\.h5.*mean.*smpc"):
         fig_Burgers_control(loop, [tmp_path / "c.png"])
     assert not (tmp_path / "c.png").exists()

@@ -64,11 +64,12 @@ def test_control_inset_draws_the_pointwise_relative_error(
     insets = main.child_axes
     assert len(insets) == 6  # three (state, error) pairs at t = 1, 2, 3
     i = int(np.argmin(np.abs(loop["t"] - 2.0)))
-    mean, reference = loop["mean"][i], loop["reference"][i]
+    mean, reference = loop["predicted_mean"][i], loop["reference"][i]
     x, drawn = insets[3].lines[0].get_data()
     expected = np.abs((mean - reference) / mean)
     np.testing.assert_allclose(drawn, expected[np.isin(loop["x"], x)], rtol=1e-12)
     np.testing.assert_allclose(insets[2].lines[0].get_ydata(), mean)
+    np.testing.assert_allclose(insets[2].lines[2].get_ydata(), loop["plant_mean"][i])
 
 
 def test_control_steps_holds_each_input_until_the_next() -> None:
@@ -106,8 +107,9 @@ def test_taylor_green_mode_matches_the_closed_form_and_has_norm_half_the_cells()
 def test_controlled_fields_without_stored_fields_are_amplitude_times_mode(
         synthetic_results: Path) -> None:
     loop = read_artifact(synthetic_results / "ns" / "smpc" / "closed_loop.h5", "closed_loop")
-    mean, reference, note = navier_stokes._controlled_fields(loop, [10, 30])
-    phi = navier_stokes.taylor_green_mode(loop["x"], loop["y"])
+    x = y = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    mean, reference, note = navier_stokes._controlled_fields(loop, [10, 30], x, y)
+    phi = navier_stokes.taylor_green_mode(x, y)
     np.testing.assert_allclose(mean[:, 1], loop["amplitude_mean"][30] * phi)
     np.testing.assert_allclose(reference[:, 0], loop["amplitude_reference"][10] * phi)
     assert "Taylor–Green" in note

@@ -14,11 +14,12 @@ Inputs (docs/INTERFACES.md; dataset names below are what is read, first match wi
   ``amplitude_uncontrolled`` (uncontrolled mean), optional ``amplitude_std`` and
   ``amplitude_uncontrolled_std``, the applied ``control (n_steps,)`` (held from
   ``control_t``), optional ``tracking_error`` / ``tracking_error_uncontrolled``
-  ``(nt,)`` = E[(A − A_ref)²](t); for the field figures ``x (nx,)``, ``y (ny,)`` and
+  ``(nt,)`` = E[(A − A_ref)²](t); for the field figures the grid ``x (nx,)``,
+  ``y (ny,)`` (from the closed loop, else from ``results/ns/pce/fields.h5``) and
   either ``mean_fields (2, nt, nx, ny)`` (controlled E[u], E[v]) with
-  ``reference_fields (2, nt, nx, ny)``, or, without them, the fields are the amplitudes
-  times the Taylor–Green mode φ = (−sin y cos x, sin x cos y): exact for this forcing,
-  which keeps the mode (eqs. NS_fx, NS_fy, NS_amplitude), and stated in the figure.
+  ``reference_fields (2, nt, nx, ny)``, or, without them, the amplitudes times the
+  Taylor–Green mode φ = (−sin y cos x, sin x cos y): exact for this forcing, which
+  keeps the mode (eqs. NS_fx, NS_fy, NS_amplitude), and stated in the figure.
 """
 
 from __future__ import annotations
@@ -50,7 +51,8 @@ from pinnpce.plotting.field_panels import plot_field_grid
 
 __all__ = [
     "expected_tracking_error", "fig_NS_control_performance", "fig_NS_controlled_mean",
-    "fig_NS_pce_validation", "fig_NS_tracking_error_fields", "taylor_green_mode",
+    "fig_NS_pce_validation", "fig_NS_tracking_error_fields", "input_bounds",
+    "taylor_green_mode",
 ]
 
 VALIDATION_SERIES = {
@@ -150,6 +152,17 @@ def _closed_loop_series(art: Artifact) -> dict[str, Any]:
                        for key, candidates in names.items()}}
 
 
+def input_bounds(art: Artifact) -> list[float]:
+    """The input bounds [lower, upper] from attrs ``settings.input_bounds`` (or the attrs
+    ``control_lower``/``control_upper``); ``[]`` when unbounded."""
+    settings = art.attrs.get("settings")
+    bounds = settings.get("input_bounds") if isinstance(settings, dict) else None
+    if isinstance(bounds, list | tuple) and len(bounds) == 2:
+        return [float(b) for b in bounds if b is not None and np.isfinite(float(b))]
+    return [v for v in (scalar_attr(art, "control_lower"), scalar_attr(art, "control_upper"))
+            if v is not None]
+
+
 def fig_NS_control_performance(closed_loop: PathLike, out: Sequence[PathLike]) -> list[Path]:
     """fig:NS_control_performance: (a) reference, uncontrolled mean and controlled mean
     amplitude (±1 std bands where stored), (b) receding-horizon input a(t), (c) expected
@@ -177,10 +190,8 @@ def fig_NS_control_performance(closed_loop: PathLike, out: Sequence[PathLike]) -
     edges, values = control_steps(art)
     ax_b.stairs(values, edges, color=PRIMARY_COLOR, lw=1.3, baseline=None)
     ax_b.axhline(0.0, color="0.7", lw=0.6)
-    for bound in ("control_lower", "control_upper"):
-        value = scalar_attr(art, bound)
-        if value is not None:
-            ax_b.axhline(value, color="0.4", ls=":", lw=0.9)
+    for value in input_bounds(art):
+        ax_b.axhline(value, color="0.4", ls=":", lw=0.9)
     ax_b.set_xlabel("t")
     ax_b.set_ylabel("a(t)")
     ax_b.set_title(f"(b) control input, range [{values.min():.3g}, {values.max():.3g}]")
@@ -205,9 +216,9 @@ def fig_NS_control_performance(closed_loop: PathLike, out: Sequence[PathLike]) -
     return save_figure(fig, out)
 
 
-def _controlled_fields(art: Artifact, indices: list[int]) -> tuple[np.ndarray, np.ndarray, str]:
+def _controlled_fields(art: Artifact, indices: list[int], x: np.ndarray, y: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray, str]:
     """Controlled mean and reference velocity ``(2, n_times, nx, ny)`` at ``indices``."""
-    x, y = np.asarray(art["x"]), np.asarray(art["y"])
     if "mean_fields" in art.datasets and "reference_fields" in art.datasets:
         mean = np.asarray(art["mean_fields"], dtype=np.float64)[:2, indices]
         reference = np.asarray(art["reference_fields"], dtype=np.float64)[:2, indices]
@@ -220,10 +231,9 @@ def _controlled_fields(art: Artifact, indices: list[int]) -> tuple[np.ndarray, n
     return mean, reference, "fields = amplitude × Taylor–Green mode (the forcing keeps the mode)"
 
 
-def _ns_field_figure(closed_loop: PathLike, out: Sequence[PathLike], times: Sequence[float],
-                     error: bool) -> list[Path]:
-    required = ("t", "x", "y")
-    art = load(closed_loop, "closed_loop", required)
+def _ns_field_figure(closed_loop: PathLike, fields: PathLike | None, out: Sequence[PathLike],
+                     times: Sequence[float], error: bool) -> list[Path]:
+    art = load(closed_loop, "closed_loop", ("t",))
     if not ("mean_fields" in art.datasets and "reference_fields" in art.datasets):
         missing = [n for n in ("amplitude_mean", "amplitude_reference") if n not in art.datasets]
         if missing:
@@ -231,10 +241,18 @@ def _ns_field_figure(closed_loop: PathLike, out: Sequence[PathLike], times: Sequ
                 f"{art.path}: closed_loop has neither mean_fields/reference_fields nor the "
                 f"amplitudes {missing}; rerun the smpc rule (snakemake "
                 "results/ns/smpc/closed_loop.h5)")
+    if "x" in art.datasets and "y" in art.datasets:
+        x, y = np.asarray(art["x"]), np.asarray(art["y"])
+    elif fields is not None:
+        grid = load(fields, "pce_fields", ("x", "y"))
+        x, y = np.asarray(grid["x"]), np.asarray(grid["y"])
+    else:
+        raise ArtifactError(f"{art.path}: closed_loop has no x/y grid and no fields artifact "
+                            "was given to take it from")
     t = np.asarray(art["t"], dtype=np.float64)
     indices = nearest_time_indices(t, times_in_grid(t, times, Path(closed_loop)),
                                    Path(closed_loop))
-    mean, reference, note = _controlled_fields(art, indices)
+    mean, reference, note = _controlled_fields(art, indices, x, y)
     if error:
         rows = [("|E[u] − u_ref|", np.abs(mean[0] - reference[0])),
                 ("|E[v] − v_ref|", np.abs(mean[1] - reference[1]))]
@@ -242,19 +260,21 @@ def _ns_field_figure(closed_loop: PathLike, out: Sequence[PathLike], times: Sequ
     else:
         rows = [("E[u] controlled", mean[0]), ("E[v] controlled", mean[1])]
         cmap = "RdBu_r"
-    return plot_field_grid(np.asarray(art["x"]), np.asarray(art["y"]), t[indices], rows, out,
-                           cmap=cmap, symmetric=None if not error else False,
-                           suptitle=note or None)
+    return plot_field_grid(x, y, t[indices], rows, out, cmap=cmap,
+                           symmetric=None if not error else False, suptitle=note or None)
 
 
 def fig_NS_controlled_mean(closed_loop: PathLike, out: Sequence[PathLike],
-                           times: Sequence[float] = (1.0, 3.0, 5.0)) -> list[Path]:
-    """fig:NS_controlled_mean: controlled E[u] (top row) and E[v] (bottom) at t = 1, 3, 5."""
-    return _ns_field_figure(closed_loop, out, times, error=False)
+                           times: Sequence[float] = (1.0, 3.0, 5.0),
+                           fields: PathLike | None = None) -> list[Path]:
+    """fig:NS_controlled_mean: controlled E[u] (top row) and E[v] (bottom) at t = 1, 3, 5;
+    the grid from ``fields`` (``fields.h5``) when the closed loop stores none."""
+    return _ns_field_figure(closed_loop, fields, out, times, error=False)
 
 
 def fig_NS_tracking_error_fields(closed_loop: PathLike, out: Sequence[PathLike],
-                                 times: Sequence[float] = (1.0, 3.0, 5.0)) -> list[Path]:
+                                 times: Sequence[float] = (1.0, 3.0, 5.0),
+                                 fields: PathLike | None = None) -> list[Path]:
     """fig:NS_tracking_error_fields: |E[u] − u_ref| (top) and |E[v] − v_ref| (bottom) at
     t = 1, 3, 5 (absolute errors: the velocities have zero crossings)."""
-    return _ns_field_figure(closed_loop, out, times, error=True)
+    return _ns_field_figure(closed_loop, fields, out, times, error=True)

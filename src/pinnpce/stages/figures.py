@@ -9,9 +9,11 @@ e.g. ``burgers_project_fields`` or ``ns_smpc_closed_loop``.
 params (``pinnpce.config.stage_params(config, None, "figures", figure=...)``):
 ``{"figure": name, "cases": [...], <case>: <that case's whole config section>}``;
 outputs: ``pdf`` and ``png`` (``results/figures/<name>.{pdf,png}``). The figure
-options are read from the case sections (the PCE order for the decay plots);
-the times shown are the paper's (t = 1, 3, 5 for Burgers and Navier–Stokes,
-0.5, 1.0, 1.5 for KdV), clipped to the case's horizon when a config shortens it.
+options are read from the case sections (the PCE order P marked on the decay
+plots, ``<case>.smpc.report_times`` for the control insets); otherwise the times
+shown are the paper's (t = 1, 3, 5 for Burgers and Navier–Stokes, 0.5, 1.0, 1.5
+for KdV; control insets 1, 2, 3 and 0.5, 1.0, 1.5), dropped with a warning where
+a config shortens the horizon.
 
 A figure whose optional dataset is missing (a producer that does not write a
 sweep, say) still renders, with the panel saying what is missing and which
@@ -62,6 +64,14 @@ class FigureContext:
         value = case_section.get(name) if isinstance(case_section, Mapping) else None
         return value if isinstance(value, Mapping) else {}
 
+    def report_times(self, case: str, default: Sequence[float]) -> list[float]:
+        """``<case>.smpc.report_times`` when configured (the SMPC's per-time metrics), else
+        ``default`` (the paper's inset times)."""
+        times = self.section(case, "smpc").get("report_times")
+        if isinstance(times, list | tuple) and times:
+            return [float(t) for t in times]
+        return [float(t) for t in default]
+
     def order(self, case: str) -> int | None:
         """The operational PCE order P of ``case`` (``<case>.pce.order``), if configured."""
         order = self.section(case, "pce").get("order")
@@ -101,13 +111,15 @@ def _pce_decay(ctx: FigureContext) -> list[Path]:
 def _burgers_control(ctx: FigureContext) -> list[Path]:
     from pinnpce.plotting.control import fig_Burgers_control
 
-    return fig_Burgers_control(ctx.artifact("burgers", "smpc", "closed_loop"), ctx.outputs)
+    return fig_Burgers_control(ctx.artifact("burgers", "smpc", "closed_loop"), ctx.outputs,
+                               times=ctx.report_times("burgers", (1.0, 2.0, 3.0)))
 
 
 def _kdv_control(ctx: FigureContext) -> list[Path]:
     from pinnpce.plotting.control import fig_kdv_control
 
-    return fig_kdv_control(ctx.artifact("kdv", "smpc", "closed_loop"), ctx.outputs)
+    return fig_kdv_control(ctx.artifact("kdv", "smpc", "closed_loop"), ctx.outputs,
+                           times=ctx.report_times("kdv", (0.5, 1.0, 1.5)))
 
 
 def _ns_forward_mean(ctx: FigureContext) -> list[Path]:
@@ -139,13 +151,15 @@ def _ns_control_performance(ctx: FigureContext) -> list[Path]:
 def _ns_controlled_mean(ctx: FigureContext) -> list[Path]:
     from pinnpce.plotting.navier_stokes import fig_NS_controlled_mean
 
-    return fig_NS_controlled_mean(ctx.artifact("ns", "smpc", "closed_loop"), ctx.outputs)
+    return fig_NS_controlled_mean(ctx.artifact("ns", "smpc", "closed_loop"), ctx.outputs,
+                                  fields=ctx.artifact("ns", "project", "fields"))
 
 
 def _ns_tracking_error_fields(ctx: FigureContext) -> list[Path]:
     from pinnpce.plotting.navier_stokes import fig_NS_tracking_error_fields
 
-    return fig_NS_tracking_error_fields(ctx.artifact("ns", "smpc", "closed_loop"), ctx.outputs)
+    return fig_NS_tracking_error_fields(ctx.artifact("ns", "smpc", "closed_loop"), ctx.outputs,
+                                        fields=ctx.artifact("ns", "project", "fields"))
 
 
 def _violation_rates(case: str) -> Callable[[FigureContext], list[Path]]:
@@ -217,9 +231,10 @@ FIGURE_SPECS: dict[str, FigureSpec] = {
         (("ns", "smpc"),), _ns_control_performance,
         "(a) amplitudes (b) control input (c) expected tracking error with/without control"),
     "fig_NS_controlled_mean": FigureSpec(
-        (("ns", "smpc"),), _ns_controlled_mean, "controlled E[u], E[v] at t = 1, 3, 5"),
+        (("ns", "smpc"), ("ns", "project")), _ns_controlled_mean,
+        "controlled E[u], E[v] at t = 1, 3, 5"),
     "fig_NS_tracking_error_fields": FigureSpec(
-        (("ns", "smpc"),), _ns_tracking_error_fields,
+        (("ns", "smpc"), ("ns", "project")), _ns_tracking_error_fields,
         "|E[u] - u_ref|, |E[v] - v_ref| at t = 1, 3, 5"),
 }
 for _case in EXTRA_FIGURE_CASES:
