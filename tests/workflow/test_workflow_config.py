@@ -242,3 +242,20 @@ def test_pde_key_the_case_lacks() -> None:
     message = problems(config)
     assert "ns.pde.speeds: the ns case has no parameter 'speeds'" in message
     assert "accepted:" in message and "nu_range" in message
+
+
+def test_every_section_schema_declares_its_dialect() -> None:
+    """snakemake.utils.validate cannot resolve a referenced section without ``$schema``."""
+    for path in sorted((REPO / "workflow" / "schemas" / "sections").glob("*.schema.yaml")):
+        schema = yaml.safe_load(path.read_text())
+        assert schema.get("$schema", "").endswith("2020-12/schema"), path.name
+        assert schema.get("type") == "object", path.name
+
+
+def test_defaults_filled_in_every_section_of_an_empty_case() -> None:
+    config = raw_quick()
+    for section in cfg.SECTIONS:
+        config["kdv"][section] = {}
+    filled = cfg.validate_config(config, known_cases=KNOWN)
+    for section in ("quadrature", "pce"):
+        assert filled["kdv"][section], section

@@ -68,6 +68,15 @@ def stage_params_json(stage, **kwargs):
     return params
 
 
+def named_path_args(paths):
+    """``--input name=path ... --output name=path ...`` of wildcard-free paths, shell-quoted."""
+    from shlex import quote
+
+    args = [f"--input {quote(f'{name}={path}')}" for name, path in paths["inputs"].items()]
+    args += [f"--output {quote(f'{name}={path}')}" for name, path in paths["outputs"].items()]
+    return " ".join(args)
+
+
 def cli_command(stage, paths, case="{wildcards.case}"):
     """The shell command of a rule: `pinnpce run <stage>` with named inputs and outputs."""
     inputs = " ".join(f"--input {name}={{input.{name}:q}}" for name in paths["inputs"])

@@ -48,9 +48,13 @@ for figure_name in FIGURE_NAMES:
         params:
             section=stage_params_json("figures", figure=figure_name,
                                       figure_needs=figure_needs(figure_name)),
+            # Built now: a shell/run body defined in this loop would see only the
+            # loop's last figure when the job runs (late binding).
+            paths=named_path_args(figure_paths),
         threads: 1
         resources:
             mem_mb=2000,
             runtime=10,
         shell:
-            cli_command("figures", figure_paths, case=None)
+            "pinnpce run figures --params {params.section:q} {params.paths} "
+            "--threads {threads} --log {log:q}"

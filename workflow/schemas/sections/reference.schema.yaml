@@ -1,7 +1,7 @@
 # <case>.reference: the high-fidelity solver behind reference.h5, the decay check and Monte Carlo
 # validation (pinnpce.solvers.reference_solution). null = the case default (see each key).
-# (No $schema key here: a $schema in a referenced section makes jsonschema validate it with a
-# fresh validator class, which skips the default-filling of pinnpce.config.)
+# ($schema is needed by snakemake.utils.validate; pinnpce.config strips it before filling defaults.)
+$schema: "https://json-schema.org/draft/2020-12/schema"
 type: object
 properties:
   method:
