@@ -30,7 +30,7 @@ class PinnConfig:
     bc: str = "fourier"
     derivatives: str = "taylor"
     dtype: str = "float32"
-    compile: bool = False
+    scale_outputs: bool = True
     # collocation (per quadrature node, as in the paper)
     n_interior: int = 8000
     n_ic: int = 120
@@ -75,10 +75,13 @@ class PinnConfig:
                     f"pinn.{key}: {getattr(self, key)!r} is not one of {allowed}"
                 )
         positive = ("n_interior", "n_ic", "batch_interior", "batch_ic", "steps", "log_every",
-                    "val_every", "checkpoint_every", "val_nx", "val_nt")
+                    "val_every", "checkpoint_every", "lbfgs_batch")
         for key in positive:
             if int(getattr(self, key)) < 1:
                 raise PinnConfigError(f"pinn.{key} must be >= 1, got {getattr(self, key)}")
+        for key in ("val_nx", "val_nt"):
+            if int(getattr(self, key)) < 2:
+                raise PinnConfigError(f"pinn.{key} must be >= 2, got {getattr(self, key)}")
         for key in ("lr", "lr_min", "weight_decay", "lambda_pde", "lambda_ic", "lambda_bc",
                     "time_limit_seconds", "n_bc", "lbfgs_steps", "patience", "batch_bc"):
             if getattr(self, key) < 0:

@@ -101,7 +101,7 @@ def taylor_derivatives(
         a = stream @ layer.weight.T  # (S, N, width)
         value = a[0] + layer.bias
         if index == len(layers) - 1:
-            stream = torch.cat([value.unsqueeze(0), a[1:]])
+            stream = torch.cat([value.unsqueeze(0), a[1:]]) * model.output_scale.to(a.dtype)
             break
         sig = _activation_jet(model.activation, value, max_order)
         out = [sig[0]]

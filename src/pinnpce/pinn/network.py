@@ -48,6 +48,9 @@ class NetworkConfig:
         fourier_modes: K, modes per space dimension in the periodic embedding.
         bc: ``"fourier"`` (exact periodicity) or ``"penalty"`` (raw x, penalty loss).
         xi_scale: ξ is divided by this before entering the network.
+        output_scale: per-output factor s_c applied to the last layer,
+            w_c = s_c · (W h + b)_c (empty: all 1), so that an O(1) network
+            output is a field of the size of the initial condition.
     """
 
     lengths: tuple[float, ...]
@@ -58,6 +61,7 @@ class NetworkConfig:
     fourier_modes: int = 8
     bc: str = "fourier"
     xi_scale: float = 1.0
+    output_scale: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if self.activation not in ACTIVATIONS:
@@ -71,6 +75,11 @@ class NetworkConfig:
         if self.bc == "fourier" and self.fourier_modes < 1:
             raise NetworkConfigError(
                 f"pinn.fourier_modes must be >= 1 with bc: fourier, got {self.fourier_modes}"
+            )
+        if self.output_scale and (len(self.output_scale) != self.n_outputs
+                                  or not all(v > 0 for v in self.output_scale)):
+            raise NetworkConfigError(
+                f"output_scale needs {self.n_outputs} positive values, got {self.output_scale}"
             )
 
     @property
@@ -90,6 +99,7 @@ class NetworkConfig:
         data = dict(data)
         data["lengths"] = tuple(float(v) for v in data["lengths"])
         data["hidden"] = tuple(int(v) for v in data["hidden"])
+        data["output_scale"] = tuple(float(v) for v in data.get("output_scale", ()))
         return cls(**data)
 
 
@@ -118,6 +128,9 @@ class ParametricMLP(nn.Module):
             if config.bc == "fourier" else torch.zeros(config.n_space, 0, dtype=torch.float64),
             persistent=False,
         )
+        scale = config.output_scale or (1.0,) * config.n_outputs
+        self.register_buffer("output_scale", torch.tensor(scale, dtype=torch.float64),
+                             persistent=False)
 
     @property
     def activation(self) -> str:
@@ -179,7 +192,7 @@ class ParametricMLP(nn.Module):
         act = _ACTIVATION_FUNCTIONS[self.config.activation]
         for layer in self.layers[:-1]:
             h = act(layer(h))
-        return self.layers[-1](h)
+        return self.layers[-1](h) * self.output_scale.to(h.dtype)
 
 
 _ACTIVATION_FUNCTIONS = {"tanh": torch.tanh, "silu": torch.nn.functional.silu, "sin": torch.sin}

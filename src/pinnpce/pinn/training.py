@@ -35,7 +35,7 @@ import numpy as np
 import torch
 
 from pinnpce.io import atomic_output, write_artifact
-from pinnpce.pdes.base import PDECase
+from pinnpce.pdes.base import PDECase, periodic_grid
 from pinnpce.pinn.collocation import CollocationPools, build_pools
 from pinnpce.pinn.config import PinnConfig
 from pinnpce.pinn.derivatives import compute_derivatives
@@ -126,8 +126,25 @@ def make_network(case: PDECase, cfg: PinnConfig) -> ParametricMLP:
         lengths=tuple(float(v) for v in case.lengths), T=float(case.T),
         n_outputs=len(case.components), hidden=tuple(cfg.hidden), activation=cfg.activation,
         fourier_modes=cfg.fourier_modes, bc=cfg.bc, xi_scale=xi_scale,
+        output_scale=initial_condition_scale(case) if cfg.scale_outputs else (),
     )
     return ParametricMLP(net_cfg)
+
+
+def initial_condition_scale(case: PDECase, n: int = 64) -> tuple[float, ...]:
+    """Per output component: RMS of w_0 over an ``n``^d periodic grid at ξ = 0.
+
+    Components without an initial condition (the NS pressure) get the largest
+    of the others. Used as the network's ``output_scale``.
+    """
+    grids = np.meshgrid(*(periodic_grid(length, n) for length in case.lengths), indexing="ij")
+    w0 = case.initial_condition(*grids, nu=case.parameter.from_standard(0.0))
+    rms = {c: float(np.sqrt(np.mean(np.square(w0[c])))) for c in case.ic_components}
+    if not all(np.isfinite(v) for v in rms.values()):
+        raise ValueError(f"case {case.name!r}: the initial condition is not finite ({rms}); "
+                         "fix it or set pinn.scale_outputs: false")
+    top = max(rms.values())
+    return tuple(rms.get(c, top) if rms.get(c, 0.0) > 0 else top for c in case.components)
 
 
 def _bc_derivatives(case: PDECase) -> dict[int, list[str]]:
@@ -289,6 +306,8 @@ def train(
         "step", "loss", *LOSS_TERMS, "lr", "wall_seconds", "val_step", "val_rel_l2",
         "val_wall_seconds")}
     step, elapsed_before, best_val, bad_evals = 0, 0.0, np.inf, 0
+    best_state: dict[str, torch.Tensor] | None = None
+    last: dict[str, float] = {}
     fingerprint = _fingerprint(case, cfg, nodes, seed)
     ckpt = Path(checkpoint_path) if checkpoint_path is not None else None
     if ckpt is not None and resume and ckpt.exists():
@@ -301,6 +320,7 @@ def train(
             log = state["log"]
             step, elapsed_before = state["step"], state["elapsed"]
             best_val, bad_evals = state["best_val"], state["bad_evals"]
+            best_state, last = state["best_state"], state["last"]
         else:
             print(f"pinnpce: ignoring {ckpt}: written by other settings", file=sys.stderr)
     resumed_from = step
@@ -313,7 +333,8 @@ def train(
                         "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
                         "generator": gen.get_state(), "log": log, "step": step,
                         "elapsed": elapsed_before + time.perf_counter() - start,
-                        "best_val": best_val, "bad_evals": bad_evals}, tmp)
+                        "best_val": best_val, "bad_evals": bad_evals,
+                        "best_state": best_state, "last": last}, tmp)
 
     def validate() -> float:
         val = validation.relative_l2(model) if validation is not None else float("nan")
@@ -322,9 +343,17 @@ def train(
         log["val_wall_seconds"].append(elapsed_before + time.perf_counter() - start)
         return val
 
+    def record(values: dict[str, float], lr: float) -> None:
+        last.clear()
+        last.update(values)
+        for k, v in values.items():
+            log[k].append(v)
+        log["step"].append(step)
+        log["lr"].append(lr)
+        log["wall_seconds"].append(elapsed_before + time.perf_counter() - start)
+
     start = time.perf_counter()
     stop_reason = "steps"
-    last: dict[str, float] = {}
     bar = tqdm(total=cfg.steps, initial=step, file=sys.stderr, disable=not progress,
                desc=f"train {case.name}", mininterval=2.0, leave=False)
     while step < cfg.steps:
@@ -339,35 +368,35 @@ def train(
         scheduler.step()
         step += 1
         bar.update(1)
+        current = {k: float(v.detach()) for k, v in terms.items()}
+        current["loss"] = float(total.detach())
         if step % cfg.log_every == 0 or step == cfg.steps:
-            last = {k: float(v.detach()) for k, v in terms.items()}
-            last["loss"] = float(total.detach())
-            for k, v in last.items():
-                log[k].append(v)
-            log["step"].append(step)
-            log["lr"].append(lr)
-            log["wall_seconds"].append(elapsed_before + time.perf_counter() - start)
-            bar.set_postfix(loss=f"{last['loss']:.3e}", refresh=False)
+            record(current, lr)
+            bar.set_postfix(loss=f"{current['loss']:.3e}", refresh=False)
         if validation is not None and step % cfg.val_every == 0:
             val = validate()
             if cfg.patience:
                 if val < best_val * (1.0 - 1e-3):
                     best_val, bad_evals = val, 0
+                    best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
                 else:
                     bad_evals += 1
                 if bad_evals >= cfg.patience:
                     stop_reason = "early_stopping"
+        if cfg.time_limit_seconds and (elapsed_before + time.perf_counter() - start
+                                       > cfg.time_limit_seconds):
+            stop_reason = "time_limit"
+        if stop_reason != "steps" and (not log["step"] or log["step"][-1] != step):
+            record(current, lr)  # the step training stopped at is always in the log
         for callback in callbacks:
             callback(step, last)
         if step % cfg.checkpoint_every == 0:
             save_checkpoint()
         if stop_reason != "steps":
             break
-        if cfg.time_limit_seconds and (elapsed_before + time.perf_counter() - start
-                                       > cfg.time_limit_seconds):
-            stop_reason = "time_limit"
-            break
     bar.close()
+    if stop_reason == "early_stopping" and best_state is not None:
+        model.load_state_dict(best_state)  # keep the weights of the best validation error
     if cfg.lbfgs_steps:
         last = _lbfgs_polish(model, case, cfg, pool, seed)
         log["step"].append(step + cfg.lbfgs_steps)

@@ -1,0 +1,38 @@
+"""The train stage on config/quick.yaml: each case trains in seconds and learns something."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pinnpce.config import load_config, stage_params
+from pinnpce.io import read_artifact, read_json
+from pinnpce.pinn.surrogate import load_surrogate
+from pinnpce.stages import train as train_stage
+
+ROOT = Path(__file__).resolve().parents[2]
+LOG_FIELDS = ("step", "loss", "loss_pde", "loss_ic", "loss_bc", "lr", "wall_seconds",
+              "val_step", "val_rel_l2", "val_wall_seconds")
+
+
+@pytest.mark.parametrize("case", ["burgers", "kdv", "ns"])
+def test_quick_config_trains_each_case_in_seconds(case, tmp_path):
+    config = load_config(ROOT / "config" / "quick.yaml")
+    params = stage_params(config, case, "train") | {"device": "cpu"}
+    outputs = {"model": tmp_path / "model.pt", "log_h5": tmp_path / "train_log.h5",
+               "metrics": tmp_path / "metrics.json"}
+    metrics = train_stage.run(case, params, {}, outputs, threads=1)
+    assert read_json(outputs["metrics"]) == metrics
+    # 10-20 s on one idle core; the bound leaves room for a busy shared machine.
+    assert metrics[f"{case}.pinn.train_seconds"] < 60.0
+    assert not (tmp_path / "checkpoint.pt").exists()
+    log = read_artifact(outputs["log_h5"], "train_log", required=LOG_FIELDS).datasets
+    assert log["loss"][-1] < log["loss"][0] / 5.0, log["loss"]
+    val = metrics[f"{case}.pinn.train_val_rel_l2"]
+    if case != "kdv" or np.isfinite(val):  # KdV validates against pinnpce.solvers
+        assert 0.0 < val < 1.0
+        assert len(log["val_rel_l2"]) >= 2 and np.all(np.isfinite(log["val_rel_l2"]))
+    surrogate = load_surrogate(outputs["model"])
+    assert surrogate.case.name == case

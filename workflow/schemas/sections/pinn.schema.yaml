@@ -1,0 +1,172 @@
+# <case>.pinn: network, collocation, loss weights and optimiser of the parametric PINN
+# (read by the train stage only; pinnpce.pinn.config.PinnConfig holds the same defaults).
+$schema: "https://json-schema.org/draft/2020-12/schema"
+type: object
+properties:
+  hidden:
+    type: array
+    items: {type: integer, minimum: 1}
+    minItems: 1
+    default: [60, 60, 40]
+    description: hidden-layer widths of the MLP (paper - Burgers 60-60-40, KdV 64-64-48, NS 5x128)
+  activation:
+    type: string
+    enum: [tanh, silu, sin]
+    default: tanh
+    description: activation of every hidden layer (paper - tanh for Burgers and NS, SiLU for KdV)
+  fourier_modes:
+    type: integer
+    minimum: 1
+    default: 8
+    description: K, modes cos/sin(2 pi k s / L), k = 1..K, per space coordinate in the periodic embedding (bc - fourier)
+  bc:
+    type: string
+    enum: [fourier, penalty]
+    default: fourier
+    description: fourier = exact periodicity through the embedding (L_BC = 0); penalty = the paper's loss matching u and its x-derivatives at x = 0 and x = L (eq. pinn_8)
+  derivatives:
+    type: string
+    enum: [taylor, autograd]
+    default: taylor
+    description: how residual derivatives are computed - forward-mode Taylor propagation (fast) or nested autograd (reference); equal to round-off
+  dtype:
+    type: string
+    enum: [float32, float64]
+    default: float32
+    description: training precision (evaluation for the PCE is always float64)
+  scale_outputs:
+    type: boolean
+    default: true
+    description: multiply each network output by the RMS of its initial condition (at the centre of the xi support), so O(1) network outputs have the size of the solution
+  n_interior:
+    type: integer
+    minimum: 1
+    default: 8000
+    description: N_q, interior collocation points per quadrature node in the pool (Latin hypercube over x, t and xi)
+  n_ic:
+    type: integer
+    minimum: 1
+    default: 120
+    description: N_IC, initial-condition points (t = 0) per quadrature node in the pool
+  n_bc:
+    type: integer
+    minimum: 0
+    default: 120
+    description: N_BC, paired boundary points per quadrature node in the pool (used by bc - penalty only)
+  xi_sampling:
+    type: string
+    enum: [mixed, nodes]
+    default: mixed
+    description: mixed = node_fraction of the points at the Gauss nodes, the rest with xi drawn over the whole support; nodes = the paper's nodes-only training
+  node_fraction:
+    type: number
+    minimum: 0
+    maximum: 1
+    default: 0.5
+    description: share of collocation points placed at the Gauss nodes when xi_sampling is mixed
+  batch_interior:
+    type: integer
+    minimum: 1
+    default: 2048
+    description: interior points per optimiser step, drawn uniformly with replacement from the pool each step
+  batch_ic:
+    type: integer
+    minimum: 1
+    default: 512
+    description: initial-condition points per optimiser step
+  batch_bc:
+    type: integer
+    minimum: 0
+    default: 256
+    description: boundary point pairs per optimiser step (bc - penalty only)
+  lambda_pde:
+    type: number
+    minimum: 0
+    default: 1.0
+    description: fixed weight of the residual loss L_PDE in eq. loss_terms
+  lambda_ic:
+    type: number
+    minimum: 0
+    default: 1.0
+    description: fixed weight of the initial-condition loss L_IC in eq. loss_terms
+  lambda_bc:
+    type: number
+    minimum: 0
+    default: 1.0
+    description: fixed weight of the boundary loss L_BC in eq. loss_terms (bc - penalty only)
+  optimizer:
+    type: string
+    enum: [adam, adamw]
+    default: adamw
+    description: first-order optimiser (paper - AdamW)
+  lr:
+    type: number
+    exclusiveMinimum: 0
+    default: 0.001
+    description: initial learning rate
+  lr_min:
+    type: number
+    minimum: 0
+    default: 1.0e-5
+    description: final learning rate of the cosine schedule
+  weight_decay:
+    type: number
+    minimum: 0
+    default: 0.0
+    description: decoupled weight decay of AdamW (coupled L2 for Adam)
+  schedule:
+    type: string
+    enum: [cosine, constant]
+    default: cosine
+    description: learning-rate schedule over the steps (paper - cosine annealing)
+  steps:
+    type: integer
+    minimum: 1
+    default: 3000
+    description: optimiser steps (one mini-batch each)
+  lbfgs_steps:
+    type: integer
+    minimum: 0
+    default: 0
+    description: iterations of an optional L-BFGS polish on one fixed batch after the first-order steps (0 = none)
+  lbfgs_batch:
+    type: integer
+    minimum: 1
+    default: 8192
+    description: interior points of the fixed L-BFGS batch
+  log_every:
+    type: integer
+    minimum: 1
+    default: 50
+    description: steps between entries of the training log (loss terms, learning rate, wall time)
+  val_every:
+    type: integer
+    minimum: 1
+    default: 250
+    description: steps between validation errors (max over the Gauss nodes of the relative L2 error over space-time against the reference)
+  val_nx:
+    type: integer
+    minimum: 2
+    default: 64
+    description: validation grid points per space dimension (periodic, no endpoint)
+  val_nt:
+    type: integer
+    minimum: 2
+    default: 21
+    description: validation grid times, linspace(0, T, val_nt)
+  patience:
+    type: integer
+    minimum: 0
+    default: 0
+    description: early stopping after this many validations without a 0.1 % improvement, keeping the best weights (0 = off)
+  checkpoint_every:
+    type: integer
+    minimum: 1
+    default: 500
+    description: steps between checkpoints (checkpoint.pt beside the model); a rerun resumes from the last one
+  time_limit_seconds:
+    type: number
+    minimum: 0
+    default: 0
+    description: stop the first-order phase after this wall time in seconds (0 = no limit)
+additionalProperties: false
