@@ -203,15 +203,47 @@ def write_artifact(
     return final
 
 
+def _config_mismatches(stored: Any, expected: Mapping[str, Any], prefix: str = "") -> list[str]:
+    """Dotted keys of ``expected`` whose value differs from ``stored`` (nested dicts recurse)."""
+    diffs: list[str] = []
+    stored_map = stored if isinstance(stored, Mapping) else {}
+    for key, want in expected.items():
+        name = f"{prefix}{key}"
+        if key not in stored_map:
+            diffs.append(f"{name}: absent in the file, config has {want!r}")
+        elif isinstance(want, Mapping):
+            diffs.extend(_config_mismatches(stored_map[key], want, prefix=f"{name}."))
+        else:
+            # compare as JSON so tuples/lists and numpy scalars match what was stored
+            have = stored_map[key]
+            if json.dumps(have, default=_json_default, sort_keys=True) != json.dumps(
+                want, default=_json_default, sort_keys=True
+            ):
+                diffs.append(f"{name}: file has {have!r}, config has {want!r}")
+    return diffs
+
+
 def read_artifact(
-    path: str | os.PathLike[str], kind: str, required: Iterable[str] = ()
+    path: str | os.PathLike[str],
+    kind: str,
+    required: Iterable[str] = (),
+    expect_config: Mapping[str, Any] | None = None,
 ) -> Artifact:
-    """Read an HDF5 artifact, checking its kind and required datasets.
+    """Read an HDF5 artifact, checking its kind, format, required datasets and config.
+
+    Args:
+        path: the ``.h5`` file.
+        kind: the artifact kind it must carry.
+        required: dataset names it must contain.
+        expect_config: if given, every (nested) key of it must equal the
+            ``provenance["config"]`` the file was written with, e.g.
+            ``{"pce": {"order": 3}}``; a differing or absent key is an error.
 
     Raises:
-        ArtifactError: file missing, unreadable/truncated, of another kind, or
-            lacking a required dataset; the message names the path and the
-            rule to rerun.
+        ArtifactError: file missing, not a file, unreadable/truncated, foreign
+            or of another kind, of a newer format, lacking a required dataset,
+            or written by a different config; the message names the path,
+            what is wrong and the rule to rerun.
     """
     import h5py
 
@@ -219,13 +251,23 @@ def read_artifact(
     producer = PRODUCER.get(kind, "the rule that writes it")
     if not p.exists():
         raise ArtifactError(f"{p}: missing artifact of kind {kind!r}; run {producer}")
+    if not p.is_file():
+        raise ArtifactError(f"{p}: expected an HDF5 file of kind {kind!r} but found a "
+                            f"directory or special file; remove it and run {producer}")
     try:
         with h5py.File(p, "r") as h5:
             found = _decode_attr(h5.attrs.get("pinnpce_kind", ""))
             if found != kind:
                 raise ArtifactError(
                     f"{p}: expected an artifact of kind {kind!r} but found "
-                    f"{found or 'a foreign HDF5 file'}; rerun {producer}"
+                    f"{repr(found) + ' (another artifact)' if found else 'a foreign HDF5 file'}"
+                    f"; rerun {producer}"
+                )
+            version = _decode_attr(h5.attrs.get("pinnpce_format", ARTIFACT_FORMAT_VERSION))
+            if not isinstance(version, int) or version > ARTIFACT_FORMAT_VERSION:
+                raise ArtifactError(
+                    f"{p}: artifact format {version!r} is newer than this pinnpce reads "
+                    f"({ARTIFACT_FORMAT_VERSION}); rerun {producer} with this version"
                 )
             datasets = {name: h5[name][()] for name in h5 if isinstance(h5[name], h5py.Dataset)}
             attrs = {
@@ -247,6 +289,13 @@ def read_artifact(
             f"{p}: artifact of kind {kind!r} lacks datasets {missing}; "
             f"it was written by an incompatible version: rerun {producer}"
         )
+    if expect_config is not None:
+        diffs = _config_mismatches(provenance.get("config"), expect_config)
+        if diffs:
+            raise ArtifactError(
+                f"{p}: artifact of kind {kind!r} was written by an incompatible config "
+                f"({'; '.join(diffs)}); rerun {producer}"
+            )
     return Artifact(path=p, kind=kind, datasets=datasets, attrs=attrs, provenance=provenance)
 
 
@@ -279,6 +328,13 @@ def read_json(path: str | os.PathLike[str]) -> Any:
     if not p.exists():
         raise ArtifactError(f"{p}: missing JSON file; run the rule that writes it")
     try:
-        return json.loads(p.read_text())
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ArtifactError(f"{p}: unreadable ({exc}); remove it and rerun its rule") from exc
+    except UnicodeDecodeError as exc:
+        raise ArtifactError(f"{p}: not a UTF-8 JSON text file ({exc}); delete it and rerun "
+                            f"its rule") from exc
+    try:
+        return json.loads(text)
     except json.JSONDecodeError as exc:
         raise ArtifactError(f"{p}: not valid JSON ({exc}); delete it and rerun its rule") from exc
