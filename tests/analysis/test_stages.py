@@ -119,6 +119,8 @@ def test_validation_artifact_holds_what_the_metrics_summarise(pipeline):
     assert art.attrs["epsilon_P_rms"] == pytest.approx(
         art.attrs["epsilon_P"] / np.sqrt(metrics[f"{case}.budget.domain_measure"]))
     assert art["mc_pinn_mean"].shape[0] == VALIDATE["mc_seeds"]
+    assert "| bound = ε_P |" in art.attrs["budget_table"] and art.attrs["verdict"] in (
+        art.attrs["budget_table"])
     assert art["mc_mean_rel"].mean() == pytest.approx(metrics[f"{case}.mc.field_mean_rel"
                                                               if case == "ns"
                                                               else f"{case}.mc.mean_rel"])

@@ -27,6 +27,7 @@ from pinnpce.analysis.error_budget import (
     ErrorBudget,
     QuadratureRefinement,
     bound_verdict,
+    budget_table,
     evaluate_expansion,
     measured_surrogate_error,
     node_errors,
@@ -68,7 +69,8 @@ from pinnpce.analysis.taylor_green import taylor_green_amplitude_of
 __all__ = [
     "NORM_DESCRIPTION", "AnalysisError", "DecayFit", "ErrorBudget", "FieldFunction",
     "MonteCarloComparison", "MonteCarloRuns", "QuadratureRefinement", "aliasing_safe",
-    "bound_verdict", "coefficient_norms_by_degree", "compare_moments", "component_indices",
+    "bound_verdict", "budget_table", "coefficient_norms_by_degree", "compare_moments",
+    "component_indices",
     "domain_measure", "evaluate_expansion", "fit_algebraic_decay", "fit_geometric_decay",
     "l1_norm", "l2_norm", "l2_norm_squared", "measured_surrogate_error", "node_errors",
     "noise_floor_degree", "pinn_projection_error", "project_coefficients",

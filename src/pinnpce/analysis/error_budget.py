@@ -58,6 +58,7 @@ from pinnpce.analysis.spacetime_norms import AnalysisError, l1_norm, l2_norm, l2
 
 __all__ = [
     "ErrorBudget",
+    "budget_table",
     "QuadratureRefinement",
     "bound_verdict",
     "evaluate_expansion",
@@ -345,3 +346,35 @@ def bound_verdict(budget: ErrorBudget) -> str:
         parts.append("the paper's M_alpha*E_p form omits the N_s factor of the stray 1/N_s and "
                      "is not a valid bound with weights summing to 1")
     return "; ".join(parts)
+
+
+def budget_table(budget: ErrorBudget, case: str) -> str:
+    """The budget as a Markdown table: each term of eq. total_error_simplified, the bounds,
+    the measured errors, each with how it was obtained (norms: unnormalised L²(D × Ξ))."""
+    factor = float(np.sqrt(2.0 * budget.n_terms))
+    rows = [
+        ("truncation ‖w − w_P‖ (measured tail)", budget.truncation,
+         "Parseval over exact coefficients of degree > P"),
+        ("truncation C_r (1+P)^-r (fitted)", budget.truncation_fit,
+         f"r = {budget.r:.3g}, C_r = {budget.c_r:.3g}"),
+        ("sqrt(2 N_P) · C_quad N_s^-κ", factor * budget.quadrature_max,
+         f"max_α ‖e_q,α‖ = {budget.quadrature_max:.3g} at N_s = {budget.n_nodes}; "
+         f"fit κ = {budget.kappa:.3g}"),
+        ("sqrt(2 N_P) · Λ E_p", factor * budget.pinn_term,
+         f"E_p = {budget.Ep:.3g}, Λ = {budget.Lambda:.3g} (valid constant)"),
+        ("sqrt(2 N_P) · M_α E_p (paper)", factor * budget.pinn_term_paper,
+         f"M_α = {budget.M_alpha:.3g} (the paper's literal constant)"),
+        ("bound = ε_P", budget.bound, "measured tail + valid terms"),
+        ("bound (paper form)", budget.bound_paper, "fitted tail + M_α E_p"),
+        ("bound (measured terms)", budget.bound_measured_terms,
+         "tail + √2 (ε_q + ε_p), the proof with measured terms"),
+        ("measured ‖w − ŵ_P‖", budget.measured, "Gauss rule over Ξ, PINN-PCE vs reference"),
+        ("L¹ bound sqrt(|D|) · bound", budget.l1_bound, f"|D| = {budget.domain_measure:.4g}"),
+        ("measured ‖w − ŵ_P‖_L¹", budget.measured_l1, "Gauss rule over Ξ"),
+    ]
+    lines = [f"Error budget of Theorem lem:pce_truncation, case {case} "
+             f"(P = {budget.order}, N_s = {budget.n_nodes}, N_P = {budget.n_terms})", "",
+             "| term | value | how |", "|---|---|---|"]
+    lines += [f"| {name} | {value:.3e} | {how} |" for name, value, how in rows]
+    lines += ["", bound_verdict(budget)]
+    return "\n".join(lines)

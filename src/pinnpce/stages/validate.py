@@ -80,12 +80,14 @@ budget: ``budget_<term>`` (scalars, the ErrorBudget fields), ``budget_degree (K+
 ``budget_quadrature_total_error`` (the N_s sweep). Attrs: ``epsilon_P`` (the bound,
 unnormalised L²(D × Ξ)), ``epsilon_P_rms`` (epsilon_P / sqrt|D|, an RMS error level
 comparable with pointwise state values), ``epsilon_P_measured`` (the measured
-‖w − ŵ_P‖), ``budget`` (JSON dict), ``verdict`` (text), ``norm``, ``components``,
+‖w − ŵ_P‖), ``budget`` (JSON dict), ``verdict`` (text), ``budget_table`` (Markdown,
+:func:`pinnpce.analysis.budget_table`), ``norm``, ``components``,
 ``order``, ``n_nodes``, ``case``.
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -102,6 +104,7 @@ from pinnpce.analysis import (
     MonteCarloRuns,
     aliasing_safe,
     bound_verdict,
+    budget_table,
     coefficient_norms_by_degree,
     compare_moments,
     domain_measure,
@@ -450,6 +453,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         "case": case, "epsilon_P": budget.bound,
         "epsilon_P_rms": budget.bound / np.sqrt(budget.domain_measure),
         "epsilon_P_measured": budget.measured, "budget": budget.as_dict(), "verdict": verdict,
+        "budget_table": budget_table(budget, case),
         "norm": NORM_DESCRIPTION, "components": names, "order": order, "n_nodes": n_nodes,
         "fine_nodes": fine_nodes, "mc_samples": n_mc, "reference_mc_samples": n_ref_mc,
         "mc_components": mc_names,
@@ -458,9 +462,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
                    provenance={"config": params, "seed": seed})
     metrics[f"{case}.validate.seconds"] = time.perf_counter() - start
     write_json(outputs["metrics"], metrics)
-    if log is not None:
-        with open(log, "a") as handle:
-            handle.write(f"validate {case}: {verdict}\n")
+    logging.getLogger("pinnpce").info("validate %s:\n%s", case, attrs["budget_table"])
     return metrics
 
 
