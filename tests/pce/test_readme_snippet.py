@@ -1,8 +1,12 @@
-"""The usage snippet of docs/INTERFACES.md and README runs as documented."""
+"""The usage snippets of docs/INTERFACES.md and README.md run as documented."""
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
+import pytest
 
 from pinnpce import pce
 
@@ -43,3 +47,29 @@ def test_save_load_round_trip(tmp_path) -> None:
     np.testing.assert_array_equal(loaded.coefficients, pc.coefficients)
     np.testing.assert_array_equal(loaded.multi_indices, pc.multi_indices)
     assert loaded.families == ("legendre", "hermite")
+
+
+README = Path(__file__).resolve().parents[2] / "README.md"
+
+
+def _pce_section() -> str:
+    text = README.read_text()
+    start = text.index("### pinnpce.pce\n")
+    end = text.index("\n## ", start)
+    return text[start:end]
+
+
+def test_readme_pce_block_runs_and_its_quoted_error_is_the_real_one(tmp_path, monkeypatch):
+    section = _pce_section()
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(compile(code, str(README), "exec"), namespace)  # the documented usage, verbatim
+    pc, rule, basis = namespace["pc"], namespace["rule"], namespace["basis"]
+    assert rule.nodes.shape == (5, 1) and rule.weights.shape == (5,) and len(basis) == 4
+    assert pc.coefficients.shape == (4, 51) and pc.cov().shape == (51, 51)
+    assert (tmp_path / "chaos.h5").exists()
+    quoted = re.search(r"gives `(order P=3.*?)`", " ".join(section.split())).group(1)
+    with pytest.raises(pce.PCEError) as err:
+        pce.project(namespace["values"][:3], pce.gauss_rule(["legendre"], n=3), basis)
+    assert str(err.value) == quoted
