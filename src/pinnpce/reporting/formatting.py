@@ -24,7 +24,7 @@ def format_number(value: float | None) -> str:
         return "0"
     if float(value).is_integer() and abs(value) < 1e6:
         return str(int(value))
-    if 1e-2 <= abs(value) < 1e4:
+    if 1e-3 <= abs(value) < 1e4:
         return f"{value:.4g}"
     return f"{value:.3e}"
 

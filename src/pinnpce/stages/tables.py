@@ -88,14 +88,17 @@ def run(case: str | None, params: dict[str, Any], inputs: dict[str, Path],
     for key, value in scaling_metrics(rows).items():
         merged.add(key, value, config_source)
 
-    timings = []
+    timings, absent = [], []
     for name, path in sorted(inputs.items()):
         if name.endswith("_benchmark"):
             if Path(path).exists():
                 timings.append(read_benchmark_file(path))
             else:
-                LOGGER.warning("tables: benchmark file %s not found (a standalone run has "
-                               "none); its timing is not computed", path)
+                absent.append(str(path))
+    if absent:
+        LOGGER.warning("tables: %d benchmark file(s) not found (Snakemake writes them; a "
+                       "standalone run has none), their timings are not computed: %s",
+                       len(absent), ", ".join(absent))
     by_file = {f"{t.target}.timing.{t.stage}_seconds": str(t.path) for t in timings}
     for key, value in timing_metrics(timings, cases).items():
         merged.add(key, value, by_file.get(key, "sum of the benchmark files of "

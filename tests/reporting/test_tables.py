@@ -1,0 +1,222 @@
+"""Tables: metrics merge, paper comparison, scaling and timing tables, and the tables stage."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from pinnpce.config import CASE_STAGES, artifact_paths, load_config, stage_params
+from pinnpce.io import write_json
+from pinnpce.pdes import CASES
+from pinnpce.reporting import (
+    MetricsMergeError,
+    PaperClaim,
+    PaperValuesError,
+    compare_with_paper,
+    derived_metrics,
+    load_paper_values,
+    merge_metrics,
+    read_benchmarks,
+    scaling_metrics,
+    scaling_rows,
+    timing_metrics,
+)
+from pinnpce.stages import tables as tables_stage
+
+REPO = Path(__file__).resolve().parents[2]
+PAPER_VALUES = REPO / "config" / "paper_values.yaml"
+CONTRACT_KEY = re.compile(r"^(burgers|kdv|ns)\.[a-z_]+\.[A-Za-z0-9_]+$")
+
+BENCHMARK_HEADER = "s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time"
+
+
+def _benchmark(path: Path, seconds: float, rss: str = "120.5") -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(f"{BENCHMARK_HEADER}\n{seconds}\t0:00:01\t{rss}\t200\t100\t100\t0\t0\t"
+                    "90.0\t1.0\n")
+    return path
+
+
+def _claim(metric: str, comparison: str, value: float | None = None,
+           low: float | None = None, high: float | None = None, **extra: str) -> PaperClaim:
+    return PaperClaim(metric=metric, value=value, low=low, high=high, comparison=comparison,
+                      approx=False, description="d", source="s", **extra)
+
+
+def test_paper_values_file_is_valid_and_uses_metric_keys() -> None:
+    claims = load_paper_values(PAPER_VALUES)
+    assert len(claims) >= 30
+    for claim in claims:
+        assert CONTRACT_KEY.match(claim.metric), claim.metric
+        assert claim.description and claim.source
+
+
+def test_paper_numbers_live_only_in_the_paper_values_file() -> None:
+    """The code computing and reporting reproduced values never spells a paper number."""
+    distinctive = [c.value for c in load_paper_values(PAPER_VALUES)
+                   if c.value is not None and len(f"{c.value:g}".strip("0.-")) >= 3]
+    assert len(distinctive) >= 10
+    sources = [*sorted((REPO / "src" / "pinnpce" / "reporting").glob("*.py")),
+               *sorted((REPO / "src" / "pinnpce" / "plotting").glob("*.py")),
+               REPO / "src" / "pinnpce" / "stages" / "tables.py",
+               REPO / "src" / "pinnpce" / "stages" / "figures.py"]
+    for source in sources:
+        text = source.read_text()
+        for value in distinctive:
+            for spelling in {f"{value:g}", repr(value)}:
+                assert not re.search(rf"(?<![\w.]){re.escape(spelling)}(?![\w])", text), (
+                    f"{source.name} contains the paper value {spelling}")
+
+
+def test_bad_paper_values_file_names_the_key(tmp_path: Path) -> None:
+    bad = tmp_path / "pv.yaml"
+    bad.write_text("burgers.decay.r_fit:\n  value: 6\n  comparison: roughly\n"
+                   "  description: x\n  source: y\n")
+    with pytest.raises(PaperValuesError, match=r"burgers\.decay\.r_fit\.comparison"):
+        load_paper_values(bad)
+    bad.write_text("burgers.decay.r_fit:\n  value: 6\n  range: [1, 2]\n  comparison: target\n"
+                   "  description: x\n  source: y\n")
+    with pytest.raises(PaperValuesError, match="exactly one of"):
+        load_paper_values(bad)
+
+
+def test_merge_keeps_sources_and_rejects_conflicts_and_nesting(tmp_path: Path) -> None:
+    a = write_json(tmp_path / "a.json", {"burgers.pinn.Ep": 0.01, "burgers.pinn.x": None})
+    b = write_json(tmp_path / "b.json", {"burgers.smpc.tracking_error": 2e-3})
+    merged = merge_metrics([a, b])
+    assert merged.values == {"burgers.pinn.Ep": 0.01, "burgers.pinn.x": None,
+                             "burgers.smpc.tracking_error": 2e-3}
+    assert merged.sources["burgers.smpc.tracking_error"] == str(b)
+    c = write_json(tmp_path / "c.json", {"burgers.pinn.Ep": 0.02})
+    with pytest.raises(MetricsMergeError, match=r"burgers\.pinn\.Ep.*a\.json.*c\.json"):
+        merge_metrics([a, c])
+    d = write_json(tmp_path / "d.json", {"burgers.pinn.Ep": [1, 2]})
+    with pytest.raises(MetricsMergeError, match="nested"):
+        merge_metrics([d])
+    e = write_json(tmp_path / "e.json", {"Ep": 1.0})
+    with pytest.raises(MetricsMergeError, match="<case>.<group>.<metric>"):
+        merge_metrics([e])
+
+
+def test_comparison_ratios_and_verdicts() -> None:
+    claims = [
+        _claim("kdv.smpc.tracking_error", "within_range", low=4e-4, high=7e-4),
+        _claim("ns.smpc.rmse_controlled", "lower_is_better", 2e-4),
+        _claim("burgers.smpc.speedup_online", "higher_is_better", 25.0),
+        _claim("burgers.decay.r_fit", "target", 6.0),
+        _claim("burgers.pce.mean_rel_l2_max", "upper_bound", 0.06),
+        _claim("kdv.timing.controlled_pinn_train_seconds", "lower_is_better", 250.0,
+               not_applicable="no controlled PINN"),
+        _claim("ns.mc.std_rel", "lower_is_better", 1e-4),
+    ]
+    values = {"kdv.smpc.tracking_error": 8e-4, "ns.smpc.rmse_controlled": 1e-4,
+              "burgers.smpc.speedup_online": 10.0, "burgers.decay.r_fit": 6.3,
+              "burgers.pce.mean_rel_l2_max": 0.07}
+    sources = {key: f"results/{key.split('.')[0]}/x/metrics.json" for key in values}
+    rows = compare_with_paper(claims, values, sources)
+    verdicts = [row.verdict for row in rows]
+    assert verdicts == ["above range", "meets", "worse", "matches", "exceeds",
+                        "not applicable", "not computed"]
+    assert rows[0].ratio_low == pytest.approx(2.0) and rows[0].ratio_high == pytest.approx(8 / 7)
+    assert rows[1].ratio == pytest.approx(0.5)
+    assert rows[3].ratio == pytest.approx(1.05)
+    assert rows[1].read_from == "results/ns/x/metrics.json"
+    assert "ns" in rows[6].reason and "ns.mc.std_rel" in rows[6].reason
+
+
+def test_scaling_table_from_the_paper_config_matches_the_paper_table() -> None:
+    config = load_config(REPO / "config" / "config.yaml", known_cases=list(CASES))
+    specs = {case: tables_stage.scaling_spec(case, config[case]) for case in config["cases"]}
+    rows = scaling_rows(specs)
+    produced = scaling_metrics(rows)
+    claims = [c for c in load_paper_values(PAPER_VALUES) if ".scaling." in c.metric]
+    assert len(claims) == 12
+    for claim in claims:
+        assert produced[claim.metric] == claim.value, claim.metric
+    burgers = next(r for r in rows if r.case == "burgers")
+    assert burgers.distribution_text() == "ν ~ U[0.008, 0.012]"
+    assert burgers.N_P == 4
+
+
+def test_timing_from_benchmark_files_and_derived_speedups(tmp_path: Path) -> None:
+    bench = tmp_path / "benchmarks"
+    _benchmark(bench / "train_pinn" / "kdv.tsv", 100.0)
+    _benchmark(bench / "project_pce" / "kdv.tsv", 5.0, rss="NA")
+    _benchmark(bench / "smpc" / "kdv.tsv", 15.0)
+    _benchmark(bench / "mc_smpc_baseline" / "kdv.tsv", 480.0)
+    timings = read_benchmarks(bench)
+    assert {t.stage for t in timings} == {"train", "project", "smpc", "baseline"}
+    metrics = timing_metrics(timings, ["kdv"])
+    assert metrics["kdv.timing.pipeline_seconds"] == pytest.approx(120.0)
+    assert metrics["kdv.timing.baseline_seconds"] == pytest.approx(480.0)
+    derived = derived_metrics({**metrics, "kdv.mc_smpc.solve_ms_median": 50.0,
+                               "kdv.smpc.solve_ms_median": 2.0,
+                               "kdv.decay.norm_degree_0": 0.2,
+                               "kdv.decay.norm_degree_10": 2e-6})
+    assert derived["kdv.smpc.speedup_end_to_end"] == pytest.approx(4.0)
+    assert derived["kdv.smpc.speedup_online"] == pytest.approx(25.0)
+    assert derived["kdv.decay.decades"] == pytest.approx(5.0)
+    assert "kdv.smpc.speedup_online" not in derived_metrics(
+        {"kdv.smpc.speedup_online": 3.0, "kdv.mc_smpc.solve_ms_median": 50.0,
+         "kdv.smpc.solve_ms_median": 2.0})
+
+
+def test_tables_stage_writes_every_table(tmp_path: Path) -> None:
+    results = tmp_path / "results"
+    config = load_config(REPO / "config" / "quick.yaml", known_cases=list(CASES))
+    cases = list(config["cases"])
+    paths = artifact_paths(None, "tables", results, cases=cases, paper_values=PAPER_VALUES)
+    stage_metrics = {
+        ("burgers", "decay"): {"burgers.decay.r_fit": 6.5, "burgers.decay.norm_degree_0": 0.25,
+                               "burgers.decay.norm_degree_10": 2.5e-6},
+        ("kdv", "smpc"): {"kdv.smpc.tracking_error": 5e-4, "kdv.smpc.solve_ms_median": 4.0},
+        ("kdv", "baseline"): {"kdv.mc_smpc.solve_ms_median": 400.0},
+        ("ns", "validate"): {"ns.mc.mean_rel": 1e-5, "ns.mc.std_rel": None},
+    }
+    for case in cases:
+        for stage in CASE_STAGES:
+            write_json(paths["inputs"][f"{case}_{stage}_metrics"],
+                       stage_metrics.get((case, stage), {}))
+    for stage, rule in (("train", "train_pinn"), ("project", "project_pce"), ("smpc", "smpc"),
+                        ("baseline", "mc_smpc_baseline")):
+        _benchmark(paths["inputs"][f"kdv_{stage}_benchmark"], {"train": 30.0}.get(stage, 5.0))
+    params = stage_params(config, None, "tables")
+    returned = tables_stage.run(None, params, paths["inputs"], paths["outputs"])
+
+    merged = json.loads(paths["outputs"]["metrics"].read_text())
+    assert merged["burgers.decay.r_fit"] == 6.5
+    assert merged["ns.mc.std_rel"] is None and "ns.mc.std_rel" not in returned
+    assert merged["burgers.scaling.N_P"] == 4.0
+    assert merged["kdv.timing.pipeline_seconds"] == pytest.approx(40.0)
+    assert merged["kdv.smpc.speedup_online"] == pytest.approx(100.0)
+    assert merged["kdv.smpc.speedup_end_to_end"] == pytest.approx(5.0 / 40.0)
+    assert merged["burgers.decay.decades"] == pytest.approx(5.0)
+    sources = json.loads((paths["outputs"]["metrics"].parent / "metrics_sources.json")
+                         .read_text())
+    assert sources["kdv.smpc.speedup_online"].startswith("derived: kdv.mc_smpc.solve_ms_median")
+
+    with paths["outputs"]["paper_comparison_csv"].open() as handle:
+        rows = {row["metric"]: row for row in csv.DictReader(handle)}
+    claims = load_paper_values(PAPER_VALUES)
+    assert set(rows) == {c.metric for c in claims}
+    r_fit = rows["burgers.decay.r_fit"]
+    assert float(r_fit["reproduced"]) == 6.5
+    assert float(r_fit["ratio"]) == pytest.approx(6.5 / float(r_fit["paper_value"]))
+    assert r_fit["read_from"].endswith("results/burgers/decay/metrics.json")
+    assert rows["kdv.smpc.tracking_error"]["verdict"] == "in range"
+    assert rows["ns.smpc.rmse_controlled"]["verdict"] == "not computed"
+    assert rows["kdv.timing.controlled_pinn_train_seconds"]["verdict"] == "not applicable"
+    md = paths["outputs"]["paper_comparison_md"].read_text()
+    assert "| `burgers.decay.r_fit` |" in md
+    assert r"\label{tab:paper_comparison}" in paths["outputs"]["paper_comparison_tex"].read_text()
+    scaling = paths["outputs"]["scaling_parameters_tex"].read_text()
+    assert r"\label{tab:scaling_parameters}" in scaling and r"\nu\sim\mathbb{U}" in scaling
+    assert "| burgers | ν ~ U[0.008, 0.012] | 1 | 3 | 4 | 5 |" in (
+        paths["outputs"]["scaling_parameters_md"].read_text())
+    timing = paths["outputs"]["timing_md"].read_text()
+    assert "| train | train_pinn | kdv | 30 |" in timing
+    assert "## Speedups" in timing and "| kdv | 40 | 5 | 4 | 400 | 100 | 0.125 |" in timing
