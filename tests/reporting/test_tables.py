@@ -31,7 +31,8 @@ REPO = Path(__file__).resolve().parents[2]
 PAPER_VALUES = REPO / "config" / "paper_values.yaml"
 CONTRACT_KEY = re.compile(r"^(burgers|kdv|ns)\.[a-z_]+\.[A-Za-z0-9_]+$")
 
-BENCHMARK_HEADER = "s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time"
+BENCHMARK_HEADER = "\t".join(["s", "h:m:s", "max_rss", "max_vms", "max_uss", "max_pss", "io_in",
+                              "io_out", "mean_load", "cpu_time"])
 
 
 def _benchmark(path: Path, seconds: float, rss: str = "120.5") -> Path:
@@ -181,8 +182,7 @@ def test_tables_stage_writes_every_table(tmp_path: Path) -> None:
         for stage in CASE_STAGES:
             write_json(paths["inputs"][f"{case}_{stage}_metrics"],
                        stage_metrics.get((case, stage), {}))
-    for stage, rule in (("train", "train_pinn"), ("project", "project_pce"), ("smpc", "smpc"),
-                        ("baseline", "mc_smpc_baseline")):
+    for stage in ("train", "project", "smpc", "baseline"):
         _benchmark(paths["inputs"][f"kdv_{stage}_benchmark"], {"train": 30.0}.get(stage, 5.0))
     params = stage_params(config, None, "tables")
     returned = tables_stage.run(None, params, paths["inputs"], paths["outputs"])
