@@ -14,12 +14,14 @@ import shutil
 from pathlib import Path
 
 import pytest
-import yaml
 from workflow_helpers import (
-    REPO,
+    CASES,
+    QUICK,
+    bumped_setting,
     copy_repo,
     dry_run,
     edit_config,
+    figure_jobs,
     job_files,
     parse_jobs,
     rule_counts,
@@ -28,40 +30,6 @@ from workflow_helpers import (
 
 from pinnpce.config import CASE_STAGES, RULE_NAMES
 from pinnpce.stages.figures import FIGURES
-
-QUICK = "config/quick.yaml"
-CASES = yaml.safe_load((REPO / QUICK).read_text())["cases"]
-SECTIONS_DIR = REPO / "workflow" / "schemas" / "sections"
-
-
-def figure_jobs(touched: set[tuple[str, str]]) -> set[tuple[str, None]]:
-    """Figure jobs that read an artifact of one of the (case, stage) pairs in ``touched``."""
-    return {(f"figure_{name}", None) for name, needs in FIGURES.items()
-            if all(case in CASES for case, _ in needs)
-            and any(tuple(need) in touched for need in needs)}
-
-
-def bumped_setting(section: str) -> tuple[str, object]:
-    """A numeric key of ``section``'s schema with a default, and a valid different value."""
-    path = SECTIONS_DIR / f"{section}.schema.yaml"
-    assert path.is_file(), f"{path} does not exist: the {section} stage owner writes it"
-    schema = yaml.safe_load(path.read_text())
-    for key, spec in (schema.get("properties") or {}).items():
-        kind, default = spec.get("type"), spec.get("default")
-        if kind not in ("integer", "number") or isinstance(default, bool) \
-                or not isinstance(default, int | float):
-            continue
-        new = default + 1 if kind == "integer" else default * 1.25 + 0.01
-        upper = spec.get("maximum", spec.get("exclusiveMaximum"))
-        if upper is not None and new >= upper:
-            new = default - 1 if kind == "integer" else default * 0.8
-        lower = spec.get("minimum", spec.get("exclusiveMinimum"))
-        if lower is not None and new <= lower:
-            continue
-        if key in ("delta",) or key.endswith("_delta"):
-            continue
-        return key, new
-    raise AssertionError(f"{path}: no numeric key with a default to edit")
 
 
 @pytest.fixture(scope="module")
@@ -140,7 +108,7 @@ def test_no_edit_schedules_nothing(touched_copy: Path) -> None:
 
 @pytest.mark.parametrize("case", [CASES[0], CASES[-1]])
 def test_smpc_edit_reruns_only_smpc_and_downstream(touched_copy: Path, case: str) -> None:
-    key, value = bumped_setting("smpc")
+    key, value = bumped_setting(case, "smpc")
     edit_config(touched_copy / QUICK, case, "smpc", key, value)
     jobs = set(dry_run(touched_copy, "--configfile", QUICK))
     # The Monte Carlo baseline solves the same problem (cost, horizon, bounds):
@@ -154,7 +122,7 @@ def test_smpc_edit_reruns_only_smpc_and_downstream(touched_copy: Path, case: str
 
 def test_pinn_edit_reruns_only_that_case_chain(touched_copy: Path) -> None:
     case = CASES[0]
-    key, value = bumped_setting("pinn")
+    key, value = bumped_setting(case, "pinn")
     edit_config(touched_copy / QUICK, case, "pinn", key, value)
     jobs = set(dry_run(touched_copy, "--configfile", QUICK))
     chain = [s for s in CASE_STAGES if s != "reference"]

@@ -17,8 +17,13 @@ from pathlib import Path
 
 import yaml
 
+from pinnpce.stages.figures import FIGURES
+
 REPO = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
+QUICK = "config/quick.yaml"
+CASES: list[str] = yaml.safe_load((REPO / QUICK).read_text())["cases"]
+SECTIONS_DIR = REPO / "workflow" / "schemas" / "sections"
 
 #: Folders never copied (build products, caches, previous results).
 _SKIP_PARTS = {".git", ".venv", ".snakemake", "results", "__pycache__", ".pytest_cache",
@@ -123,3 +128,43 @@ def edit_config(path: Path, case: str | None, section: str, key: str, value: obj
             data[case][section] = {}
         data[case][section][key] = value
     path.write_text(yaml.safe_dump(data, sort_keys=False))
+
+
+def figure_jobs(touched: set[tuple[str, str]]) -> set[tuple[str, None]]:
+    """Figure jobs that read an artifact of one of the (case, stage) pairs in ``touched``."""
+    return {(f"figure_{name}", None) for name, needs in FIGURES.items()
+            if all(case in CASES for case, _ in needs)
+            and any(tuple(need) in touched for need in needs)}
+
+
+def quick_config() -> dict:
+    """config/quick.yaml merged over config/config.yaml, defaults filled (as Snakemake sees it)."""
+    from pinnpce.config import load_config
+    from pinnpce.pdes import CASES as PDE_CASES
+
+    return load_config([REPO / "config" / "config.yaml", REPO / QUICK],
+                       known_cases=dict(PDE_CASES))
+
+
+def bumped_setting(case: str, section: str) -> tuple[str, object]:
+    """A numeric key of ``section``'s schema and a valid value different from the quick one."""
+    path = SECTIONS_DIR / f"{section}.schema.yaml"
+    assert path.is_file(), f"{path} does not exist: the {section} stage owner writes it"
+    schema = yaml.safe_load(path.read_text())
+    current = quick_config()[case][section]
+    for key, spec in (schema.get("properties") or {}).items():
+        kind, default = spec.get("type"), current.get(key, spec.get("default"))
+        if kind not in ("integer", "number") or isinstance(default, bool) \
+                or not isinstance(default, int | float):
+            continue
+        new = default + 1 if kind == "integer" else default * 1.25 + 0.01
+        upper = spec.get("maximum", spec.get("exclusiveMaximum"))
+        if upper is not None and new >= upper:
+            new = default - 1 if kind == "integer" else default * 0.8
+        lower = spec.get("minimum", spec.get("exclusiveMinimum"))
+        if lower is not None and new <= lower:
+            continue
+        if key in ("delta",) or key.endswith("_delta"):
+            continue
+        return key, new
+    raise AssertionError(f"{path}: no numeric key with a default to edit")

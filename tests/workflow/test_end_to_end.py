@@ -1,0 +1,199 @@
+"""END-TO-END: `snakemake -j2 --configfile config/quick.yaml` in a temporary copy (issue 5).
+
+One real run of the whole quick pipeline (every stage of every case, every figure,
+every table), then checks on what it produced: every artifact exists, metrics.json
+holds every contract key of DESIGN.md with a finite value, the figures are
+non-empty images, a second invocation has nothing to do, edits rerun exactly what
+they touch (on the real artifacts), and `snakemake --report` builds report.html.
+Target: the run under 10 minutes on 2 cores (`pytest -m e2e` runs only this file).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from workflow_helpers import (
+    CASES,
+    QUICK,
+    REPO,
+    bumped_setting,
+    copy_repo,
+    dry_run,
+    edit_config,
+    figure_jobs,
+    snakemake,
+)
+
+from pinnpce.config import CASE_STAGES, RULE_NAMES, TABLE_FILES, artifact_paths
+from pinnpce.stages.figures import FIGURES
+
+pytestmark = pytest.mark.e2e
+
+TIME_LIMIT_SECONDS = 600
+
+#: The metrics contract of ../shared/DESIGN.md ("Artifact contract").
+CONTRACT_PER_CASE = (
+    "pinn.train_seconds", "pinn.val_rel_l2", "pinn.Ep",
+    "pce.mean_rel_l2_max", "pce.std_rel_l2_max",
+    "decay.r_fit", "mc.mean_rel", "mc.std_rel",
+    "smpc.tracking_error", "smpc.solve_ms_median",
+    "mc_smpc.solve_ms_median", "smpc.speedup_online",
+    "smpc.speedup_end_to_end", "smpc.violation_rate",
+)
+CONTRACT_NS = (
+    "ns.smpc.rmse_uncontrolled", "ns.smpc.rmse_controlled", "ns.smpc.control_min",
+    "ns.smpc.control_max", "ns.smpc.tracking_reduction_pct",
+)
+
+
+def contract_keys() -> list[str]:
+    keys = [f"{case}.{metric}" for case in CASES for metric in CONTRACT_PER_CASE]
+    return keys + (list(CONTRACT_NS) if "ns" in CASES else [])
+
+
+def expected_figures() -> list[str]:
+    return [name for name, needs in FIGURES.items() if all(c in CASES for c, _ in needs)]
+
+
+@pytest.fixture(scope="session")
+def quick_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, float]:
+    """The repo copy after one full quick run, and the run's wall time in seconds."""
+    repo = copy_repo(tmp_path_factory.mktemp("e2e") / "repo")
+    started = time.perf_counter()
+    result = snakemake(repo, "-j2", "--configfile", QUICK, timeout=TIME_LIMIT_SECONDS + 120)
+    elapsed = time.perf_counter() - started
+    if result.returncode != 0:
+        failed = sorted({line.split("Error in rule ")[1].rstrip(":")
+                         for line in result.stderr.splitlines() if "Error in rule " in line})
+        logs = []
+        for log in sorted((repo / "results" / "logs").rglob("*.log")):
+            text = log.read_text(errors="replace")
+            if "Error" in text or "Traceback" in text:
+                logs.append(f"--- {log.relative_to(repo)}\n{text[-1500:]}")
+        pytest.fail(f"quick workflow failed after {elapsed:.0f} s; failed rules {failed}\n"
+                    f"{result.stderr[-4000:]}\n" + "\n".join(logs[:6]), pytrace=False)
+    return repo, elapsed
+
+
+def test_quick_workflow_runs_under_ten_minutes(quick_run: tuple[Path, float]) -> None:
+    _, elapsed = quick_run
+    print(f"quick workflow wall time: {elapsed:.1f} s (2 cores, shared machine)")
+    assert elapsed < TIME_LIMIT_SECONDS, f"quick workflow took {elapsed:.0f} s"
+
+
+def test_every_artifact_exists(quick_run: tuple[Path, float]) -> None:
+    repo, _ = quick_run
+    missing = []
+    for case in CASES:
+        for stage in CASE_STAGES:
+            paths = artifact_paths(case, stage, repo / "results")
+            for path in [*paths["outputs"].values(), paths["log"], paths["benchmark"]]:
+                if not path.is_file() or (path.suffix != ".log" and path.stat().st_size == 0):
+                    missing.append(str(path.relative_to(repo)))
+            for name, path in paths["outputs"].items():
+                if path.suffix == ".h5":
+                    with h5py.File(path, "r") as handle:
+                        assert len(handle.keys()) > 0, f"{path}: no datasets"
+                if name == "metrics":
+                    metrics = json.loads(path.read_text())
+                    assert metrics and all(key.startswith(f"{case}.") for key in metrics), path
+    for file in TABLE_FILES.values():
+        path = repo / "results" / "tables" / file
+        if not path.is_file() or path.stat().st_size == 0:
+            missing.append(str(path.relative_to(repo)))
+    for name in expected_figures():
+        for suffix in (".pdf", ".png"):
+            path = repo / "results" / "figures" / f"{name}{suffix}"
+            if not path.is_file():
+                missing.append(str(path.relative_to(repo)))
+    assert not missing, f"missing or empty: {missing}"
+    assert not list((repo / "results").rglob("*.tmp*")), "temporary files left behind"
+    assert not list((repo / "results").rglob("checkpoint.pt")), "training checkpoint left"
+
+
+def test_metrics_json_has_every_contract_key(quick_run: tuple[Path, float]) -> None:
+    repo, _ = quick_run
+    metrics = json.loads((repo / "results" / "tables" / "metrics.json").read_text())
+    missing = [key for key in contract_keys() if key not in metrics]
+    assert not missing, f"metrics.json lacks contract keys {missing}"
+    not_numbers = {key: metrics[key] for key in contract_keys()
+                   if not isinstance(metrics[key], int | float) or isinstance(metrics[key], bool)
+                   or not math.isfinite(metrics[key])}
+    assert not not_numbers, f"contract keys without a finite number: {not_numbers}"
+    design = REPO.parent / "shared" / "DESIGN.md"
+    if design.is_file():  # the contract as written there, in case it grew
+        text = design.read_text()
+        block = text.split("## Artifact contract", 1)[1].split("```")[1]
+        for token in block.split():
+            if token.startswith("<case>."):
+                for case in CASES:
+                    assert token.replace("<case>", case) in metrics, token
+            elif token.startswith("ns.") and "ns" in CASES:
+                assert token in metrics, token
+
+
+def test_figures_are_nonempty_images(quick_run: tuple[Path, float]) -> None:
+    from matplotlib import image
+
+    repo, _ = quick_run
+    for name in expected_figures():
+        png = repo / "results" / "figures" / f"{name}.png"
+        pdf = repo / "results" / "figures" / f"{name}.pdf"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png
+        pixels = image.imread(png)
+        assert pixels.ndim == 3 and pixels.shape[0] > 100 and pixels.shape[1] > 100, png
+        assert float(np.std(pixels[..., :3])) > 0.01, f"{png} is a blank image"
+        data = pdf.read_bytes()
+        assert data[:5] == b"%PDF-" and len(data) > 2000, pdf
+
+
+def test_second_invocation_has_nothing_to_do(quick_run: tuple[Path, float]) -> None:
+    repo, _ = quick_run
+    assert dry_run(repo, "--configfile", QUICK) == []
+
+
+@pytest.fixture()
+def run_copy(quick_run: tuple[Path, float], tmp_path: Path) -> Path:
+    """A private copy of the finished run (artifacts, mtimes and .snakemake metadata)."""
+    repo = tmp_path / "repo"
+    shutil.copytree(quick_run[0], repo, symlinks=True)
+    return repo
+
+
+def test_smpc_edit_reruns_smpc_downstream_on_real_artifacts(run_copy: Path) -> None:
+    case = CASES[-1]
+    key, value = bumped_setting(case, "smpc")
+    edit_config(run_copy / QUICK, case, "smpc", key, value)
+    jobs = set(dry_run(run_copy, "--configfile", QUICK))
+    expected = ({("smpc", case), ("mc_smpc_baseline", case), ("tables", None), ("all", None)}
+                | figure_jobs({(case, "smpc"), (case, "baseline")}))
+    assert jobs == expected, sorted(jobs ^ expected, key=str)
+
+
+def test_pinn_edit_reruns_one_chain_on_real_artifacts(run_copy: Path) -> None:
+    case = CASES[0]
+    key, value = bumped_setting(case, "pinn")
+    edit_config(run_copy / QUICK, case, "pinn", key, value)
+    jobs = set(dry_run(run_copy, "--configfile", QUICK))
+    chain = [s for s in CASE_STAGES if s != "reference"]
+    expected = ({(RULE_NAMES[s], case) for s in chain} | {("tables", None), ("all", None)}
+                | figure_jobs({(case, s) for s in chain}))
+    assert jobs == expected, sorted(jobs ^ expected, key=str)
+
+
+def test_report_html_is_built(run_copy: Path) -> None:
+    result = snakemake(run_copy, "--configfile", QUICK, "--report", "results/report.html",
+                       timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = run_copy / "results" / "report.html"
+    assert report.is_file() and report.stat().st_size > 10_000
+    text = report.read_text(errors="replace")
+    assert "<html" in text.lower()
+    assert "fig_pce_decay" in text or "fig_Burgers_analysis" in text
