@@ -9,7 +9,7 @@ burgers:
   quadrature: {family: legendre, n_nodes: 5}
   pce: {order: 3}
   grid: {nx: 64, nt: 251}
-  pinn: {}
+  pinn: {hidden: [32, 32], fourier_modes: 8, n_interior: 1000, n_ic: 60, n_bc: 20, batch_interior: 512, batch_ic: 128, lr: 3.0e-3, steps: 600, val_nx: 32, val_every: 200}
   reference: {}
   decay: {}
   validate: {mc_samples: 1000, mc_seeds: 3, mc_stride: {t: 25, x: 4}, times: [1, 3, 5]}
@@ -21,7 +21,7 @@ kdv:
   quadrature: {family: legendre, n_nodes: 5}
   pce: {order: 2}
   grid: {nx: 64, nt: 101}
-  pinn: {}
+  pinn: {hidden: [32, 32], activation: silu, fourier_modes: 8, n_interior: 1000, n_ic: 60, n_bc: 20, batch_interior: 512, batch_ic: 128, lr: 3.0e-3, steps: 600, val_nx: 32, val_every: 200}
   reference: {}
   decay: {}
   validate: {mc_samples: 1000, mc_seeds: 3, reference_mc_samples: 200, reference_mc_seeds: 2, mc_stride: {t: 10, x: 4}, times: [0.5, 1, 2]}
@@ -33,7 +33,7 @@ ns:
   quadrature: {family: legendre, n_nodes: 5}
   pce: {order: 3}
   grid: {nx: 16, ny: 16, nt: 51}
-  pinn: {}
+  pinn: {hidden: [32, 32], fourier_modes: 2, n_interior: 1000, n_ic: 60, n_bc: 20, batch_interior: 256, batch_ic: 128, lr: 3.0e-3, steps: 1000, val_nx: 16, val_nt: 11, val_every: 250}
   reference: {}
   decay: {}
   validate: {mc_samples: 1000, mc_seeds: 3, mc_stride: {t: 5, x: 2, y: 2}, times: [1, 3, 5]}

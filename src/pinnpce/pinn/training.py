@@ -405,7 +405,12 @@ def train(
         log["lr"].append(float("nan"))
         log["wall_seconds"].append(elapsed_before + time.perf_counter() - start)
         step += cfg.lbfgs_steps
-    val = validate() if validation is not None else float("nan")
+    if validation is None:
+        val = float("nan")
+    elif log["val_step"] and log["val_step"][-1] == step:
+        val = log["val_rel_l2"][-1]
+    else:
+        val = validate()
     seconds = elapsed_before + time.perf_counter() - start
     arrays = {k: np.asarray(v, dtype=np.float64) for k, v in log.items()}
     final = {k: last.get(k, float("nan")) for k in ("loss", *LOSS_TERMS)}
