@@ -95,7 +95,7 @@ def test_too_few_nodes_in_one_dimension_names_that_dimension() -> None:
     ("call", "pattern"),
     [
         (lambda: pce.gauss_rule(["legendre"], n=0), r"n: number of Gauss nodes must be an "
-                                                      r"integer >= 1; got 0"),
+                                                      r"int >= 1; got 0"),
         (lambda: pce.gauss_rule(["legendre"] * 2, n=[3]), r"n: got 1 node counts for 2 families"),
         (lambda: pce.total_degree(["legendre"], order=-1), r"order: polynomial order P must be "
                                                              r"an int >= 0; got -1"),

@@ -110,6 +110,10 @@ def test_missing_dataset_says_incompatible_version(tmp_path: Path) -> None:
     with pytest.raises(io.ArtifactError, match=r"lacks datasets \['coefficients', 'std'\].*"
                                                r"rerun project"):
         io.read_artifact(path, "pce_fields", required=["mean", "coefficients", "std"])
+    art = io.read_artifact(path, "pce_fields")
+    with pytest.raises(io.ArtifactError, match=r"has no dataset 'std' \(has: \['mean', 't'\]\); "
+                                               r"rerun project"):
+        art["std"]
 
 
 def test_incompatible_config_lists_each_differing_key(tmp_path: Path) -> None:

@@ -14,6 +14,7 @@ import numpy as np
 from .errors import PCEError
 from .families import OrthonormalFamily, resolve_families
 from .multi_index import hyperbolic_indices, total_degree_indices
+from .validation import as_float64
 
 __all__ = ["Basis", "check_xi", "total_degree"]
 
@@ -106,11 +107,7 @@ def check_xi(xi: np.ndarray, families: Sequence[OrthonormalFamily], argument: st
              ) -> np.ndarray:
     """Validate standard variables ``xi (n, M)`` against the families' supports; return float64."""
     dimension = len(families)
-    try:
-        points = np.asarray(xi, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise PCEError(f"{argument}: expected a numeric array of shape (n, M={dimension}); "
-                       f"{exc}") from None
+    points = as_float64(xi, argument, f"(n, M={dimension})")
     if points.ndim == 1 and dimension == 1:
         points = points[:, None]
     if points.ndim != 2 or points.shape[1] != dimension:

@@ -22,6 +22,7 @@ import numpy as np
 from .basis import Basis
 from .errors import PCEError
 from .families import resolve_families
+from .validation import as_float64, require_int
 
 __all__ = ["ARTIFACT_KIND", "PolynomialChaos"]
 
@@ -38,7 +39,7 @@ class PolynomialChaos:
     """
 
     def __init__(self, coefficients: np.ndarray, basis: Basis) -> None:
-        c = np.asarray(coefficients, dtype=np.float64)
+        c = as_float64(coefficients, "coefficients", f"(N_P={len(basis)}, *field)")
         if c.ndim == 0 or c.shape[0] != len(basis):
             raise PCEError(
                 f"coefficients: leading axis must have the basis' N_P={len(basis)} terms; "
@@ -139,8 +140,7 @@ class PolynomialChaos:
         Returns:
             ``xi (n, M)`` and ``values (n, *field)``.
         """
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
-            raise PCEError(f"n: number of samples must be an int >= 0; got {n!r}")
+        n = require_int(n, "n", 0, "number of samples")
         generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         xi = np.stack(
             [fam.sampler(generator, (int(n),)) for fam in self.basis.families], axis=1

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import PCEError
+from .validation import require_int
 
 __all__ = ["hyperbolic_indices", "total_degree_indices"]
 
@@ -28,12 +29,8 @@ def _compositions(total: int, parts: int) -> list[tuple[int, ...]]:
 
 
 def _check(dimension: object, order: object) -> tuple[int, int]:
-    if isinstance(dimension, bool) or not isinstance(dimension, int | np.integer) or dimension < 1:
-        raise PCEError(f"dimension: number of stochastic variables M must be an int >= 1; "
-                       f"got {dimension!r}")
-    if isinstance(order, bool) or not isinstance(order, int | np.integer) or order < 0:
-        raise PCEError(f"order: polynomial order P must be an int >= 0; got {order!r}")
-    return int(dimension), int(order)
+    return (require_int(dimension, "dimension", 1, "number of stochastic variables M"),
+            require_int(order, "order", 0, "polynomial order P"))
 
 
 def total_degree_indices(dimension: int, order: int) -> np.ndarray:

@@ -18,6 +18,7 @@ from .basis import Basis
 from .chaos import PolynomialChaos
 from .errors import PCEError
 from .quadrature import QuadratureRule
+from .validation import as_float64
 
 __all__ = ["check_exactness", "check_values", "project", "regress"]
 
@@ -29,11 +30,7 @@ def check_values(values: np.ndarray, n_nodes: int, argument: str = "values") -> 
         PCEError: the leading axis is not ``n_nodes`` or some entry is NaN/inf
             (the message gives the count and the index of the first).
     """
-    try:
-        v = np.asarray(values, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise PCEError(f"{argument}: expected a numeric array of shape (N={n_nodes}, *field); "
-                       f"{exc}") from None
+    v = as_float64(values, argument, f"(N={n_nodes}, *field)")
     if v.ndim == 0 or v.shape[0] != n_nodes:
         raise PCEError(
             f"{argument}: leading axis must index the {n_nodes} nodes/samples, i.e. shape "

@@ -17,6 +17,7 @@ from scipy.linalg import eigh_tridiagonal
 
 from .errors import PCEError
 from .families import OrthonormalFamily, resolve_families
+from .validation import require_int
 
 __all__ = ["QuadratureRule", "gauss_rule", "gauss_rule_1d", "tensor_rule"]
 
@@ -112,9 +113,7 @@ def gauss_rule_1d(family: str | OrthonormalFamily, n: int) -> tuple[np.ndarray, 
 
 
 def _check_count(n: object, argument: str) -> int:
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or int(n) < 1:
-        raise PCEError(f"{argument}: number of Gauss nodes must be an integer >= 1; got {n!r}")
-    return int(n)
+    return require_int(n, argument, 1, "number of Gauss nodes")
 
 
 def tensor_rule(

@@ -23,6 +23,7 @@ from .errors import PCEError
 from .families import OrthonormalFamily, resolve_families
 from .multi_index import total_degree_indices
 from .quadrature import QuadratureRule, gauss_rule_1d, tensor_rule
+from .validation import require_int
 
 __all__ = ["GROWTH_RULES", "smolyak_rule"]
 
@@ -87,9 +88,7 @@ def smolyak_rule(
         and ``degree_per_dimension`` = m(L) = 2 n(L) - 1 in every dimension.
     """
     fams = resolve_families(families)
-    if isinstance(level, bool) or not isinstance(level, int | np.integer) or level < 1:
-        raise PCEError(f"level: Smolyak level must be an int >= 1; got {level!r}")
-    level = int(level)
+    level = require_int(level, "level", 1, "Smolyak level")
     points = _growth(growth)
     dimension = len(fams)
     budget = level + dimension - 1
