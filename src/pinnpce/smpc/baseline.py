@@ -1,0 +1,336 @@
+"""Monte Carlo SMPC baseline: the same problem, horizon, optimizer and plant, MC moments.
+
+Three honest variants, timed in the same process as the PINN-PCE SMPC updates
+they are compared with (:func:`run_baseline`):
+
+(a) **the paper's solvers per sample** — the moments of every candidate input
+    sequence come from integrating the model at ``n_samples`` ξ draws:
+    Burgers the upwind + implicit-Euler finite differences
+    (:class:`~pinnpce.solvers.fd_burgers.UpwindImplicitBurgers`), KdV the
+    spectral solver, NS the amplitude ODE (eq. NS_amplitude; affine, so the
+    update is the same cvxpy QP as the PCE-SMPC with 10⁴ sample deviations).
+    For Burgers/KdV one update of the gradient optimizer needs as many
+    rollouts as the matching PCE-SMPC update needed cost evaluations (nfev);
+    the rollout of all samples over the horizon is timed (on one chunk of
+    samples, scaled linearly to ``n_samples``) and multiplied by nfev:
+    **extrapolated**, and a lower bound, since the rollouts give no gradient.
+(b) **the PCE-SMPC's own predictor over the samples** — the shift map (or
+    the amplitude map) with n_samples members instead of N_s nodes, sample
+    moments (:class:`~pinnpce.smpc.moments.SampleMoments`), the same exact
+    gradients. The uncontrolled member fields are the PINN-PCE evaluated at
+    the samples. Burgers/KdV: one cost+gradient evaluation over all samples
+    (chunked) is timed and multiplied by nfev (**extrapolated**); NS: real QP
+    updates.
+(c) **Monte Carlo moments precomputed offline** (where the shift map holds):
+    because the shift is common to all samples, E‖u − r‖² = ‖s + m̃(x − X) − r‖²
+    + tr Σ̃ with m̃, Σ̃ the MC moments of the uncontrolled field; the online
+    problem is then as small as the PCE one. Real updates, timed.
+
+Per-update times are the medians over the first ``timed_updates`` updates of
+the closed loop (the PCE-SMPC is advanced along its own plan, the MC variants
+solve the same update problems).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pinnpce import pce
+from pinnpce.pdes.base import PDECase
+from pinnpce.smpc.amplitude_map import TaylorGreenAmplitudeMap
+from pinnpce.smpc.builders import build_setup, node_states
+from pinnpce.smpc.controller import GradientController, QPController
+from pinnpce.smpc.experiment import true_parameter_batch
+from pinnpce.smpc.moments import SampleMoments
+from pinnpce.smpc.predictor import MomentPredictor
+from pinnpce.smpc.shift_map import GalileanShiftMap
+from pinnpce.solvers.fd_burgers import UpwindImplicitBurgers
+from pinnpce.solvers.spectral1d import SpectralSolver1D
+
+__all__ = ["BaselineResult", "run_baseline", "MeanOnlyMoments"]
+
+logger = logging.getLogger(__name__)
+
+
+class MeanOnlyMoments:
+    """Moment map of a single precomputed mean member: μ = z_0, no deviations (variant c).
+
+    The variance term of the cost is then dropped; for the shift map it is
+    translation invariant, i.e. a constant that does not change the optimum.
+    """
+
+    n_members = 1
+
+    def mean(self, z: np.ndarray) -> np.ndarray:
+        return z[..., 0, :]
+
+    def deviations(self, z: np.ndarray) -> np.ndarray:
+        return np.zeros_like(z[..., :1, :])
+
+    def mean_adjoint(self, g_mean: np.ndarray) -> np.ndarray:
+        return g_mean[..., None, :]
+
+    def deviations_adjoint(self, g_dev: np.ndarray) -> np.ndarray:
+        return np.zeros_like(g_dev)
+
+
+@dataclass
+class BaselineResult:
+    """Per-update wall times (ms) of the PCE-SMPC and of each MC variant, and how they were got."""
+
+    case: str
+    n_samples: int
+    pce_ms: np.ndarray
+    pce_nfev: np.ndarray
+    variant_ms: dict[str, np.ndarray] = field(default_factory=dict)
+    extrapolated: dict[str, bool] = field(default_factory=dict)
+    how: dict[str, str] = field(default_factory=dict)
+    offline_seconds: dict[str, float] = field(default_factory=dict)
+    n_updates: int = 0
+    agreement: dict[str, float] = field(default_factory=dict)
+
+    def metrics(self) -> dict[str, float]:
+        """``<case>.mc_smpc.*`` and the speedups ``<case>.smpc.speedup_*`` (see module docstring).
+
+        ``mc_smpc.solve_ms_median`` is variant (a); ``solve_ms_median_<v>`` each variant;
+        ``smpc.speedup_online`` = (a)/PCE, ``smpc.speedup_same_predictor`` = (b)/PCE,
+        ``smpc.speedup_precomputed`` = (c)/PCE (medians of per-update wall times);
+        ``mc_smpc.closed_loop_seconds_extrapolated_<v>`` = median × number of updates;
+        ``mc_smpc.extrapolated_<v>`` 1 where the variant's time is extrapolated.
+        """
+        c = self.case
+        pce_ms = float(np.median(self.pce_ms))
+        out = {f"{c}.mc_smpc.n_samples": float(self.n_samples),
+               f"{c}.mc_smpc.pce_solve_ms_median": pce_ms}
+        names = {"a": "speedup_online", "b": "speedup_same_predictor", "c": "speedup_precomputed"}
+        for v, ms in self.variant_ms.items():
+            med = float(np.median(ms))
+            out[f"{c}.mc_smpc.solve_ms_median_{v}"] = med
+            out[f"{c}.mc_smpc.extrapolated_{v}"] = float(self.extrapolated[v])
+            out[f"{c}.mc_smpc.closed_loop_seconds_extrapolated_{v}"] = med * self.n_updates / 1e3
+            out[f"{c}.smpc.{names[v]}"] = med / pce_ms
+            if v == "a":
+                out[f"{c}.mc_smpc.solve_ms_median"] = med
+        for v, seconds in self.offline_seconds.items():
+            out[f"{c}.mc_smpc.offline_seconds_{v}"] = seconds
+        for key, value in self.agreement.items():
+            out[f"{c}.mc_smpc.{key}"] = value
+        return out
+
+
+def _sample_fields(datasets: Mapping[str, np.ndarray], case: PDECase, xi: np.ndarray
+                   ) -> np.ndarray:
+    """Uncontrolled PINN-PCE states at samples ξ: (n, nt, nx) or NS amplitudes (n, nt).
+
+    The PCE of the node states (eq. projection, c_α = Σ_j ω_j Ψ_α(ξ_j) z_j) evaluated at ξ.
+    """
+    states = node_states(case, datasets)  # (N_s, nt[, nx])
+    basis = pce.Basis.from_multi_indices([case.parameter.family],
+                                         np.asarray(datasets["multi_indices"]))
+    psi_nodes = basis.evaluate(np.asarray(datasets["nodes"]))  # (N_s, N_P)
+    weights = np.asarray(datasets["weights"])
+    coefficients = np.einsum("ja,j,j...->a...", psi_nodes, weights, states)
+    return np.einsum("na,a...->n...", basis.evaluate(xi[:, None]), coefficients)
+
+
+def _timed_pce_updates(setup: Any, n_updates: int) -> tuple[list[Any], list[np.ndarray]]:
+    """Run the first ``n_updates`` PCE-SMPC updates along its own plan; returns results, refs."""
+    ctrl = setup.controller
+    ctrl.predictor.map.reset()
+    results, refs, plan = [], [], None
+    for _ in range(n_updates):
+        k0 = ctrl.predictor.map.time_index
+        ref = setup.reference(k0 + 1 + np.arange(ctrl.horizon_now()))
+        counter = _count_evaluations(ctrl)
+        res = ctrl.solve(ref, plan)
+        counter.restore()
+        results.append((res, counter.count, k0))
+        refs.append(ref)
+        apply = res.v[: setup.update_every]
+        ctrl.predictor.map.advance(apply)
+        plan = res.v[len(apply):]
+    return results, refs
+
+
+class _count_evaluations:  # noqa: N801 - a context-like helper
+    """Count ``objective`` calls of a gradient controller (nfev of one update)."""
+
+    def __init__(self, ctrl: Any) -> None:
+        self.ctrl = ctrl
+        self.count = 0
+        self.original = getattr(ctrl, "objective", None)
+        if isinstance(ctrl, GradientController):
+            def counted(*args: Any, **kwargs: Any) -> Any:
+                self.count += 1
+                return self.original(*args, **kwargs)
+            ctrl.objective = counted
+
+    def restore(self) -> None:
+        if isinstance(self.ctrl, GradientController):
+            del self.ctrl.objective
+
+
+def _advance_to(step_map: Any, inputs: list[np.ndarray]) -> None:
+    step_map.reset()
+    for v in inputs:
+        step_map.advance(v)
+
+
+def run_baseline(
+    case: PDECase,
+    datasets: Mapping[str, np.ndarray],
+    smpc: Mapping[str, Any] | None,
+    baseline: Mapping[str, Any] | None,
+    seed: int = 0,
+) -> BaselineResult:
+    """Time the PCE-SMPC updates and the MC variants of ``baseline.variants`` (module docstring)."""
+    baseline = dict(baseline or {})
+    n_samples = int(baseline.get("mc_samples", 10000))
+    variants = list(baseline.get("variants", ["a", "b", "c"]))
+    n_timed = int(baseline.get("timed_updates", 3))
+    chunk = int(baseline.get("chunk", 2000))
+    setup = build_setup(case, datasets, smpc)
+    n_updates = int(np.ceil(setup.n_steps / setup.update_every))
+    n_timed = min(n_timed, n_updates)
+    pce_runs, refs = _timed_pce_updates(setup, n_timed)
+    applied = [r[0].v[: setup.update_every] for r in pce_runs]
+    result = BaselineResult(case.name, n_samples,
+                            pce_ms=np.array([1e3 * r[0].solve_seconds for r in pce_runs]),
+                            pce_nfev=np.array([r[1] for r in pce_runs]), n_updates=n_updates)
+    xi, nu = true_parameter_batch(case, n_samples, seed + 1)
+    if case.control == "taylor_green_amplitude":
+        _ns_variants(case, datasets, setup, smpc, variants, xi, nu, pce_runs, refs, applied,
+                     result)
+    else:
+        _uniform_variants(case, datasets, setup, smpc, variants, xi, nu, chunk, pce_runs, refs,
+                          applied, result, baseline)
+    return result
+
+
+def _ns_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: Any,
+                 smpc: Mapping[str, Any] | None, variants: list[str], xi: np.ndarray,
+                 nu: np.ndarray, pce_runs: list, refs: list, applied: list,
+                 result: BaselineResult) -> None:
+    dt = setup.dt
+    nt = np.asarray(datasets["t"]).size
+    ctrl = setup.controller
+    sources = {
+        "a": ("the amplitude ODE per sample, A = exp(-2 nu t) + forced response, QP over "
+              "sample moments", np.exp(-2.0 * nu[:, None] * (np.arange(nt) * dt)[None])),
+        "b": ("the PINN-PCE amplitude at the samples + the forced response (the PCE-SMPC's "
+              "own map), QP over sample moments", None),
+    }
+    for v in variants:
+        if v not in sources:
+            result.how[v] = "not applicable: no shift map for Taylor-Green"
+            continue
+        how, amplitude = sources[v]
+        start = time.perf_counter()
+        if amplitude is None:
+            amplitude = _sample_fields(datasets, case, xi)
+        amap = TaylorGreenAmplitudeMap(amplitude, nu, dt, setup.settings["amplitude_scheme"])
+        offline = time.perf_counter() - start
+        mc = QPController(MomentPredictor(amap, SampleMoments(xi.size)), ctrl.cost, ctrl.inputs,
+                          ctrl.horizon, ctrl.blocking, None, solver=ctrl.solver,
+                          slack_penalty=ctrl.slack_penalty,
+                          per_move_penalty=ctrl.per_move_penalty)
+        times, diffs = [], []
+        for i, (res, _, _) in enumerate(pce_runs):
+            _advance_to(amap, applied[:i])
+            out = mc.solve(refs[i], None)
+            times.append(1e3 * out.solve_seconds)
+            diffs.append(float(np.max(np.abs(out.v[0] - res.v[0]))))
+        result.variant_ms[v] = np.array(times)
+        result.extrapolated[v] = False
+        result.how[v] = how + " (measured updates)"
+        result.offline_seconds[v] = offline
+        result.agreement[f"first_move_max_abs_diff_{v}"] = max(diffs)
+
+
+def _uniform_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: Any,
+                      smpc: Mapping[str, Any] | None, variants: list[str], xi: np.ndarray,
+                      nu: np.ndarray, chunk: int, pce_runs: list, refs: list, applied: list,
+                      result: BaselineResult, baseline: Mapping[str, Any]) -> None:
+    dt = setup.dt
+    x = np.asarray(datasets["x"], dtype=np.float64)
+    ctrl = setup.controller
+    nfev = np.array([max(1, r[1]) for r in pce_runs])
+    horizon = ctrl.horizon
+    if "a" in variants:
+        n_chunk = min(chunk, xi.size)
+        sub = int(baseline.get("fd_substeps", 1))
+        if case.name == "burgers":
+            solver: Any = UpwindImplicitBurgers(case, x.size, dt / sub)
+            label = "upwind + implicit-Euler FD"
+        else:
+            sub = int(setup.settings["plant_substeps"])
+            solver = SpectralSolver1D(case, x.size, dt / sub)
+            label = "Fourier spectral ETDRK4"
+        u0 = np.array([case.initial_condition(x, nu=n)[case.components[0]]
+                       for n in nu[:n_chunk]])
+        u_in = pce_runs[0][0].v[:, 0]
+        start = time.perf_counter()
+        u = u0
+        for i in range(min(horizon, len(u_in))):
+            u = solver.step(u, nu[:n_chunk], forcing=float(u_in[i]), n_steps=sub)
+        rollout = (time.perf_counter() - start) * xi.size / n_chunk
+        result.variant_ms["a"] = 1e3 * rollout * nfev
+        result.extrapolated["a"] = True
+        result.how["a"] = (
+            f"{label} rollout of {xi.size} samples over the horizon, timed on {n_chunk} "
+            f"samples and scaled linearly, x nfev of the matching PCE-SMPC update "
+            f"(median nfev {float(np.median(nfev)):g}); gradients not counted: extrapolated "
+            "lower bound")
+    if "b" in variants or "c" in variants:
+        start = time.perf_counter()
+        members = _sample_fields(datasets, case, xi)  # (n, nt, nx)
+        sampled_seconds = time.perf_counter() - start
+    if "b" in variants:
+        times = []
+        for i, (res, _, k0) in enumerate(pce_runs):
+            n_steps = res.v.shape[0]
+            total = 0.0
+            for lo in range(0, xi.size, chunk):
+                part = members[lo: lo + chunk]
+                smap = GalileanShiftMap(part, case.lengths[0], case.galilean_speed, dt)
+                _advance_to(smap, applied[:i])
+                pred = MomentPredictor(smap, SampleMoments(part.shape[0]))
+                gc = GradientController(pred, ctrl.cost, ctrl.inputs, horizon, ctrl.blocking,
+                                        fast_path=False)
+                start = time.perf_counter()
+                gc.objective(res.v[:, 0], refs[i][:n_steps], n_steps)
+                total += time.perf_counter() - start
+            times.append(1e3 * total * nfev[i])
+        result.variant_ms["b"] = np.array(times)
+        result.extrapolated["b"] = True
+        result.how["b"] = (
+            f"shift map over {xi.size} PINN-PCE samples (chunks of {chunk}), sample moments, "
+            "exact gradient: one cost+gradient evaluation timed, x nfev of the matching PCE-SMPC "
+            "update: extrapolated")
+    if "c" in variants:
+        start = time.perf_counter()
+        mean_field = members.mean(axis=0)[None]  # (1, nt, nx)
+        offline = sampled_seconds + time.perf_counter() - start
+        smap = GalileanShiftMap(mean_field, case.lengths[0], case.galilean_speed, dt)
+        pred = MomentPredictor(smap, MeanOnlyMoments())
+        gc = GradientController(pred, ctrl.cost, ctrl.inputs, horizon, ctrl.blocking,
+                                max_iter=ctrl.max_iter, tol=ctrl.tol)
+        times, diffs = [], []
+        for i, (res, _, _) in enumerate(pce_runs):
+            _advance_to(smap, applied[:i])
+            out = gc.solve(refs[i], None if i == 0 else pce_runs[i - 1][0].v[setup.update_every:])
+            times.append(1e3 * out.solve_seconds)
+            diffs.append(float(np.max(np.abs(out.v[0] - res.v[0]))))
+        result.variant_ms["c"] = np.array(times)
+        result.extrapolated["c"] = False
+        result.offline_seconds["c"] = offline
+        result.how["c"] = (
+            f"MC mean of the uncontrolled field from {xi.size} PINN-PCE samples, precomputed "
+            "offline; online the shift of one mean field (measured updates)")
+        result.agreement["first_move_max_abs_diff_c"] = max(diffs)

@@ -1,0 +1,76 @@
+"""Stage ``baseline``: Monte Carlo SMPC on the same problem, timed against the PINN-PCE SMPC.
+
+params: ``{pde, pce, smpc, baseline, seed}``; input ``fields``
+(``results/<case>/pce/fields.h5``); outputs ``baseline``
+(``results/<case>/baseline/mc_smpc.h5``, kind ``mc_smpc``) and ``metrics``
+(``<case>.mc_smpc.*`` and the speedups ``<case>.smpc.speedup_online`` (against
+variant a), ``<case>.smpc.speedup_same_predictor`` (b), ``<case>.smpc.speedup_precomputed``
+(c); definitions in :meth:`pinnpce.smpc.baseline.BaselineResult.metrics`).
+
+``mc_smpc.h5`` layout: ``n_samples (k,)`` and ``solve_ms_median (k,)`` (k = 1: the
+configured sample count, variant a), ``extrapolated (k,)`` (1 where extrapolated),
+``pce_solve_ms (U,)`` the timed PINN-PCE updates, ``pce_nfev (U,)`` their cost
+evaluations, and per variant v in a, b, c: ``solve_ms_<v> (U,)``; attrs ``case``,
+``n_samples``, ``solve_ms_median`` (variant a), ``how_<v>`` (what was timed and how,
+including "extrapolated"), ``speedup_<v>``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pinnpce.io import read_artifact, write_artifact, write_json
+from pinnpce.pdes import get_case
+from pinnpce.smpc.baseline import run_baseline
+from pinnpce.stages.smpc import FIELDS_REQUIRED, stage_logging
+
+__all__ = ["run"]
+
+
+def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
+        threads: int = 1, log: Path | None = None) -> dict[str, float]:
+    """Time the MC SMPC variants for ``case``; write ``baseline`` and ``metrics``."""
+    for key in ("baseline", "metrics"):
+        if key not in outputs:
+            raise ValueError(f"baseline stage: outputs lack {key!r} (need baseline, metrics)")
+    if "fields" not in inputs:
+        raise ValueError("baseline stage: inputs lack 'fields' (results/<case>/pce/fields.h5)")
+    handler = stage_logging(log)
+    try:
+        art = read_artifact(inputs["fields"], "pce_fields", required=FIELDS_REQUIRED)
+        if art.attrs.get("case", case) != case:
+            raise ValueError(f"{inputs['fields']}: fields of case {art.attrs.get('case')!r}, "
+                             f"not {case!r}")
+        pde_case = get_case(case, **dict(params.get("pde") or {}))
+        result = run_baseline(pde_case, art.datasets, params.get("smpc"), params.get("baseline"),
+                              seed=int(params.get("seed", 0)))
+        metrics = result.metrics()
+        first = "a" if "a" in result.variant_ms else next(iter(result.variant_ms), None)
+        datasets: dict[str, np.ndarray] = {
+            "pce_solve_ms": result.pce_ms, "pce_nfev": result.pce_nfev,
+            **{f"solve_ms_{v}": ms for v, ms in result.variant_ms.items()},
+        }
+        attrs: dict[str, Any] = {"case": case, "n_samples": result.n_samples,
+                                 **{f"how_{v}": how for v, how in result.how.items()}}
+        if first is not None:
+            datasets["n_samples"] = np.array([result.n_samples])
+            datasets["solve_ms_median"] = np.array([np.median(result.variant_ms[first])])
+            datasets["extrapolated"] = np.array([int(result.extrapolated[first])])
+            attrs["solve_ms_median"] = float(np.median(result.variant_ms[first]))
+            attrs["variant"] = first
+        pce_ms = float(np.median(result.pce_ms))
+        for v, ms in result.variant_ms.items():
+            attrs[f"speedup_{v}"] = float(np.median(ms)) / pce_ms
+        write_artifact(outputs["baseline"], "mc_smpc", datasets, attrs=attrs,
+                       provenance={"config": params, "seed": int(params.get("seed", 0))})
+        write_json(outputs["metrics"], metrics)
+        return metrics
+    finally:
+        if handler is not None:
+            import logging
+
+            logging.getLogger("pinnpce").removeHandler(handler)
+            handler.close()
