@@ -60,7 +60,12 @@ def stage_logging(log: Path | None) -> logging.Handler | None:
 
 
 def resolve_epsilon(smpc: dict[str, Any], inputs: dict[str, Path]) -> float | None:
-    """ε_P: a number from ``smpc.chance.epsilon_p``, or ``budget`` -> validation attr epsilon_P."""
+    """ε_P of eq. smpc_chance_tightened, in state units.
+
+    A number from ``smpc.chance.epsilon_p``, or ``budget``: the validation artifact's
+    ``epsilon_P_rms`` (the error-budget bound divided by √|D|, the root-mean-square
+    error per grid point; a pointwise row C_j = e_iᵀ has ‖C_j‖ = 1), else ``epsilon_P``.
+    """
     value = (smpc.get("chance") or {}).get("epsilon_p")
     if value is None or not isinstance(value, str):
         return None if value is None else float(value)
@@ -70,9 +75,11 @@ def resolve_epsilon(smpc: dict[str, Any], inputs: dict[str, Path]) -> float | No
         raise ValueError("smpc.chance.epsilon_p: 'budget' needs the input budget=validation.h5 "
                          "(results/<case>/validation/validation.h5)")
     art = read_artifact(inputs["budget"], "validation")
-    if "epsilon_P" not in art.attrs:
-        raise ValueError(f"{inputs['budget']}: validation artifact has no attribute epsilon_P")
-    return float(art.attrs["epsilon_P"])
+    for key in ("epsilon_P_rms", "epsilon_P"):
+        if key in art.attrs:
+            return float(art.attrs[key])
+    raise ValueError(f"{inputs['budget']}: validation artifact has no attribute epsilon_P_rms "
+                     "or epsilon_P; rerun the validate rule")
 
 
 def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
