@@ -25,6 +25,13 @@ max, and the CLT value expected from Monte Carlo noise alone
 (mean: ‖σ/√N‖₂/‖m‖₂; std: √((κ + 2)/(4N)), κ = −1.2 the excess kurtosis of a
 uniform variable, since A is nearly affine in ξ).
 
+Part 3, ``accuracy`` (``--accuracy``): the issue-3 acceptance figures, computed
+as in tests/solvers — spectral Burgers vs Cole–Hopf (nx 256, t = 5) and its
+observed time order; KdV vs the exact soliton (L = 80, nx 512, t = 2) and its
+order; the paper's FD Burgers space and time orders vs Cole–Hopf (t = 1); 2D NS
+vs Taylor–Green at t = 5 (relative L2 of u, v, p); the Galilean identity for
+Burgers and KdV (max deviation).
+
 All wall times are ``time.perf_counter`` on this machine (state the number of
 threads and whether other jobs were running when you quote them).
 
@@ -151,12 +158,95 @@ def mc_vs_pce(n_samples: int, n_seeds: int, order: int, n_nodes: int,
     }
 
 
+def _slope(h: np.ndarray, err: list[float]) -> float:
+    return float(np.polyfit(np.log(h), np.log(np.asarray(err)), 1)[0])
+
+
+def accuracy() -> dict[str, Any]:
+    """The acceptance figures of issue 3 (module docstring, part 3)."""
+    from pinnpce.pdes.kdv import periodised_soliton
+    from pinnpce.solvers import cole_hopf_solution, fourier_shift, taylor_green_fields
+
+    out: dict[str, Any] = {}
+    burgers, nu_b = get_case("burgers"), np.array([0.008, 0.01, 0.012])
+
+    def burgers_err(dt: float) -> float:
+        solver = SpectralSolver1D(burgers, 256, dt)
+        u0 = cole_hopf_solution(solver.x[None, :], 0.0, nu_b[:, None])
+        u = solver.solve(u0, nu_b, np.array([0.0, 5.0]))[:, -1]
+        return float(np.abs(u - cole_hopf_solution(solver.x[None, :], 5.0, nu_b[:, None])).max())
+
+    dts = np.array([0.25, 0.125, 0.0625, 0.03125])
+    errs = [burgers_err(dt) for dt in dts]
+    out["spectral_burgers"] = {"max_err_t5_dt0.01": burgers_err(0.01), "dts": dts.tolist(),
+                               "errors": errs, "order": _slope(dts, errs)}
+    kdv, nu_k = get_case("kdv", L=80.0), np.array([0.8, 1.0, 1.2])
+
+    def kdv_err(dt: float) -> float:
+        solver = SpectralSolver1D(kdv, 512, dt)
+        u0 = periodised_soliton(solver.x[None, :], 0.0, 1.0, nu_k[:, None], 40.0, 80.0)
+        u = solver.solve(u0, nu_k, np.array([0.0, 2.0]))[:, -1]
+        exact = periodised_soliton(solver.x[None, :], 2.0, 1.0, nu_k[:, None], 40.0, 80.0)
+        return float(np.abs(u - exact).max())
+
+    dts = np.array([0.1, 0.05, 0.025, 0.0125])
+    errs = [kdv_err(dt) for dt in dts]
+    out["spectral_kdv"] = {"max_err_t2_dt0.005": kdv_err(0.005), "dts": dts.tolist(),
+                           "errors": errs, "order": _slope(dts, errs)}
+
+    def fd_err(nx: int, dt: float) -> float:
+        solver = UpwindImplicitBurgers(burgers, nx, dt)
+        u0 = cole_hopf_solution(solver.x[None, :], 0.0, nu_b[:, None])
+        u = solver.step(u0, nu_b, 0.0, int(round(1.0 / dt)))
+        return float(np.abs(u - cole_hopf_solution(solver.x[None, :], 1.0, nu_b[:, None])).max())
+
+    nxs = np.array([200, 400, 800])
+    errs_x = [fd_err(int(n), 2e-4) for n in nxs]
+    dts = np.array([0.2, 0.1, 0.05])
+    errs_t = [fd_err(2**16, float(dt)) for dt in dts]
+    out["fd_burgers"] = {"nx": nxs.tolist(), "space_errors": errs_x,
+                         "space_order": _slope(4.0 / nxs, errs_x), "dts": dts.tolist(),
+                         "time_errors": errs_t, "time_order": _slope(dts, errs_t)}
+    ns = get_case("ns")
+    solver = SpectralNS2D(ns, 32, 0.01)
+    fields = solver.solve(nu_b, np.array([0.0, 5.0]))[:, :, -1]
+    X, Y = np.meshgrid(solver.x, solver.y, indexing="ij")
+    exact = taylor_green_fields(X, Y, np.exp(-2 * nu_b * 5.0)[:, None, None])
+    out["spectral_ns"] = {f"rel_l2_{c}_t5": float(np.max(
+        np.linalg.norm((fields[:, i] - exact[i]).reshape(3, -1), axis=1)
+        / np.linalg.norm(np.broadcast_to(exact[i], fields[:, i].shape).reshape(3, -1), axis=1)))
+        for i, c in enumerate(ns.components)}
+    for name, nu, dt, switch, values in (("burgers", 0.01, 0.01, [0.0, 1.0, 2.5, 4.0],
+                                          [0.08, -0.05, 0.03, 0.0]),
+                                         ("kdv", 1.0, 0.005, [0.0, 0.5, 1.2], [0.05, -0.04, 0.02])):
+        case = get_case(name)
+        sol = SpectralSolver1D(case, 256, dt)
+        u0 = case.initial_condition(sol.x, nu=nu)["u"][None, :]
+        t = np.linspace(0.0, case.T, 21)
+        breaks = np.asarray(switch)
+
+        def control(tau: float, breaks: np.ndarray = breaks, values: list = values) -> float:
+            return float(values[np.searchsorted(breaks, tau + 1e-9, side="right") - 1])
+
+        fine = np.union1d(np.linspace(0.0, case.T, 4001), breaks)
+        rate = np.array([control(tau) for tau in fine[:-1]])
+        shift = np.concatenate([[0.0], np.cumsum(rate * np.diff(fine))])
+        phase = case.galilean_speed * np.concatenate(
+            [[0.0], np.cumsum(0.5 * (shift[1:] + shift[:-1]) * np.diff(fine))])
+        unforced = sol.solve(u0, nu, t)[0]
+        forced = sol.solve(u0, nu, t, forcing=control)[0]
+        predicted = np.interp(t, fine, shift)[:, None] + fourier_shift(
+            unforced, case.lengths[0], np.interp(t, fine, phase))
+        out[f"galilean_{name}_max_dev"] = float(np.abs(forced - predicted).max())
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--samples", type=int, default=1000)
     parser.add_argument("--loop-samples", type=int, default=1000,
                         help="samples timed in the per-sample loop (rates are per sample)")
-    parser.add_argument("--solvers", nargs="+",
+    parser.add_argument("--solvers", nargs="*",
                         default=["fd_burgers", "spectral_burgers", "spectral_kdv", "spectral_ns"])
     parser.add_argument("--ns-samples", type=int, default=100,
                         help="batch size for spectral_ns (64x64 fields; memory)")
@@ -165,6 +255,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--order", type=int, default=3)
     parser.add_argument("--nodes", type=int, default=5)
     parser.add_argument("--skip-mc", action="store_true")
+    parser.add_argument("--accuracy", action="store_true", help="also compute part 3")
     parser.add_argument("--json", type=str, default=None, help="write the results here")
     args = parser.parse_args(argv)
 
@@ -195,6 +286,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
               f"{mc['clt_mean_rel']:.3e}; std_rel seed0 {mc['std_rel']['seed0']:.3e}, median "
               f"{mc['std_rel']['median']:.3e} [{mc['std_rel']['min']:.3e}, "
               f"{mc['std_rel']['max']:.3e}], CLT {mc['clt_std_rel']:.3e}", flush=True)
+    if args.accuracy:
+        results["accuracy"] = accuracy()
+        for key, value in results["accuracy"].items():
+            print(f"{key}: {value}", flush=True)
     if args.json:
         os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
         write_json(args.json, results)

@@ -97,6 +97,7 @@ def monte_carlo_moments(
     chunk: int = 1000,
     family: str = "legendre",
     dim: int = 1,
+    progress: bool = False,
 ) -> MCMoments:
     """Mean and variance of fn(ξ) by Monte Carlo.
 
@@ -107,6 +108,7 @@ def monte_carlo_moments(
         chunk: samples per call of ``fn`` (memory bound: chunk·prod(field) floats).
         family: ``"legendre"`` or ``"hermite"`` (distribution of ξ).
         dim: M, the number of standard variables.
+        progress: show a tqdm bar over the samples (stderr).
 
     Returns:
         :class:`MCMoments` with mean, var (ddof = 1), std of shape (*field,), n = N.
@@ -120,6 +122,11 @@ def monte_carlo_moments(
     rng = np.random.default_rng(seed)
     totals = StreamingMoments()
     remaining = int(n_samples)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=int(n_samples), desc="Monte Carlo", unit="sample", leave=False)
     while remaining > 0:
         b = min(int(chunk), remaining)
         xi = standard_samples(rng, b, dim, family)
@@ -128,4 +135,8 @@ def monte_carlo_moments(
             raise ValueError(f"fn must return (b, *field) with b={b} samples, got {values.shape}")
         totals.update(values)
         remaining -= b
+        if bar is not None:
+            bar.update(b)
+    if bar is not None:
+        bar.close()
     return totals.result()
