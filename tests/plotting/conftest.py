@@ -115,14 +115,19 @@ def _ns_closed_loop(path: Path) -> None:
 
 
 def _ns_validation(path: Path) -> None:
+    """The validate stage's Taylor–Green layout (pinnpce.stages.validate)."""
     t = np.linspace(0.0, 5.0, 11)
     amplitudes = np.exp(-2 * NU[:, None] * t[None])
     mean, std = amplitudes.mean(0), amplitudes.std(0)
+    runs = 1 + np.array([1e-5, -2e-5, 3e-5])[:, None]
     write_artifact(path, "validation", {
-        "t": t, "amplitude_pce_mean": mean, "amplitude_mc_mean": mean * (1 + 1e-5),
+        "t": np.linspace(0.0, 5.0, 21), "amplitude_t": t, "amplitude_pce_mean": mean,
+        "amplitude_mc_mean": mean * (1 + 1e-5), "amplitude_mc_mean_runs": mean * runs,
         "amplitude_pce_std": std, "amplitude_mc_std": std * (1 + 2e-4),
-    }, attrs={"mc_samples": 50000, "mc_mean_rel": 1e-5, "mc_std_rel": 2e-4,
-              **_budget_attrs()})
+        "amplitude_mc_std_runs": std * (runs + 2e-4),
+        **{key: np.asarray(value) for key, value in _budget_attrs().items()},
+    }, attrs={"mc_mean_rel": 1e-5, "mc_std_rel": 2e-4},
+        provenance={"config": {"validate": {"mc_samples": 50000}}})
 
 
 def _budget_attrs() -> dict[str, float]:

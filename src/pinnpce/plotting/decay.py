@@ -3,7 +3,9 @@
 Input: the ``decay`` artifact (``decay.h5``): ``degree (K,)``, ``pinn_norms (K,)``,
 ``reference_norms (K,)``; attrs ``r_fit`` (algebraic rate of the PINN norms on
 the tail) and, if present, ``fit_min_degree`` (default 2, the paper's tail
-|α| ≥ 2), ``r_fit_constant`` (C of ‖c‖ ≈ C(|α|+1)^{-r}) and ``geometric_rate``.
+|α| ≥ 2), ``r_fit_constant`` (C of ‖c‖ ≈ C(|α|+1)^{-r}), ``reference_r_fit``
+(shown in the legend) and ``noise_floor_degree`` (first degree where the PINN norm
+leaves the reference's, marked dotted when within the degrees drawn).
 Where the constant is not stored, the line is placed by least squares of
 log ‖ĉ‖ + r log(|α|+1) on the tail with the stored slope (drawing only; r_fit
 itself is never refitted here).
@@ -48,8 +50,11 @@ def draw_decay(ax: Any, decay: Artifact, order: int | None = None) -> None:
     degree = np.asarray(decay["degree"], dtype=np.int64)
     pinn, reference = decay["pinn_norms"], decay["reference_norms"]
     abscissa = degree + 1.0
+    reference_rate = decay.attrs.get("reference_r_fit")
     ax.loglog(abscissa, reference, "s", mfc="none", color=REFERENCE_COLOR, ms=5,
-              label="reference (high-fidelity solver)")
+              label="reference (high-fidelity solver)"
+              + (f", r_fit = {float(reference_rate):.3g}" if reference_rate is not None
+                 and np.isfinite(float(reference_rate)) else ""))
     ax.loglog(abscissa, pinn, "o-", color=PRIMARY_COLOR, ms=4, lw=1.0, label="PINN")
     if "r_fit" in decay.attrs and np.isfinite(float(decay.attrs["r_fit"])):
         rate = float(decay.attrs["r_fit"])
@@ -62,6 +67,10 @@ def draw_decay(ax: Any, decay: Artifact, order: int | None = None) -> None:
                       label=f"tail fit |α| ≥ {min_degree}: r_fit = {rate:.3g}")
     if order is not None:
         ax.axvline(order + 1, color="0.4", ls="--", lw=1.0, label=f"operational P = {order}")
+    floor = decay.attrs.get("noise_floor_degree")
+    if floor is not None and int(floor) <= int(degree.max()):
+        ax.axvline(int(floor) + 1, color=SECONDARY_COLOR, ls=":", lw=1.0,
+                   label=f"PINN error floor from |α| = {int(floor)}")
     ax.set_xlabel("|α| + 1")
     ax.set_ylabel("‖ĉ_α‖_{L²(D)}")
     ax.grid(True, which="both", lw=0.3, alpha=0.5)

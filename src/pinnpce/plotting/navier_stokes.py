@@ -3,11 +3,13 @@ fig:NS_controlled_mean, fig:NS_tracking_error_fields.
 
 Inputs (docs/INTERFACES.md; dataset names below are what is read, first match wins):
 
-* ``validation`` (``results/ns/validation/validation.h5``): ``t (nt,)`` and the
-  Taylor–Green amplitude moments A(t) = ⟨(u, v), φ⟩/⟨φ, φ⟩ from the PINN-PCE and
-  from Monte Carlo: ``amplitude_pce_mean``, ``amplitude_mc_mean``,
-  ``amplitude_pce_std``, ``amplitude_mc_std`` (each ``(nt,)``); optionally the
-  metrics attrs ``mc_mean_rel``/``mc_std_rel`` shown in the legend.
+* ``validation`` (``results/ns/validation/validation.h5``, ``pinnpce.stages.validate``):
+  the Monte Carlo times ``amplitude_t (nt_mc,)`` and the Taylor–Green amplitude
+  moments A(t) = ⟨(u, v), φ⟩/⟨φ, φ⟩ of the PINN-PCE and of Monte Carlo of the same
+  PINN: ``amplitude_pce_mean``, ``amplitude_pce_std``, ``amplitude_mc_mean``,
+  ``amplitude_mc_std`` (each ``(nt_mc,)``, MC seed-averaged), optionally the seeded
+  runs ``amplitude_mc_mean_runs``/``amplitude_mc_std_runs (S, nt_mc)`` and the attrs
+  ``mc_mean_rel``/``mc_std_rel`` (over the horizon, shown in the legend).
 * ``decay`` (``results/ns/decay/decay.h5``): as for fig:pce_decay.
 * ``closed_loop`` (``results/ns/smpc/closed_loop.h5``): ``t (nt,)``,
   ``amplitude_reference``, ``amplitude_mean`` (controlled mean),
@@ -89,26 +91,46 @@ def expected_tracking_error(mean: np.ndarray, reference: np.ndarray,
     return (mean - reference) ** 2 + variance
 
 
+def _mc_samples(art: Artifact) -> int | None:
+    """Monte Carlo samples per run: attr ``mc_samples`` or the producing config's
+    ``validate.mc_samples`` (provenance)."""
+    value = art.attrs.get("mc_samples")
+    if value is None:
+        config = art.provenance.get("config") if isinstance(art.provenance, dict) else None
+        validate = config.get("validate") if isinstance(config, dict) else None
+        value = validate.get("mc_samples") if isinstance(validate, dict) else None
+    try:
+        return int(value) if value is not None else None
+    except (TypeError, ValueError):
+        return None
+
+
 def fig_NS_pce_validation(validation: PathLike, decay: PathLike, out: Sequence[PathLike],
                           order: int | None = None) -> list[Path]:
     """fig:NS_pce_validation: (a) mean amplitude PCE vs MC, (b) std PCE vs MC, (c) relative
-    PCE-vs-MC discrepancies |PCE − MC|/|MC| over t, (d) coefficient-norm decay, P dashed."""
-    art = load(validation, "validation", ("t",))
-    # the amplitude series live on the Monte Carlo times (validate stage: amplitude_t)
-    t = np.asarray(art["amplitude_t" if "amplitude_t" in art.datasets else "t"], dtype=np.float64)
+    PCE-vs-MC discrepancies |PCE − MC|/|MC| over t (each seeded MC run thin, their average
+    bold), (d) coefficient-norm decay with the operational order P dashed."""
+    art = load(validation, "validation")
+    time_name = first_present(art, ("amplitude_t", "mc_t", "t"))
+    if time_name is None:
+        raise ArtifactError(f"{art.path}: validation artifact has no amplitude_t/mc_t/t; "
+                            "rerun the validate rule (snakemake results/ns/validation/"
+                            "validation.h5)")
+    t = np.asarray(art[time_name], dtype=np.float64).reshape(-1)
     series = {key: _series(art, names, len(t)) for key, names in VALIDATION_SERIES.items()}
+    n_mc = _mc_samples(art)
     fig, axes = new_figure(9.0, 6.6, nrows=2, ncols=2)
     (ax_a, ax_b), (ax_c, ax_d) = axes
     for ax, moment, label in ((ax_a, "mean", "E[A](t)"), (ax_b, "std", "Std[A](t)")):
         pce_values, mc_values = series[f"pce_{moment}"], series[f"mc_{moment}"]
         if pce_values is None or mc_values is None:
             unavailable(ax, f"validation artifact lacks amplitude_pce_{moment} / "
-                            f"amplitude_mc_{moment}", validation)
+                            f"amplitude_mc_{moment} (a Taylor–Green case only)", validation)
             continue
-        n_mc = art.attrs.get("mc_samples")
         ax.plot(t, pce_values, "-", color=PRIMARY_COLOR, lw=1.5, label="PINN-PCE")
         ax.plot(t, mc_values, "--", color=REFERENCE_COLOR, lw=1.1,
-                label="Monte Carlo" + (f" ({int(n_mc):,} samples)" if n_mc else ""))
+                label="Monte Carlo of the same PINN"
+                + (f" ({n_mc:,} samples)" if n_mc else ""))
         ax.set_xlabel("t")
         ax.set_ylabel(label)
         ax.legend(frameon=False)
@@ -119,21 +141,30 @@ def fig_NS_pce_validation(validation: PathLike, decay: PathLike, out: Sequence[P
         pce_values, mc_values = series[f"pce_{moment}"], series[f"mc_{moment}"]
         if pce_values is None or mc_values is None:
             continue
+        runs_name = f"amplitude_mc_{moment}_runs"
+        if runs_name in art.datasets:
+            runs = np.asarray(art[runs_name], dtype=np.float64)
+            if runs.ndim == 2 and runs.shape[1] == len(t):
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    per_run = np.abs(pce_values[None] - runs) / np.abs(runs)
+                for row in per_run:
+                    keep = np.isfinite(row) & (row > 0)
+                    ax_c.semilogy(t[keep], row[keep], color=color, lw=0.4, alpha=0.35)
         with np.errstate(divide="ignore", invalid="ignore"):
             relative = np.abs(pce_values - mc_values) / np.abs(mc_values)
         keep = np.isfinite(relative) & (relative > 0)
         overall = scalar_attr(art, f"mc_{moment}_rel")
-        ax_c.semilogy(t[keep], relative[keep], color=color, lw=1.2,
-                      label=f"{moment}" + (f" (over the horizon: {overall:.3g})"
-                                           if overall is not None else ""))
+        ax_c.semilogy(t[keep], relative[keep], color=color, lw=1.4,
+                      label=f"{moment}, seed-averaged MC"
+                      + (f" (over the horizon: {overall:.3g})" if overall is not None else ""))
         drawn = True
     if drawn:
         ax_c.set_xlabel("t")
         ax_c.set_ylabel("|PCE − MC| / |MC|")
-        ax_c.legend(frameon=False)
+        ax_c.legend(frameon=False, fontsize=7)
     else:
         unavailable(ax_c, "no PCE and MC amplitude series to compare", validation)
-    ax_c.set_title("(c) relative PCE-vs-MC discrepancy")
+    ax_c.set_title("(c) relative PCE-vs-MC discrepancy (thin: each seeded run)")
     decay_art = load(decay, "decay", DECAY_REQUIRED)
     draw_decay(ax_d, decay_art, order=order)
     ax_d.set_title("(d) decay of the PCE coefficient norms")
