@@ -130,5 +130,15 @@ def test_argument_errors_name_the_argument(call, pattern) -> None:
         call()
 
 
+def test_covariance_too_large_to_allocate_is_refused() -> None:
+    pc = pce.PolynomialChaos(np.ones((2, 300, 400)), pce.total_degree(["legendre"], order=1))
+    with pytest.raises(pce.PCEError, match=r"cov: the covariance of F=120000 field points needs "
+                                           r"107 GiB \(> max_bytes=16 GiB\); use cov_trace\(\)"):
+        pc.cov()
+    assert pc.cov_trace() == pytest.approx(120000.0)
+    with pytest.raises(pce.PCEError, match="F=120000"):
+        pc.cov(max_bytes=2**20)
+
+
 def test_pce_error_is_a_value_error() -> None:
     assert issubclass(pce.PCEError, ValueError)

@@ -29,6 +29,9 @@ __all__ = ["ARTIFACT_KIND", "PolynomialChaos"]
 #: Artifact kind written by :meth:`PolynomialChaos.save`.
 ARTIFACT_KIND = "polynomial_chaos"
 
+#: Largest covariance matrix :meth:`PolynomialChaos.cov` allocates by default (16 GiB).
+COV_MAX_BYTES = 16 * 2**30
+
 
 class PolynomialChaos:
     """A field-valued PCE.
@@ -107,13 +110,27 @@ class PolynomialChaos:
         """Standard deviation sqrt(Var[w_P]); ``(*field,)``."""
         return np.sqrt(self.var())
 
-    def cov(self) -> np.ndarray:
+    def cov(self, max_bytes: float = COV_MAX_BYTES) -> np.ndarray:
         """Covariance of the flattened field Σ = Σ_{α≠0} c_α c_αᵀ (eq. smpc_cov_dyn).
+
+        Args:
+            max_bytes: refuse to allocate a matrix larger than this (8 F² bytes).
 
         Returns:
             ``(F, F)``, F = prod(field_shape), C-order flattening. Memory is F²
             doubles: use :meth:`cov_trace` or :meth:`var` for large fields.
+
+        Raises:
+            PCEError: 8 F² > ``max_bytes``; the message gives F and the size.
         """
+        size = int(np.prod(self.field_shape))
+        needed = 8.0 * size * size
+        if needed > max_bytes:
+            raise PCEError(
+                f"cov: the covariance of F={size} field points needs {needed / 2**30:.3g}"
+                f" GiB (> max_bytes={max_bytes / 2**30:.3g} GiB); use cov_trace() or var(), take "
+                f"the expansion of a sub-field, or raise max_bytes"
+            )
         fluct = self._flat()[self._fluctuation_rows()]
         return fluct.T @ fluct
 
