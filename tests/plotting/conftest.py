@@ -153,11 +153,16 @@ def _train_log(path: Path) -> None:
 
 
 def _mc_smpc(path: Path) -> None:
-    samples = np.array([100, 1000, 10000])
-    write_artifact(path, "mc_smpc", {"n_samples": samples,
-                                     "solve_ms_median": 0.05 * samples + 1.0,
-                                     "extrapolated": np.array([False, False, True])},
-                   attrs={"n_samples": 10000})
+    """The baseline stage's layout (pinnpce.stages.baseline)."""
+    write_artifact(path, "mc_smpc", {
+        "n_samples": np.array([10000]), "solve_ms_median": np.array([500.0]),
+        "extrapolated": np.array([1]), "pce_solve_ms": np.array([2.0, 2.5, 1.5]),
+        "pce_nfev": np.array([30, 28, 31]), "solve_ms_a": np.array([500.0, 520.0, 480.0]),
+        "solve_ms_b": np.array([60.0, 55.0, 58.0]), "solve_ms_c": np.array([3.0, 3.2, 2.9]),
+    }, attrs={"case": "burgers", "n_samples": 10000, "solve_ms_median": 500.0,
+              "variant": "a", "how_a": "rollout per sample x cost evaluations (extrapolated)",
+              "how_b": "PINN-PCE predictor over the samples (measured updates)",
+              "how_c": "precomputed moments (measured updates)"})
 
 
 def write_all(results: Path) -> dict[tuple[str, str, str], Path]:

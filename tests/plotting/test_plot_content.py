@@ -142,3 +142,19 @@ def test_times_in_grid_drops_times_beyond_the_horizon() -> None:
     t = np.linspace(0.0, 2.0, 21)
     assert times_in_grid(t, [1.0, 3.0, 5.0], Path("f.h5")) == [1.0]
     assert times_in_grid(t, [7.0], Path("f.h5")) == pytest.approx([2 / 3, 4 / 3, 2.0])
+
+
+def test_speedup_uses_the_same_run_pce_times_and_variant_medians(
+        synthetic_results: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from pinnpce.plotting import speedup
+
+    figures = _capture(monkeypatch, speedup)
+    speedup.fig_speedup_vs_samples(synthetic_results / "kdv" / "baseline" / "mc_smpc.h5",
+                                   synthetic_results / "kdv" / "smpc" / "closed_loop.h5",
+                                   ["unused.png"], case="kdv")
+    ax_speed = figures[0].axes[1]
+    points = {line.get_label().split(":")[0]: line.get_ydata()[0]
+              for line in ax_speed.lines if line.get_marker() == "o"}
+    # medians 500, 58, 3 ms over the PINN-PCE median 2 ms of the same run
+    assert points == pytest.approx({"MC (a) extrapolated": 250.0, "MC (b)": 29.0,
+                                    "MC (c)": 1.5})

@@ -1,20 +1,25 @@
-"""fig_speedup_vs_samples_<case>: Monte Carlo SMPC cost against its number of samples.
+"""fig_speedup_vs_samples_<case>: Monte Carlo SMPC cost against PINN-PCE SMPC, and its samples.
 
-Both controllers solve the same problem on the same machine (DESIGN.md, honest
-baselines). Inputs:
+Both controllers solve the same problem on the same machine in the same process
+(DESIGN.md, honest baselines; ``pinnpce.stages.baseline``). Input: the ``mc_smpc``
+artifact (``results/<case>/baseline/mc_smpc.h5``):
 
-* ``mc_smpc`` (``results/<case>/baseline/mc_smpc.h5``): ``n_samples (k,)`` and
-  ``solve_ms_median (k,)``, the median wall time of one receding-horizon solve of
-  the Monte Carlo SMPC with that many samples (without a sweep: the attributes
-  ``n_samples`` and ``solve_ms_median``);
-* ``closed_loop`` (``results/<case>/smpc/closed_loop.h5``): the PINN-PCE SMPC
-  median solve time, attribute ``solve_ms_median`` or the median of the per-step
-  dataset ``solve_seconds`` × 1000.
+* ``pce_solve_ms (U,)``: wall time of each timed PINN-PCE SMPC update, ms;
+* ``solve_ms_<v> (U,)`` for each Monte Carlo variant v ∈ {a, b, c} (a: the paper's
+  solvers per sample, b: the PINN-PCE predictor over the samples, c: moments
+  precomputed offline), with attrs ``how_<v>`` saying what was timed and whether it
+  was extrapolated;
+* ``n_samples (k,)``, ``solve_ms_median (k,)``, ``extrapolated (k,)``: variant (a)'s
+  median update time at each sample count (k = 1: the configured count).
 
-Left: both solve times against N (log–log), the PINN-PCE one flat (it does not
-sample). Right: the online speedup = MC median / PINN-PCE median against N.
-Points flagged in the optional boolean dataset ``extrapolated (k,)`` are drawn
-hollow and labelled as extrapolated.
+Without ``pce_solve_ms`` the PINN-PCE time is the closed loop's attribute
+``solve_ms_median`` (``results/<case>/smpc/closed_loop.h5``).
+
+Left: the distribution of the per-update times of each controller (log scale;
+hatched = extrapolated). Right: the online speedup (median MC time / median
+PINN-PCE time) against the number of samples N; with one measured N, a dashed
+line ∝ N through the points of the sampling variants (a, b) shows the linear cost
+of sampling and is labelled as a guide, not a measurement.
 """
 
 from __future__ import annotations
@@ -27,7 +32,6 @@ import numpy as np
 from pinnpce.io import Artifact
 from pinnpce.plotting.common import (
     PRIMARY_COLOR,
-    SECONDARY_COLOR,
     PathLike,
     load,
     new_figure,
@@ -36,67 +40,104 @@ from pinnpce.plotting.common import (
     unavailable,
 )
 
-__all__ = ["fig_speedup_vs_samples", "pinn_pce_solve_ms"]
+__all__ = ["fig_speedup_vs_samples", "pinn_pce_solve_ms", "variant_times"]
+
+VARIANT_COLORS = {"a": "tab:orange", "b": "tab:green", "c": "tab:purple"}
+#: Variants whose online cost grows with N (c precomputes its moments offline).
+SAMPLING_VARIANTS = ("a", "b")
 
 
-def pinn_pce_solve_ms(closed_loop: Artifact) -> float | None:
-    """Median solve time of the PINN-PCE SMPC, ms (attribute, else per-step seconds)."""
+def pinn_pce_solve_ms(mc_smpc: Artifact, closed_loop: Artifact) -> np.ndarray | None:
+    """Per-update PINN-PCE solve times, ms: the baseline run's ``pce_solve_ms`` (same run as
+    the MC variants), else the closed loop's ``solve_seconds`` × 1000, else ``None``."""
+    for art, name, scale in ((mc_smpc, "pce_solve_ms", 1.0),
+                             (closed_loop, "solve_seconds", 1e3)):
+        if name in art.datasets:
+            values = np.asarray(art[name], dtype=np.float64).reshape(-1) * scale
+            values = values[np.isfinite(values)]
+            if values.size:
+                return values
     value = scalar_attr(closed_loop, "solve_ms_median")
-    if value is None and "solve_seconds" in closed_loop.datasets:
-        seconds = np.asarray(closed_loop["solve_seconds"], dtype=np.float64).reshape(-1)
-        seconds = seconds[np.isfinite(seconds)]
-        value = float(np.median(seconds) * 1e3) if seconds.size else None
-    return value
+    return None if value is None else np.array([value])
+
+
+def variant_times(mc_smpc: Artifact) -> dict[str, tuple[np.ndarray, str]]:
+    """``v -> (per-update ms (U,), how)`` for every stored variant ``solve_ms_<v>``."""
+    out = {}
+    for name in sorted(mc_smpc.datasets):
+        if name.startswith("solve_ms_") and name != "solve_ms_median":
+            variant = name[len("solve_ms_"):]
+            values = np.asarray(mc_smpc[name], dtype=np.float64).reshape(-1)
+            values = values[np.isfinite(values)]
+            if values.size:
+                out[variant] = (values, str(mc_smpc.attrs.get(f"how_{variant}", "")))
+    return out
 
 
 def fig_speedup_vs_samples(mc_smpc: PathLike, closed_loop: PathLike, out: Sequence[PathLike],
                            case: str) -> list[Path]:
-    """Solve times vs Monte Carlo sample count and the online speedup (module docstring)."""
+    """Per-update solve times and the online speedup against N (module docstring)."""
     mc = load(mc_smpc, "mc_smpc")
     loop = load(closed_loop, "closed_loop")
-    fig, (ax_time, ax_speed) = new_figure(9.0, 3.8, ncols=2)
-    fig.suptitle(f"{case}: Monte Carlo SMPC vs PINN-PCE SMPC, same problem and machine")
-    if "n_samples" in mc.datasets and "solve_ms_median" in mc.datasets:
-        samples = np.asarray(mc["n_samples"], dtype=np.float64).reshape(-1)
-        mc_ms = np.asarray(mc["solve_ms_median"], dtype=np.float64).reshape(-1)
-    else:
-        n, ms = scalar_attr(mc, "n_samples"), scalar_attr(mc, "solve_ms_median")
-        samples = np.array([] if n is None or ms is None else [n])
-        mc_ms = np.array([] if n is None or ms is None else [ms])
-    pce_ms = pinn_pce_solve_ms(loop)
-    if samples.size == 0 or pce_ms is None or samples.shape != mc_ms.shape:
-        reason = ("mc_smpc has no n_samples/solve_ms_median" if samples.size == 0 else
-                  "closed_loop has no solve_ms_median/solve_seconds" if pce_ms is None else
-                  f"n_samples {samples.shape} and solve_ms_median {mc_ms.shape} differ")
+    fig, (ax_time, ax_speed) = new_figure(10.0, 4.4, ncols=2)
+    fig.suptitle(f"{case}: Monte Carlo SMPC vs PINN-PCE SMPC (same problem, machine and run)")
+    pce_ms = pinn_pce_solve_ms(mc, loop)
+    variants = variant_times(mc)
+    n_default = scalar_attr(mc, "n_samples")
+    if pce_ms is None or not variants:
+        reason = ("no PINN-PCE solve times (pce_solve_ms / solve_seconds)" if pce_ms is None
+                  else "mc_smpc has no solve_ms_<variant> timings")
         for ax in (ax_time, ax_speed):
             unavailable(ax, reason, mc_smpc)
         return save_figure(fig, out)
-    extrapolated = (np.asarray(mc["extrapolated"], dtype=bool).reshape(-1)
-                    if "extrapolated" in mc.datasets else np.zeros(samples.shape, dtype=bool))
-    order = np.argsort(samples)
-    samples, mc_ms, extrapolated = samples[order], mc_ms[order], extrapolated[order]
-    measured = ~extrapolated
-    ax_time.loglog(samples[measured], mc_ms[measured], "o-", color=SECONDARY_COLOR, ms=4,
-                   label="Monte Carlo SMPC (measured)")
-    if np.any(extrapolated):
-        ax_time.loglog(samples[extrapolated], mc_ms[extrapolated], "o", mfc="none",
-                       color=SECONDARY_COLOR, label="Monte Carlo SMPC (extrapolated)")
-    ax_time.axhline(pce_ms, color=PRIMARY_COLOR, lw=1.3,
-                    label=f"PINN-PCE SMPC ({pce_ms:.3g} ms)")
-    ax_time.set_xlabel("Monte Carlo samples N")
-    ax_time.set_ylabel("median solve time per step [ms]")
-    ax_time.legend(frameon=False)
-    speedup = mc_ms / pce_ms
-    ax_speed.loglog(samples[measured], speedup[measured], "o-", color="0.2", ms=4,
-                    label="measured")
-    if np.any(extrapolated):
-        ax_speed.loglog(samples[extrapolated], speedup[extrapolated], "o", mfc="none",
-                        color="0.2", label="extrapolated")
-    ax_speed.axhline(1.0, color="0.7", lw=0.6)
-    for n, value in zip(samples, speedup, strict=True):
-        ax_speed.annotate(f"{value:.3g}×", (n, value), textcoords="offset points",
-                          xytext=(3, 4), fontsize=7)
+    pce_median = float(np.median(pce_ms))
+
+    labels, data = ["PINN-PCE"], [pce_ms]
+    for variant, (values, how) in variants.items():
+        labels.append(f"MC ({variant})" + ("\nextrapolated" if "extrapolat" in how else ""))
+        data.append(values)
+    boxes = ax_time.boxplot(data, patch_artist=True, widths=0.5)
+    ax_time.set_xticks(range(1, len(labels) + 1), labels)
+    for k, patch in enumerate(boxes["boxes"]):
+        variant = None if k == 0 else list(variants)[k - 1]
+        patch.set_facecolor(PRIMARY_COLOR if variant is None else VARIANT_COLORS.get(variant,
+                                                                                      "0.6"))
+        patch.set_alpha(0.6)
+        if variant is not None and "extrapolat" in variants[variant][1]:
+            patch.set_hatch("//")
+    ax_time.set_yscale("log")
+    ax_time.set_ylabel("wall time per SMPC update [ms]")
+    ax_time.set_title("per-update solve times" + (f" (N = {int(n_default):,} samples)"
+                                                  if n_default else ""))
+
+    if "n_samples" in mc.datasets and "solve_ms_median" in mc.datasets \
+            and np.size(mc["n_samples"]) > 1:
+        samples = np.asarray(mc["n_samples"], dtype=np.float64).reshape(-1)
+        medians = np.asarray(mc["solve_ms_median"], dtype=np.float64).reshape(-1)
+        order = np.argsort(samples)
+        ax_speed.loglog(samples[order], medians[order] / pce_median, "o-",
+                        color=VARIANT_COLORS["a"], label="MC (a), sample sweep")
+    for variant, (values, how) in variants.items():
+        if not n_default:
+            break
+        speedup = float(np.median(values)) / pce_median
+        color = VARIANT_COLORS.get(variant, "0.4")
+        extrapolated = "extrapolat" in how
+        ax_speed.loglog([n_default], [speedup], "o", color=color, ms=6,
+                        mfc="none" if extrapolated else color,
+                        label=f"MC ({variant}){' extrapolated' if extrapolated else ''}: "
+                              f"{speedup:.3g}×")
+        if variant in SAMPLING_VARIANTS:
+            guide = np.geomspace(n_default / 100.0, n_default, 20)
+            ax_speed.loglog(guide, speedup * guide / n_default, "--", color=color, lw=0.8,
+                            alpha=0.7)
+    ax_speed.axhline(1.0, color="0.6", lw=0.6)
     ax_speed.set_xlabel("Monte Carlo samples N")
-    ax_speed.set_ylabel("online speedup (MC / PINN-PCE solve time)")
-    ax_speed.legend(frameon=False)
+    ax_speed.set_ylabel("online speedup = median MC / median PINN-PCE update")
+    ax_speed.set_title("speedup (dashed: ∝ N guide, not measured)")
+    ax_speed.legend(frameon=False, fontsize=7)
+    hows = [f"({v}) {how}" for v, (_, how) in variants.items() if how]
+    if hows:
+        fig.supxlabel("\n".join(h if len(h) < 200 else h[:197] + "..." for h in hows),
+                      fontsize=6, color="0.35", ha="left", x=0.01)
     return save_figure(fig, out)
