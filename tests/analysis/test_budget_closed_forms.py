@@ -186,3 +186,53 @@ def test_paper_M_alpha_term_underestimates_a_constant_pinn_error():
     assert projected == pytest.approx(e_p, rel=1e-12)
     assert m_alpha * e_p < projected <= lam * e_p * (1 + 1e-12)
     assert float(l1_norm(offset[0], weights)) <= np.sqrt(domain_measure(grid)) * e_p
+
+
+def test_burgers_monte_carlo_of_the_reference_matches_quad_moments():
+    grid = output_grid(get_case("burgers"), {"nx": 16, "nt": 6})
+    field = burgers_field(grid)
+    case = get_case("burgers")
+    x, t = grid["x"][None, :], grid["t"][:, None]
+
+    def moment(power: int) -> np.ndarray:
+        def integrand(xi: float) -> np.ndarray:
+            return 0.5 * cole_hopf_solution(x, t, case.parameter.from_standard(xi)) ** power
+
+        return integrate.quad_vec(integrand, -1.0, 1.0, epsabs=1e-15, epsrel=1e-12)[0]
+
+    mean = moment(1)
+    std = np.sqrt(np.maximum(moment(2) - mean**2, 0.0))
+    runs = run_monte_carlo(field, n_samples=4000, seeds=[5, 6], chunk=1000)
+    se = runs.stds[:, 0] / np.sqrt(runs.n_samples)
+    assert np.all(np.abs(runs.means[:, 0] - mean) <= 5 * se + 1e-14)
+    rule, basis = pce.gauss_rule(["legendre"], 5), pce.total_degree(["legendre"], 3)
+    pc = pce.project(field(rule.nodes), rule, basis)
+    np.testing.assert_allclose(pc.mean()[0], mean, rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(pc.std()[0], std, rtol=1e-3, atol=1e-9)
+    comparison = compare_moments(mean[None], std[None], runs)
+    assert np.all(comparison.mean_rel < 5 * comparison.mean_noise)
+
+
+def test_taylor_green_budget_matches_closed_form_integral():
+    """‖A − Â_P‖_{L²([0,T]×Ξ)} of the P = 3, N_s = 5 projection of A = exp(−2νt) against
+    scipy's double integral, and the truncation tail T_P against Parseval's remainder."""
+    t = np.linspace(0.0, 5.0, 51)
+    weights = spacetime_weights({"t": t})
+    field = amplitude_field(t)
+    rule, basis = pce.gauss_rule(["legendre"], 5), pce.total_degree(["legendre"], 3)
+    surrogate = pce.project(field(rule.nodes), rule, basis).coefficients
+    fine = pce.gauss_rule(["legendre"], 15)
+    measured, _, _ = measured_surrogate_error(
+        field(fine.nodes), evaluate_expansion(surrogate, basis, fine.nodes), fine, weights)
+
+    def squared(xi: float) -> float:
+        diff = field(np.array([[xi]])) - evaluate_expansion(surrogate, basis, np.array([[xi]]))
+        return 0.5 * float(l2_norm(diff, weights)[0] ** 2)
+
+    exact = np.sqrt(integrate.quad(squared, -1.0, 1.0, epsabs=0.0, epsrel=1e-7, limit=200)[0])
+    assert 1e-12 < measured == pytest.approx(exact, rel=1e-4)
+    fine_basis = pce.total_degree(["legendre"], 10)
+    _, norms = coefficient_norms_by_degree(pce.project(field(fine.nodes), fine, fine_basis)
+                                           .coefficients, fine_basis, weights)
+    # A is analytic: the error is the tail beyond P (quadrature at N_s = 5 is ~1e-13 smaller)
+    assert measured == pytest.approx(truncation_tail(norms, 3), rel=1e-4)
