@@ -78,7 +78,7 @@ def test_metric_keys_of_the_contract_for_every_case(pipeline):
                 "budget.quadrature_max", "budget.pinn_term", "budget.bound", "budget.measured",
                 "budget.measured_l1", "budget.l1_bound", "budget.epsilon_P",
                 "mc.mean_rel_seed_std", "mc.reference_mean_rel", "assume.aliasing_safe",
-                "assume.r", "decay.norm_degree_0", "decay.decades"]
+                "assume.r", "decay.norm_degree_0", "decay.decades", "pinn.Ep_u"]
     missing = [k for k in required if f"{case}.{k}" not in metrics]
     assert not missing
     assert all(key.startswith(f"{case}.") for key in metrics)

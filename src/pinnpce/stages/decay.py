@@ -42,6 +42,7 @@ Metrics (all from the arrays above):
 
 from __future__ import annotations
 
+import logging
 import time
 from pathlib import Path
 from typing import Any
@@ -190,6 +191,9 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         metrics[g + f"reference_norm_degree_{k}"] = float(ref_norms[k])
     metrics[g + "seconds"] = time.perf_counter() - start
     write_json(outputs["metrics"], metrics)
+    logging.getLogger("pinnpce").info(
+        "decay %s: r_fit %.3g (reference %.3g), geometric rate %.3g (reference %.3g), "
+        "noise floor at degree %d", case, alg.rate, ref_alg.rate, geo.rate, ref_geo.rate, floor)
     return metrics
 
 

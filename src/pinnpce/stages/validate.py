@@ -27,6 +27,7 @@ Metrics (``<case>.<group>.<name>``):
 * ``pinn.Ep``: E_p = max_j ‖w(ξ_j) − w_θ(ξ_j)‖_{L²(D)} over the N_s quadrature
   nodes (Assumption assume:pinn_accuracy, absolute); ``pinn.Ep_rel``: max_j of
   that divided by ‖w(ξ_j)‖_{L²(D)};
+* ``pinn.Ep_<component>``: E_p of that component alone (e.g. ``ns.pinn.Ep_p``);
 * ``pinn.Ep_validation``: the same max over the fine-rule nodes (independent
   validation points); ``pinn.val_rel_l2``: max over the fine-rule nodes of
   ‖w − w_θ‖_{L²(D)} / ‖w‖_{L²(D)};
@@ -338,6 +339,10 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         "validation_nodes": fine.nodes, "validation_abs_l2": val_abs,
         "validation_rel_l2": val_rel,
     }
+    for i, name in zip(comp, names, strict=True):
+        per_component = node_errors(reference["node_fields"][:, [i]],
+                                    fields["node_fields"][:, [i]], weights)[0]
+        metrics[f"{case}.pinn.Ep_{name}"] = float(per_component.max())
     metrics |= {f"{case}.pinn.Ep": float(node_abs.max()),
                 f"{case}.pinn.Ep_rel": float(node_rel.max()),
                 f"{case}.pinn.Ep_validation": float(val_abs.max()),
