@@ -223,7 +223,27 @@ def _schema_validator(schema_path: Path) -> Any:
         yield from validate_properties(validator, properties, instance, schema)
 
     filling = validators.extend(Draft202012Validator, {"properties": properties_with_defaults})
-    return filling(schema, registry=Registry(retrieve=retrieve))
+    registry: Any = Registry(retrieve=retrieve)
+    # Resolve every section once, now: `referencing` would otherwise re-read the
+    # file on each $ref lookup (one per case and section).
+    sections = schema_path.parent / "sections"
+    for name in SECTIONS:
+        uri = (sections / f"{name}.schema.yaml").resolve().as_uri()
+        registry = registry.with_resource(uri, retrieve(uri))
+    return filling(schema, registry=registry)
+
+
+_VALIDATORS: dict[tuple[Any, ...], Any] = {}
+
+
+def _cached_validator(schema_path: Path) -> Any:
+    """:func:`_schema_validator`, rebuilt only when a schema file changes (mtime, size)."""
+    files = [schema_path, *sorted((schema_path.parent / "sections").glob("*.yaml"))]
+    key = tuple((str(f), f.stat().st_mtime_ns, f.stat().st_size) for f in files if f.is_file())
+    if key not in _VALIDATORS:
+        _VALIDATORS.clear()
+        _VALIDATORS[key] = _schema_validator(schema_path)
+    return _VALIDATORS[key]
 
 
 def missing_section_schemas(schema_path: str | Path | None = None) -> list[str]:
@@ -414,8 +434,9 @@ def _value_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, st
                     f"{where}: risk level delta must lie in the open interval (0, 1), "
                     f"got {bad[0] if not isinstance(value, list) else value}")))
         for low_suffix, high_suffix in _BOUND_SUFFIXES:
-            if key.endswith(low_suffix):
-                partner = key[: -len(low_suffix)] + high_suffix
+            if key.endswith(low_suffix) or key == low_suffix.lstrip("_"):
+                partner = key[: -len(low_suffix)] + high_suffix if key.endswith(
+                    low_suffix) else high_suffix.lstrip("_")
                 parent_section = _get(section, parent[1:])
                 high = parent_section.get(partner) if isinstance(parent_section, dict) else None
                 if _is_number(value) and _is_number(high) and value > high:
@@ -491,7 +512,7 @@ def validate_config(
     filled = copy.deepcopy(dict(config))
     known = list(known_cases) if known_cases is not None else None
     pde_keys = _pde_keys(known_cases)
-    validator = _schema_validator(Path(schema_path) if schema_path else default_schema_path())
+    validator = _cached_validator(Path(schema_path) if schema_path else default_schema_path())
     semantic = _semantic_problems(filled, known) + _pde_key_problems(filled, pde_keys)
     unknown_top = {path for path, _ in semantic if path in filled and path not in GLOBAL_KEYS}
     schema_problems = []
