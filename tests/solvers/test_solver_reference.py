@@ -26,7 +26,8 @@ def test_numerical_methods_match_closed_forms(name, grid, method, tol) -> None:
     g = output_grid(case, grid)
     nu = case.parameter.from_standard(np.array([-1.0, 0.3, 1.0]))
     exact = reference_solution(case, nu, g, {"method": "closed_form"})
-    numeric = reference_solution(case, nu, g, {"method": method, "chunk": 2})
+    settings = {"method": method, "chunk": 2, **({"dt": 0.05} if name == "ns" else {})}
+    numeric = reference_solution(case, nu, g, settings)
     assert numeric.shape == exact.shape == (3, len(case.components), grid["nt"],
                                             *[grid[f"n{s}"] for s in case.space_names])
     assert np.abs(numeric - exact).max() < tol
@@ -39,6 +40,8 @@ def test_kdv_reference_is_resolved_in_space_and_time() -> None:
     default = reference_solution(case, nu, g)
     finer = reference_solution(case, nu, g, {"nx": 512, "dt": 0.0025})
     assert resolve_settings(case)["method"] == "spectral"
+    np.testing.assert_allclose(reference_solution(case, nu, g, {"chunk": 1}), default,
+                               rtol=0, atol=1e-15)  # chunking does not change the batch result
     assert np.abs(default - finer).max() < 1e-8
     np.testing.assert_allclose(default[:, 0, 0], np.broadcast_to(
         case.initial_condition(g["x"])["u"], (2, 64)), atol=1e-15)
