@@ -59,6 +59,9 @@ def test_settings_errors_name_the_key() -> None:
         resolve_settings(burgers, {"dt": -1.0})
     with pytest.raises(ValueError, match="periodic grid"):
         reference_solution(burgers, 0.01, {"t": np.linspace(0, 1, 3), "x": np.linspace(0, 4, 8)})
+    with pytest.raises(ValueError, match="viscosity must be > 0"):
+        reference_solution(burgers, np.array([0.01, -0.001]), output_grid(burgers, {"nx": 8,
+                                                                                  "nt": 2}))
     with pytest.raises(ValueError, match="grid lacks"):
         reference_solution(burgers, 0.01, {"t": np.linspace(0, 1, 3)})
 

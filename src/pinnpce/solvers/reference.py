@@ -171,6 +171,11 @@ def reference_solution(case: PDECase, nu: Any, grid: Mapping[str, Any],
     nu = np.atleast_1d(np.asarray(nu, dtype=np.float64))
     if nu.ndim != 1 or not np.all(np.isfinite(nu)):
         raise SolverInputError(f"nu must be a finite scalar or (B,) array, got shape {nu.shape}")
+    if case.name in ("burgers", "ns") and np.any(nu <= 0):
+        raise SolverInputError(
+            f"{case.name}: viscosity must be > 0, got min(nu) = {nu.min():g} (a hermite "
+            "family maps xi to an unbounded nu; use legendre or a narrower pde.nu_range)"
+        )
     missing = [k for k in ("t", *case.space_names) if k not in grid]
     if missing:
         raise SolverInputError(f"grid lacks {missing}; build it with pinnpce.pdes.output_grid")
