@@ -94,6 +94,13 @@ burgers.pce.mean_rel_l2_max:
     comparison: upper_bound
     description: the relative error stays within 6 % of the analytical solution over the horizon
     source: sec:case2 text after fig:Burgers_analysis
+burgers.pce.mean_rel_l2_at_t5:
+  value: 5.56e-2
+  comparison: lower_is_better
+  approx: true
+  description: relative L2 error over space of the PINN-PCE mean against the analytical mean at
+    t = 5 s, where the paper's maximum is reached
+  source: fig:Burgers_analysis caption
 burgers.decay.norm_degree_0:
   value: 2.4e-1
   comparison: target
