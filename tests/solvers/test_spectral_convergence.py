@@ -118,3 +118,24 @@ def test_bad_arguments_name_the_argument() -> None:
                              "galilean_speed": None})()
     with pytest.raises(ValueError, match="no model for case 'heat'"):
         SpectralSolver1D(heat, 64, 0.01)
+
+
+@pytest.mark.parametrize("name, nu", [("burgers", 0.01), ("kdv", 1.0)])
+def test_field_forcing_keeps_a_manufactured_steady_state(name: str, nu: float) -> None:
+    """(B, nx) forcing f = c u u_x − 𝓛_ν u makes u_s = 0.1 sin(2πx/L) + 0.05 cos(4πx/L) steady."""
+    case = get_case(name)
+    solver = SpectralSolver1D(case, 64, 0.01)
+    k = 2 * np.pi / case.lengths[0]
+    x = solver.x
+    u = 0.1 * np.sin(k * x) + 0.05 * np.cos(2 * k * x)
+    u_x = 0.1 * k * np.cos(k * x) - 0.1 * k * np.sin(2 * k * x)
+    u_xx = -0.1 * k**2 * np.sin(k * x) - 0.2 * k**2 * np.cos(2 * k * x)
+    u_xxx = -0.1 * k**3 * np.cos(k * x) + 0.4 * k**3 * np.sin(2 * k * x)
+    if name == "burgers":
+        f = u * u_x - nu * u_xx
+    else:
+        f = 6.0 * u * u_x + nu * u_xxx
+    out = solver.step(u[None, :], nu, forcing=f[None, :], n_steps=100)
+    assert np.abs(out[0] - u).max() < 1e-12
+    unforced = solver.step(u[None, :], nu, forcing=0.0, n_steps=100)
+    assert np.abs(unforced[0] - u).max() > 1e-3  # without the forcing it is not steady
