@@ -1,4 +1,7 @@
-"""Property tests: moments from coefficients equal quadrature moments; valid input never crashes."""
+"""Property tests: coefficient moments equal quadrature moments; Sobol indices are bounded.
+
+Random valid/invalid input fuzzing is in tests/reliability/test_pce_fuzz.py.
+"""
 
 from __future__ import annotations
 
@@ -49,7 +52,7 @@ def test_coefficient_moments_equal_quadrature_moments(expansion) -> None:
 
 @SETTINGS
 @given(expansions(), st.integers(1, 50))
-def test_valid_inputs_never_crash(expansion, n) -> None:
+def test_samples_match_evaluation_and_sobol_indices_are_bounded(expansion, n) -> None:
     pc, seed = expansion
     xi, values = pc.sample(n, np.random.default_rng(seed))
     assert xi.shape == (n, pc.dimension) and values.shape == (n, *pc.field_shape)
