@@ -28,7 +28,8 @@ they are compared with (:func:`run_baseline`):
 
 Per-update times are the medians over the first ``timed_updates`` updates of
 the closed loop (the PCE-SMPC is advanced along its own plan, the MC variants
-solve the same update problems).
+solve the same update problems); cvxpy problems are compiled once before
+the timed updates, for both.
 """
 
 from __future__ import annotations
@@ -143,6 +144,8 @@ def _timed_pce_updates(setup: Any, n_updates: int) -> tuple[list[Any], list[np.n
     """Run the first ``n_updates`` PCE-SMPC updates along its own plan; returns results, refs."""
     ctrl = setup.controller
     ctrl.predictor.map.reset()
+    if isinstance(ctrl, QPController):  # compile the cvxpy problem outside the timings
+        ctrl.solve(setup.reference(1 + np.arange(ctrl.horizon_now())))
     results, refs, plan = [], [], None
     for _ in range(n_updates):
         k0 = ctrl.predictor.map.time_index
@@ -240,6 +243,8 @@ def _ns_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: Any,
                           ctrl.horizon, ctrl.blocking, None, solver=ctrl.solver,
                           slack_penalty=ctrl.slack_penalty,
                           per_move_penalty=ctrl.per_move_penalty)
+        amap.reset()
+        mc.solve(refs[0], None)  # compile outside the timings, as for the PCE-SMPC
         times, diffs = [], []
         for i, (res, _, _) in enumerate(pce_runs):
             _advance_to(amap, applied[:i])
@@ -293,7 +298,7 @@ def _uniform_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: 
         sampled_seconds = time.perf_counter() - start
     if "b" in variants:
         times = []
-        for i, (res, _, k0) in enumerate(pce_runs):
+        for i, (res, _, _) in enumerate(pce_runs):
             n_steps = res.v.shape[0]
             total = 0.0
             for lo in range(0, xi.size, chunk):

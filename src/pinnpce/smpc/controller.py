@@ -428,5 +428,9 @@ class GradientController:
             v = _moves_to_inputs(_warm_moves(warm, n_steps, self.m, self.inputs),
                                  MoveBlocking(), n_steps, self.m)
             status, iterations = "fallback", 0
-        cost, slack_max = evaluate_plan(self.predictor, self.cost, self.constraints, v, reference)
+        if self.fast_path and self.constraints is None and status != "fallback":
+            cost, slack_max = float(res.fun), 0.0
+        else:
+            cost, slack_max = evaluate_plan(self.predictor, self.cost, self.constraints, v,
+                                            reference)
         return SolveResult(v, cost, status, time.perf_counter() - start, slack_max, iterations)

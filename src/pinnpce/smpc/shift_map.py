@@ -186,35 +186,49 @@ class GalileanShiftMap:
         q = float(q_all.reshape(-1)[0])
         s, x = self._offsets_translations(u)
         k = self.time_index
-        key = (k, n_steps, id(moments))
-        if getattr(self, "_mean_key", None) != key:
-            window = self._hat[:, k + 1 : k + 1 + n_steps]  # (N_s, N, nk)
-            mean_hat = moments.mean(np.moveaxis(window, 0, 1))  # (N, nk)
-            dev_hat = moments.deviations(np.moveaxis(window, 0, 1))  # (N, n_dev, nk)
-            weights_k = np.full(mean_hat.shape[-1], 2.0)
+        if getattr(self, "_moments_id", None) != id(moments):
+            # mean spectrum and tr Σ of the whole stored time range, once per moment map
+            hat = np.moveaxis(self._hat, 0, 1)  # (nt, N_s, nk)
+            mean_all = moments.mean(hat)  # (nt, nk)
+            weights_k = np.full(mean_all.shape[-1], 2.0)
             weights_k[0] = 1.0
             if self.n_state % 2 == 0:
                 weights_k[-1] = 1.0
-            trace = np.einsum("k,iak->i", weights_k, np.abs(dev_hat) ** 2) / self.n_state
-            self._mean_key = key
-            self._mean_cache = (mean_hat, weights_k, trace)
-        mean_hat, weights_k, trace = self._mean_cache
+            trace_all = np.einsum("k,tak->t", weights_k,
+                                  np.abs(moments.deviations(hat)) ** 2) / self.n_state
+            # modes where the mean spectrum vanishes (to 1e-15 relative) contribute the
+            # constant Σ ω |r̂|² only: summed once per reference, not per evaluation
+            magnitude = np.abs(mean_all).max(axis=0)
+            active = magnitude > 1e-15 * max(float(magnitude.max()), 1e-300)
+            active[0] = True
+            self._moments_id = id(moments)
+            self._moments_cache = (mean_all[:, active], weights_k, trace_all, active)
+            self._ref_key = None
+        mean_all, weights_k, trace_all, active = self._moments_cache
+        mean_hat = mean_all[k + 1 : k + 1 + n_steps]
+        trace = trace_all[k + 1 : k + 1 + n_steps]
         ref = np.asarray(reference, dtype=np.float64)
         if getattr(self, "_ref_key", None) is not ref or self._ref_shape != ref.shape:
-            self._ref_hat = np.fft.rfft(ref, axis=-1)
+            ref_hat = np.fft.rfft(ref, axis=-1)
+            self._ref_hat = ref_hat[:, active]
+            self._ref_rest = np.einsum("k,ik->i", weights_k[~active],
+                                       np.abs(ref_hat[:, ~active]) ** 2) / self.n_state
             self._ref_key, self._ref_shape = ref, ref.shape
-        phase = self._phases(x)  # (N, nk)
+        w_act = weights_k[active]
+        kappa = self._wavenumbers[active]
+        phase = np.exp(-1j * kappa[None, :] * x[:, None])  # (N, n_active)
         shifted = mean_hat * phase
         f_hat = shifted - self._ref_hat
         f_hat[:, 0] += self.n_state * s
         w = cost.time_weights(n_steps) * q
-        energy = np.einsum("k,ik->i", weights_k, np.abs(f_hat) ** 2) / self.n_state
+        energy = np.einsum("k,ik->i", w_act, f_hat.real**2 + f_hat.imag**2) / self.n_state
+        energy = energy + self._ref_rest
         r_weight = float(np.asarray(cost.input_weight).reshape(-1)[0])
         value = float(np.sum(w * energy) + cost.variance_weight * np.sum(w * trace)
                       + r_weight * np.sum(u * u))
         g_s = 2.0 * w * f_hat[:, 0].real
-        d_shift = -1j * self._wavenumbers * shifted
-        g_x = 2.0 * w * np.einsum("k,ik->i", weights_k,
+        d_shift = -1j * kappa * shifted
+        g_x = 2.0 * w * np.einsum("k,ik->i", w_act,
                                   (np.conj(f_hat) * d_shift).real) / self.n_state
         s_map, x_map = self._kinematics(n_steps)
         grad = s_map.T @ g_s + x_map.T @ g_x + 2.0 * r_weight * u

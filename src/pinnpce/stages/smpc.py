@@ -50,10 +50,13 @@ def stage_logging(log: Path | None) -> logging.Handler | None:
     """Send pinnpce.smpc log records to ``log`` (None: leave logging alone)."""
     if log is None:
         return None
+    root = logging.getLogger("pinnpce")
+    target = str(Path(log).resolve())
+    if any(getattr(h, "baseFilename", None) == target for h in root.handlers):
+        return None  # the CLI already logs there
     Path(log).parent.mkdir(parents=True, exist_ok=True)
     handler = logging.FileHandler(log)
     handler.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s %(message)s"))
-    root = logging.getLogger("pinnpce")
     root.addHandler(handler)
     root.setLevel(logging.INFO)
     return handler

@@ -1,0 +1,125 @@
+"""SMPC benchmark: the issue-8 targets per case, measured, with the ratios against the baselines.
+
+Usage::
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/smpc_bench.py [--cases ns kdv burgers]
+        [--config config/config.yaml] [--fields exact|results] [--mc-samples 10000]
+
+``--fields exact`` (default) builds the PINN-PCE-shaped fields from the exact
+node solutions (Taylor–Green closed form, spectral reference solver for
+Burgers/KdV at the Gauss nodes, nx from the config's grid): the paper's
+"independent PCE-SMPC verification calculation" and a surrogate-error-free
+check of the controller. ``--fields results`` reads results/<case>/pce/fields.h5
+(the trained PINN-PCE). Prints one line per target with the measured value;
+timings are wall times of this process (say whether the machine was quiet).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pinnpce import pce
+from pinnpce.config import load_config, stage_params
+from pinnpce.io import read_artifact
+from pinnpce.pdes import CASES, get_case, output_grid
+from pinnpce.smpc.baseline import run_baseline
+from pinnpce.smpc.experiment import closed_loop_metrics, run_experiment
+from pinnpce.solvers.spectral1d import SpectralSolver1D
+
+TARGETS = {
+    "ns": [("rmse_uncontrolled", "paper 4.51e-2"), ("rmse_controlled", "paper 2.04e-4"),
+           ("control_min", "paper -0.0434"), ("control_max", "paper 0.0815"),
+           ("tracking_error_uncontrolled", "paper 1.06e-2"), ("tracking_error", "paper 1.90e-4"),
+           ("tracking_reduction_pct", "paper 98.2"), ("solve_ms_median", "target <= 5 ms")],
+    "burgers": [("cost_ratio", "target <= 1.01"),
+                ("tracking_rel_l2_t1", "best uniform ~0.84-0.92"),
+                ("tracking_rel_l2_t2", ""), ("tracking_rel_l2_t3", ""),
+                ("tracking_rel_error_max", "paper < 0.04 (pointwise |(u-u_ref)/u|)"),
+                ("solve_ms_median", "target <= 20 ms")],
+    "kdv": [("cost_ratio", "target <= 1.03"), ("tracking_error", "paper 4e-4..7e-4 (mean MSE)"),
+            ("tracking_rel_l2_max", ""), ("solve_ms_median", "target <= 20 ms")],
+}
+COMMON = [("violation_rate", "target <= delta"),
+          ("violation_rate_untightened", "without tightening")]
+SPEEDUPS = [("speedup_online", "vs (a) paper solvers, target >= 5000"),
+            ("speedup_same_predictor", "vs (b) same predictor, target >= 500"),
+            ("speedup_precomputed", "vs (c) offline MC moments")]
+
+
+def exact_fields(name: str, params: dict) -> dict:
+    case = get_case(name, **params["pde"])
+    grid = output_grid(case, params.get("grid"))
+    rule = pce.gauss_rule([case.parameter.family], n=int(params["pce"]["n_nodes"]))
+    basis = pce.total_degree([case.parameter.family], order=int(params["pce"]["order"]))
+    nu = case.parameter.from_standard(rule.nodes[:, 0])
+    if name == "ns":
+        xx, yy = np.meshgrid(grid["x"], grid["y"], indexing="ij")
+        amp = np.exp(-2 * nu[:, None] * grid["t"][None])
+        u = -amp[:, :, None, None] * np.sin(yy) * np.cos(xx)
+        v = amp[:, :, None, None] * np.sin(xx) * np.cos(yy)
+        node_fields = np.stack([u, v, 0 * u], axis=1)
+    else:
+        x = grid["x"]
+        u0 = np.array([case.initial_condition(x, nu=n)["u"] for n in nu])
+        node_fields = SpectralSolver1D(case, x.size, 0.0025).solve(u0, nu, grid["t"])[:, None]
+    return {**grid, "nodes": rule.nodes, "weights": rule.weights,
+            "multi_indices": basis.multi_indices, "node_fields": node_fields}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", nargs="+", default=["ns", "kdv", "burgers"])
+    parser.add_argument("--config", default="config/config.yaml")
+    parser.add_argument("--fields", choices=["exact", "results"], default="exact")
+    parser.add_argument("--mc-samples", type=int, default=None)
+    parser.add_argument("--no-baseline", action="store_true")
+    args = parser.parse_args()
+    config = load_config(args.config, known_cases=list(CASES))
+    for name in args.cases:
+        params = stage_params(config, name, "baseline")
+        params["grid"] = config[name]["grid"]
+        if args.fields == "exact":
+            datasets = exact_fields(name, params)
+            source = "exact node solutions"
+        else:
+            path = Path("results") / name / "pce" / "fields.h5"
+            datasets = read_artifact(path, "pce_fields").datasets
+            source = str(path)
+        case = get_case(name, **params["pde"])
+        start = time.perf_counter()
+        exp = run_experiment(case, datasets, params["smpc"], seed=int(params["seed"]))
+        metrics = closed_loop_metrics(exp)
+        print(f"\n== {name} ({source}; smpc experiment {time.perf_counter() - start:.1f} s)")
+        for key, note in TARGETS.get(name, []) + COMMON:
+            value = metrics.get(f"{name}.smpc.{key}")
+            if value is not None:
+                print(f"  {key:32s} {value:12.5g}   {note}")
+        if "delta" in (k.split(".")[-1] for k in metrics):
+            print(f"  {'delta':32s} {metrics[name + '.smpc.delta']:12.5g}")
+        if args.no_baseline:
+            continue
+        baseline = dict(params["baseline"])
+        if args.mc_samples:
+            baseline["mc_samples"] = args.mc_samples
+        start = time.perf_counter()
+        result = run_baseline(case, datasets, params["smpc"], baseline, seed=int(params["seed"]))
+        bm = result.metrics()
+        print(f"  -- Monte Carlo SMPC, {result.n_samples} samples "
+              f"({time.perf_counter() - start:.1f} s)")
+        print(f"  {'pce_solve_ms_median':32s} {bm[name + '.mc_smpc.pce_solve_ms_median']:12.5g}")
+        for v, how in result.how.items():
+            if v in result.variant_ms:
+                print(f"  {'solve_ms_median_' + v:32s} "
+                      f"{bm[f'{name}.mc_smpc.solve_ms_median_{v}']:12.5g}   {how}")
+        for key, note in SPEEDUPS:
+            value = bm.get(f"{name}.smpc.{key}")
+            if value is not None:
+                print(f"  {key:32s} {value:12.5g}   {note}")
+
+
+if __name__ == "__main__":
+    main()
