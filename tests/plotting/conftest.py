@@ -64,13 +64,19 @@ def _closed_loop_1d(path: Path, t_end: float, nx: int = 48, sweep: bool = False)
         "uncontrolled_mean": reference * 0.5, "update_steps": np.arange(0, 25, 5),
         "solve_seconds": np.full(5, 0.002),
     }
+    rng = np.random.default_rng(0)
+    rows_true = rng.normal(0.0, 1.0, size=(64, len(t), 2))
+    datasets.update({"constraint_rows": np.eye(2, nx), "constraint_bounds": np.array([1.5, 2.0]),
+                     "constrained_rows_true": rows_true,
+                     "constrained_rows_true_untightened": rows_true + 1.0})
     if sweep:
         datasets.update({"deltas": np.array([0.05, 0.1, 0.2]),
                          "violation_rate": np.array([0.01, 0.04, 0.1]),
                          "violation_rate_untightened": np.array([0.2, 0.3, 0.4])})
     write_artifact(path, "closed_loop", datasets, attrs={
         "delta": 0.1, "violation_rate": 0.05, "violation_rate_untightened": 0.3,
-        "n_plant_samples": 64, "solve_ms_median": 2.0, "settings": {"input_bounds": None}})
+        "n_plant_samples": 64, "solve_ms_median": 2.0, "settings": {"input_bounds": None},
+        "constraint_labels": ["u(x_0) <= 1.5", "u(x_1) <= 2"]})
 
 
 def taylor_green(x: np.ndarray, y: np.ndarray, amplitude: np.ndarray) -> np.ndarray:

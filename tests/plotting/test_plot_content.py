@@ -158,3 +158,21 @@ def test_speedup_uses_the_same_run_pce_times_and_variant_medians(
     # medians 500, 58, 3 ms over the PINN-PCE median 2 ms of the same run
     assert points == pytest.approx({"MC (a) extrapolated": 250.0, "MC (b)": 29.0,
                                     "MC (c)": 1.5})
+
+
+def test_per_step_violation_agrees_with_the_smpc_violation_rate() -> None:
+    from pinnpce.plotting.violation import per_step_violation
+    from pinnpce.smpc.metrics import violation_rates
+
+    rng = np.random.default_rng(3)
+    rows = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, -1.0]])
+    bounds = np.array([0.8, 1.2])
+    states = rng.normal(size=(7, 50, 3))  # (K+1, B, n)
+    rows_true = np.einsum("qn,kbn->bkq", rows, states)
+    fraction = per_step_violation(rows_true, bounds)
+    assert fraction.shape == (7,)
+    expected = violation_rates(rows, bounds, states[1:])["max_step"]
+    assert float(fraction[1:].max()) == pytest.approx(expected)
+    by_hand = max(np.mean(states[3, :, 1] - states[3, :, 2] > 1.2),
+                  np.mean(states[3, :, 0] > 0.8))
+    assert fraction[3] == pytest.approx(by_hand)

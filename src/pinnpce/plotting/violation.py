@@ -1,26 +1,35 @@
-"""fig_violation_rates_<case>: closed-loop chance-constraint violation rate against δ.
+"""fig_violation_rates_<case>: closed-loop chance-constraint violations against δ and over time.
 
-A chance constraint P[g(z) > 0] ≤ δ (tightened by the PCE moments, eq.
-smpc_chance_tightened) holds in closed loop when the measured violation rate,
-the fraction of (true-ξ plant sample, constrained time step) pairs that violate
-g ≤ 0, stays at or below δ: the diagonal rate = δ is drawn for reference.
+A chance constraint P[C_j z_k ≤ b_j] ≥ 1 − δ (tightened with the PCE moments,
+eq. smpc_chance_tightened) holds in closed loop when, at every step k and for
+every row j, the fraction of true-ξ plant trajectories with C_j z_k > b_j stays at
+or below δ. That per-step fraction (max over rows) is what panel (a) draws over
+time, for the closed loop with the tightened constraint and the one with the
+nominal (untightened) constraint; the line at δ is what is allowed. Panel (b)
+draws the violation rate, max over steps and rows of that fraction (the smpc
+stage's ``violation_rate``, ``pinnpce.smpc.metrics.violation_rates``), against δ
+with the diagonal rate = δ.
 
-Input: the ``closed_loop`` artifact (``results/<case>/smpc/closed_loop.h5``):
-``deltas (n_δ,)`` with ``violation_rate (n_δ,)`` (tightened constraints) and,
-optionally, ``violation_rate_untightened (n_δ,)`` (the same closed loops with
-the nominal, untightened constraint). Without a sweep the configured single δ
-(attribute ``delta``) and its ``violation_rate`` are drawn as one point and the
-figure says that ``<case>.smpc`` sets no sweep; a case without chance
-constraints renders a panel saying so.
+Input: the ``closed_loop`` artifact (``results/<case>/smpc/closed_loop.h5``,
+layout in ``pinnpce.stages.smpc``): ``t (K+1,)``, ``constraint_bounds (q,)``,
+``constrained_rows_true (B, K+1, q)`` (C z of every true draw) and the same with
+suffix ``_untightened``; attrs ``delta``, ``violation_rate``,
+``violation_rate_untightened``, ``n_plant_samples``, ``constraint_labels``. A δ sweep
+is drawn from the datasets ``deltas (n_δ,)``, ``violation_rate (n_δ,)`` and
+optionally ``violation_rate_untightened (n_δ,)`` when the artifact has them; without
+a sweep panel (b) shows the configured δ and says so. A case whose SMPC has no chance
+constraint renders panels saying so.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from pinnpce.io import Artifact
 from pinnpce.plotting.common import (
     PRIMARY_COLOR,
     REFERENCE_COLOR,
@@ -33,55 +42,90 @@ from pinnpce.plotting.common import (
     unavailable,
 )
 
-__all__ = ["fig_violation_rates"]
+__all__ = ["fig_violation_rates", "per_step_violation"]
+
+_VARIANTS = (("", "tightened (PCE moments, eq. smpc_chance_tightened)", PRIMARY_COLOR, "o-"),
+             ("_untightened", "untightened (nominal constraint)", SECONDARY_COLOR, "s--"))
+
+
+def per_step_violation(rows_true: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """Fraction of draws with C_j z_k > b_j, max over rows j: ``(B, K+1, q)``, ``(q,)`` →
+    ``(K+1,)``."""
+    violated = np.asarray(rows_true) > np.asarray(bounds)[None, None, :]
+    return violated.mean(axis=0).max(axis=-1)
+
+
+def _per_step_panel(ax: Any, art: Artifact, delta: float | None, source: PathLike) -> None:
+    if "constraint_bounds" not in art.datasets or "constrained_rows_true" not in art.datasets:
+        unavailable(ax, "closed_loop has no constrained_rows_true / constraint_bounds: the "
+                        "SMPC of this case sets no chance constraint", source)
+        return
+    t = np.asarray(art["t"], dtype=np.float64)
+    bounds = np.asarray(art["constraint_bounds"], dtype=np.float64).reshape(-1)
+    for suffix, label, color, _ in _VARIANTS:
+        name = f"constrained_rows_true{suffix}"
+        if name not in art.datasets:
+            continue
+        fraction = per_step_violation(art[name], bounds)
+        # t_0 is the measured initial state, not a prediction: the rate counts t_1..t_K
+        ax.step(t[1:], fraction[1:], where="post", color=color, lw=1.2, label=label)
+    if delta is not None:
+        ax.axhline(delta, color=REFERENCE_COLOR, ls=":", lw=1.0, label=f"δ = {delta:g}")
+    ax.set_xlabel("t")
+    ax.set_ylabel("fraction of true-ξ draws violating (max over rows)")
+    labels = art.attrs.get("constraint_labels")
+    ax.set_title("(a) per-step violations" + (f": {', '.join(map(str, labels))}"
+                                               if isinstance(labels, list) and labels else ""))
+    low, high = ax.get_ylim()
+    ax.set_ylim(-0.02 * max(high, 1e-3), high)  # a rate of 0 stays visible above the axis
+    ax.legend(frameon=False, fontsize=7)
 
 
 def fig_violation_rates(closed_loop: PathLike, out: Sequence[PathLike], case: str
                         ) -> list[Path]:
-    """Violation rate vs δ with and without tightening, and the line rate = δ."""
-    art = load(closed_loop, "closed_loop")
-    fig, ax = new_figure(5.4, 4.0)
-    ax.set_title(f"{case}: closed-loop chance-constraint violations")
+    """(a) per-step violation fraction over time, (b) violation rate vs δ (module docstring)."""
+    art = load(closed_loop, "closed_loop", ("t",))
+    fig, (ax_t, ax) = new_figure(10.0, 4.0, ncols=2)
+    fig.suptitle(f"{case}: closed-loop chance-constraint violations")
+    delta = scalar_attr(art, "delta")
+    _per_step_panel(ax_t, art, delta, closed_loop)
+    ax.set_title("(b) violation rate (max over steps and rows) vs δ")
+    note = ""
     if "deltas" in art.datasets and "violation_rate" in art.datasets:
         deltas = np.asarray(art["deltas"], dtype=np.float64).reshape(-1)
-        curves = [("violation_rate", "tightened (PCE moments, eq. smpc_chance_tightened)",
-                   PRIMARY_COLOR, "o-")]
-        if "violation_rate_untightened" in art.datasets:
-            curves.append(("violation_rate_untightened", "untightened (nominal constraint)",
-                           SECONDARY_COLOR, "s--"))
-        for name, label, color, style in curves:
+        for suffix, label, color, style in _VARIANTS:
+            name = f"violation_rate{suffix}"
+            if name not in art.datasets:
+                continue
             rates = np.asarray(art[name], dtype=np.float64).reshape(-1)
             if rates.shape != deltas.shape:
                 unavailable(ax, f"{name} has shape {rates.shape}, deltas {deltas.shape}",
                             closed_loop)
                 return save_figure(fig, out)
             ax.plot(deltas, rates, style, color=color, ms=4, lw=1.2, label=label)
-        note = ""
     else:
-        delta = scalar_attr(art, "delta")
         rate = scalar_attr(art, "violation_rate")
         if delta is None or rate is None:
-            unavailable(ax, f"closed_loop has no violation rates (deltas/violation_rate): "
+            unavailable(ax, f"closed_loop has no violation rates (delta/violation_rate): "
                             f"{case}.smpc sets no chance constraint", closed_loop)
             return save_figure(fig, out)
         deltas = np.array([delta])
-        ax.plot([delta], [rate], "o", color=PRIMARY_COLOR, ms=6, label="tightened")
-        untightened = scalar_attr(art, "violation_rate_untightened")
-        if untightened is not None:
-            ax.plot([delta], [untightened], "s", color=SECONDARY_COLOR, ms=6,
-                    label="untightened")
-        note = f"one δ configured (no sweep in {case}.smpc)"
-    top = max(float(np.max(deltas)) * 1.2, 1e-3)
+        for suffix, label, color, style in _VARIANTS:
+            value = scalar_attr(art, f"violation_rate{suffix}")
+            if value is not None:
+                ax.plot([delta], [value], style[0], color=color, ms=6, label=label)
+        note = f"one δ configured (no δ sweep in {case}.smpc)"
+    top = max(float(np.max(deltas)) * 1.25, 1e-3)
     ax.plot([0, top], [0, top], ":", color=REFERENCE_COLOR, lw=1.0, label="rate = δ (allowed)")
     ax.set_xlim(0, top)
-    ax.set_ylim(bottom=0)
+    ax.set_ylim(-0.02 * max(ax.get_ylim()[1], top), None)
     ax.set_xlabel("risk level δ")
-    ax.set_ylabel("violation rate (true-ξ plant samples × steps)")
+    ax.set_ylabel("violation rate")
     n_samples = art.attrs.get("n_plant_samples")
     if n_samples:
-        note = (note + "; " if note else "") + f"{int(n_samples)} plant samples"
+        note = (note + "; " if note else "") + f"{int(n_samples)} true-ξ plant draws"
     if note:
         ax.text(0.02, 0.97, note, transform=ax.transAxes, ha="left", va="top", fontsize=7,
                 color="0.35")
-    ax.legend(frameon=False, loc="center right")
+    ax.legend(frameon=False, loc="center right", fontsize=7)
     return save_figure(fig, out)
