@@ -8,6 +8,7 @@ Usage::
                 [--figure NAME] [--threads N] [--log F]     # standalone: params and paths
                                                            # from the config
     pinnpce validate-config FILE [FILE ...]                # every bad key on one line
+    pinnpce config-docs [--update config/README.md]        # the key reference, from schemas
 
 A stage error (bad config, missing artifact, PCE input error, training
 divergence, ...) is printed as ONE line ``pinnpce <stage> <case>: <Error>: <message>``
@@ -96,6 +97,11 @@ def build_parser() -> argparse.ArgumentParser:
                                                         "left to right over config/config.yaml")
     check.add_argument("files", nargs="+", type=Path)
     check.add_argument("--debug", action="store_true")
+
+    docs = commands.add_parser("config-docs", help="print the config key reference "
+                                                   "generated from the schemas")
+    docs.add_argument("--update", type=Path, default=None, metavar="README",
+                      help="rewrite the generated part of this file (config/README.md)")
 
     for stage in STAGES:
         standalone = commands.add_parser(
@@ -234,6 +240,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 1
         print(f"config OK: {' + '.join(map(str, _with_base_config(args.files)))} (cases: "
               f"{', '.join(config['cases'])})")
+        return 0
+
+    if args.command == "config-docs":
+        from pinnpce.config import config_reference_markdown, update_config_readme
+
+        try:
+            if args.update is None:
+                print(config_reference_markdown())
+            else:
+                changed = update_config_readme(args.update)
+                print(f"{args.update}: {'updated' if changed else 'already up to date'}")
+        except ConfigError as err:
+            print(str(err), file=sys.stderr)
+            return 1
         return 0
 
     _configure_logging(args.log)

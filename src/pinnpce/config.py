@@ -52,6 +52,8 @@ __all__ = [
     "stage_params",
     "artifact_paths",
     "params_json",
+    "config_reference_markdown",
+    "update_config_readme",
 ]
 
 
@@ -743,3 +745,75 @@ def artifact_paths(
             "benchmark": root / "benchmarks" / "figures" / f"{figure}.tsv",
         }
     raise ConfigError([f"unknown stage {stage!r}; stages: {', '.join(STAGES)}"])
+
+
+# --------------------------------------------------------------------------- documentation
+
+#: Markers around the generated key reference in config/README.md.
+README_BEGIN = "<!-- BEGIN KEY REFERENCE (pinnpce config-docs --update config/README.md) -->"
+README_END = "<!-- END KEY REFERENCE -->"
+
+
+def _schema_rows(schema: Mapping[str, Any], prefix: str) -> list[tuple[str, str, str, str]]:
+    """(key path, type, default, description) of every property, nested objects flattened."""
+    rows = []
+    for key, spec in (schema.get("properties") or {}).items():
+        if not isinstance(spec, dict) or "$ref" in spec:
+            continue
+        path = f"{prefix}.{key}" if prefix else key
+        kind = spec.get("type")
+        if kind is None and "anyOf" in spec:
+            kind = " or ".join(_describe(option) for option in spec["anyOf"])
+        elif isinstance(kind, list):
+            kind = " or ".join(kind)
+        default = (json.dumps(spec["default"]) if "default" in spec
+                   else "required" if key in (schema.get("required") or ()) else "case default")
+        text = " ".join(str(spec.get("description", "")).split()).replace("|", "\\|")
+        if "enum" in spec:
+            text += f" One of {', '.join(map(str, spec['enum']))}."
+        rows.append((path, str(kind or ""), default, text))
+        if spec.get("type") == "object" and spec.get("properties"):
+            rows += _schema_rows(spec, path)
+    return rows
+
+
+def _cell(default: str) -> str:
+    return default if default in ("required", "case default") else f"`{default}`"
+
+
+def config_reference_markdown(schema_path: str | Path | None = None) -> str:
+    """The key reference of config/README.md, generated from the schemas (one table each)."""
+    top = Path(schema_path or default_schema_path())
+    lines = [README_BEGIN, "", "### Top-level keys", "",
+             "| key | type | default | meaning |", "|---|---|---|---|"]
+    lines += [f"| `{k}` | {t} | {_cell(d)} | {x} |"
+              for k, t, d, x in _schema_rows(load_yaml(top), "")]
+    for name in SECTIONS:
+        file = top.parent / "sections" / f"{name}.schema.yaml"
+        if not file.is_file():
+            lines += ["", f"### `<case>.{name}`", "", "(no schema yet)"]
+            continue
+        schema = load_yaml(file)
+        head = [line.lstrip("# ").strip() for line in file.read_text().splitlines()
+                if line.startswith("#")]
+        lines += ["", f"### `<case>.{name}`", ""]
+        if head:
+            lines += [" ".join(head), ""]
+        lines += ["| key | type | default | meaning |", "|---|---|---|---|"]
+        lines += [f"| `{name}.{k}` | {t} | {_cell(d)} | {x} |"
+                  for k, t, d, x in _schema_rows(schema, "")]
+    return "\n".join([*lines, "", README_END])
+
+
+def update_config_readme(readme: str | Path, schema_path: str | Path | None = None) -> bool:
+    """Rewrite the generated part of ``readme`` in place; True if it changed."""
+    path = Path(readme)
+    text = path.read_text()
+    if README_BEGIN not in text or README_END not in text:
+        raise ConfigError([f"{path}: no {README_BEGIN!r} ... {README_END!r} markers"])
+    head, rest = text.split(README_BEGIN, 1)
+    tail = rest.split(README_END, 1)[1]
+    new = head + config_reference_markdown(schema_path) + tail
+    if new != text:
+        path.write_text(new)
+    return new != text

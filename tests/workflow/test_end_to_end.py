@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import math
 import shutil
-import time
 from pathlib import Path
 
 import h5py
@@ -24,10 +23,10 @@ from workflow_helpers import (
     QUICK,
     REPO,
     bumped_setting,
-    copy_repo,
     dry_run,
     edit_config,
     figure_jobs,
+    shared_quick_run,
     snakemake,
 )
 
@@ -63,12 +62,9 @@ def expected_figures() -> list[str]:
 
 
 @pytest.fixture(scope="session")
-def quick_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, float]:
+def quick_run() -> tuple[Path, float]:
     """The repo copy after one full quick run, and the run's wall time in seconds."""
-    repo = copy_repo(tmp_path_factory.mktemp("e2e") / "repo")
-    started = time.perf_counter()
-    result = snakemake(repo, "-j2", "--configfile", QUICK, timeout=TIME_LIMIT_SECONDS + 120)
-    elapsed = time.perf_counter() - started
+    repo, elapsed, result = shared_quick_run(timeout=TIME_LIMIT_SECONDS + 120)
     if result.returncode != 0:
         failed = sorted({line.split("Error in rule ")[1].rstrip(":")
                          for line in result.stderr.splitlines() if "Error in rule " in line})

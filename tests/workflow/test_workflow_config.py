@@ -259,3 +259,17 @@ def test_defaults_filled_in_every_section_of_an_empty_case() -> None:
     filled = cfg.validate_config(config, known_cases=KNOWN)
     for section in ("quadrature", "pce"):
         assert filled["kdv"][section], section
+
+
+def test_config_readme_key_reference_is_current(tmp_path: Path) -> None:
+    readme = REPO / "config" / "README.md"
+    copy_of = tmp_path / "README.md"
+    copy_of.write_text(readme.read_text())
+    changed = cfg.update_config_readme(copy_of)
+    assert not changed, "config/README.md is out of date: run pinnpce config-docs --update " \
+                        "config/README.md"
+    text = readme.read_text()
+    for path in sorted((REPO / "workflow" / "schemas" / "sections").glob("*.schema.yaml")):
+        section = path.name.split(".")[0]
+        for key in (yaml.safe_load(path.read_text()).get("properties") or {}):
+            assert f"`{section}.{key}`" in text, f"{section}.{key} missing from config/README.md"

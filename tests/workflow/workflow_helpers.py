@@ -168,3 +168,25 @@ def bumped_setting(case: str, section: str) -> tuple[str, object]:
             continue
         return key, new
     raise AssertionError(f"{path}: no numeric key with a default to edit")
+
+
+_QUICK_RUN: dict[str, object] = {}
+
+
+def shared_quick_run(timeout: float = 720) -> tuple[Path, float, subprocess.CompletedProcess[str]]:
+    """One full quick run per test session (the end-to-end and determinism tests share it).
+
+    Returns the repo copy, the run's wall time in seconds and Snakemake's result.
+    """
+    if "repo" not in _QUICK_RUN:
+        import atexit
+        import tempfile
+        import time
+
+        root = Path(tempfile.mkdtemp(prefix="pinnpce_quick_run_"))
+        atexit.register(shutil.rmtree, root, True)
+        repo = copy_repo(root / "repo")
+        started = time.perf_counter()
+        result = snakemake(repo, "-j2", "--configfile", QUICK, timeout=timeout)
+        _QUICK_RUN.update(repo=repo, elapsed=time.perf_counter() - started, result=result)
+    return _QUICK_RUN["repo"], _QUICK_RUN["elapsed"], _QUICK_RUN["result"]  # type: ignore[return-value]
