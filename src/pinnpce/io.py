@@ -8,6 +8,8 @@ Every artifact the pipeline passes between rules goes through this module:
 * each HDF5 artifact carries its ``kind`` and provenance attributes (the config
   subsection that produced it as JSON, the seed, package versions, git
   revision, creation time);
+* numeric datasets carry a Fletcher-32 checksum, so a corrupted byte in the
+  data makes the read fail instead of returning wrong numbers;
 * reading checks the kind and the required datasets and raises
   :class:`ArtifactError` naming the path, what is wrong and what to run.
 
@@ -199,7 +201,12 @@ def write_artifact(
             h5.attrs[key] = _encode_attr(value)
         h5.attrs["provenance"] = json.dumps(prov, default=_json_default, sort_keys=True)
         for name, array in datasets.items():
-            h5.create_dataset(name, data=np.asarray(array))
+            data = np.asarray(array)
+            if data.ndim >= 1 and data.size > 0 and data.dtype.kind in "biufc":
+                # chunked with a Fletcher-32 checksum: a corrupted byte fails the read
+                h5.create_dataset(name, data=data, chunks=True, fletcher32=True)
+            else:
+                h5.create_dataset(name, data=data)
     return final
 
 
@@ -281,7 +288,8 @@ def read_artifact(
         raise
     except (OSError, KeyError, ValueError) as exc:
         raise ArtifactError(
-            f"{p}: unreadable or truncated HDF5 file ({exc}); delete it and rerun {producer}"
+            f"{p}: unreadable, truncated or corrupted HDF5 file ({exc}); delete it and rerun "
+            f"{producer}"
         ) from exc
     missing = [name for name in required if name not in datasets]
     if missing:

@@ -53,14 +53,33 @@ def test_truncated_artifact_at_any_length_is_reported(tmp_path: Path) -> None:
         with pytest.raises(io.ArtifactError) as err:
             io.read_artifact(path, "pce_fields")
         message = str(err.value)
-        assert message.startswith(f"{path}: unreadable or truncated HDF5 file"), (cut, message)
+        assert message.startswith(f"{path}: unreadable, truncated or corrupted HDF5 "
+                                  f"file"), (cut, message)
         assert message.endswith(f"delete it and rerun {io.PRODUCER['pce_fields']}"), cut
+
+
+def test_corrupted_data_byte_fails_the_checksum(tmp_path: Path) -> None:
+    path = _write(tmp_path / "fields.h5")
+    with h5py.File(path, "r") as h5:
+        chunk = h5["mean"].id.get_chunk_info(0)
+    data = bytearray(path.read_bytes())
+    for offset in (0, chunk.size // 2, chunk.size - 1):
+        corrupted = bytearray(data)
+        corrupted[chunk.byte_offset + offset] ^= 0x10
+        path.write_bytes(bytes(corrupted))
+        with pytest.raises(io.ArtifactError, match=r"unreadable, truncated or corrupted HDF5 "
+                                                   r"file.*rerun project"):
+            io.read_artifact(path, "pce_fields")
+    path.write_bytes(bytes(data))
+    np.testing.assert_array_equal(io.read_artifact(path, "pce_fields")["mean"],
+                                  np.arange(2000.0).reshape(4, 500))
 
 
 def test_text_file_in_place_of_hdf5(tmp_path: Path) -> None:
     path = tmp_path / "fields.h5"
     path.write_text("not an HDF5 file\n")
-    with pytest.raises(io.ArtifactError, match=r"unreadable or truncated HDF5 file.*rerun "
+    with pytest.raises(io.ArtifactError, match=r"unreadable, truncated or corrupted HDF5 file.*"
+                                               r"rerun "
                                                r"project"):
         io.read_artifact(path, "pce_fields")
 
