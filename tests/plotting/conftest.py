@@ -131,7 +131,7 @@ def _ns_validation(path: Path) -> None:
         "amplitude_mc_mean": mean * (1 + 1e-5), "amplitude_mc_mean_runs": mean * runs,
         "amplitude_pce_std": std, "amplitude_mc_std": std * (1 + 2e-4),
         "amplitude_mc_std_runs": std * (runs + 2e-4),
-        **{key: np.asarray(value) for key, value in _budget_attrs().items()},
+        **_budget_datasets(),
     }, attrs={"mc_mean_rel": 1e-5, "mc_std_rel": 2e-4},
         provenance={"config": {"validate": {"mc_samples": 50000}}})
 
@@ -142,7 +142,17 @@ def _budget_attrs() -> dict[str, float]:
             "budget_quadrature_max": 1e-7, "budget_pinn_term": 2e-3,
             "budget_pinn_term_paper": 5e-4, "budget_bound": 5.7e-3,
             "budget_bound_paper": 1.4e-3, "budget_bound_measured_terms": 2e-3,
-            "budget_measured": 1e-3}
+            "budget_measured": 1e-3, "budget_c_r": 0.3, "budget_r": 7.0,
+            "budget_c_quad": 10.0, "budget_kappa": 9.0}
+
+
+def _budget_datasets() -> dict[str, np.ndarray]:
+    """The validate stage's budget datasets: scalars and the P and N_s sweeps."""
+    n_nodes = np.arange(2, 9)
+    return {**{key: np.asarray(value) for key, value in _budget_attrs().items()},
+            "budget_truncation_by_order": 0.03 * (1.0 + np.arange(10)) ** -7.0,
+            "budget_quadrature_n_nodes": n_nodes,
+            "budget_quadrature_max_error": 10.0 * n_nodes ** -9.0}
 
 
 def _train_log(path: Path) -> None:
@@ -198,7 +208,7 @@ def write_all(results: Path) -> dict[tuple[str, str, str], Path]:
         _fields_1d(paths[(case, "reference", "fields")], "reference_fields", t, x, mean,
                    0.1 * np.abs(mean))
         write_artifact(paths[(case, "validate", "validation")], "validation",
-                       {"t": t}, attrs=_budget_attrs())
+                       {"t": t, **_budget_datasets()})
         _closed_loop_1d(paths[(case, "smpc", "closed_loop")], t_end[case],
                         sweep=case == "burgers")
     return paths

@@ -18,7 +18,12 @@ drawn as horizontal bars on a log axis, each term as it enters the bound:
 
 with the measured error ``budget_measured`` as a vertical line, so a bound bar
 that ends left of the line fails. N_P is ``budget_n_terms``. Missing entries
-are skipped and listed in the figure.
+are skipped and listed in the figure. Two more panels show how the terms were
+estimated: (b) the truncation tail T_P = ‖w − w_P‖ against P
+(``budget_truncation_by_order``, P = 0..K−1) with C_r (1+P)^{-r} (``budget_c_r``,
+``budget_r``); (c) the quadrature error max_α ‖e_q,α‖ against N_s
+(``budget_quadrature_n_nodes``, ``budget_quadrature_max_error``) with the fitted
+C_quad N_s^{-κ} (``budget_c_quad``, ``budget_kappa``); the operational P and N_s dotted.
 """
 
 from __future__ import annotations
@@ -26,6 +31,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from pinnpce.io import Artifact
 from pinnpce.plotting.common import (
@@ -74,19 +82,84 @@ def budget_bars(artifact: Artifact) -> tuple[list[tuple[str, float, str]], list[
     return bars, missing
 
 
+def _sweep(artifact: Artifact, x_name: str, y_name: str) -> tuple[np.ndarray, np.ndarray] | None:
+    if x_name not in artifact.datasets or y_name not in artifact.datasets:
+        return None
+    x = np.asarray(artifact[x_name], dtype=np.float64).reshape(-1)
+    y = np.asarray(artifact[y_name], dtype=np.float64).reshape(-1)
+    keep = np.isfinite(y) & (y > 0)
+    return (x[keep], y[keep]) if x.shape == y.shape and np.any(keep) else None
+
+
+def _truncation_panel(ax: Any, artifact: Artifact, source: PathLike) -> None:
+    """T_P = ‖w − w_P‖ against P with the Theorem's C_r (1+P)^{-r} and the operational P."""
+    tail = (np.asarray(artifact["budget_truncation_by_order"], dtype=np.float64).reshape(-1)
+            if "budget_truncation_by_order" in artifact.datasets else None)
+    if tail is None or not np.any(tail > 0):
+        unavailable(ax, "no budget_truncation_by_order", source)
+        return
+    orders = np.arange(len(tail), dtype=np.float64)
+    keep = tail > 0
+    ax.semilogy(orders[keep], tail[keep], "o-", color=PRIMARY_COLOR, ms=4,
+                label="measured tail ‖w − w_P‖")
+    c_r, r = budget_value(artifact, "c_r"), budget_value(artifact, "r")
+    if c_r is not None and r is not None:
+        ax.semilogy(orders, c_r * (1.0 + orders) ** (-r), "--", color="0.4",
+                    label=f"C_r (1+P)^-r, r = {r:.3g}")
+    order = budget_value(artifact, "order")
+    if order is not None:
+        ax.axvline(order, color=SECONDARY_COLOR, ls=":", lw=1.0, label=f"P = {order:g}")
+    ax.set_xlabel("PCE order P")
+    ax.set_ylabel("truncation error, L²(D × Ξ)")
+    ax.set_title("(b) truncation term")
+    ax.legend(frameon=False, fontsize=7)
+
+
+def _quadrature_panel(ax: Any, artifact: Artifact, source: PathLike) -> None:
+    """max_α ‖e_q,α‖ against N_s with the fitted C_quad N_s^{-κ} and the operational N_s."""
+    sweep = _sweep(artifact, "budget_quadrature_n_nodes", "budget_quadrature_max_error")
+    if sweep is None:
+        unavailable(ax, "no budget_quadrature_n_nodes / budget_quadrature_max_error", source)
+        return
+    n_nodes, errors = sweep
+    ax.loglog(n_nodes, errors, "o-", color="tab:green", ms=4, label="max_α ‖e_q,α‖ (measured)")
+    c_quad, kappa = budget_value(artifact, "c_quad"), budget_value(artifact, "kappa")
+    if c_quad is not None and kappa is not None:
+        grid = np.geomspace(n_nodes.min(), n_nodes.max(), 30)
+        ax.loglog(grid, c_quad * grid ** (-kappa), "--", color="0.4",
+                  label=f"C_quad N_s^-κ, κ = {kappa:.3g}")
+    operational = budget_value(artifact, "n_nodes")
+    if operational is not None:
+        ax.axvline(operational, color=SECONDARY_COLOR, ls=":", lw=1.0,
+                   label=f"N_s = {operational:g}")
+    ax.set_xticks(n_nodes, [f"{int(n)}" for n in n_nodes])
+    ax.xaxis.set_minor_formatter("")
+    ax.set_xlabel("Gauss nodes N_s")
+    ax.set_ylabel("quadrature error, L²(D)")
+    ax.set_title("(c) quadrature term")
+    ax.legend(frameon=False, fontsize=7)
+
+
 def fig_error_budget(validation: PathLike, out: Sequence[PathLike], case: str) -> list[Path]:
-    """Horizontal log-scale bars of each term of the bound, the bounds, and the measured
-    L²(D × Ξ) error as a vertical line (module docstring)."""
+    """(a) horizontal log-scale bars of each term of the bound, the bounds and the measured
+    L²(D × Ξ) error as a vertical line; (b) the truncation term against P; (c) the
+    quadrature term against N_s (module docstring)."""
     artifact = load(validation, "validation")
     bars, missing = budget_bars(artifact)
     measured = budget_value(artifact, "measured")
-    fig, ax = new_figure(7.4, 4.2)
+    fig = new_figure(12.0, 4.6)[0]
+    plt_close_first_axes(fig)
+    grid = fig.add_gridspec(1, 3, width_ratios=(2.2, 1.0, 1.0))
+    ax, ax_trunc, ax_quad = (fig.add_subplot(grid[0, k]) for k in range(3))
     order = budget_value(artifact, "order")
     n_nodes = budget_value(artifact, "n_nodes")
     title = f"{case}: error budget of Theorem lem:pce_truncation"
     if order is not None and n_nodes is not None:
         title += f" (P = {order:g}, N_s = {n_nodes:g})"
-    ax.set_title(title)
+    fig.suptitle(title)
+    ax.set_title("(a) terms, bounds and the measured error")
+    _truncation_panel(ax_trunc, artifact, validation)
+    _quadrature_panel(ax_quad, artifact, validation)
     positive = [(label, value, color) for label, value, color in bars if value > 0]
     if not positive:
         unavailable(ax, "validation artifact has no budget_* entries (run the validate stage "
@@ -102,7 +175,7 @@ def fig_error_budget(validation: PathLike, out: Sequence[PathLike], case: str) -
     if measured is not None and measured > 0:
         ax.axvline(measured, color=REFERENCE_COLOR, ls="--", lw=1.2,
                    label=f"measured ‖w − ŵ_P‖ = {measured:.2e}")
-        ax.legend(loc="lower right", frameon=False)
+        ax.legend(loc="upper right", frameon=False, fontsize=7)
     low, high = min(values + [measured or min(values)]), max(values + [measured or 0])
     ax.set_xlim(low / 3.0, high * 30.0)
     ax.set_xlabel("L²(D × Ξ) norm")
@@ -111,3 +184,9 @@ def fig_error_budget(validation: PathLike, out: Sequence[PathLike], case: str) -
         ax.text(0.99, 0.01, "not stored: " + ", ".join(missing), transform=ax.transAxes,
                 ha="right", va="bottom", fontsize=6, color="0.4")
     return save_figure(fig, out)
+
+
+def plt_close_first_axes(fig: Any) -> None:
+    """Remove the single axes ``new_figure`` creates (the layout here is a gridspec)."""
+    for axes in list(fig.axes):
+        axes.remove()
