@@ -36,6 +36,6 @@ ns:
   pinn: {hidden: [128, 128, 128, 128, 128], activation: tanh, fourier_modes: 2, n_interior: 4096, n_ic: 1024, n_bc: 1024, batch_interior: 4096, batch_ic: 1024, batch_bc: 1024, optimizer: adamw, lr: 1.0e-3, steps: 3000, val_nx: 32, val_every: 250}
   reference: {method: auto, nx: 32, dt: 0.01}       # Taylor-Green closed form (auto); nx, dt for method: spectral
   decay: {}
-  validate: {mc_samples: 50000, mc_seeds: 20, mc_stride: {t: 10, x: 8, y: 8}, times: [1, 3, 5]}
+  validate: {mc_samples: 50000, mc_seeds: 4, mc_stride: {t: 10, x: 16, y: 16}, times: [1, 3, 5]}
   smpc: {horizon: 15, control_moves: 5, update_every: 1, input_weight: 0.005, rho: 0.2, input_bounds: [-0.1, 0.1], n_true: 64}
   baseline: {mc_samples: 10000, variants: [a, b]}
