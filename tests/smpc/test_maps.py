@@ -128,3 +128,41 @@ def test_amplitude_map_rejects_bad_input_shape(bad: np.ndarray) -> None:
     amap = TaylorGreenAmplitudeMap(np.ones((2, 5)), np.array([0.01, 0.01]), 0.1)
     with pytest.raises(ValueError, match="v must be"):
         amap.predict(bad)
+
+
+
+def test_discretized_map_matches_shift_map_and_has_exact_gradient(kdv_fields: dict) -> None:
+    """The PDE stepped at the nodes with a uniform actuator equals the shift identity."""
+    case = get_case("kdv")
+    shift = build_setup(case, kdv_fields, {"horizon": 10})
+    stepped = build_setup(case, kdv_fields, {"horizon": 10, "map": "discretized",
+                                             "map_substeps": 4})
+    rng = np.random.default_rng(5)
+    v = rng.uniform(-1, 1, (10, 1))
+    a = shift.predictor.map.predict(v)
+    b = stepped.predictor.map.predict(v)
+    assert np.max(np.abs(a - b)) < 1e-6 * np.max(np.abs(a))
+    ctrl = stepped.controller
+    assert ctrl.fast_path
+    ref = stepped.reference(1 + np.arange(10))
+    fused = ctrl.objective(v[:, 0], ref, 10)
+    ctrl.fast_path = False
+    generic = ctrl.objective(v[:, 0], ref, 10)
+    assert np.isclose(fused[0], generic[0], rtol=1e-12)
+    np.testing.assert_allclose(fused[1], generic[1], rtol=1e-9, atol=1e-10)
+    e = np.zeros(10)
+    e[4] = 1e-6
+    fd = (ctrl.objective(v[:, 0] + e, ref, 10)[0] - ctrl.objective(v[:, 0] - e, ref, 10)[0]) / 2e-6
+    assert np.isclose(generic[1][4], fd, rtol=1e-6)
+
+
+def test_actuator_shapes() -> None:
+    from pinnpce.smpc.discretized_map import actuator_shapes
+
+    x = np.arange(32) * 4.0 / 32
+    fourier = actuator_shapes("fourier", 4, x, 4.0)
+    np.testing.assert_allclose(fourier[2], np.sin(2 * np.pi * x / 4.0))
+    bumps = actuator_shapes("bumps", 4, x, 4.0)
+    assert bumps.shape == (4, 32) and np.allclose(bumps.max(axis=1), 1.0, atol=0.05)
+    with pytest.raises(ValueError, match="actuators.kind"):
+        actuator_shapes("spline", 4, x, 4.0)

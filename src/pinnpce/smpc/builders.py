@@ -32,6 +32,7 @@ import numpy as np
 from pinnpce.pdes.base import PDECase
 from pinnpce.smpc.amplitude_map import TaylorGreenAmplitudeMap, taylor_green_mode_amplitude
 from pinnpce.smpc.controller import GradientController, QPController
+from pinnpce.smpc.discretized_map import SpectralStepMap, actuator_shapes
 from pinnpce.smpc.moments import PCEMoments
 from pinnpce.smpc.plant import AmplitudePlant, SpectralPlant
 from pinnpce.smpc.predictor import MomentPredictor
@@ -70,13 +71,17 @@ def resolve_settings(case: str, smpc: Mapping[str, Any] | None) -> dict[str, Any
         "controller": "auto", "qp_solver": "CLARABEL", "n_steps": None,
         "amplitude_scheme": "exact", "input_penalty": "per_step", "state_norm": "sum",
         "plant_substeps": 4, "n_true": 64, "slack_penalty": 1.0e4, "max_iter": 200,
-        "open_loop": True,
+        "open_loop": True, "map": "auto", "map_substeps": 1,
+        "actuators": {"kind": "uniform", "count": 1, "width": None},
     }
     for key, value in paper.items():
         if key != "chance":
             out[key] = value
     for key, value in smpc.items():
-        if key != "chance" and value is not None:
+        if key == "actuators" and isinstance(value, Mapping):
+            out["actuators"] = {**out["actuators"],
+                                **{k: v for k, v in value.items() if v is not None}}
+        elif key != "chance" and value is not None:
             out[key] = value
     chance = {**_DEFAULT_CHANCE, "enabled": True, **paper.get("chance", {})}
     for key, value in dict(smpc.get("chance") or {}).items():
@@ -203,7 +208,24 @@ def build_setup(
         state_weight = np.ones(1)
     else:
         x = np.asarray(datasets["x"], dtype=np.float64)
-        step_map = GalileanShiftMap(states, case.lengths[0], case.galilean_speed, dt)
+        act = settings["actuators"]
+        shapes = actuator_shapes(act["kind"], int(act["count"]), x, case.lengths[0],
+                                 act.get("width"))
+        kind_map = settings["map"]
+        if kind_map == "auto":
+            kind_map = "surrogate" if act["kind"] == "uniform" else "discretized"
+        if kind_map == "surrogate":
+            if act["kind"] != "uniform":
+                raise ValueError("smpc.map: 'surrogate' (the shift map) needs the uniform "
+                                 "actuator; use map: discretized for "
+                                 f"actuators.kind = {act['kind']!r}")
+            step_map = GalileanShiftMap(states, case.lengths[0], case.galilean_speed, dt)
+        elif kind_map == "discretized":
+            step_map = SpectralStepMap(case, states[:, 0], nu_nodes, shapes, dt,
+                                       int(settings["map_substeps"]), n_times=t.size)
+        else:
+            raise ValueError(f"smpc.map must be auto, surrogate or discretized, got {kind_map!r}")
+        plant_shapes = None if act["kind"] == "uniform" else shapes
 
         def reference(k: np.ndarray) -> np.ndarray:
             return case.reference_trajectory(np.asarray(k)[:, None] * dt, x[None, :])
@@ -211,7 +233,7 @@ def build_setup(
         substeps = int(settings["plant_substeps"])
 
         def make_plant(nu: np.ndarray) -> Any:
-            return SpectralPlant(case, nu, x, dt, substeps)
+            return SpectralPlant(case, nu, x, dt, substeps, shapes=plant_shapes)
 
         norm = settings["state_norm"]
         if norm not in ("sum", "mean"):
@@ -219,9 +241,10 @@ def build_setup(
         state_weight = np.full(x.size, 1.0 if norm == "sum" else 1.0 / x.size)
     predictor = MomentPredictor(step_map, moments)
     bounds = settings["input_bounds"]
-    inputs = InputSet(np.array([-np.inf if bounds is None else float(bounds[0])]),
-                      np.array([np.inf if bounds is None else float(bounds[1])]))
-    cost = TrackingCost(state_weight, np.array([float(settings["input_weight"])]),
+    m = int(step_map.n_inputs)
+    inputs = InputSet(np.full(m, -np.inf if bounds is None else float(bounds[0])),
+                      np.full(m, np.inf if bounds is None else float(bounds[1])))
+    cost = TrackingCost(state_weight, np.full(m, float(settings["input_weight"])),
                         variance_weight=1.0 + float(settings["rho"]), terminal_factor=1.0)
     eps = settings["chance"]["epsilon_p"] if epsilon_p is None else epsilon_p
     constraints = _chance_constraints(case, settings, x, float(eps))

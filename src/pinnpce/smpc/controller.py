@@ -314,10 +314,12 @@ class GradientController:
         self.max_iter = int(max_iter)
         self.tol = float(tol)
         q = np.asarray(cost.state_weight, dtype=np.float64).reshape(-1)
-        self.fast_path = bool(
-            fast_path and hasattr(predictor.map, "tracking_objective")
-            and np.all(q == q[0]) and np.asarray(cost.input_weight).size == 1
-        )
+        fused = hasattr(predictor.map, "tracking_objective")
+        if fused and getattr(predictor.map, "fused_moments", None) == "projection":
+            fused = hasattr(predictor.moments, "projection")
+        elif fused:  # shift map: uniform Q and a scalar input
+            fused = bool(np.all(q == q[0]) and np.asarray(cost.input_weight).size == 1)
+        self.fast_path = bool(fast_path and fused)
 
     @property
     def m(self) -> int:

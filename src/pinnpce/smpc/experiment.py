@@ -73,6 +73,7 @@ class Experiment:
     closed_loop_cost: float
     open_loop_cost: float
     constrained: dict[str, ClosedLoopResult] = field(default_factory=dict)
+    open_loop_states: np.ndarray | None = None
 
     @property
     def n_true(self) -> int:
@@ -132,6 +133,10 @@ def run_experiment(
                                    setup.reference)
     experiment = Experiment(case, setup, weights, xi_true, controlled, uncontrolled,
                             open_inputs, cl_cost, ol_cost)
+    if open_inputs is not None:
+        plant = setup.make_plant(batch)
+        experiment.open_loop_states = np.concatenate([plant.states()[None],
+                                                      plant.advance(open_inputs)])
     if setup.constraints is not None:
         for label, tightened in (("tightened", True), ("untightened", False)):
             constrained_setup = build_setup(case, datasets, smpc, epsilon_p=epsilon_p,
@@ -169,7 +174,10 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     (:func:`pointwise_relative_max`), ``tracking_mse_<t>`` (:func:`mean_squared_error_at`),
     and their summaries ``tracking_rel_l2_max``, ``tracking_rel_error_max`` (max of the
     pointwise ones), ``tracking_error`` (mean of the ``tracking_mse`` values: the
-    paper's KdV "average tracking error").
+    paper's KdV "average tracking error"); with the open-loop optimum,
+    ``open_loop_rel_l2_<t>`` (the plant driven by the best open-loop sequence: the best
+    this actuator set achieves for this model and cost), ``open_loop_rel_l2_max`` and
+    ``tracking_rel_l2_vs_best`` = tracking_rel_l2_max / open_loop_rel_l2_max.
     """
     name = exp.case.name
     cl = exp.controlled
@@ -205,7 +213,7 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
         )
     else:
         mean_c = exp.quadrature_mean(cl.plant_states)
-        rel_l2, rel_pt, mse = [], [], []
+        rel_l2, rel_pt, mse, best_l2 = [], [], [], []
         for tau in exp.setup.settings["report_times"]:
             k = int(round(float(tau) / dt))
             if k > exp.setup.n_steps:
@@ -217,9 +225,16 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
             out[f"tracking_rel_l2_{tag}"] = rel_l2[-1]
             out[f"tracking_rel_pointwise_{tag}"] = rel_pt[-1]
             out[f"tracking_mse_{tag}"] = mse[-1]
+            if exp.open_loop_states is not None:
+                best = exp.quadrature_mean(exp.open_loop_states)[k]
+                best_l2.append(relative_l2_at(best, ref[k]))
+                out[f"open_loop_rel_l2_{tag}"] = best_l2[-1]
         if rel_l2:
             out.update(tracking_rel_l2_max=max(rel_l2), tracking_rel_error_max=max(rel_pt),
                        tracking_error=float(np.mean(mse)))
+        if best_l2:
+            out["open_loop_rel_l2_max"] = max(best_l2)
+            out["tracking_rel_l2_vs_best"] = max(rel_l2) / max(best_l2)
     constraints = exp.setup.constraints
     if constraints is not None and exp.constrained:
         out["delta"] = float(np.max(constraints.delta))

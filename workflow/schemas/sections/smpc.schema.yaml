@@ -94,6 +94,25 @@ properties:
     type: boolean
     default: true
     description: also solve the best open-loop input sequence over the whole run (cost comparison)
+  map:
+    type: string
+    enum: [auto, surrogate, discretized]
+    default: auto
+    description: "prediction map: surrogate (PINN-PCE; Burgers/KdV the exact shift map of the uniform input, NS the amplitude ODE superposed on the PINN-PCE amplitude), discretized (the PDE stepped pseudo-spectrally at each node from the PINN-PCE node states at t = 0; any actuators); auto = surrogate for the uniform actuator"
+  map_substeps:
+    type: integer
+    minimum: 1
+    default: 1
+    description: IF-RK4 steps per control step of the discretized map
+  actuators:
+    type: object
+    default: {}
+    description: "how the input enters Burgers/KdV: kind uniform (the paper's U(t)), fourier (the first count real Fourier modes) or bumps (count periodic Gaussians of width width, default L/(2 count)); non-uniform kinds use the discretized map"
+    properties:
+      kind: {type: string, enum: [uniform, fourier, bumps], default: uniform, description: actuator family}
+      count: {type: integer, minimum: 1, default: 1, description: number of actuators m (ignored for uniform)}
+      width: {type: [number, "null"], exclusiveMinimum: 0, default: null, description: bump width (null = L/(2 count))}
+    additionalProperties: false
   chance:
     type: object
     default: {}
