@@ -21,7 +21,6 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-
 from pinnpce.pdes.base import PDECase
 from pinnpce.solvers.spectral1d import spectral_model
 
