@@ -49,18 +49,22 @@ def bench_case(config: dict, case: str, out: Path, seeds: int, steps: int) -> di
     train.run(case, params["train"], {}, {"model": files["model"], "log_h5": files["log"],
                                           "metrics": root / "train.json"})
     times["train_stub_seconds"] = time.perf_counter() - start
+    print(f"{case} train_stub_seconds = {times['train_stub_seconds']:.1f} s", flush=True)
     start = time.perf_counter()
     reference.run(case, params["reference"], {}, {"fields": files["reference"],
                                                   "metrics": root / "reference.json"})
     times["reference_seconds"] = time.perf_counter() - start
+    print(f"{case} reference_seconds = {times['reference_seconds']:.1f} s", flush=True)
     start = time.perf_counter()
     project.run(case, params["project"], {"model": files["model"]},
                 {"fields": files["fields"], "metrics": root / "project.json"})
     times["project_seconds"] = time.perf_counter() - start
+    print(f"{case} project_seconds = {times['project_seconds']:.1f} s", flush=True)
     start = time.perf_counter()
     decay.run(case, params["decay"], {"model": files["model"]},
               {"decay": files["decay"], "metrics": root / "decay.json"})
     times["decay_seconds"] = time.perf_counter() - start
+    print(f"{case} decay_seconds = {times['decay_seconds']:.1f} s", flush=True)
     start = time.perf_counter()
     metrics = validate.run(case, params["validate"],
                            {k: files[k] for k in ("model", "fields", "reference")},

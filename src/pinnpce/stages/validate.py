@@ -48,6 +48,7 @@ Metrics (``<case>.<group>.<name>``):
   show. For Taylor–Green (control ``taylor_green_amplitude``) these are the paper's
   quantity, the amplitude A(t) of (u, v) over the MC times, and the field versions
   are ``mc.field_mean_rel`` / ``mc.field_std_rel``;
+  (PINN runs use seeds seed, seed+1, ...; reference runs seed+1000, seed+1001, ...)
   ``mc.reference_mean_rel`` / ``mc.reference_std_rel`` (and spread): the reference's
   N_s-node quadrature moments (``reference.h5``: the projection of full degree N_s − 1)
   against Monte Carlo of the reference solver (``reference_mc_samples`` per run,
