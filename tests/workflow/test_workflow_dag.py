@@ -95,10 +95,10 @@ def test_every_job_logs_benchmarks_and_declares_resources(fresh_listing: str) ->
 def test_rules_pass_only_their_own_section(fresh_copy: Path) -> None:
     """Each shell command carries the stage's params (not the whole config)."""
     result = snakemake(fresh_copy, "-n", "-p", "--configfile", QUICK, check=True)
-    commands = [line for line in result.stdout.splitlines() if "pinnpce run " in line]
+    commands = [line for line in result.stdout.splitlines() if "pinnpce.cli run " in line]
     assert len(commands) >= len(CASE_STAGES) * len(CASES)
     for line in commands:
-        if "pinnpce run smpc " in line:
+        if "pinnpce.cli run smpc " in line:
             assert '"pinn"' not in line and '"reference"' not in line, line
 
 

@@ -1,7 +1,6 @@
 # Shared by every rule: config validation at load, the path helper, the CLI call.
 # Every path comes from pinnpce.config.artifact_paths (the one helper that names files).
-import os
-import shutil
+import shlex
 import sys
 from pathlib import Path
 
@@ -40,9 +39,9 @@ wildcard_constraints:
     case="|".join(CASE_NAMES),
 
 
-# Jobs run the `pinnpce` console script of the interpreter running Snakemake.
-if shutil.which("pinnpce") is None:
-    os.environ["PATH"] = os.path.dirname(sys.executable) + os.pathsep + os.environ["PATH"]
+# Jobs run the `pinnpce` command of the interpreter running Snakemake (the same
+# environment, activated or not): `python -m pinnpce.cli` is that command.
+PINNPCE = f"{shlex.quote(sys.executable)} -m pinnpce.cli"
 
 
 def stage_paths(stage, case="{case}", **kwargs):
@@ -70,10 +69,10 @@ def stage_params_json(stage, **kwargs):
 
 def named_path_args(paths):
     """``--input name=path ... --output name=path ...`` of wildcard-free paths, shell-quoted."""
-    from shlex import quote
-
-    args = [f"--input {quote(f'{name}={path}')}" for name, path in paths["inputs"].items()]
-    args += [f"--output {quote(f'{name}={path}')}" for name, path in paths["outputs"].items()]
+    args = [f"--input {shlex.quote(f'{name}={path}')}" for name, path in paths["inputs"].items()]
+    args += [
+        f"--output {shlex.quote(f'{name}={path}')}" for name, path in paths["outputs"].items()
+    ]
     return " ".join(args)
 
 
@@ -83,6 +82,6 @@ def cli_command(stage, paths, case="{wildcards.case}"):
     outputs = " ".join(f"--output {name}={{output.{name}:q}}" for name in paths["outputs"])
     case_arg = f"--case {case} " if case else ""
     return (
-        f"pinnpce run {stage} {case_arg}--params {{params.section:q}} {inputs} {outputs} "
+        f"{PINNPCE} run {stage} {case_arg}--params {{params.section:q}} {inputs} {outputs} "
         "--threads {threads} --log {log:q}"
     )

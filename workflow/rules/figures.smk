@@ -56,5 +56,5 @@ for figure_name in FIGURE_NAMES:
             mem_mb=2000,
             runtime=10,
         shell:
-            "pinnpce run figures --params {params.section:q} {params.paths} "
+            PINNPCE + " run figures --params {params.section:q} {params.paths} "
             "--threads {threads} --log {log:q}"

@@ -1,13 +1,27 @@
 # tables: merged metrics.json, paper comparison, tab:scaling_parameters, timing (benchmark files).
 TABLES = stage_paths("tables", case=None, cases=CASE_NAMES, paper_values=config["paper_values"])
 TABLE_OUTPUTS = TABLES["outputs"]
+REPORT_DIR = Path(workflow.basedir) / "workflow" / "report"
+# Tables shown in `snakemake --report` (CSV renders as a table there).
+TABLE_CAPTIONS = {
+    name: REPORT_DIR / f"table_{name}.rst"
+    for name in ("paper_comparison_csv", "timing_md", "scaling_parameters_md")
+    if (REPORT_DIR / f"table_{name}.rst").exists()
+}
 
 
 rule tables:
     input:
         **TABLES["inputs"],
     output:
-        **TABLE_OUTPUTS,
+        **{
+            name: (
+                report(path, category="Tables", caption=str(TABLE_CAPTIONS[name]))
+                if name in TABLE_CAPTIONS
+                else path
+            )
+            for name, path in TABLE_OUTPUTS.items()
+        },
     log:
         TABLES["log"],
     benchmark:
