@@ -157,8 +157,17 @@ def test_timing_from_benchmark_files_and_derived_speedups(tmp_path: Path) -> Non
     derived = derived_metrics({**metrics, "kdv.mc_smpc.solve_ms_median": 50.0,
                                "kdv.smpc.solve_ms_median": 2.0,
                                "kdv.decay.norm_degree_0": 0.2,
-                               "kdv.decay.norm_degree_10": 2e-6})
-    assert derived["kdv.smpc.speedup_end_to_end"] == pytest.approx(4.0)
+                               "kdv.decay.norm_degree_10": 2e-6,
+                               "kdv.pinn.train_seconds": 90.0, "kdv.pce.project_seconds": 2.0,
+                               "kdv.smpc.n_updates": 20.0,
+                               "kdv.mc_smpc.pce_solve_ms_median": 400.0,
+                               "kdv.mc_smpc.closed_loop_seconds_extrapolated_a": 700.0})
+    # PINN-PCE: 90 + 2 + 20 x 0.4 s = 100 s; MC: 700 s (no offline work stored)
+    assert derived["kdv.smpc.end_to_end_seconds"] == pytest.approx(100.0)
+    assert derived["kdv.mc_smpc.end_to_end_seconds"] == pytest.approx(700.0)
+    assert derived["kdv.smpc.speedup_end_to_end"] == pytest.approx(7.0)
+    assert "kdv.smpc.end_to_end_seconds" not in derived_metrics(
+        {"kdv.pinn.train_seconds": 90.0, "kdv.pce.project_seconds": 2.0})
     assert derived["kdv.smpc.speedup_online"] == pytest.approx(25.0)
     assert derived["kdv.decay.decades"] == pytest.approx(5.0)
     assert "kdv.smpc.speedup_online" not in derived_metrics(
@@ -174,8 +183,14 @@ def test_tables_stage_writes_every_table(tmp_path: Path) -> None:
     stage_metrics = {
         ("burgers", "decay"): {"burgers.decay.r_fit": 6.5, "burgers.decay.norm_degree_0": 0.25,
                                "burgers.decay.norm_degree_10": 2.5e-6},
-        ("kdv", "smpc"): {"kdv.smpc.tracking_error": 5e-4, "kdv.smpc.solve_ms_median": 4.0},
-        ("kdv", "baseline"): {"kdv.mc_smpc.solve_ms_median": 400.0},
+        ("kdv", "smpc"): {"kdv.smpc.tracking_error": 5e-4, "kdv.smpc.solve_ms_median": 4.0,
+                          "kdv.smpc.n_updates": 100.0},
+        ("kdv", "baseline"): {"kdv.mc_smpc.solve_ms_median": 400.0,
+                              "kdv.mc_smpc.pce_solve_ms_median": 5.0,
+                              "kdv.mc_smpc.closed_loop_seconds_extrapolated_a": 8.0,
+                              "kdv.mc_smpc.offline_seconds_a": 2.0},
+        ("kdv", "train"): {"kdv.pinn.train_seconds": 9.0},
+        ("kdv", "project"): {"kdv.pce.project_seconds": 0.5},
         ("ns", "validate"): {"ns.mc.mean_rel": 1e-5, "ns.mc.std_rel": None},
     }
     for case in cases:
@@ -193,7 +208,9 @@ def test_tables_stage_writes_every_table(tmp_path: Path) -> None:
     assert merged["burgers.scaling.N_P"] == 4.0
     assert merged["kdv.timing.pipeline_seconds"] == pytest.approx(40.0)
     assert merged["kdv.smpc.speedup_online"] == pytest.approx(100.0)
-    assert merged["kdv.smpc.speedup_end_to_end"] == pytest.approx(5.0 / 40.0)
+    # PINN-PCE 9 + 0.5 + 100 x 5 ms = 10 s; MC 8 + 2 s = 10 s
+    assert merged["kdv.smpc.end_to_end_seconds"] == pytest.approx(10.0)
+    assert merged["kdv.smpc.speedup_end_to_end"] == pytest.approx(1.0)
     assert merged["burgers.decay.decades"] == pytest.approx(5.0)
     sources = json.loads((paths["outputs"]["metrics"].parent / "metrics_sources.json")
                          .read_text())
@@ -219,4 +236,4 @@ def test_tables_stage_writes_every_table(tmp_path: Path) -> None:
         paths["outputs"]["scaling_parameters_md"].read_text())
     timing = paths["outputs"]["timing_md"].read_text()
     assert "| train | train_pinn | kdv | 30 |" in timing
-    assert "## Speedups" in timing and "| kdv | 40 | 5 | 4 | 400 | 100 | 0.125 |" in timing
+    assert "## Speedups" in timing and "| kdv | 40 | 10 | 10 | 4 | 400 | 100 | 1 |" in timing

@@ -37,8 +37,8 @@ PIPELINE_STAGES = ("train", "project", "smpc")
 
 #: Speedup and solve-time metrics shown below the wall times (DESIGN.md contract keys).
 SPEEDUP_METRICS = (
-    "smpc.solve_ms_median", "mc_smpc.solve_ms_median", "smpc.speedup_online",
-    "smpc.speedup_end_to_end",
+    "smpc.end_to_end_seconds", "mc_smpc.end_to_end_seconds", "smpc.solve_ms_median",
+    "mc_smpc.solve_ms_median", "smpc.speedup_online", "smpc.speedup_end_to_end",
 )
 
 
@@ -145,20 +145,25 @@ def write_timing_table(
         lines += ["No benchmark files were found (run the workflow with Snakemake to record them).",
                   ""]
     chain = " + ".join(PIPELINE_STAGES)
-    header = ["case", f"pipeline s ({chain})", "baseline s", "PINN-PCE solve ms (median)",
-              "MC solve ms (median)", "speedup online", "speedup end to end"]
+    header = ["case", f"workflow wall s ({chain} rules)", "PINN-PCE end to end s",
+              "MC SMPC end to end s", "PINN-PCE solve ms (median)", "MC solve ms (median)",
+              "speedup online", "speedup end to end"]
     body = []
     for case in cases:
         def cell(key: str, case: str = case) -> str:
             value = metrics.get(f"{case}.{key}")
             return "not computed" if value is None else format_number(value)
 
-        body.append([case, cell("timing.pipeline_seconds"), cell("timing.baseline_seconds"),
+        body.append([case, cell("timing.pipeline_seconds"),
                      *(cell(k) for k in SPEEDUP_METRICS)])
     lines += [
         "## Speedups", "",
         "Solve times and speedups from `results/tables/metrics.json` (Monte Carlo SMPC baseline "
-        "against PINN-PCE SMPC, same problem, same machine).", "",
+        "against PINN-PCE SMPC, same problem, same machine, timed in the baseline stage's run). "
+        "End to end: PINN-PCE = training + projection + every update at the median update time; "
+        "MC = every update of variant (a) at its median update time (extrapolated from the timed "
+        "updates) plus its offline work; definitions in `pinnpce.reporting.derived_metrics`.",
+        "",
         markdown_table(header, body),
     ]
     return write_text(path, "\n".join(lines))
