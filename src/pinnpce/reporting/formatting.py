@@ -33,6 +33,10 @@ _LATEX_SPECIAL = {
     "\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#",
     "_": r"\_", "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\^{}",
     "–": "--", "—": "---", "≤": r"$\le$", "≥": r"$\ge$", "×": r"$\times$",
+    "±": r"$\pm$", "≈": r"$\approx$", "−": "-", "·": r"$\cdot$", "²": r"$^2$",
+    "‖": r"$\|$", "→": r"$\to$", "ν": r"$\nu$", "ξ": r"$\xi$", "Ξ": r"$\Xi$",
+    "α": r"$\alpha$", "δ": r"$\delta$", "ε": r"$\varepsilon$", "μ": r"$\mu$",
+    "σ": r"$\sigma$", "κ": r"$\kappa$", "λ": r"$\lambda$", "ρ": r"$\rho$",
 }
 
 
@@ -56,12 +60,14 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 def latex_tabular(
     header: Sequence[str], rows: Sequence[Sequence[str]], align: str, caption: str, label: str
 ) -> str:
-    """A booktabs ``table`` environment; cells are escaped plain text."""
+    """A booktabs ``table*`` environment (full width, ``\\small``); cells are escaped plain
+    text."""
     body = [" & ".join(latex_escape(c) for c in row) + r" \\" for row in rows]
     return "\n".join(
         [
-            r"\begin{table}[t]",
+            r"\begin{table*}[t]",
             r"\centering",
+            r"\small",
             rf"\caption{{{latex_escape(caption)}}}",
             rf"\label{{{label}}}",
             rf"\begin{{tabular}}{{{align}}}",
@@ -71,7 +77,7 @@ def latex_tabular(
             *body,
             r"\bottomrule",
             r"\end{tabular}",
-            r"\end{table}",
+            r"\end{table*}",
             "",
         ]
     )

@@ -234,15 +234,16 @@ def write_paper_comparison(
         ]
         written["csv"] = write_text(csv_path, csv_text(header, body_csv))
     if tex_path is not None:
-        header = ["Metric", "Paper", "Reproduced", "Ratio", "Verdict"]
+        header = ["Metric", "Paper", "Reproduced", "Ratio", "Verdict", "Read from / reason"]
         body_tex = [
-            [r.claim.metric, r.claim.paper_text(), r.reproduced_text(), r.ratio_text(), r.verdict]
+            [r.claim.metric, r.claim.paper_text(), r.reproduced_text(), r.ratio_text(), r.verdict,
+             _relative(r.read_from, base) if r.read_from else r.reason]
             for r in rows
         ]
         written["tex"] = write_text(
             tex_path,
             latex_tabular(
-                header, body_tex, "lllll",
+                header, body_tex, r"lllllp{0.32\textwidth}",
                 "Numbers reported in the paper against the reproduction (ratio = reproduced / "
                 "paper).",
                 "tab:paper_comparison",
