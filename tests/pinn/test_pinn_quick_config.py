@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -23,16 +24,18 @@ def test_quick_config_trains_each_case_in_seconds(case, tmp_path):
     params = stage_params(config, case, "train") | {"device": "cpu"}
     outputs = {"model": tmp_path / "model.pt", "log_h5": tmp_path / "train_log.h5",
                "metrics": tmp_path / "metrics.json"}
+    cpu_before = time.process_time()
     metrics = train_stage.run(case, params, {}, outputs, threads=1)
+    cpu_seconds = time.process_time() - cpu_before
     assert read_json(outputs["metrics"]) == metrics
-    # 10-20 s on one idle core; the bound leaves room for a busy shared machine.
-    assert metrics[f"{case}.pinn.train_seconds"] < 60.0
+    # CPU time, not wall time, so a busy shared machine does not fail it (measured: 3-8 s).
+    assert cpu_seconds < 30.0
+    assert metrics[f"{case}.pinn.train_seconds"] > 0
     assert not (tmp_path / "checkpoint.pt").exists()
     log = read_artifact(outputs["log_h5"], "train_log", required=LOG_FIELDS).datasets
     assert log["loss"][-1] < log["loss"][0] / 5.0, log["loss"]
     val = metrics[f"{case}.pinn.train_val_rel_l2"]
-    if case != "kdv" or np.isfinite(val):  # KdV validates against pinnpce.solvers
-        assert 0.0 < val < 1.0
-        assert len(log["val_rel_l2"]) >= 2 and np.all(np.isfinite(log["val_rel_l2"]))
+    assert 0.0 < val < 1.0
+    assert len(log["val_rel_l2"]) >= 2 and np.all(np.isfinite(log["val_rel_l2"]))
     surrogate = load_surrogate(outputs["model"])
     assert surrogate.case.name == case

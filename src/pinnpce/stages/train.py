@@ -10,8 +10,8 @@ Validation error (``<case>.pinn.train_val_rel_l2``, also logged against wall
 time): max over the N_s Gauss nodes of the relative discrete L² error over
 D = Ω × [0, T] on a uniform ``val_nx``^d × ``val_nt`` grid, against the closed
 form where the case has one (Burgers: Cole–Hopf; Navier–Stokes: Taylor–Green,
-velocity only since the pressure is defined up to a constant) and
-``pinnpce.solvers.reference_solution`` otherwise (KdV).
+velocity only since the pressure is defined up to a constant) and the
+spectral solver otherwise (KdV), both through ``pinnpce.solvers.reference_solution``.
 """
 
 from __future__ import annotations
@@ -31,41 +31,27 @@ from pinnpce.pdes.base import PDECase
 from pinnpce.pinn.config import pinn_config_from_params
 from pinnpce.pinn.surrogate import save_model
 from pinnpce.pinn.training import ValidationSet, checkpoint_path_for, train, write_train_log
+from pinnpce.solvers import reference_solution
 
 __all__ = ["run", "reference_on_grid", "validation_set"]
 
 
 def reference_on_grid(case: PDECase, nu: np.ndarray, grid: Mapping[str, np.ndarray]
-                      ) -> np.ndarray | None:
-    """Uncontrolled reference ``(B, n_comp, nt, *space)`` at physical ``nu (B,)``, or ``None``.
+                      ) -> np.ndarray:
+    """Uncontrolled reference ``(B, n_comp, nt, *space)`` at physical ``nu (B,)`` on ``grid``.
 
-    Closed forms where the case has them (``exact_solution``), otherwise
-    ``pinnpce.solvers.reference_solution`` (``None`` if that solver is unavailable).
+    :func:`pinnpce.solvers.reference_solution` with its default settings: the
+    closed form where the case has one (Burgers: Cole–Hopf; NS: Taylor–Green),
+    the ETDRK4 spectral solver otherwise (KdV).
     """
-    t = grid["t"]
-    space = [grid[s] for s in case.space_names]
-    exact = getattr(case, "exact_solution", None)
-    if exact is not None:
-        mesh = np.meshgrid(nu, t, *space, indexing="ij")
-        nu_m, t_m, coords = mesh[0], mesh[1], mesh[2:]
-        fields = exact(*coords, t_m, nu_m)
-        fields = fields if isinstance(fields, tuple) else (fields,)
-        return np.stack(fields, axis=1)
-    try:
-        from pinnpce.solvers import reference_solution
-    except ImportError:
-        return None
-    return np.asarray(reference_solution(case, np.asarray(nu), dict(grid)), dtype=np.float64)
+    return np.asarray(reference_solution(case, np.asarray(nu, dtype=np.float64), dict(grid)),
+                      dtype=np.float64)
 
 
-def validation_set(case: PDECase, nodes: np.ndarray, nx: int, nt: int) -> ValidationSet | None:
+def validation_set(case: PDECase, nodes: np.ndarray, nx: int, nt: int) -> ValidationSet:
     """Reference values at the Gauss ``nodes (N_s,)`` on a ``nx``^d × ``nt`` grid (module doc)."""
     grid = output_grid(case, {"nt": nt, **{f"n{s}": nx for s in case.space_names}})
     ref = reference_on_grid(case, case.parameter.from_standard(nodes), grid)
-    if ref is None:
-        print(f"pinnpce train {case.name}: no reference solver available; training without "
-              "validation error", file=sys.stderr)
-        return None
     compared = tuple(i for i, c in enumerate(case.components) if c != "p")
     space = [grid[s] for s in case.space_names]
     mesh = np.meshgrid(nodes, grid["t"], *space, indexing="ij")
