@@ -8,8 +8,9 @@ Every artifact the pipeline passes between rules goes through this module:
 * each HDF5 artifact carries its ``kind`` and provenance attributes (the config
   subsection that produced it as JSON, the seed, package versions, git
   revision, creation time);
-* numeric datasets carry a Fletcher-32 checksum, so a corrupted byte in the
-  data makes the read fail instead of returning wrong numbers;
+* numeric datasets carry a Fletcher-32 checksum and the file a SHA-256 digest
+  of its attributes, dataset names/shapes/dtypes and small datasets, so a
+  corrupted byte makes the read fail instead of returning wrong numbers;
 * reading checks the kind and the required datasets and raises
   :class:`ArtifactError` naming the path, what is wrong and what to run.
 
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import hashlib
 import json
 import os
 import subprocess
@@ -44,7 +46,11 @@ __all__ = [
     "write_json",
 ]
 
-ARTIFACT_FORMAT_VERSION = 1
+#: 2: numeric datasets carry Fletcher-32 checksums and the file a metadata digest.
+ARTIFACT_FORMAT_VERSION = 2
+
+#: Root attributes that belong to the artifact format, not to the caller.
+_FORMAT_ATTRS = ("pinnpce_kind", "pinnpce_format", "pinnpce_digest", "provenance")
 
 #: Which rule produces each artifact kind: used in error messages.
 PRODUCER = {
@@ -167,6 +173,29 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+def _dataset_record(data: np.ndarray, checksummed: bool) -> list[Any]:
+    """What the digest covers of one dataset: shape, dtype, and the bytes unless checksummed."""
+    record: list[Any] = [list(data.shape), f"{data.dtype.kind}{data.dtype.itemsize}"]
+    if not checksummed and data.dtype.kind in "biufcS":
+        canonical = data.astype(data.dtype.newbyteorder("<"), copy=False)
+        record.append(hashlib.sha256(np.ascontiguousarray(canonical).tobytes()).hexdigest())
+    return record
+
+
+def _checksummed(data: np.ndarray) -> bool:
+    """Whether a dataset is stored chunked with a Fletcher-32 checksum."""
+    return data.ndim >= 1 and data.size > 0 and data.dtype.kind in "biufc"
+
+
+def _metadata_digest(kind: str, version: int, attrs: Mapping[str, Any], provenance: str,
+                     datasets: Mapping[str, list[Any]]) -> str:
+    """SHA-256 of the canonical JSON of everything the file says about itself."""
+    payload = {"kind": kind, "format": version, "attrs": dict(attrs), "provenance": provenance,
+               "datasets": dict(datasets)}
+    text = json.dumps(payload, default=_json_default, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
 def write_artifact(
     path: str | os.PathLike[str],
     kind: str,
@@ -194,19 +223,30 @@ def write_artifact(
     prov.setdefault("git_revision", git_revision())
     prov.setdefault("created", _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"))
     final = Path(path)
+    encoded = {str(key): _encode_attr(value) for key, value in (attrs or {}).items()}
+    clash = sorted(set(encoded) & set(_FORMAT_ATTRS))
+    if clash:
+        raise ValueError(f"write_artifact: attribute name(s) {clash} are reserved by the format")
+    prov_text = json.dumps(prov, default=_json_default, sort_keys=True)
+    records: dict[str, list[Any]] = {}
     with atomic_output(final) as tmp, h5py.File(tmp, "w") as h5:
         h5.attrs["pinnpce_kind"] = kind
         h5.attrs["pinnpce_format"] = ARTIFACT_FORMAT_VERSION
-        for key, value in (attrs or {}).items():
-            h5.attrs[key] = _encode_attr(value)
-        h5.attrs["provenance"] = json.dumps(prov, default=_json_default, sort_keys=True)
+        for key, value in encoded.items():
+            h5.attrs[key] = value
+        h5.attrs["provenance"] = prov_text
         for name, array in datasets.items():
             data = np.asarray(array)
-            if data.ndim >= 1 and data.size > 0 and data.dtype.kind in "biufc":
+            if _checksummed(data):
                 # chunked with a Fletcher-32 checksum: a corrupted byte fails the read
                 h5.create_dataset(name, data=data, chunks=True, fletcher32=True)
             else:
                 h5.create_dataset(name, data=data)
+            records[name] = _dataset_record(data, _checksummed(data))
+        decoded = {key: _decode_attr(value) for key, value in h5.attrs.items()
+                   if key not in _FORMAT_ATTRS}
+        h5.attrs["pinnpce_digest"] = _metadata_digest(
+            kind, ARTIFACT_FORMAT_VERSION, decoded, prov_text, records)
     return final
 
 
@@ -247,10 +287,11 @@ def read_artifact(
             ``{"pce": {"order": 3}}``; a differing or absent key is an error.
 
     Raises:
-        ArtifactError: file missing, not a file, unreadable/truncated, foreign
-            or of another kind, of a newer format, lacking a required dataset,
-            or written by a different config; the message names the path,
-            what is wrong and the rule to rerun.
+        ArtifactError: file missing, not a file, unreadable/truncated/corrupted
+            (Fletcher-32 or metadata digest mismatch), foreign or of another
+            kind, of a newer format, lacking a required dataset, or written by
+            a different config; the message names the path, what is wrong and
+            the rule to rerun.
     """
     import h5py
 
@@ -270,23 +311,29 @@ def read_artifact(
                     f"{repr(found) + ' (another artifact)' if found else 'a foreign HDF5 file'}"
                     f"; rerun {producer}"
                 )
-            version = _decode_attr(h5.attrs.get("pinnpce_format", ARTIFACT_FORMAT_VERSION))
+            version = _decode_attr(h5.attrs.get("pinnpce_format", 1))
             if not isinstance(version, int) or version > ARTIFACT_FORMAT_VERSION:
                 raise ArtifactError(
                     f"{p}: artifact format {version!r} is newer than this pinnpce reads "
                     f"({ARTIFACT_FORMAT_VERSION}); rerun {producer} with this version"
                 )
             datasets = {name: h5[name][()] for name in h5 if isinstance(h5[name], h5py.Dataset)}
-            attrs = {
-                k: _decode_attr(v)
-                for k, v in h5.attrs.items()
-                if k not in ("pinnpce_kind", "pinnpce_format", "provenance")
-            }
-            prov_raw = h5.attrs.get("provenance", "{}")
-            provenance = json.loads(prov_raw.decode() if isinstance(prov_raw, bytes) else prov_raw)
+            attrs = {k: _decode_attr(v) for k, v in h5.attrs.items() if k not in _FORMAT_ATTRS}
+            prov_raw = _decode_attr(h5.attrs.get("provenance", "{}"))
+            provenance = json.loads(prov_raw)
+            stored_digest = _decode_attr(h5.attrs.get("pinnpce_digest", ""))
+            if version >= 2:
+                records = {name: _dataset_record(np.asarray(data), h5[name].fletcher32)
+                           for name, data in datasets.items()}
+                digest = _metadata_digest(kind, version, attrs, prov_raw, records)
+                if stored_digest != digest:
+                    raise ArtifactError(
+                        f"{p}: corrupted HDF5 artifact (its metadata digest does not match its "
+                        f"attributes and datasets); delete it and rerun {producer}"
+                    )
     except ArtifactError:
         raise
-    except (OSError, KeyError, ValueError) as exc:
+    except Exception as exc:  # h5py raises OSError, KeyError, RuntimeError, TypeError, ...
         raise ArtifactError(
             f"{p}: unreadable, truncated or corrupted HDF5 file ({exc}); delete it and rerun "
             f"{producer}"

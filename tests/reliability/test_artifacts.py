@@ -75,6 +75,45 @@ def test_corrupted_data_byte_fails_the_checksum(tmp_path: Path) -> None:
                                   np.arange(2000.0).reshape(4, 500))
 
 
+@pytest.mark.parametrize("tamper", ["attr value", "provenance", "scalar dataset", "rename"])
+def test_changed_metadata_fails_the_digest(tmp_path: Path, tamper: str) -> None:
+    path = io.write_artifact(tmp_path / "fields.h5", "pce_fields",
+                             {"mean": np.ones((3, 4)), "order": np.int64(3)},
+                             attrs={"order": 3, "families": ["legendre"]},
+                             provenance={"config": CONFIG, "seed": 3})
+    with h5py.File(path, "a") as h5:
+        if tamper == "attr value":
+            h5.attrs["order"] = 4
+        elif tamper == "provenance":
+            h5.attrs["provenance"] = h5.attrs["provenance"].replace('"seed": 3', '"seed": 4')
+        elif tamper == "scalar dataset":
+            h5["order"][()] = 5
+        else:
+            h5.move("mean", "std")
+    with pytest.raises(io.ArtifactError, match=r"corrupted HDF5 artifact \(its metadata digest "
+                                               r"does not match.*rerun project"):
+        io.read_artifact(path, "pce_fields")
+
+
+def test_format_1_file_without_digest_is_still_read(tmp_path: Path) -> None:
+    path = tmp_path / "old.h5"
+    with h5py.File(path, "w") as h5:
+        h5.attrs["pinnpce_kind"] = "pce_fields"
+        h5.attrs["pinnpce_format"] = 1
+        h5.attrs["order"] = 3
+        h5.attrs["provenance"] = json.dumps({"config": CONFIG, "seed": 3})
+        h5["mean"] = np.ones(3)
+    art = io.read_artifact(path, "pce_fields", required=["mean"], expect_config=CONFIG)
+    assert art.attrs == {"order": 3} and art.provenance["seed"] == 3
+
+
+def test_reserved_attribute_names_are_refused(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=r"\['pinnpce_kind'\] are reserved"):
+        io.write_artifact(tmp_path / "a.h5", "pce_fields", {"x": np.ones(2)},
+                          attrs={"pinnpce_kind": "decay"})
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_text_file_in_place_of_hdf5(tmp_path: Path) -> None:
     path = tmp_path / "fields.h5"
     path.write_text("not an HDF5 file\n")
