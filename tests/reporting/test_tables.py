@@ -156,13 +156,13 @@ def test_timing_from_benchmark_files_and_derived_speedups(tmp_path: Path) -> Non
     assert metrics["kdv.timing.baseline_seconds"] == pytest.approx(480.0)
     derived = derived_metrics({**metrics, "kdv.mc_smpc.solve_ms_median": 50.0,
                                "kdv.smpc.solve_ms_median": 2.0,
+                               "kdv.mc_smpc.pce_solve_ms_median": 2.0,
                                "kdv.decay.norm_degree_0": 0.2,
                                "kdv.decay.norm_degree_10": 2e-6,
                                "kdv.pinn.train_seconds": 90.0, "kdv.pce.project_seconds": 2.0,
-                               "kdv.smpc.n_updates": 20.0,
-                               "kdv.mc_smpc.pce_solve_ms_median": 400.0,
+                               "kdv.smpc.n_updates": 4000.0,
                                "kdv.mc_smpc.closed_loop_seconds_extrapolated_a": 700.0})
-    # PINN-PCE: 90 + 2 + 20 x 0.4 s = 100 s; MC: 700 s (no offline work stored)
+    # PINN-PCE: 90 + 2 + 4000 x 2 ms = 100 s; MC: 700 s (no offline work stored)
     assert derived["kdv.smpc.end_to_end_seconds"] == pytest.approx(100.0)
     assert derived["kdv.mc_smpc.end_to_end_seconds"] == pytest.approx(700.0)
     assert derived["kdv.smpc.speedup_end_to_end"] == pytest.approx(7.0)
@@ -172,7 +172,7 @@ def test_timing_from_benchmark_files_and_derived_speedups(tmp_path: Path) -> Non
     assert derived["kdv.decay.decades"] == pytest.approx(5.0)
     assert "kdv.smpc.speedup_online" not in derived_metrics(
         {"kdv.smpc.speedup_online": 3.0, "kdv.mc_smpc.solve_ms_median": 50.0,
-         "kdv.smpc.solve_ms_median": 2.0})
+         "kdv.mc_smpc.pce_solve_ms_median": 2.0})
 
 
 def test_tables_stage_writes_every_table(tmp_path: Path) -> None:
@@ -207,14 +207,15 @@ def test_tables_stage_writes_every_table(tmp_path: Path) -> None:
     assert merged["ns.mc.std_rel"] is None and "ns.mc.std_rel" not in returned
     assert merged["burgers.scaling.N_P"] == 4.0
     assert merged["kdv.timing.pipeline_seconds"] == pytest.approx(40.0)
-    assert merged["kdv.smpc.speedup_online"] == pytest.approx(100.0)
+    assert merged["kdv.smpc.speedup_online"] == pytest.approx(80.0)  # 400 / 5 ms
     # PINN-PCE 9 + 0.5 + 100 x 5 ms = 10 s; MC 8 + 2 s = 10 s
     assert merged["kdv.smpc.end_to_end_seconds"] == pytest.approx(10.0)
     assert merged["kdv.smpc.speedup_end_to_end"] == pytest.approx(1.0)
     assert merged["burgers.decay.decades"] == pytest.approx(5.0)
     sources = json.loads((paths["outputs"]["metrics"].parent / "metrics_sources.json")
                          .read_text())
-    assert sources["kdv.smpc.speedup_online"].startswith("derived: kdv.mc_smpc.solve_ms_median")
+    assert sources["kdv.smpc.speedup_online"] == (
+        "derived: kdv.mc_smpc.solve_ms_median / kdv.mc_smpc.pce_solve_ms_median")
 
     with paths["outputs"]["paper_comparison_csv"].open() as handle:
         rows = {row["metric"]: row for row in csv.DictReader(handle)}
@@ -236,4 +237,4 @@ def test_tables_stage_writes_every_table(tmp_path: Path) -> None:
         paths["outputs"]["scaling_parameters_md"].read_text())
     timing = paths["outputs"]["timing_md"].read_text()
     assert "| train | train_pinn | kdv | 30 |" in timing
-    assert "## Speedups" in timing and "| kdv | 40 | 10 | 10 | 4 | 400 | 100 | 1 |" in timing
+    assert "## Speedups" in timing and "| kdv | 40 | 10 | 10 | 5 | 400 | 80 | 1 |" in timing

@@ -7,9 +7,10 @@ it itself wins) and every input is present and finite:
   in orders of magnitude from |α| = 0 to the largest degree K with a metric
   ``<case>.decay.norm_degree_<K>`` (the paper: "nearly five orders of magnitude").
 * ``<case>.smpc.speedup_online``: ``<case>.mc_smpc.solve_ms_median`` /
-  ``<case>.smpc.solve_ms_median``, the ratio of the median wall times of one
-  receding-horizon solve (Monte Carlo SMPC over PINN-PCE SMPC, same problem, same
-  machine, same run of the workflow).
+  ``<case>.mc_smpc.pce_solve_ms_median``, the ratio of the median wall times of one
+  receding-horizon update (Monte Carlo SMPC variant (a) over PINN-PCE SMPC, same problem,
+  same machine, both timed in the baseline stage's run); the baseline stage writes it
+  itself, this is the fallback.
 * ``<case>.smpc.end_to_end_seconds``: the PINN-PCE SMPC from scratch,
   ``pinn.train_seconds + pce.project_seconds + smpc.n_updates × mc_smpc.pce_solve_ms_median
   / 1000`` (training, projection, and every receding-horizon update at the median update
@@ -35,7 +36,7 @@ _NORM_KEY = re.compile(r"^(?P<case>[^.]+)\.decay\.norm_degree_(?P<degree>\d+)$")
 
 #: derived group.metric -> (numerator group.metric, denominator group.metric)
 RATIO_METRICS: dict[str, tuple[str, str]] = {
-    "smpc.speedup_online": ("mc_smpc.solve_ms_median", "smpc.solve_ms_median"),
+    "smpc.speedup_online": ("mc_smpc.solve_ms_median", "mc_smpc.pce_solve_ms_median"),
     "smpc.speedup_end_to_end": ("mc_smpc.end_to_end_seconds", "smpc.end_to_end_seconds"),
 }
 

@@ -37,7 +37,7 @@ PIPELINE_STAGES = ("train", "project", "smpc")
 
 #: Speedup and solve-time metrics shown below the wall times (DESIGN.md contract keys).
 SPEEDUP_METRICS = (
-    "smpc.end_to_end_seconds", "mc_smpc.end_to_end_seconds", "smpc.solve_ms_median",
+    "smpc.end_to_end_seconds", "mc_smpc.end_to_end_seconds", "mc_smpc.pce_solve_ms_median",
     "mc_smpc.solve_ms_median", "smpc.speedup_online", "smpc.speedup_end_to_end",
 )
 
@@ -146,7 +146,7 @@ def write_timing_table(
                   ""]
     chain = " + ".join(PIPELINE_STAGES)
     header = ["case", f"workflow wall s ({chain} rules)", "PINN-PCE end to end s",
-              "MC SMPC end to end s", "PINN-PCE solve ms (median)", "MC solve ms (median)",
+              "MC SMPC end to end s", "PINN-PCE update ms (median)", "MC (a) update ms (median)",
               "speedup online", "speedup end to end"]
     body = []
     for case in cases:
