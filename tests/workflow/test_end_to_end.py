@@ -62,9 +62,9 @@ def expected_figures() -> list[str]:
 
 
 @pytest.fixture(scope="session")
-def quick_run() -> tuple[Path, float]:
+def quick_run() -> tuple[Path, float | None]:
     """The repo copy after one full quick run, and the run's wall time in seconds."""
-    repo, elapsed, result = shared_quick_run(timeout=TIME_LIMIT_SECONDS + 120)
+    repo, elapsed, result = shared_quick_run()
     if result.returncode != 0:
         failed = sorted({line.split("Error in rule ")[1].rstrip(":")
                          for line in result.stderr.splitlines() if "Error in rule " in line})
@@ -73,14 +73,24 @@ def quick_run() -> tuple[Path, float]:
             text = log.read_text(errors="replace")
             if "Error" in text or "Traceback" in text:
                 logs.append(f"--- {log.relative_to(repo)}\n{text[-1500:]}")
-        pytest.fail(f"quick workflow failed after {elapsed:.0f} s; failed rules {failed}\n"
+        pytest.fail(f"quick workflow failed after {elapsed or 0:.0f} s; failed rules {failed}\n"
                     f"{result.stderr[-4000:]}\n" + "\n".join(logs[:6]), pytrace=False)
     return repo, elapsed
 
 
 def test_quick_workflow_runs_under_ten_minutes(quick_run: tuple[Path, float]) -> None:
     _, elapsed = quick_run
-    print(f"quick workflow wall time: {elapsed:.1f} s (2 cores, shared machine)")
+    if elapsed is None:
+        pytest.skip("PINNPCE_E2E_REUSE: an earlier run was reused, its wall time is unknown")
+    repo = quick_run[0]
+    job_seconds = cpu_seconds = 0.0
+    for tsv in (repo / "results" / "benchmarks").rglob("*.tsv"):
+        header, values = tsv.read_text().splitlines()[:2]
+        row = dict(zip(header.split("\t"), values.split("\t"), strict=False))
+        job_seconds += float(row.get("s", 0) or 0)
+        cpu_seconds += float(row.get("cpu_time", 0) or 0)
+    print(f"quick workflow: wall {elapsed:.1f} s; jobs' wall times sum {job_seconds:.0f} s, "
+          f"their CPU times {cpu_seconds:.0f} s (a quiet 2-core run needs about half that)")
     assert elapsed < TIME_LIMIT_SECONDS, f"quick workflow took {elapsed:.0f} s"
 
 

@@ -173,18 +173,29 @@ def bumped_setting(case: str, section: str) -> tuple[str, object]:
 _QUICK_RUN: dict[str, object] = {}
 
 
-def shared_quick_run(timeout: float = 720) -> tuple[Path, float, subprocess.CompletedProcess[str]]:
+def shared_quick_run(timeout: float = 3600
+                     ) -> tuple[Path, float | None, subprocess.CompletedProcess[str]]:
     """One full quick run per test session (the end-to-end and determinism tests share it).
 
     Returns the repo copy, the run's wall time in seconds and Snakemake's result.
+    With ``PINNPCE_E2E_REUSE=<dir>`` (a repo copy of an earlier run, for developers),
+    that run is completed in place instead and the wall time is ``None``;
+    ``PINNPCE_E2E_KEEP=1`` keeps the copy (in the temp folder) after the session.
     """
     if "repo" not in _QUICK_RUN:
         import atexit
         import tempfile
         import time
 
+        reuse = os.environ.get("PINNPCE_E2E_REUSE")
+        if reuse:
+            repo = Path(reuse)
+            result = snakemake(repo, "-j2", "--configfile", QUICK, timeout=timeout)
+            _QUICK_RUN.update(repo=repo, elapsed=None, result=result)
+            return repo, None, result
         root = Path(tempfile.mkdtemp(prefix="pinnpce_quick_run_"))
-        atexit.register(shutil.rmtree, root, True)
+        if not os.environ.get("PINNPCE_E2E_KEEP"):  # keep it to reuse (PINNPCE_E2E_REUSE)
+            atexit.register(shutil.rmtree, root, True)
         repo = copy_repo(root / "repo")
         started = time.perf_counter()
         result = snakemake(repo, "-j2", "--configfile", QUICK, timeout=timeout)

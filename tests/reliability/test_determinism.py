@@ -1,0 +1,93 @@
+"""Determinism (issue 6 item 4): two runs with the same seed give bitwise identical PCE
+coefficients and metrics on CPU; a different seed changes them.
+
+Run 1 is the session's full quick run (shared with test_end_to_end.py); run 2 redoes
+Burgers' whole per-case chain (train, reference, project, decay, validate, smpc,
+baseline) in a fresh copy. Compared bitwise: every dataset of fields.h5 and
+reference.h5 and every metric, except wall-clock measurements (keys naming seconds,
+milliseconds, speedups or times), which no two runs share. Both runs use one thread
+per job (OMP_NUM_THREADS=1, torch.set_num_threads(threads)), so floating-point sums
+are reduced in the same order.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from workflow_helpers import QUICK, copy_repo, shared_quick_run, snakemake
+
+from pinnpce.config import CASE_STAGES, artifact_paths
+from pinnpce.io import read_artifact
+
+pytestmark = pytest.mark.slow
+
+CASE = "burgers"
+TIMING_WORDS = ("seconds", "_ms", "speedup", "wall", "time")
+
+
+def is_timing(key: str) -> bool:
+    return any(word in key.lower() for word in TIMING_WORDS)
+
+
+def metrics_of(repo: Path) -> dict[str, float]:
+    merged: dict[str, float] = {}
+    for stage in CASE_STAGES:
+        path = artifact_paths(CASE, stage, repo / "results")["outputs"]["metrics"]
+        merged |= json.loads(path.read_text())
+    return merged
+
+
+def fields_of(repo: Path, stage: str, kind: str) -> dict[str, np.ndarray]:
+    path = artifact_paths(CASE, stage, repo / "results")["outputs"]["fields"]
+    return read_artifact(path, kind).datasets
+
+
+@pytest.fixture(scope="module")
+def first_run() -> Path:
+    repo, _, result = shared_quick_run()
+    assert result.returncode == 0, f"quick run failed:\n{result.stderr[-3000:]}"
+    return repo
+
+
+def chain_targets() -> list[str]:
+    return [str(artifact_paths(CASE, stage, "results")["outputs"]["metrics"])
+            for stage in CASE_STAGES]
+
+
+def test_same_seed_gives_identical_coefficients_and_metrics(first_run: Path,
+                                                            tmp_path: Path) -> None:
+    second = copy_repo(tmp_path / "repo")
+    snakemake(second, "-j2", "--configfile", QUICK, *chain_targets(), check=True, timeout=600)
+    for stage, kind in (("project", "pce_fields"), ("reference", "reference_fields")):
+        one, two = fields_of(first_run, stage, kind), fields_of(second, stage, kind)
+        assert one.keys() == two.keys(), stage
+        for name in one:
+            assert np.array_equal(one[name], two[name], equal_nan=True), f"{stage}: {name}"
+    one, two = metrics_of(first_run), metrics_of(second)
+    assert one.keys() == two.keys()
+    compared = [key for key in one if not is_timing(key)]
+    assert len(compared) >= 10, compared
+    differing = {key: (one[key], two[key]) for key in compared
+                 if not (one[key] == two[key] or (one[key] != one[key] and two[key] != two[key]))}
+    assert not differing, f"metrics differ between same-seed runs: {differing}"
+
+
+def test_different_seed_changes_them(first_run: Path, tmp_path: Path) -> None:
+    other = copy_repo(tmp_path / "repo")
+    override = other / "config" / "seed1.yaml"
+    override.write_text(yaml.safe_dump({"seed": 1}))
+    target = str(artifact_paths(CASE, "project", "results")["outputs"]["metrics"])
+    snakemake(other, "-j2", "--configfile", QUICK, str(override.relative_to(other)), target,
+              check=True, timeout=600)
+    one = fields_of(first_run, "project", "pce_fields")["coefficients"]
+    two = fields_of(other, "project", "pce_fields")["coefficients"]
+    assert one.shape == two.shape
+    assert float(np.max(np.abs(one - two))) > 1e-6, "seed 1 gave the same PINN-PCE as seed 0"
+    train = artifact_paths(CASE, "train", "results")["outputs"]["metrics"]
+    loss = f"{CASE}.pinn.final_loss"
+    assert json.loads((first_run / train).read_text())[loss] != \
+        json.loads((other / train).read_text())[loss]
