@@ -17,7 +17,6 @@ import numpy as np
 from pinnpce.io import Artifact, ArtifactError
 from pinnpce.plotting.common import (
     PRIMARY_COLOR,
-    REFERENCE_COLOR,
     SECONDARY_COLOR,
     PathLike,
     component_index,
@@ -35,6 +34,9 @@ __all__ = [
 ]
 
 FIELDS_REQUIRED = ("t", "x", "mean", "std")
+
+#: Colours of the profiles at the shown times (not orange: the inset's error is orange).
+TIME_COLORS = ("tab:blue", "tab:green", "tab:purple", "tab:brown", "tab:cyan")
 
 
 def relative_l2_over_space(estimate: np.ndarray, reference: np.ndarray) -> np.ndarray:
@@ -72,19 +74,22 @@ def _forward_analysis(
     t, x = pce["t"], pce["x"]
     pce_mean, ref_mean = pce["mean"][comp], ref["mean"][comp]
     indices = nearest_time_indices(t, times_in_grid(t, times, Path(fields)), Path(fields))
-    fig, ax = new_figure(6.4, 4.2)
-    colors = [f"C{k}" for k in range(len(indices))]
+    fig, ax = new_figure(6.4, 4.6)
+    colors = [TIME_COLORS[k % len(TIME_COLORS)] for k in range(len(indices))]
     for k, (i, color) in enumerate(zip(indices, colors, strict=True)):
         ax.plot(x, pce_mean[i], "-", color=color, lw=1.6,
                 label=f"PINN-PCE mean, t = {t[i]:.3g}" if k == 0 else f"t = {t[i]:.3g}")
-        ax.plot(x, ref_mean[i], ":", color=REFERENCE_COLOR, lw=1.4,
-                label="reference mean" if k == 0 else None)
+        ax.plot(x, ref_mean[i], ":", color=color, lw=1.6,
+                label="reference mean (dotted, same colour)" if k == 0 else None)
     ax.set_xlabel("x")
     ax.set_ylabel(f"E[{component}]")
     ax.set_title(title)
-    ax.legend(loc="lower left", frameon=False)
+    # room above the profiles for the inset (the paper's layout), so it hides no data
+    low, high = ax.get_ylim()
+    ax.set_ylim(low, high + 0.8 * (high - low))
+    ax.legend(loc="upper left", frameon=False, fontsize=7)
     error = relative_l2_over_space(pce_mean, ref_mean)
-    inset = ax.inset_axes((0.64, 0.62, 0.33, 0.33))
+    inset = ax.inset_axes((0.60, 0.64, 0.37, 0.32))
     inset.plot(t, 100 * error, color=SECONDARY_COLOR, lw=1.2)
     if np.any(np.isfinite(error)):
         worst = int(np.nanargmax(error))
@@ -92,7 +97,8 @@ def _forward_analysis(
         inset.annotate(f"max {100 * error[worst]:.3g} %", (t[worst], 100 * error[worst]),
                        textcoords="offset points", xytext=(-40, -12), fontsize=7)
     inset.set_xlabel("t", fontsize=7)
-    inset.set_ylabel("rel. L² error of mean [%]", fontsize=7)
+    inset.set_ylabel("rel. L² error [%]", fontsize=7)
+    inset.set_title("relative L² error of the mean over x", fontsize=7, pad=2)
     inset.tick_params(labelsize=6)
     return save_figure(fig, out)
 
