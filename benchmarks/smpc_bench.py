@@ -77,6 +77,9 @@ def main() -> None:
     parser.add_argument("--fields", choices=["exact", "results"], default="exact")
     parser.add_argument("--mc-samples", type=int, default=None)
     parser.add_argument("--no-baseline", action="store_true")
+    parser.add_argument("--actuators", nargs="*", default=None, metavar="KIND:COUNT",
+                        help="instead of the paper set-up, compare actuator sets, e.g. "
+                             "uniform:1 fourier:4 fourier:16 (tracking vs the best open loop)")
     args = parser.parse_args()
     config = load_config(args.config, known_cases=list(CASES))
     for name in args.cases:
@@ -90,6 +93,9 @@ def main() -> None:
             datasets = read_artifact(path, "pce_fields").datasets
             source = str(path)
         case = get_case(name, **params["pde"])
+        if args.actuators is not None and name != "ns":
+            compare_actuators(name, case, datasets, params, args.actuators)
+            continue
         start = time.perf_counter()
         exp = run_experiment(case, datasets, params["smpc"], seed=int(params["seed"]))
         metrics = closed_loop_metrics(exp)
@@ -119,6 +125,24 @@ def main() -> None:
             value = bm.get(f"{name}.smpc.{key}")
             if value is not None:
                 print(f"  {key:32s} {value:12.5g}   {note}")
+
+
+def compare_actuators(name: str, case, datasets: dict, params: dict,  # noqa: ANN001
+                      specs: list[str]) -> None:
+    """Closed-loop and best open-loop relative L2 tracking error for each actuator set."""
+    print(f"\n== {name}: actuator sets (relative L2 of the plant mean at the report times)")
+    for spec in specs:
+        kind, _, count = spec.partition(":")
+        smpc = {**params["smpc"], "actuators": {"kind": kind, "count": int(count or 1)},
+                "chance": {"enabled": False}, "n_true": 4}
+        start = time.perf_counter()
+        m = closed_loop_metrics(run_experiment(case, datasets, smpc, seed=int(params["seed"])))
+        g = {k.split(".")[-1]: v for k, v in m.items()}
+        print(f"  {spec:12s} closed loop rel L2 max {g['tracking_rel_l2_max']:.4f}  best open loop "
+              f"{g.get('open_loop_rel_l2_max', float('nan')):.4f}  ratio "
+              f"{g.get('tracking_rel_l2_vs_best', float('nan')):.3f}  cost ratio "
+              f"{g.get('cost_ratio', float('nan')):.4f}  update ms median "
+              f"{g['solve_ms_median']:.1f}  ({time.perf_counter() - start:.0f} s)")
 
 
 if __name__ == "__main__":

@@ -289,7 +289,7 @@ def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[s
     else:
         ds.update(
             x=np.asarray(setup.state_grid),
-            mean=exp.quadrature_mean(cl.plant_states),
+            mean=cl.predicted_mean,
             plant_mean=exp.quadrature_mean(cl.plant_states),
             plant_std=exp.quadrature_std(cl.plant_states),
             plant_sample_mean=exp.true_states(cl.plant_states).mean(axis=1),

@@ -14,8 +14,10 @@ over the plant simulated at the N_s PCE nodes):
   ``solve_seconds (U,)``, ``update_cost (U,)``, ``xi_true (B,)`` the true draws,
   ``predicted_mean``/``predicted_std (K+1, n)`` the controller's PINN-PCE moments,
   ``open_loop_control (K,)`` the best open-loop sequence;
-* Burgers/KdV: ``x (nx,)``, ``mean`` = ``plant_mean (K+1, nx)`` E[u] of the
-  controlled plant, ``plant_std``, ``plant_sample_mean`` (mean over the true draws),
+* Burgers/KdV: ``x (nx,)``, ``mean (K+1, nx)`` the closed-loop PINN-PCE mean (what the
+  controller predicts, the paper's plotted mean), ``plant_mean (K+1, nx)`` E[u] of the
+  controlled plant (what the metrics use), ``plant_std``, ``plant_sample_mean`` (mean over
+  the true draws),
   ``reference (K+1, nx)``, ``uncontrolled_mean (K+1, nx)``;
 * NS: ``amplitude_reference``, ``amplitude_mean``, ``amplitude_std``,
   ``amplitude_uncontrolled``, ``amplitude_uncontrolled_std``, ``tracking_error``,
