@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import logging
 from pathlib import Path
 
@@ -42,6 +43,17 @@ def test_every_figure_has_a_report_caption() -> None:
     for name in figures_stage.FIGURES:
         caption = REPO / "workflow" / "report" / f"{name}.rst"
         assert caption.is_file() and caption.read_text().strip(), caption
+
+
+def test_every_caption_is_valid_restructuredtext() -> None:
+    """snakemake --report renders the captions as RST: |x| would be a substitution error."""
+    docutils_core = pytest.importorskip("docutils.core")
+    for name in figures_stage.FIGURES:
+        text = (REPO / "workflow" / "report" / f"{name}.rst").read_text()
+        messages = io.StringIO()
+        docutils_core.publish_doctree(text, settings_overrides={
+            "report_level": 2, "halt_level": 5, "warning_stream": messages})
+        assert not messages.getvalue(), (name, messages.getvalue())
 
 
 def _run_figure(name: str, results: Path, out_dir: Path) -> dict[str, Path]:
