@@ -72,7 +72,7 @@ def draw_decay(ax: Any, decay: Artifact, order: int | None = None) -> None:
         ax.axvline(int(floor) + 1, color=SECONDARY_COLOR, ls=":", lw=1.0,
                    label=f"PINN error floor from |α| = {int(floor)}")
     ax.set_xlabel("|α| + 1")
-    ax.set_ylabel("‖ĉ_α‖_{L²(D)}")
+    ax.set_ylabel("‖ĉ_α‖, L²(D) norm")
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
     ax.legend(frameon=False)
 
