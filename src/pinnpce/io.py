@@ -9,8 +9,9 @@ Every artifact the pipeline passes between rules goes through this module:
   subsection that produced it as JSON, the seed, package versions, git
   revision, creation time);
 * numeric datasets carry a Fletcher-32 checksum and the file a SHA-256 digest
-  of its attributes, dataset names/shapes/dtypes and small datasets, so a
-  corrupted byte makes the read fail instead of returning wrong numbers;
+  of its attributes, provenance and every dataset's name, shape, dtype and
+  values, so a corrupted byte makes the read fail instead of returning wrong
+  numbers (hashing costs about 0.2 s per 100 MB);
 * reading checks the kind and the required datasets and raises
   :class:`ArtifactError` naming the path, what is wrong and what to run.
 
@@ -173,12 +174,17 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
-def _dataset_record(data: np.ndarray, checksummed: bool) -> list[Any]:
-    """What the digest covers of one dataset: shape, dtype, and the bytes unless checksummed."""
+def _dataset_record(data: np.ndarray) -> list[Any]:
+    """What the digest covers of one dataset: shape, dtype and the SHA-256 of its values.
+
+    The values are hashed as read (little-endian, C order), so a corrupted
+    datatype message that changes how intact bytes are interpreted is caught
+    too (the Fletcher-32 checksum sees only the stored bytes).
+    """
     record: list[Any] = [list(data.shape), f"{data.dtype.kind}{data.dtype.itemsize}"]
-    if not checksummed and data.dtype.kind in "biufcS":
-        canonical = data.astype(data.dtype.newbyteorder("<"), copy=False)
-        record.append(hashlib.sha256(np.ascontiguousarray(canonical).tobytes()).hexdigest())
+    if data.dtype.kind in "biufcS":
+        canonical = np.ascontiguousarray(data.astype(data.dtype.newbyteorder("<"), copy=False))
+        record.append(hashlib.sha256(memoryview(canonical.reshape(-1)).cast("B")).hexdigest())
     return record
 
 
@@ -242,7 +248,7 @@ def write_artifact(
                 h5.create_dataset(name, data=data, chunks=True, fletcher32=True)
             else:
                 h5.create_dataset(name, data=data)
-            records[name] = _dataset_record(data, _checksummed(data))
+            records[name] = _dataset_record(data)
         decoded = {key: _decode_attr(value) for key, value in h5.attrs.items()
                    if key not in _FORMAT_ATTRS}
         h5.attrs["pinnpce_digest"] = _metadata_digest(
@@ -322,8 +328,8 @@ def read_artifact(
             prov_raw = _decode_attr(h5.attrs.get("provenance", "{}"))
             provenance = json.loads(prov_raw)
             stored_digest = _decode_attr(h5.attrs.get("pinnpce_digest", ""))
-            if version >= 2:
-                records = {name: _dataset_record(np.asarray(data), h5[name].fletcher32)
+            if version >= 2 or stored_digest:
+                records = {name: _dataset_record(np.asarray(data))
                            for name, data in datasets.items()}
                 digest = _metadata_digest(kind, version, attrs, prov_raw, records)
                 if stored_digest != digest:
