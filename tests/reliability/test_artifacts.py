@@ -75,7 +75,8 @@ def test_corrupted_data_byte_fails_the_checksum(tmp_path: Path) -> None:
                                   np.arange(2000.0).reshape(4, 500))
 
 
-@pytest.mark.parametrize("tamper", ["attr value", "provenance", "scalar dataset", "rename"])
+@pytest.mark.parametrize("tamper", ["attr value", "provenance", "scalar dataset", "rename",
+                                    "array values", "format attribute name"])
 def test_changed_metadata_fails_the_digest(tmp_path: Path, tamper: str) -> None:
     path = io.write_artifact(tmp_path / "fields.h5", "pce_fields",
                              {"mean": np.ones((3, 4)), "order": np.int64(3)},
@@ -88,6 +89,11 @@ def test_changed_metadata_fails_the_digest(tmp_path: Path, tamper: str) -> None:
             h5.attrs["provenance"] = h5.attrs["provenance"].replace('"seed": 3', '"seed": 4')
         elif tamper == "scalar dataset":
             h5["order"][()] = 5
+        elif tamper == "array values":  # rewritten through HDF5: Fletcher-32 is recomputed
+            h5["mean"][1, 2] = 1.0 + 2.0**-52
+        elif tamper == "format attribute name":  # must not turn the digest check off
+            h5.attrs["pinnpce_formax"] = h5.attrs["pinnpce_format"]
+            del h5.attrs["pinnpce_format"]
         else:
             h5.move("mean", "std")
     with pytest.raises(io.ArtifactError, match=r"corrupted HDF5 artifact \(its metadata digest "
