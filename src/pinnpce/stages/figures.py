@@ -29,13 +29,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pinnpce.pdes import CASES as PDE_CASES
+
 __all__ = ["FIGURES", "FIGURE_SPECS", "FigureSpec", "run"]
 
 LOGGER = logging.getLogger("pinnpce")
 
-#: Cases whose per-case extra figures exist (one figure per case keeps each figure's
-#: inputs to the case it draws, so a case can be dropped from the config).
-EXTRA_FIGURE_CASES: tuple[str, ...] = ("burgers", "kdv", "ns")
+#: Cases with per-case extra figures: every registered PDE case (a case added to
+#: pinnpce.pdes.CASES gets them too). One figure per case keeps each figure's inputs to the
+#: case it draws, so a case can be dropped from the config (figures.smk then drops them).
+EXTRA_FIGURE_CASES: tuple[str, ...] = tuple(PDE_CASES)
 
 
 @dataclass(frozen=True)
