@@ -134,6 +134,12 @@ def test_early_stopping_time_limit_and_lbfgs():
     res = train(case, cfg, NODES, seed=0, device="cpu", validation=val, progress=False)
     assert res.log["step"][-1] == 35 and np.isnan(res.log["lr"][-1])
     assert np.isfinite(res.final_losses["loss"]) and np.isfinite(res.val_rel_l2)
+    adam_loss = res.log["loss"][-2]
+    assert res.final_losses["loss"] < adam_loss  # the polish lowers the loss of its batch
+    res64 = train(case, dataclasses.replace(cfg, lbfgs_dtype="float64"), NODES, seed=0,
+                  device="cpu", validation=val, progress=False)
+    assert next(res64.model.parameters()).dtype == torch.float64
+    assert np.isfinite(res64.final_losses["loss"])
 
 
 def test_penalty_bc_loss_is_active_and_fourier_is_zero():

@@ -53,6 +53,7 @@ class PinnConfig:
     steps: int = 3000
     lbfgs_steps: int = 0
     lbfgs_batch: int = 8192
+    lbfgs_dtype: str = "float32"
     # bookkeeping
     log_every: int = 50
     val_every: int = 250
@@ -66,6 +67,7 @@ class PinnConfig:
         choices = {
             "activation": ("tanh", "silu", "sin"), "bc": ("fourier", "penalty"),
             "derivatives": ("taylor", "autograd"), "dtype": ("float32", "float64"),
+            "lbfgs_dtype": ("float32", "float64"),
             "xi_sampling": ("mixed", "nodes"), "optimizer": ("adam", "adamw"),
             "schedule": ("cosine", "constant"),
         }

@@ -16,7 +16,8 @@ nodes (``xi_sampling: mixed``) extend it to the whole support.
 
 Optimiser: Adam or AdamW with cosine annealing to ``lr_min`` over ``steps``
 mini-batch steps (the paper: AdamW + cosine, 6000 epochs for Burgers),
-optionally followed by an L-BFGS polish on a fixed batch. Checkpoints
+optionally followed by an L-BFGS polish on a fixed batch (in float64 with
+``lbfgs_dtype: float64``). Checkpoints
 (model, optimiser, scheduler, batch RNG, log, step) every ``checkpoint_every``
 steps make a killed run resume to the same result as an uninterrupted one.
 """
@@ -398,6 +399,9 @@ def train(
     if stop_reason == "early_stopping" and best_state is not None:
         model.load_state_dict(best_state)  # keep the weights of the best validation error
     if cfg.lbfgs_steps:
+        if cfg.lbfgs_dtype == "float64" and dtype != torch.float64:
+            model.double()  # float64 polish: the line search resolves smaller loss changes
+            pool = {k: v.double() if v.is_floating_point() else v for k, v in pool.items()}
         last = _lbfgs_polish(model, case, cfg, pool, seed)
         log["step"].append(step + cfg.lbfgs_steps)
         for k, v in last.items():

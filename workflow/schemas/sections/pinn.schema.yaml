@@ -134,6 +134,11 @@ properties:
     minimum: 1
     default: 8192
     description: interior points of the fixed L-BFGS batch
+  lbfgs_dtype:
+    type: string
+    enum: [float32, float64]
+    default: float32
+    description: precision of the L-BFGS polish (float64 - the model and pool are cast up first)
   log_every:
     type: integer
     minimum: 1
