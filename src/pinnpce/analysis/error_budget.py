@@ -369,7 +369,8 @@ def budget_table(budget: ErrorBudget, case: str) -> str:
         ("bound (measured terms)", budget.bound_measured_terms,
          "tail + √2 (ε_q + ε_p), the proof with measured terms"),
         ("measured ‖w − ŵ_P‖", budget.measured, "Gauss rule over Ξ, PINN-PCE vs reference"),
-        ("L¹ bound sqrt(|D|) · bound", budget.l1_bound, f"|D| = {budget.domain_measure:.4g}"),
+        ("L¹ bound sqrt(μ(D)) · bound", budget.l1_bound,
+         f"μ(D) = T·Π L_i = {budget.domain_measure:.4g}"),
         ("measured ‖w − ŵ_P‖_L¹", budget.measured_l1, "Gauss rule over Ξ"),
     ]
     lines = [f"Error budget of Theorem lem:pce_truncation, case {case} "
