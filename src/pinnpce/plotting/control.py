@@ -16,6 +16,9 @@ PINN-PCE solution") and the mean of the controlled high-fidelity plant over the
 quadrature nodes ``plant_mean`` (dotted green). Without ``predicted_mean`` the
 plant mean ``mean`` is drawn in blue and the legend says so. The relative error
 is that of the blue curve. A leading component axis of length 1 is accepted.
+Where stored, ``open_loop_control (K,)`` (the best open-loop input sequence over
+the whole horizon, the same actuator) is drawn dashed beside the applied input:
+what that actuator can achieve at best (DESIGN.md, "Actuators").
 """
 
 from __future__ import annotations
@@ -113,7 +116,15 @@ def _control_figure(closed_loop: PathLike, out: Sequence[PathLike], times: Seque
     edges, values = control_steps(artifact)
 
     fig, ax = new_figure(7.2, 4.6)
-    ax.stairs(values, edges, color=REFERENCE_COLOR, lw=1.3, baseline=None)
+    ax.stairs(values, edges, color=REFERENCE_COLOR, lw=1.3, baseline=None,
+              label="closed loop (receding horizon)")
+    if "open_loop_control" in artifact.datasets:
+        open_loop = np.asarray(artifact["open_loop_control"], dtype=np.float64).reshape(-1)
+        if open_loop.shape == values.shape and np.all(np.isfinite(open_loop)):
+            ax.stairs(open_loop, edges, color="0.55", lw=1.0, ls="--", baseline=None,
+                      label="best open-loop sequence (same actuator, whole horizon)")
+            values = np.concatenate([values, open_loop])
+        fig.legend(loc="outside lower center", ncols=2, frameon=False, fontsize=7)
     ax.axhline(0.0, color="0.7", lw=0.6)
     low, high = float(np.min(values)), float(np.max(values))
     span = (high - low) or max(abs(high), 1e-3)
