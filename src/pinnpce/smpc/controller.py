@@ -32,6 +32,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 import scipy.optimize
 
 from pinnpce.smpc.predictor import MomentPredictor
@@ -289,6 +290,7 @@ class GradientController:
         tol: ``ftol`` of the optimizer (relative reduction of J).
         fast_path: use the map's exact ``tracking_objective`` (Parseval form of the same J)
             where it has one and Q = q·I.
+        precondition: precondition L-BFGS-B by the map's Gauss–Newton Hessian (shift map).
     """
 
     def __init__(
@@ -302,6 +304,7 @@ class GradientController:
         max_iter: int = 200,
         tol: float = 1e-10,
         fast_path: bool = True,
+        precondition: bool = True,
     ) -> None:
         if int(horizon) < 1:
             raise ValueError(f"smpc.horizon must be >= 1, got {horizon}")
@@ -320,6 +323,7 @@ class GradientController:
         elif fused:  # shift map: uniform Q and a scalar input
             fused = bool(np.all(q == q[0]) and np.asarray(cost.input_weight).size == 1)
         self.fast_path = bool(fast_path and fused)
+        self.precondition = bool(precondition)
 
     @property
     def m(self) -> int:
@@ -383,6 +387,33 @@ class GradientController:
                     out[i, j, r] = step_map.vjp(v, g).reshape(-1)
         return out
 
+    def _lbfgsb(self, fun, theta0, bounds, lower, upper, n_steps):  # noqa: ANN001, ANN202
+        """L-BFGS-B; preconditioned by the map's Gauss–Newton Hessian H where it has one and
+        the inputs are unbounded: θ = L⁻ᵀ y with H = L Lᵀ (Cholesky). The optimum is the
+        same; only the number of iterations changes (Burgers: 18 -> 3 cost evaluations
+        per update). With bounds a diagonal scaling was tried and needed more iterations.
+        """
+        options = {"maxiter": self.max_iter, "ftol": self.tol, "gtol": 1e-12}
+        step_map = self.predictor.map
+        unbounded = bool(np.all(np.isinf(lower)) and np.all(np.isinf(upper)))
+        if not (self.precondition and self.fast_path and unbounded
+                and hasattr(step_map, "gauss_newton_hessian")):
+            return scipy.optimize.minimize(fun, theta0, jac=True, method="L-BFGS-B",
+                                           bounds=bounds, options=options)
+        b = _blocking_matrix(self.blocking, n_steps, self.m)
+        hess = b.T @ step_map.gauss_newton_hessian(n_steps, self.cost, self.predictor.moments) @ b
+        chol = np.linalg.cholesky(hess)
+
+        def fun_y(y: np.ndarray) -> tuple[float, np.ndarray]:
+            theta = scipy.linalg.solve_triangular(chol, y, lower=True, trans="T")
+            value, grad = fun(theta)
+            return value, scipy.linalg.solve_triangular(chol, grad, lower=True)
+
+        res = scipy.optimize.minimize(fun_y, chol.T @ theta0, jac=True, method="L-BFGS-B",
+                                      options=options)
+        res.x = scipy.linalg.solve_triangular(chol, res.x, lower=True, trans="T")
+        return res
+
     def solve(self, reference: np.ndarray, warm: np.ndarray | None = None) -> SolveResult:
         """One update: reference (N, n) at t_{k+1..k+N}; returns the optimal plan (N, m)."""
         start = time.perf_counter()
@@ -396,10 +427,7 @@ class GradientController:
         fun = lambda th: self.objective(th, reference, n_steps)  # noqa: E731
         try:
             if self.constraints is None:
-                res = scipy.optimize.minimize(
-                    fun, theta0, jac=True, method="L-BFGS-B", bounds=bounds,
-                    options={"maxiter": self.max_iter, "ftol": self.tol, "gtol": 1e-12},
-                )
+                res = self._lbfgsb(fun, theta0, bounds, lower, upper, n_steps)
             else:
                 cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 

@@ -186,24 +186,7 @@ class GalileanShiftMap:
         q = float(q_all.reshape(-1)[0])
         s, x = self._offsets_translations(u)
         k = self.time_index
-        if getattr(self, "_moments_id", None) != id(moments):
-            # mean spectrum and tr Σ of the whole stored time range, once per moment map
-            hat = np.moveaxis(self._hat, 0, 1)  # (nt, N_s, nk)
-            mean_all = moments.mean(hat)  # (nt, nk)
-            weights_k = np.full(mean_all.shape[-1], 2.0)
-            weights_k[0] = 1.0
-            if self.n_state % 2 == 0:
-                weights_k[-1] = 1.0
-            trace_all = np.einsum("k,tak->t", weights_k,
-                                  np.abs(moments.deviations(hat)) ** 2) / self.n_state
-            # modes where the mean spectrum vanishes (to 1e-15 relative) contribute the
-            # constant Σ ω |r̂|² only: summed once per reference, not per evaluation
-            magnitude = np.abs(mean_all).max(axis=0)
-            active = magnitude > 1e-15 * max(float(magnitude.max()), 1e-300)
-            active[0] = True
-            self._moments_id = id(moments)
-            self._moments_cache = (mean_all[:, active], weights_k, trace_all, active)
-            self._ref_key = None
+        self._cache_moments(moments)
         mean_all, weights_k, trace_all, active = self._moments_cache
         mean_hat = mean_all[k + 1 : k + 1 + n_steps]
         trace = trace_all[k + 1 : k + 1 + n_steps]
@@ -233,3 +216,47 @@ class GalileanShiftMap:
         s_map, x_map = self._kinematics(n_steps)
         grad = s_map.T @ g_s + x_map.T @ g_x + 2.0 * r_weight * u
         return value, grad[:, None]
+
+    def _cache_moments(self, moments: object) -> None:
+        """Mean spectrum and tr Σ over the stored time range, once per moment map."""
+        if getattr(self, "_moments_id", None) == id(moments):
+            return
+        hat = np.moveaxis(self._hat, 0, 1)  # (nt, N_s, nk)
+        mean_all = moments.mean(hat)  # (nt, nk)
+        weights_k = np.full(mean_all.shape[-1], 2.0)
+        weights_k[0] = 1.0
+        if self.n_state % 2 == 0:
+            weights_k[-1] = 1.0
+        trace_all = np.einsum("k,tak->t", weights_k,
+                              np.abs(moments.deviations(hat)) ** 2) / self.n_state
+        # modes where the mean spectrum vanishes (to 1e-15 relative) contribute the
+        # constant Σ ω |r̂|² only: summed once per reference, not per evaluation
+        magnitude = np.abs(mean_all).max(axis=0)
+        active = magnitude > 1e-15 * max(float(magnitude.max()), 1e-300)
+        active[0] = True
+        self._moments_id = id(moments)
+        self._moments_cache = (mean_all[:, active], weights_k, trace_all, active)
+        self._ref_key = None
+
+    def gauss_newton_hessian(self, n_steps: int, cost: object, moments: object) -> np.ndarray:
+        """Gauss–Newton Hessian (N, N) of the tracking cost in the inputs; independent of them.
+
+        Per step the residual spectrum f̂_k = m̂_k e^{−iκ_k X} + n s δ_k0 − r̂_k has
+        ∂f̂/∂s = n δ_k0 and ∂f̂/∂X = −iκ m̂ e^{−iκX}, so JᴴJ is diag(2n, (2/n) Σ ω κ²|m̂|²)·w q:
+        translation invariant. H = Sᵀ D_s S + Xvᵀ D_X Xv + 2R I (S, Xv of shift_kinematics).
+        Used as a fixed preconditioner of the gradient controller.
+        """
+        self._cache_moments(moments)
+        mean_all, weights_k, _, active = self._moments_cache
+        k = self.time_index
+        mean_hat = mean_all[k + 1 : k + 1 + n_steps]
+        kappa = self._wavenumbers[active]
+        q = float(np.asarray(cost.state_weight, dtype=np.float64).reshape(-1)[0])
+        w = cost.time_weights(n_steps) * q
+        h_x = 2.0 * w * np.einsum("k,ik->i", weights_k[active] * kappa**2,
+                                  np.abs(mean_hat) ** 2) / self.n_state
+        h_s = 2.0 * self.n_state * w
+        s_map, x_map = self._kinematics(n_steps)
+        r_weight = float(np.asarray(cost.input_weight).reshape(-1)[0])
+        return (s_map.T * h_s) @ s_map + (x_map.T * h_x) @ x_map + 2.0 * r_weight * np.eye(
+            n_steps)
