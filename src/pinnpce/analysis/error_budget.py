@@ -345,6 +345,18 @@ def bound_verdict(budget: ErrorBudget) -> str:
     if budget.bound_paper < budget.measured:
         parts.append("the paper's M_alpha*E_p form omits the N_s factor of the stray 1/N_s and "
                      "is not a valid bound with weights summing to 1")
+    if budget.measured_l1 > 0:
+        holds = "holds" if budget.l1_bound >= budget.measured_l1 else "FAILS"
+        parts.append(
+            f"L1 (Corollary cor:pinn_pce_l1_error): bound {budget.l1_bound:.3e} {holds}, "
+            f"{budget.l1_bound / budget.measured_l1:.1f}x the measured {budget.measured_l1:.3e} "
+            f"(Cauchy-Schwarz alone gives sqrt(mu(D)) x measured L2 = "
+            f"{np.sqrt(budget.domain_measure) * budget.measured:.3e})")
+    if budget.truncation > 0 and np.isfinite(budget.truncation_fit):
+        parts.append(
+            f"truncation: the fitted algebraic C_r(1+P)^-r = {budget.truncation_fit:.3e} is "
+            f"{budget.truncation_fit / budget.truncation:.1f}x the measured tail "
+            f"{budget.truncation:.3e} (C_r weights every degree by (1+k)^r)")
     return "; ".join(parts)
 
 
