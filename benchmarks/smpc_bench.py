@@ -17,6 +17,7 @@ timings are wall times of this process (say whether the machine was quiet).
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -77,6 +78,8 @@ def main() -> None:
     parser.add_argument("--fields", choices=["exact", "results"], default="exact")
     parser.add_argument("--mc-samples", type=int, default=None)
     parser.add_argument("--no-baseline", action="store_true")
+    parser.add_argument("--smpc", default="{}", metavar="JSON",
+                        help='overrides of the smpc section, e.g. {"horizon": 20}')
     parser.add_argument("--actuators", nargs="*", default=None, metavar="KIND:COUNT",
                         help="instead of the paper set-up, compare actuator sets, e.g. "
                              "uniform:1 fourier:4 fourier:16 (tracking vs the best open loop)")
@@ -85,6 +88,7 @@ def main() -> None:
     for name in args.cases:
         params = stage_params(config, name, "baseline")
         params["grid"] = config[name]["grid"]
+        params["smpc"] = {**params["smpc"], **json.loads(args.smpc)}
         if args.fields == "exact":
             datasets = exact_fields(name, params)
             source = "exact node solutions"
