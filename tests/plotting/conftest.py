@@ -61,7 +61,7 @@ def _closed_loop_1d(path: Path, t_end: float, nx: int = 48, sweep: bool = False)
         "t": t, "x": x, "control": 0.1 * np.sin(control_t), "control_t": control_t,
         "open_loop_control": 0.09 * np.sin(control_t + 0.1),
         "predicted_mean": predicted, "predicted_std": np.full_like(predicted, 1e-3),
-        "mean": plant, "plant_mean": plant, "reference": reference,
+        "mean": predicted, "plant_mean": plant, "reference": reference,
         "uncontrolled_mean": reference * 0.5, "update_steps": np.arange(0, 25, 5),
         "solve_seconds": np.full(5, 0.002),
     }

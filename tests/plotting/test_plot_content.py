@@ -64,7 +64,7 @@ def test_control_inset_draws_the_pointwise_relative_error(
     insets = main.child_axes
     assert len(insets) == 6  # three (state, error) pairs at t = 1, 2, 3
     i = int(np.argmin(np.abs(loop["t"] - 2.0)))
-    mean, reference = loop["predicted_mean"][i], loop["reference"][i]
+    mean, reference = loop["mean"][i], loop["reference"][i]
     x, drawn = insets[3].lines[0].get_data()
     expected = np.abs((mean - reference) / mean)
     np.testing.assert_allclose(drawn, expected[np.isin(loop["x"], x)], rtol=1e-12)

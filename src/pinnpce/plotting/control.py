@@ -10,15 +10,15 @@ secondary axis in orange the pointwise relative error |(E[u] − u_ref)/E[u]|
 Input: the ``closed_loop`` artifact (``results/<case>/smpc/closed_loop.h5``,
 layout in ``pinnpce.stages.smpc``): ``t (K+1,)``, ``x (nx,)``, the applied inputs
 ``control (K,)`` held from ``control_t (K,)`` (without it: from the first K grid
-times), the reference ``reference (K+1, nx)``, and the means: the controller's
-PINN-PCE mean ``predicted_mean (K+1, nx)`` (blue; the paper's "mean of the
-PINN-PCE solution") and the mean of the controlled high-fidelity plant over the
-quadrature nodes ``plant_mean`` (dotted green). Without ``predicted_mean`` the
-plant mean ``mean`` is drawn in blue and the legend says so. The relative error
-is that of the blue curve. A leading component axis of length 1 is accepted.
-Where stored, ``open_loop_control (K,)`` (the best open-loop input sequence over
-the whole horizon, the same actuator) is drawn dashed beside the applied input:
-what that actuator can achieve at best (DESIGN.md, "Actuators").
+times), the reference ``reference (K+1, nx)``, the closed-loop PINN-PCE mean
+``mean (K+1, nx)`` (blue; what the controller predicts, the paper's "mean of the
+PINN-PCE solution"; ``predicted_mean`` when ``mean`` is absent) and the mean of
+the controlled high-fidelity plant over the quadrature nodes ``plant_mean``
+(dotted green). The relative error is that of the blue curve. A leading component
+axis of length 1 is accepted. Where stored, ``open_loop_control (K,)`` (the best
+open-loop input sequence over the whole horizon, the same actuator) is drawn
+dashed beside the applied input: what that actuator can achieve at best
+(DESIGN.md, "Actuators").
 """
 
 from __future__ import annotations
@@ -44,8 +44,7 @@ from pinnpce.plotting.common import (
 
 __all__ = ["control_steps", "fig_Burgers_control", "fig_kdv_control", "state_series"]
 
-PREDICTED_NAMES = ("predicted_mean",)
-MEAN_NAMES = ("mean", "plant_mean")
+PREDICTED_NAMES = ("mean", "predicted_mean")
 REFERENCE_NAMES = ("reference",)
 PLANT_NAMES = ("plant_mean",)
 
@@ -105,14 +104,9 @@ def _control_figure(closed_loop: PathLike, out: Sequence[PathLike], times: Seque
     t = np.asarray(artifact["t"], dtype=np.float64)
     x = np.asarray(artifact["x"], dtype=np.float64)
     reference = state_series(artifact, REFERENCE_NAMES, len(t), len(x))
-    if first_present(artifact, PREDICTED_NAMES):
-        mean = state_series(artifact, PREDICTED_NAMES, len(t), len(x))
-        mean_label = "E[u] PINN-PCE"
-        plant = (state_series(artifact, PLANT_NAMES, len(t), len(x))
-                 if first_present(artifact, PLANT_NAMES) else None)
-    else:
-        mean = state_series(artifact, MEAN_NAMES, len(t), len(x))
-        mean_label, plant = "E[u] plant (no PINN-PCE prediction stored)", None
+    mean = state_series(artifact, PREDICTED_NAMES, len(t), len(x))
+    plant = (state_series(artifact, PLANT_NAMES, len(t), len(x))
+             if first_present(artifact, PLANT_NAMES) else None)
     edges, values = control_steps(artifact)
 
     fig, ax = new_figure(7.2, 4.6)
@@ -140,7 +134,7 @@ def _control_figure(closed_loop: PathLike, out: Sequence[PathLike], times: Seque
     for k, i in enumerate(indices):
         bounds = (0.09 + k * width * 0.97, 0.50, width * 0.66, 0.42)
         inset = ax.inset_axes(bounds)
-        inset.plot(x, mean[i], "-", color=PRIMARY_COLOR, lw=1.2, label=mean_label)
+        inset.plot(x, mean[i], "-", color=PRIMARY_COLOR, lw=1.2, label="E[u] PINN-PCE")
         inset.plot(x, reference[i], "--", color=REFERENCE_COLOR, lw=0.9, label="u_ref")
         if plant is not None:
             inset.plot(x, plant[i], ":", color="tab:green", lw=1.0, label="E[u] plant")
