@@ -81,6 +81,10 @@ def test_control_steps_holds_each_input_until_the_next() -> None:
     edges, values = control.control_steps(artifact)
     np.testing.assert_allclose(edges, [0.0, 0.4, 0.8, 1.2])
     np.testing.assert_allclose(values, [1.0, -1.0, 0.5])
+    distributed = Artifact(Path("cl.h5"), "closed_loop", {
+        "t": np.linspace(0, 1, 11), "control": np.ones((3, 2)),
+        "control_t": np.array([0.0, 0.4, 0.8])})
+    assert control.control_steps(distributed)[1].shape == (3, 2)
     no_times = Artifact(Path("cl.h5"), "closed_loop", {
         "t": np.linspace(0, 1, 3), "control": np.ones(5)})
     with pytest.raises(Exception, match="control_t"):

@@ -8,17 +8,17 @@ secondary axis in orange the pointwise relative error |(E[u] − u_ref)/E[u]|
 (the paper's definition, on a log scale because it spikes at zeros of E[u]).
 
 Input: the ``closed_loop`` artifact (``results/<case>/smpc/closed_loop.h5``,
-layout in ``pinnpce.stages.smpc``): ``t (K+1,)``, ``x (nx,)``, the applied inputs
-``control (K,)`` held from ``control_t (K,)`` (without it: from the first K grid
-times), the reference ``reference (K+1, nx)``, the closed-loop PINN-PCE mean
-``mean (K+1, nx)`` (blue; what the controller predicts, the paper's "mean of the
-PINN-PCE solution"; ``predicted_mean`` when ``mean`` is absent) and the mean of
-the controlled high-fidelity plant over the quadrature nodes ``plant_mean``
-(dotted green). The relative error is that of the blue curve. A leading component
-axis of length 1 is accepted. Where stored, ``open_loop_control (K,)`` (the best
-open-loop input sequence over the whole horizon, the same actuator) is drawn
-dashed beside the applied input: what that actuator can achieve at best
-(DESIGN.md, "Actuators").
+layout in ``pinnpce.stages.smpc``): ``t (K+1,)``, ``x (nx,)``; the applied inputs
+``control (K,)`` (or ``(K, m)`` for m distributed actuators, one curve each) held
+from ``control_t (K,)`` (without it: from the first K grid times); the reference
+``reference (K+1, nx)``; the closed-loop PINN-PCE mean ``mean (K+1, nx)`` (blue:
+what the controller predicts, the paper's "mean of the PINN-PCE solution";
+``predicted_mean`` when ``mean`` is absent); the mean of the controlled
+high-fidelity plant over the quadrature nodes ``plant_mean`` (dotted green). The
+relative error is that of the blue curve. A leading component axis of length 1 is
+accepted. Where stored, ``open_loop_control (K,)`` (the best open-loop input
+sequence over the whole horizon, the same actuator) is drawn dashed beside the
+applied input: what that actuator can achieve at best (DESIGN.md, "Actuators").
 """
 
 from __future__ import annotations
@@ -71,12 +71,14 @@ def state_series(artifact: Artifact, names: Sequence[str], nt: int, nx: int) -> 
 
 
 def control_steps(artifact: Artifact) -> tuple[np.ndarray, np.ndarray]:
-    """``(edges (n+1,), values (n,))`` of the piecewise-constant applied input.
+    """``(edges (n+1,), values (n,) or (n, m))`` of the piecewise-constant applied input
+    (``(n, m)`` for m distributed actuators).
 
     Hold starts are ``control_t`` when stored, else the first ``n`` entries of ``t``;
     the last hold ends one hold length later (or at ``t[-1]``, whichever is later).
     """
-    values = np.asarray(artifact["control"], dtype=np.float64).reshape(-1)
+    values = np.asarray(artifact["control"], dtype=np.float64)
+    values = values.reshape(-1) if values.ndim < 2 or values.shape[1] == 1 else values
     if "control_t" in artifact.datasets:
         starts = np.asarray(artifact["control_t"], dtype=np.float64).reshape(-1)
     else:
@@ -87,7 +89,7 @@ def control_steps(artifact: Artifact) -> tuple[np.ndarray, np.ndarray]:
                 "and no 'control_t' dataset with the hold start times"
             )
         starts = t[: len(values)]
-    if starts.shape != values.shape:
+    if starts.shape[0] != values.shape[0]:
         raise ArtifactError(
             f"{artifact.path}: control_t {starts.shape} and control {values.shape} differ"
         )
@@ -110,15 +112,22 @@ def _control_figure(closed_loop: PathLike, out: Sequence[PathLike], times: Seque
     edges, values = control_steps(artifact)
 
     fig, ax = new_figure(7.2, 4.6)
-    ax.stairs(values, edges, color=REFERENCE_COLOR, lw=1.3, baseline=None,
-              label="closed loop (receding horizon)")
-    if "open_loop_control" in artifact.datasets:
+    if values.ndim == 2:  # m distributed actuators: one curve each
+        for k in range(values.shape[1]):
+            ax.stairs(values[:, k], edges, color=f"C{k % 10}", lw=1.1, baseline=None,
+                      label=f"closed loop, actuator {k + 1}")
+    else:
+        ax.stairs(values, edges, color=REFERENCE_COLOR, lw=1.3, baseline=None,
+                  label="closed loop (receding horizon)")
+    if "open_loop_control" in artifact.datasets and values.ndim == 1:
         open_loop = np.asarray(artifact["open_loop_control"], dtype=np.float64).reshape(-1)
         if open_loop.shape == values.shape and np.all(np.isfinite(open_loop)):
             ax.stairs(open_loop, edges, color="0.55", lw=1.0, ls="--", baseline=None,
                       label="best open-loop sequence (same actuator, whole horizon)")
             values = np.concatenate([values, open_loop])
-        fig.legend(loc="outside lower center", ncols=2, frameon=False, fontsize=7)
+    if "open_loop_control" in artifact.datasets or values.ndim == 2:
+        fig.legend(loc="outside lower center", ncols=min(4, len(ax.patches) or 2),
+                   frameon=False, fontsize=7)
     ax.axhline(0.0, color="0.7", lw=0.6)
     low, high = float(np.min(values)), float(np.max(values))
     span = (high - low) or max(abs(high), 1e-3)
