@@ -7,7 +7,8 @@ project, decay and validate stages run on the paper's output grid with the
 paper's ``validate`` settings except ``mc_seeds``/``reference_mc_seeds`` (default
 1). Reported: each stage's wall time, the Monte Carlo part of validate
 (``validate.mc_seconds``) and the extrapolation to the configured number of
-seeds (mc_seconds is linear in the number of runs), labelled as extrapolated.
+seeds (each comparison's Monte Carlo time is linear in its number of runs), labelled as
+extrapolated.
 
 Usage::
 
@@ -71,9 +72,15 @@ def bench_case(config: dict, case: str, out: Path, seeds: int, steps: int) -> di
                            {"validation": files["validation"], "metrics": root / "val.json"})
     times["validate_seconds"] = time.perf_counter() - start
     mc = metrics[f"{case}.validate.mc_seconds"]
+    pinn_mc = metrics[f"{case}.validate.mc_pinn_seconds"]
+    ref_mc = metrics[f"{case}.validate.mc_reference_seconds"]
     n_seeds = int(configured.get("mc_seeds") or 20)
+    n_ref_seeds = int(configured.get("reference_mc_seeds") or n_seeds)
     times["validate_mc_seconds"] = mc
-    times["validate_extrapolated_seconds"] = times["validate_seconds"] - mc + mc * n_seeds / seeds
+    times["validate_mc_pinn_seconds"] = pinn_mc
+    times["validate_mc_reference_seconds"] = ref_mc
+    times["validate_extrapolated_seconds"] = (times["validate_seconds"] - mc
+                                              + (pinn_mc * n_seeds + ref_mc * n_ref_seeds) / seeds)
     return {f"{case}.bench.{k}": v for k, v in times.items()}
 
 

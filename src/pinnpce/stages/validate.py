@@ -61,7 +61,9 @@ Metrics (``<case>.<group>.<name>``):
 * ``assume.aliasing_safe``: 1 when 2P ≤ 2N_s − 1; ``assume.r``: the fitted algebraic
   rate of the reference's coefficient norms (degrees ≥ fit_min_degree);
   ``assume.geometric_rate``;
-* ``validate.seconds``, ``validate.mc_seconds``: wall times.
+* ``validate.seconds``, ``validate.mc_seconds``: wall times (all; the Monte Carlo part),
+  ``validate.mc_pinn_seconds``, ``validate.mc_reference_seconds``: each Monte Carlo
+  comparison's runs.
 
 ``validation.h5`` datasets (float64; S = mc_seeds, S_r = reference runs):
 grid ``t, x[, y]``; ``nodes (N_s, 1)``, ``node_abs_l2 (N_s,)``, ``node_rel_l2 (N_s,)``,
@@ -405,6 +407,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
             runs = run_monte_carlo(fn, n, run_seeds, chunk, family)
         comparison = compare_moments(m_hat, s_hat, runs)
         tag = "" if pinn else "reference_"
+        metrics[f"{case}.validate.mc_{'pinn' if pinn else 'reference'}_seconds"] = runs.seconds
         attrs[f"mc_{tag}mean_rel"] = float(np.mean(comparison.mean_rel))
         attrs[f"mc_{tag}std_rel"] = float(np.mean(comparison.std_rel))
         datasets |= {
