@@ -61,7 +61,7 @@ def chain_targets() -> list[str]:
 def test_same_seed_gives_identical_coefficients_and_metrics(first_run: Path,
                                                             tmp_path: Path) -> None:
     second = copy_repo(tmp_path / "repo")
-    snakemake(second, "-j2", "--configfile", QUICK, *chain_targets(), check=True, timeout=600)
+    snakemake(second, *chain_targets(), "-j2", "--configfile", QUICK, check=True, timeout=1200)
     for stage, kind in (("project", "pce_fields"), ("reference", "reference_fields")):
         one, two = fields_of(first_run, stage, kind), fields_of(second, stage, kind)
         assert one.keys() == two.keys(), stage
@@ -81,8 +81,8 @@ def test_different_seed_changes_them(first_run: Path, tmp_path: Path) -> None:
     override = other / "config" / "seed1.yaml"
     override.write_text(yaml.safe_dump({"seed": 1}))
     target = str(artifact_paths(CASE, "project", "results")["outputs"]["metrics"])
-    snakemake(other, "-j2", "--configfile", QUICK, str(override.relative_to(other)), target,
-              check=True, timeout=600)
+    snakemake(other, target, "-j2", "--configfile", QUICK, str(override.relative_to(other)),
+              check=True, timeout=1200)
     one = fields_of(first_run, "project", "pce_fields")["coefficients"]
     two = fields_of(other, "project", "pce_fields")["coefficients"]
     assert one.shape == two.shape

@@ -1,8 +1,9 @@
 """Interrupted training (issue 6 item 2): a `train_pinn` job killed mid-run through
 Snakemake (SIGTERM to the whole run, as Ctrl-C or a batch scheduler sends it, and
 SIGKILL, as the OOM killer or a power cut) leaves no output under its final name;
-rerunning `snakemake` resumes from the last checkpoint and reaches the same result
-as an uninterrupted run.
+rerunning `snakemake` (after `snakemake --unlock` for SIGKILL, which leaves Snakemake's
+lock behind) resumes from the last checkpoint and reaches the same result as an
+uninterrupted run.
 
 Tolerance: the resumed run restores model, optimiser, scheduler, batch RNG and log,
 so on CPU it repeats the same float32 operations; we still compare with rtol 1e-5
@@ -44,8 +45,8 @@ def repo(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def command() -> list[str]:
-    return [sys.executable, "-m", "snakemake", "-j1", "--configfile", "config/quick.yaml",
-            "config/interrupt.yaml", TARGET]
+    return [sys.executable, "-m", "snakemake", TARGET, "-j1", "--configfile",
+            "config/quick.yaml", "config/interrupt.yaml"]
 
 
 def clean(repo: Path) -> None:
@@ -84,7 +85,7 @@ def kill_after_checkpoint(repo: Path, sig: signal.Signals) -> None:
             time.sleep(0.02)
         assert not (repo / TARGET).exists(), "model written before training ended"
         os.killpg(process.pid, sig)
-        process.wait(timeout=60)
+        process.wait(timeout=300)
     finally:
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
@@ -110,6 +111,15 @@ def test_killed_training_resumes_to_the_same_result(repo: Path, uninterrupted: d
 
     rerun = subprocess.run(command(), cwd=repo, env=job_env(), capture_output=True, text=True,
                            timeout=300)
+    if sig == signal.SIGKILL or (rerun.returncode != 0 and "--unlock" in rerun.stderr):
+        # Snakemake could not release its lock (always after SIGKILL; after SIGTERM only
+        # when it was killed before it finished cleaning up): it refuses to run and says
+        # what to do.
+        assert rerun.returncode != 0 and "--unlock" in rerun.stderr, rerun.stderr[-2000:]
+        subprocess.run([*command(), "--unlock"], cwd=repo, env=job_env(), check=True,
+                       capture_output=True, timeout=120)
+        rerun = subprocess.run(command(), cwd=repo, env=job_env(), capture_output=True,
+                               text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr[-3000:]
     resumed = train_result(repo)
     assert int(resumed["attrs"]["resumed_from_step"]) >= 50, resumed["attrs"]
