@@ -209,7 +209,7 @@ def write_all(results: Path) -> dict[tuple[str, str, str], Path]:
         _fields_1d(paths[(case, "reference", "fields")], "reference_fields", t, x, mean,
                    0.1 * np.abs(mean))
         write_artifact(paths[(case, "validate", "validation")], "validation",
-                       {"t": t, **_budget_datasets()})
+                       {"t": t, "mean_rel_l2_t": 0.02 + 0.001 * t, **_budget_datasets()})
         _closed_loop_1d(paths[(case, "smpc", "closed_loop")], t_end[case],
                         sweep=case == "burgers")
     return paths

@@ -52,6 +52,12 @@ def test_burgers_analysis_inset_is_the_relative_error_of_the_mean(
     # three solid mean profiles and three dotted reference profiles, at t = 1, 3, 5
     assert len(main.lines) == 6
     assert [line.get_linestyle() for line in main.lines[::2]] == ["-"] * 3
+    # with the validation artifact the inset is the validate stage's series (the metric)
+    validation = synthetic_results / "burgers" / "validation" / "validation.h5"
+    forward.fig_Burgers_analysis(fields, reference, ["unused.png"], validation=validation)
+    drawn = figures[1].axes[0].child_axes[0].lines[0].get_ydata()
+    np.testing.assert_allclose(drawn, 100 * read_artifact(validation, "validation")
+                               ["mean_rel_l2_t"])
 
 
 def test_control_inset_draws_the_pointwise_relative_error(

@@ -30,7 +30,7 @@ from pinnpce.plotting.field_panels import plot_field_grid
 
 __all__ = [
     "fig_Burgers_analysis", "fig_kdv_analysis", "fig_NS_forward_mean", "fig_NS_forward_std",
-    "relative_l2_over_space",
+    "inset_error", "relative_l2_over_space",
 ]
 
 FIELDS_REQUIRED = ("t", "x", "mean", "std")
@@ -61,12 +61,31 @@ def _check_same_grid(a: Artifact, b: Artifact, names: Sequence[str]) -> None:
             )
 
 
+def inset_error(t: np.ndarray, pce_mean: np.ndarray, ref_mean: np.ndarray,
+                validation: PathLike | None) -> tuple[np.ndarray, str]:
+    """The inset's relative L² error of the mean over space, ``(nt,)``, and its source.
+
+    The validate stage's ``mean_rel_l2_t`` (the metric ``<case>.pce.mean_rel_l2_max`` is its
+    max: reference mean by the validate stage's fine Gauss rule) when ``validation`` is given
+    and on the same time grid; otherwise :func:`relative_l2_over_space` against the
+    reference artifact's N_s-node mean.
+    """
+    if validation is not None:
+        art = load(validation, "validation")
+        if "mean_rel_l2_t" in art.datasets and "t" in art.datasets:
+            series = np.asarray(art["mean_rel_l2_t"], dtype=np.float64).reshape(-1)
+            v_t = np.asarray(art["t"], dtype=np.float64).reshape(-1)
+            if v_t.shape == t.shape and np.allclose(v_t, t):
+                return series, "validate stage, fine Gauss rule"
+    return relative_l2_over_space(pce_mean, ref_mean), "against the N_s-node reference mean"
+
+
 def _forward_analysis(
     fields: PathLike, reference: PathLike, out: Sequence[PathLike], times: Sequence[float],
-    title: str, component: str = "u",
+    title: str, component: str = "u", validation: PathLike | None = None,
 ) -> list[Path]:
     """Mean profiles of PINN-PCE (solid) and reference (dotted) at ``times``; inset: the
-    relative L² error of the mean over space as a function of time."""
+    relative L² error of the mean over space as a function of time (:func:`inset_error`)."""
     pce = load(fields, "pce_fields", FIELDS_REQUIRED)
     ref = load(reference, "reference_fields", ("t", "x", "mean"))
     _check_same_grid(pce, ref, ("t", "x"))
@@ -86,10 +105,10 @@ def _forward_analysis(
     ax.set_title(title)
     # room above the profiles for the inset (the paper's layout), so it hides no data
     low, high = ax.get_ylim()
-    ax.set_ylim(low, high + 0.8 * (high - low))
+    ax.set_ylim(low, high + 0.9 * (high - low))
     ax.legend(loc="upper left", frameon=False, fontsize=7)
-    error = relative_l2_over_space(pce_mean, ref_mean)
-    inset = ax.inset_axes((0.60, 0.64, 0.37, 0.32))
+    error, source = inset_error(t, pce_mean, ref_mean, validation)
+    inset = ax.inset_axes((0.60, 0.60, 0.37, 0.30))
     inset.plot(t, 100 * error, color=SECONDARY_COLOR, lw=1.2)
     if np.any(np.isfinite(error)):
         worst = int(np.nanargmax(error))
@@ -98,28 +117,29 @@ def _forward_analysis(
                        textcoords="offset points", xytext=(-40, -12), fontsize=7)
     inset.set_xlabel("t", fontsize=7)
     inset.set_ylabel("rel. L² error [%]", fontsize=7)
-    inset.set_title("relative L² error of the mean over x", fontsize=7, pad=2)
+    inset.set_title(f"rel. L² error of the mean over x\n({source})", fontsize=6, pad=2)
     inset.tick_params(labelsize=6)
     return save_figure(fig, out)
 
 
 def fig_Burgers_analysis(
     fields: PathLike, reference: PathLike, out: Sequence[PathLike],
-    times: Sequence[float] = (1.0, 3.0, 5.0),
+    times: Sequence[float] = (1.0, 3.0, 5.0), validation: PathLike | None = None,
 ) -> list[Path]:
     """fig:Burgers_analysis: PINN-PCE mean vs analytical (Cole–Hopf) mean at t = 1, 3, 5 s;
     inset: time evolution of the relative L² error of the mean."""
     return _forward_analysis(fields, reference, out, times,
-                             "Burgers: PINN-PCE mean vs reference mean")
+                             "Burgers: PINN-PCE mean vs reference mean", validation=validation)
 
 
 def fig_kdv_analysis(
     fields: PathLike, reference: PathLike, out: Sequence[PathLike],
-    times: Sequence[float] = (0.5, 1.0, 1.5),
+    times: Sequence[float] = (0.5, 1.0, 1.5), validation: PathLike | None = None,
 ) -> list[Path]:
     """fig:kdv_analysis: PINN-PCE mean vs reference mean at t = 0.5, 1.0, 1.5 s; inset: the
     relative L² error of the mean over time."""
-    return _forward_analysis(fields, reference, out, times, "KdV: PINN-PCE mean vs reference mean")
+    return _forward_analysis(fields, reference, out, times, "KdV: PINN-PCE mean vs reference mean",
+                             validation=validation)
 
 
 def _ns_moment_grid(

@@ -94,14 +94,16 @@ def _burgers_analysis(ctx: FigureContext) -> list[Path]:
     from pinnpce.plotting.forward import fig_Burgers_analysis
 
     return fig_Burgers_analysis(ctx.artifact("burgers", "project", "fields"),
-                                ctx.artifact("burgers", "reference", "fields"), ctx.outputs)
+                                ctx.artifact("burgers", "reference", "fields"), ctx.outputs,
+                                validation=ctx.artifact("burgers", "validate", "validation"))
 
 
 def _kdv_analysis(ctx: FigureContext) -> list[Path]:
     from pinnpce.plotting.forward import fig_kdv_analysis
 
     return fig_kdv_analysis(ctx.artifact("kdv", "project", "fields"),
-                            ctx.artifact("kdv", "reference", "fields"), ctx.outputs)
+                            ctx.artifact("kdv", "reference", "fields"), ctx.outputs,
+                            validation=ctx.artifact("kdv", "validate", "validation"))
 
 
 def _pce_decay(ctx: FigureContext) -> list[Path]:
@@ -209,7 +211,8 @@ def _error_budget(case: str) -> Callable[[FigureContext], list[Path]]:
 #: Every figure: name -> what it reads and how it is drawn.
 FIGURE_SPECS: dict[str, FigureSpec] = {
     "fig_Burgers_analysis": FigureSpec(
-        (("burgers", "project"), ("burgers", "reference")), _burgers_analysis,
+        (("burgers", "project"), ("burgers", "reference"), ("burgers", "validate")),
+        _burgers_analysis,
         "PINN-PCE mean vs reference mean at t = 1, 3, 5; inset: relative L2 error over time"),
     "fig_pce_decay": FigureSpec(
         (("burgers", "decay"),), _pce_decay,
@@ -218,7 +221,7 @@ FIGURE_SPECS: dict[str, FigureSpec] = {
         (("burgers", "smpc"),), _burgers_control,
         "control input over time; insets at t = 1, 2, 3: mean state and relative error"),
     "fig_kdv_analysis": FigureSpec(
-        (("kdv", "project"), ("kdv", "reference")), _kdv_analysis,
+        (("kdv", "project"), ("kdv", "reference"), ("kdv", "validate")), _kdv_analysis,
         "PINN-PCE mean vs reference mean at t = 0.5, 1.0, 1.5; inset: relative L2 error"),
     "fig_kdv_control": FigureSpec(
         (("kdv", "smpc"),), _kdv_control,
