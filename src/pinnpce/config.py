@@ -14,7 +14,7 @@ which ``$ref``-s one file per sub-section in ``workflow/schemas/sections/``.
   ``config error: burgers.pinn.epochs: expected integer >= 1, got 'many'``;
   beyond the schema it checks the projection order against the quadrature
   (2P <= 2N_s - 1), inverted/negative ranges, bounds with lower > upper, a
-  zero horizon, risk levels δ outside (0, 1) and case names without a PDE
+  zero horizon, risk levels δ outside (0, 1), NaN/Inf values and case names without a PDE
   module (``known_cases``: the CLI and Snakefile pass ``pinnpce.pdes.CASES``).
 * :func:`stage_params` is the one dict a stage receives (docs/INTERFACES.md);
   :func:`artifact_paths` names every path of every rule, used by both the
@@ -29,6 +29,7 @@ import copy
 import dataclasses
 import difflib
 import json
+import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -413,6 +414,10 @@ def _value_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, st
             f"{quadrature['family']!r}: the quadrature must match the distribution of xi")))
     for parent, key, value in _walk(section, (case,)):
         where = ".".join((*parent, key))
+        items = value if isinstance(value, list) else [value]
+        if any(isinstance(v, float) and not math.isfinite(v) for v in items):
+            problems.append((where, f"{where}: must be a finite number, got {value!r}"))
+            continue
         pair = isinstance(value, list) and len(value) == 2 and all(map(_is_number, value))
         if pair and (key.endswith("_range") or key.endswith("bounds")):
             low, high = value
