@@ -154,6 +154,15 @@ def _encode_attr(value: Any) -> Any:
     return "json:" + json.dumps(value, default=_json_default, sort_keys=True)
 
 
+def _stored(value: Any) -> Any:
+    """Strings as fixed-length UTF-8 bytes: kept in the checksummed object header.
+
+    h5py writes a ``str`` as a variable-length string in the global heap, which
+    has no checksum; a corrupted heap can make libhdf5 loop forever on read.
+    """
+    return np.bytes_(value.encode("utf-8")) if isinstance(value, str) else value
+
+
 def _decode_attr(value: Any) -> Any:
     if isinstance(value, bytes):
         value = value.decode()
@@ -235,12 +244,13 @@ def write_artifact(
         raise ValueError(f"write_artifact: attribute name(s) {clash} are reserved by the format")
     prov_text = json.dumps(prov, default=_json_default, sort_keys=True)
     records: dict[str, list[Any]] = {}
-    with atomic_output(final) as tmp, h5py.File(tmp, "w") as h5:
-        h5.attrs["pinnpce_kind"] = kind
+    # libver v110+: superblock, object headers and chunk indexes carry checksums
+    with atomic_output(final) as tmp, h5py.File(tmp, "w", libver=("v110", "latest")) as h5:
+        h5.attrs["pinnpce_kind"] = _stored(kind)
         h5.attrs["pinnpce_format"] = ARTIFACT_FORMAT_VERSION
         for key, value in encoded.items():
-            h5.attrs[key] = value
-        h5.attrs["provenance"] = prov_text
+            h5.attrs[key] = _stored(value)
+        h5.attrs["provenance"] = _stored(prov_text)
         for name, array in datasets.items():
             data = np.asarray(array)
             if _checksummed(data):
@@ -251,8 +261,8 @@ def write_artifact(
             records[name] = _dataset_record(data)
         decoded = {key: _decode_attr(value) for key, value in h5.attrs.items()
                    if key not in _FORMAT_ATTRS}
-        h5.attrs["pinnpce_digest"] = _metadata_digest(
-            kind, ARTIFACT_FORMAT_VERSION, decoded, prov_text, records)
+        h5.attrs["pinnpce_digest"] = _stored(_metadata_digest(
+            kind, ARTIFACT_FORMAT_VERSION, decoded, prov_text, records))
     return final
 
 

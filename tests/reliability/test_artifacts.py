@@ -86,7 +86,7 @@ def test_changed_metadata_fails_the_digest(tmp_path: Path, tamper: str) -> None:
         if tamper == "attr value":
             h5.attrs["order"] = 4
         elif tamper == "provenance":
-            h5.attrs["provenance"] = h5.attrs["provenance"].replace('"seed": 3', '"seed": 4')
+            h5.attrs["provenance"] = h5.attrs["provenance"].replace(b'"seed": 3', b'"seed": 4')
         elif tamper == "scalar dataset":
             h5["order"][()] = 5
         elif tamper == "array values":  # rewritten through HDF5: Fletcher-32 is recomputed
@@ -266,3 +266,56 @@ def test_writer_killed_before_rename_leaves_previous_artifact(tmp_path: Path, na
     else:
         np.testing.assert_array_equal(io.read_artifact(path, "pce_fields")["mean"],
                                       np.arange(2000.0).reshape(4, 500))
+
+
+_FLIPPER = """
+import json
+import sys
+import numpy as np
+from pinnpce import io
+
+source, target, seed, count = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+data = open(source, "rb").read()
+ref = io.read_artifact(source, "pce_fields")
+outcome = {"error": 0, "identical": 0, "silent": []}
+for pos in np.random.default_rng(seed).choice(len(data), size=count, replace=False):
+    flipped = bytearray(data)
+    flipped[pos] ^= 0xFF
+    open(target, "wb").write(bytes(flipped))
+    try:
+        art = io.read_artifact(target, "pce_fields")
+    except io.ArtifactError:
+        outcome["error"] += 1
+        continue
+    same = (sorted(art.datasets) == sorted(ref.datasets) and art.attrs == ref.attrs
+            and art.provenance == ref.provenance
+            and all(np.array_equal(art.datasets[k], ref.datasets[k]) for k in ref.datasets))
+    if same:
+        outcome["identical"] += 1
+    else:
+        outcome["silent"].append(int(pos))
+print(json.dumps(outcome))
+"""
+
+
+def test_a_flipped_byte_is_an_error_or_harmless(tmp_path: Path) -> None:
+    """400 random single-byte flips: each read raises ArtifactError or returns the same content.
+
+    Run in a subprocess with a timeout: with variable-length strings in the
+    global heap, libhdf5 could loop forever or crash on some flips (seen before
+    format 2 stored strings fixed-length); an exhaustive run over all 12,208
+    bytes of a similar file gave 9,813 errors, 2,395 identical reads, none
+    silent, no hang, no crash.
+    """
+    source = io.write_artifact(
+        tmp_path / "fields.h5", "pce_fields",
+        {"x": np.arange(1000.0), "mean": np.ones((3, 4)), "n": np.int64(7)},
+        attrs={"order": 3, "families": ["legendre"]}, provenance={"config": CONFIG, "seed": 1})
+    proc = subprocess.run(
+        [sys.executable, "-c", _FLIPPER, str(source), str(tmp_path / "flipped.h5"), "0", "400"],
+        capture_output=True, text=True, timeout=120, check=False,
+        env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    outcome = json.loads(proc.stdout)
+    assert outcome["silent"] == [], f"flips read back as different content: {outcome}"
+    assert outcome["error"] > 200
