@@ -104,3 +104,35 @@ def test_smpc_stage_rejects_fields_of_another_case(ns_fields: dict, tmp_path) ->
     with pytest.raises(ValueError, match="not 'burgers'"):
         smpc_stage.run("burgers", {"smpc": {}}, {"fields": fields},
                        {"closed_loop": tmp_path / "c.h5", "metrics": tmp_path / "m.json"})
+
+
+def test_gauss_newton_preconditioner_keeps_the_optimum(burgers_fields: dict) -> None:
+    case = get_case("burgers")
+    results = {}
+    for pre in (False, True):
+        setup = build_setup(case, burgers_fields, {"horizon": 40})
+        setup.controller.precondition = pre
+        setup.predictor.map.advance(np.full((8, 1), 0.5))
+        results[pre] = setup.controller.solve(setup.reference(9 + np.arange(40)))
+    assert results[True].cost == pytest.approx(results[False].cost, rel=1e-6)
+    np.testing.assert_allclose(results[True].v, results[False].v, atol=5e-3)  # flat valley
+    assert results[True].iterations < results[False].iterations
+
+
+def test_slsqp_chance_constraint_jacobian_and_feasibility(burgers_fields: dict) -> None:
+    case = get_case("burgers")
+    setup = build_setup(case, burgers_fields, {"horizon": 30, "chance": {"upper": 0.15}},
+                        with_constraints=True)
+    ctrl = setup.controller
+    rng = np.random.default_rng(7)
+    theta = rng.uniform(0, 2, 30)
+    g, jac = ctrl.constraint_values(theta, 30)
+    e = np.zeros(30)
+    e[9] = 1e-6
+    fd = (ctrl.constraint_values(theta + e, 30)[0] - ctrl.constraint_values(theta - e, 30)[0])
+    np.testing.assert_allclose(jac[:, 9], fd / 2e-6, rtol=1e-5, atol=1e-8)
+    result = ctrl.solve(setup.reference(1 + np.arange(30)))
+    assert result.slack_max < 1e-6  # the tightened constraint holds as predicted
+    free = build_setup(case, burgers_fields, {"horizon": 30}).controller.solve(
+        setup.reference(1 + np.arange(30)))
+    assert free.cost < result.cost  # the constraint is active
