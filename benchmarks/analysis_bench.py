@@ -10,6 +10,9 @@ paper's ``validate`` settings except ``mc_seeds``/``reference_mc_seeds`` (defaul
 seeds (each comparison's Monte Carlo time is linear in its number of runs), labelled as
 extrapolated.
 
+With ``--steps 3000 --report`` the network is trained (the paper's settings with fewer
+steps) and the headline metrics and the error-budget table are printed too.
+
 Usage::
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/analysis_bench.py --cases burgers \\
@@ -27,12 +30,13 @@ from pathlib import Path
 import torch
 
 from pinnpce.config import load_config, stage_params
-from pinnpce.io import write_json
+from pinnpce.io import read_json, write_json
 from pinnpce.pdes import CASES
 from pinnpce.stages import decay, project, reference, train, validate
 
 
-def bench_case(config: dict, case: str, out: Path, seeds: int, steps: int) -> dict[str, float]:
+def bench_case(config: dict, case: str, out: Path, seeds: int, steps: int,
+               report: bool = False) -> dict[str, float]:
     """Stage wall times (seconds) of one case; ``validate`` with ``seeds`` Monte Carlo runs."""
     root = out / case
     files = {k: root / f for k, f in (("model", "model.pt"), ("log", "log.h5"),
@@ -81,6 +85,18 @@ def bench_case(config: dict, case: str, out: Path, seeds: int, steps: int) -> di
     times["validate_mc_reference_seconds"] = ref_mc
     times["validate_extrapolated_seconds"] = (times["validate_seconds"] - mc
                                               + (pinn_mc * n_seeds + ref_mc * n_ref_seeds) / seeds)
+    if report:
+        from pinnpce.io import read_artifact
+
+        headline = ("decay.r_fit", "decay.r_fit_reference", "decay.noise_floor_degree",
+                    "pinn.Ep", "pinn.Ep_rel", "pinn.val_rel_l2", "pce.mean_rel_l2_max",
+                    "pce.std_rel_l2_max", "mc.mean_rel", "mc.std_rel", "mc.mean_noise",
+                    "mc.reference_mean_rel", "mc.reference_std_rel")
+        found = metrics | read_json(root / "decay.json")
+        for key in headline:
+            if f"{case}.{key}" in found:
+                print(f"{case}.{key} = {found[f'{case}.{key}']:.4g}", flush=True)
+        print(read_artifact(files["validation"], "validation").attrs["budget_table"], flush=True)
     return {f"{case}.bench.{k}": v for k, v in times.items()}
 
 
@@ -92,13 +108,15 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=1)
     parser.add_argument("--out", type=Path, default=Path("/tmp/analysis_bench"))
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--report", action="store_true",
+                        help="also print the headline metrics and the error-budget table")
     args = parser.parse_args()
     torch.set_num_threads(1)
     config = load_config([args.config], known_cases=list(CASES))
     results: dict[str, object] = {"machine": platform.processor() or platform.machine(),
                                   "cpus": os.cpu_count(), "seeds_run": args.seeds}
     for case in args.cases:
-        timing = bench_case(config, case, args.out, args.seeds, args.steps)
+        timing = bench_case(config, case, args.out, args.seeds, args.steps, args.report)
         results.update(timing)
         for key, value in timing.items():
             label = " (extrapolated)" if "extrapolated" in key else ""
