@@ -123,9 +123,8 @@ def test_reserved_attribute_names_are_refused(tmp_path: Path) -> None:
 def test_text_file_in_place_of_hdf5(tmp_path: Path) -> None:
     path = tmp_path / "fields.h5"
     path.write_text("not an HDF5 file\n")
-    with pytest.raises(io.ArtifactError, match=r"unreadable, truncated or corrupted HDF5 file.*"
-                                               r"rerun "
-                                               r"project"):
+    with pytest.raises(io.ArtifactError, match=r"unreadable, truncated or corrupted HDF5 "
+                                               r"file.*rerun project"):
         io.read_artifact(path, "pce_fields")
 
 
