@@ -136,3 +136,24 @@ def test_slsqp_chance_constraint_jacobian_and_feasibility(burgers_fields: dict) 
     free = build_setup(case, burgers_fields, {"horizon": 30}).controller.solve(
         setup.reference(1 + np.arange(30)))
     assert free.cost < result.cost  # the constraint is active
+
+
+def test_infeasible_constraint_is_softened_not_fatal(ns_fields: dict) -> None:
+    """A bound no admissible input can meet: the QP returns a plan with a reported slack."""
+    setup = build_setup(get_case("ns"), ns_fields, {"chance": {"lower": 1.5}},
+                        with_constraints=True)
+    plant = setup.make_plant(np.array([0.01]))
+    result = run_closed_loop(setup.controller, plant, setup.reference, 5, 1)
+    assert result.slack.min() > 0.1
+    assert np.all(result.inputs == pytest.approx(0.1))  # pushes A up as far as it can
+    assert all(s == "optimal" for s in result.statuses)
+
+
+def test_forward_euler_option_runs_and_differs(kdv_fields: dict) -> None:
+    case = get_case("kdv")
+    v = np.full((5, 1), 0.2)
+    maps = {s: build_setup(case, kdv_fields, {"map": "discretized", "map_scheme": s,
+                                              "horizon": 5}).predictor.map
+            for s in ("ifrk4", "euler")}
+    a, b = maps["ifrk4"].predict(v), maps["euler"].predict(v)
+    assert np.all(np.isfinite(b)) and 0 < np.max(np.abs(a - b)) < 0.1 * np.max(np.abs(a))

@@ -71,7 +71,7 @@ def resolve_settings(case: str, smpc: Mapping[str, Any] | None) -> dict[str, Any
         "controller": "auto", "qp_solver": "CLARABEL", "n_steps": None,
         "amplitude_scheme": "exact", "input_penalty": "per_step", "state_norm": "sum",
         "plant_substeps": 4, "n_true": 64, "slack_penalty": 1.0e4, "max_iter": 200,
-        "open_loop": True, "map": "auto", "map_substeps": 1,
+        "open_loop": True, "map": "auto", "map_substeps": 1, "map_scheme": "ifrk4",
         "actuators": {"kind": "uniform", "count": 1, "width": None},
     }
     for key, value in paper.items():
@@ -222,7 +222,8 @@ def build_setup(
             step_map = GalileanShiftMap(states, case.lengths[0], case.galilean_speed, dt)
         elif kind_map == "discretized":
             step_map = SpectralStepMap(case, states[:, 0], nu_nodes, shapes, dt,
-                                       int(settings["map_substeps"]), n_times=t.size)
+                                       int(settings["map_substeps"]), n_times=t.size,
+                                       scheme=settings["map_scheme"])
         else:
             raise ValueError(f"smpc.map must be auto, surrogate or discretized, got {kind_map!r}")
         plant_shapes = None if act["kind"] == "uniform" else shapes

@@ -7,8 +7,9 @@ F(z, v, ξ^(j)) advances the node state z^(j) (nx,) by one control step Δt of
 with the input held constant over the step, b_k (m, nx) the actuator shape
 functions, by ``substeps`` integrating-factor RK4 steps of the Fourier
 pseudo-spectral discretisation of :mod:`pinnpce.solvers.spectral1d` (same
-symbol, same 2/3 dealiasing; the paper's forward Euler is not offered: it is
-unstable for the KdV dispersion at any useful step). The whole horizon is one
+symbol, same 2/3 dealiasing; the paper's forward Euler is an option,
+``scheme="euler"``, for fidelity comparisons only: it is unstable for the KdV
+dispersion and for advection at any step). The whole horizon is one
 torch float64 graph, so the gradient of any function of the predicted node
 states with respect to the whole input sequence is exact (reverse-mode
 autograd through every step).
@@ -69,13 +70,17 @@ class SpectralStepMap:
         shapes: (m, nx) actuator shapes b_k.
         dt: control step; substeps: IF-RK4 steps per control step.
         n_times: steps the problem covers (``steps_available`` counts down from it).
+        scheme: ``"ifrk4"`` (default, stable for the stiff/dispersive linear part) or
+            ``"euler"`` (the paper's forward Euler, v̂⁺ = v̂ + h(L̂v̂ + N̂(v̂)): unstable for KdV
+            dispersion and for advection at any step, only for fidelity comparisons).
     """
 
     #: ``tracking_objective`` needs moment maps with a projection matrix (PCEMoments)
     fused_moments = "projection"
 
     def __init__(self, case: PDECase, initial: np.ndarray, nu: np.ndarray, shapes: np.ndarray,
-                 dt: float, substeps: int = 1, n_times: int | None = None) -> None:
+                 dt: float, substeps: int = 1, n_times: int | None = None,
+                 scheme: str = "ifrk4") -> None:
         model = spectral_model(case)
         init = np.asarray(initial, dtype=np.float64)
         if init.ndim != 2:
@@ -97,6 +102,10 @@ class SpectralStepMap:
         dealias = modes < self.n_state / 3.0
         h = self.dt / self.substeps
         symbol = model.linear_symbol(k, k_odd, np.asarray(nu, dtype=np.float64)[:, None])
+        if scheme not in ("ifrk4", "euler"):
+            raise ValueError(f"smpc.map_scheme must be 'ifrk4' or 'euler', got {scheme!r}")
+        self.scheme = scheme
+        self._symbol = torch.from_numpy(symbol)
         self._E = torch.from_numpy(np.exp(h * symbol))
         self._E2 = torch.from_numpy(np.exp(0.5 * h * symbol))
         self._flux = torch.from_numpy(-0.5 * model.flux_coefficient * 1j * k_odd * dealias)
@@ -118,6 +127,10 @@ class SpectralStepMap:
         return self._flux * torch.fft.rfft(u * u, dim=-1) + f_hat
 
     def _step(self, v_hat: torch.Tensor, f_hat: torch.Tensor) -> torch.Tensor:
+        if self.scheme == "euler":
+            for _ in range(self.substeps):
+                v_hat = v_hat + self._h * (self._symbol * v_hat + self._nonlinear(v_hat, f_hat))
+            return v_hat
         E, E2, h, N = self._E, self._E2, self._h, self._nonlinear
         for _ in range(self.substeps):
             k1 = N(v_hat, f_hat)

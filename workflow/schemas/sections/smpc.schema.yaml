@@ -104,6 +104,11 @@ properties:
     minimum: 1
     default: 1
     description: IF-RK4 steps per control step of the discretized map
+  map_scheme:
+    type: string
+    enum: [ifrk4, euler]
+    default: ifrk4
+    description: "discretized map time step: ifrk4 (integrating-factor RK4, stable) or euler (the paper's forward Euler; unstable for KdV dispersion, fidelity comparisons only)"
   actuators:
     type: object
     default: {}
