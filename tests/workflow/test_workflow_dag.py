@@ -14,6 +14,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+import yaml
 from workflow_helpers import (
     CASES,
     QUICK,
@@ -132,3 +133,27 @@ def test_pinn_edit_reruns_only_that_case_chain(touched_copy: Path) -> None:
                               f"{sorted(jobs - expected, key=str)}, missing "
                               f"{sorted(expected - jobs, key=str)}")
     assert not any(c not in (case, None) for _, c in jobs)
+
+
+def test_paper_config_schedules_the_same_jobs(fresh_copy: Path, fresh_listing: str) -> None:
+    paper = snakemake(fresh_copy, "-n", check=True)
+    assert rule_counts(parse_jobs(paper.stdout + paper.stderr)) == \
+        rule_counts(parse_jobs(fresh_listing))
+
+
+def test_profiles_name_existing_rules(fresh_copy: Path) -> None:
+    listed = snakemake(fresh_copy, "--list-rules", check=True).stdout.split()
+    for profile in ("default", "slurm"):
+        settings = yaml.safe_load((fresh_copy / "profiles" / profile / "config.yaml").read_text())
+        for rule in {**settings.get("set-resources", {}), **settings.get("set-threads", {})}:
+            assert rule in listed, f"profiles/{profile}: no rule {rule!r}"
+    slurm = yaml.safe_load((fresh_copy / "profiles" / "slurm" / "config.yaml").read_text())
+    assert slurm["executor"] == "slurm" and slurm["set-resources"]["train_pinn"]["gpu"] == 1
+
+
+def test_slurm_profile_dry_run(fresh_copy: Path) -> None:
+    pytest.importorskip("snakemake_executor_plugin_slurm",
+                        reason="pip install -e '.[slurm]' to check the SLURM profile")
+    result = snakemake(fresh_copy, "-n", "--profile", "profiles/slurm", "--configfile", QUICK,
+                       check=True)
+    assert rule_counts(parse_jobs(result.stdout + result.stderr))["train_pinn"] == len(CASES)
