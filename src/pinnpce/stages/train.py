@@ -16,6 +16,7 @@ spectral solver otherwise (KdV), both through ``pinnpce.solvers.reference_soluti
 
 from __future__ import annotations
 
+import logging
 import sys
 from collections.abc import Mapping
 from pathlib import Path
@@ -34,6 +35,8 @@ from pinnpce.pinn.training import ValidationSet, checkpoint_path_for, train, wri
 from pinnpce.solvers import reference_solution
 
 __all__ = ["run", "reference_on_grid", "validation_set"]
+
+LOGGER = logging.getLogger("pinnpce.train")
 
 
 def reference_on_grid(case: PDECase, nu: np.ndarray, grid: Mapping[str, np.ndarray]
@@ -82,8 +85,20 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     nodes = rule.nodes[:, 0]
     validation = validation_set(pde_case, nodes, cfg.val_nx, cfg.val_nt)
     checkpoint = checkpoint_path_for(outputs["model"])
+    LOGGER.info("train %s: %d steps (+%d L-BFGS), %d threads, device %s, checkpoint %s%s",
+                case, cfg.steps, cfg.lbfgs_steps, threads, device, checkpoint,
+                " (exists: resuming)" if checkpoint.exists() else "")
+
+    def log_progress(step: int, values: dict[str, float]) -> None:
+        if step % cfg.val_every == 0 and values:
+            LOGGER.info("train %s: step %d/%d %s", case, step, cfg.steps,
+                        " ".join(f"{k}={v:.3e}" for k, v in values.items()))
+
     result = train(pde_case, cfg, nodes, seed=seed, device=device, checkpoint_path=checkpoint,
-                   resume=True, validation=validation, progress=sys.stderr.isatty())
+                   resume=True, validation=validation, callbacks=[log_progress],
+                   progress=sys.stderr.isatty())
+    LOGGER.info("train %s: done in %.1f s (%s), validation rel. L2 %.3e", case,
+                result.train_seconds, result.stop_reason, result.val_rel_l2)
     save_model(outputs["model"], result.model, case, pde, cfg.to_dict(),
                extra={"quadrature": quadrature, "seed": seed,
                       "train_seconds": result.train_seconds})
