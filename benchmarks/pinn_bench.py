@@ -24,7 +24,8 @@ endpoint, t = linspace(0, T, nt)):
 
 The pressure is compared in the zero-mean gauge of both fields. Training
 time is the train stage's wall time, measured on a machine shared with other
-jobs unless said otherwise; the load average is recorded beside it.
+jobs unless said otherwise; the load average and the process CPU time (which
+a busy machine inflates far less) are recorded beside it.
 Re-running with the same settings reuses ``model.pt`` (``--retrain`` to
 train again; a killed run resumes from its checkpoint).
 
@@ -120,10 +121,14 @@ def bench(case_name: str, config_path: Path, pinn_overrides: dict[str, Any], out
     settings_file = folder / "train_params.json"
     same = settings_file.exists() and json.loads(settings_file.read_text()) == train_params
     load_before = os.getloadavg()
+    cpu_file = folder / "train_cpu_seconds.json"
     if retrain or not same or not outputs["model"].exists():
         write_json(settings_file, train_params)
+        cpu_start = time.process_time()
         train_stage.run(case_name, train_params, {}, outputs, threads=threads)
+        write_json(cpu_file, {"train_cpu_seconds": time.process_time() - cpu_start})
     load_after = os.getloadavg()
+    cpu_seconds = json.loads(cpu_file.read_text())["train_cpu_seconds"]
     train_metrics = json.loads(outputs["metrics"].read_text())
     log = read_artifact(outputs["log_h5"], "train_log").datasets
 
@@ -151,6 +156,7 @@ def bench(case_name: str, config_path: Path, pinn_overrides: dict[str, Any], out
         "threads": threads, "cpu": platform.processor() or platform.machine(),
         "load_average_before_after": [load_before[0], load_after[0]],
         "train_seconds": train_metrics[f"{case_name}.pinn.train_seconds"],
+        "train_cpu_seconds": cpu_seconds,
         "train_val_rel_l2": train_metrics[f"{case_name}.pinn.train_val_rel_l2"],
         "train_steps": int(log["step"][-1]) if len(log["step"]) else 0,
         "time_to_accuracy_seconds": time_to_accuracy(log),
@@ -195,8 +201,8 @@ def main() -> None:
     report = bench(args.case, args.config, json.loads(args.pinn), args.out, args.threads,
                    args.retrain, args.ref_nodes)
     print(f"{args.case}: trained {report['train_steps']} steps in "
-          f"{report['train_seconds']:.0f} s on {args.threads} thread(s), load average "
-          f"{report['load_average_before_after']}")
+          f"{report['train_seconds']:.0f} s wall ({report['train_cpu_seconds']:.0f} s CPU) on "
+          f"{args.threads} thread(s), load average {report['load_average_before_after']}")
     print("time to validation error:", report["time_to_accuracy_seconds"])
     for key, value in report["targets"].items():
         print(f"  {key:16s} measured {value['measured_max']:.3e}  target {value['target']:.3g}"
