@@ -95,7 +95,8 @@ def test_smpc_stage_writes_artifact_and_metrics(ns_fields: dict, tmp_path) -> No
                          "amplitude_uncontrolled", "tracking_error"))
     assert art["control"].shape == (50,)
     assert art.attrs["violation_rate"] <= 0.05
-    assert all(k.startswith("ns.smpc.") for k in metrics)
+    assert all(k.startswith(("ns.smpc.", "ns.smpc_verification.")) for k in metrics)
+    assert metrics["ns.smpc_verification.tracking_reduction_pct"] == pytest.approx(98.2, abs=0.05)
 
 
 def test_smpc_stage_rejects_fields_of_another_case(ns_fields: dict, tmp_path) -> None:

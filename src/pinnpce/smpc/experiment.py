@@ -44,9 +44,36 @@ from pinnpce.smpc.metrics import (
 )
 
 __all__ = ["Experiment", "run_experiment", "closed_loop_datasets", "closed_loop_metrics",
-           "true_parameter_batch"]
+           "true_parameter_batch", "verification_fields"]
 
 logger = logging.getLogger(__name__)
+
+
+def verification_fields(case: PDECase, datasets: Mapping[str, np.ndarray]
+                        ) -> dict[str, np.ndarray] | None:
+    """The fields with the node states replaced by the closed-form solution at the nodes.
+
+    The paper's "independent PCE-SMPC verification calculation": the same SMPC with
+    a surrogate-error-free prediction (Taylor–Green A = e^{−2νt} on the mode, eqs.
+    ns_u–ns_v; Burgers Cole–Hopf, eq. burgers_analytical). ``None`` for cases without
+    a closed form (KdV).
+    """
+    nu = case.parameter.from_standard(np.asarray(datasets["nodes"])[:, 0])
+    t = np.asarray(datasets["t"], dtype=np.float64)
+    out = dict(datasets)
+    if case.name == "ns":
+        xx, yy = np.meshgrid(datasets["x"], datasets["y"], indexing="ij")
+        amp = np.exp(-2.0 * nu[:, None] * t[None])[:, :, None, None]
+        u = -amp * np.sin(yy) * np.cos(xx)
+        v = amp * np.sin(xx) * np.cos(yy)
+        out["node_fields"] = np.stack([u, v, np.zeros_like(u)], axis=1)
+        return out
+    if case.name == "burgers" and hasattr(case, "exact_solution"):
+        x = np.asarray(datasets["x"], dtype=np.float64)
+        field = case.exact_solution(x[None, None, :], t[None, :, None], nu[:, None, None])
+        out["node_fields"] = field[:, None]
+        return out
+    return None
 
 
 def true_parameter_batch(case: PDECase, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:

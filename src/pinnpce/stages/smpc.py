@@ -4,7 +4,10 @@ params: ``{pde, pce, smpc, seed}``; inputs ``fields`` (``results/<case>/pce/fiel
 kind ``pce_fields``) and optionally ``budget`` (``validation.h5``, read for ε_P when
 ``smpc.chance.epsilon_p: budget``); outputs ``closed_loop``
 (``results/<case>/smpc/closed_loop.h5``, kind ``closed_loop``) and ``metrics``
-(``<case>.smpc.*``, definitions in :func:`pinnpce.smpc.experiment.closed_loop_metrics`).
+(``<case>.smpc.*``, definitions in :func:`pinnpce.smpc.experiment.closed_loop_metrics`;
+with ``smpc.verification`` (default true) also ``<case>.smpc_verification.*``: the same
+metrics with the node states replaced by the closed-form solution at the nodes, the
+paper's "independent PCE-SMPC verification calculation", NS and Burgers only).
 
 ``closed_loop.h5`` layout (float64; t_k = kΔt, k = 0..K; "E" = Gauss quadrature
 over the plant simulated at the N_s PCE nodes):
@@ -41,7 +44,12 @@ from typing import Any
 
 from pinnpce.io import read_artifact, write_artifact, write_json
 from pinnpce.pdes import get_case
-from pinnpce.smpc.experiment import closed_loop_datasets, closed_loop_metrics, run_experiment
+from pinnpce.smpc.experiment import (
+    closed_loop_datasets,
+    closed_loop_metrics,
+    run_experiment,
+    verification_fields,
+)
 
 __all__ = ["run", "FIELDS_REQUIRED", "resolve_epsilon", "stage_logging"]
 
@@ -109,6 +117,12 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         write_artifact(outputs["closed_loop"], "closed_loop", datasets, attrs=attrs,
                        provenance={"config": params, "seed": int(params.get("seed", 0))})
         metrics = closed_loop_metrics(experiment)
+        exact = verification_fields(pde_case, art.datasets)
+        if smpc.get("verification", True) and exact is not None:
+            check = run_experiment(pde_case, exact, {**smpc, "chance": {"enabled": False}},
+                                   seed=int(params.get("seed", 0)))
+            metrics.update({key.replace(f"{case}.smpc.", f"{case}.smpc_verification.", 1): value
+                            for key, value in closed_loop_metrics(check).items()})
         write_json(outputs["metrics"], metrics)
         return metrics
     finally:

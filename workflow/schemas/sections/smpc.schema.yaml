@@ -118,6 +118,10 @@ properties:
       count: {type: integer, minimum: 1, default: 1, description: number of actuators m (ignored for uniform)}
       width: {type: [number, "null"], exclusiveMinimum: 0, default: null, description: bump width (null = L/(2 count))}
     additionalProperties: false
+  verification:
+    type: boolean
+    default: true
+    description: also run the SMPC with the closed-form node states (NS Taylor-Green, Burgers Cole-Hopf) and write <case>.smpc_verification.* metrics, the paper's independent verification calculation
   chance:
     type: object
     default: {}
