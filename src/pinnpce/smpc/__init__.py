@@ -4,7 +4,8 @@ Algorithm alg:pinn_pce_smpc as a library:
 
 * prediction: a one-step map of the node states (:class:`GalileanShiftMap` for a
   uniform input on Burgers/KdV, :class:`TaylorGreenAmplitudeMap` for the forced
-  Taylor–Green amplitude) composed with a moment map (:class:`PCEMoments`,
+  Taylor–Green amplitude, :class:`SpectralStepMap` the ``discretized`` map with m
+  actuators :func:`actuator_shapes`) composed with a moment map (:class:`PCEMoments`,
   eqs. smpc_coeff_dyn–smpc_cov_dyn, or :class:`SampleMoments` for Monte Carlo)
   in a :class:`MomentPredictor`, with exact gradients;
 * problem: :class:`TrackingCost` (eq. smpc_cost), :class:`InputSet`
@@ -15,11 +16,12 @@ Algorithm alg:pinn_pce_smpc as a library:
 * closed loop: :func:`run_closed_loop` against a plant (:class:`AmplitudePlant`,
   :class:`SpectralPlant`), :func:`best_open_loop`;
 * per-case assembly and the experiment of the ``smpc`` stage:
-  :func:`build_setup`, :func:`run_experiment`; the Monte Carlo baseline in
-  :mod:`pinnpce.smpc.baseline`.
+  :func:`build_setup`, :func:`run_experiment`; the Monte Carlo baseline
+  :func:`run_baseline`.
 """
 
 from pinnpce.smpc.amplitude_map import TaylorGreenAmplitudeMap, taylor_green_mode_amplitude
+from pinnpce.smpc.baseline import BaselineResult, run_baseline
 from pinnpce.smpc.builders import PAPER_SETTINGS, SMPCSetup, build_setup, resolve_settings
 from pinnpce.smpc.closed_loop import (
     ClosedLoopResult,
@@ -28,6 +30,7 @@ from pinnpce.smpc.closed_loop import (
     run_closed_loop,
 )
 from pinnpce.smpc.controller import GradientController, QPController, SolveResult
+from pinnpce.smpc.discretized_map import SpectralStepMap, actuator_shapes
 from pinnpce.smpc.experiment import Experiment, run_experiment
 from pinnpce.smpc.moments import MomentMap, PCEMoments, SampleMoments
 from pinnpce.smpc.plant import AmplitudePlant, SpectralPlant
@@ -36,7 +39,8 @@ from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, Trac
 from pinnpce.smpc.shift_map import GalileanShiftMap
 
 __all__ = [
-    "AffineMap", "AmplitudePlant", "ChanceConstraints", "ClosedLoopResult", "Experiment",
+    "AffineMap", "AmplitudePlant", "BaselineResult", "SpectralStepMap", "actuator_shapes",
+    "run_baseline", "ChanceConstraints", "ClosedLoopResult", "Experiment",
     "GalileanShiftMap", "GradientController", "InputSet", "MomentMap", "MomentPredictor",
     "MoveBlocking", "OneStepMap", "PAPER_SETTINGS", "PCEMoments", "PredictedMoments",
     "QPController", "SMPCSetup", "SampleMoments", "SolveResult", "SpectralPlant",
