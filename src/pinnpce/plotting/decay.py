@@ -74,7 +74,7 @@ def draw_decay(ax: Any, decay: Artifact, order: int | None = None) -> None:
     ax.set_xlabel("|α| + 1")
     ax.set_ylabel("‖ĉ_α‖, L²(D) norm")
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
-    ax.legend(frameon=False)
+    ax.legend(frameon=False, fontsize=7)
 
 
 def fig_pce_decay(decay: PathLike, out: Sequence[PathLike], order: int | None = None,
