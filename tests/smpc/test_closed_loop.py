@@ -158,3 +158,23 @@ def test_forward_euler_option_runs_and_differs(kdv_fields: dict) -> None:
             for s in ("ifrk4", "euler")}
     a, b = maps["ifrk4"].predict(v), maps["euler"].predict(v)
     assert np.all(np.isfinite(b)) and 0 < np.max(np.abs(a - b)) < 0.1 * np.max(np.abs(a))
+
+
+def test_measured_feedback_corrects_a_biased_surrogate(ns_fields: dict) -> None:
+    """A surrogate whose amplitude is 2 % low: open-loop state estimate vs measured feedback."""
+    from pinnpce.smpc.closed_loop import run_feedback_loop
+
+    biased = dict(ns_fields)
+    biased["node_fields"] = 0.98 * ns_fields["node_fields"]
+    case = get_case("ns")
+    setup = build_setup(case, biased, {})
+    nu = np.array([0.0105])
+    open_loop = run_closed_loop(setup.controller, setup.make_plant(nu), setup.reference,
+                                setup.n_steps, 1)
+    feedback = run_feedback_loop(setup.controller, setup.make_plant(nu), setup.reference,
+                                 setup.n_steps, 1)
+    ref = setup.reference(np.arange(setup.n_steps + 1))[:, 0]
+    err_open = np.sqrt(np.mean((open_loop.plant_states[:, 0, 0] - ref) ** 2))
+    err_feedback = np.sqrt(np.mean((feedback.plant_states[:, 0, 0] - ref) ** 2))
+    assert err_open > 5e-3
+    assert err_feedback < 0.2 * err_open

@@ -71,7 +71,8 @@ def resolve_settings(case: str, smpc: Mapping[str, Any] | None) -> dict[str, Any
         "controller": "auto", "qp_solver": "CLARABEL", "n_steps": None,
         "amplitude_scheme": "exact", "input_penalty": "per_step", "state_norm": "sum",
         "plant_substeps": 4, "n_true": 64, "slack_penalty": 1.0e4, "max_iter": 200,
-        "open_loop": True, "verification": True, "map": "auto", "map_substeps": 1,
+        "open_loop": True, "verification": True, "feedback": "none", "map": "auto",
+        "map_substeps": 1,
         "map_scheme": "ifrk4",
         "actuators": {"kind": "uniform", "count": 1, "width": None},
     }

@@ -26,7 +26,8 @@ import numpy as np
 
 from pinnpce.smpc.controller import GradientController, QPController, SolveResult
 
-__all__ = ["ClosedLoopResult", "run_closed_loop", "closed_loop_cost", "best_open_loop"]
+__all__ = ["ClosedLoopResult", "run_closed_loop", "run_feedback_loop", "closed_loop_cost",
+           "best_open_loop"]
 
 logger = logging.getLogger(__name__)
 
@@ -138,6 +139,66 @@ def run_closed_loop(
         statuses=statuses,
         wall_seconds=time.perf_counter() - start,
     )
+
+
+def run_feedback_loop(
+    controller: QPController | GradientController,
+    plant: Any,
+    reference: ReferenceFn,
+    n_steps: int,
+    update_every: int = 1,
+) -> ClosedLoopResult:
+    """Closed loop on ONE plant realisation with measured-state (offset-free) feedback.
+
+    At every update the plant state z_meas (n,) is measured and the prediction
+    error d = z_meas − μ_k of the PINN-PCE mean is taken as a constant additive
+    disturbance over the horizon (the standard offset-free MPC estimate):
+    predicted states z_i + d, i.e. the controller tracks r_i − d and the chance
+    constraints use b − C d. The node states themselves still advance with the
+    surrogate. ``plant`` must hold a batch of one (``states()`` (1, n)).
+    The map is reset first; ``predicted_mean`` holds μ_k + d_k.
+    """
+    predictor = controller.predictor
+    step_map = predictor.map
+    step_map.reset()
+    base_constraints = controller.constraints
+    start = time.perf_counter()
+    inputs = np.zeros((n_steps, step_map.n_inputs))
+    states = [plant.states()]
+    means, stds = [states[0][0]], [np.sqrt(predictor.current().variance()[0])]
+    updates, seconds, costs, slack, statuses = [], [], [], [], []
+    plan: np.ndarray | None = None
+    k = 0
+    try:
+        while k < n_steps:
+            k0 = step_map.time_index
+            d = states[-1][0] - predictor.current().mean[0]  # (n,)
+            if base_constraints is not None:
+                controller.constraints = base_constraints.with_bounds(
+                    base_constraints.bounds - np.atleast_2d(base_constraints.rows) @ d)
+            horizon = controller.horizon_now()
+            result = controller.solve(reference(k0 + 1 + np.arange(horizon)) - d, plan)
+            apply = result.v[: min(update_every, n_steps - k)]
+            applied = predictor.predict(apply)
+            means.extend(applied.mean + d)
+            stds.extend(np.sqrt(applied.variance()))
+            step_map.advance(apply)
+            states.extend(plant.advance(apply))
+            inputs[k : k + len(apply)] = apply
+            plan = result.v[len(apply):]
+            updates.append(k)
+            seconds.append(result.solve_seconds)
+            costs.append(result.cost)
+            slack.append(result.slack_max)
+            statuses.append(result.status)
+            k += len(apply)
+    finally:
+        controller.constraints = base_constraints
+    return ClosedLoopResult(
+        inputs=inputs, plant_states=np.asarray(states), predicted_mean=np.asarray(means),
+        predicted_std=np.asarray(stds), update_steps=np.asarray(updates),
+        solve_seconds=np.asarray(seconds), costs=np.asarray(costs), slack=np.asarray(slack),
+        statuses=statuses, wall_seconds=time.perf_counter() - start)
 
 
 def closed_loop_cost(

@@ -208,7 +208,7 @@ class QPController:
             p_mean = cp.Parameter(n_steps * n_rows)
             p_dev = cp.Parameter(n_steps * n_rows * n_dev)
             slack = cp.Variable(n_steps * n_rows, nonneg=True)
-            margin = np.tile(self.constraints.bounds - self.constraints.error_margin(), n_steps)
+            margin = cp.Parameter(n_steps * n_rows)  # b − ‖C‖ε_P (− C d with a disturbance)
             kappa = np.tile(self.constraints.quantile(), n_steps)
             lhs = k_mean @ theta + p_mean
             if np.any(kappa > 0):
@@ -216,7 +216,7 @@ class QPController:
                 lhs = lhs + cp.multiply(kappa, cp.norm(dev_expr, 2, axis=1))
             cons.append(lhs <= margin + slack)
             objective = objective + self.slack_penalty * cp.sum(slack)
-            built.update(p_mean=p_mean, p_dev=p_dev, slack=slack, rows=rows)
+            built.update(p_mean=p_mean, p_dev=p_dev, slack=slack, rows=rows, margin=margin)
         built["problem"] = cp.Problem(cp.Minimize(objective), cons)
         return built
 
@@ -239,6 +239,8 @@ class QPController:
             rows = built["rows"]
             built["p_mean"].value = (mean0 @ rows.T).reshape(-1)
             built["p_dev"].value = np.einsum("qn,ian->iqa", rows, dev0).reshape(-1)
+            built["margin"].value = np.tile(
+                self.constraints.bounds - self.constraints.error_margin(), n_steps)
         theta = built["theta"]
         theta.value = _warm_moves(warm, b.shape[1] // self.m, self.m, self.inputs).reshape(-1)
         problem = built["problem"]

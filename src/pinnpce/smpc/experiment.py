@@ -33,6 +33,7 @@ from pinnpce.smpc.closed_loop import (
     best_open_loop,
     closed_loop_cost,
     run_closed_loop,
+    run_feedback_loop,
 )
 from pinnpce.smpc.metrics import (
     amplitude_rmse,
@@ -44,7 +45,7 @@ from pinnpce.smpc.metrics import (
 )
 
 __all__ = ["Experiment", "run_experiment", "closed_loop_datasets", "closed_loop_metrics",
-           "true_parameter_batch", "verification_fields"]
+           "true_parameter_batch", "verification_fields", "run_feedback_experiment"]
 
 logger = logging.getLogger(__name__)
 
@@ -346,3 +347,73 @@ def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[s
             rates = violation_rates(rows, constraints.bounds, true[1:])
             attrs[f"violation_rate{suffix}"] = rates["max_step"]
     return ds, attrs
+
+
+def run_feedback_experiment(
+    case: PDECase,
+    datasets: Mapping[str, np.ndarray],
+    smpc: Mapping[str, Any] | None,
+    seed: int = 0,
+    epsilon_p: float | None = None,
+) -> dict[str, float]:
+    """Per-realisation closed loops with measured-state feedback; ``<case>.smpc_feedback.*``.
+
+    For each of the ``n_true`` seeded draws ξ_b (the same draws as
+    :func:`run_experiment`) the plant at ξ_b is controlled by
+    :func:`~pinnpce.smpc.closed_loop.run_feedback_loop` (offset-free estimate
+    d = z_meas − μ), once without state constraints and, with a chance constraint,
+    once tightened and once nominal. Metrics:
+
+    * ``tracking_rms``: √(mean over draws b and t_k, k = 0..K, of ‖z_b(t_k) − r(t_k)‖²/n)
+      (NS: of (A_b − A_ref)²), the root of the sample expected squared tracking error;
+    * Burgers/KdV ``tracking_rel_l2_<t>``: mean over draws of ‖z_b − r‖₂/‖r‖₂ at each
+      report time, and ``tracking_rel_l2_max`` over the times;
+    * ``violation_rate`` (tightened), ``violation_rate_untightened``: as in
+      :func:`closed_loop_metrics` (max over steps and rows of the violating fraction
+      of draws); ``solve_ms_median`` over all updates of the unconstrained loops.
+    """
+    settings_setup = build_setup(case, datasets, smpc, epsilon_p=epsilon_p)
+    _, nu_true = true_parameter_batch(case, int(settings_setup.settings["n_true"]), seed)
+    runs: dict[str, list[ClosedLoopResult]] = {"free": []}
+    variants = [("free", False, True)]
+    if settings_setup.constraints is not None:
+        variants += [("tightened", True, True), ("untightened", True, False)]
+        runs.update(tightened=[], untightened=[])
+    for label, with_constraints, tightened in variants:
+        setup = build_setup(case, datasets, smpc, epsilon_p=epsilon_p,
+                            with_constraints=with_constraints, tightened=tightened)
+        for nu in nu_true:
+            runs[label].append(run_feedback_loop(setup.controller, setup.make_plant(np.array([nu])),
+                                                 setup.reference, setup.n_steps,
+                                                 setup.update_every))
+    name = case.name
+    ref = settings_setup.reference(np.arange(settings_setup.n_steps + 1))  # (K+1, n)
+    free = np.stack([r.plant_states[:, 0] for r in runs["free"]])  # (B, K+1, n)
+    out: dict[str, float] = {
+        "tracking_rms": float(np.sqrt(np.mean((free - ref[None]) ** 2))),
+        "solve_ms_median": 1e3 * float(np.median(np.concatenate(
+            [r.solve_seconds for r in runs["free"]]))),
+        "n_draws": float(len(nu_true)),
+    }
+    if case.control != "taylor_green_amplitude":
+        rel = []
+        for tau in settings_setup.settings["report_times"]:
+            k = int(round(float(tau) / settings_setup.dt))
+            if k > settings_setup.n_steps:
+                continue
+            tag = f"t{float(tau):g}".replace(".", "p")
+            value = float(np.mean(np.linalg.norm(free[:, k] - ref[k], axis=-1)
+                                  / np.linalg.norm(ref[k])))
+            out[f"tracking_rel_l2_{tag}"] = value
+            rel.append(value)
+        if rel:
+            out["tracking_rel_l2_max"] = max(rel)
+    constraints = settings_setup.constraints
+    if constraints is not None:
+        for label in ("tightened", "untightened"):
+            samples = np.stack([r.plant_states[1:, 0] for r in runs[label]], axis=1)  # (K, B, n)
+            rates = violation_rates(constraints.rows, constraints.bounds, samples)
+            suffix = "" if label == "tightened" else "_untightened"
+            out[f"violation_rate{suffix}"] = rates["max_step"]
+            out[f"violation_rate_pooled{suffix}"] = rates["pooled"]
+    return {f"{name}.smpc_feedback.{key}": value for key, value in out.items()}

@@ -151,6 +151,11 @@ class ChanceConstraints:
     def n_rows(self) -> int:
         return int(np.atleast_2d(self.rows).shape[0])
 
+    def with_bounds(self, bounds: np.ndarray) -> ChanceConstraints:
+        """The same constraints with other bounds b (q,)."""
+        return ChanceConstraints(self.rows, np.asarray(bounds, dtype=np.float64), self.delta,
+                                 self.epsilon_p, self.tightened, self.labels)
+
     def with_tightening(self, tightened: bool) -> ChanceConstraints:
         return ChanceConstraints(
             self.rows, self.bounds, self.delta, self.epsilon_p, tightened, self.labels

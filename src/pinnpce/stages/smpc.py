@@ -7,7 +7,9 @@ kind ``pce_fields``) and optionally ``budget`` (``validation.h5``, read for ε_P
 (``<case>.smpc.*``, definitions in :func:`pinnpce.smpc.experiment.closed_loop_metrics`;
 with ``smpc.verification`` (default true) also ``<case>.smpc_verification.*``: the same
 metrics with the node states replaced by the closed-form solution at the nodes, the
-paper's "independent PCE-SMPC verification calculation", NS and Burgers only).
+paper's "independent PCE-SMPC verification calculation", NS and Burgers only; with
+``smpc.feedback: measured`` also ``<case>.smpc_feedback.*``: one closed loop per true draw
+with measured-state offset-free feedback, :func:`pinnpce.smpc.experiment.run_feedback_experiment`).
 
 ``closed_loop.h5`` layout (float64; t_k = kΔt, k = 0..K; "E" = Gauss quadrature
 over the plant simulated at the N_s PCE nodes):
@@ -48,6 +50,7 @@ from pinnpce.smpc.experiment import (
     closed_loop_datasets,
     closed_loop_metrics,
     run_experiment,
+    run_feedback_experiment,
     verification_fields,
 )
 
@@ -123,6 +126,10 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
                                    seed=int(params.get("seed", 0)))
             metrics.update({key.replace(f"{case}.smpc.", f"{case}.smpc_verification.", 1): value
                             for key, value in closed_loop_metrics(check).items()})
+        if smpc.get("feedback", "none") == "measured":
+            metrics.update(run_feedback_experiment(pde_case, art.datasets, smpc,
+                                                   seed=int(params.get("seed", 0)),
+                                                   epsilon_p=resolve_epsilon(smpc, inputs)))
         write_json(outputs["metrics"], metrics)
         return metrics
     finally:

@@ -122,6 +122,11 @@ properties:
     type: boolean
     default: true
     description: also run the SMPC with the closed-form node states (NS Taylor-Green, Burgers Cole-Hopf) and write <case>.smpc_verification.* metrics, the paper's independent verification calculation
+  feedback:
+    type: string
+    enum: [none, measured]
+    default: none
+    description: "none: the paper's loop (node states advanced by the surrogate, one input sequence for all true draws); measured: also one closed loop per true draw with measured-state offset-free feedback (d = z_meas - mu), metrics <case>.smpc_feedback.*"
   chance:
     type: object
     default: {}
