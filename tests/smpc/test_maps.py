@@ -166,3 +166,19 @@ def test_actuator_shapes() -> None:
     assert bumps.shape == (4, 32) and np.allclose(bumps.max(axis=1), 1.0, atol=0.05)
     with pytest.raises(ValueError, match="actuators.kind"):
         actuator_shapes("spline", 4, x, 4.0)
+
+
+def test_violation_rate_definitions() -> None:
+    from pinnpce.smpc.metrics import amplitude_rmse, integrated_expected_error, violation_rates
+
+    rows, bounds = np.array([[1.0, 0.0]]), np.array([1.0])
+    samples = np.zeros((3, 4, 2))  # (K, B, n)
+    samples[1, :2, 0] = 2.0  # step 2: half the draws violate
+    samples[2, 0, 0] = 2.0  # step 3: one draw
+    rates = violation_rates(rows, bounds, samples)
+    assert rates == {"max_step": 0.5, "pooled": 3 / 12, "any": 0.5}
+    assert amplitude_rmse(np.array([1.0, 2.0]), np.array([1.0, 0.0])) == pytest.approx(np.sqrt(2))
+    total, per_time = integrated_expected_error(np.array([[1.0, 3.0], [0.0, 0.0]]),
+                                                np.array([0.5, 0.5]), np.array([1.0, 0.0]), 0.1)
+    np.testing.assert_allclose(per_time, [2.0, 0.0])
+    assert total == pytest.approx(0.2)

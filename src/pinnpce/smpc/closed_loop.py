@@ -8,6 +8,9 @@ of line 10: the node states advanced by the surrogate with the applied
 inputs, as the paper does; the plant's ξ is unknown to the controller), and
 the next update is warm-started from the plan shifted by r steps.
 
+:func:`run_feedback_loop` is the alternative for one plant realisation with the
+state measured at every update (offset-free estimate d = z_meas − μ).
+
 :func:`best_open_loop` solves the same cost over the whole horizon at once
 from t = 0 (what no receding-horizon controller can beat for this model),
 so the closed loop can be compared with it on equal terms
