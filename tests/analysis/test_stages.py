@@ -78,7 +78,8 @@ def test_metric_keys_of_the_contract_for_every_case(pipeline):
                 "budget.quadrature_max", "budget.pinn_term", "budget.bound", "budget.measured",
                 "budget.measured_l1", "budget.l1_bound", "budget.epsilon_P",
                 "mc.mean_rel_seed_std", "mc.reference_mean_rel", "assume.aliasing_safe",
-                "assume.r", "decay.norm_degree_0", "decay.decades", "pinn.Ep_u"]
+                "assume.r", "decay.norm_degree_0", "decay.decades", "pinn.Ep_u",
+                "decay.norm_ratio_max"]
     missing = [k for k in required if f"{case}.{k}" not in metrics]
     assert not missing
     assert all(key.startswith(f"{case}.") for key in metrics)
@@ -101,6 +102,9 @@ def test_decay_artifact_matches_a_direct_projection(pipeline):
     assert art["degree"].tolist() == list(range(9))
     assert art.attrs["r_fit"] == pytest.approx(pipeline["decay"][f"{case}.decay.r_fit"])
     assert "trapezoid" in art.attrs["norm"]
+    resolved = art["reference_norms"] > 1e-12 * art["reference_norms"][0]
+    ratio = art["pinn_norms"][resolved] / art["reference_norms"][resolved]
+    assert pipeline["decay"][f"{case}.decay.norm_ratio_max"] == pytest.approx(ratio.max())
     if case == "ns":
         assert art["pinn_amplitude_norms"].shape == (9,)
 

@@ -37,6 +37,10 @@ Metrics (all from the arrays above):
 * ``<case>.decay.decades``: log10(‖ĉ_0‖/‖ĉ_K‖) of the PINN; ``decades_reference``;
 * ``<case>.decay.noise_floor_degree``: first k with PINN norm > ``noise_floor_factor`` ×
   reference norm (K+1 when none): where the PINN error bends the curve;
+* ``<case>.decay.norm_ratio_min`` / ``norm_ratio_max``: min / max over degrees of
+  ‖ĉ_k‖_PINN / ‖c_k‖_reference (degrees where the reference norm is above round-off): a
+  ratio ≫ 1 is the PINN's error floor, ≪ 1 a PINN that misses the parameter dependence
+  (then its r_fit over-states the regularity);
 * ``<case>.decay.seconds``: wall time of the stage.
 """
 
@@ -186,6 +190,10 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         g + "decades": _decades(pinn_norms), g + "decades_reference": _decades(ref_norms),
         g + "noise_floor_degree": float(floor),
     }
+    ratio = np.divide(pinn_norms, ref_norms, out=np.full_like(pinn_norms, np.nan),
+                      where=_above_roundoff(ref_norms) > 0)
+    metrics[g + "norm_ratio_min"] = float(np.nanmin(ratio))
+    metrics[g + "norm_ratio_max"] = float(np.nanmax(ratio))
     for k in degrees:
         metrics[g + f"norm_degree_{k}"] = float(pinn_norms[k])
         metrics[g + f"reference_norm_degree_{k}"] = float(ref_norms[k])
