@@ -90,6 +90,11 @@ properties:
     minimum: 1
     default: 200
     description: optimizer iterations per update (gradient controller)
+  tol:
+    type: number
+    exclusiveMinimum: 0
+    default: 1.0e-10
+    description: "ftol of the gradient controller (relative reduction of J); KdV with 16 actuators: 1e-10 -> 70 cost evaluations per update, 1e-7 -> 40 (same cost to 4 digits), 1e-5 -> 23 (0.05 % worse)"
   open_loop:
     type: boolean
     default: true
