@@ -75,12 +75,16 @@ class MonteCarloRuns:
 
 
 def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int], chunk: int,
-                    family: str = "legendre") -> MonteCarloRuns:
+                    family: str = "legendre", progress: bool = False,
+                    label: str = "Monte Carlo") -> MonteCarloRuns:
     """Seeded Monte Carlo mean and std of ``field_fn`` (ξ ``(b, M)`` -> ``(b, *field)``).
 
     Streams ``chunk`` samples at a time through
-    :func:`pinnpce.solvers.monte_carlo_moments` (Welford), once per seed.
+    :func:`pinnpce.solvers.monte_carlo_moments` (Welford), once per seed; each finished
+    run is logged (logger ``pinnpce``, INFO) with its wall time, and ``progress`` shows a
+    tqdm bar over the samples of each run.
     """
+    import logging
     import time
 
     from pinnpce.solvers import monte_carlo_moments
@@ -91,11 +95,15 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
         raise AnalysisError("validate.mc_seeds: need >= 1 seed")
     start = time.perf_counter()
     means, stds = [], []
-    for seed in seeds:  # a handful of independent runs; each run is chunk-vectorised
+    logger = logging.getLogger("pinnpce")
+    for i, seed in enumerate(seeds):  # a handful of independent runs, each chunk-vectorised
+        run_start = time.perf_counter()
         moments = monte_carlo_moments(field_fn, n_samples=int(n_samples), seed=int(seed),
-                                      chunk=int(chunk), family=family)
+                                      chunk=int(chunk), family=family, progress=progress)
         means.append(np.asarray(moments.mean, dtype=np.float64))
         stds.append(np.asarray(moments.std, dtype=np.float64))
+        logger.info("%s: run %d/%d (seed %d, %d samples) in %.1f s", label, i + 1, len(seeds),
+                    int(seed), int(n_samples), time.perf_counter() - run_start)
     return MonteCarloRuns(np.stack(means), np.stack(stds), np.asarray(seeds, dtype=np.int64),
                           int(n_samples), time.perf_counter() - start)
 

@@ -92,6 +92,7 @@ comparable with pointwise state values), ``epsilon_P_measured`` (the measured
 from __future__ import annotations
 
 import logging
+import sys
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -399,12 +400,13 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         pinn = label == "pinn"
         m_hat = subsample(mean_full[mc_comp], index)
         s_hat = subsample(std_full[mc_comp], index)
+        progress = {"progress": sys.stderr.isatty(), "label": f"validate {case} MC {label}"}
         if velocity:
             runs_all = run_monte_carlo(_with_amplitude(fn, sub_grid, velocity), n, run_seeds,
-                                       chunk, family)
+                                       chunk, family, **progress)
             runs, a_mean, a_std = _split_runs(runs_all, shape, nt_mc)
         else:
-            runs = run_monte_carlo(fn, n, run_seeds, chunk, family)
+            runs = run_monte_carlo(fn, n, run_seeds, chunk, family, **progress)
         comparison = compare_moments(m_hat, s_hat, runs)
         tag = "" if pinn else "reference_"
         metrics[f"{case}.validate.mc_{'pinn' if pinn else 'reference'}_seconds"] = runs.seconds
