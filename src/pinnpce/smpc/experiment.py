@@ -279,6 +279,11 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     return {f"{name}.smpc.{key}": float(value) for key, value in out.items()}
 
 
+def _squeeze_inputs(inputs: np.ndarray) -> np.ndarray:
+    """(K, m) inputs as (K,) for a single input, else unchanged."""
+    return inputs[:, 0] if inputs.shape[1] == 1 else inputs
+
+
 def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """(datasets, attrs) of the ``closed_loop`` artifact (layout in :mod:`pinnpce.stages.smpc`)."""
     cl = exp.controlled
@@ -288,7 +293,7 @@ def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[s
     ref = _reference_series(exp)
     ds: dict[str, np.ndarray] = {
         "t": t,
-        "control": cl.inputs[:, 0] if cl.inputs.shape[1] == 1 else cl.inputs,
+        "control": _squeeze_inputs(cl.inputs),
         "control_t": t[:-1],
         "update_steps": cl.update_steps,
         "solve_seconds": cl.solve_seconds,
@@ -298,7 +303,7 @@ def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[s
         "predicted_std": cl.predicted_std,
     }
     if exp.open_loop_inputs is not None:
-        ds["open_loop_control"] = exp.open_loop_inputs[:, 0]
+        ds["open_loop_control"] = _squeeze_inputs(exp.open_loop_inputs)
     if exp.case.control == "taylor_green_amplitude":
         _, err_c = integrated_expected_error(exp.node_states(cl.plant_states)[..., 0],
                                              exp.weights, ref[:, 0], setup.dt)
@@ -341,7 +346,7 @@ def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[s
         for label, result in exp.constrained.items():
             suffix = "" if label == "tightened" else "_untightened"
             true = exp.true_states(result.plant_states)
-            ds[f"constrained_control{suffix}"] = result.inputs[:, 0]
+            ds[f"constrained_control{suffix}"] = _squeeze_inputs(result.inputs)
             ds[f"constrained_rows_true{suffix}"] = np.einsum("qn,kbn->bkq", rows, true)
             ds[f"constrained_rows_mean{suffix}"] = exp.quadrature_mean(result.plant_states) @ rows.T
             rates = violation_rates(rows, constraints.bounds, true[1:])
