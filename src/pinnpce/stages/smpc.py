@@ -14,8 +14,8 @@ with measured-state offset-free feedback, :func:`pinnpce.smpc.experiment.run_fee
 ``closed_loop.h5`` layout (float64; t_k = kΔt, k = 0..K; "E" = Gauss quadrature
 over the plant simulated at the N_s PCE nodes):
 
-* all cases: ``t (K+1,)``, ``control (K,)`` applied input on [t_k, t_{k+1}),
-  ``control_t (K,)`` its start times, ``update_steps (U,)`` k of every update,
+* all cases: ``t (K+1,)``, ``control (K,)`` (``(K, m)`` for m actuators) applied input on
+  [t_k, t_{k+1}), ``control_t (K,)`` its start times, ``update_steps (U,)`` k of every update,
   ``solve_seconds (U,)``, ``update_cost (U,)``, ``xi_true (B,)`` the true draws,
   ``predicted_mean``/``predicted_std (K+1, n)`` the controller's PINN-PCE moments,
   ``open_loop_control (K,)`` the best open-loop sequence;
