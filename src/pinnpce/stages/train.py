@@ -12,6 +12,12 @@ D = Ω × [0, T] on a uniform ``val_nx``^d × ``val_nt`` grid, against the close
 form where the case has one (Burgers: Cole–Hopf; Navier–Stokes: Taylor–Green,
 velocity only since the pressure is defined up to a constant) and the
 spectral solver otherwise (KdV), both through ``pinnpce.solvers.reference_solution``.
+
+Other metrics: ``<case>.pinn.train_seconds``, wall seconds of training
+(first-order steps, validations and L-BFGS polish; resumed runs add up; pool
+building and the reference solve excluded); ``<case>.pinn.final_loss`` the
+weighted total J of eq. loss_terms and ``final_loss_pde``/``_ic``/``_bc`` its
+unweighted terms, on the last logged mini-batch (the L-BFGS batch after a polish).
 """
 
 from __future__ import annotations
