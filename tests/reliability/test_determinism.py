@@ -60,7 +60,7 @@ def chain_targets() -> list[str]:
 
 def test_same_seed_gives_identical_coefficients_and_metrics(first_run: Path,
                                                             tmp_path: Path) -> None:
-    second = copy_repo(tmp_path / "repo")
+    second = copy_repo(tmp_path / "repo", source=first_run)
     snakemake(second, *chain_targets(), "-j2", "--configfile", QUICK, check=True, timeout=1200)
     for stage, kind in (("project", "pce_fields"), ("reference", "reference_fields")):
         one, two = fields_of(first_run, stage, kind), fields_of(second, stage, kind)
@@ -77,7 +77,7 @@ def test_same_seed_gives_identical_coefficients_and_metrics(first_run: Path,
 
 
 def test_different_seed_changes_them(first_run: Path, tmp_path: Path) -> None:
-    other = copy_repo(tmp_path / "repo")
+    other = copy_repo(tmp_path / "repo", source=first_run)
     override = other / "config" / "seed1.yaml"
     override.write_text(yaml.safe_dump({"seed": 1}))
     target = str(artifact_paths(CASE, "project", "results")["outputs"]["metrics"])

@@ -63,7 +63,7 @@ def train_result(repo: Path) -> dict:
 @pytest.fixture(scope="module")
 def uninterrupted(repo: Path) -> dict:
     clean(repo)
-    subprocess.run(command(), cwd=repo, env=job_env(), check=True, capture_output=True,
+    subprocess.run(command(), cwd=repo, env=job_env(repo), check=True, capture_output=True,
                    timeout=300)
     result = train_result(repo)
     clean(repo)
@@ -73,7 +73,7 @@ def uninterrupted(repo: Path) -> dict:
 def kill_after_checkpoint(repo: Path, sig: signal.Signals) -> None:
     """Start the run, wait for the first checkpoint, then send ``sig`` to every process."""
     checkpoint = repo / "results/burgers/pinn/checkpoint.pt"
-    process = subprocess.Popen(command(), cwd=repo, env=job_env(), start_new_session=True,
+    process = subprocess.Popen(command(), cwd=repo, env=job_env(repo), start_new_session=True,
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 240
@@ -109,16 +109,16 @@ def test_killed_training_resumes_to_the_same_result(repo: Path, uninterrupted: d
         "a partial model file is left where a later rule would read it"
     assert (pinn / "checkpoint.pt").is_file(), "the checkpoint must survive the kill"
 
-    rerun = subprocess.run(command(), cwd=repo, env=job_env(), capture_output=True, text=True,
+    rerun = subprocess.run(command(), cwd=repo, env=job_env(repo), capture_output=True, text=True,
                            timeout=300)
     if sig == signal.SIGKILL or (rerun.returncode != 0 and "--unlock" in rerun.stderr):
         # Snakemake could not release its lock (always after SIGKILL; after SIGTERM only
         # when it was killed before it finished cleaning up): it refuses to run and says
         # what to do.
         assert rerun.returncode != 0 and "--unlock" in rerun.stderr, rerun.stderr[-2000:]
-        subprocess.run([*command(), "--unlock"], cwd=repo, env=job_env(), check=True,
+        subprocess.run([*command(), "--unlock"], cwd=repo, env=job_env(repo), check=True,
                        capture_output=True, timeout=120)
-        rerun = subprocess.run(command(), cwd=repo, env=job_env(), capture_output=True,
+        rerun = subprocess.run(command(), cwd=repo, env=job_env(repo), capture_output=True,
                                text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr[-3000:]
     resumed = train_result(repo)

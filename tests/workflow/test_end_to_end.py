@@ -90,7 +90,7 @@ def test_quick_workflow_runs_under_ten_minutes(quick_run: tuple[Path, float]) ->
         job_seconds += float(row.get("s", 0) or 0)
         cpu_seconds += float(row.get("cpu_time", 0) or 0)
     print(f"quick workflow: wall {elapsed:.1f} s; jobs' wall times sum {job_seconds:.0f} s, "
-          f"their CPU times {cpu_seconds:.0f} s (a quiet 2-core run needs about half that)")
+          f"their CPU times {cpu_seconds:.0f} s (Snakemake's sampled cpu_time: a lower bound)")
     assert elapsed < TIME_LIMIT_SECONDS, f"quick workflow took {elapsed:.0f} s"
 
 

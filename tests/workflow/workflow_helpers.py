@@ -43,8 +43,15 @@ def repo_files() -> list[Path]:
             if not (set(f.parts) & _SKIP_PARTS) and (REPO / f).is_file()]
 
 
-def copy_repo(dest: Path) -> Path:
-    """Copy the workflow, sources and configs into ``dest`` (created); returns ``dest``."""
+def copy_repo(dest: Path, source: Path | None = None) -> Path:
+    """Copy the workflow, sources and configs into ``dest`` (created); returns ``dest``.
+
+    ``source``: another copy to clone instead of the repo (its results and Snakemake
+    state left out), so two runs see the very same files.
+    """
+    if source is not None:
+        shutil.copytree(source, dest, ignore=shutil.ignore_patterns(*_SKIP_PARTS))
+        return dest
     dest.mkdir(parents=True, exist_ok=True)
     for rel in repo_files():
         target = dest / rel
@@ -53,9 +60,17 @@ def copy_repo(dest: Path) -> Path:
     return dest
 
 
-def job_env() -> dict[str, str]:
-    """The environment jobs run in: this venv first on PATH, one BLAS/torch thread."""
+def job_env(repo: Path | None = None) -> dict[str, str]:
+    """The environment jobs run in: this venv first on PATH, one BLAS/torch thread.
+
+    With ``repo``, its ``src/`` comes first on PYTHONPATH, so Snakemake and every job
+    import the copy's package, not the editable install of the working tree (which
+    may change while a long test runs).
+    """
     env = dict(os.environ)
+    if repo is not None:
+        env["PYTHONPATH"] = os.pathsep.join(
+            [str(Path(repo).resolve() / "src"), *filter(None, [env.get("PYTHONPATH")])])
     env["PATH"] = str(BIN) + os.pathsep + env.get("PATH", "")
     for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         env[name] = "1"
@@ -68,7 +83,7 @@ def snakemake(workdir: Path, *args: str, timeout: float = 600,
               check: bool = False) -> subprocess.CompletedProcess[str]:
     """``snakemake <args>`` in ``workdir``; stdout and stderr captured as text."""
     result = subprocess.run(
-        [sys.executable, "-m", "snakemake", *args], cwd=workdir, env=job_env(),
+        [sys.executable, "-m", "snakemake", *args], cwd=workdir, env=job_env(workdir),
         capture_output=True, text=True, timeout=timeout)
     if check and result.returncode != 0:
         raise AssertionError(
