@@ -236,3 +236,31 @@ def test_taylor_green_budget_matches_closed_form_integral():
                                            .coefficients, fine_basis, weights)
     # A is analytic: the error is the tail beyond P (quadrature at N_s = 5 is ~1e-13 smaller)
     assert measured == pytest.approx(truncation_tail(norms, 3), rel=1e-4)
+
+
+def test_monte_carlo_checkpoint_resumes_to_the_uninterrupted_result(tmp_path):
+    t = np.linspace(0.0, 5.0, 6)
+    field = amplitude_field(t)
+    seeds = [3, 4, 5]
+    whole = run_monte_carlo(field, n_samples=500, seeds=seeds, chunk=200)
+    calls = {"n": 0}
+
+    def failing(xi: np.ndarray) -> np.ndarray:
+        calls["n"] += 1
+        if calls["n"] > 5:  # 3 chunks per run: dies during the second run
+            raise KeyboardInterrupt
+        return field(xi)
+
+    checkpoint = tmp_path / "mc.npz"
+    with pytest.raises(KeyboardInterrupt):
+        run_monte_carlo(failing, 500, seeds, 200, checkpoint=checkpoint, checkpoint_key="m1")
+    assert checkpoint.exists()
+    calls["n"] = -100  # the resumed call may evaluate again
+    resumed = run_monte_carlo(failing, 500, seeds, 200, checkpoint=checkpoint,
+                              checkpoint_key="m1")
+    assert calls["n"] == -100 + 6  # runs 2 and 3 only (3 chunks each)
+    np.testing.assert_array_equal(resumed.means, whole.means)
+    np.testing.assert_array_equal(resumed.stds, whole.stds)
+    calls["n"] = -100
+    run_monte_carlo(failing, 500, seeds, 200, checkpoint=checkpoint, checkpoint_key="m2")
+    assert calls["n"] == -100 + 9  # another key: everything recomputed

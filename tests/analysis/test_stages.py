@@ -131,6 +131,7 @@ def test_validation_artifact_holds_what_the_metrics_summarise(pipeline):
     assert np.nanmax(art["mean_rel_l2_t"]) == pytest.approx(
         metrics[f"{case}.pce.mean_rel_l2_max"])
     assert art["node_rel_l2_t"].shape == (5, len(grid["t"]))
+    assert not list(pipeline["root"].glob(".validation.h5.mc_*"))  # checkpoints removed
     assert art["budget_truncation_by_order"].shape == (8,)
     assert np.all(np.diff(np.log(art["budget_truncation_by_order"][:5])) < 0)
     # Monte Carlo of the reference against its own quadrature moments: at the noise level

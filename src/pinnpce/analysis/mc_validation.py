@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -76,17 +77,25 @@ class MonteCarloRuns:
 
 def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int], chunk: int,
                     family: str = "legendre", progress: bool = False,
-                    label: str = "Monte Carlo") -> MonteCarloRuns:
+                    label: str = "Monte Carlo", checkpoint: Path | None = None,
+                    checkpoint_key: str = "") -> MonteCarloRuns:
     """Seeded Monte Carlo mean and std of ``field_fn`` (ξ ``(b, M)`` -> ``(b, *field)``).
 
     Streams ``chunk`` samples at a time through
     :func:`pinnpce.solvers.monte_carlo_moments` (Welford), once per seed; each finished
     run is logged (logger ``pinnpce``, INFO) with its wall time, and ``progress`` shows a
     tqdm bar over the samples of each run.
+
+    With ``checkpoint`` (an ``.npz`` path) the finished runs are saved after each run
+    (atomically) and a restarted call reuses them when the stored key, which combines
+    ``checkpoint_key`` (say, a hash of the model and the settings) with n_samples, chunk
+    and family, is the same; a different key starts afresh. The result is identical to an
+    uninterrupted call (each run depends only on its seed).
     """
     import logging
     import time
 
+    from pinnpce.io import atomic_output
     from pinnpce.solvers import monte_carlo_moments
 
     if n_samples < 2:
@@ -94,18 +103,39 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
     if len(seeds) < 1:
         raise AnalysisError("validate.mc_seeds: need >= 1 seed")
     start = time.perf_counter()
-    means, stds = [], []
+    key = f"{checkpoint_key}|n={int(n_samples)}|chunk={int(chunk)}|family={family}"
+    done: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     logger = logging.getLogger("pinnpce")
+    if checkpoint is not None and Path(checkpoint).exists():
+        try:
+            with np.load(checkpoint) as stored:
+                if str(stored["key"]) == key:
+                    done = {int(sd): (m, sg) for sd, m, sg in
+                            zip(stored["seeds"], stored["means"], stored["stds"], strict=True)}
+        except (OSError, KeyError, ValueError):
+            done = {}
+        if done:
+            logger.info("%s: resuming, %d run(s) from %s", label, len(done), checkpoint)
     for i, seed in enumerate(seeds):  # a handful of independent runs, each chunk-vectorised
+        if int(seed) in done:
+            continue
         run_start = time.perf_counter()
         moments = monte_carlo_moments(field_fn, n_samples=int(n_samples), seed=int(seed),
                                       chunk=int(chunk), family=family, progress=progress)
-        means.append(np.asarray(moments.mean, dtype=np.float64))
-        stds.append(np.asarray(moments.std, dtype=np.float64))
+        done[int(seed)] = (np.asarray(moments.mean, dtype=np.float64),
+                           np.asarray(moments.std, dtype=np.float64))
         logger.info("%s: run %d/%d (seed %d, %d samples) in %.1f s", label, i + 1, len(seeds),
                     int(seed), int(n_samples), time.perf_counter() - run_start)
-    return MonteCarloRuns(np.stack(means), np.stack(stds), np.asarray(seeds, dtype=np.int64),
-                          int(n_samples), time.perf_counter() - start)
+        if checkpoint is not None:
+            with atomic_output(checkpoint, suffix=".npz") as tmp:
+                order = sorted(done)
+                np.savez(tmp, key=np.asarray(key), seeds=np.asarray(order),
+                         means=np.stack([done[k][0] for k in order]),
+                         stds=np.stack([done[k][1] for k in order]))
+    means = np.stack([done[int(sd)][0] for sd in seeds])
+    stds = np.stack([done[int(sd)][1] for sd in seeds])
+    return MonteCarloRuns(means, stds, np.asarray(seeds, dtype=np.int64), int(n_samples),
+                          time.perf_counter() - start)
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,10 @@ for every case.
 params: ``{pde, pce, grid, validate, seed}``; inputs ``model`` (the PINN),
 ``fields`` (``fields.h5``: PINN-PCE at the N_s Gauss nodes) and ``reference``
 (``reference.h5``: the solver at the same nodes); outputs ``validation``
-(``validation.h5``, kind ``validation``) and ``metrics``.
+(``validation.h5``, kind ``validation``) and ``metrics``. The Monte Carlo runs are
+checkpointed beside the output (``.validation.h5.mc_{pinn,reference}.npz``, keyed by the
+model file's hash and the params) so a killed job resumes after its last finished run;
+the checkpoints are removed once the outputs are written.
 
 The reference w is :func:`pinnpce.solvers.reference_solution` with the solver
 settings recorded in ``reference.h5`` (attrs ``settings``, else its provenance),
@@ -91,6 +94,8 @@ comparable with pointwise state values), ``epsilon_P_measured`` (the measured
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
 import sys
 import time
@@ -228,6 +233,13 @@ def _split_runs(runs: MonteCarloRuns, field_shape: tuple[int, ...], nt: int
                             runs.stds[:, :size].reshape(-1, *field_shape), runs.seeds,
                             runs.n_samples, runs.seconds)
     return fields, runs.means[:, size:size + nt], runs.stds[:, size:size + nt]
+
+
+def _checkpoint_key(model: Path, params: Mapping[str, Any], ref_settings: Any) -> str:
+    """sha256 of the model file, the stage params and the reference settings."""
+    digest = hashlib.sha256(Path(model).read_bytes())
+    digest.update(json.dumps([params, ref_settings], sort_keys=True, default=str).encode())
+    return digest.hexdigest()
 
 
 def _mc_components(case: Any, wanted: Any, where: str) -> list[int]:
@@ -396,11 +408,15 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
                       pce.project(reference["node_fields"], rule, pce.total_degree(
                           [family], order=rule.n_nodes - 1)).coefficients),
     }
+    key = _checkpoint_key(inputs["model"], params, ref_settings)
+    out = Path(outputs["validation"])
+    checkpoints = {label: out.parent / f".{out.name}.mc_{label}.npz" for label in estimates}
     for label, (fn, run_seeds, n, mean_full, std_full, coefficients) in estimates.items():
         pinn = label == "pinn"
         m_hat = subsample(mean_full[mc_comp], index)
         s_hat = subsample(std_full[mc_comp], index)
-        progress = {"progress": sys.stderr.isatty(), "label": f"validate {case} MC {label}"}
+        progress = {"progress": sys.stderr.isatty(), "label": f"validate {case} MC {label}",
+                    "checkpoint": checkpoints[label], "checkpoint_key": f"{key}|{label}"}
         if velocity:
             runs_all = run_monte_carlo(_with_amplitude(fn, sub_grid, velocity), n, run_seeds,
                                        chunk, family, **progress)
@@ -439,6 +455,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         metrics |= {k: v for k, v in comparison.summary(group + "field_").items()
                     if not k.endswith("mean_noise")}
     metrics[f"{case}.validate.mc_seconds"] = time.perf_counter() - mc_start
+    cleanup = list(checkpoints.values())
 
     # --- the error budget of Theorem lem:pce_truncation
     budget, extra = _budget(pde_case, grid, weights, family, order, rule, basis, fine, exact,
@@ -473,6 +490,8 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
                    provenance={"config": params, "seed": seed})
     metrics[f"{case}.validate.seconds"] = time.perf_counter() - start
     write_json(outputs["metrics"], metrics)
+    for path in cleanup:
+        path.unlink(missing_ok=True)
     logging.getLogger("pinnpce").info("validate %s:\n%s", case, attrs["budget_table"])
     return metrics
 
