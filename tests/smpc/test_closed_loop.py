@@ -178,3 +178,15 @@ def test_measured_feedback_corrects_a_biased_surrogate(ns_fields: dict) -> None:
     err_feedback = np.sqrt(np.mean((feedback.plant_states[:, 0, 0] - ref) ** 2))
     assert err_open > 5e-3
     assert err_feedback < 0.2 * err_open
+
+
+def test_failing_solver_falls_back_and_is_counted(ns_fields: dict, caplog) -> None:
+    """OSQP cannot take the SOC rows: each constrained update fails, is logged, falls back."""
+    exp = run_experiment(get_case("ns"), ns_fields,
+                         {"qp_solver": "OSQP", "n_true": 4, "open_loop": False}, seed=0)
+    m = closed_loop_metrics(exp)
+    assert m["ns.smpc.n_fallback_controlled"] == 0  # no cone rows: OSQP solves it
+    assert m["ns.smpc.n_fallback_tightened"] == m["ns.smpc.n_updates"]
+    assert m["ns.smpc.n_fallback"] >= m["ns.smpc.n_updates"]
+    assert "QP solve failed (OSQP)" in caplog.text
+    assert exp.constrained["tightened"].plant_states.shape[0] == 51  # the loop went on

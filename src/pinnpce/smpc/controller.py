@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import logging
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -132,10 +133,11 @@ class QPController:
         if solver not in QP_SOLVERS:
             raise ValueError(f"smpc.qp_solver must be one of {QP_SOLVERS}, got {solver!r}")
         if solver == "OSQP" and constraints is not None and constraints.tightened:
-            raise ValueError(
-                "smpc.qp_solver: OSQP cannot handle the second-order-cone tightened chance "
-                "constraint; use CLARABEL or SCS"
-            )
+            # not refused: every such solve fails inside cvxpy and takes the fallback path,
+            # which is how the failure handling is exercised (tests/reliability)
+            logger.warning("smpc.qp_solver: OSQP cannot handle the second-order-cone tightened "
+                           "chance constraint; every update will fail and fall back to the "
+                           "shifted previous plan (use CLARABEL or SCS)")
         if int(horizon) < 1:
             raise ValueError(f"smpc.horizon must be >= 1, got {horizon}")
         self.predictor = predictor
@@ -246,8 +248,12 @@ class QPController:
         problem = built["problem"]
         status = "error"
         try:
-            problem.solve(solver=self.solver, warm_start=True)
+            with warnings.catch_warnings():  # "optimal_inaccurate" is reported as status
+                warnings.simplefilter("ignore", UserWarning)
+                problem.solve(solver=self.solver, warm_start=True)
             status = str(problem.status)
+            if status == "optimal_inaccurate":
+                logger.info("QP solve (%s): optimal_inaccurate, plan used", self.solver)
         except Exception as err:  # solver failure: logged, handled by the fallback below
             logger.warning("QP solve failed (%s): %s", self.solver, err)
         if status in ("optimal", "optimal_inaccurate") and theta.value is not None:

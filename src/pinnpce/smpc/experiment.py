@@ -188,7 +188,9 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     measured in this process), ``closed_loop_cost``, ``open_loop_cost`` and
     ``cost_ratio`` (closed/open, both the whole-run cost of
     :func:`~pinnpce.smpc.closed_loop.closed_loop_cost` on the PINN-PCE model),
-    ``control_min``/``control_max``, ``n_updates``, ``n_fallback``; with a chance
+    ``control_min``/``control_max``, ``n_updates`` (of the controlled loop), ``n_fallback``
+    (failed solves replaced by the shifted previous plan, over every closed loop of the
+    experiment) with ``n_fallback_controlled``/``_tightened``/``_untightened``; with a chance
     constraint ``violation_rate`` (tightened) and ``violation_rate_untightened``
     (max over steps and rows of the violating fraction of the true draws),
     ``violation_rate_pooled``, ``violation_rate_any`` and ``delta``.
@@ -216,7 +218,7 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
         "control_min": float(cl.inputs.min()),
         "control_max": float(cl.inputs.max()),
         "n_updates": float(len(cl.update_steps)),
-        "n_fallback": float(sum(s == "fallback" for s in cl.statuses)),
+        "n_fallback_controlled": float(sum(s == "fallback" for s in cl.statuses)),
         "closed_loop_seconds": cl.wall_seconds,
     }
     if np.isfinite(exp.open_loop_cost):
@@ -263,6 +265,10 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
         if best_l2:
             out["open_loop_rel_l2_max"] = max(best_l2)
             out["tracking_rel_l2_vs_best"] = max(rel_l2) / max(best_l2)
+    out["n_fallback"] = out["n_fallback_controlled"] + float(sum(
+        s == "fallback" for result in exp.constrained.values() for s in result.statuses))
+    for label, result in exp.constrained.items():
+        out[f"n_fallback_{label}"] = float(sum(s == "fallback" for s in result.statuses))
     constraints = exp.setup.constraints
     if constraints is not None and exp.constrained:
         out["delta"] = float(np.max(constraints.delta))
