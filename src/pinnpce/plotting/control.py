@@ -16,8 +16,8 @@ what the controller predicts, the paper's "mean of the PINN-PCE solution";
 ``predicted_mean`` when ``mean`` is absent); the mean of the controlled
 high-fidelity plant over the quadrature nodes ``plant_mean`` (dotted green). The
 relative error is that of the blue curve. A leading component axis of length 1 is
-accepted. Where stored, ``open_loop_control (K,)`` (the best open-loop input
-sequence over the whole horizon, the same actuator) is drawn dashed beside the
+accepted. Where stored, ``open_loop_control (K,)`` or ``(K, m)`` (the best open-loop
+input sequence over the whole horizon, the same actuators) is drawn dashed beside the
 applied input: what that actuator can achieve at best (DESIGN.md, "Actuators").
 """
 
@@ -112,21 +112,27 @@ def _control_figure(closed_loop: PathLike, out: Sequence[PathLike], times: Seque
     edges, values = control_steps(artifact)
 
     fig, ax = new_figure(7.2, 4.6)
-    if values.ndim == 2:  # m distributed actuators: one curve each
-        for k in range(values.shape[1]):
-            ax.stairs(values[:, k], edges, color=f"C{k % 10}", lw=1.1, baseline=None,
-                      label=f"closed loop, actuator {k + 1}")
-    else:
-        ax.stairs(values, edges, color=REFERENCE_COLOR, lw=1.3, baseline=None,
-                  label="closed loop (receding horizon)")
-    if "open_loop_control" in artifact.datasets and values.ndim == 1:
-        open_loop = np.asarray(artifact["open_loop_control"], dtype=np.float64).reshape(-1)
-        if open_loop.shape == values.shape and np.all(np.isfinite(open_loop)):
-            ax.stairs(open_loop, edges, color="0.55", lw=1.0, ls="--", baseline=None,
-                      label="best open-loop sequence (same actuator, whole horizon)")
-            values = np.concatenate([values, open_loop])
-    if "open_loop_control" in artifact.datasets or values.ndim == 2:
-        fig.legend(loc="outside lower center", ncols=min(4, len(ax.patches) or 2),
+    open_loop = (np.asarray(artifact["open_loop_control"], dtype=np.float64)
+                 if "open_loop_control" in artifact.datasets else None)
+    if open_loop is not None:
+        open_loop = open_loop.reshape(values.shape) if open_loop.size == values.size else None
+    if open_loop is not None and not np.all(np.isfinite(open_loop)):
+        open_loop = None
+    columns = values.reshape(len(values), -1)
+    for k in range(columns.shape[1]):
+        several = columns.shape[1] > 1
+        color = f"C{k % 10}" if several else REFERENCE_COLOR
+        ax.stairs(columns[:, k], edges, color=color, lw=1.1 if several else 1.3, baseline=None,
+                  label=f"actuator {k + 1}" if several else "closed loop (receding horizon)")
+        if open_loop is not None:
+            ax.stairs(open_loop.reshape(len(values), -1)[:, k], edges,
+                      color=color if several else "0.55", lw=1.0, ls="--", baseline=None,
+                      label="dashed: best open-loop sequence (same actuators, whole horizon)"
+                      if k == 0 else None)
+    if open_loop is not None:
+        values = np.concatenate([values.reshape(-1), open_loop.reshape(-1)])
+    if open_loop is not None or columns.shape[1] > 1:
+        fig.legend(loc="outside lower center", ncols=min(3, columns.shape[1] + 1),
                    frameon=False, fontsize=7)
     ax.axhline(0.0, color="0.7", lw=0.6)
     low, high = float(np.min(values)), float(np.max(values))
