@@ -102,6 +102,7 @@ class Experiment:
     open_loop_cost: float
     constrained: dict[str, ClosedLoopResult] = field(default_factory=dict)
     open_loop_states: np.ndarray | None = None
+    space: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def n_true(self) -> int:
@@ -161,6 +162,8 @@ def run_experiment(
                                    setup.reference)
     experiment = Experiment(case, setup, weights, xi_true, controlled, uncontrolled,
                             open_inputs, cl_cost, ol_cost)
+    experiment.space = {name: np.asarray(datasets[name], dtype=np.float64)
+                        for name in case.space_names if name in datasets}
     if open_inputs is not None:
         plant = setup.make_plant(batch)
         experiment.open_loop_states = np.concatenate([plant.states()[None],
@@ -315,6 +318,7 @@ def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[s
                                              exp.weights, ref[:, 0], setup.dt)
         _, err_u = integrated_expected_error(exp.node_states(exp.uncontrolled_states)[..., 0],
                                              exp.weights, ref[:, 0], setup.dt)
+        ds.update(exp.space)  # x, y of the fields (the velocity is A × the Taylor–Green mode)
         ds.update(
             amplitude_reference=ref[:, 0],
             amplitude_mean=exp.quadrature_mean(cl.plant_states)[:, 0],

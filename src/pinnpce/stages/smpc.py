@@ -24,7 +24,8 @@ over the plant simulated at the N_s PCE nodes):
   controlled plant (what the metrics use), ``plant_std``, ``plant_sample_mean`` (mean over
   the true draws),
   ``reference (K+1, nx)``, ``uncontrolled_mean (K+1, nx)``;
-* NS: ``amplitude_reference``, ``amplitude_mean``, ``amplitude_std``,
+* NS: ``x (nx,)``, ``y (ny,)`` (the fields' grid), ``amplitude_reference``, ``amplitude_mean``,
+  ``amplitude_std``,
   ``amplitude_uncontrolled``, ``amplitude_uncontrolled_std``, ``tracking_error``,
   ``tracking_error_uncontrolled`` (each (K+1,); tracking_error = E[(A − A_ref)²](t_k)),
   ``amplitude_true (B, K+1)``;
