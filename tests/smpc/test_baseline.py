@@ -12,7 +12,8 @@ from pinnpce.stages import baseline as baseline_stage
 
 
 def test_ns_mc_qp_matches_pce_qp(ns_fields: dict) -> None:
-    result = run_baseline(get_case("ns"), ns_fields, {}, {"mc_samples": 400, "timed_updates": 2})
+    result = run_baseline(get_case("ns"), ns_fields, {}, {"mc_samples": 400, "timed_updates": 2,
+                                                           "sample_counts": []})
     assert set(result.variant_ms) == {"a", "b"}
     assert not result.extrapolated["a"]
     # 400 MC samples vs 5 Gauss nodes of the same exact amplitudes: first moves agree
@@ -28,7 +29,8 @@ def test_burgers_variants_and_stage(burgers_fields: dict, tmp_path) -> None:
     write_artifact(fields, "pce_fields", burgers_fields, attrs={"case": "burgers"})
     outputs = {"baseline": tmp_path / "mc_smpc.h5", "metrics": tmp_path / "metrics.json"}
     params = {"pde": {}, "smpc": {"horizon": 40},
-              "baseline": {"mc_samples": 300, "timed_updates": 2, "chunk": 150}, "seed": 0}
+              "baseline": {"mc_samples": 300, "timed_updates": 2, "chunk": 150,
+                           "sample_counts": []}, "seed": 0}
     metrics = baseline_stage.run("burgers", params, {"fields": fields}, outputs)
     for v in "abc":
         assert metrics[f"burgers.mc_smpc.solve_ms_median_{v}"] > 0

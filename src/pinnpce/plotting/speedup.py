@@ -9,15 +9,17 @@ artifact (``results/<case>/baseline/mc_smpc.h5``):
   solvers per sample, b: the PINN-PCE predictor over the samples, c: moments
   precomputed offline), with attrs ``how_<v>`` saying what was timed and whether it
   was extrapolated;
-* ``n_samples (k,)``, ``solve_ms_median (k,)``, ``extrapolated (k,)``: variant (a)'s
-  median update time at each sample count (k = 1: the configured count).
+* ``n_samples (k,)``, ``solve_ms_median_<v> (k,)``: each variant's median update time
+  at each sample count of the baseline's sweep (``baseline.sample_counts``); older
+  artifacts carry only ``solve_ms_median (k,)`` of variant (a).
 
 Without ``pce_solve_ms`` the PINN-PCE time is the closed loop's attribute
 ``solve_ms_median`` (``results/<case>/smpc/closed_loop.h5``).
 
 Left: the distribution of the per-update times of each controller (log scale;
 hatched = extrapolated). Right: the online speedup (median MC time / median
-PINN-PCE time) against the number of samples N; with one measured N, a dashed
+PINN-PCE time) against the number of samples N, a line per variant where the
+sweep measured k > 1 counts (the markers are the configured N); with one measured N, a dashed
 line ∝ N through the points of the sampling variants (a, b) shows the linear cost
 of sampling and is labelled as a guide, not a measurement.
 """
@@ -62,10 +64,11 @@ def pinn_pce_solve_ms(mc_smpc: Artifact, closed_loop: Artifact) -> np.ndarray | 
 
 
 def variant_times(mc_smpc: Artifact) -> dict[str, tuple[np.ndarray, str]]:
-    """``v -> (per-update ms (U,), how)`` for every stored variant ``solve_ms_<v>``."""
+    """``v -> (per-update ms (U,), how)`` for every stored variant ``solve_ms_<v>`` (not the
+    sweep's ``solve_ms_median*``)."""
     out = {}
     for name in sorted(mc_smpc.datasets):
-        if name.startswith("solve_ms_") and name != "solve_ms_median":
+        if name.startswith("solve_ms_") and not name.startswith("solve_ms_median"):
             variant = name[len("solve_ms_"):]
             values = np.asarray(mc_smpc[name], dtype=np.float64).reshape(-1)
             values = values[np.isfinite(values)]
@@ -110,13 +113,19 @@ def fig_speedup_vs_samples(mc_smpc: PathLike, closed_loop: PathLike, out: Sequen
     ax_time.set_title("per-update solve times" + (f" (N = {int(n_default):,} samples)"
                                                   if n_default else ""))
 
-    if "n_samples" in mc.datasets and "solve_ms_median" in mc.datasets \
-            and np.size(mc["n_samples"]) > 1:
+    swept = "n_samples" in mc.datasets and np.size(mc["n_samples"]) > 1
+    if swept:
         samples = np.asarray(mc["n_samples"], dtype=np.float64).reshape(-1)
-        medians = np.asarray(mc["solve_ms_median"], dtype=np.float64).reshape(-1)
         order = np.argsort(samples)
-        ax_speed.loglog(samples[order], medians[order] / pce_median, "o-",
-                        color=VARIANT_COLORS["a"], label="MC (a), sample sweep")
+        # per-variant sweeps (solve_ms_median_<v>); older artifacts: solve_ms_median = (a)
+        sweeps = {v: f"solve_ms_median_{v}" for v in variants
+                  if f"solve_ms_median_{v}" in mc.datasets} or \
+            ({"a": "solve_ms_median"} if "solve_ms_median" in mc.datasets else {})
+        for variant, name in sweeps.items():
+            medians = np.asarray(mc[name], dtype=np.float64).reshape(-1)
+            ax_speed.loglog(samples[order], medians[order] / pce_median, "-", lw=1.0,
+                            color=VARIANT_COLORS.get(variant, "0.4"),
+                            label=f"MC ({variant}), measured sample sweep")
     for variant, (values, how) in variants.items():
         if not n_default:
             break
@@ -127,14 +136,15 @@ def fig_speedup_vs_samples(mc_smpc: PathLike, closed_loop: PathLike, out: Sequen
                         mfc="none" if extrapolated else color,
                         label=f"MC ({variant}){' extrapolated' if extrapolated else ''}: "
                               f"{speedup:.3g}×")
-        if variant in SAMPLING_VARIANTS:
+        if variant in SAMPLING_VARIANTS and not swept:
             guide = np.geomspace(n_default / 100.0, n_default, 20)
             ax_speed.loglog(guide, speedup * guide / n_default, "--", color=color, lw=0.8,
                             alpha=0.7)
     ax_speed.axhline(1.0, color="0.6", lw=0.6)
     ax_speed.set_xlabel("Monte Carlo samples N")
     ax_speed.set_ylabel("online speedup = median MC / median PINN-PCE update")
-    ax_speed.set_title("speedup (dashed: ∝ N guide, not measured)")
+    ax_speed.set_title("speedup vs N (measured at every N)" if swept
+                       else "speedup (dashed: ∝ N guide, not measured)")
     ax_speed.legend(frameon=False, fontsize=7)
     hows = [f"({v}) {how}" for v, (_, how) in variants.items() if how]
     if hows:

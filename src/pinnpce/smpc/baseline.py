@@ -26,6 +26,12 @@ they are compared with (:func:`run_baseline`):
     + tr Σ̃ with m̃, Σ̃ the MC moments of the uncontrolled field; the online
     problem is then as small as the PCE one. Real updates, timed.
 
+Sample sweep (``baseline.sample_counts``): the variants are timed again, in the
+same run and on the same updates, with N seeded ξ draws for every N listed (the
+configured ``mc_samples`` is always one of them and is the run the metrics use);
+:attr:`BaselineResult.sweep` holds the median per-update time of every variant at
+every N.
+
 Per-update times are the medians over the first ``timed_updates`` updates of
 the closed loop (the PCE-SMPC is advanced along its own plan, the MC variants
 solve the same update problems); cvxpy problems are compiled once before
@@ -54,9 +60,12 @@ from pinnpce.smpc.shift_map import GalileanShiftMap
 from pinnpce.solvers.fd_burgers import UpwindImplicitBurgers
 from pinnpce.solvers.spectral1d import SpectralSolver1D
 
-__all__ = ["BaselineResult", "run_baseline", "MeanOnlyMoments"]
+__all__ = ["BaselineResult", "run_baseline", "MeanOnlyMoments", "sample_counts"]
 
 logger = logging.getLogger(__name__)
+
+#: ``baseline.sample_counts`` when the key is absent or null (the schema's default)
+DEFAULT_SAMPLE_COUNTS = (100, 1000, 10000)
 
 
 class MeanOnlyMoments:
@@ -95,6 +104,24 @@ class BaselineResult:
     offline_seconds: dict[str, float] = field(default_factory=dict)
     n_updates: int = 0
     agreement: dict[str, float] = field(default_factory=dict)
+    #: N -> {variant: median per-update ms at N samples} (``baseline.sample_counts``)
+    sweep: dict[int, dict[str, float]] = field(default_factory=dict)
+    #: N -> {variant: whether that time is extrapolated}
+    sweep_extrapolated: dict[int, dict[str, bool]] = field(default_factory=dict)
+
+    def sweep_arrays(self) -> dict[str, np.ndarray]:
+        """``n_samples (k,)`` ascending and, per variant v, ``solve_ms_median_<v> (k,)`` and
+        ``extrapolated_<v> (k,)`` (1 where extrapolated; NaN/−1 where v was not timed at N)."""
+        counts = sorted(self.sweep) or [self.n_samples]
+        sweep = self.sweep or {self.n_samples: {v: float(np.median(ms))
+                                                for v, ms in self.variant_ms.items()}}
+        flags = self.sweep_extrapolated or {self.n_samples: dict(self.extrapolated)}
+        out: dict[str, np.ndarray] = {"n_samples": np.array(counts, dtype=np.int64)}
+        for v in self.variant_ms:
+            out[f"solve_ms_median_{v}"] = np.array([sweep[n].get(v, np.nan) for n in counts])
+            out[f"extrapolated_{v}"] = np.array([int(flags[n][v]) if v in flags[n] else -1
+                                                 for n in counts])
+        return out
 
     def metrics(self) -> dict[str, float]:
         """``<case>.mc_smpc.*`` and the speedups ``<case>.smpc.speedup_*`` (see module docstring).
@@ -195,6 +222,7 @@ def run_baseline(
     """Time the PCE-SMPC updates and the MC variants of ``baseline.variants`` (module docstring)."""
     baseline = dict(baseline or {})
     n_samples = int(baseline.get("mc_samples", 10000))
+    counts = sample_counts(baseline, n_samples)
     variants = list(baseline.get("variants", ["a", "b", "c"]))
     n_timed = int(baseline.get("timed_updates", 3))
     chunk = int(baseline.get("chunk", 2000))
@@ -206,14 +234,33 @@ def run_baseline(
     result = BaselineResult(case.name, n_samples,
                             pce_ms=np.array([1e3 * r[0].solve_seconds for r in pce_runs]),
                             pce_nfev=np.array([r[1] for r in pce_runs]), n_updates=n_updates)
-    xi, nu = true_parameter_batch(case, n_samples, seed + 1)
-    if case.control == "taylor_green_amplitude":
-        _ns_variants(case, datasets, setup, smpc, variants, xi, nu, pce_runs, refs, applied,
-                     result)
-    else:
-        _uniform_variants(case, datasets, setup, smpc, variants, xi, nu, chunk, pce_runs, refs,
-                          applied, result, baseline)
+    for n in counts:
+        target = result if n == n_samples else BaselineResult(
+            case.name, n, result.pce_ms, result.pce_nfev, n_updates=n_updates)
+        xi, nu = true_parameter_batch(case, n, seed + 1)
+        logger.info("%s: Monte Carlo SMPC variants %s with %d samples", case.name,
+                    "".join(variants), n)
+        if case.control == "taylor_green_amplitude":
+            _ns_variants(case, datasets, setup, smpc, variants, xi, nu, pce_runs, refs, applied,
+                         target)
+        else:
+            _uniform_variants(case, datasets, setup, smpc, variants, xi, nu, chunk, pce_runs,
+                              refs, applied, target, baseline)
+        result.sweep[n] = {v: float(np.median(ms)) for v, ms in target.variant_ms.items()}
+        result.sweep_extrapolated[n] = dict(target.extrapolated)
     return result
+
+
+def sample_counts(baseline: Mapping[str, Any], n_samples: int) -> list[int]:
+    """Ascending distinct sample counts of ``baseline.sample_counts`` (absent or null:
+    :data:`DEFAULT_SAMPLE_COUNTS`; ``[]``: none) plus ``mc_samples``."""
+    values = baseline.get("sample_counts", DEFAULT_SAMPLE_COUNTS)
+    values = list(DEFAULT_SAMPLE_COUNTS if values is None else values)
+    bad = [v for v in values if int(v) != v or int(v) < 2]
+    if bad:
+        raise ValueError(f"baseline.sample_counts: every count must be an integer >= 2, got "
+                         f"{bad}; e.g. sample_counts: [100, 1000, 10000]")
+    return sorted({int(v) for v in values} | {int(n_samples)})
 
 
 def _ns_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: Any,

@@ -60,7 +60,7 @@ PAPER_SETTINGS: dict[str, dict[str, Any]] = {
     },
 }
 
-_DEFAULT_CHANCE = {"delta": 0.05, "epsilon_p": 0.0}
+_DEFAULT_CHANCE = {"delta": 0.05, "epsilon_p": 0.0, "delta_sweep": [0.01, 0.05, 0.1, 0.2]}
 
 
 def resolve_settings(case: str, smpc: Mapping[str, Any] | None) -> dict[str, Any]:

@@ -10,7 +10,11 @@
    closed-loop cost relative to it;
 4. where a chance constraint is configured, the closed loop with it, once
    tightened (eq. smpc_chance_tightened) and once nominal (C μ ≤ b), and the
-   empirical violation rates over the true-ξ plant batch.
+   empirical violation rates over the true-ξ plant batch;
+5. the risk sweep ``smpc.chance.delta_sweep``: for every δ listed, a real closed loop
+   with the constraint tightened at that δ (the run of step 4 is reused where δ equals
+   ``smpc.chance.delta``). The nominal constraint C μ ≤ b does not depend on δ, so the
+   untightened rate of every δ is that of the one nominal run of step 4.
 
 :func:`closed_loop_datasets` lays the results out as the ``closed_loop``
 artifact (documented in :mod:`pinnpce.stages.smpc`) and
@@ -45,7 +49,8 @@ from pinnpce.smpc.metrics import (
 )
 
 __all__ = ["Experiment", "run_experiment", "closed_loop_datasets", "closed_loop_metrics",
-           "true_parameter_batch", "verification_fields", "run_feedback_experiment"]
+           "true_parameter_batch", "verification_fields", "run_feedback_experiment",
+           "sweep_deltas", "delta_sweep_arrays"]
 
 logger = logging.getLogger(__name__)
 
@@ -102,6 +107,8 @@ class Experiment:
     open_loop_cost: float
     constrained: dict[str, ClosedLoopResult] = field(default_factory=dict)
     open_loop_states: np.ndarray | None = None
+    #: δ of ``smpc.chance.delta_sweep`` -> the tightened closed loop at that δ
+    delta_sweep: dict[float, ClosedLoopResult] = field(default_factory=dict)
     space: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
@@ -177,7 +184,43 @@ def run_experiment(
                 constrained_setup.controller, constrained_setup.make_plant(batch),
                 constrained_setup.reference, constrained_setup.n_steps,
                 constrained_setup.update_every, progress=progress)
+        experiment.delta_sweep = _run_delta_sweep(case, datasets, smpc, settings, batch,
+                                                  epsilon_p, experiment.constrained["tightened"],
+                                                  progress)
     return experiment
+
+
+def sweep_deltas(settings: Mapping[str, Any]) -> list[float]:
+    """The sorted distinct δ of ``smpc.chance.delta_sweep`` (each in (0, 1)); [] = no sweep."""
+    values = settings["chance"].get("delta_sweep") or []
+    out = sorted({float(d) for d in values})
+    bad = [d for d in out if not 0.0 < d < 1.0]
+    if bad:
+        raise ValueError(f"smpc.chance.delta_sweep: every δ must lie in (0, 1), got {bad}; "
+                         "e.g. delta_sweep: [0.01, 0.05, 0.1, 0.2]")
+    return out
+
+
+def _run_delta_sweep(case: PDECase, datasets: Mapping[str, np.ndarray],
+                     smpc: Mapping[str, Any] | None, settings: Mapping[str, Any],
+                     batch: np.ndarray, epsilon_p: float | None, configured: ClosedLoopResult,
+                     progress: bool) -> dict[float, ClosedLoopResult]:
+    """Tightened closed loops at every δ of the sweep (step 5 of the module docstring)."""
+    deltas = sweep_deltas(settings)
+    delta0 = float(settings["chance"]["delta"])
+    out: dict[float, ClosedLoopResult] = {}
+    for delta in deltas:
+        if np.isclose(delta, delta0, rtol=1e-12, atol=0.0):
+            out[delta] = configured
+            continue
+        chance = {**dict((smpc or {}).get("chance") or {}), "delta": delta}
+        sweep_setup = build_setup(case, datasets, {**dict(smpc or {}), "chance": chance},
+                                  epsilon_p=epsilon_p, with_constraints=True, tightened=True)
+        logger.info("%s: δ sweep, closed loop tightened at δ = %g", case.name, delta)
+        out[delta] = run_closed_loop(sweep_setup.controller, sweep_setup.make_plant(batch),
+                                     sweep_setup.reference, sweep_setup.n_steps,
+                                     sweep_setup.update_every, progress=progress)
+    return out
 
 
 def _reference_series(exp: Experiment) -> np.ndarray:
@@ -193,7 +236,10 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     :func:`~pinnpce.smpc.closed_loop.closed_loop_cost` on the PINN-PCE model),
     ``control_min``/``control_max``, ``n_updates`` (of the controlled loop), ``n_fallback``
     (failed solves replaced by the shifted previous plan, over every closed loop of the
-    experiment) with ``n_fallback_controlled``/``_tightened``/``_untightened``; with a chance
+    experiment, δ sweep included) with ``n_fallback_controlled``/``_tightened``/``_untightened``
+    (and ``n_fallback_delta_sweep``: the sweep's own loops); with a δ sweep
+    ``delta_sweep_max_excess`` = max over the swept δ_i of (violation_rate(δ_i) − δ_i)
+    (≤ 0: every swept risk level held on the true draws); with a chance
     constraint ``violation_rate`` (tightened) and ``violation_rate_untightened``
     (max over steps and rows of the violating fraction of the true draws),
     ``violation_rate_pooled``, ``violation_rate_any`` and ``delta``.
@@ -268,8 +314,16 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
         if best_l2:
             out["open_loop_rel_l2_max"] = max(best_l2)
             out["tracking_rel_l2_vs_best"] = max(rel_l2) / max(best_l2)
+    sweep_runs = [r for d, r in exp.delta_sweep.items()
+                  if all(r is not c for c in exp.constrained.values())]
     out["n_fallback"] = out["n_fallback_controlled"] + float(sum(
-        s == "fallback" for result in exp.constrained.values() for s in result.statuses))
+        s == "fallback" for result in [*exp.constrained.values(), *sweep_runs]
+        for s in result.statuses))
+    if exp.delta_sweep:
+        out["n_fallback_delta_sweep"] = float(sum(s == "fallback" for result in sweep_runs
+                                                  for s in result.statuses))
+        sweep = delta_sweep_arrays(exp)
+        out["delta_sweep_max_excess"] = float(np.max(sweep["violation_rate"] - sweep["deltas"]))
     for label, result in exp.constrained.items():
         out[f"n_fallback_{label}"] = float(sum(s == "fallback" for s in result.statuses))
     constraints = exp.setup.constraints
@@ -361,7 +415,35 @@ def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[s
             ds[f"constrained_rows_mean{suffix}"] = exp.quadrature_mean(result.plant_states) @ rows.T
             rates = violation_rates(rows, constraints.bounds, true[1:])
             attrs[f"violation_rate{suffix}"] = rates["max_step"]
+        if exp.delta_sweep:
+            ds.update(delta_sweep_arrays(exp))
     return ds, attrs
+
+
+def delta_sweep_arrays(exp: Experiment) -> dict[str, np.ndarray]:
+    """``deltas (n_δ,)``, ``violation_rate (n_δ,)``, ``violation_rate_untightened (n_δ,)``,
+    ``violation_rate_pooled (n_δ,)`` and ``delta_sweep_solve_ms_median (n_δ,)``.
+
+    violation_rate[i]: max over steps t_1..t_K and rows j of the fraction of the B true
+    draws with C_j z_k > b_j (:func:`~pinnpce.smpc.metrics.violation_rates`, ``max_step``)
+    in the closed loop tightened at δ_i; violation_rate_untightened[i]: the same for the
+    nominal constraint C μ ≤ b, which does not depend on δ (one run, repeated).
+    """
+    constraints = exp.setup.constraints
+    deltas = np.array(sorted(exp.delta_sweep), dtype=np.float64)
+    nominal = violation_rates(constraints.rows, constraints.bounds,
+                              exp.true_states(exp.constrained["untightened"].plant_states)[1:])
+    rates = [violation_rates(constraints.rows, constraints.bounds,
+                             exp.true_states(exp.delta_sweep[d].plant_states)[1:])
+             for d in deltas]
+    return {
+        "deltas": deltas,
+        "violation_rate": np.array([r["max_step"] for r in rates]),
+        "violation_rate_pooled": np.array([r["pooled"] for r in rates]),
+        "violation_rate_untightened": np.full(deltas.size, nominal["max_step"]),
+        "delta_sweep_solve_ms_median": np.array(
+            [1e3 * float(np.median(exp.delta_sweep[d].solve_seconds)) for d in deltas]),
+    }
 
 
 def run_feedback_experiment(

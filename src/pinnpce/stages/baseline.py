@@ -7,8 +7,11 @@ params: ``{pde, pce, smpc, baseline, seed}``; input ``fields``
 variant a), ``<case>.smpc.speedup_same_predictor`` (b), ``<case>.smpc.speedup_precomputed``
 (c); definitions in :meth:`pinnpce.smpc.baseline.BaselineResult.metrics`).
 
-``mc_smpc.h5`` layout: ``n_samples (k,)`` and ``solve_ms_median (k,)`` (k = 1: the
-configured sample count, variant a), ``extrapolated (k,)`` (1 where extrapolated),
+``mc_smpc.h5`` layout: ``n_samples (k,)`` the ascending sample counts of the sweep
+(``baseline.sample_counts`` ∪ {``mc_samples``}), per variant v ``solve_ms_median_<v> (k,)``
+(median per-update ms of v with that many samples, the same timed updates) and
+``extrapolated_<v> (k,)`` (1 where extrapolated); ``solve_ms_median (k,)`` and
+``extrapolated (k,)`` are those of variant a (attr ``variant``: the first variant run),
 ``pce_solve_ms (U,)`` the timed PINN-PCE updates, ``pce_nfev (U,)`` their cost
 evaluations, and per variant v in a, b, c: ``solve_ms_<v> (U,)``; attrs ``case``,
 ``n_samples``, ``solve_ms_median`` (variant a), ``how_<v>`` (what was timed and how,
@@ -56,9 +59,10 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         attrs: dict[str, Any] = {"case": case, "n_samples": result.n_samples,
                                  **{f"how_{v}": how for v, how in result.how.items()}}
         if first is not None:
-            datasets["n_samples"] = np.array([result.n_samples])
-            datasets["solve_ms_median"] = np.array([np.median(result.variant_ms[first])])
-            datasets["extrapolated"] = np.array([int(result.extrapolated[first])])
+            sweep = result.sweep_arrays()
+            datasets.update(sweep)
+            datasets["solve_ms_median"] = sweep[f"solve_ms_median_{first}"]
+            datasets["extrapolated"] = sweep[f"extrapolated_{first}"]
             attrs["solve_ms_median"] = float(np.median(result.variant_ms[first]))
             attrs["variant"] = first
         pce_ms = float(np.median(result.pce_ms))

@@ -34,6 +34,14 @@ over the plant simulated at the N_s PCE nodes):
   ``constrained_control (K,)``, ``constrained_rows_true (B, K+1, q)`` C z of every true
   draw, ``constrained_rows_mean (K+1, q)`` E[C z].
 
+* with a chance constraint and a δ sweep (``smpc.chance.delta_sweep``, default
+  [0.01, 0.05, 0.1, 0.2]; ``[]`` for none): ``deltas (n_δ,)`` sorted, ``violation_rate
+  (n_δ,)`` of the closed loop tightened at each δ (a real closed loop per δ; the one at
+  ``smpc.chance.delta`` is reused), ``violation_rate_untightened (n_δ,)`` (the nominal
+  constraint C μ ≤ b does not depend on δ: its one run, repeated), ``violation_rate_pooled
+  (n_δ,)``, ``delta_sweep_solve_ms_median (n_δ,)``
+  (:func:`pinnpce.smpc.experiment.delta_sweep_arrays`).
+
 attrs: ``case, dt, n_steps, update_every, horizon, n_plant_samples, solve_ms_median,
 settings`` (the resolved smpc section), and with constraints ``delta``,
 ``constraint_labels``, ``violation_rate``, ``violation_rate_untightened``.

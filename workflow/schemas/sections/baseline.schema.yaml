@@ -8,6 +8,11 @@ properties:
     minimum: 2
     default: 10000
     description: Monte Carlo samples of xi per moment prediction (the paper's 10 000)
+  sample_counts:
+    type: [array, "null"]
+    items: {type: integer, minimum: 2}
+    default: [100, 1000, 10000]
+    description: "sample counts N of the speedup-vs-samples sweep: every variant is timed again with N samples on the same updates (mc_samples is always included and is what the metrics use); written to mc_smpc.h5 as n_samples, solve_ms_median_<v>; [] = mc_samples only, null = the default"
   variants:
     type: array
     items: {type: string, enum: [a, b, c]}

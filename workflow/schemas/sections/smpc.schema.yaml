@@ -160,6 +160,11 @@ properties:
         exclusiveMaximum: 1
         default: 0.05
         description: risk level delta of every row
+      delta_sweep:
+        type: [array, "null"]
+        items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+        default: [0.01, 0.05, 0.1, 0.2]
+        description: "risk levels of the violation-rate-vs-delta sweep: one tightened closed loop per delta (the delta run is reused), the nominal one is delta-independent; written to closed_loop.h5 as deltas, violation_rate, violation_rate_untightened; [] = no sweep, null = the default"
       epsilon_p:
         anyOf:
           - {type: number, minimum: 0}

@@ -1,0 +1,132 @@
+"""Sweeps: closed-loop violation rate vs δ (smpc stage), MC SMPC cost vs samples (baseline)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pinnpce.io import read_artifact, write_artifact
+from pinnpce.pdes import get_case
+from pinnpce.plotting.speedup import fig_speedup_vs_samples, variant_times
+from pinnpce.plotting.violation import fig_violation_rates
+from pinnpce.smpc.baseline import run_baseline, sample_counts
+from pinnpce.smpc.experiment import closed_loop_datasets, closed_loop_metrics, run_experiment
+from pinnpce.stages import baseline as baseline_stage
+
+DELTAS = [0.2, 0.01, 0.05]  # unsorted on purpose: the artifact sorts them
+
+
+@pytest.fixture(scope="module")
+def ns_sweep(ns_fields: dict):
+    exp = run_experiment(get_case("ns"), ns_fields,
+                         {"n_true": 64, "open_loop": False, "verification": False,
+                          "chance": {"delta_sweep": DELTAS}}, seed=0)
+    return exp, *closed_loop_datasets(exp)
+
+
+def test_delta_sweep_arrays_and_risk_levels(ns_sweep) -> None:
+    exp, ds, attrs = ns_sweep
+    deltas = ds["deltas"]
+    np.testing.assert_array_equal(deltas, sorted(DELTAS))
+    for name in ("violation_rate", "violation_rate_untightened", "violation_rate_pooled",
+                 "delta_sweep_solve_ms_median"):
+        assert ds[name].shape == deltas.shape, name
+    # exact node amplitudes (no surrogate error): every swept risk level holds on the 64 true
+    # draws up to two binomial standard errors of a fraction of 64 (measured: 0, 0.031, 0.234
+    # at delta = 0.01, 0.05, 0.2); the configured 0.05 holds exactly (test_closed_loop)
+    tolerance = 2.0 * np.sqrt(deltas * (1.0 - deltas) / 64)
+    assert np.all(ds["violation_rate"] <= deltas + tolerance), ds["violation_rate"]
+    assert ds["violation_rate"][0] == 0.0  # delta = 0.01: no draw violates
+    assert np.all(np.diff(ds["violation_rate"]) >= 0)  # more risk allowed, more violations
+    # the nominal constraint C mu <= b does not depend on delta and is violated far above it
+    assert np.all(ds["violation_rate_untightened"] == attrs["violation_rate_untightened"])
+    assert np.all(ds["violation_rate_untightened"] > 2 * deltas.max())
+    assert np.all(ds["violation_rate_untightened"] > ds["violation_rate"])
+    # the configured delta (0.05) is the run of the main experiment, reused
+    i = int(np.flatnonzero(deltas == 0.05)[0])
+    assert ds["violation_rate"][i] == attrs["violation_rate"]
+    assert exp.delta_sweep[0.05] is exp.constrained["tightened"]
+    metrics = closed_loop_metrics(exp)
+    assert metrics["ns.smpc.delta_sweep_max_excess"] == pytest.approx(
+        float(np.max(ds["violation_rate"] - deltas)))
+    assert metrics["ns.smpc.delta"] == 0.05  # existing keys keep their meaning
+
+
+def test_delta_sweep_runs_are_real_closed_loops(ns_sweep) -> None:
+    """A smaller δ backs the predicted mean further off the bound (eq. smpc_chance_tightened)."""
+    exp, ds, _ = ns_sweep
+    rows = np.atleast_2d(exp.setup.constraints.rows)
+    bounds = np.asarray(exp.setup.constraints.bounds)
+    margins = []
+    for delta in ds["deltas"]:
+        loop = exp.delta_sweep[float(delta)]
+        predicted = loop.predicted_mean[1:] @ rows.T  # (K, q) C mu of the controller
+        margins.append(float(np.min(bounds[None] - predicted)))
+    assert margins[0] > margins[1] > margins[2], margins
+    assert not np.allclose(exp.delta_sweep[0.01].inputs, exp.delta_sweep[0.2].inputs)
+
+
+def test_delta_sweep_bad_or_empty(ns_fields: dict) -> None:
+    case = get_case("ns")
+    with pytest.raises(ValueError, match="delta_sweep"):
+        run_experiment(case, ns_fields, {"n_true": 4, "open_loop": False,
+                                         "chance": {"delta_sweep": [0.05, 1.5]}})
+    exp = run_experiment(case, ns_fields, {"n_true": 4, "open_loop": False,
+                                           "chance": {"delta_sweep": []}})
+    ds, _ = closed_loop_datasets(exp)
+    assert "deltas" not in ds and "ns.smpc.delta_sweep_max_excess" not in closed_loop_metrics(exp)
+
+
+def test_violation_figure_draws_the_sweep(ns_sweep, tmp_path) -> None:
+    _, ds, attrs = ns_sweep
+    path = tmp_path / "closed_loop.h5"
+    write_artifact(path, "closed_loop", ds, attrs=attrs)
+    out = fig_violation_rates(path, [tmp_path / "v.png"], "ns")
+    assert out[0].stat().st_size > 1000
+
+
+def test_sample_counts() -> None:
+    assert sample_counts({"sample_counts": [1000, 100]}, 400) == [100, 400, 1000]
+    assert sample_counts({"sample_counts": []}, 400) == [400]
+    assert sample_counts({}, 400) == [100, 400, 1000, 10000]
+    with pytest.raises(ValueError, match="sample_counts"):
+        sample_counts({"sample_counts": [1]}, 400)
+
+
+def test_ns_mc_time_grows_with_samples(ns_fields: dict) -> None:
+    result = run_baseline(get_case("ns"), ns_fields, {},
+                          {"mc_samples": 400, "timed_updates": 2, "sample_counts": [20]})
+    arrays = result.sweep_arrays()
+    np.testing.assert_array_equal(arrays["n_samples"], [20, 400])
+    for v in "ab":  # real QP updates with 20 vs 400 sample deviations
+        ms = arrays[f"solve_ms_median_{v}"]
+        assert np.all(arrays[f"extrapolated_{v}"] == 0)
+        assert ms[1] > ms[0], (v, ms)
+        # the configured count is the run the metrics report
+        assert ms[1] == pytest.approx(result.metrics()[f"ns.mc_smpc.solve_ms_median_{v}"])
+
+
+def test_burgers_sample_sweep_stage_and_figure(burgers_fields: dict, tmp_path) -> None:
+    fields = tmp_path / "fields.h5"
+    write_artifact(fields, "pce_fields", burgers_fields, attrs={"case": "burgers"})
+    outputs = {"baseline": tmp_path / "mc_smpc.h5", "metrics": tmp_path / "metrics.json"}
+    params = {"pde": {}, "smpc": {"horizon": 40},
+              "baseline": {"mc_samples": 1000, "timed_updates": 2, "chunk": 500,
+                           "sample_counts": [50]}, "seed": 0}
+    metrics = baseline_stage.run("burgers", params, {"fields": fields}, outputs)
+    art = read_artifact(outputs["baseline"], "mc_smpc", ("n_samples", "solve_ms_median"))
+    np.testing.assert_array_equal(art["n_samples"], [50, 1000])
+    assert art.attrs["n_samples"] == 1000
+    for v in "abc":
+        assert art[f"solve_ms_median_{v}"].shape == (2,)
+        assert art[f"solve_ms_median_{v}"][1] == pytest.approx(
+            metrics[f"burgers.mc_smpc.solve_ms_median_{v}"])
+    np.testing.assert_array_equal(art["solve_ms_median"], art["solve_ms_median_a"])
+    for v in "ab":  # sampling variants: 20x the samples costs more per update
+        ms = art[f"solve_ms_median_{v}"]
+        assert ms[1] > 2 * ms[0], (v, ms)
+    assert set(variant_times(art)) == {"a", "b", "c"}  # the sweep arrays are not variants
+    loop = tmp_path / "closed_loop.h5"
+    write_artifact(loop, "closed_loop", {"t": np.arange(3.0)}, attrs={"solve_ms_median": 2.0})
+    out = fig_speedup_vs_samples(outputs["baseline"], loop, [tmp_path / "s.png"], "burgers")
+    assert out[0].stat().st_size > 1000
