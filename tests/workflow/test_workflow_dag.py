@@ -157,3 +157,10 @@ def test_slurm_profile_dry_run(fresh_copy: Path) -> None:
     result = snakemake(fresh_copy, "-n", "--profile", "profiles/slurm", "--configfile", QUICK,
                        check=True)
     assert rule_counts(parse_jobs(result.stdout + result.stderr))["train_pinn"] == len(CASES)
+
+
+def test_one_figure_target_schedules_only_what_it_draws(fresh_copy: Path) -> None:
+    """README: `snakemake results/figures/fig_pce_decay.pdf` builds that figure's chain only."""
+    jobs = set(dry_run(fresh_copy, "results/figures/fig_pce_decay.pdf", "--configfile", QUICK))
+    assert jobs == {("train_pinn", "burgers"), ("decay_check", "burgers"),
+                    ("figure_fig_pce_decay", None)}, jobs
