@@ -28,7 +28,7 @@ from pinnpce.config import load_config, stage_params
 from pinnpce.io import read_artifact
 from pinnpce.pdes import CASES, get_case, output_grid
 from pinnpce.smpc.baseline import run_baseline
-from pinnpce.smpc.experiment import closed_loop_metrics, run_experiment
+from pinnpce.smpc.experiment import closed_loop_metrics, delta_sweep_arrays, run_experiment
 from pinnpce.solvers.spectral1d import SpectralSolver1D
 
 TARGETS = {
@@ -110,11 +110,20 @@ def main() -> None:
                 print(f"  {key:32s} {value:12.5g}   {note}")
         if "delta" in (k.split(".")[-1] for k in metrics):
             print(f"  {'delta':32s} {metrics[name + '.smpc.delta']:12.5g}")
+        if exp.delta_sweep:
+            sweep = delta_sweep_arrays(exp)
+            print(f"  delta sweep ({exp.n_true} true draws): delta -> violation rate "
+                  "tightened / untightened")
+            for d, r, ru in zip(sweep["deltas"], sweep["violation_rate"],
+                                sweep["violation_rate_untightened"], strict=True):
+                print(f"    {d:8.3g} {r:10.4g} {ru:10.4g}")
         if args.no_baseline:
             continue
         baseline = dict(params["baseline"])
         if args.mc_samples:
             baseline["mc_samples"] = args.mc_samples
+            baseline["sample_counts"] = [n for n in baseline.get("sample_counts") or []
+                                         if n <= args.mc_samples]
         start = time.perf_counter()
         result = run_baseline(case, datasets, params["smpc"], baseline, seed=int(params["seed"]))
         bm = result.metrics()
@@ -129,6 +138,15 @@ def main() -> None:
             value = bm.get(f"{name}.smpc.{key}")
             if value is not None:
                 print(f"  {key:32s} {value:12.5g}   {note}")
+        pce_ms = float(np.median(result.pce_ms))
+        arrays = result.sweep_arrays()
+        if arrays["n_samples"].size > 1:
+            print("  sample sweep: N -> median update ms (speedup) per variant")
+            for i, n in enumerate(arrays["n_samples"]):
+                cells = [f"{v}: {arrays[f'solve_ms_median_{v}'][i]:.4g} "
+                         f"({arrays[f'solve_ms_median_{v}'][i] / pce_ms:.3g}x)"
+                         for v in result.variant_ms]
+                print(f"    {int(n):8d}  " + "  ".join(cells))
 
 
 def compare_actuators(name: str, case, datasets: dict, params: dict,  # noqa: ANN001
