@@ -203,3 +203,16 @@ def test_report_html_is_built(run_copy: Path) -> None:
     text = report.read_text(errors="replace")
     assert "<html" in text.lower()
     assert "fig_pce_decay" in text or "fig_Burgers_analysis" in text
+
+
+def test_readme_library_example_runs(quick_run: tuple[Path, float], monkeypatch) -> None:
+    """The first example of README.md's "Library API" runs, on this run's model."""
+    repo, _ = quick_run
+    section = (REPO / "README.md").read_text().split("## Library API", 1)[1]
+    code = section.split("```python", 1)[1].split("```", 1)[0]
+    monkeypatch.chdir(repo)  # the example loads results/burgers/pinn/model.pt
+    namespace: dict = {}
+    exec(compile(code, "README.md (Library API)", "exec"), namespace)
+    assert namespace["mean"].shape == namespace["u"].shape[1:]
+    assert namespace["u_pinn"].shape == namespace["u"].shape
+    assert np.all(np.isfinite(namespace["u_pinn"]))
