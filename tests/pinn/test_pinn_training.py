@@ -132,7 +132,7 @@ def test_early_stopping_time_limit_and_lbfgs():
     assert res.stop_reason == "time_limit"
     cfg = dataclasses.replace(TINY, steps=20, lbfgs_steps=15, lbfgs_batch=200)
     res = train(case, cfg, NODES, seed=0, device="cpu", validation=val, progress=False)
-    assert res.log["step"][-1] == 35 and np.isnan(res.log["lr"][-1])
+    assert 21 <= res.log["step"][-1] <= 35 and np.isnan(res.log["lr"][-1])
     assert np.isfinite(res.final_losses["loss"]) and np.isfinite(res.val_rel_l2)
     adam_loss = res.log["loss"][-2]
     assert res.final_losses["loss"] < adam_loss  # the polish lowers the loss of its batch

@@ -402,13 +402,13 @@ def train(
         if cfg.lbfgs_dtype == "float64" and dtype != torch.float64:
             model.double()  # float64 polish: the line search resolves smaller loss changes
             pool = {k: v.double() if v.is_floating_point() else v for k, v in pool.items()}
-        last = _lbfgs_polish(model, case, cfg, pool, seed)
-        log["step"].append(step + cfg.lbfgs_steps)
+        last, iterations = _lbfgs_polish(model, case, cfg, pool, seed)
+        step += iterations  # L-BFGS may stop before lbfgs_steps (tolerance reached)
+        log["step"].append(step)
         for k, v in last.items():
             log[k].append(v)
         log["lr"].append(float("nan"))
         log["wall_seconds"].append(elapsed_before + time.perf_counter() - start)
-        step += cfg.lbfgs_steps
     if validation is None:
         val = float("nan")
     elif log["val_step"] and log["val_step"][-1] == step:
@@ -423,8 +423,11 @@ def train(
 
 
 def _lbfgs_polish(model: ParametricMLP, case: PDECase, cfg: PinnConfig,
-                  pool: dict[str, torch.Tensor], seed: int) -> dict[str, float]:
-    """L-BFGS (strong Wolfe) on one fixed batch of ``lbfgs_batch`` interior points."""
+                  pool: dict[str, torch.Tensor], seed: int) -> tuple[dict[str, float], int]:
+    """L-BFGS (strong Wolfe) on one fixed batch of ``lbfgs_batch`` interior points.
+
+    Returns the loss terms of the last evaluation and the iterations done (≤ ``lbfgs_steps``).
+    """
     gen = torch.Generator().manual_seed(seed + 2)
     fixed_cfg = PinnConfig(**(cfg.to_dict() | {"hidden": tuple(cfg.hidden),
                                                "batch_interior": cfg.lbfgs_batch}))
@@ -444,7 +447,8 @@ def _lbfgs_polish(model: ParametricMLP, case: PDECase, cfg: PinnConfig,
         return total
 
     optimizer.step(closure)
-    return values
+    first = next(iter(model.parameters()))
+    return values, int(optimizer.state[first].get("n_iter", cfg.lbfgs_steps))
 
 
 def write_train_log(path: str | Path, result: TrainResult, provenance: Mapping[str, Any]
