@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.stats import norm
 
 from pinnpce.io import read_artifact, write_artifact
 from pinnpce.pdes import get_case
@@ -31,12 +32,18 @@ def test_delta_sweep_arrays_and_risk_levels(ns_sweep) -> None:
     for name in ("violation_rate", "violation_rate_untightened", "violation_rate_pooled",
                  "delta_sweep_solve_ms_median"):
         assert ds[name].shape == deltas.shape, name
-    # exact node amplitudes (no surrogate error): every swept risk level holds on the 64 true
-    # draws up to two binomial standard errors of a fraction of 64 (measured: 0, 0.031, 0.234
-    # at delta = 0.01, 0.05, 0.2); the configured 0.05 holds exactly (test_closed_loop)
-    tolerance = 2.0 * np.sqrt(deltas * (1.0 - deltas) / 64)
-    assert np.all(ds["violation_rate"] <= deltas + tolerance), ds["violation_rate"]
+    # Exact node amplitudes: A(t) = exp(-2 nu t) is monotone and nearly affine in xi ~ U[-1, 1]
+    # (std 1/sqrt(3)), so the tightened bound mu + Phi^-1(1 - delta) sigma <= b (eq.
+    # smpc_chance_tightened, Gaussian quantile) admits exactly the draws with
+    # xi <= Phi^-1(1 - delta)/sqrt(3): the violated fraction is the fraction of draws above.
+    # (Its expectation (1 - Phi^-1(1 - delta)/sqrt(3))/2 is 0.025, 0.130, 0.257 at delta =
+    # 0.05, 0.1, 0.2: the Gaussian quantile is not conservative for a uniform response at
+    # delta >~ 0.08; measured here 0, 0.031, 0.234 at delta = 0.01, 0.05, 0.2.)
+    xi = exp.xi_true
+    beyond = np.array([np.mean(xi > norm.ppf(1.0 - d) / np.sqrt(3.0)) for d in deltas])
+    np.testing.assert_array_equal(ds["violation_rate"], beyond)
     assert ds["violation_rate"][0] == 0.0  # delta = 0.01: no draw violates
+    assert ds["violation_rate"][1] <= 0.05  # the configured delta holds
     assert np.all(np.diff(ds["violation_rate"]) >= 0)  # more risk allowed, more violations
     # the nominal constraint C mu <= b does not depend on delta and is violated far above it
     assert np.all(ds["violation_rate_untightened"] == attrs["violation_rate_untightened"])
