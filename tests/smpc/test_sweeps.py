@@ -12,6 +12,7 @@ from pinnpce.plotting.speedup import fig_speedup_vs_samples, variant_times
 from pinnpce.plotting.violation import fig_violation_rates
 from pinnpce.smpc.baseline import run_baseline, sample_counts
 from pinnpce.smpc.experiment import closed_loop_datasets, closed_loop_metrics, run_experiment
+from pinnpce.smpc.problem import ChanceConstraints
 from pinnpce.stages import baseline as baseline_stage
 
 DELTAS = [0.2, 0.01, 0.05]  # unsorted on purpose: the artifact sorts them
@@ -137,3 +138,19 @@ def test_burgers_sample_sweep_stage_and_figure(burgers_fields: dict, tmp_path) -
     write_artifact(loop, "closed_loop", {"t": np.arange(3.0)}, attrs={"solve_ms_median": 2.0})
     out = fig_speedup_vs_samples(outputs["baseline"], loop, [tmp_path / "s.png"], "burgers")
     assert out[0].stat().st_size > 1000
+
+
+def test_cantelli_tightening_holds_every_swept_delta(ns_sweep, ns_fields: dict) -> None:
+    """Cantelli κ = √((1 − δ)/δ) bounds P[C z > b] by δ for any law of ξ, unlike Φ⁻¹(1 − δ)."""
+    rows = ChanceConstraints(np.eye(1), np.zeros(1), np.array([0.2]), quantile_kind="cantelli")
+    assert rows.quantile() == pytest.approx([2.0])
+    with pytest.raises(ValueError, match="quantile"):
+        ChanceConstraints(np.eye(1), np.zeros(1), np.array([0.2]), quantile_kind="student")
+    exp = run_experiment(get_case("ns"), ns_fields,
+                         {"n_true": 64, "open_loop": False, "verification": False,
+                          "chance": {"delta_sweep": [0.05, 0.2], "quantile": "cantelli"}}, seed=0)
+    ds, _ = closed_loop_datasets(exp)
+    assert np.all(ds["violation_rate"] <= ds["deltas"]), ds["violation_rate"]
+    gaussian = dict(zip(ns_sweep[1]["deltas"], ns_sweep[1]["violation_rate"], strict=True))
+    assert gaussian[0.2] > 0.2  # the Gaussian back-off at the same draws (see above)
+    assert ds["violation_rate"][-1] < gaussian[0.2]

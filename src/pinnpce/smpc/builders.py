@@ -60,7 +60,8 @@ PAPER_SETTINGS: dict[str, dict[str, Any]] = {
     },
 }
 
-_DEFAULT_CHANCE = {"delta": 0.05, "epsilon_p": 0.0, "delta_sweep": [0.01, 0.05, 0.1, 0.2]}
+_DEFAULT_CHANCE = {"delta": 0.05, "epsilon_p": 0.0, "delta_sweep": [0.01, 0.05, 0.1, 0.2],
+                   "quantile": "gaussian"}
 
 
 def resolve_settings(case: str, smpc: Mapping[str, Any] | None) -> dict[str, Any]:
@@ -161,7 +162,8 @@ def _chance_constraints(case: PDECase, settings: Mapping[str, Any], x: np.ndarra
         return None
     q = len(rows)
     return ChanceConstraints(np.array(rows), np.array(bounds), np.full(q, float(chance["delta"])),
-                             epsilon_p=float(epsilon_p), tightened=True, labels=tuple(labels))
+                             epsilon_p=float(epsilon_p), tightened=True, labels=tuple(labels),
+                             quantile_kind=str(chance.get("quantile", "gaussian")))
 
 
 def build_setup(

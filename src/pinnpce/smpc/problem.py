@@ -135,9 +135,15 @@ class ChanceConstraints:
     epsilon_p: float = 0.0
     tightened: bool = True
     labels: tuple[str, ...] = field(default_factory=tuple)
+    #: κ_j of the back-off: "gaussian" Φ⁻¹(1 − δ_j) (eq. smpc_chance_tightened) or
+    #: "cantelli" √((1 − δ_j)/δ_j) (one-sided Chebyshev: P[X − μ ≥ κσ] ≤ δ for any law)
+    quantile_kind: str = "gaussian"
 
     def __post_init__(self) -> None:
         rows = np.atleast_2d(self.rows)
+        if self.quantile_kind not in ("gaussian", "cantelli"):
+            raise ValueError("smpc.chance.quantile must be 'gaussian' or 'cantelli', "
+                             f"got {self.quantile_kind!r}")
         if np.any((np.asarray(self.delta) <= 0) | (np.asarray(self.delta) >= 1)):
             raise ValueError(f"chance constraint delta must lie in (0, 1), got {self.delta}")
         if np.asarray(self.bounds).shape != (rows.shape[0],):
@@ -154,18 +160,24 @@ class ChanceConstraints:
     def with_bounds(self, bounds: np.ndarray) -> ChanceConstraints:
         """The same constraints with other bounds b (q,)."""
         return ChanceConstraints(self.rows, np.asarray(bounds, dtype=np.float64), self.delta,
-                                 self.epsilon_p, self.tightened, self.labels)
+                                 self.epsilon_p, self.tightened, self.labels,
+                                 self.quantile_kind)
 
     def with_tightening(self, tightened: bool) -> ChanceConstraints:
         return ChanceConstraints(
-            self.rows, self.bounds, self.delta, self.epsilon_p, tightened, self.labels
+            self.rows, self.bounds, self.delta, self.epsilon_p, tightened, self.labels,
+            self.quantile_kind,
         )
 
     def quantile(self) -> np.ndarray:
-        """Φ⁻¹(1 − δ_j) (q,), zero when the tightening is switched off."""
+        """κ_j (q,): Φ⁻¹(1 − δ_j), or √((1 − δ_j)/δ_j) for ``quantile_kind="cantelli"``;
+        zero when the tightening is switched off."""
         if not self.tightened:
             return np.zeros(self.n_rows)
-        return norm.ppf(1.0 - np.asarray(self.delta, dtype=np.float64))
+        delta = np.broadcast_to(np.asarray(self.delta, dtype=np.float64), (self.n_rows,))
+        if self.quantile_kind == "cantelli":
+            return np.sqrt((1.0 - delta) / delta)
+        return norm.ppf(1.0 - delta)
 
     def error_margin(self) -> np.ndarray:
         """‖C_j‖₂ ε_P (q,), zero when the tightening is switched off."""

@@ -165,6 +165,11 @@ properties:
         items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
         default: [0.01, 0.05, 0.1, 0.2]
         description: "risk levels of the violation-rate-vs-delta sweep: one tightened closed loop per delta (the delta run is reused), the nominal one is delta-independent; written to closed_loop.h5 as deltas, violation_rate, violation_rate_untightened; [] = no sweep, null = the default"
+      quantile:
+        type: string
+        enum: [gaussian, cantelli]
+        default: gaussian
+        description: "back-off factor kappa of the tightening C mu + kappa sqrt(C Sigma C^T) + ||C|| eps_P <= b: gaussian Phi^-1(1 - delta) (eq. smpc_chance_tightened; not conservative for a response affine in a uniform xi when delta > ~0.08), cantelli sqrt((1 - delta)/delta) (one-sided Chebyshev, holds for any distribution, more conservative)"
       epsilon_p:
         anyOf:
           - {type: number, minimum: 0}
