@@ -55,7 +55,8 @@ def test_penalty_mode_is_not_periodic():
     torch.manual_seed(0)
     model = make_network(case, PinnConfig(hidden=(32, 32), bc="penalty")).double()
     low, high = _face_pairs(case, 0)
-    assert float((model(low) - model(high)).abs().max()) > 1e-3
+    with torch.no_grad():
+        assert float((model(low) - model(high)).abs().max()) > 1e-3
 
 
 def test_features_and_normalisation():
