@@ -19,11 +19,20 @@ accurate there (|z| ≥ 0.5 costs at most ~2 digits of cancellation).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-__all__ = ["ETDRK4Coefficients", "etdrk4_coefficients", "CONTOUR_THRESHOLD", "CONTOUR_POINTS"]
+__all__ = [
+    "ETDRK4Coefficients",
+    "etdrk4_coefficients",
+    "scheme_coefficients",
+    "advance_semilinear",
+    "CONTOUR_THRESHOLD",
+    "CONTOUR_POINTS",
+]
 
 CONTOUR_THRESHOLD = 0.5
 CONTOUR_POINTS = 32
@@ -86,3 +95,50 @@ def etdrk4_coefficients(linear_symbol: np.ndarray, h: float) -> ETDRK4Coefficien
     return ETDRK4Coefficients(
         E=np.exp(z), E2=np.exp(z / 2), Q=h * q, f1=h * f1, f2=h * f2, f3=h * f3
     )
+
+
+def scheme_coefficients(linear_symbol: np.ndarray, h: float, scheme: str) -> Any:
+    """Step coefficients for ``scheme``: ETDRK4 (:func:`etdrk4_coefficients`) or, for
+    ``"ifrk4"``, the integrating factors (E, E2) = (e^{hL}, e^{hL/2}), each of the shape of L."""
+    if scheme == "etdrk4":
+        return etdrk4_coefficients(linear_symbol, h)
+    return (np.exp(h * linear_symbol), np.exp(0.5 * h * linear_symbol))
+
+
+def advance_semilinear(
+    nonlinear: Callable[[np.ndarray, Any], np.ndarray],
+    v: np.ndarray,
+    coeffs: Any,
+    h: float,
+    forcing: Any,
+    n_steps: int,
+    scheme: str,
+) -> np.ndarray:
+    """``n_steps`` steps of size h of v' = L v + N(v) for diagonal L.
+
+    ``scheme="etdrk4"``: Cox & Matthews ETDRK4 with ``coeffs`` an :class:`ETDRK4Coefficients`;
+    otherwise integrating-factor RK4 with ``coeffs`` = (E, E2) = (e^{hL}, e^{hL/2}). ``nonlinear``
+    is called as ``nonlinear(v, forcing)`` (forcing passed through unchanged, held constant).
+    v: Fourier coefficients of any shape broadcastable with the coefficient arrays.
+    """
+    N = nonlinear
+    if scheme == "etdrk4":
+        c: ETDRK4Coefficients = coeffs
+        for _ in range(n_steps):
+            nv = N(v, forcing)
+            a = c.E2 * v + c.Q * nv
+            na = N(a, forcing)
+            b = c.E2 * v + c.Q * na
+            nb = N(b, forcing)
+            cc = c.E2 * a + c.Q * (2.0 * nb - nv)
+            nc = N(cc, forcing)
+            v = c.E * v + c.f1 * nv + 2.0 * c.f2 * (na + nb) + c.f3 * nc
+        return v
+    E, E2 = coeffs
+    for _ in range(n_steps):
+        k1 = N(v, forcing)
+        k2 = N(E2 * (v + 0.5 * h * k1), forcing)
+        k3 = N(E2 * v + 0.5 * h * k2, forcing)
+        k4 = N(E * v + h * E2 * k3, forcing)
+        v = E * v + (h / 6.0) * (E * k1 + 2.0 * E2 * (k2 + k3) + k4)
+    return v

@@ -29,7 +29,11 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import PDECase, periodic_grid
-from pinnpce.solvers.spectral1d import SolverInputError, as_batch_parameter
+from pinnpce.solvers.spectral1d import (
+    SolverInputError,
+    as_batch_parameter,
+    check_batch_state,
+)
 from pinnpce.solvers.tridiagonal import solve_cyclic_tridiagonal
 
 __all__ = ["UpwindImplicitBurgers"]
@@ -97,14 +101,7 @@ class UpwindImplicitBurgers:
 
     def _check(self, u: Any, nu: Any) -> tuple[np.ndarray, np.ndarray]:
         nu_col = as_batch_parameter(nu)
-        u = np.asarray(u, dtype=np.float64)
-        if u.ndim != 2 or u.shape[1] != self.nx:
-            raise SolverInputError(f"u must have shape (B, nx=(..., {self.nx})), got {u.shape}")
-        if nu_col.shape[0] not in (1, u.shape[0]):
-            raise SolverInputError(
-                f"nu has {nu_col.shape[0]} values but u has batch size {u.shape[0]}"
-            )
-        return u, nu_col
+        return check_batch_state(u, nu_col, self.nx), nu_col
 
     def step(self, u: Any, nu: Any, forcing: Any = 0.0, n_steps: int = 1) -> np.ndarray:
         """Advance ``n_steps`` implicit-Euler steps of size dt with constant forcing.

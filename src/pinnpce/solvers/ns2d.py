@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import PDECase, periodic_grid
-from pinnpce.solvers.exponential import etdrk4_coefficients
+from pinnpce.solvers.exponential import advance_semilinear, scheme_coefficients
 from pinnpce.solvers.spectral1d import SCHEMES, SolverInputError, as_batch_parameter
 
 __all__ = ["SpectralNS2D"]
@@ -108,10 +108,7 @@ class SpectralNS2D:
             self._cache.move_to_end(key)
             return self._cache[key]
         symbol = -nu_col[:, :, None] * self.k2[None]
-        if self.scheme == "etdrk4":
-            coeffs: Any = etdrk4_coefficients(symbol, h)
-        else:
-            coeffs = (np.exp(h * symbol), np.exp(0.5 * h * symbol))
+        coeffs = scheme_coefficients(symbol, h, self.scheme)
         self._cache[key] = coeffs
         if len(self._cache) > _CACHE_SIZE:
             self._cache.popitem(last=False)
@@ -136,27 +133,7 @@ class SpectralNS2D:
         return np.broadcast_to(a, (batch,))[:, None, None] * self.forcing_curl_hat
 
     def _advance(self, w: np.ndarray, coeffs: Any, h: float, src: Any, n_steps: int) -> np.ndarray:
-        N = self._nonlinear
-        if self.scheme == "etdrk4":
-            c = coeffs
-            for _ in range(n_steps):
-                nw = N(w, src)
-                a = c.E2 * w + c.Q * nw
-                na = N(a, src)
-                b = c.E2 * w + c.Q * na
-                nb = N(b, src)
-                cc = c.E2 * a + c.Q * (2.0 * nb - nw)
-                nc = N(cc, src)
-                w = c.E * w + c.f1 * nw + 2.0 * c.f2 * (na + nb) + c.f3 * nc
-            return w
-        E, E2 = coeffs
-        for _ in range(n_steps):
-            k1 = N(w, src)
-            k2 = N(E2 * (w + 0.5 * h * k1), src)
-            k3 = N(E2 * w + 0.5 * h * k2, src)
-            k4 = N(E * w + h * E2 * k3, src)
-            w = E * w + (h / 6.0) * (E * k1 + 2.0 * E2 * (k2 + k3) + k4)
-        return w
+        return advance_semilinear(self._nonlinear, w, coeffs, h, src, n_steps, self.scheme)
 
     def step(self, omega: Any, nu: Any, forcing: Any = 0.0, n_steps: int = 1) -> np.ndarray:
         """Advance the vorticity ``omega`` (B, n, n) by n_steps·dt with amplitude a = ``forcing``

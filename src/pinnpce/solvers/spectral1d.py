@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import PDECase, periodic_grid
-from pinnpce.solvers.exponential import ETDRK4Coefficients, etdrk4_coefficients
+from pinnpce.solvers.exponential import advance_semilinear, scheme_coefficients
 
 __all__ = ["SpectralModel1D", "SpectralSolver1D", "spectral_model", "SolverInputError"]
 
@@ -102,6 +102,19 @@ def as_batch_parameter(nu: Any, name: str = "nu") -> np.ndarray:
     return nu_arr[:, None]
 
 
+def check_batch_state(u: Any, nu_col: np.ndarray, nx: int) -> np.ndarray:
+    """``u`` as a float64 (B, nx) array, checked against the (B', 1) column ``nu_col``
+    (B' ∈ {1, B}); raises :class:`SolverInputError` otherwise."""
+    u = np.asarray(u, dtype=np.float64)
+    if u.ndim != 2 or u.shape[1] != nx:
+        raise SolverInputError(f"u must have shape (B, nx=(..., {nx})), got {u.shape}")
+    if nu_col.shape[0] not in (1, u.shape[0]):
+        raise SolverInputError(
+            f"nu has {nu_col.shape[0]} values but u has batch size {u.shape[0]}"
+        )
+    return u
+
+
 class SpectralSolver1D:
     """Batched Fourier pseudo-spectral solver for Burgers/KdV (see module docstring).
 
@@ -148,10 +161,7 @@ class SpectralSolver1D:
             self._cache.move_to_end(key)
             return self._cache[key]
         symbol = self.model.linear_symbol(self.k, self.k_odd, nu_col)
-        if self.scheme == "etdrk4":
-            coeffs: Any = etdrk4_coefficients(symbol, h)
-        else:
-            coeffs = (np.exp(h * symbol), np.exp(0.5 * h * symbol))
+        coeffs = scheme_coefficients(symbol, h, self.scheme)
         self._cache[key] = coeffs
         if len(self._cache) > _CACHE_SIZE:
             self._cache.popitem(last=False)
@@ -193,37 +203,10 @@ class SpectralSolver1D:
     def _advance(
         self, v: np.ndarray, coeffs: Any, h: float, f_hat: np.ndarray | None, n_steps: int
     ) -> np.ndarray:
-        N = self._nonlinear
-        if self.scheme == "etdrk4":
-            c: ETDRK4Coefficients = coeffs
-            for _ in range(n_steps):
-                nv = N(v, f_hat)
-                a = c.E2 * v + c.Q * nv
-                na = N(a, f_hat)
-                b = c.E2 * v + c.Q * na
-                nb = N(b, f_hat)
-                cc = c.E2 * a + c.Q * (2.0 * nb - nv)
-                nc = N(cc, f_hat)
-                v = c.E * v + c.f1 * nv + 2.0 * c.f2 * (na + nb) + c.f3 * nc
-            return v
-        E, E2 = coeffs
-        for _ in range(n_steps):
-            k1 = N(v, f_hat)
-            k2 = N(E2 * (v + 0.5 * h * k1), f_hat)
-            k3 = N(E2 * v + 0.5 * h * k2, f_hat)
-            k4 = N(E * v + h * E2 * k3, f_hat)
-            v = E * v + (h / 6.0) * (E * k1 + 2.0 * E2 * (k2 + k3) + k4)
-        return v
+        return advance_semilinear(self._nonlinear, v, coeffs, h, f_hat, n_steps, self.scheme)
 
     def _check_state(self, u: Any, nu_col: np.ndarray) -> np.ndarray:
-        u = np.asarray(u, dtype=np.float64)
-        if u.ndim != 2 or u.shape[1] != self.nx:
-            raise SolverInputError(f"u must have shape (B, nx=(..., {self.nx})), got {u.shape}")
-        if nu_col.shape[0] not in (1, u.shape[0]):
-            raise SolverInputError(
-                f"nu has {nu_col.shape[0]} values but u has batch size {u.shape[0]}"
-            )
-        return u
+        return check_batch_state(u, nu_col, self.nx)
 
     def step(self, u: Any, nu: Any, forcing: Any = 0.0, n_steps: int = 1) -> np.ndarray:
         """Advance ``n_steps`` steps of size dt with the forcing held constant.
