@@ -18,6 +18,7 @@ from workflow_helpers import quick_config, shared_quick_run
 
 from pinnpce import cli
 from pinnpce.config import artifact_paths, stage_params
+from pinnpce.io import read_artifact
 
 pytestmark = pytest.mark.slow
 
@@ -46,3 +47,14 @@ def test_failed_qp_solves_are_logged_counted_and_the_loop_goes_on(
     assert n_updates >= 2 and n_fallback >= 1, metrics
     assert "QP solve failed (OSQP)" in err + log.read_text()
     assert outputs["closed_loop"].is_file()
+    # every event is in the artifact too: per-update fallback flags of each closed loop
+    datasets = read_artifact(outputs["closed_loop"], "closed_loop").datasets
+    recorded = {label: int(datasets[f"update_fallback{suffix}"].sum())
+                for label, suffix in [("controlled", ""), ("tightened", "_tightened"),
+                                      ("untightened", "_untightened")]
+                if f"update_fallback{suffix}" in datasets}
+    assert recorded["controlled"] == metrics[f"{CASE}.smpc.n_fallback_controlled"]
+    assert recorded["controlled"] >= 1
+    for label, count in recorded.items():
+        assert count == metrics[f"{CASE}.smpc.n_fallback_{label}"], (label, recorded, metrics)
+    assert datasets["update_fallback"].shape == datasets["update_slack"].shape

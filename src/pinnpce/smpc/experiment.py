@@ -361,6 +361,7 @@ def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[s
         "update_steps": cl.update_steps,
         "solve_seconds": cl.solve_seconds,
         "update_cost": cl.costs,
+        **update_events(cl),
         "xi_true": exp.xi_true,
         "predicted_mean": cl.predicted_mean,
         "predicted_std": cl.predicted_std,
@@ -411,6 +412,8 @@ def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[s
             suffix = "" if label == "tightened" else "_untightened"
             true = exp.true_states(result.plant_states)
             ds[f"constrained_control{suffix}"] = _squeeze_inputs(result.inputs)
+            ds.update({f"{name}{suffix or '_tightened'}": value
+                       for name, value in update_events(result).items()})
             ds[f"constrained_rows_true{suffix}"] = np.einsum("qn,kbn->bkq", rows, true)
             ds[f"constrained_rows_mean{suffix}"] = exp.quadrature_mean(result.plant_states) @ rows.T
             rates = violation_rates(rows, constraints.bounds, true[1:])
@@ -418,6 +421,23 @@ def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[s
         if exp.delta_sweep:
             ds.update(delta_sweep_arrays(exp))
     return ds, attrs
+
+
+def update_events(result: Any) -> dict[str, np.ndarray]:
+    """Per-update solver events of one closed loop (issue 6: every failed solve is recorded).
+
+    ``update_fallback (U,)``: 1 where the update's solve failed or was infeasible and the
+    previous plan, shifted, was applied (status ``"fallback"``), else 0;
+    ``update_optimal (U,)``: 1 where the solver reported ``"optimal"``;
+    ``update_slack (U,)``: the largest chance-constraint excess g_ij > 0 of the applied
+    plan (0 where the constraints hold or there are none).
+    """
+    statuses = list(result.statuses)
+    return {
+        "update_fallback": np.array([s == "fallback" for s in statuses], dtype=np.int64),
+        "update_optimal": np.array([s == "optimal" for s in statuses], dtype=np.int64),
+        "update_slack": np.asarray(result.slack, dtype=np.float64).reshape(-1),
+    }
 
 
 def delta_sweep_arrays(exp: Experiment) -> dict[str, np.ndarray]:

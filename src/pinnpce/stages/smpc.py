@@ -16,7 +16,10 @@ over the plant simulated at the N_s PCE nodes):
 
 * all cases: ``t (K+1,)``, ``control (K,)`` (``(K, m)`` for m actuators) applied input on
   [t_k, t_{k+1}), ``control_t (K,)`` its start times, ``update_steps (U,)`` k of every update,
-  ``solve_seconds (U,)``, ``update_cost (U,)``, ``xi_true (B,)`` the true draws,
+  ``solve_seconds (U,)``, ``update_cost (U,)``,
+  ``update_fallback``/``update_optimal``/``update_slack (U,)`` the solver events of each
+  update (suffix ``_tightened``/``_untightened``: the constrained runs),
+  ``xi_true (B,)`` the true draws,
   ``predicted_mean``/``predicted_std (K+1, n)`` the controller's PINN-PCE moments,
   ``open_loop_control (K,)`` the best open-loop sequence;
 * Burgers/KdV: ``x (nx,)``, ``mean (K+1, nx)`` the closed-loop PINN-PCE mean (what the
@@ -53,8 +56,8 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from pinnpce.io import read_artifact, write_artifact, write_json
-from pinnpce.pdes import get_case
+from pinnpce.io import Artifact, read_artifact, write_artifact, write_json
+from pinnpce.pdes import PDECase, get_case
 from pinnpce.smpc.experiment import (
     closed_loop_datasets,
     closed_loop_metrics,
@@ -63,7 +66,14 @@ from pinnpce.smpc.experiment import (
     verification_fields,
 )
 
-__all__ = ["run", "FIELDS_REQUIRED", "resolve_epsilon", "stage_logging"]
+__all__ = [
+    "run",
+    "FIELDS_REQUIRED",
+    "resolve_epsilon",
+    "stage_logging",
+    "close_stage_logging",
+    "read_case_fields",
+]
 
 FIELDS_REQUIRED = ("t", "x", "nodes", "weights", "multi_indices", "node_fields")
 
@@ -82,6 +92,32 @@ def stage_logging(log: Path | None) -> logging.Handler | None:
     root.addHandler(handler)
     root.setLevel(logging.INFO)
     return handler
+
+
+def close_stage_logging(handler: logging.Handler | None) -> None:
+    """Detach and close a handler returned by :func:`stage_logging` (None: nothing)."""
+    if handler is not None:
+        logging.getLogger("pinnpce").removeHandler(handler)
+        handler.close()
+
+
+def read_case_fields(stage: str, case: str, params: dict[str, Any], inputs: dict[str, Path],
+                     outputs: dict[str, Path], output_keys: tuple[str, ...]
+                     ) -> tuple[Artifact, PDECase]:
+    """Check that ``outputs`` has ``output_keys`` and ``inputs`` has ``fields``; read the
+    ``pce_fields`` artifact (checked to belong to ``case``) and build the PDE case from
+    ``params["pde"]``. Raises ValueError naming the missing key or the foreign case."""
+    for key in output_keys:
+        if key not in outputs:
+            raise ValueError(f"{stage} stage: outputs lack {key!r} "
+                             f"(need {', '.join(output_keys)})")
+    if "fields" not in inputs:
+        raise ValueError(f"{stage} stage: inputs lack 'fields' (results/<case>/pce/fields.h5)")
+    art = read_artifact(inputs["fields"], "pce_fields", required=FIELDS_REQUIRED)
+    if art.attrs.get("case", case) != case:
+        raise ValueError(f"{inputs['fields']}: fields of case {art.attrs.get('case')!r}, "
+                         f"not {case!r}")
+    return art, get_case(case, **dict(params.get("pde") or {}))
 
 
 def resolve_epsilon(smpc: dict[str, Any], inputs: dict[str, Path]) -> float | None:
@@ -110,18 +146,10 @@ def resolve_epsilon(smpc: dict[str, Any], inputs: dict[str, Path]) -> float | No
 def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
         threads: int = 1, log: Path | None = None) -> dict[str, float]:
     """Run the closed loops of ``case``; write ``closed_loop`` and ``metrics``."""
-    for key in ("closed_loop", "metrics"):
-        if key not in outputs:
-            raise ValueError(f"smpc stage: outputs lack {key!r} (need closed_loop, metrics)")
-    if "fields" not in inputs:
-        raise ValueError("smpc stage: inputs lack 'fields' (results/<case>/pce/fields.h5)")
+    art, pde_case = read_case_fields("smpc", case, params, inputs, outputs,
+                                     ("closed_loop", "metrics"))
     handler = stage_logging(log)
     try:
-        art = read_artifact(inputs["fields"], "pce_fields", required=FIELDS_REQUIRED)
-        if art.attrs.get("case", case) != case:
-            raise ValueError(f"{inputs['fields']}: fields of case {art.attrs.get('case')!r}, "
-                             f"not {case!r}")
-        pde_case = get_case(case, **dict(params.get("pde") or {}))
         smpc = dict(params.get("smpc") or {})
         experiment = run_experiment(pde_case, art.datasets, smpc, seed=int(params.get("seed", 0)),
                                     epsilon_p=resolve_epsilon(smpc, inputs))
@@ -142,6 +170,4 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         write_json(outputs["metrics"], metrics)
         return metrics
     finally:
-        if handler is not None:
-            logging.getLogger("pinnpce").removeHandler(handler)
-            handler.close()
+        close_stage_logging(handler)
