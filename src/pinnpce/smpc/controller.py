@@ -97,7 +97,37 @@ def _moves_to_inputs(theta: np.ndarray, blocking: MoveBlocking, n_steps: int, m:
     return theta[idx]
 
 
-class QPController:
+class _HorizonController:
+    """What both SMPC updates share: the problem data, N_p and the input count m."""
+
+    predictor: MomentPredictor
+    horizon: int
+
+    def _set_problem(self, predictor: MomentPredictor, cost: TrackingCost, inputs: InputSet,
+                     horizon: int, blocking: MoveBlocking | None,
+                     constraints: ChanceConstraints | None) -> None:
+        """Store the problem (N_p = ``horizon`` ≥ 1, else ValueError naming smpc.horizon)."""
+        if int(horizon) < 1:
+            raise ValueError(f"smpc.horizon must be >= 1, got {horizon}")
+        self.predictor = predictor
+        self.cost = cost
+        self.inputs = inputs
+        self.horizon = int(horizon)
+        self.blocking = blocking or MoveBlocking()
+        self.constraints = constraints
+
+    @property
+    def m(self) -> int:
+        """Number of actuators m of the prediction map."""
+        return int(self.predictor.map.n_inputs)
+
+    def horizon_now(self) -> int:
+        """N_p, shortened to the steps the map still covers (``steps_available``)."""
+        available = self.predictor.map.steps_available()
+        return self.horizon if available is None else min(self.horizon, int(available))
+
+
+class QPController(_HorizonController):
     """Convex QP/SOCP SMPC update for an affine prediction map (see module docstring).
 
     Args:
@@ -138,26 +168,11 @@ class QPController:
             logger.warning("smpc.qp_solver: OSQP cannot handle the second-order-cone tightened "
                            "chance constraint; every update will fail and fall back to the "
                            "shifted previous plan (use CLARABEL or SCS)")
-        if int(horizon) < 1:
-            raise ValueError(f"smpc.horizon must be >= 1, got {horizon}")
-        self.predictor = predictor
-        self.cost = cost
-        self.inputs = inputs
-        self.horizon = int(horizon)
-        self.blocking = blocking or MoveBlocking()
-        self.constraints = constraints
+        self._set_problem(predictor, cost, inputs, horizon, blocking, constraints)
         self.solver = solver
         self.slack_penalty = float(slack_penalty)
         self.per_move_penalty = bool(per_move_penalty)
         self._compiled: dict[int, dict] = {}
-
-    @property
-    def m(self) -> int:
-        return int(self.predictor.map.n_inputs)
-
-    def horizon_now(self) -> int:
-        available = self.predictor.map.steps_available()
-        return self.horizon if available is None else min(self.horizon, int(available))
 
     # -- linear algebra of the affine prediction ------------------------------------------
     def _affine_moments(self, n_steps: int) -> tuple[np.ndarray, ...]:
@@ -288,7 +303,7 @@ def evaluate_plan(
     return value, float(max(0.0, np.max(g)))
 
 
-class GradientController:
+class GradientController(_HorizonController):
     """SMPC update by scipy L-BFGS-B (bounds only) or SLSQP (chance constraints), exact gradients.
 
     Args:
@@ -314,14 +329,7 @@ class GradientController:
         fast_path: bool = True,
         precondition: bool = True,
     ) -> None:
-        if int(horizon) < 1:
-            raise ValueError(f"smpc.horizon must be >= 1, got {horizon}")
-        self.predictor = predictor
-        self.cost = cost
-        self.inputs = inputs
-        self.horizon = int(horizon)
-        self.blocking = blocking or MoveBlocking()
-        self.constraints = constraints
+        self._set_problem(predictor, cost, inputs, horizon, blocking, constraints)
         self.max_iter = int(max_iter)
         self.tol = float(tol)
         q = np.asarray(cost.state_weight, dtype=np.float64).reshape(-1)
@@ -332,14 +340,6 @@ class GradientController:
             fused = bool(np.all(q == q[0]) and np.asarray(cost.input_weight).size == 1)
         self.fast_path = bool(fast_path and fused)
         self.precondition = bool(precondition)
-
-    @property
-    def m(self) -> int:
-        return int(self.predictor.map.n_inputs)
-
-    def horizon_now(self) -> int:
-        available = self.predictor.map.steps_available()
-        return self.horizon if available is None else min(self.horizon, int(available))
 
     def objective(self, theta: np.ndarray, reference: np.ndarray, n_steps: int
                   ) -> tuple[float, np.ndarray]:

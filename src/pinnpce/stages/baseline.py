@@ -25,10 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from pinnpce.io import read_artifact, write_artifact, write_json
-from pinnpce.pdes import get_case
+from pinnpce.io import write_artifact, write_json
 from pinnpce.smpc.baseline import run_baseline
-from pinnpce.stages.smpc import FIELDS_REQUIRED, stage_logging
+from pinnpce.stages.smpc import close_stage_logging, read_case_fields, stage_logging
 
 __all__ = ["run"]
 
@@ -36,18 +35,10 @@ __all__ = ["run"]
 def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
         threads: int = 1, log: Path | None = None) -> dict[str, float]:
     """Time the MC SMPC variants for ``case``; write ``baseline`` and ``metrics``."""
-    for key in ("baseline", "metrics"):
-        if key not in outputs:
-            raise ValueError(f"baseline stage: outputs lack {key!r} (need baseline, metrics)")
-    if "fields" not in inputs:
-        raise ValueError("baseline stage: inputs lack 'fields' (results/<case>/pce/fields.h5)")
+    art, pde_case = read_case_fields("baseline", case, params, inputs, outputs,
+                                     ("baseline", "metrics"))
     handler = stage_logging(log)
     try:
-        art = read_artifact(inputs["fields"], "pce_fields", required=FIELDS_REQUIRED)
-        if art.attrs.get("case", case) != case:
-            raise ValueError(f"{inputs['fields']}: fields of case {art.attrs.get('case')!r}, "
-                             f"not {case!r}")
-        pde_case = get_case(case, **dict(params.get("pde") or {}))
         result = run_baseline(pde_case, art.datasets, params.get("smpc"), params.get("baseline"),
                               seed=int(params.get("seed", 0)))
         metrics = result.metrics()
@@ -73,8 +64,4 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         write_json(outputs["metrics"], metrics)
         return metrics
     finally:
-        if handler is not None:
-            import logging
-
-            logging.getLogger("pinnpce").removeHandler(handler)
-            handler.close()
+        close_stage_logging(handler)
