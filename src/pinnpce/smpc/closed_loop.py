@@ -64,6 +64,61 @@ class ClosedLoopResult:
     wall_seconds: float = 0.0
 
 
+class _LoopRecord:
+    """The trajectories of one closed loop, filled update by update (algorithm lines 8–10).
+
+    ``states``: plant states (B, n) at t_0, t_1, …; ``means``/``stds``: the controller's
+    predicted μ_k, √diag Σ_k (n,); one entry per update in ``updates`` (k), ``seconds``,
+    ``costs``, ``slack`` and ``statuses``; ``inputs`` (K, m) the applied inputs.
+    """
+
+    def __init__(self, n_steps: int, m: int, plant_states: np.ndarray, mean: np.ndarray,
+                 std: np.ndarray) -> None:
+        self.start = time.perf_counter()
+        self.inputs = np.zeros((n_steps, m))
+        self.states = [plant_states]
+        self.means, self.stds = [mean], [std]
+        self.updates: list[int] = []
+        self.seconds: list[float] = []
+        self.costs: list[float] = []
+        self.slack: list[float] = []
+        self.statuses: list[str] = []
+
+    def apply(self, predictor: Any, plant: Any, result: SolveResult, k: int, n_apply: int,
+              offset: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+        """Apply the first ``n_apply`` inputs of ``result.v`` from step k to the predictor's
+        node states and to the plant and record them (predicted means shifted by ``offset``
+        d (n,) when given). Returns (the rest of the plan, the number applied)."""
+        apply = result.v[:n_apply]
+        applied = predictor.predict(apply)  # moments at t_{k+1..k+r} before moving on
+        self.means.extend(applied.mean if offset is None else applied.mean + offset)
+        self.stds.extend(np.sqrt(applied.variance()))
+        predictor.map.advance(apply)
+        self.states.extend(plant.advance(apply))
+        self.inputs[k : k + len(apply)] = apply
+        self.updates.append(k)
+        self.seconds.append(result.solve_seconds)
+        self.costs.append(result.cost)
+        self.slack.append(result.slack_max)
+        self.statuses.append(result.status)
+        return result.v[len(apply):], len(apply)
+
+    def result(self) -> ClosedLoopResult:
+        """The :class:`ClosedLoopResult` of what was recorded (wall time since creation)."""
+        return ClosedLoopResult(
+            inputs=self.inputs,
+            plant_states=np.asarray(self.states),
+            predicted_mean=np.asarray(self.means),
+            predicted_std=np.asarray(self.stds),
+            update_steps=np.asarray(self.updates),
+            solve_seconds=np.asarray(self.seconds),
+            costs=np.asarray(self.costs),
+            slack=np.asarray(self.slack),
+            statuses=self.statuses,
+            wall_seconds=time.perf_counter() - self.start,
+        )
+
+
 def run_closed_loop(
     controller: QPController | GradientController,
     plant: Any,
@@ -89,13 +144,9 @@ def run_closed_loop(
         raise ValueError(f"smpc.update_every must be >= 1, got {update_every}")
     predictor = controller.predictor
     step_map = predictor.map
-    start = time.perf_counter()
-    m = step_map.n_inputs
-    inputs = np.zeros((n_steps, m))
-    states = [plant.states()]
     now = predictor.current()
-    means, stds = [now.mean[0]], [np.sqrt(now.variance()[0])]
-    updates, seconds, costs, slack, statuses = [], [], [], [], []
+    record = _LoopRecord(n_steps, step_map.n_inputs, plant.states(), now.mean[0],
+                         np.sqrt(now.variance()[0]))
     plan: np.ndarray | None = None
     k = 0
     bar = None
@@ -112,36 +163,14 @@ def run_closed_loop(
                 f"{n_steps} steps (extend the surrogate's time grid)"
             )
         result: SolveResult = controller.solve(reference(k0 + 1 + np.arange(horizon)), plan)
-        apply = result.v[: min(update_every, n_steps - k)]
-        applied = predictor.predict(apply)  # moments at t_{k+1..k+r} before moving on
-        means.extend(applied.mean)
-        stds.extend(np.sqrt(applied.variance()))
-        step_map.advance(apply)
-        states.extend(plant.advance(apply))
-        inputs[k : k + len(apply)] = apply
-        plan = result.v[len(apply):]
-        updates.append(k)
-        seconds.append(result.solve_seconds)
-        costs.append(result.cost)
-        slack.append(result.slack_max)
-        statuses.append(result.status)
-        k += len(apply)
+        plan, n_applied = record.apply(predictor, plant, result, k,
+                                       min(update_every, n_steps - k))
+        k += n_applied
         if bar is not None:
-            bar.update(len(apply))
+            bar.update(n_applied)
     if bar is not None:
         bar.close()
-    return ClosedLoopResult(
-        inputs=inputs,
-        plant_states=np.asarray(states),
-        predicted_mean=np.asarray(means),
-        predicted_std=np.asarray(stds),
-        update_steps=np.asarray(updates),
-        solve_seconds=np.asarray(seconds),
-        costs=np.asarray(costs),
-        slack=np.asarray(slack),
-        statuses=statuses,
-        wall_seconds=time.perf_counter() - start,
-    )
+    return record.result()
 
 
 def run_feedback_loop(
@@ -165,43 +194,26 @@ def run_feedback_loop(
     step_map = predictor.map
     step_map.reset()
     base_constraints = controller.constraints
-    start = time.perf_counter()
-    inputs = np.zeros((n_steps, step_map.n_inputs))
-    states = [plant.states()]
-    means, stds = [states[0][0]], [np.sqrt(predictor.current().variance()[0])]
-    updates, seconds, costs, slack, statuses = [], [], [], [], []
+    z0 = plant.states()
+    record = _LoopRecord(n_steps, step_map.n_inputs, z0, z0[0],
+                         np.sqrt(predictor.current().variance()[0]))
     plan: np.ndarray | None = None
     k = 0
     try:
         while k < n_steps:
             k0 = step_map.time_index
-            d = states[-1][0] - predictor.current().mean[0]  # (n,)
+            d = record.states[-1][0] - predictor.current().mean[0]  # (n,)
             if base_constraints is not None:
                 controller.constraints = base_constraints.with_bounds(
                     base_constraints.bounds - np.atleast_2d(base_constraints.rows) @ d)
             horizon = controller.horizon_now()
             result = controller.solve(reference(k0 + 1 + np.arange(horizon)) - d, plan)
-            apply = result.v[: min(update_every, n_steps - k)]
-            applied = predictor.predict(apply)
-            means.extend(applied.mean + d)
-            stds.extend(np.sqrt(applied.variance()))
-            step_map.advance(apply)
-            states.extend(plant.advance(apply))
-            inputs[k : k + len(apply)] = apply
-            plan = result.v[len(apply):]
-            updates.append(k)
-            seconds.append(result.solve_seconds)
-            costs.append(result.cost)
-            slack.append(result.slack_max)
-            statuses.append(result.status)
-            k += len(apply)
+            plan, n_applied = record.apply(predictor, plant, result, k,
+                                           min(update_every, n_steps - k), offset=d)
+            k += n_applied
     finally:
         controller.constraints = base_constraints
-    return ClosedLoopResult(
-        inputs=inputs, plant_states=np.asarray(states), predicted_mean=np.asarray(means),
-        predicted_std=np.asarray(stds), update_steps=np.asarray(updates),
-        solve_seconds=np.asarray(seconds), costs=np.asarray(costs), slack=np.asarray(slack),
-        statuses=statuses, wall_seconds=time.perf_counter() - start)
+    return record.result()
 
 
 def closed_loop_cost(
