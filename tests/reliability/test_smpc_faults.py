@@ -13,6 +13,7 @@ import copy
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from workflow_helpers import quick_config, shared_quick_run
 
@@ -53,8 +54,13 @@ def test_failed_qp_solves_are_logged_counted_and_the_loop_goes_on(
                 for label, suffix in [("controlled", ""), ("tightened", "_tightened"),
                                       ("untightened", "_untightened")]
                 if f"update_fallback{suffix}" in datasets}
-    assert recorded["controlled"] == metrics[f"{CASE}.smpc.n_fallback_controlled"]
-    assert recorded["controlled"] >= 1
+    # OSQP fails on the cone rows, which only the tightened closed loop has
+    assert recorded["tightened"] >= 1, recorded
     for label, count in recorded.items():
         assert count == metrics[f"{CASE}.smpc.n_fallback_{label}"], (label, recorded, metrics)
     assert datasets["update_fallback"].shape == datasets["update_slack"].shape
+    if "delta_sweep_n_fallback" in datasets:  # the configured δ's loop is reused in the sweep
+        artifact = read_artifact(outputs["closed_loop"], "closed_loop")
+        reused = bool(np.any(np.isclose(datasets["deltas"], artifact.attrs["delta"])))
+        assert int(datasets["delta_sweep_n_fallback"].sum()) == \
+            metrics[f"{CASE}.smpc.n_fallback_delta_sweep"] + reused * recorded["tightened"]

@@ -442,7 +442,8 @@ def update_events(result: Any) -> dict[str, np.ndarray]:
 
 def delta_sweep_arrays(exp: Experiment) -> dict[str, np.ndarray]:
     """``deltas (n_δ,)``, ``violation_rate (n_δ,)``, ``violation_rate_untightened (n_δ,)``,
-    ``violation_rate_pooled (n_δ,)`` and ``delta_sweep_solve_ms_median (n_δ,)``.
+    ``violation_rate_pooled (n_δ,)``, ``delta_sweep_solve_ms_median (n_δ,)`` and
+    ``delta_sweep_n_fallback (n_δ,)`` (failed solves of each δ's closed loop).
 
     violation_rate[i]: max over steps t_1..t_K and rows j of the fraction of the B true
     draws with C_j z_k > b_j (:func:`~pinnpce.smpc.metrics.violation_rates`, ``max_step``)
@@ -463,6 +464,9 @@ def delta_sweep_arrays(exp: Experiment) -> dict[str, np.ndarray]:
         "violation_rate_untightened": np.full(deltas.size, nominal["max_step"]),
         "delta_sweep_solve_ms_median": np.array(
             [1e3 * float(np.median(exp.delta_sweep[d].solve_seconds)) for d in deltas]),
+        "delta_sweep_n_fallback": np.array(
+            [int(update_events(exp.delta_sweep[d])["update_fallback"].sum()) for d in deltas],
+            dtype=np.int64),
     }
 
 
