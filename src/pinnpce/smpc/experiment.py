@@ -267,7 +267,7 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
         "control_min": float(cl.inputs.min()),
         "control_max": float(cl.inputs.max()),
         "n_updates": float(len(cl.update_steps)),
-        "n_fallback_controlled": float(sum(s == "fallback" for s in cl.statuses)),
+        "n_fallback_controlled": float(fallback_count(cl)),
         "closed_loop_seconds": cl.wall_seconds,
     }
     if np.isfinite(exp.open_loop_cost):
@@ -317,15 +317,13 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     sweep_runs = [r for d, r in exp.delta_sweep.items()
                   if all(r is not c for c in exp.constrained.values())]
     out["n_fallback"] = out["n_fallback_controlled"] + float(sum(
-        s == "fallback" for result in [*exp.constrained.values(), *sweep_runs]
-        for s in result.statuses))
+        fallback_count(result) for result in [*exp.constrained.values(), *sweep_runs]))
     if exp.delta_sweep:
-        out["n_fallback_delta_sweep"] = float(sum(s == "fallback" for result in sweep_runs
-                                                  for s in result.statuses))
+        out["n_fallback_delta_sweep"] = float(sum(fallback_count(r) for r in sweep_runs))
         sweep = delta_sweep_arrays(exp)
         out["delta_sweep_max_excess"] = float(np.max(sweep["violation_rate"] - sweep["deltas"]))
     for label, result in exp.constrained.items():
-        out[f"n_fallback_{label}"] = float(sum(s == "fallback" for s in result.statuses))
+        out[f"n_fallback_{label}"] = float(fallback_count(result))
     constraints = exp.setup.constraints
     if constraints is not None and exp.constrained:
         out["delta"] = float(np.max(constraints.delta))
@@ -423,6 +421,11 @@ def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[s
     return ds, attrs
 
 
+def fallback_count(result: Any) -> int:
+    """Number of updates of one closed loop whose solve failed (status ``"fallback"``)."""
+    return sum(status == "fallback" for status in result.statuses)
+
+
 def update_events(result: Any) -> dict[str, np.ndarray]:
     """Per-update solver events of one closed loop (issue 6: every failed solve is recorded).
 
@@ -465,8 +468,7 @@ def delta_sweep_arrays(exp: Experiment) -> dict[str, np.ndarray]:
         "delta_sweep_solve_ms_median": np.array(
             [1e3 * float(np.median(exp.delta_sweep[d].solve_seconds)) for d in deltas]),
         "delta_sweep_n_fallback": np.array(
-            [int(update_events(exp.delta_sweep[d])["update_fallback"].sum()) for d in deltas],
-            dtype=np.int64),
+            [fallback_count(exp.delta_sweep[d]) for d in deltas], dtype=np.int64),
     }
 
 
