@@ -31,6 +31,10 @@ class PinnConfig:
     derivatives: str = "taylor"
     dtype: str = "float32"
     scale_outputs: bool = True
+    ic: str = "soft"
+    ic_time: str = "linear"
+    ic_time_scale: float = 0.1
+    ic_xi_points: int = 24
     # collocation (per quadrature node, as in the paper)
     n_interior: int = 8000
     n_ic: int = 120
@@ -69,7 +73,8 @@ class PinnConfig:
             "derivatives": ("taylor", "autograd"), "dtype": ("float32", "float64"),
             "lbfgs_dtype": ("float32", "float64"),
             "xi_sampling": ("mixed", "nodes"), "optimizer": ("adam", "adamw"),
-            "schedule": ("cosine", "constant"),
+            "schedule": ("cosine", "constant"), "ic": ("soft", "hard"),
+            "ic_time": ("linear", "exp"),
         }
         for key, allowed in choices.items():
             if getattr(self, key) not in allowed:
@@ -77,7 +82,7 @@ class PinnConfig:
                     f"pinn.{key}: {getattr(self, key)!r} is not one of {allowed}"
                 )
         positive = ("n_interior", "n_ic", "batch_interior", "batch_ic", "steps", "log_every",
-                    "val_every", "checkpoint_every", "lbfgs_batch")
+                    "val_every", "checkpoint_every", "lbfgs_batch", "ic_xi_points")
         for key in positive:
             if int(getattr(self, key)) < 1:
                 raise PinnConfigError(f"pinn.{key} must be >= 1, got {getattr(self, key)}")
@@ -88,6 +93,8 @@ class PinnConfig:
                     "time_limit_seconds", "n_bc", "lbfgs_steps", "patience", "batch_bc"):
             if getattr(self, key) < 0:
                 raise PinnConfigError(f"pinn.{key} must be >= 0, got {getattr(self, key)}")
+        if self.ic_time_scale <= 0:
+            raise PinnConfigError(f"pinn.ic_time_scale must be > 0, got {self.ic_time_scale}")
         if self.lr <= 0:
             raise PinnConfigError(f"pinn.lr must be > 0, got {self.lr}")
         if not 0.0 <= self.node_fraction <= 1.0:

@@ -15,7 +15,10 @@ Two implementations, equal to round-off (tests check 1e-12 in float64):
       z = σ(a),  z' = σ'(a) a',  z'' = σ''(a) a'² + σ'(a) a'',
       z''' = σ'''(a) a'³ + 3 σ''(a) a' a'' + σ'(a) a''',
 
-  so all derivatives cost about one forward pass with a wider batch. Mixed
+  so all derivatives cost about one forward pass with a wider batch. With
+  ``pinn.ic: hard`` the output jet is mapped by
+  :meth:`~pinnpce.pinn.network.ParametricMLP.output_jet` (exact series
+  derivatives of w_0, Leibniz rule for φ(t) N). Mixed
   derivatives (``u_xy``) are not needed by any case and are refused.
 * :func:`autograd_derivatives` (``pinn.derivatives: autograd``): nested
   ``torch.autograd.grad``, the reference.
@@ -102,6 +105,7 @@ def taylor_derivatives(
         value = a[0] + layer.bias
         if index == len(layers) - 1:
             stream = torch.cat([value.unsqueeze(0), a[1:]]) * model.output_scale.to(a.dtype)
+            stream = model.output_jet(inputs, stream, keys)  # hard IC: w = w_0 + φ(t) N
             break
         sig = _activation_jet(model.activation, value, max_order)
         out = [sig[0]]

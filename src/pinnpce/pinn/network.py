@@ -12,6 +12,17 @@ periodicity is taught by the penalty loss. Time enters as τ = 2t/T − 1 and th
 standard variable as ξ/ξ_scale (ξ_scale = 1 for Legendre ξ ∈ [-1, 1], 3 for
 Hermite).
 
+Initial condition (``ic``): ``"soft"`` (the paper's penalty L_IC, eq. pinn_7)
+leaves the MLP output N as the field; ``"hard"`` sets, for each component
+constrained by the initial condition,
+
+    w_c(x, t, ξ) = w_0,c(x; ξ) + φ(t) N_c(x, t, ξ),
+    φ(t) = t/T (``ic_time: linear``)  or  1 − exp(−t/(s T)) (``ic_time: exp``),
+
+with s = ``ic_time_scale`` and w_0 the Fourier/Chebyshev series of
+:mod:`pinnpce.pinn.initial` (float64 tables, kept float64 when the network is
+cast), so w(x, 0, ξ) = w_0 exactly.
+
 Layout: ``inputs (N, n_space + 2)`` with columns ``[x, (y), t, ξ]``;
 outputs ``(N, n_outputs)`` in the case's ``components`` order.
 """
@@ -29,6 +40,8 @@ __all__ = ["NetworkConfig", "ParametricMLP", "ACTIVATIONS", "NetworkConfigError"
 
 ACTIVATIONS = ("tanh", "silu", "sin")
 BC_MODES = ("fourier", "penalty")
+IC_MODES = ("soft", "hard")
+IC_TIME = ("linear", "exp")
 
 
 class NetworkConfigError(ValueError):
@@ -51,6 +64,11 @@ class NetworkConfig:
         output_scale: per-output factor s_c applied to the last layer,
             w_c = s_c · (W h + b)_c (empty: all 1), so that an O(1) network
             output is a field of the size of the initial condition.
+        ic: ``"soft"`` or ``"hard"`` (module docstring).
+        ic_time: φ(t) of the hard constraint, ``"linear"`` or ``"exp"``.
+        ic_time_scale: s in φ = 1 − exp(−t/(s T)).
+        ic_index: output columns of the IC components (hard only).
+        ic_table_shape: ``(n_modes, n_ic, M)`` of the series tables (hard only).
     """
 
     lengths: tuple[float, ...]
@@ -62,6 +80,11 @@ class NetworkConfig:
     bc: str = "fourier"
     xi_scale: float = 1.0
     output_scale: tuple[float, ...] = ()
+    ic: str = "soft"
+    ic_time: str = "linear"
+    ic_time_scale: float = 0.1
+    ic_index: tuple[int, ...] = ()
+    ic_table_shape: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         if self.activation not in ACTIVATIONS:
@@ -76,6 +99,19 @@ class NetworkConfig:
             raise NetworkConfigError(
                 f"pinn.fourier_modes must be >= 1 with bc: fourier, got {self.fourier_modes}"
             )
+        if self.ic not in IC_MODES:
+            raise NetworkConfigError(f"pinn.ic: {self.ic!r} is not one of {IC_MODES}")
+        if self.ic_time not in IC_TIME:
+            raise NetworkConfigError(f"pinn.ic_time: {self.ic_time!r} is not one of {IC_TIME}")
+        if not self.ic_time_scale > 0:
+            raise NetworkConfigError(f"pinn.ic_time_scale must be > 0, got {self.ic_time_scale}")
+        if self.ic == "hard" and (len(self.ic_table_shape) != 3 or not self.ic_index
+                                  or len(self.ic_index) != self.ic_table_shape[1]
+                                  or not all(0 <= i < self.n_outputs for i in self.ic_index)):
+            raise NetworkConfigError(
+                f"ic: hard needs ic_index (output columns) and ic_table_shape (n_modes, n_ic, M) "
+                f"that agree, got {self.ic_index} and {self.ic_table_shape}; build the network "
+                "with pinnpce.pinn.training.make_network")
         if self.output_scale and (len(self.output_scale) != self.n_outputs
                                   or not all(v > 0 for v in self.output_scale)):
             raise NetworkConfigError(
@@ -100,7 +136,36 @@ class NetworkConfig:
         data["lengths"] = tuple(float(v) for v in data["lengths"])
         data["hidden"] = tuple(int(v) for v in data["hidden"])
         data["output_scale"] = tuple(float(v) for v in data.get("output_scale", ()))
+        data["ic_index"] = tuple(int(v) for v in data.get("ic_index", ()))
+        data["ic_table_shape"] = tuple(int(v) for v in data.get("ic_table_shape", ()))
         return cls(**data)
+
+
+class HardICTables(nn.Module):
+    """Float64 buffers of the initial-condition series (:mod:`pinnpce.pinn.initial`).
+
+    Casting the network (``.float()``, ``.to(dtype)``) moves these to the new
+    device but keeps them float64, so the model file and a float64 evaluation
+    hold the series to round-off; :meth:`tables` casts them per call.
+    """
+
+    def __init__(self, n_modes: int, n_ic: int, m: int, n_space: int) -> None:
+        super().__init__()
+        f64 = torch.float64
+        self.register_buffer("wavevectors", torch.zeros(n_modes, n_space, dtype=f64))
+        self.register_buffer("coef_re", torch.zeros(n_modes, n_ic, m, dtype=f64))
+        self.register_buffer("coef_im", torch.zeros(n_modes, n_ic, m, dtype=f64))
+        self.register_buffer("xi_range", torch.tensor([-1.0, 1.0], dtype=f64))
+        self.register_buffer("lengths", torch.ones(n_space, dtype=f64))
+
+    def _apply(self, fn: Any, recurse: bool = True) -> HardICTables:  # noqa: ARG002
+        for key, buf in self._buffers.items():
+            if buf is not None:
+                self._buffers[key] = buf.to(device=fn(buf).device)
+        return self
+
+    def tables(self) -> dict[str, torch.Tensor]:
+        return dict(self._buffers.items())  # type: ignore[arg-type]
 
 
 class ParametricMLP(nn.Module):
@@ -131,6 +196,10 @@ class ParametricMLP(nn.Module):
         scale = config.output_scale or (1.0,) * config.n_outputs
         self.register_buffer("output_scale", torch.tensor(scale, dtype=torch.float64),
                              persistent=False)
+        self.hard_ic: HardICTables | None = None
+        if config.ic == "hard":
+            n_modes, n_ic, m = config.ic_table_shape
+            self.hard_ic = HardICTables(n_modes, n_ic, m, config.n_space)
 
     @property
     def activation(self) -> str:
@@ -186,13 +255,94 @@ class ParametricMLP(nn.Module):
         features = torch.cat(blocks, dim=1)
         return features, {key: torch.cat(out, dim=1) for key, out in deriv_blocks.items()}
 
+    def set_initial_condition(self, series: Any) -> None:
+        """Fill the hard-IC tables from an :class:`pinnpce.pinn.initial.ICSeries`."""
+        if self.hard_ic is None:
+            raise NetworkConfigError("set_initial_condition needs a network built with ic: hard")
+        from pinnpce.pinn.initial import series_tensors
+
+        with torch.no_grad():
+            for key, value in series_tensors(series).items():
+                buf = getattr(self.hard_ic, key)
+                if buf.shape != value.shape:
+                    raise NetworkConfigError(
+                        f"hard-IC table {key}: shape {tuple(value.shape)} != the network's "
+                        f"{tuple(buf.shape)} (ic_table_shape {self.config.ic_table_shape})")
+                buf.copy_(value.to(buf.device))
+
+    def time_factor(self, t: torch.Tensor, order: int) -> list[torch.Tensor]:
+        """[φ(t), φ'(t), ..., φ^(order)(t)] of the hard constraint (module docstring); t (N,)."""
+        cfg = self.config
+        if cfg.ic_time == "linear":
+            jet = [t / cfg.T, torch.full_like(t, 1.0 / cfg.T)]
+            jet += [torch.zeros_like(t)] * max(order - 1, 0)
+            return jet[: order + 1]
+        tau = cfg.ic_time_scale * cfg.T
+        decay = torch.exp(-t / tau)
+        # φ = 1 − e^{−t/τ}; φ^(i) = −(−1/τ)^i e^{−t/τ} for i ≥ 1.
+        return [1.0 - decay] + [-((-1.0 / tau) ** i) * decay for i in range(1, order + 1)]
+
+    def output_jet(self, inputs: torch.Tensor, stream: torch.Tensor,
+                   keys: list[tuple[int, int]]) -> torch.Tensor:
+        """Apply the IC transform to a jet of MLP outputs.
+
+        Args:
+            inputs: ``(N, n_space + 2)``.
+            stream: ``(1 + len(keys), N, n_outputs)``: slot 0 the value N, slot i the
+                derivative ∂^k N/∂(column c)^k for ``keys[i - 1] = (c, k)``.
+            keys: the derivative slots, with every order 1..k of a column present.
+
+        Returns:
+            The same layout for w (unchanged with ``ic: soft``): space slots
+            ∂^k w = ∂^k w_0 + φ ∂^k N, time slots ∂_t^k w = Σ_i C(k, i) φ^(i) ∂_t^(k−i) N.
+        """
+        if self.hard_ic is None:
+            return stream
+        t_col = self.config.n_space
+        orders: dict[int, int] = {}
+        for c, k in keys:
+            orders[c] = max(orders.get(c, 0), k)
+        from pinnpce.pinn.initial import evaluate_series
+
+        space_orders = {c: k for c, k in orders.items() if c < t_col}
+        w0, dw0 = evaluate_series(self.hard_ic.tables(), inputs, space_orders)
+        phi = self.time_factor(inputs[:, t_col], orders.get(t_col, 0))
+        idx = list(self.config.ic_index)
+        slot = {key: i + 1 for i, key in enumerate(keys)}
+        rows = []
+        for i in range(stream.shape[0]):
+            key = keys[i - 1] if i else None
+            n_ic = stream[i][:, idx]
+            if key is None:
+                new = w0 + phi[0][:, None] * n_ic
+            elif key[0] == t_col:
+                k = key[1]
+                new = sum(math.comb(k, j) * phi[j][:, None]
+                          * (stream[slot[(t_col, k - j)] if k - j else 0][:, idx])
+                          for j in range(k + 1))
+            elif key[0] < t_col:
+                new = dw0[key] + phi[0][:, None] * n_ic
+            else:
+                raise ValueError(f"derivative in input column {key[0]} (xi) is not supported")
+            rows.append(self._scatter(stream[i], idx, new))
+        return torch.stack(rows)
+
+    @staticmethod
+    def _scatter(full: torch.Tensor, idx: list[int], values: torch.Tensor) -> torch.Tensor:
+        """``full (N, n_out)`` with columns ``idx`` replaced by ``values (N, len(idx))``."""
+        cols = [full[:, c:c + 1] for c in range(full.shape[1])]
+        for j, c in enumerate(idx):
+            cols[c] = values[:, j:j + 1]
+        return torch.cat(cols, dim=1)
+
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
         """``inputs (N, n_space + 2)`` → outputs ``(N, n_outputs)``."""
         h, _ = self.embed_with_derivatives(inputs, {})
         act = _ACTIVATION_FUNCTIONS[self.config.activation]
         for layer in self.layers[:-1]:
             h = act(layer(h))
-        return self.layers[-1](h) * self.output_scale.to(h.dtype)
+        out = self.layers[-1](h) * self.output_scale.to(h.dtype)
+        return self.output_jet(inputs, out.unsqueeze(0), [])[0]
 
 
 _ACTIVATION_FUNCTIONS = {"tanh": torch.tanh, "silu": torch.nn.functional.silu, "sin": torch.sin}

@@ -40,6 +40,7 @@ from pinnpce.pdes.base import PDECase, periodic_grid
 from pinnpce.pinn.collocation import CollocationPools, build_pools
 from pinnpce.pinn.config import PinnConfig
 from pinnpce.pinn.derivatives import compute_derivatives
+from pinnpce.pinn.initial import fit_initial_condition
 from pinnpce.pinn.network import NetworkConfig, ParametricMLP
 
 __all__ = [
@@ -123,13 +124,23 @@ def resolve_device(device: str) -> torch.device:
 def make_network(case: PDECase, cfg: PinnConfig) -> ParametricMLP:
     """The network for ``case`` with the architecture of ``cfg`` (float32, CPU)."""
     xi_scale = 3.0 if case.parameter.family == "hermite" else 1.0
+    series = None
+    ic_extra: dict[str, Any] = {}
+    if cfg.ic == "hard":
+        series = fit_initial_condition(case, xi_points=cfg.ic_xi_points)
+        ic_extra = {"ic_index": tuple(case.components.index(c) for c in case.ic_components),
+                    "ic_table_shape": tuple(int(v) for v in series.coef_re.shape)}
     net_cfg = NetworkConfig(
         lengths=tuple(float(v) for v in case.lengths), T=float(case.T),
         n_outputs=len(case.components), hidden=tuple(cfg.hidden), activation=cfg.activation,
         fourier_modes=cfg.fourier_modes, bc=cfg.bc, xi_scale=xi_scale,
         output_scale=initial_condition_scale(case) if cfg.scale_outputs else (),
+        ic=cfg.ic, ic_time=cfg.ic_time, ic_time_scale=cfg.ic_time_scale, **ic_extra,
     )
-    return ParametricMLP(net_cfg)
+    model = ParametricMLP(net_cfg)
+    if series is not None:
+        model.set_initial_condition(series)
+    return model
 
 
 def initial_condition_scale(case: PDECase, n: int = 64) -> tuple[float, ...]:

@@ -38,6 +38,26 @@ properties:
     type: boolean
     default: true
     description: multiply each network output by the RMS of its initial condition (at the centre of the xi support), so O(1) network outputs have the size of the solution
+  ic:
+    type: string
+    enum: [soft, hard]
+    default: soft
+    description: soft = the paper's initial-condition penalty L_IC (eq. pinn_7, weight lambda_ic); hard = w = w_0(x; xi) + phi(t) N(x, t, xi) with phi(0) = 0 for the IC components, w_0 an exact Fourier series of the initial condition (Chebyshev-interpolated in xi when it depends on nu), so the IC holds exactly and L_IC vanishes
+  ic_time:
+    type: string
+    enum: [linear, exp]
+    default: linear
+    description: phi(t) of the hard IC - linear = t/T, exp = 1 - exp(-t/(ic_time_scale T))
+  ic_time_scale:
+    type: number
+    exclusiveMinimum: 0
+    default: 0.1
+    description: s in phi(t) = 1 - exp(-t/(s T)) (ic_time - exp only), a fraction of the horizon T
+  ic_xi_points:
+    type: integer
+    minimum: 1
+    default: 24
+    description: Chebyshev points in xi interpolating the Fourier coefficients of an initial condition that depends on nu (hard IC; Burgers 24 -> 6e-15 relative, 16 -> 4e-10); a fit worse than 1e-10 is refused
   n_interior:
     type: integer
     minimum: 1

@@ -1,0 +1,231 @@
+"""The initial condition w_0(x[, y]; ν(ξ)) as a torch Fourier series, for ``pinn.ic: hard``.
+
+The hard initial-condition constraint (``pinn.ic: hard``) writes each
+IC component as
+
+    w_c(x, t, ξ) = w_0,c(x; ν(ξ)) + φ(t) N_c(x, t, ξ),   φ(0) = 0,
+
+so w(x, 0, ξ) = w_0 exactly and L_IC (eq. pinn_7) vanishes. The residual
+needs w_0 and its space derivatives up to third order (KdV) inside the
+network, exactly and in torch. On the periodic box every case's w_0 is a
+smooth periodic function, so it is represented by its Fourier series
+
+    w_0,c(x; ξ) = Re Σ_m ĉ_{c,m}(ξ) exp(i ω_m · x),   ω_m = 2π k_m / L  (k_m ∈ Z^d),
+    ∂_s^j w_0,c = Re Σ_m (i ω_{m,s})^j ĉ_{c,m}(ξ) exp(i ω_m · x),
+
+with the coefficients ĉ from an FFT of ``case.initial_condition`` on a fine
+grid (only modes with |ĉ| above 1e-16 of the largest kept; w_0 is real, so
+only the half-space k ≻ 0 is stored, doubled, plus k = 0). When w_0 depends
+on ν (Burgers: the Cole–Hopf profile at t = 0), each coefficient is a smooth
+function of ξ and is interpolated by a Chebyshev polynomial of degree M − 1
+on the ξ support ([-1, 1] for Legendre, [-8, 8] for Hermite: beyond it the
+polynomial extrapolates), ĉ(ξ) = Σ_q a_q T_q(z(ξ)) with a_q fitted at the M
+Chebyshev points (first kind). :func:`fit_initial_condition` checks the
+series against ``case.initial_condition`` at fresh points (x on a grid, ξ
+off the fitting points) and refuses a fit worse than ``tol`` (relative to
+max |w_0|), naming the setting to raise.
+
+Arrays: ``wavevectors (n_modes, d)`` int; ``coef_re``/``coef_im``
+``(n_modes, n_ic, M)`` float64 (Chebyshev coefficients in ξ of Re/Im ĉ).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from pinnpce.pdes.base import PDECase
+
+__all__ = ["ICSeries", "fit_initial_condition", "ICFitError", "evaluate_series",
+           "series_tensors", "xi_range_for"]
+
+#: ξ interval of the Chebyshev interpolation per polynomial family.
+_XI_RANGE = {"legendre": (-1.0, 1.0), "hermite": (-8.0, 8.0)}
+_KEEP = 1e-16  # modes with |ĉ| below this fraction of max |ĉ| are dropped
+
+
+class ICFitError(ValueError):
+    """The Fourier/Chebyshev series does not reproduce the initial condition to ``tol``."""
+
+
+@dataclass(frozen=True)
+class ICSeries:
+    """A fitted series (module docstring for the shapes)."""
+
+    wavevectors: np.ndarray
+    coef_re: np.ndarray
+    coef_im: np.ndarray
+    xi_range: tuple[float, float]
+    lengths: tuple[float, ...]
+    fit_error: float
+
+
+def xi_range_for(family: str) -> tuple[float, float]:
+    """The ξ interval of the Chebyshev interpolation for ``family``."""
+    if family not in _XI_RANGE:
+        raise ValueError(f"no xi interval for polynomial family {family!r}")
+    return _XI_RANGE[family]
+
+
+def _chebyshev_points(m: int, lo: float, hi: float) -> np.ndarray:
+    """M Chebyshev points of the first kind mapped to [lo, hi]. Shape (M,)."""
+    z = np.cos(np.pi * (np.arange(m) + 0.5) / m)
+    return 0.5 * (lo + hi) + 0.5 * (hi - lo) * z
+
+
+def _w0_on_grid(case: PDECase, n_grid: int, xi: float) -> np.ndarray:
+    """w_0 of the IC components on the n_grid^d periodic grid: ``(n_ic, n_grid, ...)``."""
+    axes = [np.arange(n_grid, dtype=np.float64) * (length / n_grid) for length in case.lengths]
+    mesh = np.meshgrid(*axes, indexing="ij")
+    w0 = case.initial_condition(*mesh, nu=case.parameter.from_standard(xi))
+    return np.stack([np.broadcast_to(np.asarray(w0[c], dtype=np.float64), mesh[0].shape)
+                     for c in case.ic_components])
+
+
+def fit_initial_condition(case: PDECase, n_grid: int = 0, xi_points: int = 24,
+                          tol: float = 1e-10) -> ICSeries:
+    """Fourier series of ``case.initial_condition``, Chebyshev-interpolated in ξ (module docstring).
+
+    Args:
+        case: the PDE case (periodic box, IC components, parameter map).
+        n_grid: FFT points per space dimension (0: 1024 in 1D, 64 in 2D, 32 in 3D).
+        xi_points: M, Chebyshev points in ξ (used only when w_0 depends on ν).
+        tol: accepted max |series − w_0| / max |w_0| at the check points.
+
+    Raises:
+        ICFitError: the series misses ``tol`` (the message names ``pinn.ic_xi_points``)
+            or the grid does not resolve w_0 (energy in the upper half of the band).
+    """
+    d = len(case.lengths)
+    n_grid = int(n_grid) or {1: 1024, 2: 64}.get(d, 32)
+    lo, hi = xi_range_for(case.parameter.family)
+    if xi_points < 1:
+        raise ICFitError(f"pinn.ic_xi_points must be >= 1, got {xi_points}")
+    xi_nodes = _chebyshev_points(xi_points, lo, hi)
+    spectra = np.stack([np.fft.fftn(_w0_on_grid(case, n_grid, x), axes=tuple(range(1, d + 1)))
+                        / n_grid**d for x in xi_nodes])  # (M, n_ic, n_grid, ...)
+    if np.max(np.abs(spectra - spectra[:1])) <= 1e-15 * np.max(np.abs(spectra)):
+        spectra, xi_nodes = spectra[:1], xi_nodes[:1]  # w_0 does not depend on ν
+    freqs = np.meshgrid(*([np.fft.fftfreq(n_grid, 1.0 / n_grid)] * d), indexing="ij")
+    k = np.stack([f.reshape(-1) for f in freqs], axis=1).astype(np.int64)  # (n_grid^d, d)
+    flat = spectra.reshape(len(xi_nodes), len(case.ic_components), -1)  # (M, n_ic, modes)
+    amp = np.max(np.abs(flat), axis=(0, 1))
+    top = float(amp.max())
+    if top == 0.0:
+        keep = np.zeros(len(amp), dtype=bool)
+        keep[0] = True
+    else:
+        keep = amp > _KEEP * top
+        high = np.max(np.abs(k), axis=1) >= n_grid // 4
+        if np.any(amp[high] > 1e-13 * top):
+            raise ICFitError(
+                f"case {case.name!r}: the initial condition is not resolved by {n_grid} Fourier "
+                f"points per dimension (upper-band amplitude {amp[high].max() / top:.1e}); it "
+                "must be smooth and periodic on the box")
+    # Real fields: ĉ_{−k} = conj(ĉ_k), so keep the half-space k ≻ 0 (first nonzero entry
+    # positive) with weight 2 and k = 0 with weight 1: Re Σ over all k is unchanged.
+    first = np.array([row[np.nonzero(row)[0][0]] if np.any(row) else 0 for row in k])
+    keep &= first >= 0
+    weight = np.where(first > 0, 2.0, 1.0)
+    coef = flat[:, :, keep] * weight[keep]  # (M, n_ic, n_modes) complex
+    m = len(xi_nodes)
+    z = (2.0 * xi_nodes - (lo + hi)) / (hi - lo)
+    vander = np.polynomial.chebyshev.chebvander(z, m - 1)  # (M, M)
+    cheb = np.linalg.solve(vander, coef.reshape(m, -1)).reshape(coef.shape)  # (M, n_ic, n_modes)
+    cheb = np.transpose(cheb, (2, 1, 0))  # (n_modes, n_ic, M)
+    series = ICSeries(wavevectors=k[keep], coef_re=np.ascontiguousarray(cheb.real),
+                      coef_im=np.ascontiguousarray(cheb.imag), xi_range=(lo, hi),
+                      lengths=tuple(float(v) for v in case.lengths), fit_error=0.0)
+    error = _check(case, series)
+    if error > tol:
+        raise ICFitError(
+            f"case {case.name!r}: the Fourier/Chebyshev series of the initial condition is off "
+            f"by {error:.1e} (relative to max |w_0|; accepted {tol:.0e}); raise "
+            f"pinn.ic_xi_points (now {xi_points}) or use pinn.ic: soft")
+    return ICSeries(series.wavevectors, series.coef_re, series.coef_im, series.xi_range,
+                    series.lengths, error)
+
+
+def _check(case: PDECase, series: ICSeries, n_check: int = 97) -> float:
+    """max |series − w_0| / max |w_0| on an n_check^d grid (off the FFT grid) at 5 ξ values."""
+    lo, hi = series.xi_range
+    if case.parameter.family == "hermite":
+        lo, hi = -6.0, 6.0
+    xis = np.array([lo, 0.5 * lo + 0.1 * hi, 0.123, 0.77 * hi, hi])
+    axes = [(np.arange(n_check) + 0.37) * (length / n_check) for length in case.lengths]
+    mesh = np.meshgrid(*axes, indexing="ij")
+    coords = np.stack([g.reshape(-1) for g in mesh], axis=1)
+    worst, scale = 0.0, 0.0
+    for xi in xis:
+        ref = case.initial_condition(*mesh, nu=case.parameter.from_standard(xi))
+        pts = torch.from_numpy(np.column_stack([coords, np.zeros(len(coords)),
+                                                np.full(len(coords), xi)]))
+        got = evaluate_series(series_tensors(series), pts, {})[0].numpy()
+        for i, c in enumerate(case.ic_components):
+            r = np.broadcast_to(np.asarray(ref[c], dtype=np.float64), mesh[0].shape).reshape(-1)
+            worst = max(worst, float(np.max(np.abs(got[:, i] - r))))
+            scale = max(scale, float(np.max(np.abs(r))))
+    return worst / scale if scale > 0 else worst
+
+
+def series_tensors(series: ICSeries) -> dict[str, torch.Tensor]:
+    """The float64 tensors :func:`evaluate_series` reads (``omega`` (n_modes, d) = 2πk/L)."""
+    return {"wavevectors": torch.as_tensor(series.wavevectors, dtype=torch.float64),
+            "coef_re": torch.as_tensor(series.coef_re, dtype=torch.float64),
+            "coef_im": torch.as_tensor(series.coef_im, dtype=torch.float64),
+            "xi_range": torch.tensor(series.xi_range, dtype=torch.float64),
+            "lengths": torch.tensor(series.lengths, dtype=torch.float64)}
+
+
+def evaluate_series(tables: dict[str, torch.Tensor], inputs: torch.Tensor,
+                    orders: dict[int, int]) -> tuple[torch.Tensor, dict[tuple[int, int],
+                                                                          torch.Tensor]]:
+    """w_0 and its space derivatives at ``inputs (N, d + 2)`` (columns ``[x, (y), t, ξ]``).
+
+    Args:
+        tables: ``wavevectors (n_modes, d)`` (integer k, as float), ``lengths (d,)``,
+            ``coef_re``/``coef_im (n_modes, n_ic, M)``, ``xi_range (2,)``; any dtype,
+            cast to ``inputs.dtype``.
+        orders: input column -> highest derivative order; space columns only
+            (other columns get zero derivatives).
+
+    Returns:
+        ``(w0 (N, n_ic), {(column, j): ∂^j w0 (N, n_ic)})`` for j = 1..orders[column].
+    """
+    dtype = inputs.dtype
+    k = tables["wavevectors"].to(dtype)
+    d = k.shape[1]
+    omega = 2.0 * math.pi * k / tables["lengths"].to(dtype)  # (n_modes, d)
+    re, im = tables["coef_re"].to(dtype), tables["coef_im"].to(dtype)
+    n_modes, n_ic, m = re.shape
+    lo, hi = (float(v) for v in tables["xi_range"])
+    z = (2.0 * inputs[:, d + 1] - (lo + hi)) / (hi - lo)  # (N,)
+    basis = [torch.ones_like(z)]
+    if m > 1:
+        basis.append(z)
+    for _ in range(2, m):
+        basis.append(2.0 * z * basis[-1] - basis[-2])
+    cheb = torch.stack(basis, dim=1)  # (N, M)
+    phase = inputs[:, :d] @ omega.T  # (N, n_modes)
+    cos, sin = torch.cos(phase), torch.sin(phase)
+
+    def combine(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        # Re[(a + ib)(cos + i sin)] = a cos − b sin, contracted over modes, then over T_q(ξ).
+        g = cos @ a.reshape(n_modes, -1) - sin @ b.reshape(n_modes, -1)  # (N, n_ic·M)
+        return (g.reshape(-1, n_ic, m) * cheb[:, None, :]).sum(dim=2)  # (N, n_ic)
+
+    value = combine(re, im)
+    derivs: dict[tuple[int, int], torch.Tensor] = {}
+    for column, top in orders.items():
+        for j in range(1, top + 1):
+            if column >= d:
+                derivs[(column, j)] = torch.zeros_like(value)
+                continue
+            w = (omega[:, column] ** j).reshape(n_modes, 1, 1)
+            # (i ω)^j (a + ib): i^j cycles through 1, i, −1, −i.
+            a, b = {0: (re, im), 1: (-im, re), 2: (-re, -im), 3: (im, -re)}[j % 4]
+            derivs[(column, j)] = combine(w * a, w * b)
+    return value, derivs
