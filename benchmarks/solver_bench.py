@@ -9,11 +9,17 @@ Part 1, ``throughput``: for each solver at the paper's grids and steps,
 * ``spectral_ns``: 2D pseudo-spectral Navier–Stokes, 64 × 64, Δt = 0.1, t ∈ [0, 5] (50 steps),
 
 it times ``solver.step`` on a batch of ``--samples`` viscosities drawn from the
-case's range (one call, the batch as the leading axis) and on the same
-samples one at a time in a Python loop (the first ``--loop-samples`` of them),
-and reports throughput = samples · grid points · steps / wall seconds for both,
-and their ratio (the target: batched ≥ 10× the loop for 1,000 Burgers samples).
-Rates are per sample, so a loop over fewer samples measures the same rate.
+case's range (one call, the batch as the leading axis, processed in blocks of
+``--chunk`` samples) and on the same samples one at a time in a Python loop
+(the first ``--loop-samples`` of them, batch size 1, the same code), and reports
+throughput = samples · grid points · steps / wall seconds for both, and their
+ratio (the target: batched ≥ 10× the loop for 1,000 Burgers samples). Rates are
+per sample, so a loop over fewer samples measures the same rate. Each timing is
+the minimum over ``--repeats`` runs (as ``timeit`` does: the least-disturbed run
+on a shared machine). The batched step is timed on 1 thread and, with
+``--workers`` > 1, again with its blocks on that many threads (a per-sample loop
+cannot use them: its arrays are too small to release the GIL for long); both
+ratios are reported, the 1-thread one first.
 
 Part 2, ``mc_vs_pce``: the Taylor–Green amplitude A(t; ν) = exp(−2νt) on
 t = linspace(0, 5, 51), ν = 0.01(1 + 0.2ξ), ξ ~ U[−1, 1]. The PCE (Legendre,
@@ -66,17 +72,19 @@ from pinnpce.solvers import (
 SPEEDUP_TARGET = 10.0
 
 
-def _setup(name: str) -> tuple[Any, np.ndarray, int, int]:
+def _setup(name: str, chunk: int = 128,
+           workers: int = 1) -> tuple[Any, np.ndarray, int, int]:
     """(solver, initial state builder input, grid points, steps) of one benchmark entry."""
+    blocks = {"chunk": chunk, "workers": workers}
     if name == "fd_burgers":
         case = get_case("burgers")
-        return UpwindImplicitBurgers(case, 256, 0.02), case, 256, 250
+        return UpwindImplicitBurgers(case, 256, 0.02, **blocks), case, 256, 250
     if name == "spectral_burgers":
         case = get_case("burgers")
-        return SpectralSolver1D(case, 256, 0.02), case, 256, 250
+        return SpectralSolver1D(case, 256, 0.02, **blocks), case, 256, 250
     if name == "spectral_kdv":
         case = get_case("kdv")
-        return SpectralSolver1D(case, 256, 0.02), case, 256, 100
+        return SpectralSolver1D(case, 256, 0.02, **blocks), case, 256, 100
     if name == "spectral_ns":
         case = get_case("ns")
         return SpectralNS2D(case, 64, 0.1), case, 64 * 64, 50
@@ -94,32 +102,56 @@ def _initial_state(solver: Any, case: Any, nu: np.ndarray) -> np.ndarray:
     return np.broadcast_to(u0, (nu.size, solver.nx)).copy()
 
 
-def _timed(fn: Callable[[], object]) -> float:
-    start = time.perf_counter()
-    fn()
-    return time.perf_counter() - start
+def _timed(fn: Callable[[], object], repeats: int = 1) -> float:
+    """Minimum wall time of ``repeats`` calls of ``fn``."""
+    return _timed_both(fn, repeats)[0]
 
 
-def throughput(name: str, samples: int, loop_samples: int, seed: int = 0) -> dict[str, float]:
+def _timed_both(fn: Callable[[], object], repeats: int = 1) -> tuple[float, float]:
+    """Minimum (wall, process CPU) seconds of ``repeats`` calls of ``fn``. The CPU time is
+    the fairer figure on a shared machine for 1-thread work (it excludes waiting)."""
+    wall, cpu = np.inf, np.inf
+    for _ in range(max(1, repeats)):
+        start, start_cpu = time.perf_counter(), time.process_time()
+        fn()
+        wall = min(wall, time.perf_counter() - start)
+        cpu = min(cpu, time.process_time() - start_cpu)
+    return float(wall), float(cpu)
+
+
+def throughput(name: str, samples: int, loop_samples: int, seed: int = 0, chunk: int = 128,
+               workers: int = 1, repeats: int = 1) -> dict[str, float]:
     """Batched and looped throughput of one solver (module docstring)."""
-    solver, case, points, steps = _setup(name)
+    solver, case, points, steps = _setup(name, chunk)
     nu = case.parameter.from_standard(np.random.default_rng(seed).uniform(-1, 1, samples))
     state = _initial_state(solver, case, nu)
-    solver.step(state[:2], nu[:2], n_steps=1)  # warm the coefficient cache / imports
-    batched_seconds = _timed(lambda: solver.step(state, nu, n_steps=steps))
+    solver.step(state, nu, n_steps=1)  # warm the coefficient cache / imports
     n_loop = min(loop_samples, samples)
 
     def loop() -> None:
         for b in range(n_loop):
             solver.step(state[b:b + 1], nu[b], n_steps=steps)
 
-    loop_seconds = _timed(loop)
+    batched_seconds, batched_cpu = _timed_both(lambda: solver.step(state, nu, n_steps=steps),
+                                               repeats)
+    loop_seconds, loop_cpu = _timed_both(loop, repeats)
     batched_rate = samples * points * steps / batched_seconds
     loop_rate = n_loop * points * steps / loop_seconds
-    return {"samples": samples, "loop_samples": n_loop, "grid_points": points, "steps": steps,
-            "batched_seconds": batched_seconds, "loop_seconds": loop_seconds,
-            "batched_rate": batched_rate, "loop_rate": loop_rate,
-            "speedup": batched_rate / loop_rate}
+    out = {"samples": samples, "loop_samples": n_loop, "grid_points": points, "steps": steps,
+           "chunk": chunk, "repeats": repeats,
+           "batched_seconds": batched_seconds, "loop_seconds": loop_seconds,
+           "batched_rate": batched_rate, "loop_rate": loop_rate,
+           "speedup": batched_rate / loop_rate,
+           "batched_cpu_seconds": batched_cpu, "loop_cpu_seconds": loop_cpu,
+           "speedup_cpu": (loop_cpu / n_loop) / (batched_cpu / samples)}
+    if workers > 1 and hasattr(solver, "chunks"):
+        threaded, *_ = _setup(name, chunk, workers)
+        threaded.step(state, nu, n_steps=1)
+        seconds = _timed(lambda: threaded.step(state, nu, n_steps=steps), repeats)
+        out.update({"workers": workers, "batched_seconds_threads": seconds,
+                    "batched_rate_threads": samples * points * steps / seconds,
+                    "speedup_threads": samples * points * steps / seconds / loop_rate})
+    return out
 
 
 def mc_vs_pce(n_samples: int, n_seeds: int, order: int, n_nodes: int,
@@ -254,6 +286,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--mc-seeds", type=int, default=20)
     parser.add_argument("--order", type=int, default=3)
     parser.add_argument("--nodes", type=int, default=5)
+    parser.add_argument("--chunk", type=int, default=128, help="samples per vectorised block")
+    parser.add_argument("--workers", type=int, default=2,
+                        help="threads for the second batched timing (1: skip it)")
+    parser.add_argument("--repeats", type=int, default=3, help="timings keep the minimum")
     parser.add_argument("--skip-mc", action="store_true")
     parser.add_argument("--accuracy", action="store_true", help="also compute part 3")
     parser.add_argument("--json", type=str, default=None, help="write the results here")
@@ -268,15 +304,20 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     for name in args.solvers:
         samples = args.ns_samples if name == "spectral_ns" else args.samples
         loop = min(args.loop_samples, samples)
-        res = throughput(name, samples, loop)
+        res = throughput(name, samples, loop, chunk=args.chunk, workers=args.workers,
+                         repeats=args.repeats)
         results["throughput"][name] = res
+        threads = (f"  | {res['workers']} threads: {res['batched_rate_threads']:.3e}, speedup "
+                   f"{res['speedup_threads']:.1f}x" if "workers" in res else "")
         print(f"{name:17s} batched {res['batched_rate']:.3e} pts·steps/s "
               f"({res['samples']} samples, {res['batched_seconds']:.2f} s)  loop "
               f"{res['loop_rate']:.3e} ({res['loop_samples']} samples, "
-              f"{res['loop_seconds']:.2f} s)  speedup {res['speedup']:.1f}x", flush=True)
-    if "fd_burgers" in results["throughput"]:
-        fd = results["throughput"]["fd_burgers"]
-        results["target_met"] = bool(fd["speedup"] >= SPEEDUP_TARGET)
+              f"{res['loop_seconds']:.2f} s)  speedup {res['speedup']:.1f}x (1 thread; "
+              f"{res['speedup_cpu']:.1f}x in CPU time)"
+              f"{threads}", flush=True)
+    results["target_met"] = {name: bool(res["speedup"] >= SPEEDUP_TARGET)
+                             for name, res in results["throughput"].items()
+                             if name in ("fd_burgers", "spectral_burgers")}
     if not args.skip_mc:
         mc = mc_vs_pce(args.mc_samples, args.mc_seeds, args.order, args.nodes)
         results["mc_vs_pce"] = mc

@@ -29,6 +29,8 @@ __all__ = [
     "ETDRK4Coefficients",
     "etdrk4_coefficients",
     "scheme_coefficients",
+    "coefficient_rows",
+    "coefficient_columns",
     "advance_semilinear",
     "CONTOUR_THRESHOLD",
     "CONTOUR_POINTS",
@@ -105,6 +107,29 @@ def scheme_coefficients(linear_symbol: np.ndarray, h: float, scheme: str) -> Any
     return (np.exp(h * linear_symbol), np.exp(0.5 * h * linear_symbol))
 
 
+def coefficient_rows(coeffs: Any, rows: slice) -> Any:
+    """The rows ``rows`` (samples) of step coefficients from :func:`scheme_coefficients`;
+    arrays with leading size 1 (one ν for the whole batch) are shared, not sliced."""
+    def take(a: np.ndarray) -> np.ndarray:
+        return a if a.ndim == 0 or a.shape[0] == 1 else a[rows]
+
+    if isinstance(coeffs, ETDRK4Coefficients):
+        return ETDRK4Coefficients(*(take(getattr(coeffs, f)) for f in ("E", "E2", "Q", "f1",
+                                                                      "f2", "f3")))
+    return tuple(take(a) for a in coeffs)
+
+
+def coefficient_columns(coeffs: Any, columns: slice) -> Any:
+    """The Fourier modes ``columns`` (last axis) of step coefficients, as contiguous arrays."""
+    def take(a: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(a[..., columns])
+
+    if isinstance(coeffs, ETDRK4Coefficients):
+        return ETDRK4Coefficients(*(take(getattr(coeffs, f)) for f in ("E", "E2", "Q", "f1",
+                                                                      "f2", "f3")))
+    return tuple(take(a) for a in coeffs)
+
+
 def advance_semilinear(
     nonlinear: Callable[[np.ndarray, Any], np.ndarray],
     v: np.ndarray,
@@ -126,9 +151,10 @@ def advance_semilinear(
         c: ETDRK4Coefficients = coeffs
         for _ in range(n_steps):
             nv = N(v, forcing)
-            a = c.E2 * v + c.Q * nv
+            e2v = c.E2 * v
+            a = e2v + c.Q * nv
             na = N(a, forcing)
-            b = c.E2 * v + c.Q * na
+            b = e2v + c.Q * na
             nb = N(b, forcing)
             cc = c.E2 * a + c.Q * (2.0 * nb - nv)
             nc = N(cc, forcing)

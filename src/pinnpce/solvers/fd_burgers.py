@@ -14,8 +14,10 @@ linearised implicit Euler scheme, first order in time like implicit Euler
 itself; the default, ``picard_iterations=1``); each further iteration re-solves
 with w = the latest iterate, converging to the fully implicit (nonlinear)
 Euler step. Each linear system is cyclic tridiagonal and diagonally dominant;
-the whole batch is solved at once by
-:func:`pinnpce.solvers.tridiagonal.solve_cyclic_tridiagonal`.
+a whole block of samples is solved at once by
+:func:`pinnpce.solvers.tridiagonal.solve_cyclic_tridiagonal` (the batch is
+processed in cache-sized blocks of ``chunk`` samples, on ``workers`` threads:
+:mod:`pinnpce.solvers.batching`; results do not depend on the blocking).
 
 The scheme is first order in Δx and Δt (tests/solvers/test_fd_burgers.py
 measures both against Cole–Hopf).
@@ -29,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import PDECase, periodic_grid
+from pinnpce.solvers.batching import BatchChunks, batch_rows
 from pinnpce.solvers.spectral1d import (
     SolverInputError,
     as_batch_parameter,
@@ -47,9 +50,12 @@ class UpwindImplicitBurgers:
         nx: grid points (≥ 3); x = periodic_grid(L, nx).
         dt: time step.
         picard_iterations: Picard iterations per step (1 = linearised implicit Euler).
+        chunk: samples per vectorised block (cache locality; results do not depend on it).
+        workers: threads advancing blocks concurrently (1 = the calling thread only).
     """
 
-    def __init__(self, case: PDECase, nx: int, dt: float, picard_iterations: int = 1) -> None:
+    def __init__(self, case: PDECase, nx: int, dt: float, picard_iterations: int = 1,
+                 chunk: int = 128, workers: int = 1) -> None:
         if case.name != "burgers":
             raise SolverInputError(f"UpwindImplicitBurgers solves Burgers only, got {case.name!r}")
         if int(nx) != nx or nx < 3:
@@ -60,6 +66,10 @@ class UpwindImplicitBurgers:
             raise SolverInputError(
                 f"picard_iterations must be an integer >= 1, got {picard_iterations}"
             )
+        try:
+            self.chunks = BatchChunks(chunk, workers)
+        except ValueError as err:
+            raise SolverInputError(str(err)) from None
         self.case = case
         self.nx = int(nx)
         self.dt = float(dt)
@@ -116,9 +126,14 @@ class UpwindImplicitBurgers:
         if int(n_steps) != n_steps or n_steps < 0:
             raise SolverInputError(f"n_steps must be a non-negative integer, got {n_steps}")
         f = self._forcing_field(forcing, u.shape[0])
-        for _ in range(int(n_steps)):
-            u = self._implicit_step(u, nu_col, f, self.dt)
-        return u
+
+        def advance_rows(rows: slice) -> np.ndarray:
+            u_rows, nu_rows, f_rows = u[rows], batch_rows(nu_col, rows), batch_rows(f, rows)
+            for _ in range(int(n_steps)):
+                u_rows = self._implicit_step(u_rows, nu_rows, f_rows, self.dt)
+            return u_rows
+
+        return self.chunks.run(advance_rows, u.shape[0])
 
     def solve(
         self, u0: Any, nu: Any, t_out: Any, forcing: Callable[[float], Any] | None = None
@@ -126,22 +141,28 @@ class UpwindImplicitBurgers:
         """Trajectory at ``t_out`` ((nt,) increasing): (B, nt, nx), out[:, 0] = u0.
 
         Each output interval is split into ceil(Δt_out/dt) equal steps; ``forcing``
-        is None or a callable t -> forcing as in :meth:`step`, held over each step.
+        is None or a callable t -> forcing as in :meth:`step`, held over each step (called
+        once per block of samples; with ``workers`` > 1 from worker threads, so it must be a
+        pure function of t).
         """
         u, nu_col = self._check(u0, nu)
         t_out = np.asarray(t_out, dtype=np.float64)
         if t_out.ndim != 1 or t_out.size < 1 or np.any(np.diff(t_out) <= 0):
             raise SolverInputError("t_out must be a strictly increasing (nt,) array")
-        out = np.empty((u.shape[0], t_out.size, self.nx))
-        out[:, 0] = u
-        for j in range(1, t_out.size):
-            span = t_out[j] - t_out[j - 1]
-            n = max(1, int(np.ceil(span / self.dt - 1e-9)))
-            h = span / n
-            for i in range(n):
-                f = self._forcing_field(
-                    None if forcing is None else forcing(t_out[j - 1] + i * h), u.shape[0]
-                )
-                u = self._implicit_step(u, nu_col, f, h)
-            out[:, j] = u
-        return out
+        def solve_rows(rows: slice) -> np.ndarray:
+            u_rows, nu_rows = u[rows], batch_rows(nu_col, rows)
+            out = np.empty((u_rows.shape[0], t_out.size, self.nx))
+            out[:, 0] = u_rows
+            for j in range(1, t_out.size):
+                span = t_out[j] - t_out[j - 1]
+                n = max(1, int(np.ceil(span / self.dt - 1e-9)))
+                h = span / n
+                for i in range(n):
+                    f = None if forcing is None else batch_rows(forcing(t_out[j - 1] + i * h),
+                                                                rows)
+                    u_rows = self._implicit_step(u_rows, nu_rows,
+                                                 self._forcing_field(f, u_rows.shape[0]), h)
+                out[:, j] = u_rows
+            return out
+
+        return self.chunks.run(solve_rows, u.shape[0])

@@ -17,7 +17,10 @@ Time stepping: ETDRK4 (Cox–Matthews, coefficients from
 :mod:`pinnpce.solvers.exponential` with the full-circle contour, valid for
 the imaginary KdV symbol) or integrating-factor RK4 (``scheme="ifrk4"``).
 Coefficients are per sample, shape (B, nx//2 + 1), so a whole batch of
-viscosities/dispersions advances in one vectorised step.
+viscosities/dispersions advances in one vectorised step; the batch is processed
+in cache-sized chunks of ``chunk`` samples, on ``workers`` threads
+(:mod:`pinnpce.solvers.batching`; no Python loop over samples, results
+independent of the chunking).
 """
 
 from __future__ import annotations
@@ -30,7 +33,14 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import PDECase, periodic_grid
-from pinnpce.solvers.exponential import advance_semilinear, scheme_coefficients
+from pinnpce.solvers import fft
+from pinnpce.solvers.batching import BatchChunks, batch_rows
+from pinnpce.solvers.exponential import (
+    advance_semilinear,
+    coefficient_columns,
+    coefficient_rows,
+    scheme_coefficients,
+)
 
 __all__ = ["SpectralModel1D", "SpectralSolver1D", "spectral_model", "SolverInputError"]
 
@@ -115,6 +125,19 @@ def check_batch_state(u: Any, nu_col: np.ndarray, nx: int) -> np.ndarray:
     return u
 
 
+@dataclass(frozen=True)
+class _SplitCoefficients:
+    """Step coefficients split into the low (dealiased, nonlinear) and high modes."""
+
+    low: Any
+    high: Any
+
+    def rows(self, rows: slice) -> _SplitCoefficients:
+        """The coefficients of the samples ``rows`` (shared if one ν for the whole batch)."""
+        return _SplitCoefficients(coefficient_rows(self.low, rows),
+                                  coefficient_rows(self.high, rows))
+
+
 class SpectralSolver1D:
     """Batched Fourier pseudo-spectral solver for Burgers/KdV (see module docstring).
 
@@ -124,9 +147,12 @@ class SpectralSolver1D:
         dt: time step (the step of :meth:`step`; :meth:`solve` shortens it to
             land exactly on the output times).
         scheme: ``"etdrk4"`` (default) or ``"ifrk4"`` (integrating factor RK4).
+        chunk: samples per vectorised block (cache locality; results do not depend on it).
+        workers: threads advancing blocks concurrently (1 = the calling thread only).
     """
 
-    def __init__(self, case: PDECase, nx: int, dt: float, scheme: str = "etdrk4") -> None:
+    def __init__(self, case: PDECase, nx: int, dt: float, scheme: str = "etdrk4",
+                 chunk: int = 128, workers: int = 1) -> None:
         if len(case.space_names) != 1:
             raise SolverInputError(f"SpectralSolver1D needs a 1D case, got {case.name!r}")
         if int(nx) != nx or nx < 8 or nx % 2:
@@ -135,6 +161,10 @@ class SpectralSolver1D:
             raise SolverInputError(f"dt must be a positive number, got {dt}")
         if scheme not in SCHEMES:
             raise SolverInputError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+        try:
+            self.chunks = BatchChunks(chunk, workers)
+        except ValueError as err:
+            raise SolverInputError(str(err)) from None
         self.case = case
         self.model = spectral_model(case)
         self.nx = int(nx)
@@ -148,6 +178,8 @@ class SpectralSolver1D:
         self.k_odd[-1] = 0.0
         self.dealias = modes < self.nx / 3.0
         self._flux = -0.5 * self.model.flux_coefficient * 1j * self.k_odd * self.dealias
+        self.n_low = int(np.count_nonzero(self.dealias))  # modes 0..n_low-1 carry N̂
+        self._flux_low = np.ascontiguousarray(self._flux[: self.n_low])
         self._cache: OrderedDict[tuple[float, bytes], Any] = OrderedDict()
 
     # -- coefficients -------------------------------------------------------------------
@@ -155,29 +187,34 @@ class SpectralSolver1D:
         """Fourier symbol of 𝓛_ν: (B, nx//2 + 1) complex, nu scalar or (B,)."""
         return self.model.linear_symbol(self.k, self.k_odd, as_batch_parameter(nu))
 
-    def _coefficients(self, nu_col: np.ndarray, h: float) -> Any:
+    def _coefficients(self, nu_col: np.ndarray, h: float) -> _SplitCoefficients:
         key = (h, nu_col.tobytes())
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key]
         symbol = self.model.linear_symbol(self.k, self.k_odd, nu_col)
         coeffs = scheme_coefficients(symbol, h, self.scheme)
-        self._cache[key] = coeffs
+        split = _SplitCoefficients(coefficient_columns(coeffs, slice(0, self.n_low)),
+                                   coefficient_columns(coeffs, slice(self.n_low, None)))
+        self._cache[key] = split
         if len(self._cache) > _CACHE_SIZE:
             self._cache.popitem(last=False)
-        return coeffs
+        return split
 
     # -- right-hand side ----------------------------------------------------------------
     def _nonlinear(self, v_hat: np.ndarray, forcing_hat: np.ndarray | None) -> np.ndarray:
-        """N̂(v̂) = −(c/2) i k FFT(u²) (2/3-dealiased) + f̂. v_hat (B, n_modes)."""
+        """N̂(v̂) = −(c/2) i k FFT(u²) (2/3-dealiased) + f̂ on all modes (the reference form;
+        the stepping uses the equivalent low-mode form in :meth:`_advance`).
+        v_hat (B, n_modes); forcing_hat None, (B', 1) (uniform: mode 0 only) or (B', n_modes)."""
         u = np.fft.irfft(v_hat * self.dealias, n=self.nx, axis=-1)
         n_hat = self._flux * np.fft.rfft(u * u, axis=-1)
         if forcing_hat is not None:
-            n_hat = n_hat + forcing_hat
+            n_hat[:, :forcing_hat.shape[1]] += forcing_hat
         return n_hat
 
     def forcing_hat(self, forcing: Any, batch: int) -> np.ndarray | None:
-        """FFT of the forcing: scalar, (B,) uniform or (B, nx) field -> (B, n_modes)."""
+        """FFT of the forcing: scalar or (B,) uniform -> (B, 1) (its mode-0 coefficient
+        nx·f, the only nonzero mode), (B, nx) field -> (B, n_modes); None if zero."""
         if forcing is None:
             return None
         f = np.asarray(forcing, dtype=np.float64)
@@ -189,7 +226,7 @@ class SpectralSolver1D:
                 )
             if np.all(f == 0.0):
                 return None
-            out = np.zeros((batch, self.nx // 2 + 1), dtype=np.complex128)
+            out = np.empty((batch, 1), dtype=np.complex128)
             out[:, 0] = self.nx * np.broadcast_to(f, (batch,))
             return out
         if f.ndim == 2 and f.shape[-1] == self.nx and f.shape[0] in (1, batch):
@@ -201,9 +238,44 @@ class SpectralSolver1D:
 
     # -- stepping -----------------------------------------------------------------------
     def _advance(
-        self, v: np.ndarray, coeffs: Any, h: float, f_hat: np.ndarray | None, n_steps: int
+        self, v: np.ndarray, coeffs: _SplitCoefficients, h: float, f_hat: np.ndarray | None,
+        n_steps: int,
     ) -> np.ndarray:
-        return advance_semilinear(self._nonlinear, v, coeffs, h, f_hat, n_steps, self.scheme)
+        """``n_steps`` steps of the scheme for v̂ (B, n_modes), split by the 2/3 rule.
+
+        The dealiased N̂ vanishes on the high modes n ≥ nx/3 and depends on the low
+        modes only, so the low modes (``n_low`` of them) are advanced by the scheme
+        with N̂ evaluated from them alone (zero-padded inverse FFT), and the high modes
+        by the same scheme with N̂ = f̂ (the forcing, constant over a step): for zero or
+        uniform forcing that is v̂ ← e^{hL} v̂. The arithmetic equals stepping all modes
+        with :meth:`_nonlinear`; it only skips the products that are known to be zero.
+        """
+        n_low = self.n_low
+        padded = np.zeros(v.shape, dtype=np.complex128)  # modes >= n_low stay 0 (2/3 rule)
+        flux = self._flux_low
+
+        def nonlinear_low(v_low: np.ndarray, f_low: np.ndarray | None) -> np.ndarray:
+            padded[:, :n_low] = v_low
+            u = fft.irfft(padded, self.nx)
+            n_hat = flux * fft.rfft(u * u)[:, :n_low]
+            if f_low is not None:
+                n_hat[:, :f_low.shape[1]] += f_low
+            return n_hat
+
+        f_low = None if f_hat is None else f_hat[:, :n_low]
+        out = np.empty_like(padded)
+        out[:, :n_low] = advance_semilinear(nonlinear_low, v[:, :n_low], coeffs.low, h, f_low,
+                                            n_steps, self.scheme)
+        v_high = v[:, n_low:]
+        if f_hat is None or f_hat.shape[1] <= n_low:
+            growth = coeffs.high.E if self.scheme == "etdrk4" else coeffs.high[0]
+            for _ in range(n_steps):
+                v_high = growth * v_high
+        else:
+            v_high = advance_semilinear(lambda _v, f: f, v_high, coeffs.high, h,
+                                        f_hat[:, n_low:], n_steps, self.scheme)
+        out[:, n_low:] = v_high
+        return out
 
     def _check_state(self, u: Any, nu_col: np.ndarray) -> np.ndarray:
         return check_batch_state(u, nu_col, self.nx)
@@ -226,8 +298,13 @@ class SpectralSolver1D:
             raise SolverInputError(f"n_steps must be a non-negative integer, got {n_steps}")
         f_hat = self.forcing_hat(forcing, u.shape[0])
         coeffs = self._coefficients(nu_col, self.dt)
-        v = self._advance(np.fft.rfft(u, axis=-1), coeffs, self.dt, f_hat, int(n_steps))
-        return np.fft.irfft(v, n=self.nx, axis=-1)
+
+        def advance_rows(rows: slice) -> np.ndarray:
+            v = self._advance(np.fft.rfft(u[rows], axis=-1), coeffs.rows(rows),
+                              self.dt, batch_rows(f_hat, rows), int(n_steps))
+            return np.fft.irfft(v, n=self.nx, axis=-1)
+
+        return self.chunks.run(advance_rows, u.shape[0])
 
     def solve(
         self,
@@ -244,7 +321,9 @@ class SpectralSolver1D:
             t_out: (nt,) strictly increasing output times; each interval is split
                 into ceil(Δt_out/dt) equal steps (≤ dt).
             forcing: None (unforced) or a callable t -> forcing as in :meth:`step`,
-                evaluated at the start of every step (piecewise constant).
+                evaluated at the start of every step (piecewise constant), once per
+                chunk of the batch (with ``workers`` > 1 from worker threads, so it must
+                be a pure function of t).
 
         Returns:
             (B, nt, nx) with out[:, 0] = u0.
@@ -254,19 +333,28 @@ class SpectralSolver1D:
         t_out = np.asarray(t_out, dtype=np.float64)
         if t_out.ndim != 1 or t_out.size < 1 or np.any(np.diff(t_out) <= 0):
             raise SolverInputError("t_out must be a strictly increasing (nt,) array")
-        out = np.empty((u0.shape[0], t_out.size, self.nx))
-        out[:, 0] = u0
-        v = np.fft.rfft(u0, axis=-1)
+        batch = u0.shape[0]
+        intervals = []
         for j in range(1, t_out.size):
             span = t_out[j] - t_out[j - 1]
             n = max(1, int(np.ceil(span / self.dt - 1e-9)))
-            h = span / n
-            coeffs = self._coefficients(nu_col, h)
-            if forcing is None:
-                v = self._advance(v, coeffs, h, None, n)
-            else:
-                for i in range(n):
-                    f_hat = self.forcing_hat(forcing(t_out[j - 1] + i * h), u0.shape[0])
-                    v = self._advance(v, coeffs, h, f_hat, 1)
-            out[:, j] = np.fft.irfft(v, n=self.nx, axis=-1)
-        return out
+            intervals.append((n, span / n, self._coefficients(nu_col, span / n)))
+
+        def solve_rows(rows: slice) -> np.ndarray:
+            u_rows = u0[rows]
+            out = np.empty((u_rows.shape[0], t_out.size, self.nx))
+            out[:, 0] = u_rows
+            v = np.fft.rfft(u_rows, axis=-1)
+            for j, (n, h, coeffs) in enumerate(intervals, start=1):
+                c_rows = coeffs.rows(rows)
+                if forcing is None:
+                    v = self._advance(v, c_rows, h, None, n)
+                else:
+                    for i in range(n):
+                        f_rows = batch_rows(forcing(t_out[j - 1] + i * h), rows)
+                        f_hat = self.forcing_hat(f_rows, u_rows.shape[0])
+                        v = self._advance(v, c_rows, h, f_hat, 1)
+                out[:, j] = np.fft.irfft(v, n=self.nx, axis=-1)
+            return out
+
+        return self.chunks.run(solve_rows, batch)
