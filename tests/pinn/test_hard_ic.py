@@ -170,3 +170,20 @@ def test_tiny_run_with_hard_ic_trains():
     terms = loss_terms(result.model, case, cfg, pts, pts, torch.as_tensor(
         _w0(case, pts.double()), dtype=torch.float32))
     assert float(terms["loss_ic"].detach()) < 1e-12
+
+
+def test_causal_weights():
+    """L = (1/n_b) Σ w_i L_i, w_i = exp(−ε Σ_{k<i} L_k), by hand on three bins."""
+    from pinnpce.pinn.training import _causal_residual_loss
+
+    t = torch.tensor([0.1, 0.2, 0.9, 1.5, 1.9, 1.95], dtype=torch.float64)  # T = 2, 3 bins
+    r2 = torch.tensor([1.0, 3.0, 4.0, 0.5, 1.5, 2.5], dtype=torch.float64, requires_grad=True)
+    per_bin = [2.0, 4.0, 1.5]  # bins [0, 2/3), [2/3, 4/3), [4/3, 2]
+    for eps in (0.0, 0.3):
+        w = [1.0, math.exp(-eps * 2.0), math.exp(-eps * 6.0)]
+        want = sum(a * b for a, b in zip(w, per_bin, strict=True)) / 3
+        got = _causal_residual_loss(r2, t, 2.0, 3, eps)
+        assert float(got.detach()) == pytest.approx(want, rel=1e-14)
+    (grad,) = torch.autograd.grad(got, r2)  # the weights are not differentiated
+    expected = [w[0] / 2 / 3] * 2 + [w[1] / 3] + [w[2] / 3 / 3] * 3
+    np.testing.assert_allclose(grad.numpy(), expected, rtol=1e-14)

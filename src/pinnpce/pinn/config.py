@@ -48,6 +48,8 @@ class PinnConfig:
     lambda_pde: float = 1.0
     lambda_ic: float = 1.0
     lambda_bc: float = 1.0
+    causal_bins: int = 0
+    causal_eps: float = 1.0
     # optimiser
     optimizer: str = "adamw"
     lr: float = 1e-3
@@ -90,7 +92,8 @@ class PinnConfig:
             if int(getattr(self, key)) < 2:
                 raise PinnConfigError(f"pinn.{key} must be >= 2, got {getattr(self, key)}")
         for key in ("lr", "lr_min", "weight_decay", "lambda_pde", "lambda_ic", "lambda_bc",
-                    "time_limit_seconds", "n_bc", "lbfgs_steps", "patience", "batch_bc"):
+                    "time_limit_seconds", "n_bc", "lbfgs_steps", "patience", "batch_bc",
+                    "causal_bins", "causal_eps"):
             if getattr(self, key) < 0:
                 raise PinnConfigError(f"pinn.{key} must be >= 0, got {getattr(self, key)}")
         if self.ic_time_scale <= 0:

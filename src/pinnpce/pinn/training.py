@@ -9,10 +9,13 @@ of a system), L_IC the mean squared initial-condition misfit (eq. pinn_7;
 summed over ``case.ic_components``) and L_BC (eq. pinn_8) the periodic
 penalty w(0) = w(L) on the value and the normal derivatives up to one below
 the highest spatial order of the residual (``bc: penalty`` only; with the
-Fourier embedding periodicity is exact and L_BC ≡ 0). The realisation average
-is the mean over mini-batches drawn uniformly from pools that hold equal point
-counts per node (:mod:`pinnpce.pinn.collocation`); points with ξ between the
-nodes (``xi_sampling: mixed``) extend it to the whole support.
+Fourier embedding periodicity is exact and L_BC ≡ 0). With ``ic: hard``
+L_IC ≡ 0 up to round-off (:mod:`pinnpce.pinn.network`); with ``causal_bins``
+> 0 L_PDE is the causally weighted residual of :func:`_causal_residual_loss`.
+The realisation average is the mean over mini-batches drawn uniformly from
+pools that hold equal point counts per node (:mod:`pinnpce.pinn.collocation`);
+points with ξ between the nodes (``xi_sampling: mixed``) extend it to the
+whole support.
 
 Optimiser: Adam or AdamW with cosine annealing to ``lr_min`` over ``steps``
 mini-batch steps (the paper: AdamW + cosine, 6000 epochs for Burgers),
@@ -196,7 +199,12 @@ def loss_terms(
                             case.components, case.space_names)
     nu = case.parameter.from_standard(interior[:, -1])
     residuals = case.residual(d, nu)
-    loss_pde = sum(r.square().mean() for r in residuals)
+    if cfg.causal_bins:
+        loss_pde = _causal_residual_loss(sum(r.square() for r in residuals),
+                                         interior[:, len(case.lengths)], float(case.T),
+                                         cfg.causal_bins, cfg.causal_eps)
+    else:
+        loss_pde = sum(r.square().mean() for r in residuals)
     ic_index = [case.components.index(c) for c in case.ic_components]
     loss_ic = (model(ic)[:, ic_index] - ic_targets).square().sum(dim=1).mean()
     loss_bc = interior.new_zeros(())
@@ -213,6 +221,27 @@ def loss_terms(
             total = total + sum((lo[n] - hi[n]).square().sum() for n in names)
         loss_bc = total / len(bc_low)
     return {"loss_pde": loss_pde, "loss_ic": loss_ic, "loss_bc": loss_bc}
+
+
+def _causal_residual_loss(r2: torch.Tensor, t: torch.Tensor, T: float, bins: int,
+                          eps: float) -> torch.Tensor:
+    """Causal weighting (Wang, Sankaran & Perdikaris 2022) of the residual loss.
+
+    r2 ``(B,)`` squared residuals (summed over equations), t ``(B,)`` their times.
+    With L_i the mean of r2 over the points in time bin i = ⌊t n_b / T⌋ (n_b = ``bins``),
+
+        L_PDE = (1/n_b) Σ_i w_i L_i,   w_i = exp(−ε Σ_{k<i} L_k)   (w not differentiated),
+
+    so a later time bin only counts once the residual before it is small. Empty
+    bins contribute 0.
+    """
+    idx = torch.clamp((t.detach() * (bins / T)).long(), 0, bins - 1)
+    total = r2.new_zeros(bins).index_add(0, idx, r2)
+    count = torch.bincount(idx, minlength=bins).to(r2.dtype)
+    per_bin = total / torch.clamp(count, min=1.0)
+    before = torch.cumsum(per_bin.detach(), 0) - per_bin.detach()
+    weights = torch.exp(-eps * before)
+    return (weights * per_bin).mean()
 
 
 def _check_finite(terms: Mapping[str, torch.Tensor], step: int, lr: float) -> None:

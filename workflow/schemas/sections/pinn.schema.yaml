@@ -114,6 +114,16 @@ properties:
     minimum: 0
     default: 1.0
     description: fixed weight of the boundary loss L_BC in eq. loss_terms (bc - penalty only)
+  causal_bins:
+    type: integer
+    minimum: 0
+    default: 0
+    description: causal weighting of L_PDE (Wang, Sankaran and Perdikaris 2022) over this many time bins, w_i = exp(-causal_eps x the residual loss of the earlier bins); 0 = off (the paper's plain mean)
+  causal_eps:
+    type: number
+    minimum: 0
+    default: 1.0
+    description: epsilon of the causal weights (causal_bins > 0), in units of 1/L_PDE
   optimizer:
     type: string
     enum: [adam, adamw]
