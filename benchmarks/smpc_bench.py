@@ -4,6 +4,7 @@ Usage::
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/smpc_bench.py [--cases ns kdv burgers]
         [--config config/config.yaml] [--fields exact|results] [--mc-samples 10000]
+        [--actuators uniform:1 fourier:4 fourier:16 [--optimizers lbfgsb gauss_newton]]
 
 ``--fields exact`` (default) builds the PINN-PCE-shaped fields from the exact
 node solutions (Taylor–Green closed form, spectral reference solver for
@@ -83,6 +84,11 @@ def main() -> None:
     parser.add_argument("--actuators", nargs="*", default=None, metavar="KIND:COUNT",
                         help="instead of the paper set-up, compare actuator sets, e.g. "
                              "uniform:1 fourier:4 fourier:16 (tracking vs the best open loop)")
+    parser.add_argument("--optimizers", nargs="+", default=None,
+                        choices=["lbfgsb", "gauss_newton"],
+                        help="with --actuators: run each non-uniform actuator set with each "
+                             "smpc.optimizer (median update time, closed-loop cost, tracking "
+                             "vs best)")
     args = parser.parse_args()
     config = load_config(args.config, known_cases=list(CASES))
     for name in args.cases:
@@ -98,7 +104,7 @@ def main() -> None:
             source = str(path)
         case = get_case(name, **params["pde"])
         if args.actuators is not None and name != "ns":
-            compare_actuators(name, case, datasets, params, args.actuators)
+            compare_actuators(name, case, datasets, params, args.actuators, args.optimizers)
             continue
         start = time.perf_counter()
         exp = run_experiment(case, datasets, params["smpc"], seed=int(params["seed"]))
@@ -150,21 +156,36 @@ def main() -> None:
 
 
 def compare_actuators(name: str, case, datasets: dict, params: dict,  # noqa: ANN001
-                      specs: list[str]) -> None:
-    """Closed-loop and best open-loop relative L2 tracking error for each actuator set."""
+                      specs: list[str], optimizers: list[str] | None = None) -> None:
+    """Closed-loop and best open-loop relative L2 tracking error for each actuator set.
+
+    With ``optimizers``, each non-uniform set runs once per ``smpc.optimizer`` (the uniform
+    set keeps the shift map and L-BFGS-B); the lines give the median update time, the
+    closed-loop cost (whole-run J on the model) and its ratio to the first optimizer's.
+    """
     print(f"\n== {name}: actuator sets (relative L2 of the plant mean at the report times)")
     for spec in specs:
         kind, _, count = spec.partition(":")
-        smpc = {**params["smpc"], "actuators": {"kind": kind, "count": int(count or 1)},
-                "chance": {"enabled": False}, "n_true": 4}
-        start = time.perf_counter()
-        m = closed_loop_metrics(run_experiment(case, datasets, smpc, seed=int(params["seed"])))
-        g = {k.split(".")[-1]: v for k, v in m.items()}
-        print(f"  {spec:12s} closed loop rel L2 max {g['tracking_rel_l2_max']:.4f}  best open loop "
-              f"{g.get('open_loop_rel_l2_max', float('nan')):.4f}  ratio "
-              f"{g.get('tracking_rel_l2_vs_best', float('nan')):.3f}  cost ratio "
-              f"{g.get('cost_ratio', float('nan')):.4f}  update ms median "
-              f"{g['solve_ms_median']:.1f}  ({time.perf_counter() - start:.0f} s)")
+        runs = [None] if kind == "uniform" or not optimizers else optimizers
+        first_cost = None
+        for optimizer in runs:
+            smpc = {**params["smpc"], "actuators": {"kind": kind, "count": int(count or 1)},
+                    "chance": {"enabled": False}, "n_true": 4}
+            if optimizer is not None:
+                smpc["optimizer"] = optimizer
+            start = time.perf_counter()
+            m = closed_loop_metrics(run_experiment(case, datasets, smpc,
+                                                   seed=int(params["seed"])))
+            g = {k.split(".")[-1]: v for k, v in m.items()}
+            first_cost = g["closed_loop_cost"] if first_cost is None else first_cost
+            label = spec if optimizer is None else f"{spec} {optimizer}"
+            print(f"  {label:24s} closed loop rel L2 max {g['tracking_rel_l2_max']:.4f}  best open "
+                  f"loop {g.get('open_loop_rel_l2_max', float('nan')):.4f}  ratio "
+                  f"{g.get('tracking_rel_l2_vs_best', float('nan')):.3f}  cost "
+                  f"{g['closed_loop_cost']:.6g} ({g['closed_loop_cost'] / first_cost:.5f} of "
+                  f"the first)  cost ratio vs open loop {g.get('cost_ratio', float('nan')):.4f}"
+                  f"  update ms median {g['solve_ms_median']:.1f} max {g['solve_ms_max']:.0f}"
+                  f"  ({time.perf_counter() - start:.0f} s)", flush=True)
 
 
 if __name__ == "__main__":

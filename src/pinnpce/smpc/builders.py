@@ -72,7 +72,8 @@ def resolve_settings(case: str, smpc: Mapping[str, Any] | None) -> dict[str, Any
         "controller": "auto", "qp_solver": "CLARABEL", "n_steps": None,
         "amplitude_scheme": "exact", "input_penalty": "per_step", "state_norm": "sum",
         "plant_substeps": 4, "n_true": 64, "slack_penalty": 1.0e4, "max_iter": 200,
-        "tol": 1.0e-10,
+        "tol": 1.0e-10, "optimizer": "lbfgsb", "gn_max_iter": 4, "gn_cg_iter": 4,
+        "gn_tol": 1.0e-3,
         "open_loop": True, "verification": True, "feedback": "none", "map": "auto",
         "map_substeps": 1,
         "map_scheme": "ifrk4",
@@ -275,7 +276,11 @@ def build_setup(
     elif kind == "gradient":
         controller = GradientController(predictor, cost, inputs, horizon, blocking, active,
                                         max_iter=int(settings["max_iter"]),
-                                        tol=float(settings["tol"]))
+                                        tol=float(settings["tol"]),
+                                        optimizer=str(settings["optimizer"]),
+                                        gn_max_iter=int(settings["gn_max_iter"]),
+                                        gn_cg_iter=int(settings["gn_cg_iter"]),
+                                        gn_tol=float(settings["gn_tol"]))
     else:
         raise ValueError(f"smpc.controller must be 'auto', 'qp' or 'gradient', got {kind!r}")
     n_steps = settings["n_steps"] or (t.size - 1)

@@ -261,12 +261,17 @@ def best_open_loop(
     if isinstance(controller, GradientController):
         max_iter = controller.max_iter
         controller.max_iter = max(2000, max_iter)
+        gn = (controller.gn_max_iter, controller.gn_cg_iter, controller.gn_tol)
+        # optimizer gauss_newton: iterate to convergence here (the real-time limits are
+        # for the receding-horizon updates)
+        controller.gn_max_iter, controller.gn_cg_iter, controller.gn_tol = 40, 60, 1e-10
     try:
         result = controller.solve(reference(1 + np.arange(n_steps)), warm)
     finally:
         controller.horizon, controller.blocking, controller.cost, controller.constraints = saved
         if isinstance(controller, GradientController):
             controller.max_iter = max_iter
+            controller.gn_max_iter, controller.gn_cg_iter, controller.gn_tol = gn
         step_map.reset()
     if result.v.shape[0] != n_steps:
         raise ValueError(

@@ -36,6 +36,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
+from pinnpce.smpc.gauss_newton import GaussNewtonResult, TrackingResiduals, gauss_newton_solve
 from pinnpce.smpc.predictor import MomentPredictor
 from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
 
@@ -314,6 +315,12 @@ class GradientController(_HorizonController):
         fast_path: use the map's exact ``tracking_objective`` (Parseval form of the same J)
             where it has one and Q = q·I.
         precondition: precondition L-BFGS-B by the map's Gauss–Newton Hessian (shift map).
+        optimizer: ``"lbfgsb"`` (scipy L-BFGS-B) or ``"gauss_newton"`` (the bounded
+            Gauss–Newton / real-time iteration of :mod:`pinnpce.smpc.gauss_newton`, for maps
+            with ``linearize`` and ``linear_preconditioner``, i.e. the ``discretized`` map,
+            and PCE moments). Either way SLSQP takes over when chance constraints are active.
+        gn_max_iter, gn_cg_iter, gn_tol: Gauss–Newton iterations per update, CG products
+            per iteration, and the relative reduction of J below which it stops.
     """
 
     def __init__(
@@ -328,8 +335,29 @@ class GradientController(_HorizonController):
         tol: float = 1e-10,
         fast_path: bool = True,
         precondition: bool = True,
+        optimizer: str = "lbfgsb",
+        gn_max_iter: int = 4,
+        gn_cg_iter: int = 4,
+        gn_tol: float = 1e-3,
     ) -> None:
         self._set_problem(predictor, cost, inputs, horizon, blocking, constraints)
+        if optimizer not in ("lbfgsb", "gauss_newton"):
+            raise ValueError("smpc.optimizer must be 'lbfgsb' or 'gauss_newton', "
+                             f"got {optimizer!r}")
+        if optimizer == "gauss_newton" and not (
+            hasattr(predictor.map, "linearize") and hasattr(predictor.map, "linear_preconditioner")
+            and hasattr(predictor.moments, "projection")
+        ):
+            raise ValueError("smpc.optimizer: 'gauss_newton' needs the discretized map "
+                             "(smpc.map: discretized, or a non-uniform smpc.actuators.kind) and "
+                             "PCE moments; use optimizer: lbfgsb for this map")
+        if min(int(gn_max_iter), int(gn_cg_iter)) < 1 or float(gn_tol) < 0:
+            raise ValueError("smpc.gn_max_iter and smpc.gn_cg_iter must be >= 1 and smpc.gn_tol "
+                             f">= 0, got {gn_max_iter}, {gn_cg_iter}, {gn_tol}")
+        self.optimizer = optimizer
+        self.gn_max_iter, self.gn_cg_iter, self.gn_tol = int(gn_max_iter), int(gn_cg_iter), \
+            float(gn_tol)
+        self._gn_precond: dict[tuple[int, int], tuple[TrackingCost, object]] = {}
         self.max_iter = int(max_iter)
         self.tol = float(tol)
         q = np.asarray(cost.state_weight, dtype=np.float64).reshape(-1)
@@ -422,6 +450,32 @@ class GradientController(_HorizonController):
         res.x = scipy.linalg.solve_triangular(chol, res.x, lower=True, trans="T")
         return res
 
+    def _gauss_newton(self, theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                      reference: np.ndarray, n_steps: int) -> GaussNewtonResult:
+        """The bounded Gauss–Newton update (real-time iteration from the warm start)."""
+        step_map, moments = self.predictor.map, self.predictor.moments
+        m = self.m
+        blocked = self.blocking.moves(n_steps) < n_steps
+        b = _blocking_matrix(self.blocking, n_steps, m) if blocked else None
+        key = (n_steps, self.blocking.moves(n_steps))
+        cached = self._gn_precond.get(key)
+        precond = cached[1] if cached is not None and cached[0] is self.cost else None
+        if precond is None:
+            if b is None:
+                precond = step_map.linear_preconditioner(n_steps, self.cost, moments)
+            else:
+                h_lin = step_map.linear_gauss_newton_hessian(n_steps, self.cost, moments)
+                factor = scipy.linalg.cho_factor(b.T @ h_lin @ b, lower=True)
+                precond = lambda x: scipy.linalg.cho_solve(factor, x)  # noqa: E731
+            self._gn_precond[key] = (self.cost, precond)
+        residuals = TrackingResiduals(step_map, moments, self.cost, reference)
+        return gauss_newton_solve(
+            residuals, theta0, lower, upper,
+            to_inputs=lambda th: _moves_to_inputs(th, self.blocking, n_steps, m),
+            to_moves=(lambda g: g.reshape(-1)) if b is None else (lambda g: b.T @ g.reshape(-1)),
+            precond=precond, max_iter=self.gn_max_iter, cg_max_iter=self.gn_cg_iter,
+            tol=self.gn_tol)
+
     def solve(self, reference: np.ndarray, warm: np.ndarray | None = None) -> SolveResult:
         """One update: reference (N, n) at t_{k+1..k+N}; returns the optimal plan (N, m)."""
         start = time.perf_counter()
@@ -434,7 +488,9 @@ class GradientController(_HorizonController):
         bounds = list(zip(lower, upper, strict=True))
         fun = lambda th: self.objective(th, reference, n_steps)  # noqa: E731
         try:
-            if self.constraints is None:
+            if self.constraints is None and self.optimizer == "gauss_newton":
+                res = self._gauss_newton(theta0, lower, upper, reference, n_steps)
+            elif self.constraints is None:
                 res = self._lbfgsb(fun, theta0, bounds, lower, upper, n_steps)
             else:
                 cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}

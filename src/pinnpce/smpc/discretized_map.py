@@ -20,12 +20,13 @@ Shapes: node states (N_s, nx); inputs v (N, m); predictions (N, N_s, nx).
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 import torch
 
 from pinnpce.pdes.base import PDECase
 from pinnpce.solvers.spectral1d import spectral_model
 
-__all__ = ["SpectralStepMap", "actuator_shapes"]
+__all__ = ["SpectralStepMap", "LinearizedRollout", "actuator_shapes"]
 
 
 def actuator_shapes(kind: str, count: int, x: np.ndarray, length: float,
@@ -58,6 +59,50 @@ def actuator_shapes(kind: str, count: int, x: np.ndarray, length: float,
         d = np.minimum(d, length - d)
         return np.exp(-0.5 * (d / w) ** 2)
     raise ValueError(f"smpc.actuators.kind must be uniform, fourier or bumps, got {kind!r}")
+
+
+#: grids up to this size apply the stage transforms of LinearizedRollout as real matrices
+#: (two small matmuls beat two FFT calls there); larger grids use numpy's FFT
+MATRIX_TRANSFORM_MAX_NX = 128
+
+
+def _stage_transforms(npd: dict, n: int) -> dict:
+    """The four real-linear maps of a flux stage, as functions of the half spectrum.
+
+    ``to_u``: ŵ ↦ irfft(d ŵ); ``flux_of``: y ↦ f̂_c rfft(y); ``adj_in``: ḡ ↦ irfft(conj(f̂_c)
+    ḡ / c); ``adj_out``: y ↦ d c rfft(y). For n ≤ :data:`MATRIX_TRANSFORM_MAX_NX` each is a
+    real matrix acting on the interleaved (Re, Im) view of the complex array (same map,
+    built by applying the FFT form to the unit vectors).
+    """
+    dl, fl, c = npd["dealias"], npd["flux"], npd["c"]
+    fft = {
+        "to_u": lambda w: np.fft.irfft(w * dl, n=n, axis=-1),
+        "flux_of": lambda y: fl * np.fft.rfft(y, axis=-1),
+        "adj_in": lambda g: np.fft.irfft(np.conj(fl) * g / c, n=n, axis=-1),
+        "adj_out": lambda y: dl * c * np.fft.rfft(y, axis=-1),
+    }
+    if n > MATRIX_TRANSFORM_MAX_NX:
+        return fft
+    nk = n // 2 + 1
+    unit_c = np.eye(nk, dtype=np.complex128)
+    spec_in = np.empty((nk, 2, nk), dtype=np.complex128)  # interleaved basis Re, Im
+    spec_in[:, 0] = unit_c
+    spec_in[:, 1] = 1j * unit_c
+    spec_in = spec_in.reshape(2 * nk, nk)
+    mats = {
+        "to_u": fft["to_u"](spec_in),  # (2nk, n)
+        "adj_in": fft["adj_in"](spec_in),
+        "flux_of": fft["flux_of"](np.eye(n)).view(np.float64),  # (n, 2nk)
+        "adj_out": fft["adj_out"](np.eye(n)).view(np.float64),
+    }
+    to_u, adj_in = mats["to_u"], mats["adj_in"]
+    flux_of, adj_out = mats["flux_of"], mats["adj_out"]
+    return {
+        "to_u": lambda w: np.ascontiguousarray(w).view(np.float64) @ to_u,
+        "adj_in": lambda g: np.ascontiguousarray(g).view(np.float64) @ adj_in,
+        "flux_of": lambda y: (y @ flux_of).view(np.complex128),
+        "adj_out": lambda y: (y @ adj_out).view(np.complex128),
+    }
 
 
 class SpectralStepMap:
@@ -113,6 +158,19 @@ class SpectralStepMap:
         self._shapes_hat = torch.from_numpy(np.fft.rfft(shapes, axis=-1))  # (m, nk)
         self._h = h
         self._initial = torch.from_numpy(np.fft.rfft(init, axis=-1))
+        # numpy copies for the hand-written tangent/adjoint of LinearizedRollout
+        self._np = {"E": np.exp(h * symbol), "E2": np.exp(0.5 * h * symbol), "L": symbol,
+                    "flux": -0.5 * model.flux_coefficient * 1j * k_odd * dealias,
+                    "dealias": dealias.astype(np.float64),
+                    "shapes_hat": np.fft.rfft(shapes, axis=-1)}
+        # Parseval weights of the half spectrum: Σ_x y² = Σ_κ c_κ |ŷ_κ|² / nx
+        c = np.full(nk, 2.0)
+        c[0] = 1.0
+        if self.n_state % 2 == 0:
+            c[-1] = 1.0
+        self._np["c"] = c
+        self._np.update(_stage_transforms(self._np, self.n_state))
+        self._lin_hessian: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -201,9 +259,238 @@ class SpectralStepMap:
             value.backward()
         return float(value.detach()), v_t.grad.numpy().copy()
 
+    def linearize(self, v: np.ndarray) -> LinearizedRollout:
+        """The rollout of v (N, m) from the current node states, in numpy float64, with the
+        stage fields kept for exact tangents (JVP) and adjoints (VJP) of the same step."""
+        return LinearizedRollout(self, self._check(v))
+
+    def linear_gauss_newton_hessian(self, n_steps: int, cost: object, moments: object
+                                    ) -> np.ndarray:
+        """Gauss–Newton Hessian H_lin (N·m, N·m) of the tracking cost for the linear part only.
+
+        With the flux term dropped, node j's Fourier mode κ responds to v_{i,k} at step
+        t > i by G_j(κ, t−1−i) b̂_k(κ), G(l) = a^l β (a = one control step of the linear
+        symbol, β the step's response to a constant unit forcing; IF-RK4: per substep
+        e^{hL} and h/6 (e^{hL} + 4 e^{hL/2} + 1)). With M = Πᵀ diag(1, ρ', …) Π (S, S),
+        q̄ the mean state weight, c_κ the half-spectrum Parseval weights and w_t the
+        time weights,
+
+            H_lin = 2 q̄/n Σ_κ c_κ Re[conj(b̂_k(κ)) b̂_k'(κ) T_κ(i, i')] + 2 R,
+            T_κ(i, i') = Σ_{t > max(i, i')} w_t Σ_{jj'} M_jj' conj(G_j(κ, t−1−i)) G_j'(κ, t−1−i').
+
+        T depends on (N − i, N − i') only, so the matrix of the longest horizon, ordered by
+        steps-to-go, holds every shorter one as its leading block (one Cholesky for all;
+        see :meth:`linear_preconditioner`). Independent of the state and the inputs: a
+        fixed preconditioner of the Gauss–Newton controller (:mod:`pinnpce.smpc.gauss_newton`).
+        """
+        chol_order = self._lin_hessian_full(n_steps, cost, moments)[0]
+        nm = n_steps * self.n_inputs
+        perm = self._reverse_perm(n_steps)
+        return chol_order[:nm, :nm][np.ix_(perm, perm)]
+
+    def linear_preconditioner(self, n_steps: int, cost: object, moments: object):  # noqa: ANN201
+        """x ↦ H_lin⁻¹ x (N·m,) for a horizon of n_steps, by the leading block of the one
+        Cholesky factor of the longest horizon (steps-to-go ordering)."""
+        _, chol = self._lin_hessian_full(n_steps, cost, moments)
+        nm = n_steps * self.n_inputs
+        factor = np.asfortranarray(chol[:nm, :nm])
+        perm = self._reverse_perm(n_steps)
+        inverse = np.empty_like(perm)
+        inverse[perm] = np.arange(perm.size)
+
+        def solve(x: np.ndarray) -> np.ndarray:
+            y = scipy.linalg.cho_solve((factor, True), np.asarray(x)[inverse],
+                                       check_finite=False)
+            return y[perm]
+
+        return solve
+
+    def _reverse_perm(self, n_steps: int) -> np.ndarray:
+        """perm with natural[(i, k)] = ordered[perm[(i, k)]], ordered index (N−1−i)·m + k."""
+        m = self.n_inputs
+        i, k = np.divmod(np.arange(n_steps * m), m)
+        return (n_steps - 1 - i) * m + k
+
+    def _lin_hessian_full(self, n_steps: int, cost: object, moments: object
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        n_max = int(n_steps)  # the first (longest) horizon; a longer one recomputes
+        key = (np.asarray(cost.state_weight, dtype=np.float64).tobytes(),
+               np.asarray(cost.input_weight, dtype=np.float64).tobytes(),
+               float(cost.variance_weight), float(cost.terminal_factor),
+               np.asarray(moments.projection, dtype=np.float64).tobytes(),
+               int(moments.basis.zero_index))
+        cached = self._lin_hessian.get(key)
+        if cached is not None and cached[0].shape[0] >= n_steps * self.n_inputs:
+            return cached
+        h_full = self._linear_hessian_ordered(n_max, cost, moments)
+        chol = np.linalg.cholesky(h_full)
+        self._lin_hessian[key] = (h_full, chol)
+        return h_full, chol
+
+    def _linear_hessian_ordered(self, n_max: int, cost: object, moments: object) -> np.ndarray:
+        npd = self._np
+        bhat = npd["shapes_hat"]  # (m, nk)
+        active = np.flatnonzero(np.sum(np.abs(bhat) ** 2, axis=0)
+                                > 1e-24 * max(np.max(np.abs(bhat) ** 2), 1e-300))
+        if self.scheme == "euler":
+            a_sub, phi = 1.0 + self._h * npd["L"], self._h * np.ones_like(npd["L"])
+        else:
+            a_sub, phi = npd["E"], self._h / 6.0 * (npd["E"] + 4.0 * npd["E2"] + 1.0)
+        a_sub, phi = a_sub[:, active], phi[:, active]  # (S, K)
+        a_step = a_sub ** self.substeps
+        beta = phi * sum(a_sub ** p for p in range(self.substeps))
+        lags = np.arange(n_max)
+        g = a_step[:, :, None] ** lags * beta[:, :, None]  # (S, K, lag)
+        proj = np.asarray(moments.projection, dtype=np.float64)
+        zero = int(moments.basis.zero_index)
+        d = np.full(proj.shape[0], float(cost.variance_weight))
+        d[zero] = 1.0
+        lam, vec = np.linalg.eigh(proj.T @ (d[:, None] * proj))  # M = V Λ Vᵀ (S, S)
+        lam = np.maximum(lam, 0.0)
+        g_l = np.einsum("jl,jkt->lkt", vec * np.sqrt(lam), g)  # (S, K, lag)
+        # P[l, κ, u, a] = G_l(κ, a−1−u) for u ≤ a−1 (u = steps before the end, a = steps to go)
+        u = np.arange(n_max)[:, None]
+        a = np.arange(1, n_max + 1)[None, :]
+        lag = a - 1 - u
+        valid = lag >= 0
+        p = np.where(valid, g_l[:, :, np.clip(lag, 0, None)], 0.0)  # (S, K, u, a)
+        w_end = np.asarray(cost.time_weights(n_max), dtype=np.float64)[::-1]  # w at u = 0, 1, …
+        pw = p * np.sqrt(w_end)[None, None, :, None]
+        t_mat = np.einsum("lkua,lkub->kab", pw.conj(), pw, optimize=True)  # (K, a, a')
+        q_bar = float(np.mean(np.asarray(cost.state_weight, dtype=np.float64)))
+        scale = 2.0 * q_bar / self.n_state * npd["c"][active]
+        b = bhat[:, active]  # (m, K)
+        h = np.einsum("k,kab,ck,dk->acbd", scale, t_mat, b.conj(), b, optimize=True).real
+        m = self.n_inputs
+        h = h.reshape(n_max * m, n_max * m)
+        r = np.broadcast_to(np.asarray(cost.input_weight, dtype=np.float64), (m,))
+        h[np.diag_indices_from(h)] += 2.0 * np.tile(r, n_max)
+        return 0.5 * (h + h.T)
+
     def advance(self, v: np.ndarray) -> None:
         v = self._check(v)
         with torch.no_grad():
             hat = self._rollout(torch.from_numpy(v))
         self._state = hat[-1].clone()
         self.time_index += len(v)
+
+
+class LinearizedRollout:
+    """One numpy rollout of :class:`SpectralStepMap` with exact tangent and adjoint maps.
+
+    Forward: z_t (N, S, n) for the inputs v (N, m) from the map's current node states,
+    the same IF-RK4 (or Euler) steps as the torch graph. With N̂(ŵ) = f̂_c rfft(u²),
+    u = irfft(d ŵ) (f̂_c the flux factor, d the 2/3 mask), the tangent of a stage is
+    N̂'(ŵ)δŵ = f̂_c rfft(2 u irfft(d δŵ)) and its adjoint (half-spectrum cotangents,
+    ḡ = ∂/∂Re + i ∂/∂Im, c_κ the Parseval weights) δŵ̄ = d c rfft(2 u irfft(conj(f̂_c) ḡ / c));
+    irfft's adjoint is (c/n) rfft, rfft's is n irfft(·/c). The stage fields u are stored
+    (N, substeps, 4, S, n), so :meth:`jvp` (batched over directions) and :meth:`vjp`
+    are exact derivatives of :attr:`states` (float64 round-off).
+    """
+
+    def __init__(self, step_map: SpectralStepMap, v: np.ndarray) -> None:
+        self.map = step_map
+        self.v = np.asarray(v, dtype=np.float64)
+        npd = step_map._np
+        self._n = step_map.n_state
+        self._npd = npd
+        n_steps = self.v.shape[0]
+        forcing = self.v @ npd["shapes_hat"]  # (N, nk)
+        state = step_map._state.numpy().copy()
+        stages_per = 1 if step_map.scheme == "euler" else 4
+        self._u = np.empty((n_steps, step_map.substeps, stages_per, *state.shape[:-1], self._n))
+        hats = np.empty((n_steps, *state.shape), dtype=np.complex128)
+        for i in range(n_steps):
+            state = self._step(state, forcing[i], self._u[i])
+            hats[i] = state
+        self.states = np.fft.irfft(hats, n=self._n, axis=-1)  # (N, S, n)
+
+    def _nl(self, w: np.ndarray, store: np.ndarray) -> np.ndarray:
+        u = self._npd["to_u"](w)
+        store[...] = u
+        return self._npd["flux_of"](u * u)
+
+    def _step(self, s: np.ndarray, f: np.ndarray, store: np.ndarray) -> np.ndarray:
+        npd, h = self._npd, self.map._h
+        if self.map.scheme == "euler":
+            for p in range(self.map.substeps):
+                s = s + h * (npd["L"] * s + self._nl(s, store[p, 0]) + f)
+            return s
+        e, e2 = npd["E"], npd["E2"]
+        for p in range(self.map.substeps):
+            k1 = self._nl(s, store[p, 0]) + f
+            k2 = self._nl(e2 * (s + 0.5 * h * k1), store[p, 1]) + f
+            k3 = self._nl(e2 * s + 0.5 * h * k2, store[p, 2]) + f
+            k4 = self._nl(e * s + h * e2 * k3, store[p, 3]) + f
+            s = e * s + (h / 6.0) * (e * k1 + 2.0 * e2 * (k2 + k3) + k4)
+        return s
+
+    # -- tangent ------------------------------------------------------------------------
+    def _dnl(self, u: np.ndarray, dw: np.ndarray) -> np.ndarray:
+        return self._npd["flux_of"](2.0 * u * self._npd["to_u"](dw))
+
+    def jvp(self, dv: np.ndarray) -> np.ndarray:
+        """dv (D, N, m) directions -> dz (D, N, S, n), the exact ∂z/∂v · dv of each."""
+        dv = np.asarray(dv, dtype=np.float64)
+        npd, h = self._npd, self.map._h
+        e, e2 = npd["E"], npd["E2"]
+        df_all = dv @ npd["shapes_hat"]  # (D, N, nk)
+        n_dir, n_steps = dv.shape[0], dv.shape[1]
+        ds = np.zeros((n_dir, self.map.n_members, self._n // 2 + 1), dtype=np.complex128)
+        out = np.empty((n_dir, n_steps, *ds.shape[1:]), dtype=np.complex128)
+        for i in range(n_steps):
+            df = df_all[:, i, None, :]
+            u = self._u[i]
+            for p in range(self.map.substeps):
+                if self.map.scheme == "euler":
+                    ds = ds + h * (npd["L"] * ds + self._dnl(u[p, 0], ds) + df)
+                    continue
+                dk1 = self._dnl(u[p, 0], ds) + df
+                dk2 = self._dnl(u[p, 1], e2 * (ds + 0.5 * h * dk1)) + df
+                dk3 = self._dnl(u[p, 2], e2 * ds + 0.5 * h * dk2) + df
+                dk4 = self._dnl(u[p, 3], e * ds + h * e2 * dk3) + df
+                ds = e * ds + (h / 6.0) * (e * dk1 + 2.0 * e2 * (dk2 + dk3) + dk4)
+            out[:, i] = ds
+        return np.fft.irfft(out, n=self._n, axis=-1)
+
+    # -- adjoint ------------------------------------------------------------------------
+    def _nl_t(self, u: np.ndarray, g: np.ndarray) -> np.ndarray:
+        return self._npd["adj_out"](2.0 * u * self._npd["adj_in"](g))
+
+    def vjp(self, g: np.ndarray) -> np.ndarray:
+        """g (N, S, n) cotangent of :attr:`states` -> (∂z/∂v)ᵀ g (N, m), exactly."""
+        g = np.asarray(g, dtype=np.float64)
+        npd, h = self._npd, self.map._h
+        ce, ce2 = np.conj(npd["E"]), np.conj(npd["E2"])
+        c_over_n = npd["c"] / self._n
+        n_steps = g.shape[0]
+        sbar = np.zeros((self.map.n_members, self._n // 2 + 1), dtype=np.complex128)
+        fbar = np.zeros((n_steps, self._n // 2 + 1), dtype=np.complex128)
+        g_hat = c_over_n * np.fft.rfft(g, axis=-1)
+        for i in range(n_steps - 1, -1, -1):
+            sbar = sbar + g_hat[i]
+            u = self._u[i]
+            fb = np.zeros_like(sbar)
+            for p in range(self.map.substeps - 1, -1, -1):
+                if self.map.scheme == "euler":
+                    fb = fb + h * sbar
+                    sbar = sbar + h * np.conj(npd["L"]) * sbar + self._nl_t(u[p, 0], h * sbar)
+                    continue
+                k1b = (h / 6.0) * ce * sbar
+                k23b = (h / 3.0) * ce2 * sbar
+                k4b = (h / 6.0) * sbar
+                sb = ce * sbar
+                w4b = self._nl_t(u[p, 3], k4b)
+                sb = sb + ce * w4b
+                k3b = k23b + h * ce2 * w4b
+                w3b = self._nl_t(u[p, 2], k3b)
+                sb = sb + ce2 * w3b
+                k2b = k23b + 0.5 * h * w3b
+                w2b = self._nl_t(u[p, 1], k2b)
+                sb = sb + ce2 * w2b
+                k1b = k1b + 0.5 * h * ce2 * w2b
+                sb = sb + self._nl_t(u[p, 0], k1b)
+                fb = fb + k1b + k2b + k3b + k4b
+                sbar = sb
+            fbar[i] = fb.sum(axis=0)
+        return np.real(fbar @ np.conj(npd["shapes_hat"]).T)

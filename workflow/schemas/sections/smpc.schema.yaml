@@ -95,6 +95,26 @@ properties:
     exclusiveMinimum: 0
     default: 1.0e-10
     description: "ftol of the gradient controller (relative reduction of J); KdV with 16 actuators: 1e-10 -> 70 cost evaluations per update, 1e-7 -> 40 (same cost to 4 digits), 1e-5 -> 23 (0.05 % worse)"
+  optimizer:
+    type: string
+    enum: [lbfgsb, gauss_newton]
+    default: lbfgsb
+    description: "gradient controller without chance constraints: lbfgsb (scipy L-BFGS-B, exact gradient) or gauss_newton (bounded Gauss-Newton / real-time iteration for the discretized map: exact tangent and adjoint rollouts, CG on the Gauss-Newton model preconditioned by the exact Hessian of the map's linear part, projected Armijo line search; warm-started from the shifted plan). With chance constraints both use SLSQP"
+  gn_max_iter:
+    type: integer
+    minimum: 1
+    default: 4
+    description: "optimizer gauss_newton: Gauss-Newton iterations per update at most (it stops earlier when one reduces J by less than gn_tol)"
+  gn_cg_iter:
+    type: integer
+    minimum: 1
+    default: 4
+    description: "optimizer gauss_newton: conjugate-gradient Hessian-vector products per Gauss-Newton iteration (each one tangent plus one adjoint rollout)"
+  gn_tol:
+    type: number
+    minimum: 0
+    default: 1.0e-3
+    description: "optimizer gauss_newton: stop when an iteration reduces J by less than gn_tol * J"
   open_loop:
     type: boolean
     default: true

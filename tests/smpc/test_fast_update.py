@@ -1,0 +1,144 @@
+"""The fast SMPC update of the discretized map: exact tangents/adjoints, Gauss–Newton optimum."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from pinnpce.pdes import get_case
+from pinnpce.smpc.builders import build_setup
+from pinnpce.smpc.closed_loop import closed_loop_cost, run_closed_loop
+from pinnpce.smpc.gauss_newton import TrackingResiduals
+
+
+def _setup(fields: dict, name: str, **smpc: object):  # noqa: ANN202
+    base = {"actuators": {"kind": "fourier", "count": 5}, "horizon": 8,
+            "chance": {"enabled": False}, "n_true": 2}
+    return build_setup(get_case(name), fields, {**base, **smpc})
+
+
+def _autograd_jacobian(step_map, v: np.ndarray) -> np.ndarray:  # noqa: ANN001
+    """∂z/∂v (N, S, n, N, m) by torch autograd through the map's torch rollout."""
+    def states(a: torch.Tensor) -> torch.Tensor:
+        return torch.fft.irfft(step_map._rollout(a), n=step_map.n_state, dim=-1)
+
+    return torch.autograd.functional.jacobian(states, torch.from_numpy(v), vectorize=True,
+                                              strategy="forward-mode").numpy()
+
+
+@pytest.mark.parametrize(("name", "scheme", "substeps"),
+                         [("burgers", "ifrk4", 2), ("kdv", "ifrk4", 1), ("kdv", "euler", 3)])
+def test_tangent_and_adjoint_equal_autograd(name: str, scheme: str, substeps: int,
+                                            burgers_fields: dict, kdv_fields: dict) -> None:
+    """JVP and VJP of the numpy rollout equal autograd's Jacobian (float64, 1e-10 relative)."""
+    fields = burgers_fields if name == "burgers" else kdv_fields
+    setup = _setup(fields, name, map_scheme=scheme, map_substeps=substeps)
+    step_map = setup.predictor.map
+    rng = np.random.default_rng(3)
+    step_map.advance(0.3 * rng.standard_normal((2, step_map.n_inputs)))  # a nonzero state
+    v = 0.3 * rng.standard_normal((8, step_map.n_inputs))
+    lin = step_map.linearize(v)
+    jac = _autograd_jacobian(step_map, v)
+    scale = np.abs(jac).max()
+    z = step_map.predict(v)
+    np.testing.assert_allclose(lin.states, z, rtol=0, atol=1e-12 * np.abs(z).max())
+    dv = rng.standard_normal((3, *v.shape))
+    np.testing.assert_allclose(lin.jvp(dv), np.einsum("ijnkm,dkm->dijn", jac, dv),
+                               rtol=0, atol=1e-10 * scale)
+    g = rng.standard_normal(lin.states.shape)
+    np.testing.assert_allclose(lin.vjp(g), np.einsum("ijnkm,ijn->km", jac, g),
+                               rtol=0, atol=1e-10 * scale * np.abs(g).sum())
+
+
+def test_gauss_newton_gradient_and_product_equal_autograd(kdv_fields: dict) -> None:
+    """∇J equals the torch-autograd gradient, and H d = (2 Jᵀ W J + 2R) d with autograd's J."""
+    setup = _setup(kdv_fields, "kdv")
+    step_map, moments = setup.predictor.map, setup.predictor.moments
+    cost = setup.controller.cost
+    rng = np.random.default_rng(4)
+    v = 0.2 * rng.standard_normal((8, step_map.n_inputs))
+    reference = setup.reference(1 + np.arange(8))
+    residuals = TrackingResiduals(step_map, moments, cost, reference)
+    point = residuals.point(v)
+    value_t, grad_t = step_map.tracking_objective(v, reference, cost, moments)
+    assert np.isclose(point.value, value_t, rtol=1e-12)
+    np.testing.assert_allclose(residuals.gradient(point), grad_t, rtol=0,
+                               atol=1e-10 * np.abs(grad_t).max())
+    jac = _autograd_jacobian(step_map, v).reshape(8, step_map.n_members, -1, v.size)
+    proj = np.asarray(moments.projection)
+    zero = int(moments.basis.zero_index)
+    d = np.full(proj.shape[0], cost.variance_weight)
+    d[zero] = 1.0
+    jc = np.einsum("aj,ijnl->ianl", np.sqrt(d)[:, None] * proj, jac).reshape(-1, v.size)
+    q = np.broadcast_to(cost.state_weight, (step_map.n_state,))
+    w = np.repeat(np.tile(q, proj.shape[0])[None], 8, axis=0).reshape(-1)
+    hess = 2.0 * jc.T @ (w[:, None] * jc) + 2.0 * np.diag(np.tile(cost.input_weight, 8))
+    dv = rng.standard_normal(v.shape)
+    np.testing.assert_allclose(residuals.gauss_newton_product(point, dv).reshape(-1),
+                               hess @ dv.reshape(-1), rtol=0, atol=1e-10 * np.abs(hess).max())
+
+
+@pytest.mark.parametrize("kind", ["fourier", "bumps"])
+def test_linear_part_hessian_is_the_gauss_newton_hessian_without_flux(kind: str,
+                                                                    kdv_fields: dict) -> None:
+    """With the flux term switched off the map is linear: H_lin is then its exact Gauss–Newton
+    Hessian, and every shorter horizon's H_lin is the leading block in steps-to-go order."""
+    setup = _setup(kdv_fields, "kdv", actuators={"kind": kind, "count": 4}, horizon=7)
+    step_map, moments, cost = setup.predictor.map, setup.predictor.moments, setup.controller.cost
+    h_lin = step_map.linear_gauss_newton_hessian(7, cost, moments)
+    step_map._np["flux"] = 0.0 * step_map._np["flux"]
+    step_map._np.update(__import__("pinnpce.smpc.discretized_map", fromlist=["x"])
+                        ._stage_transforms(step_map._np, step_map.n_state))
+    residuals = TrackingResiduals(step_map, moments, cost, setup.reference(1 + np.arange(7)))
+    point = residuals.point(np.zeros((7, step_map.n_inputs)))
+    eye = np.eye(7 * step_map.n_inputs)
+    exact = np.stack([residuals.gauss_newton_product(point, e.reshape(7, -1)).reshape(-1)
+                      for e in eye], axis=1)
+    np.testing.assert_allclose(h_lin, exact, rtol=0, atol=1e-10 * np.abs(exact).max())
+    short = step_map.linear_gauss_newton_hessian(4, cost, moments)
+    fresh = _setup(kdv_fields, "kdv", actuators={"kind": kind, "count": 4}, horizon=4)
+    direct = fresh.predictor.map.linear_gauss_newton_hessian(4, cost, moments)
+    np.testing.assert_allclose(short, direct, rtol=0, atol=1e-12 * np.abs(direct).max())
+    x = np.random.default_rng(5).standard_normal(4 * step_map.n_inputs)
+    np.testing.assert_allclose(step_map.linear_preconditioner(4, cost, moments)(direct @ x), x,
+                               rtol=1e-8, atol=1e-8)
+
+
+@pytest.mark.parametrize("bounds", [None, [-0.4, 0.4]])
+def test_gauss_newton_reaches_the_lbfgsb_optimum(bounds: list | None, kdv_fields: dict) -> None:
+    """From a cold start, Gauss–Newton iterated to convergence matches L-BFGS-B's cost to 1e-6
+    (relative), with bounds active or not; the plans agree to 1e-3 of their size."""
+    out = {}
+    for optimizer in ("lbfgsb", "gauss_newton"):
+        setup = _setup(kdv_fields, "kdv", input_bounds=bounds, optimizer=optimizer,
+                       tol=1e-15, max_iter=5000, gn_max_iter=30, gn_cg_iter=60, gn_tol=1e-14)
+        out[optimizer] = setup.controller.solve(setup.reference(1 + np.arange(8)), None)
+    lb, gn = out["lbfgsb"], out["gauss_newton"]
+    assert gn.status != "fallback" and lb.status != "fallback"
+    assert gn.cost <= lb.cost * (1 + 1e-6)
+    assert abs(gn.cost - lb.cost) <= 1e-6 * lb.cost
+    np.testing.assert_allclose(gn.v, lb.v, rtol=0, atol=1e-3 * np.abs(lb.v).max())
+    if bounds is not None:
+        assert np.isclose(np.abs(gn.v).max(), 0.4)  # some bound is active
+
+
+def test_gauss_newton_closed_loop_matches_lbfgsb(kdv_fields: dict) -> None:
+    """Real-time-iteration settings (a few CG products per update) in the closed loop: the
+    whole-run cost is within 0.5 % of the L-BFGS-B closed loop's."""
+    costs = {}
+    for optimizer in ("lbfgsb", "gauss_newton"):
+        setup = _setup(kdv_fields, "kdv", optimizer=optimizer, n_steps=20, update_every=4)
+        result = run_closed_loop(setup.controller, setup.make_plant(np.array([1.0])),
+                                 setup.reference, 20, 4)
+        costs[optimizer] = closed_loop_cost(setup.predictor, setup.controller.cost,
+                                            result.inputs, setup.reference)
+        assert "fallback" not in result.statuses
+    assert abs(costs["gauss_newton"] / costs["lbfgsb"] - 1.0) < 5e-3
+
+
+def test_optimizer_key_is_checked(kdv_fields: dict) -> None:
+    with pytest.raises(ValueError, match="smpc.optimizer"):
+        _setup(kdv_fields, "kdv", optimizer="newton")
+    with pytest.raises(ValueError, match="smpc.optimizer: 'gauss_newton' needs the discretized"):
+        _setup(kdv_fields, "kdv", optimizer="gauss_newton", actuators={"kind": "uniform"})
