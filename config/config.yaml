@@ -13,7 +13,7 @@ burgers:
   reference: {method: auto, nx: 512, dt: 0.005}   # Cole-Hopf closed form (auto); nx, dt used by method: spectral/fd
   decay: {}
   validate: {mc_samples: 50000, mc_seeds: 20, mc_stride: {t: 25, x: 16}, times: [1, 3, 5]}
-  smpc: {horizon: 100, update_every: 4, input_weight: 0.01, rho: 0.0, n_true: 64}
+  smpc: {horizon: 100, update_every: 4, input_weight: 0.01, rho: 0.0, n_true: 64, chance: {epsilon_p: measured}}
   baseline: {mc_samples: 10000, variants: [a, b, c], sample_counts: [100, 1000, 10000]}
 
 kdv:
@@ -25,7 +25,7 @@ kdv:
   reference: {method: spectral, nx: 256, dt: 0.005}  # ETDRK4 pseudo-spectral (no closed form)
   decay: {}
   validate: {mc_samples: 50000, mc_seeds: 20, reference_mc_samples: 2000, reference_mc_seeds: 5, mc_stride: {t: 10, x: 16}, times: [0.5, 1, 2]}
-  smpc: {horizon: 20, update_every: 5, input_weight: 0.01, rho: 0.0, input_bounds: [-5.0, 5.0], n_true: 64}
+  smpc: {horizon: 20, update_every: 5, input_weight: 0.01, rho: 0.0, input_bounds: [-5.0, 5.0], n_true: 64, chance: {epsilon_p: measured}}
   baseline: {mc_samples: 10000, variants: [a, b, c], sample_counts: [100, 1000, 10000]}
 
 ns:
@@ -37,5 +37,5 @@ ns:
   reference: {method: auto, nx: 32, dt: 0.01}       # Taylor-Green closed form (auto); nx, dt for method: spectral
   decay: {}
   validate: {mc_samples: 50000, mc_seeds: 4, mc_stride: {t: 10, x: 16, y: 16}, times: [1, 3, 5]}
-  smpc: {horizon: 15, control_moves: 5, update_every: 1, input_weight: 0.005, rho: 0.2, input_bounds: [-0.1, 0.1], n_true: 64}
+  smpc: {horizon: 15, control_moves: 5, update_every: 1, input_weight: 0.005, rho: 0.2, input_bounds: [-0.1, 0.1], n_true: 64, chance: {epsilon_p: measured}}
   baseline: {mc_samples: 10000, variants: [a, b], sample_counts: [100, 1000, 10000]}

@@ -661,7 +661,7 @@ STAGE_INPUTS: dict[str, dict[str, tuple[str, str]]] = {
     "decay": {"model": ("train", "model")},
     "validate": {"model": ("train", "model"), "fields": ("project", "fields"),
                  "reference": ("reference", "fields")},
-    "smpc": {"fields": ("project", "fields")},
+    "smpc": {"fields": ("project", "fields"), "reference": ("reference", "fields")},
     "baseline": {"fields": ("project", "fields")},
 }
 

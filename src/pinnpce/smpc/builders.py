@@ -137,7 +137,7 @@ class SMPCSetup:
 
 
 def _chance_constraints(case: PDECase, settings: Mapping[str, Any], x: np.ndarray | None,
-                        epsilon_p: float) -> ChanceConstraints | None:
+                        epsilon_p: float | np.ndarray) -> ChanceConstraints | None:
     chance = settings["chance"]
     if not chance.get("enabled", True):
         return None
@@ -163,7 +163,7 @@ def _chance_constraints(case: PDECase, settings: Mapping[str, Any], x: np.ndarra
         return None
     q = len(rows)
     return ChanceConstraints(np.array(rows), np.array(bounds), np.full(q, float(chance["delta"])),
-                             epsilon_p=float(epsilon_p), tightened=True, labels=tuple(labels),
+                             epsilon_p=epsilon_p, tightened=True, labels=tuple(labels),
                              quantile_kind=str(chance.get("quantile", "gaussian")))
 
 
@@ -173,7 +173,7 @@ def build_setup(
     smpc: Mapping[str, Any] | None,
     *,
     families: list[str] | None = None,
-    epsilon_p: float | None = None,
+    epsilon_p: float | np.ndarray | None = None,
     with_constraints: bool = False,
     tightened: bool = True,
 ) -> SMPCSetup:
@@ -185,7 +185,8 @@ def build_setup(
             ``weights``, ``multi_indices``, ``node_fields``).
         smpc: the ``smpc`` config section (nulls take the paper's values).
         families: polynomial family per ξ dimension (default the case's).
-        epsilon_p: ε_P of the tightening (default ``smpc.chance.epsilon_p``).
+        epsilon_p: ε_P of the tightening, one number or one per constraint row (default
+            ``smpc.chance.epsilon_p`` when that is a number).
         with_constraints: put the chance constraints into the controller.
         tightened: with them, use the tightened form (False: the nominal C μ ≤ b).
     """
@@ -254,7 +255,13 @@ def build_setup(
     cost = TrackingCost(state_weight, np.full(m, float(settings["input_weight"])),
                         variance_weight=1.0 + float(settings["rho"]), terminal_factor=1.0)
     eps = settings["chance"]["epsilon_p"] if epsilon_p is None else epsilon_p
-    constraints = _chance_constraints(case, settings, x, float(eps))
+    if isinstance(eps, str):
+        if with_constraints:
+            raise ValueError(f"smpc.chance.epsilon_p: {eps!r} is resolved from artifacts by "
+                             "pinnpce.stages.smpc.resolve_epsilon; pass epsilon_p= (a number "
+                             "or one per constraint row) to build_setup/run_experiment")
+        eps = 0.0  # unconstrained controller (e.g. the MC baseline): ε_P is not used
+    constraints = _chance_constraints(case, settings, x, np.asarray(eps, dtype=np.float64))
     if constraints is not None and not tightened:
         constraints = constraints.with_tightening(False)
     horizon = int(settings["horizon"])

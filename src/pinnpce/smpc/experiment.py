@@ -10,7 +10,9 @@
    closed-loop cost relative to it;
 4. where a chance constraint is configured, the closed loop with it, once
    tightened (eq. smpc_chance_tightened) and once nominal (C μ ≤ b), and the
-   empirical violation rates over the true-ξ plant batch;
+   empirical violation rates over the true-ξ plant batch; where ε_P > 0 also a third
+   closed loop with the paper's tightening but ε_P = 0 (label ``tightened_eps0``), so
+   the rate is reported with the full tightening, with Φ⁻¹(1 − δ)σ alone, and without;
 5. the risk sweep ``smpc.chance.delta_sweep``: for every δ listed, a real closed loop
    with the constraint tightened at that δ (the run of step 4 is reused where δ equals
    ``smpc.chance.delta``). The nominal constraint C μ ≤ b does not depend on δ, so the
@@ -31,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import PDECase
-from pinnpce.smpc.builders import SMPCSetup, build_setup
+from pinnpce.smpc.builders import SMPCSetup, build_setup, node_states
 from pinnpce.smpc.closed_loop import (
     ClosedLoopResult,
     best_open_loop,
@@ -47,10 +49,15 @@ from pinnpce.smpc.metrics import (
     relative_l2_at,
     violation_rates,
 )
+from pinnpce.smpc.problem import measured_output_error
+from pinnpce.smpc.shift_map import GalileanShiftMap
 
 __all__ = ["Experiment", "run_experiment", "closed_loop_datasets", "closed_loop_metrics",
            "true_parameter_batch", "verification_fields", "run_feedback_experiment",
-           "sweep_deltas", "delta_sweep_arrays"]
+           "sweep_deltas", "delta_sweep_arrays", "measured_epsilon", "CONSTRAINED_SUFFIX"]
+
+#: closed-loop label -> suffix of its metrics and closed_loop.h5 datasets
+CONSTRAINED_SUFFIX = {"tightened": "", "untightened": "_untightened", "tightened_eps0": "_eps0"}
 
 logger = logging.getLogger(__name__)
 
@@ -80,6 +87,62 @@ def verification_fields(case: PDECase, datasets: Mapping[str, np.ndarray]
         out["node_fields"] = field[:, None]
         return out
     return None
+
+
+def measured_epsilon(case: PDECase, datasets: Mapping[str, np.ndarray],
+                     reference: Mapping[str, np.ndarray], smpc: Mapping[str, Any] | None
+                     ) -> dict[str, np.ndarray]:
+    """ε_{P,j} of ``smpc.chance.epsilon_p: measured``: the surrogate's error at each
+    constrained output against the reference solver, at the quadrature nodes.
+
+    With the chance constraint rows C_j (q, n) of :func:`build_setup`, the predictor's
+    node states with zero input z_PINN^(i)(t_k) (i = 1..N_s the Gauss nodes of
+    ``datasets``, k = 0..nt−1 every time of the fields' grid, i.e. every time a
+    prediction can reach) and the reference node states z_ref^(i)(t_k) (``reference``:
+    the ``reference_fields`` datasets at the same nodes on the same t/x[/y] grid; the NS
+    state is the Taylor–Green amplitude of both, eq. NS_spatial_amp_equiv):
+
+        ε_{P,j} = max_{i, k} |C_j (z_PINN^(i)(t_k) − z_ref^(i)(t_k))| / ‖C_j‖₂
+
+    (the sup norm over nodes and times of the error at the output; ‖C_j‖₂ = 1 for the
+    configured pointwise rows). For the Galilean shift map (uniform input on
+    Burgers/KdV) the controlled prediction is the uncontrolled node field translated by
+    an input-dependent X(t) (plus a common offset that cancels in the error), so the
+    maximum is also taken over every circular grid translation of the error field
+    (:func:`~pinnpce.smpc.problem.measured_output_error`, ``translations=True``):
+    for a pointwise row, max over x, nodes and times of |u_PINN − u_ref|. The NS
+    amplitude map adds the forced response to the PINN amplitude, so its error does
+    not depend on the input. For the ``discretized`` map z_PINN is that map's own
+    zero-input rollout from the PINN node states at t = 0.
+
+    Returns ``{"epsilon_p": (q,), "epsilon_p_untranslated": (q,)}`` (the second without
+    the translations; equal to the first for maps that do not translate); empty arrays
+    when no chance constraint is configured.
+    """
+    settings_smpc = {**dict(smpc or {}),
+                     "chance": {**dict((smpc or {}).get("chance") or {}), "epsilon_p": 0.0}}
+    setup = build_setup(case, datasets, settings_smpc, epsilon_p=0.0)
+    if setup.constraints is None:
+        return {"epsilon_p": np.zeros(0), "epsilon_p_untranslated": np.zeros(0)}
+    step_map = setup.predictor.map
+    step_map.reset()
+    n_times = np.asarray(datasets["t"]).size
+    available = step_map.steps_available()
+    n_ahead = n_times - 1 if available is None else min(int(available), n_times - 1)
+    rollout = [step_map.current()[None]]
+    if n_ahead > 0:
+        rollout.append(step_map.predict(np.zeros((n_ahead, step_map.n_inputs))))
+    predicted = np.concatenate(rollout).transpose(1, 0, 2)  # (N_s, nt, n)
+    ref_states = node_states(case, reference)
+    ref_states = ref_states[..., None] if ref_states.ndim == 2 else ref_states
+    ref_states = ref_states[:, : predicted.shape[1]]
+    rows = np.atleast_2d(setup.constraints.rows)
+    fixed = measured_output_error(rows, predicted, ref_states)
+    if isinstance(step_map, GalileanShiftMap):
+        moving = measured_output_error(rows, predicted, ref_states, translations=True)
+    else:
+        moving = fixed
+    return {"epsilon_p": moving, "epsilon_p_untranslated": fixed}
 
 
 def true_parameter_batch(case: PDECase, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -139,7 +202,7 @@ def run_experiment(
     datasets: Mapping[str, np.ndarray],
     smpc: Mapping[str, Any] | None,
     seed: int = 0,
-    epsilon_p: float | None = None,
+    epsilon_p: float | np.ndarray | None = None,
     progress: bool = False,
 ) -> Experiment:
     """Run the closed loops of one case (see module docstring)."""
@@ -184,6 +247,14 @@ def run_experiment(
                 constrained_setup.controller, constrained_setup.make_plant(batch),
                 constrained_setup.reference, constrained_setup.n_steps,
                 constrained_setup.update_every, progress=progress)
+        if np.any(setup.constraints.epsilon_rows() > 0):
+            eps0_setup = build_setup(case, datasets, smpc, epsilon_p=0.0, with_constraints=True,
+                                     tightened=True)
+            logger.info("%s: closed loop with the tightened chance constraint, ε_P = 0",
+                        case.name)
+            experiment.constrained["tightened_eps0"] = run_closed_loop(
+                eps0_setup.controller, eps0_setup.make_plant(batch), eps0_setup.reference,
+                eps0_setup.n_steps, eps0_setup.update_every, progress=progress)
         experiment.delta_sweep = _run_delta_sweep(case, datasets, smpc, settings, batch,
                                                   epsilon_p, experiment.constrained["tightened"],
                                                   progress)
@@ -203,7 +274,8 @@ def sweep_deltas(settings: Mapping[str, Any]) -> list[float]:
 
 def _run_delta_sweep(case: PDECase, datasets: Mapping[str, np.ndarray],
                      smpc: Mapping[str, Any] | None, settings: Mapping[str, Any],
-                     batch: np.ndarray, epsilon_p: float | None, configured: ClosedLoopResult,
+                     batch: np.ndarray, epsilon_p: float | np.ndarray | None,
+                     configured: ClosedLoopResult,
                      progress: bool) -> dict[float, ClosedLoopResult]:
     """Tightened closed loops at every δ of the sweep (step 5 of the module docstring)."""
     deltas = sweep_deltas(settings)
@@ -242,7 +314,10 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     (≤ 0: every swept risk level held on the true draws); with a chance
     constraint ``violation_rate`` (tightened) and ``violation_rate_untightened``
     (max over steps and rows of the violating fraction of the true draws),
-    ``violation_rate_pooled``, ``violation_rate_any`` and ``delta``.
+    ``violation_rate_pooled``, ``violation_rate_any`` and ``delta``; where ε_P > 0 the
+    same with suffix ``_eps0`` for the loop tightened with ε_P = 0 (Φ⁻¹(1 − δ)σ
+    alone); ``epsilon_p`` (max over rows of the ε_{P,j} the tightened loop used, state
+    units) and ``epsilon_p_row<j>`` per row j (order of ``constraint_labels``).
     NS: ``rmse_uncontrolled``/``rmse_controlled`` (:func:`amplitude_rmse` of the
     quadrature mean of the plant at t_k = 0, Δt_c, …, T), ``tracking_error`` and
     ``tracking_error_uncontrolled`` (:func:`integrated_expected_error`),
@@ -327,11 +402,13 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     constraints = exp.setup.constraints
     if constraints is not None and exp.constrained:
         out["delta"] = float(np.max(constraints.delta))
-        out["epsilon_p"] = float(constraints.epsilon_p)
+        eps = constraints.epsilon_rows()
+        out["epsilon_p"] = float(eps.max())
+        out.update({f"epsilon_p_row{j}": float(value) for j, value in enumerate(eps)})
         for label, result in exp.constrained.items():
             rates = violation_rates(constraints.rows, constraints.bounds,
                                     exp.true_states(result.plant_states)[1:])
-            suffix = "" if label == "tightened" else "_untightened"
+            suffix = CONSTRAINED_SUFFIX[label]
             out[f"violation_rate{suffix}"] = rates["max_step"]
             out[f"violation_rate_pooled{suffix}"] = rates["pooled"]
             out[f"violation_rate_any{suffix}"] = rates["any"]
@@ -406,8 +483,10 @@ def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[s
         ds["constraint_bounds"] = np.asarray(constraints.bounds)
         attrs["delta"] = float(np.max(constraints.delta))
         attrs["constraint_labels"] = list(constraints.labels)
+        ds["epsilon_p"] = constraints.epsilon_rows()
+        attrs["epsilon_p"] = [float(v) for v in constraints.epsilon_rows()]
         for label, result in exp.constrained.items():
-            suffix = "" if label == "tightened" else "_untightened"
+            suffix = CONSTRAINED_SUFFIX[label]
             true = exp.true_states(result.plant_states)
             ds[f"constrained_control{suffix}"] = _squeeze_inputs(result.inputs)
             ds.update({f"{name}{suffix or '_tightened'}": value
@@ -477,7 +556,7 @@ def run_feedback_experiment(
     datasets: Mapping[str, np.ndarray],
     smpc: Mapping[str, Any] | None,
     seed: int = 0,
-    epsilon_p: float | None = None,
+    epsilon_p: float | np.ndarray | None = None,
 ) -> dict[str, float]:
     """Per-realisation closed loops with measured-state feedback; ``<case>.smpc_feedback.*``.
 

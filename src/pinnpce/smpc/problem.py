@@ -19,6 +19,10 @@ Chance constraints P[C_j z_i ≤ b_j] ≥ 1 − δ_j, i = 1..N, in the tightened
 
     g_{ij} = C_j μ_i + Φ⁻¹(1 − δ_j) √(C_j Σ_i C_jᵀ) + ‖C_j‖ ε_P − b_j ≤ 0.
 
+ε_P is one number (the bound of Assumption pinn_accuracy on ‖z_PINN − z‖) or one per
+row, ε_{P,j}; :func:`measured_output_error` measures ε_{P,j} from the surrogate's
+node states against reference solver states (``smpc.chance.epsilon_p: measured``).
+
 All functions return exact gradients (hand-derived); the predictor carries
 them back to the inputs.
 """
@@ -30,14 +34,59 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.stats import norm
 
-__all__ = ["TrackingCost", "ChanceConstraints", "InputSet", "MoveBlocking", "tightening_margin"]
+__all__ = ["TrackingCost", "ChanceConstraints", "InputSet", "MoveBlocking", "tightening_margin",
+           "measured_output_error"]
 
 
 def tightening_margin(
-    delta: np.ndarray, std: np.ndarray, row_norm: np.ndarray, epsilon_p: float
+    delta: np.ndarray, std: np.ndarray, row_norm: np.ndarray, epsilon_p: float | np.ndarray
 ) -> np.ndarray:
     """Φ⁻¹(1 − δ) σ + ‖C‖ ε_P, the back-off of eq. smpc_chance_tightened (broadcast)."""
-    return norm.ppf(1.0 - np.asarray(delta)) * std + np.asarray(row_norm) * epsilon_p
+    return norm.ppf(1.0 - np.asarray(delta)) * std + np.asarray(row_norm) * np.asarray(epsilon_p)
+
+
+def measured_output_error(rows: np.ndarray, predicted: np.ndarray, reference: np.ndarray,
+                          *, translations: bool = False) -> np.ndarray:
+    """ε_{P,j} = max over nodes i and times k of |C_j (z_PINN − z_ref)^(i)_k| / ‖C_j‖₂ (q,).
+
+    The measured surrogate error at the constrained outputs, normalised so that the
+    error margin ‖C_j‖₂ ε_{P,j} of eq. smpc_chance_tightened is exactly the largest
+    observed |C_j (z_PINN − z_ref)| (Assumption pinn_accuracy restricted to the rows
+    that are constrained; for the pointwise rows C_j = ±e_sᵀ it is max |u_PINN − u_ref|
+    at the sensor).
+
+    Args:
+        rows: (q, n) C.
+        predicted: (N_s, nt, n) the predictor's node states z_PINN at the nodes and times.
+        reference: (N_s, nt, n) the reference solver's node states at the same nodes/times.
+        translations: also maximise over the n circular translations of the state
+            vector (a periodic 1D grid): max_{i,k,r} |C_j S_r (z_PINN − z_ref)^(i)_k|,
+            (S_r z)_m = z_{(m − r) mod n}. The Galilean shift map predicts the
+            controlled state as a translate of the uncontrolled one, u(x − X(t)), so
+            its error at a sensor is the uncontrolled error at x_s − X(t) for an
+            input-dependent X; this bounds it over every grid translation.
+
+    Raises:
+        ValueError: the shapes disagree, a row is zero, or a value is not finite.
+    """
+    c = np.atleast_2d(np.asarray(rows, dtype=np.float64))
+    z = np.asarray(predicted, dtype=np.float64)
+    ref = np.asarray(reference, dtype=np.float64)
+    if z.shape != ref.shape or z.ndim != 3 or z.shape[-1] != c.shape[1]:
+        raise ValueError(f"measured epsilon_P needs predicted and reference node states of "
+                         f"one shape (N_s, nt, n = {c.shape[1]}), got {z.shape} and {ref.shape}")
+    row_norm = np.linalg.norm(c, axis=1)
+    if np.any(row_norm == 0):
+        raise ValueError("measured epsilon_P: a constraint row C_j is zero")
+    diff = z - ref
+    if not np.all(np.isfinite(diff)):
+        raise ValueError("measured epsilon_P: the node states hold NaN or inf")
+    shifts = range(c.shape[1]) if translations else range(1)
+    worst = np.zeros(c.shape[0])
+    for r in shifts:
+        err = np.abs(np.roll(diff, r, axis=-1) @ c.T)  # (N_s, nt, q)
+        worst = np.maximum(worst, err.max(axis=(0, 1)))
+    return worst / row_norm
 
 
 @dataclass(frozen=True)
@@ -127,12 +176,16 @@ class TrackingCost:
 
 @dataclass(frozen=True)
 class ChanceConstraints:
-    """Rows C_j (q, n), bounds b_j (q,), risk levels δ_j (q,) in (0, 1), error bound ε_P ≥ 0."""
+    """Rows C_j (q, n), bounds b_j (q,), risk levels δ_j (q,) in (0, 1), error bound ε_P ≥ 0.
+
+    ``epsilon_p``: one bound for every row or one per row (q,), in state units; the
+    margin of row j is ‖C_j‖₂ ε_{P,j}.
+    """
 
     rows: np.ndarray
     bounds: np.ndarray
     delta: np.ndarray
-    epsilon_p: float = 0.0
+    epsilon_p: float | np.ndarray = 0.0
     tightened: bool = True
     labels: tuple[str, ...] = field(default_factory=tuple)
     #: κ_j of the back-off: "gaussian" Φ⁻¹(1 − δ_j) (eq. smpc_chance_tightened) or
@@ -150,8 +203,17 @@ class ChanceConstraints:
             raise ValueError(
                 f"bounds must be (q,) = ({rows.shape[0]},), got {np.shape(self.bounds)}"
             )
-        if self.epsilon_p < 0:
-            raise ValueError(f"epsilon_P must be >= 0, got {self.epsilon_p}")
+        eps = np.asarray(self.epsilon_p, dtype=np.float64)
+        if eps.shape not in ((), (rows.shape[0],)):
+            raise ValueError(f"epsilon_P must be one number or one per row ({rows.shape[0]},), "
+                             f"got shape {eps.shape}")
+        if np.any(~np.isfinite(eps)) or np.any(eps < 0):
+            raise ValueError(f"epsilon_P must be finite and >= 0, got {self.epsilon_p}")
+
+    def epsilon_rows(self) -> np.ndarray:
+        """ε_{P,j} (q,): the configured bound of each row (zero rows: none)."""
+        return np.broadcast_to(np.asarray(self.epsilon_p, dtype=np.float64),
+                               (self.n_rows,)).copy()
 
     @property
     def n_rows(self) -> int:
@@ -183,7 +245,12 @@ class ChanceConstraints:
         """‖C_j‖₂ ε_P (q,), zero when the tightening is switched off."""
         if not self.tightened:
             return np.zeros(self.n_rows)
-        return np.linalg.norm(np.atleast_2d(self.rows), axis=1) * self.epsilon_p
+        return np.linalg.norm(np.atleast_2d(self.rows), axis=1) * self.epsilon_rows()
+
+    def with_epsilon(self, epsilon_p: float | np.ndarray) -> ChanceConstraints:
+        """The same constraints with another ε_P (one number or (q,))."""
+        return ChanceConstraints(self.rows, self.bounds, self.delta, epsilon_p, self.tightened,
+                                 self.labels, self.quantile_kind)
 
     def evaluate(
         self, row_mean: np.ndarray, row_dev: np.ndarray

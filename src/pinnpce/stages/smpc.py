@@ -1,8 +1,11 @@
 """Stage ``smpc``: the PINN-PCE chance-constrained SMPC in closed loop with the high-fidelity plant.
 
 params: ``{pde, pce, smpc, seed}``; inputs ``fields`` (``results/<case>/pce/fields.h5``,
-kind ``pce_fields``) and optionally ``budget`` (``validation.h5``, read for ε_P when
-``smpc.chance.epsilon_p: budget``); outputs ``closed_loop``
+kind ``pce_fields``), ``reference`` (``results/<case>/reference/reference.h5``, kind
+``reference_fields``: the solver at the same Gauss nodes, read for ε_P when
+``smpc.chance.epsilon_p: measured``, the default) and optionally ``budget``
+(``validation.h5``, read for ε_P when ``smpc.chance.epsilon_p: budget``; not a rule
+input); outputs ``closed_loop``
 (``results/<case>/smpc/closed_loop.h5``, kind ``closed_loop``) and ``metrics``
 (``<case>.smpc.*``, definitions in :func:`pinnpce.smpc.experiment.closed_loop_metrics`;
 with ``smpc.verification`` (default true) also ``<case>.smpc_verification.*``: the same
@@ -33,7 +36,9 @@ over the plant simulated at the N_s PCE nodes):
   ``tracking_error_uncontrolled`` (each (K+1,); tracking_error = E[(A − A_ref)²](t_k)),
   ``amplitude_true (B, K+1)``;
 * with a chance constraint: ``constraint_rows (q, n)``, ``constraint_bounds (q,)``,
-  and for the tightened run and the nominal one (suffix ``_untightened``):
+  ``epsilon_p (q,)`` the ε_{P,j} of the tightening (:func:`resolve_epsilon`),
+  and for the tightened run, the nominal one (suffix ``_untightened``) and, where
+  ε_P > 0, the one tightened with ε_P = 0 (suffix ``_eps0``):
   ``constrained_control (K,)``, ``constrained_rows_true (B, K+1, q)`` C z of every true
   draw, ``constrained_rows_mean (K+1, q)`` E[C z].
 
@@ -47,7 +52,11 @@ over the plant simulated at the N_s PCE nodes):
 
 attrs: ``case, dt, n_steps, update_every, horizon, n_plant_samples, solve_ms_median,
 settings`` (the resolved smpc section), and with constraints ``delta``,
-``constraint_labels``, ``violation_rate``, ``violation_rate_untightened``.
+``constraint_labels``, ``violation_rate``, ``violation_rate_untightened``
+(``violation_rate_eps0`` where ε_P > 0), ``epsilon_p`` (list, per row),
+``epsilon_p_source`` (``measured``, ``budget`` or ``config``) and, for ``measured``,
+``epsilon_p_untranslated`` (the bound without the shift map's translations; metrics
+``<case>.smpc.epsilon_p_untranslated``).
 """
 
 from __future__ import annotations
@@ -56,11 +65,14 @@ import logging
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from pinnpce.io import Artifact, read_artifact, write_artifact, write_json
 from pinnpce.pdes import PDECase, get_case
 from pinnpce.smpc.experiment import (
     closed_loop_datasets,
     closed_loop_metrics,
+    measured_epsilon,
     run_experiment,
     run_feedback_experiment,
     verification_fields,
@@ -73,6 +85,7 @@ __all__ = [
     "stage_logging",
     "close_stage_logging",
     "read_case_fields",
+    "aligned_reference",
 ]
 
 FIELDS_REQUIRED = ("t", "x", "nodes", "weights", "multi_indices", "node_fields")
@@ -120,25 +133,102 @@ def read_case_fields(stage: str, case: str, params: dict[str, Any], inputs: dict
     return art, get_case(case, **dict(params.get("pde") or {}))
 
 
-def resolve_epsilon(smpc: dict[str, Any], inputs: dict[str, Path]) -> float | None:
-    """ε_P of eq. smpc_chance_tightened, in state units.
+def aligned_reference(fields: Artifact, reference: Artifact) -> dict[str, np.ndarray]:
+    """The reference datasets on the fields' grid and nodes.
 
-    A number from ``smpc.chance.epsilon_p``, or ``budget``: the validation artifact's
-    ``epsilon_P_rms`` (the error-budget bound divided by √|D|, the root-mean-square
-    error per grid point; a pointwise row C_j = e_iᵀ has ‖C_j‖ = 1), else ``epsilon_P``.
+    Every axis of the fields (``t``, ``x``[, ``y``]) must appear in the reference's axis
+    of the same name point for point (equal grids, or a reference grid that contains
+    the fields' points, e.g. a finer one sharing them; |Δ| ≤ 1e-9 max(1, |axis|));
+    the reference's ``node_fields`` are then taken at exactly those points (no
+    interpolation). The Gauss nodes must agree. Raises ValueError naming the axis and
+    the fix otherwise.
+    """
+    ref = {key: np.asarray(value) for key, value in reference.datasets.items()}
+    if "node_fields" not in ref or "nodes" not in ref:
+        raise ValueError(f"{reference.path}: reference artifact lacks node_fields/nodes; "
+                         "rerun the reference rule")
+    nodes_f, nodes_r = np.asarray(fields["nodes"]), ref["nodes"]
+    if nodes_f.shape != nodes_r.shape or not np.allclose(nodes_f, nodes_r, rtol=0, atol=1e-12):
+        raise ValueError(f"smpc.chance.epsilon_p: measured: {reference.path} is at other "
+                         f"quadrature nodes ({nodes_r.shape[0]}) than {fields.path} "
+                         f"({nodes_f.shape[0]}); give <case>.quadrature and <case>.pce the "
+                         "same n_nodes and rerun the reference rule")
+    field = ref["node_fields"]
+    axes = [name for name in ("t", "x", "y") if name in fields.datasets]
+    for axis_pos, name in enumerate(axes, start=2):
+        want = np.asarray(fields[name], dtype=np.float64)
+        if name not in ref:
+            raise ValueError(f"smpc.chance.epsilon_p: measured: {reference.path} has no "
+                             f"{name!r} axis; rerun the reference rule")
+        have = np.asarray(ref[name], dtype=np.float64)
+        tol = 1e-9 * max(1.0, float(np.max(np.abs(have))) if have.size else 1.0)
+        idx = np.searchsorted(have, want).clip(0, max(have.size - 1, 0))
+        lower = (idx - 1).clip(0)
+        idx = np.where(np.abs(have[lower] - want) < np.abs(have[idx] - want), lower, idx)
+        if have.size == 0 or np.any(np.abs(have[idx] - want) > tol):
+            raise ValueError(
+                f"smpc.chance.epsilon_p: measured: the {name!r} grid of {reference.path} "
+                f"({have.size} points on [{have.min() if have.size else 'nan'}, "
+                f"{have.max() if have.size else 'nan'}]) does not contain every point of "
+                f"the fields' grid ({want.size} points on [{want.min()}, {want.max()}]); "
+                "both rules read <case>.grid: rerun the reference and project rules with "
+                "one grid, or set a number for smpc.chance.epsilon_p")
+        field = np.take(field, idx, axis=axis_pos)
+        ref[name] = have[idx]
+    ref["node_fields"] = field
+    return ref
+
+
+def resolve_epsilon(smpc: dict[str, Any], inputs: dict[str, Path], pde_case: PDECase | None = None,
+                    fields: Artifact | None = None) -> tuple[float | np.ndarray | None,
+                                                             dict[str, Any]]:
+    """ε_P of eq. smpc_chance_tightened, in state units, and what it came from.
+
+    ``smpc.chance.epsilon_p``:
+
+    * a number: that bound for every row (source ``config``);
+    * ``budget``: the validation artifact's ``epsilon_P_rms`` (the error-budget bound
+      divided by √|D|, the root-mean-square error per grid point; a pointwise row
+      C_j = e_iᵀ has ‖C_j‖ = 1), else ``epsilon_P`` (needs the input ``budget``);
+    * ``measured``: one value per constraint row j,
+      ε_{P,j} = max over the N_s Gauss nodes and every time t_k of the fields' grid of
+      |C_j (z_PINN − z_ref)| / ‖C_j‖₂ (sup norm; the Burgers/KdV shift map also over
+      every grid translation, since its prediction is a translate of the uncontrolled
+      field), z_PINN the predictor's node states from ``fields`` and z_ref the
+      reference solver's node states from the input ``reference``
+      (:func:`aligned_reference`, :func:`pinnpce.smpc.experiment.measured_epsilon`).
+
+    Returns (ε_P: None for unset, a float, or (q,); info: ``{"epsilon_p_source": ...}``
+    plus, for ``measured``, ``epsilon_p_untranslated`` (q,)).
     """
     value = (smpc.get("chance") or {}).get("epsilon_p")
     if value is None or not isinstance(value, str):
-        return None if value is None else float(value)
+        return (None if value is None else float(value)), {"epsilon_p_source": "config"}
+    if value == "measured":
+        if "reference" not in inputs:
+            raise ValueError("smpc.chance.epsilon_p: 'measured' needs the input "
+                             "reference=reference.h5 (results/<case>/reference/reference.h5)")
+        if pde_case is None or fields is None:
+            raise ValueError("resolve_epsilon: 'measured' needs pde_case= and fields=")
+        reference = read_artifact(inputs["reference"], "reference_fields",
+                                  required=("nodes", "node_fields", "t"))
+        if reference.attrs.get("case", pde_case.name) != pde_case.name:
+            raise ValueError(f"{inputs['reference']}: reference of case "
+                             f"{reference.attrs.get('case')!r}, not {pde_case.name!r}")
+        measured = measured_epsilon(pde_case, fields.datasets, aligned_reference(fields, reference),
+                                    smpc)
+        return measured["epsilon_p"], {"epsilon_p_source": "measured",
+                                       "epsilon_p_untranslated": measured["epsilon_p_untranslated"]}
     if value != "budget":
-        raise ValueError(f"smpc.chance.epsilon_p must be a number >= 0 or 'budget', got {value!r}")
+        raise ValueError("smpc.chance.epsilon_p must be a number >= 0, 'measured' or 'budget', "
+                         f"got {value!r}")
     if "budget" not in inputs:
         raise ValueError("smpc.chance.epsilon_p: 'budget' needs the input budget=validation.h5 "
                          "(results/<case>/validation/validation.h5)")
     art = read_artifact(inputs["budget"], "validation")
     for key in ("epsilon_P_rms", "epsilon_P"):
         if key in art.attrs:
-            return float(art.attrs[key])
+            return float(art.attrs[key]), {"epsilon_p_source": "budget"}
     raise ValueError(f"{inputs['budget']}: validation artifact has no attribute epsilon_P_rms "
                      "or epsilon_P; rerun the validate rule")
 
@@ -151,12 +241,21 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     handler = stage_logging(log)
     try:
         smpc = dict(params.get("smpc") or {})
+        epsilon_p, eps_info = resolve_epsilon(smpc, inputs, pde_case, art)
         experiment = run_experiment(pde_case, art.datasets, smpc, seed=int(params.get("seed", 0)),
-                                    epsilon_p=resolve_epsilon(smpc, inputs))
+                                    epsilon_p=epsilon_p)
         datasets, attrs = closed_loop_datasets(experiment)
+        if experiment.constrained:
+            attrs["epsilon_p_source"] = eps_info["epsilon_p_source"]
+            if "epsilon_p_untranslated" in eps_info:
+                attrs["epsilon_p_untranslated"] = [
+                    float(v) for v in eps_info["epsilon_p_untranslated"]]
         write_artifact(outputs["closed_loop"], "closed_loop", datasets, attrs=attrs,
                        provenance={"config": params, "seed": int(params.get("seed", 0))})
         metrics = closed_loop_metrics(experiment)
+        if experiment.constrained and "epsilon_p_untranslated" in eps_info:
+            metrics[f"{case}.smpc.epsilon_p_untranslated"] = float(
+                np.max(eps_info["epsilon_p_untranslated"]))
         exact = verification_fields(pde_case, art.datasets)
         if smpc.get("verification", True) and exact is not None:
             check = run_experiment(pde_case, exact, {**smpc, "chance": {"enabled": False}},
@@ -166,7 +265,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         if smpc.get("feedback", "none") == "measured":
             metrics.update(run_feedback_experiment(pde_case, art.datasets, smpc,
                                                    seed=int(params.get("seed", 0)),
-                                                   epsilon_p=resolve_epsilon(smpc, inputs)))
+                                                   epsilon_p=epsilon_p))
         write_json(outputs["metrics"], metrics)
         return metrics
     finally:

@@ -193,8 +193,8 @@ properties:
       epsilon_p:
         anyOf:
           - {type: number, minimum: 0}
-          - {type: string, enum: [budget]}
-        default: 0.0
-        description: surrogate error bound eps_P of eq. smpc_chance_tightened in state units, or budget (epsilon_P attribute of validation.h5)
+          - {type: string, enum: [measured, budget]}
+        default: measured
+        description: "surrogate error bound eps_P of eq. smpc_chance_tightened (margin ||C_j|| eps_P): a number in state units for every row; measured (one per row j, from reference.h5): eps_P,j = max over the N_s Gauss nodes and every time of the fields' grid of |C_j (z_PINN - z_ref)| / ||C_j||, z_PINN the predictor's zero-input node states (Burgers/KdV shift map: also max over every grid translation of the error field, as the controlled prediction is a translate of the uncontrolled one; NS: the Taylor-Green amplitude), z_ref the reference solver at the same nodes on the same t/x grid (error if the grids do not share the points); also runs a third constrained loop with eps_P = 0 (metrics _eps0); budget: epsilon_P_rms of validation.h5 (an RMS error over the field, not a pointwise bound)"
     additionalProperties: false
 additionalProperties: false
