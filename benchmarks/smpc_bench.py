@@ -18,8 +18,10 @@ timings are wall times of this process (say whether the machine was quiet).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -160,8 +162,9 @@ def compare_actuators(name: str, case, datasets: dict, params: dict,  # noqa: AN
     """Closed-loop and best open-loop relative L2 tracking error for each actuator set.
 
     With ``optimizers``, each non-uniform set runs once per ``smpc.optimizer`` (the uniform
-    set keeps the shift map and L-BFGS-B); the lines give the median update time, the
-    closed-loop cost (whole-run J on the model) and its ratio to the first optimizer's.
+    set keeps the shift map and L-BFGS-B); the lines give the median update time (wall and
+    process CPU time), the closed-loop cost (whole-run J on the model) and its ratio to the
+    first optimizer's.
     """
     print(f"\n== {name}: actuator sets (relative L2 of the plant mean at the report times)")
     for spec in specs:
@@ -174,8 +177,10 @@ def compare_actuators(name: str, case, datasets: dict, params: dict,  # noqa: AN
             if optimizer is not None:
                 smpc["optimizer"] = optimizer
             start = time.perf_counter()
-            m = closed_loop_metrics(run_experiment(case, datasets, smpc,
-                                                   seed=int(params["seed"])))
+            with _cpu_timed_updates() as cpu:
+                m = closed_loop_metrics(run_experiment(case, datasets, smpc,
+                                                       seed=int(params["seed"])))
+            cpu_ms = 1e3 * np.median(cpu[:int(m[f"{name}.smpc.n_updates"])])
             g = {k.split(".")[-1]: v for k, v in m.items()}
             first_cost = g["closed_loop_cost"] if first_cost is None else first_cost
             label = spec if optimizer is None else f"{spec} {optimizer}"
@@ -185,7 +190,31 @@ def compare_actuators(name: str, case, datasets: dict, params: dict,  # noqa: AN
                   f"{g['closed_loop_cost']:.6g} ({g['closed_loop_cost'] / first_cost:.5f} of "
                   f"the first)  cost ratio vs open loop {g.get('cost_ratio', float('nan')):.4f}"
                   f"  update ms median {g['solve_ms_median']:.1f} max {g['solve_ms_max']:.0f}"
-                  f"  ({time.perf_counter() - start:.0f} s)", flush=True)
+                  f" (CPU median {cpu_ms:.1f})  ({time.perf_counter() - start:.0f} s)", flush=True)
+
+
+@contextlib.contextmanager
+def _cpu_timed_updates() -> Iterator[list[float]]:
+    """Record the process CPU time of every GradientController.solve call (the closed loop's
+    updates first, then the open-loop solve): on a shared machine the wall time of an update
+    includes waiting for a core, its CPU time does not."""
+    from pinnpce.smpc.controller import GradientController
+
+    seconds: list[float] = []
+    original = GradientController.solve
+
+    def timed(self, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+        start = time.process_time()
+        try:
+            return original(self, *args, **kwargs)
+        finally:
+            seconds.append(time.process_time() - start)
+
+    GradientController.solve = timed
+    try:
+        yield seconds
+    finally:
+        GradientController.solve = original
 
 
 if __name__ == "__main__":

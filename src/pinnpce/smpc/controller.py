@@ -338,7 +338,7 @@ class GradientController(_HorizonController):
         optimizer: str = "lbfgsb",
         gn_max_iter: int = 4,
         gn_cg_iter: int = 4,
-        gn_tol: float = 1e-3,
+        gn_tol: float = 1e-2,
     ) -> None:
         self._set_problem(predictor, cost, inputs, horizon, blocking, constraints)
         if optimizer not in ("lbfgsb", "gauss_newton"):

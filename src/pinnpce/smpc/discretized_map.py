@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse.csgraph
 import torch
 
 from pinnpce.pdes.base import PDECase
@@ -170,7 +171,7 @@ class SpectralStepMap:
             c[-1] = 1.0
         self._np["c"] = c
         self._np.update(_stage_transforms(self._np, self.n_state))
-        self._lin_hessian: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        self._lin_hessian: dict[tuple, tuple[np.ndarray, list]] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -289,18 +290,29 @@ class SpectralStepMap:
         return chol_order[:nm, :nm][np.ix_(perm, perm)]
 
     def linear_preconditioner(self, n_steps: int, cost: object, moments: object):  # noqa: ANN201
-        """x ↦ H_lin⁻¹ x (N·m,) for a horizon of n_steps, by the leading block of the one
-        Cholesky factor of the longest horizon (steps-to-go ordering)."""
-        _, chol = self._lin_hessian_full(n_steps, cost, moments)
-        nm = n_steps * self.n_inputs
-        factor = np.asfortranarray(chol[:nm, :nm])
+        """x ↦ H_lin⁻¹ x (N·m,) for a horizon of n_steps.
+
+        H_lin couples two actuators only where their shapes share a Fourier mode, so it is
+        block diagonal over the groups of actuators connected that way (Fourier modes: the
+        cos/sin pair of one wavenumber; bumps: one group). Each group's block is factored
+        once for the longest horizon in steps-to-go order; a shorter horizon uses the
+        leading block of the same factor.
+        """
+        _, blocks = self._lin_hessian_full(n_steps, cost, moments)
+        m = self.n_inputs
         perm = self._reverse_perm(n_steps)
         inverse = np.empty_like(perm)
         inverse[perm] = np.arange(perm.size)
+        parts = []
+        for comp, chol in blocks:
+            idx = (np.arange(n_steps)[:, None] * m + comp[None, :]).reshape(-1)
+            parts.append((idx, np.asfortranarray(chol[:idx.size, :idx.size])))
 
         def solve(x: np.ndarray) -> np.ndarray:
-            y = scipy.linalg.cho_solve((factor, True), np.asarray(x)[inverse],
-                                       check_finite=False)
+            ordered = np.asarray(x, dtype=np.float64)[inverse]
+            y = np.empty_like(ordered)
+            for idx, factor in parts:
+                y[idx] = scipy.linalg.cho_solve((factor, True), ordered[idx], check_finite=False)
             return y[perm]
 
         return solve
@@ -311,8 +323,16 @@ class SpectralStepMap:
         i, k = np.divmod(np.arange(n_steps * m), m)
         return (n_steps - 1 - i) * m + k
 
+    def _actuator_groups(self) -> list[np.ndarray]:
+        """Actuator indices connected by a shared Fourier mode (connected components)."""
+        mag = np.abs(self._np["shapes_hat"])
+        coupling = mag @ mag.T
+        linked = coupling > 1e-12 * coupling.max()
+        _, labels = scipy.sparse.csgraph.connected_components(linked, directed=False)
+        return [np.flatnonzero(labels == g) for g in np.unique(labels)]
+
     def _lin_hessian_full(self, n_steps: int, cost: object, moments: object
-                          ) -> tuple[np.ndarray, np.ndarray]:
+                          ) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
         n_max = int(n_steps)  # the first (longest) horizon; a longer one recomputes
         key = (np.asarray(cost.state_weight, dtype=np.float64).tobytes(),
                np.asarray(cost.input_weight, dtype=np.float64).tobytes(),
@@ -323,9 +343,13 @@ class SpectralStepMap:
         if cached is not None and cached[0].shape[0] >= n_steps * self.n_inputs:
             return cached
         h_full = self._linear_hessian_ordered(n_max, cost, moments)
-        chol = np.linalg.cholesky(h_full)
-        self._lin_hessian[key] = (h_full, chol)
-        return h_full, chol
+        m = self.n_inputs
+        blocks = []
+        for comp in self._actuator_groups():
+            idx = (np.arange(n_max)[:, None] * m + comp[None, :]).reshape(-1)
+            blocks.append((comp, np.linalg.cholesky(h_full[np.ix_(idx, idx)])))
+        self._lin_hessian[key] = (h_full, blocks)
+        return h_full, blocks
 
     def _linear_hessian_ordered(self, n_max: int, cost: object, moments: object) -> np.ndarray:
         npd = self._np

@@ -113,8 +113,8 @@ properties:
   gn_tol:
     type: number
     minimum: 0
-    default: 1.0e-3
-    description: "optimizer gauss_newton: stop when an iteration reduces J by less than gn_tol * J"
+    default: 1.0e-2
+    description: "optimizer gauss_newton: stop when an iteration reduces J by less than gn_tol * J (Burgers, 16 Fourier actuators, quick grid: 1e-3 -> 2 iterations per update, 1e-2 -> 1, closed-loop cost +0.01 %)"
   open_loop:
     type: boolean
     default: true
