@@ -13,6 +13,13 @@ Burgers/KdV at the Gauss nodes, nx from the config's grid): the paper's
 check of the controller. ``--fields results`` reads results/<case>/pce/fields.h5
 (the trained PINN-PCE). Prints one line per target with the measured value;
 timings are wall times of this process (say whether the machine was quiet).
+
+``smpc.chance.epsilon_p: measured`` (the configs' default) takes ε_P from the reference
+node states: with ``--fields results`` results/<case>/reference/reference.h5, with
+``--fields exact`` the exact fields themselves (ε_P = 0) unless ``--bias B`` adds B to
+every node state of the predictor (NS: B × the Taylor–Green mode, amplitude + B), a
+PINN bias of known size (ε_P = |B|); the violation rate is then printed with the full
+tightening, with ε_P = 0 (``violation_rate_eps0``) and without tightening.
 """
 
 from __future__ import annotations
@@ -31,8 +38,14 @@ from pinnpce.config import load_config, stage_params
 from pinnpce.io import read_artifact
 from pinnpce.pdes import CASES, get_case, output_grid
 from pinnpce.smpc.baseline import run_baseline
-from pinnpce.smpc.experiment import closed_loop_metrics, delta_sweep_arrays, run_experiment
+from pinnpce.smpc.experiment import (
+    closed_loop_metrics,
+    delta_sweep_arrays,
+    measured_epsilon,
+    run_experiment,
+)
 from pinnpce.solvers.spectral1d import SpectralSolver1D
+from pinnpce.stages.smpc import resolve_epsilon
 
 TARGETS = {
     "ns": [("rmse_uncontrolled", "paper 4.51e-2"), ("rmse_controlled", "paper 2.04e-4"),
@@ -48,7 +61,10 @@ TARGETS = {
             ("tracking_rel_l2_max", ""), ("solve_ms_median", "target <= 20 ms")],
 }
 COMMON = [("violation_rate", "target <= delta"),
-          ("violation_rate_untightened", "without tightening")]
+          ("violation_rate_eps0", "tightened with eps_P = 0"),
+          ("violation_rate_untightened", "without tightening"),
+          ("epsilon_p", "eps_P of the tightening (max over rows)"),
+          ("n_fallback", "failed solves, every closed loop")]
 SPEEDUPS = [("speedup_online", "vs (a) paper solvers, target >= 5000"),
             ("speedup_same_predictor", "vs (b) same predictor, target >= 500"),
             ("speedup_precomputed", "vs (c) offline MC moments")]
@@ -74,6 +90,20 @@ def exact_fields(name: str, params: dict) -> dict:
             "multi_indices": basis.multi_indices, "node_fields": node_fields}
 
 
+def biased(name: str, datasets: dict, bias: float) -> dict:
+    """The fields with ``bias`` added to every node state (NS: bias × the Taylor–Green mode)."""
+    out = dict(datasets)
+    node_fields = np.array(datasets["node_fields"], dtype=np.float64, copy=True)
+    if name == "ns":
+        xx, yy = np.meshgrid(datasets["x"], datasets["y"], indexing="ij")
+        node_fields[:, 0] += bias * (-np.sin(yy) * np.cos(xx))[None, None]
+        node_fields[:, 1] += bias * (np.sin(xx) * np.cos(yy))[None, None]
+    else:
+        node_fields += bias
+    out["node_fields"] = node_fields
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", nargs="+", default=["ns", "kdv", "burgers"])
@@ -81,6 +111,8 @@ def main() -> None:
     parser.add_argument("--fields", choices=["exact", "results"], default="exact")
     parser.add_argument("--mc-samples", type=int, default=None)
     parser.add_argument("--no-baseline", action="store_true")
+    parser.add_argument("--bias", type=float, default=0.0,
+                        help="with --fields exact: add this to every predictor node state")
     parser.add_argument("--smpc", default="{}", metavar="JSON",
                         help='overrides of the smpc section, e.g. {"horizon": 20}')
     parser.add_argument("--actuators", nargs="*", default=None, metavar="KIND:COUNT",
@@ -97,19 +129,27 @@ def main() -> None:
         params = stage_params(config, name, "baseline")
         params["grid"] = config[name]["grid"]
         params["smpc"] = {**params["smpc"], **json.loads(args.smpc)}
+        case = get_case(name, **params["pde"])
+        epsilon_p = None
         if args.fields == "exact":
-            datasets = exact_fields(name, params)
-            source = "exact node solutions"
+            reference = exact_fields(name, params)
+            datasets = biased(name, reference, args.bias) if args.bias else reference
+            source = "exact node solutions" + (f" + bias {args.bias:g}" if args.bias else "")
+            if (params["smpc"].get("chance") or {}).get("epsilon_p") == "measured":
+                epsilon_p = measured_epsilon(case, datasets, reference, params["smpc"])["epsilon_p"]
         else:
             path = Path("results") / name / "pce" / "fields.h5"
-            datasets = read_artifact(path, "pce_fields").datasets
+            art = read_artifact(path, "pce_fields")
+            datasets = art.datasets
             source = str(path)
-        case = get_case(name, **params["pde"])
+            ref_path = Path("results") / name / "reference" / "reference.h5"
+            epsilon_p, _ = resolve_epsilon(params["smpc"], {"reference": ref_path}, case, art)
         if args.actuators is not None and name != "ns":
             compare_actuators(name, case, datasets, params, args.actuators, args.optimizers)
             continue
         start = time.perf_counter()
-        exp = run_experiment(case, datasets, params["smpc"], seed=int(params["seed"]))
+        exp = run_experiment(case, datasets, params["smpc"], seed=int(params["seed"]),
+                             epsilon_p=epsilon_p)
         metrics = closed_loop_metrics(exp)
         print(f"\n== {name} ({source}; smpc experiment {time.perf_counter() - start:.1f} s)")
         for key, note in TARGETS.get(name, []) + COMMON:
