@@ -36,15 +36,18 @@ def test_shipped_configs_give_valid_pinn_settings(config_file):
         assert isinstance(cfg, PinnConfig)
 
 
-@pytest.mark.parametrize("ablation", ["bc_penalty", "xi_nodes_only", "autograd_derivatives"])
+@pytest.mark.parametrize("ablation", ["bc_penalty", "xi_nodes_only", "autograd_derivatives",
+                                      "ic_soft"])
 def test_ablations_change_one_choice(ablation):
     base = load_config(ROOT / "config" / "config.yaml")
-    config = load_config([ROOT / "config" / "config.yaml",
-                          ROOT / "config" / "ablations" / f"{ablation}.yaml"])
+    path = ROOT / "config" / "ablations" / f"{ablation}.yaml"
+    config = load_config([ROOT / "config" / "config.yaml", path])
     expected = {"bc_penalty": "bc", "xi_nodes_only": "xi_sampling",
-                "autograd_derivatives": "derivatives"}[ablation]
+                "autograd_derivatives": "derivatives", "ic_soft": "ic"}[ablation]
+    touched = set(yaml.safe_load(path.read_text()))
+    assert touched, path
     for case in config["cases"]:
         a = pinn_config_from_params(stage_params(base, case, "train")["pinn"]).to_dict()
         b = pinn_config_from_params(stage_params(config, case, "train")["pinn"]).to_dict()
         changed = {k for k in a if a[k] != b[k]}
-        assert changed == {expected}, (case, changed)
+        assert changed == ({expected} if case in touched else set()), (case, changed)

@@ -68,7 +68,7 @@ def test_parameter_gradients_agree():
 def test_derivatives_against_closed_form_function():
     """A one-layer tanh network with known weights: u = w2 tanh(w1·x_feature + b) by hand."""
     case = get_case("burgers")
-    cfg = PinnConfig(hidden=(1,), activation="tanh", bc="penalty", scale_outputs=False)
+    cfg = PinnConfig(hidden=(1,), activation="tanh", bc="penalty", scale_outputs=False, ic="soft")
     model = make_network(case, cfg).double()
     with torch.no_grad():
         for layer in model.layers:

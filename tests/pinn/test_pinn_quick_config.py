@@ -33,9 +33,11 @@ def test_quick_config_trains_each_case_in_seconds(case, tmp_path):
     assert metrics[f"{case}.pinn.train_seconds"] > 0
     assert not (tmp_path / "checkpoint.pt").exists()
     log = read_artifact(outputs["log_h5"], "train_log", required=LOG_FIELDS).datasets
-    assert log["loss"][-1] < log["loss"][0] / 5.0, log["loss"]
+    # measured loss reduction 4.5x (Burgers, hard IC: no IC misfit in the first loss) to
+    # 17x (NS) and final validation errors 0.05-0.14
+    assert log["loss"][-1] < log["loss"][0] / 4.0, log["loss"]
     val = metrics[f"{case}.pinn.train_val_rel_l2"]
-    assert 0.0 < val < 1.0
+    assert 0.0 < val < 0.3
     assert len(log["val_rel_l2"]) >= 2 and np.all(np.isfinite(log["val_rel_l2"]))
     surrogate = load_surrogate(outputs["model"])
     assert surrogate.case.name == case

@@ -115,9 +115,12 @@ def test_nan_guard_in_initial_condition():
 
     with pytest.raises(ValueError, match="initial condition is not finite"):
         train(BadIC(), TINY, NODES, seed=0, device="cpu", progress=False)
-    cfg = dataclasses.replace(TINY, scale_outputs=False)
+    cfg = dataclasses.replace(TINY, scale_outputs=False, ic="soft")
     with pytest.raises(TrainingDivergedError, match=r"step 1: loss_ic is (inf|nan)"):
         train(BadIC(), cfg, NODES, seed=0, device="cpu", progress=False)
+    with pytest.raises(ValueError, match="initial condition is not finite"):  # hard IC: the fit
+        train(BadIC(), dataclasses.replace(cfg, ic="hard"), NODES, seed=0, device="cpu",
+              progress=False)
 
 
 def test_early_stopping_time_limit_and_lbfgs():

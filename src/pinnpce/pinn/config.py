@@ -31,7 +31,7 @@ class PinnConfig:
     derivatives: str = "taylor"
     dtype: str = "float32"
     scale_outputs: bool = True
-    ic: str = "soft"
+    ic: str = "hard"
     ic_time: str = "linear"
     ic_time_scale: float = 0.1
     ic_xi_points: int = 24

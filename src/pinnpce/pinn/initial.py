@@ -105,8 +105,12 @@ def fit_initial_condition(case: PDECase, n_grid: int = 0, xi_points: int = 24,
     if xi_points < 1:
         raise ICFitError(f"pinn.ic_xi_points must be >= 1, got {xi_points}")
     xi_nodes = _chebyshev_points(xi_points, lo, hi)
-    spectra = np.stack([np.fft.fftn(_w0_on_grid(case, n_grid, x), axes=tuple(range(1, d + 1)))
-                        / n_grid**d for x in xi_nodes])  # (M, n_ic, n_grid, ...)
+    samples = [_w0_on_grid(case, n_grid, x) for x in xi_nodes]
+    if not all(np.all(np.isfinite(w)) for w in samples):
+        raise ICFitError(f"case {case.name!r}: the initial condition is not finite on the "
+                         "periodic grid; fix it (pinn.ic: hard needs w_0 in closed form)")
+    spectra = np.stack([np.fft.fftn(w, axes=tuple(range(1, d + 1))) / n_grid**d
+                        for w in samples])  # (M, n_ic, n_grid, ...)
     if np.max(np.abs(spectra - spectra[:1])) <= 1e-15 * np.max(np.abs(spectra)):
         spectra, xi_nodes = spectra[:1], xi_nodes[:1]  # w_0 does not depend on ν
     freqs = np.meshgrid(*([np.fft.fftfreq(n_grid, 1.0 / n_grid)] * d), indexing="ij")

@@ -41,8 +41,8 @@ properties:
   ic:
     type: string
     enum: [soft, hard]
-    default: soft
-    description: soft = the paper's initial-condition penalty L_IC (eq. pinn_7, weight lambda_ic); hard = w = w_0(x; xi) + phi(t) N(x, t, xi) with phi(0) = 0 for the IC components, w_0 an exact Fourier series of the initial condition (Chebyshev-interpolated in xi when it depends on nu), so the IC holds exactly and L_IC vanishes
+    default: hard
+    description: hard (default; measured better than soft on Burgers and KdV, see config/ablations/ic_soft.yaml) = w = w_0(x; xi) + phi(t) N(x, t, xi) with phi(0) = 0 for the IC components, w_0 an exact Fourier series of the initial condition (Chebyshev-interpolated in xi when it depends on nu), so the IC holds exactly and L_IC vanishes; soft = the paper's initial-condition penalty L_IC (eq. pinn_7, weight lambda_ic)
   ic_time:
     type: string
     enum: [linear, exp]
