@@ -189,3 +189,25 @@ def test_misaligned_reference_is_a_clear_error(ns_fields: dict, tmp_path) -> Non
                                    {"fields": inputs["fields"]}, get_case("ns"), fields)
     with pytest.raises(ValueError, match="'measured' or 'budget'"):
         smpc_stage.resolve_epsilon({"chance": {"epsilon_p": "guess"}}, inputs)
+
+
+def test_numbers_and_budget_still_resolve(tmp_path) -> None:
+    assert smpc_stage.resolve_epsilon({"chance": {"epsilon_p": 0.02}}, {}) == (
+        0.02, {"epsilon_p_source": "config"})
+    assert smpc_stage.resolve_epsilon({}, {})[0] is None
+    budget = tmp_path / "validation.h5"
+    write_artifact(budget, "validation", {"t": np.zeros(2)},
+                   attrs={"case": "ns", "epsilon_P": 0.5, "epsilon_P_rms": 0.125})
+    eps, info = smpc_stage.resolve_epsilon({"chance": {"epsilon_p": "budget"}},
+                                           {"budget": budget})
+    assert (eps, info["epsilon_p_source"]) == (0.125, "budget")
+    with pytest.raises(ValueError, match="needs the input budget"):
+        smpc_stage.resolve_epsilon({"chance": {"epsilon_p": "budget"}}, {})
+
+
+def test_smpc_rule_reads_the_reference_artifact() -> None:
+    from pinnpce.config import artifact_paths
+
+    paths = artifact_paths("kdv", "smpc", "results")
+    assert paths["inputs"]["reference"] == artifact_paths("kdv", "reference",
+                                                          "results")["outputs"]["fields"]
