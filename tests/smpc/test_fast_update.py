@@ -105,14 +105,17 @@ def test_linear_part_hessian_is_the_gauss_newton_hessian_without_flux(kind: str,
                                rtol=1e-8, atol=1e-8)
 
 
-@pytest.mark.parametrize("bounds", [None, [-0.4, 0.4]])
-def test_gauss_newton_reaches_the_lbfgsb_optimum(bounds: list | None, kdv_fields: dict) -> None:
+@pytest.mark.parametrize(("bounds", "moves"), [(None, None), ([-0.4, 0.4], None), (None, 3)])
+def test_gauss_newton_reaches_the_lbfgsb_optimum(bounds: list | None, moves: int | None,
+                                                 kdv_fields: dict) -> None:
     """From a cold start, Gauss–Newton iterated to convergence matches L-BFGS-B's cost to 1e-6
-    (relative), with bounds active or not; the plans agree to 1e-3 of their size."""
+    (relative), with bounds active or not and with move blocking; the plans agree to 1e-3 of
+    their size."""
     out = {}
     for optimizer in ("lbfgsb", "gauss_newton"):
         setup = _setup(kdv_fields, "kdv", input_bounds=bounds, optimizer=optimizer,
-                       tol=1e-15, max_iter=5000, gn_max_iter=30, gn_cg_iter=60, gn_tol=1e-14)
+                       control_moves=moves, tol=1e-15, max_iter=5000, gn_max_iter=30,
+                       gn_cg_iter=60, gn_tol=1e-14)
         out[optimizer] = setup.controller.solve(setup.reference(1 + np.arange(8)), None)
     lb, gn = out["lbfgsb"], out["gauss_newton"]
     assert gn.status != "fallback" and lb.status != "fallback"
@@ -140,5 +143,20 @@ def test_gauss_newton_closed_loop_matches_lbfgsb(kdv_fields: dict) -> None:
 def test_optimizer_key_is_checked(kdv_fields: dict) -> None:
     with pytest.raises(ValueError, match="smpc.optimizer"):
         _setup(kdv_fields, "kdv", optimizer="newton")
+    assert _setup(kdv_fields, "kdv").controller.optimizer == "gauss_newton"  # auto
+    uniform = _setup(kdv_fields, "kdv", actuators={"kind": "uniform"})
+    assert uniform.controller.optimizer == "lbfgsb"  # auto: the shift map
     with pytest.raises(ValueError, match="smpc.optimizer: 'gauss_newton' needs the discretized"):
         _setup(kdv_fields, "kdv", optimizer="gauss_newton", actuators={"kind": "uniform"})
+
+
+def test_gauss_newton_recovers_from_a_blown_up_warm_plan(kdv_fields: dict) -> None:
+    """A warm plan whose prediction is not finite: the update restarts from v = 0 and returns
+    a finite plan at a finite cost (no NaN reaches the loop)."""
+    setup = _setup(kdv_fields, "kdv", optimizer="gauss_newton")
+    warm = np.full((8, setup.controller.m), 1e4)
+    with np.errstate(all="ignore"):
+        assert not np.isfinite(setup.predictor.predict(warm).mean).all()
+    result = setup.controller.solve(setup.reference(1 + np.arange(8)), warm)
+    assert result.status != "fallback" and np.isfinite(result.cost)
+    assert np.all(np.isfinite(result.v)) and np.abs(result.v).max() < 10

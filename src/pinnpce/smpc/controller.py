@@ -318,7 +318,8 @@ class GradientController(_HorizonController):
         optimizer: ``"lbfgsb"`` (scipy L-BFGS-B) or ``"gauss_newton"`` (the bounded
             Gauss–Newton / real-time iteration of :mod:`pinnpce.smpc.gauss_newton`, for maps
             with ``linearize`` and ``linear_preconditioner``, i.e. the ``discretized`` map,
-            and PCE moments). Either way SLSQP takes over when chance constraints are active.
+            and PCE moments); ``"auto"``: gauss_newton where the map allows it, else lbfgsb.
+            Either way SLSQP takes over when chance constraints are active.
         gn_max_iter, gn_cg_iter, gn_tol: Gauss–Newton iterations per update, CG products
             per iteration, and the relative reduction of J below which it stops.
     """
@@ -335,19 +336,21 @@ class GradientController(_HorizonController):
         tol: float = 1e-10,
         fast_path: bool = True,
         precondition: bool = True,
-        optimizer: str = "lbfgsb",
+        optimizer: str = "auto",
         gn_max_iter: int = 4,
         gn_cg_iter: int = 4,
         gn_tol: float = 1e-2,
     ) -> None:
         self._set_problem(predictor, cost, inputs, horizon, blocking, constraints)
-        if optimizer not in ("lbfgsb", "gauss_newton"):
-            raise ValueError("smpc.optimizer must be 'lbfgsb' or 'gauss_newton', "
+        if optimizer not in ("auto", "lbfgsb", "gauss_newton"):
+            raise ValueError("smpc.optimizer must be 'auto', 'lbfgsb' or 'gauss_newton', "
                              f"got {optimizer!r}")
-        if optimizer == "gauss_newton" and not (
-            hasattr(predictor.map, "linearize") and hasattr(predictor.map, "linear_preconditioner")
-            and hasattr(predictor.moments, "projection")
-        ):
+        gn_capable = (hasattr(predictor.map, "linearize")
+                      and hasattr(predictor.map, "linear_preconditioner")
+                      and hasattr(predictor.moments, "projection"))
+        if optimizer == "auto":
+            optimizer = "gauss_newton" if gn_capable else "lbfgsb"
+        if optimizer == "gauss_newton" and not gn_capable:
             raise ValueError("smpc.optimizer: 'gauss_newton' needs the discretized map "
                              "(smpc.map: discretized, or a non-uniform smpc.actuators.kind) and "
                              "PCE moments; use optimizer: lbfgsb for this map")
@@ -508,7 +511,7 @@ class GradientController(_HorizonController):
                                   "jac": lambda th: -cons(th)[1]}],
                     options={"maxiter": self.max_iter, "ftol": self.tol},
                 )
-            ok = bool(np.all(np.isfinite(res.x)))
+            ok = bool(np.all(np.isfinite(res.x)) and np.isfinite(res.fun))
             status = "optimal" if res.success else f"stopped: {res.message}"
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as err:
             logger.warning("gradient SMPC solve failed: %s", err)

@@ -174,7 +174,13 @@ def gauss_newton_solve(
         tol: stop when an iteration reduces J by less than tol·|J|.
     """
     theta = np.clip(np.asarray(theta0, dtype=np.float64), lower, upper)
-    pt = residuals.point(to_inputs(theta))
+    with np.errstate(all="ignore"):
+        pt = residuals.point(to_inputs(theta))
+    if not np.isfinite(pt.value):  # the warm plan blows the prediction up: start from v = 0
+        theta = np.clip(np.zeros_like(theta), lower, upper)
+        pt = residuals.point(to_inputs(theta))
+        if not np.isfinite(pt.value):
+            return GaussNewtonResult(theta, pt.value, 0, 0, False, "non-finite prediction")
     grad = to_moves(residuals.gradient(pt))
     n_products, nit, message, success = 0, 0, "iteration limit", False
     for nit in range(1, max_iter + 1):  # noqa: B007
@@ -190,7 +196,8 @@ def gauss_newton_solve(
             trial = np.clip(theta + alpha * step, lower, upper)
             predicted = float(grad @ (trial - theta))
             if predicted < 0.0:
-                cand = residuals.point(to_inputs(trial))
+                with np.errstate(all="ignore"):  # a blown-up trial is rejected (NaN > J)
+                    cand = residuals.point(to_inputs(trial))
                 if cand.value <= pt.value + 1e-4 * predicted:
                     new = cand
                     break

@@ -97,9 +97,9 @@ properties:
     description: "ftol of the gradient controller (relative reduction of J); KdV with 16 actuators: 1e-10 -> 70 cost evaluations per update, 1e-7 -> 40 (same cost to 4 digits), 1e-5 -> 23 (0.05 % worse)"
   optimizer:
     type: string
-    enum: [lbfgsb, gauss_newton]
-    default: lbfgsb
-    description: "gradient controller without chance constraints: lbfgsb (scipy L-BFGS-B, exact gradient) or gauss_newton (bounded Gauss-Newton / real-time iteration for the discretized map: exact tangent and adjoint rollouts, CG on the Gauss-Newton model preconditioned by the exact Hessian of the map's linear part, projected Armijo line search; warm-started from the shifted plan). With chance constraints both use SLSQP"
+    enum: [auto, lbfgsb, gauss_newton]
+    default: auto
+    description: "gradient controller without chance constraints: auto (gauss_newton for the discretized map, lbfgsb otherwise), lbfgsb (scipy L-BFGS-B, exact gradient; the shift map's only choice) or gauss_newton (bounded Gauss-Newton / real-time iteration for the discretized map: exact tangent and adjoint rollouts, CG on the Gauss-Newton model preconditioned by the exact Hessian of the map's linear part, projected Armijo line search; warm-started from the shifted plan; compare with benchmarks/smpc_bench.py --actuators fourier:16 --optimizers gauss_newton lbfgsb). With chance constraints both use SLSQP"
   gn_max_iter:
     type: integer
     minimum: 1
