@@ -160,3 +160,32 @@ def test_gauss_newton_recovers_from_a_blown_up_warm_plan(kdv_fields: dict) -> No
     result = setup.controller.solve(setup.reference(1 + np.arange(8)), warm)
     assert result.status != "fallback" and np.isfinite(result.cost)
     assert np.all(np.isfinite(result.v)) and np.abs(result.v).max() < 10
+
+
+def test_receding_horizon_reuse_is_exact(kdv_fields: dict, monkeypatch: pytest.MonkeyPatch
+                                         ) -> None:
+    """The shifted warm plan's rollout reuses the previous update's steps (counted), and the
+    closed loop is bitwise the same as with every rollout stepped afresh."""
+    from pinnpce.smpc.discretized_map import LinearizedRollout
+
+    def closed_loop() -> tuple[np.ndarray, list[int]]:
+        setup = _setup(kdv_fields, "kdv", optimizer="gauss_newton", n_steps=16, update_every=4)
+        reused: list[int] = []
+        original = setup.predictor.map.linearize
+
+        def counting(v: np.ndarray) -> LinearizedRollout:
+            lin = original(v)
+            reused.append(lin.reused_steps)
+            return lin
+
+        setup.predictor.map.linearize = counting
+        result = run_closed_loop(setup.controller, setup.make_plant(np.array([1.0])),
+                                 setup.reference, 16, 4)
+        return result.inputs, reused
+
+    inputs, reused = closed_loop()
+    assert max(reused) == 4  # horizon 8, shifted by 4: the first 4 steps come from before
+    monkeypatch.setattr(LinearizedRollout, "_reuse", lambda self, previous, state: 0)
+    fresh, none = closed_loop()
+    assert max(none) == 0
+    np.testing.assert_array_equal(inputs, fresh)

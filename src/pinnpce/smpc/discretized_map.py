@@ -177,6 +177,7 @@ class SpectralStepMap:
     def reset(self) -> None:
         self.time_index = 0
         self._state = self._initial.clone()
+        self._last_rollout: LinearizedRollout | None = None
 
     def steps_available(self) -> int | None:
         return None if self.n_times is None else self.n_times - 1 - self.time_index
@@ -262,8 +263,17 @@ class SpectralStepMap:
 
     def linearize(self, v: np.ndarray) -> LinearizedRollout:
         """The rollout of v (N, m) from the current node states, in numpy float64, with the
-        stage fields kept for exact tangents (JVP) and adjoints (VJP) of the same step."""
-        return LinearizedRollout(self, self._check(v))
+        stage fields kept for exact tangents (JVP) and adjoints (VJP) of the same step.
+
+        Receding horizon: when the map has been advanced by r steps since the last
+        linearized rollout, along that rollout's own first r inputs (bitwise the same node
+        states), and v begins with that rollout's remaining inputs (the shifted warm plan),
+        those steps are taken from it and only the new tail is stepped.
+        """
+        v = self._check(v)
+        lin = LinearizedRollout(self, v, previous=self._last_rollout)
+        self._last_rollout = lin
+        return lin
 
     def linear_gauss_newton_hessian(self, n_steps: int, cost: object, moments: object
                                     ) -> np.ndarray:
@@ -392,10 +402,11 @@ class SpectralStepMap:
         return 0.5 * (h + h.T)
 
     def advance(self, v: np.ndarray) -> None:
+        """Apply v (r, m): the node states move on by the numpy rollout (the same step as the
+        torch graph, to round-off; exactly the states :meth:`linearize` computes)."""
         v = self._check(v)
-        with torch.no_grad():
-            hat = self._rollout(torch.from_numpy(v))
-        self._state = hat[-1].clone()
+        lin = LinearizedRollout(self, v)
+        self._state = torch.from_numpy(lin.hats[-1].copy())
         self.time_index += len(v)
 
 
@@ -412,22 +423,43 @@ class LinearizedRollout:
     are exact derivatives of :attr:`states` (float64 round-off).
     """
 
-    def __init__(self, step_map: SpectralStepMap, v: np.ndarray) -> None:
+    def __init__(self, step_map: SpectralStepMap, v: np.ndarray,
+                 previous: LinearizedRollout | None = None) -> None:
         self.map = step_map
         self.v = np.asarray(v, dtype=np.float64)
+        self.start = step_map.time_index
         npd = step_map._np
         self._n = step_map.n_state
         self._npd = npd
         n_steps = self.v.shape[0]
-        forcing = self.v @ npd["shapes_hat"]  # (N, nk)
+        # element-wise sums in a fixed order: the same input row gives bitwise the same forcing
+        forcing = np.einsum("im,mk->ik", self.v.astype(np.complex128), npd["shapes_hat"])
         state = step_map._state.numpy().copy()
         stages_per = 1 if step_map.scheme == "euler" else 4
         self._u = np.empty((n_steps, step_map.substeps, stages_per, *state.shape[:-1], self._n))
-        hats = np.empty((n_steps, *state.shape), dtype=np.complex128)
-        for i in range(n_steps):
+        self.hats = np.empty((n_steps, *state.shape), dtype=np.complex128)
+        self.reused_steps = self._reuse(previous, state)
+        if self.reused_steps:
+            state = self.hats[self.reused_steps - 1].copy()
+        for i in range(self.reused_steps, n_steps):
             state = self._step(state, forcing[i], self._u[i])
-            hats[i] = state
-        self.states = np.fft.irfft(hats, n=self._n, axis=-1)  # (N, S, n)
+            self.hats[i] = state
+        self.states = np.fft.irfft(self.hats, n=self._n, axis=-1)  # (N, S, n)
+
+    def _reuse(self, previous: LinearizedRollout | None, state: np.ndarray) -> int:
+        """Copy the steps shared with ``previous`` (see SpectralStepMap.linearize); count."""
+        if previous is None or previous.map is not self.map:
+            return 0
+        shift = self.start - previous.start
+        count = min(self.v.shape[0], previous.v.shape[0] - shift)
+        if shift < 1 or count < 1:
+            return 0
+        if not (np.array_equal(state, previous.hats[shift - 1])
+                and np.array_equal(self.v[:count], previous.v[shift:shift + count])):
+            return 0
+        self.hats[:count] = previous.hats[shift:shift + count]
+        self._u[:count] = previous._u[shift:shift + count]
+        return count
 
     def _nl(self, w: np.ndarray, store: np.ndarray) -> np.ndarray:
         u = self._npd["to_u"](w)
