@@ -454,8 +454,14 @@ class GradientController(_HorizonController):
         return res
 
     def _gauss_newton(self, theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                      reference: np.ndarray, n_steps: int) -> GaussNewtonResult:
-        """The bounded Gauss–Newton update (real-time iteration from the warm start)."""
+                      reference: np.ndarray, n_steps: int, cold: bool = False
+                      ) -> GaussNewtonResult:
+        """The bounded Gauss–Newton update (real-time iteration from the warm start).
+
+        ``cold`` (no warm plan, the loop's first update): iterate to convergence instead
+        (≥ 20 iterations of ≥ 20 CG products, tol ≤ 1e-8), as real-time iteration schemes
+        initialise; later updates start from its shifted plan.
+        """
         step_map, moments = self.predictor.map, self.predictor.moments
         m = self.m
         blocked = self.blocking.moves(n_steps) < n_steps
@@ -476,8 +482,10 @@ class GradientController(_HorizonController):
             residuals, theta0, lower, upper,
             to_inputs=lambda th: _moves_to_inputs(th, self.blocking, n_steps, m),
             to_moves=(lambda g: g.reshape(-1)) if b is None else (lambda g: b.T @ g.reshape(-1)),
-            precond=precond, max_iter=self.gn_max_iter, cg_max_iter=self.gn_cg_iter,
-            tol=self.gn_tol)
+            precond=precond,
+            max_iter=max(self.gn_max_iter, 20) if cold else self.gn_max_iter,
+            cg_max_iter=max(self.gn_cg_iter, 20) if cold else self.gn_cg_iter,
+            tol=min(self.gn_tol, 1e-8) if cold else self.gn_tol)
 
     def solve(self, reference: np.ndarray, warm: np.ndarray | None = None) -> SolveResult:
         """One update: reference (N, n) at t_{k+1..k+N}; returns the optimal plan (N, m)."""
@@ -492,7 +500,8 @@ class GradientController(_HorizonController):
         fun = lambda th: self.objective(th, reference, n_steps)  # noqa: E731
         try:
             if self.constraints is None and self.optimizer == "gauss_newton":
-                res = self._gauss_newton(theta0, lower, upper, reference, n_steps)
+                res = self._gauss_newton(theta0, lower, upper, reference, n_steps,
+                                         cold=warm is None or not len(warm))
             elif self.constraints is None:
                 res = self._lbfgsb(fun, theta0, bounds, lower, upper, n_steps)
             else:

@@ -14,6 +14,12 @@ torch float64 graph, so the gradient of any function of the predicted node
 states with respect to the whole input sequence is exact (reverse-mode
 autograd through every step).
 
+The fast update (``smpc.optimizer: gauss_newton``, :mod:`pinnpce.smpc.gauss_newton`) uses
+:class:`LinearizedRollout` instead: the same step in numpy float64 with hand-written exact
+tangents and adjoints (tested against autograd to 1e-10), and
+:meth:`SpectralStepMap.linear_preconditioner`, the exact Gauss–Newton Hessian of the
+linear part of the step.
+
 Shapes: node states (N_s, nx); inputs v (N, m); predictions (N, N_s, nx).
 """
 
