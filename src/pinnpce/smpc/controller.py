@@ -15,7 +15,9 @@ Two controllers with one interface, ``solve(reference, warm) -> SolveResult``:
   compiled once (cvxpy DPP parameters for everything that depends on the
   current state) and re-solved with new parameter values at every update.
 * :class:`GradientController` — any map: scipy L-BFGS-B with the exact
-  gradient (predictor VJP) for bound-only problems; SLSQP with exact
+  gradient (predictor VJP) for bound-only problems, or for the ``discretized``
+  map the bounded Gauss–Newton real-time iteration of
+  :mod:`pinnpce.smpc.gauss_newton` (``smpc.optimizer``); SLSQP with exact
   constraint Jacobians when chance constraints are active.
 
 Both use move blocking (v = B θ, eq. NS_SMPC_cost), box input bounds
@@ -305,7 +307,8 @@ def evaluate_plan(
 
 
 class GradientController(_HorizonController):
-    """SMPC update by scipy L-BFGS-B (bounds only) or SLSQP (chance constraints), exact gradients.
+    """SMPC update by L-BFGS-B or Gauss–Newton (bounds only), SLSQP (chance constraints); exact
+    derivatives throughout.
 
     Args:
         predictor: moment predictor (any one-step map with ``vjp``).
