@@ -149,16 +149,40 @@ def advance_semilinear(
     N = nonlinear
     if scheme == "etdrk4":
         c: ETDRK4Coefficients = coeffs
-        for _ in range(n_steps):
+        if n_steps == 0:
+            return v
+        two_f2 = 2.0 * c.f2
+        # Work arrays of the broadcast shape, reused every step (no temporaries); N's
+        # outputs are only read (N may return a shared array, e.g. a constant source).
+        shape = np.broadcast_shapes(np.shape(v), c.E.shape)
+        dtype = np.result_type(v, c.E)
+        e2v, a, b, cc, term = (np.empty(shape, dtype) for _ in range(5))
+        states = (np.empty(shape, dtype), np.empty(shape, dtype))
+        for step in range(n_steps):
             nv = N(v, forcing)
-            e2v = c.E2 * v
-            a = e2v + c.Q * nv
+            np.multiply(c.E2, v, out=e2v)
+            np.multiply(c.Q, nv, out=a)
+            a += e2v
             na = N(a, forcing)
-            b = e2v + c.Q * na
+            np.multiply(c.Q, na, out=b)
+            b += e2v
             nb = N(b, forcing)
-            cc = c.E2 * a + c.Q * (2.0 * nb - nv)
+            np.multiply(nb, 2.0, out=cc)
+            cc -= nv
+            cc *= c.Q
+            np.multiply(c.E2, a, out=term)
+            cc += term
             nc = N(cc, forcing)
-            v = c.E * v + c.f1 * nv + 2.0 * c.f2 * (na + nb) + c.f3 * nc
+            new = states[step % 2]
+            np.multiply(c.E, v, out=new)
+            np.multiply(c.f1, nv, out=term)
+            new += term
+            np.add(na, nb, out=term)
+            term *= two_f2
+            new += term
+            np.multiply(c.f3, nc, out=term)
+            new += term
+            v = new
         return v
     E, E2 = coeffs
     for _ in range(n_steps):
