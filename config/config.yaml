@@ -21,7 +21,7 @@ kdv:
   quadrature: {family: legendre, n_nodes: 5}
   pce: {order: 2}
   grid: {nx: 256, nt: 101}
-  pinn: {hidden: [64, 64, 48], activation: silu, fourier_modes: 16, n_interior: 12000, n_ic: 200, n_bc: 200, batch_interior: 2048, batch_ic: 512, lambda_ic: 50.0, optimizer: adamw, lr: 2.0e-3, steps: 2500, lbfgs_steps: 1500, lbfgs_batch: 4096, val_every: 250}
+  pinn: {hidden: [64, 64, 48], activation: silu, fourier_modes: 16, n_interior: 12000, n_ic: 200, n_bc: 200, batch_interior: 2048, batch_ic: 512, lambda_ic: 50.0, causal_bins: 16, causal_eps: 100.0, optimizer: adamw, lr: 2.0e-3, steps: 2500, lbfgs_steps: 1500, lbfgs_batch: 4096, val_every: 250}
   reference: {method: spectral, nx: 256, dt: 0.005}  # ETDRK4 pseudo-spectral (no closed form)
   decay: {}
   validate: {mc_samples: 50000, mc_seeds: 20, reference_mc_samples: 2000, reference_mc_seeds: 5, mc_stride: {t: 10, x: 16}, times: [0.5, 1, 2]}
