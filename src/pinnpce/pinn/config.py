@@ -35,6 +35,9 @@ class PinnConfig:
     ic_time: str = "linear"
     ic_time_scale: float = 0.1
     ic_xi_points: int = 24
+    pce_output: int = 0
+    pce_output_ratio: float = 0.0
+    pce_balance: float = 2.0
     # collocation (per quadrature node, as in the paper)
     n_interior: int = 8000
     n_ic: int = 120
@@ -93,7 +96,8 @@ class PinnConfig:
                 raise PinnConfigError(f"pinn.{key} must be >= 2, got {getattr(self, key)}")
         for key in ("lr", "lr_min", "weight_decay", "lambda_pde", "lambda_ic", "lambda_bc",
                     "time_limit_seconds", "n_bc", "lbfgs_steps", "patience", "batch_bc",
-                    "causal_bins", "causal_eps"):
+                    "causal_bins", "causal_eps", "pce_output", "pce_output_ratio",
+                    "pce_balance"):
             if getattr(self, key) < 0:
                 raise PinnConfigError(f"pinn.{key} must be >= 0, got {getattr(self, key)}")
         if self.ic_time_scale <= 0:
@@ -102,6 +106,11 @@ class PinnConfig:
             raise PinnConfigError(f"pinn.lr must be > 0, got {self.lr}")
         if not 0.0 <= self.node_fraction <= 1.0:
             raise PinnConfigError(f"pinn.node_fraction must be in [0, 1], got {self.node_fraction}")
+        if self.pce_output and self.causal_bins:
+            raise PinnConfigError("pinn.pce_output and pinn.causal_bins cannot be combined "
+                                  "(the projected loss has no causal weights); set one to 0")
+        if self.pce_output != int(self.pce_output):
+            raise PinnConfigError(f"pinn.pce_output must be an integer, got {self.pce_output}")
         if self.bc == "penalty" and (self.n_bc < 1 or self.batch_bc < 1):
             raise PinnConfigError("pinn.bc: penalty needs pinn.n_bc >= 1 and pinn.batch_bc >= 1")
 

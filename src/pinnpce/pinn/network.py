@@ -69,6 +69,9 @@ class NetworkConfig:
         ic_time_scale: s in φ = 1 − exp(−t/(s T)).
         ic_index: output columns of the IC components (hard only).
         ic_table_shape: ``(n_modes, n_ic, M)`` of the series tables (hard only).
+        pce_order: P of the PCE-structured output (0: off; :mod:`pinnpce.pinn.pce_output`).
+        pce_ratio: r, coefficient k is scaled by output_scale · r^k.
+        pce_family: ``"legendre"`` or ``"hermite"``, the ψ_k of the output.
     """
 
     lengths: tuple[float, ...]
@@ -85,6 +88,9 @@ class NetworkConfig:
     ic_time_scale: float = 0.1
     ic_index: tuple[int, ...] = ()
     ic_table_shape: tuple[int, ...] = ()
+    pce_order: int = 0
+    pce_ratio: float = 1.0
+    pce_family: str = "legendre"
 
     def __post_init__(self) -> None:
         if self.activation not in ACTIVATIONS:
@@ -112,6 +118,10 @@ class NetworkConfig:
                 f"ic: hard needs ic_index (output columns) and ic_table_shape (n_modes, n_ic, M) "
                 f"that agree, got {self.ic_index} and {self.ic_table_shape}; build the network "
                 "with pinnpce.pinn.training.make_network")
+        if self.pce_order < 0 or not self.pce_ratio > 0:
+            raise NetworkConfigError(
+                f"pinn.pce_output must be >= 0 and its ratio > 0, got {self.pce_order}, "
+                f"{self.pce_ratio}")
         if self.output_scale and (len(self.output_scale) != self.n_outputs
                                   or not all(v > 0 for v in self.output_scale)):
             raise NetworkConfigError(
@@ -125,7 +135,12 @@ class NetworkConfig:
     @property
     def n_features(self) -> int:
         per_space = 2 * self.fourier_modes if self.bc == "fourier" else 1
-        return per_space * self.n_space + 2
+        return per_space * self.n_space + (1 if self.pce_order else 2)  # no ξ with pce_output
+
+    @property
+    def n_raw_outputs(self) -> int:
+        """Width of the last layer: n_outputs, or n_outputs·(P+1) coefficients (pce_output)."""
+        return self.n_outputs * (self.pce_order + 1)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -179,7 +194,7 @@ class ParametricMLP(nn.Module):
     def __init__(self, config: NetworkConfig) -> None:
         super().__init__()
         self.config = config
-        widths = [config.n_features, *config.hidden, config.n_outputs]
+        widths = [config.n_features, *config.hidden, config.n_raw_outputs]
         self.layers = nn.ModuleList(
             nn.Linear(a, b) for a, b in zip(widths[:-1], widths[1:], strict=True)
         )
@@ -194,6 +209,8 @@ class ParametricMLP(nn.Module):
             persistent=False,
         )
         scale = config.output_scale or (1.0,) * config.n_outputs
+        # pce_output: s_c r^k for coefficient column c·(P+1) + k (pinnpce.pinn.pce_output eq. 1)
+        scale = tuple(v * config.pce_ratio**k for v in scale for k in range(config.pce_order + 1))
         self.register_buffer("output_scale", torch.tensor(scale, dtype=torch.float64),
                              persistent=False)
         self.hard_ic: HardICTables | None = None
@@ -247,11 +264,13 @@ class ParametricMLP(nn.Module):
                     out.append(inputs.new_full((n, 1), value))
         t_col, xi_col = n_space, n_space + 1
         blocks.append(2.0 * inputs[:, t_col : t_col + 1] / cfg.T - 1.0)
-        blocks.append(inputs[:, xi_col : xi_col + 1] / cfg.xi_scale)
+        if not cfg.pce_order:  # with pce_output ξ enters through ψ_k(ξ) only
+            blocks.append(inputs[:, xi_col : xi_col + 1] / cfg.xi_scale)
         for (c, k), out in deriv_blocks.items():
             out.append(inputs.new_full((n, 1), 2.0 / cfg.T if (c == t_col and k == 1) else 0.0))
-            out.append(inputs.new_full((n, 1), 1.0 / cfg.xi_scale if (c == xi_col and k == 1)
-                                       else 0.0))
+            if not cfg.pce_order:
+                out.append(inputs.new_full((n, 1), 1.0 / cfg.xi_scale if (c == xi_col and k == 1)
+                                           else 0.0))
         features = torch.cat(blocks, dim=1)
         return features, {key: torch.cat(out, dim=1) for key, out in deriv_blocks.items()}
 
@@ -288,14 +307,21 @@ class ParametricMLP(nn.Module):
 
         Args:
             inputs: ``(N, n_space + 2)``.
-            stream: ``(1 + len(keys), N, n_outputs)``: slot 0 the value N, slot i the
-                derivative ∂^k N/∂(column c)^k for ``keys[i - 1] = (c, k)``.
+            stream: ``(1 + len(keys), N, n_raw_outputs)``: slot 0 the value N, slot i the
+                derivative ∂^k N/∂(column c)^k for ``keys[i - 1] = (c, k)``; with
+                ``pce_order`` > 0 the scaled coefficient jets, first combined into N by
+                eq. 1 of :mod:`pinnpce.pinn.pce_output` (ψ_k(ξ) does not depend on x, t).
             keys: the derivative slots, with every order 1..k of a column present.
 
         Returns:
             The same layout for w (unchanged with ``ic: soft``): space slots
             ∂^k w = ∂^k w_0 + φ ∂^k N, time slots ∂_t^k w = Σ_i C(k, i) φ^(i) ∂_t^(k−i) N.
         """
+        if self.config.pce_order:
+            from pinnpce.pinn.pce_output import combine_coefficients, orthonormal_basis
+
+            psi = orthonormal_basis(self.config.pce_family, inputs[:, -1], self.config.pce_order)
+            stream = combine_coefficients(stream, psi, self.config.n_outputs)
         if self.hard_ic is None:
             return stream
         t_col = self.config.n_space

@@ -11,7 +11,10 @@ penalty w(0) = w(L) on the value and the normal derivatives up to one below
 the highest spatial order of the residual (``bc: penalty`` only; with the
 Fourier embedding periodicity is exact and L_BC ≡ 0). With ``ic: hard``
 L_IC ≡ 0 up to round-off (:mod:`pinnpce.pinn.network`); with ``causal_bins``
-> 0 L_PDE is the causally weighted residual of :func:`_causal_residual_loss`.
+> 0 L_PDE is the causally weighted residual of :func:`_causal_residual_loss`;
+with ``pce_output`` > 0 it is the Gauss-projected residual of
+:func:`pinnpce.pinn.pce_output.projected_residual_loss` (batch_interior // Q
+points, each at the Q Gauss nodes in ξ).
 The realisation average is the mean over mini-batches drawn uniformly from
 pools that hold equal point counts per node (:mod:`pinnpce.pinn.collocation`);
 points with ξ between the nodes (``xi_sampling: mixed``) extend it to the
@@ -31,7 +34,7 @@ import json
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +48,14 @@ from pinnpce.pinn.config import PinnConfig
 from pinnpce.pinn.derivatives import compute_derivatives
 from pinnpce.pinn.initial import fit_initial_condition
 from pinnpce.pinn.network import NetworkConfig, ParametricMLP
+from pinnpce.pinn.pce_output import (
+    estimate_ratio,
+    expand_to_nodes,
+    gauss_rule,
+    n_loss_nodes,
+    orthonormal_basis,
+    projected_residual_loss,
+)
 
 __all__ = [
     "TrainingDivergedError", "ValidationSet", "TrainResult", "make_network", "resolve_device",
@@ -140,6 +151,10 @@ def make_network(case: PDECase, cfg: PinnConfig) -> ParametricMLP:
         output_scale=initial_condition_scale(case) if cfg.scale_outputs else (),
         ic=cfg.ic, ic_time=cfg.ic_time, ic_time_scale=cfg.ic_time_scale, **ic_extra,
     )
+    if cfg.pce_output:  # PCE-structured output (pinnpce.pinn.pce_output)
+        ratio = cfg.pce_output_ratio or estimate_ratio(case)
+        net_cfg = replace(net_cfg, pce_order=int(cfg.pce_output), pce_ratio=float(ratio),
+                          pce_family=case.parameter.family)
     model = ParametricMLP(net_cfg)
     if series is not None:
         model.set_initial_condition(series)
@@ -195,11 +210,16 @@ def loss_terms(
     interior ``(B_q, d)``, ic ``(B_ic, d)``, ic_targets ``(B_ic, n_ic_comp)``,
     bc_low/bc_high ``(B_bc, d)`` paired face points, bc_face ``(B_bc,)``.
     """
+    if cfg.pce_output:  # every point at the Q Gauss nodes in ξ (pce_output eq. 2)
+        gauss = _pce_gauss(case, cfg, interior, model.config.pce_ratio)
+        interior = expand_to_nodes(interior[: max(1, len(interior) // len(gauss[0]))], gauss[0])
     d = compute_derivatives(cfg.derivatives, model, interior, case.derivatives_needed,
                             case.components, case.space_names)
     nu = case.parameter.from_standard(interior[:, -1])
     residuals = case.residual(d, nu)
-    if cfg.causal_bins:
+    if cfg.pce_output:
+        loss_pde = projected_residual_loss(residuals, gauss[1], gauss[2], gauss[3])
+    elif cfg.causal_bins:
         loss_pde = _causal_residual_loss(sum(r.square() for r in residuals),
                                          interior[:, len(case.lengths)], float(case.T),
                                          cfg.causal_bins, cfg.causal_eps)
@@ -221,6 +241,19 @@ def loss_terms(
             total = total + sum((lo[n] - hi[n]).square().sum() for n in names)
         loss_bc = total / len(bc_low)
     return {"loss_pde": loss_pde, "loss_ic": loss_ic, "loss_bc": loss_bc}
+
+
+def _pce_gauss(case: PDECase, cfg: PinnConfig, like: torch.Tensor, ratio: float
+               ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Gauss nodes (Q,), ψ_k(nodes) (Q, P+1), weights (Q,) and β_k = r^(−b k) (P+1,) of
+    :func:`pinnpce.pinn.pce_output.projected_residual_loss`."""
+    order = int(cfg.pce_output)
+    nodes, weights = gauss_rule(case.parameter.family, n_loss_nodes(order))
+    opts = {"dtype": like.dtype, "device": like.device}
+    x = torch.as_tensor(nodes, **opts)
+    psi = orthonormal_basis(case.parameter.family, x, order)
+    beta = torch.as_tensor([ratio ** (-cfg.pce_balance * k) for k in range(order + 1)], **opts)
+    return x, psi, torch.as_tensor(weights, **opts), beta
 
 
 def _causal_residual_loss(r2: torch.Tensor, t: torch.Tensor, T: float, bins: int,

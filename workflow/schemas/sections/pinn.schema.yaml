@@ -58,6 +58,21 @@ properties:
     minimum: 1
     default: 24
     description: Chebyshev points in xi interpolating the Fourier coefficients of an initial condition that depends on nu (hard IC; Burgers 24 -> 6e-15 relative, 16 -> 4e-10); a fit worse than 1e-10 is refused
+  pce_output:
+    type: integer
+    minimum: 0
+    default: 0
+    description: "P > 0 - PCE-structured output N = sum_k s r^k c_k(x, t) psi_k(xi), k = 0..P (the MLP sees x, t only), with the Gauss-projected (stochastic-Galerkin) PDE loss - each interior point at Q = ceil((3P+2)/2) Gauss nodes in xi, batch_interior // Q points a step; 0 = off (xi is a network input, plain loss). Not combinable with causal_bins"
+  pce_output_ratio:
+    type: number
+    minimum: 0
+    default: 0.0
+    description: r, the output scale of coefficient k is s r^k; 0 = estimate r = |nu(1) - nu(0)| T RMS(Laplacian w_0)/RMS(w_0) (Taylor-Green - 0.02) (pce_output > 0)
+  pce_balance:
+    type: number
+    minimum: 0
+    default: 2.0
+    description: b, the projected residual R_k is weighted r^(-b k) so each chaos component counts relative to its size (0 = the plain Gauss mean of R^2) (pce_output > 0)
   n_interior:
     type: integer
     minimum: 1
