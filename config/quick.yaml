@@ -33,7 +33,7 @@ ns:
   quadrature: {family: legendre, n_nodes: 5}
   pce: {order: 3}
   grid: {nx: 16, ny: 16, nt: 51}
-  pinn: {hidden: [32, 32], fourier_modes: 2, ic: soft, n_interior: 1000, n_ic: 60, n_bc: 20, batch_interior: 256, batch_ic: 128, lr: 3.0e-3, steps: 1000, val_nx: 16, val_nt: 11, val_every: 250}
+  pinn: {hidden: [32, 32], fourier_modes: 2, n_interior: 1000, n_ic: 60, n_bc: 20, batch_interior: 256, batch_ic: 128, lr: 3.0e-3, steps: 1000, val_nx: 16, val_nt: 11, val_every: 250}
   reference: {}
   decay: {}
   validate: {mc_samples: 1000, mc_seeds: 3, mc_stride: {t: 5, x: 2, y: 2}, times: [1, 3, 5]}
