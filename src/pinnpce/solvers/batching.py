@@ -7,7 +7,10 @@ at B = 1000, nx = 256) through main memory. Splitting the batch into chunks of
 ``chunk`` samples keeps a chunk's temporaries in the CPU cache (measured on 2
 cores, nx = 256: 64–128 samples per chunk is 1.2–1.4× faster per sample than
 one block of 1000), and independent chunks can run on ``workers`` threads, since
-numpy ufuncs, FFTs and LAPACK release the GIL on arrays of this size.
+numpy ufuncs and FFTs release the GIL on large arrays. Measured for the 1D
+solvers at nx = 256 (benchmarks/solver_bench.py, 2 cores): 2 threads are *not*
+faster than 1 (the many short operations of a step contend for the GIL, and
+LAPACK's dgtsv holds it), so ``workers`` defaults to 1.
 
 Chunking changes no formula: each sample's result is the same whatever the
 chunk size or worker count, up to rounding (the FFT backend depends on the
