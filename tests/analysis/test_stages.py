@@ -188,3 +188,23 @@ def test_monte_carlo_field_function_equals_the_surrogate_evaluation(pipeline):
     velocity = [i for i, c in enumerate(surrogate.case.components) if c != "p"]
     np.testing.assert_array_equal(_surrogate_on(surrogate, grid, velocity)(xi),
                                   surrogate.evaluate(grid, xi)[:, velocity])
+
+
+def test_decay_of_a_polynomial_in_xi_network_is_reported_not_fitted(tmp_path):
+    """pinn.pce_output: 2 makes the network exactly quadratic in ξ: the stage must finish,
+    with no PINN tail fit (NaN + a note) and round-off norms above degree 2."""
+    case = "ns"
+    quadrature = {"family": "legendre", "n_nodes": 5}
+    train.run(case, {"pde": PDE[case], "pinn": {**TINY_PINN, "pce_output": 2},
+                     "quadrature": quadrature, "seed": 0, "device": "cpu"}, {},
+              {"model": tmp_path / "model.pt", "log_h5": tmp_path / "log.h5",
+               "metrics": tmp_path / "train.json"})
+    metrics = decay.run(case, {"pde": PDE[case], "decay": {"n_nodes": 12, "max_degree": 8},
+                               "grid": GRID[case], "reference": {}},
+                        {"model": tmp_path / "model.pt"},
+                        {"decay": tmp_path / "decay.h5", "metrics": tmp_path / "decay.json"})
+    assert np.isnan(metrics["ns.decay.r_fit"]) and np.isfinite(metrics["ns.decay.r_fit_reference"])
+    art = read_artifact(tmp_path / "decay.h5", "decay")
+    assert "pce_output=2" in art.attrs["pinn_fit_note"]
+    norms = art["pinn_norms"]
+    assert norms[2] > 1e6 * norms[3:].max()

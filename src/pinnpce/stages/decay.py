@@ -28,7 +28,11 @@ Metrics (all from the arrays above):
 
 * ``<case>.decay.r_fit``: the paper's r_fit, least squares of log ‖ĉ_k‖ against
   log(k+1) over k = fit_min_degree..max_degree, PINN norms (norms below
-  ``ROUNDOFF`` × ‖ĉ_0‖ = 1e-12 × ‖ĉ_0‖ are round-off and left out);
+  ``ROUNDOFF`` × ‖ĉ_0‖ = 1e-12 × ‖ĉ_0‖ are round-off and left out); NaN (null in
+  JSON, attr ``pinn_fit_note``) when the network is by construction a polynomial of
+  degree P in ξ (``pinn.pce_output: P``) with fewer than two degrees in
+  fit_min_degree..P: its coefficients above P vanish exactly, so there is no decay
+  to fit;
   ``<case>.decay.r_fit_reference``: the same of the reference norms;
 * ``<case>.decay.geometric_rate`` (ρ of ‖ĉ_k‖ ≈ C e^{−ρk}, same degrees) and
   ``..._reference``; ``<case>.decay.r_fit_residual_rms`` / ``geometric_residual_rms``:
@@ -58,6 +62,7 @@ from pinnpce import pce
 from pinnpce.analysis import (
     NORM_DESCRIPTION,
     AnalysisError,
+    DecayFit,
     aliasing_safe,
     coefficient_norms_by_degree,
     fit_algebraic_decay,
@@ -151,8 +156,19 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     degrees = np.arange(max_degree + 1)
 
     fits = {}
+    pinn_fit_note = ""
+    polynomial_degree = int(surrogate.pinn_settings.get("pce_output") or 0)
     for label, norms in (("pinn", pinn_norms), ("reference", ref_norms)):
         resolved = _above_roundoff(norms)
+        if label == "pinn" and 0 < polynomial_degree < min_degree + 1:
+            pinn_fit_note = (f"no tail fit: pinn.pce_output={polynomial_degree} makes the "
+                             f"network a polynomial of degree {polynomial_degree} in xi, so "
+                             f"its coefficients above that degree vanish exactly (fewer than "
+                             f"two degrees >= fit_min_degree={min_degree} to fit)")
+            fits[label] = tuple(DecayFit(model, float("nan"), float("nan"), min_degree,
+                                         polynomial_degree, float("nan"))
+                                for model in ("algebraic", "geometric"))
+            continue
         fits[label] = (fit_algebraic_decay(degrees, resolved, min_degree),
                        fit_geometric_decay(degrees, resolved, min_degree))
     floor = noise_floor_degree(pinn_norms, ref_norms, float(cfg["noise_floor_factor"]))
@@ -177,6 +193,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         "reference_geometric_rate": ref_geo.rate, "fit_min_degree": min_degree,
         "noise_floor_degree": floor, "n_nodes": n_nodes, "max_degree": max_degree,
         "components": names, "norm": NORM_DESCRIPTION + f"; components {names}",
+        "pinn_fit_note": pinn_fit_note,
     }
     write_artifact(outputs["decay"], "decay", datasets, attrs=attrs,
                    provenance={"config": params, "seed": None})
