@@ -37,7 +37,7 @@ class PinnConfig:
     ic_xi_points: int = 24
     pce_output: int = 0
     pce_output_ratio: float = 0.0
-    pce_balance: float = 2.0
+    pce_balance: float = 1.5
     # collocation (per quadrature node, as in the paper)
     n_interior: int = 8000
     n_ic: int = 120

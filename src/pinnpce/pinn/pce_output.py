@@ -25,7 +25,7 @@ is projected,
 
     L_PDE = mean_x [ Σ_k β_k R_k² + (Σ_q w_q R_q² − Σ_k R_k²) ],  β_k = r^(−b k),   (3)
 
-b = ``pinn.pce_balance``. With b = 0 this is the Gauss quadrature of the plain
+b = ``pinn.pce_balance`` (default 1.5). With b = 0 this is the Gauss quadrature of the plain
 E_ξ[R²]; with b = 2 each Galerkin component R_k counts relative to its own
 size r^k, so the ξ-dependent residual (≈ r × the mean one) is resolved as
 well as the mean. The remainder (degrees above P, truncation of the chaos)

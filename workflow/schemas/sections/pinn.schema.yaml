@@ -71,8 +71,8 @@ properties:
   pce_balance:
     type: number
     minimum: 0
-    default: 2.0
-    description: b, the projected residual R_k is weighted r^(-b k) so each chaos component counts relative to its size (0 = the plain Gauss mean of R^2) (pce_output > 0)
+    default: 1.5
+    description: b, the projected residual R_k is weighted r^(-b k) (b = 2 - each chaos component counts relative to its size; 0 = the plain Gauss mean of R^2). NS measured - b 0 std 0.86-0.93, b 1.5 std 0.040 mean u 2.4e-3, b 2 std 0.041 mean u 3.3e-3 (pce_output > 0)
   n_interior:
     type: integer
     minimum: 1
