@@ -33,7 +33,7 @@ ns:
   quadrature: {family: legendre, n_nodes: 5}
   pce: {order: 3}
   grid: {nx: 64, ny: 64, nt: 51}
-  pinn: {hidden: [128, 128, 128, 128, 128], activation: tanh, fourier_modes: 2, ic: hard, n_interior: 4096, n_ic: 1024, n_bc: 1024, batch_interior: 1024, batch_ic: 512, batch_bc: 1024, lambda_pde: 10.0, optimizer: adamw, lr: 1.0e-3, steps: 1500, lbfgs_steps: 1200, lbfgs_batch: 2048, val_nx: 32, val_every: 250}
+  pinn: {hidden: [128, 128, 128, 128, 128], activation: tanh, fourier_modes: 2, ic: hard, pce_output: 2, n_interior: 4096, n_ic: 1024, n_bc: 1024, batch_interior: 1024, batch_ic: 512, batch_bc: 1024, lambda_pde: 10.0, optimizer: adamw, lr: 1.0e-3, steps: 1500, lbfgs_steps: 1200, lbfgs_batch: 2048, val_nx: 32, val_every: 250}
   reference: {method: auto, nx: 32, dt: 0.01}       # Taylor-Green closed form (auto); nx, dt for method: spectral
   decay: {}
   validate: {mc_samples: 50000, mc_seeds: 4, mc_stride: {t: 10, x: 16, y: 16}, times: [1, 3, 5]}

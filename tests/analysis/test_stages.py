@@ -192,7 +192,7 @@ def test_monte_carlo_field_function_equals_the_surrogate_evaluation(pipeline):
 
 def test_decay_of_a_polynomial_in_xi_network_is_reported_not_fitted(tmp_path):
     """pinn.pce_output: 2 makes the network exactly quadratic in ξ: the stage must finish,
-    with no PINN tail fit (NaN + a note) and round-off norms above degree 2."""
+    fitting the PINN on degrees 1..2 (and saying so), with round-off norms above degree 2."""
     case = "ns"
     quadrature = {"family": "legendre", "n_nodes": 5}
     train.run(case, {"pde": PDE[case], "pinn": {**TINY_PINN, "pce_output": 2},
@@ -203,8 +203,10 @@ def test_decay_of_a_polynomial_in_xi_network_is_reported_not_fitted(tmp_path):
                                "grid": GRID[case], "reference": {}},
                         {"model": tmp_path / "model.pt"},
                         {"decay": tmp_path / "decay.h5", "metrics": tmp_path / "decay.json"})
-    assert np.isnan(metrics["ns.decay.r_fit"]) and np.isfinite(metrics["ns.decay.r_fit_reference"])
+    assert metrics["ns.decay.r_fit_min_degree"] == 1.0
     art = read_artifact(tmp_path / "decay.h5", "decay")
-    assert "pce_output=2" in art.attrs["pinn_fit_note"]
+    assert "degrees 1..2" in art.attrs["pinn_fit_note"]
     norms = art["pinn_norms"]
     assert norms[2] > 1e6 * norms[3:].max()
+    expected = np.log(norms[1] / norms[2]) / np.log(3.0 / 2.0)  # two points: exact slope
+    np.testing.assert_allclose(metrics["ns.decay.r_fit"], expected, rtol=1e-10)

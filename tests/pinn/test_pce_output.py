@@ -173,14 +173,14 @@ def test_tiny_run_trains_and_model_file_round_trips(tmp_path):
     assert np.isfinite(float(terms["loss_pde"].detach()))
 
 
-def test_ns_variant_turns_pce_output_on_for_ns_only():
+def test_ns_ablation_turns_pce_output_off_for_ns_only():
     import yaml
 
     from pinnpce.config import load_config, stage_params
     from pinnpce.pinn.config import pinn_config_from_params
 
     root = Path(__file__).resolve().parents[2] / "config"
-    variant = root / "ablations" / "ns_pce_output.yaml"
+    variant = root / "ablations" / "ns_pce_output_off.yaml"
     base = load_config(root / "config.yaml")
     config = load_config([root / "config.yaml", variant])
     assert set(yaml.safe_load(variant.read_text())) == {"ns"}
@@ -189,4 +189,5 @@ def test_ns_variant_turns_pce_output_on_for_ns_only():
         b = pinn_config_from_params(stage_params(config, case, "train")["pinn"]).to_dict()
         changed = {k for k in a if a[k] != b[k]}
         assert changed == ({"pce_output"} if case == "ns" else set()), (case, changed)
-    assert pinn_config_from_params(stage_params(config, "ns", "train")["pinn"]).pce_output == 2
+    assert pinn_config_from_params(stage_params(base, "ns", "train")["pinn"]).pce_output == 2
+    assert pinn_config_from_params(stage_params(config, "ns", "train")["pinn"]).pce_output == 0

@@ -28,11 +28,12 @@ Metrics (all from the arrays above):
 
 * ``<case>.decay.r_fit``: the paper's r_fit, least squares of log ‖ĉ_k‖ against
   log(k+1) over k = fit_min_degree..max_degree, PINN norms (norms below
-  ``ROUNDOFF`` × ‖ĉ_0‖ = 1e-12 × ‖ĉ_0‖ are round-off and left out); NaN (null in
-  JSON, attr ``pinn_fit_note``) when the network is by construction a polynomial of
-  degree P in ξ (``pinn.pce_output: P``) with fewer than two degrees in
-  fit_min_degree..P: its coefficients above P vanish exactly, so there is no decay
-  to fit;
+  ``ROUNDOFF`` × ‖ĉ_0‖ = 1e-12 × ‖ĉ_0‖ are round-off and left out). When the
+  network is by construction a polynomial of degree P in ξ (``pinn.pce_output: P``)
+  with fewer than two degrees in fit_min_degree..P (its coefficients above P vanish
+  exactly), the PINN fit uses degrees max(0, P−1)..P instead and says so (attr
+  ``pinn_fit_note``); ``<case>.decay.r_fit_min_degree`` is the first degree the PINN
+  fit used;
   ``<case>.decay.r_fit_reference``: the same of the reference norms;
 * ``<case>.decay.geometric_rate`` (ρ of ‖ĉ_k‖ ≈ C e^{−ρk}, same degrees) and
   ``..._reference``; ``<case>.decay.r_fit_residual_rms`` / ``geometric_residual_rms``:
@@ -62,7 +63,6 @@ from pinnpce import pce
 from pinnpce.analysis import (
     NORM_DESCRIPTION,
     AnalysisError,
-    DecayFit,
     aliasing_safe,
     coefficient_norms_by_degree,
     fit_algebraic_decay,
@@ -157,17 +157,21 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
 
     fits = {}
     pinn_fit_note = ""
+    pinn_min_degree = min_degree
     polynomial_degree = int(surrogate.pinn_settings.get("pce_output") or 0)
     for label, norms in (("pinn", pinn_norms), ("reference", ref_norms)):
         resolved = _above_roundoff(norms)
         if label == "pinn" and 0 < polynomial_degree < min_degree + 1:
-            pinn_fit_note = (f"no tail fit: pinn.pce_output={polynomial_degree} makes the "
-                             f"network a polynomial of degree {polynomial_degree} in xi, so "
-                             f"its coefficients above that degree vanish exactly (fewer than "
-                             f"two degrees >= fit_min_degree={min_degree} to fit)")
-            fits[label] = tuple(DecayFit(model, float("nan"), float("nan"), min_degree,
-                                         polynomial_degree, float("nan"))
-                                for model in ("algebraic", "geometric"))
+            pinn_min_degree = max(0, polynomial_degree - 1)
+            pinn_fit_note = (f"pinn.pce_output={polynomial_degree} makes the network a "
+                             f"polynomial of degree {polynomial_degree} in xi (its coefficients "
+                             f"above that degree vanish exactly), so its tail fit uses degrees "
+                             f"{pinn_min_degree}..{polynomial_degree}, not "
+                             f"fit_min_degree={min_degree}..max_degree")
+            fits[label] = (fit_algebraic_decay(degrees[:polynomial_degree + 1],
+                                               resolved[:polynomial_degree + 1], pinn_min_degree),
+                           fit_geometric_decay(degrees[:polynomial_degree + 1],
+                                               resolved[:polynomial_degree + 1], pinn_min_degree))
             continue
         fits[label] = (fit_algebraic_decay(degrees, resolved, min_degree),
                        fit_geometric_decay(degrees, resolved, min_degree))
@@ -193,7 +197,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         "reference_geometric_rate": ref_geo.rate, "fit_min_degree": min_degree,
         "noise_floor_degree": floor, "n_nodes": n_nodes, "max_degree": max_degree,
         "components": names, "norm": NORM_DESCRIPTION + f"; components {names}",
-        "pinn_fit_note": pinn_fit_note,
+        "pinn_fit_note": pinn_fit_note, "pinn_fit_min_degree": pinn_min_degree,
     }
     write_artifact(outputs["decay"], "decay", datasets, attrs=attrs,
                    provenance={"config": params, "seed": None})
@@ -205,7 +209,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         g + "geometric_rate": geo.rate, g + "geometric_rate_reference": ref_geo.rate,
         g + "geometric_residual_rms": geo.residual_rms,
         g + "decades": _decades(pinn_norms), g + "decades_reference": _decades(ref_norms),
-        g + "noise_floor_degree": float(floor),
+        g + "noise_floor_degree": float(floor), g + "r_fit_min_degree": float(pinn_min_degree),
     }
     ratio = np.divide(pinn_norms, ref_norms, out=np.full_like(pinn_norms, np.nan),
                       where=_above_roundoff(ref_norms) > 0)
