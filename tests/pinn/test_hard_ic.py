@@ -67,16 +67,10 @@ def test_output_equals_initial_condition_at_t0_for_any_weights(case_name, activa
 
 @pytest.mark.parametrize("ic_time", ["linear", "exp"])
 @pytest.mark.parametrize(("case_name", "activation"), CASES)
-def test_taylor_equals_autograd_with_hard_ic(case_name, activation, ic_time):
+def test_taylor_equals_autograd_with_hard_ic(case_name, activation, ic_time,
+                                            assert_taylor_matches_autograd):
     case, model = _hard_model(case_name, activation, ic_time)
-    pts = _points(case, 64, seed=1)
-    names = case.derivatives_needed
-    fast = taylor_derivatives(model, pts, names, case.components, case.space_names)
-    ref = autograd_derivatives(model, pts, names, case.components, case.space_names)
-    for name in names:
-        a, b = fast[name].detach(), ref[name].detach()
-        scale = max(float(b.abs().max()), 1.0)
-        assert float((a - b).abs().max()) <= 1e-12 * scale, name
+    assert_taylor_matches_autograd(model, case, _points(case, 64, seed=1))
 
 
 def test_parameter_gradients_agree_with_hard_ic():

@@ -97,15 +97,11 @@ def test_output_equals_coefficient_sum_by_hand(case_name, activation):
 
 @pytest.mark.parametrize("ic", ["soft", "hard"])
 @pytest.mark.parametrize(("case_name", "activation"), CASES)
-def test_taylor_equals_autograd(case_name, activation, ic):
+def test_taylor_equals_autograd(case_name, activation, ic, assert_taylor_matches_autograd):
     case, model = _model(case_name, activation, ic=ic)
     pts = _points(case, 64, seed=2)
+    assert_taylor_matches_autograd(model, case, pts, floor=1e-30)
     names = case.derivatives_needed
-    tay = taylor_derivatives(model, pts, names, case.components, case.space_names)
-    ref = autograd_derivatives(model, pts, names, case.components, case.space_names)
-    for name in names:
-        a, b = tay[name].detach(), ref[name].detach()
-        assert float((a - b).abs().max()) <= 1e-12 * max(float(b.abs().max()), 1e-30), name
     # parameter gradients of a residual loss agree too
     grads = []
     for fn in (taylor_derivatives, autograd_derivatives):
