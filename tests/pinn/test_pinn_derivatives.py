@@ -34,19 +34,9 @@ def _model(case_name: str, activation: str, bc: str):
 
 @pytest.mark.parametrize("bc", ["fourier", "penalty"])
 @pytest.mark.parametrize(("case_name", "activation"), CASES)
-def test_taylor_equals_autograd(case_name, activation, bc):
+def test_taylor_equals_autograd(case_name, activation, bc, assert_taylor_matches_autograd):
     case, model = _model(case_name, activation, bc)
-    x = _points(case, 64, seed=1)
-    names = case.derivatives_needed
-    fast = taylor_derivatives(model, x, names, case.components, case.space_names)
-    ref = autograd_derivatives(model, x, names, case.components, case.space_names)
-    assert set(fast) == set(names)
-    for name in names:
-        a, b = fast[name].detach(), ref[name].detach()
-        assert a.shape == (64,)
-        scale = float(b.abs().max()) + 1e-30
-        err = float((a - b).abs().max())
-        assert err <= 1e-12 * max(scale, 1.0), (name, err, scale)
+    assert_taylor_matches_autograd(model, case, _points(case, 64, seed=1))
 
 
 def test_parameter_gradients_agree():

@@ -31,6 +31,7 @@ import scipy.sparse.csgraph
 import torch
 
 from pinnpce.pdes.base import PDECase
+from pinnpce.solvers.exponential import advance_semilinear
 from pinnpce.solvers.spectral1d import spectral_model
 
 __all__ = ["SpectralStepMap", "LinearizedRollout", "actuator_shapes"]
@@ -197,14 +198,9 @@ class SpectralStepMap:
             for _ in range(self.substeps):
                 v_hat = v_hat + self._h * (self._symbol * v_hat + self._nonlinear(v_hat, f_hat))
             return v_hat
-        E, E2, h, N = self._E, self._E2, self._h, self._nonlinear
-        for _ in range(self.substeps):
-            k1 = N(v_hat, f_hat)
-            k2 = N(E2 * (v_hat + 0.5 * h * k1), f_hat)
-            k3 = N(E2 * v_hat + 0.5 * h * k2, f_hat)
-            k4 = N(E * v_hat + h * E2 * k3, f_hat)
-            v_hat = E * v_hat + (h / 6.0) * (E * k1 + 2.0 * E2 * (k2 + k3) + k4)
-        return v_hat
+        # the solvers' IF-RK4 loop is plain arithmetic, so it steps torch tensors as well
+        return advance_semilinear(self._nonlinear, v_hat, (self._E, self._E2), self._h, f_hat,
+                                  self.substeps, "ifrk4")
 
     def _rollout(self, v: torch.Tensor) -> torch.Tensor:
         forcing = v.to(torch.complex128) @ self._shapes_hat  # (N, nk)
