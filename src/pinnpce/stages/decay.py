@@ -160,21 +160,18 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     pinn_min_degree = min_degree
     polynomial_degree = int(surrogate.pinn_settings.get("pce_output") or 0)
     for label, norms in (("pinn", pinn_norms), ("reference", ref_norms)):
-        resolved = _above_roundoff(norms)
+        first, top = min_degree, max_degree
         if label == "pinn" and 0 < polynomial_degree < min_degree + 1:
-            pinn_min_degree = max(0, polynomial_degree - 1)
+            first, top = max(0, polynomial_degree - 1), polynomial_degree
+            pinn_min_degree = first
             pinn_fit_note = (f"pinn.pce_output={polynomial_degree} makes the network a "
                              f"polynomial of degree {polynomial_degree} in xi (its coefficients "
                              f"above that degree vanish exactly), so its tail fit uses degrees "
-                             f"{pinn_min_degree}..{polynomial_degree}, not "
-                             f"fit_min_degree={min_degree}..max_degree")
-            fits[label] = (fit_algebraic_decay(degrees[:polynomial_degree + 1],
-                                               resolved[:polynomial_degree + 1], pinn_min_degree),
-                           fit_geometric_decay(degrees[:polynomial_degree + 1],
-                                               resolved[:polynomial_degree + 1], pinn_min_degree))
-            continue
-        fits[label] = (fit_algebraic_decay(degrees, resolved, min_degree),
-                       fit_geometric_decay(degrees, resolved, min_degree))
+                             f"{first}..{top}, not fit_min_degree={min_degree}..max_degree")
+        kept = slice(0, top + 1)
+        resolved = _above_roundoff(norms)[kept]
+        fits[label] = (fit_algebraic_decay(degrees[kept], resolved, first),
+                       fit_geometric_decay(degrees[kept], resolved, first))
     floor = noise_floor_degree(pinn_norms, ref_norms, float(cfg["noise_floor_factor"]))
 
     datasets: dict[str, np.ndarray] = {
