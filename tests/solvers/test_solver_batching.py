@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from pinnpce.pdes import get_case
+from pinnpce.pdes.base import periodic_grid
 from pinnpce.solvers import SolverInputError, SpectralSolver1D, UpwindImplicitBurgers, fft
 from pinnpce.solvers.batching import BatchChunks
 from pinnpce.solvers.exponential import advance_semilinear, scheme_coefficients
@@ -20,7 +21,7 @@ from pinnpce.solvers.exponential import advance_semilinear, scheme_coefficients
 def _batch(case_name: str, nx: int, b: int) -> tuple[object, np.ndarray, np.ndarray]:
     case = get_case(case_name)
     nu = case.parameter.from_standard(np.linspace(-1.0, 1.0, b))
-    x = np.arange(nx) * case.lengths[0] / nx
+    x = periodic_grid(case.lengths[0], nx)
     u0 = case.initial_condition(x[None, :], nu=nu[:, None])["u"] * np.ones((b, 1))
     return case, nu, u0
 
@@ -52,7 +53,7 @@ def test_fft_backends_match_numpy(rows: int) -> None:
 @pytest.mark.parametrize("forcing", ["none", "uniform", "field"])
 def test_blocking_and_threads_do_not_change_results(solver_cls: type, forcing: str) -> None:
     case, nu, u0 = _batch("burgers", 64, 37)
-    x = np.arange(64) * case.lengths[0] / 64
+    x = periodic_grid(case.lengths[0], 64)
     f = {"none": 0.0, "uniform": np.linspace(-0.2, 0.3, 37),
          "field": 0.1 * np.sin(np.pi * x)[None, :] * np.linspace(0.5, 1.5, 37)[:, None]}[forcing]
     whole = solver_cls(case, 64, 0.02, chunk=1000).step(u0, nu, forcing=f, n_steps=20)
