@@ -61,6 +61,24 @@ def test_qp_and_gradient_controllers_agree(ns_fields: dict) -> None:
     assert b.cost == pytest.approx(a.cost, rel=1e-6)
 
 
+def test_qp_reuses_its_compiled_problem_unless_the_gains_change(ns_fields: dict) -> None:
+    """Gains equal up to rounding reuse the compiled cvxpy problem; changed gains rebuild."""
+    ctrl = build_setup(get_case("ns"), ns_fields, {}).controller
+    ref = build_setup(get_case("ns"), ns_fields, {}).reference(1 + np.arange(15))
+    first = ctrl.solve(ref)
+    assert ctrl.n_builds == 1
+    amap = ctrl.predictor.map
+    gamma = amap.gamma.copy()
+    amap.gamma = gamma * (1.0 + 1e-15)  # rounding-level change: same problem
+    again = ctrl.solve(ref)
+    assert ctrl.n_builds == 1
+    np.testing.assert_allclose(again.v, first.v, atol=1e-9)
+    amap.gamma = gamma * 1.5  # a real change of the input gain: rebuilt, different plan
+    changed = ctrl.solve(ref)
+    assert ctrl.n_builds == 2
+    assert np.max(np.abs(changed.v - first.v)) > 1e-4
+
+
 @pytest.mark.parametrize("name,nx,limit", [("burgers", 32, 1.01), ("kdv", 64, 1.03)])
 def test_closed_loop_cost_near_open_loop_optimum(name: str, nx: int, limit: float,
                                                  request: pytest.FixtureRequest) -> None:

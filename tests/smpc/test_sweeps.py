@@ -103,12 +103,15 @@ def test_sample_counts() -> None:
 
 def test_ns_mc_time_grows_with_samples(ns_fields: dict) -> None:
     result = run_baseline(get_case("ns"), ns_fields, {},
-                          {"mc_samples": 400, "timed_updates": 2, "sample_counts": [20]})
+                          {"mc_samples": 400, "timed_updates": 3, "sample_counts": [20]})
     arrays = result.sweep_arrays()
     np.testing.assert_array_equal(arrays["n_samples"], [20, 400])
     for v in "ab":  # real QP updates with 20 vs 400 sample deviations
         ms = arrays[f"solve_ms_median_{v}"]
         assert np.all(arrays[f"extrapolated_{v}"] == 0)
+        # the timed updates reuse the problem compiled before them (a rebuild inside the
+        # timings once made the 20-sample update ~40x slower than it is)
+        assert result.timed_rebuilds[v] == 0
         assert ms[1] > ms[0], (v, ms)
         # the configured count is the run the metrics report
         assert ms[1] == pytest.approx(result.metrics()[f"ns.mc_smpc.solve_ms_median_{v}"])

@@ -108,6 +108,9 @@ class BaselineResult:
     sweep: dict[int, dict[str, float]] = field(default_factory=dict)
     #: N -> {variant: whether that time is extrapolated}
     sweep_extrapolated: dict[int, dict[str, bool]] = field(default_factory=dict)
+    #: variant -> cvxpy problems rebuilt inside its timed updates (0: every timed update
+    #: reused the problem compiled before the timings)
+    timed_rebuilds: dict[str, int] = field(default_factory=dict)
 
     def sweep_arrays(self) -> dict[str, np.ndarray]:
         """``n_samples (k,)`` ascending and, per variant v, ``solve_ms_median_<v> (k,)`` and
@@ -292,12 +295,14 @@ def _ns_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: Any,
                           per_move_penalty=ctrl.per_move_penalty)
         amap.reset()
         mc.solve(refs[0], None)  # compile outside the timings, as for the PCE-SMPC
+        builds = mc.n_builds
         times, diffs = [], []
         for i, (res, _, _) in enumerate(pce_runs):
             _advance_to(amap, applied[:i])
             out = mc.solve(refs[i], None)
             times.append(1e3 * out.solve_seconds)
             diffs.append(float(np.max(np.abs(out.v[0] - res.v[0]))))
+        result.timed_rebuilds[v] = mc.n_builds - builds
         result.variant_ms[v] = np.array(times)
         result.extrapolated[v] = False
         result.how[v] = how + " (measured updates)"

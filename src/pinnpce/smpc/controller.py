@@ -176,6 +176,7 @@ class QPController(_HorizonController):
         self.slack_penalty = float(slack_penalty)
         self.per_move_penalty = bool(per_move_penalty)
         self._compiled: dict[int, dict] = {}
+        self.n_builds = 0  # cvxpy problems built (and canonicalised) so far
 
     # -- linear algebra of the affine prediction ------------------------------------------
     def _affine_moments(self, n_steps: int) -> tuple[np.ndarray, ...]:
@@ -248,11 +249,11 @@ class QPController(_HorizonController):
         mean0, mean_gain, dev0, dev_gain, b = self._affine_moments(n_steps)
         built = self._compiled.get(n_steps)
         if built is None or not (
-            np.array_equal(built["mean_gain"], mean_gain)
-            and np.array_equal(built["dev_gain"], dev_gain)
+            _same_gain(built["mean_gain"], mean_gain) and _same_gain(built["dev_gain"], dev_gain)
         ):
             built = self._build(n_steps, mean_gain, dev_gain, b)
             self._compiled[n_steps] = built
+            self.n_builds += 1
         built["c_mean"].value = (built["scale_mean"] * (mean0 - reference)).reshape(-1)
         built["c_dev"].value = (built["scale_dev"][:, None, :] * dev0).reshape(-1)
         if self.constraints is not None:
@@ -287,6 +288,19 @@ class QPController(_HorizonController):
         return SolveResult(v, cost, status, time.perf_counter() - start, slack_max,
                            int(problem.solver_stats.num_iters or 0)
                            if problem.solver_stats is not None else 0)
+
+
+def _same_gain(compiled: np.ndarray, current: np.ndarray) -> bool:
+    """Whether a compiled problem's gain matrix still holds, up to rounding.
+
+    The gains are recomputed every update; numpy's SIMD reductions can round the same
+    sum differently depending on memory alignment, so bitwise equality would rebuild
+    (and re-canonicalise, ~0.1 s) problems whose data has not changed.
+    """
+    if compiled.shape != current.shape:
+        return False
+    scale = max(float(np.max(np.abs(compiled), initial=0.0)), 1e-300)
+    return bool(np.max(np.abs(compiled - current), initial=0.0) <= 1e-12 * scale)
 
 
 def evaluate_plan(
