@@ -3,7 +3,9 @@
 Part 1, ``throughput``: for each solver at the paper's grids and steps,
 
 * ``fd_burgers``: the paper's upwind/implicit-Euler Burgers solver, nx = 256,
-  Δt = 0.02, t ∈ [0, 5] (250 steps; the paper's Monte Carlo baseline);
+  Δt = 0.02, t ∈ [0, 5] (250 steps; the paper's Monte Carlo baseline), with its
+  default backend (the compiled kernel of :mod:`pinnpce.solvers.fd_kernel`);
+* ``fd_burgers_numpy``: the same solver on its numpy/LAPACK backend;
 * ``spectral_burgers``: ETDRK4 pseudo-spectral Burgers, nx = 256, Δt = 0.02, 250 steps;
 * ``spectral_kdv``: ETDRK4 pseudo-spectral KdV, nx = 256, Δt = 0.02, t ∈ [0, 2] (100 steps);
 * ``spectral_ns``: 2D pseudo-spectral Navier–Stokes, 64 × 64, Δt = 0.1, t ∈ [0, 5] (50 steps),
@@ -76,9 +78,10 @@ def _setup(name: str, chunk: int = 128,
            workers: int = 1) -> tuple[Any, np.ndarray, int, int]:
     """(solver, initial state builder input, grid points, steps) of one benchmark entry."""
     blocks = {"chunk": chunk, "workers": workers}
-    if name == "fd_burgers":
+    if name in ("fd_burgers", "fd_burgers_numpy"):
         case = get_case("burgers")
-        return UpwindImplicitBurgers(case, 256, 0.02, **blocks), case, 256, 250
+        backend = "numpy" if name == "fd_burgers_numpy" else "auto"
+        return UpwindImplicitBurgers(case, 256, 0.02, backend=backend, **blocks), case, 256, 250
     if name == "spectral_burgers":
         case = get_case("burgers")
         return SpectralSolver1D(case, 256, 0.02, **blocks), case, 256, 250
@@ -279,7 +282,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--loop-samples", type=int, default=1000,
                         help="samples timed in the per-sample loop (rates are per sample)")
     parser.add_argument("--solvers", nargs="*",
-                        default=["fd_burgers", "spectral_burgers", "spectral_kdv", "spectral_ns"])
+                        default=["fd_burgers", "fd_burgers_numpy", "spectral_burgers",
+                                 "spectral_kdv", "spectral_ns"])
     parser.add_argument("--ns-samples", type=int, default=100,
                         help="batch size for spectral_ns (64x64 fields; memory)")
     parser.add_argument("--mc-samples", type=int, default=50_000)
@@ -317,7 +321,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
               f"{threads}", flush=True)
     results["target_met"] = {name: bool(res["speedup"] >= SPEEDUP_TARGET)
                              for name, res in results["throughput"].items()
-                             if name in ("fd_burgers", "spectral_burgers")}
+                             if name in ("fd_burgers", "fd_burgers_numpy", "spectral_burgers")}
     if not args.skip_mc:
         mc = mc_vs_pce(args.mc_samples, args.mc_seeds, args.order, args.nodes)
         results["mc_vs_pce"] = mc

@@ -77,6 +77,21 @@ def test_blocked_solve_matches_one_block(solver_cls: type) -> None:
     np.testing.assert_allclose(part, whole, rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("solver_cls,options", [
+    (SpectralSolver1D, {}), (UpwindImplicitBurgers, {"backend": "numpy"}),
+    (UpwindImplicitBurgers, {"backend": "auto"})])
+def test_step_inputs_equals_successive_steps(solver_cls: type, options: dict) -> None:
+    """Piecewise-constant inputs in one call equal one :meth:`step` call per input."""
+    case, nu, u0 = _batch("burgers", 64, 9)
+    solver = solver_cls(case, 64, 0.02, chunk=4, **options)
+    inputs = [0.3, -0.2, np.linspace(-1.0, 1.0, nu.size), 0.0]
+    expected = u0
+    for f in inputs:
+        expected = solver.step(expected, nu, forcing=f, n_steps=3)
+    np.testing.assert_allclose(solver.step_inputs(u0, nu, inputs, n_steps=3), expected,
+                               rtol=0, atol=1e-13)
+
+
 @pytest.mark.parametrize("case_name", ["burgers", "kdv"])
 @pytest.mark.parametrize("scheme", ["etdrk4", "ifrk4"])
 @pytest.mark.parametrize("forcing", ["none", "uniform", "field"])

@@ -333,9 +333,7 @@ def _uniform_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: 
                        for n in nu[:n_chunk]])
         u_in = pce_runs[0][0].v[:, 0]
         start = time.perf_counter()
-        u = u0
-        for i in range(min(horizon, len(u_in))):
-            u = solver.step(u, nu[:n_chunk], forcing=float(u_in[i]), n_steps=sub)
+        solver.step_inputs(u0, nu[:n_chunk], u_in[:horizon], n_steps=sub)
         rollout = (time.perf_counter() - start) * xi.size / n_chunk
         result.variant_ms["a"] = 1e3 * rollout * nfev
         result.extrapolated["a"] = True

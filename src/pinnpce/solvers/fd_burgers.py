@@ -13,11 +13,19 @@ iteration** on the advecting velocity w: the first iterate uses w = u^n (the
 linearised implicit Euler scheme, first order in time like implicit Euler
 itself; the default, ``picard_iterations=1``); each further iteration re-solves
 with w = the latest iterate, converging to the fully implicit (nonlinear)
-Euler step. Each linear system is cyclic tridiagonal and diagonally dominant;
-a whole block of samples is solved at once by
-:func:`pinnpce.solvers.tridiagonal.solve_cyclic_tridiagonal` (the batch is
-processed in cache-sized blocks of ``chunk`` samples, on ``workers`` threads:
-:mod:`pinnpce.solvers.batching`; results do not depend on the blocking).
+Euler step. Each linear system is cyclic tridiagonal and diagonally dominant.
+Two backends solve a whole block of samples at once (the batch is processed in
+cache-sized blocks of ``chunk`` samples, on ``workers`` threads:
+:mod:`pinnpce.solvers.batching`; results do not depend on the blocking):
+
+* ``numba`` (the default where numba imports): the compiled kernel of
+  :mod:`pinnpce.solvers.fd_kernel`, the state held grid-point-major so each
+  elimination step is SIMD across samples, all steps inside the kernel, the
+  GIL released;
+* ``numpy``: coefficient arrays built with numpy and one LAPACK ``dgtsv`` call
+  per block (:func:`pinnpce.solvers.tridiagonal.solve_cyclic_tridiagonal`).
+
+They agree to rounding (tests/solvers/test_fd_kernel.py).
 
 The scheme is first order in Δx and Δt (tests/solvers/test_fd_burgers.py
 measures both against Cole–Hopf).
@@ -32,6 +40,7 @@ import numpy as np
 
 from pinnpce.pdes.base import PDECase, periodic_grid
 from pinnpce.solvers.batching import BatchChunks, batch_rows
+from pinnpce.solvers.fd_kernel import HAVE_NUMBA, implicit_upwind_steps
 from pinnpce.solvers.spectral1d import (
     SolverInputError,
     as_batch_parameter,
@@ -39,7 +48,10 @@ from pinnpce.solvers.spectral1d import (
 )
 from pinnpce.solvers.tridiagonal import solve_cyclic_tridiagonal
 
-__all__ = ["UpwindImplicitBurgers"]
+__all__ = ["FD_BACKENDS", "UpwindImplicitBurgers"]
+
+#: ``backend`` values: ``auto`` is ``numba`` where numba imports, else ``numpy``.
+FD_BACKENDS = ("auto", "numba", "numpy")
 
 
 class UpwindImplicitBurgers:
@@ -52,10 +64,11 @@ class UpwindImplicitBurgers:
         picard_iterations: Picard iterations per step (1 = linearised implicit Euler).
         chunk: samples per vectorised block (cache locality; results do not depend on it).
         workers: threads advancing blocks concurrently (1 = the calling thread only).
+        backend: one of :data:`FD_BACKENDS` (module docstring).
     """
 
     def __init__(self, case: PDECase, nx: int, dt: float, picard_iterations: int = 1,
-                 chunk: int = 128, workers: int = 1) -> None:
+                 chunk: int = 128, workers: int = 1, backend: str = "auto") -> None:
         if case.name != "burgers":
             raise SolverInputError(f"UpwindImplicitBurgers solves Burgers only, got {case.name!r}")
         if int(nx) != nx or nx < 3:
@@ -66,6 +79,12 @@ class UpwindImplicitBurgers:
             raise SolverInputError(
                 f"picard_iterations must be an integer >= 1, got {picard_iterations}"
             )
+        if backend not in FD_BACKENDS:
+            raise SolverInputError(f"backend must be one of {FD_BACKENDS}, got {backend!r}")
+        if backend == "numba" and not HAVE_NUMBA:
+            raise SolverInputError("backend 'numba' needs numba: pip install numba, "
+                                   "or use backend='numpy'")
+        self.backend = ("numba" if HAVE_NUMBA else "numpy") if backend == "auto" else backend
         try:
             self.chunks = BatchChunks(chunk, workers)
         except ValueError as err:
@@ -109,6 +128,11 @@ class UpwindImplicitBurgers:
             w = solve_cyclic_tridiagonal(lower, diag, upper, rhs, overwrite=True)
         return w
 
+    @staticmethod
+    def _sample_nu(nu_rows: np.ndarray, batch: int) -> np.ndarray:
+        """(B,) viscosities from a (B, 1) or (1, 1) column."""
+        return np.ascontiguousarray(np.broadcast_to(nu_rows, (batch, 1))[:, 0])
+
     def _check(self, u: Any, nu: Any) -> tuple[np.ndarray, np.ndarray]:
         nu_col = as_batch_parameter(nu)
         return check_batch_state(u, nu_col, self.nx), nu_col
@@ -129,8 +153,40 @@ class UpwindImplicitBurgers:
 
         def advance_rows(rows: slice) -> np.ndarray:
             u_rows, nu_rows, f_rows = u[rows], batch_rows(nu_col, rows), batch_rows(f, rows)
+            if self.backend == "numba":
+                u_t = np.array(u_rows.T, order="C")  # a copy: the kernel works in place
+                implicit_upwind_steps(u_t, self._sample_nu(nu_rows, u_t.shape[1]), f_rows.T,
+                                      self.dt, self.dx, int(n_steps), self.picard_iterations)
+                return u_t.T
             for _ in range(int(n_steps)):
                 u_rows = self._implicit_step(u_rows, nu_rows, f_rows, self.dt)
+            return u_rows
+
+        return self.chunks.run(advance_rows, u.shape[0])
+
+    def step_inputs(self, u: Any, nu: Any, inputs: Any, n_steps: int = 1) -> np.ndarray:
+        """Piecewise-constant forcing: ``inputs[k]`` held for ``n_steps`` steps, k = 0..K−1.
+
+        Equals K calls of :meth:`step` (each forcing as there), with the state kept in the
+        kernel's layout between inputs. Returns the (B, nx) final state.
+        """
+        u, nu_col = self._check(u, nu)
+        if int(n_steps) != n_steps or n_steps < 0:
+            raise SolverInputError(f"n_steps must be a non-negative integer, got {n_steps}")
+        fields = [self._forcing_field(f, u.shape[0]) for f in inputs]
+
+        def advance_rows(rows: slice) -> np.ndarray:
+            u_rows, nu_rows = u[rows], batch_rows(nu_col, rows)
+            if self.backend == "numba":
+                u_t = np.array(u_rows.T, order="C")  # a copy: the kernel works in place
+                nu_b = self._sample_nu(nu_rows, u_t.shape[1])
+                for f in fields:
+                    implicit_upwind_steps(u_t, nu_b, batch_rows(f, rows).T, self.dt, self.dx,
+                                          int(n_steps), self.picard_iterations)
+                return u_t.T
+            for f in fields:
+                for _ in range(int(n_steps)):
+                    u_rows = self._implicit_step(u_rows, nu_rows, batch_rows(f, rows), self.dt)
             return u_rows
 
         return self.chunks.run(advance_rows, u.shape[0])
@@ -151,18 +207,30 @@ class UpwindImplicitBurgers:
             raise SolverInputError("t_out must be a strictly increasing (nt,) array")
         def solve_rows(rows: slice) -> np.ndarray:
             u_rows, nu_rows = u[rows], batch_rows(nu_col, rows)
-            out = np.empty((u_rows.shape[0], t_out.size, self.nx))
+            batch = u_rows.shape[0]
+            out = np.empty((batch, t_out.size, self.nx))
             out[:, 0] = u_rows
+            compiled = self.backend == "numba"
+            if compiled:  # grid-point-major between output times
+                u_t = np.array(u_rows.T, order="C")  # a copy: the kernel works in place
+                nu_b = self._sample_nu(nu_rows, batch)
             for j in range(1, t_out.size):
                 span = t_out[j] - t_out[j - 1]
                 n = max(1, int(np.ceil(span / self.dt - 1e-9)))
                 h = span / n
-                for i in range(n):
+                if compiled and forcing is None:
+                    implicit_upwind_steps(u_t, nu_b, np.zeros((1, batch)), h, self.dx, n,
+                                          self.picard_iterations)
+                for i in range(n if forcing is not None or not compiled else 0):
                     f = None if forcing is None else batch_rows(forcing(t_out[j - 1] + i * h),
                                                                 rows)
-                    u_rows = self._implicit_step(u_rows, nu_rows,
-                                                 self._forcing_field(f, u_rows.shape[0]), h)
-                out[:, j] = u_rows
+                    f_rows = self._forcing_field(f, batch)
+                    if compiled:
+                        implicit_upwind_steps(u_t, nu_b, f_rows.T, h, self.dx, 1,
+                                              self.picard_iterations)
+                    else:
+                        u_rows = self._implicit_step(u_rows, nu_rows, f_rows, h)
+                out[:, j] = u_t.T if compiled else u_rows
             return out
 
         return self.chunks.run(solve_rows, u.shape[0])

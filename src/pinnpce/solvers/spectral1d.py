@@ -306,6 +306,28 @@ class SpectralSolver1D:
 
         return self.chunks.run(advance_rows, u.shape[0])
 
+    def step_inputs(self, u: Any, nu: Any, inputs: Any, n_steps: int = 1) -> np.ndarray:
+        """Piecewise-constant forcing: ``inputs[k]`` held for ``n_steps`` steps, k = 0..K−1.
+
+        Equals K calls of :meth:`step` (each forcing as there: scalar, (B,) or (B, nx)),
+        with the state kept in Fourier space between inputs. Returns the (B, nx) final state.
+        """
+        nu_col = as_batch_parameter(nu)
+        u = self._check_state(u, nu_col)
+        if int(n_steps) != n_steps or n_steps < 0:
+            raise SolverInputError(f"n_steps must be a non-negative integer, got {n_steps}")
+        f_hats = [self.forcing_hat(f, u.shape[0]) for f in inputs]
+        coeffs = self._coefficients(nu_col, self.dt)
+
+        def advance_rows(rows: slice) -> np.ndarray:
+            v = np.fft.rfft(u[rows], axis=-1)
+            for f_hat in f_hats:
+                v = self._advance(v, coeffs.rows(rows), self.dt, batch_rows(f_hat, rows),
+                                  int(n_steps))
+            return np.fft.irfft(v, n=self.nx, axis=-1)
+
+        return self.chunks.run(advance_rows, u.shape[0])
+
     def solve(
         self,
         u0: Any,
