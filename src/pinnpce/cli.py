@@ -33,6 +33,7 @@ from pinnpce.config import (
     STAGES,
     ConfigError,
     artifact_paths,
+    conditional_inputs,
     load_config,
     stage_params,
 )
@@ -215,8 +216,9 @@ def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dic
         return jobs
     if args.case is None:
         raise UsageError(f"pinnpce {stage} needs --case (one of {', '.join(config['cases'])})")
-    return [(stage_params(config, args.case, stage), artifact_paths(args.case, stage,
-                                                                      args.results))]
+    paths = artifact_paths(args.case, stage, args.results)
+    paths["inputs"].update(conditional_inputs(config, args.case, stage, args.results))
+    return [(stage_params(config, args.case, stage), paths)]
 
 
 def _one_line(err: BaseException) -> str:

@@ -665,6 +665,24 @@ STAGE_INPUTS: dict[str, dict[str, tuple[str, str]]] = {
     "baseline": {"fields": ("project", "fields")},
 }
 
+def conditional_inputs(config: Mapping[str, Any], case: str | None, stage: str,
+                       results: str | Path = "results") -> dict[str, Path]:
+    """Inputs a per-case stage reads only under some settings (beyond :data:`STAGE_INPUTS`).
+
+    * ``smpc``: ``budget`` = ``<results>/<case>/validation/validation.h5`` when the case's
+      ``smpc.chance.epsilon_p`` is ``budget`` (ε_P is then read from the error budget), so
+      that Snakemake runs ``validate`` first and reruns ``smpc`` when it changes.
+
+    The Snakemake rules and the standalone CLI both add these to :func:`artifact_paths`.
+    """
+    if stage != "smpc" or case is None:
+        return {}
+    chance = (stage_params(config, case, "smpc").get("smpc") or {}).get("chance") or {}
+    if chance.get("epsilon_p") == "budget":
+        return {"budget": _stage_files(case, "validate", Path(results))["validation"]}
+    return {}
+
+
 #: Files of the tables stage under results/tables/.
 TABLE_FILES: dict[str, str] = {
     "metrics": "metrics.json",

@@ -232,6 +232,17 @@ def test_artifact_paths_follow_the_contract() -> None:
         cfg.artifact_paths(None, "train")
 
 
+def test_conditional_inputs_follow_the_epsilon_source(quick: dict) -> None:
+    """The validation artifact is an smpc input exactly when ε_P comes from the budget."""
+    assert cfg.conditional_inputs(quick, "kdv", "smpc") == {}
+    assert cfg.conditional_inputs(quick, "kdv", "validate") == {}
+    config = copy.deepcopy(quick)
+    config["kdv"]["smpc"]["chance"]["epsilon_p"] = "budget"
+    assert {k: str(v) for k, v in cfg.conditional_inputs(config, "kdv", "smpc", "out").items()} \
+        == {"budget": "out/kdv/validation/validation.h5"}
+    assert cfg.conditional_inputs(config, "ns", "smpc") == {}
+
+
 def test_params_json_is_canonical() -> None:
     assert cfg.params_json({"b": 1, "a": {"d": 2, "c": 3}}) == '{"a":{"c":3,"d":2},"b":1}'
 

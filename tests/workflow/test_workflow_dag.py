@@ -164,3 +164,18 @@ def test_one_figure_target_schedules_only_what_it_draws(fresh_copy: Path) -> Non
     jobs = set(dry_run(fresh_copy, "results/figures/fig_pce_decay.pdf", "--configfile", QUICK))
     assert jobs == {("train_pinn", "burgers"), ("decay_check", "burgers"),
                     ("figure_fig_pce_decay", None)}, jobs
+
+
+def test_budget_epsilon_makes_validation_an_smpc_input(touched_copy: Path) -> None:
+    """smpc.chance.epsilon_p: budget reads ε_P from validation.h5, so the rule declares it
+    (conditional_inputs) and passes it to the stage; the other cases are unchanged."""
+    case = CASES[0]
+    data = yaml.safe_load((touched_copy / QUICK).read_text())
+    chance = dict(data[case]["smpc"].get("chance") or {}, epsilon_p="budget")
+    edit_config(touched_copy / QUICK, case, "smpc", "chance", chance)
+    result = snakemake(touched_copy, "-n", "-p", "--configfile", QUICK, check=True)
+    text = result.stdout + result.stderr
+    smpc_cmds = [line for line in text.splitlines() if "pinnpce.cli run smpc" in line]
+    assert len(smpc_cmds) == 1, smpc_cmds
+    assert f"budget=results/{case}/validation/validation.h5" in smpc_cmds[0]
+    assert ("smpc", case) in parse_jobs(text) and ("validate", case) not in parse_jobs(text)

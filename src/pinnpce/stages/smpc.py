@@ -4,8 +4,8 @@ params: ``{pde, pce, smpc, seed}``; inputs ``fields`` (``results/<case>/pce/fiel
 kind ``pce_fields``), ``reference`` (``results/<case>/reference/reference.h5``, kind
 ``reference_fields``: the solver at the same Gauss nodes, read for ε_P when
 ``smpc.chance.epsilon_p: measured``, the default) and optionally ``budget``
-(``validation.h5``, read for ε_P when ``smpc.chance.epsilon_p: budget``; not a rule
-input); outputs ``closed_loop``
+(``validation.h5``, read for ε_P when ``smpc.chance.epsilon_p: budget``; then a rule
+input too, :func:`pinnpce.config.conditional_inputs`); outputs ``closed_loop``
 (``results/<case>/smpc/closed_loop.h5``, kind ``closed_loop``) and ``metrics``
 (``<case>.smpc.*``, definitions in :func:`pinnpce.smpc.experiment.closed_loop_metrics`;
 with ``smpc.verification`` (default true) also ``<case>.smpc_verification.*``: the same
