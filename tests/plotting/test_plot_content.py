@@ -186,3 +186,33 @@ def test_per_step_violation_agrees_with_the_smpc_violation_rate() -> None:
     by_hand = max(np.mean(states[3, :, 1] - states[3, :, 2] > 1.2),
                   np.mean(states[3, :, 0] > 0.8))
     assert fraction[3] == pytest.approx(by_hand)
+
+
+
+@pytest.mark.parametrize("sweep", [False, True])
+def test_violation_figure_draws_the_eps0_loop(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                              sweep: bool) -> None:
+    """The loop tightened with ε_P = 0 is drawn in both panels: its per-step fraction and,
+    with or without a δ sweep, its rate at the configured δ."""
+    from pinnpce.plotting import violation
+
+    t = np.linspace(0.0, 1.0, 6)
+    rows = np.zeros((10, t.size, 1))
+    rows[:3, 2, 0] = 2.0  # 3 of 10 draws violate at t_2 in the ε_P = 0 loop
+    ds = {"t": t, "constraint_bounds": np.array([1.0]), "constrained_rows_true": rows * 0,
+          "constrained_rows_true_untightened": rows * 0, "constrained_rows_true_eps0": rows}
+    if sweep:
+        ds.update({"deltas": np.array([0.05, 0.1]), "violation_rate": np.array([0.0, 0.0]),
+                   "violation_rate_untightened": np.array([0.1, 0.2])})
+    path = tmp_path / "closed_loop.h5"
+    write_artifact(path, "closed_loop", ds, attrs={
+        "delta": 0.1, "violation_rate": 0.0, "violation_rate_untightened": 0.0,
+        "violation_rate_eps0": 0.3})
+    figures = _capture(monkeypatch, violation)
+    violation.fig_violation_rates(path, [tmp_path / "v.png"], "burgers")
+    ax_t, ax = figures[0].axes
+    eps0 = [line for line in ax_t.lines if "ε_P = 0" in line.get_label()]
+    assert len(eps0) == 1 and float(np.max(eps0[0].get_ydata())) == pytest.approx(0.3)
+    points = [line for line in ax.lines if "ε_P = 0" in line.get_label()]
+    assert len(points) == 1
+    assert (points[0].get_xdata()[0], points[0].get_ydata()[0]) == pytest.approx((0.1, 0.3))

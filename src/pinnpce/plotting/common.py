@@ -29,7 +29,7 @@ if TYPE_CHECKING:
 __all__ = [
     "PathLike", "component_index", "first_present", "load", "nearest_time_indices",
     "new_figure", "save_figure", "scalar_attr", "times_in_grid", "unavailable",
-    "PRIMARY_COLOR", "SECONDARY_COLOR", "REFERENCE_COLOR",
+    "PRIMARY_COLOR", "SECONDARY_COLOR", "TERTIARY_COLOR", "REFERENCE_COLOR",
 ]
 
 LOGGER = logging.getLogger("pinnpce")
@@ -39,6 +39,7 @@ PathLike = str | os.PathLike[str]
 #: The paper's inset colours: state on the primary axis in blue, error in orange.
 PRIMARY_COLOR = "tab:blue"
 SECONDARY_COLOR = "tab:orange"
+TERTIARY_COLOR = "tab:green"
 REFERENCE_COLOR = "black"
 
 plt.rcParams.update({

@@ -13,11 +13,14 @@ with the diagonal rate = δ.
 Input: the ``closed_loop`` artifact (``results/<case>/smpc/closed_loop.h5``,
 layout in ``pinnpce.stages.smpc``): ``t (K+1,)``, ``constraint_bounds (q,)``,
 ``constrained_rows_true (B, K+1, q)`` (C z of every true draw) and the same with
-suffix ``_untightened``; attrs ``delta``, ``violation_rate``,
-``violation_rate_untightened``, ``n_plant_samples``, ``constraint_labels``. A δ sweep
+suffix ``_untightened`` and, where the run had ε_P > 0, ``_eps0`` (the loop tightened
+with ε_P = 0: Φ⁻¹(1 − δ)σ alone, so what the PINN error margin adds is visible);
+attrs ``delta``, ``violation_rate``, ``violation_rate_untightened``,
+``violation_rate_eps0``, ``n_plant_samples``, ``constraint_labels``. A δ sweep
 is drawn from the datasets ``deltas (n_δ,)``, ``violation_rate (n_δ,)`` and
 optionally ``violation_rate_untightened (n_δ,)`` when the artifact has them; without
-a sweep panel (b) shows the configured δ and says so. A case whose SMPC has no chance
+a sweep panel (b) shows the configured δ and says so; a variant the sweep lacks (ε_P = 0)
+is drawn as its one point at the configured δ. A case whose SMPC has no chance
 constraint renders panels saying so.
 """
 
@@ -34,6 +37,7 @@ from pinnpce.plotting.common import (
     PRIMARY_COLOR,
     REFERENCE_COLOR,
     SECONDARY_COLOR,
+    TERTIARY_COLOR,
     PathLike,
     load,
     new_figure,
@@ -45,7 +49,8 @@ from pinnpce.plotting.common import (
 __all__ = ["fig_violation_rates", "per_step_violation"]
 
 _VARIANTS = (("", "tightened (PCE moments, eq. smpc_chance_tightened)", PRIMARY_COLOR, "o-"),
-             ("_untightened", "untightened (nominal constraint)", SECONDARY_COLOR, "s--"))
+             ("_untightened", "untightened (nominal constraint)", SECONDARY_COLOR, "s--"),
+             ("_eps0", "tightened with ε_P = 0 (no PINN error margin)", TERTIARY_COLOR, "^-."))
 
 
 def per_step_violation(rows_true: np.ndarray, bounds: np.ndarray) -> np.ndarray:
@@ -96,6 +101,10 @@ def fig_violation_rates(closed_loop: PathLike, out: Sequence[PathLike], case: st
         for suffix, label, color, style in _VARIANTS:
             name = f"violation_rate{suffix}"
             if name not in art.datasets:
+                value = scalar_attr(art, name)
+                if value is not None and delta is not None:
+                    ax.plot([delta], [value], style[0], color=color, ms=6,
+                            label=f"{label}, configured δ")
                 continue
             rates = np.asarray(art[name], dtype=np.float64).reshape(-1)
             if rates.shape != deltas.shape:
