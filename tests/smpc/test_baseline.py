@@ -11,9 +11,13 @@ from pinnpce.smpc.baseline import run_baseline
 from pinnpce.stages import baseline as baseline_stage
 
 
-def test_ns_mc_qp_matches_pce_qp(ns_fields: dict) -> None:
-    result = run_baseline(get_case("ns"), ns_fields, {}, {"mc_samples": 400, "timed_updates": 2,
-                                                           "sample_counts": []})
+@pytest.mark.parametrize("qp_solver", ["CLARABEL", "dense"])
+def test_ns_mc_qp_matches_pce_qp(ns_fields: dict, qp_solver: str) -> None:
+    """Both QP solvers: the 400-sample MC problem and the PCE one give nearly the same move,
+    and the timed updates reuse the problem prepared before them."""
+    result = run_baseline(get_case("ns"), ns_fields, {"qp_solver": qp_solver},
+                          {"mc_samples": 400, "timed_updates": 2, "sample_counts": []})
+    assert result.timed_rebuilds == {"a": 0, "b": 0}
     assert set(result.variant_ms) == {"a", "b"}
     assert not result.extrapolated["a"]
     # 400 MC samples vs 5 Gauss nodes of the same exact amplitudes: first moves agree

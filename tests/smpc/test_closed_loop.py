@@ -208,3 +208,22 @@ def test_failing_solver_falls_back_and_is_counted(ns_fields: dict, caplog) -> No
     assert m["ns.smpc.n_fallback"] >= m["ns.smpc.n_updates"]
     assert "QP solve failed (OSQP)" in caplog.text
     assert exp.constrained["tightened"].plant_states.shape[0] == 51  # the loop went on
+
+
+def test_dense_qp_equals_clarabel(ns_fields: dict) -> None:
+    """The condensed active-set update gives CLARABEL's plan, interior and at the bounds."""
+    case = get_case("ns")
+    for bounds in (None, [-0.01, 0.01]):
+        smpc = {} if bounds is None else {"input_bounds": bounds}
+        conic = build_setup(case, ns_fields, smpc).controller
+        dense = build_setup(case, ns_fields, {**smpc, "qp_solver": "dense"}).controller
+        ref = build_setup(case, ns_fields, smpc).reference(1 + np.arange(15))
+        a, b = conic.solve(ref), dense.solve(ref)
+        assert b.status == "optimal" and dense.n_builds == 1
+        # CLARABEL stops at its tolerance (plans 2e-7 apart measured); the active-set
+        # point is the exact minimiser, so its cost is never above CLARABEL's
+        np.testing.assert_allclose(b.v, a.v, atol=1e-6)
+        assert b.cost <= a.cost * (1.0 + 1e-12)
+        assert b.cost == pytest.approx(a.cost, rel=1e-5)  # 5e-7 apart at the bounds
+        if bounds is not None:
+            assert np.isclose(np.abs(b.v).max(), 0.01)  # the bound is active

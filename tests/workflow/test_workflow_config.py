@@ -284,3 +284,23 @@ def test_config_readme_key_reference_is_current(tmp_path: Path) -> None:
         section = path.name.split(".")[0]
         for key in (yaml.safe_load(path.read_text()).get("properties") or {}):
             assert f"`{section}.{key}`" in text, f"{section}.{key} missing from config/README.md"
+
+
+@pytest.mark.parametrize("ablation", sorted((REPO / "config" / "ablations").glob("*.yaml")),
+                         ids=lambda p: p.stem)
+def test_every_ablation_validates_over_the_paper_config(ablation: Path) -> None:
+    """Each ablation merges over config.yaml into a valid config that differs from it."""
+    paper = cfg.load_config(PAPER, known_cases=KNOWN)
+    config = cfg.load_config([PAPER, ablation], known_cases=KNOWN)
+    assert config != paper, ablation.name
+    for case in set(yaml.safe_load(ablation.read_text())) & set(paper["cases"]):
+        assert config[case] != paper[case], (ablation.name, case)
+
+
+def test_dense_qp_ablation_changes_only_the_ns_solver() -> None:
+    paper = cfg.load_config(PAPER, known_cases=KNOWN)
+    config = cfg.load_config([PAPER, REPO / "config" / "ablations" / "ns_dense_qp.yaml"],
+                             known_cases=KNOWN)
+    assert config["ns"]["smpc"]["qp_solver"] == "dense"
+    config["ns"]["smpc"]["qp_solver"] = paper["ns"]["smpc"]["qp_solver"]
+    assert config == paper

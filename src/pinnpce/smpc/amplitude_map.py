@@ -114,13 +114,28 @@ class TaylorGreenAmplitudeMap:
         i = np.arange(1, n_steps + 1)
         powers = self.phi[None, :] ** i[:, None]  # (N, N_s) φ^i
         offset = self.uncontrolled_at(self.time_index + i) + powers * self.forced[None, :]
+        return offset[:, :, None], self.input_gain(n_steps)
+
+    def input_gain(self, n_steps: int) -> np.ndarray:
+        """G (N, N_s, 1, N): ∂A_{k+i}/∂a_{k+l} = φ^(i−1−l) γ for l ≤ i−1, else 0.
+
+        It depends on neither the state nor the time index, so it is computed once per
+        n_steps and the same (read-only) array is returned until ``phi`` or ``gamma`` is
+        rebound; consumers may cache what they derive from it by identity.
+        """
+        cached = getattr(self, "_gain_cache", None)
+        if cached is not None and cached[0] == n_steps and cached[1] is self.phi \
+                and cached[2] is self.gamma:
+            return cached[3]
+        i = np.arange(1, n_steps + 1)
         lag = i[:, None] - 1 - np.arange(n_steps)[None, :]  # i−1−l
-        gain = np.where(
-            lag[:, None, :] >= 0,
-            self.phi[None, :, None] ** np.maximum(lag, 0)[:, None, :] * self.gamma[None, :, None],
-            0.0,
-        )  # (N, N_s, N)
-        return offset[:, :, None], gain[:, :, None, :]
+        table = self.phi[None, :] ** np.arange(n_steps)[:, None]  # (N, N_s) φ^k
+        gain = np.where(lag[:, None, :] >= 0,
+                        np.moveaxis(table[np.maximum(lag, 0)], 1, 2) * self.gamma[None, :, None],
+                        0.0)[:, :, None, :]  # (N, N_s, 1, N)
+        gain.setflags(write=False)
+        self._gain_cache = (n_steps, self.phi, self.gamma, gain)
+        return gain
 
     def predict(self, v: np.ndarray) -> np.ndarray:
         v = self._check(v)

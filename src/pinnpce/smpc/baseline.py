@@ -34,8 +34,9 @@ every N.
 
 Per-update times are the medians over the first ``timed_updates`` updates of
 the closed loop (the PCE-SMPC is advanced along its own plan, the MC variants
-solve the same update problems); cvxpy problems are compiled once before
-the timed updates, for both.
+solve the same update problems); cvxpy problems (or, with ``smpc.qp_solver: dense``,
+the condensed problem) are built once before the timed updates, for both, and
+``BaselineResult.timed_rebuilds`` counts any rebuild inside the timings.
 """
 
 from __future__ import annotations

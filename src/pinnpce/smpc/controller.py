@@ -38,6 +38,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
+from pinnpce.smpc.box_qp import solve_box_qp
 from pinnpce.smpc.gauss_newton import GaussNewtonResult, TrackingResiduals, gauss_newton_solve
 from pinnpce.smpc.predictor import MomentPredictor
 from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
@@ -47,7 +48,7 @@ __all__ = ["SolveResult", "QPController", "GradientController", "QP_SOLVERS"]
 logger = logging.getLogger(__name__)
 
 #: cvxpy solvers accepted by :class:`QPController` (no ECOS; OSQP has no cone support).
-QP_SOLVERS = ("CLARABEL", "OSQP", "SCS")
+QP_SOLVERS = ("CLARABEL", "OSQP", "SCS", "dense")
 
 
 @dataclass(frozen=True)
@@ -140,7 +141,9 @@ class QPController(_HorizonController):
         horizon: N (N_p); shortened where the map covers fewer steps.
         blocking: move blocking (N_c free moves).
         constraints: tightened chance constraints or ``None``.
-        solver: cvxpy solver name, one of :data:`QP_SOLVERS`.
+        solver: one of :data:`QP_SOLVERS`: a cvxpy solver, or ``dense``: the condensed
+            problem solved by :func:`pinnpce.smpc.box_qp.solve_box_qp` in numpy when there
+            is no chance constraint (bounds only); with one, CLARABEL.
         slack_penalty: weight of Σ s in the cost (exact penalty of the softened constraints).
         per_move_penalty: charge R once per free move θ_c instead of once per horizon step
             (the paper's eq. NS_SMPC_cost charges every step: λ_a a_{k+min(i−1, N_c−1)}²).
@@ -173,21 +176,28 @@ class QPController(_HorizonController):
                            "shifted previous plan (use CLARABEL or SCS)")
         self._set_problem(predictor, cost, inputs, horizon, blocking, constraints)
         self.solver = solver
+        self._cvxpy_solver = "CLARABEL" if solver == "dense" else solver
         self.slack_penalty = float(slack_penalty)
         self.per_move_penalty = bool(per_move_penalty)
         self._compiled: dict[int, dict] = {}
+        self._gain_moments: dict[int, tuple] = {}  # n_steps -> (gain, mean, dev, blocking)
         self.n_builds = 0  # cvxpy problems built (and canonicalised) so far
 
     # -- linear algebra of the affine prediction ------------------------------------------
     def _affine_moments(self, n_steps: int) -> tuple[np.ndarray, ...]:
         """Mean and deviations as affine maps of vec(θ)."""
         offset, gain = self.predictor.map.affine(n_steps)  # (N, S, n), (N, S, n, N·m)
-        b = _blocking_matrix(self.blocking, n_steps, self.m)
-        gain = gain @ b  # (N, S, n, K)
         moments = self.predictor.moments
-        g_t = np.moveaxis(gain, -1, 1)  # (N, K, S, n)
-        mean_gain = np.moveaxis(moments.mean(g_t), 1, -1)  # (N, n, K)
-        dev_gain = np.moveaxis(moments.deviations(g_t), 1, -1)  # (N, n_dev, n, K)
+        cached = self._gain_moments.get(n_steps)
+        if cached is not None and cached[0] is gain:  # the map returned the same gain array
+            mean_gain, dev_gain, b = cached[1:]
+        else:
+            b = _blocking_matrix(self.blocking, n_steps, self.m)
+            g_t = np.moveaxis(gain @ b, -1, 1)  # (N, K, S, n)
+            mean_gain = np.moveaxis(moments.mean(g_t), 1, -1)  # (N, n, K)
+            dev_gain = np.moveaxis(moments.deviations(g_t), 1, -1)  # (N, n_dev, n, K)
+            if not gain.flags.writeable:  # only a read-only gain is safe to key by identity
+                self._gain_moments[n_steps] = (gain, mean_gain, dev_gain, b)
         return moments.mean(offset), mean_gain, moments.deviations(offset), dev_gain, b
 
     def _build(self, n_steps: int, mean_gain: np.ndarray, dev_gain: np.ndarray,
@@ -208,6 +218,16 @@ class QPController(_HorizonController):
             r_half = np.diag(np.sqrt(np.tile(r, n_moves // self.m)))
         else:
             r_half = np.sqrt(np.tile(r, n_steps))[:, None] * b  # (N·m, K)
+        lower = np.tile(np.atleast_1d(self.inputs.lower), n_moves // self.m)
+        upper = np.tile(np.atleast_1d(self.inputs.upper), n_moves // self.m)
+        if self.solver == "dense" and self.constraints is None:
+            # condensed: J = ||A_m θ + c_m||² + ||A_d θ + c_d||² + ||R½ θ||² (box_qp docstring)
+            hessian = 2.0 * (a_mean.T @ a_mean + a_dev.T @ a_dev + r_half.T @ r_half)
+            return {"dense": True, "hessian": 0.5 * (hessian + hessian.T),
+                    "a_mean_t": np.ascontiguousarray(a_mean.T),
+                    "a_dev_t": np.ascontiguousarray(a_dev.T), "lower": lower, "upper": upper,
+                    "scale_mean": scale_mean, "scale_dev": scale_dev, "mean_gain": mean_gain,
+                    "dev_gain": dev_gain}
         theta = cp.Variable(n_moves)
         c_mean = cp.Parameter(n_steps * n)
         c_dev = cp.Parameter(n_steps * n_dev * n)
@@ -216,8 +236,6 @@ class QPController(_HorizonController):
             + cp.sum_squares(a_dev @ theta + c_dev)
             + cp.sum_squares(r_half @ theta)
         )
-        lower = np.tile(np.atleast_1d(self.inputs.lower), n_moves // self.m)
-        upper = np.tile(np.atleast_1d(self.inputs.upper), n_moves // self.m)
         cons = [theta >= lower, theta <= upper]
         built = {"theta": theta, "c_mean": c_mean, "c_dev": c_dev, "scale_mean": scale_mean,
                  "scale_dev": scale_dev, "mean_gain": mean_gain, "dev_gain": dev_gain}
@@ -249,13 +267,21 @@ class QPController(_HorizonController):
         mean0, mean_gain, dev0, dev_gain, b = self._affine_moments(n_steps)
         built = self._compiled.get(n_steps)
         if built is None or not (
-            _same_gain(built["mean_gain"], mean_gain) and _same_gain(built["dev_gain"], dev_gain)
+            (built["mean_gain"] is mean_gain and built["dev_gain"] is dev_gain)
+            or (_same_gain(built["mean_gain"], mean_gain)
+                and _same_gain(built["dev_gain"], dev_gain))
         ):
             built = self._build(n_steps, mean_gain, dev_gain, b)
             self._compiled[n_steps] = built
             self.n_builds += 1
-        built["c_mean"].value = (built["scale_mean"] * (mean0 - reference)).reshape(-1)
-        built["c_dev"].value = (built["scale_dev"][:, None, :] * dev0).reshape(-1)
+        c_mean = (built["scale_mean"] * (mean0 - reference)).reshape(-1)
+        c_dev = (built["scale_dev"][:, None, :] * dev0).reshape(-1)
+        warm_moves = _warm_moves(warm, b.shape[1] // self.m, self.m, self.inputs).reshape(-1)
+        if built.get("dense"):
+            return _dense_update(self, built, c_mean, c_dev, warm, warm_moves, n_steps,
+                                 reference, start)
+        built["c_mean"].value = c_mean
+        built["c_dev"].value = c_dev
         if self.constraints is not None:
             rows = built["rows"]
             built["p_mean"].value = (mean0 @ rows.T).reshape(-1)
@@ -263,18 +289,18 @@ class QPController(_HorizonController):
             built["margin"].value = np.tile(
                 self.constraints.bounds - self.constraints.error_margin(), n_steps)
         theta = built["theta"]
-        theta.value = _warm_moves(warm, b.shape[1] // self.m, self.m, self.inputs).reshape(-1)
+        theta.value = warm_moves
         problem = built["problem"]
         status = "error"
         try:
             with warnings.catch_warnings():  # "optimal_inaccurate" is reported as status
                 warnings.simplefilter("ignore", UserWarning)
-                problem.solve(solver=self.solver, warm_start=True)
+                problem.solve(solver=self._cvxpy_solver, warm_start=True)
             status = str(problem.status)
             if status == "optimal_inaccurate":
-                logger.info("QP solve (%s): optimal_inaccurate, plan used", self.solver)
+                logger.info("QP solve (%s): optimal_inaccurate, plan used", self._cvxpy_solver)
         except Exception as err:  # solver failure: logged, handled by the fallback below
-            logger.warning("QP solve failed (%s): %s", self.solver, err)
+            logger.warning("QP solve failed (%s): %s", self._cvxpy_solver, err)
         if status in ("optimal", "optimal_inaccurate") and theta.value is not None:
             v = _moves_to_inputs(self.inputs.clip(theta.value.reshape(-1, self.m)),
                                  self.blocking, n_steps, self.m)
@@ -288,6 +314,25 @@ class QPController(_HorizonController):
         return SolveResult(v, cost, status, time.perf_counter() - start, slack_max,
                            int(problem.solver_stats.num_iters or 0)
                            if problem.solver_stats is not None else 0)
+
+
+def _dense_update(qp: QPController, built: dict, c_mean: np.ndarray, c_dev: np.ndarray,
+                  warm: np.ndarray | None, warm_moves: np.ndarray, n_steps: int,
+                  reference: np.ndarray, start: float) -> SolveResult:
+    """One update of the condensed bound-only QP (``solver="dense"``), fallback as for cvxpy."""
+    gradient = 2.0 * (built["a_mean_t"] @ c_mean + built["a_dev_t"] @ c_dev)
+    res = solve_box_qp(built["hessian"], gradient, built["lower"], built["upper"], warm_moves)
+    if res.converged:
+        v = _moves_to_inputs(res.x.reshape(-1, qp.m), qp.blocking, n_steps, qp.m)
+        status = "optimal"
+    else:
+        logger.warning("dense QP: active set not settled in %d iterations: applying the "
+                       "shifted previous plan", res.iterations)
+        v = _moves_to_inputs(_warm_moves(warm, n_steps, qp.m, qp.inputs), MoveBlocking(),
+                             n_steps, qp.m)
+        status = "fallback"
+    cost, slack_max = evaluate_plan(qp.predictor, qp.cost, qp.constraints, v, reference)
+    return SolveResult(v, cost, status, time.perf_counter() - start, slack_max, res.iterations)
 
 
 def _same_gain(compiled: np.ndarray, current: np.ndarray) -> bool:

@@ -10,9 +10,9 @@ properties:
     description: "update solver: qp (cvxpy QP/SOCP, affine maps such as the NS amplitude), gradient (scipy L-BFGS-B, SLSQP with chance constraints), auto = qp where the map is affine"
   qp_solver:
     type: string
-    enum: [CLARABEL, OSQP, SCS]
+    enum: [CLARABEL, OSQP, SCS, dense]
     default: CLARABEL
-    description: cvxpy solver of the QP controller (OSQP cannot take the tightened cone constraint)
+    description: "solver of the QP controller: a cvxpy solver (OSQP cannot take the tightened cone constraint), or dense: the condensed problem (K = N_c m free moves) by a numpy active-set method for updates with input bounds only (pinnpce.smpc.box_qp), CLARABEL where a chance constraint is set; the Monte Carlo baseline uses the same solver"
   horizon:
     type: [integer, "null"]
     minimum: 1
