@@ -215,7 +215,7 @@ def test_dense_qp_equals_clarabel(ns_fields: dict) -> None:
     case = get_case("ns")
     for bounds in (None, [-0.01, 0.01]):
         smpc = {} if bounds is None else {"input_bounds": bounds}
-        conic = build_setup(case, ns_fields, smpc).controller
+        conic = build_setup(case, ns_fields, {**smpc, "qp_solver": "CLARABEL"}).controller
         dense = build_setup(case, ns_fields, {**smpc, "qp_solver": "dense"}).controller
         ref = build_setup(case, ns_fields, smpc).reference(1 + np.arange(15))
         a, b = conic.solve(ref), dense.solve(ref)

@@ -102,7 +102,9 @@ def test_sample_counts() -> None:
 
 
 def test_ns_mc_time_grows_with_samples(ns_fields: dict) -> None:
-    result = run_baseline(get_case("ns"), ns_fields, {},
+    # CLARABEL: its update time grows with the 15·N deviation rows far above the noise
+    # (2.5 ms at 20, 25 ms at 400 measured); the dense solver's grows too, but from 0.2 ms
+    result = run_baseline(get_case("ns"), ns_fields, {"qp_solver": "CLARABEL"},
                           {"mc_samples": 400, "timed_updates": 3, "sample_counts": [20]})
     arrays = result.sweep_arrays()
     np.testing.assert_array_equal(arrays["n_samples"], [20, 400])

@@ -297,10 +297,11 @@ def test_every_ablation_validates_over_the_paper_config(ablation: Path) -> None:
         assert config[case] != paper[case], (ablation.name, case)
 
 
-def test_dense_qp_ablation_changes_only_the_ns_solver() -> None:
+def test_cvxpy_qp_ablation_changes_only_the_ns_solver() -> None:
     paper = cfg.load_config(PAPER, known_cases=KNOWN)
-    config = cfg.load_config([PAPER, REPO / "config" / "ablations" / "ns_dense_qp.yaml"],
+    config = cfg.load_config([PAPER, REPO / "config" / "ablations" / "ns_cvxpy_qp.yaml"],
                              known_cases=KNOWN)
-    assert config["ns"]["smpc"]["qp_solver"] == "dense"
+    assert paper["ns"]["smpc"]["qp_solver"] == "dense"
+    assert config["ns"]["smpc"]["qp_solver"] == "CLARABEL"
     config["ns"]["smpc"]["qp_solver"] = paper["ns"]["smpc"]["qp_solver"]
     assert config == paper

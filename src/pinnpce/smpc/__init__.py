@@ -11,7 +11,8 @@ Algorithm alg:pinn_pce_smpc as a library:
 * problem: :class:`TrackingCost` (eq. smpc_cost), :class:`InputSet`
   (eq. smpc_input), :class:`ChanceConstraints` (eq. smpc_chance_tightened),
   :class:`MoveBlocking` (eq. NS_SMPC_cost);
-* solvers: :class:`QPController` (cvxpy QP/SOCP, CLARABEL) and
+* solvers: :class:`QPController` (affine maps: the condensed bound-only QP by an active-set
+  method, :func:`~pinnpce.smpc.box_qp.solve_box_qp`, or cvxpy QP/SOCP, CLARABEL) and
   :class:`GradientController` (scipy L-BFGS-B / SLSQP);
 * closed loop: :func:`run_closed_loop` against a plant (:class:`AmplitudePlant`,
   :class:`SpectralPlant`), :func:`best_open_loop`;

@@ -69,7 +69,7 @@ def resolve_settings(case: str, smpc: Mapping[str, Any] | None) -> dict[str, Any
     smpc = dict(smpc or {})
     paper = PAPER_SETTINGS.get(case, PAPER_SETTINGS["burgers"] if case != "ns" else {})
     out = {
-        "controller": "auto", "qp_solver": "CLARABEL", "n_steps": None,
+        "controller": "auto", "qp_solver": "dense", "n_steps": None,
         "amplitude_scheme": "exact", "input_penalty": "per_step", "state_norm": "sum",
         "plant_substeps": 4, "n_true": 64, "slack_penalty": 1.0e4, "max_iter": 200,
         "tol": 1.0e-10, "optimizer": "auto", "gn_max_iter": 4, "gn_cg_iter": 4,

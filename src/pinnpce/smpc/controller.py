@@ -157,7 +157,7 @@ class QPController(_HorizonController):
         horizon: int,
         blocking: MoveBlocking | None = None,
         constraints: ChanceConstraints | None = None,
-        solver: str = "CLARABEL",
+        solver: str = "dense",
         slack_penalty: float = 1.0e4,
         per_move_penalty: bool = False,
     ) -> None:

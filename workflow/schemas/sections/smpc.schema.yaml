@@ -11,7 +11,7 @@ properties:
   qp_solver:
     type: string
     enum: [CLARABEL, OSQP, SCS, dense]
-    default: CLARABEL
+    default: dense
     description: "solver of the QP controller: a cvxpy solver (OSQP cannot take the tightened cone constraint), or dense: the condensed problem (K = N_c m free moves) by a numpy active-set method for updates with input bounds only (pinnpce.smpc.box_qp), CLARABEL where a chance constraint is set; the Monte Carlo baseline uses the same solver"
   horizon:
     type: [integer, "null"]
