@@ -333,6 +333,8 @@ def _uniform_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: 
         u0 = np.array([case.initial_condition(x, nu=n)[case.components[0]]
                        for n in nu[:n_chunk]])
         u_in = pce_runs[0][0].v[:, 0]
+        # outside the timings: the first call loads (or compiles) the FD kernel
+        solver.step_inputs(u0[:1], nu[:1], u_in[:1], n_steps=sub)
         start = time.perf_counter()
         solver.step_inputs(u0, nu[:n_chunk], u_in[:horizon], n_steps=sub)
         rollout = (time.perf_counter() - start) * xi.size / n_chunk
