@@ -146,29 +146,14 @@ class UpwindImplicitBurgers:
         Returns:
             (B, nx) state after n_steps·dt.
         """
-        u, nu_col = self._check(u, nu)
-        if int(n_steps) != n_steps or n_steps < 0:
-            raise SolverInputError(f"n_steps must be a non-negative integer, got {n_steps}")
-        f = self._forcing_field(forcing, u.shape[0])
-
-        def advance_rows(rows: slice) -> np.ndarray:
-            u_rows, nu_rows, f_rows = u[rows], batch_rows(nu_col, rows), batch_rows(f, rows)
-            if self.backend == "numba":
-                u_t = np.array(u_rows.T, order="C")  # a copy: the kernel works in place
-                implicit_upwind_steps(u_t, self._sample_nu(nu_rows, u_t.shape[1]), f_rows.T,
-                                      self.dt, self.dx, int(n_steps), self.picard_iterations)
-                return u_t.T
-            for _ in range(int(n_steps)):
-                u_rows = self._implicit_step(u_rows, nu_rows, f_rows, self.dt)
-            return u_rows
-
-        return self.chunks.run(advance_rows, u.shape[0])
+        return self.step_inputs(u, nu, [forcing], n_steps)
 
     def step_inputs(self, u: Any, nu: Any, inputs: Any, n_steps: int = 1) -> np.ndarray:
         """Piecewise-constant forcing: ``inputs[k]`` held for ``n_steps`` steps, k = 0..K−1.
 
-        Equals K calls of :meth:`step` (each forcing as there), with the state kept in the
-        kernel's layout between inputs. Returns the (B, nx) final state.
+        Each forcing as in :meth:`step` (which is the case K = 1); the state stays in the
+        kernel's layout between inputs, so this equals K successive :meth:`step` calls
+        without their transposes. Returns the (B, nx) final state.
         """
         u, nu_col = self._check(u, nu)
         if int(n_steps) != n_steps or n_steps < 0:

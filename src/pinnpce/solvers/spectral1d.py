@@ -292,25 +292,14 @@ class SpectralSolver1D:
         Returns:
             (B, nx) state after n_steps·dt.
         """
-        nu_col = as_batch_parameter(nu)
-        u = self._check_state(u, nu_col)
-        if int(n_steps) != n_steps or n_steps < 0:
-            raise SolverInputError(f"n_steps must be a non-negative integer, got {n_steps}")
-        f_hat = self.forcing_hat(forcing, u.shape[0])
-        coeffs = self._coefficients(nu_col, self.dt)
-
-        def advance_rows(rows: slice) -> np.ndarray:
-            v = self._advance(np.fft.rfft(u[rows], axis=-1), coeffs.rows(rows),
-                              self.dt, batch_rows(f_hat, rows), int(n_steps))
-            return np.fft.irfft(v, n=self.nx, axis=-1)
-
-        return self.chunks.run(advance_rows, u.shape[0])
+        return self.step_inputs(u, nu, [forcing], n_steps)
 
     def step_inputs(self, u: Any, nu: Any, inputs: Any, n_steps: int = 1) -> np.ndarray:
         """Piecewise-constant forcing: ``inputs[k]`` held for ``n_steps`` steps, k = 0..K−1.
 
-        Equals K calls of :meth:`step` (each forcing as there: scalar, (B,) or (B, nx)),
-        with the state kept in Fourier space between inputs. Returns the (B, nx) final state.
+        Each forcing as in :meth:`step` (scalar, (B,) or (B, nx); :meth:`step` is the case
+        K = 1); the state stays in Fourier space between inputs, so this equals K successive
+        :meth:`step` calls without their transforms. Returns the (B, nx) final state.
         """
         nu_col = as_batch_parameter(nu)
         u = self._check_state(u, nu_col)
