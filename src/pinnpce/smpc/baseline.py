@@ -346,16 +346,20 @@ def _uniform_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: 
             f"(median nfev {float(np.median(nfev)):g}); gradients not counted: extrapolated "
             "lower bound")
     if "b" in variants or "c" in variants:
-        start = time.perf_counter()
-        members = _sample_fields(datasets, case, xi)  # (n, nt, nx)
-        sampled_seconds = time.perf_counter() - start
-    if "b" in variants:
-        times = []
-        for i, (res, _, _) in enumerate(pce_runs):
-            n_steps = res.v.shape[0]
-            total = 0.0
-            for lo in range(0, xi.size, chunk):
-                part = members[lo: lo + chunk]
+        # one chunk of sampled fields at a time (10^4 x 251 x 256 fields would need 5 GB)
+        totals = np.zeros(len(pce_runs))
+        field_sum: np.ndarray | None = None
+        sampled_seconds = 0.0
+        for lo in range(0, xi.size, chunk):
+            start = time.perf_counter()
+            part = _sample_fields(datasets, case, xi[lo: lo + chunk])  # (n_chunk, nt, nx)
+            if "c" in variants:
+                field_sum = part.sum(axis=0) if field_sum is None else field_sum + part.sum(0)
+            sampled_seconds += time.perf_counter() - start
+            if "b" not in variants:
+                continue
+            for i, (res, _, _) in enumerate(pce_runs):
+                n_steps = res.v.shape[0]
                 smap = GalileanShiftMap(part, case.lengths[0], case.galilean_speed, dt)
                 _advance_to(smap, applied[:i])
                 pred = MomentPredictor(smap, SampleMoments(part.shape[0]))
@@ -363,18 +367,18 @@ def _uniform_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: 
                                         fast_path=False)
                 start = time.perf_counter()
                 gc.objective(res.v[:, 0], refs[i][:n_steps], n_steps)
-                total += time.perf_counter() - start
-            times.append(1e3 * total * nfev[i])
-        result.variant_ms["b"] = np.array(times)
+                totals[i] += time.perf_counter() - start
+            del part
+    if "b" in variants:
+        result.variant_ms["b"] = 1e3 * totals * nfev
         result.extrapolated["b"] = True
         result.how["b"] = (
             f"shift map over {xi.size} PINN-PCE samples (chunks of {chunk}), sample moments, "
             "exact gradient: one cost+gradient evaluation timed, x nfev of the matching PCE-SMPC "
             "update: extrapolated")
     if "c" in variants:
-        start = time.perf_counter()
-        mean_field = members.mean(axis=0)[None]  # (1, nt, nx)
-        offline = sampled_seconds + time.perf_counter() - start
+        mean_field = (field_sum / xi.size)[None]  # (1, nt, nx)
+        offline = sampled_seconds  # sampling the fields and summing them
         smap = GalileanShiftMap(mean_field, case.lengths[0], case.galilean_speed, dt)
         pred = MomentPredictor(smap, MeanOnlyMoments())
         gc = GradientController(pred, ctrl.cost, ctrl.inputs, horizon, ctrl.blocking,
