@@ -161,18 +161,10 @@ class UpwindImplicitBurgers:
         fields = [self._forcing_field(f, u.shape[0]) for f in inputs]
 
         def advance_rows(rows: slice) -> np.ndarray:
-            u_rows, nu_rows = u[rows], batch_rows(nu_col, rows)
-            if self.backend == "numba":
-                u_t = np.array(u_rows.T, order="C")  # a copy: the kernel works in place
-                nu_b = self._sample_nu(nu_rows, u_t.shape[1])
-                for f in fields:
-                    implicit_upwind_steps(u_t, nu_b, batch_rows(f, rows).T, self.dt, self.dx,
-                                          int(n_steps), self.picard_iterations)
-                return u_t.T
+            block = _Block(self, u[rows], batch_rows(nu_col, rows))
             for f in fields:
-                for _ in range(int(n_steps)):
-                    u_rows = self._implicit_step(u_rows, nu_rows, batch_rows(f, rows), self.dt)
-            return u_rows
+                block.advance(batch_rows(f, rows), self.dt, int(n_steps))
+            return block.state()
 
         return self.chunks.run(advance_rows, u.shape[0])
 
@@ -191,31 +183,50 @@ class UpwindImplicitBurgers:
         if t_out.ndim != 1 or t_out.size < 1 or np.any(np.diff(t_out) <= 0):
             raise SolverInputError("t_out must be a strictly increasing (nt,) array")
         def solve_rows(rows: slice) -> np.ndarray:
-            u_rows, nu_rows = u[rows], batch_rows(nu_col, rows)
-            batch = u_rows.shape[0]
+            block = _Block(self, u[rows], batch_rows(nu_col, rows))
+            batch = u[rows].shape[0]
             out = np.empty((batch, t_out.size, self.nx))
-            out[:, 0] = u_rows
-            compiled = self.backend == "numba"
-            if compiled:  # grid-point-major between output times
-                u_t = np.array(u_rows.T, order="C")  # a copy: the kernel works in place
-                nu_b = self._sample_nu(nu_rows, batch)
+            out[:, 0] = u[rows]
             for j in range(1, t_out.size):
                 span = t_out[j] - t_out[j - 1]
                 n = max(1, int(np.ceil(span / self.dt - 1e-9)))
                 h = span / n
-                if compiled and forcing is None:
-                    implicit_upwind_steps(u_t, nu_b, np.zeros((1, batch)), h, self.dx, n,
-                                          self.picard_iterations)
-                for i in range(n if forcing is not None or not compiled else 0):
-                    f = None if forcing is None else batch_rows(forcing(t_out[j - 1] + i * h),
-                                                                rows)
-                    f_rows = self._forcing_field(f, batch)
-                    if compiled:
-                        implicit_upwind_steps(u_t, nu_b, f_rows.T, h, self.dx, 1,
-                                              self.picard_iterations)
-                    else:
-                        u_rows = self._implicit_step(u_rows, nu_rows, f_rows, h)
-                out[:, j] = u_t.T if compiled else u_rows
+                if forcing is None:
+                    block.advance(self._forcing_field(None, batch), h, n)
+                else:
+                    for i in range(n):
+                        f = batch_rows(forcing(t_out[j - 1] + i * h), rows)
+                        block.advance(self._forcing_field(f, batch), h, 1)
+                out[:, j] = block.state()
             return out
 
         return self.chunks.run(solve_rows, u.shape[0])
+
+
+class _Block:
+    """One block of samples advanced by the solver's backend; the numba kernel's
+    grid-point-major copy of the state is kept between calls."""
+
+    def __init__(self, solver: UpwindImplicitBurgers, u_rows: np.ndarray,
+                 nu_rows: np.ndarray) -> None:
+        self.solver = solver
+        self.compiled = solver.backend == "numba"
+        if self.compiled:
+            self.u = np.array(u_rows.T, order="C")  # a copy: the kernel works in place
+            self.nu = solver._sample_nu(nu_rows, u_rows.shape[0])
+        else:
+            self.u, self.nu = u_rows, nu_rows
+
+    def advance(self, f_rows: np.ndarray, h: float, n_steps: int) -> None:
+        """``n_steps`` steps of size h with the (B, 1) or (B, nx) forcing ``f_rows``."""
+        s = self.solver
+        if self.compiled:
+            implicit_upwind_steps(self.u, self.nu, f_rows.T, h, s.dx, n_steps,
+                                  s.picard_iterations)
+            return
+        for _ in range(n_steps):
+            self.u = s._implicit_step(self.u, self.nu, f_rows, h)
+
+    def state(self) -> np.ndarray:
+        """The (B, nx) state."""
+        return self.u.T if self.compiled else self.u
