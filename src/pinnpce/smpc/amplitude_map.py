@@ -90,6 +90,7 @@ class TaylorGreenAmplitudeMap:
         self.uncontrolled = amp
         self.phi, self.gamma = amplitude_coefficients(nu, dt, scheme)
         self._decay = np.exp(-2.0 * nu * dt)
+        self._gain_cache: tuple | None = None  # (n_steps, phi, gamma, gain) of input_gain
         self.reset()
 
     def reset(self) -> None:
@@ -123,7 +124,7 @@ class TaylorGreenAmplitudeMap:
         n_steps and the same (read-only) array is returned until ``phi`` or ``gamma`` is
         rebound; consumers may cache what they derive from it by identity.
         """
-        cached = getattr(self, "_gain_cache", None)
+        cached = self._gain_cache
         if cached is not None and cached[0] == n_steps and cached[1] is self.phi \
                 and cached[2] is self.gamma:
             return cached[3]
