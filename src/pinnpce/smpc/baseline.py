@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -156,11 +156,12 @@ class BaselineResult:
         return out
 
 
-def _sample_fields(datasets: Mapping[str, np.ndarray], case: PDECase, xi: np.ndarray
-                   ) -> np.ndarray:
-    """Uncontrolled PINN-PCE states at samples ξ: (n, nt, nx) or NS amplitudes (n, nt).
+def _field_sampler(datasets: Mapping[str, np.ndarray], case: PDECase
+                   ) -> Callable[[np.ndarray], np.ndarray]:
+    """ξ (n,) -> uncontrolled PINN-PCE states at ξ: (n, nt, nx), or NS amplitudes (n, nt).
 
-    The PCE of the node states (eq. projection, c_α = Σ_j ω_j Ψ_α(ξ_j) z_j) evaluated at ξ.
+    The PCE of the node states (eq. projection, c_α = Σ_j ω_j Ψ_α(ξ_j) z_j), projected once
+    and evaluated at each batch of samples.
     """
     states = node_states(case, datasets)  # (N_s, nt[, nx])
     basis = pce.Basis.from_multi_indices([case.parameter.family],
@@ -168,7 +169,7 @@ def _sample_fields(datasets: Mapping[str, np.ndarray], case: PDECase, xi: np.nda
     psi_nodes = basis.evaluate(np.asarray(datasets["nodes"]))  # (N_s, N_P)
     weights = np.asarray(datasets["weights"])
     coefficients = np.einsum("ja,j,j...->a...", psi_nodes, weights, states)
-    return np.einsum("na,a...->n...", basis.evaluate(xi[:, None]), coefficients)
+    return lambda xi: np.einsum("na,a...->n...", basis.evaluate(xi[:, None]), coefficients)
 
 
 def _timed_pce_updates(setup: Any, n_updates: int) -> tuple[list[Any], list[np.ndarray]]:
@@ -287,7 +288,7 @@ def _ns_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: Any,
         how, amplitude = sources[v]
         start = time.perf_counter()
         if amplitude is None:
-            amplitude = _sample_fields(datasets, case, xi)
+            amplitude = _field_sampler(datasets, case)(xi)
         amap = TaylorGreenAmplitudeMap(amplitude, nu, dt, setup.settings["amplitude_scheme"])
         offline = time.perf_counter() - start
         mc = QPController(MomentPredictor(amap, SampleMoments(xi.size)), ctrl.cost, ctrl.inputs,
@@ -349,10 +350,12 @@ def _uniform_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: 
         # one chunk of sampled fields at a time (10^4 x 251 x 256 fields would need 5 GB)
         totals = np.zeros(len(pce_runs))
         field_sum: np.ndarray | None = None
-        sampled_seconds = 0.0
+        start = time.perf_counter()
+        sample = _field_sampler(datasets, case)
+        sampled_seconds = time.perf_counter() - start
         for lo in range(0, xi.size, chunk):
             start = time.perf_counter()
-            part = _sample_fields(datasets, case, xi[lo: lo + chunk])  # (n_chunk, nt, nx)
+            part = sample(xi[lo: lo + chunk])  # (n_chunk, nt, nx)
             if "c" in variants:
                 field_sum = part.sum(axis=0) if field_sum is None else field_sum + part.sum(0)
             sampled_seconds += time.perf_counter() - start
