@@ -338,8 +338,9 @@ def _dense_update(qp: QPController, built: dict, c_mean: np.ndarray, c_dev: np.n
 def _same_gain(compiled: np.ndarray, current: np.ndarray) -> bool:
     """Whether a compiled problem's gain matrix still holds, up to rounding.
 
-    The gains are recomputed every update; numpy's SIMD reductions can round the same
-    sum differently depending on memory alignment, so bitwise equality would rebuild
+    Maps whose gain is not one cached array recompute it every update; numpy's SIMD
+    reductions can round the same sum differently depending on memory alignment, so
+    bitwise equality would rebuild
     (and re-canonicalise, ~0.1 s) problems whose data has not changed.
     """
     if compiled.shape != current.shape:
