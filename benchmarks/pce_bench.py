@@ -1,4 +1,4 @@
-"""Timing of the PCE engine on field sizes of the pipeline (issue 2 acceptance).
+"""Timing of the PCE engine: projection, moments and evaluation at the pipeline's field sizes.
 
 Measures, for a Legendre expansion of order P = 3 from N_s = 5 Gauss nodes:
 

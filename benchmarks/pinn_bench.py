@@ -1,4 +1,4 @@
-"""Paper-configuration PINN training: time-to-accuracy and the accuracy targets of issue 4.
+"""Paper-configuration PINN training: time to accuracy, and the accuracy reached.
 
 For one case, trains the parametric PINN with the ``train`` stage on the
 ``<case>`` section of a config (default ``config/config.yaml``, optionally

@@ -1,4 +1,4 @@
-"""Throughput of the batched solvers vs a per-sample loop, and MC vs PCE for Taylor–Green (issue 3).
+"""Throughput of the batched solvers vs a per-sample loop, and MC vs PCE for Taylor–Green.
 
 Part 1, ``throughput``: for each solver at the paper's grids and steps,
 
@@ -198,7 +198,7 @@ def _slope(h: np.ndarray, err: list[float]) -> float:
 
 
 def accuracy() -> dict[str, Any]:
-    """The acceptance figures of issue 3 (module docstring, part 3)."""
+    """Convergence orders and closed-form errors of the solvers (module docstring, part 3)."""
     from pinnpce.pdes.kdv import periodised_soliton
     from pinnpce.solvers import cole_hopf_solution, fourier_shift, taylor_green_fields
 

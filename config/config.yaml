@@ -1,4 +1,4 @@
-# The paper's configuration (../shared/paper). Every key is explained in config/README.md.
+# The paper's configuration (Santra et al., PINN-PCE SMPC; docs/ARCHITECTURE.md cites it). Every key is explained in config/README.md.
 # Edit a value and rerun `snakemake -j2`: only the rules reading that section rerun.
 seed: 0
 device: auto

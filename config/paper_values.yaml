@@ -1,8 +1,8 @@
-# Every number the paper (../shared/paper/000_7373d4699d3db5c0.txt) reports, kept apart from
+# Every number the paper (Santra et al., cited in docs/ARCHITECTURE.md) reports, kept apart from
 # the code that computes the reproduced values (read only by pinnpce.reporting.paper_values).
 #
 # Layout: one top-level key per metric key of results/tables/metrics.json
-# ("<case>.<group>.<metric>", DESIGN.md contract) -> one claim, or a list of claims when the
+# ("<case>.<group>.<metric>", docs/ARCHITECTURE.md contract) -> one claim, or a list of claims when the
 # paper states more than one number for the same quantity. A claim has
 #   value: a number                  |  range: [low, high]   (both ends as the paper states them)
 #   comparison: one of
@@ -177,7 +177,7 @@ kdv.timing.controlled_pinn_train_seconds:
   description: training time of the controlled PINN
   source: sec:case1 text after fig:kdv_control
   not_applicable: the reproduction trains no controlled PINN; the uniform control enters through
-    the exact Galilean identity u = s(t) + u~(x - X(t), t) (DESIGN.md, Controls)
+    the exact Galilean identity u = s(t) + u~(x - X(t), t) (docs/ARCHITECTURE.md, Controls)
 kdv.timing.smpc_seconds:
   value: 150
   comparison: lower_is_better

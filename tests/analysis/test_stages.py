@@ -2,7 +2,7 @@
 
 The PINN is the real network trained for a few steps by the train stage (its
 accuracy is irrelevant here); the reference is the reference stage. What is
-checked: the contract (outputs, datasets, metric keys of DESIGN.md and issue 7),
+checked: the contract (outputs, datasets, metric keys of docs/ARCHITECTURE.md),
 that the numbers are the quantities the docstrings define (recomputed here from
 the artifacts), and the error messages of bad inputs.
 """

@@ -1,4 +1,4 @@
-"""Artifacts that do not fit the config that reads them (issue 6 item 1): a grid that
+"""Artifacts that do not fit the config that reads them: a grid that
 differs between fields.h5 / reference.h5 and the config, or a PCE written for another
 order, are reported with the artifact's path and what to rerun, never used.
 

@@ -1,4 +1,4 @@
-"""Robustness of pinnpce.io (issue 6 item 1, artifacts; item 2, atomic writes).
+"""Robustness of pinnpce.io: refused broken artifacts, and atomic writes.
 
 A missing, truncated, foreign, wrong-kind, newer-format or incompatible-config
 artifact is reported as :class:`pinnpce.io.ArtifactError` naming the path,

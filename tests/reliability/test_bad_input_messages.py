@@ -1,4 +1,4 @@
-"""Bad input ends in one clear line (issue 6 item 1): config faults through
+"""Bad input ends in one clear line: config faults through
 `pinnpce validate-config`, and command-line / stage faults through `pinnpce run`.
 
 Each test asserts the message a user sees: the key path or file, and what to do.

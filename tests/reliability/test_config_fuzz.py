@@ -1,4 +1,4 @@
-"""Config loader fuzz (issue 6 item 5): valid configs never crash, invalid ones always give
+"""Config loader fuzz: valid configs never crash, invalid ones always give
 the documented one-line ``ConfigError`` naming the key.
 
 The generators start from config/quick.yaml merged over config/config.yaml (what

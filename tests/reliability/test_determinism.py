@@ -1,4 +1,4 @@
-"""Determinism (issue 6 item 4): two runs with the same seed give bitwise identical PCE
+"""Determinism: two runs with the same seed give bitwise identical PCE
 coefficients and metrics on CPU; a different seed changes them.
 
 Run 1 is the session's full quick run (shared with test_end_to_end.py); run 2 redoes

@@ -1,4 +1,4 @@
-"""Interrupted training (issue 6 item 2): a `train_pinn` job killed mid-run through
+"""Interrupted training: a `train_pinn` job killed mid-run through
 Snakemake (SIGTERM to the whole run, as Ctrl-C or a batch scheduler sends it, and
 SIGKILL, as the OOM killer or a power cut) leaves no output under its final name;
 rerunning `snakemake` (after `snakemake --unlock` for SIGKILL, which leaves Snakemake's

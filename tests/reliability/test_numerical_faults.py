@@ -1,4 +1,4 @@
-"""Numerical faults (issue 6 item 3): NaN/Inf in the config is refused before any job, a
+"""Numerical faults: NaN/Inf in the config is refused before any job, a
 diverging training stops with the step and the loss term that blew up and writes
 nothing under an output name."""
 

@@ -1,4 +1,4 @@
-"""Fuzz tests of pinnpce.pce (issue 6 item 5).
+"""Fuzz tests of pinnpce.pce: random valid input never crashes, random invalid input is a PCEError.
 
 Random valid inputs never crash and give finite, correctly shaped results;
 random invalid inputs always raise the documented :class:`pinnpce.pce.PCEError`

@@ -1,4 +1,4 @@
-"""An SMPC solve that fails (issue 6 item 3) is logged, the closed loop goes on with the
+"""An SMPC solve that fails is logged, the closed loop goes on with the
 fallback plan, and metrics.json counts it.
 
 The failure is a real one: OSQP (an allowed `smpc.qp_solver`) cannot take the

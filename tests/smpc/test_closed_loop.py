@@ -26,8 +26,11 @@ def test_ns_closed_loop_reproduces_paper_verification(ns_metrics: dict) -> None:
     """Exact node amplitudes (the paper's verification set-up), paper settings.
 
     Paper: RMSE 4.51e-2 -> 2.04e-4, a in [-0.0434, 0.0815], 1.06e-2 -> 1.90e-4 (98.2 %).
-    The controlled RMSE with the cost as written is 2.29e-4 (see docs/notes: charging
-    the blocked input once per move gives 2.11e-4); asserted here as measured.
+    The controlled RMSE with the cost as written (lambda_a charged at every one of the
+    N_p steps, so the last blocked move N_p - N_c + 1 times) is 2.29e-4; charging each
+    blocked move once (smpc.input_penalty: per_move) gives 2.11e-4. The integrated
+    error, the input range and the reduction match the paper to 0.2 %, so the 12 % gap
+    of the RMSE is an unstated detail of how the paper sampled it. Asserted as measured.
     """
     m = ns_metrics
     assert m["ns.smpc.rmse_uncontrolled"] == pytest.approx(4.51e-2, rel=5e-3)

@@ -1,4 +1,4 @@
-"""Blocked/threaded batches, the FFT backends and the low-mode ETDRK4 split (issue 3).
+"""Blocked/threaded batches, the FFT backends and the low-mode ETDRK4 split.
 
 Every sample's trajectory must not depend on how the batch is cut into blocks or on
 how many threads run them (up to rounding: blocks of < fft.TORCH_MIN_ROWS rows use

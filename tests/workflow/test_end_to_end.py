@@ -1,8 +1,8 @@
-"""END-TO-END: `snakemake -j2 --configfile config/quick.yaml` in a temporary copy (issue 5).
+"""END-TO-END: `snakemake -j2 --configfile config/quick.yaml` in a temporary copy.
 
 One real run of the whole quick pipeline (every stage of every case, every figure,
 every table), then checks on what it produced: every artifact exists, metrics.json
-holds every contract key of DESIGN.md with a finite value, the figures are
+holds every contract key of docs/ARCHITECTURE.md with a finite value, the figures are
 non-empty images, a second invocation has nothing to do, edits rerun exactly what
 they touch (on the real artifacts), and `snakemake --report` builds report.html.
 Target: the run under 10 minutes on 2 cores (`pytest -m e2e` runs only this file).
@@ -37,7 +37,7 @@ pytestmark = pytest.mark.e2e
 
 TIME_LIMIT_SECONDS = 600
 
-#: The metrics contract of ../shared/DESIGN.md ("Artifact contract").
+#: The metrics contract of docs/ARCHITECTURE.md ("Artifact contract").
 CONTRACT_PER_CASE = (
     "pinn.train_seconds", "pinn.val_rel_l2", "pinn.Ep",
     "pce.mean_rel_l2_max", "pce.std_rel_l2_max",
@@ -133,16 +133,17 @@ def test_metrics_json_has_every_contract_key(quick_run: tuple[Path, float]) -> N
                    if not isinstance(metrics[key], int | float) or isinstance(metrics[key], bool)
                    or not math.isfinite(metrics[key])}
     assert not not_numbers, f"contract keys without a finite number: {not_numbers}"
-    design = REPO.parent / "shared" / "DESIGN.md"
-    if design.is_file():  # the contract as written there, in case it grew
-        text = design.read_text()
-        block = text.split("## Artifact contract", 1)[1].split("```")[1]
-        for token in block.split():
-            if token.startswith("<case>."):
-                for case in CASES:
-                    assert token.replace("<case>", case) in metrics, token
-            elif token.startswith("ns.") and "ns" in CASES:
-                assert token in metrics, token
+    # The contract as written in docs/ARCHITECTURE.md, in case it grew beyond the lists here.
+    text = (REPO / "docs" / "ARCHITECTURE.md").read_text()
+    block = text.split("## Artifact contract", 1)[1].split("```")[1]
+    tokens = block.split()
+    assert {f"<case>.{metric}" for metric in CONTRACT_PER_CASE} <= set(tokens)
+    for token in tokens:
+        if token.startswith("<case>."):
+            for case in CASES:
+                assert token.replace("<case>", case) in metrics, token
+        elif token.startswith("ns.") and "ns" in CASES:
+            assert token in metrics, token
 
 
 def test_figures_are_nonempty_images(quick_run: tuple[Path, float]) -> None:

@@ -1,4 +1,4 @@
-"""A bad config stops `snakemake` before any job, with one line naming the key (issue 5)."""
+"""A bad config stops `snakemake` before any job, with one line naming the key."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The DAG: rule declarations and partial reruns (issue 5, "Partial-rerun tests").
+"""The DAG: rule declarations and partial reruns: each edit reruns exactly the rules that read it.
 
 The rerun tests record Snakemake's own job metadata without running the stages:
 every output of the quick DAG is created empty and ``snakemake --touch --forceall``

@@ -506,7 +506,7 @@ def fallback_count(result: Any) -> int:
 
 
 def update_events(result: Any) -> dict[str, np.ndarray]:
-    """Per-update solver events of one closed loop (issue 6: every failed solve is recorded).
+    """Per-update solver events of one closed loop (every failed solve is recorded).
 
     ``update_fallback (U,)``: 1 where the update's solve failed or was infeasible and the
     previous plan, shifted, was applied (status ``"fallback"``), else 0;
