@@ -101,16 +101,23 @@ burgers.pce.mean_rel_l2_at_t5:
   description: relative L2 error over space of the PINN-PCE mean against the analytical mean at
     t = 5 s, where the paper's maximum is reached
   source: fig:Burgers_analysis caption
-burgers.decay.norm_degree_0:
+burgers.decay.norm_degree_0_lebesgue:
   value: 2.4e-1
   comparison: target
+  beside: burgers.decay.norm_degree_0
   description: L2(D) norm of the PCE coefficient at |alpha| = 0 (N_s = 15 Gauss-Legendre)
   source: sec:case2 text before fig:pce_decay
-burgers.decay.norm_degree_10:
+  note: compared in the paper's normalisation (a Legendre basis orthonormal for d xi on
+    [-1, 1], = ours x sqrt 2); ours (orthonormal for the probability measure d xi / 2, as
+    eq. pce defines) is shown beside it
+burgers.decay.norm_degree_10_lebesgue:
   value: 1.9e-6
   comparison: target
+  beside: burgers.decay.norm_degree_10
   description: L2(D) norm of the PCE coefficient at |alpha| = 10 (N_s = 15 Gauss-Legendre)
   source: sec:case2 text before fig:pce_decay
+  note: compared in the paper's normalisation (= ours x sqrt 2, see norm_degree_0_lebesgue);
+    ours beside it
 burgers.decay.decades:
   value: 5
   comparison: target

@@ -105,6 +105,17 @@ def test_decay_artifact_matches_a_direct_projection(pipeline):
     resolved = art["reference_norms"] > 1e-12 * art["reference_norms"][0]
     ratio = art["pinn_norms"][resolved] / art["reference_norms"][resolved]
     assert pipeline["decay"][f"{case}.decay.norm_ratio_max"] == pytest.approx(ratio.max())
+    # The paper's normalisation: Legendre polynomials orthonormal under dxi on [-1, 1],
+    # psi_k = sqrt((2k + 1)/2) P_k, c_k = int w psi_k dxi = 2 sum_j omega_j w_j psi_k(xi_j).
+    legendre = np.polynomial.legendre.legvander(rule.nodes[:, 0], 8) * np.sqrt(
+        (2 * np.arange(9) + 1) / 2)
+    lebesgue = 2 * np.einsum("j,jk,j...->k...", rule.weights, legendre, values)
+    np.testing.assert_allclose(l2_norm(lebesgue, spacetime_weights(grid)),
+                               decay.LEBESGUE_FACTOR * art["reference_norms"], rtol=1e-8,
+                               atol=1e-14 * art["reference_norms"][0])
+    for k in range(9):
+        assert pipeline["decay"][f"{case}.decay.norm_degree_{k}_lebesgue"] == pytest.approx(
+            decay.LEBESGUE_FACTOR * art["pinn_norms"][k], rel=1e-14)
     if case == "ns":
         assert art["pinn_amplitude_norms"].shape == (9,)
 
@@ -130,6 +141,11 @@ def test_validation_artifact_holds_what_the_metrics_summarise(pipeline):
                                                               else f"{case}.mc.mean_rel"])
     assert np.nanmax(art["mean_rel_l2_t"]) == pytest.approx(
         metrics[f"{case}.pce.mean_rel_l2_max"])
+    late = grid["t"] >= min(VALIDATE["times"])
+    for name in ("mean", "std"):
+        assert metrics[f"{case}.pce.{name}_rel_l2_max_from_t1"] == pytest.approx(
+            np.nanmax(art[f"{name}_rel_l2_t"][late]))
+    assert metrics[f"{case}.pce.std_rel_l2_max_from_t1"] <= metrics[f"{case}.pce.std_rel_l2_max"]
     assert art["node_rel_l2_t"].shape == (5, len(grid["t"]))
     assert not list(pipeline["root"].glob(".validation.h5.mc_*"))  # checkpoints removed
     assert art["budget_truncation_by_order"].shape == (8,)

@@ -24,7 +24,9 @@ from pinnpce.reporting import (
     scaling_metrics,
     scaling_rows,
     timing_metrics,
+    write_paper_comparison,
 )
+from pinnpce.reporting.paper_comparison import TARGET_TOLERANCE
 from pinnpce.stages import tables as tables_stage
 
 REPO = Path(__file__).resolve().parents[2]
@@ -129,6 +131,48 @@ def test_comparison_ratios_and_verdicts() -> None:
     assert "ns" in rows[6].reason and "ns.mc.std_rel" in rows[6].reason
 
 
+def test_rounded_paper_numbers_match_within_the_tolerance_on_either_side() -> None:
+    """A lower/higher-is-better claim within 1 ± TARGET_TOLERANCE of the paper's rounded
+    number "matches" (NS tracking error 1.005 x the paper's, reduction 0.9999 x); beyond
+    it the direction decides (meets / worse)."""
+    claims = [
+        _claim("ns.smpc.tracking_error", "lower_is_better", 1.90e-4),
+        _claim("ns.smpc.tracking_reduction_pct", "higher_is_better", 98.2),
+        _claim("ns.mc.mean_rel", "lower_is_better", 2e-5),
+        _claim("ns.mc.std_rel", "lower_is_better", 2e-4),
+        _claim("burgers.smpc.speedup_online", "higher_is_better", 25.0),
+    ]
+    values = {"ns.smpc.tracking_error": 1.005 * 1.90e-4,
+              "ns.smpc.tracking_reduction_pct": 0.9999 * 98.2,
+              "ns.mc.mean_rel": (1 + 1.01 * TARGET_TOLERANCE) * 2e-5,
+              "ns.mc.std_rel": (1 - 1.01 * TARGET_TOLERANCE) * 2e-4,
+              "burgers.smpc.speedup_online": (1 - 0.99 * TARGET_TOLERANCE) * 25.0}
+    rows = compare_with_paper(claims, values, {})
+    assert [r.verdict for r in rows] == ["matches", "matches", "worse", "meets", "matches"]
+
+
+def test_a_claim_can_show_a_second_metric_beside_the_reproduced_value(tmp_path: Path) -> None:
+    """The decay norms compare in the paper's normalisation with ours beside them."""
+    claim = _claim("burgers.decay.norm_degree_0_lebesgue", "target", 0.24,
+                   beside="burgers.decay.norm_degree_0")
+    rows = compare_with_paper([claim], {"burgers.decay.norm_degree_0_lebesgue": 0.2367,
+                                        "burgers.decay.norm_degree_0": 0.1674}, {})
+    assert rows[0].verdict == "matches" and rows[0].beside == pytest.approx(0.1674)
+    assert "`burgers.decay.norm_degree_0`: 0.1674" in rows[0].reproduced_text()
+    written = write_paper_comparison(rows, csv_path=tmp_path / "c.csv")
+    with written["csv"].open() as handle:
+        row = next(csv.DictReader(handle))
+    assert row["beside_metric"] == "burgers.decay.norm_degree_0"
+    assert float(row["beside_value"]) == pytest.approx(0.1674)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("burgers.decay.norm_degree_0_lebesgue: {value: 0.24, comparison: target, "
+                   "description: d, source: s, beside: norm}\n")
+    with pytest.raises(PaperValuesError, match=r"beside.*metric key"):
+        load_paper_values(bad)
+    claims = {c.metric: c for c in load_paper_values(PAPER_VALUES)}
+    assert claims["burgers.decay.norm_degree_0_lebesgue"].beside == "burgers.decay.norm_degree_0"
+
+
 def test_scaling_table_from_the_paper_config_matches_the_paper_table() -> None:
     config = load_config(REPO / "config" / "config.yaml", known_cases=list(CASES))
     specs = {case: tables_stage.scaling_spec(case, config[case]) for case in config["cases"]}
@@ -182,7 +226,8 @@ def test_tables_stage_writes_every_table(tmp_path: Path) -> None:
     paths = artifact_paths(None, "tables", results, cases=cases, paper_values=PAPER_VALUES)
     stage_metrics = {
         ("burgers", "decay"): {"burgers.decay.r_fit": 6.5, "burgers.decay.norm_degree_0": 0.25,
-                               "burgers.decay.norm_degree_10": 2.5e-6},
+                               "burgers.decay.norm_degree_10": 2.5e-6,
+                               "burgers.decay.norm_degree_0_lebesgue": 0.35},
         ("kdv", "smpc"): {"kdv.smpc.tracking_error": 5e-4, "kdv.smpc.solve_ms_median": 4.0,
                           "kdv.smpc.n_updates": 100.0},
         ("kdv", "baseline"): {"kdv.mc_smpc.solve_ms_median": 400.0,

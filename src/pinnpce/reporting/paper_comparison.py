@@ -29,7 +29,9 @@ __all__ = [
     "ComparisonRow", "TARGET_TOLERANCE", "compare_with_paper", "write_paper_comparison",
 ]
 
-#: A ``target`` claim "matches" when the ratio is within 1 ± this (10 %).
+#: A claim "matches" when the ratio is within 1 ± this (10 %): ``target`` claims, and
+#: ``lower_is_better`` / ``higher_is_better`` ones too, since the paper rounds its numbers
+#: (2-3 significant digits, often with "~"); beyond it those are ``meets`` or ``worse``.
 TARGET_TOLERANCE = 0.10
 
 NOT_COMPUTED = "not computed"
@@ -47,6 +49,8 @@ class ComparisonRow:
         ratio_low, ratio_high: reproduced / each end of a range, else ``None``.
         verdict: ``meets``, ``worse``, ``exceeds``, ``in range``, ``below range``,
             ``above range``, ``matches``, ``differs``, ``not computed``, ``not applicable``.
+        beside: the value of ``claim.beside`` (``None`` when the claim names none or it
+            was not computed).
         read_from: the metrics file the value came from (empty when not computed).
         reason: why there is no reproduced value (empty when there is one).
     """
@@ -59,6 +63,7 @@ class ComparisonRow:
     verdict: str
     read_from: str
     reason: str
+    beside: float | None = None
 
     def ratio_text(self) -> str:
         if self.claim.is_range:
@@ -70,7 +75,10 @@ class ComparisonRow:
     def reproduced_text(self) -> str:
         if self.reproduced is None:
             return self.verdict
-        return format_number(self.reproduced)
+        text = format_number(self.reproduced)
+        if self.claim.beside:
+            text += f" (`{self.claim.beside}`: {format_number(self.beside)})"
+        return text
 
 
 def _ratio(numerator: float, denominator: float | None) -> float | None:
@@ -86,13 +94,16 @@ def _verdict(claim: PaperClaim, value: float) -> str:
             return "below range"
         return "above range" if value > claim.high else "in range"
     assert claim.value is not None
+    ratio = _ratio(value, claim.value)
+    within = ratio is not None and abs(ratio - 1.0) <= TARGET_TOLERANCE
+    if claim.comparison in ("lower_is_better", "higher_is_better") and within:
+        return "matches"
     if claim.comparison == "lower_is_better":
         return "meets" if value <= claim.value else "worse"
     if claim.comparison == "higher_is_better":
         return "meets" if value >= claim.value else "worse"
     if claim.comparison == "upper_bound":
         return "meets" if value < claim.value else "exceeds"
-    ratio = _ratio(value, claim.value)
     if ratio is None:
         return "matches" if value == 0 else "differs"
     return "matches" if abs(ratio - 1.0) <= TARGET_TOLERANCE else "differs"
@@ -155,9 +166,14 @@ def compare_with_paper(
                 verdict=_verdict(claim, float(value)),
                 read_from=sources.get(claim.metric, ""),
                 reason="",
+                beside=_finite(values.get(claim.beside)) if claim.beside else None,
             )
         )
     return rows
+
+
+def _finite(value: float | None) -> float | None:
+    return float(value) if value is not None and math.isfinite(value) else None
 
 
 def _relative(path: str, base: Path | None) -> str:
@@ -171,8 +187,8 @@ def _relative(path: str, base: Path | None) -> str:
 
 
 _COMPARISON_TEXT = {
-    "lower_is_better": "lower is better",
-    "higher_is_better": "higher is better",
+    "lower_is_better": f"lower is better (matches: ratio within 1 ± {TARGET_TOLERANCE:g})",
+    "higher_is_better": f"higher is better (matches: ratio within 1 ± {TARGET_TOLERANCE:g})",
     "target": f"target (matches: ratio within 1 ± {TARGET_TOLERANCE:g})",
     "upper_bound": "paper's upper bound",
     "within_range": "paper's range",
@@ -221,14 +237,14 @@ def write_paper_comparison(
     if csv_path is not None:
         header = ["metric", "paper_value", "paper_low", "paper_high", "approx", "comparison",
                   "reproduced", "ratio", "ratio_low", "ratio_high", "verdict", "read_from",
-                  "reason", "description", "source"]
+                  "reason", "description", "source", "beside_metric", "beside_value"]
         body_csv = [
             [
                 r.claim.metric, _csv_num(r.claim.value), _csv_num(r.claim.low),
                 _csv_num(r.claim.high), r.claim.approx, r.claim.comparison,
                 _csv_num(r.reproduced), _csv_num(r.ratio), _csv_num(r.ratio_low),
                 _csv_num(r.ratio_high), r.verdict, _relative(r.read_from, base), r.reason,
-                r.claim.description, r.claim.source,
+                r.claim.description, r.claim.source, r.claim.beside, _csv_num(r.beside),
             ]
             for r in rows
         ]

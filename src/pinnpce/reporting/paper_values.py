@@ -25,6 +25,7 @@ COMPARISONS = (
 
 _ALLOWED_FIELDS = {
     "value", "range", "comparison", "approx", "description", "source", "note", "not_applicable",
+    "beside",
 }
 
 
@@ -46,6 +47,8 @@ class PaperClaim:
         source: where the paper states it.
         note: how the reproduction relates to it, if they differ.
         not_applicable: why the reproduction has no counterpart (empty if it has one).
+        beside: a second metrics key shown next to the reproduced value (e.g. the same
+            quantity in our normalisation when the claim compares in the paper's), or "".
     """
 
     metric: str
@@ -58,6 +61,7 @@ class PaperClaim:
     source: str
     note: str = ""
     not_applicable: str = ""
+    beside: str = ""
 
     @property
     def case(self) -> str:
@@ -110,6 +114,11 @@ def _claim(metric: str, raw: Any, where: str) -> PaperClaim:
         low, high = (_number(e, f"{where}.range") for e in ends)
         if not low <= high:
             raise PaperValuesError(f"{where}.range: low {low} > high {high}")
+    beside = raw.get("beside", "")
+    if not isinstance(beside, str) or (beside and beside.count(".") < 2):
+        raise PaperValuesError(
+            f"{where}.beside: expected a metric key '<case>.<group>.<metric>', got {beside!r}"
+        )
     for text_field in ("description", "source"):
         if not isinstance(raw.get(text_field), str) or not raw[text_field].strip():
             raise PaperValuesError(f"{where}.{text_field}: required text is missing")
@@ -124,6 +133,7 @@ def _claim(metric: str, raw: Any, where: str) -> PaperClaim:
         source=" ".join(str(raw["source"]).split()),
         note=" ".join(str(raw.get("note", "")).split()),
         not_applicable=" ".join(str(raw.get("not_applicable", "")).split()),
+        beside=beside,
     )
 
 

@@ -39,6 +39,10 @@ Metrics (all from the arrays above):
   ``..._reference``; ``<case>.decay.r_fit_residual_rms`` / ``geometric_residual_rms``:
   RMS residual in ln ‖ĉ_k‖ of each fit (which model fits better);
 * ``<case>.decay.norm_degree_<k>`` (PINN) and ``reference_norm_degree_<k>``, k = 0..K;
+  for a Legendre variable also ``norm_degree_<k>_lebesgue`` = √2 × ``norm_degree_<k>``:
+  the same norm for a basis orthonormal under dξ on [-1, 1] (mass 2) instead of the
+  probability measure dξ/2, ψ_k^Leb = ψ_k/√2, hence ĉ_k^Leb = ∫ w ψ_k^Leb dξ = √2 ĉ_k —
+  the normalisation the paper's quoted norms (0.24 at |α| = 0) are consistent with;
 * ``<case>.decay.decades``: log10(‖ĉ_0‖/‖ĉ_K‖) of the PINN; ``decades_reference``;
 * ``<case>.decay.noise_floor_degree``: first k with PINN norm > ``noise_floor_factor`` ×
   reference norm (K+1 when none): where the PINN error bends the curve;
@@ -86,6 +90,8 @@ __all__ = ["DEFAULTS", "ROUNDOFF", "run", "degree_norms"]
 #: Norms at or below ROUNDOFF × ‖c_0‖ are round-off of the Gauss sums, not decay: the fits
 #: leave them out (the Taylor–Green amplitude reaches it by degree ~8).
 ROUNDOFF = 1e-12
+#: ĉ_k under a Legendre basis orthonormal for dξ on [-1, 1] over ĉ_k under dξ/2 (one ξ).
+LEBESGUE_FACTOR = float(np.sqrt(2.0))
 
 #: Defaults of the ``decay`` section (== workflow/schemas/sections/decay.schema.yaml).
 DEFAULTS: dict[str, Any] = {
@@ -215,6 +221,8 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     for k in degrees:
         metrics[g + f"norm_degree_{k}"] = float(pinn_norms[k])
         metrics[g + f"reference_norm_degree_{k}"] = float(ref_norms[k])
+        if family == "legendre":
+            metrics[g + f"norm_degree_{k}_lebesgue"] = LEBESGUE_FACTOR * float(pinn_norms[k])
     metrics[g + "seconds"] = time.perf_counter() - start
     write_json(outputs["metrics"], metrics)
     logging.getLogger("pinnpce").info(

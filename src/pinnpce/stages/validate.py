@@ -42,6 +42,10 @@ Metrics (``<case>.<group>.<name>``):
   meaningless; those times are NaN in ``std_rel_l2_t``);
   ``pce.mean_rel_l2_at_t<time>`` / ``std_...`` at ``validate.times`` (nearest output
   time, '.' written 'p');
+  ``pce.mean_rel_l2_max_from_t<time>`` / ``std_rel_l2_max_from_t<time>``: the same maxima
+  over the output times t >= the first of ``validate.times`` only (the paper's report
+  times; e.g. the Taylor-Green std grows like t, so its relative error at the earliest
+  output times, where the std is tiny, dominates the plain maximum);
 * ``mc.mean_rel`` / ``mc.std_rel``: ‖m̂ − m_MC‖₂/‖m_MC‖₂ (and for the std) over every
   point of the Monte Carlo grid (``validate.mc_stride`` subset of the output grid,
   components × times × space), m̂ the PINN-PCE moments and m_MC the Monte Carlo
@@ -379,6 +383,14 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         label = f"{float(when):g}".replace(".", "p")
         metrics[f"{case}.pce.mean_rel_l2_at_t{label}"] = float(mean_t[i])
         metrics[f"{case}.pce.std_rel_l2_at_t{label}"] = float(std_t[i])
+    if cfg["times"]:
+        first = min(float(when) for when in cfg["times"])
+        label = f"{first:g}".replace(".", "p")
+        late = grid["t"] >= first - 1e-9 * max(1.0, abs(first))
+        for name, per_time in (("mean", mean_t), ("std", std_t)):
+            values = per_time[late]
+            metrics[f"{case}.pce.{name}_rel_l2_max_from_t{label}"] = (
+                float(np.nanmax(values)) if np.any(np.isfinite(values)) else float("nan"))
 
     # --- PCE vs Monte Carlo (the PINN's own MC; the reference's own MC)
     mc_start = time.perf_counter()
