@@ -170,6 +170,14 @@ class PosteriorSettings:
                                                  "the measurement noise σ_y"))
         set_(self, "model_error_std", _positive_finite(
             self.model_error_std, "model_error_std", "the model-error std σ_m", allow_zero=True))
+        if isinstance(self.prior, list | tuple):
+            if len(self.prior) != 1:
+                raise ValueError(
+                    f"prior: online learning of xi supports one uncertain parameter (M = 1); "
+                    f"got M = {len(self.prior)} families {list(self.prior)} (a tensor-grid "
+                    f"posterior for M > 1 is not implemented)"
+                )
+            set_(self, "prior", self.prior[0])
         try:
             set_(self, "prior", pce.get_family(self.prior))
         except pce.PCEError as exc:
