@@ -1,0 +1,341 @@
+"""Measurement models of the closed loop: sensors, seeded Gaussian noise, state estimates.
+
+Issue 12 item 1: the plant is read at every update. A sensor model maps the plant
+state to outputs y = h(z) + e, e ~ N(0, σ_y² I):
+
+* :class:`FullStateSensors` — the whole state on the output grid, y = z (n_y = n);
+* :class:`PointSensors` — point sensors at positions x_s of the periodic 1D domain,
+  y_s = (1 − θ) z_i + θ z_{i+1} (``interpolation="linear"``, x_s = x_i + θ h between the
+  grid points, the default) or y_s = z_i at the nearest grid point
+  (``interpolation="nearest"``); linear, y = H z with H (m, n);
+* :class:`TaylorGreenSensors` — Navier–Stokes: the velocity field (u, v) = A φ on the
+  (nx, ny) grid is measured with noise on every component and the amplitude is its
+  least-squares projection on the Taylor–Green mode
+  (:func:`~pinnpce.smpc.amplitude_map.taylor_green_mode_amplitude`), Â = A + ⟨e, φ⟩/⟨φ, φ⟩,
+  whose noise has std σ_y / ‖φ‖ (‖φ‖² = Σ_grid φ_u² + φ_v²).
+
+Noise: σ_y defaults to 1 % of the reference trajectory's RMS (:func:`default_noise_std`);
+each plant p of a batch draws from its own generator :func:`plant_rng` (seed, p)
+(``SeedSequence(seed, spawn_key=(p,))``), so plant p's noise does not depend on how many
+plants run or in which order.
+
+State estimates (:func:`estimate_state`), from the measurement and the surrogate's
+prediction under the current posterior of ξ (mean m, variance v per output):
+
+* ``"measured"`` (full state, Taylor–Green amplitude): ẑ = y. Unbiased whatever the
+  surrogate's error (it removes a PINN bias completely), noise σ_y per value.
+* ``"blend"``: per value the Gaussian (scalar Kalman) update of the prediction by the
+  measurement, ẑ = m + K (y − m), K = v / (v + σ_y²), Var ẑ = K σ_y². Lower noise
+  where the surrogate is sharper than the sensor; give v the surrogate's model error
+  (e.g. + ε_P²), or a biased surrogate pulls the estimate towards its bias.
+* ``"offset"`` (point sensors): ẑ = m + B θ, θ = argmin ‖H (m + B θ) − y‖²: the
+  surrogate's state at the posterior (its predictive mean) corrected by a smooth
+  field B θ fitted to the sensor residuals; B defaults to the constant (the measured
+  mean offset: a uniform input and a spatially uniform bias move exactly this), or
+  :func:`fourier_correction` for the first K periodic modes (2K + 1 <= m sensors).
+  Exact when the true state is m + B θ; between sensors it trusts the surrogate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pinnpce.smpc.amplitude_map import taylor_green_mode_amplitude
+
+__all__ = [
+    "ESTIMATE_KINDS",
+    "FullStateSensors",
+    "PointSensors",
+    "TaylorGreenSensors",
+    "check_noise_std",
+    "default_noise_std",
+    "estimate_state",
+    "fourier_correction",
+    "plant_rng",
+]
+
+ESTIMATE_KINDS = ("measured", "blend", "offset")
+INTERPOLATIONS = ("linear", "nearest")
+
+
+def check_noise_std(noise_std: object, argument: str = "noise_std") -> float:
+    """σ_y as a float; ValueError naming ``argument`` unless finite and > 0."""
+    try:
+        value = float(noise_std)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"{argument}: the measurement noise σ_y must be a number; "
+                         f"got {noise_std!r}") from None
+    if not np.isfinite(value) or value <= 0:
+        raise ValueError(f"{argument}: the measurement noise σ_y must be finite and > 0; "
+                         f"got {noise_std!r}")
+    return value
+
+
+def default_noise_std(reference: np.ndarray, fraction: float = 0.01) -> float:
+    """σ_y = ``fraction`` × RMS of ``reference`` (any shape: the reference trajectory, all entries).
+
+    For Navier–Stokes pass the reference *velocity* field (``TaylorGreenSensors.velocity``
+    of the reference amplitude), the quantity the sensors read.
+    """
+    ref = np.asarray(reference, dtype=np.float64)
+    rms = float(np.sqrt(np.mean(ref * ref))) if ref.size else 0.0
+    if not np.isfinite(rms) or rms <= 0:
+        raise ValueError(
+            f"reference: the default σ_y is {fraction:g} × the reference's RMS, which is "
+            f"{rms!r}; give noise_std explicitly"
+        )
+    check_noise_std(fraction, "fraction")
+    return fraction * rms
+
+
+def plant_rng(seed: int, plant: int) -> np.random.Generator:
+    """The measurement-noise generator of plant ``plant`` of a batch seeded ``seed``."""
+    for name, value in (("seed", seed), ("plant", plant)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+            raise ValueError(f"{name}: expected an int >= 0; got {value!r}")
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(plant),)))
+
+
+def _noisy(values: np.ndarray, noise_std: float, rng: np.random.Generator) -> np.ndarray:
+    return values + check_noise_std(noise_std) * rng.standard_normal(values.shape)
+
+
+@dataclass(frozen=True)
+class FullStateSensors:
+    """The whole state ``(n,)`` on the output grid: y = z."""
+
+    n_state: int
+
+    @property
+    def n_outputs(self) -> int:
+        return int(self.n_state)
+
+    def observe(self, state: np.ndarray) -> np.ndarray:
+        """Noise-free outputs of ``state (..., n)`` -> ``(..., n)``."""
+        return np.asarray(state, dtype=np.float64)
+
+    def output_coefficients(self, coefficients: np.ndarray) -> np.ndarray:
+        """PCE coefficients of the outputs from those of the state, ``(N_P, n)`` -> ``(N_P, n)``."""
+        return np.asarray(coefficients, dtype=np.float64)
+
+    def output_noise_std(self, noise_std: float) -> float:
+        """Std of the noise on each output."""
+        return check_noise_std(noise_std)
+
+    def measure(self, state: np.ndarray, noise_std: float, rng: np.random.Generator
+                ) -> np.ndarray:
+        """y = z + e, ``state (n,)`` -> ``(n,)``."""
+        return _noisy(self.observe(state), noise_std, rng)
+
+
+@dataclass(frozen=True)
+class PointSensors:
+    """Point sensors on a uniform periodic grid (module docstring for the interpolation).
+
+    Args:
+        grid: ``(n,)`` x_i = x_0 + i L/n, ascending.
+        length: period L of the domain [x_0, x_0 + L).
+        positions: ``(m,)`` sensor positions in [x_0, x_0 + L] (x_0 + L is x_0).
+        interpolation: ``"linear"`` (default) or ``"nearest"``.
+    """
+
+    grid: np.ndarray
+    length: float
+    positions: np.ndarray
+    interpolation: str = "linear"
+    matrix: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        grid = np.asarray(self.grid, dtype=np.float64)
+        if grid.ndim != 1 or grid.size < 2 or not np.all(np.isfinite(grid)):
+            raise ValueError(f"grid: expected a finite (n >= 2,) grid; got shape {grid.shape}")
+        length = float(self.length)
+        spacing = length / grid.size
+        if not length > 0 or not np.allclose(np.diff(grid), spacing, rtol=1e-9, atol=0.0):
+            raise ValueError(
+                f"grid/length: PointSensors needs the uniform periodic grid x_i = x_0 + i L/n "
+                f"(spacing {spacing:g} for L={length:g}, n={grid.size})"
+            )
+        if self.interpolation not in INTERPOLATIONS:
+            raise ValueError(f"interpolation: unknown {self.interpolation!r}; choose one of "
+                             f"{', '.join(INTERPOLATIONS)}")
+        x = np.atleast_1d(np.asarray(self.positions, dtype=np.float64))
+        lo, hi = grid[0], grid[0] + length
+        outside = ~np.isfinite(x) | (x < lo) | (x > hi)
+        if x.ndim != 1 or x.size == 0 or np.any(outside):
+            bad = x[outside] if x.ndim == 1 and x.size else x
+            raise ValueError(
+                f"positions: sensor position(s) {np.asarray(bad).tolist()} lie outside the "
+                f"domain [{lo:g}, {hi:g}]; give positions inside it"
+            )
+        offset = (x - lo) / spacing
+        if self.interpolation == "nearest":
+            index = np.rint(offset).astype(np.int64) % grid.size
+            weights = np.zeros((x.size, grid.size))
+            weights[np.arange(x.size), index] = 1.0
+        else:
+            left = np.floor(offset).astype(np.int64)
+            theta = offset - left
+            weights = np.zeros((x.size, grid.size))
+            np.add.at(weights, (np.arange(x.size), left % grid.size), 1.0 - theta)
+            np.add.at(weights, (np.arange(x.size), (left + 1) % grid.size), theta)
+        object.__setattr__(self, "grid", grid)
+        object.__setattr__(self, "positions", x)
+        object.__setattr__(self, "length", length)
+        object.__setattr__(self, "matrix", weights)
+
+    @property
+    def n_state(self) -> int:
+        return int(self.grid.size)
+
+    @property
+    def n_outputs(self) -> int:
+        return int(self.positions.size)
+
+    def observe(self, state: np.ndarray) -> np.ndarray:
+        """H z for ``state (..., n)`` -> ``(..., m)``."""
+        return np.asarray(state, dtype=np.float64) @ self.matrix.T
+
+    def output_coefficients(self, coefficients: np.ndarray) -> np.ndarray:
+        """``(N_P, n)`` state coefficients -> ``(N_P, m)`` output coefficients (H is linear)."""
+        return self.observe(coefficients)
+
+    def output_noise_std(self, noise_std: float) -> float:
+        return check_noise_std(noise_std)
+
+    def measure(self, state: np.ndarray, noise_std: float, rng: np.random.Generator
+                ) -> np.ndarray:
+        """y = H z + e, ``state (n,)`` -> ``(m,)``."""
+        return _noisy(self.observe(state), noise_std, rng)
+
+
+@dataclass(frozen=True)
+class TaylorGreenSensors:
+    """Velocity-field sensors of the Taylor–Green vortex; the output is the mode amplitude.
+
+    Args:
+        x, y: ``(nx,)``, ``(ny,)`` the periodic output grid.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    mode: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        x = np.asarray(self.x, dtype=np.float64)
+        y = np.asarray(self.y, dtype=np.float64)
+        if x.ndim != 1 or y.ndim != 1 or x.size < 2 or y.size < 2:
+            raise ValueError(f"x, y: expected two 1D grids; got {x.shape}, {y.shape}")
+        xx, yy = np.meshgrid(x, y, indexing="ij")
+        object.__setattr__(self, "x", x)
+        object.__setattr__(self, "y", y)
+        object.__setattr__(self, "mode", np.stack([-np.sin(yy) * np.cos(xx),
+                                                   np.sin(xx) * np.cos(yy)]))
+
+    n_state = 1
+    n_outputs = 1
+
+    def velocity(self, amplitude: np.ndarray) -> np.ndarray:
+        """(u, v) = A φ for ``amplitude (...)`` -> ``(..., 2, nx, ny)``."""
+        a = np.asarray(amplitude, dtype=np.float64)
+        return a[..., None, None, None] * self.mode
+
+    def amplitude_of(self, velocity: np.ndarray) -> np.ndarray:
+        """Least-squares amplitude of ``velocity (..., 2, nx, ny)`` -> ``(...)``."""
+        v = np.asarray(velocity, dtype=np.float64)
+        return taylor_green_mode_amplitude(v[..., None, :, :], self.x, self.y)[..., 0]
+
+    def observe(self, state: np.ndarray) -> np.ndarray:
+        """The state of the amplitude map is the amplitude: ``(..., 1)`` -> ``(..., 1)``."""
+        return np.asarray(state, dtype=np.float64)
+
+    def output_coefficients(self, coefficients: np.ndarray) -> np.ndarray:
+        return np.asarray(coefficients, dtype=np.float64)
+
+    def output_noise_std(self, noise_std: float) -> float:
+        """σ_y / ‖φ‖: the std of the projected amplitude's noise."""
+        return check_noise_std(noise_std) / float(np.sqrt(np.sum(self.mode**2)))
+
+    def measure(self, state: np.ndarray, noise_std: float, rng: np.random.Generator
+                ) -> np.ndarray:
+        """Â from (u, v) = A φ + e on the grid, ``state (1,)`` (the amplitude) -> ``(1,)``."""
+        a = np.asarray(state, dtype=np.float64).reshape(1)
+        return self.amplitude_of(_noisy(self.velocity(a), noise_std, rng))
+
+
+def fourier_correction(n: int, modes: int) -> np.ndarray:
+    """``(n, 2K + 1)`` columns 1, cos(2πk i/n), sin(2πk i/n), k = 1..K, on the n grid indices."""
+    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 0:
+        raise ValueError(f"modes: expected an int >= 0; got {modes!r}")
+    phase = 2.0 * np.pi * np.arange(n)[:, None] * np.arange(1, modes + 1)[None] / n
+    return np.concatenate([np.ones((n, 1)), np.cos(phase), np.sin(phase)], axis=1)
+
+
+def estimate_state(
+    kind: str,
+    measurement: np.ndarray,
+    prediction_mean: np.ndarray,
+    *,
+    noise_std: float,
+    prediction_var: np.ndarray | None = None,
+    sensors: PointSensors | None = None,
+    correction: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A state estimate from a measurement and the surrogate's prediction (module docstring).
+
+    Args:
+        kind: ``"measured"``, ``"blend"`` or ``"offset"``.
+        measurement: ``(n_y,)`` y (finite; a NaN measurement is the caller's to skip).
+        prediction_mean: ``(n,)`` m, the surrogate's predicted state (posterior mean).
+        noise_std: σ_y of each measured value (``sensors.output_noise_std``).
+        prediction_var: ``(n,)`` v (``"blend"``): predictive variance, + model error².
+        sensors: the :class:`PointSensors` (``"offset"``).
+        correction: ``(n, r)`` B (``"offset"``), default the constant column.
+
+    Returns:
+        ``estimate (n,)`` and ``variance (n,)`` per value: σ_y² (``measured``), K σ_y²
+        (``blend``), and for ``offset`` the variance of the fitted correction,
+        σ_y² diag(B (DᵀD)⁻¹ Bᵀ) with D = H B (the surrogate's own error not included).
+    """
+    sigma = check_noise_std(noise_std)
+    y = np.asarray(measurement, dtype=np.float64)
+    m = np.asarray(prediction_mean, dtype=np.float64)
+    if not np.all(np.isfinite(y)):
+        raise ValueError("measurement: non-finite values; skip this update and keep the "
+                         "previous estimate")
+    if kind == "measured":
+        if y.shape != m.shape:
+            raise ValueError(f"measurement: expected the state's shape {m.shape} for "
+                             f"'measured'; got {y.shape}")
+        return y.copy(), np.full(y.shape, sigma**2)
+    if kind == "blend":
+        if prediction_var is None:
+            raise ValueError("prediction_var: 'blend' needs the prediction's variance")
+        v = np.asarray(prediction_var, dtype=np.float64)
+        if y.shape != m.shape or v.shape != m.shape or np.any(v < 0):
+            raise ValueError(f"prediction_var: expected non-negative {m.shape}, matching the "
+                             f"measurement {y.shape}; got {v.shape}")
+        finite_v = np.where(np.isinf(v), 0.0, v)
+        gain = np.where(np.isinf(v), 1.0, finite_v / (finite_v + sigma**2))
+        return m + gain * (y - m), gain * sigma**2
+    if kind == "offset":
+        if sensors is None:
+            raise ValueError("sensors: 'offset' needs the PointSensors that took the measurement")
+        basis = np.ones((m.size, 1)) if correction is None else np.asarray(correction, float)
+        if basis.ndim != 2 or basis.shape[0] != m.size or y.shape != (sensors.n_outputs,):
+            raise ValueError(f"correction: expected (n={m.size}, r) and a measurement "
+                             f"({sensors.n_outputs},); got {basis.shape} and {y.shape}")
+        design = sensors.matrix @ basis                             # (m, r)
+        if np.linalg.matrix_rank(design) < basis.shape[1]:
+            raise ValueError(
+                f"correction: {basis.shape[1]} correction fields are not identifiable from "
+                f"{sensors.n_outputs} sensors; use fewer modes (2K + 1 <= sensors)"
+            )
+        theta, *_ = np.linalg.lstsq(design, y - sensors.observe(m), rcond=None)
+        gram_inv = np.linalg.inv(design.T @ design)
+        variance = sigma**2 * np.einsum("nr,rs,ns->n", basis, gram_inv, basis)
+        return m + basis @ theta, variance
+    raise ValueError(f"smpc.measurement.estimate: unknown estimate {kind!r}; choose one of "
+                     f"{', '.join(ESTIMATE_KINDS)}")
