@@ -57,10 +57,12 @@ def test_prior_rule_is_gauss_hermite() -> None:
     np.testing.assert_allclose(post.weights, weights, rtol=0, atol=1e-12)
 
 
-def test_linear_model_gaussian_prior_gives_the_gaussian_posterior() -> None:
+@pytest.mark.parametrize("mean_output", [1.0, 1e6])
+def test_linear_model_gaussian_prior_gives_the_gaussian_posterior(mean_output: float) -> None:
     rng = np.random.default_rng(3)
     n_y, sigma = 8, 0.2
-    offset, slope = rng.normal(size=n_y), rng.normal(size=n_y)
+    # a large mean output never enters the statistics (only y − A_0 does)
+    offset, slope = mean_output * rng.normal(size=n_y), rng.normal(size=n_y)
     model = linear_model(HERMITE, offset, slope, order=2)
     y = measurements(model, HERMITE, 0.7, sigma, count=5)
     post = prior_posterior(PosteriorSettings(noise_std=sigma, prior="hermite", order=2))

@@ -20,8 +20,9 @@ with κ_j from ``smpc.chance.quantile``:
 How the ``pce`` quantile is computed (:func:`pce_quantile`):
 
 1. Monotone rows (the generic case: a PCE of low order close to affine in ξ). If
-   D_j is monotone on the measure's support, {D_j ≤ D_j(ξ*)} = {ξ ≤ ξ*} (increasing)
-   or {ξ ≥ ξ*} (decreasing), so the quantile is exactly q = D_j(ξ*) with
+   D_j is monotone on the measure's central interval [F⁻¹(ε), F⁻¹(1 − ε)] (ε = 1e-12),
+   {D_j ≤ D_j(ξ*)} = {ξ ≤ ξ*} (increasing) or {ξ ≥ ξ*} (decreasing) up to a mass 2ε, so
+   the quantile is q = D_j(ξ*) with
    ξ* = F⁻¹(1 − δ) (increasing) or F⁻¹(δ) (decreasing), F the CDF of ξ (closed form for
    the Legendre and Hermite priors, the posterior's trapezoid CDF otherwise).
    Monotonicity is certified by the signs of the Bernstein coefficients of D_j' on the
@@ -33,7 +34,8 @@ How the ``pce`` quantile is computed (:func:`pce_quantile`):
 2. Other rows: the Hazen sample quantile of D_j at n equiprobable points
    ξ_i = F⁻¹((i − ½)/n) (a deterministic stratified rule: no sampling noise, so the
    back-off does not chatter between updates), linearly interpolated between the two
-   order statistics around position (1 − δ) n − ½. Error O(1/n) in probability;
+   order statistics around position (1 − δ) n − ½. Error O(1/n) in probability (at
+   most 9.8e-5 at n = 4096 for the two-branch rows of the tests: P[D ≤ q] − (1 − δ));
    derivative ∂q/∂(C_j c_α) = (1 − θ) Ψ_α(ξ_(i)) + θ Ψ_α(ξ_(i+1)) (exact on each
    piece; it jumps where two order statistics swap, i.e. q is continuous and piecewise
    linear in the coefficients).
@@ -74,7 +76,8 @@ __all__ = [
 
 QUANTILE_KINDS = ("gaussian", "cantelli", "pce")
 
-#: Probability left out at each end of an infinite support when certifying monotonicity.
+#: Probability left out at each end of the support when certifying monotonicity (the
+#: certified quantile is then exact up to this much probability).
 TAIL_PROBABILITY = 1e-12
 
 #: Sorted sample size behind the inverse CDF of a prior without a closed form.
@@ -130,8 +133,13 @@ class ScalarMeasure(Protocol):
 
     @property
     def support(self) -> tuple[float, float]:
-        """A finite interval holding all but a negligible mass."""
+        """[F⁻¹(ε), F⁻¹(1 − ε)], ε = :data:`TAIL_PROBABILITY`: all but 2ε of the mass."""
         ...
+
+
+def _central_interval(measure: ScalarMeasure) -> tuple[float, float]:
+    tails = measure.inverse_cdf(np.array([TAIL_PROBABILITY, 1.0 - TAIL_PROBABILITY]))
+    return float(tails[0]), float(tails[1])
 
 
 @dataclass(frozen=True)
@@ -165,10 +173,7 @@ class PriorMeasure:
 
     @property
     def support(self) -> tuple[float, float]:
-        lower, upper = self.family.support
-        tails = self.inverse_cdf(np.array([TAIL_PROBABILITY, 1.0 - TAIL_PROBABILITY]))
-        return (lower if np.isfinite(lower) else float(tails[0]),
-                upper if np.isfinite(upper) else float(tails[1]))
+        return _central_interval(self)
 
 
 @dataclass(frozen=True)
@@ -180,8 +185,7 @@ class _PosteriorMeasure:
 
     @property
     def support(self) -> tuple[float, float]:
-        intervals = self.posterior.support_intervals
-        return intervals[0][0], intervals[-1][1]
+        return _central_interval(self)
 
 
 def _as_measure(measure: object) -> ScalarMeasure:

@@ -12,10 +12,13 @@ deviation (the surrogate's own error, e.g. ε_P, added in quadrature; 0 by defau
 
 Recursive update, in log space, by sufficient statistics. Up to a constant in ξ,
 
-    log p(ξ | y_0:k) = log p(ξ) + sᵀψ(ξ) − ½ ψ(ξ)ᵀ Q ψ(ξ),
-    s = Σ_j A_j y_j / σ²  (N_m,),    Q = Σ_j A_j A_jᵀ / σ²  (N_m, N_m),
+    log p(ξ | y_0:k) = log p(ξ) + sᵀψ̃(ξ) − ½ ψ̃(ξ)ᵀ Q ψ̃(ξ),
+    s = Σ_j Ã_j r_j / σ²  (N_m − 1,),    Q = Σ_j Ã_j Ã_jᵀ / σ²  (N_m − 1, N_m − 1),
 
-so one measurement adds A_j y_j/σ² to s and A_j A_jᵀ/σ² to Q (O(N_m² n_y)), and
+with ψ̃ = (ψ_1..ψ_{P_m}), Ã_j the rows 1..P_m of A_j and r_j = y_j − A_j[0] the
+measurement minus the model's ξ-independent part (the mean output, the largest term,
+never enters the statistics: their size is set by the ξ-sensitivity alone). One
+measurement adds Ã_j r_j/σ² to s and Ã_j Ã_jᵀ/σ² to Q (O(N_m² n_y)), and
 the log density is recomputed from (s, Q) on any grid: no product of many small
 numbers, no drift after many updates (one-at-a-time equals the batch update to
 rounding). The log density is a polynomial of degree 2 P_m in ξ (plus log p(ξ) = −ξ²/2
@@ -234,9 +237,11 @@ class PosteriorSettings:
 class LikelihoodStatistics:
     """Sufficient statistics of the Gaussian likelihood of a PCE-polynomial model.
 
+    The model's rows 1..P_m (the ξ-dependent terms) against the residual of its row 0.
+
     Attributes:
-        linear: ``(N_m,)`` s = Σ_j A_j y_j / σ².
-        quadratic: ``(N_m, N_m)`` Q = Σ_j A_j A_jᵀ / σ².
+        linear: ``(N_m − 1,)`` s = Σ_j Ã_j (y_j − A_j[0]) / σ².
+        quadratic: ``(N_m − 1, N_m − 1)`` Q = Σ_j Ã_j Ã_jᵀ / σ².
         n_measurements: measurements (rows y_j) absorbed.
         n_values: scalar values absorbed (Σ_j n_y).
     """
@@ -248,27 +253,35 @@ class LikelihoodStatistics:
 
     @classmethod
     def empty(cls, n_terms: int) -> LikelihoodStatistics:
-        """No data: s = 0 ``(n_terms,)``, Q = 0."""
-        return cls(np.zeros(n_terms), np.zeros((n_terms, n_terms)))
+        """No data, for a model of ``n_terms`` = N_m rows: s = 0 ``(N_m − 1,)``, Q = 0."""
+        return cls(np.zeros(n_terms - 1), np.zeros((n_terms - 1, n_terms - 1)))
 
     def absorbed(self, model: np.ndarray, values: np.ndarray, variance: float
                  ) -> LikelihoodStatistics:
         """Add measurements ``values (k, n_y)`` with models ``model (k, N_m, n_y)``."""
+        residual = values - model[:, 0, :]
+        sensitivity = model[:, 1:, :]
         return LikelihoodStatistics(
-            self.linear + np.einsum("kay,ky->a", model, values) / variance,
-            self.quadratic + np.einsum("kay,kby->ab", model, model) / variance,
+            self.linear + np.einsum("kay,ky->a", sensitivity, residual) / variance,
+            self.quadratic + np.einsum("kay,kby->ab", sensitivity, sensitivity) / variance,
             self.n_measurements + int(values.shape[0]),
             self.n_values + int(values.size),
         )
 
     def log_likelihood(self, psi: np.ndarray) -> np.ndarray:
-        """sᵀψ − ½ ψᵀQψ at ``psi (..., N_m)`` (ψ(ξ) rows) -> ``(...)`` (up to a constant in ξ)."""
-        return psi @ self.linear - 0.5 * np.einsum("...a,ab,...b->...", psi, self.quadratic, psi)
+        """sᵀψ̃ − ½ ψ̃ᵀQψ̃ at ``psi (..., N_m)`` (rows ψ_0..ψ_{P_m}) -> ``(...)`` (+ const in ξ)."""
+        tail = psi[..., 1:]
+        return tail @ self.linear - 0.5 * np.einsum("...a,ab,...b->...", tail, self.quadratic,
+                                                    tail)
 
     def polynomial(self, transform: np.ndarray) -> np.ndarray:
-        """:meth:`log_likelihood` as ascending monomial coefficients ``(2 N_m − 1,)``; ψ = T ξ^m."""
-        linear = self.linear @ transform
-        gram = transform.T @ self.quadratic @ transform
+        """:meth:`log_likelihood` as ascending monomial coefficients ``(2 N_m − 1,)``.
+
+        ``transform (N_m, N_m)``: ψ_k(ξ) = Σ_m T[k, m] ξ^m (rows ψ_0..ψ_{P_m}).
+        """
+        tail = transform[1:]
+        linear = self.linear @ tail
+        gram = tail.T @ self.quadratic @ tail
         powers = np.add.outer(np.arange(gram.shape[0]), np.arange(gram.shape[1]))
         quadratic = np.bincount(powers.ravel(), weights=gram.ravel(),
                                 minlength=2 * gram.shape[0] - 1)
@@ -364,7 +377,9 @@ class _PosteriorDensity:
         coef = self.polynomial()
         if not np.all(np.isfinite(coef)):
             raise _PosteriorFailure("non-finite log-likelihood coefficients")
-        coef[np.abs(coef) <= 1e-15 * np.max(np.abs(coef))] = 0.0  # no spurious roots
+        # rounding-level top coefficients (relative to the ξ-dependent ones) give spurious roots
+        scale = np.max(np.abs(coef[1:])) if coef.size > 1 else 0.0
+        coef[1:][np.abs(coef[1:]) <= 1e-15 * scale] = 0.0
         coef = np.trim_zeros(coef, "b")
         if coef.size <= 1:
             return float(self.log_unnormalised(np.array([0.5 * (lo + hi)]))[0]), ((lo, hi),)
