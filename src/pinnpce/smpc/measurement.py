@@ -102,8 +102,24 @@ def _noisy(values: np.ndarray, noise_std: float, rng: np.random.Generator) -> np
     return values + check_noise_std(noise_std) * rng.standard_normal(values.shape)
 
 
+class _LinearSensors:
+    """y = h(z) + e with h linear (``observe``) and the noise e on every output."""
+
+    def observe(self, state: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def output_noise_std(self, noise_std: float) -> float:
+        """Std of the noise on each output: σ_y."""
+        return check_noise_std(noise_std)
+
+    def measure(self, state: np.ndarray, noise_std: float, rng: np.random.Generator
+                ) -> np.ndarray:
+        """y = h(z) + e, ``state (n,)`` -> ``(n_y,)``."""
+        return _noisy(self.observe(state), noise_std, rng)
+
+
 @dataclass(frozen=True)
-class FullStateSensors:
+class FullStateSensors(_LinearSensors):
     """The whole state ``(n,)`` on the output grid: y = z."""
 
     n_state: int
@@ -120,18 +136,9 @@ class FullStateSensors:
         """PCE coefficients of the outputs from those of the state, ``(N_P, n)`` -> ``(N_P, n)``."""
         return np.asarray(coefficients, dtype=np.float64)
 
-    def output_noise_std(self, noise_std: float) -> float:
-        """Std of the noise on each output."""
-        return check_noise_std(noise_std)
-
-    def measure(self, state: np.ndarray, noise_std: float, rng: np.random.Generator
-                ) -> np.ndarray:
-        """y = z + e, ``state (n,)`` -> ``(n,)``."""
-        return _noisy(self.observe(state), noise_std, rng)
-
 
 @dataclass(frozen=True)
-class PointSensors:
+class PointSensors(_LinearSensors):
     """Point sensors on a uniform periodic grid (module docstring for the interpolation).
 
     Args:
@@ -201,14 +208,6 @@ class PointSensors:
     def output_coefficients(self, coefficients: np.ndarray) -> np.ndarray:
         """``(N_P, n)`` state coefficients -> ``(N_P, m)`` output coefficients (H is linear)."""
         return self.observe(coefficients)
-
-    def output_noise_std(self, noise_std: float) -> float:
-        return check_noise_std(noise_std)
-
-    def measure(self, state: np.ndarray, noise_std: float, rng: np.random.Generator
-                ) -> np.ndarray:
-        """y = H z + e, ``state (n,)`` -> ``(m,)``."""
-        return _noisy(self.observe(state), noise_std, rng)
 
 
 @dataclass(frozen=True)
