@@ -50,6 +50,41 @@ effective sample size is below ``min_ess``, or whose support cannot be resolved 
 float64, falls back to the previous posterior (the measurement is discarded; logged as a
 warning and counted in ``n_fallbacks``). Both are reported in ``last_event``.
 
+Closed-loop use (issue 12, phase 2; the closed loop itself is not changed here). Per
+true-ξ plant p of the batch (64): ``post_p = prior_posterior(settings)``,
+``rng_p = plant_rng(seed, p)`` (:mod:`pinnpce.smpc.measurement`); after each update:
+
+1. measure: ``y = sensors.measure(z_p, σ_y, rng_p)`` (Navier–Stokes: the velocity field
+   projected on the mode; the likelihood's σ is ``sensors.output_noise_std(σ_y)``);
+2. learn: ``post_p = update_posterior(post_p, y, sensors.output_coefficients(A_k))`` with
+   A_k the prior-basis PCE of the surrogate's *trajectory* from t = 0 under the inputs
+   applied so far (the plant is deterministic given ξ and the inputs, so this is the
+   exact posterior of the formula above). Shift map: the PINN-PCE coefficient fields
+   translated by X(t) plus s(t) in the mean row (exactly a prior-basis PCE). Amplitude
+   map: Ã(t, ξ) plus the forced response at the prior nodes, projected
+   (``reproject(values, ...)`` onto the prior rule and basis). Discretized map: the N_s
+   prior-node states stepped open loop with the applied inputs, projected. Pass the
+   surrogate's measured error (ε_P) as ``model_error_std``: a biased PINN otherwise
+   makes the posterior overconfident (the learning tests show it at σ_y ≈ ε_P);
+3. re-project: node states at the new nodes ``post_p.rule`` and their expansion in
+   ``post_p.basis`` (:func:`~pinnpce.smpc.reprojection.reproject`); the moment map is
+   ``PCEMoments(post_p.rule.nodes, post_p.rule.weights, post_p.basis.multi_indices,
+   [post_p.family])`` (the family *object*: it is not registered);
+4. estimate: :func:`~pinnpce.smpc.measurement.estimate_state`; surrogate map: node
+   states from the PINN-PCE polynomial at the new nodes; discretized map: the same
+   re-anchored to the estimate (:func:`~pinnpce.smpc.reprojection.anchor_node_states`);
+5. tighten: ``chance_backoff(kind, δ, C d, quantile_rule(post_p, post_p.basis))``
+   (:mod:`pinnpce.smpc.chance_quantile`; build the rule once per update). For certified
+   monotone rows the ``pce`` back-off is linear in the coefficients, so an affine
+   predictor keeps a linear constraint (fix ξ* per row at the current iterate and check
+   the direction after the solve);
+6. solve and apply the first input, as today.
+
+Measured per update (benchmarks/learning_bench.py, one thread, shared machine): the
+Bayesian update for N_s = 5, P = 2-3, G = 256, n_y = 1-256, the posterior's quantile
+rule and the ``pce`` back-off are each a few milliseconds at most (figures with the load
+in the issue-12 report).
+
 Only M = 1: a posterior on a tensor grid for M > 1 is not implemented (the superlevel
 set is no longer an interval union from polynomial roots); :func:`prior_posterior`
 refuses a multi-dimensional prior with a ValueError saying so.
