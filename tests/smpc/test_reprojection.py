@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from pinnpce import pce
+from pinnpce.smpc.moments import PCEMoments
 from pinnpce.smpc.reprojection import anchor_node_states, node_values, reproject
 from pinnpce.smpc.xi_posterior import PosteriorSettings, prior_posterior, update_posterior
 
@@ -69,3 +70,16 @@ def test_anchor_node_states_moves_the_mean_and_keeps_the_spread() -> None:
     with pytest.raises(ValueError, match="estimate: non-finite"):
         anchor_node_states(z, weights, np.full(6, np.nan))
     assert nodes.shape == (5,)
+
+
+def test_the_posterior_rule_and_basis_drive_the_existing_moment_map(posterior) -> None:
+    basis = pce.total_degree(["legendre"], 3)
+    coefficients = np.random.default_rng(2).normal(size=(4, 6))
+    values, pc = reproject(coefficients, basis, posterior.rule, posterior.basis)
+    moments = PCEMoments(posterior.rule.nodes, posterior.rule.weights,
+                         posterior.basis.multi_indices, [posterior.family])
+    np.testing.assert_allclose(moments.mean(values), pc.mean(), atol=1e-14)
+    deviations = moments.deviations(values)                          # (N_P − 1, n)
+    np.testing.assert_allclose(deviations.T @ deviations, pc.cov(), atol=1e-13)
+    back = reproject(pc.coefficients, posterior.basis, pce.gauss_rule(["legendre"], 5), basis)[1]
+    np.testing.assert_allclose(back.coefficients, coefficients, atol=1e-9)   # basis change

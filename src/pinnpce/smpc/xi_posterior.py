@@ -62,8 +62,10 @@ true-ξ plant p of the batch (64): ``post_p = prior_posterior(settings)``,
    exact posterior of the formula above). Shift map: the PINN-PCE coefficient fields
    translated by X(t) plus s(t) in the mean row (exactly a prior-basis PCE). Amplitude
    map: Ã(t, ξ) plus the forced response at the prior nodes, projected
-   (``reproject(values, ...)`` onto the prior rule and basis). Discretized map: the N_s
-   prior-node states stepped open loop with the applied inputs, projected. Pass the
+   (``pce.project`` on the prior rule and basis). Discretized map: the N_s prior-node
+   states stepped open loop with the applied inputs, projected the same way (an
+   expansion in the posterior basis converts with ``reproject(c, post.basis,
+   prior_rule, prior_basis)``). Pass the
    surrogate's measured error (ε_P) as ``model_error_std``: a biased PINN otherwise
    makes the posterior overconfident (the learning tests show it at σ_y ≈ ε_P);
 3. re-project: node states at the new nodes ``post_p.rule`` and their expansion in
