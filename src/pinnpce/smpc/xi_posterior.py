@@ -270,7 +270,7 @@ class PosteriorSettings:
         return self.noise_std**2 + self.model_error_std**2
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LikelihoodStatistics:
     """Sufficient statistics of the Gaussian likelihood of a PCE-polynomial model.
 
@@ -501,7 +501,7 @@ class _PosteriorDensity:
         return np.interp(np.asarray(probabilities, dtype=np.float64), cdf, x)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class XiPosterior:
     """The posterior of ξ after some measurements, with its Gauss rule and orthonormal basis.
 
