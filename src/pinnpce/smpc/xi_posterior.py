@@ -82,10 +82,11 @@ true-ξ plant p of the batch (64): ``post_p = prior_posterior(settings)``,
    the direction after the solve);
 6. solve and apply the first input, as today.
 
-Measured per update (benchmarks/learning_bench.py, one thread, shared machine): the
-Bayesian update for N_s = 5, P = 2-3, G = 256, n_y = 1-256, the posterior's quantile
-rule and the ``pce`` back-off are each a few milliseconds at most (figures with the load
-in the issue-12 report).
+Measured per update and plant (``benchmarks/learning_bench.py``, one thread, on a 2-core
+machine at load average ~17): Bayesian update (N_s = 5, P = 2-3, G = 256, n_y = 1-256)
+median 1.5-1.6 ms; re-projection of a 256-point state 0.24 ms; the posterior's quantile
+rule 1.3-1.9 ms; the ``pce`` back-off for 20 steps × 4 rows 0.4 ms (0.7-0.9 ms under the
+prior with 22 % non-monotone rows), against 0.22 ms for ``gaussian``.
 
 Only M = 1: a posterior on a tensor grid for M > 1 is not implemented (the superlevel
 set is no longer an interval union from polynomial roots); :func:`prior_posterior`
