@@ -18,6 +18,34 @@ def test_unknown_family_lists_the_known_ones() -> None:
         pce.total_degree([], order=2)
 
 
+def test_ragged_input_is_a_pce_error() -> None:
+    """Ragged nested lists are validated before numpy sees them (README's promise)."""
+    rule = pce.gauss_rule(["legendre"], n=2)
+    basis = pce.total_degree(["legendre"], order=1)
+    ragged = r"expected a numeric array of shape .*; got ragged nested sequences"
+    with pytest.raises(pce.PCEError, match=r"^values: " + ragged):
+        pce.project([[1, 2], [3]], rule, basis)
+    with pytest.raises(pce.PCEError, match=r"^values: " + ragged):
+        pce.regress([[0.1], [0.2], [0.3]], [[1, 2], [3], [4]], basis)
+    with pytest.raises(pce.PCEError, match=r"^xi: " + ragged):
+        pce.regress([[0.1], [0.2, 0.1], [0.3]], [1, 2, 3], basis)
+    with pytest.raises(pce.PCEError, match=r"^values: expected a numeric array .*could not "
+                                           r"convert string"):
+        pce.project(["a", "b"], rule, basis)
+    pc = pce.project([[1, 2], [3, 4]], rule, basis)  # the rectangular list is accepted
+    assert pc.coefficients.shape == (2, 2)
+
+
+@pytest.mark.parametrize("bad", ["five", "5", b"5", 5.0, {5}, None])
+def test_node_count_that_is_not_an_int_or_a_sequence(bad) -> None:
+    with pytest.raises(pce.PCEError, match=r"^n: the number of Gauss nodes must be an int >= 1 "
+                                           r"or a sequence of ints, one per dimension \(e\.g\. "
+                                           r"n=5 or n=\[5, 3\]\); got "):
+        pce.gauss_rule(["legendre"], n=bad)
+    assert pce.gauss_rule(["legendre"] * 2, n=np.array([2, 3])).n_nodes == 6
+    assert pce.gauss_rule(["legendre"] * 2, n=(2, 3)).n_nodes == 6
+
+
 @pytest.mark.parametrize("bad", [1.5, -1.0 - 1e-9, 3.0])
 def test_xi_outside_the_uniform_support(bad) -> None:
     basis = pce.total_degree(["hermite", "legendre"], order=2)

@@ -108,7 +108,7 @@ def project(
         )
     if not allow_aliasing:
         check_exactness(rule, basis)
-    v = np.asarray(values)
+    v = as_float64(values, "values", f"(N={rule.n_nodes}, *field)")
     flat = check_values(v, rule.n_nodes)
     projector = basis.evaluate(rule.nodes).T * rule.weights       # (N_P, N_s)
     coefficients = projector @ flat                               # (N_P, F)
@@ -133,7 +133,7 @@ def regress(xi: np.ndarray, values: np.ndarray, basis: Basis) -> PolynomialChaos
             f"xi: least squares for N_P={len(basis)} terms needs at least {len(basis)} samples "
             f"(2-3 times more is advisable); got {psi.shape[0]}"
         )
-    v = np.asarray(values)
+    v = as_float64(values, "values", f"(n={psi.shape[0]}, *field)")
     flat = check_values(v, psi.shape[0])
     coefficients, _, rank, _ = np.linalg.lstsq(psi, flat, rcond=None)
     if rank < len(basis):

@@ -167,6 +167,11 @@ def gauss_rule(
 def _per_dimension(n: int | Sequence[int], dimension: int) -> tuple[int, ...]:
     if isinstance(n, int | np.integer) and not isinstance(n, bool):
         return (_check_count(n, "n"),) * dimension
+    if isinstance(n, str | bytes) or not isinstance(n, Sequence | np.ndarray):
+        raise PCEError(
+            f"n: the number of Gauss nodes must be an int >= 1 or a sequence of ints, one per "
+            f"dimension (e.g. n=5 or n=[5, 3]); got {n!r}"
+        )
     try:
         counts = tuple(_check_count(k, "n") for k in n)  # type: ignore[union-attr]
     except TypeError:

@@ -25,10 +25,14 @@ def as_float64(value: object, argument: str, expected: str) -> np.ndarray:
     """``value`` as a float64 array; ``expected`` describes the shape, e.g. ``"(n, M=2)"``.
 
     Raises:
-        PCEError: ``value`` is not numeric (strings, ragged lists, objects).
+        PCEError: ``value`` is not numeric (strings, objects) or is a ragged nested list.
     """
     try:
         return np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise PCEError(f"{argument}: expected a numeric array of shape {expected}; {exc}"
+        text = str(exc)
+        if "inhomogeneous" in text or "sequence" in text:
+            text = ("got ragged nested sequences (rows of unequal length); pad or stack them "
+                    "into a rectangular array")
+        raise PCEError(f"{argument}: expected a numeric array of shape {expected}; {text}"
                        ) from None
