@@ -12,10 +12,42 @@ def test_unknown_family_lists_the_known_ones() -> None:
     with pytest.raises(pce.PCEError, match=r"unknown polynomial family 'legendr'.*'hermite', "
                                            r"'legendre'.*register_family"):
         pce.gauss_rule(["legendr"], n=5)
-    with pytest.raises(pce.PCEError, match="unknown polynomial family 'laguerre'"):
-        pce.total_degree(["legendre", "laguerre"], order=2)
+    with pytest.raises(pce.PCEError, match=r"unknown polynomial family 'chebyshev'.*parametrised "
+                                           r"\['jacobi\(alpha=1\.0,beta=2\.0\)', "
+                                           r"'laguerre\(shape=2\.0\)'\]"):
+        pce.total_degree(["legendre", "chebyshev"], order=2)
     with pytest.raises(pce.PCEError, match="families: empty list"):
         pce.total_degree([], order=2)
+
+
+@pytest.mark.parametrize(("name", "pattern"), [
+    ("laguerre", r"family: 'laguerre' needs its shape parameters \['shape'\]: write e\.g\. "
+                 r"'laguerre\(shape=2\.0\)'"),
+    ("Jacobi", r"family: 'Jacobi' needs its shape parameters \['alpha', 'beta'\]"),
+    ("jacobi(alpha=1)", r"cannot read 'jacobi\(alpha=1\)': the jacobi family needs each of "
+                        r"\['alpha', 'beta'\] once as a finite number"),
+    ("jacobi(alpha=1,beta=2,alpha=3)", r"needs each of \['alpha', 'beta'\] once"),
+    ("laguerre(shape=nan)", r"needs each of \['shape'\] once as a finite number"),
+    ("laguerre(k=2)", r"needs each of \['shape'\] once"),
+    ("jacobi(alpha=-1,beta=0)", r"family: 'jacobi\(alpha=-1,beta=0\)': alpha: Jacobi exponents "
+                                r"must be > -1"),
+    ("laguerre(shape=0)", r"shape: the Gamma shape k of the Laguerre family must be > 0"),
+])
+def test_parametrised_family_names_are_checked(name, pattern) -> None:
+    with pytest.raises(pce.PCEError, match=pattern):
+        pce.gauss_rule([name], n=3)
+
+
+@pytest.mark.parametrize(("call", "pattern"), [
+    (lambda: pce.jacobi_family(-1.0, 0.5), r"alpha: Jacobi exponents must be > -1"),
+    (lambda: pce.jacobi_family(0.5, -3), r"beta: Jacobi exponents must be > -1"),
+    (lambda: pce.jacobi_family("1", 0.5), r"alpha: expected a finite number; got '1'"),
+    (lambda: pce.laguerre_family(-2.0), r"shape: the Gamma shape k .* must be > 0; got -2\.0"),
+    (lambda: pce.laguerre_family(np.inf), r"shape: expected a finite number; got inf"),
+])
+def test_bad_askey_parameters_name_the_parameter(call, pattern) -> None:
+    with pytest.raises(pce.PCEError, match=pattern):
+        call()
 
 
 def test_ragged_input_is_a_pce_error() -> None:

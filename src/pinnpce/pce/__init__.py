@@ -14,10 +14,19 @@ lazily, in save/load).
 
 from __future__ import annotations
 
+from .askey import jacobi_family, laguerre_family
 from .basis import Basis, total_degree
 from .chaos import ARTIFACT_KIND, PolynomialChaos
 from .errors import PCEError
-from .families import FAMILIES, OrthonormalFamily, get_family, register_family
+from .families import (
+    FAMILIES,
+    FamilyFactory,
+    OrthonormalFamily,
+    family_key,
+    get_family,
+    register_family,
+    register_family_factory,
+)
 from .multi_index import hyperbolic_indices, total_degree_indices
 from .projection import check_exactness, project, regress
 from .quadrature import QuadratureRule, gauss_rule, gauss_rule_1d, tensor_rule
@@ -27,17 +36,22 @@ __all__ = [
     "ARTIFACT_KIND",
     "FAMILIES",
     "Basis",
+    "FamilyFactory",
     "OrthonormalFamily",
     "PCEError",
     "PolynomialChaos",
     "QuadratureRule",
     "check_exactness",
+    "family_key",
     "gauss_rule",
     "gauss_rule_1d",
     "get_family",
     "hyperbolic_indices",
+    "jacobi_family",
+    "laguerre_family",
     "project",
     "register_family",
+    "register_family_factory",
     "regress",
     "smolyak_rule",
     "tensor_rule",

@@ -14,6 +14,14 @@ so E[ψ_j ψ_k] = δ_jk under the measure (the normalisation of eq. pce). A new
 family is added with :func:`register_family` by giving its recurrence
 coefficients, support and sampler; Gauss rules, bases and sampling then work
 for it unchanged.
+
+Names are case-insensitive: ``"Legendre"``, ``" legendre"`` and ``"legendre"``
+are one family, a registered ``"MyUniform"`` is found as ``"myuniform"``, and
+an expansion saved with it loads again. Families with shape parameters are
+written ``prefix(key=value, ...)``, e.g. ``"jacobi(alpha=1.0,beta=2.0)"``:
+:func:`register_family_factory` declares such a prefix (the Askey families in
+:mod:`pinnpce.pce.askey` do) and :func:`get_family` builds the family from its
+name on first use, so a saved expansion names everything needed to rebuild it.
 """
 
 from __future__ import annotations
@@ -21,19 +29,26 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import re
+
 import numpy as np
 
 from .errors import PCEError
 
 __all__ = [
     "FAMILIES",
+    "FamilyFactory",
     "OrthonormalFamily",
+    "family_key",
     "get_family",
+    "parametrised_name",
     "register_family",
+    "register_family_factory",
 ]
 
 RecurrenceFn = Callable[[int], tuple[np.ndarray, np.ndarray]]
 SamplerFn = Callable[[np.random.Generator, tuple[int, ...]], np.ndarray]
+QuantileFn = Callable[[np.ndarray], np.ndarray]
 
 #: Relative slack allowed at a finite support end (rounding of mapped samples).
 SUPPORT_TOLERANCE = 1e-12
@@ -50,6 +65,8 @@ class OrthonormalFamily:
             a_0..a_{n-1}, b_0..b_{n-1} with b_0 = 1.
         support: ``(lower, upper)``, possibly infinite.
         sampler: ``(rng, shape) -> ndarray`` draws of ξ from the measure.
+        quantile: optional inverse CDF ``u (n,) in (0, 1) -> ξ (n,)`` (used to map
+            uniform/Latin-hypercube samples to ξ); ``None`` if not known.
     """
 
     name: str
@@ -57,6 +74,7 @@ class OrthonormalFamily:
     recurrence: RecurrenceFn
     support: tuple[float, float]
     sampler: SamplerFn
+    quantile: QuantileFn | None = None
 
     def recurrence_coefficients(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(a, b)``, each ``(n,)`` float64, the first n monic recurrence coefficients."""
@@ -130,29 +148,141 @@ def _normal_sampler(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndar
     return rng.standard_normal(size=shape)
 
 
-#: Registry of known families; extend it with :func:`register_family`.
+def _uniform_quantile(u: np.ndarray) -> np.ndarray:
+    return 2.0 * u - 1.0
+
+
+def _normal_quantile(u: np.ndarray) -> np.ndarray:
+    from scipy.stats import norm
+
+    return norm.ppf(u)
+
+
+#: Registry of known families, keyed by :func:`family_key` of their names; extend it
+#: with :func:`register_family`.
 FAMILIES: dict[str, OrthonormalFamily] = {}
 
 
-def register_family(family: OrthonormalFamily, replace: bool = False) -> OrthonormalFamily:
-    """Add ``family`` to the registry under ``family.name`` and return it.
+@dataclass(frozen=True)
+class FamilyFactory:
+    """A family with shape parameters, named ``prefix(key=value, ...)``.
+
+    Attributes:
+        prefix: lower-case name before the parentheses, e.g. ``"jacobi"``.
+        parameters: the keys, in canonical order, e.g. ``("alpha", "beta")``.
+        build: ``(**{key: float}) -> OrthonormalFamily``; it validates the values
+            (raising :class:`PCEError`) and names the family :func:`parametrised_name`.
+        example: a valid name, quoted in error messages.
+    """
+
+    prefix: str
+    parameters: tuple[str, ...]
+    build: Callable[..., OrthonormalFamily]
+    example: str
+
+
+#: Declared parametrised prefixes (:func:`register_family_factory`).
+FAMILY_FACTORIES: dict[str, FamilyFactory] = {}
+#: Parametrised families built so far, by canonical name.
+_BUILT: dict[str, OrthonormalFamily] = {}
+_PARAMETRISED = re.compile(r"^([a-z_][a-z0-9_]*)\((.*)\)$")
+
+
+def family_key(name: str) -> str:
+    """The registry key of a family name: case-insensitive, surrounding blanks ignored,
+    and for a parametrised name ``prefix(key=value, ...)`` the canonical spelling
+    (no blanks, keys in the factory's order, values as Python float reprs)."""
+    key = str(name).strip().lower()
+    match = _PARAMETRISED.match(key.replace(" ", ""))
+    if match and match.group(1) in FAMILY_FACTORIES:
+        factory = FAMILY_FACTORIES[match.group(1)]
+        return parametrised_name(factory.prefix, **_parse_parameters(name, factory,
+                                                                     match.group(2)))
+    return key
+
+
+def parametrised_name(prefix: str, **values: float) -> str:
+    """``prefix(key=value,...)`` with float reprs, e.g. ``jacobi(alpha=1.0,beta=2.0)``.
+
+    The repr of a float is exact, so the name determines the family bit for bit.
+    """
+    body = ",".join(f"{key}={float(value) + 0.0!r}" for key, value in values.items())
+    return f"{prefix}({body})"
+
+
+def _parse_parameters(name: str, factory: FamilyFactory, body: str) -> dict[str, float]:
+    values: dict[str, float] = {}
+    for item in filter(None, body.split(",")):
+        key, sep, text = item.partition("=")
+        try:
+            value = float(text) if sep else float("nan")
+        except ValueError:
+            value = float("nan")
+        if key not in factory.parameters or key in values or not np.isfinite(value):
+            break
+        values[key] = value
+    else:
+        if set(values) == set(factory.parameters):
+            return {key: values[key] for key in factory.parameters}
+    raise PCEError(
+        f"family: cannot read {name!r}: the {factory.prefix} family needs each of "
+        f"{list(factory.parameters)} once as a finite number, e.g. {factory.example!r}"
+    )
+
+
+def register_family_factory(factory: FamilyFactory) -> FamilyFactory:
+    """Declare the parametrised prefix ``factory.prefix`` and return the factory.
 
     Raises:
-        PCEError: the name is taken and ``replace`` is false, or the
-            recurrence does not give b_0 = 1 and b_k > 0.
+        PCEError: the prefix is not a lower-case identifier, or it is taken
+            by a registered family or another factory.
     """
-    if family.name in FAMILIES and not replace:
+    prefix = factory.prefix
+    if not re.fullmatch(r"[a-z_][a-z0-9_]*", prefix) or prefix in FAMILIES \
+            or prefix in FAMILY_FACTORIES:
+        raise PCEError(f"family: cannot declare the parametrised prefix {prefix!r}: it must be "
+                       "a new lower-case identifier")
+    FAMILY_FACTORIES[prefix] = factory
+    return factory
+
+
+def register_family(family: OrthonormalFamily, replace: bool = False) -> OrthonormalFamily:
+    """Add ``family`` to the registry under :func:`family_key` ``(family.name)`` and return it.
+
+    Lookup is case-insensitive, so ``"MyUniform"`` is then found as ``"myuniform"`` too
+    and ``"myuniform"`` cannot be registered beside it.
+
+    Raises:
+        PCEError: the name is empty, taken (in any letter case) and ``replace``
+            is false, or reserved for a parametrised family; or the recurrence
+            does not give b_0 = 1 and b_k > 0.
+    """
+    if not isinstance(family.name, str) or not family.name.strip():
+        raise PCEError(f"family: name must be a non-empty string; got {family.name!r}")
+    key = family_key(family.name)
+    prefix = key.partition("(")[0]
+    if prefix in FAMILY_FACTORIES:
         raise PCEError(
-            f"family: {family.name!r} is already registered; pass replace=True to override it"
+            f"family: the name {family.name!r} is reserved for the parametrised {prefix} "
+            f"family (e.g. {FAMILY_FACTORIES[prefix].example!r}); choose another name"
         )
+    if key in FAMILIES and not replace:
+        raise PCEError(
+            f"family: {family.name!r} is already registered (as {FAMILIES[key].name!r}; names "
+            f"are case-insensitive); pass replace=True to override it"
+        )
+    _check_recurrence(family)
+    FAMILIES[key] = family
+    return family
+
+
+def _check_recurrence(family: OrthonormalFamily) -> None:
     _, b = family.recurrence_coefficients(4)
     if b.shape != (4,) or abs(b[0] - 1.0) > 1e-14 or np.any(b[1:] <= 0):
         raise PCEError(
             f"family: recurrence of {family.name!r} must return b_0 = 1 (a probability "
             f"measure) and b_k > 0; got b[:4] = {b.tolist()}"
         )
-    FAMILIES[family.name] = family
-    return family
 
 
 register_family(
@@ -162,6 +292,7 @@ register_family(
         recurrence=_legendre_recurrence,
         support=(-1.0, 1.0),
         sampler=_uniform_sampler,
+        quantile=_uniform_quantile,
     )
 )
 register_family(
@@ -171,25 +302,49 @@ register_family(
         recurrence=_hermite_recurrence,
         support=(-np.inf, np.inf),
         sampler=_normal_sampler,
+        quantile=_normal_quantile,
     )
 )
 
 
 def get_family(name: str | OrthonormalFamily) -> OrthonormalFamily:
-    """Look up a family by name (a family object is returned as is).
+    """Look up a family by name, case-insensitively (a family object is returned as is).
+
+    A parametrised name ``prefix(key=value, ...)`` of a declared factory builds
+    the family on first use (the same object is returned afterwards).
 
     Raises:
-        PCEError: unknown name; the message lists the known families.
+        PCEError: unknown name, a parametrised prefix without its parameters,
+            or parameters the factory refuses; the message says what is known.
     """
     if isinstance(name, OrthonormalFamily):
         return name
-    key = str(name).lower()
-    if key not in FAMILIES:
-        raise PCEError(
-            f"family: unknown polynomial family {name!r}; known families are "
-            f"{sorted(FAMILIES)} (add one with pinnpce.pce.register_family)"
-        )
-    return FAMILIES[key]
+    key = family_key(name)
+    if key in FAMILIES:
+        return FAMILIES[key]
+    prefix = key.partition("(")[0]
+    if prefix in FAMILY_FACTORIES:
+        factory = FAMILY_FACTORIES[prefix]
+        if "(" not in key:
+            raise PCEError(
+                f"family: {name!r} needs its shape parameters {list(factory.parameters)}: "
+                f"write e.g. {factory.example!r}"
+            )
+        if key not in _BUILT:
+            values = _parse_parameters(name, factory, key[len(prefix) + 1:-1])
+            try:
+                family = factory.build(**values)
+            except PCEError as exc:
+                raise PCEError(f"family: {name!r}: {exc}") from None
+            _check_recurrence(family)
+            _BUILT[key] = family
+        return _BUILT[key]
+    parametrised = [factory.example for factory in FAMILY_FACTORIES.values()]
+    raise PCEError(
+        f"family: unknown polynomial family {name!r}; known families are "
+        f"{sorted(FAMILIES)} and the parametrised {parametrised} (add one with "
+        f"pinnpce.pce.register_family)"
+    )
 
 
 def resolve_families(families: str | OrthonormalFamily | object) -> tuple[OrthonormalFamily, ...]:
