@@ -72,3 +72,46 @@ def test_sobol_of_an_additive_field() -> None:
     np.testing.assert_allclose(indices["first"][:, 0], [0.2, 0.0, 0.0], atol=1e-15)
     np.testing.assert_allclose(indices["total"][:, 0], [0.2, 0.8, 0.8], atol=1e-15)
     assert np.all(np.isnan(indices["first"][:, 1])) and np.all(np.isnan(indices["total"][:, 1]))
+
+
+@pytest.mark.parametrize("families", [["legendre"], ["hermite"], ["legendre"] * 3,
+                                      ["hermite", "legendre", "hermite"],
+                                      ["jacobi(alpha=1.0,beta=3.0)"] * 2,
+                                      ["laguerre(shape=2.0)", "legendre"]])
+@pytest.mark.parametrize("constant", [1.0, -3.7, 1e5, 1e-150])
+def test_sobol_of_a_projected_constant_is_nan(families, constant) -> None:
+    """Projection leaves round-off c_α ~ ε c (Var ~ 1e-30 c²), not a zero variance: below
+    the floor 1e-28 c_0² the indices are NaN, in 1-D and M-D, as documented."""
+    order = 5
+    rule = pce.gauss_rule(families, n=order + 2)
+    pc = pce.project(np.full((rule.n_nodes, 2), constant), rule, pce.total_degree(families, order))
+    assert np.all(pc.var() <= 1e-28 * constant**2)
+    indices = pc.sobol()
+    assert indices["first"].shape == (len(families), 2)
+    assert np.all(np.isnan(indices["first"])) and np.all(np.isnan(indices["total"]))
+
+
+@pytest.mark.parametrize(("families", "n_nodes", "order"), [(["legendre"], 5, 3),
+                                                           (["legendre"] * 3, 4, 3)])
+def test_the_reported_constants_have_a_round_off_variance_and_nan_indices(families, n_nodes,
+                                                                          order) -> None:
+    """The cases of the report: 1-D gave S = 1.0, 3-D gave noise like [0.33, 0.32, 0.35]."""
+    rule = pce.gauss_rule(families, n=n_nodes)
+    pc = pce.project(np.ones(rule.n_nodes), rule, pce.total_degree(families, order))
+    assert 0 < pc.var() < 1e-28
+    assert np.all(np.isnan(pc.sobol()["first"])) and np.all(np.isnan(pc.sobol()["total"]))
+
+
+def test_sobol_floor_is_relative_to_the_mean_and_keeps_small_real_variances() -> None:
+    """f = c_0 + c_1 ψ_1(ξ_1) + c_2 ψ_1(ξ_2): defined as soon as Var > 1e-28 c_0²."""
+    basis = pce.total_degree(["legendre"] * 2, 1)
+    coefficients = np.array([[1.0, 1.0, 0.0, 1e-30],
+                             [1e-13, 3e-15, 0.0, 1e-140],
+                             [0.0, 4e-15, 1e-150, 0.0]])  # (N_P=3, F=4)
+    indices = pce.PolynomialChaos(coefficients, basis).sobol()
+    # field point 0: Var = 1e-26 > 1e-28 -> S = (1, 0); 1: Var = 2.5e-29 < 1e-28 -> NaN;
+    # 2: c_0 = 0, Var = 1e-300 > 1e-28 · tiny -> (0, 1); 3: Var = 1e-280 < 1e-88 -> NaN
+    np.testing.assert_allclose(indices["first"][:, 0], [1.0, 0.0], rtol=1e-15)
+    assert np.all(np.isnan(indices["first"][:, 1]))
+    np.testing.assert_allclose(indices["first"][:, 2], [0.0, 1.0], rtol=1e-15)
+    assert np.all(np.isnan(indices["total"][:, 3]))

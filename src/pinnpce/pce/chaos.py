@@ -32,6 +32,13 @@ ARTIFACT_KIND = "polynomial_chaos"
 #: Largest covariance matrix :meth:`PolynomialChaos.cov` allocates by default (16 GiB).
 COV_MAX_BYTES = 16 * 2**30
 
+#: :meth:`PolynomialChaos.sobol` treats Var <= SOBOL_VARIANCE_FLOOR · max(c_0², tiny) as zero.
+#: A field whose node values vary by less than ~1e-14 |c_0| (about 45 ulp) is constant to
+#: the precision of its values: projecting a constant c leaves c_α ~ c·ε·sqrt(N_s)·|Ψ_α|
+#: (ε = 2.2e-16), a variance of 1e-32..1e-29 c² for the rules in use, and the ratios of
+#: such noise are not Sobol indices.
+SOBOL_VARIANCE_FLOOR = 1e-28
+
 
 class PolynomialChaos:
     """A field-valued PCE.
@@ -169,7 +176,9 @@ class PolynomialChaos:
 
         Returns:
             ``{"first": (M, *field), "total": (M, *field)}``; NaN where the
-            variance is zero (the indices are undefined for a constant).
+            variance is zero to round-off, Var <= SOBOL_VARIANCE_FLOOR · max(c_0², tiny)
+            = 1e-28 c_0² (the indices are undefined for a constant; a projected
+            constant leaves a variance of order ε² c_0²).
         """
         alpha = self.basis.multi_indices
         active = alpha > 0                                       # (N_P, M)
@@ -179,9 +188,12 @@ class PolynomialChaos:
         first_num = only.T.astype(np.float64) @ squares          # (M, F)
         total_num = active.T.astype(np.float64) @ squares
         shape = (self.dimension, *self.field_shape)
+        mean_square = self.mean().reshape(-1) ** 2               # (F,)
+        floor = SOBOL_VARIANCE_FLOOR * np.maximum(mean_square, np.finfo(np.float64).tiny)
+        defined = variance > floor
         with np.errstate(divide="ignore", invalid="ignore"):
-            first = np.where(variance > 0, first_num / variance, np.nan)
-            total = np.where(variance > 0, total_num / variance, np.nan)
+            first = np.where(defined, first_num / variance, np.nan)
+            total = np.where(defined, total_num / variance, np.nan)
         return {"first": first.reshape(shape), "total": total.reshape(shape)}
 
     # -- persistence -------------------------------------------------------------------------
