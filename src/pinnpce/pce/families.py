@@ -26,10 +26,9 @@ name on first use, so a saved expansion names everything needed to rebuild it.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
-
-import re
 
 import numpy as np
 
