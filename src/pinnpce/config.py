@@ -107,6 +107,10 @@ _STAGE_KEYS: dict[str, tuple[str, ...]] = {
     "baseline": ("pde", "pce", "smpc", "baseline", "seed"),
 }
 
+#: The ``<case>.pde`` shape keys of each parameter family (pinnpce.pdes.PARAMETER_FAMILIES).
+_FAMILY_SHAPE_KEYS: dict[str, tuple[str, ...]] = {
+    "jacobi": ("jacobi_alpha", "jacobi_beta"), "laguerre": ("laguerre_shape",),
+}
 #: Range keys whose values must be positive (physical parameters).
 _POSITIVE_RANGES = ("nu_range",)
 #: Pairs of keys that bound one quantity from below and above.
@@ -403,15 +407,40 @@ def _order_vs_nodes(case: str, section: Mapping[str, Any]) -> list[tuple[str, st
     return problems
 
 
-def _value_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
-    """Ranges, bounds, horizons and risk levels anywhere inside one case section."""
-    problems = []
+def _family_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """pde.family against quadrature.family, and the shape keys each family needs.
+
+    A missing ``quadrature.family`` is the schema default ``legendre``; the shape-key
+    ranges (alpha, beta > -1, shape > 0) are the schema's.
+    """
     pde, quadrature = section.get("pde"), section.get("quadrature")
-    if isinstance(pde, dict) and isinstance(quadrature, dict) and "family" in pde \
-            and "family" in quadrature and pde["family"] != quadrature["family"]:
+    pde = pde if isinstance(pde, dict) else {}
+    quadrature = quadrature if isinstance(quadrature, dict) else {}
+    problems = []
+    if "family" in pde and pde["family"] != quadrature.get("family", "legendre"):
         problems.append((f"{case}.pde.family", (
             f"{case}.pde.family = {pde['family']!r} differs from {case}.quadrature.family = "
-            f"{quadrature['family']!r}: the quadrature must match the distribution of xi")))
+            f"{quadrature.get('family', 'legendre')!r}"
+            f"{'' if 'family' in quadrature else ' (the default)'}: the quadrature must match "
+            f"the distribution of xi; set both")))
+    family = pde.get("family", "legendre")
+    needed = _FAMILY_SHAPE_KEYS.get(family, ()) if isinstance(family, str) else ()
+    for key in sorted({k for keys in _FAMILY_SHAPE_KEYS.values() for k in keys}):
+        where = f"{case}.pde.{key}"
+        if key in needed and key not in pde:
+            problems.append((where, (
+                f"{where}: missing; family {family} needs "
+                f"{' and '.join(f'{case}.pde.{k}' for k in needed)}")))
+        elif key in pde and key not in needed:
+            problems.append((where, (
+                f"{where}: applies only to family {key.partition('_')[0]}, but {case}.pde.family "
+                f"is {family!r}; remove the key or change the family")))
+    return problems
+
+
+def _value_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """Families, ranges, bounds, horizons and risk levels anywhere inside one case section."""
+    problems = _family_problems(case, section)
     for parent, key, value in _walk(section, (case,)):
         where = ".".join((*parent, key))
         items = value if isinstance(value, list) else [value]

@@ -125,3 +125,127 @@ def test_reference_trajectories() -> None:
     assert kdv.reference_trajectory(0.0, np.array([0.0]))[0] == pytest.approx(0.5)
     b = get_case("burgers")
     assert b.reference_trajectory(0.0, np.array([4 / 3]))[0] == pytest.approx(0.4 * (0.9 + 0.3))
+
+
+# -- the parameter families ----------------------------------------------------------------
+
+FAMILY_SETTINGS = {
+    "legendre": {},
+    "jacobi": {"jacobi_alpha": 1.5, "jacobi_beta": 0.5},
+    "hermite": {},
+    "laguerre": {"laguerre_shape": 3.0},
+    "lognormal": {},
+}
+
+
+def _scipy_distribution(family: str, low: float, high: float):
+    """The distribution of ν each family promises (UncertainParameter's table), from scipy."""
+    from scipy import stats
+
+    c, h = 0.5 * (low + high), 0.5 * (high - low)
+    if family == "legendre":
+        return stats.uniform(low, high - low)
+    if family == "jacobi":  # (ν - low)/(high - low) ~ Beta(β + 1, α + 1)
+        return stats.beta(0.5 + 1, 1.5 + 1, loc=low, scale=high - low)
+    if family == "hermite":
+        return stats.norm(c, h)
+    if family == "laguerre":  # Gamma(k, θ) shifted so that mean = c, std = h
+        k = 3.0
+        return stats.gamma(k, loc=c - np.sqrt(k) * h, scale=h / np.sqrt(k))
+    sigma = np.sqrt(np.log1p((h / c) ** 2))
+    return stats.lognorm(sigma, scale=c * np.exp(-0.5 * sigma**2))
+
+
+@pytest.mark.parametrize("family", list(FAMILY_SETTINGS))
+def test_each_family_maps_xi_to_the_promised_distribution(family) -> None:
+    """Gauss quadrature of ν(ξ) in ξ's family gives scipy's mean, variance and skewness of
+    ν; the map inverts, ν's support is right, and the pce family name is canonical."""
+    from pinnpce import pce
+
+    case = get_case("burgers", family=family, **FAMILY_SETTINGS[family])
+    p = case.parameter
+    assert pce.family_key(p.pce_family) == p.pce_family
+    nodes, weights = pce.gauss_rule_1d(p.pce_family, 40)
+    nu = p.from_standard(nodes)
+    mean = weights @ nu
+    var = weights @ (nu - mean) ** 2
+    skew = weights @ (nu - mean) ** 3 / var**1.5
+    truth = _scipy_distribution(family, *case.nu_range)
+    t_mean, t_var, t_skew = (float(v) for v in truth.stats(moments="mvs"))
+    assert mean == pytest.approx(t_mean, rel=1e-13)
+    assert var == pytest.approx(t_var, rel=1e-10)
+    assert skew == pytest.approx(t_skew, rel=1e-7, abs=1e-11)
+    np.testing.assert_allclose(p.to_standard(nu), nodes, rtol=1e-12, atol=1e-12)
+    lower, upper = p.support
+    assert lower == pytest.approx(float(truth.support()[0]), abs=1e-15)
+    assert upper == pytest.approx(float(truth.support()[1]))
+    fam = pce.get_family(p.pce_family)
+    assert fam.support == p.standard_support
+    xi = fam.sampler(np.random.default_rng(3), (100_000,))
+    assert xi.std() == pytest.approx(p.standard_std, rel=0.02)
+
+
+def test_lognormal_mean_and_variance_by_gauss_hermite_match_the_closed_form() -> None:
+    """ν = exp(μ + σ ξ): E ν = exp(μ + σ²/2), Var ν = (e^{σ²} - 1) e^{2μ + σ²}."""
+    from pinnpce import pce
+
+    p = get_case("burgers", family="lognormal", nu_range=[0.004, 0.016]).parameter
+    mu, sigma = p._lognormal_map()
+    nodes, weights = pce.gauss_rule_1d("hermite", 30)
+    nu = p.from_standard(nodes)
+    assert weights @ nu == pytest.approx(np.exp(mu + sigma**2 / 2), rel=1e-14)
+    assert weights @ (nu - weights @ nu) ** 2 == pytest.approx(
+        np.expm1(sigma**2) * np.exp(2 * mu + sigma**2), rel=1e-12)
+    assert weights @ nu == pytest.approx(p.centre, rel=1e-14)  # [low, high] = mean -+ std
+    assert np.sqrt(weights @ (nu - p.centre) ** 2) == pytest.approx(p.half_width, rel=1e-12)
+
+
+def test_paper_maps_are_unchanged_bit_for_bit() -> None:
+    xi = np.linspace(-1, 1, 7)
+    for name in ("burgers", "kdv", "ns"):
+        p = get_case(name).parameter
+        assert p.family == "legendre" and p.pce_family == "legendre" and p.bounded
+        assert np.array_equal(p.from_standard(xi), p.centre + p.half_width * xi)
+    hermite = get_case("burgers", family="hermite").parameter
+    assert np.array_equal(hermite.from_standard(xi), hermite.centre + hermite.half_width * xi)
+
+
+def test_maps_accept_torch_tensors_with_gradients() -> None:
+    torch = pytest.importorskip("torch")
+    for family, settings in FAMILY_SETTINGS.items():
+        p = get_case("burgers", family=family, **settings).parameter
+        xi = torch.tensor([0.2, 0.7], dtype=torch.float64, requires_grad=True)
+        nu = p.from_standard(xi)
+        nu.sum().backward()
+        np.testing.assert_allclose(nu.detach().numpy(), p.from_standard(xi.detach().numpy()),
+                                   rtol=1e-15)
+        assert torch.all(xi.grad > 0)
+        np.testing.assert_allclose(p.to_standard(nu).detach().numpy(), [0.2, 0.7], rtol=1e-12)
+
+
+@pytest.mark.parametrize(("overrides", "pattern"), [
+    ({"family": "jacobi", "jacobi_alpha": 1.0}, r"^pde\.jacobi_beta is required for family "
+                                               r"jacobi \(set pde\.jacobi_alpha and "
+                                               r"pde\.jacobi_beta\)$"),
+    ({"family": "jacobi", "jacobi_alpha": -1.0, "jacobi_beta": 0.0},
+     r"^pde\.jacobi_alpha must be > -1 .*got -1\.0$"),
+    ({"family": "jacobi", "jacobi_alpha": 0.0, "jacobi_beta": -2},
+     r"^pde\.jacobi_beta must be > -1"),
+    ({"family": "laguerre", "laguerre_shape": 0.0}, r"^pde\.laguerre_shape \(the Gamma shape "
+                                                    r"k\) must be > 0, got 0\.0$"),
+    ({"family": "laguerre"}, r"^pde\.laguerre_shape is required for family laguerre"),
+    ({"family": "laguerre", "laguerre_shape": "2"}, r"^pde\.laguerre_shape must be a finite "
+                                                    r"number, got '2'$"),
+    ({"laguerre_shape": 2.0}, r"^pde\.laguerre_shape applies only to family laguerre; "
+                              r"pde\.family is 'legendre': remove the key or change the family$"),
+    ({"family": "hermite", "jacobi_alpha": 1.0}, r"^pde\.jacobi_alpha applies only to family "
+                                                 r"jacobi"),
+    ({"family": "lognormal", "nu_range": [-0.3, 0.2]},
+     r"^pde\.nu_range = \[-0\.3, 0\.2\] is the mean -\+ std of a log-normal nu, whose mean "
+     r"\(low \+ high\)/2 must be > 0$"),
+    ({"family": "beta"}, r"^pde\.family must be one of \['legendre', 'jacobi', 'hermite', "
+                         r"'laguerre', 'lognormal'\], got 'beta'$"),
+])
+def test_bad_family_settings_are_one_line_errors_naming_the_key(overrides, pattern) -> None:
+    with pytest.raises(PDEConfigError, match=pattern):
+        get_case("burgers", **overrides)

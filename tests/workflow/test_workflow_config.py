@@ -137,8 +137,52 @@ def test_every_problem_reported_at_once() -> None:
     config["kdv"]["quadrature"]["family"] = "chebyshev"
     message = problems(config)
     assert "burgers.grid.nx: expected integer >= 2, got 1" in message
-    assert "kdv.quadrature.family: expected one of ['legendre', 'hermite'], got 'chebyshev'" \
-        in message
+    assert ("kdv.quadrature.family: expected one of ['legendre', 'jacobi', 'hermite', "
+            "'laguerre', 'lognormal'], got 'chebyshev'") in message
+
+
+@pytest.mark.parametrize(("family", "settings"), [
+    ("jacobi", {"jacobi_alpha": 2.0, "jacobi_beta": -0.5}), ("laguerre", {"laguerre_shape": 4}),
+    ("lognormal", {}), ("hermite", {}),
+])
+def test_every_family_with_its_shape_keys_validates(family, settings) -> None:
+    config = raw_quick()
+    config["burgers"]["pde"] = {"family": family, **settings}
+    config["burgers"]["quadrature"]["family"] = family
+    filled = cfg.validate_config(config, known_cases=KNOWN)
+    params = cfg.stage_params(filled, "burgers", "validate")
+    assert params["pce"]["family"] == family and params["pde"] == {"family": family, **settings}
+
+
+@pytest.mark.parametrize(("pde", "quadrature", "expected"), [
+    ({"family": "jacobi", "jacobi_alpha": -1, "jacobi_beta": 0}, "jacobi",
+     "burgers.pde.jacobi_alpha: expected number > -1, got -1"),
+    ({"family": "jacobi", "jacobi_alpha": 0.5, "jacobi_beta": -1.5}, "jacobi",
+     "burgers.pde.jacobi_beta: expected number > -1, got -1.5"),
+    ({"family": "laguerre", "laguerre_shape": 0}, "laguerre",
+     "burgers.pde.laguerre_shape: expected number > 0, got 0"),
+    ({"family": "laguerre", "laguerre_shape": "big"}, "laguerre",
+     "burgers.pde.laguerre_shape: expected number > 0, got 'big'"),
+    ({"family": "jacobi", "jacobi_alpha": 1.0}, "jacobi",
+     "burgers.pde.jacobi_beta: missing; family jacobi needs burgers.pde.jacobi_alpha and "
+     "burgers.pde.jacobi_beta"),
+    ({"family": "lognormal", "laguerre_shape": 2.0}, "lognormal",
+     "burgers.pde.laguerre_shape: applies only to family laguerre, but burgers.pde.family is "
+     "'lognormal'; remove the key or change the family"),
+    ({"family": "laguerre", "laguerre_shape": 2.0}, None,
+     "burgers.pde.family = 'laguerre' differs from burgers.quadrature.family = 'legendre' "
+     "(the default): the quadrature must match the distribution of xi; set both"),
+    ({"family": "jacobi", "jacobi_alpha": 1, "jacobi_beta": 1}, "hermite",
+     "burgers.pde.family = 'jacobi' differs from burgers.quadrature.family = 'hermite'"),
+])
+def test_bad_family_settings_are_one_line_config_errors(pde, quadrature, expected) -> None:
+    config = raw_quick()
+    config["burgers"]["pde"] = pde
+    if quadrature is None:
+        config["burgers"]["quadrature"].pop("family", None)
+    else:
+        config["burgers"]["quadrature"]["family"] = quadrature
+    assert expected in problems(config)
 
 
 def test_yaml_syntax_error_names_file_and_line(tmp_path: Path) -> None:

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from pinnpce.pdes.base import UncertainParameter
+from pinnpce.pdes.base import UncertainParameter, uncertain_parameter
 
 __all__ = ["Burgers", "cole_hopf_solution"]
 
@@ -40,6 +40,9 @@ class Burgers:
     L: float = 4.0
     T: float = 5.0
     family: str = "legendre"
+    jacobi_alpha: float | None = None
+    jacobi_beta: float | None = None
+    laguerre_shape: float | None = None
     name: str = "burgers"
     components: tuple[str, ...] = ("u",)
     ic_components: tuple[str, ...] = ("u",)
@@ -55,7 +58,7 @@ class Burgers:
 
     @property
     def parameter(self) -> UncertainParameter:
-        return UncertainParameter("nu", *self.nu_range, family=self.family)
+        return uncertain_parameter(self)
 
     def exact_solution(self, x: Any, t: Any, nu: Any) -> np.ndarray:
         """Cole–Hopf closed form for U = 0 (eq. burgers_analytical)."""

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from pinnpce.pdes.base import UncertainParameter
+from pinnpce.pdes.base import UncertainParameter, uncertain_parameter
 
 __all__ = ["KdV", "soliton", "periodised_soliton"]
 
@@ -55,6 +55,9 @@ class KdV:
     T: float = 2.0
     speeds: tuple[float, float] = (0.75, 0.4)
     family: str = "legendre"
+    jacobi_alpha: float | None = None
+    jacobi_beta: float | None = None
+    laguerre_shape: float | None = None
     name: str = "kdv"
     components: tuple[str, ...] = ("u",)
     ic_components: tuple[str, ...] = ("u",)
@@ -70,7 +73,7 @@ class KdV:
 
     @property
     def parameter(self) -> UncertainParameter:
-        return UncertainParameter("nu", *self.nu_range, family=self.family)
+        return uncertain_parameter(self)
 
     def initial_condition(self, *coords: np.ndarray, nu: Any = None) -> dict[str, np.ndarray]:
         """Periodised two-pulse profile (independent of ν: the paper's IC uses √c/2)."""

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from pinnpce.pdes.base import UncertainParameter
+from pinnpce.pdes.base import UncertainParameter, uncertain_parameter
 
 __all__ = ["TaylorGreen", "taylor_green_fields", "taylor_green_amplitude"]
 
@@ -49,6 +49,9 @@ class TaylorGreen:
     nu_range: tuple[float, float] = (0.008, 0.012)
     T: float = 5.0
     family: str = "legendre"
+    jacobi_alpha: float | None = None
+    jacobi_beta: float | None = None
+    laguerre_shape: float | None = None
     name: str = "ns"
     components: tuple[str, ...] = ("u", "v", "p")
     ic_components: tuple[str, ...] = ("u", "v")
@@ -69,7 +72,7 @@ class TaylorGreen:
 
     @property
     def parameter(self) -> UncertainParameter:
-        return UncertainParameter("nu", *self.nu_range, family=self.family)
+        return uncertain_parameter(self)
 
     def exact_solution(self, x: Any, y: Any, t: Any, nu: Any) -> tuple[np.ndarray, ...]:
         """Unforced Taylor–Green (u, v, p) (eqs. ns_u, ns_v, NS_exact_p)."""

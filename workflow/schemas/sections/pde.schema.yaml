@@ -8,11 +8,30 @@ properties:
     items: {type: number}
     minItems: 2
     maxItems: 2
-    description: support [low, high] of the uniform uncertain parameter (viscosity; KdV dispersion scale)
+    description: "[low, high] of the uncertain parameter nu (viscosity; KdV dispersion scale): its support
+      for the bounded families (legendre: nu ~ U[low, high]; jacobi: (nu - low)/(high - low) ~ Beta(beta+1, alpha+1)),
+      its mean -+ one standard deviation for the unbounded ones (hermite: nu ~ N(c, h^2) with c, h the centre and
+      half-width; laguerre: nu = s + theta xi, xi ~ Gamma(k, 1), theta = h/sqrt(k), s = c - sqrt(k) h;
+      lognormal: nu = exp(mu + sigma xi), sigma^2 = ln(1 + h^2/c^2), mu = ln c - sigma^2/2)"
   family:
     type: string
-    enum: [legendre, hermite]
-    description: distribution of the standard variable xi (must equal quadrature.family)
+    enum: [legendre, jacobi, hermite, laguerre, lognormal]
+    description: "distribution of nu and of the standard variable xi (must equal quadrature.family); see nu_range
+      for each map; jacobi needs jacobi_alpha and jacobi_beta, laguerre needs laguerre_shape."
+  jacobi_alpha:
+    type: number
+    exclusiveMinimum: -1
+    description: "family jacobi only: exponent alpha > -1 of the density (1 - xi)^alpha (1 + xi)^beta of xi on
+      [-1, 1] (scipy.special.roots_jacobi's alpha; alpha = beta = 0 is uniform)"
+  jacobi_beta:
+    type: number
+    exclusiveMinimum: -1
+    description: "family jacobi only: exponent beta > -1 of (1 + xi)^beta (the weight near xi = -1, i.e. nu = low)"
+  laguerre_shape:
+    type: number
+    exclusiveMinimum: 0
+    description: "family laguerre only: Gamma shape k > 0 of xi ~ Gamma(k, 1) (generalised Laguerre
+      alpha = k - 1; k = 1 is exponential, large k approaches a normal nu)"
   L:
     type: number
     exclusiveMinimum: 0

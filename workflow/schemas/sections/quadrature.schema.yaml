@@ -4,9 +4,12 @@ type: object
 properties:
   family:
     type: string
-    enum: [legendre, hermite]
+    enum: [legendre, jacobi, hermite, laguerre, lognormal]
     default: legendre
-    description: polynomial family of the standard variable (legendre for xi ~ U[-1,1], hermite for N(0,1))
+    description: "distribution of the standard variable xi, whose Gauss rule this is; must equal pde.family:
+      legendre (xi ~ U[-1,1]), jacobi (Beta on [-1,1], exponents pde.jacobi_alpha/jacobi_beta),
+      hermite (xi ~ N(0,1)), laguerre (xi ~ Gamma(pde.laguerre_shape, 1)) or lognormal
+      (Gauss-Hermite nodes of xi ~ N(0,1), nu = exp(mu + sigma xi))."
   n_nodes:
     type: integer
     minimum: 1
