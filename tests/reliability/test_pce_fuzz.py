@@ -16,7 +16,8 @@ from hypothesis import strategies as st
 from pinnpce import pce
 
 SETTINGS = settings(max_examples=80, deadline=None, derandomize=True)
-FAMILY_NAMES = ["legendre", "hermite"]
+FAMILY_NAMES = ["legendre", "hermite", "jacobi(alpha=1.5,beta=-0.5)", "laguerre(shape=2.5)"]
+BOUNDED = ("legendre", "jacobi(alpha=1.5,beta=-0.5)")
 FIELDS = [(), (1,), (4,), (2, 3)]
 
 
@@ -36,10 +37,11 @@ def valid_setups(draw):
 
 
 def _xi_inside(rng: np.random.Generator, families: list[str], n: int) -> np.ndarray:
-    columns = [rng.uniform(-1.0, 1.0, n) if f == "legendre" else 3 * rng.standard_normal(n)
-               for f in families]
+    columns = [rng.uniform(-1.0, 1.0, n) if f in BOUNDED else
+               5 * rng.gamma(2.5, size=n) if f.startswith("laguerre") else
+               3 * rng.standard_normal(n) for f in families]
     xi = np.stack(columns, axis=1)
-    xi[0] = [1.0 if f == "legendre" else 0.0 for f in families]  # a support end point
+    xi[0] = [1.0 if f in BOUNDED else 0.0 for f in families]  # a support end point
     return xi
 
 
@@ -103,7 +105,8 @@ def invalid_calls(draw):
     values = rng.standard_normal((rule.n_nodes, *field))
 
     if kind == "family":
-        name = draw(_ident.filter(lambda s: s not in pce.FAMILIES))
+        name = draw(_ident.filter(lambda s: s not in pce.FAMILIES
+                                  and s not in pce.families.FAMILY_FACTORIES))
         spot = draw(st.integers(0, dimension - 1))
         names = list(families)
         names[spot] = name
@@ -113,13 +116,16 @@ def invalid_calls(draw):
         xi = _xi_inside(rng, families, 6)
         row = draw(st.integers(0, 5))
         if kind == "xi_outside":
-            legendre_dims = [i for i, f in enumerate(families) if f == "legendre"]
-            if not legendre_dims:  # Hermite has no finite support: make it non-finite instead
+            bounded_dims = [i for i, f in enumerate(families) if f != "hermite"]
+            if not bounded_dims:  # Hermite has no finite support: make it non-finite instead
                 kind = "xi_non_finite"
             else:
-                dim = draw(st.sampled_from(legendre_dims))
-                xi[row, dim] = draw(st.sampled_from([-1.0, 1.0])) * draw(
-                    st.floats(1.0 + 1e-9, 1e30))
+                dim = draw(st.sampled_from(bounded_dims))
+                if families[dim] in BOUNDED:
+                    xi[row, dim] = draw(st.sampled_from([-1.0, 1.0])) * draw(
+                        st.floats(1.0 + 1e-9, 1e30))
+                else:  # Laguerre: below 0
+                    xi[row, dim] = -draw(st.floats(1e-9, 1e30))
                 pc = pce.PolynomialChaos(rng.standard_normal(len(basis)), basis)
                 target = draw(st.sampled_from([basis.evaluate, pc, pce.regress]))
                 if target is pce.regress:

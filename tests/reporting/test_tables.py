@@ -238,3 +238,20 @@ def test_tables_stage_writes_every_table(tmp_path: Path) -> None:
     timing = paths["outputs"]["timing_md"].read_text()
     assert "| train | train_pinn | kdv | 30 |" in timing
     assert "## Speedups" in timing and "| kdv | 40 | 10 | 10 | 5 | 400 | 80 | 1 |" in timing
+
+
+def test_scaling_table_names_each_parameter_family() -> None:
+    base = {"parameter": "nu", "range": [0.008, 0.012], "M": 1, "P": 3, "N_s": 5}
+    rows = scaling_rows({
+        "a": {**base, "family": "jacobi", "shape": {"jacobi_alpha": 1.0, "jacobi_beta": 0.5}},
+        "b": {**base, "family": "laguerre", "shape": {"laguerre_shape": 3.0}},
+        "c": {**base, "family": "lognormal"}, "d": {**base, "family": "hermite"},
+    })
+    assert [r.distribution_text() for r in rows] == [
+        "ν ~ 0.008 + (0.012 − 0.008) Beta(1.5, 2)", "ν ~ Gamma(k=3), mean 0.01, std 0.002",
+        "ν ~ LogNormal, mean 0.01, std 0.002", "ν ~ N(0.01, 0.002²)"]
+    assert rows[0].distribution_text(latex=True) == (
+        r"$\nu\sim0.008+(0.012-0.008)\,\mathrm{Beta}(1.5,2)$")
+    spec = tables_stage.scaling_spec("kdv", {"pde": {"family": "laguerre", "laguerre_shape": 2},
+                                             "pce": {"order": 3}, "quadrature": {"n_nodes": 4}})
+    assert spec["family"] == "laguerre" and spec["shape"] == {"laguerre_shape": 2.0}

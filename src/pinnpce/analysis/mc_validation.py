@@ -84,7 +84,8 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
     Streams ``chunk`` samples at a time through
     :func:`pinnpce.solvers.monte_carlo_moments` (Welford), once per seed; each finished
     run is logged (logger ``pinnpce``, INFO) with its wall time, and ``progress`` shows a
-    tqdm bar over the samples of each run.
+    tqdm bar over the samples of each run. ξ is drawn by the sampler of the
+    ``pinnpce.pce`` family named ``family`` (``"legendre"``, ``"jacobi(alpha=…,beta=…)"``…).
 
     With ``checkpoint`` (an ``.npz`` path) the finished runs are saved after each run
     (atomically) and a restarted call reuses them when the stored key, which combines
@@ -95,6 +96,7 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
     import logging
     import time
 
+    from pinnpce import pce
     from pinnpce.io import atomic_output
     from pinnpce.solvers import monte_carlo_moments
 
@@ -104,6 +106,10 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
         raise AnalysisError("validate.mc_seeds: need >= 1 seed")
     start = time.perf_counter()
     key = f"{checkpoint_key}|n={int(n_samples)}|chunk={int(chunk)}|family={family}"
+    try:  # the family's own sampler: for legendre/hermite the same draws as the solvers'
+        sampler = pce.get_family(family).sampler
+    except pce.PCEError as exc:
+        raise AnalysisError(f"validate: {exc}") from None
     done: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     logger = logging.getLogger("pinnpce")
     if checkpoint is not None and Path(checkpoint).exists():
@@ -121,7 +127,7 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
             continue
         run_start = time.perf_counter()
         moments = monte_carlo_moments(field_fn, n_samples=int(n_samples), seed=int(seed),
-                                      chunk=int(chunk), family=family, progress=progress)
+                                      chunk=int(chunk), family=sampler, progress=progress)
         done[int(seed)] = (np.asarray(moments.mean, dtype=np.float64),
                            np.asarray(moments.std, dtype=np.float64))
         logger.info("%s: run %d/%d (seed %d, %d samples) in %.1f s", label, i + 1, len(seeds),

@@ -13,16 +13,24 @@ the mean of a loss over the whole pool is the paper's realisation average
 * ``"nodes"``: the paper's nodes-only training: every (x, t) point is used at
   every node.
 
+Free ξ are the family's inverse CDF of the hypercube's uniform column; for an
+unbounded family (Hermite, Laguerre, the log-normal's Hermite ξ) the uniforms are
+clipped to [1e-12, 1 - 1e-12], so the PINN is trained on ξ ∈ [q_1e-12, q_{1-1e-12}]
+(±7.03 for Hermite) plus the Gauss nodes, and :func:`build_pools` warns when a node
+lies outside the interval on which the hard-IC series is fitted.
+
 Columns of every point array: ``[x, (y), t, ξ]``.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.stats import norm, qmc
 
+from pinnpce import pce
 from pinnpce.pdes.base import PDECase
 
 __all__ = ["CollocationPools", "build_pools", "XI_SAMPLING"]
@@ -52,13 +60,23 @@ class CollocationPools:
     bc_face: np.ndarray
 
 
+#: Probability clipped from each unbounded tail when mapping uniforms to ξ.
+XI_TAIL = 1e-12
+
+
 def _xi_from_unit(u: np.ndarray, family: str) -> np.ndarray:
-    """Map U(0, 1) samples to the standard variable of ``family``."""
+    """Map U(0, 1) samples to the standard variable of the pce ``family`` (inverse CDF)."""
     if family == "legendre":
         return 2.0 * u - 1.0
     if family == "hermite":
-        return norm.ppf(np.clip(u, 1e-12, 1.0 - 1e-12))
-    raise ValueError(f"unknown polynomial family {family!r}")
+        return norm.ppf(np.clip(u, XI_TAIL, 1.0 - XI_TAIL))
+    fam = pce.get_family(family)
+    if fam.quantile is None:
+        raise ValueError(f"polynomial family {family!r} has no quantile function: the PINN "
+                         "cannot draw collocation points from it")
+    lower, upper = fam.support
+    bounded = np.isfinite(lower) and np.isfinite(upper)
+    return fam.quantile(u if bounded else np.clip(u, XI_TAIL, 1.0 - XI_TAIL))
 
 
 def _sample(
@@ -117,8 +135,9 @@ def build_pools(
     rng = np.random.default_rng(seed)
     lengths = np.asarray(case.lengths, dtype=np.float64)
     n_space = len(lengths)
-    family = case.parameter.family
+    family = case.parameter.pce_family
     n_s = len(nodes)
+    _warn_outside_fitted_interval(nodes, family)
 
     u, xi = _sample(n_s * n_interior, n_space + 1, nodes, xi_sampling, node_fraction, family, rng)
     interior = np.column_stack([u[:, :n_space] * lengths, u[:, n_space] * case.T, xi])
@@ -136,3 +155,17 @@ def build_pools(
     high = low.copy()
     high[np.arange(len(u)), face] = lengths[face]
     return CollocationPools(interior, ic, ic_targets.astype(np.float64), low, high, face)
+
+
+def _warn_outside_fitted_interval(nodes: np.ndarray, family: str) -> None:
+    """Warn when Gauss nodes lie outside the ξ interval of the hard-IC series / free points."""
+    from pinnpce.pinn.initial import xi_range_for
+
+    lo, hi = xi_range_for(family)
+    outside = nodes[(nodes < lo) | (nodes > hi)]
+    if outside.size:
+        warnings.warn(
+            f"xi: {outside.size} Gauss node(s) (max |xi| = {np.abs(outside).max():.4g}) lie "
+            f"outside [{lo:.4g}, {hi:.4g}], where the PINN's free collocation points and its "
+            f"hard initial condition live (tails of probability {XI_TAIL:g} clipped); use "
+            "fewer quadrature nodes or expect extrapolation there", stacklevel=3)

@@ -64,10 +64,30 @@ class ICSeries:
 
 
 def xi_range_for(family: str) -> tuple[float, float]:
-    """The ξ interval of the Chebyshev interpolation for ``family``."""
-    if family not in _XI_RANGE:
-        raise ValueError(f"no xi interval for polynomial family {family!r}")
-    return _XI_RANGE[family]
+    """The ξ interval of the Chebyshev interpolation for the pce ``family``.
+
+    Legendre and Hermite: the table above; another family (``jacobi(...)``,
+    ``laguerre(...)``): its support, with an infinite end replaced by the quantile
+    of the collocation sampler's clipped tail (``pinnpce.pinn.collocation.XI_TAIL``).
+    """
+    if family in _XI_RANGE:
+        return _XI_RANGE[family]
+    from pinnpce import pce
+    from pinnpce.pinn.collocation import XI_TAIL
+
+    try:
+        fam = pce.get_family(family)
+    except pce.PCEError:
+        raise ValueError(f"no xi interval for polynomial family {family!r}") from None
+    lower, upper = fam.support
+    if fam.quantile is None and not (np.isfinite(lower) and np.isfinite(upper)):
+        raise ValueError(f"no xi interval for polynomial family {family!r} (unbounded, and "
+                         "no quantile function)")
+    if not np.isfinite(lower):
+        lower = float(fam.quantile(np.array([XI_TAIL]))[0])
+    if not np.isfinite(upper):
+        upper = float(fam.quantile(np.array([1.0 - XI_TAIL]))[0])
+    return float(lower), float(upper)
 
 
 def _chebyshev_points(m: int, lo: float, hi: float) -> np.ndarray:
@@ -101,7 +121,7 @@ def fit_initial_condition(case: PDECase, n_grid: int = 0, xi_points: int = 24,
     """
     d = len(case.lengths)
     n_grid = int(n_grid) or {1: 1024, 2: 64}.get(d, 32)
-    lo, hi = xi_range_for(case.parameter.family)
+    lo, hi = xi_range_for(case.parameter.pce_family)
     if xi_points < 1:
         raise ICFitError(f"pinn.ic_xi_points must be >= 1, got {xi_points}")
     xi_nodes = _chebyshev_points(xi_points, lo, hi)
@@ -156,7 +176,7 @@ def fit_initial_condition(case: PDECase, n_grid: int = 0, xi_points: int = 24,
 def _check(case: PDECase, series: ICSeries, n_check: int = 97) -> float:
     """max |series − w_0| / max |w_0| on an n_check^d grid (off the FFT grid) at 5 ξ values."""
     lo, hi = series.xi_range
-    if case.parameter.family == "hermite":
+    if case.parameter.pce_family == "hermite":
         lo, hi = -6.0, 6.0
     xis = np.array([lo, 0.5 * lo + 0.1 * hi, 0.123, 0.77 * hi, hi])
     axes = [(np.arange(n_check) + 0.37) * (length / n_check) for length in case.lengths]

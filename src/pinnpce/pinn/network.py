@@ -71,7 +71,8 @@ class NetworkConfig:
         ic_table_shape: ``(n_modes, n_ic, M)`` of the series tables (hard only).
         pce_order: P of the PCE-structured output (0: off; :mod:`pinnpce.pinn.pce_output`).
         pce_ratio: r, coefficient k is scaled by output_scale · r^k.
-        pce_family: ``"legendre"`` or ``"hermite"``, the ψ_k of the output.
+        pce_family: the ``pinnpce.pce`` family name of ξ (``"legendre"``, ``"hermite"``,
+            ``"jacobi(alpha=…,beta=…)"``, ``"laguerre(shape=…)"``), the ψ_k of the output.
     """
 
     lengths: tuple[float, ...]

@@ -53,10 +53,12 @@ def orthonormal_basis(family: str, xi: torch.Tensor, order: int) -> torch.Tensor
     """ψ_0..ψ_P at ``xi (N,)`` → ``(N, P + 1)``, orthonormal under the family's measure.
 
     Legendre: ψ_k = √(2k+1) L_k(ξ), (k+1) L_{k+1} = (2k+1) ξ L_k − k L_{k−1};
-    Hermite: ψ_k = He_k(ξ)/√(k!), He_{k+1} = ξ He_k − k He_{k−1}.
+    Hermite: ψ_k = He_k(ξ)/√(k!), He_{k+1} = ξ He_k − k He_{k−1}; any other
+    ``pinnpce.pce`` family (``jacobi(...)``, ``laguerre(...)``): its orthonormal
+    recurrence √b_{k+1} ψ_{k+1} = (ξ − a_k) ψ_k − √b_k ψ_{k−1}.
     """
     if family not in FAMILIES:
-        raise ValueError(f"pce_output: parameter family {family!r} is not one of {FAMILIES}")
+        return _recurrence_basis(_pce_family(family), xi, order)
     cols = [torch.ones_like(xi), xi]
     for k in range(1, order):
         if family == "legendre":
@@ -83,7 +85,32 @@ def gauss_rule(family: str, q: int) -> tuple[np.ndarray, np.ndarray]:
     if family == "hermite":
         x, w = np.polynomial.hermite_e.hermegauss(q)
         return x, w / math.sqrt(2.0 * math.pi)
-    raise ValueError(f"pce_output: parameter family {family!r} is not one of {FAMILIES}")
+    from pinnpce import pce
+
+    return pce.gauss_rule_1d(_pce_family(family), q)
+
+
+def _pce_family(family: str) -> Any:
+    """The ``pinnpce.pce`` family named ``family`` (ValueError naming it if unknown)."""
+    from pinnpce import pce
+
+    try:
+        return pce.get_family(family)
+    except pce.PCEError as exc:
+        raise ValueError(f"pce_output: parameter family {family!r}: {exc}") from None
+
+
+def _recurrence_basis(fam: Any, xi: torch.Tensor, order: int) -> torch.Tensor:
+    """ψ_0..ψ_P of a ``pinnpce.pce`` family at ``xi (N,)`` by its three-term recurrence."""
+    a, b = fam.recurrence_coefficients(order + 1)
+    sqrt_b = np.sqrt(b)
+    cols = [torch.ones_like(xi)]
+    if order >= 1:
+        cols.append((xi - float(a[0])) / float(sqrt_b[1]))
+    for k in range(1, order):
+        cols.append(((xi - float(a[k])) * cols[k] - float(sqrt_b[k]) * cols[k - 1])
+                    / float(sqrt_b[k + 1]))
+    return torch.stack(cols, dim=1)
 
 
 def estimate_ratio(case: Any, n: int = 64) -> float:

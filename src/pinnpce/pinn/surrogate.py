@@ -211,8 +211,9 @@ def project_to_fields(
             f"pce.family {family!r} does not match the case's parameter family "
             f"{case.parameter.family!r} (set quadrature.family: {case.parameter.family})"
         )
-    rule = pce.gauss_rule([family], n=int(pce_params["n_nodes"]))
-    basis = pce.total_degree([family], order=int(pce_params["order"]))
+    xi_family = case.parameter.pce_family  # e.g. "jacobi(alpha=1.0,beta=2.0)"; "legendre"
+    rule = pce.gauss_rule([xi_family], n=int(pce_params["n_nodes"]))
+    basis = pce.total_degree([xi_family], order=int(pce_params["order"]))
     node_fields = surrogate.evaluate(grid, rule.nodes)
     pc = pce.project(node_fields, rule, basis)
     datasets = {
@@ -225,7 +226,7 @@ def project_to_fields(
         "mean": np.asarray(pc.mean(), dtype=np.float64),
         "std": np.asarray(pc.std(), dtype=np.float64),
     }
-    attrs = {"case": case.name, "components": list(case.components), "families": [family],
+    attrs = {"case": case.name, "components": list(case.components), "families": [xi_family],
              "order": int(pce_params["order"]), "n_nodes": int(pce_params["n_nodes"])}
     write_artifact(path, "pce_fields", datasets, attrs=attrs, provenance=provenance)
     return datasets

@@ -137,7 +137,9 @@ def resolve_device(device: str) -> torch.device:
 
 def make_network(case: PDECase, cfg: PinnConfig) -> ParametricMLP:
     """The network for ``case`` with the architecture of ``cfg`` (float32, CPU)."""
-    xi_scale = 3.0 if case.parameter.family == "hermite" else 1.0
+    # ξ enters the network divided by 1 (bounded ξ) or by 3 std(ξ) (3 for Hermite)
+    parameter = case.parameter
+    xi_scale = 1.0 if parameter.bounded else 3.0 * parameter.standard_std
     series = None
     ic_extra: dict[str, Any] = {}
     if cfg.ic == "hard":
@@ -154,7 +156,7 @@ def make_network(case: PDECase, cfg: PinnConfig) -> ParametricMLP:
     if cfg.pce_output:  # PCE-structured output (pinnpce.pinn.pce_output)
         ratio = cfg.pce_output_ratio or estimate_ratio(case)
         net_cfg = replace(net_cfg, pce_order=int(cfg.pce_output), pce_ratio=float(ratio),
-                          pce_family=case.parameter.family)
+                          pce_family=case.parameter.pce_family)
     model = ParametricMLP(net_cfg)
     if series is not None:
         model.set_initial_condition(series)
@@ -248,10 +250,10 @@ def _pce_gauss(case: PDECase, cfg: PinnConfig, like: torch.Tensor, ratio: float
     """Gauss nodes (Q,), ψ_k(nodes) (Q, P+1), weights (Q,) and β_k = r^(−b k) (P+1,) of
     :func:`pinnpce.pinn.pce_output.projected_residual_loss`."""
     order = int(cfg.pce_output)
-    nodes, weights = gauss_rule(case.parameter.family, n_loss_nodes(order))
+    nodes, weights = gauss_rule(case.parameter.pce_family, n_loss_nodes(order))
     opts = {"dtype": like.dtype, "device": like.device}
     x = torch.as_tensor(nodes, **opts)
-    psi = orthonormal_basis(case.parameter.family, x, order)
+    psi = orthonormal_basis(case.parameter.pce_family, x, order)
     beta = torch.as_tensor([ratio ** (-cfg.pce_balance * k) for k in range(order + 1)], **opts)
     return x, psi, torch.as_tensor(weights, **opts), beta
 

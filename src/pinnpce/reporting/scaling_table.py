@@ -36,11 +36,15 @@ class ScalingRow:
     Attributes:
         case: case name.
         parameter: symbol of the uncertain parameter (``"nu"``).
-        family: ``"legendre"`` (uniform on [low, high]) or ``"hermite"`` (normal, mean ∓ std).
-        low, high: range of the parameter (for Hermite: mean − std, mean + std).
+        family: ``"legendre"`` (uniform on [low, high]), ``"jacobi"`` (Beta on [low, high]),
+            ``"hermite"``, ``"laguerre"``, ``"lognormal"`` (normal, shifted Gamma,
+            log-normal with mean ∓ std = low, high).
+        low, high: range of the parameter (for the unbounded families: mean − std, mean + std).
         M: number of uncertain parameters.
         P: PCE order.
         N_s: quadrature nodes (per dimension for a tensor rule).
+        shape: ``((key, value), ...)``, the family's shape parameters (``jacobi_alpha``,
+            ``jacobi_beta``, ``laguerre_shape``); empty for the others.
     """
 
     case: str
@@ -51,6 +55,7 @@ class ScalingRow:
     M: int
     P: int
     N_s: int
+    shape: tuple[tuple[str, float], ...] = ()
 
     @property
     def N_P(self) -> int:
@@ -60,12 +65,23 @@ class ScalingRow:
     def distribution_text(self, latex: bool = False) -> str:
         symbol = (_GREEK_TEX if latex else _GREEK).get(self.parameter, self.parameter)
         lo, hi = format_number(self.low), format_number(self.high)
+        mean = format_number(0.5 * (self.low + self.high))
+        std = format_number(0.5 * (self.high - self.low))
+        shape = dict(self.shape)
         if self.family == "hermite":
-            mean = format_number(0.5 * (self.low + self.high))
-            std = format_number(0.5 * (self.high - self.low))
             return f"${symbol}\\sim\\mathcal{{N}}({mean},{std}^2)$" if latex else (
                 f"{symbol} ~ N({mean}, {std}²)"
             )
+        if self.family == "jacobi":
+            a = format_number(shape["jacobi_beta"] + 1.0)
+            b = format_number(shape["jacobi_alpha"] + 1.0)
+            return (f"${symbol}\\sim{lo}+({hi}-{lo})\\,\\mathrm{{Beta}}({a},{b})$" if latex
+                    else f"{symbol} ~ {lo} + ({hi} − {lo}) Beta({a}, {b})")
+        if self.family in ("laguerre", "lognormal"):
+            name = (f"Gamma(k={format_number(shape['laguerre_shape'])})"
+                    if self.family == "laguerre" else "LogNormal")
+            return (f"${symbol}\\sim\\mathrm{{{name}}}$, mean ${mean}$, std ${std}$" if latex
+                    else f"{symbol} ~ {name}, mean {mean}, std {std}")
         return f"${symbol}\\sim\\mathbb{{U}}[{lo},{hi}]$" if latex else f"{symbol} ~ U[{lo}, {hi}]"
 
 
@@ -80,7 +96,8 @@ def scaling_rows(cases: Mapping[str, Mapping[str, Any]]) -> list[ScalingRow]:
 
     Args:
         cases: ``case -> {"parameter": str, "family": str, "range": [low, high], "M": int,
-            "P": int, "N_s": int}`` (built from the config by ``pinnpce.stages.tables``).
+            "P": int, "N_s": int[, "shape": {key: value}]}`` (built from the config by
+            ``pinnpce.stages.tables``).
     """
     rows = []
     for case, spec in cases.items():
@@ -97,7 +114,7 @@ def scaling_rows(cases: Mapping[str, Mapping[str, Any]]) -> list[ScalingRow]:
         rows.append(
             ScalingRow(case=case, parameter=str(_require(spec, "parameter", case)),
                        family=str(_require(spec, "family", case)), low=low, high=high,
-                       **integers)
+                       **integers, shape=tuple(sorted(dict(spec.get("shape") or {}).items())))
         )
     return rows
 

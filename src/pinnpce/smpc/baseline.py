@@ -164,7 +164,7 @@ def _field_sampler(datasets: Mapping[str, np.ndarray], case: PDECase
     and evaluated at each batch of samples.
     """
     states = node_states(case, datasets)  # (N_s, nt[, nx])
-    basis = pce.Basis.from_multi_indices([case.parameter.family],
+    basis = pce.Basis.from_multi_indices([case.parameter.pce_family],
                                          np.asarray(datasets["multi_indices"]))
     psi_nodes = basis.evaluate(np.asarray(datasets["nodes"]))  # (N_s, N_P)
     weights = np.asarray(datasets["weights"])

@@ -195,7 +195,7 @@ def build_setup(
     dt = float(t[1] - t[0])
     if not np.allclose(np.diff(t), dt, rtol=1e-9, atol=1e-12):
         raise ValueError("fields.h5: the time grid must be uniform (t = linspace(0, T, nt))")
-    families = families or [case.parameter.family]
+    families = families or [case.parameter.pce_family]
     moments = PCEMoments(datasets["nodes"], datasets["weights"], datasets["multi_indices"],
                          families)
     nu_nodes = case.parameter.from_standard(np.asarray(datasets["nodes"])[:, 0])

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from pinnpce import pce
 from pinnpce.pdes.base import PDECase
 from pinnpce.smpc.builders import SMPCSetup, build_setup, node_states
 from pinnpce.smpc.closed_loop import (
@@ -146,12 +147,10 @@ def measured_epsilon(case: PDECase, datasets: Mapping[str, np.ndarray],
 
 
 def true_parameter_batch(case: PDECase, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """(ξ (n,), ν(ξ) (n,)): seeded true draws of the standard variable (U[−1, 1] or N(0, 1))."""
+    """(ξ (n,), ν(ξ) (n,)): seeded true draws of the standard variable from its family's
+    sampler (U[−1, 1]: ``rng.uniform(-1, 1, n)``; N(0, 1): ``rng.standard_normal(n)``)."""
     rng = np.random.default_rng(seed)
-    if case.parameter.family == "hermite":
-        xi = rng.standard_normal(n)
-    else:
-        xi = rng.uniform(-1.0, 1.0, n)
+    xi = pce.get_family(case.parameter.pce_family).sampler(rng, (int(n),))
     return xi, case.parameter.from_standard(xi)
 
 

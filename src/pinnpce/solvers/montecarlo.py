@@ -1,7 +1,8 @@
 """Monte Carlo moments of a parametric model: seeded standard samples, chunked, streaming.
 
 ξ is drawn from ``numpy.random.default_rng(seed)`` (ξ ~ U[−1, 1]^M for the
-Legendre family, ξ ~ N(0, I_M) for Hermite), chunk by chunk, so 10⁴–10⁵
+Legendre family, ξ ~ N(0, I_M) for Hermite, or a given sampler, e.g. a
+``pinnpce.pce`` family's), chunk by chunk, so 10⁴–10⁵
 samples of a large field never sit in memory at once. Each chunk's mean and
 sum of squared deviations are merged into the running totals by the parallel
 (Chan–Golub–LeVeque) form of Welford's update,
@@ -21,6 +22,8 @@ import numpy as np
 __all__ = ["MCMoments", "monte_carlo_moments", "StreamingMoments", "standard_samples"]
 
 FAMILIES = ("legendre", "hermite")
+#: ``(rng, (n, dim)) -> ξ (n, dim)``, e.g. ``pinnpce.pce.get_family(name).sampler``.
+Sampler = Callable[[np.random.Generator, tuple[int, int]], np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -81,8 +84,11 @@ class StreamingMoments:
         return MCMoments(mean=self.mean, var=var, std=np.sqrt(var), n=self.n)
 
 
-def standard_samples(rng: np.random.Generator, n: int, dim: int, family: str) -> np.ndarray:
-    """(n, dim) standard ξ: U[−1, 1] (legendre) or N(0, 1) (hermite)."""
+def standard_samples(rng: np.random.Generator, n: int, dim: int,
+                     family: str | Sampler) -> np.ndarray:
+    """(n, dim) standard ξ: U[−1, 1] (legendre), N(0, 1) (hermite) or ``family(rng, (n, dim))``."""
+    if callable(family):
+        return np.asarray(family(rng, (n, dim)), dtype=np.float64).reshape(n, dim)
     if family == "legendre":
         return rng.uniform(-1.0, 1.0, size=(n, dim))
     if family == "hermite":
@@ -95,7 +101,7 @@ def monte_carlo_moments(
     n_samples: int,
     seed: int,
     chunk: int = 1000,
-    family: str = "legendre",
+    family: str | Sampler = "legendre",
     dim: int = 1,
     progress: bool = False,
 ) -> MCMoments:
@@ -106,7 +112,8 @@ def monte_carlo_moments(
         n_samples: total samples N (≥ 2).
         seed: seed of ``numpy.random.default_rng``; chunks draw consecutively from it.
         chunk: samples per call of ``fn`` (memory bound: chunk·prod(field) floats).
-        family: ``"legendre"`` or ``"hermite"`` (distribution of ξ).
+        family: ``"legendre"`` or ``"hermite"`` (distribution of ξ), or a sampler
+            ``(rng, (b, dim)) -> ξ`` for any other distribution.
         dim: M, the number of standard variables.
         progress: show a tqdm bar over the samples (stderr).
 
@@ -117,8 +124,8 @@ def monte_carlo_moments(
         raise ValueError(f"n_samples must be an integer >= 2, got {n_samples}")
     if int(chunk) != chunk or chunk < 1:
         raise ValueError(f"chunk must be a positive integer, got {chunk}")
-    if family not in FAMILIES:
-        raise ValueError(f"family must be one of {FAMILIES}, got {family!r}")
+    if not callable(family) and family not in FAMILIES:
+        raise ValueError(f"family must be one of {FAMILIES} or a sampler, got {family!r}")
     rng = np.random.default_rng(seed)
     totals = StreamingMoments()
     remaining = int(n_samples)

@@ -173,8 +173,9 @@ def reference_solution(case: PDECase, nu: Any, grid: Mapping[str, Any],
         raise SolverInputError(f"nu must be a finite scalar or (B,) array, got shape {nu.shape}")
     if case.name in ("burgers", "ns") and np.any(nu <= 0):
         raise SolverInputError(
-            f"{case.name}: viscosity must be > 0, got min(nu) = {nu.min():g} (a hermite "
-            "family maps xi to an unbounded nu; use legendre or a narrower pde.nu_range)"
+            f"{case.name}: viscosity must be > 0, got min(nu) = {nu.min():g} (the hermite and "
+            "laguerre families can map xi to nu <= 0; use legendre, jacobi, lognormal or a "
+            "narrower pde.nu_range)"
         )
     missing = [k for k in ("t", *case.space_names) if k not in grid]
     if missing:

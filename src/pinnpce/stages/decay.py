@@ -142,7 +142,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     pde_case = surrogate.case
     comp = case_components(pde_case, cfg["components"], f"{case}.decay.components")
     names = [pde_case.components[i] for i in comp]
-    family = pde_case.parameter.family
+    family = pde_case.parameter.pce_family
     grid = output_grid(pde_case, params.get("grid"))
     weights = spacetime_weights(grid)
     rule = pce.gauss_rule([family], n=n_nodes)

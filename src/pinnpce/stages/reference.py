@@ -67,7 +67,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     n_nodes = int(quadrature.get("n_nodes", 5))
     settings = resolve_settings(pde_case, params.get("reference"))
     grid = output_grid(pde_case, params.get("grid"))
-    rule = pce.gauss_rule([family], n=n_nodes)
+    rule = pce.gauss_rule([pde_case.parameter.pce_family], n=n_nodes)
     nu = pde_case.parameter.from_standard(rule.nodes[:, 0])
 
     start = time.perf_counter()
@@ -92,7 +92,8 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     datasets = {name: np.asarray(values) for name, values in grid.items()}
     datasets |= {"nodes": rule.nodes, "weights": rule.weights, "node_fields": node_fields,
                  "mean": mean, "std": std}
-    attrs = {"case": case, "components": list(pde_case.components), "families": [family],
+    attrs = {"case": case, "components": list(pde_case.components),
+             "families": [pde_case.parameter.pce_family],
              "method": settings["method"], "settings": settings}
     write_artifact(outputs["fields"], "reference_fields", datasets, attrs,
                    provenance={"config": params, "seed": None})

@@ -67,7 +67,9 @@ def scaling_spec(case: str, section: Mapping[str, Any]) -> dict[str, Any]:
     if missing:
         raise ValueError(f"tables stage: the config lacks {', '.join(missing)} (needed for "
                          "tab:scaling_parameters)")
-    return {"parameter": parameter.name, "family": parameter.family,
+    shape = {key: float(value) for key in ("jacobi_alpha", "jacobi_beta", "laguerre_shape")
+             if (value := getattr(parameter, key)) is not None}
+    return {"parameter": parameter.name, "family": parameter.family, "shape": shape,
             "range": [parameter.low, parameter.high], "M": 1,
             "P": int(pce_section["order"]), "N_s": int(quadrature["n_nodes"])}
 

@@ -87,7 +87,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     if family != pde_case.parameter.family:
         raise ValueError(f"{case}.quadrature.family {family!r} differs from the case's "
                          f"parameter family {pde_case.parameter.family!r}")
-    rule = pce.gauss_rule([family], n=int(quadrature.get("n_nodes", 5)))
+    rule = pce.gauss_rule([pde_case.parameter.pce_family], n=int(quadrature.get("n_nodes", 5)))
     nodes = rule.nodes[:, 0]
     validation = validation_set(pde_case, nodes, cfg.val_nx, cfg.val_nt)
     checkpoint = checkpoint_path_for(outputs["model"])

@@ -315,6 +315,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     if family != pde_case.parameter.family:
         raise AnalysisError(f"{case}.quadrature.family {family!r} differs from the case's "
                             f"parameter family {pde_case.parameter.family!r}")
+    family = pde_case.parameter.pce_family  # the pce family of xi (lognormal: hermite)
     grid = output_grid(pde_case, params.get("grid"))
     fields = read_artifact(inputs["fields"], "pce_fields", _FIELDS_REQUIRED)
     reference = read_artifact(inputs["reference"], "reference_fields", _REFERENCE_REQUIRED)
