@@ -73,3 +73,17 @@ def test_readme_pce_block_runs_and_its_quoted_error_is_the_real_one(tmp_path, mo
     with pytest.raises(pce.PCEError) as err:
         pce.project(namespace["values"][:3], pce.gauss_rule(["legendre"], n=3), basis)
     assert str(err.value) == quoted
+
+
+def test_readme_askey_and_sparse_grid_block_runs_as_documented() -> None:
+    blocks = re.findall(r"```python\n(.*?)```", _pce_section(), re.S)
+    assert len(blocks) == 2
+    namespace: dict = {"np": np, "pce": pce}
+    exec(compile(blocks[1], str(README), "exec"), namespace)
+    assert namespace["rule"].nodes.shape == (16, 2)
+    assert namespace["rule"].family_names == ("jacobi(alpha=1.0,beta=2.0)", "laguerre(shape=3.0)")
+    assert namespace["xi"].shape == (1000,)
+    grid = namespace["grid"]
+    assert (grid.n_nodes, grid.total_degree) == (39, 7)
+    assert pce.gauss_rule(["legendre"] * 3, n=4).n_nodes == 64
+

@@ -8,6 +8,11 @@ Usage (the README snippet)::
     pc = pce.project(values, rule, basis)             # values: (5, *field)
     pc.mean(), pc.std(), pc.cov(), pc(xi), pc.sobol()
 
+Families: ``"legendre"``, ``"hermite"``, ``"jacobi(alpha=…,beta=…)"`` and
+``"laguerre(shape=…)"`` (:mod:`pinnpce.pce.askey`), names case-insensitive;
+sparse grids with Gauss or nested (Clenshaw–Curtis, Gauss–Patterson/Genz–Keister)
+rules (:mod:`pinnpce.pce.sparse_grids`, :mod:`pinnpce.pce.nested`).
+
 numpy float64 throughout; a leaf of the package (imports only ``pinnpce.io``,
 lazily, in save/load).
 """
