@@ -12,10 +12,70 @@ def test_unknown_family_lists_the_known_ones() -> None:
     with pytest.raises(pce.PCEError, match=r"unknown polynomial family 'legendr'.*'hermite', "
                                            r"'legendre'.*register_family"):
         pce.gauss_rule(["legendr"], n=5)
-    with pytest.raises(pce.PCEError, match="unknown polynomial family 'laguerre'"):
-        pce.total_degree(["legendre", "laguerre"], order=2)
+    with pytest.raises(pce.PCEError, match=r"unknown polynomial family 'chebyshev'.*parametrised "
+                                           r"\['jacobi\(alpha=1\.0,beta=2\.0\)', "
+                                           r"'laguerre\(shape=2\.0\)'\]"):
+        pce.total_degree(["legendre", "chebyshev"], order=2)
     with pytest.raises(pce.PCEError, match="families: empty list"):
         pce.total_degree([], order=2)
+
+
+@pytest.mark.parametrize(("name", "pattern"), [
+    ("laguerre", r"family: 'laguerre' needs its shape parameters \['shape'\]: write e\.g\. "
+                 r"'laguerre\(shape=2\.0\)'"),
+    ("Jacobi", r"family: 'Jacobi' needs its shape parameters \['alpha', 'beta'\]"),
+    ("jacobi(alpha=1)", r"cannot read 'jacobi\(alpha=1\)': the jacobi family needs each of "
+                        r"\['alpha', 'beta'\] once as a finite number"),
+    ("jacobi(alpha=1,beta=2,alpha=3)", r"needs each of \['alpha', 'beta'\] once"),
+    ("laguerre(shape=nan)", r"needs each of \['shape'\] once as a finite number"),
+    ("laguerre(k=2)", r"needs each of \['shape'\] once"),
+    ("jacobi(alpha=-1,beta=0)", r"family: 'jacobi\(alpha=-1,beta=0\)': alpha: Jacobi exponents "
+                                r"must be > -1"),
+    ("laguerre(shape=0)", r"shape: the Gamma shape k of the Laguerre family must be > 0"),
+])
+def test_parametrised_family_names_are_checked(name, pattern) -> None:
+    with pytest.raises(pce.PCEError, match=pattern):
+        pce.gauss_rule([name], n=3)
+
+
+@pytest.mark.parametrize(("call", "pattern"), [
+    (lambda: pce.jacobi_family(-1.0, 0.5), r"alpha: Jacobi exponents must be > -1"),
+    (lambda: pce.jacobi_family(0.5, -3), r"beta: Jacobi exponents must be > -1"),
+    (lambda: pce.jacobi_family("1", 0.5), r"alpha: expected a finite number; got '1'"),
+    (lambda: pce.laguerre_family(-2.0), r"shape: the Gamma shape k .* must be > 0; got -2\.0"),
+    (lambda: pce.laguerre_family(np.inf), r"shape: expected a finite number; got inf"),
+])
+def test_bad_askey_parameters_name_the_parameter(call, pattern) -> None:
+    with pytest.raises(pce.PCEError, match=pattern):
+        call()
+
+
+def test_ragged_input_is_a_pce_error() -> None:
+    """Ragged nested lists are validated before numpy sees them (README's promise)."""
+    rule = pce.gauss_rule(["legendre"], n=2)
+    basis = pce.total_degree(["legendre"], order=1)
+    ragged = r"expected a numeric array of shape .*; got ragged nested sequences"
+    with pytest.raises(pce.PCEError, match=r"^values: " + ragged):
+        pce.project([[1, 2], [3]], rule, basis)
+    with pytest.raises(pce.PCEError, match=r"^values: " + ragged):
+        pce.regress([[0.1], [0.2], [0.3]], [[1, 2], [3], [4]], basis)
+    with pytest.raises(pce.PCEError, match=r"^xi: " + ragged):
+        pce.regress([[0.1], [0.2, 0.1], [0.3]], [1, 2, 3], basis)
+    with pytest.raises(pce.PCEError, match=r"^values: expected a numeric array .*could not "
+                                           r"convert string"):
+        pce.project(["a", "b"], rule, basis)
+    pc = pce.project([[1, 2], [3, 4]], rule, basis)  # the rectangular list is accepted
+    assert pc.coefficients.shape == (2, 2)
+
+
+@pytest.mark.parametrize("bad", ["five", "5", b"5", 5.0, {5}, None])
+def test_node_count_that_is_not_an_int_or_a_sequence(bad) -> None:
+    with pytest.raises(pce.PCEError, match=r"^n: the number of Gauss nodes must be an int >= 1 "
+                                           r"or a sequence of ints, one per dimension \(e\.g\. "
+                                           r"n=5 or n=\[5, 3\]\); got "):
+        pce.gauss_rule(["legendre"], n=bad)
+    assert pce.gauss_rule(["legendre"] * 2, n=np.array([2, 3])).n_nodes == 6
+    assert pce.gauss_rule(["legendre"] * 2, n=(2, 3)).n_nodes == 6
 
 
 @pytest.mark.parametrize("bad", [1.5, -1.0 - 1e-9, 3.0])
