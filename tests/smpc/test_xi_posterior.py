@@ -292,7 +292,7 @@ def test_bad_noise_std_is_refused(noise: object) -> None:
     [
         ({"grid": "fine"}, "grid: unknown"),
         ({"order": 5, "n_nodes": 5}, "order: P=5 needs N_s >= P \\+ 1"),
-        ({"prior": "jacobi"}, "prior: .*unknown polynomial family"),
+        ({"prior": "no_such_family"}, "prior: .*unknown polynomial family"),
         ({"prior": ["legendre", "legendre"]}, "M = 1.*got M = 2"),
         ({"model_error_std": -0.1}, "model_error_std"),
         ({"grid_points": 8}, "grid_points"),
