@@ -5,6 +5,7 @@
 # Rules are thin: each calls `pinnpce run <stage>` with ONLY its own config subsection as
 # params, so an edit to config/config.yaml reruns exactly the rules downstream of it.
 
+
 configfile: "config/config.yaml"
 
 

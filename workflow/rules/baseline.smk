@@ -11,11 +11,11 @@ rule mc_smpc_baseline:
         BASELINE["log"],
     benchmark:
         BASELINE["benchmark"]
-    params:
-        section=stage_params_json("baseline"),
     threads: 1
     resources:
         mem_mb=8000,
         runtime=120,
+    params:
+        section=stage_params_json("baseline"),
     shell:
         cli_command("baseline", BASELINE)

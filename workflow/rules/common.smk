@@ -35,6 +35,7 @@ else:
 
 CASE_NAMES = list(config["cases"])
 
+
 wildcard_constraints:
     case="|".join(CASE_NAMES),
 
@@ -70,9 +71,7 @@ def stage_params_json(stage, **kwargs):
 def named_path_args(paths):
     """``--input name=path ... --output name=path ...`` of wildcard-free paths, shell-quoted."""
     args = [f"--input {shlex.quote(f'{name}={path}')}" for name, path in paths["inputs"].items()]
-    args += [
-        f"--output {shlex.quote(f'{name}={path}')}" for name, path in paths["outputs"].items()
-    ]
+    args += [f"--output {shlex.quote(f'{name}={path}')}" for name, path in paths["outputs"].items()]
     return " ".join(args)
 
 

@@ -11,11 +11,11 @@ rule decay_check:
         DECAY["log"],
     benchmark:
         DECAY["benchmark"]
-    params:
-        section=stage_params_json("decay"),
     threads: 1
     resources:
         mem_mb=4000,
         runtime=30,
+    params:
+        section=stage_params_json("decay"),
     shell:
         cli_command("decay", DECAY)

@@ -7,8 +7,10 @@ try:
 except ModuleNotFoundError as missing_figures:
     if missing_figures.name != "pinnpce.stages.figures":
         raise
-    print("pinnpce: warning: src/pinnpce/stages/figures.py is missing: no figure rules",
-          file=sys.stderr)
+    print(
+        "pinnpce: warning: src/pinnpce/stages/figures.py is missing: no figure rules",
+        file=sys.stderr,
+    )
     FIGURES = {}
 
 
@@ -18,14 +20,14 @@ def figure_needs(name):
 
 
 FIGURE_NAMES = [
-    name for name, needs in FIGURES.items()
-    if all(case in CASE_NAMES for case, _ in needs)
+    name for name, needs in FIGURES.items() if all(case in CASE_NAMES for case, _ in needs)
 ]
 FIGURE_FILES = []
 
 for figure_name in FIGURE_NAMES:
-    figure_paths = stage_paths("figures", case=None, figure=figure_name,
-                               figure_inputs=figure_needs(figure_name))
+    figure_paths = stage_paths(
+        "figures", case=None, figure=figure_name, figure_inputs=figure_needs(figure_name)
+    )
     FIGURE_FILES += [figure_paths["outputs"]["pdf"], figure_paths["outputs"]["png"]]
     caption = Path(workflow.basedir) / "workflow" / "report" / f"{figure_name}.rst"
 
@@ -45,16 +47,17 @@ for figure_name in FIGURE_NAMES:
             figure_paths["log"],
         benchmark:
             figure_paths["benchmark"]
-        params:
-            section=stage_params_json("figures", figure=figure_name,
-                                      figure_needs=figure_needs(figure_name)),
-            # Built now: a shell/run body defined in this loop would see only the
-            # loop's last figure when the job runs (late binding).
-            paths=named_path_args(figure_paths),
         threads: 1
         resources:
             mem_mb=2000,
             runtime=10,
+        params:
+            section=stage_params_json(
+                "figures", figure=figure_name, figure_needs=figure_needs(figure_name)
+            ),
+            # Built now: a shell/run body defined in this loop would see only the
+            # loop's last figure when the job runs (late binding).
+            paths=named_path_args(figure_paths),
         shell:
             PINNPCE + " run figures --params {params.section:q} {params.paths} "
             "--threads {threads} --log {log:q}"

@@ -11,11 +11,11 @@ rule project_pce:
         PROJECT["log"],
     benchmark:
         PROJECT["benchmark"]
-    params:
-        section=stage_params_json("project"),
     threads: 1
     resources:
         mem_mb=4000,
         runtime=15,
+    params:
+        section=stage_params_json("project"),
     shell:
         cli_command("project", PROJECT)

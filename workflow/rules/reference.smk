@@ -9,11 +9,11 @@ rule reference:
         REFERENCE["log"],
     benchmark:
         REFERENCE["benchmark"]
-    params:
-        section=stage_params_json("reference"),
     threads: 1
     resources:
         mem_mb=4000,
         runtime=30,
+    params:
+        section=stage_params_json("reference"),
     shell:
         cli_command("reference", REFERENCE)

@@ -24,12 +24,12 @@ rule smpc:
         SMPC["log"],
     benchmark:
         SMPC["benchmark"]
-    params:
-        section=stage_params_json("smpc"),
-        conditional=smpc_conditional_args,
     threads: 1
     resources:
         mem_mb=4000,
         runtime=60,
+    params:
+        section=stage_params_json("smpc"),
+        conditional=smpc_conditional_args,
     shell:
         cli_command("smpc", SMPC) + " {params.conditional}"

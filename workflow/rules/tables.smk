@@ -26,11 +26,11 @@ rule tables:
         TABLES["log"],
     benchmark:
         TABLES["benchmark"]
-    params:
-        section=stage_params_json("tables"),
     threads: 1
     resources:
         mem_mb=2000,
         runtime=10,
+    params:
+        section=stage_params_json("tables"),
     shell:
         cli_command("tables", TABLES, case=None)

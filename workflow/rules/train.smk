@@ -9,11 +9,11 @@ rule train_pinn:
         TRAIN["log"],
     benchmark:
         TRAIN["benchmark"]
-    params:
-        section=stage_params_json("train"),
     threads: 1
     resources:
         mem_mb=4000,
         runtime=120,
+    params:
+        section=stage_params_json("train"),
     shell:
         cli_command("train", TRAIN)

@@ -11,11 +11,11 @@ rule validate:
         VALIDATE["log"],
     benchmark:
         VALIDATE["benchmark"]
-    params:
-        section=stage_params_json("validate"),
     threads: 1
     resources:
         mem_mb=8000,
         runtime=60,
+    params:
+        section=stage_params_json("validate"),
     shell:
         cli_command("validate", VALIDATE)
