@@ -1,10 +1,15 @@
-# SLURM profile (snakemake-executor-plugin-slurm; `pip install -e ".[slurm]"`).
+# SLURM profile, CPU only (snakemake-executor-plugin-slurm; installed by `make venv`).
 # Every rule becomes one sbatch job sized by its `threads:` and `resources:` in
 # workflow/rules/*.smk; this file adds what is cluster specific. Run from the login
 # node, in the activated environment (README "Running on a cluster"):
 #   snakemake --profile profiles/slurm --default-resources slurm_account=ACC \
 #       slurm_partition=PART mem_mb=4000 runtime=60
 # (a --default-resources on the command line replaces the block below as a whole).
+# No job asks for a GPU here: profiles/slurm-gpu is this file plus one GPU for
+# train_pinn (tests/workflow/test_workflow_dag.py checks that they differ only there).
+# `make test-cluster` runs the quick config through this profile on a one-node cluster.
+# Without a SLURM accounting database (slurmdbd) `sacct` fails: add
+# --slurm-status-command squeue (needs MinJobAge >= 120 s in slurm.conf).
 executor: slurm
 jobs: 30
 latency-wait: 60
@@ -16,10 +21,7 @@ default-resources:
   mem_mb: 4000
   runtime: 60
 set-resources:
-  # The PINN trains on one GPU (`device: auto` picks CUDA when present); add
-  # slurm_partition: <your GPU partition> if GPUs live in their own partition.
   train_pinn:
-    gpu: 1
     mem_mb: 16000
     runtime: 240
   # Monte Carlo SMPC: 10,000 samples per step, vectorised in memory.

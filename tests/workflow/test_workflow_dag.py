@@ -141,14 +141,36 @@ def test_paper_config_schedules_the_same_jobs(fresh_copy: Path, fresh_listing: s
         rule_counts(parse_jobs(fresh_listing))
 
 
+def profile_settings(repo: Path, profile: str) -> dict:
+    return yaml.safe_load((repo / "profiles" / profile / "config.yaml").read_text()) or {}
+
+
 def test_profiles_name_existing_rules(fresh_copy: Path) -> None:
     listed = snakemake(fresh_copy, "--list-rules", check=True).stdout.split()
-    for profile in ("default", "slurm"):
-        settings = yaml.safe_load((fresh_copy / "profiles" / profile / "config.yaml").read_text())
+    for profile in ("default", "slurm", "slurm-gpu"):
+        settings = profile_settings(fresh_copy, profile)
         for rule in {**settings.get("set-resources", {}), **settings.get("set-threads", {})}:
             assert rule in listed, f"profiles/{profile}: no rule {rule!r}"
-    slurm = yaml.safe_load((fresh_copy / "profiles" / "slurm" / "config.yaml").read_text())
-    assert slurm["executor"] == "slurm" and slurm["set-resources"]["train_pinn"]["gpu"] == 1
+
+
+def test_gpu_is_asked_for_only_by_the_gpu_profile(fresh_copy: Path) -> None:
+    """profiles/slurm asks for no GPU (make test-cluster runs it on a GPU-less node);
+    profiles/slurm-gpu is the same profile plus one GPU for train_pinn, nothing else."""
+    cpu, gpu = profile_settings(fresh_copy, "slurm"), profile_settings(fresh_copy, "slurm-gpu")
+    assert cpu["executor"] == gpu["executor"] == "slurm"
+    assert not any("gpu" in str(key) for res in cpu["set-resources"].values() for key in res)
+    assert gpu["set-resources"]["train_pinn"].pop("gpu") == 1
+    assert gpu == cpu
+
+
+def test_workflow_profile_does_not_override_cluster_settings(fresh_copy: Path) -> None:
+    """Snakemake loads profiles/default as the workflow profile on top of any --profile
+    (its keys win), so it must not set what a cluster profile sets."""
+    default = profile_settings(fresh_copy, "default")
+    clashing = {"resources", "latency-wait", "executor", "jobs", "default-resources",
+                "set-resources", "retries"} & default.keys()
+    assert not clashing, f"profiles/default sets {sorted(clashing)}: it would override " \
+                         "profiles/slurm on a cluster"
 
 
 def test_slurm_profile_dry_run(fresh_copy: Path) -> None:

@@ -1,0 +1,39 @@
+# SLURM profile with one GPU for train_pinn (snakemake-executor-plugin-slurm).
+# Every rule becomes one sbatch job sized by its `threads:` and `resources:` in
+# workflow/rules/*.smk; this file adds what is cluster specific. Run from the login
+# node, in the activated environment (README "Running on a cluster"):
+#   snakemake --profile profiles/slurm --default-resources slurm_account=ACC \
+#       slurm_partition=PART mem_mb=4000 runtime=60
+# (a --default-resources on the command line replaces the block below as a whole).
+# Identical to profiles/slurm except `gpu: 1` (sbatch --gpus=1) for train_pinn:
+# training uses CUDA when present (`device: auto`); tests/workflow/test_workflow_dag.py
+# checks that the two profiles differ only there.
+# If GPUs live in their own partition, add slurm_partition: <gpu partition> to train_pinn.
+# Without a SLURM accounting database (slurmdbd) `sacct` fails: add
+# --slurm-status-command squeue (needs MinJobAge >= 120 s in slurm.conf).
+executor: slurm
+jobs: 30
+latency-wait: 60
+retries: 1
+rerun-incomplete: true
+printshellcmds: true
+show-failed-logs: true
+default-resources:
+  mem_mb: 4000
+  runtime: 60
+set-resources:
+  train_pinn:
+    gpu: 1
+    mem_mb: 16000
+    runtime: 240
+  # Monte Carlo SMPC: 10,000 samples per step, vectorised in memory.
+  mc_smpc_baseline:
+    mem_mb: 16000
+    runtime: 240
+  validate:
+    mem_mb: 16000
+    runtime: 120
+  decay_check:
+    runtime: 60
+  smpc:
+    runtime: 120
