@@ -22,6 +22,7 @@ include: "workflow/rules/smpc.smk"
 include: "workflow/rules/baseline.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/tables.smk"
+include: "workflow/rules/provenance.smk"
 
 
 rule all:
@@ -29,3 +30,4 @@ rule all:
     input:
         figures=FIGURE_FILES,
         tables=list(TABLE_OUTPUTS.values()),
+        provenance=list(PROVENANCE.values()),

@@ -9,6 +9,7 @@ Usage::
                                                            # from the config
     pinnpce validate-config FILE [FILE ...]                # every bad key on one line
     pinnpce config-docs [--update config/README.md]        # the key reference, from schemas
+    pinnpce provenance --md F --csv F FILE [FILE ...]      # where each file came from
 
 A stage error (bad config, missing artifact, PCE input error, training
 divergence, ...) is printed as ONE line ``pinnpce <stage> <case>: <Error>: <message>``
@@ -104,6 +105,12 @@ def build_parser() -> argparse.ArgumentParser:
     docs.add_argument("--update", type=Path, default=None, metavar="README",
                       help="rewrite the generated part of this file (config/README.md)")
 
+    prov = commands.add_parser("provenance", help="tabulate the provenance record of each "
+                                                  "file (results/tables/provenance.*)")
+    prov.add_argument("files", nargs="+", type=Path)
+    prov.add_argument("--md", type=Path, required=True, help="Markdown table to write")
+    prov.add_argument("--csv", type=Path, required=True, help="CSV table to write")
+
     for stage in STAGES:
         standalone = commands.add_parser(
             stage, help=f"run the {stage} stage with params and paths from the config")
@@ -156,13 +163,15 @@ def run_stage(stage: str, case: str | None, params: dict[str, Any], inputs: dict
     for path in outputs.values():
         path.parent.mkdir(parents=True, exist_ok=True)
 
+    from pinnpce.io import stage_provenance
     from pinnpce.stages import load_stage
 
     module = load_stage(stage)
     LOGGER.info("start %s case=%s threads=%d params=%s", stage, case, threads,
                 json.dumps(params, sort_keys=True))
     started = time.perf_counter()
-    metrics = module.run(case, params, inputs, outputs, threads=threads, log=log)
+    with stage_provenance(params):  # model files and figures record these params' hash
+        metrics = module.run(case, params, inputs, outputs, threads=threads, log=log)
     elapsed = time.perf_counter() - started
     not_written = [f"{name}={path}" for name, path in outputs.items() if not path.exists()]
     if not_written:
@@ -256,6 +265,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         except ConfigError as err:
             print(str(err), file=sys.stderr)
             return 1
+        return 0
+
+    if args.command == "provenance":
+        from pinnpce.reporting.provenance_table import write_provenance_table
+
+        try:
+            rows = write_provenance_table(args.files, md=args.md, csv=args.csv)
+        except OSError as err:
+            print(f"pinnpce provenance: {_one_line(err)}", file=sys.stderr)
+            return 1
+        print(f"pinnpce provenance: {len(rows)} files -> {args.md}, {args.csv}")
         return 0
 
     _configure_logging(args.log)

@@ -5,9 +5,12 @@ Every artifact the pipeline passes between rules goes through this module:
 * writes go to a temporary file in the destination folder and are moved into
   place with :func:`os.replace`, so a killed job never leaves a half-written
   file that a later rule would read;
-* each HDF5 artifact carries its ``kind`` and provenance attributes (the config
-  subsection that produced it as JSON, the seed, package versions, git
-  revision, creation time);
+* each HDF5 artifact carries its ``kind`` and a ``provenance`` attribute
+  (:func:`provenance_record`: the config subsection that produced it and the
+  SHA-256 of its canonical JSON, the seed, the git commit and dirty flag, the
+  versions of the packages the numbers depend on, creation time); model files
+  and figures carry the same record (:func:`stage_provenance` gives it the
+  params of the running stage);
 * numeric datasets carry a Fletcher-32 checksum and the file a SHA-256 digest
   of its attributes, provenance and every dataset's name, shape, dtype and
   values, so a corrupted byte makes the read fail instead of returning wrong
@@ -21,10 +24,13 @@ This module imports nothing else from the package (a leaf in the import layers).
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import datetime as _dt
+import functools
 import hashlib
 import json
 import os
+import platform
 import subprocess
 import tempfile
 from collections.abc import Iterable, Iterator, Mapping
@@ -38,11 +44,20 @@ import numpy as np
 __all__ = [
     "Artifact",
     "ArtifactError",
+    "PROVENANCE_PACKAGES",
     "atomic_output",
-    "package_versions",
+    "canonical_json",
+    "config_sha256",
+    "figure_metadata",
     "git_revision",
+    "git_state",
+    "package_versions",
+    "provenance_record",
     "read_artifact",
     "read_json",
+    "read_provenance",
+    "stage_provenance",
+    "text_provenance_line",
     "write_artifact",
     "write_json",
 ]
@@ -98,10 +113,14 @@ class Artifact:
             ) from None
 
 
+#: Packages whose versions every artifact records (the numbers depend on them).
+PROVENANCE_PACKAGES = ("pinnpce", "numpy", "scipy", "torch", "h5py", "cvxpy", "snakemake")
+
+
 def package_versions() -> dict[str, str]:
-    """Versions of the packages whose behaviour the numbers depend on."""
+    """Installed versions of :data:`PROVENANCE_PACKAGES` (a missing one is left out)."""
     versions: dict[str, str] = {}
-    for name in ("pinnpce", "numpy", "scipy", "torch", "h5py", "cvxpy", "snakemake"):
+    for name in PROVENANCE_PACKAGES:
         try:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
@@ -109,17 +128,205 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def git_revision() -> str:
-    """The git revision of the working tree (with ``-dirty``), or ``unknown``."""
-    here = Path(__file__).resolve().parent
+def _git(*args: str) -> str | None:
+    """stdout of ``git <args>`` in this package's folder, or None (no git, not a repo).
+
+    ``--no-optional-locks``: jobs running side by side never take the index lock.
+    """
     try:
-        out = subprocess.run(
-            ["git", "describe", "--always", "--dirty", "--abbrev=12"],
-            cwd=here, capture_output=True, text=True, timeout=5, check=False,
-        )
+        out = subprocess.run(["git", "--no-optional-locks", *args],
+                             cwd=Path(__file__).resolve().parent, capture_output=True,
+                             text=True, timeout=10, check=False)
     except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return out.stdout.strip() or "unknown"
+        return None
+    return out.stdout.strip() if out.returncode == 0 else None
+
+
+@functools.lru_cache(maxsize=1)
+def git_state() -> dict[str, Any]:
+    """The git commit of the source tree this package is imported from, and its dirty flag.
+
+    Returns ``{"git_commit": <40 hex digits> | "unknown", "git_dirty": bool | None,
+    "git_revision": <git describe --always --dirty> | "unknown"}``. Dirty means a
+    tracked file differs from the commit (``git status --untracked-files=no``, the
+    same rule as ``git describe --dirty``). Cached for the process: a stage's
+    artifacts all record the state the stage started with.
+    """
+    commit = _git("rev-parse", "--verify", "HEAD")
+    if not commit:
+        return {"git_commit": "unknown", "git_dirty": None, "git_revision": "unknown"}
+    status = _git("status", "--porcelain", "--untracked-files=no")
+    return {"git_commit": commit,
+            "git_dirty": None if status is None else bool(status),
+            "git_revision": _git("describe", "--always", "--dirty", "--abbrev=12") or commit}
+
+
+def git_revision() -> str:
+    """The git revision of the working tree (``git describe``, with ``-dirty``), or ``unknown``."""
+    return str(git_state()["git_revision"])
+
+
+def canonical_json(obj: Any) -> str:
+    """The canonical JSON of ``obj``: sorted keys, no spaces (what the rules pass as params)."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=_json_default)
+
+
+def config_sha256(config: Any) -> str:
+    """SHA-256 (hex) of :func:`canonical_json` of a stage's params: equal params, equal hash."""
+    return hashlib.sha256(canonical_json(config).encode("utf-8")).hexdigest()
+
+
+#: The params of the stage running in this process (set by :func:`stage_provenance`).
+_STAGE_PARAMS: contextvars.ContextVar[Mapping[str, Any] | None] = contextvars.ContextVar(
+    "pinnpce_stage_params", default=None)
+
+_NO_CONFIG = object()
+
+
+@contextlib.contextmanager
+def stage_provenance(params: Mapping[str, Any]) -> Iterator[None]:
+    """While a stage runs: files written without an explicit config record ``params``.
+
+    ``pinnpce run <stage>`` wraps the stage in this, so a model file or a figure
+    (which have no ``provenance`` argument) records the same config hash as the
+    stage's HDF5 artifacts.
+    """
+    token = _STAGE_PARAMS.set(params)
+    try:
+        yield
+    finally:
+        _STAGE_PARAMS.reset(token)
+
+
+def provenance_record(config: Any = _NO_CONFIG) -> dict[str, Any]:
+    """Where a file came from: git commit and dirty flag, config hash, versions, time.
+
+    Args:
+        config: the params that produced the file; by default those of the running
+            stage (:func:`stage_provenance`), or None when there is none.
+
+    Returns:
+        ``{"git_commit", "git_dirty", "git_revision", "config_sha256" (of
+        :func:`canonical_json` of ``config``; None without one), "versions"
+        (:func:`package_versions`), "python", "created" (UTC, ISO 8601)}``.
+    """
+    if config is _NO_CONFIG:
+        config = _STAGE_PARAMS.get()
+    return {
+        **git_state(),
+        "config_sha256": None if config is None else config_sha256(config),
+        "versions": package_versions(),
+        "python": platform.python_version(),
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+    }
+
+
+#: Marker before the provenance JSON in PDF ``Keywords``, SVG ``Description`` and the
+#: comment line of Markdown/LaTeX tables; PNG files hold it in a text chunk of this key.
+PROVENANCE_MARK = "pinnpce provenance "
+PNG_PROVENANCE_KEY = "pinnpce_provenance"
+
+
+def figure_metadata(fmt: str) -> dict[str, str]:
+    """``savefig(metadata=...)`` for ``fmt`` (``pdf``, ``png`` or ``svg``): the running
+    stage's :func:`provenance_record` as JSON (a PNG text chunk, PDF ``Keywords``, SVG
+    ``Description``)."""
+    text = json.dumps(provenance_record(), sort_keys=True)
+    if fmt == "png":
+        return {PNG_PROVENANCE_KEY: text}
+    return {"Keywords" if fmt == "pdf" else "Description": PROVENANCE_MARK + text}
+
+
+def text_provenance_line(suffix: str) -> str | None:
+    """The comment line a ``.md`` or ``.tex`` table ends with (:func:`provenance_record`
+    of the running stage); None for other text files (CSV has no comment syntax)."""
+    text = json.dumps(provenance_record(), sort_keys=True)
+    if suffix == ".md":
+        return f"<!-- {PROVENANCE_MARK}{text} -->\n"
+    if suffix == ".tex":
+        return f"% {PROVENANCE_MARK}{text}\n"
+    return None
+
+
+def _marked_json(text: str, path: Path) -> dict[str, Any]:
+    start = text.rfind(PROVENANCE_MARK)
+    if start < 0:
+        raise ArtifactError(f"{path}: records no provenance (no {PROVENANCE_MARK.strip()!r})")
+    try:
+        record, _ = json.JSONDecoder().raw_decode(text[start + len(PROVENANCE_MARK):])
+    except json.JSONDecodeError as exc:
+        raise ArtifactError(f"{path}: unreadable provenance record ({exc})") from exc
+    return record
+
+
+def _pdf_keywords(data: bytes) -> str:
+    """The ``/Keywords (...)`` literal string of a PDF's info dictionary, unescaped."""
+    start = data.rfind(b"/Keywords (")
+    if start < 0:
+        return ""
+    out, i, depth = bytearray(), start + len(b"/Keywords ("), 1
+    while i < len(data):
+        byte = data[i]
+        if byte == 0x5C and i + 1 < len(data):  # backslash escape
+            out.append(data[i + 1])
+            i += 2
+            continue
+        depth += {0x28: 1, 0x29: -1}.get(byte, 0)
+        if depth == 0:
+            break
+        out.append(byte)
+        i += 1
+    return out.decode("latin-1")
+
+
+def read_provenance(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The provenance record a file carries, whatever its type.
+
+    HDF5 artifacts (the ``provenance`` attribute), model files (``.pt``: the
+    ``provenance`` entry), PNG (text chunk), PDF (``Keywords``), SVG
+    (``Description``), Markdown and LaTeX tables (their last comment line).
+
+    Raises:
+        ArtifactError: missing file, a type that records none (CSV, JSON), or a
+            file without a readable record.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ArtifactError(f"{p}: missing file")
+    suffix = p.suffix.lower()
+    if suffix == ".h5":
+        import h5py
+
+        try:
+            with h5py.File(p, "r") as h5:
+                raw = h5.attrs.get("provenance")
+        except OSError as exc:
+            raise ArtifactError(f"{p}: unreadable HDF5 file ({exc})") from exc
+        if raw is None:
+            raise ArtifactError(f"{p}: HDF5 file without a provenance attribute")
+        return json.loads(_decode_attr(raw))
+    if suffix == ".pt":
+        import torch
+
+        payload = torch.load(p, map_location="cpu", weights_only=True)
+        record = payload.get("provenance") if isinstance(payload, dict) else None
+        if not isinstance(record, dict):
+            raise ArtifactError(f"{p}: model file without a provenance entry")
+        return record
+    if suffix == ".png":
+        from PIL import Image
+
+        with Image.open(p) as image:
+            text = image.info.get(PNG_PROVENANCE_KEY)
+        if text is None:
+            raise ArtifactError(f"{p}: PNG without a {PNG_PROVENANCE_KEY!r} text chunk")
+        return json.loads(text)
+    if suffix == ".pdf":
+        return _marked_json(_pdf_keywords(p.read_bytes()), p)
+    if suffix in (".svg", ".md", ".tex"):
+        return _marked_json(p.read_text(encoding="utf-8", errors="replace"), p)
+    raise ArtifactError(f"{p}: {suffix or 'this'} files record no provenance (only HDF5, "
+                        ".pt, PNG, PDF, SVG, Markdown and LaTeX files do)")
 
 
 @contextlib.contextmanager
@@ -225,8 +432,9 @@ def write_artifact(
         kind: artifact kind (e.g. ``"pce_fields"``), checked on read.
         datasets: name -> array; non-finite values are allowed (they are data).
         attrs: small metadata; non-scalars are stored as JSON strings.
-        provenance: ``{"config": dict, "seed": int, ...}``; versions, git
-            revision and creation time are added here.
+        provenance: ``{"config": dict, "seed": int, ...}``; the rest of
+            :func:`provenance_record` (git commit and dirty flag, the SHA-256 of
+            the config's canonical JSON, versions, creation time) is added here.
 
     Returns:
         The final path.
@@ -234,9 +442,9 @@ def write_artifact(
     import h5py
 
     prov = dict(provenance or {})
-    prov.setdefault("versions", package_versions())
-    prov.setdefault("git_revision", git_revision())
-    prov.setdefault("created", _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"))
+    record = provenance_record(prov["config"]) if "config" in prov else provenance_record()
+    for key, value in record.items():
+        prov.setdefault(key, value)
     final = Path(path)
     encoded = {str(key): _encode_attr(value) for key, value in (attrs or {}).items()}
     clash = sorted(set(encoded) & set(_FORMAT_ATTRS))

@@ -26,11 +26,14 @@ from workflow_helpers import (
     dry_run,
     edit_config,
     figure_jobs,
+    quick_config,
     shared_quick_run,
     snakemake,
 )
 
-from pinnpce.config import CASE_STAGES, RULE_NAMES, TABLE_FILES, artifact_paths
+from pinnpce.config import CASE_STAGES, RULE_NAMES, TABLE_FILES, artifact_paths, stage_params
+from pinnpce.io import config_sha256, read_provenance
+from pinnpce.reporting.provenance_table import RECORDED_SUFFIXES
 from pinnpce.stages.figures import FIGURES
 
 pytestmark = pytest.mark.e2e
@@ -178,7 +181,8 @@ def test_smpc_edit_reruns_smpc_downstream_on_real_artifacts(run_copy: Path) -> N
     key, value = bumped_setting(case, "smpc")
     edit_config(run_copy / QUICK, case, "smpc", key, value)
     jobs = set(dry_run(run_copy, "--configfile", QUICK))
-    expected = ({("smpc", case), ("mc_smpc_baseline", case), ("tables", None), ("all", None)}
+    expected = ({("smpc", case), ("mc_smpc_baseline", case), ("tables", None),
+                 ("provenance", None), ("all", None)}
                 | figure_jobs({(case, "smpc"), (case, "baseline")}))
     assert jobs == expected, sorted(jobs ^ expected, key=str)
 
@@ -189,9 +193,47 @@ def test_pinn_edit_reruns_one_chain_on_real_artifacts(run_copy: Path) -> None:
     edit_config(run_copy / QUICK, case, "pinn", key, value)
     jobs = set(dry_run(run_copy, "--configfile", QUICK))
     chain = [s for s in CASE_STAGES if s != "reference"]
-    expected = ({(RULE_NAMES[s], case) for s in chain} | {("tables", None), ("all", None)}
+    expected = ({(RULE_NAMES[s], case) for s in chain}
+                | {("tables", None), ("provenance", None), ("all", None)}
                 | figure_jobs({(case, s) for s in chain}))
     assert jobs == expected, sorted(jobs ^ expected, key=str)
+
+
+def test_every_artifact_records_its_provenance(quick_run: tuple[Path, float]) -> None:
+    """Each HDF5 artifact, model file, figure and Markdown/LaTeX table records the hash of
+    the params its rule was given, the git state and the versions; provenance.csv lists
+    every one of them (issue 14 item 3)."""
+    repo, _ = quick_run
+    config = quick_config()
+    expected: dict[Path, str] = {}
+    for case in CASES:
+        for stage in CASE_STAGES:
+            digest = config_sha256(stage_params(config, case, stage))
+            for path in artifact_paths(case, stage, repo / "results")["outputs"].values():
+                expected[path] = digest
+    for name in expected_figures():
+        needs = [(case, stage) for case, stage in FIGURES[name] if case in CASES]
+        digest = config_sha256(stage_params(config, None, "figures", figure=name,
+                                            figure_needs=needs))
+        for suffix in (".pdf", ".png"):
+            expected[repo / "results" / "figures" / f"{name}{suffix}"] = digest
+    tables = config_sha256(stage_params(config, None, "tables"))
+    for file in TABLE_FILES.values():
+        expected[repo / "results" / "tables" / file] = tables
+    recorded = {path: digest for path, digest in expected.items()
+                if path.suffix in RECORDED_SUFFIXES}
+    assert {p.suffix for p in recorded} >= {".h5", ".pt", ".pdf", ".png", ".md", ".tex"}
+    commits = set()
+    for path, digest in recorded.items():
+        record = read_provenance(path)
+        assert record["config_sha256"] == digest, path
+        assert {"torch", "numpy", "scipy", "cvxpy", "snakemake"} <= record["versions"].keys()
+        commits.add((record["git_commit"], record["git_dirty"]))
+    assert len(commits) == 1, commits  # one source tree made the whole run
+    rows = (repo / "results" / "tables" / "provenance.csv").read_text().splitlines()[1:]
+    listed = {line.split(",")[0] for line in rows}
+    assert listed == {str(path.relative_to(repo)) for path in recorded}
+    assert not [line for line in rows if "none recorded" in line]
 
 
 def test_report_html_is_built(run_copy: Path) -> None:
@@ -203,6 +245,7 @@ def test_report_html_is_built(run_copy: Path) -> None:
     text = report.read_text(errors="replace")
     assert "<html" in text.lower()
     assert "fig_pce_decay" in text or "fig_Burgers_analysis" in text
+    assert "Provenance" in text and "provenance.csv" in text  # the provenance table
 
 
 def test_readme_library_example_runs(quick_run: tuple[Path, float], monkeypatch) -> None:

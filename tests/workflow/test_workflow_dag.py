@@ -71,7 +71,7 @@ def test_dag_has_every_stage_for_every_case(fresh_listing: str) -> None:
     counts = rule_counts(dry_jobs)
     for stage in CASE_STAGES:
         assert counts[RULE_NAMES[stage]] == len(CASES), (stage, counts)
-    assert counts["tables"] == 1 and counts["all"] == 1
+    assert counts["tables"] == 1 and counts["provenance"] == 1 and counts["all"] == 1
     figures = [name for name, needs in FIGURES.items() if all(c in CASES for c, _ in needs)]
     assert figures, "no figure rule in the quick DAG"
     for name in figures:
@@ -114,7 +114,8 @@ def test_smpc_edit_reruns_only_smpc_and_downstream(touched_copy: Path, case: str
     jobs = set(dry_run(touched_copy, "--configfile", QUICK))
     # The Monte Carlo baseline solves the same problem (cost, horizon, bounds):
     # it reads the smpc section too, so it reruns with it.
-    expected = ({("smpc", case), ("mc_smpc_baseline", case), ("tables", None), ("all", None)}
+    expected = ({("smpc", case), ("mc_smpc_baseline", case), ("tables", None),
+                 ("provenance", None), ("all", None)}
                 | figure_jobs({(case, "smpc"), (case, "baseline")}))
     assert jobs == expected, (f"edit {case}.smpc.{key}={value}: unexpected "
                               f"{sorted(jobs - expected, key=str)}, missing "
@@ -127,7 +128,8 @@ def test_pinn_edit_reruns_only_that_case_chain(touched_copy: Path) -> None:
     edit_config(touched_copy / QUICK, case, "pinn", key, value)
     jobs = set(dry_run(touched_copy, "--configfile", QUICK))
     chain = [s for s in CASE_STAGES if s != "reference"]
-    expected = ({(RULE_NAMES[s], case) for s in chain} | {("tables", None), ("all", None)}
+    expected = ({(RULE_NAMES[s], case) for s in chain}
+                | {("tables", None), ("provenance", None), ("all", None)}
                 | figure_jobs({(case, s) for s in chain}))
     assert jobs == expected, (f"edit {case}.pinn.{key}={value}: unexpected "
                               f"{sorted(jobs - expected, key=str)}, missing "

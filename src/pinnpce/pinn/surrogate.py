@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from pinnpce import pce
-from pinnpce.io import atomic_output, write_artifact
+from pinnpce.io import atomic_output, provenance_record, write_artifact
 from pinnpce.pdes import get_case, periodic_grid
 from pinnpce.pdes.base import PDECase
 from pinnpce.pinn.network import NetworkConfig, ParametricMLP
@@ -62,6 +62,8 @@ def save_model(
         "pde": _plain(dict(pde_overrides)),
         "pinn": _plain(dict(pinn_settings)),
         "extra": _plain(dict(extra or {})),
+        # git commit/dirty, the running stage's config hash, versions (pinnpce.io)
+        "provenance": provenance_record(),
     }
     final = Path(path)
     with atomic_output(final) as tmp:

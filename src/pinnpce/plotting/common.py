@@ -21,7 +21,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from pinnpce.io import Artifact, ArtifactError, atomic_output, read_artifact  # noqa: E402
+from pinnpce.io import (  # noqa: E402
+    Artifact,
+    ArtifactError,
+    atomic_output,
+    figure_metadata,
+    read_artifact,
+)
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -62,6 +68,8 @@ def new_figure(width: float = 6.4, height: float = 4.0, **subplots: Any) -> tupl
 def save_figure(fig: Figure, outputs: Sequence[PathLike]) -> list[Path]:
     """Save ``fig`` to every path in ``outputs`` (format from the suffix), atomically, and close it.
 
+    Each file records its provenance in its metadata (:func:`pinnpce.io.figure_metadata`).
+
     Raises:
         ValueError: no output path, or a suffix other than ``.pdf``/``.png``/``.svg``.
     """
@@ -74,7 +82,8 @@ def save_figure(fig: Figure, outputs: Sequence[PathLike]) -> list[Path]:
             if path.suffix not in (".pdf", ".png", ".svg"):
                 raise ValueError(f"figure output {path}: suffix must be .pdf, .png or .svg")
             with atomic_output(path) as tmp:
-                fig.savefig(tmp, format=path.suffix[1:])
+                fig.savefig(tmp, format=path.suffix[1:],
+                            metadata=figure_metadata(path.suffix[1:]))
             written.append(path)
     finally:
         plt.close(fig)

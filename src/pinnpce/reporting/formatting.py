@@ -9,7 +9,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from pinnpce.io import atomic_output
+from pinnpce.io import atomic_output, text_provenance_line
 
 __all__ = [
     "csv_text", "format_number", "latex_escape", "latex_tabular", "markdown_table", "write_text",
@@ -93,7 +93,15 @@ def csv_text(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
 
 
 def write_text(path: str | os.PathLike[str], text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (via :func:`pinnpce.io.atomic_output`)."""
+    """Write ``text`` to ``path`` atomically (via :func:`pinnpce.io.atomic_output`).
+
+    A ``.md`` or ``.tex`` table ends with a comment line recording its provenance
+    (:func:`pinnpce.io.text_provenance_line`: git commit, config hash, versions); CSV,
+    which has no comment syntax, does not.
+    """
+    footer = text_provenance_line(Path(path).suffix)
+    if footer is not None:
+        text = (text if not text or text.endswith("\n") else text + "\n") + footer
     with atomic_output(path) as tmp:
         tmp.write_text(text)
     return Path(path)
