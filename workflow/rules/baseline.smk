@@ -11,6 +11,8 @@ rule mc_smpc_baseline:
         BASELINE["log"],
     benchmark:
         BASELINE["benchmark"]
+    conda:
+        CONDA_ENV
     threads: 1
     resources:
         mem_mb=8000,

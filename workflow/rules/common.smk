@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 from snakemake.utils import min_version, validate
+from snakemake_interface_executor_plugins.settings import DeploymentMethod
 
 from pinnpce import config as pinnpce_config
 from pinnpce.pdes import CASES as PDE_CASES
@@ -40,9 +41,19 @@ wildcard_constraints:
     case="|".join(CASE_NAMES),
 
 
+# The software environment of every job (each `conda:` directive): the lock's packages
+# at the lock's versions (workflow/envs/pinnpce.yaml, written by `make lock`). Used only
+# with --software-deployment-method conda; `make venv` installs the same set.
+CONDA_ENV = "../envs/pinnpce.yaml"
+
 # Jobs run the `pinnpce` command of the interpreter running Snakemake (the same
-# environment, activated or not): `python -m pinnpce.cli` is that command.
-PINNPCE = f"{shlex.quote(sys.executable)} -m pinnpce.cli"
+# environment, activated or not): `python -m pinnpce.cli` is that command. In a conda
+# deployment each job runs in CONDA_ENV instead, which holds the dependencies; pinnpce
+# itself is this workflow's src/.
+if DeploymentMethod.CONDA in workflow.deployment_settings.deployment_method:
+    PINNPCE = f"PYTHONPATH={shlex.quote(str(Path(workflow.basedir) / 'src'))} python -m pinnpce.cli"
+else:
+    PINNPCE = f"{shlex.quote(sys.executable)} -m pinnpce.cli"
 
 
 def stage_paths(stage, case="{case}", **kwargs):
@@ -84,3 +95,26 @@ def cli_command(stage, paths, case="{wildcards.case}"):
         f"{PINNPCE} run {stage} {case_arg}--params {{params.section:q}} {inputs} {outputs} "
         "--threads {threads} --log {log:q}"
     )
+
+
+def conditional_stage_inputs(stage):
+    """An input function: the inputs a stage needs only under some settings
+    (pinnpce.config.conditional_inputs, e.g. smpc's validation.h5 for epsilon_p: budget)."""
+
+    def inputs(wildcards):
+        paths = pinnpce_config.conditional_inputs(config, wildcards.case, stage, RESULTS)
+        return {name: str(path) for name, path in paths.items()}
+
+    return inputs
+
+
+def conditional_input_args(stage):
+    """A params function: the ``--input name=path`` arguments of those conditional inputs."""
+    inputs = conditional_stage_inputs(stage)
+
+    def args(wildcards, input):
+        return " ".join(
+            f"--input {shlex.quote(f'{name}={input[name]}')}" for name in inputs(wildcards)
+        )
+
+    return args

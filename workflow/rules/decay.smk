@@ -11,6 +11,8 @@ rule decay_check:
         DECAY["log"],
     benchmark:
         DECAY["benchmark"]
+    conda:
+        CONDA_ENV
     threads: 1
     resources:
         mem_mb=4000,

@@ -47,6 +47,8 @@ for figure_name in FIGURE_NAMES:
             figure_paths["log"],
         benchmark:
             figure_paths["benchmark"]
+        conda:
+            CONDA_ENV
         threads: 1
         resources:
             mem_mb=2000,

@@ -11,6 +11,8 @@ rule project_pce:
         PROJECT["log"],
     benchmark:
         PROJECT["benchmark"]
+    conda:
+        CONDA_ENV
     threads: 1
     resources:
         mem_mb=4000,

@@ -38,6 +38,8 @@ rule provenance:
         ),
     log:
         f"{RESULTS}/logs/provenance/all.log",
+    conda:
+        CONDA_ENV
     threads: 1
     resources:
         mem_mb=2000,

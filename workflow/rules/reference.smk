@@ -9,6 +9,8 @@ rule reference:
         REFERENCE["log"],
     benchmark:
         REFERENCE["benchmark"]
+    conda:
+        CONDA_ENV
     threads: 1
     resources:
         mem_mb=4000,

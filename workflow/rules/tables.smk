@@ -26,6 +26,8 @@ rule tables:
         TABLES["log"],
     benchmark:
         TABLES["benchmark"]
+    conda:
+        CONDA_ENV
     threads: 1
     resources:
         mem_mb=2000,

@@ -9,6 +9,8 @@ rule train_pinn:
         TRAIN["log"],
     benchmark:
         TRAIN["benchmark"]
+    conda:
+        CONDA_ENV
     threads: 1
     resources:
         mem_mb=4000,

@@ -11,6 +11,8 @@ rule validate:
         VALIDATE["log"],
     benchmark:
         VALIDATE["benchmark"]
+    conda:
+        CONDA_ENV
     threads: 1
     resources:
         mem_mb=8000,
