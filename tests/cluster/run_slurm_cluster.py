@@ -196,43 +196,19 @@ def free_ports(count: int) -> list[int]:
 
 # ----------------------------------------------------------------------------- the cluster
 
-@dataclass(frozen=True)
 class ClusterFiles:
     """Where the private cluster keeps everything (all under ``base``)."""
 
-    base: Path
-
-    @property
-    def conf(self) -> Path:
-        return self.base / "slurm.conf"
-
-    @property
-    def munge_dir(self) -> Path:
-        return self.base / "munge"
-
-    @property
-    def socket(self) -> Path:
-        return self.munge_dir / "munge.socket"
-
-    @property
-    def key(self) -> Path:
-        return self.munge_dir / "munge.key"
-
-    @property
-    def state(self) -> Path:
-        return self.base / "state"
-
-    @property
-    def spool(self) -> Path:
-        return self.base / "spool"
-
-    @property
-    def logs(self) -> Path:
-        return self.base / "log"
-
-    @property
-    def bin(self) -> Path:
-        return self.base / "bin"
+    def __init__(self, base: Path) -> None:
+        self.base = base
+        self.conf = base / "slurm.conf"
+        self.munge_dir = base / "munge"
+        self.socket = self.munge_dir / "munge.socket"
+        self.key = self.munge_dir / "munge.key"
+        self.state = base / "state"
+        self.spool = base / "spool"
+        self.logs = base / "log"
+        self.bin = base / "bin"
 
     def make(self) -> None:
         for folder in (self.munge_dir, self.state, self.spool, self.logs, self.bin):
