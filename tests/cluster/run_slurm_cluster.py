@@ -721,6 +721,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             cluster.start(deadline)
             say(f"sinfo: node {node} idle after {deadline.elapsed():.0f} s")
             logs = {"SLURM": base / "slurm-run.log"}
+            head = repository_head()  # what the copies are made from (HEAD may move later)
             trees = {"SLURM": copy_tree(base / "slurm-tree")}
             if args.local_run is None:
                 logs["local"] = base / "local-run.log"
@@ -736,8 +737,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if not nothing_to_do(trees["SLURM"], job_env(trees["SLURM"], os.environ),
                                  deadline):
                 problems.append("snakemake -n in the SLURM tree still has jobs to run")
-            differences, compared = compare_runs(trees["local"], trees["SLURM"],
-                                                 repository_head())
+            differences, compared = compare_runs(trees["local"], trees["SLURM"], head)
             problems += differences
             if problems:
                 raise ClusterTestError("the SLURM run differs from the local run:\n  "
