@@ -691,8 +691,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         default=float(os.environ.get("TEST_CLUSTER_TIMEOUT", 1200)),
                         help="overall limit in seconds, cleanup included (default 1200)")
     parser.add_argument("--local-run", type=Path, default=None,
-                        help="a tree holding a finished local quick run (results/) to compare "
-                             "with, instead of running one")
+                        help="a tree holding a finished local quick run (results/) of the same "
+                             "commit to compare with, instead of running one")
     parser.add_argument("--keep", action="store_true",
                         help="keep the temporary folder (copies, logs) also on success")
     args = parser.parse_args(argv)
