@@ -38,6 +38,8 @@ rule provenance:
         ),
     log:
         f"{RESULTS}/logs/provenance/all.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/provenance/all.tsv"
     conda:
         CONDA_ENV
     threads: 1
