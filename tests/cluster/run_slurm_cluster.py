@@ -688,8 +688,9 @@ def signals_raise() -> Iterator[None]:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--timeout", type=float,
-                        default=float(os.environ.get("TEST_CLUSTER_TIMEOUT", 1200)),
-                        help="overall limit in seconds, cleanup included (default 1200)")
+                        default=float(os.environ.get("TEST_CLUSTER_TIMEOUT", 2400)),
+                        help="overall limit in seconds, cleanup included (default 2400: "
+                             "about twice the slowest run measured, 1017 s at load 9-15)")
     parser.add_argument("--local-run", type=Path, default=None,
                         help="a tree holding a finished local quick run (results/) of the same "
                              "commit to compare with, instead of running one")
