@@ -14,8 +14,11 @@ which ``$ref``-s one file per sub-section in ``workflow/schemas/sections/``.
   ``config error: burgers.pinn.epochs: expected integer >= 1, got 'many'``;
   beyond the schema it checks the projection order against the quadrature
   (2P <= 2N_s - 1), inverted/negative ranges, bounds with lower > upper, a
-  zero horizon, risk levels δ outside (0, 1), NaN/Inf values and case names without a PDE
+  zero horizon, risk levels δ outside (0, 1), an enabled chance constraint without a
+  bound, NaN/Inf values and case names without a PDE
   module (``known_cases``: the CLI and Snakefile pass ``pinnpce.pdes.CASES``).
+* :func:`fill_section` validates one case sub-section and fills its schema defaults:
+  what a stage does before it builds its frozen settings object;
 * :func:`stage_params` is the one dict a stage receives (docs/INTERFACES.md);
   :func:`artifact_paths` names every path of every rule, used by both the
   Snakemake rules and the CLI.
@@ -50,6 +53,9 @@ __all__ = [
     "load_yaml",
     "merge_configs",
     "validate_config",
+    "fill_section",
+    "global_defaults",
+    "global_param",
     "stage_params",
     "artifact_paths",
     "params_json",
@@ -182,9 +188,25 @@ def load_config(
 
 # --------------------------------------------------------------------------- schema
 
+def _filling_validator_class() -> Any:
+    """Draft 2020-12 validator class that fills each property's ``default`` as it validates."""
+    from jsonschema import Draft202012Validator, validators
+
+    validate_properties = Draft202012Validator.VALIDATORS["properties"]
+
+    def properties_with_defaults(validator: Any, properties: Any, instance: Any,
+                                 schema: Any) -> Any:
+        if isinstance(instance, dict):
+            for name, subschema in properties.items():
+                if isinstance(subschema, dict) and "default" in subschema:
+                    instance.setdefault(name, copy.deepcopy(subschema["default"]))
+        yield from validate_properties(validator, properties, instance, schema)
+
+    return validators.extend(Draft202012Validator, {"properties": properties_with_defaults})
+
+
 def _schema_validator(schema_path: Path) -> Any:
     """A Draft 2020-12 validator that fills ``default`` values and resolves relative ``$ref``."""
-    from jsonschema import Draft202012Validator, validators
     from referencing import Registry, Resource
     from referencing.jsonschema import DRAFT202012
 
@@ -215,17 +237,7 @@ def _schema_validator(schema_path: Path) -> Any:
         contents.pop("$schema", None)
         return Resource.from_contents(contents, default_specification=DRAFT202012)
 
-    validate_properties = Draft202012Validator.VALIDATORS["properties"]
-
-    def properties_with_defaults(validator: Any, properties: Any, instance: Any,
-                                 schema: Any) -> Any:
-        if isinstance(instance, dict):
-            for name, subschema in properties.items():
-                if isinstance(subschema, dict) and "default" in subschema:
-                    instance.setdefault(name, copy.deepcopy(subschema["default"]))
-        yield from validate_properties(validator, properties, instance, schema)
-
-    filling = validators.extend(Draft202012Validator, {"properties": properties_with_defaults})
+    filling = _filling_validator_class()
     registry: Any = Registry(retrieve=retrieve)
     # Resolve every section once, now: `referencing` would otherwise re-read the
     # file on each $ref lookup (one per case and section).
@@ -247,6 +259,46 @@ def _cached_validator(schema_path: Path) -> Any:
         _VALIDATORS.clear()
         _VALIDATORS[key] = _schema_validator(schema_path)
     return _VALIDATORS[key]
+
+
+_SECTION_VALIDATORS: dict[tuple[Any, ...], Any] = {}
+
+
+def fill_section(name: str, section: Mapping[str, Any] | None, *, where: str | None = None,
+                 schema_path: str | Path | None = None) -> dict[str, Any]:
+    """One case sub-section validated against its schema, with the schema's defaults filled.
+
+    What a stage does before building its settings object (``<Settings>.from_section``):
+    the schema ``workflow/schemas/sections/<name>.schema.yaml`` is the one place the
+    section's defaults are written. Idempotent (a filled section comes back equal).
+
+    Args:
+        name: one of :data:`SECTIONS` (``"smpc"``, ``"reference"``, ...).
+        section: the section as given (``None`` = empty).
+        where: key path prefix of messages (default ``name``), e.g. ``"burgers.smpc"``.
+        schema_path: the top-level schema (default: :func:`default_schema_path`).
+
+    Raises:
+        ConfigError: every problem at once, each with its key path.
+    """
+    if name not in SECTIONS:
+        raise ConfigError([f"unknown config section {name!r}; sections: {', '.join(SECTIONS)}"])
+    file = Path(schema_path or default_schema_path()).parent / "sections" / f"{name}.schema.yaml"
+    if not file.is_file():
+        raise ConfigError([f"section {name!r} has no schema {file}"])
+    key = (str(file), file.stat().st_mtime_ns, file.stat().st_size)
+    if key not in _SECTION_VALIDATORS:
+        schema = load_yaml(file)
+        schema.pop("$schema", None)
+        _SECTION_VALIDATORS[key] = _filling_validator_class()(schema)
+    filled = copy.deepcopy(dict(section or {}))
+    prefix = tuple((where or name).split("."))
+    errors = sorted(_SECTION_VALIDATORS[key].iter_errors(filled),
+                    key=lambda e: [str(p) for p in e.path])
+    problems = [_schema_problem(error, prefix)[1] for error in errors]
+    if problems:
+        raise ConfigError(list(dict.fromkeys(problems)))
+    return filled
 
 
 def missing_section_schemas(schema_path: str | Path | None = None) -> list[str]:
@@ -304,9 +356,9 @@ def _describe(schema: Mapping[str, Any]) -> str:
     return " ".join(parts) or "a valid value"
 
 
-def _schema_problem(error: Any) -> tuple[str, str]:
-    """(key path, one-line message) of a jsonschema ValidationError."""
-    path = list(error.absolute_path)
+def _schema_problem(error: Any, prefix: Sequence[str] = ()) -> tuple[str, str]:
+    """(key path, one-line message) of a jsonschema ValidationError (paths after ``prefix``)."""
+    path = [*prefix, *error.absolute_path]
     where = _path_text(path)
     instance = error.instance
     if error.validator == "additionalProperties" and isinstance(instance, dict):
@@ -454,6 +506,25 @@ def _value_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, st
     return problems
 
 
+def _chance_problems(filled: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """An enabled chance constraint without a bound, in a config the schema has filled."""
+    problems = []
+    for case, section in filled.items():
+        if case in GLOBAL_KEYS or not isinstance(section, dict):
+            continue
+        smpc = section.get("smpc")
+        chance = smpc.get("chance") if isinstance(smpc, dict) else None
+        if not isinstance(chance, dict) or chance.get("enabled") is not True:
+            continue
+        if chance.get("upper") is None and chance.get("lower") is None:
+            where = f"{case}.smpc.chance"
+            problems.append((where, (
+                f"{where}: the chance constraint is enabled (the default) but has no bound: "
+                f"set {where}.upper and/or .lower (and .sensors, the x positions, for a field "
+                f"state), or {where}.enabled: false")))
+    return problems
+
+
 def _pde_keys(known_cases: Any) -> dict[str, list[str]]:
     """Accepted ``<case>.pde`` keys: the dataclass fields of each case class, when given.
 
@@ -537,6 +608,7 @@ def validate_config(
         if path and str(path[0]) in unknown_top:
             continue
         schema_problems.append(_schema_problem(error))
+    semantic += _chance_problems(filled)  # after the schema filled the defaults
     schema_paths = {path for path, _ in schema_problems}
     problems = [message for _, message in schema_problems]
     problems += [message for path, message in semantic
@@ -610,8 +682,8 @@ def stage_params(config: Mapping[str, Any], case: str | None, stage: str, *,
     if stage == "tables":
         cases = list(config.get("cases", []))
         return copy.deepcopy({
-            "cases": cases, "seed": config.get("seed", 0),
-            "paper_values": config.get("paper_values", "config/paper_values.yaml"),
+            "cases": cases, "seed": _global(config, "seed"),
+            "paper_values": _global(config, "paper_values"),
             **{name: _case_section(config, name) for name in cases},
         })
     if stage not in _STAGE_KEYS:
@@ -622,17 +694,38 @@ def stage_params(config: Mapping[str, Any], case: str | None, stage: str, *,
     params: dict[str, Any] = {}
     for key in _STAGE_KEYS[stage]:
         if key in GLOBAL_KEYS:
-            params[key] = config.get(key, {"seed": 0, "device": "auto"}[key])
+            params[key] = _global(config, key)
         elif key == "pce":
-            quadrature = section.get("quadrature", {})
+            quadrature = fill_section("quadrature", section.get("quadrature"),
+                                      where=f"{case}.quadrature")
             params["pce"] = {
                 **section.get("pce", {}),
-                "family": quadrature.get("family", "legendre"),
-                "n_nodes": quadrature.get("n_nodes"),
+                "family": quadrature["family"],
+                "n_nodes": quadrature["n_nodes"],
             }
         else:
             params[key] = section.get(key, {})
     return copy.deepcopy(params)
+
+
+def global_defaults(schema_path: str | Path | None = None) -> dict[str, Any]:
+    """The defaults of the top-level keys (``seed``, ``device``, ``paper_values``), read from
+    the top-level schema (the one place they are written)."""
+    top = load_yaml(Path(schema_path or default_schema_path()))
+    return {key: copy.deepcopy(spec["default"])
+            for key, spec in (top.get("properties") or {}).items()
+            if isinstance(spec, dict) and "default" in spec}
+
+
+def _global(config: Mapping[str, Any], key: str) -> Any:
+    """``config[key]``, or the schema's default of that top-level key."""
+    return config[key] if key in config else global_defaults()[key]
+
+
+def global_param(params: Mapping[str, Any], key: str) -> Any:
+    """A top-level key of a stage's params (``seed``, ``device``): the given value, or the
+    schema's default where a caller of the stage left it out."""
+    return params[key] if key in params else global_defaults()[key]
 
 
 def params_json(params: Mapping[str, Any]) -> str:

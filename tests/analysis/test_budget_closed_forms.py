@@ -30,12 +30,11 @@ from pinnpce.analysis import (
     spacetime_weights,
     strided_grid,
     subsample,
-    taylor_green_amplitude_of,
     truncation_tail,
 )
 from pinnpce.pdes import get_case, output_grid
 from pinnpce.pdes.burgers import cole_hopf_solution
-from pinnpce.pdes.navier_stokes import taylor_green_fields
+from pinnpce.pdes.navier_stokes import taylor_green_fields, taylor_green_mode_amplitude
 
 
 def amplitude_moments_exact(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -95,11 +94,12 @@ def test_taylor_green_amplitude_of_the_exact_fields():
     amplitude = np.exp(-0.02 * grid["t"])
     x, y = np.meshgrid(grid["x"], grid["y"], indexing="ij")
     u, v, _ = taylor_green_fields(x[None], y[None], amplitude[:, None, None])
-    np.testing.assert_allclose(taylor_green_amplitude_of(np.stack([u, v]), grid), amplitude,
+    np.testing.assert_allclose(case.mode_amplitude(np.stack([u, v]), grid), amplitude,
                                rtol=1e-13)
     sub, index = strided_grid(grid, {"t": 2, "x": 2, "y": 4})
     np.testing.assert_array_equal(sub["t"], grid["t"][[0, 2, 4, 5]])  # T always kept
-    np.testing.assert_allclose(taylor_green_amplitude_of(subsample(np.stack([u, v]), index), sub),
+    np.testing.assert_allclose(taylor_green_mode_amplitude(subsample(np.stack([u, v]), index),
+                                                           sub["x"], sub["y"]),
                                amplitude[[0, 2, 4, 5]], rtol=1e-13)
     with pytest.raises(AnalysisError, match="must divide"):
         strided_grid(grid, {"x": 3})

@@ -17,6 +17,7 @@ import pytest
 
 from pinnpce import pce
 from pinnpce.analysis import AnalysisError, l2_norm, spacetime_weights
+from pinnpce.config import fill_section
 from pinnpce.io import read_artifact
 from pinnpce.pdes import get_case, output_grid
 from pinnpce.solvers import reference_solution
@@ -95,7 +96,7 @@ def test_decay_artifact_matches_a_direct_projection(pipeline):
     grid = output_grid(pde_case, GRID[case])
     rule, basis = pce.gauss_rule(["legendre"], 12), pce.total_degree(["legendre"], 8)
     values = reference_solution(pde_case, pde_case.parameter.from_standard(rule.nodes[:, 0]),
-                                grid)
+                                grid, fill_section("reference", {}))
     coefficients = pce.project(values, rule, basis).coefficients
     np.testing.assert_allclose(art["reference_norms"],
                                l2_norm(coefficients, spacetime_weights(grid)), rtol=1e-10)
@@ -161,7 +162,7 @@ def test_bad_inputs_name_the_key_and_the_fix(pipeline, tmp_path):
     case, inputs = pipeline["case"], pipeline["inputs"]
     outputs = {"validation": tmp_path / "v.h5", "metrics": tmp_path / "m.json"}
     params = dict(pipeline["validate_params"])
-    with pytest.raises(AnalysisError, match=rf"{case}\.validate: unknown key.*mc_sample"):
+    with pytest.raises(ValueError, match=rf"{case}\.validate\.mc_sample: unknown key"):
         validate.run(case, params | {"validate": {"mc_sample": 3}}, inputs, outputs)
     with pytest.raises(AnalysisError, match="max_degree=2 must exceed pce.order"):
         validate.run(case, params | {"validate": VALIDATE | {"max_degree": 2}}, inputs, outputs)

@@ -80,7 +80,7 @@ def test_uniform_forcing_on_a_constant_state_is_integrated_exactly() -> None:
 
 
 def test_rejects_other_cases_and_bad_arguments() -> None:
-    with pytest.raises(ValueError, match="Burgers only"):
+    with pytest.raises(ValueError, match="has no UpwindBurgersForm"):
         UpwindImplicitBurgers(get_case("kdv"), 64, 0.01)
     with pytest.raises(ValueError, match="picard_iterations"):
         UpwindImplicitBurgers(get_case("burgers"), 64, 0.01, picard_iterations=0)

@@ -116,7 +116,7 @@ def test_bad_arguments_name_the_argument() -> None:
         solver.step(np.zeros((2, 64)), 0.01, forcing=np.zeros((2, 7)))
     heat = type("Heat", (), {"name": "heat", "space_names": ("x",), "lengths": (1.0,),
                              "galilean_speed": None})()
-    with pytest.raises(ValueError, match="no model for case 'heat'"):
+    with pytest.raises(ValueError, match="case .heat. has no SpectralModel"):
         SpectralSolver1D(heat, 64, 0.01)
 
 

@@ -7,7 +7,10 @@
 * :mod:`~pinnpce.analysis.error_budget`: the terms of eq. total_error_simplified, the bound
   against the measured error, the L¹ bound of Corollary cor:pinn_pce_l1_error;
 * :mod:`~pinnpce.analysis.field_functions`: ξ ↦ w(·, ξ) from solvers or surrogates;
-* :mod:`~pinnpce.analysis.taylor_green`: the Taylor–Green amplitude of a velocity field.
+* :mod:`~pinnpce.analysis.settings`: the frozen settings of the decay and validate stages.
+
+A mode amplitude (Taylor–Green) is the case's own
+(:meth:`pinnpce.pdes.base.AmplitudeMode.mode_amplitude`).
 
 Everything works on plain arrays and callables, so it is tested on closed forms.
 """
@@ -55,6 +58,7 @@ from pinnpce.analysis.mc_validation import (
     relative_discrepancy,
     run_monte_carlo,
 )
+from pinnpce.analysis.settings import DecaySettings, ValidationSettings
 from pinnpce.analysis.spacetime_norms import (
     NORM_DESCRIPTION,
     AnalysisError,
@@ -64,10 +68,10 @@ from pinnpce.analysis.spacetime_norms import (
     l2_norm_squared,
     spacetime_weights,
 )
-from pinnpce.analysis.taylor_green import taylor_green_amplitude_of
 
 __all__ = [
-    "NORM_DESCRIPTION", "AnalysisError", "DecayFit", "ErrorBudget", "FieldFunction",
+    "NORM_DESCRIPTION", "AnalysisError", "DecayFit", "DecaySettings", "ErrorBudget",
+    "FieldFunction", "ValidationSettings",
     "MonteCarloComparison", "MonteCarloRuns", "QuadratureRefinement", "aliasing_safe",
     "bound_verdict", "budget_table", "coefficient_norms_by_degree", "compare_moments",
     "component_indices",
@@ -77,6 +81,6 @@ __all__ = [
     "projection_weight_constants", "quadrature_coefficient_errors", "quadrature_refinement",
     "quadrature_sum", "reference_field_function", "relative_discrepancy", "run_monte_carlo",
     "select_components", "spacetime_weights", "strided_grid", "subsample",
-    "surrogate_field_function", "taylor_green_amplitude_of", "truncation_fit_bound",
+    "surrogate_field_function", "truncation_fit_bound",
     "truncation_tail",
 ]

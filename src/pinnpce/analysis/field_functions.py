@@ -31,10 +31,12 @@ _AXES = ("t", "x", "y", "z")
 
 
 def reference_field_function(case: Any, grid: Mapping[str, np.ndarray],
-                             settings: Mapping[str, Any] | None = None) -> FieldFunction:
+                             settings: Any) -> FieldFunction:
     """ξ ``(n, M)`` -> reference solution ``(n, n_comp, nt, *space)`` (uncontrolled, float64).
 
-    Uses :func:`pinnpce.solvers.reference_solution` with ν = case.parameter(ξ[:, 0]).
+    Uses :func:`pinnpce.solvers.reference_solution` with ν = case.parameter(ξ[:, 0]) and
+    ``settings`` (:class:`pinnpce.solvers.ReferenceSettings` or the complete
+    ``reference`` section).
     """
     from pinnpce.solvers import reference_solution
 

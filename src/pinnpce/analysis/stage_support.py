@@ -1,8 +1,8 @@
-"""What the ``decay`` and ``validate`` stages share: settings with defaults, checked inputs.
+"""What the ``decay`` and ``validate`` stages share: checked inputs.
 
-* :func:`section_settings`: a config section over its defaults (the same defaults as
-  ``workflow/schemas/sections/<section>.schema.yaml``, so a stage called with ``{}``
-  behaves as the validated config would), unknown keys refused by name;
+(Their settings are :mod:`pinnpce.analysis.settings`, built from the sections the
+schema filled.)
+
 * :func:`load_checked_surrogate`: the trained PINN, refused when it was trained for
   another case or other ``pde`` settings than the stage's (a stale model);
 * :func:`case_components`: the component subset entering every norm.
@@ -10,35 +10,13 @@
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from pinnpce.analysis.spacetime_norms import AnalysisError
 
-__all__ = ["case_components", "load_checked_surrogate", "section_settings"]
-
-
-def section_settings(section: Mapping[str, Any] | None, defaults: Mapping[str, Any],
-                     where: str) -> dict[str, Any]:
-    """``section`` over ``defaults``; ``None`` values take the default.
-
-    Raises:
-        AnalysisError: a key not in ``defaults`` (names it, the closest match and
-            the accepted keys, prefixed by ``where``, e.g. ``"burgers.decay"``).
-    """
-    given = dict(section or {})
-    unknown = sorted(set(given) - set(defaults))
-    if unknown:
-        hints = [f"{k!r}" + (f" (did you mean {close[0]!r}?)" if (
-            close := difflib.get_close_matches(k, list(defaults), n=1)) else "")
-            for k in unknown]
-        raise AnalysisError(f"{where}: unknown key(s) {', '.join(hints)}; "
-                            f"accepted: {sorted(defaults)}")
-    out = dict(defaults)
-    out.update({k: v for k, v in given.items() if v is not None})
-    return out
+__all__ = ["case_components", "load_checked_surrogate"]
 
 
 def _normalise(pde: Mapping[str, Any]) -> dict[str, Any]:

@@ -9,6 +9,20 @@ variable ξ (ξ ~ U[-1, 1] for the Legendre family, ξ ~ N(0, 1) for Hermite).
 Cases here are periodic boxes; a user adds a PDE by writing one module that
 satisfies :class:`PDECase` and registering it in :mod:`pinnpce.pdes`.
 
+Beyond :class:`PDECase` a case declares what else it can do by implementing
+capability Protocols (all runtime-checkable, bottom of this module): a closed
+form (:class:`ClosedForm`), the spectral model of a 1D semilinear equation
+(:class:`SpectralModel`), the Galilean shift of a uniform input
+(:class:`GalileanShift`), actuator shapes for a field state
+(:class:`ActuatorShapes`), a controlled mode amplitude (:class:`AmplitudeMode`),
+the 2D Navier–Stokes form (:class:`ForcedNavierStokes2D`), the paper's
+finite-difference form (:class:`UpwindBurgersForm`), an invariant
+(:class:`ConservedQuantity`), a parameter bound (:class:`ParameterLowerBound`)
+and a reference resolution (:class:`ReferenceResolution`). Solvers, the SMPC
+and the stages ask ``isinstance(case, <capability>)``, never for a name;
+:func:`require` turns a missing one into an error naming the case and what it
+must provide.
+
 Residuals are written with arithmetic only, so the same function serves numpy
 arrays (tests, solvers) and torch tensors (PINN training).
 """
@@ -21,7 +35,12 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["PDECase", "UncertainParameter", "PDEConfigError", "periodic_grid"]
+__all__ = [
+    "PDECase", "UncertainParameter", "PDEConfigError", "periodic_grid",
+    "CapabilityError", "require", "ClosedForm", "exact_fields", "SpectralModel", "GalileanShift",
+    "ActuatorShapes", "periodic_actuator_shapes", "AmplitudeMode", "ForcedNavierStokes2D",
+    "UpwindBurgersForm", "ConservedQuantity", "ParameterLowerBound", "ReferenceResolution",
+]
 
 
 class PDEConfigError(ValueError):
@@ -87,7 +106,7 @@ def periodic_grid(length: float, n: int) -> np.ndarray:
 
 @runtime_checkable
 class PDECase(Protocol):
-    """What a benchmark provides.
+    """What every benchmark provides (what it MAY provide: the capability Protocols below).
 
     Attributes:
         name: registry key (``"burgers"``).
@@ -100,11 +119,6 @@ class PDECase(Protocol):
         derivatives_needed: names of the derivatives the residual reads,
             e.g. ``("u", "u_t", "u_x", "u_xx")``; the letters after ``_`` are
             the differentiation variables.
-        control: how the scalar input enters: ``"uniform"`` (a spatially
-            uniform source U(t) added to the equation of the first component)
-            or ``"taylor_green_amplitude"`` (the forcing of eqs. NS_fx–NS_fy).
-        galilean_speed: c in X'(t) = c·s(t) for the uniform-control identity
-            u = s(t) + ũ(x − X(t), t) (DESIGN.md); ``None`` where it does not hold.
         default_grid: paper output grid, e.g. ``{"nx": 256, "nt": 251}``.
     """
 
@@ -116,8 +130,6 @@ class PDECase(Protocol):
     T: float
     parameter: UncertainParameter
     derivatives_needed: tuple[str, ...]
-    control: str
-    galilean_speed: float | None
     default_grid: Mapping[str, int]
 
     def initial_condition(self, *coords: np.ndarray, nu: Any = None) -> dict[str, np.ndarray]:
@@ -138,3 +150,220 @@ class PDECase(Protocol):
     def reference_trajectory(self, t: np.ndarray, *coords: np.ndarray) -> np.ndarray:
         """The SMPC tracking target at times ``t`` (broadcast with coords)."""
         ...
+
+
+# --------------------------------------------------------------------------- capabilities
+# What a case MAY provide beyond PDECase. The rest of the package asks for a capability
+# with ``isinstance(case, <Protocol>)`` (or :func:`require`), never for a case name.
+
+
+class CapabilityError(PDEConfigError):
+    """A case lacks a capability a solver, the SMPC or a stage needs (names case and Protocol)."""
+
+
+def require(case: Any, capability: type, purpose: str) -> Any:
+    """``case`` if it implements ``capability`` (a runtime-checkable Protocol of this module).
+
+    Raises:
+        CapabilityError: naming the case, the Protocol, the members it must provide and
+            ``purpose`` (what needed it), e.g. ``"case 'heat' has no ClosedForm (needed by
+            reference.method: closed_form): provide exact_solution(...) in its module"``.
+    """
+    if isinstance(case, capability):
+        return case
+    members = _protocol_members(capability)
+    raise CapabilityError(
+        f"case {getattr(case, 'name', case)!r} has no {capability.__name__} "
+        f"(needed by {purpose}): its module in pinnpce/pdes must provide "
+        f"{', '.join(members)} (pinnpce.pdes.base.{capability.__name__})")
+
+
+def _protocol_members(capability: type) -> list[str]:
+    names: set[str] = set()
+    for klass in capability.__mro__:
+        if klass in (Protocol, object) or not getattr(klass, "_is_protocol", False):
+            continue
+        names |= {n for n in vars(klass) if not n.startswith("_")}
+        names |= set(getattr(klass, "__annotations__", {}))
+    return sorted(names)
+
+
+@runtime_checkable
+class ClosedForm(Protocol):
+    """An exact uncontrolled solution: ``reference.method: closed_form`` (the default ``auto``
+    where a case has one) and the SMPC's verification run (``smpc.verification``) use it.
+    """
+
+    def exact_solution(self, *args: Any) -> Any:
+        """``exact_solution(*space, t, nu)``: numpy-broadcast point arrays (one per space name,
+        then t, then the physical parameter) -> the field of a one-component case, or a tuple
+        with one array per component (in ``components`` order)."""
+        ...
+
+
+def exact_fields(case: ClosedForm, grid: Mapping[str, Any], nu: Any) -> np.ndarray:
+    """The closed form on an output grid: nu (B,), grid ``{"t": (nt,), <space>: (n,)...}`` ->
+    (B, n_comp, nt, *space) float64 (components in the case's order)."""
+    space = [np.asarray(grid[s], dtype=np.float64) for s in case.space_names]  # type: ignore[attr-defined]
+    mesh = np.meshgrid(np.asarray(nu, dtype=np.float64), np.asarray(grid["t"], dtype=np.float64),
+                       *space, indexing="ij")
+    fields = case.exact_solution(*mesh[2:], mesh[1], mesh[0])
+    fields = fields if isinstance(fields, tuple) else (fields,)
+    return np.stack(fields, axis=1)
+
+
+@runtime_checkable
+class SpectralModel(Protocol):
+    """A 1D periodic case of the form u_t + c u u_x = 𝓛_ν u + f: what the Fourier
+    pseudo-spectral solver (:class:`pinnpce.solvers.SpectralSolver1D`, the plant of the SMPC)
+    and the ``discretized`` SMPC map step.
+
+    Attributes:
+        flux_coefficient: c of the flux term c u u_x (= ``galilean_speed`` where the case
+            also has a :class:`GalileanShift`).
+    """
+
+    flux_coefficient: float
+
+    def linear_symbol(self, k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        """Fourier symbol of 𝓛_ν: k (n_modes,) wave numbers, ``k_odd`` the same with the
+        Nyquist mode set to 0 (odd derivatives), nu (B, 1) -> complex (B, n_modes)."""
+        ...
+
+
+@runtime_checkable
+class GalileanShift(Protocol):
+    """A spatially uniform input U(t) enters as u_t + c u u_x = 𝓛_ν u + U with 𝓛_ν linear
+    with constant coefficients, so u = s(t) + ũ(x − X(t), t), s' = U, X' = c s exactly
+    (DESIGN.md): the SMPC's ``surrogate`` map for the uniform actuator
+    (:class:`pinnpce.smpc.GalileanShiftMap`) needs it.
+
+    Attributes:
+        galilean_speed: c.
+    """
+
+    galilean_speed: float
+
+
+@runtime_checkable
+class ActuatorShapes(Protocol):
+    """The control enters the equation of ``components[0]`` as Σ_k v_k b_k(x) and the SMPC
+    state is that component on the output x grid (Burgers, KdV; eq.
+    controlled_discrete_dynamics)."""
+
+    def actuator_shapes(self, kind: str, count: int, x: np.ndarray,
+                        width: float | None = None) -> np.ndarray:
+        """b_k on the grid ``x (nx,)``: ``(m, nx)`` (``smpc.actuators``: kind, count, width)."""
+        ...
+
+
+def periodic_actuator_shapes(kind: str, count: int, x: np.ndarray, length: float,
+                             width: float | None = None) -> np.ndarray:
+    """Shape functions b_k(x) on a periodic interval [0, length): (m, nx).
+
+    ``uniform``: b = 1 (m = 1, the paper's U(t)); ``fourier``: 1, cos(2πx/L), sin(2πx/L),
+    cos(4πx/L), … (the first ``count`` real Fourier modes); ``bumps``: periodic Gaussians
+    exp(−d(x, x_k)²/(2w²)) centred at x_k = (k + 1/2) L/m, w = ``width`` (default L/(2m)),
+    d the periodic distance. A 1D case's :meth:`ActuatorShapes.actuator_shapes` can return this.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if kind == "uniform":
+        return np.ones((1, x.size))
+    if int(count) < 1:
+        raise ValueError(f"smpc.actuators.count must be >= 1, got {count}")
+    if kind == "fourier":
+        rows = [np.ones_like(x)]
+        mode = 1
+        while len(rows) < count:
+            rows.append(np.cos(2 * np.pi * mode * x / length))
+            if len(rows) < count:
+                rows.append(np.sin(2 * np.pi * mode * x / length))
+            mode += 1
+        return np.asarray(rows)
+    if kind == "bumps":
+        w = width if width is not None else length / (2 * count)
+        centres = (np.arange(count) + 0.5) * length / count
+        d = np.abs(x[None, :] - centres[:, None])
+        d = np.minimum(d, length - d)
+        return np.exp(-0.5 * (d / w) ** 2)
+    raise ValueError(f"smpc.actuators.kind must be uniform, fourier or bumps, got {kind!r}")
+
+
+@runtime_checkable
+class AmplitudeMode(Protocol):
+    """The controlled state is the amplitude A(t) of one fixed spatial mode φ of the
+    ``mode_components`` (Taylor–Green, eqs. NS_fx–NS_amplitude): the forcing a(t) φ keeps
+    the shape and A' = −2νA + a (eq. NS_amplitude, :func:`pinnpce.solvers.amplitude_step`),
+    so the SMPC is the convex QP of :class:`pinnpce.smpc.TaylorGreenAmplitudeMap` and
+    tracking A is tracking the field (eq. NS_spatial_amp_equiv).
+
+    Attributes:
+        mode_components: the components φ has, e.g. ``("u", "v")``.
+    """
+
+    mode_components: tuple[str, ...]
+
+    def mode_amplitude(self, fields: np.ndarray, grid: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Least-squares amplitude of ``fields (..., n_mode_components, nt, *space)`` (the
+        ``mode_components`` in order) on the mode over the periodic ``grid``: (..., nt)."""
+        ...
+
+    def reference_amplitude(self, t: Any) -> np.ndarray:
+        """A_ref(t), the SMPC target (t any shape; same shape back)."""
+        ...
+
+
+@runtime_checkable
+class ForcedNavierStokes2D(Protocol):
+    """2D incompressible Navier–Stokes on a square periodic box with viscosity ν and the
+    forcing a(t)·g(x, y): the pseudo-spectral vorticity solver
+    (:class:`pinnpce.solvers.SpectralNS2D`) integrates it."""
+
+    def forcing_shape(self, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
+        """(g_x, g_y) at broadcast point arrays x, y."""
+        ...
+
+
+@runtime_checkable
+class UpwindBurgersForm(Protocol):
+    """u_t + u u_x = μ u_xx + f with μ = ``viscosity(ν)``: the paper's upwind + implicit-Euler
+    finite differences (:class:`pinnpce.solvers.UpwindImplicitBurgers`) discretise it; they
+    are ``reference.method: fd`` and the per-sample solver of the Monte Carlo SMPC
+    baseline's variant (a) (the paper's solver), where a case has this form."""
+
+    def viscosity(self, nu: Any) -> Any:
+        """μ of the diffusion term from the physical parameter (same shape)."""
+        ...
+
+
+@runtime_checkable
+class ConservedQuantity(Protocol):
+    """A quantity the uncontrolled equation conserves; the reference stage reports its drift
+    (``<case>.reference.invariant_drift``) as a check of a numerical reference.
+
+    Attributes:
+        invariant_name: what it is, e.g. ``"sum of u^2 over the grid"``.
+    """
+
+    invariant_name: str
+
+    def invariant(self, fields: np.ndarray) -> np.ndarray:
+        """fields (B, n_comp, nt, *space) on an output grid -> the quantity (B, nt)."""
+        ...
+
+
+@runtime_checkable
+class ParameterLowerBound(Protocol):
+    """The physical parameter must exceed ``parameter_lower_bound`` (a viscosity > 0); the
+    solvers refuse other values (e.g. a Hermite ξ mapped to an unbounded ν)."""
+
+    parameter_lower_bound: float
+
+
+@runtime_checkable
+class ReferenceResolution(Protocol):
+    """The numerical reference solver's default resolution, where ``<case>.reference.nx`` /
+    ``dt`` are null: ``{"nx": int, "dt": float}``, chosen so that its error is far below any
+    PINN error (tests/solvers measure it)."""
+
+    reference_resolution: Mapping[str, float]

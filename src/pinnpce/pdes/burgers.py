@@ -10,17 +10,23 @@ t = 0. For U = 0 the Cole–Hopf solution (eq. burgers_analytical) is exact:
 
 The control U(t) is spatially uniform; then u = s(t) + ũ(x − X(t), t) with
 s' = U, X' = s (Galilean speed c = 1).
+
+Capabilities (:mod:`pinnpce.pdes.base`): ClosedForm (Cole–Hopf), SpectralModel
+(c = 1, symbol −νk²), GalileanShift (c = 1), ActuatorShapes, UpwindBurgersForm
+(μ = ν: the paper's FD Monte Carlo solver), ParameterLowerBound (ν > 0),
+ReferenceResolution.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from types import MappingProxyType
+from typing import Any, ClassVar
 
 import numpy as np
 
-from pinnpce.pdes.base import UncertainParameter
+from pinnpce.pdes.base import UncertainParameter, periodic_actuator_shapes
 
 __all__ = ["Burgers", "cole_hopf_solution"]
 
@@ -45,9 +51,16 @@ class Burgers:
     ic_components: tuple[str, ...] = ("u",)
     space_names: tuple[str, ...] = ("x",)
     derivatives_needed: tuple[str, ...] = ("u", "u_t", "u_x", "u_xx")
-    control: str = "uniform"
-    galilean_speed: float | None = 1.0
     default_grid: Mapping[str, int] = field(default_factory=lambda: {"nx": 256, "nt": 251})
+
+    #: SpectralModel / GalileanShift: c of u_t + c u u_x (eq. burgers has c = 1)
+    flux_coefficient: ClassVar[float] = 1.0
+    galilean_speed: ClassVar[float] = 1.0
+    #: ParameterLowerBound: the viscosity must be positive
+    parameter_lower_bound: ClassVar[float] = 0.0
+    #: ReferenceResolution: max error vs Cole–Hopf over t ∈ [0, 5] ~3e-11 (tests/solvers)
+    reference_resolution: ClassVar[Mapping[str, float]] = MappingProxyType(
+        {"nx": 512, "dt": 5e-3})
 
     @property
     def lengths(self) -> tuple[float, ...]:
@@ -60,6 +73,19 @@ class Burgers:
     def exact_solution(self, x: Any, t: Any, nu: Any) -> np.ndarray:
         """Cole–Hopf closed form for U = 0 (eq. burgers_analytical)."""
         return cole_hopf_solution(x, t, nu, t_shift=5.0)
+
+    def linear_symbol(self, k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        """Symbol of ν ∂²_x: −ν k², complex (B, n_modes) for k (n_modes,), nu (B, 1)."""
+        return -nu * k**2 + 0j
+
+    def viscosity(self, nu: Any) -> Any:
+        """UpwindBurgersForm: the diffusion coefficient is ν itself."""
+        return nu
+
+    def actuator_shapes(self, kind: str, count: int, x: np.ndarray,
+                        width: float | None = None) -> np.ndarray:
+        """b_k(x) (m, nx) on [0, L) (:func:`pinnpce.pdes.base.periodic_actuator_shapes`)."""
+        return periodic_actuator_shapes(kind, count, x, self.L, width)
 
     def initial_condition(self, *coords: np.ndarray, nu: Any = None) -> dict[str, np.ndarray]:
         """u(x, 0; ν) = u_an(x, 0; ν); depends on ν (pass ``nu``)."""

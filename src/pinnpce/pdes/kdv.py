@@ -15,17 +15,23 @@ u = (c/2) sech²(√(c/ν)/2 (x − ct − x₀)).
 
 The control is spatially uniform; u = s(t) + ũ(x − X(t), t) with s' = U,
 X' = 6 s (Galilean speed c = 6).
+
+Capabilities (:mod:`pinnpce.pdes.base`): SpectralModel (c = 6, symbol +iνk³),
+GalileanShift (c = 6), ActuatorShapes, ConservedQuantity (Σ_x u², conserved by
+the uncontrolled equation), ReferenceResolution. No closed form: the reference
+is the ETDRK4 spectral solver.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from types import MappingProxyType
+from typing import Any, ClassVar
 
 import numpy as np
 
-from pinnpce.pdes.base import UncertainParameter
+from pinnpce.pdes.base import UncertainParameter, periodic_actuator_shapes
 
 __all__ = ["KdV", "soliton", "periodised_soliton"]
 
@@ -60,9 +66,16 @@ class KdV:
     ic_components: tuple[str, ...] = ("u",)
     space_names: tuple[str, ...] = ("x",)
     derivatives_needed: tuple[str, ...] = ("u", "u_t", "u_x", "u_xxx")
-    control: str = "uniform"
-    galilean_speed: float | None = 6.0
     default_grid: Mapping[str, int] = field(default_factory=lambda: {"nx": 256, "nt": 101})
+
+    #: SpectralModel / GalileanShift: c of u_t + c u u_x (eq. kdv1 has c = 6)
+    flux_coefficient: ClassVar[float] = 6.0
+    galilean_speed: ClassVar[float] = 6.0
+    #: ReferenceResolution: time error ~3e-10 on a soliton (tests/solvers)
+    reference_resolution: ClassVar[Mapping[str, float]] = MappingProxyType(
+        {"nx": 256, "dt": 5e-3})
+    #: ConservedQuantity
+    invariant_name: ClassVar[str] = "sum of u^2 over the x grid"
 
     @property
     def lengths(self) -> tuple[float, ...]:
@@ -71,6 +84,19 @@ class KdV:
     @property
     def parameter(self) -> UncertainParameter:
         return UncertainParameter("nu", *self.nu_range, family=self.family)
+
+    def linear_symbol(self, k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        """Symbol of −ν ∂³_x: +i ν k³ (Nyquist mode 0), complex (B, n_modes), nu (B, 1)."""
+        return 1j * nu * k_odd**3
+
+    def actuator_shapes(self, kind: str, count: int, x: np.ndarray,
+                        width: float | None = None) -> np.ndarray:
+        """b_k(x) (m, nx) on [0, L) (:func:`pinnpce.pdes.base.periodic_actuator_shapes`)."""
+        return periodic_actuator_shapes(kind, count, x, self.L, width)
+
+    def invariant(self, fields: np.ndarray) -> np.ndarray:
+        """Σ_x u(x, t)² of fields (B, n_comp, nt, nx): (B, nt) (∫u² is conserved)."""
+        return (np.asarray(fields)[:, 0] ** 2).sum(axis=-1)
 
     def initial_condition(self, *coords: np.ndarray, nu: Any = None) -> dict[str, np.ndarray]:
         """Periodised two-pulse profile (independent of ν: the paper's IC uses √c/2)."""

@@ -11,19 +11,25 @@ v = sin x cos y. With the forcing eqs. NS_fx–NS_fy, f = a(t)·(−sin y cos x,
 sin x cos y), the solution keeps the Taylor–Green shape with amplitude
 A' = −2νA + a (eq. NS_amplitude); for a = 0, A = exp(−2νt) (eqs. ns_u, ns_v)
 and p = −A²/4 (cos 2x + cos 2y) (eq. NS_exact_p).
+
+Capabilities (:mod:`pinnpce.pdes.base`): ClosedForm, AmplitudeMode (the SMPC
+state is A; :meth:`TaylorGreen.mode_amplitude` is the one projection on the
+mode), ForcedNavierStokes2D, ParameterLowerBound (ν > 0), ReferenceResolution.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from types import MappingProxyType
+from typing import Any, ClassVar
 
 import numpy as np
 
 from pinnpce.pdes.base import UncertainParameter
 
-__all__ = ["TaylorGreen", "taylor_green_fields", "taylor_green_amplitude"]
+__all__ = ["TaylorGreen", "taylor_green_fields", "taylor_green_amplitude",
+           "taylor_green_mode_amplitude"]
 
 
 def taylor_green_amplitude(t: Any, nu: Any) -> np.ndarray:
@@ -42,6 +48,33 @@ def taylor_green_fields(
     return u, v, p
 
 
+def taylor_green_mode_amplitude(velocity: Any, x: Any, y: Any) -> np.ndarray:
+    """Least-squares amplitude of a velocity field on the Taylor–Green mode.
+
+    A = ⟨(u, v), φ⟩ / ⟨φ, φ⟩, φ = (−sin y cos x, sin x cos y), ⟨·,·⟩ the sum over the
+    periodic grid (the discrete L² inner product; exact for the mode). Linear, so
+    E[A] = A(E[(u, v)]) and the PCE coefficients of A are the amplitudes of the
+    coefficient fields.
+
+    Args:
+        velocity: (..., 2, nt, nx, ny) components (u, v).
+        x, y: (nx,), (ny,) grid.
+
+    Returns:
+        (..., nt) amplitudes.
+    """
+    v = np.asarray(velocity, dtype=np.float64)
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if v.ndim < 4 or v.shape[-4] != 2 or v.shape[-2:] != (x.size, y.size):
+        raise ValueError(
+            f"velocity: expected (..., 2, nt, {x.size}, {y.size}) with components (u, v); "
+            f"got {v.shape}"
+        )
+    phi_u, phi_v, _ = taylor_green_fields(x[:, None], y[None, :], 1.0)
+    phi = np.stack([phi_u, phi_v])  # (2, nx, ny)
+    return np.einsum("...ctxy,cxy->...t", v, phi) / float(np.sum(phi * phi))
+
+
 @dataclass(frozen=True)
 class TaylorGreen:
     """The paper's Navier–Stokes benchmark (defaults = paper settings)."""
@@ -57,11 +90,17 @@ class TaylorGreen:
         "u", "v", "u_t", "v_t", "u_x", "u_y", "v_x", "v_y",
         "u_xx", "u_yy", "v_xx", "v_yy", "p_x", "p_y",
     )
-    control: str = "taylor_green_amplitude"
-    galilean_speed: float | None = None
     default_grid: Mapping[str, int] = field(
         default_factory=lambda: {"nx": 64, "ny": 64, "nt": 51}
     )
+
+    #: AmplitudeMode: the mode has velocity components only
+    mode_components: ClassVar[tuple[str, ...]] = ("u", "v")
+    #: ParameterLowerBound: the viscosity must be positive
+    parameter_lower_bound: ClassVar[float] = 0.0
+    #: ReferenceResolution of method: spectral (Taylor–Green to ~1e-14, tests/solvers)
+    reference_resolution: ClassVar[Mapping[str, float]] = MappingProxyType(
+        {"nx": 32, "dt": 1e-2})
 
     @property
     def lengths(self) -> tuple[float, ...]:
@@ -99,6 +138,11 @@ class TaylorGreen:
         r_v = d["v_t"] + u * d["v_x"] + v * d["v_y"] + d["p_y"] - nu * (d["v_xx"] + d["v_yy"]) - fy
         r_c = d["u_x"] + d["v_y"]
         return (r_u, r_v, r_c)
+
+    def mode_amplitude(self, fields: np.ndarray, grid: Mapping[str, np.ndarray]) -> np.ndarray:
+        """A of ``fields (..., 2, nt, nx, ny)`` (u, v) on ``grid`` (x, y): (..., nt)
+        (:func:`taylor_green_mode_amplitude`)."""
+        return taylor_green_mode_amplitude(fields, grid["x"], grid["y"])
 
     def reference_amplitude(self, t: Any) -> np.ndarray:
         """A_ref(t) = 0.95 + 0.05 cos(2πt/T) (eq. NS_Aref)."""

@@ -56,9 +56,10 @@ def draw_decay(ax: Any, decay: Artifact, order: int | None = None) -> None:
               + (f", r_fit = {float(reference_rate):.3g}" if reference_rate is not None
                  and np.isfinite(float(reference_rate)) else ""))
     ax.loglog(abscissa, pinn, "o-", color=PRIMARY_COLOR, ms=4, lw=1.0, label="PINN")
-    if "r_fit" in decay.attrs and np.isfinite(float(decay.attrs["r_fit"])):
+    if "r_fit" in decay.attrs and "fit_min_degree" in decay.attrs \
+            and np.isfinite(float(decay.attrs["r_fit"])):
         rate = float(decay.attrs["r_fit"])
-        min_degree = int(decay.attrs.get("fit_min_degree", 2))
+        min_degree = int(decay.attrs["fit_min_degree"])
         constant = decay.attrs.get("r_fit_constant")
         if np.count_nonzero((degree >= min_degree) & (pinn > 0)) >= 1:
             xs, ys = _tail_line(degree, pinn, rate, min_degree,

@@ -2,7 +2,8 @@
 
 Public API (docs/INTERFACES.md):
 
-* :func:`reference_solution` — uncontrolled reference fields on an output grid;
+* :func:`reference_solution` — uncontrolled reference fields on an output grid
+  (:class:`ReferenceSettings`, from the ``<case>.reference`` section);
 * :class:`SpectralSolver1D` — Fourier pseudo-spectral ETDRK4/IF-RK4 for Burgers and KdV;
 * :class:`UpwindImplicitBurgers` — the paper's upwind + implicit-Euler Burgers solver;
 * :class:`SpectralNS2D` — 2D pseudo-spectral Navier–Stokes (vorticity form);
@@ -16,6 +17,7 @@ Every solver takes a leading sample axis B; no Python loop runs over samples.
 from __future__ import annotations
 
 from pinnpce.solvers.closed_forms import (
+    amplitude_coefficients,
     amplitude_step,
     amplitude_trajectory,
     cole_hopf_solution,
@@ -27,16 +29,20 @@ from pinnpce.solvers.fd_burgers import UpwindImplicitBurgers
 from pinnpce.solvers.fourier import fourier_resample, fourier_shift
 from pinnpce.solvers.montecarlo import MCMoments, StreamingMoments, monte_carlo_moments
 from pinnpce.solvers.ns2d import SpectralNS2D
-from pinnpce.solvers.reference import reference_solution, resolve_settings
+from pinnpce.solvers.reference import ReferenceSettings, reference_solution, resolve_settings
+from pinnpce.solvers.settings import SettingsError, settings_dict, settings_from_section
 from pinnpce.solvers.spectral1d import SolverInputError, SpectralSolver1D
 
 __all__ = [
     "MCMoments",
+    "ReferenceSettings",
+    "SettingsError",
     "SolverInputError",
     "SpectralNS2D",
     "SpectralSolver1D",
     "StreamingMoments",
     "UpwindImplicitBurgers",
+    "amplitude_coefficients",
     "amplitude_step",
     "amplitude_trajectory",
     "cole_hopf_solution",
@@ -46,6 +52,8 @@ __all__ = [
     "monte_carlo_moments",
     "reference_solution",
     "resolve_settings",
+    "settings_dict",
+    "settings_from_section",
     "taylor_green_amplitude",
     "taylor_green_fields",
 ]

@@ -3,9 +3,10 @@
 - :func:`cole_hopf_solution`: eq. burgers_analytical (re-exported from pdes.burgers);
 - :func:`taylor_green_fields`, :func:`taylor_green_amplitude`: eqs. ns_u, ns_v,
   NS_exact_p (re-exported from pdes.navier_stokes);
-- :func:`amplitude_step`, :func:`amplitude_trajectory`: the forced Taylor–Green
-  amplitude ODE A' = −2νA + a(t) (eq. NS_amplitude) integrated exactly for an
-  input a held constant over each step.
+- :func:`amplitude_coefficients`, :func:`amplitude_step`, :func:`amplitude_trajectory`:
+  the forced Taylor–Green amplitude ODE A' = −2νA + a(t) (eq. NS_amplitude) integrated
+  exactly for an input a held constant over each step (the one place that step is
+  written: the SMPC's amplitude map and plant use it).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ __all__ = [
     "cole_hopf_solution",
     "taylor_green_fields",
     "taylor_green_amplitude",
+    "amplitude_coefficients",
     "amplitude_step",
     "amplitude_trajectory",
 ]
@@ -33,6 +35,21 @@ def _decay_integral(nu: np.ndarray, dt: float) -> np.ndarray:
         -np.expm1(-2.0 * nu * dt) / np.where(nu == 0, 1.0, 2.0 * nu),
         dt * (1.0 - nu * dt),
     )
+
+
+def amplitude_coefficients(nu: Any, dt: float, scheme: str = "exact"
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """(φ, γ) of the one-step amplitude update A⁺ = φ A + γ a, each of the shape of ``nu``.
+
+    ``exact`` (a constant over the step): φ = e^{−2νΔt}, γ = (1 − e^{−2νΔt})/(2ν);
+    ``euler`` (forward Euler, the paper's KdV text): φ = 1 − 2νΔt, γ = Δt.
+    """
+    nu = np.asarray(nu, dtype=np.float64)
+    if scheme == "exact":
+        return np.exp(-2.0 * nu * dt), _decay_integral(nu, dt)
+    if scheme == "euler":
+        return 1.0 - 2.0 * nu * dt, np.full_like(nu, dt)
+    raise ValueError(f"scheme must be 'exact' or 'euler', got {scheme!r}")
 
 
 def amplitude_step(A: Any, nu: Any, a: Any, dt: float) -> np.ndarray:
@@ -50,7 +67,8 @@ def amplitude_step(A: Any, nu: Any, a: Any, dt: float) -> np.ndarray:
     if not dt >= 0:
         raise ValueError(f"amplitude_step: dt must be >= 0, got {dt}")
     A, nu, a = (np.asarray(v, dtype=np.float64) for v in (A, nu, a))
-    return A * np.exp(-2.0 * nu * dt) + a * _decay_integral(nu, dt)
+    decay, gain = amplitude_coefficients(nu, dt)
+    return A * decay + a * gain
 
 
 def amplitude_trajectory(A0: Any, nu: Any, a_seq: Any, dt: float) -> np.ndarray:
@@ -81,8 +99,7 @@ def amplitude_trajectory(A0: Any, nu: Any, a_seq: Any, dt: float) -> np.ndarray:
     K = a.shape[1]
     out = np.empty((batch, K + 1))
     out[:, 0] = A0
-    decay = np.exp(-2.0 * nu * dt)
-    gain = _decay_integral(nu, dt)
+    decay, gain = amplitude_coefficients(nu, dt)
     A = A0.copy()
     for k in range(K):
         A = A * decay + gain * a[:, k]

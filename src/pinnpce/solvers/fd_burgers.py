@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from pinnpce.pdes.base import PDECase, periodic_grid
+from pinnpce.pdes.base import PDECase, UpwindBurgersForm, periodic_grid, require
 from pinnpce.solvers.batching import BatchChunks, batch_rows
 from pinnpce.solvers.fd_kernel import HAVE_NUMBA, implicit_upwind_steps
 from pinnpce.solvers.spectral1d import (
@@ -58,7 +58,8 @@ class UpwindImplicitBurgers:
     """Batched upwind/implicit-Euler Burgers solver (see module docstring).
 
     Args:
-        case: the Burgers case (its length L sets the grid).
+        case: a case of the :class:`~pinnpce.pdes.base.UpwindBurgersForm` (Burgers); its
+            length L sets the grid and ``case.viscosity(ν)`` the diffusion coefficient.
         nx: grid points (≥ 3); x = periodic_grid(L, nx).
         dt: time step.
         picard_iterations: Picard iterations per step (1 = linearised implicit Euler).
@@ -69,8 +70,7 @@ class UpwindImplicitBurgers:
 
     def __init__(self, case: PDECase, nx: int, dt: float, picard_iterations: int = 1,
                  chunk: int = 128, workers: int = 1, backend: str = "auto") -> None:
-        if case.name != "burgers":
-            raise SolverInputError(f"UpwindImplicitBurgers solves Burgers only, got {case.name!r}")
+        require(case, UpwindBurgersForm, "the upwind implicit-Euler finite differences")
         if int(nx) != nx or nx < 3:
             raise SolverInputError(f"nx must be an integer >= 3, got {nx}")
         if not (np.isfinite(dt) and dt > 0):
@@ -134,7 +134,8 @@ class UpwindImplicitBurgers:
         return np.ascontiguousarray(np.broadcast_to(nu_rows, (batch, 1))[:, 0])
 
     def _check(self, u: Any, nu: Any) -> tuple[np.ndarray, np.ndarray]:
-        nu_col = as_batch_parameter(nu)
+        """(u (B, nx), the diffusion coefficient μ(ν) as a (B, 1) column)."""
+        nu_col = as_batch_parameter(self.case.viscosity(nu))
         return check_batch_state(u, nu_col, self.nx), nu_col
 
     def step(self, u: Any, nu: Any, forcing: Any = 0.0, n_steps: int = 1) -> np.ndarray:

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from pinnpce.pdes.base import PDECase, periodic_grid
+from pinnpce.pdes.base import ForcedNavierStokes2D, PDECase, periodic_grid, require
 from pinnpce.solvers.exponential import advance_semilinear, scheme_coefficients
 from pinnpce.solvers.spectral1d import SCHEMES, SolverInputError, as_batch_parameter
 
@@ -38,7 +38,8 @@ class SpectralNS2D:
     """Batched 2D pseudo-spectral NS solver (see module docstring).
 
     Args:
-        case: a 2D case on a periodic box with ``forcing_shape(x, y)`` (the ``ns`` case).
+        case: a 2D :class:`~pinnpce.pdes.base.ForcedNavierStokes2D` case on a periodic
+            box (``forcing_shape(x, y)``; the ``ns`` case).
         n: grid points per direction (even, ≥ 8); x = y = periodic_grid(L, n).
         dt: time step (:meth:`solve` shortens it to land on the output times).
         scheme: ``"etdrk4"`` or ``"ifrk4"``.
@@ -47,6 +48,7 @@ class SpectralNS2D:
     def __init__(self, case: PDECase, n: int, dt: float, scheme: str = "etdrk4") -> None:
         if len(case.space_names) != 2:
             raise SolverInputError(f"SpectralNS2D needs a 2D case, got {case.name!r}")
+        require(case, ForcedNavierStokes2D, "the 2D pseudo-spectral Navier-Stokes solver")
         if abs(case.lengths[0] - case.lengths[1]) > 1e-12:
             raise SolverInputError(f"SpectralNS2D needs a square box, got lengths {case.lengths}")
         if int(n) != n or n < 8 or n % 2:

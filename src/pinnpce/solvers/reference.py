@@ -5,113 +5,124 @@ validation, PCE-vs-Monte-Carlo, decay check, reference stage). It returns the
 *uncontrolled* solution w(x, t; ν) for a batch of physical parameters ν on the
 output grid of :func:`pinnpce.pdes.output_grid`, computed by
 
-* ``method="closed_form"``: Cole–Hopf (Burgers, eq. burgers_analytical) or
-  Taylor–Green (eqs. ns_u, ns_v, NS_exact_p), exact;
+* ``method="closed_form"``: the case's :class:`~pinnpce.pdes.base.ClosedForm`
+  (Cole–Hopf for Burgers, eq. burgers_analytical; Taylor–Green, eqs. ns_u, ns_v,
+  NS_exact_p), exact;
 * ``method="spectral"``: the Fourier pseudo-spectral ETDRK4 solvers
-  (:class:`~pinnpce.solvers.spectral1d.SpectralSolver1D` for Burgers/KdV,
-  :class:`~pinnpce.solvers.ns2d.SpectralNS2D` for Navier–Stokes) on a solver
-  grid of ``nx`` points, then exact trigonometric interpolation onto the output
-  grid (plain subsampling when the solver grid is a refinement of it);
-* ``method="fd"``: the paper's upwind/implicit-Euler Burgers scheme (first
-  order; the paper's Monte Carlo baseline, not a reference of record);
-* ``method="auto"`` (default): the closed form where the case has one,
+  (:class:`~pinnpce.solvers.spectral1d.SpectralSolver1D` for a 1D
+  :class:`~pinnpce.pdes.base.SpectralModel`, :class:`~pinnpce.solvers.ns2d.SpectralNS2D`
+  for a :class:`~pinnpce.pdes.base.ForcedNavierStokes2D`) on a solver grid of ``nx``
+  points, then exact trigonometric interpolation onto the output grid (plain
+  subsampling when the solver grid is a refinement of it);
+* ``method="fd"``: the paper's upwind/implicit-Euler scheme for a case of the
+  :class:`~pinnpce.pdes.base.UpwindBurgersForm` (first order; the paper's Monte
+  Carlo baseline, not a reference of record);
+* ``method="auto"`` (the schema's default): the closed form where the case has one,
   the spectral solver otherwise (KdV).
 
-Solver settings (the ``<case>.reference`` config section) default per case to
-values whose error is far below any PINN error (tests/solvers measure them):
-Burgers nx = 512, dt = 0.005 (max error vs Cole–Hopf over t ∈ [0, 5] ~3e-11); KdV nx = 256,
-dt = 0.005 (time error ~3e-10 on a soliton); NS nx = 32, dt = 0.01 (Taylor–Green to ~1e-14).
+Solver settings: the ``<case>.reference`` section, defaults in its schema; null
+``nx``/``dt`` take the case's :class:`~pinnpce.pdes.base.ReferenceResolution`, chosen
+so that the error is far below any PINN error (tests/solvers measure them: Burgers
+nx = 512, dt = 0.005, max error vs Cole–Hopf over t ∈ [0, 5] ~3e-11; KdV nx = 256,
+dt = 0.005, time error ~3e-10 on a soliton; NS nx = 32, dt = 0.01, Taylor–Green to ~1e-14).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from dataclasses import dataclass, replace
+from typing import Any, ClassVar
 
 import numpy as np
 
-from pinnpce.pdes.base import PDECase
+from pinnpce.pdes.base import (
+    ClosedForm,
+    ParameterLowerBound,
+    PDECase,
+    ReferenceResolution,
+    UpwindBurgersForm,
+    exact_fields,
+    require,
+)
 from pinnpce.solvers.fd_burgers import UpwindImplicitBurgers
 from pinnpce.solvers.fourier import fourier_resample
 from pinnpce.solvers.ns2d import SpectralNS2D
+from pinnpce.solvers.settings import SectionSettings
 from pinnpce.solvers.spectral1d import SCHEMES, SolverInputError, SpectralSolver1D
 
-__all__ = ["reference_solution", "resolve_settings", "METHODS", "DEFAULT_SETTINGS"]
+__all__ = ["reference_solution", "resolve_settings", "ReferenceSettings", "METHODS"]
 
 METHODS = ("auto", "closed_form", "spectral", "fd")
 
-#: Keys of the ``reference`` section; ``None`` means "the case default" below.
-DEFAULT_SETTINGS: dict[str, Any] = {
-    "method": "auto", "nx": None, "dt": None, "scheme": "etdrk4", "picard_iterations": 1,
-    "chunk": 64,
-}
 
-_CASE_DEFAULTS: dict[str, dict[str, Any]] = {
-    "burgers": {"nx": 512, "dt": 5e-3},
-    "kdv": {"nx": 256, "dt": 5e-3},
-    "ns": {"nx": 32, "dt": 1e-2},
-}
-_FALLBACK = {"nx": 256, "dt": 1e-3}
+@dataclass(frozen=True)
+class ReferenceSettings(SectionSettings):
+    """The ``<case>.reference`` section (keys and defaults: reference.schema.yaml).
+
+    Attributes:
+        method: ``auto``, ``closed_form``, ``spectral`` or ``fd`` (module docstring).
+        nx: solver grid points per space direction; None = the case's
+            :class:`~pinnpce.pdes.base.ReferenceResolution`.
+        dt: solver time step; None = the case's resolution.
+        scheme: ``etdrk4`` or ``ifrk4`` (spectral solvers).
+        picard_iterations: Picard iterations per implicit-Euler step (``fd``).
+        chunk: parameter samples solved together.
+    """
+
+    SECTION: ClassVar[str] = "reference"
+
+    method: str
+    nx: int | None
+    dt: float | None
+    scheme: str
+    picard_iterations: int
+    chunk: int
 
 
-def resolve_settings(case: PDECase, settings: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The complete solver settings: ``settings`` over the case defaults, method resolved.
+def resolve_settings(case: PDECase, settings: ReferenceSettings | Mapping[str, Any]
+                     ) -> ReferenceSettings:
+    """The settings with ``method: auto`` and null ``nx``/``dt`` resolved for ``case``.
+
+    ``auto`` is ``closed_form`` where the case has a :class:`~pinnpce.pdes.base.ClosedForm`,
+    else ``spectral``; null ``nx``/``dt`` come from its
+    :class:`~pinnpce.pdes.base.ReferenceResolution`.
 
     Raises:
-        SolverInputError: unknown key, unknown method/scheme, a method the case
-            does not support, or a non-positive nx/dt (the message names the key).
+        SolverInputError: unknown method/scheme, non-positive nx/dt or chunk (the message
+            names the key); CapabilityError: a method the case does not support, or null
+            nx/dt for a case without a reference resolution.
     """
-    given = dict(settings or {})
-    unknown = sorted(set(given) - set(DEFAULT_SETTINGS))
-    if unknown:
+    s = ReferenceSettings.from_section(settings, f"{case.name}.reference")
+    if s.method not in METHODS:
         raise SolverInputError(
-            f"{case.name}.reference: unknown key(s) {unknown}; accepted: {sorted(DEFAULT_SETTINGS)}"
+            f"{case.name}.reference.method must be one of {METHODS}, got {s.method!r}"
         )
-    out = {**DEFAULT_SETTINGS, **{k: v for k, v in given.items() if v is not None}}
-    for key, value in _CASE_DEFAULTS.get(case.name, _FALLBACK).items():
-        if given.get(key) is None:
-            out[key] = value
-    method = out["method"]
-    if method not in METHODS:
-        raise SolverInputError(
-            f"{case.name}.reference.method must be one of {METHODS}, got {method!r}"
-        )
-    has_closed_form = hasattr(case, "exact_solution")
+    method = s.method
     if method == "auto":
-        method = "closed_form" if has_closed_form else "spectral"
-    if method == "closed_form" and not has_closed_form:
+        method = "closed_form" if isinstance(case, ClosedForm) else "spectral"
+    if method == "closed_form":
+        require(case, ClosedForm, f"{case.name}.reference.method: closed_form")
+    if method == "fd":
+        require(case, UpwindBurgersForm, f"{case.name}.reference.method: fd")
+    nx, dt = s.nx, s.dt
+    if nx is None or dt is None:
+        resolution = require(case, ReferenceResolution,
+                             f"{case.name}.reference.nx/dt left null")
+        nx = resolution.reference_resolution["nx"] if nx is None else nx
+        dt = resolution.reference_resolution["dt"] if dt is None else dt
+    if s.scheme not in SCHEMES:
         raise SolverInputError(
-            f"{case.name}.reference.method: case {case.name!r} has no closed form; "
-            "use 'spectral'"
+            f"{case.name}.reference.scheme must be one of {SCHEMES}, got {s.scheme!r}"
         )
-    if method == "fd" and case.name != "burgers":
+    if int(nx) != nx or nx < 8:
+        raise SolverInputError(f"{case.name}.reference.nx must be an integer >= 8, got {nx}")
+    if not (np.isfinite(dt) and dt > 0):
+        raise SolverInputError(f"{case.name}.reference.dt must be > 0, got {dt}")
+    if int(s.chunk) != s.chunk or s.chunk < 1:
         raise SolverInputError(
-            f"{case.name}.reference.method: 'fd' (upwind implicit Euler) exists for burgers only"
+            f"{case.name}.reference.chunk must be an integer >= 1, got {s.chunk}"
         )
-    out["method"] = method
-    if out["scheme"] not in SCHEMES:
-        raise SolverInputError(
-            f"{case.name}.reference.scheme must be one of {SCHEMES}, got {out['scheme']!r}"
-        )
-    if int(out["nx"]) != out["nx"] or out["nx"] < 8:
-        raise SolverInputError(f"{case.name}.reference.nx must be an integer >= 8, got {out['nx']}")
-    if not (np.isfinite(out["dt"]) and out["dt"] > 0):
-        raise SolverInputError(f"{case.name}.reference.dt must be > 0, got {out['dt']}")
-    if int(out["chunk"]) != out["chunk"] or out["chunk"] < 1:
-        raise SolverInputError(
-            f"{case.name}.reference.chunk must be an integer >= 1, got {out['chunk']}"
-        )
-    out["nx"], out["chunk"] = int(out["nx"]), int(out["chunk"])
-    out["dt"] = float(out["dt"])
-    return out
-
-
-def _closed_form(case: PDECase, nu: np.ndarray, grid: Mapping[str, np.ndarray]) -> np.ndarray:
-    space = [np.asarray(grid[s], dtype=np.float64) for s in case.space_names]
-    mesh = np.meshgrid(nu, np.asarray(grid["t"], dtype=np.float64), *space, indexing="ij")
-    fields = case.exact_solution(*mesh[2:], mesh[1], mesh[0])  # type: ignore[attr-defined]
-    fields = fields if isinstance(fields, tuple) else (fields,)
-    return np.stack(fields, axis=1)
+    return replace(s, method=method, nx=int(nx), dt=float(dt), chunk=int(s.chunk))
 
 
 def _solver_points(n_out: int, n_min: int) -> int:
@@ -122,16 +133,16 @@ def _solver_points(n_out: int, n_min: int) -> int:
 
 
 def _spectral_1d(case: PDECase, nu: np.ndarray, grid: Mapping[str, np.ndarray],
-                 s: Mapping[str, Any]) -> np.ndarray:
+                 s: ReferenceSettings) -> np.ndarray:
     (name,) = case.space_names
-    nx = _solver_points(len(grid[name]), s["nx"])
-    if s["method"] == "fd":
-        solver: Any = UpwindImplicitBurgers(case, nx, s["dt"], s["picard_iterations"])
+    nx = _solver_points(len(grid[name]), s.nx)
+    if s.method == "fd":
+        solver: Any = UpwindImplicitBurgers(case, nx, s.dt, s.picard_iterations)
     else:
-        solver = SpectralSolver1D(case, nx, s["dt"], scheme=s["scheme"])
+        solver = SpectralSolver1D(case, nx, s.dt, scheme=s.scheme)
     out = np.empty((nu.size, 1, len(grid["t"]), len(grid[name])))
-    for start in range(0, nu.size, s["chunk"]):
-        part = nu[start:start + s["chunk"]]
+    for start in range(0, nu.size, s.chunk):
+        part = nu[start:start + s.chunk]
         u0 = case.initial_condition(solver.x[None, :], nu=part[:, None])["u"]
         u0 = np.broadcast_to(u0, (part.size, nx))
         traj = solver.solve(u0, part, grid["t"])
@@ -140,13 +151,13 @@ def _spectral_1d(case: PDECase, nu: np.ndarray, grid: Mapping[str, np.ndarray],
 
 
 def _spectral_2d(case: PDECase, nu: np.ndarray, grid: Mapping[str, np.ndarray],
-                 s: Mapping[str, Any]) -> np.ndarray:
+                 s: ReferenceSettings) -> np.ndarray:
     nx_out, ny_out = len(grid["x"]), len(grid["y"])
-    n = _solver_points(max(nx_out, ny_out), s["nx"])
-    solver = SpectralNS2D(case, n, s["dt"], scheme=s["scheme"])
+    n = _solver_points(max(nx_out, ny_out), s.nx)
+    solver = SpectralNS2D(case, n, s.dt, scheme=s.scheme)
     out = np.empty((nu.size, len(case.components), len(grid["t"]), nx_out, ny_out))
-    for start in range(0, nu.size, s["chunk"]):
-        part = nu[start:start + s["chunk"]]
+    for start in range(0, nu.size, s.chunk):
+        part = nu[start:start + s.chunk]
         traj = solver.solve(part, grid["t"])
         traj = fourier_resample(traj, case.lengths[0], nx_out, axis=-2)
         out[start:start + part.size] = fourier_resample(traj, case.lengths[1], ny_out, axis=-1)
@@ -154,7 +165,7 @@ def _spectral_2d(case: PDECase, nu: np.ndarray, grid: Mapping[str, np.ndarray],
 
 
 def reference_solution(case: PDECase, nu: Any, grid: Mapping[str, Any],
-                       settings: Mapping[str, Any] | None = None) -> np.ndarray:
+                       settings: ReferenceSettings | Mapping[str, Any]) -> np.ndarray:
     """Uncontrolled high-fidelity solution on the output grid.
 
     Args:
@@ -162,7 +173,8 @@ def reference_solution(case: PDECase, nu: Any, grid: Mapping[str, Any],
         nu: (B,) physical parameters (or a scalar).
         grid: ``{"t": (nt,), "x": (nx,)[, "y": (ny,)]}`` as from
             :func:`pinnpce.pdes.output_grid` (space periodic without endpoint).
-        settings: the ``<case>.reference`` section (module docstring); None = defaults.
+        settings: the ``<case>.reference`` section (module docstring) with every key, as
+            :func:`pinnpce.config.fill_section` gives it, or :class:`ReferenceSettings`.
 
     Returns:
         (B, n_comp, nt, *space) float64, components in ``case.components`` order.
@@ -171,10 +183,11 @@ def reference_solution(case: PDECase, nu: Any, grid: Mapping[str, Any],
     nu = np.atleast_1d(np.asarray(nu, dtype=np.float64))
     if nu.ndim != 1 or not np.all(np.isfinite(nu)):
         raise SolverInputError(f"nu must be a finite scalar or (B,) array, got shape {nu.shape}")
-    if case.name in ("burgers", "ns") and np.any(nu <= 0):
+    if isinstance(case, ParameterLowerBound) and np.any(nu <= case.parameter_lower_bound):
         raise SolverInputError(
-            f"{case.name}: viscosity must be > 0, got min(nu) = {nu.min():g} (a hermite "
-            "family maps xi to an unbounded nu; use legendre or a narrower pde.nu_range)"
+            f"{case.name}: the parameter (viscosity) must be > {case.parameter_lower_bound:g}, "
+            f"got min(nu) = {nu.min():g} (a hermite family maps xi to an unbounded nu; use "
+            "legendre or a narrower pde.nu_range)"
         )
     missing = [k for k in ("t", *case.space_names) if k not in grid]
     if missing:
@@ -190,14 +203,12 @@ def reference_solution(case: PDECase, nu: Any, grid: Mapping[str, Any],
                 f"grid[{name!r}] must be the periodic grid of {x.size} points on [0, {length}) "
                 "without endpoint (pinnpce.pdes.output_grid)"
             )
-    if s["method"] == "closed_form":
-        return _closed_form(case, nu, grid)
+    if s.method == "closed_form":
+        return exact_fields(case, grid, nu)
     if t[0] != 0.0 or np.any(np.diff(t) <= 0):
         raise SolverInputError(
             "grid['t'] must start at 0 and increase (the initial condition is at t = 0)"
         )
     if len(case.space_names) == 1:
         return _spectral_1d(case, nu, grid, s)
-    if case.name == "ns" or hasattr(case, "forcing_shape"):
-        return _spectral_2d(case, nu, grid, s)
-    raise SolverInputError(f"no numerical reference solver for case {case.name!r}")
+    return _spectral_2d(case, nu, grid, s)

@@ -1,12 +1,12 @@
-"""Fourier pseudo-spectral solver for 1D periodic Burgers and KdV, batched over ν.
+"""Fourier pseudo-spectral solver for 1D periodic semilinear cases (Burgers, KdV), batched over ν.
 
-Both cases are written as
+A case with the :class:`~pinnpce.pdes.base.SpectralModel` capability is
 
     u_t + c u u_x = 𝓛_ν u + f(x, t),     x ∈ [0, L) periodic,
 
-with c the case's Galilean speed (c = 1 Burgers eq. burgers, c = 6 KdV eq. kdv1)
-and 𝓛_ν = ν ∂²_x (Burgers) or −ν ∂³_x (KdV). In Fourier space (rfft, wave
-numbers k = 2πn/L) the linear symbol is −νk² or +iνk³ and the nonlinear term is
+with c its ``flux_coefficient`` (c = 1 Burgers eq. burgers, c = 6 KdV eq. kdv1)
+and 𝓛_ν given by its ``linear_symbol`` (Burgers ν ∂²_x, KdV −ν ∂³_x). In Fourier
+space (rfft, wave numbers k = 2πn/L) the linear symbol is −νk² or +iνk³ and the nonlinear term is
 N̂ = −(c/2) i k · FFT(u²), computed with the 2/3 rule (modes |n| ≥ nx/3 of u are
 zeroed before the product and of the product after it). The forcing f, the
 control input, is held constant over each step (piecewise-constant control);
@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from pinnpce.pdes.base import PDECase, periodic_grid
+from pinnpce.pdes.base import GalileanShift, PDECase, SpectralModel, periodic_grid, require
 from pinnpce.solvers import fft
 from pinnpce.solvers.batching import BatchChunks, batch_rows
 from pinnpce.solvers.exponential import (
@@ -42,7 +42,8 @@ from pinnpce.solvers.exponential import (
     scheme_coefficients,
 )
 
-__all__ = ["SpectralModel1D", "SpectralSolver1D", "spectral_model", "SolverInputError"]
+__all__ = ["SpectralSolver1D", "SpectralOperators1D", "spectral_model", "spectral_operators",
+           "parseval_weights", "SolverInputError"]
 
 SCHEMES = ("etdrk4", "ifrk4")
 _CACHE_SIZE = 8
@@ -52,52 +53,70 @@ class SolverInputError(ValueError):
     """Bad argument to a solver (the message names the argument and the fix)."""
 
 
-@dataclass(frozen=True)
-class SpectralModel1D:
-    """What a 1D case means to the spectral solver.
+def spectral_model(case: PDECase) -> SpectralModel:
+    """The case as a :class:`~pinnpce.pdes.base.SpectralModel` (flux coefficient c and
+    linear symbol of u_t + c u u_x = 𝓛_ν u + f), checked against its Galilean speed.
 
-    Attributes:
-        flux_coefficient: c in u_t + c u u_x = 𝓛_ν u + f.
-        linear_symbol: (k_even, k_odd, nu) -> Fourier symbol of 𝓛_ν, broadcast of
-            k (n_modes,) against nu (B, 1); ``k_odd`` has the Nyquist mode set to 0
-            (odd derivatives of a real grid function have no Nyquist component).
-        description: the operator in words.
+    Raises:
+        CapabilityError: the case does not declare a spectral model (names what it must
+            provide); SolverInputError: its Galilean speed differs from c.
     """
-
-    flux_coefficient: float
-    linear_symbol: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
-    description: str
-
-
-def _burgers_symbol(k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
-    return -nu * k**2 + 0j
-
-
-def _kdv_symbol(k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
-    return 1j * nu * k_odd**3
-
-
-_MODELS: dict[str, Callable[[PDECase], SpectralModel1D]] = {
-    "burgers": lambda case: SpectralModel1D(1.0, _burgers_symbol, "nu u_xx (symbol -nu k^2)"),
-    "kdv": lambda case: SpectralModel1D(6.0, _kdv_symbol, "-nu u_xxx (symbol +i nu k^3)"),
-}
-
-
-def spectral_model(case: PDECase) -> SpectralModel1D:
-    """Linear symbol and nonlinear flux coefficient of a 1D case (dispatch on ``case.name``)."""
-    try:
-        model = _MODELS[case.name](case)
-    except KeyError:
-        raise SolverInputError(
-            f"SpectralSolver1D has no model for case {case.name!r}; supported: {sorted(_MODELS)}"
-            " (add a SpectralModel1D to pinnpce.solvers.spectral1d._MODELS)"
-        ) from None
-    if case.galilean_speed is not None and case.galilean_speed != model.flux_coefficient:
+    model = require(case, SpectralModel, "the Fourier pseudo-spectral 1D solver")
+    if isinstance(case, GalileanShift) and case.galilean_speed != model.flux_coefficient:
         raise SolverInputError(
             f"case {case.name!r}: galilean_speed {case.galilean_speed} differs from the "
             f"solver's flux coefficient {model.flux_coefficient}"
         )
     return model
+
+
+@dataclass(frozen=True)
+class SpectralOperators1D:
+    """The Fourier discretisation of a :class:`~pinnpce.pdes.base.SpectralModel` case on
+    ``nx`` points of [0, L): what the solver and the SMPC's ``discretized`` map share.
+
+    Attributes:
+        model: the case (flux coefficient c, linear symbol).
+        nx: grid points; rfft modes n = 0..nx//2 (``nk`` of them).
+        k: (nk,) wave numbers 2πn/L; k_odd: the same with the Nyquist mode 0.
+        dealias: (nk,) bool, the 2/3 rule (n < nx/3).
+        flux: (nk,) complex factor of N̂ = flux · FFT(u²) = −(c/2) i k_odd · FFT(u²), 2/3-masked.
+        parseval: (nk,) weights with Σ_x y² = Σ_n parseval_n |ŷ_n|² / nx (1 at n = 0 and at
+            the Nyquist mode of an even grid, 2 elsewhere).
+    """
+
+    model: SpectralModel
+    nx: int
+    k: np.ndarray
+    k_odd: np.ndarray
+    dealias: np.ndarray
+    flux: np.ndarray
+    parseval: np.ndarray
+
+    def symbol(self, nu: Any) -> np.ndarray:
+        """Fourier symbol of 𝓛_ν: (B, nk) complex, nu scalar or (B,)."""
+        return self.model.linear_symbol(self.k, self.k_odd, as_batch_parameter(nu))
+
+
+def spectral_operators(case: PDECase, nx: int) -> SpectralOperators1D:
+    """:class:`SpectralOperators1D` of ``case`` (:func:`spectral_model`) on ``nx`` points."""
+    model = spectral_model(case)
+    modes = np.arange(nx // 2 + 1)
+    k = 2.0 * np.pi / float(case.lengths[0]) * modes
+    k_odd = k.copy()
+    k_odd[-1] = 0.0
+    dealias = modes < nx / 3.0
+    flux = -0.5 * model.flux_coefficient * 1j * k_odd * dealias
+    return SpectralOperators1D(model, int(nx), k, k_odd, dealias, flux, parseval_weights(nx))
+
+
+def parseval_weights(nx: int) -> np.ndarray:
+    """(nx//2 + 1,) weights c_n with Σ_x y(x)² = Σ_n c_n |ŷ_n|² / nx for ŷ = rfft(y)."""
+    c = np.full(nx // 2 + 1, 2.0)
+    c[0] = 1.0
+    if nx % 2 == 0:
+        c[-1] = 1.0
+    return c
 
 
 def as_batch_parameter(nu: Any, name: str = "nu") -> np.ndarray:
@@ -142,7 +161,8 @@ class SpectralSolver1D:
     """Batched Fourier pseudo-spectral solver for Burgers/KdV (see module docstring).
 
     Args:
-        case: a 1D case (``burgers`` or ``kdv``); its length L sets the grid.
+        case: a 1D case with a :class:`~pinnpce.pdes.base.SpectralModel`; its length L
+            sets the grid.
         nx: number of grid points (even, ≥ 8); x = periodic_grid(L, nx).
         dt: time step (the step of :meth:`step`; :meth:`solve` shortens it to
             land exactly on the output times).
@@ -166,18 +186,16 @@ class SpectralSolver1D:
         except ValueError as err:
             raise SolverInputError(str(err)) from None
         self.case = case
-        self.model = spectral_model(case)
+        self.operators = spectral_operators(case, int(nx))
+        self.model = self.operators.model
         self.nx = int(nx)
         self.dt = float(dt)
         self.scheme = scheme
         self.length = float(case.lengths[0])
         self.x = periodic_grid(self.length, self.nx)
-        modes = np.arange(self.nx // 2 + 1)
-        self.k = 2.0 * np.pi / self.length * modes
-        self.k_odd = self.k.copy()
-        self.k_odd[-1] = 0.0
-        self.dealias = modes < self.nx / 3.0
-        self._flux = -0.5 * self.model.flux_coefficient * 1j * self.k_odd * self.dealias
+        self.k, self.k_odd = self.operators.k, self.operators.k_odd
+        self.dealias = self.operators.dealias
+        self._flux = self.operators.flux
         self.n_low = int(np.count_nonzero(self.dealias))  # modes 0..n_low-1 carry N̂
         self._flux_low = np.ascontiguousarray(self._flux[: self.n_low])
         self._cache: OrderedDict[tuple[float, bytes], Any] = OrderedDict()
@@ -185,7 +203,7 @@ class SpectralSolver1D:
     # -- coefficients -------------------------------------------------------------------
     def linear_symbol(self, nu: Any) -> np.ndarray:
         """Fourier symbol of 𝓛_ν: (B, nx//2 + 1) complex, nu scalar or (B,)."""
-        return self.model.linear_symbol(self.k, self.k_odd, as_batch_parameter(nu))
+        return self.operators.symbol(nu)
 
     def _coefficients(self, nu_col: np.ndarray, h: float) -> _SplitCoefficients:
         key = (h, nu_col.tobytes())

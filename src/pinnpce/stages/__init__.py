@@ -10,8 +10,15 @@ Every stage module ``pinnpce.stages.<stage>`` (``train``, ``reference``,
 It reads ``inputs`` through :mod:`pinnpce.io`, calls the library, writes every
 path in ``outputs`` atomically (``outputs["metrics"]`` is the flat metrics JSON)
 and returns the metrics. ``params`` is exactly
-``pinnpce.config.stage_params(config, case, stage)``. Modules are imported
-lazily by :func:`load_stage`, so ``pinnpce run smpc`` never imports torch.
+``pinnpce.config.stage_params(config, case, stage)``; each stage fills the
+sections it reads with the schema's defaults (:func:`pinnpce.config.fill_section`)
+and builds its frozen settings object from them. Modules are imported lazily by
+:func:`load_stage`, and neither ``pinnpce.smpc`` nor the ``smpc``/``baseline`` stages
+import torch: ``pinnpce run smpc`` with a torch-free map (the amplitude map of
+Taylor–Green) never loads it (tests/smpc/test_torch_free.py). Torch comes in only
+with the ``discretized`` map (``smpc.map: discretized``, a torch float64 graph) and,
+where it is installed, as the FFT backend of large batches of the 1D spectral plant
+(:mod:`pinnpce.solvers.fft`).
 """
 
 from __future__ import annotations

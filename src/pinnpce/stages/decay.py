@@ -16,9 +16,10 @@ params: ``{pde, decay, grid, reference}``; input ``model``; outputs ``decay``
 
 ``decay.h5`` datasets: ``degree (K+1,)``, ``pinn_norms (K+1,)``,
 ``reference_norms (K+1,)``, ``pinn_component_norms (n_comp, K+1)``,
-``reference_component_norms``, ``nodes (N_s, 1)``, ``weights (N_s,)``, and for the
-Taylor–Green case ``pinn_amplitude_norms``/``reference_amplitude_norms`` (‖c_k‖ of
-the scalar amplitude A(t), L²(0, T) by the trapezoid rule). Attrs: ``r_fit``,
+``reference_component_norms``, ``nodes (N_s, 1)``, ``weights (N_s,)``, and for a
+case with an :class:`~pinnpce.pdes.base.AmplitudeMode` (Taylor–Green)
+``pinn_amplitude_norms``/``reference_amplitude_norms`` (‖c_k‖ of the scalar
+amplitude A(t), L²(0, T) by the trapezoid rule). Attrs: ``r_fit``,
 ``r_fit_constant``, ``r_fit_residual_rms``, ``geometric_rate``,
 ``geometric_constant``, ``reference_r_fit``, ``reference_geometric_rate``,
 ``fit_min_degree``, ``noise_floor_degree``, ``n_nodes``, ``max_degree``,
@@ -70,29 +71,23 @@ from pinnpce.analysis import (
     noise_floor_degree,
     project_coefficients,
     spacetime_weights,
-    taylor_green_amplitude_of,
 )
+from pinnpce.analysis.settings import DecaySettings
 from pinnpce.analysis.stage_support import (
     case_components,
     load_checked_surrogate,
-    section_settings,
 )
+from pinnpce.config import fill_section
 from pinnpce.io import write_artifact, write_json
 from pinnpce.pdes import output_grid
+from pinnpce.pdes.base import AmplitudeMode
 from pinnpce.solvers import reference_solution
 
-__all__ = ["DEFAULTS", "ROUNDOFF", "run", "degree_norms"]
+__all__ = ["ROUNDOFF", "run", "degree_norms"]
 
 #: Norms at or below ROUNDOFF × ‖c_0‖ are round-off of the Gauss sums, not decay: the fits
 #: leave them out (the Taylor–Green amplitude reaches it by degree ~8).
 ROUNDOFF = 1e-12
-
-#: Defaults of the ``decay`` section (== workflow/schemas/sections/decay.schema.yaml).
-DEFAULTS: dict[str, Any] = {
-    "n_nodes": 15, "max_degree": 10, "fit_min_degree": 2, "noise_floor_factor": 2.0,
-    "components": None,
-}
-
 
 def degree_norms(node_values: np.ndarray, rule: pce.QuadratureRule, basis: pce.Basis,
                  weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -109,11 +104,13 @@ def degree_norms(node_values: np.ndarray, rule: pce.QuadratureRule, basis: pce.B
     return norms, per_component
 
 
-def _amplitude_norms(node_values: np.ndarray, grid: dict[str, np.ndarray], components: list,
+def _amplitude_norms(node_values: np.ndarray, grid: dict[str, np.ndarray], case: AmplitudeMode,
                      rule: pce.QuadratureRule, basis: pce.Basis) -> np.ndarray:
-    """‖c_k‖_{L²(0,T)} of the Taylor–Green amplitude A(t; ξ) of the (u, v) node fields."""
-    velocity = node_values[:, [components.index("u"), components.index("v")]]
-    amplitude = taylor_green_amplitude_of(velocity, grid)[:, None]  # (N_s, 1, nt)
+    """‖c_k‖_{L²(0,T)} of the mode amplitude A(t; ξ) (``case.mode_amplitude``, Taylor–Green:
+    of the (u, v) node fields); node_values (N_s, n_comp, nt, *space) -> (K+1,)."""
+    components = list(case.components)  # type: ignore[attr-defined]
+    velocity = node_values[:, [components.index(c) for c in case.mode_components]]
+    amplitude = case.mode_amplitude(velocity, grid)[:, None]  # (N_s, 1, nt)
     coefficients = project_coefficients(amplitude, rule, basis)
     return coefficient_norms_by_degree(coefficients, basis, spacetime_weights(
         {"t": grid["t"]}))[1]
@@ -129,9 +126,10 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         if key not in outputs:
             raise AnalysisError(f"decay stage: outputs lack {key!r} (need decay, metrics)")
     start = time.perf_counter()
-    cfg = section_settings(params.get("decay"), DEFAULTS, f"{case}.decay")
-    n_nodes, max_degree = int(cfg["n_nodes"]), int(cfg["max_degree"])
-    min_degree = int(cfg["fit_min_degree"])
+    cfg = DecaySettings.from_section(
+        fill_section("decay", params.get("decay"), where=f"{case}.decay"), f"{case}.decay")
+    n_nodes, max_degree = int(cfg.n_nodes), int(cfg.max_degree)
+    min_degree = int(cfg.fit_min_degree)
     if not aliasing_safe(max_degree, n_nodes):
         raise AnalysisError(f"{case}.decay.max_degree={max_degree} needs n_nodes >= "
                             f"{max_degree + 1} (2P <= 2N_s - 1), got n_nodes={n_nodes}")
@@ -140,7 +138,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
                             f"degrees <= max_degree={max_degree}")
     surrogate = load_checked_surrogate(inputs["model"], case, params.get("pde"), "decay")
     pde_case = surrogate.case
-    comp = case_components(pde_case, cfg["components"], f"{case}.decay.components")
+    comp = case_components(pde_case, cfg.components, f"{case}.decay.components")
     names = [pde_case.components[i] for i in comp]
     family = pde_case.parameter.family
     grid = output_grid(pde_case, params.get("grid"))
@@ -150,7 +148,8 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
 
     pinn_nodes = surrogate.evaluate(grid, rule.nodes)
     nu = pde_case.parameter.from_standard(rule.nodes[:, 0])
-    reference_nodes = reference_solution(pde_case, nu, grid, params.get("reference"))
+    reference_nodes = reference_solution(pde_case, nu, grid, fill_section(
+        "reference", params.get("reference"), where=f"{case}.reference"))
     pinn_norms, pinn_comp = degree_norms(pinn_nodes[:, comp], rule, basis, weights)
     ref_norms, ref_comp = degree_norms(reference_nodes[:, comp], rule, basis, weights)
     degrees = np.arange(max_degree + 1)
@@ -172,19 +171,18 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         resolved = _above_roundoff(norms)[kept]
         fits[label] = (fit_algebraic_decay(degrees[kept], resolved, first),
                        fit_geometric_decay(degrees[kept], resolved, first))
-    floor = noise_floor_degree(pinn_norms, ref_norms, float(cfg["noise_floor_factor"]))
+    floor = noise_floor_degree(pinn_norms, ref_norms, float(cfg.noise_floor_factor))
 
     datasets: dict[str, np.ndarray] = {
         "degree": degrees, "pinn_norms": pinn_norms, "reference_norms": ref_norms,
         "pinn_component_norms": pinn_comp, "reference_component_norms": ref_comp,
         "nodes": rule.nodes, "weights": rule.weights,
     }
-    if pde_case.control == "taylor_green_amplitude":
-        components = list(pde_case.components)
-        datasets["pinn_amplitude_norms"] = _amplitude_norms(pinn_nodes, grid, components,
+    if isinstance(pde_case, AmplitudeMode):
+        datasets["pinn_amplitude_norms"] = _amplitude_norms(pinn_nodes, grid, pde_case,
                                                             rule, basis)
         datasets["reference_amplitude_norms"] = _amplitude_norms(reference_nodes, grid,
-                                                                 components, rule, basis)
+                                                                 pde_case, rule, basis)
     alg, geo = fits["pinn"]
     ref_alg, ref_geo = fits["reference"]
     attrs = {

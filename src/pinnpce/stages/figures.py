@@ -10,10 +10,10 @@ params (``pinnpce.config.stage_params(config, None, "figures", figure=...)``):
 ``{"figure": name, "cases": [...], <case>: <that case's whole config section>}``;
 outputs: ``pdf`` and ``png`` (``results/figures/<name>.{pdf,png}``). The figure
 options are read from the case sections (the PCE order P marked on the decay
-plots, ``<case>.smpc.report_times`` for the control insets); otherwise the times
-shown are the paper's (t = 1, 3, 5 for Burgers and Navier–Stokes, 0.5, 1.0, 1.5
-for KdV; control insets 1, 2, 3 and 0.5, 1.0, 1.5), dropped with a warning where
-a config shortens the horizon.
+plots, ``<case>.smpc.report_times`` for the control insets: config.yaml has the
+paper's 1, 2, 3 and 0.5, 1.0, 1.5); the other times shown are the paper's (t = 1, 3, 5
+for Burgers and Navier–Stokes, 0.5, 1.0, 1.5 for KdV), dropped with a warning where a
+config shortens the horizon.
 
 A figure whose optional dataset is missing (a producer that does not write a
 sweep, say) still renders, with the panel saying what is missing and which
@@ -67,13 +67,15 @@ class FigureContext:
         value = case_section.get(name) if isinstance(case_section, Mapping) else None
         return value if isinstance(value, Mapping) else {}
 
-    def report_times(self, case: str, default: Sequence[float]) -> list[float]:
-        """``<case>.smpc.report_times`` when configured (the SMPC's per-time metrics), else
-        ``default`` (the paper's inset times)."""
+    def report_times(self, case: str) -> list[float]:
+        """``<case>.smpc.report_times`` (the SMPC's per-time metrics; config.yaml has the
+        paper's inset times). Raises ValueError naming the key when it is not set."""
         times = self.section(case, "smpc").get("report_times")
         if isinstance(times, list | tuple) and times:
             return [float(t) for t in times]
-        return [float(t) for t in default]
+        raise ValueError(f"figure {self.name}: {case}.smpc.report_times is not set (the "
+                         "times of the control insets); set it in the config, e.g. "
+                         "report_times: [1.0, 2.0, 3.0]")
 
     def order(self, case: str) -> int | None:
         """The operational PCE order P of ``case`` (``<case>.pce.order``), if configured."""
@@ -117,14 +119,14 @@ def _burgers_control(ctx: FigureContext) -> list[Path]:
     from pinnpce.plotting.control import fig_Burgers_control
 
     return fig_Burgers_control(ctx.artifact("burgers", "smpc", "closed_loop"), ctx.outputs,
-                               times=ctx.report_times("burgers", (1.0, 2.0, 3.0)))
+                               times=ctx.report_times("burgers"))
 
 
 def _kdv_control(ctx: FigureContext) -> list[Path]:
     from pinnpce.plotting.control import fig_kdv_control
 
     return fig_kdv_control(ctx.artifact("kdv", "smpc", "closed_loop"), ctx.outputs,
-                           times=ctx.report_times("kdv", (0.5, 1.0, 1.5)))
+                           times=ctx.report_times("kdv"))
 
 
 def _ns_forward_mean(ctx: FigureContext) -> list[Path]:

@@ -21,24 +21,29 @@ Metrics (all on the output grid, at the N_s nodes):
   nodes, components, t and x of |w_Δt − w_{Δt/2}|, the step-halving estimate
   of the time-discretisation error of ``node_fields``;
 * ``<case>.reference.closed_form_max_abs_error`` (numerical method on a case
-  with a closed form): max |node_fields − closed form| over the same points;
-* ``<case>.reference.invariant_drift`` (KdV): max over nodes and t of
-  |∫u²(t)/∫u²(0) − 1| (∫u² is conserved by the uncontrolled KdV equation),
-  discrete sum over the output grid.
+  with a :class:`~pinnpce.pdes.base.ClosedForm`): max |node_fields − closed form|
+  over the same points;
+* ``<case>.reference.invariant_drift`` (a case with a
+  :class:`~pinnpce.pdes.base.ConservedQuantity`, KdV): max over nodes and t of
+  |I(t)/I(0) − 1| with I the case's invariant on the output grid (KdV: Σ_x u²,
+  the discrete ∫u², conserved by the uncontrolled equation).
 """
 
 from __future__ import annotations
 
 import logging
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from pinnpce import pce
+from pinnpce.config import fill_section
 from pinnpce.io import write_artifact, write_json
 from pinnpce.pdes import get_case, output_grid
+from pinnpce.pdes.base import ClosedForm, ConservedQuantity
 from pinnpce.solvers import reference_solution, resolve_settings
 
 __all__ = ["run", "node_moments"]
@@ -59,13 +64,14 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         if key not in outputs:
             raise ValueError(f"reference stage: outputs lack {key!r} (need fields, metrics)")
     pde_case = get_case(case, **dict(params.get("pde") or {}))
-    quadrature = dict(params.get("quadrature") or {})
-    family = str(quadrature.get("family") or pde_case.parameter.family)
+    quadrature = fill_section("quadrature", params.get("quadrature"), where=f"{case}.quadrature")
+    family = str(quadrature["family"])
     if family != pde_case.parameter.family:
         raise ValueError(f"{case}.quadrature.family {family!r} differs from the case's "
                          f"parameter family {pde_case.parameter.family!r}; make them agree")
-    n_nodes = int(quadrature.get("n_nodes", 5))
-    settings = resolve_settings(pde_case, params.get("reference"))
+    n_nodes = int(quadrature["n_nodes"])
+    settings = resolve_settings(pde_case, fill_section(
+        "reference", params.get("reference"), where=f"{case}.reference"))
     grid = output_grid(pde_case, params.get("grid"))
     rule = pce.gauss_rule([family], n=n_nodes)
     nu = pde_case.parameter.from_standard(rule.nodes[:, 0])
@@ -76,27 +82,27 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     mean, std = node_moments(node_fields, rule.weights)
 
     metrics: dict[str, float] = {f"{case}.reference.solve_seconds": solve_seconds}
-    if settings["method"] != "closed_form":
-        halved = reference_solution(pde_case, nu, grid, {**settings, "dt": settings["dt"] / 2})
+    if settings.method != "closed_form":
+        halved = reference_solution(pde_case, nu, grid, replace(settings, dt=settings.dt / 2))
         metrics[f"{case}.reference.time_error_estimate"] = float(
             np.abs(node_fields - halved).max())
-        if hasattr(pde_case, "exact_solution"):
-            exact = reference_solution(pde_case, nu, grid, {**settings, "method": "closed_form"})
+        if isinstance(pde_case, ClosedForm):
+            exact = reference_solution(pde_case, nu, grid, replace(settings, method="closed_form"))
             metrics[f"{case}.reference.closed_form_max_abs_error"] = float(
                 np.abs(node_fields - exact).max())
-    if case == "kdv":
-        energy = (node_fields[:, 0] ** 2).sum(axis=-1)  # (N_s, nt)
+    if isinstance(pde_case, ConservedQuantity):
+        invariant = pde_case.invariant(node_fields)  # (N_s, nt)
         metrics[f"{case}.reference.invariant_drift"] = float(
-            np.abs(energy / energy[:, :1] - 1.0).max())
+            np.abs(invariant / invariant[:, :1] - 1.0).max())
 
     datasets = {name: np.asarray(values) for name, values in grid.items()}
     datasets |= {"nodes": rule.nodes, "weights": rule.weights, "node_fields": node_fields,
                  "mean": mean, "std": std}
     attrs = {"case": case, "components": list(pde_case.components), "families": [family],
-             "method": settings["method"], "settings": settings}
+             "method": settings.method, "settings": settings.as_dict()}
     write_artifact(outputs["fields"], "reference_fields", datasets, attrs,
                    provenance={"config": params, "seed": None})
     write_json(outputs["metrics"], metrics)
     logging.getLogger("pinnpce").info(
-        "reference %s: method=%s, %d nodes, %s", case, settings["method"], n_nodes, metrics)
+        "reference %s: method=%s, %d nodes, %s", case, settings.method, n_nodes, metrics)
     return metrics

@@ -24,6 +24,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from pinnpce.config import global_param
 from pinnpce.io import write_json
 from pinnpce.pdes import get_case
 from pinnpce.reporting import (
@@ -112,8 +113,7 @@ def run(case: str | None, params: dict[str, Any], inputs: dict[str, Path],
     write_json(Path(outputs["metrics"]).with_name("metrics_sources.json"),
                dict(sorted(merged.sources.items())))
 
-    paper_values = inputs.get("paper_values") or Path(str(params.get(
-        "paper_values", "config/paper_values.yaml")))
+    paper_values = inputs.get("paper_values") or Path(str(global_param(params, "paper_values")))
     claims = load_paper_values(paper_values)
     comparison = compare_with_paper(claims, merged.values, merged.sources)
     tables_dir = Path(outputs["metrics"]).parent

@@ -32,6 +32,7 @@ import numpy as np
 import torch
 
 from pinnpce import pce
+from pinnpce.config import fill_section, global_param
 from pinnpce.io import write_json
 from pinnpce.pdes import get_case, output_grid
 from pinnpce.pdes.base import PDECase
@@ -49,12 +50,14 @@ def reference_on_grid(case: PDECase, nu: np.ndarray, grid: Mapping[str, np.ndarr
                       ) -> np.ndarray:
     """Uncontrolled reference ``(B, n_comp, nt, *space)`` at physical ``nu (B,)`` on ``grid``.
 
-    :func:`pinnpce.solvers.reference_solution` with its default settings: the
-    closed form where the case has one (Burgers: Cole–Hopf; NS: Taylor–Green),
-    the ETDRK4 spectral solver otherwise (KdV).
+    :func:`pinnpce.solvers.reference_solution` with the ``reference`` schema's defaults
+    (the train stage does not read ``<case>.reference``): the closed form where the case
+    has one (Burgers: Cole–Hopf; NS: Taylor–Green), the ETDRK4 spectral solver at the
+    case's reference resolution otherwise (KdV).
     """
-    return np.asarray(reference_solution(case, np.asarray(nu, dtype=np.float64), dict(grid)),
-                      dtype=np.float64)
+    settings = fill_section("reference", {}, where=f"{case.name}.reference")
+    return np.asarray(reference_solution(case, np.asarray(nu, dtype=np.float64), dict(grid),
+                                         settings), dtype=np.float64)
 
 
 def validation_set(case: PDECase, nodes: np.ndarray, nx: int, nt: int) -> ValidationSet:
@@ -79,15 +82,15 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
             raise ValueError(f"train stage: outputs lack {key!r} (need model, log_h5, metrics)")
     pde = dict(params.get("pde") or {})
     cfg = pinn_config_from_params(params.get("pinn"))
-    quadrature = dict(params.get("quadrature") or {})
-    seed = int(params.get("seed", 0))
-    device = str(params.get("device", "auto"))
+    quadrature = fill_section("quadrature", params.get("quadrature"), where=f"{case}.quadrature")
+    seed = int(global_param(params, "seed"))
+    device = str(global_param(params, "device"))
     pde_case = get_case(case, **pde)
-    family = quadrature.get("family", pde_case.parameter.family)
+    family = quadrature["family"]
     if family != pde_case.parameter.family:
         raise ValueError(f"{case}.quadrature.family {family!r} differs from the case's "
                          f"parameter family {pde_case.parameter.family!r}")
-    rule = pce.gauss_rule([family], n=int(quadrature.get("n_nodes", 5)))
+    rule = pce.gauss_rule([family], n=int(quadrature["n_nodes"]))
     nodes = rule.nodes[:, 0]
     validation = validation_set(pde_case, nodes, cfg.val_nx, cfg.val_nt)
     checkpoint = checkpoint_path_for(outputs["model"])

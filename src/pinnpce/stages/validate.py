@@ -48,8 +48,9 @@ Metrics (``<case>.<group>.<name>``):
   moments of the *same PINN* with ``mc_samples`` samples, averaged over the
   ``mc_seeds`` runs; ``..._seed_std``, ``..._seed_min``, ``..._seed_max``: their
   spread; ``mc.mean_noise``: ‖σ_MC/√N‖₂/‖m_MC‖₂, the value an exact PCE would
-  show. For Taylor–Green (control ``taylor_green_amplitude``) these are the paper's
-  quantity, the amplitude A(t) of (u, v) over the MC times, and the field versions
+  show. For a case with an :class:`~pinnpce.pdes.base.AmplitudeMode` (Taylor–Green)
+  these are the paper's quantity, the amplitude A(t) of (u, v) over the MC times
+  (``case.mode_amplitude``), and the field versions
   are ``mc.field_mean_rel`` / ``mc.field_std_rel``;
   (PINN runs use seeds seed, seed+1, ...; reference runs seed+1000, seed+1001, ...)
   ``mc.reference_mean_rel`` / ``mc.reference_std_rel`` (and spread): the reference's
@@ -132,28 +133,20 @@ from pinnpce.analysis import (
     spacetime_weights,
     strided_grid,
     subsample,
-    taylor_green_amplitude_of,
     truncation_fit_bound,
     truncation_tail,
 )
+from pinnpce.analysis.settings import ValidationSettings
 from pinnpce.analysis.stage_support import (
     case_components,
     load_checked_surrogate,
-    section_settings,
 )
+from pinnpce.config import fill_section, global_param
 from pinnpce.io import read_artifact, write_artifact, write_json
 from pinnpce.pdes import output_grid
+from pinnpce.pdes.base import AmplitudeMode
 
-__all__ = ["DEFAULTS", "ROUNDOFF", "run", "per_time_relative_error"]
-
-#: Defaults of the ``validate`` section (== workflow/schemas/sections/validate.schema.yaml).
-DEFAULTS: dict[str, Any] = {
-    "mc_samples": 50000, "mc_seeds": 20, "reference_mc_samples": None,
-    "reference_mc_seeds": None, "mc_chunk": 2000, "mc_stride": {"t": 5, "x": 4, "y": 4},
-    "times": None, "components": None, "fine_nodes": 15, "max_degree": 10,
-    "fit_min_degree": 2, "quadrature_sweep": [2, 3, 4, 5, 6, 7, 8], "mc_components": None,
-    "std_floor": 0.01,
-}
+__all__ = ["ROUNDOFF", "run", "per_time_relative_error"]
 
 #: Coefficient norms / quadrature errors at or below ROUNDOFF × ‖c_0‖ are round-off of the
 #: Gauss sums: left out of the fitted rates.
@@ -204,23 +197,23 @@ def _check_grid(artifact: Any, grid: Mapping[str, np.ndarray], label: str) -> No
                 f"the config's grid; rerun the rule that writes it")
 
 
-def _mc_settings(cfg: Mapping[str, Any], grid: Mapping[str, np.ndarray], seed: int
+def _mc_settings(cfg: ValidationSettings, grid: Mapping[str, np.ndarray], seed: int
                  ) -> tuple[dict[str, int], list[int], list[int], int, int]:
-    stride = {k: int(v) for k, v in dict(cfg["mc_stride"]).items() if k in grid}
-    seeds = [seed + i for i in range(int(cfg["mc_seeds"]))]
-    ref_seeds_n = int(cfg["reference_mc_seeds"] or cfg["mc_seeds"])
+    stride = {k: int(v) for k, v in dict(cfg.mc_stride).items() if k in grid}
+    seeds = [seed + i for i in range(int(cfg.mc_seeds))]
+    ref_seeds_n = int(cfg.reference_mc_seeds or cfg.mc_seeds)
     ref_seeds = [seed + 1000 + i for i in range(ref_seeds_n)]
-    return (stride, seeds, ref_seeds, int(cfg["mc_samples"]),
-            int(cfg["reference_mc_samples"] or cfg["mc_samples"]))
+    return (stride, seeds, ref_seeds, int(cfg.mc_samples),
+            int(cfg.reference_mc_samples or cfg.mc_samples))
 
 
-def _with_amplitude(field_fn: Any, sub_grid: Mapping[str, np.ndarray], velocity: list[int]
-                    ) -> Any:
+def _with_amplitude(field_fn: Any, sub_grid: Mapping[str, np.ndarray], velocity: list[int],
+                    case: AmplitudeMode) -> Any:
     """ξ -> concatenated [fields.ravel(), A(t)] per sample (one evaluation, both moments)."""
 
     def fn(xi: np.ndarray) -> np.ndarray:
         values = field_fn(xi)
-        amplitude = taylor_green_amplitude_of(values[:, velocity], sub_grid)
+        amplitude = case.mode_amplitude(values[:, velocity], sub_grid)
         return np.concatenate([values.reshape(len(values), -1), amplitude], axis=1)
 
     return fn
@@ -274,9 +267,10 @@ def _surrogate_on(surrogate: Any, grid: Mapping[str, np.ndarray], comp: list[int
 
 
 def _amplitude_moments(coefficients: np.ndarray, grid: Mapping[str, np.ndarray],
-                       velocity: list[int]) -> tuple[np.ndarray, np.ndarray]:
+                       velocity: list[int], case: AmplitudeMode
+                       ) -> tuple[np.ndarray, np.ndarray]:
     """Mean and std of A(t) from PCE coefficients ``(N_P, n_comp, nt, *space)`` (A is linear)."""
-    a = taylor_green_amplitude_of(coefficients[:, velocity], grid)  # (N_P, nt)
+    a = case.mode_amplitude(coefficients[:, velocity], grid)  # (N_P, nt)
     return a[0], np.sqrt(np.sum(a[1:] ** 2, axis=0))
 
 
@@ -293,15 +287,17 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
             raise AnalysisError(f"validate stage: outputs lack {key!r} (need validation, "
                                 "metrics)")
     start = time.perf_counter()
-    cfg = section_settings(params.get("validate"), DEFAULTS, f"{case}.validate")
+    cfg = ValidationSettings.from_section(
+        fill_section("validate", params.get("validate"), where=f"{case}.validate"),
+        f"{case}.validate")
     pce_params = dict(params.get("pce") or {})
     for key in ("order", "n_nodes"):
         if pce_params.get(key) is None:
             raise AnalysisError(f"validate stage: pce params lack {key!r} "
                                 "(expected {order, family, n_nodes})")
     order, n_nodes = int(pce_params["order"]), int(pce_params["n_nodes"])
-    seed = int(params.get("seed", 0) or 0)
-    fine_nodes, max_degree = int(cfg["fine_nodes"]), int(cfg["max_degree"])
+    seed = int(global_param(params, "seed"))
+    fine_nodes, max_degree = int(cfg.fine_nodes), int(cfg.max_degree)
     if not aliasing_safe(max_degree, fine_nodes):
         raise AnalysisError(f"{case}.validate.max_degree={max_degree} needs fine_nodes >= "
                             f"{max_degree + 1}, got fine_nodes={fine_nodes}")
@@ -329,10 +325,10 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     if fields["coefficients"].shape[0] != len(basis):
         raise AnalysisError(f"validate stage: {fields.path} has {fields['coefficients'].shape[0]}"
                             f" coefficients, pce.order={order} needs {len(basis)}; rerun project")
-    comp = case_components(pde_case, cfg["components"], f"{case}.validate.components")
+    comp = case_components(pde_case, cfg.components, f"{case}.validate.components")
     names = [pde_case.components[i] for i in comp]
-    ref_settings = reference.attrs.get("settings") or (
-        reference.provenance.get("config") or {}).get("reference")
+    ref_settings = fill_section("reference", reference.attrs.get("settings") or (
+        reference.provenance.get("config") or {}).get("reference"), where=f"{case}.reference")
     ref_fn_full = reference_field_function(pde_case, grid, ref_settings)
     weights = spacetime_weights(grid)
     space_w = _space_weight(grid, pde_case.space_names)
@@ -370,11 +366,11 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     true_mean, true_std = exact.mean(), exact.std()
     mean_t = per_time_relative_error(fields["mean"][comp], true_mean, space_w)
     std_t = per_time_relative_error(fields["std"][comp], true_std, space_w,
-                                    skip=float(cfg["std_floor"]))
+                                    skip=float(cfg.std_floor))
     datasets |= {"mean_rel_l2_t": mean_t, "std_rel_l2_t": std_t}
     metrics |= {f"{case}.pce.mean_rel_l2_max": float(np.nanmax(mean_t)),
                 f"{case}.pce.std_rel_l2_max": float(np.nanmax(std_t))}
-    for when in cfg["times"] or []:
+    for when in cfg.times or []:
         i = int(np.argmin(np.abs(grid["t"] - float(when))))
         label = f"{float(when):g}".replace(".", "p")
         metrics[f"{case}.pce.mean_rel_l2_at_t{label}"] = float(mean_t[i])
@@ -386,12 +382,12 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     sub_grid, index = strided_grid(grid, stride)
     datasets |= {f"mc_{k}": np.asarray(v) for k, v in sub_grid.items()}
     datasets["mc_seeds"] = np.asarray(seeds)
-    mc_comp = _mc_components(pde_case, cfg["mc_components"], f"{case}.validate.mc_components")
+    mc_comp = _mc_components(pde_case, cfg.mc_components, f"{case}.validate.mc_components")
     mc_names = [pde_case.components[i] for i in mc_comp]
-    tg = pde_case.control == "taylor_green_amplitude"
-    velocity = ([mc_names.index("u"), mc_names.index("v")]
-                if tg and {"u", "v"} <= set(mc_names) else [])
-    chunk = int(cfg["mc_chunk"])
+    tg = isinstance(pde_case, AmplitudeMode)
+    velocity = ([mc_names.index(c) for c in pde_case.mode_components]
+                if tg and set(pde_case.mode_components) <= set(mc_names) else [])
+    chunk = int(cfg.mc_chunk)
 
     pinn_sub = _surrogate_on(surrogate, sub_grid, mc_comp)
     ref_fn_sub = reference_field_function(pde_case, sub_grid, ref_settings)
@@ -418,8 +414,8 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         progress = {"progress": sys.stderr.isatty(), "label": f"validate {case} MC {label}",
                     "checkpoint": checkpoints[label], "checkpoint_key": f"{key}|{label}"}
         if velocity:
-            runs_all = run_monte_carlo(_with_amplitude(fn, sub_grid, velocity), n, run_seeds,
-                                       chunk, family, **progress)
+            runs_all = run_monte_carlo(_with_amplitude(fn, sub_grid, velocity, pde_case), n,
+                                       run_seeds, chunk, family, **progress)
             runs, a_mean, a_std = _split_runs(runs_all, shape, nt_mc)
         else:
             runs = run_monte_carlo(fn, n, run_seeds, chunk, family, **progress)
@@ -442,7 +438,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
             metrics |= comparison.summary(group)
             continue
         pa_mean, pa_std = _amplitude_moments(subsample(coefficients[:, mc_comp], index),
-                                             sub_grid, velocity)
+                                             sub_grid, velocity, pde_case)
         amplitude_runs = MonteCarloRuns(a_mean[:, None], a_std[:, None], runs.seeds, n,
                                         runs.seconds)
         datasets |= {f"{tag}amplitude_pce_mean": pa_mean, f"{tag}amplitude_pce_std": pa_std,
@@ -500,13 +496,13 @@ def _budget(pde_case: Any, grid: Mapping[str, np.ndarray], weights: np.ndarray, 
             order: int, rule: pce.QuadratureRule, basis: pce.Basis, fine: pce.QuadratureRule,
             exact: pce.PolynomialChaos, fine_basis: pce.Basis, ref_nodes: np.ndarray,
             pinn_nodes: np.ndarray, ref_fine: np.ndarray, surrogate_coefficients: np.ndarray,
-            ref_fn_full: Any, comp: list[int], cfg: Mapping[str, Any]
+            ref_fn_full: Any, comp: list[int], cfg: ValidationSettings
             ) -> tuple[ErrorBudget, dict[str, np.ndarray]]:
     """Every term of eq. total_error_simplified (see :mod:`pinnpce.analysis.error_budget`)."""
     exact_coefficients = np.asarray(exact.coefficients)
     degrees, norms = coefficient_norms_by_degree(exact_coefficients, fine_basis, weights)
     resolved = np.where(norms > ROUNDOFF * norms[0], norms, 0.0)
-    min_degree = int(cfg["fit_min_degree"])
+    min_degree = int(cfg.fit_min_degree)
     algebraic = fit_algebraic_decay(degrees, resolved, min_degree)
     geometric = fit_geometric_decay(degrees, resolved, min_degree)
     truncation = truncation_tail(norms, order)
@@ -514,7 +510,7 @@ def _budget(pde_case: Any, grid: Mapping[str, np.ndarray], weights: np.ndarray, 
     rows = _rows_of(basis, fine_basis)
     exact_p = exact_coefficients[rows]
     per_alpha = quadrature_coefficient_errors(exact_p, ref_nodes, rule, basis, weights)
-    sweep = sorted({*map(int, cfg["quadrature_sweep"]), rule.n_nodes})
+    sweep = sorted({*map(int, cfg.quadrature_sweep), rule.n_nodes})
 
     def ref_selected(xi: np.ndarray) -> np.ndarray:
         return ref_fn_full(xi)[:, comp]

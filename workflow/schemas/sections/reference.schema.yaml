@@ -1,5 +1,6 @@
 # <case>.reference: the high-fidelity solver behind reference.h5, the decay check and Monte Carlo
-# validation (pinnpce.solvers.reference_solution). null = the case default (see each key).
+# validation (pinnpce.solvers.reference_solution, settings pinnpce.solvers.ReferenceSettings).
+# null nx/dt = the case's own ReferenceResolution (src/pinnpce/pdes/<case>.py).
 # ($schema is needed by snakemake.utils.validate; pinnpce.config strips it before filling defaults.)
 $schema: "https://json-schema.org/draft/2020-12/schema"
 type: object
@@ -9,10 +10,10 @@ properties:
     enum: [auto, closed_form, spectral, fd]
     default: auto
     description: >-
-      auto = the closed form where the case has one (Burgers Cole-Hopf, Taylor-Green), else the
-      Fourier pseudo-spectral solver (KdV); spectral = always the spectral solver; fd = the
-      paper's upwind/implicit-Euler Burgers scheme (first order; Burgers only); closed_form =
-      exact solution (Burgers, ns only)
+      auto = the closed form where the case has one (ClosedForm - Burgers Cole-Hopf, Taylor-Green),
+      else the Fourier pseudo-spectral solver (KdV); spectral = always the spectral solver; fd =
+      the paper's upwind/implicit-Euler scheme (first order; cases with the UpwindBurgersForm -
+      Burgers); closed_form = exact solution (ClosedForm cases - Burgers, ns)
   nx:
     type: [integer, "null"]
     minimum: 8
@@ -20,14 +21,14 @@ properties:
     description: >-
       solver grid points per space direction (even); rounded up to a multiple of the output grid
       when that costs at most 2x (exact subsampling), otherwise Fourier-interpolated onto it.
-      null = case default (burgers 512, kdv 256, ns 32)
+      null = the case's reference_resolution (burgers 512, kdv 256, ns 32)
   dt:
     type: [number, "null"]
     exclusiveMinimum: 0
     default: null
     description: >-
-      solver time step (shortened to land on the output times). null = case default
-      (burgers 0.005, kdv 0.005, ns 0.01)
+      solver time step (shortened to land on the output times). null = the case's
+      reference_resolution (burgers 0.005, kdv 0.005, ns 0.01)
   scheme:
     type: string
     enum: [etdrk4, ifrk4]
