@@ -34,16 +34,19 @@ from pathlib import Path
 import numpy as np
 
 from pinnpce import pce
-from pinnpce.config import load_config, stage_params
+from pinnpce.config import fill_section, load_config, merge_configs, stage_params
 from pinnpce.io import read_artifact
 from pinnpce.pdes import CASES, get_case, output_grid
+from pinnpce.pdes.base import ClosedForm
+from pinnpce.pdes.base import exact_fields as pdes_exact_fields
 from pinnpce.smpc.baseline import run_baseline
+from pinnpce.smpc.closed_loop_artifact import delta_sweep_arrays
 from pinnpce.smpc.experiment import (
     closed_loop_metrics,
-    delta_sweep_arrays,
     measured_epsilon,
     run_experiment,
 )
+from pinnpce.smpc.settings import BaselineSettings, SMPCSettings
 from pinnpce.solvers.spectral1d import SpectralSolver1D
 from pinnpce.stages.smpc import resolve_epsilon
 
@@ -76,12 +79,8 @@ def exact_fields(name: str, params: dict) -> dict:
     rule = pce.gauss_rule([case.parameter.family], n=int(params["pce"]["n_nodes"]))
     basis = pce.total_degree([case.parameter.family], order=int(params["pce"]["order"]))
     nu = case.parameter.from_standard(rule.nodes[:, 0])
-    if name == "ns":
-        xx, yy = np.meshgrid(grid["x"], grid["y"], indexing="ij")
-        amp = np.exp(-2 * nu[:, None] * grid["t"][None])
-        u = -amp[:, :, None, None] * np.sin(yy) * np.cos(xx)
-        v = amp[:, :, None, None] * np.sin(xx) * np.cos(yy)
-        node_fields = np.stack([u, v, 0 * u], axis=1)
+    if isinstance(case, ClosedForm):
+        node_fields = pdes_exact_fields(case, grid, nu)
     else:
         x = grid["x"]
         u0 = np.array([case.initial_condition(x, nu=n)["u"] for n in nu])
@@ -94,7 +93,7 @@ def biased(name: str, datasets: dict, bias: float) -> dict:
     """The fields with ``bias`` added to every node state (NS: bias × the Taylor–Green mode)."""
     out = dict(datasets)
     node_fields = np.array(datasets["node_fields"], dtype=np.float64, copy=True)
-    if name == "ns":
+    if name == "ns":  # the Taylor–Green mode
         xx, yy = np.meshgrid(datasets["x"], datasets["y"], indexing="ij")
         node_fields[:, 0] += bias * (-np.sin(yy) * np.cos(xx))[None, None]
         node_fields[:, 1] += bias * (np.sin(xx) * np.cos(yy))[None, None]
@@ -128,27 +127,28 @@ def main() -> None:
     for name in args.cases:
         params = stage_params(config, name, "baseline")
         params["grid"] = config[name]["grid"]
-        params["smpc"] = {**params["smpc"], **json.loads(args.smpc)}
+        params["smpc"] = merge_configs(params["smpc"], json.loads(args.smpc))
+        smpc = SMPCSettings.from_section(fill_section("smpc", params["smpc"]), f"{name}.smpc")
         case = get_case(name, **params["pde"])
         epsilon_p = None
         if args.fields == "exact":
             reference = exact_fields(name, params)
             datasets = biased(name, reference, args.bias) if args.bias else reference
             source = "exact node solutions" + (f" + bias {args.bias:g}" if args.bias else "")
-            if (params["smpc"].get("chance") or {}).get("epsilon_p") == "measured":
-                epsilon_p = measured_epsilon(case, datasets, reference, params["smpc"])["epsilon_p"]
+            if smpc.chance.epsilon_p == "measured":
+                epsilon_p = measured_epsilon(case, datasets, reference, smpc)["epsilon_p"]
         else:
             path = Path("results") / name / "pce" / "fields.h5"
             art = read_artifact(path, "pce_fields")
             datasets = art.datasets
             source = str(path)
             ref_path = Path("results") / name / "reference" / "reference.h5"
-            epsilon_p, _ = resolve_epsilon(params["smpc"], {"reference": ref_path}, case, art)
+            epsilon_p, _ = resolve_epsilon(smpc, {"reference": ref_path}, case, art)
         if args.actuators is not None and name != "ns":
             compare_actuators(name, case, datasets, params, args.actuators, args.optimizers)
             continue
         start = time.perf_counter()
-        exp = run_experiment(case, datasets, params["smpc"], seed=int(params["seed"]),
+        exp = run_experiment(case, datasets, smpc, seed=int(params["seed"]),
                              epsilon_p=epsilon_p)
         metrics = closed_loop_metrics(exp)
         print(f"\n== {name} ({source}; smpc experiment {time.perf_counter() - start:.1f} s)")
@@ -167,13 +167,14 @@ def main() -> None:
                 print(f"    {d:8.3g} {r:10.4g} {ru:10.4g}")
         if args.no_baseline:
             continue
-        baseline = dict(params["baseline"])
+        baseline = fill_section("baseline", params["baseline"])
         if args.mc_samples:
             baseline["mc_samples"] = args.mc_samples
-            baseline["sample_counts"] = [n for n in baseline.get("sample_counts") or []
+            baseline["sample_counts"] = [n for n in baseline["sample_counts"]
                                          if n <= args.mc_samples]
         start = time.perf_counter()
-        result = run_baseline(case, datasets, params["smpc"], baseline, seed=int(params["seed"]))
+        result = run_baseline(case, datasets, smpc, BaselineSettings.from_section(baseline),
+                              seed=int(params["seed"]))
         bm = result.metrics()
         print(f"  -- Monte Carlo SMPC, {result.n_samples} samples "
               f"({time.perf_counter() - start:.1f} s)")
@@ -212,10 +213,12 @@ def compare_actuators(name: str, case, datasets: dict, params: dict,  # noqa: AN
         runs = [None] if kind == "uniform" or not optimizers else optimizers
         first_cost = None
         for optimizer in runs:
-            smpc = {**params["smpc"], "actuators": {"kind": kind, "count": int(count or 1)},
-                    "chance": {"enabled": False}, "n_true": 4}
+            section = merge_configs(params["smpc"], {
+                "actuators": {"kind": kind, "count": int(count or 1)},
+                "chance": {"enabled": False}, "n_true": 4})
             if optimizer is not None:
-                smpc["optimizer"] = optimizer
+                section["optimizer"] = optimizer
+            smpc = SMPCSettings.from_section(fill_section("smpc", section), f"{name}.smpc")
             start = time.perf_counter()
             with _cpu_timed_updates() as cpu:
                 m = closed_loop_metrics(run_experiment(case, datasets, smpc,
@@ -238,7 +241,7 @@ def _cpu_timed_updates() -> Iterator[list[float]]:
     """Record the process CPU time of every GradientController.solve call (the closed loop's
     updates first, then the open-loop solve): on a shared machine the wall time of an update
     includes waiting for a core, its CPU time does not."""
-    from pinnpce.smpc.controller import GradientController
+    from pinnpce.smpc.gradient_controller import GradientController
 
     seconds: list[float] = []
     original = GradientController.solve

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from paper_sections import paper_baseline, paper_params, paper_smpc
 
 from pinnpce.io import read_artifact, write_artifact
 from pinnpce.pdes import get_case
@@ -15,8 +16,9 @@ from pinnpce.stages import baseline as baseline_stage
 def test_ns_mc_qp_matches_pce_qp(ns_fields: dict, qp_solver: str) -> None:
     """Both QP solvers: the 400-sample MC problem and the PCE one give nearly the same move,
     and the timed updates reuse the problem prepared before them."""
-    result = run_baseline(get_case("ns"), ns_fields, {"qp_solver": qp_solver},
-                          {"mc_samples": 400, "timed_updates": 2, "sample_counts": []})
+    result = run_baseline(get_case("ns"), ns_fields, paper_smpc("ns", {"qp_solver": qp_solver}),
+                          paper_baseline("ns", {"mc_samples": 400, "timed_updates": 2,
+                                                "sample_counts": [], "variants": ["a", "b", "c"]}))
     assert result.timed_rebuilds == {"a": 0, "b": 0}
     assert set(result.variant_ms) == {"a", "b"}
     assert not result.extrapolated["a"]
@@ -32,9 +34,9 @@ def test_burgers_variants_and_stage(burgers_fields: dict, tmp_path) -> None:
     fields = tmp_path / "fields.h5"
     write_artifact(fields, "pce_fields", burgers_fields, attrs={"case": "burgers"})
     outputs = {"baseline": tmp_path / "mc_smpc.h5", "metrics": tmp_path / "metrics.json"}
-    params = {"pde": {}, "smpc": {"horizon": 40},
-              "baseline": {"mc_samples": 300, "timed_updates": 2, "chunk": 150,
-                           "sample_counts": []}, "seed": 0}
+    params = paper_params("burgers", "baseline", smpc={"horizon": 40},
+                          baseline={"mc_samples": 300, "timed_updates": 2, "chunk": 150,
+                           "sample_counts": []})
     metrics = baseline_stage.run("burgers", params, {"fields": fields}, outputs)
     for v in "abc":
         assert metrics[f"burgers.mc_smpc.solve_ms_median_{v}"] > 0

@@ -10,6 +10,7 @@ import json
 
 import numpy as np
 import pytest
+from paper_sections import paper_params, paper_smpc
 
 from pinnpce.io import read_artifact, write_artifact
 from pinnpce.pdes import get_case
@@ -90,7 +91,7 @@ def test_burgers_measured_epsilon_covers_translations(burgers_fields: dict) -> N
     bump = 0.02 * np.exp(-((x - 1.5) / 0.3) ** 2)  # sensors at 0.5 and 2.5
     biased = dict(burgers_fields)
     biased["node_fields"] = burgers_fields["node_fields"] + bump
-    got = measured_epsilon(case, biased, burgers_fields, {})
+    got = measured_epsilon(case, biased, burgers_fields, paper_smpc("burgers"))
     assert got["epsilon_p"].shape == (2,)  # u <= 0.2 at x = 0.5 and x = 2.5
     np.testing.assert_allclose(got["epsilon_p"], bump.max(), rtol=1e-5)
     sensor = [int(np.argmin(np.abs(x - s))) for s in (0.5, 2.5)]
@@ -111,9 +112,9 @@ def biased_stage(ns_fields: dict, tmp_path_factory) -> tuple[dict, object]:
     tmp_path = tmp_path_factory.mktemp("eps")
     inputs = _write_pair(tmp_path, _biased_ns(ns_fields, BIAS), ns_fields)
     outputs = {"closed_loop": tmp_path / "closed_loop.h5", "metrics": tmp_path / "metrics.json"}
-    params = {"pde": {}, "pce": {"order": 3, "family": "legendre", "n_nodes": 5}, "seed": 0,
-              "smpc": {"n_true": 64, "open_loop": False, "verification": False,
-                       "chance": {"epsilon_p": "measured", "delta_sweep": []}}}
+    params = paper_params("ns", "smpc", pde={"nu_range": [0.008, 0.012]},
+                          smpc={"n_true": 64, "open_loop": False, "verification": False,
+                                "chance": {"epsilon_p": "measured", "delta_sweep": []}})
     metrics = smpc_stage.run("ns", params, inputs, outputs)
     art = read_artifact(outputs["closed_loop"], "closed_loop",
                         ("epsilon_p", "constrained_control_eps0", "constrained_rows_true_eps0"))
@@ -145,10 +146,10 @@ def test_epsilon_tightening_restores_the_risk_level(biased_stage) -> None:
 def test_no_eps0_loop_without_error_bound(ns_fields: dict) -> None:
     """ε_P = 0 (exact reference as the surrogate): the ε_P = 0 loop would be the tightened one."""
     case = get_case("ns")
-    got = measured_epsilon(case, ns_fields, ns_fields, {})
+    got = measured_epsilon(case, ns_fields, ns_fields, paper_smpc("ns"))
     np.testing.assert_array_equal(got["epsilon_p"], [0.0])
-    exp = run_experiment(case, ns_fields, {"n_true": 8, "open_loop": False,
-                                           "chance": {"delta_sweep": []}},
+    exp = run_experiment(case, ns_fields, paper_smpc("ns", {"n_true": 8, "open_loop": False,
+                                           "chance": {"delta_sweep": []}}),
                          epsilon_p=got["epsilon_p"])
     assert set(exp.constrained) == {"tightened", "untightened"}
     assert closed_loop_metrics(exp)["ns.smpc.epsilon_p"] == 0.0
@@ -165,8 +166,8 @@ def test_reference_on_a_finer_time_grid_is_sampled_exactly(ns_fields: dict, tmp_
     fine = {**ns_fields, "t": fine_t, "node_fields": np.stack([u, v, 0 * u], axis=1)}
     inputs = _write_pair(tmp_path, _biased_ns(ns_fields, BIAS), fine)
     fields = read_artifact(inputs["fields"], "pce_fields")
-    eps, info = smpc_stage.resolve_epsilon({"chance": {"epsilon_p": "measured"}}, inputs,
-                                           get_case("ns"), fields)
+    measured = paper_smpc("ns").with_chance(epsilon_p="measured")
+    eps, info = smpc_stage.resolve_epsilon(measured, inputs, get_case("ns"), fields)
     np.testing.assert_allclose(eps, [BIAS], rtol=1e-9)
     assert info["epsilon_p_source"] == "measured"
 
@@ -176,33 +177,33 @@ def test_misaligned_reference_is_a_clear_error(ns_fields: dict, tmp_path) -> Non
     inputs = _write_pair(tmp_path, ns_fields, shifted)
     fields = read_artifact(inputs["fields"], "pce_fields")
     with pytest.raises(ValueError, match="'t' grid .* does not contain"):
-        smpc_stage.resolve_epsilon({"chance": {"epsilon_p": "measured"}}, inputs,
+        smpc_stage.resolve_epsilon(paper_smpc("ns").with_chance(epsilon_p="measured"), inputs,
                                    get_case("ns"), fields)
     other_nodes = {**ns_fields, "nodes": ns_fields["nodes"][:4],
                    "weights": ns_fields["weights"][:4], "node_fields": ns_fields["node_fields"][:4]}
     inputs = _write_pair(tmp_path, ns_fields, other_nodes)
     with pytest.raises(ValueError, match="same n_nodes"):
-        smpc_stage.resolve_epsilon({"chance": {"epsilon_p": "measured"}}, inputs,
+        smpc_stage.resolve_epsilon(paper_smpc("ns").with_chance(epsilon_p="measured"), inputs,
                                    get_case("ns"), fields)
     with pytest.raises(ValueError, match="needs the input reference"):
-        smpc_stage.resolve_epsilon({"chance": {"epsilon_p": "measured"}},
+        smpc_stage.resolve_epsilon(paper_smpc("ns").with_chance(epsilon_p="measured"),
                                    {"fields": inputs["fields"]}, get_case("ns"), fields)
     with pytest.raises(ValueError, match="'measured' or 'budget'"):
-        smpc_stage.resolve_epsilon({"chance": {"epsilon_p": "guess"}}, inputs)
+        smpc_stage.resolve_epsilon(paper_smpc("ns").with_chance(epsilon_p="guess"), inputs)
 
 
 def test_numbers_and_budget_still_resolve(tmp_path) -> None:
-    assert smpc_stage.resolve_epsilon({"chance": {"epsilon_p": 0.02}}, {}) == (
+    assert smpc_stage.resolve_epsilon(paper_smpc("ns").with_chance(epsilon_p=0.02), {}) == (
         0.02, {"epsilon_p_source": "config"})
-    assert smpc_stage.resolve_epsilon({}, {})[0] is None
+    assert smpc_stage.resolve_epsilon(paper_smpc("ns").with_chance(epsilon_p=None), {})[0] is None
     budget = tmp_path / "validation.h5"
     write_artifact(budget, "validation", {"t": np.zeros(2)},
                    attrs={"case": "ns", "epsilon_P": 0.5, "epsilon_P_rms": 0.125})
-    eps, info = smpc_stage.resolve_epsilon({"chance": {"epsilon_p": "budget"}},
+    eps, info = smpc_stage.resolve_epsilon(paper_smpc("ns").with_chance(epsilon_p="budget"),
                                            {"budget": budget})
     assert (eps, info["epsilon_p_source"]) == (0.125, "budget")
     with pytest.raises(ValueError, match="needs the input budget"):
-        smpc_stage.resolve_epsilon({"chance": {"epsilon_p": "budget"}}, {})
+        smpc_stage.resolve_epsilon(paper_smpc("ns").with_chance(epsilon_p="budget"), {})
 
 
 def test_smpc_rule_reads_the_reference_artifact() -> None:

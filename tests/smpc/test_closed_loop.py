@@ -6,19 +6,20 @@ import json
 
 import numpy as np
 import pytest
+from paper_sections import paper_params, paper_smpc
 
 from pinnpce.io import read_artifact, write_artifact
 from pinnpce.pdes import get_case
 from pinnpce.smpc.builders import build_setup
 from pinnpce.smpc.closed_loop import best_open_loop, closed_loop_cost, run_closed_loop
-from pinnpce.smpc.controller import GradientController
 from pinnpce.smpc.experiment import closed_loop_metrics, run_experiment
+from pinnpce.smpc.gradient_controller import GradientController
 from pinnpce.stages import smpc as smpc_stage
 
 
 @pytest.fixture(scope="module")
 def ns_metrics(ns_fields: dict) -> dict:
-    exp = run_experiment(get_case("ns"), ns_fields, {"n_true": 64}, seed=0)
+    exp = run_experiment(get_case("ns"), ns_fields, paper_smpc("ns", {"n_true": 64}), seed=0)
     return closed_loop_metrics(exp)
 
 
@@ -49,10 +50,11 @@ def test_ns_tightening_keeps_the_risk_level(ns_metrics: dict) -> None:
 
 def test_qp_and_gradient_controllers_agree(ns_fields: dict) -> None:
     case = get_case("ns")
-    qp = build_setup(case, ns_fields, {}).controller
-    setup = build_setup(case, ns_fields, {})
+    qp = build_setup(case, ns_fields, paper_smpc("ns")).controller
+    setup = build_setup(case, ns_fields, paper_smpc("ns"))
     grad = GradientController(setup.predictor, setup.controller.cost, setup.controller.inputs,
-                              15, setup.controller.blocking, max_iter=500, tol=1e-14)
+                              15, setup.controller.blocking, max_iter=500, tol=1e-14,
+                              optimizer="lbfgsb", gn_max_iter=1, gn_cg_iter=1, gn_tol=0.0)
     ref = setup.reference(1 + np.arange(15))
     a = qp.solve(ref)
     b = grad.solve(ref)
@@ -63,8 +65,8 @@ def test_qp_and_gradient_controllers_agree(ns_fields: dict) -> None:
 
 def test_qp_reuses_its_compiled_problem_unless_the_gains_change(ns_fields: dict) -> None:
     """Gains equal up to rounding reuse the compiled cvxpy problem; changed gains rebuild."""
-    ctrl = build_setup(get_case("ns"), ns_fields, {}).controller
-    ref = build_setup(get_case("ns"), ns_fields, {}).reference(1 + np.arange(15))
+    ctrl = build_setup(get_case("ns"), ns_fields, paper_smpc("ns")).controller
+    ref = build_setup(get_case("ns"), ns_fields, paper_smpc("ns")).reference(1 + np.arange(15))
     first = ctrl.solve(ref)
     assert ctrl.n_builds == 1
     amap = ctrl.predictor.map
@@ -84,7 +86,7 @@ def test_closed_loop_cost_near_open_loop_optimum(name: str, nx: int, limit: floa
                                                  request: pytest.FixtureRequest) -> None:
     fields = request.getfixturevalue(f"{name}_fields")
     case = get_case(name)
-    setup = build_setup(case, fields, {})
+    setup = build_setup(case, fields, paper_smpc(name))
     plant = setup.make_plant(case.parameter.from_standard(fields["nodes"][:, 0]))
     result = run_closed_loop(setup.controller, plant, setup.reference, setup.n_steps,
                              setup.update_every)
@@ -103,8 +105,8 @@ def test_smpc_stage_writes_artifact_and_metrics(ns_fields: dict, tmp_path) -> No
     fields = tmp_path / "fields.h5"
     write_artifact(fields, "pce_fields", ns_fields, attrs={"case": "ns"})
     outputs = {"closed_loop": tmp_path / "closed_loop.h5", "metrics": tmp_path / "metrics.json"}
-    params = {"pde": {}, "pce": {"order": 3, "family": "legendre", "n_nodes": 5},
-              "smpc": {"n_true": 8, "open_loop": False}, "seed": 0}
+    params = paper_params("ns", "smpc", smpc={"n_true": 8, "open_loop": False,
+                                               "chance": {"epsilon_p": 0.0}})
     metrics = smpc_stage.run("ns", params, {"fields": fields}, outputs, log=tmp_path / "log")
     assert json.loads(outputs["metrics"].read_text()) == pytest.approx(metrics)
     assert "ns.smpc.cost_ratio" not in metrics  # open_loop: false
@@ -121,7 +123,7 @@ def test_smpc_stage_rejects_fields_of_another_case(ns_fields: dict, tmp_path) ->
     fields = tmp_path / "fields.h5"
     write_artifact(fields, "pce_fields", ns_fields, attrs={"case": "ns"})
     with pytest.raises(ValueError, match="not 'burgers'"):
-        smpc_stage.run("burgers", {"smpc": {}}, {"fields": fields},
+        smpc_stage.run("burgers", paper_params("burgers", "smpc"), {"fields": fields},
                        {"closed_loop": tmp_path / "c.h5", "metrics": tmp_path / "m.json"})
 
 
@@ -129,7 +131,7 @@ def test_gauss_newton_preconditioner_keeps_the_optimum(burgers_fields: dict) -> 
     case = get_case("burgers")
     results = {}
     for pre in (False, True):
-        setup = build_setup(case, burgers_fields, {"horizon": 40})
+        setup = build_setup(case, burgers_fields, paper_smpc("burgers", {"horizon": 40}))
         setup.controller.precondition = pre
         setup.predictor.map.advance(np.full((8, 1), 0.5))
         results[pre] = setup.controller.solve(setup.reference(9 + np.arange(40)))
@@ -140,7 +142,8 @@ def test_gauss_newton_preconditioner_keeps_the_optimum(burgers_fields: dict) -> 
 
 def test_slsqp_chance_constraint_jacobian_and_feasibility(burgers_fields: dict) -> None:
     case = get_case("burgers")
-    setup = build_setup(case, burgers_fields, {"horizon": 30, "chance": {"upper": 0.15}},
+    setup = build_setup(case, burgers_fields,
+                        paper_smpc("burgers", {"horizon": 30, "chance": {"upper": 0.15}}),
                         with_constraints=True)
     ctrl = setup.controller
     rng = np.random.default_rng(7)
@@ -152,14 +155,14 @@ def test_slsqp_chance_constraint_jacobian_and_feasibility(burgers_fields: dict) 
     np.testing.assert_allclose(jac[:, 9], fd / 2e-6, rtol=1e-5, atol=1e-8)
     result = ctrl.solve(setup.reference(1 + np.arange(30)))
     assert result.slack_max < 1e-6  # the tightened constraint holds as predicted
-    free = build_setup(case, burgers_fields, {"horizon": 30}).controller.solve(
-        setup.reference(1 + np.arange(30)))
+    free = build_setup(case, burgers_fields, paper_smpc("burgers", {"horizon": 30}))
+    free = free.controller.solve(setup.reference(1 + np.arange(30)))
     assert free.cost < result.cost  # the constraint is active
 
 
 def test_infeasible_constraint_is_softened_not_fatal(ns_fields: dict) -> None:
     """A bound no admissible input can meet: the QP returns a plan with a reported slack."""
-    setup = build_setup(get_case("ns"), ns_fields, {"chance": {"lower": 1.5}},
+    setup = build_setup(get_case("ns"), ns_fields, paper_smpc("ns", {"chance": {"lower": 1.5}}),
                         with_constraints=True)
     plant = setup.make_plant(np.array([0.01]))
     result = run_closed_loop(setup.controller, plant, setup.reference, 5, 1)
@@ -171,8 +174,8 @@ def test_infeasible_constraint_is_softened_not_fatal(ns_fields: dict) -> None:
 def test_forward_euler_option_runs_and_differs(kdv_fields: dict) -> None:
     case = get_case("kdv")
     v = np.full((5, 1), 0.2)
-    maps = {s: build_setup(case, kdv_fields, {"map": "discretized", "map_scheme": s,
-                                              "horizon": 5}).predictor.map
+    maps = {s: build_setup(case, kdv_fields, paper_smpc("kdv", {
+        "map": "discretized", "map_scheme": s, "horizon": 5})).predictor.map
             for s in ("ifrk4", "euler")}
     a, b = maps["ifrk4"].predict(v), maps["euler"].predict(v)
     assert np.all(np.isfinite(b)) and 0 < np.max(np.abs(a - b)) < 0.1 * np.max(np.abs(a))
@@ -185,7 +188,7 @@ def test_measured_feedback_corrects_a_biased_surrogate(ns_fields: dict) -> None:
     biased = dict(ns_fields)
     biased["node_fields"] = 0.98 * ns_fields["node_fields"]
     case = get_case("ns")
-    setup = build_setup(case, biased, {})
+    setup = build_setup(case, biased, paper_smpc("ns"))
     nu = np.array([0.0105])
     open_loop = run_closed_loop(setup.controller, setup.make_plant(nu), setup.reference,
                                 setup.n_steps, 1)
@@ -201,7 +204,8 @@ def test_measured_feedback_corrects_a_biased_surrogate(ns_fields: dict) -> None:
 def test_failing_solver_falls_back_and_is_counted(ns_fields: dict, caplog) -> None:
     """OSQP cannot take the SOC rows: each constrained update fails, is logged, falls back."""
     exp = run_experiment(get_case("ns"), ns_fields,
-                         {"qp_solver": "OSQP", "n_true": 4, "open_loop": False}, seed=0)
+                         paper_smpc("ns", {"qp_solver": "OSQP", "n_true": 4,
+                                           "open_loop": False}), seed=0)
     m = closed_loop_metrics(exp)
     assert m["ns.smpc.n_fallback_controlled"] == 0  # no cone rows: OSQP solves it
     assert m["ns.smpc.n_fallback_tightened"] == m["ns.smpc.n_updates"]
@@ -215,9 +219,11 @@ def test_dense_qp_equals_clarabel(ns_fields: dict) -> None:
     case = get_case("ns")
     for bounds in (None, [-0.01, 0.01]):
         smpc = {} if bounds is None else {"input_bounds": bounds}
-        conic = build_setup(case, ns_fields, {**smpc, "qp_solver": "CLARABEL"}).controller
-        dense = build_setup(case, ns_fields, {**smpc, "qp_solver": "dense"}).controller
-        ref = build_setup(case, ns_fields, smpc).reference(1 + np.arange(15))
+        conic = build_setup(case, ns_fields,
+                            paper_smpc("ns", {**smpc, "qp_solver": "CLARABEL"})).controller
+        dense = build_setup(case, ns_fields,
+                            paper_smpc("ns", {**smpc, "qp_solver": "dense"})).controller
+        ref = build_setup(case, ns_fields, paper_smpc("ns", smpc)).reference(1 + np.arange(15))
         a, b = conic.solve(ref), dense.solve(ref)
         assert b.status == "optimal" and dense.n_builds == 1
         # CLARABEL stops at its tolerance (plans 2e-7 apart measured); the active-set

@@ -5,17 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from paper_sections import paper_smpc
 
 from pinnpce.pdes import get_case
 from pinnpce.smpc.builders import build_setup
 from pinnpce.smpc.closed_loop import closed_loop_cost, run_closed_loop
-from pinnpce.smpc.gauss_newton import TrackingResiduals
+from pinnpce.smpc.gauss_newton import LinearPartHessian, TrackingResiduals
 
 
 def _setup(fields: dict, name: str, **smpc: object):  # noqa: ANN202
     base = {"actuators": {"kind": "fourier", "count": 5}, "horizon": 8,
             "chance": {"enabled": False}, "n_true": 2}
-    return build_setup(get_case(name), fields, {**base, **smpc})
+    return build_setup(get_case(name), fields, paper_smpc(name, {**base, **smpc}))
 
 
 def _autograd_jacobian(step_map, v: np.ndarray) -> np.ndarray:  # noqa: ANN001
@@ -86,7 +87,8 @@ def test_linear_part_hessian_is_the_gauss_newton_hessian_without_flux(kind: str,
     Hessian, and every shorter horizon's H_lin is the leading block in steps-to-go order."""
     setup = _setup(kdv_fields, "kdv", actuators={"kind": kind, "count": 4}, horizon=7)
     step_map, moments, cost = setup.predictor.map, setup.predictor.moments, setup.controller.cost
-    h_lin = step_map.linear_gauss_newton_hessian(7, cost, moments)
+    linear = LinearPartHessian(step_map.linear_step())
+    h_lin = linear.hessian(7, cost, moments)
     step_map._np["flux"] = 0.0 * step_map._np["flux"]
     step_map._np.update(__import__("pinnpce.smpc.discretized_map", fromlist=["x"])
                         ._stage_transforms(step_map._np, step_map.n_state))
@@ -96,12 +98,12 @@ def test_linear_part_hessian_is_the_gauss_newton_hessian_without_flux(kind: str,
     exact = np.stack([residuals.gauss_newton_product(point, e.reshape(7, -1)).reshape(-1)
                       for e in eye], axis=1)
     np.testing.assert_allclose(h_lin, exact, rtol=0, atol=1e-10 * np.abs(exact).max())
-    short = step_map.linear_gauss_newton_hessian(4, cost, moments)
+    short = linear.hessian(4, cost, moments)
     fresh = _setup(kdv_fields, "kdv", actuators={"kind": kind, "count": 4}, horizon=4)
-    direct = fresh.predictor.map.linear_gauss_newton_hessian(4, cost, moments)
+    direct = LinearPartHessian(fresh.predictor.map.linear_step()).hessian(4, cost, moments)
     np.testing.assert_allclose(short, direct, rtol=0, atol=1e-12 * np.abs(direct).max())
     x = np.random.default_rng(5).standard_normal(4 * step_map.n_inputs)
-    np.testing.assert_allclose(step_map.linear_preconditioner(4, cost, moments)(direct @ x), x,
+    np.testing.assert_allclose(linear.preconditioner(4, cost, moments)(direct @ x), x,
                                rtol=1e-8, atol=1e-8)
 
 

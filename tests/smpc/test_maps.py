@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from paper_sections import paper_smpc
 
 from pinnpce import pce
 from pinnpce.pdes import get_case
@@ -84,7 +85,7 @@ def test_shift_map_is_the_controlled_solution() -> None:
 
 
 def test_shift_map_gradients_and_fast_objective_are_exact(burgers_fields: dict) -> None:
-    setup = build_setup(get_case("burgers"), burgers_fields, {"horizon": 30})
+    setup = build_setup(get_case("burgers"), burgers_fields, paper_smpc("burgers", {"horizon": 30}))
     ctrl = setup.controller
     assert ctrl.fast_path
     smap = setup.predictor.map
@@ -134,9 +135,9 @@ def test_amplitude_map_rejects_bad_input_shape(bad: np.ndarray) -> None:
 def test_discretized_map_matches_shift_map_and_has_exact_gradient(kdv_fields: dict) -> None:
     """The PDE stepped at the nodes with a uniform actuator equals the shift identity."""
     case = get_case("kdv")
-    shift = build_setup(case, kdv_fields, {"horizon": 10})
-    stepped = build_setup(case, kdv_fields, {"horizon": 10, "map": "discretized",
-                                             "map_substeps": 4})
+    shift = build_setup(case, kdv_fields, paper_smpc("kdv", {"horizon": 10}))
+    stepped = build_setup(case, kdv_fields, paper_smpc("kdv", {"horizon": 10, "map": "discretized",
+                                             "map_substeps": 4}))
     rng = np.random.default_rng(5)
     v = rng.uniform(-1, 1, (10, 1))
     a = shift.predictor.map.predict(v)
@@ -157,7 +158,7 @@ def test_discretized_map_matches_shift_map_and_has_exact_gradient(kdv_fields: di
 
 
 def test_actuator_shapes() -> None:
-    from pinnpce.smpc.discretized_map import actuator_shapes
+    from pinnpce.pdes.base import periodic_actuator_shapes as actuator_shapes
 
     x = np.arange(32) * 4.0 / 32
     fourier = actuator_shapes("fourier", 4, x, 4.0)
@@ -166,6 +167,8 @@ def test_actuator_shapes() -> None:
     assert bumps.shape == (4, 32) and np.allclose(bumps.max(axis=1), 1.0, atol=0.05)
     with pytest.raises(ValueError, match="actuators.kind"):
         actuator_shapes("spline", 4, x, 4.0)
+    burgers = get_case("burgers")  # the case's ActuatorShapes on its own period L = 4
+    np.testing.assert_array_equal(burgers.actuator_shapes("fourier", 4, x), fourier)
 
 
 def test_violation_rate_definitions() -> None:

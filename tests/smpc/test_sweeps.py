@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
+from paper_sections import paper_baseline, paper_params, paper_smpc
 from scipy.stats import norm
 
 from pinnpce.io import read_artifact, write_artifact
@@ -11,7 +14,8 @@ from pinnpce.pdes import get_case
 from pinnpce.plotting.speedup import fig_speedup_vs_samples, variant_times
 from pinnpce.plotting.violation import fig_violation_rates
 from pinnpce.smpc.baseline import run_baseline, sample_counts
-from pinnpce.smpc.experiment import closed_loop_datasets, closed_loop_metrics, run_experiment
+from pinnpce.smpc.closed_loop_artifact import closed_loop_datasets
+from pinnpce.smpc.experiment import closed_loop_metrics, run_experiment
 from pinnpce.smpc.problem import ChanceConstraints
 from pinnpce.stages import baseline as baseline_stage
 
@@ -21,8 +25,8 @@ DELTAS = [0.2, 0.01, 0.05]  # unsorted on purpose: the artifact sorts them
 @pytest.fixture(scope="module")
 def ns_sweep(ns_fields: dict):
     exp = run_experiment(get_case("ns"), ns_fields,
-                         {"n_true": 64, "open_loop": False, "verification": False,
-                          "chance": {"delta_sweep": DELTAS}}, seed=0)
+                         paper_smpc("ns", {"n_true": 64, "open_loop": False, "verification": False,
+                          "chance": {"delta_sweep": DELTAS}}), seed=0)
     return exp, *closed_loop_datasets(exp)
 
 
@@ -77,10 +81,10 @@ def test_delta_sweep_runs_are_real_closed_loops(ns_sweep) -> None:
 def test_delta_sweep_bad_or_empty(ns_fields: dict) -> None:
     case = get_case("ns")
     with pytest.raises(ValueError, match="delta_sweep"):
-        run_experiment(case, ns_fields, {"n_true": 4, "open_loop": False,
-                                         "chance": {"delta_sweep": [0.05, 1.5]}})
-    exp = run_experiment(case, ns_fields, {"n_true": 4, "open_loop": False,
-                                           "chance": {"delta_sweep": []}})
+        run_experiment(case, ns_fields, paper_smpc("ns", {"n_true": 4, "open_loop": False,
+                                         "chance": {"delta_sweep": [0.05, 1.5]}}))
+    exp = run_experiment(case, ns_fields, paper_smpc("ns", {"n_true": 4, "open_loop": False,
+                                           "chance": {"delta_sweep": []}}))
     ds, _ = closed_loop_datasets(exp)
     assert "deltas" not in ds and "ns.smpc.delta_sweep_max_excess" not in closed_loop_metrics(exp)
 
@@ -94,18 +98,20 @@ def test_violation_figure_draws_the_sweep(ns_sweep, tmp_path) -> None:
 
 
 def test_sample_counts() -> None:
-    assert sample_counts({"sample_counts": [1000, 100]}, 400) == [100, 400, 1000]
-    assert sample_counts({"sample_counts": []}, 400) == [400]
-    assert sample_counts({}, 400) == [100, 400, 1000, 10000]
+    assert sample_counts(paper_baseline("burgers", {"sample_counts": [1000, 100]}), 400) == [
+        100, 400, 1000]
+    assert sample_counts(paper_baseline("burgers", {"sample_counts": []}), 400) == [400]
+    assert sample_counts(paper_baseline("burgers"), 400) == [100, 400, 1000, 10000]
     with pytest.raises(ValueError, match="sample_counts"):
-        sample_counts({"sample_counts": [1]}, 400)
+        sample_counts(replace(paper_baseline("burgers"), sample_counts=(1,)), 400)
 
 
 def test_ns_mc_time_grows_with_samples(ns_fields: dict) -> None:
     # CLARABEL: its update time grows with the 15·N deviation rows far above the noise
     # (2.5 ms at 20, 25 ms at 400 measured); the dense solver's grows too, but from 0.2 ms
-    result = run_baseline(get_case("ns"), ns_fields, {"qp_solver": "CLARABEL"},
-                          {"mc_samples": 400, "timed_updates": 3, "sample_counts": [20]})
+    result = run_baseline(get_case("ns"), ns_fields, paper_smpc("ns", {"qp_solver": "CLARABEL"}),
+                          paper_baseline("ns", {"mc_samples": 400, "timed_updates": 3,
+                                                "sample_counts": [20]}))
     arrays = result.sweep_arrays()
     np.testing.assert_array_equal(arrays["n_samples"], [20, 400])
     for v in "ab":  # real QP updates with 20 vs 400 sample deviations
@@ -123,9 +129,9 @@ def test_burgers_sample_sweep_stage_and_figure(burgers_fields: dict, tmp_path) -
     fields = tmp_path / "fields.h5"
     write_artifact(fields, "pce_fields", burgers_fields, attrs={"case": "burgers"})
     outputs = {"baseline": tmp_path / "mc_smpc.h5", "metrics": tmp_path / "metrics.json"}
-    params = {"pde": {}, "smpc": {"horizon": 40},
-              "baseline": {"mc_samples": 1000, "timed_updates": 2, "chunk": 500,
-                           "sample_counts": [50]}, "seed": 0}
+    params = paper_params("burgers", "baseline", smpc={"horizon": 40},
+                          baseline={"mc_samples": 1000, "timed_updates": 2, "chunk": 500,
+                           "sample_counts": [50]})
     metrics = baseline_stage.run("burgers", params, {"fields": fields}, outputs)
     art = read_artifact(outputs["baseline"], "mc_smpc", ("n_samples", "solve_ms_median"))
     np.testing.assert_array_equal(art["n_samples"], [50, 1000])
@@ -152,8 +158,8 @@ def test_cantelli_tightening_holds_every_swept_delta(ns_sweep, ns_fields: dict) 
     with pytest.raises(ValueError, match="quantile"):
         ChanceConstraints(np.eye(1), np.zeros(1), np.array([0.2]), quantile_kind="student")
     exp = run_experiment(get_case("ns"), ns_fields,
-                         {"n_true": 64, "open_loop": False, "verification": False,
-                          "chance": {"delta_sweep": [0.05, 0.2], "quantile": "cantelli"}}, seed=0)
+                         paper_smpc("ns", {"n_true": 64, "open_loop": False, "verification": False,
+                          "chance": {"delta_sweep": [0.05, 0.2], "quantile": "cantelli"}}), seed=0)
     ds, _ = closed_loop_datasets(exp)
     assert np.all(ds["violation_rate"] <= ds["deltas"]), ds["violation_rate"]
     gaussian = dict(zip(ns_sweep[1]["deltas"], ns_sweep[1]["violation_rate"], strict=True))

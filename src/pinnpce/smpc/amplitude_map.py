@@ -8,10 +8,11 @@ By superposition the controlled amplitude at node ξ^(j) is
     F^(j)_{k+1} = φ_j F^(j)_k + γ_j a_k,   F^(j)_0 = 0,
 
 where Ã^(j) is the *uncontrolled* PINN-PCE amplitude (the PINN-PCE velocity
-projected on the Taylor–Green mode, :func:`taylor_green_mode_amplitude`) and,
-for an input held constant over a step, φ_j = e^{−2ν_jΔt},
+projected on the mode by the case, :meth:`pinnpce.pdes.base.AmplitudeMode.mode_amplitude`)
+and, for an input held constant over a step, φ_j = e^{−2ν_jΔt},
 γ_j = (1 − φ_j)/(2ν_j) (exact; ``scheme="euler"`` uses φ_j = 1 − 2ν_jΔt,
-γ_j = Δt). The prediction is affine in the inputs, so the SMPC is a convex QP.
+γ_j = Δt; both :func:`pinnpce.solvers.amplitude_coefficients`, the step the plant
+takes too). The prediction is affine in the inputs, so the SMPC is a convex QP.
 
 Beyond the surrogate's time window [0, T] the uncontrolled amplitude is
 continued by the same ODE, Ã^(j)(t) = Ã^(j)(T) e^{−2ν_j (t − T)}, so a
@@ -23,43 +24,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["TaylorGreenAmplitudeMap", "taylor_green_mode_amplitude", "amplitude_coefficients"]
+from pinnpce.solvers.closed_forms import amplitude_coefficients
 
-
-def taylor_green_mode_amplitude(velocity: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Least-squares projection of a velocity field on the Taylor–Green mode.
-
-    A = Σ (u φ_u + v φ_v) / Σ (φ_u² + φ_v²), φ = (−sin y cos x, sin x cos y), sums
-    over the periodic grid (the discrete L² inner product; exact for the mode).
-
-    Args:
-        velocity: (..., 2, nt, nx, ny) components (u, v).
-        x, y: (nx,), (ny,) grid.
-
-    Returns:
-        (..., nt) amplitudes.
-    """
-    xx, yy = np.meshgrid(np.asarray(x), np.asarray(y), indexing="ij")
-    phi_u = -np.sin(yy) * np.cos(xx)
-    phi_v = np.sin(xx) * np.cos(yy)
-    norm = np.sum(phi_u**2 + phi_v**2)
-    inner = np.einsum("...txy,xy->...t", velocity[..., 0, :, :, :], phi_u) + np.einsum(
-        "...txy,xy->...t", velocity[..., 1, :, :, :], phi_v
-    )
-    return inner / norm
-
-
-def amplitude_coefficients(
-    nu: np.ndarray, dt: float, scheme: str = "exact"
-) -> tuple[np.ndarray, np.ndarray]:
-    """(φ, γ) of the one-step amplitude update A⁺ = φ A + γ a for each ν (shape of ``nu``)."""
-    nu = np.asarray(nu, dtype=np.float64)
-    if scheme == "exact":
-        phi = np.exp(-2.0 * nu * dt)
-        return phi, -np.expm1(-2.0 * nu * dt) / (2.0 * nu)
-    if scheme == "euler":
-        return 1.0 - 2.0 * nu * dt, np.full_like(nu, dt)
-    raise ValueError(f"scheme must be 'exact' or 'euler', got {scheme!r}")
+__all__ = ["TaylorGreenAmplitudeMap"]
 
 
 class TaylorGreenAmplitudeMap:

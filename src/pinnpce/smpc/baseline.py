@@ -4,11 +4,13 @@ Three honest variants, timed in the same process as the PINN-PCE SMPC updates
 they are compared with (:func:`run_baseline`):
 
 (a) **the paper's solvers per sample** — the moments of every candidate input
-    sequence come from integrating the model at ``n_samples`` ξ draws:
-    Burgers the upwind + implicit-Euler finite differences
-    (:class:`~pinnpce.solvers.fd_burgers.UpwindImplicitBurgers`), KdV the
-    spectral solver, NS the amplitude ODE (eq. NS_amplitude; affine, so the
-    update is the same cvxpy QP as the PCE-SMPC with 10⁴ sample deviations).
+    sequence come from integrating the model at ``n_samples`` ξ draws: a case of the
+    :class:`~pinnpce.pdes.base.UpwindBurgersForm` (Burgers) by the upwind +
+    implicit-Euler finite differences
+    (:class:`~pinnpce.solvers.fd_burgers.UpwindImplicitBurgers`), another field case
+    (KdV) by the spectral solver, an :class:`~pinnpce.pdes.base.AmplitudeMode` case (NS)
+    by the amplitude ODE (eq. NS_amplitude; affine, so the update is the same cvxpy QP
+    as the PCE-SMPC with 10⁴ sample deviations).
     For Burgers/KdV one update of the gradient optimizer needs as many
     rollouts as the matching PCE-SMPC update needed cost evaluations (nfev);
     the rollout of all samples over the horizon is timed (on one chunk of
@@ -50,23 +52,23 @@ from typing import Any
 import numpy as np
 
 from pinnpce import pce
-from pinnpce.pdes.base import PDECase
+from pinnpce.pdes.base import AmplitudeMode, GalileanShift, PDECase, UpwindBurgersForm, require
 from pinnpce.smpc.amplitude_map import TaylorGreenAmplitudeMap
 from pinnpce.smpc.builders import build_setup, node_states
-from pinnpce.smpc.controller import GradientController, QPController
 from pinnpce.smpc.experiment import true_parameter_batch
+from pinnpce.smpc.gradient_controller import GradientController
 from pinnpce.smpc.moments import SampleMoments
 from pinnpce.smpc.predictor import MomentPredictor
+from pinnpce.smpc.qp_controller import QPController
+from pinnpce.smpc.settings import BaselineSettings, SMPCSettings
 from pinnpce.smpc.shift_map import GalileanShiftMap
+from pinnpce.solvers.closed_forms import taylor_green_amplitude
 from pinnpce.solvers.fd_burgers import UpwindImplicitBurgers
 from pinnpce.solvers.spectral1d import SpectralSolver1D
 
 __all__ = ["BaselineResult", "run_baseline", "MeanOnlyMoments", "sample_counts"]
 
 logger = logging.getLogger(__name__)
-
-#: ``baseline.sample_counts`` when the key is absent or null (the schema's default)
-DEFAULT_SAMPLE_COUNTS = (100, 1000, 10000)
 
 
 class MeanOnlyMoments:
@@ -182,33 +184,13 @@ def _timed_pce_updates(setup: Any, n_updates: int) -> tuple[list[Any], list[np.n
     for _ in range(n_updates):
         k0 = ctrl.predictor.map.time_index
         ref = setup.reference(k0 + 1 + np.arange(ctrl.horizon_now()))
-        counter = _count_evaluations(ctrl)
         res = ctrl.solve(ref, plan)
-        counter.restore()
-        results.append((res, counter.count, k0))
+        results.append((res, res.evaluations, k0))
         refs.append(ref)
         apply = res.v[: setup.update_every]
         ctrl.predictor.map.advance(apply)
         plan = res.v[len(apply):]
     return results, refs
-
-
-class _count_evaluations:  # noqa: N801 - a context-like helper
-    """Count ``objective`` calls of a gradient controller (nfev of one update)."""
-
-    def __init__(self, ctrl: Any) -> None:
-        self.ctrl = ctrl
-        self.count = 0
-        self.original = getattr(ctrl, "objective", None)
-        if isinstance(ctrl, GradientController):
-            def counted(*args: Any, **kwargs: Any) -> Any:
-                self.count += 1
-                return self.original(*args, **kwargs)
-            ctrl.objective = counted
-
-    def restore(self) -> None:
-        if isinstance(self.ctrl, GradientController):
-            del self.ctrl.objective
 
 
 def _advance_to(step_map: Any, inputs: list[np.ndarray]) -> None:
@@ -220,17 +202,19 @@ def _advance_to(step_map: Any, inputs: list[np.ndarray]) -> None:
 def run_baseline(
     case: PDECase,
     datasets: Mapping[str, np.ndarray],
-    smpc: Mapping[str, Any] | None,
-    baseline: Mapping[str, Any] | None,
-    seed: int = 0,
+    smpc: SMPCSettings,
+    baseline: BaselineSettings,
+    *,
+    seed: int,
 ) -> BaselineResult:
-    """Time the PCE-SMPC updates and the MC variants of ``baseline.variants`` (module docstring)."""
-    baseline = dict(baseline or {})
-    n_samples = int(baseline.get("mc_samples", 10000))
+    """Time the PCE-SMPC updates and the MC variants of ``baseline.variants`` (module
+    docstring); ``smpc``, ``baseline``: the validated sections' settings."""
+    baseline = BaselineSettings.from_section(baseline, f"{case.name}.baseline")
+    n_samples = int(baseline.mc_samples)
     counts = sample_counts(baseline, n_samples)
-    variants = list(baseline.get("variants", ["a", "b", "c"]))
-    n_timed = int(baseline.get("timed_updates", 3))
-    chunk = int(baseline.get("chunk", 2000))
+    variants = list(baseline.variants)
+    n_timed = int(baseline.timed_updates)
+    chunk = int(baseline.chunk)
     setup = build_setup(case, datasets, smpc)
     n_updates = int(np.ceil(setup.n_steps / setup.update_every))
     n_timed = min(n_timed, n_updates)
@@ -245,7 +229,7 @@ def run_baseline(
         xi, nu = true_parameter_batch(case, n, seed + 1)
         logger.info("%s: Monte Carlo SMPC variants %s with %d samples", case.name,
                     "".join(variants), n)
-        if case.control == "taylor_green_amplitude":
+        if isinstance(case, AmplitudeMode):
             _ns_variants(case, datasets, setup, smpc, variants, xi, nu, pce_runs, refs, applied,
                          target)
         else:
@@ -256,11 +240,10 @@ def run_baseline(
     return result
 
 
-def sample_counts(baseline: Mapping[str, Any], n_samples: int) -> list[int]:
-    """Ascending distinct sample counts of ``baseline.sample_counts`` (absent or null:
-    :data:`DEFAULT_SAMPLE_COUNTS`; ``[]``: none) plus ``mc_samples``."""
-    values = baseline.get("sample_counts", DEFAULT_SAMPLE_COUNTS)
-    values = list(DEFAULT_SAMPLE_COUNTS if values is None else values)
+def sample_counts(baseline: BaselineSettings, n_samples: int) -> list[int]:
+    """Ascending distinct sample counts of ``baseline.sample_counts`` (``()``: none) plus
+    ``mc_samples``."""
+    values = list(baseline.sample_counts)
     bad = [v for v in values if int(v) != v or int(v) < 2]
     if bad:
         raise ValueError(f"baseline.sample_counts: every count must be an integer >= 2, got "
@@ -269,7 +252,7 @@ def sample_counts(baseline: Mapping[str, Any], n_samples: int) -> list[int]:
 
 
 def _ns_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: Any,
-                 smpc: Mapping[str, Any] | None, variants: list[str], xi: np.ndarray,
+                 smpc: SMPCSettings, variants: list[str], xi: np.ndarray,
                  nu: np.ndarray, pce_runs: list, refs: list, applied: list,
                  result: BaselineResult) -> None:
     dt = setup.dt
@@ -277,7 +260,7 @@ def _ns_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: Any,
     ctrl = setup.controller
     sources = {
         "a": ("the amplitude ODE per sample, A = exp(-2 nu t) + forced response, QP over "
-              "sample moments", np.exp(-2.0 * nu[:, None] * (np.arange(nt) * dt)[None])),
+              "sample moments", taylor_green_amplitude((np.arange(nt) * dt)[None], nu[:, None])),
         "b": ("the PINN-PCE amplitude at the samples + the forced response (the PCE-SMPC's "
               "own map), QP over sample moments", None),
     }
@@ -289,7 +272,7 @@ def _ns_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: Any,
         start = time.perf_counter()
         if amplitude is None:
             amplitude = _field_sampler(datasets, case)(xi)
-        amap = TaylorGreenAmplitudeMap(amplitude, nu, dt, setup.settings["amplitude_scheme"])
+        amap = TaylorGreenAmplitudeMap(amplitude, nu, dt, setup.settings.amplitude_scheme)
         offline = time.perf_counter() - start
         mc = QPController(MomentPredictor(amap, SampleMoments(xi.size)), ctrl.cost, ctrl.inputs,
                           ctrl.horizon, ctrl.blocking, None, solver=ctrl.solver,
@@ -313,9 +296,9 @@ def _ns_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: Any,
 
 
 def _uniform_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: Any,
-                      smpc: Mapping[str, Any] | None, variants: list[str], xi: np.ndarray,
+                      smpc: SMPCSettings, variants: list[str], xi: np.ndarray,
                       nu: np.ndarray, chunk: int, pce_runs: list, refs: list, applied: list,
-                      result: BaselineResult, baseline: Mapping[str, Any]) -> None:
+                      result: BaselineResult, baseline: BaselineSettings) -> None:
     dt = setup.dt
     x = np.asarray(datasets["x"], dtype=np.float64)
     ctrl = setup.controller
@@ -323,12 +306,12 @@ def _uniform_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: 
     horizon = ctrl.horizon
     if "a" in variants:
         n_chunk = min(chunk, xi.size)
-        sub = int(baseline.get("fd_substeps", 1))
-        if case.name == "burgers":
+        sub = int(baseline.fd_substeps)
+        if isinstance(case, UpwindBurgersForm):  # the paper's FD Monte Carlo solver
             solver: Any = UpwindImplicitBurgers(case, x.size, dt / sub)
             label = "upwind + implicit-Euler FD"
         else:
-            sub = int(setup.settings["plant_substeps"])
+            sub = int(setup.settings.plant_substeps)
             solver = SpectralSolver1D(case, x.size, dt / sub)
             label = "Fourier spectral ETDRK4"
         u0 = np.array([case.initial_condition(x, nu=n)[case.components[0]]
@@ -347,6 +330,8 @@ def _uniform_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: 
             f"(median nfev {float(np.median(nfev)):g}); gradients not counted: extrapolated "
             "lower bound")
     if "b" in variants or "c" in variants:
+        speed = require(case, GalileanShift,
+                        "baseline variants b, c (the shift map over the samples)").galilean_speed
         # one chunk of sampled fields at a time (10^4 x 251 x 256 fields would need 5 GB)
         totals = np.zeros(len(pce_runs))
         field_sum: np.ndarray | None = None
@@ -363,10 +348,11 @@ def _uniform_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: 
                 continue
             for i, (res, _, _) in enumerate(pce_runs):
                 n_steps = res.v.shape[0]
-                smap = GalileanShiftMap(part, case.lengths[0], case.galilean_speed, dt)
+                smap = GalileanShiftMap(part, case.lengths[0], speed, dt)
                 _advance_to(smap, applied[:i])
                 pred = MomentPredictor(smap, SampleMoments(part.shape[0]))
                 gc = GradientController(pred, ctrl.cost, ctrl.inputs, horizon, ctrl.blocking,
+                                        **{**ctrl.optimizer_options(), "optimizer": "auto"},
                                         fast_path=False)
                 start = time.perf_counter()
                 gc.objective(res.v[:, 0], refs[i][:n_steps], n_steps)
@@ -382,10 +368,10 @@ def _uniform_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: 
     if "c" in variants:
         mean_field = (field_sum / xi.size)[None]  # (1, nt, nx)
         offline = sampled_seconds  # sampling the fields and summing them
-        smap = GalileanShiftMap(mean_field, case.lengths[0], case.galilean_speed, dt)
+        smap = GalileanShiftMap(mean_field, case.lengths[0], speed, dt)
         pred = MomentPredictor(smap, MeanOnlyMoments())
         gc = GradientController(pred, ctrl.cost, ctrl.inputs, horizon, ctrl.blocking,
-                                max_iter=ctrl.max_iter, tol=ctrl.tol)
+                                **{**ctrl.optimizer_options(), "optimizer": "auto"})
         times, diffs = [], []
         for i, (res, _, _) in enumerate(pce_runs):
             _advance_to(smap, applied[:i])

@@ -27,10 +27,12 @@ from typing import Any
 
 import numpy as np
 
-from pinnpce.smpc.controller import GradientController, QPController, SolveResult
+from pinnpce.smpc.controller import SolveResult
+from pinnpce.smpc.gradient_controller import GradientController
+from pinnpce.smpc.qp_controller import QPController
 
 __all__ = ["ClosedLoopResult", "run_closed_loop", "run_feedback_loop", "closed_loop_cost",
-           "best_open_loop"]
+           "best_open_loop", "fallback_count"]
 
 logger = logging.getLogger(__name__)
 
@@ -124,7 +126,7 @@ def run_closed_loop(
     plant: Any,
     reference: ReferenceFn,
     n_steps: int,
-    update_every: int = 1,
+    update_every: int,
     progress: bool = False,
 ) -> ClosedLoopResult:
     """Run the receding-horizon loop for ``n_steps`` control steps from the map's current state.
@@ -178,7 +180,7 @@ def run_feedback_loop(
     plant: Any,
     reference: ReferenceFn,
     n_steps: int,
-    update_every: int = 1,
+    update_every: int,
 ) -> ClosedLoopResult:
     """Closed loop on ONE plant realisation with measured-state (offset-free) feedback.
 
@@ -279,3 +281,8 @@ def best_open_loop(
             "problem"
         )
     return result.v
+
+
+def fallback_count(result: Any) -> int:
+    """Number of updates of one closed loop whose solve failed (status ``"fallback"``)."""
+    return sum(status == "fallback" for status in result.statuses)

@@ -16,57 +16,52 @@ autograd through every step).
 
 The fast update (``smpc.optimizer: gauss_newton``, :mod:`pinnpce.smpc.gauss_newton`) uses
 :class:`LinearizedRollout` instead: the same step in numpy float64 with hand-written exact
-tangents and adjoints (tested against autograd to 1e-10), and
-:meth:`SpectralStepMap.linear_preconditioner`, the exact Gauss–Newton Hessian of the
-linear part of the step.
+tangents and adjoints (tested against autograd to 1e-10), and the exact Gauss–Newton
+Hessian of the linear part of the step (:class:`pinnpce.smpc.gauss_newton.LinearPartHessian`
+of :meth:`SpectralStepMap.linear_step`). The Fourier operators (wave numbers, 2/3 mask,
+flux factor, Parseval weights, the case's symbol) are those of the solvers
+(:func:`pinnpce.solvers.spectral1d.spectral_operators`), the integrating factors
+:func:`pinnpce.solvers.exponential.scheme_coefficients`.
 
 Shapes: node states (N_s, nx); inputs v (N, m); predictions (N, N_s, nx).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
-import scipy.linalg
-import scipy.sparse.csgraph
 import torch
 
 from pinnpce.pdes.base import PDECase
-from pinnpce.solvers.exponential import advance_semilinear
-from pinnpce.solvers.spectral1d import spectral_model
+from pinnpce.smpc.moments import ProjectionMoments
+from pinnpce.solvers.exponential import advance_semilinear, scheme_coefficients
+from pinnpce.solvers.spectral1d import spectral_operators
 
-__all__ = ["SpectralStepMap", "LinearizedRollout", "actuator_shapes"]
+__all__ = ["SpectralStepMap", "LinearizedRollout", "LinearStep"]
 
 
-def actuator_shapes(kind: str, count: int, x: np.ndarray, length: float,
-                    width: float | None = None) -> np.ndarray:
-    """Shape functions b_k(x), (m, nx).
+@dataclass(frozen=True)
+class LinearStep:
+    """The linear part of a :class:`SpectralStepMap` control step, per node (S = N_s).
 
-    ``uniform``: b = 1 (m = 1, the paper's U(t)); ``fourier``: 1, cos(2πx/L), sin(2πx/L),
-    cos(4πx/L), … (the first ``count`` real Fourier modes); ``bumps``: periodic Gaussians
-    exp(−d(x, x_k)²/(2w²)) centred at x_k = (k + 1/2) L/m, w = ``width`` (default L/(2m)),
-    d the periodic distance.
+    Attributes:
+        symbol: (S, nk) Fourier symbol L of 𝓛_ν at each node; E, E2: (S, nk) e^{hL}, e^{hL/2}.
+        h: substep Δt/substeps; substeps; scheme: ``ifrk4`` or ``euler``.
+        shapes_hat: (m, nk) rfft of the actuator shapes; parseval: (nk,) Parseval weights.
+        n_state: nx; n_inputs: m.
     """
-    x = np.asarray(x, dtype=np.float64)
-    if kind == "uniform":
-        return np.ones((1, x.size))
-    if int(count) < 1:
-        raise ValueError(f"smpc.actuators.count must be >= 1, got {count}")
-    if kind == "fourier":
-        rows = [np.ones_like(x)]
-        mode = 1
-        while len(rows) < count:
-            rows.append(np.cos(2 * np.pi * mode * x / length))
-            if len(rows) < count:
-                rows.append(np.sin(2 * np.pi * mode * x / length))
-            mode += 1
-        return np.asarray(rows)
-    if kind == "bumps":
-        w = width if width is not None else length / (2 * count)
-        centres = (np.arange(count) + 0.5) * length / count
-        d = np.abs(x[None, :] - centres[:, None])
-        d = np.minimum(d, length - d)
-        return np.exp(-0.5 * (d / w) ** 2)
-    raise ValueError(f"smpc.actuators.kind must be uniform, fourier or bumps, got {kind!r}")
+
+    symbol: np.ndarray
+    E: np.ndarray
+    E2: np.ndarray
+    h: float
+    substeps: int
+    scheme: str
+    shapes_hat: np.ndarray
+    parseval: np.ndarray
+    n_state: int
+    n_inputs: int
 
 
 #: grids up to this size apply the stage transforms of LinearizedRollout as real matrices
@@ -117,7 +112,7 @@ class SpectralStepMap:
     """Node states advanced by the pseudo-spectral IF-RK4 step with actuator forcing.
 
     Args:
-        case: Burgers or KdV (symbol and flux from :func:`spectral_model`).
+        case: a case with a :class:`~pinnpce.pdes.base.SpectralModel` (Burgers, KdV).
         initial: (N_s, nx) node states at k = 0 (the PINN-PCE node fields at t = 0).
         nu: (N_s,) physical parameter at the nodes.
         shapes: (m, nx) actuator shapes b_k.
@@ -128,13 +123,9 @@ class SpectralStepMap:
             dispersion and for advection at any step, only for fidelity comparisons).
     """
 
-    #: ``tracking_objective`` needs moment maps with a projection matrix (PCEMoments)
-    fused_moments = "projection"
-
     def __init__(self, case: PDECase, initial: np.ndarray, nu: np.ndarray, shapes: np.ndarray,
                  dt: float, substeps: int = 1, n_times: int | None = None,
                  scheme: str = "ifrk4") -> None:
-        model = spectral_model(case)
         init = np.asarray(initial, dtype=np.float64)
         if init.ndim != 2:
             raise ValueError(f"initial node states must be (N_s, nx), got {init.shape}")
@@ -146,39 +137,27 @@ class SpectralStepMap:
         self.dt = float(dt)
         self.substeps = int(substeps)
         self.n_times = n_times
-        length = float(case.lengths[0])
-        nk = self.n_state // 2 + 1
-        modes = np.arange(nk)
-        k = 2 * np.pi / length * modes
-        k_odd = k.copy()
-        k_odd[-1] = 0.0
-        dealias = modes < self.n_state / 3.0
+        ops = spectral_operators(case, self.n_state)
         h = self.dt / self.substeps
-        symbol = model.linear_symbol(k, k_odd, np.asarray(nu, dtype=np.float64)[:, None])
+        symbol = ops.symbol(nu)  # (N_s, nk)
         if scheme not in ("ifrk4", "euler"):
             raise ValueError(f"smpc.map_scheme must be 'ifrk4' or 'euler', got {scheme!r}")
         self.scheme = scheme
+        e_full, e_half = scheme_coefficients(symbol, h, "ifrk4")
         self._symbol = torch.from_numpy(symbol)
-        self._E = torch.from_numpy(np.exp(h * symbol))
-        self._E2 = torch.from_numpy(np.exp(0.5 * h * symbol))
-        self._flux = torch.from_numpy(-0.5 * model.flux_coefficient * 1j * k_odd * dealias)
-        self._dealias = torch.from_numpy(dealias.astype(np.float64))
+        self._E = torch.from_numpy(e_full)
+        self._E2 = torch.from_numpy(e_half)
+        self._flux = torch.from_numpy(ops.flux)
+        self._dealias = torch.from_numpy(ops.dealias.astype(np.float64))
         self._shapes_hat = torch.from_numpy(np.fft.rfft(shapes, axis=-1))  # (m, nk)
         self._h = h
         self._initial = torch.from_numpy(np.fft.rfft(init, axis=-1))
-        # numpy copies for the hand-written tangent/adjoint of LinearizedRollout
-        self._np = {"E": np.exp(h * symbol), "E2": np.exp(0.5 * h * symbol), "L": symbol,
-                    "flux": -0.5 * model.flux_coefficient * 1j * k_odd * dealias,
-                    "dealias": dealias.astype(np.float64),
-                    "shapes_hat": np.fft.rfft(shapes, axis=-1)}
-        # Parseval weights of the half spectrum: Σ_x y² = Σ_κ c_κ |ŷ_κ|² / nx
-        c = np.full(nk, 2.0)
-        c[0] = 1.0
-        if self.n_state % 2 == 0:
-            c[-1] = 1.0
-        self._np["c"] = c
+        # numpy copies for the hand-written tangent/adjoint of LinearizedRollout; c: the
+        # Parseval weights of the half spectrum, Σ_x y² = Σ_κ c_κ |ŷ_κ|² / nx
+        self._np = {"E": e_full, "E2": e_half, "L": symbol, "flux": ops.flux,
+                    "dealias": ops.dealias.astype(np.float64),
+                    "shapes_hat": np.fft.rfft(shapes, axis=-1), "c": ops.parseval}
         self._np.update(_stage_transforms(self._np, self.n_state))
-        self._lin_hessian: dict[tuple, tuple[np.ndarray, list]] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -237,6 +216,10 @@ class SpectralStepMap:
             (z * torch.from_numpy(np.asarray(g, dtype=np.float64))).sum().backward()
         return v_t.grad.numpy().copy()
 
+    def fused_objective_applies(self, cost: object, moments: object) -> bool:
+        """:meth:`tracking_objective` needs moments with a projection matrix (PCEMoments)."""
+        return isinstance(moments, ProjectionMoments)
+
     def tracking_objective(self, v: np.ndarray, reference: np.ndarray, cost: object,
                            moments: object) -> tuple[float, np.ndarray]:
         """J(v) of :class:`~pinnpce.smpc.problem.TrackingCost` and ∂J/∂v (N, m) in one
@@ -277,131 +260,14 @@ class SpectralStepMap:
         self._last_rollout = lin
         return lin
 
-    def linear_gauss_newton_hessian(self, n_steps: int, cost: object, moments: object
-                                    ) -> np.ndarray:
-        """Gauss–Newton Hessian H_lin (N·m, N·m) of the tracking cost for the linear part only.
-
-        With the flux term dropped, node j's Fourier mode κ responds to v_{i,k} at step
-        t > i by G_j(κ, t−1−i) b̂_k(κ), G(l) = a^l β (a = one control step of the linear
-        symbol, β the step's response to a constant unit forcing; IF-RK4: per substep
-        e^{hL} and h/6 (e^{hL} + 4 e^{hL/2} + 1)). With M = Πᵀ diag(1, ρ', …) Π (S, S),
-        q̄ the mean state weight, c_κ the half-spectrum Parseval weights and w_t the
-        time weights,
-
-            H_lin = 2 q̄/n Σ_κ c_κ Re[conj(b̂_k(κ)) b̂_k'(κ) T_κ(i, i')] + 2 R,
-            T_κ(i, i') = Σ_{t > max(i, i')} w_t Σ_{jj'} M_jj' conj(G_j(κ, t−1−i)) G_j'(κ, t−1−i').
-
-        T depends on (N − i, N − i') only, so the matrix of the longest horizon, ordered by
-        steps-to-go, holds every shorter one as its leading block (one Cholesky for all;
-        see :meth:`linear_preconditioner`). Independent of the state and the inputs: a
-        fixed preconditioner of the Gauss–Newton controller (:mod:`pinnpce.smpc.gauss_newton`).
-        """
-        chol_order = self._lin_hessian_full(n_steps, cost, moments)[0]
-        nm = n_steps * self.n_inputs
-        perm = self._reverse_perm(n_steps)
-        return chol_order[:nm, :nm][np.ix_(perm, perm)]
-
-    def linear_preconditioner(self, n_steps: int, cost: object, moments: object):  # noqa: ANN201
-        """x ↦ H_lin⁻¹ x (N·m,) for a horizon of n_steps.
-
-        H_lin couples two actuators only where their shapes share a Fourier mode, so it is
-        block diagonal over the groups of actuators connected that way (Fourier modes: the
-        cos/sin pair of one wavenumber; bumps: one group). Each group's block is factored
-        once for the longest horizon in steps-to-go order; a shorter horizon uses the
-        leading block of the same factor.
-        """
-        _, blocks = self._lin_hessian_full(n_steps, cost, moments)
-        m = self.n_inputs
-        perm = self._reverse_perm(n_steps)
-        inverse = np.empty_like(perm)
-        inverse[perm] = np.arange(perm.size)
-        parts = []
-        for comp, chol in blocks:
-            idx = (np.arange(n_steps)[:, None] * m + comp[None, :]).reshape(-1)
-            parts.append((idx, np.asfortranarray(chol[:idx.size, :idx.size])))
-
-        def solve(x: np.ndarray) -> np.ndarray:
-            ordered = np.asarray(x, dtype=np.float64)[inverse]
-            y = np.empty_like(ordered)
-            for idx, factor in parts:
-                y[idx] = scipy.linalg.cho_solve((factor, True), ordered[idx], check_finite=False)
-            return y[perm]
-
-        return solve
-
-    def _reverse_perm(self, n_steps: int) -> np.ndarray:
-        """perm with natural[(i, k)] = ordered[perm[(i, k)]], ordered index (N−1−i)·m + k."""
-        m = self.n_inputs
-        i, k = np.divmod(np.arange(n_steps * m), m)
-        return (n_steps - 1 - i) * m + k
-
-    def _actuator_groups(self) -> list[np.ndarray]:
-        """Actuator indices connected by a shared Fourier mode (connected components)."""
-        mag = np.abs(self._np["shapes_hat"])
-        coupling = mag @ mag.T
-        linked = coupling > 1e-12 * coupling.max()
-        _, labels = scipy.sparse.csgraph.connected_components(linked, directed=False)
-        return [np.flatnonzero(labels == g) for g in np.unique(labels)]
-
-    def _lin_hessian_full(self, n_steps: int, cost: object, moments: object
-                          ) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
-        n_max = int(n_steps)  # the first (longest) horizon; a longer one recomputes
-        key = (np.asarray(cost.state_weight, dtype=np.float64).tobytes(),
-               np.asarray(cost.input_weight, dtype=np.float64).tobytes(),
-               float(cost.variance_weight), float(cost.terminal_factor),
-               np.asarray(moments.projection, dtype=np.float64).tobytes(),
-               int(moments.basis.zero_index))
-        cached = self._lin_hessian.get(key)
-        if cached is not None and cached[0].shape[0] >= n_steps * self.n_inputs:
-            return cached
-        h_full = self._linear_hessian_ordered(n_max, cost, moments)
-        m = self.n_inputs
-        blocks = []
-        for comp in self._actuator_groups():
-            idx = (np.arange(n_max)[:, None] * m + comp[None, :]).reshape(-1)
-            blocks.append((comp, np.linalg.cholesky(h_full[np.ix_(idx, idx)])))
-        self._lin_hessian[key] = (h_full, blocks)
-        return h_full, blocks
-
-    def _linear_hessian_ordered(self, n_max: int, cost: object, moments: object) -> np.ndarray:
+    def linear_step(self) -> LinearStep:
+        """The linear part of one control step (what the Gauss–Newton preconditioner of
+        :mod:`pinnpce.smpc.gauss_newton` needs; independent of the state and inputs)."""
         npd = self._np
-        bhat = npd["shapes_hat"]  # (m, nk)
-        active = np.flatnonzero(np.sum(np.abs(bhat) ** 2, axis=0)
-                                > 1e-24 * max(np.max(np.abs(bhat) ** 2), 1e-300))
-        if self.scheme == "euler":
-            a_sub, phi = 1.0 + self._h * npd["L"], self._h * np.ones_like(npd["L"])
-        else:
-            a_sub, phi = npd["E"], self._h / 6.0 * (npd["E"] + 4.0 * npd["E2"] + 1.0)
-        a_sub, phi = a_sub[:, active], phi[:, active]  # (S, K)
-        a_step = a_sub ** self.substeps
-        beta = phi * sum(a_sub ** p for p in range(self.substeps))
-        lags = np.arange(n_max)
-        g = a_step[:, :, None] ** lags * beta[:, :, None]  # (S, K, lag)
-        proj = np.asarray(moments.projection, dtype=np.float64)
-        zero = int(moments.basis.zero_index)
-        d = np.full(proj.shape[0], float(cost.variance_weight))
-        d[zero] = 1.0
-        lam, vec = np.linalg.eigh(proj.T @ (d[:, None] * proj))  # M = V Λ Vᵀ (S, S)
-        lam = np.maximum(lam, 0.0)
-        g_l = np.einsum("jl,jkt->lkt", vec * np.sqrt(lam), g)  # (S, K, lag)
-        # P[l, κ, u, a] = G_l(κ, a−1−u) for u ≤ a−1 (u = steps before the end, a = steps to go)
-        u = np.arange(n_max)[:, None]
-        a = np.arange(1, n_max + 1)[None, :]
-        lag = a - 1 - u
-        valid = lag >= 0
-        p = np.where(valid, g_l[:, :, np.clip(lag, 0, None)], 0.0)  # (S, K, u, a)
-        w_end = np.asarray(cost.time_weights(n_max), dtype=np.float64)[::-1]  # w at u = 0, 1, …
-        pw = p * np.sqrt(w_end)[None, None, :, None]
-        t_mat = np.einsum("lkua,lkub->kab", pw.conj(), pw, optimize=True)  # (K, a, a')
-        q_bar = float(np.mean(np.asarray(cost.state_weight, dtype=np.float64)))
-        scale = 2.0 * q_bar / self.n_state * npd["c"][active]
-        b = bhat[:, active]  # (m, K)
-        h = np.einsum("k,kab,ck,dk->acbd", scale, t_mat, b.conj(), b, optimize=True).real
-        m = self.n_inputs
-        h = h.reshape(n_max * m, n_max * m)
-        r = np.broadcast_to(np.asarray(cost.input_weight, dtype=np.float64), (m,))
-        h[np.diag_indices_from(h)] += 2.0 * np.tile(r, n_max)
-        return 0.5 * (h + h.T)
+        return LinearStep(symbol=npd["L"], E=npd["E"], E2=npd["E2"], h=self._h,
+                          substeps=self.substeps, scheme=self.scheme,
+                          shapes_hat=npd["shapes_hat"], parseval=npd["c"],
+                          n_state=self.n_state, n_inputs=self.n_inputs)
 
     def advance(self, v: np.ndarray) -> None:
         """Apply v (r, m): the node states move on by the numpy rollout (the same step as the

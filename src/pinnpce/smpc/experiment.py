@@ -18,9 +18,11 @@
    ``smpc.chance.delta``). The nominal constraint C μ ≤ b does not depend on δ, so the
    untightened rate of every δ is that of the one nominal run of step 4.
 
-:func:`closed_loop_datasets` lays the results out as the ``closed_loop``
-artifact (documented in :mod:`pinnpce.stages.smpc`) and
-:func:`closed_loop_metrics` as flat metrics.
+:func:`closed_loop_metrics` turns the results into flat metrics;
+:func:`pinnpce.smpc.closed_loop_artifact.closed_loop_datasets` lays them out as the
+``closed_loop`` artifact. What the state is and which closed form verifies it are the
+case's capabilities (:class:`~pinnpce.pdes.base.AmplitudeMode`,
+:class:`~pinnpce.pdes.base.ClosedForm`).
 """
 
 from __future__ import annotations
@@ -28,19 +30,20 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
-from pinnpce.pdes.base import PDECase
+from pinnpce.pdes.base import AmplitudeMode, ClosedForm, PDECase, exact_fields
 from pinnpce.smpc.builders import SMPCSetup, build_setup, node_states
 from pinnpce.smpc.closed_loop import (
     ClosedLoopResult,
     best_open_loop,
     closed_loop_cost,
+    fallback_count,
     run_closed_loop,
     run_feedback_loop,
 )
+from pinnpce.smpc.closed_loop_artifact import CONSTRAINED_SUFFIX, delta_sweep_arrays
 from pinnpce.smpc.metrics import (
     amplitude_rmse,
     integrated_expected_error,
@@ -50,14 +53,13 @@ from pinnpce.smpc.metrics import (
     violation_rates,
 )
 from pinnpce.smpc.problem import measured_output_error
+from pinnpce.smpc.settings import SMPCSettings
 from pinnpce.smpc.shift_map import GalileanShiftMap
 
-__all__ = ["Experiment", "run_experiment", "closed_loop_datasets", "closed_loop_metrics",
-           "true_parameter_batch", "verification_fields", "run_feedback_experiment",
-           "sweep_deltas", "delta_sweep_arrays", "measured_epsilon", "CONSTRAINED_SUFFIX"]
+__all__ = ["Experiment", "run_experiment", "closed_loop_metrics", "true_parameter_batch",
+           "verification_fields", "run_feedback_experiment", "sweep_deltas",
+           "measured_epsilon"]
 
-#: closed-loop label -> suffix of its metrics and closed_loop.h5 datasets
-CONSTRAINED_SUFFIX = {"tightened": "", "untightened": "_untightened", "tightened_eps0": "_eps0"}
 
 logger = logging.getLogger(__name__)
 
@@ -67,30 +69,22 @@ def verification_fields(case: PDECase, datasets: Mapping[str, np.ndarray]
     """The fields with the node states replaced by the closed-form solution at the nodes.
 
     The paper's "independent PCE-SMPC verification calculation": the same SMPC with
-    a surrogate-error-free prediction (Taylor–Green A = e^{−2νt} on the mode, eqs.
-    ns_u–ns_v; Burgers Cole–Hopf, eq. burgers_analytical). ``None`` for cases without
-    a closed form (KdV).
+    a surrogate-error-free prediction, for a case with a
+    :class:`~pinnpce.pdes.base.ClosedForm` (Taylor–Green A = e^{−2νt} on the mode, eqs.
+    ns_u–ns_v; Burgers Cole–Hopf, eq. burgers_analytical): ``node_fields`` =
+    :func:`~pinnpce.pdes.base.exact_fields` on the fields' grid at ν(ξ_j), (N_s, n_comp,
+    nt, *space). ``None`` for cases without a closed form (KdV).
     """
+    if not isinstance(case, ClosedForm):
+        return None
     nu = case.parameter.from_standard(np.asarray(datasets["nodes"])[:, 0])
-    t = np.asarray(datasets["t"], dtype=np.float64)
-    out = dict(datasets)
-    if case.name == "ns":
-        xx, yy = np.meshgrid(datasets["x"], datasets["y"], indexing="ij")
-        amp = np.exp(-2.0 * nu[:, None] * t[None])[:, :, None, None]
-        u = -amp * np.sin(yy) * np.cos(xx)
-        v = amp * np.sin(xx) * np.cos(yy)
-        out["node_fields"] = np.stack([u, v, np.zeros_like(u)], axis=1)
-        return out
-    if case.name == "burgers" and hasattr(case, "exact_solution"):
-        x = np.asarray(datasets["x"], dtype=np.float64)
-        field = case.exact_solution(x[None, None, :], t[None, :, None], nu[:, None, None])
-        out["node_fields"] = field[:, None]
-        return out
-    return None
+    grid = {name: np.asarray(datasets[name], dtype=np.float64)
+            for name in ("t", *case.space_names)}
+    return {**datasets, "node_fields": exact_fields(case, grid, nu)}
 
 
 def measured_epsilon(case: PDECase, datasets: Mapping[str, np.ndarray],
-                     reference: Mapping[str, np.ndarray], smpc: Mapping[str, Any] | None
+                     reference: Mapping[str, np.ndarray], settings: SMPCSettings
                      ) -> dict[str, np.ndarray]:
     """ε_{P,j} of ``smpc.chance.epsilon_p: measured``: the surrogate's error at each
     constrained output against the reference solver, at the quadrature nodes.
@@ -119,9 +113,7 @@ def measured_epsilon(case: PDECase, datasets: Mapping[str, np.ndarray],
     the translations; equal to the first for maps that do not translate); empty arrays
     when no chance constraint is configured.
     """
-    settings_smpc = {**dict(smpc or {}),
-                     "chance": {**dict((smpc or {}).get("chance") or {}), "epsilon_p": 0.0}}
-    setup = build_setup(case, datasets, settings_smpc, epsilon_p=0.0)
+    setup = build_setup(case, datasets, settings.with_chance(epsilon_p=0.0), epsilon_p=0.0)
     if setup.constraints is None:
         return {"epsilon_p": np.zeros(0), "epsilon_p_untranslated": np.zeros(0)}
     step_map = setup.predictor.map
@@ -178,6 +170,10 @@ class Experiment:
     def n_true(self) -> int:
         return int(self.xi_true.size)
 
+    def reference_series(self) -> np.ndarray:
+        """(K + 1, n) the tracking target at t_0..t_K."""
+        return self.setup.reference(np.arange(self.setup.n_steps + 1))
+
     def node_states(self, states: np.ndarray) -> np.ndarray:
         """(K + 1, N_s, n) plant states at the Gauss nodes (the last N_s of the batch)."""
         return states[:, self.n_true:]
@@ -200,15 +196,17 @@ class Experiment:
 def run_experiment(
     case: PDECase,
     datasets: Mapping[str, np.ndarray],
-    smpc: Mapping[str, Any] | None,
-    seed: int = 0,
+    settings: SMPCSettings,
+    *,
+    seed: int,
     epsilon_p: float | np.ndarray | None = None,
     progress: bool = False,
 ) -> Experiment:
-    """Run the closed loops of one case (see module docstring)."""
-    setup = build_setup(case, datasets, smpc, epsilon_p=epsilon_p)
+    """Run the closed loops of one case (see module docstring) with ``settings`` (the
+    validated ``smpc`` section, :class:`~pinnpce.smpc.settings.SMPCSettings`)."""
+    setup = build_setup(case, datasets, settings, epsilon_p=epsilon_p)
     settings = setup.settings
-    xi_true, nu_true = true_parameter_batch(case, int(settings["n_true"]), seed)
+    xi_true, nu_true = true_parameter_batch(case, int(settings.n_true), seed)
     nu_nodes = case.parameter.from_standard(np.asarray(datasets["nodes"])[:, 0])
     batch = np.concatenate([nu_true, nu_nodes])
     weights = np.asarray(datasets["weights"], dtype=np.float64)
@@ -225,7 +223,7 @@ def run_experiment(
     cl_cost = closed_loop_cost(setup.predictor, setup.controller.cost, controlled.inputs,
                                setup.reference)
     open_inputs, ol_cost = None, float("nan")
-    if settings["open_loop"]:
+    if settings.open_loop:
         open_inputs = best_open_loop(setup.controller, setup.reference, setup.n_steps,
                                      warm=controlled.inputs)
         ol_cost = closed_loop_cost(setup.predictor, setup.controller.cost, open_inputs,
@@ -240,7 +238,7 @@ def run_experiment(
                                                       plant.advance(open_inputs)])
     if setup.constraints is not None:
         for label, tightened in (("tightened", True), ("untightened", False)):
-            constrained_setup = build_setup(case, datasets, smpc, epsilon_p=epsilon_p,
+            constrained_setup = build_setup(case, datasets, settings, epsilon_p=epsilon_p,
                                             with_constraints=True, tightened=tightened)
             logger.info("%s: closed loop with the %s chance constraint", case.name, label)
             experiment.constrained[label] = run_closed_loop(
@@ -248,22 +246,22 @@ def run_experiment(
                 constrained_setup.reference, constrained_setup.n_steps,
                 constrained_setup.update_every, progress=progress)
         if np.any(setup.constraints.epsilon_rows() > 0):
-            eps0_setup = build_setup(case, datasets, smpc, epsilon_p=0.0, with_constraints=True,
+            eps0_setup = build_setup(case, datasets, settings, epsilon_p=0.0, with_constraints=True,
                                      tightened=True)
             logger.info("%s: closed loop with the tightened chance constraint, ε_P = 0",
                         case.name)
             experiment.constrained["tightened_eps0"] = run_closed_loop(
                 eps0_setup.controller, eps0_setup.make_plant(batch), eps0_setup.reference,
                 eps0_setup.n_steps, eps0_setup.update_every, progress=progress)
-        experiment.delta_sweep = _run_delta_sweep(case, datasets, smpc, settings, batch,
+        experiment.delta_sweep = _run_delta_sweep(case, datasets, settings, batch,
                                                   epsilon_p, experiment.constrained["tightened"],
                                                   progress)
     return experiment
 
 
-def sweep_deltas(settings: Mapping[str, Any]) -> list[float]:
+def sweep_deltas(settings: SMPCSettings) -> list[float]:
     """The sorted distinct δ of ``smpc.chance.delta_sweep`` (each in (0, 1)); [] = no sweep."""
-    values = settings["chance"].get("delta_sweep") or []
+    values = settings.chance.delta_sweep
     out = sorted({float(d) for d in values})
     bad = [d for d in out if not 0.0 < d < 1.0]
     if bad:
@@ -273,30 +271,24 @@ def sweep_deltas(settings: Mapping[str, Any]) -> list[float]:
 
 
 def _run_delta_sweep(case: PDECase, datasets: Mapping[str, np.ndarray],
-                     smpc: Mapping[str, Any] | None, settings: Mapping[str, Any],
-                     batch: np.ndarray, epsilon_p: float | np.ndarray | None,
-                     configured: ClosedLoopResult,
+                     settings: SMPCSettings, batch: np.ndarray,
+                     epsilon_p: float | np.ndarray | None, configured: ClosedLoopResult,
                      progress: bool) -> dict[float, ClosedLoopResult]:
     """Tightened closed loops at every δ of the sweep (step 5 of the module docstring)."""
     deltas = sweep_deltas(settings)
-    delta0 = float(settings["chance"]["delta"])
+    delta0 = float(settings.chance.delta)
     out: dict[float, ClosedLoopResult] = {}
     for delta in deltas:
         if np.isclose(delta, delta0, rtol=1e-12, atol=0.0):
             out[delta] = configured
             continue
-        chance = {**dict((smpc or {}).get("chance") or {}), "delta": delta}
-        sweep_setup = build_setup(case, datasets, {**dict(smpc or {}), "chance": chance},
+        sweep_setup = build_setup(case, datasets, settings.with_chance(delta=delta),
                                   epsilon_p=epsilon_p, with_constraints=True, tightened=True)
         logger.info("%s: δ sweep, closed loop tightened at δ = %g", case.name, delta)
         out[delta] = run_closed_loop(sweep_setup.controller, sweep_setup.make_plant(batch),
                                      sweep_setup.reference, sweep_setup.n_steps,
                                      sweep_setup.update_every, progress=progress)
     return out
-
-
-def _reference_series(exp: Experiment) -> np.ndarray:
-    return exp.setup.reference(np.arange(exp.setup.n_steps + 1))
 
 
 def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
@@ -348,9 +340,9 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     if np.isfinite(exp.open_loop_cost):
         out["open_loop_cost"] = exp.open_loop_cost
         out["cost_ratio"] = exp.closed_loop_cost / exp.open_loop_cost
-    ref = _reference_series(exp)
+    ref = exp.reference_series()
     dt = exp.setup.dt
-    if exp.case.control == "taylor_green_amplitude":
+    if isinstance(exp.case, AmplitudeMode):
         mean_c = exp.quadrature_mean(cl.plant_states)[:, 0]
         mean_u = exp.quadrature_mean(exp.uncontrolled_states)[:, 0]
         err_c, _ = integrated_expected_error(exp.node_states(cl.plant_states)[..., 0],
@@ -368,7 +360,7 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     else:
         mean_c = exp.quadrature_mean(cl.plant_states)
         rel_l2, rel_pt, mse, best_l2 = [], [], [], []
-        for tau in exp.setup.settings["report_times"]:
+        for tau in exp.setup.settings.report_times or ():
             k = int(round(float(tau) / dt))
             if k > exp.setup.n_steps:
                 continue
@@ -417,145 +409,12 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     return {f"{name}.smpc.{key}": float(value) for key, value in out.items()}
 
 
-def _squeeze_inputs(inputs: np.ndarray) -> np.ndarray:
-    """(K, m) inputs as (K,) for a single input, else unchanged."""
-    return inputs[:, 0] if inputs.shape[1] == 1 else inputs
-
-
-def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """(datasets, attrs) of the ``closed_loop`` artifact (layout in :mod:`pinnpce.stages.smpc`)."""
-    cl = exp.controlled
-    setup = exp.setup
-    k = np.arange(setup.n_steps + 1)
-    t = k * setup.dt
-    ref = _reference_series(exp)
-    ds: dict[str, np.ndarray] = {
-        "t": t,
-        "control": _squeeze_inputs(cl.inputs),
-        "control_t": t[:-1],
-        "update_steps": cl.update_steps,
-        "solve_seconds": cl.solve_seconds,
-        "update_cost": cl.costs,
-        **update_events(cl),
-        "xi_true": exp.xi_true,
-        "predicted_mean": cl.predicted_mean,
-        "predicted_std": cl.predicted_std,
-    }
-    if exp.open_loop_inputs is not None:
-        ds["open_loop_control"] = _squeeze_inputs(exp.open_loop_inputs)
-    if exp.case.control == "taylor_green_amplitude":
-        _, err_c = integrated_expected_error(exp.node_states(cl.plant_states)[..., 0],
-                                             exp.weights, ref[:, 0], setup.dt)
-        _, err_u = integrated_expected_error(exp.node_states(exp.uncontrolled_states)[..., 0],
-                                             exp.weights, ref[:, 0], setup.dt)
-        ds.update(exp.space)  # x, y of the fields (the velocity is A × the Taylor–Green mode)
-        ds.update(
-            amplitude_reference=ref[:, 0],
-            amplitude_mean=exp.quadrature_mean(cl.plant_states)[:, 0],
-            amplitude_std=exp.quadrature_std(cl.plant_states)[:, 0],
-            amplitude_uncontrolled=exp.quadrature_mean(exp.uncontrolled_states)[:, 0],
-            amplitude_uncontrolled_std=exp.quadrature_std(exp.uncontrolled_states)[:, 0],
-            amplitude_true=exp.true_states(cl.plant_states)[..., 0].T,
-            tracking_error=err_c,
-            tracking_error_uncontrolled=err_u,
-        )
-    else:
-        ds.update(
-            x=np.asarray(setup.state_grid),
-            mean=cl.predicted_mean,
-            plant_mean=exp.quadrature_mean(cl.plant_states),
-            plant_std=exp.quadrature_std(cl.plant_states),
-            plant_sample_mean=exp.true_states(cl.plant_states).mean(axis=1),
-            reference=ref,
-            uncontrolled_mean=exp.quadrature_mean(exp.uncontrolled_states),
-        )
-    attrs: dict[str, Any] = {
-        "case": exp.case.name, "dt": setup.dt, "n_steps": setup.n_steps,
-        "update_every": setup.update_every, "horizon": int(setup.settings["horizon"]),
-        "n_plant_samples": exp.n_true, "solve_ms_median": 1e3 * float(np.median(cl.solve_seconds)),
-        "settings": setup.settings,
-        "mean_definition": "Gauss quadrature over the plant simulated at the N_s PCE nodes",
-    }
-    constraints = setup.constraints
-    if constraints is not None and exp.constrained:
-        rows = np.atleast_2d(constraints.rows)
-        ds["constraint_rows"] = rows
-        ds["constraint_bounds"] = np.asarray(constraints.bounds)
-        attrs["delta"] = float(np.max(constraints.delta))
-        attrs["constraint_labels"] = list(constraints.labels)
-        ds["epsilon_p"] = constraints.epsilon_rows()
-        attrs["epsilon_p"] = [float(v) for v in constraints.epsilon_rows()]
-        for label, result in exp.constrained.items():
-            suffix = CONSTRAINED_SUFFIX[label]
-            true = exp.true_states(result.plant_states)
-            ds[f"constrained_control{suffix}"] = _squeeze_inputs(result.inputs)
-            ds.update({f"{name}{suffix or '_tightened'}": value
-                       for name, value in update_events(result).items()})
-            ds[f"constrained_rows_true{suffix}"] = np.einsum("qn,kbn->bkq", rows, true)
-            ds[f"constrained_rows_mean{suffix}"] = exp.quadrature_mean(result.plant_states) @ rows.T
-            rates = violation_rates(rows, constraints.bounds, true[1:])
-            attrs[f"violation_rate{suffix}"] = rates["max_step"]
-        if exp.delta_sweep:
-            ds.update(delta_sweep_arrays(exp))
-    return ds, attrs
-
-
-def fallback_count(result: Any) -> int:
-    """Number of updates of one closed loop whose solve failed (status ``"fallback"``)."""
-    return sum(status == "fallback" for status in result.statuses)
-
-
-def update_events(result: Any) -> dict[str, np.ndarray]:
-    """Per-update solver events of one closed loop (issue 6: every failed solve is recorded).
-
-    ``update_fallback (U,)``: 1 where the update's solve failed or was infeasible and the
-    previous plan, shifted, was applied (status ``"fallback"``), else 0;
-    ``update_optimal (U,)``: 1 where the solver reported ``"optimal"``;
-    ``update_slack (U,)``: the largest chance-constraint excess g_ij > 0 of the applied
-    plan (0 where the constraints hold or there are none).
-    """
-    statuses = list(result.statuses)
-    return {
-        "update_fallback": np.array([s == "fallback" for s in statuses], dtype=np.int64),
-        "update_optimal": np.array([s == "optimal" for s in statuses], dtype=np.int64),
-        "update_slack": np.asarray(result.slack, dtype=np.float64).reshape(-1),
-    }
-
-
-def delta_sweep_arrays(exp: Experiment) -> dict[str, np.ndarray]:
-    """``deltas (n_δ,)``, ``violation_rate (n_δ,)``, ``violation_rate_untightened (n_δ,)``,
-    ``violation_rate_pooled (n_δ,)``, ``delta_sweep_solve_ms_median (n_δ,)`` and
-    ``delta_sweep_n_fallback (n_δ,)`` (failed solves of each δ's closed loop).
-
-    violation_rate[i]: max over steps t_1..t_K and rows j of the fraction of the B true
-    draws with C_j z_k > b_j (:func:`~pinnpce.smpc.metrics.violation_rates`, ``max_step``)
-    in the closed loop tightened at δ_i; violation_rate_untightened[i]: the same for the
-    nominal constraint C μ ≤ b, which does not depend on δ (one run, repeated).
-    """
-    constraints = exp.setup.constraints
-    deltas = np.array(sorted(exp.delta_sweep), dtype=np.float64)
-    nominal = violation_rates(constraints.rows, constraints.bounds,
-                              exp.true_states(exp.constrained["untightened"].plant_states)[1:])
-    rates = [violation_rates(constraints.rows, constraints.bounds,
-                             exp.true_states(exp.delta_sweep[d].plant_states)[1:])
-             for d in deltas]
-    return {
-        "deltas": deltas,
-        "violation_rate": np.array([r["max_step"] for r in rates]),
-        "violation_rate_pooled": np.array([r["pooled"] for r in rates]),
-        "violation_rate_untightened": np.full(deltas.size, nominal["max_step"]),
-        "delta_sweep_solve_ms_median": np.array(
-            [1e3 * float(np.median(exp.delta_sweep[d].solve_seconds)) for d in deltas]),
-        "delta_sweep_n_fallback": np.array(
-            [fallback_count(exp.delta_sweep[d]) for d in deltas], dtype=np.int64),
-    }
-
-
 def run_feedback_experiment(
     case: PDECase,
     datasets: Mapping[str, np.ndarray],
-    smpc: Mapping[str, Any] | None,
-    seed: int = 0,
+    settings: SMPCSettings,
+    *,
+    seed: int,
     epsilon_p: float | np.ndarray | None = None,
 ) -> dict[str, float]:
     """Per-realisation closed loops with measured-state feedback; ``<case>.smpc_feedback.*``.
@@ -574,15 +433,15 @@ def run_feedback_experiment(
       :func:`closed_loop_metrics` (max over steps and rows of the violating fraction
       of draws); ``solve_ms_median`` over all updates of the unconstrained loops.
     """
-    settings_setup = build_setup(case, datasets, smpc, epsilon_p=epsilon_p)
-    _, nu_true = true_parameter_batch(case, int(settings_setup.settings["n_true"]), seed)
+    settings_setup = build_setup(case, datasets, settings, epsilon_p=epsilon_p)
+    _, nu_true = true_parameter_batch(case, int(settings.n_true), seed)
     runs: dict[str, list[ClosedLoopResult]] = {"free": []}
     variants = [("free", False, True)]
     if settings_setup.constraints is not None:
         variants += [("tightened", True, True), ("untightened", True, False)]
         runs.update(tightened=[], untightened=[])
     for label, with_constraints, tightened in variants:
-        setup = build_setup(case, datasets, smpc, epsilon_p=epsilon_p,
+        setup = build_setup(case, datasets, settings, epsilon_p=epsilon_p,
                             with_constraints=with_constraints, tightened=tightened)
         for nu in nu_true:
             runs[label].append(run_feedback_loop(setup.controller, setup.make_plant(np.array([nu])),
@@ -597,9 +456,9 @@ def run_feedback_experiment(
             [r.solve_seconds for r in runs["free"]]))),
         "n_draws": float(len(nu_true)),
     }
-    if case.control != "taylor_green_amplitude":
+    if not isinstance(case, AmplitudeMode):
         rel = []
-        for tau in settings_setup.settings["report_times"]:
+        for tau in settings.report_times or ():
             k = int(round(float(tau) / settings_setup.dt))
             if k > settings_setup.n_steps:
                 continue

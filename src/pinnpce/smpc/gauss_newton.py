@@ -16,10 +16,10 @@ whose Hessian-vector products cost one tangent plus one adjoint rollout. Each
 Gauss–Newton iteration solves the model over the box lower ≤ v + d ≤ upper by
 preconditioned conjugate gradients on the free variables (those not held at a
 bound by the gradient), preconditioned by the exact Hessian of the map's linear
-part (:meth:`~pinnpce.smpc.discretized_map.SpectralStepMap.linear_preconditioner`,
-one Cholesky for every horizon), then takes the projected step with an Armijo
-backtracking line search on the true J. Warm-started from the shifted previous
-plan, one to three iterations per update suffice (real-time iteration).
+part (:class:`LinearPartHessian`, one Cholesky for every horizon), then takes the
+projected step with an Armijo backtracking line search on the true J. Warm-started
+from the shifted previous plan, one to three iterations per update suffice
+(real-time iteration).
 
 Move blocking v = B θ (eq. NS_SMPC_cost) is supported (the preconditioner is then
 Bᵀ H_lin B). Shapes: θ (K·m,) flattened step-major; v (N, m).
@@ -29,10 +29,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+import scipy.linalg
+import scipy.sparse.csgraph
 
-__all__ = ["GaussNewtonResult", "TrackingResiduals", "gauss_newton_solve"]
+if TYPE_CHECKING:  # the map module imports torch; this one stays numpy/scipy only
+    from pinnpce.smpc.discretized_map import LinearStep
+
+__all__ = ["GaussNewtonResult", "TrackingResiduals", "gauss_newton_solve", "LinearPartHessian"]
 
 
 @dataclass(frozen=True)
@@ -155,10 +161,11 @@ def gauss_newton_solve(
     to_inputs: Callable[[np.ndarray], np.ndarray],
     to_moves: Callable[[np.ndarray], np.ndarray],
     precond: Callable[[np.ndarray], np.ndarray],
-    max_iter: int = 3,
-    cg_max_iter: int = 20,
+    *,
+    max_iter: int,
+    cg_max_iter: int,
+    tol: float,
     cg_tol: float = 1e-3,
-    tol: float = 1e-10,
 ) -> GaussNewtonResult:
     """Bounded Gauss–Newton on θ (see module docstring).
 
@@ -213,3 +220,146 @@ def gauss_newton_solve(
         if nit < max_iter:
             grad = to_moves(residuals.gradient(pt))
     return GaussNewtonResult(theta, pt.value, nit, n_products, success, message)
+
+
+class LinearPartHessian:
+    """The exact Gauss–Newton Hessian of the linear part of a ``discretized``-map step, and
+    the preconditioner built from it (one Cholesky per actuator group, for every horizon).
+
+    Args:
+        step: the map's linear step (:meth:`~pinnpce.smpc.discretized_map.SpectralStepMap
+            .linear_step`): per-node symbol, integrating factors, actuator spectra.
+
+    The factors are cached per cost and moment map (keyed by their values); the first,
+    longest horizon is factored and shorter ones use its leading block.
+    """
+
+    def __init__(self, step: LinearStep) -> None:
+        self.step = step
+        self._cache: dict[tuple, tuple[np.ndarray, list]] = {}
+
+    def hessian(self, n_steps: int, cost: object, moments: object) -> np.ndarray:
+        """Gauss–Newton Hessian H_lin (N·m, N·m) of the tracking cost for the linear part only.
+
+        With the flux term dropped, node j's Fourier mode κ responds to v_{i,k} at step
+        t > i by G_j(κ, t−1−i) b̂_k(κ), G(l) = a^l β (a = one control step of the linear
+        symbol, β the step's response to a constant unit forcing; IF-RK4: per substep
+        e^{hL} and h/6 (e^{hL} + 4 e^{hL/2} + 1)). With M = Πᵀ diag(1, ρ', …) Π (S, S),
+        q̄ the mean state weight, c_κ the half-spectrum Parseval weights and w_t the
+        time weights,
+
+            H_lin = 2 q̄/n Σ_κ c_κ Re[conj(b̂_k(κ)) b̂_k'(κ) T_κ(i, i')] + 2 R,
+            T_κ(i, i') = Σ_{t > max(i, i')} w_t Σ_{jj'} M_jj' conj(G_j(κ, t−1−i)) G_j'(κ, t−1−i').
+
+        T depends on (N − i, N − i') only, so the matrix of the longest horizon, ordered by
+        steps-to-go, holds every shorter one as its leading block (one Cholesky for all;
+        see :meth:`preconditioner`). Independent of the state and the inputs: a
+        fixed preconditioner of the Gauss–Newton controller.
+        """
+        chol_order = self._lin_hessian_full(n_steps, cost, moments)[0]
+        nm = n_steps * self.step.n_inputs
+        perm = self._reverse_perm(n_steps)
+        return chol_order[:nm, :nm][np.ix_(perm, perm)]
+
+    def preconditioner(self, n_steps: int, cost: object, moments: object
+                       ) -> Callable[[np.ndarray], np.ndarray]:
+        """x ↦ H_lin⁻¹ x (N·m,) for a horizon of n_steps.
+
+        H_lin couples two actuators only where their shapes share a Fourier mode, so it is
+        block diagonal over the groups of actuators connected that way (Fourier modes: the
+        cos/sin pair of one wavenumber; bumps: one group). Each group's block is factored
+        once for the longest horizon in steps-to-go order; a shorter horizon uses the
+        leading block of the same factor.
+        """
+        _, blocks = self._lin_hessian_full(n_steps, cost, moments)
+        m = self.step.n_inputs
+        perm = self._reverse_perm(n_steps)
+        inverse = np.empty_like(perm)
+        inverse[perm] = np.arange(perm.size)
+        parts = []
+        for comp, chol in blocks:
+            idx = (np.arange(n_steps)[:, None] * m + comp[None, :]).reshape(-1)
+            parts.append((idx, np.asfortranarray(chol[:idx.size, :idx.size])))
+
+        def solve(x: np.ndarray) -> np.ndarray:
+            ordered = np.asarray(x, dtype=np.float64)[inverse]
+            y = np.empty_like(ordered)
+            for idx, factor in parts:
+                y[idx] = scipy.linalg.cho_solve((factor, True), ordered[idx], check_finite=False)
+            return y[perm]
+
+        return solve
+
+    def _reverse_perm(self, n_steps: int) -> np.ndarray:
+        """perm with natural[(i, k)] = ordered[perm[(i, k)]], ordered index (N−1−i)·m + k."""
+        m = self.step.n_inputs
+        i, k = np.divmod(np.arange(n_steps * m), m)
+        return (n_steps - 1 - i) * m + k
+
+    def _actuator_groups(self) -> list[np.ndarray]:
+        """Actuator indices connected by a shared Fourier mode (connected components)."""
+        mag = np.abs(self.step.shapes_hat)
+        coupling = mag @ mag.T
+        linked = coupling > 1e-12 * coupling.max()
+        _, labels = scipy.sparse.csgraph.connected_components(linked, directed=False)
+        return [np.flatnonzero(labels == g) for g in np.unique(labels)]
+
+    def _lin_hessian_full(self, n_steps: int, cost: object, moments: object
+                          ) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+        n_max = int(n_steps)  # the first (longest) horizon; a longer one recomputes
+        key = (np.asarray(cost.state_weight, dtype=np.float64).tobytes(),
+               np.asarray(cost.input_weight, dtype=np.float64).tobytes(),
+               float(cost.variance_weight), float(cost.terminal_factor),
+               np.asarray(moments.projection, dtype=np.float64).tobytes(),
+               int(moments.basis.zero_index))
+        cached = self._cache.get(key)
+        if cached is not None and cached[0].shape[0] >= n_steps * self.step.n_inputs:
+            return cached
+        h_full = self._linear_hessian_ordered(n_max, cost, moments)
+        m = self.step.n_inputs
+        blocks = []
+        for comp in self._actuator_groups():
+            idx = (np.arange(n_max)[:, None] * m + comp[None, :]).reshape(-1)
+            blocks.append((comp, np.linalg.cholesky(h_full[np.ix_(idx, idx)])))
+        self._cache[key] = (h_full, blocks)
+        return h_full, blocks
+
+    def _linear_hessian_ordered(self, n_max: int, cost: object, moments: object) -> np.ndarray:
+        step = self.step
+        bhat = step.shapes_hat  # (m, nk)
+        active = np.flatnonzero(np.sum(np.abs(bhat) ** 2, axis=0)
+                                > 1e-24 * max(np.max(np.abs(bhat) ** 2), 1e-300))
+        if step.scheme == "euler":
+            a_sub, phi = 1.0 + step.h * step.symbol, step.h * np.ones_like(step.symbol)
+        else:
+            a_sub, phi = step.E, step.h / 6.0 * (step.E + 4.0 * step.E2 + 1.0)
+        a_sub, phi = a_sub[:, active], phi[:, active]  # (S, K)
+        a_step = a_sub ** step.substeps
+        beta = phi * sum(a_sub ** p for p in range(step.substeps))
+        lags = np.arange(n_max)
+        g = a_step[:, :, None] ** lags * beta[:, :, None]  # (S, K, lag)
+        proj = np.asarray(moments.projection, dtype=np.float64)
+        zero = int(moments.basis.zero_index)
+        d = np.full(proj.shape[0], float(cost.variance_weight))
+        d[zero] = 1.0
+        lam, vec = np.linalg.eigh(proj.T @ (d[:, None] * proj))  # M = V Λ Vᵀ (S, S)
+        lam = np.maximum(lam, 0.0)
+        g_l = np.einsum("jl,jkt->lkt", vec * np.sqrt(lam), g)  # (S, K, lag)
+        # P[l, κ, u, a] = G_l(κ, a−1−u) for u ≤ a−1 (u = steps before the end, a = steps to go)
+        u = np.arange(n_max)[:, None]
+        a = np.arange(1, n_max + 1)[None, :]
+        lag = a - 1 - u
+        valid = lag >= 0
+        p = np.where(valid, g_l[:, :, np.clip(lag, 0, None)], 0.0)  # (S, K, u, a)
+        w_end = np.asarray(cost.time_weights(n_max), dtype=np.float64)[::-1]  # w at u = 0, 1, …
+        pw = p * np.sqrt(w_end)[None, None, :, None]
+        t_mat = np.einsum("lkua,lkub->kab", pw.conj(), pw, optimize=True)  # (K, a, a')
+        q_bar = float(np.mean(np.asarray(cost.state_weight, dtype=np.float64)))
+        scale = 2.0 * q_bar / step.n_state * step.parseval[active]
+        b = bhat[:, active]  # (m, K)
+        h = np.einsum("k,kab,ck,dk->acbd", scale, t_mat, b.conj(), b, optimize=True).real
+        m = step.n_inputs
+        h = h.reshape(n_max * m, n_max * m)
+        r = np.broadcast_to(np.asarray(cost.input_weight, dtype=np.float64), (m,))
+        h[np.diag_indices_from(h)] += 2.0 * np.tile(r, n_max)
+        return 0.5 * (h + h.T)

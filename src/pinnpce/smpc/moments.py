@@ -19,13 +19,13 @@ gradients of the cost) are their transposes. Arrays: ensemble
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from pinnpce import pce
 
-__all__ = ["MomentMap", "PCEMoments", "SampleMoments"]
+__all__ = ["MomentMap", "ProjectionMoments", "PCEMoments", "SampleMoments"]
 
 
 class MomentMap(Protocol):
@@ -48,6 +48,20 @@ class MomentMap(Protocol):
     def deviations_adjoint(self, g_dev: np.ndarray) -> np.ndarray:
         """g (..., n_dev, n) -> (..., n_members, n): the transpose of :meth:`deviations`."""
         ...
+
+
+@runtime_checkable
+class ProjectionMoments(Protocol):
+    """A moment map that is an explicit projection on an orthonormal basis (PCE):
+    the Gauss–Newton update and the fused objective of the ``discretized`` map need it.
+
+    Attributes:
+        projection: (N_P, n_members) Π with c_α = Σ_j Π_{αj} z^(j) (eq. smpc_coeff_dyn).
+        basis: the basis (``basis.zero_index``: the row of the mean).
+    """
+
+    projection: np.ndarray
+    basis: Any
 
 
 class PCEMoments:

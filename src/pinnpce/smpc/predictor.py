@@ -29,13 +29,16 @@ means ``(N, n)``; deviations ``(N, n_dev, n)``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from pinnpce.smpc.moments import MomentMap
 
-__all__ = ["OneStepMap", "AffineMap", "MomentPredictor", "PredictedMoments"]
+__all__ = [
+    "OneStepMap", "AffineMap", "RowsJacobianMap", "FusedObjectiveMap", "GaussNewtonHessianMap",
+    "LinearizableMap", "MomentPredictor", "PredictedMoments",
+]
 
 
 @runtime_checkable
@@ -87,6 +90,61 @@ class AffineMap(OneStepMap, Protocol):
 
     def affine(self, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
         """(offset (N, n_members, n), G (N, n_members, n, N·m)) for the current state."""
+        ...
+
+
+# Optional abilities of a one-step map: the controllers ask isinstance(map, <Protocol>).
+
+
+@runtime_checkable
+class RowsJacobianMap(Protocol):
+    """A map with a cheap exact Jacobian of constraint rows (the shift map); without it the
+    gradient controller forms the Jacobian from one VJP per (step, member, row)."""
+
+    def rows_jacobian(self, v: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """∂(C z_i^(j))/∂v for rows C (q, n), v (N, m): (N, n_members, q, N·m)."""
+        ...
+
+
+@runtime_checkable
+class FusedObjectiveMap(Protocol):
+    """A map that evaluates the tracking cost J and ∂J/∂v in one exact pass (Parseval form of
+    the shift map, one autograd pass of the discretized map), where it applies."""
+
+    def fused_objective_applies(self, cost: Any, moments: Any) -> bool:
+        """Whether :meth:`tracking_objective` holds for this cost and moment map."""
+        ...
+
+    def tracking_objective(self, v: np.ndarray, reference: np.ndarray, cost: Any,
+                           moments: Any) -> tuple[float, np.ndarray]:
+        """(J(v), ∂J/∂v (N, m)) of :class:`~pinnpce.smpc.problem.TrackingCost`;
+        reference (N, n) at t_{k+1..k+N}."""
+        ...
+
+
+@runtime_checkable
+class GaussNewtonHessianMap(Protocol):
+    """A map whose Gauss–Newton Hessian in the inputs is independent of them (the shift
+    map): L-BFGS-B is preconditioned by its Cholesky factor."""
+
+    def gauss_newton_hessian(self, n_steps: int, cost: Any, moments: Any) -> np.ndarray:
+        """(N·m, N·m) Hessian of the tracking cost for a horizon of ``n_steps``."""
+        ...
+
+
+@runtime_checkable
+class LinearizableMap(Protocol):
+    """A map with an exact linearized rollout (tangents and adjoints) and a linear part whose
+    Gauss–Newton Hessian preconditions the bounded Gauss–Newton update (the discretized map,
+    :mod:`pinnpce.smpc.gauss_newton`)."""
+
+    def linearize(self, v: np.ndarray) -> Any:
+        """The rollout of v (N, m) with ``states (N, n_members, n)``, ``jvp``, ``vjp``."""
+        ...
+
+    def linear_step(self) -> Any:
+        """The linear part of one control step
+        (:class:`~pinnpce.smpc.discretized_map.LinearStep`)."""
         ...
 
 

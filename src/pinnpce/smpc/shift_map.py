@@ -57,7 +57,8 @@ class GalileanShiftMap:
     Args:
         uncontrolled: (N_s, nt, nx) uncontrolled node fields ũ^(j)(x_i, t_k), t_k = k·dt.
         length: period L of the domain (x_i = i·L/nx).
-        speed: Galilean speed c (``case.galilean_speed``).
+        speed: Galilean speed c (``case.galilean_speed`` of a
+            :class:`~pinnpce.pdes.base.GalileanShift` case).
         dt: spacing of the field time grid, used as the control step.
     """
 
@@ -68,7 +69,8 @@ class GalileanShiftMap:
         if fields.ndim != 3:
             raise ValueError(f"uncontrolled node fields must be (N_s, nt, nx), got {fields.shape}")
         if speed is None:
-            raise ValueError("speed: this case has no Galilean identity (galilean_speed is None)")
+            raise ValueError("speed: the Galilean speed c is needed (a GalileanShift case's "
+                             "galilean_speed)")
         self.n_members, self.n_times, self.n_state = fields.shape
         self.dt = float(dt)
         self.speed = float(speed)
@@ -165,6 +167,11 @@ class GalileanShiftMap:
             row_one[None, None, :, None] * s_map[:, None, None, :]
             + row_dx[..., None] * x_map[:, None, None, :]
         )
+
+    def fused_objective_applies(self, cost: object, moments: object) -> bool:
+        """:meth:`tracking_objective` needs a uniform state weight Q = q·I and a scalar R."""
+        q = np.asarray(cost.state_weight, dtype=np.float64).reshape(-1)
+        return bool(np.all(q == q[0]) and np.asarray(cost.input_weight).size == 1)
 
     def tracking_objective(
         self, v: np.ndarray, reference: np.ndarray, cost: object, moments: object

@@ -25,9 +25,11 @@ from typing import Any
 
 import numpy as np
 
+from pinnpce.config import fill_section, global_param
 from pinnpce.io import write_artifact, write_json
 from pinnpce.smpc.baseline import run_baseline
-from pinnpce.stages.smpc import close_stage_logging, read_case_fields, stage_logging
+from pinnpce.smpc.settings import BaselineSettings
+from pinnpce.stages.smpc import close_stage_logging, read_case_fields, smpc_settings, stage_logging
 
 __all__ = ["run"]
 
@@ -39,8 +41,11 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
                                      ("baseline", "metrics"))
     handler = stage_logging(log)
     try:
-        result = run_baseline(pde_case, art.datasets, params.get("smpc"), params.get("baseline"),
-                              seed=int(params.get("seed", 0)))
+        baseline = BaselineSettings.from_section(
+            fill_section("baseline", params.get("baseline"), where=f"{case}.baseline"),
+            f"{case}.baseline")
+        result = run_baseline(pde_case, art.datasets, smpc_settings(case, params), baseline,
+                              seed=int(global_param(params, "seed")))
         metrics = result.metrics()
         first = "a" if "a" in result.variant_ms else next(iter(result.variant_ms), None)
         datasets: dict[str, np.ndarray] = {
@@ -60,7 +65,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         for v, ms in result.variant_ms.items():
             attrs[f"speedup_{v}"] = float(np.median(ms)) / pce_ms
         write_artifact(outputs["baseline"], "mc_smpc", datasets, attrs=attrs,
-                       provenance={"config": params, "seed": int(params.get("seed", 0))})
+                       provenance={"config": params, "seed": int(global_param(params, "seed"))})
         write_json(outputs["metrics"], metrics)
         return metrics
     finally:

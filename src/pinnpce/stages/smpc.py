@@ -48,7 +48,8 @@ over the plant simulated at the N_s PCE nodes):
   ``smpc.chance.delta`` is reused), ``violation_rate_untightened (n_δ,)`` (the nominal
   constraint C μ ≤ b does not depend on δ: its one run, repeated), ``violation_rate_pooled
   (n_δ,)``, ``delta_sweep_solve_ms_median (n_δ,)``
-  (:func:`pinnpce.smpc.experiment.delta_sweep_arrays`).
+  (:func:`pinnpce.smpc.closed_loop_artifact.delta_sweep_arrays`; the whole layout:
+  :func:`pinnpce.smpc.closed_loop_artifact.closed_loop_datasets`).
 
 attrs: ``case, dt, n_steps, update_every, horizon, n_plant_samples, solve_ms_median,
 settings`` (the resolved smpc section), and with constraints ``delta``,
@@ -67,19 +68,22 @@ from typing import Any
 
 import numpy as np
 
+from pinnpce.config import fill_section, global_param
 from pinnpce.io import Artifact, read_artifact, write_artifact, write_json
 from pinnpce.pdes import PDECase, get_case
+from pinnpce.smpc.closed_loop_artifact import closed_loop_datasets
 from pinnpce.smpc.experiment import (
-    closed_loop_datasets,
     closed_loop_metrics,
     measured_epsilon,
     run_experiment,
     run_feedback_experiment,
     verification_fields,
 )
+from pinnpce.smpc.settings import SMPCSettings
 
 __all__ = [
     "run",
+    "smpc_settings",
     "FIELDS_REQUIRED",
     "resolve_epsilon",
     "stage_logging",
@@ -179,7 +183,14 @@ def aligned_reference(fields: Artifact, reference: Artifact) -> dict[str, np.nda
     return ref
 
 
-def resolve_epsilon(smpc: dict[str, Any], inputs: dict[str, Path], pde_case: PDECase | None = None,
+def smpc_settings(case: str, params: dict[str, Any]) -> SMPCSettings:
+    """The stage's :class:`~pinnpce.smpc.settings.SMPCSettings`: ``params["smpc"]`` validated
+    and filled with the schema's defaults (:func:`pinnpce.config.fill_section`)."""
+    return SMPCSettings.from_section(
+        fill_section("smpc", params.get("smpc"), where=f"{case}.smpc"), f"{case}.smpc")
+
+
+def resolve_epsilon(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: PDECase | None = None,
                     fields: Artifact | None = None) -> tuple[float | np.ndarray | None,
                                                              dict[str, Any]]:
     """ε_P of eq. smpc_chance_tightened, in state units, and what it came from.
@@ -201,7 +212,7 @@ def resolve_epsilon(smpc: dict[str, Any], inputs: dict[str, Path], pde_case: PDE
     Returns (ε_P: None for unset, a float, or (q,); info: ``{"epsilon_p_source": ...}``
     plus, for ``measured``, ``epsilon_p_untranslated`` (q,)).
     """
-    value = (smpc.get("chance") or {}).get("epsilon_p")
+    value = smpc.chance.epsilon_p
     if value is None or not isinstance(value, str):
         return (None if value is None else float(value)), {"epsilon_p_source": "config"}
     if value == "measured":
@@ -240,10 +251,10 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
                                      ("closed_loop", "metrics"))
     handler = stage_logging(log)
     try:
-        smpc = dict(params.get("smpc") or {})
+        smpc = smpc_settings(case, params)
+        seed = int(global_param(params, "seed"))
         epsilon_p, eps_info = resolve_epsilon(smpc, inputs, pde_case, art)
-        experiment = run_experiment(pde_case, art.datasets, smpc, seed=int(params.get("seed", 0)),
-                                    epsilon_p=epsilon_p)
+        experiment = run_experiment(pde_case, art.datasets, smpc, seed=seed, epsilon_p=epsilon_p)
         datasets, attrs = closed_loop_datasets(experiment)
         if experiment.constrained:
             attrs["epsilon_p_source"] = eps_info["epsilon_p_source"]
@@ -251,20 +262,20 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
                 attrs["epsilon_p_untranslated"] = [
                     float(v) for v in eps_info["epsilon_p_untranslated"]]
         write_artifact(outputs["closed_loop"], "closed_loop", datasets, attrs=attrs,
-                       provenance={"config": params, "seed": int(params.get("seed", 0))})
+                       provenance={"config": params, "seed": seed})
         metrics = closed_loop_metrics(experiment)
         if experiment.constrained and "epsilon_p_untranslated" in eps_info:
             metrics[f"{case}.smpc.epsilon_p_untranslated"] = float(
                 np.max(eps_info["epsilon_p_untranslated"]))
         exact = verification_fields(pde_case, art.datasets)
-        if smpc.get("verification", True) and exact is not None:
-            check = run_experiment(pde_case, exact, {**smpc, "chance": {"enabled": False}},
-                                   seed=int(params.get("seed", 0)))
+        if smpc.verification and exact is not None:
+            check = run_experiment(pde_case, exact, smpc.with_chance(enabled=False),
+                                   seed=seed)
             metrics.update({key.replace(f"{case}.smpc.", f"{case}.smpc_verification.", 1): value
                             for key, value in closed_loop_metrics(check).items()})
-        if smpc.get("feedback", "none") == "measured":
+        if smpc.feedback == "measured":
             metrics.update(run_feedback_experiment(pde_case, art.datasets, smpc,
-                                                   seed=int(params.get("seed", 0)),
+                                                   seed=seed,
                                                    epsilon_p=epsilon_p))
         write_json(outputs["metrics"], metrics)
         return metrics

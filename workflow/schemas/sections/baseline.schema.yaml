@@ -9,16 +9,16 @@ properties:
     default: 10000
     description: Monte Carlo samples of xi per moment prediction (the paper's 10 000)
   sample_counts:
-    type: [array, "null"]
+    type: array
     items: {type: integer, minimum: 2}
     default: [100, 1000, 10000]
-    description: "sample counts N of the speedup-vs-samples sweep: every variant is timed again with N samples on the same updates (mc_samples is always included and is what the metrics use); written to mc_smpc.h5 as n_samples, solve_ms_median_<v>; [] = mc_samples only, null = the default"
+    description: "sample counts N of the speedup-vs-samples sweep: every variant is timed again with N samples on the same updates (mc_samples is always included and is what the metrics use); written to mc_smpc.h5 as n_samples, solve_ms_median_<v>; [] = mc_samples only"
   variants:
     type: array
     items: {type: string, enum: [a, b, c]}
     uniqueItems: true
     default: [a, b, c]
-    description: "a: the paper's solvers per sample (FD upwind + implicit Euler Burgers, spectral KdV, the ODE for NS); b: the PCE-SMPC's own predictor over the samples; c: Monte Carlo moments precomputed offline (where the shift map holds)"
+    description: "a: the paper's solvers per sample (FD upwind + implicit Euler where the case has the UpwindBurgersForm - Burgers, else the spectral solver - KdV, the amplitude ODE for an amplitude case - NS); b: the PCE-SMPC's own predictor over the samples; c: Monte Carlo moments precomputed offline (where the shift map holds)"
   timed_updates:
     type: integer
     minimum: 1

@@ -1,7 +1,10 @@
-# <case>.smpc: the PINN-PCE SMPC closed loop (pinnpce.stages.smpc). A null key takes the
-# paper's value for the case (pinnpce.smpc.builders.PAPER_SETTINGS); `smpc: {}` is the paper.
+# <case>.smpc: the PINN-PCE SMPC closed loop (pinnpce.stages.smpc, settings
+# pinnpce.smpc.settings.SMPCSettings). Defaults below are generic; the paper's per-case values
+# (horizon, update_every, input weight, bounds, chance constraint, report times) are in
+# config/config.yaml. horizon and input_weight have no generic value: every case sets them.
 $schema: "https://json-schema.org/draft/2020-12/schema"
 type: object
+required: [horizon, input_weight]
 properties:
   controller:
     type: string
@@ -14,47 +17,45 @@ properties:
     default: dense
     description: "solver of the QP controller: a cvxpy solver (OSQP cannot take the tightened cone constraint), or dense: the condensed problem (K = N_c m free moves) by a numpy active-set method for updates with input bounds only (pinnpce.smpc.box_qp), CLARABEL where a chance constraint is set; the Monte Carlo baseline uses the same solver"
   horizon:
-    type: [integer, "null"]
+    type: integer
     minimum: 1
-    default: null
-    description: prediction horizon N in control steps (null = paper, Burgers 100, KdV 20, NS 15); shortened where the surrogate's time grid ends
+    description: prediction horizon N in control steps (paper, config.yaml - Burgers 100, KdV 20, NS 15); shortened where the surrogate's time grid ends
   control_moves:
     type: [integer, "null"]
     minimum: 1
     default: null
-    description: free moves N_c of move blocking, v_i = theta_min(i, N_c-1) (null = paper, NS 5, else N)
+    description: free moves N_c of move blocking, v_i = theta_min(i, N_c-1) (null = N, no blocking; paper NS 5)
   update_every:
-    type: [integer, "null"]
+    type: integer
     minimum: 1
-    default: null
-    description: control steps between re-solves; the first ones of each plan are applied (null = paper, Burgers 4, KdV 5, NS 1)
+    default: 1
+    description: control steps between re-solves; the first ones of each plan are applied (paper, config.yaml - Burgers 4, KdV 5, NS 1)
   n_steps:
     type: [integer, "null"]
     minimum: 1
     default: null
     description: closed-loop steps K (null = nt - 1 of the fields grid; the control step is the grid spacing)
   input_weight:
-    type: [number, "null"]
+    type: number
     minimum: 0
-    default: null
-    description: input penalty R = lambda (null = paper, 0.01 Burgers and KdV, 0.005 NS)
+    description: input penalty R = lambda (paper, config.yaml - 0.01 Burgers and KdV, 0.005 NS)
   rho:
-    type: [number, "null"]
+    type: number
     minimum: 0
-    default: null
-    description: extra variance penalty of eq. NS_SMPC_cost, cost E||z - r||^2 + rho tr(Sigma) (null = paper, 0.2 NS, 0 Burgers and KdV)
+    default: 0.0
+    description: extra variance penalty of eq. NS_SMPC_cost, cost E||z - r||^2 + rho tr(Sigma) (paper 0.2 NS, 0 Burgers and KdV)
   input_bounds:
     type: [array, "null"]
     items: {type: number}
     minItems: 2
     maxItems: 2
     default: null
-    description: "[lower, upper] bound of the input (null = paper: KdV [-5, 5], NS [-0.1, 0.1], Burgers unbounded as the paper states none)"
+    description: "[lower, upper] bound of the input (null = unbounded, the paper's Burgers, which states none; paper KdV [-5, 5], NS [-0.1, 0.1])"
   report_times:
     type: [array, "null"]
     items: {type: number, minimum: 0}
     default: null
-    description: times of the per-time tracking metrics (null = paper, Burgers 1 2 3, KdV 0.5 1 1.5)
+    description: "times of the per-time tracking metrics of a field state and of the control figures' insets (null = none: whole-run metrics only; paper Burgers 1 2 3, KdV 0.5 1 1.5)"
   amplitude_scheme:
     type: string
     enum: [exact, euler]
@@ -155,7 +156,7 @@ properties:
   chance:
     type: object
     default: {}
-    description: "one chance constraint per case, P[C z <= b] >= 1 - delta at every predicted step (null keys = the case default: NS A >= 0.905; Burgers u <= 0.2 at x = 0.5, 2.5; KdV u >= -0.15 at x = 2.5, 17.5)"
+    description: "one chance constraint per case, P[C z <= b] >= 1 - delta at every predicted step (config.yaml: NS A >= 0.905; Burgers u <= 0.2 at x = 0.5, 2.5; KdV u >= -0.15 at x = 2.5, 17.5); enabled needs upper or lower (and sensors for a field state)"
     properties:
       enabled:
         type: boolean
@@ -181,10 +182,10 @@ properties:
         default: 0.05
         description: risk level delta of every row
       delta_sweep:
-        type: [array, "null"]
+        type: array
         items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
         default: [0.01, 0.05, 0.1, 0.2]
-        description: "risk levels of the violation-rate-vs-delta sweep: one tightened closed loop per delta (the delta run is reused), the nominal one is delta-independent; written to closed_loop.h5 as deltas, violation_rate, violation_rate_untightened; [] = no sweep, null = the default"
+        description: "risk levels of the violation-rate-vs-delta sweep: one tightened closed loop per delta (the delta run is reused), the nominal one is delta-independent; written to closed_loop.h5 as deltas, violation_rate, violation_rate_untightened; [] = no sweep"
       quantile:
         type: string
         enum: [gaussian, cantelli]

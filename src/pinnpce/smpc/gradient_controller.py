@@ -1,0 +1,302 @@
+"""The gradient SMPC update for any one-step map: L-BFGS-B, Gauss–Newton or SLSQP.
+
+For bound-only problems scipy L-BFGS-B with the exact gradient (predictor VJP; the
+map's fused objective where it is a
+:class:`~pinnpce.smpc.predictor.FusedObjectiveMap`, preconditioned by the Cholesky
+factor of a :class:`~pinnpce.smpc.predictor.GaussNewtonHessianMap`), or, for a
+:class:`~pinnpce.smpc.predictor.LinearizableMap` (the ``discretized`` map) with PCE
+moments, the bounded Gauss–Newton real-time iteration of :mod:`pinnpce.smpc.gauss_newton`
+(``smpc.optimizer``); SLSQP with exact constraint Jacobians when chance constraints are
+active (a :class:`~pinnpce.smpc.predictor.RowsJacobianMap` gives them cheaply).
+Move blocking, box bounds and warm starts as in :mod:`pinnpce.smpc.controller`; a
+failed solve applies the shifted previous plan.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+from pinnpce.smpc.controller import (
+    HorizonController,
+    SolveResult,
+    blocking_matrix,
+    evaluate_plan,
+    moves_to_inputs,
+    warm_moves,
+)
+from pinnpce.smpc.gauss_newton import (
+    GaussNewtonResult,
+    LinearPartHessian,
+    TrackingResiduals,
+    gauss_newton_solve,
+)
+from pinnpce.smpc.moments import ProjectionMoments
+from pinnpce.smpc.predictor import (
+    FusedObjectiveMap,
+    GaussNewtonHessianMap,
+    LinearizableMap,
+    MomentPredictor,
+    RowsJacobianMap,
+)
+from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
+
+__all__ = ["GradientController"]
+
+logger = logging.getLogger(__name__)
+
+
+class GradientController(HorizonController):
+    """SMPC update by L-BFGS-B or Gauss–Newton (bounds only), SLSQP (chance constraints); exact
+    derivatives throughout.
+
+    Args:
+        predictor: moment predictor (any one-step map; its optional abilities are the
+            Protocols of :mod:`pinnpce.smpc.predictor`).
+        cost, inputs, horizon, blocking, constraints: as :class:`QPController`.
+        max_iter: optimizer iteration limit per update.
+        tol: ``ftol`` of the optimizer (relative reduction of J).
+        fast_path: use the map's exact fused ``tracking_objective`` where it is a
+            :class:`~pinnpce.smpc.predictor.FusedObjectiveMap` that applies to the cost.
+        precondition: precondition L-BFGS-B by the Gauss–Newton Hessian of a
+            :class:`~pinnpce.smpc.predictor.GaussNewtonHessianMap` (shift map).
+        optimizer: ``"lbfgsb"`` (scipy L-BFGS-B) or ``"gauss_newton"`` (the bounded
+            Gauss–Newton / real-time iteration of :mod:`pinnpce.smpc.gauss_newton`, for a
+            :class:`~pinnpce.smpc.predictor.LinearizableMap`, i.e. the ``discretized`` map,
+            and :class:`~pinnpce.smpc.moments.ProjectionMoments`); ``"auto"``: gauss_newton
+            where the map allows it, else lbfgsb.
+            Either way SLSQP takes over when chance constraints are active.
+        gn_max_iter, gn_cg_iter, gn_tol: Gauss–Newton iterations per update, CG products
+            per iteration, and the relative reduction of J below which it stops.
+    """
+
+    def __init__(
+        self,
+        predictor: MomentPredictor,
+        cost: TrackingCost,
+        inputs: InputSet,
+        horizon: int,
+        blocking: MoveBlocking | None = None,
+        constraints: ChanceConstraints | None = None,
+        *,
+        max_iter: int,
+        tol: float,
+        optimizer: str,
+        gn_max_iter: int,
+        gn_cg_iter: int,
+        gn_tol: float,
+        fast_path: bool = True,
+        precondition: bool = True,
+    ) -> None:
+        self._set_problem(predictor, cost, inputs, horizon, blocking, constraints)
+        if optimizer not in ("auto", "lbfgsb", "gauss_newton"):
+            raise ValueError("smpc.optimizer must be 'auto', 'lbfgsb' or 'gauss_newton', "
+                             f"got {optimizer!r}")
+        gn_capable = (isinstance(predictor.map, LinearizableMap)
+                      and isinstance(predictor.moments, ProjectionMoments))
+        if optimizer == "auto":
+            optimizer = "gauss_newton" if gn_capable else "lbfgsb"
+        if optimizer == "gauss_newton" and not gn_capable:
+            raise ValueError("smpc.optimizer: 'gauss_newton' needs the discretized map "
+                             "(smpc.map: discretized, or a non-uniform smpc.actuators.kind) and "
+                             "PCE moments; use optimizer: lbfgsb for this map")
+        if min(int(gn_max_iter), int(gn_cg_iter)) < 1 or float(gn_tol) < 0:
+            raise ValueError("smpc.gn_max_iter and smpc.gn_cg_iter must be >= 1 and smpc.gn_tol "
+                             f">= 0, got {gn_max_iter}, {gn_cg_iter}, {gn_tol}")
+        self.optimizer = optimizer
+        self.gn_max_iter, self.gn_cg_iter, self.gn_tol = int(gn_max_iter), int(gn_cg_iter), \
+            float(gn_tol)
+        self._gn_precond: dict[tuple[int, int], tuple[TrackingCost, object]] = {}
+        self._linear_hessian: LinearPartHessian | None = None  # of the map's linear part
+        self.n_evaluations = 0  # calls of objective() so far (SolveResult.evaluations)
+        self.max_iter = int(max_iter)
+        self.tol = float(tol)
+        fused = (isinstance(predictor.map, FusedObjectiveMap)
+                 and predictor.map.fused_objective_applies(cost, predictor.moments))
+        self.fast_path = bool(fast_path and fused)
+        self.precondition = bool(precondition)
+
+    def optimizer_options(self) -> dict[str, object]:
+        """The optimizer settings (keyword arguments of the constructor), to build a controller
+        with the same options for another predictor (the Monte Carlo baseline)."""
+        return {"max_iter": self.max_iter, "tol": self.tol, "optimizer": self.optimizer,
+                "gn_max_iter": self.gn_max_iter, "gn_cg_iter": self.gn_cg_iter,
+                "gn_tol": self.gn_tol}
+
+    def objective(self, theta: np.ndarray, reference: np.ndarray, n_steps: int
+                  ) -> tuple[float, np.ndarray]:
+        """J(θ) and the exact ∂J/∂θ (chain rule through cost, moments and the map)."""
+        self.n_evaluations += 1
+        v = moves_to_inputs(theta, self.blocking, n_steps, self.m)
+        if self.fast_path:
+            value, grad_v = self.predictor.map.tracking_objective(
+                v, reference, self.cost, self.predictor.moments)
+        else:
+            pm = self.predictor.predict(v)
+            value, g_mean, g_dev, g_v = self.cost.evaluate(pm.mean, pm.deviations, reference, v)
+            grad_v = self.predictor.vjp(v, g_mean, g_dev) + g_v  # (N, m)
+        if self.blocking.moves(n_steps) == n_steps:
+            return value, grad_v.reshape(-1)
+        b = blocking_matrix(self.blocking, n_steps, self.m)
+        return value, b.T @ grad_v.reshape(-1)
+
+    def constraint_values(self, theta: np.ndarray, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """g (N·q,) of eq. smpc_chance_tightened and its Jacobian (N·q, K) in θ, exactly.
+
+        The Jacobian of the rows C z at every member comes from the map's
+        ``rows_jacobian`` when it has one (cheap, e.g. the shift map), otherwise
+        from one VJP per (step, row).
+        """
+        assert self.constraints is not None
+        rows = np.atleast_2d(self.constraints.rows)
+        v = moves_to_inputs(theta, self.blocking, n_steps, self.m)
+        pm = self.predictor.predict(v)
+        row_mean = pm.mean @ rows.T  # (N, q)
+        row_dev = pm.deviations @ rows.T  # (N, n_dev, q)
+        g, _, dg_dev = self.constraints.evaluate(row_mean, row_dev)
+        b = blocking_matrix(self.blocking, n_steps, self.m)
+        jac_members = self._rows_jacobian(v, rows)  # (N, S, q, N·m)
+        moments = self.predictor.moments
+        jt = np.moveaxis(jac_members, -1, 1)  # (N, L, S, q)
+        jac_mean = np.moveaxis(moments.mean(jt), 1, -1)  # (N, q, L)
+        jac_dev = np.moveaxis(moments.deviations(jt), 1, -1)  # (N, n_dev, q, L)
+        jac = jac_mean + np.einsum("iaq,iaql->iql", dg_dev, jac_dev)
+        return g.reshape(-1), jac.reshape(-1, jac.shape[-1]) @ b
+
+    def _rows_jacobian(self, v: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        step_map = self.predictor.map
+        if isinstance(step_map, RowsJacobianMap):
+            return step_map.rows_jacobian(v, rows)
+        n_steps, m = v.shape
+        s, n = step_map.n_members, step_map.n_state
+        out = np.zeros((n_steps, s, rows.shape[0], n_steps * m))
+        for i in range(n_steps):
+            for j in range(s):
+                for r in range(rows.shape[0]):
+                    g = np.zeros((n_steps, s, n))
+                    g[i, j] = rows[r]
+                    out[i, j, r] = step_map.vjp(v, g).reshape(-1)
+        return out
+
+    def _lbfgsb(self, fun, theta0, bounds, lower, upper, n_steps):  # noqa: ANN001, ANN202
+        """L-BFGS-B; preconditioned by the map's Gauss–Newton Hessian H where it has one and
+        the inputs are unbounded: θ = L⁻ᵀ y with H = L Lᵀ (Cholesky). The optimum is the
+        same; only the number of iterations changes (Burgers: 18 -> 3 cost evaluations
+        per update). With bounds a diagonal scaling was tried and needed more iterations.
+        """
+        options = {"maxiter": self.max_iter, "ftol": self.tol, "gtol": 1e-12}
+        step_map = self.predictor.map
+        unbounded = bool(np.all(np.isinf(lower)) and np.all(np.isinf(upper)))
+        if not (self.precondition and self.fast_path and unbounded
+                and isinstance(step_map, GaussNewtonHessianMap)):
+            return scipy.optimize.minimize(fun, theta0, jac=True, method="L-BFGS-B",
+                                           bounds=bounds, options=options)
+        b = blocking_matrix(self.blocking, n_steps, self.m)
+        hess = b.T @ step_map.gauss_newton_hessian(n_steps, self.cost, self.predictor.moments) @ b
+        chol = np.linalg.cholesky(hess)
+
+        def fun_y(y: np.ndarray) -> tuple[float, np.ndarray]:
+            theta = scipy.linalg.solve_triangular(chol, y, lower=True, trans="T")
+            value, grad = fun(theta)
+            return value, scipy.linalg.solve_triangular(chol, grad, lower=True)
+
+        res = scipy.optimize.minimize(fun_y, chol.T @ theta0, jac=True, method="L-BFGS-B",
+                                      options=options)
+        res.x = scipy.linalg.solve_triangular(chol, res.x, lower=True, trans="T")
+        return res
+
+    def _gauss_newton(self, theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                      reference: np.ndarray, n_steps: int, cold: bool = False
+                      ) -> GaussNewtonResult:
+        """The bounded Gauss–Newton update (real-time iteration from the warm start).
+
+        ``cold`` (no warm plan, the loop's first update): iterate to convergence instead
+        (≥ 20 iterations of ≥ 20 CG products, tol ≤ 1e-8), as real-time iteration schemes
+        initialise; later updates start from its shifted plan.
+        """
+        step_map, moments = self.predictor.map, self.predictor.moments
+        m = self.m
+        blocked = self.blocking.moves(n_steps) < n_steps
+        b = blocking_matrix(self.blocking, n_steps, m) if blocked else None
+        key = (n_steps, self.blocking.moves(n_steps))
+        cached = self._gn_precond.get(key)
+        precond = cached[1] if cached is not None and cached[0] is self.cost else None
+        if precond is None:
+            if self._linear_hessian is None:
+                self._linear_hessian = LinearPartHessian(step_map.linear_step())
+            if b is None:
+                precond = self._linear_hessian.preconditioner(n_steps, self.cost, moments)
+            else:
+                h_lin = self._linear_hessian.hessian(n_steps, self.cost, moments)
+                factor = scipy.linalg.cho_factor(b.T @ h_lin @ b, lower=True)
+                precond = lambda x: scipy.linalg.cho_solve(factor, x)  # noqa: E731
+            self._gn_precond[key] = (self.cost, precond)
+        residuals = TrackingResiduals(step_map, moments, self.cost, reference)
+        return gauss_newton_solve(
+            residuals, theta0, lower, upper,
+            to_inputs=lambda th: moves_to_inputs(th, self.blocking, n_steps, m),
+            to_moves=(lambda g: g.reshape(-1)) if b is None else (lambda g: b.T @ g.reshape(-1)),
+            precond=precond,
+            max_iter=max(self.gn_max_iter, 20) if cold else self.gn_max_iter,
+            cg_max_iter=max(self.gn_cg_iter, 20) if cold else self.gn_cg_iter,
+            tol=min(self.gn_tol, 1e-8) if cold else self.gn_tol)
+
+    def solve(self, reference: np.ndarray, warm: np.ndarray | None = None) -> SolveResult:
+        """One update: reference (N, n) at t_{k+1..k+N}; returns the optimal plan (N, m)."""
+        start = time.perf_counter()
+        evaluations_before = self.n_evaluations
+        n_steps = self.horizon_now()
+        reference = np.asarray(reference, dtype=np.float64)[:n_steps]
+        n_moves = self.blocking.moves(n_steps)
+        theta0 = warm_moves(warm, n_moves, self.m, self.inputs).reshape(-1)
+        lower = np.tile(np.atleast_1d(self.inputs.lower), n_moves)
+        upper = np.tile(np.atleast_1d(self.inputs.upper), n_moves)
+        bounds = list(zip(lower, upper, strict=True))
+        fun = lambda th: self.objective(th, reference, n_steps)  # noqa: E731
+        try:
+            if self.constraints is None and self.optimizer == "gauss_newton":
+                res = self._gauss_newton(theta0, lower, upper, reference, n_steps,
+                                         cold=warm is None or not len(warm))
+            elif self.constraints is None:
+                res = self._lbfgsb(fun, theta0, bounds, lower, upper, n_steps)
+            else:
+                cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+                def cons(th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                    key = th.tobytes()
+                    if key not in cache:
+                        cache.clear()
+                        cache[key] = self.constraint_values(th, n_steps)
+                    return cache[key]
+
+                res = scipy.optimize.minimize(
+                    fun, theta0, jac=True, method="SLSQP", bounds=bounds,
+                    constraints=[{"type": "ineq", "fun": lambda th: -cons(th)[0],
+                                  "jac": lambda th: -cons(th)[1]}],
+                    options={"maxiter": self.max_iter, "ftol": self.tol},
+                )
+            ok = bool(np.all(np.isfinite(res.x)) and np.isfinite(res.fun))
+            status = "optimal" if res.success else f"stopped: {res.message}"
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError) as err:
+            logger.warning("gradient SMPC solve failed: %s", err)
+            ok, status, res = False, "error", None
+        if ok and res is not None:
+            v = moves_to_inputs(self.inputs.clip(res.x.reshape(-1, self.m)), self.blocking,
+                                 n_steps, self.m)
+            iterations = int(getattr(res, "nit", 0) or 0)
+        else:
+            logger.warning("applying the shifted previous plan (%s)", status)
+            v = moves_to_inputs(warm_moves(warm, n_steps, self.m, self.inputs),
+                                 MoveBlocking(), n_steps, self.m)
+            status, iterations = "fallback", 0
+        if self.fast_path and self.constraints is None and status != "fallback":
+            cost, slack_max = float(res.fun), 0.0
+        else:
+            cost, slack_max = evaluate_plan(self.predictor, self.cost, self.constraints, v,
+                                            reference)
+        return SolveResult(v, cost, status, time.perf_counter() - start, slack_max, iterations,
+                           self.n_evaluations - evaluations_before)

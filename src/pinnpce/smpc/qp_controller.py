@@ -1,0 +1,262 @@
+"""The QP/SOCP SMPC update for a map whose prediction is affine in the inputs.
+
+For an :class:`~pinnpce.smpc.predictor.AffineMap` (e.g. the Taylor–Green amplitude)
+the cost eq. smpc_cost is a convex quadratic in the free moves θ and the tightened
+chance constraint eq. smpc_chance_tightened is a second-order cone constraint,
+
+    C_j μ_i(θ) + Φ⁻¹(1 − δ_j) ‖(C_j d_{α,i}(θ))_α‖₂ + ‖C_j‖ ε_P − b_j ≤ s_{ij},
+
+so one update is a QP/SOCP solved by cvxpy with the solver named explicitly
+(CLARABEL by default; OSQP only without cone constraints), or, with input bounds only,
+the condensed problem by the numpy active-set method of :mod:`pinnpce.smpc.box_qp`.
+The problem is compiled once (cvxpy DPP parameters for everything that depends on the
+current state) and re-solved with new parameter values at every update. Slacks s ≥ 0
+carry the penalty ``slack_penalty``·Σs; a failed solve applies the shifted previous plan.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+import warnings
+
+import numpy as np
+
+from pinnpce.smpc.box_qp import solve_box_qp
+from pinnpce.smpc.controller import (
+    HorizonController,
+    SolveResult,
+    blocking_matrix,
+    evaluate_plan,
+    moves_to_inputs,
+    warm_moves,
+)
+from pinnpce.smpc.predictor import AffineMap, MomentPredictor
+from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
+
+__all__ = ["QPController", "QP_SOLVERS"]
+
+logger = logging.getLogger(__name__)
+
+#: cvxpy solvers accepted by :class:`QPController` (no ECOS; OSQP has no cone support).
+QP_SOLVERS = ("CLARABEL", "OSQP", "SCS", "dense")
+
+
+class QPController(HorizonController):
+    """Convex QP/SOCP SMPC update for an affine prediction map (see module docstring).
+
+    Args:
+        predictor: moment predictor whose map is an
+            :class:`~pinnpce.smpc.predictor.AffineMap` (``affine(n_steps)``).
+        cost: weights of eq. smpc_cost.
+        inputs: box input set (eq. smpc_input).
+        horizon: N (N_p); shortened where the map covers fewer steps.
+        blocking: move blocking (N_c free moves).
+        constraints: tightened chance constraints or ``None``.
+        solver: one of :data:`QP_SOLVERS`: a cvxpy solver, or ``dense``: the condensed
+            problem solved by :func:`pinnpce.smpc.box_qp.solve_box_qp` in numpy when there
+            is no chance constraint (bounds only); with one, CLARABEL.
+        slack_penalty: weight of Σ s in the cost (exact penalty of the softened constraints).
+        per_move_penalty: charge R once per free move θ_c instead of once per horizon step
+            (the paper's eq. NS_SMPC_cost charges every step: λ_a a_{k+min(i−1, N_c−1)}²).
+    """
+
+    def __init__(
+        self,
+        predictor: MomentPredictor,
+        cost: TrackingCost,
+        inputs: InputSet,
+        horizon: int,
+        blocking: MoveBlocking | None = None,
+        constraints: ChanceConstraints | None = None,
+        *,
+        solver: str,
+        slack_penalty: float,
+        per_move_penalty: bool,
+    ) -> None:
+        if not isinstance(predictor.map, AffineMap):
+            raise ValueError(
+                "QPController needs an affine prediction map (with .affine(n_steps)); "
+                "use GradientController (controller: lbfgsb) for this map"
+            )
+        if solver not in QP_SOLVERS:
+            raise ValueError(f"smpc.qp_solver must be one of {QP_SOLVERS}, got {solver!r}")
+        if solver == "OSQP" and constraints is not None and constraints.tightened:
+            # not refused: every such solve fails inside cvxpy and takes the fallback path,
+            # which is how the failure handling is exercised (tests/reliability)
+            logger.warning("smpc.qp_solver: OSQP cannot handle the second-order-cone tightened "
+                           "chance constraint; every update will fail and fall back to the "
+                           "shifted previous plan (use CLARABEL or SCS)")
+        self._set_problem(predictor, cost, inputs, horizon, blocking, constraints)
+        self.solver = solver
+        self._cvxpy_solver = "CLARABEL" if solver == "dense" else solver
+        self.slack_penalty = float(slack_penalty)
+        self.per_move_penalty = bool(per_move_penalty)
+        self._compiled: dict[int, dict] = {}
+        self._gain_moments: dict[int, tuple] = {}  # n_steps -> (gain, mean, dev, blocking)
+        self.n_builds = 0  # cvxpy problems built (and canonicalised) so far
+
+    # -- linear algebra of the affine prediction ------------------------------------------
+    def _affine_moments(self, n_steps: int) -> tuple[np.ndarray, ...]:
+        """Mean and deviations as affine maps of vec(θ)."""
+        offset, gain = self.predictor.map.affine(n_steps)  # (N, S, n), (N, S, n, N·m)
+        moments = self.predictor.moments
+        cached = self._gain_moments.get(n_steps)
+        if cached is not None and cached[0] is gain:  # the map returned the same gain array
+            mean_gain, dev_gain, b = cached[1:]
+        else:
+            b = blocking_matrix(self.blocking, n_steps, self.m)
+            g_t = np.moveaxis(gain @ b, -1, 1)  # (N, K, S, n)
+            mean_gain = np.moveaxis(moments.mean(g_t), 1, -1)  # (N, n, K)
+            dev_gain = np.moveaxis(moments.deviations(g_t), 1, -1)  # (N, n_dev, n, K)
+            if not gain.flags.writeable:  # only a read-only gain is safe to key by identity
+                self._gain_moments[n_steps] = (gain, mean_gain, dev_gain, b)
+        return moments.mean(offset), mean_gain, moments.deviations(offset), dev_gain, b
+
+    def _build(self, n_steps: int, mean_gain: np.ndarray, dev_gain: np.ndarray,
+               b: np.ndarray) -> dict:
+        import cvxpy as cp
+
+        n_moves = b.shape[1]
+        n = mean_gain.shape[1]
+        n_dev = dev_gain.shape[1]
+        w = self.cost.time_weights(n_steps)
+        q = np.broadcast_to(np.asarray(self.cost.state_weight, dtype=np.float64), (n,))
+        scale_mean = np.sqrt(w[:, None] * q[None, :])  # (N, n)
+        scale_dev = np.sqrt(self.cost.variance_weight) * scale_mean
+        a_mean = (scale_mean[:, :, None] * mean_gain).reshape(n_steps * n, n_moves)
+        a_dev = (scale_dev[:, None, :, None] * dev_gain).reshape(n_steps * n_dev * n, n_moves)
+        r = np.broadcast_to(np.asarray(self.cost.input_weight, dtype=np.float64), (self.m,))
+        if self.per_move_penalty:
+            r_half = np.diag(np.sqrt(np.tile(r, n_moves // self.m)))
+        else:
+            r_half = np.sqrt(np.tile(r, n_steps))[:, None] * b  # (N·m, K)
+        lower = np.tile(np.atleast_1d(self.inputs.lower), n_moves // self.m)
+        upper = np.tile(np.atleast_1d(self.inputs.upper), n_moves // self.m)
+        if self.solver == "dense" and self.constraints is None:
+            # condensed: J = ||A_m θ + c_m||² + ||A_d θ + c_d||² + ||R½ θ||² (box_qp docstring)
+            hessian = 2.0 * (a_mean.T @ a_mean + a_dev.T @ a_dev + r_half.T @ r_half)
+            return {"dense": True, "hessian": 0.5 * (hessian + hessian.T),
+                    "a_mean_t": np.ascontiguousarray(a_mean.T),
+                    "a_dev_t": np.ascontiguousarray(a_dev.T), "lower": lower, "upper": upper,
+                    "scale_mean": scale_mean, "scale_dev": scale_dev, "mean_gain": mean_gain,
+                    "dev_gain": dev_gain}
+        theta = cp.Variable(n_moves)
+        c_mean = cp.Parameter(n_steps * n)
+        c_dev = cp.Parameter(n_steps * n_dev * n)
+        objective = (
+            cp.sum_squares(a_mean @ theta + c_mean)
+            + cp.sum_squares(a_dev @ theta + c_dev)
+            + cp.sum_squares(r_half @ theta)
+        )
+        cons = [theta >= lower, theta <= upper]
+        built = {"theta": theta, "c_mean": c_mean, "c_dev": c_dev, "scale_mean": scale_mean,
+                 "scale_dev": scale_dev, "mean_gain": mean_gain, "dev_gain": dev_gain}
+        if self.constraints is not None:
+            rows = np.atleast_2d(self.constraints.rows)  # (q, n)
+            n_rows = rows.shape[0]
+            k_mean = np.einsum("qn,ink->iqk", rows, mean_gain).reshape(-1, n_moves)
+            k_dev = np.einsum("qn,iank->iqak", rows, dev_gain).reshape(-1, n_moves)
+            p_mean = cp.Parameter(n_steps * n_rows)
+            p_dev = cp.Parameter(n_steps * n_rows * n_dev)
+            slack = cp.Variable(n_steps * n_rows, nonneg=True)
+            margin = cp.Parameter(n_steps * n_rows)  # b − ‖C‖ε_P (− C d with a disturbance)
+            kappa = np.tile(self.constraints.quantile(), n_steps)
+            lhs = k_mean @ theta + p_mean
+            if np.any(kappa > 0):
+                dev_expr = cp.reshape(k_dev @ theta + p_dev, (n_steps * n_rows, n_dev), order="C")
+                lhs = lhs + cp.multiply(kappa, cp.norm(dev_expr, 2, axis=1))
+            cons.append(lhs <= margin + slack)
+            objective = objective + self.slack_penalty * cp.sum(slack)
+            built.update(p_mean=p_mean, p_dev=p_dev, slack=slack, rows=rows, margin=margin)
+        built["problem"] = cp.Problem(cp.Minimize(objective), cons)
+        return built
+
+    def solve(self, reference: np.ndarray, warm: np.ndarray | None = None) -> SolveResult:
+        """One update: reference (N, n) at t_{k+1..k+N} (N ≥ horizon_now()); returns the plan."""
+        start = time.perf_counter()
+        n_steps = self.horizon_now()
+        reference = np.asarray(reference, dtype=np.float64)[:n_steps]
+        mean0, mean_gain, dev0, dev_gain, b = self._affine_moments(n_steps)
+        built = self._compiled.get(n_steps)
+        if built is None or not (
+            (built["mean_gain"] is mean_gain and built["dev_gain"] is dev_gain)
+            or (_same_gain(built["mean_gain"], mean_gain)
+                and _same_gain(built["dev_gain"], dev_gain))
+        ):
+            built = self._build(n_steps, mean_gain, dev_gain, b)
+            self._compiled[n_steps] = built
+            self.n_builds += 1
+        c_mean = (built["scale_mean"] * (mean0 - reference)).reshape(-1)
+        c_dev = (built["scale_dev"][:, None, :] * dev0).reshape(-1)
+        theta_warm = warm_moves(warm, b.shape[1] // self.m, self.m, self.inputs).reshape(-1)
+        if built.get("dense"):
+            return _dense_update(self, built, c_mean, c_dev, warm, theta_warm, n_steps,
+                                 reference, start)
+        built["c_mean"].value = c_mean
+        built["c_dev"].value = c_dev
+        if self.constraints is not None:
+            rows = built["rows"]
+            built["p_mean"].value = (mean0 @ rows.T).reshape(-1)
+            built["p_dev"].value = np.einsum("qn,ian->iqa", rows, dev0).reshape(-1)
+            built["margin"].value = np.tile(
+                self.constraints.bounds - self.constraints.error_margin(), n_steps)
+        theta = built["theta"]
+        theta.value = theta_warm
+        problem = built["problem"]
+        status = "error"
+        try:
+            with warnings.catch_warnings():  # "optimal_inaccurate" is reported as status
+                warnings.simplefilter("ignore", UserWarning)
+                problem.solve(solver=self._cvxpy_solver, warm_start=True)
+            status = str(problem.status)
+            if status == "optimal_inaccurate":
+                logger.info("QP solve (%s): optimal_inaccurate, plan used", self._cvxpy_solver)
+        except Exception as err:  # solver failure: logged, handled by the fallback below
+            logger.warning("QP solve failed (%s): %s", self._cvxpy_solver, err)
+        if status in ("optimal", "optimal_inaccurate") and theta.value is not None:
+            v = moves_to_inputs(self.inputs.clip(theta.value.reshape(-1, self.m)),
+                                 self.blocking, n_steps, self.m)
+            status = "optimal"
+        else:
+            logger.warning("QP status %s: applying the shifted previous plan", status)
+            v = moves_to_inputs(warm_moves(warm, n_steps, self.m, self.inputs),
+                                 MoveBlocking(), n_steps, self.m)
+            status = "fallback"
+        cost, slack_max = evaluate_plan(self.predictor, self.cost, self.constraints, v, reference)
+        return SolveResult(v, cost, status, time.perf_counter() - start, slack_max,
+                           int(problem.solver_stats.num_iters or 0)
+                           if problem.solver_stats is not None else 0, 0)
+
+
+def _dense_update(qp: QPController, built: dict, c_mean: np.ndarray, c_dev: np.ndarray,
+                  warm: np.ndarray | None, theta_warm: np.ndarray, n_steps: int,
+                  reference: np.ndarray, start: float) -> SolveResult:
+    """One update of the condensed bound-only QP (``solver="dense"``), fallback as for cvxpy."""
+    gradient = 2.0 * (built["a_mean_t"] @ c_mean + built["a_dev_t"] @ c_dev)
+    res = solve_box_qp(built["hessian"], gradient, built["lower"], built["upper"], theta_warm)
+    if res.converged:
+        v = moves_to_inputs(res.x.reshape(-1, qp.m), qp.blocking, n_steps, qp.m)
+        status = "optimal"
+    else:
+        logger.warning("dense QP: active set not settled in %d iterations: applying the "
+                       "shifted previous plan", res.iterations)
+        v = moves_to_inputs(warm_moves(warm, n_steps, qp.m, qp.inputs), MoveBlocking(),
+                             n_steps, qp.m)
+        status = "fallback"
+    cost, slack_max = evaluate_plan(qp.predictor, qp.cost, qp.constraints, v, reference)
+    return SolveResult(v, cost, status, time.perf_counter() - start, slack_max, res.iterations, 0)
+
+
+def _same_gain(compiled: np.ndarray, current: np.ndarray) -> bool:
+    """Whether a compiled problem's gain matrix still holds, up to rounding.
+
+    Maps whose gain is not one cached array recompute it every update; numpy's SIMD
+    reductions can round the same sum differently depending on memory alignment, so
+    bitwise equality would rebuild
+    (and re-canonicalise, ~0.1 s) problems whose data has not changed.
+    """
+    if compiled.shape != current.shape:
+        return False
+    scale = max(float(np.max(np.abs(compiled), initial=0.0)), 1e-300)
+    return bool(np.max(np.abs(compiled - current), initial=0.0) <= 1e-12 * scale)

@@ -1,0 +1,111 @@
+"""Frozen settings of the SMPC and of its Monte Carlo baseline, from the validated sections.
+
+:class:`SMPCSettings` is the ``<case>.smpc`` section (nested :class:`ChanceSettings`,
+:class:`ActuatorSettings`), :class:`BaselineSettings` the ``<case>.baseline`` section.
+Keys, meanings and defaults are those of ``workflow/schemas/sections/{smpc,baseline}
+.schema.yaml``, the one place the defaults are written; the paper's per-case values
+(horizon, update_every, input weight, bounds, chance constraint, report times) are in
+``config/config.yaml``. A stage fills the section with :func:`pinnpce.config.fill_section`
+and calls ``from_section``; a key missing there is refused by name (never filled from
+another case).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any, ClassVar
+
+from pinnpce.solvers.settings import SectionSettings
+
+__all__ = ["ActuatorSettings", "ChanceSettings", "SMPCSettings", "BaselineSettings"]
+
+
+@dataclass(frozen=True)
+class ActuatorSettings:
+    """``smpc.actuators``: how the input enters a field state (kind uniform, fourier, bumps;
+    count m; bump width, None = L/(2m))."""
+
+    kind: str
+    count: int
+    width: float | None
+
+
+@dataclass(frozen=True)
+class ChanceSettings:
+    """``smpc.chance``: P[C z ≤ b] ≥ 1 − δ at every predicted step (eq. smpc_chance_tightened).
+
+    Attributes:
+        enabled: run the constrained closed loops.
+        sensors: x positions of pointwise bounds of a field state (None for an amplitude).
+        upper, lower: the bounds (None = that side unbounded).
+        delta: risk level δ of every row; delta_sweep: δ values of the sweep (() = none).
+        quantile: ``gaussian`` or ``cantelli`` back-off.
+        epsilon_p: ε_P, a number, ``"measured"`` or ``"budget"``.
+    """
+
+    enabled: bool
+    sensors: tuple[float, ...] | None
+    upper: float | None
+    lower: float | None
+    delta: float
+    delta_sweep: tuple[float, ...]
+    quantile: str
+    epsilon_p: float | str
+
+
+@dataclass(frozen=True)
+class SMPCSettings(SectionSettings):
+    """The ``<case>.smpc`` section (every key of smpc.schema.yaml; meanings there)."""
+
+    SECTION: ClassVar[str] = "smpc"
+
+    controller: str
+    qp_solver: str
+    horizon: int
+    control_moves: int | None
+    update_every: int
+    n_steps: int | None
+    input_weight: float
+    rho: float
+    input_bounds: tuple[float, float] | None
+    report_times: tuple[float, ...] | None
+    amplitude_scheme: str
+    input_penalty: str
+    state_norm: str
+    plant_substeps: int
+    n_true: int
+    slack_penalty: float
+    max_iter: int
+    tol: float
+    optimizer: str
+    gn_max_iter: int
+    gn_cg_iter: int
+    gn_tol: float
+    open_loop: bool
+    map: str
+    map_substeps: int
+    map_scheme: str
+    actuators: ActuatorSettings
+    verification: bool
+    feedback: str
+    chance: ChanceSettings
+
+    def with_chance(self, **changes: Any) -> SMPCSettings:
+        """A copy with ``chance`` fields replaced (e.g. ``delta=0.1``, ``enabled=False``)."""
+        return replace(self, chance=replace(self.chance, **changes))
+
+
+@dataclass(frozen=True)
+class BaselineSettings(SectionSettings):
+    """The ``<case>.baseline`` section (baseline.schema.yaml): Monte Carlo samples per moment
+    prediction, the sample counts of the sweep, the variants (a, b, c), the timed updates,
+    the chunk of the streamed cost and the FD substeps of variant (a)."""
+
+    SECTION: ClassVar[str] = "baseline"
+
+    mc_samples: int
+    sample_counts: tuple[int, ...]
+    variants: tuple[str, ...]
+    timed_updates: int
+    chunk: int
+    fd_substeps: int
