@@ -57,7 +57,8 @@ def test_every_caption_is_valid_restructuredtext() -> None:
 
 
 def _run_figure(name: str, results: Path, out_dir: Path) -> dict[str, Path]:
-    config = load_config(REPO / "config" / "quick.yaml", known_cases=list(CASES))
+    config = load_config([REPO / "config" / "config.yaml", REPO / "config" / "quick.yaml"],
+                         known_cases=list(CASES))  # merged, as snakemake --configfile does
     needs = figures_stage.FIGURES[name]
     params = stage_params(config, None, "figures", figure=name, figure_needs=needs)
     paths = artifact_paths(None, "figures", results, figure=name, figure_inputs=needs)

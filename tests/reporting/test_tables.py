@@ -177,7 +177,8 @@ def test_timing_from_benchmark_files_and_derived_speedups(tmp_path: Path) -> Non
 
 def test_tables_stage_writes_every_table(tmp_path: Path) -> None:
     results = tmp_path / "results"
-    config = load_config(REPO / "config" / "quick.yaml", known_cases=list(CASES))
+    config = load_config([REPO / "config" / "config.yaml", REPO / "config" / "quick.yaml"],
+                         known_cases=list(CASES))  # merged, as snakemake --configfile does
     cases = list(config["cases"])
     paths = artifact_paths(None, "tables", results, cases=cases, paper_values=PAPER_VALUES)
     stage_metrics = {
