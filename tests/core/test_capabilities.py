@@ -74,8 +74,8 @@ def test_a_missing_capability_names_the_case_and_what_to_provide() -> None:
     bare = _Bare1D()
     assert isinstance(bare, base.PDECase)
     with pytest.raises(CapabilityError, match=r"case 'bare_case_for_tests' has no SpectralModel "
-                                              r"\(needed by the Fourier.*flux_coefficient, "
-                                              r"linear_symbol"):
+                                              r"\(needed by the Fourier.*linear_symbol, "
+                                              r"nonlinear_multiplier, nonlinearity"):
         SpectralSolver1D(bare, 16, 0.01)
     with pytest.raises(CapabilityError, match="has no UpwindBurgersForm.*viscosity"):
         UpwindImplicitBurgers(bare, 16, 0.01)

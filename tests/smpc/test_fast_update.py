@@ -191,3 +191,46 @@ def test_receding_horizon_reuse_is_exact(kdv_fields: dict, monkeypatch: pytest.M
     fresh, none = closed_loop()
     assert max(none) == 0
     np.testing.assert_array_equal(inputs, fresh)
+
+
+class _Reaction:
+    """u_t = ν u_xx + u − u³ + Σ v_k b_k on [0, 1): a SpectralModel with a reaction term
+    (𝓜 = 1, g(u) = u − u³, a name no real case would take)."""
+
+    name = "reaction_case_for_tests"
+    lengths = (1.0,)
+
+    def linear_symbol(self, k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        return -nu * k**2 + 0j
+
+    def nonlinear_multiplier(self, k: np.ndarray, k_odd: np.ndarray) -> np.ndarray:
+        return np.ones_like(k) + 0j
+
+    def nonlinearity(self, u):  # noqa: ANN001, ANN201 - numpy or torch
+        return u - u**3
+
+    def nonlinearity_derivative(self, u):  # noqa: ANN001, ANN201
+        return 1.0 - 3.0 * u**2
+
+
+def test_tangent_and_adjoint_of_a_reaction_nonlinearity_equal_autograd() -> None:
+    """The rollout's exact derivatives use the case's g'(u), not the Burgers flux's 2u."""
+    from pinnpce.pdes.base import periodic_actuator_shapes
+    from pinnpce.smpc.discretized_map import SpectralStepMap
+
+    x = np.arange(16) / 16
+    rng = np.random.default_rng(6)
+    initial = 0.5 * np.sin(2 * np.pi * x)[None] + 0.1 * rng.standard_normal((3, 16))
+    step_map = SpectralStepMap(_Reaction(), initial, np.array([1e-3, 2e-3, 3e-3]),
+                               periodic_actuator_shapes("fourier", 3, x, 1.0), 0.05, 2)
+    v = 0.3 * rng.standard_normal((6, 3))
+    lin = step_map.linearize(v)
+    jac = _autograd_jacobian(step_map, v)
+    scale = np.abs(jac).max()
+    np.testing.assert_allclose(lin.states, step_map.predict(v), rtol=0, atol=1e-12)
+    dv = rng.standard_normal((2, *v.shape))
+    np.testing.assert_allclose(lin.jvp(dv), np.einsum("ijnkm,dkm->dijn", jac, dv),
+                               rtol=0, atol=1e-10 * scale)
+    g = rng.standard_normal(lin.states.shape)
+    np.testing.assert_allclose(lin.vjp(g), np.einsum("ijnkm,ijn->km", jac, g),
+                               rtol=0, atol=1e-10 * scale * np.abs(g).sum())

@@ -139,3 +139,40 @@ def test_field_forcing_keeps_a_manufactured_steady_state(name: str, nu: float) -
     assert np.abs(out[0] - u).max() < 1e-12
     unforced = solver.step(u[None, :], nu, forcing=0.0, n_steps=100)
     assert np.abs(unforced[0] - u).max() > 1e-3  # without the forcing it is not steady
+
+
+class _Reaction:
+    """u_t = ν u_xx + u − u³ on [0, 1) (Allen–Cahn form; a name no real case would take): the
+    SpectralModel capability with a reaction term, 𝓜 = 1 and g(u) = u − u³."""
+
+    name = "reaction_case_for_tests"
+    space_names = ("x",)
+    lengths = (1.0,)
+
+    def linear_symbol(self, k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        return -nu * k**2 + 0j
+
+    def nonlinear_multiplier(self, k: np.ndarray, k_odd: np.ndarray) -> np.ndarray:
+        return np.ones_like(k) + 0j
+
+    def nonlinearity(self, u: np.ndarray) -> np.ndarray:
+        return u - u**3
+
+    def nonlinearity_derivative(self, u: np.ndarray) -> np.ndarray:
+        return 1.0 - 3.0 * u**2
+
+
+def test_a_reaction_nonlinearity_is_integrated_to_fourth_order() -> None:
+    """A uniform state stays uniform and follows u' = u − u³ exactly:
+    u(t) = a e^t / sqrt(1 + a² (e^{2t} − 1)); the error falls as dt⁴."""
+    a, t_end = 0.1, 3.0
+    exact = a * np.exp(t_end) / np.sqrt(1.0 + a**2 * (np.exp(2 * t_end) - 1.0))
+    errors = []
+    dts = np.array([0.1, 0.05, 0.025])
+    for dt in dts:
+        solver = SpectralSolver1D(_Reaction(), 16, dt)
+        u = solver.solve(np.full((2, 16), a), np.array([1e-3, 2e-3]), np.array([0.0, t_end]))
+        assert np.ptp(u[:, -1], axis=-1).max() < 1e-14  # uniform stays uniform
+        errors.append(np.abs(u[:, -1] - exact).max())
+    assert errors[-1] < 1e-7
+    assert observed_order(dts, np.array(errors)) == pytest.approx(4.0, abs=0.3)

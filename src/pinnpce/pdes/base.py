@@ -214,20 +214,30 @@ def exact_fields(case: ClosedForm, grid: Mapping[str, Any], nu: Any) -> np.ndarr
 
 @runtime_checkable
 class SpectralModel(Protocol):
-    """A 1D periodic case of the form u_t + c u u_x = 𝓛_ν u + f: what the Fourier
+    """A 1D periodic semilinear case u_t = 𝓛_ν u + 𝓜 g(u) + f: what the Fourier
     pseudo-spectral solver (:class:`pinnpce.solvers.SpectralSolver1D`, the plant of the SMPC)
-    and the ``discretized`` SMPC map step.
-
-    Attributes:
-        flux_coefficient: c of the flux term c u u_x (= ``galilean_speed`` where the case
-            also has a :class:`GalileanShift`).
+    and the ``discretized`` SMPC map step. 𝓛_ν is linear (its Fourier symbol), 𝓜 a Fourier
+    multiplier and g a pointwise function: Burgers/KdV have −c u u_x = 𝓜 g(u) with
+    𝓜 = −(c/2) ∂_x, g(u) = u²; a reaction term (Allen–Cahn u − u³) has 𝓜 = 1 (or the linear
+    part in 𝓛_ν). The solvers apply the 2/3 rule to u before g and to 𝓜 g(u) after it
+    (exact dealiasing for a quadratic g).
     """
-
-    flux_coefficient: float
 
     def linear_symbol(self, k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
         """Fourier symbol of 𝓛_ν: k (n_modes,) wave numbers, ``k_odd`` the same with the
         Nyquist mode set to 0 (odd derivatives), nu (B, 1) -> complex (B, n_modes)."""
+        ...
+
+    def nonlinear_multiplier(self, k: np.ndarray, k_odd: np.ndarray) -> np.ndarray:
+        """Fourier multiplier of 𝓜: (n_modes,) complex for k, k_odd (n_modes,)."""
+        ...
+
+    def nonlinearity(self, u: Any) -> Any:
+        """g(u) pointwise (numpy or torch arrays, any shape)."""
+        ...
+
+    def nonlinearity_derivative(self, u: Any) -> Any:
+        """g'(u) pointwise (the exact tangents and adjoints of the discretized map)."""
         ...
 
 

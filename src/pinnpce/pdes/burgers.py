@@ -53,7 +53,8 @@ class Burgers:
     derivatives_needed: tuple[str, ...] = ("u", "u_t", "u_x", "u_xx")
     default_grid: Mapping[str, int] = field(default_factory=lambda: {"nx": 256, "nt": 251})
 
-    #: SpectralModel / GalileanShift: c of u_t + c u u_x (eq. burgers has c = 1)
+    #: c of the flux c u u_x (eq. burgers): the SpectralModel's 𝓜 g(u) = −(c/2) ∂_x u² and the
+    #: GalileanShift speed
     flux_coefficient: ClassVar[float] = 1.0
     galilean_speed: ClassVar[float] = 1.0
     #: ParameterLowerBound: the viscosity must be positive
@@ -81,6 +82,18 @@ class Burgers:
     def viscosity(self, nu: Any) -> Any:
         """UpwindBurgersForm: the diffusion coefficient is ν itself."""
         return nu
+
+    def nonlinear_multiplier(self, k: np.ndarray, k_odd: np.ndarray) -> np.ndarray:
+        """𝓜 = −(c/2) ∂_x: −(c/2) i k (Nyquist mode 0), so 𝓜 g(u) = −c u u_x with g = u²."""
+        return -0.5 * self.flux_coefficient * 1j * k_odd
+
+    def nonlinearity(self, u: Any) -> Any:
+        """g(u) = u² (numpy or torch)."""
+        return u * u
+
+    def nonlinearity_derivative(self, u: Any) -> Any:
+        """g'(u) = 2u."""
+        return 2.0 * u
 
     def actuator_shapes(self, kind: str, count: int, x: np.ndarray,
                         width: float | None = None) -> np.ndarray:

@@ -68,7 +68,8 @@ class KdV:
     derivatives_needed: tuple[str, ...] = ("u", "u_t", "u_x", "u_xxx")
     default_grid: Mapping[str, int] = field(default_factory=lambda: {"nx": 256, "nt": 101})
 
-    #: SpectralModel / GalileanShift: c of u_t + c u u_x (eq. kdv1 has c = 6)
+    #: c of the flux c u u_x (eq. kdv1): the SpectralModel's 𝓜 g(u) = −(c/2) ∂_x u² and the
+    #: GalileanShift speed
     flux_coefficient: ClassVar[float] = 6.0
     galilean_speed: ClassVar[float] = 6.0
     #: ReferenceResolution: time error ~3e-10 on a soliton (tests/solvers)
@@ -88,6 +89,18 @@ class KdV:
     def linear_symbol(self, k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
         """Symbol of −ν ∂³_x: +i ν k³ (Nyquist mode 0), complex (B, n_modes), nu (B, 1)."""
         return 1j * nu * k_odd**3
+
+    def nonlinear_multiplier(self, k: np.ndarray, k_odd: np.ndarray) -> np.ndarray:
+        """𝓜 = −(c/2) ∂_x: −(c/2) i k (Nyquist mode 0), so 𝓜 g(u) = −c u u_x with g = u²."""
+        return -0.5 * self.flux_coefficient * 1j * k_odd
+
+    def nonlinearity(self, u: Any) -> Any:
+        """g(u) = u² (numpy or torch)."""
+        return u * u
+
+    def nonlinearity_derivative(self, u: Any) -> Any:
+        """g'(u) = 2u."""
+        return 2.0 * u
 
     def actuator_shapes(self, kind: str, count: int, x: np.ndarray,
                         width: float | None = None) -> np.ndarray:

@@ -2,7 +2,9 @@
 
 F(z, v, ξ^(j)) advances the node state z^(j) (nx,) by one control step Δt of
 
-    u_t + c u u_x = 𝓛_ν u + Σ_k v_k b_k(x),     (eq. controlled_discrete_dynamics)
+    u_t = 𝓛_ν u + 𝓜 g(u) + Σ_k v_k b_k(x),     (eq. controlled_discrete_dynamics)
+
+the case's :class:`~pinnpce.pdes.base.SpectralModel` (Burgers/KdV: 𝓜 g(u) = −c u u_x),
 
 with the input held constant over the step, b_k (m, nx) the actuator shape
 functions, by ``substeps`` integrating-factor RK4 steps of the Fourier
@@ -138,6 +140,7 @@ class SpectralStepMap:
         self.substeps = int(substeps)
         self.n_times = n_times
         ops = spectral_operators(case, self.n_state)
+        self._model = ops.model  # g and g' of the case's SpectralModel
         h = self.dt / self.substeps
         symbol = ops.symbol(nu)  # (N_s, nk)
         if scheme not in ("ifrk4", "euler"):
@@ -170,7 +173,7 @@ class SpectralStepMap:
 
     def _nonlinear(self, v_hat: torch.Tensor, f_hat: torch.Tensor) -> torch.Tensor:
         u = torch.fft.irfft(v_hat * self._dealias, n=self.n_state, dim=-1)
-        return self._flux * torch.fft.rfft(u * u, dim=-1) + f_hat
+        return self._flux * torch.fft.rfft(self._model.nonlinearity(u), dim=-1) + f_hat
 
     def _step(self, v_hat: torch.Tensor, f_hat: torch.Tensor) -> torch.Tensor:
         if self.scheme == "euler":
@@ -332,7 +335,7 @@ class LinearizedRollout:
     def _nl(self, w: np.ndarray, store: np.ndarray) -> np.ndarray:
         u = self._npd["to_u"](w)
         store[...] = u
-        return self._npd["flux_of"](u * u)
+        return self._npd["flux_of"](self.map._model.nonlinearity(u))
 
     def _step(self, s: np.ndarray, f: np.ndarray, store: np.ndarray) -> np.ndarray:
         npd, h = self._npd, self.map._h
@@ -351,7 +354,8 @@ class LinearizedRollout:
 
     # -- tangent ------------------------------------------------------------------------
     def _dnl(self, u: np.ndarray, dw: np.ndarray) -> np.ndarray:
-        return self._npd["flux_of"](2.0 * u * self._npd["to_u"](dw))
+        return self._npd["flux_of"](self.map._model.nonlinearity_derivative(u)
+                                    * self._npd["to_u"](dw))
 
     def jvp(self, dv: np.ndarray) -> np.ndarray:
         """dv (D, N, m) directions -> dz (D, N, S, n), the exact ∂z/∂v · dv of each."""
@@ -379,7 +383,8 @@ class LinearizedRollout:
 
     # -- adjoint ------------------------------------------------------------------------
     def _nl_t(self, u: np.ndarray, g: np.ndarray) -> np.ndarray:
-        return self._npd["adj_out"](2.0 * u * self._npd["adj_in"](g))
+        return self._npd["adj_out"](self.map._model.nonlinearity_derivative(u)
+                                    * self._npd["adj_in"](g))
 
     def vjp(self, g: np.ndarray) -> np.ndarray:
         """g (N, S, n) cotangent of :attr:`states` -> (∂z/∂v)ᵀ g (N, m), exactly."""

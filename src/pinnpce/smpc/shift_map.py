@@ -32,6 +32,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from pinnpce.solvers.spectral1d import parseval_weights
+
 __all__ = ["GalileanShiftMap", "shift_kinematics"]
 
 
@@ -230,10 +232,7 @@ class GalileanShiftMap:
             return
         hat = np.moveaxis(self._hat, 0, 1)  # (nt, N_s, nk)
         mean_all = moments.mean(hat)  # (nt, nk)
-        weights_k = np.full(mean_all.shape[-1], 2.0)
-        weights_k[0] = 1.0
-        if self.n_state % 2 == 0:
-            weights_k[-1] = 1.0
+        weights_k = parseval_weights(self.n_state)  # Σ_x y² = Σ_k ω_k |ŷ_k|² / n
         trace_all = np.einsum("k,tak->t", weights_k,
                               np.abs(moments.deviations(hat)) ** 2) / self.n_state
         # modes where the mean spectrum vanishes (to 1e-15 relative) contribute the

@@ -2,13 +2,14 @@
 
 A case with the :class:`~pinnpce.pdes.base.SpectralModel` capability is
 
-    u_t + c u u_x = 𝓛_ν u + f(x, t),     x ∈ [0, L) periodic,
+    u_t = 𝓛_ν u + 𝓜 g(u) + f(x, t),     x ∈ [0, L) periodic,
 
-with c its ``flux_coefficient`` (c = 1 Burgers eq. burgers, c = 6 KdV eq. kdv1)
-and 𝓛_ν given by its ``linear_symbol`` (Burgers ν ∂²_x, KdV −ν ∂³_x). In Fourier
-space (rfft, wave numbers k = 2πn/L) the linear symbol is −νk² or +iνk³ and the nonlinear term is
-N̂ = −(c/2) i k · FFT(u²), computed with the 2/3 rule (modes |n| ≥ nx/3 of u are
-zeroed before the product and of the product after it). The forcing f, the
+with 𝓛_ν given by its ``linear_symbol``, 𝓜 by its ``nonlinear_multiplier`` and the
+pointwise g by its ``nonlinearity``. Burgers and KdV are u_t + c u u_x = 𝓛_ν u + f
+(c = 1 Burgers eq. burgers, c = 6 KdV eq. kdv1; 𝓛_ν = ν ∂²_x, −ν ∂³_x): in Fourier
+space (rfft, wave numbers k = 2πn/L) the symbol is −νk² or +iνk³ and the nonlinear
+term N̂ = −(c/2) i k · FFT(u²), computed with the 2/3 rule (modes |n| ≥ nx/3 of u are
+zeroed before g and of 𝓜 g(u) after it; exact for the quadratic g). The forcing f, the
 control input, is held constant over each step (piecewise-constant control);
 it enters the exponential integrator as part of N, which integrates a
 constant source exactly.
@@ -32,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from pinnpce.pdes.base import GalileanShift, PDECase, SpectralModel, periodic_grid, require
+from pinnpce.pdes.base import PDECase, SpectralModel, periodic_grid, require
 from pinnpce.solvers import fft
 from pinnpce.solvers.batching import BatchChunks, batch_rows
 from pinnpce.solvers.exponential import (
@@ -54,20 +55,14 @@ class SolverInputError(ValueError):
 
 
 def spectral_model(case: PDECase) -> SpectralModel:
-    """The case as a :class:`~pinnpce.pdes.base.SpectralModel` (flux coefficient c and
-    linear symbol of u_t + c u u_x = 𝓛_ν u + f), checked against its Galilean speed.
+    """The case as a :class:`~pinnpce.pdes.base.SpectralModel` (linear symbol of 𝓛_ν, the
+    multiplier 𝓜 and the pointwise g of u_t = 𝓛_ν u + 𝓜 g(u) + f).
 
     Raises:
         CapabilityError: the case does not declare a spectral model (names what it must
-            provide); SolverInputError: its Galilean speed differs from c.
+            provide).
     """
-    model = require(case, SpectralModel, "the Fourier pseudo-spectral 1D solver")
-    if isinstance(case, GalileanShift) and case.galilean_speed != model.flux_coefficient:
-        raise SolverInputError(
-            f"case {case.name!r}: galilean_speed {case.galilean_speed} differs from the "
-            f"solver's flux coefficient {model.flux_coefficient}"
-        )
-    return model
+    return require(case, SpectralModel, "the Fourier pseudo-spectral 1D solver")
 
 
 @dataclass(frozen=True)
@@ -76,11 +71,12 @@ class SpectralOperators1D:
     ``nx`` points of [0, L): what the solver and the SMPC's ``discretized`` map share.
 
     Attributes:
-        model: the case (flux coefficient c, linear symbol).
+        model: the case (linear symbol, nonlinear multiplier and g).
         nx: grid points; rfft modes n = 0..nx//2 (``nk`` of them).
         k: (nk,) wave numbers 2πn/L; k_odd: the same with the Nyquist mode 0.
         dealias: (nk,) bool, the 2/3 rule (n < nx/3).
-        flux: (nk,) complex factor of N̂ = flux · FFT(u²) = −(c/2) i k_odd · FFT(u²), 2/3-masked.
+        flux: (nk,) complex factor of N̂ = flux · FFT(g(u)): the case's multiplier 𝓜
+            (Burgers/KdV −(c/2) i k_odd), 2/3-masked.
         parseval: (nk,) weights with Σ_x y² = Σ_n parseval_n |ŷ_n|² / nx (1 at n = 0 and at
             the Nyquist mode of an even grid, 2 elsewhere).
     """
@@ -106,7 +102,7 @@ def spectral_operators(case: PDECase, nx: int) -> SpectralOperators1D:
     k_odd = k.copy()
     k_odd[-1] = 0.0
     dealias = modes < nx / 3.0
-    flux = -0.5 * model.flux_coefficient * 1j * k_odd * dealias
+    flux = model.nonlinear_multiplier(k, k_odd) * dealias
     return SpectralOperators1D(model, int(nx), k, k_odd, dealias, flux, parseval_weights(nx))
 
 
@@ -221,11 +217,11 @@ class SpectralSolver1D:
 
     # -- right-hand side ----------------------------------------------------------------
     def _nonlinear(self, v_hat: np.ndarray, forcing_hat: np.ndarray | None) -> np.ndarray:
-        """N̂(v̂) = −(c/2) i k FFT(u²) (2/3-dealiased) + f̂ on all modes (the reference form;
+        """N̂(v̂) = 𝓜̂ FFT(g(u)) (2/3-dealiased) + f̂ on all modes (the reference form;
         the stepping uses the equivalent low-mode form in :meth:`_advance`).
         v_hat (B, n_modes); forcing_hat None, (B', 1) (uniform: mode 0 only) or (B', n_modes)."""
         u = np.fft.irfft(v_hat * self.dealias, n=self.nx, axis=-1)
-        n_hat = self._flux * np.fft.rfft(u * u, axis=-1)
+        n_hat = self._flux * np.fft.rfft(self.model.nonlinearity(u), axis=-1)
         if forcing_hat is not None:
             n_hat[:, :forcing_hat.shape[1]] += forcing_hat
         return n_hat
@@ -271,11 +267,12 @@ class SpectralSolver1D:
         n_low = self.n_low
         padded = np.zeros(v.shape, dtype=np.complex128)  # modes >= n_low stay 0 (2/3 rule)
         flux = self._flux_low
+        g = self.model.nonlinearity
 
         def nonlinear_low(v_low: np.ndarray, f_low: np.ndarray | None) -> np.ndarray:
             padded[:, :n_low] = v_low
             u = fft.irfft(padded, self.nx)
-            n_hat = flux * fft.rfft(u * u)[:, :n_low]
+            n_hat = flux * fft.rfft(g(u))[:, :n_low]
             if f_low is not None:
                 n_hat[:, :f_low.shape[1]] += f_low
             return n_hat
