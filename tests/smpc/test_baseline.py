@@ -18,7 +18,8 @@ def test_ns_mc_qp_matches_pce_qp(ns_fields: dict, qp_solver: str) -> None:
     and the timed updates reuse the problem prepared before them."""
     result = run_baseline(get_case("ns"), ns_fields, paper_smpc("ns", {"qp_solver": qp_solver}),
                           paper_baseline("ns", {"mc_samples": 400, "timed_updates": 2,
-                                                "sample_counts": [], "variants": ["a", "b", "c"]}))
+                                                "sample_counts": [], "variants": ["a", "b", "c"]}),
+                          seed=0)
     assert result.timed_rebuilds == {"a": 0, "b": 0}
     assert set(result.variant_ms) == {"a", "b"}
     assert not result.extrapolated["a"]

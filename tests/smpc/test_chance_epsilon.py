@@ -150,7 +150,7 @@ def test_no_eps0_loop_without_error_bound(ns_fields: dict) -> None:
     np.testing.assert_array_equal(got["epsilon_p"], [0.0])
     exp = run_experiment(case, ns_fields, paper_smpc("ns", {"n_true": 8, "open_loop": False,
                                            "chance": {"delta_sweep": []}}),
-                         epsilon_p=got["epsilon_p"])
+                         seed=0, epsilon_p=got["epsilon_p"])
     assert set(exp.constrained) == {"tightened", "untightened"}
     assert closed_loop_metrics(exp)["ns.smpc.epsilon_p"] == 0.0
 

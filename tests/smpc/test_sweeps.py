@@ -82,9 +82,9 @@ def test_delta_sweep_bad_or_empty(ns_fields: dict) -> None:
     case = get_case("ns")
     with pytest.raises(ValueError, match="delta_sweep"):
         run_experiment(case, ns_fields, paper_smpc("ns", {"n_true": 4, "open_loop": False,
-                                         "chance": {"delta_sweep": [0.05, 1.5]}}))
+                                         "chance": {"delta_sweep": [0.05, 1.5]}}), seed=0)
     exp = run_experiment(case, ns_fields, paper_smpc("ns", {"n_true": 4, "open_loop": False,
-                                           "chance": {"delta_sweep": []}}))
+                                           "chance": {"delta_sweep": []}}), seed=0)
     ds, _ = closed_loop_datasets(exp)
     assert "deltas" not in ds and "ns.smpc.delta_sweep_max_excess" not in closed_loop_metrics(exp)
 
@@ -111,7 +111,7 @@ def test_ns_mc_time_grows_with_samples(ns_fields: dict) -> None:
     # (2.5 ms at 20, 25 ms at 400 measured); the dense solver's grows too, but from 0.2 ms
     result = run_baseline(get_case("ns"), ns_fields, paper_smpc("ns", {"qp_solver": "CLARABEL"}),
                           paper_baseline("ns", {"mc_samples": 400, "timed_updates": 3,
-                                                "sample_counts": [20]}))
+                                                "sample_counts": [20]}), seed=0)
     arrays = result.sweep_arrays()
     np.testing.assert_array_equal(arrays["n_samples"], [20, 400])
     for v in "ab":  # real QP updates with 20 vs 400 sample deviations

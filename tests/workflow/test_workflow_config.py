@@ -264,12 +264,22 @@ def test_every_section_schema_declares_its_dialect() -> None:
 
 
 def test_defaults_filled_in_every_section_of_an_empty_case() -> None:
+    """An empty case gets the schemas' generic defaults, except the SMPC values that have
+    none: those are a config error naming each key (never another case's values)."""
     config = raw_quick()
     for section in cfg.SECTIONS:
         config["kdv"][section] = {}
+    with pytest.raises(cfg.ConfigError) as err:
+        cfg.validate_config(config, known_cases=KNOWN)
+    for key in ("kdv.smpc.horizon: missing required key",
+                "kdv.smpc.input_weight: missing required key",
+                "kdv.smpc.chance: the chance constraint is enabled (the default) but has no bound"):
+        assert key in str(err.value)
+    config["kdv"]["smpc"] = {"horizon": 10, "input_weight": 0.01, "chance": {"enabled": False}}
     filled = cfg.validate_config(config, known_cases=KNOWN)
     for section in ("quadrature", "pce"):
         assert filled["kdv"][section], section
+    assert filled["kdv"]["smpc"]["update_every"] == 1 and filled["kdv"]["smpc"]["rho"] == 0.0
 
 
 def test_config_readme_key_reference_is_current(tmp_path: Path) -> None:
