@@ -38,8 +38,9 @@ import numpy as np
 __all__ = [
     "PDECase", "UncertainParameter", "PDEConfigError", "periodic_grid",
     "CapabilityError", "require", "ClosedForm", "exact_fields", "SpectralModel", "GalileanShift",
-    "ActuatorShapes", "periodic_actuator_shapes", "AmplitudeMode", "ForcedNavierStokes2D",
-    "UpwindBurgersForm", "ConservedQuantity", "ParameterLowerBound", "ReferenceResolution",
+    "ActuatorShapes", "periodic_actuator_shapes", "FluxForm1D", "AmplitudeMode",
+    "ForcedNavierStokes2D", "UpwindBurgersForm", "ConservedQuantity", "ParameterLowerBound",
+    "ReferenceResolution",
 ]
 
 
@@ -297,6 +298,35 @@ def periodic_actuator_shapes(kind: str, count: int, x: np.ndarray, length: float
         d = np.minimum(d, length - d)
         return np.exp(-0.5 * (d / w) ** 2)
     raise ValueError(f"smpc.actuators.kind must be uniform, fourier or bumps, got {kind!r}")
+
+
+class FluxForm1D:
+    """What a 1D case u_t + c u u_x = 𝓛_ν u + Σ_k v_k b_k(x) on [0, L) shares (Burgers, KdV):
+    the nonlinear part of its :class:`SpectralModel` (𝓜 g(u) = −c u u_x with
+    𝓜 = −(c/2) ∂_x, g = u²; needs ``flux_coefficient``) and its :class:`ActuatorShapes`
+    (:func:`periodic_actuator_shapes` on [0, ``lengths[0]``)). A case mixes it in and adds
+    its own ``linear_symbol``.
+    """
+
+    flux_coefficient: float
+    lengths: tuple[float, ...]
+
+    def nonlinear_multiplier(self, k: np.ndarray, k_odd: np.ndarray) -> np.ndarray:
+        """𝓜 = −(c/2) ∂_x: −(c/2) i k (Nyquist mode 0), so 𝓜 g(u) = −c u u_x with g = u²."""
+        return -0.5 * self.flux_coefficient * 1j * k_odd
+
+    def nonlinearity(self, u: Any) -> Any:
+        """g(u) = u² (numpy or torch)."""
+        return u * u
+
+    def nonlinearity_derivative(self, u: Any) -> Any:
+        """g'(u) = 2u."""
+        return 2.0 * u
+
+    def actuator_shapes(self, kind: str, count: int, x: np.ndarray,
+                        width: float | None = None) -> np.ndarray:
+        """b_k(x) (m, nx) on [0, L) (:func:`periodic_actuator_shapes`)."""
+        return periodic_actuator_shapes(kind, count, x, self.lengths[0], width)
 
 
 @runtime_checkable

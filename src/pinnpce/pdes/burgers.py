@@ -26,7 +26,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from pinnpce.pdes.base import UncertainParameter, periodic_actuator_shapes
+from pinnpce.pdes.base import FluxForm1D, UncertainParameter
 
 __all__ = ["Burgers", "cole_hopf_solution"]
 
@@ -39,7 +39,7 @@ def cole_hopf_solution(x: Any, t: Any, nu: Any, t_shift: float = 5.0) -> np.ndar
 
 
 @dataclass(frozen=True)
-class Burgers:
+class Burgers(FluxForm1D):
     """The paper's Burgers benchmark (defaults = paper settings)."""
 
     nu_range: tuple[float, float] = (0.008, 0.012)
@@ -82,23 +82,6 @@ class Burgers:
     def viscosity(self, nu: Any) -> Any:
         """UpwindBurgersForm: the diffusion coefficient is ν itself."""
         return nu
-
-    def nonlinear_multiplier(self, k: np.ndarray, k_odd: np.ndarray) -> np.ndarray:
-        """𝓜 = −(c/2) ∂_x: −(c/2) i k (Nyquist mode 0), so 𝓜 g(u) = −c u u_x with g = u²."""
-        return -0.5 * self.flux_coefficient * 1j * k_odd
-
-    def nonlinearity(self, u: Any) -> Any:
-        """g(u) = u² (numpy or torch)."""
-        return u * u
-
-    def nonlinearity_derivative(self, u: Any) -> Any:
-        """g'(u) = 2u."""
-        return 2.0 * u
-
-    def actuator_shapes(self, kind: str, count: int, x: np.ndarray,
-                        width: float | None = None) -> np.ndarray:
-        """b_k(x) (m, nx) on [0, L) (:func:`pinnpce.pdes.base.periodic_actuator_shapes`)."""
-        return periodic_actuator_shapes(kind, count, x, self.L, width)
 
     def initial_condition(self, *coords: np.ndarray, nu: Any = None) -> dict[str, np.ndarray]:
         """u(x, 0; ν) = u_an(x, 0; ν); depends on ν (pass ``nu``)."""

@@ -31,7 +31,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from pinnpce.pdes.base import UncertainParameter, periodic_actuator_shapes
+from pinnpce.pdes.base import FluxForm1D, UncertainParameter
 
 __all__ = ["KdV", "soliton", "periodised_soliton"]
 
@@ -53,7 +53,7 @@ def periodised_soliton(x: Any, t: Any, c: float, nu: Any, x0: float, L: float) -
 
 
 @dataclass(frozen=True)
-class KdV:
+class KdV(FluxForm1D):
     """The paper's KdV benchmark (defaults = paper settings)."""
 
     nu_range: tuple[float, float] = (0.8, 1.2)
@@ -89,23 +89,6 @@ class KdV:
     def linear_symbol(self, k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
         """Symbol of −ν ∂³_x: +i ν k³ (Nyquist mode 0), complex (B, n_modes), nu (B, 1)."""
         return 1j * nu * k_odd**3
-
-    def nonlinear_multiplier(self, k: np.ndarray, k_odd: np.ndarray) -> np.ndarray:
-        """𝓜 = −(c/2) ∂_x: −(c/2) i k (Nyquist mode 0), so 𝓜 g(u) = −c u u_x with g = u²."""
-        return -0.5 * self.flux_coefficient * 1j * k_odd
-
-    def nonlinearity(self, u: Any) -> Any:
-        """g(u) = u² (numpy or torch)."""
-        return u * u
-
-    def nonlinearity_derivative(self, u: Any) -> Any:
-        """g'(u) = 2u."""
-        return 2.0 * u
-
-    def actuator_shapes(self, kind: str, count: int, x: np.ndarray,
-                        width: float | None = None) -> np.ndarray:
-        """b_k(x) (m, nx) on [0, L) (:func:`pinnpce.pdes.base.periodic_actuator_shapes`)."""
-        return periodic_actuator_shapes(kind, count, x, self.L, width)
 
     def invariant(self, fields: np.ndarray) -> np.ndarray:
         """Σ_x u(x, t)² of fields (B, n_comp, nt, nx): (B, nt) (∫u² is conserved)."""
