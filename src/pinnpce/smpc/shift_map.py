@@ -32,6 +32,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from pinnpce.solvers.spectral1d import parseval_weights
+
 __all__ = ["GalileanShiftMap", "shift_kinematics"]
 
 
@@ -57,7 +59,8 @@ class GalileanShiftMap:
     Args:
         uncontrolled: (N_s, nt, nx) uncontrolled node fields ũ^(j)(x_i, t_k), t_k = k·dt.
         length: period L of the domain (x_i = i·L/nx).
-        speed: Galilean speed c (``case.galilean_speed``).
+        speed: Galilean speed c (``case.galilean_speed`` of a
+            :class:`~pinnpce.pdes.base.GalileanShift` case).
         dt: spacing of the field time grid, used as the control step.
     """
 
@@ -68,7 +71,8 @@ class GalileanShiftMap:
         if fields.ndim != 3:
             raise ValueError(f"uncontrolled node fields must be (N_s, nt, nx), got {fields.shape}")
         if speed is None:
-            raise ValueError("speed: this case has no Galilean identity (galilean_speed is None)")
+            raise ValueError("speed: the Galilean speed c is needed (a GalileanShift case's "
+                             "galilean_speed)")
         self.n_members, self.n_times, self.n_state = fields.shape
         self.dt = float(dt)
         self.speed = float(speed)
@@ -166,6 +170,11 @@ class GalileanShiftMap:
             + row_dx[..., None] * x_map[:, None, None, :]
         )
 
+    def fused_objective_applies(self, cost: object, moments: object) -> bool:
+        """:meth:`tracking_objective` needs a uniform state weight Q = q·I and a scalar R."""
+        q = np.asarray(cost.state_weight, dtype=np.float64).reshape(-1)
+        return bool(np.all(q == q[0]) and np.asarray(cost.input_weight).size == 1)
+
     def tracking_objective(
         self, v: np.ndarray, reference: np.ndarray, cost: object, moments: object
     ) -> tuple[float, np.ndarray]:
@@ -223,10 +232,7 @@ class GalileanShiftMap:
             return
         hat = np.moveaxis(self._hat, 0, 1)  # (nt, N_s, nk)
         mean_all = moments.mean(hat)  # (nt, nk)
-        weights_k = np.full(mean_all.shape[-1], 2.0)
-        weights_k[0] = 1.0
-        if self.n_state % 2 == 0:
-            weights_k[-1] = 1.0
+        weights_k = parseval_weights(self.n_state)  # Σ_x y² = Σ_k ω_k |ŷ_k|² / n
         trace_all = np.einsum("k,tak->t", weights_k,
                               np.abs(moments.deviations(hat)) ** 2) / self.n_state
         # modes where the mean spectrum vanishes (to 1e-15 relative) contribute the
