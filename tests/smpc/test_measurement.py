@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinnpce.smpc.amplitude_map import taylor_green_mode_amplitude
+from pinnpce.pdes.navier_stokes import taylor_green_mode_amplitude
 from pinnpce.smpc.measurement import (
     FullStateSensors,
     PointSensors,
