@@ -459,40 +459,62 @@ def _order_vs_nodes(case: str, section: Mapping[str, Any]) -> list[tuple[str, st
     return problems
 
 
-def _family_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
+def _family_problems(filled: Mapping[str, Any],
+                     case_families: Mapping[str, str]) -> list[tuple[str, str]]:
     """pde.family against quadrature.family, and the shape keys each family needs.
 
-    A missing ``quadrature.family`` is the schema default ``legendre``; the shape-key
-    ranges (alpha, beta > -1, shape > 0) are the schema's.
+    Runs on the schema-filled config, so ``quadrature.family`` holds its schema default
+    when the file leaves it out. An absent ``pde.family`` is the case's own default
+    (``case_families``, from the case dataclasses; unknown there: the quadrature's).
+    The shape-key ranges (alpha, beta > -1, shape > 0) are the schema's.
     """
-    pde, quadrature = section.get("pde"), section.get("quadrature")
-    pde = pde if isinstance(pde, dict) else {}
-    quadrature = quadrature if isinstance(quadrature, dict) else {}
     problems = []
-    if "family" in pde and pde["family"] != quadrature.get("family", "legendre"):
-        problems.append((f"{case}.pde.family", (
-            f"{case}.pde.family = {pde['family']!r} differs from {case}.quadrature.family = "
-            f"{quadrature.get('family', 'legendre')!r}"
-            f"{'' if 'family' in quadrature else ' (the default)'}: the quadrature must match "
-            f"the distribution of xi; set both")))
-    family = pde.get("family", "legendre")
-    needed = _FAMILY_SHAPE_KEYS.get(family, ()) if isinstance(family, str) else ()
-    for key in sorted({k for keys in _FAMILY_SHAPE_KEYS.values() for k in keys}):
-        where = f"{case}.pde.{key}"
-        if key in needed and key not in pde:
+    for case, section in filled.items():
+        if case in GLOBAL_KEYS or not isinstance(section, dict):
+            continue
+        pde, quadrature = section.get("pde"), section.get("quadrature")
+        pde = pde if isinstance(pde, dict) else {}
+        if not isinstance(quadrature, dict) or not isinstance(quadrature.get("family"), str):
+            continue
+        quadrature_family = quadrature["family"]
+        given = "family" in pde
+        family = pde["family"] if given else case_families.get(case, quadrature_family)
+        if family != quadrature_family:
+            where = f"{case}.pde.family"
             problems.append((where, (
-                f"{where}: missing; family {family} needs "
-                f"{' and '.join(f'{case}.pde.{k}' for k in needed)}")))
-        elif key in pde and key not in needed:
-            problems.append((where, (
-                f"{where}: applies only to family {key.partition('_')[0]}, but {case}.pde.family "
-                f"is {family!r}; remove the key or change the family")))
+                f"{where} = {family!r}{'' if given else ' (the case default)'} differs from "
+                f"{case}.quadrature.family = {quadrature_family!r}: the quadrature must match "
+                "the distribution of xi; set both")))
+        needed = _FAMILY_SHAPE_KEYS.get(family, ()) if isinstance(family, str) else ()
+        for key in sorted({k for keys in _FAMILY_SHAPE_KEYS.values() for k in keys}):
+            where = f"{case}.pde.{key}"
+            if key in needed and key not in pde:
+                problems.append((where, (
+                    f"{where}: missing; family {family} needs "
+                    f"{' and '.join(f'{case}.pde.{k}' for k in needed)}")))
+            elif key in pde and key not in needed:
+                problems.append((where, (
+                    f"{where}: applies only to family {key.partition('_')[0]}, but "
+                    f"{case}.pde.family is {family!r}; remove the key or change the family")))
     return problems
 
 
+def _case_families(known_cases: Any) -> dict[str, str]:
+    """The default ``family`` field of each case dataclass in ``known_cases`` (name -> class)."""
+    if not isinstance(known_cases, Mapping):
+        return {}
+    families = {}
+    for name, cls in known_cases.items():
+        if dataclasses.is_dataclass(cls):
+            for f in dataclasses.fields(cls):
+                if f.name == "family" and isinstance(f.default, str):
+                    families[name] = f.default
+    return families
+
+
 def _value_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
-    """Families, ranges, bounds, horizons and risk levels anywhere inside one case section."""
-    problems = _family_problems(case, section)
+    """Ranges, bounds, horizons and risk levels anywhere inside one case section."""
+    problems: list[tuple[str, str]] = []
     for parent, key, value in _walk(section, (case,)):
         where = ".".join((*parent, key))
         items = value if isinstance(value, list) else [value]
@@ -637,7 +659,8 @@ def validate_config(
         if path and str(path[0]) in unknown_top:
             continue
         schema_problems.append(_schema_problem(error))
-    semantic += _chance_problems(filled)  # after the schema filled the defaults
+    # after the schema filled the defaults:
+    semantic += _chance_problems(filled) + _family_problems(filled, _case_families(known_cases))
     schema_paths = {path for path, _ in schema_problems}
     problems = [message for _, message in schema_problems]
     problems += [message for path, message in semantic

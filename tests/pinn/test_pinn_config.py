@@ -29,7 +29,9 @@ def test_schema_defaults_equal_pinnconfig_defaults():
 
 @pytest.mark.parametrize("config_file", ["config.yaml", "quick.yaml"])
 def test_shipped_configs_give_valid_pinn_settings(config_file):
-    config = load_config(ROOT / "config" / config_file)
+    # quick.yaml (like every overlay) is read merged over config/config.yaml
+    config = load_config(dict.fromkeys([ROOT / "config" / "config.yaml",
+                                        ROOT / "config" / config_file]))
     for case in config["cases"]:
         params = stage_params(config, case, "train")
         cfg = pinn_config_from_params(params["pinn"])

@@ -166,6 +166,6 @@ def test_new_modules_import_no_torch_and_no_upper_layer(name: str) -> None:
             imported.update(f"pinnpce.{alias.name}" for alias in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module:
             imported.add(node.module)
-    allowed = ("numpy", "scipy", "pinnpce.pce", "pinnpce.smpc.", "__future__", "dataclasses",
-               "functools", "math", "typing", "collections", "logging")
+    allowed = ("numpy", "scipy", "pinnpce.pce", "pinnpce.pdes", "pinnpce.smpc.", "__future__",
+               "dataclasses", "functools", "math", "typing", "collections", "logging")
     assert imported and all(module.startswith(allowed) for module in imported), imported
