@@ -86,7 +86,7 @@ def run(order: int, n_y: int, args: argparse.Namespace) -> None:
         psi = LEGENDRE.evaluate(np.array([xi_true]), order)[0]
         outputs = np.einsum("a,kay->ky", psi, model)
         noise = 0.01 * float(np.sqrt(np.mean(outputs**2)))
-        post = prior_posterior(PosteriorSettings(noise_std=noise, order=order,
+        post = prior_posterior(PosteriorSettings(noise_std=noise, n_nodes=5, order=order,
                                                  grid_points=args.grid_points))
         prior_std = post.std
         for k in range(args.updates):

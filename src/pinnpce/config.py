@@ -459,13 +459,14 @@ def _order_vs_nodes(case: str, section: Mapping[str, Any]) -> list[tuple[str, st
     return problems
 
 
-def _family_problems(filled: Mapping[str, Any],
+def _family_problems(filled: Mapping[str, Any], given: Mapping[str, Any],
                      case_families: Mapping[str, str]) -> list[tuple[str, str]]:
     """pde.family against quadrature.family, and the shape keys each family needs.
 
     Runs on the schema-filled config, so ``quadrature.family`` holds its schema default
-    when the file leaves it out. An absent ``pde.family`` is the case's own default
-    (``case_families``, from the case dataclasses; unknown there: the quadrature's).
+    when the file (``given``, the config before filling) leaves it out; the message then
+    says so. An absent ``pde.family`` is the case's own default (``case_families``, from
+    the case dataclasses; unknown there: the quadrature's).
     The shape-key ranges (alpha, beta > -1, shape > 0) are the schema's.
     """
     problems = []
@@ -477,13 +478,15 @@ def _family_problems(filled: Mapping[str, Any],
         if not isinstance(quadrature, dict) or not isinstance(quadrature.get("family"), str):
             continue
         quadrature_family = quadrature["family"]
-        given = "family" in pde
-        family = pde["family"] if given else case_families.get(case, quadrature_family)
+        pde_given = "family" in pde
+        quadrature_given = "family" in (_get(given, (case, "quadrature")) or {})
+        family = pde["family"] if pde_given else case_families.get(case, quadrature_family)
         if family != quadrature_family:
             where = f"{case}.pde.family"
             problems.append((where, (
-                f"{where} = {family!r}{'' if given else ' (the case default)'} differs from "
-                f"{case}.quadrature.family = {quadrature_family!r}: the quadrature must match "
+                f"{where} = {family!r}{'' if pde_given else ' (the case default)'} differs "
+                f"from {case}.quadrature.family = {quadrature_family!r}"
+                f"{'' if quadrature_given else ' (the default)'}: the quadrature must match "
                 "the distribution of xi; set both")))
         needed = _FAMILY_SHAPE_KEYS.get(family, ()) if isinstance(family, str) else ()
         for key in sorted({k for keys in _FAMILY_SHAPE_KEYS.values() for k in keys}):
@@ -660,7 +663,8 @@ def validate_config(
             continue
         schema_problems.append(_schema_problem(error))
     # after the schema filled the defaults:
-    semantic += _chance_problems(filled) + _family_problems(filled, _case_families(known_cases))
+    semantic += _chance_problems(filled) + _family_problems(
+        filled, config, _case_families(known_cases))
     schema_paths = {path for path, _ in schema_problems}
     problems = [message for _, message in schema_problems]
     problems += [message for path, message in semantic

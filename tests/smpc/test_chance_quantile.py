@@ -97,7 +97,7 @@ def test_gaussian_expansion_pce_equals_gaussian() -> None:
 def test_pce_quantile_under_the_posterior_measure() -> None:
     # Hermite prior, linear model: the posterior is N(m, s²); its φ_1 = (ξ − m)/s is standard
     model = np.array([[0.1, -0.2, 0.3], [1.0, 0.5, -0.7], [0.0, 0.0, 0.0]])
-    post = prior_posterior(PosteriorSettings(noise_std=0.05, prior="hermite", order=2))
+    post = prior_posterior(PosteriorSettings(noise_std=0.05, n_nodes=5, prior="hermite", order=2))
     post = update_posterior(post, np.array([0.6, 0.15, -0.4]), model)
     rule = quantile_rule(post, post.basis)
     dev = np.zeros((1, 2, len(SWEEP)))

@@ -41,8 +41,8 @@ def learn(coefficients: np.ndarray, truth: np.ndarray, measure, sigma: float, si
     """Posteriors of the plants after measuring every ``stride``-th time (k >= 1)."""
     posteriors = []
     for plant, states in enumerate(truth):
-        post = prior_posterior(PosteriorSettings(noise_std=sigma, model_error_std=sigma_m,
-                                                 order=order))
+        post = prior_posterior(PosteriorSettings(noise_std=sigma, n_nodes=5, order=order,
+                                                 model_error_std=sigma_m))
         rng = plant_rng(12, plant)
         for k in range(1, states.shape[0], stride):
             y, model = measure(states[k], rng, coefficients[:, k])

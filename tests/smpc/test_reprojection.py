@@ -21,7 +21,8 @@ def posterior():
         size=10)
     psi = LEGENDRE.evaluate(np.array([0.45]), 3)[0]
     y = psi @ model + 0.3 * rng.standard_normal((3, 10))
-    return update_posterior(prior_posterior(PosteriorSettings(noise_std=0.3, order=3)), y, model)
+    settings = PosteriorSettings(noise_std=0.3, n_nodes=5, order=3)
+    return update_posterior(prior_posterior(settings), y, model)
 
 
 @pytest.mark.parametrize("order", [2, 3])

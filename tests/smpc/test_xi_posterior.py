@@ -41,7 +41,7 @@ def measurements(model: np.ndarray, family: pce.OrthonormalFamily, xi: float, no
 
 @pytest.mark.parametrize("grid", ["adaptive", "prior"])
 def test_prior_rule_is_gauss_legendre(grid: str) -> None:
-    post = prior_posterior(PosteriorSettings(noise_std=0.1, order=3, grid=grid))
+    post = prior_posterior(PosteriorSettings(noise_std=0.1, n_nodes=5, order=3, grid=grid))
     nodes, weights = pce.gauss_rule_1d("legendre", 5)
     np.testing.assert_allclose(post.nodes, nodes, rtol=0, atol=1e-12)
     np.testing.assert_allclose(post.weights, weights, rtol=0, atol=1e-12)
@@ -51,7 +51,7 @@ def test_prior_rule_is_gauss_legendre(grid: str) -> None:
 
 
 def test_prior_rule_is_gauss_hermite() -> None:
-    post = prior_posterior(PosteriorSettings(noise_std=0.1, prior="hermite", order=3))
+    post = prior_posterior(PosteriorSettings(noise_std=0.1, n_nodes=5, prior="hermite", order=3))
     nodes, weights = pce.gauss_rule_1d("hermite", 5)
     np.testing.assert_allclose(post.nodes, nodes, rtol=0, atol=1e-12)
     np.testing.assert_allclose(post.weights, weights, rtol=0, atol=1e-12)
@@ -65,7 +65,7 @@ def test_linear_model_gaussian_prior_gives_the_gaussian_posterior(mean_output: f
     offset, slope = mean_output * rng.normal(size=n_y), rng.normal(size=n_y)
     model = linear_model(HERMITE, offset, slope, order=2)
     y = measurements(model, HERMITE, 0.7, sigma, count=5)
-    post = prior_posterior(PosteriorSettings(noise_std=sigma, prior="hermite", order=2))
+    post = prior_posterior(PosteriorSettings(noise_std=sigma, n_nodes=5, prior="hermite", order=2))
     for row in y:
         post = update_posterior(post, row, model)
     precision = 1.0 + y.shape[0] * np.sum(slope**2) / sigma**2
@@ -84,7 +84,7 @@ def test_linear_model_uniform_prior_gives_the_truncated_normal_posterior() -> No
     offset, slope = np.zeros(n_y), np.full(n_y, 0.5)
     model = linear_model(LEGENDRE, offset, slope, order=3)
     y = measurements(model, LEGENDRE, 0.9, sigma, count=3, seed=11)
-    post = prior_posterior(PosteriorSettings(noise_std=sigma, order=3))
+    post = prior_posterior(PosteriorSettings(noise_std=sigma, n_nodes=5, order=3))
     post = update_posterior(post, y, model)
     precision = y.shape[0] * np.sum(slope**2) / sigma**2
     loc, scale = np.sum(y * slope) / sigma**2 / precision, 1 / np.sqrt(precision)
@@ -109,7 +109,7 @@ def nonlinear_model(n_y: int = 16, seed: int = 5) -> np.ndarray:
 def test_posterior_rule_is_exact_to_degree_2ns_minus_1_for_the_grid_measure(grid: str) -> None:
     model = nonlinear_model()
     y = measurements(model, LEGENDRE, -0.4, 0.5, count=2)
-    post = prior_posterior(PosteriorSettings(noise_std=0.5, order=3, grid=grid))
+    post = prior_posterior(PosteriorSettings(noise_std=0.5, n_nodes=5, order=3, grid=grid))
     post = update_posterior(post, y, model)
     assert post.ess > 20
     for k in range(10):
@@ -124,7 +124,7 @@ def test_posterior_rule_is_exact_to_degree_2ns_minus_1_for_the_grid_measure(grid
 
 def test_posterior_basis_is_orthonormal_and_works_with_pce_project() -> None:
     model = nonlinear_model()
-    post = update_posterior(prior_posterior(PosteriorSettings(noise_std=0.5, order=3)),
+    post = update_posterior(prior_posterior(PosteriorSettings(noise_std=0.5, n_nodes=5, order=3)),
                             measurements(model, LEGENDRE, 0.2, 0.5, count=3), model)
     psi = post.basis.evaluate(post.grid_nodes[:, None])               # (G, 4)
     gram = psi.T @ (post.grid_weights[:, None] * psi)
@@ -138,7 +138,8 @@ def test_posterior_basis_is_orthonormal_and_works_with_pce_project() -> None:
 def test_adaptive_and_prior_grids_agree_while_the_prior_grid_resolves_the_posterior() -> None:
     model = nonlinear_model()
     y = measurements(model, LEGENDRE, 0.3, 0.6, count=2)
-    posts = [update_posterior(prior_posterior(PosteriorSettings(noise_std=0.6, grid=g)), y, model)
+    posts = [update_posterior(prior_posterior(PosteriorSettings(0.6, 5, 3, grid=g)),
+                              y, model)
              for g in ("adaptive", "prior")]
     assert posts[0].std < 0.2
     assert posts[0].mean == pytest.approx(posts[1].mean, rel=1e-9)
@@ -150,7 +151,7 @@ def test_posterior_concentrates_on_the_true_xi() -> None:
     model = nonlinear_model(n_y=32)
     sigma, xi_true = 0.05, 0.37
     y = measurements(model, LEGENDRE, xi_true, sigma, count=60, seed=2)
-    post = prior_posterior(PosteriorSettings(noise_std=sigma, order=3))
+    post = prior_posterior(PosteriorSettings(noise_std=sigma, n_nodes=5, order=3))
     stds = [post.std]
     for row in y:
         post = update_posterior(post, row, model)
@@ -165,7 +166,7 @@ def test_posterior_concentrates_on_the_true_xi() -> None:
 def test_one_at_a_time_equals_the_batch_update_and_the_direct_likelihood() -> None:
     model = nonlinear_model(n_y=8)
     y = measurements(model, LEGENDRE, -0.6, 0.2, count=40, seed=4)
-    settings = PosteriorSettings(noise_std=0.2, order=3)
+    settings = PosteriorSettings(noise_std=0.2, n_nodes=5, order=3)
     recursive = prior_posterior(settings)
     for row in y:
         recursive = update_posterior(recursive, row, model)
@@ -184,7 +185,7 @@ def test_stable_under_many_updates() -> None:
     model = nonlinear_model(n_y=4)
     sigma, xi_true = 0.1, -0.2
     psi = LEGENDRE.evaluate(np.array([xi_true]), 3)[0]
-    post = prior_posterior(PosteriorSettings(noise_std=sigma, order=3))
+    post = prior_posterior(PosteriorSettings(noise_std=sigma, n_nodes=5, order=3))
     for _ in range(1000):
         post = update_posterior(post, psi @ model + sigma * rng.standard_normal(4), model)
     h = 1e-6  # Fisher information from dm/dξ
@@ -199,7 +200,8 @@ def test_stable_under_many_updates() -> None:
 def test_nan_measurement_keeps_the_previous_posterior() -> None:
     model = nonlinear_model(n_y=6)
     y = measurements(model, LEGENDRE, 0.1, 0.3, count=3)
-    post = update_posterior(prior_posterior(PosteriorSettings(noise_std=0.3)), y[0], model)
+    settings = PosteriorSettings(noise_std=0.3, n_nodes=5, order=3)
+    post = update_posterior(prior_posterior(settings), y[0], model)
     bad = y[1].copy()
     bad[2] = np.nan
     kept = update_posterior(post, bad, model)
@@ -217,19 +219,20 @@ def test_ess_fallback_keeps_the_previous_posterior_and_is_logged(caplog) -> None
     model = nonlinear_model(n_y=64)
     sigma = 0.01
     y = measurements(model, LEGENDRE, 0.5, sigma, count=2)
-    post = prior_posterior(PosteriorSettings(noise_std=sigma, grid="prior"))
+    post = prior_posterior(PosteriorSettings(noise_std=sigma, n_nodes=5, order=3, grid="prior"))
     with caplog.at_level(logging.WARNING, logger="pinnpce.smpc.xi_posterior"):
         fallen = update_posterior(post, y[0], model)
     assert fallen.n_fallbacks == 1 and fallen.last_event.startswith("fallback: effective")
     assert fallen.mean == post.mean and fallen.statistics is post.statistics
     assert "falls back" in caplog.text
-    adaptive = update_posterior(prior_posterior(PosteriorSettings(noise_std=sigma)), y[0], model)
+    adaptive = update_posterior(prior_posterior(PosteriorSettings(sigma, 5, 3)),
+                                y[0], model)
     assert adaptive.n_fallbacks == 0 and adaptive.std < 0.01    # the adaptive grid resolves it
 
 
 def test_non_finite_weights_fall_back() -> None:
     model = nonlinear_model(n_y=3)
-    post = prior_posterior(PosteriorSettings(noise_std=1.0))
+    post = prior_posterior(PosteriorSettings(noise_std=1.0, n_nodes=5, order=3))
     fallen = update_posterior(post, np.full(3, 1e200), model)          # s overflows to inf
     assert fallen.n_fallbacks == 1 and fallen.last_event.startswith("fallback")
     recovered = update_posterior(fallen, measurements(model, LEGENDRE, 0.0, 1.0, 1)[0], model)
@@ -238,7 +241,7 @@ def test_non_finite_weights_fall_back() -> None:
 
 def test_very_concentrated_posterior_is_resolved() -> None:
     model = nonlinear_model(n_y=256)
-    post = prior_posterior(PosteriorSettings(noise_std=1e-4, order=3))
+    post = prior_posterior(PosteriorSettings(noise_std=1e-4, n_nodes=5, order=3))
     post = update_posterior(post, measurements(model, LEGENDRE, 0.61, 1e-4, 20), model)
     assert post.n_fallbacks == 0 and post.std < 1e-5
     assert abs(post.mean - 0.61) < 5 * post.std
@@ -259,12 +262,12 @@ def test_custom_family_uses_the_prior_grid() -> None:
     custom = family_from_recurrence(a, b, "my_uniform", "U[-1, 1]", (-1.0, 1.0),
                                     LEGENDRE.sampler)
     with pytest.raises(ValueError, match="grid: 'adaptive' needs the prior's density"):
-        PosteriorSettings(noise_std=0.1, prior=custom)
+        PosteriorSettings(noise_std=0.1, n_nodes=5, order=3, prior=custom)
     model = nonlinear_model(n_y=4)
     y = measurements(model, LEGENDRE, 0.2, 0.5, 2)
-    mine = update_posterior(prior_posterior(PosteriorSettings(0.5, prior=custom, grid="prior")),
+    mine = update_posterior(prior_posterior(PosteriorSettings(0.5, 5, 3, custom, grid="prior")),
                             y, model)
-    theirs = update_posterior(prior_posterior(PosteriorSettings(0.5, grid="prior")), y, model)
+    theirs = update_posterior(prior_posterior(PosteriorSettings(0.5, 5, 3, grid="prior")), y, model)
     assert mine.mean == pytest.approx(theirs.mean, rel=1e-12)
     with pytest.raises(ValueError, match="prior's density"):
         mine.inverse_cdf(np.array([0.5]))
@@ -272,7 +275,7 @@ def test_custom_family_uses_the_prior_grid() -> None:
 
 def test_summary_collects_per_plant_arrays() -> None:
     model = nonlinear_model(n_y=4)
-    settings = PosteriorSettings(noise_std=0.2)
+    settings = PosteriorSettings(noise_std=0.2, n_nodes=5, order=3)
     posts = [update_posterior(prior_posterior(settings),
                               measurements(model, LEGENDRE, xi, 0.2, 3), model)
              for xi in (-0.5, 0.5)]
@@ -284,7 +287,7 @@ def test_summary_collects_per_plant_arrays() -> None:
 @pytest.mark.parametrize("noise", [0.0, -1.0, np.nan, np.inf, "x"])
 def test_bad_noise_std_is_refused(noise: object) -> None:
     with pytest.raises(ValueError, match="noise_std"):
-        PosteriorSettings(noise_std=noise)  # type: ignore[arg-type]
+        PosteriorSettings(noise_std=noise, n_nodes=5, order=3)  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize(
@@ -301,11 +304,11 @@ def test_bad_noise_std_is_refused(noise: object) -> None:
 )
 def test_bad_settings_are_refused(kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
-        PosteriorSettings(noise_std=0.1, **kwargs)
+        PosteriorSettings(**({"noise_std": 0.1, "n_nodes": 5, "order": 3} | kwargs))
 
 
 def test_bad_update_input_is_refused() -> None:
-    post = prior_posterior(PosteriorSettings(noise_std=0.1))
+    post = prior_posterior(PosteriorSettings(noise_std=0.1, n_nodes=5, order=3))
     with pytest.raises(ValueError, match="model_coefficients: expected"):
         update_posterior(post, np.zeros(5), np.zeros((3, 5)))
     with pytest.raises(ValueError, match="model_coefficients: non-finite"):

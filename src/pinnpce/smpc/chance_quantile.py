@@ -82,6 +82,8 @@ TAIL_PROBABILITY = 1e-12
 
 #: Sorted sample size behind the inverse CDF of a prior without a closed form.
 PRIOR_SAMPLE_SIZE = 1 << 16
+#: Seed of that sample (a constant of the empirical F⁻¹, not the config's seed).
+PRIOR_SAMPLE_SEED = 0
 
 
 def check_quantile_kind(kind: object) -> str:
@@ -151,7 +153,7 @@ class PriorMeasure:
     """
 
     family: pce.OrthonormalFamily
-    seed: int = 0
+    seed: int = PRIOR_SAMPLE_SEED
 
     @cached_property
     def _closed_form(self) -> str | None:

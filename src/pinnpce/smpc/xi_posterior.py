@@ -193,9 +193,9 @@ class PosteriorSettings:
     """
 
     noise_std: float
+    n_nodes: int
+    order: int
     prior: str | pce.OrthonormalFamily = "legendre"
-    n_nodes: int = 5
-    order: int = 3
     model_order: int | None = None
     model_error_std: float = 0.0
     grid_points: int = 256
