@@ -38,8 +38,9 @@ from pinnpce.config import (
     load_config,
     stage_params,
 )
+from pinnpce.progress import format_seconds
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "summary_line"]
 
 LOGGER = logging.getLogger("pinnpce")
 
@@ -148,6 +149,27 @@ def _known_cases() -> dict[str, Any]:
     return dict(CASES)
 
 
+#: Endings of a metric's last name part that mark timings or counts, left out of the
+#: summary's headline.
+_NOT_HEADLINE = ("seconds", "_ms", "_s", "count", "nfev", "steps")
+
+
+def summary_line(stage: str, case: str | None, wall: float, cpu: float,
+                 metrics: dict[str, float], headline: int = 3) -> str:
+    """The one line a stage ends with: wall and CPU time, and its first headline metrics.
+
+    ``pinnpce train burgers: done in 2 min 38 s wall, 150.2 s CPU; 4 metrics:
+    burgers.pinn.val_rel_l2 = 1.65e-02, ...``. Headline metrics are the first
+    ``headline`` keys (sorted) that are not timings or counts (:data:`_NOT_HEADLINE`).
+    """
+    label = f"pinnpce {stage}" + (f" {case}" if case else "")
+    keys = [k for k in sorted(metrics)
+            if not k.rsplit(".", 1)[-1].endswith(_NOT_HEADLINE)][:headline]
+    shown = ", ".join(f"{k} = {float(metrics[k]):.3g}" for k in keys)
+    return (f"{label}: done in {format_seconds(wall)} wall, {format_seconds(cpu)} CPU; "
+            f"{len(metrics)} metrics" + (f": {shown}" if shown else ""))
+
+
 def run_stage(stage: str, case: str | None, params: dict[str, Any], inputs: dict[str, Path],
               outputs: dict[str, Path], threads: int, log: Path | None) -> dict[str, float]:
     """Import ``pinnpce.stages.<stage>``, run it, and check that it wrote every output."""
@@ -169,15 +191,16 @@ def run_stage(stage: str, case: str | None, params: dict[str, Any], inputs: dict
     module = load_stage(stage)
     LOGGER.info("start %s case=%s threads=%d params=%s", stage, case, threads,
                 json.dumps(params, sort_keys=True))
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     with stage_provenance(params):  # model files and figures record these params' hash
         metrics = module.run(case, params, inputs, outputs, threads=threads, log=log)
-    elapsed = time.perf_counter() - started
+    elapsed, cpu = time.perf_counter() - started, time.process_time() - cpu_started
     not_written = [f"{name}={path}" for name, path in outputs.items() if not path.exists()]
     if not_written:
         raise RuntimeError(f"stage {stage!r} finished without writing {', '.join(not_written)}")
-    LOGGER.info("done %s case=%s in %.2f s: %d metrics", stage, case, elapsed,
-                len(metrics or {}))
+    line = summary_line(stage, case, elapsed, cpu, metrics or {})
+    LOGGER.info("%s", line, extra={"file_only": True})
+    print(line, file=sys.stderr)
     return dict(metrics or {})
 
 

@@ -83,9 +83,11 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
 
     Streams ``chunk`` samples at a time through
     :func:`pinnpce.solvers.monte_carlo_moments` (Welford), once per seed; each finished
-    run is logged (logger ``pinnpce``, INFO) with its wall time, and ``progress`` shows a
-    tqdm bar over the samples of each run. ξ is drawn by the sampler of the
-    ``pinnpce.pce`` family named ``family`` (``"legendre"``, ``"jacobi(alpha=…,beta=…)"``…).
+    run is logged (logger ``pinnpce``, INFO) with its wall time; a
+    :class:`pinnpce.progress.Progress` over all runs' samples logs the ETA every 10 % (or
+    minute) and ``progress`` also shows it as a tqdm bar on the terminal. ξ is drawn by
+    the sampler of the ``pinnpce.pce`` family named ``family`` (``"legendre"``,
+    ``"jacobi(alpha=…,beta=…)"``…).
 
     With ``checkpoint`` (an ``.npz`` path) the finished runs are saved after each run
     (atomically) and a restarted call reuses them when the stored key, which combines
@@ -98,6 +100,7 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
 
     from pinnpce import pce
     from pinnpce.io import atomic_output
+    from pinnpce.progress import Progress
     from pinnpce.solvers import monte_carlo_moments
 
     if n_samples < 2:
@@ -122,12 +125,14 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
             done = {}
         if done:
             logger.info("%s: resuming, %d run(s) from %s", label, len(done), checkpoint)
+    bar = Progress(len(seeds) * int(n_samples), label, "sample", terminal=bool(progress),
+                   initial=sum(int(s) in done for s in seeds) * int(n_samples))
     for i, seed in enumerate(seeds):  # a handful of independent runs, each chunk-vectorised
         if int(seed) in done:
             continue
         run_start = time.perf_counter()
         moments = monte_carlo_moments(field_fn, n_samples=int(n_samples), seed=int(seed),
-                                      chunk=int(chunk), family=sampler, progress=progress)
+                                      chunk=int(chunk), family=sampler, progress=bar)
         done[int(seed)] = (np.asarray(moments.mean, dtype=np.float64),
                            np.asarray(moments.std, dtype=np.float64))
         logger.info("%s: run %d/%d (seed %d, %d samples) in %.1f s", label, i + 1, len(seeds),
@@ -138,6 +143,7 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
                 np.savez(tmp, key=np.asarray(key), seeds=np.asarray(order),
                          means=np.stack([done[k][0] for k in order]),
                          stds=np.stack([done[k][1] for k in order]))
+    bar.close()
     means = np.stack([done[int(sd)][0] for sd in seeds])
     stds = np.stack([done[int(sd)][1] for sd in seeds])
     return MonteCarloRuns(means, stds, np.asarray(seeds, dtype=np.int64), int(n_samples),

@@ -53,6 +53,7 @@ import numpy as np
 
 from pinnpce import pce
 from pinnpce.pdes.base import AmplitudeMode, GalileanShift, PDECase, UpwindBurgersForm, require
+from pinnpce.progress import Progress
 from pinnpce.smpc.amplitude_map import TaylorGreenAmplitudeMap
 from pinnpce.smpc.builders import build_setup, node_states
 from pinnpce.smpc.experiment import true_parameter_batch
@@ -223,6 +224,7 @@ def run_baseline(
     result = BaselineResult(case.name, n_samples,
                             pce_ms=np.array([1e3 * r[0].solve_seconds for r in pce_runs]),
                             pce_nfev=np.array([r[1] for r in pce_runs]), n_updates=n_updates)
+    bar = Progress(sum(counts), f"baseline {case.name} (MC samples over the sweep)", "sample")
     for n in counts:
         target = result if n == n_samples else BaselineResult(
             case.name, n, result.pce_ms, result.pce_nfev, n_updates=n_updates)
@@ -237,6 +239,8 @@ def run_baseline(
                               refs, applied, target, baseline)
         result.sweep[n] = {v: float(np.median(ms)) for v, ms in target.variant_ms.items()}
         result.sweep_extrapolated[n] = dict(target.extrapolated)
+        bar.update(n, samples=n)
+    bar.close()
     return result
 
 

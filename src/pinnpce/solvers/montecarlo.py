@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pinnpce.progress import Progress
+
 __all__ = ["MCMoments", "monte_carlo_moments", "StreamingMoments", "standard_samples"]
 
 FAMILIES = ("legendre", "hermite")
@@ -103,7 +105,7 @@ def monte_carlo_moments(
     chunk: int = 1000,
     family: str | Sampler = "legendre",
     dim: int = 1,
-    progress: bool = False,
+    progress: bool | Progress = False,
 ) -> MCMoments:
     """Mean and variance of fn(ξ) by Monte Carlo.
 
@@ -115,7 +117,9 @@ def monte_carlo_moments(
         family: ``"legendre"`` or ``"hermite"`` (distribution of ξ), or a sampler
             ``(rng, (b, dim)) -> ξ`` for any other distribution.
         dim: M, the number of standard variables.
-        progress: show a tqdm bar over the samples (stderr).
+        progress: ``True``: a :class:`pinnpce.progress.Progress` over the samples (tqdm bar
+            on a terminal, ETA lines in the log); a ``Progress`` of a larger loop: counted
+            into it (the caller closes it); ``False``: silent.
 
     Returns:
         :class:`MCMoments` with mean, var (ddof = 1), std of shape (*field,), n = N.
@@ -129,11 +133,9 @@ def monte_carlo_moments(
     rng = np.random.default_rng(seed)
     totals = StreamingMoments()
     remaining = int(n_samples)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=int(n_samples), desc="Monte Carlo", unit="sample", leave=False)
+    owned = progress is True
+    bar = (Progress(int(n_samples), "Monte Carlo", "sample") if owned
+           else progress if isinstance(progress, Progress) else None)
     while remaining > 0:
         b = min(int(chunk), remaining)
         xi = standard_samples(rng, b, dim, family)
@@ -144,6 +146,6 @@ def monte_carlo_moments(
         remaining -= b
         if bar is not None:
             bar.update(b)
-    if bar is not None:
+    if owned and bar is not None:
         bar.close()
     return totals.result()
