@@ -380,8 +380,8 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         label = f"{float(when):g}".replace(".", "p")
         metrics[f"{case}.pce.mean_rel_l2_at_t{label}"] = float(mean_t[i])
         metrics[f"{case}.pce.std_rel_l2_at_t{label}"] = float(std_t[i])
-    if cfg["times"]:
-        first = min(float(when) for when in cfg["times"])
+    if cfg.times:
+        first = min(float(when) for when in cfg.times)
         label = f"{first:g}".replace(".", "p")
         late = grid["t"] >= first - 1e-9 * max(1.0, abs(first))
         for name, per_time in (("mean", mean_t), ("std", std_t)):
