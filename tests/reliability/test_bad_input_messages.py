@@ -61,9 +61,9 @@ def test_config_faults(tmp_path: Path, capsys: pytest.CaptureFixture[str], overr
 def test_zero_horizon_semantic_message(tmp_path: Path,
                                        capsys: pytest.CaptureFixture[str]) -> None:
     """Where no schema bounds a horizon, the semantic rule still names it."""
-    from pinnpce.config import _value_problems
+    from pinnpce.config.semantics import value_problems
 
-    problems = dict(_value_problems("kdv", {"smpc": {"prediction_horizon": 0}}))
+    problems = dict(value_problems("kdv", {"smpc": {"prediction_horizon": 0}}))
     assert problems["kdv.smpc.prediction_horizon"].endswith("at least 1 step, got 0")
 
 

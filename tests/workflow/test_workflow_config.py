@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from pinnpce import config as cfg
+from pinnpce.config.semantics import value_problems
 from pinnpce.pdes import CASES
 
 REPO = Path(__file__).resolve().parents[2]
@@ -105,7 +106,7 @@ def test_semantic_checks_reach_any_section() -> None:
     """Horizon, bounds and delta checks apply wherever the keys appear (schema or not)."""
     base = copy.deepcopy(cfg.load_yaml(PAPER))
     schema = REPO / "workflow" / "schemas" / "config.schema.yaml"
-    problems_found = cfg._value_problems("kdv", {
+    problems_found = value_problems("kdv", {
         "smpc": {"horizon": 0, "u_bounds": [2.0, -2.0], "delta": 1.5, "u_min": 3, "u_max": 1},
     })
     text = "; ".join(message for _, message in problems_found)

@@ -1,0 +1,302 @@
+"""The stage registry: one declarative :class:`StageSpec` per pipeline stage.
+
+A spec names the stage, its Snakemake rule, the config pieces it reads, its inputs
+(each the output of an earlier stage), the inputs it reads only under some settings,
+its output files and its resources. Everything else is derived from :data:`STAGE_SPECS`:
+
+* the rules of ``workflow/rules/stages.smk`` (one per per-case stage: paths, threads,
+  mem_mb, runtime) and the paths of ``figures.smk``/``tables.smk``
+  (:func:`pinnpce.config.artifact_paths`);
+* each stage's params (:func:`pinnpce.config.stage_params`: exactly the pieces in
+  ``reads``);
+* the check of ``pinnpce run <stage> --input/--output`` names
+  (:func:`pinnpce.config.check_stage_paths`);
+* the stage tables of ``docs/INTERFACES.md`` (``pinnpce docs --update docs/INTERFACES.md``).
+
+Adding a per-case stage is one spec here (in pipeline order, after the stages it reads
+from) plus its module ``pinnpce/stages/<name>.py`` with ``run(case, params, inputs,
+outputs, threads, log)``; a config section it reads needs its schema
+(``workflow/schemas/sections/<section>.schema.yaml``) and an entry in
+:data:`~pinnpce.config.keys.SECTIONS`. Every per-case stage also writes
+``metrics`` (``metrics.json``), which the ``tables`` stage merges.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from pinnpce.config.errors import ConfigError
+from pinnpce.config.keys import GLOBAL_KEYS, SECTIONS
+
+__all__ = [
+    "CASE_STAGES",
+    "ConditionalInput",
+    "METRICS_FILE",
+    "RULE_NAMES",
+    "Resources",
+    "STAGES",
+    "STAGE_DIRS",
+    "STAGE_INPUTS",
+    "STAGE_SPECS",
+    "StageSpec",
+    "TABLE_FILES",
+    "Upstream",
+    "check_registry",
+    "stage_spec",
+]
+
+#: The file every per-case stage writes beside its artifacts (output name ``metrics``).
+METRICS_FILE = "metrics.json"
+
+
+@dataclass(frozen=True)
+class Resources:
+    """What one job of the stage asks the scheduler for (Snakemake ``threads``/``resources``).
+
+    Attributes:
+        threads: CPU threads (``--threads`` of the job; the stage sets torch/BLAS to it).
+        mem_mb: memory in MB.
+        runtime: wall-time limit in minutes.
+    """
+
+    threads: int
+    mem_mb: int
+    runtime: int
+
+
+@dataclass(frozen=True)
+class Upstream:
+    """An input: output ``output`` of the per-case stage ``stage`` (same case)."""
+
+    stage: str
+    output: str
+
+
+@dataclass(frozen=True)
+class ConditionalInput:
+    """An input the stage reads only under some settings of its own params.
+
+    Attributes:
+        name: the input name (``--input <name>=<path>``).
+        source: the output it is.
+        when: the setting in words, e.g. ``"smpc.chance.epsilon_p: budget"`` (docs).
+        applies: ``params -> bool`` on the stage's params (:func:`pinnpce.config.stage_params`).
+    """
+
+    name: str
+    source: Upstream
+    when: str
+    applies: Callable[[Mapping[str, Any]], bool]
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    """One pipeline stage (module docstring).
+
+    Attributes:
+        name: the stage (``pinnpce run <name>``, module ``pinnpce.stages.<name>``).
+        rule: the Snakemake rule name; also the folder of its logs and benchmark files.
+        summary: what it does, one line (docs).
+        reads: config pieces in its params: case sub-sections by name (``pde``, ``pce``, ...)
+            and global keys (``seed``, ``device``).
+        outputs: output name -> file name in ``results/<case>/<folder>/`` (per-case) or
+            ``results/<folder>/``; per-case stages also write ``metrics``.
+        resources: threads, mem_mb, runtime of one job.
+        folder: the results sub-folder of its outputs.
+        inputs: input name -> the upstream output it is (same case).
+        conditional: inputs read only under some settings.
+        per_case: one job per case (else one job for the whole run: figures, tables).
+        drawn_with: extra case sections a figure drawing this stage's artifacts reads
+            (``decay``: ``pce``, the order P marked on the plot).
+        params_note, inputs_note: for whole-run stages, their params and inputs in words.
+    """
+
+    name: str
+    rule: str
+    summary: str
+    reads: tuple[str, ...]
+    outputs: Mapping[str, str]
+    resources: Resources
+    folder: str
+    inputs: Mapping[str, Upstream] = field(default_factory=dict)
+    conditional: tuple[ConditionalInput, ...] = ()
+    per_case: bool = True
+    drawn_with: tuple[str, ...] = ()
+    params_note: str = ""
+    inputs_note: str = ""
+
+    @property
+    def output_files(self) -> dict[str, str]:
+        """``outputs`` plus ``metrics`` for a per-case stage: every file a job writes."""
+        return {**self.outputs, **({"metrics": METRICS_FILE} if self.per_case else {})}
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """Every input name the stage accepts (always-read first, then conditional)."""
+        return (*self.inputs, *(c.name for c in self.conditional))
+
+
+def _epsilon_from_budget(params: Mapping[str, Any]) -> bool:
+    """``smpc.chance.epsilon_p: budget`` in the smpc stage's params."""
+    chance = (params.get("smpc") or {}).get("chance") or {}
+    return chance.get("epsilon_p") == "budget"
+
+
+#: Every stage, per-case stages in pipeline order (each after the stages it reads), then
+#: the whole-run stages.
+STAGE_SPECS: dict[str, StageSpec] = {spec.name: spec for spec in (
+    StageSpec(
+        name="train", rule="train_pinn", folder="pinn",
+        summary="fit the parametric PINN w_θ(x, t, ξ) of the case",
+        reads=("pde", "pinn", "quadrature", "seed", "device"),
+        outputs={"model": "model.pt", "log_h5": "train_log.h5"},
+        resources=Resources(threads=1, mem_mb=4000, runtime=120)),
+    StageSpec(
+        name="reference", rule="reference", folder="reference",
+        summary="high-fidelity solutions at the Gauss nodes on the output grid",
+        reads=("pde", "quadrature", "grid", "reference"),
+        outputs={"fields": "reference.h5"},
+        resources=Resources(threads=1, mem_mb=4000, runtime=30)),
+    StageSpec(
+        name="project", rule="project_pce", folder="pce",
+        summary="the PINN at the Gauss nodes, projected onto the PCE basis (eq. projection)",
+        reads=("pde", "pce", "grid"),
+        inputs={"model": Upstream("train", "model")},
+        outputs={"fields": "fields.h5"},
+        resources=Resources(threads=1, mem_mb=4000, runtime=15)),
+    StageSpec(
+        name="decay", rule="decay_check", folder="decay",
+        summary="PCE coefficient norms by degree at a refined rule, PINN beside reference "
+                "(fig:pce_decay)",
+        reads=("pde", "decay", "grid", "reference"),
+        inputs={"model": Upstream("train", "model")},
+        outputs={"decay": "decay.h5"},
+        drawn_with=("pce",),
+        resources=Resources(threads=1, mem_mb=4000, runtime=30)),
+    StageSpec(
+        name="validate", rule="validate", folder="validation",
+        summary="PINN vs reference, PCE vs Monte Carlo, the error budget (lem:pce_truncation)",
+        reads=("pde", "pce", "grid", "validate", "seed"),
+        inputs={"model": Upstream("train", "model"), "fields": Upstream("project", "fields"),
+                "reference": Upstream("reference", "fields")},
+        outputs={"validation": "validation.h5"},
+        resources=Resources(threads=1, mem_mb=8000, runtime=60)),
+    StageSpec(
+        name="smpc", rule="smpc", folder="smpc",
+        summary="the PINN-PCE chance-constrained SMPC in closed loop with the high-fidelity "
+                "plant",
+        reads=("pde", "pce", "smpc", "seed"),
+        inputs={"fields": Upstream("project", "fields"),
+                "reference": Upstream("reference", "fields")},
+        conditional=(ConditionalInput(
+            name="budget", source=Upstream("validate", "validation"),
+            when="smpc.chance.epsilon_p: budget", applies=_epsilon_from_budget),),
+        outputs={"closed_loop": "closed_loop.h5"},
+        resources=Resources(threads=1, mem_mb=4000, runtime=60)),
+    StageSpec(
+        name="baseline", rule="mc_smpc_baseline", folder="baseline",
+        summary="Monte Carlo SMPC on the same problem (same cost, horizon, optimiser, plant)",
+        reads=("pde", "pce", "smpc", "baseline", "seed"),
+        inputs={"fields": Upstream("project", "fields")},
+        outputs={"baseline": "mc_smpc.h5"},
+        resources=Resources(threads=1, mem_mb=8000, runtime=120)),
+    StageSpec(
+        name="figures", rule="figures", folder="figures", per_case=False,
+        summary="one job per figure of pinnpce.stages.figures.FIGURES (rule figure_<name>)",
+        reads=(),
+        params_note="{figure, cases, <case>: the sections read by the stages drawn}",
+        inputs_note="the artifacts of FIGURES[name], named <case>_<stage>_<output>",
+        outputs={"pdf": "{figure}.pdf", "png": "{figure}.png"},
+        resources=Resources(threads=1, mem_mb=2000, runtime=10)),
+    StageSpec(
+        name="tables", rule="tables", folder="tables", per_case=False,
+        summary="merged metrics.json (and metrics_sources.json beside it: the file or formula "
+                "of each key), paper comparison, tab:scaling_parameters, timing",
+        reads=(),
+        params_note="{cases, seed, paper_values, <case>: its whole section}",
+        inputs_note="every <case>_<stage>_metrics, the benchmark files <case>_<stage>_benchmark"
+                    " (optional), paper_values",
+        outputs={
+            "metrics": "metrics.json",
+            "paper_comparison_md": "paper_comparison.md",
+            "paper_comparison_csv": "paper_comparison.csv",
+            "paper_comparison_tex": "paper_comparison.tex",
+            "scaling_parameters_md": "scaling_parameters.md",
+            "scaling_parameters_tex": "scaling_parameters.tex",
+            "timing_md": "timing.md",
+        },
+        resources=Resources(threads=1, mem_mb=2000, runtime=10)),
+)}
+
+
+def stage_spec(stage: str) -> StageSpec:
+    """The spec of ``stage``; a :class:`ConfigError` listing the stages for an unknown name."""
+    if stage not in STAGE_SPECS:
+        raise ConfigError([f"unknown stage {stage!r}; stages: {', '.join(STAGE_SPECS)}"])
+    return STAGE_SPECS[stage]
+
+
+def check_registry(specs: Mapping[str, StageSpec]) -> None:
+    """Refuse an inconsistent registry (a programming error, named exactly).
+
+    Checks: names match keys; unique rules and folders; every ``reads`` entry is a
+    section or a global key; every input is an output of an earlier per-case stage;
+    no output is named ``metrics`` by hand; ``drawn_with`` names sections.
+    """
+    problems: list[str] = []
+    earlier: dict[str, StageSpec] = {}
+    for key, spec in specs.items():
+        where = f"stage spec {key!r}"
+        if spec.name != key:
+            problems.append(f"{where}: name is {spec.name!r}")
+        for piece in spec.reads:
+            if piece not in SECTIONS and piece not in GLOBAL_KEYS:
+                problems.append(f"{where}: reads {piece!r}, which is neither a section "
+                                f"({', '.join(SECTIONS)}) nor a global key")
+        for piece in spec.drawn_with:
+            if piece not in SECTIONS:
+                problems.append(f"{where}: drawn_with {piece!r} is not a section")
+        if spec.per_case and "metrics" in spec.outputs:
+            problems.append(f"{where}: 'metrics' is added to every per-case stage; remove it")
+        sources = [*spec.inputs.items(), *((c.name, c.source) for c in spec.conditional)]
+        for name, source in sources:
+            producer = earlier.get(source.stage)
+            if producer is None:
+                problems.append(f"{where}: input {name!r} comes from {source.stage!r}, which "
+                                "is not an earlier per-case stage")
+            elif source.output not in producer.output_files:
+                problems.append(f"{where}: input {name!r}: stage {source.stage!r} has no "
+                                f"output {source.output!r} ({', '.join(producer.output_files)})")
+        if spec.per_case:
+            earlier[key] = spec
+    for attribute in ("rule", "folder"):
+        values = [getattr(spec, attribute) for spec in specs.values()]
+        twice = sorted({v for v in values if values.count(v) > 1})
+        if twice:
+            problems.append(f"stage specs share the {attribute} {', '.join(twice)}")
+    if problems:
+        raise ConfigError(problems)
+
+
+check_registry(STAGE_SPECS)
+
+#: Per-case stages, in pipeline order, then the whole-run stages.
+CASE_STAGES: tuple[str, ...] = tuple(n for n, s in STAGE_SPECS.items() if s.per_case)
+STAGES: tuple[str, ...] = tuple(STAGE_SPECS)
+
+#: results/<case>/<dir>/ of each per-case stage.
+STAGE_DIRS: dict[str, str] = {n: STAGE_SPECS[n].folder for n in CASE_STAGES}
+
+#: Snakemake rule name of each stage (DESIGN.md's pipeline arrows).
+RULE_NAMES: dict[str, str] = {n: s.rule for n, s in STAGE_SPECS.items()}
+
+#: Inputs of each per-case stage: input name -> (producing stage, its output name).
+STAGE_INPUTS: dict[str, dict[str, tuple[str, str]]] = {
+    n: {name: (up.stage, up.output) for name, up in STAGE_SPECS[n].inputs.items()}
+    for n in CASE_STAGES
+}
+
+#: Files of the tables stage under results/tables/.
+TABLE_FILES: dict[str, str] = dict(STAGE_SPECS["tables"].outputs)

@@ -1,0 +1,254 @@
+"""Semantic checks of a config beyond its schema (each problem one line with its key path).
+
+* the projection order against the quadrature: N_s Gauss nodes integrate exactly to
+  degree 2N_s - 1, so projecting order P needs 2P <= 2N_s - 1 (``pce.order`` against
+  ``quadrature.n_nodes``, ``decay.max_degree`` against ``decay.n_nodes``);
+* the parameter family of ``pde`` against ``quadrature.family`` and the shape keys each
+  family needs;
+* ranges (``*_range`` strictly increasing, positive where physical), bounds with
+  lower > upper, a zero horizon, risk levels delta outside (0, 1), NaN/Inf values;
+* an enabled chance constraint without a bound (after the schema filled its defaults);
+* case names without a PDE module and ``<case>.pde`` keys the case's dataclass lacks.
+
+Every function returns ``[(key path, message), ...]``; :func:`pinnpce.config.validate_config`
+joins them with the schema's problems.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from pinnpce.config.keys import GLOBAL_KEYS
+from pinnpce.config.schema import fill_section
+
+__all__ = [
+    "chance_problems",
+    "pde_key_problems",
+    "pde_keys",
+    "semantic_problems",
+    "value_problems",
+]
+
+#: The ``<case>.pde`` shape keys of each parameter family (pinnpce.pdes.PARAMETER_FAMILIES).
+_FAMILY_SHAPE_KEYS: dict[str, tuple[str, ...]] = {
+    "jacobi": ("jacobi_alpha", "jacobi_beta"), "laguerre": ("laguerre_shape",),
+}
+#: Range keys whose values must be positive (physical parameters).
+_POSITIVE_RANGES = ("nu_range",)
+#: Pairs of keys that bound one quantity from below and above.
+_BOUND_SUFFIXES = (("_min", "_max"), ("_lower", "_upper"), ("_lo", "_hi"))
+
+
+def _walk(section: Any, path: tuple[str, ...]) -> Iterable[tuple[tuple[str, ...], str, Any]]:
+    """Every (parent path, key, value) in nested mappings."""
+    if isinstance(section, dict):
+        for key, value in section.items():
+            yield path, str(key), value
+            yield from _walk(value, (*path, str(key)))
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def semantic_problems(config: Mapping[str, Any],
+                      known_cases: Sequence[str] | None) -> list[tuple[str, str]]:
+    """Case names, unknown top-level keys, and the order/value checks of every case section."""
+    problems: list[tuple[str, str]] = []
+    cases = config.get("cases") if isinstance(config.get("cases"), list) else []
+    case_keys = [k for k in config if k not in GLOBAL_KEYS]
+    for index, name in enumerate(cases):
+        if not isinstance(name, str):
+            continue
+        if known_cases is not None and name not in known_cases:
+            close = difflib.get_close_matches(name, list(known_cases), n=1)
+            problems.append((f"cases[{index}]", (
+                f"cases[{index}]: {name!r} has no PDE module"
+                + (f" (did you mean {close[0]!r}?)" if close else "")
+                + f"; known cases: {', '.join(known_cases)} (add a module to pinnpce/pdes "
+                "and register it in CASES)")))
+        elif name not in config:
+            problems.append((f"cases[{index}]", (
+                f"cases[{index}]: {name!r} is listed but the config has no {name!r} section "
+                "(copy another case's section as a template)")))
+    if known_cases is not None:
+        for key in case_keys:
+            if key not in known_cases:
+                close = difflib.get_close_matches(key, [*GLOBAL_KEYS, *known_cases], n=1)
+                problems.append((key, (
+                    f"{key}: unknown top-level key"
+                    + (f" (did you mean {close[0]!r}?)" if close else "")
+                    + f"; top-level keys are {', '.join(GLOBAL_KEYS)} and case sections "
+                    f"({', '.join(known_cases)})")))
+    for case in case_keys:
+        section = config.get(case)
+        if not isinstance(section, dict):
+            continue
+        problems += _order_vs_nodes(case, section)
+        problems += value_problems(case, section)
+    return problems
+
+
+def _order_vs_nodes(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """N_s Gauss nodes are exact to degree 2N_s - 1: projecting order P needs 2P <= 2N_s - 1."""
+    checks = [(("pce", "order"), ("quadrature", "n_nodes")),
+              (("decay", "max_degree"), ("decay", "n_nodes"))]
+    problems = []
+    for (order_sec, order_key), (nodes_sec, nodes_key) in checks:
+        order = (section.get(order_sec) or {}).get(order_key) if isinstance(
+            section.get(order_sec), dict) else None
+        nodes = (section.get(nodes_sec) or {}).get(nodes_key) if isinstance(
+            section.get(nodes_sec), dict) else None
+        if isinstance(order, int) and isinstance(nodes, int) and not isinstance(order, bool) \
+                and nodes >= 1 and 2 * order > 2 * nodes - 1:
+            order_path = f"{case}.{order_sec}.{order_key}"
+            nodes_path = f"{case}.{nodes_sec}.{nodes_key}"
+            problems.append((order_path, (
+                f"{order_path} = {order} is too large for {nodes_path} = {nodes}: "
+                f"N_s Gauss nodes integrate exactly to degree 2N_s - 1 = {2 * nodes - 1} and "
+                f"projecting order P needs 2P = {2 * order} <= 2N_s - 1; set {nodes_path} >= "
+                f"{order + 1} or {order_path} <= {nodes - 1}")))
+    return problems
+
+
+def _family_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """pde.family against quadrature.family, and the shape keys each family needs.
+
+    A missing ``quadrature.family`` is its schema default (``legendre``), and so is a
+    missing ``pde.family`` (every case's parameter has that family unless told otherwise);
+    the shape-key ranges (alpha, beta > -1, shape > 0) are the schema's.
+    """
+    pde, quadrature = section.get("pde"), section.get("quadrature")
+    pde = pde if isinstance(pde, dict) else {}
+    quadrature = quadrature if isinstance(quadrature, dict) else {}
+    default = fill_section("quadrature", {})["family"]
+    rule_family = quadrature["family"] if "family" in quadrature else default
+    problems = []
+    if "family" in pde and pde["family"] != rule_family:
+        problems.append((f"{case}.pde.family", (
+            f"{case}.pde.family = {pde['family']!r} differs from {case}.quadrature.family = "
+            f"{rule_family!r}"
+            f"{'' if 'family' in quadrature else ' (the default)'}: the quadrature must match "
+            f"the distribution of xi; set both")))
+    family = pde["family"] if "family" in pde else default
+    needed = _FAMILY_SHAPE_KEYS.get(family, ()) if isinstance(family, str) else ()
+    for key in sorted({k for keys in _FAMILY_SHAPE_KEYS.values() for k in keys}):
+        where = f"{case}.pde.{key}"
+        if key in needed and key not in pde:
+            problems.append((where, (
+                f"{where}: missing; family {family} needs "
+                f"{' and '.join(f'{case}.pde.{k}' for k in needed)}")))
+        elif key in pde and key not in needed:
+            problems.append((where, (
+                f"{where}: applies only to family {key.partition('_')[0]}, but {case}.pde.family "
+                f"is {family!r}; remove the key or change the family")))
+    return problems
+
+
+def value_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """Families, ranges, bounds, horizons and risk levels anywhere inside one case section."""
+    problems = _family_problems(case, section)
+    for parent, key, value in _walk(section, (case,)):
+        where = ".".join((*parent, key))
+        items = value if isinstance(value, list) else [value]
+        if any(isinstance(v, float) and not math.isfinite(v) for v in items):
+            problems.append((where, f"{where}: must be a finite number, got {value!r}"))
+            continue
+        pair = isinstance(value, list) and len(value) == 2 and all(map(_is_number, value))
+        if pair and (key.endswith("_range") or key.endswith("bounds")):
+            low, high = value
+            strict = key.endswith("_range")
+            if (low >= high) if strict else (low > high):
+                relation = "below" if strict else "at most"
+                problems.append((where, (
+                    f"{where}: lower end {low} must be {relation} the upper end {high} "
+                    "(write [low, high])")))
+            elif key in _POSITIVE_RANGES and low <= 0:
+                problems.append((where, f"{where}: must be positive, got [{low}, {high}]"))
+        if key == "horizon" or key.endswith("_horizon"):
+            if _is_number(value) and value < 1:
+                problems.append((where, (
+                    f"{where}: the prediction horizon must be at least 1 step, got {value}")))
+        if key == "delta" or key.endswith("_delta") or key == "deltas":
+            values = value if isinstance(value, list) else [value]
+            bad = [v for v in values if _is_number(v) and not 0 < v < 1]
+            if bad:
+                problems.append((where, (
+                    f"{where}: risk level delta must lie in the open interval (0, 1), "
+                    f"got {bad[0] if not isinstance(value, list) else value}")))
+        for low_suffix, high_suffix in _BOUND_SUFFIXES:
+            if key.endswith(low_suffix) or key == low_suffix.lstrip("_"):
+                partner = key[: -len(low_suffix)] + high_suffix if key.endswith(
+                    low_suffix) else high_suffix.lstrip("_")
+                parent_section = _get(section, parent[1:])
+                high = parent_section.get(partner) if isinstance(parent_section, dict) else None
+                if _is_number(value) and _is_number(high) and value > high:
+                    high_where = ".".join((*parent, partner))
+                    problems.append((where, (
+                        f"{where} = {value} is above {high_where} = {high}: "
+                        "the lower bound must not exceed the upper bound")))
+    return problems
+
+
+def chance_problems(filled: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """An enabled chance constraint without a bound, in a config the schema has filled."""
+    problems = []
+    for case, section in filled.items():
+        if case in GLOBAL_KEYS or not isinstance(section, dict):
+            continue
+        smpc = section.get("smpc")
+        chance = smpc.get("chance") if isinstance(smpc, dict) else None
+        if not isinstance(chance, dict) or chance.get("enabled") is not True:
+            continue
+        if chance.get("upper") is None and chance.get("lower") is None:
+            where = f"{case}.smpc.chance"
+            problems.append((where, (
+                f"{where}: the chance constraint is enabled (the default) but has no bound: "
+                f"set {where}.upper and/or .lower (and .sensors, the x positions, for a field "
+                f"state), or {where}.enabled: false")))
+    return problems
+
+
+def pde_keys(known_cases: Any) -> dict[str, list[str]]:
+    """Accepted ``<case>.pde`` keys: the dataclass fields of each case class, when given.
+
+    ``known_cases`` may be ``pinnpce.pdes.CASES`` (name -> case dataclass); a plain
+    list of names gives no per-case keys.
+    """
+    if not isinstance(known_cases, Mapping):
+        return {}
+    keys = {}
+    for name, cls in known_cases.items():
+        if dataclasses.is_dataclass(cls):
+            keys[name] = [f.name for f in dataclasses.fields(cls) if f.name != "name"]
+    return keys
+
+
+def pde_key_problems(config: Mapping[str, Any],
+                      pde_keys: Mapping[str, Sequence[str]]) -> list[tuple[str, str]]:
+    """``<case>.pde`` keys the case's dataclass does not have (``get_case`` would refuse them)."""
+    problems = []
+    for case, allowed in pde_keys.items():
+        section = config.get(case)
+        pde = section.get("pde") if isinstance(section, dict) else None
+        if not isinstance(pde, dict):
+            continue
+        for key in pde:
+            if key not in allowed:
+                close = difflib.get_close_matches(str(key), list(allowed), n=1)
+                where = f"{case}.pde.{key}"
+                problems.append((where, (
+                    f"{where}: the {case} case has no parameter {key!r}"
+                    + (f" (did you mean {close[0]!r}?)" if close else "")
+                    + f"; accepted: {', '.join(allowed)}")))
+    return problems
+
+
+def _get(section: Mapping[str, Any], path: Sequence[str]) -> Any:
+    for key in path:
+        section = section.get(key) if isinstance(section, dict) else None
+    return section
