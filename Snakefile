@@ -4,6 +4,8 @@
 #   snakemake results/figures/fig_pce_decay.pdf     one figure and what it needs
 # Rules are thin: each calls `pinnpce run <stage>` with ONLY its own config subsection as
 # params, so an edit to config/config.yaml reruns exactly the rules downstream of it.
+# The per-case rules come from the stage registry (pinnpce.config.STAGE_SPECS,
+# workflow/rules/stages.smk): their paths, threads and resources are declared there once.
 
 
 configfile: "config/config.yaml"
@@ -13,13 +15,7 @@ report: "workflow/report/workflow.rst"
 
 
 include: "workflow/rules/common.smk"
-include: "workflow/rules/train.smk"
-include: "workflow/rules/reference.smk"
-include: "workflow/rules/pce.smk"
-include: "workflow/rules/decay.smk"
-include: "workflow/rules/validate.smk"
-include: "workflow/rules/smpc.smk"
-include: "workflow/rules/baseline.smk"
+include: "workflow/rules/stages.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/tables.smk"
 include: "workflow/rules/provenance.smk"

@@ -7,7 +7,8 @@
 # latency-wait, no executor or jobs (a global `resources: mem_mb` here would cap the
 # memory of all jobs in flight on a cluster too). `make reproduce` passes the local
 # memory cap itself (--resources mem_mb=$(MEM_MB)).
-# Per-rule threads/mem_mb/runtime are declared in workflow/rules/*.smk.
+# Per-rule threads/mem_mb/runtime are declared in the stage registry
+# (pinnpce.config.STAGE_SPECS, tabled in docs/INTERFACES.md).
 cores: 2
 printshellcmds: true
 show-failed-logs: true

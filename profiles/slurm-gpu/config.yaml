@@ -1,7 +1,8 @@
 # SLURM profile with one GPU for train_pinn (snakemake-executor-plugin-slurm).
-# Every rule becomes one sbatch job sized by its `threads:` and `resources:` in
-# workflow/rules/*.smk; this file adds what is cluster specific. Run from the login
-# node, in the activated environment (README "Running on a cluster"):
+# Every rule becomes one sbatch job sized by its `threads:` and `resources:` (the stage
+# registry, pinnpce.config.STAGE_SPECS; docs/INTERFACES.md); this file adds what is
+# cluster specific. Run from the login node, in the activated environment (README
+# "Running on a cluster"):
 #   snakemake --profile profiles/slurm --default-resources slurm_account=ACC \
 #       slurm_partition=PART mem_mb=4000 runtime=60
 # (a --default-resources on the command line replaces the block below as a whole).

@@ -29,7 +29,7 @@ from workflow_helpers import (
     snakemake,
 )
 
-from pinnpce.config import CASE_STAGES, RULE_NAMES
+from pinnpce.config import CASE_STAGES, RULE_NAMES, STAGE_SPECS
 from pinnpce.stages.figures import FIGURES
 
 
@@ -91,6 +91,23 @@ def test_every_job_logs_benchmarks_and_declares_resources(fresh_listing: str) ->
         assert "results/logs/" in block and "results/benchmarks/" in block, name
         resources = block.split("resources:", 1)[1].splitlines()[0]
         assert "mem_mb=" in resources and "runtime=" in resources, (name, resources)
+
+
+def test_rules_take_threads_and_resources_from_the_stage_registry(fresh_listing: str) -> None:
+    """Every stage's rule asks for exactly its spec's threads, mem_mb and runtime."""
+    blocks = {block.split(":", 1)[0]: block for block in fresh_listing.split("\nrule ")[1:]}
+    for spec in STAGE_SPECS.values():
+        rules = [name for name in blocks if name == spec.rule
+                 or (spec.name == "figures" and name.startswith("figure_"))]
+        assert rules, spec.rule
+        for name in rules:
+            resources = blocks[name].split("resources:", 1)[1].splitlines()[0]
+            assert f"mem_mb={spec.resources.mem_mb}," in resources, (name, resources)
+            assert f"runtime={spec.resources.runtime}," in resources, (name, resources)
+            threads = [line.split(":", 1)[1].strip() for line in blocks[name].splitlines()
+                       if line.strip().startswith("threads:")]
+            assert threads in ([], ["1"]) if spec.resources.threads == 1 else \
+                threads == [str(spec.resources.threads)], (name, threads)
 
 
 def test_rules_pass_only_their_own_section(fresh_copy: Path) -> None:

@@ -1,5 +1,6 @@
 # Shared by every rule: config validation at load, the path helper, the CLI call.
-# Every path comes from pinnpce.config.artifact_paths (the one helper that names files).
+# Every path comes from pinnpce.config.artifact_paths (the one helper that names files),
+# every rule's threads and resources from the stage registry (pinnpce.config.STAGE_SPECS).
 import shlex
 import sys
 from pathlib import Path
@@ -86,15 +87,21 @@ def named_path_args(paths):
     return " ".join(args)
 
 
-def cli_command(stage, paths, case="{wildcards.case}"):
-    """The shell command of a rule: `pinnpce run <stage>` with named inputs and outputs."""
+def cli_command(stage, paths, case="{wildcards.case}", conditional=False):
+    """The shell command of a rule: `pinnpce run <stage>` with named inputs and outputs
+    (and, with ``conditional``, the ``--input`` arguments of ``{params.conditional}``)."""
     inputs = " ".join(f"--input {name}={{input.{name}:q}}" for name in paths["inputs"])
     outputs = " ".join(f"--output {name}={{output.{name}:q}}" for name in paths["outputs"])
     case_arg = f"--case {case} " if case else ""
     return (
         f"{PINNPCE} run {stage} {case_arg}--params {{params.section:q}} {inputs} {outputs} "
-        "--threads {threads} --log {log:q}"
+        "--threads {threads} --log {log:q}" + (" {params.conditional}" if conditional else "")
     )
+
+
+def stage_resources(stage):
+    """The registry's Resources of a stage (threads, mem_mb, runtime in minutes)."""
+    return pinnpce_config.STAGE_SPECS[stage].resources
 
 
 def conditional_stage_inputs(stage):

@@ -49,10 +49,10 @@ for figure_name in FIGURE_NAMES:
             figure_paths["benchmark"]
         conda:
             CONDA_ENV
-        threads: 1
+        threads: stage_resources("figures").threads
         resources:
-            mem_mb=2000,
-            runtime=10,
+            mem_mb=stage_resources("figures").mem_mb,
+            runtime=stage_resources("figures").runtime,
         params:
             section=stage_params_json(
                 "figures", figure=figure_name, figure_needs=figure_needs(figure_name)

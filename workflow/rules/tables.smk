@@ -28,10 +28,10 @@ rule tables:
         TABLES["benchmark"]
     conda:
         CONDA_ENV
-    threads: 1
+    threads: stage_resources("tables").threads
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=stage_resources("tables").mem_mb,
+        runtime=stage_resources("tables").runtime,
     params:
         section=stage_params_json("tables"),
     shell:

@@ -1,0 +1,40 @@
+# Every per-case stage of the stage registry (pinnpce.config.STAGE_SPECS, in pipeline
+# order): one rule each, named by the spec (train_pinn, reference, project_pce,
+# decay_check, validate, smpc, mc_smpc_baseline), with the spec's inputs, outputs,
+# conditional inputs (smpc's validation.h5 for epsilon_p: budget), threads and resources.
+# A new per-case stage is one StageSpec and its module pinnpce/stages/<name>.py; no rule
+# is written by hand.
+#   snakemake results/burgers/pce/fields.h5        one artifact and what it needs
+#   snakemake validate                              the rule for every case
+
+
+for stage_spec in pinnpce_config.STAGE_SPECS.values():
+    if not stage_spec.per_case:
+        continue
+    stage_files = stage_paths(stage_spec.name)
+
+    rule:
+        name:
+            stage_spec.rule
+        input:
+            unpack(conditional_stage_inputs(stage_spec.name)),
+            **stage_files["inputs"],
+        output:
+            **stage_files["outputs"],
+        log:
+            stage_files["log"],
+        benchmark:
+            stage_files["benchmark"]
+        conda:
+            CONDA_ENV
+        threads: stage_spec.resources.threads
+        resources:
+            mem_mb=stage_spec.resources.mem_mb,
+            runtime=stage_spec.resources.runtime,
+        params:
+            # Built now: a shell/run body defined in this loop would see only the
+            # loop's last stage when the job runs (late binding).
+            section=stage_params_json(stage_spec.name),
+            conditional=conditional_input_args(stage_spec.name),
+        shell:
+            cli_command(stage_spec.name, stage_files, conditional=bool(stage_spec.conditional))
