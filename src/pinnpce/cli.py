@@ -9,12 +9,16 @@ Usage::
                                                            # from the config
     pinnpce validate-config FILE [FILE ...]                # every bad key on one line
     pinnpce config-docs [--update config/README.md]        # the key reference, from schemas
+    pinnpce docs [--update F ...] [--check F ...]          # every generated doc part
+                                                           # (config/README.md, docs/INTERFACES.md)
     pinnpce provenance --md F --csv F FILE [FILE ...]      # where each file came from
 
 A stage error (bad config, missing artifact, PCE input error, training
 divergence, ...) is printed as ONE line ``pinnpce <stage> <case>: <Error>: <message>``
 and the exit status is 1; the traceback goes to the ``--log`` file, and to the
-terminal with ``--debug``. Usage errors exit with status 2.
+terminal with ``--debug``. Usage errors exit with status 2, among them ``--input`` /
+``--output`` names the stage's registry spec does not declare or lacks
+(:func:`pinnpce.config.check_stage_paths`).
 """
 
 from __future__ import annotations
@@ -33,7 +37,9 @@ from typing import Any
 from pinnpce.config import (
     STAGES,
     ConfigError,
+    StagePathError,
     artifact_paths,
+    check_stage_paths,
     conditional_inputs,
     load_config,
     stage_params,
@@ -105,6 +111,14 @@ def build_parser() -> argparse.ArgumentParser:
     docs.add_argument("--update", type=Path, default=None, metavar="README",
                       help="rewrite the generated part of this file (config/README.md)")
 
+    generated = commands.add_parser("docs", help="regenerate the generated parts of the docs "
+                                                 "(config key reference, stage tables)")
+    generated.add_argument("--update", type=Path, nargs="+", default=[], metavar="FILE",
+                           help="rewrite the generated parts of these files, e.g. "
+                                "config/README.md docs/INTERFACES.md")
+    generated.add_argument("--check", type=Path, nargs="+", default=[], metavar="FILE",
+                           help="exit 1 when a generated part of these files is stale")
+
     prov = commands.add_parser("provenance", help="tabulate the provenance record of each "
                                                   "file (results/tables/provenance.*)")
     prov.add_argument("files", nargs="+", type=Path)
@@ -148,11 +162,32 @@ def _known_cases() -> dict[str, Any]:
     return dict(CASES)
 
 
+def _figure_needs(params: dict[str, Any]) -> list[tuple[str, str]] | None:
+    """The (case, stage) pairs the figure of a figures job draws (None: unknown figure, which
+    the stage itself refuses with the list of figures)."""
+    from pinnpce.stages.figures import FIGURES
+
+    name = params.get("figure")
+    if name not in FIGURES:
+        return None
+    cases = params.get("cases")
+    return [(case, src) for case, src in FIGURES[name] if cases is None or case in cases]
+
+
+def check_job_paths(stage: str, params: dict[str, Any], inputs: dict[str, Path],
+                    outputs: dict[str, Path]) -> None:
+    """The named inputs/outputs of one job against the stage's registry spec (StagePathError)."""
+    check_stage_paths(stage, inputs, outputs, params=params,
+                      figure_inputs=_figure_needs(params) if stage == "figures" else None,
+                      cases=params.get("cases") if stage == "tables" else None)
+
+
 def run_stage(stage: str, case: str | None, params: dict[str, Any], inputs: dict[str, Path],
               outputs: dict[str, Path], threads: int, log: Path | None) -> dict[str, float]:
     """Import ``pinnpce.stages.<stage>``, run it, and check that it wrote every output."""
     if threads < 1:
         raise UsageError(f"--threads must be >= 1, got {threads}")
+    check_job_paths(stage, params, inputs, outputs)
     for variable in _THREAD_VARIABLES:  # before numpy/torch are imported by the stage
         os.environ[variable] = str(threads)
     missing_inputs = [f"{name}={path}" for name, path in inputs.items() if not path.exists()]
@@ -232,7 +267,7 @@ def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dic
 
 def _one_line(err: BaseException) -> str:
     text = " | ".join(line.strip() for line in str(err).splitlines() if line.strip())
-    if isinstance(err, ConfigError | UsageError):
+    if isinstance(err, ConfigError | UsageError | StagePathError):
         return text
     return f"{type(err).__name__}: {text}" if text else type(err).__name__
 
@@ -264,6 +299,25 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"{args.update}: {'updated' if changed else 'already up to date'}")
         except ConfigError as err:
             print(str(err), file=sys.stderr)
+            return 1
+        return 0
+
+    if args.command == "docs":
+        from pinnpce.config import stage_tables_markdown, update_generated_docs
+
+        try:
+            if not args.update and not args.check:
+                print(stage_tables_markdown())
+            for path in args.update:
+                changed = update_generated_docs(path)
+                print(f"{path}: {'updated' if changed else 'already up to date'}")
+            stale = [str(path) for path in args.check if update_generated_docs(path, check=True)]
+        except ConfigError as err:
+            print(str(err), file=sys.stderr)
+            return 1
+        if stale:
+            print(f"stale generated docs: {', '.join(stale)} (run pinnpce docs --update "
+                  f"{' '.join(stale)})", file=sys.stderr)
             return 1
         return 0
 
@@ -301,7 +355,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if debug:
             traceback.print_exc()
         print(message + ("" if debug else " (--debug for the traceback)"), file=sys.stderr)
-        return 2 if isinstance(err, UsageError) else 1
+        return 2 if isinstance(err, UsageError | StagePathError) else 1
     return 0
 
 
