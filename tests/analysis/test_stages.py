@@ -195,15 +195,15 @@ def test_bad_inputs_name_the_key_and_the_fix(pipeline, tmp_path):
 
 def test_monte_carlo_field_function_equals_the_surrogate_evaluation(pipeline):
     """The pressure-free fast path (raw network outputs) gives exactly ``evaluate``'s values."""
+    from pinnpce.analysis import surrogate_components_function
     from pinnpce.pinn.surrogate import load_surrogate
-    from pinnpce.stages.validate import _surrogate_on
 
     case = pipeline["case"]
     surrogate = load_surrogate(pipeline["files"]["model.pt"])
     grid = output_grid(surrogate.case, GRID[case])
     xi = np.array([[-0.7], [0.1], [0.9]])
     velocity = [i for i, c in enumerate(surrogate.case.components) if c != "p"]
-    np.testing.assert_array_equal(_surrogate_on(surrogate, grid, velocity)(xi),
+    np.testing.assert_array_equal(surrogate_components_function(surrogate, grid, velocity)(xi),
                                   surrogate.evaluate(grid, xi)[:, velocity])
 
 

@@ -7,7 +7,11 @@
 * :mod:`~pinnpce.analysis.error_budget`: the terms of eq. total_error_simplified, the bound
   against the measured error, the L¹ bound of Corollary cor:pinn_pce_l1_error;
 * :mod:`~pinnpce.analysis.field_functions`: ξ ↦ w(·, ξ) from solvers or surrogates;
-* :mod:`~pinnpce.analysis.settings`: the frozen settings of the decay and validate stages.
+* :mod:`~pinnpce.analysis.settings`: the frozen settings of the decay and validate stages;
+* :mod:`~pinnpce.analysis.validation_study`, :mod:`~pinnpce.analysis.decay_study`,
+  :mod:`~pinnpce.analysis.reference_checks`: the numerics of the validate, decay and
+  reference stages (settings and arrays in, result dataclasses out; the stages only read
+  inputs, call them and write artifacts and metrics).
 
 A mode amplitude (Taylor–Green) is the case's own
 (:meth:`pinnpce.pdes.base.AmplitudeMode.mode_amplitude`).
@@ -26,6 +30,7 @@ from pinnpce.analysis.coefficient_decay import (
     noise_floor_degree,
     project_coefficients,
 )
+from pinnpce.analysis.decay_study import DecayStudy, decay_study, degree_norms
 from pinnpce.analysis.error_budget import (
     ErrorBudget,
     QuadratureRefinement,
@@ -49,6 +54,7 @@ from pinnpce.analysis.field_functions import (
     select_components,
     strided_grid,
     subsample,
+    surrogate_components_function,
     surrogate_field_function,
 )
 from pinnpce.analysis.mc_validation import (
@@ -58,6 +64,7 @@ from pinnpce.analysis.mc_validation import (
     relative_discrepancy,
     run_monte_carlo,
 )
+from pinnpce.analysis.reference_checks import ReferenceAtNodes, node_moments, reference_at_nodes
 from pinnpce.analysis.settings import DecaySettings, ValidationSettings
 from pinnpce.analysis.spacetime_norms import (
     NORM_DESCRIPTION,
@@ -66,12 +73,17 @@ from pinnpce.analysis.spacetime_norms import (
     l1_norm,
     l2_norm,
     l2_norm_squared,
+    per_time_relative_error,
     spacetime_weights,
 )
+from pinnpce.analysis.validation_study import ValidationResult, validate_surrogate
 
 __all__ = [
-    "NORM_DESCRIPTION", "AnalysisError", "DecayFit", "DecaySettings", "ErrorBudget",
-    "FieldFunction", "ValidationSettings",
+    "NORM_DESCRIPTION", "AnalysisError", "DecayFit", "DecaySettings", "DecayStudy",
+    "ErrorBudget", "FieldFunction", "ReferenceAtNodes", "ValidationResult",
+    "ValidationSettings", "decay_study", "degree_norms", "node_moments",
+    "per_time_relative_error", "reference_at_nodes", "surrogate_components_function",
+    "validate_surrogate",
     "MonteCarloComparison", "MonteCarloRuns", "QuadratureRefinement", "aliasing_safe",
     "bound_verdict", "budget_table", "coefficient_norms_by_degree", "compare_moments",
     "component_indices",

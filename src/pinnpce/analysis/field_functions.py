@@ -22,6 +22,7 @@ __all__ = [
     "select_components",
     "strided_grid",
     "subsample",
+    "surrogate_components_function",
     "surrogate_field_function",
 ]
 
@@ -56,6 +57,32 @@ def surrogate_field_function(surrogate: Any, grid: Mapping[str, np.ndarray]) -> 
         return np.asarray(surrogate.evaluate(grid, xi), dtype=np.float64)
 
     return field
+
+
+def surrogate_components_function(surrogate: Any, grid: Mapping[str, np.ndarray],
+                                  components: Sequence[int]) -> FieldFunction:
+    """ξ ``(b, 1)`` -> PINN ``(b, len(components), nt, *space)`` on ``grid`` (float64).
+
+    Without the pressure among ``components``, the raw network outputs
+    (``surrogate.evaluate_points``) are used: the same values as ``evaluate`` for those
+    components, without the pressure gauge's 32^d evaluation per (ξ, t).
+    """
+    case = surrogate.case
+    comp = list(components)
+    p = case.components.index("p") if "p" in case.components else None
+    if p is not None and p in comp:
+        return lambda xi: surrogate.evaluate(grid, xi)[:, comp]
+    t = np.asarray(grid["t"], dtype=np.float64)
+    space = [np.asarray(grid[n], dtype=np.float64) for n in case.space_names]
+
+    def fn(xi: np.ndarray) -> np.ndarray:
+        xi = np.asarray(xi, dtype=np.float64).reshape(-1)
+        mesh = np.meshgrid(xi, t, *space, indexing="ij")  # C order (ξ, t, x[, y])
+        points = np.stack([m.reshape(-1) for m in (*mesh[2:], mesh[1], mesh[0])], axis=1)
+        values = surrogate.evaluate_points(points).reshape(*mesh[0].shape, -1)
+        return np.moveaxis(values, -1, 1)[:, comp]
+
+    return fn
 
 
 def component_indices(components: Sequence[str], wanted: Sequence[str]) -> list[int]:

@@ -33,6 +33,7 @@ __all__ = [
     "l2_norm",
     "l2_norm_squared",
     "l1_norm",
+    "per_time_relative_error",
     "NORM_DESCRIPTION",
 ]
 
@@ -132,3 +133,25 @@ def l1_norm(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
     pointwise = np.sqrt(np.sum(v * v, axis=v.ndim - weights.ndim - 1))
     axes = tuple(range(pointwise.ndim - weights.ndim, pointwise.ndim))
     return np.sum(pointwise * weights, axis=axes)
+
+
+#: Default skip level of :func:`per_time_relative_error` (relative to the largest norm).
+SKIP_RELATIVE = 1e-10
+
+
+def per_time_relative_error(estimate: np.ndarray, reference: np.ndarray, space_weights: float,
+                            skip: float = SKIP_RELATIVE) -> np.ndarray:
+    """‖e(t)‖_{L²(Ω)} / ‖r(t)‖_{L²(Ω)} per time for ``(n_comp, nt, *space)`` arrays -> ``(nt,)``.
+
+    The periodic trapezoid weight ``space_weights`` (Π Δx_i) cancels in the ratio but is
+    kept for clarity; times with ‖r(t)‖ ≤ ``skip`` × max_t ‖r(t)‖ give NaN.
+    """
+    est = np.asarray(estimate, dtype=np.float64)
+    ref = np.asarray(reference, dtype=np.float64)
+    axes = (0, *range(2, ref.ndim))
+    num = np.sqrt(np.sum((est - ref) ** 2, axis=axes) * space_weights)
+    den = np.sqrt(np.sum(ref**2, axis=axes) * space_weights)
+    out = np.full(den.shape, np.nan)
+    ok = den > skip * den.max() if den.max() > 0 else np.zeros(den.shape, bool)
+    out[ok] = num[ok] / den[ok]
+    return out

@@ -14,6 +14,8 @@ which equals the quadrature moments): ``mean = Σ_i w_i w(ξ_i)`` and
 attrs: ``case``, ``components``, ``families``, ``method`` and the resolved
 solver ``settings``.
 
+The numerics are :func:`pinnpce.analysis.reference_at_nodes`.
+
 Metrics (all on the output grid, at the N_s nodes):
 
 * ``<case>.reference.solve_seconds``: wall time of the node solves;
@@ -32,37 +34,25 @@ Metrics (all on the output grid, at the N_s nodes):
 from __future__ import annotations
 
 import logging
-import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from pinnpce import pce
-from pinnpce.config import fill_section
+from pinnpce.analysis.reference_checks import node_moments, reference_at_nodes
+from pinnpce.config import check_stage_paths, fill_section
 from pinnpce.io import write_artifact, write_json
 from pinnpce.pdes import get_case, output_grid
-from pinnpce.pdes.base import ClosedForm, ConservedQuantity
-from pinnpce.solvers import reference_solution, resolve_settings
+from pinnpce.solvers import resolve_settings
 
 __all__ = ["run", "node_moments"]
-
-
-def node_moments(node_fields: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Quadrature mean and std: node_fields (N_s, *field), weights (N_s,) -> two (*field,)."""
-    w = np.asarray(weights, dtype=np.float64).reshape(-1, *([1] * (node_fields.ndim - 1)))
-    mean = (w * node_fields).sum(axis=0)
-    var = (w * (node_fields - mean) ** 2).sum(axis=0)
-    return mean, np.sqrt(var)
 
 
 def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
         threads: int = 1, log: Path | None = None) -> dict[str, float]:
     """Solve at the Gauss nodes of ``case``; write the ``fields`` and ``metrics`` outputs."""
-    for key in ("fields", "metrics"):
-        if key not in outputs:
-            raise ValueError(f"reference stage: outputs lack {key!r} (need fields, metrics)")
+    check_stage_paths("reference", inputs, outputs)
     pde_case = get_case(case, **dict(params.get("pde") or {}))
     quadrature = fill_section("quadrature", params.get("quadrature"), where=f"{case}.quadrature")
     family = str(quadrature["family"])
@@ -74,30 +64,12 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         "reference", params.get("reference"), where=f"{case}.reference"))
     grid = output_grid(pde_case, params.get("grid"))
     rule = pce.gauss_rule([pde_case.parameter.pce_family], n=n_nodes)
-    nu = pde_case.parameter.from_standard(rule.nodes[:, 0])
-
-    start = time.perf_counter()
-    node_fields = reference_solution(pde_case, nu, grid, settings)
-    solve_seconds = time.perf_counter() - start
-    mean, std = node_moments(node_fields, rule.weights)
-
-    metrics: dict[str, float] = {f"{case}.reference.solve_seconds": solve_seconds}
-    if settings.method != "closed_form":
-        halved = reference_solution(pde_case, nu, grid, replace(settings, dt=settings.dt / 2))
-        metrics[f"{case}.reference.time_error_estimate"] = float(
-            np.abs(node_fields - halved).max())
-        if isinstance(pde_case, ClosedForm):
-            exact = reference_solution(pde_case, nu, grid, replace(settings, method="closed_form"))
-            metrics[f"{case}.reference.closed_form_max_abs_error"] = float(
-                np.abs(node_fields - exact).max())
-    if isinstance(pde_case, ConservedQuantity):
-        invariant = pde_case.invariant(node_fields)  # (N_s, nt)
-        metrics[f"{case}.reference.invariant_drift"] = float(
-            np.abs(invariant / invariant[:, :1] - 1.0).max())
+    solved = reference_at_nodes(pde_case, rule, grid, settings)
+    metrics = solved.metrics(case)
 
     datasets = {name: np.asarray(values) for name, values in grid.items()}
-    datasets |= {"nodes": rule.nodes, "weights": rule.weights, "node_fields": node_fields,
-                 "mean": mean, "std": std}
+    datasets |= {"nodes": rule.nodes, "weights": rule.weights, "node_fields": solved.node_fields,
+                 "mean": solved.mean, "std": solved.std}
     attrs = {"case": case, "components": list(pde_case.components),
              "families": [pde_case.parameter.pce_family],
              "method": settings.method, "settings": settings.as_dict()}

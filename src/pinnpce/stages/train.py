@@ -32,7 +32,7 @@ import numpy as np
 import torch
 
 from pinnpce import pce
-from pinnpce.config import fill_section, global_param
+from pinnpce.config import check_stage_paths, fill_section, global_param
 from pinnpce.io import write_json
 from pinnpce.pdes import get_case, output_grid
 from pinnpce.pdes.base import PDECase
@@ -77,9 +77,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         threads: int = 1, log: Path | None = None) -> dict[str, float]:
     """Train, write ``outputs["model"]``, ``outputs["log_h5"]`` and ``outputs["metrics"]``."""
     torch.set_num_threads(max(1, int(threads)))
-    for key in ("model", "log_h5", "metrics"):
-        if key not in outputs:
-            raise ValueError(f"train stage: outputs lack {key!r} (need model, log_h5, metrics)")
+    check_stage_paths("train", inputs, outputs)
     pde = dict(params.get("pde") or {})
     cfg = pinn_config_from_params(params.get("pinn"))
     quadrature = fill_section("quadrature", params.get("quadrature"), where=f"{case}.quadrature")
