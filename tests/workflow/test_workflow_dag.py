@@ -10,6 +10,7 @@ test_end_to_end.py.
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -108,6 +109,19 @@ def test_rules_take_threads_and_resources_from_the_stage_registry(fresh_listing:
                        if line.strip().startswith("threads:")]
             assert threads in ([], ["1"]) if spec.resources.threads == 1 else \
                 threads == [str(spec.resources.threads)], (name, threads)
+
+
+def test_a_generated_rule_runs_its_own_stage(fresh_copy: Path, tmp_path: Path) -> None:
+    """The per-case rules are defined in one loop (stages.smk): a job must run its own stage
+    with its own paths, not the loop's last (a shell body evaluated late would)."""
+    repo = tmp_path / "repo"
+    shutil.copytree(fresh_copy, repo, symlinks=True)
+    snakemake(repo, "-j1", "results/ns/reference/reference.h5", "--configfile", QUICK,
+              check=True)
+    metrics = json.loads((repo / "results" / "ns" / "reference" / "metrics.json").read_text())
+    assert "ns.reference.solve_seconds" in metrics
+    assert "start reference case=ns" in (repo / "results" / "logs" / "reference" /
+                                         "ns.log").read_text()
 
 
 def test_rules_pass_only_their_own_section(fresh_copy: Path) -> None:

@@ -87,16 +87,24 @@ def named_path_args(paths):
     return " ".join(args)
 
 
-def cli_command(stage, paths, case="{wildcards.case}", conditional=False):
-    """The shell command of a rule: `pinnpce run <stage>` with named inputs and outputs
-    (and, with ``conditional``, the ``--input`` arguments of ``{params.conditional}``)."""
+def cli_command(stage, paths, case="{wildcards.case}"):
+    """The shell command of a rule: `pinnpce run <stage>` with named inputs and outputs."""
     inputs = " ".join(f"--input {name}={{input.{name}:q}}" for name in paths["inputs"])
     outputs = " ".join(f"--output {name}={{output.{name}:q}}" for name in paths["outputs"])
     case_arg = f"--case {case} " if case else ""
     return (
         f"{PINNPCE} run {stage} {case_arg}--params {{params.section:q}} {inputs} {outputs} "
-        "--threads {threads} --log {log:q}" + (" {params.conditional}" if conditional else "")
+        "--threads {threads} --log {log:q}"
     )
+
+
+def job_path_args(wildcards, input, output):
+    """A params function: ``--input name=path ... --output name=path ...`` of the job's
+    named inputs (conditional ones included) and outputs, shell-quoted. It reads only the
+    job's own input/output, so rules defined in a loop can use it (no late binding)."""
+    args = [f"--input {shlex.quote(f'{name}={path}')}" for name, path in input.items()]
+    args += [f"--output {shlex.quote(f'{name}={path}')}" for name, path in output.items()]
+    return " ".join(args)
 
 
 def stage_resources(stage):
@@ -113,15 +121,3 @@ def conditional_stage_inputs(stage):
         return {name: str(path) for name, path in paths.items()}
 
     return inputs
-
-
-def conditional_input_args(stage):
-    """A params function: the ``--input name=path`` arguments of those conditional inputs."""
-    inputs = conditional_stage_inputs(stage)
-
-    def args(wildcards, input):
-        return " ".join(
-            f"--input {shlex.quote(f'{name}={input[name]}')}" for name in inputs(wildcards)
-        )
-
-    return args

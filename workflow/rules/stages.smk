@@ -32,9 +32,11 @@ for stage_spec in pinnpce_config.STAGE_SPECS.values():
             mem_mb=stage_spec.resources.mem_mb,
             runtime=stage_spec.resources.runtime,
         params:
-            # Built now: a shell/run body defined in this loop would see only the
-            # loop's last stage when the job runs (late binding).
+            # Values built now; the shell line below names no loop variable: a shell/run
+            # body is evaluated when the job runs and would see the loop's last stage.
+            stage=stage_spec.name,
             section=stage_params_json(stage_spec.name),
-            conditional=conditional_input_args(stage_spec.name),
+            paths=job_path_args,
         shell:
-            cli_command(stage_spec.name, stage_files, conditional=bool(stage_spec.conditional))
+            PINNPCE + " run {params.stage} --case {wildcards.case} --params {params.section:q} "
+            "{params.paths} --threads {threads} --log {log:q}"
