@@ -7,7 +7,8 @@
   family needs;
 * ranges (``*_range`` strictly increasing, positive where physical), bounds with
   lower > upper, a zero horizon, risk levels delta outside (0, 1), NaN/Inf values;
-* an enabled chance constraint without a bound (after the schema filled its defaults);
+* an enabled chance constraint without a bound, and the family check (both after the
+  schema filled its defaults);
 * case names without a PDE module and ``<case>.pde`` keys the case's dataclass lacks.
 
 Every function returns ``[(key path, message), ...]``; :func:`pinnpce.config.validate_config`
@@ -23,10 +24,11 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from pinnpce.config.keys import GLOBAL_KEYS
-from pinnpce.config.schema import fill_section
 
 __all__ = [
+    "case_families",
     "chance_problems",
+    "family_problems",
     "pde_key_problems",
     "pde_keys",
     "semantic_problems",
@@ -115,43 +117,65 @@ def _order_vs_nodes(case: str, section: Mapping[str, Any]) -> list[tuple[str, st
     return problems
 
 
-def _family_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
+def family_problems(filled: Mapping[str, Any], given: Mapping[str, Any],
+                    case_families: Mapping[str, str]) -> list[tuple[str, str]]:
     """pde.family against quadrature.family, and the shape keys each family needs.
 
-    A missing ``quadrature.family`` is its schema default (``legendre``), and so is a
-    missing ``pde.family`` (every case's parameter has that family unless told otherwise);
-    the shape-key ranges (alpha, beta > -1, shape > 0) are the schema's.
+    Runs on the schema-filled config, so ``quadrature.family`` holds its schema default
+    when the file (``given``, the config before filling) leaves it out; the message then
+    says so. An absent ``pde.family`` is the case's own default (``case_families``, from
+    the case dataclasses; unknown there: the quadrature's).
+    The shape-key ranges (alpha, beta > -1, shape > 0) are the schema's.
     """
-    pde, quadrature = section.get("pde"), section.get("quadrature")
-    pde = pde if isinstance(pde, dict) else {}
-    quadrature = quadrature if isinstance(quadrature, dict) else {}
-    default = fill_section("quadrature", {})["family"]
-    rule_family = quadrature["family"] if "family" in quadrature else default
     problems = []
-    if "family" in pde and pde["family"] != rule_family:
-        problems.append((f"{case}.pde.family", (
-            f"{case}.pde.family = {pde['family']!r} differs from {case}.quadrature.family = "
-            f"{rule_family!r}"
-            f"{'' if 'family' in quadrature else ' (the default)'}: the quadrature must match "
-            f"the distribution of xi; set both")))
-    family = pde["family"] if "family" in pde else default
-    needed = _FAMILY_SHAPE_KEYS.get(family, ()) if isinstance(family, str) else ()
-    for key in sorted({k for keys in _FAMILY_SHAPE_KEYS.values() for k in keys}):
-        where = f"{case}.pde.{key}"
-        if key in needed and key not in pde:
+    for case, section in filled.items():
+        if case in GLOBAL_KEYS or not isinstance(section, dict):
+            continue
+        pde, quadrature = section.get("pde"), section.get("quadrature")
+        pde = pde if isinstance(pde, dict) else {}
+        if not isinstance(quadrature, dict) or not isinstance(quadrature.get("family"), str):
+            continue
+        quadrature_family = quadrature["family"]
+        pde_given = "family" in pde
+        quadrature_given = "family" in (_get(given, (case, "quadrature")) or {})
+        family = pde["family"] if pde_given else case_families.get(case, quadrature_family)
+        if family != quadrature_family:
+            where = f"{case}.pde.family"
             problems.append((where, (
-                f"{where}: missing; family {family} needs "
-                f"{' and '.join(f'{case}.pde.{k}' for k in needed)}")))
-        elif key in pde and key not in needed:
-            problems.append((where, (
-                f"{where}: applies only to family {key.partition('_')[0]}, but {case}.pde.family "
-                f"is {family!r}; remove the key or change the family")))
+                f"{where} = {family!r}{'' if pde_given else ' (the case default)'} differs "
+                f"from {case}.quadrature.family = {quadrature_family!r}"
+                f"{'' if quadrature_given else ' (the default)'}: the quadrature must match "
+                "the distribution of xi; set both")))
+        needed = _FAMILY_SHAPE_KEYS.get(family, ()) if isinstance(family, str) else ()
+        for key in sorted({k for keys in _FAMILY_SHAPE_KEYS.values() for k in keys}):
+            where = f"{case}.pde.{key}"
+            if key in needed and key not in pde:
+                problems.append((where, (
+                    f"{where}: missing; family {family} needs "
+                    f"{' and '.join(f'{case}.pde.{k}' for k in needed)}")))
+            elif key in pde and key not in needed:
+                problems.append((where, (
+                    f"{where}: applies only to family {key.partition('_')[0]}, but "
+                    f"{case}.pde.family is {family!r}; remove the key or change the family")))
     return problems
 
 
+def case_families(known_cases: Any) -> dict[str, str]:
+    """The default ``family`` field of each case dataclass in ``known_cases`` (name -> class)."""
+    if not isinstance(known_cases, Mapping):
+        return {}
+    families = {}
+    for name, cls in known_cases.items():
+        if dataclasses.is_dataclass(cls):
+            for f in dataclasses.fields(cls):
+                if f.name == "family" and isinstance(f.default, str):
+                    families[name] = f.default
+    return families
+
+
 def value_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
-    """Families, ranges, bounds, horizons and risk levels anywhere inside one case section."""
-    problems = _family_problems(case, section)
+    """Ranges, bounds, horizons and risk levels anywhere inside one case section."""
+    problems: list[tuple[str, str]] = []
     for parent, key, value in _walk(section, (case,)):
         where = ".".join((*parent, key))
         items = value if isinstance(value, list) else [value]

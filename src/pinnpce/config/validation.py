@@ -13,7 +13,9 @@ from pinnpce.config.keys import GLOBAL_KEYS
 from pinnpce.config.messages import schema_problem
 from pinnpce.config.schema import cached_validator
 from pinnpce.config.semantics import (
+    case_families,
     chance_problems,
+    family_problems,
     pde_key_problems,
     pde_keys,
     semantic_problems,
@@ -65,7 +67,9 @@ def validate_config(
         if path and str(path[0]) in unknown_top:
             continue
         schema_problems.append(schema_problem(error))
-    semantic += chance_problems(filled)  # after the schema filled the defaults
+    # after the schema filled the defaults:
+    semantic += chance_problems(filled) + family_problems(
+        filled, config, case_families(known_cases))
     schema_paths = {path for path, _ in schema_problems}
     problems = [message for _, message in schema_problems]
     problems += [message for path, message in semantic
