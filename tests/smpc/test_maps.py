@@ -58,7 +58,8 @@ def test_amplitude_map_matches_closed_form_and_gradient() -> None:
 
 
 def test_shift_map_is_the_controlled_solution() -> None:
-    """u = s + ũ(x − X) (DESIGN.md) against the spectral solver run with the input.
+    """u = s + ũ(x − X) (docs/ARCHITECTURE.md, "Controls") against the spectral solver run
+    with the input.
 
     At nx = 128 the resolved solver obeys the identity to round-off (at nx = 64 the
     2/3 dealiasing of unresolved modes leaves ~1e-5).

@@ -1,6 +1,6 @@
 """Every path of every job, from the stage registry, and the check of a job's named paths.
 
-* :func:`artifact_paths`: the one helper that names files (DESIGN.md artifact
+* :func:`artifact_paths`: the one helper that names files (docs/ARCHITECTURE.md artifact
   contract); the Snakemake rules and the standalone CLI both call it.
 * :func:`conditional_inputs`: the inputs a stage reads only under some settings.
 * :func:`check_stage_paths`: unknown or missing ``--input``/``--output`` names of a job,

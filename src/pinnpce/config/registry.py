@@ -289,7 +289,7 @@ STAGES: tuple[str, ...] = tuple(STAGE_SPECS)
 #: results/<case>/<dir>/ of each per-case stage.
 STAGE_DIRS: dict[str, str] = {n: STAGE_SPECS[n].folder for n in CASE_STAGES}
 
-#: Snakemake rule name of each stage (DESIGN.md's pipeline arrows).
+#: Snakemake rule name of each stage (the pipeline arrows of docs/ARCHITECTURE.md).
 RULE_NAMES: dict[str, str] = {n: s.rule for n, s in STAGE_SPECS.items()}
 
 #: Inputs of each per-case stage: input name -> (producing stage, its output name).

@@ -385,7 +385,7 @@ class SpectralModel(Protocol):
 class GalileanShift(Protocol):
     """A spatially uniform input U(t) enters as u_t + c u u_x = 𝓛_ν u + U with 𝓛_ν linear
     with constant coefficients, so u = s(t) + ũ(x − X(t), t), s' = U, X' = c s exactly
-    (DESIGN.md): the SMPC's ``surrogate`` map for the uniform actuator
+    (docs/ARCHITECTURE.md, "Controls"): the SMPC's ``surrogate`` map for the uniform actuator
     (:class:`pinnpce.smpc.GalileanShiftMap`) needs it.
 
     Attributes:

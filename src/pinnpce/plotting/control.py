@@ -18,7 +18,8 @@ high-fidelity plant over the quadrature nodes ``plant_mean`` (dotted green). The
 relative error is that of the blue curve. A leading component axis of length 1 is
 accepted. Where stored, ``open_loop_control (K,)`` or ``(K, m)`` (the best open-loop
 input sequence over the whole horizon, the same actuators) is drawn dashed beside the
-applied input: what that actuator can achieve at best (DESIGN.md, "Actuators").
+applied input: what that actuator can achieve at best (docs/ARCHITECTURE.md,
+"Actuators are configurable").
 """
 
 from __future__ import annotations

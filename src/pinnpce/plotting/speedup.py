@@ -1,7 +1,7 @@
 """fig_speedup_vs_samples_<case>: Monte Carlo SMPC cost against PINN-PCE SMPC, and its samples.
 
 Both controllers solve the same problem on the same machine in the same process
-(DESIGN.md, honest baselines; ``pinnpce.stages.baseline``). Input: the ``mc_smpc``
+(docs/ARCHITECTURE.md, "Honest baselines"; ``pinnpce.stages.baseline``). Input: the ``mc_smpc``
 artifact (``results/<case>/baseline/mc_smpc.h5``):
 
 * ``pce_solve_ms (U,)``: wall time of each timed PINN-PCE SMPC update, ms;

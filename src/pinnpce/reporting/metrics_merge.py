@@ -1,7 +1,7 @@
 """Merge every stage's ``metrics.json`` into one flat ``results/tables/metrics.json``.
 
 Each stage writes ``results/<case>/<stage>/metrics.json``, a flat JSON object
-``{"<case>.<group>.<metric>": number}`` (DESIGN.md, "Artifact contract"). The
+``{"<case>.<group>.<metric>": number}`` (docs/ARCHITECTURE.md, "Artifact contract"). The
 merge keeps, for every key, the file it was read from, so that every reproduced
 number in the paper comparison names its artifact.
 """

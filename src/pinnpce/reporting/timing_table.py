@@ -26,7 +26,7 @@ __all__ = [
     "timing_metrics", "write_timing_table",
 ]
 
-#: Rule names of the DESIGN.md diagram -> stage names.
+#: Rule names of the pipeline diagram (docs/ARCHITECTURE.md) -> stage names.
 RULE_ALIASES = {
     "train_pinn": "train", "project_pce": "project", "decay_check": "decay",
     "mc_smpc_baseline": "baseline", "mc_smpc": "baseline", "validation": "validate",
@@ -35,7 +35,8 @@ RULE_ALIASES = {
 #: The stages whose wall times add up to the PINN-PCE-SMPC end-to-end time.
 PIPELINE_STAGES = ("train", "project", "smpc")
 
-#: Speedup and solve-time metrics shown below the wall times (DESIGN.md contract keys).
+#: Speedup and solve-time metrics shown below the wall times (docs/ARCHITECTURE.md,
+#: "Artifact contract").
 SPEEDUP_METRICS = (
     "smpc.end_to_end_seconds", "mc_smpc.end_to_end_seconds", "mc_smpc.pce_solve_ms_median",
     "mc_smpc.solve_ms_median", "smpc.speedup_online", "smpc.speedup_end_to_end",

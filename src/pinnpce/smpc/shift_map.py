@@ -2,7 +2,7 @@
 
 For u_t + c u u_x = 𝓛_ν u + U(t) (Burgers c = 1, eq. burgers; KdV c = 6,
 eq. kdv1) with 𝓛_ν a constant-coefficient linear operator, the controlled
-solution is exactly (DESIGN.md)
+solution is exactly (docs/ARCHITECTURE.md, "Controls")
 
     u(x, t) = s(t) + ũ(x − X(t), t),   s' = U,  X' = c·s,  s(0) = X(0) = 0,
 
