@@ -430,7 +430,8 @@ def write_artifact(
     Args:
         path: destination ``.h5`` file.
         kind: artifact kind (e.g. ``"pce_fields"``), checked on read.
-        datasets: name -> array; non-finite values are allowed (they are data).
+        datasets: name -> array of any shape ``(*shape)`` and any dtype h5py stores;
+            non-finite values are allowed (they are data).
         attrs: small metadata; non-scalars are stored as JSON strings.
         provenance: ``{"config": dict, "seed": int, ...}``; the rest of
             :func:`provenance_record` (git commit and dirty flag, the SHA-256 of

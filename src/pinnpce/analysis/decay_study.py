@@ -45,6 +45,9 @@ def degree_norms(node_values: np.ndarray, rule: pce.QuadratureRule, basis: pce.B
                  weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Total and per-component ‖c_k‖_{L²(D)} of ``node_values (N_s, n_comp, nt, *space)``.
 
+    ``weights: (nt, *space)`` space–time weights (:func:`spacetime_weights`); ``rule`` the
+    N_s-node Gauss rule, ``basis`` total degree K.
+
     Returns ``norms (K+1,)`` and ``component_norms (n_comp, K+1)``.
     """
     coefficients = project_coefficients(node_values, rule, basis)
@@ -60,7 +63,10 @@ def amplitude_norms(node_values: np.ndarray, grid: Mapping[str, np.ndarray],
                     case: AmplitudeMode, rule: pce.QuadratureRule, basis: pce.Basis
                     ) -> np.ndarray:
     """‖c_k‖_{L²(0,T)} of the mode amplitude A(t; ξ) (``case.mode_amplitude``, Taylor–Green:
-    of the (u, v) node fields); node_values (N_s, n_comp, nt, *space) -> (K+1,)."""
+    of the (u, v) node fields); node_values (N_s, n_comp, nt, *space) -> (K+1,).
+
+    ``grid: {"t": (nt,), "x": (nx,)[, "y": (ny,)]}``, the output grid of ``node_values``.
+    """
     components = list(case.components)  # type: ignore[attr-defined]
     velocity = node_values[:, [components.index(c) for c in case.mode_components]]
     amplitude = case.mode_amplitude(velocity, grid)[:, None]  # (N_s, 1, nt)
@@ -114,6 +120,14 @@ class DecayStudy:
     components: list[str]
 
     def datasets(self) -> dict[str, np.ndarray]:
+        """The arrays the stage writes (:mod:`pinnpce.stages.decay`).
+
+        Returns:
+            ``{"degree": (K+1,), "pinn_norms", "reference_norms": (K+1,),
+            "pinn_component_norms", "reference_component_norms": (n_comp, K+1),
+            "nodes": (N_s, 1), "weights": (N_s,)}`` plus, for an :class:`AmplitudeMode`
+            case, ``"pinn_amplitude_norms", "reference_amplitude_norms": (K+1,)``.
+        """
         return {"degree": self.degrees, "pinn_norms": self.pinn_norms,
                 "reference_norms": self.reference_norms,
                 "pinn_component_norms": self.pinn_component_norms,
@@ -172,7 +186,8 @@ def decay_study(case: str, pde_case: Any, grid: Mapping[str, np.ndarray],
     Args:
         case: the case name (metric keys); pde_case: its :class:`PDECase` (components,
             ξ's family, the mode amplitude of an :class:`AmplitudeMode` case).
-        grid: the output grid; settings: ``<case>.decay``.
+        grid: the output grid ``{"t": (nt,), "x": (nx,)[, "y": (ny,)]}``; settings:
+            ``<case>.decay``.
         rule: the refined Gauss rule (``settings.n_nodes`` nodes of ξ's family).
         pinn_nodes, reference_nodes: ``(N_s, n_comp, nt, *space)`` at ``rule.nodes``.
         components: indices of the components in the norm.

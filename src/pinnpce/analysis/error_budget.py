@@ -173,6 +173,8 @@ def quadrature_refinement(
         rule_factory: N_s -> Gauss rule (e.g. ``lambda n: pce.gauss_rule(["legendre"], n)``).
         n_nodes: the sweep, ascending.
         exact_coefficients: ``(N_P, n_comp, nt, *space)`` from a refined rule.
+        basis: the N_P-term basis of ``exact_coefficients``.
+        weights: ``(nt, *space)`` space–time weights (:func:`spacetime_weights`).
         floor: absolute error below which points are excluded from the fits.
     """
     counts = np.asarray(sorted(set(int(n) for n in n_nodes)), dtype=np.int64)
@@ -209,6 +211,7 @@ def node_errors(reference_nodes: np.ndarray, surrogate_nodes: np.ndarray, weight
     """‖e_{p,j}‖_{L²(D)} and ‖e_{p,j}‖/‖w(ξ_j)‖ per node (Assumption assume:pinn_accuracy).
 
     ``reference_nodes``, ``surrogate_nodes``: ``(N, n_comp, nt, *space)``; returns two ``(N,)``.
+    ``weights``: ``(nt, *space)`` space–time weights (:func:`spacetime_weights`).
     E_p = max of the first.
     """
     ref = np.asarray(reference_nodes, dtype=np.float64)
@@ -222,6 +225,7 @@ def pinn_projection_error(reference_nodes: np.ndarray, surrogate_nodes: np.ndarr
     """ε_p = sqrt(Σ_{|α|≤P} ‖Σ_j ω_j e_{p,j} Ψ_α(ξ_j)‖²_{L²(D)}) (eq. before_sqrt without 1/N_s).
 
     ``reference_nodes``, ``surrogate_nodes``: ``(N_s, n_comp, nt, *space)`` at ``rule.nodes``.
+    ``weights``: ``(nt, *space)`` space–time weights (:func:`spacetime_weights`).
     """
     diff = np.asarray(reference_nodes, dtype=np.float64) - np.asarray(surrogate_nodes)
     return float(np.sqrt(np.sum(l2_norm_squared(quadrature_sum(diff, rule, basis), weights))))
@@ -235,6 +239,7 @@ def measured_surrogate_error(
 
     Args:
         reference_values, surrogate_values: ``(N_f, n_comp, nt, *space)`` at ``fine_rule.nodes``.
+        weights: ``(nt, *space)`` space–time weights (:func:`spacetime_weights`).
 
     Returns:
         ``(l2, l1, reference_l2)``. The L¹ integrand |e|₂ is not smooth in ξ where

@@ -35,7 +35,8 @@ def reference_field_function(case: Any, grid: Mapping[str, np.ndarray],
                              settings: Any) -> FieldFunction:
     """ξ ``(n, M)`` -> reference solution ``(n, n_comp, nt, *space)`` (uncontrolled, float64).
 
-    Uses :func:`pinnpce.solvers.reference_solution` with ν = case.parameter(ξ[:, 0]) and
+    ``grid: {"t": (nt,), "x": (nx,)[, "y": (ny,)]}``, the output grid. Uses
+    :func:`pinnpce.solvers.reference_solution` with ν = case.parameter(ξ[:, 0]) and
     ``settings`` (:class:`pinnpce.solvers.ReferenceSettings` or the complete
     ``reference`` section).
     """
@@ -50,7 +51,10 @@ def reference_field_function(case: Any, grid: Mapping[str, np.ndarray],
 
 
 def surrogate_field_function(surrogate: Any, grid: Mapping[str, np.ndarray]) -> FieldFunction:
-    """ξ ``(n, M)`` -> ``surrogate.evaluate(grid, xi)`` as float64 ``(n, n_comp, nt, *space)``."""
+    """ξ ``(n, M)`` -> ``surrogate.evaluate(grid, xi)`` as float64 ``(n, n_comp, nt, *space)``.
+
+    ``grid: {"t": (nt,), "x": (nx,)[, "y": (ny,)]}``, the output grid.
+    """
 
     def field(xi: np.ndarray) -> np.ndarray:
         xi = np.asarray(xi, dtype=np.float64).reshape(len(xi), -1)

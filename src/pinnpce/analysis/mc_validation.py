@@ -46,7 +46,11 @@ FieldFunction = Callable[[np.ndarray], np.ndarray]
 
 
 def relative_discrepancy(estimate: np.ndarray, reference: np.ndarray) -> float:
-    """‖estimate − reference‖₂ / ‖reference‖₂ over all entries (same shapes)."""
+    """‖estimate − reference‖₂ / ‖reference‖₂ over all entries.
+
+    ``estimate``, ``reference``: ``(*field)`` arrays of the same shape (e.g. a moment
+    field ``(n_comp, nt, *space)``).
+    """
     est = np.asarray(estimate, dtype=np.float64)
     ref = np.asarray(reference, dtype=np.float64)
     if est.shape != ref.shape:
@@ -178,7 +182,11 @@ class MonteCarloComparison:
 
 def compare_moments(pce_mean: np.ndarray, pce_std: np.ndarray, runs: MonteCarloRuns
                     ) -> MonteCarloComparison:
-    """Discrepancies of the PCE mean/std ``(*field,)`` against every run of ``runs``."""
+    """Discrepancies of the PCE mean/std against every run of ``runs``.
+
+    ``pce_mean``, ``pce_std``: ``(*field)`` the PCE moments, the field shape of
+    ``runs.means[s]`` and ``runs.stds[s]``.
+    """
     mean_rel = np.array([relative_discrepancy(pce_mean, m) for m in runs.means])
     std_rel = np.array([relative_discrepancy(pce_std, s) for s in runs.stds])
     noise = float(np.linalg.norm(runs.stds[0].ravel()) / np.sqrt(runs.n_samples)

@@ -62,7 +62,7 @@ def reference_at_nodes(case: Any, rule: pce.QuadratureRule, grid: Mapping[str, n
 
     Args:
         case: the :class:`PDECase`; rule: its Gauss rule (``nodes (N_s, 1)``).
-        grid: the output grid; settings: resolved
+        grid: the output grid ``{"t": (nt,), "x": (nx,)[, "y": (ny,)]}``; settings: resolved
             :class:`~pinnpce.solvers.ReferenceSettings` (``method``, ``dt``).
     """
     from pinnpce.solvers import reference_solution

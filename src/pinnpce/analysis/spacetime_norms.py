@@ -88,7 +88,11 @@ def spacetime_weights(grid: Mapping[str, np.ndarray]) -> np.ndarray:
 
 
 def domain_measure(grid: Mapping[str, np.ndarray]) -> float:
-    """|D| = T · Π L_i implied by the grid weights (sum of :func:`spacetime_weights`)."""
+    """|D| = T · Π L_i implied by the grid weights (sum of :func:`spacetime_weights`).
+
+    Args:
+        grid: ``{"t": (nt,), "x": (nx,)[, "y": (ny,)]}`` as for :func:`spacetime_weights`.
+    """
     return float(spacetime_weights(grid).sum())
 
 
@@ -118,7 +122,10 @@ def l2_norm_squared(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
 
 
 def l2_norm(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """‖f‖_{L²(D)} (see module docstring); ``values (..., n_comp, nt, *space)`` -> ``(...,)``."""
+    """‖f‖_{L²(D)} (see module docstring); ``values (..., n_comp, nt, *space)`` -> ``(...,)``.
+
+    ``weights: (nt, *space)`` from :func:`spacetime_weights`.
+    """
     return np.sqrt(l2_norm_squared(values, weights))
 
 
@@ -127,7 +134,8 @@ def l1_norm(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
 
     With this pointwise norm Cauchy–Schwarz gives ‖f‖_{L¹} ≤ sqrt(|D|) ‖f‖_{L²}
     exactly (Corollary cor:pinn_pce_l1_error) for vector fields too.
-    ``values (..., n_comp, nt, *space)`` -> ``(...,)``.
+    ``values (..., n_comp, nt, *space)``, ``weights (nt, *space)`` from
+    :func:`spacetime_weights` -> ``(...,)``.
     """
     v = _check_trailing(values, weights, "values")
     pointwise = np.sqrt(np.sum(v * v, axis=v.ndim - weights.ndim - 1))
@@ -141,10 +149,11 @@ SKIP_RELATIVE = 1e-10
 
 def per_time_relative_error(estimate: np.ndarray, reference: np.ndarray, space_weights: float,
                             skip: float = SKIP_RELATIVE) -> np.ndarray:
-    """‖e(t)‖_{L²(Ω)} / ‖r(t)‖_{L²(Ω)} per time for ``(n_comp, nt, *space)`` arrays -> ``(nt,)``.
+    """‖e(t)‖_{L²(Ω)} / ‖r(t)‖_{L²(Ω)} per time -> ``(nt,)``.
 
-    The periodic trapezoid weight ``space_weights`` (Π Δx_i) cancels in the ratio but is
-    kept for clarity; times with ‖r(t)‖ ≤ ``skip`` × max_t ‖r(t)‖ give NaN.
+    ``estimate``, ``reference``: ``(n_comp, nt, *space)`` fields on the same grid. The
+    periodic trapezoid weight ``space_weights`` (Π Δx_i) cancels in the ratio but is kept
+    for clarity; times with ‖r(t)‖ ≤ ``skip`` × max_t ‖r(t)‖ give NaN.
     """
     est = np.asarray(estimate, dtype=np.float64)
     ref = np.asarray(reference, dtype=np.float64)

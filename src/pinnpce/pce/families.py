@@ -104,7 +104,11 @@ class OrthonormalFamily:
         return out
 
     def check_support(self, xi: np.ndarray, argument: str = "xi", dimension: int = 0) -> None:
-        """Raise :class:`PCEError` if any ``xi`` is non-finite or outside the support."""
+        """Raise :class:`PCEError` if any ``xi`` is non-finite or outside the support.
+
+        ``xi``: ``(*shape)`` standard values of dimension ``dimension`` (any shape);
+        ``argument`` names it in the message.
+        """
         x = np.asarray(xi, dtype=np.float64)
         finite = np.isfinite(x)
         if not finite.all():

@@ -288,7 +288,17 @@ class PDECase(Protocol):
         ...
 
     def reference_trajectory(self, t: np.ndarray, *coords: np.ndarray) -> np.ndarray:
-        """The SMPC tracking target at times ``t`` (broadcast with coords)."""
+        """The SMPC tracking target at times ``t``, broadcast with ``coords``.
+
+        Args:
+            t: times ``(*shape)`` that broadcast with the coords (the SMPC builder
+                passes ``(K, 1)`` step times with x ``(1, nx)``).
+            coords: one array per space axis (``space_names``), broadcastable with ``t``.
+
+        Returns:
+            ``(*broadcast)`` the target (e.g. ``(K, nx)``) for one component; a case with
+            several components stacks them first, ``(n_comp, *broadcast)``.
+        """
         ...
 
 
@@ -451,7 +461,11 @@ class FluxForm1D:
     lengths: tuple[float, ...]
 
     def nonlinear_multiplier(self, k: np.ndarray, k_odd: np.ndarray) -> np.ndarray:
-        """𝓜 = −(c/2) ∂_x: −(c/2) i k (Nyquist mode 0), so 𝓜 g(u) = −c u u_x with g = u²."""
+        """𝓜 = −(c/2) ∂_x: −(c/2) i k (Nyquist mode 0), so 𝓜 g(u) = −c u u_x with g = u².
+
+        ``k``, ``k_odd``: ``(n_modes,)`` rfft wave numbers, ``k_odd`` with the Nyquist mode
+        0 (``k`` is unused: ∂_x is odd). Returns ``(n_modes,)`` complex.
+        """
         return -0.5 * self.flux_coefficient * 1j * k_odd
 
     def nonlinearity(self, u: Any) -> Any:
@@ -488,7 +502,7 @@ class AmplitudeMode(Protocol):
         ...
 
     def reference_amplitude(self, t: Any) -> np.ndarray:
-        """A_ref(t), the SMPC target (t any shape; same shape back)."""
+        """A_ref(t), the SMPC target: t ``(*shape)`` any shape -> ``(*shape)`` float64."""
         ...
 
 

@@ -75,11 +75,18 @@ class Burgers(FluxForm1D):
         return uncertain_parameter(self)
 
     def exact_solution(self, x: Any, t: Any, nu: Any) -> np.ndarray:
-        """Cole–Hopf closed form for U = 0 (eq. burgers_analytical)."""
+        """Cole–Hopf closed form for U = 0 (eq. burgers_analytical).
+
+        ``x``, ``t``, ``nu`` broadcast together; returns u of the broadcast shape
+        ``(*broadcast)`` (e.g. nu ``(B, 1, 1)``, t ``(nt, 1)``, x ``(nx,)`` -> ``(B, nt, nx)``).
+        """
         return cole_hopf_solution(x, t, nu, t_shift=5.0)
 
     def linear_symbol(self, k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        """Symbol of ν ∂²_x: −ν k², complex (B, n_modes) for k (n_modes,), nu (B, 1)."""
+        """Symbol of ν ∂²_x: −ν k², complex (B, n_modes) for k (n_modes,), nu (B, 1).
+
+        ``k_odd``: ``(n_modes,)`` (unused: ∂²_x is even).
+        """
         return -nu * k**2 + 0j
 
     def viscosity(self, nu: Any) -> Any:
@@ -98,7 +105,11 @@ class Burgers(FluxForm1D):
         return (d["u_t"] + d["u"] * d["u_x"] - nu * d["u_xx"] - forcing,)
 
     def reference_trajectory(self, t: np.ndarray, *coords: np.ndarray) -> np.ndarray:
-        """u_ref = 0.4 sin(3πx/8)(0.9 + 0.3 cos(3πt/50)) + 0.1 sin(3πt/10) (Burgers section)."""
+        """u_ref = 0.4 sin(3πx/8)(0.9 + 0.3 cos(3πt/50)) + 0.1 sin(3πt/10) (Burgers section).
+
+        ``t`` and x (``coords == (x,)``) broadcast, e.g. t ``(K, 1)``, x ``(1, nx)``;
+        returns ``(*broadcast)``, e.g. ``(K, nx)``.
+        """
         (x,) = coords
         t = np.asarray(t, dtype=np.float64)
         x = np.asarray(x, dtype=np.float64)

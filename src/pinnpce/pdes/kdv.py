@@ -39,7 +39,7 @@ _IMAGES = 6
 
 
 def soliton(x: Any, t: Any, c: float, nu: Any, x0: float) -> np.ndarray:
-    """(c/2) sech²(√(c/ν)/2 (x − ct − x₀)), numpy-broadcast."""
+    """(c/2) sech²(√(c/ν)/2 (x − ct − x₀)): x, t, nu broadcast -> ``(*broadcast)`` float64."""
     width = 0.5 * np.sqrt(c / np.asarray(nu, dtype=np.float64))
     arg = width * (np.asarray(x) - c * np.asarray(t) - x0)
     decay = np.exp(-2.0 * np.abs(arg))  # sech²(a) = 4e^{-2|a|}/(1+e^{-2|a|})², overflow-free
@@ -47,7 +47,10 @@ def soliton(x: Any, t: Any, c: float, nu: Any, x0: float) -> np.ndarray:
 
 
 def periodised_soliton(x: Any, t: Any, c: float, nu: Any, x0: float, L: float) -> np.ndarray:
-    """Σ_{n=−K..K} soliton(x + nL): the L-periodic image sum of :func:`soliton`."""
+    """Σ_{n=−6..6} soliton(x + nL): the L-periodic image sum of :func:`soliton`.
+
+    x, t, nu broadcast; returns ``(*broadcast)`` float64 (e.g. x ``(nx,)`` -> ``(nx,)``).
+    """
     x = np.asarray(x, dtype=np.float64)
     return sum(soliton(x + n * L, t, c, nu, x0) for n in range(-_IMAGES, _IMAGES + 1))
 
@@ -90,7 +93,11 @@ class KdV(FluxForm1D):
         return uncertain_parameter(self)
 
     def linear_symbol(self, k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        """Symbol of −ν ∂³_x: +i ν k³ (Nyquist mode 0), complex (B, n_modes), nu (B, 1)."""
+        """Symbol of −ν ∂³_x: +i ν k³ (Nyquist mode 0), complex (B, n_modes), nu (B, 1).
+
+        ``k``, ``k_odd``: ``(n_modes,)`` rfft wave numbers, ``k_odd`` with the Nyquist mode
+        0 (``k`` is unused: ∂³_x is odd).
+        """
         return 1j * nu * k_odd**3
 
     def invariant(self, fields: np.ndarray) -> np.ndarray:
@@ -98,7 +105,10 @@ class KdV(FluxForm1D):
         return (np.asarray(fields)[:, 0] ** 2).sum(axis=-1)
 
     def initial_condition(self, *coords: np.ndarray, nu: Any = None) -> dict[str, np.ndarray]:
-        """Periodised two-pulse profile (independent of ν: the paper's IC uses √c/2)."""
+        """Periodised two-pulse profile (independent of ν: the paper's IC uses √c/2).
+
+        ``coords == (x,)``; returns ``{"u": (*x.shape)}``, e.g. ``(nx,)`` for x ``(nx,)``.
+        """
         (x,) = coords
         c1, c2 = self.speeds
         u = periodised_soliton(x, 0.0, c1, 1.0, self.L / 3, self.L) + periodised_soliton(
@@ -111,7 +121,11 @@ class KdV(FluxForm1D):
         return (d["u_t"] + 6.0 * d["u"] * d["u_x"] + nu * d["u_xxx"] - forcing,)
 
     def reference_trajectory(self, t: np.ndarray, *coords: np.ndarray) -> np.ndarray:
-        """u_ref = 0.5 cos(πx/L) e^{−0.1t} + 0.05 sin(2πt/T) (eq. kdv_ref)."""
+        """u_ref = 0.5 cos(πx/L) e^{−0.1t} + 0.05 sin(2πt/T) (eq. kdv_ref).
+
+        ``t`` and x (``coords == (x,)``) broadcast, e.g. t ``(K, 1)``, x ``(1, nx)``;
+        returns ``(*broadcast)``, e.g. ``(K, nx)``.
+        """
         (x,) = coords
         t = np.asarray(t, dtype=np.float64)
         return 0.5 * np.cos(np.pi * np.asarray(x) / self.L) * np.exp(-0.1 * t) + 0.05 * np.sin(

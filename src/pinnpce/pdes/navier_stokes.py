@@ -118,6 +118,8 @@ class TaylorGreen:
         return taylor_green_fields(x, y, taylor_green_amplitude(t, nu))
 
     def initial_condition(self, *coords: np.ndarray, nu: Any = None) -> dict[str, np.ndarray]:
+        """Taylor–Green at A = 1 (independent of ν): ``coords == (x, y)`` broadcast
+        (e.g. ``(nx, 1)``, ``(1, ny)``) -> ``{"u", "v": (*broadcast)}``."""
         x, y = coords
         u, v, _ = taylor_green_fields(x, y, 1.0)
         return {"u": u, "v": v}
@@ -148,11 +150,15 @@ class TaylorGreen:
         return taylor_green_mode_amplitude(fields, grid["x"], grid["y"])
 
     def reference_amplitude(self, t: Any) -> np.ndarray:
-        """A_ref(t) = 0.95 + 0.05 cos(2πt/T) (eq. NS_Aref)."""
+        """A_ref(t) = 0.95 + 0.05 cos(2πt/T) (eq. NS_Aref): t ``(*shape)`` -> ``(*shape)``."""
         return 0.95 + 0.05 * np.cos(2 * np.pi * np.asarray(t, dtype=np.float64) / self.T)
 
     def reference_trajectory(self, t: np.ndarray, *coords: np.ndarray) -> np.ndarray:
-        """(u_ref, v_ref) stacked on a leading axis (eq. NS_reference)."""
+        """(u_ref, v_ref) stacked on a leading axis (eq. NS_reference).
+
+        ``t``, x, y (``coords == (x, y)``) broadcast; returns ``(2, *broadcast)``, e.g.
+        ``(2, K, nx, ny)`` for t ``(K, 1, 1)``, x ``(1, nx, 1)``, y ``(1, 1, ny)``.
+        """
         x, y = coords
         u, v, _ = taylor_green_fields(x, y, self.reference_amplitude(t))
         return np.stack([u, v])

@@ -62,7 +62,7 @@ def amplitude_step(A: Any, nu: Any, a: Any, dt: float) -> np.ndarray:
         dt: step Δt (≥ 0).
 
     Returns:
-        A(t + Δt), float64, the broadcast shape.
+        A(t + Δt), float64, ``(*broadcast)`` the broadcast shape of A, nu, a (e.g. ``(B,)``).
     """
     if not dt >= 0:
         raise ValueError(f"amplitude_step: dt must be >= 0, got {dt}")

@@ -101,7 +101,11 @@ def etdrk4_coefficients(linear_symbol: np.ndarray, h: float) -> ETDRK4Coefficien
 
 def scheme_coefficients(linear_symbol: np.ndarray, h: float, scheme: str) -> Any:
     """Step coefficients for ``scheme``: ETDRK4 (:func:`etdrk4_coefficients`) or, for
-    ``"ifrk4"``, the integrating factors (E, E2) = (e^{hL}, e^{hL/2}), each of the shape of L."""
+    ``"ifrk4"``, the integrating factors (E, E2) = (e^{hL}, e^{hL/2}), each of the shape of L.
+
+    ``linear_symbol``: L, ``(*shape)`` any shape (e.g. ``(B, n_modes)`` per-sample ν, or
+    ``(1, n_modes)`` one ν for the batch), real or complex.
+    """
     if scheme == "etdrk4":
         return etdrk4_coefficients(linear_symbol, h)
     return (np.exp(h * linear_symbol), np.exp(0.5 * h * linear_symbol))
@@ -144,7 +148,12 @@ def advance_semilinear(
     ``scheme="etdrk4"``: Cox & Matthews ETDRK4 with ``coeffs`` an :class:`ETDRK4Coefficients`;
     otherwise integrating-factor RK4 with ``coeffs`` = (E, E2) = (e^{hL}, e^{hL/2}). ``nonlinear``
     is called as ``nonlinear(v, forcing)`` (forcing passed through unchanged, held constant).
-    v: Fourier coefficients of any shape broadcastable with the coefficient arrays.
+    v: Fourier coefficients ``(*shape)`` broadcastable with the coefficient arrays (e.g.
+    ``(B, n_modes)``).
+
+    Returns:
+        v after ``n_steps`` steps, ``(*broadcast)`` the broadcast shape of v and the
+        coefficients (v itself, unchanged, when ``n_steps == 0``).
     """
     N = nonlinear
     if scheme == "etdrk4":

@@ -152,7 +152,7 @@ def implicit_upwind_steps(u: np.ndarray, nu: np.ndarray, f: np.ndarray, h: float
         h, dx: time step and grid spacing; n_steps ≥ 0; picard ≥ 1 Picard iterations.
 
     Returns:
-        u, advanced.
+        u ``(nx, B)``, the same array, advanced.
     """
     if not HAVE_NUMBA:  # pragma: no cover
         raise RuntimeError("implicit_upwind_steps needs numba (pip install numba)")

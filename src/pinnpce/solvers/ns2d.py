@@ -93,7 +93,10 @@ class SpectralNS2D:
         return 1j * self.kx_odd * self._fft(v) - 1j * self.ky_odd * self._fft(u)
 
     def velocity(self, omega_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Zero-mean (u, v) from ω̂ via Δψ = −ω, u = ψ_y, v = −ψ_x; each (..., n, n)."""
+        """Zero-mean (u, v) from ω̂ via Δψ = −ω, u = ψ_y, v = −ψ_x; each (..., n, n).
+
+        ``omega_hat``: ``(..., n, n//2 + 1)`` rfft2 vorticity (:meth:`vorticity_hat`).
+        """
         psi_hat = omega_hat * self.inv_k2
         return self._ifft(1j * self.ky_odd * psi_hat), self._ifft(-1j * self.kx_odd * psi_hat)
 
