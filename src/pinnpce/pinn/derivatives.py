@@ -164,7 +164,11 @@ def compute_derivatives(
     components: Sequence[str],
     space_names: Sequence[str],
 ) -> dict[str, torch.Tensor]:
-    """Dispatch on ``pinn.derivatives`` (``"taylor"`` or ``"autograd"``)."""
+    """Dispatch on ``pinn.derivatives`` (``"taylor"`` or ``"autograd"``).
+
+    ``inputs``: ``(N, n_space + 2)`` points, columns (x[, y], t, ξ). Returns name ->
+    ``(N,)`` for every name in ``names`` (as :func:`taylor_derivatives`).
+    """
     if method == "taylor":
         return taylor_derivatives(model, inputs, names, components, space_names)
     if method == "autograd":

@@ -307,16 +307,17 @@ class ParametricMLP(nn.Module):
         """Apply the IC transform to a jet of MLP outputs.
 
         Args:
-            inputs: ``(N, n_space + 2)``.
-            stream: ``(1 + len(keys), N, n_raw_outputs)``: slot 0 the value N, slot i the
-                derivative ∂^k N/∂(column c)^k for ``keys[i - 1] = (c, k)``; with
+            inputs: ``(N, n_space + 2)``, columns (x[, y], t, ξ).
+            stream: ``(S, N, n_raw_outputs)``, S = 1 + len(keys): slot 0 the value N,
+                slot i the derivative ∂^k N/∂(column c)^k for ``keys[i - 1] = (c, k)``; with
                 ``pce_order`` > 0 the scaled coefficient jets, first combined into N by
                 eq. 1 of :mod:`pinnpce.pinn.pce_output` (ψ_k(ξ) does not depend on x, t).
             keys: the derivative slots, with every order 1..k of a column present.
 
         Returns:
-            The same layout for w (unchanged with ``ic: soft``): space slots
-            ∂^k w = ∂^k w_0 + φ ∂^k N, time slots ∂_t^k w = Σ_i C(k, i) φ^(i) ∂_t^(k−i) N.
+            ``(S, N, n_outputs)``, the same layout for w (unchanged with ``ic: soft``):
+            space slots ∂^k w = ∂^k w_0 + φ ∂^k N, time slots
+            ∂_t^k w = Σ_i C(k, i) φ^(i) ∂_t^(k−i) N.
         """
         if self.config.pce_order:
             from pinnpce.pinn.pce_output import combine_coefficients, orthonormal_basis

@@ -151,8 +151,16 @@ def expand_to_nodes(points: torch.Tensor, nodes: torch.Tensor) -> torch.Tensor:
 
 def combine_coefficients(stream: torch.Tensor, psi: torch.Tensor, n_outputs: int
                          ) -> torch.Tensor:
-    """Eq. (1) on a jet: ``stream (S, N, n_outputs·(P+1))`` (scaled coefficients, column
-    c·(P+1) + k), ``psi (N, P+1)`` → ``(S, N, n_outputs)``."""
+    """Eq. (1) on a jet: Σ_k c_{c,k} ψ_k(ξ) for every jet slot and output c.
+
+    Args:
+        stream: ``(S, N, n_outputs·(P+1))`` scaled coefficients (and their derivatives) of
+            S jet slots at N points, column c·(P+1) + k.
+        psi: ``(N, P+1)`` ψ_k(ξ) at the points.
+
+    Returns:
+        ``(S, N, n_outputs)`` the jet of the outputs.
+    """
     s, n, width = stream.shape
     coef = stream.reshape(s, n, n_outputs, width // n_outputs)
     return (coef * psi[None, :, None, :].to(stream.dtype)).sum(dim=-1)

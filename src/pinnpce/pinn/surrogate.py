@@ -194,7 +194,7 @@ def project_to_fields(
     Args:
         surrogate: the trained PINN.
         pce_params: ``{"order": P, "family": ..., "n_nodes": N_s}``.
-        grid: output grid ``{"t", "x"[, "y"]}``.
+        grid: output grid ``{"t": (nt,), "x": (nx,)[, "y": (ny,)]}``.
         path: destination ``fields.h5``.
 
     Returns:

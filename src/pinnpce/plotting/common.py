@@ -93,6 +93,8 @@ def save_figure(fig: Figure, outputs: Sequence[PathLike]) -> list[Path]:
 def nearest_time_indices(t: np.ndarray, times: Sequence[float], source: Path) -> list[int]:
     """Indices of the grid times nearest to ``times`` (each must lie within the grid).
 
+    ``t``: ``(nt,)`` the artifact's increasing time grid; returns one index per time.
+
     Raises:
         ArtifactError: a requested time outside [t_0, t_end] of the artifact at ``source``.
     """
@@ -123,7 +125,8 @@ def component_index(artifact: Artifact, name: str) -> int:
 def times_in_grid(t: np.ndarray, times: Sequence[float], source: Path) -> list[float]:
     """The requested ``times`` that lie in [t_0, t_end] of the artifact; the others are dropped
     with a warning (a config may shorten the horizon). If none is left, three evenly spaced
-    times in (t_0, t_end] are used instead (also with a warning)."""
+    times in (t_0, t_end] are used instead (also with a warning). ``t``: ``(nt,)`` the
+    artifact's increasing time grid."""
     t = np.asarray(t, dtype=np.float64)
     tolerance = 0.5 * (t[-1] - t[0]) / max(len(t) - 1, 1)
     kept = [float(x) for x in times if t[0] - tolerance <= x <= t[-1] + tolerance]

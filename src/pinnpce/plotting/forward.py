@@ -40,7 +40,9 @@ TIME_COLORS = ("tab:blue", "tab:green", "tab:purple", "tab:brown", "tab:cyan")
 
 
 def relative_l2_over_space(estimate: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """‖e(t) − r(t)‖₂ / ‖r(t)‖₂ over space for each time; inputs ``(nt, *space)`` → ``(nt,)``.
+    """‖e(t) − r(t)‖₂ / ‖r(t)‖₂ over space for each time -> ``(nt,)`` (NaN where r(t) = 0).
+
+    ``estimate``, ``reference``: ``(nt, *space)`` one component on the same grid.
 
     The grid is uniform, so the ratio of discrete 2-norms equals the ratio of L²(Ω) norms
     by the (periodic) rectangle rule.
@@ -64,6 +66,9 @@ def _check_same_grid(a: Artifact, b: Artifact, names: Sequence[str]) -> None:
 def inset_error(t: np.ndarray, pce_mean: np.ndarray, ref_mean: np.ndarray,
                 validation: PathLike | None) -> tuple[np.ndarray, str]:
     """The inset's relative L² error of the mean over space, ``(nt,)``, and its source.
+
+    ``t``: ``(nt,)`` the fields' time grid; ``pce_mean``, ``ref_mean``: ``(nt, *space)`` the
+    PINN-PCE and reference means of one component.
 
     The validate stage's ``mean_rel_l2_t`` (the metric ``<case>.pce.mean_rel_l2_max`` is its
     max: reference mean by the validate stage's fine Gauss rule) when ``validation`` is given

@@ -85,8 +85,11 @@ def _series(artifact: Artifact, names: Sequence[str], nt: int) -> np.ndarray | N
 
 def expected_tracking_error(mean: np.ndarray, reference: np.ndarray,
                             std: np.ndarray | None) -> np.ndarray:
-    """E[(A − A_ref)²](t) = (E[A] − A_ref)² + Var A (Var A taken 0 when ``std`` is None);
-    all ``(nt,)``."""
+    """E[(A − A_ref)²](t) = (E[A] − A_ref)² + Var A (Var A taken 0 when ``std`` is None).
+
+    ``mean``, ``reference``, ``std``: ``(nt,)`` E[A], A_ref and the std of A over time;
+    returns ``(nt,)``.
+    """
     variance = 0.0 if std is None else std**2
     return (mean - reference) ** 2 + variance
 

@@ -51,7 +51,11 @@ SAMPLING_VARIANTS = ("a", "b")
 
 def pinn_pce_solve_ms(mc_smpc: Artifact, closed_loop: Artifact) -> np.ndarray | None:
     """Per-update PINN-PCE solve times, ms: the baseline run's ``pce_solve_ms`` (same run as
-    the MC variants), else the closed loop's ``solve_seconds`` × 1000, else ``None``."""
+    the MC variants), else the closed loop's ``solve_seconds`` × 1000, else ``None``.
+
+    Returns ``(U,)`` the finite per-update times (``(1,)``: the closed loop's median
+    ``solve_ms_median`` when no per-update series is stored), or ``None``.
+    """
     for art, name, scale in ((mc_smpc, "pce_solve_ms", 1.0),
                              (closed_loop, "solve_seconds", 1e3)):
         if name in art.datasets:

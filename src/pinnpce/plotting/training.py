@@ -36,7 +36,7 @@ THRESHOLDS = (1e-1, 5e-2, 2e-2, 1e-2)
 def time_to_accuracy(wall_seconds: np.ndarray, errors: np.ndarray, threshold: float
                      ) -> float | None:
     """First ``wall_seconds[i]`` with ``errors[i] <= threshold`` (``None`` if never);
-    both ``(n,)`` in logging order."""
+    ``wall_seconds``, ``errors``: both ``(n,)`` in logging order."""
     reached = np.flatnonzero(np.asarray(errors) <= threshold)
     return float(np.asarray(wall_seconds)[reached[0]]) if reached.size else None
 

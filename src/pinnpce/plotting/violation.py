@@ -54,8 +54,11 @@ _VARIANTS = (("", "tightened (PCE moments, eq. smpc_chance_tightened)", PRIMARY_
 
 
 def per_step_violation(rows_true: np.ndarray, bounds: np.ndarray) -> np.ndarray:
-    """Fraction of draws with C_j z_k > b_j, max over rows j: ``(B, K+1, q)``, ``(q,)`` →
-    ``(K+1,)``."""
+    """Fraction of draws with C_j z_k > b_j, max over rows j -> ``(K+1,)``.
+
+    ``rows_true``: ``(B, K+1, q)`` the q constrained rows C z_k of B true-ξ draws at steps
+    0..K; ``bounds``: ``(q,)`` the b_j.
+    """
     violated = np.asarray(rows_true) > np.asarray(bounds)[None, None, :]
     return violated.mean(axis=0).max(axis=-1)
 
