@@ -118,7 +118,9 @@ def strided_grid(grid: Mapping[str, np.ndarray], strides: Mapping[str, int]
             uniform periodic grid.
 
     Returns:
-        The sub-grid and the index arrays (one per axis, in grid order t, x, y).
+        The sub-grid ``{"t": (nt_mc,), "x": (nx_mc,)[, "y": (ny_mc,)]}`` and the index
+        arrays into the grid, one per axis in grid order t, x, y:
+        ``((nt_mc,), (nx_mc,)[, (ny_mc,)])``.
     """
     unknown = sorted(set(strides) - set(grid))
     if unknown:

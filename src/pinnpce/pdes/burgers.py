@@ -32,7 +32,10 @@ __all__ = ["Burgers", "cole_hopf_solution"]
 
 
 def cole_hopf_solution(x: Any, t: Any, nu: Any, t_shift: float = 5.0) -> np.ndarray:
-    """Eq. burgers_analytical: u_an(x, t; ν), numpy-broadcast over x, t, ν. Float64."""
+    """Eq. burgers_analytical: u_an(x, t; ν), numpy-broadcast over x, t, ν. Float64.
+
+    Returns ``(*broadcast)`` the broadcast shape of x, t, nu.
+    """
     x, t, nu = (np.asarray(a, dtype=np.float64) for a in (x, t, nu))
     e = np.exp(-np.pi**2 * nu * (t - t_shift))
     return 2.0 * nu * np.pi * e * np.sin(np.pi * x) / (2.0 + e * np.cos(np.pi * x))
@@ -94,7 +97,10 @@ class Burgers(FluxForm1D):
         return nu
 
     def initial_condition(self, *coords: np.ndarray, nu: Any = None) -> dict[str, np.ndarray]:
-        """u(x, 0; ν) = u_an(x, 0; ν); depends on ν (pass ``nu``)."""
+        """u(x, 0; ν) = u_an(x, 0; ν); depends on ν (pass ``nu``).
+
+        ``coords == (x,)``; returns ``{"u": (*broadcast)}`` of x and nu, e.g. ``(nx,)``.
+        """
         if nu is None:
             raise ValueError("Burgers initial condition depends on nu: pass nu=")
         (x,) = coords

@@ -33,7 +33,7 @@ __all__ = ["TaylorGreen", "taylor_green_fields", "taylor_green_amplitude",
 
 
 def taylor_green_amplitude(t: Any, nu: Any) -> np.ndarray:
-    """A(t, ν) = exp(−2νt) for the unforced vortex."""
+    """A(t, ν) = exp(−2νt) for the unforced vortex: t, nu broadcast -> ``(*broadcast)``."""
     return np.exp(-2.0 * np.asarray(nu, dtype=np.float64) * np.asarray(t, dtype=np.float64))
 
 

@@ -51,7 +51,7 @@ def fourier_resample(values: np.ndarray, length: float, n_out: int, axis: int = 
         axis: the periodic axis.
 
     Returns:
-        array with that axis of length n_out.
+        ``(..., n_out, ...)``: ``values`` with that axis of length n_out.
     """
     values = np.moveaxis(np.asarray(values, dtype=np.float64), axis, -1)
     n_in = values.shape[-1]
