@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from pinnpce.smpc.box_qp import solve_box_qp
+from pinnpce.smpc.box_qp import BoxQP, solve_box_qp
 
 
 def brute_force(h: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -63,3 +63,47 @@ def test_bad_shapes_and_bounds_are_refused() -> None:
         solve_box_qp(np.eye(2), np.zeros(3), np.zeros(3), np.ones(3))
     with pytest.raises(ValueError, match="lower bound"):
         solve_box_qp(np.eye(1), np.zeros(1), np.ones(1), np.zeros(1))
+
+
+def test_one_boxqp_re_solved_matches_enumeration_and_keeps_its_factorisations() -> None:
+    """One BoxQP, many gradients, bounds and warm starts (the closed loop's use): every
+    solution is the enumerated minimiser; a second pass factorises nothing new."""
+    rng = np.random.default_rng(7)
+    k = 4
+    a = rng.normal(size=(k + 2, k))
+    h = a.T @ a + 0.05 * np.eye(k)
+    qp = BoxQP(h)
+    cases = [(rng.normal(scale=3.0, size=k), -rng.uniform(0.1, 1.0, k),
+              rng.uniform(0.1, 1.0, k), rng.uniform(-2, 2, k)) for _ in range(30)]
+    for g, lo, hi, start in cases:
+        res = qp.solve(g, lo, hi, start)
+        assert res.converged
+        np.testing.assert_allclose(res.x, brute_force(h, g, lo, hi), atol=1e-10)
+    factorised = qp.n_factorisations
+    for g, lo, hi, start in cases:
+        qp.solve(g, lo, hi, start)
+    assert qp.n_factorisations == factorised
+
+
+def test_warm_start_at_the_optimum_takes_one_iteration() -> None:
+    """Started from the minimiser (its bounds held), the method only checks the multipliers."""
+    h = np.array([[2.0, 0.3, 0.0], [0.3, 1.0, 0.2], [0.0, 0.2, 1.5]])
+    g = np.array([-4.0, 0.1, 3.0])
+    lo, hi = -np.ones(3), np.ones(3)
+    cold = solve_box_qp(h, g, lo, hi)
+    assert cold.iterations > 1
+    warm = solve_box_qp(h, g, lo, hi, start=cold.x)
+    assert warm.iterations == 1
+    np.testing.assert_allclose(warm.x, cold.x, atol=1e-14)
+
+
+def test_kept_factorisations_are_bounded() -> None:
+    qp = BoxQP(np.eye(3), max_sets=2)
+    for g in ([5.0, 0, 0], [0, 5.0, 0], [0, 0, 5.0], [5.0, 5.0, 0]):
+        qp.solve(np.array(g), -np.ones(3), np.ones(3))
+    assert qp.n_factorisations == 2
+
+
+def test_indefinite_hessian_is_refused() -> None:
+    with pytest.raises(np.linalg.LinAlgError):
+        solve_box_qp(np.diag([1.0, -1.0]), np.zeros(2), -np.ones(2), np.ones(2))

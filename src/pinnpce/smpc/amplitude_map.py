@@ -58,6 +58,8 @@ class TaylorGreenAmplitudeMap:
         self.phi, self.gamma = amplitude_coefficients(nu, dt, scheme)
         self._decay = np.exp(-2.0 * nu * dt)
         self._gain_cache: tuple | None = None  # (n_steps, phi, gamma, gain) of input_gain
+        self._powers_cache: tuple | None = None  # (n_steps, phi, φ^i (N, N_s)) of affine_offset
+        self._continued = np.ascontiguousarray(amp.T)  # (≥ nt, N_s) Ã(t_k), continued past T
         self.reset()
 
     def reset(self) -> None:
@@ -83,6 +85,30 @@ class TaylorGreenAmplitudeMap:
         powers = self.phi[None, :] ** i[:, None]  # (N, N_s) φ^i
         offset = self.uncontrolled_at(self.time_index + i) + powers * self.forced[None, :]
         return offset[:, :, None], self.input_gain(n_steps)
+
+    def affine_offset(self, n_steps: int, out: np.ndarray) -> np.ndarray:
+        """The offset of :meth:`affine`, Ã^(j)(t_{k+i}) + φ_j^i F^(j)_k, written into ``out``
+        (N, N_s, 1) (the same numbers, bit for bit); returns ``out``.
+
+        The continued uncontrolled amplitudes and the powers φ^i are tables kept between
+        calls (grown or rebuilt only when the horizon outgrows them or ``phi`` is rebound),
+        so a call allocates nothing.
+        """
+        if not out.flags.c_contiguous or out.size != n_steps * self.n_members:
+            raise ValueError(f"affine_offset: out must be a C-contiguous ({n_steps}, "
+                             f"{self.n_members}, 1) array, got {out.shape}")
+        cached = self._powers_cache
+        if cached is None or cached[0] != n_steps or cached[1] is not self.phi:
+            powers = self.phi[None, :] ** np.arange(1, n_steps + 1)[:, None]
+            cached = self._powers_cache = (n_steps, self.phi, powers)
+        end = self.time_index + 1 + n_steps
+        if end > self._continued.shape[0]:  # continue Ã past T by the ODE (uncontrolled_at)
+            self._continued = np.ascontiguousarray(
+                self.uncontrolled_at(np.arange(max(end, 2 * self._continued.shape[0]))))
+        flat = out.reshape(n_steps, self.n_members)
+        np.multiply(cached[2], self.forced, out=flat)
+        np.add(self._continued[self.time_index + 1: end], flat, out=flat)
+        return out
 
     def input_gain(self, n_steps: int) -> np.ndarray:
         """G (N, N_s, 1, N): ∂A_{k+i}/∂a_{k+l} = φ^(i−1−l) γ for l ≤ i−1, else 0.

@@ -36,8 +36,9 @@ import numpy as np
 from pinnpce.smpc.moments import MomentMap
 
 __all__ = [
-    "OneStepMap", "AffineMap", "RowsJacobianMap", "FusedObjectiveMap", "GaussNewtonHessianMap",
-    "LinearizableMap", "MomentPredictor", "PredictedMoments",
+    "OneStepMap", "AffineMap", "AffineOffsetMap", "RowsJacobianMap", "FusedObjectiveMap",
+    "GaussNewtonHessianMap", "LinearizableMap", "MomentPredictor",
+    "PredictedMoments",
 ]
 
 
@@ -94,6 +95,20 @@ class AffineMap(OneStepMap, Protocol):
 
 
 # Optional abilities of a one-step map: the controllers ask isinstance(map, <Protocol>).
+
+
+@runtime_checkable
+class AffineOffsetMap(Protocol):
+    """An affine map that writes its offset into a given array and hands out its gain without
+    recomputing it (the amplitude map): the dense QP update then allocates nothing."""
+
+    def affine_offset(self, n_steps: int, out: np.ndarray) -> np.ndarray:
+        """The offset of ``affine(n_steps)`` written into ``out`` (N, n_members, n); returns it."""
+        ...
+
+    def input_gain(self, n_steps: int) -> np.ndarray:
+        """The gain G of ``affine(n_steps)``: the same read-only array while it holds."""
+        ...
 
 
 @runtime_checkable

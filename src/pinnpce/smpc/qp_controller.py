@@ -22,7 +22,7 @@ import warnings
 
 import numpy as np
 
-from pinnpce.smpc.box_qp import solve_box_qp
+from pinnpce.smpc.box_qp import BoxQP
 from pinnpce.smpc.controller import (
     HorizonController,
     SolveResult,
@@ -31,10 +31,10 @@ from pinnpce.smpc.controller import (
     moves_to_inputs,
     warm_moves,
 )
-from pinnpce.smpc.predictor import AffineMap, MomentPredictor
+from pinnpce.smpc.predictor import AffineMap, AffineOffsetMap, MomentPredictor
 from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
 
-__all__ = ["QPController", "QP_SOLVERS"]
+__all__ = ["QPController", "QP_SOLVERS", "DenseUpdate"]
 
 logger = logging.getLogger(__name__)
 
@@ -54,7 +54,7 @@ class QPController(HorizonController):
         blocking: move blocking (N_c free moves).
         constraints: tightened chance constraints or ``None``.
         solver: one of :data:`QP_SOLVERS`: a cvxpy solver, or ``dense``: the condensed
-            problem solved by :func:`pinnpce.smpc.box_qp.solve_box_qp` in numpy when there
+            problem solved by :class:`pinnpce.smpc.box_qp.BoxQP` in numpy when there
             is no chance constraint (bounds only); with one, CLARABEL.
         slack_penalty: weight of Σ s in the cost (exact penalty of the softened constraints).
         per_move_penalty: charge R once per free move θ_c instead of once per horizon step
@@ -113,10 +113,10 @@ class QPController(HorizonController):
                 self._gain_moments[n_steps] = (gain, mean_gain, dev_gain, b)
         return moments.mean(offset), mean_gain, moments.deviations(offset), dev_gain, b
 
-    def _build(self, n_steps: int, mean_gain: np.ndarray, dev_gain: np.ndarray,
-               b: np.ndarray) -> dict:
-        import cvxpy as cp
-
+    def _condensed(self, n_steps: int, mean_gain: np.ndarray, dev_gain: np.ndarray,
+                   b: np.ndarray) -> tuple[np.ndarray, ...]:
+        """A_μ (N·n, K), A_d (N·n_dev·n, K) of the weighted residuals, their row scales
+        √(w q) (N, n) and √ρ'·√(w q), and R½ (N·m or K, K) of the input penalty."""
         n_moves = b.shape[1]
         n = mean_gain.shape[1]
         n_dev = dev_gain.shape[1]
@@ -131,16 +131,23 @@ class QPController(HorizonController):
             r_half = np.diag(np.sqrt(np.tile(r, n_moves // self.m)))
         else:
             r_half = np.sqrt(np.tile(r, n_steps))[:, None] * b  # (N·m, K)
+        return a_mean, a_dev, scale_mean, scale_dev, r_half
+
+    def _build(self, n_steps: int, mean_gain: np.ndarray, dev_gain: np.ndarray,
+               b: np.ndarray) -> dict:
+        a_mean, a_dev, scale_mean, scale_dev, r_half = self._condensed(n_steps, mean_gain,
+                                                                        dev_gain, b)
+        n_moves = b.shape[1]
+        n = mean_gain.shape[1]
+        n_dev = dev_gain.shape[1]
         lower = np.tile(np.atleast_1d(self.inputs.lower), n_moves // self.m)
         upper = np.tile(np.atleast_1d(self.inputs.upper), n_moves // self.m)
         if self.solver == "dense" and self.constraints is None:
-            # condensed: J = ||A_m θ + c_m||² + ||A_d θ + c_d||² + ||R½ θ||² (box_qp docstring)
-            hessian = 2.0 * (a_mean.T @ a_mean + a_dev.T @ a_dev + r_half.T @ r_half)
-            return {"dense": True, "hessian": 0.5 * (hessian + hessian.T),
-                    "a_mean_t": np.ascontiguousarray(a_mean.T),
-                    "a_dev_t": np.ascontiguousarray(a_dev.T), "lower": lower, "upper": upper,
-                    "scale_mean": scale_mean, "scale_dev": scale_dev, "mean_gain": mean_gain,
-                    "dev_gain": dev_gain}
+            return {"dense": DenseUpdate(self, n_steps, a_mean, a_dev, r_half, b, scale_mean,
+                                         scale_dev, lower, upper),
+                    "mean_gain": mean_gain, "dev_gain": dev_gain}
+        import cvxpy as cp  # only here: the dense path never imports it (0.1 s)
+
         theta = cp.Variable(n_moves)
         c_mean = cp.Parameter(n_steps * n)
         c_dev = cp.Parameter(n_steps * n_dev * n)
@@ -176,9 +183,11 @@ class QPController(HorizonController):
         """One update: reference (N, n) at t_{k+1..k+N} (N ≥ horizon_now()); returns the plan."""
         start = time.perf_counter()
         n_steps = self.horizon_now()
+        built = self._compiled.get(n_steps)
+        if built is not None and "dense" in built and built["dense"].holds():
+            return built["dense"].update(reference, warm, start)
         reference = np.asarray(reference, dtype=np.float64)[:n_steps]
         mean0, mean_gain, dev0, dev_gain, b = self._affine_moments(n_steps)
-        built = self._compiled.get(n_steps)
         if built is None or not (
             (built["mean_gain"] is mean_gain and built["dev_gain"] is dev_gain)
             or (_same_gain(built["mean_gain"], mean_gain)
@@ -187,12 +196,13 @@ class QPController(HorizonController):
             built = self._build(n_steps, mean_gain, dev_gain, b)
             self._compiled[n_steps] = built
             self.n_builds += 1
+        if "dense" in built:
+            dense = built["dense"]
+            dense.adopt_gain()  # equal up to rounding: the next updates take the fast path
+            return dense.update(reference, warm, start, (mean0, dev0))
         c_mean = (built["scale_mean"] * (mean0 - reference)).reshape(-1)
         c_dev = (built["scale_dev"][:, None, :] * dev0).reshape(-1)
         theta_warm = warm_moves(warm, b.shape[1] // self.m, self.m, self.inputs).reshape(-1)
-        if built.get("dense"):
-            return _dense_update(self, built, c_mean, c_dev, warm, theta_warm, n_steps,
-                                 reference, start)
         built["c_mean"].value = c_mean
         built["c_dev"].value = c_dev
         if self.constraints is not None:
@@ -229,23 +239,137 @@ class QPController(HorizonController):
                            if problem.solver_stats is not None else 0, 0)
 
 
-def _dense_update(qp: QPController, built: dict, c_mean: np.ndarray, c_dev: np.ndarray,
-                  warm: np.ndarray | None, theta_warm: np.ndarray, n_steps: int,
-                  reference: np.ndarray, start: float) -> SolveResult:
-    """One update of the condensed bound-only QP (``solver="dense"``), fallback as for cvxpy."""
-    gradient = 2.0 * (built["a_mean_t"] @ c_mean + built["a_dev_t"] @ c_dev)
-    res = solve_box_qp(built["hessian"], gradient, built["lower"], built["upper"], theta_warm)
-    if res.converged:
-        v = moves_to_inputs(res.x.reshape(-1, qp.m), qp.blocking, n_steps, qp.m)
-        status = "optimal"
-    else:
-        logger.warning("dense QP: active set not settled in %d iterations: applying the "
-                       "shifted previous plan", res.iterations)
-        v = moves_to_inputs(warm_moves(warm, n_steps, qp.m, qp.inputs), MoveBlocking(),
-                             n_steps, qp.m)
-        status = "fallback"
-    cost, slack_max = evaluate_plan(qp.predictor, qp.cost, qp.constraints, v, reference)
-    return SolveResult(v, cost, status, time.perf_counter() - start, slack_max, res.iterations, 0)
+class DenseUpdate:
+    """The condensed bound-only QP of one horizon (``solver="dense"``, no chance constraint),
+    with everything that does not change between updates precomputed.
+
+    Condensed problem (:mod:`pinnpce.smpc.box_qp`): the weighted residuals of eq. smpc_cost
+    are r(θ) = A θ + r₀ with A = [A_μ; A_d] (n_res, K) and r₀ = [√(wq)(μ₀ − r);
+    √ρ'√(wq) d₀], μ₀ and d₀ the moments of the map's offset, so J = ‖Aθ + r₀‖² + θᵀR_Nθ
+    (R_N: R charged at every step the move is applied, as ``evaluate_plan``) and the QP is
+    H = 2(AᵀA + R½ᵀR½), g = 2Aᵀr₀. Built once per horizon: A, 2Aᵀ, H with the
+    factorisation of every working set the active-set method meets (:class:`BoxQP`), the
+    bounds and, where the map is an :class:`~pinnpce.smpc.predictor.AffineOffsetMap` and
+    the ensemble small (the PCE nodes), the matrix E with r₀ = E [vec(offset); vec(r)].
+    An update then writes the offset and the reference into a preallocated vector, takes
+    three matrix–vector products into preallocated arrays, re-solves the box QP warm-started
+    from the shifted previous plan (its working set: the moves it holds at a bound), and
+    allocates only the returned plan. Large ensembles (the Monte Carlo baseline) form r₀
+    through the moment maps instead.
+
+    Args:
+        qp: the controller (its predictor, cost, inputs, blocking, m).
+        n_steps: N of this horizon.
+        a_mean, a_dev: A_μ (N·n, K), A_d (N·n_dev·n, K); r_half: R½ of the QP's penalty.
+        b: move blocking (N·m, K); scale_mean (N, n) √(wq), scale_dev (N, n) √ρ'√(wq).
+        lower, upper: bounds of θ (K,).
+    """
+
+    #: the explicit E (n_res, N·S·n + N·n) is kept up to this many entries
+    MAX_EXPLICIT = 2_000_000
+
+    def __init__(self, qp: QPController, n_steps: int, a_mean: np.ndarray, a_dev: np.ndarray,
+                 r_half: np.ndarray, b: np.ndarray, scale_mean: np.ndarray,
+                 scale_dev: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
+        self.qp = qp
+        self.n_steps = n_steps
+        self.m = qp.m
+        self.map = qp.predictor.map
+        self.moments = qp.predictor.moments
+        hessian = 2.0 * (a_mean.T @ a_mean + a_dev.T @ a_dev + r_half.T @ r_half)
+        self.box = BoxQP(0.5 * (hessian + hessian.T))
+        self.a = np.ascontiguousarray(np.vstack([a_mean, a_dev]))  # (n_res, K)
+        self.a_t2 = np.ascontiguousarray(2.0 * self.a.T)
+        self.lower, self.upper = lower, upper
+        self.scale_mean, self.scale_dev = scale_mean, scale_dev
+        n_moves = b.shape[1]
+        r = np.broadcast_to(np.asarray(qp.cost.input_weight, dtype=np.float64), (self.m,))
+        self.r_applied = np.tile(r, n_moves // self.m) * b.sum(axis=0)  # R × steps per move
+        self.move_of_step = np.minimum(np.arange(n_steps), n_moves // self.m - 1)
+        n = scale_mean.shape[1]
+        self.n_mean_rows = n_steps * n
+        self.gain = self.map.input_gain(n_steps) if isinstance(self.map, AffineOffsetMap) \
+            else None
+        n_off = n_steps * self.map.n_members * n
+        self.z = np.zeros(n_off + n_steps * n)  # [vec(offset); vec(reference)]
+        self.offset = self.z[:n_off].reshape(n_steps, self.map.n_members, n)
+        self.ref = self.z[n_off:].reshape(n_steps, n)
+        self.r0 = np.empty(self.a.shape[0])
+        self.g = np.empty(n_moves)
+        self.resid = np.empty(self.a.shape[0])
+        self.theta_sq = np.empty(n_moves)
+        self.start = np.empty(n_moves)
+        self.e = None
+        if self.gain is not None and self.a.shape[0] * self.z.size <= self.MAX_EXPLICIT:
+            self.e = self._explicit_residual_map(n_off, n)
+
+    def _explicit_residual_map(self, n_off: int, n: int) -> np.ndarray:
+        """E (n_res, N·S·n + N·n) with r₀ = E z, from the moment maps applied to unit offsets."""
+        unit = np.eye(n_off).reshape(n_off, *self.offset.shape)
+        mean_rows = (self.scale_mean * self.moments.mean(unit)).reshape(n_off, -1).T
+        dev_rows = (self.scale_dev[:, None, :] * self.moments.deviations(unit)).reshape(
+            n_off, -1).T
+        ref_cols = np.zeros((self.a.shape[0], self.ref.size))
+        ref_cols[: self.n_mean_rows] = -np.diag(self.scale_mean.reshape(-1))
+        return np.ascontiguousarray(np.hstack([np.vstack([mean_rows, dev_rows]), ref_cols]))
+
+    def holds(self) -> bool:
+        """Whether the precomputed data still hold without recomputing the gain: the map
+        hands out the same gain array and the controller the same moment map."""
+        return (self.gain is not None and self.qp.predictor.moments is self.moments
+                and self.map.input_gain(self.n_steps) is self.gain)
+
+    def adopt_gain(self) -> None:
+        """Take the map's current gain as this one's (the caller found it equal up to
+        rounding to the gain the update was built from)."""
+        if self.gain is not None:
+            self.gain = self.map.input_gain(self.n_steps)
+
+    def update(self, reference: np.ndarray, warm: np.ndarray | None, start: float,
+               moments0: tuple[np.ndarray, np.ndarray] | None = None) -> SolveResult:
+        """One update (the class docstring); ``moments0`` = (μ₀ (N, n), d₀ (N, n_dev, n)) of
+        the offset where the caller has them (a map without ``affine_offset``)."""
+        qp, n_steps = self.qp, self.n_steps
+        np.copyto(self.ref, np.asarray(reference, dtype=np.float64)[:n_steps])
+        if moments0 is None and self.e is not None:
+            self.map.affine_offset(n_steps, self.offset)
+            np.dot(self.e, self.z, out=self.r0)
+        else:
+            if moments0 is None:
+                self.map.affine_offset(n_steps, self.offset)
+                moments0 = (self.moments.mean(self.offset), self.moments.deviations(self.offset))
+            mean0, dev0 = moments0
+            self.r0[: self.n_mean_rows] = (self.scale_mean * (mean0 - self.ref)).reshape(-1)
+            self.r0[self.n_mean_rows:] = (self.scale_dev[:, None, :] * dev0).reshape(-1)
+        np.dot(self.a_t2, self.r0, out=self.g)
+        res = self.box.solve(self.g, self.lower, self.upper, self._warm_start(warm))
+        if res.converged:
+            theta = res.x
+            v = theta.reshape(-1, self.m)[self.move_of_step]
+            np.dot(self.a, theta, out=self.resid)
+            self.resid += self.r0
+            np.multiply(theta, theta, out=self.theta_sq)
+            cost = float(self.resid @ self.resid) + float(self.r_applied @ self.theta_sq)
+            status = "optimal"
+        else:
+            logger.warning("dense QP: active set not settled in %d iterations: applying the "
+                           "shifted previous plan", res.iterations)
+            v = moves_to_inputs(warm_moves(warm, n_steps, self.m, qp.inputs), MoveBlocking(),
+                                n_steps, self.m)
+            cost = evaluate_plan(qp.predictor, qp.cost, None, v, self.ref)[0]
+            status = "fallback"
+        return SolveResult(v, cost, status, time.perf_counter() - start, 0.0, res.iterations, 0)
+
+    def _warm_start(self, warm: np.ndarray | None) -> np.ndarray | None:
+        """θ₀ (K,): the warm plan's first moves, padded with its last one (clipped by BoxQP)."""
+        if warm is None or not len(warm):
+            return None
+        plan = np.asarray(warm, dtype=np.float64).reshape(-1, self.m)
+        moves = self.start.reshape(-1, self.m)
+        n = min(len(moves), len(plan))
+        moves[:n] = plan[:n]
+        moves[n:] = plan[n - 1]
+        return self.start
 
 
 def _same_gain(compiled: np.ndarray, current: np.ndarray) -> bool:
