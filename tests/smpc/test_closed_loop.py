@@ -134,7 +134,8 @@ def test_gauss_newton_preconditioner_keeps_the_optimum(burgers_fields: dict) -> 
     case = get_case("burgers")
     results = {}
     for pre in (False, True):
-        setup = build_setup(case, burgers_fields, paper_smpc("burgers", {"horizon": 40}))
+        setup = build_setup(case, burgers_fields,
+                            paper_smpc("burgers", {"horizon": 40, "optimizer": "lbfgsb"}))
         setup.controller.precondition = pre
         setup.predictor.map.advance(np.full((8, 1), 0.5))
         results[pre] = setup.controller.solve(setup.reference(9 + np.arange(40)))

@@ -10,15 +10,16 @@ Algorithm alg:pinn_pce_smpc as a library:
   with a moment map (:class:`PCEMoments`, eqs. smpc_coeff_dyn–smpc_cov_dyn, or
   :class:`SampleMoments` for Monte Carlo) in a :class:`MomentPredictor`, with exact
   gradients; a map's optional abilities are Protocols (:class:`AffineMap`,
-  :class:`FusedObjectiveMap`, :class:`GaussNewtonHessianMap`, :class:`LinearizableMap`,
-  :class:`RowsJacobianMap`);
+  ``AffineOffsetMap``, :class:`FusedObjectiveMap`, :class:`GaussNewtonHessianMap`,
+  :class:`LinearizableMap`, ``NewtonObjectiveMap``, :class:`RowsJacobianMap`);
 * problem: :class:`TrackingCost` (eq. smpc_cost), :class:`InputSet`
   (eq. smpc_input), :class:`ChanceConstraints` (eq. smpc_chance_tightened),
   :class:`MoveBlocking` (eq. NS_SMPC_cost);
 * solvers: :class:`QPController` (affine maps: the condensed bound-only QP by an active-set
-  method, :func:`~pinnpce.smpc.box_qp.solve_box_qp`, or cvxpy QP/SOCP, CLARABEL;
+  method, :class:`~pinnpce.smpc.box_qp.BoxQP`, or cvxpy QP/SOCP, CLARABEL;
   :mod:`~pinnpce.smpc.qp_controller`) and :class:`GradientController` (scipy L-BFGS-B /
-  SLSQP, or the Gauss–Newton update of :mod:`~pinnpce.smpc.gauss_newton`;
+  SLSQP, the projected Newton update of :mod:`~pinnpce.smpc.projected_newton` (shift map),
+  or the Gauss–Newton update of :mod:`~pinnpce.smpc.gauss_newton`;
   :mod:`~pinnpce.smpc.gradient_controller`);
 * closed loop: :func:`run_closed_loop` against a plant (:class:`AmplitudePlant`,
   :class:`SpectralPlant`), :func:`best_open_loop`;

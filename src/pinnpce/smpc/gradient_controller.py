@@ -1,9 +1,12 @@
-"""The gradient SMPC update for any one-step map: L-BFGS-B, Gauss–Newton or SLSQP.
+"""The gradient SMPC update for any one-step map: L-BFGS-B, Newton, Gauss–Newton or SLSQP.
 
 For bound-only problems scipy L-BFGS-B with the exact gradient (predictor VJP; the
 map's fused objective where it is a
 :class:`~pinnpce.smpc.predictor.FusedObjectiveMap`, preconditioned by the Cholesky
 factor of a :class:`~pinnpce.smpc.predictor.GaussNewtonHessianMap`), or, for a
+:class:`~pinnpce.smpc.predictor.NewtonObjectiveMap` (the shift map of the uniform input),
+the projected Newton update of :mod:`pinnpce.smpc.projected_newton` on its exact
+separable cost, or, for a
 :class:`~pinnpce.smpc.predictor.LinearizableMap` (the ``discretized`` map) with PCE
 moments, the bounded Gauss–Newton real-time iteration of :mod:`pinnpce.smpc.gauss_newton`
 (``smpc.optimizer``); SLSQP with exact constraint Jacobians when chance constraints are
@@ -41,11 +44,16 @@ from pinnpce.smpc.predictor import (
     GaussNewtonHessianMap,
     LinearizableMap,
     MomentPredictor,
+    NewtonObjectiveMap,
     RowsJacobianMap,
 )
 from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
+from pinnpce.smpc.projected_newton import projected_newton
 
-__all__ = ["GradientController"]
+__all__ = ["GradientController", "OPTIMIZERS"]
+
+#: ``smpc.optimizer`` choices of the update without chance constraints
+OPTIMIZERS = ("auto", "lbfgsb", "gauss_newton", "newton")
 
 logger = logging.getLogger(__name__)
 
@@ -64,11 +72,13 @@ class GradientController(HorizonController):
             :class:`~pinnpce.smpc.predictor.FusedObjectiveMap` that applies to the cost.
         precondition: precondition L-BFGS-B by the Gauss–Newton Hessian of a
             :class:`~pinnpce.smpc.predictor.GaussNewtonHessianMap` (shift map).
-        optimizer: ``"lbfgsb"`` (scipy L-BFGS-B) or ``"gauss_newton"`` (the bounded
+        optimizer: ``"lbfgsb"`` (scipy L-BFGS-B), ``"newton"`` (projected Newton on the exact
+            separable cost of a :class:`~pinnpce.smpc.predictor.NewtonObjectiveMap`, the shift
+            map) or ``"gauss_newton"`` (the bounded
             Gauss–Newton / real-time iteration of :mod:`pinnpce.smpc.gauss_newton`, for a
             :class:`~pinnpce.smpc.predictor.LinearizableMap`, i.e. the ``discretized`` map,
             and :class:`~pinnpce.smpc.moments.ProjectionMoments`); ``"auto"``: gauss_newton
-            where the map allows it, else lbfgsb.
+            or newton where the map allows it, else lbfgsb.
             Either way SLSQP takes over when chance constraints are active.
         gn_max_iter, gn_cg_iter, gn_tol: Gauss–Newton iterations per update, CG products
             per iteration, and the relative reduction of J below which it stops.
@@ -93,17 +103,24 @@ class GradientController(HorizonController):
         precondition: bool = True,
     ) -> None:
         self._set_problem(predictor, cost, inputs, horizon, blocking, constraints)
-        if optimizer not in ("auto", "lbfgsb", "gauss_newton"):
-            raise ValueError("smpc.optimizer must be 'auto', 'lbfgsb' or 'gauss_newton', "
+        if optimizer not in OPTIMIZERS:
+            raise ValueError(f"smpc.optimizer must be one of {', '.join(OPTIMIZERS)}, "
                              f"got {optimizer!r}")
         gn_capable = (isinstance(predictor.map, LinearizableMap)
                       and isinstance(predictor.moments, ProjectionMoments))
+        newton_capable = (isinstance(predictor.map, NewtonObjectiveMap)
+                          and predictor.map.fused_objective_applies(cost, predictor.moments))
         if optimizer == "auto":
-            optimizer = "gauss_newton" if gn_capable else "lbfgsb"
+            optimizer = ("gauss_newton" if gn_capable else "newton" if newton_capable
+                         else "lbfgsb")
         if optimizer == "gauss_newton" and not gn_capable:
             raise ValueError("smpc.optimizer: 'gauss_newton' needs the discretized map "
                              "(smpc.map: discretized, or a non-uniform smpc.actuators.kind) and "
                              "PCE moments; use optimizer: lbfgsb for this map")
+        if optimizer == "newton" and not newton_capable:
+            raise ValueError("smpc.optimizer: 'newton' needs the shift map (the uniform input, "
+                             "smpc.map: surrogate) with a uniform state weight and a scalar "
+                             "input weight; use optimizer: lbfgsb for this map")
         if min(int(gn_max_iter), int(gn_cg_iter)) < 1 or float(gn_tol) < 0:
             raise ValueError("smpc.gn_max_iter and smpc.gn_cg_iter must be >= 1 and smpc.gn_tol "
                              f">= 0, got {gn_max_iter}, {gn_cg_iter}, {gn_tol}")
@@ -113,6 +130,7 @@ class GradientController(HorizonController):
         self._gn_precond: dict[tuple[int, int], tuple[TrackingCost, object]] = {}
         self._linear_hessian: LinearPartHessian | None = None  # of the map's linear part
         self.n_evaluations = 0  # calls of objective() so far (SolveResult.evaluations)
+        self._bounds: dict[int, tuple] = {}  # n_moves -> (lower, upper, scipy bounds)
         self.max_iter = int(max_iter)
         self.tol = float(tol)
         fused = (isinstance(predictor.map, FusedObjectiveMap)
@@ -209,6 +227,28 @@ class GradientController(HorizonController):
         res.x = scipy.linalg.solve_triangular(chol, res.x, lower=True, trans="T")
         return res
 
+    def _newton(self, theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                reference: np.ndarray, n_steps: int):  # noqa: ANN202
+        """The projected Newton update on the map's exact separable cost
+        (:mod:`pinnpce.smpc.projected_newton`), warm-started from the shifted previous plan;
+        with move blocking v = Bθ, ∇ = Bᵀ∇_v and H = Bᵀ H_v B. Each evaluation of J, ∇J
+        and the curvature counts in ``n_evaluations``."""
+        objective = self.predictor.map.newton_objective(reference, self.cost,
+                                                        self.predictor.moments)
+        blocked = self.blocking.moves(n_steps) < n_steps
+        b = blocking_matrix(self.blocking, n_steps, self.m) if blocked else None
+
+        def evaluate(theta: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+            self.n_evaluations += 1
+            value, grad, curvature = objective.evaluate(theta if b is None else b @ theta)
+            return value, grad if b is None else b.T @ grad, curvature
+
+        def lift(hessian):  # noqa: ANN001, ANN202
+            return (lambda aux: hessian(aux)) if b is None else (lambda aux: b.T @ hessian(aux) @ b)
+
+        return projected_newton(evaluate, lift(objective.hessian), lift(objective.convex_hessian),
+                                theta0, lower, upper, tol=self.tol, max_iter=self.max_iter)
+
     def _gauss_newton(self, theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                       reference: np.ndarray, n_steps: int, cold: bool = False
                       ) -> GaussNewtonResult:
@@ -253,12 +293,16 @@ class GradientController(HorizonController):
         reference = np.asarray(reference, dtype=np.float64)[:n_steps]
         n_moves = self.blocking.moves(n_steps)
         theta0 = warm_moves(warm, n_moves, self.m, self.inputs).reshape(-1)
-        lower = np.tile(np.atleast_1d(self.inputs.lower), n_moves)
-        upper = np.tile(np.atleast_1d(self.inputs.upper), n_moves)
-        bounds = list(zip(lower, upper, strict=True))
+        if n_moves not in self._bounds:
+            lower = np.tile(np.atleast_1d(self.inputs.lower), n_moves)
+            upper = np.tile(np.atleast_1d(self.inputs.upper), n_moves)
+            self._bounds[n_moves] = (lower, upper, list(zip(lower, upper, strict=True)))
+        lower, upper, bounds = self._bounds[n_moves]
         fun = lambda th: self.objective(th, reference, n_steps)  # noqa: E731
         try:
-            if self.constraints is None and self.optimizer == "gauss_newton":
+            if self.constraints is None and self.optimizer == "newton":
+                res = self._newton(theta0, lower, upper, reference, n_steps)
+            elif self.constraints is None and self.optimizer == "gauss_newton":
                 res = self._gauss_newton(theta0, lower, upper, reference, n_steps,
                                          cold=warm is None or not len(warm))
             elif self.constraints is None:

@@ -37,7 +37,7 @@ from pinnpce.smpc.moments import MomentMap
 
 __all__ = [
     "OneStepMap", "AffineMap", "AffineOffsetMap", "RowsJacobianMap", "FusedObjectiveMap",
-    "GaussNewtonHessianMap", "LinearizableMap", "MomentPredictor",
+    "GaussNewtonHessianMap", "LinearizableMap", "NewtonObjectiveMap", "MomentPredictor",
     "PredictedMoments",
 ]
 
@@ -144,6 +144,22 @@ class GaussNewtonHessianMap(Protocol):
 
     def gauss_newton_hessian(self, n_steps: int, cost: Any, moments: Any) -> np.ndarray:
         """(N·m, N·m) Hessian of the tracking cost for a horizon of ``n_steps``."""
+        ...
+
+
+@runtime_checkable
+class NewtonObjectiveMap(Protocol):
+    """A map whose tracking cost has a cheap exact Hessian in the inputs (the shift map's
+    separable form, :class:`~pinnpce.smpc.shift_map.ShiftObjective`): the projected Newton
+    update of :mod:`pinnpce.smpc.projected_newton`, where ``fused_objective_applies``."""
+
+    def fused_objective_applies(self, cost: Any, moments: Any) -> bool:
+        """Whether :meth:`newton_objective` holds for this cost and moment map."""
+        ...
+
+    def newton_objective(self, reference: np.ndarray, cost: Any, moments: Any) -> Any:
+        """The cost of this update for reference (N, n): ``evaluate(v (N,)) -> (J, ∇J, aux)``,
+        ``hessian(aux)`` (exact), ``convex_hessian(aux)`` (positive definite)."""
         ...
 
 

@@ -25,6 +25,13 @@ identity without any inverse FFT (:meth:`GalileanShiftMap.tracking_objective`,
 the fast exact path the gradient controller takes; equal to the node-state
 computation to round-off, tests/smpc/test_shift_map.py).
 
+The same identity makes the cost separable in the two kinematic variables of each step
+(:class:`ShiftObjective`, the projected Newton update of
+:mod:`pinnpce.smpc.projected_newton`): the mode k = 0 carries the offset only, the modes
+k ≥ 1 the translation only, so J is a quadratic in s plus, per step, a trigonometric
+polynomial T_i(X_i) whose value and first two derivatives come from one table of phases,
+and the exact Hessian in the inputs is Sᵀ D_s S + Xvᵀ diag(T_i'') Xv + 2R.
+
 Shapes: uncontrolled node fields ``(N_s, nt, nx)`` on t_k = k·Δt, k = 0..nt−1.
 """
 
@@ -34,7 +41,7 @@ import numpy as np
 
 from pinnpce.solvers.spectral1d import parseval_weights
 
-__all__ = ["GalileanShiftMap", "shift_kinematics"]
+__all__ = ["GalileanShiftMap", "ShiftObjective", "shift_kinematics"]
 
 
 def shift_kinematics(n_steps: int, dt: float, speed: float) -> tuple[np.ndarray, np.ndarray]:
@@ -244,6 +251,51 @@ class GalileanShiftMap:
         self._moments_cache = (mean_all[:, active], weights_k, trace_all, active)
         self._ref_key = None
 
+    def _newton_tables(self, n_steps: int, cost: object, moments: object) -> dict:
+        """What every :class:`ShiftObjective` of a horizon, cost and moment map shares: ω m̂
+        at the modes j·d (J, nt) (j = 1..J, d the gcd of the active modes; 0 where a
+        multiple is inactive) and the mode-0 row (nt,), Σ_{k≥1} ω|m̂|² and ρ' tr Σ̃ per time,
+        the weights (−1, κ², −κ) (3, J) of the three phase sums, [S; Xv] (2N, N), W_i and
+        the v-independent Hessian part Sᵀdiag(2Wn)S + 2R I (N, N)."""
+        self._cache_moments(moments)
+        key = (n_steps, id(cost), self._moments_id)
+        cache = self.__dict__.setdefault("_newton_cache", {})
+        if key in cache and cache[key][0] is cost:
+            return cache[key][1]
+        mean_all, weights_k, trace_all, active = self._moments_cache
+        modes = np.flatnonzero(active)[1:]
+        step = int(np.gcd.reduce(modes)) if modes.size else 1
+        n_powers = int(modes[-1]) // step if modes.size else 0
+        weighted = np.zeros((n_powers, mean_all.shape[0]), dtype=np.complex128)  # ω_k m̂_k
+        weighted[modes // step - 1] = (mean_all[:, 1:] * weights_k[modes]).T
+        q = float(np.asarray(cost.state_weight, dtype=np.float64).reshape(-1)[0])
+        weight = np.asarray(cost.time_weights(n_steps), dtype=np.float64) * q
+        r_weight = float(np.asarray(cost.input_weight).reshape(-1)[0])
+        s_map, x_map = self._kinematics(n_steps)
+        kappa = self._wavenumbers[1] * step * np.arange(1, n_powers + 1)  # κ_{jd}
+        tables = {
+            "modes": step * np.arange(1, n_powers + 1), "weighted_mean": weighted,
+            "mean_zero": mean_all[:, 0].real,
+            "mean_energy": np.einsum("k,tk->t", weights_k[modes], np.abs(mean_all[:, 1:]) ** 2),
+            "variance": float(cost.variance_weight) * trace_all,
+            "reduce": np.stack([-np.ones(n_powers), kappa**2, -kappa]),
+            "base_wavenumber": float(self._wavenumbers[1] * step),
+            "kinematics": np.ascontiguousarray(np.vstack([s_map, x_map])),
+            "weight": weight, "input_weight": r_weight,
+            "s_part": (s_map.T * (2.0 * self.n_state * weight)) @ s_map
+            + 2.0 * r_weight * np.eye(n_steps),
+        }
+        if len(cache) > 2 * self.n_times:  # every horizon of a few costs: bounded anyway
+            cache.clear()
+        cache[key] = (cost, tables)
+        return tables
+
+    def newton_objective(self, reference: np.ndarray, cost: object,
+                         moments: object) -> ShiftObjective:
+        """The separable tracking cost of this update (:class:`ShiftObjective`) for the
+        reference (N, n) at t_{k+1..k+N}; needs :meth:`fused_objective_applies`."""
+        return ShiftObjective(self, reference, cost, moments)
+
     def gauss_newton_hessian(self, n_steps: int, cost: object, moments: object) -> np.ndarray:
         """Gauss–Newton Hessian (N, N) of the tracking cost in the inputs; independent of them.
 
@@ -266,3 +318,110 @@ class GalileanShiftMap:
         r_weight = float(np.asarray(cost.input_weight).reshape(-1)[0])
         return (s_map.T * h_s) @ s_map + (x_map.T * h_x) @ x_map + 2.0 * r_weight * np.eye(
             n_steps)
+
+
+class ShiftObjective:
+    """The tracking cost of one update of the shift map in separable form, exact derivatives.
+
+    With W_i = w_i q (time weight × the uniform state weight), n = nx, the mean spectrum
+    m̂_ik of the uncontrolled node fields at t_{k+i}, the reference spectrum r̂_ik, Parseval
+    weights ω_k and κ_k = 2πk/L, :meth:`GalileanShiftMap.tracking_objective` is exactly
+
+        J(v) = c + Σ_i W_i n (s_i − σ_i)² + Σ_i T_i(X_i) + R Σ_i v_i²,
+        σ_i = (r̂_i0 − m̂_i0)/n,   T_i(X) = −(2W_i/n) Σ_{k≥1} ω_k Re(conj(r̂_ik) m̂_ik e^{−iκ_k X}),
+
+    c = Σ_i W_i (1/n)(Σ_{k≥1} ω_k |r̂_ik|² + Σ_{k≥1} ω_k |m̂_ik|²) + ρ' Σ_i W_i tr Σ̃_i
+    (the first sum by Parseval, n Σ_x r_i(x)² − r̂_i0²), s = s₀ + S v, X = X₀ + Xv v
+    (:func:`shift_kinematics`). The active modes (those where the mean spectrum is not ~0,
+    :meth:`GalileanShiftMap._cache_moments`) are multiples j·d of their greatest common
+    divisor d, so the phases e^{−iκ_{jd} X_i} are the powers z_i^j of z_i = e^{−iκ_d X_i},
+    formed by repeated doubling (⌈log₂ J⌉ vector products, each power the product of at
+    most that many roundings) instead of N·J complex exponentials; one table then gives
+    T_i, T_i' and T_i'' as three real dot products per step. The exact Hessian is
+    H = Sᵀ diag(2W n) S + 2R + Xvᵀ diag(T'') Xv; its first part does not depend on v (kept
+    by the map per horizon and cost).
+
+    Args:
+        shift_map: the map at the update's time index.
+        reference: (N, n) r_i at t_{k+1..k+N}.
+        cost: the tracking cost (uniform Q = q·I, scalar R: ``fused_objective_applies``).
+        moments: the moment map (``mean`` and ``deviations``).
+    """
+
+    def __init__(self, shift_map: GalileanShiftMap, reference: np.ndarray, cost: object,
+                 moments: object) -> None:
+        ref = np.asarray(reference, dtype=np.float64)
+        n_steps = ref.shape[0]
+        n = shift_map.n_state
+        shared = shift_map._newton_tables(n_steps, cost, moments)
+        k0 = shift_map.time_index
+        window = slice(k0 + 1, k0 + 1 + n_steps)
+        ref_hat = np.fft.rfft(ref, axis=-1)  # (N, nx//2+1)
+        weight = shared["weight"]  # W_i (N,)
+        self.n_steps = n_steps
+        self.input_weight = shared["input_weight"]
+        self.kinematics = shared["kinematics"]  # [S; Xv] (2N, N)
+        self.s_part = shared["s_part"]
+        self.x_map = shared["kinematics"][n_steps:]
+        i = np.arange(1, n_steps + 1)
+        self.base = np.empty(2 * n_steps)  # [s₀; X₀] of s = s₀ + S v, X = X₀ + Xv v
+        self.base[:n_steps] = shift_map.offset
+        self.base[n_steps:] = shift_map.translation + shift_map.speed * shift_map.dt * i \
+            * shift_map.offset
+        self.sigma = (ref_hat[:, 0].real - shared["mean_zero"][window]) / n
+        self.s_weight = weight * n  # ½ ∂²J/∂s_i²
+        ref_energy = n * np.einsum("ix,ix->i", ref, ref) - ref_hat[:, 0].real ** 2
+        self.constant = float(weight @ ((ref_energy + shared["mean_energy"][window]) / n)
+                              + shared["variance"][window] @ weight)
+        # cross_ji = (2W_i/n) conj(r̂_ik) ω_k m̂_ik (k = j·d); with P_ji = z_i^j and
+        # Q = cross ⊙ P: T_i = −Σ_j Re Q_ji, T_i' = −Σ_j κ_j Im Q_ji, T_i'' = Σ_j κ_j² Re Q_ji
+        cross = np.conj(ref_hat[:, shared["modes"]]).T * shared["weighted_mean"][:, window]
+        cross *= 2.0 * weight / n
+        self._cross = cross  # (J, N)
+        self._reduce = shared["reduce"]  # (3, J): the weights (−1, κ², −κ) of the three sums
+        self._base_wavenumber = shared["base_wavenumber"]
+        self._phases = np.empty(cross.shape, dtype=np.complex128)
+        self._products = np.empty(cross.shape, dtype=np.complex128)
+        self._sums = np.empty((3, 2 * n_steps))
+        self._state = np.empty(2 * n_steps)
+        self._adjoint = np.empty(2 * n_steps)
+
+    def evaluate(self, v: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """(J, ∂J/∂v (N,), T''(X) (N,)) at inputs v (N,) (class docstring)."""
+        n_steps = self.n_steps
+        state = self._state
+        np.dot(self.kinematics, v, out=state)
+        state += self.base  # [s; X]
+        phases, sums = self._phases, self._sums
+        n_powers = phases.shape[0]
+        if n_powers:
+            np.exp((-1j * self._base_wavenumber) * state[n_steps:], out=phases[0])
+            done = 1
+            while done < n_powers:  # z^(m+j) = z^m z^j
+                width = min(done, n_powers - done)
+                np.multiply(phases[:width], phases[done - 1], out=phases[done: done + width])
+                done += width
+            np.multiply(self._cross, phases, out=self._products)
+            np.dot(self._reduce, self._products.view(np.float64), out=sums)
+        else:
+            sums.fill(0.0)
+        t_value, t_curvature, t_slope = sums[0, 0::2], sums[1, 0::2], sums[2, 1::2]
+        adjoint = self._adjoint
+        ds = np.subtract(state[:n_steps], self.sigma, out=adjoint[:n_steps])
+        value = (self.constant + float(self.s_weight @ (ds * ds)) + float(np.sum(t_value))
+                 + self.input_weight * float(v @ v))
+        ds *= 2.0 * self.s_weight
+        adjoint[n_steps:] = t_slope
+        grad = self.kinematics.T @ adjoint
+        grad += (2.0 * self.input_weight) * v
+        return value, grad, t_curvature.copy()
+
+    def hessian(self, curvature: np.ndarray) -> np.ndarray:
+        """The exact Hessian Sᵀ diag(2W n) S + 2R I + Xvᵀ diag(T'') Xv (N, N) at the point
+        whose T''(X) (N,) ``evaluate`` returned."""
+        return self.s_part + (self.x_map.T * curvature) @ self.x_map
+
+    def convex_hessian(self, curvature: np.ndarray) -> np.ndarray:
+        """The Hessian with every T_i'' < 0 replaced by 0: positive definite (the s-part and R
+        are), the exact one where every T_i'' ≥ 0."""
+        return self.hessian(np.maximum(curvature, 0.0))

@@ -95,12 +95,12 @@ properties:
     type: number
     exclusiveMinimum: 0
     default: 1.0e-10
-    description: "ftol of the gradient controller (relative reduction of J); KdV with 16 actuators: 1e-10 -> 70 cost evaluations per update, 1e-7 -> 40 (same cost to 4 digits), 1e-5 -> 23 (0.05 % worse)"
+    description: "ftol of the gradient controller (relative reduction of J; optimizer newton: stop when the Newton model predicts a reduction below tol * max(|J|, 1)); KdV with 16 actuators: 1e-10 -> 70 cost evaluations per update, 1e-7 -> 40 (same cost to 4 digits), 1e-5 -> 23 (0.05 % worse)"
   optimizer:
     type: string
-    enum: [auto, lbfgsb, gauss_newton]
+    enum: [auto, lbfgsb, gauss_newton, newton]
     default: auto
-    description: "gradient controller without chance constraints: auto (gauss_newton for the discretized map, lbfgsb otherwise), lbfgsb (scipy L-BFGS-B, exact gradient; the shift map's only choice) or gauss_newton (bounded Gauss-Newton / real-time iteration for the discretized map: exact tangent and adjoint rollouts, CG on the Gauss-Newton model preconditioned by the exact Hessian of the map's linear part, projected Armijo line search; warm-started from the shifted plan; compare with benchmarks/smpc_bench.py --actuators fourier:16 --optimizers gauss_newton lbfgsb). With chance constraints both use SLSQP"
+    description: "gradient controller without chance constraints: auto (gauss_newton for the discretized map, newton for the shift map, lbfgsb otherwise), lbfgsb (scipy L-BFGS-B, exact gradient), gauss_newton (bounded Gauss-Newton / real-time iteration for the discretized map: exact tangent and adjoint rollouts, CG on the Gauss-Newton model preconditioned by the exact Hessian of the map's linear part, projected Armijo line search; warm-started from the shifted plan; compare with benchmarks/smpc_bench.py --actuators fourier:16 --optimizers gauss_newton lbfgsb) or newton (the shift map of the uniform input: projected Newton on its exact separable cost, exact Hessian (where that is not positive definite, with the translation curvature clipped at 0), box-QP steps for input bounds, Armijo line search, warm-started from the shifted plan; paper config 2 evaluations per update instead of 4 (Burgers) and 17 (KdV) for lbfgsb, closed-loop cost within 2e-6; compare with benchmarks/smpc_bench.py --optimizers newton lbfgsb). With chance constraints all use SLSQP"
   gn_max_iter:
     type: integer
     minimum: 1
