@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -16,7 +17,10 @@ from pinnpce.plotting.violation import fig_violation_rates
 from pinnpce.smpc.baseline import run_baseline, sample_counts
 from pinnpce.smpc.closed_loop_artifact import closed_loop_datasets
 from pinnpce.smpc.experiment import closed_loop_metrics, run_experiment
+from pinnpce.smpc.gradient_controller import GradientController
+from pinnpce.smpc.moments import SampleMoments
 from pinnpce.smpc.problem import ChanceConstraints
+from pinnpce.solvers.fd_burgers import UpwindImplicitBurgers
 from pinnpce.stages import baseline as baseline_stage
 
 DELTAS = [0.2, 0.01, 0.05]  # unsorted on purpose: the artifact sorts them
@@ -106,26 +110,51 @@ def test_sample_counts() -> None:
         sample_counts(replace(paper_baseline("burgers"), sample_counts=(1,)), 400)
 
 
-def test_ns_mc_time_grows_with_samples(ns_fields: dict) -> None:
-    # CLARABEL: its update time grows with the 15·N deviation rows far above the noise
-    # (2.5 ms at 20, 25 ms at 400 measured); the dense solver's grows too, but from 0.2 ms
+def _record_members(monkeypatch: pytest.MonkeyPatch, owner: type, method: str,
+                    members: Callable[..., int]) -> list[int]:
+    """Wrap ``owner.method`` so every call records ``members(self, *args)``: the ensemble size
+    the call processed (a count of the work done, deterministic where a time is not)."""
+    seen: list[int] = []
+    original = getattr(owner, method)
+
+    def spy(self, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+        seen.append(int(members(self, *args)))
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(owner, method, spy)
+    return seen
+
+
+def test_ns_mc_work_grows_with_samples(ns_fields: dict, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each MC variant's timed QP updates process every sample: the deviations of 20 and of
+    400 samples are formed at every update (CLARABEL: 15·N deviation rows), and the timed
+    updates reuse the problem compiled before them."""
+    seen = _record_members(monkeypatch, SampleMoments, "deviations",
+                           lambda self, z: z.shape[-2])
     result = run_baseline(get_case("ns"), ns_fields, paper_smpc("ns", {"qp_solver": "CLARABEL"}),
                           paper_baseline("ns", {"mc_samples": 400, "timed_updates": 3,
                                                 "sample_counts": [20]}), seed=0)
     arrays = result.sweep_arrays()
     np.testing.assert_array_equal(arrays["n_samples"], [20, 400])
+    # per sample count and variant (a, b): one compile before the timings + 3 timed updates
+    assert seen.count(20) >= 2 * 4 and seen.count(400) >= 2 * 4, seen
+    assert set(seen) == {20, 400}
     for v in "ab":  # real QP updates with 20 vs 400 sample deviations
         ms = arrays[f"solve_ms_median_{v}"]
         assert np.all(arrays[f"extrapolated_{v}"] == 0)
         # the timed updates reuse the problem compiled before them (a rebuild inside the
         # timings once made the 20-sample update ~40x slower than it is)
         assert result.timed_rebuilds[v] == 0
-        assert ms[1] > ms[0], (v, ms)
         # the configured count is the run the metrics report
         assert ms[1] == pytest.approx(result.metrics()[f"ns.mc_smpc.solve_ms_median_{v}"])
 
 
-def test_burgers_sample_sweep_stage_and_figure(burgers_fields: dict, tmp_path) -> None:
+def test_burgers_sample_sweep_stage_and_figure(burgers_fields: dict, tmp_path,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    rollouts = _record_members(monkeypatch, UpwindImplicitBurgers, "step_inputs",
+                               lambda self, u, *args: np.shape(u)[0])
+    objective_members = _record_members(monkeypatch, GradientController, "objective",
+                                        lambda self, *args: self.predictor.map.n_members)
     fields = tmp_path / "fields.h5"
     write_artifact(fields, "pce_fields", burgers_fields, attrs={"case": "burgers"})
     outputs = {"baseline": tmp_path / "mc_smpc.h5", "metrics": tmp_path / "metrics.json"}
@@ -141,9 +170,12 @@ def test_burgers_sample_sweep_stage_and_figure(burgers_fields: dict, tmp_path) -
         assert art[f"solve_ms_median_{v}"][1] == pytest.approx(
             metrics[f"burgers.mc_smpc.solve_ms_median_{v}"])
     np.testing.assert_array_equal(art["solve_ms_median"], art["solve_ms_median_a"])
-    for v in "ab":  # sampling variants: 20x the samples costs more per update
-        ms = art[f"solve_ms_median_{v}"]
-        assert ms[1] > 2 * ms[0], (v, ms)
+    # sampling variants, 20x the samples: (a) rolls out 50, then one 500-sample chunk (scaled
+    # by 1000/500, so the recorded time covers 1000), after a one-sample warm-up each;
+    # (b) evaluates the cost over all 50, then all 1000 samples (two chunks) at each update
+    assert rollouts == [1, 50, 1, 500], rollouts
+    sampled = [n for n in objective_members if n > 5]  # not the 5 nodes nor the 1 mean (c)
+    assert sampled == [50] * 2 + [500] * 4, objective_members
     assert set(variant_times(art)) == {"a", "b", "c"}  # the sweep arrays are not variants
     loop = tmp_path / "closed_loop.h5"
     write_artifact(loop, "closed_loop", {"t": np.arange(3.0)}, attrs={"solve_ms_median": 2.0})
