@@ -14,6 +14,18 @@ check of the controller. ``--fields results`` reads results/<case>/pce/fields.h5
 (the trained PINN-PCE). Prints one line per target with the measured value;
 timings are wall times of this process (say whether the machine was quiet).
 
+``--updates`` times the SMPC updates at the solver limit instead, every figure with the
+machine load (/proc/loadavg) beside it, baseline and candidate interleaved in this process
+along one closed loop (each warm-started from its own previous plan, both advanced by the
+baseline's applied inputs), ``--repeats`` passes, medians of wall and process CPU time:
+NS the dense QP update against CasADi + qpOASES on the same condensed QP (H, g, bounds
+of each update; the bare solver call, warm-started from its previous solution; skipped
+with a message when casadi, the optional ``[bench]`` extra, is not installed); Burgers
+and KdV each ``--optimizers`` choice (default lbfgsb newton) with its evaluations per
+update and the whole-run closed-loop cost of its own nominal loop against the first's.
+``--results-dir`` reads ``--fields results`` from another results folder (e.g. a complete
+paper-config run).
+
 ``smpc.chance.epsilon_p: measured`` (the configs' default) takes ε_P from the reference
 node states: with ``--fields results`` results/<case>/reference/reference.h5, with
 ``--fields exact`` the exact fields themselves (ε_P = 0) unless ``--bias B`` adds B to
@@ -27,6 +39,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -40,6 +53,8 @@ from pinnpce.pdes import CASES, get_case, output_grid
 from pinnpce.pdes.base import ClosedForm
 from pinnpce.pdes.base import exact_fields as pdes_exact_fields
 from pinnpce.smpc.baseline import run_baseline
+from pinnpce.smpc.builders import build_setup
+from pinnpce.smpc.closed_loop import closed_loop_cost
 from pinnpce.smpc.closed_loop_artifact import delta_sweep_arrays
 from pinnpce.smpc.experiment import (
     closed_loop_metrics,
@@ -123,10 +138,18 @@ def main() -> None:
                         help="instead of the paper set-up, compare actuator sets, e.g. "
                              "uniform:1 fourier:4 fourier:16 (tracking vs the best open loop)")
     parser.add_argument("--optimizers", nargs="+", default=None,
-                        choices=["lbfgsb", "gauss_newton"],
+                        choices=["lbfgsb", "gauss_newton", "newton"],
                         help="with --actuators: run each non-uniform actuator set with each "
                              "smpc.optimizer (median update time, closed-loop cost, tracking "
-                             "vs best)")
+                             "vs best); with --updates: the Burgers/KdV optimizers compared "
+                             "(default lbfgsb newton)")
+    parser.add_argument("--updates", action="store_true",
+                        help="time the updates: NS dense QP vs CasADi + qpOASES, Burgers/KdV "
+                             "the --optimizers, interleaved (module docstring)")
+    parser.add_argument("--repeats", type=int, default=20,
+                        help="with --updates: passes over the closed loop's updates")
+    parser.add_argument("--results-dir", default="results",
+                        help="with --fields results: the results folder to read")
     args = parser.parse_args()
     config = load_config(args.config, known_cases=list(CASES))
     for name in args.cases:
@@ -143,12 +166,20 @@ def main() -> None:
             if smpc.chance.epsilon_p == "measured":
                 epsilon_p = measured_epsilon(case, datasets, reference, smpc)["epsilon_p"]
         else:
-            path = Path("results") / name / "pce" / "fields.h5"
+            path = Path(args.results_dir) / name / "pce" / "fields.h5"
             art = read_artifact(path, "pce_fields")
             datasets = art.datasets
             source = str(path)
-            ref_path = Path("results") / name / "reference" / "reference.h5"
+            ref_path = Path(args.results_dir) / name / "reference" / "reference.h5"
             epsilon_p, _ = resolve_epsilon(smpc, {"reference": ref_path}, case, art)
+        if args.updates:
+            print(f"\n== {name}: update timings ({source})")
+            if name == "ns":
+                time_dense_against_casadi(case, datasets, params["smpc"], args.repeats)
+            else:
+                compare_optimizers(case, datasets, params["smpc"],
+                                   args.optimizers or ["lbfgsb", "newton"], args.repeats)
+            continue
         if args.actuators is not None and name != "ns":
             compare_actuators(name, case, datasets, params, args.actuators, args.optimizers)
             continue
@@ -239,6 +270,135 @@ def compare_actuators(name: str, case, datasets: dict, params: dict,  # noqa: AN
                   f"the first)  cost ratio vs open loop {g.get('cost_ratio', float('nan')):.4f}"
                   f"  update ms median {g['solve_ms_median']:.1f} max {g['solve_ms_max']:.0f}"
                   f" (CPU median {cpu_ms:.1f})  ({time.perf_counter() - start:.0f} s)", flush=True)
+
+
+def load() -> str:
+    """The machine load as ``uptime`` prints it (1, 5, 15 min), to print beside a timing."""
+    one, five, fifteen = Path("/proc/loadavg").read_text().split()[:3]
+    return f"load {one} {five} {fifteen} ({os.cpu_count()} cores)"
+
+
+def _median_ms(seconds: list[float]) -> float:
+    return 1e3 * float(np.median(seconds))
+
+
+def _settings(case, section: dict, **changes: object) -> SMPCSettings:  # noqa: ANN001
+    """The ``smpc`` section with ``changes`` and without chance constraint, validated."""
+    merged = merge_configs(section, {"chance": {"enabled": False}, **changes})
+    return SMPCSettings.from_section(fill_section("smpc", merged), f"{case.name}.smpc")
+
+
+def time_dense_against_casadi(case, datasets: dict, section: dict,  # noqa: ANN001
+                              repeats: int) -> None:
+    """NS: the dense QP update (whole update: gradient, warm-started active set, plan, cost)
+    and CasADi + qpOASES on the same condensed QP (the solver call alone, given H, g and the
+    bounds of the same update, warm-started from its previous primal and dual solution),
+    interleaved update by update along the dense controller's closed loop."""
+    setup = build_setup(case, datasets, _settings(case, section, qp_solver="dense"))
+    ctrl, amap = setup.controller, setup.predictor.map
+    try:
+        import casadi
+    except ImportError:
+        casadi = None
+        print("  CasADi is not installed: only the dense update is timed (install the optional "
+              "extra: .venv/bin/pip install -e '.[bench]')")
+    ours: dict[str, list[float]] = {"wall": [], "cpu": []}
+    theirs: dict[str, list[float]] = {"wall": [], "cpu": []}
+    worst = 0.0
+    solver = None
+    for _ in range(repeats):
+        amap.reset()
+        plan, warm_x, warm_lam = None, None, None
+        while amap.time_index < setup.n_steps:
+            ref = setup.reference(amap.time_index + 1 + np.arange(ctrl.horizon_now()))
+            wall, cpu = time.perf_counter(), time.process_time()
+            res = ctrl.solve(ref, plan)
+            ours["cpu"].append(time.process_time() - cpu)
+            ours["wall"].append(time.perf_counter() - wall)
+            dense = ctrl._compiled[ctrl.horizon_now()]["dense"]
+            if casadi is not None:
+                if solver is None:
+                    k = dense.g.size
+                    solver = casadi.conic("qp", "qpoases", {"h": casadi.Sparsity.dense(k, k),
+                                                           "a": casadi.Sparsity(0, k)},
+                                          {"printLevel": "none"})
+                    h, lo, hi = dense.box.hessian, dense.lower, dense.upper
+                g = dense.g.copy()
+                x0 = np.zeros(g.size) if warm_x is None else warm_x
+                lam0 = np.zeros(g.size) if warm_lam is None else warm_lam
+                wall, cpu = time.perf_counter(), time.process_time()
+                out = solver(h=h, g=g, lbx=lo, ubx=hi, x0=x0, lam_x0=lam0)
+                theirs["cpu"].append(time.process_time() - cpu)
+                theirs["wall"].append(time.perf_counter() - wall)
+                warm_x = np.asarray(out["x"]).ravel()
+                warm_lam = np.asarray(out["lam_x"]).ravel()
+                worst = max(worst, float(np.max(np.abs(warm_x - res.v[:, 0][
+                    np.minimum(np.arange(g.size), res.v.shape[0] - 1)]))))
+            amap.advance(res.v[:1])
+            plan = res.v[1:]
+    n = len(ours["wall"])
+    print(f"  dense QP update (pinnpce): median {_median_ms(ours['wall']):.4f} ms wall, "
+          f"{_median_ms(ours['cpu']):.4f} ms CPU over {n} updates; {load()}")
+    if casadi is not None:
+        print(f"  CasADi {casadi.__version__} + qpOASES, solver call alone: median "
+              f"{_median_ms(theirs['wall']):.4f} ms wall, {_median_ms(theirs['cpu']):.4f} ms "
+              f"CPU; same plans to {worst:.1e}; {load()}")
+        print(f"  ratio CasADi / pinnpce (wall medians): "
+              f"{np.median(theirs['wall']) / np.median(ours['wall']):.2f}")
+
+
+def compare_optimizers(case, datasets: dict, section: dict,  # noqa: ANN001
+                       optimizers: list[str], repeats: int) -> None:
+    """Burgers/KdV with the uniform input: the update of each ``smpc.optimizer``, interleaved
+    on the same update problems (the first optimizer's closed loop), each warm-started from
+    its own previous plan; then each one's own nominal closed loop and its whole-run cost."""
+    setups = {o: build_setup(case, datasets, _settings(case, section, optimizer=o))
+              for o in optimizers}
+    first = setups[optimizers[0]]
+    stats = {o: {"wall": [], "cpu": [], "evaluations": []} for o in optimizers}
+    for _ in range(repeats):
+        plans = dict.fromkeys(optimizers)
+        for setup in setups.values():
+            setup.predictor.map.reset()
+        k = 0
+        while k < first.n_steps:
+            applied = None
+            for optimizer, setup in setups.items():
+                ctrl = setup.controller
+                ref = setup.reference(k + 1 + np.arange(ctrl.horizon_now()))
+                wall, cpu = time.perf_counter(), time.process_time()
+                res = ctrl.solve(ref, plans[optimizer])
+                stats[optimizer]["cpu"].append(time.process_time() - cpu)
+                stats[optimizer]["wall"].append(time.perf_counter() - wall)
+                stats[optimizer]["evaluations"].append(res.evaluations)
+                n = min(first.update_every, first.n_steps - k)
+                plans[optimizer] = res.v[n:]
+                applied = res.v[:n] if applied is None else applied
+            for setup in setups.values():
+                setup.predictor.map.advance(applied)
+            k += len(applied)
+    costs = {}
+    for optimizer, setup in setups.items():
+        ctrl, step_map = setup.controller, setup.predictor.map
+        step_map.reset()
+        plan, inputs = None, []
+        while step_map.time_index < setup.n_steps:
+            res = ctrl.solve(setup.reference(step_map.time_index + 1
+                                             + np.arange(ctrl.horizon_now())), plan)
+            n = min(setup.update_every, setup.n_steps - step_map.time_index)
+            inputs.append(res.v[:n])
+            step_map.advance(res.v[:n])
+            plan = res.v[n:]
+        costs[optimizer] = closed_loop_cost(setup.predictor, ctrl.cost, np.concatenate(inputs),
+                                            setup.reference)
+    for optimizer in optimizers:
+        st = stats[optimizer]
+        print(f"  {optimizer:8s} update median {_median_ms(st['wall']):.3f} ms wall, "
+              f"{_median_ms(st['cpu']):.3f} ms CPU, evaluations median "
+              f"{np.median(st['evaluations']):g} (max {max(st['evaluations'])}) over "
+              f"{len(st['wall'])} updates; closed-loop cost {costs[optimizer]:.10g} "
+              f"({costs[optimizer] / costs[optimizers[0]] - 1:+.2e} vs {optimizers[0]}); "
+              f"{load()}")
 
 
 @contextlib.contextmanager

@@ -65,12 +65,15 @@ def test_every_locked_requirement_is_pinned_exactly_with_hashes() -> None:
 
 def test_lock_covers_every_declared_dependency_but_torch() -> None:
     """torch comes from requirements-torch.txt (installed first); everything else pyproject
-    declares, extras test and slurm included, is in the lock."""
+    declares, extras test and slurm included, is in the lock (the benchmark-only extra
+    ``bench`` is not: ``make lock`` resolves ``--extra test --extra slurm``)."""
     import tomllib
 
     project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
+    locked_extras = ("test", "slurm")
     declared = [*project["dependencies"],
-                *(dep for deps in project["optional-dependencies"].values() for dep in deps)]
+                *(dep for extra in locked_extras
+                  for dep in project["optional-dependencies"][extra])]
     pins = locked()
     assert "torch" not in pins
     for dep in declared:
