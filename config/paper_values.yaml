@@ -15,6 +15,9 @@
 #   description: what the number measures, in the paper's words
 #   source: where it is stated (figure label, section label, table label, abstract)
 #   note: (optional) how our metric relates to the paper's number where they differ
+#   readings: (optional) {label: metric key} - the readings of a number the paper leaves open
+#     (a speedup online, end to end, amortised); each is judged like the claim and the
+#     comparison names the closest one
 #   not_applicable: (optional) why the reproduction has no counterpart; the comparison then
 #     shows this reason instead of a value.
 # Metric groups: pinn, pce, decay, mc, smpc, mc_smpc (stage metrics), scaling (the scaling
@@ -145,18 +148,22 @@ burgers.smpc.speedup_online:
     description: speedup of PINN-PCE SMPC over Monte Carlo SMPC (upwind + implicit Euler
       finite differences, 10 000 samples) for comparable relative errors
     source: sec:case2 text at fig:Burgers_control
-    note: the paper does not say whether training time is included; compared with the online
-      (closed-loop) speedup and, below, with the end-to-end speedup
+    readings: &speedup_readings_burgers
+      online: burgers.smpc.speedup_online
+      end to end: burgers.smpc.speedup_end_to_end_a
+      amortised: burgers.smpc.speedup_amortised_a
+    note: the paper does not say whether training time is included. Compared against Monte
+      Carlo variant (a) (the paper's per-sample finite differences) in three readings - online
+      (median update time ratio), end to end (training + projection + one closed loop against
+      one Monte Carlo closed loop) and amortised over the closed loops the reproduction runs
+      (definitions in pinnpce.reporting.derived_metrics, the break-even loop count in
+      timing.md); the row names the reading that comes closest
   - range: [30, 100]
     comparison: within_range
     description: computational speedup compared to Monte Carlo-based SMPC on KdV and Burgers
     source: sec:intro contribution 3 (the abstract says "a fraction of the computational cost")
-burgers.smpc.speedup_end_to_end:
-  value: 25
-  comparison: higher_is_better
-  approx: true
-  description: the same ~25-fold speedup, read as end to end (training + projection + closed loop)
-  source: sec:case2 text at fig:Burgers_control
+    readings: *speedup_readings_burgers
+    note: the same three readings against variant (a) as the row above
 
 # ---------------------------------------------------------------- KdV (sec:case1)
 kdv.smpc.tracking_error:
@@ -205,6 +212,13 @@ kdv.smpc.speedup_end_to_end:
   description: computational speedup compared to Monte Carlo-based SMPC on KdV and Burgers
     (the KdV timings 14 000 s / 550 s stated in sec:case1 imply about 25)
   source: sec:intro contribution 3
+  readings:
+    online: kdv.smpc.speedup_online
+    end to end: kdv.smpc.speedup_end_to_end_a
+    amortised: kdv.smpc.speedup_amortised_a
+  note: compared against Monte Carlo variant (a) (spectral solver per sample) end to end and in
+    the two other readings (online, amortised over the closed loops the reproduction runs;
+    definitions in pinnpce.reporting.derived_metrics); the row names the closest reading
 
 # ---------------------------------------------------------------- Navier-Stokes (sec:case3)
 ns.mc.mean_rel:

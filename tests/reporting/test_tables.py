@@ -25,6 +25,7 @@ from pinnpce.reporting import (
     scaling_rows,
     timing_metrics,
     write_paper_comparison,
+    write_timing_table,
 )
 from pinnpce.reporting.paper_comparison import TARGET_TOLERANCE
 from pinnpce.stages import tables as tables_stage
@@ -301,3 +302,82 @@ def test_scaling_table_names_each_parameter_family() -> None:
     spec = tables_stage.scaling_spec("kdv", {"pde": {"family": "laguerre", "laguerre_shape": 2},
                                              "pce": {"order": 3}, "quadrature": {"n_nodes": 4}})
     assert spec["family"] == "laguerre" and spec["shape"] == {"laguerre_shape": 2.0}
+
+
+def _speed_inputs(**extra: float) -> dict[str, float]:
+    """One case's stage metrics: 100 s offline, 10 updates of 2 ms; MC (a) loop 30 s,
+    (b) 300 s with 5 s of sampling, (c) 0.01 s with 20 s offline; two constrained loops."""
+    return {"kdv.pinn.train_seconds": 98.0, "kdv.pce.project_seconds": 2.0,
+            "kdv.smpc.n_updates": 10.0, "kdv.mc_smpc.pce_solve_ms_median": 2.0,
+            "kdv.mc_smpc.closed_loop_seconds_extrapolated_a": 30.0,
+            "kdv.mc_smpc.closed_loop_seconds_extrapolated_b": 300.0,
+            "kdv.mc_smpc.offline_seconds_b": 5.0,
+            "kdv.mc_smpc.closed_loop_seconds_extrapolated_c": 0.01,
+            "kdv.mc_smpc.offline_seconds_c": 20.0,
+            "kdv.smpc.constrained_solve_ms_median": 50.0,
+            "kdv.smpc.constrained_solve_ms_median_untightened": 40.0, **extra}
+
+
+def test_speed_story_break_even_and_amortised_speedups() -> None:
+    """K* = (T_off − T_v)/(L_v − L), the amortised speedup over the recorded loops, and no
+    break-even where the variant's loop is not slower."""
+    derived = derived_metrics(_speed_inputs())
+    assert derived["kdv.smpc.offline_seconds"] == pytest.approx(100.0)
+    assert derived["kdv.smpc.loop_seconds"] == pytest.approx(0.02)
+    assert derived["kdv.smpc.reproduction_loops"] == 3  # controlled + 2 constrained
+    # (a): nothing offline; K* = 100 / (30 − 0.02); K = 3 loops
+    assert derived["kdv.smpc.break_even_loops_a"] == pytest.approx(100.0 / 29.98)
+    assert derived["kdv.smpc.speedup_end_to_end_a"] == pytest.approx(30.0 / 100.02)
+    assert derived["kdv.smpc.speedup_amortised_a"] == pytest.approx(90.0 / 100.06)
+    # (b) samples the trained surrogate: T_b = 100 + 5 > T_off, so ahead from the first loop
+    assert derived["kdv.mc_smpc.offline_total_seconds_b"] == pytest.approx(105.0)
+    assert derived["kdv.smpc.break_even_loops_b"] == 0.0
+    assert derived["kdv.smpc.speedup_end_to_end_b"] == pytest.approx(405.0 / 100.02)
+    # (c): its loop is faster than the PINN-PCE's: no break-even
+    assert "kdv.smpc.break_even_loops_c" not in derived
+    assert derived["kdv.smpc.speedup_amortised_c"] == pytest.approx(
+        (120.0 + 3 * 0.01) / (100.0 + 3 * 0.02))
+    # a stage's own value wins; a missing input leaves the metric out
+    assert "kdv.smpc.break_even_loops_a" not in derived_metrics(
+        _speed_inputs(**{"kdv.smpc.break_even_loops_a": 7.0}))
+    assert "kdv.smpc.speedup_amortised_a" not in derived_metrics(
+        {k: v for k, v in _speed_inputs().items() if k != "kdv.pce.project_seconds"})
+
+
+def test_speed_story_in_timing_md_and_readings_in_the_comparison(tmp_path: Path) -> None:
+    values = _speed_inputs(**{"kdv.smpc.speedup_online": 20.0,
+                              "kdv.mc_smpc.extrapolated_a": 1.0})
+    values.update(derived_metrics(values))
+    text = write_timing_table(tmp_path / "timing.md", [], values, ["kdv"]).read_text()
+    row_a = next(line for line in text.splitlines() if line.startswith("| kdv | (a)"))
+    assert "30 (extrapolated)" in row_a and "3.336" in row_a  # L_a and K* = 100/29.98
+    assert "none (MC loop not slower)" in next(
+        line for line in text.splitlines() if line.startswith("| kdv | (c)"))
+    claim = PaperClaim("kdv.smpc.speedup_end_to_end", None, 30.0, 100.0, "within_range", False,
+                       "speedup", "sec:intro",
+                       readings=(("online", "kdv.smpc.speedup_online"),
+                                 ("end to end", "kdv.smpc.speedup_end_to_end_a"),
+                                 ("amortised", "kdv.smpc.speedup_amortised_a"),
+                                 ("missing", "kdv.smpc.speedup_nowhere")))
+    row = compare_with_paper([claim], values, {})[0]
+    verdicts = {r.label: r.verdict for r in row.readings}
+    assert verdicts == {"online": "below range", "end to end": "below range",
+                        "amortised": "below range", "missing": "not computed"}
+    assert row.closest_reading().label == "online"  # 20 is nearest to 30
+    assert "closest: online" in row.readings_text()
+    written = write_paper_comparison([row], md_path=tmp_path / "c.md", csv_path=tmp_path / "c.csv")
+    assert "Readings: online 20 (below range)" in written["md"].read_text()
+    with written["csv"].open() as handle:
+        assert next(csv.DictReader(handle))["closest_reading"] == "online"
+
+
+def test_paper_speedup_claims_name_their_readings(tmp_path: Path) -> None:
+    claims = [c for c in load_paper_values(PAPER_VALUES) if ".speedup" in c.metric]
+    assert claims and all(c.readings for c in claims)
+    for claim in claims:
+        assert {label for label, _ in claim.readings} == {"online", "end to end", "amortised"}
+    bad = tmp_path / "paper_values.yaml"
+    bad.write_text("kdv.smpc.x: {value: 1, comparison: target, description: d, source: s, "
+                   "readings: [kdv.smpc.y]}\n")
+    with pytest.raises(PaperValuesError, match=r"kdv.smpc.x.readings: expected a mapping"):
+        load_paper_values(bad)

@@ -22,6 +22,35 @@ it itself wins) and every input is present and finite:
   updates, as the baseline stage says);
 * ``<case>.smpc.speedup_end_to_end``: ``mc_smpc.end_to_end_seconds /
   smpc.end_to_end_seconds``.
+
+The speed story (:func:`speed_story_metrics`; per Monte Carlo variant v of the baseline,
+(a) the paper's solvers per sample, (b) the PINN-PCE's own predictor over the samples,
+(c) MC moments precomputed offline; all times controller time, the plant left out):
+
+* ``<case>.smpc.offline_seconds`` T_off = ``pinn.train_seconds + pce.project_seconds``;
+* ``<case>.smpc.loop_seconds`` L = ``smpc.n_updates × mc_smpc.pce_solve_ms_median / 1000``,
+  one closed loop of PINN-PCE updates at the median update time of the baseline run;
+* ``<case>.mc_smpc.loop_seconds_<v>`` L_v = ``mc_smpc.closed_loop_seconds_extrapolated_<v>``
+  (the variant's median update × the same number of updates);
+* ``<case>.mc_smpc.offline_total_seconds_<v>`` T_v: (a) ``mc_smpc.offline_seconds_a`` (0
+  where the baseline records none: the per-sample solvers need no offline work); (b), (c)
+  T_off + ``mc_smpc.offline_seconds_<v>``: they sample the trained PINN-PCE, so they need
+  its training and projection too;
+* ``<case>.smpc.speedup_end_to_end_<v>`` = (T_v + L_v) / (T_off + L): one closed loop from
+  scratch (for (a) the same number as ``smpc.speedup_end_to_end``);
+* ``<case>.smpc.break_even_loops_<v>`` K* = max(T_off − T_v, 0) / (L_v − L): the number of
+  closed loops after which the PINN-PCE SMPC, offline work included, has cost less than the
+  variant (K* < 1: already on the first loop); written only where L_v > L (otherwise the
+  variant's loop is not slower and there is no break-even);
+* ``<case>.smpc.reproduction_loops`` K: the closed loops of the PINN-PCE SMPC this
+  reproduction runs in the ``smpc`` stage on the trained surrogate whose update times that
+  stage records: the controlled loop (``smpc.n_updates``) plus each constrained loop with a
+  ``smpc.constrained_solve_ms_median[_untightened|_eps0]``; not counted: the δ-sweep loops
+  (their times are not recorded), the verification loops on the exact node states, the
+  open-loop solve and the baseline stage's timed updates;
+* ``<case>.smpc.speedup_amortised_<v>`` = (T_v + K L_v) / (T_off + K L): the speedup over
+  those K loops, every loop counted at the unconstrained update times of both (the
+  constrained MC updates are not timed; they cost at least as much as the unconstrained).
 """
 
 from __future__ import annotations
@@ -30,7 +59,8 @@ import math
 import re
 from collections.abc import Mapping
 
-__all__ = ["RATIO_METRICS", "SUM_METRICS", "derived_metrics", "derived_metrics_with_formulas"]
+__all__ = ["RATIO_METRICS", "SUM_METRICS", "VARIANTS", "derived_metrics",
+           "derived_metrics_with_formulas", "speed_story_metrics"]
 
 _NORM_KEY = re.compile(r"^(?P<case>[^.]+)\.decay\.norm_degree_(?P<degree>\d+)$")
 
@@ -49,6 +79,15 @@ SUM_METRICS: dict[str, list[tuple[str, float]]] = {
                                    ("mc_smpc.offline_seconds_a", 1.0)],
 }
 OPTIONAL_TERMS = ("mc_smpc.offline_seconds_a",)
+
+#: The Monte Carlo SMPC baseline variants (pinnpce.smpc.baseline) and whether each one
+#: samples the trained PINN-PCE (so needs its training and projection offline).
+VARIANTS = {"a": False, "b": True, "c": True}
+
+#: Constrained closed loops of the smpc stage whose update times it records.
+_CONSTRAINED_LOOPS = ("smpc.constrained_solve_ms_median",
+                      "smpc.constrained_solve_ms_median_untightened",
+                      "smpc.constrained_solve_ms_median_eps0")
 
 
 def _finite(value: float | None) -> bool:
@@ -97,6 +136,63 @@ def derived_metrics_with_formulas(values: Mapping[str, float | None]
             assert top is not None and bottom is not None
             out[key] = (float(top) / float(bottom),
                         f"{case}.{numerator} / {case}.{denominator}")
+        out.update(speed_story_metrics(case, values))
+    return out
+
+
+def speed_story_metrics(case: str, values: Mapping[str, float | None]
+                        ) -> dict[str, tuple[float, str]]:
+    """The speed-story metrics of one case (module docstring), ``key -> (value, formula)``;
+    each only where its inputs are present and finite (and not already in ``values``)."""
+    def get(name: str) -> float | None:
+        value = values.get(f"{case}.{name}")
+        return float(value) if _finite(value) and value is not None else None
+
+    out: dict[str, tuple[float, str]] = {}
+
+    def put(name: str, value: float, formula: str) -> None:
+        if f"{case}.{name}" not in values and math.isfinite(value):
+            out[f"{case}.{name}"] = (value, formula)
+
+    train, project = get("pinn.train_seconds"), get("pce.project_seconds")
+    updates, pce_ms = get("smpc.n_updates"), get("mc_smpc.pce_solve_ms_median")
+    if train is None or project is None or updates is None or pce_ms is None:
+        return out
+    key = f"{case}."
+    offline, loop = train + project, updates * pce_ms / 1e3
+    put("smpc.offline_seconds", offline, f"{key}pinn.train_seconds + {key}pce.project_seconds")
+    put("smpc.loop_seconds", loop,
+        f"{key}smpc.n_updates × {key}mc_smpc.pce_solve_ms_median / 1000")
+    loops = 1 + sum(get(name) is not None for name in _CONSTRAINED_LOOPS)
+    counted = ["controlled"] + [name.split(".")[1] for name in _CONSTRAINED_LOOPS
+                                if get(name) is not None]
+    put("smpc.reproduction_loops", float(loops),
+        f"closed loops of the smpc stage with recorded update times: {', '.join(counted)}")
+    for v, needs_surrogate in VARIANTS.items():
+        mc_loop = get(f"mc_smpc.closed_loop_seconds_extrapolated_{v}")
+        if mc_loop is None:
+            continue
+        own = get(f"mc_smpc.offline_seconds_{v}") or 0.0
+        mc_offline = own + (offline if needs_surrogate else 0.0)
+        own_text = f"{key}mc_smpc.offline_seconds_{v}" if get(
+            f"mc_smpc.offline_seconds_{v}") is not None else "0"
+        offline_text = (f"{key}smpc.offline_seconds + {own_text}" if needs_surrogate
+                        else own_text)
+        put(f"mc_smpc.loop_seconds_{v}", mc_loop,
+            f"{key}mc_smpc.closed_loop_seconds_extrapolated_{v}")
+        put(f"mc_smpc.offline_total_seconds_{v}", mc_offline, offline_text)
+        put(f"smpc.speedup_end_to_end_{v}", (mc_offline + mc_loop) / (offline + loop),
+            f"({key}mc_smpc.offline_total_seconds_{v} + {key}mc_smpc.loop_seconds_{v}) / "
+            f"({key}smpc.offline_seconds + {key}smpc.loop_seconds)")
+        if mc_loop > loop:
+            put(f"smpc.break_even_loops_{v}", max(offline - mc_offline, 0.0) / (mc_loop - loop),
+                f"max({key}smpc.offline_seconds − {key}mc_smpc.offline_total_seconds_{v}, 0) / "
+                f"({key}mc_smpc.loop_seconds_{v} − {key}smpc.loop_seconds)")
+        put(f"smpc.speedup_amortised_{v}",
+            (mc_offline + loops * mc_loop) / (offline + loops * loop),
+            f"({key}mc_smpc.offline_total_seconds_{v} + K × {key}mc_smpc.loop_seconds_{v}) / "
+            f"({key}smpc.offline_seconds + K × {key}smpc.loop_seconds), "
+            f"K = {key}smpc.reproduction_loops")
     return out
 
 

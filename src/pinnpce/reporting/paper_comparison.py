@@ -5,7 +5,10 @@ For each claim of ``config/paper_values.yaml`` the row holds the paper's value
 reproduced / paper (for a range: against each end), a verdict following the
 claim's ``comparison`` and the metrics file the value was read from. A claim
 without a reproduced value stays in the table as ``not computed`` with the
-reason; nothing is dropped.
+reason; nothing is dropped. A claim with ``readings`` (a number the paper leaves open to
+several readings, e.g. a speedup online, end to end or amortised) also lists each
+reading's value and verdict and names the closest one (ratio nearest 1, for a range the
+nearest end when outside it).
 """
 
 from __future__ import annotations
@@ -26,7 +29,8 @@ from pinnpce.reporting.formatting import (
 from pinnpce.reporting.paper_values import PaperClaim
 
 __all__ = [
-    "ComparisonRow", "TARGET_TOLERANCE", "compare_with_paper", "write_paper_comparison",
+    "ComparisonRow", "Reading", "TARGET_TOLERANCE", "compare_with_paper",
+    "write_paper_comparison",
 ]
 
 #: A claim "matches" when the ratio is within 1 ± this (10 %): ``target`` claims, and
@@ -36,6 +40,24 @@ TARGET_TOLERANCE = 0.10
 
 NOT_COMPUTED = "not computed"
 NOT_APPLICABLE = "not applicable"
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One reading of a claim: its label, metrics key, value (None: not computed), verdict,
+    and its distance from the claim, |log(value / paper)| (to the nearest end of a range, 0
+    inside it; None when not computed)."""
+
+    label: str
+    metric: str
+    value: float | None
+    verdict: str
+    distance: float | None
+
+    def text(self) -> str:
+        if self.value is None:
+            return f"{self.label} not computed"
+        return f"{self.label} {format_number(self.value)} ({self.verdict})"
 
 
 @dataclass(frozen=True)
@@ -64,6 +86,20 @@ class ComparisonRow:
     read_from: str
     reason: str
     beside: float | None = None
+    readings: tuple[Reading, ...] = ()
+
+    def closest_reading(self) -> Reading | None:
+        """The computed reading nearest the paper's number (None: no reading computed)."""
+        computed = [r for r in self.readings if r.distance is not None]
+        return min(computed, key=lambda r: r.distance) if computed else None
+
+    def readings_text(self) -> str:
+        """``label value (verdict), ...; closest: label`` (empty without readings)."""
+        if not self.readings:
+            return ""
+        text = "Readings: " + ", ".join(r.text() for r in self.readings)
+        closest = self.closest_reading()
+        return text + (f"; closest: {closest.label}" if closest is not None else "")
 
     def ratio_text(self) -> str:
         if self.claim.is_range:
@@ -109,6 +145,32 @@ def _verdict(claim: PaperClaim, value: float) -> str:
     return "matches" if abs(ratio - 1.0) <= TARGET_TOLERANCE else "differs"
 
 
+def _distance(claim: PaperClaim, value: float) -> float | None:
+    """|log(value / paper)|, for a range to its nearest end (0 inside); None if undefined."""
+    if value <= 0:
+        return None
+    if claim.is_range:
+        assert claim.low is not None and claim.high is not None
+        if claim.low <= value <= claim.high:
+            return 0.0
+        end = claim.low if value < claim.low else claim.high
+        return abs(math.log(value / end)) if end > 0 else None
+    assert claim.value is not None
+    return abs(math.log(value / claim.value)) if claim.value > 0 else None
+
+
+def _readings(claim: PaperClaim, values: Mapping[str, float | None]) -> tuple[Reading, ...]:
+    out = []
+    for label, metric in claim.readings:
+        value = _finite(values.get(metric))
+        if value is None:
+            out.append(Reading(label, metric, None, NOT_COMPUTED, None))
+        else:
+            out.append(Reading(label, metric, value, _verdict(claim, value),
+                               _distance(claim, value)))
+    return tuple(out)
+
+
 def _missing_reason(
     claim: PaperClaim, values: Mapping[str, float | None], sources: Mapping[str, str]
 ) -> str:
@@ -144,16 +206,17 @@ def compare_with_paper(
         value = values.get(claim.metric)
         if value is not None and not math.isfinite(value):
             value = None
+        readings = _readings(claim, values)
         if claim.not_applicable and value is None:
             rows.append(
                 ComparisonRow(claim, None, None, None, None, NOT_APPLICABLE, "",
-                              claim.not_applicable)
+                              claim.not_applicable, readings=readings)
             )
             continue
         if value is None:
             rows.append(
                 ComparisonRow(claim, None, None, None, None, NOT_COMPUTED, "",
-                              _missing_reason(claim, values, sources))
+                              _missing_reason(claim, values, sources), readings=readings)
             )
             continue
         rows.append(
@@ -167,6 +230,7 @@ def compare_with_paper(
                 read_from=sources.get(claim.metric, ""),
                 reason="",
                 beside=_finite(values.get(claim.beside)) if claim.beside else None,
+                readings=readings,
             )
         )
     return rows
@@ -217,7 +281,8 @@ def write_paper_comparison(
                 f"`{r.claim.metric}`", r.claim.paper_text(), r.reproduced_text(), r.ratio_text(),
                 r.verdict, _COMPARISON_TEXT[r.claim.comparison],
                 f"{r.claim.description} ({r.claim.source})"
-                + (f" Note: {r.claim.note}" if r.claim.note else ""),
+                + (f" Note: {r.claim.note}" if r.claim.note else "")
+                + (f" {r.readings_text()}." if r.readings else ""),
                 _relative(r.read_from, base) if r.read_from else r.reason,
             ]
             for r in rows
@@ -237,7 +302,8 @@ def write_paper_comparison(
     if csv_path is not None:
         header = ["metric", "paper_value", "paper_low", "paper_high", "approx", "comparison",
                   "reproduced", "ratio", "ratio_low", "ratio_high", "verdict", "read_from",
-                  "reason", "description", "source", "beside_metric", "beside_value"]
+                  "reason", "description", "source", "beside_metric", "beside_value",
+                  "readings", "closest_reading"]
         body_csv = [
             [
                 r.claim.metric, _csv_num(r.claim.value), _csv_num(r.claim.low),
@@ -245,6 +311,8 @@ def write_paper_comparison(
                 _csv_num(r.reproduced), _csv_num(r.ratio), _csv_num(r.ratio_low),
                 _csv_num(r.ratio_high), r.verdict, _relative(r.read_from, base), r.reason,
                 r.claim.description, r.claim.source, r.claim.beside, _csv_num(r.beside),
+                "; ".join(f"{x.label}={_csv_num(x.value)} ({x.verdict})" for x in r.readings),
+                "" if r.closest_reading() is None else r.closest_reading().label,
             ]
             for r in rows
         ]
@@ -253,7 +321,8 @@ def write_paper_comparison(
         header = ["Metric", "Paper", "Reproduced", "Ratio", "Verdict", "Read from / reason"]
         body_tex = [
             [r.claim.metric, r.claim.paper_text(), r.reproduced_text(), r.ratio_text(), r.verdict,
-             _relative(r.read_from, base) if r.read_from else r.reason]
+             (_relative(r.read_from, base) if r.read_from else r.reason)
+             + (f"; {r.readings_text()}" if r.readings else "")]
             for r in rows
         ]
         written["tex"] = write_text(

@@ -25,7 +25,7 @@ COMPARISONS = (
 
 _ALLOWED_FIELDS = {
     "value", "range", "comparison", "approx", "description", "source", "note", "not_applicable",
-    "beside",
+    "beside", "readings",
 }
 
 
@@ -49,6 +49,10 @@ class PaperClaim:
         not_applicable: why the reproduction has no counterpart (empty if it has one).
         beside: a second metrics key shown next to the reproduced value (e.g. the same
             quantity in our normalisation when the claim compares in the paper's), or "".
+        readings: ``{label: metrics key}``, the readings of a claim the paper leaves open
+            (e.g. a speedup online, end to end, amortised), each compared with the paper's
+            number like the claim itself; the comparison names the reading that comes
+            closest. Empty for a claim with one reading.
     """
 
     metric: str
@@ -62,6 +66,7 @@ class PaperClaim:
     note: str = ""
     not_applicable: str = ""
     beside: str = ""
+    readings: tuple[tuple[str, str], ...] = ()
 
     @property
     def case(self) -> str:
@@ -119,6 +124,13 @@ def _claim(metric: str, raw: Any, where: str) -> PaperClaim:
         raise PaperValuesError(
             f"{where}.beside: expected a metric key '<case>.<group>.<metric>', got {beside!r}"
         )
+    readings = raw.get("readings", {})
+    if not isinstance(readings, Mapping) or not all(
+            isinstance(label, str) and isinstance(key, str) and key.count(".") >= 2
+            for label, key in readings.items()):
+        raise PaperValuesError(
+            f"{where}.readings: expected a mapping 'label: <case>.<group>.<metric>', got "
+            f"{readings!r}")
     for text_field in ("description", "source"):
         if not isinstance(raw.get(text_field), str) or not raw[text_field].strip():
             raise PaperValuesError(f"{where}.{text_field}: required text is missing")
@@ -134,6 +146,7 @@ def _claim(metric: str, raw: Any, where: str) -> PaperClaim:
         note=" ".join(str(raw.get("note", "")).split()),
         not_applicable=" ".join(str(raw.get("not_applicable", "")).split()),
         beside=beside,
+        readings=tuple((str(label), str(key)) for label, key in readings.items()),
     )
 
 

@@ -8,6 +8,13 @@ that timing metrics are named ``<case>.timing.<stage>_seconds`` whatever the
 Snakefile calls its rules; ``<case>.timing.pipeline_seconds`` is the sum over
 the PINN-PCE-SMPC chain (train, project, smpc: the paper's "total execution
 time"), present only when every stage of the chain has a benchmark.
+
+Below the wall times, the speed story per case and Monte Carlo baseline variant (the
+metrics of :func:`pinnpce.reporting.derived_metrics.speed_story_metrics`): the online
+speedup (ratio of median update times), the controller time of one closed loop of each,
+the offline time of each, the end-to-end speedup of one closed loop from scratch, the
+break-even number of closed loops K* = (T_off − T_v)/(L_v − L) and the speedup amortised
+over the K closed loops the reproduction runs.
 """
 
 from __future__ import annotations
@@ -22,8 +29,8 @@ from pathlib import Path
 from pinnpce.reporting.formatting import format_number, markdown_table, write_text
 
 __all__ = [
-    "PIPELINE_STAGES", "RULE_ALIASES", "StageTiming", "TimingError", "read_benchmarks",
-    "timing_metrics", "write_timing_table",
+    "PIPELINE_STAGES", "RULE_ALIASES", "StageTiming", "TimingError", "VARIANT_ROWS",
+    "read_benchmarks", "speed_story_lines", "timing_metrics", "write_timing_table",
 ]
 
 #: Rule names of the DESIGN.md diagram -> stage names.
@@ -34,6 +41,14 @@ RULE_ALIASES = {
 
 #: The stages whose wall times add up to the PINN-PCE-SMPC end-to-end time.
 PIPELINE_STAGES = ("train", "project", "smpc")
+
+#: Monte Carlo baseline variants (pinnpce.smpc.baseline), their online-speedup metric and
+#: what they are.
+VARIANT_ROWS = (
+    ("a", "smpc.speedup_online", "the paper's solvers per sample"),
+    ("b", "smpc.speedup_same_predictor", "the PINN-PCE's own predictor over the samples"),
+    ("c", "smpc.speedup_precomputed", "MC moments precomputed offline"),
+)
 
 #: Speedup and solve-time metrics shown below the wall times (DESIGN.md contract keys).
 SPEEDUP_METRICS = (
@@ -166,4 +181,53 @@ def write_timing_table(
         "",
         markdown_table(header, body),
     ]
+    lines += speed_story_lines(metrics, cases)
     return write_text(path, "\n".join(lines))
+
+
+def speed_story_lines(metrics: Mapping[str, float | None], cases: Sequence[str]) -> list[str]:
+    """The speed-story section of ``timing.md``: one row per case and MC variant."""
+    header = ["case", "MC variant", "online speedup", "PINN-PCE loop s (L)",
+              "MC loop s (L_v)", "PINN-PCE offline s (T_off)", "MC offline s (T_v)",
+              "end to end, 1 loop", "break-even loops K*", "loops counted K",
+              "amortised over K loops"]
+    body = []
+    for case in cases:
+        def cell(key: str, case: str = case) -> str:
+            value = metrics.get(f"{case}.{key}")
+            return "—" if value is None else format_number(value)
+
+        for v, online, what in VARIANT_ROWS:
+            if metrics.get(f"{case}.mc_smpc.loop_seconds_{v}") is None:
+                continue
+            extrapolated = metrics.get(f"{case}.mc_smpc.extrapolated_{v}")
+            mc_loop = cell(f"mc_smpc.loop_seconds_{v}") + (
+                " (extrapolated)" if extrapolated else " (measured)" if extrapolated == 0 else "")
+            break_even = cell(f"smpc.break_even_loops_{v}")
+            if break_even == "—":
+                break_even = "none (MC loop not slower)"
+            body.append([case, f"({v}) {what}", cell(online), cell("smpc.loop_seconds"), mc_loop,
+                         cell("smpc.offline_seconds"), cell(f"mc_smpc.offline_total_seconds_{v}"),
+                         cell(f"smpc.speedup_end_to_end_{v}"), break_even,
+                         cell("smpc.reproduction_loops"), cell(f"smpc.speedup_amortised_{v}")])
+    lines = ["", "## The speed story: PINN-PCE SMPC against each Monte Carlo variant", "",
+             "Controller time only (the plant simulation is common to both). Online speedup: "
+             "median update time of the variant over the PINN-PCE's, timed in the baseline "
+             "stage's run. L = updates × the PINN-PCE's median update; L_v = updates × the "
+             "variant's median update (extrapolated where the baseline extrapolates it, a lower "
+             "bound). T_off = PINN training + projection; T_v = the variant's own offline work, "
+             "plus T_off for (b) and (c), which sample the trained PINN-PCE. End to end: "
+             "(T_v + L_v)/(T_off + L), one closed loop from scratch. Break-even "
+             "K* = max(T_off − T_v, 0)/(L_v − L): after K* closed loops the PINN-PCE SMPC has "
+             "cost less, offline work included (K* < 1: on the first loop). Amortised: "
+             "(T_v + K L_v)/(T_off + K L) over the K closed loops this reproduction runs in "
+             "the smpc stage on the trained surrogate with recorded update times (the "
+             "controlled loop and the tightened, untightened and ε_P = 0 constrained loops "
+             "where present), each at the unconstrained update times of both; not counted: "
+             "the δ-sweep loops, the verification loops on the exact node states, the "
+             "open-loop solve, the baseline's own timed updates. The paper's speedup claims "
+             "are compared with each reading in `paper_comparison.md`. Definitions: "
+             "`pinnpce.reporting.derived_metrics`.", ""]
+    if not body:
+        return [*lines, "Not computed (needs the train, project, smpc and baseline metrics).", ""]
+    return [*lines, markdown_table(header, body)]
