@@ -84,10 +84,10 @@ OPTIONAL_TERMS = ("mc_smpc.offline_seconds_a",)
 #: samples the trained PINN-PCE (so needs its training and projection offline).
 VARIANTS = {"a": False, "b": True, "c": True}
 
-#: Constrained closed loops of the smpc stage whose update times it records.
-_CONSTRAINED_LOOPS = ("smpc.constrained_solve_ms_median",
-                      "smpc.constrained_solve_ms_median_untightened",
-                      "smpc.constrained_solve_ms_median_eps0")
+#: Constrained closed loops of the smpc stage whose update times it records: metric -> loop.
+_CONSTRAINED_LOOPS = {"smpc.constrained_solve_ms_median": "tightened",
+                      "smpc.constrained_solve_ms_median_untightened": "untightened",
+                      "smpc.constrained_solve_ms_median_eps0": "tightened with eps_P = 0"}
 
 
 def _finite(value: float | None) -> bool:
@@ -164,7 +164,7 @@ def speed_story_metrics(case: str, values: Mapping[str, float | None]
     put("smpc.loop_seconds", loop,
         f"{key}smpc.n_updates × {key}mc_smpc.pce_solve_ms_median / 1000")
     loops = 1 + sum(get(name) is not None for name in _CONSTRAINED_LOOPS)
-    counted = ["controlled"] + [name.split(".")[1] for name in _CONSTRAINED_LOOPS
+    counted = ["controlled"] + [loop for name, loop in _CONSTRAINED_LOOPS.items()
                                 if get(name) is not None]
     put("smpc.reproduction_loops", float(loops),
         f"closed loops of the smpc stage with recorded update times: {', '.join(counted)}")
