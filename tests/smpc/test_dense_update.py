@@ -48,15 +48,18 @@ def test_affine_offset_is_the_affine_offset_bit_for_bit(ns_fields: dict) -> None
 
 def test_dense_loop_equals_the_moment_path_and_the_cost_its_plan(ns_fields: dict) -> None:
     """The fast path (E z from the offset written in place) and the moment-map path give the
-    same plans; the reported cost is evaluate_plan's J of the plan; bounds active or not."""
+    same plans; the reported cost is evaluate_plan's J of the plan (R charged at every step,
+    whichever penalty the QP uses); bounds active or not."""
     case = get_case("ns")
-    for bounds in ([-0.1, 0.1], [-0.01, 0.01]):
-        setup = build_setup(case, ns_fields, paper_smpc("ns", {"input_bounds": bounds}))
+    for bounds, penalty in (([-0.1, 0.1], "per_step"), ([-0.01, 0.01], "per_step"),
+                            ([-0.1, 0.1], "per_move")):
+        smpc = {"input_bounds": bounds, "input_penalty": penalty}
+        setup = build_setup(case, ns_fields, paper_smpc("ns", smpc))
         fast = _loop(setup.controller, setup, 30)
         dense = setup.controller._compiled[15]["dense"]
         assert isinstance(dense, DenseUpdate) and dense.e is not None
         assert all(r.status == "optimal" for r in fast)
-        slow_setup = build_setup(case, ns_fields, paper_smpc("ns", {"input_bounds": bounds}))
+        slow_setup = build_setup(case, ns_fields, paper_smpc("ns", smpc))
         slow_ctrl = slow_setup.controller
         slow_ctrl.solve(slow_setup.reference(1 + np.arange(15)))
         slow_ctrl._compiled[15]["dense"].e = None  # r₀ through the moment maps
