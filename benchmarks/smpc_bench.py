@@ -15,14 +15,15 @@ check of the controller. ``--fields results`` reads results/<case>/pce/fields.h5
 timings are wall times of this process (say whether the machine was quiet).
 
 ``--updates`` times the SMPC updates at the solver limit instead, every figure with the
-machine load (/proc/loadavg) beside it, baseline and candidate interleaved in this process
-along one closed loop (each warm-started from its own previous plan, both advanced by the
-baseline's applied inputs), ``--repeats`` passes, medians of wall and process CPU time:
-NS the dense QP update against CasADi + qpOASES on the same condensed QP (H, g, bounds
-of each update; the bare solver call, warm-started from its previous solution; skipped
-with a message when casadi, the optional ``[bench]`` extra, is not installed); Burgers
-and KdV each ``--optimizers`` choice (default lbfgsb newton) with its evaluations per
-update and the whole-run closed-loop cost of its own nominal loop against the first's.
+machine load (/proc/loadavg) beside it, baseline and candidate in this process,
+``--repeats`` passes, medians of wall and process CPU time: NS the dense QP update against
+CasADi + qpOASES on the same condensed QP (H, g, bounds of each update of the dense
+controller's closed loop, update by update; the bare solver call, warm-started from its
+previous solution; skipped with a message when casadi, the optional ``[bench]`` extra, is
+not installed); Burgers and KdV each ``--optimizers`` choice (default lbfgsb newton), each
+along its own closed loop (warm-started from its previous plan), the optimizers' passes
+alternating, with its evaluations per update and the whole-run closed-loop cost of its
+loop against the first's.
 ``--results-dir`` reads ``--fields results`` from another results folder (e.g. a complete
 paper-config run).
 
@@ -145,7 +146,7 @@ def main() -> None:
                              "(default lbfgsb newton)")
     parser.add_argument("--updates", action="store_true",
                         help="time the updates: NS dense QP vs CasADi + qpOASES, Burgers/KdV "
-                             "the --optimizers, interleaved (module docstring)")
+                             "the --optimizers, alternating passes (module docstring)")
     parser.add_argument("--repeats", type=int, default=20,
                         help="with --updates: passes over the closed loop's updates")
     parser.add_argument("--results-dir", default="results",
@@ -349,48 +350,37 @@ def time_dense_against_casadi(case, datasets: dict, section: dict,  # noqa: ANN0
 
 def compare_optimizers(case, datasets: dict, section: dict,  # noqa: ANN001
                        optimizers: list[str], repeats: int) -> None:
-    """Burgers/KdV with the uniform input: the update of each ``smpc.optimizer``, interleaved
-    on the same update problems (the first optimizer's closed loop), each warm-started from
-    its own previous plan; then each one's own nominal closed loop and its whole-run cost."""
+    """Burgers/KdV with the uniform input: the update of each ``smpc.optimizer`` along its own
+    nominal closed loop (each update warm-started from the previous plan, as the smpc stage
+    runs it), the optimizers' passes alternating ``repeats`` times in this process so that
+    both see the same machine load; then the whole-run closed-loop cost of each one's loop.
+
+    Whole passes, not update-by-update interleaving: an update that follows another
+    optimizer's update finds its tables evicted from the CPU caches, which the closed loop
+    never does (Burgers: 0.64 ms alone, 0.8-1.1 ms interleaved with L-BFGS-B, load ~1-5)."""
     setups = {o: build_setup(case, datasets, _settings(case, section, optimizer=o))
               for o in optimizers}
-    first = setups[optimizers[0]]
     stats = {o: {"wall": [], "cpu": [], "evaluations": []} for o in optimizers}
-    for _ in range(repeats):
-        plans = dict.fromkeys(optimizers)
-        for setup in setups.values():
-            setup.predictor.map.reset()
-        k = 0
-        while k < first.n_steps:
-            applied = None
-            for optimizer, setup in setups.items():
-                ctrl = setup.controller
-                ref = setup.reference(k + 1 + np.arange(ctrl.horizon_now()))
-                wall, cpu = time.perf_counter(), time.process_time()
-                res = ctrl.solve(ref, plans[optimizer])
-                stats[optimizer]["cpu"].append(time.process_time() - cpu)
-                stats[optimizer]["wall"].append(time.perf_counter() - wall)
-                stats[optimizer]["evaluations"].append(res.evaluations)
-                n = min(first.update_every, first.n_steps - k)
-                plans[optimizer] = res.v[n:]
-                applied = res.v[:n] if applied is None else applied
-            for setup in setups.values():
-                setup.predictor.map.advance(applied)
-            k += len(applied)
     costs = {}
-    for optimizer, setup in setups.items():
-        ctrl, step_map = setup.controller, setup.predictor.map
-        step_map.reset()
-        plan, inputs = None, []
-        while step_map.time_index < setup.n_steps:
-            res = ctrl.solve(setup.reference(step_map.time_index + 1
-                                             + np.arange(ctrl.horizon_now())), plan)
-            n = min(setup.update_every, setup.n_steps - step_map.time_index)
-            inputs.append(res.v[:n])
-            step_map.advance(res.v[:n])
-            plan = res.v[n:]
-        costs[optimizer] = closed_loop_cost(setup.predictor, ctrl.cost, np.concatenate(inputs),
-                                            setup.reference)
+    for _ in range(repeats):
+        for optimizer, setup in setups.items():
+            ctrl, step_map, st = setup.controller, setup.predictor.map, stats[optimizer]
+            step_map.reset()
+            plan, inputs = None, []
+            while step_map.time_index < setup.n_steps:
+                ref = setup.reference(step_map.time_index + 1 + np.arange(ctrl.horizon_now()))
+                wall, cpu = time.perf_counter(), time.process_time()
+                res = ctrl.solve(ref, plan)
+                st["cpu"].append(time.process_time() - cpu)
+                st["wall"].append(time.perf_counter() - wall)
+                st["evaluations"].append(res.evaluations)
+                n = min(setup.update_every, setup.n_steps - step_map.time_index)
+                inputs.append(res.v[:n])
+                step_map.advance(res.v[:n])
+                plan = res.v[n:]
+            if optimizer not in costs:
+                costs[optimizer] = closed_loop_cost(setup.predictor, ctrl.cost,
+                                                    np.concatenate(inputs), setup.reference)
     for optimizer in optimizers:
         st = stats[optimizer]
         print(f"  {optimizer:8s} update median {_median_ms(st['wall']):.3f} ms wall, "
