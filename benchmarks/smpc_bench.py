@@ -289,6 +289,18 @@ def _settings(case, section: dict, **changes: object) -> SMPCSettings:  # noqa: 
     return SMPCSettings.from_section(fill_section("smpc", merged), f"{case.name}.smpc")
 
 
+def _timed_update(setup, ctrl, time_index: int, plan: np.ndarray | None,  # noqa: ANN001
+                  times: dict[str, list]):  # noqa: ANN202
+    """One update at ``time_index`` (reference t_{k+1..k+N}); appends its wall and process CPU
+    seconds to ``times["wall"]``, ``times["cpu"]``; returns the SolveResult."""
+    ref = setup.reference(time_index + 1 + np.arange(ctrl.horizon_now()))
+    wall, cpu = time.perf_counter(), time.process_time()
+    res = ctrl.solve(ref, plan)
+    times["cpu"].append(time.process_time() - cpu)
+    times["wall"].append(time.perf_counter() - wall)
+    return res
+
+
 def time_dense_against_casadi(case, datasets: dict, section: dict,  # noqa: ANN001
                               repeats: int) -> None:
     """NS: the dense QP update (whole update: gradient, warm-started active set, plan, cost)
@@ -311,11 +323,7 @@ def time_dense_against_casadi(case, datasets: dict, section: dict,  # noqa: ANN0
         amap.reset()
         plan, warm_x, warm_lam = None, None, None
         while amap.time_index < setup.n_steps:
-            ref = setup.reference(amap.time_index + 1 + np.arange(ctrl.horizon_now()))
-            wall, cpu = time.perf_counter(), time.process_time()
-            res = ctrl.solve(ref, plan)
-            ours["cpu"].append(time.process_time() - cpu)
-            ours["wall"].append(time.perf_counter() - wall)
+            res = _timed_update(setup, ctrl, amap.time_index, plan, ours)
             dense = ctrl._compiled[ctrl.horizon_now()]["dense"]
             if casadi is not None:
                 if solver is None:
@@ -368,11 +376,7 @@ def compare_optimizers(case, datasets: dict, section: dict,  # noqa: ANN001
             step_map.reset()
             plan, inputs = None, []
             while step_map.time_index < setup.n_steps:
-                ref = setup.reference(step_map.time_index + 1 + np.arange(ctrl.horizon_now()))
-                wall, cpu = time.perf_counter(), time.process_time()
-                res = ctrl.solve(ref, plan)
-                st["cpu"].append(time.process_time() - cpu)
-                st["wall"].append(time.perf_counter() - wall)
+                res = _timed_update(setup, ctrl, step_map.time_index, plan, st)
                 st["evaluations"].append(res.evaluations)
                 n = min(setup.update_every, setup.n_steps - step_map.time_index)
                 inputs.append(res.v[:n])
