@@ -34,7 +34,7 @@ reproduce: venv
 	. $(BIN)/activate && snakemake -j$(CORES) --resources mem_mb=$(MEM_MB) --profile profiles/default
 
 test: venv lint
-	. $(BIN)/activate && pytest -q --timeout=900
+	. $(BIN)/activate && pytest -q --timeout=900 --durations=15
 
 # ruff, import layering, Snakefile formatting and Snakemake's own linter.
 lint: venv
