@@ -193,6 +193,28 @@ def test_bad_inputs_name_the_key_and_the_fix(pipeline, tmp_path):
     assert not outputs["validation"].exists()
 
 
+def test_interpolated_monte_carlo_reproduces_the_direct_one(pipeline, tmp_path):
+    """mc_evaluation: interpolant (the default) against direct, the same draws: every
+    non-timing metric to 1e-9 relative, the interpolants measured and reported."""
+    case, metrics = pipeline["case"], pipeline["validate"]
+    params = dict(pipeline["validate_params"])
+    direct = validate.run(case, params | {"validate": VALIDATE | {"mc_evaluation": "direct"}},
+                          pipeline["inputs"], {"validation": tmp_path / "v.h5",
+                                               "metrics": tmp_path / "m.json"})
+    timing = ("seconds", "interpolation_")
+    shared = [k for k in direct if not any(t in k for t in timing)]
+    assert shared and set(shared) <= set(metrics)
+    for key in shared:
+        assert metrics[key] == pytest.approx(direct[key], rel=1e-9, abs=1e-15), key
+    for label in ("pinn", "reference"):
+        assert metrics[f"{case}.validate.mc_{label}_interpolation_deviation"] <= 1e-12
+        assert metrics[f"{case}.validate.mc_{label}_interpolation_degree"] in (16, 32, 64, 128,
+                                                                               256)
+        assert f"{case}.validate.mc_{label}_interpolation_degree" not in direct
+    art = read_artifact(pipeline["files"]["validation.h5"], "validation")
+    assert art.attrs["mc_pinn_evaluation"].startswith("Chebyshev interpolant in xi of degree")
+
+
 def test_monte_carlo_field_function_equals_the_surrogate_evaluation(pipeline):
     """The pressure-free fast path (raw network outputs) gives exactly ``evaluate``'s values."""
     from pinnpce.analysis import surrogate_components_function

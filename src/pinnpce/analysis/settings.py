@@ -46,8 +46,10 @@ class ValidationSettings(SectionSettings):
         mc_samples, mc_seeds: PINN Monte Carlo samples per run and runs;
         reference_mc_samples, reference_mc_seeds: the same for the reference solver
             (None = the PINN's);
-        mc_chunk: samples per vectorised call; mc_stride: ``{"t", "x"[, "y"]}`` strides
-            of the Monte Carlo grid; times: report times (None = max over time only);
+        mc_chunk: samples per vectorised call; mc_evaluation: ``"interpolant"`` (each
+            model through its verified Chebyshev interpolant in ξ) or ``"direct"``;
+            mc_stride: ``{"t", "x"[, "y"]}`` strides of the Monte Carlo grid; times: report
+            times (None = max over time only);
         components, mc_components: components of the error norms and of the Monte
             Carlo comparison (None = all, resp. all but the pressure);
         std_floor: relative std norm below which a time is skipped;
@@ -62,6 +64,7 @@ class ValidationSettings(SectionSettings):
     reference_mc_samples: int | None
     reference_mc_seeds: int | None
     mc_chunk: int
+    mc_evaluation: str
     mc_stride: Mapping[str, int]
     times: tuple[float, ...] | None
     components: tuple[str, ...] | None

@@ -18,6 +18,7 @@ output grid; node arrays ``(N, n_comp, nt, *space)``.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -67,6 +68,7 @@ from pinnpce.analysis.spacetime_norms import (
     spacetime_weights,
 )
 from pinnpce.analysis.stage_support import case_components
+from pinnpce.analysis.xi_interpolation import chebyshev_interpolant
 from pinnpce.pdes.base import AmplitudeMode
 
 __all__ = [
@@ -74,11 +76,13 @@ __all__ = [
     "BudgetTerms",
     "MomentAccuracy",
     "MonteCarloCheck",
+    "MonteCarloEvaluation",
     "NodeAccuracy",
     "ValidationResult",
     "budget_terms",
     "moment_accuracy",
     "monte_carlo_check",
+    "monte_carlo_function",
     "node_accuracy",
     "validate_surrogate",
 ]
@@ -86,6 +90,10 @@ __all__ = [
 #: Coefficient norms / quadrature errors at or below ROUNDOFF × ‖c_0‖ are round-off of the
 #: Gauss sums: left out of the fitted rates.
 ROUNDOFF = 1e-12
+#: Independent draws of ξ at which an interpolant is checked against its model (seeded by
+#: the stage seed + CHECK_SEED_OFFSET; the PINN runs use seed.., the reference seed+1000..).
+CHECK_DRAWS = 64
+CHECK_SEED_OFFSET = 2000
 
 FieldFunction = Callable[[np.ndarray], np.ndarray]
 
@@ -263,6 +271,74 @@ def _amplitude_moments(coefficients: np.ndarray, grid: Mapping[str, np.ndarray],
 
 
 @dataclass(frozen=True)
+class MonteCarloEvaluation:
+    """How the Monte Carlo runs evaluated a model at the draws of ξ.
+
+    Attributes:
+        method: ``"interpolant"`` (its Chebyshev interpolant in ξ,
+            :mod:`pinnpce.analysis.xi_interpolation`) or ``"direct"``.
+        degree: the interpolant's degree N; max_deviation: its measured max |p_N − w| /
+            max |w| at :data:`CHECK_DRAWS` independent draws; model_evaluations: the
+            model's evaluations it took (N + 1 + the check draws). None for ``direct``.
+    """
+
+    method: str
+    degree: int | None = None
+    max_deviation: float | None = None
+    model_evaluations: int | None = None
+
+    def metrics(self, case: str, label: str) -> dict[str, float]:
+        """``<case>.validate.mc_<label>_interpolation_degree`` / ``_deviation`` (interpolant)."""
+        if self.method != "interpolant":
+            return {}
+        g = f"{case}.validate.mc_{label}_interpolation_"
+        return {g + "degree": float(self.degree), g + "deviation": float(self.max_deviation)}
+
+    def describe(self) -> str:
+        if self.method != "interpolant":
+            return "direct: every draw evaluated by the model"
+        return (f"Chebyshev interpolant in xi of degree {self.degree} ({self.model_evaluations} "
+                f"model evaluations), max deviation {self.max_deviation:.2e} of max |w| from "
+                f"the model at {CHECK_DRAWS} independent draws")
+
+
+def monte_carlo_function(fn: FieldFunction, family: str, settings: ValidationSettings,
+                         check_seed: int, label: str
+                         ) -> tuple[FieldFunction, MonteCarloEvaluation]:
+    """The field function the Monte Carlo runs of one model evaluate, and how.
+
+    With ``settings.mc_evaluation == "interpolant"`` and a bounded support of ξ's
+    ``family``: the Chebyshev interpolant of ``fn`` (:func:`chebyshev_interpolant`,
+    tolerance 1e-12), checked against ``fn`` itself at :data:`CHECK_DRAWS` draws of the
+    family's sampler seeded ``check_seed``; otherwise, or when it does not converge by
+    degree 256 (logged), ``fn`` itself. The Monte Carlo draws are the same either way.
+
+    Args:
+        fn: ξ ``(b, 1)`` -> ``(b, *field)``, the model on the Monte Carlo grid.
+        label: ``"pinn"`` or ``"reference"`` (messages).
+
+    Returns:
+        ``(field function, how it evaluates the model)``.
+    """
+    if settings.mc_evaluation == "direct":
+        return fn, MonteCarloEvaluation("direct")
+    distribution = pce.get_family(family)
+    low, high = (float(v) for v in distribution.support)
+    if not (np.isfinite(low) and np.isfinite(high)):
+        return fn, MonteCarloEvaluation("direct")
+    check_xi = distribution.sampler(np.random.default_rng(check_seed), (CHECK_DRAWS, 1))
+    interpolant = chebyshev_interpolant(fn, low, high, check_xi)
+    if interpolant is None:
+        logging.getLogger("pinnpce").warning(
+            "validate: the %s's Chebyshev interpolant in xi did not reach 1e-12 by degree 256;"
+            " its Monte Carlo evaluates it directly", label)
+        return fn, MonteCarloEvaluation("direct")
+    return interpolant, MonteCarloEvaluation("interpolant", interpolant.degree,
+                                             interpolant.max_deviation,
+                                             interpolant.evaluations)
+
+
+@dataclass(frozen=True)
 class MonteCarloCheck:
     """PCE moments against seeded Monte Carlo of one model (the PINN, or the reference).
 
@@ -282,6 +358,7 @@ class MonteCarloCheck:
     comparison: MonteCarloComparison
     amplitude: dict[str, np.ndarray] = field(default_factory=dict)
     amplitude_comparison: MonteCarloComparison | None = None
+    evaluation: MonteCarloEvaluation = MonteCarloEvaluation("direct")
 
     @property
     def tag(self) -> str:
@@ -308,13 +385,15 @@ class MonteCarloCheck:
                 out["amplitude_t"] = amplitude_t
         return out
 
-    def attrs(self) -> dict[str, float]:
+    def attrs(self) -> dict[str, Any]:
         return {f"mc_{self.tag}mean_rel": float(np.mean(self.comparison.mean_rel)),
-                f"mc_{self.tag}std_rel": float(np.mean(self.comparison.std_rel))}
+                f"mc_{self.tag}std_rel": float(np.mean(self.comparison.std_rel)),
+                f"mc_{self.label}_evaluation": self.evaluation.describe()}
 
     def metrics(self, case: str) -> dict[str, float]:
         group = f"{case}.mc.{self.tag}"
         out = {f"{case}.validate.mc_{self.label}_seconds": self.runs.seconds}
+        out |= self.evaluation.metrics(case, self.label)
         if self.amplitude_comparison is None:
             return out | self.comparison.summary(group)
         out |= self.amplitude_comparison.summary(group)
@@ -328,7 +407,8 @@ def monte_carlo_check(label: str, field_fn: FieldFunction, pce_mean: np.ndarray,
                       sub_grid: Mapping[str, np.ndarray], index: tuple[np.ndarray, ...],
                       components: Sequence[int], velocity: list[int], case: Any,
                       checkpoint: Path | None = None, checkpoint_key: str = "",
-                      progress: bool = False, name: str = "") -> MonteCarloCheck:
+                      progress: bool = False, name: str = "",
+                      evaluation: MonteCarloEvaluation | None = None) -> MonteCarloCheck:
     """Seeded Monte Carlo of ``field_fn`` (ξ ``(b, 1)`` -> ``(b, n_sel, nt_mc, *space_mc)``
     on ``sub_grid``) against the PCE moments.
 
@@ -341,7 +421,9 @@ def monte_carlo_check(label: str, field_fn: FieldFunction, pce_mean: np.ndarray,
         components: the component indices compared; velocity: positions of the mode
             components among them (empty: no amplitude).
         checkpoint, checkpoint_key: resume finished runs (:func:`run_monte_carlo`).
+        evaluation: how ``field_fn`` evaluates the model (recorded in the result).
     """
+    evaluation = evaluation or MonteCarloEvaluation("direct")
     comp = list(components)
     m_hat = subsample(pce_mean[comp], index)
     s_hat = subsample(pce_std[comp], index)
@@ -356,7 +438,7 @@ def monte_carlo_check(label: str, field_fn: FieldFunction, pce_mean: np.ndarray,
         runs = run_monte_carlo(field_fn, n_samples, seeds, chunk, family, **options)
     comparison = compare_moments(m_hat, s_hat, runs)
     if not velocity:
-        return MonteCarloCheck(label, m_hat, s_hat, runs, comparison)
+        return MonteCarloCheck(label, m_hat, s_hat, runs, comparison, evaluation=evaluation)
     pa_mean, pa_std = _amplitude_moments(subsample(coefficients[:, comp], index), sub_grid,
                                          velocity, case)
     amplitude_runs = MonteCarloRuns(a_mean[:, None], a_std[:, None], runs.seeds, n_samples,
@@ -364,7 +446,7 @@ def monte_carlo_check(label: str, field_fn: FieldFunction, pce_mean: np.ndarray,
     return MonteCarloCheck(
         label, m_hat, s_hat, runs, comparison,
         {"pce_mean": pa_mean, "pce_std": pa_std, "mc_mean": a_mean, "mc_std": a_std},
-        compare_moments(pa_mean[None], pa_std[None], amplitude_runs))
+        compare_moments(pa_mean[None], pa_std[None], amplitude_runs), evaluation)
 
 
 # --------------------------------------------------------------------------- error budget
@@ -601,19 +683,21 @@ def validate_surrogate(
 
     reference_coefficients = pce.project(reference["node_fields"], rule, pce.total_degree(
         [family], order=rule.n_nodes - 1)).coefficients
-    runs = {
+    models = {  # the model on the Monte Carlo grid, its runs and its PCE
         "pinn": (surrogate_components_function(surrogate, sub_grid, mc_comp), seeds, n_mc,
                  fields["mean"], fields["std"], fields["coefficients"]),
         "reference": (ref_sub, ref_seeds, n_ref_mc, reference["mean"], reference["std"],
                       reference_coefficients),
     }
     checks = {}
-    for label, (fn, run_seeds, n, mean_full, std_full, coefficients) in runs.items():
+    for label, (model_fn, run_seeds, n, mean_full, std_full, coefficients) in models.items():
+        fn, evaluation = monte_carlo_function(model_fn, family, settings,
+                                              seed + CHECK_SEED_OFFSET, label)
         path, key = (checkpoints or {}).get(label, (None, ""))
         checks[label] = monte_carlo_check(
             label, fn, mean_full, std_full, coefficients, run_seeds, n, int(settings.mc_chunk),
             family, sub_grid, index, mc_comp, velocity, pde_case, checkpoint=path,
-            checkpoint_key=key, progress=progress, name=case)
+            checkpoint_key=key, progress=progress, name=case, evaluation=evaluation)
     mc_seconds = time.perf_counter() - mc_start
 
     # --- the error budget of Theorem lem:pce_truncation

@@ -28,6 +28,19 @@ properties:
     minimum: 1
     default: 2000
     description: samples evaluated per vectorised call (memory ~ mc_chunk x points of the MC grid)
+  mc_evaluation:
+    type: string
+    enum: [interpolant, direct]
+    default: interpolant
+    description: >-
+      how the Monte Carlo runs evaluate each model at the draws of xi. interpolant: its
+      Chebyshev interpolant in xi on the support of a bounded xi (Legendre, Jacobi), at the
+      first degree 16, 32, 64, ... whose last coefficients and whose deviation from the model
+      at 64 independent draws are below 1e-12 of the largest (metrics
+      <case>.validate.mc_<model>_interpolation_degree / _deviation); a model that does not
+      converge by degree 256, or an unbounded xi, is evaluated directly. direct: every draw
+      evaluated by the model itself (the network, the solver, the closed form). Both use
+      the same draws of xi, so the Monte Carlo statistics agree to rounding.
   mc_stride:
     type: object
     properties:
