@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from pinnpce.pce.families import get_family
-from pinnpce.pdes import get_case
+from pinnpce.pdes import get_case, periodic_grid
 from pinnpce.pinn.config import PinnConfig, PinnConfigError
 from pinnpce.pinn.derivatives import autograd_derivatives, taylor_derivatives
 from pinnpce.pinn.pce_output import (
@@ -21,7 +21,7 @@ from pinnpce.pinn.pce_output import (
     orthonormal_basis,
     projected_residual_loss,
 )
-from pinnpce.pinn.surrogate import load_surrogate, save_model
+from pinnpce.pinn.surrogate import ParametricSurrogate, load_surrogate, save_model
 from pinnpce.pinn.training import loss_terms, make_network, train
 
 CASES = [("burgers", "tanh"), ("kdv", "silu"), ("ns", "tanh")]
@@ -144,6 +144,34 @@ def test_bad_keys_are_named():
         PinnConfig(pce_output=2, causal_bins=4)
     with pytest.raises(PinnConfigError, match="pce_output"):
         PinnConfig(pce_output=-1)
+
+
+@pytest.mark.parametrize("ic", ["soft", "hard"])
+def test_grid_evaluation_runs_the_mlp_once_and_equals_the_network(ic):
+    """``evaluate`` of a pce_output network computes the MLP once on the (t, x, y) grid and
+    only ψ_k(ξ) and the IC transform per ξ: the same fields as the network point by point
+    (u, v), and p in the zero-mean gauge of the 32 x 32 grid (module docstring)."""
+    case, model = _model("ns", "tanh", ic=ic)
+    surrogate = ParametricSurrogate(model, case, {})
+    t, x, y = np.linspace(0.0, case.T, 3), periodic_grid(case.lengths[0], 8), \
+        periodic_grid(case.lengths[1], 4)
+    xi = np.array([[-0.8], [0.1], [0.6]])
+    got = surrogate.evaluate({"t": t, "x": x, "y": y}, xi)  # (3, 3, nt, nx, ny)
+
+    def network(t, x, y):
+        mesh = np.meshgrid(xi[:, 0], t, x, y, indexing="ij")
+        inputs = np.stack([mesh[2], mesh[3], mesh[1], mesh[0]], axis=-1).reshape(-1, 4)
+        with torch.no_grad():
+            out = model(torch.from_numpy(inputs)).numpy()
+        return np.moveaxis(out.reshape(len(xi), len(t), len(x), len(y), 3), -1, 1)
+
+    want = network(t, x, y)
+    scale = np.abs(want).max()
+    np.testing.assert_allclose(got[:, :2], want[:, :2], rtol=0, atol=1e-14 * scale)
+    gauge = network(t, periodic_grid(case.lengths[0], 32), periodic_grid(case.lengths[1], 32))
+    p_mean = gauge[:, 2].mean(axis=(2, 3))[:, :, None, None]
+    np.testing.assert_allclose(got[:, 2], want[:, 2] - p_mean, rtol=0, atol=1e-14 * scale)
+    assert np.abs(got[:, 2] - want[:, 2]).max() > 1e-6 * scale  # the gauge did something
 
 
 def test_tiny_run_trains_and_model_file_round_trips(tmp_path):

@@ -362,14 +362,19 @@ class ParametricMLP(nn.Module):
             cols[c] = values[:, j:j + 1]
         return torch.cat(cols, dim=1)
 
-    def forward(self, inputs: torch.Tensor) -> torch.Tensor:
-        """``inputs (N, n_space + 2)`` → outputs ``(N, n_outputs)``."""
+    def mlp_outputs(self, inputs: torch.Tensor) -> torch.Tensor:
+        """The scaled MLP outputs N before :meth:`output_jet`: ``(N, n_space + 2)`` →
+        ``(N, n_raw_outputs)``. With ``pce_order`` > 0 they do not depend on the ξ column
+        (ξ enters through ψ_k(ξ) in :meth:`output_jet` only)."""
         h, _ = self.embed_with_derivatives(inputs, {})
         act = _ACTIVATION_FUNCTIONS[self.config.activation]
         for layer in self.layers[:-1]:
             h = act(layer(h))
-        out = self.layers[-1](h) * self.output_scale.to(h.dtype)
-        return self.output_jet(inputs, out.unsqueeze(0), [])[0]
+        return self.layers[-1](h) * self.output_scale.to(h.dtype)
+
+    def forward(self, inputs: torch.Tensor) -> torch.Tensor:
+        """``inputs (N, n_space + 2)`` → outputs ``(N, n_outputs)``."""
+        return self.output_jet(inputs, self.mlp_outputs(inputs).unsqueeze(0), [])[0]
 
 
 _ACTIVATION_FUNCTIONS = {"tanh": torch.tanh, "silu": torch.nn.functional.silu, "sin": torch.sin}

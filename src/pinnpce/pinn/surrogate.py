@@ -114,6 +114,30 @@ class ParametricSurrogate:
         coords = [mesh[2 + s] for s in range(len(space))] + [mesh[1], mesh[0]]
         return np.stack([c.reshape(-1) for c in coords], axis=1)
 
+    def _grid_values(self, t: np.ndarray, space: list[np.ndarray], xi: np.ndarray
+                     ) -> np.ndarray:
+        """Raw outputs ``(n·nt·Πn_s, n_comp)`` at the tensor-product points of
+        :meth:`_grid_inputs` (C order (ξ, t, x[, y])).
+
+        With ``pce_output`` (``pce_order`` > 0) the MLP does not see ξ: its outputs are
+        computed once on the (t, x[, y]) grid and only :meth:`ParametricMLP.output_jet`
+        (ψ_k(ξ), the initial-condition transform) runs per ξ; otherwise every point goes
+        through the network (:meth:`evaluate_points`). The two agree to rounding.
+        """
+        if not self.model.config.pce_order:
+            return self.evaluate_points(self._grid_inputs(t, space, xi))
+        base = self._grid_inputs(t, space, np.zeros(1))  # (G, n_space + 2), ξ column 0
+        with torch.no_grad():
+            raw = torch.cat([self.model.mlp_outputs(torch.from_numpy(base[i : i + self.chunk]))
+                             for i in range(0, len(base), self.chunk)])
+            parts = []
+            for value in xi:
+                inputs = base.copy()
+                inputs[:, -1] = value
+                parts.append(self.model.output_jet(torch.from_numpy(inputs), raw.unsqueeze(0),
+                                                   [])[0].numpy())
+        return np.concatenate(parts) if parts else np.zeros((0, len(self.case.components)))
+
     def evaluate(self, grid: Mapping[str, np.ndarray], xi: np.ndarray) -> np.ndarray:
         """Fields on ``grid`` (from :func:`pinnpce.pdes.output_grid`) at standard ``xi``.
 
@@ -140,7 +164,7 @@ class ParametricSurrogate:
         t = np.asarray(grid["t"], dtype=np.float64)
         space = [np.asarray(grid[s], dtype=np.float64) for s in case.space_names]
         shape = (len(xi), len(t), *(len(s) for s in space))
-        values = self.evaluate_points(self._grid_inputs(t, space, xi))
+        values = self._grid_values(t, space, xi)
         fields = values.reshape(*shape, -1)
         fields = np.moveaxis(fields, -1, 1)  # (n, n_comp, nt, *space)
         if "p" in case.components:
@@ -151,7 +175,7 @@ class ParametricSurrogate:
         """Spatial mean of p over a fixed 32^d grid at each (ξ, t): ``(n, nt, 1, ...)``."""
         case = self.case
         space = [periodic_grid(length, _GAUGE_POINTS) for length in case.lengths]
-        values = self.evaluate_points(self._grid_inputs(t, space, xi))
+        values = self._grid_values(t, space, xi)
         p = values[:, case.components.index("p")].reshape(len(xi), len(t), -1)
         return p.mean(axis=2).reshape(len(xi), len(t), *([1] * len(space)))
 
