@@ -18,9 +18,9 @@ default (``validate.mc_evaluation: interpolant``), each model's Chebyshev interp
 model evaluations instead of one per draw, the same draws, and values that agree with
 the model to the measured ``max_deviation`` (≤ 1e-12 of max |w|; the paper-config runs:
 4e-15 to 3e-14). Profiled with ``mc_evaluation: direct`` (paper config, one seed, one
-thread), the per-draw network
-evaluation was 78-86 % of the stage for Burgers and KdV and 58 % for NS, whose fine-rule
-evaluation (15 nodes on the full grid, pressure gauge included) took another 39 %.
+thread), the per-draw network evaluation was 78-86 % of the stage for Burgers and KdV
+and 58 % for NS, whose fine-rule evaluation (15 nodes on the full grid, pressure gauge
+included) took another 39 %.
 
 Shapes: N_s Gauss nodes, N_f fine-rule nodes, fields ``(n_comp, nt, *space)`` on the
 output grid; node arrays ``(N, n_comp, nt, *space)``.
