@@ -63,6 +63,12 @@ class PinnConfig:
     lbfgs_steps: int = 0
     lbfgs_batch: int = 8192
     lbfgs_dtype: str = "float32"
+    lm_steps: int = 0
+    lm_batch: int = 1024
+    lm_damping: float = 1e-3
+    lm_dtype: str = "float32"
+    lm_val_every: int = 10
+    lm_checkpoint_every: int = 10
     # bookkeeping
     log_every: int = 50
     val_every: int = 250
@@ -76,7 +82,7 @@ class PinnConfig:
         choices = {
             "activation": ("tanh", "silu", "sin"), "bc": ("fourier", "penalty"),
             "derivatives": ("taylor", "autograd"), "dtype": ("float32", "float64"),
-            "lbfgs_dtype": ("float32", "float64"),
+            "lbfgs_dtype": ("float32", "float64"), "lm_dtype": ("float32", "float64"),
             "xi_sampling": ("mixed", "nodes"), "optimizer": ("adam", "adamw"),
             "schedule": ("cosine", "constant"), "ic": ("soft", "hard"),
             "ic_time": ("linear", "exp"),
@@ -87,7 +93,8 @@ class PinnConfig:
                     f"pinn.{key}: {getattr(self, key)!r} is not one of {allowed}"
                 )
         positive = ("n_interior", "n_ic", "batch_interior", "batch_ic", "steps", "log_every",
-                    "val_every", "checkpoint_every", "lbfgs_batch", "ic_xi_points")
+                    "val_every", "checkpoint_every", "lbfgs_batch", "ic_xi_points", "lm_batch",
+                    "lm_val_every", "lm_checkpoint_every")
         for key in positive:
             if int(getattr(self, key)) < 1:
                 raise PinnConfigError(f"pinn.{key} must be >= 1, got {getattr(self, key)}")
@@ -97,7 +104,7 @@ class PinnConfig:
         for key in ("lr", "lr_min", "weight_decay", "lambda_pde", "lambda_ic", "lambda_bc",
                     "time_limit_seconds", "n_bc", "lbfgs_steps", "patience", "batch_bc",
                     "causal_bins", "causal_eps", "pce_output", "pce_output_ratio",
-                    "pce_balance"):
+                    "pce_balance", "lm_steps"):
             if getattr(self, key) < 0:
                 raise PinnConfigError(f"pinn.{key} must be >= 0, got {getattr(self, key)}")
         if self.ic_time_scale <= 0:
@@ -111,6 +118,11 @@ class PinnConfig:
                                   "(the projected loss has no causal weights); set one to 0")
         if self.pce_output != int(self.pce_output):
             raise PinnConfigError(f"pinn.pce_output must be an integer, got {self.pce_output}")
+        if self.lm_damping <= 0:
+            raise PinnConfigError(f"pinn.lm_damping must be > 0, got {self.lm_damping}")
+        if self.lm_steps and self.derivatives != "taylor":
+            raise PinnConfigError("pinn.lm_steps > 0 needs pinn.derivatives: taylor (the LM "
+                                  "Jacobian is built with torch.func.vmap); set one of them")
         if self.bc == "penalty" and (self.n_bc < 1 or self.batch_bc < 1):
             raise PinnConfigError("pinn.bc: penalty needs pinn.n_bc >= 1 and pinn.batch_bc >= 1")
 

@@ -31,6 +31,8 @@ steps make a killed run resume to the same result as an uninterrupted one.
 from __future__ import annotations
 
 import json
+import logging
+import math
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -56,6 +58,8 @@ from pinnpce.pinn.pce_output import (
     orthonormal_basis,
     projected_residual_loss,
 )
+from pinnpce.pinn.residual_rows import residual_system
+from pinnpce.pinn.second_order import LevenbergMarquardt, LMSettings, run_lm_phase
 
 __all__ = [
     "TrainingDivergedError", "ValidationSet", "TrainResult", "make_network", "resolve_device",
@@ -63,6 +67,15 @@ __all__ = [
 ]
 
 LOSS_TERMS = ("loss_pde", "loss_ic", "loss_bc")
+#: Training phases in order; the log's ``phase``/``val_phase`` hold the index.
+PHASES = ("first_order", "lm", "lbfgs")
+#: Per logged step (``phase``: index into PHASES; ``lr`` NaN outside the first-order phase,
+#: ``damping`` the LM damping μ, NaN outside the LM phase).
+LOG_ROW_KEYS = ("step", "loss", *LOSS_TERMS, "lr", "damping", "phase", "wall_seconds",
+                "cpu_seconds")
+#: Per validation.
+LOG_VAL_KEYS = ("val_step", "val_rel_l2", "val_wall_seconds", "val_cpu_seconds", "val_phase")
+LOGGER = logging.getLogger("pinnpce.train")
 
 
 class TrainingDivergedError(FloatingPointError):
@@ -287,6 +300,12 @@ def _check_finite(terms: Mapping[str, torch.Tensor], step: int, lr: float) -> No
             )
 
 
+def _check_finite_values(terms: Mapping[str, float], where: str, fix: str) -> None:
+    for name, value in terms.items():
+        if not math.isfinite(value):
+            raise TrainingDivergedError(f"training diverged at {where}: {name} is {value}; {fix}")
+
+
 def checkpoint_path_for(model_path: str | Path) -> Path:
     """``…/model.pt`` → ``…/checkpoint.pt`` (beside the model; not a Snakemake output)."""
     return Path(model_path).with_name("checkpoint.pt")
@@ -294,7 +313,8 @@ def checkpoint_path_for(model_path: str | Path) -> Path:
 
 def _fingerprint(case: PDECase, cfg: PinnConfig, nodes: np.ndarray, seed: int) -> str:
     keep = {k: v for k, v in cfg.to_dict().items()
-            if k not in ("checkpoint_every", "time_limit_seconds", "log_every")}
+            if k not in ("checkpoint_every", "lm_checkpoint_every", "time_limit_seconds",
+                         "log_every")}
     return json.dumps({"case": repr(case), "pinn": keep, "nodes": nodes.tolist(), "seed": seed},
                       sort_keys=True)
 
@@ -363,6 +383,7 @@ def train(
     nodes = np.asarray(nodes, dtype=np.float64).reshape(-1)
     dev = resolve_device(device)
     dtype = torch.float64 if cfg.dtype == "float64" else torch.float32
+    lm_dtype = torch.float64 if cfg.lm_dtype == "float64" else dtype
     torch.manual_seed(seed)
     model = make_network(case, cfg).to(device=dev, dtype=dtype)
     pools = build_pools(case, nodes, cfg.n_interior, cfg.n_ic, cfg.n_bc, cfg.xi_sampling,
@@ -376,10 +397,11 @@ def train(
     else:
         scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda _: 1.0)
     gen = torch.Generator().manual_seed(seed + 1)
-    log: dict[str, list[float]] = {k: [] for k in (
-        "step", "loss", *LOSS_TERMS, "lr", "wall_seconds", "val_step", "val_rel_l2",
-        "val_wall_seconds")}
-    step, elapsed_before, best_val, bad_evals = 0, 0.0, np.inf, 0
+    lm = LevenbergMarquardt(model, LMSettings(steps=cfg.lm_steps, damping=cfg.lm_damping))
+    lm_gen = torch.Generator().manual_seed(seed + 3)
+    log: dict[str, list[float]] = {k: [] for k in (*LOG_ROW_KEYS, *LOG_VAL_KEYS)}
+    step, elapsed_before, cpu_before, best_val, bad_evals = 0, 0.0, 0.0, np.inf, 0
+    phase, stop_reason = PHASES.index("first_order"), "steps"
     best_state: dict[str, torch.Tensor] | None = None
     last: dict[str, float] = {}
     fingerprint = _fingerprint(case, cfg, nodes, seed)
@@ -387,17 +409,29 @@ def train(
     if ckpt is not None and resume and ckpt.exists():
         state = torch.load(ckpt, map_location=dev, weights_only=False)
         if state.get("fingerprint") == fingerprint:
+            phase, stop_reason = state["phase"], state["stop_reason"]
+            if phase == PHASES.index("lm"):  # the LM phase runs in lm_dtype
+                model.to(lm_dtype)
+                pool = _cast_pool(pool, lm_dtype)
+                lm.load_state_dict(state["lm"])
+                lm_gen.set_state(state["lm_generator"])
             model.load_state_dict(state["model"])
             optimizer.load_state_dict(state["optimizer"])
             scheduler.load_state_dict(state["scheduler"])
             gen.set_state(state["generator"])
             log = state["log"]
-            step, elapsed_before = state["step"], state["elapsed"]
+            step, elapsed_before, cpu_before = state["step"], state["elapsed"], state["cpu"]
             best_val, bad_evals = state["best_val"], state["bad_evals"]
             best_state, last = state["best_state"], state["last"]
         else:
             print(f"pinnpce: ignoring {ckpt}: written by other settings", file=sys.stderr)
     resumed_from = step
+
+    def wall() -> float:
+        return elapsed_before + time.perf_counter() - start
+
+    def cpu() -> float:
+        return cpu_before + time.process_time() - cpu_start
 
     def save_checkpoint() -> None:
         if ckpt is None:
@@ -406,7 +440,9 @@ def train(
             torch.save({"fingerprint": fingerprint, "model": model.state_dict(),
                         "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
                         "generator": gen.get_state(), "log": log, "step": step,
-                        "elapsed": elapsed_before + time.perf_counter() - start,
+                        "elapsed": wall(), "cpu": cpu(), "phase": phase,
+                        "stop_reason": stop_reason, "lm": lm.state_dict(),
+                        "lm_generator": lm_gen.get_state(),
                         "best_val": best_val, "bad_evals": bad_evals,
                         "best_state": best_state, "last": last}, tmp)
 
@@ -414,23 +450,28 @@ def train(
         val = validation.relative_l2(model) if validation is not None else float("nan")
         log["val_step"].append(step)
         log["val_rel_l2"].append(val)
-        log["val_wall_seconds"].append(elapsed_before + time.perf_counter() - start)
+        log["val_wall_seconds"].append(wall())
+        log["val_cpu_seconds"].append(cpu())
+        log["val_phase"].append(phase)
         return val
 
-    def record(values: dict[str, float], lr: float) -> None:
+    def record(values: dict[str, float], lr: float, damping: float = float("nan")) -> None:
         last.clear()
         last.update(values)
         for k, v in values.items():
             log[k].append(v)
         log["step"].append(step)
         log["lr"].append(lr)
-        log["wall_seconds"].append(elapsed_before + time.perf_counter() - start)
+        log["damping"].append(damping)
+        log["phase"].append(phase)
+        log["wall_seconds"].append(wall())
+        log["cpu_seconds"].append(cpu())
 
-    start = time.perf_counter()
-    stop_reason = "steps"
-    bar = tqdm(total=cfg.steps, initial=step, file=sys.stderr, disable=not progress,
-               desc=f"train {case.name}", mininterval=2.0, leave=False)
-    while step < cfg.steps:
+    start, cpu_start = time.perf_counter(), time.process_time()
+    bar = tqdm(total=cfg.steps, initial=min(step, cfg.steps), file=sys.stderr,
+               disable=not progress or phase != 0, desc=f"train {case.name}", mininterval=2.0,
+               leave=False)
+    while phase == PHASES.index("first_order") and step < cfg.steps:
         batch = _batch(pool, cfg, gen)
         optimizer.zero_grad(set_to_none=True)
         terms = loss_terms(model, case, cfg, **batch)
@@ -457,8 +498,7 @@ def train(
                     bad_evals += 1
                 if bad_evals >= cfg.patience:
                     stop_reason = "early_stopping"
-        if cfg.time_limit_seconds and (elapsed_before + time.perf_counter() - start
-                                       > cfg.time_limit_seconds):
+        if cfg.time_limit_seconds and wall() > cfg.time_limit_seconds:
             stop_reason = "time_limit"
         if stop_reason != "steps" and (not log["step"] or log["step"][-1] != step):
             record(current, lr)  # the step training stopped at is always in the log
@@ -469,30 +509,67 @@ def train(
         if stop_reason != "steps":
             break
     bar.close()
-    if stop_reason == "early_stopping" and best_state is not None:
-        model.load_state_dict(best_state)  # keep the weights of the best validation error
+    if phase == PHASES.index("first_order"):
+        if stop_reason == "early_stopping" and best_state is not None:
+            model.load_state_dict(best_state)  # keep the weights of the best validation error
+        best_state = None
+    if cfg.lm_steps:
+        if phase == PHASES.index("first_order"):
+            phase = PHASES.index("lm")
+            model.to(lm_dtype)
+            pool = _cast_pool(pool, lm_dtype)
+            save_checkpoint()
+        lm_cfg = replace(cfg, batch_interior=cfg.lm_batch)
+        bar = tqdm(total=cfg.lm_steps, initial=lm.steps_done, file=sys.stderr,
+                   disable=not progress, desc=f"LM {case.name}", mininterval=2.0, leave=False)
+
+        def lm_step_done(values: dict[str, float]) -> None:
+            nonlocal step
+            step += 1
+            bar.update(1)
+            record({k: values[k] for k in ("loss", *LOSS_TERMS)}, float("nan"),
+                   values["damping"])
+            if validation is not None and (lm.steps_done % cfg.lm_val_every == 0
+                                           or lm.steps_done == cfg.lm_steps):
+                val = validate()
+                LOGGER.info("train %s: LM step %d/%d loss %.3e damping %.2e validation %.3e",
+                            case.name, lm.steps_done, cfg.lm_steps, values["loss"],
+                            values["damping"], val)
+            for callback in callbacks:
+                callback(step, last)
+            if lm.steps_done % cfg.lm_checkpoint_every == 0:
+                save_checkpoint()
+
+        run_lm_phase(lm, lambda: residual_system(model, case, cfg, _batch(pool, lm_cfg, lm_gen)),
+                     lambda terms: _check_finite_values(terms, f"LM step {lm.steps_done + 1}",
+                                                        "raise pinn.lm_damping or shorten "
+                                                        "pinn.lm_steps"),
+                     lm_step_done)
+        bar.close()
     if cfg.lbfgs_steps:
-        if cfg.lbfgs_dtype == "float64" and dtype != torch.float64:
+        phase = PHASES.index("lbfgs")
+        if cfg.lbfgs_dtype == "float64" and next(model.parameters()).dtype != torch.float64:
             model.double()  # float64 polish: the line search resolves smaller loss changes
-            pool = {k: v.double() if v.is_floating_point() else v for k, v in pool.items()}
-        last, iterations = _lbfgs_polish(model, case, cfg, pool, seed)
+        pool = _cast_pool(pool, next(model.parameters()).dtype)
+        values, iterations = _lbfgs_polish(model, case, cfg, pool, seed)
         step += iterations  # L-BFGS may stop before lbfgs_steps (tolerance reached)
-        log["step"].append(step)
-        for k, v in last.items():
-            log[k].append(v)
-        log["lr"].append(float("nan"))
-        log["wall_seconds"].append(elapsed_before + time.perf_counter() - start)
+        record(values, float("nan"))
     if validation is None:
         val = float("nan")
     elif log["val_step"] and log["val_step"][-1] == step:
         val = log["val_rel_l2"][-1]
     else:
         val = validate()
-    seconds = elapsed_before + time.perf_counter() - start
+    seconds = wall()
     arrays = {k: np.asarray(v, dtype=np.float64) for k, v in log.items()}
     final = {k: last.get(k, float("nan")) for k in ("loss", *LOSS_TERMS)}
     return TrainResult(model=model, log=arrays, train_seconds=seconds, final_losses=final,
-                       val_rel_l2=val, stop_reason=stop_reason, resumed_from_step=resumed_from)
+                       val_rel_l2=val, stop_reason=stop_reason, resumed_from_step=resumed_from,
+                       extra={"cpu_seconds": cpu()})
+
+
+def _cast_pool(pool: dict[str, torch.Tensor], dtype: torch.dtype) -> dict[str, torch.Tensor]:
+    return {k: v.to(dtype) if v.is_floating_point() else v for k, v in pool.items()}
 
 
 def _lbfgs_polish(model: ParametricMLP, case: PDECase, cfg: PinnConfig,

@@ -184,6 +184,36 @@ properties:
     enum: [float32, float64]
     default: float32
     description: precision of the L-BFGS polish (float64 - the model and pool are cast up first)
+  lm_steps:
+    type: integer
+    minimum: 0
+    default: 0
+    description: "Levenberg-Marquardt (damped Gauss-Newton) steps after the first-order steps (pinnpce.pinn.second_order), each on a fresh batch of lm_batch interior points - delta = -J^T (J J^T + mu I)^-1 r on the residual vector r with |r|^2 = the weighted loss (Cholesky in float64), mu adapted by the gain ratio (Nielsen); 0 = none"
+  lm_batch:
+    type: integer
+    minimum: 1
+    default: 1024
+    description: interior points per LM step (with pce_output each is evaluated at the Q Gauss nodes, lm_batch // Q points); the step costs about lm_batch^2 x (number of weights) flops
+  lm_damping:
+    type: number
+    exclusiveMinimum: 0
+    default: 1.0e-3
+    description: initial LM damping mu relative to the mean diagonal of the first Gram matrix J J^T
+  lm_dtype:
+    type: string
+    enum: [float32, float64]
+    default: float32
+    description: precision of the network in the LM phase (float64 - the model and pool are cast up first); the linear solve is always float64
+  lm_val_every:
+    type: integer
+    minimum: 1
+    default: 10
+    description: LM steps between validation errors (and progress lines in the log)
+  lm_checkpoint_every:
+    type: integer
+    minimum: 1
+    default: 10
+    description: LM steps between checkpoints (checkpoint.pt); a rerun resumes inside the LM phase
   log_every:
     type: integer
     minimum: 1

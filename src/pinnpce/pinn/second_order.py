@@ -1,0 +1,188 @@
+"""Levenberg–Marquardt (damped Gauss–Newton) training phase on the residual vector.
+
+The weighted loss of eq. loss_terms on a batch is J(θ) = ‖r(θ)‖²
+(:mod:`pinnpce.pinn.residual_rows`, r ∈ R^m, Jacobian A = ∂r/∂θ ∈ R^{m×P}). One step
+minimises the damped Gauss–Newton model of J,
+
+    δ = argmin ‖r + A δ‖² + μ ‖δ‖² = −(AᵀA + μ I)⁻¹ Aᵀ r = −Aᵀ (A Aᵀ + μ I)⁻¹ r,
+
+by a Cholesky factorisation of the smaller Gram matrix (the m×m kernel A Aᵀ when m ≤ P,
+the P×P normal matrix AᵀA otherwise), in float64. The step is accepted when J decreases
+on the same batch (row weights of the causal loss held fixed within the step); the
+damping follows Nielsen's rule with the gain ratio ρ = (J(θ) − J(θ+δ)) / (J(θ) − ‖r + Aδ‖²):
+accepted: μ ← μ · max(1/3, 1 − (2ρ − 1)³), ν ← 2; rejected: μ ← μ ν, ν ← 2ν, and the step
+is retried (at most ``MAX_TRIALS`` times, then the parameters stay). μ starts at
+``damping`` × mean diag(Gram) of the first step and never falls below
+``MIN_RELATIVE_DAMPING`` × mean diag(Gram) (keeps the factorisation positive definite).
+A fresh batch is drawn from the pool every step (stochastic Gauss–Newton).
+
+:class:`LevenbergMarquardt` holds the state (μ, ν, steps done); ``state_dict`` /
+``load_state_dict`` make a resumed run continue bitwise where it stopped (CPU, fixed
+thread count).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from torch import nn
+
+from pinnpce.pinn.residual_rows import ResidualSystem, flat_parameters
+
+__all__ = ["LMSettings", "LevenbergMarquardt", "LMStepFailed", "damped_gauss_newton_step",
+           "run_lm_phase"]
+
+#: Retries (with more damping) of a step that did not decrease the batch loss.
+MAX_TRIALS = 8
+#: Lower bound of μ relative to the mean diagonal of the Gram matrix.
+MIN_RELATIVE_DAMPING = 1e-10
+#: Upper bound of μ relative to the mean diagonal (the step is then ≈ a tiny gradient step).
+MAX_RELATIVE_DAMPING = 1e8
+
+
+class LMStepFailed(FloatingPointError):
+    """The batch loss is NaN/Inf before a step (the message names the step and the fix)."""
+
+
+@dataclass(frozen=True)
+class LMSettings:
+    """Settings of the phase (``pinn.lm_*`` in config/README.md).
+
+    Attributes:
+        steps: LM steps (one fresh batch each).
+        damping: initial μ relative to the mean diagonal of the first Gram matrix.
+    """
+
+    steps: int
+    damping: float = 1e-3
+
+
+def damped_gauss_newton_step(jac: torch.Tensor, residual: torch.Tensor, mu: float
+                             ) -> tuple[torch.Tensor, float]:
+    """δ = −(AᵀA + μI)⁻¹ Aᵀ r and the model value ‖r + Aδ‖², in float64.
+
+    Args:
+        jac: A ``(m, P)``; residual: r ``(m,)``; mu: μ > 0.
+
+    Returns:
+        ``(δ (P,) float64, ‖r + Aδ‖²)``; the kernel form (m×m) when m ≤ P, else the normal
+        equations (P×P).
+    """
+    a = jac.double()
+    r = residual.double()
+    m, p = a.shape
+    if m <= p:
+        kernel = a @ a.T
+        kernel.diagonal().add_(mu)
+        coef = torch.cholesky_solve(r[:, None], torch.linalg.cholesky(kernel))[:, 0]
+        step = -(a.T @ coef)
+        model = mu * mu * float(coef @ coef)  # r + Aδ = r − AAᵀ(AAᵀ + μ)⁻¹ r = μ (AAᵀ + μ)⁻¹ r
+        return step, model
+    normal = a.T @ a
+    normal.diagonal().add_(mu)
+    step = -torch.cholesky_solve((a.T @ r)[:, None], torch.linalg.cholesky(normal))[:, 0]
+    return step, float((r + a @ step).square().sum())
+
+
+def _mean_gram_diagonal(jac: torch.Tensor) -> float:
+    """mean diag(AᵀA) for m > P, mean diag(AAᵀ) otherwise (the scale μ is measured in)."""
+    m, p = jac.shape
+    return float(jac.double().square().sum()) / min(m, p)
+
+
+class LevenbergMarquardt:
+    """The LM iteration of the module docstring on an ``nn.Module``'s trainable parameters.
+
+    ``step(system)`` takes the :class:`~pinnpce.pinn.residual_rows.ResidualSystem` of one
+    batch at the current parameters and returns the log values of that step:
+    ``loss`` (J before), ``loss_after``, ``damping`` (μ used), ``gain`` (ρ), ``accepted``
+    (1/0), ``trials``.
+    """
+
+    def __init__(self, model: nn.Module, settings: LMSettings) -> None:
+        self.model = model
+        self.settings = settings
+        self.mu: float | None = None
+        self.nu = 2.0
+        self.steps_done = 0
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"mu": self.mu, "nu": self.nu, "steps_done": self.steps_done}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.mu, self.nu = state["mu"], float(state["nu"])
+        self.steps_done = int(state["steps_done"])
+
+    def _set(self, start: list[torch.Tensor], step: torch.Tensor | None) -> None:
+        """Parameters ← ``start`` (+ ``step`` (P,) float64, added in float64 then cast)."""
+        with torch.no_grad():
+            offset = 0
+            for (_, p), p0 in zip(flat_parameters(self.model), start, strict=True):
+                if step is None:
+                    p.copy_(p0)
+                    continue
+                n = p.numel()
+                p.copy_(p0.double() + step[offset:offset + n].reshape(p.shape))
+                offset += n
+
+    def step(self, system: ResidualSystem,
+             check: Callable[[float], None] | None = None) -> dict[str, float]:
+        """One LM step (module docstring); ``check(loss)`` may raise on a bad loss."""
+        r = system.residual
+        loss = float(r.double().square().sum())
+        if check is not None:
+            check(loss)
+        if not math.isfinite(loss):
+            raise LMStepFailed(f"LM step {self.steps_done + 1}: batch loss is {loss}")
+        jac = system.jacobian()
+        scale = _mean_gram_diagonal(jac)
+        if self.mu is None:
+            self.mu = self.settings.damping * scale
+        mu = min(max(self.mu, MIN_RELATIVE_DAMPING * scale), MAX_RELATIVE_DAMPING * scale)
+        out = {"loss": loss, "loss_after": loss, "damping": mu, "gain": float("nan"),
+               "accepted": 0.0, "trials": 0.0}
+        start = [p.detach().clone() for _, p in flat_parameters(self.model)]
+        for trial in range(1, MAX_TRIALS + 1):
+            delta, predicted = damped_gauss_newton_step(jac, r, mu)
+            self._set(start, delta)
+            new = float(system.residual_at_current().double().square().sum())
+            gain = (loss - new) / max(loss - predicted, 1e-300)
+            out |= {"damping": mu, "gain": gain, "trials": float(trial)}
+            if math.isfinite(new) and new < loss:
+                mu *= max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3)
+                self.nu = 2.0
+                out |= {"loss_after": new, "accepted": 1.0}
+                break
+            self._set(start, None)
+            mu *= self.nu
+            self.nu *= 2.0
+            if mu > MAX_RELATIVE_DAMPING * scale:
+                break
+        self.mu = mu
+        self.steps_done += 1
+        return out
+
+
+def run_lm_phase(optimizer: LevenbergMarquardt, next_system: Callable[[], ResidualSystem],
+                 check: Callable[[Mapping[str, float]], None],
+                 on_step: Callable[[dict[str, float]], None]) -> None:
+    """Run ``optimizer`` until it has done ``settings.steps`` steps (resumable: it starts at
+    ``optimizer.steps_done``).
+
+    Args:
+        next_system: the residual system of a fresh batch at the current parameters.
+        check: called with the batch's unweighted loss terms before each step; raises on
+            a NaN/Inf term (the NaN guard).
+        on_step: called after each step with its log values (those of
+            :meth:`LevenbergMarquardt.step` plus ``loss_pde``, ``loss_ic``, ``loss_bc`` of
+            the batch before the step).
+    """
+    while optimizer.steps_done < optimizer.settings.steps:
+        system = next_system()
+        check(system.terms)
+        values = optimizer.step(system)
+        on_step(values | system.terms)
