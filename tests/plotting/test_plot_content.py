@@ -12,7 +12,7 @@ import pytest
 from pinnpce.io import read_artifact, write_artifact
 from pinnpce.plotting import control, error_budget, forward, navier_stokes
 from pinnpce.plotting.common import times_in_grid
-from pinnpce.plotting.training import time_to_accuracy
+from pinnpce.plotting.training import phase_runs, time_to_accuracy
 
 
 def _capture(monkeypatch: pytest.MonkeyPatch, module: Any) -> list[Any]:
@@ -216,3 +216,45 @@ def test_violation_figure_draws_the_eps0_loop(tmp_path: Path, monkeypatch: pytes
     points = [line for line in ax.lines if "ε_P = 0" in line.get_label()]
     assert len(points) == 1
     assert (points[0].get_xdata()[0], points[0].get_ydata()[0]) == pytest.approx((0.1, 0.3))
+
+
+def test_phase_runs_split_a_log_into_phases() -> None:
+    assert phase_runs(np.array([0, 0, 1, 1, 1, 2])) == [(0, 0, 2), (1, 2, 5), (2, 5, 6)]
+    assert phase_runs(np.array([], dtype=int)) == []
+
+
+def _phased_log(path: Path, lm_from: int, seconds_per_step: float) -> None:
+    val_step = np.arange(1, 11) * 100
+    phase = (val_step > lm_from).astype(float)
+    write_artifact(path, "train_log", {
+        "step": val_step, "loss": 1.0 / val_step, "loss_pde": 1.0 / val_step,
+        "loss_ic": 0 * val_step, "loss_bc": 0 * val_step, "lr": np.full(10, 1e-3),
+        "wall_seconds": val_step * seconds_per_step, "phase": phase, "val_step": val_step,
+        "val_rel_l2": 0.5 ** np.arange(1, 11), "val_wall_seconds": val_step * seconds_per_step,
+        "val_phase": phase,
+    }, attrs={"train_seconds": 10.0, "phases": ["first_order", "lm", "lbfgs"],
+              "phase_labels": ["AdamW", "LM", "L-BFGS"]})
+
+
+def test_time_to_accuracy_marks_phases_and_draws_the_comparison(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from pinnpce.plotting import training
+
+    figures = _capture(monkeypatch, training)
+    _phased_log(tmp_path / "run.h5", lm_from=400, seconds_per_step=0.01)
+    _phased_log(tmp_path / "ablation.h5", lm_from=10**6, seconds_per_step=0.03)
+    training.fig_time_to_accuracy(tmp_path / "run.h5", ["unused.png"], "burgers",
+                                  comparison=tmp_path / "ablation.h5",
+                                  comparison_label="Adam + L-BFGS")
+    ax = figures[0].axes[0]
+    labels = [line.get_label() for line in ax.lines]
+    assert "this run: AdamW" in labels and "this run: LM" in labels
+    assert "Adam + L-BFGS: AdamW" in labels and "Adam + L-BFGS: LM" not in labels
+    lm = ax.lines[labels.index("this run: LM")]
+    np.testing.assert_allclose(lm.get_xdata(), np.arange(5, 11))  # steps 500..1000 x 0.01 s
+    # the LM phase starts at 5 s: one vertical line there (axvline x data is [5, 5])
+    starts = [line.get_xdata()[0] for line in ax.lines if line.get_linestyle() == "--"]
+    assert starts == [5.0]
+    text = "\n".join(t.get_text() for t in ax.texts)
+    # 0.5^k <= 0.01 first at k = 7: step 700, 7 s in this run and 21 s in the ablation
+    assert "Adam + L-BFGS:" in text and "≤ 0.01: 7 s" in text and "≤ 0.01: 21 s" in text

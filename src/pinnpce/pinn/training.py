@@ -20,12 +20,21 @@ pools that hold equal point counts per node (:mod:`pinnpce.pinn.collocation`);
 points with ξ between the nodes (``xi_sampling: mixed``) extend it to the
 whole support.
 
-Optimiser: Adam or AdamW with cosine annealing to ``lr_min`` over ``steps``
-mini-batch steps (the paper: AdamW + cosine, 6000 epochs for Burgers),
-optionally followed by an L-BFGS polish on a fixed batch (in float64 with
-``lbfgs_dtype: float64``). Checkpoints
-(model, optimiser, scheduler, batch RNG, log, step) every ``checkpoint_every``
-steps make a killed run resume to the same result as an uninterrupted one.
+Optimiser, in phases (:data:`PHASES`, recorded per log row as ``phase``):
+
+1. first order: Adam or AdamW with cosine annealing to ``lr_min`` over ``steps``
+   mini-batch steps (the paper: AdamW + cosine, 6000 epochs for Burgers);
+2. ``lm_steps`` > 0: Levenberg–Marquardt (damped Gauss–Newton) on the residual
+   vector of eq. loss_terms, a fresh batch of ``lm_batch`` interior points each step
+   (:mod:`pinnpce.pinn.second_order`, :mod:`pinnpce.pinn.residual_rows`), in ``lm_dtype``;
+3. ``lbfgs_steps`` > 0: an L-BFGS polish on a fixed batch (in float64 with
+   ``lbfgs_dtype: float64``).
+
+Checkpoints (model, optimiser, scheduler, batch RNGs, log, step, phase, LM state)
+every ``checkpoint_every`` first-order steps, on entering the LM phase and every
+``lm_checkpoint_every`` LM steps make a killed run resume to the same result as an
+uninterrupted one (the L-BFGS polish is deterministic and reruns from the last
+checkpoint).
 """
 
 from __future__ import annotations
@@ -76,6 +85,7 @@ LOG_ROW_KEYS = ("step", "loss", *LOSS_TERMS, "lr", "damping", "phase", "wall_sec
 #: Per validation.
 LOG_VAL_KEYS = ("val_step", "val_rel_l2", "val_wall_seconds", "val_cpu_seconds", "val_phase")
 LOGGER = logging.getLogger("pinnpce.train")
+_FIRST_ORDER_LABEL = {"adam": "Adam", "adamw": "AdamW"}
 
 
 class TrainingDivergedError(FloatingPointError):
@@ -565,7 +575,9 @@ def train(
     final = {k: last.get(k, float("nan")) for k in ("loss", *LOSS_TERMS)}
     return TrainResult(model=model, log=arrays, train_seconds=seconds, final_losses=final,
                        val_rel_l2=val, stop_reason=stop_reason, resumed_from_step=resumed_from,
-                       extra={"cpu_seconds": cpu()})
+                       extra={"cpu_seconds": cpu(),
+                              "phase_labels": [_FIRST_ORDER_LABEL[cfg.optimizer], "LM",
+                                               "L-BFGS"]})
 
 
 def _cast_pool(pool: dict[str, torch.Tensor], dtype: torch.dtype) -> dict[str, torch.Tensor]:
@@ -605,5 +617,9 @@ def write_train_log(path: str | Path, result: TrainResult, provenance: Mapping[s
                     ) -> Path:
     """Write the ``train_log`` artifact (INTERFACES.md layout) from a :class:`TrainResult`."""
     attrs = {"train_seconds": result.train_seconds, "stop_reason": result.stop_reason,
-             "val_rel_l2": result.val_rel_l2, "resumed_from_step": result.resumed_from_step}
+             "val_rel_l2": result.val_rel_l2, "resumed_from_step": result.resumed_from_step,
+             "phases": list(PHASES),
+             "phase_labels": list(result.extra.get("phase_labels", PHASES))}
+    if "cpu_seconds" in result.extra:
+        attrs["train_cpu_seconds"] = float(result.extra["cpu_seconds"])
     return write_artifact(path, "train_log", result.log, attrs=attrs, provenance=dict(provenance))
