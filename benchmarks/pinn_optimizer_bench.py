@@ -68,6 +68,15 @@ MAX_DEGREE = 10
 STD_FLOOR = 0.01
 
 
+def _zero_mean_pressure(case: Any, fields: np.ndarray) -> np.ndarray:
+    """``fields (n, n_comp, nt, *space)`` with p in the zero-mean gauge (the surrogate's)."""
+    if "p" in case.components:
+        i = case.components.index("p")
+        space = tuple(range(2, fields.ndim - 1))  # axes of fields[:, i] after (n, nt)
+        fields[:, i] -= fields[:, i].mean(axis=space, keepdims=True)
+    return fields
+
+
 def _reference(case: Any, grid: dict[str, np.ndarray], settings: dict[str, Any], rule: Any,
                cache: Path) -> np.ndarray:
     """Reference ``(N_f, n_comp, nt, *space)`` at the fine nodes (cached by settings)."""
@@ -80,10 +89,7 @@ def _reference(case: Any, grid: dict[str, np.ndarray], settings: dict[str, Any],
             return np.asarray(data["fields"])
     nu = case.parameter.from_standard(rule.nodes[:, 0])
     fields = np.asarray(reference_solution(case, nu, grid, settings), dtype=np.float64)
-    if "p" in case.components:  # the zero-mean gauge of the surrogate's evaluate()
-        i = case.components.index("p")
-        axes = tuple(range(3, fields.ndim))
-        fields[:, i] -= fields[:, i].mean(axis=axes, keepdims=True)
+    fields = _zero_mean_pressure(case, fields)
     cache.parent.mkdir(parents=True, exist_ok=True)
     np.savez(cache, key=np.asarray(key), fields=fields)
     return fields
@@ -108,10 +114,7 @@ def measure(case: Any, model: torch.nn.Module, params: dict[str, Any], config: d
     pinn_nodes = surrogate.evaluate(grid, rule.nodes)
     ref_nodes = np.asarray(reference_solution(case, case.parameter.from_standard(
         rule.nodes[:, 0]), grid, dict(config[case_name].get("reference") or {})))
-    if "p" in case.components:
-        i = case.components.index("p")
-        ref_nodes[:, i] -= ref_nodes[:, i].mean(axis=tuple(range(3, ref_nodes.ndim)),
-                                                keepdims=True)
+    ref_nodes = _zero_mean_pressure(case, ref_nodes)
     _, ep_rel = node_errors(ref_nodes, pinn_nodes, weights)
     pc = pce.project(pinn_nodes, rule, pce.total_degree([family], order=order))
     exact = pce.project(ref_fine, fine, pce.total_degree([family], order=MAX_DEGREE))
@@ -162,11 +165,12 @@ def bench(case_name: str, configs: list[Path], overrides: dict[str, Any], label:
         "train_val_rel_l2": result.val_rel_l2,
         "n_parameters": sum(p.numel() for p in result.model.parameters()),
     }
-    report |= measure(case, result.model, params, config, case_name, out)
     report["log"] = {k: np.asarray(v).tolist() for k, v in result.log.items()}
     out.mkdir(parents=True, exist_ok=True)
-    write_json(out / f"{case_name}_{label}.json", report)
     torch.save(result.model.state_dict(), out / f"{case_name}_{label}.pt")
+    write_json(out / f"{case_name}_{label}.json", report)  # training facts, before measuring
+    report |= measure(case, result.model, params, config, case_name, out)
+    write_json(out / f"{case_name}_{label}.json", report)
     return report
 
 

@@ -76,3 +76,12 @@ def test_autograd_derivatives_are_refused():
     case, cfg, model, batch = _setup("burgers", {"derivatives": "autograd"})
     with pytest.raises(ValueError, match="pinn.derivatives: taylor"):
         residual_system(model, case, cfg, batch)
+
+
+@pytest.mark.parametrize("label", list(SETTINGS))
+def test_per_point_jacobian_equals_vmap_jacrev(label):
+    case, cfg, model, batch = _setup(*SETTINGS[label])
+    fast = residual_system(model, case, cfg, batch).jacobian()
+    reference = residual_system(model, case, cfg, batch, reference_jacobian=True).jacobian()
+    np.testing.assert_allclose(fast.numpy(), reference.numpy(), rtol=1e-10,
+                               atol=1e-12 * float(reference.abs().max()))

@@ -82,9 +82,15 @@ def taylor_derivatives(
     names: Sequence[str],
     components: Sequence[str],
     space_names: Sequence[str],
+    layer_streams: list[tuple[torch.Tensor, torch.Tensor]] | None = None,
 ) -> dict[str, torch.Tensor]:
     """Forward-mode Taylor propagation (module docstring). inputs ``(N, n_space + 2)``;
-    returns name -> ``(N,)``."""
+    returns name -> ``(N,)``.
+
+    ``layer_streams``, when given, receives per layer ``(h (S, N, in), a (S, N, out))``: the
+    jet entering the layer and a = h Wᵀ (the bias enters slot 0 after a), so
+    ∂f/∂W = Σ_s (∂f/∂a_s)ᵀ h_s and ∂f/∂b = ∂f/∂a_0 for any f of the outputs
+    (:mod:`pinnpce.pinn.residual_rows` builds per-point Jacobians from them)."""
     requests = {n: parse_derivative(n, components, space_names) for n in names}
     orders: dict[int, int] = {}
     for name, (_, cols) in requests.items():
@@ -102,6 +108,8 @@ def taylor_derivatives(
     layers = model.layers
     for index, layer in enumerate(layers):
         a = stream @ layer.weight.T  # (S, N, width)
+        if layer_streams is not None:
+            layer_streams.append((stream, a))
         value = a[0] + layer.bias
         if index == len(layers) - 1:
             stream = torch.cat([value.unsqueeze(0), a[1:]]) * model.output_scale.to(a.dtype)

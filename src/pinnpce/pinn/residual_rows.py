@@ -23,10 +23,12 @@ on one batch, λ_PDE L_PDE + λ_IC L_IC + λ_BC L_BC, and its Jacobian. Rows of 
 * BC (``bc: penalty``, eq. pinn_8): √(λ_BC / B_BC) (∂^k w(low) − ∂^k w(high)) per matched
   derivative of the pair's face (:func:`~pinnpce.pinn.training._bc_derivatives`).
 
-The Jacobian is built per point by ``torch.func.vmap(jacrev(...))`` over the point's raw
-residuals (each raw residual depends on its own point only) and then mapped by the same
-linear row map as r, so J = ∂r/∂θ exactly (with the causal weights held fixed). Needs
-``derivatives: taylor`` (nested ``torch.autograd.grad`` does not run under vmap).
+The Jacobian is built per point from the point's raw residuals (each depends on its own
+point only) and then mapped by the same linear row map as r, so J = ∂r/∂θ exactly (with
+the causal weights held fixed): for the PDE rows by one backward pass per equation
+through the Taylor jets (:meth:`_InteriorResidual.point_jacobian`), for IC/BC rows (and
+as the reference, ``reference_jacobian=True``) by ``torch.func.vmap(jacrev(...))``.
+Needs ``derivatives: taylor`` (nested ``torch.autograd.grad`` does not run under vmap).
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ from torch.func import functional_call, jacrev, vmap
 
 from pinnpce.pdes.base import PDECase
 from pinnpce.pinn.config import PinnConfig
-from pinnpce.pinn.derivatives import compute_derivatives
+from pinnpce.pinn.derivatives import compute_derivatives, taylor_derivatives
 from pinnpce.pinn.network import ParametricMLP
 from pinnpce.pinn.pce_output import expand_to_nodes
 
@@ -48,6 +50,8 @@ __all__ = ["ResidualSystem", "residual_system", "flat_parameters"]
 
 #: Points per vmap chunk of the Jacobian (bounds the temporary memory, not the result).
 JACOBIAN_CHUNK = 256
+#: Points per chunk of the per-point interior Jacobian (:meth:`_InteriorResidual.point_jacobian`).
+POINT_JACOBIAN_CHUNK = 512
 
 
 class _InteriorResidual(nn.Module):
@@ -63,6 +67,37 @@ class _InteriorResidual(nn.Module):
                                 case.components, case.space_names)
         return torch.stack(list(case.residual(d, case.parameter.from_standard(x[:, -1]))),
                            dim=-1)
+
+    def point_jacobian(self, x: torch.Tensor) -> torch.Tensor | None:
+        """∂R_e(x_n)/∂θ ``(n, n_eq, P)`` from one backward pass per equation (None when the
+        trainable parameters are not exactly the layers' weights and biases).
+
+        Each R_e(x_n) depends on point n only, so the gradient of Σ_n R_e(x_n) with respect
+        to the pre-activation jets a_l (S, n, out) of :func:`taylor_derivatives` holds every
+        point's δ_l = ∂R_e(x_n)/∂a_l, and ∂R_e(x_n)/∂W_l = Σ_s δ_{l,s,n} h_{l,s,n}ᵀ,
+        ∂R_e(x_n)/∂b_l = δ_{l,0,n} (h_l the jet entering layer l).
+        """
+        model, case = self.model, self.case
+        expected = [f"layers.{i}.{kind}" for i in range(len(model.layers))
+                    for kind in ("weight", "bias")]
+        if [name for name, _ in flat_parameters(model)] != expected:
+            return None
+        streams: list[tuple[torch.Tensor, torch.Tensor]] = []
+        with torch.enable_grad():
+            d = taylor_derivatives(model, x, case.derivatives_needed, case.components,
+                                   case.space_names, layer_streams=streams)
+            residuals = case.residual(d, case.parameter.from_standard(x[:, -1]))
+            per_equation = []
+            for e, r in enumerate(residuals):
+                grads = torch.autograd.grad(r.sum(), [a for _, a in streams],
+                                            retain_graph=e < len(residuals) - 1)
+                with torch.no_grad():
+                    blocks = []
+                    for (h, _), g in zip(streams, grads, strict=True):
+                        blocks += [torch.einsum("sno,sni->noi", g, h).reshape(len(x), -1),
+                                   g[0]]
+                    per_equation.append(torch.cat(blocks, dim=1))
+        return torch.stack(per_equation, dim=1)
 
 
 class _InitialMisfit(nn.Module):
@@ -124,8 +159,10 @@ class ResidualSystem:
         n_parameters: P, the number of columns of the Jacobian.
     """
 
-    def __init__(self, groups: list[_Group], model: nn.Module) -> None:
+    def __init__(self, groups: list[_Group], model: nn.Module,
+                 reference_jacobian: bool = False) -> None:
         self._groups = groups
+        self.reference_jacobian = reference_jacobian
         self._model = model
         self._names = [name for name, _ in flat_parameters(model)]
         self.n_parameters = sum(p.numel() for _, p in flat_parameters(model))
@@ -155,6 +192,11 @@ class ResidualSystem:
 
     def _group_jacobian(self, group: _Group) -> torch.Tensor:
         module = group.module
+        if isinstance(module, _InteriorResidual) and not self.reference_jacobian:
+            chunks = [module.point_jacobian(x.detach())
+                      for x in torch.split(group.args[0], POINT_JACOBIAN_CHUNK)]
+            if all(c is not None for c in chunks):
+                return group.rows(torch.cat(chunks)).reshape(-1, self.n_parameters)
         prefix = _prefix_of(module, self._model)
         params = {prefix + name: p.detach() for name, p in flat_parameters(self._model)}
 
@@ -176,9 +218,11 @@ def _prefix_of(module: nn.Module, model: nn.Module) -> str:
 
 
 def residual_system(model: ParametricMLP, case: PDECase, cfg: PinnConfig,
-                    batch: Mapping[str, torch.Tensor]) -> ResidualSystem:
+                    batch: Mapping[str, torch.Tensor], reference_jacobian: bool = False
+                    ) -> ResidualSystem:
     """The :class:`ResidualSystem` of ``batch`` (the keys of ``training._batch``) at the
-    model's current parameters; ‖r‖² equals the weighted loss of ``loss_terms`` on it."""
+    model's current parameters; ‖r‖² equals the weighted loss of ``loss_terms`` on it
+    (``reference_jacobian``: every block by vmap/jacrev, module docstring)."""
     if cfg.derivatives != "taylor":
         raise ValueError("pinn.lm_steps > 0 needs pinn.derivatives: taylor (the Jacobian is "
                          "built with torch.func.vmap, which nested autograd does not support)")
@@ -200,7 +244,7 @@ def residual_system(model: ParametricMLP, case: PDECase, cfg: PinnConfig,
                 groups.append(_Group(_BoundaryMismatch(model, case, cfg, names),
                                      (low[mask], high[mask]), lambda v, s=scale: s * v,
                                      "loss_bc", cfg.lambda_bc))
-    return ResidualSystem(groups, model)
+    return ResidualSystem(groups, model, reference_jacobian)
 
 
 def _interior_group(model: ParametricMLP, case: PDECase, cfg: PinnConfig,
