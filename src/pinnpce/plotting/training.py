@@ -72,12 +72,14 @@ def _phase_names(log: Any) -> list[str]:
     return [str(n) for n in names] if names is not None else ["training"]
 
 
-def _validation_curve(log: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def _validation_curve(log: Any, clock: str = "wall"
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """``(seconds, errors, phases)`` of the finite validation points, or None."""
-    if "val_wall_seconds" not in log.datasets or "val_rel_l2" not in log.datasets or \
+    key = f"val_{clock}_seconds"
+    if key not in log.datasets or "val_rel_l2" not in log.datasets or \
             np.size(log["val_rel_l2"]) == 0:
         return None
-    seconds = np.asarray(log["val_wall_seconds"], dtype=np.float64)
+    seconds = np.asarray(log[key], dtype=np.float64)
     errors = np.asarray(log["val_rel_l2"], dtype=np.float64)
     phases = (np.asarray(log["val_phase"], dtype=np.int64) if "val_phase" in log.datasets
               else np.zeros(len(errors), dtype=np.int64))
@@ -118,40 +120,46 @@ def _reach_lines(curve: tuple[np.ndarray, np.ndarray, np.ndarray], ax: Any | Non
 
 def fig_time_to_accuracy(train_log: PathLike, out: Sequence[PathLike], case: str,
                          comparison: PathLike | None = None,
-                         comparison_label: str = "ablation") -> list[Path]:
-    """Validation relative L² error (log) vs wall time, each training phase marked, with the
-    loss on a twin axis, the time-to-accuracy of each threshold marked, and optionally a
-    ``comparison`` train log (module docstring)."""
+                         comparison_label: str = "ablation", clock: str = "wall"
+                         ) -> list[Path]:
+    """Validation relative L² error (log) vs training time, each training phase marked, with
+    the loss on a twin axis, the time-to-accuracy of each threshold marked, and optionally a
+    ``comparison`` train log (module docstring). ``clock``: ``"wall"`` (wall seconds) or
+    ``"cpu"`` (process CPU seconds, ``val_cpu_seconds``/``cpu_seconds`` of the logs)."""
+    if clock not in ("wall", "cpu"):
+        raise ValueError(f"fig_time_to_accuracy: clock {clock!r} is not 'wall' or 'cpu'")
     log = load(train_log, "train_log")
     fig, ax = new_figure(6.4, 4.2)
     ax.set_title(f"{case}: PINN time to accuracy")
-    total = log.attrs.get("train_seconds")
-    curve = _validation_curve(log)
+    total = log.attrs.get("train_seconds" if clock == "wall" else "train_cpu_seconds")
+    curve = _validation_curve(log, clock)
     if curve is None:
-        unavailable(ax, "train log has no validation error (val_rel_l2): the case has no "
-                        "reference for the train stage's validation set", train_log)
+        unavailable(ax, f"train log has no validation error (val_rel_l2, val_{clock}_seconds):"
+                        " the case has no reference for the train stage's validation set",
+                    train_log)
         return save_figure(fig, out)
     _draw_phases(ax, curve, _phase_names(log), "this run", None)
-    ax.set_xlabel("training wall time [s]")
+    ax.set_xlabel(f"training {'wall' if clock == 'wall' else 'CPU'} time [s]")
     ax.set_ylabel("relative L² error (max over nodes)", color=PRIMARY_COLOR)
     lines = _reach_lines(curve, ax)
     if total is not None:
         lines.append(f"total training: {float(total):.3g} s")
     if comparison is not None:
         other = load(comparison, "train_log")
-        other_curve = _validation_curve(other)
+        other_curve = _validation_curve(other, clock)
         if other_curve is not None:
             _draw_phases(ax, other_curve, _phase_names(other), comparison_label,
                          _COMPARISON_COLOR)
             lines += [f"{comparison_label}:"] + _reach_lines(other_curve, None)
-            other_total = other.attrs.get("train_seconds")
+            other_total = other.attrs.get("train_seconds" if clock == "wall"
+                                          else "train_cpu_seconds")
             if other_total is not None:
                 lines.append(f"total training: {float(other_total):.3g} s")
     ax.text(0.98, 0.97, "time to accuracy\n" + "\n".join(lines), transform=ax.transAxes,
             ha="right", va="top", fontsize=7, family="monospace",
             bbox={"facecolor": "white", "edgecolor": "0.8", "alpha": 0.9})
-    if "wall_seconds" in log.datasets and "loss" in log.datasets and np.size(log["loss"]):
-        loss_t = np.asarray(log["wall_seconds"], dtype=np.float64)
+    if f"{clock}_seconds" in log.datasets and "loss" in log.datasets and np.size(log["loss"]):
+        loss_t = np.asarray(log[f"{clock}_seconds"], dtype=np.float64)
         loss = np.asarray(log["loss"], dtype=np.float64)
         good = np.isfinite(loss) & (loss > 0)
         twin = ax.twinx()
