@@ -62,8 +62,7 @@ def test_lm_phase_lowers_the_loss_and_logs_its_phase():
 @pytest.mark.parametrize("lm_dtype", ["float32", "float64"])
 def test_resume_inside_the_lm_phase_equals_an_uninterrupted_run(tmp_path, lm_dtype):
     case = get_case("burgers")
-    cfg = dataclasses.replace(TINY, causal_bins=4, lm_dtype=lm_dtype,
-                              lm_monitor_batch=200 if lm_dtype == "float64" else 0)
+    cfg = dataclasses.replace(TINY, causal_bins=4, lm_dtype=lm_dtype)
     val = validation_set(case, NODES, 16, 5)
     full = train(case, cfg, NODES, seed=2, device="cpu", validation=val, progress=False)
     kill_at = cfg.steps + 6  # two LM steps after the LM checkpoint at 4
@@ -85,15 +84,6 @@ def test_resume_inside_the_lm_phase_equals_an_uninterrupted_run(tmp_path, lm_dty
     assert {p.dtype for p in resumed.model.parameters()} == {getattr(torch, lm_dtype)}
     for key in ("step", "loss", "loss_pde", "damping", "phase", "val_step", "val_rel_l2"):
         np.testing.assert_array_equal(full.log[key], resumed.log[key], err_msg=key)
-
-
-def test_monitor_makes_the_held_out_loss_decrease_monotonically():
-    case = get_case("burgers")
-    res = train(case, dataclasses.replace(TINY, lm_monitor_batch=250, lm_steps=10), NODES,
-                seed=0, device="cpu", progress=False)
-    held_out = res.log["monitor_loss"][res.log["phase"] == PHASES.index("lm")]
-    assert np.all(np.isfinite(held_out)) and np.all(np.diff(held_out) <= 0)
-    assert held_out[-1] < held_out[0]
 
 
 def test_lm_phase_is_deterministic():

@@ -67,7 +67,6 @@ class PinnConfig:
     lm_batch: int = 1024
     lm_damping: float = 1e-3
     lm_dtype: str = "float32"
-    lm_monitor_batch: int = 0
     lm_val_every: int = 10
     lm_checkpoint_every: int = 10
     # bookkeeping
@@ -105,7 +104,7 @@ class PinnConfig:
         for key in ("lr", "lr_min", "weight_decay", "lambda_pde", "lambda_ic", "lambda_bc",
                     "time_limit_seconds", "n_bc", "lbfgs_steps", "patience", "batch_bc",
                     "causal_bins", "causal_eps", "pce_output", "pce_output_ratio",
-                    "pce_balance", "lm_steps", "lm_monitor_batch"):
+                    "pce_balance", "lm_steps"):
             if getattr(self, key) < 0:
                 raise PinnConfigError(f"pinn.{key} must be >= 0, got {getattr(self, key)}")
         if self.ic_time_scale <= 0:

@@ -14,10 +14,7 @@ accepted: μ ← μ · max(1/3, 1 − (2ρ − 1)³), ν ← 2; rejected: μ ←
 is retried (at most ``MAX_TRIALS`` times, then the parameters stay). μ starts at
 ``damping`` × mean diag(Gram) of the first step and never falls below
 ``MIN_RELATIVE_DAMPING`` × mean diag(Gram) (keeps the factorisation positive definite).
-A fresh batch is drawn from the pool every step (stochastic Gauss–Newton). With a
-held-out monitor (``lm_monitor_batch`` fixed points drawn once) a step must lower the
-monitor's loss as well to be accepted (else it is retried with more damping): the
-iterates then decrease a fixed objective monotonically instead of chasing each batch.
+A fresh batch is drawn from the pool every step (stochastic Gauss–Newton).
 
 :class:`LevenbergMarquardt` holds the state (μ, ν, steps done); ``state_dict`` /
 ``load_state_dict`` make a resumed run continue bitwise where it stopped (CPU, fixed
@@ -112,16 +109,13 @@ class LevenbergMarquardt:
         self.mu: float | None = None
         self.nu = 2.0
         self.steps_done = 0
-        self.monitor_loss: float | None = None
 
     def state_dict(self) -> dict[str, Any]:
-        return {"mu": self.mu, "nu": self.nu, "steps_done": self.steps_done,
-                "monitor_loss": self.monitor_loss}
+        return {"mu": self.mu, "nu": self.nu, "steps_done": self.steps_done}
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         self.mu, self.nu = state["mu"], float(state["nu"])
         self.steps_done = int(state["steps_done"])
-        self.monitor_loss = state["monitor_loss"]
 
     def _set(self, start: list[torch.Tensor], step: torch.Tensor | None) -> None:
         """Parameters ← ``start`` (+ ``step`` (P,) float64, added in float64 then cast)."""
@@ -135,28 +129,22 @@ class LevenbergMarquardt:
                 p.copy_(p0.double() + step[offset:offset + n].reshape(p.shape))
                 offset += n
 
-    def step(self, system: ResidualSystem, monitor: Callable[[], float] | None = None
-             ) -> dict[str, float]:
-        """One LM step (module docstring).
-
-        ``monitor()``, when given, is the loss on a fixed set of points other than the
-        batch at the current parameters: a step is then accepted only if it lowers that
-        too (else it is retried with more damping), so the iterates do not chase each
-        batch (``monitor_loss`` in the log values).
-        """
+    def step(self, system: ResidualSystem,
+             check: Callable[[float], None] | None = None) -> dict[str, float]:
+        """One LM step (module docstring); ``check(loss)`` may raise on a bad loss."""
         r = system.residual
         loss = float(r.double().square().sum())
+        if check is not None:
+            check(loss)
         if not math.isfinite(loss):
             raise LMStepFailed(f"LM step {self.steps_done + 1}: batch loss is {loss}")
-        if monitor is not None and self.monitor_loss is None:
-            self.monitor_loss = monitor()
         jac = system.jacobian()
         scale = _mean_gram_diagonal(jac)
         if self.mu is None:
             self.mu = self.settings.damping * scale
         mu = min(max(self.mu, MIN_RELATIVE_DAMPING * scale), MAX_RELATIVE_DAMPING * scale)
         out = {"loss": loss, "loss_after": loss, "damping": mu, "gain": float("nan"),
-               "accepted": 0.0, "trials": 0.0, "monitor_loss": float("nan")}
+               "accepted": 0.0, "trials": 0.0}
         start = [p.detach().clone() for _, p in flat_parameters(self.model)]
         for trial in range(1, MAX_TRIALS + 1):
             delta, predicted = damped_gauss_newton_step(jac, r, mu)
@@ -164,13 +152,7 @@ class LevenbergMarquardt:
             new = float(system.residual_at_current().double().square().sum())
             gain = (loss - new) / max(loss - predicted, 1e-300)
             out |= {"damping": mu, "gain": gain, "trials": float(trial)}
-            accepted = math.isfinite(new) and new < loss
-            if accepted and monitor is not None:
-                held_out = monitor()
-                accepted = math.isfinite(held_out) and held_out < self.monitor_loss
-                if accepted:
-                    self.monitor_loss = held_out
-            if accepted:
+            if math.isfinite(new) and new < loss:
                 mu *= max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3)
                 self.nu = 2.0
                 out |= {"loss_after": new, "accepted": 1.0}
@@ -180,8 +162,6 @@ class LevenbergMarquardt:
             self.nu *= 2.0
             if mu > MAX_RELATIVE_DAMPING * scale:
                 break
-        if self.monitor_loss is not None:
-            out["monitor_loss"] = self.monitor_loss
         self.mu = mu
         self.steps_done += 1
         return out
@@ -189,8 +169,7 @@ class LevenbergMarquardt:
 
 def run_lm_phase(optimizer: LevenbergMarquardt, next_system: Callable[[], ResidualSystem],
                  check: Callable[[Mapping[str, float]], None],
-                 on_step: Callable[[dict[str, float]], None],
-                 monitor: Callable[[], float] | None = None) -> None:
+                 on_step: Callable[[dict[str, float]], None]) -> None:
     """Run ``optimizer`` until it has done ``settings.steps`` steps (resumable: it starts at
     ``optimizer.steps_done``).
 
@@ -201,10 +180,9 @@ def run_lm_phase(optimizer: LevenbergMarquardt, next_system: Callable[[], Residu
         on_step: called after each step with its log values (those of
             :meth:`LevenbergMarquardt.step` plus ``loss_pde``, ``loss_ic``, ``loss_bc`` of
             the batch before the step).
-        monitor: the held-out loss of :meth:`LevenbergMarquardt.step` (None: off).
     """
     while optimizer.steps_done < optimizer.settings.steps:
         system = next_system()
         check(system.terms)
-        values = optimizer.step(system, monitor)
+        values = optimizer.step(system)
         on_step(values | system.terms)

@@ -79,9 +79,9 @@ LOSS_TERMS = ("loss_pde", "loss_ic", "loss_bc")
 #: Training phases in order; the log's ``phase``/``val_phase`` hold the index.
 PHASES = ("first_order", "lm", "lbfgs")
 #: Per logged step (``phase``: index into PHASES; ``lr`` NaN outside the first-order phase,
-#: ``damping`` the LM damping μ and ``monitor_loss`` the LM held-out loss, NaN elsewhere).
-LOG_ROW_KEYS = ("step", "loss", *LOSS_TERMS, "lr", "damping", "monitor_loss", "phase",
-                "wall_seconds", "cpu_seconds")
+#: ``damping`` the LM damping μ, NaN outside the LM phase).
+LOG_ROW_KEYS = ("step", "loss", *LOSS_TERMS, "lr", "damping", "phase", "wall_seconds",
+                "cpu_seconds")
 #: Per validation.
 LOG_VAL_KEYS = ("val_step", "val_rel_l2", "val_wall_seconds", "val_cpu_seconds", "val_phase")
 LOGGER = logging.getLogger("pinnpce.train")
@@ -465,8 +465,7 @@ def train(
         log["val_phase"].append(phase)
         return val
 
-    def record(values: dict[str, float], lr: float, damping: float = float("nan"),
-               monitor_loss: float = float("nan")) -> None:
+    def record(values: dict[str, float], lr: float, damping: float = float("nan")) -> None:
         last.clear()
         last.update(values)
         for k, v in values.items():
@@ -474,7 +473,6 @@ def train(
         log["step"].append(step)
         log["lr"].append(lr)
         log["damping"].append(damping)
-        log["monitor_loss"].append(monitor_loss)
         log["phase"].append(phase)
         log["wall_seconds"].append(wall())
         log["cpu_seconds"].append(cpu())
@@ -540,7 +538,7 @@ def train(
             step += 1
             bar.update(1)
             record({k: values[k] for k in ("loss", *LOSS_TERMS)}, float("nan"),
-                   values["damping"], values["monitor_loss"])
+                   values["damping"])
             if validation is not None and (lm.steps_done % cfg.lm_val_every == 0
                                            or lm.steps_done == cfg.lm_steps):
                 val = validate()
@@ -552,20 +550,11 @@ def train(
             if lm.steps_done % cfg.lm_checkpoint_every == 0:
                 save_checkpoint()
 
-        monitor = None
-        if cfg.lm_monitor_batch:  # fixed held-out points (their own generator)
-            held_out = _batch(pool, replace(cfg, batch_interior=cfg.lm_monitor_batch),
-                              torch.Generator().manual_seed(seed + 4))
-
-            def monitor() -> float:
-                with torch.no_grad():
-                    return float(_weighted(loss_terms(model, case, cfg, **held_out), cfg))
-
         run_lm_phase(lm, lambda: residual_system(model, case, cfg, _batch(pool, lm_cfg, lm_gen)),
                      lambda terms: _check_finite_values(terms, f"LM step {lm.steps_done + 1}",
                                                         "raise pinn.lm_damping or shorten "
                                                         "pinn.lm_steps"),
-                     lm_step_done, monitor)
+                     lm_step_done)
         bar.close()
     if cfg.lbfgs_steps:
         phase = PHASES.index("lbfgs")

@@ -204,11 +204,6 @@ properties:
     enum: [float32, float64]
     default: float32
     description: precision of the network in the LM phase (float64 - the model and pool are cast up first); the linear solve is always float64
-  lm_monitor_batch:
-    type: integer
-    minimum: 0
-    default: 0
-    description: interior points of a fixed held-out batch (drawn once) whose weighted loss an LM step must also lower to be accepted (else it is retried with more damping), so the iterates do not chase each fresh batch; 0 = off (accept on the step's own batch only)
   lm_val_every:
     type: integer
     minimum: 1
