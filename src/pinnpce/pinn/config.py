@@ -67,7 +67,6 @@ class PinnConfig:
     lm_batch: int = 1024
     lm_damping: float = 1e-3
     lm_dtype: str = "float32"
-    lm_causal: bool = True
     lm_val_every: int = 10
     lm_checkpoint_every: int = 10
     # bookkeeping

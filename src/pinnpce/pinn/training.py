@@ -529,8 +529,7 @@ def train(
             model.to(lm_dtype)
             pool = _cast_pool(pool, lm_dtype)
             save_checkpoint()
-        lm_cfg = replace(cfg, batch_interior=cfg.lm_batch,
-                         causal_bins=cfg.causal_bins if cfg.lm_causal else 0)
+        lm_cfg = replace(cfg, batch_interior=cfg.lm_batch)
         bar = tqdm(total=cfg.lm_steps, initial=lm.steps_done, file=sys.stderr,
                    disable=not progress, desc=f"LM {case.name}", mininterval=2.0, leave=False)
 
@@ -551,8 +550,7 @@ def train(
             if lm.steps_done % cfg.lm_checkpoint_every == 0:
                 save_checkpoint()
 
-        run_lm_phase(lm, lambda: residual_system(model, case, lm_cfg,
-                                                 _batch(pool, lm_cfg, lm_gen)),
+        run_lm_phase(lm, lambda: residual_system(model, case, cfg, _batch(pool, lm_cfg, lm_gen)),
                      lambda terms: _check_finite_values(terms, f"LM step {lm.steps_done + 1}",
                                                         "raise pinn.lm_damping or shorten "
                                                         "pinn.lm_steps"),

@@ -204,10 +204,6 @@ properties:
     enum: [float32, float64]
     default: float32
     description: precision of the network in the LM phase (float64 - the model and pool are cast up first); the linear solve is always float64
-  lm_causal:
-    type: boolean
-    default: true
-    description: the LM phase minimises the causally weighted residual loss of the first-order phase (causal_bins > 0; weights held fixed within a step); false = the plain mean squared residual
   lm_val_every:
     type: integer
     minimum: 1
