@@ -123,5 +123,35 @@ def test_lm_settings_are_checked():
         dataclasses.replace(TINY, derivatives="autograd")
     with pytest.raises(PinnConfigError, match="pinn.lm_damping must be > 0"):
         dataclasses.replace(TINY, lm_damping=0.0)
+    with pytest.raises(PinnConfigError, match="pinn.lm_average must be in"):
+        dataclasses.replace(TINY, lm_average=1.0)
     with pytest.raises(PinnConfigError, match="pinn.lm_dtype"):
         dataclasses.replace(TINY, lm_dtype="float16")
+
+
+def test_iterate_average_is_handed_on_and_resumes(tmp_path):
+    case = get_case("burgers")
+    cfg = dataclasses.replace(TINY, lm_average=0.8)
+    val = validation_set(case, NODES, 16, 5)
+    last = train(case, dataclasses.replace(cfg, lm_average=0.0), NODES, seed=3,
+                 device="cpu", validation=val, progress=False)
+    averaged = train(case, cfg, NODES, seed=3, device="cpu", validation=val, progress=False)
+    # the same iterates (the average does not feed back), a different final model
+    np.testing.assert_array_equal(last.log["loss"], averaged.log["loss"])
+    assert not all(torch.equal(a, b) for a, b in zip(last.model.parameters(),
+                                                      averaged.model.parameters(), strict=True))
+    assert averaged.val_rel_l2 == averaged.log["val_rel_l2"][-1]
+
+    def interrupt(step, _values):
+        if step == cfg.steps + 7:
+            raise _Interrupted
+
+    ckpt = tmp_path / "checkpoint.pt"
+    with pytest.raises(_Interrupted):
+        train(case, cfg, NODES, seed=3, device="cpu", validation=val, progress=False,
+              checkpoint_path=ckpt, callbacks=[interrupt])
+    resumed = train(case, cfg, NODES, seed=3, device="cpu", validation=val, progress=False,
+                    checkpoint_path=ckpt)
+    for a, b in zip(averaged.model.parameters(), resumed.model.parameters(), strict=True):
+        assert torch.equal(a, b)
+    np.testing.assert_array_equal(averaged.log["val_rel_l2"], resumed.log["val_rel_l2"])

@@ -67,6 +67,7 @@ class PinnConfig:
     lm_batch: int = 1024
     lm_damping: float = 1e-3
     lm_dtype: str = "float32"
+    lm_average: float = 0.0
     lm_val_every: int = 10
     lm_checkpoint_every: int = 10
     # bookkeeping
@@ -118,6 +119,8 @@ class PinnConfig:
                                   "(the projected loss has no causal weights); set one to 0")
         if self.pce_output != int(self.pce_output):
             raise PinnConfigError(f"pinn.pce_output must be an integer, got {self.pce_output}")
+        if not 0.0 <= self.lm_average < 1.0:
+            raise PinnConfigError(f"pinn.lm_average must be in [0, 1), got {self.lm_average}")
         if self.lm_damping <= 0:
             raise PinnConfigError(f"pinn.lm_damping must be > 0, got {self.lm_damping}")
         if self.lm_steps and self.derivatives != "taylor":

@@ -16,7 +16,17 @@ is retried (at most ``MAX_TRIALS`` times, then the parameters stay). μ starts a
 ``MIN_RELATIVE_DAMPING`` × mean diag(Gram) (keeps the factorisation positive definite).
 A fresh batch is drawn from the pool every step (stochastic Gauss–Newton).
 
-:class:`LevenbergMarquardt` holds the state (μ, ν, steps done); ``state_dict`` /
+Each step fits its own batch almost exactly, so the iterates θ_k fluctuate about the
+minimiser of the full loss (measured on Burgers: the validation error of consecutive
+iterates varies by up to 2×). With ``average`` = β > 0 the phase also keeps the
+exponential moving average (Polyak–Ruppert)
+
+    θ̄_k = β θ̄_{k−1} + (1 − β) θ_k,   θ̄_0 = θ_0 (float64),
+
+and the model the phase hands on is θ̄ (:meth:`LevenbergMarquardt.finish`); the steps
+themselves are taken from θ_k.
+
+:class:`LevenbergMarquardt` holds the state (μ, ν, steps done, θ̄); ``state_dict`` /
 ``load_state_dict`` make a resumed run continue bitwise where it stopped (CPU, fixed
 thread count).
 """
@@ -24,7 +34,8 @@ thread count).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -55,10 +66,12 @@ class LMSettings:
     Attributes:
         steps: LM steps (one fresh batch each).
         damping: initial μ relative to the mean diagonal of the first Gram matrix.
+        average: β of the iterate average (0: the phase ends on its last iterate).
     """
 
     steps: int
     damping: float = 1e-3
+    average: float = 0.0
 
 
 def damped_gauss_newton_step(jac: torch.Tensor, residual: torch.Tensor, mu: float
@@ -109,13 +122,46 @@ class LevenbergMarquardt:
         self.mu: float | None = None
         self.nu = 2.0
         self.steps_done = 0
+        self.averaged: list[torch.Tensor] | None = None
 
     def state_dict(self) -> dict[str, Any]:
-        return {"mu": self.mu, "nu": self.nu, "steps_done": self.steps_done}
+        return {"mu": self.mu, "nu": self.nu, "steps_done": self.steps_done,
+                "averaged": self.averaged}
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         self.mu, self.nu = state["mu"], float(state["nu"])
         self.steps_done = int(state["steps_done"])
+        self.averaged = state["averaged"]
+
+    def _update_average(self) -> None:
+        beta = self.settings.average
+        if not beta:
+            return
+        current = [p.detach().to(torch.float64, copy=True)
+                   for _, p in flat_parameters(self.model)]
+        if self.averaged is None:
+            self.averaged = current
+        else:
+            self.averaged = [beta * a + (1.0 - beta) * c
+                             for a, c in zip(self.averaged, current, strict=True)]
+
+    @contextmanager
+    def averaged_parameters(self) -> Iterator[None]:
+        """Within the block the model holds θ̄ (when averaging), then θ_k again."""
+        if self.averaged is None:
+            yield
+            return
+        current = [p.detach().clone() for _, p in flat_parameters(self.model)]
+        self._set(self.averaged, None)
+        try:
+            yield
+        finally:
+            self._set(current, None)
+
+    def finish(self) -> None:
+        """End of the phase: the model takes θ̄ (no-op without averaging)."""
+        if self.averaged is not None:
+            self._set(self.averaged, None)
 
     def _set(self, start: list[torch.Tensor], step: torch.Tensor | None) -> None:
         """Parameters ← ``start`` (+ ``step`` (P,) float64, added in float64 then cast)."""
@@ -123,7 +169,7 @@ class LevenbergMarquardt:
             offset = 0
             for (_, p), p0 in zip(flat_parameters(self.model), start, strict=True):
                 if step is None:
-                    p.copy_(p0)
+                    p.copy_(p0)  # casts a float64 average to the parameter's dtype
                     continue
                 n = p.numel()
                 p.copy_(p0.double() + step[offset:offset + n].reshape(p.shape))
@@ -164,6 +210,7 @@ class LevenbergMarquardt:
                 break
         self.mu = mu
         self.steps_done += 1
+        self._update_average()
         return out
 
 
@@ -179,10 +226,14 @@ def run_lm_phase(optimizer: LevenbergMarquardt, next_system: Callable[[], Residu
             a NaN/Inf term (the NaN guard).
         on_step: called after each step with its log values (those of
             :meth:`LevenbergMarquardt.step` plus ``loss_pde``, ``loss_ic``, ``loss_bc`` of
-            the batch before the step).
+            the batch before the step); the validation inside it may use
+            :meth:`LevenbergMarquardt.averaged_parameters`.
+
+    Ends with :meth:`LevenbergMarquardt.finish` (the model takes the iterate average).
     """
     while optimizer.steps_done < optimizer.settings.steps:
         system = next_system()
         check(system.terms)
         values = optimizer.step(system)
         on_step(values | system.terms)
+    optimizer.finish()

@@ -407,7 +407,8 @@ def train(
     else:
         scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda _: 1.0)
     gen = torch.Generator().manual_seed(seed + 1)
-    lm = LevenbergMarquardt(model, LMSettings(steps=cfg.lm_steps, damping=cfg.lm_damping))
+    lm = LevenbergMarquardt(model, LMSettings(steps=cfg.lm_steps, damping=cfg.lm_damping,
+                                              average=cfg.lm_average))
     lm_gen = torch.Generator().manual_seed(seed + 3)
     log: dict[str, list[float]] = {k: [] for k in (*LOG_ROW_KEYS, *LOG_VAL_KEYS)}
     step, elapsed_before, cpu_before, best_val, bad_evals = 0, 0.0, 0.0, np.inf, 0
@@ -541,7 +542,8 @@ def train(
                    values["damping"])
             if validation is not None and (lm.steps_done % cfg.lm_val_every == 0
                                            or lm.steps_done == cfg.lm_steps):
-                val = validate()
+                with lm.averaged_parameters():  # the model the phase would hand on now
+                    val = validate()
                 LOGGER.info("train %s: LM step %d/%d loss %.3e damping %.2e validation %.3e",
                             case.name, lm.steps_done, cfg.lm_steps, values["loss"],
                             values["damping"], val)

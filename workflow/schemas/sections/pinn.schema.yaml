@@ -204,6 +204,12 @@ properties:
     enum: [float32, float64]
     default: float32
     description: precision of the network in the LM phase (float64 - the model and pool are cast up first); the linear solve is always float64
+  lm_average:
+    type: number
+    minimum: 0
+    exclusiveMaximum: 1
+    default: 0.0
+    description: beta of the exponential moving average of the LM iterates, theta_avg = beta theta_avg + (1 - beta) theta_k, which the phase hands on (and validates) instead of its last iterate; each LM step fits its own batch, so consecutive iterates fluctuate; 0 = the last iterate
   lm_val_every:
     type: integer
     minimum: 1
