@@ -137,6 +137,15 @@ def measure(case: Any, model: torch.nn.Module, params: dict[str, Any], config: d
     return report
 
 
+def _commit() -> str:
+    """``git describe --always --dirty`` of the working tree (which code trained the run)."""
+    import subprocess
+
+    done = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True,
+                          text=True, check=False)
+    return done.stdout.strip() or "unknown"
+
+
 def bench(case_name: str, configs: list[Path], overrides: dict[str, Any], label: str,
           out: Path, threads: int) -> dict[str, Any]:
     """Train with the merged settings, measure, write ``<out>/<case>_<label>.json``."""
@@ -156,7 +165,8 @@ def bench(case_name: str, configs: list[Path], overrides: dict[str, Any], label:
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
     load_after = os.getloadavg()
     report: dict[str, Any] = {
-        "case": case_name, "label": label, "configs": [str(c) for c in configs],
+        "case": case_name, "label": label, "commit": _commit(),
+        "configs": [str(c) for c in configs],
         "pinn_overrides": overrides, "pinn": cfg.to_dict(), "threads": threads,
         "cpu": platform.processor() or platform.machine(),
         "load_average_before_after": [load_before[0], load_after[0]],

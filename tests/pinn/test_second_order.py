@@ -26,19 +26,23 @@ class _Interrupted(Exception):
     pass
 
 
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
 @pytest.mark.parametrize("shape", [(30, 50), (50, 30)], ids=["kernel", "normal"])
-def test_step_solves_the_damped_normal_equations(shape):
+def test_step_solves_the_damped_normal_equations(shape, dtype):
     rng = np.random.default_rng(1)
-    a = torch.as_tensor(rng.normal(size=shape))
-    r = torch.as_tensor(rng.normal(size=shape[0]))
+    a = torch.as_tensor(rng.normal(size=shape)).to(dtype)
+    r = torch.as_tensor(rng.normal(size=shape[0])).to(dtype)
     mu = 0.3
-    step, model = damped_gauss_newton_step(a.float(), r.float(), mu)
-    a64, r64 = a.float().double(), r.float().double()
+    step, model = damped_gauss_newton_step(a, r, mu)
+    a64, r64 = a.double(), r.double()
     expected = -torch.linalg.solve(a64.T @ a64 + mu * torch.eye(shape[1], dtype=torch.float64),
                                    a64.T @ r64)
-    np.testing.assert_allclose(step.numpy(), expected.numpy(), rtol=1e-9, atol=1e-12)
+    # float64 Jacobian: to round-off; float32: the Gram matrix is formed in float32
+    rtol = 1e-9 if dtype == torch.float64 else 1e-4
+    np.testing.assert_allclose(step.numpy(), expected.numpy(), rtol=rtol,
+                               atol=rtol * float(expected.abs().max()))
     assert step.dtype == torch.float64
-    assert model == pytest.approx(float((r64 + a64 @ expected).square().sum()), rel=1e-9)
+    assert model == pytest.approx(float((r64 + a64 @ expected).square().sum()), rel=rtol)
 
 
 def test_lm_phase_lowers_the_loss_and_logs_its_phase():

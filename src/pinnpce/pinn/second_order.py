@@ -7,7 +7,9 @@ minimises the damped Gauss–Newton model of J,
     δ = argmin ‖r + A δ‖² + μ ‖δ‖² = −(AᵀA + μ I)⁻¹ Aᵀ r = −Aᵀ (A Aᵀ + μ I)⁻¹ r,
 
 by a Cholesky factorisation of the smaller Gram matrix (the m×m kernel A Aᵀ when m ≤ P,
-the P×P normal matrix AᵀA otherwise), in float64. The step is accepted when J decreases
+the P×P normal matrix AᵀA otherwise), formed once per step in the network's dtype and
+factorised in float64 (a μ below its rounding fails the factorisation and is raised
+tenfold). The step is accepted when J decreases
 on the same batch (row weights of the causal loss held fixed within the step); the
 damping follows Nielsen's rule with the gain ratio ρ = (J(θ) − J(θ+δ)) / (J(θ) − ‖r + Aδ‖²):
 accepted: μ ← μ · max(1/3, 1 − (2ρ − 1)³), ν ← 2; rejected: μ ← μ ν, ν ← 2ν, and the step
@@ -44,8 +46,8 @@ from torch import nn
 
 from pinnpce.pinn.residual_rows import ResidualSystem, flat_parameters
 
-__all__ = ["LMSettings", "LevenbergMarquardt", "LMStepFailed", "damped_gauss_newton_step",
-           "run_lm_phase"]
+__all__ = ["DampedGaussNewton", "LMSettings", "LevenbergMarquardt", "LMStepFailed",
+           "damped_gauss_newton_step", "run_lm_phase"]
 
 #: Retries (with more damping) of a step that did not decrease the batch loss.
 MAX_TRIALS = 8
@@ -74,37 +76,47 @@ class LMSettings:
     average: float = 0.0
 
 
+class DampedGaussNewton:
+    """The damped Gauss–Newton subproblem of one batch, factorised per damping μ.
+
+    ``jac`` A ``(m, P)`` and ``residual`` r ``(m,)``; the Gram matrix (A Aᵀ for m ≤ P, else
+    AᵀA) is formed once, in A's dtype, and each :meth:`solve` factorises Gram + μI in
+    float64. ``scale`` is its mean diagonal (the unit μ is measured in).
+    """
+
+    def __init__(self, jac: torch.Tensor, residual: torch.Tensor) -> None:
+        self.jac = jac
+        self.residual = residual.double()
+        m, p = jac.shape
+        self.kernel_form = m <= p
+        gram = jac @ jac.T if self.kernel_form else jac.T @ jac
+        self.gram = gram.double()
+        self.rhs = None if self.kernel_form else (jac.T @ residual.to(jac.dtype)).double()
+        self.scale = float(self.gram.diagonal().mean())
+
+    def solve(self, mu: float) -> tuple[torch.Tensor, float]:
+        """δ = −(AᵀA + μI)⁻¹ Aᵀ r ``(P,)`` float64 and the model value ‖r + Aδ‖².
+
+        Raises ``torch.linalg.LinAlgError`` when Gram + μI is not numerically positive
+        definite (μ below the rounding of the Gram matrix).
+        """
+        system = self.gram.clone()
+        system.diagonal().add_(mu)
+        factor = torch.linalg.cholesky(system)
+        if self.kernel_form:
+            coef = torch.cholesky_solve(self.residual[:, None], factor)[:, 0]
+            step = -(self.jac.T @ coef.to(self.jac.dtype)).double()
+            # r + Aδ = r − AAᵀ(AAᵀ + μ)⁻¹ r = μ (AAᵀ + μ)⁻¹ r
+            return step, mu * mu * float(coef @ coef)
+        step = -torch.cholesky_solve(self.rhs[:, None], factor)[:, 0]
+        model = (self.residual + (self.jac @ step.to(self.jac.dtype)).double()).square().sum()
+        return step, float(model)
+
+
 def damped_gauss_newton_step(jac: torch.Tensor, residual: torch.Tensor, mu: float
                              ) -> tuple[torch.Tensor, float]:
-    """δ = −(AᵀA + μI)⁻¹ Aᵀ r and the model value ‖r + Aδ‖², in float64.
-
-    Args:
-        jac: A ``(m, P)``; residual: r ``(m,)``; mu: μ > 0.
-
-    Returns:
-        ``(δ (P,) float64, ‖r + Aδ‖²)``; the kernel form (m×m) when m ≤ P, else the normal
-        equations (P×P).
-    """
-    a = jac.double()
-    r = residual.double()
-    m, p = a.shape
-    if m <= p:
-        kernel = a @ a.T
-        kernel.diagonal().add_(mu)
-        coef = torch.cholesky_solve(r[:, None], torch.linalg.cholesky(kernel))[:, 0]
-        step = -(a.T @ coef)
-        model = mu * mu * float(coef @ coef)  # r + Aδ = r − AAᵀ(AAᵀ + μ)⁻¹ r = μ (AAᵀ + μ)⁻¹ r
-        return step, model
-    normal = a.T @ a
-    normal.diagonal().add_(mu)
-    step = -torch.cholesky_solve((a.T @ r)[:, None], torch.linalg.cholesky(normal))[:, 0]
-    return step, float((r + a @ step).square().sum())
-
-
-def _mean_gram_diagonal(jac: torch.Tensor) -> float:
-    """mean diag(AᵀA) for m > P, mean diag(AAᵀ) otherwise (the scale μ is measured in)."""
-    m, p = jac.shape
-    return float(jac.double().square().sum()) / min(m, p)
+    """δ = −(AᵀA + μI)⁻¹ Aᵀ r and ‖r + Aδ‖² (:class:`DampedGaussNewton` for one μ)."""
+    return DampedGaussNewton(jac, residual).solve(mu)
 
 
 class LevenbergMarquardt:
@@ -184,8 +196,8 @@ class LevenbergMarquardt:
             check(loss)
         if not math.isfinite(loss):
             raise LMStepFailed(f"LM step {self.steps_done + 1}: batch loss is {loss}")
-        jac = system.jacobian()
-        scale = _mean_gram_diagonal(jac)
+        subproblem = DampedGaussNewton(system.jacobian(), r)
+        scale = subproblem.scale
         if self.mu is None:
             self.mu = self.settings.damping * scale
         mu = min(max(self.mu, MIN_RELATIVE_DAMPING * scale), MAX_RELATIVE_DAMPING * scale)
@@ -193,7 +205,11 @@ class LevenbergMarquardt:
                "accepted": 0.0, "trials": 0.0}
         start = [p.detach().clone() for _, p in flat_parameters(self.model)]
         for trial in range(1, MAX_TRIALS + 1):
-            delta, predicted = damped_gauss_newton_step(jac, r, mu)
+            try:
+                delta, predicted = subproblem.solve(mu)
+            except torch.linalg.LinAlgError:  # μ below the Gram matrix's rounding
+                mu *= 10.0
+                continue
             self._set(start, delta)
             new = float(system.residual_at_current().double().square().sum())
             gain = (loss - new) / max(loss - predicted, 1e-300)
