@@ -5,6 +5,7 @@
 # Rules are thin: each calls `pinnpce run <stage>` with ONLY its own config subsection as
 # params, so an edit to config/config.yaml reruns exactly the rules downstream of it.
 
+
 configfile: "config/config.yaml"
 
 
@@ -21,6 +22,7 @@ include: "workflow/rules/smpc.smk"
 include: "workflow/rules/baseline.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/tables.smk"
+include: "workflow/rules/provenance.smk"
 
 
 rule all:
@@ -28,3 +30,4 @@ rule all:
     input:
         figures=FIGURE_FILES,
         tables=list(TABLE_OUTPUTS.values()),
+        provenance=list(PROVENANCE.values()),

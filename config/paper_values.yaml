@@ -1,8 +1,8 @@
-# Every number the paper (../shared/paper/000_7373d4699d3db5c0.txt) reports, kept apart from
+# Every number the paper (Santra et al., cited in docs/ARCHITECTURE.md) reports, kept apart from
 # the code that computes the reproduced values (read only by pinnpce.reporting.paper_values).
 #
 # Layout: one top-level key per metric key of results/tables/metrics.json
-# ("<case>.<group>.<metric>", DESIGN.md contract) -> one claim, or a list of claims when the
+# ("<case>.<group>.<metric>", docs/ARCHITECTURE.md contract) -> one claim, or a list of claims when the
 # paper states more than one number for the same quantity. A claim has
 #   value: a number                  |  range: [low, high]   (both ends as the paper states them)
 #   comparison: one of
@@ -101,16 +101,23 @@ burgers.pce.mean_rel_l2_at_t5:
   description: relative L2 error over space of the PINN-PCE mean against the analytical mean at
     t = 5 s, where the paper's maximum is reached
   source: fig:Burgers_analysis caption
-burgers.decay.norm_degree_0:
+burgers.decay.norm_degree_0_lebesgue:
   value: 2.4e-1
   comparison: target
+  beside: burgers.decay.norm_degree_0
   description: L2(D) norm of the PCE coefficient at |alpha| = 0 (N_s = 15 Gauss-Legendre)
   source: sec:case2 text before fig:pce_decay
-burgers.decay.norm_degree_10:
+  note: compared in the paper's normalisation (a Legendre basis orthonormal for d xi on
+    [-1, 1], = ours x sqrt 2); ours (orthonormal for the probability measure d xi / 2, as
+    eq. pce defines) is shown beside it
+burgers.decay.norm_degree_10_lebesgue:
   value: 1.9e-6
   comparison: target
+  beside: burgers.decay.norm_degree_10
   description: L2(D) norm of the PCE coefficient at |alpha| = 10 (N_s = 15 Gauss-Legendre)
   source: sec:case2 text before fig:pce_decay
+  note: compared in the paper's normalisation (= ours x sqrt 2, see norm_degree_0_lebesgue);
+    ours beside it
 burgers.decay.decades:
   value: 5
   comparison: target
@@ -177,7 +184,7 @@ kdv.timing.controlled_pinn_train_seconds:
   description: training time of the controlled PINN
   source: sec:case1 text after fig:kdv_control
   not_applicable: the reproduction trains no controlled PINN; the uniform control enters through
-    the exact Galilean identity u = s(t) + u~(x - X(t), t) (DESIGN.md, Controls)
+    the exact Galilean identity u = s(t) + u~(x - X(t), t) (docs/ARCHITECTURE.md, Controls)
 kdv.timing.smpc_seconds:
   value: 150
   comparison: lower_is_better

@@ -2,7 +2,7 @@
 
 The PINN is the real network trained for a few steps by the train stage (its
 accuracy is irrelevant here); the reference is the reference stage. What is
-checked: the contract (outputs, datasets, metric keys of DESIGN.md and issue 7),
+checked: the contract (outputs, datasets, metric keys of docs/ARCHITECTURE.md),
 that the numbers are the quantities the docstrings define (recomputed here from
 the artifacts), and the error messages of bad inputs.
 """
@@ -17,6 +17,7 @@ import pytest
 
 from pinnpce import pce
 from pinnpce.analysis import AnalysisError, l2_norm, spacetime_weights
+from pinnpce.config import fill_section
 from pinnpce.io import read_artifact
 from pinnpce.pdes import get_case, output_grid
 from pinnpce.solvers import reference_solution
@@ -95,7 +96,7 @@ def test_decay_artifact_matches_a_direct_projection(pipeline):
     grid = output_grid(pde_case, GRID[case])
     rule, basis = pce.gauss_rule(["legendre"], 12), pce.total_degree(["legendre"], 8)
     values = reference_solution(pde_case, pde_case.parameter.from_standard(rule.nodes[:, 0]),
-                                grid)
+                                grid, fill_section("reference", {}))
     coefficients = pce.project(values, rule, basis).coefficients
     np.testing.assert_allclose(art["reference_norms"],
                                l2_norm(coefficients, spacetime_weights(grid)), rtol=1e-10)
@@ -105,6 +106,17 @@ def test_decay_artifact_matches_a_direct_projection(pipeline):
     resolved = art["reference_norms"] > 1e-12 * art["reference_norms"][0]
     ratio = art["pinn_norms"][resolved] / art["reference_norms"][resolved]
     assert pipeline["decay"][f"{case}.decay.norm_ratio_max"] == pytest.approx(ratio.max())
+    # The paper's normalisation: Legendre polynomials orthonormal under dxi on [-1, 1],
+    # psi_k = sqrt((2k + 1)/2) P_k, c_k = int w psi_k dxi = 2 sum_j omega_j w_j psi_k(xi_j).
+    legendre = np.polynomial.legendre.legvander(rule.nodes[:, 0], 8) * np.sqrt(
+        (2 * np.arange(9) + 1) / 2)
+    lebesgue = 2 * np.einsum("j,jk,j...->k...", rule.weights, legendre, values)
+    np.testing.assert_allclose(l2_norm(lebesgue, spacetime_weights(grid)),
+                               decay.LEBESGUE_FACTOR * art["reference_norms"], rtol=1e-8,
+                               atol=1e-14 * art["reference_norms"][0])
+    for k in range(9):
+        assert pipeline["decay"][f"{case}.decay.norm_degree_{k}_lebesgue"] == pytest.approx(
+            decay.LEBESGUE_FACTOR * art["pinn_norms"][k], rel=1e-14)
     if case == "ns":
         assert art["pinn_amplitude_norms"].shape == (9,)
 
@@ -130,6 +142,11 @@ def test_validation_artifact_holds_what_the_metrics_summarise(pipeline):
                                                               else f"{case}.mc.mean_rel"])
     assert np.nanmax(art["mean_rel_l2_t"]) == pytest.approx(
         metrics[f"{case}.pce.mean_rel_l2_max"])
+    late = grid["t"] >= min(VALIDATE["times"])
+    for name in ("mean", "std"):
+        assert metrics[f"{case}.pce.{name}_rel_l2_max_from_t1"] == pytest.approx(
+            np.nanmax(art[f"{name}_rel_l2_t"][late]))
+    assert metrics[f"{case}.pce.std_rel_l2_max_from_t1"] <= metrics[f"{case}.pce.std_rel_l2_max"]
     assert art["node_rel_l2_t"].shape == (5, len(grid["t"]))
     assert not list(pipeline["root"].glob(".validation.h5.mc_*"))  # checkpoints removed
     assert art["budget_truncation_by_order"].shape == (8,)
@@ -161,7 +178,7 @@ def test_bad_inputs_name_the_key_and_the_fix(pipeline, tmp_path):
     case, inputs = pipeline["case"], pipeline["inputs"]
     outputs = {"validation": tmp_path / "v.h5", "metrics": tmp_path / "m.json"}
     params = dict(pipeline["validate_params"])
-    with pytest.raises(AnalysisError, match=rf"{case}\.validate: unknown key.*mc_sample"):
+    with pytest.raises(ValueError, match=rf"{case}\.validate\.mc_sample: unknown key"):
         validate.run(case, params | {"validate": {"mc_sample": 3}}, inputs, outputs)
     with pytest.raises(AnalysisError, match="max_degree=2 must exceed pce.order"):
         validate.run(case, params | {"validate": VALIDATE | {"max_degree": 2}}, inputs, outputs)

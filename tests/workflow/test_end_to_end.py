@@ -1,8 +1,8 @@
-"""END-TO-END: `snakemake -j2 --configfile config/quick.yaml` in a temporary copy (issue 5).
+"""END-TO-END: `snakemake -j2 --configfile config/quick.yaml` in a temporary copy.
 
 One real run of the whole quick pipeline (every stage of every case, every figure,
 every table), then checks on what it produced: every artifact exists, metrics.json
-holds every contract key of DESIGN.md with a finite value, the figures are
+holds every contract key of docs/ARCHITECTURE.md with a finite value, the figures are
 non-empty images, a second invocation has nothing to do, edits rerun exactly what
 they touch (on the real artifacts), and `snakemake --report` builds report.html.
 Target: the run under 10 minutes on 2 cores (`pytest -m e2e` runs only this file).
@@ -26,18 +26,21 @@ from workflow_helpers import (
     dry_run,
     edit_config,
     figure_jobs,
+    quick_config,
     shared_quick_run,
     snakemake,
 )
 
-from pinnpce.config import CASE_STAGES, RULE_NAMES, TABLE_FILES, artifact_paths
+from pinnpce.config import CASE_STAGES, RULE_NAMES, TABLE_FILES, artifact_paths, stage_params
+from pinnpce.io import config_sha256, read_provenance
+from pinnpce.reporting.provenance_table import RECORDED_SUFFIXES
 from pinnpce.stages.figures import FIGURES
 
 pytestmark = pytest.mark.e2e
 
 TIME_LIMIT_SECONDS = 600
 
-#: The metrics contract of ../shared/DESIGN.md ("Artifact contract").
+#: The metrics contract of docs/ARCHITECTURE.md ("Artifact contract").
 CONTRACT_PER_CASE = (
     "pinn.train_seconds", "pinn.val_rel_l2", "pinn.Ep",
     "pce.mean_rel_l2_max", "pce.std_rel_l2_max",
@@ -133,16 +136,17 @@ def test_metrics_json_has_every_contract_key(quick_run: tuple[Path, float]) -> N
                    if not isinstance(metrics[key], int | float) or isinstance(metrics[key], bool)
                    or not math.isfinite(metrics[key])}
     assert not not_numbers, f"contract keys without a finite number: {not_numbers}"
-    design = REPO.parent / "shared" / "DESIGN.md"
-    if design.is_file():  # the contract as written there, in case it grew
-        text = design.read_text()
-        block = text.split("## Artifact contract", 1)[1].split("```")[1]
-        for token in block.split():
-            if token.startswith("<case>."):
-                for case in CASES:
-                    assert token.replace("<case>", case) in metrics, token
-            elif token.startswith("ns.") and "ns" in CASES:
-                assert token in metrics, token
+    # The contract as written in docs/ARCHITECTURE.md, in case it grew beyond the lists here.
+    text = (REPO / "docs" / "ARCHITECTURE.md").read_text()
+    block = text.split("## Artifact contract", 1)[1].split("```")[1]
+    tokens = block.split()
+    assert {f"<case>.{metric}" for metric in CONTRACT_PER_CASE} <= set(tokens)
+    for token in tokens:
+        if token.startswith("<case>."):
+            for case in CASES:
+                assert token.replace("<case>", case) in metrics, token
+        elif token.startswith("ns.") and "ns" in CASES:
+            assert token in metrics, token
 
 
 def test_figures_are_nonempty_images(quick_run: tuple[Path, float]) -> None:
@@ -178,7 +182,8 @@ def test_smpc_edit_reruns_smpc_downstream_on_real_artifacts(run_copy: Path) -> N
     key, value = bumped_setting(case, "smpc")
     edit_config(run_copy / QUICK, case, "smpc", key, value)
     jobs = set(dry_run(run_copy, "--configfile", QUICK))
-    expected = ({("smpc", case), ("mc_smpc_baseline", case), ("tables", None), ("all", None)}
+    expected = ({("smpc", case), ("mc_smpc_baseline", case), ("tables", None),
+                 ("provenance", None), ("all", None)}
                 | figure_jobs({(case, "smpc"), (case, "baseline")}))
     assert jobs == expected, sorted(jobs ^ expected, key=str)
 
@@ -189,9 +194,47 @@ def test_pinn_edit_reruns_one_chain_on_real_artifacts(run_copy: Path) -> None:
     edit_config(run_copy / QUICK, case, "pinn", key, value)
     jobs = set(dry_run(run_copy, "--configfile", QUICK))
     chain = [s for s in CASE_STAGES if s != "reference"]
-    expected = ({(RULE_NAMES[s], case) for s in chain} | {("tables", None), ("all", None)}
+    expected = ({(RULE_NAMES[s], case) for s in chain}
+                | {("tables", None), ("provenance", None), ("all", None)}
                 | figure_jobs({(case, s) for s in chain}))
     assert jobs == expected, sorted(jobs ^ expected, key=str)
+
+
+def test_every_artifact_records_its_provenance(quick_run: tuple[Path, float]) -> None:
+    """Each HDF5 artifact, model file, figure and Markdown/LaTeX table records the hash of
+    the params its rule was given, the git state and the versions; provenance.csv lists
+    every one of them (issue 14 item 3)."""
+    repo, _ = quick_run
+    config = quick_config()
+    expected: dict[Path, str] = {}
+    for case in CASES:
+        for stage in CASE_STAGES:
+            digest = config_sha256(stage_params(config, case, stage))
+            for path in artifact_paths(case, stage, repo / "results")["outputs"].values():
+                expected[path] = digest
+    for name in expected_figures():
+        needs = [(case, stage) for case, stage in FIGURES[name] if case in CASES]
+        digest = config_sha256(stage_params(config, None, "figures", figure=name,
+                                            figure_needs=needs))
+        for suffix in (".pdf", ".png"):
+            expected[repo / "results" / "figures" / f"{name}{suffix}"] = digest
+    tables = config_sha256(stage_params(config, None, "tables"))
+    for file in TABLE_FILES.values():
+        expected[repo / "results" / "tables" / file] = tables
+    recorded = {path: digest for path, digest in expected.items()
+                if path.suffix in RECORDED_SUFFIXES}
+    assert {p.suffix for p in recorded} >= {".h5", ".pt", ".pdf", ".png", ".md", ".tex"}
+    commits = set()
+    for path, digest in recorded.items():
+        record = read_provenance(path)
+        assert record["config_sha256"] == digest, path
+        assert {"torch", "numpy", "scipy", "cvxpy", "snakemake"} <= record["versions"].keys()
+        commits.add((record["git_commit"], record["git_dirty"]))
+    assert len(commits) == 1, commits  # one source tree made the whole run
+    rows = (repo / "results" / "tables" / "provenance.csv").read_text().splitlines()[1:]
+    listed = {line.split(",")[0] for line in rows}
+    assert listed == {str(path.relative_to(repo)) for path in recorded}
+    assert not [line for line in rows if "none recorded" in line]
 
 
 def test_report_html_is_built(run_copy: Path) -> None:
@@ -203,6 +246,7 @@ def test_report_html_is_built(run_copy: Path) -> None:
     text = report.read_text(errors="replace")
     assert "<html" in text.lower()
     assert "fig_pce_decay" in text or "fig_Burgers_analysis" in text
+    assert "Provenance" in text and "provenance.csv" in text  # the provenance table
 
 
 def test_readme_library_example_runs(quick_run: tuple[Path, float], monkeypatch) -> None:

@@ -11,11 +11,13 @@ rule mc_smpc_baseline:
         BASELINE["log"],
     benchmark:
         BASELINE["benchmark"]
-    params:
-        section=stage_params_json("baseline"),
+    conda:
+        CONDA_ENV
     threads: 1
     resources:
         mem_mb=8000,
         runtime=120,
+    params:
+        section=stage_params_json("baseline"),
     shell:
         cli_command("baseline", BASELINE)

@@ -24,6 +24,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from pinnpce.config import global_param
 from pinnpce.io import write_json
 from pinnpce.pdes import get_case
 from pinnpce.reporting import (
@@ -67,7 +68,9 @@ def scaling_spec(case: str, section: Mapping[str, Any]) -> dict[str, Any]:
     if missing:
         raise ValueError(f"tables stage: the config lacks {', '.join(missing)} (needed for "
                          "tab:scaling_parameters)")
-    return {"parameter": parameter.name, "family": parameter.family,
+    shape = {key: float(value) for key in ("jacobi_alpha", "jacobi_beta", "laguerre_shape")
+             if (value := getattr(parameter, key)) is not None}
+    return {"parameter": parameter.name, "family": parameter.family, "shape": shape,
             "range": [parameter.low, parameter.high], "M": 1,
             "P": int(pce_section["order"]), "N_s": int(quadrature["n_nodes"])}
 
@@ -112,8 +115,7 @@ def run(case: str | None, params: dict[str, Any], inputs: dict[str, Path],
     write_json(Path(outputs["metrics"]).with_name("metrics_sources.json"),
                dict(sorted(merged.sources.items())))
 
-    paper_values = inputs.get("paper_values") or Path(str(params.get(
-        "paper_values", "config/paper_values.yaml")))
+    paper_values = inputs.get("paper_values") or Path(str(global_param(params, "paper_values")))
     claims = load_paper_values(paper_values)
     comparison = compare_with_paper(claims, merged.values, merged.sources)
     tables_dir = Path(outputs["metrics"]).parent
