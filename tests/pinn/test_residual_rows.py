@@ -50,7 +50,8 @@ def test_squared_norm_is_the_weighted_loss(label):
     expected = float(_weighted(terms, cfg).detach())
     assert float(system.residual.square().sum()) == pytest.approx(expected, rel=1e-12)
     for key, value in terms.items():
-        assert system.terms[key] == pytest.approx(float(value), rel=1e-12, abs=1e-30), key
+        assert system.terms[key] == pytest.approx(float(value.detach()), rel=1e-12,
+                                                  abs=1e-30), key
 
 
 @pytest.mark.parametrize("label", ["burgers causal", "kdv penalty", "ns pce_output soft ic"])
