@@ -73,10 +73,14 @@ def test_jacobian_rows_equal_autograd(label):
                                    atol=1e-12 * scale)
 
 
-def test_autograd_derivatives_are_refused():
+def test_autograd_derivatives_give_the_taylor_system():
+    """pinn.derivatives: autograd (the ablation) leaves the LM phase on Taylor jets."""
     case, cfg, model, batch = _setup("burgers", {"derivatives": "autograd"})
-    with pytest.raises(ValueError, match="pinn.derivatives: taylor"):
-        residual_system(model, case, cfg, batch)
+    system = residual_system(model, case, cfg, batch)
+    taylor = residual_system(model, case, dataclasses.replace(cfg, derivatives="taylor"),
+                             batch)
+    assert torch.equal(system.residual, taylor.residual)
+    assert torch.equal(system.jacobian(), taylor.jacobian())
 
 
 @pytest.mark.parametrize("label", list(SETTINGS))

@@ -123,8 +123,6 @@ def test_nan_guard_names_the_lm_step():
 
 
 def test_lm_settings_are_checked():
-    with pytest.raises(PinnConfigError, match="pinn.lm_steps > 0 needs pinn.derivatives"):
-        dataclasses.replace(TINY, derivatives="autograd")
     with pytest.raises(PinnConfigError, match="pinn.lm_damping must be > 0"):
         dataclasses.replace(TINY, lm_damping=0.0)
     with pytest.raises(PinnConfigError, match="pinn.lm_average must be in"):

@@ -3,20 +3,45 @@
 Schema: workflow/schemas/sections/pinn.schema.yaml.
 
 Defaults here are generic; the per-case values (the paper's architecture and
-collocation counts) live in ``config/config.yaml``.
+collocation counts) live in ``config/config.yaml``. The Levenberg-Marquardt keys
+(``lm_*``) take their defaults from the schema itself (:func:`_schema_default`), the one
+place they are written.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
+from functools import cache
+from pathlib import Path
 from typing import Any
+
+import yaml
 
 __all__ = ["PinnConfig", "PinnConfigError", "pinn_config_from_params"]
 
 
 class PinnConfigError(ValueError):
     """An invalid ``pinn`` setting (the message names the key and the fix)."""
+
+
+#: The section's schema in the source tree this module lives in (as pinnpce.config finds
+#: the top-level schema; this package may not import pinnpce.config).
+SCHEMA_PATH = (Path(__file__).resolve().parents[3] / "workflow" / "schemas" / "sections"
+               / "pinn.schema.yaml")
+
+
+@cache
+def _schema_defaults() -> dict[str, Any]:
+    """``{key: default}`` of every key of the pinn section schema that has one."""
+    schema = yaml.safe_load(SCHEMA_PATH.read_text())
+    return {key: spec["default"] for key, spec in schema["properties"].items()
+            if isinstance(spec, dict) and "default" in spec}
+
+
+def _schema_default(key: str) -> Any:
+    """The schema's default of ``pinn.<key>`` (a KeyError names a key the schema lacks)."""
+    return _schema_defaults()[key]
 
 
 @dataclass(frozen=True)
@@ -63,13 +88,13 @@ class PinnConfig:
     lbfgs_steps: int = 0
     lbfgs_batch: int = 8192
     lbfgs_dtype: str = "float32"
-    lm_steps: int = 0
-    lm_batch: int = 1024
-    lm_damping: float = 1e-3
-    lm_dtype: str = "float32"
-    lm_average: float = 0.0
-    lm_val_every: int = 10
-    lm_checkpoint_every: int = 10
+    lm_steps: int = _schema_default("lm_steps")
+    lm_batch: int = _schema_default("lm_batch")
+    lm_damping: float = _schema_default("lm_damping")
+    lm_dtype: str = _schema_default("lm_dtype")
+    lm_average: float = _schema_default("lm_average")
+    lm_val_every: int = _schema_default("lm_val_every")
+    lm_checkpoint_every: int = _schema_default("lm_checkpoint_every")
     # bookkeeping
     log_every: int = 50
     val_every: int = 250
@@ -123,9 +148,6 @@ class PinnConfig:
             raise PinnConfigError(f"pinn.lm_average must be in [0, 1), got {self.lm_average}")
         if self.lm_damping <= 0:
             raise PinnConfigError(f"pinn.lm_damping must be > 0, got {self.lm_damping}")
-        if self.lm_steps and self.derivatives != "taylor":
-            raise PinnConfigError("pinn.lm_steps > 0 needs pinn.derivatives: taylor (the LM "
-                                  "Jacobian is built with torch.func.vmap); set one of them")
         if self.bc == "penalty" and (self.n_bc < 1 or self.batch_bc < 1):
             raise PinnConfigError("pinn.bc: penalty needs pinn.n_bc >= 1 and pinn.batch_bc >= 1")
 

@@ -28,13 +28,15 @@ point only) and then mapped by the same linear row map as r, so J = ∂r/∂θ e
 the causal weights held fixed): for the PDE rows by one backward pass per equation
 through the Taylor jets (:meth:`_InteriorResidual.point_jacobian`), for IC/BC rows (and
 as the reference, ``reference_jacobian=True``) by ``torch.func.vmap(jacrev(...))``.
-Needs ``derivatives: taylor`` (nested ``torch.autograd.grad`` does not run under vmap).
+The residual is always evaluated with Taylor jets (nested ``torch.autograd.grad`` does
+not run under vmap): with ``pinn.derivatives: autograd`` only the first-order and L-BFGS
+phases use nested autograd (the two agree to round-off, tests/pinn/test_pinn_derivatives).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import torch
 from torch import nn
@@ -223,9 +225,7 @@ def residual_system(model: ParametricMLP, case: PDECase, cfg: PinnConfig,
     """The :class:`ResidualSystem` of ``batch`` (the keys of ``training._batch``) at the
     model's current parameters; ‖r‖² equals the weighted loss of ``loss_terms`` on it
     (``reference_jacobian``: every block by vmap/jacrev, module docstring)."""
-    if cfg.derivatives != "taylor":
-        raise ValueError("pinn.lm_steps > 0 needs pinn.derivatives: taylor (the Jacobian is "
-                         "built with torch.func.vmap, which nested autograd does not support)")
+    cfg = replace(cfg, derivatives="taylor")  # vmap needs the jets (module docstring)
     groups = [_interior_group(model, case, cfg, batch["interior"])]
     if cfg.ic == "soft" and cfg.lambda_ic > 0:
         ic = batch["ic"]

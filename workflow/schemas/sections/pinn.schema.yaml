@@ -28,7 +28,7 @@ properties:
     type: string
     enum: [taylor, autograd]
     default: taylor
-    description: how residual derivatives are computed - forward-mode Taylor propagation (fast) or nested autograd (reference); equal to round-off
+    description: how residual derivatives are computed - forward-mode Taylor propagation (fast) or nested autograd (reference); equal to round-off; the LM phase (lm_steps) always uses the Taylor jets (its Jacobian is built under torch.func.vmap)
   dtype:
     type: string
     enum: [float32, float64]
