@@ -9,7 +9,7 @@ burgers:
   quadrature: {family: legendre, n_nodes: 5}
   pce: {order: 3}
   grid: {nx: 256, nt: 251}
-  pinn: {hidden: [60, 60, 40], activation: tanh, fourier_modes: 16, n_interior: 8000, n_ic: 120, n_bc: 120, batch_interior: 2048, batch_ic: 512, lambda_pde: 10.0, lambda_ic: 3.0, causal_bins: 16, causal_eps: 1.0e+4, optimizer: adamw, lr: 2.0e-3, steps: 3000, lbfgs_steps: 1000, lbfgs_batch: 8192, val_every: 250}
+  pinn: {hidden: [60, 60, 40], activation: tanh, fourier_modes: 16, n_interior: 8000, n_ic: 120, n_bc: 120, batch_interior: 2048, batch_ic: 512, lambda_pde: 10.0, lambda_ic: 3.0, causal_bins: 16, causal_eps: 1.0e+4, optimizer: adamw, lr: 2.0e-3, steps: 400, lm_steps: 190, lm_batch: 512, lm_average: 0.9, val_every: 250}
   reference: {method: auto}   # Cole-Hopf closed form (auto); method: spectral/fd use the case's reference_resolution (nx 512, dt 0.005) unless nx, dt are set
   decay: {}
   validate: {mc_samples: 50000, mc_seeds: 20, mc_stride: {t: 25, x: 16}, times: [1, 3, 5]}
@@ -21,7 +21,7 @@ kdv:
   quadrature: {family: legendre, n_nodes: 5}
   pce: {order: 2}
   grid: {nx: 256, nt: 101}
-  pinn: {hidden: [64, 64, 48], activation: silu, fourier_modes: 16, n_interior: 12000, n_ic: 200, n_bc: 200, batch_interior: 2048, batch_ic: 512, lambda_ic: 50.0, causal_bins: 16, causal_eps: 100.0, optimizer: adamw, lr: 2.0e-3, steps: 2500, lbfgs_steps: 1500, lbfgs_batch: 4096, val_every: 250}
+  pinn: {hidden: [64, 64, 48], activation: silu, fourier_modes: 16, n_interior: 12000, n_ic: 200, n_bc: 200, batch_interior: 2048, batch_ic: 512, lambda_ic: 50.0, causal_bins: 16, causal_eps: 100.0, optimizer: adamw, lr: 2.0e-3, steps: 1000, lm_steps: 170, lm_batch: 512, lm_average: 0.9, val_every: 250}
   reference: {method: spectral}  # ETDRK4 pseudo-spectral (no closed form) at the case's reference_resolution (nx 256, dt 0.005)
   decay: {}
   validate: {mc_samples: 50000, mc_seeds: 20, reference_mc_samples: 2000, reference_mc_seeds: 5, mc_stride: {t: 10, x: 16}, times: [0.5, 1, 2]}
@@ -33,7 +33,7 @@ ns:
   quadrature: {family: legendre, n_nodes: 5}
   pce: {order: 3}
   grid: {nx: 64, ny: 64, nt: 51}
-  pinn: {hidden: [128, 128, 128, 128, 128], activation: tanh, fourier_modes: 2, ic: hard, pce_output: 2, n_interior: 4096, n_ic: 1024, n_bc: 1024, batch_interior: 1024, batch_ic: 512, batch_bc: 1024, lambda_pde: 10.0, optimizer: adamw, lr: 1.0e-3, steps: 1500, lbfgs_steps: 1200, lbfgs_batch: 2048, val_nx: 32, val_every: 250}
+  pinn: {hidden: [128, 128, 128, 128, 128], activation: tanh, fourier_modes: 2, ic: hard, pce_output: 2, n_interior: 4096, n_ic: 1024, n_bc: 1024, batch_interior: 1024, batch_ic: 512, batch_bc: 1024, lambda_pde: 10.0, optimizer: adamw, lr: 1.0e-3, steps: 300, lbfgs_steps: 1200, lbfgs_batch: 2048, val_nx: 32, val_every: 250}
   reference: {method: auto}   # Taylor-Green closed form (auto); method: spectral uses the case's reference_resolution (nx 32, dt 0.01)
   decay: {}
   validate: {mc_samples: 50000, mc_seeds: 4, mc_stride: {t: 10, x: 16, y: 16}, times: [1, 3, 5]}

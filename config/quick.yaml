@@ -9,7 +9,7 @@ burgers:
   quadrature: {family: legendre, n_nodes: 5}
   pce: {order: 3}
   grid: {nx: 64, nt: 251}
-  pinn: {hidden: [32, 32], fourier_modes: 8, n_interior: 1000, n_ic: 60, n_bc: 20, batch_interior: 512, batch_ic: 128, lr: 3.0e-3, steps: 600, val_nx: 32, val_every: 200}
+  pinn: {hidden: [32, 32], fourier_modes: 8, n_interior: 1000, n_ic: 60, n_bc: 20, batch_interior: 512, batch_ic: 128, lr: 3.0e-3, steps: 600, lm_steps: 0, lbfgs_steps: 1000, lbfgs_batch: 8192, val_nx: 32, val_every: 200}
   reference: {}
   decay: {}
   validate: {mc_samples: 1000, mc_seeds: 3, mc_stride: {t: 25, x: 4}, times: [1, 3, 5]}
@@ -21,7 +21,7 @@ kdv:
   quadrature: {family: legendre, n_nodes: 5}
   pce: {order: 2}
   grid: {nx: 64, nt: 101}
-  pinn: {hidden: [32, 32], activation: silu, fourier_modes: 8, n_interior: 1000, n_ic: 60, n_bc: 20, batch_interior: 512, batch_ic: 128, lr: 3.0e-3, steps: 600, val_nx: 32, val_every: 200}
+  pinn: {hidden: [32, 32], activation: silu, fourier_modes: 8, n_interior: 1000, n_ic: 60, n_bc: 20, batch_interior: 512, batch_ic: 128, lr: 3.0e-3, steps: 600, lm_steps: 0, lbfgs_steps: 1500, lbfgs_batch: 4096, val_nx: 32, val_every: 200}
   reference: {}
   decay: {}
   validate: {mc_samples: 1000, mc_seeds: 3, reference_mc_samples: 200, reference_mc_seeds: 2, mc_stride: {t: 10, x: 4}, times: [0.5, 1, 2]}

@@ -53,3 +53,27 @@ def test_ablations_change_one_choice(ablation):
         b = pinn_config_from_params(stage_params(config, case, "train")["pinn"]).to_dict()
         changed = {k for k in a if a[k] != b[k]}
         assert changed == ({expected} if case in touched else set()), (case, changed)
+
+
+def test_adam_lbfgs_ablation_changes_only_the_optimiser():
+    """config/ablations/adam_lbfgs.yaml: AdamW + L-BFGS (no LM phase) in every case, with
+    nothing but optimiser keys differing from the paper config."""
+    optimiser = {"steps", "lbfgs_steps", "lbfgs_batch", "lbfgs_dtype"} | {
+        f.name for f in fields(PinnConfig) if f.name.startswith("lm_")}
+    base = load_config(ROOT / "config" / "config.yaml")
+    config = load_config([ROOT / "config" / "config.yaml",
+                          ROOT / "config" / "ablations" / "adam_lbfgs.yaml"])
+    for case in config["cases"]:
+        a = pinn_config_from_params(stage_params(base, case, "train")["pinn"]).to_dict()
+        b = pinn_config_from_params(stage_params(config, case, "train")["pinn"]).to_dict()
+        assert {k for k in a if a[k] != b[k]} <= optimiser, case
+        assert b["lm_steps"] == 0 and b["lbfgs_steps"] > 0, case
+
+
+def test_lm_defaults_are_read_from_the_schema():
+    schema = yaml.safe_load(SCHEMA.read_text())["properties"]
+    defaults = PinnConfig().to_dict()
+    lm_keys = [f.name for f in fields(PinnConfig) if f.name.startswith("lm_")]
+    assert lm_keys
+    for key in lm_keys:
+        assert defaults[key] == schema[key]["default"], key
