@@ -1,6 +1,7 @@
 # Ablation: the first-order + quasi-Newton optimiser the paper configuration used before
 # issue 15 (AdamW with cosine annealing, then an L-BFGS polish on one fixed float32 batch)
-# instead of AdamW followed by Levenberg-Marquardt (pinn.lm_steps; pinnpce.pinn.second_order).
+# instead of the per-case choice of the paper config (Burgers, KdV: a short AdamW phase then
+# Levenberg-Marquardt, pinn.lm_steps, pinnpce.pinn.second_order; NS: a shorter AdamW phase).
 # Run beside the paper: snakemake --configfile config/config.yaml config/ablations/adam_lbfgs.yaml
 # (merged key by key over config/config.yaml; only the optimiser keys change).
 # Measured comparison: benchmarks/results/pinn_optimizers.md.
