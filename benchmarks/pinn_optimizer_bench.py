@@ -100,7 +100,7 @@ def measure(case: Any, model: torch.nn.Module, params: dict[str, Any], config: d
     """The error measures of the module docstring for a trained ``model``."""
     surrogate = ParametricSurrogate(model, case, params["pde"], params["pinn"])
     grid = output_grid(case, config[case_name].get("grid"))
-    family = case.parameter.family
+    family = case.parameter.pce_family
     weights = spacetime_weights(grid)
     space_w = float(np.prod([grid[s][1] - grid[s][0] for s in case.space_names]))
     fine = pce.gauss_rule([family], n=FINE_NODES)
@@ -154,7 +154,7 @@ def bench(case_name: str, configs: list[Path], overrides: dict[str, Any], label:
     params = stage_params(config, case_name, "train")
     cfg = pinn_config_from_params(params["pinn"])
     case = get_case(case_name, **dict(params.get("pde") or {}))
-    nodes = pce.gauss_rule([case.parameter.family],
+    nodes = pce.gauss_rule([case.parameter.pce_family],
                            n=int(params["quadrature"]["n_nodes"])).nodes[:, 0]
     validation = validation_set(case, nodes, cfg.val_nx, cfg.val_nt)
     torch.set_num_threads(threads)
