@@ -9,7 +9,7 @@ burgers:
   quadrature: {family: legendre, n_nodes: 5}
   pce: {order: 3}
   grid: {nx: 256, nt: 251}
-  pinn: {hidden: [60, 60, 40], activation: tanh, fourier_modes: 16, n_interior: 8000, n_ic: 120, n_bc: 120, batch_interior: 2048, batch_ic: 512, lambda_pde: 10.0, lambda_ic: 3.0, causal_bins: 16, causal_eps: 1.0e+4, optimizer: adamw, lr: 2.0e-3, steps: 400, lm_steps: 190, lm_batch: 512, lm_average: 0.9, val_every: 250}
+  pinn: {hidden: [60, 60, 40], activation: tanh, fourier_modes: 16, n_interior: 8000, n_ic: 120, n_bc: 120, batch_interior: 2048, batch_ic: 512, lambda_pde: 10.0, lambda_ic: 3.0, causal_bins: 16, causal_eps: 1.0e+4, optimizer: adamw, lr: 2.0e-3, steps: 400, lm_steps: 400, lm_batch: 512, lm_average: 0.9, val_every: 250}
   reference: {method: auto}   # Cole-Hopf closed form (auto); method: spectral/fd use the case's reference_resolution (nx 512, dt 0.005) unless nx, dt are set
   decay: {}
   validate: {mc_samples: 50000, mc_seeds: 20, mc_stride: {t: 25, x: 16}, times: [1, 3, 5]}
