@@ -10,6 +10,7 @@ test_end_to_end.py.
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -29,7 +30,7 @@ from workflow_helpers import (
     snakemake,
 )
 
-from pinnpce.config import CASE_STAGES, RULE_NAMES
+from pinnpce.config import CASE_STAGES, RULE_NAMES, STAGE_SPECS
 from pinnpce.stages.figures import FIGURES
 
 
@@ -91,6 +92,36 @@ def test_every_job_logs_benchmarks_and_declares_resources(fresh_listing: str) ->
         assert "results/logs/" in block and "results/benchmarks/" in block, name
         resources = block.split("resources:", 1)[1].splitlines()[0]
         assert "mem_mb=" in resources and "runtime=" in resources, (name, resources)
+
+
+def test_rules_take_threads_and_resources_from_the_stage_registry(fresh_listing: str) -> None:
+    """Every stage's rule asks for exactly its spec's threads, mem_mb and runtime."""
+    blocks = {block.split(":", 1)[0]: block for block in fresh_listing.split("\nrule ")[1:]}
+    for spec in STAGE_SPECS.values():
+        rules = [name for name in blocks if name == spec.rule
+                 or (spec.name == "figures" and name.startswith("figure_"))]
+        assert rules, spec.rule
+        for name in rules:
+            resources = blocks[name].split("resources:", 1)[1].splitlines()[0]
+            assert f"mem_mb={spec.resources.mem_mb}," in resources, (name, resources)
+            assert f"runtime={spec.resources.runtime}," in resources, (name, resources)
+            threads = [line.split(":", 1)[1].strip() for line in blocks[name].splitlines()
+                       if line.strip().startswith("threads:")]
+            assert threads in ([], ["1"]) if spec.resources.threads == 1 else \
+                threads == [str(spec.resources.threads)], (name, threads)
+
+
+def test_a_generated_rule_runs_its_own_stage(fresh_copy: Path, tmp_path: Path) -> None:
+    """The per-case rules are defined in one loop (stages.smk): a job must run its own stage
+    with its own paths, not the loop's last (a shell body evaluated late would)."""
+    repo = tmp_path / "repo"
+    shutil.copytree(fresh_copy, repo, symlinks=True)
+    snakemake(repo, "-j1", "results/ns/reference/reference.h5", "--configfile", QUICK,
+              check=True)
+    metrics = json.loads((repo / "results" / "ns" / "reference" / "metrics.json").read_text())
+    assert "ns.reference.solve_seconds" in metrics
+    assert "start reference case=ns" in (repo / "results" / "logs" / "reference" /
+                                         "ns.log").read_text()
 
 
 def test_rules_pass_only_their_own_section(fresh_copy: Path) -> None:
