@@ -3,20 +3,45 @@
 Schema: workflow/schemas/sections/pinn.schema.yaml.
 
 Defaults here are generic; the per-case values (the paper's architecture and
-collocation counts) live in ``config/config.yaml``.
+collocation counts) live in ``config/config.yaml``. The Levenberg-Marquardt keys
+(``lm_*``) take their defaults from the schema itself (:func:`_schema_default`), the one
+place they are written.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
+from functools import cache
+from pathlib import Path
 from typing import Any
+
+import yaml
 
 __all__ = ["PinnConfig", "PinnConfigError", "pinn_config_from_params"]
 
 
 class PinnConfigError(ValueError):
     """An invalid ``pinn`` setting (the message names the key and the fix)."""
+
+
+#: The section's schema in the source tree this module lives in (as pinnpce.config finds
+#: the top-level schema; this package may not import pinnpce.config).
+SCHEMA_PATH = (Path(__file__).resolve().parents[3] / "workflow" / "schemas" / "sections"
+               / "pinn.schema.yaml")
+
+
+@cache
+def _schema_defaults() -> dict[str, Any]:
+    """``{key: default}`` of every key of the pinn section schema that has one."""
+    schema = yaml.safe_load(SCHEMA_PATH.read_text())
+    return {key: spec["default"] for key, spec in schema["properties"].items()
+            if isinstance(spec, dict) and "default" in spec}
+
+
+def _schema_default(key: str) -> Any:
+    """The schema's default of ``pinn.<key>`` (a KeyError names a key the schema lacks)."""
+    return _schema_defaults()[key]
 
 
 @dataclass(frozen=True)
@@ -63,6 +88,13 @@ class PinnConfig:
     lbfgs_steps: int = 0
     lbfgs_batch: int = 8192
     lbfgs_dtype: str = "float32"
+    lm_steps: int = _schema_default("lm_steps")
+    lm_batch: int = _schema_default("lm_batch")
+    lm_damping: float = _schema_default("lm_damping")
+    lm_dtype: str = _schema_default("lm_dtype")
+    lm_average: float = _schema_default("lm_average")
+    lm_val_every: int = _schema_default("lm_val_every")
+    lm_checkpoint_every: int = _schema_default("lm_checkpoint_every")
     # bookkeeping
     log_every: int = 50
     val_every: int = 250
@@ -76,7 +108,7 @@ class PinnConfig:
         choices = {
             "activation": ("tanh", "silu", "sin"), "bc": ("fourier", "penalty"),
             "derivatives": ("taylor", "autograd"), "dtype": ("float32", "float64"),
-            "lbfgs_dtype": ("float32", "float64"),
+            "lbfgs_dtype": ("float32", "float64"), "lm_dtype": ("float32", "float64"),
             "xi_sampling": ("mixed", "nodes"), "optimizer": ("adam", "adamw"),
             "schedule": ("cosine", "constant"), "ic": ("soft", "hard"),
             "ic_time": ("linear", "exp"),
@@ -87,7 +119,8 @@ class PinnConfig:
                     f"pinn.{key}: {getattr(self, key)!r} is not one of {allowed}"
                 )
         positive = ("n_interior", "n_ic", "batch_interior", "batch_ic", "steps", "log_every",
-                    "val_every", "checkpoint_every", "lbfgs_batch", "ic_xi_points")
+                    "val_every", "checkpoint_every", "lbfgs_batch", "ic_xi_points", "lm_batch",
+                    "lm_val_every", "lm_checkpoint_every")
         for key in positive:
             if int(getattr(self, key)) < 1:
                 raise PinnConfigError(f"pinn.{key} must be >= 1, got {getattr(self, key)}")
@@ -97,7 +130,7 @@ class PinnConfig:
         for key in ("lr", "lr_min", "weight_decay", "lambda_pde", "lambda_ic", "lambda_bc",
                     "time_limit_seconds", "n_bc", "lbfgs_steps", "patience", "batch_bc",
                     "causal_bins", "causal_eps", "pce_output", "pce_output_ratio",
-                    "pce_balance"):
+                    "pce_balance", "lm_steps"):
             if getattr(self, key) < 0:
                 raise PinnConfigError(f"pinn.{key} must be >= 0, got {getattr(self, key)}")
         if self.ic_time_scale <= 0:
@@ -111,6 +144,10 @@ class PinnConfig:
                                   "(the projected loss has no causal weights); set one to 0")
         if self.pce_output != int(self.pce_output):
             raise PinnConfigError(f"pinn.pce_output must be an integer, got {self.pce_output}")
+        if not 0.0 <= self.lm_average < 1.0:
+            raise PinnConfigError(f"pinn.lm_average must be in [0, 1), got {self.lm_average}")
+        if self.lm_damping <= 0:
+            raise PinnConfigError(f"pinn.lm_damping must be > 0, got {self.lm_damping}")
         if self.bc == "penalty" and (self.n_bc < 1 or self.batch_bc < 1):
             raise PinnConfigError("pinn.bc: penalty needs pinn.n_bc >= 1 and pinn.batch_bc >= 1")
 
