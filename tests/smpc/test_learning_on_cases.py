@@ -15,7 +15,7 @@ import pytest
 
 from pinnpce import pce
 from pinnpce.pdes import get_case
-from pinnpce.smpc.amplitude_map import taylor_green_mode_amplitude
+from pinnpce.pdes.navier_stokes import taylor_green_mode_amplitude
 from pinnpce.smpc.measurement import (
     FullStateSensors,
     PointSensors,

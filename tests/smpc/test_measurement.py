@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinnpce.smpc.amplitude_map import taylor_green_mode_amplitude
+from pinnpce.pdes.navier_stokes import taylor_green_mode_amplitude
 from pinnpce.smpc.measurement import (
     FullStateSensors,
     PointSensors,
@@ -151,8 +151,7 @@ def test_bad_estimate_input_is_refused() -> None:
         estimate_state("offset", z, z, noise_std=0.1)
 
 
-NEW_MODULES = ["chance_quantile", "discrete_measure", "family_polynomials", "measurement",
-               "reprojection", "xi_posterior"]
+NEW_MODULES = ["chance_quantile", "measurement", "reprojection", "xi_posterior"]
 
 
 @pytest.mark.parametrize("name", NEW_MODULES)
@@ -166,6 +165,6 @@ def test_new_modules_import_no_torch_and_no_upper_layer(name: str) -> None:
             imported.update(f"pinnpce.{alias.name}" for alias in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module:
             imported.add(node.module)
-    allowed = ("numpy", "scipy", "pinnpce.pce", "pinnpce.smpc.", "__future__", "dataclasses",
-               "functools", "math", "typing", "collections", "logging")
+    allowed = ("numpy", "scipy", "pinnpce.pce", "pinnpce.pdes", "pinnpce.smpc.", "__future__",
+               "dataclasses", "functools", "math", "typing", "collections", "logging")
     assert imported and all(module.startswith(allowed) for module in imported), imported

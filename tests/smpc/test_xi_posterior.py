@@ -9,7 +9,7 @@ import pytest
 from scipy.stats import truncnorm
 
 from pinnpce import pce
-from pinnpce.smpc.discrete_measure import family_from_recurrence
+from pinnpce.pce.discrete_measure import family_from_recurrence
 from pinnpce.smpc.xi_posterior import (
     PosteriorSettings,
     posterior_summary,

@@ -11,7 +11,10 @@ Usage (the README snippet)::
 Families: ``"legendre"``, ``"hermite"``, ``"jacobi(alpha=…,beta=…)"`` and
 ``"laguerre(shape=…)"`` (:mod:`pinnpce.pce.askey`), names case-insensitive;
 sparse grids with Gauss or nested (Clenshaw–Curtis, Gauss–Patterson/Genz–Keister)
-rules (:mod:`pinnpce.pce.sparse_grids`, :mod:`pinnpce.pce.nested`).
+rules (:mod:`pinnpce.pce.sparse_grids`, :mod:`pinnpce.pce.nested`); the orthonormal
+family of any weighted grid measure by discretized Stieltjes
+(:mod:`pinnpce.pce.discrete_measure`), a family's polynomials in monomial form and their
+derivatives (:mod:`pinnpce.pce.family_polynomials`).
 
 numpy float64 throughout; a leaf of the package (imports only ``pinnpce.io``,
 lazily, in save/load).
@@ -22,6 +25,12 @@ from __future__ import annotations
 from .askey import jacobi_family, laguerre_family
 from .basis import Basis, total_degree
 from .chaos import ARTIFACT_KIND, PolynomialChaos
+from .discrete_measure import (
+    effective_sample_size,
+    family_from_recurrence,
+    normalised_weights,
+    stieltjes_recurrence,
+)
 from .errors import PCEError
 from .families import (
     FAMILIES,
@@ -32,6 +41,7 @@ from .families import (
     register_family,
     register_family_factory,
 )
+from .family_polynomials import evaluate_with_derivative, monomial_matrix
 from .multi_index import hyperbolic_indices, total_degree_indices
 from .projection import check_exactness, project, regress
 from .quadrature import QuadratureRule, gauss_rule, gauss_rule_1d, tensor_rule
@@ -47,6 +57,9 @@ __all__ = [
     "PolynomialChaos",
     "QuadratureRule",
     "check_exactness",
+    "effective_sample_size",
+    "evaluate_with_derivative",
+    "family_from_recurrence",
     "family_key",
     "gauss_rule",
     "gauss_rule_1d",
@@ -54,11 +67,14 @@ __all__ = [
     "hyperbolic_indices",
     "jacobi_family",
     "laguerre_family",
+    "monomial_matrix",
+    "normalised_weights",
     "project",
     "register_family",
     "register_family_factory",
     "regress",
     "smolyak_rule",
+    "stieltjes_recurrence",
     "tensor_rule",
     "total_degree",
     "total_degree_indices",

@@ -57,7 +57,6 @@ import numpy as np
 from scipy.stats import norm
 
 from pinnpce import pce
-from pinnpce.smpc.family_polynomials import evaluate_with_derivative
 from pinnpce.smpc.xi_posterior import XiPosterior, prior_log_density
 
 __all__ = [
@@ -247,7 +246,7 @@ def _bernstein_of_derivative(basis: pce.Basis, support: tuple[float, float]) -> 
     k = np.arange(order)
     collocation = (np.array([comb(order - 1, int(j)) for j in k])
                    * t[:, None] ** k * (1.0 - t[:, None]) ** (order - 1 - k))
-    _, slopes = evaluate_with_derivative(basis.families[0], lo + (hi - lo) * t, order)
+    _, slopes = pce.evaluate_with_derivative(basis.families[0], lo + (hi - lo) * t, order)
     derivative = slopes[:, degrees]                        # (p, n_dev) Ψ'_α(ξ_i)
     return np.linalg.solve(collocation, derivative).T     # (n_dev, p)
 

@@ -11,7 +11,7 @@ state to outputs y = h(z) + e, e ~ N(0, σ_y² I):
 * :class:`TaylorGreenSensors` — Navier–Stokes: the velocity field (u, v) = A φ on the
   (nx, ny) grid is measured with noise on every component and the amplitude is its
   least-squares projection on the Taylor–Green mode
-  (:func:`~pinnpce.smpc.amplitude_map.taylor_green_mode_amplitude`), Â = A + ⟨e, φ⟩/⟨φ, φ⟩,
+  (:func:`~pinnpce.pdes.navier_stokes.taylor_green_mode_amplitude`), Â = A + ⟨e, φ⟩/⟨φ, φ⟩,
   whose noise has std σ_y / ‖φ‖ (‖φ‖² = Σ_grid φ_u² + φ_v²).
 
 Noise: σ_y defaults to 1 % of the reference trajectory's RMS (:func:`default_noise_std`);
@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pinnpce.smpc.amplitude_map import taylor_green_mode_amplitude
+from pinnpce.pdes.navier_stokes import taylor_green_mode_amplitude
 
 __all__ = [
     "ESTIMATE_KINDS",

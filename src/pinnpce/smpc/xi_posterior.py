@@ -38,8 +38,8 @@ Grids (``grid``):
   (≈ 3.5 σ_post / grid spacing); below ``min_ess`` the update falls back.
 
 Then the posterior's recurrence coefficients by discretized Stieltjes on the grid
-(:func:`~pinnpce.smpc.discrete_measure.stieltjes_recurrence`), an orthonormal family for
-them (:func:`~pinnpce.smpc.discrete_measure.family_from_recurrence`), its N_s-point
+(:func:`~pinnpce.pce.discrete_measure.stieltjes_recurrence`), an orthonormal family for
+them (:func:`~pinnpce.pce.discrete_measure.family_from_recurrence`), its N_s-point
 Gauss rule (Golub–Welsch, ``pce.gauss_rule``, exact to degree 2N_s − 1 for the grid
 measure) and the total-degree basis of order P (``pce.total_degree``): ``pce.project``
 and the SMPC's moment maps work for the posterior unchanged.
@@ -103,12 +103,6 @@ from functools import cached_property, lru_cache
 import numpy as np
 
 from pinnpce import pce
-from pinnpce.smpc.discrete_measure import (
-    effective_sample_size,
-    family_from_recurrence,
-    stieltjes_recurrence,
-)
-from pinnpce.smpc.family_polynomials import monomial_matrix
 
 __all__ = [
     "GRID_KINDS",
@@ -344,7 +338,7 @@ def _prior_grid(family: pce.OrthonormalFamily, n: int) -> tuple[np.ndarray, np.n
 
 @lru_cache(maxsize=16)
 def _monomials(family: pce.OrthonormalFamily, degree: int) -> np.ndarray:
-    return monomial_matrix(family, degree)
+    return pce.monomial_matrix(family, degree)
 
 
 def _real_parts_of_roots(coefficients: np.ndarray) -> np.ndarray:
@@ -590,14 +584,14 @@ def _build(settings: PosteriorSettings, statistics: LikelihoodStatistics, accept
     if not (np.all(np.isfinite(weights)) and np.sum(weights) > 0):
         raise _PosteriorFailure("non-finite or zero grid weights")
     weights = weights / np.sum(weights)
-    ess = effective_sample_size(weights)
+    ess = pce.effective_sample_size(weights)
     if ess < settings.min_ess:  # type: ignore[operator]
         raise _PosteriorFailure(
             f"effective sample size {ess:.3g} < min_ess {settings.min_ess:g} on the "
             f"{settings.grid!r} grid"
         )
     try:
-        a, b = stieltjes_recurrence(nodes, weights, settings.n_recurrence)  # type: ignore[arg-type]
+        a, b = pce.stieltjes_recurrence(nodes, weights, settings.n_recurrence)  # type: ignore[arg-type]
     except ValueError as exc:
         raise _PosteriorFailure(str(exc)) from None
     prior = settings.prior_family
@@ -607,7 +601,7 @@ def _build(settings: PosteriorSettings, statistics: LikelihoodStatistics, accept
             return density.inverse_cdf(rng.uniform(size=shape))
         return rng.choice(nodes, size=shape, p=weights)
 
-    family = family_from_recurrence(
+    family = pce.family_from_recurrence(
         a, b, name=f"posterior@{accepted}", distribution=f"p(xi | data) under {prior.distribution}",
         support=prior.support, sampler=sampler,
     )

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from pinnpce import pce
-from pinnpce.smpc.discrete_measure import (
+from pinnpce.pce.discrete_measure import (
     effective_sample_size,
     family_from_recurrence,
     stieltjes_recurrence,
 )
-from pinnpce.smpc.family_polynomials import evaluate_with_derivative, monomial_matrix
+from pinnpce.pce.family_polynomials import evaluate_with_derivative, monomial_matrix
 
 LEGENDRE = pce.get_family("legendre")
 HERMITE = pce.get_family("hermite")

@@ -4,7 +4,8 @@ A probability measure on the line given by a fine weighted grid,
 
     μ_G = Σ_g w_g δ(ξ − ξ_g),   w_g ≥ 0,  Σ_g w_g = 1,
 
-(here the posterior p(ξ | y_0:k) on a high-order rule, :mod:`pinnpce.smpc.xi_posterior`)
+(e.g. the posterior p(ξ | y_0:k) of the SMPC's online learning on a high-order rule,
+:mod:`pinnpce.smpc.xi_posterior`)
 has monic recurrence coefficients (the convention of :mod:`pinnpce.pce.families`)
 
     π_{k+1}(ξ) = (ξ − a_k) π_k(ξ) − b_k π_{k−1}(ξ),   b_0 = 1,
@@ -24,6 +25,8 @@ hundred grid points.
 :func:`family_from_recurrence` wraps the coefficients in a
 :class:`~pinnpce.pce.OrthonormalFamily`, so Golub–Welsch (``pce.gauss_rule``), bases
 (``pce.total_degree``) and projection (``pce.project``) work for the measure unchanged.
+
+Every input error is a :class:`~pinnpce.pce.PCEError` (a ``ValueError``) naming the argument.
 """
 
 from __future__ import annotations
@@ -32,7 +35,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from pinnpce import pce
+from .errors import PCEError
+from .families import OrthonormalFamily
 
 __all__ = [
     "effective_sample_size",
@@ -43,11 +47,11 @@ __all__ = [
 
 
 def normalised_weights(weights: np.ndarray) -> np.ndarray:
-    """``weights (G,)`` divided by their sum; ValueError if negative, non-finite or all 0."""
+    """``weights (G,)`` divided by their sum; PCEError if negative, non-finite or all 0."""
     w = np.asarray(weights, dtype=np.float64)
     total = float(np.sum(w)) if w.size else 0.0
     if w.ndim != 1 or not np.all(np.isfinite(w)) or np.any(w < 0) or not total > 0:
-        raise ValueError(
+        raise PCEError(
             "weights: a grid measure needs finite, non-negative weights (G,) with a positive "
             f"sum; got shape {w.shape}, sum {total!r}"
         )
@@ -82,18 +86,18 @@ def stieltjes_recurrence(
         b_1 = Var[ξ] under the measure.
 
     Raises:
-        ValueError: bad shapes or weights, or ``n`` larger than the measure supports
+        PCEError: bad shapes or weights, or ``n`` larger than the measure supports
             (a discrete measure on m points has only m orthogonal polynomials).
     """
     x = np.asarray(nodes, dtype=np.float64)
     w = normalised_weights(weights)
     if x.shape != w.shape or not np.all(np.isfinite(x)):
-        raise ValueError(
+        raise PCEError(
             f"nodes: expected finite grid points of the weights' shape {w.shape}; got {x.shape}"
         )
     support = int(np.count_nonzero(w))
     if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 1 <= n <= support:
-        raise ValueError(
+        raise PCEError(
             f"n: the grid measure has {support} point(s) with positive weight, so 1 <= n <= "
             f"{support} recurrence coefficients exist; got {n!r}"
         )
@@ -112,7 +116,7 @@ def stieltjes_recurrence(
         r = (t - a[k]) * q - np.sqrt(b[k]) * q_prev
         b[k + 1] = float(np.dot(w, r * r))
         if not b[k + 1] > 0:
-            raise ValueError(
+            raise PCEError(
                 f"n: the grid measure supports only {k + 1} orthogonal polynomials (b_{k + 1} "
                 f"= {b[k + 1]!r}); ask for fewer recurrence coefficients"
             )
@@ -129,7 +133,7 @@ def family_from_recurrence(
     distribution: str,
     support: tuple[float, float],
     sampler: Callable[[np.random.Generator, tuple[int, ...]], np.ndarray],
-) -> pce.OrthonormalFamily:
+) -> OrthonormalFamily:
     """An :class:`~pinnpce.pce.OrthonormalFamily` with the given recurrence ``a (n,)``, ``b (n,)``.
 
     The family answers ``recurrence(m)`` for m <= n (degrees up to n − 1 and Gauss rules up
@@ -140,23 +144,23 @@ def family_from_recurrence(
     a = np.array(a, dtype=np.float64)
     b = np.array(b, dtype=np.float64)
     if a.ndim != 1 or a.shape != b.shape or a.size < 1 or abs(b[0] - 1.0) > 1e-14:
-        raise ValueError(
+        raise PCEError(
             f"a, b: expected two (n,) recurrence arrays with b_0 = 1; got {a.shape}, {b.shape}"
         )
     if np.any(b[1:] <= 0) or not np.all(np.isfinite(a)) or not np.all(np.isfinite(b)):
-        raise ValueError("b: recurrence coefficients must be finite with b_k > 0 for k >= 1")
+        raise PCEError("b: recurrence coefficients must be finite with b_k > 0 for k >= 1")
     available = a.size
 
     def recurrence(m: int) -> tuple[np.ndarray, np.ndarray]:
         if m > available:
-            raise pce.PCEError(
+            raise PCEError(
                 f"family {name!r}: only {available} recurrence coefficients were computed "
                 f"(degrees <= {available - 1}, Gauss rules <= {available} points); asked for "
-                f"{m}: raise the posterior's n_recurrence"
+                f"{m}: compute more recurrence coefficients (the posterior's n_recurrence)"
             )
         return a[:m].copy(), b[:m].copy()
 
-    return pce.OrthonormalFamily(
+    return OrthonormalFamily(
         name=name, distribution=distribution, recurrence=recurrence, support=support,
         sampler=sampler,
     )

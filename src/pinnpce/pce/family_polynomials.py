@@ -11,20 +11,19 @@ and its derivative
 
 Used by the online learning of ξ (the log-likelihood of a PCE model output is a
 polynomial in ξ, whose roots bound the posterior's support) and by the PCE quantile
-(monotonicity of a constraint row's expansion in ξ). ``pinnpce.pce`` has neither the
-monomial form nor derivatives; they live here until it does.
+(monotonicity of a constraint row's expansion in ξ), :mod:`pinnpce.smpc`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from pinnpce import pce
+from .families import OrthonormalFamily
 
 __all__ = ["evaluate_with_derivative", "monomial_matrix"]
 
 
-def monomial_matrix(family: pce.OrthonormalFamily, degree: int) -> np.ndarray:
+def monomial_matrix(family: OrthonormalFamily, degree: int) -> np.ndarray:
     """``T (degree + 1, degree + 1)``, lower triangular: ψ_k(ξ) = Σ_m T[k, m] ξ^m.
 
     Exact arithmetic of the recurrence in float64; fine for the low degrees of a PCE
@@ -45,7 +44,7 @@ def monomial_matrix(family: pce.OrthonormalFamily, degree: int) -> np.ndarray:
 
 
 def evaluate_with_derivative(
-    family: pce.OrthonormalFamily, xi: np.ndarray, degree: int
+    family: OrthonormalFamily, xi: np.ndarray, degree: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """ψ_0..ψ_degree and their derivatives at ``xi``.
 
