@@ -13,7 +13,8 @@ burgers:
   reference: {method: auto}   # Cole-Hopf closed form (auto); method: spectral/fd use the case's reference_resolution (nx 512, dt 0.005) unless nx, dt are set
   decay: {}
   validate: {mc_samples: 50000, mc_seeds: 20, mc_stride: {t: 25, x: 16}, times: [1, 3, 5]}
-  smpc: {horizon: 100, update_every: 4, input_weight: 0.01, rho: 0.0, report_times: [1.0, 2.0, 3.0], n_true: 64, chance: {sensors: [0.5, 2.5], upper: 0.2, epsilon_p: measured}}
+  smpc: {horizon: 100, update_every: 4, input_weight: 0.01, rho: 0.0, report_times: [1.0, 2.0, 3.0], n_true: 64, chance: {sensors: [0.5, 2.5], upper: 0.2, epsilon_p: measured},
+         actuators: {sweep: [{kind: uniform}, {kind: fourier, count: 4}, {kind: fourier, count: 16}]}}
   baseline: {mc_samples: 10000, variants: [a, b, c], sample_counts: [100, 1000, 10000]}
 
 kdv:
@@ -25,7 +26,8 @@ kdv:
   reference: {method: spectral}  # ETDRK4 pseudo-spectral (no closed form) at the case's reference_resolution (nx 256, dt 0.005)
   decay: {}
   validate: {mc_samples: 50000, mc_seeds: 20, reference_mc_samples: 2000, reference_mc_seeds: 5, mc_stride: {t: 10, x: 16}, times: [0.5, 1, 2]}
-  smpc: {horizon: 20, update_every: 5, input_weight: 0.01, rho: 0.0, input_bounds: [-5.0, 5.0], report_times: [0.5, 1.0, 1.5], n_true: 64, chance: {sensors: [2.5, 17.5], lower: -0.15, epsilon_p: measured}}
+  smpc: {horizon: 20, update_every: 5, input_weight: 0.01, rho: 0.0, input_bounds: [-5.0, 5.0], report_times: [0.5, 1.0, 1.5], n_true: 64, chance: {sensors: [2.5, 17.5], lower: -0.15, epsilon_p: measured},
+         actuators: {sweep: [{kind: uniform}, {kind: fourier, count: 4}, {kind: fourier, count: 16}]}}
   baseline: {mc_samples: 10000, variants: [a, b, c], sample_counts: [100, 1000, 10000]}
 
 ns:

@@ -84,7 +84,7 @@ SECTIONS: tuple[str, ...] = (
 
 #: Per-case stages, in pipeline order, then the whole-config stages.
 CASE_STAGES: tuple[str, ...] = (
-    "train", "reference", "project", "decay", "validate", "smpc", "baseline",
+    "train", "reference", "project", "decay", "validate", "smpc", "baseline", "actuator_sweep",
 )
 STAGES: tuple[str, ...] = (*CASE_STAGES, "figures", "tables")
 
@@ -92,13 +92,15 @@ STAGES: tuple[str, ...] = (*CASE_STAGES, "figures", "tables")
 STAGE_DIRS: dict[str, str] = {
     "train": "pinn", "reference": "reference", "project": "pce", "decay": "decay",
     "validate": "validation", "smpc": "smpc", "baseline": "baseline",
+    "actuator_sweep": "actuators",
 }
 
 #: Snakemake rule name of each stage (DESIGN.md's pipeline arrows).
 RULE_NAMES: dict[str, str] = {
     "train": "train_pinn", "reference": "reference", "project": "project_pce",
     "decay": "decay_check", "validate": "validate", "smpc": "smpc",
-    "baseline": "mc_smpc_baseline", "figures": "figures", "tables": "tables",
+    "baseline": "mc_smpc_baseline", "actuator_sweep": "actuator_sweep", "figures": "figures",
+    "tables": "tables",
 }
 
 #: Which config pieces each per-case stage reads (docs/INTERFACES.md, "Stage functions").
@@ -111,7 +113,25 @@ _STAGE_KEYS: dict[str, tuple[str, ...]] = {
     "validate": ("pde", "pce", "grid", "validate", "seed"),
     "smpc": ("pde", "pce", "smpc", "seed"),
     "baseline": ("pde", "pce", "smpc", "baseline", "seed"),
+    "actuator_sweep": ("pde", "pce", "smpc", "seed"),
 }
+
+#: Keys of a section a stage does not read (left out of its params, so an edit there does
+#: not rerun it): ``smpc.actuators`` is the actuator sweep's alone; the sweep runs no chance
+#: constraint and no verification loop.
+_STAGE_EXCLUDES: dict[str, dict[str, tuple[str, ...]]] = {
+    "smpc": {"smpc": ("actuators",)},
+    "baseline": {"smpc": ("actuators",)},
+    "actuator_sweep": {"smpc": ("chance", "verification")},
+}
+
+
+def _stage_section(stage: str, key: str, value: Any) -> Any:
+    """``value`` of section ``key`` as ``stage`` reads it (:data:`_STAGE_EXCLUDES` removed)."""
+    drop = _STAGE_EXCLUDES.get(stage, {}).get(key, ())
+    if not drop or not isinstance(value, Mapping):
+        return value
+    return {k: v for k, v in value.items() if k not in drop}
 
 #: The ``<case>.pde`` shape keys of each parameter family (pinnpce.pdes.PARAMETER_FAMILIES).
 _FAMILY_SHAPE_KEYS: dict[str, tuple[str, ...]] = {
@@ -554,6 +574,69 @@ def _chance_problems(filled: Mapping[str, Any]) -> list[tuple[str, str]]:
     return problems
 
 
+def _case_lengths(case_class: Any, section: Mapping[str, Any]) -> tuple[float, ...] | None:
+    """The periodic box lengths of a case (its class built with ``<case>.pde``), if it builds."""
+    pde = section.get("pde") if isinstance(section.get("pde"), dict) else {}
+    try:
+        lengths = case_class(**pde).lengths
+        return tuple(float(v) for v in lengths)
+    except Exception:  # a bad pde override is reported by _pde_key_problems / the stage
+        return None
+
+
+def _smpc_problems(config: Mapping[str, Any], known_cases: Any) -> list[tuple[str, str]]:
+    """``<case>.smpc`` checks that need the case: sensor positions inside the domain [0, L]
+    (``measurement.positions``, ``chance.sensors``), point sensors only on a 1D domain,
+    actuator sweeps only for cases with actuator shapes, distinct counts, uniform = 1."""
+    if not isinstance(known_cases, Mapping):
+        return []
+    problems = []
+    for case, case_class in known_cases.items():
+        section = config.get(case)
+        smpc = section.get("smpc") if isinstance(section, dict) else None
+        if not isinstance(smpc, dict):
+            continue
+        lengths = _case_lengths(case_class, section)
+        measurement = smpc.get("measurement") if isinstance(smpc.get("measurement"), dict) else {}
+        chance = smpc.get("chance") if isinstance(smpc.get("chance"), dict) else {}
+        if measurement.get("sensors") == "points" and lengths is not None and len(lengths) != 1:
+            where = f"{case}.smpc.measurement.sensors"
+            problems.append((where, f"{where}: point sensors need a 1D field state; the {case} "
+                                    "state is measured as a whole (sensors: full)"))
+        for where, values in ((f"{case}.smpc.measurement.positions", measurement.get("positions")),
+                              (f"{case}.smpc.chance.sensors", chance.get("sensors"))):
+            if not isinstance(values, list) or lengths is None or len(lengths) != 1:
+                continue
+            outside = [v for v in values if _is_number(v) and not 0.0 <= v <= lengths[0]]
+            if outside:
+                problems.append((where, (
+                    f"{where}: position(s) {outside} lie outside the domain [0, {lengths[0]:g}] "
+                    f"of {case}; give x inside it")))
+        actuators = smpc.get("actuators") if isinstance(smpc.get("actuators"), dict) else {}
+        sweep = actuators.get("sweep")
+        if not isinstance(sweep, list) or not sweep:
+            continue
+        where = f"{case}.smpc.actuators.sweep"
+        if not callable(getattr(case_class, "actuator_shapes", None)):
+            problems.append((where, f"{where}: case {case} has no actuator shapes (its state is "
+                                    "not a field over x): remove the sweep"))
+            continue
+        counts = []
+        for i, item in enumerate(sweep):
+            if not isinstance(item, dict):
+                continue
+            count = item.get("count", 1)
+            if item.get("kind") == "uniform" and count != 1:
+                problems.append((f"{where}[{i}]", (
+                    f"{where}[{i}]: the uniform input is one actuator; drop count or set 1")))
+            counts.append(1 if item.get("kind") == "uniform" else count)
+        if len(set(map(str, counts))) != len(counts):
+            problems.append((where, (
+                f"{where}: actuator counts must be distinct (metrics <case>.actuators.m<count>),"
+                f" got {counts}")))
+    return problems
+
+
 def _pde_keys(known_cases: Any) -> dict[str, list[str]]:
     """Accepted ``<case>.pde`` keys: the dataclass fields of each case class, when given.
 
@@ -621,6 +704,7 @@ def validate_config(
     pde_keys = _pde_keys(known_cases)
     validator = _cached_validator(Path(schema_path) if schema_path else default_schema_path())
     semantic = _semantic_problems(filled, known) + _pde_key_problems(filled, pde_keys)
+    semantic += _smpc_problems(filled, known_cases)
     unknown_top = {path for path, _ in semantic if path in filled and path not in GLOBAL_KEYS}
     schema_problems = []
     try:
@@ -676,7 +760,10 @@ def _figure_sections(config: Mapping[str, Any],
         case_section = _case_section(config, case)
         chosen = sections.setdefault(case, {})
         for key in wanted:
-            chosen[key] = case_section.get(key, {})
+            value = _stage_section(stage, key, case_section.get(key, {}))
+            if key in chosen and isinstance(chosen[key], Mapping) and isinstance(value, Mapping):
+                value = {**chosen[key], **value}  # two stages of one section: what either reads
+            chosen[key] = value
     return {case: dict(sorted(chosen.items())) for case, chosen in sections.items()}
 
 
@@ -733,7 +820,7 @@ def stage_params(config: Mapping[str, Any], case: str | None, stage: str, *,
                 "n_nodes": quadrature["n_nodes"],
             }
         else:
-            params[key] = section.get(key, {})
+            params[key] = _stage_section(stage, key, section.get(key, {}))
     return copy.deepcopy(params)
 
 
@@ -772,6 +859,7 @@ def _stage_files(case: str, stage: str, root: Path) -> dict[str, Path]:
         "validate": {"validation": base / "validation.h5"},
         "smpc": {"closed_loop": base / "closed_loop.h5"},
         "baseline": {"baseline": base / "mc_smpc.h5"},
+        "actuator_sweep": {"sweep": base / "actuator_sweep.h5"},
     }[stage] | {"metrics": base / "metrics.json"}
 
 
@@ -785,6 +873,7 @@ STAGE_INPUTS: dict[str, dict[str, tuple[str, str]]] = {
                  "reference": ("reference", "fields")},
     "smpc": {"fields": ("project", "fields"), "reference": ("reference", "fields")},
     "baseline": {"fields": ("project", "fields")},
+    "actuator_sweep": {"fields": ("project", "fields"), "reference": ("reference", "fields")},
 }
 
 def conditional_inputs(config: Mapping[str, Any], case: str | None, stage: str,

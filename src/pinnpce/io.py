@@ -77,6 +77,7 @@ PRODUCER = {
     "validation": "validate (snakemake results/<case>/validation/validation.h5)",
     "closed_loop": "smpc (snakemake results/<case>/smpc/closed_loop.h5)",
     "mc_smpc": "baseline (snakemake results/<case>/baseline/mc_smpc.h5)",
+    "actuator_sweep": "actuator_sweep (snakemake results/<case>/actuators/actuator_sweep.h5)",
     "polynomial_chaos": "pinnpce.pce.PolynomialChaos.save",
 }
 

@@ -109,6 +109,7 @@ def test_smpc_stage_writes_artifact_and_metrics(ns_fields: dict, tmp_path) -> No
     write_artifact(fields, "pce_fields", ns_fields, attrs={"case": "ns"})
     outputs = {"closed_loop": tmp_path / "closed_loop.h5", "metrics": tmp_path / "metrics.json"}
     params = paper_params("ns", "smpc", smpc={"n_true": 8, "open_loop": False,
+                                               "feedback": "none",
                                                "chance": {"epsilon_p": 0.0}})
     metrics = smpc_stage.run("ns", params, {"fields": fields}, outputs, log=tmp_path / "log")
     assert json.loads(outputs["metrics"].read_text()) == pytest.approx(metrics)
@@ -182,26 +183,6 @@ def test_forward_euler_option_runs_and_differs(kdv_fields: dict) -> None:
             for s in ("ifrk4", "euler")}
     a, b = maps["ifrk4"].predict(v), maps["euler"].predict(v)
     assert np.all(np.isfinite(b)) and 0 < np.max(np.abs(a - b)) < 0.1 * np.max(np.abs(a))
-
-
-def test_measured_feedback_corrects_a_biased_surrogate(ns_fields: dict) -> None:
-    """A surrogate whose amplitude is 2 % low: open-loop state estimate vs measured feedback."""
-    from pinnpce.smpc.closed_loop import run_feedback_loop
-
-    biased = dict(ns_fields)
-    biased["node_fields"] = 0.98 * ns_fields["node_fields"]
-    case = get_case("ns")
-    setup = build_setup(case, biased, paper_smpc("ns"))
-    nu = np.array([0.0105])
-    open_loop = run_closed_loop(setup.controller, setup.make_plant(nu), setup.reference,
-                                setup.n_steps, 1)
-    feedback = run_feedback_loop(setup.controller, setup.make_plant(nu), setup.reference,
-                                 setup.n_steps, 1)
-    ref = setup.reference(np.arange(setup.n_steps + 1))[:, 0]
-    err_open = np.sqrt(np.mean((open_loop.plant_states[:, 0, 0] - ref) ** 2))
-    err_feedback = np.sqrt(np.mean((feedback.plant_states[:, 0, 0] - ref) ** 2))
-    assert err_open > 5e-3
-    assert err_feedback < 0.2 * err_open
 
 
 def test_failing_solver_falls_back_and_is_counted(ns_fields: dict, caplog) -> None:

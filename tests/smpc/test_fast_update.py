@@ -11,12 +11,15 @@ from pinnpce.pdes import get_case
 from pinnpce.smpc.builders import build_setup
 from pinnpce.smpc.closed_loop import closed_loop_cost, run_closed_loop
 from pinnpce.smpc.gauss_newton import LinearPartHessian, TrackingResiduals
+from pinnpce.smpc.settings import ActuatorSettings
 
 
-def _setup(fields: dict, name: str, **smpc: object):  # noqa: ANN202
-    base = {"actuators": {"kind": "fourier", "count": 5}, "horizon": 8,
-            "chance": {"enabled": False}, "n_true": 2}
-    return build_setup(get_case(name), fields, paper_smpc(name, {**base, **smpc}))
+def _setup(fields: dict, name: str, actuators: dict | None = None,
+           **smpc: object):  # noqa: ANN202
+    base = {"horizon": 8, "chance": {"enabled": False}, "n_true": 2}
+    act = {"kind": "fourier", "count": 5, **(actuators or {})}
+    return build_setup(get_case(name), fields, paper_smpc(name, {**base, **smpc}),
+                       actuators=ActuatorSettings(act["kind"], int(act["count"]), None))
 
 
 def _autograd_jacobian(step_map, v: np.ndarray) -> np.ndarray:  # noqa: ANN001

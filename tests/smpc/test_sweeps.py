@@ -26,7 +26,7 @@ DELTAS = [0.2, 0.01, 0.05]  # unsorted on purpose: the artifact sorts them
 def ns_sweep(ns_fields: dict):
     exp = run_experiment(get_case("ns"), ns_fields,
                          paper_smpc("ns", {"n_true": 64, "open_loop": False, "verification": False,
-                          "chance": {"delta_sweep": DELTAS}}), seed=0)
+                          "chance": {"delta_sweep": DELTAS, "quantile": "gaussian"}}), seed=0)
     return exp, *closed_loop_datasets(exp)
 
 
@@ -165,3 +165,22 @@ def test_cantelli_tightening_holds_every_swept_delta(ns_sweep, ns_fields: dict) 
     gaussian = dict(zip(ns_sweep[1]["deltas"], ns_sweep[1]["violation_rate"], strict=True))
     assert gaussian[0.2] > 0.2  # the Gaussian back-off at the same draws (see above)
     assert ds["violation_rate"][-1] < gaussian[0.2]
+
+
+def test_pce_quantile_calibrates_every_swept_delta(ns_fields: dict) -> None:
+    """The expansion's own (1 − δ) quantile (``quantile: pce``; a linear constraint of the QP
+    for this monotone amplitude): exact nodes, ε_P = 0, the paper's loop of node states.
+
+    A(t; ξ) decreases in ξ, so the tightened lower bound admits exactly the draws with
+    ξ ≤ F⁻¹(1 − δ) = 1 − 2δ of ξ ~ U[−1, 1]: the violated fraction is the fraction of the
+    64 draws above, a Binomial(64, δ)/64 variable (mean δ: calibrated, unlike the Gaussian
+    back-off's (1 − Φ⁻¹(1 − δ)/√3)/2 above).
+    """
+    exp = run_experiment(get_case("ns"), ns_fields,
+                         paper_smpc("ns", {"n_true": 64, "open_loop": False, "verification": False,
+                          "chance": {"delta_sweep": [0.05, 0.1, 0.2], "quantile": "pce"}}),
+                         seed=0)
+    ds, _ = closed_loop_datasets(exp)
+    beyond = np.array([np.mean(exp.xi_true > 1.0 - 2.0 * d) for d in ds["deltas"]])
+    np.testing.assert_array_equal(ds["violation_rate"], beyond)
+    assert closed_loop_metrics(exp)["ns.smpc.n_fallback"] == 0

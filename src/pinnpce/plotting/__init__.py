@@ -5,12 +5,14 @@ Each ``fig_<label>(…artifact paths…, out)`` reads the artifacts it draws thr
 ``.png``) atomically. Names follow the paper's labels (``fig:NS_forward_mean`` →
 :func:`fig_NS_forward_mean`); the extra figures are
 :func:`fig_violation_rates`, :func:`fig_time_to_accuracy`,
-:func:`fig_speedup_vs_samples` and :func:`fig_error_budget`.
+:func:`fig_speedup_vs_samples`, :func:`fig_error_budget`, :func:`fig_learning` and
+:func:`fig_actuator_sweep`.
 ``pinnpce.stages.figures`` maps figure names to these functions and their inputs.
 """
 
 from __future__ import annotations
 
+from pinnpce.plotting.actuators import fig_actuator_sweep
 from pinnpce.plotting.control import fig_Burgers_control, fig_kdv_control
 from pinnpce.plotting.decay import fig_pce_decay
 from pinnpce.plotting.error_budget import fig_error_budget
@@ -20,6 +22,7 @@ from pinnpce.plotting.forward import (
     fig_NS_forward_mean,
     fig_NS_forward_std,
 )
+from pinnpce.plotting.learning import fig_learning
 from pinnpce.plotting.navier_stokes import (
     fig_NS_control_performance,
     fig_NS_controlled_mean,
@@ -33,7 +36,7 @@ from pinnpce.plotting.violation import fig_violation_rates
 __all__ = [
     "fig_Burgers_analysis", "fig_Burgers_control", "fig_NS_control_performance",
     "fig_NS_controlled_mean", "fig_NS_forward_mean", "fig_NS_forward_std",
-    "fig_NS_pce_validation", "fig_NS_tracking_error_fields", "fig_error_budget",
-    "fig_kdv_analysis", "fig_kdv_control", "fig_pce_decay", "fig_speedup_vs_samples",
-    "fig_time_to_accuracy", "fig_violation_rates",
+    "fig_NS_pce_validation", "fig_NS_tracking_error_fields", "fig_actuator_sweep",
+    "fig_error_budget", "fig_kdv_analysis", "fig_kdv_control", "fig_learning", "fig_pce_decay",
+    "fig_speedup_vs_samples", "fig_time_to_accuracy", "fig_violation_rates",
 ]

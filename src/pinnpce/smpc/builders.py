@@ -43,13 +43,14 @@ from pinnpce.pdes.base import (
     require,
 )
 from pinnpce.smpc.amplitude_map import TaylorGreenAmplitudeMap
+from pinnpce.smpc.chance_quantile import quantile_rule
 from pinnpce.smpc.gradient_controller import GradientController
 from pinnpce.smpc.moments import PCEMoments
 from pinnpce.smpc.plant import AmplitudePlant, SpectralPlant
 from pinnpce.smpc.predictor import AffineMap, MomentPredictor
 from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
 from pinnpce.smpc.qp_controller import QPController
-from pinnpce.smpc.settings import SMPCSettings
+from pinnpce.smpc.settings import UNIFORM_INPUT, ActuatorSettings, SMPCSettings
 from pinnpce.smpc.shift_map import GalileanShiftMap
 
 __all__ = ["SMPCSetup", "build_setup", "node_states", "mode_indices"]
@@ -153,6 +154,7 @@ def build_setup(
     epsilon_p: float | np.ndarray | None = None,
     with_constraints: bool = False,
     tightened: bool = True,
+    actuators: ActuatorSettings = UNIFORM_INPUT,
 ) -> SMPCSetup:
     """Predictor, controller, reference and plant factory for ``case``.
 
@@ -167,6 +169,8 @@ def build_setup(
             ``settings.chance.epsilon_p`` when that is a number).
         with_constraints: put the chance constraints into the controller.
         tightened: with them, use the tightened form (False: the nominal C μ ≤ b).
+        actuators: how the input enters a field state (default the paper's uniform input;
+            the sets of ``smpc.actuators.sweep`` in the actuator sweep).
     """
     settings = SMPCSettings.from_section(settings, f"{case.name}.smpc")
     t = np.asarray(datasets["t"], dtype=np.float64)
@@ -192,7 +196,7 @@ def build_setup(
         state_weight = np.ones(1)
     else:
         x = np.asarray(datasets["x"], dtype=np.float64)
-        act = settings.actuators
+        act = actuators
         shapes = case.actuator_shapes(act.kind, int(act.count), x, act.width)
         kind_map = settings.map
         if kind_map == "auto":
@@ -241,6 +245,10 @@ def build_setup(
                              "or one per constraint row) to build_setup/run_experiment")
         eps = 0.0  # unconstrained controller (e.g. the MC baseline): ε_P is not used
     constraints = _chance_constraints(case, settings, x, np.asarray(eps, dtype=np.float64))
+    if constraints is not None and constraints.quantile_kind == "pce":
+        # the back-off under the prior of ξ in the moments' basis (the learning loop swaps
+        # in the posterior's rule at every update)
+        constraints = constraints.with_rule(quantile_rule(families[0], moments.basis))
     if constraints is not None and not tightened:
         constraints = constraints.with_tightening(False)
     horizon = int(settings.horizon)

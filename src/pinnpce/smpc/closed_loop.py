@@ -8,8 +8,8 @@ of line 10: the node states advanced by the surrogate with the applied
 inputs, as the paper does; the plant's ξ is unknown to the controller), and
 the next update is warm-started from the plan shifted by r steps.
 
-:func:`run_feedback_loop` is the alternative for one plant realisation with the
-state measured at every update (offset-free estimate d = z_meas − μ).
+:mod:`pinnpce.smpc.measured_loop` is the measured-state alternative (``smpc.feedback:
+measured``, the default): one loop per plant, the state measured at every update.
 
 :func:`best_open_loop` solves the same cost over the whole horizon at once
 from t = 0 (what no receding-horizon controller can beat for this model),
@@ -31,8 +31,8 @@ from pinnpce.smpc.controller import SolveResult
 from pinnpce.smpc.gradient_controller import GradientController
 from pinnpce.smpc.qp_controller import QPController
 
-__all__ = ["ClosedLoopResult", "run_closed_loop", "run_feedback_loop", "closed_loop_cost",
-           "best_open_loop", "fallback_count"]
+__all__ = ["ClosedLoopResult", "run_closed_loop", "closed_loop_cost", "best_open_loop",
+           "fallback_count"]
 
 logger = logging.getLogger(__name__)
 
@@ -86,14 +86,14 @@ class _LoopRecord:
         self.slack: list[float] = []
         self.statuses: list[str] = []
 
-    def apply(self, predictor: Any, plant: Any, result: SolveResult, k: int, n_apply: int,
-              offset: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+    def apply(self, predictor: Any, plant: Any, result: SolveResult, k: int, n_apply: int
+              ) -> tuple[np.ndarray, int]:
         """Apply the first ``n_apply`` inputs of ``result.v`` from step k to the predictor's
-        node states and to the plant and record them (predicted means shifted by ``offset``
-        d (n,) when given). Returns (the rest of the plan, the number applied)."""
+        node states and to the plant and record them. Returns (the rest of the plan, the
+        number applied)."""
         apply = result.v[:n_apply]
         applied = predictor.predict(apply)  # moments at t_{k+1..k+r} before moving on
-        self.means.extend(applied.mean if offset is None else applied.mean + offset)
+        self.means.extend(applied.mean)
         self.stds.extend(np.sqrt(applied.variance()))
         predictor.map.advance(apply)
         self.states.extend(plant.advance(apply))
@@ -172,49 +172,6 @@ def run_closed_loop(
             bar.update(n_applied)
     if bar is not None:
         bar.close()
-    return record.result()
-
-
-def run_feedback_loop(
-    controller: QPController | GradientController,
-    plant: Any,
-    reference: ReferenceFn,
-    n_steps: int,
-    update_every: int,
-) -> ClosedLoopResult:
-    """Closed loop on ONE plant realisation with measured-state (offset-free) feedback.
-
-    At every update the plant state z_meas (n,) is measured and the prediction
-    error d = z_meas − μ_k of the PINN-PCE mean is taken as a constant additive
-    disturbance over the horizon (the standard offset-free MPC estimate):
-    predicted states z_i + d, i.e. the controller tracks r_i − d and the chance
-    constraints use b − C d. The node states themselves still advance with the
-    surrogate. ``plant`` must hold a batch of one (``states()`` (1, n)).
-    The map is reset first; ``predicted_mean`` holds μ_k + d_k.
-    """
-    predictor = controller.predictor
-    step_map = predictor.map
-    step_map.reset()
-    base_constraints = controller.constraints
-    z0 = plant.states()
-    record = _LoopRecord(n_steps, step_map.n_inputs, z0, z0[0],
-                         np.sqrt(predictor.current().variance()[0]))
-    plan: np.ndarray | None = None
-    k = 0
-    try:
-        while k < n_steps:
-            k0 = step_map.time_index
-            d = record.states[-1][0] - predictor.current().mean[0]  # (n,)
-            if base_constraints is not None:
-                controller.constraints = base_constraints.with_bounds(
-                    base_constraints.bounds - np.atleast_2d(base_constraints.rows) @ d)
-            horizon = controller.horizon_now()
-            result = controller.solve(reference(k0 + 1 + np.arange(horizon)) - d, plan)
-            plan, n_applied = record.apply(predictor, plant, result, k,
-                                           min(update_every, n_steps - k), offset=d)
-            k += n_applied
-    finally:
-        controller.constraints = base_constraints
     return record.result()
 
 

@@ -136,6 +136,7 @@ class SpectralStepMap:
         if shapes.shape[1] != self.n_state:
             raise ValueError(f"actuator shapes must be (m, nx={self.n_state}), got {shapes.shape}")
         self.n_inputs = shapes.shape[0]
+        self.shapes = shapes
         self.dt = float(dt)
         self.substeps = int(substeps)
         self.n_times = n_times
@@ -170,6 +171,16 @@ class SpectralStepMap:
 
     def steps_available(self) -> int | None:
         return None if self.n_times is None else self.n_times - 1 - self.time_index
+
+    def set_current(self, states: np.ndarray) -> None:
+        """Replace the current node states by ``states`` (N_s, nx) (a state estimate's
+        re-anchoring, :func:`pinnpce.smpc.reprojection.anchor_node_states`); the time stays."""
+        z = np.asarray(states, dtype=np.float64)
+        if z.shape != (self.n_members, self.n_state):
+            raise ValueError(f"states must be (N_s, nx) = {(self.n_members, self.n_state)}, "
+                             f"got {z.shape}")
+        self._state = torch.from_numpy(np.fft.rfft(z, axis=-1))
+        self._last_rollout = None
 
     def _nonlinear(self, v_hat: torch.Tensor, f_hat: torch.Tensor) -> torch.Tensor:
         u = torch.fft.irfft(v_hat * self._dealias, n=self.n_state, dim=-1)

@@ -1,5 +1,6 @@
-"""The closed-loop experiment of one case: controlled, uncontrolled, open-loop optimum, risk.
+"""The paper-verification experiment of one case: controlled, uncontrolled, open-loop optimum, risk.
 
+``smpc.feedback: none`` (the measured-state default is :mod:`pinnpce.smpc.measured_experiment`):
 :func:`run_experiment` runs, from the PINN-PCE fields,
 
 1. the uncontrolled plant (all inputs 0);
@@ -42,7 +43,6 @@ from pinnpce.smpc.closed_loop import (
     closed_loop_cost,
     fallback_count,
     run_closed_loop,
-    run_feedback_loop,
 )
 from pinnpce.smpc.closed_loop_artifact import CONSTRAINED_SUFFIX, delta_sweep_arrays
 from pinnpce.smpc.metrics import (
@@ -57,9 +57,8 @@ from pinnpce.smpc.problem import measured_output_error
 from pinnpce.smpc.settings import SMPCSettings
 from pinnpce.smpc.shift_map import GalileanShiftMap
 
-__all__ = ["Experiment", "run_experiment", "closed_loop_metrics", "true_parameter_batch",
-           "verification_fields", "run_feedback_experiment", "sweep_deltas",
-           "measured_epsilon"]
+__all__ = ["Experiment", "PlantBatchViews", "run_experiment", "closed_loop_metrics",
+           "true_parameter_batch", "verification_fields", "sweep_deltas", "measured_epsilon"]
 
 
 logger = logging.getLogger(__name__)
@@ -146,24 +145,15 @@ def true_parameter_batch(case: PDECase, n: int, seed: int) -> tuple[np.ndarray, 
     return xi, case.parameter.from_standard(xi)
 
 
-@dataclass
-class Experiment:
-    """Everything :func:`run_experiment` computed (arrays over t_0..t_K unless said)."""
+class PlantBatchViews:
+    """Views of plant states simulated at the B true draws followed by the N_s Gauss nodes.
 
-    case: PDECase
+    Needs ``setup``, ``weights`` (N_s,) and ``xi_true`` (B,); states are (K + 1, B + N_s, n).
+    """
+
     setup: SMPCSetup
     weights: np.ndarray
     xi_true: np.ndarray
-    controlled: ClosedLoopResult
-    uncontrolled_states: np.ndarray
-    open_loop_inputs: np.ndarray | None
-    closed_loop_cost: float
-    open_loop_cost: float
-    constrained: dict[str, ClosedLoopResult] = field(default_factory=dict)
-    open_loop_states: np.ndarray | None = None
-    #: δ of ``smpc.chance.delta_sweep`` -> the tightened closed loop at that δ
-    delta_sweep: dict[float, ClosedLoopResult] = field(default_factory=dict)
-    space: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def n_true(self) -> int:
@@ -190,6 +180,26 @@ class Experiment:
         var = np.einsum("kjn,j->kn", (self.node_states(states) - mean[:, None]) ** 2,
                         self.weights)
         return np.sqrt(np.maximum(var, 0.0))
+
+
+@dataclass
+class Experiment(PlantBatchViews):
+    """Everything :func:`run_experiment` computed (arrays over t_0..t_K unless said)."""
+
+    case: PDECase
+    setup: SMPCSetup
+    weights: np.ndarray
+    xi_true: np.ndarray
+    controlled: ClosedLoopResult
+    uncontrolled_states: np.ndarray
+    open_loop_inputs: np.ndarray | None
+    closed_loop_cost: float
+    open_loop_cost: float
+    constrained: dict[str, ClosedLoopResult] = field(default_factory=dict)
+    open_loop_states: np.ndarray | None = None
+    #: δ of ``smpc.chance.delta_sweep`` -> the tightened closed loop at that δ
+    delta_sweep: dict[float, ClosedLoopResult] = field(default_factory=dict)
+    space: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def run_experiment(
@@ -406,74 +416,3 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
             out[f"constrained_solve_ms_median{suffix}"] = 1e3 * float(
                 np.median(result.solve_seconds))
     return {f"{name}.smpc.{key}": float(value) for key, value in out.items()}
-
-
-def run_feedback_experiment(
-    case: PDECase,
-    datasets: Mapping[str, np.ndarray],
-    settings: SMPCSettings,
-    *,
-    seed: int,
-    epsilon_p: float | np.ndarray | None = None,
-) -> dict[str, float]:
-    """Per-realisation closed loops with measured-state feedback; ``<case>.smpc_feedback.*``.
-
-    For each of the ``n_true`` seeded draws ξ_b (the same draws as
-    :func:`run_experiment`) the plant at ξ_b is controlled by
-    :func:`~pinnpce.smpc.closed_loop.run_feedback_loop` (offset-free estimate
-    d = z_meas − μ), once without state constraints and, with a chance constraint,
-    once tightened and once nominal. Metrics:
-
-    * ``tracking_rms``: √(mean over draws b and t_k, k = 0..K, of ‖z_b(t_k) − r(t_k)‖²/n)
-      (NS: of (A_b − A_ref)²), the root of the sample expected squared tracking error;
-    * Burgers/KdV ``tracking_rel_l2_<t>``: mean over draws of ‖z_b − r‖₂/‖r‖₂ at each
-      report time, and ``tracking_rel_l2_max`` over the times;
-    * ``violation_rate`` (tightened), ``violation_rate_untightened``: as in
-      :func:`closed_loop_metrics` (max over steps and rows of the violating fraction
-      of draws); ``solve_ms_median`` over all updates of the unconstrained loops.
-    """
-    settings_setup = build_setup(case, datasets, settings, epsilon_p=epsilon_p)
-    _, nu_true = true_parameter_batch(case, int(settings.n_true), seed)
-    runs: dict[str, list[ClosedLoopResult]] = {"free": []}
-    variants = [("free", False, True)]
-    if settings_setup.constraints is not None:
-        variants += [("tightened", True, True), ("untightened", True, False)]
-        runs.update(tightened=[], untightened=[])
-    for label, with_constraints, tightened in variants:
-        setup = build_setup(case, datasets, settings, epsilon_p=epsilon_p,
-                            with_constraints=with_constraints, tightened=tightened)
-        for nu in nu_true:
-            runs[label].append(run_feedback_loop(setup.controller, setup.make_plant(np.array([nu])),
-                                                 setup.reference, setup.n_steps,
-                                                 setup.update_every))
-    name = case.name
-    ref = settings_setup.reference(np.arange(settings_setup.n_steps + 1))  # (K+1, n)
-    free = np.stack([r.plant_states[:, 0] for r in runs["free"]])  # (B, K+1, n)
-    out: dict[str, float] = {
-        "tracking_rms": float(np.sqrt(np.mean((free - ref[None]) ** 2))),
-        "solve_ms_median": 1e3 * float(np.median(np.concatenate(
-            [r.solve_seconds for r in runs["free"]]))),
-        "n_draws": float(len(nu_true)),
-    }
-    if not isinstance(case, AmplitudeMode):
-        rel = []
-        for tau in settings.report_times or ():
-            k = int(round(float(tau) / settings_setup.dt))
-            if k > settings_setup.n_steps:
-                continue
-            tag = f"t{float(tau):g}".replace(".", "p")
-            value = float(np.mean(np.linalg.norm(free[:, k] - ref[k], axis=-1)
-                                  / np.linalg.norm(ref[k])))
-            out[f"tracking_rel_l2_{tag}"] = value
-            rel.append(value)
-        if rel:
-            out["tracking_rel_l2_max"] = max(rel)
-    constraints = settings_setup.constraints
-    if constraints is not None:
-        for label in ("tightened", "untightened"):
-            samples = np.stack([r.plant_states[1:, 0] for r in runs[label]], axis=1)  # (K, B, n)
-            rates = violation_rates(constraints.rows, constraints.bounds, samples)
-            suffix = "" if label == "tightened" else "_untightened"
-            out[f"violation_rate{suffix}"] = rates["max_step"]
-            out[f"violation_rate_pooled{suffix}"] = rates["pooled"]
-    return {f"{name}.smpc_feedback.{key}": value for key, value in out.items()}

@@ -28,7 +28,8 @@ prediction under the current posterior of ξ (mean m, variance v per output):
   measurement, ẑ = m + K (y − m), K = v / (v + σ_y²), Var ẑ = K σ_y². Lower noise
   where the surrogate is sharper than the sensor; give v the surrogate's model error
   (e.g. + ε_P²), or a biased surrogate pulls the estimate towards its bias.
-* ``"offset"`` (point sensors): ẑ = m + B θ, θ = argmin ‖H (m + B θ) − y‖²: the
+* ``"offset"`` (point or full-state sensors, y = H z): ẑ = m + B θ,
+  θ = argmin ‖H (m + B θ) − y‖²: the
   surrogate's state at the posterior (its predictive mean) corrected by a smooth
   field B θ fitted to the sensor residuals; B defaults to the constant (the measured
   mean offset: a uniform input and a spatially uniform bias move exactly this), or
@@ -135,6 +136,11 @@ class FullStateSensors(_LinearSensors):
     def output_coefficients(self, coefficients: np.ndarray) -> np.ndarray:
         """PCE coefficients of the outputs from those of the state, ``(N_P, n)`` -> ``(N_P, n)``."""
         return np.asarray(coefficients, dtype=np.float64)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """H = I (n, n): y = H z."""
+        return np.eye(int(self.n_state))
 
 
 @dataclass(frozen=True)
@@ -279,7 +285,7 @@ def estimate_state(
     *,
     noise_std: float,
     prediction_var: np.ndarray | None = None,
-    sensors: PointSensors | None = None,
+    sensors: PointSensors | FullStateSensors | None = None,
     correction: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """A state estimate from a measurement and the surrogate's prediction (module docstring).
@@ -290,7 +296,8 @@ def estimate_state(
         prediction_mean: ``(n,)`` m, the surrogate's predicted state (posterior mean).
         noise_std: σ_y of each measured value (``sensors.output_noise_std``).
         prediction_var: ``(n,)`` v (``"blend"``): predictive variance, + model error².
-        sensors: the :class:`PointSensors` (``"offset"``).
+        sensors: the linear sensors y = H z (``"offset"``: :class:`PointSensors` or
+            :class:`FullStateSensors`).
         correction: ``(n, r)`` B (``"offset"``), default the constant column.
 
     Returns:
@@ -321,7 +328,8 @@ def estimate_state(
         return m + gain * (y - m), gain * sigma**2
     if kind == "offset":
         if sensors is None:
-            raise ValueError("sensors: 'offset' needs the PointSensors that took the measurement")
+            raise ValueError("sensors: 'offset' needs the linear sensors that took the "
+                             "measurement (PointSensors or FullStateSensors)")
         basis = np.ones((m.size, 1)) if correction is None else np.asarray(correction, float)
         if basis.ndim != 2 or basis.shape[0] != m.size or y.shape != (sensors.n_outputs,):
             raise ValueError(f"correction: expected (n={m.size}, r) and a measurement "

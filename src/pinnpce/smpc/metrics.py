@@ -10,10 +10,11 @@ response would give); sample statistics over the true draws are named so.
 from __future__ import annotations
 
 import numpy as np
+from scipy.stats import beta
 
 __all__ = [
     "amplitude_rmse", "integrated_expected_error", "relative_l2_at", "pointwise_relative_max",
-    "mean_squared_error_at", "violation_rates",
+    "mean_squared_error_at", "violation_rates", "binomial_interval", "worst_step_violations",
 ]
 
 
@@ -81,3 +82,32 @@ def violation_rates(rows: np.ndarray, bounds: np.ndarray, samples: np.ndarray
         "pooled": float(violated.mean()),
         "any": float(violated.any(axis=(0, 2)).mean()),
     }
+
+
+def worst_step_violations(rows: np.ndarray, bounds: np.ndarray, samples: np.ndarray) -> int:
+    """max over steps k and rows j of the number of draws with C_j z_k > b_j.
+
+    Args: as :func:`violation_rates` (``samples (K, B, n)``). The ``max_step`` rate of
+    :func:`violation_rates` is this count over B.
+    """
+    values = np.einsum("qn,kbn->kbq", np.atleast_2d(rows), samples)
+    violated = values > np.asarray(bounds)[None, None, :]
+    return int(violated.sum(axis=1).max())
+
+
+def binomial_interval(successes: int, trials: int, level: float = 0.95) -> tuple[float, float]:
+    """Clopper–Pearson (exact) two-sided interval of a binomial proportion.
+
+    [B(α/2; k, n − k + 1), B(1 − α/2; k + 1, n − k)] with B(p; a, b) the Beta quantile and
+    α = 1 − ``level`` (0 and 1 at k = 0 and k = n). For a violation rate: k the violating
+    draws out of the n = B independent true-ξ plants at the worst step and row (the rate
+    is a maximum over steps and rows, so the interval is that step's, not a joint one).
+    """
+    k, n = int(successes), int(trials)
+    if n < 1 or not 0 <= k <= n:
+        raise ValueError(f"binomial_interval: need 0 <= successes <= trials, trials >= 1; got "
+                         f"{successes}, {trials}")
+    alpha = 1.0 - float(level)
+    low = 0.0 if k == 0 else float(beta.ppf(alpha / 2, k, n - k + 1))
+    high = 1.0 if k == n else float(beta.ppf(1 - alpha / 2, k + 1, n - k))
+    return low, high

@@ -71,7 +71,8 @@ class PCEMoments:
         nodes: (N_s, M) standard ξ of the quadrature rule.
         weights: (N_s,) quadrature weights (probability measure, summing to 1).
         multi_indices: (N_P, M) exponents; the zero index must be present.
-        families: polynomial family per dimension (``["legendre"]``).
+        families: polynomial family per dimension (``["legendre"]``; a family object, e.g.
+            the posterior's, for an unregistered measure).
     """
 
     def __init__(
@@ -79,7 +80,7 @@ class PCEMoments:
         nodes: np.ndarray,
         weights: np.ndarray,
         multi_indices: np.ndarray,
-        families: list[str] | tuple[str, ...],
+        families: list[Any] | tuple[Any, ...],
     ) -> None:
         nodes = np.asarray(nodes, dtype=np.float64)
         weights = np.asarray(weights, dtype=np.float64)

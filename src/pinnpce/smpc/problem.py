@@ -17,7 +17,14 @@ Navier–Stokes cost eq. NS_SMPC_cost is Q = 1, ρ = 1 + ρ_paper (E[(A − A_re
 Chance constraints P[C_j z_i ≤ b_j] ≥ 1 − δ_j, i = 1..N, in the tightened form
 (eq. smpc_chance_tightened, Proposition prop:error_tightened_chance)
 
-    g_{ij} = C_j μ_i + Φ⁻¹(1 − δ_j) √(C_j Σ_i C_jᵀ) + ‖C_j‖ ε_P − b_j ≤ 0.
+    g_{ij} = C_j μ_i + m_{ij} + ‖C_j‖ ε_P − b_j ≤ 0,
+
+with the back-off m_{ij} = κ_j σ_{ij} (σ_{ij}² = C_j Σ_i C_jᵀ) of ``smpc.chance.quantile``
+(:mod:`pinnpce.smpc.chance_quantile`): ``gaussian`` κ = Φ⁻¹(1 − δ_j) (the paper),
+``cantelli`` κ = √((1 − δ_j)/δ_j), or ``pce``: m_{ij} the (1 − δ_j) quantile of the row's
+own expansion C_j (z_i(ξ) − μ_i) under the measure of ξ the moments are taken over (the
+prior, or the posterior of the learning loop: :attr:`ChanceConstraints.rule`), so that
+C_j μ_i + m_{ij} is the (1 − δ_j) quantile of C_j z_i.
 
 ε_P is one number (the bound of Assumption pinn_accuracy on ‖z_PINN − z‖) or one per
 row, ε_{P,j}; :func:`measured_output_error` measures ε_{P,j} from the surrogate's
@@ -29,10 +36,18 @@ them back to the inputs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.stats import norm
+
+from pinnpce.smpc.chance_quantile import (
+    Backoff,
+    QuantileRule,
+    chance_backoff,
+    check_quantile_kind,
+    standard_kappa,
+)
 
 __all__ = ["TrackingCost", "ChanceConstraints", "InputSet", "MoveBlocking", "tightening_margin",
            "measured_output_error"]
@@ -179,7 +194,10 @@ class ChanceConstraints:
     """Rows C_j (q, n), bounds b_j (q,), risk levels δ_j (q,) in (0, 1), error bound ε_P ≥ 0.
 
     ``epsilon_p``: one bound for every row or one per row (q,), in state units; the
-    margin of row j is ‖C_j‖₂ ε_{P,j}.
+    margin of row j is ‖C_j‖₂ ε_{P,j}. ``quantile_kind``: the back-off of the module
+    docstring (``gaussian``, ``cantelli`` or ``pce``); ``rule``: the
+    :class:`~pinnpce.smpc.chance_quantile.QuantileRule` of the measure of ξ and the basis
+    of the moments (``pce`` only; :meth:`with_rule`, e.g. once per update of the posterior).
     """
 
     rows: np.ndarray
@@ -188,15 +206,12 @@ class ChanceConstraints:
     epsilon_p: float | np.ndarray = 0.0
     tightened: bool = True
     labels: tuple[str, ...] = field(default_factory=tuple)
-    #: κ_j of the back-off: "gaussian" Φ⁻¹(1 − δ_j) (eq. smpc_chance_tightened) or
-    #: "cantelli" √((1 − δ_j)/δ_j) (one-sided Chebyshev: P[X − μ ≥ κσ] ≤ δ for any law)
     quantile_kind: str = "gaussian"
+    rule: QuantileRule | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         rows = np.atleast_2d(self.rows)
-        if self.quantile_kind not in ("gaussian", "cantelli"):
-            raise ValueError("smpc.chance.quantile must be 'gaussian' or 'cantelli', "
-                             f"got {self.quantile_kind!r}")
+        check_quantile_kind(self.quantile_kind)
         if np.any((np.asarray(self.delta) <= 0) | (np.asarray(self.delta) >= 1)):
             raise ValueError(f"chance constraint delta must lie in (0, 1), got {self.delta}")
         if np.asarray(self.bounds).shape != (rows.shape[0],):
@@ -219,27 +234,48 @@ class ChanceConstraints:
     def n_rows(self) -> int:
         return int(np.atleast_2d(self.rows).shape[0])
 
+    @property
+    def delta_rows(self) -> np.ndarray:
+        """δ_j (q,)."""
+        return np.broadcast_to(np.asarray(self.delta, dtype=np.float64), (self.n_rows,)).copy()
+
     def with_bounds(self, bounds: np.ndarray) -> ChanceConstraints:
         """The same constraints with other bounds b (q,)."""
-        return ChanceConstraints(self.rows, np.asarray(bounds, dtype=np.float64), self.delta,
-                                 self.epsilon_p, self.tightened, self.labels,
-                                 self.quantile_kind)
+        return replace(self, bounds=np.asarray(bounds, dtype=np.float64))
 
     def with_tightening(self, tightened: bool) -> ChanceConstraints:
-        return ChanceConstraints(
-            self.rows, self.bounds, self.delta, self.epsilon_p, tightened, self.labels,
-            self.quantile_kind,
-        )
+        return replace(self, tightened=bool(tightened))
+
+    def with_rule(self, rule: QuantileRule | None) -> ChanceConstraints:
+        """The same constraints with the ``pce`` back-off taken under ``rule``'s measure."""
+        return replace(self, rule=rule)
 
     def quantile(self) -> np.ndarray:
-        """κ_j (q,): Φ⁻¹(1 − δ_j), or √((1 − δ_j)/δ_j) for ``quantile_kind="cantelli"``;
-        zero when the tightening is switched off."""
+        """κ_j (q,) of ``gaussian`` (Φ⁻¹(1 − δ_j)) or ``cantelli`` (√((1 − δ_j)/δ_j));
+        zero when the tightening is switched off. ``pce`` has no row-constant κ (its
+        back-off depends on the row's expansion): use :meth:`backoff`."""
         if not self.tightened:
             return np.zeros(self.n_rows)
-        delta = np.broadcast_to(np.asarray(self.delta, dtype=np.float64), (self.n_rows,))
-        if self.quantile_kind == "cantelli":
-            return np.sqrt((1.0 - delta) / delta)
-        return norm.ppf(1.0 - delta)
+        if self.quantile_kind == "pce":
+            raise ValueError("quantile: the 'pce' back-off depends on the row's expansion; "
+                             "use ChanceConstraints.backoff(row_dev)")
+        return standard_kappa(self.quantile_kind, self.delta_rows)
+
+    def backoff(self, row_dev: np.ndarray) -> Backoff:
+        """The back-off m_ij (module docstring) of C d_α ``row_dev (N, n_dev, q)``, with its
+        gradient (:class:`~pinnpce.smpc.chance_quantile.Backoff`; zero when not tightened).
+
+        Raises:
+            ValueError: ``pce`` without a :attr:`rule`.
+        """
+        dev = np.asarray(row_dev, dtype=np.float64)
+        if not self.tightened:
+            zeros = np.zeros((dev.shape[0], dev.shape[2]))
+            return Backoff(zeros, zeros.copy(), np.zeros_like(dev))
+        if self.quantile_kind == "pce" and self.rule is None:
+            raise ValueError("smpc.chance.quantile: 'pce' needs the quantile rule of the measure "
+                             "of xi (ChanceConstraints.with_rule(quantile_rule(...)))")
+        return chance_backoff(self.quantile_kind, self.delta_rows, dev, self.rule)
 
     def error_margin(self) -> np.ndarray:
         """‖C_j‖₂ ε_P (q,), zero when the tightening is switched off."""
@@ -249,8 +285,7 @@ class ChanceConstraints:
 
     def with_epsilon(self, epsilon_p: float | np.ndarray) -> ChanceConstraints:
         """The same constraints with another ε_P (one number or (q,))."""
-        return ChanceConstraints(self.rows, self.bounds, self.delta, epsilon_p, self.tightened,
-                                 self.labels, self.quantile_kind)
+        return replace(self, epsilon_p=epsilon_p)
 
     def evaluate(
         self, row_mean: np.ndarray, row_dev: np.ndarray
@@ -259,9 +294,6 @@ class ChanceConstraints:
 
         Returns (g, ∂g/∂(Cμ) (N, q) (= 1), ∂g/∂(C d) (N, n_dev, q)); g ≤ 0 is feasible.
         """
-        std = np.sqrt(np.sum(row_dev**2, axis=1))  # (N, q)
-        kappa = self.quantile()
-        g = row_mean + kappa * std + self.error_margin() - self.bounds
-        safe = np.where(std > 1e-300, std, np.inf)
-        d_dev = kappa * row_dev / safe[:, None, :]
-        return g, np.ones_like(row_mean), d_dev
+        back = self.backoff(row_dev)
+        g = row_mean + back.margin + self.error_margin() - self.bounds
+        return g, np.ones_like(row_mean), back.d_margin

@@ -141,34 +141,50 @@ class QPController(HorizonController):
                     "a_dev_t": np.ascontiguousarray(a_dev.T), "lower": lower, "upper": upper,
                     "scale_mean": scale_mean, "scale_dev": scale_dev, "mean_gain": mean_gain,
                     "dev_gain": dev_gain}
+        # cvxpy: everything that moves with the state or the map's nodes is a DPP parameter,
+        # so a map rebuilt at new nodes (the learning loop) re-solves without re-compiling
         theta = cp.Variable(n_moves)
         c_mean = cp.Parameter(n_steps * n)
         c_dev = cp.Parameter(n_steps * n_dev * n)
+        a_mean_p = cp.Parameter(a_mean.shape)
+        a_dev_p = cp.Parameter(a_dev.shape)
         objective = (
-            cp.sum_squares(a_mean @ theta + c_mean)
-            + cp.sum_squares(a_dev @ theta + c_dev)
+            cp.sum_squares(a_mean_p @ theta + c_mean)
+            + cp.sum_squares(a_dev_p @ theta + c_dev)
             + cp.sum_squares(r_half @ theta)
         )
         cons = [theta >= lower, theta <= upper]
         built = {"theta": theta, "c_mean": c_mean, "c_dev": c_dev, "scale_mean": scale_mean,
-                 "scale_dev": scale_dev, "mean_gain": mean_gain, "dev_gain": dev_gain}
+                 "scale_dev": scale_dev, "a_mean": a_mean_p, "a_dev": a_dev_p}
         if self.constraints is not None:
             rows = np.atleast_2d(self.constraints.rows)  # (q, n)
             n_rows = rows.shape[0]
-            k_mean = np.einsum("qn,ink->iqk", rows, mean_gain).reshape(-1, n_moves)
-            k_dev = np.einsum("qn,iank->iqak", rows, dev_gain).reshape(-1, n_moves)
             p_mean = cp.Parameter(n_steps * n_rows)
             p_dev = cp.Parameter(n_steps * n_rows * n_dev)
             slack = cp.Variable(n_steps * n_rows, nonneg=True)
             margin = cp.Parameter(n_steps * n_rows)  # b − ‖C‖ε_P (− C d with a disturbance)
-            kappa = np.tile(self.constraints.quantile(), n_steps)
-            lhs = k_mean @ theta + p_mean
-            if np.any(kappa > 0):
-                dev_expr = cp.reshape(k_dev @ theta + p_dev, (n_steps * n_rows, n_dev), order="C")
-                lhs = lhs + cp.multiply(kappa, cp.norm(dev_expr, 2, axis=1))
+            k_mean_p = cp.Parameter((n_steps * n_rows, n_moves))
+            k_dev_p = cp.Parameter((n_steps * n_rows * n_dev, n_moves))
+            built.update(k_mean_p=k_mean_p, k_dev_p=k_dev_p, rows=rows)
+            if self.constraints.quantile_kind == "pce" and self.constraints.tightened:
+                # the pce back-off m = wᵀ(C d) with w piecewise constant in d (exactly linear
+                # for a row monotone in ξ): a linear constraint, w fixed per solve
+                # (_set_pce_linearisation)
+                lin_gain = cp.Parameter((n_steps * n_rows, n_moves))
+                lin_offset = cp.Parameter(n_steps * n_rows)
+                lhs = lin_gain @ theta + lin_offset
+                built.update(lin_gain=lin_gain, lin_offset=lin_offset)
+            else:
+                kappa = np.tile(self.constraints.quantile(), n_steps)
+                lhs = k_mean_p @ theta + p_mean
+                if np.any(kappa > 0):
+                    dev_expr = cp.reshape(k_dev_p @ theta + p_dev, (n_steps * n_rows, n_dev),
+                                          order="C")
+                    lhs = lhs + cp.multiply(kappa, cp.norm(dev_expr, 2, axis=1))
             cons.append(lhs <= margin + slack)
             objective = objective + self.slack_penalty * cp.sum(slack)
-            built.update(p_mean=p_mean, p_dev=p_dev, slack=slack, rows=rows, margin=margin)
+            built.update(p_mean=p_mean, p_dev=p_dev, slack=slack, margin=margin)
+        _set_gains(built, n_steps, mean_gain, dev_gain, a_mean, a_dev)
         built["problem"] = cp.Problem(cp.Minimize(objective), cons)
         return built
 
@@ -179,11 +195,13 @@ class QPController(HorizonController):
         reference = np.asarray(reference, dtype=np.float64)[:n_steps]
         mean0, mean_gain, dev0, dev_gain, b = self._affine_moments(n_steps)
         built = self._compiled.get(n_steps)
-        if built is None or not (
+        same = built is not None and (
             (built["mean_gain"] is mean_gain and built["dev_gain"] is dev_gain)
             or (_same_gain(built["mean_gain"], mean_gain)
-                and _same_gain(built["dev_gain"], dev_gain))
-        ):
+                and _same_gain(built["dev_gain"], dev_gain)))
+        if built is not None and not same and not built.get("dense"):
+            _set_gains(built, n_steps, mean_gain, dev_gain)  # cvxpy: new parameter values
+        elif not same:
             built = self._build(n_steps, mean_gain, dev_gain, b)
             self._compiled[n_steps] = built
             self.n_builds += 1
@@ -205,15 +223,29 @@ class QPController(HorizonController):
         theta.value = theta_warm
         problem = built["problem"]
         status = "error"
-        try:
-            with warnings.catch_warnings():  # "optimal_inaccurate" is reported as status
-                warnings.simplefilter("ignore", UserWarning)
-                problem.solve(solver=self._cvxpy_solver, warm_start=True)
-            status = str(problem.status)
-            if status == "optimal_inaccurate":
-                logger.info("QP solve (%s): optimal_inaccurate, plan used", self._cvxpy_solver)
-        except Exception as err:  # solver failure: logged, handled by the fallback below
-            logger.warning("QP solve failed (%s): %s", self._cvxpy_solver, err)
+        passes = _PCE_PASSES if "lin_gain" in built else 1
+        linearised_at = theta_warm
+        for _ in range(passes):
+            if "lin_gain" in built:
+                weights = _set_pce_linearisation(self.constraints, built, linearised_at, n_steps)
+            try:
+                with warnings.catch_warnings():  # "optimal_inaccurate" is reported as status
+                    warnings.simplefilter("ignore", UserWarning)
+                    problem.solve(solver=self._cvxpy_solver, warm_start=True)
+                status = str(problem.status)
+                if status == "optimal_inaccurate":
+                    logger.info("QP solve (%s): optimal_inaccurate, plan used",
+                                self._cvxpy_solver)
+            except Exception as err:  # solver failure: logged, handled by the fallback below
+                logger.warning("QP solve failed (%s): %s", self._cvxpy_solver, err)
+                status = "error"
+            if passes == 1 or status not in ("optimal", "optimal_inaccurate") \
+                    or theta.value is None:
+                break
+            linearised_at = np.asarray(theta.value, dtype=np.float64).copy()
+            if np.array_equal(_pce_weights(self.constraints, built, linearised_at, n_steps),
+                              weights):
+                break  # the back-off's linear weights hold at the solution: exact
         if status in ("optimal", "optimal_inaccurate") and theta.value is not None:
             v = moves_to_inputs(self.inputs.clip(theta.value.reshape(-1, self.m)),
                                  self.blocking, n_steps, self.m)
@@ -246,6 +278,62 @@ def _dense_update(qp: QPController, built: dict, c_mean: np.ndarray, c_dev: np.n
         status = "fallback"
     cost, slack_max = evaluate_plan(qp.predictor, qp.cost, qp.constraints, v, reference)
     return SolveResult(v, cost, status, time.perf_counter() - start, slack_max, res.iterations, 0)
+
+
+def _set_gains(built: dict, n_steps: int, mean_gain: np.ndarray, dev_gain: np.ndarray,
+               a_mean: np.ndarray | None = None, a_dev: np.ndarray | None = None) -> None:
+    """The cvxpy problem's gain parameters from mean/deviation gains (N, n, K), (N, n_dev, n, K).
+
+    A_μ = (w q)^½ ⊙ mean_gain, A_d = (ρ' w q)^½ ⊙ dev_gain (the cost's scaling,
+    ``scale_mean``/``scale_dev``), and with a constraint C mean_gain, C dev_gain.
+    """
+    n_moves = mean_gain.shape[-1]
+    if a_mean is None:
+        a_mean = (built["scale_mean"][:, :, None] * mean_gain).reshape(-1, n_moves)
+        a_dev = (built["scale_dev"][:, None, :, None] * dev_gain).reshape(-1, n_moves)
+    built["a_mean"].value = a_mean
+    built["a_dev"].value = a_dev
+    built["mean_gain"], built["dev_gain"] = mean_gain, dev_gain
+    if "rows" in built:
+        rows = built["rows"]
+        k_mean = np.einsum("qn,ink->iqk", rows, mean_gain)
+        k_dev = np.einsum("qn,iank->iqak", rows, dev_gain)
+        built["k_mean_p"].value = k_mean.reshape(-1, n_moves)
+        built["k_dev_p"].value = k_dev.reshape(-1, n_moves)
+        built["k_mean"], built["k_dev"] = k_mean.reshape(-1, n_moves), k_dev
+
+
+#: re-linearisations of the ``pce`` back-off per update (the weights w of m = wᵀ(C d) are
+#: taken at the warm plan, then at the solution until they stop changing)
+_PCE_PASSES = 3
+
+
+def _pce_weights(constraints: ChanceConstraints, built: dict, theta: np.ndarray,
+                 n_steps: int) -> np.ndarray:
+    """w (N, n_dev, q) = ∂m/∂(C d) of the ``pce`` back-off at the plan θ (K,)."""
+    row_dev = np.einsum("iqak,k->iqa", built["k_dev"], theta) + built["p_dev"].value.reshape(
+        built["k_dev"].shape[:3])
+    return constraints.backoff(np.moveaxis(row_dev, 1, 2)).d_margin
+
+
+def _set_pce_linearisation(constraints: ChanceConstraints, built: dict, theta: np.ndarray,
+                           n_steps: int) -> np.ndarray:
+    """Fix the linear constraint C μ(θ) + wᵀ C d(θ) ≤ margin at the weights w of θ; returns w.
+
+    The ``pce`` margin m(d) is positively homogeneous, m(d) = wᵀd with w = ∂m/∂d constant
+    on each piece (:func:`pinnpce.smpc.chance_quantile.pce_quantile`), so with w fixed the
+    tightened row is affine in θ: gain k_mean + Σ_α w_α k_dev,α, offset p_mean + Σ_α w_α p_dev,α.
+    """
+    weights = _pce_weights(constraints, built, theta, n_steps)        # (N, n_dev, q)
+    w = np.moveaxis(weights, 1, 2)                                     # (N, q, n_dev)
+    k_dev = built["k_dev"]                                             # (N, q, n_dev, K)
+    n_rows = k_dev.shape[1]
+    gain = built["k_mean"].reshape(n_steps, n_rows, -1) + np.einsum("iqa,iqak->iqk", w, k_dev)
+    p_dev = built["p_dev"].value.reshape(k_dev.shape[:3])
+    offset = built["p_mean"].value.reshape(n_steps, n_rows) + np.einsum("iqa,iqa->iq", w, p_dev)
+    built["lin_gain"].value = gain.reshape(n_steps * n_rows, -1)
+    built["lin_offset"].value = offset.reshape(-1)
+    return weights
 
 
 def _same_gain(compiled: np.ndarray, current: np.ndarray) -> bool:

@@ -1,7 +1,10 @@
 """Frozen settings of the SMPC and of its Monte Carlo baseline, from the validated sections.
 
 :class:`SMPCSettings` is the ``<case>.smpc`` section (nested :class:`ChanceSettings`,
-:class:`ActuatorSettings`), :class:`BaselineSettings` the ``<case>.baseline`` section.
+:class:`MeasurementSettings`, :class:`ActuatorSweepSettings`), :class:`BaselineSettings` the
+``<case>.baseline`` section. :class:`ActuatorSettings` is one actuator set of a closed loop
+(the paper's uniform input by default, :data:`UNIFORM_INPUT`; the sets of the actuator
+sweep otherwise).
 Keys, meanings and defaults are those of ``workflow/schemas/sections/{smpc,baseline}
 .schema.yaml``, the one place the defaults are written; the paper's per-case values
 (horizon, update_every, input weight, bounds, chance constraint, report times) are in
@@ -17,17 +20,63 @@ from typing import Any, ClassVar
 
 from pinnpce.solvers.settings import SectionSettings
 
-__all__ = ["ActuatorSettings", "ChanceSettings", "SMPCSettings", "BaselineSettings"]
+__all__ = ["ActuatorSettings", "ActuatorSweepSettings", "ChanceSettings", "MeasurementSettings",
+           "SMPCSettings", "BaselineSettings", "UNIFORM_INPUT"]
 
 
 @dataclass(frozen=True)
 class ActuatorSettings:
-    """``smpc.actuators``: how the input enters a field state (kind uniform, fourier, bumps;
+    """How the input of one closed loop enters a field state (kind uniform, fourier, bumps;
     count m; bump width, None = L/(2m))."""
 
     kind: str
     count: int
     width: float | None
+
+    @property
+    def label(self) -> str:
+        """``m<count>``: the key of the set in ``<case>.actuators.m<count>.*`` metrics."""
+        return f"m{self.count}"
+
+
+#: The paper's spatially uniform input U(t) (Burgers eq. burgers, KdV eq. kdv1).
+UNIFORM_INPUT = ActuatorSettings("uniform", 1, None)
+
+
+@dataclass(frozen=True)
+class ActuatorSweepSettings:
+    """``smpc.actuators``: the actuator sets of the distributed-actuation sweep (each a
+    mapping ``{kind, count}``) and the bump width; :meth:`sets` as :class:`ActuatorSettings`."""
+
+    sweep: tuple[Any, ...]
+    width: float | None
+
+    def sets(self) -> tuple[ActuatorSettings, ...]:
+        """The sweep's actuator sets (``uniform`` has count 1), in config order."""
+        out = []
+        for item in self.sweep:
+            kind = str(item["kind"])
+            count = 1 if kind == "uniform" else int(item.get("count", 1))
+            out.append(ActuatorSettings(kind, count, self.width))
+        return tuple(out)
+
+
+@dataclass(frozen=True)
+class MeasurementSettings:
+    """``smpc.measurement``: sensors, noise σ_y, state estimate and online learning of ξ of the
+    measured-state loop (meanings in smpc.schema.yaml)."""
+
+    sensors: str
+    positions: tuple[float, ...] | None
+    interpolation: str
+    noise_std: float | None
+    noise_fraction: float
+    estimate: str
+    correction_modes: int | None
+    learning: bool
+    model_error_std: float | str
+    grid_points: int
+    min_ess: float | None
 
 
 @dataclass(frozen=True)
@@ -39,7 +88,7 @@ class ChanceSettings:
         sensors: x positions of pointwise bounds of a field state (None for an amplitude).
         upper, lower: the bounds (None = that side unbounded).
         delta: risk level δ of every row; delta_sweep: δ values of the sweep (() = none).
-        quantile: ``gaussian`` or ``cantelli`` back-off.
+        quantile: ``gaussian``, ``cantelli`` or ``pce`` back-off.
         epsilon_p: ε_P, a number, ``"measured"`` or ``"budget"``.
     """
 
@@ -85,14 +134,19 @@ class SMPCSettings(SectionSettings):
     map: str
     map_substeps: int
     map_scheme: str
-    actuators: ActuatorSettings
+    actuators: ActuatorSweepSettings
     verification: bool
     feedback: str
+    measurement: MeasurementSettings
     chance: ChanceSettings
 
     def with_chance(self, **changes: Any) -> SMPCSettings:
         """A copy with ``chance`` fields replaced (e.g. ``delta=0.1``, ``enabled=False``)."""
         return replace(self, chance=replace(self.chance, **changes))
+
+    def with_measurement(self, **changes: Any) -> SMPCSettings:
+        """A copy with ``measurement`` fields replaced (e.g. ``learning=False``)."""
+        return replace(self, measurement=replace(self.measurement, **changes))
 
 
 @dataclass(frozen=True)

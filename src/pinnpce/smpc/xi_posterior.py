@@ -136,6 +136,12 @@ def prior_log_density(family: pce.OrthonormalFamily) -> np.ndarray | None:
     recognised by name *and* recurrence (a custom family reusing a name is not mistaken
     for them).
     """
+    known = _known_prior_density(family)
+    return None if known is None else known.copy()
+
+
+@lru_cache(maxsize=32)
+def _known_prior_density(family: pce.OrthonormalFamily) -> np.ndarray | None:
     known = _LOG_PRIOR_DENSITY.get(family.name)
     if known is None or family.name not in pce.FAMILIES:
         return None
@@ -143,7 +149,7 @@ def prior_log_density(family: pce.OrthonormalFamily) -> np.ndarray | None:
     mine, theirs = family.recurrence_coefficients(8), reference.recurrence_coefficients(8)
     if not all(np.allclose(m, t, rtol=1e-14, atol=0.0) for m, t in zip(mine, theirs, strict=True)):
         return None
-    return known.copy()
+    return known
 
 
 def _positive_finite(value: object, argument: str, what: str, allow_zero: bool = False) -> float:

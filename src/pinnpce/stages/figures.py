@@ -200,6 +200,25 @@ def _speedup_vs_samples(case: str) -> Callable[[FigureContext], list[Path]]:
     return draw
 
 
+def _learning(case: str) -> Callable[[FigureContext], list[Path]]:
+    def draw(ctx: FigureContext) -> list[Path]:
+        from pinnpce.plotting.learning import fig_learning
+
+        return fig_learning(ctx.artifact(case, "smpc", "closed_loop"), ctx.outputs, case=case)
+
+    return draw
+
+
+def _actuator_sweep(case: str) -> Callable[[FigureContext], list[Path]]:
+    def draw(ctx: FigureContext) -> list[Path]:
+        from pinnpce.plotting.actuators import fig_actuator_sweep
+
+        return fig_actuator_sweep(ctx.artifact(case, "actuator_sweep", "sweep"), ctx.outputs,
+                                  case=case)
+
+    return draw
+
+
 def _error_budget(case: str) -> Callable[[FigureContext], list[Path]]:
     def draw(ctx: FigureContext) -> list[Path]:
         from pinnpce.plotting.error_budget import fig_error_budget
@@ -258,6 +277,15 @@ for _case in EXTRA_FIGURE_CASES:
     FIGURE_SPECS[f"fig_error_budget_{_case}"] = FigureSpec(
         ((_case, "validate"),), _error_budget(_case),
         "terms of Theorem lem:pce_truncation, the bound and the measured error")
+    FIGURE_SPECS[f"fig_learning_{_case}"] = FigureSpec(
+        ((_case, "smpc"),), _learning(_case),
+        "online learning of xi: posterior mean +- 2 sigma vs the true xi, the back-off's "
+        "quantile and eps_P terms over time, tracking error with and without learning")
+    if callable(getattr(PDE_CASES[_case], "actuator_shapes", None)):
+        FIGURE_SPECS[f"fig_actuator_sweep_{_case}"] = FigureSpec(
+            ((_case, "actuator_sweep"),), _actuator_sweep(_case),
+            "tracking error vs number of actuators (closed loop and best open-loop bound), "
+            "the largest set's controlled mean vs u_ref at the report times")
 
 #: name -> the (case, stage) pairs whose artifacts the figure reads (figures.smk, cli.py).
 FIGURES: dict[str, list[tuple[str, str]]] = {

@@ -1,21 +1,29 @@
 """Stage ``smpc``: the PINN-PCE chance-constrained SMPC in closed loop with the high-fidelity plant.
 
-params: ``{pde, pce, smpc, seed}``; inputs ``fields`` (``results/<case>/pce/fields.h5``,
+params: ``{pde, pce, smpc, seed}`` (``smpc`` without ``smpc.actuators``: the actuator
+sweep is the ``actuator_sweep`` stage's; this stage's loops use the paper's uniform input);
+inputs ``fields`` (``results/<case>/pce/fields.h5``,
 kind ``pce_fields``), ``reference`` (``results/<case>/reference/reference.h5``, kind
 ``reference_fields``: the solver at the same Gauss nodes, read for ε_P when
-``smpc.chance.epsilon_p: measured``, the default) and optionally ``budget``
+``smpc.chance.epsilon_p: measured``, the default, and for σ_m when
+``smpc.measurement.model_error_std: measured``) and optionally ``budget``
 (``validation.h5``, read for ε_P when ``smpc.chance.epsilon_p: budget``; then a rule
 input too, :func:`pinnpce.config.conditional_inputs`); outputs ``closed_loop``
-(``results/<case>/smpc/closed_loop.h5``, kind ``closed_loop``) and ``metrics``
-(``<case>.smpc.*``, definitions in :func:`pinnpce.smpc.experiment.closed_loop_metrics`;
-with ``smpc.verification`` (default true) also ``<case>.smpc_verification.*``: the same
-metrics with the node states replaced by the closed-form solution at the nodes, the
-paper's "independent PCE-SMPC verification calculation", NS and Burgers only; with
-``smpc.feedback: measured`` also ``<case>.smpc_feedback.*``: one closed loop per true draw
-with measured-state offset-free feedback, :func:`pinnpce.smpc.experiment.run_feedback_experiment`).
+(``results/<case>/smpc/closed_loop.h5``, kind ``closed_loop``) and ``metrics``.
 
-``closed_loop.h5`` layout (float64; t_k = kΔt, k = 0..K; "E" = Gauss quadrature
-over the plant simulated at the N_s PCE nodes):
+``smpc.feedback: measured`` (the default): one measured-state closed loop per plant, with
+online learning of ξ (:func:`pinnpce.smpc.measured_experiment.run_measured_experiment`;
+metrics ``<case>.smpc.*`` and ``<case>.smpc_learning.*``,
+:func:`pinnpce.smpc.measured_metrics.measured_metrics`; the artifact
+:func:`pinnpce.smpc.measured_artifact.measured_datasets`). ``smpc.feedback: none``: the
+paper-verification loop (:func:`pinnpce.smpc.experiment.run_experiment`, metrics
+:func:`pinnpce.smpc.experiment.closed_loop_metrics`, the layout below). Either way, with
+``smpc.verification`` (default true) also ``<case>.smpc_verification.*``: the
+paper-verification loop with the node states replaced by the closed-form solution at
+the nodes, the paper's "independent PCE-SMPC verification calculation" (NS and Burgers).
+
+``closed_loop.h5`` layout of ``feedback: none`` (float64; t_k = kΔt, k = 0..K; "E" = Gauss
+quadrature over the plant simulated at the N_s PCE nodes):
 
 * all cases: ``t (K+1,)``, ``control (K,)`` (``(K, m)`` for m actuators) applied input on
   [t_k, t_{k+1}), ``control_t (K,)`` its start times, ``update_steps (U,)`` k of every update,
@@ -71,14 +79,21 @@ import numpy as np
 from pinnpce.config import fill_section, global_param
 from pinnpce.io import Artifact, read_artifact, write_artifact, write_json
 from pinnpce.pdes import PDECase, get_case
+from pinnpce.smpc.builders import build_setup, node_states
 from pinnpce.smpc.closed_loop_artifact import closed_loop_datasets
 from pinnpce.smpc.experiment import (
     closed_loop_metrics,
     measured_epsilon,
     run_experiment,
-    run_feedback_experiment,
     verification_fields,
 )
+from pinnpce.smpc.measured_artifact import measured_datasets
+from pinnpce.smpc.measured_experiment import (
+    make_sensors,
+    measured_model_error,
+    run_measured_experiment,
+)
+from pinnpce.smpc.measured_metrics import measured_metrics
 from pinnpce.smpc.settings import SMPCSettings
 
 __all__ = [
@@ -90,6 +105,7 @@ __all__ = [
     "close_stage_logging",
     "read_case_fields",
     "aligned_reference",
+    "resolve_model_error",
 ]
 
 FIELDS_REQUIRED = ("t", "x", "nodes", "weights", "multi_indices", "node_fields")
@@ -244,6 +260,28 @@ def resolve_epsilon(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: PDECa
                      "or epsilon_P; rerun the validate rule")
 
 
+def resolve_model_error(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: PDECase,
+                        fields: Artifact) -> float | None:
+    """σ_m of ``smpc.measurement.model_error_std``: the number, or for ``measured`` the max
+    over the Gauss nodes, the fields' times and the sensor outputs of |surrogate − reference|
+    (:func:`pinnpce.smpc.measured_experiment.measured_model_error`; needs the input
+    ``reference``)."""
+    value = smpc.measurement.model_error_std
+    if not isinstance(value, str):
+        return float(value)
+    if "reference" not in inputs:
+        raise ValueError("smpc.measurement.model_error_std: 'measured' needs the input "
+                         "reference=reference.h5 (results/<case>/reference/reference.h5)")
+    reference = read_artifact(inputs["reference"], "reference_fields",
+                              required=("nodes", "node_fields", "t"))
+    aligned = aligned_reference(fields, reference)
+    setup = build_setup(pde_case, fields.datasets, smpc.with_chance(enabled=False))
+    ref_states = node_states(pde_case, aligned)
+    ref_states = ref_states[..., None] if ref_states.ndim == 2 else ref_states
+    sensors = make_sensors(pde_case, fields.datasets, smpc)
+    return measured_model_error(pde_case, setup, sensors, ref_states)
+
+
 def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
         threads: int = 1, log: Path | None = None) -> dict[str, float]:
     """Run the closed loops of ``case``; write ``closed_loop`` and ``metrics``."""
@@ -254,29 +292,35 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         smpc = smpc_settings(case, params)
         seed = int(global_param(params, "seed"))
         epsilon_p, eps_info = resolve_epsilon(smpc, inputs, pde_case, art)
-        experiment = run_experiment(pde_case, art.datasets, smpc, seed=seed, epsilon_p=epsilon_p)
-        datasets, attrs = closed_loop_datasets(experiment)
-        if experiment.constrained:
+        if smpc.feedback == "measured":
+            sigma_m = resolve_model_error(smpc, inputs, pde_case, art)
+            measured = run_measured_experiment(pde_case, art.datasets, smpc, seed=seed,
+                                               epsilon_p=epsilon_p, model_error_std=sigma_m)
+            datasets, attrs = measured_datasets(measured)
+            metrics = measured_metrics(measured)
+            constrained = bool(measured.constrained)
+        else:
+            experiment = run_experiment(pde_case, art.datasets, smpc, seed=seed,
+                                        epsilon_p=epsilon_p)
+            datasets, attrs = closed_loop_datasets(experiment)
+            attrs["feedback"] = "none"
+            metrics = closed_loop_metrics(experiment)
+            constrained = bool(experiment.constrained)
+        if constrained:
             attrs["epsilon_p_source"] = eps_info["epsilon_p_source"]
             if "epsilon_p_untranslated" in eps_info:
                 attrs["epsilon_p_untranslated"] = [
                     float(v) for v in eps_info["epsilon_p_untranslated"]]
-        write_artifact(outputs["closed_loop"], "closed_loop", datasets, attrs=attrs,
-                       provenance={"config": params, "seed": seed})
-        metrics = closed_loop_metrics(experiment)
-        if experiment.constrained and "epsilon_p_untranslated" in eps_info:
-            metrics[f"{case}.smpc.epsilon_p_untranslated"] = float(
-                np.max(eps_info["epsilon_p_untranslated"]))
+                metrics[f"{case}.smpc.epsilon_p_untranslated"] = float(
+                    np.max(eps_info["epsilon_p_untranslated"]))
         exact = verification_fields(pde_case, art.datasets)
         if smpc.verification and exact is not None:
             check = run_experiment(pde_case, exact, smpc.with_chance(enabled=False),
                                    seed=seed)
             metrics.update({key.replace(f"{case}.smpc.", f"{case}.smpc_verification.", 1): value
                             for key, value in closed_loop_metrics(check).items()})
-        if smpc.feedback == "measured":
-            metrics.update(run_feedback_experiment(pde_case, art.datasets, smpc,
-                                                   seed=seed,
-                                                   epsilon_p=epsilon_p))
+        write_artifact(outputs["closed_loop"], "closed_loop", datasets, attrs=attrs,
+                       provenance={"config": params, "seed": seed})
         write_json(outputs["metrics"], metrics)
         return metrics
     finally:

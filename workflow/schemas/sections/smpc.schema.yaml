@@ -138,11 +138,24 @@ properties:
   actuators:
     type: object
     default: {}
-    description: "how the input enters Burgers/KdV: kind uniform (the paper's U(t)), fourier (the first count real Fourier modes) or bumps (count periodic Gaussians of width width, default L/(2 count)); non-uniform kinds use the discretized map"
+    description: "the distributed-actuation sweep of the actuator_sweep rule (Burgers/KdV; pinnpce.stages.actuator_sweep): one measured-state closed loop per actuator set beside its best open-loop bound; the smpc rule's own loops use the paper's uniform input, so an edit here reruns only the sweep and what draws it"
     properties:
-      kind: {type: string, enum: [uniform, fourier, bumps], default: uniform, description: actuator family}
-      count: {type: integer, minimum: 1, default: 1, description: number of actuators m (ignored for uniform)}
-      width: {type: [number, "null"], exclusiveMinimum: 0, default: null, description: bump width (null = L/(2 count))}
+      sweep:
+        type: array
+        default: []
+        description: "actuator sets, each {kind: uniform (the paper's U(t)) | fourier (the first count real Fourier modes) | bumps (count periodic Gaussians), count}; counts distinct (metrics <case>.actuators.m<count>.*); [] = no sweep (config.yaml: Burgers and KdV uniform, fourier 4, fourier 16)"
+        items:
+          type: object
+          required: [kind]
+          properties:
+            kind: {type: string, enum: [uniform, fourier, bumps], description: actuator family}
+            count: {type: integer, minimum: 1, default: 1, description: "number of actuators m (uniform: 1)"}
+          additionalProperties: false
+      width:
+        type: [number, "null"]
+        exclusiveMinimum: 0
+        default: null
+        description: bump width (null = L/(2 count))
     additionalProperties: false
   verification:
     type: boolean
@@ -151,8 +164,70 @@ properties:
   feedback:
     type: string
     enum: [none, measured]
-    default: none
-    description: "none: the paper's loop (node states advanced by the surrogate, one input sequence for all true draws); measured: also one closed loop per true draw with measured-state offset-free feedback (d = z_meas - mu), metrics <case>.smpc_feedback.*"
+    default: measured
+    description: "measured (default): Algorithm alg:pinn_pce_smpc's 'measure or estimate the new state': one closed loop per plant of the batch (the n_true true-xi draws and the N_s Gauss-node plants), each measured at every update (smpc.measurement), its state estimated and, with measurement.learning, its xi learned online; none: the paper-verification loop (node states advanced by the surrogate, one input sequence for every plant; the smpc_verification metrics always use it)"
+  measurement:
+    type: object
+    default: {}
+    description: "sensors, noise and state estimate of the measured-state loop (smpc.feedback: measured; pinnpce.smpc.measurement, pinnpce.smpc.measured_loop)"
+    properties:
+      sensors:
+        type: string
+        enum: [full, points]
+        default: full
+        description: "full: the whole state on the output grid (Burgers/KdV u at every x; NS the velocity field (u, v) on the (x, y) grid, projected on the Taylor-Green mode: the amplitude); points: point sensors at positions (1D cases)"
+      positions:
+        type: [array, "null"]
+        items: {type: number}
+        minItems: 1
+        default: null
+        description: "x of the point sensors (sensors: points), each inside the domain [0, L]"
+      interpolation:
+        type: string
+        enum: [linear, nearest]
+        default: linear
+        description: point sensors read the state linearly interpolated between grid points, or at the nearest one
+      noise_std:
+        type: [number, "null"]
+        exclusiveMinimum: 0
+        default: null
+        description: "sigma_y > 0 of the additive Gaussian noise on every measured value, in state units (NS: on each velocity value); null = noise_fraction x the RMS of the reference trajectory over the closed loop's times and grid (NS the reference velocity field)"
+      noise_fraction:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.01
+        description: sigma_y as a fraction of the reference's RMS when noise_std is null
+      estimate:
+        type: string
+        enum: [auto, measured, blend, offset]
+        default: auto
+        description: "state estimate from each measurement (pinnpce.smpc.measurement.estimate_state): measured (the measurement itself; full sensors), blend (per value the scalar Kalman update of the surrogate's prediction), offset (point sensors: the prediction corrected by a constant, or correction_modes Fourier modes, fitted to the sensors); auto = offset for Burgers/KdV (full or point sensors), measured for NS (the projected amplitude)"
+      correction_modes:
+        type: [integer, "null"]
+        minimum: 0
+        default: null
+        description: "estimate offset: Fourier modes K of the fitted correction field (2K + 1 <= the number of sensors; 0 = a constant); null = min(8, (n_y - 1) // 4) for n_y measured values (full state on 256 points: 8 modes, 17 fitted values)"
+      learning:
+        type: boolean
+        default: true
+        description: "learn xi online (p(xi | y_0:k) through the PINN-PCE surrogate, pinnpce.smpc.xi_posterior) and predict with the posterior's N_s-point Gauss rule and orthonormal basis; also runs the same loop without learning for comparison (metrics <case>.smpc_learning.*)"
+      model_error_std:
+        anyOf:
+          - {type: number, minimum: 0}
+          - {type: string, enum: [measured]}
+        default: measured
+        description: "sigma_m of the likelihood, sigma^2 = sigma_y^2 + sigma_m^2 (the surrogate's own error at the sensors): a number in output units, or measured = max over the N_s Gauss nodes, the fields' times and the sensor outputs of |surrogate - reference| (reference.h5, as epsilon_p: measured)"
+      grid_points:
+        type: integer
+        minimum: 32
+        default: 256
+        description: points of the adaptive grid carrying the posterior of xi
+      min_ess:
+        type: [number, "null"]
+        exclusiveMinimum: 0
+        default: null
+        description: "an update whose grid weights have an effective sample size below this falls back to the previous posterior (logged, counted); null = 2 N_s"
+    additionalProperties: false
   chance:
     type: object
     default: {}
@@ -188,9 +263,9 @@ properties:
         description: "risk levels of the violation-rate-vs-delta sweep: one tightened closed loop per delta (the delta run is reused), the nominal one is delta-independent; written to closed_loop.h5 as deltas, violation_rate, violation_rate_untightened; [] = no sweep"
       quantile:
         type: string
-        enum: [gaussian, cantelli]
-        default: gaussian
-        description: "back-off factor kappa of the tightening C mu + kappa sqrt(C Sigma C^T) + ||C|| eps_P <= b: gaussian Phi^-1(1 - delta) (eq. smpc_chance_tightened; not conservative for a response affine in a uniform xi when delta > ~0.08), cantelli sqrt((1 - delta)/delta) (one-sided Chebyshev, holds for any distribution, more conservative)"
+        enum: [gaussian, cantelli, pce]
+        default: pce
+        description: "back-off m of the tightening C mu + m + ||C|| eps_P <= b (pinnpce.smpc.chance_quantile): pce (default) the (1 - delta) quantile of the row's own expansion C (z(xi) - mu) under the measure of xi the moments use (the prior U[-1, 1], or the posterior of the learning loop): exact for rows monotone in xi (certified by Bernstein coefficients), else a 4096-point stratified quantile; gaussian Phi^-1(1 - delta) sqrt(C Sigma C^T) (eq. smpc_chance_tightened; under-covers a response affine in a uniform xi when delta > ~0.08); cantelli sqrt((1 - delta)/delta) sqrt(C Sigma C^T) (one-sided Chebyshev, any distribution, more conservative)"
       epsilon_p:
         anyOf:
           - {type: number, minimum: 0}

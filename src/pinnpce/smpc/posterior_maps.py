@@ -1,0 +1,207 @@
+"""Prediction maps at the posterior's nodes, and the correction of a map by a state estimate.
+
+The learning loop (:mod:`pinnpce.smpc.measured_loop`) predicts with the N_s-point Gauss
+rule of the posterior p(ξ | y_0:k) (:mod:`pinnpce.smpc.xi_posterior`). Its node states
+come from the surrogate, a PCE in the prior's orthonormal basis ψ_α,
+
+    z^(j)_k = Σ_α c_{α,k} ψ_α(ξ_post^(j))   (:func:`~pinnpce.smpc.reprojection.node_values`),
+
+and a new one-step map is built on them at every update (issue 12 item 2: "node states
+re-evaluated at the new nodes"), one :class:`MapAtNodes` per kind of map:
+
+* :class:`ShiftMapAtNodes` (the ``surrogate`` map of a uniform input, Burgers/KdV):
+  the uncontrolled PINN-PCE node fields ũ(x, t; ξ) at the new nodes over the window
+  t_k..t_{k+N} the horizon reaches, with the offset s_k and translation X_k of the inputs
+  applied so far (they do not depend on ξ, eq. of :mod:`pinnpce.smpc.shift_map`);
+* :class:`AmplitudeMapAtNodes` (Taylor–Green): the uncontrolled PINN-PCE amplitude
+  Ã(t; ξ) at the new nodes plus the forced response F^(j)_k of the applied inputs at
+  ν(ξ^(j)), F_{l+1} = φ_j F_l + γ_j a_l (eq. NS_amplitude, :mod:`pinnpce.smpc.amplitude_map`);
+* :class:`SpectralMapAtNodes` (the ``discretized`` map): the prior-node states of the
+  open-loop model (the PINN-PCE initial state stepped with the applied inputs) projected
+  on the prior basis, evaluated at the new nodes and re-anchored to the state estimate
+  (:func:`~pinnpce.smpc.reprojection.anchor_node_states`), stepped at ν(ξ^(j)).
+
+The model map (the prior nodes, advanced open loop with the inputs applied to the plant)
+also gives the likelihood's model of the measurement: :meth:`MapAtNodes.model_coefficients`,
+the prior-basis PCE coefficients (N_P, n) of its current node states.
+
+A state estimate ẑ corrects the prediction (eq. smpc_initial: μ_{k|t} from the estimate) by
+:attr:`MapAtNodes.correction`: ``"offset"`` for the surrogate maps (d = ẑ − μ_k added to every
+predicted state of the horizon, the offset-free estimate) or ``"anchor"`` for the discretized
+map (its node states shifted so that their mean is ẑ; the correction then evolves with the
+dynamics). Shapes: node states (N_s, n); coefficients (N_P, n).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from pinnpce.pdes.base import PDECase
+from pinnpce.smpc.amplitude_map import TaylorGreenAmplitudeMap
+from pinnpce.smpc.moments import PCEMoments
+from pinnpce.smpc.reprojection import anchor_node_states
+from pinnpce.smpc.shift_map import GalileanShiftMap
+from pinnpce.smpc.xi_posterior import XiPosterior
+
+__all__ = ["MapAtNodes", "ShiftMapAtNodes", "AmplitudeMapAtNodes", "SpectralMapAtNodes",
+           "map_at_nodes", "posterior_moments"]
+
+
+def posterior_moments(posterior: XiPosterior) -> PCEMoments:
+    """The posterior's moment map: its Gauss rule and orthonormal basis (eq. smpc_coeff_dyn)."""
+    return PCEMoments(posterior.rule.nodes, posterior.rule.weights,
+                      posterior.basis.multi_indices, [posterior.family])
+
+
+class MapAtNodes:
+    """Builds the controller's map at the posterior nodes from the model map (module docstring).
+
+    Args:
+        prior_moments: the prior's :class:`~pinnpce.smpc.moments.PCEMoments` (nodes, basis).
+    """
+
+    #: how a state estimate corrects the map: "offset" (d = ẑ − μ) or "anchor" (node states)
+    correction = "offset"
+
+    def __init__(self, prior_moments: PCEMoments) -> None:
+        self.prior_moments = prior_moments
+        self.prior_basis = prior_moments.basis
+
+    def psi_at(self, posterior: XiPosterior) -> np.ndarray:
+        """ψ_α(ξ_post^(j)) of the prior basis at the posterior nodes, (N_s, N_P)."""
+        return self.prior_basis.evaluate(posterior.rule.nodes)
+
+    def model_coefficients(self, model_map: Any) -> np.ndarray:
+        """Prior-basis PCE coefficients (N_P, n) of the model map's current node states."""
+        return self.prior_moments.coefficients(np.asarray(model_map.current()))
+
+    def node_states(self, posterior: XiPosterior, model_map: Any) -> np.ndarray:
+        """The model map's current state as its PCE at the posterior nodes, (N_s, n)."""
+        return self.psi_at(posterior) @ self.model_coefficients(model_map)
+
+    def build(self, posterior: XiPosterior, model_map: Any, applied: np.ndarray,
+              horizon: int, estimate: np.ndarray | None) -> Any:
+        """The map at the posterior's nodes at the model map's time.
+
+        Args:
+            posterior: the current posterior (its ``rule`` gives the nodes).
+            model_map: the prior-node map advanced open loop with ``applied``.
+            applied: (k, m) the inputs applied to the plant so far.
+            horizon: N, the steps the map must cover from now (at most what the model map
+                covers).
+            estimate: ẑ (n,) (``anchor`` maps), None for ``offset`` maps.
+        """
+        raise NotImplementedError
+
+
+class ShiftMapAtNodes(MapAtNodes):
+    """The Galilean shift map at new nodes (module docstring).
+
+    Args:
+        prior_moments: the prior moments.
+        uncontrolled: (N_s, nt, nx) the uncontrolled PINN-PCE node fields at the prior nodes.
+    """
+
+    def __init__(self, prior_moments: PCEMoments, uncontrolled: np.ndarray) -> None:
+        super().__init__(prior_moments)
+        fields = np.asarray(uncontrolled, dtype=np.float64)
+        self.coefficients = prior_moments.coefficients(fields.transpose(1, 0, 2))  # (nt, N_P, nx)
+
+    def build(self, posterior: XiPosterior, model_map: GalileanShiftMap, applied: np.ndarray,
+              horizon: int, estimate: np.ndarray | None) -> GalileanShiftMap:
+        k = model_map.time_index
+        window = self.coefficients[k : k + horizon + 1]
+        fields = np.einsum("sa,tan->stn", self.psi_at(posterior), window)
+        out = GalileanShiftMap(fields, model_map.length, model_map.speed, model_map.dt)
+        out.offset, out.translation = model_map.offset, model_map.translation
+        return out
+
+
+class AmplitudeMapAtNodes(MapAtNodes):
+    """The Taylor–Green amplitude map at new nodes (module docstring).
+
+    Args:
+        prior_moments: the prior moments.
+        uncontrolled: (N_s, nt) the uncontrolled PINN-PCE amplitudes at the prior nodes.
+        case: the case (its ξ → ν map).
+        scheme: the amplitude step (``smpc.amplitude_scheme``).
+    """
+
+    def __init__(self, prior_moments: PCEMoments, uncontrolled: np.ndarray, case: PDECase,
+                 scheme: str) -> None:
+        super().__init__(prior_moments)
+        amp = np.asarray(uncontrolled, dtype=np.float64)
+        self.coefficients = prior_moments.coefficients(amp.T[:, :, None])[:, :, 0]  # (nt, N_P)
+        self.case = case
+        self.scheme = scheme
+
+    def build(self, posterior: XiPosterior, model_map: TaylorGreenAmplitudeMap,
+              applied: np.ndarray, horizon: int, estimate: np.ndarray | None
+              ) -> TaylorGreenAmplitudeMap:
+        k = model_map.time_index
+        amplitude = self.psi_at(posterior) @ self.coefficients[k:].T          # (N_s, nt - k)
+        nu = self.case.parameter.from_standard(posterior.nodes)
+        out = TaylorGreenAmplitudeMap(amplitude, nu, model_map.dt, self.scheme)
+        forced = np.zeros(nu.size)
+        for a in np.asarray(applied, dtype=np.float64).reshape(-1):
+            forced = out.phi * forced + out.gamma * a
+        out.forced = forced
+        return out
+
+
+class SpectralMapAtNodes(MapAtNodes):
+    """The discretized (pseudo-spectral) map at new nodes, anchored to the estimate.
+
+    Args:
+        prior_moments: the prior moments.
+        case: the case (its spectral model and ξ → ν map).
+        shapes: (m, nx) actuator shapes.
+        dt, substeps, scheme: as the prior map (``smpc.map_substeps``, ``smpc.map_scheme``).
+    """
+
+    correction = "anchor"
+
+    def __init__(self, prior_moments: PCEMoments, case: PDECase, shapes: np.ndarray, dt: float,
+                 substeps: int, scheme: str) -> None:
+        super().__init__(prior_moments)
+        self.case = case
+        self.shapes = np.asarray(shapes, dtype=np.float64)
+        self.dt, self.substeps, self.scheme = float(dt), int(substeps), scheme
+
+    def build(self, posterior: XiPosterior, model_map: Any, applied: np.ndarray, horizon: int,
+              estimate: np.ndarray | None) -> Any:
+        from pinnpce.smpc.discretized_map import SpectralStepMap  # torch: only here
+
+        states = self.node_states(posterior, model_map)                    # (N_s, nx)
+        if estimate is not None:
+            states = anchor_node_states(states, posterior.weights, estimate)
+        nu = self.case.parameter.from_standard(posterior.nodes)
+        return SpectralStepMap(self.case, states, nu, self.shapes, self.dt, self.substeps,
+                               n_times=int(horizon) + 1, scheme=self.scheme)
+
+
+def map_at_nodes(case: PDECase, prior_map: Any, prior_moments: PCEMoments,
+                 node_states: np.ndarray, *, amplitude_scheme: str) -> MapAtNodes:
+    """The :class:`MapAtNodes` of a prior map (chosen by its type).
+
+    Args:
+        case: the case.
+        prior_map: the setup's map at the prior nodes.
+        prior_moments: its moments.
+        node_states: the uncontrolled node states (N_s, nt[, nx]) of
+            :func:`~pinnpce.smpc.builders.node_states`.
+        amplitude_scheme: ``smpc.amplitude_scheme``.
+
+    Raises:
+        TypeError: a map this module does not know.
+    """
+    if isinstance(prior_map, GalileanShiftMap):
+        return ShiftMapAtNodes(prior_moments, node_states)
+    if isinstance(prior_map, TaylorGreenAmplitudeMap):
+        return AmplitudeMapAtNodes(prior_moments, node_states, case, amplitude_scheme)
+    if type(prior_map).__name__ == "SpectralStepMap":
+        return SpectralMapAtNodes(prior_moments, case, prior_map.shapes, prior_map.dt,
+                                  prior_map.substeps, prior_map.scheme)
+    raise TypeError(f"no posterior-node map for {type(prior_map).__name__}")
