@@ -229,6 +229,22 @@ ns.smpc.rmse_controlled:
   comparison: lower_is_better
   description: amplitude RMSE of the controlled mean trajectory against A_ref
   source: sec:case3 text at fig:NS_control_performance
+ns.smpc_verification.rmse_controlled:
+  value: 2.04e-4
+  comparison: lower_is_better
+  description: amplitude RMSE of the controlled mean trajectory against A_ref
+  source: sec:case3 text at fig:NS_control_performance
+  note: the paper-verification variant (smpc.feedback none, node states advanced by the
+    surrogate map, exact Taylor-Green node fields, no chance constraint); ns.smpc.rmse_controlled
+    is the measured-state loop with online learning of xi (the default), this one is the
+    paper's loop with the PINN error removed
+ns.smpc_learning.rmse_controlled_no_learning:
+  value: 2.04e-4
+  comparison: lower_is_better
+  description: amplitude RMSE of the controlled mean trajectory against A_ref
+  source: sec:case3 text at fig:NS_control_performance
+  note: the measured-state loop with the trained PINN, xi not learned (prior Gauss nodes, the
+    state estimate re-anchoring the node states); the paper's loop does not read the plant
 ns.smpc.control_min:
   value: -0.0434
   comparison: target
@@ -246,6 +262,14 @@ ns.smpc.tracking_error_uncontrolled:
   comparison: target
   description: integrated expected tracking error without control
   source: sec:case3 text at fig:NS_control_performance
+ns.smpc_verification.tracking_error:
+  value: 1.90e-4
+  comparison: lower_is_better
+  description: integrated expected tracking error with control
+  source: sec:case3 text at fig:NS_control_performance
+  note: the paper-verification variant (smpc.feedback none, exact node fields); in the
+    measured-state loop (ns.smpc.tracking_error) every node plant has its own feedback, so
+    its expected error is not the paper's open-loop spread over xi
 ns.smpc.tracking_error:
   value: 1.90e-4
   comparison: lower_is_better

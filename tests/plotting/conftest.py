@@ -70,6 +70,17 @@ def _closed_loop_1d(path: Path, t_end: float, nx: int = 48, sweep: bool = False)
     datasets.update({"constraint_rows": np.eye(2, nx), "constraint_bounds": np.array([1.5, 2.0]),
                      "constrained_rows_true": rows_true,
                      "constrained_rows_true_untightened": rows_true + 1.0})
+    # the measured-state loop's learning datasets (pinnpce.smpc.measured_artifact)
+    xi_true = np.linspace(-0.9, 0.9, 8)
+    contraction = np.exp(-np.arange(5.0))
+    datasets.update({
+        "xi_true": xi_true,
+        "posterior_mean": np.concatenate([xi_true, np.zeros(5)])[:, None] * (1 - contraction),
+        "posterior_std": np.full((13, 1), 0.5) * contraction + 0.01,
+        "backoff_quantile": 0.02 * (1 + contraction)[None, :, None] * np.ones((8, 1, 2)),
+        "backoff_noise": np.full((8, 5, 2), 0.004), "epsilon_p": np.array([0.01, 0.012]),
+        "plant_mean_no_learning": plant + 0.01,
+    })
     if sweep:
         datasets.update({"deltas": np.array([0.05, 0.1, 0.2]),
                          "violation_rate": np.array([0.01, 0.04, 0.1]),
@@ -78,6 +89,21 @@ def _closed_loop_1d(path: Path, t_end: float, nx: int = 48, sweep: bool = False)
         "delta": 0.1, "violation_rate": 0.05, "violation_rate_untightened": 0.3,
         "n_plant_samples": 64, "solve_ms_median": 2.0, "settings": {"input_bounds": None},
         "constraint_labels": ["u(x_0) <= 1.5", "u(x_1) <= 2"]})
+
+
+def _actuator_sweep(path: Path, nx: int = 48) -> None:
+    """The actuator_sweep stage's layout (pinnpce.smpc.actuator_sweep.sweep_datasets)."""
+    x = np.linspace(0.0, 4.0, nx, endpoint=False)
+    times = np.array([1.0, 2.0, 3.0])
+    counts = np.array([1, 4, 16])
+    reference = 0.4 * np.sin(3 * np.pi * x[None] / 8) * (0.9 + 0.3 * np.cos(times[:, None]))
+    best = np.array([0.5, 0.1, 0.01])[:, None] * np.ones((1, times.size))
+    mean = reference[None] * (1 + np.array([0.5, 0.12, 0.011])[:, None, None])
+    write_artifact(path, "actuator_sweep", {
+        "counts": counts, "report_times": times, "x": x, "reference": reference,
+        "tracking_rel_l2": 1.1 * best, "best_rel_l2": best, "mean": mean,
+        "best_mean": reference[None] * (1 + best[:, :, None]),
+        "solve_ms_median": np.array([2.0, 20.0, 90.0])})
 
 
 def taylor_green(x: np.ndarray, y: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
@@ -212,6 +238,8 @@ def write_all(results: Path) -> dict[tuple[str, str, str], Path]:
                        {"t": t, "mean_rel_l2_t": 0.02 + 0.001 * t, **_budget_datasets()})
         _closed_loop_1d(paths[(case, "smpc", "closed_loop")], t_end[case],
                         sweep=case == "burgers")
+        sweep_path = artifact_paths(case, "actuator_sweep", results)["outputs"]["sweep"]
+        _actuator_sweep(sweep_path)
     return paths
 
 

@@ -23,7 +23,7 @@ PAPER_LABELS = (
     "fig:NS_control_performance", "fig:NS_controlled_mean", "fig:NS_tracking_error_fields",
 )
 EXTRA_PREFIXES = ("fig_violation_rates_", "fig_time_to_accuracy_", "fig_speedup_vs_samples_",
-                  "fig_error_budget_")
+                  "fig_error_budget_", "fig_learning_", "fig_actuator_sweep_")
 
 
 def test_registry_names_every_paper_figure_and_the_extras() -> None:
@@ -31,8 +31,10 @@ def test_registry_names_every_paper_figure_and_the_extras() -> None:
     for label in PAPER_LABELS:
         assert label.replace(":", "_") in names
     for prefix in EXTRA_PREFIXES:
-        for case in ("burgers", "kdv", "ns"):
+        # distributed actuation needs actuator shapes: Burgers and KdV only
+        for case in ("burgers", "kdv") if prefix == "fig_actuator_sweep_" else CASES:
             assert f"{prefix}{case}" in names
+    assert "fig_actuator_sweep_ns" not in names
     for name, needs in figures_stage.FIGURES.items():
         assert needs, name
         for case, stage in needs:

@@ -108,12 +108,14 @@ def _write_pair(tmp_path, fields: dict, reference: dict) -> dict:
 
 @pytest.fixture(scope="module")
 def biased_stage(ns_fields: dict, tmp_path_factory) -> tuple[dict, object]:
-    """The smpc stage on a biased NS surrogate with the exact fields as the reference."""
+    """The smpc stage (the paper's loop, feedback: none) on a biased NS surrogate with the exact
+    fields as the reference."""
     tmp_path = tmp_path_factory.mktemp("eps")
     inputs = _write_pair(tmp_path, _biased_ns(ns_fields, BIAS), ns_fields)
     outputs = {"closed_loop": tmp_path / "closed_loop.h5", "metrics": tmp_path / "metrics.json"}
     params = paper_params("ns", "smpc", pde={"nu_range": [0.008, 0.012]},
                           smpc={"n_true": 64, "open_loop": False, "verification": False,
+                                "feedback": "none",
                                 "chance": {"epsilon_p": "measured", "delta_sweep": []}})
     metrics = smpc_stage.run("ns", params, inputs, outputs)
     art = read_artifact(outputs["closed_loop"], "closed_loop",

@@ -186,10 +186,11 @@ def test_forward_euler_option_runs_and_differs(kdv_fields: dict) -> None:
 
 
 def test_failing_solver_falls_back_and_is_counted(ns_fields: dict, caplog) -> None:
-    """OSQP cannot take the SOC rows: each constrained update fails, is logged, falls back."""
+    """OSQP cannot take the SOC rows of the Gaussian back-off (the ``pce`` quantile is linear):
+    each constrained update fails, is logged, falls back."""
     exp = run_experiment(get_case("ns"), ns_fields,
-                         paper_smpc("ns", {"qp_solver": "OSQP", "n_true": 4,
-                                           "open_loop": False}), seed=0)
+                         paper_smpc("ns", {"qp_solver": "OSQP", "n_true": 4, "open_loop": False,
+                                           "chance": {"quantile": "gaussian"}}), seed=0)
     m = closed_loop_metrics(exp)
     assert m["ns.smpc.n_fallback_controlled"] == 0  # no cone rows: OSQP solves it
     assert m["ns.smpc.n_fallback_tightened"] == m["ns.smpc.n_updates"]

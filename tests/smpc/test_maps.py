@@ -8,7 +8,7 @@ from paper_sections import paper_smpc
 
 from pinnpce import pce
 from pinnpce.pdes import get_case
-from pinnpce.smpc.amplitude_map import TaylorGreenAmplitudeMap
+from pinnpce.smpc.amplitude_map import AmplitudeODEMap, TaylorGreenAmplitudeMap
 from pinnpce.smpc.builders import build_setup
 from pinnpce.smpc.moments import PCEMoments, SampleMoments
 from pinnpce.smpc.problem import TrackingCost
@@ -55,6 +55,30 @@ def test_amplitude_map_matches_closed_form_and_gradient() -> None:
     e[7] = 1e-6
     fd = (np.sum(g * amap.predict(v2 + e)) - np.sum(g * amap.predict(v2 - e))) / 2e-6
     assert np.isclose(grad[7, 0], fd, rtol=1e-7)
+
+
+def test_amplitude_ode_map_reanchors_and_resets() -> None:
+    """The discretized amplitude map: from node states A0 the exact controlled trajectory; after
+    set_current(a) the prediction restarts from a (forced response 0); reset() undoes it."""
+    nu = np.array([0.008, 0.01, 0.012])
+    dt = 0.1
+    a0 = np.array([1.0, 0.9, 1.1])
+    amap = AmplitudeODEMap(a0, nu, dt, n_times=11)
+    rng = np.random.default_rng(2)
+    v1, v2 = rng.uniform(-0.1, 0.1, (3, 1)), rng.uniform(-0.1, 0.1, (15, 1))  # past n_times
+    amap.advance(v1)
+    exact = amplitude_trajectory(a0, nu, np.concatenate([v1[:, 0], v2[:, 0]]), dt)
+    np.testing.assert_allclose(amap.predict(v2)[:, :, 0], exact[:, 4:].T, rtol=1e-12)
+    now = np.array([0.8, 0.7, 0.75])
+    amap.set_current(now[:, None])
+    np.testing.assert_allclose(amap.current()[:, 0], now, rtol=1e-15)
+    restart = amplitude_trajectory(now, nu, v2[:, 0], dt)
+    np.testing.assert_allclose(amap.predict(v2)[:, :, 0], restart[:, 1:].T, rtol=1e-12)
+    with pytest.raises(ValueError, match="states must be"):
+        amap.set_current(np.ones((2, 1)))
+    amap.reset()
+    np.testing.assert_allclose(amap.predict(v1)[:, :, 0],
+                               amplitude_trajectory(a0, nu, v1[:, 0], dt)[:, 1:].T, rtol=1e-12)
 
 
 def test_shift_map_is_the_controlled_solution() -> None:

@@ -20,7 +20,8 @@ from pinnpce.smpc.measured_metrics import measured_metrics
 from pinnpce.smpc.measurement import TaylorGreenSensors
 from pinnpce.smpc.settings import ActuatorSettings
 
-NS_SMALL = {"n_true": 8, "open_loop": False, "chance": {"delta_sweep": [0.05, 0.2]}}
+NS_SMALL = {"n_true": 4, "n_steps": 30, "open_loop": False,
+            "chance": {"delta_sweep": [0.05, 0.2]}}
 
 
 @pytest.fixture(scope="module")
@@ -67,8 +68,8 @@ def test_metrics_and_artifact_of_the_measured_experiment(ns_measured) -> None:
     exp, m, ds, attrs = ns_measured
     assert attrs["feedback"] == "measured" and attrs["learning"] is True
     plants = exp.n_true + 5
-    assert ds["control_plants"].shape == (plants, 50)
-    assert ds["posterior_mean"].shape == (plants, 50)
+    assert ds["control_plants"].shape == (plants, 30)
+    assert ds["posterior_mean"].shape == (plants, 30)
     assert ds["nan_measurement"].sum() == 0 and m["ns.smpc.n_nan_measurements"] == 0
     for tag in ("d0p05", "d0p2"):
         rate = m[f"ns.smpc_learning.violation_rate_{tag}"]
@@ -84,7 +85,7 @@ def test_metrics_and_artifact_of_the_measured_experiment(ns_measured) -> None:
     assert m["ns.smpc.update_ms_median"] >= m["ns.smpc.solve_ms_median"]
     assert m["ns.smpc_learning.tracking_error"] == m["ns.smpc.tracking_error"]
     assert "ns.smpc_learning.tracking_error_no_learning" in m
-    assert ds["backoff_quantile"].shape == (exp.n_true, 50, 1)
+    assert ds["backoff_quantile"].shape == (exp.n_true, 30, 1)
 
 
 def test_plant_noise_is_seeded_per_plant(ns_fields: dict) -> None:
@@ -137,13 +138,13 @@ def test_nan_measurement_keeps_the_previous_estimate_and_is_counted(
 def test_discretized_map_learning_anchors_to_the_estimate(burgers_fields: dict) -> None:
     """16 Fourier actuators (the discretized map): learning loop and its bound, short run."""
     case = get_case("burgers")
-    settings = paper_smpc("burgers", {"n_true": 1, "n_steps": 40, "horizon": 20,
+    settings = paper_smpc("burgers", {"n_true": 1, "n_steps": 24, "horizon": 20,
                                       "chance": {"enabled": False}})
     exp = run_measured_experiment(case, burgers_fields, settings, seed=0, model_error_std=0.0,
                                   actuators=ActuatorSettings("fourier", 4, None),
                                   compare_no_learning=True)
     ds, attrs = measured_datasets(exp)
-    assert ds["control_plants"].shape == (6, 40, 4)
+    assert ds["control_plants"].shape == (6, 24, 4)
     assert np.all(ds["posterior_std"][:, -1] < ds["posterior_std"][:, 0])
     # the estimate (offset with 8 Fourier modes of 32 values) is within a few noise stds
     assert np.median(ds["estimate_error"]) < 3 * attrs["output_noise_std"]

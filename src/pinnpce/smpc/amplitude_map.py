@@ -14,6 +14,12 @@ and, for an input held constant over a step, φ_j = e^{−2ν_jΔt},
 γ_j = Δt; both :func:`pinnpce.solvers.amplitude_coefficients`, the step the plant
 takes too). The prediction is affine in the inputs, so the SMPC is a convex QP.
 
+:class:`AmplitudeODEMap` is the ``discretized`` map of the amplitude: the node states
+themselves stepped by the same exact (or Euler) step, A^(j)_{k+1} = φ_j A^(j)_k + γ_j a_k,
+from any current node states (:meth:`AmplitudeODEMap.set_current`: a measured-state loop
+re-anchors them to the state estimate at every update); the surrogate enters through the
+node states and, in the learning loop, the posterior of ν.
+
 Beyond the surrogate's time window [0, T] the uncontrolled amplitude is
 continued by the same ODE, Ã^(j)(t) = Ã^(j)(T) e^{−2ν_j (t − T)}, so a
 prediction horizon may run past T (the paper's N_p = 15 at the last updates
@@ -26,7 +32,7 @@ import numpy as np
 
 from pinnpce.solvers.closed_forms import amplitude_coefficients
 
-__all__ = ["TaylorGreenAmplitudeMap"]
+__all__ = ["TaylorGreenAmplitudeMap", "AmplitudeODEMap"]
 
 
 class TaylorGreenAmplitudeMap:
@@ -126,3 +132,41 @@ class TaylorGreenAmplitudeMap:
         if v.ndim != 2 or v.shape[1] != 1:
             raise ValueError(f"v must be (N, 1) for the scalar amplitude input, got {v.shape}")
         return v
+
+
+class AmplitudeODEMap(TaylorGreenAmplitudeMap):
+    """The ``discretized`` amplitude map: node states stepped by eq. NS_amplitude (module doc).
+
+    Args:
+        initial: (N_s,) node amplitudes now (the PINN-PCE node amplitudes at t = 0).
+        nu: (N_s,) viscosity at each node.
+        dt: control step; scheme: ``"exact"`` or ``"euler"``.
+        n_times: time points the map covers (its horizon is n_times − 1 steps).
+    """
+
+    def __init__(self, initial: np.ndarray, nu: np.ndarray, dt: float, scheme: str = "exact",
+                 n_times: int = 2) -> None:
+        a0 = np.asarray(initial, dtype=np.float64).reshape(-1)
+        phi, _ = amplitude_coefficients(np.asarray(nu, dtype=np.float64), dt, scheme)
+        free = a0[:, None] * phi[:, None] ** np.arange(int(n_times))[None, :]
+        self._free = free                     # the un-anchored trajectory reset() restores
+        super().__init__(free, nu, dt, scheme)
+
+    def reset(self) -> None:
+        """Back to t = 0 and to the node states the map was built from (undoes
+        :meth:`set_current`, so one map serves plant after plant)."""
+        super().reset()
+        self.uncontrolled = self._free
+
+    def set_current(self, states: np.ndarray) -> None:
+        """Re-anchor: the node states now are ``states`` (N_s, 1); the unforced trajectory from
+        here on is their free decay A φ^i (the forced response restarts at 0)."""
+        a = np.asarray(states, dtype=np.float64).reshape(-1)
+        if a.shape != (self.n_members,):
+            raise ValueError(f"states must be (N_s, 1) = ({self.n_members}, 1), got "
+                             f"{np.shape(states)}")
+        k = self.time_index
+        free = self.uncontrolled.copy()
+        free[:, k:] = a[:, None] * self.phi[:, None] ** np.arange(self.n_times - k)[None, :]
+        self.uncontrolled = free
+        self.forced = np.zeros(self.n_members)

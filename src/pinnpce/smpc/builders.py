@@ -13,7 +13,9 @@ it is predicted is the case's capability (:mod:`pinnpce.pdes.base`), never its n
 
 * :class:`~pinnpce.pdes.base.AmplitudeMode` (Taylor–Green): the state is the mode
   amplitude (eq. NS_spatial_amp_equiv makes amplitude tracking equivalent to field
-  tracking), predicted by :class:`TaylorGreenAmplitudeMap`, plant :class:`AmplitudePlant`;
+  tracking), predicted by :class:`TaylorGreenAmplitudeMap` (``surrogate``) or
+  :class:`AmplitudeODEMap` (``discretized``; :func:`amplitude_map_kind`), plant
+  :class:`AmplitudePlant`;
 * :class:`~pinnpce.pdes.base.ActuatorShapes` (Burgers, KdV): the state is the field
   ``components[0]`` on the fields' x grid, the input enters through the case's
   actuator shapes; the ``surrogate`` map is the shift map (needs a
@@ -42,7 +44,7 @@ from pinnpce.pdes.base import (
     PDECase,
     require,
 )
-from pinnpce.smpc.amplitude_map import TaylorGreenAmplitudeMap
+from pinnpce.smpc.amplitude_map import AmplitudeODEMap, TaylorGreenAmplitudeMap
 from pinnpce.smpc.chance_quantile import quantile_rule
 from pinnpce.smpc.gradient_controller import GradientController
 from pinnpce.smpc.moments import PCEMoments
@@ -53,13 +55,41 @@ from pinnpce.smpc.qp_controller import QPController
 from pinnpce.smpc.settings import UNIFORM_INPUT, ActuatorSettings, SMPCSettings
 from pinnpce.smpc.shift_map import GalileanShiftMap
 
-__all__ = ["SMPCSetup", "build_setup", "node_states", "mode_indices"]
+__all__ = ["SMPCSetup", "build_setup", "node_states", "mode_indices", "amplitude_map_kind",
+           "surrogate_model_map"]
 
 
 def mode_indices(case: AmplitudeMode) -> list[int]:
     """Positions of the case's ``mode_components`` in its ``components``."""
     components = list(case.components)  # type: ignore[attr-defined]
     return [components.index(name) for name in case.mode_components]
+
+
+def amplitude_map_kind(settings: SMPCSettings) -> str:
+    """The prediction map of an amplitude state: ``surrogate`` (the PINN-PCE amplitude plus
+    the forced response, :class:`TaylorGreenAmplitudeMap`) or ``discretized`` (the node states
+    stepped by eq. NS_amplitude, :class:`AmplitudeODEMap`; re-anchored to the state estimate
+    in the measured loop). ``auto``: discretized for ``feedback: measured``, surrogate for the
+    paper's ``feedback: none``."""
+    if settings.map != "auto":
+        return settings.map
+    return "discretized" if settings.feedback == "measured" else "surrogate"
+
+
+def surrogate_model_map(case: PDECase, datasets: Mapping[str, np.ndarray], setup: SMPCSetup
+                        ) -> Any:
+    """The map whose zero-input rollout is the surrogate's own prediction at the prior nodes.
+
+    The setup's map, except for :class:`AmplitudeODEMap` (whose rollout from A(0) is the
+    exact amplitude ODE): then the PINN-PCE amplitude map, :class:`TaylorGreenAmplitudeMap`.
+    It is the model of the learning loop's likelihood and what ε_P and σ_m are measured on.
+    """
+    step_map = setup.predictor.map
+    if not isinstance(step_map, AmplitudeODEMap):
+        return step_map
+    nu = case.parameter.from_standard(np.asarray(datasets["nodes"])[:, 0])
+    return TaylorGreenAmplitudeMap(node_states(case, datasets), nu, setup.dt,
+                                   setup.settings.amplitude_scheme)
 
 
 def node_states(case: PDECase, datasets: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -184,7 +214,11 @@ def build_setup(
     states = node_states(case, datasets)
     x: np.ndarray | None
     if isinstance(case, AmplitudeMode):
-        step_map: Any = TaylorGreenAmplitudeMap(states, nu_nodes, dt, settings.amplitude_scheme)
+        if amplitude_map_kind(settings) == "discretized":
+            step_map: Any = AmplitudeODEMap(states[:, 0], nu_nodes, dt, settings.amplitude_scheme,
+                                            n_times=t.size)
+        else:
+            step_map = TaylorGreenAmplitudeMap(states, nu_nodes, dt, settings.amplitude_scheme)
         x = None
 
         def reference(k: np.ndarray) -> np.ndarray:

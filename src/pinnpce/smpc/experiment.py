@@ -30,13 +30,13 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from pinnpce import pce
 from pinnpce.pdes.base import AmplitudeMode, ClosedForm, PDECase, exact_fields
-from pinnpce.smpc.builders import SMPCSetup, build_setup, node_states
+from pinnpce.smpc.builders import SMPCSetup, build_setup, node_states, surrogate_model_map
 from pinnpce.smpc.closed_loop import (
     ClosedLoopResult,
     best_open_loop,
@@ -106,8 +106,10 @@ def measured_epsilon(case: PDECase, datasets: Mapping[str, np.ndarray],
     (:func:`~pinnpce.smpc.problem.measured_output_error`, ``translations=True``):
     for a pointwise row, max over x, nodes and times of |u_PINN − u_ref|. The NS
     amplitude map adds the forced response to the PINN amplitude, so its error does
-    not depend on the input. For the ``discretized`` map z_PINN is that map's own
-    zero-input rollout from the PINN node states at t = 0.
+    not depend on the input. For the ``discretized`` map of a field z_PINN is that map's
+    own zero-input rollout from the PINN node states at t = 0; for the ``discretized``
+    amplitude map (the exact ODE from the node states) it is the PINN-PCE amplitude, the
+    surrogate its parameter is learned through (:func:`~pinnpce.smpc.builders.surrogate_model_map`).
 
     Returns ``{"epsilon_p": (q,), "epsilon_p_untranslated": (q,)}`` (the second without
     the translations; equal to the first for maps that do not translate); empty arrays
@@ -116,7 +118,7 @@ def measured_epsilon(case: PDECase, datasets: Mapping[str, np.ndarray],
     setup = build_setup(case, datasets, settings.with_chance(epsilon_p=0.0), epsilon_p=0.0)
     if setup.constraints is None:
         return {"epsilon_p": np.zeros(0), "epsilon_p_untranslated": np.zeros(0)}
-    step_map = setup.predictor.map
+    step_map = surrogate_model_map(case, datasets, setup)
     step_map.reset()
     n_times = np.asarray(datasets["t"]).size
     available = step_map.steps_available()
@@ -212,7 +214,10 @@ def run_experiment(
     progress: bool = False,
 ) -> Experiment:
     """Run the closed loops of one case (see module docstring) with ``settings`` (the
-    validated ``smpc`` section, :class:`~pinnpce.smpc.settings.SMPCSettings`)."""
+    validated ``smpc`` section, :class:`~pinnpce.smpc.settings.SMPCSettings`), as
+    ``smpc.feedback: none`` whatever ``settings.feedback`` says: this is the paper's loop, node
+    states advanced by the surrogate (``map: auto`` is then the surrogate map)."""
+    settings = replace(settings, feedback="none")
     setup = build_setup(case, datasets, settings, epsilon_p=epsilon_p)
     settings = setup.settings
     xi_true, nu_true = true_parameter_batch(case, int(settings.n_true), seed)

@@ -209,6 +209,55 @@ class GradientController(HorizonController):
         res.x = scipy.linalg.solve_triangular(chol, res.x, lower=True, trans="T")
         return res
 
+    def _slsqp(self, fun, theta0, bounds, lower, upper, n_steps):  # noqa: ANN001, ANN202
+        """SLSQP with the chance constraints; preconditioned like :meth:`_lbfgsb` where the map
+        has a Gauss–Newton Hessian H = L Lᵀ: θ = L⁻ᵀ y, the constraints' Jacobian J L⁻ᵀ and
+        the box bounds as linear rows of L⁻ᵀ (SLSQP starts from an identity Hessian, which is
+        then the right scale: Burgers N = 100, 28 -> 4 iterations per update, same optimum).
+        """
+        cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+        def cons(th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            key = th.tobytes()
+            if key not in cache:
+                cache.clear()
+                cache[key] = self.constraint_values(th, n_steps)
+            return cache[key]
+
+        options = {"maxiter": self.max_iter, "ftol": self.tol}
+        step_map = self.predictor.map
+        if not (self.precondition and self.fast_path
+                and isinstance(step_map, GaussNewtonHessianMap)):
+            return scipy.optimize.minimize(
+                fun, theta0, jac=True, method="SLSQP", bounds=bounds,
+                constraints=[{"type": "ineq", "fun": lambda th: -cons(th)[0],
+                              "jac": lambda th: -cons(th)[1]}], options=options)
+        b = blocking_matrix(self.blocking, n_steps, self.m)
+        hess = b.T @ step_map.gauss_newton_hessian(n_steps, self.cost, self.predictor.moments) @ b
+        chol = np.linalg.cholesky(hess)
+        inv_t = scipy.linalg.solve_triangular(chol, np.eye(chol.shape[0]), lower=True,
+                                              trans="T")            # L⁻ᵀ: θ = L⁻ᵀ y
+
+        def fun_y(y: np.ndarray) -> tuple[float, np.ndarray]:
+            value, grad = fun(inv_t @ y)
+            return value, inv_t.T @ grad
+
+        constraints = [{"type": "ineq", "fun": lambda y: -cons(inv_t @ y)[0],
+                        "jac": lambda y: -cons(inv_t @ y)[1] @ inv_t}]
+        box = np.isfinite(lower) | np.isfinite(upper)
+        if np.any(box):
+            low, high = np.where(np.isfinite(lower), lower, -1e300), np.where(
+                np.isfinite(upper), upper, 1e300)
+            rows = inv_t[box]
+            constraints.append({"type": "ineq",
+                                "fun": lambda y: np.concatenate([rows @ y - low[box],
+                                                                 high[box] - rows @ y]),
+                                "jac": lambda y: np.concatenate([rows, -rows])})
+        res = scipy.optimize.minimize(fun_y, chol.T @ theta0, jac=True, method="SLSQP",
+                                      constraints=constraints, options=options)
+        res.x = inv_t @ res.x
+        return res
+
     def _gauss_newton(self, theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                       reference: np.ndarray, n_steps: int, cold: bool = False
                       ) -> GaussNewtonResult:
@@ -264,21 +313,7 @@ class GradientController(HorizonController):
             elif self.constraints is None:
                 res = self._lbfgsb(fun, theta0, bounds, lower, upper, n_steps)
             else:
-                cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-
-                def cons(th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-                    key = th.tobytes()
-                    if key not in cache:
-                        cache.clear()
-                        cache[key] = self.constraint_values(th, n_steps)
-                    return cache[key]
-
-                res = scipy.optimize.minimize(
-                    fun, theta0, jac=True, method="SLSQP", bounds=bounds,
-                    constraints=[{"type": "ineq", "fun": lambda th: -cons(th)[0],
-                                  "jac": lambda th: -cons(th)[1]}],
-                    options={"maxiter": self.max_iter, "ftol": self.tol},
-                )
+                res = self._slsqp(fun, theta0, bounds, lower, upper, n_steps)
             ok = bool(np.all(np.isfinite(res.x)) and np.isfinite(res.fun))
             status = "optimal" if res.success else f"stopped: {res.message}"
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as err:

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import AmplitudeMode, PDECase
-from pinnpce.smpc.builders import SMPCSetup, build_setup, node_states
+from pinnpce.smpc.builders import SMPCSetup, build_setup, node_states, surrogate_model_map
 from pinnpce.smpc.closed_loop import best_open_loop
 from pinnpce.smpc.experiment import PlantBatchViews, sweep_deltas, true_parameter_batch
 from pinnpce.smpc.measured_loop import MeasurementModel, PlantLoop, run_plant_loop
@@ -155,17 +155,19 @@ def _reference_outputs(case: PDECase, setup: SMPCSetup, sensors: Any) -> np.ndar
 
 
 def measured_model_error(case: PDECase, setup: SMPCSetup, sensors: Any,
-                         reference_states: np.ndarray) -> float:
+                         reference_states: np.ndarray, datasets: Mapping[str, np.ndarray]
+                         ) -> float:
     """σ_m of ``model_error_std: measured``: max over nodes, times and outputs of the error.
 
-    max_{j, k, o} |h(z_PINN^(j)(t_k) − z_ref^(j)(t_k))_o| with z_PINN the prior map's
-    zero-input node states (the fields' grid, every time it covers), z_ref the reference
+    max_{j, k, o} |h(z_PINN^(j)(t_k) − z_ref^(j)(t_k))_o| with z_PINN the surrogate's
+    zero-input node states (:func:`~pinnpce.smpc.builders.surrogate_model_map`: the model of
+    the likelihood; the fields' grid, every time it covers), z_ref the reference
     solver's node states ``reference_states (N_s, nt, n)`` and h the sensors (NS: the
     amplitude). For the Galilean shift map with point sensors also over every circular
     translation of the error field (its prediction is a translate of the uncontrolled
     field, as for ε_P).
     """
-    step_map = setup.predictor.map
+    step_map = surrogate_model_map(case, datasets, setup)
     step_map.reset()
     nt = reference_states.shape[1]
     available = step_map.steps_available()
@@ -254,7 +256,8 @@ def run_measured_batch(case: PDECase, setup: SMPCSetup, measurement: Measurement
     if measurement.learning:
         at_nodes = map_at_nodes(case, setup.predictor.map, setup.predictor.moments,
                                 node_states(case, datasets),
-                                amplitude_scheme=setup.settings.amplitude_scheme)
+                                amplitude_scheme=setup.settings.amplitude_scheme,
+                                likelihood_map=surrogate_model_map(case, datasets, setup))
     loops = []
     bar = None
     if progress:

@@ -9,7 +9,8 @@ update k = 0, r, 2r, … (r = ``update_every``):
 2. learn (``learning``): p(ξ | y_0:k) ∝ p(ξ) Π_j N(y_j; C w_P(t_j, ξ), (σ_y² + σ_m²) I)
    (:func:`~pinnpce.smpc.xi_posterior.update_posterior`) with C w_P(t_j, ξ) the sensor
    outputs of the *model map* (the surrogate at the prior nodes, advanced open loop with
-   the inputs applied to this plant) as a prior-basis PCE; then the controller's map is
+   the inputs applied to this plant, :attr:`~pinnpce.smpc.posterior_maps.MapAtNodes.likelihood_map`
+   or the prior map) as a prior-basis PCE; then the controller's map is
    rebuilt at the posterior's N_s Gauss nodes and its moments are taken in the posterior's
    orthonormal basis (:mod:`pinnpce.smpc.posterior_maps`);
 3. estimate: ẑ_k from y and the prediction μ_k (:func:`~pinnpce.smpc.measurement.estimate_state`);
@@ -173,7 +174,10 @@ def run_plant_loop(setup: Any, plant: Any, measurement: MeasurementModel,
     n_steps, every = int(setup.n_steps), int(setup.update_every)
     if every < 1:
         raise ValueError(f"smpc.update_every must be >= 1, got {every}")
+    model_map = at_nodes.likelihood_map if at_nodes is not None else None
+    model_map = prior_map if model_map is None else model_map
     prior_map.reset()
+    model_map.reset()
     z0 = plant.states()
     if z0.shape[0] != 1:
         raise ValueError(f"plant: the measured loop controls ONE plant, got {z0.shape[0]}")
@@ -206,7 +210,7 @@ def run_plant_loop(setup: Any, plant: Any, measurement: MeasurementModel,
             if learning:
                 t_bayes = time.perf_counter()
                 model = measurement.sensors.output_coefficients(
-                    at_nodes.model_coefficients(prior_map))
+                    at_nodes.model_coefficients(model_map))
                 posterior = update_posterior(posterior, y, model)
                 bayes = time.perf_counter() - t_bayes
                 if finite:
@@ -260,8 +264,9 @@ def run_plant_loop(setup: Any, plant: Any, measurement: MeasurementModel,
             means.extend(applied.mean + offset)
             stds.extend(np.sqrt(applied.variance()))
             control_map.advance(apply)
-            if control_map is not prior_map:
-                prior_map.advance(apply)
+            for other in {id(prior_map): prior_map, id(model_map): model_map}.values():
+                if other is not control_map:
+                    other.advance(apply)
             states.extend(plant.advance(apply)[:, 0])
             inputs[k : k + len(apply)] = apply
             rec["update_steps"].append(k)
@@ -290,6 +295,7 @@ def run_plant_loop(setup: Any, plant: Any, measurement: MeasurementModel,
         predictor.map, predictor.moments = prior_map, prior_moments
         controller.constraints = base_constraints
         prior_map.reset()
+        model_map.reset()
 
     def arr(key: str, width: int | None = None) -> np.ndarray:
         values = rec[key]

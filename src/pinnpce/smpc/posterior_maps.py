@@ -16,6 +16,9 @@ re-evaluated at the new nodes"), one :class:`MapAtNodes` per kind of map:
 * :class:`AmplitudeMapAtNodes` (Taylor–Green): the uncontrolled PINN-PCE amplitude
   Ã(t; ξ) at the new nodes plus the forced response F^(j)_k of the applied inputs at
   ν(ξ^(j)), F_{l+1} = φ_j F_l + γ_j a_l (eq. NS_amplitude, :mod:`pinnpce.smpc.amplitude_map`);
+* :class:`AmplitudeODEAtNodes` (the ``discretized`` amplitude map): as the spectral one
+  below, with the exact amplitude step; its likelihood model is the PINN-PCE amplitude map
+  (:attr:`MapAtNodes.likelihood_map`), so ξ is learned through the surrogate;
 * :class:`SpectralMapAtNodes` (the ``discretized`` map): the prior-node states of the
   open-loop model (the PINN-PCE initial state stepped with the applied inputs) projected
   on the prior basis, evaluated at the new nodes and re-anchored to the state estimate
@@ -39,13 +42,14 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import PDECase
-from pinnpce.smpc.amplitude_map import TaylorGreenAmplitudeMap
+from pinnpce.smpc.amplitude_map import AmplitudeODEMap, TaylorGreenAmplitudeMap
 from pinnpce.smpc.moments import PCEMoments
 from pinnpce.smpc.reprojection import anchor_node_states
 from pinnpce.smpc.shift_map import GalileanShiftMap
 from pinnpce.smpc.xi_posterior import XiPosterior
 
-__all__ = ["MapAtNodes", "ShiftMapAtNodes", "AmplitudeMapAtNodes", "SpectralMapAtNodes",
+__all__ = ["MapAtNodes", "ShiftMapAtNodes", "AmplitudeMapAtNodes", "AmplitudeODEAtNodes",
+           "SpectralMapAtNodes",
            "map_at_nodes", "posterior_moments"]
 
 
@@ -64,6 +68,9 @@ class MapAtNodes:
 
     #: how a state estimate corrects the map: "offset" (d = ẑ − μ) or "anchor" (node states)
     correction = "offset"
+    #: the likelihood's model map when it is not the prior map (the discretized amplitude
+    #: map learns ξ through the PINN-PCE amplitude map); None: the prior map
+    likelihood_map: Any = None
 
     def __init__(self, prior_moments: PCEMoments) -> None:
         self.prior_moments = prior_moments
@@ -151,6 +158,33 @@ class AmplitudeMapAtNodes(MapAtNodes):
         return out
 
 
+class AmplitudeODEAtNodes(MapAtNodes):
+    """The discretized amplitude map at new nodes: the prior-node states of the open-loop ODE
+    model at the posterior nodes, re-anchored to the estimate, stepped by eq. NS_amplitude.
+
+    Args:
+        prior_moments: the prior moments.
+        case: the case (its ξ → ν map); scheme: the amplitude step.
+        likelihood_map: the PINN-PCE amplitude map at the prior nodes (the likelihood's model).
+    """
+
+    correction = "anchor"
+
+    def __init__(self, prior_moments: PCEMoments, case: PDECase, scheme: str,
+                 likelihood_map: Any) -> None:
+        super().__init__(prior_moments)
+        self.case, self.scheme = case, scheme
+        self.likelihood_map = likelihood_map
+
+    def build(self, posterior: XiPosterior, model_map: AmplitudeODEMap, applied: np.ndarray,
+              horizon: int, estimate: np.ndarray | None) -> AmplitudeODEMap:
+        states = self.node_states(posterior, model_map)[:, 0]              # (N_s,)
+        if estimate is not None:
+            states = anchor_node_states(states[:, None], posterior.weights, estimate)[:, 0]
+        nu = self.case.parameter.from_standard(posterior.nodes)
+        return AmplitudeODEMap(states, nu, model_map.dt, self.scheme, n_times=int(horizon) + 1)
+
+
 class SpectralMapAtNodes(MapAtNodes):
     """The discretized (pseudo-spectral) map at new nodes, anchored to the estimate.
 
@@ -183,7 +217,8 @@ class SpectralMapAtNodes(MapAtNodes):
 
 
 def map_at_nodes(case: PDECase, prior_map: Any, prior_moments: PCEMoments,
-                 node_states: np.ndarray, *, amplitude_scheme: str) -> MapAtNodes:
+                 node_states: np.ndarray, *, amplitude_scheme: str,
+                 likelihood_map: Any = None) -> MapAtNodes:
     """The :class:`MapAtNodes` of a prior map (chosen by its type).
 
     Args:
@@ -193,12 +228,17 @@ def map_at_nodes(case: PDECase, prior_map: Any, prior_moments: PCEMoments,
         node_states: the uncontrolled node states (N_s, nt[, nx]) of
             :func:`~pinnpce.smpc.builders.node_states`.
         amplitude_scheme: ``smpc.amplitude_scheme``.
+        likelihood_map: the surrogate's map at the prior nodes
+            (:func:`~pinnpce.smpc.builders.surrogate_model_map`), the discretized amplitude
+            map's likelihood model.
 
     Raises:
         TypeError: a map this module does not know.
     """
     if isinstance(prior_map, GalileanShiftMap):
         return ShiftMapAtNodes(prior_moments, node_states)
+    if isinstance(prior_map, AmplitudeODEMap):
+        return AmplitudeODEAtNodes(prior_moments, case, amplitude_scheme, likelihood_map)
     if isinstance(prior_map, TaylorGreenAmplitudeMap):
         return AmplitudeMapAtNodes(prior_moments, node_states, case, amplitude_scheme)
     if type(prior_map).__name__ == "SpectralStepMap":

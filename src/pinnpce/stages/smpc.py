@@ -71,6 +71,7 @@ settings`` (the resolved smpc section), and with constraints ``delta``,
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -279,7 +280,7 @@ def resolve_model_error(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: P
     ref_states = node_states(pde_case, aligned)
     ref_states = ref_states[..., None] if ref_states.ndim == 2 else ref_states
     sensors = make_sensors(pde_case, fields.datasets, smpc)
-    return measured_model_error(pde_case, setup, sensors, ref_states)
+    return measured_model_error(pde_case, setup, sensors, ref_states, fields.datasets)
 
 
 def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
@@ -315,7 +316,10 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
                     np.max(eps_info["epsilon_p_untranslated"]))
         exact = verification_fields(pde_case, art.datasets)
         if smpc.verification and exact is not None:
-            check = run_experiment(pde_case, exact, smpc.with_chance(enabled=False),
+            # the paper-verification variant: feedback none (node states advanced by the
+            # surrogate map), exact node fields, no chance constraint
+            check = run_experiment(pde_case, exact,
+                                   replace(smpc.with_chance(enabled=False), feedback="none"),
                                    seed=seed)
             metrics.update({key.replace(f"{case}.smpc.", f"{case}.smpc_verification.", 1): value
                             for key, value in closed_loop_metrics(check).items()})
