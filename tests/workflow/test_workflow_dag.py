@@ -10,6 +10,7 @@ test_end_to_end.py.
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -25,11 +26,12 @@ from workflow_helpers import (
     figure_jobs,
     job_files,
     parse_jobs,
+    quick_config,
     rule_counts,
     snakemake,
 )
 
-from pinnpce.config import CASE_STAGES, RULE_NAMES
+from pinnpce.config import CASE_STAGES, RULE_NAMES, STAGE_SPECS
 from pinnpce.stages.figures import FIGURES
 
 
@@ -93,6 +95,36 @@ def test_every_job_logs_benchmarks_and_declares_resources(fresh_listing: str) ->
         assert "mem_mb=" in resources and "runtime=" in resources, (name, resources)
 
 
+def test_rules_take_threads_and_resources_from_the_stage_registry(fresh_listing: str) -> None:
+    """Every stage's rule asks for exactly its spec's threads, mem_mb and runtime."""
+    blocks = {block.split(":", 1)[0]: block for block in fresh_listing.split("\nrule ")[1:]}
+    for spec in STAGE_SPECS.values():
+        rules = [name for name in blocks if name == spec.rule
+                 or (spec.name == "figures" and name.startswith("figure_"))]
+        assert rules, spec.rule
+        for name in rules:
+            resources = blocks[name].split("resources:", 1)[1].splitlines()[0]
+            assert f"mem_mb={spec.resources.mem_mb}," in resources, (name, resources)
+            assert f"runtime={spec.resources.runtime}," in resources, (name, resources)
+            threads = [line.split(":", 1)[1].strip() for line in blocks[name].splitlines()
+                       if line.strip().startswith("threads:")]
+            assert threads in ([], ["1"]) if spec.resources.threads == 1 else \
+                threads == [str(spec.resources.threads)], (name, threads)
+
+
+def test_a_generated_rule_runs_its_own_stage(fresh_copy: Path, tmp_path: Path) -> None:
+    """The per-case rules are defined in one loop (stages.smk): a job must run its own stage
+    with its own paths, not the loop's last (a shell body evaluated late would)."""
+    repo = tmp_path / "repo"
+    shutil.copytree(fresh_copy, repo, symlinks=True)
+    snakemake(repo, "-j1", "results/ns/reference/reference.h5", "--configfile", QUICK,
+              check=True)
+    metrics = json.loads((repo / "results" / "ns" / "reference" / "metrics.json").read_text())
+    assert "ns.reference.solve_seconds" in metrics
+    assert "start reference case=ns" in (repo / "results" / "logs" / "reference" /
+                                         "ns.log").read_text()
+
+
 def test_rules_pass_only_their_own_section(fresh_copy: Path) -> None:
     """Each shell command carries the stage's params (not the whole config)."""
     result = snakemake(fresh_copy, "-n", "-p", "--configfile", QUICK, check=True)
@@ -112,13 +144,28 @@ def test_smpc_edit_reruns_only_smpc_and_downstream(touched_copy: Path, case: str
     key, value = bumped_setting(case, "smpc")
     edit_config(touched_copy / QUICK, case, "smpc", key, value)
     jobs = set(dry_run(touched_copy, "--configfile", QUICK))
-    # The Monte Carlo baseline solves the same problem (cost, horizon, bounds):
-    # it reads the smpc section too, so it reruns with it.
-    expected = ({("smpc", case), ("mc_smpc_baseline", case), ("tables", None),
-                 ("provenance", None), ("all", None)}
-                | figure_jobs({(case, "smpc"), (case, "baseline")}))
+    # The Monte Carlo baseline solves the same problem (cost, horizon, bounds) and the
+    # actuator sweep runs the same loop with other actuators: they read the smpc section
+    # too (bumped_setting picks a top-level number, neither chance nor verification, which
+    # the sweep leaves out), so they rerun with it.
+    expected = ({("smpc", case), ("mc_smpc_baseline", case), ("actuator_sweep", case),
+                 ("tables", None), ("provenance", None), ("all", None)}
+                | figure_jobs({(case, "smpc"), (case, "baseline"), (case, "actuator_sweep")}))
     assert jobs == expected, (f"edit {case}.smpc.{key}={value}: unexpected "
                               f"{sorted(jobs - expected, key=str)}, missing "
+                              f"{sorted(expected - jobs, key=str)}")
+
+
+def test_actuator_edit_reruns_only_the_sweep(touched_copy: Path) -> None:
+    """Issue 12 item 4: editing only smpc.actuators reruns the sweep and what draws it."""
+    case = CASES[0]
+    sets = quick_config()[case]["smpc"]["actuators"]
+    sweep = [*sets.get("sweep", []), {"kind": "fourier", "count": 8}]
+    edit_config(touched_copy / QUICK, case, "smpc", "actuators", {**sets, "sweep": sweep})
+    jobs = set(dry_run(touched_copy, "--configfile", QUICK))
+    expected = ({("actuator_sweep", case), ("tables", None), ("provenance", None),
+                 ("all", None)} | figure_jobs({(case, "actuator_sweep")}))
+    assert jobs == expected, (f"unexpected {sorted(jobs - expected, key=str)}, missing "
                               f"{sorted(expected - jobs, key=str)}")
 
 

@@ -1,5 +1,6 @@
 # Shared by every rule: config validation at load, the path helper, the CLI call.
-# Every path comes from pinnpce.config.artifact_paths (the one helper that names files).
+# Every path comes from pinnpce.config.artifact_paths (the one helper that names files),
+# every rule's threads and resources from the stage registry (pinnpce.config.STAGE_SPECS).
 import shlex
 import sys
 from pathlib import Path
@@ -97,6 +98,20 @@ def cli_command(stage, paths, case="{wildcards.case}"):
     )
 
 
+def job_path_args(wildcards, input, output):
+    """A params function: ``--input name=path ... --output name=path ...`` of the job's
+    named inputs (conditional ones included) and outputs, shell-quoted. It reads only the
+    job's own input/output, so rules defined in a loop can use it (no late binding)."""
+    args = [f"--input {shlex.quote(f'{name}={path}')}" for name, path in input.items()]
+    args += [f"--output {shlex.quote(f'{name}={path}')}" for name, path in output.items()]
+    return " ".join(args)
+
+
+def stage_resources(stage):
+    """The registry's Resources of a stage (threads, mem_mb, runtime in minutes)."""
+    return pinnpce_config.STAGE_SPECS[stage].resources
+
+
 def conditional_stage_inputs(stage):
     """An input function: the inputs a stage needs only under some settings
     (pinnpce.config.conditional_inputs, e.g. smpc's validation.h5 for epsilon_p: budget)."""
@@ -106,15 +121,3 @@ def conditional_stage_inputs(stage):
         return {name: str(path) for name, path in paths.items()}
 
     return inputs
-
-
-def conditional_input_args(stage):
-    """A params function: the ``--input name=path`` arguments of those conditional inputs."""
-    inputs = conditional_stage_inputs(stage)
-
-    def args(wildcards, input):
-        return " ".join(
-            f"--input {shlex.quote(f'{name}={input[name]}')}" for name in inputs(wildcards)
-        )
-
-    return args

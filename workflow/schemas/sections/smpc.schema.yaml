@@ -124,7 +124,7 @@ properties:
     type: string
     enum: [auto, surrogate, discretized]
     default: auto
-    description: "prediction map: surrogate (PINN-PCE; Burgers/KdV the exact shift map of the uniform input, NS the amplitude ODE superposed on the PINN-PCE amplitude), discretized (the PDE stepped pseudo-spectrally at each node from the PINN-PCE node states at t = 0; any actuators); auto = surrogate for the uniform actuator"
+    description: "prediction map: surrogate (PINN-PCE; Burgers/KdV the exact shift map of the uniform input, NS the amplitude ODE superposed on the PINN-PCE amplitude), discretized (Burgers/KdV: the PDE stepped pseudo-spectrally at each node from the PINN-PCE node states at t = 0, any actuators; NS: the amplitude ODE stepped from the PINN-PCE node amplitudes, re-anchored to the state estimate at every update of the measured loop, xi still learned through the PINN-PCE amplitude); auto = surrogate for the uniform actuator, except NS with feedback: measured (discretized)"
   map_substeps:
     type: integer
     minimum: 1

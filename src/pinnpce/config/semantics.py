@@ -1,0 +1,342 @@
+"""Semantic checks of a config beyond its schema (each problem one line with its key path).
+
+* the projection order against the quadrature: N_s Gauss nodes integrate exactly to
+  degree 2N_s - 1, so projecting order P needs 2P <= 2N_s - 1 (``pce.order`` against
+  ``quadrature.n_nodes``, ``decay.max_degree`` against ``decay.n_nodes``);
+* the parameter family of ``pde`` against ``quadrature.family`` and the shape keys each
+  family needs;
+* ranges (``*_range`` strictly increasing, positive where physical), bounds with
+  lower > upper, a zero horizon, risk levels delta outside (0, 1), NaN/Inf values;
+* an enabled chance constraint without a bound, and the family check (both after the
+  schema filled its defaults);
+* case names without a PDE module and ``<case>.pde`` keys the case's dataclass lacks.
+
+Every function returns ``[(key path, message), ...]``; :func:`pinnpce.config.validate_config`
+joins them with the schema's problems.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from pinnpce.config.keys import GLOBAL_KEYS
+
+__all__ = [
+    "case_families",
+    "chance_problems",
+    "family_problems",
+    "pde_key_problems",
+    "pde_keys",
+    "semantic_problems",
+    "smpc_problems",
+    "value_problems",
+]
+
+#: The ``<case>.pde`` shape keys of each parameter family (pinnpce.pdes.PARAMETER_FAMILIES).
+_FAMILY_SHAPE_KEYS: dict[str, tuple[str, ...]] = {
+    "jacobi": ("jacobi_alpha", "jacobi_beta"), "laguerre": ("laguerre_shape",),
+}
+#: Range keys whose values must be positive (physical parameters).
+_POSITIVE_RANGES = ("nu_range",)
+#: Pairs of keys that bound one quantity from below and above.
+_BOUND_SUFFIXES = (("_min", "_max"), ("_lower", "_upper"), ("_lo", "_hi"))
+
+
+def _walk(section: Any, path: tuple[str, ...]) -> Iterable[tuple[tuple[str, ...], str, Any]]:
+    """Every (parent path, key, value) in nested mappings."""
+    if isinstance(section, dict):
+        for key, value in section.items():
+            yield path, str(key), value
+            yield from _walk(value, (*path, str(key)))
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def semantic_problems(config: Mapping[str, Any],
+                      known_cases: Sequence[str] | None) -> list[tuple[str, str]]:
+    """Case names, unknown top-level keys, and the order/value checks of every case section."""
+    problems: list[tuple[str, str]] = []
+    cases = config.get("cases") if isinstance(config.get("cases"), list) else []
+    case_keys = [k for k in config if k not in GLOBAL_KEYS]
+    for index, name in enumerate(cases):
+        if not isinstance(name, str):
+            continue
+        if known_cases is not None and name not in known_cases:
+            close = difflib.get_close_matches(name, list(known_cases), n=1)
+            problems.append((f"cases[{index}]", (
+                f"cases[{index}]: {name!r} has no PDE module"
+                + (f" (did you mean {close[0]!r}?)" if close else "")
+                + f"; known cases: {', '.join(known_cases)} (add a module to pinnpce/pdes "
+                "and register it in CASES)")))
+        elif name not in config:
+            problems.append((f"cases[{index}]", (
+                f"cases[{index}]: {name!r} is listed but the config has no {name!r} section "
+                "(copy another case's section as a template)")))
+    if known_cases is not None:
+        for key in case_keys:
+            if key not in known_cases:
+                close = difflib.get_close_matches(key, [*GLOBAL_KEYS, *known_cases], n=1)
+                problems.append((key, (
+                    f"{key}: unknown top-level key"
+                    + (f" (did you mean {close[0]!r}?)" if close else "")
+                    + f"; top-level keys are {', '.join(GLOBAL_KEYS)} and case sections "
+                    f"({', '.join(known_cases)})")))
+    for case in case_keys:
+        section = config.get(case)
+        if not isinstance(section, dict):
+            continue
+        problems += _order_vs_nodes(case, section)
+        problems += value_problems(case, section)
+    return problems
+
+
+def _order_vs_nodes(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """N_s Gauss nodes are exact to degree 2N_s - 1: projecting order P needs 2P <= 2N_s - 1."""
+    checks = [(("pce", "order"), ("quadrature", "n_nodes")),
+              (("decay", "max_degree"), ("decay", "n_nodes"))]
+    problems = []
+    for (order_sec, order_key), (nodes_sec, nodes_key) in checks:
+        order = (section.get(order_sec) or {}).get(order_key) if isinstance(
+            section.get(order_sec), dict) else None
+        nodes = (section.get(nodes_sec) or {}).get(nodes_key) if isinstance(
+            section.get(nodes_sec), dict) else None
+        if isinstance(order, int) and isinstance(nodes, int) and not isinstance(order, bool) \
+                and nodes >= 1 and 2 * order > 2 * nodes - 1:
+            order_path = f"{case}.{order_sec}.{order_key}"
+            nodes_path = f"{case}.{nodes_sec}.{nodes_key}"
+            problems.append((order_path, (
+                f"{order_path} = {order} is too large for {nodes_path} = {nodes}: "
+                f"N_s Gauss nodes integrate exactly to degree 2N_s - 1 = {2 * nodes - 1} and "
+                f"projecting order P needs 2P = {2 * order} <= 2N_s - 1; set {nodes_path} >= "
+                f"{order + 1} or {order_path} <= {nodes - 1}")))
+    return problems
+
+
+def family_problems(filled: Mapping[str, Any], given: Mapping[str, Any],
+                    case_families: Mapping[str, str]) -> list[tuple[str, str]]:
+    """pde.family against quadrature.family, and the shape keys each family needs.
+
+    Runs on the schema-filled config, so ``quadrature.family`` holds its schema default
+    when the file (``given``, the config before filling) leaves it out; the message then
+    says so. An absent ``pde.family`` is the case's own default (``case_families``, from
+    the case dataclasses; unknown there: the quadrature's).
+    The shape-key ranges (alpha, beta > -1, shape > 0) are the schema's.
+    """
+    problems = []
+    for case, section in filled.items():
+        if case in GLOBAL_KEYS or not isinstance(section, dict):
+            continue
+        pde, quadrature = section.get("pde"), section.get("quadrature")
+        pde = pde if isinstance(pde, dict) else {}
+        if not isinstance(quadrature, dict) or not isinstance(quadrature.get("family"), str):
+            continue
+        quadrature_family = quadrature["family"]
+        pde_given = "family" in pde
+        quadrature_given = "family" in (_get(given, (case, "quadrature")) or {})
+        family = pde["family"] if pde_given else case_families.get(case, quadrature_family)
+        if family != quadrature_family:
+            where = f"{case}.pde.family"
+            problems.append((where, (
+                f"{where} = {family!r}{'' if pde_given else ' (the case default)'} differs "
+                f"from {case}.quadrature.family = {quadrature_family!r}"
+                f"{'' if quadrature_given else ' (the default)'}: the quadrature must match "
+                "the distribution of xi; set both")))
+        needed = _FAMILY_SHAPE_KEYS.get(family, ()) if isinstance(family, str) else ()
+        for key in sorted({k for keys in _FAMILY_SHAPE_KEYS.values() for k in keys}):
+            where = f"{case}.pde.{key}"
+            if key in needed and key not in pde:
+                problems.append((where, (
+                    f"{where}: missing; family {family} needs "
+                    f"{' and '.join(f'{case}.pde.{k}' for k in needed)}")))
+            elif key in pde and key not in needed:
+                problems.append((where, (
+                    f"{where}: applies only to family {key.partition('_')[0]}, but "
+                    f"{case}.pde.family is {family!r}; remove the key or change the family")))
+    return problems
+
+
+def case_families(known_cases: Any) -> dict[str, str]:
+    """The default ``family`` field of each case dataclass in ``known_cases`` (name -> class)."""
+    if not isinstance(known_cases, Mapping):
+        return {}
+    families = {}
+    for name, cls in known_cases.items():
+        if dataclasses.is_dataclass(cls):
+            for f in dataclasses.fields(cls):
+                if f.name == "family" and isinstance(f.default, str):
+                    families[name] = f.default
+    return families
+
+
+def value_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """Ranges, bounds, horizons and risk levels anywhere inside one case section."""
+    problems: list[tuple[str, str]] = []
+    for parent, key, value in _walk(section, (case,)):
+        where = ".".join((*parent, key))
+        items = value if isinstance(value, list) else [value]
+        if any(isinstance(v, float) and not math.isfinite(v) for v in items):
+            problems.append((where, f"{where}: must be a finite number, got {value!r}"))
+            continue
+        pair = isinstance(value, list) and len(value) == 2 and all(map(_is_number, value))
+        if pair and (key.endswith("_range") or key.endswith("bounds")):
+            low, high = value
+            strict = key.endswith("_range")
+            if (low >= high) if strict else (low > high):
+                relation = "below" if strict else "at most"
+                problems.append((where, (
+                    f"{where}: lower end {low} must be {relation} the upper end {high} "
+                    "(write [low, high])")))
+            elif key in _POSITIVE_RANGES and low <= 0:
+                problems.append((where, f"{where}: must be positive, got [{low}, {high}]"))
+        if key == "horizon" or key.endswith("_horizon"):
+            if _is_number(value) and value < 1:
+                problems.append((where, (
+                    f"{where}: the prediction horizon must be at least 1 step, got {value}")))
+        if key == "delta" or key.endswith("_delta") or key == "deltas":
+            values = value if isinstance(value, list) else [value]
+            bad = [v for v in values if _is_number(v) and not 0 < v < 1]
+            if bad:
+                problems.append((where, (
+                    f"{where}: risk level delta must lie in the open interval (0, 1), "
+                    f"got {bad[0] if not isinstance(value, list) else value}")))
+        for low_suffix, high_suffix in _BOUND_SUFFIXES:
+            if key.endswith(low_suffix) or key == low_suffix.lstrip("_"):
+                partner = key[: -len(low_suffix)] + high_suffix if key.endswith(
+                    low_suffix) else high_suffix.lstrip("_")
+                parent_section = _get(section, parent[1:])
+                high = parent_section.get(partner) if isinstance(parent_section, dict) else None
+                if _is_number(value) and _is_number(high) and value > high:
+                    high_where = ".".join((*parent, partner))
+                    problems.append((where, (
+                        f"{where} = {value} is above {high_where} = {high}: "
+                        "the lower bound must not exceed the upper bound")))
+    return problems
+
+
+def chance_problems(filled: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """An enabled chance constraint without a bound, in a config the schema has filled."""
+    problems = []
+    for case, section in filled.items():
+        if case in GLOBAL_KEYS or not isinstance(section, dict):
+            continue
+        smpc = section.get("smpc")
+        chance = smpc.get("chance") if isinstance(smpc, dict) else None
+        if not isinstance(chance, dict) or chance.get("enabled") is not True:
+            continue
+        if chance.get("upper") is None and chance.get("lower") is None:
+            where = f"{case}.smpc.chance"
+            problems.append((where, (
+                f"{where}: the chance constraint is enabled (the default) but has no bound: "
+                f"set {where}.upper and/or .lower (and .sensors, the x positions, for a field "
+                f"state), or {where}.enabled: false")))
+    return problems
+
+
+def _case_lengths(case_class: Any, section: Mapping[str, Any]) -> tuple[float, ...] | None:
+    """The periodic box lengths of a case (its class built with ``<case>.pde``), if it builds."""
+    pde = section.get("pde") if isinstance(section.get("pde"), dict) else {}
+    try:
+        lengths = case_class(**pde).lengths
+        return tuple(float(v) for v in lengths)
+    except Exception:  # a bad pde override is reported by _pde_key_problems / the stage
+        return None
+
+
+def smpc_problems(config: Mapping[str, Any], known_cases: Any) -> list[tuple[str, str]]:
+    """``<case>.smpc`` checks that need the case: sensor positions inside the domain [0, L]
+    (``measurement.positions``, ``chance.sensors``), point sensors only on a 1D domain,
+    actuator sweeps only for cases with actuator shapes, distinct counts, uniform = 1."""
+    if not isinstance(known_cases, Mapping):
+        return []
+    problems = []
+    for case, case_class in known_cases.items():
+        section = config.get(case)
+        smpc = section.get("smpc") if isinstance(section, dict) else None
+        if not isinstance(smpc, dict):
+            continue
+        lengths = _case_lengths(case_class, section)
+        measurement = smpc.get("measurement") if isinstance(smpc.get("measurement"), dict) else {}
+        chance = smpc.get("chance") if isinstance(smpc.get("chance"), dict) else {}
+        if measurement.get("sensors") == "points" and lengths is not None and len(lengths) != 1:
+            where = f"{case}.smpc.measurement.sensors"
+            problems.append((where, f"{where}: point sensors need a 1D field state; the {case} "
+                                    "state is measured as a whole (sensors: full)"))
+        for where, values in ((f"{case}.smpc.measurement.positions", measurement.get("positions")),
+                              (f"{case}.smpc.chance.sensors", chance.get("sensors"))):
+            if not isinstance(values, list) or lengths is None or len(lengths) != 1:
+                continue
+            outside = [v for v in values if _is_number(v) and not 0.0 <= v <= lengths[0]]
+            if outside:
+                problems.append((where, (
+                    f"{where}: position(s) {outside} lie outside the domain [0, {lengths[0]:g}] "
+                    f"of {case}; give x inside it")))
+        actuators = smpc.get("actuators") if isinstance(smpc.get("actuators"), dict) else {}
+        sweep = actuators.get("sweep")
+        if not isinstance(sweep, list) or not sweep:
+            continue
+        where = f"{case}.smpc.actuators.sweep"
+        if not callable(getattr(case_class, "actuator_shapes", None)):
+            problems.append((where, f"{where}: case {case} has no actuator shapes (its state is "
+                                    "not a field over x): remove the sweep"))
+            continue
+        counts = []
+        for i, item in enumerate(sweep):
+            if not isinstance(item, dict):
+                continue
+            count = item.get("count", 1)
+            if item.get("kind") == "uniform" and count != 1:
+                problems.append((f"{where}[{i}]", (
+                    f"{where}[{i}]: the uniform input is one actuator; drop count or set 1")))
+            counts.append(1 if item.get("kind") == "uniform" else count)
+        if len(set(map(str, counts))) != len(counts):
+            problems.append((where, (
+                f"{where}: actuator counts must be distinct (metrics <case>.actuators.m<count>),"
+                f" got {counts}")))
+    return problems
+
+
+def pde_keys(known_cases: Any) -> dict[str, list[str]]:
+    """Accepted ``<case>.pde`` keys: the dataclass fields of each case class, when given.
+
+    ``known_cases`` may be ``pinnpce.pdes.CASES`` (name -> case dataclass); a plain
+    list of names gives no per-case keys.
+    """
+    if not isinstance(known_cases, Mapping):
+        return {}
+    keys = {}
+    for name, cls in known_cases.items():
+        if dataclasses.is_dataclass(cls):
+            keys[name] = [f.name for f in dataclasses.fields(cls) if f.name != "name"]
+    return keys
+
+
+def pde_key_problems(config: Mapping[str, Any],
+                      pde_keys: Mapping[str, Sequence[str]]) -> list[tuple[str, str]]:
+    """``<case>.pde`` keys the case's dataclass does not have (``get_case`` would refuse them)."""
+    problems = []
+    for case, allowed in pde_keys.items():
+        section = config.get(case)
+        pde = section.get("pde") if isinstance(section, dict) else None
+        if not isinstance(pde, dict):
+            continue
+        for key in pde:
+            if key not in allowed:
+                close = difflib.get_close_matches(str(key), list(allowed), n=1)
+                where = f"{case}.pde.{key}"
+                problems.append((where, (
+                    f"{where}: the {case} case has no parameter {key!r}"
+                    + (f" (did you mean {close[0]!r}?)" if close else "")
+                    + f"; accepted: {', '.join(allowed)}")))
+    return problems
+
+
+def _get(section: Mapping[str, Any], path: Sequence[str]) -> Any:
+    for key in path:
+        section = section.get(key) if isinstance(section, dict) else None
+    return section
