@@ -62,7 +62,7 @@ from pinnpce.smpc.experiment import (
     measured_epsilon,
     run_experiment,
 )
-from pinnpce.smpc.settings import BaselineSettings, SMPCSettings
+from pinnpce.smpc.settings import ActuatorSettings, BaselineSettings, SMPCSettings
 from pinnpce.solvers.spectral1d import SpectralSolver1D
 from pinnpce.stages.smpc import resolve_epsilon
 
@@ -250,16 +250,17 @@ def compare_actuators(name: str, case, datasets: dict, params: dict,  # noqa: AN
         runs = [None] if kind == "uniform" or not optimizers else optimizers
         first_cost = None
         for optimizer in runs:
-            section = merge_configs(params["smpc"], {
-                "actuators": {"kind": kind, "count": int(count or 1)},
-                "chance": {"enabled": False}, "n_true": 4})
+            section = merge_configs(params["smpc"], {"chance": {"enabled": False}, "n_true": 4})
+            if kind != "uniform":
+                section["map"] = "discretized"
             if optimizer is not None:
                 section["optimizer"] = optimizer
             smpc = SMPCSettings.from_section(fill_section("smpc", section), f"{name}.smpc")
             start = time.perf_counter()
             with _cpu_timed_updates() as cpu:
-                m = closed_loop_metrics(run_experiment(case, datasets, smpc,
-                                                       seed=int(params["seed"])))
+                m = closed_loop_metrics(run_experiment(
+                    case, datasets, smpc, seed=int(params["seed"]),
+                    actuators=ActuatorSettings(kind, int(count or 1), None)))
             cpu_ms = 1e3 * np.median(cpu[:int(m[f"{name}.smpc.n_updates"])])
             g = {k.split(".")[-1]: v for k, v in m.items()}
             first_cost = g["closed_loop_cost"] if first_cost is None else first_cost

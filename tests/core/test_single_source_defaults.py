@@ -49,6 +49,10 @@ ALLOWED = {
     ("src/pinnpce/solvers/fd_burgers.py", "def __init__(picard_iterations=1)"),
     ("src/pinnpce/solvers/montecarlo.py", "def monte_carlo_moments(family='legendre')"),
     ("src/pinnpce/analysis/mc_validation.py", "def run_monte_carlo(family='legendre')"),
+    # the measured loop's sensor and posterior API defaults for callers without a config;
+    # measured_experiment passes smpc.measurement.interpolation / grid_points explicitly
+    ("src/pinnpce/smpc/measurement.py", "field interpolation = 'linear'"),
+    ("src/pinnpce/smpc/xi_posterior.py", "field grid_points = 256"),
 }
 
 

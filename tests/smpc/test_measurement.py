@@ -151,8 +151,7 @@ def test_bad_estimate_input_is_refused() -> None:
         estimate_state("offset", z, z, noise_std=0.1)
 
 
-NEW_MODULES = ["chance_quantile", "discrete_measure", "family_polynomials", "measurement",
-               "reprojection", "xi_posterior"]
+NEW_MODULES = ["chance_quantile", "measurement", "reprojection", "xi_posterior"]
 
 
 @pytest.mark.parametrize("name", NEW_MODULES)

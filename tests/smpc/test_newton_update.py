@@ -11,11 +11,14 @@ from pinnpce.smpc.builders import build_setup
 from pinnpce.smpc.closed_loop import closed_loop_cost, run_closed_loop
 from pinnpce.smpc.problem import TrackingCost
 from pinnpce.smpc.projected_newton import projected_newton
+from pinnpce.smpc.settings import UNIFORM_INPUT, ActuatorSettings
 
 
-def _setup(fields: dict, name: str, **smpc: object):  # noqa: ANN202
+def _setup(fields: dict, name: str, actuators: ActuatorSettings = UNIFORM_INPUT,
+           **smpc: object):  # noqa: ANN202
     base = {"horizon": 12, "chance": {"enabled": False}, "n_true": 2}
-    return build_setup(get_case(name), fields, paper_smpc(name, {**base, **smpc}))
+    return build_setup(get_case(name), fields, paper_smpc(name, {**base, **smpc}),
+                       actuators=actuators)
 
 
 @pytest.mark.parametrize("name", ["burgers", "kdv"])
@@ -125,7 +128,7 @@ def test_optimizer_choices_are_checked(kdv_fields: dict) -> None:
     """auto: newton for the shift map, gauss_newton for the discretized map; newton on the
     discretized map is refused with one line naming the key."""
     assert _setup(kdv_fields, "kdv").controller.optimizer == "newton"
-    discretized = {"actuators": {"kind": "fourier", "count": 3}}
+    discretized = {"actuators": ActuatorSettings("fourier", 3, None)}
     assert _setup(kdv_fields, "kdv", **discretized).controller.optimizer == "gauss_newton"
     with pytest.raises(ValueError, match="smpc.optimizer: 'newton' needs the shift map"):
         _setup(kdv_fields, "kdv", optimizer="newton", **discretized)

@@ -26,6 +26,7 @@ from workflow_helpers import (
     figure_jobs,
     job_files,
     parse_jobs,
+    quick_config,
     rule_counts,
     snakemake,
 )
@@ -143,13 +144,28 @@ def test_smpc_edit_reruns_only_smpc_and_downstream(touched_copy: Path, case: str
     key, value = bumped_setting(case, "smpc")
     edit_config(touched_copy / QUICK, case, "smpc", key, value)
     jobs = set(dry_run(touched_copy, "--configfile", QUICK))
-    # The Monte Carlo baseline solves the same problem (cost, horizon, bounds):
-    # it reads the smpc section too, so it reruns with it.
-    expected = ({("smpc", case), ("mc_smpc_baseline", case), ("tables", None),
-                 ("provenance", None), ("all", None)}
-                | figure_jobs({(case, "smpc"), (case, "baseline")}))
+    # The Monte Carlo baseline solves the same problem (cost, horizon, bounds) and the
+    # actuator sweep runs the same loop with other actuators: they read the smpc section
+    # too (bumped_setting picks a top-level number, neither chance nor verification, which
+    # the sweep leaves out), so they rerun with it.
+    expected = ({("smpc", case), ("mc_smpc_baseline", case), ("actuator_sweep", case),
+                 ("tables", None), ("provenance", None), ("all", None)}
+                | figure_jobs({(case, "smpc"), (case, "baseline"), (case, "actuator_sweep")}))
     assert jobs == expected, (f"edit {case}.smpc.{key}={value}: unexpected "
                               f"{sorted(jobs - expected, key=str)}, missing "
+                              f"{sorted(expected - jobs, key=str)}")
+
+
+def test_actuator_edit_reruns_only_the_sweep(touched_copy: Path) -> None:
+    """Issue 12 item 4: editing only smpc.actuators reruns the sweep and what draws it."""
+    case = CASES[0]
+    sets = quick_config()[case]["smpc"]["actuators"]
+    sweep = [*sets.get("sweep", []), {"kind": "fourier", "count": 8}]
+    edit_config(touched_copy / QUICK, case, "smpc", "actuators", {**sets, "sweep": sweep})
+    jobs = set(dry_run(touched_copy, "--configfile", QUICK))
+    expected = ({("actuator_sweep", case), ("tables", None), ("provenance", None),
+                 ("all", None)} | figure_jobs({(case, "actuator_sweep")}))
+    assert jobs == expected, (f"unexpected {sorted(jobs - expected, key=str)}, missing "
                               f"{sorted(expected - jobs, key=str)}")
 
 

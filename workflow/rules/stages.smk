@@ -1,7 +1,7 @@
 # Every per-case stage of the stage registry (pinnpce.config.STAGE_SPECS, in pipeline
 # order): one rule each, named by the spec (train_pinn, reference, project_pce,
-# decay_check, validate, smpc, mc_smpc_baseline), with the spec's inputs, outputs,
-# conditional inputs (smpc's validation.h5 for epsilon_p: budget), threads and resources.
+# decay_check, validate, smpc, mc_smpc_baseline, actuator_sweep), with the spec's inputs,
+# outputs, conditional inputs (smpc's validation.h5 for epsilon_p: budget), threads and resources.
 # A new per-case stage is one StageSpec and its module pinnpce/stages/<name>.py; no rule
 # is written by hand.
 #   snakemake results/burgers/pce/fields.h5        one artifact and what it needs

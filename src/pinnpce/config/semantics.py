@@ -32,6 +32,7 @@ __all__ = [
     "pde_key_problems",
     "pde_keys",
     "semantic_problems",
+    "smpc_problems",
     "value_problems",
 ]
 
@@ -234,6 +235,69 @@ def chance_problems(filled: Mapping[str, Any]) -> list[tuple[str, str]]:
                 f"{where}: the chance constraint is enabled (the default) but has no bound: "
                 f"set {where}.upper and/or .lower (and .sensors, the x positions, for a field "
                 f"state), or {where}.enabled: false")))
+    return problems
+
+
+def _case_lengths(case_class: Any, section: Mapping[str, Any]) -> tuple[float, ...] | None:
+    """The periodic box lengths of a case (its class built with ``<case>.pde``), if it builds."""
+    pde = section.get("pde") if isinstance(section.get("pde"), dict) else {}
+    try:
+        lengths = case_class(**pde).lengths
+        return tuple(float(v) for v in lengths)
+    except Exception:  # a bad pde override is reported by _pde_key_problems / the stage
+        return None
+
+
+def smpc_problems(config: Mapping[str, Any], known_cases: Any) -> list[tuple[str, str]]:
+    """``<case>.smpc`` checks that need the case: sensor positions inside the domain [0, L]
+    (``measurement.positions``, ``chance.sensors``), point sensors only on a 1D domain,
+    actuator sweeps only for cases with actuator shapes, distinct counts, uniform = 1."""
+    if not isinstance(known_cases, Mapping):
+        return []
+    problems = []
+    for case, case_class in known_cases.items():
+        section = config.get(case)
+        smpc = section.get("smpc") if isinstance(section, dict) else None
+        if not isinstance(smpc, dict):
+            continue
+        lengths = _case_lengths(case_class, section)
+        measurement = smpc.get("measurement") if isinstance(smpc.get("measurement"), dict) else {}
+        chance = smpc.get("chance") if isinstance(smpc.get("chance"), dict) else {}
+        if measurement.get("sensors") == "points" and lengths is not None and len(lengths) != 1:
+            where = f"{case}.smpc.measurement.sensors"
+            problems.append((where, f"{where}: point sensors need a 1D field state; the {case} "
+                                    "state is measured as a whole (sensors: full)"))
+        for where, values in ((f"{case}.smpc.measurement.positions", measurement.get("positions")),
+                              (f"{case}.smpc.chance.sensors", chance.get("sensors"))):
+            if not isinstance(values, list) or lengths is None or len(lengths) != 1:
+                continue
+            outside = [v for v in values if _is_number(v) and not 0.0 <= v <= lengths[0]]
+            if outside:
+                problems.append((where, (
+                    f"{where}: position(s) {outside} lie outside the domain [0, {lengths[0]:g}] "
+                    f"of {case}; give x inside it")))
+        actuators = smpc.get("actuators") if isinstance(smpc.get("actuators"), dict) else {}
+        sweep = actuators.get("sweep")
+        if not isinstance(sweep, list) or not sweep:
+            continue
+        where = f"{case}.smpc.actuators.sweep"
+        if not callable(getattr(case_class, "actuator_shapes", None)):
+            problems.append((where, f"{where}: case {case} has no actuator shapes (its state is "
+                                    "not a field over x): remove the sweep"))
+            continue
+        counts = []
+        for i, item in enumerate(sweep):
+            if not isinstance(item, dict):
+                continue
+            count = item.get("count", 1)
+            if item.get("kind") == "uniform" and count != 1:
+                problems.append((f"{where}[{i}]", (
+                    f"{where}[{i}]: the uniform input is one actuator; drop count or set 1")))
+            counts.append(1 if item.get("kind") == "uniform" else count)
+        if len(set(map(str, counts))) != len(counts):
+            problems.append((where, (
+                f"{where}: actuator counts must be distinct (metrics <case>.actuators.m<count>),"
+                f" got {counts}")))
     return problems
 
 

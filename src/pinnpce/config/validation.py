@@ -19,6 +19,7 @@ from pinnpce.config.semantics import (
     pde_key_problems,
     pde_keys,
     semantic_problems,
+    smpc_problems,
 )
 from pinnpce.config.yaml_files import default_schema_path
 
@@ -69,7 +70,7 @@ def validate_config(
         schema_problems.append(schema_problem(error))
     # after the schema filled the defaults:
     semantic += chance_problems(filled) + family_problems(
-        filled, config, case_families(known_cases))
+        filled, config, case_families(known_cases)) + smpc_problems(filled, known_cases)
     schema_paths = {path for path, _ in schema_problems}
     problems = [message for _, message in schema_problems]
     problems += [message for path, message in semantic
