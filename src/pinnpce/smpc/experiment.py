@@ -47,6 +47,7 @@ from pinnpce.smpc.closed_loop import (
 from pinnpce.smpc.closed_loop_artifact import CONSTRAINED_SUFFIX, delta_sweep_arrays
 from pinnpce.smpc.metrics import (
     amplitude_rmse,
+    chance_setting_metrics,
     integrated_expected_error,
     mean_squared_error_at,
     pointwise_relative_max,
@@ -407,10 +408,7 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
         out[f"n_fallback_{label}"] = float(fallback_count(result))
     constraints = exp.setup.constraints
     if constraints is not None and exp.constrained:
-        out["delta"] = float(np.max(constraints.delta))
-        eps = constraints.epsilon_rows()
-        out["epsilon_p"] = float(eps.max())
-        out.update({f"epsilon_p_row{j}": float(value) for j, value in enumerate(eps)})
+        out.update(chance_setting_metrics(constraints))
         for label, result in exp.constrained.items():
             rates = violation_rates(constraints.rows, constraints.bounds,
                                     exp.true_states(result.plant_states)[1:])

@@ -22,6 +22,7 @@ from pinnpce.smpc.measured_loop import POSTERIOR_EVENTS
 from pinnpce.smpc.metrics import (
     amplitude_rmse,
     binomial_interval,
+    chance_setting_metrics,
     integrated_expected_error,
     mean_squared_error_at,
     pointwise_relative_max,
@@ -244,10 +245,7 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
     sweep: dict[str, float] = {}
     constraints = exp.setup.constraints
     if constraints is not None and exp.constrained:
-        out["delta"] = float(np.max(constraints.delta))
-        eps = constraints.epsilon_rows()
-        out["epsilon_p"] = float(eps.max())
-        out.update({f"epsilon_p_row{j}": float(v) for j, v in enumerate(eps)})
+        out.update(chance_setting_metrics(constraints))
         for label, run in exp.constrained.items():
             rates = _rates(exp, run)
             suffix = CONSTRAINED_SUFFIX[label]

@@ -9,12 +9,15 @@ response would give); sample statistics over the true draws are named so.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy.stats import beta
 
 __all__ = [
     "amplitude_rmse", "integrated_expected_error", "relative_l2_at", "pointwise_relative_max",
     "mean_squared_error_at", "violation_rates", "binomial_interval", "worst_step_violations",
+    "chance_setting_metrics",
 ]
 
 
@@ -111,3 +114,12 @@ def binomial_interval(successes: int, trials: int, level: float = 0.95) -> tuple
     low = 0.0 if k == 0 else float(beta.ppf(alpha / 2, k, n - k + 1))
     high = 1.0 if k == n else float(beta.ppf(1 - alpha / 2, k + 1, n - k))
     return low, high
+
+
+def chance_setting_metrics(constraints: Any) -> dict[str, float]:
+    """The chance constraint's settings as metrics: ``delta`` (max over rows of δ_j),
+    ``epsilon_p`` (max over rows of ε_{P,j}) and ``epsilon_p_row<j>`` (each row's ε_{P,j}, in
+    state units) of a :class:`~pinnpce.smpc.problem.ChanceConstraints`."""
+    eps = constraints.epsilon_rows()
+    return {"delta": float(np.max(constraints.delta)), "epsilon_p": float(eps.max()),
+            **{f"epsilon_p_row{j}": float(value) for j, value in enumerate(eps)}}
