@@ -1,5 +1,6 @@
 # The paper's configuration (Santra et al., PINN-PCE SMPC; docs/ARCHITECTURE.md cites it). Every key is explained in config/README.md.
 # Edit a value and rerun `snakemake -j2`: only the rules reading that section rerun.
+run: paper   # results/ (an ablation names its own run: results/runs/<run>/, config/README.md)
 seed: 0
 device: auto
 cases: [burgers, kdv, ns]

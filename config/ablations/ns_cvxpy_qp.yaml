@@ -12,5 +12,6 @@
 # node fields, 1 thread, quiet machine): PCE-SMPC update 1.53 ms, MC (a) 789 ms (515x);
 # with the default dense: 0.18 ms and 5.75 ms (31.6x).
 # Run beside the paper: snakemake --configfile config/config.yaml config/ablations/ns_cvxpy_qp.yaml
+run: ns_cvxpy_qp
 ns:
   smpc: {qp_solver: CLARABEL}

@@ -9,5 +9,6 @@
 # norms on degrees 1..2 (decay.h5 attr pinn_fit_note); with this ablation it uses the
 # configured decay.fit_min_degree..max_degree as for the other cases.
 # Run beside the paper: snakemake --configfile config/config.yaml config/ablations/ns_pce_output_off.yaml
+run: ns_pce_output_off
 ns:
   pinn: {pce_output: 0}

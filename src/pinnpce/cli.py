@@ -126,6 +126,18 @@ def build_parser() -> argparse.ArgumentParser:
     prov.add_argument("--md", type=Path, required=True, help="Markdown table to write")
     prov.add_argument("--csv", type=Path, required=True, help="CSV table to write")
 
+    ablations = commands.add_parser(
+        "ablations", help="compare each finished ablation's headline metrics with the paper "
+                          "run's (results/tables/ablations.*)")
+    ablations.add_argument("--paper", type=Path, required=True,
+                           help="the paper run's merged metrics.json")
+    ablations.add_argument("--run", action="append", metavar="NAME=PATH", default=[],
+                           help="an ablation run and its merged metrics.json (repeatable)")
+    ablations.add_argument("--paper-values", type=Path, required=True,
+                           help="config/paper_values.yaml (the headline metrics)")
+    ablations.add_argument("--md", type=Path, required=True, help="Markdown table to write")
+    ablations.add_argument("--csv", type=Path, required=True, help="CSV table to write")
+
     for stage in STAGES:
         standalone = commands.add_parser(
             stage, help=f"run the {stage} stage with params and paths from the config")
@@ -353,6 +365,24 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"pinnpce provenance: {_one_line(err)}", file=sys.stderr)
             return 1
         print(f"pinnpce provenance: {len(rows)} files -> {args.md}, {args.csv}")
+        return 0
+
+    if args.command == "ablations":
+        from pinnpce.io import ArtifactError
+        from pinnpce.reporting.ablation_table import write_ablation_table
+        from pinnpce.reporting.metrics_merge import MetricsMergeError
+        from pinnpce.reporting.paper_values import PaperValuesError
+
+        try:
+            runs = _named_paths(args.run, "--run")
+            rows = write_ablation_table(args.paper, runs, args.paper_values,
+                                        md=args.md, csv=args.csv)
+        except (OSError, UsageError, ArtifactError, MetricsMergeError,
+                PaperValuesError) as err:
+            print(f"pinnpce ablations: {_one_line(err)}", file=sys.stderr)
+            return 1
+        print(f"pinnpce ablations: {len(runs)} run(s), {len(rows)} rows -> {args.md}, "
+              f"{args.csv}")
         return 0
 
     _configure_logging(args.log)

@@ -37,10 +37,16 @@ CASES = [
      "burgers.pde.nu_range: lower end 0.02 must be below the upper end 0.01"),
     ("unknown_case", {"cases": ["burgers", "heat"]}, "cases[1]: 'heat' has no PDE module"),
     ("bad_device", {"device": "tpu"}, "device: expected one of ['auto', 'cpu', 'cuda'], got 'tpu'"),
+    ("unsafe_run_name", {"run": "../paper"},
+     "run: '../paper' is not a valid run name (it becomes the folder results/runs/<run>/)"),
+    ("ablations/unnamed_run", {"ns": {"smpc": {"rho": 0.5}}},
+     "ablations/unnamed_run.yaml: an ablation file must name its run (results/runs/<run>/); "
+     "add the line 'run: unnamed_run'"),
 ]
 
 
-@pytest.mark.parametrize(("name", "override", "expected"), CASES, ids=[c[0] for c in CASES])
+@pytest.mark.parametrize(("name", "override", "expected"), CASES,
+                         ids=[c[0].replace("/", "_") for c in CASES])
 def test_bad_config_fails_before_any_job(repo: Path, name: str, override: dict,
                                          expected: str) -> None:
     code, out, err = run_with(repo, name, override)

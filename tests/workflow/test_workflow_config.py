@@ -358,5 +358,94 @@ def test_cvxpy_qp_ablation_changes_only_the_ns_solver() -> None:
                              known_cases=KNOWN)
     assert paper["ns"]["smpc"]["qp_solver"] == "dense"
     assert config["ns"]["smpc"]["qp_solver"] == "CLARABEL"
+    assert (paper["run"], config["run"]) == ("paper", "ns_cvxpy_qp")
     config["ns"]["smpc"]["qp_solver"] = paper["ns"]["smpc"]["qp_solver"]
+    config["run"] = paper["run"]
     assert config == paper
+
+
+def test_every_ablation_names_its_own_run() -> None:
+    """Each ablation file sets ``run:`` to its file name (results/runs/<run>/), all distinct."""
+    runs = {path.stem: cfg.load_yaml(path).get("run")
+            for path in (REPO / "config" / "ablations").glob("*.yaml")}
+    assert runs and all(run == stem for stem, run in runs.items()), runs
+    assert cfg.load_config(PAPER, known_cases=KNOWN)["run"] == cfg.PAPER_RUN
+
+
+@pytest.mark.parametrize("name", ["a/b", "..", "../paper", "my run", "", "-x", "a\\b",
+                                  "x" * 65, 3, "ab;rm"])
+def test_unsafe_run_name_is_one_line_error(name: object) -> None:
+    message = problems(raw_quick() | {"run": name})
+    fix = "e.g. run: bc_penalty" if isinstance(name, str) else "run: expected string"
+    assert fix in message, message
+
+
+@pytest.mark.parametrize("name", ["bc_penalty", "Run-2", "x" * 64])
+def test_safe_run_names_are_accepted(name: str) -> None:
+    assert cfg.validate_config(raw_quick() | {"run": name}, known_cases=KNOWN)["run"] == name
+
+
+def test_run_roots() -> None:
+    assert cfg.run_root("paper") == Path("results")
+    assert cfg.run_root("bc_penalty") == Path("results/runs/bc_penalty")
+    assert cfg.run_root("x", "out") == Path("out/runs/x")
+
+
+def test_an_ablation_file_without_run_is_a_config_error(tmp_path: Path) -> None:
+    folder = tmp_path / "ablations"
+    folder.mkdir()
+    (problem,) = cfg.overlay_problems([(folder / "mine.yaml", {"ns": {}}),
+                                       (QUICK, {"cases": ["ns"]}),
+                                       (folder / "named.yaml", {"run": "named"})])
+    assert "mine.yaml" in problem and "add the line 'run: mine'" in problem
+
+
+def test_base_run_is_the_files_that_name_no_other_run() -> None:
+    files = [(PAPER, cfg.load_yaml(PAPER)), (QUICK, cfg.load_yaml(QUICK)),
+             ("config/ablations/x.yaml", {"run": "x", "ns": {"smpc": {"rho": 0.5}}})]
+    base, overlays = cfg.split_run_files(files)
+    assert base == [files[0][1], files[1][1]] and overlays == [files[2][1]]
+
+
+def ablation_of(quick: dict, run: str, case: str, section: str, **values: object) -> dict:
+    config = copy.deepcopy(quick)
+    config["run"] = run
+    config[case][section] = {**config[case][section], **values}
+    return cfg.validate_config(config, known_cases=KNOWN)
+
+
+def test_stage_roots_share_the_stages_whose_params_and_upstream_are_equal(quick: dict) -> None:
+    own, paper = Path("results/runs/rho"), Path("results")
+    roots = cfg.stage_roots(ablation_of(quick, "rho", "ns", "smpc", rho=0.5), quick)
+    assert {key for key, root in roots.items() if root == own} == \
+        {("ns", "smpc"), ("ns", "baseline")}
+    assert all(root in (own, paper) for root in roots.values())
+    roots = cfg.stage_roots(ablation_of(quick, "bc", "burgers", "pinn", bc="penalty"), quick)
+    assert {key for key, root in roots.items() if root != paper} == \
+        {("burgers", s) for s in cfg.CASE_STAGES if s != "reference"}
+    assert cfg.stage_roots(quick, None) == {key: paper for key in roots}
+    unchanged = cfg.stage_roots(ablation_of(quick, "same", "ns", "smpc"), quick)
+    assert set(unchanged.values()) == {paper}
+
+
+def test_a_conditional_input_change_is_not_shared(quick: dict) -> None:
+    """smpc reading validation.h5 (epsilon_p: budget) under the run only: not shared."""
+    chance = {**quick["kdv"]["smpc"]["chance"], "epsilon_p": "budget"}
+    roots = cfg.stage_roots(ablation_of(quick, "eps", "kdv", "smpc", chance=chance), quick)
+    assert roots[("kdv", "smpc")] == Path("results/runs/eps")
+    assert roots[("kdv", "validate")] == Path("results")
+
+
+def test_shared_inputs_come_from_the_base_root(quick: dict) -> None:
+    config = ablation_of(quick, "rho", "ns", "smpc", rho=0.5)
+    roots = cfg.stage_roots(config, quick)
+    paths = cfg.artifact_paths("ns", "smpc", cfg.run_root("rho"), roots=roots)
+    assert paths["inputs"]["fields"] == Path("results/ns/pce/fields.h5")
+    assert paths["outputs"]["closed_loop"] == Path("results/runs/rho/ns/smpc/closed_loop.h5")
+    tables = cfg.artifact_paths(None, "tables", cfg.run_root("rho"), cases=["ns"],
+                                roots=roots)["inputs"]
+    assert tables["ns_smpc_metrics"] == Path("results/runs/rho/ns/smpc/metrics.json")
+    assert tables["ns_train_benchmark"] == Path("results/benchmarks/train_pinn/ns.tsv")
+    needs = [("ns", "smpc"), ("ns", "validate")]
+    assert not cfg.figure_shared(config, quick, roots, "f", needs)
+    assert cfg.figure_shared(config, quick, roots, "f", [("ns", "validate")])

@@ -234,3 +234,50 @@ def test_budget_epsilon_makes_validation_an_smpc_input(touched_copy: Path) -> No
     assert len(smpc_cmds) == 1, smpc_cmds
     assert f"budget=results/{case}/validation/validation.h5" in smpc_cmds[0]
     assert ("smpc", case) in parse_jobs(text) and ("validate", case) not in parse_jobs(text)
+
+
+ABLATIONS = sorted((Path(__file__).resolve().parents[2] / "config" / "ablations").glob("*.yaml"))
+
+
+def changed_stages(overlay: dict) -> set[tuple[str, str]]:
+    """(case, stage) pairs an overlay changes: a stage reading an overlaid section (``pce``
+    params carry the quadrature) or a global key, and every stage downstream of one."""
+    changed: set[tuple[str, str]] = set()
+    top = {key for key in overlay if key not in CASES and key != "run"}
+    for case in CASES:
+        sections = set(overlay.get(case) or {})
+        if "quadrature" in sections:
+            sections.add("pce")
+        for stage in CASE_STAGES:
+            spec = STAGE_SPECS[stage]
+            upstream = {up.stage for up in spec.inputs.values()}
+            if sections & set(spec.reads) or top & set(spec.reads) \
+                    or any((case, up) in changed for up in upstream):
+                changed.add((case, stage))
+    return changed
+
+
+@pytest.mark.parametrize("ablation", ABLATIONS, ids=lambda path: path.stem)
+def test_an_ablation_reruns_only_what_differs_and_writes_only_its_run(
+        touched_copy: Path, ablation: Path) -> None:
+    """With the quick "paper" run done, an ablation overlay schedules exactly the stages
+    whose params differ and their downstream, in results/runs/<run>/ (the paper's shared
+    artifacts are read, not rewritten), plus the cross-run results/tables/ablations.*."""
+    overlay = yaml.safe_load(ablation.read_text())
+    run = overlay["run"]
+    relative = f"config/ablations/{ablation.name}"
+    result = snakemake(touched_copy, "-n", "--configfile", QUICK, relative, check=True)
+    text = result.stdout + result.stderr
+    changed = changed_stages(overlay)
+    assert changed, f"{ablation.name} changes nothing in the quick config"
+    expected = ({(RULE_NAMES[stage], case) for case, stage in changed}
+                | figure_jobs(changed)
+                | {("tables", None), ("provenance", None), ("ablations", None), ("all", None)})
+    jobs = set(parse_jobs(text))
+    assert jobs == expected, (f"{ablation.name}: unexpected {sorted(jobs - expected, key=str)}"
+                              f", missing {sorted(expected - jobs, key=str)}")
+    outside = [path for path in job_files(text)
+               if not path.startswith(f"results/runs/{run}/")
+               and not path.startswith(("results/tables/ablations.", "results/logs/ablations/",
+                                        "results/benchmarks/ablations/"))]
+    assert not outside, f"{ablation.name} would write into the paper run: {outside}"

@@ -1,6 +1,7 @@
 # Shared by every rule: config validation at load, the path helper, the CLI call.
 # Every path comes from pinnpce.config.artifact_paths (the one helper that names files),
 # every rule's threads and resources from the stage registry (pinnpce.config.STAGE_SPECS).
+import re
 import shlex
 import sys
 from pathlib import Path
@@ -13,7 +14,6 @@ from pinnpce.pdes import CASES as PDE_CASES
 
 min_version("9.0")
 
-RESULTS = "results"
 SCHEMA = Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"
 
 # A typo or a wrong type stops here, before any job, with every bad key on one line.
@@ -37,9 +37,42 @@ else:
 
 CASE_NAMES = list(config["cases"])
 
+# The run (pinnpce.config.runs): `run: paper` writes under results/, any other run under
+# results/runs/<run>/. Its base run is the merge of the config files that name no other
+# run (the Snakefile's configfile, then each --configfile without `run:`); a stage whose
+# params (and all its upstream stages' params) equal the base run's reads the base run's
+# artifact instead of computing its own (ROOTS, decided here, before any job).
+RUN = pinnpce_config.run_of(config)
+RESULTS = str(pinnpce_config.run_root(RUN))
+CONFIG_FILES = [
+    (path, pinnpce_config.load_yaml(Path(path)))
+    for path in [
+        *(f for f in workflow.configfiles if f not in workflow.overwrite_configfiles),
+        *workflow.overwrite_configfiles,
+    ]
+]
+OVERLAY_PROBLEMS = pinnpce_config.overlay_problems(CONFIG_FILES)
+if OVERLAY_PROBLEMS:
+    sys.exit(str(pinnpce_config.ConfigError(OVERLAY_PROBLEMS)))
+BASE_CONFIG = None
+if RUN != pinnpce_config.PAPER_RUN:
+    base_files, _ = pinnpce_config.split_run_files(CONFIG_FILES)
+    base_merged = {}
+    for base_file in base_files:
+        base_merged = pinnpce_config.merge_configs(base_merged, base_file)
+    try:
+        BASE_CONFIG = pinnpce_config.validate_config(
+            base_merged, known_cases=dict(PDE_CASES), schema_path=SCHEMA
+        )
+    except pinnpce_config.ConfigError as config_error:
+        sys.exit(f"{config_error} (the base run of run {RUN!r})")
+BASE_RESULTS = str(pinnpce_config.run_root(pinnpce_config.run_of(BASE_CONFIG or config)))
+ROOTS = {key: str(root) for key, root in pinnpce_config.stage_roots(config, BASE_CONFIG).items()}
+
 
 wildcard_constraints:
     case="|".join(CASE_NAMES),
+    root="|".join(re.escape(root) for root in sorted({RESULTS, BASE_RESULTS})),
 
 
 # The software environment of every job (each `conda:` directive): the lock's packages
@@ -57,9 +90,14 @@ else:
     PINNPCE = f"{shlex.quote(sys.executable)} -m pinnpce.cli"
 
 
-def stage_paths(stage, case="{case}", **kwargs):
-    """artifact_paths with the case wildcard left in, as strings (rule input/output patterns)."""
-    paths = pinnpce_config.artifact_paths(case, stage, RESULTS, **kwargs)
+def stage_paths(stage, case="{case}", root=None, **kwargs):
+    """artifact_paths with the case wildcard left in, as strings (rule input/output patterns).
+
+    ``root``: the results root of the outputs (default: the run's, or for a per-case stage
+    of a named case its ROOTS entry); inputs follow ROOTS (shared stages in the base run)."""
+    if root is None:
+        root = ROOTS.get((case, stage), RESULTS)
+    paths = pinnpce_config.artifact_paths(case, stage, root, roots=ROOTS, **kwargs)
     return {
         "inputs": {name: str(path) for name, path in paths["inputs"].items()},
         "outputs": {name: str(path) for name, path in paths["outputs"].items()},
@@ -107,6 +145,19 @@ def job_path_args(wildcards, input, output):
     return " ".join(args)
 
 
+def stage_inputs(stage):
+    """An input function of the per-case rules, whose outputs are under {root}: for a job
+    of the run, its inputs where ROOTS puts them; for a shared job (in the base run's
+    root), in the base run's root (a shared stage's upstream is shared too)."""
+
+    def inputs(wildcards):
+        roots = ROOTS if wildcards.root == RESULTS else None
+        paths = pinnpce_config.artifact_paths(wildcards.case, stage, wildcards.root, roots=roots)
+        return {name: str(path) for name, path in paths["inputs"].items()}
+
+    return inputs
+
+
 def stage_resources(stage):
     """The registry's Resources of a stage (threads, mem_mb, runtime in minutes)."""
     return pinnpce_config.STAGE_SPECS[stage].resources
@@ -117,7 +168,10 @@ def conditional_stage_inputs(stage):
     (pinnpce.config.conditional_inputs, e.g. smpc's validation.h5 for epsilon_p: budget)."""
 
     def inputs(wildcards):
-        paths = pinnpce_config.conditional_inputs(config, wildcards.case, stage, RESULTS)
+        roots = ROOTS if wildcards.root == RESULTS else None
+        paths = pinnpce_config.conditional_inputs(
+            config, wildcards.case, stage, wildcards.root, roots=roots
+        )
         return {name: str(path) for name, path in paths.items()}
 
     return inputs

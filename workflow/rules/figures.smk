@@ -25,8 +25,20 @@ FIGURE_NAMES = [
 FIGURE_FILES = []
 
 for figure_name in FIGURE_NAMES:
+    # A figure whose params and drawn artifacts equal the base run's is the base run's.
+    figure_root = (
+        BASE_RESULTS
+        if pinnpce_config.figure_shared(
+            config, BASE_CONFIG, ROOTS, figure_name, figure_needs(figure_name)
+        )
+        else RESULTS
+    )
     figure_paths = stage_paths(
-        "figures", case=None, figure=figure_name, figure_inputs=figure_needs(figure_name)
+        "figures",
+        case=None,
+        root=figure_root,
+        figure=figure_name,
+        figure_inputs=figure_needs(figure_name),
     )
     FIGURE_FILES += [figure_paths["outputs"]["pdf"], figure_paths["outputs"]["png"]]
     caption = Path(workflow.basedir) / "workflow" / "report" / f"{figure_name}.rst"

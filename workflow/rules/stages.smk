@@ -11,14 +11,16 @@
 for stage_spec in pinnpce_config.STAGE_SPECS.values():
     if not stage_spec.per_case:
         continue
-    stage_files = stage_paths(stage_spec.name)
+    # Outputs under the {root} wildcard: the run's root, or the base run's for a shared
+    # stage (ROOTS); the inputs follow from the job's root (stage_inputs).
+    stage_files = stage_paths(stage_spec.name, root="{root}")
 
     rule:
         name:
             stage_spec.rule
         input:
+            unpack(stage_inputs(stage_spec.name)),
             unpack(conditional_stage_inputs(stage_spec.name)),
-            **stage_files["inputs"],
         output:
             **stage_files["outputs"],
         log:

@@ -6,6 +6,12 @@ $schema: "https://json-schema.org/draft/2020-12/schema"
 description: pinnpce reproduction configuration
 type: object
 properties:
+  run:
+    type: string
+    default: paper
+    description: >-
+      the run's name: paper (results/) or an ablation's (results/runs/<run>/); letters,
+      digits, '_' and '-' only (pinnpce.config.runs)
   seed:
     type: integer
     minimum: 0

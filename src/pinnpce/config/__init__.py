@@ -26,6 +26,8 @@ One module per job (every public name is re-exported here):
 * :mod:`~pinnpce.config.params`: :func:`stage_params`, the one dict a stage receives;
 * :mod:`~pinnpce.config.paths`: :func:`artifact_paths` names every path of every job
   (Snakemake rules and CLI), :func:`check_stage_paths` refuses unknown/missing names;
+* :mod:`~pinnpce.config.runs`: the run name (``run``), its results root
+  (:func:`run_root`) and the stages it shares with the base run (:func:`stage_roots`);
 * :mod:`~pinnpce.config.docs`: the generated parts of config/README.md and
   docs/INTERFACES.md.
 
@@ -70,6 +72,18 @@ from pinnpce.config.registry import (
     Upstream,
     stage_spec,
 )
+from pinnpce.config.runs import (
+    PAPER_RUN,
+    RUN_KEY,
+    RUNS_DIR,
+    figure_shared,
+    overlay_problems,
+    run_name_problems,
+    run_of,
+    run_root,
+    split_run_files,
+    stage_roots,
+)
 from pinnpce.config.schema import fill_section, missing_section_schemas
 from pinnpce.config.validation import validate_config
 from pinnpce.config.yaml_files import default_schema_path, load_yaml
@@ -82,9 +96,12 @@ __all__ = [
     "INTERFACES_BEGIN",
     "INTERFACES_END",
     "METRICS_FILE",
+    "PAPER_RUN",
     "README_BEGIN",
     "README_END",
     "RULE_NAMES",
+    "RUN_KEY",
+    "RUNS_DIR",
     "Resources",
     "SECTIONS",
     "STAGES",
@@ -100,6 +117,7 @@ __all__ = [
     "conditional_inputs",
     "config_reference_markdown",
     "default_schema_path",
+    "figure_shared",
     "fill_section",
     "generated_blocks",
     "global_defaults",
@@ -108,9 +126,15 @@ __all__ = [
     "load_yaml",
     "merge_configs",
     "missing_section_schemas",
+    "overlay_problems",
     "params_json",
+    "run_name_problems",
+    "run_of",
+    "run_root",
+    "split_run_files",
     "stage_files",
     "stage_params",
+    "stage_roots",
     "stage_spec",
     "stage_tables_markdown",
     "update_config_readme",

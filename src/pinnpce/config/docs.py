@@ -147,7 +147,7 @@ def stage_tables_markdown() -> str:
     """The stage tables of docs/INTERFACES.md, generated from the stage registry."""
     lines = [INTERFACES_BEGIN, "",
              "Stages (`pinnpce.config.STAGE_SPECS`; params: the case sub-sections and global "
-             f"keys ({', '.join(k for k in GLOBAL_KEYS if k != 'cases')}) of "
+             f"keys ({', '.join(k for k in GLOBAL_KEYS if k not in ('cases', 'run'))}) of "
              "`stage_params`; resources of one job: threads, mem_mb, runtime in minutes):", "",
              "| stage | rule | what it does | params keys | threads | mem_mb | runtime |",
              "|---|---|---|---|---|---|---|"]

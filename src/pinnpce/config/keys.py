@@ -12,7 +12,7 @@ from __future__ import annotations
 __all__ = ["GLOBAL_KEYS", "SECTIONS"]
 
 #: Top-level keys that are not case sections.
-GLOBAL_KEYS: tuple[str, ...] = ("seed", "device", "cases", "paper_values")
+GLOBAL_KEYS: tuple[str, ...] = ("run", "seed", "device", "cases", "paper_values")
 
 #: The sub-sections of every case section (each has a schema in workflow/schemas/sections/).
 SECTIONS: tuple[str, ...] = (

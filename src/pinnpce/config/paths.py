@@ -6,11 +6,13 @@
 * :func:`check_stage_paths`: unknown or missing ``--input``/``--output`` names of a job,
   one line each (``pinnpce run`` and every per-case stage call it).
 
-Layout: ``<results>/<case>/<folder>/<file>`` for per-case stages (the spec's ``folder``
-and ``outputs`` plus ``metrics.json``), ``<results>/figures/<name>.{pdf,png}``,
-``<results>/tables/<file>``; logs in ``<results>/logs/<rule>/<case|figure|all>.log``,
-Snakemake benchmarks in ``<results>/benchmarks/<rule>/<case|figure|all>.tsv`` (what
-pinnpce.reporting reads).
+``<results>`` is the run's root (:func:`pinnpce.config.runs.run_root`: ``results`` for the
+paper run, ``results/runs/<run>`` for another); a run's shared inputs come from the base
+run's root (``roots``). Layout: ``<results>/<case>/<folder>/<file>`` for per-case
+stages (the spec's ``folder`` and ``outputs`` plus ``metrics.json``),
+``<results>/figures/<name>.{pdf,png}``, ``<results>/tables/<file>``; logs in
+``<results>/logs/<rule>/<case|figure|all>.log``, Snakemake benchmarks in
+``<results>/benchmarks/<rule>/<case|figure|all>.tsv`` (what pinnpce.reporting reads).
 """
 
 from __future__ import annotations
@@ -39,8 +41,18 @@ def _job_log_paths(spec: StageSpec, root: Path, job: str) -> dict[str, Path]:
             "benchmark": root / "benchmarks" / spec.rule / f"{job}.tsv"}
 
 
+Roots = Mapping[tuple[str, str], "str | Path"]
+
+
+def _root_of(roots: Roots | None, default: Path, case: str, stage: str) -> Path:
+    """The results root of ``(case, stage)``'s artifacts: ``roots`` (a run's shared
+    stages, :func:`pinnpce.config.runs.stage_roots`) or ``default``."""
+    return Path(roots[(case, stage)]) if roots and (case, stage) in roots else default
+
+
 def conditional_inputs(config: Mapping[str, Any], case: str | None, stage: str,
-                       results: str | Path = "results") -> dict[str, Path]:
+                       results: str | Path = "results", *,
+                       roots: Roots | None = None) -> dict[str, Path]:
     """Inputs a per-case stage reads only under some settings (its spec's ``conditional``).
 
     * ``smpc``: ``budget`` = ``<results>/<case>/validation/validation.h5`` when the case's
@@ -53,7 +65,9 @@ def conditional_inputs(config: Mapping[str, Any], case: str | None, stage: str,
     if spec is None or not spec.conditional or case is None:
         return {}
     params = stage_params(config, case, stage)
-    return {extra.name: stage_files(case, extra.source.stage, results)[extra.source.output]
+    return {extra.name: stage_files(case, extra.source.stage,
+                                    _root_of(roots, Path(results), case, extra.source.stage)
+                                    )[extra.source.output]
             for extra in spec.conditional if extra.applies(params)}
 
 
@@ -66,6 +80,7 @@ def artifact_paths(
     figure: str | None = None,
     figure_inputs: Sequence[tuple[str, str]] = (),
     paper_values: str | Path | None = None,
+    roots: Roots | None = None,
 ) -> dict[str, Any]:
     """Every path of one job: ``{"inputs": {...}, "outputs": {...}, "log": p, "benchmark": p}``.
 
@@ -79,6 +94,9 @@ def artifact_paths(
             figure reads (``pinnpce.stages.figures.FIGURES``); inputs are named
             ``<case>_<stage>_<output name>`` (e.g. ``burgers_project_fields``).
         paper_values: for ``tables``: the paper-values file (an input, so an edit reruns).
+        roots: ``(case, stage) -> root`` of the inputs that another run's root holds (a
+            run's shared stages, :func:`pinnpce.config.runs.stage_roots`); the outputs,
+            log and benchmark are always under ``results`` (the job's own run root).
 
     Layout: module docstring. The conditional inputs (:func:`conditional_inputs`) are not
     included (they depend on the config).
@@ -88,7 +106,8 @@ def artifact_paths(
     if spec.per_case:
         if not case:
             raise ConfigError([f"stage {stage!r} needs --case"])
-        inputs = {name: stage_files(case, up.stage, root)[up.output]
+        inputs = {name: stage_files(case, up.stage, _root_of(roots, root, case, up.stage)
+                                    )[up.output]
                   for name, up in spec.inputs.items()}
         return {"inputs": inputs, "outputs": stage_files(case, stage, root),
                 **_job_log_paths(spec, root, case)}
@@ -96,9 +115,10 @@ def artifact_paths(
         inputs: dict[str, Path] = {}
         for name in cases:
             for src in CASE_STAGES:
-                inputs[f"{name}_{src}_metrics"] = stage_files(name, src, root)["metrics"]
+                src_root = _root_of(roots, root, name, src)
+                inputs[f"{name}_{src}_metrics"] = stage_files(name, src, src_root)["metrics"]
                 inputs[f"{name}_{src}_benchmark"] = (
-                    root / "benchmarks" / STAGE_SPECS[src].rule / f"{name}.tsv")
+                    src_root / "benchmarks" / STAGE_SPECS[src].rule / f"{name}.tsv")
         if paper_values is not None:
             inputs["paper_values"] = Path(paper_values)
         return {"inputs": inputs,
@@ -109,7 +129,7 @@ def artifact_paths(
             raise ConfigError(["stage 'figures' needs a figure name"])
         inputs = {}
         for name, src in figure_inputs:
-            for out, path in stage_files(name, src, root).items():
+            for out, path in stage_files(name, src, _root_of(roots, root, name, src)).items():
                 if out != "metrics":
                     inputs[f"{name}_{src}_{out}"] = path
         return {"inputs": inputs,

@@ -11,6 +11,7 @@ from typing import Any
 from pinnpce.config.errors import ConfigError
 from pinnpce.config.keys import GLOBAL_KEYS
 from pinnpce.config.messages import schema_problem
+from pinnpce.config.runs import run_name_problems
 from pinnpce.config.schema import cached_validator
 from pinnpce.config.semantics import (
     case_families,
@@ -50,7 +51,8 @@ def validate_config(
     known = list(known_cases) if known_cases is not None else None
     case_keys = pde_keys(known_cases)
     validator = cached_validator(Path(schema_path) if schema_path else default_schema_path())
-    semantic = semantic_problems(filled, known) + pde_key_problems(filled, case_keys)
+    semantic = (semantic_problems(filled, known) + pde_key_problems(filled, case_keys)
+                + run_name_problems(filled))
     unknown_top = {path for path, _ in semantic if path in filled and path not in GLOBAL_KEYS}
     schema_problems = []
     try:
