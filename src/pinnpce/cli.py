@@ -42,6 +42,8 @@ from pinnpce.config import (
     check_stage_paths,
     conditional_inputs,
     load_config,
+    load_yaml,
+    run_layout,
     stage_params,
 )
 from pinnpce.progress import format_seconds
@@ -146,7 +148,9 @@ def build_parser() -> argparse.ArgumentParser:
                                 default=[Path("config/config.yaml")],
                                 help="config file(s), merged left to right over "
                                      "config/config.yaml as snakemake --configfile does")
-        standalone.add_argument("--results", type=Path, default=Path("results"))
+        standalone.add_argument("--results", type=Path, default=Path("results"),
+                                help="the results folder: the paper run's root; another "
+                                     "run writes under <results>/runs/<run>/")
         if stage == "figures":
             standalone.add_argument("--figure", action="append", default=None,
                                     help="figure name (repeatable; default: all)")
@@ -270,12 +274,17 @@ def _with_base_config(files: Sequence[Path]) -> list[Path]:
 
 def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dict[str, Any]]]:
     """[(params, artifact_paths), ...] of a standalone stage command, from the config."""
-    config = load_config(_with_base_config(args.config), known_cases=_known_cases())
+    files = _with_base_config(args.config)
+    config = load_config(files, known_cases=_known_cases())
+    # The run's root and the stages it shares with its base run, as in the Snakefile.
+    layout = run_layout(config, [(path, load_yaml(path)) for path in files],
+                        known_cases=_known_cases(), results=args.results)
     stage = args.command
     if stage == "tables":
         params = stage_params(config, None, "tables")
-        return [(params, artifact_paths(None, "tables", args.results, cases=config["cases"],
-                                        paper_values=config["paper_values"]))]
+        return [(params, artifact_paths(None, "tables", layout.root, cases=config["cases"],
+                                        paper_values=config["paper_values"],
+                                        roots=layout.roots))]
     if stage == "figures":
         from pinnpce.stages import load_stage
 
@@ -290,13 +299,16 @@ def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dic
             needs = [(case, src) for case, src in figures[name] if case in config["cases"]]
             jobs.append((
                 stage_params(config, None, "figures", figure=name, figure_needs=needs),
-                artifact_paths(None, "figures", args.results, figure=name, figure_inputs=needs),
+                artifact_paths(None, "figures", layout.figure_root(config, name, needs),
+                               figure=name, figure_inputs=needs, roots=layout.roots),
             ))
         return jobs
     if args.case is None:
         raise UsageError(f"pinnpce {stage} needs --case (one of {', '.join(config['cases'])})")
-    paths = artifact_paths(args.case, stage, args.results)
-    paths["inputs"].update(conditional_inputs(config, args.case, stage, args.results))
+    root = layout.roots.get((args.case, stage), layout.root)
+    roots = layout.input_roots(root)
+    paths = artifact_paths(args.case, stage, root, roots=roots)
+    paths["inputs"].update(conditional_inputs(config, args.case, stage, root, roots=roots))
     return [(stage_params(config, args.case, stage), paths)]
 
 

@@ -449,3 +449,22 @@ def test_shared_inputs_come_from_the_base_root(quick: dict) -> None:
     needs = [("ns", "smpc"), ("ns", "validate")]
     assert not cfg.figure_shared(config, quick, roots, "f", needs)
     assert cfg.figure_shared(config, quick, roots, "f", [("ns", "validate")])
+
+
+def test_standalone_stage_commands_use_the_run_layout(tmp_path: Path) -> None:
+    """`pinnpce smpc --config quick.yaml ablations/ns_cvxpy_qp.yaml` writes where the
+    Snakemake rule would: its own run root, reading the shared paper artifacts."""
+    from pinnpce import cli
+
+    ablation = REPO / "config" / "ablations" / "ns_cvxpy_qp.yaml"
+    results = tmp_path / "results"
+    jobs = {}
+    for stage in ("smpc", "project"):
+        args = cli.build_parser().parse_args(
+            [stage, "--case", "ns", "--config", str(PAPER), str(QUICK), str(ablation),
+             "--results", str(results)])
+        ((_, jobs[stage]),) = cli._standalone_jobs(args)
+    assert jobs["smpc"]["outputs"]["closed_loop"] == \
+        results / "runs" / "ns_cvxpy_qp" / "ns" / "smpc" / "closed_loop.h5"
+    assert jobs["smpc"]["inputs"]["fields"] == results / "ns" / "pce" / "fields.h5"
+    assert jobs["project"]["outputs"]["fields"] == results / "ns" / "pce" / "fields.h5"

@@ -43,7 +43,6 @@ CASE_NAMES = list(config["cases"])
 # params (and all its upstream stages' params) equal the base run's reads the base run's
 # artifact instead of computing its own (ROOTS, decided here, before any job).
 RUN = pinnpce_config.run_of(config)
-RESULTS = str(pinnpce_config.run_root(RUN))
 CONFIG_FILES = [
     (path, pinnpce_config.load_yaml(Path(path)))
     for path in [
@@ -51,23 +50,16 @@ CONFIG_FILES = [
         *workflow.overwrite_configfiles,
     ]
 ]
-OVERLAY_PROBLEMS = pinnpce_config.overlay_problems(CONFIG_FILES)
-if OVERLAY_PROBLEMS:
-    sys.exit(str(pinnpce_config.ConfigError(OVERLAY_PROBLEMS)))
-BASE_CONFIG = None
-if RUN != pinnpce_config.PAPER_RUN:
-    base_files, _ = pinnpce_config.split_run_files(CONFIG_FILES)
-    base_merged = {}
-    for base_file in base_files:
-        base_merged = pinnpce_config.merge_configs(base_merged, base_file)
-    try:
-        BASE_CONFIG = pinnpce_config.validate_config(
-            base_merged, known_cases=dict(PDE_CASES), schema_path=SCHEMA
-        )
-    except pinnpce_config.ConfigError as config_error:
-        sys.exit(f"{config_error} (the base run of run {RUN!r})")
-BASE_RESULTS = str(pinnpce_config.run_root(pinnpce_config.run_of(BASE_CONFIG or config)))
-ROOTS = {key: str(root) for key, root in pinnpce_config.stage_roots(config, BASE_CONFIG).items()}
+try:
+    LAYOUT = pinnpce_config.run_layout(
+        config, CONFIG_FILES, known_cases=dict(PDE_CASES), schema_path=SCHEMA
+    )
+except pinnpce_config.ConfigError as config_error:
+    sys.exit(str(config_error))
+RESULTS = str(LAYOUT.root)
+BASE_RESULTS = str(LAYOUT.base_root)
+BASE_CONFIG = LAYOUT.base
+ROOTS = {key: str(root) for key, root in LAYOUT.roots.items()}
 
 
 wildcard_constraints:
@@ -151,7 +143,7 @@ def stage_inputs(stage):
     root), in the base run's root (a shared stage's upstream is shared too)."""
 
     def inputs(wildcards):
-        roots = ROOTS if wildcards.root == RESULTS else None
+        roots = LAYOUT.input_roots(wildcards.root)
         paths = pinnpce_config.artifact_paths(wildcards.case, stage, wildcards.root, roots=roots)
         return {name: str(path) for name, path in paths["inputs"].items()}
 
@@ -168,7 +160,7 @@ def conditional_stage_inputs(stage):
     (pinnpce.config.conditional_inputs, e.g. smpc's validation.h5 for epsilon_p: budget)."""
 
     def inputs(wildcards):
-        roots = ROOTS if wildcards.root == RESULTS else None
+        roots = LAYOUT.input_roots(wildcards.root)
         paths = pinnpce_config.conditional_inputs(
             config, wildcards.case, stage, wildcards.root, roots=roots
         )

@@ -26,13 +26,7 @@ FIGURE_FILES = []
 
 for figure_name in FIGURE_NAMES:
     # A figure whose params and drawn artifacts equal the base run's is the base run's.
-    figure_root = (
-        BASE_RESULTS
-        if pinnpce_config.figure_shared(
-            config, BASE_CONFIG, ROOTS, figure_name, figure_needs(figure_name)
-        )
-        else RESULTS
-    )
+    figure_root = str(LAYOUT.figure_root(config, figure_name, figure_needs(figure_name)))
     figure_paths = stage_paths(
         "figures",
         case=None,

@@ -28,6 +28,7 @@ One module per job (every public name is re-exported here):
   (Snakemake rules and CLI), :func:`check_stage_paths` refuses unknown/missing names;
 * :mod:`~pinnpce.config.runs`: the run name (``run``), its results root
   (:func:`run_root`) and the stages it shares with the base run (:func:`stage_roots`);
+  :mod:`~pinnpce.config.run_layout`: :func:`run_layout`, all of that for one run;
 * :mod:`~pinnpce.config.docs`: the generated parts of config/README.md and
   docs/INTERFACES.md.
 
@@ -72,6 +73,7 @@ from pinnpce.config.registry import (
     Upstream,
     stage_spec,
 )
+from pinnpce.config.run_layout import RunLayout, run_layout
 from pinnpce.config.runs import (
     PAPER_RUN,
     RUN_KEY,
@@ -102,6 +104,7 @@ __all__ = [
     "RULE_NAMES",
     "RUN_KEY",
     "RUNS_DIR",
+    "RunLayout",
     "Resources",
     "SECTIONS",
     "STAGES",
@@ -129,6 +132,7 @@ __all__ = [
     "overlay_problems",
     "params_json",
     "run_name_problems",
+    "run_layout",
     "run_of",
     "run_root",
     "split_run_files",
