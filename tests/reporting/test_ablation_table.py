@@ -55,5 +55,7 @@ def test_cli_names_a_missing_metrics_file(tmp_path: Path,
 def test_config_readme_says_what_each_compared_metric_measures() -> None:
     text = (REPO / "config" / "README.md").read_text()
     section = text.split("### ablations", 1)[1]
-    missing = [key for key in headline_metrics(PAPER_VALUES) if f"| `{key}` |" not in section]
-    assert not missing, f"config/README.md (### ablations) lacks {missing}"
+    listed = [line.split("`")[1] for line in section.splitlines() if line.startswith("| `")]
+    assert listed == list(headline_metrics(PAPER_VALUES)), \
+        "config/README.md (### ablations): the list of compared metrics is not the keys of " \
+        "config/paper_values.yaml outside scaling, in order"

@@ -36,8 +36,9 @@ import numpy as np
 from pinnpce.smpc.moments import MomentMap
 
 __all__ = [
-    "OneStepMap", "AffineMap", "RowsJacobianMap", "FusedObjectiveMap", "GaussNewtonHessianMap",
-    "LinearizableMap", "MomentPredictor", "PredictedMoments",
+    "OneStepMap", "AffineMap", "AffineOffsetMap", "RowsJacobianMap", "FusedObjectiveMap",
+    "GaussNewtonHessianMap", "LinearizableMap", "NewtonObjectiveMap", "MomentPredictor",
+    "PredictedMoments",
 ]
 
 
@@ -97,6 +98,20 @@ class AffineMap(OneStepMap, Protocol):
 
 
 @runtime_checkable
+class AffineOffsetMap(Protocol):
+    """An affine map that writes its offset into a given array and hands out its gain without
+    recomputing it (the amplitude map): the dense QP update then allocates nothing."""
+
+    def affine_offset(self, n_steps: int, out: np.ndarray) -> np.ndarray:
+        """The offset of ``affine(n_steps)`` written into ``out`` (N, n_members, n); returns it."""
+        ...
+
+    def input_gain(self, n_steps: int) -> np.ndarray:
+        """The gain G of ``affine(n_steps)``: the same read-only array while it holds."""
+        ...
+
+
+@runtime_checkable
 class RowsJacobianMap(Protocol):
     """A map with a cheap exact Jacobian of constraint rows (the shift map); without it the
     gradient controller forms the Jacobian from one VJP per (step, member, row)."""
@@ -129,6 +144,22 @@ class GaussNewtonHessianMap(Protocol):
 
     def gauss_newton_hessian(self, n_steps: int, cost: Any, moments: Any) -> np.ndarray:
         """(N·m, N·m) Hessian of the tracking cost for a horizon of ``n_steps``."""
+        ...
+
+
+@runtime_checkable
+class NewtonObjectiveMap(Protocol):
+    """A map whose tracking cost has a cheap exact Hessian in the inputs (the shift map's
+    separable form, :class:`~pinnpce.smpc.shift_map.ShiftObjective`): the projected Newton
+    update of :mod:`pinnpce.smpc.projected_newton`, where ``fused_objective_applies``."""
+
+    def fused_objective_applies(self, cost: Any, moments: Any) -> bool:
+        """Whether :meth:`newton_objective` holds for this cost and moment map."""
+        ...
+
+    def newton_objective(self, reference: np.ndarray, cost: Any, moments: Any) -> Any:
+        """The cost of this update for reference (N, n): ``evaluate(v (N,)) -> (J, ∇J, aux)``,
+        ``hessian(aux)`` (exact), ``convex_hessian(aux)`` (positive definite)."""
         ...
 
 
