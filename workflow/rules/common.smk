@@ -1,6 +1,7 @@
 # Shared by every rule: config validation at load, the path helper, the CLI call.
 # Every path comes from pinnpce.config.artifact_paths (the one helper that names files),
 # every rule's threads and resources from the stage registry (pinnpce.config.STAGE_SPECS).
+import re
 import shlex
 import sys
 from pathlib import Path
@@ -13,7 +14,6 @@ from pinnpce.pdes import CASES as PDE_CASES
 
 min_version("9.0")
 
-RESULTS = "results"
 SCHEMA = Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"
 
 # A typo or a wrong type stops here, before any job, with every bad key on one line.
@@ -37,9 +37,34 @@ else:
 
 CASE_NAMES = list(config["cases"])
 
+# The run (pinnpce.config.runs): `run: paper` writes under results/, any other run under
+# results/runs/<run>/. Its base run is the merge of the config files that name no other
+# run (the Snakefile's configfile, then each --configfile without `run:`); a stage whose
+# params (and all its upstream stages' params) equal the base run's reads the base run's
+# artifact instead of computing its own (ROOTS, decided here, before any job).
+RUN = pinnpce_config.run_of(config)
+CONFIG_FILES = [
+    (path, pinnpce_config.load_yaml(Path(path)))
+    for path in [
+        *(f for f in workflow.configfiles if f not in workflow.overwrite_configfiles),
+        *workflow.overwrite_configfiles,
+    ]
+]
+try:
+    LAYOUT = pinnpce_config.run_layout(
+        config, CONFIG_FILES, known_cases=dict(PDE_CASES), schema_path=SCHEMA
+    )
+except pinnpce_config.ConfigError as config_error:
+    sys.exit(str(config_error))
+RESULTS = str(LAYOUT.root)
+BASE_RESULTS = str(LAYOUT.base_root)
+BASE_CONFIG = LAYOUT.base
+ROOTS = {key: str(root) for key, root in LAYOUT.roots.items()}
+
 
 wildcard_constraints:
     case="|".join(CASE_NAMES),
+    root="|".join(re.escape(root) for root in sorted({RESULTS, BASE_RESULTS})),
 
 
 # The software environment of every job (each `conda:` directive): the lock's packages
@@ -57,9 +82,14 @@ else:
     PINNPCE = f"{shlex.quote(sys.executable)} -m pinnpce.cli"
 
 
-def stage_paths(stage, case="{case}", **kwargs):
-    """artifact_paths with the case wildcard left in, as strings (rule input/output patterns)."""
-    paths = pinnpce_config.artifact_paths(case, stage, RESULTS, **kwargs)
+def stage_paths(stage, case="{case}", root=None, **kwargs):
+    """artifact_paths with the case wildcard left in, as strings (rule input/output patterns).
+
+    ``root``: the results root of the outputs (default: the run's, or for a per-case stage
+    of a named case its ROOTS entry); inputs follow ROOTS (shared stages in the base run)."""
+    if root is None:
+        root = ROOTS.get((case, stage), RESULTS)
+    paths = pinnpce_config.artifact_paths(case, stage, root, roots=ROOTS, **kwargs)
     return {
         "inputs": {name: str(path) for name, path in paths["inputs"].items()},
         "outputs": {name: str(path) for name, path in paths["outputs"].items()},
@@ -107,6 +137,19 @@ def job_path_args(wildcards, input, output):
     return " ".join(args)
 
 
+def stage_inputs(stage):
+    """An input function of the per-case rules, whose outputs are under {root}: for a job
+    of the run, its inputs where ROOTS puts them; for a shared job (in the base run's
+    root), in the base run's root (a shared stage's upstream is shared too)."""
+
+    def inputs(wildcards):
+        roots = LAYOUT.input_roots(wildcards.root)
+        paths = pinnpce_config.artifact_paths(wildcards.case, stage, wildcards.root, roots=roots)
+        return {name: str(path) for name, path in paths["inputs"].items()}
+
+    return inputs
+
+
 def stage_resources(stage):
     """The registry's Resources of a stage (threads, mem_mb, runtime in minutes)."""
     return pinnpce_config.STAGE_SPECS[stage].resources
@@ -117,7 +160,10 @@ def conditional_stage_inputs(stage):
     (pinnpce.config.conditional_inputs, e.g. smpc's validation.h5 for epsilon_p: budget)."""
 
     def inputs(wildcards):
-        paths = pinnpce_config.conditional_inputs(config, wildcards.case, stage, RESULTS)
+        roots = LAYOUT.input_roots(wildcards.root)
+        paths = pinnpce_config.conditional_inputs(
+            config, wildcards.case, stage, wildcards.root, roots=roots
+        )
         return {name: str(path) for name, path in paths.items()}
 
     return inputs
