@@ -5,6 +5,7 @@
 # Run beside the paper: snakemake --configfile config/config.yaml config/ablations/adam_lbfgs.yaml
 # (merged key by key over config/config.yaml; only the optimiser keys change).
 # Measured comparison: benchmarks/results/pinn_optimizers.md.
+run: adam_lbfgs
 burgers:
   pinn: {steps: 3000, lm_steps: 0, lbfgs_steps: 1000, lbfgs_batch: 8192}
 kdv:
