@@ -37,7 +37,7 @@ def test_bad_overrides_are_named() -> None:
     with pytest.raises(PDEConfigError, match="low < high"):
         get_case("kdv", nu_range=[1.2, 0.8])
     with pytest.raises(PDEConfigError, match="has no PDE module"):
-        get_case("heat")
+        get_case("no_such_case")
 
 
 def _fd(f, h):  # centred differences on a smooth closed form, for residual checks

@@ -114,10 +114,10 @@ def test_bad_arguments_name_the_argument() -> None:
         solver.step(np.zeros((2, 64)), np.ones(3) * 0.01)
     with pytest.raises(ValueError, match="forcing"):
         solver.step(np.zeros((2, 64)), 0.01, forcing=np.zeros((2, 7)))
-    heat = type("Heat", (), {"name": "heat", "space_names": ("x",), "lengths": (1.0,),
-                             "galilean_speed": None})()
-    with pytest.raises(ValueError, match="case .heat. has no SpectralModel"):
-        SpectralSolver1D(heat, 64, 0.01)
+    no_case = type("NoSuchCase", (), {"name": "no_such_case", "space_names": ("x",),
+                                      "lengths": (1.0,), "galilean_speed": None})()
+    with pytest.raises(ValueError, match="case .no_such_case. has no SpectralModel"):
+        SpectralSolver1D(no_case, 64, 0.01)
 
 
 @pytest.mark.parametrize("name, nu", [("burgers", 0.01), ("kdv", 1.0)])

@@ -35,7 +35,8 @@ CASES = [
      "ns.pce.order = 6 is too large for ns.quadrature.n_nodes = 5"),
     ("inverted_range", {"burgers": {"pde": {"nu_range": [0.02, 0.01]}}},
      "burgers.pde.nu_range: lower end 0.02 must be below the upper end 0.01"),
-    ("unknown_case", {"cases": ["burgers", "heat"]}, "cases[1]: 'heat' has no PDE module"),
+    ("unknown_case", {"cases": ["burgers", "no_such_case"]},
+     "cases[1]: 'no_such_case' has no PDE module"),
     ("bad_device", {"device": "tpu"}, "device: expected one of ['auto', 'cpu', 'cuda'], got 'tpu'"),
 ]
 

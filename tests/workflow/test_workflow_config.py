@@ -250,8 +250,8 @@ def test_figure_params_hold_only_what_its_artifacts_depend_on(quick: dict) -> No
 def test_stage_params_errors(quick: dict) -> None:
     with pytest.raises(cfg.ConfigError, match="unknown stage 'trian'"):
         cfg.stage_params(quick, "kdv", "trian")
-    with pytest.raises(cfg.ConfigError, match="case 'heat' has no section"):
-        cfg.stage_params(quick, "heat", "train")
+    with pytest.raises(cfg.ConfigError, match="case 'no_such_case' has no section"):
+        cfg.stage_params(quick, "no_such_case", "train")
     with pytest.raises(cfg.ConfigError, match="needs a case"):
         cfg.stage_params(quick, None, "train")
 
@@ -360,3 +360,33 @@ def test_cvxpy_qp_ablation_changes_only_the_ns_solver() -> None:
     assert config["ns"]["smpc"]["qp_solver"] == "CLARABEL"
     config["ns"]["smpc"]["qp_solver"] = paper["ns"]["smpc"]["qp_solver"]
     assert config == paper
+
+
+def test_range_positivity_comes_from_the_case_declaration() -> None:
+    """A case's ParameterLowerBound (class attribute) bounds its own *_range key, whatever
+    the parameter is called; a case without the declaration gets no positivity check."""
+    import dataclasses
+
+    from pinnpce.config.semantics import range_lower_bounds, semantic_problems
+
+    @dataclasses.dataclass(frozen=True)
+    class Bounded:
+        eps_range: tuple[float, float] = (0.5, 1.0)
+        name: str = "no_such_case"
+        parameter_lower_bound = 0.25
+
+    @dataclasses.dataclass(frozen=True)
+    class Unbounded:
+        eps_range: tuple[float, float] = (0.5, 1.0)
+        name: str = "other_case"
+
+    known = {"no_such_case": Bounded, "other_case": Unbounded}
+    assert range_lower_bounds(known) == {"no_such_case": {"eps_range": 0.25}}
+    config = {"cases": ["no_such_case", "other_case"],
+              "no_such_case": {"pde": {"eps_range": [0.1, 1.0]}},
+              "other_case": {"pde": {"eps_range": [-1.0, 1.0]}}}
+    messages = [message for _, message in semantic_problems(config, known)]
+    assert messages == ["no_such_case.pde.eps_range: must be above 0.25, got [0.1, 1.0] (the "
+                        "no_such_case case declares parameter_lower_bound = 0.25)"]
+    config["no_such_case"]["pde"]["eps_range"] = [0.3, 1.0]
+    assert semantic_problems(config, known) == []

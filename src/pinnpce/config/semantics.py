@@ -5,7 +5,8 @@
   ``quadrature.n_nodes``, ``decay.max_degree`` against ``decay.n_nodes``);
 * the parameter family of ``pde`` against ``quadrature.family`` and the shape keys each
   family needs;
-* ranges (``*_range`` strictly increasing, positive where physical), bounds with
+* ranges (``*_range`` strictly increasing; above the case's declared
+  ``parameter_lower_bound``, the ParameterLowerBound capability of its dataclass), bounds with
   lower > upper, a zero horizon, risk levels delta outside (0, 1), NaN/Inf values;
 * an enabled chance constraint without a bound, and the family check (both after the
   schema filled its defaults);
@@ -31,6 +32,7 @@ __all__ = [
     "family_problems",
     "pde_key_problems",
     "pde_keys",
+    "range_lower_bounds",
     "semantic_problems",
     "value_problems",
 ]
@@ -39,8 +41,6 @@ __all__ = [
 _FAMILY_SHAPE_KEYS: dict[str, tuple[str, ...]] = {
     "jacobi": ("jacobi_alpha", "jacobi_beta"), "laguerre": ("laguerre_shape",),
 }
-#: Range keys whose values must be positive (physical parameters).
-_POSITIVE_RANGES = ("nu_range",)
 #: Pairs of keys that bound one quantity from below and above.
 _BOUND_SUFFIXES = (("_min", "_max"), ("_lower", "_upper"), ("_lo", "_hi"))
 
@@ -58,21 +58,26 @@ def _is_number(value: Any) -> bool:
 
 
 def semantic_problems(config: Mapping[str, Any],
-                      known_cases: Sequence[str] | None) -> list[tuple[str, str]]:
-    """Case names, unknown top-level keys, and the order/value checks of every case section."""
+                      known_cases: Sequence[str] | Mapping[str, Any] | None
+                      ) -> list[tuple[str, str]]:
+    """Case names, unknown top-level keys, and the order/value checks of every case section.
+
+    ``known_cases``: the case names, or ``pinnpce.pdes.CASES`` (name -> dataclass) to also
+    check each ``*_range`` against the case's declared lower bound."""
     problems: list[tuple[str, str]] = []
     cases = config.get("cases") if isinstance(config.get("cases"), list) else []
     case_keys = [k for k in config if k not in GLOBAL_KEYS]
+    lower_bounds = range_lower_bounds(known_cases)
     for index, name in enumerate(cases):
         if not isinstance(name, str):
             continue
         if known_cases is not None and name not in known_cases:
-            close = difflib.get_close_matches(name, list(known_cases), n=1)
+            close = difflib.get_close_matches(name, [str(k) for k in known_cases], n=1)
             problems.append((f"cases[{index}]", (
                 f"cases[{index}]: {name!r} has no PDE module"
                 + (f" (did you mean {close[0]!r}?)" if close else "")
                 + f"; known cases: {', '.join(known_cases)} (add a module to pinnpce/pdes "
-                "and register it in CASES)")))
+                "that sets CASE = <its dataclass>)")))
         elif name not in config:
             problems.append((f"cases[{index}]", (
                 f"cases[{index}]: {name!r} is listed but the config has no {name!r} section "
@@ -91,8 +96,25 @@ def semantic_problems(config: Mapping[str, Any],
         if not isinstance(section, dict):
             continue
         problems += _order_vs_nodes(case, section)
-        problems += value_problems(case, section)
+        problems += value_problems(case, section, lower_bounds.get(case, {}))
     return problems
+
+
+def range_lower_bounds(known_cases: Any) -> dict[str, dict[str, float]]:
+    """``{case: {"<p>_range": bound}}``: the ``*_range`` fields of each case dataclass in
+    ``known_cases`` (name -> class) whose class declares ``parameter_lower_bound`` (the
+    ParameterLowerBound capability, pinnpce.pdes.base); the lower end of such a range must
+    exceed the bound. A plain list of names (no classes) gives no bounds."""
+    if not isinstance(known_cases, Mapping):
+        return {}
+    bounds: dict[str, dict[str, float]] = {}
+    for name, cls in known_cases.items():
+        bound = getattr(cls, "parameter_lower_bound", None)
+        if not dataclasses.is_dataclass(cls) or not _is_number(bound):
+            continue
+        ranges = [f.name for f in dataclasses.fields(cls) if f.name.endswith("_range")]
+        bounds[name] = {key: float(bound) for key in ranges}
+    return bounds
 
 
 def _order_vs_nodes(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
@@ -173,8 +195,14 @@ def case_families(known_cases: Any) -> dict[str, str]:
     return families
 
 
-def value_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, str]]:
-    """Ranges, bounds, horizons and risk levels anywhere inside one case section."""
+def value_problems(case: str, section: Mapping[str, Any],
+                   lower_bounds: Mapping[str, float] | None = None) -> list[tuple[str, str]]:
+    """Ranges, bounds, horizons and risk levels anywhere inside one case section.
+
+    ``lower_bounds``: ``{"<p>_range": bound}`` of the case (:func:`range_lower_bounds`);
+    the lower end of such a range must be above the bound.
+    """
+    lower_bounds = lower_bounds or {}
     problems: list[tuple[str, str]] = []
     for parent, key, value in _walk(section, (case,)):
         where = ".".join((*parent, key))
@@ -191,8 +219,12 @@ def value_problems(case: str, section: Mapping[str, Any]) -> list[tuple[str, str
                 problems.append((where, (
                     f"{where}: lower end {low} must be {relation} the upper end {high} "
                     "(write [low, high])")))
-            elif key in _POSITIVE_RANGES and low <= 0:
-                problems.append((where, f"{where}: must be positive, got [{low}, {high}]"))
+            elif key in lower_bounds and low <= lower_bounds[key]:
+                bound = lower_bounds[key]
+                relation = "positive" if bound == 0 else f"above {bound:g}"
+                problems.append((where, (
+                    f"{where}: must be {relation}, got [{low}, {high}] (the {case} case "
+                    f"declares parameter_lower_bound = {bound:g})")))
         if key == "horizon" or key.endswith("_horizon"):
             if _is_number(value) and value < 1:
                 problems.append((where, (

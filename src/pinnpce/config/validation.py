@@ -50,7 +50,9 @@ def validate_config(
     known = list(known_cases) if known_cases is not None else None
     case_keys = pde_keys(known_cases)
     validator = cached_validator(Path(schema_path) if schema_path else default_schema_path())
-    semantic = semantic_problems(filled, known) + pde_key_problems(filled, case_keys)
+    semantic = semantic_problems(
+        filled, known_cases if isinstance(known_cases, Mapping) else known
+    ) + pde_key_problems(filled, case_keys)
     unknown_top = {path for path, _ in semantic if path in filled and path not in GLOBAL_KEYS}
     schema_problems = []
     try:

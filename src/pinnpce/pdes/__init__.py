@@ -2,13 +2,20 @@
 
 ``get_case(name, **overrides)`` builds a case from its registry name with the
 paper's settings as defaults; ``overrides`` are the ``<case>.pde`` config
-section (e.g. ``nu_range: [0.008, 0.012]``). To add a PDE, write a module with
-a frozen dataclass satisfying :class:`PDECase` and add it to ``CASES``.
+section (e.g. ``nu_range: [0.008, 0.012]``).
+
+Cases are discovered: every module of this package (other than ``base`` and
+``_``-prefixed ones) that sets a module-level ``CASE = <its frozen dataclass>``
+is registered in :data:`CASES` under the dataclass's ``name`` default. To add a
+PDE, write one module with such a dataclass and ``CASE``; nothing else in the
+package lists the cases.
 """
 
 from __future__ import annotations
 
-from dataclasses import fields
+import importlib
+import pkgutil
+from dataclasses import MISSING, fields, is_dataclass
 from typing import Any
 
 from pinnpce.pdes.base import PDECase, PDEConfigError, UncertainParameter, periodic_grid
@@ -18,10 +25,43 @@ from pinnpce.pdes.navier_stokes import TaylorGreen
 
 __all__ = [
     "CASES", "Burgers", "KdV", "PDECase", "PDEConfigError", "TaylorGreen",
-    "UncertainParameter", "get_case", "periodic_grid", "output_grid",
+    "UncertainParameter", "discover_cases", "get_case", "periodic_grid", "output_grid",
 ]
 
-CASES: dict[str, type] = {"burgers": Burgers, "kdv": KdV, "ns": TaylorGreen}
+_NOT_CASE_MODULES = ("base",)
+
+
+def _case_name(cls: type, module: str) -> str:
+    """The ``name`` field default of a case dataclass (its registry key)."""
+    if not is_dataclass(cls):
+        raise TypeError(f"pinnpce.pdes.{module}.CASE must be a case dataclass, got {cls!r}")
+    for f in fields(cls):
+        if f.name == "name" and f.default is not MISSING and isinstance(f.default, str):
+            return f.default
+    raise TypeError(f"pinnpce.pdes.{module}.CASE ({cls.__name__}) needs a field "
+                    "name: str = '<registry key>'")
+
+
+def discover_cases() -> dict[str, type]:
+    """Every case of this package: ``{name: dataclass}`` from the modules' ``CASE``, in
+    module-name order. Raises TypeError on a malformed ``CASE`` or a name used twice."""
+    found: dict[str, type] = {}
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        if info.name.startswith("_") or info.name in _NOT_CASE_MODULES:
+            continue
+        module = importlib.import_module(f"{__name__}.{info.name}")
+        cls = getattr(module, "CASE", None)
+        if cls is None:
+            continue
+        name = _case_name(cls, info.name)
+        if name in found:
+            raise TypeError(f"case name {name!r} is used by {found[name].__name__} and "
+                            f"{cls.__name__} (pinnpce.pdes.{info.name}): names must be unique")
+        found[name] = cls
+    return found
+
+
+CASES: dict[str, type] = discover_cases()
 
 
 def get_case(name: str, **overrides: Any) -> PDECase:
@@ -36,7 +76,7 @@ def get_case(name: str, **overrides: Any) -> PDECase:
     except KeyError:
         raise PDEConfigError(
             f"case {name!r} has no PDE module; known cases: {sorted(CASES)} "
-            "(add a module to pinnpce/pdes and register it in CASES)"
+            "(add a module to pinnpce/pdes that sets CASE = <its dataclass>)"
         ) from None
     allowed = {f.name for f in fields(cls) if f.name not in ("name",)}
     unknown = sorted(set(overrides) - allowed)

@@ -8,7 +8,8 @@ with one uncertain physical parameter given as a map of a *standard* random
 variable ξ (ξ ~ U[-1, 1] for the Legendre family, ξ ~ N(0, 1) for Hermite; Jacobi,
 Laguerre and log-normal parameters in :class:`UncertainParameter`).
 Cases here are periodic boxes; a user adds a PDE by writing one module that
-satisfies :class:`PDECase` and registering it in :mod:`pinnpce.pdes`.
+satisfies :class:`PDECase` and sets ``CASE = <its dataclass>`` (:mod:`pinnpce.pdes`
+discovers it).
 
 Beyond :class:`PDECase` a case declares what else it can do by implementing
 capability Protocols (all runtime-checkable, bottom of this module): a closed
@@ -306,7 +307,7 @@ def require(case: Any, capability: type, purpose: str) -> Any:
 
     Raises:
         CapabilityError: naming the case, the Protocol, the members it must provide and
-            ``purpose`` (what needed it), e.g. ``"case 'heat' has no ClosedForm (needed by
+            ``purpose`` (what needed it), e.g. ``"case 'no_such_case' has no ClosedForm (needed by
             reference.method: closed_form): provide exact_solution(...) in its module"``.
     """
     if isinstance(case, capability):
@@ -534,7 +535,9 @@ class ConservedQuantity(Protocol):
 @runtime_checkable
 class ParameterLowerBound(Protocol):
     """The physical parameter must exceed ``parameter_lower_bound`` (a viscosity > 0); the
-    solvers refuse other values (e.g. a Hermite ξ mapped to an unbounded ν)."""
+    solvers refuse other values (e.g. a Hermite ξ mapped to an unbounded ν) and the config
+    check (``pinnpce validate-config``) refuses a ``<case>.pde.<p>_range`` whose lower end is
+    not above it (the class attribute of the case dataclass is read)."""
 
     parameter_lower_bound: float
 

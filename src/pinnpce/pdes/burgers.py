@@ -105,3 +105,7 @@ class Burgers(FluxForm1D):
         return 0.4 * np.sin(3 * np.pi * x / 8) * (0.9 + 0.3 * np.cos(3 * np.pi * t / 50)) + (
             0.1 * np.sin(3 * np.pi * t / 10)
         )
+
+
+#: The case this module registers (pinnpce.pdes discovers it).
+CASE = Burgers

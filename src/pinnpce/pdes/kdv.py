@@ -18,8 +18,8 @@ X' = 6 s (Galilean speed c = 6).
 
 Capabilities (:mod:`pinnpce.pdes.base`): SpectralModel (c = 6, symbol +iνk³),
 GalileanShift (c = 6), ActuatorShapes, ConservedQuantity (Σ_x u², conserved by
-the uncontrolled equation), ReferenceResolution. No closed form: the reference
-is the ETDRK4 spectral solver.
+the uncontrolled equation), ParameterLowerBound (ν > 0), ReferenceResolution. No
+closed form: the reference is the ETDRK4 spectral solver.
 """
 
 from __future__ import annotations
@@ -78,6 +78,8 @@ class KdV(FluxForm1D):
     #: ReferenceResolution: time error ~3e-10 on a soliton (tests/solvers)
     reference_resolution: ClassVar[Mapping[str, float]] = MappingProxyType(
         {"nx": 256, "dt": 5e-3})
+    #: ParameterLowerBound: the dispersion coefficient must be positive (paper: U[0.8, 1.2])
+    parameter_lower_bound: ClassVar[float] = 0.0
     #: ConservedQuantity
     invariant_name: ClassVar[str] = "sum of u^2 over the x grid"
 
@@ -117,3 +119,7 @@ class KdV(FluxForm1D):
         return 0.5 * np.cos(np.pi * np.asarray(x) / self.L) * np.exp(-0.1 * t) + 0.05 * np.sin(
             2 * np.pi * t / self.T
         )
+
+
+#: The case this module registers (pinnpce.pdes discovers it).
+CASE = KdV

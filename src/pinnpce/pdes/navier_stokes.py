@@ -156,3 +156,7 @@ class TaylorGreen:
         x, y = coords
         u, v, _ = taylor_green_fields(x, y, self.reference_amplitude(t))
         return np.stack([u, v])
+
+
+#: The case this module registers (pinnpce.pdes discovers it).
+CASE = TaylorGreen
