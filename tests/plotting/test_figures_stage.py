@@ -39,17 +39,39 @@ def test_registry_names_every_paper_figure_and_the_extras() -> None:
             assert case in CASES and stage in CASE_STAGES, (name, case, stage)
 
 
+def _caption(name: str) -> str:
+    """A per-case figure's generated caption, else the paper figure's hand-written file."""
+    generated = figures_stage.FIGURE_SPECS[name].report_caption(
+        name, f"results/figures/{name}.pdf")
+    if generated is not None:
+        return generated
+    caption = REPO / "workflow" / "report" / f"{name}.rst"
+    assert caption.is_file(), caption
+    return caption.read_text()
+
+
 def test_every_figure_has_a_report_caption() -> None:
     for name in figures_stage.FIGURES:
-        caption = REPO / "workflow" / "report" / f"{name}.rst"
-        assert caption.is_file() and caption.read_text().strip(), caption
+        assert _caption(name).strip(), name
+
+
+def test_per_case_captions_are_generated_not_written_per_case() -> None:
+    """A per-case figure's caption names its case and comes from its spec: no file per case
+    in workflow/report (a new case module needs none)."""
+    for case in CASES:
+        for prefix in EXTRA_PREFIXES:
+            name = f"{prefix}{case}"
+            assert f"case {case}" in _caption(name), name
+            assert not (REPO / "workflow" / "report" / f"{name}.rst").exists(), name
+    for name in PAPER_LABELS:
+        assert figures_stage.FIGURE_SPECS[name.replace(":", "_")].caption is None
 
 
 def test_every_caption_is_valid_restructuredtext() -> None:
     """snakemake --report renders the captions as RST: |x| would be a substitution error."""
     docutils_core = pytest.importorskip("docutils.core")
     for name in figures_stage.FIGURES:
-        text = (REPO / "workflow" / "report" / f"{name}.rst").read_text()
+        text = _caption(name)
         messages = io.StringIO()
         docutils_core.publish_doctree(text, settings_overrides={
             "report_level": 2, "halt_level": 5, "warning_stream": messages})

@@ -1,9 +1,12 @@
 # figures: one rule per figure of pinnpce.stages.figures.FIGURES (name -> the (case, stage)
 # artifacts it reads), so a figure reruns only when what it draws changes.
+# Report captions: a paper figure's workflow/report/<name>.rst; a per-case figure's caption is
+# generated from its FigureSpec (the case's name in the figure kind's text) and rendered by
+# workflow/report/generated_caption.rst from the rule's params.caption.
 #   snakemake results/figures/fig_pce_decay.pdf      one figure
 #   snakemake figure_fig_pce_decay                   the same, by rule name
 try:
-    from pinnpce.stages.figures import FIGURES
+    from pinnpce.stages.figures import FIGURES, FIGURE_SPECS
 except ModuleNotFoundError as missing_figures:
     if missing_figures.name != "pinnpce.stages.figures":
         raise
@@ -12,6 +15,7 @@ except ModuleNotFoundError as missing_figures:
         file=sys.stderr,
     )
     FIGURES = {}
+    FIGURE_SPECS = {}
 
 
 def figure_needs(name):
@@ -29,7 +33,18 @@ for figure_name in FIGURE_NAMES:
         "figures", case=None, figure=figure_name, figure_inputs=figure_needs(figure_name)
     )
     FIGURE_FILES += [figure_paths["outputs"]["pdf"], figure_paths["outputs"]["png"]]
-    caption = Path(workflow.basedir) / "workflow" / "report" / f"{figure_name}.rst"
+    generated_caption = (
+        FIGURE_SPECS[figure_name].report_caption(figure_name, figure_paths["outputs"]["pdf"])
+        if figure_name in FIGURE_SPECS
+        else None
+    )
+    caption = (
+        Path(workflow.basedir)
+        / "workflow"
+        / "report"
+        / ("generated_caption.rst" if generated_caption else f"{figure_name}.rst")
+    )
+    caption_params = {"caption": generated_caption} if generated_caption else {}
 
     rule:
         name:
@@ -54,6 +69,7 @@ for figure_name in FIGURE_NAMES:
             mem_mb=stage_resources("figures").mem_mb,
             runtime=stage_resources("figures").runtime,
         params:
+            **caption_params,
             section=stage_params_json(
                 "figures", figure=figure_name, figure_needs=figure_needs(figure_name)
             ),

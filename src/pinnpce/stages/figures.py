@@ -35,9 +35,10 @@ __all__ = ["FIGURES", "FIGURE_SPECS", "FigureSpec", "run"]
 
 LOGGER = logging.getLogger("pinnpce")
 
-#: Cases with per-case extra figures: every registered PDE case (a case added to
-#: pinnpce.pdes.CASES gets them too). One figure per case keeps each figure's inputs to the
-#: case it draws, so a case can be dropped from the config (figures.smk then drops them).
+#: Cases with per-case extra figures: every registered PDE case (a case module added to
+#: pinnpce/pdes gets them too, with captions generated from _CASE_CAPTIONS). One figure per
+#: case keeps each figure's inputs to the case it draws, so a case can be dropped from the
+#: config (figures.smk then drops them).
 EXTRA_FIGURE_CASES: tuple[str, ...] = tuple(PDE_CASES)
 
 
@@ -85,11 +86,21 @@ class FigureContext:
 
 @dataclass(frozen=True)
 class FigureSpec:
-    """One figure: the artifacts it reads and the function that draws it."""
+    """One figure: the artifacts it reads and the function that draws it.
+
+    ``caption``: the report caption (reStructuredText, without the leading name and path)
+    of a per-case figure, generated with the case's name; ``None`` for the paper figures,
+    whose captions are the hand-written ``workflow/report/<name>.rst``.
+    """
 
     needs: tuple[tuple[str, str], ...]
     draw: Callable[[FigureContext], list[Path]]
     description: str
+    caption: str | None = None
+
+    def report_caption(self, name: str, pdf: str | Path) -> str | None:
+        """The generated caption ``**name** (pdf). caption`` (None for a paper figure)."""
+        return None if self.caption is None else f"**{name}** ({pdf}). {self.caption}"
 
 
 def _burgers_analysis(ctx: FigureContext) -> list[Path]:
@@ -245,19 +256,54 @@ FIGURE_SPECS: dict[str, FigureSpec] = {
         (("ns", "smpc"), ("ns", "project")), _ns_tracking_error_fields,
         "|E[u] - u_ref|, |E[v] - v_ref| at t = 1, 3, 5"),
 }
+#: The report caption of each per-case figure kind (``{case}``: the case's name).
+_CASE_CAPTIONS: dict[str, str] = {
+    "fig_violation_rates": (
+        "Closed-loop chance-constraint violations of case {case}. (a) At each step, the "
+        "fraction of true-xi plant trajectories violating a constraint row (max over rows), "
+        "for the closed loop with the PCE-tightened constraint (eq. smpc_chance_tightened) and "
+        "with the nominal one; the dotted line is the risk level delta that each chance "
+        "constraint allows. (b) The violation rate (max over steps and rows) against delta "
+        "with the diagonal rate = delta (one point per controller when the configuration runs "
+        "a single delta). (Not in the paper.)"),
+    "fig_time_to_accuracy": (
+        "Time to accuracy of the PINN training for case {case}: the validation relative L2 "
+        "error (max over the Gauss nodes, on the train stage's validation grid) against "
+        "training wall time, with the training loss on the right axis and the first time each "
+        "threshold is reached listed. Wall times were measured on the machine that ran the "
+        "workflow. (Not in the paper.)"),
+    "fig_speedup_vs_samples": (
+        "Monte Carlo SMPC against PINN-PCE SMPC for case {case}, same problem, optimizer and "
+        "machine, timed in the same run: the per-update solve times of the PINN-PCE SMPC and "
+        "of each Monte Carlo variant (a: the paper's solvers per sample, b: the PINN-PCE "
+        "predictor over the samples, c: moments precomputed offline; hatched = extrapolated "
+        "from the timed updates) at the configured number of samples (left), and the online "
+        "speedup against the number of samples N (right; hollow markers are extrapolated; "
+        "dashed lines proportional to N are guides, not measurements). (Not in the paper.)"),
+    "fig_error_budget": (
+        "Error budget of Theorem lem:pce_truncation for case {case}: each term estimated "
+        "(truncation, quadrature, PINN), as it enters the bound, the bound in the corrected "
+        "form and in the paper's form, and the measured L2(D x Xi) error of the PINN-PCE "
+        "surrogate (dashed line). A bound bar ending left of the dashed line does not hold. "
+        "(Not in the paper.)"),
+}
 for _case in EXTRA_FIGURE_CASES:
     FIGURE_SPECS[f"fig_violation_rates_{_case}"] = FigureSpec(
         ((_case, "smpc"),), _violation_rates(_case),
-        "closed-loop chance-constraint violation rate vs risk level delta")
+        "closed-loop chance-constraint violation rate vs risk level delta",
+        _CASE_CAPTIONS["fig_violation_rates"].format(case=_case))
     FIGURE_SPECS[f"fig_time_to_accuracy_{_case}"] = FigureSpec(
         ((_case, "train"),), _time_to_accuracy(_case),
-        "validation relative L2 error of the PINN vs training wall time")
+        "validation relative L2 error of the PINN vs training wall time",
+        _CASE_CAPTIONS["fig_time_to_accuracy"].format(case=_case))
     FIGURE_SPECS[f"fig_speedup_vs_samples_{_case}"] = FigureSpec(
         ((_case, "baseline"), (_case, "smpc")), _speedup_vs_samples(_case),
-        "Monte Carlo SMPC solve time and speedup vs number of Monte Carlo samples")
+        "Monte Carlo SMPC solve time and speedup vs number of Monte Carlo samples",
+        _CASE_CAPTIONS["fig_speedup_vs_samples"].format(case=_case))
     FIGURE_SPECS[f"fig_error_budget_{_case}"] = FigureSpec(
         ((_case, "validate"),), _error_budget(_case),
-        "terms of Theorem lem:pce_truncation, the bound and the measured error")
+        "terms of Theorem lem:pce_truncation, the bound and the measured error",
+        _CASE_CAPTIONS["fig_error_budget"].format(case=_case))
 
 #: name -> the (case, stage) pairs whose artifacts the figure reads (figures.smk, cli.py).
 FIGURES: dict[str, list[tuple[str, str]]] = {
