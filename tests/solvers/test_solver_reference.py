@@ -69,7 +69,7 @@ def test_settings_errors_name_the_key() -> None:
     with pytest.raises(ValueError, match="periodic grid"):
         reference_solution(burgers, 0.01, {"t": np.linspace(0, 1, 3), "x": np.linspace(0, 4, 8)},
                            ref())
-    with pytest.raises(ValueError, match=r"viscosity\) must be > 0"):
+    with pytest.raises(ValueError, match=r"parameter nu must be > 0"):
         reference_solution(burgers, np.array([0.01, -0.001]), output_grid(burgers, {"nx": 8,
                                                                                   "nt": 2}), ref())
     with pytest.raises(ValueError, match="grid lacks"):

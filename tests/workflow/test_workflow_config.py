@@ -390,3 +390,13 @@ def test_range_positivity_comes_from_the_case_declaration() -> None:
                         "no_such_case case declares parameter_lower_bound = 0.25)"]
     config["no_such_case"]["pde"]["eps_range"] = [0.3, 1.0]
     assert semantic_problems(config, known) == []
+
+
+def test_a_range_key_of_another_parameter_is_checked_against_the_case() -> None:
+    """pde.<p>_range passes the schema (any case's parameter name); the case's dataclass
+    decides: Burgers has nu_range only, so eps_range is refused naming the accepted keys."""
+    config = raw_quick()
+    config["burgers"]["pde"]["eps_range"] = [0.1, 0.2]
+    message = problems(config)
+    assert "burgers.pde.eps_range: the burgers case has no parameter 'eps_range'" in message
+    assert "additional" not in message.lower()  # not a schema error

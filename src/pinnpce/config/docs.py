@@ -44,7 +44,11 @@ README_END = "<!-- END KEY REFERENCE -->"
 def _schema_rows(schema: Mapping[str, Any], prefix: str) -> list[tuple[str, str, str, str]]:
     """(key path, type, default, description) of every property, nested objects flattened."""
     rows = []
-    for key, spec in (schema.get("properties") or {}).items():
+    named = dict(schema.get("properties") or {})
+    for pattern, spec in (schema.get("patternProperties") or {}).items():
+        if isinstance(spec, dict):  # a key pattern is listed under its title, e.g. <p>_range
+            named[str(spec.get("title", pattern))] = spec
+    for key, spec in named.items():
         if not isinstance(spec, dict) or "$ref" in spec:
             continue
         path = f"{prefix}.{key}" if prefix else key

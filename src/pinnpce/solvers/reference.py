@@ -185,9 +185,10 @@ def reference_solution(case: PDECase, nu: Any, grid: Mapping[str, Any],
         raise SolverInputError(f"nu must be a finite scalar or (B,) array, got shape {nu.shape}")
     if isinstance(case, ParameterLowerBound) and np.any(nu <= case.parameter_lower_bound):
         raise SolverInputError(
-            f"{case.name}: the parameter (viscosity) must be > {case.parameter_lower_bound:g}, "
-            f"got min(nu) = {nu.min():g} (the hermite and laguerre families can map xi to an "
-            "unbounded nu; use legendre, jacobi, lognormal or a narrower pde.nu_range)"
+            f"{case.name}: the parameter {case.parameter.name} must be > "
+            f"{case.parameter_lower_bound:g}, got min = {nu.min():g} (the hermite and laguerre "
+            "families can map xi to an unbounded parameter; use legendre, jacobi, lognormal or "
+            f"a narrower pde.{case.parameter.name}_range)"
         )
     missing = [k for k in ("t", *case.space_names) if k not in grid]
     if missing:

@@ -45,4 +45,15 @@ properties:
     items: {type: number, exclusiveMinimum: 0}
     minItems: 1
     description: KdV soliton speeds of the initial condition
+patternProperties:
+  "^[a-z][a-z0-9]*_range$":
+    title: <p>_range
+    type: array
+    items: {type: number}
+    minItems: 2
+    maxItems: 2
+    description: "[low, high] of a case's uncertain parameter p when it is not called nu (the field <p>_range of
+      the case's dataclass, e.g. eps_range of allen_cahn, the diffusion coefficient eps of u_t = eps u_xx + u - u^3),
+      read per family as nu_range is; a key the case's dataclass lacks is refused, and the lower end must be above
+      the case's parameter_lower_bound where it declares one (ParameterLowerBound)"
 additionalProperties: false
