@@ -16,13 +16,19 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pinnpce import config as cfg
-from pinnpce.pdes import CASES
+from pinnpce.pdes import CASES, get_case
 
 REPO = Path(__file__).resolve().parents[2]
 KNOWN = dict(CASES)
 BASE = cfg.merge_configs(cfg.load_yaml(REPO / "config" / "config.yaml"),
                          cfg.load_yaml(REPO / "config" / "quick.yaml"))
 CASE_NAMES = list(BASE["cases"])
+
+
+def range_key(case: str) -> str:
+    """The case's own ``<p>_range`` key (``nu_range``, or e.g. ``eps_range``)."""
+    return f"{get_case(case).parameter.name}_range"
+
 
 FUZZ = settings(max_examples=40, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow])
@@ -48,7 +54,7 @@ def valid_configs(draw: st.DrawFn) -> dict:
         section["grid"]["nt"] = draw(st.integers(2, 512))
         low = draw(st.floats(1e-4, 10.0, allow_nan=False))
         width = draw(st.floats(1e-4, 10.0, allow_nan=False))
-        section["pde"]["nu_range"] = [low, low + width]
+        section["pde"][range_key(case)] = [low, low + width]
         if draw(st.booleans()):  # an empty section takes the schema defaults
             section[draw(st.sampled_from(["quadrature", "pce", "decay", "validate"]))] = {}
             if section["quadrature"] == {} or section["pce"] == {}:
@@ -89,9 +95,10 @@ def _order_too_large(config: dict, case: str, name: str) -> str:
 
 
 def _inverted_range(config: dict, case: str, name: str) -> str:
-    low, high = config[case]["pde"]["nu_range"]
-    config[case]["pde"]["nu_range"] = [high, low]
-    return f"{case}.pde.nu_range"
+    key = range_key(case)
+    low, high = config[case]["pde"][key]
+    config[case]["pde"][key] = [high, low]
+    return f"{case}.pde.{key}"
 
 
 def _negative_seed(config: dict, case: str, name: str) -> str:
