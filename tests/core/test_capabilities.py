@@ -29,7 +29,7 @@ IMPLEMENTED = {
     base.ForcedNavierStokes2D: {"ns"},
     base.UpwindBurgersForm: {"burgers"},
     base.ConservedQuantity: {"kdv"},
-    base.ParameterLowerBound: {"burgers", "ns"},
+    base.ParameterLowerBound: {"burgers", "kdv", "ns"},
     base.ReferenceResolution: {"burgers", "kdv", "ns"},
 }
 

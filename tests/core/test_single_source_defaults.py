@@ -39,9 +39,8 @@ SETTINGS = {"reference": ReferenceSettings, "decay": DecaySettings,
 ALLOWED = {
     # a case's own parameters are the `pde` section's "case default" (the schema has none)
     ("src/pinnpce/pdes/base.py", "field family = 'legendre'"),
-    ("src/pinnpce/pdes/burgers.py", "field family = 'legendre'"),
-    ("src/pinnpce/pdes/kdv.py", "field family = 'legendre'"),
-    ("src/pinnpce/pdes/navier_stokes.py", "field family = 'legendre'"),
+    *{(f"src/pinnpce/pdes/{cls.__module__.rpartition('.')[2]}.py", "field family = 'legendre'")
+      for cls in CASES.values()},
     # solver and Monte Carlo API defaults for callers without a config (the plant, the
     # tests); the stages pass reference.scheme / picard_iterations / the family explicitly
     ("src/pinnpce/solvers/spectral1d.py", "def __init__(scheme='etdrk4')"),

@@ -38,7 +38,9 @@ def raw_quick() -> dict:
 def test_paper_and_quick_configs_validate() -> None:
     for files in ([PAPER], [PAPER, QUICK]):
         config = cfg.load_config(files, known_cases=KNOWN)
-        assert config["cases"] == ["burgers", "kdv", "ns"]
+        # the paper's cases first; extra cases (a module of pinnpce/pdes each) may follow
+        assert config["cases"][:3] == ["burgers", "kdv", "ns"]
+        assert set(config["cases"]) <= set(CASES)
         assert config["seed"] == 0 and config["device"] in ("auto", "cpu", "cuda")
 
 
