@@ -2,7 +2,7 @@
 # Edit a value and rerun `snakemake -j2`: only the rules reading that section rerun.
 seed: 0
 device: auto
-cases: [burgers, kdv, ns]
+cases: [burgers, kdv, ns, allen_cahn]  # allen_cahn: an extra case (pinnpce/pdes/allen_cahn.py), outside the paper comparison
 
 burgers:
   pde: {nu_range: [0.008, 0.012]}
@@ -39,3 +39,18 @@ ns:
   validate: {mc_samples: 50000, mc_seeds: 4, mc_stride: {t: 10, x: 16, y: 16}, times: [1, 3, 5]}
   smpc: {horizon: 15, control_moves: 5, update_every: 1, input_weight: 0.005, rho: 0.2, input_bounds: [-0.1, 0.1], n_true: 64, chance: {lower: 0.905, epsilon_p: measured}}
   baseline: {mc_samples: 10000, variants: [a, b], sample_counts: [100, 1000, 10000]}
+
+# Extra case, not in the paper: Allen-Cahn u_t = eps u_xx + u - u^3 + sum_k b_k(x) v_k(t) on [0, 2), eps ~ U[0.002, 0.006]
+# (the Allen-Cahn PINN benchmark of Raissi et al. / Wight & Zhao, time-rescaled, with an uncertain eps: see the module docstring).
+# No paper values: the tables list it in metrics.json and the scaling/timing tables, not in the paper comparison.
+allen_cahn:
+  pde: {eps_range: [0.002, 0.006]}
+  quadrature: {family: legendre, n_nodes: 5}
+  pce: {order: 3}   # Legendre coefficient norms of u(t = 5) fall ~7x per degree (order 4: ~5e-4 of the mean)
+  grid: {nx: 256, nt: 251}
+  pinn: {hidden: [64, 64, 48], activation: tanh, ic: soft, fourier_modes: 16, n_interior: 8000, n_ic: 200, n_bc: 120, batch_interior: 2048, batch_ic: 512, lambda_pde: 10.0, lambda_ic: 10.0, causal_bins: 16, causal_eps: 100.0, optimizer: adamw, lr: 2.0e-3, steps: 3000, lbfgs_steps: 1000, lbfgs_batch: 8192, val_every: 250}
+  reference: {method: spectral}  # ETDRK4 pseudo-spectral at the case's reference_resolution (nx 512, dt 0.005)
+  decay: {}
+  validate: {mc_samples: 50000, mc_seeds: 20, reference_mc_samples: 2000, reference_mc_seeds: 5, mc_stride: {t: 25, x: 16}, times: [1, 3, 5]}
+  smpc: {horizon: 25, update_every: 5, input_weight: 0.01, rho: 0.0, input_bounds: [-3.0, 3.0], actuators: {kind: fourier, count: 5}, tol: 1.0e-7, max_iter: 50, report_times: [1.0, 2.5, 4.0], n_true: 64, chance: {sensors: [1.0], upper: 0.65, epsilon_p: measured}}
+  baseline: {mc_samples: 10000, variants: [a], sample_counts: [100, 1000, 10000]}  # b, c need the shift map of a uniform input; Fourier actuators use the discretized map

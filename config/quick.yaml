@@ -2,7 +2,7 @@
 # Edit a value and rerun `snakemake -j2`: only the rules reading that section rerun.
 seed: 0
 device: auto
-cases: [burgers, kdv, ns]
+cases: [burgers, kdv, ns, allen_cahn]
 
 burgers:
   pde: {nu_range: [0.008, 0.012]}
@@ -39,3 +39,15 @@ ns:
   validate: {mc_samples: 1000, mc_seeds: 3, mc_stride: {t: 5, x: 2, y: 2}, times: [1, 3, 5]}
   smpc: {n_true: 16, chance: {epsilon_p: measured, delta_sweep: [0.05, 0.2]}}
   baseline: {mc_samples: 2000, timed_updates: 2, sample_counts: [100, 500]}
+
+allen_cahn:  # the extra case at smoke size (SMPC: 5 updates over t in [0, 0.5], horizon 5, SLSQP capped at 10 iterations; config.yaml has the full setting)
+  pde: {eps_range: [0.002, 0.006]}
+  quadrature: {family: legendre, n_nodes: 5}
+  pce: {order: 3}
+  grid: {nx: 64, nt: 251}
+  pinn: {hidden: [32, 32], ic: soft, fourier_modes: 8, n_interior: 1000, n_ic: 60, n_bc: 20, batch_interior: 512, batch_ic: 128, lr: 3.0e-3, steps: 400, lbfgs_steps: 0, val_nx: 32, val_every: 200}
+  reference: {}
+  decay: {}
+  validate: {mc_samples: 1000, mc_seeds: 3, reference_mc_samples: 100, reference_mc_seeds: 2, mc_stride: {t: 25, x: 4}, times: [1, 3, 5]}
+  smpc: {horizon: 5, n_steps: 25, tol: 1.0e-7, max_iter: 10, report_times: [0.1, 0.25, 0.4], n_true: 8, chance: {epsilon_p: measured, delta_sweep: []}}
+  baseline: {mc_samples: 500, timed_updates: 2, sample_counts: [100]}
