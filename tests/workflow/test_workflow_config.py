@@ -38,7 +38,9 @@ def raw_quick() -> dict:
 def test_paper_and_quick_configs_validate() -> None:
     for files in ([PAPER], [PAPER, QUICK]):
         config = cfg.load_config(files, known_cases=KNOWN)
-        assert config["cases"] == ["burgers", "kdv", "ns"]
+        # the paper's cases first; extra cases (a module of pinnpce/pdes each) may follow
+        assert config["cases"][:3] == ["burgers", "kdv", "ns"]
+        assert set(config["cases"]) <= set(CASES)
         assert config["seed"] == 0 and config["device"] in ("auto", "cpu", "cuda")
 
 
@@ -250,8 +252,8 @@ def test_figure_params_hold_only_what_its_artifacts_depend_on(quick: dict) -> No
 def test_stage_params_errors(quick: dict) -> None:
     with pytest.raises(cfg.ConfigError, match="unknown stage 'trian'"):
         cfg.stage_params(quick, "kdv", "trian")
-    with pytest.raises(cfg.ConfigError, match="case 'heat' has no section"):
-        cfg.stage_params(quick, "heat", "train")
+    with pytest.raises(cfg.ConfigError, match="case 'no_such_case' has no section"):
+        cfg.stage_params(quick, "no_such_case", "train")
     with pytest.raises(cfg.ConfigError, match="needs a case"):
         cfg.stage_params(quick, None, "train")
 
@@ -468,3 +470,42 @@ def test_standalone_stage_commands_use_the_run_layout(tmp_path: Path) -> None:
         results / "runs" / "ns_cvxpy_qp" / "ns" / "smpc" / "closed_loop.h5"
     assert jobs["smpc"]["inputs"]["fields"] == results / "ns" / "pce" / "fields.h5"
     assert jobs["project"]["outputs"]["fields"] == results / "ns" / "pce" / "fields.h5"
+
+def test_range_positivity_comes_from_the_case_declaration() -> None:
+    """A case's ParameterLowerBound (class attribute) bounds its own *_range key, whatever
+    the parameter is called; a case without the declaration gets no positivity check."""
+    import dataclasses
+
+    from pinnpce.config.semantics import range_lower_bounds, semantic_problems
+
+    @dataclasses.dataclass(frozen=True)
+    class Bounded:
+        eps_range: tuple[float, float] = (0.5, 1.0)
+        name: str = "no_such_case"
+        parameter_lower_bound = 0.25
+
+    @dataclasses.dataclass(frozen=True)
+    class Unbounded:
+        eps_range: tuple[float, float] = (0.5, 1.0)
+        name: str = "other_case"
+
+    known = {"no_such_case": Bounded, "other_case": Unbounded}
+    assert range_lower_bounds(known) == {"no_such_case": {"eps_range": 0.25}}
+    config = {"cases": ["no_such_case", "other_case"],
+              "no_such_case": {"pde": {"eps_range": [0.1, 1.0]}},
+              "other_case": {"pde": {"eps_range": [-1.0, 1.0]}}}
+    messages = [message for _, message in semantic_problems(config, known)]
+    assert messages == ["no_such_case.pde.eps_range: must be above 0.25, got [0.1, 1.0] (the "
+                        "no_such_case case declares parameter_lower_bound = 0.25)"]
+    config["no_such_case"]["pde"]["eps_range"] = [0.3, 1.0]
+    assert semantic_problems(config, known) == []
+
+
+def test_a_range_key_of_another_parameter_is_checked_against_the_case() -> None:
+    """pde.<p>_range passes the schema (any case's parameter name); the case's dataclass
+    decides: Burgers has nu_range only, so eps_range is refused naming the accepted keys."""
+    config = raw_quick()
+    config["burgers"]["pde"]["eps_range"] = [0.1, 0.2]
+    message = problems(config)
+    assert "burgers.pde.eps_range: the burgers case has no parameter 'eps_range'" in message
+    assert "additional" not in message.lower()  # not a schema error

@@ -52,7 +52,7 @@ from pinnpce.smpc.plant import AmplitudePlant, SpectralPlant
 from pinnpce.smpc.predictor import AffineMap, MomentPredictor
 from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
 from pinnpce.smpc.qp_controller import QPController
-from pinnpce.smpc.settings import UNIFORM_INPUT, ActuatorSettings, SMPCSettings
+from pinnpce.smpc.settings import ActuatorSettings, SMPCSettings
 from pinnpce.smpc.shift_map import GalileanShiftMap
 
 __all__ = ["SMPCSetup", "build_setup", "node_states", "mode_indices", "amplitude_map_kind",
@@ -184,7 +184,7 @@ def build_setup(
     epsilon_p: float | np.ndarray | None = None,
     with_constraints: bool = False,
     tightened: bool = True,
-    actuators: ActuatorSettings = UNIFORM_INPUT,
+    actuators: ActuatorSettings | None = None,
 ) -> SMPCSetup:
     """Predictor, controller, reference and plant factory for ``case``.
 
@@ -199,8 +199,9 @@ def build_setup(
             ``settings.chance.epsilon_p`` when that is a number).
         with_constraints: put the chance constraints into the controller.
         tightened: with them, use the tightened form (False: the nominal C μ ≤ b).
-        actuators: how the input enters a field state (default the paper's uniform input;
-            the sets of ``smpc.actuators.sweep`` in the actuator sweep).
+        actuators: how the input enters a field state (default ``settings.loop_actuators``,
+            the paper's uniform input unless the config names a set; the sets of
+            ``smpc.actuators.sweep`` in the actuator sweep).
     """
     settings = SMPCSettings.from_section(settings, f"{case.name}.smpc")
     t = np.asarray(datasets["t"], dtype=np.float64)
@@ -230,7 +231,7 @@ def build_setup(
         state_weight = np.ones(1)
     else:
         x = np.asarray(datasets["x"], dtype=np.float64)
-        act = actuators
+        act = settings.loop_actuators if actuators is None else actuators
         shapes = case.actuator_shapes(act.kind, int(act.count), x, act.width)
         kind_map = settings.map
         if kind_map == "auto":

@@ -55,7 +55,7 @@ from pinnpce.smpc.metrics import (
     violation_rates,
 )
 from pinnpce.smpc.problem import measured_output_error
-from pinnpce.smpc.settings import UNIFORM_INPUT, ActuatorSettings, SMPCSettings
+from pinnpce.smpc.settings import ActuatorSettings, SMPCSettings
 from pinnpce.smpc.shift_map import GalileanShiftMap
 
 __all__ = ["Experiment", "PlantBatchViews", "run_experiment", "closed_loop_metrics",
@@ -212,17 +212,19 @@ def run_experiment(
     *,
     seed: int,
     epsilon_p: float | np.ndarray | None = None,
-    actuators: ActuatorSettings = UNIFORM_INPUT,
+    actuators: ActuatorSettings | None = None,
     progress: bool = False,
 ) -> Experiment:
     """Run the closed loops of one case (see module docstring) with ``settings`` (the
     validated ``smpc`` section, :class:`~pinnpce.smpc.settings.SMPCSettings`), as
     ``smpc.feedback: none`` whatever ``settings.feedback`` says: this is the paper's loop, node
     states advanced by the surrogate (``map: auto`` is then the surrogate map). ``actuators``:
-    how the input enters a field state (default the paper's uniform input; other sets need
-    the discretized map, as in ``benchmarks/smpc_bench.py --actuators``)."""
-    settings = replace(settings, feedback="none")
-    setup = build_setup(case, datasets, settings, epsilon_p=epsilon_p, actuators=actuators)
+    how the input enters a field state, in place of ``settings.loop_actuators`` (the paper's
+    uniform input unless the config names a set; ``benchmarks/smpc_bench.py --actuators``)."""
+    settings = replace(SMPCSettings.from_section(settings, f"{case.name}.smpc"), feedback="none")
+    if actuators is not None:
+        settings = replace(settings, loop_actuators=actuators)
+    setup = build_setup(case, datasets, settings, epsilon_p=epsilon_p)
     settings = setup.settings
     xi_true, nu_true = true_parameter_batch(case, int(settings.n_true), seed)
     nu_nodes = case.parameter.from_standard(np.asarray(datasets["nodes"])[:, 0])
@@ -257,8 +259,7 @@ def run_experiment(
     if setup.constraints is not None:
         for label, tightened in (("tightened", True), ("untightened", False)):
             constrained_setup = build_setup(case, datasets, settings, epsilon_p=epsilon_p,
-                                            with_constraints=True, tightened=tightened,
-                                            actuators=actuators)
+                                            with_constraints=True, tightened=tightened)
             logger.info("%s: closed loop with the %s chance constraint", case.name, label)
             experiment.constrained[label] = run_closed_loop(
                 constrained_setup.controller, constrained_setup.make_plant(batch),

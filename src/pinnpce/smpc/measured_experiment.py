@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -48,7 +48,7 @@ from pinnpce.smpc.measurement import (
     plant_rng,
 )
 from pinnpce.smpc.posterior_maps import map_at_nodes
-from pinnpce.smpc.settings import UNIFORM_INPUT, ActuatorSettings, SMPCSettings
+from pinnpce.smpc.settings import ActuatorSettings, SMPCSettings
 from pinnpce.smpc.shift_map import GalileanShiftMap
 from pinnpce.smpc.xi_posterior import PosteriorSettings
 
@@ -283,7 +283,7 @@ def run_measured_experiment(
     seed: int,
     epsilon_p: float | np.ndarray | None = None,
     model_error_std: float | None = None,
-    actuators: ActuatorSettings = UNIFORM_INPUT,
+    actuators: ActuatorSettings | None = None,
     constrained: bool = True,
     compare_no_learning: bool = True,
     progress: bool = False,
@@ -296,11 +296,15 @@ def run_measured_experiment(
             noise of every plant.
         epsilon_p: ε_P of the tightening (a number or one per row).
         model_error_std: σ_m of the likelihood (:func:`measurement_model`).
-        actuators: the actuator set (default the paper's uniform input).
+        actuators: the actuator set, in place of ``settings.loop_actuators`` (the paper's
+            uniform input unless the config names a set; the actuator sweep passes each set).
         constrained: run the chance-constrained loops (step 5) where a constraint is set.
         compare_no_learning: with learning, also run step 3.
     """
-    setup = build_setup(case, datasets, settings, epsilon_p=epsilon_p, actuators=actuators)
+    if actuators is not None:
+        settings = replace(SMPCSettings.from_section(settings, f"{case.name}.smpc"),
+                           loop_actuators=actuators)
+    setup = build_setup(case, datasets, settings, epsilon_p=epsilon_p)
     settings = setup.settings
     xi_true, nu_true = true_parameter_batch(case, int(settings.n_true), seed)
     xi_nodes = np.asarray(datasets["nodes"], dtype=np.float64)[:, 0]
@@ -335,15 +339,13 @@ def run_measured_experiment(
         exp.open_loop_states = np.concatenate([plant.states()[None],
                                                plant.advance(exp.open_loop_inputs)])
     if constrained and setup.constraints is not None:
-        _run_constrained(exp, case, datasets, settings, nu_true, seed, epsilon_p, actuators,
-                         progress)
+        _run_constrained(exp, case, datasets, settings, nu_true, seed, epsilon_p, progress)
     return exp
 
 
 def _run_constrained(exp: MeasuredExperiment, case: PDECase, datasets: Mapping[str, np.ndarray],
                      settings: SMPCSettings, nu_true: np.ndarray, seed: int,
-                     epsilon_p: float | np.ndarray | None, actuators: ActuatorSettings,
-                     progress: bool) -> None:
+                     epsilon_p: float | np.ndarray | None, progress: bool) -> None:
     """Step 5 of the module docstring: the constrained loops over the B true plants."""
     ids = np.arange(nu_true.size)
     delta0 = float(settings.chance.delta)
@@ -356,7 +358,7 @@ def _run_constrained(exp: MeasuredExperiment, case: PDECase, datasets: Mapping[s
              if not np.isclose(d, delta0, rtol=1e-12, atol=0.0)]
     for label, delta, tightened, eps in runs:
         setup = build_setup(case, datasets, settings.with_chance(delta=delta), epsilon_p=eps,
-                            with_constraints=True, tightened=tightened, actuators=actuators)
+                            with_constraints=True, tightened=tightened)
         logger.info("%s: measured loops with the chance constraint (%s, delta %g)", case.name,
                     label, delta)
         result = run_measured_batch(case, setup, exp.measurement, nu_true, ids, seed, datasets,

@@ -135,6 +135,7 @@ class SMPCSettings(SectionSettings):
     map_substeps: int
     map_scheme: str
     actuators: ActuatorSweepSettings
+    loop_actuators: ActuatorSettings
     verification: bool
     feedback: str
     measurement: MeasurementSettings

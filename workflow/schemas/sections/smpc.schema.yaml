@@ -138,7 +138,7 @@ properties:
   actuators:
     type: object
     default: {}
-    description: "the distributed-actuation sweep of the actuator_sweep rule (Burgers/KdV; pinnpce.stages.actuator_sweep): one measured-state closed loop per actuator set beside its best open-loop bound; the smpc rule's own loops use the paper's uniform input, so an edit here reruns only the sweep and what draws it"
+    description: "the distributed-actuation sweep of the actuator_sweep rule (Burgers/KdV; pinnpce.stages.actuator_sweep): one measured-state closed loop per actuator set beside its best open-loop bound; the smpc rule's own loops use smpc.loop_actuators (default the paper's uniform input), so an edit here reruns only the sweep and what draws it"
     properties:
       sweep:
         type: array
@@ -151,6 +151,19 @@ properties:
             kind: {type: string, enum: [uniform, fourier, bumps], description: actuator family}
             count: {type: integer, minimum: 1, default: 1, description: "number of actuators m (uniform: 1)"}
           additionalProperties: false
+      width:
+        type: [number, "null"]
+        exclusiveMinimum: 0
+        default: null
+        description: bump width (null = L/(2 count))
+    additionalProperties: false
+  loop_actuators:
+    type: object
+    default: {}
+    description: "how the input of the smpc rule's own loops (and of the baseline) enters a field state: the paper's uniform U(t) by default; a case whose reference needs shaped actuation (allen_cahn: fourier 5) names its set here (non-uniform sets need the discretized map, which map: auto then picks); the distributed-actuation sweep is smpc.actuators"
+    properties:
+      kind: {type: string, enum: [uniform, fourier, bumps], default: uniform, description: "actuator family: uniform (the paper's U(t)), fourier (the first count real Fourier modes), bumps (count periodic Gaussians)"}
+      count: {type: integer, minimum: 1, default: 1, description: "number of actuators m (uniform: 1)"}
       width:
         type: [number, "null"]
         exclusiveMinimum: 0
