@@ -39,9 +39,8 @@ SETTINGS = {"reference": ReferenceSettings, "decay": DecaySettings,
 ALLOWED = {
     # a case's own parameters are the `pde` section's "case default" (the schema has none)
     ("src/pinnpce/pdes/base.py", "field family = 'legendre'"),
-    ("src/pinnpce/pdes/burgers.py", "field family = 'legendre'"),
-    ("src/pinnpce/pdes/kdv.py", "field family = 'legendre'"),
-    ("src/pinnpce/pdes/navier_stokes.py", "field family = 'legendre'"),
+    *{(f"src/pinnpce/pdes/{cls.__module__.rpartition('.')[2]}.py", "field family = 'legendre'")
+      for cls in CASES.values()},
     # solver and Monte Carlo API defaults for callers without a config (the plant, the
     # tests); the stages pass reference.scheme / picard_iterations / the family explicitly
     ("src/pinnpce/solvers/spectral1d.py", "def __init__(scheme='etdrk4')"),
@@ -49,6 +48,10 @@ ALLOWED = {
     ("src/pinnpce/solvers/fd_burgers.py", "def __init__(picard_iterations=1)"),
     ("src/pinnpce/solvers/montecarlo.py", "def monte_carlo_moments(family='legendre')"),
     ("src/pinnpce/analysis/mc_validation.py", "def run_monte_carlo(family='legendre')"),
+    # the measured loop's sensor and posterior API defaults for callers without a config;
+    # measured_experiment passes smpc.measurement.interpolation / grid_points explicitly
+    ("src/pinnpce/smpc/measurement.py", "field interpolation = 'linear'"),
+    ("src/pinnpce/smpc/xi_posterior.py", "field grid_points = 256"),
 }
 
 

@@ -1,7 +1,7 @@
 # Every per-case stage of the stage registry (pinnpce.config.STAGE_SPECS, in pipeline
 # order): one rule each, named by the spec (train_pinn, reference, project_pce,
-# decay_check, validate, smpc, mc_smpc_baseline), with the spec's inputs, outputs,
-# conditional inputs (smpc's validation.h5 for epsilon_p: budget), threads and resources.
+# decay_check, validate, smpc, mc_smpc_baseline, actuator_sweep), with the spec's inputs,
+# outputs, conditional inputs (smpc's validation.h5 for epsilon_p: budget), threads and resources.
 # A new per-case stage is one StageSpec and its module pinnpce/stages/<name>.py; no rule
 # is written by hand.
 #   snakemake results/burgers/pce/fields.h5        one artifact and what it needs
@@ -11,14 +11,16 @@
 for stage_spec in pinnpce_config.STAGE_SPECS.values():
     if not stage_spec.per_case:
         continue
-    stage_files = stage_paths(stage_spec.name)
+    # Outputs under the {root} wildcard: the run's root, or the base run's for a shared
+    # stage (ROOTS); the inputs follow from the job's root (stage_inputs).
+    stage_files = stage_paths(stage_spec.name, root="{root}")
 
     rule:
         name:
             stage_spec.rule
         input:
+            unpack(stage_inputs(stage_spec.name)),
             unpack(conditional_stage_inputs(stage_spec.name)),
-            **stage_files["inputs"],
         output:
             **stage_files["outputs"],
         log:

@@ -32,6 +32,14 @@ def _case_section(config: Mapping[str, Any], case: str) -> Mapping[str, Any]:
     return config[case]
 
 
+def _read_section(stage: str, key: str, value: Any) -> Any:
+    """Section ``key`` as ``stage`` reads it: without the keys its spec ``excludes``."""
+    drop = STAGE_SPECS[stage].excludes.get(key, ())
+    if not drop or not isinstance(value, Mapping):
+        return value
+    return {k: v for k, v in value.items() if k not in drop}
+
+
 def _figure_sections(config: Mapping[str, Any],
                      needs: Sequence[tuple[str, str]]) -> dict[str, dict[str, Any]]:
     """Per needed case, the config sections read by the stages whose artifacts a figure draws.
@@ -50,7 +58,10 @@ def _figure_sections(config: Mapping[str, Any],
         case_section = _case_section(config, case)
         chosen = sections.setdefault(case, {})
         for key in wanted:
-            chosen[key] = case_section.get(key, {})
+            value = _read_section(stage, key, case_section.get(key, {}))
+            if key in chosen and isinstance(chosen[key], Mapping) and isinstance(value, Mapping):
+                value = {**chosen[key], **value}  # two stages of one section: what either reads
+            chosen[key] = value
     return {case: dict(sorted(chosen.items())) for case, chosen in sections.items()}
 
 
@@ -106,7 +117,7 @@ def stage_params(config: Mapping[str, Any], case: str | None, stage: str, *,
                 "n_nodes": quadrature["n_nodes"],
             }
         else:
-            params[key] = section.get(key, {})
+            params[key] = _read_section(stage, key, section.get(key, {}))
     return copy.deepcopy(params)
 
 

@@ -110,6 +110,8 @@ class StageSpec:
         per_case: one job per case (else one job for the whole run: figures, tables).
         drawn_with: extra case sections a figure drawing this stage's artifacts reads
             (``decay``: ``pce``, the order P marked on the plot).
+        excludes: section -> keys of it the stage does not read (left out of its params, so
+            an edit there does not rerun it: ``smpc.actuators`` is the actuator sweep's alone).
         params_note, inputs_note: for whole-run stages, their params and inputs in words.
     """
 
@@ -124,6 +126,7 @@ class StageSpec:
     conditional: tuple[ConditionalInput, ...] = ()
     per_case: bool = True
     drawn_with: tuple[str, ...] = ()
+    excludes: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     params_note: str = ""
     inputs_note: str = ""
 
@@ -194,6 +197,7 @@ STAGE_SPECS: dict[str, StageSpec] = {spec.name: spec for spec in (
             name="budget", source=Upstream("validate", "validation"),
             when="smpc.chance.epsilon_p: budget", applies=_epsilon_from_budget),),
         outputs={"closed_loop": "closed_loop.h5"},
+        excludes={"smpc": ("actuators",)},
         resources=Resources(threads=1, mem_mb=4000, runtime=60)),
     StageSpec(
         name="baseline", rule="mc_smpc_baseline", folder="baseline",
@@ -201,7 +205,18 @@ STAGE_SPECS: dict[str, StageSpec] = {spec.name: spec for spec in (
         reads=("pde", "pce", "smpc", "baseline", "seed"),
         inputs={"fields": Upstream("project", "fields")},
         outputs={"baseline": "mc_smpc.h5"},
+        excludes={"smpc": ("actuators",)},
         resources=Resources(threads=1, mem_mb=8000, runtime=120)),
+    StageSpec(
+        name="actuator_sweep", rule="actuator_sweep", folder="actuators",
+        summary="the measured-state SMPC with each actuator set of smpc.actuators.sweep "
+                "(Burgers, KdV) beside its best open-loop bound",
+        reads=("pde", "pce", "smpc", "seed"),
+        inputs={"fields": Upstream("project", "fields"),
+                "reference": Upstream("reference", "fields")},
+        outputs={"sweep": "actuator_sweep.h5"},
+        excludes={"smpc": ("chance", "verification", "loop_actuators")},
+        resources=Resources(threads=1, mem_mb=4000, runtime=240)),
     StageSpec(
         name="figures", rule="figures", folder="figures", per_case=False,
         summary="one job per figure of pinnpce.stages.figures.FIGURES (rule figure_<name>)",
@@ -258,6 +273,9 @@ def check_registry(specs: Mapping[str, StageSpec]) -> None:
         for piece in spec.drawn_with:
             if piece not in SECTIONS:
                 problems.append(f"{where}: drawn_with {piece!r} is not a section")
+        for piece in spec.excludes:
+            if piece not in spec.reads:
+                problems.append(f"{where}: excludes keys of {piece!r}, which it does not read")
         if spec.per_case and "metrics" in spec.outputs:
             problems.append(f"{where}: 'metrics' is added to every per-case stage; remove it")
         sources = [*spec.inputs.items(), *((c.name, c.source) for c in spec.conditional)]

@@ -14,6 +14,12 @@ and, for an input held constant over a step, φ_j = e^{−2ν_jΔt},
 γ_j = Δt; both :func:`pinnpce.solvers.amplitude_coefficients`, the step the plant
 takes too). The prediction is affine in the inputs, so the SMPC is a convex QP.
 
+:class:`AmplitudeODEMap` is the ``discretized`` map of the amplitude: the node states
+themselves stepped by the same exact (or Euler) step, A^(j)_{k+1} = φ_j A^(j)_k + γ_j a_k,
+from any current node states (:meth:`AmplitudeODEMap.set_current`: a measured-state loop
+re-anchors them to the state estimate at every update); the surrogate enters through the
+node states and, in the learning loop, the posterior of ν.
+
 Beyond the surrogate's time window [0, T] the uncontrolled amplitude is
 continued by the same ODE, Ã^(j)(t) = Ã^(j)(T) e^{−2ν_j (t − T)}, so a
 prediction horizon may run past T (the paper's N_p = 15 at the last updates
@@ -26,7 +32,7 @@ import numpy as np
 
 from pinnpce.solvers.closed_forms import amplitude_coefficients
 
-__all__ = ["TaylorGreenAmplitudeMap"]
+__all__ = ["TaylorGreenAmplitudeMap", "AmplitudeODEMap"]
 
 
 class TaylorGreenAmplitudeMap:
@@ -58,6 +64,8 @@ class TaylorGreenAmplitudeMap:
         self.phi, self.gamma = amplitude_coefficients(nu, dt, scheme)
         self._decay = np.exp(-2.0 * nu * dt)
         self._gain_cache: tuple | None = None  # (n_steps, phi, gamma, gain) of input_gain
+        self._powers_cache: tuple | None = None  # (n_steps, phi, φ^i (N, N_s)) of affine_offset
+        self._continued = np.ascontiguousarray(amp.T)  # (≥ nt, N_s) Ã(t_k), continued past T
         self.reset()
 
     def reset(self) -> None:
@@ -83,6 +91,30 @@ class TaylorGreenAmplitudeMap:
         powers = self.phi[None, :] ** i[:, None]  # (N, N_s) φ^i
         offset = self.uncontrolled_at(self.time_index + i) + powers * self.forced[None, :]
         return offset[:, :, None], self.input_gain(n_steps)
+
+    def affine_offset(self, n_steps: int, out: np.ndarray) -> np.ndarray:
+        """The offset of :meth:`affine`, Ã^(j)(t_{k+i}) + φ_j^i F^(j)_k, written into ``out``
+        (N, N_s, 1) (the same numbers, bit for bit); returns ``out``.
+
+        The continued uncontrolled amplitudes and the powers φ^i are tables kept between
+        calls (grown or rebuilt only when the horizon outgrows them or ``phi`` is rebound),
+        so a call allocates nothing.
+        """
+        if not out.flags.c_contiguous or out.size != n_steps * self.n_members:
+            raise ValueError(f"affine_offset: out must be a C-contiguous ({n_steps}, "
+                             f"{self.n_members}, 1) array, got {out.shape}")
+        cached = self._powers_cache
+        if cached is None or cached[0] != n_steps or cached[1] is not self.phi:
+            powers = self.phi[None, :] ** np.arange(1, n_steps + 1)[:, None]
+            cached = self._powers_cache = (n_steps, self.phi, powers)
+        end = self.time_index + 1 + n_steps
+        if end > self._continued.shape[0]:  # continue Ã past T by the ODE (uncontrolled_at)
+            self._continued = np.ascontiguousarray(
+                self.uncontrolled_at(np.arange(max(end, 2 * self._continued.shape[0]))))
+        flat = out.reshape(n_steps, self.n_members)
+        np.multiply(cached[2], self.forced, out=flat)
+        np.add(self._continued[self.time_index + 1: end], flat, out=flat)
+        return out
 
     def input_gain(self, n_steps: int) -> np.ndarray:
         """G (N, N_s, 1, N): ∂A_{k+i}/∂a_{k+l} = φ^(i−1−l) γ for l ≤ i−1, else 0.
@@ -126,3 +158,41 @@ class TaylorGreenAmplitudeMap:
         if v.ndim != 2 or v.shape[1] != 1:
             raise ValueError(f"v must be (N, 1) for the scalar amplitude input, got {v.shape}")
         return v
+
+
+class AmplitudeODEMap(TaylorGreenAmplitudeMap):
+    """The ``discretized`` amplitude map: node states stepped by eq. NS_amplitude (module doc).
+
+    Args:
+        initial: (N_s,) node amplitudes now (the PINN-PCE node amplitudes at t = 0).
+        nu: (N_s,) viscosity at each node.
+        dt: control step; scheme: ``"exact"`` or ``"euler"``.
+        n_times: time points the map covers (its horizon is n_times − 1 steps).
+    """
+
+    def __init__(self, initial: np.ndarray, nu: np.ndarray, dt: float, scheme: str = "exact",
+                 n_times: int = 2) -> None:
+        a0 = np.asarray(initial, dtype=np.float64).reshape(-1)
+        phi, _ = amplitude_coefficients(np.asarray(nu, dtype=np.float64), dt, scheme)
+        free = a0[:, None] * phi[:, None] ** np.arange(int(n_times))[None, :]
+        self._free = free                     # the un-anchored trajectory reset() restores
+        super().__init__(free, nu, dt, scheme)
+
+    def reset(self) -> None:
+        """Back to t = 0 and to the node states the map was built from (undoes
+        :meth:`set_current`, so one map serves plant after plant)."""
+        super().reset()
+        self.uncontrolled = self._free
+
+    def set_current(self, states: np.ndarray) -> None:
+        """Re-anchor: the node states now are ``states`` (N_s, 1); the unforced trajectory from
+        here on is their free decay A φ^i (the forced response restarts at 0)."""
+        a = np.asarray(states, dtype=np.float64).reshape(-1)
+        if a.shape != (self.n_members,):
+            raise ValueError(f"states must be (N_s, 1) = ({self.n_members}, 1), got "
+                             f"{np.shape(states)}")
+        k = self.time_index
+        free = self.uncontrolled.copy()
+        free[:, k:] = a[:, None] * self.phi[:, None] ** np.arange(self.n_times - k)[None, :]
+        self.uncontrolled = free
+        self.forced = np.zeros(self.n_members)

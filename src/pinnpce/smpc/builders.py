@@ -13,7 +13,9 @@ it is predicted is the case's capability (:mod:`pinnpce.pdes.base`), never its n
 
 * :class:`~pinnpce.pdes.base.AmplitudeMode` (Taylor–Green): the state is the mode
   amplitude (eq. NS_spatial_amp_equiv makes amplitude tracking equivalent to field
-  tracking), predicted by :class:`TaylorGreenAmplitudeMap`, plant :class:`AmplitudePlant`;
+  tracking), predicted by :class:`TaylorGreenAmplitudeMap` (``surrogate``) or
+  :class:`AmplitudeODEMap` (``discretized``; :func:`amplitude_map_kind`), plant
+  :class:`AmplitudePlant`;
 * :class:`~pinnpce.pdes.base.ActuatorShapes` (Burgers, KdV): the state is the field
   ``components[0]`` on the fields' x grid, the input enters through the case's
   actuator shapes; the ``surrogate`` map is the shift map (needs a
@@ -42,23 +44,52 @@ from pinnpce.pdes.base import (
     PDECase,
     require,
 )
-from pinnpce.smpc.amplitude_map import TaylorGreenAmplitudeMap
+from pinnpce.smpc.amplitude_map import AmplitudeODEMap, TaylorGreenAmplitudeMap
+from pinnpce.smpc.chance_quantile import quantile_rule
 from pinnpce.smpc.gradient_controller import GradientController
 from pinnpce.smpc.moments import PCEMoments
 from pinnpce.smpc.plant import AmplitudePlant, SpectralPlant
 from pinnpce.smpc.predictor import AffineMap, MomentPredictor
 from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
 from pinnpce.smpc.qp_controller import QPController
-from pinnpce.smpc.settings import SMPCSettings
+from pinnpce.smpc.settings import ActuatorSettings, SMPCSettings
 from pinnpce.smpc.shift_map import GalileanShiftMap
 
-__all__ = ["SMPCSetup", "build_setup", "node_states", "mode_indices"]
+__all__ = ["SMPCSetup", "build_setup", "node_states", "mode_indices", "amplitude_map_kind",
+           "surrogate_model_map"]
 
 
 def mode_indices(case: AmplitudeMode) -> list[int]:
     """Positions of the case's ``mode_components`` in its ``components``."""
     components = list(case.components)  # type: ignore[attr-defined]
     return [components.index(name) for name in case.mode_components]
+
+
+def amplitude_map_kind(settings: SMPCSettings) -> str:
+    """The prediction map of an amplitude state: ``surrogate`` (the PINN-PCE amplitude plus
+    the forced response, :class:`TaylorGreenAmplitudeMap`) or ``discretized`` (the node states
+    stepped by eq. NS_amplitude, :class:`AmplitudeODEMap`; re-anchored to the state estimate
+    in the measured loop). ``auto``: discretized for ``feedback: measured``, surrogate for the
+    paper's ``feedback: none``."""
+    if settings.map != "auto":
+        return settings.map
+    return "discretized" if settings.feedback == "measured" else "surrogate"
+
+
+def surrogate_model_map(case: PDECase, datasets: Mapping[str, np.ndarray], setup: SMPCSetup
+                        ) -> Any:
+    """The map whose zero-input rollout is the surrogate's own prediction at the prior nodes.
+
+    The setup's map, except for :class:`AmplitudeODEMap` (whose rollout from A(0) is the
+    exact amplitude ODE): then the PINN-PCE amplitude map, :class:`TaylorGreenAmplitudeMap`.
+    It is the model of the learning loop's likelihood and what ε_P and σ_m are measured on.
+    """
+    step_map = setup.predictor.map
+    if not isinstance(step_map, AmplitudeODEMap):
+        return step_map
+    nu = case.parameter.from_standard(np.asarray(datasets["nodes"])[:, 0])
+    return TaylorGreenAmplitudeMap(node_states(case, datasets), nu, setup.dt,
+                                   setup.settings.amplitude_scheme)
 
 
 def node_states(case: PDECase, datasets: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -153,6 +184,7 @@ def build_setup(
     epsilon_p: float | np.ndarray | None = None,
     with_constraints: bool = False,
     tightened: bool = True,
+    actuators: ActuatorSettings | None = None,
 ) -> SMPCSetup:
     """Predictor, controller, reference and plant factory for ``case``.
 
@@ -167,6 +199,9 @@ def build_setup(
             ``settings.chance.epsilon_p`` when that is a number).
         with_constraints: put the chance constraints into the controller.
         tightened: with them, use the tightened form (False: the nominal C μ ≤ b).
+        actuators: how the input enters a field state (default ``settings.loop_actuators``,
+            the paper's uniform input unless the config names a set; the sets of
+            ``smpc.actuators.sweep`` in the actuator sweep).
     """
     settings = SMPCSettings.from_section(settings, f"{case.name}.smpc")
     t = np.asarray(datasets["t"], dtype=np.float64)
@@ -180,7 +215,11 @@ def build_setup(
     states = node_states(case, datasets)
     x: np.ndarray | None
     if isinstance(case, AmplitudeMode):
-        step_map: Any = TaylorGreenAmplitudeMap(states, nu_nodes, dt, settings.amplitude_scheme)
+        if amplitude_map_kind(settings) == "discretized":
+            step_map: Any = AmplitudeODEMap(states[:, 0], nu_nodes, dt, settings.amplitude_scheme,
+                                            n_times=t.size)
+        else:
+            step_map = TaylorGreenAmplitudeMap(states, nu_nodes, dt, settings.amplitude_scheme)
         x = None
 
         def reference(k: np.ndarray) -> np.ndarray:
@@ -192,7 +231,7 @@ def build_setup(
         state_weight = np.ones(1)
     else:
         x = np.asarray(datasets["x"], dtype=np.float64)
-        act = settings.actuators
+        act = settings.loop_actuators if actuators is None else actuators
         shapes = case.actuator_shapes(act.kind, int(act.count), x, act.width)
         kind_map = settings.map
         if kind_map == "auto":
@@ -241,6 +280,10 @@ def build_setup(
                              "or one per constraint row) to build_setup/run_experiment")
         eps = 0.0  # unconstrained controller (e.g. the MC baseline): ε_P is not used
     constraints = _chance_constraints(case, settings, x, np.asarray(eps, dtype=np.float64))
+    if constraints is not None and constraints.quantile_kind == "pce":
+        # the back-off under the prior of ξ in the moments' basis (the learning loop swaps
+        # in the posterior's rule at every update)
+        constraints = constraints.with_rule(quantile_rule(families[0], moments.basis))
     if constraints is not None and not tightened:
         constraints = constraints.with_tightening(False)
     horizon = int(settings.horizon)
