@@ -140,6 +140,7 @@ class NodeAccuracy:
     component_Ep: dict[str, float]
 
     def datasets(self) -> dict[str, np.ndarray]:
+        """The node arrays by dataset name (shapes as in the attributes, e.g. ``(N_s,)``)."""
         return {"nodes": self.nodes, "node_abs_l2": self.abs_l2, "node_rel_l2": self.rel_l2,
                 "node_rel_l2_t": self.rel_l2_t, "validation_nodes": self.fine_nodes,
                 "validation_abs_l2": self.fine_abs_l2, "validation_rel_l2": self.fine_rel_l2}
@@ -164,7 +165,7 @@ def node_accuracy(rule: pce.QuadratureRule, fine: pce.QuadratureRule, pinn_nodes
         rule, fine: the N_s-node and N_f-node Gauss rules.
         pinn_nodes, reference_nodes: ``(N_s, n_sel, nt, *space)`` (selected components).
         pinn_fine, reference_fine: ``(N_f, n_sel, nt, *space)``.
-        weights: :func:`spacetime_weights` of the grid; space_weight: Π Δx_i.
+        weights: ``(nt, *space)`` :func:`spacetime_weights` of the grid; space_weight: Π Δx_i.
         all_pinn_nodes, all_reference_nodes: ``(N_s, n_comp, nt, *space)``, every component.
         components, names: indices and names of the selected components.
     """
@@ -201,6 +202,7 @@ class MomentAccuracy:
     late_label: str | None
 
     def datasets(self) -> dict[str, np.ndarray]:
+        """The per-time errors by dataset name, each ``(nt,)``."""
         return {"mean_rel_l2_t": self.mean_rel_l2_t, "std_rel_l2_t": self.std_rel_l2_t}
 
     def metrics(self, case: str) -> dict[str, float]:
@@ -219,7 +221,13 @@ def moment_accuracy(pce_mean: np.ndarray, pce_std: np.ndarray, true_mean: np.nda
                     settings: ValidationSettings) -> MomentAccuracy:
     """Per-time relative errors of the PCE moments ``(n_sel, nt, *space)`` against the
     reference moments of the same shape; std times below ``settings.std_floor`` × max are
-    skipped; report times ``settings.times`` (nearest output time)."""
+    skipped; report times ``settings.times`` (nearest output time).
+
+    Args:
+        pce_mean, pce_std: ``(n_sel, nt, *space)`` PINN-PCE moments.
+        true_mean, true_std: ``(n_sel, nt, *space)`` reference moments.
+        t: ``(nt,)`` output times; space_weight: Π Δx_i.
+    """
     mean_t = per_time_relative_error(pce_mean, true_mean, space_weight)
     std_t = per_time_relative_error(pce_std, true_std, space_weight,
                                     skip=float(settings.std_floor))
@@ -375,6 +383,11 @@ class MonteCarloCheck:
         return "" if self.label == "pinn" else "reference_"
 
     def datasets(self, amplitude_t: np.ndarray | None) -> dict[str, np.ndarray]:
+        """The Monte Carlo arrays by dataset name, e.g. ``(n_sel, nt_mc, *space_mc)``.
+
+        Shapes as in the attributes; ``amplitude_t``: ``(nt_mc,)`` the Monte Carlo times,
+        written with the amplitude (None: not written).
+        """
         tag = self.tag
         out = {f"mc_{tag}pce_mean": self.pce_mean, f"mc_{tag}pce_std": self.pce_std,
                f"mc_{self.label}_mean": self.runs.means, f"mc_{self.label}_std": self.runs.stds,
@@ -427,7 +440,8 @@ def monte_carlo_check(label: str, field_fn: FieldFunction, pce_mean: np.ndarray,
         coefficients: ``(N_P, n_comp, nt, *space)`` the PCE coefficients (the amplitude's
             moments for an :class:`AmplitudeMode` case with ``velocity``).
         seeds, n_samples, chunk, family: the runs (:func:`run_monte_carlo`).
-        sub_grid, index: the Monte Carlo grid and its indices (:func:`strided_grid`).
+        sub_grid, index: the Monte Carlo grid ``{"t": (nt_mc,), "x": (nx_mc,)[, "y": (ny_mc,)]}``
+            and its indices ``((nt_mc,), (nx_mc,)[, (ny_mc,)])`` (:func:`strided_grid`).
         components: the component indices compared; velocity: positions of the mode
             components among them (empty: no amplitude).
         checkpoint, checkpoint_key: resume finished runs (:func:`run_monte_carlo`).
@@ -492,6 +506,7 @@ class BudgetTerms:
         }
 
     def datasets(self) -> dict[str, np.ndarray]:
+        """The budget terms (each ``()``) and the extra arrays (shapes in the attributes)."""
         return {f"budget_{k}": np.asarray(v) for k, v in self.budget.as_dict().items()} | self.extra
 
 
@@ -510,6 +525,8 @@ def budget_terms(grid: Mapping[str, np.ndarray], weights: np.ndarray, family: st
     """Every term of eq. total_error_simplified (see :mod:`pinnpce.analysis.error_budget`).
 
     Args:
+        grid: ``{"t": (nt,), "x": (nx,)[, "y": (ny,)]}`` the output grid; weights
+            ``(nt, *space)`` its :func:`spacetime_weights`.
         exact: the reference's projection on ``fine_basis`` by the fine rule.
         reference_nodes, pinn_nodes: ``(N_s, n_sel, nt, *space)``; reference_fine
             ``(N_f, n_sel, nt, *space)``; surrogate_coefficients ``(N_P, n_sel, nt, *space)``.
@@ -594,7 +611,8 @@ class ValidationResult:
         return out | self.budget.metrics(case, self.info["order"], self.info["n_nodes"])
 
     def datasets(self) -> dict[str, np.ndarray]:
-        """Every dataset of ``validation.h5``."""
+        """Every dataset of ``validation.h5``: the grid axes (``(nt,)``, ``(nx,)``, ...) and the
+        arrays of the pieces (shapes in their classes)."""
         out: dict[str, np.ndarray] = {k: np.asarray(v) for k, v in self.grid.items()}
         out |= self.nodes.datasets() | self.moments.datasets()
         out |= {f"mc_{k}": np.asarray(v) for k, v in self.sub_grid.items()}

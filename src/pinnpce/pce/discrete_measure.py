@@ -140,6 +140,8 @@ def family_from_recurrence(
     to n points); a larger m raises :class:`~pinnpce.pce.PCEError` naming n. The family is
     not registered (pass the object, not its name, to ``pce.gauss_rule`` and
     ``pce.total_degree``).
+
+    ``sampler``: ``(rng, shape)`` -> draws of ξ of that ``shape``, e.g. ``(b, 1)``.
     """
     a = np.array(a, dtype=np.float64)
     b = np.array(b, dtype=np.float64)

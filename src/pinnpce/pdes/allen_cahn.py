@@ -63,7 +63,10 @@ __all__ = ["AllenCahn", "benchmark_initial_condition"]
 
 
 def benchmark_initial_condition(x: Any) -> np.ndarray:
-    """u₀(x) = (x − 1)² cos(π(x − 1)) on [0, 2): the benchmark's x² cos(πx) shifted by one."""
+    """u₀(x) = (x − 1)² cos(π(x − 1)) on [0, 2): the benchmark's x² cos(πx) shifted by one.
+
+    ``x``: ``(*shape)`` points; returns ``(*shape)``.
+    """
     s = np.asarray(x, dtype=np.float64) - 1.0
     return s**2 * np.cos(np.pi * s)
 
@@ -104,11 +107,17 @@ class AllenCahn:
 
     def linear_symbol(self, k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
         """Symbol of 𝓛_ε = ε ∂²_x + 1: 1 − ε k², complex (B, n_modes) for k (n_modes,),
-        nu = ε (B, 1)."""
+        nu = ε (B, 1).
+
+        ``k_odd``: ``(n_modes,)`` (unused: ∂²_x is even).
+        """
         return 1.0 - nu * k**2 + 0j
 
     def nonlinear_multiplier(self, k: np.ndarray, k_odd: np.ndarray) -> np.ndarray:
-        """𝓜 = 1 (the reaction is pointwise): ones (n_modes,) complex."""
+        """𝓜 = 1 (the reaction is pointwise): ones (n_modes,) complex.
+
+        ``k``, ``k_odd``: ``(n_modes,)`` rfft wave numbers (``k_odd`` unused).
+        """
         return np.ones_like(k, dtype=np.complex128)
 
     def nonlinearity(self, u: Any) -> Any:
@@ -125,7 +134,10 @@ class AllenCahn:
         return periodic_actuator_shapes(kind, count, x, self.L, width)
 
     def initial_condition(self, *coords: np.ndarray, nu: Any = None) -> dict[str, np.ndarray]:
-        """u(x, 0) = (x − 1)² cos(π(x − 1)) (independent of ε)."""
+        """u(x, 0) = (x − 1)² cos(π(x − 1)) (independent of ε).
+
+        ``coords == (x,)``; returns ``{"u": (*x.shape)}``, e.g. ``(nx,)``.
+        """
         (x,) = coords
         return {"u": benchmark_initial_condition(x)}
 
@@ -135,7 +147,11 @@ class AllenCahn:
         return (d["u_t"] - nu * d["u_xx"] - u + u * u * u - forcing,)
 
     def reference_trajectory(self, t: np.ndarray, *coords: np.ndarray) -> np.ndarray:
-        """u_ref = −0.6 cos(πx) (0.9 + 0.1 cos(2πt/5)) (module docstring)."""
+        """u_ref = −0.6 cos(πx) (0.9 + 0.1 cos(2πt/5)) (module docstring).
+
+        ``t`` and x (``coords == (x,)``) broadcast, e.g. t ``(K, 1)``, x ``(1, nx)``;
+        returns ``(*broadcast)``, e.g. ``(K, nx)``.
+        """
         (x,) = coords
         t = np.asarray(t, dtype=np.float64)
         return -0.6 * np.cos(np.pi * np.asarray(x, dtype=np.float64)) * (

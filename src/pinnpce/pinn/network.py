@@ -364,7 +364,7 @@ class ParametricMLP(nn.Module):
         return torch.cat(cols, dim=1)
 
     def mlp_outputs(self, inputs: torch.Tensor) -> torch.Tensor:
-        """The scaled MLP outputs N before :meth:`output_jet`: ``(N, n_space + 2)`` →
+        """The scaled MLP outputs N before :meth:`output_jet`: ``inputs (N, n_space + 2)`` →
         ``(N, n_raw_outputs)``. With ``pce_order`` > 0 they do not depend on the ξ column
         (ξ enters through ψ_k(ξ) in :meth:`output_jet` only)."""
         h, _ = self.embed_with_derivatives(inputs, {})

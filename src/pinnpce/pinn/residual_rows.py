@@ -147,7 +147,11 @@ class _Group:
 
 
 def flat_parameters(model: nn.Module) -> list[tuple[str, torch.Tensor]]:
-    """The trainable parameters in the order of the columns of the Jacobian."""
+    """The trainable parameters in the order of the columns of the Jacobian.
+
+    Returns:
+        ``[(name, p)]``, each ``p`` a tensor ``(*shape)`` of its own shape.
+    """
     return [(name, p) for name, p in model.named_parameters() if p.requires_grad]
 
 
@@ -224,7 +228,11 @@ def residual_system(model: ParametricMLP, case: PDECase, cfg: PinnConfig,
                     ) -> ResidualSystem:
     """The :class:`ResidualSystem` of ``batch`` (the keys of ``training._batch``) at the
     model's current parameters; ‖r‖² equals the weighted loss of ``loss_terms`` on it
-    (``reference_jacobian``: every block by vmap/jacrev, module docstring)."""
+    (``reference_jacobian``: every block by vmap/jacrev, module docstring).
+
+    ``batch``: ``{"interior": (B_q, d), "ic": (B_ic, d), "ic_targets": (B_ic, n_ic_comp)[,
+    "bc_low", "bc_high": (B_bc, d), "bc_face": (B_bc,)]}``.
+    """
     cfg = replace(cfg, derivatives="taylor")  # vmap needs the jets (module docstring)
     groups = [_interior_group(model, case, cfg, batch["interior"])]
     if cfg.ic == "soft" and cfg.lambda_ic > 0:

@@ -115,7 +115,11 @@ class DampedGaussNewton:
 
 def damped_gauss_newton_step(jac: torch.Tensor, residual: torch.Tensor, mu: float
                              ) -> tuple[torch.Tensor, float]:
-    """δ = −(AᵀA + μI)⁻¹ Aᵀ r and ‖r + Aδ‖² (:class:`DampedGaussNewton` for one μ)."""
+    """δ = −(AᵀA + μI)⁻¹ Aᵀ r and ‖r + Aδ‖² (:class:`DampedGaussNewton` for one μ).
+
+    ``jac`` A ``(m, P)``, ``residual`` r ``(m,)``; returns δ ``(P,)`` float64 and the model
+    value.
+    """
     return DampedGaussNewton(jac, residual).solve(mu)
 
 

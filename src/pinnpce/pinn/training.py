@@ -234,6 +234,9 @@ def loss_terms(
 
     interior ``(B_q, d)``, ic ``(B_ic, d)``, ic_targets ``(B_ic, n_ic_comp)``,
     bc_low/bc_high ``(B_bc, d)`` paired face points, bc_face ``(B_bc,)``.
+
+    Returns:
+        ``{"loss_pde", "loss_ic", "loss_bc"}``, each a scalar tensor ``()``.
     """
     if cfg.pce_output:  # every point at the Q Gauss nodes in ξ (pce_output eq. 2)
         gauss = _pce_gauss(case, cfg, interior, model.config.pce_ratio)

@@ -45,7 +45,8 @@ N_SHOWN = 4
 
 
 def shown_plants(xi_true: np.ndarray, count: int = N_SHOWN) -> np.ndarray:
-    """Indices of ``count`` true plants spread over ξ (the sorted draws at equal ranks)."""
+    """Indices ``(count,)`` of ``count`` true plants spread over ξ (the sorted draws at equal
+    ranks); fewer when ``xi_true`` ``(B,)`` holds fewer plants."""
     order = np.argsort(np.asarray(xi_true))
     picks = np.linspace(0, order.size - 1, min(count, order.size)).round().astype(int)
     return order[np.unique(picks)]

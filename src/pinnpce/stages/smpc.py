@@ -163,6 +163,10 @@ def aligned_reference(fields: Artifact, reference: Artifact) -> dict[str, np.nda
     the reference's ``node_fields`` are then taken at exactly those points (no
     interpolation). The Gauss nodes must agree. Raises ValueError naming the axis and
     the fix otherwise.
+
+    Returns:
+        The reference datasets, ``node_fields`` ``(N_s, n_comp, nt, *space)`` and the axes
+        ``t`` ``(nt,)``, ``x`` ``(nx,)``[, ``y`` ``(ny,)``] on the fields' grid.
     """
     ref = {key: np.asarray(value) for key, value in reference.datasets.items()}
     if "node_fields" not in ref or "nodes" not in ref:
