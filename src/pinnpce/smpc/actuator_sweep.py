@@ -51,7 +51,7 @@ class ActuatorSweep:
     note: str = ""
 
     def report_steps(self, exp: MeasuredExperiment) -> np.ndarray:
-        """The control steps k of the report times (those within the horizon)."""
+        """The control steps k (n_report,) of the report times (those within the horizon)."""
         return np.array([int(round(float(t) / exp.setup.dt)) for t in self.report_times])
 
 
@@ -80,7 +80,11 @@ def run_actuator_sweep(case: PDECase, datasets: Mapping[str, np.ndarray],
                        model_error_std: float | None = None) -> ActuatorSweep:
     """The measured-state loop with each actuator set (module docstring); chance constraints
     off. An empty sweep (or a case without actuator shapes and an empty sweep) returns an
-    :class:`ActuatorSweep` with no experiments and a note saying so."""
+    :class:`ActuatorSweep` with no experiments and a note saying so.
+
+    ``datasets``: the ``pce_fields`` datasets (``node_fields (N_s, n_comp, nt, *space)``,
+    ``nodes (N_s, 1)``, ...; :func:`~pinnpce.smpc.builders.build_setup`).
+    """
     sets = check_sweep(case, settings)
     times = np.asarray(settings.report_times or (), dtype=np.float64)
     sweep = ActuatorSweep(case, sets, times)

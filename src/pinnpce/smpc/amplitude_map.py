@@ -84,9 +84,11 @@ class TaylorGreenAmplitudeMap:
         return inside * self._decay[None, :] ** extra
 
     def current(self) -> np.ndarray:
+        """Node states now, (N_s, 1): Ã^(j)(t_k) + F^(j)_k."""
         return (self.uncontrolled_at(np.array([self.time_index]))[0] + self.forced)[:, None]
 
     def affine(self, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """(offset (N, N_s, 1), G (N, N_s, 1, N)) for the current state, N = ``n_steps``."""
         i = np.arange(1, n_steps + 1)
         powers = self.phi[None, :] ** i[:, None]  # (N, N_s) φ^i
         offset = self.uncontrolled_at(self.time_index + i) + powers * self.forced[None, :]
@@ -138,16 +140,19 @@ class TaylorGreenAmplitudeMap:
         return gain
 
     def predict(self, v: np.ndarray) -> np.ndarray:
+        """v (N, 1) -> node amplitudes (N, N_s, 1) at t_{k+1..k+N}."""
         v = self._check(v)
         offset, gain = self.affine(len(v))
         return offset + gain @ v[:, 0]
 
     def vjp(self, v: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """Exact (∂ predict / ∂v)ᵀ g: v (N, 1), g (N, N_s, 1) -> (N, 1)."""
         v = self._check(v)
         _, gain = self.affine(len(v))
         return np.einsum("ijn,ijnl->l", g, gain)[:, None]
 
     def advance(self, v: np.ndarray) -> None:
+        """Apply v (n_steps, 1) to the forced response and move ``time_index`` on."""
         v = self._check(v)
         for a in v[:, 0]:
             self.forced = self.phi * self.forced + self.gamma * a

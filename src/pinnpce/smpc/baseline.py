@@ -82,15 +82,19 @@ class MeanOnlyMoments:
     n_members = 1
 
     def mean(self, z: np.ndarray) -> np.ndarray:
+        """z (..., 1, n) -> μ = z_0 (..., n)."""
         return z[..., 0, :]
 
     def deviations(self, z: np.ndarray) -> np.ndarray:
+        """z (..., 1, n) -> zeros (..., 1, n) (no deviations)."""
         return np.zeros_like(z[..., :1, :])
 
     def mean_adjoint(self, g_mean: np.ndarray) -> np.ndarray:
+        """g_mean (..., n) -> (..., 1, n): the transpose of :meth:`mean`."""
         return g_mean[..., None, :]
 
     def deviations_adjoint(self, g_dev: np.ndarray) -> np.ndarray:
+        """g_dev (..., 1, n) -> zeros (..., 1, n): the transpose of :meth:`deviations`."""
         return np.zeros_like(g_dev)
 
 
@@ -209,7 +213,12 @@ def run_baseline(
     seed: int,
 ) -> BaselineResult:
     """Time the PCE-SMPC updates and the MC variants of ``baseline.variants`` (module
-    docstring); ``smpc``, ``baseline``: the validated sections' settings."""
+    docstring); ``smpc``, ``baseline``: the validated sections' settings.
+
+    ``datasets``: the ``pce_fields`` datasets (``node_fields (N_s, n_comp, nt, *space)``,
+    ``nodes (N_s, 1)``, ``weights (N_s,)``, ``multi_indices (N_P, 1)``, the grid axes
+    ``t (nt,)``, ``x (nx,)``[, ``y (ny,)``]; :func:`~pinnpce.smpc.builders.build_setup`).
+    """
     baseline = BaselineSettings.from_section(baseline, f"{case.name}.baseline")
     n_samples = int(baseline.mc_samples)
     counts = sample_counts(baseline, n_samples)

@@ -83,6 +83,9 @@ def surrogate_model_map(case: PDECase, datasets: Mapping[str, np.ndarray], setup
     The setup's map, except for :class:`AmplitudeODEMap` (whose rollout from A(0) is the
     exact amplitude ODE): then the PINN-PCE amplitude map, :class:`TaylorGreenAmplitudeMap`.
     It is the model of the learning loop's likelihood and what ε_P and σ_m are measured on.
+
+    ``datasets``: the ``pce_fields`` datasets (``nodes (N_s, 1)``, ``node_fields
+    (N_s, n_comp, nt, *space)`` and the grid axes; :func:`build_setup`).
     """
     step_map = setup.predictor.map
     if not isinstance(step_map, AmplitudeODEMap):
@@ -95,7 +98,11 @@ def surrogate_model_map(case: PDECase, datasets: Mapping[str, np.ndarray], setup
 def node_states(case: PDECase, datasets: Mapping[str, np.ndarray]) -> np.ndarray:
     """Uncontrolled node states of ``node_fields (N_s, n_comp, nt, *space)``: the field
     ``components[0]`` (N_s, nt, nx) of an :class:`~pinnpce.pdes.base.ActuatorShapes` case,
-    or the mode amplitude (N_s, nt) of an :class:`~pinnpce.pdes.base.AmplitudeMode` case."""
+    or the mode amplitude (N_s, nt) of an :class:`~pinnpce.pdes.base.AmplitudeMode` case.
+
+    ``datasets``: the ``pce_fields`` datasets, ``node_fields (N_s, n_comp, nt, *space)`` and
+    (amplitude) the space axes ``x (nx,)``, ``y (ny,)``.
+    """
     fields = np.asarray(datasets["node_fields"], dtype=np.float64)
     if isinstance(case, AmplitudeMode):
         grid = {name: np.asarray(datasets[name]) for name in case.space_names}
@@ -190,13 +197,14 @@ def build_setup(
 
     Args:
         case: the PDE case.
-        datasets: the ``pce_fields`` datasets (``t``, ``x``[, ``y``], ``nodes``,
-            ``weights``, ``multi_indices``, ``node_fields``).
+        datasets: the ``pce_fields`` datasets (``t (nt,)``, ``x (nx,)``[, ``y (ny,)``],
+            ``nodes (N_s, 1)``, ``weights (N_s,)``, ``multi_indices (N_P, 1)``,
+            ``node_fields (N_s, n_comp, nt, *space)``).
         settings: the ``smpc`` settings (:meth:`SMPCSettings.from_section` of the validated
             section).
         families: polynomial family per ξ dimension (default the case's).
-        epsilon_p: ε_P of the tightening, one number or one per constraint row (default
-            ``settings.chance.epsilon_p`` when that is a number).
+        epsilon_p: ε_P of the tightening, one number ``()`` or one per constraint row
+            ``(q,)`` (default ``settings.chance.epsilon_p`` when that is a number).
         with_constraints: put the chance constraints into the controller.
         tightened: with them, use the tightened form (False: the nominal C μ ≤ b).
         actuators: how the input enters a field state (default ``settings.loop_actuators``,

@@ -111,10 +111,10 @@ def standard_kappa(kind: str, delta: np.ndarray) -> np.ndarray:
 
     Args:
         kind: ``"gaussian"`` or ``"cantelli"``.
-        delta: risk levels, any shape.
+        delta: risk levels ``(*shape)``, any shape.
 
     Returns:
-        κ, the shape of ``delta``.
+        κ ``(*shape)``, the shape of ``delta``.
     """
     kind = check_quantile_kind(kind)
     d = check_delta(delta)
@@ -164,6 +164,7 @@ class PriorMeasure:
         return np.sort(np.asarray(draws, dtype=np.float64))
 
     def inverse_cdf(self, probabilities: np.ndarray) -> np.ndarray:
+        """F⁻¹ at ``probabilities (*shape)`` in [0, 1] -> ``(*shape)``."""
         p = np.asarray(probabilities, dtype=np.float64)
         if self._closed_form == "legendre":
             return 2.0 * p - 1.0

@@ -183,7 +183,7 @@ def closed_loop_cost(
     Σ_{k=1}^{K} w_k [(μ_k − r_k)ᵀQ(μ_k − r_k) + ρ tr(QΣ_k)] + Σ_{k=0}^{K−1} v_kᵀRv_k with the
     moments predicted from k = 0 by the same map (the map is reset first and
     left at k = 0). The terminal weight is 1 at every step here (a whole-run
-    sum, not a horizon).
+    sum, not a horizon). ``inputs``: v_0..v_{K−1} ``(K, m)``.
     """
     predictor.map.reset()
     pm = predictor.predict(np.asarray(inputs, dtype=np.float64))
@@ -206,6 +206,7 @@ def best_open_loop(
 
     Solved from k = 0 with the controller's optimizer over all K steps at once
     (no move blocking, terminal weight 1). The map is reset before and after.
+    ``warm``: ``(K', m)`` the optimizer's start (padded with its last move; None: cold).
     """
     from pinnpce.smpc.problem import MoveBlocking, TrackingCost
 

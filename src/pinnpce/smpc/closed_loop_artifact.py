@@ -112,7 +112,7 @@ def closed_loop_datasets(exp: Experiment) -> tuple[dict[str, np.ndarray], dict[s
 
 
 def update_events(result: Any) -> dict[str, np.ndarray]:
-    """Per-update solver events of one closed loop (every failed solve is recorded).
+    """Per-update solver events of one closed loop, each ``(U,)`` (every failed solve is recorded).
 
     ``update_fallback (U,)``: 1 where the update's solve failed or was infeasible and the
     previous plan, shifted, was applied (status ``"fallback"``), else 0;

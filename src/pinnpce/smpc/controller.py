@@ -76,6 +76,8 @@ def warm_moves(warm: np.ndarray | None, n_moves: int, m: int, inputs: InputSet) 
 
 
 def moves_to_inputs(theta: np.ndarray, blocking: MoveBlocking, n_steps: int, m: int) -> np.ndarray:
+    """``theta`` θ (n_moves·m,) (or (n_moves, m)) -> v (n_steps, m): step i takes move
+    min(i, n_moves − 1)."""
     theta = np.asarray(theta, dtype=np.float64).reshape(-1, m)
     idx = np.minimum(np.arange(n_steps), theta.shape[0] - 1)
     return theta[idx]

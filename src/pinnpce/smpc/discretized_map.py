@@ -215,15 +215,18 @@ class SpectralStepMap:
         return v
 
     def current(self) -> np.ndarray:
+        """Node states now, (N_s, n) on the x grid."""
         return torch.fft.irfft(self._state, n=self.n_state, dim=-1).numpy()
 
     def predict(self, v: np.ndarray) -> np.ndarray:
+        """v (N, m) -> node states (N, N_s, n) at t_{k+1..k+N}."""
         v = self._check(v)
         with torch.no_grad():
             hat = self._rollout(torch.from_numpy(v))
             return torch.fft.irfft(hat, n=self.n_state, dim=-1).numpy()
 
     def vjp(self, v: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """Exact (∂ predict / ∂v)ᵀ g by autograd: v (N, m), g (N, N_s, n) -> (N, m)."""
         v_t = torch.from_numpy(self._check(v)).requires_grad_(True)
         with torch.enable_grad():
             z = torch.fft.irfft(self._rollout(v_t), n=self.n_state, dim=-1)
@@ -237,7 +240,8 @@ class SpectralStepMap:
     def tracking_objective(self, v: np.ndarray, reference: np.ndarray, cost: object,
                            moments: object) -> tuple[float, np.ndarray]:
         """J(v) of :class:`~pinnpce.smpc.problem.TrackingCost` and ∂J/∂v (N, m) in one
-        forward/backward pass (PCE moments as the linear maps Π of eq. smpc_coeff_dyn)."""
+        forward/backward pass (PCE moments as the linear maps Π of eq. smpc_coeff_dyn);
+        v (N, m), reference (N', n) at t_{k+1..}, N' ≥ N (the first N rows are used)."""
         v_t = torch.from_numpy(self._check(v)).requires_grad_(True)
         proj = torch.from_numpy(np.asarray(moments.projection))  # (N_P, N_s)
         zero = int(moments.basis.zero_index)

@@ -75,6 +75,13 @@ def verification_fields(case: PDECase, datasets: Mapping[str, np.ndarray]
     ns_u–ns_v; Burgers Cole–Hopf, eq. burgers_analytical): ``node_fields`` =
     :func:`~pinnpce.pdes.base.exact_fields` on the fields' grid at ν(ξ_j), (N_s, n_comp,
     nt, *space). ``None`` for cases without a closed form (KdV).
+
+    Args:
+        datasets: the ``pce_fields`` datasets (``nodes (N_s, 1)``, the grid axes ``t (nt,)``,
+            ``x (nx,)``[, ``y (ny,)``], ``node_fields (N_s, n_comp, nt, *space)``, ...).
+
+    Returns:
+        ``datasets`` with ``node_fields`` ``(N_s, n_comp, nt, *space)`` replaced, or None.
     """
     if not isinstance(case, ClosedForm):
         return None
@@ -111,6 +118,10 @@ def measured_epsilon(case: PDECase, datasets: Mapping[str, np.ndarray],
     own zero-input rollout from the PINN node states at t = 0; for the ``discretized``
     amplitude map (the exact ODE from the node states) it is the PINN-PCE amplitude, the
     surrogate its parameter is learned through (:func:`~pinnpce.smpc.builders.surrogate_model_map`).
+
+    ``datasets``: the ``pce_fields`` datasets (``t (nt,)``, ``nodes (N_s, 1)``, ``node_fields
+    (N_s, n_comp, nt, *space)``, ...); ``reference``: the ``reference_fields`` datasets,
+    ``node_fields`` ``(N_s, n_comp, nt, *space)`` on the same grid.
 
     Returns ``{"epsilon_p": (q,), "epsilon_p_untranslated": (q,)}`` (the second without
     the translations; equal to the first for maps that do not translate); empty arrays
@@ -175,10 +186,11 @@ class PlantBatchViews:
         return states[:, : self.n_true]
 
     def quadrature_mean(self, states: np.ndarray) -> np.ndarray:
-        """(K + 1, n) E over the nodes."""
+        """(K + 1, n) E over the nodes of ``states`` (K + 1, B + N_s, n)."""
         return np.einsum("kjn,j->kn", self.node_states(states), self.weights)
 
     def quadrature_std(self, states: np.ndarray) -> np.ndarray:
+        """(K + 1, n) the standard deviation over the nodes of ``states`` (K + 1, B + N_s, n)."""
         mean = self.quadrature_mean(states)
         var = np.einsum("kjn,j->kn", (self.node_states(states) - mean[:, None]) ** 2,
                         self.weights)
@@ -220,7 +232,12 @@ def run_experiment(
     ``smpc.feedback: none`` whatever ``settings.feedback`` says: this is the paper's loop, node
     states advanced by the surrogate (``map: auto`` is then the surrogate map). ``actuators``:
     how the input enters a field state, in place of ``settings.loop_actuators`` (the paper's
-    uniform input unless the config names a set; ``benchmarks/smpc_bench.py --actuators``)."""
+    uniform input unless the config names a set; ``benchmarks/smpc_bench.py --actuators``).
+
+    ``datasets``: the ``pce_fields`` datasets (``nodes (N_s, 1)``, ``weights (N_s,)``,
+    ``node_fields (N_s, n_comp, nt, *space)``, ...; :func:`build_setup`); ``epsilon_p``: ε_P,
+    one number ``()`` or one per constraint row ``(q,)``.
+    """
     settings = replace(SMPCSettings.from_section(settings, f"{case.name}.smpc"), feedback="none")
     if actuators is not None:
         settings = replace(settings, loop_actuators=actuators)

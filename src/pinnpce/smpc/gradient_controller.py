@@ -147,7 +147,11 @@ class GradientController(HorizonController):
 
     def objective(self, theta: np.ndarray, reference: np.ndarray, n_steps: int
                   ) -> tuple[float, np.ndarray]:
-        """J(θ) and the exact ∂J/∂θ (chain rule through cost, moments and the map)."""
+        """J(θ) and the exact ∂J/∂θ (chain rule through cost, moments and the map).
+
+        ``theta``: the moves ``(n_moves·m,)`` (flattened), ``reference``: ``(N, n)`` at
+        t_{k+1..k+N}, N = ``n_steps``; returns ``(J, ∂J/∂θ (n_moves·m,))``.
+        """
         self.n_evaluations += 1
         v = moves_to_inputs(theta, self.blocking, n_steps, self.m)
         if self.fast_path:
@@ -163,7 +167,8 @@ class GradientController(HorizonController):
         return value, b.T @ grad_v.reshape(-1)
 
     def constraint_values(self, theta: np.ndarray, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
-        """g (N·q,) of eq. smpc_chance_tightened and its Jacobian (N·q, K) in θ, exactly.
+        """g (N·q,) of eq. smpc_chance_tightened and its Jacobian (N·q, K) in ``theta`` θ (K,),
+        exactly.
 
         The Jacobian of the rows C z at every member comes from the map's
         ``rows_jacobian`` when it has one (cheap, e.g. the shift map), otherwise
@@ -335,7 +340,10 @@ class GradientController(HorizonController):
             tol=min(self.gn_tol, 1e-8) if cold else self.gn_tol)
 
     def solve(self, reference: np.ndarray, warm: np.ndarray | None = None) -> SolveResult:
-        """One update: reference (N, n) at t_{k+1..k+N}; returns the optimal plan (N, m)."""
+        """One update: reference (N, n) at t_{k+1..k+N}; returns the optimal plan (N, m).
+
+        ``warm``: ``(N', m)`` the previous plan, any length (None or empty: a cold start).
+        """
         start = time.perf_counter()
         evaluations_before = self.n_evaluations
         n_steps = self.horizon_now()

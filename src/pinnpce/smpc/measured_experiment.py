@@ -123,6 +123,7 @@ def make_sensors(case: PDECase, datasets: Mapping[str, np.ndarray], settings: SM
     NS (:class:`~pinnpce.pdes.base.AmplitudeMode`): the velocity field on the (x, y) grid,
     projected on the Taylor–Green mode (``full`` only); Burgers/KdV: ``full`` the state at
     every x, ``points`` point sensors at ``positions``. Raises ValueError naming the key.
+    ``datasets``: the ``pce_fields`` datasets; read: the grid axes ``x (nx,)``[, ``y (ny,)``].
     """
     meas = settings.measurement
     where = f"{case.name}.smpc.measurement"
@@ -165,7 +166,8 @@ def measured_model_error(case: PDECase, setup: SMPCSetup, sensors: Any,
     solver's node states ``reference_states (N_s, nt, n)`` and h the sensors (NS: the
     amplitude). For the Galilean shift map with point sensors also over every circular
     translation of the error field (its prediction is a translate of the uncontrolled
-    field, as for ε_P).
+    field, as for ε_P). ``datasets``: the ``pce_fields`` datasets (``nodes (N_s, 1)``,
+    ``node_fields (N_s, n_comp, nt, *space)``, ...; :func:`surrogate_model_map`).
     """
     step_map = surrogate_model_map(case, datasets, setup)
     step_map.reset()
@@ -198,6 +200,8 @@ def measurement_model(case: PDECase, datasets: Mapping[str, np.ndarray],
     NS the reference velocity field). ``model_error_std`` (σ_m): the number given (the
     stage passes ``measured``'s value, :func:`measured_model_error`), else the config's
     number, else 0. ``learning`` overrides ``smpc.measurement.learning``.
+    ``datasets``: the ``pce_fields`` datasets (the grid axes ``x (nx,)``[, ``y (ny,)``],
+    ``nodes (N_s, 1)``, ``multi_indices (N_P, 1)``, ...).
     """
     meas = settings.measurement
     where = f"{case.name}.smpc.measurement"
@@ -251,7 +255,11 @@ def measurement_model(case: PDECase, datasets: Mapping[str, np.ndarray],
 def run_measured_batch(case: PDECase, setup: SMPCSetup, measurement: MeasurementModel,
                        nu: np.ndarray, plant_ids: np.ndarray, seed: int,
                        datasets: Mapping[str, np.ndarray], progress: bool = False) -> BatchRun:
-    """One measured loop per plant ν_p (B,), plant p drawing noise from plant_rng(seed, id_p)."""
+    """One measured loop per plant ν_p (B,), plant p drawing noise from plant_rng(seed, id_p).
+
+    ``nu``: ``(B,)`` the plants' parameters; ``plant_ids``: ``(B,)`` their integer ids;
+    ``datasets``: the ``pce_fields`` datasets (``node_fields (N_s, n_comp, nt, *space)``, ...).
+    """
     at_nodes = None
     if measurement.learning:
         at_nodes = map_at_nodes(case, setup.predictor.map, setup.predictor.moments,
@@ -291,10 +299,11 @@ def run_measured_experiment(
     """Run the measured-state experiment of one case (module docstring).
 
     Args:
-        case, datasets, settings: as :func:`~pinnpce.smpc.experiment.run_experiment`.
+        case, datasets, settings: as :func:`~pinnpce.smpc.experiment.run_experiment`
+            (``datasets``: ``node_fields (N_s, n_comp, nt, *space)``, ``nodes (N_s, 1)``, ...).
         seed: the true draws (:func:`~pinnpce.smpc.experiment.true_parameter_batch`) and the
             noise of every plant.
-        epsilon_p: ε_P of the tightening (a number or one per row).
+        epsilon_p: ε_P of the tightening (a number ``()`` or one per row ``(q,)``).
         model_error_std: σ_m of the likelihood (:func:`measurement_model`).
         actuators: the actuator set, in place of ``settings.loop_actuators`` (the paper's
             uniform input unless the config names a set; the actuator sweep passes each set).

@@ -257,6 +257,7 @@ class TaylorGreenSensors:
         return np.asarray(state, dtype=np.float64)
 
     def output_coefficients(self, coefficients: np.ndarray) -> np.ndarray:
+        """The output is the amplitude: ``(N_P, 1)`` coefficients -> ``(N_P, 1)``."""
         return np.asarray(coefficients, dtype=np.float64)
 
     def output_noise_std(self, noise_std: float) -> float:

@@ -48,19 +48,28 @@ def integrated_expected_error(states: np.ndarray, weights: np.ndarray, reference
 
 
 def relative_l2_at(mean: np.ndarray, reference: np.ndarray) -> float:
-    """‖ū − u_ref‖₂ / ‖u_ref‖₂ over the x grid at one time (discrete 2-norms). Shapes (nx,)."""
+    """‖ū − u_ref‖₂ / ‖u_ref‖₂ over the x grid at one time (discrete 2-norms).
+
+    ``mean`` ū, ``reference`` u_ref: (nx,).
+    """
     return float(np.linalg.norm(mean - reference) / np.linalg.norm(reference))
 
 
 def pointwise_relative_max(mean: np.ndarray, reference: np.ndarray) -> float:
-    """max_x |(ū − u_ref)/ū| at one time (the paper's |(u − u_ref)/u|; undefined where ū = 0)."""
+    """max_x |(ū − u_ref)/ū| at one time (the paper's |(u − u_ref)/u|; undefined where ū = 0).
+
+    ``mean`` ū, ``reference`` u_ref: (nx,).
+    """
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.abs((mean - reference) / mean)
     return float(np.nanmax(rel))
 
 
 def mean_squared_error_at(mean: np.ndarray, reference: np.ndarray) -> float:
-    """(1/nx) Σ_x (ū(x) − u_ref(x))² at one time: the spatially averaged squared tracking error."""
+    """(1/nx) Σ_x (ū(x) − u_ref(x))² at one time: the spatially averaged squared tracking error.
+
+    ``mean`` ū, ``reference`` u_ref: (nx,).
+    """
     return float(np.mean((mean - reference) ** 2))
 
 
@@ -90,7 +99,8 @@ def violation_rates(rows: np.ndarray, bounds: np.ndarray, samples: np.ndarray
 def worst_step_violations(rows: np.ndarray, bounds: np.ndarray, samples: np.ndarray) -> int:
     """max over steps k and rows j of the number of draws with C_j z_k > b_j.
 
-    Args: as :func:`violation_rates` (``samples (K, B, n)``). The ``max_step`` rate of
+    Args: as :func:`violation_rates` (``rows (q, n)``, ``bounds (q,)``,
+    ``samples (K, B, n)``). The ``max_step`` rate of
     :func:`violation_rates` is this count over B.
     """
     values = np.einsum("qn,kbn->kbq", np.atleast_2d(rows), samples)

@@ -42,11 +42,11 @@ class MomentMap(Protocol):
         ...
 
     def mean_adjoint(self, g_mean: np.ndarray) -> np.ndarray:
-        """g (..., n) -> (..., n_members, n): the transpose of :meth:`mean`."""
+        """g_mean (..., n) -> (..., n_members, n): the transpose of :meth:`mean`."""
         ...
 
     def deviations_adjoint(self, g_dev: np.ndarray) -> np.ndarray:
-        """g (..., n_dev, n) -> (..., n_members, n): the transpose of :meth:`deviations`."""
+        """g_dev (..., n_dev, n) -> (..., n_members, n): the transpose of :meth:`deviations`."""
         ...
 
 
@@ -109,15 +109,19 @@ class PCEMoments:
         return np.einsum("aj,...jn->...an", self.projection, z)
 
     def mean(self, z: np.ndarray) -> np.ndarray:
+        """z (..., N_s, n) -> μ = c_0 (..., n) (eq. smpc_mean_dyn)."""
         return np.einsum("j,...jn->...n", self._mean_row, z)
 
     def deviations(self, z: np.ndarray) -> np.ndarray:
+        """z (..., N_s, n) -> d = c_α, |α| > 0, (..., N_P − 1, n) (eq. smpc_cov_dyn)."""
         return np.einsum("aj,...jn->...an", self._dev_rows, z)
 
     def mean_adjoint(self, g_mean: np.ndarray) -> np.ndarray:
+        """g_mean (..., n) -> (..., N_s, n): the transpose of :meth:`mean`."""
         return self._mean_row[:, None] * g_mean[..., None, :]
 
     def deviations_adjoint(self, g_dev: np.ndarray) -> np.ndarray:
+        """g_dev (..., N_P − 1, n) -> (..., N_s, n): the transpose of :meth:`deviations`."""
         return np.einsum("aj,...an->...jn", self._dev_rows, g_dev)
 
 
@@ -131,14 +135,20 @@ class SampleMoments:
         self._scale = 1.0 / np.sqrt(n_members)
 
     def mean(self, z: np.ndarray) -> np.ndarray:
+        """z (..., n_members, n) -> the sample mean μ (..., n)."""
         return z.mean(axis=-2)
 
     def deviations(self, z: np.ndarray) -> np.ndarray:
+        """z (..., n_members, n) -> d_s = (z_s − μ)/√n_members (..., n_members, n)."""
         return (z - z.mean(axis=-2, keepdims=True)) * self._scale
 
     def mean_adjoint(self, g_mean: np.ndarray) -> np.ndarray:
+        """g_mean (..., n) -> (..., n_members, n) (a read-only broadcast view): the
+        transpose of :meth:`mean`."""
         shape = (*g_mean.shape[:-1], self.n_members, g_mean.shape[-1])
         return np.broadcast_to(g_mean[..., None, :] / self.n_members, shape)
 
     def deviations_adjoint(self, g_dev: np.ndarray) -> np.ndarray:
+        """g_dev (..., n_members, n) -> (..., n_members, n): the transpose of
+        :meth:`deviations`."""
         return (g_dev - g_dev.mean(axis=-2, keepdims=True)) * self._scale

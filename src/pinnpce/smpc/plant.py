@@ -53,9 +53,11 @@ class AmplitudePlant:
         self.amplitude = np.full(self.nu.shape, self.initial)
 
     def states(self) -> np.ndarray:
+        """The amplitudes now, (B, 1) (a copy)."""
         return self.amplitude[:, None].copy()
 
     def advance(self, v: np.ndarray) -> np.ndarray:
+        """Apply v (n_steps, 1); returns the amplitudes (n_steps, B, 1) after each step."""
         v = np.asarray(v, dtype=np.float64).reshape(-1, 1)
         out = np.empty((len(v), self.nu.size, 1))
         for i, a in enumerate(v[:, 0]):
@@ -104,6 +106,7 @@ class SpectralPlant:
         self.u = np.asarray(u0, dtype=np.float64)
 
     def states(self) -> np.ndarray:
+        """The fields now, (B, nx) (a copy)."""
         return self.u.copy()
 
     def _forcing(self, v: np.ndarray) -> float | np.ndarray:
@@ -112,6 +115,7 @@ class SpectralPlant:
         return (v @ self.shapes)[None, :]
 
     def advance(self, v: np.ndarray) -> np.ndarray:
+        """Apply v (n_steps, m), held per step; returns the fields (n_steps, B, nx) after each."""
         v = np.asarray(v, dtype=np.float64).reshape(-1, self.n_inputs)
         out = np.empty((len(v), *self.u.shape))
         for i, vi in enumerate(v):

@@ -118,6 +118,8 @@ class ShiftMapAtNodes(MapAtNodes):
 
     def build(self, posterior: XiPosterior, model_map: GalileanShiftMap, applied: np.ndarray,
               horizon: int, estimate: np.ndarray | None) -> GalileanShiftMap:
+        """:meth:`MapAtNodes.build`: ``applied`` (k, 1) (its effect is the model map's
+        offset and translation, copied); ``estimate`` ẑ (n,) unused (an ``offset`` map: None)."""
         k = model_map.time_index
         window = self.coefficients[k : k + horizon + 1]
         fields = np.einsum("sa,tan->stn", self.psi_at(posterior), window)
@@ -147,6 +149,8 @@ class AmplitudeMapAtNodes(MapAtNodes):
     def build(self, posterior: XiPosterior, model_map: TaylorGreenAmplitudeMap,
               applied: np.ndarray, horizon: int, estimate: np.ndarray | None
               ) -> TaylorGreenAmplitudeMap:
+        """:meth:`MapAtNodes.build`: the forced response of ``applied`` (k, 1) at the new
+        nodes; ``estimate`` ẑ (1,) unused (an ``offset`` map: None)."""
         k = model_map.time_index
         amplitude = self.psi_at(posterior) @ self.coefficients[k:].T          # (N_s, nt - k)
         nu = self.case.parameter.from_standard(posterior.nodes)
@@ -178,6 +182,8 @@ class AmplitudeODEAtNodes(MapAtNodes):
 
     def build(self, posterior: XiPosterior, model_map: AmplitudeODEMap, applied: np.ndarray,
               horizon: int, estimate: np.ndarray | None) -> AmplitudeODEMap:
+        """:meth:`MapAtNodes.build`: ``applied`` (k, 1) unused (the model map's state holds
+        it); ``estimate`` ẑ (1,) anchors the node states (None: not anchored)."""
         states = self.node_states(posterior, model_map)[:, 0]              # (N_s,)
         if estimate is not None:
             states = anchor_node_states(states[:, None], posterior.weights, estimate)[:, 0]
@@ -206,6 +212,8 @@ class SpectralMapAtNodes(MapAtNodes):
 
     def build(self, posterior: XiPosterior, model_map: Any, applied: np.ndarray, horizon: int,
               estimate: np.ndarray | None) -> Any:
+        """:meth:`MapAtNodes.build`: ``applied`` (k, m) unused (the model map's state holds
+        it); ``estimate`` ẑ (nx,) anchors the node states (None: not anchored)."""
         from pinnpce.smpc.discretized_map import SpectralStepMap  # torch: only here
 
         states = self.node_states(posterior, model_map)                    # (N_s, nx)

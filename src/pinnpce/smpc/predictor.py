@@ -107,7 +107,8 @@ class AffineOffsetMap(Protocol):
         ...
 
     def input_gain(self, n_steps: int) -> np.ndarray:
-        """The gain G of ``affine(n_steps)``: the same read-only array while it holds."""
+        """The gain G (N, n_members, n, N·m) of ``affine(n_steps)``: the same read-only array
+        while it holds."""
         ...
 
 
@@ -221,6 +222,7 @@ class MomentPredictor:
         return PredictedMoments(self.moments.mean(nodes), self.moments.deviations(nodes), nodes)
 
     def vjp(self, v: np.ndarray, g_mean: np.ndarray, g_dev: np.ndarray) -> np.ndarray:
-        """∂f/∂v (N, m) of a function f(μ, d), given ∂f/∂μ (N, n) and ∂f/∂d (N, n_dev, n)."""
+        """∂f/∂v (N, m) of a function f(μ, d) at v (N, m), given g_mean = ∂f/∂μ (N, n) and
+        g_dev = ∂f/∂d (N, n_dev, n)."""
         g_nodes = self.moments.mean_adjoint(g_mean) + self.moments.deviations_adjoint(g_dev)
         return self.map.vjp(v, g_nodes)

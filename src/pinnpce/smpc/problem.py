@@ -56,7 +56,15 @@ __all__ = ["TrackingCost", "ChanceConstraints", "InputSet", "MoveBlocking", "tig
 def tightening_margin(
     delta: np.ndarray, std: np.ndarray, row_norm: np.ndarray, epsilon_p: float | np.ndarray
 ) -> np.ndarray:
-    """Φ⁻¹(1 − δ) σ + ‖C‖ ε_P, the back-off of eq. smpc_chance_tightened (broadcast)."""
+    """Φ⁻¹(1 − δ) σ + ‖C‖ ε_P, the back-off of eq. smpc_chance_tightened (broadcast).
+
+    Args:
+        delta: δ_j ``(q,)`` (or ``()``); std: σ ``(..., q)``, e.g. ``(N, q)``; row_norm:
+            ‖C_j‖ ``(q,)``; epsilon_p: ε_P ``()`` or ``(q,)``.
+
+    Returns:
+        The margin ``(..., q)``, the broadcast shape of the arguments.
+    """
     return norm.ppf(1.0 - np.asarray(delta)) * std + np.asarray(row_norm) * np.asarray(epsilon_p)
 
 
@@ -136,6 +144,7 @@ class InputSet:
             )
 
     def clip(self, v: np.ndarray) -> np.ndarray:
+        """v (..., m) clipped to the box -> (..., m)."""
         return np.clip(v, self.lower, self.upper)
 
 
@@ -149,6 +158,7 @@ class TrackingCost:
     terminal_factor: float = 1.0
 
     def time_weights(self, n_steps: int) -> np.ndarray:
+        """w_i (N,), N = ``n_steps``: 1, and the terminal factor p at the last step."""
         w = np.ones(n_steps)
         w[-1] = self.terminal_factor
         return w
@@ -177,7 +187,11 @@ class TrackingCost:
     def parts(
         self, mean: np.ndarray, deviations: np.ndarray, reference: np.ndarray, v: np.ndarray
     ) -> dict[str, float]:
-        """The three sums of J separately: tracking, variance, input."""
+        """The three sums of J separately: tracking, variance, input.
+
+        ``mean`` (N, n), ``deviations`` (N, n_dev, n), ``reference`` (N, n), ``v`` (N, m), as
+        :meth:`evaluate`.
+        """
         w = self.time_weights(mean.shape[0])[:, None]
         err = mean - reference
         return {
@@ -284,13 +298,15 @@ class ChanceConstraints:
         return np.linalg.norm(np.atleast_2d(self.rows), axis=1) * self.epsilon_rows()
 
     def with_epsilon(self, epsilon_p: float | np.ndarray) -> ChanceConstraints:
-        """The same constraints with another ε_P (one number or (q,))."""
+        """The same constraints with another ``epsilon_p`` ε_P (one number () or (q,))."""
         return replace(self, epsilon_p=epsilon_p)
 
     def evaluate(
         self, row_mean: np.ndarray, row_dev: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """g (N, q) of eq. smpc_chance_tightened from C μ (N, q) and C d_α (N, n_dev, q).
+
+        ``row_mean``: C μ (N, q); ``row_dev``: C d_α (N, n_dev, q).
 
         Returns (g, ∂g/∂(Cμ) (N, q) (= 1), ∂g/∂(C d) (N, n_dev, q)); g ≤ 0 is feasible.
         """

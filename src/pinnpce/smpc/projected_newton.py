@@ -104,7 +104,7 @@ def projected_newton(
         evaluate: θ (K,) -> (J, ∇J (K,), aux): the cost, its gradient, and what the Hessian
             callbacks need.
         hessian: aux -> H (K, K), the exact Hessian at that point.
-        convex: aux -> a positive definite model, used where ``hessian`` is not.
+        convex: aux -> a positive definite model (K, K), used where ``hessian`` is not.
         theta0: start (K,), clipped into the box.
         lower, upper: bounds (K,) (±inf allowed).
         tol: stop when the predicted decrease ≤ tol·max(|J|, 1).

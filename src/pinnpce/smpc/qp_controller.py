@@ -196,7 +196,10 @@ class QPController(HorizonController):
         return built
 
     def solve(self, reference: np.ndarray, warm: np.ndarray | None = None) -> SolveResult:
-        """One update: reference (N, n) at t_{k+1..k+N} (N ≥ horizon_now()); returns the plan."""
+        """One update: reference (N, n) at t_{k+1..k+N} (N ≥ horizon_now()); returns the plan.
+
+        ``warm``: ``(N', m)`` the previous plan, any length (None or empty: a cold start).
+        """
         start = time.perf_counter()
         n_steps = self.horizon_now()
         built = self._compiled.get(n_steps)
@@ -360,7 +363,11 @@ class DenseUpdate:
     def update(self, reference: np.ndarray, warm: np.ndarray | None, start: float,
                moments0: tuple[np.ndarray, np.ndarray] | None = None) -> SolveResult:
         """One update (the class docstring); ``moments0`` = (μ₀ (N, n), d₀ (N, n_dev, n)) of
-        the offset where the caller has them (a map without ``affine_offset``)."""
+        the offset where the caller has them (a map without ``affine_offset``).
+
+        ``reference``: ``(N', n)``, N' ≥ N at t_{k+1..}; ``warm``: ``(N'', m)`` the previous
+        plan, any length (None or empty: a cold start).
+        """
         qp, n_steps = self.qp, self.n_steps
         np.copyto(self.ref, np.asarray(reference, dtype=np.float64)[:n_steps])
         if moments0 is None and self.e is not None:

@@ -133,17 +133,20 @@ class GalileanShiftMap:
         return self._hat[:, k + 1 : k + 1 + n_steps].transpose(1, 0, 2)  # (N, N_s, nk)
 
     def current(self) -> np.ndarray:
+        """Node states now, (N_s, nx): s_k + ũ^(j)(x − X_k, t_k)."""
         phase = self._phases(np.array([self.translation]))
         hat = self._hat[:, self.time_index] * phase
         return self.offset + np.fft.irfft(hat, n=self.n_state, axis=-1)
 
     def predict(self, v: np.ndarray) -> np.ndarray:
+        """v (N, 1) -> node states (N, N_s, nx) at t_{k+1..k+N}."""
         u = self._check(v)
         s, x = self._offsets_translations(u)
         shifted = self._window(len(u)) * self._phases(x)[:, None, :]
         return s[:, None, None] + np.fft.irfft(shifted, n=self.n_state, axis=-1)
 
     def vjp(self, v: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """Exact (∂ predict / ∂v)ᵀ g: v (N, 1), g (N, N_s, nx) -> (N, 1)."""
         u = self._check(v)
         s, x = self._offsets_translations(u)
         shifted = self._window(len(u)) * self._phases(x)[:, None, :]
@@ -154,13 +157,14 @@ class GalileanShiftMap:
         return (s_map.T @ g_s + x_map.T @ g_x)[:, None]
 
     def advance(self, v: np.ndarray) -> None:
+        """Apply v (n_steps, 1): update the offset s and translation X, move ``time_index`` on."""
         u = self._check(v)
         s, x = self._offsets_translations(u)
         self.offset, self.translation = float(s[-1]), float(x[-1])
         self.time_index += len(u)
 
     def rows_jacobian(self, v: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """∂(C z_i^(j))/∂v_l for rows C (q, n): returns (N, N_s, q, N).
+        """∂(C z_i^(j))/∂v_l for rows C (q, n), v (N, 1): returns (N, N_s, q, N).
 
         C z_i = s_i (C 1) + C ũ(x − X_i); ∂/∂v_l = (C 1) S_il + (C ∂z/∂X)_i Xv_il.
         """
@@ -418,10 +422,10 @@ class ShiftObjective:
 
     def hessian(self, curvature: np.ndarray) -> np.ndarray:
         """The exact Hessian Sᵀ diag(2W n) S + 2R I + Xvᵀ diag(T'') Xv (N, N) at the point
-        whose T''(X) (N,) ``evaluate`` returned."""
+        whose ``curvature`` T''(X) (N,) ``evaluate`` returned."""
         return self.s_part + (self.x_map.T * curvature) @ self.x_map
 
     def convex_hessian(self, curvature: np.ndarray) -> np.ndarray:
-        """The Hessian with every T_i'' < 0 replaced by 0: positive definite (the s-part and R
-        are), the exact one where every T_i'' ≥ 0."""
+        """The Hessian (N, N) with every T_i'' < 0 replaced by 0: positive definite (the s-part
+        and R are), the exact one where every T_i'' ≥ 0; ``curvature``: T''(X) (N,)."""
         return self.hessian(np.maximum(curvature, 0.0))

@@ -132,6 +132,8 @@ _SEARCH_RADIUS = float(np.sqrt(1400.0))
 def prior_log_density(family: pce.OrthonormalFamily) -> np.ndarray | None:
     """Ascending monomial coefficients of log p(ξ) (+ const) for a known prior, else ``None``.
 
+    Returns ``(degree + 1,)`` coefficients (``legendre`` ``(1,)``, ``hermite`` ``(3,)``).
+
     Known: the registered ``legendre`` (U[−1, 1]) and ``hermite`` (N(0, 1)) families,
     recognised by name *and* recurrence (a custom family reusing a name is not mistaken
     for them).
