@@ -169,3 +169,19 @@ def test_resolve_device():
     assert resolve_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
     with pytest.raises(ValueError, match="device: 'gpu'"):
         resolve_device("gpu")
+
+
+def test_training_writes_progress_lines_with_eta(caplog: pytest.LogCaptureFixture) -> None:
+    """Every phase reports through pinnpce.progress: ETA lines of the first-order steps
+    (with the loss), the L-BFGS polish's start and end, a closing line with the rate."""
+    case = get_case("burgers")
+    cfg = dataclasses.replace(TINY, steps=20, lbfgs_steps=5, lbfgs_batch=200)
+    with caplog.at_level("INFO", logger="pinnpce"):
+        train(case, cfg, NODES, seed=0, device="cpu", progress=False)
+    lines = [r.getMessage() for r in caplog.records]
+    eta = [line for line in lines if line.startswith("train burgers: ") and "ETA" in line]
+    assert eta and "20/20 step (100 %)" in eta[-1] and "loss=" in eta[-1]
+    assert any(line.startswith("train burgers: done 20/20 step in ") for line in lines)
+    assert any("L-BFGS polish, at most 5 iterations on 200 interior points" in line
+               for line in lines)
+    assert any("L-BFGS polish done" in line for line in lines)

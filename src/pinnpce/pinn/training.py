@@ -69,6 +69,7 @@ from pinnpce.pinn.pce_output import (
 )
 from pinnpce.pinn.residual_rows import residual_system
 from pinnpce.pinn.second_order import LevenbergMarquardt, LMSettings, run_lm_phase
+from pinnpce.progress import Progress, format_seconds
 
 __all__ = [
     "TrainingDivergedError", "ValidationSet", "TrainResult", "make_network", "resolve_device",
@@ -385,13 +386,12 @@ def train(
             written by the same settings (else it is ignored and overwritten).
         validation: reference values for the validation error and early stopping.
         callbacks: called after every step as ``f(step, logged_values)``.
-        progress: tqdm progress bar on stderr.
+        progress: a tqdm bar on stderr when it is a terminal (:class:`pinnpce.progress.Progress`;
+            the ETA lines in the stage log are written either way).
 
     Raises:
         TrainingDivergedError: a loss term is NaN/Inf (names the term and step).
     """
-    from tqdm.auto import tqdm
-
     nodes = np.asarray(nodes, dtype=np.float64).reshape(-1)
     dev = resolve_device(device)
     dtype = torch.float64 if cfg.dtype == "float64" else torch.float32
@@ -481,9 +481,8 @@ def train(
         log["cpu_seconds"].append(cpu())
 
     start, cpu_start = time.perf_counter(), time.process_time()
-    bar = tqdm(total=cfg.steps, initial=min(step, cfg.steps), file=sys.stderr,
-               disable=not progress or phase != 0, desc=f"train {case.name}", mininterval=2.0,
-               leave=False)
+    bar = _phase_progress(cfg.steps if phase == PHASES.index("first_order") else 0,
+                          f"train {case.name}", step, progress)
     while phase == PHASES.index("first_order") and step < cfg.steps:
         batch = _batch(pool, cfg, gen)
         optimizer.zero_grad(set_to_none=True)
@@ -495,12 +494,13 @@ def train(
         optimizer.step()
         scheduler.step()
         step += 1
-        bar.update(1)
         current = {k: float(v.detach()) for k, v in terms.items()}
         current["loss"] = float(total.detach())
         if step % cfg.log_every == 0 or step == cfg.steps:
             record(current, lr)
-            bar.set_postfix(loss=f"{current['loss']:.3e}", refresh=False)
+            bar.update(1, loss=current["loss"])
+        else:
+            bar.update(1)
         if validation is not None and step % cfg.val_every == 0:
             val = validate()
             if cfg.patience:
@@ -521,7 +521,8 @@ def train(
             save_checkpoint()
         if stop_reason != "steps":
             break
-    bar.close()
+    if bar is not None:
+        bar.close()
     if phase == PHASES.index("first_order"):
         if stop_reason == "early_stopping" and best_state is not None:
             model.load_state_dict(best_state)  # keep the weights of the best validation error
@@ -533,13 +534,13 @@ def train(
             pool = _cast_pool(pool, lm_dtype)
             save_checkpoint()
         lm_cfg = replace(cfg, batch_interior=cfg.lm_batch)
-        bar = tqdm(total=cfg.lm_steps, initial=lm.steps_done, file=sys.stderr,
-                   disable=not progress, desc=f"LM {case.name}", mininterval=2.0, leave=False)
+        lm_bar = _phase_progress(cfg.lm_steps, f"train {case.name} (LM)", lm.steps_done,
+                                 progress)
 
         def lm_step_done(values: dict[str, float]) -> None:
             nonlocal step
             step += 1
-            bar.update(1)
+            lm_bar.update(1, loss=values["loss"], damping=values["damping"])
             record({k: values[k] for k in ("loss", *LOSS_TERMS)}, float("nan"),
                    values["damping"])
             if validation is not None and (lm.steps_done % cfg.lm_val_every == 0
@@ -559,13 +560,19 @@ def train(
                                                         "raise pinn.lm_damping or shorten "
                                                         "pinn.lm_steps"),
                      lm_step_done)
-        bar.close()
+        lm_bar.close()
     if cfg.lbfgs_steps:
         phase = PHASES.index("lbfgs")
         if cfg.lbfgs_dtype == "float64" and next(model.parameters()).dtype != torch.float64:
             model.double()  # float64 polish: the line search resolves smaller loss changes
         pool = _cast_pool(pool, next(model.parameters()).dtype)
+        LOGGER.info("train %s: L-BFGS polish, at most %d iterations on %d interior points",
+                    case.name, cfg.lbfgs_steps, cfg.lbfgs_batch)
+        polish_start = time.perf_counter()
         values, iterations = _lbfgs_polish(model, case, cfg, pool, seed)
+        LOGGER.info("train %s: L-BFGS polish done, %d iterations in %s, loss %.3e", case.name,
+                    iterations, format_seconds(time.perf_counter() - polish_start),
+                    values.get("loss", float("nan")))
         step += iterations  # L-BFGS may stop before lbfgs_steps (tolerance reached)
         record(values, float("nan"))
     if validation is None:
@@ -582,6 +589,15 @@ def train(
                        extra={"cpu_seconds": cpu(),
                               "phase_labels": [_FIRST_ORDER_LABEL[cfg.optimizer], "LM",
                                                "L-BFGS"]})
+
+
+def _phase_progress(total: int, desc: str, done: int, show: bool) -> Progress | None:
+    """The :class:`~pinnpce.progress.Progress` of one training phase of ``total`` steps,
+    ``done`` of them already (a resumed run); ``None`` when the phase has no steps to run."""
+    if total <= 0:
+        return None
+    return Progress(total, desc, "step", initial=min(done, total),
+                    terminal=None if show else False)
 
 
 def _cast_pool(pool: dict[str, torch.Tensor], dtype: torch.dtype) -> dict[str, torch.Tensor]:

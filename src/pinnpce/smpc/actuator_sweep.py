@@ -95,7 +95,7 @@ def run_actuator_sweep(case: PDECase, datasets: Mapping[str, np.ndarray],
         logger.info("%s: actuator sweep, %s x %d", case.name, actuators.kind, actuators.count)
         sweep.experiments.append(run_measured_experiment(
             case, datasets, free, seed=seed, model_error_std=model_error_std,
-            actuators=actuators, constrained=False, compare_no_learning=False))
+            actuators=actuators, constrained=False, compare_no_learning=False, progress=True))
     return sweep
 
 

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from pinnpce.progress import Progress
 from pinnpce.smpc.controller import SolveResult
 from pinnpce.smpc.gradient_controller import GradientController
 from pinnpce.smpc.qp_controller import QPController
@@ -128,6 +129,7 @@ def run_closed_loop(
     n_steps: int,
     update_every: int,
     progress: bool = False,
+    desc: str = "closed loop",
 ) -> ClosedLoopResult:
     """Run the receding-horizon loop for ``n_steps`` control steps from the map's current state.
 
@@ -137,7 +139,10 @@ def run_closed_loop(
         reference: k (N,) integer step indices -> r (N, n), the target at t_k.
         n_steps: K, control steps to simulate.
         update_every: r, steps between re-solves (the first r inputs of each plan are applied).
-        progress: show a tqdm bar.
+        progress: show a tqdm bar when stderr is a terminal; the loop's ETA lines
+            (:class:`pinnpce.progress.Progress`, every 10 % of the steps or minute) go to the
+            stage log either way.
+        desc: what the progress lines call the loop.
 
     Returns:
         The :class:`ClosedLoopResult`.
@@ -151,11 +156,7 @@ def run_closed_loop(
                          np.sqrt(now.variance()[0]))
     plan: np.ndarray | None = None
     k = 0
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=n_steps, desc="closed loop", unit="step", leave=False)
+    bar = Progress(max(int(n_steps), 1), desc, "step", terminal=None if progress else False)
     while k < n_steps:
         k0 = step_map.time_index
         horizon = controller.horizon_now()
@@ -168,10 +169,8 @@ def run_closed_loop(
         plan, n_applied = record.apply(predictor, plant, result, k,
                                        min(update_every, n_steps - k))
         k += n_applied
-        if bar is not None:
-            bar.update(n_applied)
-    if bar is not None:
-        bar.close()
+        bar.update(n_applied)
+    bar.close()
     return record.result()
 
 

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import AmplitudeMode, PDECase
+from pinnpce.progress import Progress
 from pinnpce.smpc.builders import SMPCSetup, build_setup, node_states, surrogate_model_map
 from pinnpce.smpc.closed_loop import best_open_loop
 from pinnpce.smpc.experiment import PlantBatchViews, sweep_deltas, true_parameter_batch
@@ -251,7 +252,8 @@ def measurement_model(case: PDECase, datasets: Mapping[str, np.ndarray],
 def run_measured_batch(case: PDECase, setup: SMPCSetup, measurement: MeasurementModel,
                        nu: np.ndarray, plant_ids: np.ndarray, seed: int,
                        datasets: Mapping[str, np.ndarray], progress: bool = False) -> BatchRun:
-    """One measured loop per plant ν_p (B,), plant p drawing noise from plant_rng(seed, id_p)."""
+    """One measured loop per plant ν_p (B,), plant p drawing noise from plant_rng(seed, id_p);
+    a tqdm bar over the plants with ``progress`` on a terminal, ETA lines in the stage log."""
     at_nodes = None
     if measurement.learning:
         at_nodes = map_at_nodes(case, setup.predictor.map, setup.predictor.moments,
@@ -259,19 +261,14 @@ def run_measured_batch(case: PDECase, setup: SMPCSetup, measurement: Measurement
                                 amplitude_scheme=setup.settings.amplitude_scheme,
                                 likelihood_map=surrogate_model_map(case, datasets, setup))
     loops = []
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(nu), desc="plants", unit="plant", leave=False)
+    bar = Progress(max(len(nu), 1), f"{case.name}: measured loops", "plant",
+                   terminal=None if progress else False)
     for value, ident in zip(np.asarray(nu, dtype=np.float64), plant_ids, strict=True):
         plant = setup.make_plant(np.array([value]))
         loops.append(run_plant_loop(setup, plant, measurement, plant_rng(seed, int(ident)),
                                     at_nodes))
-        if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
+        bar.update(1)
+    bar.close()
     return BatchRun(loops)
 
 

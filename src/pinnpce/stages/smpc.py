@@ -296,13 +296,14 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         if smpc.feedback == "measured":
             sigma_m = resolve_model_error(smpc, inputs, pde_case, art)
             measured = run_measured_experiment(pde_case, art.datasets, smpc, seed=seed,
-                                               epsilon_p=epsilon_p, model_error_std=sigma_m)
+                                               epsilon_p=epsilon_p, model_error_std=sigma_m,
+                                               progress=True)
             datasets, attrs = measured_datasets(measured)
             metrics = measured_metrics(measured)
             constrained = bool(measured.constrained)
         else:
             experiment = run_experiment(pde_case, art.datasets, smpc, seed=seed,
-                                        epsilon_p=epsilon_p)
+                                        epsilon_p=epsilon_p, progress=True)
             datasets, attrs = closed_loop_datasets(experiment)
             attrs["feedback"] = "none"
             metrics = closed_loop_metrics(experiment)
