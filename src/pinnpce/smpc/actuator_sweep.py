@@ -51,7 +51,7 @@ class ActuatorSweep:
     note: str = ""
 
     def report_steps(self, exp: MeasuredExperiment) -> np.ndarray:
-        """The control steps k (n_report,) of the report times (those within the horizon)."""
+        """The control steps k = round(t / dt) (n_report,) of the report times."""
         return np.array([int(round(float(t) / exp.setup.dt)) for t in self.report_times])
 
 
