@@ -182,6 +182,18 @@ def _known_cases() -> dict[str, Any]:
 #: Endings of a metric's last name part that mark timings or counts, left out of the
 #: summary's headline.
 _NOT_HEADLINE = ("seconds", "_ms", "_s", "count", "nfev", "steps")
+#: metric names (last key segment) a stage's summary line shows first, in this order: the
+#: artifact contract's headline numbers (docs/ARCHITECTURE.md)
+_HEADLINE_FIRST = ("val_rel_l2", "mean_rel_l2_max", "std_rel_l2_max", "r_fit", "mean_rel",
+                   "std_rel", "tracking_error", "rmse_controlled", "violation_rate",
+                   "speedup_online", "speedup_end_to_end")
+
+
+def _is_timing(key: str) -> bool:
+    """A timing or count metric (``*_ms_median``, ``train_seconds``, ``n_updates``...)."""
+    name = key.rsplit(".", 1)[-1]
+    return name.endswith(_NOT_HEADLINE) or "_ms_" in name or "seconds" in name or \
+        name.startswith("n_")
 
 
 def summary_line(stage: str, case: str | None, wall: float, cpu: float,
@@ -189,12 +201,16 @@ def summary_line(stage: str, case: str | None, wall: float, cpu: float,
     """The one line a stage ends with: wall and CPU time, and its first headline metrics.
 
     ``pinnpce train burgers: done in 2 min 38 s wall, 150.2 s CPU; 4 metrics:
-    burgers.pinn.val_rel_l2 = 1.65e-02, ...``. Headline metrics are the first
-    ``headline`` keys (sorted) that are not timings or counts (:data:`_NOT_HEADLINE`).
+    burgers.pinn.val_rel_l2 = 1.65e-02, ...``. Headline metrics: the stage's keys named in
+    :data:`_HEADLINE_FIRST` (in its order), then the other keys (sorted) that are not
+    timings or counts, ``headline`` of them in all.
     """
     label = f"pinnpce {stage}" + (f" {case}" if case else "")
-    keys = [k for k in sorted(metrics)
-            if not k.rsplit(".", 1)[-1].endswith(_NOT_HEADLINE)][:headline]
+    rank = {name: i for i, name in enumerate(_HEADLINE_FIRST)}
+    first = sorted((k for k in metrics if k.rsplit(".", 1)[-1] in rank),
+                   key=lambda k: (rank[k.rsplit(".", 1)[-1]], k))
+    rest = [k for k in sorted(metrics) if k not in first and not _is_timing(k)]
+    keys = (first + rest)[:headline]
     shown = ", ".join(f"{k} = {float(metrics[k]):.3g}" for k in keys)
     return (f"{label}: done in {format_seconds(wall)} wall, {format_seconds(cpu)} CPU; "
             f"{len(metrics)} metrics" + (f": {shown}" if shown else ""))

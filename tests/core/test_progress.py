@@ -82,7 +82,13 @@ def test_the_summary_line_leaves_timings_out_of_the_headline() -> None:
                "burgers.pinn.final_loss": 2.5e-4, "burgers.pinn.steps": 3429.0}
     line = summary_line("train", "burgers", 158.24, 150.2, metrics)
     assert line == ("pinnpce train burgers: done in 2 min 38 s wall, 2 min 30 s CPU; "
-                    "4 metrics: burgers.pinn.final_loss = 0.00025, "
-                    "burgers.pinn.val_rel_l2 = 0.0165")
+                    "4 metrics: burgers.pinn.val_rel_l2 = 0.0165, "
+                    "burgers.pinn.final_loss = 0.00025")
+    smpc = {"ns.smpc.constrained_solve_ms_median": 5.6, "ns.smpc.n_updates": 50.0,
+            "ns.smpc.violation_rate": 0.0, "ns.smpc.tracking_error": 1e-7,
+            "ns.smpc.control_max": 0.1, "ns.smpc.solve_ms_median": 0.2}
+    assert summary_line("smpc", "ns", 1.0, 1.0, smpc).endswith(
+        "6 metrics: ns.smpc.tracking_error = 1e-07, ns.smpc.violation_rate = 0, "
+        "ns.smpc.control_max = 0.1")
     assert summary_line("figures", None, 1.0, 0.5, {}) == (
         "pinnpce figures: done in 1.0 s wall, 0.5 s CPU; 0 metrics")
