@@ -13,7 +13,9 @@ burgers:
   reference: {}
   decay: {}
   validate: {mc_samples: 1000, mc_seeds: 3, mc_stride: {t: 25, x: 4}, times: [1, 3, 5]}
-  smpc: {n_true: 16, chance: {epsilon_p: measured, delta_sweep: [0.05, 0.2]}}
+  # smoke size: horizon 25 (paper 100) over t in [0, 3.04] (the report times), 8 true plants, the sweep without fourier 16
+  smpc: {horizon: 25, n_steps: 152, n_true: 8, chance: {epsilon_p: measured, delta_sweep: [0.05, 0.2]},
+         actuators: {sweep: [{kind: uniform}, {kind: fourier, count: 4}]}}
   baseline: {mc_samples: 2000, timed_updates: 2, sample_counts: [100, 500]}
 
 kdv:
@@ -25,7 +27,7 @@ kdv:
   reference: {}
   decay: {}
   validate: {mc_samples: 1000, mc_seeds: 3, reference_mc_samples: 200, reference_mc_seeds: 2, mc_stride: {t: 10, x: 4}, times: [0.5, 1, 2]}
-  smpc: {n_true: 16, chance: {epsilon_p: measured, delta_sweep: [0.05, 0.2]}}
+  smpc: {n_true: 16, chance: {epsilon_p: measured, delta_sweep: [0.05, 0.2]}, actuators: {sweep: [{kind: uniform}, {kind: fourier, count: 4}]}}
   baseline: {mc_samples: 2000, timed_updates: 2, sample_counts: [100, 500]}
 
 ns:
