@@ -53,14 +53,16 @@ class Progress:
         terminal: show the tqdm bar; ``None``: when stderr is a terminal.
         log_fraction: log every this fraction of ``total`` (0 < f <= 1).
         log_seconds: and at least every this many seconds.
+        quiet_seconds: no intermediate line before this much wall time has passed (a loop
+            that ends sooner logs only its closing line).
         logger: where the lines go (default: the ``pinnpce`` logger).
         clock: the time source (``time.perf_counter``; a test passes its own).
     """
 
     def __init__(self, total: int, desc: str, unit: str = "it", *, initial: int = 0,
                  terminal: bool | None = None, log_fraction: float = 0.1,
-                 log_seconds: float = 60.0, logger: logging.Logger | None = None,
-                 clock: Any = time.perf_counter) -> None:
+                 log_seconds: float = 60.0, quiet_seconds: float = 0.0,
+                 logger: logging.Logger | None = None, clock: Any = time.perf_counter) -> None:
         if int(total) != total or total < 1:
             raise ValueError(f"total must be a positive integer, got {total!r}")
         if not 0 < log_fraction <= 1:
@@ -75,6 +77,7 @@ class Progress:
         self._every = max(1, int(round(log_fraction * self.total)))
         self._next_count = self.done + self._every
         self._log_seconds = float(log_seconds)
+        self._quiet_seconds = float(quiet_seconds)
         self._status = ""
         self._closed = False
         show = sys.stderr.isatty() if terminal is None else terminal
@@ -115,9 +118,11 @@ class Progress:
             if status:
                 self._bar.set_postfix_str(self._status, refresh=False)
         now = self._clock()
-        if self.done >= self._next_count or now - self._last_log_time >= self._log_seconds:
+        due = self.done >= self._next_count or now - self._last_log_time >= self._log_seconds
+        if due and now - self._started >= self._quiet_seconds:
             self._logger.info("%s", self.line())
             self._last_log_time = now
+        if due:
             while self._next_count <= self.done:
                 self._next_count += self._every
 

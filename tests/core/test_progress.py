@@ -77,6 +77,30 @@ def test_monte_carlo_counts_into_a_larger_progress_without_closing_it() -> None:
     bar.close()
 
 
+def test_a_loop_shorter_than_quiet_seconds_logs_only_its_closing_line(
+        caplog: pytest.LogCaptureFixture) -> None:
+    """quiet_seconds: no ETA line before that much wall time (a closed loop of 0.5 s logs one
+    line, not ten); after it, the lines come as usual."""
+    clock = FakeClock()
+    with caplog.at_level(logging.INFO, logger="pinnpce"):
+        bar = Progress(100, "closed loop", "step", terminal=False, clock=clock,
+                       quiet_seconds=5.0, log_seconds=1e9)
+        for _ in range(100):
+            clock.now += 0.01
+            bar.update(1)
+        bar.close()
+        slow = Progress(10, "slow loop", "step", terminal=False, clock=clock, quiet_seconds=5.0,
+                        log_seconds=1e9)
+        for _ in range(10):
+            clock.now += 1.0
+            slow.update(1)
+        slow.close()
+    lines = [r.getMessage() for r in caplog.records]
+    assert lines[0] == "closed loop: done 100/100 step in 1.0 s, 100 step/s"
+    assert [line.split(":")[1].split(" step")[0] for line in lines[1:-1]] == [
+        " 5/10", " 6/10", " 7/10", " 8/10", " 9/10", " 10/10"]
+
+
 def test_the_summary_line_leaves_timings_out_of_the_headline() -> None:
     metrics = {"burgers.pinn.train_seconds": 158.2, "burgers.pinn.val_rel_l2": 0.0165,
                "burgers.pinn.final_loss": 2.5e-4, "burgers.pinn.steps": 3429.0}

@@ -156,7 +156,8 @@ def run_closed_loop(
                          np.sqrt(now.variance()[0]))
     plan: np.ndarray | None = None
     k = 0
-    bar = Progress(max(int(n_steps), 1), desc, "step", terminal=None if progress else False)
+    bar = Progress(max(int(n_steps), 1), desc, "step", terminal=None if progress else False,
+                   quiet_seconds=5.0)
     while k < n_steps:
         k0 = step_map.time_index
         horizon = controller.horizon_now()
