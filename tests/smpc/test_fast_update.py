@@ -55,6 +55,22 @@ def test_tangent_and_adjoint_equal_autograd(name: str, scheme: str, substeps: in
                                rtol=0, atol=1e-10 * scale * np.abs(g).sum())
 
 
+def test_rows_jacobian_is_the_autograd_jacobian_of_the_rows(kdv_fields: dict) -> None:
+    """The discretized map's rows_jacobian (one batched tangent rollout) equals autograd's
+    Jacobian of C z (1e-10 relative): the chance-constrained SLSQP's constraint Jacobian."""
+    setup = _setup(kdv_fields, "kdv")
+    step_map = setup.predictor.map
+    rng = np.random.default_rng(5)
+    step_map.advance(0.3 * rng.standard_normal((2, step_map.n_inputs)))
+    v = 0.3 * rng.standard_normal((6, step_map.n_inputs))
+    rows = np.zeros((2, step_map.n_state))
+    rows[0, 3], rows[1, 40] = 1.0, -1.0
+    jac = _autograd_jacobian(step_map, v)  # (N, S, n, N, m)
+    expected = np.einsum("ijnkm,qn->ijqkm", jac, rows).reshape(*jac.shape[:2], 2, -1)
+    np.testing.assert_allclose(step_map.rows_jacobian(v, rows), expected, rtol=0,
+                               atol=1e-10 * np.abs(jac).max())
+
+
 def test_gauss_newton_gradient_and_product_equal_autograd(kdv_fields: dict) -> None:
     """∇J equals the torch-autograd gradient, and H d = (2 Jᵀ W J + 2R) d with autograd's J."""
     setup = _setup(kdv_fields, "kdv")

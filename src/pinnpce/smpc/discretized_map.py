@@ -233,6 +233,17 @@ class SpectralStepMap:
             (z * torch.from_numpy(np.asarray(g, dtype=np.float64))).sum().backward()
         return v_t.grad.numpy().copy()
 
+    def rows_jacobian(self, v: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """∂(C z_i^(j))/∂v (N, S, q, N·m) for rows C (q, n) at v (N, m), exactly: one numpy
+        tangent rollout (:meth:`LinearizedRollout.jvp`) batched over the N·m unit input
+        directions, instead of one autograd VJP per (step, member, row) (Allen–Cahn, N = 5,
+        5 actuators, one row: 0.1 s per VJP x 25 per constraint evaluation before)."""
+        v = self._check(v)
+        n_steps, m = v.shape
+        directions = np.eye(n_steps * m).reshape(n_steps * m, n_steps, m)
+        dz = self.linearize(v).jvp(directions)  # (N·m, N, S, n)
+        return np.einsum("kisn,qn->isqk", dz, np.atleast_2d(np.asarray(rows, dtype=np.float64)))
+
     def fused_objective_applies(self, cost: object, moments: object) -> bool:
         """:meth:`tracking_objective` needs moments with a projection matrix (PCEMoments)."""
         return isinstance(moments, ProjectionMoments)
