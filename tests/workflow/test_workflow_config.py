@@ -509,3 +509,26 @@ def test_a_range_key_of_another_parameter_is_checked_against_the_case() -> None:
     message = problems(config)
     assert "burgers.pde.eps_range: the burgers case has no parameter 'eps_range'" in message
     assert "additional" not in message.lower()  # not a schema error
+
+
+@pytest.mark.parametrize(("case", "smpc", "expected"), [
+    ("burgers", {"measurement": {"noise_std": 0.0}},
+     "config error: burgers.smpc.measurement.noise_std: expected number or null > 0, got 0.0"),
+    ("burgers", {"measurement": {"sensors": "points", "positions": [5.0]}},
+     "config error: burgers.smpc.measurement.positions: position(s) [5.0] lie outside the "
+     "domain [0, 4] of burgers; give x inside it"),
+    ("kdv", {"chance": {"sensors": [-1.0]}},
+     "config error: kdv.smpc.chance.sensors: position(s) [-1.0] lie outside the domain [0, 20] "
+     "of kdv; give x inside it"),
+    ("burgers", {"chance": {"quantile": "median"}},
+     "config error: burgers.smpc.chance.quantile: expected one of ['gaussian', 'cantelli', "
+     "'pce'], got 'median'"),
+    ("ns", {"feedback": "estimated"},
+     "config error: ns.smpc.feedback: expected one of ['none', 'measured'], got 'estimated'"),
+])
+def test_bad_measured_loop_settings_are_one_line_config_errors(case: str, smpc: dict,
+                                                              expected: str) -> None:
+    """sigma_y <= 0, a sensor outside the domain, an unknown quantile or feedback name: one
+    line naming the key, before any job (validate_config is what every rule runs first)."""
+    config = cfg.merge_configs(raw_quick(), {case: {"smpc": smpc}})
+    assert problems(config) == expected
