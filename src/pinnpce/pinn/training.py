@@ -35,6 +35,10 @@ every ``checkpoint_every`` first-order steps, on entering the LM phase and every
 ``lm_checkpoint_every`` LM steps make a killed run resume to the same result as an
 uninterrupted one (the L-BFGS polish is deterministic and reruns from the last
 checkpoint).
+
+:func:`train` is ``Trainer(...).run()``: :class:`Trainer` holds the run's state as
+attributes and runs each phase in one method (:meth:`Trainer.run_first_order`,
+:meth:`Trainer.run_lm`, :meth:`Trainer.run_lbfgs`).
 """
 
 from __future__ import annotations
@@ -73,7 +77,7 @@ from pinnpce.progress import Progress, format_seconds
 
 __all__ = [
     "TrainingDivergedError", "ValidationSet", "TrainResult", "make_network", "resolve_device",
-    "loss_terms", "train", "write_train_log", "checkpoint_path_for",
+    "loss_terms", "train", "Trainer", "write_train_log", "checkpoint_path_for",
 ]
 
 LOSS_TERMS = ("loss_pde", "loss_ic", "loss_bc")
@@ -395,203 +399,347 @@ def train(
     Raises:
         TrainingDivergedError: a loss term is NaN/Inf (names the term and step).
     """
-    nodes = np.asarray(nodes, dtype=np.float64).reshape(-1)
-    dev = resolve_device(device)
-    dtype = torch.float64 if cfg.dtype == "float64" else torch.float32
-    lm_dtype = torch.float64 if cfg.lm_dtype == "float64" else dtype
-    torch.manual_seed(seed)
-    model = make_network(case, cfg).to(device=dev, dtype=dtype)
-    pools = build_pools(case, nodes, cfg.n_interior, cfg.n_ic, cfg.n_bc, cfg.xi_sampling,
-                        cfg.node_fraction, seed)
-    pool = _to_tensors(pools, dev, dtype)
-    opt_cls = torch.optim.AdamW if cfg.optimizer == "adamw" else torch.optim.Adam
-    optimizer = opt_cls(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    if cfg.schedule == "cosine":
-        scheduler: Any = torch.optim.lr_scheduler.CosineAnnealingLR(
-            optimizer, T_max=cfg.steps, eta_min=cfg.lr_min)
-    else:
-        scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda _: 1.0)
-    gen = torch.Generator().manual_seed(seed + 1)
-    lm = LevenbergMarquardt(model, LMSettings(steps=cfg.lm_steps, damping=cfg.lm_damping,
-                                              average=cfg.lm_average))
-    lm_gen = torch.Generator().manual_seed(seed + 3)
-    log: dict[str, list[float]] = {k: [] for k in (*LOG_ROW_KEYS, *LOG_VAL_KEYS)}
-    step, elapsed_before, cpu_before, best_val, bad_evals = 0, 0.0, 0.0, np.inf, 0
-    phase, stop_reason = PHASES.index("first_order"), "steps"
-    best_state: dict[str, torch.Tensor] | None = None
-    last: dict[str, float] = {}
-    fingerprint = _fingerprint(case, cfg, nodes, seed)
-    ckpt = Path(checkpoint_path) if checkpoint_path is not None else None
-    if ckpt is not None and resume and ckpt.exists():
-        state = torch.load(ckpt, map_location=dev, weights_only=False)
-        if state.get("fingerprint") == fingerprint:
-            phase, stop_reason = state["phase"], state["stop_reason"]
-            if phase == PHASES.index("lm"):  # the LM phase runs in lm_dtype
-                model.to(lm_dtype)
-                pool = _cast_pool(pool, lm_dtype)
-                lm.load_state_dict(state["lm"])
-                lm_gen.set_state(state["lm_generator"])
-            model.load_state_dict(state["model"])
-            optimizer.load_state_dict(state["optimizer"])
-            scheduler.load_state_dict(state["scheduler"])
-            gen.set_state(state["generator"])
-            log = state["log"]
-            step, elapsed_before, cpu_before = state["step"], state["elapsed"], state["cpu"]
-            best_val, bad_evals = state["best_val"], state["bad_evals"]
-            best_state, last = state["best_state"], state["last"]
+    return Trainer(case, cfg, nodes, seed, device, checkpoint_path=checkpoint_path,
+                   resume=resume, validation=validation, callbacks=callbacks,
+                   progress=progress).run()
+
+
+class Trainer:
+    """One training run of :func:`train`: its state as attributes, one method per phase.
+
+    The constructor seeds torch, builds the network, the collocation pools, the
+    first-order optimiser and scheduler, the Levenberg–Marquardt optimiser and the
+    batch generators (in this order: it fixes the random numbers each consumes), and
+    resumes from ``checkpoint_path`` (:meth:`restore_checkpoint`). :meth:`run` then runs
+    :meth:`run_first_order`, :meth:`run_lm` (``lm_steps`` > 0) and :meth:`run_lbfgs`
+    (``lbfgs_steps`` > 0) and returns :meth:`result`. Arguments as in :func:`train`.
+
+    Attributes:
+        model: the network being trained; pool: the collocation pools as tensors.
+        optimizer, scheduler: the first-order optimiser and its learning-rate schedule.
+        gen: the generator of the first-order mini-batches; lm_gen: that of the LM batches.
+        lm: the Levenberg–Marquardt optimiser (:mod:`pinnpce.pinn.second_order`).
+        log: the lists of the ``train_log`` artifact (:data:`LOG_ROW_KEYS`, :data:`LOG_VAL_KEYS`).
+        step: steps done in all phases; phase: index into :data:`PHASES`.
+        stop_reason: ``"steps"``, ``"early_stopping"`` or ``"time_limit"``.
+        best_val, bad_evals, best_state: early-stopping state (best validation error,
+            evaluations since, the weights at the best one).
+        last: the values of the last log row (handed to the callbacks).
+        resumed_from: the step the run resumed at (0: a fresh run).
+    """
+
+    def __init__(
+        self,
+        case: PDECase,
+        cfg: PinnConfig,
+        nodes: np.ndarray,
+        seed: int = 0,
+        device: str = "auto",
+        *,
+        checkpoint_path: str | Path | None = None,
+        resume: bool = True,
+        validation: ValidationSet | None = None,
+        callbacks: Sequence[Callable[[int, dict[str, float]], None]] = (),
+        progress: bool = True,
+    ) -> None:
+        """Set up a fresh run of ``case`` (:func:`train`), then resume it from
+        ``checkpoint_path`` when that holds a checkpoint of the same settings."""
+        self.case, self.cfg, self.seed = case, cfg, seed
+        self.nodes = np.asarray(nodes, dtype=np.float64).reshape(-1)
+        self.validation, self.callbacks, self.progress = validation, callbacks, progress
+        self.device = resolve_device(device)
+        self.dtype = torch.float64 if cfg.dtype == "float64" else torch.float32
+        self.lm_dtype = torch.float64 if cfg.lm_dtype == "float64" else self.dtype
+        torch.manual_seed(seed)
+        self.model = make_network(case, cfg).to(device=self.device, dtype=self.dtype)
+        pools = build_pools(case, self.nodes, cfg.n_interior, cfg.n_ic, cfg.n_bc,
+                            cfg.xi_sampling, cfg.node_fraction, seed)
+        self.pool = _to_tensors(pools, self.device, self.dtype)
+        opt_cls = torch.optim.AdamW if cfg.optimizer == "adamw" else torch.optim.Adam
+        self.optimizer = opt_cls(self.model.parameters(), lr=cfg.lr,
+                                 weight_decay=cfg.weight_decay)
+        self.scheduler: Any
+        if cfg.schedule == "cosine":
+            self.scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(
+                self.optimizer, T_max=cfg.steps, eta_min=cfg.lr_min)
         else:
-            print(f"pinnpce: ignoring {ckpt}: written by other settings", file=sys.stderr)
-    resumed_from = step
+            self.scheduler = torch.optim.lr_scheduler.LambdaLR(self.optimizer, lambda _: 1.0)
+        self.gen = torch.Generator().manual_seed(seed + 1)
+        self.lm = LevenbergMarquardt(self.model, LMSettings(
+            steps=cfg.lm_steps, damping=cfg.lm_damping, average=cfg.lm_average))
+        self.lm_gen = torch.Generator().manual_seed(seed + 3)
+        self.log: dict[str, list[float]] = {k: [] for k in (*LOG_ROW_KEYS, *LOG_VAL_KEYS)}
+        self.step, self.elapsed_before, self.cpu_before = 0, 0.0, 0.0
+        self.best_val, self.bad_evals = np.inf, 0
+        self.phase, self.stop_reason = PHASES.index("first_order"), "steps"
+        self.best_state: dict[str, torch.Tensor] | None = None
+        self.last: dict[str, float] = {}
+        self.fingerprint = _fingerprint(case, cfg, self.nodes, seed)
+        self.checkpoint = Path(checkpoint_path) if checkpoint_path is not None else None
+        self._start, self._cpu_start = time.perf_counter(), time.process_time()
+        self._lm_bar: Progress | None = None
+        if self.checkpoint is not None and resume and self.checkpoint.exists():
+            self.restore_checkpoint(self.checkpoint)
+        self.resumed_from = self.step
 
-    def wall() -> float:
-        return elapsed_before + time.perf_counter() - start
+    # -- clocks, checkpoints, validation, log -------------------------------------------------
 
-    def cpu() -> float:
-        return cpu_before + time.process_time() - cpu_start
+    def wall(self) -> float:
+        """Wall seconds of training so far, those of the runs before a resume included."""
+        return self.elapsed_before + time.perf_counter() - self._start
 
-    def save_checkpoint() -> None:
-        if ckpt is None:
+    def cpu(self) -> float:
+        """CPU seconds of training so far, those of the runs before a resume included."""
+        return self.cpu_before + time.process_time() - self._cpu_start
+
+    def save_checkpoint(self) -> None:
+        """Write the resumable state (model, optimisers, scheduler, batch RNGs, log, step,
+        phase, LM and early-stopping state) to ``checkpoint_path`` atomically; no-op without
+        one. The dict's keys are the checkpoint format (:meth:`restore_checkpoint`)."""
+        if self.checkpoint is None:
             return
-        with atomic_output(ckpt) as tmp:
-            torch.save({"fingerprint": fingerprint, "model": model.state_dict(),
-                        "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
-                        "generator": gen.get_state(), "log": log, "step": step,
-                        "elapsed": wall(), "cpu": cpu(), "phase": phase,
-                        "stop_reason": stop_reason, "lm": lm.state_dict(),
-                        "lm_generator": lm_gen.get_state(),
-                        "best_val": best_val, "bad_evals": bad_evals,
-                        "best_state": best_state, "last": last}, tmp)
+        with atomic_output(self.checkpoint) as tmp:
+            torch.save({"fingerprint": self.fingerprint, "model": self.model.state_dict(),
+                        "optimizer": self.optimizer.state_dict(),
+                        "scheduler": self.scheduler.state_dict(),
+                        "generator": self.gen.get_state(), "log": self.log, "step": self.step,
+                        "elapsed": self.wall(), "cpu": self.cpu(), "phase": self.phase,
+                        "stop_reason": self.stop_reason, "lm": self.lm.state_dict(),
+                        "lm_generator": self.lm_gen.get_state(),
+                        "best_val": self.best_val, "bad_evals": self.bad_evals,
+                        "best_state": self.best_state, "last": self.last}, tmp)
 
-    def validate() -> float:
-        val = validation.relative_l2(model) if validation is not None else float("nan")
-        log["val_step"].append(step)
-        log["val_rel_l2"].append(val)
-        log["val_wall_seconds"].append(wall())
-        log["val_cpu_seconds"].append(cpu())
-        log["val_phase"].append(phase)
+    def restore_checkpoint(self, path: Path) -> bool:
+        """Load the state :meth:`save_checkpoint` wrote to ``path`` when its fingerprint
+        matches these settings (inside the LM phase the model and pools first go to
+        ``lm_dtype``); else leave the fresh state and say so on stderr.
+
+        Returns:
+            whether the checkpoint was loaded.
+        """
+        state = torch.load(path, map_location=self.device, weights_only=False)
+        if state.get("fingerprint") != self.fingerprint:
+            print(f"pinnpce: ignoring {path}: written by other settings", file=sys.stderr)
+            return False
+        self.phase, self.stop_reason = state["phase"], state["stop_reason"]
+        if self.phase == PHASES.index("lm"):  # the LM phase runs in lm_dtype
+            self.model.to(self.lm_dtype)
+            self.pool = _cast_pool(self.pool, self.lm_dtype)
+            self.lm.load_state_dict(state["lm"])
+            self.lm_gen.set_state(state["lm_generator"])
+        self.model.load_state_dict(state["model"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.scheduler.load_state_dict(state["scheduler"])
+        self.gen.set_state(state["generator"])
+        self.log = state["log"]
+        self.step, self.elapsed_before, self.cpu_before = (state["step"], state["elapsed"],
+                                                           state["cpu"])
+        self.best_val, self.bad_evals = state["best_val"], state["bad_evals"]
+        self.best_state, self.last = state["best_state"], state["last"]
+        return True
+
+    def validate(self) -> float:
+        """The validation error of the model now (:meth:`ValidationSet.relative_l2`; NaN
+        without a validation set), appended to the log's validation columns."""
+        val = (self.validation.relative_l2(self.model) if self.validation is not None
+               else float("nan"))
+        self.log["val_step"].append(self.step)
+        self.log["val_rel_l2"].append(val)
+        self.log["val_wall_seconds"].append(self.wall())
+        self.log["val_cpu_seconds"].append(self.cpu())
+        self.log["val_phase"].append(self.phase)
         return val
 
-    def record(values: dict[str, float], lr: float, damping: float = float("nan")) -> None:
-        last.clear()
-        last.update(values)
+    def record(self, values: dict[str, float], lr: float, damping: float = float("nan")
+               ) -> None:
+        """Append one log row: ``values`` (the loss ``J`` and the terms of eq. loss_terms),
+        the step, ``lr``, ``damping``, the phase and the clocks; ``values`` become
+        :attr:`last`."""
+        self.last.clear()
+        self.last.update(values)
         for k, v in values.items():
-            log[k].append(v)
-        log["step"].append(step)
-        log["lr"].append(lr)
-        log["damping"].append(damping)
-        log["phase"].append(phase)
-        log["wall_seconds"].append(wall())
-        log["cpu_seconds"].append(cpu())
+            self.log[k].append(v)
+        self.log["step"].append(self.step)
+        self.log["lr"].append(lr)
+        self.log["damping"].append(damping)
+        self.log["phase"].append(self.phase)
+        self.log["wall_seconds"].append(self.wall())
+        self.log["cpu_seconds"].append(self.cpu())
 
-    start, cpu_start = time.perf_counter(), time.process_time()
-    bar = _phase_progress(cfg.steps if phase == PHASES.index("first_order") else 0,
-                          f"train {case.name}", step, progress)
-    while phase == PHASES.index("first_order") and step < cfg.steps:
-        batch = _batch(pool, cfg, gen)
-        optimizer.zero_grad(set_to_none=True)
-        terms = loss_terms(model, case, cfg, **batch)
-        lr = optimizer.param_groups[0]["lr"]
-        _check_finite(terms, step + 1, lr)
-        total = _weighted(terms, cfg)
+    def _notify(self) -> None:
+        """Call the callbacks with the step and the last log row."""
+        for callback in self.callbacks:
+            callback(self.step, self.last)
+
+    # -- the phases ----------------------------------------------------------------------------
+
+    def run(self) -> TrainResult:
+        """Run the phases still to do (all of them for a fresh run) and return the result."""
+        self._start, self._cpu_start = time.perf_counter(), time.process_time()
+        self.run_first_order()
+        if self.cfg.lm_steps:
+            self.run_lm()
+        if self.cfg.lbfgs_steps:
+            self.run_lbfgs()
+        return self.result()
+
+    def run_first_order(self) -> None:
+        """Phase 1: Adam/AdamW steps with the cosine (or constant) learning rate on fresh
+        mini-batches of the loss J of eq. loss_terms until ``steps``, early stopping or the
+        time limit; logs, validates, checkpoints and calls the callbacks on the way. With
+        early stopping the model ends with the weights of the best validation error.
+        Nothing to do when the run resumed after this phase."""
+        cfg, first_order = self.cfg, PHASES.index("first_order")
+        bar = _phase_progress(cfg.steps if self.phase == first_order else 0,
+                              f"train {self.case.name}", self.step, self.progress)
+        while self.phase == first_order and self.step < cfg.steps:
+            current, lr = self._first_order_step()
+            if self.step % cfg.log_every == 0 or self.step == cfg.steps:
+                self.record(current, lr)
+                bar.update(1, loss=current["loss"])
+            else:
+                bar.update(1)
+            if self.validation is not None and self.step % cfg.val_every == 0:
+                self._early_stopping(self.validate())
+            if cfg.time_limit_seconds and self.wall() > cfg.time_limit_seconds:
+                self.stop_reason = "time_limit"
+            if self.stop_reason != "steps" and (not self.log["step"]
+                                                or self.log["step"][-1] != self.step):
+                self.record(current, lr)  # the step training stopped at is always in the log
+            self._notify()
+            if self.step % cfg.checkpoint_every == 0:
+                self.save_checkpoint()
+            if self.stop_reason != "steps":
+                break
+        if bar is not None:
+            bar.close()
+        if self.phase == first_order:
+            if self.stop_reason == "early_stopping" and self.best_state is not None:
+                self.model.load_state_dict(self.best_state)  # the best validation error's
+            self.best_state = None
+
+    def _first_order_step(self) -> tuple[dict[str, float], float]:
+        """One optimiser and scheduler step on a fresh mini-batch (NaN guard first).
+
+        Returns:
+            the loss terms of eq. loss_terms and the weighted loss ``loss`` of the batch
+            before the step, and the learning rate the step used.
+        """
+        batch = _batch(self.pool, self.cfg, self.gen)
+        self.optimizer.zero_grad(set_to_none=True)
+        terms = loss_terms(self.model, self.case, self.cfg, **batch)
+        lr = self.optimizer.param_groups[0]["lr"]
+        _check_finite(terms, self.step + 1, lr)
+        total = _weighted(terms, self.cfg)
         total.backward()
-        optimizer.step()
-        scheduler.step()
-        step += 1
+        self.optimizer.step()
+        self.scheduler.step()
+        self.step += 1
         current = {k: float(v.detach()) for k, v in terms.items()}
         current["loss"] = float(total.detach())
-        if step % cfg.log_every == 0 or step == cfg.steps:
-            record(current, lr)
-            bar.update(1, loss=current["loss"])
+        return current, lr
+
+    def _early_stopping(self, val: float) -> None:
+        """Track the best validation error ``val`` (a 0.1 % improvement counts) and its
+        weights; ``patience`` evaluations without one set the stop reason."""
+        if not self.cfg.patience:
+            return
+        if val < self.best_val * (1.0 - 1e-3):
+            self.best_val, self.bad_evals = val, 0
+            self.best_state = {k: v.detach().clone() for k, v in self.model.state_dict().items()}
         else:
-            bar.update(1)
-        if validation is not None and step % cfg.val_every == 0:
-            val = validate()
-            if cfg.patience:
-                if val < best_val * (1.0 - 1e-3):
-                    best_val, bad_evals = val, 0
-                    best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
-                else:
-                    bad_evals += 1
-                if bad_evals >= cfg.patience:
-                    stop_reason = "early_stopping"
-        if cfg.time_limit_seconds and wall() > cfg.time_limit_seconds:
-            stop_reason = "time_limit"
-        if stop_reason != "steps" and (not log["step"] or log["step"][-1] != step):
-            record(current, lr)  # the step training stopped at is always in the log
-        for callback in callbacks:
-            callback(step, last)
-        if step % cfg.checkpoint_every == 0:
-            save_checkpoint()
-        if stop_reason != "steps":
-            break
-    if bar is not None:
-        bar.close()
-    if phase == PHASES.index("first_order"):
-        if stop_reason == "early_stopping" and best_state is not None:
-            model.load_state_dict(best_state)  # keep the weights of the best validation error
-        best_state = None
-    if cfg.lm_steps:
-        if phase == PHASES.index("first_order"):
-            phase = PHASES.index("lm")
-            model.to(lm_dtype)
-            pool = _cast_pool(pool, lm_dtype)
-            save_checkpoint()
+            self.bad_evals += 1
+        if self.bad_evals >= self.cfg.patience:
+            self.stop_reason = "early_stopping"
+
+    def run_lm(self) -> None:
+        """Phase 2: ``lm_steps`` Levenberg–Marquardt steps on the residual vector of eq.
+        loss_terms (:func:`pinnpce.pinn.second_order.run_lm_phase`), each on a fresh batch of
+        ``lm_batch`` interior points, in ``lm_dtype``. Entering the phase casts the model
+        and pools and writes a checkpoint; a resumed run continues at ``lm.steps_done``."""
+        cfg = self.cfg
+        if self.phase == PHASES.index("first_order"):
+            self.phase = PHASES.index("lm")
+            self.model.to(self.lm_dtype)
+            self.pool = _cast_pool(self.pool, self.lm_dtype)
+            self.save_checkpoint()
         lm_cfg = replace(cfg, batch_interior=cfg.lm_batch)
-        lm_bar = _phase_progress(cfg.lm_steps, f"train {case.name} (LM)", lm.steps_done,
-                                 progress)
-
-        def lm_step_done(values: dict[str, float]) -> None:
-            nonlocal step
-            step += 1
-            lm_bar.update(1, loss=values["loss"], damping=values["damping"])
-            record({k: values[k] for k in ("loss", *LOSS_TERMS)}, float("nan"),
-                   values["damping"])
-            if validation is not None and (lm.steps_done % cfg.lm_val_every == 0
-                                           or lm.steps_done == cfg.lm_steps):
-                with lm.averaged_parameters():  # the model the phase would hand on now
-                    val = validate()
-                LOGGER.info("train %s: LM step %d/%d loss %.3e damping %.2e validation %.3e",
-                            case.name, lm.steps_done, cfg.lm_steps, values["loss"],
-                            values["damping"], val)
-            for callback in callbacks:
-                callback(step, last)
-            if lm.steps_done % cfg.lm_checkpoint_every == 0:
-                save_checkpoint()
-
-        run_lm_phase(lm, lambda: residual_system(model, case, cfg, _batch(pool, lm_cfg, lm_gen)),
-                     lambda terms: _check_finite_values(terms, f"LM step {lm.steps_done + 1}",
+        self._lm_bar = _phase_progress(cfg.lm_steps, f"train {self.case.name} (LM)",
+                                       self.lm.steps_done, self.progress)
+        run_lm_phase(self.lm,
+                     lambda: residual_system(self.model, self.case, cfg,
+                                             _batch(self.pool, lm_cfg, self.lm_gen)),
+                     lambda terms: _check_finite_values(terms,
+                                                        f"LM step {self.lm.steps_done + 1}",
                                                         "raise pinn.lm_damping or shorten "
                                                         "pinn.lm_steps"),
-                     lm_step_done)
-        lm_bar.close()
-    if cfg.lbfgs_steps:
-        phase = PHASES.index("lbfgs")
-        if cfg.lbfgs_dtype == "float64" and next(model.parameters()).dtype != torch.float64:
-            model.double()  # float64 polish: the line search resolves smaller loss changes
-        pool = _cast_pool(pool, next(model.parameters()).dtype)
+                     self._lm_step_done)
+        self._lm_bar.close()
+
+    def _lm_step_done(self, values: dict[str, float]) -> None:
+        """After one LM step: log its row (loss and terms of the batch before the step, the
+        damping μ), validate the averaged iterate every ``lm_val_every`` steps and at the
+        end, call the callbacks and checkpoint every ``lm_checkpoint_every`` steps."""
+        cfg, lm = self.cfg, self.lm
+        self.step += 1
+        self._lm_bar.update(1, loss=values["loss"], damping=values["damping"])
+        self.record({k: values[k] for k in ("loss", *LOSS_TERMS)}, float("nan"),
+                    values["damping"])
+        if self.validation is not None and (lm.steps_done % cfg.lm_val_every == 0
+                                            or lm.steps_done == cfg.lm_steps):
+            with lm.averaged_parameters():  # the model the phase would hand on now
+                val = self.validate()
+            LOGGER.info("train %s: LM step %d/%d loss %.3e damping %.2e validation %.3e",
+                        self.case.name, lm.steps_done, cfg.lm_steps, values["loss"],
+                        values["damping"], val)
+        self._notify()
+        if lm.steps_done % cfg.lm_checkpoint_every == 0:
+            self.save_checkpoint()
+
+    def run_lbfgs(self) -> None:
+        """Phase 3: the L-BFGS polish of J (eq. loss_terms) on one fixed batch of
+        ``lbfgs_batch`` interior points (:func:`_lbfgs_polish`; in float64 with
+        ``lbfgs_dtype: float64``); logs one row, ``step`` advanced by the iterations done."""
+        cfg = self.cfg
+        self.phase = PHASES.index("lbfgs")
+        if cfg.lbfgs_dtype == "float64" and next(self.model.parameters()).dtype != torch.float64:
+            self.model.double()  # float64 polish: the line search resolves smaller loss changes
+        self.pool = _cast_pool(self.pool, next(self.model.parameters()).dtype)
         LOGGER.info("train %s: L-BFGS polish, at most %d iterations on %d interior points",
-                    case.name, cfg.lbfgs_steps, cfg.lbfgs_batch)
+                    self.case.name, cfg.lbfgs_steps, cfg.lbfgs_batch)
         polish_start = time.perf_counter()
-        values, iterations = _lbfgs_polish(model, case, cfg, pool, seed)
-        LOGGER.info("train %s: L-BFGS polish done, %d iterations in %s, loss %.3e", case.name,
-                    iterations, format_seconds(time.perf_counter() - polish_start),
+        values, iterations = _lbfgs_polish(self.model, self.case, cfg, self.pool, self.seed)
+        LOGGER.info("train %s: L-BFGS polish done, %d iterations in %s, loss %.3e",
+                    self.case.name, iterations,
+                    format_seconds(time.perf_counter() - polish_start),
                     values.get("loss", float("nan")))
-        step += iterations  # L-BFGS may stop before lbfgs_steps (tolerance reached)
-        record(values, float("nan"))
-    if validation is None:
-        val = float("nan")
-    elif log["val_step"] and log["val_step"][-1] == step:
-        val = log["val_rel_l2"][-1]
-    else:
-        val = validate()
-    seconds = wall()
-    arrays = {k: np.asarray(v, dtype=np.float64) for k, v in log.items()}
-    final = {k: last.get(k, float("nan")) for k in ("loss", *LOSS_TERMS)}
-    return TrainResult(model=model, log=arrays, train_seconds=seconds, final_losses=final,
-                       val_rel_l2=val, stop_reason=stop_reason, resumed_from_step=resumed_from,
-                       extra={"cpu_seconds": cpu(),
-                              "phase_labels": [_FIRST_ORDER_LABEL[cfg.optimizer], "LM",
-                                               "L-BFGS"]})
+        self.step += iterations  # L-BFGS may stop before lbfgs_steps (tolerance reached)
+        self.record(values, float("nan"))
+
+    # -- the result ----------------------------------------------------------------------------
+
+    def final_validation(self) -> float:
+        """The validation error of the final model: that of the last validation when it was
+        at the last step, else a new one (NaN without a validation set)."""
+        if self.validation is None:
+            return float("nan")
+        if self.log["val_step"] and self.log["val_step"][-1] == self.step:
+            return self.log["val_rel_l2"][-1]
+        return self.validate()
+
+    def result(self) -> TrainResult:
+        """The :class:`TrainResult` of the run: model, log arrays, clocks, the last logged
+        loss terms (eq. loss_terms), the final validation error and the stop reason."""
+        val = self.final_validation()
+        seconds = self.wall()
+        arrays = {k: np.asarray(v, dtype=np.float64) for k, v in self.log.items()}
+        final = {k: self.last.get(k, float("nan")) for k in ("loss", *LOSS_TERMS)}
+        return TrainResult(model=self.model, log=arrays, train_seconds=seconds,
+                           final_losses=final, val_rel_l2=val, stop_reason=self.stop_reason,
+                           resumed_from_step=self.resumed_from,
+                           extra={"cpu_seconds": self.cpu(),
+                                  "phase_labels": [_FIRST_ORDER_LABEL[self.cfg.optimizer],
+                                                   "LM", "L-BFGS"]})
 
 
 def _phase_progress(total: int, desc: str, done: int, show: bool) -> Progress | None:
