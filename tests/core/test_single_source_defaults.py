@@ -102,7 +102,7 @@ def test_a_case_without_paper_values_gets_generic_defaults_or_a_named_error() ->
         None, None, None)
     reference = ReferenceSettings.from_section(fill_section("reference", {}))
     assert (reference.nx, reference.dt) == (None, None)  # the case's ReferenceResolution
-    assert global_defaults() == {"seed": 0, "device": "auto",
+    assert global_defaults() == {"seed": 0, "device": "auto", "run": "paper",
                                  "paper_values": "config/paper_values.yaml"}
 
 

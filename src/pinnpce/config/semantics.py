@@ -322,8 +322,8 @@ def smpc_problems(config: Mapping[str, Any], known_cases: Any) -> list[tuple[str
         for i, item in enumerate(sweep):
             if not isinstance(item, dict):
                 continue
-            count = item.get("count", 1)
-            if item.get("kind") == "uniform" and count != 1:
+            count = item.get("count")  # filled by the schema (smpc.actuators.sweep items)
+            if item.get("kind") == "uniform" and count not in (None, 1):
                 problems.append((f"{where}[{i}]", (
                     f"{where}[{i}]: the uniform input is one actuator; drop count or set 1")))
             counts.append(1 if item.get("kind") == "uniform" else count)
@@ -338,9 +338,9 @@ def _loop_actuator_problems(case: str, case_class: Any,
                             smpc: Mapping[str, Any]) -> list[tuple[str, str]]:
     """``<case>.smpc.loop_actuators``: a non-uniform set needs the case's actuator shapes and
     not the shift map (``map: surrogate``); the uniform input is one actuator."""
-    loop = smpc.get("loop_actuators")
-    if not isinstance(loop, dict) or loop.get("kind", "uniform") == "uniform":
-        if isinstance(loop, dict) and loop.get("count", 1) != 1:
+    loop = smpc.get("loop_actuators")  # filled by the schema: kind and count present
+    if not isinstance(loop, dict) or loop.get("kind") in (None, "uniform"):
+        if isinstance(loop, dict) and loop.get("count") not in (None, 1):
             where = f"{case}.smpc.loop_actuators.count"
             return [(where, f"{where}: the uniform input is one actuator; drop count or set 1")]
         return []

@@ -4,7 +4,8 @@ A uniform input U(t) only sets the spatial mean and translates the wave (docs/AR
 Controls), so the paper's Burgers and KdV references are out of its reach. The sweep runs,
 for each actuator set of ``smpc.actuators.sweep`` (e.g. 1 uniform, 4 and 16 Fourier modes),
 the measured-state experiment (:func:`~pinnpce.smpc.measured_experiment.run_measured_experiment`,
-without chance constraints and without the no-learning comparison) beside its best open-loop
+without chance constraints and without the no-learning comparison; the N_s Gauss-node plants
+and ``smpc.actuators.n_true`` true-ξ plants, not ``smpc.n_true``) beside its best open-loop
 bound (the whole-horizon optimum on the PINN-PCE model under the prior, applied to the
 plant: what the set achieves without feedback), at the report times τ of
 ``smpc.report_times``:
@@ -24,7 +25,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -94,7 +95,8 @@ def run_actuator_sweep(case: PDECase, datasets: Mapping[str, np.ndarray],
                       f"case {case.name!r} has no actuator shapes: no sweep")
         logger.info("%s: %s", case.name, sweep.note)
         return sweep
-    free = settings.with_chance(enabled=False)
+    # E over the node plants is what the sweep reports: few true plants (timing samples only)
+    free = replace(settings.with_chance(enabled=False), n_true=int(settings.actuators.n_true))
     for actuators in sets:
         logger.info("%s: actuator sweep, %s x %d", case.name, actuators.kind, actuators.count)
         sweep.experiments.append(run_measured_experiment(

@@ -46,17 +46,19 @@ UNIFORM_INPUT = ActuatorSettings("uniform", 1, None)
 @dataclass(frozen=True)
 class ActuatorSweepSettings:
     """``smpc.actuators``: the actuator sets of the distributed-actuation sweep (each a
-    mapping ``{kind, count}``) and the bump width; :meth:`sets` as :class:`ActuatorSettings`."""
+    mapping ``{kind, count}``), the bump width and the true-ξ plants of each sweep loop;
+    :meth:`sets` as :class:`ActuatorSettings`."""
 
     sweep: tuple[Any, ...]
     width: float | None
+    n_true: int
 
     def sets(self) -> tuple[ActuatorSettings, ...]:
         """The sweep's actuator sets (``uniform`` has count 1), in config order."""
         out = []
         for item in self.sweep:
             kind = str(item["kind"])
-            count = 1 if kind == "uniform" else int(item.get("count", 1))
+            count = 1 if kind == "uniform" else int(item["count"])  # filled by the schema
             out.append(ActuatorSettings(kind, count, self.width))
         return tuple(out)
 

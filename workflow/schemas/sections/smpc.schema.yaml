@@ -156,6 +156,11 @@ properties:
         exclusiveMinimum: 0
         default: null
         description: bump width (null = L/(2 count))
+      n_true:
+        type: integer
+        minimum: 1
+        default: 4
+        description: "true-xi plants of each sweep loop besides the N_s Gauss-node plants (the sweep's tracking metrics are E over the node plants, so the true plants only add timing samples; smpc.n_true is not used: 64 true plants made the paper-config Burgers sweep take hours)"
     additionalProperties: false
   loop_actuators:
     type: object
