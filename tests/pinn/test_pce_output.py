@@ -207,7 +207,7 @@ def test_ns_ablation_turns_pce_output_off_for_ns_only():
     variant = root / "ablations" / "ns_pce_output_off.yaml"
     base = load_config(root / "config.yaml")
     config = load_config([root / "config.yaml", variant])
-    assert set(yaml.safe_load(variant.read_text())) == {"ns"}
+    assert set(yaml.safe_load(variant.read_text())) == {"run", "ns"}  # its run and the ns section
     for case in config["cases"]:
         a = pinn_config_from_params(stage_params(base, case, "train")["pinn"]).to_dict()
         b = pinn_config_from_params(stage_params(config, case, "train")["pinn"]).to_dict()

@@ -63,6 +63,9 @@ def test_per_case_captions_are_generated_not_written_per_case() -> None:
     for case in CASES:
         for prefix in EXTRA_PREFIXES:
             name = f"{prefix}{case}"
+            if name not in figures_stage.FIGURE_SPECS:  # the sweep: cases with actuator shapes
+                assert prefix == "fig_actuator_sweep_" and case == "ns", name
+                continue
             assert f"case {case}" in _caption(name), name
             assert not (REPO / "workflow" / "report" / f"{name}.rst").exists(), name
     for name in PAPER_LABELS:

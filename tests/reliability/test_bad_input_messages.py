@@ -128,4 +128,4 @@ def test_unknown_figure_lists_known_ones(capsys: pytest.CaptureFixture[str]) -> 
 
 def test_standalone_stage_needs_a_case(capsys: pytest.CaptureFixture[str]) -> None:
     status, err = run(capsys, "train", "--config", "config/quick.yaml")
-    assert status == 2 and "pinnpce train needs --case (one of burgers, kdv, ns)" in err
+    assert status == 2 and "pinnpce train needs --case (one of burgers, kdv, ns, " in err

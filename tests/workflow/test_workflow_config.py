@@ -419,8 +419,10 @@ def ablation_of(quick: dict, run: str, case: str, section: str, **values: object
 def test_stage_roots_share_the_stages_whose_params_and_upstream_are_equal(quick: dict) -> None:
     own, paper = Path("results/runs/rho"), Path("results")
     roots = cfg.stage_roots(ablation_of(quick, "rho", "ns", "smpc", rho=0.5), quick)
+    # the actuator sweep reads smpc (rho) too; for NS (no actuator shapes) it writes an
+    # empty artifact in seconds, so its rerun under the run is cheap
     assert {key for key, root in roots.items() if root == own} == \
-        {("ns", "smpc"), ("ns", "baseline")}
+        {("ns", "smpc"), ("ns", "baseline"), ("ns", "actuator_sweep")}
     assert all(root in (own, paper) for root in roots.values())
     roots = cfg.stage_roots(ablation_of(quick, "bc", "burgers", "pinn", bc="penalty"), quick)
     assert {key for key, root in roots.items() if root != paper} == \

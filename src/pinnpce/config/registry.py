@@ -215,7 +215,8 @@ STAGE_SPECS: dict[str, StageSpec] = {spec.name: spec for spec in (
         inputs={"fields": Upstream("project", "fields"),
                 "reference": Upstream("reference", "fields")},
         outputs={"sweep": "actuator_sweep.h5"},
-        excludes={"smpc": ("chance", "verification", "loop_actuators")},
+        # the sweep runs field states with actuator shapes: never the QP controller
+        excludes={"smpc": ("chance", "verification", "loop_actuators", "qp_solver")},
         resources=Resources(threads=1, mem_mb=4000, runtime=240)),
     StageSpec(
         name="figures", rule="figures", folder="figures", per_case=False,
