@@ -412,7 +412,8 @@ class Trainer:
     batch generators (in this order: it fixes the random numbers each consumes), and
     resumes from ``checkpoint_path`` (:meth:`restore_checkpoint`). :meth:`run` then runs
     :meth:`run_first_order`, :meth:`run_lm` (``lm_steps`` > 0) and :meth:`run_lbfgs`
-    (``lbfgs_steps`` > 0) and returns :meth:`result`. Arguments as in :func:`train`.
+    (``lbfgs_steps`` > 0) and returns :meth:`result`. Arguments as in :func:`train`;
+    nodes: (N_s,) the Gauss nodes in ξ trained with the collocation points.
 
     Attributes:
         model: the network being trained; pool: the collocation pools as tensors.
