@@ -10,6 +10,7 @@ Target: the run under 10 minutes on 2 cores (`pytest -m e2e` runs only this file
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import shutil
@@ -56,7 +57,12 @@ CONTRACT_NS = (
 
 
 def contract_keys() -> list[str]:
-    keys = [f"{case}.{metric}" for case in CASES for metric in CONTRACT_PER_CASE]
+    """The contract's keys for the quick config's cases (``smpc.violation_rate`` only where the
+    case's chance constraint is enabled: allen_cahn's is off)."""
+    quick = quick_config()
+    keys = [f"{case}.{metric}" for case in CASES for metric in CONTRACT_PER_CASE
+            if metric != "smpc.violation_rate"
+            or quick[case]["smpc"].get("chance", {}).get("enabled", True)]
     return keys + (list(CONTRACT_NS) if "ns" in CASES else [])
 
 
@@ -182,9 +188,16 @@ def test_smpc_edit_reruns_smpc_downstream_on_real_artifacts(run_copy: Path) -> N
     key, value = bumped_setting(case, "smpc")
     edit_config(run_copy / QUICK, case, "smpc", key, value)
     jobs = set(dry_run(run_copy, "--configfile", QUICK))
-    expected = ({("smpc", case), ("mc_smpc_baseline", case), ("tables", None),
-                 ("provenance", None), ("all", None)}
-                | figure_jobs({(case, "smpc"), (case, "baseline")}))
+    before = quick_config()
+    after = copy.deepcopy(before)
+    after[case]["smpc"][key] = value
+    touched = {(case, "smpc"), (case, "baseline")}
+    if stage_params(after, case, "actuator_sweep") != stage_params(before, case,
+                                                                   "actuator_sweep"):
+        touched.add((case, "actuator_sweep"))  # the sweep reads smpc too (not chance)
+    expected = ({(RULE_NAMES[stage], case) for _, stage in touched}
+                | {("tables", None), ("provenance", None), ("all", None)}
+                | figure_jobs(touched))
     assert jobs == expected, sorted(jobs ^ expected, key=str)
 
 

@@ -267,7 +267,9 @@ def changed_stages(overlay: dict) -> set[tuple[str, str]]:
         for stage in CASE_STAGES:
             spec = STAGE_SPECS[stage]
             upstream = {up.stage for up in spec.inputs.values()}
-            if sections & set(spec.reads) or top & set(spec.reads) \
+            read = {s for s in sections & set(spec.reads)  # keys the stage excludes: not read
+                    if not set(overlay[case][s]) <= set(spec.excludes.get(s, ()))}
+            if read or top & set(spec.reads) \
                     or any((case, up) in changed for up in upstream):
                 changed.add((case, stage))
     return changed

@@ -163,13 +163,14 @@ def sweep_metrics(sweep: ActuatorSweep) -> dict[str, float]:
 
     ``tracking_rel_l2_<t>`` and ``best_rel_l2_<t>`` at each report time (suffix ``t<τ>``,
     ``.`` written ``p``), ``tracking_rel_l2_max``, ``best_rel_l2_max``, ``tracking_vs_best_max``
-    (max over τ of tracking/best), ``solve_ms_median``, ``update_ms_median``, ``n_fallback``.
+    (max over τ of tracking/best), ``solve_ms_median``, ``update_ms_median``, ``n_fallback``;
+    and ``<case>.actuators.n_sets``, the actuator sets swept (0: no sweep, e.g. NS).
     """
     ds, _ = sweep_datasets(sweep)
-    out: dict[str, float] = {}
+    name = sweep.case.name
+    out: dict[str, float] = {f"{name}.actuators.n_sets": float(len(sweep.experiments))}
     if not sweep.experiments:
         return out
-    name = sweep.case.name
     for i, actuators in enumerate(sweep.sets):
         group = f"{name}.actuators.{actuators.label}"
         track, best = ds["tracking_rel_l2"][i], ds["best_rel_l2"][i]

@@ -81,7 +81,8 @@ class QPController(HorizonController):
             )
         if solver not in QP_SOLVERS:
             raise ValueError(f"smpc.qp_solver must be one of {QP_SOLVERS}, got {solver!r}")
-        if solver == "OSQP" and constraints is not None and constraints.tightened:
+        if solver == "OSQP" and constraints is not None and constraints.tightened \
+                and constraints.quantile_kind != "pce":  # pce: linear rows, OSQP handles them
             # not refused: every such solve fails inside cvxpy and takes the fallback path,
             # which is how the failure handling is exercised (tests/reliability)
             logger.warning("smpc.qp_solver: OSQP cannot handle the second-order-cone tightened "
