@@ -34,6 +34,7 @@ def test_failed_qp_solves_are_logged_counted_and_the_loop_goes_on(
     config[CASE]["smpc"]["qp_solver"] = "OSQP"
     config[CASE]["smpc"]["controller"] = "qp"
     config[CASE]["smpc"]["chance"]["quantile"] = "gaussian"  # the second-order-cone form
+    config[CASE]["smpc"]["feedback"] = "none"  # the loop whose per-loop fallbacks are metrics
     params = stage_params(config, CASE, "smpc")
     inputs = artifact_paths(CASE, "smpc", repo / "results")["inputs"]
     outputs = {"closed_loop": tmp_path / "closed_loop.h5", "metrics": tmp_path / "metrics.json"}

@@ -150,7 +150,10 @@ def test_metrics_json_has_every_contract_key(quick_run: tuple[Path, float]) -> N
     for token in tokens:
         if token.startswith("<case>."):
             for case in CASES:
-                assert token.replace("<case>", case) in metrics, token
+                key = token.replace("<case>", case)
+                # allen_cahn's chance constraint is off: no violation rate (contract_keys)
+                assert key in metrics or (token == "<case>.smpc.violation_rate"
+                                          and key not in contract_keys()), key
         elif token.startswith("ns.") and "ns" in CASES:
             assert token in metrics, token
 
