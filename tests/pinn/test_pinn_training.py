@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+from nan_cases import NaNResidualFrom
 
 from pinnpce.pdes import get_case
 from pinnpce.pinn.collocation import build_pools
@@ -30,19 +31,6 @@ class _Interrupted(Exception):
     pass
 
 
-class _NaNAfter:
-    """A case whose residual turns NaN from its ``at``-th evaluation on (one per step)."""
-
-    def __init__(self, case, at: int) -> None:
-        self._case, self.at, self.calls = case, at, 0
-
-    def __getattr__(self, name):
-        return getattr(self._case, name)
-
-    def residual(self, d, nu, forcing=0.0):
-        self.calls += 1
-        r = self._case.residual(d, nu, forcing)
-        return tuple(x * float("nan") for x in r) if self.calls >= self.at else r
 
 
 def _full_pool_loss(model, case, cfg) -> float:
@@ -100,7 +88,7 @@ def test_resume_equals_uninterrupted_run(tmp_path):
 
 
 def test_nan_guard_names_term_and_step():
-    case = _NaNAfter(get_case("burgers"), at=3)
+    case = NaNResidualFrom(get_case("burgers"), at=3)
     with pytest.raises(TrainingDivergedError, match=r"step 3: loss_pde is nan; lower pinn.lr"):
         train(case, TINY, NODES, seed=0, device="cpu", progress=False)
 

@@ -8,6 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+from nan_cases import NaNResidualFrom
 
 from pinnpce.pdes import get_case
 from pinnpce.pinn.config import PinnConfig, PinnConfigError
@@ -101,23 +102,11 @@ def test_lm_phase_is_deterministic():
         assert torch.equal(x, y)
 
 
-class _NaNFrom:
-    """A case whose residual turns NaN from its ``at``-th evaluation on."""
-
-    def __init__(self, case, at: int) -> None:
-        self._case, self.at, self.calls = case, at, 0
-
-    def __getattr__(self, name):
-        return getattr(self._case, name)
-
-    def residual(self, d, nu, forcing=0.0):
-        self.calls += 1
-        r = self._case.residual(d, nu, forcing)
-        return tuple(x * float("nan") for x in r) if self.calls >= self.at else r
 
 
 def test_nan_guard_names_the_lm_step():
-    case = _NaNFrom(get_case("burgers"), at=TINY.steps + 1)  # one residual call per Adam step
+    # one residual call per Adam step: NaN from the first LM step on
+    case = NaNResidualFrom(get_case("burgers"), at=TINY.steps + 1)
     with pytest.raises(TrainingDivergedError, match=r"LM step 1: loss_pde is nan"):
         train(case, TINY, NODES, seed=0, device="cpu", progress=False)
 
