@@ -47,6 +47,7 @@ from pinnpce.config import (
     stage_params,
 )
 from pinnpce.progress import format_seconds
+from pinnpce.reporting.metric_kinds import is_wall_clock
 
 __all__ = ["main", "build_parser", "summary_line"]
 
@@ -190,10 +191,10 @@ _HEADLINE_FIRST = ("val_rel_l2", "mean_rel_l2_max", "std_rel_l2_max", "r_fit", "
 
 
 def _is_timing(key: str) -> bool:
-    """A timing or count metric (``*_ms_median``, ``train_seconds``, ``n_updates``...)."""
+    """A timing or count metric (``*_ms_median``, ``train_seconds``, ``n_updates``...):
+    a wall-clock one (``pinnpce.reporting.metric_kinds``) or a count."""
     name = key.rsplit(".", 1)[-1]
-    return name.endswith(_NOT_HEADLINE) or "_ms_" in name or "seconds" in name or \
-        name.startswith("n_")
+    return name.endswith(_NOT_HEADLINE) or is_wall_clock(name) or name.startswith("n_")
 
 
 def summary_line(stage: str, case: str | None, wall: float, cpu: float,

@@ -27,8 +27,8 @@ What it does, in order (each step bounded by one overall deadline, ``--timeout``
    (each read through ``pinnpce.io.read_artifact``, which verifies its checksums),
    the trained weights in every ``pinn/model.pt`` bitwise, every metric of
    ``tables/metrics.json`` exactly, all except wall-clock measurements (names with
-   seconds, _ms, speedup, wall or time: the rule of
-   ``tests/reliability/test_determinism.py``); and that both runs' files record the
+   seconds, _ms, speedup, wall, time or break_even: ``pinnpce.reporting.metric_kinds``,
+   also the rule of ``tests/reliability/test_determinism.py``); and that both runs' files record the
    same provenance: the repository's HEAD commit and dirty flag, and per file the
    same config hash;
 6. always (also on failure, Ctrl-C, SIGTERM or timeout) cancels the jobs, stops the
@@ -63,9 +63,6 @@ PROGRAMS = ("munged", "slurmctld", "slurmd", "sbatch", "sinfo", "squeue", "scanc
 PACKAGES = ("slurm-wlm", "munge")
 #: Memory left to the operating system when sizing the node (MB).
 MEMORY_MARGIN_MB = 1024
-#: Metric names with these words are wall-clock measurements that no two runs share
-#: (the rule of tests/reliability/test_determinism.py).
-TIMING_WORDS = ("seconds", "_ms", "speedup", "wall", "time")
 #: Seconds the cleanup may take beyond the deadline (cancel, stop, sweep).
 CLEANUP_SECONDS = 60
 
@@ -513,19 +510,28 @@ def result_files(tree: Path) -> set[str]:
 
 
 def is_timing(key: str) -> bool:
-    return any(word in key.lower() for word in TIMING_WORDS)
+    """A wall-clock metric or array name (``pinnpce.reporting.metric_kinds``)."""
+    from pinnpce.reporting.metric_kinds import is_wall_clock
+
+    return is_wall_clock(key)
 
 
 def compare_metrics(one: dict[str, float], two: dict[str, float]) -> list[str]:
-    """Differences between two merged ``metrics.json``: keys, then non-timing values."""
+    """Differences between two merged ``metrics.json``: non-timing keys, then their values.
+
+    Wall-clock metrics are left out of both (``pinnpce.reporting.metric_kinds``): some of
+    them exist only where a measured time came out one way (``break_even_loops_<v>``).
+    """
     problems = []
-    if one.keys() != two.keys():
-        problems.append(f"metric keys differ: only local {sorted(one.keys() - two.keys())}, "
-                        f"only SLURM {sorted(two.keys() - one.keys())}")
-    for key in sorted(one.keys() & two.keys()):
+    kept_one = {key for key in one if not is_timing(key)}
+    kept_two = {key for key in two if not is_timing(key)}
+    if kept_one != kept_two:
+        problems.append(f"metric keys differ: only local {sorted(kept_one - kept_two)}, "
+                        f"only SLURM {sorted(kept_two - kept_one)}")
+    for key in sorted(kept_one & kept_two):
         a, b = one[key], two[key]
         same = a == b or (isinstance(a, float) and isinstance(b, float) and a != a and b != b)
-        if not is_timing(key) and not same:
+        if not same:
             problems.append(f"metric {key}: local {a!r}, SLURM {b!r}")
     return problems
 

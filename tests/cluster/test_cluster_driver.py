@@ -69,7 +69,7 @@ def test_driver_without_root_exits_at_once_with_one_line(tmp_path: Path) -> None
 
 def test_timing_names_follow_the_determinism_test() -> None:
     for name in ("ns.pinn.train_seconds", "solve_ms_median", "kdv.smpc.speedup_online",
-                 "val_wall_seconds", "solve_time"):
+                 "val_wall_seconds", "solve_time", "burgers.smpc.break_even_loops_c"):
         assert driver.is_timing(name), name
     for name in ("coefficients", "ns.pce.mean_rel_l2_max", "burgers.smpc.violation_rate"):
         assert not driver.is_timing(name), name
@@ -81,6 +81,15 @@ def test_metric_comparison_ignores_only_timings() -> None:
     problems = driver.compare_metrics(one, {**one, "a.pce.err": 0.5000000001})
     assert len(problems) == 1 and "a.pce.err" in problems[0]
     assert driver.compare_metrics(one, {"a.pce.err": 0.5})  # a missing key
+
+
+def test_a_wall_clock_metric_present_in_one_run_only_is_no_difference() -> None:
+    """break_even_loops_<v> is written only where the variant's loop was measured slower
+    (the CI failure of stop 17: SLURM had burgers.smpc.break_even_loops_c, local not)."""
+    one = {"a.pce.err": 0.5, "a.smpc.break_even_loops_a": 3.1}
+    two = {**one, "a.smpc.break_even_loops_a": 5.5, "a.smpc.break_even_loops_c": 0.2}
+    assert driver.compare_metrics(one, two) == []
+    assert driver.compare_metrics(one, {**two, "a.smpc.violation_rate": 0.0})
 
 
 def test_array_comparison_is_bitwise(tmp_path: Path) -> None:

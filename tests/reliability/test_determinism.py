@@ -22,17 +22,11 @@ from workflow_helpers import QUICK, copy_repo, shared_quick_run, snakemake
 
 from pinnpce.config import CASE_STAGES, artifact_paths
 from pinnpce.io import read_artifact
+from pinnpce.reporting.metric_kinds import deterministic_keys
 
 pytestmark = pytest.mark.slow
 
 CASE = "burgers"
-TIMING_WORDS = ("seconds", "_ms", "speedup", "wall", "time")
-
-
-def is_timing(key: str) -> bool:
-    return any(word in key.lower() for word in TIMING_WORDS)
-
-
 def metrics_of(repo: Path) -> dict[str, float]:
     merged: dict[str, float] = {}
     for stage in CASE_STAGES:
@@ -68,8 +62,8 @@ def test_same_seed_gives_identical_coefficients_and_metrics(first_run: Path,
         for name in one:
             assert np.array_equal(one[name], two[name], equal_nan=True), f"{stage}: {name}"
     one, two = metrics_of(first_run), metrics_of(second)
-    assert one.keys() == two.keys()
-    compared = [key for key in one if not is_timing(key)]
+    assert deterministic_keys(one) == deterministic_keys(two)
+    compared = sorted(deterministic_keys(one))
     assert len(compared) >= 10, compared
     differing = {key: (one[key], two[key]) for key in compared
                  if not (one[key] == two[key] or (one[key] != one[key] and two[key] != two[key]))}
