@@ -47,7 +47,6 @@ from pinnpce.config import (
     stage_params,
 )
 from pinnpce.progress import format_seconds
-from pinnpce.reporting.metric_kinds import is_wall_clock
 
 __all__ = ["main", "build_parser", "summary_line"]
 
@@ -193,6 +192,10 @@ _HEADLINE_FIRST = ("val_rel_l2", "mean_rel_l2_max", "std_rel_l2_max", "r_fit", "
 def _is_timing(key: str) -> bool:
     """A timing or count metric (``*_ms_median``, ``train_seconds``, ``n_updates``...):
     a wall-clock one (``pinnpce.reporting.metric_kinds``) or a count."""
+    # imported here: ``pinnpce.reporting`` pulls in h5py, which a figure or smpc job's start
+    # should not pay for before it needs it
+    from pinnpce.reporting.metric_kinds import is_wall_clock
+
     name = key.rsplit(".", 1)[-1]
     return name.endswith(_NOT_HEADLINE) or is_wall_clock(name) or name.startswith("n_")
 

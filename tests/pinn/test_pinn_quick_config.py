@@ -1,4 +1,10 @@
-"""The train stage on config/quick.yaml: each case trains in seconds and learns something."""
+"""The train stage on config/quick.yaml: each case trains in seconds and learns something.
+
+Burgers is trained here, in-process (``pinnpce.stages.train.run`` with one thread); every
+case of the quick config is checked by the same :func:`check_trained` on what the suite's
+shared quick run trained through ``snakemake`` (``test_pinn_quick_run.py``), so the suite
+trains each quick model once.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +12,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from pinnpce.config import load_config, stage_params
 from pinnpce.io import read_artifact, read_json
@@ -14,12 +19,40 @@ from pinnpce.pinn.surrogate import load_surrogate
 from pinnpce.stages import train as train_stage
 
 ROOT = Path(__file__).resolve().parents[2]
+
 LOG_FIELDS = ("step", "loss", "loss_pde", "loss_ic", "loss_bc", "lr", "wall_seconds",
               "val_step", "val_rel_l2", "val_wall_seconds")
+#: CPU seconds one quick training may take. quick.yaml is read merged over config.yaml, as
+#: Snakemake does (so the paper's L-BFGS polish and loss weights apply): measured 7 s
+#: (Burgers), 38 s (KdV), 42 s (NS) of process time on a quiet 2-core machine.
+CPU_SECONDS_LIMIT = 90.0
+#: Largest final validation error (relative L2 on the validation grid) a quick model may
+#: have. The three paper cases: 0.3 (measured 0.25 Burgers, 0.007 KdV, 0.001 NS).
+#: Allen-Cahn's quick model (400 AdamW steps, soft IC, no L-BFGS: it is in the quick run to
+#: take the fourth case through every stage, not for accuracy) measured 0.65: it must beat
+#: the zero prediction (error 1), no more.
+VAL_REL_L2_LIMIT = {"burgers": 0.3, "kdv": 0.3, "ns": 0.3, "allen_cahn": 1.0}
 
 
-@pytest.mark.parametrize("case", ["burgers", "kdv", "ns"])
-def test_quick_config_trains_each_case_in_seconds(case, tmp_path):
+def check_trained(case: str, metrics: dict, log_h5: Path, model: Path) -> None:
+    """What a quick training must have reached: metrics of the case, a logged loss at least
+    halved from the first logged step, a validation error in (0, VAL_REL_L2_LIMIT[case]) with
+    >= 2 finite validation points, and a model file that loads as that case's surrogate.
+
+    Measured loss reduction from the first logged step: 2.4x (Burgers, hard IC, so no IC
+    misfit in the first loss), 270x (KdV), 1200x (NS); final validation errors 0.25, 0.007,
+    0.001."""
+    assert metrics[f"{case}.pinn.train_seconds"] > 0
+    log = read_artifact(log_h5, "train_log", required=LOG_FIELDS).datasets
+    assert log["loss"][-1] < log["loss"][0] / 2.0, log["loss"]
+    val = metrics[f"{case}.pinn.train_val_rel_l2"]
+    assert 0.0 < val < VAL_REL_L2_LIMIT[case], val
+    assert len(log["val_rel_l2"]) >= 2 and np.all(np.isfinite(log["val_rel_l2"]))
+    assert load_surrogate(model).case.name == case
+
+
+def test_quick_config_trains_burgers_in_process_in_seconds(tmp_path: Path) -> None:
+    case = "burgers"
     config = load_config([ROOT / "config" / "config.yaml", ROOT / "config" / "quick.yaml"])
     params = stage_params(config, case, "train") | {"device": "cpu"}
     outputs = {"model": tmp_path / "model.pt", "log_h5": tmp_path / "train_log.h5",
@@ -28,19 +61,7 @@ def test_quick_config_trains_each_case_in_seconds(case, tmp_path):
     metrics = train_stage.run(case, params, {}, outputs, threads=1)
     cpu_seconds = time.process_time() - cpu_before
     assert read_json(outputs["metrics"]) == metrics
-    # CPU time, not wall time, so a busy shared machine does not fail it. quick.yaml is
-    # read merged over config.yaml, as Snakemake does (so the paper's L-BFGS polish and
-    # loss weights apply): measured 6 s (Burgers), 33 s (KdV, NS) at load 3.
-    assert cpu_seconds < 90.0
-    assert metrics[f"{case}.pinn.train_seconds"] > 0
+    # CPU time, not wall time, so a busy shared machine does not fail it.
+    assert cpu_seconds < CPU_SECONDS_LIMIT
     assert not (tmp_path / "checkpoint.pt").exists()
-    log = read_artifact(outputs["log_h5"], "train_log", required=LOG_FIELDS).datasets
-    # measured loss reduction from the first logged step (50): 2.4x (Burgers, hard IC, so
-    # no IC misfit in the first loss), 270x (KdV), 1200x (NS); final validation errors
-    # 0.25, 0.007, 0.001
-    assert log["loss"][-1] < log["loss"][0] / 2.0, log["loss"]
-    val = metrics[f"{case}.pinn.train_val_rel_l2"]
-    assert 0.0 < val < 0.3
-    assert len(log["val_rel_l2"]) >= 2 and np.all(np.isfinite(log["val_rel_l2"]))
-    surrogate = load_surrogate(outputs["model"])
-    assert surrogate.case.name == case
+    check_trained(case, metrics, outputs["log_h5"], outputs["model"])

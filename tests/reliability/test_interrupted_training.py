@@ -30,10 +30,14 @@ from pinnpce.io import read_artifact
 pytestmark = pytest.mark.slow
 
 TARGET = "results/burgers/pinn/model.pt"
+#: Long enough that the kill lands mid-run (it comes within 20 ms of the first checkpoint,
+#: at step 50 of 300) and that the resumed run goes through every phase after it (the rest of
+#: the first-order steps with their checkpoints, validation and the L-BFGS polish), short
+#: enough that the four trainings of this file stay under a minute on 2 cores.
 OVERRIDE = {
     "cases": ["burgers"],
-    "burgers": {"pinn": {"steps": 1500, "checkpoint_every": 50, "log_every": 50,
-                         "val_every": 750}},
+    "burgers": {"pinn": {"steps": 300, "checkpoint_every": 50, "log_every": 50,
+                         "val_every": 150, "lbfgs_steps": 100}},
 }
 
 
