@@ -33,11 +33,8 @@ venv: $(BIN)/activate
 reproduce: venv
 	. $(BIN)/activate && snakemake -j$(CORES) --resources mem_mb=$(MEM_MB) --profile profiles/default
 
-# The whole suite as two pytest sessions side by side (tests/run_suite.py): the workflow
-# half (-m "slow or e2e": the shared quick run and what reads it) and, at nice 19, the unit
-# half (its complement), which fills the cores the workflow half leaves idle.
 test: venv lint
-	. $(BIN)/activate && python tests/run_suite.py
+	. $(BIN)/activate && pytest -q --timeout=900 --durations=15
 
 # ruff, import layering, Snakefile formatting and Snakemake's own linter.
 lint: venv
