@@ -180,8 +180,8 @@ def _known_cases() -> dict[str, Any]:
 
 
 #: Endings of a metric's last name part that mark timings or counts, left out of the
-#: summary's headline.
-_NOT_HEADLINE = ("seconds", "_ms", "_s", "count", "nfev", "steps")
+#: summary's headline (beside the wall-clock words of ``pinnpce.reporting.metric_kinds``).
+_NOT_HEADLINE = ("_s", "count", "nfev", "steps")
 #: metric names (last key segment) a stage's summary line shows first, in this order: the
 #: artifact contract's headline numbers (docs/ARCHITECTURE.md)
 _HEADLINE_FIRST = ("val_rel_l2", "mean_rel_l2_max", "std_rel_l2_max", "r_fit", "mean_rel",

@@ -522,9 +522,10 @@ def compare_metrics(one: dict[str, float], two: dict[str, float]) -> list[str]:
     Wall-clock metrics are left out of both (``pinnpce.reporting.metric_kinds``): some of
     them exist only where a measured time came out one way (``break_even_loops_<v>``).
     """
+    from pinnpce.reporting.metric_kinds import deterministic_keys
+
     problems = []
-    kept_one = {key for key in one if not is_timing(key)}
-    kept_two = {key for key in two if not is_timing(key)}
+    kept_one, kept_two = deterministic_keys(one), deterministic_keys(two)
     if kept_one != kept_two:
         problems.append(f"metric keys differ: only local {sorted(kept_one - kept_two)}, "
                         f"only SLURM {sorted(kept_two - kept_one)}")
