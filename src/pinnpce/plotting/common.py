@@ -85,6 +85,9 @@ def save_figure(fig: Figure, outputs: Sequence[PathLike]) -> list[Path]:
                 fig.savefig(tmp, format=path.suffix[1:],
                             metadata=figure_metadata(path.suffix[1:]))
             written.append(path)
+            # The first save placed the axes (constrained layout); later formats keep
+            # those positions instead of solving the layout again.
+            fig.set_layout_engine("none")
     finally:
         plt.close(fig)
     return written
