@@ -27,7 +27,7 @@ kdv:
   reference: {}
   decay: {}
   validate: {mc_samples: 1000, mc_seeds: 3, reference_mc_samples: 200, reference_mc_seeds: 2, mc_stride: {t: 10, x: 4}, times: [0.5, 1, 2]}
-  smpc: {n_true: 16, chance: {epsilon_p: measured, delta_sweep: [0.05, 0.2]}, actuators: {sweep: [{kind: uniform}, {kind: fourier, count: 4}]}}
+  smpc: {n_true: 8, chance: {epsilon_p: measured, delta_sweep: [0.05, 0.2]}, actuators: {sweep: [{kind: uniform}, {kind: fourier, count: 4}]}}
   baseline: {mc_samples: 2000, timed_updates: 2, sample_counts: [100, 500]}
 
 ns:
@@ -39,7 +39,7 @@ ns:
   reference: {}
   decay: {}
   validate: {mc_samples: 1000, mc_seeds: 3, mc_stride: {t: 5, x: 2, y: 2}, times: [1, 3, 5]}
-  smpc: {n_true: 16, chance: {epsilon_p: measured, delta_sweep: [0.05, 0.2]}}
+  smpc: {n_true: 8, chance: {epsilon_p: measured, delta_sweep: [0.05, 0.2]}}
   baseline: {mc_samples: 2000, timed_updates: 2, sample_counts: [100, 500]}
 
 allen_cahn:  # the extra case at smoke size (SMPC: 5 updates over t in [0, 0.5], horizon 5, SLSQP capped at 10 iterations; config.yaml has the full setting)
