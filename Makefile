@@ -33,8 +33,11 @@ venv: $(BIN)/activate
 reproduce: venv
 	. $(BIN)/activate && snakemake -j$(CORES) --resources mem_mb=$(MEM_MB) --profile profiles/default
 
+# The whole suite as two pytest sessions side by side (tests/run_suite.py): the tests that
+# read the shared quick run (-m quick_run) and, at nice 19, the rest, which fills the cores
+# the quick run leaves idle.
 test: venv lint
-	. $(BIN)/activate && pytest -q --timeout=900 --durations=15
+	. $(BIN)/activate && python tests/run_suite.py
 
 # ruff, import layering, Snakefile formatting and Snakemake's own linter.
 lint: venv
@@ -54,8 +57,8 @@ test-cluster: venv
 lock:
 	test -x $(LOCK_VENV)/bin/pip-compile || \
 	    ($(PYTHON) -m venv $(LOCK_VENV) && $(LOCK_VENV)/bin/pip install --quiet $(PIP_TOOLS))
-	$(LOCK_VENV)/bin/pip-compile --quiet --generate-hashes --extra test --extra slurm \
-	    --strip-extras --no-emit-index-url --no-emit-find-links --custom-compile-command "make lock" \
+	CUSTOM_COMPILE_COMMAND="make lock" $(LOCK_VENV)/bin/pip-compile --quiet --generate-hashes \
+	    --extra test --extra slurm --strip-extras --no-emit-index-url --no-emit-find-links \
 	    --unsafe-package torch --unsafe-package pip --unsafe-package distribute \
 	    $(if $(UPGRADE),--upgrade) -c $(TORCH) -o $(LOCK) pyproject.toml
 	$(PYTHON) workflow/envs/conda_env_from_lock.py $(LOCK) $(TORCH) $(CONDA_ENV)

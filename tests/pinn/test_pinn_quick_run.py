@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_pinn_quick_config import CPU_SECONDS_LIMIT, check_trained  # noqa: E402
 from workflow_helpers import CASES, shared_quick_run  # noqa: E402
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.quick_run]
 
 
 @pytest.fixture(scope="module")

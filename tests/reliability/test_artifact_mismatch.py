@@ -17,7 +17,7 @@ from workflow_helpers import quick_config, shared_quick_run
 from pinnpce import cli
 from pinnpce.config import artifact_paths, stage_params
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.quick_run]
 
 CASE = "burgers"
 

@@ -3,7 +3,9 @@ coefficients and metrics on CPU; a different seed changes them.
 
 Run 1 is the session's full quick run (shared with test_end_to_end.py); run 2 redoes
 Burgers' whole per-case chain (train, reference, project, decay, validate, smpc,
-baseline) in a fresh copy. Compared bitwise: every dataset of fields.h5 and
+baseline) in a fresh copy, and run 3, at seed 1, its train and project stages in another
+copy; runs 2 and 3 go side by side (two Snakemake processes, -j2 each: run 3 fills the
+cores run 2's chain leaves idle). Compared bitwise: every dataset of fields.h5 and
 reference.h5 and every metric, except wall-clock measurements (keys naming seconds,
 milliseconds, speedups or times), which no two runs share. Both runs use one thread
 per job (OMP_NUM_THREADS=1, torch.set_num_threads(threads)), so floating-point sums
@@ -13,20 +15,24 @@ are reduced in the same order.
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-from workflow_helpers import QUICK, copy_repo, shared_quick_run, snakemake
+from workflow_helpers import QUICK, copy_repo, job_env, shared_quick_run
 
 from pinnpce.config import CASE_STAGES, artifact_paths
 from pinnpce.io import read_artifact
 from pinnpce.reporting.metric_kinds import deterministic_keys
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.quick_run]
 
 CASE = "burgers"
+
+
 def metrics_of(repo: Path) -> dict[str, float]:
     merged: dict[str, float] = {}
     for stage in CASE_STAGES:
@@ -52,10 +58,55 @@ def chain_targets() -> list[str]:
             for stage in CASE_STAGES]
 
 
+def snakemake_popen(repo: Path, *args: str, log: Path) -> subprocess.Popen:
+    """``snakemake <args>`` in ``repo``, started and not waited for; output to ``log``."""
+    with open(log, "w") as out:
+        return subprocess.Popen([sys.executable, "-m", "snakemake", *args], cwd=repo,
+                                env=job_env(repo), stdout=out, stderr=subprocess.STDOUT)
+
+
+def wait_for(process: subprocess.Popen, log: Path, what: str, timeout: float = 1200) -> None:
+    try:
+        code = process.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
+        raise AssertionError(f"{what}: snakemake ran past {timeout:.0f} s") from None
+    assert code == 0, f"{what}: snakemake failed ({code}):\n{log.read_text()[-6000:]}"
+
+
+@pytest.fixture(scope="module")
+def second_runs(first_run: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Run 2 (same seed, the whole Burgers chain) and run 3 (seed 1, train and project),
+    started together from copies of run 1 and both waited for."""
+    root = tmp_path_factory.mktemp("determinism")
+    same = copy_repo(root / "same", source=first_run)
+    other = copy_repo(root / "seed1", source=first_run)
+    override = other / "config" / "seed1.yaml"
+    override.write_text(yaml.safe_dump({"seed": 1}))
+    target = str(artifact_paths(CASE, "project", "results")["outputs"]["metrics"])
+    logs = {"same": root / "same.log", "seed1": root / "seed1.log"}
+    runs = {
+        "same": snakemake_popen(same, *chain_targets(), "-j2", "--configfile", QUICK,
+                                log=logs["same"]),
+        "seed1": snakemake_popen(other, target, "-j2", "--configfile", QUICK,
+                                 str(override.relative_to(other)), log=logs["seed1"]),
+    }
+    try:
+        for name, process in runs.items():
+            wait_for(process, logs[name], f"determinism run {name!r}")
+    finally:
+        for process in runs.values():
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+    return {"same": same, "seed1": other}
+
+
 def test_same_seed_gives_identical_coefficients_and_metrics(first_run: Path,
-                                                            tmp_path: Path) -> None:
-    second = copy_repo(tmp_path / "repo", source=first_run)
-    snakemake(second, *chain_targets(), "-j2", "--configfile", QUICK, check=True, timeout=1200)
+                                                            second_runs: dict[str, Path]
+                                                            ) -> None:
+    second = second_runs["same"]
     for stage, kind in (("project", "pce_fields"), ("reference", "reference_fields")):
         one, two = fields_of(first_run, stage, kind), fields_of(second, stage, kind)
         assert one.keys() == two.keys(), stage
@@ -70,13 +121,8 @@ def test_same_seed_gives_identical_coefficients_and_metrics(first_run: Path,
     assert not differing, f"metrics differ between same-seed runs: {differing}"
 
 
-def test_different_seed_changes_them(first_run: Path, tmp_path: Path) -> None:
-    other = copy_repo(tmp_path / "repo", source=first_run)
-    override = other / "config" / "seed1.yaml"
-    override.write_text(yaml.safe_dump({"seed": 1}))
-    target = str(artifact_paths(CASE, "project", "results")["outputs"]["metrics"])
-    snakemake(other, target, "-j2", "--configfile", QUICK, str(override.relative_to(other)),
-              check=True, timeout=1200)
+def test_different_seed_changes_them(first_run: Path, second_runs: dict[str, Path]) -> None:
+    other = second_runs["seed1"]
     one = fields_of(first_run, "project", "pce_fields")["coefficients"]
     two = fields_of(other, "project", "pce_fields")["coefficients"]
     assert one.shape == two.shape

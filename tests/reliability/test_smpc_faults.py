@@ -21,7 +21,7 @@ from pinnpce import cli
 from pinnpce.config import artifact_paths, stage_params
 from pinnpce.io import read_artifact
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.quick_run]
 
 CASE = "ns"
 

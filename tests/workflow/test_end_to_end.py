@@ -37,7 +37,7 @@ from pinnpce.io import config_sha256, read_provenance
 from pinnpce.reporting.provenance_table import RECORDED_SUFFIXES
 from pinnpce.stages.figures import FIGURES
 
-pytestmark = pytest.mark.e2e
+pytestmark = [pytest.mark.e2e, pytest.mark.quick_run]
 
 TIME_LIMIT_SECONDS = 600
 

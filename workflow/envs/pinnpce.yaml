@@ -31,6 +31,7 @@ dependencies:
       - cycler==0.12.1
       - docutils==0.22.4
       - dpath==2.2.0
+      - execnet==2.1.2
       - fastjsonschema==2.22.3
       - filelock==4.6.1
       - fonttools==4.69.1
@@ -80,6 +81,7 @@ dependencies:
       - pyparsing==3.3.3
       - pytest==9.2.0
       - pytest-timeout==2.4.0
+      - pytest-xdist==3.9.0
       - python-dateutil==4.0.0
       - pytokens==0.4.1
       - pyyaml==6.0.5

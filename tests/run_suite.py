@@ -1,0 +1,111 @@
+"""``make test``'s runner: the whole pytest suite as two sessions running side by side.
+
+The split is by what a test needs, not by how long it takes:
+
+* the *quick-run* half, ``-m quick_run``: the one shared quick run (``snakemake -j2`` on
+  ``config/quick.yaml``, both cores much of the time) and the tests that read it
+  (end-to-end checks, determinism, artifact mismatch, SMPC faults, quick-training checks);
+* the *rest*, ``-m "not quick_run"``, its complement: about 1,300 unit tests and the
+  interrupted-training runs, in two pytest-xdist workers (``-n 2 --dist loadfile``).
+
+Run one after the other, a core idles through every serial stretch of the quick run (the
+DAG narrows to one job at its start, between training and the SMPC, and at the tables)
+and through every single-process stretch of the rest. Here both start at once, the rest
+at the lowest CPU priority (``nice 19``): while the quick run keeps both cores busy the
+kernel gives the rest almost nothing, so the quick run (the critical path) is hardly
+slowed; the rest fills every core the quick-run half leaves idle, and both cores once it
+is done. Nothing else changes: the same tests, the same options (``--timeout=900``), each
+session with its own ``--basetemp``. Measured on the 2-core machine (quiet): 767 s with
+the rest as one process against 1,015-1,161 s for one serial session.
+
+The quick-run half prints as it runs; the other half's output goes to a log file that is
+printed whole when both are done. Exit status: 0 when both sessions pass, otherwise the
+quick-run half's status if it failed, else the other half's (pytest's codes; 5, no test
+collected, is a failure too). Extra arguments are passed to both sessions
+(``python tests/run_suite.py -x``). The second half's marker expression is the negation of
+the first's, so every test runs exactly once; ``tests/core/test_suite_runner.py`` checks
+that every test in a file that uses the shared quick run is marked ``quick_run`` (an
+unmarked one would run the quick run a second time, in the other session).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+#: The two halves, by marker (declared in pyproject.toml).
+QUICK_RUN_HALF = "quick_run"
+OTHER_HALF = f"not ({QUICK_RUN_HALF})"  # the complement: every test is in exactly one half
+#: Options of both sessions.
+COMMON = ("-q", "--timeout=900", "--durations=15")
+#: CPU priority of the other half (the lowest: it gets only what the quick-run half leaves).
+OTHER_NICENESS = 19
+#: The other half's pytest-xdist workers, one per core of the 2-core target machine, each
+#: taking whole files (module fixtures are built once): while the quick run holds both cores
+#: they share what it leaves, after it they use both cores.
+OTHER_WORKERS = ("-n", "2", "--dist", "loadfile")
+
+
+def session(marker: str, basetemp: Path, extra: list[str], *options: str) -> list[str]:
+    """The pytest command of one half."""
+    return [sys.executable, "-m", "pytest", *COMMON, *options, "-m", marker,
+            f"--basetemp={basetemp}", *extra]
+
+
+def _lowest_priority() -> None:
+    os.nice(OTHER_NICENESS)
+
+
+def main(extra: list[str]) -> int:
+    root = Path(tempfile.mkdtemp(prefix="pinnpce-tests-"))
+    unit_log = root / "unit.log"
+    started = time.monotonic()
+    processes: list[subprocess.Popen] = []
+    try:
+        with open(unit_log, "w") as log:
+            unit = subprocess.Popen(session(OTHER_HALF, root / "unit", extra, *OTHER_WORKERS),
+                                    cwd=REPO, stdout=log, stderr=subprocess.STDOUT,
+                                    preexec_fn=_lowest_priority)
+            processes.append(unit)
+            print(f"run_suite: other half ({OTHER_HALF!r}) started at nice {OTHER_NICENESS}, "
+                  f"output in {unit_log}; quick-run half ({QUICK_RUN_HALF!r}) below",
+                  flush=True)
+            workflow = subprocess.Popen(session(QUICK_RUN_HALF, root / "workflow", extra),
+                                        cwd=REPO)
+            processes.append(workflow)
+            workflow_status = workflow.wait()
+            workflow_seconds = time.monotonic() - started
+            unit_status = unit.wait()
+        total = time.monotonic() - started
+        print(f"\nrun_suite: other half ({OTHER_HALF!r}), exit {unit_status}:", flush=True)
+        sys.stdout.write(unit_log.read_text(errors="replace"))
+        print(f"\nrun_suite: quick-run half exit {workflow_status} after {workflow_seconds:.0f} s,"
+              f" other half exit {unit_status}; {total:.0f} s in all", flush=True)
+    except KeyboardInterrupt:
+        print("run_suite: interrupted; stopping both sessions", file=sys.stderr)
+        return 130
+    finally:
+        for process in processes:
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+                try:
+                    process.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+                    process.wait()
+    if workflow_status == 0 and unit_status == 0:
+        shutil.rmtree(root, ignore_errors=True)
+        return 0
+    print(f"run_suite: kept {root} (the other half's log and both sessions' temp folders)")
+    return workflow_status or unit_status
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
