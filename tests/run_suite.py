@@ -15,8 +15,10 @@ at the lowest CPU priority (``nice 19``): while the quick run keeps both cores b
 kernel gives the rest almost nothing, so the quick run (the critical path) is hardly
 slowed; the rest fills every core the quick-run half leaves idle, and both cores once it
 is done. Nothing else changes: the same tests, the same options (``--timeout=900``), each
-session with its own ``--basetemp``. Measured on the 2-core machine (quiet): 767 s with
-the rest as one process against 1,015-1,161 s for one serial session.
+session with its own ``--basetemp``. Measured on the 2-core machine (quiet; its speed drifts
+by a third within a day): 767 s with the rest as one process, 711 s with two workers, 805 s
+on a fresh clone in a slower phase (the quick run alone 407 s there, 305 s at best), against
+1,015-1,161 s for one serial session.
 
 The quick-run half prints as it runs; the other half's output goes to a log file that is
 printed whole when both are done. Exit status: 0 when both sessions pass, otherwise the
@@ -65,29 +67,30 @@ def _lowest_priority() -> None:
 
 def main(extra: list[str]) -> int:
     root = Path(tempfile.mkdtemp(prefix="pinnpce-tests-"))
-    unit_log = root / "unit.log"
+    other_log = root / "other.log"
     started = time.monotonic()
     processes: list[subprocess.Popen] = []
     try:
-        with open(unit_log, "w") as log:
-            unit = subprocess.Popen(session(OTHER_HALF, root / "unit", extra, *OTHER_WORKERS),
+        with open(other_log, "w") as log:
+            other = subprocess.Popen(session(OTHER_HALF, root / "other", extra, *OTHER_WORKERS),
                                     cwd=REPO, stdout=log, stderr=subprocess.STDOUT,
                                     preexec_fn=_lowest_priority)
-            processes.append(unit)
+            processes.append(other)
             print(f"run_suite: other half ({OTHER_HALF!r}) started at nice {OTHER_NICENESS}, "
-                  f"output in {unit_log}; quick-run half ({QUICK_RUN_HALF!r}) below",
+                  f"output in {other_log}; quick-run half ({QUICK_RUN_HALF!r}) below",
                   flush=True)
-            workflow = subprocess.Popen(session(QUICK_RUN_HALF, root / "workflow", extra),
+            quick_run = subprocess.Popen(session(QUICK_RUN_HALF, root / "quick_run", extra),
                                         cwd=REPO)
-            processes.append(workflow)
-            workflow_status = workflow.wait()
-            workflow_seconds = time.monotonic() - started
-            unit_status = unit.wait()
+            processes.append(quick_run)
+            quick_run_status = quick_run.wait()
+            quick_run_seconds = time.monotonic() - started
+            other_status = other.wait()
         total = time.monotonic() - started
-        print(f"\nrun_suite: other half ({OTHER_HALF!r}), exit {unit_status}:", flush=True)
-        sys.stdout.write(unit_log.read_text(errors="replace"))
-        print(f"\nrun_suite: quick-run half exit {workflow_status} after {workflow_seconds:.0f} s,"
-              f" other half exit {unit_status}; {total:.0f} s in all", flush=True)
+        print(f"\nrun_suite: other half ({OTHER_HALF!r}), exit {other_status}:", flush=True)
+        sys.stdout.write(other_log.read_text(errors="replace"))
+        print(f"\nrun_suite: quick-run half exit {quick_run_status} after "
+              f"{quick_run_seconds:.0f} s, other half exit {other_status}; {total:.0f} s in all",
+              flush=True)
     except KeyboardInterrupt:
         print("run_suite: interrupted; stopping both sessions", file=sys.stderr)
         return 130
@@ -100,11 +103,11 @@ def main(extra: list[str]) -> int:
                 except subprocess.TimeoutExpired:
                     process.kill()
                     process.wait()
-    if workflow_status == 0 and unit_status == 0:
+    if quick_run_status == 0 and other_status == 0:
         shutil.rmtree(root, ignore_errors=True)
         return 0
     print(f"run_suite: kept {root} (the other half's log and both sessions' temp folders)")
-    return workflow_status or unit_status
+    return quick_run_status or other_status
 
 
 if __name__ == "__main__":

@@ -15,14 +15,18 @@ are reduced in the same order.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-from workflow_helpers import QUICK, copy_repo, job_env, shared_quick_run
+from workflow_helpers import (
+    QUICK,
+    copy_repo,
+    shared_quick_run,
+    snakemake_background,
+    wait_for_snakemake,
+)
 
 from pinnpce.config import CASE_STAGES, artifact_paths
 from pinnpce.io import read_artifact
@@ -58,23 +62,6 @@ def chain_targets() -> list[str]:
             for stage in CASE_STAGES]
 
 
-def snakemake_popen(repo: Path, *args: str, log: Path) -> subprocess.Popen:
-    """``snakemake <args>`` in ``repo``, started and not waited for; output to ``log``."""
-    with open(log, "w") as out:
-        return subprocess.Popen([sys.executable, "-m", "snakemake", *args], cwd=repo,
-                                env=job_env(repo), stdout=out, stderr=subprocess.STDOUT)
-
-
-def wait_for(process: subprocess.Popen, log: Path, what: str, timeout: float = 1200) -> None:
-    try:
-        code = process.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        process.wait()
-        raise AssertionError(f"{what}: snakemake ran past {timeout:.0f} s") from None
-    assert code == 0, f"{what}: snakemake failed ({code}):\n{log.read_text()[-6000:]}"
-
-
 @pytest.fixture(scope="module")
 def second_runs(first_run: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """Run 2 (same seed, the whole Burgers chain) and run 3 (seed 1, train and project),
@@ -87,14 +74,14 @@ def second_runs(first_run: Path, tmp_path_factory: pytest.TempPathFactory) -> di
     target = str(artifact_paths(CASE, "project", "results")["outputs"]["metrics"])
     logs = {"same": root / "same.log", "seed1": root / "seed1.log"}
     runs = {
-        "same": snakemake_popen(same, *chain_targets(), "-j2", "--configfile", QUICK,
-                                log=logs["same"]),
-        "seed1": snakemake_popen(other, target, "-j2", "--configfile", QUICK,
-                                 str(override.relative_to(other)), log=logs["seed1"]),
+        "same": snakemake_background(same, *chain_targets(), "-j2", "--configfile", QUICK,
+                                     log=logs["same"]),
+        "seed1": snakemake_background(other, target, "-j2", "--configfile", QUICK,
+                                      str(override.relative_to(other)), log=logs["seed1"]),
     }
     try:
         for name, process in runs.items():
-            wait_for(process, logs[name], f"determinism run {name!r}")
+            wait_for_snakemake(process, logs[name], f"determinism run {name!r}")
     finally:
         for process in runs.values():
             if process.poll() is None:

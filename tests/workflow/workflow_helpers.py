@@ -92,6 +92,27 @@ def snakemake(workdir: Path, *args: str, timeout: float = 600,
     return result
 
 
+def snakemake_background(workdir: Path, *args: str, log: Path) -> subprocess.Popen:
+    """``snakemake <args>`` in ``workdir``, started and not waited for (output to ``log``);
+    :func:`wait_for_snakemake` collects it."""
+    with open(log, "w") as out:
+        return subprocess.Popen([sys.executable, "-m", "snakemake", *args], cwd=workdir,
+                                env=job_env(workdir), stdout=out, stderr=subprocess.STDOUT)
+
+
+def wait_for_snakemake(process: subprocess.Popen, log: Path, what: str,
+                       timeout: float = 1200) -> None:
+    """Wait for a :func:`snakemake_background` run; an AssertionError with the log's tail
+    if it fails or runs past ``timeout`` seconds (then it is killed)."""
+    try:
+        code = process.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
+        raise AssertionError(f"{what}: snakemake ran past {timeout:.0f} s") from None
+    assert code == 0, f"{what}: snakemake failed ({code}):\n{log.read_text()[-6000:]}"
+
+
 _JOB_START = re.compile(r"^(?:local)?rule (\S+):$")
 _CASE = re.compile(r"^\s+wildcards: .*\bcase=([A-Za-z0-9_]+)")
 _FILES = re.compile(r"^\s+(output|benchmark|log): (.*)$")
