@@ -34,8 +34,8 @@ reproduce: venv
 	. $(BIN)/activate && snakemake -j$(CORES) --resources mem_mb=$(MEM_MB) --profile profiles/default
 
 # The whole suite as two pytest sessions side by side (tests/run_suite.py): the tests that
-# read the shared quick run (-m quick_run) and, at nice 19, the rest, which fills the cores
-# the quick run leaves idle.
+# read the shared quick run (-m quick_run) and, at nice 19, the rest in two pytest-xdist
+# workers, which fill the cores the quick run leaves idle.
 test: venv lint
 	. $(BIN)/activate && python tests/run_suite.py
 
