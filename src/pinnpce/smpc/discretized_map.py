@@ -38,6 +38,7 @@ import torch
 from pinnpce.pdes.base import PDECase
 from pinnpce.smpc.moments import ProjectionMoments
 from pinnpce.solvers.exponential import advance_semilinear, scheme_coefficients
+from pinnpce.solvers.fft import irfft_small, last_axis_kernels, rfft_small
 from pinnpce.solvers.spectral1d import spectral_operators
 
 __all__ = ["SpectralStepMap", "LinearizedRollout", "LinearStep"]
@@ -80,11 +81,14 @@ def _stage_transforms(npd: dict, n: int) -> dict:
     built by applying the FFT form to the unit vectors).
     """
     dl, fl, c = npd["dealias"], npd["flux"], npd["c"]
+    # products formed once (the same values the expressions formed at every call)
+    dlc, cfl = dl * c, np.conj(fl)
+    rfft_n, irfft_n = last_axis_kernels(n)
     fft = {
-        "to_u": lambda w: np.fft.irfft(w * dl, n=n, axis=-1),
-        "flux_of": lambda y: fl * np.fft.rfft(y, axis=-1),
-        "adj_in": lambda g: np.fft.irfft(np.conj(fl) * g / c, n=n, axis=-1),
-        "adj_out": lambda y: dl * c * np.fft.rfft(y, axis=-1),
+        "to_u": lambda w: irfft_n(w * dl),
+        "flux_of": lambda y: fl * rfft_n(y),
+        "adj_in": lambda g: irfft_n(cfl * g / c),
+        "adj_out": lambda y: dlc * rfft_n(y),
     }
     if n > MATRIX_TRANSFORM_MAX_NX:
         return fft
@@ -162,6 +166,13 @@ class SpectralStepMap:
                     "dealias": ops.dealias.astype(np.float64),
                     "shapes_hat": np.fft.rfft(shapes, axis=-1), "c": ops.parseval}
         self._np.update(_stage_transforms(self._np, self.n_state))
+        # the IF-RK4 steps' constant products, formed once: (h E2), (2 E2) and the adjoint's
+        # (h/6) conj(E), (h/3) conj(E2), h conj(E2), (h/2) conj(E2) (the same products the
+        # expressions formed at every stage before, so the rollouts are bitwise unchanged)
+        ce, ce2 = np.conj(e_full), np.conj(e_half)
+        self._np.update(hE2=h * e_half, twoE2=2.0 * e_half, ceE=ce, ceE2=ce2,
+                        h6ceE=(h / 6.0) * ce, h3ceE2=(h / 3.0) * ce2, hceE2=h * ce2,
+                        h2ceE2=0.5 * h * ce2)
         self.reset()
 
     def reset(self) -> None:
@@ -315,9 +326,10 @@ class LinearizedRollout:
     u = irfft(d ŵ) (f̂_c the flux factor, d the 2/3 mask), the tangent of a stage is
     N̂'(ŵ)δŵ = f̂_c rfft(2 u irfft(d δŵ)) and its adjoint (half-spectrum cotangents,
     ḡ = ∂/∂Re + i ∂/∂Im, c_κ the Parseval weights) δŵ̄ = d c rfft(2 u irfft(conj(f̂_c) ḡ / c));
-    irfft's adjoint is (c/n) rfft, rfft's is n irfft(·/c). The stage fields u are stored
-    (N, substeps, 4, S, n), so :meth:`jvp` (batched over directions) and :meth:`vjp`
-    are exact derivatives of :attr:`states` (float64 round-off).
+    irfft's adjoint is (c/n) rfft, rfft's is n irfft(·/c). The stage fields' g'(u) are
+    stored (N, substeps, 4, S, n) (all the tangent and the adjoint need of u), so
+    :meth:`jvp` (batched over directions) and :meth:`vjp` are exact derivatives of
+    :attr:`states` (float64 round-off).
     """
 
     def __init__(self, step_map: SpectralStepMap, v: np.ndarray,
@@ -333,15 +345,15 @@ class LinearizedRollout:
         forcing = np.einsum("im,mk->ik", self.v.astype(np.complex128), npd["shapes_hat"])
         state = step_map._state.numpy().copy()
         stages_per = 1 if step_map.scheme == "euler" else 4
-        self._u = np.empty((n_steps, step_map.substeps, stages_per, *state.shape[:-1], self._n))
+        self._gp = np.empty((n_steps, step_map.substeps, stages_per, *state.shape[:-1], self._n))
         self.hats = np.empty((n_steps, *state.shape), dtype=np.complex128)
         self.reused_steps = self._reuse(previous, state)
         if self.reused_steps:
             state = self.hats[self.reused_steps - 1].copy()
         for i in range(self.reused_steps, n_steps):
-            state = self._step(state, forcing[i], self._u[i])
+            state = self._step(state, forcing[i], self._gp[i])
             self.hats[i] = state
-        self.states = np.fft.irfft(self.hats, n=self._n, axis=-1)  # (N, S, n)
+        self.states = irfft_small(self.hats, self._n)  # (N, S, n)
 
     def _reuse(self, previous: LinearizedRollout | None, state: np.ndarray) -> int:
         """Copy the steps shared with ``previous`` (see SpectralStepMap.linearize); count."""
@@ -355,12 +367,12 @@ class LinearizedRollout:
                 and np.array_equal(self.v[:count], previous.v[shift:shift + count])):
             return 0
         self.hats[:count] = previous.hats[shift:shift + count]
-        self._u[:count] = previous._u[shift:shift + count]
+        self._gp[:count] = previous._gp[shift:shift + count]
         return count
 
     def _nl(self, w: np.ndarray, store: np.ndarray) -> np.ndarray:
         u = self._npd["to_u"](w)
-        store[...] = u
+        store[...] = self.map._model.nonlinearity_derivative(u)
         return self._npd["flux_of"](self.map._model.nonlinearity(u))
 
     def _step(self, s: np.ndarray, f: np.ndarray, store: np.ndarray) -> np.ndarray:
@@ -374,78 +386,99 @@ class LinearizedRollout:
             k1 = self._nl(s, store[p, 0]) + f
             k2 = self._nl(e2 * (s + 0.5 * h * k1), store[p, 1]) + f
             k3 = self._nl(e2 * s + 0.5 * h * k2, store[p, 2]) + f
-            k4 = self._nl(e * s + h * e2 * k3, store[p, 3]) + f
-            s = e * s + (h / 6.0) * (e * k1 + 2.0 * e2 * (k2 + k3) + k4)
+            k4 = self._nl(e * s + npd["hE2"] * k3, store[p, 3]) + f
+            s = e * s + (h / 6.0) * (e * k1 + npd["twoE2"] * (k2 + k3) + k4)
         return s
 
     # -- tangent ------------------------------------------------------------------------
-    def _dnl(self, u: np.ndarray, dw: np.ndarray) -> np.ndarray:
-        return self._npd["flux_of"](self.map._model.nonlinearity_derivative(u)
-                                    * self._npd["to_u"](dw))
+    def _dnl(self, gp: np.ndarray, dw: np.ndarray) -> np.ndarray:
+        return self._npd["flux_of"](gp * self._npd["to_u"](dw))
 
     def jvp(self, dv: np.ndarray) -> np.ndarray:
         """dv (D, N, m) directions -> dz (D, N, S, n), the exact ∂z/∂v · dv of each."""
         dv = np.asarray(dv, dtype=np.float64)
-        npd, h = self._npd, self.map._h
-        e, e2 = npd["E"], npd["E2"]
+        npd = self._npd
         df_all = dv @ npd["shapes_hat"]  # (D, N, nk)
         n_dir, n_steps = dv.shape[0], dv.shape[1]
         ds = np.zeros((n_dir, self.map.n_members, self._n // 2 + 1), dtype=np.complex128)
         out = np.empty((n_dir, n_steps, *ds.shape[1:]), dtype=np.complex128)
+        if self.map.scheme == "euler":
+            h, lin = self.map._h, npd["L"]
+            for i in range(n_steps):
+                df, gp = df_all[:, i, None, :], self._gp[i]
+                for p in range(self.map.substeps):
+                    ds = ds + h * (lin * ds + self._dnl(gp[p, 0], ds) + df)
+                out[:, i] = ds
+            return irfft_small(out, self._n)
+        # IF-RK4, the hot loop of the Gauss–Newton update: the tangent of _step, with the
+        # stage transforms and constants bound to locals (same operations in the same order)
+        to_u, flux_of = npd["to_u"], npd["flux_of"]
+        e, e2, he2, two_e2 = npd["E"], npd["E2"], npd["hE2"], npd["twoE2"]
+        half_h, h6 = 0.5 * self.map._h, self.map._h / 6.0
+        substeps = range(self.map.substeps)
         for i in range(n_steps):
-            df = df_all[:, i, None, :]
-            u = self._u[i]
-            for p in range(self.map.substeps):
-                if self.map.scheme == "euler":
-                    ds = ds + h * (npd["L"] * ds + self._dnl(u[p, 0], ds) + df)
-                    continue
-                dk1 = self._dnl(u[p, 0], ds) + df
-                dk2 = self._dnl(u[p, 1], e2 * (ds + 0.5 * h * dk1)) + df
-                dk3 = self._dnl(u[p, 2], e2 * ds + 0.5 * h * dk2) + df
-                dk4 = self._dnl(u[p, 3], e * ds + h * e2 * dk3) + df
-                ds = e * ds + (h / 6.0) * (e * dk1 + 2.0 * e2 * (dk2 + dk3) + dk4)
+            df, gp = df_all[:, i, None, :], self._gp[i]
+            for p in substeps:
+                g = gp[p]
+                dk1 = flux_of(g[0] * to_u(ds)) + df
+                dk2 = flux_of(g[1] * to_u(e2 * (ds + half_h * dk1))) + df
+                dk3 = flux_of(g[2] * to_u(e2 * ds + half_h * dk2)) + df
+                eds = e * ds
+                dk4 = flux_of(g[3] * to_u(eds + he2 * dk3)) + df
+                ds = eds + h6 * (e * dk1 + two_e2 * (dk2 + dk3) + dk4)
             out[:, i] = ds
-        return np.fft.irfft(out, n=self._n, axis=-1)
+        return irfft_small(out, self._n)
 
     # -- adjoint ------------------------------------------------------------------------
-    def _nl_t(self, u: np.ndarray, g: np.ndarray) -> np.ndarray:
-        return self._npd["adj_out"](self.map._model.nonlinearity_derivative(u)
-                                    * self._npd["adj_in"](g))
+    def _nl_t(self, gp: np.ndarray, g: np.ndarray) -> np.ndarray:
+        return self._npd["adj_out"](gp * self._npd["adj_in"](g))
 
     def vjp(self, g: np.ndarray) -> np.ndarray:
         """g (N, S, n) cotangent of :attr:`states` -> (∂z/∂v)ᵀ g (N, m), exactly."""
         g = np.asarray(g, dtype=np.float64)
         npd, h = self._npd, self.map._h
-        ce, ce2 = np.conj(npd["E"]), np.conj(npd["E2"])
-        c_over_n = npd["c"] / self._n
         n_steps = g.shape[0]
         sbar = np.zeros((self.map.n_members, self._n // 2 + 1), dtype=np.complex128)
         fbar = np.zeros((n_steps, self._n // 2 + 1), dtype=np.complex128)
-        g_hat = c_over_n * np.fft.rfft(g, axis=-1)
+        g_hat = (npd["c"] / self._n) * rfft_small(g)
+        if self.map.scheme == "euler":
+            lin_t = np.conj(npd["L"])
+            for i in range(n_steps - 1, -1, -1):
+                sbar = sbar + g_hat[i]
+                gp = self._gp[i]
+                fb = np.zeros_like(sbar)
+                for p in range(self.map.substeps - 1, -1, -1):
+                    fb = fb + h * sbar
+                    sbar = sbar + h * lin_t * sbar + self._nl_t(gp[p, 0], h * sbar)
+                fbar[i] = fb.sum(axis=0)
+            return np.real(fbar @ np.conj(npd["shapes_hat"]).T)
+        # IF-RK4: the adjoint of _step (reverse stage order), constants bound to locals
+        adj_in, adj_out = npd["adj_in"], npd["adj_out"]
+        ce, ce2 = npd["ceE"], npd["ceE2"]
+        h6ce, h3ce2, hce2, h2ce2 = npd["h6ceE"], npd["h3ceE2"], npd["hceE2"], npd["h2ceE2"]
+        h6, half_h = h / 6.0, 0.5 * h
+        substeps = range(self.map.substeps - 1, -1, -1)
         for i in range(n_steps - 1, -1, -1):
             sbar = sbar + g_hat[i]
-            u = self._u[i]
-            fb = np.zeros_like(sbar)
-            for p in range(self.map.substeps - 1, -1, -1):
-                if self.map.scheme == "euler":
-                    fb = fb + h * sbar
-                    sbar = sbar + h * np.conj(npd["L"]) * sbar + self._nl_t(u[p, 0], h * sbar)
-                    continue
-                k1b = (h / 6.0) * ce * sbar
-                k23b = (h / 3.0) * ce2 * sbar
-                k4b = (h / 6.0) * sbar
-                sb = ce * sbar
-                w4b = self._nl_t(u[p, 3], k4b)
-                sb = sb + ce * w4b
-                k3b = k23b + h * ce2 * w4b
-                w3b = self._nl_t(u[p, 2], k3b)
+            gp = self._gp[i]
+            fb = None
+            for p in substeps:
+                gs = gp[p]
+                k1b = h6ce * sbar
+                k23b = h3ce2 * sbar
+                k4b = h6 * sbar
+                w4b = adj_out(gs[3] * adj_in(k4b))
+                sb = ce * sbar + ce * w4b
+                k3b = k23b + hce2 * w4b
+                w3b = adj_out(gs[2] * adj_in(k3b))
                 sb = sb + ce2 * w3b
-                k2b = k23b + 0.5 * h * w3b
-                w2b = self._nl_t(u[p, 1], k2b)
+                k2b = k23b + half_h * w3b
+                w2b = adj_out(gs[1] * adj_in(k2b))
                 sb = sb + ce2 * w2b
-                k1b = k1b + 0.5 * h * ce2 * w2b
-                sb = sb + self._nl_t(u[p, 0], k1b)
-                fb = fb + k1b + k2b + k3b + k4b
+                k1b = k1b + h2ce2 * w2b
+                sb = sb + adj_out(gs[0] * adj_in(k1b))
+                stage = k1b + k2b + k3b + k4b
+                fb = stage if fb is None else fb + stage
                 sbar = sb
             fbar[i] = fb.sum(axis=0)
         return np.real(fbar @ np.conj(npd["shapes_hat"]).T)
