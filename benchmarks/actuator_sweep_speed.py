@@ -1,0 +1,62 @@
+"""The ``actuator_sweep`` stage of one case on chosen actuator sets, for its update timings.
+
+Runs :func:`pinnpce.stages.actuator_sweep.run` (what the Snakemake rule runs: the
+measured-state loop with online learning of ξ over the N_s Gauss-node plants and
+``smpc.actuators.n_true`` true-ξ plants, beside the best open-loop bound) with
+``smpc.actuators.sweep`` replaced by ``--sets`` (default: 16 Fourier actuators only), from
+``<results>/<case>/pce/fields.h5`` and ``reference.h5`` of a finished paper-config run, and
+prints the sweep's metrics: ``<case>.actuators.m<count>.update_ms_median`` is the median over
+every update of every plant of the whole update (measurement, Bayesian update,
+re-projection, state estimate, controller solve); ``solve_ms_median`` the solve alone.
+
+Timings on a 2-core machine drift by up to 2x within an hour; pin the process to one core
+and compare versions side by side::
+
+    OMP_NUM_THREADS=1 taskset -c 0 python benchmarks/actuator_sweep_speed.py --case burgers \\
+        --results results --out /tmp/sweep_burgers
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from pinnpce.config import load_config, stage_params
+from pinnpce.pdes import CASES
+from pinnpce.stages import actuator_sweep
+
+
+def parse_sets(text: str) -> list[dict[str, object]]:
+    """``"uniform,fourier:4,fourier:16"`` -> ``[{kind: uniform}, {kind: fourier, count: 4},
+    ...]`` (the entries of ``smpc.actuators.sweep``)."""
+    sets: list[dict[str, object]] = []
+    for item in text.split(","):
+        kind, _, count = item.strip().partition(":")
+        sets.append({"kind": kind} if not count else {"kind": kind, "count": int(count)})
+    return sets
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--case", required=True, choices=list(CASES))
+    parser.add_argument("--config", default="config/config.yaml")
+    parser.add_argument("--results", type=Path, default=Path("results"))
+    parser.add_argument("--sets", default="fourier:16",
+                        help="actuator sets, e.g. uniform,fourier:4,fourier:16")
+    parser.add_argument("--out", type=Path, required=True,
+                        help="folder for actuator_sweep.h5, metrics.json and the log")
+    args = parser.parse_args()
+    config = load_config(args.config, known_cases=list(CASES))
+    params = stage_params(config, args.case, "actuator_sweep")
+    params["smpc"]["actuators"]["sweep"] = parse_sets(args.sets)
+    inputs = {"fields": args.results / args.case / "pce" / "fields.h5",
+              "reference": args.results / args.case / "reference" / "reference.h5"}
+    args.out.mkdir(parents=True, exist_ok=True)
+    outputs = {"sweep": args.out / "actuator_sweep.h5", "metrics": args.out / "metrics.json"}
+    metrics = actuator_sweep.run(args.case, params, inputs, outputs, log=args.out / "sweep.log")
+    print(json.dumps(metrics, indent=1, sort_keys=True))
+
+
+if __name__ == "__main__":
+    main()
