@@ -18,9 +18,9 @@ and compare versions side by side::
 
 from __future__ import annotations
 
-import argparse
 import json
-from pathlib import Path
+
+from paper_run_args import smpc_inputs, stage_rerun_parser
 
 from pinnpce.config import load_config, stage_params
 from pinnpce.pdes import CASES
@@ -38,20 +38,15 @@ def parse_sets(text: str) -> list[dict[str, object]]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--case", required=True, choices=list(CASES))
-    parser.add_argument("--config", default="config/config.yaml")
-    parser.add_argument("--results", type=Path, default=Path("results"))
+    parser = stage_rerun_parser(__doc__.splitlines()[0],
+                                "folder for actuator_sweep.h5, metrics.json and the log")
     parser.add_argument("--sets", default="fourier:16",
                         help="actuator sets, e.g. uniform,fourier:4,fourier:16")
-    parser.add_argument("--out", type=Path, required=True,
-                        help="folder for actuator_sweep.h5, metrics.json and the log")
     args = parser.parse_args()
     config = load_config(args.config, known_cases=list(CASES))
     params = stage_params(config, args.case, "actuator_sweep")
     params["smpc"]["actuators"]["sweep"] = parse_sets(args.sets)
-    inputs = {"fields": args.results / args.case / "pce" / "fields.h5",
-              "reference": args.results / args.case / "reference" / "reference.h5"}
+    inputs = smpc_inputs(args.results, args.case)
     args.out.mkdir(parents=True, exist_ok=True)
     outputs = {"sweep": args.out / "actuator_sweep.h5", "metrics": args.out / "metrics.json"}
     metrics = actuator_sweep.run(args.case, params, inputs, outputs, log=args.out / "sweep.log")

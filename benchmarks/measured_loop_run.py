@@ -15,11 +15,11 @@ would write for them (no violation rates). For a machine too busy to run the who
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from dataclasses import replace
-from pathlib import Path
+
+from paper_run_args import smpc_inputs, stage_rerun_parser
 
 from pinnpce.config import load_config, stage_params
 from pinnpce.io import write_artifact, write_json
@@ -31,19 +31,14 @@ from pinnpce.stages.smpc import read_case_fields, resolve_model_error, smpc_sett
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--case", required=True, choices=list(CASES))
-    parser.add_argument("--config", default="config/config.yaml")
-    parser.add_argument("--results", type=Path, default=Path("results"))
+    parser = stage_rerun_parser(__doc__.splitlines()[0],
+                                "folder for closed_loop.h5 and metrics.json")
     parser.add_argument("--n-true", type=int, default=None,
                         help="true plants (default smpc.n_true)")
-    parser.add_argument("--out", type=Path, required=True,
-                        help="folder for closed_loop.h5 and metrics.json")
     args = parser.parse_args()
     config = load_config(args.config, known_cases=list(CASES))
     params = stage_params(config, args.case, "smpc")
-    inputs = {"fields": args.results / args.case / "pce" / "fields.h5",
-              "reference": args.results / args.case / "reference" / "reference.h5"}
+    inputs = smpc_inputs(args.results, args.case)
     art, case = read_case_fields("measured_loop_run", args.case, params, inputs, {}, ())
     smpc = smpc_settings(args.case, params)
     if args.n_true is not None:
