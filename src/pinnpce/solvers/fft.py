@@ -52,8 +52,10 @@ except ImportError:  # pragma: no cover - numpy < 2.0
 
 
 def rfft_small(a: np.ndarray) -> np.ndarray:
-    """``numpy.fft.rfft(a, axis=-1)``, bitwise, without numpy's wrapper (module docstring):
-    float64 (..., n) -> complex128 (..., n//2 + 1)."""
+    """``numpy.fft.rfft(a, axis=-1)`` bitwise, without numpy's wrapper (module docstring).
+
+    ``a``: float64 ``(..., n)``; returns complex128 ``(..., n//2 + 1)``.
+    """
     n = a.shape[-1] if a.ndim else 0
     if n < 1 or a.dtype != np.float64:
         return np.fft.rfft(a, axis=-1)
@@ -66,8 +68,11 @@ def rfft_small(a: np.ndarray) -> np.ndarray:
 
 
 def irfft_small(a: np.ndarray, n: int) -> np.ndarray:
-    """``numpy.fft.irfft(a, n=n, axis=-1)`` for ``a`` of n//2 + 1 modes, bitwise, without
-    numpy's wrapper (module docstring): complex128 (..., n//2 + 1) -> float64 (..., n)."""
+    """``numpy.fft.irfft(a, n=n, axis=-1)`` bitwise, without numpy's wrapper (module
+    docstring).
+
+    ``a``: complex128 ``(..., n//2 + 1)``; returns float64 ``(..., n)``.
+    """
     if n < 1 or a.ndim == 0 or a.dtype != np.complex128 or a.shape[-1] != n // 2 + 1:
         return np.fft.irfft(a, n=n, axis=-1)
     if _scipy_pocketfft is not None:  # inorm 2: scaled by 1/n (numpy's "backward")
