@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import json
 
-from paper_run_args import smpc_inputs, stage_rerun_parser
+from paper_run_args import stage_rerun_parser
 
-from pinnpce.config import load_config, stage_params
+from pinnpce.config import artifact_paths, load_config, stage_params
 from pinnpce.pdes import CASES
 from pinnpce.stages import actuator_sweep
 
@@ -46,7 +46,7 @@ def main() -> None:
     config = load_config(args.config, known_cases=list(CASES))
     params = stage_params(config, args.case, "actuator_sweep")
     params["smpc"]["actuators"]["sweep"] = parse_sets(args.sets)
-    inputs = smpc_inputs(args.results, args.case)
+    inputs = artifact_paths(args.case, "actuator_sweep", args.results)["inputs"]
     args.out.mkdir(parents=True, exist_ok=True)
     outputs = {"sweep": args.out / "actuator_sweep.h5", "metrics": args.out / "metrics.json"}
     metrics = actuator_sweep.run(args.case, params, inputs, outputs, log=args.out / "sweep.log")

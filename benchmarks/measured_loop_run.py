@@ -19,9 +19,9 @@ import json
 import time
 from dataclasses import replace
 
-from paper_run_args import smpc_inputs, stage_rerun_parser
+from paper_run_args import stage_rerun_parser
 
-from pinnpce.config import load_config, stage_params
+from pinnpce.config import artifact_paths, load_config, stage_params
 from pinnpce.io import write_artifact, write_json
 from pinnpce.pdes import CASES
 from pinnpce.smpc.measured_artifact import measured_datasets
@@ -38,7 +38,7 @@ def main() -> None:
     args = parser.parse_args()
     config = load_config(args.config, known_cases=list(CASES))
     params = stage_params(config, args.case, "smpc")
-    inputs = smpc_inputs(args.results, args.case)
+    inputs = artifact_paths(args.case, "smpc", args.results)["inputs"]
     art, case = read_case_fields("measured_loop_run", args.case, params, inputs, {}, ())
     smpc = smpc_settings(args.case, params)
     if args.n_true is not None:

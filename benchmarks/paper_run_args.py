@@ -1,5 +1,6 @@
 """Command-line arguments shared by the benchmarks that rerun one stage of a finished
-paper-config run (``measured_loop_run.py``, ``actuator_sweep_speed.py``)."""
+paper-config run (``measured_loop_run.py``, ``actuator_sweep_speed.py``); their input paths come
+from the stage registry (``pinnpce.config.artifact_paths``)."""
 
 from __future__ import annotations
 
@@ -20,9 +21,3 @@ def stage_rerun_parser(description: str, out_help: str) -> argparse.ArgumentPars
     parser.add_argument("--out", type=Path, required=True, help=out_help)
     return parser
 
-
-def smpc_inputs(results: Path, case: str) -> dict[str, Path]:
-    """The SMPC stages' named inputs in a results folder: ``fields`` (pce/fields.h5) and
-    ``reference`` (reference/reference.h5)."""
-    return {"fields": results / case / "pce" / "fields.h5",
-            "reference": results / case / "reference" / "reference.h5"}
