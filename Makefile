@@ -21,9 +21,14 @@ CONDA_ENV := workflow/envs/pinnpce.yaml
 
 $(BIN)/activate: $(LOCK) $(TORCH) pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --no-deps -r $(TORCH) $(TORCH_PIP_ARGS)
-	$(BIN)/pip install --quiet --require-hashes -r $(LOCK)
-	$(BIN)/pip install --quiet --no-deps -e .
+	$(BIN)/pip install --quiet --no-compile --no-deps -r $(TORCH) $(TORCH_PIP_ARGS)
+	$(BIN)/pip install --quiet --no-compile --require-hashes -r $(LOCK)
+	$(BIN)/pip install --quiet --no-compile --no-deps --no-build-isolation -e .
+	@# Bytecode for every installed module, on all cores (pip compiles on one): without it,
+	@# a machine with PYTHONDONTWRITEBYTECODE set recompiles torch and scipy at every import.
+	@# A file that does not compile (torch ships a Python-3.12-only test fixture) is skipped, as
+	@# pip skips it.
+	@$(BIN)/python -m compileall -q -j 0 "$$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_path("purelib"))')" > /dev/null || true
 	$(BIN)/pip check
 	@$(BIN)/python -c "import torch; print('venv: torch', torch.__version__)"
 	touch $@

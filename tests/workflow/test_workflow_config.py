@@ -303,7 +303,9 @@ def test_pde_key_the_case_lacks() -> None:
 
 
 def test_every_section_schema_declares_its_dialect() -> None:
-    """snakemake.utils.validate cannot resolve a referenced section without ``$schema``."""
+    """Each section schema names its dialect, so that it can be read on its own (by
+    snakemake.utils.validate, which cannot resolve a referenced section without ``$schema``,
+    or an editor)."""
     for path in sorted((REPO / "workflow" / "schemas" / "sections").glob("*.schema.yaml")):
         schema = yaml.safe_load(path.read_text())
         assert schema.get("$schema", "").endswith("2020-12/schema"), path.name

@@ -6,7 +6,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from snakemake.utils import min_version, validate
+from snakemake.utils import min_version
 from snakemake_interface_executor_plugins.settings import DeploymentMethod
 
 from pinnpce import config as pinnpce_config
@@ -32,8 +32,10 @@ if MISSING_SCHEMAS:
         + " (workflow/schemas/sections/): those sections are not validated",
         file=sys.stderr,
     )
-else:
-    validate(config, str(SCHEMA))  # Snakemake's own check of the same schema
+# validate_config is the one check of the schema (Draft 2020-12, defaults filled in, as
+# snakemake.utils.validate does): a second pass through Snakemake's validate re-read every
+# section schema per $ref and cost about 1.5 s of each Snakemake start (every dry run, every
+# cluster job), for no other finding.
 
 CASE_NAMES = list(config["cases"])
 

@@ -1,7 +1,7 @@
 # JSON Schema (draft 2020-12) of config/config.yaml; every key is explained in config/README.md.
 # Each case section (burgers, kdv, ns, or a case you add) has one sub-schema per stage in
 # sections/<section>.schema.yaml, written next to the stage that reads it.
-# Validated at Snakefile load (snakemake.utils.validate) and by `pinnpce validate-config FILE`.
+# Validated at Snakefile load and by `pinnpce validate-config FILE` (pinnpce.config.validate_config).
 $schema: "https://json-schema.org/draft/2020-12/schema"
 description: pinnpce reproduction configuration
 type: object

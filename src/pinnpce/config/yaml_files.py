@@ -12,6 +12,10 @@ from pinnpce.config.messages import kind_name
 
 __all__ = ["default_schema_path", "load_yaml"]
 
+#: libyaml's parser where PyYAML was built with it (about 10x the pure-Python parser's speed;
+#: the same safe constructor, so the same values), else the pure-Python one.
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 
 def default_schema_path() -> Path:
     """``workflow/schemas/config.schema.yaml`` of the source tree this package lives in."""
@@ -26,7 +30,7 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     except OSError as err:
         raise ConfigError([f"cannot read {path}: {err.strerror}"]) from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_SAFE_LOADER)  # a safe loader (see _SAFE_LOADER)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" line {mark.line + 1}, column {mark.column + 1}" if mark else ""

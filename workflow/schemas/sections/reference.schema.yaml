@@ -1,7 +1,8 @@
 # <case>.reference: the high-fidelity solver behind reference.h5, the decay check and Monte Carlo
 # validation (pinnpce.solvers.reference_solution, settings pinnpce.solvers.ReferenceSettings).
 # null nx/dt = the case's own ReferenceResolution (src/pinnpce/pdes/<case>.py).
-# ($schema is needed by snakemake.utils.validate; pinnpce.config strips it before filling defaults.)
+# ($schema lets snakemake.utils.validate or an editor read this file on its own; pinnpce.config
+# strips it before filling defaults.)
 $schema: "https://json-schema.org/draft/2020-12/schema"
 type: object
 properties:
