@@ -19,11 +19,12 @@ burgers:
   baseline: {mc_samples: 2000, timed_updates: 2, sample_counts: [100, 500]}
 
 kdv:
+  # smoke size: L-BFGS polish capped at 400 iterations (validation rel. L2 0.011 against 0.009 at 1500, at 33 s of training CPU against 56 s)
   pde: {nu_range: [0.8, 1.2]}
   quadrature: {family: legendre, n_nodes: 5}
   pce: {order: 2}
   grid: {nx: 64, nt: 101}
-  pinn: {hidden: [32, 32], activation: silu, fourier_modes: 8, n_interior: 1000, n_ic: 60, n_bc: 20, batch_interior: 512, batch_ic: 128, lr: 3.0e-3, steps: 600, lm_steps: 0, lbfgs_steps: 1500, lbfgs_batch: 4096, val_nx: 32, val_every: 200}
+  pinn: {hidden: [32, 32], activation: silu, fourier_modes: 8, n_interior: 1000, n_ic: 60, n_bc: 20, batch_interior: 512, batch_ic: 128, lr: 3.0e-3, steps: 600, lm_steps: 0, lbfgs_steps: 400, lbfgs_batch: 4096, val_nx: 32, val_every: 200}
   reference: {}
   decay: {}
   validate: {mc_samples: 1000, mc_seeds: 3, reference_mc_samples: 200, reference_mc_seeds: 2, mc_stride: {t: 10, x: 4}, times: [0.5, 1, 2]}
@@ -31,11 +32,12 @@ kdv:
   baseline: {mc_samples: 2000, timed_updates: 2, sample_counts: [100, 500]}
 
 ns:
+  # smoke size: L-BFGS polish capped at 300 iterations (config.yaml: 1200; validation rel. L2 0.007 against 0.0013, at 28 s of training CPU against 52 s)
   pde: {nu_range: [0.008, 0.012]}
   quadrature: {family: legendre, n_nodes: 5}
   pce: {order: 3}
   grid: {nx: 16, ny: 16, nt: 51}
-  pinn: {hidden: [32, 32], fourier_modes: 2, n_interior: 1000, n_ic: 60, n_bc: 20, batch_interior: 256, batch_ic: 128, lr: 3.0e-3, steps: 1000, val_nx: 16, val_nt: 11, val_every: 250}
+  pinn: {hidden: [32, 32], fourier_modes: 2, n_interior: 1000, n_ic: 60, n_bc: 20, batch_interior: 256, batch_ic: 128, lr: 3.0e-3, steps: 1000, lbfgs_steps: 300, val_nx: 16, val_nt: 11, val_every: 250}
   reference: {}
   decay: {}
   validate: {mc_samples: 1000, mc_seeds: 3, mc_stride: {t: 5, x: 2, y: 2}, times: [1, 3, 5]}

@@ -33,11 +33,13 @@ TARGET = "results/burgers/pinn/model.pt"
 #: Long enough that the kill lands mid-run (it comes within 20 ms of the first checkpoint,
 #: at step 50 of 300) and that the resumed run goes through every phase after it (the rest of
 #: the first-order steps with their checkpoints, validation and the L-BFGS polish), short
-#: enough that the four trainings of this file stay under a minute on 2 cores.
+#: enough that the four trainings of this file stay under a minute on 2 cores. The polish
+#: runs on 1024 interior points (quick.yaml: 8192; its 43 iterations there took 7.5 s of
+#: each training's 11.5 s): what is checked is that it resumes to the same result, at any size.
 OVERRIDE = {
     "cases": ["burgers"],
     "burgers": {"pinn": {"steps": 300, "checkpoint_every": 50, "log_every": 50,
-                         "val_every": 150, "lbfgs_steps": 100}},
+                         "val_every": 150, "lbfgs_steps": 100, "lbfgs_batch": 1024}},
 }
 
 
