@@ -24,7 +24,7 @@ LOG_FIELDS = ("step", "loss", "loss_pde", "loss_ic", "loss_bc", "lr", "wall_seco
               "val_step", "val_rel_l2", "val_wall_seconds")
 #: CPU seconds one quick training may take. quick.yaml is read merged over config.yaml, as
 #: Snakemake does (so the paper's L-BFGS polish and loss weights apply): measured 7 s
-#: (Burgers), 38 s (KdV), 42 s (NS) of process time on a quiet 2-core machine.
+#: (Burgers), 33 s (KdV), 28 s (NS) of process time on a 2-core machine.
 CPU_SECONDS_LIMIT = 90.0
 #: Largest final validation error (relative L2 on the validation grid) a quick model may
 #: have. The three paper cases: 0.3 (measured 0.25 Burgers, 0.007 KdV, 0.001 NS).
@@ -40,8 +40,8 @@ def check_trained(case: str, metrics: dict, log_h5: Path, model: Path) -> None:
     >= 2 finite validation points, and a model file that loads as that case's surrogate.
 
     Measured loss reduction from the first logged step: 2.4x (Burgers, hard IC, so no IC
-    misfit in the first loss), 270x (KdV), 1200x (NS); final validation errors 0.25, 0.007,
-    0.001."""
+    misfit in the first loss), 74x (KdV), 140x (NS); final validation errors 0.25, 0.011,
+    0.007 (quick.yaml's L-BFGS caps)."""
     assert metrics[f"{case}.pinn.train_seconds"] > 0
     log = read_artifact(log_h5, "train_log", required=LOG_FIELDS).datasets
     assert log["loss"][-1] < log["loss"][0] / 2.0, log["loss"]
