@@ -15,10 +15,11 @@ at the lowest CPU priority (``nice 19``): while the quick run keeps both cores b
 kernel gives the rest almost nothing, so the quick run (the critical path) is hardly
 slowed; the rest fills every core the quick-run half leaves idle, and both cores once it
 is done. Nothing else changes: the same tests, the same options (``--timeout=900``), each
-session with its own ``--basetemp``. Measured on the 2-core machine (quiet; its speed drifts
-by a third within a day): 767 s with the rest as one process, 711 s with two workers, 805 s
-on a fresh clone in a slower phase (the quick run alone 407 s there, 305 s at best), against
-1,015-1,161 s for one serial session.
+session with its own ``--basetemp``; the other half's workers run one BLAS/OpenMP thread
+each (``ONE_THREAD``), as the quick run's jobs do. Measured on the 2-core machine (quiet;
+its speed drifts by a third within a day): 767 s with the rest as one process, 711 s with
+two workers, 805 s on a fresh clone in a slower phase (the quick run alone 407 s there,
+305 s at best), against 1,015-1,161 s for one serial session.
 
 The quick-run half prints as it runs; the other half's output goes to a log file that is
 printed whole when both are done. Exit status: 0 when both sessions pass, otherwise the
@@ -53,6 +54,16 @@ OTHER_NICENESS = 19
 #: taking whole files (module fixtures are built once): while the quick run holds both cores
 #: they share what it leaves, after it they use both cores.
 OTHER_WORKERS = ("-n", "2", "--dist", "loadfile")
+#: Thread pools of the other half's workers: one thread each (two workers, two cores; the
+#: quick run's jobs get one each from workflow_helpers.job_env). Left at their defaults,
+#: each worker's BLAS, OpenMP and torch pools took both cores and oversubscribed them.
+#: A value the caller set is kept.
+ONE_THREAD = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+def other_half_env() -> dict[str, str]:
+    """The environment of the other half: this one, with one thread per pool unless set."""
+    return {**os.environ, **{name: os.environ.get(name, "1") for name in ONE_THREAD}}
 
 
 def session(marker: str, basetemp: Path, extra: list[str], *options: str) -> list[str]:
@@ -73,8 +84,8 @@ def main(extra: list[str]) -> int:
     try:
         with open(other_log, "w") as log:
             other = subprocess.Popen(session(OTHER_HALF, root / "other", extra, *OTHER_WORKERS),
-                                    cwd=REPO, stdout=log, stderr=subprocess.STDOUT,
-                                    preexec_fn=_lowest_priority)
+                                    cwd=REPO, env=other_half_env(), stdout=log,
+                                    stderr=subprocess.STDOUT, preexec_fn=_lowest_priority)
             processes.append(other)
             print(f"run_suite: other half ({OTHER_HALF!r}) started at nice {OTHER_NICENESS}, "
                   f"output in {other_log}; quick-run half ({QUICK_RUN_HALF!r}) below",

@@ -8,13 +8,25 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tests"))
-from run_suite import OTHER_HALF, QUICK_RUN_HALF  # noqa: E402
+from run_suite import ONE_THREAD, OTHER_HALF, QUICK_RUN_HALF, other_half_env  # noqa: E402
 
 
 def test_the_other_half_is_the_complement_of_the_quick_run_half() -> None:
     assert OTHER_HALF == f"not ({QUICK_RUN_HALF})"
+
+
+def test_the_other_half_runs_one_thread_per_pool_unless_told(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in ONE_THREAD:
+        monkeypatch.delenv(name, raising=False)
+    assert all(other_half_env()[name] == "1" for name in ONE_THREAD)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    env = other_half_env()
+    assert env["OMP_NUM_THREADS"] == "3" and env["OPENBLAS_NUM_THREADS"] == "1"
 
 
 def test_no_test_of_the_other_half_uses_the_shared_quick_run() -> None:

@@ -11,6 +11,7 @@ Target: the run under 10 minutes on 2 cores (`pytest -m e2e` runs only this file
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
 import math
 import shutil
@@ -19,6 +20,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+import yaml
 from workflow_helpers import (
     CASES,
     QUICK,
@@ -214,6 +216,43 @@ def test_pinn_edit_reruns_one_chain_on_real_artifacts(run_copy: Path) -> None:
                 | {("tables", None), ("provenance", None), ("all", None)}
                 | figure_jobs({(case, s) for s in chain}))
     assert jobs == expected, sorted(jobs ^ expected, key=str)
+
+
+#: The shipped ablation with the fewest own stages in the quick config (NS smpc and
+#: baseline; every other one retrains a PINN), and the paths an ablation may write outside
+#: its run folder: the cross-run comparison table with its log and benchmark.
+CHEAPEST_ABLATION = "config/ablations/ns_cvxpy_qp.yaml"
+CROSS_RUN_FILES = ("results/tables/ablations.", "results/logs/ablations/",
+                   "results/benchmarks/ablations/")
+
+
+def paper_run_checksums(repo: Path) -> dict[str, str]:
+    """SHA-256 of every file of the paper run under results/ (not results/runs/, not the
+    cross-run ablations table)."""
+    sums = {}
+    for path in sorted((repo / "results").rglob("*")):
+        name = path.relative_to(repo).as_posix()
+        if path.is_file() and not name.startswith(("results/runs/", *CROSS_RUN_FILES)):
+            sums[name] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return sums
+
+
+def test_an_ablation_run_leaves_the_paper_run_bitwise_unchanged(run_copy: Path) -> None:
+    """Running an ablation beside the finished (quick) paper run writes only under
+    results/runs/<run>/ and the ablations table: every paper artifact keeps its bytes, no
+    file is added or removed there, and the paper run still has nothing to do."""
+    before = paper_run_checksums(run_copy)
+    assert len(before) > 100, sorted(before)[:5]
+    snakemake(run_copy, "-j2", "--configfile", QUICK, CHEAPEST_ABLATION, check=True)
+    after = paper_run_checksums(run_copy)
+    changed = sorted(name for name in before.keys() & after.keys() if before[name] != after[name])
+    assert not changed, f"the ablation rewrote paper artifacts: {changed}"
+    assert before.keys() == after.keys(), sorted(before.keys() ^ after.keys())
+    run = yaml.safe_load((run_copy / CHEAPEST_ABLATION).read_text())["run"]
+    own = artifact_paths("ns", "smpc", run_copy / "results" / "runs" / run)["outputs"]
+    assert all(path.is_file() for path in own.values()), own
+    assert "ns_cvxpy_qp" in (run_copy / "results/tables/ablations.md").read_text()
+    assert dry_run(run_copy, "--configfile", QUICK) == []
 
 
 def test_every_artifact_records_its_provenance(quick_run: tuple[Path, float]) -> None:
