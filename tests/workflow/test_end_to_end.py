@@ -23,6 +23,7 @@ import pytest
 import yaml
 from workflow_helpers import (
     CASES,
+    CROSS_RUN_FILES,
     QUICK,
     REPO,
     bumped_setting,
@@ -219,11 +220,8 @@ def test_pinn_edit_reruns_one_chain_on_real_artifacts(run_copy: Path) -> None:
 
 
 #: The shipped ablation with the fewest own stages in the quick config (NS smpc and
-#: baseline; every other one retrains a PINN), and the paths an ablation may write outside
-#: its run folder: the cross-run comparison table with its log and benchmark.
+#: baseline; every other one retrains a PINN).
 CHEAPEST_ABLATION = "config/ablations/ns_cvxpy_qp.yaml"
-CROSS_RUN_FILES = ("results/tables/ablations.", "results/logs/ablations/",
-                   "results/benchmarks/ablations/")
 
 
 def paper_run_checksums(repo: Path) -> dict[str, str]:

@@ -18,6 +18,7 @@ import pytest
 import yaml
 from workflow_helpers import (
     CASES,
+    CROSS_RUN_FILES,
     QUICK,
     bumped_setting,
     copy_repo,
@@ -296,6 +297,5 @@ def test_an_ablation_reruns_only_what_differs_and_writes_only_its_run(
                               f", missing {sorted(expected - jobs, key=str)}")
     outside = [path for path in job_files(text)
                if not path.startswith(f"results/runs/{run}/")
-               and not path.startswith(("results/tables/ablations.", "results/logs/ablations/",
-                                        "results/benchmarks/ablations/"))]
+               and not path.startswith(CROSS_RUN_FILES)]
     assert not outside, f"{ablation.name} would write into the paper run: {outside}"

@@ -22,6 +22,10 @@ from pinnpce.stages.figures import FIGURES
 REPO = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
 QUICK = "config/quick.yaml"
+#: What an ablation run may write outside its results/runs/<run>/ folder: the cross-run
+#: comparison table (rule ``ablations``) with its log and benchmark.
+CROSS_RUN_FILES = ("results/tables/ablations.", "results/logs/ablations/",
+                   "results/benchmarks/ablations/")
 CASES: list[str] = yaml.safe_load((REPO / QUICK).read_text())["cases"]
 SECTIONS_DIR = REPO / "workflow" / "schemas" / "sections"
 
