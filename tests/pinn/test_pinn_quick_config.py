@@ -27,7 +27,7 @@ LOG_FIELDS = ("step", "loss", "loss_pde", "loss_ic", "loss_bc", "lr", "wall_seco
 #: (Burgers), 33 s (KdV), 28 s (NS) of process time on a 2-core machine.
 CPU_SECONDS_LIMIT = 90.0
 #: Largest final validation error (relative L2 on the validation grid) a quick model may
-#: have. The three paper cases: 0.3 (measured 0.25 Burgers, 0.007 KdV, 0.001 NS).
+#: have. The three paper cases: 0.3 (measured 0.25 Burgers, 0.011 KdV, 0.007 NS).
 #: Allen-Cahn's quick model (400 AdamW steps, soft IC, no L-BFGS: it is in the quick run to
 #: take the fourth case through every stage, not for accuracy) measured 0.65: it must beat
 #: the zero prediction (error 1), no more.

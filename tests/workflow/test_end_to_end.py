@@ -249,7 +249,7 @@ def test_an_ablation_run_leaves_the_paper_run_bitwise_unchanged(run_copy: Path) 
     run = yaml.safe_load((run_copy / CHEAPEST_ABLATION).read_text())["run"]
     own = artifact_paths("ns", "smpc", run_copy / "results" / "runs" / run)["outputs"]
     assert all(path.is_file() for path in own.values()), own
-    assert "ns_cvxpy_qp" in (run_copy / "results/tables/ablations.md").read_text()
+    assert run in (run_copy / "results/tables/ablations.md").read_text()
     assert dry_run(run_copy, "--configfile", QUICK) == []
 
 
