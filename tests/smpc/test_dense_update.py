@@ -15,6 +15,7 @@ from paper_sections import paper_smpc
 from pinnpce.pdes import get_case
 from pinnpce.smpc.builders import build_setup
 from pinnpce.smpc.controller import evaluate_plan
+from pinnpce.smpc.measured_experiment import measurement_model, run_measured_batch
 from pinnpce.smpc.qp_controller import DenseUpdate
 
 
@@ -99,7 +100,8 @@ def _update_peak_bytes(ns_fields: dict, horizon: int, explicit: bool) -> int:
     ref = setup.reference(1 + np.arange(horizon))
     plan = ctrl.solve(ref).v[1:]
     if not explicit:
-        ctrl._compiled[horizon]["dense"].e = None  # r₀ through the moment maps
+        dense = ctrl._compiled[horizon]["dense"]
+        dense.e, dense._explicit = None, False  # r₀ through the moment maps
     ctrl.solve(ref, plan)
     tracemalloc.start()
     try:
@@ -147,3 +149,45 @@ def test_the_dense_update_leaves_cvxpy_out() -> None:
     assert done.returncode == 0, done.stderr[-2000:]
     assert json.loads(done.stdout.strip().splitlines()[-1]) == {"status": "optimal",
                                                                "cvxpy": False}
+
+
+def test_affine_offset_follows_a_re_anchored_map(ns_fields: dict) -> None:
+    """The measured loop re-anchors the NS map to the state estimate at every update
+    (AmplitudeODEMap.set_current binds a new uncontrolled trajectory): the in-place offset of
+    the dense route must follow it, bit for bit with affine()'s."""
+    settings = paper_smpc("ns", {"feedback": "measured", "chance": {"enabled": False}})
+    amap = build_setup(get_case("ns"), ns_fields, settings).predictor.map
+    assert hasattr(amap, "set_current")
+    rng = np.random.default_rng(1)
+    out = np.empty((15, amap.n_members, 1))
+    amap.reset()
+    amap.affine_offset(15, out)  # the table of the un-anchored trajectory exists
+    for _ in range(5):
+        amap.advance(0.05 * rng.standard_normal((1, 1)))
+        amap.set_current(amap.current() * (1.0 + 0.1 * rng.standard_normal((amap.n_members, 1))))
+        np.testing.assert_array_equal(amap.affine_offset(15, out), amap.affine(15)[0])
+
+
+def test_the_measured_loop_takes_the_dense_route_and_matches_cvxpy(ns_fields: dict) -> None:
+    """In the pipeline's measured loop without learning (map re-anchored every update, the
+    applied inputs predicted between updates), every update after the first takes the
+    precomputed dense route, and its inputs equal those of the cvxpy QP (CLARABEL) of the same
+    loop to 5e-5 (inputs in [-0.1, 0.1]; CLARABEL's interior-point tolerance, fed back through
+    50 updates, measured 8.5e-6; a stale offset in the dense route gave errors of 0.1)."""
+    case = get_case("ns")
+    plans = {}
+    for solver in ("dense", "CLARABEL"):
+        settings = paper_smpc("ns", {"chance": {"enabled": False}, "n_true": 1,
+                                     "qp_solver": solver})
+        setup = build_setup(case, ns_fields, settings)
+        model = measurement_model(case, ns_fields, settings, setup, model_error_std=0.0,
+                                  learning=False)
+        nu = case.parameter.from_standard(np.array([0.3]))
+        loop = run_measured_batch(case, setup, model, nu, np.array([0]), 2, ns_fields).loops[0]
+        plans[solver] = loop.inputs
+        if solver == "dense":
+            assert loop.routes[0] in ("dense_rebuilt", "dense")
+            assert set(loop.routes[1:]) == {"dense"}, set(loop.routes)
+        else:
+            assert set(loop.routes) == {"cvxpy"}
+    np.testing.assert_allclose(plans["dense"], plans["CLARABEL"], atol=5e-5, rtol=0)

@@ -63,9 +63,15 @@ class TaylorGreenAmplitudeMap:
         self.uncontrolled = amp
         self.phi, self.gamma = amplitude_coefficients(nu, dt, scheme)
         self._decay = np.exp(-2.0 * nu * dt)
-        self._gain_cache: tuple | None = None  # (n_steps, phi, gamma, gain) of input_gain
+        # input_gain's arrays by n_steps, valid for the (phi, gamma) they were built from: one
+        # entry per horizon length, so predicting the applied inputs (a shorter horizon)
+        # between updates does not evict the update's gain (the dense route keys on it)
+        self._gain_cache: tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]] | None = None
         self._powers_cache: tuple | None = None  # (n_steps, phi, φ^i (N, N_s)) of affine_offset
-        self._continued = np.ascontiguousarray(amp.T)  # (≥ nt, N_s) Ã(t_k), continued past T
+        # (≥ nt, N_s) Ã(t_k), continued past T, and the ``uncontrolled`` array it was made
+        # from (re-anchoring, AmplitudeODEMap.set_current, binds a new one)
+        self._continued = np.ascontiguousarray(amp.T)
+        self._continued_from = amp
         self.reset()
 
     def reset(self) -> None:
@@ -99,8 +105,8 @@ class TaylorGreenAmplitudeMap:
         (N, N_s, 1) (the same numbers, bit for bit); returns ``out``.
 
         The continued uncontrolled amplitudes and the powers φ^i are tables kept between
-        calls (grown or rebuilt only when the horizon outgrows them or ``phi`` is rebound),
-        so a call allocates nothing.
+        calls (grown or rebuilt only when the horizon outgrows them, or ``uncontrolled`` or
+        ``phi`` is rebound, as re-anchoring does), so a call allocates nothing otherwise.
         """
         if not out.flags.c_contiguous or out.size != n_steps * self.n_members:
             raise ValueError(f"affine_offset: out must be a C-contiguous ({n_steps}, "
@@ -110,7 +116,11 @@ class TaylorGreenAmplitudeMap:
             powers = self.phi[None, :] ** np.arange(1, n_steps + 1)[:, None]
             cached = self._powers_cache = (n_steps, self.phi, powers)
         end = self.time_index + 1 + n_steps
-        if end > self._continued.shape[0]:  # continue Ã past T by the ODE (uncontrolled_at)
+        if self._continued_from is not self.uncontrolled:  # rebound: a new table
+            self._continued = np.ascontiguousarray(
+                self.uncontrolled_at(np.arange(max(end, self.n_times))))
+            self._continued_from = self.uncontrolled
+        elif end > self._continued.shape[0]:  # continue Ã past T by the ODE (uncontrolled_at)
             self._continued = np.ascontiguousarray(
                 self.uncontrolled_at(np.arange(max(end, 2 * self._continued.shape[0]))))
         flat = out.reshape(n_steps, self.n_members)
@@ -122,13 +132,16 @@ class TaylorGreenAmplitudeMap:
         """G (N, N_s, 1, N): ∂A_{k+i}/∂a_{k+l} = φ^(i−1−l) γ for l ≤ i−1, else 0.
 
         It depends on neither the state nor the time index, so it is computed once per
-        n_steps and the same (read-only) array is returned until ``phi`` or ``gamma`` is
-        rebound; consumers may cache what they derive from it by identity.
+        n_steps (every length asked for is kept) and the same (read-only) array is returned
+        until ``phi`` or ``gamma`` is rebound; consumers may cache what they derive from it
+        by identity.
         """
         cached = self._gain_cache
-        if cached is not None and cached[0] == n_steps and cached[1] is self.phi \
-                and cached[2] is self.gamma:
-            return cached[3]
+        if cached is None or cached[0] is not self.phi or cached[1] is not self.gamma:
+            cached = self._gain_cache = (self.phi, self.gamma, {})
+        gain = cached[2].get(n_steps)
+        if gain is not None:
+            return gain
         i = np.arange(1, n_steps + 1)
         lag = i[:, None] - 1 - np.arange(n_steps)[None, :]  # i−1−l
         table = self.phi[None, :] ** np.arange(n_steps)[:, None]  # (N, N_s) φ^k
@@ -136,7 +149,7 @@ class TaylorGreenAmplitudeMap:
                         np.moveaxis(table[np.maximum(lag, 0)], 1, 2) * self.gamma[None, :, None],
                         0.0)[:, :, None, :]  # (N, N_s, 1, N)
         gain.setflags(write=False)
-        self._gain_cache = (n_steps, self.phi, self.gamma, gain)
+        cached[2][n_steps] = gain
         return gain
 
     def predict(self, v: np.ndarray) -> np.ndarray:

@@ -52,7 +52,8 @@ class ClosedLoopResult:
         update_steps: (U,) k of every update.
         solve_seconds: (U,) wall time of every update.
         costs: (U,) J of every update's plan; slack: (U,) predicted constraint excess.
-        statuses: status word of every update.
+        statuses: status word of every update; routes: the code path of every update's
+            solve (:attr:`~pinnpce.smpc.controller.SolveResult.route`).
     """
 
     inputs: np.ndarray
@@ -65,6 +66,7 @@ class ClosedLoopResult:
     slack: np.ndarray
     statuses: list[str] = field(default_factory=list)
     wall_seconds: float = 0.0
+    routes: list[str] = field(default_factory=list)
 
 
 class _LoopRecord:
@@ -86,6 +88,7 @@ class _LoopRecord:
         self.costs: list[float] = []
         self.slack: list[float] = []
         self.statuses: list[str] = []
+        self.routes: list[str] = []
 
     def apply(self, predictor: Any, plant: Any, result: SolveResult, k: int, n_apply: int
               ) -> tuple[np.ndarray, int]:
@@ -104,6 +107,7 @@ class _LoopRecord:
         self.costs.append(result.cost)
         self.slack.append(result.slack_max)
         self.statuses.append(result.status)
+        self.routes.append(result.route)
         return result.v[len(apply):], len(apply)
 
     def result(self) -> ClosedLoopResult:
@@ -119,6 +123,7 @@ class _LoopRecord:
             slack=np.asarray(self.slack),
             statuses=self.statuses,
             wall_seconds=time.perf_counter() - self.start,
+            routes=self.routes,
         )
 
 

@@ -16,6 +16,7 @@ clipped, and the loop goes on.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,8 +24,8 @@ import numpy as np
 from pinnpce.smpc.predictor import MomentPredictor
 from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
 
-__all__ = ["SolveResult", "HorizonController", "blocking_matrix", "warm_moves",
-           "moves_to_inputs", "evaluate_plan"]
+__all__ = ["SolveResult", "HorizonController", "UPDATE_ROUTES", "blocking_matrix", "warm_moves",
+           "moves_to_inputs", "evaluate_plan", "route_counts"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,8 @@ class SolveResult:
         evaluations: calls of the controller's cost-and-gradient function J(θ), ∂J/∂θ in
             this update (the gradient controller's nfev with L-BFGS-B or SLSQP; 0 for the QP
             controller and the Gauss–Newton update, which evaluate the model otherwise).
+        route: the code path that solved it (:data:`UPDATE_ROUTES`; ``""`` where a
+            controller does not say), counted per loop in the ``smpc`` artifact.
     """
 
     v: np.ndarray
@@ -51,6 +54,29 @@ class SolveResult:
     slack_max: float
     iterations: int
     evaluations: int
+    route: str = ""
+
+
+#: The code paths of one update, as :attr:`SolveResult.route` names them: ``dense`` the
+#: precomputed condensed QP of :class:`~pinnpce.smpc.qp_controller.DenseUpdate` (the fast
+#: route), ``dense_rebound`` the same QP after the map handed out a new gain array found equal
+#: up to rounding, ``dense_rebuilt`` a condensed QP built anew (a new gain: new nodes or a new
+#: horizon length), ``cvxpy`` the cvxpy QP/SOCP, and the gradient controller's optimizers
+#: ``lbfgsb``, ``newton``, ``gauss_newton``, ``slsqp``.
+UPDATE_ROUTES = ("dense", "dense_rebound", "dense_rebuilt", "cvxpy", "lbfgsb", "newton",
+                 "gauss_newton", "slsqp")
+
+
+def route_counts(routes: Iterable[str]) -> dict[str, int]:
+    """Updates per route of :data:`UPDATE_ROUTES` (every route, 0 where none took it).
+
+    ``routes``: the :attr:`SolveResult.route` of each update; a route outside the tuple (or
+    ``""``) is counted as ``other``.
+    """
+    counts = dict.fromkeys((*UPDATE_ROUTES, "other"), 0)
+    for route in routes:
+        counts[route if route in UPDATE_ROUTES else "other"] += 1
+    return counts
 
 
 _BLOCKING_CACHE: dict[tuple[int | None, int, int], np.ndarray] = {}

@@ -45,6 +45,7 @@ from pinnpce.smpc.closed_loop import (
     run_closed_loop,
 )
 from pinnpce.smpc.closed_loop_artifact import CONSTRAINED_SUFFIX, delta_sweep_arrays
+from pinnpce.smpc.controller import route_counts
 from pinnpce.smpc.metrics import (
     amplitude_rmse,
     chance_setting_metrics,
@@ -338,7 +339,9 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     ``control_min``/``control_max``, ``n_updates`` (of the controlled loop), ``n_fallback``
     (failed solves replaced by the shifted previous plan, over every closed loop of the
     experiment, δ sweep included) with ``n_fallback_controlled``/``_tightened``/``_untightened``
-    (and ``n_fallback_delta_sweep``: the sweep's own loops); with a δ sweep
+    (and ``n_fallback_delta_sweep``: the sweep's own loops), ``n_updates_route_<route>``
+    (the updates of every closed loop of the experiment that each solver route took,
+    :data:`~pinnpce.smpc.controller.UPDATE_ROUTES` and ``other``); with a δ sweep
     ``delta_sweep_max_excess`` = max over the swept δ_i of (violation_rate(δ_i) − δ_i)
     (≤ 0: every swept risk level held on the true draws); with a chance
     constraint ``violation_rate`` (tightened) and ``violation_rate_untightened``
@@ -428,6 +431,9 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
         out["delta_sweep_max_excess"] = float(np.max(sweep["violation_rate"] - sweep["deltas"]))
     for label, result in exp.constrained.items():
         out[f"n_fallback_{label}"] = float(fallback_count(result))
+    every_loop = [cl, *exp.constrained.values(), *sweep_runs]
+    for route, count in route_counts(r for loop in every_loop for r in loop.routes).items():
+        out[f"n_updates_route_{route}"] = float(count)
     constraints = exp.setup.constraints
     if constraints is not None and exp.constrained:
         out.update(chance_setting_metrics(constraints))

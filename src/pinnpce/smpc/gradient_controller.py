@@ -385,5 +385,6 @@ class GradientController(HorizonController):
         else:
             cost, slack_max = evaluate_plan(self.predictor, self.cost, self.constraints, v,
                                             reference)
+        route = "slsqp" if self.constraints is not None else self.optimizer
         return SolveResult(v, cost, status, time.perf_counter() - start, slack_max, iterations,
-                           self.n_evaluations - evaluations_before)
+                           self.n_evaluations - evaluations_before, route=route)

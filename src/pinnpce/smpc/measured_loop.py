@@ -106,7 +106,8 @@ class PlantLoop:
         update_seconds, solve_seconds, bayes_seconds: (U,) the update's wall times (module
             docstring; bayes 0 without learning).
         costs, slack: (U,) J of the plan and its predicted constraint excess.
-        statuses: solver status word per update.
+        statuses: solver status word per update; routes: the code path of each update's
+            solve (:attr:`~pinnpce.smpc.controller.SolveResult.route`).
         nan_measurement: (U,) True where the measurement had a non-finite value.
         estimate_error: (U,) ‖ẑ − z‖₂/√n of the estimate used (the previous one after NaN).
         posterior_mean, posterior_std, posterior_ess: (U,) after each update (NaN: no learning).
@@ -139,6 +140,7 @@ class PlantLoop:
     backoff_noise: np.ndarray
     wall_seconds: float = 0.0
     final_posterior: XiPosterior | None = field(default=None, repr=False)
+    routes: list[str] = field(default_factory=list)
 
 
 def _event_code(event: str) -> int:
@@ -188,7 +190,7 @@ def run_plant_loop(setup: Any, plant: Any, measurement: MeasurementModel,
     q = 0 if rows is None else rows.shape[0]
     rec: dict[str, list] = {key: [] for key in (
         "update_steps", "update_seconds", "solve_seconds", "bayes_seconds", "costs", "slack",
-        "statuses", "nan", "est_err", "post_mean", "post_std", "post_ess", "post_event",
+        "statuses", "routes", "nan", "est_err", "post_mean", "post_std", "post_ess", "post_event",
         "back_first", "back_mean", "back_noise")}
     inputs = np.zeros((n_steps, m))
     states = [z0[0].copy()]
@@ -276,6 +278,7 @@ def run_plant_loop(setup: Any, plant: Any, measurement: MeasurementModel,
             rec["costs"].append(result.cost)
             rec["slack"].append(result.slack_max)
             rec["statuses"].append(result.status)
+            rec["routes"].append(result.route)
             rec["nan"].append(not finite)
             rec["est_err"].append(float(np.linalg.norm(estimate - states[-1 - len(apply)])
                                         / np.sqrt(n)))
@@ -314,5 +317,5 @@ def run_plant_loop(setup: Any, plant: Any, measurement: MeasurementModel,
         posterior_event=np.asarray(rec["post_event"], dtype=np.int64),
         backoff_first=arr("back_first", q), backoff_mean=arr("back_mean", q),
         backoff_noise=arr("back_noise", q), wall_seconds=time.perf_counter() - start,
-        final_posterior=posterior,
+        final_posterior=posterior, routes=list(rec["routes"]),
     )

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from pinnpce.pdes.base import AmplitudeMode
+from pinnpce.smpc.controller import route_counts
 from pinnpce.smpc.measured_experiment import BatchRun, MeasuredExperiment
 from pinnpce.smpc.measured_loop import POSTERIOR_EVENTS
 from pinnpce.smpc.metrics import (
@@ -170,7 +171,9 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
     estimate, solve), ``control_min``/``control_max`` (over every plant), ``n_updates``
     (per plant), ``n_plants``, ``noise_std`` (σ_y), ``model_error_std`` (σ_m),
     ``n_fallback`` (failed solves over every loop), ``n_nan_measurements`` (measurements with
-    a non-finite value, every loop: the previous estimate was kept); NS also
+    a non-finite value, every loop: the previous estimate was kept),
+    ``n_updates_route_<route>`` (the updates of every loop of the experiment that each solver
+    route took: :data:`~pinnpce.smpc.controller.UPDATE_ROUTES` and ``other``); NS also
     ``rmse_uncontrolled``, ``tracking_error_uncontrolled`` (the plant at the nodes without
     input) and ``tracking_reduction_pct`` = 100 (1 − tracking_error/uncontrolled);
     Burgers/KdV with the open-loop optimum ``open_loop_rel_l2_<t>`` (the node plants driven
@@ -224,6 +227,9 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
         "n_fallback_controlled": float(main.n_fallback()),
         "n_nan_measurements": float(sum(int(r.stacked("nan_measurement").sum()) for r in runs)),
     }
+    routes = (route for r in runs for loop in r.loops for route in loop.routes)
+    out.update({f"n_updates_route_{route}": float(count)
+                for route, count in route_counts(routes).items()})
     out.update(tracking_summary(exp, main.states()))
     ref = exp.reference_series()
     if isinstance(exp.case, AmplitudeMode):

@@ -205,23 +205,25 @@ class QPController(HorizonController):
         n_steps = self.horizon_now()
         built = self._compiled.get(n_steps)
         if built is not None and "dense" in built and built["dense"].holds():
-            return built["dense"].update(reference, warm, start)
+            return built["dense"].update(reference, warm, start, route="dense")
         reference = np.asarray(reference, dtype=np.float64)[:n_steps]
         mean0, mean_gain, dev0, dev_gain, b = self._affine_moments(n_steps)
         same = built is not None and (
             (built["mean_gain"] is mean_gain and built["dev_gain"] is dev_gain)
             or (_same_gain(built["mean_gain"], mean_gain)
                 and _same_gain(built["dev_gain"], dev_gain)))
+        route = "dense_rebound"
         if built is not None and not same and "dense" not in built:
             _set_gains(built, n_steps, mean_gain, dev_gain)  # cvxpy: new parameter values
         elif not same:
             built = self._build(n_steps, mean_gain, dev_gain, b)
             self._compiled[n_steps] = built
             self.n_builds += 1
+            route = "dense_rebuilt"
         if "dense" in built:
             dense = built["dense"]
             dense.adopt_gain()  # equal up to rounding: the next updates take the fast path
-            return dense.update(reference, warm, start, (mean0, dev0))
+            return dense.update(reference, warm, start, (mean0, dev0), route=route)
         c_mean = (built["scale_mean"] * (mean0 - reference)).reshape(-1)
         c_dev = (built["scale_dev"][:, None, :] * dev0).reshape(-1)
         theta_warm = warm_moves(warm, b.shape[1] // self.m, self.m, self.inputs).reshape(-1)
@@ -272,7 +274,7 @@ class QPController(HorizonController):
         cost, slack_max = evaluate_plan(self.predictor, self.cost, self.constraints, v, reference)
         return SolveResult(v, cost, status, time.perf_counter() - start, slack_max,
                            int(problem.solver_stats.num_iters or 0)
-                           if problem.solver_stats is not None else 0, 0)
+                           if problem.solver_stats is not None else 0, 0, route="cvxpy")
 
 
 class DenseUpdate:
@@ -335,9 +337,12 @@ class DenseUpdate:
         self.resid = np.empty(self.a.shape[0])
         self.theta_sq = np.empty(n_moves)
         self.start = np.empty(n_moves)
-        self.e = None
-        if self.gain is not None and self.a.shape[0] * self.z.size <= self.MAX_EXPLICIT:
-            self.e = self._explicit_residual_map(n_off, n)
+        # E is formed on the first update that can use it (the fast route): an update
+        # rebuilt at new nodes (the learning loop) has the offset's moments already
+        self.e: np.ndarray | None = None
+        self._explicit = (self.gain is not None
+                          and self.a.shape[0] * self.z.size <= self.MAX_EXPLICIT)
+        self._n_off, self._n = n_off, n
 
     def _explicit_residual_map(self, n_off: int, n: int) -> np.ndarray:
         """E (n_res, N·S·n + N·n) with r₀ = E z, from the moment maps applied to unit offsets."""
@@ -362,15 +367,19 @@ class DenseUpdate:
             self.gain = self.map.input_gain(self.n_steps)
 
     def update(self, reference: np.ndarray, warm: np.ndarray | None, start: float,
-               moments0: tuple[np.ndarray, np.ndarray] | None = None) -> SolveResult:
+               moments0: tuple[np.ndarray, np.ndarray] | None = None, *, route: str
+               ) -> SolveResult:
         """One update (the class docstring); ``moments0`` = (μ₀ (N, n), d₀ (N, n_dev, n)) of
-        the offset where the caller has them (a map without ``affine_offset``).
+        the offset where the caller has them (a map without ``affine_offset``); ``route``
+        the :attr:`~pinnpce.smpc.controller.SolveResult.route` it reports.
 
         ``reference``: ``(N', n)``, N' ≥ N at t_{k+1..}; ``warm``: ``(N'', m)`` the previous
         plan, any length (None or empty: a cold start).
         """
         qp, n_steps = self.qp, self.n_steps
         np.copyto(self.ref, np.asarray(reference, dtype=np.float64)[:n_steps])
+        if moments0 is None and self.e is None and self._explicit:
+            self.e = self._explicit_residual_map(self._n_off, self._n)
         if moments0 is None and self.e is not None:
             self.map.affine_offset(n_steps, self.offset)
             np.dot(self.e, self.z, out=self.r0)
@@ -398,7 +407,8 @@ class DenseUpdate:
                                 n_steps, self.m)
             cost = evaluate_plan(qp.predictor, qp.cost, None, v, self.ref)[0]
             status = "fallback"
-        return SolveResult(v, cost, status, time.perf_counter() - start, 0.0, res.iterations, 0)
+        return SolveResult(v, cost, status, time.perf_counter() - start, 0.0, res.iterations, 0,
+                           route=route)
 
     def _warm_start(self, warm: np.ndarray | None) -> np.ndarray | None:
         """θ₀ (K,): the warm plan's first moves, padded with its last one (clipped by BoxQP)."""
