@@ -24,10 +24,10 @@ import yaml
 
 from pinnpce.analysis.settings import DecaySettings, ValidationSettings
 from pinnpce.config import ConfigError, fill_section, global_defaults, load_config
+from pinnpce.config.settings import SettingsError
 from pinnpce.pdes import CASES
 from pinnpce.smpc.settings import BaselineSettings, SMPCSettings
 from pinnpce.solvers.reference import ReferenceSettings
-from pinnpce.solvers.settings import SettingsError
 
 ROOT = Path(__file__).resolve().parents[2]
 SCHEMAS = ROOT / "workflow" / "schemas"

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import ClassVar
 
-from pinnpce.solvers.settings import SectionSettings
+from pinnpce.config.settings import SectionSettings
 
 __all__ = ["DecaySettings", "ValidationSettings"]
 

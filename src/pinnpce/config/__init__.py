@@ -29,6 +29,9 @@ One module per job (every public name is re-exported here):
 * :mod:`~pinnpce.config.runs`: the run name (``run``), its results root
   (:func:`run_root`) and the stages it shares with the base run (:func:`stage_roots`);
   :mod:`~pinnpce.config.run_layout`: :func:`run_layout`, all of that for one run;
+* :mod:`~pinnpce.config.settings`: :class:`SectionSettings`, the base of every library
+  package's frozen settings dataclass (:func:`settings_from_section` refuses a missing or
+  unknown key by name);
 * :mod:`~pinnpce.config.docs`: the generated parts of config/README.md and
   docs/INTERFACES.md.
 
@@ -87,6 +90,12 @@ from pinnpce.config.runs import (
     stage_roots,
 )
 from pinnpce.config.schema import fill_section, missing_section_schemas
+from pinnpce.config.settings import (
+    SectionSettings,
+    SettingsError,
+    settings_dict,
+    settings_from_section,
+)
 from pinnpce.config.validation import validate_config
 from pinnpce.config.yaml_files import default_schema_path, load_yaml
 
@@ -107,6 +116,8 @@ __all__ = [
     "RunLayout",
     "Resources",
     "SECTIONS",
+    "SectionSettings",
+    "SettingsError",
     "STAGES",
     "STAGE_DIRS",
     "STAGE_INPUTS",
@@ -135,6 +146,8 @@ __all__ = [
     "run_layout",
     "run_of",
     "run_root",
+    "settings_dict",
+    "settings_from_section",
     "split_run_files",
     "stage_files",
     "stage_params",

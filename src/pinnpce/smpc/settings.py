@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
-from pinnpce.solvers.settings import SectionSettings
+from pinnpce.config.settings import SectionSettings
 
 __all__ = ["ActuatorSettings", "ActuatorSweepSettings", "ChanceSettings", "MeasurementSettings",
            "SMPCSettings", "BaselineSettings", "UNIFORM_INPUT"]

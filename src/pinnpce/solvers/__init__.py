@@ -30,13 +30,11 @@ from pinnpce.solvers.fourier import fourier_resample, fourier_shift
 from pinnpce.solvers.montecarlo import MCMoments, StreamingMoments, monte_carlo_moments
 from pinnpce.solvers.ns2d import SpectralNS2D
 from pinnpce.solvers.reference import ReferenceSettings, reference_solution, resolve_settings
-from pinnpce.solvers.settings import SettingsError, settings_dict, settings_from_section
 from pinnpce.solvers.spectral1d import SolverInputError, SpectralSolver1D
 
 __all__ = [
     "MCMoments",
     "ReferenceSettings",
-    "SettingsError",
     "SolverInputError",
     "SpectralNS2D",
     "SpectralSolver1D",
@@ -52,8 +50,6 @@ __all__ = [
     "monte_carlo_moments",
     "reference_solution",
     "resolve_settings",
-    "settings_dict",
-    "settings_from_section",
     "taylor_green_amplitude",
     "taylor_green_fields",
 ]

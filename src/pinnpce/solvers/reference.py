@@ -35,6 +35,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from pinnpce.config.settings import SectionSettings
 from pinnpce.pdes.base import (
     ClosedForm,
     ParameterLowerBound,
@@ -47,7 +48,6 @@ from pinnpce.pdes.base import (
 from pinnpce.solvers.fd_burgers import UpwindImplicitBurgers
 from pinnpce.solvers.fourier import fourier_resample
 from pinnpce.solvers.ns2d import SpectralNS2D
-from pinnpce.solvers.settings import SectionSettings
 from pinnpce.solvers.spectral1d import SCHEMES, SolverInputError, SpectralSolver1D
 
 __all__ = ["reference_solution", "resolve_settings", "ReferenceSettings", "METHODS"]

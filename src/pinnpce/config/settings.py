@@ -1,17 +1,18 @@
-"""Frozen settings dataclasses built from a validated config section (one per stage section).
+"""The base of every frozen settings dataclass built from a validated config section.
 
 The defaults of every section live in ONE place, its schema
-``workflow/schemas/sections/<section>.schema.yaml``; ``config/config.yaml`` holds the
-paper's per-case values. A stage fills its section with the schema's defaults
-(:func:`pinnpce.config.fill_section`) and turns it into the settings dataclass of the
-library package that uses it (:class:`pinnpce.solvers.reference.ReferenceSettings`,
-``pinnpce.smpc.settings``, ``pinnpce.analysis.settings``). The dataclasses hold no
-default values of their own: :func:`settings_from_section` refuses a section with a key
-missing, naming it (so no default is written twice), and an unknown key, naming the
-closest accepted one.
+``src/pinnpce/config/schemas/sections/<section>.schema.yaml`` (``workflow/schemas/`` in
+a checkout); ``config/config.yaml`` holds the paper's per-case values. A stage fills its
+section with the schema's defaults (:func:`pinnpce.config.fill_section`) and turns it into
+the settings dataclass of the library package that uses it
+(:class:`pinnpce.solvers.reference.ReferenceSettings`, :class:`pinnpce.pinn.PinnConfig`,
+``pinnpce.smpc.settings``, ``pinnpce.analysis.settings``). The dataclasses hold no default
+values of their own: :func:`settings_from_section` refuses a section with a key missing,
+naming it (so no default is written twice), and an unknown key, naming the closest
+accepted one.
 
-This module is the lowest place the library packages share (``solvers`` imports only
-``pdes``; ``smpc`` and ``analysis`` may import ``solvers``).
+It lives in the ``config`` leaf (which imports nothing else of the package), so every
+library package may subclass :class:`SectionSettings`.
 """
 
 from __future__ import annotations
