@@ -14,7 +14,7 @@ from pinnpce.pdes import CASES as PDE_CASES
 
 min_version("9.0")
 
-SCHEMA = Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"
+SCHEMA = pinnpce_config.default_schema_path()  # workflow/schemas/ links to these files
 
 # A typo or a wrong type stops here, before any job, with every bad key on one line.
 try:

@@ -3,8 +3,10 @@
 ``config/config.yaml`` has global keys (``seed``, ``device``, ``cases``) and one
 section per case (``burgers``, ``kdv``, ``ns`` or a case you add), each with the
 sub-sections ``pde, quadrature, pce, grid, pinn, reference, decay, validate,
-smpc, baseline``. Its JSON Schema is ``workflow/schemas/config.schema.yaml``,
-which ``$ref``-s one file per sub-section in ``workflow/schemas/sections/``.
+smpc, baseline``. Its JSON Schema is ``config.schema.yaml``, which ``$ref``-s one file
+per sub-section in ``sections/``: package data of this package (``schemas/``, read with
+importlib.resources: :func:`schema_folder`), which ``workflow/schemas`` links to for
+Snakemake users.
 
 One module per job (every public name is re-exported here):
 
@@ -97,7 +99,7 @@ from pinnpce.config.settings import (
     settings_from_section,
 )
 from pinnpce.config.validation import validate_config
-from pinnpce.config.yaml_files import default_schema_path, load_yaml
+from pinnpce.config.yaml_files import default_schema_path, load_yaml, schema_folder
 
 __all__ = [
     "CASE_STAGES",
@@ -146,6 +148,7 @@ __all__ = [
     "run_layout",
     "run_of",
     "run_root",
+    "schema_folder",
     "settings_dict",
     "settings_from_section",
     "split_run_files",

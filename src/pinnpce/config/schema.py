@@ -1,7 +1,9 @@
 """The JSON Schema of the config: default-filling validators, one section at a time or whole.
 
-The top-level schema ``workflow/schemas/config.schema.yaml`` ``$ref``-s one file per
-sub-section in ``workflow/schemas/sections/`` (the one place every default is written).
+The top-level schema ``config.schema.yaml`` ``$ref``-s one file per sub-section in
+``sections/`` (the one place every default is written): package data of
+``pinnpce.config`` (:func:`~pinnpce.config.yaml_files.schema_folder`; ``workflow/schemas``
+in a checkout links to it).
 
 * :func:`fill_section` validates one case sub-section and fills its schema defaults:
   what a stage does before it builds its frozen settings object;

@@ -1,7 +1,13 @@
-"""Reading YAML files (config files and schemas) with one-line errors, and the schema's place."""
+"""Reading YAML files (config files and schemas) with one-line errors, and the schemas' place.
+
+The schemas are package data of ``pinnpce.config`` (``src/pinnpce/config/schemas/``, in the
+wheel as in a checkout, where ``workflow/schemas`` links to them for Snakemake users) and
+are found with :mod:`importlib.resources`, never by a path into a source tree.
+"""
 
 from __future__ import annotations
 
+import importlib.resources
 from pathlib import Path
 from typing import Any
 
@@ -10,16 +16,32 @@ import yaml
 from pinnpce.config.errors import ConfigError
 from pinnpce.config.messages import kind_name
 
-__all__ = ["default_schema_path", "load_yaml"]
+__all__ = ["default_schema_path", "load_yaml", "schema_folder"]
 
 #: libyaml's parser where PyYAML was built with it (about 10x the pure-Python parser's speed;
 #: the same safe constructor, so the same values), else the pure-Python one.
 _SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
+def schema_folder() -> Path:
+    """The folder of the packaged schemas: ``config.schema.yaml`` and ``sections/*.schema.yaml``.
+
+    A folder on the file system, as every installed or editable ``pinnpce`` has (the
+    top-level schema's ``$ref`` s are resolved as file URIs next to it).
+
+    Raises:
+        ConfigError: ``pinnpce`` imported from a zip archive (install it unpacked).
+    """
+    folder = importlib.resources.files("pinnpce.config").joinpath("schemas")
+    if not isinstance(folder, Path):
+        raise ConfigError([f"pinnpce's schemas are not files on disk ({folder!r}): install "
+                           "pinnpce unpacked (pip install), not as a zip archive"])
+    return folder
+
+
 def default_schema_path() -> Path:
-    """``workflow/schemas/config.schema.yaml`` of the source tree this package lives in."""
-    return Path(__file__).resolve().parents[3] / "workflow" / "schemas" / "config.schema.yaml"
+    """The packaged top-level schema, ``config.schema.yaml`` of :func:`schema_folder`."""
+    return schema_folder() / "config.schema.yaml"
 
 
 def load_yaml(path: str | Path) -> dict[str, Any]:
