@@ -1,4 +1,4 @@
-"""Every config default is written once, in its schema (issue 13 item 2).
+"""Every config default is written once, in its schema.
 
 * each stage's settings dataclass has exactly its section's keys and no default of its own
   (a missing key is refused by name, never filled from code or from another case);
@@ -23,19 +23,20 @@ import pytest
 import yaml
 
 from pinnpce.analysis.settings import DecaySettings, ValidationSettings
-from pinnpce.config import ConfigError, fill_section, global_defaults, load_config
+from pinnpce.config import ConfigError, fill_section, global_defaults, load_config, schema_folder
 from pinnpce.config.settings import SettingsError
 from pinnpce.pdes import CASES
+from pinnpce.pinn.config import PinnConfig
 from pinnpce.smpc.settings import BaselineSettings, SMPCSettings
 from pinnpce.solvers.reference import ReferenceSettings
 
 ROOT = Path(__file__).resolve().parents[2]
-SCHEMAS = ROOT / "workflow" / "schemas"
-SETTINGS = {"reference": ReferenceSettings, "decay": DecaySettings,
+SCHEMAS = schema_folder()  # the packaged schemas (workflow/schemas links to them)
+SETTINGS = {"reference": ReferenceSettings, "decay": DecaySettings, "pinn": PinnConfig,
             "validate": ValidationSettings, "smpc": SMPCSettings, "baseline": BaselineSettings}
 
 #: (file, what) pairs the scan may report, and why they are not a second copy of a config
-#: default. src/pinnpce/pinn/ is left out: its defaults are deduplicated in the next step.
+#: default.
 ALLOWED = {
     # a case's own parameters are the `pde` section's "case default" (the schema has none)
     ("src/pinnpce/pdes/base.py", "field family = 'legendre'"),
@@ -52,6 +53,19 @@ ALLOWED = {
     # measured_experiment passes smpc.measurement.interpolation / grid_points explicitly
     ("src/pinnpce/smpc/measurement.py", "field interpolation = 'linear'"),
     ("src/pinnpce/smpc/xi_posterior.py", "field grid_points = 256"),
+    # pinn API defaults for callers without a config (the tests build small pools and
+    # networks directly); the trainer passes pinn.xi_sampling, pinn.node_fraction and the
+    # seed to build_pools, make_network every network key of the pinn section, and the
+    # train stage the global seed and device to train / the trainer
+    *{("src/pinnpce/pinn/collocation.py", f"def build_pools({what})")
+      for what in ("xi_sampling='mixed'", "node_fraction=0.5", "seed=0")},
+    *{("src/pinnpce/pinn/network.py", f"field {what}")
+      for what in ("hidden = (60, 60, 40)", "activation = 'tanh'", "fourier_modes = 8",
+                   "bc = 'fourier'", "ic_time = 'linear'", "ic_time_scale = 0.1")},
+    *{("src/pinnpce/pinn/training.py", f"def {name}({what})")
+      for name in ("train", "__init__") for what in ("seed=0", "device='auto'")},
+    # the tolerance of the initial-condition series fit, not the smpc section's `tol`
+    ("src/pinnpce/pinn/initial.py", "def fit_initial_condition(tol=1e-10)"),
 }
 
 
@@ -148,7 +162,7 @@ def _literal(node: ast.AST) -> Any:
 
 
 def scan(root: Path = ROOT) -> list[tuple[str, int, str]]:
-    """(file, line, what) of every config default repeated in ``src/pinnpce`` (not pinn/)."""
+    """(file, line, what) of every config default repeated in ``src/pinnpce``."""
     defaults = {key: {_normal(v) for v in values if v is not None}
                 for key, values in _schema_defaults().items()}
 
@@ -160,8 +174,6 @@ def scan(root: Path = ROOT) -> list[tuple[str, int, str]]:
     found = []
     for path in sorted((root / "src" / "pinnpce").rglob("*.py")):
         rel = path.relative_to(root).as_posix()
-        if rel.startswith("src/pinnpce/pinn/"):
-            continue
         for node in ast.walk(ast.parse(path.read_text())):
             if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
                     and node.func.attr in ("get", "setdefault") and len(node.args) == 2

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from pinnpce.pdes import get_case
-from pinnpce.pinn.config import PinnConfig, PinnConfigError
+from pinnpce.pinn.config import PinnConfigError, pinn_config_from_params
 from pinnpce.pinn.derivatives import autograd_derivatives, taylor_derivatives
 from pinnpce.pinn.initial import ICFitError, evaluate_series, fit_initial_condition, series_tensors
 from pinnpce.pinn.surrogate import load_surrogate, save_model
@@ -33,8 +33,8 @@ def _points(case, n: int, seed: int, t: float | None = None) -> torch.Tensor:
 def _hard_model(case_name: str, activation: str, ic_time: str = "linear", seed: int = 3):
     case = get_case(case_name)
     torch.manual_seed(seed)
-    cfg = PinnConfig(hidden=(20, 16), activation=activation, fourier_modes=4, ic="hard",
-                     ic_time=ic_time)
+    cfg = pinn_config_from_params(dict(
+        hidden=(20, 16), activation=activation, fourier_modes=4, ic="hard", ic_time=ic_time))
     return case, make_network(case, cfg).double()
 
 
@@ -128,11 +128,11 @@ def test_too_few_chebyshev_points_are_refused():
 
 def test_bad_ic_settings_name_the_key():
     with pytest.raises(PinnConfigError, match="pinn.ic"):
-        PinnConfig(ic="exact")
+        pinn_config_from_params(dict(ic="exact"))
     with pytest.raises(PinnConfigError, match="pinn.ic_time"):
-        PinnConfig(ic_time="quadratic")
+        pinn_config_from_params(dict(ic_time="quadratic"))
     with pytest.raises(PinnConfigError, match="pinn.ic_time_scale"):
-        PinnConfig(ic_time_scale=0.0)
+        pinn_config_from_params(dict(ic_time_scale=0.0))
 
 
 def test_tables_stay_float64_and_survive_the_model_file(tmp_path):
@@ -152,9 +152,10 @@ def test_tables_stay_float64_and_survive_the_model_file(tmp_path):
 def test_tiny_run_with_hard_ic_trains():
     case = get_case("kdv")
     nodes = np.polynomial.legendre.leggauss(3)[0]
-    cfg = PinnConfig(hidden=(24, 24), activation="silu", fourier_modes=6, n_interior=400,
-                     n_ic=40, batch_interior=256, batch_ic=64, steps=200, log_every=10,
-                     val_every=100, lr=5e-3, ic="hard")
+    cfg = pinn_config_from_params(dict(
+        hidden=(24, 24), activation="silu", fourier_modes=6, n_interior=400, n_ic=40,
+        batch_interior=256, batch_ic=64, steps=200, log_every=10, val_every=100, lr=5e-3,
+        ic="hard"))
     first = train(case, dataclasses.replace(cfg, steps=1, lr=1e-12), nodes, seed=0,
                   device="cpu", progress=False)
     result = train(case, cfg, nodes, seed=0, device="cpu", progress=False)

@@ -11,7 +11,7 @@ import torch
 
 from pinnpce.pce.families import get_family
 from pinnpce.pdes import get_case, periodic_grid
-from pinnpce.pinn.config import PinnConfig, PinnConfigError
+from pinnpce.pinn.config import PinnConfigError, pinn_config_from_params
 from pinnpce.pinn.derivatives import autograd_derivatives, taylor_derivatives
 from pinnpce.pinn.pce_output import (
     estimate_ratio,
@@ -39,8 +39,9 @@ def _points(case, n: int, seed: int) -> torch.Tensor:
 def _model(case_name: str, activation: str, ic: str = "soft", order: int = 2, seed: int = 3):
     case = get_case(case_name)
     torch.manual_seed(seed)
-    cfg = PinnConfig(hidden=(20, 16), activation=activation, fourier_modes=4, ic=ic,
-                     pce_output=order, pce_output_ratio=0.3)
+    cfg = pinn_config_from_params(dict(
+        hidden=(20, 16), activation=activation, fourier_modes=4, ic=ic, pce_output=order,
+        pce_output_ratio=0.3))
     model = make_network(case, cfg).double()
     with torch.no_grad():  # O(1) outputs of every head, so the check below is not trivial
         model.layers[-1].bias.normal_(generator=torch.Generator().manual_seed(seed))
@@ -141,9 +142,9 @@ def test_estimate_ratio_taylor_green_closed_form():
 
 def test_bad_keys_are_named():
     with pytest.raises(PinnConfigError, match="causal_bins"):
-        PinnConfig(pce_output=2, causal_bins=4)
+        pinn_config_from_params(dict(pce_output=2, causal_bins=4))
     with pytest.raises(PinnConfigError, match="pce_output"):
-        PinnConfig(pce_output=-1)
+        pinn_config_from_params(dict(pce_output=-1))
 
 
 @pytest.mark.parametrize("ic", ["soft", "hard"])
@@ -177,9 +178,9 @@ def test_grid_evaluation_runs_the_mlp_once_and_equals_the_network(ic):
 def test_tiny_run_trains_and_model_file_round_trips(tmp_path):
     case = get_case("ns")
     nodes = np.polynomial.legendre.leggauss(3)[0]
-    cfg = PinnConfig(hidden=(24, 24), fourier_modes=2, n_interior=300, n_ic=40,
-                     batch_interior=256, batch_ic=64, steps=150, log_every=10, val_every=100,
-                     lr=5e-3, ic="hard", pce_output=2)
+    cfg = pinn_config_from_params(dict(
+        hidden=(24, 24), fourier_modes=2, n_interior=300, n_ic=40, batch_interior=256,
+        batch_ic=64, steps=150, log_every=10, val_every=100, lr=5e-3, ic="hard", pce_output=2))
     first = train(case, dataclasses.replace(cfg, steps=1, lr=1e-12), nodes, seed=0,
                   device="cpu", progress=False)
     result = train(case, cfg, nodes, seed=0, device="cpu", progress=False)

@@ -1,30 +1,56 @@
-"""The pinn section schema mirrors PinnConfig; the shipped configs give valid PinnConfigs."""
+"""PinnConfig is the pinn section of its schema (the one place of its defaults); the shipped
+configs give valid PinnConfigs."""
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import MISSING, fields, replace
 from pathlib import Path
 
 import pytest
 import yaml
 
-from pinnpce.config import load_config, stage_params
-from pinnpce.pinn.config import PinnConfig, pinn_config_from_params
+from pinnpce.config import SettingsError, fill_section, load_config, schema_folder, stage_params
+from pinnpce.pinn.config import PinnConfig, PinnConfigError, pinn_config_from_params
 
 ROOT = Path(__file__).resolve().parents[2]
-SCHEMA = ROOT / "workflow" / "schemas" / "sections" / "pinn.schema.yaml"
+SCHEMA = schema_folder() / "sections" / "pinn.schema.yaml"
 
 
-def test_schema_defaults_equal_pinnconfig_defaults():
+def test_pinnconfig_is_the_schema_section_without_defaults_of_its_own():
+    """Every field is a key of pinn.schema.yaml and none has a default in code; an empty
+    section gets exactly the schema's defaults."""
     schema = yaml.safe_load(SCHEMA.read_text())
     props = schema["properties"]
-    defaults = PinnConfig().to_dict()
     assert set(props) == {f.name for f in fields(PinnConfig)}
     assert schema["additionalProperties"] is False
+    for f in fields(PinnConfig):
+        assert f.default is MISSING and f.default_factory is MISSING, f.name
+    defaults = pinn_config_from_params({}).to_dict()
     for key, sub in props.items():
         assert sub.get("description"), key
         assert "default" in sub, key
-        assert sub["default"] == defaults[key], key
+        assert defaults[key] == sub["default"], key
+        assert type(defaults[key]) is type(sub["default"]), key
+
+
+def test_a_missing_or_unknown_key_is_named():
+    section = fill_section("pinn", {}, where="burgers.pinn")
+    with pytest.raises(SettingsError, match=r"burgers\.pinn: missing key\(s\) lm_batch"):
+        PinnConfig.from_section({k: v for k, v in section.items() if k != "lm_batch"},
+                                "burgers.pinn")
+    with pytest.raises(PinnConfigError, match=r"burgers\.pinn\.stepz: unknown key \(did you "
+                                              r"mean 'steps'\?\)"):
+        pinn_config_from_params({"stepz": 3}, where="burgers.pinn")
+    with pytest.raises(TypeError):
+        PinnConfig()  # type: ignore[call-arg]  # no defaults in code
+
+
+def test_a_partial_section_overrides_only_its_keys():
+    base = pinn_config_from_params(None)
+    cfg = pinn_config_from_params({"hidden": (5, 6), "steps": 7})
+    assert cfg.hidden == (5, 6) and cfg.steps == 7
+    assert replace(cfg, hidden=base.hidden, steps=base.steps) == base
+    assert PinnConfig.from_section(cfg.to_dict()) == cfg  # to_dict is the full section
 
 
 @pytest.mark.parametrize("config_file", ["config.yaml", "quick.yaml"])
@@ -68,12 +94,3 @@ def test_adam_lbfgs_ablation_changes_only_the_optimiser():
         b = pinn_config_from_params(stage_params(config, case, "train")["pinn"]).to_dict()
         assert {k for k in a if a[k] != b[k]} <= optimiser, case
         assert b["lm_steps"] == 0 and b["lbfgs_steps"] > 0, case
-
-
-def test_lm_defaults_are_read_from_the_schema():
-    schema = yaml.safe_load(SCHEMA.read_text())["properties"]
-    defaults = PinnConfig().to_dict()
-    lm_keys = [f.name for f in fields(PinnConfig) if f.name.startswith("lm_")]
-    assert lm_keys
-    for key in lm_keys:
-        assert defaults[key] == schema[key]["default"], key

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from pinnpce.pdes import get_case
-from pinnpce.pinn.config import PinnConfig
+from pinnpce.pinn.config import pinn_config_from_params
 from pinnpce.pinn.derivatives import (
     autograd_derivatives,
     parse_derivative,
@@ -28,7 +28,8 @@ def _points(case, n: int, seed: int) -> torch.Tensor:
 def _model(case_name: str, activation: str, bc: str):
     case = get_case(case_name)
     torch.manual_seed(3)
-    cfg = PinnConfig(hidden=(24, 16, 12), activation=activation, bc=bc, fourier_modes=5)
+    cfg = pinn_config_from_params(dict(
+        hidden=(24, 16, 12), activation=activation, bc=bc, fourier_modes=5))
     return case, make_network(case, cfg).double()
 
 
@@ -58,7 +59,8 @@ def test_parameter_gradients_agree():
 def test_derivatives_against_closed_form_function():
     """A one-layer tanh network with known weights: u = w2 tanh(w1·x_feature + b) by hand."""
     case = get_case("burgers")
-    cfg = PinnConfig(hidden=(1,), activation="tanh", bc="penalty", scale_outputs=False, ic="soft")
+    cfg = pinn_config_from_params(dict(
+        hidden=(1,), activation="tanh", bc="penalty", scale_outputs=False, ic="soft"))
     model = make_network(case, cfg).double()
     with torch.no_grad():
         for layer in model.layers:

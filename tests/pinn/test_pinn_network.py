@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from pinnpce.pdes import get_case
-from pinnpce.pinn.config import PinnConfig, PinnConfigError, pinn_config_from_params
+from pinnpce.pinn.config import PinnConfigError, pinn_config_from_params
 from pinnpce.pinn.derivatives import taylor_derivatives
 from pinnpce.pinn.network import NetworkConfig, NetworkConfigError, ParametricMLP
 from pinnpce.pinn.training import make_network
@@ -31,8 +31,8 @@ def _face_pairs(case, s: int, n: int = 32) -> tuple[torch.Tensor, torch.Tensor]:
 def test_fourier_embedding_is_exactly_periodic(case_name, activation):
     case = get_case(case_name)
     torch.manual_seed(0)
-    model = make_network(case, PinnConfig(hidden=(32, 32), activation=activation,
-                                          fourier_modes=6)).double()
+    model = make_network(case, pinn_config_from_params(dict(
+        hidden=(32, 32), activation=activation, fourier_modes=6))).double()
     for s in range(len(case.lengths)):
         low, high = _face_pairs(case, s)
         with torch.no_grad():
@@ -53,7 +53,8 @@ def test_penalty_mode_is_not_periodic():
     """Control: with raw x (the paper's penalty BC) a random network is not periodic."""
     case = get_case("burgers")
     torch.manual_seed(0)
-    model = make_network(case, PinnConfig(hidden=(32, 32), bc="penalty")).double()
+    model = make_network(case, pinn_config_from_params(dict(
+        hidden=(32, 32), bc="penalty"))).double()
     low, high = _face_pairs(case, 0)
     with torch.no_grad():
         assert float((model(low) - model(high)).abs().max()) > 1e-3
@@ -87,7 +88,8 @@ def test_network_config_roundtrip_and_errors():
 
 
 def test_pinn_config_errors_name_the_key():
-    with pytest.raises(PinnConfigError, match=r"unknown key\(s\) \['hiden'\]"):
+    with pytest.raises(PinnConfigError,
+                       match=r"pinn\.hiden: unknown key \(did you mean 'hidden'\?\)"):
         pinn_config_from_params({"hiden": [3]})
     with pytest.raises(PinnConfigError, match="pinn.bc"):
         pinn_config_from_params({"bc": "dirichlet"})
@@ -96,4 +98,4 @@ def test_pinn_config_errors_name_the_key():
     with pytest.raises(PinnConfigError, match="pinn.node_fraction"):
         pinn_config_from_params({"node_fraction": 1.5})
     assert pinn_config_from_params({"hidden": [5, 6]}).hidden == (5, 6)
-    assert pinn_config_from_params(None) == PinnConfig()
+    assert pinn_config_from_params(None) == pinn_config_from_params({})

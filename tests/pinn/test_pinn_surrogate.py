@@ -8,7 +8,7 @@ import torch
 
 from pinnpce.io import read_artifact, read_json
 from pinnpce.pdes import get_case, output_grid
-from pinnpce.pinn.config import PinnConfig
+from pinnpce.pinn.config import pinn_config_from_params
 from pinnpce.pinn.surrogate import ModelFileError, load_surrogate, project_to_fields, save_model
 from pinnpce.pinn.training import make_network
 from pinnpce.stages import project as project_stage
@@ -20,7 +20,7 @@ PCE_FIELDS = ("t", "nodes", "weights", "multi_indices", "node_fields", "coeffici
 def _saved(tmp_path, case_name: str, **pde):
     case = get_case(case_name, **pde)
     torch.manual_seed(0)
-    cfg = PinnConfig(hidden=(16, 16), fourier_modes=3)
+    cfg = pinn_config_from_params(dict(hidden=(16, 16), fourier_modes=3))
     model = make_network(case, cfg)
     path = save_model(tmp_path / "model.pt", model, case_name, pde, cfg.to_dict())
     return path, model, case

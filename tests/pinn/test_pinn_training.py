@@ -11,7 +11,7 @@ from nan_cases import NaNResidualFrom
 
 from pinnpce.pdes import get_case
 from pinnpce.pinn.collocation import build_pools
-from pinnpce.pinn.config import PinnConfig
+from pinnpce.pinn.config import pinn_config_from_params
 from pinnpce.pinn.training import (
     TrainingDivergedError,
     loss_terms,
@@ -22,9 +22,10 @@ from pinnpce.stages.train import validation_set
 
 NODES = np.polynomial.legendre.leggauss(3)[0]
 
-TINY = PinnConfig(hidden=(24, 24), fourier_modes=4, n_interior=400, n_ic=40, n_bc=40,
-                  batch_interior=256, batch_ic=64, batch_bc=32, steps=30, log_every=5,
-                  val_every=10, checkpoint_every=10, val_nx=16, val_nt=5, lr=3e-3)
+TINY = pinn_config_from_params(dict(
+    hidden=(24, 24), fourier_modes=4, n_interior=400, n_ic=40, n_bc=40, batch_interior=256,
+    batch_ic=64, batch_bc=32, steps=30, log_every=5, val_every=10, checkpoint_every=10, val_nx=16,
+    val_nt=5, lr=3e-3))
 
 
 class _Interrupted(Exception):

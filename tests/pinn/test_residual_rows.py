@@ -10,14 +10,14 @@ import torch
 
 from pinnpce.pdes import get_case
 from pinnpce.pinn.collocation import build_pools
-from pinnpce.pinn.config import PinnConfig
+from pinnpce.pinn.config import pinn_config_from_params
 from pinnpce.pinn.residual_rows import flat_parameters, residual_system
 from pinnpce.pinn.training import _batch, _to_tensors, _weighted, loss_terms, make_network
 
 NODES = np.polynomial.legendre.leggauss(3)[0]
-SMALL = PinnConfig(hidden=(12, 10), fourier_modes=3, n_interior=60, n_ic=20, n_bc=20,
-                   batch_interior=48, batch_ic=16, batch_bc=12, lambda_pde=3.0, lambda_ic=2.0,
-                   lambda_bc=0.5)
+SMALL = pinn_config_from_params(dict(
+    hidden=(12, 10), fourier_modes=3, n_interior=60, n_ic=20, n_bc=20, batch_interior=48,
+    batch_ic=16, batch_bc=12, lambda_pde=3.0, lambda_ic=2.0, lambda_bc=0.5))
 
 SETTINGS = {
     "burgers plain": ("burgers", {}),

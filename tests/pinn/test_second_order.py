@@ -11,16 +11,16 @@ import torch
 from nan_cases import NaNResidualFrom
 
 from pinnpce.pdes import get_case
-from pinnpce.pinn.config import PinnConfig, PinnConfigError
+from pinnpce.pinn.config import PinnConfigError, pinn_config_from_params
 from pinnpce.pinn.second_order import damped_gauss_newton_step
 from pinnpce.pinn.training import PHASES, TrainingDivergedError, train
 from pinnpce.stages.train import validation_set
 
 NODES = np.polynomial.legendre.leggauss(3)[0]
-TINY = PinnConfig(hidden=(16, 16), fourier_modes=4, n_interior=300, n_ic=40, n_bc=40,
-                  batch_interior=128, batch_ic=64, steps=40, log_every=10, val_every=20,
-                  checkpoint_every=20, val_nx=16, val_nt=5, lr=3e-3, lm_steps=12, lm_batch=96,
-                  lm_val_every=4, lm_checkpoint_every=4)
+TINY = pinn_config_from_params(dict(
+    hidden=(16, 16), fourier_modes=4, n_interior=300, n_ic=40, n_bc=40, batch_interior=128,
+    batch_ic=64, steps=40, log_every=10, val_every=20, checkpoint_every=20, val_nx=16, val_nt=5,
+    lr=3e-3, lm_steps=12, lm_batch=96, lm_val_every=4, lm_checkpoint_every=4))
 
 
 class _Interrupted(Exception):

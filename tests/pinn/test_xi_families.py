@@ -91,10 +91,10 @@ def test_pce_output_basis_and_rule_of_an_askey_family(family) -> None:
 
 
 def test_network_xi_scale_per_family() -> None:
-    from pinnpce.pinn.config import PinnConfig
+    from pinnpce.pinn.config import pinn_config_from_params
     from pinnpce.pinn.training import make_network
 
-    cfg = PinnConfig(hidden=(8,), fourier_modes=1, ic="soft")
+    cfg = pinn_config_from_params(dict(hidden=(8,), fourier_modes=1, ic="soft"))
     scales = {}
     for family, settings in {"legendre": {}, "hermite": {}, **SETTINGS}.items():
         case = get_case("kdv", family=family, **settings)

@@ -6,7 +6,8 @@
 * :mod:`~pinnpce.pinn.training`: the loss eq. loss_terms, optimiser, checkpoints, NaN guard;
 * :mod:`~pinnpce.pinn.surrogate`: the model file, ``load_surrogate`` and ``project_to_fields``.
 
-May import only :mod:`pinnpce.pdes`, :mod:`pinnpce.pce` and :mod:`pinnpce.io`.
+May import only :mod:`pinnpce.pdes`, :mod:`pinnpce.pce`, :mod:`pinnpce.io` and, of the config
+leaf, :mod:`pinnpce.config.settings` and :mod:`pinnpce.config.schema`.
 """
 
 from __future__ import annotations

@@ -1,22 +1,23 @@
 """The ``<case>.pinn`` config section as a typed object.
 
-Schema: workflow/schemas/sections/pinn.schema.yaml.
-
-Defaults here are generic; the per-case values (the paper's architecture and
-collocation counts) live in ``config/config.yaml``. The Levenberg-Marquardt keys
-(``lm_*``) take their defaults from the schema itself (:func:`_schema_default`), the one
-place they are written.
+Keys, meanings and defaults are those of the section's schema, ``pinn.schema.yaml`` of the
+packaged schemas (``workflow/schemas/sections/`` in a checkout): the one place every
+default is written; the per-case values (the paper's architecture and collocation counts)
+live in ``config/config.yaml``. :class:`PinnConfig` holds no default of its own: like every
+stage's settings, it is built from the section filled with the schema's defaults
+(:func:`pinnpce.config.fill_section`, then :meth:`PinnConfig.from_section`), which
+:func:`pinn_config_from_params` does for a partial section.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
-from functools import cache
-from pathlib import Path
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
-import yaml
+from pinnpce.config.errors import ConfigError
+from pinnpce.config.schema import fill_section
+from pinnpce.config.settings import SectionSettings
 
 __all__ = ["PinnConfig", "PinnConfigError", "pinn_config_from_params"]
 
@@ -25,84 +26,71 @@ class PinnConfigError(ValueError):
     """An invalid ``pinn`` setting (the message names the key and the fix)."""
 
 
-#: The section's schema in the source tree this module lives in (as pinnpce.config finds
-#: the top-level schema; this package may not import pinnpce.config).
-SCHEMA_PATH = (Path(__file__).resolve().parents[3] / "workflow" / "schemas" / "sections"
-               / "pinn.schema.yaml")
-
-
-@cache
-def _schema_defaults() -> dict[str, Any]:
-    """``{key: default}`` of every key of the pinn section schema that has one."""
-    schema = yaml.safe_load(SCHEMA_PATH.read_text())
-    return {key: spec["default"] for key, spec in schema["properties"].items()
-            if isinstance(spec, dict) and "default" in spec}
-
-
-def _schema_default(key: str) -> Any:
-    """The schema's default of ``pinn.<key>`` (a KeyError names a key the schema lacks)."""
-    return _schema_defaults()[key]
-
-
 @dataclass(frozen=True)
-class PinnConfig:
-    """Network, collocation and optimiser settings of one case (see config/README.md)."""
+class PinnConfig(SectionSettings):
+    """Network, collocation and optimiser settings of one case (see config/README.md).
+
+    Every field is required (no default in code): build it with
+    :func:`pinn_config_from_params` or ``PinnConfig.from_section(fill_section("pinn", ...))``.
+    """
+
+    SECTION: ClassVar[str] = "pinn"
 
     # network
-    hidden: tuple[int, ...] = (60, 60, 40)
-    activation: str = "tanh"
-    fourier_modes: int = 8
-    bc: str = "fourier"
-    derivatives: str = "taylor"
-    dtype: str = "float32"
-    scale_outputs: bool = True
-    ic: str = "hard"
-    ic_time: str = "linear"
-    ic_time_scale: float = 0.1
-    ic_xi_points: int = 24
-    pce_output: int = 0
-    pce_output_ratio: float = 0.0
-    pce_balance: float = 1.5
+    hidden: tuple[int, ...]
+    activation: str
+    fourier_modes: int
+    bc: str
+    derivatives: str
+    dtype: str
+    scale_outputs: bool
+    ic: str
+    ic_time: str
+    ic_time_scale: float
+    ic_xi_points: int
+    pce_output: int
+    pce_output_ratio: float
+    pce_balance: float
     # collocation (per quadrature node, as in the paper)
-    n_interior: int = 8000
-    n_ic: int = 120
-    n_bc: int = 120
-    xi_sampling: str = "mixed"
-    node_fraction: float = 0.5
-    batch_interior: int = 2048
-    batch_ic: int = 512
-    batch_bc: int = 256
+    n_interior: int
+    n_ic: int
+    n_bc: int
+    xi_sampling: str
+    node_fraction: float
+    batch_interior: int
+    batch_ic: int
+    batch_bc: int
     # loss (eq. loss_terms)
-    lambda_pde: float = 1.0
-    lambda_ic: float = 1.0
-    lambda_bc: float = 1.0
-    causal_bins: int = 0
-    causal_eps: float = 1.0
+    lambda_pde: float
+    lambda_ic: float
+    lambda_bc: float
+    causal_bins: int
+    causal_eps: float
     # optimiser
-    optimizer: str = "adamw"
-    lr: float = 1e-3
-    lr_min: float = 1e-5
-    weight_decay: float = 0.0
-    schedule: str = "cosine"
-    steps: int = 3000
-    lbfgs_steps: int = 0
-    lbfgs_batch: int = 8192
-    lbfgs_dtype: str = "float32"
-    lm_steps: int = _schema_default("lm_steps")
-    lm_batch: int = _schema_default("lm_batch")
-    lm_damping: float = _schema_default("lm_damping")
-    lm_dtype: str = _schema_default("lm_dtype")
-    lm_average: float = _schema_default("lm_average")
-    lm_val_every: int = _schema_default("lm_val_every")
-    lm_checkpoint_every: int = _schema_default("lm_checkpoint_every")
+    optimizer: str
+    lr: float
+    lr_min: float
+    weight_decay: float
+    schedule: str
+    steps: int
+    lbfgs_steps: int
+    lbfgs_batch: int
+    lbfgs_dtype: str
+    lm_steps: int
+    lm_batch: int
+    lm_damping: float
+    lm_dtype: str
+    lm_average: float
+    lm_val_every: int
+    lm_checkpoint_every: int
     # bookkeeping
-    log_every: int = 50
-    val_every: int = 250
-    val_nx: int = 64
-    val_nt: int = 21
-    patience: int = 0
-    checkpoint_every: int = 500
-    time_limit_seconds: float = 0.0
+    log_every: int
+    val_every: int
+    val_nx: int
+    val_nt: int
+    patience: int
+    checkpoint_every: int
+    time_limit_seconds: float
 
     def __post_init__(self) -> None:
         choices = {
@@ -152,18 +140,27 @@ class PinnConfig:
             raise PinnConfigError("pinn.bc: penalty needs pinn.n_bc >= 1 and pinn.batch_bc >= 1")
 
     def to_dict(self) -> dict[str, Any]:
-        out = asdict(self)
-        out["hidden"] = list(self.hidden)
-        return out
+        """JSON-ready (``hidden`` as a list), the section as ``from_section`` reads it."""
+        return self.as_dict()
 
 
-def pinn_config_from_params(params: Mapping[str, Any] | None) -> PinnConfig:
-    """A :class:`PinnConfig` from the ``pinn`` config section; unknown keys are refused."""
-    params = dict(params or {})
-    known = {f.name for f in fields(PinnConfig)}
-    unknown = sorted(set(params) - known)
-    if unknown:
-        raise PinnConfigError(f"pinn: unknown key(s) {unknown}; accepted: {sorted(known)}")
-    if "hidden" in params:
-        params["hidden"] = tuple(int(w) for w in params["hidden"])
-    return PinnConfig(**params)
+def pinn_config_from_params(params: Mapping[str, Any] | None, where: str = "pinn"
+                            ) -> PinnConfig:
+    """A :class:`PinnConfig` from a ``pinn`` section: the keys it leaves out take the
+    schema's defaults (:func:`pinnpce.config.fill_section`), then ``from_section``.
+
+    Args:
+        params: the section as given (``None`` = empty); sequences may be tuples.
+        where: the key path of messages, e.g. ``"burgers.pinn"``.
+
+    Raises:
+        PinnConfigError: every schema problem (unknown key with the closest accepted one,
+            wrong type, out of range) in one line, each with its key path.
+    """
+    section = {key: list(value) if isinstance(value, tuple) else value
+               for key, value in dict(params or {}).items()}
+    try:
+        filled = fill_section("pinn", section, where=where)
+    except ConfigError as err:
+        raise PinnConfigError("; ".join(err.problems)) from None
+    return PinnConfig.from_section(filled, where)

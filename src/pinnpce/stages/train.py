@@ -79,7 +79,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     torch.set_num_threads(max(1, int(threads)))
     check_stage_paths("train", inputs, outputs)
     pde = dict(params.get("pde") or {})
-    cfg = pinn_config_from_params(params.get("pinn"))
+    cfg = pinn_config_from_params(params.get("pinn"), where=f"{case}.pinn")
     quadrature = fill_section("quadrature", params.get("quadrature"), where=f"{case}.quadrature")
     seed = int(global_param(params, "seed"))
     device = str(global_param(params, "device"))
