@@ -21,7 +21,7 @@ on one batch, λ_PDE L_PDE + λ_IC L_IC + λ_BC L_BC, and its Jacobian. Rows of 
 * IC (``ic: soft``, eq. pinn_7): √(λ_IC / B_IC) (w_c(x_b, 0) − w_0,c(x_b)) per IC
   component; with ``ic: hard`` L_IC ≡ 0 by construction and there are no IC rows;
 * BC (``bc: penalty``, eq. pinn_8): √(λ_BC / B_BC) (∂^k w(low) − ∂^k w(high)) per matched
-  derivative of the pair's face (:func:`~pinnpce.pinn.training._bc_derivatives`).
+  derivative of the pair's face (:func:`~pinnpce.pinn.loss_parts.periodic_face_derivatives`).
 
 The Jacobian is built per point from the point's raw residuals (each depends on its own
 point only) and then mapped by the same linear row map as r, so J = ∂r/∂θ exactly (with
@@ -45,6 +45,7 @@ from torch.func import functional_call, jacrev, vmap
 from pinnpce.pdes.base import PDECase
 from pinnpce.pinn.config import PinnConfig
 from pinnpce.pinn.derivatives import compute_derivatives, taylor_derivatives
+from pinnpce.pinn.loss_parts import periodic_face_derivatives, projected_loss_quadrature
 from pinnpce.pinn.network import ParametricMLP
 from pinnpce.pinn.pce_output import expand_to_nodes
 
@@ -242,11 +243,9 @@ def residual_system(model: ParametricMLP, case: PDECase, cfg: PinnConfig,
         groups.append(_Group(_InitialMisfit(model, index), (ic, batch["ic_targets"]),
                              lambda v, s=scale: s * v, "loss_ic", cfg.lambda_ic))
     if cfg.bc == "penalty" and cfg.lambda_bc > 0 and batch.get("bc_low") is not None:
-        from pinnpce.pinn.training import _bc_derivatives
-
         low, high, face = batch["bc_low"], batch["bc_high"], batch["bc_face"]
         scale = (cfg.lambda_bc / max(len(low), 1)) ** 0.5
-        for s, names in _bc_derivatives(case).items():
+        for s, names in periodic_face_derivatives(case).items():
             mask = face == s
             if bool(mask.any()):
                 groups.append(_Group(_BoundaryMismatch(model, case, cfg, names),
@@ -260,9 +259,8 @@ def _interior_group(model: ParametricMLP, case: PDECase, cfg: PinnConfig,
     module = _InteriorResidual(model, case, cfg)
     lam = cfg.lambda_pde
     if cfg.pce_output:
-        from pinnpce.pinn.training import _pce_gauss
-
-        nodes, psi, weights, beta = _pce_gauss(case, cfg, interior, model.config.pce_ratio)
+        nodes, psi, weights, beta = projected_loss_quadrature(case, cfg, interior,
+                                                               model.config.pce_ratio)
         q = len(nodes)
         points = interior[: max(1, len(interior) // q)]
         expanded = expand_to_nodes(points, nodes)

@@ -62,13 +62,11 @@ from pinnpce.pinn.collocation import CollocationPools, build_pools
 from pinnpce.pinn.config import PinnConfig
 from pinnpce.pinn.derivatives import compute_derivatives
 from pinnpce.pinn.initial import fit_initial_condition
+from pinnpce.pinn.loss_parts import periodic_face_derivatives, projected_loss_quadrature
 from pinnpce.pinn.network import NetworkConfig, ParametricMLP
 from pinnpce.pinn.pce_output import (
     estimate_ratio,
     expand_to_nodes,
-    gauss_rule,
-    n_loss_nodes,
-    orthonormal_basis,
     projected_residual_loss,
 )
 from pinnpce.pinn.residual_rows import residual_system
@@ -207,23 +205,6 @@ def initial_condition_scale(case: PDECase, n: int = 64) -> tuple[float, ...]:
     return tuple(rms.get(c, top) if rms.get(c, 0.0) > 0 else top for c in case.components)
 
 
-def _bc_derivatives(case: PDECase) -> dict[int, list[str]]:
-    """Per face coordinate s: names matched across the faces (value, ∂_s^k for k < max order)."""
-    space = case.space_names
-    out: dict[int, list[str]] = {}
-    for s, sname in enumerate(space):
-        names: list[str] = []
-        for comp in case.components:
-            orders = [
-                len(n.partition("_")[2]) for n in case.derivatives_needed
-                if n.startswith(comp + "_") and set(n.partition("_")[2]) <= set(space)
-            ]
-            top = max(orders, default=1)
-            names += [comp] + [f"{comp}_{sname * k}" for k in range(1, top)]
-        out[s] = names
-    return out
-
-
 def loss_terms(
     model: ParametricMLP,
     case: PDECase,
@@ -244,7 +225,7 @@ def loss_terms(
         ``{"loss_pde", "loss_ic", "loss_bc"}``, each a scalar tensor ``()``.
     """
     if cfg.pce_output:  # every point at the Q Gauss nodes in ξ (pce_output eq. 2)
-        gauss = _pce_gauss(case, cfg, interior, model.config.pce_ratio)
+        gauss = projected_loss_quadrature(case, cfg, interior, model.config.pce_ratio)
         interior = expand_to_nodes(interior[: max(1, len(interior) // len(gauss[0]))], gauss[0])
     d = compute_derivatives(cfg.derivatives, model, interior, case.derivatives_needed,
                             case.components, case.space_names)
@@ -263,7 +244,7 @@ def loss_terms(
     loss_bc = interior.new_zeros(())
     if cfg.bc == "penalty" and bc_low is not None and bc_high is not None and len(bc_low):
         total = interior.new_zeros(())
-        for s, names in _bc_derivatives(case).items():
+        for s, names in periodic_face_derivatives(case).items():
             mask = bc_face == s
             if not bool(mask.any()):
                 continue
@@ -274,19 +255,6 @@ def loss_terms(
             total = total + sum((lo[n] - hi[n]).square().sum() for n in names)
         loss_bc = total / len(bc_low)
     return {"loss_pde": loss_pde, "loss_ic": loss_ic, "loss_bc": loss_bc}
-
-
-def _pce_gauss(case: PDECase, cfg: PinnConfig, like: torch.Tensor, ratio: float
-               ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Gauss nodes (Q,), ψ_k(nodes) (Q, P+1), weights (Q,) and β_k = r^(−b k) (P+1,) of
-    :func:`pinnpce.pinn.pce_output.projected_residual_loss`."""
-    order = int(cfg.pce_output)
-    nodes, weights = gauss_rule(case.parameter.pce_family, n_loss_nodes(order))
-    opts = {"dtype": like.dtype, "device": like.device}
-    x = torch.as_tensor(nodes, **opts)
-    psi = orthonormal_basis(case.parameter.pce_family, x, order)
-    beta = torch.as_tensor([ratio ** (-cfg.pce_balance * k) for k in range(order + 1)], **opts)
-    return x, psi, torch.as_tensor(weights, **opts), beta
 
 
 def _causal_residual_loss(r2: torch.Tensor, t: torch.Tensor, T: float, bins: int,
@@ -763,8 +731,7 @@ def _lbfgs_polish(model: ParametricMLP, case: PDECase, cfg: PinnConfig,
     Returns the loss terms of the last evaluation and the iterations done (≤ ``lbfgs_steps``).
     """
     gen = torch.Generator().manual_seed(seed + 2)
-    fixed_cfg = PinnConfig(**(cfg.to_dict() | {"hidden": tuple(cfg.hidden),
-                                               "batch_interior": cfg.lbfgs_batch}))
+    fixed_cfg = replace(cfg, batch_interior=cfg.lbfgs_batch)
     batch = _batch(pool, fixed_cfg, gen)
     optimizer = torch.optim.LBFGS(model.parameters(), lr=1.0, max_iter=cfg.lbfgs_steps,
                                   history_size=50, line_search_fn="strong_wolfe")
