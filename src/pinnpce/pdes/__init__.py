@@ -6,9 +6,10 @@ section (e.g. ``nu_range: [0.008, 0.012]``).
 
 Cases are discovered: every module of this package (other than ``base`` and
 ``_``-prefixed ones) that sets a module-level ``CASE = <its frozen dataclass>``
-is registered in :data:`CASES` under the dataclass's ``name`` default. To add a
-PDE, write one module with such a dataclass and ``CASE``; nothing else in the
-package lists the cases.
+is registered in :data:`CASES` under the dataclass's ``name`` default, and its
+dataclass is importable from here under its class name (``from pinnpce.pdes import
+Burgers``). To add a PDE, write one module with such a dataclass and ``CASE``; nothing
+else in the package lists the cases (this module imports none by hand).
 """
 
 from __future__ import annotations
@@ -19,14 +20,11 @@ from dataclasses import MISSING, fields, is_dataclass
 from typing import Any
 
 from pinnpce.pdes.base import PDECase, PDEConfigError, UncertainParameter, periodic_grid
-from pinnpce.pdes.burgers import Burgers
-from pinnpce.pdes.kdv import KdV
-from pinnpce.pdes.navier_stokes import TaylorGreen
 
 __all__ = [
-    "CASES", "Burgers", "KdV", "PDECase", "PDEConfigError", "TaylorGreen",
-    "UncertainParameter", "discover_cases", "get_case", "periodic_grid", "output_grid",
-]
+    "CASES", "PDECase", "PDEConfigError", "UncertainParameter", "discover_cases", "get_case",
+    "periodic_grid", "output_grid",
+]  # and the class name of every discovered case (below)
 
 _NOT_CASE_MODULES = ("base",)
 
@@ -61,7 +59,22 @@ def discover_cases() -> dict[str, type]:
     return found
 
 
+def _case_classes(cases: dict[str, type]) -> dict[str, type]:
+    """``{class name: dataclass}`` of the discovered cases, exported from this package.
+    Raises TypeError where a class name is one of this package's own names."""
+    classes = {cls.__name__: cls for cls in cases.values()}
+    clashes = sorted(set(classes) & set(__all__))
+    if clashes:
+        raise TypeError(f"case class name(s) {clashes} are names of pinnpce.pdes itself: "
+                        "rename the dataclass")
+    return classes
+
+
 CASES: dict[str, type] = discover_cases()
+# Each case's dataclass under its class name (Burgers, KdV, TaylorGreen, ...), from the
+# discovery: no case is imported by hand.
+globals().update(_case_classes(CASES))
+__all__ += sorted(cls.__name__ for cls in CASES.values())
 
 
 def get_case(name: str, **overrides: Any) -> PDECase:
