@@ -1,4 +1,4 @@
-"""Calibration of the chance constraints in the measured-state loop (issue 12, item 3).
+"""Calibration of the chance constraints in the measured-state loop (realised vs. allowed risk).
 
 For each case and each δ of ``smpc.chance.delta_sweep``, runs the measured-state loop with
 online learning (``smpc.feedback: measured``, the stage's settings from ``--config``) over

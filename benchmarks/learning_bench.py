@@ -1,4 +1,5 @@
-"""Cost of one update of the learning loop's numerical core (issue 12 items 2-3), per plant.
+"""Cost of one update of the learning loop's numerical core (ξ posterior, posterior maps),
+per plant.
 
 Usage::
 

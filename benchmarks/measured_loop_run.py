@@ -1,4 +1,4 @@
-"""The measured-state experiment of one case without its chance-constrained loops (issue 12).
+"""The measured-state experiment of one case without its chance-constrained loops.
 
 Runs what the ``smpc`` stage runs first (:func:`pinnpce.smpc.measured_experiment.
 run_measured_experiment` with ``constrained=False``: the uncontrolled plants, the main

@@ -1,5 +1,6 @@
-"""PINN optimiser comparison (issue 15 items 3-4): train one case with given settings and
-measure the validate stage's error measures and the decay stage's coefficient norms, no MC.
+"""PINN optimiser comparison (AdamW, L-BFGS, Levenberg-Marquardt): train one case with given
+settings and measure the validate stage's error measures and the decay stage's coefficient
+norms, no MC.
 
 For one case of a config (default ``config/config.yaml``, plus ``--ablation`` files merged
 over it as ``snakemake --configfile`` does, plus ``--pinn '{...}'`` overrides of the ``pinn``

@@ -1,4 +1,4 @@
-"""Capabilities declared on the case (issue 13 item 1): who implements what, and the error a
+"""Capabilities declared on the case: who implements what, and the error a
 case gets where it lacks what a solver or the SMPC needs (naming the case and the members)."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Provenance (issue 14 item 3): every artifact records the git commit and dirty flag, the
+"""Provenance: every artifact records the git commit and dirty flag, the
 SHA-256 of its params' canonical JSON and the package versions; the provenance table
 lists them."""
 

@@ -1,4 +1,4 @@
-"""The measured-state loop (issue 12 items 1-3): feedback, learning, NaN measurements, risk."""
+"""The measured-state loop: feedback, learning of ξ, NaN measurements, the realised risk."""
 
 from __future__ import annotations
 

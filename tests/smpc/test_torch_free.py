@@ -1,4 +1,4 @@
-"""`pinnpce run smpc` with a torch-free one-step map never imports torch (issue 13).
+"""`pinnpce run smpc` with a torch-free one-step map never imports torch.
 
 Only the ``discretized`` map (:class:`pinnpce.smpc.SpectralStepMap`, a torch float64
 graph) needs torch; it is imported where that map is built. Each check runs in a fresh

@@ -256,7 +256,7 @@ def test_an_ablation_run_leaves_the_paper_run_bitwise_unchanged(run_copy: Path) 
 def test_every_artifact_records_its_provenance(quick_run: tuple[Path, float]) -> None:
     """Each HDF5 artifact, model file, figure and Markdown/LaTeX table records the hash of
     the params its rule was given, the git state and the versions; provenance.csv lists
-    every one of them (issue 14 item 3)."""
+    every one of them."""
     repo, _ = quick_run
     config = quick_config()
     expected: dict[Path, str] = {}

@@ -1,4 +1,4 @@
-"""The locked environment (issue 14 items 3 and 4): requirements-lock.txt pins every package
+"""The locked environment: requirements-lock.txt pins every package
 with hashes, the running environment is the locked one, and workflow/envs/pinnpce.yaml
 (for --software-deployment-method conda; conda is not reachable here, so this checks that
 it parses and matches the lock, not that conda builds it) lists the same packages."""

@@ -1,4 +1,4 @@
-"""fig_actuator_sweep_<case>: tracking against the number of actuators (issue 12, item 4).
+"""fig_actuator_sweep_<case>: tracking against the number of actuators (beyond the paper).
 
 Reads ``results/<case>/actuators/actuator_sweep.h5``
 (:func:`pinnpce.smpc.actuator_sweep.sweep_datasets`):

@@ -1,4 +1,4 @@
-"""fig_learning_<case>: online learning of ξ in the measured-state loop (issue 12, item 5).
+"""fig_learning_<case>: online learning of ξ in the measured-state loop (beyond the paper).
 
 Reads ``results/<case>/smpc/closed_loop.h5`` (``smpc.feedback: measured``,
 :mod:`pinnpce.smpc.measured_artifact`):
