@@ -29,14 +29,6 @@ def _module_name(path: Path, package: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def _is_module(dotted: str, package: Path) -> bool:
-    """Whether ``dotted`` (``pinnpce.a.b``) names a module or package under ``package``."""
-    rel = Path(*dotted.split(".")[1:]) if "." in dotted else Path()
-    base = package / rel
-    return dotted == package.name or base.with_suffix(".py").is_file() or (
-        base / "__init__.py").is_file()
-
-
 def _absolute(node: ast.ImportFrom, module: str, is_package: bool) -> str:
     """The absolute module of ``from <node.module> import ...`` in ``module``."""
     if not node.level:
@@ -62,7 +54,9 @@ def private_uses(package: Path = PACKAGE) -> list[str]:
     """``"<file>:<line>: <what>"`` for every private name a module takes from another."""
     found = []
     root = package.name
-    for path in sorted(package.rglob("*.py")):
+    files = sorted(package.rglob("*.py"))
+    modules = {_module_name(path, package) for path in files}  # pinnpce, pinnpce.a, ...
+    for path in files:
         module = _module_name(path, package)
         is_package = path.name == "__init__.py"
         tree = ast.parse(path.read_text(), filename=str(path))
@@ -84,7 +78,7 @@ def private_uses(package: Path = PACKAGE) -> list[str]:
                     if _private(alias.name) and source != module:
                         found.append(f"{where}:{node.lineno}: from {source} import "
                                      f"{alias.name}")
-                    if _is_module(f"{source}.{alias.name}", package):
+                    if f"{source}.{alias.name}" in modules:
                         bound[alias.asname or alias.name] = f"{source}.{alias.name}"
         for node in ast.walk(tree):
             if not isinstance(node, ast.Attribute) or not _private(node.attr):
@@ -93,7 +87,7 @@ def private_uses(package: Path = PACKAGE) -> list[str]:
             if not chain or chain[0] not in bound:
                 continue
             target = ".".join([bound[chain[0]], *chain[1:]])
-            if target != module and _is_module(target, package):
+            if target != module and target in modules:
                 found.append(f"{where}:{node.lineno}: {'.'.join(chain)}.{node.attr} "
                              f"({target}.{node.attr})")
     return found
