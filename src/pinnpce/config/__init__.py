@@ -3,8 +3,10 @@
 ``config/config.yaml`` has global keys (``seed``, ``device``, ``cases``) and one
 section per case (``burgers``, ``kdv``, ``ns`` or a case you add), each with the
 sub-sections ``pde, quadrature, pce, grid, pinn, reference, decay, validate,
-smpc, baseline``. Its JSON Schema is ``workflow/schemas/config.schema.yaml``,
-which ``$ref``-s one file per sub-section in ``workflow/schemas/sections/``.
+smpc, baseline``. Its JSON Schema is ``config.schema.yaml``, which ``$ref``-s one file
+per sub-section in ``sections/``: package data of this package (``schemas/``, read with
+importlib.resources: :func:`schema_folder`), which ``workflow/schemas`` links to for
+Snakemake users.
 
 One module per job (every public name is re-exported here):
 
@@ -29,6 +31,9 @@ One module per job (every public name is re-exported here):
 * :mod:`~pinnpce.config.runs`: the run name (``run``), its results root
   (:func:`run_root`) and the stages it shares with the base run (:func:`stage_roots`);
   :mod:`~pinnpce.config.run_layout`: :func:`run_layout`, all of that for one run;
+* :mod:`~pinnpce.config.settings`: :class:`SectionSettings`, the base of every library
+  package's frozen settings dataclass (:func:`settings_from_section` refuses a missing or
+  unknown key by name);
 * :mod:`~pinnpce.config.docs`: the generated parts of config/README.md and
   docs/INTERFACES.md.
 
@@ -87,8 +92,14 @@ from pinnpce.config.runs import (
     stage_roots,
 )
 from pinnpce.config.schema import fill_section, missing_section_schemas
+from pinnpce.config.settings import (
+    SectionSettings,
+    SettingsError,
+    settings_dict,
+    settings_from_section,
+)
 from pinnpce.config.validation import validate_config
-from pinnpce.config.yaml_files import default_schema_path, load_yaml
+from pinnpce.config.yaml_files import default_schema_path, load_yaml, schema_folder
 
 __all__ = [
     "CASE_STAGES",
@@ -107,6 +118,8 @@ __all__ = [
     "RunLayout",
     "Resources",
     "SECTIONS",
+    "SectionSettings",
+    "SettingsError",
     "STAGES",
     "STAGE_DIRS",
     "STAGE_INPUTS",
@@ -135,6 +148,9 @@ __all__ = [
     "run_layout",
     "run_of",
     "run_root",
+    "schema_folder",
+    "settings_dict",
+    "settings_from_section",
     "split_run_files",
     "stage_files",
     "stage_params",
