@@ -8,7 +8,7 @@
   time (one thread; the wall time of a loaded machine is not comparable between runs), so
   the comparison run must have been made with a log that has ``val_cpu_seconds``.
 * ``<out>/decay_<case>.png``: ‖ĉ_k‖_{L²(D)} by degree k (N_s = 15) of each given run and of
-  the exact solution, with the targets of issue 15 item 4 (3× band around the exact norms
+  the exact solution, with the targets of the PINN-optimizer study (3× band around the exact norms
   for k ≤ 6, the paper's ‖ĉ_10‖ in our normalisation).
 
 Usage::

@@ -1,4 +1,4 @@
-"""The measured-state closed loop of one plant, with online Bayesian learning of ξ (issue 12).
+"""The measured-state closed loop of one plant, with online Bayesian learning of ξ.
 
 Algorithm alg:pinn_pce_smpc ends every update with "Measure or estimate the new state and
 repeat". Here each plant (one true ξ, unknown to the controller) has its own loop; at every

@@ -6,8 +6,8 @@ come from the surrogate, a PCE in the prior's orthonormal basis ψ_α,
 
     z^(j)_k = Σ_α c_{α,k} ψ_α(ξ_post^(j))   (:func:`~pinnpce.smpc.reprojection.node_values`),
 
-and a new one-step map is built on them at every update (issue 12 item 2: "node states
-re-evaluated at the new nodes"), one :class:`MapAtNodes` per kind of map:
+and a new one-step map is built on them at every update (the node states are
+re-evaluated at the new nodes), one :class:`MapAtNodes` per kind of map:
 
 * :class:`ShiftMapAtNodes` (the ``surrogate`` map of a uniform input, Burgers/KdV):
   the uncontrolled PINN-PCE node fields ũ(x, t; ξ) at the new nodes over the window

@@ -1,6 +1,6 @@
 """Online Bayesian learning of the uncertain parameter ξ through the PINN-PCE surrogate (M = 1).
 
-Beyond the paper (issue 12, item 2): the controller does not know the plant's ξ.
+Beyond the paper: the controller does not know the plant's ξ.
 After measurements y_0..y_k it holds
 
     p(ξ | y_0:k) ∝ p(ξ) Π_j N(y_j; C w_P(t_j, ξ), σ² I),   σ² = σ_y² + σ_m²,
@@ -50,7 +50,7 @@ effective sample size is below ``min_ess``, or whose support cannot be resolved 
 float64, falls back to the previous posterior (the measurement is discarded; logged as a
 warning and counted in ``n_fallbacks``). Both are reported in ``last_event``.
 
-Closed-loop use (issue 12, phase 2; the closed loop itself is not changed here). Per
+Closed-loop use (the measured-state loop, :mod:`pinnpce.smpc.measured_loop`). Per
 true-ξ plant p of the batch (64): ``post_p = prior_posterior(settings)``,
 ``rng_p = plant_rng(seed, p)`` (:mod:`pinnpce.smpc.measurement`); after each update:
 
