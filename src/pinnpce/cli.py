@@ -38,6 +38,7 @@ from pinnpce.config import (
     STAGES,
     ConfigError,
     StagePathError,
+    applicable_stages,
     artifact_paths,
     check_stage_paths,
     conditional_inputs,
@@ -235,9 +236,11 @@ def _figure_needs(params: dict[str, Any]) -> list[tuple[str, str]] | None:
 def check_job_paths(stage: str, params: dict[str, Any], inputs: dict[str, Path],
                     outputs: dict[str, Path]) -> None:
     """The named inputs/outputs of one job against the stage's registry spec (StagePathError)."""
+    tables = stage == "tables"
     check_stage_paths(stage, inputs, outputs, params=params,
                       figure_inputs=_figure_needs(params) if stage == "figures" else None,
-                      cases=params.get("cases") if stage == "tables" else None)
+                      cases=params.get("cases") if tables else None,
+                      case_stages=applicable_stages(params, _known_cases()) if tables else None)
 
 
 def run_stage(stage: str, case: str | None, params: dict[str, Any], inputs: dict[str, Path],
@@ -304,12 +307,16 @@ def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dic
         params = stage_params(config, None, "tables")
         return [(params, artifact_paths(None, "tables", layout.root, cases=config["cases"],
                                         paper_values=config["paper_values"],
-                                        roots=layout.roots))]
+                                        roots=layout.roots,
+                                        case_stages=applicable_stages(config, _known_cases())))]
     if stage == "figures":
         from pinnpce.stages import load_stage
 
         figures = load_stage("figures").FIGURES
-        names = args.figure or list(figures)
+        runs = applicable_stages(config, _known_cases())
+        names = args.figure or [
+            name for name, needs in figures.items()
+            if all(case not in runs or src in runs[case] for case, src in needs)]
         unknown = [name for name in names if name not in figures]
         if unknown:
             raise ConfigError([f"--figure {unknown[0]!r} is not a figure; known: "

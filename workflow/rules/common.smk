@@ -38,6 +38,10 @@ if MISSING_SCHEMAS:
 # cluster job), for no other finding.
 
 CASE_NAMES = list(config["cases"])
+# The per-case stages each case runs (the stage registry's applies_to: e.g. actuator_sweep
+# only for a case with actuator shapes and a non-empty smpc.actuators.sweep); a stage a
+# case cannot run gets no job, no figure and no metrics input of the tables.
+CASE_STAGE_NAMES = pinnpce_config.applicable_stages(config, dict(PDE_CASES))
 
 # The run (pinnpce.config.runs): `run: paper` writes under results/, any other run under
 # results/runs/<run>/. Its base run is the merge of the config files that name no other

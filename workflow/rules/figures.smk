@@ -23,8 +23,11 @@ def figure_needs(name):
     return [(case, stage) for case, stage in FIGURES[name] if case in CASE_NAMES]
 
 
+# A figure of a case not configured, or of a stage its case does not run, has no rule.
 FIGURE_NAMES = [
-    name for name, needs in FIGURES.items() if all(case in CASE_NAMES for case, _ in needs)
+    name
+    for name, needs in FIGURES.items()
+    if all(case in CASE_NAMES and stage in CASE_STAGE_NAMES[case] for case, stage in needs)
 ]
 FIGURE_FILES = []
 

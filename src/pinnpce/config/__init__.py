@@ -67,10 +67,13 @@ from pinnpce.config.registry import (
     STAGE_SPECS,
     STAGES,
     TABLE_FILES,
+    Applicability,
     ConditionalInput,
     Resources,
     StageSpec,
     Upstream,
+    applicable_stages,
+    stage_applies,
     stage_spec,
 )
 from pinnpce.config.run_layout import RunLayout, run_layout
@@ -91,6 +94,7 @@ from pinnpce.config.validation import validate_config
 from pinnpce.config.yaml_files import default_schema_path, load_yaml
 
 __all__ = [
+    "Applicability",
     "CASE_STAGES",
     "ConditionalInput",
     "ConfigError",
@@ -115,6 +119,7 @@ __all__ = [
     "StageSpec",
     "TABLE_FILES",
     "Upstream",
+    "applicable_stages",
     "artifact_paths",
     "check_stage_paths",
     "conditional_inputs",
@@ -138,6 +143,7 @@ __all__ = [
     "split_run_files",
     "stage_files",
     "stage_params",
+    "stage_applies",
     "stage_roots",
     "stage_spec",
     "stage_tables_markdown",

@@ -162,6 +162,12 @@ def stage_tables_markdown() -> str:
               "| stage | kind | name | file | from / read by |", "|---|---|---|---|---|"]
     for spec in STAGE_SPECS.values():
         lines += _path_rows(spec)
+    limited = [spec for spec in STAGE_SPECS.values() if spec.applies_to is not None]
+    if limited:
+        lines += ["", "Stages that run only for some cases (`applies_to`; "
+                  "`pinnpce.config.applicable_stages`: any other case gets no job of the "
+                  "stage, no figure drawing it, no metrics input of the tables):", ""]
+        lines += [f"* `{spec.name}`: {spec.applies_to.when}" for spec in limited]
     return "\n".join([*lines, "", INTERFACES_END])
 
 

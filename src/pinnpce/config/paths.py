@@ -50,6 +50,13 @@ def _root_of(roots: Roots | None, default: Path, case: str, stage: str) -> Path:
     return Path(roots[(case, stage)]) if roots and (case, stage) in roots else default
 
 
+def _stages_of(case_stages: Mapping[str, Sequence[str]] | None, case: str) -> Sequence[str]:
+    """The per-case stages ``case`` runs: its ``case_stages`` entry, else every one."""
+    if case_stages is None or case not in case_stages:
+        return CASE_STAGES
+    return [stage for stage in CASE_STAGES if stage in case_stages[case]]
+
+
 def conditional_inputs(config: Mapping[str, Any], case: str | None, stage: str,
                        results: str | Path = "results", *,
                        roots: Roots | None = None) -> dict[str, Path]:
@@ -81,6 +88,7 @@ def artifact_paths(
     figure_inputs: Sequence[tuple[str, str]] = (),
     paper_values: str | Path | None = None,
     roots: Roots | None = None,
+    case_stages: Mapping[str, Sequence[str]] | None = None,
 ) -> dict[str, Any]:
     """Every path of one job: ``{"inputs": {...}, "outputs": {...}, "log": p, "benchmark": p}``.
 
@@ -97,6 +105,9 @@ def artifact_paths(
         roots: ``(case, stage) -> root`` of the inputs that another run's root holds (a
             run's shared stages, :func:`pinnpce.config.runs.stage_roots`); the outputs,
             log and benchmark are always under ``results`` (the job's own run root).
+        case_stages: for ``tables``: ``case -> the stages it runs``
+            (:func:`pinnpce.config.applicable_stages`); a case's stage left out there has no
+            metrics input (default: every per-case stage).
 
     Layout: module docstring. The conditional inputs (:func:`conditional_inputs`) are not
     included (they depend on the config).
@@ -114,7 +125,7 @@ def artifact_paths(
     if stage == "tables":
         inputs: dict[str, Path] = {}
         for name in cases:
-            for src in CASE_STAGES:
+            for src in _stages_of(case_stages, name):
                 src_root = _root_of(roots, root, name, src)
                 inputs[f"{name}_{src}_metrics"] = stage_files(name, src, src_root)["metrics"]
                 inputs[f"{name}_{src}_benchmark"] = (
@@ -153,7 +164,8 @@ def _unknown(kind: str, names: Iterable[str], allowed: Sequence[str], stage: str
 def check_stage_paths(stage: str, inputs: Mapping[str, Any], outputs: Mapping[str, Any], *,
                       params: Mapping[str, Any] | None = None,
                       figure_inputs: Sequence[tuple[str, str]] | None = None,
-                      cases: Sequence[str] | None = None) -> None:
+                      cases: Sequence[str] | None = None,
+                      case_stages: Mapping[str, Sequence[str]] | None = None) -> None:
     """Refuse input/output names the stage's spec does not declare, and missing ones.
 
     Per-case stages: the inputs are the spec's ``inputs`` (all required) and its
@@ -161,7 +173,8 @@ def check_stage_paths(stage: str, inputs: Mapping[str, Any], outputs: Mapping[st
     the outputs are exactly ``output_files``. ``figures``: outputs ``pdf``, ``png``;
     inputs ``<case>_<stage>_<output>`` (with ``figure_inputs``, exactly those of
     :func:`artifact_paths`). ``tables``: the spec's outputs; inputs
-    ``<case>_<stage>_metrics`` (with ``cases``, all required), ``<case>_<stage>_benchmark``
+    ``<case>_<stage>_metrics`` (with ``cases``, required for each stage of the case's
+    ``case_stages`` entry, default every per-case stage), ``<case>_<stage>_benchmark``
     (optional) and ``paper_values``.
 
     Raises:
@@ -208,7 +221,8 @@ def check_stage_paths(stage: str, inputs: Mapping[str, Any], outputs: Mapping[st
         for name in cases or ():
             problems += [f"missing --input {name}_{s}_metrics (results/{name}/"
                          f"{STAGE_SPECS[s].folder}/metrics.json)"
-                         for s in CASE_STAGES if f"{name}_{s}_metrics" not in inputs]
+                         for s in _stages_of(case_stages, name)
+                         if f"{name}_{s}_metrics" not in inputs]
     expected_out = list(spec.output_files)
     problems += _unknown("--output", [n for n in given_out if n not in expected_out],
                          expected_out, stage)

@@ -11,7 +11,10 @@ its output files and its resources. Everything else is derived from :data:`STAGE
   ``reads``);
 * the check of ``pinnpce run <stage> --input/--output`` names
   (:func:`pinnpce.config.check_stage_paths`);
-* the stage tables of ``docs/INTERFACES.md`` (``pinnpce docs --update docs/INTERFACES.md``).
+* the stage tables of ``docs/INTERFACES.md`` (``pinnpce docs --update docs/INTERFACES.md``);
+* which cases get a job of the stage (:func:`applicable_stages`, from the spec's ``applies_to``):
+  a case that cannot run a stage (no actuator shapes, an empty sweep) gets no job, no
+  figure of that stage and no metrics input in the tables.
 
 Adding a per-case stage is one spec here (in pipeline order, after the stages it reads
 from) plus its module ``pinnpce/stages/<name>.py`` with ``run(case, params, inputs,
@@ -23,7 +26,7 @@ outputs, threads, log)``; a config section it reads needs its schema
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,6 +34,7 @@ from pinnpce.config.errors import ConfigError
 from pinnpce.config.keys import GLOBAL_KEYS, SECTIONS
 
 __all__ = [
+    "Applicability",
     "CASE_STAGES",
     "ConditionalInput",
     "METRICS_FILE",
@@ -43,7 +47,9 @@ __all__ = [
     "StageSpec",
     "TABLE_FILES",
     "Upstream",
+    "applicable_stages",
     "check_registry",
+    "stage_applies",
     "stage_spec",
 ]
 
@@ -92,6 +98,22 @@ class ConditionalInput:
 
 
 @dataclass(frozen=True)
+class Applicability:
+    """Which cases a per-case stage runs for (a case outside it gets no job of the stage).
+
+    Attributes:
+        when: the condition in words, e.g. ``"the case has ActuatorShapes and
+            smpc.actuators.sweep is not empty"`` (docs).
+        applies: ``(case class, the case's config section) -> bool``; the class is the
+            case dataclass (``pinnpce.pdes.CASES[case]``), the section the schema-filled
+            ``<case>`` mapping.
+    """
+
+    when: str
+    applies: Callable[[Any, Mapping[str, Any]], bool]
+
+
+@dataclass(frozen=True)
 class StageSpec:
     """One pipeline stage (module docstring).
 
@@ -113,6 +135,7 @@ class StageSpec:
         excludes: section -> keys of it the stage does not read (left out of its params, so
             an edit there does not rerun it: ``smpc.actuators`` is the actuator sweep's alone).
         params_note, inputs_note: for whole-run stages, their params and inputs in words.
+        applies_to: the cases the stage runs for (``None``: every case).
     """
 
     name: str
@@ -129,6 +152,7 @@ class StageSpec:
     excludes: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     params_note: str = ""
     inputs_note: str = ""
+    applies_to: Applicability | None = None
 
     @property
     def output_files(self) -> dict[str, str]:
@@ -145,6 +169,14 @@ def _epsilon_from_budget(params: Mapping[str, Any]) -> bool:
     """``smpc.chance.epsilon_p: budget`` in the smpc stage's params."""
     chance = (params.get("smpc") or {}).get("chance") or {}
     return chance.get("epsilon_p") == "budget"
+
+
+def _has_actuator_sweep(case_class: Any, section: Mapping[str, Any]) -> bool:
+    """The case has actuator shapes (ActuatorShapes) and ``smpc.actuators.sweep`` lists sets."""
+    smpc = section.get("smpc") if isinstance(section, Mapping) else None
+    actuators = smpc.get("actuators") if isinstance(smpc, Mapping) else None
+    sweep = actuators.get("sweep") if isinstance(actuators, Mapping) else None
+    return callable(getattr(case_class, "actuator_shapes", None)) and bool(sweep)
 
 
 #: Every stage, per-case stages in pipeline order (each after the stages it reads), then
@@ -217,6 +249,10 @@ STAGE_SPECS: dict[str, StageSpec] = {spec.name: spec for spec in (
         outputs={"sweep": "actuator_sweep.h5"},
         # the sweep runs field states with actuator shapes: never the QP controller
         excludes={"smpc": ("chance", "verification", "loop_actuators", "qp_solver")},
+        applies_to=Applicability(
+            when="the case has actuator shapes (ActuatorShapes) and smpc.actuators.sweep "
+                 "is not empty",
+            applies=_has_actuator_sweep),
         resources=Resources(threads=1, mem_mb=4000, runtime=240)),
     StageSpec(
         name="figures", rule="figures", folder="figures", per_case=False,
@@ -252,6 +288,28 @@ def stage_spec(stage: str) -> StageSpec:
     if stage not in STAGE_SPECS:
         raise ConfigError([f"unknown stage {stage!r}; stages: {', '.join(STAGE_SPECS)}"])
     return STAGE_SPECS[stage]
+
+
+def stage_applies(stage: str, case_class: Any, section: Mapping[str, Any] | None) -> bool:
+    """Whether the per-case ``stage`` runs for a case: its spec's ``applies_to`` on the case
+    class and its config section (True without ``applies_to``, or without a class)."""
+    spec = stage_spec(stage)
+    if spec.applies_to is None or case_class is None:
+        return True
+    return bool(spec.applies_to.applies(case_class, section or {}))
+
+
+def applicable_stages(config: Mapping[str, Any], known_cases: Mapping[str, Any] | None,
+                cases: Sequence[str] | None = None) -> dict[str, tuple[str, ...]]:
+    """``{case: the per-case stages it runs, in pipeline order}`` for ``cases`` (default
+    ``config["cases"]``); ``known_cases``: ``pinnpce.pdes.CASES`` (name -> class), without
+    which every stage applies. ``config``: the validated config (or the tables params,
+    which hold each case's whole section)."""
+    names = list(config.get("cases") or ()) if cases is None else list(cases)
+    classes = known_cases or {}
+    return {case: tuple(stage for stage in CASE_STAGES
+                        if stage_applies(stage, classes.get(case), config.get(case)))
+            for case in names}
 
 
 def check_registry(specs: Mapping[str, StageSpec]) -> None:

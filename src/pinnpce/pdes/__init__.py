@@ -9,12 +9,21 @@ Cases are discovered: every module of this package (other than ``base`` and
 is registered in :data:`CASES` under the dataclass's ``name`` default. To add a
 PDE, write one module with such a dataclass and ``CASE``; nothing else in the
 package lists the cases.
+
+A case may also live outside the package: the environment variable
+``PINNPCE_CASE_PACKAGES`` (:data:`CASE_PACKAGES_ENV`) names importable packages,
+separated by commas, whose modules are scanned by the same rule (e.g.
+``PINNPCE_CASE_PACKAGES=my_cases``). It is read once, when ``pinnpce.pdes`` is first
+imported, so set it in the environment of everything that runs the case (pytest,
+``snakemake`` and, through it, each job).
 """
 
 from __future__ import annotations
 
 import importlib
+import os
 import pkgutil
+from collections.abc import Iterable, Mapping
 from dataclasses import MISSING, fields, is_dataclass
 from typing import Any
 
@@ -24,40 +33,79 @@ from pinnpce.pdes.kdv import KdV
 from pinnpce.pdes.navier_stokes import TaylorGreen
 
 __all__ = [
-    "CASES", "Burgers", "KdV", "PDECase", "PDEConfigError", "TaylorGreen",
-    "UncertainParameter", "discover_cases", "get_case", "periodic_grid", "output_grid",
+    "CASES", "CASE_PACKAGES_ENV", "Burgers", "KdV", "PDECase", "PDEConfigError", "TaylorGreen",
+    "UncertainParameter", "case_packages", "discover_cases", "get_case", "periodic_grid",
+    "output_grid",
 ]
+
+#: The environment variable naming extra case packages (comma-separated import names).
+CASE_PACKAGES_ENV = "PINNPCE_CASE_PACKAGES"
 
 _NOT_CASE_MODULES = ("base",)
 
 
 def _case_name(cls: type, module: str) -> str:
-    """The ``name`` field default of a case dataclass (its registry key)."""
+    """The ``name`` field default of a case dataclass (its registry key); ``module`` is the
+    module's full import name."""
     if not is_dataclass(cls):
-        raise TypeError(f"pinnpce.pdes.{module}.CASE must be a case dataclass, got {cls!r}")
+        raise TypeError(f"{module}.CASE must be a case dataclass, got {cls!r}")
     for f in fields(cls):
         if f.name == "name" and f.default is not MISSING and isinstance(f.default, str):
             return f.default
-    raise TypeError(f"pinnpce.pdes.{module}.CASE ({cls.__name__}) needs a field "
+    raise TypeError(f"{module}.CASE ({cls.__name__}) needs a field "
                     "name: str = '<registry key>'")
 
 
-def discover_cases() -> dict[str, type]:
-    """Every case of this package: ``{name: dataclass}`` from the modules' ``CASE``, in
-    module-name order. Raises TypeError on a malformed ``CASE`` or a name used twice."""
+def case_packages(environ: Mapping[str, str] | None = None) -> list[str]:
+    """The packages scanned for cases: ``pinnpce.pdes``, then each package named in
+    ``PINNPCE_CASE_PACKAGES`` (comma-separated; blanks ignored) of ``environ``
+    (default ``os.environ``)."""
+    value = (os.environ if environ is None else environ).get(CASE_PACKAGES_ENV, "")
+    extra = [name.strip() for name in value.split(",") if name.strip()]
+    return [__name__, *(name for name in extra if name != __name__)]
+
+
+def _package_modules(package: str) -> Iterable[str]:
+    """Full names of the candidate case modules of ``package``, in module-name order."""
+    if package == __name__:
+        path = __path__
+    else:
+        try:
+            imported = importlib.import_module(package)
+        except ImportError as error:
+            raise ImportError(f"{CASE_PACKAGES_ENV}: cannot import case package {package!r} "
+                              f"({error}); put its parent folder on PYTHONPATH or remove it "
+                              f"from {CASE_PACKAGES_ENV}") from error
+        path = getattr(imported, "__path__", None)
+        if path is None:
+            raise ImportError(f"{CASE_PACKAGES_ENV}: {package!r} is a module, not a package "
+                              "(a folder with __init__.py holding the case modules)")
+    for info in sorted(pkgutil.iter_modules(path), key=lambda m: m.name):
+        if info.name.startswith("_") or (package == __name__ and info.name in _NOT_CASE_MODULES):
+            continue
+        yield f"{package}.{info.name}"
+
+
+def discover_cases(packages: Iterable[str] | None = None) -> dict[str, type]:
+    """Every case: ``{name: dataclass}`` from the ``CASE`` of each module of ``packages``
+    (default :func:`case_packages`: this package, then ``PINNPCE_CASE_PACKAGES``), in
+    package then module-name order. Raises TypeError on a malformed ``CASE`` or a name used
+    twice, ImportError naming the variable for a package that does not import."""
     found: dict[str, type] = {}
-    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
-        if info.name.startswith("_") or info.name in _NOT_CASE_MODULES:
-            continue
-        module = importlib.import_module(f"{__name__}.{info.name}")
-        cls = getattr(module, "CASE", None)
-        if cls is None:
-            continue
-        name = _case_name(cls, info.name)
-        if name in found:
-            raise TypeError(f"case name {name!r} is used by {found[name].__name__} and "
-                            f"{cls.__name__} (pinnpce.pdes.{info.name}): names must be unique")
-        found[name] = cls
+    where: dict[str, str] = {}
+    for package in case_packages() if packages is None else packages:
+        for module_name in _package_modules(package):
+            module = importlib.import_module(module_name)
+            cls = getattr(module, "CASE", None)
+            if cls is None:
+                continue
+            name = _case_name(cls, module_name)
+            if name in found:
+                raise TypeError(f"case name {name!r} is used by {found[name].__name__} "
+                                f"({where[name]}) and {cls.__name__} ({module_name}): names "
+                                "must be unique")
+            found[name] = cls
+            where[name] = module_name
     return found
 
 
@@ -76,7 +124,8 @@ def get_case(name: str, **overrides: Any) -> PDECase:
     except KeyError:
         raise PDEConfigError(
             f"case {name!r} has no PDE module; known cases: {sorted(CASES)} "
-            "(add a module to pinnpce/pdes that sets CASE = <its dataclass>)"
+            "(add a module to pinnpce/pdes, or to a package named in "
+            f"{CASE_PACKAGES_ENV}, that sets CASE = <its dataclass>)"
         ) from None
     allowed = {f.name for f in fields(cls) if f.name not in ("name",)}
     unknown = sorted(set(overrides) - allowed)
