@@ -99,3 +99,22 @@ def test_the_2d_solver_asks_for_the_navier_stokes_form() -> None:
 
     with pytest.raises(CapabilityError, match="has no ForcedNavierStokes2D.*forcing_shape"):
         SpectralNS2D(_Bare2D(), 8, 0.01)
+
+
+def test_the_shift_map_without_a_galilean_shift_names_the_discretized_map() -> None:
+    """Allen-Cahn (actuator shapes, no GalileanShift) with the uniform input on the shift map:
+    the error names the capability and the alternative, smpc.map: discretized."""
+    from pinnpce.smpc.builders import build_setup
+
+    case = get_case("allen_cahn")
+    grid = output_grid(case, {"nt": 5, "nx": 16})
+    nodes = np.array([[-0.5], [0.5]])
+    fields = np.zeros((2, 1, grid["t"].size, grid["x"].size))
+    datasets = {"t": grid["t"], "x": grid["x"], "nodes": nodes, "weights": np.array([0.5, 0.5]),
+                "multi_indices": np.array([[0], [1]]), "node_fields": fields}
+    smpc = fill_section("smpc", {"horizon": 2, "input_weight": 0.01, "map": "surrogate",
+                                 "chance": {"enabled": False}})
+    with pytest.raises(CapabilityError, match=r"case 'allen_cahn' has no GalileanShift "
+                                              r"\(needed by smpc.map: surrogate.*the "
+                                              r"alternative without it: smpc.map: discretized"):
+        build_setup(case, datasets, smpc)

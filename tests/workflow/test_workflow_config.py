@@ -536,3 +536,48 @@ def test_bad_measured_loop_settings_are_one_line_config_errors(case: str, smpc: 
     line naming the key, before any job (validate_config is what every rule runs first)."""
     config = cfg.merge_configs(raw_quick(), {case: {"smpc": smpc}})
     assert problems(config) == expected
+
+
+def test_a_case_section_without_subsections_takes_the_schema_defaults() -> None:
+    """A subsection left out is {} (its schema's defaults); only the SMPC keys that have no
+    generic value must be given."""
+    config = raw_quick()
+    config["kdv"] = {"smpc": {"horizon": 10, "input_weight": 0.01,
+                              "chance": {"enabled": False}}}
+    filled = cfg.validate_config(config, known_cases=KNOWN)
+    assert set(filled["kdv"]) == set(cfg.SECTIONS)
+    for section in cfg.SECTIONS:
+        if section != "smpc":
+            assert filled["kdv"][section] == cfg.fill_section(section, {}), section
+    config["kdv"] = {}
+    message = problems(config)
+    assert "kdv.smpc.horizon: missing required key" in message
+    assert "kdv.pde: missing required key" not in message
+
+
+def test_a_field_state_chance_constraint_without_sensors_is_a_config_error() -> None:
+    """What the smpc stage would refuse (no x positions for the rows) is refused before any
+    job, naming the key; an amplitude state (NS) needs none."""
+    config = raw_quick()
+    config["allen_cahn"]["smpc"]["chance"] = {"enabled": True, "upper": 0.65,
+                                              "epsilon_p": "measured"}
+    message = problems(config)
+    assert message.startswith("config error: allen_cahn.smpc.chance.sensors: the chance "
+                              "constraint is enabled and the allen_cahn state is a field"), message
+    config["allen_cahn"]["smpc"]["chance"]["sensors"] = [1.0]
+    cfg.validate_config(config, known_cases=KNOWN)
+    assert "sensors" not in raw_quick()["ns"]["smpc"]["chance"]
+    cfg.validate_config(raw_quick(), known_cases=KNOWN)
+
+
+@pytest.mark.parametrize("smpc_map", ["auto", "surrogate"])
+def test_the_uniform_input_without_a_galilean_shift_names_the_discretized_map(
+        smpc_map: str) -> None:
+    config = raw_quick()
+    config["allen_cahn"]["smpc"]["loop_actuators"] = {"kind": "uniform"}
+    config["allen_cahn"]["smpc"]["map"] = smpc_map
+    message = problems(config)
+    assert f"allen_cahn.smpc.map: {smpc_map} with the uniform input is the shift map" in message
+    assert "GalileanShift" in message and "set map: discretized" in message
+    config["allen_cahn"]["smpc"]["map"] = "discretized"
+    cfg.validate_config(config, known_cases=KNOWN)

@@ -39,17 +39,16 @@ additionalProperties:
 $defs:
   case:
     type: object
-    description: one benchmark; its name is the key and must be registered in pinnpce.pdes.CASES
+    description: "one benchmark; its name is the key and must be registered in pinnpce.pdes.CASES. A subsection left out is {}: it takes its schema's defaults (smpc has required keys: horizon, input_weight)"
     properties:
-      pde: {$ref: sections/pde.schema.yaml}
-      quadrature: {$ref: sections/quadrature.schema.yaml}
-      pce: {$ref: sections/pce.schema.yaml}
-      grid: {$ref: sections/grid.schema.yaml}
-      pinn: {$ref: sections/pinn.schema.yaml}
-      reference: {$ref: sections/reference.schema.yaml}
-      decay: {$ref: sections/decay.schema.yaml}
-      validate: {$ref: sections/validate.schema.yaml}
-      smpc: {$ref: sections/smpc.schema.yaml}
-      baseline: {$ref: sections/baseline.schema.yaml}
-    required: [pde, quadrature, pce, grid, pinn, reference, decay, validate, smpc, baseline]
+      pde: {$ref: sections/pde.schema.yaml, default: {}}
+      quadrature: {$ref: sections/quadrature.schema.yaml, default: {}}
+      pce: {$ref: sections/pce.schema.yaml, default: {}}
+      grid: {$ref: sections/grid.schema.yaml, default: {}}
+      pinn: {$ref: sections/pinn.schema.yaml, default: {}}
+      reference: {$ref: sections/reference.schema.yaml, default: {}}
+      decay: {$ref: sections/decay.schema.yaml, default: {}}
+      validate: {$ref: sections/validate.schema.yaml, default: {}}
+      smpc: {$ref: sections/smpc.schema.yaml, default: {}}
+      baseline: {$ref: sections/baseline.schema.yaml, default: {}}
     additionalProperties: false

@@ -309,6 +309,7 @@ def smpc_problems(config: Mapping[str, Any], known_cases: Any) -> list[tuple[str
                     f"{where}: position(s) {outside} lie outside the domain [0, {lengths[0]:g}] "
                     f"of {case}; give x inside it")))
         problems += _loop_actuator_problems(case, case_class, smpc)
+        problems += _field_state_problems(case, case_class, smpc)
         actuators = smpc.get("actuators") if isinstance(smpc.get("actuators"), dict) else {}
         sweep = actuators.get("sweep")
         if not isinstance(sweep, list) or not sweep:
@@ -331,6 +332,36 @@ def smpc_problems(config: Mapping[str, Any], known_cases: Any) -> list[tuple[str
             problems.append((where, (
                 f"{where}: actuator counts must be distinct (metrics <case>.actuators.m<count>),"
                 f" got {counts}")))
+    return problems
+
+
+def _field_state_problems(case: str, case_class: Any,
+                          smpc: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """What the smpc stage needs of a field state (a case without ``mode_amplitude``, the
+    AmplitudeMode capability): an enabled chance constraint names its ``sensors`` (the x
+    positions of the rows); the uniform input on the shift map (``map: surrogate``, or
+    ``auto`` with the uniform input) needs GalileanShift (``galilean_speed``), else
+    ``map: discretized``."""
+    if callable(getattr(case_class, "mode_amplitude", None)):
+        return []
+    problems = []
+    chance = smpc.get("chance") if isinstance(smpc.get("chance"), dict) else {}
+    if chance.get("enabled") is True and not chance.get("sensors"):
+        where = f"{case}.smpc.chance.sensors"
+        problems.append((where, (
+            f"{where}: the chance constraint is enabled and the {case} state is a field over "
+            f"x: give the sensor positions of its rows, e.g. sensors: [0.5], or set "
+            f"{case}.smpc.chance.enabled: false")))
+    loop = smpc.get("loop_actuators") if isinstance(smpc.get("loop_actuators"), dict) else {}
+    uniform = loop.get("kind") in (None, "uniform")
+    shift_map = smpc.get("map") == "surrogate" or (uniform and smpc.get("map") in (None, "auto"))
+    if shift_map and uniform and getattr(case_class, "galilean_speed", None) is None:
+        where = f"{case}.smpc.map"
+        problems.append((where, (
+            f"{where}: {smpc.get('map') or 'auto'} with the uniform input is the shift map, "
+            f"which needs the GalileanShift capability (galilean_speed) that case {case} "
+            "lacks: set map: discretized (the PDE stepped at each node; needs SpectralModel) "
+            "or name actuators in loop_actuators")))
     return problems
 
 

@@ -249,7 +249,9 @@ def build_setup(
                 raise ValueError("smpc.map: 'surrogate' (the shift map) needs the uniform "
                                  "actuator; use map: discretized for "
                                  f"actuators.kind = {act.kind!r}")
-            shift = require(case, GalileanShift, "smpc.map: surrogate (the shift map)")
+            shift = require(case, GalileanShift,
+                            "smpc.map: surrogate (the shift map of the uniform input; "
+                            "the alternative without it: smpc.map: discretized)")
             step_map = GalileanShiftMap(states, case.lengths[0], shift.galilean_speed, dt)
         elif kind_map == "discretized":
             from pinnpce.smpc.discretized_map import SpectralStepMap  # torch: only here
