@@ -113,14 +113,14 @@ def taylor_green(x: np.ndarray, y: np.ndarray, amplitude: np.ndarray) -> np.ndar
     return amplitude[None, :, None, None] * phi[:, None]
 
 
-def _ns_fields(path: Path) -> None:
+def _ns_fields(path: Path, kind: str = "pce_fields", scale: float = 1.0) -> None:
     t = np.linspace(0.0, 5.0, 11)
     x = y = np.linspace(0.0, 2 * np.pi, 12, endpoint=False)
     amplitudes = np.exp(-2 * NU[:, None] * t[None])
     mean_a, std_a = amplitudes.mean(0), amplitudes.std(0)
-    velocity = taylor_green(x, y, mean_a)
+    velocity = scale * taylor_green(x, y, mean_a)
     pressure = np.zeros((1, *velocity.shape[1:]))
-    write_artifact(path, "pce_fields", {
+    write_artifact(path, kind, {
         "t": t, "x": x, "y": y, "mean": np.concatenate([velocity, pressure]),
         "std": np.concatenate([np.abs(taylor_green(x, y, std_a)), pressure]),
     }, attrs={"case": "ns", "components": ["u", "v", "p"], "families": ["legendre"],
@@ -224,6 +224,7 @@ def write_all(results: Path) -> dict[tuple[str, str, str], Path]:
         _mc_smpc(paths[(case, "baseline", "baseline")])
         if case == "ns":
             _ns_fields(paths[(case, "project", "fields")])
+            _ns_fields(paths[(case, "reference", "fields")], "reference_fields", scale=0.98)
             _ns_closed_loop(paths[(case, "smpc", "closed_loop")])
             _ns_validation(paths[(case, "validate", "validation")])
             continue

@@ -23,7 +23,8 @@ PAPER_LABELS = (
     "fig:NS_control_performance", "fig:NS_controlled_mean", "fig:NS_tracking_error_fields",
 )
 EXTRA_PREFIXES = ("fig_violation_rates_", "fig_time_to_accuracy_", "fig_speedup_vs_samples_",
-                  "fig_error_budget_", "fig_learning_", "fig_actuator_sweep_")
+                  "fig_error_budget_", "fig_learning_", "fig_actuator_sweep_", "fig_forward_",
+                  "fig_controlled_")
 
 
 def test_registry_names_every_paper_figure_and_the_extras() -> None:
@@ -94,10 +95,11 @@ def _run_figure(name: str, results: Path, out_dir: Path) -> dict[str, Path]:
     return outputs
 
 
-#: Every paper figure, and the extra figures of one case (the other cases run the same code).
+#: Every paper figure, and the extra figures of one case (the other cases run the same code;
+#: the generic forward and controlled figures also of NS: a 2D and a mode-amplitude state).
 RENDERED = sorted(name for name in figures_stage.FIGURES
                   if not name.startswith(EXTRA_PREFIXES) or name.endswith("_burgers")
-                  or name == "fig_violation_rates_kdv")
+                  or name in ("fig_violation_rates_kdv", "fig_forward_ns", "fig_controlled_ns"))
 
 
 @pytest.mark.parametrize("name", RENDERED)

@@ -43,7 +43,8 @@ from pinnpce.plotting.common import (
     times_in_grid,
 )
 
-__all__ = ["control_steps", "fig_Burgers_control", "fig_kdv_control", "state_series"]
+__all__ = ["control_state_figure", "control_steps", "fig_Burgers_control", "fig_kdv_control",
+           "state_series"]
 
 PREDICTED_NAMES = ("mean", "predicted_mean")
 REFERENCE_NAMES = ("reference",)
@@ -101,8 +102,10 @@ def control_steps(artifact: Artifact) -> tuple[np.ndarray, np.ndarray]:
     return np.append(starts, end), values
 
 
-def _control_figure(closed_loop: PathLike, out: Sequence[PathLike], times: Sequence[float],
-                    title: str) -> list[Path]:
+def control_state_figure(closed_loop: PathLike, out: Sequence[PathLike],
+                         times: Sequence[float], title: str) -> list[Path]:
+    """The closed-loop figure of a field state (module docstring): the applied input, insets
+    at ``times`` with E[u], u_ref, the plant's E[u] and the pointwise relative error."""
     artifact = load(closed_loop, "closed_loop", ("t", "x", "control"))
     t = np.asarray(artifact["t"], dtype=np.float64)
     x = np.asarray(artifact["x"], dtype=np.float64)
@@ -185,11 +188,11 @@ def fig_Burgers_control(closed_loop: PathLike, out: Sequence[PathLike],
                         times: Sequence[float] = (1.0, 2.0, 3.0)) -> list[Path]:
     """fig:Burgers_control: U(t); insets at t = 1, 2, 3 s with E[u] (blue) and the relative
     error to the reference (orange)."""
-    return _control_figure(closed_loop, out, times, "Burgers: PINN-PCE SMPC closed loop")
+    return control_state_figure(closed_loop, out, times, "Burgers: PINN-PCE SMPC closed loop")
 
 
 def fig_kdv_control(closed_loop: PathLike, out: Sequence[PathLike],
                     times: Sequence[float] = (0.5, 1.0, 1.5)) -> list[Path]:
     """fig:kdv_control: U(t); insets at t = 0.5, 1.0, 1.5 s with E[u] (blue) and the relative
     error to the reference (orange, log scale)."""
-    return _control_figure(closed_loop, out, times, "KdV: PINN-PCE SMPC closed loop")
+    return control_state_figure(closed_loop, out, times, "KdV: PINN-PCE SMPC closed loop")

@@ -36,7 +36,10 @@ __all__ = ["FIGURES", "FIGURE_SPECS", "FigureSpec", "run"]
 LOGGER = logging.getLogger("pinnpce")
 
 #: Cases with per-case extra figures: every registered PDE case (a case module added to
-#: pinnpce/pdes gets them too, with captions generated from _CASE_CAPTIONS). One figure per
+#: pinnpce/pdes or to a package of PINNPCE_CASE_PACKAGES gets them too, with captions
+#: generated from _CASE_CAPTIONS): its forward moments vs the reference (fig_forward_<case>),
+#: its controlled state (fig_controlled_<case>), violation rates, time to accuracy, speedup,
+#: error budget, online learning and, where it runs the stage, the actuator sweep. One figure per
 #: case keeps each figure's inputs to the case it draws, so a case can be dropped from the
 #: config (figures.smk then drops them).
 EXTRA_FIGURE_CASES: tuple[str, ...] = tuple(PDE_CASES)
@@ -230,6 +233,28 @@ def _actuator_sweep(case: str) -> Callable[[FigureContext], list[Path]]:
     return draw
 
 
+def _forward_case(case: str) -> Callable[[FigureContext], list[Path]]:
+    def draw(ctx: FigureContext) -> list[Path]:
+        from pinnpce.plotting.case_figures import fig_forward_case
+
+        return fig_forward_case(ctx.artifact(case, "project", "fields"),
+                                ctx.artifact(case, "reference", "fields"), ctx.outputs,
+                                case=case)
+
+    return draw
+
+
+def _controlled_case(case: str) -> Callable[[FigureContext], list[Path]]:
+    def draw(ctx: FigureContext) -> list[Path]:
+        from pinnpce.plotting.case_figures import fig_controlled_case
+
+        times = ctx.section(case, "smpc").get("report_times")
+        return fig_controlled_case(ctx.artifact(case, "smpc", "closed_loop"), ctx.outputs,
+                                   case=case, times=[float(t) for t in times] if times else None)
+
+    return draw
+
+
 def _error_budget(case: str) -> Callable[[FigureContext], list[Path]]:
     def draw(ctx: FigureContext) -> list[Path]:
         from pinnpce.plotting.error_budget import fig_error_budget
@@ -277,6 +302,22 @@ FIGURE_SPECS: dict[str, FigureSpec] = {
 }
 #: The report caption of each per-case figure kind (``{case}``: the case's name).
 _CASE_CAPTIONS: dict[str, str] = {
+    "fig_forward": (
+        "Forward uncertainty propagation of case {case}: the PINN-PCE mean and standard "
+        "deviation of the first field component against the reference moments (the "
+        "high-fidelity solutions at the same N_s Gauss nodes, the same quadrature) at t = T/3, "
+        "2T/3 and T. 1D: (a) the means, the PINN-PCE band mean +- 2 std shaded, (b) the "
+        "standard deviations, reference dotted; 2D: PINN-PCE and reference mean and std fields "
+        "in rows. The title gives the largest relative L2 error of the mean over x. (Not in "
+        "the paper; the paper's cases also have their paper figures.)"),
+    "fig_controlled": (
+        "The controlled state of case {case} under the PINN-PCE SMPC (the smpc stage's closed "
+        "loop). A field state: the applied input over time, with insets at "
+        "{case}.smpc.report_times of the PINN-PCE mean E[u] (blue), the reference u_ref "
+        "(dashed), the controlled plant's mean (dotted green) and the pointwise relative error "
+        "abs((E[u] - u_ref)/E[u]) (orange, log scale). A mode-amplitude state: (a) the controlled "
+        "E[A] +- 2 Std[A], the uncontrolled E[A] and A_ref over time, (b) the applied input. "
+        "(Not in the paper.)"),
     "fig_violation_rates": (
         "Closed-loop chance-constraint violations of case {case}. (a) At each step, the "
         "fraction of true-xi plant trajectories violating a constraint row (max over rows), "
@@ -331,6 +372,15 @@ _CASE_CAPTIONS: dict[str, str] = {
         'paper.)'),
 }
 for _case in EXTRA_FIGURE_CASES:
+    FIGURE_SPECS[f"fig_forward_{_case}"] = FigureSpec(
+        ((_case, "project"), (_case, "reference")), _forward_case(_case),
+        "PINN-PCE mean and std vs the reference moments at t = T/3, 2T/3, T",
+        _CASE_CAPTIONS["fig_forward"].format(case=_case))
+    FIGURE_SPECS[f"fig_controlled_{_case}"] = FigureSpec(
+        ((_case, "smpc"),), _controlled_case(_case),
+        "the controlled state (E[u] vs u_ref at the report times, or E[A] vs A_ref) and the "
+        "applied input",
+        _CASE_CAPTIONS["fig_controlled"].format(case=_case))
     FIGURE_SPECS[f"fig_violation_rates_{_case}"] = FigureSpec(
         ((_case, "smpc"),), _violation_rates(_case),
         "closed-loop chance-constraint violation rate vs risk level delta",
