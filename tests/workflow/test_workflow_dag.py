@@ -21,6 +21,7 @@ from workflow_helpers import (
     CROSS_RUN_FILES,
     QUICK,
     bumped_setting,
+    case_runs,
     copy_repo,
     dry_run,
     edit_config,
@@ -69,16 +70,28 @@ def touched_copy(touched_template: Path, tmp_path: Path) -> Path:
     return repo
 
 
-def test_dag_has_every_stage_for_every_case(fresh_listing: str) -> None:
+def test_dag_has_every_stage_for_every_case_that_runs_it(fresh_listing: str) -> None:
+    """One job per case of each stage the case runs; a stage it cannot run (the actuator
+    sweep of NS: no actuator shapes; of Allen-Cahn: no sweep configured) has no job and no
+    figure."""
     dry_jobs = parse_jobs(fresh_listing)
     counts = rule_counts(dry_jobs)
+    runs = case_runs()
+    assert "actuator_sweep" not in runs["ns"] and "actuator_sweep" not in runs["allen_cahn"]
+    assert "actuator_sweep" in runs["burgers"] and "actuator_sweep" in runs["kdv"]
     for stage in CASE_STAGES:
-        assert counts[RULE_NAMES[stage]] == len(CASES), (stage, counts)
+        cases = {case for case in CASES if stage in runs[case]}
+        assert {case for rule, case in dry_jobs if rule == RULE_NAMES[stage]} == cases, stage
+        assert counts[RULE_NAMES[stage]] == len(cases), (stage, counts)
     assert counts["tables"] == 1 and counts["provenance"] == 1 and counts["all"] == 1
-    figures = [name for name, needs in FIGURES.items() if all(c in CASES for c, _ in needs)]
+    figures = [name for name, needs in FIGURES.items()
+               if all(c in CASES and s in runs[c] for c, s in needs)]
     assert figures, "no figure rule in the quick DAG"
     for name in figures:
         assert counts[f"figure_{name}"] == 1, name
+    drawn = {rule for rule, _ in dry_jobs if rule.startswith("figure_")}
+    assert drawn == {f"figure_{name}" for name in figures}
+    assert "figure_fig_actuator_sweep_allen_cahn" not in drawn
     assert {case for rule, case in dry_jobs if case} == set(CASES)
 
 
@@ -130,7 +143,7 @@ def test_rules_pass_only_their_own_section(fresh_copy: Path) -> None:
     """Each shell command carries the stage's params (not the whole config)."""
     result = snakemake(fresh_copy, "-n", "-p", "--configfile", QUICK, check=True)
     commands = [line for line in result.stdout.splitlines() if "pinnpce.cli run " in line]
-    assert len(commands) >= len(CASE_STAGES) * len(CASES)
+    assert len(commands) >= sum(len(stages) for stages in case_runs().values())
     for line in commands:
         if "pinnpce.cli run smpc " in line:
             assert '"pinn"' not in line and '"reference"' not in line, line
@@ -149,7 +162,8 @@ def test_smpc_edit_reruns_only_smpc_and_downstream(touched_copy: Path, case: str
     # actuator sweep runs the same loop with other actuators: they read the smpc section
     # too (bumped_setting picks a top-level number, neither chance nor verification, which
     # the sweep leaves out), so they rerun with it.
-    expected = ({("smpc", case), ("mc_smpc_baseline", case), ("actuator_sweep", case),
+    sweep = {("actuator_sweep", case)} if "actuator_sweep" in case_runs()[case] else set()
+    expected = ({("smpc", case), ("mc_smpc_baseline", case), *sweep,
                  ("tables", None), ("provenance", None), ("all", None)}
                 | figure_jobs({(case, "smpc"), (case, "baseline"), (case, "actuator_sweep")}))
     assert jobs == expected, (f"edit {case}.smpc.{key}={value}: unexpected "
@@ -261,11 +275,12 @@ def changed_stages(overlay: dict) -> set[tuple[str, str]]:
     params carry the quadrature) or a global key, and every stage downstream of one."""
     changed: set[tuple[str, str]] = set()
     top = {key for key in overlay if key not in CASES and key != "run"}
+    runs = case_runs()
     for case in CASES:
         sections = set(overlay.get(case) or {})
         if "quadrature" in sections:
             sections.add("pce")
-        for stage in CASE_STAGES:
+        for stage in runs[case]:
             spec = STAGE_SPECS[stage]
             upstream = {up.stage for up in spec.inputs.values()}
             read = {s for s in sections & set(spec.reads)  # keys the stage excludes: not read

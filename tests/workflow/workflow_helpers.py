@@ -171,10 +171,21 @@ def edit_config(path: Path, case: str | None, section: str, key: str, value: obj
 
 
 def figure_jobs(touched: set[tuple[str, str]]) -> set[tuple[str, None]]:
-    """Figure jobs that read an artifact of one of the (case, stage) pairs in ``touched``."""
+    """Figure jobs that read an artifact of one of the (case, stage) pairs in ``touched``
+    (figures of a stage a case does not run have no job)."""
+    runs = case_runs()
     return {(f"figure_{name}", None) for name, needs in FIGURES.items()
-            if all(case in CASES for case, _ in needs)
+            if all(case in CASES and stage in runs[case] for case, stage in needs)
             and any(tuple(need) in touched for need in needs)}
+
+
+def case_runs() -> dict[str, tuple[str, ...]]:
+    """The per-case stages each case of the quick config runs (the stage registry's
+    ``applies_to``, :func:`pinnpce.config.applicable_stages`)."""
+    from pinnpce.config import applicable_stages
+    from pinnpce.pdes import CASES as PDE_CASES
+
+    return applicable_stages(quick_config(), dict(PDE_CASES))
 
 
 def quick_config() -> dict:
