@@ -4,12 +4,13 @@ case gets where it lacks what a solver or the SMPC needs (naming the case and th
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 import pytest
 
 from pinnpce.config import fill_section
-from pinnpce.pdes import base, get_case, output_grid
+from pinnpce.pdes import CASES, base, get_case, output_grid
 from pinnpce.pdes.base import CapabilityError, UncertainParameter, require
 from pinnpce.smpc.builders import node_states
 from pinnpce.solvers import (
@@ -38,6 +39,39 @@ IMPLEMENTED = {
 def test_each_case_declares_exactly_its_capabilities(capability: type) -> None:
     have = {name for name in ("burgers", "kdv", "ns") if isinstance(get_case(name), capability)}
     assert have == IMPLEMENTED[capability]
+
+
+#: Every capability Protocol of pinnpce.pdes.base (PDECase is what every case provides).
+CAPABILITIES = [obj for obj in vars(base).values()
+                if isinstance(obj, type) and getattr(obj, "_is_runtime_protocol", False)
+                and obj is not base.PDECase]
+
+
+def _members(capability: type) -> set[str]:
+    names: set[str] = set()
+    for klass in capability.__mro__:
+        if getattr(klass, "_is_protocol", False) and klass is not Protocol:
+            names |= {n for n in vars(klass) if not n.startswith("_")}
+            names |= set(getattr(klass, "__annotations__", {}))
+    return names
+
+
+def test_the_capability_list_is_the_documented_one() -> None:
+    assert set(CAPABILITIES) == set(IMPLEMENTED)
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_a_case_provides_each_capability_it_starts_whole(name: str) -> None:
+    """A case with some members of a capability has all of them (a partial one would be
+    skipped by the isinstance checks the package makes, silently)."""
+    case = get_case(name)
+    for capability in CAPABILITIES:
+        members = _members(capability)
+        present = {m for m in members if hasattr(case, m)}
+        assert not present or present == members, (
+            f"{name} has {sorted(present)} of {capability.__name__} but lacks "
+            f"{sorted(members - present)}")
+        assert bool(present) == isinstance(case, capability), capability.__name__
 
 
 def test_spectral_model_and_galilean_speed_agree() -> None:

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pinnpce.pdes import PDECase, PDEConfigError, get_case, output_grid
+from pinnpce.pdes import CASES, PDECase, PDEConfigError, get_case, output_grid
 from pinnpce.pdes.burgers import cole_hopf_solution
 from pinnpce.pdes.kdv import periodised_soliton
 from pinnpce.pdes.navier_stokes import taylor_green_amplitude, taylor_green_fields
 
 
-@pytest.mark.parametrize("name", ["burgers", "kdv", "ns"])
+@pytest.mark.parametrize("name", sorted(CASES))
 def test_cases_satisfy_protocol(name: str) -> None:
     case = get_case(name)
     assert isinstance(case, PDECase)
@@ -19,6 +19,41 @@ def test_cases_satisfy_protocol(name: str) -> None:
     assert grid["t"][0] == 0.0 and grid["t"][-1] == case.T
     for space, length in zip(case.space_names, case.lengths, strict=True):
         assert grid[space][0] == 0.0 and grid[space][-1] < length
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_a_case_fits_the_shapes_it_declares(name: str) -> None:
+    """What every stage assumes of any registered case (a module of pinnpce/pdes or of a
+    package named in PINNPCE_CASE_PACKAGES): its grid keys, derivative names, initial
+    condition, residual and SMPC target on the point arrays it is given, and its ξ map."""
+    case = get_case(name)
+    assert {"nt", *(f"n{s}" for s in case.space_names)} <= set(case.default_grid)
+    assert len(case.lengths) == len(case.space_names) and case.T > 0
+    assert set(case.ic_components) <= set(case.components)
+    for derivative in case.derivatives_needed:
+        component, _, variables = derivative.partition("_")
+        assert component in case.components, derivative
+        assert set(variables) <= {"t", *case.space_names}, derivative
+    grid = output_grid(case, {"nt": 4, **{f"n{s}": 8 for s in case.space_names}})
+    mesh = np.meshgrid(*(grid[s] for s in case.space_names), indexing="ij")
+    nu = case.parameter.from_standard(np.float64(0.3))
+    initial = case.initial_condition(*mesh, nu=nu)
+    for component in case.ic_components:
+        values = np.broadcast_to(initial[component], mesh[0].shape)
+        assert np.all(np.isfinite(values)), component
+    rng = np.random.default_rng(0)
+    derivatives = {d: rng.standard_normal(mesh[0].shape) for d in case.derivatives_needed}
+    residuals = case.residual(derivatives, nu)
+    assert isinstance(residuals, tuple) and residuals
+    for residual in residuals:
+        assert np.shape(residual) == mesh[0].shape and np.all(np.isfinite(residual))
+    t = grid["t"].reshape(-1, *([1] * len(mesh)))
+    target = np.asarray(case.reference_trajectory(t, *(m[None] for m in mesh)))
+    assert target.shape[-len(mesh) - 1:] == (grid["t"].size, *mesh[0].shape)
+    assert np.all(np.isfinite(target))
+    xi = np.linspace(-0.9, 0.9, 5)
+    np.testing.assert_allclose(case.parameter.to_standard(case.parameter.from_standard(xi)),
+                               xi, atol=1e-12)
 
 
 def test_parameter_maps_match_paper() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
+from pinnpce.pdes import CASES as PDE_CASES
 from pinnpce.pdes import get_case
 from pinnpce.pinn.config import PinnConfig
 from pinnpce.pinn.derivatives import (
@@ -25,10 +26,10 @@ def _points(case, n: int, seed: int) -> torch.Tensor:
     return u * scale + shift
 
 
-def _model(case_name: str, activation: str, bc: str):
+def _model(case_name: str, activation: str, bc: str, ic: str = "hard"):
     case = get_case(case_name)
     torch.manual_seed(3)
-    cfg = PinnConfig(hidden=(24, 16, 12), activation=activation, bc=bc, fourier_modes=5)
+    cfg = PinnConfig(hidden=(24, 16, 12), activation=activation, bc=bc, fourier_modes=5, ic=ic)
     return case, make_network(case, cfg).double()
 
 
@@ -36,6 +37,15 @@ def _model(case_name: str, activation: str, bc: str):
 @pytest.mark.parametrize(("case_name", "activation"), CASES)
 def test_taylor_equals_autograd(case_name, activation, bc, assert_taylor_matches_autograd):
     case, model = _model(case_name, activation, bc)
+    assert_taylor_matches_autograd(model, case, _points(case, 64, seed=1))
+
+
+@pytest.mark.parametrize("case_name", sorted(PDE_CASES))
+def test_taylor_equals_autograd_for_every_case(case_name, assert_taylor_matches_autograd):
+    """Every registered case (a module of pinnpce/pdes or of a package named in
+    PINNPCE_CASE_PACKAGES): the derivatives its residual reads, soft IC (the hard IC needs an
+    exactly periodic Fourier series of u0, which not every case has)."""
+    case, model = _model(case_name, "tanh", "fourier", ic="soft")
     assert_taylor_matches_autograd(model, case, _points(case, 64, seed=1))
 
 

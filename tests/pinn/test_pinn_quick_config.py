@@ -12,9 +12,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from pinnpce.config import load_config, stage_params
 from pinnpce.io import read_artifact, read_json
+from pinnpce.pdes import CASES
 from pinnpce.pinn.surrogate import load_surrogate
 from pinnpce.stages import train as train_stage
 
@@ -27,16 +29,31 @@ LOG_FIELDS = ("step", "loss", "loss_pde", "loss_ic", "loss_bc", "lr", "wall_seco
 #: (Burgers), 33 s (KdV), 28 s (NS) of process time on a 2-core machine.
 CPU_SECONDS_LIMIT = 90.0
 #: Largest final validation error (relative L2 on the validation grid) a quick model may
-#: have. The three paper cases: 0.3 (measured 0.25 Burgers, 0.011 KdV, 0.007 NS).
-#: Allen-Cahn's quick model (400 AdamW steps, soft IC, no L-BFGS: it is in the quick run to
-#: take the fourth case through every stage, not for accuracy) measured 0.65: it must beat
-#: the zero prediction (error 1), no more.
-VAL_REL_L2_LIMIT = {"burgers": 0.3, "kdv": 0.3, "ns": 0.3, "allen_cahn": 1.0}
+#: have, unless its case declares ``smoke_val_rel_l2_limit`` (a class attribute of the case
+#: dataclass: Allen-Cahn's 1.0, see pinnpce/pdes/allen_cahn.py). The three paper cases take
+#: this generic limit (measured 0.25 Burgers, 0.011 KdV, 0.007 NS).
+DEFAULT_VAL_REL_L2_LIMIT = 0.3
+
+
+def val_rel_l2_limit(case: str) -> float:
+    """The quick-model validation limit of ``case``: its own, else the generic default."""
+    return float(getattr(CASES[case], "smoke_val_rel_l2_limit", DEFAULT_VAL_REL_L2_LIMIT))
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_every_case_has_a_quick_validation_limit_below_the_zero_prediction(case: str) -> None:
+    """A limit at or above 1 (the error of predicting zero) would let any model pass."""
+    assert 0.0 < val_rel_l2_limit(case) <= 1.0
+
+
+def test_the_limits_of_the_four_cases_are_the_measured_ones() -> None:
+    assert {case: val_rel_l2_limit(case) for case in ("burgers", "kdv", "ns", "allen_cahn")} \
+        == {"burgers": 0.3, "kdv": 0.3, "ns": 0.3, "allen_cahn": 1.0}
 
 
 def check_trained(case: str, metrics: dict, log_h5: Path, model: Path) -> None:
     """What a quick training must have reached: metrics of the case, a logged loss at least
-    halved from the first logged step, a validation error in (0, VAL_REL_L2_LIMIT[case]) with
+    halved from the first logged step, a validation error in (0, val_rel_l2_limit(case)) with
     >= 2 finite validation points, and a model file that loads as that case's surrogate.
 
     Measured loss reduction from the first logged step: 2.4x (Burgers, hard IC, so no IC
@@ -46,7 +63,7 @@ def check_trained(case: str, metrics: dict, log_h5: Path, model: Path) -> None:
     log = read_artifact(log_h5, "train_log", required=LOG_FIELDS).datasets
     assert log["loss"][-1] < log["loss"][0] / 2.0, log["loss"]
     val = metrics[f"{case}.pinn.train_val_rel_l2"]
-    assert 0.0 < val < VAL_REL_L2_LIMIT[case], val
+    assert 0.0 < val < val_rel_l2_limit(case), val
     assert len(log["val_rel_l2"]) >= 2 and np.all(np.isfinite(log["val_rel_l2"]))
     assert load_surrogate(model).case.name == case
 

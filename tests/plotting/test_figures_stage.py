@@ -32,14 +32,34 @@ def test_registry_names_every_paper_figure_and_the_extras() -> None:
     for label in PAPER_LABELS:
         assert label.replace(":", "_") in names
     for prefix in EXTRA_PREFIXES:
-        # distributed actuation needs actuator shapes: Burgers and KdV only
-        for case in ("burgers", "kdv") if prefix == "fig_actuator_sweep_" else CASES:
-            assert f"{prefix}{case}" in names
+        # distributed actuation needs actuator shapes (not NS)
+        for case in CASES:
+            if prefix != "fig_actuator_sweep_" or _has_actuator_shapes(case):
+                assert f"{prefix}{case}" in names
     assert "fig_actuator_sweep_ns" not in names
     for name, needs in figures_stage.FIGURES.items():
         assert needs, name
         for case, stage in needs:
             assert case in CASES and stage in CASE_STAGES, (name, case, stage)
+
+
+def _has_actuator_shapes(case: str) -> bool:
+    return callable(getattr(CASES[case], "actuator_shapes", None))
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_every_case_gets_its_forward_and_controlled_figures(case: str) -> None:
+    """A registered case (a module of pinnpce/pdes or of a package named in
+    PINNPCE_CASE_PACKAGES) gets a picture of its own solution and of its closed loop."""
+    assert figures_stage.FIGURES[f"fig_forward_{case}"] == [(case, "project"),
+                                                            (case, "reference")]
+    assert figures_stage.FIGURES[f"fig_controlled_{case}"] == [(case, "smpc")]
+    for prefix in EXTRA_PREFIXES:
+        name = f"{prefix}{case}"
+        assert (name in figures_stage.FIGURE_SPECS) == (
+            prefix != "fig_actuator_sweep_" or _has_actuator_shapes(case)), name
+        if name in figures_stage.FIGURE_SPECS:
+            assert f"case {case}" in _caption(name), name
 
 
 def _caption(name: str) -> str:
@@ -65,7 +85,7 @@ def test_per_case_captions_are_generated_not_written_per_case() -> None:
         for prefix in EXTRA_PREFIXES:
             name = f"{prefix}{case}"
             if name not in figures_stage.FIGURE_SPECS:  # the sweep: cases with actuator shapes
-                assert prefix == "fig_actuator_sweep_" and case == "ns", name
+                assert prefix == "fig_actuator_sweep_" and not _has_actuator_shapes(case), name
                 continue
             assert f"case {case}" in _caption(name), name
             assert not (REPO / "workflow" / "report" / f"{name}.rst").exists(), name

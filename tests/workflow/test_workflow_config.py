@@ -581,3 +581,23 @@ def test_the_uniform_input_without_a_galilean_shift_names_the_discretized_map(
     assert "GalileanShift" in message and "set map: discretized" in message
     config["allen_cahn"]["smpc"]["map"] = "discretized"
     cfg.validate_config(config, known_cases=KNOWN)
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_every_case_runs_from_the_smpc_keys_that_have_no_default(name: str) -> None:
+    """A registered case (a module of pinnpce/pdes or of a package named in
+    PINNPCE_CASE_PACKAGES) listed with only the SMPC keys without a generic value: the
+    config validates (every other key its schema default, <case>.pde its dataclass's), and
+    its stages and their params follow from the registry."""
+    config = raw_quick()
+    config["cases"] = [name]
+    config[name] = {"smpc": {"horizon": 5, "input_weight": 0.01, "map": "discretized",
+                             "chance": {"enabled": False}}}
+    if callable(getattr(CASES[name], "mode_amplitude", None)):
+        config[name]["smpc"].pop("map")
+    filled = cfg.validate_config(config, known_cases=KNOWN)
+    stages = cfg.applicable_stages(filled, KNOWN)[name]
+    assert stages[:6] == ("train", "reference", "project", "decay", "validate", "smpc")
+    assert "actuator_sweep" not in stages  # no sweep configured
+    for stage in stages:
+        assert cfg.stage_params(filled, name, stage)["pde"] == {}
