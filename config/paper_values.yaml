@@ -139,7 +139,8 @@ burgers.smpc.tracking_rel_error_max:
   value: 4.0e-2
   comparison: upper_bound
   description: relative error |(u - u_ref)/u| of the controlled PINN-PCE mean at t = 1, 2, 3 s
-    ("The error remains less than 4 %")
+    ("The error remains less than 4 %"); measured where |u_ref| >= 0.1 max|u_ref| (away from
+    the zero crossings of u_ref)
   source: sec:case2 text at fig:Burgers_control
 burgers.smpc.speedup_online:
   - value: 25

@@ -58,7 +58,8 @@ def tracking_summary(exp: MeasuredExperiment, states: np.ndarray) -> dict[str, f
     ``tracking_error`` (:func:`~pinnpce.smpc.metrics.integrated_expected_error`: Δt Σ_k
     E[(A − A_ref)²](t_k)). Burgers/KdV at each report time τ (suffix ``t<τ>``):
     ``tracking_rel_l2_<t>`` (‖E[u] − u_ref‖₂/‖u_ref‖₂ over the x grid),
-    ``tracking_rel_pointwise_<t>`` (max_x |(E[u] − u_ref)/E[u]|), ``tracking_mse_<t>``
+    ``tracking_rel_pointwise_<t>`` (:func:`~pinnpce.smpc.metrics.pointwise_relative_max`: max
+    of |(E[u] − u_ref)/E[u]| where |u_ref| ≥ 0.1 max|u_ref|), ``tracking_mse_<t>``
     ((1/nx) Σ_x (E[u] − u_ref)²), and ``tracking_rel_l2_max``, ``tracking_rel_error_max``
     (max over τ), ``tracking_error`` (mean of the ``tracking_mse`` values).
     """

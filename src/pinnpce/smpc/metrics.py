@@ -15,7 +15,8 @@ import numpy as np
 from scipy.stats import beta
 
 __all__ = [
-    "amplitude_rmse", "integrated_expected_error", "relative_l2_at", "pointwise_relative_max",
+    "POINTWISE_REFERENCE_FLOOR", "amplitude_rmse", "integrated_expected_error",
+    "relative_l2_at", "pointwise_relative_max",
     "mean_squared_error_at", "violation_rates", "binomial_interval", "worst_step_violations",
     "chance_setting_metrics",
 ]
@@ -55,14 +56,33 @@ def relative_l2_at(mean: np.ndarray, reference: np.ndarray) -> float:
     return float(np.linalg.norm(mean - reference) / np.linalg.norm(reference))
 
 
-def pointwise_relative_max(mean: np.ndarray, reference: np.ndarray) -> float:
-    """max_x |(ū − u_ref)/ū| at one time (the paper's |(u − u_ref)/u|; undefined where ū = 0).
+#: The points :func:`pointwise_relative_max` reads: |u_ref(x)| at least this fraction of
+#: max_x |u_ref| at that time (10 %), so zero crossings of the reference are left out.
+POINTWISE_REFERENCE_FLOOR = 0.1
 
-    ``mean`` ū, ``reference`` u_ref: (nx,).
+
+def pointwise_relative_max(mean: np.ndarray, reference: np.ndarray,
+                           floor: float = POINTWISE_REFERENCE_FLOOR) -> float:
+    """max over X_f of |(ū(x) − u_ref(x))/ū(x)| at one time: the paper's pointwise relative
+    error |(u − u_ref)/u| of the controlled mean, on the grid points
+    X_f = {x : |u_ref(x)| ≥ ``floor`` · max_x |u_ref|} (default
+    :data:`POINTWISE_REFERENCE_FLOOR` = 0.1).
+
+    Over every x the paper's ratio is unbounded where ū crosses zero, which it does near each
+    zero crossing of a tracked reference (there the ratio is orders of magnitude above its
+    value elsewhere and says nothing about the tracking); X_f leaves those points out, so the
+    value says how close ū is to u_ref where u_ref is not small. NaN where no point of X_f
+    has ū ≠ 0 (a zero reference, say).
+
+    ``mean`` ū, ``reference`` u_ref: (nx,) on the same x grid.
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rel = np.abs((mean - reference) / mean)
-    return float(np.nanmax(rel))
+    mean = np.asarray(mean, dtype=np.float64)
+    reference = np.asarray(reference, dtype=np.float64)
+    kept = (np.abs(reference) >= floor * np.max(np.abs(reference), initial=0.0)) & (mean != 0)
+    kept &= np.abs(reference) > 0
+    if not np.any(kept):
+        return float("nan")
+    return float(np.max(np.abs((mean[kept] - reference[kept]) / mean[kept])))
 
 
 def mean_squared_error_at(mean: np.ndarray, reference: np.ndarray) -> float:
