@@ -583,16 +583,27 @@ def test_the_uniform_input_without_a_galilean_shift_names_the_discretized_map(
     cfg.validate_config(config, known_cases=KNOWN)
 
 
+def test_the_shifted_baseline_variants_without_a_galilean_shift_are_a_config_error() -> None:
+    config = raw_quick()
+    config["allen_cahn"]["baseline"]["variants"] = ["a", "c"]
+    assert problems(config) == (
+        "config error: allen_cahn.baseline.variants: c run the shift map over the samples, "
+        "which needs the GalileanShift capability (galilean_speed) that case allen_cahn "
+        "lacks: set variants: [a] (the default is [a, b, c])")
+    config["allen_cahn"]["baseline"]["variants"] = ["a"]
+    cfg.validate_config(config, known_cases=KNOWN)
+
+
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_every_case_runs_from_the_smpc_keys_that_have_no_default(name: str) -> None:
     """A registered case (a module of pinnpce/pdes or of a package named in
-    PINNPCE_CASE_PACKAGES) listed with only the SMPC keys without a generic value: the
-    config validates (every other key its schema default, <case>.pde its dataclass's), and
+    PINNPCE_CASE_PACKAGES) listed with only the SMPC keys without a generic value (and the
+    baseline variant every case can run): the config validates (every other key its schema default, <case>.pde its dataclass's), and
     its stages and their params follow from the registry."""
     config = raw_quick()
     config["cases"] = [name]
     config[name] = {"smpc": {"horizon": 5, "input_weight": 0.01, "map": "discretized",
-                             "chance": {"enabled": False}}}
+                             "chance": {"enabled": False}}, "baseline": {"variants": ["a"]}}
     if callable(getattr(CASES[name], "mode_amplitude", None)):
         config[name]["smpc"].pop("map")
     filled = cfg.validate_config(config, known_cases=KNOWN)

@@ -310,6 +310,7 @@ def smpc_problems(config: Mapping[str, Any], known_cases: Any) -> list[tuple[str
                     f"of {case}; give x inside it")))
         problems += _loop_actuator_problems(case, case_class, smpc)
         problems += _field_state_problems(case, case_class, smpc)
+        problems += _baseline_variant_problems(case, case_class, section.get("baseline"))
         actuators = smpc.get("actuators") if isinstance(smpc.get("actuators"), dict) else {}
         sweep = actuators.get("sweep")
         if not isinstance(sweep, list) or not sweep:
@@ -363,6 +364,21 @@ def _field_state_problems(case: str, case_class: Any,
             "lacks: set map: discretized (the PDE stepped at each node; needs SpectralModel) "
             "or name actuators in loop_actuators")))
     return problems
+
+
+def _baseline_variant_problems(case: str, case_class: Any,
+                               baseline: Any) -> list[tuple[str, str]]:
+    """``<case>.baseline.variants``: b and c run the shift map over the samples, which a
+    field state needs GalileanShift (``galilean_speed``) for."""
+    if callable(getattr(case_class, "mode_amplitude", None)) or not isinstance(baseline, dict):
+        return []
+    shifted = [v for v in baseline.get("variants") or () if v in ("b", "c")]
+    if not shifted or getattr(case_class, "galilean_speed", None) is not None:
+        return []
+    where = f"{case}.baseline.variants"
+    return [(where, f"{where}: {', '.join(shifted)} run the shift map over the samples, which "
+                    f"needs the GalileanShift capability (galilean_speed) that case {case} "
+                    "lacks: set variants: [a] (the default is [a, b, c])")]
 
 
 def _loop_actuator_problems(case: str, case_class: Any,
