@@ -168,3 +168,31 @@ def test_cli_refuses_an_unknown_input_name_in_one_line(tmp_path: Path,
     assert "unknown --input 'modle' (did you mean 'model'?)" in err
     assert "missing --input model" in err
     assert not (tmp_path / "d.h5").exists()
+
+
+def test_a_stage_a_case_cannot_run_is_no_input_of_the_tables() -> None:
+    """applies_to: the actuator sweep runs for a case with actuator shapes and a sweep; the
+    tables of a run without it neither ask for nor require its metrics."""
+    from pinnpce.pdes import CASES
+
+    config = cfg.load_config([REPO / "config" / "config.yaml", REPO / "config" / "quick.yaml"],
+                             known_cases=dict(CASES))
+    runs = cfg.applicable_stages(config, dict(CASES))
+    assert runs["burgers"] == cfg.CASE_STAGES
+    assert runs["ns"] == runs["allen_cahn"] == tuple(
+        s for s in cfg.CASE_STAGES if s != "actuator_sweep")
+    assert not cfg.stage_applies("actuator_sweep", CASES["ns"], config["burgers"])
+    assert not cfg.stage_applies("actuator_sweep", CASES["burgers"], {"smpc": {}})
+    assert cfg.applicable_stages(config, None)["ns"] == cfg.CASE_STAGES  # no classes: all
+    tables = cfg.artifact_paths(None, "tables", "r", cases=["burgers", "ns"],
+                                paper_values="p.yaml", case_stages=runs)
+    assert "burgers_actuator_sweep_metrics" in tables["inputs"]
+    assert "ns_actuator_sweep_metrics" not in tables["inputs"]
+    assert "ns_actuator_sweep_benchmark" not in tables["inputs"]
+    cfg.check_stage_paths("tables", tables["inputs"], tables["outputs"],
+                          cases=["burgers", "ns"], case_stages=runs)
+    with pytest.raises(cfg.StagePathError, match="missing --input ns_actuator_sweep_metrics"):
+        cfg.check_stage_paths("tables", tables["inputs"], tables["outputs"],
+                              cases=["burgers", "ns"])
+    params = cfg.stage_params(config, None, "tables")
+    assert cfg.applicable_stages(params, dict(CASES)) == runs  # what `pinnpce run tables` checks

@@ -598,8 +598,9 @@ def test_the_shifted_baseline_variants_without_a_galilean_shift_are_a_config_err
 def test_every_case_runs_from_the_smpc_keys_that_have_no_default(name: str) -> None:
     """A registered case (a module of pinnpce/pdes or of a package named in
     PINNPCE_CASE_PACKAGES) listed with only the SMPC keys without a generic value (and the
-    baseline variant every case can run): the config validates (every other key its schema default, <case>.pde its dataclass's), and
-    its stages and their params follow from the registry."""
+    baseline variant every case can run): the config validates (every other key its schema
+    default, <case>.pde its dataclass's), and its stages and their params follow from the
+    registry."""
     config = raw_quick()
     config["cases"] = [name]
     config[name] = {"smpc": {"horizon": 5, "input_weight": 0.01, "map": "discretized",

@@ -1,4 +1,4 @@
-"""Per-case figures every case gets: its forward moments against the reference, its controlled state.
+"""Figures every case gets: its forward moments against the reference, its controlled state.
 
 Not in the paper (the paper's cases have their own figures, fig:Burgers_analysis,
 fig:NS_forward_mean, fig:Burgers_control, ...; these are drawn for every case, a new

@@ -9,8 +9,10 @@ it, not the ``smpc`` rule; inputs ``fields`` (``results/<case>/pce/fields.h5``) 
 :func:`pinnpce.smpc.actuator_sweep.sweep_datasets`) and ``metrics``
 (``<case>.actuators.m<count>.*``, :func:`pinnpce.smpc.actuator_sweep.sweep_metrics`).
 
-A case without actuator shapes (NS) or with an empty ``smpc.actuators.sweep`` writes an
-artifact with no actuator sets (its attr ``note`` says why) and no metrics.
+The workflow runs this stage only for a case with actuator shapes and a non-empty
+``smpc.actuators.sweep`` (the spec's ``applies_to``, :func:`pinnpce.config.applicable_stages`);
+called directly for another case (NS, an empty sweep) it writes an artifact with no actuator
+sets (its attr ``note`` says why) and no metrics.
 """
 
 from __future__ import annotations
