@@ -175,8 +175,12 @@ def _configure_logging(log: Path | None) -> None:
 
 
 def _known_cases() -> dict[str, Any]:
-    from pinnpce.pdes import CASES
-
+    """``pinnpce.pdes.CASES``; a case package of PINNPCE_CASE_PACKAGES that does not import,
+    or a malformed or duplicate case, is a one-line ConfigError."""
+    try:
+        from pinnpce.pdes import CASES
+    except (ImportError, TypeError, ValueError) as err:
+        raise ConfigError([f"case discovery: {' '.join(str(err).split())}"]) from None
     return dict(CASES)
 
 

@@ -24,7 +24,7 @@ import yaml
 from workflow_helpers import QUICK, REPO, copy_repo, dry_run, job_env, rule_counts
 
 from pinnpce.config import RULE_NAMES
-from pinnpce.pdes import CASE_PACKAGES_ENV, case_packages, discover_cases
+from pinnpce.pdes import CASE_PACKAGES_ENV, CaseDiscoveryError, case_packages, discover_cases
 
 CASE_NAME = "plugin_heat"
 PACKAGE = "pinnpce_plugin_cases_for_tests"
@@ -163,10 +163,10 @@ def test_a_case_package_is_discovered_beside_the_package_cases(
 
 def test_a_bad_case_package_is_named(case_root: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.syspath_prepend(str(case_root))
-    with pytest.raises(ImportError, match=rf"{CASE_PACKAGES_ENV}: cannot import case package "
-                                          r"'no_such_case_package'"):
+    with pytest.raises(CaseDiscoveryError, match=rf"{CASE_PACKAGES_ENV}: cannot import case "
+                                                r"package 'no_such_case_package'"):
         discover_cases(["pinnpce.pdes", "no_such_case_package"])
-    with pytest.raises(ImportError, match="is a module, not a package"):
+    with pytest.raises(CaseDiscoveryError, match="is a module, not a package"):
         discover_cases([f"{PACKAGE}.heat"])
     clash = case_root / "clashing_cases_for_tests"
     clash.mkdir(exist_ok=True)
@@ -176,6 +176,19 @@ def test_a_bad_case_package_is_named(case_root: Path, monkeypatch: pytest.Monkey
                                         r"\(pinnpce.pdes.burgers\) and PluginHeat "
                                         r"\(clashing_cases_for_tests.again\)"):
         discover_cases(["pinnpce.pdes", "clashing_cases_for_tests"])
+
+
+def test_a_case_package_that_does_not_import_is_a_one_line_config_error(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(CASE_PACKAGES_ENV, "no_such_case_package")
+    result = subprocess.run(
+        [sys.executable, "-m", "pinnpce.cli", "validate-config", QUICK],
+        cwd=REPO, env=job_env(), capture_output=True, text=True, timeout=120)
+    assert result.returncode == 1
+    assert result.stderr.strip() == (
+        f"config error: case discovery: {CASE_PACKAGES_ENV}: cannot import case package "
+        "'no_such_case_package' (No module named 'no_such_case_package'); put its parent "
+        f"folder on PYTHONPATH or remove it from {CASE_PACKAGES_ENV}")
 
 
 def test_the_suite_checks_a_case_from_its_own_files_only(plugin_env: Path) -> None:

@@ -10,7 +10,12 @@ from snakemake.utils import min_version
 from snakemake_interface_executor_plugins.settings import DeploymentMethod
 
 from pinnpce import config as pinnpce_config
-from pinnpce.pdes import CASES as PDE_CASES
+
+# A case package of PINNPCE_CASE_PACKAGES that does not import stops here, in one line.
+try:
+    from pinnpce.pdes import CASES as PDE_CASES
+except (ImportError, TypeError, ValueError) as case_error:
+    sys.exit(f"config error: case discovery: {case_error}")
 
 min_version("9.0")
 

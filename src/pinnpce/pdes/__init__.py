@@ -33,15 +33,19 @@ from pinnpce.pdes.kdv import KdV
 from pinnpce.pdes.navier_stokes import TaylorGreen
 
 __all__ = [
-    "CASES", "CASE_PACKAGES_ENV", "Burgers", "KdV", "PDECase", "PDEConfigError", "TaylorGreen",
-    "UncertainParameter", "case_packages", "discover_cases", "get_case", "periodic_grid",
-    "output_grid",
+    "CASES", "CASE_PACKAGES_ENV", "Burgers", "CaseDiscoveryError", "KdV", "PDECase",
+    "PDEConfigError", "TaylorGreen", "UncertainParameter", "case_packages", "discover_cases",
+    "get_case", "periodic_grid", "output_grid",
 ]
 
 #: The environment variable naming extra case packages (comma-separated import names).
 CASE_PACKAGES_ENV = "PINNPCE_CASE_PACKAGES"
 
 _NOT_CASE_MODULES = ("base",)
+
+
+class CaseDiscoveryError(PDEConfigError):
+    """A package named in ``PINNPCE_CASE_PACKAGES`` does not import or is not a package."""
 
 
 def _case_name(cls: type, module: str) -> str:
@@ -73,13 +77,15 @@ def _package_modules(package: str) -> Iterable[str]:
         try:
             imported = importlib.import_module(package)
         except ImportError as error:
-            raise ImportError(f"{CASE_PACKAGES_ENV}: cannot import case package {package!r} "
-                              f"({error}); put its parent folder on PYTHONPATH or remove it "
-                              f"from {CASE_PACKAGES_ENV}") from error
+            raise CaseDiscoveryError(
+                f"{CASE_PACKAGES_ENV}: cannot import case package {package!r} ({error}); put "
+                f"its parent folder on PYTHONPATH or remove it from {CASE_PACKAGES_ENV}"
+            ) from error
         path = getattr(imported, "__path__", None)
         if path is None:
-            raise ImportError(f"{CASE_PACKAGES_ENV}: {package!r} is a module, not a package "
-                              "(a folder with __init__.py holding the case modules)")
+            raise CaseDiscoveryError(
+                f"{CASE_PACKAGES_ENV}: {package!r} is a module, not a package (a folder with "
+                "__init__.py holding the case modules)")
     for info in sorted(pkgutil.iter_modules(path), key=lambda m: m.name):
         if info.name.startswith("_") or (package == __name__ and info.name in _NOT_CASE_MODULES):
             continue
@@ -90,7 +96,8 @@ def discover_cases(packages: Iterable[str] | None = None) -> dict[str, type]:
     """Every case: ``{name: dataclass}`` from the ``CASE`` of each module of ``packages``
     (default :func:`case_packages`: this package, then ``PINNPCE_CASE_PACKAGES``), in
     package then module-name order. Raises TypeError on a malformed ``CASE`` or a name used
-    twice, ImportError naming the variable for a package that does not import."""
+    twice, :class:`CaseDiscoveryError` naming the variable for a package that does not
+    import or is not a package."""
     found: dict[str, type] = {}
     where: dict[str, str] = {}
     for package in case_packages() if packages is None else packages:
