@@ -536,3 +536,80 @@ def test_bad_measured_loop_settings_are_one_line_config_errors(case: str, smpc: 
     line naming the key, before any job (validate_config is what every rule runs first)."""
     config = cfg.merge_configs(raw_quick(), {case: {"smpc": smpc}})
     assert problems(config) == expected
+
+
+def test_a_case_section_without_subsections_takes_the_schema_defaults() -> None:
+    """A subsection left out is {} (its schema's defaults); only the SMPC keys that have no
+    generic value must be given."""
+    config = raw_quick()
+    config["kdv"] = {"smpc": {"horizon": 10, "input_weight": 0.01,
+                              "chance": {"enabled": False}}}
+    filled = cfg.validate_config(config, known_cases=KNOWN)
+    assert set(filled["kdv"]) == set(cfg.SECTIONS)
+    for section in cfg.SECTIONS:
+        if section != "smpc":
+            assert filled["kdv"][section] == cfg.fill_section(section, {}), section
+    config["kdv"] = {}
+    message = problems(config)
+    assert "kdv.smpc.horizon: missing required key" in message
+    assert "kdv.pde: missing required key" not in message
+
+
+def test_a_field_state_chance_constraint_without_sensors_is_a_config_error() -> None:
+    """What the smpc stage would refuse (no x positions for the rows) is refused before any
+    job, naming the key; an amplitude state (NS) needs none."""
+    config = raw_quick()
+    config["allen_cahn"]["smpc"]["chance"] = {"enabled": True, "upper": 0.65,
+                                              "epsilon_p": "measured"}
+    message = problems(config)
+    assert message.startswith("config error: allen_cahn.smpc.chance.sensors: the chance "
+                              "constraint is enabled and the allen_cahn state is a field"), message
+    config["allen_cahn"]["smpc"]["chance"]["sensors"] = [1.0]
+    cfg.validate_config(config, known_cases=KNOWN)
+    assert "sensors" not in raw_quick()["ns"]["smpc"]["chance"]
+    cfg.validate_config(raw_quick(), known_cases=KNOWN)
+
+
+@pytest.mark.parametrize("smpc_map", ["auto", "surrogate"])
+def test_the_uniform_input_without_a_galilean_shift_names_the_discretized_map(
+        smpc_map: str) -> None:
+    config = raw_quick()
+    config["allen_cahn"]["smpc"]["loop_actuators"] = {"kind": "uniform"}
+    config["allen_cahn"]["smpc"]["map"] = smpc_map
+    message = problems(config)
+    assert f"allen_cahn.smpc.map: {smpc_map} with the uniform input is the shift map" in message
+    assert "GalileanShift" in message and "set map: discretized" in message
+    config["allen_cahn"]["smpc"]["map"] = "discretized"
+    cfg.validate_config(config, known_cases=KNOWN)
+
+
+def test_the_shifted_baseline_variants_without_a_galilean_shift_are_a_config_error() -> None:
+    config = raw_quick()
+    config["allen_cahn"]["baseline"]["variants"] = ["a", "c"]
+    assert problems(config) == (
+        "config error: allen_cahn.baseline.variants: c run the shift map over the samples, "
+        "which needs the GalileanShift capability (galilean_speed) that case allen_cahn "
+        "lacks: set variants: [a] (the default is [a, b, c])")
+    config["allen_cahn"]["baseline"]["variants"] = ["a"]
+    cfg.validate_config(config, known_cases=KNOWN)
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_every_case_runs_from_the_smpc_keys_that_have_no_default(name: str) -> None:
+    """A registered case (a module of pinnpce/pdes or of a package named in
+    PINNPCE_CASE_PACKAGES) listed with only the SMPC keys without a generic value (and the
+    baseline variant every case can run): the config validates (every other key its schema
+    default, <case>.pde its dataclass's), and its stages and their params follow from the
+    registry."""
+    config = raw_quick()
+    config["cases"] = [name]
+    config[name] = {"smpc": {"horizon": 5, "input_weight": 0.01, "map": "discretized",
+                             "chance": {"enabled": False}}, "baseline": {"variants": ["a"]}}
+    if callable(getattr(CASES[name], "mode_amplitude", None)):
+        config[name]["smpc"].pop("map")
+    filled = cfg.validate_config(config, known_cases=KNOWN)
+    stages = cfg.applicable_stages(filled, KNOWN)[name]
+    assert stages[:6] == ("train", "reference", "project", "decay", "validate", "smpc")
+    assert "actuator_sweep" not in stages  # no sweep configured
+    for stage in stages:
+        assert cfg.stage_params(filled, name, stage)["pde"] == {}

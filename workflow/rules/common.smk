@@ -10,7 +10,12 @@ from snakemake.utils import min_version
 from snakemake_interface_executor_plugins.settings import DeploymentMethod
 
 from pinnpce import config as pinnpce_config
-from pinnpce.pdes import CASES as PDE_CASES
+
+# A case package of PINNPCE_CASE_PACKAGES that does not import stops here, in one line.
+try:
+    from pinnpce.pdes import CASES as PDE_CASES
+except (ImportError, TypeError, ValueError) as case_error:
+    sys.exit(f"config error: case discovery: {case_error}")
 
 min_version("9.0")
 
@@ -38,6 +43,10 @@ if MISSING_SCHEMAS:
 # cluster job), for no other finding.
 
 CASE_NAMES = list(config["cases"])
+# The per-case stages each case runs (the stage registry's applies_to: e.g. actuator_sweep
+# only for a case with actuator shapes and a non-empty smpc.actuators.sweep); a stage a
+# case cannot run gets no job, no figure and no metrics input of the tables.
+CASE_STAGE_NAMES = pinnpce_config.applicable_stages(config, dict(PDE_CASES))
 
 # The run (pinnpce.config.runs): `run: paper` writes under results/, any other run under
 # results/runs/<run>/. Its base run is the merge of the config files that name no other

@@ -72,10 +72,13 @@ from pinnpce.config.registry import (
     STAGE_SPECS,
     STAGES,
     TABLE_FILES,
+    Applicability,
     ConditionalInput,
     Resources,
     StageSpec,
     Upstream,
+    applicable_stages,
+    stage_applies,
     stage_spec,
 )
 from pinnpce.config.run_layout import RunLayout, run_layout
@@ -102,6 +105,7 @@ from pinnpce.config.validation import validate_config
 from pinnpce.config.yaml_files import default_schema_path, load_yaml, schema_folder
 
 __all__ = [
+    "Applicability",
     "CASE_STAGES",
     "ConditionalInput",
     "ConfigError",
@@ -128,6 +132,7 @@ __all__ = [
     "StageSpec",
     "TABLE_FILES",
     "Upstream",
+    "applicable_stages",
     "artifact_paths",
     "check_stage_paths",
     "conditional_inputs",
@@ -154,6 +159,7 @@ __all__ = [
     "split_run_files",
     "stage_files",
     "stage_params",
+    "stage_applies",
     "stage_roots",
     "stage_spec",
     "stage_tables_markdown",
