@@ -11,6 +11,7 @@ test_end_to_end.py.
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -185,10 +186,48 @@ def test_pinn_edit_reruns_only_that_case_chain(touched_copy: Path) -> None:
     assert not any(c not in (case, None) for _, c in jobs)
 
 
-def test_paper_config_schedules_the_same_jobs(fresh_copy: Path, fresh_listing: str) -> None:
+@pytest.fixture(scope="module")
+def paper_listing(fresh_copy: Path) -> str:
     paper = snakemake(fresh_copy, "-n", check=True)
-    assert rule_counts(parse_jobs(paper.stdout + paper.stderr)) == \
-        rule_counts(parse_jobs(fresh_listing))
+    return paper.stdout + paper.stderr
+
+
+def test_paper_config_schedules_the_same_jobs(paper_listing: str, fresh_listing: str) -> None:
+    assert rule_counts(parse_jobs(paper_listing)) == rule_counts(parse_jobs(fresh_listing))
+
+
+def job_priorities(listing: str) -> dict[tuple[str, str], int]:
+    """(rule, case) -> the ``priority:`` Snakemake's dry run prints (0 where it prints none)."""
+    out: dict[tuple[str, str], int] = {}
+    for block in listing.split("\nrule ")[1:]:
+        rule = block.split(":", 1)[0]
+        case = re.search(r"\bcase=([A-Za-z0-9_]+)", block.split("\n\n", 1)[0])
+        priority = re.search(r"^\s+priority: (\d+)$", block, flags=re.MULTILINE)
+        if case:
+            out[(rule, case.group(1))] = int(priority.group(1)) if priority else 0
+    return out
+
+
+def test_the_longest_chain_starts_first(paper_listing: str) -> None:
+    """The paper DAG's priorities (pinnpce.config.stage_priority) put Burgers' smpc chain,
+    the longest of the measured run, first: its training and reference outrank every other
+    ready job, its smpc every other smpc, and no job outranks one it waits for."""
+    priorities = job_priorities(paper_listing)
+    assert len(priorities) == len(CASE_STAGES) * len(CASES), sorted(priorities)
+    rule_of = {spec.name: spec.rule for spec in STAGE_SPECS.values()}
+    starts = {job: p for job, p in priorities.items() if job[0] in ("train_pinn", "reference")}
+    assert max(starts, key=starts.__getitem__) == ("train_pinn", "burgers"), starts
+    assert sorted(starts, key=starts.__getitem__)[-2:] == [("reference", "burgers"),
+                                                           ("train_pinn", "burgers")], starts
+    smpc = {case: p for (rule, case), p in priorities.items() if rule == "smpc"}
+    assert max(smpc, key=smpc.__getitem__) == "burgers", smpc
+    assert priorities[("smpc", "burgers")] > max(
+        p for (rule, case), p in priorities.items() if case != "burgers"), priorities
+    for spec in STAGE_SPECS.values():
+        for upstream in spec.inputs.values():
+            for case in CASES:
+                assert priorities[(rule_of[upstream.stage], case)] >= \
+                    priorities[(spec.rule, case)], (upstream.stage, spec.name, case)
 
 
 def profile_settings(repo: Path, profile: str) -> dict:

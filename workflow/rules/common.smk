@@ -169,3 +169,14 @@ def conditional_stage_inputs(stage):
         return {name: str(path) for name, path in paths.items()}
 
     return inputs
+
+
+def stage_priority(stage):
+    """A priority function of the per-case rules: the expected seconds of the longest chain
+    of jobs starting with this one (pinnpce.config.stage_priority), so the scheduler starts
+    the longest chain (Burgers' closed loops in the paper run) first."""
+
+    def priority(wildcards):
+        return pinnpce_config.stage_priority(stage, wildcards.case)
+
+    return priority

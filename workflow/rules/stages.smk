@@ -1,7 +1,8 @@
 # Every per-case stage of the stage registry (pinnpce.config.STAGE_SPECS, in pipeline
 # order): one rule each, named by the spec (train_pinn, reference, project_pce,
 # decay_check, validate, smpc, mc_smpc_baseline, actuator_sweep), with the spec's inputs,
-# outputs, conditional inputs (smpc's validation.h5 for epsilon_p: budget), threads and resources.
+# outputs, conditional inputs (smpc's validation.h5 for epsilon_p: budget), threads and resources,
+# and a priority (pinnpce.config.stage_priority: the longest chain of expected costs first).
 # A new per-case stage is one StageSpec and its module pinnpce/stages/<name>.py; no rule
 # is written by hand.
 #   snakemake results/burgers/pce/fields.h5        one artifact and what it needs
@@ -27,6 +28,7 @@ for stage_spec in pinnpce_config.STAGE_SPECS.values():
             stage_files["log"],
         benchmark:
             stage_files["benchmark"]
+        priority: stage_priority(stage_spec.name)
         conda:
             CONDA_ENV
         threads: stage_spec.resources.threads

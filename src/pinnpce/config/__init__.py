@@ -23,6 +23,8 @@ One module per job (every public name is re-exported here):
   e.g. ``config error: burgers.pinn.epochs: expected integer >= 1, got 'many'``;
 * :mod:`~pinnpce.config.registry`: the stage registry, one :class:`StageSpec` per stage
   (rule, config pieces read, inputs, outputs, conditional inputs, resources);
+  :mod:`~pinnpce.config.priority`: :func:`stage_priority`, each job's Snakemake
+  ``priority:`` (the longest chain of expected costs first);
 * :mod:`~pinnpce.config.params`: :func:`stage_params`, the one dict a stage receives;
 * :mod:`~pinnpce.config.paths`: :func:`artifact_paths` names every path of every job
   (Snakemake rules and CLI), :func:`check_stage_paths` refuses unknown/missing names;
@@ -58,6 +60,7 @@ from pinnpce.config.paths import (
     conditional_inputs,
     stage_files,
 )
+from pinnpce.config.priority import stage_priority
 from pinnpce.config.registry import (
     CASE_STAGES,
     METRICS_FILE,
@@ -138,6 +141,7 @@ __all__ = [
     "split_run_files",
     "stage_files",
     "stage_params",
+    "stage_priority",
     "stage_roots",
     "stage_spec",
     "stage_tables_markdown",

@@ -104,6 +104,11 @@ class StageSpec:
         outputs: output name -> file name in ``results/<case>/<folder>/`` (per-case) or
             ``results/<folder>/``; per-case stages also write ``metrics``.
         resources: threads, mem_mb, runtime of one job.
+        expected_seconds: case -> the seconds one job of the case took in a measured paper
+            run (wall; CPU where only the stage's CPU total was recorded; ``"*"``: any other
+            case; absent: 0), the cost from which
+            :func:`pinnpce.config.stage_priority` orders the scheduler (longest chain
+            first); a scheduling hint only, never an output.
         folder: the results sub-folder of its outputs.
         inputs: input name -> the upstream output it is (same case).
         conditional: inputs read only under some settings.
@@ -129,6 +134,7 @@ class StageSpec:
     excludes: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     params_note: str = ""
     inputs_note: str = ""
+    expected_seconds: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def output_files(self) -> dict[str, str]:
@@ -155,6 +161,8 @@ STAGE_SPECS: dict[str, StageSpec] = {spec.name: spec for spec in (
         summary="fit the parametric PINN w_θ(x, t, ξ) of the case",
         reads=("pde", "pinn", "quadrature", "seed", "device"),
         outputs={"model": "model.pt", "log_h5": "train_log.h5"},
+        # paper run on 2 cores (8115486): 433 CPU s over the four training jobs
+        expected_seconds={"*": 108},
         resources=Resources(threads=1, mem_mb=4000, runtime=120)),
     StageSpec(
         name="reference", rule="reference", folder="reference",
@@ -185,6 +193,8 @@ STAGE_SPECS: dict[str, StageSpec] = {spec.name: spec for spec in (
         inputs={"model": Upstream("train", "model"), "fields": Upstream("project", "fields"),
                 "reference": Upstream("reference", "fields")},
         outputs={"validation": "validation.h5"},
+        # paper run on 2 cores (8115486): 37 CPU s over the four validate jobs
+        expected_seconds={"*": 9},
         resources=Resources(threads=1, mem_mb=8000, runtime=60)),
     StageSpec(
         name="smpc", rule="smpc", folder="smpc",
@@ -198,6 +208,8 @@ STAGE_SPECS: dict[str, StageSpec] = {spec.name: spec for spec in (
             when="smpc.chance.epsilon_p: budget", applies=_epsilon_from_budget),),
         outputs={"closed_loop": "closed_loop.h5"},
         excludes={"smpc": ("actuators",)},
+        # paper run on 2 cores, quiet (8115486): wall s per job
+        expected_seconds={"burgers": 676, "allen_cahn": 409, "ns": 172, "kdv": 111},
         resources=Resources(threads=1, mem_mb=4000, runtime=60)),
     StageSpec(
         name="baseline", rule="mc_smpc_baseline", folder="baseline",
@@ -217,6 +229,9 @@ STAGE_SPECS: dict[str, StageSpec] = {spec.name: spec for spec in (
         outputs={"sweep": "actuator_sweep.h5"},
         # the sweep runs field states with actuator shapes: never the QP controller
         excludes={"smpc": ("chance", "verification", "loop_actuators", "qp_solver")},
+        # paper run on 2 cores, quiet (8115486): burgers 237 s wall (175 CPU s), the
+        # other sweeps 18 CPU s together
+        expected_seconds={"burgers": 237, "*": 18},
         resources=Resources(threads=1, mem_mb=4000, runtime=240)),
     StageSpec(
         name="figures", rule="figures", folder="figures", per_case=False,
