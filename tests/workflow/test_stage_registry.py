@@ -73,12 +73,38 @@ def _spec(**changes: object) -> cfg.StageSpec:
     ({"outputs": {"decay": "decay.h5", "metrics": "m.json"}}, "'metrics' is added"),
     ({"rule": "train_pinn"}, "share the rule train_pinn"),
     ({"drawn_with": ("order",)}, "drawn_with 'order' is not a section"),
+    ({"expected_seconds": {"kdv": -1.0}}, r"expected_seconds\['kdv'\] = -1.0"),
+    ({"expected_seconds": {"*": "long"}}, r"expected_seconds\['\*'\] = 'long'"),
 ])
 def test_registry_refuses_an_inconsistent_spec(changes: dict, message: str) -> None:
     specs = dict(cfg.STAGE_SPECS)
     specs["decay"] = _spec(**changes)
     with pytest.raises(cfg.ConfigError, match=message):
         check_registry(specs)
+
+
+def test_priority_is_the_longest_chain_of_expected_costs() -> None:
+    """stage_priority(s, k) = c(s, k) + max over the stages reading s of their priority, and
+    the measured paper run's longest job (Burgers' smpc) heads the highest chain."""
+    from pinnpce.config.priority import downstream_stages, expected_seconds
+
+    cases = ("burgers", "kdv", "ns", "allen_cahn")
+    for case in cases:
+        for stage in cfg.CASE_STAGES:
+            later = [cfg.stage_priority(d, case) for d in downstream_stages(stage)]
+            assert abs(cfg.stage_priority(stage, case)
+                       - (expected_seconds(stage, case) + max(later, default=0))) <= 1, (
+                stage, case)
+    assert set(downstream_stages("project")) == {"validate", "smpc", "baseline",
+                                                 "actuator_sweep"}
+    assert "smpc" in downstream_stages("validate")  # the conditional budget input counts
+    top = max(((s, c) for s in cfg.CASE_STAGES for c in cases),
+              key=lambda job: cfg.stage_priority(*job))
+    assert top == ("train", "burgers")
+    assert expected_seconds("smpc", "burgers") == max(
+        expected_seconds(s, c) for s in cfg.CASE_STAGES for c in cases)
+    with pytest.raises(cfg.ConfigError, match="'tables' is not a per-case stage"):
+        cfg.stage_priority("tables", "kdv")
 
 
 def test_a_new_stage_is_one_spec() -> None:

@@ -105,11 +105,19 @@ def _code(names: Any) -> str:
     return ", ".join(f"`{n}`" for n in names) or "–"
 
 
+def _expected(spec: StageSpec) -> str:
+    costs = spec.expected_seconds
+    named = [f"{case} {seconds:g}" for case, seconds in costs.items() if case != "*"]
+    if "*" in costs:
+        named.append(f"{'other' if named else 'each'} {costs['*']:g}")
+    return ", ".join(named) or "–"
+
+
 def _stage_row(spec: StageSpec) -> str:
     params = (_code(spec.reads) if spec.per_case else f"`{spec.params_note}`")
     res = spec.resources
     return (f"| `{spec.name}` | `{spec.rule}` | {spec.summary} | {params} | {res.threads} | "
-            f"{res.mem_mb} | {res.runtime} |")
+            f"{res.mem_mb} | {res.runtime} | {_expected(spec)} |")
 
 
 def _file(spec: StageSpec, name: str) -> str:
@@ -152,9 +160,13 @@ def stage_tables_markdown() -> str:
     lines = [INTERFACES_BEGIN, "",
              "Stages (`pinnpce.config.STAGE_SPECS`; params: the case sub-sections and global "
              f"keys ({', '.join(k for k in GLOBAL_KEYS if k not in ('cases', 'run'))}) of "
-             "`stage_params`; resources of one job: threads, mem_mb, runtime in minutes):", "",
-             "| stage | rule | what it does | params keys | threads | mem_mb | runtime |",
-             "|---|---|---|---|---|---|---|"]
+             "`stage_params`; resources of one job: threads, mem_mb, runtime in minutes; "
+             "expected s: the seconds one job took in a measured paper run, per case, from "
+             "which `pinnpce.config.stage_priority` orders the scheduler, longest chain "
+             "first):", "",
+             "| stage | rule | what it does | params keys | threads | mem_mb | runtime | "
+             "expected s |",
+             "|---|---|---|---|---|---|---|---|"]
     lines += [_stage_row(spec) for spec in STAGE_SPECS.values()]
     lines += ["", "Inputs and outputs (`--input name=path`, `--output name=path`; "
               "`pinnpce.config.artifact_paths` gives the paths, `check_stage_paths` refuses "

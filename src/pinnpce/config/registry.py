@@ -274,7 +274,8 @@ def check_registry(specs: Mapping[str, StageSpec]) -> None:
 
     Checks: names match keys; unique rules and folders; every ``reads`` entry is a
     section or a global key; every input is an output of an earlier per-case stage;
-    no output is named ``metrics`` by hand; ``drawn_with`` names sections.
+    no output is named ``metrics`` by hand; ``drawn_with`` names sections;
+    ``expected_seconds`` are finite numbers >= 0.
     """
     problems: list[str] = []
     earlier: dict[str, StageSpec] = {}
@@ -292,6 +293,10 @@ def check_registry(specs: Mapping[str, StageSpec]) -> None:
         for piece in spec.excludes:
             if piece not in spec.reads:
                 problems.append(f"{where}: excludes keys of {piece!r}, which it does not read")
+        for case, seconds in spec.expected_seconds.items():
+            if not (isinstance(seconds, (int, float)) and 0 <= seconds < float("inf")):
+                problems.append(f"{where}: expected_seconds[{case!r}] = {seconds!r}; give "
+                                "the measured seconds, a finite number >= 0")
         if spec.per_case and "metrics" in spec.outputs:
             problems.append(f"{where}: 'metrics' is added to every per-case stage; remove it")
         sources = [*spec.inputs.items(), *((c.name, c.source) for c in spec.conditional)]
