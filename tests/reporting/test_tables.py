@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import re
 from pathlib import Path
 
@@ -27,7 +28,9 @@ from pinnpce.reporting import (
     write_paper_comparison,
     write_timing_table,
 )
+from pinnpce.reporting.metric_kinds import deterministic_keys
 from pinnpce.reporting.paper_comparison import TARGET_TOLERANCE
+from pinnpce.reporting.timing_table import run_totals
 from pinnpce.stages import tables as tables_stage
 
 REPO = Path(__file__).resolve().parents[2]
@@ -38,10 +41,13 @@ BENCHMARK_HEADER = "\t".join(["s", "h:m:s", "max_rss", "max_vms", "max_uss", "ma
                               "io_out", "mean_load", "cpu_time"])
 
 
-def _benchmark(path: Path, seconds: float, rss: str = "120.5") -> Path:
+def _benchmark(path: Path, seconds: float, rss: str = "120.5", cpu: str = "1.0",
+               finished: float | None = None) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(f"{BENCHMARK_HEADER}\n{seconds}\t0:00:01\t{rss}\t200\t100\t100\t0\t0\t"
-                    "90.0\t1.0\n")
+                    f"90.0\t{cpu}\n")
+    if finished is not None:
+        os.utime(path, (finished, finished))
     return path
 
 
@@ -342,6 +348,44 @@ def test_speed_story_break_even_and_amortised_speedups() -> None:
         _speed_inputs(**{"kdv.smpc.break_even_loops_a": 7.0}))
     assert "kdv.smpc.speedup_amortised_a" not in derived_metrics(
         {k: v for k, v in _speed_inputs().items() if k != "kdv.pce.project_seconds"})
+
+
+def test_cpu_seconds_totals_and_the_longest_jobs_open_timing_md(tmp_path: Path) -> None:
+    """CPU beside wall per rule (``_cpu_seconds`` metrics, timing keys by metric_kinds), and
+    the opening: the five longest jobs, the wall and CPU sums and the elapsed wall from the
+    first job's start (file time minus wall) to the last job's end."""
+    bench = tmp_path / "benchmarks"
+    t0 = 1_700_000_000.0
+    jobs = {("train_pinn", "kdv"): (100.0, "80.5", t0 + 100), ("smpc", "kdv"): (600.0, "550",
+            t0 + 800), ("train_pinn", "ns"): (50.0, "NA", t0 + 50),
+            ("project_pce", "kdv"): (5.0, "4", t0 + 110), ("validate", "kdv"): (7.0, "6",
+            t0 + 120), ("reference", "kdv"): (2.0, "1", t0 + 2)}
+    for (rule, case), (wall, cpu, end) in jobs.items():
+        _benchmark(bench / rule / f"{case}.tsv", wall, cpu=cpu, finished=end)
+    timings = read_benchmarks(bench)
+    metrics = timing_metrics(timings, ["kdv", "ns"])
+    assert metrics["kdv.timing.train_cpu_seconds"] == pytest.approx(80.5)
+    assert metrics["kdv.timing.smpc_cpu_seconds"] == pytest.approx(550.0)
+    assert "ns.timing.train_cpu_seconds" not in metrics  # NA: no CPU sample
+    assert metrics["ns.timing.train_seconds"] == pytest.approx(50.0)
+    assert not deterministic_keys(metrics)  # every timing key is left out of the comparisons
+    totals = run_totals(timings)
+    assert totals.jobs == 6 and totals.cpu_jobs == 5
+    assert totals.wall_seconds == pytest.approx(764.0)
+    assert totals.cpu_seconds == pytest.approx(641.5)
+    assert totals.elapsed_seconds == pytest.approx(800.0)  # t0 (ns, kdv train) to t0 + 800
+    assert [(t.rule, t.target) for t in totals.longest] == [
+        ("smpc", "kdv"), ("train_pinn", "kdv"), ("train_pinn", "ns"), ("validate", "kdv"),
+        ("project_pce", "kdv")]
+    text = write_timing_table(tmp_path / "timing.md", timings, metrics, ["kdv"]).read_text()
+    opening = text.split("## Every rule", 1)[0]
+    assert "6 benchmarked jobs: wall 764 s in all" in opening
+    assert "CPU 641.5 s (10.7 min) (5 of the 6 jobs have a CPU record)" in opening
+    assert "elapsed wall 800 s (13.3 min)" in opening
+    assert "| 1 | smpc | kdv | 600 | 550 | 0.9167 |" in opening
+    assert "| 3 | train_pinn | ns | 50 | — | — |" in opening
+    assert "reference" not in opening  # the sixth job is not among the five longest
+    assert "| smpc | smpc | kdv | 600 | 550 |" in text.split("## Every rule", 1)[1]
 
 
 def test_speed_story_in_timing_md_and_readings_in_the_comparison(tmp_path: Path) -> None:

@@ -1,13 +1,21 @@
-"""``timing.md``: each stage's wall time from Snakemake's ``benchmark:`` files, and the speedups.
+"""``timing.md``: wall and CPU time per stage from Snakemake's ``benchmark:`` files, the speedups.
 
-Snakemake writes ``results/benchmarks/<rule>/<case>.tsv`` (tab-separated, a
-header ``s  h:m:s  max_rss  max_vms  ...`` and one row per repeat). The wall
-time of a (rule, case) is the mean of column ``s`` over repeats; ``max_rss`` is
-in MB. Rule names are mapped to stage names (``train_pinn`` → ``train``) so
-that timing metrics are named ``<case>.timing.<stage>_seconds`` whatever the
-Snakefile calls its rules; ``<case>.timing.pipeline_seconds`` is the sum over
-the PINN-PCE-SMPC chain (train, project, smpc: the paper's "total execution
-time"), present only when every stage of the chain has a benchmark.
+Snakemake writes ``results/benchmarks/<rule>/<case>.tsv`` when the job ends (tab-separated,
+a header ``s  h:m:s  max_rss  max_vms  max_uss  max_pss  io_in  io_out  mean_load  cpu_time``
+and one row per repeat; ``snakemake/benchmark.py``). The wall time of a (rule, case) is
+the mean of column ``s`` over repeats, its CPU time the mean of ``cpu_time`` (user + system
+seconds of the job's processes; ``NA`` when the job ended before Snakemake's first sample);
+``max_rss`` is in MB. Rule names are mapped to stage names (``train_pinn`` → ``train``) so
+that timing metrics are named ``<case>.timing.<stage>_seconds`` and
+``<case>.timing.<stage>_cpu_seconds`` whatever the Snakefile calls its rules;
+``<case>.timing.pipeline_seconds`` is the sum over the PINN-PCE-SMPC chain (train,
+project, smpc: the paper's "total execution time"), present only when every stage of the
+chain has a benchmark.
+
+``timing.md`` opens with what a user waits for (:func:`run_totals`): the five longest jobs,
+the wall and CPU sums over the benchmarked jobs, and the elapsed wall from the first
+job's start to the last job's end (each file's modification time, when Snakemake wrote it
+at the job's end, minus the job's wall seconds).
 
 Below the wall times, the speed story per case and Monte Carlo baseline variant (the
 metrics of :func:`pinnpce.reporting.derived_metrics.speed_story_metrics`): the online
@@ -29,8 +37,9 @@ from pathlib import Path
 from pinnpce.reporting.formatting import format_number, markdown_table, write_text
 
 __all__ = [
-    "PIPELINE_STAGES", "RULE_ALIASES", "StageTiming", "TimingError", "VARIANT_ROWS",
-    "read_benchmarks", "speed_story_lines", "timing_metrics", "write_timing_table",
+    "LONGEST_SHOWN", "PIPELINE_STAGES", "RULE_ALIASES", "RunTotals", "StageTiming",
+    "TimingError", "VARIANT_ROWS", "read_benchmarks", "run_totals", "speed_story_lines",
+    "timing_metrics", "totals_lines", "write_timing_table",
 ]
 
 #: Rule names of the pipeline diagram (docs/ARCHITECTURE.md) -> stage names.
@@ -41,6 +50,9 @@ RULE_ALIASES = {
 
 #: The stages whose wall times add up to the PINN-PCE-SMPC end-to-end time.
 PIPELINE_STAGES = ("train", "project", "smpc")
+
+#: How many of the longest jobs ``timing.md`` opens with.
+LONGEST_SHOWN = 5
 
 #: Monte Carlo baseline variants (pinnpce.smpc.baseline), their online-speedup metric and
 #: what they are.
@@ -64,7 +76,7 @@ class TimingError(ValueError):
 
 @dataclass(frozen=True)
 class StageTiming:
-    """Wall time of one rule for one case (or one target for rules without a case).
+    """Wall and CPU time of one rule for one case (or one target for rules without a case).
 
     Attributes:
         rule: the rule name (folder under ``benchmarks/``).
@@ -74,6 +86,9 @@ class StageTiming:
         max_rss_mb: largest resident set size over repeats, MB (NaN if not recorded).
         repeats: rows in the file.
         path: the benchmark file.
+        cpu_seconds: mean CPU time (user + system) over repeats, s (NaN if not recorded).
+        finished: when the file was written (the job's end), s since the epoch (NaN if
+            unknown).
     """
 
     rule: str
@@ -83,6 +98,34 @@ class StageTiming:
     max_rss_mb: float
     repeats: int
     path: Path
+    cpu_seconds: float = math.nan
+    finished: float = math.nan
+
+    @property
+    def started(self) -> float:
+        """The job's start, s since the epoch: ``finished`` minus every repeat's wall time."""
+        return self.finished - self.seconds * self.repeats
+
+
+@dataclass(frozen=True)
+class RunTotals:
+    """What the benchmarked jobs of a run cost, all together (:func:`run_totals`).
+
+    Attributes:
+        jobs: number of benchmark files.
+        wall_seconds: sum of their wall times, s.
+        cpu_seconds: sum of their CPU times, s (jobs without a CPU record left out).
+        cpu_jobs: how many jobs have a CPU record.
+        elapsed_seconds: last job's end − first job's start, s (NaN without timestamps).
+        longest: the :data:`LONGEST_SHOWN` longest jobs by wall time, longest first.
+    """
+
+    jobs: int
+    wall_seconds: float
+    cpu_seconds: float
+    cpu_jobs: int
+    elapsed_seconds: float
+    longest: tuple[StageTiming, ...]
 
 
 def _float(text: str) -> float:
@@ -106,12 +149,15 @@ def read_benchmark_file(path: str | os.PathLike[str]) -> StageTiming:
     if not all(math.isfinite(s) for s in seconds):
         raise TimingError(f"{p}: column 's' has a non-numeric entry {[r['s'] for r in rows]}")
     rss = [_float(r.get("max_rss", "nan")) for r in rows]
+    cpu = [_float(r.get("cpu_time", "nan")) for r in rows]
     rule = p.parent.name
     return StageTiming(
         rule=rule, stage=RULE_ALIASES.get(rule, rule), target=p.stem,
         seconds=sum(seconds) / len(seconds),
         max_rss_mb=max(rss) if any(math.isfinite(v) for v in rss) else math.nan,
         repeats=len(rows), path=p,
+        cpu_seconds=sum(cpu) / len(cpu) if all(math.isfinite(v) for v in cpu) else math.nan,
+        finished=p.stat().st_mtime,
     )
 
 
@@ -123,12 +169,34 @@ def read_benchmarks(folder: str | os.PathLike[str]) -> list[StageTiming]:
     return [read_benchmark_file(p) for p in sorted(root.glob("*/*.tsv"))]
 
 
+def run_totals(timings: Sequence[StageTiming]) -> RunTotals:
+    """Sums over ``timings`` (module docstring): wall, CPU, elapsed and the longest jobs.
+
+    Elapsed = max over jobs of ``finished`` − min over jobs of ``started``: the run's
+    elapsed wall when every job ran in one invocation (without Snakemake's start-up and the
+    jobs that wrote no benchmark file given here); over several invocations it spans them
+    all, pauses included. Wall and CPU of a job count every repeat.
+    """
+    cpu = [t.cpu_seconds for t in timings if math.isfinite(t.cpu_seconds)]
+    ends = [t.finished for t in timings if math.isfinite(t.finished)]
+    starts = [t.started for t in timings if math.isfinite(t.finished)]
+    elapsed = max(ends) - min(starts) if ends else math.nan
+    longest = sorted(timings, key=lambda t: (-t.seconds * t.repeats, t.rule, t.target))
+    return RunTotals(jobs=len(timings), wall_seconds=float(sum(t.seconds * t.repeats
+                                                              for t in timings)),
+                     cpu_seconds=float(sum(cpu)), cpu_jobs=len(cpu),
+                     elapsed_seconds=float(elapsed), longest=tuple(longest[:LONGEST_SHOWN]))
+
+
 def timing_metrics(timings: Iterable[StageTiming], cases: Sequence[str]) -> dict[str, float]:
-    """``<case>.timing.<stage>_seconds`` and ``<case>.timing.pipeline_seconds`` for ``cases``."""
+    """``<case>.timing.<stage>_seconds``, ``<case>.timing.<stage>_cpu_seconds`` (where
+    recorded) and ``<case>.timing.pipeline_seconds`` for ``cases``."""
     out: dict[str, float] = {}
     for timing in timings:
         if timing.target in cases:
             out[f"{timing.target}.timing.{timing.stage}_seconds"] = timing.seconds
+            if math.isfinite(timing.cpu_seconds):
+                out[f"{timing.target}.timing.{timing.stage}_cpu_seconds"] = timing.cpu_seconds
     for case in cases:
         chain = [out.get(f"{case}.timing.{stage}_seconds") for stage in PIPELINE_STAGES]
         if all(v is not None for v in chain):
@@ -143,19 +211,25 @@ def write_timing_table(
     cases: Sequence[str],
     relative_to: str | os.PathLike[str] | None = None,
 ) -> Path:
-    """Write ``timing.md``: wall time per (stage, target), then per-case speedups."""
+    """Write ``timing.md``: the longest jobs and the totals, wall and CPU time per (stage,
+    target), then per-case speedups."""
     lines = ["# Timing", ""]
     if timings:
+        lines += totals_lines(run_totals(timings))
         body = []
         for t in timings:
             shown = os.path.relpath(t.path, relative_to) if relative_to is not None else str(t.path)
             body.append([t.stage, t.rule, t.target, format_number(t.seconds),
-                         format_number(t.max_rss_mb), str(t.repeats), shown])
+                         format_number(t.cpu_seconds), format_number(t.max_rss_mb),
+                         str(t.repeats), shown])
         lines += [
-            "Wall time of each rule from Snakemake's `benchmark:` files (mean over repeats).",
+            "## Every rule", "",
+            "Wall and CPU time (user + system, the job's processes) of each rule from "
+            "Snakemake's `benchmark:` files (means over repeats; CPU — where the job ended "
+            "before Snakemake's first sample).",
             "",
-            markdown_table(["stage", "rule", "case / target", "wall s", "max RSS MB", "repeats",
-                            "benchmark file"], body),
+            markdown_table(["stage", "rule", "case / target", "wall s", "CPU s", "max RSS MB",
+                            "repeats", "benchmark file"], body),
         ]
     else:
         lines += ["No benchmark files were found (run the workflow with Snakemake to record them).",
@@ -184,6 +258,37 @@ def write_timing_table(
     ]
     lines += speed_story_lines(metrics, cases)
     return write_text(path, "\n".join(lines))
+
+
+def _ratio(cpu: float, wall: float) -> str:
+    return format_number(cpu / wall) if math.isfinite(cpu) and wall > 0 else "—"
+
+
+def totals_lines(totals: RunTotals) -> list[str]:
+    """The opening of ``timing.md``: the longest jobs and the totals of the run."""
+    body = [[str(rank), t.rule, t.target, format_number(t.seconds * t.repeats),
+             format_number(t.cpu_seconds * t.repeats), _ratio(t.cpu_seconds, t.seconds)]
+            for rank, t in enumerate(totals.longest, start=1)]
+    cpu_note = ("" if totals.cpu_jobs == totals.jobs
+                else f" ({totals.cpu_jobs} of the {totals.jobs} jobs have a CPU record)")
+    elapsed = ("not derivable (no file times)" if not math.isfinite(totals.elapsed_seconds)
+               else f"{format_number(totals.elapsed_seconds)} s "
+                    f"({totals.elapsed_seconds / 60:.1f} min)")
+    return [
+        "## The wait", "",
+        f"{totals.jobs} benchmarked jobs: wall {format_number(totals.wall_seconds)} s in all "
+        f"({totals.wall_seconds / 60:.1f} min), CPU {format_number(totals.cpu_seconds)} s "
+        f"({totals.cpu_seconds / 60:.1f} min){cpu_note}; elapsed wall {elapsed}, from the "
+        "first job's start to the last job's end (each benchmark file's modification time, "
+        "written at the job's end, minus its wall seconds): this run's elapsed time when "
+        "every job ran in one invocation, without Snakemake's start-up and the jobs not "
+        "counted here (in the workflow: this tables job, and the figure jobs); across "
+        "invocations it spans them all, pauses included. CPU/wall well below 1 on a "
+        "one-thread job: it waited (for a core, or for I/O).", "",
+        f"The {len(totals.longest)} longest jobs:", "",
+        markdown_table(["#", "rule", "case / target", "wall s", "CPU s", "CPU / wall"], body),
+        "",
+    ]
 
 
 def speed_story_lines(metrics: Mapping[str, float | None], cases: Sequence[str]) -> list[str]:

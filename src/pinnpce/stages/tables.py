@@ -8,11 +8,12 @@ inputs (``pinnpce.config.artifact_paths(None, "tables", cases=...)``):
 absent in a standalone run, then those timings are "not computed"), and
 ``paper_values`` (``config/paper_values.yaml``).
 outputs: ``metrics`` (``results/tables/metrics.json``), ``paper_comparison_{md,csv,tex}``,
-``scaling_parameters_{md,tex}``, ``timing_md``.
+``scaling_parameters_{md,tex}``, ``timing_md`` (the longest jobs, the run's wall, CPU and
+elapsed totals, wall and CPU per rule, the speedups).
 
 ``metrics.json`` is the flat object ``{"<case>.<group>.<metric>": number | null}``
 of every stage metric, plus ``<case>.scaling.*`` (from the config), ``<case>.timing.*``
-(from the benchmark files) and the derived metrics of
+(wall and CPU seconds, from the benchmark files) and the derived metrics of
 :mod:`pinnpce.reporting.derived_metrics`; ``metrics_sources.json`` beside it names the
 file (or formula) each value came from. The paper comparison names it per row.
 """
@@ -102,7 +103,8 @@ def run(case: str | None, params: dict[str, Any], inputs: dict[str, Path],
         LOGGER.warning("tables: %d benchmark file(s) not found (Snakemake writes them; a "
                        "standalone run has none), their timings are not computed: %s",
                        len(absent), ", ".join(absent))
-    by_file = {f"{t.target}.timing.{t.stage}_seconds": str(t.path) for t in timings}
+    by_file = {f"{t.target}.timing.{t.stage}_{kind}": str(t.path) for t in timings
+               for kind in ("seconds", "cpu_seconds")}
     for key, value in timing_metrics(timings, cases).items():
         merged.add(key, value, by_file.get(key, "sum of the benchmark files of "
                                                 "train, project, smpc"))
