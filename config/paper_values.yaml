@@ -171,15 +171,18 @@ kdv.smpc.tracking_error:
   comparison: within_range
   description: average tracking error over t in [0.5, 1.5], evaluated at t = 0.5, 1.0, 1.5 s
   source: sec:case1 text before fig:kdv_control
-kdv.timing.pipeline_seconds:
+kdv.timing.pipeline_one_loop_seconds:
   value: 550
   comparison: lower_is_better
   approx: true
   description: total execution time of the PINN-PCE-SMPC framework (PINN training, controlled
     PINN training, MPC simulation)
   source: sec:case1 text after fig:kdv_control
-  note: reproduced as the sum of the benchmark wall times of the train, project and smpc rules;
-    timings depend on the machine (the paper does not state its hardware)
+  beside: kdv.timing.pipeline_seconds
+  note: reproduced as the benchmark wall times of the train and project rules plus the wall time
+    of one closed loop (kdv.smpc.loop_seconds_median, the paper's one MPC simulation); beside it
+    the sum with the whole smpc rule (every closed loop the stage runs); timings depend on the
+    machine (the paper does not state its hardware)
 kdv.pinn.train_seconds:
   value: 150
   comparison: lower_is_better
@@ -192,12 +195,16 @@ kdv.timing.controlled_pinn_train_seconds:
   source: sec:case1 text after fig:kdv_control
   not_applicable: the reproduction trains no controlled PINN; the uniform control enters through
     the exact Galilean identity u = s(t) + u~(x - X(t), t) (docs/ARCHITECTURE.md, Controls)
-kdv.timing.smpc_seconds:
+kdv.smpc.loop_seconds_median:
   value: 150
   comparison: lower_is_better
   description: MPC simulation time (closed loop)
   source: sec:case1 text after fig:kdv_control
-  note: reproduced from the benchmark wall time of the smpc rule
+  beside: kdv.timing.smpc_seconds
+  note: reproduced as the wall time of one closed loop (one plant, plant steps included; median
+    over the main loop's plants), measured in the smpc stage; beside it the wall time of the
+    whole smpc rule, which runs every closed loop of the stage (true-xi and node plants, the
+    constrained loops, the delta sweep)
 kdv.timing.baseline_seconds:
   value: 14000
   comparison: target

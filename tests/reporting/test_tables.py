@@ -350,6 +350,30 @@ def test_speed_story_break_even_and_amortised_speedups() -> None:
         {k: v for k, v in _speed_inputs().items() if k != "kdv.pce.project_seconds"})
 
 
+def test_the_paper_timings_compare_one_closed_loop_with_one_closed_loop() -> None:
+    """"MPC simulation time" reads one closed loop's wall time (the whole smpc rule beside
+    it), "total execution time" train + project + that one loop."""
+    claims = {c.metric: c for c in load_paper_values(PAPER_VALUES)}
+    simulation = next(c for c in claims.values() if c.description.startswith("MPC simulation"))
+    assert (simulation.metric, simulation.beside) == ("kdv.smpc.loop_seconds_median",
+                                                      "kdv.timing.smpc_seconds")
+    total = next(c for c in claims.values() if c.description.startswith("total execution"))
+    assert (total.metric, total.beside) == ("kdv.timing.pipeline_one_loop_seconds",
+                                            "kdv.timing.pipeline_seconds")
+    values = {"kdv.timing.train_seconds": 100.0, "kdv.timing.project_seconds": 5.0,
+              "kdv.timing.smpc_seconds": 700.0, "kdv.timing.pipeline_seconds": 805.0,
+              "kdv.smpc.loop_seconds_median": 12.5}
+    values.update(derived_metrics(values))
+    assert values["kdv.timing.pipeline_one_loop_seconds"] == pytest.approx(117.5)
+    rows = {r.claim.metric: r for r in compare_with_paper([simulation, total], values, {})}
+    assert rows["kdv.smpc.loop_seconds_median"].reproduced == 12.5
+    assert rows["kdv.smpc.loop_seconds_median"].beside == 700.0
+    assert rows["kdv.timing.pipeline_one_loop_seconds"].beside == 805.0
+    assert "kdv.timing.pipeline_one_loop_seconds" not in derived_metrics(
+        {k: v for k, v in values.items() if k not in ("kdv.smpc.loop_seconds_median",
+                                                      "kdv.timing.pipeline_one_loop_seconds")})
+
+
 def test_cpu_seconds_totals_and_the_longest_jobs_open_timing_md(tmp_path: Path) -> None:
     """CPU beside wall per rule (``_cpu_seconds`` metrics, timing keys by metric_kinds), and
     the opening: the five longest jobs, the wall and CPU sums and the elapsed wall from the

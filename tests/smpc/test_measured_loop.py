@@ -83,6 +83,9 @@ def test_metrics_and_artifact_of_the_measured_experiment(ns_measured) -> None:
     assert np.all(ds["violation_rate"] <= ds["deltas"])
     assert ds["violation_rate_untightened"][0] > ds["violation_rate"][0]
     assert m["ns.smpc.update_ms_median"] >= m["ns.smpc.solve_ms_median"]
+    loop_walls = [loop.wall_seconds for loop in exp.main.loops]  # one plant's closed loop each
+    assert 0 < min(loop_walls) <= m["ns.smpc.loop_seconds_median"] <= max(loop_walls)
+    assert m["ns.smpc.loop_seconds_median"] == float(np.median(loop_walls))
     assert m["ns.smpc_learning.tracking_error"] == m["ns.smpc.tracking_error"]
     assert "ns.smpc_learning.tracking_error_no_learning" in m
     assert ds["backoff_quantile"].shape == (exp.n_true, 30, 1)

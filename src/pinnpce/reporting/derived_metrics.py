@@ -21,7 +21,12 @@ it itself wins) and every input is present and finite:
   the same number of updates (median update time × updates: extrapolated from the timed
   updates, as the baseline stage says);
 * ``<case>.smpc.speedup_end_to_end``: ``mc_smpc.end_to_end_seconds /
-  smpc.end_to_end_seconds``.
+  smpc.end_to_end_seconds``;
+* ``<case>.timing.pipeline_one_loop_seconds``: ``timing.train_seconds +
+  timing.project_seconds + smpc.loop_seconds_median``, the train and project rules' wall
+  times plus one closed loop's wall time (plant included): the paper's "total execution
+  time" (training + one MPC simulation), where ``timing.pipeline_seconds`` counts the
+  whole smpc rule (every closed loop of the stage).
 
 The speed story (:func:`speed_story_metrics`; per Monte Carlo variant v of the baseline,
 (a) the paper's solvers per sample, (b) the PINN-PCE's own predictor over the samples,
@@ -77,6 +82,9 @@ SUM_METRICS: dict[str, list[tuple[str, float]]] = {
                                 ("smpc.n_updates*mc_smpc.pce_solve_ms_median", 1e-3)],
     "mc_smpc.end_to_end_seconds": [("mc_smpc.closed_loop_seconds_extrapolated_a", 1.0),
                                    ("mc_smpc.offline_seconds_a", 1.0)],
+    "timing.pipeline_one_loop_seconds": [("timing.train_seconds", 1.0),
+                                         ("timing.project_seconds", 1.0),
+                                         ("smpc.loop_seconds_median", 1.0)],
 }
 OPTIONAL_TERMS = ("mc_smpc.offline_seconds_a",)
 

@@ -338,7 +338,9 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     ``control_min``/``control_max``, ``n_updates`` (of the controlled loop), ``n_fallback``
     (failed solves replaced by the shifted previous plan, over every closed loop of the
     experiment, δ sweep included) with ``n_fallback_controlled``/``_tightened``/``_untightened``
-    (and ``n_fallback_delta_sweep``: the sweep's own loops); with a δ sweep
+    (and ``n_fallback_delta_sweep``: the sweep's own loops), ``closed_loop_seconds`` and
+    ``loop_seconds_median`` (wall time of the controlled loop, as the measured loop's
+    one-plant median); with a δ sweep
     ``delta_sweep_max_excess`` = max over the swept δ_i of (violation_rate(δ_i) − δ_i)
     (≤ 0: every swept risk level held on the true draws); with a chance
     constraint ``violation_rate`` (tightened) and ``violation_rate_untightened``
@@ -373,6 +375,7 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
         "n_updates": float(len(cl.update_steps)),
         "n_fallback_controlled": float(fallback_count(cl)),
         "closed_loop_seconds": cl.wall_seconds,
+        "loop_seconds_median": cl.wall_seconds,
     }
     if np.isfinite(exp.open_loop_cost):
         out["open_loop_cost"] = exp.open_loop_cost

@@ -170,7 +170,9 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
     estimate, solve), ``control_min``/``control_max`` (over every plant), ``n_updates``
     (per plant), ``n_plants``, ``noise_std`` (σ_y), ``model_error_std`` (σ_m),
     ``n_fallback`` (failed solves over every loop), ``n_nan_measurements`` (measurements with
-    a non-finite value, every loop: the previous estimate was kept); NS also
+    a non-finite value, every loop: the previous estimate was kept),
+    ``loop_seconds_median`` (wall time of one plant's whole closed loop, plant steps
+    included, median over the main loop's plants: the paper's "MPC simulation time"); NS also
     ``rmse_uncontrolled``, ``tracking_error_uncontrolled`` (the plant at the nodes without
     input) and ``tracking_reduction_pct`` = 100 (1 − tracking_error/uncontrolled);
     Burgers/KdV with the open-loop optimum ``open_loop_rel_l2_<t>`` (the node plants driven
@@ -223,6 +225,7 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
         "n_fallback": float(sum(r.n_fallback() for r in runs)),
         "n_fallback_controlled": float(main.n_fallback()),
         "n_nan_measurements": float(sum(int(r.stacked("nan_measurement").sum()) for r in runs)),
+        "loop_seconds_median": float(np.median([loop.wall_seconds for loop in main.loops])),
     }
     out.update(tracking_summary(exp, main.states()))
     ref = exp.reference_series()
