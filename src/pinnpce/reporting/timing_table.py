@@ -9,8 +9,9 @@ seconds of the job's processes; ``NA`` when the job ended before Snakemake's fir
 that timing metrics are named ``<case>.timing.<stage>_seconds`` and
 ``<case>.timing.<stage>_cpu_seconds`` whatever the Snakefile calls its rules;
 ``<case>.timing.pipeline_seconds`` is the sum over the PINN-PCE-SMPC chain (train,
-project, smpc: the paper's "total execution time"), present only when every stage of the
-chain has a benchmark.
+project, smpc: every closed loop of the smpc rule), present only when every stage of the
+chain has a benchmark; the paper's "total execution time" (one MPC simulation) is compared
+with ``timing.pipeline_one_loop_seconds`` (:mod:`pinnpce.reporting.derived_metrics`).
 
 ``timing.md`` opens with what a user waits for (:func:`run_totals`): the five longest jobs,
 the wall and CPU sums over the benchmarked jobs, and the elapsed wall from the first
