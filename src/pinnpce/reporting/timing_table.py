@@ -282,7 +282,8 @@ def totals_lines(totals: RunTotals) -> list[str]:
         f"({totals.cpu_seconds / 60:.1f} min){cpu_note}; elapsed wall {elapsed}, from the "
         "first job's start to the last job's end (each benchmark file's modification time, "
         "written at the job's end, minus its wall seconds): this run's elapsed time when "
-        "every job ran in one invocation, without Snakemake's start-up and the jobs not "
+        "every job ran in one invocation and the files kept their times (a copy without "
+        "them reads short), without Snakemake's start-up and the jobs not "
         "counted here (in the workflow: this tables job, and the figure jobs); across "
         "invocations it spans them all, pauses included. CPU/wall well below 1 on a "
         "one-thread job: it waited (for a core, or for I/O).", "",
