@@ -126,6 +126,11 @@ class StageSpec:
         outputs: output name -> file name in ``results/<case>/<folder>/`` (per-case) or
             ``results/<folder>/``; per-case stages also write ``metrics``.
         resources: threads, mem_mb, runtime of one job.
+        expected_seconds: case -> the seconds one job of the case took in a measured paper
+            run (wall; CPU where only the stage's CPU total was recorded; ``"*"``: any other
+            case; absent: 0), the cost from which
+            :func:`pinnpce.config.stage_priority` orders the scheduler (longest chain
+            first); a scheduling hint only, never an output.
         folder: the results sub-folder of its outputs.
         inputs: input name -> the upstream output it is (same case).
         conditional: inputs read only under some settings.
@@ -153,6 +158,7 @@ class StageSpec:
     params_note: str = ""
     inputs_note: str = ""
     applies_to: Applicability | None = None
+    expected_seconds: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def output_files(self) -> dict[str, str]:
@@ -187,6 +193,8 @@ STAGE_SPECS: dict[str, StageSpec] = {spec.name: spec for spec in (
         summary="fit the parametric PINN w_θ(x, t, ξ) of the case",
         reads=("pde", "pinn", "quadrature", "seed", "device"),
         outputs={"model": "model.pt", "log_h5": "train_log.h5"},
+        # paper run on 2 cores (8115486): 433 CPU s over the four training jobs
+        expected_seconds={"*": 108},
         resources=Resources(threads=1, mem_mb=4000, runtime=120)),
     StageSpec(
         name="reference", rule="reference", folder="reference",
@@ -217,6 +225,8 @@ STAGE_SPECS: dict[str, StageSpec] = {spec.name: spec for spec in (
         inputs={"model": Upstream("train", "model"), "fields": Upstream("project", "fields"),
                 "reference": Upstream("reference", "fields")},
         outputs={"validation": "validation.h5"},
+        # paper run on 2 cores (8115486): 37 CPU s over the four validate jobs
+        expected_seconds={"*": 9},
         resources=Resources(threads=1, mem_mb=8000, runtime=60)),
     StageSpec(
         name="smpc", rule="smpc", folder="smpc",
@@ -230,6 +240,8 @@ STAGE_SPECS: dict[str, StageSpec] = {spec.name: spec for spec in (
             when="smpc.chance.epsilon_p: budget", applies=_epsilon_from_budget),),
         outputs={"closed_loop": "closed_loop.h5"},
         excludes={"smpc": ("actuators",)},
+        # paper run on 2 cores, quiet (8115486): wall s per job
+        expected_seconds={"burgers": 676, "allen_cahn": 409, "ns": 172, "kdv": 111},
         resources=Resources(threads=1, mem_mb=4000, runtime=60)),
     StageSpec(
         name="baseline", rule="mc_smpc_baseline", folder="baseline",
@@ -253,6 +265,9 @@ STAGE_SPECS: dict[str, StageSpec] = {spec.name: spec for spec in (
             when="the case has actuator shapes (ActuatorShapes) and smpc.actuators.sweep "
                  "is not empty",
             applies=_has_actuator_sweep),
+        # paper run on 2 cores, quiet (8115486): burgers 237 s wall (175 CPU s), the
+        # other sweeps 18 CPU s together
+        expected_seconds={"burgers": 237, "*": 18},
         resources=Resources(threads=1, mem_mb=4000, runtime=240)),
     StageSpec(
         name="figures", rule="figures", folder="figures", per_case=False,
@@ -317,7 +332,8 @@ def check_registry(specs: Mapping[str, StageSpec]) -> None:
 
     Checks: names match keys; unique rules and folders; every ``reads`` entry is a
     section or a global key; every input is an output of an earlier per-case stage;
-    no output is named ``metrics`` by hand; ``drawn_with`` names sections.
+    no output is named ``metrics`` by hand; ``drawn_with`` names sections;
+    ``expected_seconds`` are finite numbers >= 0.
     """
     problems: list[str] = []
     earlier: dict[str, StageSpec] = {}
@@ -335,6 +351,10 @@ def check_registry(specs: Mapping[str, StageSpec]) -> None:
         for piece in spec.excludes:
             if piece not in spec.reads:
                 problems.append(f"{where}: excludes keys of {piece!r}, which it does not read")
+        for case, seconds in spec.expected_seconds.items():
+            if not (isinstance(seconds, (int, float)) and 0 <= seconds < float("inf")):
+                problems.append(f"{where}: expected_seconds[{case!r}] = {seconds!r}; give "
+                                "the measured seconds, a finite number >= 0")
         if spec.per_case and "metrics" in spec.outputs:
             problems.append(f"{where}: 'metrics' is added to every per-case stage; remove it")
         sources = [*spec.inputs.items(), *((c.name, c.source) for c in spec.conditional)]

@@ -341,7 +341,9 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     experiment, δ sweep included) with ``n_fallback_controlled``/``_tightened``/``_untightened``
     (and ``n_fallback_delta_sweep``: the sweep's own loops), ``n_updates_route_<route>``
     (the updates of every closed loop of the experiment that each solver route took,
-    :data:`~pinnpce.smpc.controller.UPDATE_ROUTES` and ``other``); with a δ sweep
+    :data:`~pinnpce.smpc.controller.UPDATE_ROUTES` and ``other``), ``closed_loop_seconds`` and
+    ``loop_seconds_median`` (wall time of the controlled loop, as the measured loop's
+    one-plant median); with a δ sweep
     ``delta_sweep_max_excess`` = max over the swept δ_i of (violation_rate(δ_i) − δ_i)
     (≤ 0: every swept risk level held on the true draws); with a chance
     constraint ``violation_rate`` (tightened) and ``violation_rate_untightened``
@@ -376,6 +378,7 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
         "n_updates": float(len(cl.update_steps)),
         "n_fallback_controlled": float(fallback_count(cl)),
         "closed_loop_seconds": cl.wall_seconds,
+        "loop_seconds_median": cl.wall_seconds,
     }
     if np.isfinite(exp.open_loop_cost):
         out["open_loop_cost"] = exp.open_loop_cost

@@ -174,7 +174,9 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
     ``n_fallback`` (failed solves over every loop), ``n_nan_measurements`` (measurements with
     a non-finite value, every loop: the previous estimate was kept),
     ``n_updates_route_<route>`` (the updates of every loop of the experiment that each solver
-    route took: :data:`~pinnpce.smpc.controller.UPDATE_ROUTES` and ``other``); NS also
+    route took: :data:`~pinnpce.smpc.controller.UPDATE_ROUTES` and ``other``),
+    ``loop_seconds_median`` (wall time of one plant's whole closed loop, plant steps
+    included, median over the main loop's plants: the paper's "MPC simulation time"); NS also
     ``rmse_uncontrolled``, ``tracking_error_uncontrolled`` (the plant at the nodes without
     input) and ``tracking_reduction_pct`` = 100 (1 − tracking_error/uncontrolled);
     Burgers/KdV with the open-loop optimum ``open_loop_rel_l2_<t>`` (the node plants driven
@@ -227,6 +229,7 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
         "n_fallback": float(sum(r.n_fallback() for r in runs)),
         "n_fallback_controlled": float(main.n_fallback()),
         "n_nan_measurements": float(sum(int(r.stacked("nan_measurement").sum()) for r in runs)),
+        "loop_seconds_median": float(np.median([loop.wall_seconds for loop in main.loops])),
     }
     routes = (route for r in runs for loop in r.loops for route in loop.routes)
     out.update({f"n_updates_route_{route}": float(count)
