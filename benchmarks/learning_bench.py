@@ -11,15 +11,16 @@ prior U[−1, 1]; the model coefficients A_k (N_P, n_y) are a synthetic PINN-PCE
 expansion (coefficients decaying like 0.3^k, changing with k). Timed per update, wall
 clock (time.perf_counter), one process, one thread:
 
-* ``bayes``: :func:`~pinnpce.smpc.xi_posterior.update_posterior` (likelihood statistics,
+* ``bayes``: :func:`~pinnpce.smpc.estimation.xi_posterior.update_posterior` (likelihood statistics,
   adaptive grid, Stieltjes, Gauss rule and basis of the posterior) — the issue's "Bayesian
   update itself" (target <= 2 ms median for N_s = 5, P = 2-3, a few hundred grid points,
   n_y up to 256);
 * ``reproject``: node values of a 256-point state at the new nodes and its posterior PCE
-  (:func:`~pinnpce.smpc.reprojection.reproject`);
+  (:func:`~pinnpce.smpc.prediction.reprojection.reproject`);
 * ``quantile_rule``: the posterior's stratified rule for the ``pce`` back-off
-  (:func:`~pinnpce.smpc.chance_quantile.quantile_rule`, 4096 points);
-* ``backoff_pce`` / ``backoff_gaussian``: :func:`~pinnpce.smpc.chance_quantile.chance_backoff`
+  (:func:`~pinnpce.smpc.control.chance_quantile.quantile_rule`, 4096 points);
+* ``backoff_pce`` / ``backoff_gaussian``:
+  :func:`~pinnpce.smpc.control.chance_quantile.chance_backoff`
   for N = 20 steps × q = 4 rows under the posterior: the rows are the re-projected
   state's coefficients at 4 grid points, the steps perturb them;
 * ``backoff_prior_kdv``: the same count of rows under the prior U[−1, 1] with 22 % of them
@@ -40,9 +41,13 @@ import time
 import numpy as np
 
 from pinnpce import pce
-from pinnpce.smpc.chance_quantile import chance_backoff, quantile_rule
-from pinnpce.smpc.reprojection import reproject
-from pinnpce.smpc.xi_posterior import PosteriorSettings, prior_posterior, update_posterior
+from pinnpce.smpc.control.chance_quantile import chance_backoff, quantile_rule
+from pinnpce.smpc.estimation.xi_posterior import (
+    PosteriorSettings,
+    prior_posterior,
+    update_posterior,
+)
+from pinnpce.smpc.prediction.reprojection import reproject
 
 LEGENDRE = pce.get_family("legendre")
 

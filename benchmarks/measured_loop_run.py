@@ -1,6 +1,6 @@
 """The measured-state experiment of one case without its chance-constrained loops (issue 12).
 
-Runs what the ``smpc`` stage runs first (:func:`pinnpce.smpc.measured_experiment.
+Runs what the ``smpc`` stage runs first (:func:`pinnpce.smpc.experiments.measured_experiment.
 run_measured_experiment` with ``constrained=False``: the uncontrolled plants, the main
 measured loop with online learning of ξ, the same loops without learning, the best open-loop
 bound) from ``<results>/<case>/pce/fields.h5`` and ``reference.h5`` (σ_m measured as the
@@ -24,9 +24,9 @@ from paper_run_args import stage_rerun_parser
 from pinnpce.config import artifact_paths, load_config, stage_params
 from pinnpce.io import write_artifact, write_json
 from pinnpce.pdes import CASES
-from pinnpce.smpc.measured_artifact import measured_datasets
-from pinnpce.smpc.measured_experiment import run_measured_experiment
-from pinnpce.smpc.measured_metrics import measured_metrics
+from pinnpce.smpc.experiments.measured_artifact import measured_datasets
+from pinnpce.smpc.experiments.measured_experiment import run_measured_experiment
+from pinnpce.smpc.experiments.measured_metrics import measured_metrics
 from pinnpce.stages.smpc import read_case_fields, resolve_model_error, smpc_settings
 
 

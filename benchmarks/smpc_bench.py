@@ -53,16 +53,16 @@ from pinnpce.io import read_artifact
 from pinnpce.pdes import CASES, get_case, output_grid
 from pinnpce.pdes.base import ClosedForm
 from pinnpce.pdes.base import exact_fields as pdes_exact_fields
-from pinnpce.smpc.baseline import run_baseline
-from pinnpce.smpc.builders import build_setup
-from pinnpce.smpc.closed_loop import closed_loop_cost
-from pinnpce.smpc.closed_loop_artifact import delta_sweep_arrays
-from pinnpce.smpc.experiment import (
+from pinnpce.smpc.experiments.baseline import run_baseline
+from pinnpce.smpc.experiments.builders import build_setup
+from pinnpce.smpc.experiments.closed_loop_artifact import delta_sweep_arrays
+from pinnpce.smpc.experiments.experiment import (
     closed_loop_metrics,
     measured_epsilon,
     run_experiment,
 )
-from pinnpce.smpc.settings import ActuatorSettings, BaselineSettings, SMPCSettings
+from pinnpce.smpc.experiments.settings import ActuatorSettings, BaselineSettings, SMPCSettings
+from pinnpce.smpc.loops.closed_loop import closed_loop_cost
 from pinnpce.solvers.spectral1d import SpectralSolver1D
 from pinnpce.stages.smpc import resolve_epsilon
 
@@ -401,7 +401,7 @@ def _cpu_timed_updates() -> Iterator[list[float]]:
     """Record the process CPU time of every GradientController.solve call (the closed loop's
     updates first, then the open-loop solve): on a shared machine the wall time of an update
     includes waiting for a core, its CPU time does not."""
-    from pinnpce.smpc.gradient_controller import GradientController
+    from pinnpce.smpc.control.gradient_controller import GradientController
 
     seconds: list[float] = []
     original = GradientController.solve

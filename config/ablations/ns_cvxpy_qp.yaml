@@ -1,7 +1,7 @@
 # Ablation: the Navier-Stokes SMPC updates with input bounds only (the paper's controlled loop)
 # solved by cvxpy/CLARABEL on the uncondensed least-squares form (smpc.qp_solver: CLARABEL)
 # instead of the default smpc.qp_solver: dense, the condensed K = N_c = 5 variable QP solved
-# by a numpy primal active-set method (pinnpce.smpc.box_qp). Updates with the chance
+# by a numpy primal active-set method (pinnpce.smpc.control.box_qp). Updates with the chance
 # constraint use CLARABEL in both. The Monte Carlo baseline uses the same solver as the
 # PCE-SMPC, so this ablation also shows how much of the per-update "speedup" is cvxpy
 # overhead on the baseline's 1.5e5-row problem rather than PCE vs Monte Carlo: condensed, the

@@ -11,7 +11,7 @@ import pytest
 from pinnpce.config import fill_section
 from pinnpce.pdes import base, get_case, output_grid
 from pinnpce.pdes.base import CapabilityError, UncertainParameter, require
-from pinnpce.smpc.builders import node_states
+from pinnpce.smpc.experiments.builders import node_states
 from pinnpce.solvers import (
     SpectralNS2D,
     SpectralSolver1D,

@@ -25,7 +25,7 @@ import yaml
 from pinnpce.analysis.settings import DecaySettings, ValidationSettings
 from pinnpce.config import ConfigError, fill_section, global_defaults, load_config
 from pinnpce.pdes import CASES
-from pinnpce.smpc.settings import BaselineSettings, SMPCSettings
+from pinnpce.smpc.experiments.settings import BaselineSettings, SMPCSettings
 from pinnpce.solvers.reference import ReferenceSettings
 from pinnpce.solvers.settings import SettingsError
 
@@ -50,8 +50,8 @@ ALLOWED = {
     ("src/pinnpce/analysis/mc_validation.py", "def run_monte_carlo(family='legendre')"),
     # the measured loop's sensor and posterior API defaults for callers without a config;
     # measured_experiment passes smpc.measurement.interpolation / grid_points explicitly
-    ("src/pinnpce/smpc/measurement.py", "field interpolation = 'linear'"),
-    ("src/pinnpce/smpc/xi_posterior.py", "field grid_points = 256"),
+    ("src/pinnpce/smpc/estimation/measurement.py", "field interpolation = 'linear'"),
+    ("src/pinnpce/smpc/estimation/xi_posterior.py", "field grid_points = 256"),
 }
 
 

@@ -70,7 +70,7 @@ def _closed_loop_1d(path: Path, t_end: float, nx: int = 48, sweep: bool = False)
     datasets.update({"constraint_rows": np.eye(2, nx), "constraint_bounds": np.array([1.5, 2.0]),
                      "constrained_rows_true": rows_true,
                      "constrained_rows_true_untightened": rows_true + 1.0})
-    # the measured-state loop's learning datasets (pinnpce.smpc.measured_artifact)
+    # the measured-state loop's learning datasets (pinnpce.smpc.experiments.measured_artifact)
     xi_true = np.linspace(-0.9, 0.9, 8)
     contraction = np.exp(-np.arange(5.0))
     datasets.update({
@@ -92,7 +92,8 @@ def _closed_loop_1d(path: Path, t_end: float, nx: int = 48, sweep: bool = False)
 
 
 def _actuator_sweep(path: Path, nx: int = 48) -> None:
-    """The actuator_sweep stage's layout (pinnpce.smpc.actuator_sweep.sweep_datasets)."""
+    """The actuator_sweep stage's layout
+    (pinnpce.smpc.experiments.actuator_sweep.sweep_datasets)."""
     x = np.linspace(0.0, 4.0, nx, endpoint=False)
     times = np.array([1.0, 2.0, 3.0])
     counts = np.array([1, 4, 16])

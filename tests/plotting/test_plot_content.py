@@ -172,7 +172,7 @@ def test_speedup_uses_the_same_run_pce_times_and_variant_medians(
 
 def test_per_step_violation_agrees_with_the_smpc_violation_rate() -> None:
     from pinnpce.plotting.violation import per_step_violation
-    from pinnpce.smpc.metrics import violation_rates
+    from pinnpce.smpc.experiments.metrics import violation_rates
 
     rng = np.random.default_rng(3)
     rows = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, -1.0]])

@@ -9,7 +9,7 @@ from typing import Any
 
 from pinnpce.config import fill_section, load_config, merge_configs, stage_params
 from pinnpce.pdes import CASES
-from pinnpce.smpc.settings import BaselineSettings, SMPCSettings
+from pinnpce.smpc.experiments.settings import BaselineSettings, SMPCSettings
 
 PAPER_CONFIG = Path(__file__).resolve().parents[2] / "config" / "config.yaml"
 

@@ -8,7 +8,7 @@ from paper_sections import paper_baseline, paper_params, paper_smpc
 
 from pinnpce.io import read_artifact, write_artifact
 from pinnpce.pdes import get_case
-from pinnpce.smpc.baseline import run_baseline
+from pinnpce.smpc.experiments.baseline import run_baseline
 from pinnpce.stages import baseline as baseline_stage
 
 

@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from pinnpce.smpc.box_qp import BoxQP, solve_box_qp
+from pinnpce.smpc.control.box_qp import BoxQP, solve_box_qp
 
 
 def brute_force(h: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

@@ -14,8 +14,12 @@ from paper_sections import paper_params, paper_smpc
 
 from pinnpce.io import read_artifact, write_artifact
 from pinnpce.pdes import get_case
-from pinnpce.smpc.experiment import closed_loop_metrics, measured_epsilon, run_experiment
-from pinnpce.smpc.problem import ChanceConstraints, measured_output_error
+from pinnpce.smpc.control.problem import ChanceConstraints, measured_output_error
+from pinnpce.smpc.experiments.experiment import (
+    closed_loop_metrics,
+    measured_epsilon,
+    run_experiment,
+)
 from pinnpce.stages import smpc as smpc_stage
 
 BIAS = 0.01  # amplitude offset of the biased NS "PINN" (the node spread of A(5) is ~0.01)

@@ -7,15 +7,19 @@ import pytest
 from scipy.stats import norm
 
 from pinnpce import pce
-from pinnpce.smpc.chance_quantile import (
+from pinnpce.smpc.control.chance_quantile import (
     _stratified_quantile,
     chance_backoff,
     pce_quantile,
     quantile_rule,
     standard_kappa,
 )
-from pinnpce.smpc.problem import ChanceConstraints
-from pinnpce.smpc.xi_posterior import PosteriorSettings, prior_posterior, update_posterior
+from pinnpce.smpc.control.problem import ChanceConstraints
+from pinnpce.smpc.estimation.xi_posterior import (
+    PosteriorSettings,
+    prior_posterior,
+    update_posterior,
+)
 
 SWEEP = [0.01, 0.05, 0.1, 0.2]
 BASIS3 = pce.total_degree(["legendre"], 3)

@@ -10,10 +10,10 @@ from paper_sections import paper_params, paper_smpc
 
 from pinnpce.io import read_artifact, write_artifact
 from pinnpce.pdes import get_case
-from pinnpce.smpc.builders import build_setup
-from pinnpce.smpc.closed_loop import best_open_loop, closed_loop_cost, run_closed_loop
-from pinnpce.smpc.experiment import closed_loop_metrics, run_experiment
-from pinnpce.smpc.gradient_controller import GradientController
+from pinnpce.smpc.control.gradient_controller import GradientController
+from pinnpce.smpc.experiments.builders import build_setup
+from pinnpce.smpc.experiments.experiment import closed_loop_metrics, run_experiment
+from pinnpce.smpc.loops.closed_loop import best_open_loop, closed_loop_cost, run_closed_loop
 from pinnpce.stages import smpc as smpc_stage
 
 

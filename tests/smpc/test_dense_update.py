@@ -13,9 +13,9 @@ import pytest
 from paper_sections import paper_smpc
 
 from pinnpce.pdes import get_case
-from pinnpce.smpc.builders import build_setup
-from pinnpce.smpc.controller import evaluate_plan
-from pinnpce.smpc.qp_controller import DenseUpdate
+from pinnpce.smpc.control.controller import evaluate_plan
+from pinnpce.smpc.control.qp_controller import DenseUpdate
+from pinnpce.smpc.experiments.builders import build_setup
 
 
 def _loop(ctrl, setup, updates: int) -> list:  # noqa: ANN001
@@ -135,7 +135,7 @@ def test_the_dense_update_leaves_cvxpy_out() -> None:
         "from conftest import exact_fields\n"
         "from paper_sections import paper_smpc\n"
         "from pinnpce.pdes import get_case\n"
-        "from pinnpce.smpc.builders import build_setup\n"
+        "from pinnpce.smpc.experiments.builders import build_setup\n"
         "setup = build_setup(get_case('ns'), exact_fields('ns', 8), paper_smpc('ns'))\n"
         "ctrl, plan = setup.controller, None\n"
         "for k in range(5):\n"

@@ -8,10 +8,10 @@ import torch
 from paper_sections import paper_smpc
 
 from pinnpce.pdes import get_case
-from pinnpce.smpc.builders import build_setup
-from pinnpce.smpc.closed_loop import closed_loop_cost, run_closed_loop
-from pinnpce.smpc.gauss_newton import LinearPartHessian, TrackingResiduals
-from pinnpce.smpc.settings import ActuatorSettings
+from pinnpce.smpc.control.gauss_newton import LinearPartHessian, TrackingResiduals
+from pinnpce.smpc.experiments.builders import build_setup
+from pinnpce.smpc.experiments.settings import ActuatorSettings
+from pinnpce.smpc.loops.closed_loop import closed_loop_cost, run_closed_loop
 
 
 def _setup(fields: dict, name: str, actuators: dict | None = None,
@@ -109,7 +109,7 @@ def test_linear_part_hessian_is_the_gauss_newton_hessian_without_flux(kind: str,
     linear = LinearPartHessian(step_map.linear_step())
     h_lin = linear.hessian(7, cost, moments)
     step_map._np["flux"] = 0.0 * step_map._np["flux"]
-    step_map._np.update(__import__("pinnpce.smpc.discretized_map", fromlist=["x"])
+    step_map._np.update(__import__("pinnpce.smpc.prediction.discretized_map", fromlist=["x"])
                         ._stage_transforms(step_map._np, step_map.n_state))
     residuals = TrackingResiduals(step_map, moments, cost, setup.reference(1 + np.arange(7)))
     point = residuals.point(np.zeros((7, step_map.n_inputs)))
@@ -187,7 +187,7 @@ def test_receding_horizon_reuse_is_exact(kdv_fields: dict, monkeypatch: pytest.M
                                          ) -> None:
     """The shifted warm plan's rollout reuses the previous update's steps (counted), and the
     closed loop is bitwise the same as with every rollout stepped afresh."""
-    from pinnpce.smpc.discretized_map import LinearizedRollout
+    from pinnpce.smpc.prediction.discretized_map import LinearizedRollout
 
     def closed_loop() -> tuple[np.ndarray, list[int]]:
         setup = _setup(kdv_fields, "kdv", optimizer="gauss_newton", n_steps=16, update_every=4)
@@ -235,7 +235,7 @@ class _Reaction:
 def test_tangent_and_adjoint_of_a_reaction_nonlinearity_equal_autograd() -> None:
     """The rollout's exact derivatives use the case's g'(u), not the Burgers flux's 2u."""
     from pinnpce.pdes.base import periodic_actuator_shapes
-    from pinnpce.smpc.discretized_map import SpectralStepMap
+    from pinnpce.smpc.prediction.discretized_map import SpectralStepMap
 
     x = np.arange(16) / 16
     rng = np.random.default_rng(6)

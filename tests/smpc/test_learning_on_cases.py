@@ -16,14 +16,18 @@ import pytest
 from pinnpce import pce
 from pinnpce.pdes import get_case
 from pinnpce.pdes.navier_stokes import taylor_green_mode_amplitude
-from pinnpce.smpc.measurement import (
+from pinnpce.smpc.estimation.measurement import (
     FullStateSensors,
     PointSensors,
     TaylorGreenSensors,
     default_noise_std,
     plant_rng,
 )
-from pinnpce.smpc.xi_posterior import PosteriorSettings, prior_posterior, update_posterior
+from pinnpce.smpc.estimation.xi_posterior import (
+    PosteriorSettings,
+    prior_posterior,
+    update_posterior,
+)
 from pinnpce.solvers.spectral1d import SpectralSolver1D
 
 TRUE_XI = np.array([-0.7, 0.1, 0.8])

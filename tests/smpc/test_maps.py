@@ -8,11 +8,11 @@ from paper_sections import paper_smpc
 
 from pinnpce import pce
 from pinnpce.pdes import get_case
-from pinnpce.smpc.amplitude_map import AmplitudeODEMap, TaylorGreenAmplitudeMap
-from pinnpce.smpc.builders import build_setup
-from pinnpce.smpc.moments import PCEMoments, SampleMoments
-from pinnpce.smpc.problem import TrackingCost
-from pinnpce.smpc.shift_map import GalileanShiftMap
+from pinnpce.smpc.control.problem import TrackingCost
+from pinnpce.smpc.experiments.builders import build_setup
+from pinnpce.smpc.prediction.amplitude_map import AmplitudeODEMap, TaylorGreenAmplitudeMap
+from pinnpce.smpc.prediction.moments import PCEMoments, SampleMoments
+from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 from pinnpce.solvers.closed_forms import amplitude_trajectory
 from pinnpce.solvers.spectral1d import SpectralSolver1D
 
@@ -197,7 +197,11 @@ def test_actuator_shapes() -> None:
 
 
 def test_violation_rate_definitions() -> None:
-    from pinnpce.smpc.metrics import amplitude_rmse, integrated_expected_error, violation_rates
+    from pinnpce.smpc.experiments.metrics import (
+        amplitude_rmse,
+        integrated_expected_error,
+        violation_rates,
+    )
 
     rows, bounds = np.array([[1.0, 0.0]]), np.array([1.0])
     samples = np.zeros((3, 4, 2))  # (K, B, n)

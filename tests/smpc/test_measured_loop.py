@@ -7,18 +7,18 @@ import pytest
 from paper_sections import paper_smpc
 
 from pinnpce.pdes import get_case
-from pinnpce.smpc import measured_experiment as measured_module
-from pinnpce.smpc.builders import build_setup
-from pinnpce.smpc.closed_loop import run_closed_loop
-from pinnpce.smpc.measured_artifact import measured_datasets
-from pinnpce.smpc.measured_experiment import (
+from pinnpce.smpc.estimation.measurement import TaylorGreenSensors
+from pinnpce.smpc.experiments import measured_experiment as measured_module
+from pinnpce.smpc.experiments.builders import build_setup
+from pinnpce.smpc.experiments.measured_artifact import measured_datasets
+from pinnpce.smpc.experiments.measured_experiment import (
     measurement_model,
     run_measured_batch,
     run_measured_experiment,
 )
-from pinnpce.smpc.measured_metrics import measured_metrics
-from pinnpce.smpc.measurement import TaylorGreenSensors
-from pinnpce.smpc.settings import ActuatorSettings
+from pinnpce.smpc.experiments.measured_metrics import measured_metrics
+from pinnpce.smpc.experiments.settings import ActuatorSettings
+from pinnpce.smpc.loops.closed_loop import run_closed_loop
 
 NS_SMALL = {"n_true": 4, "n_steps": 30, "open_loop": False,
             "chance": {"delta_sweep": [0.05, 0.2]}}

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pinnpce.pdes.navier_stokes import taylor_green_mode_amplitude
-from pinnpce.smpc.measurement import (
+from pinnpce.smpc.estimation.measurement import (
     FullStateSensors,
     PointSensors,
     TaylorGreenSensors,
@@ -151,7 +151,8 @@ def test_bad_estimate_input_is_refused() -> None:
         estimate_state("offset", z, z, noise_std=0.1)
 
 
-NEW_MODULES = ["chance_quantile", "measurement", "reprojection", "xi_posterior"]
+NEW_MODULES = ["control/chance_quantile", "estimation/measurement", "prediction/reprojection",
+               "estimation/xi_posterior"]
 
 
 @pytest.mark.parametrize("name", NEW_MODULES)

@@ -7,11 +7,11 @@ import pytest
 from paper_sections import paper_smpc
 
 from pinnpce.pdes import get_case
-from pinnpce.smpc.builders import build_setup
-from pinnpce.smpc.closed_loop import closed_loop_cost, run_closed_loop
-from pinnpce.smpc.problem import TrackingCost
-from pinnpce.smpc.projected_newton import projected_newton
-from pinnpce.smpc.settings import UNIFORM_INPUT, ActuatorSettings
+from pinnpce.smpc.control.problem import TrackingCost
+from pinnpce.smpc.control.projected_newton import projected_newton
+from pinnpce.smpc.experiments.builders import build_setup
+from pinnpce.smpc.experiments.settings import UNIFORM_INPUT, ActuatorSettings
+from pinnpce.smpc.loops.closed_loop import closed_loop_cost, run_closed_loop
 
 
 def _setup(fields: dict, name: str, actuators: ActuatorSettings = UNIFORM_INPUT,

@@ -6,9 +6,13 @@ import numpy as np
 import pytest
 
 from pinnpce import pce
-from pinnpce.smpc.moments import PCEMoments
-from pinnpce.smpc.reprojection import anchor_node_states, node_values, reproject
-from pinnpce.smpc.xi_posterior import PosteriorSettings, prior_posterior, update_posterior
+from pinnpce.smpc.estimation.xi_posterior import (
+    PosteriorSettings,
+    prior_posterior,
+    update_posterior,
+)
+from pinnpce.smpc.prediction.moments import PCEMoments
+from pinnpce.smpc.prediction.reprojection import anchor_node_states, node_values, reproject
 
 LEGENDRE = pce.get_family("legendre")
 

@@ -14,12 +14,12 @@ from pinnpce.io import read_artifact, write_artifact
 from pinnpce.pdes import get_case
 from pinnpce.plotting.speedup import fig_speedup_vs_samples, variant_times
 from pinnpce.plotting.violation import fig_violation_rates
-from pinnpce.smpc.baseline import run_baseline, sample_counts
-from pinnpce.smpc.closed_loop_artifact import closed_loop_datasets
-from pinnpce.smpc.experiment import closed_loop_metrics, run_experiment
-from pinnpce.smpc.gradient_controller import GradientController
-from pinnpce.smpc.moments import SampleMoments
-from pinnpce.smpc.problem import ChanceConstraints
+from pinnpce.smpc.control.gradient_controller import GradientController
+from pinnpce.smpc.control.problem import ChanceConstraints
+from pinnpce.smpc.experiments.baseline import run_baseline, sample_counts
+from pinnpce.smpc.experiments.closed_loop_artifact import closed_loop_datasets
+from pinnpce.smpc.experiments.experiment import closed_loop_metrics, run_experiment
+from pinnpce.smpc.prediction.moments import SampleMoments
 from pinnpce.solvers.fd_burgers import UpwindImplicitBurgers
 from pinnpce.stages import baseline as baseline_stage
 

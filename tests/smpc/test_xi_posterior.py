@@ -10,7 +10,7 @@ from scipy.stats import truncnorm
 
 from pinnpce import pce
 from pinnpce.pce.discrete_measure import family_from_recurrence
-from pinnpce.smpc.xi_posterior import (
+from pinnpce.smpc.estimation.xi_posterior import (
     PosteriorSettings,
     posterior_summary,
     prior_posterior,
@@ -220,7 +220,7 @@ def test_ess_fallback_keeps_the_previous_posterior_and_is_logged(caplog) -> None
     sigma = 0.01
     y = measurements(model, LEGENDRE, 0.5, sigma, count=2)
     post = prior_posterior(PosteriorSettings(noise_std=sigma, n_nodes=5, order=3, grid="prior"))
-    with caplog.at_level(logging.WARNING, logger="pinnpce.smpc.xi_posterior"):
+    with caplog.at_level(logging.WARNING, logger="pinnpce.smpc.estimation.xi_posterior"):
         fallen = update_posterior(post, y[0], model)
     assert fallen.n_fallbacks == 1 and fallen.last_event.startswith("fallback: effective")
     assert fallen.mean == post.mean and fallen.statistics is post.statistics

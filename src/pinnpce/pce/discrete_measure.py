@@ -5,7 +5,7 @@ A probability measure on the line given by a fine weighted grid,
     μ_G = Σ_g w_g δ(ξ − ξ_g),   w_g ≥ 0,  Σ_g w_g = 1,
 
 (e.g. the posterior p(ξ | y_0:k) of the SMPC's online learning on a high-order rule,
-:mod:`pinnpce.smpc.xi_posterior`)
+:mod:`pinnpce.smpc.estimation.xi_posterior`)
 has monic recurrence coefficients (the convention of :mod:`pinnpce.pce.families`)
 
     π_{k+1}(ξ) = (ξ − a_k) π_k(ξ) − b_k π_{k−1}(ξ),   b_0 = 1,

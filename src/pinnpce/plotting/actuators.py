@@ -1,7 +1,7 @@
 """fig_actuator_sweep_<case>: tracking against the number of actuators (issue 12, item 4).
 
 Reads ``results/<case>/actuators/actuator_sweep.h5``
-(:func:`pinnpce.smpc.actuator_sweep.sweep_datasets`):
+(:func:`pinnpce.smpc.experiments.actuator_sweep.sweep_datasets`):
 
 * (a) the relative L2 tracking error ‖E[u](τ) − u_ref(τ)‖₂/‖u_ref(τ)‖₂ at each report time τ
   against the number of actuators m (``counts``): the measured-state closed loop

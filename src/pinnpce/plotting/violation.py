@@ -7,7 +7,7 @@ or below δ. That per-step fraction (max over rows) is what panel (a) draws over
 time, for the closed loop with the tightened constraint and the one with the
 nominal (untightened) constraint; the line at δ is what is allowed. Panel (b)
 draws the violation rate, max over steps and rows of that fraction (the smpc
-stage's ``violation_rate``, ``pinnpce.smpc.metrics.violation_rates``), against δ
+stage's ``violation_rate``, ``pinnpce.smpc.experiments.metrics.violation_rates``), against δ
 with the diagonal rate = δ.
 
 Input: the ``closed_loop`` artifact (``results/<case>/smpc/closed_loop.h5``,

@@ -80,7 +80,7 @@ SUM_METRICS: dict[str, list[tuple[str, float]]] = {
 }
 OPTIONAL_TERMS = ("mc_smpc.offline_seconds_a",)
 
-#: The Monte Carlo SMPC baseline variants (pinnpce.smpc.baseline) and whether each one
+#: The Monte Carlo SMPC baseline variants (pinnpce.smpc.experiments.baseline) and whether each one
 #: samples the trained PINN-PCE (so needs its training and projection offline).
 VARIANTS = {"a": False, "b": True, "c": True}
 

@@ -42,8 +42,8 @@ RULE_ALIASES = {
 #: The stages whose wall times add up to the PINN-PCE-SMPC end-to-end time.
 PIPELINE_STAGES = ("train", "project", "smpc")
 
-#: Monte Carlo baseline variants (pinnpce.smpc.baseline), their online-speedup metric and
-#: what they are.
+#: Monte Carlo baseline variants (pinnpce.smpc.experiments.baseline), their online-speedup
+#: metric and what they are.
 VARIANT_ROWS = (
     ("a", "smpc.speedup_online", "the paper's solvers per sample"),
     ("b", "smpc.speedup_same_predictor", "the PINN-PCE's own predictor over the samples"),

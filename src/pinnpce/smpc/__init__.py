@@ -16,17 +16,17 @@ Algorithm alg:pinn_pce_smpc as a library:
   (eq. smpc_input), :class:`ChanceConstraints` (eq. smpc_chance_tightened),
   :class:`MoveBlocking` (eq. NS_SMPC_cost);
 * solvers: :class:`QPController` (affine maps: the condensed bound-only QP by an active-set
-  method, :class:`~pinnpce.smpc.box_qp.BoxQP`, or cvxpy QP/SOCP, CLARABEL;
-  :mod:`~pinnpce.smpc.qp_controller`) and :class:`GradientController` (scipy L-BFGS-B /
-  SLSQP, the projected Newton update of :mod:`~pinnpce.smpc.projected_newton` (shift map),
-  or the Gauss–Newton update of :mod:`~pinnpce.smpc.gauss_newton`;
-  :mod:`~pinnpce.smpc.gradient_controller`);
+  method, :class:`~pinnpce.smpc.control.box_qp.BoxQP`, or cvxpy QP/SOCP, CLARABEL;
+  :mod:`~pinnpce.smpc.control.qp_controller`) and :class:`GradientController` (scipy L-BFGS-B /
+  SLSQP, the projected Newton update of :mod:`~pinnpce.smpc.control.projected_newton` (shift map),
+  or the Gauss–Newton update of :mod:`~pinnpce.smpc.control.gauss_newton`;
+  :mod:`~pinnpce.smpc.control.gradient_controller`);
 * closed loop: :func:`run_closed_loop` against a plant (:class:`AmplitudePlant`,
   :class:`SpectralPlant`), :func:`best_open_loop`;
 * settings: :class:`SMPCSettings`, :class:`BaselineSettings` (the validated sections);
 * per-case assembly and the experiment of the ``smpc`` stage:
   :func:`build_setup`, :func:`run_experiment`, the artifact
-  :func:`~pinnpce.smpc.closed_loop_artifact.closed_loop_datasets`; the Monte Carlo
+  :func:`~pinnpce.smpc.experiments.closed_loop_artifact.closed_loop_datasets`; the Monte Carlo
   baseline :func:`run_baseline`.
 
 Importing this package does not import torch: only :class:`SpectralStepMap` (the
@@ -35,21 +35,24 @@ Importing this package does not import torch: only :class:`SpectralStepMap` (the
 
 from typing import Any
 
-from pinnpce.smpc.amplitude_map import TaylorGreenAmplitudeMap
-from pinnpce.smpc.baseline import BaselineResult, run_baseline
-from pinnpce.smpc.builders import SMPCSetup, build_setup
-from pinnpce.smpc.closed_loop import (
+from pinnpce.smpc.control.controller import SolveResult
+from pinnpce.smpc.control.gradient_controller import GradientController
+from pinnpce.smpc.control.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
+from pinnpce.smpc.control.qp_controller import QPController
+from pinnpce.smpc.experiments.baseline import BaselineResult, run_baseline
+from pinnpce.smpc.experiments.builders import SMPCSetup, build_setup
+from pinnpce.smpc.experiments.experiment import Experiment, run_experiment
+from pinnpce.smpc.experiments.settings import BaselineSettings, SMPCSettings
+from pinnpce.smpc.loops.closed_loop import (
     ClosedLoopResult,
     best_open_loop,
     closed_loop_cost,
     run_closed_loop,
 )
-from pinnpce.smpc.controller import SolveResult
-from pinnpce.smpc.experiment import Experiment, run_experiment
-from pinnpce.smpc.gradient_controller import GradientController
-from pinnpce.smpc.moments import MomentMap, PCEMoments, ProjectionMoments, SampleMoments
-from pinnpce.smpc.plant import AmplitudePlant, SpectralPlant
-from pinnpce.smpc.predictor import (
+from pinnpce.smpc.loops.plant import AmplitudePlant, SpectralPlant
+from pinnpce.smpc.prediction.amplitude_map import TaylorGreenAmplitudeMap
+from pinnpce.smpc.prediction.moments import MomentMap, PCEMoments, ProjectionMoments, SampleMoments
+from pinnpce.smpc.prediction.predictor import (
     AffineMap,
     FusedObjectiveMap,
     GaussNewtonHessianMap,
@@ -59,10 +62,7 @@ from pinnpce.smpc.predictor import (
     PredictedMoments,
     RowsJacobianMap,
 )
-from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
-from pinnpce.smpc.qp_controller import QPController
-from pinnpce.smpc.settings import BaselineSettings, SMPCSettings
-from pinnpce.smpc.shift_map import GalileanShiftMap
+from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
 __all__ = [
     "AffineMap", "AmplitudePlant", "BaselineResult", "BaselineSettings", "ChanceConstraints",
@@ -79,7 +79,7 @@ __all__ = [
 def __getattr__(name: str) -> Any:
     """``SpectralStepMap`` on first use (its module imports torch)."""
     if name == "SpectralStepMap":
-        from pinnpce.smpc.discretized_map import SpectralStepMap
+        from pinnpce.smpc.prediction.discretized_map import SpectralStepMap
 
         return SpectralStepMap
     raise AttributeError(f"module 'pinnpce.smpc' has no attribute {name!r}")

@@ -5,7 +5,7 @@ The defaults of every section live in ONE place, its schema
 paper's per-case values. A stage fills its section with the schema's defaults
 (:func:`pinnpce.config.fill_section`) and turns it into the settings dataclass of the
 library package that uses it (:class:`pinnpce.solvers.reference.ReferenceSettings`,
-``pinnpce.smpc.settings``, ``pinnpce.analysis.settings``). The dataclasses hold no
+``pinnpce.smpc.experiments.settings``, ``pinnpce.analysis.settings``). The dataclasses hold no
 default values of their own: :func:`settings_from_section` refuses a section with a key
 missing, naming it (so no default is written twice), and an unknown key, naming the
 closest accepted one.

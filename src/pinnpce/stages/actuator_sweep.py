@@ -6,8 +6,8 @@ it, not the ``smpc`` rule; inputs ``fields`` (``results/<case>/pce/fields.h5``) 
 ``reference`` (``results/<case>/reference/reference.h5``, read for σ_m when
 ``smpc.measurement.model_error_std: measured``); outputs ``sweep``
 (``results/<case>/actuators/actuator_sweep.h5``, kind ``actuator_sweep``, layout
-:func:`pinnpce.smpc.actuator_sweep.sweep_datasets`) and ``metrics``
-(``<case>.actuators.m<count>.*``, :func:`pinnpce.smpc.actuator_sweep.sweep_metrics`).
+:func:`pinnpce.smpc.experiments.actuator_sweep.sweep_datasets`) and ``metrics``
+(``<case>.actuators.m<count>.*``, :func:`pinnpce.smpc.experiments.actuator_sweep.sweep_metrics`).
 
 A case without actuator shapes (NS) or with an empty ``smpc.actuators.sweep`` writes an
 artifact with no actuator sets (its attr ``note`` says why) and no metrics.
@@ -21,7 +21,11 @@ from typing import Any
 from pinnpce.config import global_param
 from pinnpce.io import write_artifact, write_json
 from pinnpce.pdes.base import ActuatorShapes
-from pinnpce.smpc.actuator_sweep import run_actuator_sweep, sweep_datasets, sweep_metrics
+from pinnpce.smpc.experiments.actuator_sweep import (
+    run_actuator_sweep,
+    sweep_datasets,
+    sweep_metrics,
+)
 from pinnpce.stages.smpc import (
     close_stage_logging,
     read_case_fields,

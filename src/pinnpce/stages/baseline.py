@@ -5,7 +5,7 @@ params: ``{pde, pce, smpc, baseline, seed}``; input ``fields``
 (``results/<case>/baseline/mc_smpc.h5``, kind ``mc_smpc``) and ``metrics``
 (``<case>.mc_smpc.*`` and the speedups ``<case>.smpc.speedup_online`` (against
 variant a), ``<case>.smpc.speedup_same_predictor`` (b), ``<case>.smpc.speedup_precomputed``
-(c); definitions in :meth:`pinnpce.smpc.baseline.BaselineResult.metrics`).
+(c); definitions in :meth:`pinnpce.smpc.experiments.baseline.BaselineResult.metrics`).
 
 ``mc_smpc.h5`` layout: ``n_samples (k,)`` the ascending sample counts of the sweep
 (``baseline.sample_counts`` ∪ {``mc_samples``}), per variant v ``solve_ms_median_<v> (k,)``
@@ -27,8 +27,8 @@ import numpy as np
 
 from pinnpce.config import fill_section, global_param
 from pinnpce.io import write_artifact, write_json
-from pinnpce.smpc.baseline import run_baseline
-from pinnpce.smpc.settings import BaselineSettings
+from pinnpce.smpc.experiments.baseline import run_baseline
+from pinnpce.smpc.experiments.settings import BaselineSettings
 from pinnpce.stages.smpc import close_stage_logging, read_case_fields, smpc_settings, stage_logging
 
 __all__ = ["run"]

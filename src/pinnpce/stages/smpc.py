@@ -12,12 +12,12 @@ input too, :func:`pinnpce.config.conditional_inputs`); outputs ``closed_loop``
 (``results/<case>/smpc/closed_loop.h5``, kind ``closed_loop``) and ``metrics``.
 
 ``smpc.feedback: measured`` (the default): one measured-state closed loop per plant, with
-online learning of ξ (:func:`pinnpce.smpc.measured_experiment.run_measured_experiment`;
+online learning of ξ (:func:`pinnpce.smpc.experiments.measured_experiment.run_measured_experiment`;
 metrics ``<case>.smpc.*`` and ``<case>.smpc_learning.*``,
-:func:`pinnpce.smpc.measured_metrics.measured_metrics`; the artifact
-:func:`pinnpce.smpc.measured_artifact.measured_datasets`). ``smpc.feedback: none``: the
-paper-verification loop (:func:`pinnpce.smpc.experiment.run_experiment`, metrics
-:func:`pinnpce.smpc.experiment.closed_loop_metrics`, the layout below). Either way, with
+:func:`pinnpce.smpc.experiments.measured_metrics.measured_metrics`; the artifact
+:func:`pinnpce.smpc.experiments.measured_artifact.measured_datasets`). ``smpc.feedback: none``: the
+paper-verification loop (:func:`pinnpce.smpc.experiments.experiment.run_experiment`, metrics
+:func:`pinnpce.smpc.experiments.experiment.closed_loop_metrics`, the layout below). Either way, with
 ``smpc.verification`` (default true) also ``<case>.smpc_verification.*``: the
 paper-verification loop with the node states replaced by the closed-form solution at
 the nodes, the paper's "independent PCE-SMPC verification calculation" (NS and Burgers).
@@ -56,8 +56,8 @@ quadrature over the plant simulated at the N_s PCE nodes):
   ``smpc.chance.delta`` is reused), ``violation_rate_untightened (n_δ,)`` (the nominal
   constraint C μ ≤ b does not depend on δ: its one run, repeated), ``violation_rate_pooled
   (n_δ,)``, ``delta_sweep_solve_ms_median (n_δ,)``
-  (:func:`pinnpce.smpc.closed_loop_artifact.delta_sweep_arrays`; the whole layout:
-  :func:`pinnpce.smpc.closed_loop_artifact.closed_loop_datasets`).
+  (:func:`pinnpce.smpc.experiments.closed_loop_artifact.delta_sweep_arrays`; the whole layout:
+  :func:`pinnpce.smpc.experiments.closed_loop_artifact.closed_loop_datasets`).
 
 attrs: ``case, dt, n_steps, update_every, horizon, n_plant_samples, solve_ms_median,
 settings`` (the resolved smpc section), and with constraints ``delta``,
@@ -80,22 +80,22 @@ import numpy as np
 from pinnpce.config import fill_section, global_param
 from pinnpce.io import Artifact, read_artifact, write_artifact, write_json
 from pinnpce.pdes import PDECase, get_case
-from pinnpce.smpc.builders import build_setup, node_states
-from pinnpce.smpc.closed_loop_artifact import closed_loop_datasets
-from pinnpce.smpc.experiment import (
+from pinnpce.smpc.experiments.builders import build_setup, node_states
+from pinnpce.smpc.experiments.closed_loop_artifact import closed_loop_datasets
+from pinnpce.smpc.experiments.experiment import (
     closed_loop_metrics,
     measured_epsilon,
     run_experiment,
     verification_fields,
 )
-from pinnpce.smpc.measured_artifact import measured_datasets
-from pinnpce.smpc.measured_experiment import (
+from pinnpce.smpc.experiments.measured_artifact import measured_datasets
+from pinnpce.smpc.experiments.measured_experiment import (
     make_sensors,
     measured_model_error,
     run_measured_experiment,
 )
-from pinnpce.smpc.measured_metrics import measured_metrics
-from pinnpce.smpc.settings import SMPCSettings
+from pinnpce.smpc.experiments.measured_metrics import measured_metrics
+from pinnpce.smpc.experiments.settings import SMPCSettings
 
 __all__ = [
     "run",
@@ -205,8 +205,8 @@ def aligned_reference(fields: Artifact, reference: Artifact) -> dict[str, np.nda
 
 
 def smpc_settings(case: str, params: dict[str, Any]) -> SMPCSettings:
-    """The stage's :class:`~pinnpce.smpc.settings.SMPCSettings`: ``params["smpc"]`` validated
-    and filled with the schema's defaults (:func:`pinnpce.config.fill_section`)."""
+    """The stage's :class:`~pinnpce.smpc.experiments.settings.SMPCSettings`: ``params["smpc"]``
+    validated and filled with the schema's defaults (:func:`pinnpce.config.fill_section`)."""
     return SMPCSettings.from_section(
         fill_section("smpc", params.get("smpc"), where=f"{case}.smpc"), f"{case}.smpc")
 
@@ -228,7 +228,7 @@ def resolve_epsilon(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: PDECa
       every grid translation, since its prediction is a translate of the uncontrolled
       field), z_PINN the predictor's node states from ``fields`` and z_ref the
       reference solver's node states from the input ``reference``
-      (:func:`aligned_reference`, :func:`pinnpce.smpc.experiment.measured_epsilon`).
+      (:func:`aligned_reference`, :func:`pinnpce.smpc.experiments.experiment.measured_epsilon`).
 
     Returns (ε_P: None for unset, a float, or (q,); info: ``{"epsilon_p_source": ...}``
     plus, for ``measured``, ``epsilon_p_untranslated`` (q,)).
@@ -269,7 +269,7 @@ def resolve_model_error(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: P
                         fields: Artifact) -> float | None:
     """σ_m of ``smpc.measurement.model_error_std``: the number, or for ``measured`` the max
     over the Gauss nodes, the fields' times and the sensor outputs of |surrogate − reference|
-    (:func:`pinnpce.smpc.measured_experiment.measured_model_error`; needs the input
+    (:func:`pinnpce.smpc.experiments.measured_experiment.measured_model_error`; needs the input
     ``reference``)."""
     value = smpc.measurement.model_error_std
     if not isinstance(value, str):

@@ -1,5 +1,5 @@
 # <case>.smpc: the PINN-PCE SMPC closed loop (pinnpce.stages.smpc, settings
-# pinnpce.smpc.settings.SMPCSettings). Defaults below are generic; the paper's per-case values
+# pinnpce.smpc.experiments.settings.SMPCSettings). Defaults below are generic; the paper's per-case values
 # (horizon, update_every, input weight, bounds, chance constraint, report times) are in
 # config/config.yaml. horizon and input_weight have no generic value: every case sets them.
 $schema: "https://json-schema.org/draft/2020-12/schema"
@@ -15,7 +15,7 @@ properties:
     type: string
     enum: [CLARABEL, OSQP, SCS, dense]
     default: dense
-    description: "solver of the QP controller: a cvxpy solver (OSQP cannot take the tightened cone constraint), or dense: the condensed problem (K = N_c m free moves) by a numpy active-set method for updates with input bounds only (pinnpce.smpc.box_qp), CLARABEL where a chance constraint is set; the Monte Carlo baseline uses the same solver"
+    description: "solver of the QP controller: a cvxpy solver (OSQP cannot take the tightened cone constraint), or dense: the condensed problem (K = N_c m free moves) by a numpy active-set method for updates with input bounds only (pinnpce.smpc.control.box_qp), CLARABEL where a chance constraint is set; the Monte Carlo baseline uses the same solver"
   horizon:
     type: integer
     minimum: 1
@@ -187,7 +187,7 @@ properties:
   measurement:
     type: object
     default: {}
-    description: "sensors, noise and state estimate of the measured-state loop (smpc.feedback: measured; pinnpce.smpc.measurement, pinnpce.smpc.measured_loop)"
+    description: "sensors, noise and state estimate of the measured-state loop (smpc.feedback: measured; pinnpce.smpc.estimation.measurement, pinnpce.smpc.loops.measured_loop)"
     properties:
       sensors:
         type: string
@@ -219,7 +219,7 @@ properties:
         type: string
         enum: [auto, measured, blend, offset]
         default: auto
-        description: "state estimate from each measurement (pinnpce.smpc.measurement.estimate_state): measured (the measurement itself; full sensors), blend (per value the scalar Kalman update of the surrogate's prediction), offset (point sensors: the prediction corrected by a constant, or correction_modes Fourier modes, fitted to the sensors); auto = offset for Burgers/KdV (full or point sensors), measured for NS (the projected amplitude)"
+        description: "state estimate from each measurement (pinnpce.smpc.estimation.measurement.estimate_state): measured (the measurement itself; full sensors), blend (per value the scalar Kalman update of the surrogate's prediction), offset (point sensors: the prediction corrected by a constant, or correction_modes Fourier modes, fitted to the sensors); auto = offset for Burgers/KdV (full or point sensors), measured for NS (the projected amplitude)"
       correction_modes:
         type: [integer, "null"]
         minimum: 0
@@ -228,7 +228,7 @@ properties:
       learning:
         type: boolean
         default: true
-        description: "learn xi online (p(xi | y_0:k) through the PINN-PCE surrogate, pinnpce.smpc.xi_posterior) and predict with the posterior's N_s-point Gauss rule and orthonormal basis; also runs the same loop without learning for comparison (metrics <case>.smpc_learning.*)"
+        description: "learn xi online (p(xi | y_0:k) through the PINN-PCE surrogate, pinnpce.smpc.estimation.xi_posterior) and predict with the posterior's N_s-point Gauss rule and orthonormal basis; also runs the same loop without learning for comparison (metrics <case>.smpc_learning.*)"
       model_error_std:
         anyOf:
           - {type: number, minimum: 0}
@@ -283,7 +283,7 @@ properties:
         type: string
         enum: [gaussian, cantelli, pce]
         default: pce
-        description: "back-off m of the tightening C mu + m + ||C|| eps_P <= b (pinnpce.smpc.chance_quantile): pce (default) the (1 - delta) quantile of the row's own expansion C (z(xi) - mu) under the measure of xi the moments use (the prior U[-1, 1], or the posterior of the learning loop): exact for rows monotone in xi (certified by Bernstein coefficients), else a 4096-point stratified quantile; gaussian Phi^-1(1 - delta) sqrt(C Sigma C^T) (eq. smpc_chance_tightened; under-covers a response affine in a uniform xi when delta > ~0.08); cantelli sqrt((1 - delta)/delta) sqrt(C Sigma C^T) (one-sided Chebyshev, any distribution, more conservative)"
+        description: "back-off m of the tightening C mu + m + ||C|| eps_P <= b (pinnpce.smpc.control.chance_quantile): pce (default) the (1 - delta) quantile of the row's own expansion C (z(xi) - mu) under the measure of xi the moments use (the prior U[-1, 1], or the posterior of the learning loop): exact for rows monotone in xi (certified by Bernstein coefficients), else a 4096-point stratified quantile; gaussian Phi^-1(1 - delta) sqrt(C Sigma C^T) (eq. smpc_chance_tightened; under-covers a response affine in a uniform xi when delta > ~0.08); cantelli sqrt((1 - delta)/delta) sqrt(C Sigma C^T) (one-sided Chebyshev, any distribution, more conservative)"
       epsilon_p:
         anyOf:
           - {type: number, minimum: 0}

@@ -1,6 +1,6 @@
 """The ``closed_loop`` artifact (``results/<case>/smpc/closed_loop.h5``): its datasets and attrs.
 
-:func:`closed_loop_datasets` lays an :class:`~pinnpce.smpc.experiment.Experiment` out as
+:func:`closed_loop_datasets` lays an :class:`~pinnpce.smpc.experiments.experiment.Experiment` out as
 the artifact the ``smpc`` stage writes (the layout is documented in
 :mod:`pinnpce.stages.smpc` and docs/INTERFACES.md): grid, applied inputs, per-update
 solver events (:func:`update_events`), the controller's moments, the plant's quadrature
@@ -16,11 +16,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from pinnpce.pdes.base import AmplitudeMode
-from pinnpce.smpc.closed_loop import fallback_count
-from pinnpce.smpc.metrics import integrated_expected_error, violation_rates
+from pinnpce.smpc.experiments.metrics import integrated_expected_error, violation_rates
+from pinnpce.smpc.loops.closed_loop import fallback_count
 
 if TYPE_CHECKING:
-    from pinnpce.smpc.experiment import Experiment
+    from pinnpce.smpc.experiments.experiment import Experiment
 
 __all__ = ["CONSTRAINED_SUFFIX", "closed_loop_datasets", "update_events", "delta_sweep_arrays"]
 
@@ -134,7 +134,8 @@ def delta_sweep_arrays(exp: Experiment) -> dict[str, np.ndarray]:
     ``delta_sweep_n_fallback (n_δ,)`` (failed solves of each δ's closed loop).
 
     violation_rate[i]: max over steps t_1..t_K and rows j of the fraction of the B true
-    draws with C_j z_k > b_j (:func:`~pinnpce.smpc.metrics.violation_rates`, ``max_step``)
+    draws with C_j z_k > b_j (:func:`~pinnpce.smpc.experiments.metrics.violation_rates`,
+    ``max_step``)
     in the closed loop tightened at δ_i; violation_rate_untightened[i]: the same for the
     nominal constraint C μ ≤ b, which does not depend on δ (one run, repeated).
     """

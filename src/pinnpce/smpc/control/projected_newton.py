@@ -7,7 +7,7 @@ quadratic model
     min_d  gᵀd + ½ dᵀ H d   subject to   l − θ ≤ d ≤ u − θ
 
 (a Cholesky solve without bounds; the dense active-set method of
-:mod:`pinnpce.smpc.box_qp` with bounds, warm-started from the working set of the
+:mod:`pinnpce.smpc.control.box_qp` with bounds, warm-started from the working set of the
 variables θ holds at a bound), then takes θ ← θ + αd with Armijo backtracking on the
 true J (α = 1, ½, ¼, …; the step stays in the box for every α ≤ 1 since the box is
 convex). It stops when the model's predicted decrease −(gᵀd + ½dᵀHd) is at most
@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from pinnpce.smpc.box_qp import BoxQP
+from pinnpce.smpc.control.box_qp import BoxQP
 
 __all__ = ["NewtonResult", "projected_newton"]
 
@@ -51,7 +51,7 @@ class NewtonResult:
 
 class _Model:
     """The quadratic model of one Newton iteration: H (positive definite), its Cholesky factor
-    and, with bounds, the box QP of H (:class:`~pinnpce.smpc.box_qp.BoxQP`)."""
+    and, with bounds, the box QP of H (:class:`~pinnpce.smpc.control.box_qp.BoxQP`)."""
 
     def __init__(self, h: np.ndarray, factor: np.ndarray, bounded: bool) -> None:
         self.h, self.factor, self.bounded = h, factor, bounded

@@ -27,7 +27,7 @@ computation to round-off, tests/smpc/test_shift_map.py).
 
 The same identity makes the cost separable in the two kinematic variables of each step
 (:class:`ShiftObjective`, the projected Newton update of
-:mod:`pinnpce.smpc.projected_newton`): the mode k = 0 carries the offset only, the modes
+:mod:`pinnpce.smpc.control.projected_newton`): the mode k = 0 carries the offset only, the modes
 k ≥ 1 the translation only, so J is a quadratic in s plus, per step, a trigonometric
 polynomial T_i(X_i) whose value and first two derivatives come from one table of phases,
 and the exact Hessian in the inputs is Sᵀ D_s S + Xvᵀ diag(T_i'') Xv + 2R.
@@ -189,7 +189,8 @@ class GalileanShiftMap:
     def tracking_objective(
         self, v: np.ndarray, reference: np.ndarray, cost: object, moments: object
     ) -> tuple[float, np.ndarray]:
-        """J(v) of :class:`~pinnpce.smpc.problem.TrackingCost` and ∂J/∂v (N, 1), by Parseval.
+        """J(v) of :class:`~pinnpce.smpc.control.problem.TrackingCost` and ∂J/∂v (N, 1), by
+        Parseval.
 
         J = Σ_i w_i q ‖μ_i − r_i‖² + ρ Σ_i w_i q Σ_α ‖d_{α,i}‖² + Σ_i R v_i², with
         μ_i = s_i + m̃_i(x − X_i) and Σ_x f(x)² = (1/n) Σ_k ω_k |f̂_k|² (ω = 1 at k = 0 and

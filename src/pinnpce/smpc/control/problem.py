@@ -20,7 +20,7 @@ Chance constraints P[C_j z_i ≤ b_j] ≥ 1 − δ_j, i = 1..N, in the tightened
     g_{ij} = C_j μ_i + m_{ij} + ‖C_j‖ ε_P − b_j ≤ 0,
 
 with the back-off m_{ij} = κ_j σ_{ij} (σ_{ij}² = C_j Σ_i C_jᵀ) of ``smpc.chance.quantile``
-(:mod:`pinnpce.smpc.chance_quantile`): ``gaussian`` κ = Φ⁻¹(1 − δ_j) (the paper),
+(:mod:`pinnpce.smpc.control.chance_quantile`): ``gaussian`` κ = Φ⁻¹(1 − δ_j) (the paper),
 ``cantelli`` κ = √((1 − δ_j)/δ_j), or ``pce``: m_{ij} the (1 − δ_j) quantile of the row's
 own expansion C_j (z_i(ξ) − μ_i) under the measure of ξ the moments are taken over (the
 prior, or the posterior of the learning loop: :attr:`ChanceConstraints.rule`), so that
@@ -41,7 +41,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.stats import norm
 
-from pinnpce.smpc.chance_quantile import (
+from pinnpce.smpc.control.chance_quantile import (
     Backoff,
     QuantileRule,
     chance_backoff,
@@ -210,7 +210,7 @@ class ChanceConstraints:
     ``epsilon_p``: one bound for every row or one per row (q,), in state units; the
     margin of row j is ‖C_j‖₂ ε_{P,j}. ``quantile_kind``: the back-off of the module
     docstring (``gaussian``, ``cantelli`` or ``pce``); ``rule``: the
-    :class:`~pinnpce.smpc.chance_quantile.QuantileRule` of the measure of ξ and the basis
+    :class:`~pinnpce.smpc.control.chance_quantile.QuantileRule` of the measure of ξ and the basis
     of the moments (``pce`` only; :meth:`with_rule`, e.g. once per update of the posterior).
     """
 
@@ -277,7 +277,7 @@ class ChanceConstraints:
 
     def backoff(self, row_dev: np.ndarray) -> Backoff:
         """The back-off m_ij (module docstring) of C d_α ``row_dev (N, n_dev, q)``, with its
-        gradient (:class:`~pinnpce.smpc.chance_quantile.Backoff`; zero when not tightened).
+        gradient (:class:`~pinnpce.smpc.control.chance_quantile.Backoff`; zero when not tightened).
 
         Raises:
             ValueError: ``pce`` without a :attr:`rule`.

@@ -1,6 +1,6 @@
 """Assemble an SMPC problem for a case from the PINN-PCE fields and its :class:`SMPCSettings`.
 
-The settings are the validated ``<case>.smpc`` section (:mod:`pinnpce.smpc.settings`;
+The settings are the validated ``<case>.smpc`` section (:mod:`pinnpce.smpc.experiments.settings`;
 defaults in its schema, the paper's per-case values in ``config/config.yaml``:
 Burgers (sec:case2) Δt = 0.02, 250 steps, re-solve every 4, N = 100, λ = 0.01, no input
 bound; KdV (sec:case1) Δt = 0.02, 100 steps, every 5, N = 20, λ = 0.01, |U| ≤ 5;
@@ -44,16 +44,16 @@ from pinnpce.pdes.base import (
     PDECase,
     require,
 )
-from pinnpce.smpc.amplitude_map import AmplitudeODEMap, TaylorGreenAmplitudeMap
-from pinnpce.smpc.chance_quantile import quantile_rule
-from pinnpce.smpc.gradient_controller import GradientController
-from pinnpce.smpc.moments import PCEMoments
-from pinnpce.smpc.plant import AmplitudePlant, SpectralPlant
-from pinnpce.smpc.predictor import AffineMap, MomentPredictor
-from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
-from pinnpce.smpc.qp_controller import QPController
-from pinnpce.smpc.settings import ActuatorSettings, SMPCSettings
-from pinnpce.smpc.shift_map import GalileanShiftMap
+from pinnpce.smpc.control.chance_quantile import quantile_rule
+from pinnpce.smpc.control.gradient_controller import GradientController
+from pinnpce.smpc.control.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
+from pinnpce.smpc.control.qp_controller import QPController
+from pinnpce.smpc.experiments.settings import ActuatorSettings, SMPCSettings
+from pinnpce.smpc.loops.plant import AmplitudePlant, SpectralPlant
+from pinnpce.smpc.prediction.amplitude_map import AmplitudeODEMap, TaylorGreenAmplitudeMap
+from pinnpce.smpc.prediction.moments import PCEMoments
+from pinnpce.smpc.prediction.predictor import AffineMap, MomentPredictor
+from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
 __all__ = ["SMPCSetup", "build_setup", "node_states", "mode_indices", "amplitude_map_kind",
            "surrogate_model_map"]
@@ -252,7 +252,7 @@ def build_setup(
             shift = require(case, GalileanShift, "smpc.map: surrogate (the shift map)")
             step_map = GalileanShiftMap(states, case.lengths[0], shift.galilean_speed, dt)
         elif kind_map == "discretized":
-            from pinnpce.smpc.discretized_map import SpectralStepMap  # torch: only here
+            from pinnpce.smpc.prediction.discretized_map import SpectralStepMap  # torch: only here
 
             step_map = SpectralStepMap(case, states[:, 0], nu_nodes, shapes, dt,
                                        int(settings.map_substeps), n_times=t.size,

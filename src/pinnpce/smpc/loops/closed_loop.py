@@ -8,7 +8,7 @@ of line 10: the node states advanced by the surrogate with the applied
 inputs, as the paper does; the plant's ξ is unknown to the controller), and
 the next update is warm-started from the plan shifted by r steps.
 
-:mod:`pinnpce.smpc.measured_loop` is the measured-state alternative (``smpc.feedback:
+:mod:`pinnpce.smpc.loops.measured_loop` is the measured-state alternative (``smpc.feedback:
 measured``, the default): one loop per plant, the state measured at every update.
 
 :func:`best_open_loop` solves the same cost over the whole horizon at once
@@ -28,9 +28,9 @@ from typing import Any
 import numpy as np
 
 from pinnpce.progress import Progress
-from pinnpce.smpc.controller import SolveResult
-from pinnpce.smpc.gradient_controller import GradientController
-from pinnpce.smpc.qp_controller import QPController
+from pinnpce.smpc.control.controller import SolveResult
+from pinnpce.smpc.control.gradient_controller import GradientController
+from pinnpce.smpc.control.qp_controller import QPController
 
 __all__ = ["ClosedLoopResult", "run_closed_loop", "closed_loop_cost", "best_open_loop",
            "fallback_count"]
@@ -208,7 +208,7 @@ def best_open_loop(
     (no move blocking, terminal weight 1). The map is reset before and after.
     ``warm``: ``(K', m)`` the optimizer's start (padded with its last move; None: cold).
     """
-    from pinnpce.smpc.problem import MoveBlocking, TrackingCost
+    from pinnpce.smpc.control.problem import MoveBlocking, TrackingCost
 
     step_map = controller.predictor.map
     step_map.reset()

@@ -2,16 +2,16 @@
 
 For bound-only problems scipy L-BFGS-B with the exact gradient (predictor VJP; the
 map's fused objective where it is a
-:class:`~pinnpce.smpc.predictor.FusedObjectiveMap`, preconditioned by the Cholesky
-factor of a :class:`~pinnpce.smpc.predictor.GaussNewtonHessianMap`), or, for a
-:class:`~pinnpce.smpc.predictor.NewtonObjectiveMap` (the shift map of the uniform input),
-the projected Newton update of :mod:`pinnpce.smpc.projected_newton` on its exact
+:class:`~pinnpce.smpc.prediction.predictor.FusedObjectiveMap`, preconditioned by the Cholesky
+factor of a :class:`~pinnpce.smpc.prediction.predictor.GaussNewtonHessianMap`), or, for a
+:class:`~pinnpce.smpc.prediction.predictor.NewtonObjectiveMap` (the shift map of the uniform input),
+the projected Newton update of :mod:`pinnpce.smpc.control.projected_newton` on its exact
 separable cost, or, for a
-:class:`~pinnpce.smpc.predictor.LinearizableMap` (the ``discretized`` map) with PCE
-moments, the bounded Gauss–Newton real-time iteration of :mod:`pinnpce.smpc.gauss_newton`
+:class:`~pinnpce.smpc.prediction.predictor.LinearizableMap` (the ``discretized`` map) with PCE
+moments, the bounded Gauss–Newton real-time iteration of :mod:`pinnpce.smpc.control.gauss_newton`
 (``smpc.optimizer``); SLSQP with exact constraint Jacobians when chance constraints are
-active (a :class:`~pinnpce.smpc.predictor.RowsJacobianMap` gives them cheaply).
-Move blocking, box bounds and warm starts as in :mod:`pinnpce.smpc.controller`; a
+active (a :class:`~pinnpce.smpc.prediction.predictor.RowsJacobianMap` gives them cheaply).
+Move blocking, box bounds and warm starts as in :mod:`pinnpce.smpc.control.controller`; a
 failed solve applies the shifted previous plan.
 """
 
@@ -24,7 +24,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from pinnpce.smpc.controller import (
+from pinnpce.smpc.control.controller import (
     HorizonController,
     SolveResult,
     blocking_matrix,
@@ -32,14 +32,16 @@ from pinnpce.smpc.controller import (
     moves_to_inputs,
     warm_moves,
 )
-from pinnpce.smpc.gauss_newton import (
+from pinnpce.smpc.control.gauss_newton import (
     GaussNewtonResult,
     LinearPartHessian,
     TrackingResiduals,
     gauss_newton_solve,
 )
-from pinnpce.smpc.moments import ProjectionMoments
-from pinnpce.smpc.predictor import (
+from pinnpce.smpc.control.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
+from pinnpce.smpc.control.projected_newton import projected_newton
+from pinnpce.smpc.prediction.moments import ProjectionMoments
+from pinnpce.smpc.prediction.predictor import (
     FusedObjectiveMap,
     GaussNewtonHessianMap,
     LinearizableMap,
@@ -47,8 +49,6 @@ from pinnpce.smpc.predictor import (
     NewtonObjectiveMap,
     RowsJacobianMap,
 )
-from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
-from pinnpce.smpc.projected_newton import projected_newton
 
 __all__ = ["GradientController", "OPTIMIZERS"]
 
@@ -64,20 +64,22 @@ class GradientController(HorizonController):
 
     Args:
         predictor: moment predictor (any one-step map; its optional abilities are the
-            Protocols of :mod:`pinnpce.smpc.predictor`).
+            Protocols of :mod:`pinnpce.smpc.prediction.predictor`).
         cost, inputs, horizon, blocking, constraints: as :class:`QPController`.
         max_iter: optimizer iteration limit per update.
         tol: ``ftol`` of the optimizer (relative reduction of J).
         fast_path: use the map's exact fused ``tracking_objective`` where it is a
-            :class:`~pinnpce.smpc.predictor.FusedObjectiveMap` that applies to the cost.
+            :class:`~pinnpce.smpc.prediction.predictor.FusedObjectiveMap` that applies to the cost.
         precondition: precondition L-BFGS-B by the Gauss–Newton Hessian of a
-            :class:`~pinnpce.smpc.predictor.GaussNewtonHessianMap` (shift map).
+            :class:`~pinnpce.smpc.prediction.predictor.GaussNewtonHessianMap` (shift map).
         optimizer: ``"lbfgsb"`` (scipy L-BFGS-B), ``"newton"`` (projected Newton on the exact
-            separable cost of a :class:`~pinnpce.smpc.predictor.NewtonObjectiveMap`, the shift
-            map) or ``"gauss_newton"`` (the bounded
-            Gauss–Newton / real-time iteration of :mod:`pinnpce.smpc.gauss_newton`, for a
-            :class:`~pinnpce.smpc.predictor.LinearizableMap`, i.e. the ``discretized`` map,
-            and :class:`~pinnpce.smpc.moments.ProjectionMoments`); ``"auto"``: gauss_newton
+            separable cost of a :class:`~pinnpce.smpc.prediction.predictor.NewtonObjectiveMap`,
+            the shift map) or ``"gauss_newton"`` (the bounded
+            Gauss–Newton / real-time iteration of :mod:`pinnpce.smpc.control.gauss_newton`, for a
+            :class:`~pinnpce.smpc.prediction.predictor.LinearizableMap`, i.e. the ``discretized``
+            map,
+            and :class:`~pinnpce.smpc.prediction.moments.ProjectionMoments`); ``"auto"``:
+            gauss_newton
             or newton where the map allows it, else lbfgsb.
             Either way SLSQP takes over when chance constraints are active.
         gn_max_iter, gn_cg_iter, gn_tol: Gauss–Newton iterations per update, CG products
@@ -235,7 +237,7 @@ class GradientController(HorizonController):
     def _newton(self, theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                 reference: np.ndarray, n_steps: int):  # noqa: ANN202
         """The projected Newton update on the map's exact separable cost
-        (:mod:`pinnpce.smpc.projected_newton`), warm-started from the shifted previous plan;
+        (:mod:`pinnpce.smpc.control.projected_newton`), warm-started from the shifted previous plan;
         with move blocking v = Bθ, ∇ = Bᵀ∇_v and H = Bᵀ H_v B. Each evaluation of J, ∇J
         and the curvature counts in ``n_evaluations``."""
         objective = self.predictor.map.newton_objective(reference, self.cost,

@@ -1,8 +1,8 @@
 """The measured-state experiment of one case (``smpc.feedback: measured``, the default).
 
 :func:`run_measured_experiment` runs, from the PINN-PCE fields, with one closed loop per
-plant (:func:`~pinnpce.smpc.measured_loop.run_plant_loop`; plant p measured with its own
-noise generator :func:`~pinnpce.smpc.measurement.plant_rng` (seed, p), the same in every
+plant (:func:`~pinnpce.smpc.loops.measured_loop.run_plant_loop`; plant p measured with its own
+noise generator :func:`~pinnpce.smpc.estimation.measurement.plant_rng` (seed, p), the same in every
 loop below, so the loops are compared on the same noise):
 
 1. the uncontrolled plant (all inputs 0) at the B true draws and the N_s Gauss nodes;
@@ -13,15 +13,16 @@ loop below, so the loops are compared on the same noise):
 3. with learning, the same loop without it (``no_learning``: prior nodes, the estimate
    correcting the prediction), for the comparison the issue asks for;
 4. the best open-loop input sequence over the whole horizon on the PINN-PCE model under the
-   prior (:func:`~pinnpce.smpc.closed_loop.best_open_loop`) and the plant's response to it:
+   prior (:func:`~pinnpce.smpc.loops.closed_loop.best_open_loop`) and the plant's response to it:
    the bound the actuator set achieves without feedback;
 5. with a chance constraint, over the B true plants: the main loop tightened at every δ of
    ``smpc.chance.delta_sweep`` (and at ``smpc.chance.delta``), once nominal (C μ ≤ b,
    ``untightened``) and, where ε_P > 0, tightened with ε_P = 0 at ``smpc.chance.delta``
    (``tightened_eps0``).
 
-:func:`~pinnpce.smpc.measured_metrics.measured_metrics` turns it into metrics and
-:func:`~pinnpce.smpc.measured_artifact.measured_datasets` into the ``closed_loop`` artifact.
+:func:`~pinnpce.smpc.experiments.measured_metrics.measured_metrics` turns it into metrics and
+:func:`~pinnpce.smpc.experiments.measured_artifact.measured_datasets` into the ``closed_loop``
+artifact.
 """
 
 from __future__ import annotations
@@ -35,11 +36,7 @@ import numpy as np
 
 from pinnpce.pdes.base import AmplitudeMode, PDECase
 from pinnpce.progress import Progress
-from pinnpce.smpc.builders import SMPCSetup, build_setup, node_states, surrogate_model_map
-from pinnpce.smpc.closed_loop import best_open_loop
-from pinnpce.smpc.experiment import PlantBatchViews, sweep_deltas, true_parameter_batch
-from pinnpce.smpc.measured_loop import MeasurementModel, PlantLoop, run_plant_loop
-from pinnpce.smpc.measurement import (
+from pinnpce.smpc.estimation.measurement import (
     FullStateSensors,
     PointSensors,
     TaylorGreenSensors,
@@ -48,10 +45,19 @@ from pinnpce.smpc.measurement import (
     fourier_correction,
     plant_rng,
 )
-from pinnpce.smpc.posterior_maps import map_at_nodes
-from pinnpce.smpc.settings import ActuatorSettings, SMPCSettings
-from pinnpce.smpc.shift_map import GalileanShiftMap
-from pinnpce.smpc.xi_posterior import PosteriorSettings
+from pinnpce.smpc.estimation.posterior_maps import map_at_nodes
+from pinnpce.smpc.estimation.xi_posterior import PosteriorSettings
+from pinnpce.smpc.experiments.builders import (
+    SMPCSetup,
+    build_setup,
+    node_states,
+    surrogate_model_map,
+)
+from pinnpce.smpc.experiments.experiment import PlantBatchViews, sweep_deltas, true_parameter_batch
+from pinnpce.smpc.experiments.settings import ActuatorSettings, SMPCSettings
+from pinnpce.smpc.loops.closed_loop import best_open_loop
+from pinnpce.smpc.loops.measured_loop import MeasurementModel, PlantLoop, run_plant_loop
+from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
 __all__ = ["BatchRun", "MeasuredExperiment", "make_sensors", "measurement_model",
            "measured_model_error", "run_measured_batch", "run_measured_experiment"]
@@ -64,7 +70,8 @@ MAX_CORRECTION_MODES = 8
 
 @dataclass
 class BatchRun:
-    """The loops of a batch of plants, one :class:`~pinnpce.smpc.measured_loop.PlantLoop` each."""
+    """The loops of a batch of plants, one :class:`~pinnpce.smpc.loops.measured_loop.PlantLoop`
+    each."""
 
     loops: list[PlantLoop]
 
@@ -162,8 +169,8 @@ def measured_model_error(case: PDECase, setup: SMPCSetup, sensors: Any,
     """σ_m of ``model_error_std: measured``: max over nodes, times and outputs of the error.
 
     max_{j, k, o} |h(z_PINN^(j)(t_k) − z_ref^(j)(t_k))_o| with z_PINN the surrogate's
-    zero-input node states (:func:`~pinnpce.smpc.builders.surrogate_model_map`: the model of
-    the likelihood; the fields' grid, every time it covers), z_ref the reference
+    zero-input node states (:func:`~pinnpce.smpc.experiments.builders.surrogate_model_map`:
+    the model of the likelihood; the fields' grid, every time it covers), z_ref the reference
     solver's node states ``reference_states (N_s, nt, n)`` and h the sensors (NS: the
     amplitude). For the Galilean shift map with point sensors also over every circular
     translation of the error field (its prediction is a translate of the uncontrolled
@@ -194,10 +201,10 @@ def measurement_model(case: PDECase, datasets: Mapping[str, np.ndarray],
                       settings: SMPCSettings, setup: SMPCSetup, *,
                       model_error_std: float | None = None,
                       learning: bool | None = None) -> MeasurementModel:
-    """The :class:`~pinnpce.smpc.measured_loop.MeasurementModel` of ``smpc.measurement``.
+    """The :class:`~pinnpce.smpc.loops.measured_loop.MeasurementModel` of ``smpc.measurement``.
 
     σ_y: ``noise_std``, or ``noise_fraction`` × the RMS of the reference trajectory over
-    t_0..t_K as the sensors read it (:func:`~pinnpce.smpc.measurement.default_noise_std`;
+    t_0..t_K as the sensors read it (:func:`~pinnpce.smpc.estimation.measurement.default_noise_std`;
     NS the reference velocity field). ``model_error_std`` (σ_m): the number given (the
     stage passes ``measured``'s value, :func:`measured_model_error`), else the config's
     number, else 0. ``learning`` overrides ``smpc.measurement.learning``.
@@ -296,10 +303,10 @@ def run_measured_experiment(
     """Run the measured-state experiment of one case (module docstring).
 
     Args:
-        case, datasets, settings: as :func:`~pinnpce.smpc.experiment.run_experiment`
+        case, datasets, settings: as :func:`~pinnpce.smpc.experiments.experiment.run_experiment`
             (``datasets``: ``node_fields (N_s, n_comp, nt, *space)``, ``nodes (N_s, 1)``, ...).
-        seed: the true draws (:func:`~pinnpce.smpc.experiment.true_parameter_batch`) and the
-            noise of every plant.
+        seed: the true draws (:func:`~pinnpce.smpc.experiments.experiment.true_parameter_batch`)
+            and the noise of every plant.
         epsilon_p: ε_P of the tightening (a number ``()`` or one per row ``(q,)``).
         model_error_std: σ_m of the likelihood (:func:`measurement_model`).
         actuators: the actuator set, in place of ``settings.loop_actuators`` (the paper's

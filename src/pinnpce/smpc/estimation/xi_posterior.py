@@ -52,7 +52,7 @@ warning and counted in ``n_fallbacks``). Both are reported in ``last_event``.
 
 Closed-loop use (issue 12, phase 2; the closed loop itself is not changed here). Per
 true-ξ plant p of the batch (64): ``post_p = prior_posterior(settings)``,
-``rng_p = plant_rng(seed, p)`` (:mod:`pinnpce.smpc.measurement`); after each update:
+``rng_p = plant_rng(seed, p)`` (:mod:`pinnpce.smpc.estimation.measurement`); after each update:
 
 1. measure: ``y = sensors.measure(z_p, σ_y, rng_p)`` (Navier–Stokes: the velocity field
    projected on the mode; the likelihood's σ is ``sensors.output_noise_std(σ_y)``);
@@ -69,14 +69,14 @@ true-ξ plant p of the batch (64): ``post_p = prior_posterior(settings)``,
    surrogate's measured error (ε_P) as ``model_error_std``: a biased PINN otherwise
    makes the posterior overconfident (the learning tests show it at σ_y ≈ ε_P);
 3. re-project: node states at the new nodes ``post_p.rule`` and their expansion in
-   ``post_p.basis`` (:func:`~pinnpce.smpc.reprojection.reproject`); the moment map is
+   ``post_p.basis`` (:func:`~pinnpce.smpc.prediction.reprojection.reproject`); the moment map is
    ``PCEMoments(post_p.rule.nodes, post_p.rule.weights, post_p.basis.multi_indices,
    [post_p.family])`` (the family *object*: it is not registered);
-4. estimate: :func:`~pinnpce.smpc.measurement.estimate_state`; surrogate map: node
+4. estimate: :func:`~pinnpce.smpc.estimation.measurement.estimate_state`; surrogate map: node
    states from the PINN-PCE polynomial at the new nodes; discretized map: the same
-   re-anchored to the estimate (:func:`~pinnpce.smpc.reprojection.anchor_node_states`);
+   re-anchored to the estimate (:func:`~pinnpce.smpc.prediction.reprojection.anchor_node_states`);
 5. tighten: ``chance_backoff(kind, δ, C d, quantile_rule(post_p, post_p.basis))``
-   (:mod:`pinnpce.smpc.chance_quantile`; build the rule once per update). For certified
+   (:mod:`pinnpce.smpc.control.chance_quantile`; build the rule once per update). For certified
    monotone rows the ``pce`` back-off is linear in the coefficients, so an affine
    predictor keeps a linear constraint (fix ξ* per row at the current iterate and check
    the direction after the solve);

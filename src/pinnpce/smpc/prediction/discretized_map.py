@@ -16,10 +16,10 @@ torch float64 graph, so the gradient of any function of the predicted node
 states with respect to the whole input sequence is exact (reverse-mode
 autograd through every step).
 
-The fast update (``smpc.optimizer: gauss_newton``, :mod:`pinnpce.smpc.gauss_newton`) uses
+The fast update (``smpc.optimizer: gauss_newton``, :mod:`pinnpce.smpc.control.gauss_newton`) uses
 :class:`LinearizedRollout` instead: the same step in numpy float64 with hand-written exact
 tangents and adjoints (tested against autograd to 1e-10), and the exact Gauss–Newton
-Hessian of the linear part of the step (:class:`pinnpce.smpc.gauss_newton.LinearPartHessian`
+Hessian of the linear part of the step (:class:`pinnpce.smpc.control.gauss_newton.LinearPartHessian`
 of :meth:`SpectralStepMap.linear_step`). The Fourier operators (wave numbers, 2/3 mask,
 flux factor, Parseval weights, the case's symbol) are those of the solvers
 (:func:`pinnpce.solvers.spectral1d.spectral_operators`), the integrating factors
@@ -36,7 +36,7 @@ import numpy as np
 import torch
 
 from pinnpce.pdes.base import PDECase
-from pinnpce.smpc.moments import ProjectionMoments
+from pinnpce.smpc.prediction.moments import ProjectionMoments
 from pinnpce.solvers.exponential import advance_semilinear, scheme_coefficients
 from pinnpce.solvers.fft import irfft_small, last_axis_kernels, rfft_small
 from pinnpce.solvers.spectral1d import spectral_operators
@@ -185,7 +185,8 @@ class SpectralStepMap:
 
     def set_current(self, states: np.ndarray) -> None:
         """Replace the current node states by ``states`` (N_s, nx) (a state estimate's
-        re-anchoring, :func:`pinnpce.smpc.reprojection.anchor_node_states`); the time stays."""
+        re-anchoring, :func:`pinnpce.smpc.prediction.reprojection.anchor_node_states`); the time
+        stays."""
         z = np.asarray(states, dtype=np.float64)
         if z.shape != (self.n_members, self.n_state):
             raise ValueError(f"states must be (N_s, nx) = {(self.n_members, self.n_state)}, "
@@ -261,7 +262,7 @@ class SpectralStepMap:
 
     def tracking_objective(self, v: np.ndarray, reference: np.ndarray, cost: object,
                            moments: object) -> tuple[float, np.ndarray]:
-        """J(v) of :class:`~pinnpce.smpc.problem.TrackingCost` and ∂J/∂v (N, m) in one
+        """J(v) of :class:`~pinnpce.smpc.control.problem.TrackingCost` and ∂J/∂v (N, m) in one
         forward/backward pass (PCE moments as the linear maps Π of eq. smpc_coeff_dyn);
         v (N, m), reference (N', n) at t_{k+1..}, N' ≥ N (the first N rows are used)."""
         v_t = torch.from_numpy(self._check(v)).requires_grad_(True)
@@ -302,7 +303,7 @@ class SpectralStepMap:
 
     def linear_step(self) -> LinearStep:
         """The linear part of one control step (what the Gauss–Newton preconditioner of
-        :mod:`pinnpce.smpc.gauss_newton` needs; independent of the state and inputs)."""
+        :mod:`pinnpce.smpc.control.gauss_newton` needs; independent of the state and inputs)."""
         npd = self._np
         return LinearStep(symbol=npd["L"], E=npd["E"], E2=npd["E2"], h=self._h,
                           substeps=self.substeps, scheme=self.scheme,

@@ -18,7 +18,7 @@ they are compared with (:func:`run_baseline`):
     **extrapolated**, and a lower bound, since the rollouts give no gradient.
 (b) **the PCE-SMPC's own predictor over the samples** — the shift map (or
     the amplitude map) with n_samples members instead of N_s nodes, sample
-    moments (:class:`~pinnpce.smpc.moments.SampleMoments`), the same exact
+    moments (:class:`~pinnpce.smpc.prediction.moments.SampleMoments`), the same exact
     gradients. The uncontrolled member fields are the PINN-PCE evaluated at
     the samples. Burgers/KdV: one cost+gradient evaluation over all samples
     (chunked) is timed and multiplied by nfev (**extrapolated**); NS: real QP
@@ -54,15 +54,15 @@ import numpy as np
 from pinnpce import pce
 from pinnpce.pdes.base import AmplitudeMode, GalileanShift, PDECase, UpwindBurgersForm, require
 from pinnpce.progress import Progress
-from pinnpce.smpc.amplitude_map import TaylorGreenAmplitudeMap
-from pinnpce.smpc.builders import build_setup, node_states
-from pinnpce.smpc.experiment import true_parameter_batch
-from pinnpce.smpc.gradient_controller import GradientController
-from pinnpce.smpc.moments import SampleMoments
-from pinnpce.smpc.predictor import MomentPredictor
-from pinnpce.smpc.qp_controller import QPController
-from pinnpce.smpc.settings import BaselineSettings, SMPCSettings
-from pinnpce.smpc.shift_map import GalileanShiftMap
+from pinnpce.smpc.control.gradient_controller import GradientController
+from pinnpce.smpc.control.qp_controller import QPController
+from pinnpce.smpc.experiments.builders import build_setup, node_states
+from pinnpce.smpc.experiments.experiment import true_parameter_batch
+from pinnpce.smpc.experiments.settings import BaselineSettings, SMPCSettings
+from pinnpce.smpc.prediction.amplitude_map import TaylorGreenAmplitudeMap
+from pinnpce.smpc.prediction.moments import SampleMoments
+from pinnpce.smpc.prediction.predictor import MomentPredictor
+from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 from pinnpce.solvers.closed_forms import taylor_green_amplitude
 from pinnpce.solvers.fd_burgers import UpwindImplicitBurgers
 from pinnpce.solvers.spectral1d import SpectralSolver1D
@@ -217,7 +217,8 @@ def run_baseline(
 
     ``datasets``: the ``pce_fields`` datasets (``node_fields (N_s, n_comp, nt, *space)``,
     ``nodes (N_s, 1)``, ``weights (N_s,)``, ``multi_indices (N_P, 1)``, the grid axes
-    ``t (nt,)``, ``x (nx,)``[, ``y (ny,)``]; :func:`~pinnpce.smpc.builders.build_setup`).
+    ``t (nt,)``, ``x (nx,)``[, ``y (ny,)``];
+    :func:`~pinnpce.smpc.experiments.builders.build_setup`).
     """
     baseline = BaselineSettings.from_section(baseline, f"{case.name}.baseline")
     n_samples = int(baseline.mc_samples)

@@ -12,13 +12,13 @@ own prediction (hand-derived or by torch autograd in float64).
 
 Maps implemented (one interface, the SMPC does not assume either):
 
-* :class:`pinnpce.smpc.shift_map.GalileanShiftMap` — the ``surrogate`` map for a
+* :class:`pinnpce.smpc.prediction.shift_map.GalileanShiftMap` — the ``surrogate`` map for a
   uniform input (Burgers, KdV): the uncontrolled PINN-PCE node fields,
   translated and offset; no time stepping.
-* :class:`pinnpce.smpc.amplitude_map.TaylorGreenAmplitudeMap` — the ``surrogate``
+* :class:`pinnpce.smpc.prediction.amplitude_map.TaylorGreenAmplitudeMap` — the ``surrogate``
   map for Taylor–Green: PINN-PCE amplitude plus the forced response of
   eq. NS_amplitude (affine in the inputs).
-* :class:`pinnpce.smpc.discretized_map.SpectralStepMap` — the ``discretized``
+* :class:`pinnpce.smpc.prediction.discretized_map.SpectralStepMap` — the ``discretized``
   map: the PDE stepped at each node (spectral IF-RK4 or the paper's forward
   Euler), with m actuators of any shape.
 
@@ -33,7 +33,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from pinnpce.smpc.moments import MomentMap
+from pinnpce.smpc.prediction.moments import MomentMap
 
 __all__ = [
     "OneStepMap", "AffineMap", "AffineOffsetMap", "RowsJacobianMap", "FusedObjectiveMap",
@@ -133,7 +133,7 @@ class FusedObjectiveMap(Protocol):
 
     def tracking_objective(self, v: np.ndarray, reference: np.ndarray, cost: Any,
                            moments: Any) -> tuple[float, np.ndarray]:
-        """(J(v), ∂J/∂v (N, m)) of :class:`~pinnpce.smpc.problem.TrackingCost`;
+        """(J(v), ∂J/∂v (N, m)) of :class:`~pinnpce.smpc.control.problem.TrackingCost`;
         reference (N, n) at t_{k+1..k+N}."""
         ...
 
@@ -151,8 +151,9 @@ class GaussNewtonHessianMap(Protocol):
 @runtime_checkable
 class NewtonObjectiveMap(Protocol):
     """A map whose tracking cost has a cheap exact Hessian in the inputs (the shift map's
-    separable form, :class:`~pinnpce.smpc.shift_map.ShiftObjective`): the projected Newton
-    update of :mod:`pinnpce.smpc.projected_newton`, where ``fused_objective_applies``."""
+    separable form, :class:`~pinnpce.smpc.prediction.shift_map.ShiftObjective`): the
+    projected Newton update of :mod:`pinnpce.smpc.control.projected_newton`, where
+    ``fused_objective_applies``."""
 
     def fused_objective_applies(self, cost: Any, moments: Any) -> bool:
         """Whether :meth:`newton_objective` holds for this cost and moment map."""
@@ -168,7 +169,7 @@ class NewtonObjectiveMap(Protocol):
 class LinearizableMap(Protocol):
     """A map with an exact linearized rollout (tangents and adjoints) and a linear part whose
     Gauss–Newton Hessian preconditions the bounded Gauss–Newton update (the discretized map,
-    :mod:`pinnpce.smpc.gauss_newton`)."""
+    :mod:`pinnpce.smpc.control.gauss_newton`)."""
 
     def linearize(self, v: np.ndarray) -> Any:
         """The rollout of v (N, m) with ``states (N, n_members, n)``, ``jvp``, ``vjp``."""
@@ -176,7 +177,7 @@ class LinearizableMap(Protocol):
 
     def linear_step(self) -> Any:
         """The linear part of one control step
-        (:class:`~pinnpce.smpc.discretized_map.LinearStep`)."""
+        (:class:`~pinnpce.smpc.prediction.discretized_map.LinearStep`)."""
         ...
 
 

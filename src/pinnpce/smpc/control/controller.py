@@ -1,7 +1,7 @@
 """What the two receding-horizon SMPC controllers share (eq. smpc_pinn_pce_discrete).
 
-Both controllers (:class:`~pinnpce.smpc.qp_controller.QPController` for affine maps,
-:class:`~pinnpce.smpc.gradient_controller.GradientController` for any map) have one
+Both controllers (:class:`~pinnpce.smpc.control.qp_controller.QPController` for affine maps,
+:class:`~pinnpce.smpc.control.gradient_controller.GradientController` for any map) have one
 interface, ``solve(reference, warm) -> SolveResult``, and share what is here: the
 problem data and horizon (:class:`HorizonController`), move blocking v = B θ
 (eq. NS_SMPC_cost, :func:`blocking_matrix`), warm starts from the shifted previous plan
@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pinnpce.smpc.predictor import MomentPredictor
-from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
+from pinnpce.smpc.control.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
+from pinnpce.smpc.prediction.predictor import MomentPredictor
 
 __all__ = ["SolveResult", "HorizonController", "blocking_matrix", "warm_moves",
            "moves_to_inputs", "evaluate_plan"]

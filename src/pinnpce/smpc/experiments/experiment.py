@@ -1,13 +1,14 @@
 """The paper-verification experiment of one case: controlled, uncontrolled, open-loop optimum, risk.
 
-``smpc.feedback: none`` (the measured-state default is :mod:`pinnpce.smpc.measured_experiment`):
+``smpc.feedback: none`` (the measured-state default is
+:mod:`pinnpce.smpc.experiments.measured_experiment`):
 :func:`run_experiment` runs, from the PINN-PCE fields,
 
 1. the uncontrolled plant (all inputs 0);
 2. the PINN-PCE SMPC closed loop without state constraints (the paper's set-up):
    tracking metrics and update times;
 3. the best open-loop input sequence over the whole horizon for the same
-   model and cost (:func:`pinnpce.smpc.closed_loop.best_open_loop`), and the
+   model and cost (:func:`pinnpce.smpc.loops.closed_loop.best_open_loop`), and the
    closed-loop cost relative to it;
 4. where a chance constraint is configured, the closed loop with it, once
    tightened (eq. smpc_chance_tightened) and once nominal (C μ ≤ b), and the
@@ -20,7 +21,7 @@
    untightened rate of every δ is that of the one nominal run of step 4.
 
 :func:`closed_loop_metrics` turns the results into flat metrics;
-:func:`pinnpce.smpc.closed_loop_artifact.closed_loop_datasets` lays them out as the
+:func:`pinnpce.smpc.experiments.closed_loop_artifact.closed_loop_datasets` lays them out as the
 ``closed_loop`` artifact. What the state is and which closed form verifies it are the
 case's capabilities (:class:`~pinnpce.pdes.base.AmplitudeMode`,
 :class:`~pinnpce.pdes.base.ClosedForm`).
@@ -36,16 +37,15 @@ import numpy as np
 
 from pinnpce import pce
 from pinnpce.pdes.base import AmplitudeMode, ClosedForm, PDECase, exact_fields
-from pinnpce.smpc.builders import SMPCSetup, build_setup, node_states, surrogate_model_map
-from pinnpce.smpc.closed_loop import (
-    ClosedLoopResult,
-    best_open_loop,
-    closed_loop_cost,
-    fallback_count,
-    run_closed_loop,
+from pinnpce.smpc.control.problem import measured_output_error
+from pinnpce.smpc.experiments.builders import (
+    SMPCSetup,
+    build_setup,
+    node_states,
+    surrogate_model_map,
 )
-from pinnpce.smpc.closed_loop_artifact import CONSTRAINED_SUFFIX, delta_sweep_arrays
-from pinnpce.smpc.metrics import (
+from pinnpce.smpc.experiments.closed_loop_artifact import CONSTRAINED_SUFFIX, delta_sweep_arrays
+from pinnpce.smpc.experiments.metrics import (
     amplitude_rmse,
     chance_setting_metrics,
     integrated_expected_error,
@@ -54,9 +54,15 @@ from pinnpce.smpc.metrics import (
     relative_l2_at,
     violation_rates,
 )
-from pinnpce.smpc.problem import measured_output_error
-from pinnpce.smpc.settings import ActuatorSettings, SMPCSettings
-from pinnpce.smpc.shift_map import GalileanShiftMap
+from pinnpce.smpc.experiments.settings import ActuatorSettings, SMPCSettings
+from pinnpce.smpc.loops.closed_loop import (
+    ClosedLoopResult,
+    best_open_loop,
+    closed_loop_cost,
+    fallback_count,
+    run_closed_loop,
+)
+from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
 __all__ = ["Experiment", "PlantBatchViews", "run_experiment", "closed_loop_metrics",
            "true_parameter_batch", "verification_fields", "sweep_deltas", "measured_epsilon"]
@@ -111,13 +117,14 @@ def measured_epsilon(case: PDECase, datasets: Mapping[str, np.ndarray],
     Burgers/KdV) the controlled prediction is the uncontrolled node field translated by
     an input-dependent X(t) (plus a common offset that cancels in the error), so the
     maximum is also taken over every circular grid translation of the error field
-    (:func:`~pinnpce.smpc.problem.measured_output_error`, ``translations=True``):
+    (:func:`~pinnpce.smpc.control.problem.measured_output_error`, ``translations=True``):
     for a pointwise row, max over x, nodes and times of |u_PINN − u_ref|. The NS
     amplitude map adds the forced response to the PINN amplitude, so its error does
     not depend on the input. For the ``discretized`` map of a field z_PINN is that map's
     own zero-input rollout from the PINN node states at t = 0; for the ``discretized``
     amplitude map (the exact ODE from the node states) it is the PINN-PCE amplitude, the
-    surrogate its parameter is learned through (:func:`~pinnpce.smpc.builders.surrogate_model_map`).
+    surrogate its parameter is learned through
+    (:func:`~pinnpce.smpc.experiments.builders.surrogate_model_map`).
 
     ``datasets``: the ``pce_fields`` datasets (``t (nt,)``, ``nodes (N_s, 1)``, ``node_fields
     (N_s, n_comp, nt, *space)``, ...); ``reference``: the ``reference_fields`` datasets,
@@ -228,7 +235,7 @@ def run_experiment(
     progress: bool = False,
 ) -> Experiment:
     """Run the closed loops of one case (see module docstring) with ``settings`` (the
-    validated ``smpc`` section, :class:`~pinnpce.smpc.settings.SMPCSettings`), as
+    validated ``smpc`` section, :class:`~pinnpce.smpc.experiments.settings.SMPCSettings`), as
     ``smpc.feedback: none`` whatever ``settings.feedback`` says: this is the paper's loop, node
     states advanced by the surrogate (``map: auto`` is then the surrogate map). ``actuators``:
     how the input enters a field state, in place of ``settings.loop_actuators`` (the paper's
@@ -334,7 +341,7 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     All cases: ``solve_ms_median``/``solve_ms_max`` (wall time of one update,
     measured in this process), ``closed_loop_cost``, ``open_loop_cost`` and
     ``cost_ratio`` (closed/open, both the whole-run cost of
-    :func:`~pinnpce.smpc.closed_loop.closed_loop_cost` on the PINN-PCE model),
+    :func:`~pinnpce.smpc.loops.closed_loop.closed_loop_cost` on the PINN-PCE model),
     ``control_min``/``control_max``, ``n_updates`` (of the controlled loop), ``n_fallback``
     (failed solves replaced by the shifted previous plan, over every closed loop of the
     experiment, δ sweep included) with ``n_fallback_controlled``/``_tightened``/``_untightened``

@@ -1,12 +1,13 @@
 """Metrics of the measured-state experiment (``<case>.smpc.*`` and ``<case>.smpc_learning.*``).
 
-Notation (:mod:`pinnpce.smpc.metrics`): t_k = kΔt, k = 0..K; the main loop controls the B
-true-ξ plants and the N_s Gauss-node plants, each with its own measured-state loop; "E" is
+Notation (:mod:`pinnpce.smpc.experiments.metrics`): t_k = kΔt, k = 0..K; the main loop controls
+the B true-ξ plants and the N_s Gauss-node plants, each with its own measured-state loop; "E" is
 the Gauss quadrature over the node plants, E[f] = Σ_j ω_j f(plant at ξ^(j)) (each node plant
 under its own inputs); the constrained loops control the B true plants only. A violation
 rate is max over t_1..t_K and rows j of the fraction of the B true plants with
-C_j z_b(t_k) > b_j (:func:`~pinnpce.smpc.metrics.violation_rates`), its interval the
-Clopper–Pearson 95 % interval of that count (:func:`~pinnpce.smpc.metrics.binomial_interval`).
+C_j z_b(t_k) > b_j (:func:`~pinnpce.smpc.experiments.metrics.violation_rates`), its interval the
+Clopper–Pearson 95 % interval of that count
+(:func:`~pinnpce.smpc.experiments.metrics.binomial_interval`).
 
 :func:`measured_metrics` documents every key; :func:`delta_sweep_table` the δ-sweep arrays
 the artifact stores.
@@ -17,9 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from pinnpce.pdes.base import AmplitudeMode
-from pinnpce.smpc.measured_experiment import BatchRun, MeasuredExperiment
-from pinnpce.smpc.measured_loop import POSTERIOR_EVENTS
-from pinnpce.smpc.metrics import (
+from pinnpce.smpc.experiments.measured_experiment import BatchRun, MeasuredExperiment
+from pinnpce.smpc.experiments.metrics import (
     amplitude_rmse,
     binomial_interval,
     chance_setting_metrics,
@@ -30,6 +30,7 @@ from pinnpce.smpc.metrics import (
     violation_rates,
     worst_step_violations,
 )
+from pinnpce.smpc.loops.measured_loop import POSTERIOR_EVENTS
 
 __all__ = ["measured_metrics", "delta_sweep_table", "tracking_summary", "delta_tag",
            "backoff_shares", "CONSTRAINED_SUFFIX"]
@@ -53,9 +54,10 @@ def _time_tag(tau: float) -> str:
 def tracking_summary(exp: MeasuredExperiment, states: np.ndarray) -> dict[str, float]:
     """Tracking metrics of plant states ``(K + 1, B + N_s, n)`` of one batch of loops.
 
-    NS: ``rmse_controlled`` (:func:`~pinnpce.smpc.metrics.amplitude_rmse` of E[A](t_k) over
-    t_0..t_K), ``rmse_controlled_sample`` (the same of the mean over the B true plants),
-    ``tracking_error`` (:func:`~pinnpce.smpc.metrics.integrated_expected_error`: Δt Σ_k
+    NS: ``rmse_controlled`` (:func:`~pinnpce.smpc.experiments.metrics.amplitude_rmse` of
+    E[A](t_k) over t_0..t_K), ``rmse_controlled_sample`` (the same of the mean over the B true
+    plants),
+    ``tracking_error`` (:func:`~pinnpce.smpc.experiments.metrics.integrated_expected_error`: Δt Σ_k
     E[(A − A_ref)²](t_k)). Burgers/KdV at each report time τ (suffix ``t<τ>``):
     ``tracking_rel_l2_<t>`` (‖E[u] − u_ref‖₂/‖u_ref‖₂ over the x grid),
     ``tracking_rel_pointwise_<t>`` (max_x |(E[u] − u_ref)/E[u]|), ``tracking_mse_<t>``
@@ -163,7 +165,7 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
     """Flat ``<case>.smpc.*`` and ``<case>.smpc_learning.*`` metrics of the experiment.
 
     ``<case>.smpc.*`` (the main loop; its tracking keys are those of the paper-verification
-    loop, :func:`~pinnpce.smpc.experiment.closed_loop_metrics`, computed on the measured
+    loop, :func:`~pinnpce.smpc.experiments.experiment.closed_loop_metrics`, computed on the measured
     loops: see :func:`tracking_summary`): ``solve_ms_median``/``solve_ms_max`` (the
     controller's solve, over every update of every plant), ``update_ms_median``/
     ``update_ms_max`` (the whole update: measurement, Bayesian update, re-projection,

@@ -5,15 +5,17 @@ repeat". Here each plant (one true ξ, unknown to the controller) has its own lo
 update k = 0, r, 2r, … (r = ``update_every``):
 
 1. measure: y = h(z_k) + e, e ~ N(0, σ_y² I), from the plant's own seeded generator
-   (:class:`MeasurementModel`, :mod:`pinnpce.smpc.measurement`);
+   (:class:`MeasurementModel`, :mod:`pinnpce.smpc.estimation.measurement`);
 2. learn (``learning``): p(ξ | y_0:k) ∝ p(ξ) Π_j N(y_j; C w_P(t_j, ξ), (σ_y² + σ_m²) I)
-   (:func:`~pinnpce.smpc.xi_posterior.update_posterior`) with C w_P(t_j, ξ) the sensor
+   (:func:`~pinnpce.smpc.estimation.xi_posterior.update_posterior`) with C w_P(t_j, ξ) the sensor
    outputs of the *model map* (the surrogate at the prior nodes, advanced open loop with
-   the inputs applied to this plant, :attr:`~pinnpce.smpc.posterior_maps.MapAtNodes.likelihood_map`
+   the inputs applied to this plant,
+   :attr:`~pinnpce.smpc.estimation.posterior_maps.MapAtNodes.likelihood_map`
    or the prior map) as a prior-basis PCE; then the controller's map is
    rebuilt at the posterior's N_s Gauss nodes and its moments are taken in the posterior's
-   orthonormal basis (:mod:`pinnpce.smpc.posterior_maps`);
-3. estimate: ẑ_k from y and the prediction μ_k (:func:`~pinnpce.smpc.measurement.estimate_state`);
+   orthonormal basis (:mod:`pinnpce.smpc.estimation.posterior_maps`);
+3. estimate: ẑ_k from y and the prediction μ_k
+   (:func:`~pinnpce.smpc.estimation.measurement.estimate_state`);
    the prediction is corrected by it (eq. smpc_initial): an offset d = ẑ_k − μ_k on every
    predicted state of the horizon (surrogate maps; the controller tracks r − d and the
    chance constraint uses b − C d) or the node states re-anchored to mean ẑ_k (discretized
@@ -42,16 +44,16 @@ from typing import Any
 import numpy as np
 from scipy.stats import norm
 
-from pinnpce.smpc.chance_quantile import quantile_rule
-from pinnpce.smpc.measurement import estimate_state
-from pinnpce.smpc.posterior_maps import MapAtNodes, posterior_moments
-from pinnpce.smpc.reprojection import anchor_node_states
-from pinnpce.smpc.xi_posterior import (
+from pinnpce.smpc.control.chance_quantile import quantile_rule
+from pinnpce.smpc.estimation.measurement import estimate_state
+from pinnpce.smpc.estimation.posterior_maps import MapAtNodes, posterior_moments
+from pinnpce.smpc.estimation.xi_posterior import (
     PosteriorSettings,
     XiPosterior,
     prior_posterior,
     update_posterior,
 )
+from pinnpce.smpc.prediction.reprojection import anchor_node_states
 
 __all__ = ["MeasurementModel", "PlantLoop", "run_plant_loop", "POSTERIOR_EVENTS"]
 
@@ -64,7 +66,7 @@ class MeasurementModel:
     """How a plant is measured and its state estimated (``smpc.measurement``).
 
     Attributes:
-        sensors: :class:`~pinnpce.smpc.measurement.FullStateSensors`, ``PointSensors`` or
+        sensors: :class:`~pinnpce.smpc.estimation.measurement.FullStateSensors`, ``PointSensors`` or
             ``TaylorGreenSensors`` (``measure``, ``output_coefficients``).
         noise_std: σ_y on every measured value (state units; NS: each velocity value).
         output_noise_std: σ of each output (``sensors.output_noise_std(σ_y)``).
@@ -153,11 +155,11 @@ def run_plant_loop(setup: Any, plant: Any, measurement: MeasurementModel,
     """Run one plant's measured-state loop (module docstring) with a setup's controller.
 
     Args:
-        setup: the :class:`~pinnpce.smpc.builders.SMPCSetup` (its predictor's map and moments
-            at the prior nodes; restored afterwards, so one setup serves every plant).
+        setup: the :class:`~pinnpce.smpc.experiments.builders.SMPCSetup` (its predictor's map
+            and moments at the prior nodes; restored afterwards, so one setup serves every plant).
         plant: a batch of ONE plant (``states()`` (1, n), ``advance(v (r, m))``).
         measurement: sensors, noise, estimate and the posterior settings.
-        rng: the plant's noise generator (:func:`~pinnpce.smpc.measurement.plant_rng`).
+        rng: the plant's noise generator (:func:`~pinnpce.smpc.estimation.measurement.plant_rng`).
         at_nodes: the map builder at posterior nodes (needed with learning).
 
     Returns:

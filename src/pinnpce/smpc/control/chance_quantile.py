@@ -10,7 +10,7 @@ with κ_j from ``smpc.chance.quantile``:
 * ``cantelli``: κ = √((1 − δ)/δ) (one-sided Chebyshev: P[X − μ ≥ κσ] ≤ δ for any law);
 * ``pce``: the (1 − δ) quantile of the row's own expansion. With the row's PCE
   C_j z(ξ) = C_j μ + D_j(ξ), D_j(ξ) = Σ_{α≠0} (C_j c_α) Ψ_α(ξ) (the deviation
-  coefficients d_α = c_α of :class:`~pinnpce.smpc.moments.PCEMoments`), the margin is
+  coefficients d_α = c_α of :class:`~pinnpce.smpc.prediction.moments.PCEMoments`), the margin is
   m_j = q_{1−δ}(D_j(ξ)) under the measure of ξ (the prior or the posterior), so
   C_j μ + m_j is exactly the (1 − δ) quantile of C_j z(ξ), and κ_j = m_j / σ_j
   (σ_j² = Σ_α (C_j c_α)², the std when the basis is orthonormal for that measure).
@@ -57,7 +57,7 @@ import numpy as np
 from scipy.stats import norm
 
 from pinnpce import pce
-from pinnpce.smpc.xi_posterior import XiPosterior, prior_log_density
+from pinnpce.smpc.estimation.xi_posterior import XiPosterior, prior_log_density
 
 __all__ = [
     "QUANTILE_KINDS",
@@ -259,7 +259,8 @@ def quantile_rule(measure: object, basis: pce.Basis, n_points: int = 4096) -> Qu
 
     Args:
         measure: a prior (family name or object), an
-            :class:`~pinnpce.smpc.xi_posterior.XiPosterior`, or any :class:`ScalarMeasure`.
+            :class:`~pinnpce.smpc.estimation.xi_posterior.XiPosterior`, or any
+            :class:`ScalarMeasure`.
         basis: the basis of the rows' expansions (orthonormal for ``measure`` for κ to be
             in standard deviations), M = 1, containing the zero index.
         n_points: n of the stratified rule used for non-monotone rows (>= 64).
@@ -381,7 +382,7 @@ class Backoff:
         kappa: ``(N, q)`` κ_j per step and row (0 where σ_j = 0 for ``pce``).
         margin: ``(N, q)`` κ_j σ_j (``pce``: the quantile of D_j exactly).
         d_margin: ``(N, n_dev, q)`` ∂margin/∂(C_j d_α), the layout of
-            :meth:`~pinnpce.smpc.problem.ChanceConstraints.evaluate`.
+            :meth:`~pinnpce.smpc.control.problem.ChanceConstraints.evaluate`.
     """
 
     kappa: np.ndarray

@@ -5,8 +5,8 @@ Solves
     min_θ  ½ θᵀ H θ + gᵀ θ   subject to   l ≤ θ ≤ u,
 
 H (K, K) symmetric positive definite, K small (the condensed SMPC problem of
-:class:`pinnpce.smpc.qp_controller.QPController` has K = N_c·m free moves; the
-Newton steps of :mod:`pinnpce.smpc.projected_newton` have K = N). This is the
+:class:`pinnpce.smpc.control.qp_controller.QPController` has K = N_c·m free moves; the
+Newton steps of :mod:`pinnpce.smpc.control.projected_newton` have K = N). This is the
 condensed form of eq. smpc_cost for an affine prediction map with input bounds only
 (no chance constraint): with the mean and deviation maps μ = A_μ θ + c_μ,
 dev = A_d θ + c_d, H = 2(A_μᵀA_μ + A_dᵀA_d + R½ᵀR½) and g = 2(A_μᵀc_μ + A_dᵀc_d), so

@@ -1,13 +1,13 @@
 """Gauss–Newton (real-time-iteration style) SMPC update for the ``discretized`` map.
 
-The tracking cost of :class:`~pinnpce.smpc.problem.TrackingCost` on PCE moments
+The tracking cost of :class:`~pinnpce.smpc.control.problem.TrackingCost` on PCE moments
 (eqs. smpc_cost, smpc_coeff_dyn) is a sum of squares of residuals that are
 linear in the node states z (N, S, n):
 
     J(v) = Σ_t w_t [ ‖Q^½(Π₀ z_t − r_t)‖² + ρ' Σ_{α≠0} ‖Q^½ Π_α z_t‖² ] + Σ_i v_iᵀ R v_i,
 
 so with the exact Jacobian ∂z/∂v of the rollout (tangents and adjoints of
-:class:`~pinnpce.smpc.discretized_map.LinearizedRollout`) the Gauss–Newton
+:class:`~pinnpce.smpc.prediction.discretized_map.LinearizedRollout`) the Gauss–Newton
 model of J around the current plan v is the quadratic
 
     J(v + d) ≈ J + gᵀd + ½ dᵀ H d,   g = ∇J (exact),  H = 2 Jzᵀ W Jz + 2R,
@@ -36,7 +36,7 @@ import scipy.linalg
 import scipy.sparse.csgraph
 
 if TYPE_CHECKING:  # the map module imports torch; this one stays numpy/scipy only
-    from pinnpce.smpc.discretized_map import LinearStep
+    from pinnpce.smpc.prediction.discretized_map import LinearStep
 
 __all__ = ["GaussNewtonResult", "TrackingResiduals", "gauss_newton_solve", "LinearPartHessian"]
 
@@ -227,7 +227,7 @@ class LinearPartHessian:
     the preconditioner built from it (one Cholesky per actuator group, for every horizon).
 
     Args:
-        step: the map's linear step (:meth:`~pinnpce.smpc.discretized_map.SpectralStepMap
+        step: the map's linear step (:meth:`~pinnpce.smpc.prediction.discretized_map.SpectralStepMap
             .linear_step`): per-node symbol, integrating factors, actuator spectra.
 
     The factors are cached per cost and moment map (keyed by their values); the first,

@@ -2,7 +2,7 @@
 
 The PINN-PCE surrogate is an expansion in the prior's orthonormal basis,
 w_P(ξ) = Σ_{k≤P} c_k ψ_k(ξ). Under the posterior p(ξ | y_0:k) (with its N_s-point
-Gauss rule ξ^(j), ω_j and orthonormal basis φ_k, :mod:`pinnpce.smpc.xi_posterior`)
+Gauss rule ξ^(j), ω_j and orthonormal basis φ_k, :mod:`pinnpce.smpc.estimation.xi_posterior`)
 the SMPC needs
 
     z^(j) = w_P(ξ^(j))                           (node values, j = 1..N_s),

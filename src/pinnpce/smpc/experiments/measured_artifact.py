@@ -1,8 +1,9 @@
 """The ``closed_loop`` artifact of the measured-state experiment (``smpc.feedback: measured``).
 
-:func:`measured_datasets` lays a :class:`~pinnpce.smpc.measured_experiment.MeasuredExperiment`
+:func:`measured_datasets` lays a
+:class:`~pinnpce.smpc.experiments.measured_experiment.MeasuredExperiment`
 out with the names the paper-verification artifact uses where they mean the same
-(:mod:`pinnpce.smpc.closed_loop_artifact`), so the figures read either. Float64 over
+(:mod:`pinnpce.smpc.experiments.closed_loop_artifact`), so the figures read either. Float64 over
 t_k = kΔt, k = 0..K unless said; P = B + N_s plants of the main loop (the B true draws,
 then the N_s Gauss nodes), U updates per plant; "E" the Gauss quadrature over the node
 plants (each under its own measured loop):
@@ -33,8 +34,8 @@ plants (each under its own measured loop):
   ``constrained_rows_mean (K+1, q)`` (the mean over the B true plants: the constrained
   loops run no node plants), ``backoff_quantile`` / ``backoff_quantile_first`` /
   ``backoff_noise (B, U, q)`` (the tightened loops' back-off terms:
-  :class:`~pinnpce.smpc.measured_loop.PlantLoop`); the δ sweep
-  (:func:`~pinnpce.smpc.measured_metrics.delta_sweep_table`).
+  :class:`~pinnpce.smpc.loops.measured_loop.PlantLoop`); the δ sweep
+  (:func:`~pinnpce.smpc.experiments.measured_metrics.delta_sweep_table`).
 
 attrs: ``case, dt, n_steps, update_every, horizon, n_plant_samples (B), n_plants (P),
 solve_ms_median, update_ms_median, settings, feedback = "measured", learning, sensors,
@@ -49,10 +50,10 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import AmplitudeMode
-from pinnpce.smpc.closed_loop_artifact import update_events
-from pinnpce.smpc.measured_experiment import BatchRun, MeasuredExperiment
-from pinnpce.smpc.measured_metrics import CONSTRAINED_SUFFIX, delta_sweep_table
-from pinnpce.smpc.metrics import integrated_expected_error, violation_rates
+from pinnpce.smpc.experiments.closed_loop_artifact import update_events
+from pinnpce.smpc.experiments.measured_experiment import BatchRun, MeasuredExperiment
+from pinnpce.smpc.experiments.measured_metrics import CONSTRAINED_SUFFIX, delta_sweep_table
+from pinnpce.smpc.experiments.metrics import integrated_expected_error, violation_rates
 
 __all__ = ["measured_datasets"]
 

@@ -3,7 +3,8 @@
 A uniform input U(t) only sets the spatial mean and translates the wave (docs/ARCHITECTURE.md,
 Controls), so the paper's Burgers and KdV references are out of its reach. The sweep runs,
 for each actuator set of ``smpc.actuators.sweep`` (e.g. 1 uniform, 4 and 16 Fourier modes),
-the measured-state experiment (:func:`~pinnpce.smpc.measured_experiment.run_measured_experiment`,
+the measured-state experiment
+(:func:`~pinnpce.smpc.experiments.measured_experiment.run_measured_experiment`,
 without chance constraints and without the no-learning comparison; the N_s Gauss-node plants
 and ``smpc.actuators.n_true`` true-ξ plants, not ``smpc.n_true``) beside its best open-loop
 bound (the whole-horizon optimum on the PINN-PCE model under the prior, applied to the
@@ -31,9 +32,9 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import ActuatorShapes, PDECase
-from pinnpce.smpc.measured_experiment import MeasuredExperiment, run_measured_experiment
-from pinnpce.smpc.metrics import relative_l2_at
-from pinnpce.smpc.settings import ActuatorSettings, SMPCSettings
+from pinnpce.smpc.experiments.measured_experiment import MeasuredExperiment, run_measured_experiment
+from pinnpce.smpc.experiments.metrics import relative_l2_at
+from pinnpce.smpc.experiments.settings import ActuatorSettings, SMPCSettings
 
 __all__ = ["ActuatorSweep", "check_sweep", "run_actuator_sweep", "sweep_datasets",
            "sweep_metrics"]
@@ -84,7 +85,7 @@ def run_actuator_sweep(case: PDECase, datasets: Mapping[str, np.ndarray],
     :class:`ActuatorSweep` with no experiments and a note saying so.
 
     ``datasets``: the ``pce_fields`` datasets (``node_fields (N_s, n_comp, nt, *space)``,
-    ``nodes (N_s, 1)``, ...; :func:`~pinnpce.smpc.builders.build_setup`).
+    ``nodes (N_s, 1)``, ...; :func:`~pinnpce.smpc.experiments.builders.build_setup`).
     """
     sets = check_sweep(case, settings)
     times = np.asarray(settings.report_times or (), dtype=np.float64)

@@ -1,6 +1,6 @@
 """The QP/SOCP SMPC update for a map whose prediction is affine in the inputs.
 
-For an :class:`~pinnpce.smpc.predictor.AffineMap` (e.g. the Taylor–Green amplitude)
+For an :class:`~pinnpce.smpc.prediction.predictor.AffineMap` (e.g. the Taylor–Green amplitude)
 the cost eq. smpc_cost is a convex quadratic in the free moves θ and the tightened
 chance constraint eq. smpc_chance_tightened is a second-order cone constraint,
 
@@ -8,7 +8,7 @@ chance constraint eq. smpc_chance_tightened is a second-order cone constraint,
 
 so one update is a QP/SOCP solved by cvxpy with the solver named explicitly
 (CLARABEL by default; OSQP only without cone constraints), or, with input bounds only,
-the condensed problem by the numpy active-set method of :mod:`pinnpce.smpc.box_qp`.
+the condensed problem by the numpy active-set method of :mod:`pinnpce.smpc.control.box_qp`.
 The problem is compiled once (cvxpy DPP parameters for everything that depends on the
 current state) and re-solved with new parameter values at every update. Slacks s ≥ 0
 carry the penalty ``slack_penalty``·Σs; a failed solve applies the shifted previous plan.
@@ -22,8 +22,8 @@ import warnings
 
 import numpy as np
 
-from pinnpce.smpc.box_qp import BoxQP
-from pinnpce.smpc.controller import (
+from pinnpce.smpc.control.box_qp import BoxQP
+from pinnpce.smpc.control.controller import (
     HorizonController,
     SolveResult,
     blocking_matrix,
@@ -31,8 +31,8 @@ from pinnpce.smpc.controller import (
     moves_to_inputs,
     warm_moves,
 )
-from pinnpce.smpc.predictor import AffineMap, AffineOffsetMap, MomentPredictor
-from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
+from pinnpce.smpc.control.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
+from pinnpce.smpc.prediction.predictor import AffineMap, AffineOffsetMap, MomentPredictor
 
 __all__ = ["QPController", "QP_SOLVERS", "DenseUpdate"]
 
@@ -47,14 +47,14 @@ class QPController(HorizonController):
 
     Args:
         predictor: moment predictor whose map is an
-            :class:`~pinnpce.smpc.predictor.AffineMap` (``affine(n_steps)``).
+            :class:`~pinnpce.smpc.prediction.predictor.AffineMap` (``affine(n_steps)``).
         cost: weights of eq. smpc_cost.
         inputs: box input set (eq. smpc_input).
         horizon: N (N_p); shortened where the map covers fewer steps.
         blocking: move blocking (N_c free moves).
         constraints: tightened chance constraints or ``None``.
         solver: one of :data:`QP_SOLVERS`: a cvxpy solver, or ``dense``: the condensed
-            problem solved by :class:`pinnpce.smpc.box_qp.BoxQP` in numpy when there
+            problem solved by :class:`pinnpce.smpc.control.box_qp.BoxQP` in numpy when there
             is no chance constraint (bounds only); with one, CLARABEL.
         slack_penalty: weight of Σ s in the cost (exact penalty of the softened constraints).
         per_move_penalty: charge R once per free move θ_c instead of once per horizon step
@@ -279,13 +279,13 @@ class DenseUpdate:
     """The condensed bound-only QP of one horizon (``solver="dense"``, no chance constraint),
     with everything that does not change between updates precomputed.
 
-    Condensed problem (:mod:`pinnpce.smpc.box_qp`): the weighted residuals of eq. smpc_cost
+    Condensed problem (:mod:`pinnpce.smpc.control.box_qp`): the weighted residuals of eq. smpc_cost
     are r(θ) = A θ + r₀ with A = [A_μ; A_d] (n_res, K) and r₀ = [√(wq)(μ₀ − r);
     √ρ'√(wq) d₀], μ₀ and d₀ the moments of the map's offset, so J = ‖Aθ + r₀‖² + θᵀR_Nθ
     (R_N: R charged at every step the move is applied, as ``evaluate_plan``) and the QP is
     H = 2(AᵀA + R½ᵀR½), g = 2Aᵀr₀. Built once per horizon: A, 2Aᵀ, H with the
     factorisation of every working set the active-set method meets (:class:`BoxQP`), the
-    bounds and, where the map is an :class:`~pinnpce.smpc.predictor.AffineOffsetMap` and
+    bounds and, where the map is an :class:`~pinnpce.smpc.prediction.predictor.AffineOffsetMap` and
     the ensemble small (the PCE nodes), the matrix E with r₀ = E [vec(offset); vec(r)].
     An update then writes the offset and the reference into a preallocated vector, takes
     three matrix–vector products into preallocated arrays, re-solves the box QP warm-started
@@ -453,7 +453,7 @@ def _set_pce_linearisation(constraints: ChanceConstraints, built: dict, theta: n
     """Fix the linear constraint C μ(θ) + wᵀ C d(θ) ≤ margin at the weights w of θ; returns w.
 
     The ``pce`` margin m(d) is positively homogeneous, m(d) = wᵀd with w = ∂m/∂d constant
-    on each piece (:func:`pinnpce.smpc.chance_quantile.pce_quantile`), so with w fixed the
+    on each piece (:func:`pinnpce.smpc.control.chance_quantile.pce_quantile`), so with w fixed the
     tightened row is affine in θ: gain k_mean + Σ_α w_α k_dev,α, offset p_mean + Σ_α w_α p_dev,α.
     """
     weights = _pce_weights(constraints, built, theta, n_steps)        # (N, n_dev, q)

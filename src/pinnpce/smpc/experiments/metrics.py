@@ -129,7 +129,7 @@ def binomial_interval(successes: int, trials: int, level: float = 0.95) -> tuple
 def chance_setting_metrics(constraints: Any) -> dict[str, float]:
     """The chance constraint's settings as metrics: ``delta`` (max over rows of δ_j),
     ``epsilon_p`` (max over rows of ε_{P,j}) and ``epsilon_p_row<j>`` (each row's ε_{P,j}, in
-    state units) of a :class:`~pinnpce.smpc.problem.ChanceConstraints`."""
+    state units) of a :class:`~pinnpce.smpc.control.problem.ChanceConstraints`."""
     eps = constraints.epsilon_rows()
     return {"delta": float(np.max(constraints.delta)), "epsilon_p": float(eps.max()),
             **{f"epsilon_p_row{j}": float(value) for j, value in enumerate(eps)}}

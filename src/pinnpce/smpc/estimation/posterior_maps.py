@@ -1,10 +1,11 @@
 """Prediction maps at the posterior's nodes, and the correction of a map by a state estimate.
 
-The learning loop (:mod:`pinnpce.smpc.measured_loop`) predicts with the N_s-point Gauss
-rule of the posterior p(ξ | y_0:k) (:mod:`pinnpce.smpc.xi_posterior`). Its node states
+The learning loop (:mod:`pinnpce.smpc.loops.measured_loop`) predicts with the N_s-point Gauss
+rule of the posterior p(ξ | y_0:k) (:mod:`pinnpce.smpc.estimation.xi_posterior`). Its node states
 come from the surrogate, a PCE in the prior's orthonormal basis ψ_α,
 
-    z^(j)_k = Σ_α c_{α,k} ψ_α(ξ_post^(j))   (:func:`~pinnpce.smpc.reprojection.node_values`),
+    z^(j)_k = Σ_α c_{α,k} ψ_α(ξ_post^(j))
+    (:func:`~pinnpce.smpc.prediction.reprojection.node_values`),
 
 and a new one-step map is built on them at every update (issue 12 item 2: "node states
 re-evaluated at the new nodes"), one :class:`MapAtNodes` per kind of map:
@@ -12,17 +13,18 @@ re-evaluated at the new nodes"), one :class:`MapAtNodes` per kind of map:
 * :class:`ShiftMapAtNodes` (the ``surrogate`` map of a uniform input, Burgers/KdV):
   the uncontrolled PINN-PCE node fields ũ(x, t; ξ) at the new nodes over the window
   t_k..t_{k+N} the horizon reaches, with the offset s_k and translation X_k of the inputs
-  applied so far (they do not depend on ξ, eq. of :mod:`pinnpce.smpc.shift_map`);
+  applied so far (they do not depend on ξ, eq. of :mod:`pinnpce.smpc.prediction.shift_map`);
 * :class:`AmplitudeMapAtNodes` (Taylor–Green): the uncontrolled PINN-PCE amplitude
   Ã(t; ξ) at the new nodes plus the forced response F^(j)_k of the applied inputs at
-  ν(ξ^(j)), F_{l+1} = φ_j F_l + γ_j a_l (eq. NS_amplitude, :mod:`pinnpce.smpc.amplitude_map`);
+  ν(ξ^(j)), F_{l+1} = φ_j F_l + γ_j a_l (eq. NS_amplitude,
+  :mod:`pinnpce.smpc.prediction.amplitude_map`);
 * :class:`AmplitudeODEAtNodes` (the ``discretized`` amplitude map): as the spectral one
   below, with the exact amplitude step; its likelihood model is the PINN-PCE amplitude map
   (:attr:`MapAtNodes.likelihood_map`), so ξ is learned through the surrogate;
 * :class:`SpectralMapAtNodes` (the ``discretized`` map): the prior-node states of the
   open-loop model (the PINN-PCE initial state stepped with the applied inputs) projected
   on the prior basis, evaluated at the new nodes and re-anchored to the state estimate
-  (:func:`~pinnpce.smpc.reprojection.anchor_node_states`), stepped at ν(ξ^(j)).
+  (:func:`~pinnpce.smpc.prediction.reprojection.anchor_node_states`), stepped at ν(ξ^(j)).
 
 The model map (the prior nodes, advanced open loop with the inputs applied to the plant)
 also gives the likelihood's model of the measurement: :meth:`MapAtNodes.model_coefficients`,
@@ -42,11 +44,11 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import PDECase
-from pinnpce.smpc.amplitude_map import AmplitudeODEMap, TaylorGreenAmplitudeMap
-from pinnpce.smpc.moments import PCEMoments
-from pinnpce.smpc.reprojection import anchor_node_states
-from pinnpce.smpc.shift_map import GalileanShiftMap
-from pinnpce.smpc.xi_posterior import XiPosterior
+from pinnpce.smpc.estimation.xi_posterior import XiPosterior
+from pinnpce.smpc.prediction.amplitude_map import AmplitudeODEMap, TaylorGreenAmplitudeMap
+from pinnpce.smpc.prediction.moments import PCEMoments
+from pinnpce.smpc.prediction.reprojection import anchor_node_states
+from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
 __all__ = ["MapAtNodes", "ShiftMapAtNodes", "AmplitudeMapAtNodes", "AmplitudeODEAtNodes",
            "SpectralMapAtNodes",
@@ -63,7 +65,8 @@ class MapAtNodes:
     """Builds the controller's map at the posterior nodes from the model map (module docstring).
 
     Args:
-        prior_moments: the prior's :class:`~pinnpce.smpc.moments.PCEMoments` (nodes, basis).
+        prior_moments: the prior's :class:`~pinnpce.smpc.prediction.moments.PCEMoments` (nodes,
+        basis).
     """
 
     #: how a state estimate corrects the map: "offset" (d = ẑ − μ) or "anchor" (node states)
@@ -214,7 +217,7 @@ class SpectralMapAtNodes(MapAtNodes):
               estimate: np.ndarray | None) -> Any:
         """:meth:`MapAtNodes.build`: ``applied`` (k, m) unused (the model map's state holds
         it); ``estimate`` ẑ (nx,) anchors the node states (None: not anchored)."""
-        from pinnpce.smpc.discretized_map import SpectralStepMap  # torch: only here
+        from pinnpce.smpc.prediction.discretized_map import SpectralStepMap  # torch: only here
 
         states = self.node_states(posterior, model_map)                    # (N_s, nx)
         if estimate is not None:
@@ -234,11 +237,11 @@ def map_at_nodes(case: PDECase, prior_map: Any, prior_moments: PCEMoments,
         prior_map: the setup's map at the prior nodes.
         prior_moments: its moments.
         node_states: the uncontrolled node states (N_s, nt[, nx]) of
-            :func:`~pinnpce.smpc.builders.node_states`.
+            :func:`~pinnpce.smpc.experiments.builders.node_states`.
         amplitude_scheme: ``smpc.amplitude_scheme``.
         likelihood_map: the surrogate's map at the prior nodes
-            (:func:`~pinnpce.smpc.builders.surrogate_model_map`), the discretized amplitude
-            map's likelihood model.
+            (:func:`~pinnpce.smpc.experiments.builders.surrogate_model_map`), the discretized
+            amplitude map's likelihood model.
 
     Raises:
         TypeError: a map this module does not know.
