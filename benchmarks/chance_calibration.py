@@ -33,13 +33,13 @@ import numpy as np
 from pinnpce.config import load_config, stage_params
 from pinnpce.pdes import CASES
 from pinnpce.smpc.experiments.builders import build_setup
-from pinnpce.smpc.experiments.experiment import sweep_deltas, true_parameter_batch
 from pinnpce.smpc.experiments.measured_experiment import measurement_model, run_measured_batch
 from pinnpce.smpc.experiments.metrics import (
     binomial_interval,
     violation_rates,
     worst_step_violations,
 )
+from pinnpce.smpc.experiments.plant_batch import sweep_deltas, true_parameter_batch
 from pinnpce.stages.smpc import (
     read_case_fields,
     resolve_epsilon,

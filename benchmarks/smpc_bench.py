@@ -55,9 +55,9 @@ from pinnpce.pdes.base import ClosedForm
 from pinnpce.pdes.base import exact_fields as pdes_exact_fields
 from pinnpce.smpc.experiments.baseline import run_baseline
 from pinnpce.smpc.experiments.builders import build_setup
-from pinnpce.smpc.experiments.closed_loop_artifact import delta_sweep_arrays
 from pinnpce.smpc.experiments.experiment import (
     closed_loop_metrics,
+    delta_sweep_arrays,
     measured_epsilon,
     run_experiment,
 )

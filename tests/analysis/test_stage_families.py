@@ -129,7 +129,7 @@ def test_monte_carlo_draws_the_family_sampler_and_is_unchanged_for_the_paper() -
 
 
 def test_smpc_true_parameter_draws() -> None:
-    from pinnpce.smpc.experiments.experiment import true_parameter_batch
+    from pinnpce.smpc.experiments.plant_batch import true_parameter_batch
 
     for family, draw in (("legendre", lambda rng: rng.uniform(-1.0, 1.0, 50)),
                          ("hermite", lambda rng: rng.standard_normal(50))):

@@ -56,7 +56,7 @@ quadrature over the plant simulated at the N_s PCE nodes):
   ``smpc.chance.delta`` is reused), ``violation_rate_untightened (n_δ,)`` (the nominal
   constraint C μ ≤ b does not depend on δ: its one run, repeated), ``violation_rate_pooled
   (n_δ,)``, ``delta_sweep_solve_ms_median (n_δ,)``
-  (:func:`pinnpce.smpc.experiments.closed_loop_artifact.delta_sweep_arrays`; the whole layout:
+  (:func:`pinnpce.smpc.experiments.experiment.delta_sweep_arrays`; the whole layout:
   :func:`pinnpce.smpc.experiments.closed_loop_artifact.closed_loop_datasets`).
 
 attrs: ``case, dt, n_steps, update_every, horizon, n_plant_samples, solve_ms_median,

@@ -57,7 +57,7 @@ from pinnpce.progress import Progress
 from pinnpce.smpc.control.gradient_controller import GradientController
 from pinnpce.smpc.control.qp_controller import QPController
 from pinnpce.smpc.experiments.builders import build_setup, node_states
-from pinnpce.smpc.experiments.experiment import true_parameter_batch
+from pinnpce.smpc.experiments.plant_batch import true_parameter_batch
 from pinnpce.smpc.experiments.settings import BaselineSettings, SMPCSettings
 from pinnpce.smpc.prediction.amplitude_map import TaylorGreenAmplitudeMap
 from pinnpce.smpc.prediction.moments import SampleMoments

@@ -5,27 +5,24 @@ the artifact the ``smpc`` stage writes (the layout is documented in
 :mod:`pinnpce.stages.smpc` and docs/INTERFACES.md): grid, applied inputs, per-update
 solver events (:func:`update_events`), the controller's moments, the plant's quadrature
 moments (a field state: ``mean``, ``plant_mean``, ...; an amplitude state:
-``amplitude_*``), the constrained runs (suffix :data:`CONSTRAINED_SUFFIX`) and the δ
-sweep (:func:`delta_sweep_arrays`). Arrays float64 over t_k = kΔt, k = 0..K, unless said.
+``amplitude_*``), the constrained runs (suffix
+:data:`~pinnpce.smpc.experiments.plant_batch.CONSTRAINED_SUFFIX`) and the δ sweep
+(:func:`~pinnpce.smpc.experiments.experiment.delta_sweep_arrays`). Arrays float64 over
+t_k = kΔt, k = 0..K, unless said.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from pinnpce.pdes.base import AmplitudeMode
+from pinnpce.smpc.experiments.experiment import Experiment, delta_sweep_arrays
 from pinnpce.smpc.experiments.metrics import integrated_expected_error, violation_rates
-from pinnpce.smpc.loops.closed_loop import fallback_count
+from pinnpce.smpc.experiments.plant_batch import CONSTRAINED_SUFFIX
 
-if TYPE_CHECKING:
-    from pinnpce.smpc.experiments.experiment import Experiment
-
-__all__ = ["CONSTRAINED_SUFFIX", "closed_loop_datasets", "update_events", "delta_sweep_arrays"]
-
-#: closed-loop label -> suffix of its metrics and closed_loop.h5 datasets
-CONSTRAINED_SUFFIX = {"tightened": "", "untightened": "_untightened", "tightened_eps0": "_eps0"}
+__all__ = ["closed_loop_datasets", "update_events"]
 
 
 def _squeeze_inputs(inputs: np.ndarray) -> np.ndarray:
@@ -125,34 +122,4 @@ def update_events(result: Any) -> dict[str, np.ndarray]:
         "update_fallback": np.array([s == "fallback" for s in statuses], dtype=np.int64),
         "update_optimal": np.array([s == "optimal" for s in statuses], dtype=np.int64),
         "update_slack": np.asarray(result.slack, dtype=np.float64).reshape(-1),
-    }
-
-
-def delta_sweep_arrays(exp: Experiment) -> dict[str, np.ndarray]:
-    """``deltas (n_δ,)``, ``violation_rate (n_δ,)``, ``violation_rate_untightened (n_δ,)``,
-    ``violation_rate_pooled (n_δ,)``, ``delta_sweep_solve_ms_median (n_δ,)`` and
-    ``delta_sweep_n_fallback (n_δ,)`` (failed solves of each δ's closed loop).
-
-    violation_rate[i]: max over steps t_1..t_K and rows j of the fraction of the B true
-    draws with C_j z_k > b_j (:func:`~pinnpce.smpc.experiments.metrics.violation_rates`,
-    ``max_step``)
-    in the closed loop tightened at δ_i; violation_rate_untightened[i]: the same for the
-    nominal constraint C μ ≤ b, which does not depend on δ (one run, repeated).
-    """
-    constraints = exp.setup.constraints
-    deltas = np.array(sorted(exp.delta_sweep), dtype=np.float64)
-    nominal = violation_rates(constraints.rows, constraints.bounds,
-                              exp.true_states(exp.constrained["untightened"].plant_states)[1:])
-    rates = [violation_rates(constraints.rows, constraints.bounds,
-                             exp.true_states(exp.delta_sweep[d].plant_states)[1:])
-             for d in deltas]
-    return {
-        "deltas": deltas,
-        "violation_rate": np.array([r["max_step"] for r in rates]),
-        "violation_rate_pooled": np.array([r["pooled"] for r in rates]),
-        "violation_rate_untightened": np.full(deltas.size, nominal["max_step"]),
-        "delta_sweep_solve_ms_median": np.array(
-            [1e3 * float(np.median(exp.delta_sweep[d].solve_seconds)) for d in deltas]),
-        "delta_sweep_n_fallback": np.array(
-            [fallback_count(exp.delta_sweep[d]) for d in deltas], dtype=np.int64),
     }

@@ -35,7 +35,6 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from pinnpce import pce
 from pinnpce.pdes.base import AmplitudeMode, ClosedForm, PDECase, exact_fields
 from pinnpce.smpc.control.problem import measured_output_error
 from pinnpce.smpc.experiments.builders import (
@@ -44,7 +43,6 @@ from pinnpce.smpc.experiments.builders import (
     node_states,
     surrogate_model_map,
 )
-from pinnpce.smpc.experiments.closed_loop_artifact import CONSTRAINED_SUFFIX, delta_sweep_arrays
 from pinnpce.smpc.experiments.metrics import (
     amplitude_rmse,
     chance_setting_metrics,
@@ -53,6 +51,12 @@ from pinnpce.smpc.experiments.metrics import (
     pointwise_relative_max,
     relative_l2_at,
     violation_rates,
+)
+from pinnpce.smpc.experiments.plant_batch import (
+    CONSTRAINED_SUFFIX,
+    PlantBatchViews,
+    sweep_deltas,
+    true_parameter_batch,
 )
 from pinnpce.smpc.experiments.settings import ActuatorSettings, SMPCSettings
 from pinnpce.smpc.loops.closed_loop import (
@@ -64,8 +68,8 @@ from pinnpce.smpc.loops.closed_loop import (
 )
 from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
-__all__ = ["Experiment", "PlantBatchViews", "run_experiment", "closed_loop_metrics",
-           "true_parameter_batch", "verification_fields", "sweep_deltas", "measured_epsilon"]
+__all__ = ["Experiment", "run_experiment", "closed_loop_metrics", "delta_sweep_arrays",
+           "verification_fields", "measured_epsilon"]
 
 
 logger = logging.getLogger(__name__)
@@ -156,52 +160,6 @@ def measured_epsilon(case: PDECase, datasets: Mapping[str, np.ndarray],
     else:
         moving = fixed
     return {"epsilon_p": moving, "epsilon_p_untranslated": fixed}
-
-
-def true_parameter_batch(case: PDECase, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """(ξ (n,), ν(ξ) (n,)): seeded true draws of the standard variable from its family's
-    sampler (U[−1, 1]: ``rng.uniform(-1, 1, n)``; N(0, 1): ``rng.standard_normal(n)``)."""
-    rng = np.random.default_rng(seed)
-    xi = pce.get_family(case.parameter.pce_family).sampler(rng, (int(n),))
-    return xi, case.parameter.from_standard(xi)
-
-
-class PlantBatchViews:
-    """Views of plant states simulated at the B true draws followed by the N_s Gauss nodes.
-
-    Needs ``setup``, ``weights`` (N_s,) and ``xi_true`` (B,); states are (K + 1, B + N_s, n).
-    """
-
-    setup: SMPCSetup
-    weights: np.ndarray
-    xi_true: np.ndarray
-
-    @property
-    def n_true(self) -> int:
-        return int(self.xi_true.size)
-
-    def reference_series(self) -> np.ndarray:
-        """(K + 1, n) the tracking target at t_0..t_K."""
-        return self.setup.reference(np.arange(self.setup.n_steps + 1))
-
-    def node_states(self, states: np.ndarray) -> np.ndarray:
-        """(K + 1, N_s, n) plant states at the Gauss nodes (the last N_s of the batch)."""
-        return states[:, self.n_true:]
-
-    def true_states(self, states: np.ndarray) -> np.ndarray:
-        """(K + 1, B, n) plant states at the true draws."""
-        return states[:, : self.n_true]
-
-    def quadrature_mean(self, states: np.ndarray) -> np.ndarray:
-        """(K + 1, n) E over the nodes of ``states`` (K + 1, B + N_s, n)."""
-        return np.einsum("kjn,j->kn", self.node_states(states), self.weights)
-
-    def quadrature_std(self, states: np.ndarray) -> np.ndarray:
-        """(K + 1, n) the standard deviation over the nodes of ``states`` (K + 1, B + N_s, n)."""
-        mean = self.quadrature_mean(states)
-        var = np.einsum("kjn,j->kn", (self.node_states(states) - mean[:, None]) ** 2,
-                        self.weights)
-        return np.sqrt(np.maximum(var, 0.0))
 
 
 @dataclass
@@ -301,17 +259,6 @@ def run_experiment(
                                                   epsilon_p, experiment.constrained["tightened"],
                                                   progress)
     return experiment
-
-
-def sweep_deltas(settings: SMPCSettings) -> list[float]:
-    """The sorted distinct δ of ``smpc.chance.delta_sweep`` (each in (0, 1)); [] = no sweep."""
-    values = settings.chance.delta_sweep
-    out = sorted({float(d) for d in values})
-    bad = [d for d in out if not 0.0 < d < 1.0]
-    if bad:
-        raise ValueError(f"smpc.chance.delta_sweep: every δ must lie in (0, 1), got {bad}; "
-                         "e.g. delta_sweep: [0.01, 0.05, 0.1, 0.2]")
-    return out
 
 
 def _run_delta_sweep(case: PDECase, datasets: Mapping[str, np.ndarray],
@@ -448,3 +395,32 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
             out[f"constrained_solve_ms_median{suffix}"] = 1e3 * float(
                 np.median(result.solve_seconds))
     return {f"{name}.smpc.{key}": float(value) for key, value in out.items()}
+
+
+def delta_sweep_arrays(exp: Experiment) -> dict[str, np.ndarray]:
+    """``deltas (n_δ,)``, ``violation_rate (n_δ,)``, ``violation_rate_untightened (n_δ,)``,
+    ``violation_rate_pooled (n_δ,)``, ``delta_sweep_solve_ms_median (n_δ,)`` and
+    ``delta_sweep_n_fallback (n_δ,)`` (failed solves of each δ's closed loop).
+
+    violation_rate[i]: max over steps t_1..t_K and rows j of the fraction of the B true
+    draws with C_j z_k > b_j (:func:`~pinnpce.smpc.experiments.metrics.violation_rates`,
+    ``max_step``) in the closed loop tightened at δ_i; violation_rate_untightened[i]: the
+    same for the nominal constraint C μ ≤ b, which does not depend on δ (one run, repeated).
+    """
+    constraints = exp.setup.constraints
+    deltas = np.array(sorted(exp.delta_sweep), dtype=np.float64)
+    nominal = violation_rates(constraints.rows, constraints.bounds,
+                              exp.true_states(exp.constrained["untightened"].plant_states)[1:])
+    rates = [violation_rates(constraints.rows, constraints.bounds,
+                             exp.true_states(exp.delta_sweep[d].plant_states)[1:])
+             for d in deltas]
+    return {
+        "deltas": deltas,
+        "violation_rate": np.array([r["max_step"] for r in rates]),
+        "violation_rate_pooled": np.array([r["pooled"] for r in rates]),
+        "violation_rate_untightened": np.full(deltas.size, nominal["max_step"]),
+        "delta_sweep_solve_ms_median": np.array(
+            [1e3 * float(np.median(exp.delta_sweep[d].solve_seconds)) for d in deltas]),
+        "delta_sweep_n_fallback": np.array(
+            [fallback_count(exp.delta_sweep[d]) for d in deltas], dtype=np.int64),
+    }

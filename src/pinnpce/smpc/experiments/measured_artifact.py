@@ -52,8 +52,9 @@ import numpy as np
 from pinnpce.pdes.base import AmplitudeMode
 from pinnpce.smpc.experiments.closed_loop_artifact import update_events
 from pinnpce.smpc.experiments.measured_experiment import BatchRun, MeasuredExperiment
-from pinnpce.smpc.experiments.measured_metrics import CONSTRAINED_SUFFIX, delta_sweep_table
+from pinnpce.smpc.experiments.measured_metrics import delta_sweep_table
 from pinnpce.smpc.experiments.metrics import integrated_expected_error, violation_rates
+from pinnpce.smpc.experiments.plant_batch import CONSTRAINED_SUFFIX
 
 __all__ = ["measured_datasets"]
 

@@ -53,7 +53,7 @@ from pinnpce.smpc.experiments.builders import (
     node_states,
     surrogate_model_map,
 )
-from pinnpce.smpc.experiments.experiment import PlantBatchViews, sweep_deltas, true_parameter_batch
+from pinnpce.smpc.experiments.plant_batch import PlantBatchViews, sweep_deltas, true_parameter_batch
 from pinnpce.smpc.experiments.settings import ActuatorSettings, SMPCSettings
 from pinnpce.smpc.loops.closed_loop import best_open_loop
 from pinnpce.smpc.loops.measured_loop import MeasurementModel, PlantLoop, run_plant_loop
@@ -305,7 +305,7 @@ def run_measured_experiment(
     Args:
         case, datasets, settings: as :func:`~pinnpce.smpc.experiments.experiment.run_experiment`
             (``datasets``: ``node_fields (N_s, n_comp, nt, *space)``, ``nodes (N_s, 1)``, ...).
-        seed: the true draws (:func:`~pinnpce.smpc.experiments.experiment.true_parameter_batch`)
+        seed: the true draws (:func:`~pinnpce.smpc.experiments.plant_batch.true_parameter_batch`)
             and the noise of every plant.
         epsilon_p: ε_P of the tightening (a number ``()`` or one per row ``(q,)``).
         model_error_std: σ_m of the likelihood (:func:`measurement_model`).

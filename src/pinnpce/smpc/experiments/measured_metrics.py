@@ -30,13 +30,11 @@ from pinnpce.smpc.experiments.metrics import (
     violation_rates,
     worst_step_violations,
 )
+from pinnpce.smpc.experiments.plant_batch import CONSTRAINED_SUFFIX
 from pinnpce.smpc.loops.measured_loop import POSTERIOR_EVENTS
 
 __all__ = ["measured_metrics", "delta_sweep_table", "tracking_summary", "delta_tag",
-           "backoff_shares", "CONSTRAINED_SUFFIX"]
-
-#: constrained-loop label -> suffix of its metrics and datasets (as the paper-verification loop)
-CONSTRAINED_SUFFIX = {"tightened": "", "untightened": "_untightened", "tightened_eps0": "_eps0"}
+           "backoff_shares"]
 
 #: δ at or above which rate/δ and the back-off shares are reported
 RATIO_MIN_DELTA = 0.05
