@@ -12,7 +12,7 @@ import pytest
 from pinnpce.config import fill_section
 from pinnpce.pdes import CASES, base, get_case, output_grid
 from pinnpce.pdes.base import CapabilityError, UncertainParameter, require
-from pinnpce.smpc.builders import node_states
+from pinnpce.smpc.experiments.builders import node_states
 from pinnpce.solvers import (
     SpectralNS2D,
     SpectralSolver1D,
@@ -138,7 +138,7 @@ def test_the_2d_solver_asks_for_the_navier_stokes_form() -> None:
 def test_the_shift_map_without_a_galilean_shift_names_the_discretized_map() -> None:
     """Allen-Cahn (actuator shapes, no GalileanShift) with the uniform input on the shift map:
     the error names the capability and the alternative, smpc.map: discretized."""
-    from pinnpce.smpc.builders import build_setup
+    from pinnpce.smpc.experiments.builders import build_setup
 
     case = get_case("allen_cahn")
     grid = output_grid(case, {"nt": 5, "nx": 16})

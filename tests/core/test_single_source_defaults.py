@@ -27,7 +27,7 @@ from pinnpce.config import ConfigError, fill_section, global_defaults, load_conf
 from pinnpce.config.settings import SettingsError
 from pinnpce.pdes import CASES
 from pinnpce.pinn.config import PinnConfig
-from pinnpce.smpc.settings import BaselineSettings, SMPCSettings
+from pinnpce.smpc.experiments.settings import BaselineSettings, SMPCSettings
 from pinnpce.solvers.reference import ReferenceSettings
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -51,8 +51,8 @@ ALLOWED = {
     ("src/pinnpce/analysis/mc_validation.py", "def run_monte_carlo(family='legendre')"),
     # the measured loop's sensor and posterior API defaults for callers without a config;
     # measured_experiment passes smpc.measurement.interpolation / grid_points explicitly
-    ("src/pinnpce/smpc/measurement.py", "field interpolation = 'linear'"),
-    ("src/pinnpce/smpc/xi_posterior.py", "field grid_points = 256"),
+    ("src/pinnpce/smpc/estimation/measurement.py", "field interpolation = 'linear'"),
+    ("src/pinnpce/smpc/estimation/xi_posterior.py", "field grid_points = 256"),
     # pinn API defaults for callers without a config (the tests build small pools and
     # networks directly); the trainer passes pinn.xi_sampling, pinn.node_fraction and the
     # seed to build_pools, make_network every network key of the pinn section, and the

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pinnpce.smpc.metrics import POINTWISE_REFERENCE_FLOOR, pointwise_relative_max
+from pinnpce.smpc.experiments.metrics import POINTWISE_REFERENCE_FLOOR, pointwise_relative_max
 
 
 def test_pointwise_error_leaves_out_the_zero_crossings_of_the_reference() -> None:

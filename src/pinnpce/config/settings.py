@@ -6,8 +6,8 @@ a checkout); ``config/config.yaml`` holds the paper's per-case values. A stage f
 section with the schema's defaults (:func:`pinnpce.config.fill_section`) and turns it into
 the settings dataclass of the library package that uses it
 (:class:`pinnpce.solvers.reference.ReferenceSettings`, :class:`pinnpce.pinn.PinnConfig`,
-``pinnpce.smpc.settings``, ``pinnpce.analysis.settings``). The dataclasses hold no default
-values of their own: :func:`settings_from_section` refuses a section with a key missing,
+``pinnpce.smpc.experiments.settings``, ``pinnpce.analysis.settings``). The dataclasses hold
+no default values of their own: :func:`settings_from_section` refuses a section with a key missing,
 naming it (so no default is written twice), and an unknown key, naming the closest
 accepted one.
 

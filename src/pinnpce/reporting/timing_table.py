@@ -55,8 +55,8 @@ PIPELINE_STAGES = ("train", "project", "smpc")
 #: How many of the longest jobs ``timing.md`` opens with.
 LONGEST_SHOWN = 5
 
-#: Monte Carlo baseline variants (pinnpce.smpc.baseline), their online-speedup metric and
-#: what they are.
+#: Monte Carlo baseline variants (pinnpce.smpc.experiments.baseline), their online-speedup
+#: metric and what they are.
 VARIANT_ROWS = (
     ("a", "smpc.speedup_online", "the paper's solvers per sample"),
     ("b", "smpc.speedup_same_predictor", "the PINN-PCE's own predictor over the samples"),

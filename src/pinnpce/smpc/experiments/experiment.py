@@ -1,13 +1,14 @@
 """The paper-verification experiment of one case: controlled, uncontrolled, open-loop optimum, risk.
 
-``smpc.feedback: none`` (the measured-state default is :mod:`pinnpce.smpc.measured_experiment`):
+``smpc.feedback: none`` (the measured-state default is
+:mod:`pinnpce.smpc.experiments.measured_experiment`):
 :func:`run_experiment` runs, from the PINN-PCE fields,
 
 1. the uncontrolled plant (all inputs 0);
 2. the PINN-PCE SMPC closed loop without state constraints (the paper's set-up):
    tracking metrics and update times;
 3. the best open-loop input sequence over the whole horizon for the same
-   model and cost (:func:`pinnpce.smpc.closed_loop.best_open_loop`), and the
+   model and cost (:func:`pinnpce.smpc.loops.closed_loop.best_open_loop`), and the
    closed-loop cost relative to it;
 4. where a chance constraint is configured, the closed loop with it, once
    tightened (eq. smpc_chance_tightened) and once nominal (C μ ≤ b), and the
@@ -20,7 +21,7 @@
    untightened rate of every δ is that of the one nominal run of step 4.
 
 :func:`closed_loop_metrics` turns the results into flat metrics;
-:func:`pinnpce.smpc.closed_loop_artifact.closed_loop_datasets` lays them out as the
+:func:`pinnpce.smpc.experiments.closed_loop_artifact.closed_loop_datasets` lays them out as the
 ``closed_loop`` artifact. What the state is and which closed form verifies it are the
 case's capabilities (:class:`~pinnpce.pdes.base.AmplitudeMode`,
 :class:`~pinnpce.pdes.base.ClosedForm`).
@@ -34,19 +35,16 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from pinnpce import pce
 from pinnpce.pdes.base import AmplitudeMode, ClosedForm, PDECase, exact_fields
-from pinnpce.smpc.builders import SMPCSetup, build_setup, node_states, surrogate_model_map
-from pinnpce.smpc.closed_loop import (
-    ClosedLoopResult,
-    best_open_loop,
-    closed_loop_cost,
-    fallback_count,
-    run_closed_loop,
+from pinnpce.smpc.control.controller import route_counts
+from pinnpce.smpc.control.problem import measured_output_error
+from pinnpce.smpc.experiments.builders import (
+    SMPCSetup,
+    build_setup,
+    node_states,
+    surrogate_model_map,
 )
-from pinnpce.smpc.closed_loop_artifact import CONSTRAINED_SUFFIX, delta_sweep_arrays
-from pinnpce.smpc.controller import route_counts
-from pinnpce.smpc.metrics import (
+from pinnpce.smpc.experiments.metrics import (
     amplitude_rmse,
     chance_setting_metrics,
     integrated_expected_error,
@@ -55,12 +53,24 @@ from pinnpce.smpc.metrics import (
     relative_l2_at,
     violation_rates,
 )
-from pinnpce.smpc.problem import measured_output_error
-from pinnpce.smpc.settings import ActuatorSettings, SMPCSettings
-from pinnpce.smpc.shift_map import GalileanShiftMap
+from pinnpce.smpc.experiments.plant_batch import (
+    CONSTRAINED_SUFFIX,
+    PlantBatchViews,
+    sweep_deltas,
+    true_parameter_batch,
+)
+from pinnpce.smpc.experiments.settings import ActuatorSettings, SMPCSettings
+from pinnpce.smpc.loops.closed_loop import (
+    ClosedLoopResult,
+    best_open_loop,
+    closed_loop_cost,
+    fallback_count,
+    run_closed_loop,
+)
+from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
-__all__ = ["Experiment", "PlantBatchViews", "run_experiment", "closed_loop_metrics",
-           "true_parameter_batch", "verification_fields", "sweep_deltas", "measured_epsilon"]
+__all__ = ["Experiment", "run_experiment", "closed_loop_metrics", "delta_sweep_arrays",
+           "verification_fields", "measured_epsilon"]
 
 
 logger = logging.getLogger(__name__)
@@ -112,13 +122,14 @@ def measured_epsilon(case: PDECase, datasets: Mapping[str, np.ndarray],
     Burgers/KdV) the controlled prediction is the uncontrolled node field translated by
     an input-dependent X(t) (plus a common offset that cancels in the error), so the
     maximum is also taken over every circular grid translation of the error field
-    (:func:`~pinnpce.smpc.problem.measured_output_error`, ``translations=True``):
+    (:func:`~pinnpce.smpc.control.problem.measured_output_error`, ``translations=True``):
     for a pointwise row, max over x, nodes and times of |u_PINN − u_ref|. The NS
     amplitude map adds the forced response to the PINN amplitude, so its error does
     not depend on the input. For the ``discretized`` map of a field z_PINN is that map's
     own zero-input rollout from the PINN node states at t = 0; for the ``discretized``
     amplitude map (the exact ODE from the node states) it is the PINN-PCE amplitude, the
-    surrogate its parameter is learned through (:func:`~pinnpce.smpc.builders.surrogate_model_map`).
+    surrogate its parameter is learned through
+    (:func:`~pinnpce.smpc.experiments.builders.surrogate_model_map`).
 
     ``datasets``: the ``pce_fields`` datasets (``t (nt,)``, ``nodes (N_s, 1)``, ``node_fields
     (N_s, n_comp, nt, *space)``, ...); ``reference``: the ``reference_fields`` datasets,
@@ -152,52 +163,6 @@ def measured_epsilon(case: PDECase, datasets: Mapping[str, np.ndarray],
     return {"epsilon_p": moving, "epsilon_p_untranslated": fixed}
 
 
-def true_parameter_batch(case: PDECase, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """(ξ (n,), ν(ξ) (n,)): seeded true draws of the standard variable from its family's
-    sampler (U[−1, 1]: ``rng.uniform(-1, 1, n)``; N(0, 1): ``rng.standard_normal(n)``)."""
-    rng = np.random.default_rng(seed)
-    xi = pce.get_family(case.parameter.pce_family).sampler(rng, (int(n),))
-    return xi, case.parameter.from_standard(xi)
-
-
-class PlantBatchViews:
-    """Views of plant states simulated at the B true draws followed by the N_s Gauss nodes.
-
-    Needs ``setup``, ``weights`` (N_s,) and ``xi_true`` (B,); states are (K + 1, B + N_s, n).
-    """
-
-    setup: SMPCSetup
-    weights: np.ndarray
-    xi_true: np.ndarray
-
-    @property
-    def n_true(self) -> int:
-        return int(self.xi_true.size)
-
-    def reference_series(self) -> np.ndarray:
-        """(K + 1, n) the tracking target at t_0..t_K."""
-        return self.setup.reference(np.arange(self.setup.n_steps + 1))
-
-    def node_states(self, states: np.ndarray) -> np.ndarray:
-        """(K + 1, N_s, n) plant states at the Gauss nodes (the last N_s of the batch)."""
-        return states[:, self.n_true:]
-
-    def true_states(self, states: np.ndarray) -> np.ndarray:
-        """(K + 1, B, n) plant states at the true draws."""
-        return states[:, : self.n_true]
-
-    def quadrature_mean(self, states: np.ndarray) -> np.ndarray:
-        """(K + 1, n) E over the nodes of ``states`` (K + 1, B + N_s, n)."""
-        return np.einsum("kjn,j->kn", self.node_states(states), self.weights)
-
-    def quadrature_std(self, states: np.ndarray) -> np.ndarray:
-        """(K + 1, n) the standard deviation over the nodes of ``states`` (K + 1, B + N_s, n)."""
-        mean = self.quadrature_mean(states)
-        var = np.einsum("kjn,j->kn", (self.node_states(states) - mean[:, None]) ** 2,
-                        self.weights)
-        return np.sqrt(np.maximum(var, 0.0))
-
-
 @dataclass
 class Experiment(PlantBatchViews):
     """Everything :func:`run_experiment` computed (arrays over t_0..t_K unless said)."""
@@ -229,7 +194,7 @@ def run_experiment(
     progress: bool = False,
 ) -> Experiment:
     """Run the closed loops of one case (see module docstring) with ``settings`` (the
-    validated ``smpc`` section, :class:`~pinnpce.smpc.settings.SMPCSettings`), as
+    validated ``smpc`` section, :class:`~pinnpce.smpc.experiments.settings.SMPCSettings`), as
     ``smpc.feedback: none`` whatever ``settings.feedback`` says: this is the paper's loop, node
     states advanced by the surrogate (``map: auto`` is then the surrogate map). ``actuators``:
     how the input enters a field state, in place of ``settings.loop_actuators`` (the paper's
@@ -297,17 +262,6 @@ def run_experiment(
     return experiment
 
 
-def sweep_deltas(settings: SMPCSettings) -> list[float]:
-    """The sorted distinct δ of ``smpc.chance.delta_sweep`` (each in (0, 1)); [] = no sweep."""
-    values = settings.chance.delta_sweep
-    out = sorted({float(d) for d in values})
-    bad = [d for d in out if not 0.0 < d < 1.0]
-    if bad:
-        raise ValueError(f"smpc.chance.delta_sweep: every δ must lie in (0, 1), got {bad}; "
-                         "e.g. delta_sweep: [0.01, 0.05, 0.1, 0.2]")
-    return out
-
-
 def _run_delta_sweep(case: PDECase, datasets: Mapping[str, np.ndarray],
                      settings: SMPCSettings, batch: np.ndarray,
                      epsilon_p: float | np.ndarray | None, configured: ClosedLoopResult,
@@ -335,15 +289,15 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     All cases: ``solve_ms_median``/``solve_ms_max`` (wall time of one update,
     measured in this process), ``closed_loop_cost``, ``open_loop_cost`` and
     ``cost_ratio`` (closed/open, both the whole-run cost of
-    :func:`~pinnpce.smpc.closed_loop.closed_loop_cost` on the PINN-PCE model),
+    :func:`~pinnpce.smpc.loops.closed_loop.closed_loop_cost` on the PINN-PCE model),
     ``control_min``/``control_max``, ``n_updates`` (of the controlled loop), ``n_fallback``
     (failed solves replaced by the shifted previous plan, over every closed loop of the
     experiment, δ sweep included) with ``n_fallback_controlled``/``_tightened``/``_untightened``
     (and ``n_fallback_delta_sweep``: the sweep's own loops), ``n_updates_route_<route>``
     (the updates of every closed loop of the experiment that each solver route took,
-    :data:`~pinnpce.smpc.controller.UPDATE_ROUTES` and ``other``), ``closed_loop_seconds`` and
-    ``loop_seconds_median`` (wall time of the controlled loop, as the measured loop's
-    one-plant median); with a δ sweep
+    :data:`~pinnpce.smpc.control.controller.UPDATE_ROUTES` and ``other``),
+    ``closed_loop_seconds`` and ``loop_seconds_median`` (wall time of the controlled loop,
+    as the measured loop's one-plant median); with a δ sweep
     ``delta_sweep_max_excess`` = max over the swept δ_i of (violation_rate(δ_i) − δ_i)
     (≤ 0: every swept risk level held on the true draws); with a chance
     constraint ``violation_rate`` (tightened) and ``violation_rate_untightened``
@@ -450,3 +404,32 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
             out[f"constrained_solve_ms_median{suffix}"] = 1e3 * float(
                 np.median(result.solve_seconds))
     return {f"{name}.smpc.{key}": float(value) for key, value in out.items()}
+
+
+def delta_sweep_arrays(exp: Experiment) -> dict[str, np.ndarray]:
+    """``deltas (n_δ,)``, ``violation_rate (n_δ,)``, ``violation_rate_untightened (n_δ,)``,
+    ``violation_rate_pooled (n_δ,)``, ``delta_sweep_solve_ms_median (n_δ,)`` and
+    ``delta_sweep_n_fallback (n_δ,)`` (failed solves of each δ's closed loop).
+
+    violation_rate[i]: max over steps t_1..t_K and rows j of the fraction of the B true
+    draws with C_j z_k > b_j (:func:`~pinnpce.smpc.experiments.metrics.violation_rates`,
+    ``max_step``) in the closed loop tightened at δ_i; violation_rate_untightened[i]: the
+    same for the nominal constraint C μ ≤ b, which does not depend on δ (one run, repeated).
+    """
+    constraints = exp.setup.constraints
+    deltas = np.array(sorted(exp.delta_sweep), dtype=np.float64)
+    nominal = violation_rates(constraints.rows, constraints.bounds,
+                              exp.true_states(exp.constrained["untightened"].plant_states)[1:])
+    rates = [violation_rates(constraints.rows, constraints.bounds,
+                             exp.true_states(exp.delta_sweep[d].plant_states)[1:])
+             for d in deltas]
+    return {
+        "deltas": deltas,
+        "violation_rate": np.array([r["max_step"] for r in rates]),
+        "violation_rate_pooled": np.array([r["pooled"] for r in rates]),
+        "violation_rate_untightened": np.full(deltas.size, nominal["max_step"]),
+        "delta_sweep_solve_ms_median": np.array(
+            [1e3 * float(np.median(exp.delta_sweep[d].solve_seconds)) for d in deltas]),
+        "delta_sweep_n_fallback": np.array(
+            [fallback_count(exp.delta_sweep[d]) for d in deltas], dtype=np.int64),
+    }
