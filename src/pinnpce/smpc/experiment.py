@@ -45,6 +45,7 @@ from pinnpce.smpc.closed_loop import (
     run_closed_loop,
 )
 from pinnpce.smpc.closed_loop_artifact import CONSTRAINED_SUFFIX, delta_sweep_arrays
+from pinnpce.smpc.conformal_margin import ConformalMargin, epsilon_at, tightening_at
 from pinnpce.smpc.metrics import (
     amplitude_rmse,
     chance_setting_metrics,
@@ -223,7 +224,7 @@ def run_experiment(
     settings: SMPCSettings,
     *,
     seed: int,
-    epsilon_p: float | np.ndarray | None = None,
+    epsilon_p: float | np.ndarray | ConformalMargin | None = None,
     actuators: ActuatorSettings | None = None,
     progress: bool = False,
 ) -> Experiment:
@@ -236,12 +237,17 @@ def run_experiment(
 
     ``datasets``: the ``pce_fields`` datasets (``nodes (N_s, 1)``, ``weights (N_s,)``,
     ``node_fields (N_s, n_comp, nt, *space)``, ...; :func:`build_setup`); ``epsilon_p``: ε_P,
-    one number ``()`` or one per constraint row ``(q,)``.
+    one number ``()`` or one per constraint row ``(q,)``, or a
+    :class:`~pinnpce.smpc.conformal_margin.ConformalMargin` (each loop tightened at δ: the
+    back-off at δ_ξ and ε_P = max over the times of the conformal ε_P(t) of δ_model; this
+    loop does not know the times of its horizon,
+    :func:`~pinnpce.smpc.conformal_margin.tightening_at`).
     """
     settings = replace(SMPCSettings.from_section(settings, f"{case.name}.smpc"), feedback="none")
     if actuators is not None:
         settings = replace(settings, loop_actuators=actuators)
-    setup = build_setup(case, datasets, settings, epsilon_p=epsilon_p)
+    setup = build_setup(case, datasets, settings,
+                        epsilon_p=epsilon_at(epsilon_p, settings.chance.delta))
     settings = setup.settings
     xi_true, nu_true = true_parameter_batch(case, int(settings.n_true), seed)
     nu_nodes = case.parameter.from_standard(np.asarray(datasets["nodes"])[:, 0])
@@ -275,8 +281,11 @@ def run_experiment(
                                                       plant.advance(open_inputs)])
     if setup.constraints is not None:
         for label, tightened in (("tightened", True), ("untightened", False)):
-            constrained_setup = build_setup(case, datasets, settings, epsilon_p=epsilon_p,
-                                            with_constraints=True, tightened=tightened)
+            run_settings, run_eps = tightening_at(settings, settings.chance.delta, epsilon_p)
+            constrained_setup = build_setup(case, datasets,
+                                            run_settings if tightened else settings,
+                                            epsilon_p=run_eps, with_constraints=True,
+                                            tightened=tightened)
             logger.info("%s: closed loop with the %s chance constraint", case.name, label)
             experiment.constrained[label] = run_closed_loop(
                 constrained_setup.controller, constrained_setup.make_plant(batch),
@@ -309,7 +318,8 @@ def sweep_deltas(settings: SMPCSettings) -> list[float]:
 
 def _run_delta_sweep(case: PDECase, datasets: Mapping[str, np.ndarray],
                      settings: SMPCSettings, batch: np.ndarray,
-                     epsilon_p: float | np.ndarray | None, configured: ClosedLoopResult,
+                     epsilon_p: float | np.ndarray | ConformalMargin | None,
+                     configured: ClosedLoopResult,
                      progress: bool) -> dict[float, ClosedLoopResult]:
     """Tightened closed loops at every δ of the sweep (step 5 of the module docstring)."""
     deltas = sweep_deltas(settings)
@@ -319,8 +329,9 @@ def _run_delta_sweep(case: PDECase, datasets: Mapping[str, np.ndarray],
         if np.isclose(delta, delta0, rtol=1e-12, atol=0.0):
             out[delta] = configured
             continue
-        sweep_setup = build_setup(case, datasets, settings.with_chance(delta=delta),
-                                  epsilon_p=epsilon_p, with_constraints=True, tightened=True)
+        run_settings, run_eps = tightening_at(settings, delta, epsilon_p)
+        sweep_setup = build_setup(case, datasets, run_settings, epsilon_p=run_eps,
+                                  with_constraints=True, tightened=True)
         logger.info("%s: δ sweep, closed loop tightened at δ = %g", case.name, delta)
         out[delta] = run_closed_loop(sweep_setup.controller, sweep_setup.make_plant(batch),
                                      sweep_setup.reference, sweep_setup.n_steps,

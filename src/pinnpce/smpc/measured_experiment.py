@@ -37,6 +37,7 @@ from pinnpce.pdes.base import AmplitudeMode, PDECase
 from pinnpce.progress import Progress
 from pinnpce.smpc.builders import SMPCSetup, build_setup, node_states, surrogate_model_map
 from pinnpce.smpc.closed_loop import best_open_loop
+from pinnpce.smpc.conformal_margin import ConformalMargin, epsilon_at, tightening_at
 from pinnpce.smpc.experiment import PlantBatchViews, sweep_deltas, true_parameter_batch
 from pinnpce.smpc.measured_loop import MeasurementModel, PlantLoop, run_plant_loop
 from pinnpce.smpc.measurement import (
@@ -49,6 +50,7 @@ from pinnpce.smpc.measurement import (
     plant_rng,
 )
 from pinnpce.smpc.posterior_maps import map_at_nodes
+from pinnpce.smpc.problem import ChanceConstraints
 from pinnpce.smpc.settings import ActuatorSettings, SMPCSettings
 from pinnpce.smpc.shift_map import GalileanShiftMap
 from pinnpce.smpc.xi_posterior import PosteriorSettings
@@ -64,9 +66,11 @@ MAX_CORRECTION_MODES = 8
 
 @dataclass
 class BatchRun:
-    """The loops of a batch of plants, one :class:`~pinnpce.smpc.measured_loop.PlantLoop` each."""
+    """The loops of a batch of plants, one :class:`~pinnpce.smpc.measured_loop.PlantLoop` each,
+    and the chance constraints they ran with (None: none)."""
 
     loops: list[PlantLoop]
+    constraints: ChanceConstraints | None = None
 
     def states(self) -> np.ndarray:
         """(K + 1, B, n) plant states."""
@@ -277,7 +281,7 @@ def run_measured_batch(case: PDECase, setup: SMPCSetup, measurement: Measurement
                                     at_nodes))
         bar.update(1)
     bar.close()
-    return BatchRun(loops)
+    return BatchRun(loops, setup.constraints)
 
 
 def run_measured_experiment(
@@ -286,7 +290,7 @@ def run_measured_experiment(
     settings: SMPCSettings,
     *,
     seed: int,
-    epsilon_p: float | np.ndarray | None = None,
+    epsilon_p: float | np.ndarray | ConformalMargin | None = None,
     model_error_std: float | None = None,
     actuators: ActuatorSettings | None = None,
     constrained: bool = True,
@@ -300,7 +304,11 @@ def run_measured_experiment(
             (``datasets``: ``node_fields (N_s, n_comp, nt, *space)``, ``nodes (N_s, 1)``, ...).
         seed: the true draws (:func:`~pinnpce.smpc.experiment.true_parameter_batch`) and the
             noise of every plant.
-        epsilon_p: ε_P of the tightening (a number ``()`` or one per row ``(q,)``).
+        epsilon_p: ε_P of the tightening (a number ``()`` or one per row ``(q,)``), or a
+            :class:`~pinnpce.smpc.conformal_margin.ConformalMargin`: then every loop
+            tightened at δ uses the back-off at δ_ξ and the conformal ε_P of δ_model
+            (:func:`~pinnpce.smpc.conformal_margin.tightening_at`; the loop with ε_P = 0 the
+            whole δ).
         model_error_std: σ_m of the likelihood (:func:`measurement_model`).
         actuators: the actuator set, in place of ``settings.loop_actuators`` (the paper's
             uniform input unless the config names a set; the actuator sweep passes each set).
@@ -310,7 +318,9 @@ def run_measured_experiment(
     if actuators is not None:
         settings = replace(SMPCSettings.from_section(settings, f"{case.name}.smpc"),
                            loop_actuators=actuators)
-    setup = build_setup(case, datasets, settings, epsilon_p=epsilon_p)
+    settings = SMPCSettings.from_section(settings, f"{case.name}.smpc")
+    setup = build_setup(case, datasets, settings,
+                        epsilon_p=epsilon_at(epsilon_p, settings.chance.delta))
     settings = setup.settings
     xi_true, nu_true = true_parameter_batch(case, int(settings.n_true), seed)
     xi_nodes = np.asarray(datasets["nodes"], dtype=np.float64)[:, 0]
@@ -351,20 +361,27 @@ def run_measured_experiment(
 
 def _run_constrained(exp: MeasuredExperiment, case: PDECase, datasets: Mapping[str, np.ndarray],
                      settings: SMPCSettings, nu_true: np.ndarray, seed: int,
-                     epsilon_p: float | np.ndarray | None, progress: bool) -> None:
+                     epsilon_p: float | np.ndarray | ConformalMargin | None,
+                     progress: bool) -> None:
     """Step 5 of the module docstring: the constrained loops over the B true plants."""
     ids = np.arange(nu_true.size)
     delta0 = float(settings.chance.delta)
     deltas = sweep_deltas(settings)
-    runs: list[tuple[str, float, bool, float | np.ndarray | None]] = [
-        ("tightened", delta0, True, epsilon_p), ("untightened", delta0, False, epsilon_p)]
+    runs: list[tuple[str, float, bool, Any]] = [
+        ("tightened", delta0, True, epsilon_p),
+        ("untightened", delta0, False, epsilon_at(epsilon_p, delta0))]
     if np.any(exp.setup.constraints.epsilon_rows() > 0):
         runs.append(("tightened_eps0", delta0, True, 0.0))
     runs += [(f"delta={d:g}", d, True, epsilon_p) for d in deltas
              if not np.isclose(d, delta0, rtol=1e-12, atol=0.0)]
     for label, delta, tightened, eps in runs:
-        setup = build_setup(case, datasets, settings.with_chance(delta=delta), epsilon_p=eps,
+        run_settings, run_eps = tightening_at(settings, delta, eps)
+        setup = build_setup(case, datasets, run_settings, epsilon_p=run_eps,
                             with_constraints=True, tightened=tightened)
+        if tightened and isinstance(eps, ConformalMargin):
+            setup.constraints = setup.constraints.with_epsilon_profile(
+                eps.epsilon_profile(delta))
+            setup.controller.constraints = setup.constraints
         logger.info("%s: measured loops with the chance constraint (%s, delta %g)", case.name,
                     label, delta)
         result = run_measured_batch(case, setup, exp.measurement, nu_true, ids, seed, datasets,

@@ -19,7 +19,9 @@ update k = 0, r, 2r, … (r = ``update_every``):
    chance constraint uses b − C d) or the node states re-anchored to mean ẑ_k (discretized
    map);
 4. tighten: the chance constraint's back-off (``pce``: the quantile under the posterior)
-   plus ‖C_j‖ ε_P, plus the estimate's own noise, Φ⁻¹(1 − δ_j) √(C_j Var(ẑ) C_jᵀ)
+   plus ‖C_j‖ ε_P (with a conformal time profile ε_P(t), its max over the horizon's times,
+   :meth:`~pinnpce.smpc.problem.ChanceConstraints.epsilon_window`), plus the estimate's
+   own noise, Φ⁻¹(1 − δ_j) √(C_j Var(ẑ) C_jᵀ)
    (Var(ẑ) the per-value variance of the estimate; the rows here are pointwise);
 5. solve and apply the first r inputs to the plant, the model map and the controller's map.
 
@@ -114,6 +116,8 @@ class PlantLoop:
         backoff_first, backoff_mean: (U, q) the back-off m_j of the solved plan (quantile
             term, without ε_P) at the first predicted step, and its mean over the horizon.
         backoff_noise: (U, q) the estimate-noise term Φ⁻¹(1 − δ_j) √(C_j Var ẑ C_jᵀ).
+        backoff_epsilon: (U, q) the error margin ‖C_j‖ ε_{P,j} the update used (with a
+            conformal time profile, the max over its horizon's times).
         wall_seconds: the whole loop.
     """
 
@@ -137,6 +141,7 @@ class PlantLoop:
     backoff_first: np.ndarray
     backoff_mean: np.ndarray
     backoff_noise: np.ndarray
+    backoff_epsilon: np.ndarray | None = None
     wall_seconds: float = 0.0
     final_posterior: XiPosterior | None = field(default=None, repr=False)
 
@@ -189,7 +194,7 @@ def run_plant_loop(setup: Any, plant: Any, measurement: MeasurementModel,
     rec: dict[str, list] = {key: [] for key in (
         "update_steps", "update_seconds", "solve_seconds", "bayes_seconds", "costs", "slack",
         "statuses", "nan", "est_err", "post_mean", "post_std", "post_ess", "post_event",
-        "back_first", "back_mean", "back_noise")}
+        "back_first", "back_mean", "back_noise", "back_eps")}
     inputs = np.zeros((n_steps, m))
     states = [z0[0].copy()]
     now = predictor.current()
@@ -247,6 +252,10 @@ def run_plant_loop(setup: Any, plant: Any, measurement: MeasurementModel,
                     noise_margin = kappa * np.sqrt((rows**2) @ estimate_var)
                 constraints = constraints.with_bounds(base_constraints.bounds - rows @ offset
                                                       - noise_margin)
+                if base_constraints.tightened and base_constraints.epsilon_profile is not None:
+                    # the per-step conformal bound over the times this horizon predicts
+                    constraints = constraints.with_epsilon(
+                        base_constraints.epsilon_window(k + 1, controller.horizon_now()))
                 if learning and constraints.quantile_kind == "pce":
                     constraints = constraints.with_rule(quantile_rule(posterior, posterior.basis))
                 controller.constraints = constraints
@@ -259,6 +268,7 @@ def run_plant_loop(setup: Any, plant: Any, measurement: MeasurementModel,
                 rec["back_first"].append(back.margin[0])
                 rec["back_mean"].append(back.margin.mean(axis=0))
                 rec["back_noise"].append(noise_margin)
+                rec["back_eps"].append(controller.constraints.error_margin())
             apply = result.v[: min(every, n_steps - k)]
             applied = predictor.predict(apply)
             means.extend(applied.mean + offset)
@@ -313,6 +323,7 @@ def run_plant_loop(setup: Any, plant: Any, measurement: MeasurementModel,
         posterior_std=arr("post_std"), posterior_ess=arr("post_ess"),
         posterior_event=np.asarray(rec["post_event"], dtype=np.int64),
         backoff_first=arr("back_first", q), backoff_mean=arr("back_mean", q),
-        backoff_noise=arr("back_noise", q), wall_seconds=time.perf_counter() - start,
+        backoff_noise=arr("back_noise", q), backoff_epsilon=arr("back_eps", q),
+        wall_seconds=time.perf_counter() - start,
         final_posterior=posterior,
     )

@@ -32,7 +32,7 @@ from pinnpce.smpc.metrics import (
 )
 
 __all__ = ["measured_metrics", "delta_sweep_table", "tracking_summary", "delta_tag",
-           "backoff_shares", "CONSTRAINED_SUFFIX"]
+           "backoff_shares", "sample_tracking_error", "CONSTRAINED_SUFFIX"]
 
 #: constrained-loop label -> suffix of its metrics and datasets (as the paper-verification loop)
 CONSTRAINED_SUFFIX = {"tightened": "", "untightened": "_untightened", "tightened_eps0": "_eps0"}
@@ -91,19 +91,45 @@ def tracking_summary(exp: MeasuredExperiment, states: np.ndarray) -> dict[str, f
     return out
 
 
+def sample_tracking_error(exp: MeasuredExperiment, states: np.ndarray) -> float:
+    """``tracking_error`` of :func:`tracking_summary` with E replaced by the sample mean over
+    the B true plants ``states (K + 1, B, n)`` (the constrained loops control those only).
+
+    NS: Δt Σ_k (1/B) Σ_b (A_b(t_k) − A_ref(t_k))²; Burgers/KdV: the mean over the report
+    times τ of (1/nx) Σ_x (ū(τ, x) − u_ref(τ, x))², ū the mean over the B plants (NaN
+    without report times).
+    """
+    ref = exp.reference_series()
+    x = np.asarray(states, dtype=np.float64)
+    if isinstance(exp.case, AmplitudeMode):
+        weights = np.full(x.shape[1], 1.0 / x.shape[1])
+        return integrated_expected_error(x[..., 0], weights, ref[:, 0], exp.setup.dt)[0]
+    mean = x.mean(axis=1)
+    mse = [mean_squared_error_at(mean[k], ref[k])
+           for k in (int(round(float(tau) / exp.setup.dt))
+                     for tau in exp.setup.settings.report_times or ())
+           if k <= exp.setup.n_steps]
+    return float(np.mean(mse)) if mse else float("nan")
+
+
 def backoff_shares(exp: MeasuredExperiment, run: BatchRun) -> dict[str, float]:
     """Shares of the tightening's three terms in one constrained batch of loops.
 
     Over every true plant b, update u and row j, with m_buj the back-off of the solved plan
     averaged over its horizon steps (``backoff_mean``: the quantile term, κσ or the ``pce``
-    quantile), e_j = ‖C_j‖ ε_{P,j} and n_buj the estimate-noise term (``backoff_noise``):
+    quantile), e_buj = ‖C_j‖ ε_{P,j} of that update (``backoff_epsilon``: the run's own ε_P,
+    with a conformal time profile its max over the update's horizon) and n_buj the
+    estimate-noise term (``backoff_noise``):
     ``epsilon_share`` = Σ e / Σ (max(m, 0) + e + n), ``quantile_share`` = Σ max(m, 0) / (same),
     ``noise_share`` = Σ n / (same) (they sum to 1; 0/0 = NaN without tightening).
     """
     margin = np.maximum(run.stacked("backoff_mean"), 0.0)             # (B, U, q)
     noise = run.stacked("backoff_noise")
-    constraints = exp.setup.constraints
-    eps = np.broadcast_to(constraints.with_tightening(True).error_margin(), margin.shape)
+    if all(loop.backoff_epsilon is not None for loop in run.loops):
+        eps = run.stacked("backoff_epsilon")                          # what each update used
+    else:
+        constraints = exp.setup.constraints if run.constraints is None else run.constraints
+        eps = np.broadcast_to(constraints.with_tightening(True).error_margin(), margin.shape)
     total = float(np.sum(margin) + np.sum(eps) + np.sum(noise))
     if not total > 0:
         return {"epsilon_share": float("nan"), "quantile_share": float("nan"),
@@ -180,12 +206,18 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
     ``violation_rate`` (tightened at ``smpc.chance.delta``), ``violation_rate_untightened``,
     ``violation_rate_eps0`` (ε_P = 0), their ``_pooled``/``_any`` forms, ``delta``,
     ``epsilon_p`` (max over rows of ε_{P,j}), ``epsilon_p_row<j>``, and with a δ sweep
-    ``delta_sweep_max_excess`` = max over δ of (violation_rate(δ) − δ).
+    ``delta_sweep_max_excess`` = max over δ of (violation_rate(δ) − δ);
+    ``tracking_error_sample`` (:func:`sample_tracking_error` of the main loop's B true plants)
+    and, per constrained loop, ``tracking_error_sample[_untightened, _eps0]``: the same of
+    that loop, so the price of the tightening in tracking is read on the same plants.
 
     The δ-sweep family (under ``smpc_learning`` with learning, else ``smpc``), per δ
     (suffix :func:`delta_tag`, e.g. ``d0p05``): ``violation_rate_<d>``,
     ``violation_ci_low_<d>``/``violation_ci_high_<d>`` (Clopper–Pearson 95 % over the B
-    plants), ``violations_<d>`` (the count at the worst step and row), and for δ ≥ 0.05
+    plants), ``violations_<d>`` (the count at the worst step and row), ``epsilon_p_<d>`` (max
+    over rows of the ε_{P,j} the loop was built with: ``conformal``'s depends on δ),
+    ``delta_xi_<d>`` (the level of its back-off: δ, or δ_ξ = (1 − f) δ for ``conformal``),
+    ``tracking_error_<d>`` (:func:`sample_tracking_error` of its B plants), and for δ ≥ 0.05
     ``rate_over_delta_<d>`` and ``epsilon_share_<d>``, ``quantile_share_<d>``,
     ``noise_share_<d>`` (:func:`backoff_shares`).
 
@@ -225,6 +257,7 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
         "n_nan_measurements": float(sum(int(r.stacked("nan_measurement").sum()) for r in runs)),
     }
     out.update(tracking_summary(exp, main.states()))
+    out["tracking_error_sample"] = sample_tracking_error(exp, exp.true_states(main.states()))
     ref = exp.reference_series()
     if isinstance(exp.case, AmplitudeMode):
         err_u, _ = integrated_expected_error(exp.node_states(exp.uncontrolled_states)[..., 0],
@@ -252,6 +285,7 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
             out[f"violation_rate{suffix}"] = rates["rate"]
             out[f"violation_rate_pooled{suffix}"] = rates["pooled"]
             out[f"violation_rate_any{suffix}"] = rates["any"]
+            out[f"tracking_error_sample{suffix}"] = sample_tracking_error(exp, run.states())
             out[f"constrained_solve_ms_median{suffix}"] = 1e3 * float(
                 np.median(run.stacked("solve_seconds")))
         if exp.delta_sweep:
@@ -264,6 +298,12 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
                 sweep[f"violation_ci_low_{tag}"] = table["violation_ci_low"][i]
                 sweep[f"violation_ci_high_{tag}"] = table["violation_ci_high"][i]
                 sweep[f"violations_{tag}"] = _rates(exp, exp.delta_sweep[delta])["count"]
+                run_constraints = exp.delta_sweep[delta].constraints
+                if run_constraints is not None:
+                    sweep[f"epsilon_p_{tag}"] = float(run_constraints.epsilon_rows().max())
+                    sweep[f"delta_xi_{tag}"] = float(run_constraints.delta_rows.max())
+                sweep[f"tracking_error_{tag}"] = sample_tracking_error(
+                    exp, exp.delta_sweep[delta].states())
                 if delta >= RATIO_MIN_DELTA - 1e-12:
                     sweep[f"rate_over_delta_{tag}"] = table["violation_rate"][i] / delta
                     for share in ("epsilon_share", "quantile_share", "noise_share"):

@@ -222,6 +222,10 @@ class ChanceConstraints:
     labels: tuple[str, ...] = field(default_factory=tuple)
     quantile_kind: str = "gaussian"
     rule: QuantileRule | None = field(default=None, repr=False, compare=False)
+    #: (nt, q) ε_{P,j}(t_k) per time index k of the fields' grid (``epsilon_p: conformal``,
+    #: :mod:`pinnpce.smpc.conformal_margin`), or None: a loop that knows the time of its
+    #: horizon may tighten by :meth:`epsilon_window` instead of ``epsilon_p``
+    epsilon_profile: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         rows = np.atleast_2d(self.rows)
@@ -296,6 +300,27 @@ class ChanceConstraints:
         if not self.tightened:
             return np.zeros(self.n_rows)
         return np.linalg.norm(np.atleast_2d(self.rows), axis=1) * self.epsilon_rows()
+
+    def with_epsilon_profile(self, profile: np.ndarray | None) -> ChanceConstraints:
+        """The same constraints with a time profile ε_{P,j}(t_k) ``(nt, q)`` (None: none)."""
+        if profile is None:
+            return replace(self, epsilon_profile=None)
+        values = np.asarray(profile, dtype=np.float64)
+        if values.ndim != 2 or values.shape[1] != self.n_rows or values.shape[0] == 0:
+            raise ValueError(f"epsilon_profile: expected (nt, q = {self.n_rows}) values; got "
+                             f"{values.shape}")
+        if not np.all(np.isfinite(values)) or np.any(values < 0):
+            raise ValueError("epsilon_profile: every value must be finite and >= 0")
+        return replace(self, epsilon_profile=values)
+
+    def epsilon_window(self, first: int, n_steps: int) -> np.ndarray:
+        """max over k = first..first + n_steps − 1 of ε_{P,j}(t_k) ``(q,)`` (indices past the
+        profile's end read its last time); :meth:`epsilon_rows` without a profile."""
+        if self.epsilon_profile is None:
+            return self.epsilon_rows()
+        last = self.epsilon_profile.shape[0] - 1
+        ks = np.clip(np.arange(int(first), int(first) + max(int(n_steps), 1)), 0, last)
+        return self.epsilon_profile[ks].max(axis=0)
 
     def with_epsilon(self, epsilon_p: float | np.ndarray) -> ChanceConstraints:
         """The same constraints with another ``epsilon_p`` ε_P (one number () or (q,))."""

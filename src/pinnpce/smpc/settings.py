@@ -91,7 +91,11 @@ class ChanceSettings:
         upper, lower: the bounds (None = that side unbounded).
         delta: risk level δ of every row; delta_sweep: δ values of the sweep (() = none).
         quantile: ``gaussian``, ``cantelli`` or ``pce`` back-off.
-        epsilon_p: ε_P, a number, ``"measured"`` or ``"budget"``.
+        epsilon_p: ε_P, a number, ``"measured"``, ``"conformal"`` or ``"budget"``.
+        model_risk_fraction: f of ``conformal``: δ_model = f δ of the risk goes to the
+            surrogate error, δ_ξ = (1 − f) δ to the back-off
+            (:mod:`pinnpce.smpc.conformal_margin`).
+        calibration_draws: n of ``conformal``: the calibration plants.
     """
 
     enabled: bool
@@ -102,6 +106,8 @@ class ChanceSettings:
     delta_sweep: tuple[float, ...]
     quantile: str
     epsilon_p: float | str
+    model_risk_fraction: float
+    calibration_draws: int
 
 
 @dataclass(frozen=True)

@@ -63,7 +63,10 @@ attrs: ``case, dt, n_steps, update_every, horizon, n_plant_samples, solve_ms_med
 settings`` (the resolved smpc section), and with constraints ``delta``,
 ``constraint_labels``, ``violation_rate``, ``violation_rate_untightened``
 (``violation_rate_eps0`` where ε_P > 0), ``epsilon_p`` (list, per row),
-``epsilon_p_source`` (``measured``, ``budget`` or ``config``) and, for ``measured``,
+``epsilon_p_source`` (``measured``, ``conformal``, ``budget`` or ``config``); for
+``conformal`` ``calibration_draws``, ``model_risk_fraction`` and ``epsilon_p_measured``
+(the ``measured`` bound beside it; metrics ``<case>.smpc.epsilon_p_measured``,
+``calibration_draws``, ``model_risk_fraction``); for ``measured``,
 ``epsilon_p_untranslated`` (the bound without the shift map's translations; metrics
 ``<case>.smpc.epsilon_p_untranslated``).
 """
@@ -82,6 +85,7 @@ from pinnpce.io import Artifact, read_artifact, write_artifact, write_json
 from pinnpce.pdes import PDECase, get_case
 from pinnpce.smpc.builders import build_setup, node_states
 from pinnpce.smpc.closed_loop_artifact import closed_loop_datasets
+from pinnpce.smpc.conformal_margin import ConformalMargin, calibration_scores
 from pinnpce.smpc.experiment import (
     closed_loop_metrics,
     measured_epsilon,
@@ -212,13 +216,19 @@ def smpc_settings(case: str, params: dict[str, Any]) -> SMPCSettings:
 
 
 def resolve_epsilon(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: PDECase | None = None,
-                    fields: Artifact | None = None) -> tuple[float | np.ndarray | None,
-                                                             dict[str, Any]]:
+                    fields: Artifact | None = None, *, seed: int | None = None
+                    ) -> tuple[float | np.ndarray | ConformalMargin | None, dict[str, Any]]:
     """ε_P of eq. smpc_chance_tightened, in state units, and what it came from.
 
     ``smpc.chance.epsilon_p``:
 
     * a number: that bound for every row (source ``config``);
+    * ``conformal``: a :class:`~pinnpce.smpc.conformal_margin.ConformalMargin` (the
+      calibration scores of ``smpc.chance.calibration_draws`` plants simulated at prior
+      draws of ξ, seeded by ``seed``; ε_j of each δ is their split-conformal
+      (1 − model_risk_fraction · δ) quantile, :func:`pinnpce.smpc.conformal_margin.tightening_at`);
+      needs ``pde_case``, ``fields`` and ``seed``; info also holds ``epsilon_p_measured``
+      (q,), the ``measured`` bound beside it, when the input ``reference`` is given;
     * ``budget``: the validation artifact's ``epsilon_P_rms`` (the error-budget bound
       divided by √|D|, the root-mean-square error per grid point; a pointwise row
       C_j = e_iᵀ has ‖C_j‖ = 1), else ``epsilon_P`` (needs the input ``budget``);
@@ -230,12 +240,23 @@ def resolve_epsilon(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: PDECa
       reference solver's node states from the input ``reference``
       (:func:`aligned_reference`, :func:`pinnpce.smpc.experiment.measured_epsilon`).
 
-    Returns (ε_P: None for unset, a float, or (q,); info: ``{"epsilon_p_source": ...}``
+    Returns (ε_P: None for unset, a float, (q,), or a ``ConformalMargin``; info:
+    ``{"epsilon_p_source": ...}``
     plus, for ``measured``, ``epsilon_p_untranslated`` (q,)).
     """
     value = smpc.chance.epsilon_p
     if value is None or not isinstance(value, str):
         return (None if value is None else float(value)), {"epsilon_p_source": "config"}
+    if value == "conformal":
+        if pde_case is None or fields is None or seed is None:
+            raise ValueError("resolve_epsilon: 'conformal' needs pde_case=, fields= and seed=")
+        margin = calibration_scores(pde_case, fields.datasets, smpc, int(seed))
+        info: dict[str, Any] = {"epsilon_p_source": "conformal"}
+        if "reference" in inputs and margin.scores.shape[1] > 0:
+            measured, _ = resolve_epsilon(smpc.with_chance(epsilon_p="measured"), inputs,
+                                          pde_case, fields)
+            info["epsilon_p_measured"] = np.asarray(measured, dtype=np.float64)
+        return margin, info
     if value == "measured":
         if "reference" not in inputs:
             raise ValueError("smpc.chance.epsilon_p: 'measured' needs the input "
@@ -252,8 +273,8 @@ def resolve_epsilon(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: PDECa
         return measured["epsilon_p"], {"epsilon_p_source": "measured",
                                        "epsilon_p_untranslated": measured["epsilon_p_untranslated"]}
     if value != "budget":
-        raise ValueError("smpc.chance.epsilon_p must be a number >= 0, 'measured' or 'budget', "
-                         f"got {value!r}")
+        raise ValueError("smpc.chance.epsilon_p must be a number >= 0, 'measured', 'conformal' "
+                         f"or 'budget', got {value!r}")
     if "budget" not in inputs:
         raise ValueError("smpc.chance.epsilon_p: 'budget' needs the input budget=validation.h5 "
                          "(results/<case>/validation/validation.h5)")
@@ -296,7 +317,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     try:
         smpc = smpc_settings(case, params)
         seed = int(global_param(params, "seed"))
-        epsilon_p, eps_info = resolve_epsilon(smpc, inputs, pde_case, art)
+        epsilon_p, eps_info = resolve_epsilon(smpc, inputs, pde_case, art, seed=seed)
         if smpc.feedback == "measured":
             sigma_m = resolve_model_error(smpc, inputs, pde_case, art)
             measured = run_measured_experiment(pde_case, art.datasets, smpc, seed=seed,
@@ -314,6 +335,15 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
             constrained = bool(experiment.constrained)
         if constrained:
             attrs["epsilon_p_source"] = eps_info["epsilon_p_source"]
+            if isinstance(epsilon_p, ConformalMargin):
+                attrs["calibration_draws"] = epsilon_p.n_draws
+                attrs["model_risk_fraction"] = epsilon_p.model_risk_fraction
+                metrics[f"{case}.smpc.calibration_draws"] = float(epsilon_p.n_draws)
+                metrics[f"{case}.smpc.model_risk_fraction"] = epsilon_p.model_risk_fraction
+            if "epsilon_p_measured" in eps_info:
+                attrs["epsilon_p_measured"] = [float(v) for v in eps_info["epsilon_p_measured"]]
+                metrics[f"{case}.smpc.epsilon_p_measured"] = float(
+                    np.max(eps_info["epsilon_p_measured"]))
             if "epsilon_p_untranslated" in eps_info:
                 attrs["epsilon_p_untranslated"] = [
                     float(v) for v in eps_info["epsilon_p_untranslated"]]

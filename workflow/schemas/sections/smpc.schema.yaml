@@ -287,8 +287,19 @@ properties:
       epsilon_p:
         anyOf:
           - {type: number, minimum: 0}
-          - {type: string, enum: [measured, budget]}
+          - {type: string, enum: [measured, conformal, budget]}
         default: measured
-        description: "surrogate error bound eps_P of eq. smpc_chance_tightened (margin ||C_j|| eps_P): a number in state units for every row; measured (one per row j, from reference.h5): eps_P,j = max over the N_s Gauss nodes and every time of the fields' grid of |C_j (z_PINN - z_ref)| / ||C_j||, z_PINN the predictor's zero-input node states (Burgers/KdV shift map: also max over every grid translation of the error field, as the controlled prediction is a translate of the uncontrolled one; NS: the Taylor-Green amplitude), z_ref the reference solver at the same nodes on the same t/x grid (error if the grids do not share the points); also runs a third constrained loop with eps_P = 0 (metrics _eps0); budget: epsilon_P_rms of validation.h5 (an RMS error over the field, not a pointwise bound)"
+        description: "surrogate error bound eps_P of eq. smpc_chance_tightened (margin ||C_j|| eps_P): a number in state units for every row; conformal (pinnpce.smpc.conformal_margin): the risk is split, delta = delta_xi + delta_model (model_risk_fraction), the back-off (and the estimate-noise term) taken at 1 - delta_xi and eps_P,j(t_k) the split-conformal (1 - delta_model) quantile at each time t_k, the ceil((n + 1)(1 - delta_model))-th smallest of the n = calibration_draws scores |C_j (z - z_PCE)(t_k)| / ||C_j||, z the plant simulated with zero input at n prior draws of xi independent of the true plants and of the nodes (seed stream [seed, 0xC0F0]), z_PCE the PINN-PCE expansion at the same xi (shift map: the max over grid translations); for each step P[error <= eps_P,j(t_k)] >= 1 - delta_model for a new plant (exchangeable draws); the measured loop tightens by the max of eps_P(t) over each horizon's times, the paper loop (feedback none) by the max over all times; measured (one per row j, from reference.h5): eps_P,j = max over the N_s Gauss nodes and every time of the fields' grid of |C_j (z_PINN - z_ref)| / ||C_j||, z_PINN the predictor's zero-input node states (Burgers/KdV shift map: also max over every grid translation of the error field, as the controlled prediction is a translate of the uncontrolled one; NS: the Taylor-Green amplitude), z_ref the reference solver at the same nodes on the same t/x grid (error if the grids do not share the points); also runs a third constrained loop with eps_P = 0 (metrics _eps0); budget: epsilon_P_rms of validation.h5 (an RMS error over the field, not a pointwise bound)"
+      model_risk_fraction:
+        type: number
+        exclusiveMinimum: 0
+        exclusiveMaximum: 1
+        default: 0.5
+        description: "epsilon_p: conformal only: the share f of delta spent on the surrogate error, delta_model = f delta (the conformal level of eps_P), delta_xi = (1 - f) delta (the level of the back-off and of the estimate-noise term); measured and a number spend all of delta on the back-off"
+      calibration_draws:
+        type: integer
+        minimum: 1
+        default: 400
+        description: "epsilon_p: conformal only: n, the prior draws of xi at which the plant is simulated (zero input, every time of the fields' grid) to calibrate eps_P; the conformal (1 - a) quantile needs n >= (1 - a)/a, a = model_risk_fraction x delta (400: a >= 0.0025, delta >= 0.005 at f = 0.5)"
     additionalProperties: false
 additionalProperties: false

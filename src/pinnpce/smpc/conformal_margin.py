@@ -1,0 +1,283 @@
+"""ε_P of ``smpc.chance.epsilon_p: conformal``: a split-conformal quantile of the surrogate error.
+
+Risk split. The tightened row of eq. smpc_chance_tightened is C_j μ + m_j + ‖C_j‖ ε_j ≤ b_j.
+With the surrogate's error e(ξ, t) = z(ξ, t) − z_PCE(ξ, t) (the plant minus the PINN-PCE
+expansion at the same ξ), C_j z = C_j z_PCE + C_j e, so by the union bound
+
+    P[C_j z > C_j μ + m_j + ‖C_j‖ ε_j] ≤ P[C_j z_PCE > C_j μ + m_j] + P[|C_j e| > ‖C_j‖ ε_j]
+                                       ≤ δ_ξ + δ_model = δ,
+
+where m_j is the back-off of ``smpc.chance.quantile`` at level 1 − δ_ξ (``pce``: the
+(1 − δ_ξ) quantile of C_j (z_PCE − μ) itself) and ε_j the conformal (1 − δ_model) quantile
+of |C_j e| / ‖C_j‖ below. The split is δ_model = f δ, δ_ξ = (1 − f) δ, f =
+``smpc.chance.model_risk_fraction`` (:func:`split_risk`). This replaces the worst-case
+ε_P of Assumption pinn_accuracy (``epsilon_p: measured``, the max over the Gauss nodes,
+which spends no risk) by a calibrated one that spends δ_model.
+
+Split conformal quantile (Vovk, Gammerman & Shafer, *Algorithmic Learning in a Random
+World*, Springer 2005; Angelopoulos & Bates, "A gentle introduction to conformal
+prediction and distribution-free uncertainty quantification", arXiv:2107.07511, sec. 1 and
+Theorem D.1): for scores s_1..s_n of n calibration draws and the score s_{n+1} of a new
+draw, **exchangeable** (here: i.i.d.), the ⌈(n + 1)(1 − a)⌉-th smallest calibration score
+q̂ satisfies the finite-sample marginal guarantee
+
+    P[s_{n+1} ≤ q̂] ≥ 1 − a           (and ≤ 1 − a + 1/(n + 1) when there are no ties),
+
+the probability being over the calibration draws and the new one together. It needs
+⌈(n + 1)(1 − a)⌉ ≤ n, i.e. n ≥ (1 − a)/a (:func:`conformal_quantile` refuses fewer).
+
+Scores (:func:`calibration_scores`): n = ``smpc.chance.calibration_draws`` draws ξ_i from
+the prior of ξ (the law of the true plants), from a seeded stream independent of the true
+plants' draws (:func:`~pinnpce.smpc.experiment.true_parameter_batch`) and of the Gauss
+nodes; the plant (the same simulator as the true plants) run from each with zero input over
+every time t_k the predictor reaches; z_PCE(ξ_i, t_k) = Σ_α ĉ_α(t_k) Ψ_α(ξ_i) with ĉ the
+projection (:class:`~pinnpce.smpc.moments.PCEMoments`) of the predictor's zero-input node
+states (the ones ``epsilon_p: measured`` uses, :func:`~pinnpce.smpc.builders.surrogate_model_map`).
+Per draw, time and row
+
+    s_ijk = |C_j (z(ξ_i, t_k) − z_PCE(ξ_i, t_k))| / ‖C_j‖₂
+
+(for the Galilean shift map the max over every circular translation of the error field,
+as for ``measured``: its controlled prediction is a translate of the uncontrolled one).
+No score is seen by training: the PINN is fitted to the PDE residual, the expansion to the
+node states. At each time t_k the n scores are i.i.d. (one per independent ξ_i), so the
+conformal quantile ε_j(t_k) of that time is valid for that time
+(:meth:`ConformalMargin.epsilon_profile`); a chance constraint is one per step, so the
+bound of each predicted step needs only its own time's guarantee, not a simultaneous one.
+The loops use ε_j = max_k ε_j(t_k) over the times the predictor reaches
+(:meth:`ConformalMargin.epsilon`), valid at every step; the measured loop the max over the
+times of the current horizon only (:class:`~pinnpce.smpc.problem.ChanceConstraints`
+``epsilon_profile``).
+
+What the guarantee covers: for each step t_k and row j, a new plant ξ ~ prior has
+P[|C_j e(ξ, t_k)| ≤ ‖C_j‖ ε_j(t_k)] ≥ 1 − δ_model, marginally over ξ and the calibration
+draws. What it does not: the
+error of a controlled, estimated prediction (the measured loop corrects the prediction by
+the state estimate; the shift map's translation argument covers the uniform input only),
+and the union bound over rows or over the back-off's own approximation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pinnpce import pce
+from pinnpce.smpc.builders import build_setup, surrogate_model_map
+from pinnpce.smpc.shift_map import GalileanShiftMap
+
+__all__ = ["CALIBRATION_STREAM", "ConformalMargin", "calibration_scores", "conformal_quantile",
+           "conformal_rank", "epsilon_at", "row_errors", "split_risk", "tightening_at"]
+
+#: Second word of the calibration draws' seed, ``default_rng([seed, CALIBRATION_STREAM])``:
+#: a stream independent of the true plants' ``default_rng(seed)``.
+CALIBRATION_STREAM = 0xC0F0
+
+#: Draws of the plant simulated per chunk of :func:`calibration_scores` (memory bound).
+SCORE_CHUNK = 32
+
+
+def conformal_rank(n: int, alpha: float) -> int:
+    """k = ⌈(n + 1)(1 − a)⌉: the rank of the split-conformal (1 − a) quantile among n scores.
+
+    Raises ValueError where k > n (too few scores for level 1 − a: n ≥ (1 − a)/a needed).
+    """
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise ValueError(f"calibration scores: need an int n >= 1; got {n!r}")
+    a = float(alpha)
+    if not 0.0 < a < 1.0:
+        raise ValueError(f"conformal level: the miscoverage a must lie in (0, 1); got {alpha!r}")
+    # round first: (n + 1)(1 − a) is an integer in exact arithmetic for many (n, a)
+    rank = math.ceil(round((int(n) + 1) * (1.0 - a), 9))
+    if rank > n:
+        need = math.ceil(round((1.0 - a) / a, 9))
+        raise ValueError(f"smpc.chance.calibration_draws: {n} scores cannot give a conformal "
+                         f"(1 - {a:.3g}) quantile (needs n >= (1 - a)/a = {need}); raise "
+                         "calibration_draws or model_risk_fraction")
+    return max(rank, 1)
+
+
+def conformal_quantile(scores: np.ndarray, alpha: float) -> np.ndarray:
+    """The split-conformal (1 − a) quantile of ``scores`` along axis 0 (module docstring).
+
+    Args:
+        scores: ``(n, *rest)`` calibration scores (finite).
+        alpha: the miscoverage a in (0, 1).
+
+    Returns:
+        ``(*rest)`` the ⌈(n + 1)(1 − a)⌉-th smallest score of each column.
+    """
+    s = np.asarray(scores, dtype=np.float64)
+    if s.ndim == 0 or s.shape[0] == 0:
+        raise ValueError(f"calibration scores: expected (n, ...) with n >= 1; got {s.shape}")
+    if not np.all(np.isfinite(s)):
+        raise ValueError("calibration scores: NaN or inf (the plant or the surrogate diverged)")
+    rank = conformal_rank(s.shape[0], alpha)
+    return np.sort(s, axis=0)[rank - 1]
+
+
+def split_risk(delta: float | np.ndarray, model_risk_fraction: float
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(δ_ξ, δ_model) = ((1 − f) δ, f δ): δ = δ_ξ + δ_model (module docstring).
+
+    ``delta``: δ ``()`` or ``(q,)`` in (0, 1); ``model_risk_fraction``: f in (0, 1).
+    Returns two arrays of the shape of ``delta``.
+    """
+    f = float(model_risk_fraction)
+    if not 0.0 < f < 1.0:
+        raise ValueError(f"smpc.chance.model_risk_fraction: must lie in (0, 1) (the share of "
+                         f"delta given to the surrogate error); got {model_risk_fraction!r}")
+    d = np.asarray(delta, dtype=np.float64)
+    if not np.all((d > 0) & (d < 1)):
+        raise ValueError(f"smpc.chance.delta: every risk level must lie in (0, 1); got {delta!r}")
+    return (1.0 - f) * d, f * d
+
+
+@dataclass(frozen=True)
+class ConformalMargin:
+    """Calibration scores and the risk split: ε_j(t_k) of every δ (module docstring).
+
+    Attributes:
+        scores: ``(n, nt, q)`` s_ijk per calibration draw i, time t_k of the predictor's
+            reach (k = 0..nt−1 on the fields' grid) and constraint row j (state units).
+        model_risk_fraction: f, δ_model = f δ.
+        xi: ``(n,)`` the calibration draws of the standard variable (provenance).
+    """
+
+    scores: np.ndarray
+    model_risk_fraction: float
+    xi: np.ndarray
+
+    def __post_init__(self) -> None:
+        s = np.asarray(self.scores)
+        if s.ndim != 3:
+            raise ValueError(f"ConformalMargin: scores must be (n, nt, q); got {s.shape}")
+        split_risk(0.5, self.model_risk_fraction)
+
+    @property
+    def n_draws(self) -> int:
+        return int(np.asarray(self.scores).shape[0])
+
+    def split(self, delta: float) -> tuple[float, float]:
+        """(δ_ξ, δ_model) of a risk level δ."""
+        d_xi, d_model = split_risk(float(delta), self.model_risk_fraction)
+        return float(d_xi), float(d_model)
+
+    def epsilon_profile(self, delta: float) -> np.ndarray:
+        """ε_j(t_k) ``(nt, q)``: the conformal (1 − f δ) quantile of each time's and row's
+        scores (per step: P[|C_j e(ξ, t_k)| ≤ ‖C_j‖ ε_j(t_k)] ≥ 1 − f δ for each k)."""
+        return conformal_quantile(self.scores, self.split(delta)[1])
+
+    def epsilon(self, delta: float) -> np.ndarray:
+        """ε_j ``(q,)`` = max_k ε_j(t_k): one bound per row valid at every step."""
+        profile = self.epsilon_profile(delta)
+        return profile.max(axis=0) if profile.shape[0] else np.zeros(profile.shape[1])
+
+
+def epsilon_at(epsilon_p: Any, delta: float) -> Any:
+    """ε_P for risk level δ: ``epsilon_p`` itself unless it is a :class:`ConformalMargin`."""
+    return epsilon_p.epsilon(delta) if isinstance(epsilon_p, ConformalMargin) else epsilon_p
+
+
+def tightening_at(settings: Any, delta: float, epsilon_p: Any) -> tuple[Any, Any]:
+    """(settings, ε_P) of a loop tightened at risk level δ.
+
+    For a :class:`ConformalMargin`: ``settings`` with ``chance.delta`` = δ_ξ (the level of
+    the back-off) and ε_j = the conformal (1 − δ_model) quantile; otherwise ``settings``
+    with ``chance.delta`` = δ and ``epsilon_p`` unchanged (``measured``, a number: the whole
+    δ goes to the back-off). ``settings``: :class:`~pinnpce.smpc.settings.SMPCSettings`.
+    """
+    if isinstance(epsilon_p, ConformalMargin):
+        delta_xi, _ = epsilon_p.split(delta)
+        return settings.with_chance(delta=delta_xi), epsilon_p.epsilon(delta)
+    return settings.with_chance(delta=float(delta)), epsilon_p
+
+
+def row_errors(rows: np.ndarray, error: np.ndarray, *, translations: bool = False
+               ) -> np.ndarray:
+    """|C_j e_{b,k}| / ‖C_j‖₂ per member b, time k and row j: ``(B, nt, q)``.
+
+    Args:
+        rows: ``(q, n)`` C.
+        error: ``(B, nt, n)`` e of B members at nt times.
+        translations: the max over the n circular translations S_r of the state vector,
+            max_r |C_j S_r e_{b,k}|, (S_r e)_m = e_{(m − r) mod n}, as
+            :func:`~pinnpce.smpc.problem.measured_output_error` (computed here as a
+            circular cross-correlation by FFT).
+    """
+    c = np.atleast_2d(np.asarray(rows, dtype=np.float64))
+    e = np.asarray(error, dtype=np.float64)
+    if e.ndim != 3 or e.shape[-1] != c.shape[1]:
+        raise ValueError(f"row_errors: error must be (B, nt, n = {c.shape[1]}); got {e.shape}")
+    norms = np.linalg.norm(c, axis=1)
+    if np.any(norms == 0):
+        raise ValueError("row_errors: a constraint row C_j is zero")
+    if not translations:
+        return np.abs(e @ c.T) / norms
+    # g_r = Σ_m c_m e_{m−r}: FFT of g is C_k conj(E_k) for real e
+    spectrum = np.conj(np.fft.rfft(e, axis=-1))                       # (B, nt, n//2+1)
+    out = np.empty((e.shape[0], e.shape[1], c.shape[0]))
+    for j, row in enumerate(c):
+        corr = np.fft.irfft(spectrum * np.fft.rfft(row), n=c.shape[1], axis=-1)
+        out[..., j] = np.max(np.abs(corr), axis=-1)
+    return out / norms
+
+
+def calibration_scores(case: Any, datasets: Any, settings: Any, seed: int) -> ConformalMargin:
+    """The :class:`ConformalMargin` of ``epsilon_p: conformal`` (module docstring).
+
+    Args:
+        case: the PDE case.
+        datasets: the ``pce_fields`` datasets (``t (nt,)``, ``nodes (N_s, 1)``, ``weights
+            (N_s,)``, ``multi_indices (N_P, 1)``, ``node_fields (N_s, n_comp, nt, *space)``).
+        settings: the ``smpc`` settings (``chance.calibration_draws``,
+            ``chance.model_risk_fraction``; the chance constraint's rows).
+        seed: the config's seed (the draws: ``default_rng([seed, CALIBRATION_STREAM])``).
+
+    Returns:
+        The margin with ``scores (n, nt, q)`` (nt the times the predictor reaches);
+        ``(n, 0, 0)`` without a chance constraint.
+    """
+    chance = settings.chance
+    n_draws = int(chance.calibration_draws)
+    fraction = float(chance.model_risk_fraction)
+    split_risk(0.5, fraction)
+    setup = build_setup(case, datasets, settings.with_chance(epsilon_p=0.0), epsilon_p=0.0)
+    rng = np.random.default_rng([int(seed), CALIBRATION_STREAM])
+    xi = np.asarray(pce.get_family(case.parameter.pce_family).sampler(rng, (n_draws,)),
+                    dtype=np.float64)
+    if setup.constraints is None:
+        return ConformalMargin(np.zeros((n_draws, 0, 0)), fraction, xi)
+    step_map = surrogate_model_map(case, datasets, setup)
+    step_map.reset()
+    n_times = np.asarray(datasets["t"]).size
+    available = step_map.steps_available()
+    n_ahead = n_times - 1 if available is None else min(int(available), n_times - 1)
+    rollout = [step_map.current()[None]]
+    if n_ahead > 0:
+        rollout.append(step_map.predict(np.zeros((n_ahead, step_map.n_inputs))))
+    step_map.reset()
+    nodes_rollout = np.concatenate(rollout)                          # (nt', N_s, n)
+    coefficients = setup.predictor.moments.coefficients(nodes_rollout)  # (nt', N_P, n)
+    psi = setup.predictor.moments.basis.evaluate(xi[:, None])        # (n_draws, N_P)
+    rows = np.atleast_2d(setup.constraints.rows)
+    translations = isinstance(step_map, GalileanShiftMap)
+    nu = case.parameter.from_standard(xi)
+    scores = np.empty((n_draws, n_ahead + 1, rows.shape[0]))
+    for start in range(0, n_draws, SCORE_CHUNK):
+        part = slice(start, min(start + SCORE_CHUNK, n_draws))
+        plant = setup.make_plant(nu[part])
+        states = [plant.states()[None]]
+        if n_ahead > 0:
+            states.append(plant.advance(np.zeros((n_ahead, plant.n_inputs))))
+        simulated = np.concatenate(states).transpose(1, 0, 2)        # (b, nt', n)
+        surrogate = np.einsum("ia,kan->ikn", psi[part], coefficients)
+        error = simulated - surrogate
+        if not np.all(np.isfinite(error)):
+            raise ValueError("epsilon_p: conformal: the calibration plants or the surrogate "
+                             "hold NaN or inf")
+        scores[part] = row_errors(rows, error, translations=translations)
+    return ConformalMargin(scores, fraction, xi)
