@@ -6,7 +6,8 @@ the ``smpc.n_true`` true plants (the same draws and per-plant noise as the ``smp
 with the chance constraint tightened by each quantile of ``--quantiles`` (``gaussian``:
 μ + Φ⁻¹(1 − δ)σ; ``pce``: the (1 − δ) quantile of the row's PCE under the posterior) and
 each ε_P of ``--epsilon`` (``zero``: the quantile alone, which is what calibration is
-about; ``measured``: the stage's ε_P from ``reference.h5``; ``conformal``: the split-conformal
+about; ``nominal``: the untightened C μ ≤ b, whose rate says whether the constraint binds;
+``measured``: the stage's ε_P from ``reference.h5``; ``conformal``: the split-conformal
 ε_P(t) of :mod:`pinnpce.smpc.conformal_margin`, the back-off at δ_ξ = (1 − f) δ). Prints, per
 run, the empirical violation rate (worst step: the largest share of plants violating at one
 time step, the stage's ``violation_rate``), its Clopper–Pearson 95 % interval over the
@@ -69,7 +70,7 @@ def run_case(name: str, config: dict, results: Path, quantiles: list[str], epsil
         print(f"{name}: no chance constraint in {name}.smpc.chance; skipped")
         return []
     seed = int(params["seed"])
-    eps_by_name: dict = {"zero": 0.0}
+    eps_by_name: dict = {"zero": 0.0, "nominal": 0.0}
     if "measured" in epsilons:
         eps_by_name["measured"], _ = resolve_epsilon(base.with_chance(epsilon_p="measured"),
                                                      inputs, case, art)
@@ -87,7 +88,7 @@ def run_case(name: str, config: dict, results: Path, quantiles: list[str], epsil
                 settings, run_eps = tightening_at(base.with_chance(quantile=quantile), delta,
                                                   eps)
                 setup = build_setup(case, art.datasets, settings, epsilon_p=run_eps,
-                                    with_constraints=True, tightened=True)
+                                    with_constraints=True, tightened=eps_name != "nominal")
                 if isinstance(eps, ConformalMargin):
                     setup.constraints = setup.constraints.with_epsilon_profile(
                         eps.epsilon_profile(delta))
@@ -130,7 +131,7 @@ def main() -> None:
     parser.add_argument("--quantiles", nargs="+", default=["gaussian", "pce"],
                         choices=["gaussian", "cantelli", "pce"])
     parser.add_argument("--epsilon", nargs="+", default=["zero"],
-                        choices=["zero", "measured", "conformal"])
+                        choices=["zero", "nominal", "measured", "conformal"])
     parser.add_argument("--deltas", type=float, nargs="+", default=None,
                         help="risk levels in place of smpc.chance.delta_sweep")
     parser.add_argument("--n-true", type=int, default=None,

@@ -190,7 +190,7 @@ def test_misaligned_reference_is_a_clear_error(ns_fields: dict, tmp_path) -> Non
     with pytest.raises(ValueError, match="needs the input reference"):
         smpc_stage.resolve_epsilon(paper_smpc("ns").with_chance(epsilon_p="measured"),
                                    {"fields": inputs["fields"]}, get_case("ns"), fields)
-    with pytest.raises(ValueError, match="'measured' or 'budget'"):
+    with pytest.raises(ValueError, match="'measured', 'conformal' or 'budget'"):
         smpc_stage.resolve_epsilon(paper_smpc("ns").with_chance(epsilon_p="guess"), inputs)
 
 

@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 import pytest
-from paper_sections import paper_smpc, smpc_section
+from paper_sections import paper_params, paper_smpc, smpc_section
 
 from pinnpce.config import ConfigError, fill_section
+from pinnpce.io import read_artifact, write_artifact
 from pinnpce.pdes import get_case
 from pinnpce.smpc.conformal_margin import (
     ConformalMargin,
@@ -23,6 +24,7 @@ from pinnpce.smpc.conformal_margin import (
 from pinnpce.smpc.measured_experiment import run_measured_experiment
 from pinnpce.smpc.measured_metrics import measured_metrics
 from pinnpce.smpc.problem import ChanceConstraints, measured_output_error
+from pinnpce.stages import smpc as smpc_stage
 
 
 @pytest.mark.parametrize(("n", "alpha", "rank"), [(19, 0.1, 18), (99, 0.1, 90), (9, 0.1, 9),
@@ -192,3 +194,37 @@ def test_measured_loops_use_the_split_and_the_window(ns_fields: dict) -> None:
     assert sum(shares) == pytest.approx(1.0)
     assert np.isfinite(metrics["ns.smpc.tracking_error_d0p2"])
     assert np.isfinite(metrics["ns.smpc.tracking_error_sample"])
+
+
+def test_stage_resolves_conformal_beside_measured(ns_fields: dict, tmp_path) -> None:
+    """The smpc stage (paper loop) on an NS surrogate whose amplitude is off by +0.01 at every
+    ξ and t: the conformal ε_P is that bias (scores constant up to the expansion's ~1e-9), as
+    is the measured one written beside it, and the tightened loop's back-off is at δ_ξ."""
+    bias = 0.01
+    xx, yy = np.meshgrid(ns_fields["x"], ns_fields["y"], indexing="ij")
+    mode = np.stack([-np.sin(yy) * np.cos(xx), np.sin(xx) * np.cos(yy)])
+    node_fields = np.array(ns_fields["node_fields"], copy=True)
+    node_fields[:, :2] += bias * mode[None, :, None]
+    inputs = {"fields": tmp_path / "fields.h5", "reference": tmp_path / "reference.h5"}
+    write_artifact(inputs["fields"], "pce_fields", {**ns_fields, "node_fields": node_fields},
+                   attrs={"case": "ns"})
+    write_artifact(inputs["reference"], "reference_fields", ns_fields, attrs={"case": "ns"})
+    outputs = {"closed_loop": tmp_path / "closed_loop.h5", "metrics": tmp_path / "metrics.json"}
+    params = paper_params("ns", "smpc", pde={"nu_range": [0.008, 0.012]},
+                          smpc={"n_true": 16, "n_steps": 20, "open_loop": False,
+                                "verification": False, "feedback": "none",
+                                "chance": {"epsilon_p": "conformal", "delta": 0.1,
+                                           "calibration_draws": 40, "delta_sweep": []}})
+    metrics = smpc_stage.run("ns", params, inputs, outputs)
+    assert metrics["ns.smpc.epsilon_p"] == pytest.approx(bias, rel=1e-6)
+    assert metrics["ns.smpc.epsilon_p_measured"] == pytest.approx(bias, rel=1e-9)
+    assert metrics["ns.smpc.calibration_draws"] == 40
+    art = read_artifact(outputs["closed_loop"], "closed_loop")
+    assert art.attrs["epsilon_p_source"] == "conformal"
+    assert art.attrs["model_risk_fraction"] == 0.5
+    with pytest.raises(ValueError, match=r"calibration_draws: 40 scores"):
+        smpc_stage.run("ns", paper_params("ns", "smpc", pde={"nu_range": [0.008, 0.012]},
+                                          smpc={**params["smpc"],
+                                                "chance": {**params["smpc"]["chance"],
+                                                           "delta": 0.01}}),
+                       inputs, outputs)
