@@ -15,6 +15,9 @@ of every stage metric, plus ``<case>.scaling.*`` (from the config), ``<case>.tim
 (from the benchmark files) and the derived metrics of
 :mod:`pinnpce.reporting.derived_metrics`; ``metrics_sources.json`` beside it names the
 file (or formula) each value came from. The paper comparison names it per row.
+``risk_calibration.md`` beside it: the δ sweep of every case, one row per (case, δ)
+(:mod:`pinnpce.reporting.risk_table`: δ_ξ, ε_P, violation rate with its 95 % interval,
+rate/δ, tracking error, back-off split).
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ from pinnpce.reporting import (
     write_timing_table,
 )
 from pinnpce.reporting.derived_metrics import derived_metrics_with_formulas
+from pinnpce.reporting.risk_table import write_risk_table
 from pinnpce.reporting.timing_table import read_benchmark_file
 
 __all__ = ["OUTPUT_KEYS", "run", "scaling_spec"]
@@ -114,6 +118,7 @@ def run(case: str | None, params: dict[str, Any], inputs: dict[str, Path],
     write_json(outputs["metrics"], values)
     write_json(Path(outputs["metrics"]).with_name("metrics_sources.json"),
                dict(sorted(merged.sources.items())))
+    write_risk_table(Path(outputs["metrics"]).with_name("risk_calibration.md"), values, cases)
 
     paper_values = inputs.get("paper_values") or Path(str(global_param(params, "paper_values")))
     claims = load_paper_values(paper_values)
