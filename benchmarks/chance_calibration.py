@@ -56,7 +56,8 @@ from pinnpce.stages.smpc import (
 
 
 def run_case(name: str, config: dict, results: Path, quantiles: list[str], epsilons: list[str],
-             n_true: int | None = None, deltas: list[float] | None = None) -> list[dict]:
+             n_true: int | None = None, deltas: list[float] | None = None,
+             conformal_score: str = "absolute") -> list[dict]:
     params = stage_params(config, name, "smpc")
     inputs = {"fields": results / name / "pce" / "fields.h5",
               "reference": results / name / "reference" / "reference.h5"}
@@ -75,8 +76,9 @@ def run_case(name: str, config: dict, results: Path, quantiles: list[str], epsil
         eps_by_name["measured"], _ = resolve_epsilon(base.with_chance(epsilon_p="measured"),
                                                      inputs, case, art)
     if "conformal" in epsilons:
-        eps_by_name["conformal"], _ = resolve_epsilon(base.with_chance(epsilon_p="conformal"),
-                                                      inputs, case, art, seed=seed)
+        eps_by_name["conformal"], _ = resolve_epsilon(
+            base.with_chance(epsilon_p="conformal", conformal_score=conformal_score), inputs,
+            case, art, seed=seed)
     sigma_m = resolve_model_error(base, inputs, case, art)
     xi_true, nu_true = true_parameter_batch(case, int(base.n_true), seed)
     ids = np.arange(nu_true.size)
@@ -105,7 +107,8 @@ def run_case(name: str, config: dict, results: Path, quantiles: list[str], epsil
                 low, high = binomial_interval(count, samples.shape[1])
                 view = MeasuredExperiment(case, setup, np.zeros(0), xi_true, model, batch,
                                           batch.states())
-                row = {"case": name, "quantile": quantile, "epsilon_p": eps_name,
+                label = f"conformal:{conformal_score}" if eps_name == "conformal" else eps_name
+                row = {"case": name, "quantile": quantile, "epsilon_p": label,
                        "delta": float(delta), "delta_xi": float(con.delta_rows.max()),
                        "epsilon_p_max": float(con.epsilon_rows().max()),
                        "violation_rate": float(rate),
@@ -132,6 +135,9 @@ def main() -> None:
                         choices=["gaussian", "cantelli", "pce"])
     parser.add_argument("--epsilon", nargs="+", default=["zero"],
                         choices=["zero", "nominal", "measured", "conformal"])
+    parser.add_argument("--conformal-score", default="absolute",
+                        choices=["absolute", "increment"],
+                        help="smpc.chance.conformal_score of --epsilon conformal")
     parser.add_argument("--deltas", type=float, nargs="+", default=None,
                         help="risk levels in place of smpc.chance.delta_sweep")
     parser.add_argument("--n-true", type=int, default=None,
@@ -142,7 +148,7 @@ def main() -> None:
     rows = []
     for name in args.cases:
         rows += run_case(name, config, args.results, args.quantiles, args.epsilon, args.n_true,
-                         args.deltas)
+                         args.deltas, args.conformal_score)
     if args.out is not None:
         args.out.write_text(json.dumps(rows, indent=1))
 

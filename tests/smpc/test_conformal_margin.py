@@ -17,6 +17,7 @@ from pinnpce.smpc.conformal_margin import (
     conformal_quantile,
     conformal_rank,
     epsilon_at,
+    increment_scores,
     row_errors,
     split_risk,
     tightening_at,
@@ -228,3 +229,43 @@ def test_stage_resolves_conformal_beside_measured(ns_fields: dict, tmp_path) -> 
                                                 "chance": {**params["smpc"]["chance"],
                                                            "delta": 0.01}}),
                        inputs, outputs)
+
+
+def test_increment_scores_by_hand() -> None:
+    """s(k) = max_{h ≤ N} |C (e_{k+h} − e_k)| at the update times k = 0, r, …, laid out on the
+    predicted times k < j ≤ k + N (max where horizons overlap)."""
+    rng = np.random.default_rng(7)
+    error = rng.normal(size=(2, 9, 3))
+    rows = np.array([[1.0, 0, 0], [0, -1.0, 0]])
+    got = increment_scores(rows, error, update_every=2, horizon=3)
+    want = np.zeros((2, 9, 2))
+    for k in range(0, 8, 2):
+        hs = [h for h in range(1, 4) if k + h < 9]
+        for b in range(2):
+            for j, row in enumerate(rows):
+                s = max(abs(row @ (error[b, k + h] - error[b, k])) for h in hs)
+                for h in hs:
+                    want[b, k + h, j] = max(want[b, k + h, j], s)
+    np.testing.assert_allclose(got, want, rtol=1e-14)
+    assert np.all(got[:, 0] == 0)
+    with pytest.raises(ValueError, match="update_every and horizon"):
+        increment_scores(rows, error, update_every=0, horizon=3)
+    # a constant error is removed by re-anchoring: increments vanish, absolute scores do not
+    constant = np.broadcast_to(error[:, :1], error.shape)
+    assert np.all(increment_scores(rows, constant, update_every=2, horizon=3) == 0)
+    assert np.all(row_errors(rows, constant)[:, 1:] > 0)
+
+
+def test_window_covers_each_horizon_increment() -> None:
+    """The loop's window max over j = k+1..k+N of the laid-out quantile is ≥ the quantile of
+    s(k) itself (order statistics are monotone)."""
+    rng = np.random.default_rng(8)
+    error = np.cumsum(rng.normal(size=(199, 20, 2)), axis=1)
+    rows = np.eye(2)
+    laid_out = increment_scores(rows, error, update_every=4, horizon=6)
+    profile = conformal_quantile(laid_out, 0.1)
+    for k in range(0, 19, 4):
+        hs = np.arange(1, min(6, 19 - k) + 1)
+        s_k = np.abs(error[:, k + hs] - error[:, k:k + 1]).max(axis=1)          # (n, q)
+        con = ChanceConstraints(rows, np.ones(2), np.full(2, 0.1)).with_epsilon_profile(profile)
+        assert np.all(con.epsilon_window(k + 1, 6) >= conformal_quantile(s_k, 0.1) - 1e-15)

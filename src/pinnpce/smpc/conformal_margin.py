@@ -51,10 +51,21 @@ times of the current horizon only (:class:`~pinnpce.smpc.problem.ChanceConstrain
 
 What the guarantee covers: for each step t_k and row j, a new plant ξ ~ prior has
 P[|C_j e(ξ, t_k)| ≤ ‖C_j‖ ε_j(t_k)] ≥ 1 − δ_model, marginally over ξ and the calibration
-draws. What it does not: the
-error of a controlled, estimated prediction (the measured loop corrects the prediction by
-the state estimate; the shift map's translation argument covers the uniform input only),
-and the union bound over rows or over the back-off's own approximation.
+draws (per row; a union over rows or steps is not claimed).
+
+``smpc.chance.conformal_score: increment`` (a modelling choice for the measured loop, not
+the default): the measured loop corrects its prediction by the state estimate at every
+update t_k, so what its horizon mispredicts is the error's change since t_k,
+e(t_{k+h}) − e(t_k), not e itself. :func:`increment_scores` calibrates that change over
+each horizon of the loop's update schedule (the split-conformal step is the same, so the
+guarantee is the one above for that score). It assumes what the score models: an
+estimate equal to the state at t_k (its noise is the loop's separate noise term; the
+``offset`` estimate removes only the low Fourier modes of the error) and, for the shift
+map, one translation over the horizon (the uniform input's shift changes within it).
+
+What neither score covers: the error of a controlled prediction beyond the shift map's
+translation argument (uniform input only), the estimate's own error (the noise term), and
+whether the back-off's quantile holds for the feedback loop's corrected prediction.
 """
 
 from __future__ import annotations
@@ -70,7 +81,8 @@ from pinnpce.smpc.builders import build_setup, surrogate_model_map
 from pinnpce.smpc.shift_map import GalileanShiftMap
 
 __all__ = ["CALIBRATION_STREAM", "ConformalMargin", "calibration_scores", "conformal_quantile",
-           "conformal_rank", "epsilon_at", "row_errors", "split_risk", "tightening_at"]
+           "conformal_rank", "epsilon_at", "increment_scores", "row_errors", "split_risk",
+           "tightening_at"]
 
 #: Second word of the calibration draws' seed, ``default_rng([seed, CALIBRATION_STREAM])``:
 #: a stream independent of the true plants' ``default_rng(seed)``.
@@ -226,6 +238,37 @@ def row_errors(rows: np.ndarray, error: np.ndarray, *, translations: bool = Fals
     return out / norms
 
 
+def increment_scores(rows: np.ndarray, error: np.ndarray, *, update_every: int, horizon: int,
+                     translations: bool = False) -> np.ndarray:
+    """Scores of ``conformal_score: increment`` per member, time and row: ``(B, nt, q)``.
+
+    For the update times k = 0, r, 2r, … (r = ``update_every``) the error of a prediction
+    re-anchored to the true state at t_k, s_bj(k) = max_{h=1..N} |C_j (e_{k+h} − e_k)| / ‖C_j‖
+    (N = ``horizon``, k + h < nt; with ``translations`` the max over one circular translation
+    applied to both times, :func:`row_errors`), laid out by the predicted time
+    j: P_bj(j) = max over the update times k with k < j ≤ k + N of s_bj(k) (0 at j = 0). A
+    loop that tightens the horizon from t_k by max_{j = k+1..k+N} of the conformal
+    quantile of P(j) so uses at least the quantile of s(k) (order statistics are monotone).
+
+    Args:
+        rows: ``(q, n)`` C; error: ``(B, nt, n)`` e of B members at nt times.
+    """
+    e = np.asarray(error, dtype=np.float64)
+    every, n_ahead = int(update_every), int(horizon)
+    if every < 1 or n_ahead < 1:
+        raise ValueError(f"increment_scores: update_every and horizon must be >= 1; got "
+                         f"{update_every}, {horizon}")
+    n_rows = np.atleast_2d(rows).shape[0]
+    laid_out = np.zeros((e.shape[0], e.shape[1], n_rows))
+    for k in range(0, e.shape[1] - 1, every):
+        last = min(k + n_ahead, e.shape[1] - 1)
+        step = e[:, k + 1: last + 1] - e[:, k: k + 1]                  # (B, h, n)
+        worst = row_errors(rows, step, translations=translations).max(axis=1)  # (B, q)
+        laid_out[:, k + 1: last + 1] = np.maximum(laid_out[:, k + 1: last + 1],
+                                                  worst[:, None, :])
+    return laid_out
+
+
 def calibration_scores(case: Any, datasets: Any, settings: Any, seed: int) -> ConformalMargin:
     """The :class:`ConformalMargin` of ``epsilon_p: conformal`` (module docstring).
 
@@ -234,7 +277,9 @@ def calibration_scores(case: Any, datasets: Any, settings: Any, seed: int) -> Co
         datasets: the ``pce_fields`` datasets (``t (nt,)``, ``nodes (N_s, 1)``, ``weights
             (N_s,)``, ``multi_indices (N_P, 1)``, ``node_fields (N_s, n_comp, nt, *space)``).
         settings: the ``smpc`` settings (``chance.calibration_draws``,
-            ``chance.model_risk_fraction``; the chance constraint's rows).
+            ``chance.model_risk_fraction``, ``chance.conformal_score``: ``absolute`` the
+            scores s_ijk of the module docstring, ``increment`` those of
+            :func:`increment_scores`; the chance constraint's rows).
         seed: the config's seed (the draws: ``default_rng([seed, CALIBRATION_STREAM])``).
 
     Returns:
@@ -279,5 +324,12 @@ def calibration_scores(case: Any, datasets: Any, settings: Any, seed: int) -> Co
         if not np.all(np.isfinite(error)):
             raise ValueError("epsilon_p: conformal: the calibration plants or the surrogate "
                              "hold NaN or inf")
-        scores[part] = row_errors(rows, error, translations=translations)
+        if chance.conformal_score == "increment":
+            scores[part] = increment_scores(rows, error, update_every=settings.update_every,
+                                            horizon=settings.horizon, translations=translations)
+        elif chance.conformal_score == "absolute":
+            scores[part] = row_errors(rows, error, translations=translations)
+        else:
+            raise ValueError(f"smpc.chance.conformal_score: {chance.conformal_score!r}; use "
+                             "absolute or increment")
     return ConformalMargin(scores, fraction, xi)

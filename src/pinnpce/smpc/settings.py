@@ -96,6 +96,8 @@ class ChanceSettings:
             surrogate error, δ_ξ = (1 − f) δ to the back-off
             (:mod:`pinnpce.smpc.conformal_margin`).
         calibration_draws: n of ``conformal``: the calibration plants.
+        conformal_score: ``absolute`` (the surrogate error per time) or ``increment`` (its
+            change over each horizon of the measured loop) of ``conformal``.
     """
 
     enabled: bool
@@ -108,6 +110,7 @@ class ChanceSettings:
     epsilon_p: float | str
     model_risk_fraction: float
     calibration_draws: int
+    conformal_score: str
 
 
 @dataclass(frozen=True)

@@ -301,5 +301,10 @@ properties:
         minimum: 1
         default: 400
         description: "epsilon_p: conformal only: n, the prior draws of xi at which the plant is simulated (zero input, every time of the fields' grid) to calibrate eps_P; the conformal (1 - a) quantile needs n >= (1 - a)/a, a = model_risk_fraction x delta (400: a >= 0.0025, delta >= 0.005 at f = 0.5)"
+      conformal_score:
+        type: string
+        enum: [absolute, increment]
+        default: absolute
+        description: "epsilon_p: conformal only: the calibrated score. absolute: |C_j (z - z_PCE)(t_k)| / ||C_j|| per time (the guarantee of pinnpce.smpc.conformal_margin for the prediction the controller makes); increment: its change over each horizon of the update schedule, max_h |C_j (e(t_k+h) - e(t_k))| (a modelling choice for the measured loop, which corrects its prediction by the state estimate at t_k; assumes an estimate equal to the state and, for the shift map, one translation over a horizon)"
     additionalProperties: false
 additionalProperties: false
