@@ -195,6 +195,13 @@ def test_measured_loops_use_the_split_and_the_window(ns_fields: dict) -> None:
     assert sum(shares) == pytest.approx(1.0)
     assert np.isfinite(metrics["ns.smpc.tracking_error_d0p2"])
     assert np.isfinite(metrics["ns.smpc.tracking_error_sample"])
+    main_plants = exp.true_states(exp.main.states())[..., 0]                # (K + 1, B)
+    ref = exp.reference_series()[:, 0]
+    assert metrics["ns.smpc.tracking_error_sample_unconstrained"] == pytest.approx(
+        exp.setup.dt * np.sum(np.mean((main_plants - ref[:, None]) ** 2, axis=1)), rel=1e-12)
+    tight_plants = tight.states()[..., 0]
+    assert metrics["ns.smpc.tracking_error_sample"] == pytest.approx(
+        exp.setup.dt * np.sum(np.mean((tight_plants - ref[:, None]) ** 2, axis=1)), rel=1e-12)
 
 
 def test_stage_resolves_conformal_beside_measured(ns_fields: dict, tmp_path) -> None:

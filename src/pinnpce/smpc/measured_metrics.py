@@ -207,9 +207,10 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
     ``violation_rate_eps0`` (ε_P = 0), their ``_pooled``/``_any`` forms, ``delta``,
     ``epsilon_p`` (max over rows of ε_{P,j}), ``epsilon_p_row<j>``, and with a δ sweep
     ``delta_sweep_max_excess`` = max over δ of (violation_rate(δ) − δ);
-    ``tracking_error_sample`` (:func:`sample_tracking_error` of the main loop's B true plants)
-    and, per constrained loop, ``tracking_error_sample[_untightened, _eps0]``: the same of
-    that loop, so the price of the tightening in tracking is read on the same plants.
+    ``tracking_error_sample_unconstrained`` (:func:`sample_tracking_error` of the main loop's
+    B true plants) and, per constrained loop, ``tracking_error_sample[_untightened, _eps0]``
+    (no suffix: the tightened loop): the same of that loop, so the price of the constraint
+    and of its tightening in tracking is read on the same plants.
 
     The δ-sweep family (under ``smpc_learning`` with learning, else ``smpc``), per δ
     (suffix :func:`delta_tag`, e.g. ``d0p05``): ``violation_rate_<d>``,
@@ -257,7 +258,8 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
         "n_nan_measurements": float(sum(int(r.stacked("nan_measurement").sum()) for r in runs)),
     }
     out.update(tracking_summary(exp, main.states()))
-    out["tracking_error_sample"] = sample_tracking_error(exp, exp.true_states(main.states()))
+    out["tracking_error_sample_unconstrained"] = sample_tracking_error(
+        exp, exp.true_states(main.states()))
     ref = exp.reference_series()
     if isinstance(exp.case, AmplitudeMode):
         err_u, _ = integrated_expected_error(exp.node_states(exp.uncontrolled_states)[..., 0],
