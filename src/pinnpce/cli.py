@@ -179,6 +179,13 @@ def _known_cases() -> dict[str, Any]:
     return dict(CASES)
 
 
+def _rule_size() -> Any:
+    """The Smolyak point-budget check of the config (:func:`pinnpce.pinn.xi_rules.rule_size`)."""
+    from pinnpce.pinn.xi_rules import rule_size
+
+    return rule_size
+
+
 #: Endings of a metric's last name part that mark timings or counts, left out of the
 #: summary's headline (beside the wall-clock words of ``pinnpce.reporting.metric_kinds``).
 _NOT_HEADLINE = ("_s", "count", "nfev", "steps")
@@ -295,7 +302,7 @@ def _with_base_config(files: Sequence[Path]) -> list[Path]:
 def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dict[str, Any]]]:
     """[(params, artifact_paths), ...] of a standalone stage command, from the config."""
     files = _with_base_config(args.config)
-    config = load_config(files, known_cases=_known_cases())
+    config = load_config(files, known_cases=_known_cases(), rule_size=_rule_size())
     # The run's root and the stages it shares with its base run, as in the Snakefile.
     layout = run_layout(config, [(path, load_yaml(path)) for path in files],
                         known_cases=_known_cases(), results=args.results)
@@ -347,7 +354,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     if args.command == "validate-config":
         try:
-            config = load_config(_with_base_config(args.files), known_cases=_known_cases())
+            config = load_config(_with_base_config(args.files), known_cases=_known_cases(),
+                                 rule_size=_rule_size())
         except ConfigError as err:
             print(str(err), file=sys.stderr)
             return 1

@@ -11,6 +11,7 @@ from snakemake_interface_executor_plugins.settings import DeploymentMethod
 
 from pinnpce import config as pinnpce_config
 from pinnpce.pdes import CASES as PDE_CASES
+from pinnpce.pinn.xi_rules import rule_size as XI_RULE_SIZE
 
 min_version("9.0")
 
@@ -19,7 +20,7 @@ SCHEMA = Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"
 # A typo or a wrong type stops here, before any job, with every bad key on one line.
 try:
     VALIDATED = pinnpce_config.validate_config(
-        config, known_cases=dict(PDE_CASES), schema_path=SCHEMA
+        config, known_cases=dict(PDE_CASES), schema_path=SCHEMA, rule_size=XI_RULE_SIZE
     )
 except pinnpce_config.ConfigError as config_error:
     sys.exit(str(config_error))

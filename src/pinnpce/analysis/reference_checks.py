@@ -17,7 +17,12 @@ from typing import Any
 import numpy as np
 
 from pinnpce import pce
-from pinnpce.pdes.base import ClosedForm, ConservedQuantity
+from pinnpce.pdes.base import (
+    ClosedForm,
+    ConservedQuantity,
+    parameter_values,
+    uncertain_parameters,
+)
 
 __all__ = ["ReferenceAtNodes", "node_moments", "reference_at_nodes"]
 
@@ -61,15 +66,20 @@ def reference_at_nodes(case: Any, rule: pce.QuadratureRule, grid: Mapping[str, n
     """Solve at the nodes of ``rule`` and check the solution.
 
     Args:
-        case: the :class:`PDECase`; rule: its Gauss rule (``nodes (N_s, 1)``).
+        case: the :class:`PDECase`; rule: its rule (``nodes (N_s, M)``, M the case's uncertain
+            parameters; M > 1 needs the closed form).
         grid: the output grid ``{"t": (nt,), "x": (nx,)[, "y": (ny,)]}``; settings: resolved
             :class:`~pinnpce.solvers.ReferenceSettings` (``method``, ``dt``).
     """
     from pinnpce.solvers import reference_solution
 
-    nu = case.parameter.from_standard(rule.nodes[:, 0])
+    parameters = uncertain_parameters(case)
+    if len(parameters) == 1:
+        nu, extra = case.parameter.from_standard(rule.nodes[:, 0]), None
+    else:
+        nu, extra = parameter_values(parameters, rule.nodes)
     start = time.perf_counter()
-    node_fields = reference_solution(case, nu, grid, settings)
+    node_fields = reference_solution(case, nu, grid, settings, extra=extra)
     solve_seconds = time.perf_counter() - start
     mean, std = node_moments(node_fields, rule.weights)
     checks: dict[str, float] = {}

@@ -37,8 +37,11 @@ def load_config(
     *,
     known_cases: Iterable[str] | Mapping[str, Any] | None = None,
     schema_path: str | Path | None = None,
+    rule_size: Any = None,
 ) -> dict[str, Any]:
     """Read, merge (left to right), fill defaults and validate config file(s).
+
+    ``rule_size``: passed on to :func:`validate_config` (the Smolyak point budget).
 
     Returns the validated config with the schema's defaults filled in.
     Raises :class:`ConfigError` listing every problem, with the file names.
@@ -52,6 +55,7 @@ def load_config(
     for path in paths:
         merged = merge_configs(merged, load_yaml(path))
     try:
-        return validate_config(merged, known_cases=known_cases, schema_path=schema_path)
+        return validate_config(merged, known_cases=known_cases, schema_path=schema_path,
+                               rule_size=rule_size)
     except ConfigError as err:
         raise ConfigError(err.problems, source=" + ".join(str(p) for p in paths)) from None

@@ -115,10 +115,16 @@ def stage_params(config: Mapping[str, Any], case: str | None, stage: str, *,
                 **section.get("pce", {}),
                 "family": quadrature["family"],
                 "n_nodes": quadrature["n_nodes"],
+                # the rule's keys ride along only where set (a tensor rule's params unchanged)
+                **{key: quadrature[key] for key in QUADRATURE_RULE_KEYS if key in quadrature},
             }
         else:
             params[key] = _read_section(stage, key, section.get(key, {}))
     return copy.deepcopy(params)
+
+
+#: The ``quadrature`` keys of a rule other than the tensor Gauss rule (pinnpce.pinn.xi_rules).
+QUADRATURE_RULE_KEYS = ("rule", "level", "growth", "univariate", "max_points")
 
 
 def global_defaults(schema_path: str | Path | None = None) -> dict[str, Any]:

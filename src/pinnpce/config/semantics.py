@@ -128,8 +128,10 @@ def _order_vs_nodes(case: str, section: Mapping[str, Any]) -> list[tuple[str, st
             section.get(order_sec), dict) else None
         nodes = (section.get(nodes_sec) or {}).get(nodes_key) if isinstance(
             section.get(nodes_sec), dict) else None
+        smolyak = nodes_sec == "quadrature" and (section.get("quadrature") or {}).get(
+            "rule") == "smolyak"  # its level is checked instead (pinnpce.config.xi_space)
         if isinstance(order, int) and isinstance(nodes, int) and not isinstance(order, bool) \
-                and nodes >= 1 and 2 * order > 2 * nodes - 1:
+                and nodes >= 1 and 2 * order > 2 * nodes - 1 and not smolyak:
             order_path = f"{case}.{order_sec}.{order_key}"
             nodes_path = f"{case}.{nodes_sec}.{nodes_key}"
             problems.append((order_path, (

@@ -22,6 +22,7 @@ from pinnpce.config.semantics import (
     semantic_problems,
     smpc_problems,
 )
+from pinnpce.config.xi_space import RuleSize, xi_space_problems
 from pinnpce.config.yaml_files import default_schema_path
 
 __all__ = ["validate_config"]
@@ -32,6 +33,7 @@ def validate_config(
     *,
     known_cases: Iterable[str] | Mapping[str, Any] | None = None,
     schema_path: str | Path | None = None,
+    rule_size: RuleSize | None = None,
 ) -> dict[str, Any]:
     """Validate ``config`` against the schema and the semantic rules; fill defaults.
 
@@ -41,6 +43,9 @@ def validate_config(
             (name -> case dataclass) to also check ``<case>.pde`` keys against the
             case's fields; ``None`` skips both checks.
         schema_path: the top-level schema (default: :func:`default_schema_path`).
+        rule_size: ``(case, pde, quadrature) -> nodes`` of a configured rule, for the point
+            budget of a Smolyak rule (:func:`pinnpce.pinn.xi_rules.rule_size`; None: the
+            budget of tensor rules only, :mod:`pinnpce.config.xi_space`).
 
     Returns:
         A deep copy of ``config`` with the schema defaults filled in.
@@ -74,6 +79,7 @@ def validate_config(
     # after the schema filled the defaults:
     semantic += chance_problems(filled) + family_problems(
         filled, config, case_families(known_cases)) + smpc_problems(filled, known_cases)
+    semantic += xi_space_problems(filled, known_cases, rule_size)
     schema_paths = {path for path, _ in schema_problems}
     problems = [message for _, message in schema_problems]
     problems += [message for path, message in semantic

@@ -18,7 +18,13 @@ import pkgutil
 from dataclasses import MISSING, fields, is_dataclass
 from typing import Any
 
-from pinnpce.pdes.base import PDECase, PDEConfigError, UncertainParameter, periodic_grid
+from pinnpce.pdes.base import (
+    PDECase,
+    PDEConfigError,
+    UncertainParameter,
+    periodic_grid,
+    uncertain_parameters,
+)
 from pinnpce.pdes.burgers import Burgers
 from pinnpce.pdes.kdv import KdV
 from pinnpce.pdes.navier_stokes import TaylorGreen
@@ -87,6 +93,7 @@ def get_case(name: str, **overrides: Any) -> PDECase:
     clean = {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()}
     case = cls(**clean)
     case.parameter  # validates the range  # noqa: B018
+    uncertain_parameters(case)  # and those of further uncertain fields
     return case
 
 

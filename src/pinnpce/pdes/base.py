@@ -32,14 +32,14 @@ arrays (tests, solvers) and torch tensors (PINN training).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 __all__ = [
     "PARAMETER_FAMILIES", "PDECase", "UncertainParameter", "PDEConfigError", "periodic_grid",
-    "uncertain_parameter",
+    "uncertain_parameter", "uncertain_parameters", "parameter_values", "MultiParameterCase",
     "CapabilityError", "require", "ClosedForm", "exact_fields", "SpectralModel", "GalileanShift",
     "ActuatorShapes", "periodic_actuator_shapes", "FluxForm1D", "AmplitudeMode",
     "ForcedNavierStokes2D", "UpwindBurgersForm", "ConservedQuantity", "ParameterLowerBound",
@@ -92,6 +92,10 @@ class UncertainParameter:
         family: one of :data:`PARAMETER_FAMILIES`.
         jacobi_alpha, jacobi_beta: the Jacobi exponents (family ``jacobi`` only).
         laguerre_shape: the Gamma shape k (family ``laguerre`` only).
+        key_prefix: what the config keys of its family and shape are prefixed with: ``""``
+            for the case's first parameter (``pde.family``, ``pde.jacobi_alpha``), ``"a_"``
+            for a further one (``pde.a_family``, ``pde.a_jacobi_alpha``;
+            :func:`uncertain_parameters`); only the error messages read it.
     """
 
     name: str
@@ -101,6 +105,7 @@ class UncertainParameter:
     jacobi_alpha: float | None = None
     jacobi_beta: float | None = None
     laguerre_shape: float | None = None
+    key_prefix: str = field(default="", compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.low) and np.isfinite(self.high)):
@@ -113,30 +118,33 @@ class UncertainParameter:
             )
         if self.family not in PARAMETER_FAMILIES:
             raise PDEConfigError(
-                f"pde.family must be one of {list(PARAMETER_FAMILIES)}, got {self.family!r}"
-            )
+                f"pde.{self.key_prefix}family must be one of {list(PARAMETER_FAMILIES)}, got "
+                f"{self.family!r}")
         needed = PARAMETER_FAMILIES[self.family]
         for key in _SHAPE_KEYS:
             value = getattr(self, key)
             if key in needed and value is None:
                 raise PDEConfigError(
-                    f"pde.{key} is required for family {self.family} (set "
-                    f"{' and '.join('pde.' + k for k in needed)})")
+                    f"pde.{self.key_prefix}{key} is required for family {self.family} (set "
+                    f"{' and '.join('pde.' + self.key_prefix + k for k in needed)})")
             if key not in needed and value is not None:
                 raise PDEConfigError(
-                    f"pde.{key} applies only to family {key.partition('_')[0]}; pde.family is "
+                    f"pde.{self.key_prefix}{key} applies only to family {key.partition('_')[0]}; "
+                    f"pde.{self.key_prefix}family is "
                     f"{self.family!r}: remove the key or change the family")
             if value is not None and (isinstance(value, bool) or not isinstance(
                     value, int | float | np.integer | np.floating) or not np.isfinite(value)):
-                raise PDEConfigError(f"pde.{key} must be a finite number, got {value!r}")
+                raise PDEConfigError(
+                    f"pde.{self.key_prefix}{key} must be a finite number, got {value!r}")
         for key in ("jacobi_alpha", "jacobi_beta"):
             if key in needed and getattr(self, key) <= -1:
                 raise PDEConfigError(
-                    f"pde.{key} must be > -1 (the density (1-xi)^alpha (1+xi)^beta must be "
-                    f"integrable), got {getattr(self, key)}")
+                    f"pde.{self.key_prefix}{key} must be > -1 (the density (1-xi)^alpha "
+                    f"(1+xi)^beta must be integrable), got {getattr(self, key)}")
         if self.family == "laguerre" and self.laguerre_shape <= 0:  # type: ignore[operator]
             raise PDEConfigError(
-                f"pde.laguerre_shape (the Gamma shape k) must be > 0, got {self.laguerre_shape}")
+                f"pde.{self.key_prefix}laguerre_shape (the Gamma shape k) must be > 0, got "
+                f"{self.laguerre_shape}")
         if self.family == "lognormal" and self.centre <= 0:
             raise PDEConfigError(
                 f"pde.{self.name}_range = [{self.low}, {self.high}] is the mean -+ std of a "
@@ -236,6 +244,67 @@ def uncertain_parameter(case: Any, name: str = "nu") -> UncertainParameter:
     """
     return UncertainParameter(name, *getattr(case, f"{name}_range"), family=case.family,
                               **{key: getattr(case, key, None) for key in _SHAPE_KEYS})
+
+
+@runtime_checkable
+class MultiParameterCase(Protocol):
+    """A case with fields that may be uncertain beside its first parameter (xi in R^M).
+
+    ``uncertain_fields`` names them in xi order, the first parameter first (Burgers:
+    ``("nu", "a")``). A field p listed there is a scalar dataclass field ``p`` (the
+    fixed value) with ``p_range`` (None: fixed), ``p_family`` and the shape fields
+    ``p_jacobi_alpha``, ``p_jacobi_beta``, ``p_laguerre_shape``; setting ``p_range`` makes
+    it one more dimension of xi (:func:`uncertain_parameters`). The case's methods that
+    depend on p (``initial_condition``, ``residual``, ``exact_solution``) take it as a
+    keyword argument of the point arrays' shape, None meaning the fixed field.
+
+    Attributes:
+        uncertain_fields: the parameters that may be uncertain, in xi order.
+    """
+
+    uncertain_fields: tuple[str, ...]
+
+
+def uncertain_parameters(case: Any) -> tuple[UncertainParameter, ...]:
+    """The M uncertain parameters of a case in xi order: ``case.parameter`` first, then each
+    further field p of ``uncertain_fields`` whose ``p_range`` is set
+    (:class:`MultiParameterCase`); ``(case.parameter,)`` for a case without them (M = 1).
+
+    Raises:
+        PDEConfigError: a family or shape key of a further parameter set while its range is
+            not (``pde.a_family`` without ``pde.a_range``), or an invalid family/shape.
+    """
+    primary = case.parameter
+    extra: list[UncertainParameter] = []
+    for name in getattr(case, "uncertain_fields", ()):
+        if name == primary.name:
+            continue
+        value_range = getattr(case, f"{name}_range", None)
+        shape = {key: getattr(case, f"{name}_{key}", None) for key in _SHAPE_KEYS}
+        family = getattr(case, f"{name}_family", "legendre")
+        if value_range is None:
+            stray = [f"pde.{name}_{k}" for k, v in shape.items() if v is not None]
+            stray += [f"pde.{name}_family"] if family != "legendre" else []
+            if stray:
+                raise PDEConfigError(
+                    f"{', '.join(stray)} describe(s) an uncertain {name}, but pde.{name}_range is "
+                    f"not set ({name} is fixed at pde.{name} = {getattr(case, name)!r}): set "
+                    f"pde.{name}_range or remove the key(s)")
+            continue
+        extra.append(UncertainParameter(name, *value_range, family=family,
+                                        key_prefix=f"{name}_", **shape))
+    return (primary, *extra)
+
+
+def parameter_values(parameters: tuple[UncertainParameter, ...], xi: Any
+                     ) -> tuple[Any, dict[str, Any]]:
+    """Physical parameters from standard xi: ``xi (..., M)`` (numpy or torch, M =
+    len(parameters)) -> (first parameter ``(...)``, {further name: ``(...)``}); the dict is
+    empty for M = 1 (the keyword arguments of a :class:`MultiParameterCase`'s methods).
+    """
+    first = parameters[0].from_standard(xi[..., 0])
+    return first, {p.name: p.from_standard(xi[..., k])
+                   for k, p in enumerate(parameters[1:], start=1)}
 
 
 def periodic_grid(length: float, n: int) -> np.ndarray:
@@ -352,13 +421,20 @@ class ClosedForm(Protocol):
         ...
 
 
-def exact_fields(case: ClosedForm, grid: Mapping[str, Any], nu: Any) -> np.ndarray:
+def exact_fields(case: ClosedForm, grid: Mapping[str, Any], nu: Any,
+                 **extra: Any) -> np.ndarray:
     """The closed form on an output grid: nu (B,), grid ``{"t": (nt,), <space>: (n,)...}`` ->
-    (B, n_comp, nt, *space) float64 (components in the case's order)."""
+    (B, n_comp, nt, *space) float64 (components in the case's order).
+
+    ``extra``: further uncertain parameters of a :class:`MultiParameterCase`, name -> (B,)
+    values paired with ``nu`` (none: the case's fixed fields).
+    """
     space = [np.asarray(grid[s], dtype=np.float64) for s in case.space_names]  # type: ignore[attr-defined]
     mesh = np.meshgrid(np.asarray(nu, dtype=np.float64), np.asarray(grid["t"], dtype=np.float64),
                        *space, indexing="ij")
-    fields = case.exact_solution(*mesh[2:], mesh[1], mesh[0])
+    paired = {name: np.asarray(v, dtype=np.float64).reshape(-1, *([1] * (len(mesh) - 1)))
+              for name, v in extra.items()}
+    fields = case.exact_solution(*mesh[2:], mesh[1], mesh[0], **paired)
     fields = fields if isinstance(fields, tuple) else (fields,)
     return np.stack(fields, axis=1)
 

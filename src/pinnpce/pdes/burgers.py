@@ -26,19 +26,29 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from pinnpce.pdes.base import FluxForm1D, UncertainParameter, uncertain_parameter
+from pinnpce.pdes.base import (
+    FluxForm1D,
+    PDEConfigError,
+    UncertainParameter,
+    uncertain_parameter,
+)
 
 __all__ = ["Burgers", "cole_hopf_solution"]
 
 
-def cole_hopf_solution(x: Any, t: Any, nu: Any, t_shift: float = 5.0) -> np.ndarray:
+def cole_hopf_solution(x: Any, t: Any, nu: Any, t_shift: float = 5.0,
+                       amplitude: Any = 2.0) -> np.ndarray:
     """Eq. burgers_analytical: u_an(x, t; ν), numpy-broadcast over x, t, ν. Float64.
 
-    Returns ``(*broadcast)`` the broadcast shape of x, t, nu.
+    ``amplitude`` is the constant a of the Cole–Hopf potential θ = a + e^{−π²ν(t−5)} cos(πx)
+    (u = −2ν θ_x/θ), 2 in the paper; any a > max e^{5π²ν} keeps θ > 0 for t ∈ [0, 5], so
+    u_an = 2νπ e sin(πx)/(a + e cos(πx)) stays exact (a may be an array broadcast with x, t, ν).
+
+    Returns ``(*broadcast)`` the broadcast shape of x, t, nu (and amplitude).
     """
-    x, t, nu = (np.asarray(a, dtype=np.float64) for a in (x, t, nu))
+    x, t, nu, a = (np.asarray(v, dtype=np.float64) for v in (x, t, nu, amplitude))
     e = np.exp(-np.pi**2 * nu * (t - t_shift))
-    return 2.0 * nu * np.pi * e * np.sin(np.pi * x) / (2.0 + e * np.cos(np.pi * x))
+    return 2.0 * nu * np.pi * e * np.sin(np.pi * x) / (a + e * np.cos(np.pi * x))
 
 
 @dataclass(frozen=True)
@@ -52,6 +62,14 @@ class Burgers(FluxForm1D):
     jacobi_alpha: float | None = None
     jacobi_beta: float | None = None
     laguerre_shape: float | None = None
+    #: a, the constant of the Cole–Hopf potential (2 in the paper's u_an); ``a_range`` makes
+    #: it a second uncertain parameter (MultiParameterCase; a > e^{5π²ν} keeps u_an exact)
+    a: float = 2.0
+    a_range: tuple[float, float] | None = None
+    a_family: str = "legendre"
+    a_jacobi_alpha: float | None = None
+    a_jacobi_beta: float | None = None
+    a_laguerre_shape: float | None = None
     name: str = "burgers"
     components: tuple[str, ...] = ("u",)
     ic_components: tuple[str, ...] = ("u",)
@@ -62,12 +80,31 @@ class Burgers(FluxForm1D):
     #: c of the flux c u u_x (eq. burgers): the SpectralModel's 𝓜 g(u) = −(c/2) ∂_x u² and the
     #: GalileanShift speed
     flux_coefficient: ClassVar[float] = 1.0
+    #: MultiParameterCase: the fields that may be uncertain, in xi order
+    uncertain_fields: ClassVar[tuple[str, ...]] = ("nu", "a")
     galilean_speed: ClassVar[float] = 1.0
     #: ParameterLowerBound: the viscosity must be positive
     parameter_lower_bound: ClassVar[float] = 0.0
     #: ReferenceResolution: max error vs Cole–Hopf over t ∈ [0, 5] ~3e-11 (tests/solvers)
     reference_resolution: ClassVar[Mapping[str, float]] = MappingProxyType(
         {"nx": 512, "dt": 5e-3})
+
+    def __post_init__(self) -> None:
+        """Refuse an amplitude a whose Cole–Hopf potential a + e^{5π²ν} cos(πx) can reach 0."""
+        nu_high = uncertain_parameter(self).support[1]
+        a_low = (UncertainParameter("a", *self.a_range, family=self.a_family, key_prefix="a_",
+                                    jacobi_alpha=self.a_jacobi_alpha,
+                                    jacobi_beta=self.a_jacobi_beta,
+                                    laguerre_shape=self.a_laguerre_shape).support[0]
+                 if self.a_range is not None else float(self.a))
+        if np.isfinite(nu_high) and np.isfinite(a_low):
+            bound = float(np.exp(5.0 * np.pi**2 * nu_high))
+            if a_low <= bound:
+                key = "pde.a_range" if self.a_range is not None else "pde.a"
+                raise PDEConfigError(
+                    f"{key}: the Cole-Hopf amplitude a must exceed exp(5 pi^2 nu) = {bound:.4g} "
+                    f"at the largest nu ({nu_high:g}), got a >= {a_low:g}; raise {key} or "
+                    "lower pde.nu_range")
 
     @property
     def lengths(self) -> tuple[float, ...]:
@@ -77,13 +114,14 @@ class Burgers(FluxForm1D):
     def parameter(self) -> UncertainParameter:
         return uncertain_parameter(self)
 
-    def exact_solution(self, x: Any, t: Any, nu: Any) -> np.ndarray:
+    def exact_solution(self, x: Any, t: Any, nu: Any, a: Any = None) -> np.ndarray:
         """Cole–Hopf closed form for U = 0 (eq. burgers_analytical).
 
-        ``x``, ``t``, ``nu`` broadcast together; returns u of the broadcast shape
-        ``(*broadcast)`` (e.g. nu ``(B, 1, 1)``, t ``(nt, 1)``, x ``(nx,)`` -> ``(B, nt, nx)``).
+        ``x``, ``t``, ``nu`` (and ``a``, None: the field ``a``) broadcast together; returns u
+        of the broadcast shape ``(*broadcast)`` (e.g. nu ``(B, 1, 1)``, t ``(nt, 1)``, x
+        ``(nx,)`` -> ``(B, nt, nx)``).
         """
-        return cole_hopf_solution(x, t, nu, t_shift=5.0)
+        return cole_hopf_solution(x, t, nu, t_shift=5.0, amplitude=self.a if a is None else a)
 
     def linear_symbol(self, k: np.ndarray, k_odd: np.ndarray, nu: np.ndarray) -> np.ndarray:
         """Symbol of ν ∂²_x: −ν k², complex (B, n_modes) for k (n_modes,), nu (B, 1).
@@ -96,18 +134,22 @@ class Burgers(FluxForm1D):
         """UpwindBurgersForm: the diffusion coefficient is ν itself."""
         return nu
 
-    def initial_condition(self, *coords: np.ndarray, nu: Any = None) -> dict[str, np.ndarray]:
-        """u(x, 0; ν) = u_an(x, 0; ν); depends on ν (pass ``nu``).
+    def initial_condition(self, *coords: np.ndarray, nu: Any = None,
+                          a: Any = None) -> dict[str, np.ndarray]:
+        """u(x, 0; ν, a) = u_an(x, 0; ν, a); depends on ν (pass ``nu``) and on ``a`` (None:
+        the field ``a``, the paper's 2).
 
-        ``coords == (x,)``; returns ``{"u": (*broadcast)}`` of x and nu, e.g. ``(nx,)``.
+        ``coords == (x,)``; returns ``{"u": (*broadcast)}`` of x, nu (and a), e.g. ``(nx,)``.
         """
         if nu is None:
             raise ValueError("Burgers initial condition depends on nu: pass nu=")
         (x,) = coords
-        return {"u": cole_hopf_solution(x, 0.0, nu)}
+        return {"u": cole_hopf_solution(x, 0.0, nu, amplitude=self.a if a is None else a)}
 
-    def residual(self, d: Mapping[str, Any], nu: Any, forcing: Any = 0.0) -> tuple[Any, ...]:
-        """u_t + u u_x − ν u_xx − U (eq. burgers)."""
+    def residual(self, d: Mapping[str, Any], nu: Any, forcing: Any = 0.0,
+                 a: Any = None) -> tuple[Any, ...]:
+        """u_t + u u_x − ν u_xx − U (eq. burgers); ``a`` enters only through the initial
+        condition (accepted, unused)."""
         return (d["u_t"] + d["u"] * d["u_x"] - nu * d["u_xx"] - forcing,)
 
     def reference_trajectory(self, t: np.ndarray, *coords: np.ndarray) -> np.ndarray:

@@ -19,7 +19,10 @@ clipped to [1e-12, 1 - 1e-12], so the PINN is trained on ξ ∈ [q_1e-12, q_{1-1
 (±7.03 for Hermite) plus the Gauss nodes, and :func:`build_pools` warns when a node
 lies outside the interval on which the hard-IC series is fitted.
 
-Columns of every point array: ``[x, (y), t, ξ]``.
+Columns of every point array: ``[x, (y), t, ξ]``; with M > 1 uncertain parameters
+(:func:`pinnpce.pdes.base.uncertain_parameters`) ``[x, (y), t, ξ_1..ξ_M]``: the nodes are
+points of R^M and a free point draws every ξ_k from its own hypercube column (M = 1: the
+one-parameter pools, draw for draw).
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ import numpy as np
 from scipy.stats import norm, qmc
 
 from pinnpce import pce
-from pinnpce.pdes.base import PDECase
+from pinnpce.pdes.base import PDECase, parameter_values, uncertain_parameters
 
 __all__ = ["CollocationPools", "build_pools", "XI_SAMPLING"]
 
@@ -81,9 +84,12 @@ def _xi_from_unit(u: np.ndarray, family: str) -> np.ndarray:
 
 def _sample(
     n_total: int, n_coords: int, nodes: np.ndarray, xi_sampling: str, node_fraction: float,
-    family: str, rng: np.random.Generator,
+    family: str | list[str], rng: np.random.Generator,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(unit coordinates (n_total, n_coords) in [0, 1), ξ (n_total,))."""
+    """(unit coordinates (n_total, n_coords) in [0, 1), ξ (n_total,) or (n_total, M)).
+
+    ``nodes``: ``(N_s,)`` with one ``family`` name, ``(N_s, M)`` with a list of M names.
+    """
     n_at_nodes = n_total if xi_sampling == "nodes" else int(round(node_fraction * n_total))
     n_free = n_total - n_at_nodes
     parts_u, parts_xi = [], []
@@ -92,7 +98,7 @@ def _sample(
             per_node = n_total // len(nodes)
             base = qmc.LatinHypercube(d=n_coords, seed=rng).random(per_node)
             parts_u.append(np.tile(base, (len(nodes), 1)))
-            parts_xi.append(np.repeat(nodes, per_node))
+            parts_xi.append(np.repeat(nodes, per_node, axis=0))
             n_rest = n_total - per_node * len(nodes)
             if n_rest:
                 parts_u.append(qmc.LatinHypercube(d=n_coords, seed=rng).random(n_rest))
@@ -101,9 +107,14 @@ def _sample(
             parts_u.append(qmc.LatinHypercube(d=n_coords, seed=rng).random(n_at_nodes))
             parts_xi.append(nodes[np.arange(n_at_nodes) % len(nodes)])
     if n_free:
-        sample = qmc.LatinHypercube(d=n_coords + 1, seed=rng).random(n_free)
+        families = [family] if isinstance(family, str) else family
+        sample = qmc.LatinHypercube(d=n_coords + len(families), seed=rng).random(n_free)
         parts_u.append(sample[:, :n_coords])
-        parts_xi.append(_xi_from_unit(sample[:, n_coords], family))
+        if isinstance(family, str):
+            parts_xi.append(_xi_from_unit(sample[:, n_coords], family))
+        else:
+            parts_xi.append(np.column_stack([_xi_from_unit(sample[:, n_coords + k], name)
+                                             for k, name in enumerate(families)]))
     return np.concatenate(parts_u), np.concatenate(parts_xi)
 
 
@@ -121,7 +132,8 @@ def build_pools(
 
     Args:
         case: the PDE case (domain, T, parameter map, initial condition).
-        nodes: ``(N_s,)`` or ``(N_s, 1)`` standard Gauss nodes ξ^(j).
+        nodes: ``(N_s,)`` or ``(N_s, M)`` standard quadrature nodes ξ^(j) (M = the case's
+            number of uncertain parameters).
         n_interior, n_ic, n_bc: N_q, N_IC, N_BC per node.
         xi_sampling: ``"mixed"`` or ``"nodes"``.
         node_fraction: share of points at the nodes for ``"mixed"`` (0..1).
@@ -131,6 +143,10 @@ def build_pools(
         raise ValueError(f"pinn.xi_sampling: {xi_sampling!r} is not one of {XI_SAMPLING}")
     if not 0.0 <= node_fraction <= 1.0:
         raise ValueError(f"pinn.node_fraction must be in [0, 1], got {node_fraction}")
+    parameters = uncertain_parameters(case)
+    if len(parameters) > 1:
+        return _build_pools_multi(case, nodes, n_interior, n_ic, n_bc, xi_sampling,
+                                  node_fraction, seed)
     nodes = np.asarray(nodes, dtype=np.float64).reshape(-1)
     rng = np.random.default_rng(seed)
     lengths = np.asarray(case.lengths, dtype=np.float64)
@@ -151,6 +167,46 @@ def build_pools(
     u, xi = _sample(n_s * n_bc, n_space + 1, nodes, xi_sampling, node_fraction, family, rng)
     low = np.column_stack([u[:, :n_space] * lengths, u[:, n_space] * case.T, xi])
     face = np.arange(len(u)) % n_space  # which coordinate sits on its boundary
+    low[np.arange(len(u)), face] = 0.0
+    high = low.copy()
+    high[np.arange(len(u)), face] = lengths[face]
+    return CollocationPools(interior, ic, ic_targets.astype(np.float64), low, high, face)
+
+
+def _build_pools_multi(
+    case: PDECase, nodes: np.ndarray, n_interior: int, n_ic: int, n_bc: int,
+    xi_sampling: str, node_fraction: float, seed: int,
+) -> CollocationPools:
+    """:func:`build_pools` for M > 1 parameters: nodes ``(N_s, M)``, ξ columns ξ_1..ξ_M."""
+    parameters = uncertain_parameters(case)
+    m = len(parameters)
+    nodes = np.asarray(nodes, dtype=np.float64)
+    if nodes.ndim != 2 or nodes.shape[1] != m:
+        raise ValueError(f"nodes must have shape (N_s, {m}) for the {m} uncertain parameters of "
+                         f"case {case.name!r}, got {nodes.shape}")
+    rng = np.random.default_rng(seed)
+    lengths = np.asarray(case.lengths, dtype=np.float64)
+    n_space = len(lengths)
+    families = [p.pce_family for p in parameters]
+    n_s = len(nodes)
+    for k, family in enumerate(families):
+        _warn_outside_fitted_interval(nodes[:, k], family)
+
+    u, xi = _sample(n_s * n_interior, n_space + 1, nodes, xi_sampling, node_fraction, families,
+                    rng)
+    interior = np.column_stack([u[:, :n_space] * lengths, u[:, n_space] * case.T, xi])
+
+    u, xi = _sample(n_s * n_ic, n_space, nodes, xi_sampling, node_fraction, families, rng)
+    coords = u * lengths
+    ic = np.column_stack([coords, np.zeros(len(u)), xi])
+    first, extra = parameter_values(parameters, xi)
+    w0 = case.initial_condition(*coords.T, nu=first, **extra)
+    ic_targets = np.column_stack([np.broadcast_to(w0[c], (len(xi),))
+                                  for c in case.ic_components])
+
+    u, xi = _sample(n_s * n_bc, n_space + 1, nodes, xi_sampling, node_fraction, families, rng)
+    low = np.column_stack([u[:, :n_space] * lengths, u[:, n_space] * case.T, xi])
+    face = np.arange(len(u)) % n_space
     low[np.arange(len(u)), face] = 0.0
     high = low.copy()
     high[np.arange(len(u)), face] = lengths[face]

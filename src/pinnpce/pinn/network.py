@@ -23,8 +23,11 @@ with s = ``ic_time_scale`` and w_0 the Fourier/Chebyshev series of
 :mod:`pinnpce.pinn.initial` (float64 tables, kept float64 when the network is
 cast), so w(x, 0, ξ) = w_0 exactly.
 
-Layout: ``inputs (N, n_space + 2)`` with columns ``[x, (y), t, ξ]``;
-outputs ``(N, n_outputs)`` in the case's ``components`` order.
+Layout: ``inputs (N, n_space + 1 + M)`` with columns ``[x, (y), t, ξ_1..ξ_M]`` (M =
+``n_xi`` uncertain parameters, 1 by default: ``[x, (y), t, ξ]``); outputs
+``(N, n_outputs)`` in the case's ``components`` order. With M > 1 each ξ_k enters as
+ξ_k/ξ_scale_k; the hard initial condition and the PCE-structured output are 1-D in ξ
+and refuse M > 1.
 """
 
 from __future__ import annotations
@@ -73,6 +76,8 @@ class NetworkConfig:
         pce_ratio: r, coefficient k is scaled by output_scale · r^k.
         pce_family: the ``pinnpce.pce`` family name of ξ (``"legendre"``, ``"hermite"``,
             ``"jacobi(alpha=…,beta=…)"``, ``"laguerre(shape=…)"``), the ψ_k of the output.
+        n_xi: M, the number of ξ columns (uncertain parameters).
+        xi_scales: ξ_k is divided by xi_scales[k - 2] for k >= 2 (M > 1; ξ_1 by ``xi_scale``).
     """
 
     lengths: tuple[float, ...]
@@ -92,8 +97,17 @@ class NetworkConfig:
     pce_order: int = 0
     pce_ratio: float = 1.0
     pce_family: str = "legendre"
+    n_xi: int = 1
+    xi_scales: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
+        if self.n_xi < 1 or len(self.xi_scales) != self.n_xi - 1:
+            raise NetworkConfigError(
+                f"n_xi = {self.n_xi} needs n_xi - 1 further xi scales, got {self.xi_scales}")
+        if self.n_xi > 1 and (self.ic == "hard" or self.pce_order):
+            raise NetworkConfigError(
+                f"pinn.ic: hard and pinn.pce_output are one-dimensional in xi; with M = "
+                f"{self.n_xi} uncertain parameters set pinn.ic: soft and pinn.pce_output: 0")
         if self.activation not in ACTIVATIONS:
             raise NetworkConfigError(
                 f"pinn.activation: {self.activation!r} is not supported; use one of {ACTIVATIONS}"
@@ -136,7 +150,8 @@ class NetworkConfig:
     @property
     def n_features(self) -> int:
         per_space = 2 * self.fourier_modes if self.bc == "fourier" else 1
-        return per_space * self.n_space + (1 if self.pce_order else 2)  # no ξ with pce_output
+        # t, then one column per ξ_k (none with pce_output: ξ enters through ψ_k(ξ))
+        return per_space * self.n_space + 1 + (0 if self.pce_order else self.n_xi)
 
     @property
     def n_raw_outputs(self) -> int:
@@ -154,6 +169,7 @@ class NetworkConfig:
         data["output_scale"] = tuple(float(v) for v in data.get("output_scale", ()))
         data["ic_index"] = tuple(int(v) for v in data.get("ic_index", ()))
         data["ic_table_shape"] = tuple(int(v) for v in data.get("ic_table_shape", ()))
+        data["xi_scales"] = tuple(float(v) for v in data.get("xi_scales", ()))
         return cls(**data)
 
 
@@ -187,7 +203,7 @@ class HardICTables(nn.Module):
 class ParametricMLP(nn.Module):
     """w_θ(x[, y], t, ξ): embedding (see module docstring) → MLP → ``n_outputs`` fields.
 
-    ``forward(inputs)``: inputs ``(N, n_space + 2)`` → ``(N, n_outputs)``.
+    ``forward(inputs)``: inputs ``(N, n_space + 1 + M)`` → ``(N, n_outputs)``.
     The embedding and its derivatives are exposed to :mod:`pinnpce.pinn.derivatives`
     through :meth:`embed_with_derivatives`.
     """
@@ -229,7 +245,7 @@ class ParametricMLP(nn.Module):
         """Features φ and their derivatives ∂^k φ/∂(input column c)^k.
 
         Args:
-            inputs: ``(N, n_space + 2)`` raw coordinates ``[x, (y), t, ξ]``.
+            inputs: ``(N, n_space + 1 + M)`` raw coordinates ``[x, (y), t, ξ_1..ξ_M]``.
             orders: input column -> highest derivative order needed.
 
         Returns:
@@ -267,11 +283,16 @@ class ParametricMLP(nn.Module):
         blocks.append(2.0 * inputs[:, t_col : t_col + 1] / cfg.T - 1.0)
         if not cfg.pce_order:  # with pce_output ξ enters through ψ_k(ξ) only
             blocks.append(inputs[:, xi_col : xi_col + 1] / cfg.xi_scale)
+            for j, scale in enumerate(cfg.xi_scales, start=1):  # ξ_2..ξ_M (M > 1)
+                blocks.append(inputs[:, xi_col + j : xi_col + j + 1] / scale)
         for (c, k), out in deriv_blocks.items():
             out.append(inputs.new_full((n, 1), 2.0 / cfg.T if (c == t_col and k == 1) else 0.0))
             if not cfg.pce_order:
                 out.append(inputs.new_full((n, 1), 1.0 / cfg.xi_scale if (c == xi_col and k == 1)
                                            else 0.0))
+                for j, scale in enumerate(cfg.xi_scales, start=1):
+                    out.append(inputs.new_full((n, 1), 1.0 / scale
+                                               if (c == xi_col + j and k == 1) else 0.0))
         features = torch.cat(blocks, dim=1)
         return features, {key: torch.cat(out, dim=1) for key, out in deriv_blocks.items()}
 
@@ -307,7 +328,7 @@ class ParametricMLP(nn.Module):
         """Apply the IC transform to a jet of MLP outputs.
 
         Args:
-            inputs: ``(N, n_space + 2)``, columns (x[, y], t, ξ).
+            inputs: ``(N, n_space + 1 + M)``, columns (x[, y], t, ξ).
             stream: ``(S, N, n_raw_outputs)``, S = 1 + len(keys): slot 0 the value N,
                 slot i the derivative ∂^k N/∂(column c)^k for ``keys[i - 1] = (c, k)``; with
                 ``pce_order`` > 0 the scaled coefficient jets, first combined into N by
@@ -364,7 +385,7 @@ class ParametricMLP(nn.Module):
         return torch.cat(cols, dim=1)
 
     def mlp_outputs(self, inputs: torch.Tensor) -> torch.Tensor:
-        """The scaled MLP outputs N before :meth:`output_jet`: ``inputs (N, n_space + 2)`` →
+        """The scaled MLP outputs N before :meth:`output_jet`: ``inputs (N, n_space + 1 + M)`` →
         ``(N, n_raw_outputs)``. With ``pce_order`` > 0 they do not depend on the ξ column
         (ξ enters through ψ_k(ξ) in :meth:`output_jet` only)."""
         h, _ = self.embed_with_derivatives(inputs, {})
@@ -374,7 +395,7 @@ class ParametricMLP(nn.Module):
         return self.layers[-1](h) * self.output_scale.to(h.dtype)
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
-        """``inputs (N, n_space + 2)`` → outputs ``(N, n_outputs)``."""
+        """``inputs (N, n_space + 1 + M)`` → outputs ``(N, n_outputs)``."""
         return self.output_jet(inputs, self.mlp_outputs(inputs).unsqueeze(0), [])[0]
 
 

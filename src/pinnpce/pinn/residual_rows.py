@@ -47,6 +47,7 @@ from pinnpce.pinn.config import PinnConfig
 from pinnpce.pinn.derivatives import compute_derivatives, taylor_derivatives
 from pinnpce.pinn.network import ParametricMLP
 from pinnpce.pinn.pce_output import expand_to_nodes
+from pinnpce.pinn.xi_rules import residual_at_points
 
 __all__ = ["ResidualSystem", "residual_system", "flat_parameters"]
 
@@ -67,8 +68,7 @@ class _InteriorResidual(nn.Module):
         case = self.case
         d = compute_derivatives(self.method, self.model, x, case.derivatives_needed,
                                 case.components, case.space_names)
-        return torch.stack(list(case.residual(d, case.parameter.from_standard(x[:, -1]))),
-                           dim=-1)
+        return torch.stack(list(residual_at_points(case, d, x)), dim=-1)
 
     def point_jacobian(self, x: torch.Tensor) -> torch.Tensor | None:
         """∂R_e(x_n)/∂θ ``(n, n_eq, P)`` from one backward pass per equation (None when the
@@ -88,7 +88,7 @@ class _InteriorResidual(nn.Module):
         with torch.enable_grad():
             d = taylor_derivatives(model, x, case.derivatives_needed, case.components,
                                    case.space_names, layer_streams=streams)
-            residuals = case.residual(d, case.parameter.from_standard(x[:, -1]))
+            residuals = residual_at_points(case, d, x)
             per_equation = []
             for e, r in enumerate(residuals):
                 grads = torch.autograd.grad(r.sum(), [a for _, a in streams],

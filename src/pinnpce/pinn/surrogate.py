@@ -30,6 +30,7 @@ from pinnpce.io import atomic_output, provenance_record, write_artifact
 from pinnpce.pdes import get_case, periodic_grid
 from pinnpce.pdes.base import PDECase
 from pinnpce.pinn.network import NetworkConfig, ParametricMLP
+from pinnpce.pinn.xi_rules import pce_basis, quadrature_rule, xi_families
 
 __all__ = [
     "MODEL_FORMAT", "ModelFileError", "ParametricSurrogate", "save_model", "load_surrogate",
@@ -109,10 +110,18 @@ class ParametricSurrogate:
         return np.concatenate(parts) if parts else np.zeros((0, len(self.case.components)))
 
     def _grid_inputs(self, t: np.ndarray, space: list[np.ndarray], xi: np.ndarray) -> np.ndarray:
-        """Tensor-product points ``(n·nt·Πn_s, n_space + 2)`` in C order (ξ, t, x[, y])."""
-        mesh = np.meshgrid(xi, t, *space, indexing="ij")
-        coords = [mesh[2 + s] for s in range(len(space))] + [mesh[1], mesh[0]]
-        return np.stack([c.reshape(-1) for c in coords], axis=1)
+        """Tensor-product points ``(n·nt·Πn_s, n_space + 1 + M)`` in C order (ξ, t, x[, y]).
+
+        ``xi``: ``(n,)`` (M = 1) or ``(n, M)`` rows ξ = (ξ_1..ξ_M).
+        """
+        if xi.ndim == 1:
+            mesh = np.meshgrid(xi, t, *space, indexing="ij")
+            coords = [mesh[2 + s] for s in range(len(space))] + [mesh[1], mesh[0]]
+            return np.stack([c.reshape(-1) for c in coords], axis=1)
+        mesh = np.meshgrid(np.arange(len(xi)), t, *space, indexing="ij")
+        rows = mesh[0].reshape(-1)
+        coords = [mesh[2 + s].reshape(-1) for s in range(len(space))] + [mesh[1].reshape(-1)]
+        return np.column_stack([*coords, xi[rows]])
 
     def _grid_values(self, t: np.ndarray, space: list[np.ndarray], xi: np.ndarray
                      ) -> np.ndarray:
@@ -143,7 +152,8 @@ class ParametricSurrogate:
 
         Args:
             grid: ``{"t": (nt,), "x": (nx,)[, "y": (ny,)]}``.
-            xi: ``(n, M)`` (M = 1) or ``(n,)`` standard variables.
+            xi: ``(n, M)`` standard variables (M = the network's ``n_xi``), or ``(n,)``
+                for M = 1.
 
         Returns:
             ``(n, n_comp, nt, *space)`` float64, components in ``case.components`` order
@@ -151,11 +161,14 @@ class ParametricSurrogate:
         """
         case = self.case
         xi = np.asarray(xi, dtype=np.float64)
-        if xi.ndim == 2 and xi.shape[1] != 1:
-            raise ValueError(f"xi must have shape (n, 1) for case {case.name!r}, got {xi.shape}")
-        if xi.ndim not in (1, 2):
-            raise ValueError(f"xi must have shape (n, 1) or (n,), got {xi.shape}")
-        xi = xi.reshape(-1)
+        m = self.model.config.n_xi
+        if xi.ndim == 2 and xi.shape[1] != m:
+            raise ValueError(f"xi must have shape (n, {m}) for case {case.name!r}, got "
+                             f"{xi.shape}")
+        if xi.ndim not in (1, 2) or (xi.ndim == 1 and m > 1):
+            raise ValueError(f"xi must have shape (n, {m})" + (" or (n,)" if m == 1 else "")
+                             + f", got {xi.shape}")
+        xi = xi.reshape(-1) if m == 1 else xi
         if not np.all(np.isfinite(xi)):
             raise ValueError("xi contains non-finite values")
         missing = [k for k in ("t", *case.space_names) if k not in grid]
@@ -237,9 +250,9 @@ def project_to_fields(
             f"pce.family {family!r} does not match the case's parameter family "
             f"{case.parameter.family!r} (set quadrature.family: {case.parameter.family})"
         )
-    xi_family = case.parameter.pce_family  # e.g. "jacobi(alpha=1.0,beta=2.0)"; "legendre"
-    rule = pce.gauss_rule([xi_family], n=int(pce_params["n_nodes"]))
-    basis = pce.total_degree([xi_family], order=int(pce_params["order"]))
+    xi_family = xi_families(case)  # e.g. ["jacobi(alpha=1.0,beta=2.0)"]; ["legendre"] * M
+    rule = quadrature_rule(case, pce_params, where="quadrature")
+    basis = pce_basis(case, pce_params)
     node_fields = surrogate.evaluate(grid, rule.nodes)
     pc = pce.project(node_fields, rule, basis)
     datasets = {
@@ -252,7 +265,7 @@ def project_to_fields(
         "mean": np.asarray(pc.mean(), dtype=np.float64),
         "std": np.asarray(pc.std(), dtype=np.float64),
     }
-    attrs = {"case": case.name, "components": list(case.components), "families": [xi_family],
+    attrs = {"case": case.name, "components": list(case.components), "families": xi_family,
              "order": int(pce_params["order"]), "n_nodes": int(pce_params["n_nodes"])}
     write_artifact(path, "pce_fields", datasets, attrs=attrs, provenance=provenance)
     return datasets

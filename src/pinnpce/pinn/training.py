@@ -73,6 +73,7 @@ from pinnpce.pinn.pce_output import (
 )
 from pinnpce.pinn.residual_rows import residual_system
 from pinnpce.pinn.second_order import LevenbergMarquardt, LMSettings, run_lm_phase
+from pinnpce.pinn.xi_rules import residual_at_points, xi_parameters
 from pinnpce.progress import Progress, format_seconds
 
 __all__ = [
@@ -168,6 +169,9 @@ def make_network(case: PDECase, cfg: PinnConfig) -> ParametricMLP:
     # ξ enters the network divided by 1 (bounded ξ) or by 3 std(ξ) (3 for Hermite)
     parameter = case.parameter
     xi_scale = 1.0 if parameter.bounded else 3.0 * parameter.standard_std
+    further = xi_parameters(case)[1:]  # M > 1: ξ_2..ξ_M, scaled the same way
+    xi_extra: dict[str, Any] = {"n_xi": 1 + len(further), "xi_scales": tuple(
+        1.0 if p.bounded else 3.0 * p.standard_std for p in further)} if further else {}
     series = None
     ic_extra: dict[str, Any] = {}
     if cfg.ic == "hard":
@@ -180,6 +184,7 @@ def make_network(case: PDECase, cfg: PinnConfig) -> ParametricMLP:
         fourier_modes=cfg.fourier_modes, bc=cfg.bc, xi_scale=xi_scale,
         output_scale=initial_condition_scale(case) if cfg.scale_outputs else (),
         ic=cfg.ic, ic_time=cfg.ic_time, ic_time_scale=cfg.ic_time_scale, **ic_extra,
+        **xi_extra,
     )
     if cfg.pce_output:  # PCE-structured output (pinnpce.pinn.pce_output)
         ratio = cfg.pce_output_ratio or estimate_ratio(case)
@@ -192,13 +197,14 @@ def make_network(case: PDECase, cfg: PinnConfig) -> ParametricMLP:
 
 
 def initial_condition_scale(case: PDECase, n: int = 64) -> tuple[float, ...]:
-    """Per output component: RMS of w_0 over an ``n``^d periodic grid at ξ = 0.
+    """Per output component: RMS of w_0 over an ``n``^d periodic grid at ξ = 0 (every ξ_k).
 
     Components without an initial condition (the NS pressure) get the largest
     of the others. Used as the network's ``output_scale``.
     """
     grids = np.meshgrid(*(periodic_grid(length, n) for length in case.lengths), indexing="ij")
-    w0 = case.initial_condition(*grids, nu=case.parameter.from_standard(0.0))
+    further = {p.name: p.from_standard(0.0) for p in xi_parameters(case)[1:]}  # M > 1
+    w0 = case.initial_condition(*grids, nu=case.parameter.from_standard(0.0), **further)
     rms = {c: float(np.sqrt(np.mean(np.square(w0[c])))) for c in case.ic_components}
     if not all(np.isfinite(v) for v in rms.values()):
         raise ValueError(f"case {case.name!r}: the initial condition is not finite ({rms}); "
@@ -248,8 +254,7 @@ def loss_terms(
         interior = expand_to_nodes(interior[: max(1, len(interior) // len(gauss[0]))], gauss[0])
     d = compute_derivatives(cfg.derivatives, model, interior, case.derivatives_needed,
                             case.components, case.space_names)
-    nu = case.parameter.from_standard(interior[:, -1])
-    residuals = case.residual(d, nu)
+    residuals = residual_at_points(case, d, interior)
     if cfg.pce_output:
         loss_pde = projected_residual_loss(residuals, gauss[1], gauss[2], gauss[3])
     elif cfg.causal_bins:
@@ -446,7 +451,9 @@ class Trainer:
         """Set up a fresh run of ``case`` (:func:`train`), then resume it from
         ``checkpoint_path`` when that holds a checkpoint of the same settings."""
         self.case, self.cfg, self.seed = case, cfg, seed
-        self.nodes = np.asarray(nodes, dtype=np.float64).reshape(-1)
+        self.nodes = np.asarray(nodes, dtype=np.float64)
+        self.nodes = (self.nodes.reshape(-1) if len(xi_parameters(case)) == 1
+                      else self.nodes.reshape(len(self.nodes), -1))  # (N_s,) or (N_s, M)
         self.validation, self.callbacks, self.progress = validation, callbacks, progress
         self.device = resolve_device(device)
         self.dtype = torch.float64 if cfg.dtype == "float64" else torch.float32

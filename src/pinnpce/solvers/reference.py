@@ -165,7 +165,8 @@ def _spectral_2d(case: PDECase, nu: np.ndarray, grid: Mapping[str, np.ndarray],
 
 
 def reference_solution(case: PDECase, nu: Any, grid: Mapping[str, Any],
-                       settings: ReferenceSettings | Mapping[str, Any]) -> np.ndarray:
+                       settings: ReferenceSettings | Mapping[str, Any],
+                       extra: Mapping[str, Any] | None = None) -> np.ndarray:
     """Uncontrolled high-fidelity solution on the output grid.
 
     Args:
@@ -175,6 +176,8 @@ def reference_solution(case: PDECase, nu: Any, grid: Mapping[str, Any],
             :func:`pinnpce.pdes.output_grid` (space periodic without endpoint).
         settings: the ``<case>.reference`` section (module docstring) with every key, as
             :func:`pinnpce.config.fill_section` gives it, or :class:`ReferenceSettings`.
+        extra: further uncertain parameters of a MultiParameterCase, name -> (B,) paired with
+            ``nu`` (M > 1; the closed form only: the solvers take one parameter per sample).
 
     Returns:
         (B, n_comp, nt, *space) float64, components in ``case.components`` order.
@@ -204,6 +207,14 @@ def reference_solution(case: PDECase, nu: Any, grid: Mapping[str, Any],
                 f"grid[{name!r}] must be the periodic grid of {x.size} points on [0, {length}) "
                 "without endpoint (pinnpce.pdes.output_grid)"
             )
+    if extra:
+        if s.method != "closed_form":
+            raise SolverInputError(
+                f"{case.name}: the further uncertain parameters {sorted(extra)} need the closed "
+                f"form (reference.method: closed_form); the {s.method} solver takes one "
+                "parameter per sample")
+        return exact_fields(case, grid, nu, **{k: np.asarray(v, dtype=np.float64).reshape(-1)
+                                                for k, v in extra.items()})
     if s.method == "closed_form":
         return exact_fields(case, grid, nu)
     if t[0] != 0.0 or np.any(np.diff(t) <= 0):

@@ -39,11 +39,11 @@ from typing import Any
 
 import numpy as np
 
-from pinnpce import pce
 from pinnpce.analysis.reference_checks import node_moments, reference_at_nodes
 from pinnpce.config import check_stage_paths, fill_section
 from pinnpce.io import write_artifact, write_json
 from pinnpce.pdes import get_case, output_grid
+from pinnpce.pinn.xi_rules import quadrature_rule, xi_families
 from pinnpce.solvers import resolve_settings
 
 __all__ = ["run", "node_moments"]
@@ -59,11 +59,10 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     if family != pde_case.parameter.family:
         raise ValueError(f"{case}.quadrature.family {family!r} differs from the case's "
                          f"parameter family {pde_case.parameter.family!r}; make them agree")
-    n_nodes = int(quadrature["n_nodes"])
     settings = resolve_settings(pde_case, fill_section(
         "reference", params.get("reference"), where=f"{case}.reference"))
     grid = output_grid(pde_case, params.get("grid"))
-    rule = pce.gauss_rule([pde_case.parameter.pce_family], n=n_nodes)
+    rule = quadrature_rule(pde_case, quadrature, where=f"{case}.quadrature")
     solved = reference_at_nodes(pde_case, rule, grid, settings)
     metrics = solved.metrics(case)
 
@@ -71,11 +70,11 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     datasets |= {"nodes": rule.nodes, "weights": rule.weights, "node_fields": solved.node_fields,
                  "mean": solved.mean, "std": solved.std}
     attrs = {"case": case, "components": list(pde_case.components),
-             "families": [pde_case.parameter.pce_family],
+             "families": xi_families(pde_case),
              "method": settings.method, "settings": settings.as_dict()}
     write_artifact(outputs["fields"], "reference_fields", datasets, attrs,
                    provenance={"config": params, "seed": None})
     write_json(outputs["metrics"], metrics)
     logging.getLogger("pinnpce").info(
-        "reference %s: method=%s, %d nodes, %s", case, settings.method, n_nodes, metrics)
+        "reference %s: method=%s, %d nodes, %s", case, settings.method, rule.n_nodes, metrics)
     return metrics

@@ -31,14 +31,14 @@ from typing import Any
 import numpy as np
 import torch
 
-from pinnpce import pce
 from pinnpce.config import check_stage_paths, fill_section, global_param
 from pinnpce.io import write_json
 from pinnpce.pdes import get_case, output_grid
-from pinnpce.pdes.base import PDECase
+from pinnpce.pdes.base import PDECase, parameter_values, uncertain_parameters
 from pinnpce.pinn.config import pinn_config_from_params
 from pinnpce.pinn.surrogate import save_model
 from pinnpce.pinn.training import ValidationSet, checkpoint_path_for, train, write_train_log
+from pinnpce.pinn.xi_rules import quadrature_rule
 from pinnpce.solvers import reference_solution
 
 __all__ = ["run", "reference_on_grid", "validation_set"]
@@ -46,9 +46,10 @@ __all__ = ["run", "reference_on_grid", "validation_set"]
 LOGGER = logging.getLogger("pinnpce.train")
 
 
-def reference_on_grid(case: PDECase, nu: np.ndarray, grid: Mapping[str, np.ndarray]
-                      ) -> np.ndarray:
-    """Uncontrolled reference ``(B, n_comp, nt, *space)`` at physical ``nu (B,)`` on ``grid``.
+def reference_on_grid(case: PDECase, nu: np.ndarray, grid: Mapping[str, np.ndarray],
+                      extra: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
+    """Uncontrolled reference ``(B, n_comp, nt, *space)`` at physical ``nu (B,)`` on ``grid``
+    (``extra``: the further uncertain parameters, name -> (B,), for M > 1).
 
     :func:`pinnpce.solvers.reference_solution` with the ``reference`` schema's defaults
     (the train stage does not read ``<case>.reference``): the closed form where the case
@@ -57,17 +58,25 @@ def reference_on_grid(case: PDECase, nu: np.ndarray, grid: Mapping[str, np.ndarr
     """
     settings = fill_section("reference", {}, where=f"{case.name}.reference")
     return np.asarray(reference_solution(case, np.asarray(nu, dtype=np.float64), dict(grid),
-                                         settings), dtype=np.float64)
+                                         settings, extra=extra), dtype=np.float64)
 
 
 def validation_set(case: PDECase, nodes: np.ndarray, nx: int, nt: int) -> ValidationSet:
-    """Reference values at the Gauss ``nodes (N_s,)`` on a ``nx``^d × ``nt`` grid (module doc)."""
+    """Reference values at the quadrature ``nodes`` ``(N_s,)`` (M = 1) or ``(N_s, M)`` on a
+    ``nx``^d × ``nt`` grid (module doc)."""
     grid = output_grid(case, {"nt": nt, **{f"n{s}": nx for s in case.space_names}})
-    ref = reference_on_grid(case, case.parameter.from_standard(nodes), grid)
     compared = tuple(i for i, c in enumerate(case.components) if c != "p")
     space = [grid[s] for s in case.space_names]
-    mesh = np.meshgrid(nodes, grid["t"], *space, indexing="ij")
-    inputs = np.stack([m.reshape(-1) for m in (*mesh[2:], mesh[1], mesh[0])], axis=1)
+    if np.ndim(nodes) == 2:  # M > 1: rows ξ = (ξ_1..ξ_M), columns [x, (y), t, ξ_1..ξ_M]
+        first, extra = parameter_values(uncertain_parameters(case), nodes)
+        ref = reference_on_grid(case, first, grid, extra)
+        mesh = np.meshgrid(np.arange(len(nodes)), grid["t"], *space, indexing="ij")
+        inputs = np.column_stack([*(m.reshape(-1) for m in mesh[2:]), mesh[1].reshape(-1),
+                                  nodes[mesh[0].reshape(-1)]])
+    else:
+        ref = reference_on_grid(case, case.parameter.from_standard(nodes), grid)
+        mesh = np.meshgrid(nodes, grid["t"], *space, indexing="ij")
+        inputs = np.stack([m.reshape(-1) for m in (*mesh[2:], mesh[1], mesh[0])], axis=1)
     targets = np.moveaxis(ref[:, list(compared)], 1, -1).reshape(-1, len(compared))
     node_id = np.repeat(np.arange(len(nodes)), inputs.shape[0] // len(nodes))
     return ValidationSet(inputs, targets, compared, node_id)
@@ -88,8 +97,8 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     if family != pde_case.parameter.family:
         raise ValueError(f"{case}.quadrature.family {family!r} differs from the case's "
                          f"parameter family {pde_case.parameter.family!r}")
-    rule = pce.gauss_rule([pde_case.parameter.pce_family], n=int(quadrature["n_nodes"]))
-    nodes = rule.nodes[:, 0]
+    rule = quadrature_rule(pde_case, quadrature, where=f"{case}.quadrature")
+    nodes = rule.nodes[:, 0] if rule.dimension == 1 else rule.nodes  # (N_s,) or (N_s, M)
     validation = validation_set(pde_case, nodes, cfg.val_nx, cfg.val_nt)
     checkpoint = checkpoint_path_for(outputs["model"])
     LOGGER.info("train %s: %d steps (+%d L-BFGS), %d threads, device %s, checkpoint %s%s",

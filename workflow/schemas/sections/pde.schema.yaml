@@ -40,6 +40,11 @@ properties:
     type: number
     exclusiveMinimum: 0
     description: final time of the uncontrolled forward problem
+  a:
+    type: number
+    description: "Burgers: the constant a of the Cole-Hopf potential a + exp(-pi^2 nu (t - 5)) cos(pi x) (2 in the
+      paper's u_an); it must exceed exp(5 pi^2 nu) at the largest nu so that u_an stays exact. Fixed unless
+      a_range is set"
   speeds:
     type: array
     items: {type: number, exclusiveMinimum: 0}
@@ -55,5 +60,19 @@ patternProperties:
     description: "[low, high] of a case's uncertain parameter p when it is not called nu (the field <p>_range of
       the case's dataclass, e.g. eps_range of allen_cahn, the diffusion coefficient eps of u_t = eps u_xx + u - u^3),
       read per family as nu_range is; a key the case's dataclass lacks is refused, and the lower end must be above
-      the case's parameter_lower_bound where it declares one (ParameterLowerBound)"
+      the case's parameter_lower_bound where it declares one (ParameterLowerBound). A case whose
+      dataclass declares uncertain_fields (Burgers: nu, a) takes <p>_range for each of them: every range set is one
+      dimension of xi (M = the number set; a field without a range keeps its scalar value <p>)"
+  "^[a-z][a-z0-9]*_family$":
+    title: <p>_family
+    type: string
+    enum: [legendre, jacobi, hermite, laguerre, lognormal]
+    description: "distribution of a further uncertain parameter p of the case (one more dimension of xi, in the
+      order of the case's uncertain_fields after its first parameter), read as family is for nu; only with
+      <p>_range set (default legendre)"
+  "^[a-z][a-z0-9]*_(jacobi_alpha|jacobi_beta|laguerre_shape)$":
+    title: <p>_jacobi_alpha, <p>_jacobi_beta, <p>_laguerre_shape
+    type: number
+    description: "the shape keys of a further uncertain parameter p, read as jacobi_alpha, jacobi_beta and
+      laguerre_shape are for nu (each only with its family: <p>_family: jacobi or laguerre)"
 additionalProperties: false
