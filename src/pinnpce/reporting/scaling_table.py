@@ -1,8 +1,11 @@
 """``scaling_parameters.{md,tex}``: tab:scaling_parameters regenerated from the config.
 
-One row per case: the uncertain parameter with its distribution and range, the
-number of uncertain parameters M, the PCE order P, the number of retained terms
-N_P = C(M+P, P) (eq. number_of_terms) and the number of quadrature nodes N_s.
+One row per case: the uncertain parameter with its distribution and range (every one of
+them, ``;``-separated, where a case has M > 1), the number of uncertain parameters M, the
+PCE order P, the number of retained terms N_P (C(M+P, P) for the total-degree set, eq.
+number_of_terms; fewer for a hyperbolic set) and the number of quadrature nodes N_s (PINN
+evaluations of the projection: n_nodes^M for the tensor rule, the merged nodes of a
+Smolyak rule).
 """
 
 from __future__ import annotations
@@ -45,6 +48,9 @@ class ScalingRow:
         N_s: quadrature nodes (per dimension for a tensor rule).
         shape: ``((key, value), ...)``, the family's shape parameters (``jacobi_alpha``,
             ``jacobi_beta``, ``laguerre_shape``); empty for the others.
+        n_terms: N_P of the index set used (None: C(M+P, P), the total-degree set).
+        further: the rows' descriptions of parameters 2..M (``parameter``, ``family``,
+            ``low``, ``high``, ``shape`` as above; M, P, N_s unused).
     """
 
     case: str
@@ -56,13 +62,20 @@ class ScalingRow:
     P: int
     N_s: int
     shape: tuple[tuple[str, float], ...] = ()
+    n_terms: int | None = None
+    further: tuple[ScalingRow, ...] = ()
 
     @property
     def N_P(self) -> int:
-        """N_P = C(M + P, P) (eq. number_of_terms)."""
-        return math.comb(self.M + self.P, self.P)
+        """N_P = C(M + P, P) (eq. number_of_terms), or the given size of another index set."""
+        return self.n_terms if self.n_terms is not None else math.comb(self.M + self.P, self.P)
 
     def distribution_text(self, latex: bool = False) -> str:
+        """Every uncertain parameter's distribution, ``"; "``-separated (M > 1)."""
+        return "; ".join(row.own_distribution_text(latex) for row in (self, *self.further))
+
+    def own_distribution_text(self, latex: bool = False) -> str:
+        """This row's (first) parameter's distribution, e.g. ``"ν ~ U[0.008, 0.012]"``."""
         symbol = (_GREEK_TEX if latex else _GREEK).get(self.parameter, self.parameter)
         lo, hi = format_number(self.low), format_number(self.high)
         mean = format_number(0.5 * (self.low + self.high))
@@ -96,8 +109,9 @@ def scaling_rows(cases: Mapping[str, Mapping[str, Any]]) -> list[ScalingRow]:
 
     Args:
         cases: ``case -> {"parameter": str, "family": str, "range": [low, high], "M": int,
-            "P": int, "N_s": int[, "shape": {key: value}]}`` (built from the config by
-            ``pinnpce.stages.tables``).
+            "P": int, "N_s": int[, "shape": {key: value}, "N_P": int, "further": [{"parameter",
+            "family", "range"[, "shape"]}, ...]]}`` (built from the config by
+            ``pinnpce.stages.tables``; ``further``: parameters 2..M).
     """
     rows = []
     for case, spec in cases.items():
@@ -111,10 +125,19 @@ def scaling_rows(cases: Mapping[str, Mapping[str, Any]]) -> list[ScalingRow]:
                     f"got {value!r}"
                 )
             integers[key] = value
+        further = tuple(
+            ScalingRow(case=case, parameter=str(_require(extra, "parameter", case)),
+                       family=str(_require(extra, "family", case)),
+                       low=float(_require(extra, "range", case)[0]),
+                       high=float(_require(extra, "range", case)[1]), M=1, P=0, N_s=1,
+                       shape=tuple(sorted(dict(extra.get("shape") or {}).items())))
+            for extra in spec.get("further") or ())
+        n_terms = spec.get("N_P")
         rows.append(
             ScalingRow(case=case, parameter=str(_require(spec, "parameter", case)),
                        family=str(_require(spec, "family", case)), low=low, high=high,
-                       **integers, shape=tuple(sorted(dict(spec.get("shape") or {}).items())))
+                       **integers, shape=tuple(sorted(dict(spec.get("shape") or {}).items())),
+                       n_terms=None if n_terms is None else int(n_terms), further=further)
         )
     return rows
 

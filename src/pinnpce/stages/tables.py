@@ -27,6 +27,7 @@ from typing import Any
 from pinnpce.config import global_param
 from pinnpce.io import write_json
 from pinnpce.pdes import get_case
+from pinnpce.pinn.xi_rules import pce_basis, quadrature_rule, xi_parameters
 from pinnpce.reporting import (
     compare_with_paper,
     load_paper_values,
@@ -54,12 +55,16 @@ OUTPUT_KEYS = (
 def scaling_spec(case: str, section: Mapping[str, Any]) -> dict[str, Any]:
     """One row of tab:scaling_parameters from a case's config section.
 
-    The uncertain parameter (name, range, family) comes from the case's PDE module with
-    the section's ``pde`` overrides; P from ``pce.order``; N_s from ``quadrature.n_nodes``;
-    M = 1 (a ``PDECase`` carries one uncertain parameter).
+    The uncertain parameters (name, range, family) come from the case's PDE module with
+    the section's ``pde`` overrides (M of them, :func:`pinnpce.pdes.base.uncertain_parameters`);
+    P from ``pce.order``; N_P the size of the configured index set and N_s the nodes of the
+    configured rule (:mod:`pinnpce.pinn.xi_rules`; M = 1: C(1 + P, P) and
+    ``quadrature.n_nodes``).
     """
     pde = dict(section.get("pde") or {})
-    parameter = get_case(case, **pde).parameter
+    pde_case = get_case(case, **pde)
+    parameters = xi_parameters(pde_case)
+    parameter = parameters[0]
     quadrature = section.get("quadrature") or {}
     pce_section = section.get("pce") or {}
     missing = [f"{case}.{sec}.{key}" for sec, key, value in
@@ -68,11 +73,19 @@ def scaling_spec(case: str, section: Mapping[str, Any]) -> dict[str, Any]:
     if missing:
         raise ValueError(f"tables stage: the config lacks {', '.join(missing)} (needed for "
                          "tab:scaling_parameters)")
-    shape = {key: float(value) for key in ("jacobi_alpha", "jacobi_beta", "laguerre_shape")
-             if (value := getattr(parameter, key)) is not None}
-    return {"parameter": parameter.name, "family": parameter.family, "shape": shape,
-            "range": [parameter.low, parameter.high], "M": 1,
-            "P": int(pce_section["order"]), "N_s": int(quadrature["n_nodes"])}
+    def describe(p: Any) -> dict[str, Any]:
+        shape = {key: float(value) for key in ("jacobi_alpha", "jacobi_beta", "laguerre_shape")
+                 if (value := getattr(p, key)) is not None}
+        return {"parameter": p.name, "family": p.family, "shape": shape,
+                "range": [p.low, p.high]}
+
+    spec = {**describe(parameter), "M": len(parameters), "P": int(pce_section["order"]),
+            "N_s": int(quadrature["n_nodes"])}
+    if len(parameters) > 1 or quadrature.get("rule") or pce_section.get("index_set"):
+        spec["N_s"] = quadrature_rule(pde_case, quadrature, where=f"{case}.quadrature").n_nodes
+        spec["N_P"] = len(pce_basis(pde_case, pce_section, where=f"{case}.pce"))
+        spec["further"] = [describe(p) for p in parameters[1:]]
+    return spec
 
 
 def run(case: str | None, params: dict[str, Any], inputs: dict[str, Path],
