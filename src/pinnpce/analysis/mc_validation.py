@@ -82,7 +82,8 @@ class MonteCarloRuns:
 def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int], chunk: int,
                     family: str = "legendre", progress: bool = False,
                     label: str = "Monte Carlo", checkpoint: Path | None = None,
-                    checkpoint_key: str = "") -> MonteCarloRuns:
+                    checkpoint_key: str = "", sampler: Callable[..., np.ndarray] | None = None,
+                    dim: int = 1) -> MonteCarloRuns:
     """Seeded Monte Carlo mean and std of ``field_fn`` (ξ ``(b, M)`` -> ``(b, *field)``).
 
     Streams ``chunk`` samples at a time through
@@ -98,6 +99,10 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
     ``checkpoint_key`` (say, a hash of the model and the settings) with n_samples, chunk
     and family, is the same; a different key starts afresh. The result is identical to an
     uninterrupted call (each run depends only on its seed).
+
+    ``sampler`` ``(rng, (b, dim)) -> ξ (b, dim)`` and ``dim`` = M draw ξ ∈ R^M instead
+    (several uncertain parameters, :func:`pinnpce.analysis.multi_validation.xi_sampler`);
+    ``family`` then only labels the checkpoint key.
     """
     import logging
     import time
@@ -113,10 +118,13 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
         raise AnalysisError("validate.mc_seeds: need >= 1 seed")
     start = time.perf_counter()
     key = f"{checkpoint_key}|n={int(n_samples)}|chunk={int(chunk)}|family={family}"
-    try:  # the family's own sampler: for legendre/hermite the same draws as the solvers'
-        sampler = pce.get_family(family).sampler
-    except pce.PCEError as exc:
-        raise AnalysisError(f"validate: {exc}") from None
+    if sampler is None:
+        try:  # the family's own sampler: for legendre/hermite the same draws as the solvers'
+            sampler = pce.get_family(family).sampler
+        except pce.PCEError as exc:
+            raise AnalysisError(f"validate: {exc}") from None
+    if dim != 1:
+        key += f"|dim={int(dim)}"
     done: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     logger = logging.getLogger("pinnpce")
     if checkpoint is not None and Path(checkpoint).exists():
@@ -136,7 +144,8 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
             continue
         run_start = time.perf_counter()
         moments = monte_carlo_moments(field_fn, n_samples=int(n_samples), seed=int(seed),
-                                      chunk=int(chunk), family=sampler, progress=bar)
+                                      chunk=int(chunk), family=sampler, dim=int(dim),
+                                      progress=bar)
         done[int(seed)] = (np.asarray(moments.mean, dtype=np.float64),
                            np.asarray(moments.std, dtype=np.float64))
         logger.info("%s: run %d/%d (seed %d, %d samples) in %.1f s", label, i + 1, len(seeds),

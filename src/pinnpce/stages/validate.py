@@ -117,12 +117,15 @@ import torch
 
 from pinnpce import pce
 from pinnpce.analysis import AnalysisError, aliasing_safe
+from pinnpce.analysis.multi_validation import validate_multi_parameter
 from pinnpce.analysis.settings import ValidationSettings
 from pinnpce.analysis.stage_support import load_checked_surrogate
 from pinnpce.analysis.validation_study import ROUNDOFF, validate_surrogate
 from pinnpce.config import check_stage_paths, fill_section, global_param
 from pinnpce.io import read_artifact, write_artifact, write_json
 from pinnpce.pdes import output_grid
+from pinnpce.pdes.base import uncertain_parameters
+from pinnpce.pinn.xi_rules import quadrature_rule
 
 __all__ = ["ROUNDOFF", "run"]
 
@@ -144,6 +147,44 @@ def _checkpoint_key(model: Path, params: Mapping[str, Any], ref_settings: Any) -
     digest = hashlib.sha256(Path(model).read_bytes())
     digest.update(json.dumps([params, ref_settings], sort_keys=True, default=str).encode())
     return digest.hexdigest()
+
+
+def _run_multi_parameter(case: str, params: Mapping[str, Any], inputs: Mapping[str, Path],
+                         outputs: Mapping[str, Path], cfg: ValidationSettings, surrogate: Any,
+                         seed: int, start: float) -> dict[str, float]:
+    """The stage for M > 1 uncertain parameters (:mod:`pinnpce.analysis.multi_validation`)."""
+    pde_case = surrogate.case
+    grid = output_grid(pde_case, params.get("grid"))
+    fields = read_artifact(inputs["fields"], "pce_fields", _FIELDS_REQUIRED)
+    reference = read_artifact(inputs["reference"], "reference_fields", _REFERENCE_REQUIRED)
+    _check_grid(fields, grid, "fields")
+    _check_grid(reference, grid, "reference")
+    rule = quadrature_rule(pde_case, params.get("pce") or {}, where=f"{case}.quadrature")
+    for art, label in ((fields, "fields"), (reference, "reference")):
+        if art["nodes"].shape != rule.nodes.shape or not np.allclose(art["nodes"], rule.nodes):
+            raise AnalysisError(f"validate stage: {art.path} ({label}) is not at the "
+                                f"{rule.n_nodes} nodes of {case}.quadrature; rerun its rule")
+    ref_settings = fill_section("reference", reference.attrs.get("settings") or (
+        reference.provenance.get("config") or {}).get("reference"), where=f"{case}.reference")
+    if ref_settings.get("method") not in ("closed_form", "auto"):
+        raise AnalysisError(f"validate stage: {case} has M > 1 uncertain parameters; its "
+                            f"reference must be the closed form, got {ref_settings['method']!r}")
+    ref_settings = {**ref_settings, "method": "closed_form"}
+    key = _checkpoint_key(inputs["model"], params, ref_settings)
+    out = Path(outputs["validation"])
+    checkpoint = (out.parent / f".{out.name}.mc_pinn.npz", f"{key}|pinn")
+    result = validate_multi_parameter(
+        case, surrogate, grid, cfg, seed=seed, fields=fields.datasets,
+        reference=reference.datasets, reference_settings=ref_settings,
+        checkpoints={"pinn": checkpoint}, progress=sys.stderr.isatty())
+    write_artifact(outputs["validation"], "validation", result.datasets(), attrs=result.attrs(),
+                   provenance={"config": params, "seed": seed})
+    metrics = result.metrics()
+    metrics[f"{case}.validate.seconds"] = time.perf_counter() - start
+    write_json(outputs["metrics"], metrics)
+    checkpoint[0].unlink(missing_ok=True)
+    logging.getLogger("pinnpce").info("validate %s: %s", case, result.attrs()["verdict"])
+    return metrics
 
 
 def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
@@ -172,6 +213,8 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
 
     surrogate = load_checked_surrogate(inputs["model"], case, params.get("pde"), "validate")
     pde_case = surrogate.case
+    if len(uncertain_parameters(pde_case)) > 1:
+        return _run_multi_parameter(case, params, inputs, outputs, cfg, surrogate, seed, start)
     family = str(pce_params.get("family") or pde_case.parameter.family)
     if family != pde_case.parameter.family:
         raise AnalysisError(f"{case}.quadrature.family {family!r} differs from the case's "
