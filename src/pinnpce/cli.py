@@ -39,6 +39,7 @@ from pinnpce.config import (
     ConfigError,
     StagePathError,
     artifact_paths,
+    case_stages,
     check_stage_paths,
     conditional_inputs,
     load_config,
@@ -244,7 +245,9 @@ def check_job_paths(stage: str, params: dict[str, Any], inputs: dict[str, Path],
     """The named inputs/outputs of one job against the stage's registry spec (StagePathError)."""
     check_stage_paths(stage, inputs, outputs, params=params,
                       figure_inputs=_figure_needs(params) if stage == "figures" else None,
-                      cases=params.get("cases") if stage == "tables" else None)
+                      cases=params.get("cases") if stage == "tables" else None,
+                      case_stages=case_stages(params, _known_cases()) if stage == "tables"
+                      else None)
 
 
 def run_stage(stage: str, case: str | None, params: dict[str, Any], inputs: dict[str, Path],

@@ -249,3 +249,57 @@ def test_maps_accept_torch_tensors_with_gradients() -> None:
 def test_bad_family_settings_are_one_line_errors_naming_the_key(overrides, pattern) -> None:
     with pytest.raises(PDEConfigError, match=pattern):
         get_case("burgers", **overrides)
+
+
+def test_burgers_amplitude_a_keeps_cole_hopf_exact() -> None:
+    """u_an with the potential constant a != 2 still solves u_t + u u_x = nu u_xx (central
+    differences of the closed form, h = 1e-4: truncation ~1e-8 against |u_t| up to ~0.1),
+    and a viscosity off by 10 % in the residual is caught (the check can fail)."""
+    x = np.linspace(0.0, 4.0, 41)[:, None]
+    t = np.array([0.3, 2.0, 4.7])[None, :]
+    h = 1e-4
+    for nu, a in ((0.008, 1.9), (0.012, 2.5), (0.01, 2.2)):
+        def u(xx: np.ndarray, tt: np.ndarray, nu: float = nu, a: float = a) -> np.ndarray:
+            return cole_hopf_solution(xx, tt, nu, amplitude=a)
+
+        u_t = (u(x, t + h) - u(x, t - h)) / (2 * h)
+        u_x = (u(x + h, t) - u(x - h, t)) / (2 * h)
+        u_xx = (u(x + h, t) - 2 * u(x, t) + u(x - h, t)) / h**2
+        residual = u_t + u(x, t) * u_x - nu * u_xx
+        assert np.max(np.abs(residual)) < 1e-6
+        assert np.max(np.abs(residual - 0.1 * nu * u_xx)) > 1e-4
+    assert np.array_equal(cole_hopf_solution(x, t, 0.01), cole_hopf_solution(x, t, 0.01, amplitude=2.0))
+
+
+def test_burgers_a_range_is_a_second_dimension_of_xi() -> None:
+    from pinnpce.pdes.base import parameter_values, uncertain_parameters
+
+    assert [p.name for p in uncertain_parameters(get_case("burgers"))] == ["nu"]
+    case = get_case("burgers", a_range=[1.9, 2.5])
+    parameters = uncertain_parameters(case)
+    assert [p.name for p in parameters] == ["nu", "a"]
+    nu, extra = parameter_values(parameters, np.array([[-1.0, 1.0], [1.0, -1.0]]))
+    np.testing.assert_allclose(nu, [0.008, 0.012], rtol=1e-14)
+    np.testing.assert_allclose(extra["a"], [2.5, 1.9], rtol=1e-14)
+    # the further parameter enters the initial condition and the closed form by keyword
+    x = np.linspace(0, 4, 9)
+    np.testing.assert_allclose(case.initial_condition(x, nu=0.01, a=2.3)["u"],
+                               cole_hopf_solution(x, 0.0, 0.01, amplitude=2.3), rtol=1e-15)
+    np.testing.assert_allclose(case.exact_solution(x, 1.0, 0.01),  # a fixed: the field a = 2
+                               cole_hopf_solution(x, 1.0, 0.01), rtol=1e-15)
+
+
+@pytest.mark.parametrize(("overrides", "message"), [
+    ({"a_range": [1.5, 2.5]}, r"pde.a_range: the Cole-Hopf amplitude a must exceed "
+                              r"exp\(5 pi\^2 nu\) = 1.808"),
+    ({"a": 1.7}, r"pde.a: the Cole-Hopf amplitude"),
+    ({"a_jacobi_alpha": 1.0}, r"pde.a_jacobi_alpha describe\(s\) an uncertain a, but "
+                              r"pde.a_range is not set"),
+    ({"a_range": [1.9, 2.5], "a_jacobi_alpha": 1.0},
+     r"pde.a_jacobi_alpha applies only to family jacobi; pde.a_family is 'legendre'"),
+    ({"a_range": [1.9, 2.5], "a_family": "laguerre"}, r"pde.a_laguerre_shape is required"),
+    ({"b_range": [1.0, 2.0]}, r"burgers.pde: unknown key\(s\) \['b_range'\]"),
+])
+def test_bad_further_parameters_are_named(overrides: dict, message: str) -> None:
+    with pytest.raises(PDEConfigError, match=message):
+        get_case("burgers", **overrides)

@@ -39,6 +39,9 @@ if MISSING_SCHEMAS:
 # cluster job), for no other finding.
 
 CASE_NAMES = list(config["cases"])
+# The per-case stages each case runs: all, less pinnpce.config.SINGLE_XI_STAGES for a case
+# with several uncertain parameters (its figures and tables read only these).
+CASE_STAGE_SETS = pinnpce_config.case_stages(config, dict(PDE_CASES))
 
 # The run (pinnpce.config.runs): `run: paper` writes under results/, any other run under
 # results/runs/<run>/. Its base run is the merge of the config files that name no other

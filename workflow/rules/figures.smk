@@ -6,7 +6,7 @@
 #   snakemake results/figures/fig_pce_decay.pdf      one figure
 #   snakemake figure_fig_pce_decay                   the same, by rule name
 try:
-    from pinnpce.stages.figures import FIGURES, FIGURE_SPECS
+    from pinnpce.stages.figures import FIGURES, FIGURE_SPECS, figure_applies
 except ModuleNotFoundError as missing_figures:
     if missing_figures.name != "pinnpce.stages.figures":
         raise
@@ -23,9 +23,9 @@ def figure_needs(name):
     return [(case, stage) for case, stage in FIGURES[name] if case in CASE_NAMES]
 
 
-FIGURE_NAMES = [
-    name for name, needs in FIGURES.items() if all(case in CASE_NAMES for case, _ in needs)
-]
+# A figure is drawn when every case it reads is configured and runs the stages it reads
+# (a case with M > 1 uncertain parameters leaves out pinnpce.config.SINGLE_XI_STAGES).
+FIGURE_NAMES = [name for name in FIGURES if figure_applies(name, CASE_STAGE_SETS)]
 FIGURE_FILES = []
 
 for figure_name in FIGURE_NAMES:

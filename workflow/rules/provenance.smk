@@ -16,7 +16,7 @@ RECORDED_FILES = [
         *(
             path
             for case in CASE_NAMES
-            for stage in pinnpce_config.CASE_STAGES
+            for stage in CASE_STAGE_SETS[case]
             for path in stage_paths(stage, case=case)["outputs"].values()
         ),
         *FIGURE_FILES,

@@ -1,5 +1,11 @@
 # tables: merged metrics.json, paper comparison, tab:scaling_parameters, timing (benchmark files).
-TABLES = stage_paths("tables", case=None, cases=CASE_NAMES, paper_values=config["paper_values"])
+TABLES = stage_paths(
+    "tables",
+    case=None,
+    cases=CASE_NAMES,
+    paper_values=config["paper_values"],
+    case_stages=CASE_STAGE_SETS,
+)
 TABLE_OUTPUTS = TABLES["outputs"]
 REPORT_DIR = Path(workflow.basedir) / "workflow" / "report"
 # Tables shown in `snakemake --report` (CSV renders as a table there).

@@ -88,6 +88,7 @@ from pinnpce.config.runs import (
 )
 from pinnpce.config.schema import fill_section, missing_section_schemas
 from pinnpce.config.validation import validate_config
+from pinnpce.config.xi_space import SINGLE_XI_STAGES, case_stages
 from pinnpce.config.yaml_files import default_schema_path, load_yaml
 
 __all__ = [
@@ -105,6 +106,7 @@ __all__ = [
     "RUN_KEY",
     "RUNS_DIR",
     "RunLayout",
+    "SINGLE_XI_STAGES",
     "Resources",
     "SECTIONS",
     "STAGES",
@@ -116,6 +118,7 @@ __all__ = [
     "TABLE_FILES",
     "Upstream",
     "artifact_paths",
+    "case_stages",
     "check_stage_paths",
     "conditional_inputs",
     "config_reference_markdown",

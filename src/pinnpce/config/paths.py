@@ -81,6 +81,7 @@ def artifact_paths(
     figure_inputs: Sequence[tuple[str, str]] = (),
     paper_values: str | Path | None = None,
     roots: Roots | None = None,
+    case_stages: Mapping[str, Sequence[str]] | None = None,
 ) -> dict[str, Any]:
     """Every path of one job: ``{"inputs": {...}, "outputs": {...}, "log": p, "benchmark": p}``.
 
@@ -97,6 +98,8 @@ def artifact_paths(
         roots: ``(case, stage) -> root`` of the inputs that another run's root holds (a
             run's shared stages, :func:`pinnpce.config.runs.stage_roots`); the outputs,
             log and benchmark are always under ``results`` (the job's own run root).
+        case_stages: for ``tables``: the stages each case runs
+            (:func:`pinnpce.config.xi_space.case_stages`; missing case: every stage).
 
     Layout: module docstring. The conditional inputs (:func:`conditional_inputs`) are not
     included (they depend on the config).
@@ -114,7 +117,7 @@ def artifact_paths(
     if stage == "tables":
         inputs: dict[str, Path] = {}
         for name in cases:
-            for src in CASE_STAGES:
+            for src in (case_stages or {}).get(name, CASE_STAGES):
                 src_root = _root_of(roots, root, name, src)
                 inputs[f"{name}_{src}_metrics"] = stage_files(name, src, src_root)["metrics"]
                 inputs[f"{name}_{src}_benchmark"] = (
@@ -153,7 +156,8 @@ def _unknown(kind: str, names: Iterable[str], allowed: Sequence[str], stage: str
 def check_stage_paths(stage: str, inputs: Mapping[str, Any], outputs: Mapping[str, Any], *,
                       params: Mapping[str, Any] | None = None,
                       figure_inputs: Sequence[tuple[str, str]] | None = None,
-                      cases: Sequence[str] | None = None) -> None:
+                      cases: Sequence[str] | None = None,
+                      case_stages: Mapping[str, Sequence[str]] | None = None) -> None:
     """Refuse input/output names the stage's spec does not declare, and missing ones.
 
     Per-case stages: the inputs are the spec's ``inputs`` (all required) and its
@@ -162,7 +166,8 @@ def check_stage_paths(stage: str, inputs: Mapping[str, Any], outputs: Mapping[st
     inputs ``<case>_<stage>_<output>`` (with ``figure_inputs``, exactly those of
     :func:`artifact_paths`). ``tables``: the spec's outputs; inputs
     ``<case>_<stage>_metrics`` (with ``cases``, all required), ``<case>_<stage>_benchmark``
-    (optional) and ``paper_values``.
+    (optional) and ``paper_values``; ``case_stages``: the stages each case runs (missing
+    case: every stage; :func:`pinnpce.config.xi_space.case_stages`).
 
     Raises:
         StagePathError: every problem, one line (``unknown --input 'modle' (did you mean
@@ -208,7 +213,8 @@ def check_stage_paths(stage: str, inputs: Mapping[str, Any], outputs: Mapping[st
         for name in cases or ():
             problems += [f"missing --input {name}_{s}_metrics (results/{name}/"
                          f"{STAGE_SPECS[s].folder}/metrics.json)"
-                         for s in CASE_STAGES if f"{name}_{s}_metrics" not in inputs]
+                         for s in (case_stages or {}).get(name, CASE_STAGES)
+                         if f"{name}_{s}_metrics" not in inputs]
     expected_out = list(spec.output_files)
     problems += _unknown("--output", [n for n in given_out if n not in expected_out],
                          expected_out, stage)

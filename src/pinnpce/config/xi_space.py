@@ -29,7 +29,7 @@ from typing import Any
 
 from pinnpce.config.keys import GLOBAL_KEYS
 
-__all__ = ["RuleSize", "SINGLE_XI_STAGES", "uncertain_fields", "xi_dimension",
+__all__ = ["RuleSize", "SINGLE_XI_STAGES", "case_stages", "uncertain_fields", "xi_dimension",
            "xi_space_problems"]
 
 #: ``(case, pde, quadrature) -> number of nodes`` of the configured rule (or raises
@@ -60,6 +60,24 @@ def xi_dimension(case_class: Any, pde: Mapping[str, Any] | None) -> int:
     pde = pde if isinstance(pde, Mapping) else {}
     return 1 + sum(f"{p}_range" in pde and pde[f"{p}_range"] is not None
                    for p in uncertain_fields(case_class)[1:])
+
+
+def case_stages(config: Mapping[str, Any], known_cases: Any) -> dict[str, tuple[str, ...]]:
+    """The per-case stages each configured case runs, in pipeline order: every stage of
+    :data:`~pinnpce.config.registry.CASE_STAGES`, less :data:`SINGLE_XI_STAGES` for a case
+    with M > 1 (``known_cases``: ``pinnpce.pdes.CASES``, name -> dataclass; a plain list or
+    None: every stage). The tables and figures of a run read only these (figures.smk,
+    :func:`pinnpce.config.artifact_paths`).
+    """
+    from pinnpce.config.registry import CASE_STAGES
+
+    classes = known_cases if isinstance(known_cases, Mapping) else {}
+    out: dict[str, tuple[str, ...]] = {}
+    for case in config.get("cases") or ():
+        section = config.get(case) if isinstance(config.get(case), dict) else {}
+        m = xi_dimension(classes.get(case), section.get("pde"))
+        out[case] = tuple(s for s in CASE_STAGES if m == 1 or s not in SINGLE_XI_STAGES)
+    return out
 
 
 def _field_problems(case: str, case_class: Any, pde: Mapping[str, Any]) -> list[tuple[str, str]]:

@@ -31,7 +31,7 @@ from typing import Any
 
 from pinnpce.pdes import CASES as PDE_CASES
 
-__all__ = ["FIGURES", "FIGURE_SPECS", "FigureSpec", "run"]
+__all__ = ["FIGURES", "FIGURE_SPECS", "FigureSpec", "figure_applies", "run"]
 
 LOGGER = logging.getLogger("pinnpce")
 
@@ -90,13 +90,16 @@ class FigureSpec:
 
     ``caption``: the report caption (reStructuredText, without the leading name and path)
     of a per-case figure, generated with the case's name; ``None`` for the paper figures,
-    whose captions are the hand-written ``workflow/report/<name>.rst``.
+    whose captions are the hand-written ``workflow/report/<name>.rst``. ``single_xi``: the
+    figure draws a one-parameter quantity (the error budget of the 1-D validation), so a run
+    whose case has M > 1 uncertain parameters leaves it out (:func:`figure_applies`).
     """
 
     needs: tuple[tuple[str, str], ...]
     draw: Callable[[FigureContext], list[Path]]
     description: str
     caption: str | None = None
+    single_xi: bool = False
 
     def report_caption(self, name: str, pdf: str | Path) -> str | None:
         """The generated caption ``**name** (pdf). caption`` (None for a paper figure)."""
@@ -346,7 +349,7 @@ for _case in EXTRA_FIGURE_CASES:
     FIGURE_SPECS[f"fig_error_budget_{_case}"] = FigureSpec(
         ((_case, "validate"),), _error_budget(_case),
         "terms of Theorem lem:pce_truncation, the bound and the measured error",
-        _CASE_CAPTIONS["fig_error_budget"].format(case=_case))
+        _CASE_CAPTIONS["fig_error_budget"].format(case=_case), single_xi=True)
     FIGURE_SPECS[f"fig_learning_{_case}"] = FigureSpec(
         ((_case, "smpc"),), _learning(_case),
         "online learning of xi: posterior mean +- 2 sigma vs the true xi, the back-off's "
@@ -363,6 +366,22 @@ for _case in EXTRA_FIGURE_CASES:
 FIGURES: dict[str, list[tuple[str, str]]] = {
     name: list(spec.needs) for name, spec in FIGURE_SPECS.items()
 }
+
+
+def figure_applies(name: str, case_stages: Mapping[str, Sequence[str]]) -> bool:
+    """Whether figure ``name`` is part of a run whose cases run ``case_stages`` (case -> its
+    stages, :func:`pinnpce.config.case_stages`): every case it draws is configured and runs
+    the stages drawn, and a ``single_xi`` figure's cases run every stage (M = 1)."""
+    from pinnpce.config import CASE_STAGES
+
+    spec = FIGURE_SPECS[name]
+    for case, stage in spec.needs:
+        stages = case_stages.get(case)
+        if stages is None or stage not in stages:
+            return False
+        if spec.single_xi and tuple(stages) != tuple(CASE_STAGES):
+            return False
+    return True
 
 
 def run(case: str | None, params: dict[str, Any], inputs: dict[str, Path],

@@ -21,7 +21,7 @@ properties:
     description: "the rule on R^M, M the number of uncertain parameters (pde: one per <p>_range): tensor = the
       tensor Gauss rule of n_nodes points per dimension (N_s = n_nodes^M), smolyak = the Smolyak sparse rule of
       level, growth and univariate (pinnpce.pce.smolyak_rule). Unset means tensor; the key has no default so that
-      a run that does not set it keeps its stage params (and artifacts) unchanged"
+      a run that does not set it keeps its stage params (and artifacts) unchanged."
   level:
     type: integer
     minimum: 1
@@ -41,6 +41,6 @@ properties:
     type: integer
     minimum: 1
     description: "point budget: a rule with more than max_points nodes (PINN evaluations N_s) is refused before any
-      job (tensor: n_nodes^M; smolyak with univariate gauss, growth slow: the number of its merged nodes). Unset:
-      no budget"
+      job (tensor: n_nodes^M; smolyak: the number of its merged nodes, pinnpce.pinn.xi_rules.rule_size). Unset: no
+      budget"
 additionalProperties: false
