@@ -32,8 +32,9 @@ from workflow_helpers import (
     snakemake,
 )
 
-from pinnpce.config import CASE_STAGES, RULE_NAMES, STAGE_SPECS
-from pinnpce.stages.figures import FIGURES
+from pinnpce.config import CASE_STAGES, RULE_NAMES, STAGE_SPECS, case_stages, merge_configs
+from pinnpce.pdes import CASES as PDE_CASES
+from pinnpce.stages.figures import FIGURES, figure_applies
 
 
 @pytest.fixture(scope="module")
@@ -258,7 +259,11 @@ ABLATIONS = sorted((Path(__file__).resolve().parents[2] / "config" / "ablations"
 
 def changed_stages(overlay: dict) -> set[tuple[str, str]]:
     """(case, stage) pairs an overlay changes: a stage reading an overlaid section (``pce``
-    params carry the quadrature) or a global key, and every stage downstream of one."""
+    params carry the quadrature) or a global key, and every stage downstream of one; a
+    stage the run's case does not run (M > 1 uncertain parameters: SINGLE_XI_STAGES) is
+    not part of it."""
+    merged = merge_configs(quick_config(), {k: v for k, v in overlay.items() if k != "run"})
+    runs = case_stages(merged, dict(PDE_CASES))
     changed: set[tuple[str, str]] = set()
     top = {key for key in overlay if key not in CASES and key != "run"}
     for case in CASES:
@@ -269,11 +274,22 @@ def changed_stages(overlay: dict) -> set[tuple[str, str]]:
             spec = STAGE_SPECS[stage]
             upstream = {up.stage for up in spec.inputs.values()}
             read = {s for s in sections & set(spec.reads)  # keys the stage excludes: not read
-                    if not set(overlay[case][s]) <= set(spec.excludes.get(s, ()))}
-            if read or top & set(spec.reads) \
-                    or any((case, up) in changed for up in upstream):
+                    if s not in overlay[case]  # pce: the quadrature it carries changed
+                    or not set(overlay[case][s]) <= set(spec.excludes.get(s, ()))}
+            if (read or top & set(spec.reads)
+                    or any((case, up) in changed for up in upstream)) \
+                    and stage in runs.get(case, CASE_STAGES):
                 changed.add((case, stage))
     return changed
+
+
+def run_figure_jobs(overlay: dict, changed: set[tuple[str, str]]) -> set[tuple[str, None]]:
+    """:func:`figure_jobs` of ``changed``, less the figures the overlaid run leaves out
+    (:func:`pinnpce.stages.figures.figure_applies`: a case with M > 1 parameters)."""
+    merged = merge_configs(quick_config(), {k: v for k, v in overlay.items() if k != "run"})
+    runs = case_stages(merged, dict(PDE_CASES))
+    return {job for job in figure_jobs(changed)
+            if figure_applies(job[0].removeprefix("figure_"), runs)}
 
 
 @pytest.mark.parametrize("ablation", ABLATIONS, ids=lambda path: path.stem)
@@ -290,7 +306,7 @@ def test_an_ablation_reruns_only_what_differs_and_writes_only_its_run(
     changed = changed_stages(overlay)
     assert changed, f"{ablation.name} changes nothing in the quick config"
     expected = ({(RULE_NAMES[stage], case) for case, stage in changed}
-                | figure_jobs(changed)
+                | run_figure_jobs(overlay, changed)
                 | {("tables", None), ("provenance", None), ("ablations", None), ("all", None)})
     jobs = set(parse_jobs(text))
     assert jobs == expected, (f"{ablation.name}: unexpected {sorted(jobs - expected, key=str)}"

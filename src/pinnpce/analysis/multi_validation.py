@@ -132,7 +132,10 @@ class MultiParameterValidation:
         return out
 
     def datasets(self) -> dict[str, np.ndarray]:
-        """The ``validation.h5`` datasets (float64) of an M > 1 run."""
+        """``validation.h5`` of M > 1: name -> float64 array, e.g. ``nodes (N_s, M)``.
+
+        Shapes as in the class attributes (``exact_mc_mean (n_comp, n_times, *space)``, ...).
+        """
         data = {"nodes": self.nodes, "node_abs_l2": self.node_abs_l2,
                 "node_rel_l2": self.node_rel_l2, "report_times": self.times,
                 "exact_mc_mean": self.exact_mean, "exact_mc_std": self.exact_std,
@@ -177,9 +180,9 @@ def validate_multi_parameter(
         grid: the output grid ``{"t": (nt,), "x": (nx,)[, ...]}``; cfg: the ``validate``
             settings (mc_samples, mc_seeds, mc_chunk, mc_stride, times, mc_components).
         seed: the stage seed; fields: ``fields.h5`` datasets (``nodes (N_s, M)``,
-            ``node_fields``, ``mean``, ``std``); reference: ``reference.h5`` datasets
-            (``node_fields`` at the same nodes); reference_settings: the reference solver's
-            (must be the closed form).
+            ``node_fields``, ``mean``, ``std``).
+        reference: ``reference.h5`` datasets, ``node_fields (N_s, n_comp, nt, *space)``.
+        reference_settings: the reference solver's (must be the closed form).
         checkpoints: ``{"pinn": (path, key)}`` of the PINN Monte Carlo runs (resume).
     """
     from pinnpce.solvers import reference_solution
