@@ -268,7 +268,8 @@ def test_burgers_amplitude_a_keeps_cole_hopf_exact() -> None:
         residual = u_t + u(x, t) * u_x - nu * u_xx
         assert np.max(np.abs(residual)) < 1e-6
         assert np.max(np.abs(residual - 0.1 * nu * u_xx)) > 1e-4
-    assert np.array_equal(cole_hopf_solution(x, t, 0.01), cole_hopf_solution(x, t, 0.01, amplitude=2.0))
+    assert np.array_equal(cole_hopf_solution(x, t, 0.01),
+                          cole_hopf_solution(x, t, 0.01, amplitude=2.0))
 
 
 def test_burgers_a_range_is_a_second_dimension_of_xi() -> None:

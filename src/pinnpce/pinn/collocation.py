@@ -46,10 +46,10 @@ class CollocationPools:
     """Point pools (float64 numpy).
 
     Attributes:
-        interior: ``(N_s·N_q, n_space + 2)`` interior points.
-        ic: ``(N_s·N_IC, n_space + 2)`` points with t = 0.
+        interior: ``(N_s·N_q, n_space + 1 + M)`` interior points (M uncertain parameters).
+        ic: ``(N_s·N_IC, n_space + 1 + M)`` points with t = 0.
         ic_targets: ``(N_s·N_IC, len(case.ic_components))`` w_0 at ``ic``.
-        bc_low, bc_high: ``(N_s·N_BC, n_space + 2)`` paired points on opposite
+        bc_low, bc_high: ``(N_s·N_BC, n_space + 1 + M)`` paired points on opposite
             faces (coordinate s = 0 and s = L_s, equal counts per space dimension),
             used only by the penalty boundary loss.
         bc_face: ``(N_s·N_BC,)`` int, the space coordinate that is on its face.

@@ -103,7 +103,7 @@ class ValidationSet:
     """Reference values at independent points, for the validation error.
 
     Attributes:
-        inputs: ``(N, n_space + 2)`` points ``[x, (y), t, ξ]``.
+        inputs: ``(N, n_space + 1 + M)`` points ``[x, (y), t, ξ_1..ξ_M]``.
         targets: ``(N, len(component_index))`` reference values.
         component_index: which network outputs are compared (NS: u, v; the
             pressure is only defined up to a constant).
@@ -390,7 +390,8 @@ def train(
     """Train the parametric PINN of ``case`` (module docstring).
 
     Args:
-        case: PDE case; cfg: the ``pinn`` section; nodes: ``(N_s,)`` Gauss nodes ξ^(j).
+        case: PDE case; cfg: the ``pinn`` section; nodes: ``(N_s,)`` Gauss nodes ξ^(j)
+            (``(N_s, M)`` for M > 1).
         seed: seeds the initial weights, the Latin hypercubes and the mini-batches.
         device: ``auto`` | ``cpu`` | ``cuda``.
         checkpoint_path: where checkpoints go (``None``: no checkpoints).
