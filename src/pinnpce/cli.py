@@ -181,8 +181,13 @@ def _known_cases() -> dict[str, Any]:
 
 
 def _rule_size() -> Any:
-    """The Smolyak point-budget check of the config (:func:`pinnpce.pinn.xi_rules.rule_size`)."""
-    from pinnpce.pinn.xi_rules import rule_size
+    """The Smolyak point-budget check of the config (:func:`pinnpce.pinn.xi_rules.rule_size`),
+    importing the numerics (torch) only when a config asks for it."""
+
+    def rule_size(case: str, pde: Any, quadrature: Any) -> int:
+        from pinnpce.pinn.xi_rules import rule_size as size
+
+        return size(case, pde, quadrature)
 
     return rule_size
 

@@ -11,11 +11,19 @@ from snakemake_interface_executor_plugins.settings import DeploymentMethod
 
 from pinnpce import config as pinnpce_config
 from pinnpce.pdes import CASES as PDE_CASES
-from pinnpce.pinn.xi_rules import rule_size as XI_RULE_SIZE
 
 min_version("9.0")
 
 SCHEMA = Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"
+
+
+def XI_RULE_SIZE(case, pde, quadrature):
+    """Nodes of a configured Smolyak rule (the point budget check); imports the numerics
+    (and torch) only when a config sets quadrature.rule: smolyak with max_points."""
+    from pinnpce.pinn.xi_rules import rule_size
+
+    return rule_size(case, pde, quadrature)
+
 
 # A typo or a wrong type stops here, before any job, with every bad key on one line.
 try:
