@@ -165,7 +165,7 @@ def _single_xi_problems(case: str, section: Mapping[str, Any], m: int, case_clas
     """What M > 1 cannot take yet: the hard IC, the PCE output, a solver reference."""
     pinn = section.get("pinn") if isinstance(section.get("pinn"), dict) else {}
     problems = []
-    if pinn.get("ic", "hard") == "hard":
+    if pinn.get("ic") == "hard":  # the schema-filled config: the default is there
         where = f"{case}.pinn.ic"
         problems.append((where, (
             f"{where}: hard (the default) fits the initial condition as a series in one xi; "
@@ -175,7 +175,7 @@ def _single_xi_problems(case: str, section: Mapping[str, Any], m: int, case_clas
         problems.append((where, f"{where}: the PCE-structured output is 1-D in xi; with M = "
                                 f"{m} set it to 0"))
     reference = section.get("reference") if isinstance(section.get("reference"), dict) else {}
-    method = reference.get("method", "auto")
+    method = reference.get("method")  # filled by the schema
     if method not in ("auto", "closed_form") or not hasattr(case_class, "exact_solution"):
         where = f"{case}.reference.method"
         problems.append((where, (
