@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from pinnpce.config import (
+    SINGLE_XI_STAGES,
     STAGES,
     ConfigError,
     StagePathError,
@@ -315,11 +316,12 @@ def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dic
     layout = run_layout(config, [(path, load_yaml(path)) for path in files],
                         known_cases=_known_cases(), results=args.results)
     stage = args.command
+    runs = case_stages(config, _known_cases())
     if stage == "tables":
         params = stage_params(config, None, "tables")
         return [(params, artifact_paths(None, "tables", layout.root, cases=config["cases"],
                                         paper_values=config["paper_values"],
-                                        roots=layout.roots))]
+                                        roots=layout.roots, case_stages=runs))]
     if stage == "figures":
         from pinnpce.stages import load_stage
 
@@ -340,6 +342,11 @@ def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dic
         return jobs
     if args.case is None:
         raise UsageError(f"pinnpce {stage} needs --case (one of {', '.join(config['cases'])})")
+    if args.case in runs and stage not in runs[args.case]:
+        raise ConfigError([f"{args.case}: the {stage} stage takes one uncertain parameter "
+                           f"({SINGLE_XI_STAGES[stage]}); this config gives {args.case} several "
+                           f"(pde <p>_range keys), so its run has only "
+                           f"{', '.join(runs[args.case])}"])
     root = layout.roots.get((args.case, stage), layout.root)
     roots = layout.input_roots(root)
     paths = artifact_paths(args.case, stage, root, roots=roots)
