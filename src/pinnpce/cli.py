@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from pinnpce.config import (
+    SINGLE_XI_STAGES,
     STAGES,
     ConfigError,
     StagePathError,
@@ -44,6 +45,7 @@ from pinnpce.config import (
     conditional_inputs,
     load_config,
     load_yaml,
+    multi_xi_cases,
     run_layout,
     stage_params,
 )
@@ -184,6 +186,18 @@ def _known_cases() -> dict[str, Any]:
     return dict(CASES)
 
 
+def _rule_size() -> Any:
+    """The Smolyak point-budget check of the config (:func:`pinnpce.pinn.xi_rules.rule_size`),
+    importing the numerics (torch) only when a config asks for it."""
+
+    def rule_size(case: str, pde: Any, quadrature: Any) -> int:
+        from pinnpce.pinn.xi_rules import rule_size as size
+
+        return size(case, pde, quadrature)
+
+    return rule_size
+
+
 #: Endings of a metric's last name part that mark timings or counts, left out of the
 #: summary's headline (beside the wall-clock words of ``pinnpce.reporting.metric_kinds``).
 _NOT_HEADLINE = ("_s", "count", "nfev", "steps")
@@ -302,11 +316,12 @@ def _with_base_config(files: Sequence[Path]) -> list[Path]:
 def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dict[str, Any]]]:
     """[(params, artifact_paths), ...] of a standalone stage command, from the config."""
     files = _with_base_config(args.config)
-    config = load_config(files, known_cases=_known_cases())
+    config = load_config(files, known_cases=_known_cases(), rule_size=_rule_size())
     # The run's root and the stages it shares with its base run, as in the Snakefile.
     layout = run_layout(config, [(path, load_yaml(path)) for path in files],
                         known_cases=_known_cases(), results=args.results)
     stage = args.command
+    runs = applicable_stages(config, _known_cases())
     if stage == "tables":
         params = stage_params(config, None, "tables")
         return [(params, artifact_paths(None, "tables", layout.root, cases=config["cases"],
@@ -316,11 +331,14 @@ def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dic
     if stage == "figures":
         from pinnpce.stages import load_stage
 
-        figures = load_stage("figures").FIGURES
-        runs = applicable_stages(config, _known_cases())
+        figure_stage = load_stage("figures")
+        figures = figure_stage.FIGURES
+        multi = multi_xi_cases(config, _known_cases())
         names = args.figure or [
             name for name, needs in figures.items()
-            if all(case not in runs or src in runs[case] for case, src in needs)]
+            if all(case not in runs or src in runs[case] for case, src in needs)
+            and not (figure_stage.FIGURE_SPECS[name].single_xi
+                     and any(case in multi for case, _ in needs))]
         unknown = [name for name in names if name not in figures]
         if unknown:
             raise ConfigError([f"--figure {unknown[0]!r} is not a figure; known: "
@@ -336,6 +354,11 @@ def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dic
         return jobs
     if args.case is None:
         raise UsageError(f"pinnpce {stage} needs --case (one of {', '.join(config['cases'])})")
+    if args.case in runs and stage not in runs[args.case]:
+        raise ConfigError([f"{args.case}: the {stage} stage takes one uncertain parameter "
+                           f"({SINGLE_XI_STAGES[stage]}); this config gives {args.case} several "
+                           f"(pde <p>_range keys), so its run has only "
+                           f"{', '.join(runs[args.case])}"])
     root = layout.roots.get((args.case, stage), layout.root)
     roots = layout.input_roots(root)
     paths = artifact_paths(args.case, stage, root, roots=roots)
@@ -358,7 +381,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     if args.command == "validate-config":
         try:
-            config = load_config(_with_base_config(args.files), known_cases=_known_cases())
+            config = load_config(_with_base_config(args.files), known_cases=_known_cases(),
+                                 rule_size=_rule_size())
         except ConfigError as err:
             print(str(err), file=sys.stderr)
             return 1

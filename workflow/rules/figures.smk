@@ -6,7 +6,7 @@
 #   snakemake results/figures/fig_pce_decay.pdf      one figure
 #   snakemake figure_fig_pce_decay                   the same, by rule name
 try:
-    from pinnpce.stages.figures import FIGURES, FIGURE_SPECS
+    from pinnpce.stages.figures import FIGURES, FIGURE_SPECS, figure_applies
 except ModuleNotFoundError as missing_figures:
     if missing_figures.name != "pinnpce.stages.figures":
         raise
@@ -23,12 +23,9 @@ def figure_needs(name):
     return [(case, stage) for case, stage in FIGURES[name] if case in CASE_NAMES]
 
 
-# A figure of a case not configured, or of a stage its case does not run, has no rule.
-FIGURE_NAMES = [
-    name
-    for name, needs in FIGURES.items()
-    if all(case in CASE_NAMES and stage in CASE_STAGE_NAMES[case] for case, stage in needs)
-]
+# A figure is drawn when every case it reads is configured and runs the stages it reads
+# (pinnpce.stages.figures.figure_applies; a one-parameter figure not for a case with M > 1).
+FIGURE_NAMES = [name for name in FIGURES if figure_applies(name, CASE_STAGE_NAMES, MULTI_XI_CASES)]
 FIGURE_FILES = []
 
 for figure_name in FIGURE_NAMES:

@@ -105,6 +105,7 @@ from pinnpce.config.settings import (
     settings_from_section,
 )
 from pinnpce.config.validation import validate_config
+from pinnpce.config.xi_space import SINGLE_XI_STAGES, multi_xi_cases
 from pinnpce.config.yaml_files import default_schema_path, load_yaml, schema_folder
 
 __all__ = [
@@ -123,6 +124,7 @@ __all__ = [
     "RUN_KEY",
     "RUNS_DIR",
     "RunLayout",
+    "SINGLE_XI_STAGES",
     "Resources",
     "SECTIONS",
     "SectionSettings",
@@ -137,6 +139,7 @@ __all__ = [
     "Upstream",
     "applicable_stages",
     "artifact_paths",
+    "multi_xi_cases",
     "check_stage_paths",
     "conditional_inputs",
     "config_reference_markdown",

@@ -319,12 +319,22 @@ def applicable_stages(config: Mapping[str, Any], known_cases: Mapping[str, Any] 
     """``{case: the per-case stages it runs, in pipeline order}`` for ``cases`` (default
     ``config["cases"]``); ``known_cases``: ``pinnpce.pdes.CASES`` (name -> class), without
     which every stage applies. ``config``: the validated config (or the tables params,
-    which hold each case's whole section)."""
+    which hold each case's whole section). A stage runs where its spec's ``applies_to``
+    allows it and, for a case with several uncertain parameters (M > 1,
+    :func:`pinnpce.config.xi_space.xi_dimension`), where it is not one of
+    :data:`~pinnpce.config.xi_space.SINGLE_XI_STAGES`."""
+    from pinnpce.config.xi_space import SINGLE_XI_STAGES, xi_dimension
+
     names = list(config.get("cases") or ()) if cases is None else list(cases)
     classes = known_cases or {}
-    return {case: tuple(stage for stage in CASE_STAGES
-                        if stage_applies(stage, classes.get(case), config.get(case)))
-            for case in names}
+    out = {}
+    for case in names:
+        section = config.get(case) if isinstance(config.get(case), Mapping) else {}
+        several = xi_dimension(classes.get(case), section.get("pde")) > 1
+        out[case] = tuple(stage for stage in CASE_STAGES
+                          if stage_applies(stage, classes.get(case), section)
+                          and not (several and stage in SINGLE_XI_STAGES))
+    return out
 
 
 def check_registry(specs: Mapping[str, StageSpec]) -> None:

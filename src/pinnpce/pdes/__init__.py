@@ -28,7 +28,13 @@ from collections.abc import Iterable, Mapping
 from dataclasses import MISSING, fields, is_dataclass
 from typing import Any
 
-from pinnpce.pdes.base import PDECase, PDEConfigError, UncertainParameter, periodic_grid
+from pinnpce.pdes.base import (
+    PDECase,
+    PDEConfigError,
+    UncertainParameter,
+    periodic_grid,
+    uncertain_parameters,
+)
 
 __all__ = [
     "CASES", "CASE_PACKAGES_ENV", "CaseDiscoveryError", "PDECase", "PDEConfigError",
@@ -156,6 +162,7 @@ def get_case(name: str, **overrides: Any) -> PDECase:
     clean = {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()}
     case = cls(**clean)
     case.parameter  # validates the range  # noqa: B018
+    uncertain_parameters(case)  # and those of further uncertain fields
     return case
 
 
