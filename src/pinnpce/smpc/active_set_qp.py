@@ -21,9 +21,9 @@ reaches 0: it leaves W and p is tried again). Every step raises the dual objecti
 so the method ends in finitely many steps, either at the optimum (no violated
 constraint) or with a proof of infeasibility (p violated, z = 0 and no multiplier of
 W can decrease: c_p is a non-negative combination of the active rows with the wrong
-sign). H⁻¹ and H⁻¹Cᵀ are formed once per H (:class:`ActiveSetQP`); the Cholesky
-factor of S is extended by one row when a constraint joins W (a triangular solve)
-and refactorised when one leaves.
+sign). H⁻¹ is formed once per H (:class:`ActiveSetQP`), H⁻¹Cᵀ once per solve; S⁻¹ is
+bordered when a constraint joins W and downdated when one leaves (O(|W|²) each),
+refreshed from a Cholesky factorisation of S every few changes.
 
 Warm start: the working set of the previous call (the SMPC's previous update or SQP
 iteration) is the first W; its equality-constrained minimiser is computed, rows with a
@@ -156,54 +156,98 @@ class ActiveSetQP:
 
 
 class _DualSolver:
-    """The state of one Goldfarb–Idnani solve (module docstring)."""
+    """The state of one Goldfarb–Idnani solve (module docstring).
+
+    Holds W, λ_W, U_W = H⁻¹C_Wᵀ (K, |W|) and S⁻¹ (|W|, |W|), S = C_W H⁻¹ C_Wᵀ: S⁻¹ is
+    bordered when a constraint joins W (O(|W|²)), downdated by its Schur complement when
+    one leaves, and recomputed from a Cholesky factorisation every :data:`REFRESH` changes
+    (round-off of the updates).
+    """
+
+    REFRESH = 32
 
     def __init__(self, qp: ActiveSetQP, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                  a: np.ndarray, b: np.ndarray) -> None:
         k, p = qp.k, a.shape[0]
         self.k, self.p = k, p
-        self.c = np.vstack([a, np.eye(k), -np.eye(k)])                  # (p + 2K, K)
-        self.d = np.concatenate([b, hi, -lo])                            # (p + 2K,)
-        self.u = np.hstack([qp.inverse @ a.T, qp.inverse, -qp.inverse])  # H⁻¹ Cᵀ (K, p + 2K)
+        # the finite constraints of [A; I; −I] (an infinite bound never enters W); ``index``
+        # maps them to their place in the full list, ``position`` back (−1: not kept)
+        up, down = np.flatnonzero(np.isfinite(hi)), np.flatnonzero(np.isfinite(lo))
+        self.index = np.concatenate([np.arange(p), p + up, p + k + down])
+        self.position = np.full(p + 2 * k, -1, dtype=np.int64)
+        self.position[self.index] = np.arange(self.index.size)
+        eye = np.eye(k)
+        self.c = np.vstack([a, eye[up], -eye[down]])                     # (n_c, K)
+        self.d = np.concatenate([b, hi[up], -lo[down]])                  # (n_c,)
+        self.u = np.hstack([qp.inverse @ a.T, qp.inverse[:, up], -qp.inverse[:, down]])
         self.norm = np.linalg.norm(self.c, axis=1)
+        self.self_dot = np.einsum("ik,ki->i", self.c, self.u)           # c_jᵀ H⁻¹ c_j
         self.x = -(qp.inverse @ g)
+        self.x_free = self.x.copy()  # the unconstrained minimiser −H⁻¹g
         self.scale = 1.0 + float(np.max(np.abs(np.where(np.isfinite(self.d), self.d, 0.0)),
                                         initial=0.0))
         self.w: list[int] = []
         self.lam = np.zeros(0)
-        self.chol = np.zeros((0, 0))
+        self.uw = np.zeros((k, 0))
+        self.s_inv = np.zeros((0, 0))
+        self._changes = 0
 
-    # -- the Cholesky factor of S = C_W H⁻¹ C_Wᵀ ----------------------------------------
-    def _refactor(self) -> bool:
-        if not self.w:
-            self.chol = np.zeros((0, 0))
+    # -- S⁻¹ ---------------------------------------------------------------------------------
+    def _set(self, w: list[int]) -> bool:
+        """W = ``w`` with S⁻¹ from a Cholesky factorisation; False if S is not positive definite."""
+        self.w = list(w)
+        self._changes = 0
+        if not w:
+            self.uw, self.s_inv = np.zeros((self.k, 0)), np.zeros((0, 0))
             return True
-        idx = np.asarray(self.w)
-        s = self.c[idx] @ self.u[:, idx]
+        self.uw = self.u[:, w]
+        s = self.c[w] @ self.uw
         try:
-            self.chol = np.linalg.cholesky(0.5 * (s + s.T))
+            factor = scipy.linalg.cho_factor(0.5 * (s + s.T), lower=True, check_finite=False)
         except np.linalg.LinAlgError:
             return False
+        inv = scipy.linalg.cho_solve(factor, np.eye(len(w)), check_finite=False)
+        self.s_inv = 0.5 * (inv + inv.T)
         return True
 
-    def _s_solve(self, rhs: np.ndarray) -> np.ndarray:
+    def _direction(self, j: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """(z (K,), r (|W|,), c_jᵀz) of raising λ_j (module docstring)."""
+        col = self.u[:, j]
         if not self.w:
-            return np.zeros(0)
-        y = scipy.linalg.solve_triangular(self.chol, rhs, lower=True, check_finite=False)
-        return scipy.linalg.solve_triangular(self.chol, y, lower=True, trans="T",
-                                             check_finite=False)
+            return col, np.zeros(0), float(self.self_dot[j])
+        r = self.s_inv @ (self.uw.T @ self.c[j])
+        z = col - self.uw @ r
+        return z, r, float(self.c[j] @ z)
 
-    def _append(self, j: int, w_col: np.ndarray, depth: float) -> None:
-        """Add j to W; ``w_col`` = C_W H⁻¹ c_j, ``depth`` = c_jᵀ z > 0 (the new pivot²)."""
+    def _independent(self, j: int, depth: float) -> bool:
+        return len(self.w) < self.k and depth > DEPENDENCE_TOL * max(float(self.self_dot[j]),
+                                                                    1e-300)
+
+    def _append(self, j: int, r: np.ndarray, depth: float) -> None:
+        """Add j to W (bordered S⁻¹); ``r`` = S⁻¹C_W H⁻¹c_j, ``depth`` = c_jᵀz > 0."""
         n = len(self.w)
-        new = np.zeros((n + 1, n + 1))
-        new[:n, :n] = self.chol
-        if n:
-            new[n, :n] = scipy.linalg.solve_triangular(self.chol, w_col, lower=True,
-                                                       check_finite=False)
-        new[n, n] = np.sqrt(depth)
-        self.chol = new
+        new = np.empty((n + 1, n + 1))
+        new[:n, :n] = self.s_inv + np.outer(r, r) / depth
+        new[:n, n] = new[n, :n] = -r / depth
+        new[n, n] = 1.0 / depth
+        self.s_inv = new
+        self.uw = np.column_stack([self.uw, self.u[:, j]])
         self.w.append(j)
+        self._changes += 1
+        if self._changes >= self.REFRESH:
+            self._set(self.w)
+
+    def _remove(self, i: int) -> bool:
+        """Drop the i-th member of W (Schur downdate of S⁻¹)."""
+        keep = np.delete(np.arange(len(self.w)), i)
+        col = self.s_inv[keep, i]
+        self.s_inv = self.s_inv[np.ix_(keep, keep)] - np.outer(col, col) / self.s_inv[i, i]
+        self.uw = self.uw[:, keep]
+        del self.w[i]
+        self._changes += 1
+        if self._changes >= self.REFRESH:
+            return self._set(self.w)
+        return True
 
     def _tol(self, j: int) -> float:
         return 1e-10 * (self.scale + self.norm[j] * float(np.max(np.abs(self.x), initial=0.0)))
@@ -212,29 +256,28 @@ class _DualSolver:
     def _warm(self, working_set: np.ndarray | None) -> None:
         if working_set is None:
             return
-        n_c = self.c.shape[0]
+        full = self.position.size
+        wanted = [int(self.position[j]) for j in dict.fromkeys(
+            int(i) for i in np.asarray(working_set).reshape(-1)) if 0 <= j < full]
+        wanted = [j for j in wanted if j >= 0 and np.isfinite(self.d[j])]
+        # (S⁻¹)_ii c_iᵀH⁻¹c_i = 1 / (the H⁻¹-projected depth of c_i off the others, relative)
+        if len(wanted) > self.k or not self._set(wanted) or (wanted and np.max(
+                np.diag(self.s_inv) * self.self_dot[wanted]) * DEPENDENCE_TOL > 1.0):
+            self._set([])  # dependent rows: add them one by one, skipping the dependent ones
+            for j in wanted:
+                z, r, depth = self._direction(j)
+                if self._independent(j, depth):
+                    self._append(j, r, depth)
         x0 = self.x.copy()
-        for j in dict.fromkeys(int(i) for i in np.asarray(working_set).reshape(-1)):
-            if not 0 <= j < n_c or not np.isfinite(self.d[j]):
-                continue
-            col = self.u[:, j]
-            w_col = self.c[self.w] @ col if self.w else np.zeros(0)
-            r = self._s_solve(w_col)
-            z = col - (self.u[:, self.w] @ r if self.w else 0.0)
-            depth = float(self.c[j] @ z)
-            if len(self.w) < self.k and \
-                    depth > DEPENDENCE_TOL * max(float(self.c[j] @ col), 1e-300):  # independent
-                self._append(j, w_col, depth)
         while self.w:  # the minimiser on W and its multipliers; drop the negative ones
-            idx = np.asarray(self.w)
-            lam = self._s_solve(self.c[idx] @ x0 - self.d[idx])
+            idx = self.w
+            lam = self.s_inv @ (self.c[idx] @ x0 - self.d[idx])
             worst = int(np.argmin(lam))
             if lam[worst] >= 0.0:
                 self.lam = lam
-                self.x = x0 - self.u[:, idx] @ lam
+                self.x = x0 - self.uw @ lam
                 return
-            del self.w[worst]
-            self._refactor()
+            self._remove(worst)
         self.lam = np.zeros(0)
         self.x = x0
 
@@ -244,14 +287,14 @@ class _DualSolver:
         iterations = 0
         status = "optimal"
         active = np.zeros(self.c.shape[0], dtype=bool)
+        inv_norm = 1.0 / np.maximum(self.norm, 1e-300)
         while True:
             active[:] = False
             active[self.w] = True
             with np.errstate(invalid="ignore"):
                 violation = self.c @ self.x - self.d  # inf bounds: −inf, never violated
             violation[active] = -np.inf
-            scaled = violation / np.maximum(self.norm, 1e-300)
-            j = int(np.argmax(scaled))
+            j = int(np.argmax(violation * inv_norm))
             if not violation[j] > self._tol(j):
                 break
             if iterations >= limit:
@@ -260,18 +303,11 @@ class _DualSolver:
             t_j = 0.0  # the multiplier of j raised so far
             while True:
                 iterations += 1
-                col = self.u[:, j]
-                idx = self.w
-                w_col = self.c[idx] @ col if idx else np.zeros(0)
-                r = self._s_solve(w_col)
-                z = col - (self.u[:, idx] @ r if idx else 0.0)
-                depth = float(self.c[j] @ z)
+                z, r, depth = self._direction(j)
                 s_j = float(self.c[j] @ self.x - self.d[j])
-                independent = len(idx) < self.k and \
-                    depth > DEPENDENCE_TOL * max(float(self.c[j] @ col), 1e-300)
-                full = s_j / depth if independent else np.inf  # z = 0: c_j depends on C_W
+                full = s_j / depth if self._independent(j, depth) else np.inf
                 partial, drop = np.inf, -1
-                if idx:
+                if self.w:
                     positive = r > 1e-14 * max(float(np.max(np.abs(r))), 1e-300)
                     if np.any(positive):
                         ratios = np.where(positive, self.lam / np.where(positive, r, 1.0), np.inf)
@@ -283,15 +319,15 @@ class _DualSolver:
                 step = min(full, partial)
                 if np.isfinite(full):
                     self.x = self.x - step * z
-                self.lam = self.lam - step * r if idx else self.lam
+                if self.w:
+                    self.lam = self.lam - step * r
                 t_j += step
                 if full <= partial:  # j joins W
-                    self._append(j, w_col, depth)
+                    self._append(j, r, depth)
                     self.lam = np.append(self.lam, t_j)
                     break
-                del self.w[drop]  # a multiplier of W reached 0: it leaves, j is tried again
-                self.lam = np.delete(self.lam, drop)
-                if not self._refactor():
+                self.lam = np.delete(self.lam, drop)  # a multiplier reached 0: it leaves W
+                if not self._remove(drop):
                     status = "iteration_limit"  # numerically dependent rows: give up here
                     break
                 if iterations >= limit:
@@ -299,15 +335,30 @@ class _DualSolver:
                     break
             if status != "optimal":
                 break
+        if status == "optimal" and self.w:
+            self._polish()
         return self._result(iterations, status)
+
+    def _polish(self) -> None:
+        """The minimiser on the final W from a fresh factorisation of S (the updates' round-off
+        removed); kept where its multipliers are non-negative up to round-off."""
+        x_free = self.x_free
+        if not self._set(self.w):
+            return
+        idx = self.w
+        lam = self.s_inv @ (self.c[idx] @ x_free - self.d[idx])
+        if np.all(lam >= -1e-9 * max(1.0, float(np.max(np.abs(lam))))):
+            self.lam = np.maximum(lam, 0.0)
+            self.x = x_free - self.uw @ lam
 
     def _result(self, iterations: int, status: str) -> ActiveSetQPResult:
         p, k = self.p, self.k
-        full = np.zeros(self.c.shape[0])
+        full = np.zeros(p + 2 * k)
+        w = self.index[np.asarray(self.w, dtype=np.int64)]
         if self.w:
-            full[np.asarray(self.w)] = self.lam
+            full[w] = self.lam
         return ActiveSetQPResult(self.x.copy(), full[:p].copy(), full[p:p + k] - full[p + k:],
-                                 np.asarray(self.w, dtype=np.int64), iterations, status)
+                                 w.astype(np.int64), iterations, status)
 
 
 def soften(hessian: np.ndarray, gradient: np.ndarray, lower: np.ndarray, upper: np.ndarray,

@@ -317,7 +317,10 @@ def build_setup(
                                         optimizer=str(settings.optimizer),
                                         gn_max_iter=int(settings.gn_max_iter),
                                         gn_cg_iter=int(settings.gn_cg_iter),
-                                        gn_tol=float(settings.gn_tol))
+                                        gn_tol=float(settings.gn_tol),
+                                        constrained_optimizer=str(
+                                            settings.constrained_optimizer),
+                                        slack_penalty=float(settings.slack_penalty))
     else:
         raise ValueError(f"smpc.controller must be 'auto', 'qp' or 'gradient', got {kind!r}")
     n_steps = settings.n_steps or (t.size - 1)

@@ -341,8 +341,10 @@ def pce_quantile(row_dev: np.ndarray, delta: object, rule: QuantileRule
     mono = direction != 0
     if np.any(mono):
         p_star = np.where(direction[mono] > 0, 1.0 - risk[mono], risk[mono])
-        xi_star = rule.measure.inverse_cdf(p_star)
-        psi_star = rule.deviation_basis(np.clip(xi_star, *rule.support))
+        # one basis evaluation per distinct quantile point (a row's p* is 1 − δ or δ)
+        p_unique, which = np.unique(p_star, return_inverse=True)
+        xi_star = rule.measure.inverse_cdf(p_unique)
+        psi_star = rule.deviation_basis(np.clip(xi_star, *rule.support))[which.reshape(-1)]
         gradient[mono] = psi_star
         quantile[mono] = np.einsum("ra,ra->r", flat[mono], psi_star)
     rest = ~mono

@@ -42,6 +42,10 @@ class SolveResult:
         evaluations: calls of the controller's cost-and-gradient function J(θ), ∂J/∂θ in
             this update (the gradient controller's nfev with L-BFGS-B or SLSQP; 0 for the QP
             controller and the Gauss–Newton update, which evaluate the model otherwise).
+        qp_softened: QP subproblems of this update that were infeasible (or ran out of
+            iterations) and were solved in the soft exact-penalty form instead
+            (:mod:`pinnpce.smpc.active_set_qp`); the update's status is ``"softened"`` where
+            its plan still violates a chance row.
     """
 
     v: np.ndarray
@@ -51,6 +55,7 @@ class SolveResult:
     slack_max: float
     iterations: int
     evaluations: int
+    qp_softened: int = 0
 
 
 _BLOCKING_CACHE: dict[tuple[int | None, int, int], np.ndarray] = {}

@@ -9,8 +9,14 @@ the projected Newton update of :mod:`pinnpce.smpc.projected_newton` on its exact
 separable cost, or, for a
 :class:`~pinnpce.smpc.predictor.LinearizableMap` (the ``discretized`` map) with PCE
 moments, the bounded Gauss–Newton real-time iteration of :mod:`pinnpce.smpc.gauss_newton`
-(``smpc.optimizer``); SLSQP with exact constraint Jacobians when chance constraints are
-active (a :class:`~pinnpce.smpc.predictor.RowsJacobianMap` gives them cheaply).
+(``smpc.optimizer``). With chance constraints (``smpc.constrained_optimizer``): ``sqp``
+(default), the SQP update of :mod:`pinnpce.smpc.sqp` (Gauss–Newton QPs on the rows
+linearised with their exact Jacobian, solved by the warm-started dual active-set method of
+:mod:`pinnpce.smpc.active_set_qp`, l1-merit line search, the soft QP counted where a
+linearisation is infeasible), for the shift map (its Gauss–Newton Hessian), the
+discretized map (its exact batched tangent rollout) and affine maps; or ``slsqp``, scipy
+SLSQP with exact constraint Jacobians (a :class:`~pinnpce.smpc.predictor.RowsJacobianMap`
+gives them cheaply), also the route of a map with neither.
 Move blocking, box bounds and warm starts as in :mod:`pinnpce.smpc.controller`; a
 failed solve applies the shifted previous plan.
 """
@@ -19,11 +25,13 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 
 import numpy as np
 import scipy.linalg
 import scipy.optimize
 
+from pinnpce.smpc.active_set_qp import ActiveSetQP
 from pinnpce.smpc.controller import (
     HorizonController,
     SolveResult,
@@ -40,6 +48,7 @@ from pinnpce.smpc.gauss_newton import (
 )
 from pinnpce.smpc.moments import ProjectionMoments
 from pinnpce.smpc.predictor import (
+    AffineMap,
     FusedObjectiveMap,
     GaussNewtonHessianMap,
     LinearizableMap,
@@ -49,11 +58,14 @@ from pinnpce.smpc.predictor import (
 )
 from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
 from pinnpce.smpc.projected_newton import projected_newton
+from pinnpce.smpc.sqp import CallbackModel, JacobianModel, shift_working_set, sqp_solve
 
-__all__ = ["GradientController", "OPTIMIZERS"]
+__all__ = ["GradientController", "OPTIMIZERS", "CONSTRAINED_OPTIMIZERS"]
 
 #: ``smpc.optimizer`` choices of the update without chance constraints
 OPTIMIZERS = ("auto", "lbfgsb", "gauss_newton", "newton")
+#: ``smpc.constrained_optimizer`` choices of the update with chance constraints
+CONSTRAINED_OPTIMIZERS = ("sqp", "slsqp")
 
 logger = logging.getLogger(__name__)
 
@@ -79,9 +91,14 @@ class GradientController(HorizonController):
             :class:`~pinnpce.smpc.predictor.LinearizableMap`, i.e. the ``discretized`` map,
             and :class:`~pinnpce.smpc.moments.ProjectionMoments`); ``"auto"``: gauss_newton
             or newton where the map allows it, else lbfgsb.
-            Either way SLSQP takes over when chance constraints are active.
+            Either way ``constrained_optimizer`` takes over when chance constraints are active.
         gn_max_iter, gn_cg_iter, gn_tol: Gauss–Newton iterations per update, CG products
             per iteration, and the relative reduction of J below which it stops.
+        constrained_optimizer: ``"sqp"`` (:mod:`pinnpce.smpc.sqp`; ``max_iter`` SQP
+            iterations, stop when the predicted merit decrease is below ``tol``·max(|J|, 1))
+            or ``"slsqp"`` (scipy; ``max_iter``, ``ftol`` = ``tol``); a map that has neither
+            a Gauss–Newton Hessian nor an exact linearisation takes SLSQP.
+        slack_penalty: ρ of the soft QP where an SQP linearisation is infeasible.
     """
 
     def __init__(
@@ -99,10 +116,20 @@ class GradientController(HorizonController):
         gn_max_iter: int,
         gn_cg_iter: int,
         gn_tol: float,
+        constrained_optimizer: str,
+        slack_penalty: float,
         fast_path: bool = True,
         precondition: bool = True,
     ) -> None:
         self._set_problem(predictor, cost, inputs, horizon, blocking, constraints)
+        if constrained_optimizer not in CONSTRAINED_OPTIMIZERS:
+            raise ValueError("smpc.constrained_optimizer must be one of "
+                             f"{', '.join(CONSTRAINED_OPTIMIZERS)}, got {constrained_optimizer!r}")
+        if not float(slack_penalty) > 0:
+            raise ValueError(f"smpc.slack_penalty must be > 0, got {slack_penalty}")
+        self.constrained_optimizer = str(constrained_optimizer)
+        self.slack_penalty = float(slack_penalty)
+        self._sqp_state: tuple | None = None  # (time index, p, K, working set) of the last SQP
         if optimizer not in OPTIMIZERS:
             raise ValueError(f"smpc.optimizer must be one of {', '.join(OPTIMIZERS)}, "
                              f"got {optimizer!r}")
@@ -143,7 +170,8 @@ class GradientController(HorizonController):
         with the same options for another predictor (the Monte Carlo baseline)."""
         return {"max_iter": self.max_iter, "tol": self.tol, "optimizer": self.optimizer,
                 "gn_max_iter": self.gn_max_iter, "gn_cg_iter": self.gn_cg_iter,
-                "gn_tol": self.gn_tol}
+                "gn_tol": self.gn_tol, "constrained_optimizer": self.constrained_optimizer,
+                "slack_penalty": self.slack_penalty}
 
     def objective(self, theta: np.ndarray, reference: np.ndarray, n_steps: int
                   ) -> tuple[float, np.ndarray]:
@@ -303,6 +331,108 @@ class GradientController(HorizonController):
         res.x = inv_t @ res.x
         return res
 
+    def sqp_capable(self) -> bool:
+        """Whether the SQP update applies to this map: the shift map's Gauss–Newton Hessian
+        (fused objective), an exact linearisation (the discretized map) or an affine map."""
+        step_map = self.predictor.map
+        return bool((self.fast_path and isinstance(step_map, GaussNewtonHessianMap))
+                    or isinstance(step_map, LinearizableMap | AffineMap))
+
+    def _constraint_rows(self, theta: np.ndarray, n_steps: int
+                         ) -> tuple[np.ndarray, Callable[[], np.ndarray]]:
+        """g (N·q,) of eq. smpc_chance_tightened at θ (K,) and a function giving its Jacobian
+        G (N·q, K) at the same θ (as :meth:`constraint_values`); the rows' node values from
+        the map's ``rows_linearization`` where it has one (the shift map: no full
+        prediction, and G contracted over the members before it is formed)."""
+        assert self.constraints is not None
+        step_map = self.predictor.map
+        if not hasattr(step_map, "rows_linearization"):
+            rows = np.atleast_2d(self.constraints.rows)
+            pm = self.predictor.predict(moves_to_inputs(theta, self.blocking, n_steps, self.m))
+            g = self.constraints.evaluate(pm.mean @ rows.T, pm.deviations @ rows.T)[0]
+            return g.reshape(-1), lambda: self.constraint_values(theta, n_steps)[1]
+        v = moves_to_inputs(theta, self.blocking, n_steps, self.m)
+        members, contract = step_map.rows_linearization(
+            v, np.atleast_2d(self.constraints.rows))  # (N, S, q), W -> (N, q, N·m)
+        moments = self.predictor.moments
+        g, dg_mean, dg_dev = self.constraints.evaluate(moments.mean(members),
+                                                       moments.deviations(members))
+
+        def jacobian() -> np.ndarray:
+            # ∂g_iq/∂(C z_i^(j)): the moment maps' adjoints of ∂g/∂(Cμ) and ∂g/∂(C d)
+            weights = moments.mean_adjoint(dg_mean) + moments.deviations_adjoint(dg_dev)
+            jac = contract(weights).reshape(n_steps * self.constraints.n_rows, -1)
+            if self.blocking.moves(n_steps) == n_steps:
+                return jac
+            return jac @ blocking_matrix(self.blocking, n_steps, self.m)
+
+        return g.reshape(-1), jacobian
+
+    def _sqp_model(self, reference: np.ndarray, n_steps: int) -> CallbackModel | JacobianModel:
+        """The SQP's model of this update (:mod:`pinnpce.smpc.sqp`): the shift map through
+        the controller's exact evaluations and its Gauss–Newton Hessian Bᵀ H B, else the
+        node states' exact Jacobian (tangent rollout, or the affine gain)."""
+        step_map, m = self.predictor.map, self.m
+        b = blocking_matrix(self.blocking, n_steps, m)
+        assert self.constraints is not None
+        if self.fast_path and isinstance(step_map, GaussNewtonHessianMap):
+            hess = b.T @ step_map.gauss_newton_hessian(n_steps, self.cost,
+                                                       self.predictor.moments) @ b
+            return CallbackModel(lambda th: self.objective(th, reference, n_steps),
+                                 lambda th: self._constraint_rows(th, n_steps),
+                                 ActiveSetQP(hess))
+        r = np.broadcast_to(np.asarray(self.cost.input_weight, dtype=np.float64), (m,))
+        r_half = np.sqrt(np.tile(r, n_steps))[:, None] * b  # (N·m, K): Σ R v², v = Bθ
+
+        if isinstance(step_map, LinearizableMap):
+            directions = np.ascontiguousarray(b.T.reshape(b.shape[1], n_steps, m))
+
+            def nodes(theta: np.ndarray) -> tuple[np.ndarray, object]:
+                self.n_evaluations += 1
+                lin = step_map.linearize(moves_to_inputs(theta, self.blocking, n_steps, m))
+                return lin.states, lin
+
+            def jacobian(lin: object) -> np.ndarray:
+                return np.moveaxis(lin.jvp(directions), 0, -1)  # (N, S, n, K)
+        else:
+            offset, gain = step_map.affine(n_steps)
+            gain_b = gain @ b  # (N, S, n, K)
+            gain_b.flags.writeable = False
+
+            def nodes(theta: np.ndarray) -> tuple[np.ndarray, object]:
+                self.n_evaluations += 1
+                return offset + gain_b @ theta, None
+
+            def jacobian(_: object) -> np.ndarray:
+                return gain_b
+        return JacobianModel(nodes, jacobian, self.predictor.moments, self.cost, reference,
+                             r_half, self.constraints)
+
+    def _sqp(self, theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+             reference: np.ndarray, n_steps: int):  # noqa: ANN202
+        """The SQP update, warm-started from the shifted plan and the previous update's
+        working set moved on by the steps since (:func:`pinnpce.smpc.sqp.shift_working_set`)."""
+        assert self.constraints is not None
+        n_rows = n_steps * self.constraints.n_rows
+        k = theta0.size
+        now = int(self.predictor.map.time_index)
+        working_set = None
+        if self._sqp_state is not None and now >= self._sqp_state[0]:
+            then, rows_then, k_then, ws = self._sqp_state
+            shift = now - then
+            blocked = self.blocking.moves(n_steps) < n_steps
+            working_set = shift_working_set(ws, rows_then, k_then, n_rows, k,
+                                            shift * self.constraints.n_rows,
+                                            0 if blocked else shift * self.m)
+        res = sqp_solve(self._sqp_model(reference, n_steps), theta0, lower, upper,
+                        penalty=self.slack_penalty, tol=self.tol, max_iter=self.max_iter,
+                        working_set=working_set)
+        self._sqp_state = (now, n_rows, k, res.working_set)
+        if res.softened:
+            logger.info("SQP update at k = %d: %d QP(s) infeasible, solved in soft form "
+                        "(slack penalty %g)", now, res.softened, self.slack_penalty)
+        return res
+
     def _gauss_newton(self, theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                       reference: np.ndarray, n_steps: int, cold: bool = False
                       ) -> GaussNewtonResult:
@@ -364,10 +494,14 @@ class GradientController(HorizonController):
                                          cold=warm is None or not len(warm))
             elif self.constraints is None:
                 res = self._lbfgsb(fun, theta0, bounds, lower, upper, n_steps)
+            elif self.constrained_optimizer == "sqp" and self.sqp_capable():
+                res = self._sqp(theta0, lower, upper, reference, n_steps)
             else:
                 res = self._slsqp(fun, theta0, bounds, lower, upper, n_steps)
             ok = bool(np.all(np.isfinite(res.x)) and np.isfinite(res.fun))
             status = "optimal" if res.success else f"stopped: {res.message}"
+            if getattr(res, "infeasible", False):
+                status = "softened"  # the exact-penalty minimiser of infeasible rows
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as err:
             logger.warning("gradient SMPC solve failed: %s", err)
             ok, status, res = False, "error", None
@@ -382,8 +516,11 @@ class GradientController(HorizonController):
             status, iterations = "fallback", 0
         if self.fast_path and self.constraints is None and status != "fallback":
             cost, slack_max = float(res.fun), 0.0
+        elif status != "fallback" and hasattr(res, "max_violation"):  # SQP: J, g at the plan
+            cost, slack_max = float(res.fun), max(0.0, float(res.max_violation))
         else:
             cost, slack_max = evaluate_plan(self.predictor, self.cost, self.constraints, v,
                                             reference)
         return SolveResult(v, cost, status, time.perf_counter() - start, slack_max, iterations,
-                           self.n_evaluations - evaluations_before)
+                           self.n_evaluations - evaluations_before,
+                           int(getattr(res, "softened", 0) or 0) if res is not None else 0)

@@ -129,6 +129,7 @@ class SMPCSettings(SectionSettings):
     max_iter: int
     tol: float
     optimizer: str
+    constrained_optimizer: str
     gn_max_iter: int
     gn_cg_iter: int
     gn_tol: float

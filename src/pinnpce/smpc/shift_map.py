@@ -37,6 +37,8 @@ Shapes: uncontrolled node fields ``(N_s, nt, nx)`` on t_k = k·Δt, k = 0..nt−
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from pinnpce.solvers.spectral1d import parseval_weights
@@ -180,6 +182,45 @@ class GalileanShiftMap:
             row_one[None, None, :, None] * s_map[:, None, None, :]
             + row_dx[..., None] * x_map[:, None, None, :]
         )
+
+    def _row_spectra(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(a, b) (nk, q) with C irfft(ŵ) = Re(ŵ) a + Im(ŵ) b (irfft is real-linear)."""
+        key = rows.tobytes() + bytes(str(rows.shape), "ascii")
+        cached = getattr(self, "_row_spectra_cache", None)
+        if cached is None or cached[0] != key:
+            nk = self._wavenumbers.size
+            basis = np.eye(nk)
+            a = np.fft.irfft(basis, n=self.n_state, axis=-1) @ rows.T
+            b = np.fft.irfft(1j * basis, n=self.n_state, axis=-1) @ rows.T
+            cached = self._row_spectra_cache = (key, a, b)
+        return cached[1], cached[2]
+
+    def rows_linearization(self, v: np.ndarray, rows: np.ndarray
+                           ) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:
+        """C z_i^(j) (N, N_s, q) for rows C (q, n) at v (N, 1), and the contraction
+        W (N, N_s, q) -> Σ_j W_ijq ∂(C z_i^(j))/∂v (N, q, N) of its exact Jacobian (the
+        chain rule of the constraint through the moment map), both from the spectra without
+        a transform back to the grid: C z_i = s_i (C 1) + Re(ŵ_i) a + Im(ŵ_i) b, ŵ_i the
+        translated node spectra (:meth:`_row_spectra`); ∂/∂v = (C 1) S + (C ∂z/∂X) Xv as
+        :meth:`rows_jacobian` (equal to round-off).
+        """
+        u = self._check(v)
+        rows = np.atleast_2d(np.asarray(rows, dtype=np.float64))
+        a, b = self._row_spectra(rows)
+        s, x = self._offsets_translations(u)
+        shifted = self._window(len(u)) * self._phases(x)[:, None, :]  # (N, N_s, nk)
+        row_one = rows.sum(axis=1)  # (q,)
+        values = s[:, None, None] * row_one + shifted.real @ a + shifted.imag @ b
+        s_map, x_map = self._kinematics(len(u))
+
+        def contract(weights: np.ndarray) -> np.ndarray:
+            d_shifted = -1j * self._wavenumbers * shifted
+            row_dx = d_shifted.real @ a + d_shifted.imag @ b  # (N, N_s, q)
+            w_one = weights.sum(axis=1) * row_one  # (N, q)
+            w_dx = np.einsum("ijq,ijq->iq", weights, row_dx)
+            return w_one[:, :, None] * s_map[:, None, :] + w_dx[:, :, None] * x_map[:, None, :]
+
+        return values, contract
 
     def fused_objective_applies(self, cost: object, moments: object) -> bool:
         """:meth:`tracking_objective` needs a uniform state weight Q = q·I and a scalar R."""

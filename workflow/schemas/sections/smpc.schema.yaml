@@ -85,7 +85,7 @@ properties:
     type: number
     exclusiveMinimum: 0
     default: 10000.0
-    description: weight of the slack of the softened chance constraints in the QP controller
+    description: "exact-penalty weight rho of the slacks of the softened chance constraints: the QP controller's slacks (cvxpy), and the soft QP the dense active-set and SQP updates solve where a QP is infeasible (pinnpce.smpc.active_set_qp)"
   max_iter:
     type: integer
     minimum: 1
@@ -100,7 +100,12 @@ properties:
     type: string
     enum: [auto, lbfgsb, gauss_newton, newton]
     default: auto
-    description: "gradient controller without chance constraints: auto (gauss_newton for the discretized map, newton for the shift map, lbfgsb otherwise), lbfgsb (scipy L-BFGS-B, exact gradient), gauss_newton (bounded Gauss-Newton / real-time iteration for the discretized map: exact tangent and adjoint rollouts, CG on the Gauss-Newton model preconditioned by the exact Hessian of the map's linear part, projected Armijo line search; warm-started from the shifted plan; compare with benchmarks/smpc_bench.py --actuators fourier:16 --optimizers gauss_newton lbfgsb) or newton (the shift map of the uniform input: projected Newton on its exact separable cost, exact Hessian (where that is not positive definite, with the translation curvature clipped at 0), box-QP steps for input bounds, Armijo line search, warm-started from the shifted plan; paper config 2 evaluations per update instead of 4 (Burgers) and 17 (KdV) for lbfgsb, closed-loop cost within 2e-6; compare with benchmarks/smpc_bench.py --optimizers newton lbfgsb). With chance constraints all use SLSQP"
+    description: "gradient controller without chance constraints: auto (gauss_newton for the discretized map, newton for the shift map, lbfgsb otherwise), lbfgsb (scipy L-BFGS-B, exact gradient), gauss_newton (bounded Gauss-Newton / real-time iteration for the discretized map: exact tangent and adjoint rollouts, CG on the Gauss-Newton model preconditioned by the exact Hessian of the map's linear part, projected Armijo line search; warm-started from the shifted plan; compare with benchmarks/smpc_bench.py --actuators fourier:16 --optimizers gauss_newton lbfgsb) or newton (the shift map of the uniform input: projected Newton on its exact separable cost, exact Hessian (where that is not positive definite, with the translation curvature clipped at 0), box-QP steps for input bounds, Armijo line search, warm-started from the shifted plan; paper config 2 evaluations per update instead of 4 (Burgers) and 17 (KdV) for lbfgsb, closed-loop cost within 2e-6; compare with benchmarks/smpc_bench.py --optimizers newton lbfgsb). With chance constraints constrained_optimizer is used"
+  constrained_optimizer:
+    type: string
+    enum: [sqp, slsqp]
+    default: sqp
+    description: "gradient controller with chance constraints: sqp (pinnpce.smpc.sqp: sequential quadratic programming, each iteration the Gauss-Newton QP of the cost with the tightened chance rows linearised by their exact Jacobian (shift map: its Gauss-Newton Hessian; discretized map: one batched tangent rollout), solved by the warm-started dual active-set method of pinnpce.smpc.active_set_qp, l1-merit line search, max_iter iterations, stop when the predicted merit decrease is below tol x max(|J|, 1); a linearisation no input satisfies is solved in the soft form with slack_penalty and counted, status softened) or slsqp (scipy SLSQP, exact constraint Jacobians, ftol = tol; the reference the tests compare sqp with)"
   gn_max_iter:
     type: integer
     minimum: 1

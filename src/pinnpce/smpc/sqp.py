@@ -1,0 +1,301 @@
+"""Sequential quadratic programming for the chance-constrained SMPC update on any one-step map.
+
+The update minimises the cost J(θ) of eq. smpc_cost over the free moves θ (K,) subject to
+the input box l ≤ θ ≤ u (eq. smpc_input) and the tightened chance rows
+g(θ) ≤ 0 (eq. smpc_chance_tightened, g (p,) = (N·q,), step-major). Each iteration at θ_k
+solves the condensed QP
+
+    min_d ½ dᵀ H d + ∇J(θ_k)ᵀ d   s.t.  l − θ_k ≤ d ≤ u − θ_k,   g(θ_k) + G(θ_k) d ≤ 0,
+
+G = ∂g/∂θ the exact Jacobian of the rows (through the map and the back-off; the ``pce``
+back-off is linear in the row's expansion with weights fixed on each piece, so G is its
+exact derivative there) and H the Gauss–Newton Hessian of J (J = ‖r(θ)‖², H = 2 JᵣᵀJᵣ:
+the map's ``gauss_newton_hessian`` for the shift map, the exact Jacobian of the node
+states otherwise), by the warm-started dual active-set method of
+:mod:`pinnpce.smpc.active_set_qp`. Where that QP is infeasible (no input satisfies the
+linearised rows) or its iteration cap runs out, the soft form (slacks with the exact
+l1 penalty ρ = ``smpc.slack_penalty``) is solved instead and counted. The step is
+globalised by a backtracking (Armijo) line search on the l1 exact-penalty merit
+φ(θ) = J(θ) + μ Σ max(g(θ), 0), μ ≥ 1.1 max λ (the QP multipliers; never decreased), and
+the iteration stops when the predicted merit decrease falls below ``tol``·max(|J|, 1).
+For an affine map with linear rows (the NS amplitude map with the ``pce`` back-off) the
+QP is the update itself: the first step is exact and the second confirms it.
+
+Models (what one iteration needs from the map), :class:`CallbackModel` (J, ∇J and g, G
+from the controller's exact evaluations, a fixed H: the shift map) and
+:class:`JacobianModel` (everything from one exact linearisation of the node states:
+the discretized map's batched tangent rollout, or the gain of an affine map).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pinnpce.smpc.active_set_qp import ActiveSetQP, ActiveSetQPResult, soften
+from pinnpce.smpc.problem import ChanceConstraints, TrackingCost
+
+__all__ = ["SQPPoint", "SQPResult", "CallbackModel", "JacobianModel", "sqp_solve",
+           "shift_working_set"]
+
+#: Armijo constant and the most step halvings of the line search
+ARMIJO = 1e-4
+MAX_HALVINGS = 30
+
+
+@dataclass
+class SQPPoint:
+    """J, ∇J (K,), g (p,), G (p, K) and the QP's Hessian at a plan θ (K,).
+
+    Attributes:
+        theta: θ (K,).
+        value: J(θ).
+        gradient: ∇J (K,) (None until linearised).
+        rows: g (p,).
+        jacobian: G (p, K) (None until linearised).
+        qp: the :class:`~pinnpce.smpc.active_set_qp.ActiveSetQP` of H (K, K).
+        data: what the model keeps to linearise at this point without recomputing.
+    """
+
+    theta: np.ndarray
+    value: float
+    rows: np.ndarray
+    gradient: np.ndarray | None = None
+    jacobian: np.ndarray | None = None
+    qp: ActiveSetQP | None = None
+    data: Any = None
+
+
+@dataclass(frozen=True)
+class SQPResult:
+    """The SQP update: θ (K,), J(θ), iterations, QP dual steps, soft QPs, final working set.
+
+    ``softened``: QP subproblems solved in soft form (slack fallbacks); ``infeasible``:
+    the returned plan still violates a row by more than 1e-8 (the exact-penalty minimiser
+    of an infeasible linearisation); ``working_set`` (|W|,) the last QP's, indices into
+    [G; I; −I] (the warm start of the next update).
+    """
+
+    x: np.ndarray
+    fun: float
+    nit: int
+    qp_iterations: int
+    softened: int
+    infeasible: bool
+    success: bool
+    message: str
+    working_set: np.ndarray
+    max_violation: float
+
+
+class CallbackModel:
+    """J, ∇J and g, G from callbacks and one fixed Hessian (the shift map's Gauss–Newton H).
+
+    Args:
+        objective: θ (K,) -> (J, ∇J (K,)).
+        rows: θ (K,) -> (g (p,), a function returning G (p, K) at the same θ).
+        hessian: H (K, K), positive definite (or its ActiveSetQP).
+    """
+
+    def __init__(self, objective: Callable[[np.ndarray], tuple[float, np.ndarray]],
+                 rows: Callable[[np.ndarray], tuple[np.ndarray, Callable[[], np.ndarray]]],
+                 hessian: np.ndarray | ActiveSetQP) -> None:
+        self._objective, self._rows = objective, rows
+        self.qp = hessian if isinstance(hessian, ActiveSetQP) else ActiveSetQP(hessian)
+
+    def evaluate(self, theta: np.ndarray) -> SQPPoint:
+        """J and g at θ (K,) (the line search's trial point)."""
+        value, grad = self._objective(theta)
+        g, jacobian = self._rows(theta)
+        return SQPPoint(theta, float(value), np.asarray(g), data=(grad, jacobian))
+
+    def linearize(self, point: SQPPoint) -> SQPPoint:
+        """Fill ∇J (K,), G (p, K) and the QP of an evaluated point."""
+        point.gradient, jacobian = point.data
+        point.jacobian = jacobian()
+        point.qp = self.qp
+        return point
+
+
+class JacobianModel:
+    """Everything from the node states z(θ) (N, S, n) and their exact Jacobian (N, S, n, K).
+
+    J = ‖r‖², r = [√(w q) ⊙ (μ − ref); √(ρ' w q) ⊙ d; R½ θ] (eq. smpc_cost, the residual
+    form of :class:`~pinnpce.smpc.qp_controller.QPController`), ∇J = 2 Jᵣᵀ r and
+    H = 2 JᵣᵀJᵣ (Gauss–Newton; exact for an affine map); g, G through the moment map and
+    :meth:`~pinnpce.smpc.problem.ChanceConstraints.evaluate`.
+
+    Args:
+        nodes: θ (K,) -> (z (N, S, n), handle): the predicted node states and what
+            ``jacobian`` needs.
+        jacobian: handle -> ∂z/∂θ (N, S, n, K).
+        moments: the moment map (``mean``, ``deviations`` over the member axis).
+        cost: the tracking cost (Q diag (n,), R diag (m,), ρ', terminal factor).
+        reference: (N, n) r at t_{k+1..k+N}.
+        r_half: R½ (n_r, K), the input residual r_v = R½ θ.
+        constraints: the chance constraints (rows C (q, n)).
+        hessian_cache: a dict the model may keep the last ActiveSetQP in, keyed by the
+            Jacobian's identity (an affine map hands out one read-only gain).
+    """
+
+    def __init__(self, nodes: Callable[[np.ndarray], tuple[np.ndarray, Any]],
+                 jacobian: Callable[[Any], np.ndarray], moments: Any, cost: TrackingCost,
+                 reference: np.ndarray, r_half: np.ndarray, constraints: ChanceConstraints,
+                 hessian_cache: dict | None = None) -> None:
+        self._nodes, self._jacobian, self.moments = nodes, jacobian, moments
+        self.reference = np.asarray(reference, dtype=np.float64)
+        n_steps, n = self.reference.shape
+        w = cost.time_weights(n_steps)
+        q = np.broadcast_to(np.asarray(cost.state_weight, dtype=np.float64), (n,))
+        self.scale_mean = np.sqrt(w[:, None] * q[None, :])  # (N, n)
+        self.scale_dev = np.sqrt(cost.variance_weight) * self.scale_mean
+        self.r_half = np.asarray(r_half, dtype=np.float64)
+        self.constraints = constraints
+        self.c_rows = np.atleast_2d(np.asarray(constraints.rows, dtype=np.float64))
+        self._cache = {} if hessian_cache is None else hessian_cache
+
+    def evaluate(self, theta: np.ndarray) -> SQPPoint:
+        """J and g at θ (K,) (one forward prediction)."""
+        z, handle = self._nodes(theta)
+        mean, dev = self.moments.mean(z), self.moments.deviations(z)
+        res_mean = self.scale_mean * (mean - self.reference)
+        res_dev = self.scale_dev[:, None, :] * dev
+        res_v = self.r_half @ theta
+        value = float(np.sum(res_mean**2) + np.sum(res_dev**2) + res_v @ res_v)
+        g, _, dg_dev = self.constraints.evaluate(mean @ self.c_rows.T, dev @ self.c_rows.T)
+        return SQPPoint(theta, value, g.reshape(-1),
+                        data=(handle, res_mean, res_dev, res_v, dg_dev))
+
+    def linearize(self, point: SQPPoint) -> SQPPoint:
+        """Fill ∇J (K,), G (p, K) and the QP of H (K, K) at an evaluated point."""
+        handle, res_mean, res_dev, res_v, dg_dev = point.data
+        jac = self._jacobian(handle)                                   # (N, S, n, K)
+        jt = np.moveaxis(jac, -1, 1)                                   # (N, K, S, n)
+        mean_gain = np.moveaxis(self.moments.mean(jt), 1, -1)          # (N, n, K)
+        dev_gain = np.moveaxis(self.moments.deviations(jt), 1, -1)     # (N, n_dev, n, K)
+        k = jac.shape[-1]
+        a = np.vstack([(self.scale_mean[:, :, None] * mean_gain).reshape(-1, k),
+                       (self.scale_dev[:, None, :, None] * dev_gain).reshape(-1, k),
+                       self.r_half])
+        r = np.concatenate([res_mean.reshape(-1), res_dev.reshape(-1), res_v])
+        point.gradient = 2.0 * (a.T @ r)
+        cached = self._cache.get("qp")
+        if cached is not None and cached[0] is jac:
+            point.qp = cached[1]
+        else:
+            point.qp = ActiveSetQP(2.0 * (a.T @ a))
+            if not jac.flags.writeable:  # only a read-only Jacobian is safe to key by identity
+                self._cache["qp"] = (jac, point.qp)
+        k_mean = np.einsum("qn,ink->iqk", self.c_rows, mean_gain)      # (N, q, K)
+        k_dev = np.einsum("qn,iank->iaqk", self.c_rows, dev_gain)      # (N, n_dev, q, K)
+        point.jacobian = (k_mean + np.einsum("iaq,iaqk->iqk", dg_dev, k_dev)).reshape(-1, k)
+        return point
+
+
+def _violation(rows: np.ndarray) -> float:
+    return float(np.sum(np.maximum(rows, 0.0)))
+
+
+def _solve_subproblem(point: SQPPoint, lower: np.ndarray, upper: np.ndarray, penalty: float,
+                      working_set: np.ndarray | None, max_qp_iter: int | None
+                      ) -> tuple[np.ndarray, np.ndarray, ActiveSetQPResult, bool]:
+    """(d (K,), λ (p,), the QP result, softened) of one SQP iteration."""
+    assert point.qp is not None and point.gradient is not None and point.jacobian is not None
+    lo, hi = lower - point.theta, upper - point.theta
+    res = point.qp.solve(point.gradient, lo, hi, point.jacobian, -point.rows, working_set,
+                         max_qp_iter)
+    if res.optimal:
+        return res.x, res.multipliers, res, False
+    k, p = point.theta.size, point.rows.size
+    h_y, g_y, l_y, u_y, a_y = soften(point.qp.hessian, point.gradient, lo, hi, point.jacobian,
+                                     penalty)
+    soft = ActiveSetQP(h_y).solve(g_y, l_y, u_y, a_y, -point.rows, None,
+                                  None if max_qp_iter is None else 4 * max_qp_iter)
+    # the soft problem's bounds are indexed over (x, s): map x's back, drop the slacks'
+    ws = soft.working_set
+    n_y = k + p
+    mapped = np.concatenate([ws[ws < p],
+                             ws[(ws >= p) & (ws < p + k)],
+                             ws[(ws >= p + n_y) & (ws < p + n_y + k)] - n_y + k])
+    soft_res = ActiveSetQPResult(soft.x[:k], soft.multipliers, soft.bound_multipliers[:k],
+                                 mapped.astype(np.int64), res.iterations + soft.iterations,
+                                 soft.status)
+    if not soft.optimal:
+        raise np.linalg.LinAlgError(f"soft QP: {soft.status}")
+    return soft.x[:k], soft.multipliers, soft_res, True
+
+
+def sqp_solve(model: CallbackModel | JacobianModel, theta0: np.ndarray, lower: np.ndarray,
+              upper: np.ndarray, *, penalty: float, tol: float, max_iter: int,
+              working_set: np.ndarray | None = None, max_qp_iter: int | None = None
+              ) -> SQPResult:
+    """The SQP update of the module docstring from the warm start θ₀ (K,).
+
+    Args:
+        model: :class:`CallbackModel` or :class:`JacobianModel`.
+        theta0: θ₀ (K,), clipped into the box.
+        lower, upper: bounds l, u (K,).
+        penalty: ρ > 0 of the soft QP (``smpc.slack_penalty``).
+        tol: stop when the predicted merit decrease is below tol·max(|J|, 1).
+        max_iter: SQP iterations at most.
+        working_set: the first QP's warm working set (|W|,) (e.g. :func:`shift_working_set`
+            of the previous update's).
+        max_qp_iter: dual steps per QP (default that of the active-set solver).
+
+    Returns:
+        :class:`SQPResult`. Raises ``numpy.linalg.LinAlgError`` only if the soft QP, which
+        is always feasible, also fails (the controller then applies the shifted plan).
+    """
+    theta = np.clip(np.asarray(theta0, dtype=np.float64), lower, upper)
+    point = model.linearize(model.evaluate(theta))
+    mu, softened, qp_iterations, nit = 0.0, 0, 0, 0
+    message, success = "iteration limit", False
+    ws = working_set
+    for iteration in range(1, max_iter + 1):
+        nit = iteration
+        d, lam, qp_res, soft = _solve_subproblem(point, lower, upper, penalty, ws, max_qp_iter)
+        softened += soft
+        qp_iterations += qp_res.iterations
+        ws = qp_res.working_set
+        mu = max(mu, 1.1 * float(np.max(lam, initial=0.0)))
+        viol = _violation(point.rows)
+        assert point.gradient is not None and point.jacobian is not None
+        slope = float(point.gradient @ d) + mu * (_violation(point.rows + point.jacobian @ d)
+                                                  - viol)
+        if -slope <= tol * max(abs(point.value), 1.0):
+            message, success = "converged", True
+            break
+        merit = point.value + mu * viol
+        alpha, trial = 1.0, None
+        for _ in range(MAX_HALVINGS):
+            candidate = model.evaluate(np.clip(point.theta + alpha * d, lower, upper))
+            if candidate.value + mu * _violation(candidate.rows) <= merit + ARMIJO * alpha * slope:
+                trial = candidate
+                break
+            alpha *= 0.5
+        if trial is None:
+            message = "line search failed"  # no merit decrease along d (round-off or Maratos)
+            break
+        point = model.linearize(trial)
+    max_violation = float(np.max(point.rows, initial=0.0))
+    return SQPResult(point.theta.copy(), point.value, nit, qp_iterations, softened,
+                     max_violation > 1e-8, success, message,
+                     np.asarray(ws if ws is not None else [], dtype=np.int64), max_violation)
+
+
+def shift_working_set(working_set: np.ndarray, n_rows_old: int, k_old: int, n_rows: int, k: int,
+                      row_shift: int, move_shift: int) -> np.ndarray:
+    """A working set (|W|,) of [G; I; −I] moved on by an update: rows j -> j − ``row_shift``,
+    moves i -> i − ``move_shift``, those that leave the horizon dropped, re-indexed for the
+    new sizes (p = ``n_rows``, K = ``k``) -> (|W'|,)."""
+    ws = np.asarray(working_set, dtype=np.int64).reshape(-1)
+    rows = ws[ws < n_rows_old] - row_shift
+    upper = ws[(ws >= n_rows_old) & (ws < n_rows_old + k_old)] - n_rows_old - move_shift
+    lower = ws[ws >= n_rows_old + k_old] - n_rows_old - k_old - move_shift
+    rows = rows[(rows >= 0) & (rows < n_rows)]
+    upper = upper[(upper >= 0) & (upper < k)]
+    lower = lower[(lower >= 0) & (lower < k)]
+    return np.concatenate([rows, n_rows + upper, n_rows + k + lower]).astype(np.int64)
