@@ -395,11 +395,23 @@ class LinearizedRollout:
         return self._npd["flux_of"](gp * self._npd["to_u"](dw))
 
     def jvp(self, dv: np.ndarray) -> np.ndarray:
-        """dv (D, N, m) directions -> dz (D, N, S, n), the exact ∂z/∂v · dv of each."""
+        """dv (D, N, m) directions -> dz (D, N, S, n), the exact ∂z/∂v · dv of each.
+
+        Causality: a direction is zero before its first non-zero step and so is its tangent;
+        where the directions are sorted by that step (the unit inputs in step-major order:
+        the whole Jacobian), step i is taken only for the directions that have started
+        (bitwise the same tangents, about half the work for the whole Jacobian).
+        """
         dv = np.asarray(dv, dtype=np.float64)
         npd = self._npd
         df_all = dv @ npd["shapes_hat"]  # (D, N, nk)
         n_dir, n_steps = dv.shape[0], dv.shape[1]
+        started = np.any(dv != 0.0, axis=2)  # (D, N)
+        first = np.where(started.any(axis=1), started.argmax(axis=1), n_steps)
+        if np.all(np.diff(first) >= 0):
+            n_active = np.searchsorted(first, np.arange(n_steps), side="right")  # (N,)
+        else:
+            n_active = np.full(n_steps, n_dir)
         ds = np.zeros((n_dir, self.map.n_members, self._n // 2 + 1), dtype=np.complex128)
         out = np.empty((n_dir, n_steps, *ds.shape[1:]), dtype=np.complex128)
         if self.map.scheme == "euler":
@@ -417,16 +429,22 @@ class LinearizedRollout:
         half_h, h6 = 0.5 * self.map._h, self.map._h / 6.0
         substeps = range(self.map.substeps)
         for i in range(n_steps):
-            df, gp = df_all[:, i, None, :], self._gp[i]
+            active = int(n_active[i])
+            out[active:, i] = 0.0
+            if not active:
+                continue
+            df, gp = df_all[:active, i, None, :], self._gp[i]
+            da = ds[:active]
             for p in substeps:
                 g = gp[p]
-                dk1 = flux_of(g[0] * to_u(ds)) + df
-                dk2 = flux_of(g[1] * to_u(e2 * (ds + half_h * dk1))) + df
-                dk3 = flux_of(g[2] * to_u(e2 * ds + half_h * dk2)) + df
-                eds = e * ds
+                dk1 = flux_of(g[0] * to_u(da)) + df
+                dk2 = flux_of(g[1] * to_u(e2 * (da + half_h * dk1))) + df
+                dk3 = flux_of(g[2] * to_u(e2 * da + half_h * dk2)) + df
+                eds = e * da
                 dk4 = flux_of(g[3] * to_u(eds + he2 * dk3)) + df
-                ds = eds + h6 * (e * dk1 + two_e2 * (dk2 + dk3) + dk4)
-            out[:, i] = ds
+                da = eds + h6 * (e * dk1 + two_e2 * (dk2 + dk3) + dk4)
+            ds[:active] = da
+            out[:active, i] = da
         return irfft_small(out, self._n)
 
     # -- adjoint ------------------------------------------------------------------------
@@ -434,12 +452,14 @@ class LinearizedRollout:
         return self._npd["adj_out"](gp * self._npd["adj_in"](g))
 
     def vjp(self, g: np.ndarray) -> np.ndarray:
-        """g (N, S, n) cotangent of :attr:`states` -> (∂z/∂v)ᵀ g (N, m), exactly."""
+        """g (N, S, n) cotangent of :attr:`states` -> (∂z/∂v)ᵀ g (N, m), exactly; or a batch
+        of B cotangents g (N, B, S, n) -> (N, B, m) in one adjoint rollout."""
         g = np.asarray(g, dtype=np.float64)
         npd, h = self._npd, self.map._h
         n_steps = g.shape[0]
-        sbar = np.zeros((self.map.n_members, self._n // 2 + 1), dtype=np.complex128)
-        fbar = np.zeros((n_steps, self._n // 2 + 1), dtype=np.complex128)
+        batch = g.shape[1:-2]
+        sbar = np.zeros((*batch, self.map.n_members, self._n // 2 + 1), dtype=np.complex128)
+        fbar = np.zeros((n_steps, *batch, self._n // 2 + 1), dtype=np.complex128)
         g_hat = (npd["c"] / self._n) * rfft_small(g)
         if self.map.scheme == "euler":
             lin_t = np.conj(npd["L"])
@@ -450,7 +470,7 @@ class LinearizedRollout:
                 for p in range(self.map.substeps - 1, -1, -1):
                     fb = fb + h * sbar
                     sbar = sbar + h * lin_t * sbar + self._nl_t(gp[p, 0], h * sbar)
-                fbar[i] = fb.sum(axis=0)
+                fbar[i] = fb.sum(axis=-2)
             return np.real(fbar @ np.conj(npd["shapes_hat"]).T)
         # IF-RK4: the adjoint of _step (reverse stage order), constants bound to locals
         adj_in, adj_out = npd["adj_in"], npd["adj_out"]
@@ -458,8 +478,11 @@ class LinearizedRollout:
         h6ce, h3ce2, hce2, h2ce2 = npd["h6ceE"], npd["h3ceE2"], npd["hceE2"], npd["h2ceE2"]
         h6, half_h = h / 6.0, 0.5 * h
         substeps = range(self.map.substeps - 1, -1, -1)
+        n_active = self._adjoint_prefix(g)
+        full = sbar
         for i in range(n_steps - 1, -1, -1):
-            sbar = sbar + g_hat[i]
+            cut = slice(None) if n_active is None else slice(0, int(n_active[i]))
+            sbar = full[cut] + g_hat[i][cut]
             gp = self._gp[i]
             fb = None
             for p in substeps:
@@ -480,5 +503,23 @@ class LinearizedRollout:
                 stage = k1b + k2b + k3b + k4b
                 fb = stage if fb is None else fb + stage
                 sbar = sb
-            fbar[i] = fb.sum(axis=0)
+            fbar[i][cut] = fb.sum(axis=-2)
+            if n_active is None:
+                full = sbar
+            else:
+                full[cut] = sbar
         return np.real(fbar @ np.conj(npd["shapes_hat"]).T)
+
+    @staticmethod
+    def _adjoint_prefix(g: np.ndarray) -> np.ndarray | None:
+        """For a batch g (N, B, S, n) ordered by its last non-zero step, descending: the
+        number of batch members still non-zero at each step (N,) (an adjoint is zero after
+        its cotangent's last step, so the reverse sweep takes only those); else None."""
+        if g.ndim != 4:
+            return None
+        nonzero = np.any(g != 0.0, axis=(2, 3))  # (N, B)
+        n_steps = g.shape[0]
+        last = np.where(nonzero.any(axis=0), n_steps - 1 - nonzero[::-1].argmax(axis=0), -1)
+        if not np.all(np.diff(last) <= 0):
+            return None
+        return np.array([int(np.sum(last >= i)) for i in range(n_steps)])

@@ -58,7 +58,13 @@ from pinnpce.smpc.predictor import (
 )
 from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
 from pinnpce.smpc.projected_newton import projected_newton
-from pinnpce.smpc.sqp import CallbackModel, JacobianModel, shift_working_set, sqp_solve
+from pinnpce.smpc.sqp import (
+    AdjointModel,
+    CallbackModel,
+    JacobianModel,
+    shift_working_set,
+    sqp_solve,
+)
 
 __all__ = ["GradientController", "OPTIMIZERS", "CONSTRAINED_OPTIMIZERS"]
 
@@ -66,6 +72,10 @@ __all__ = ["GradientController", "OPTIMIZERS", "CONSTRAINED_OPTIMIZERS"]
 OPTIMIZERS = ("auto", "lbfgsb", "gauss_newton", "newton")
 #: ``smpc.constrained_optimizer`` choices of the update with chance constraints
 CONSTRAINED_OPTIMIZERS = ("sqp", "slsqp")
+#: the SQP's QP Hessian on the discretized map: "gauss_newton" (exact, one batched tangent
+#: rollout of K directions per iteration) or "linear_part" (the fixed exact Gauss–Newton
+#: Hessian of the map's linear part; ∇J and G by one batched adjoint rollout)
+SQP_DISCRETIZED_HESSIAN = "linear_part"
 
 logger = logging.getLogger(__name__)
 
@@ -394,6 +404,15 @@ class GradientController(HorizonController):
 
             def jacobian(lin: object) -> np.ndarray:
                 return np.moveaxis(lin.jvp(directions), 0, -1)  # (N, S, n, K)
+
+            if SQP_DISCRETIZED_HESSIAN == "linear_part":
+                if self._linear_hessian is None:
+                    self._linear_hessian = LinearPartHessian(step_map.linear_step())
+                h_lin = b.T @ self._linear_hessian.hessian(n_steps, self.cost,
+                                                           self.predictor.moments) @ b
+                return AdjointModel(nodes, lambda lin, cot: lin.vjp(cot), ActiveSetQP(h_lin), b,
+                                    self.predictor.moments, self.cost, reference, r_half,
+                                    self.constraints)
         else:
             offset, gain = step_map.affine(n_steps)
             gain_b = gain @ b  # (N, S, n, K)

@@ -7,8 +7,11 @@ chance constraint eq. smpc_chance_tightened is a second-order cone constraint,
     C_j μ_i(θ) + Φ⁻¹(1 − δ_j) ‖(C_j d_{α,i}(θ))_α‖₂ + ‖C_j‖ ε_P − b_j ≤ s_{ij},
 
 so one update is a QP/SOCP solved by cvxpy with the solver named explicitly
-(CLARABEL by default; OSQP only without cone constraints), or, with input bounds only,
-the condensed problem by the numpy active-set method of :mod:`pinnpce.smpc.box_qp`.
+(CLARABEL, OSQP only without cone constraints, SCS), or (``dense``, the default) the
+condensed problem in numpy: with input bounds only by the active-set method of
+:mod:`pinnpce.smpc.box_qp`, with a chance constraint by SQP passes over the dual
+active-set method of :mod:`pinnpce.smpc.active_set_qp` (exact in one pass for the
+linear ``pce`` rows; the cone rows of ``gaussian``/``cantelli`` are linearised).
 The problem is compiled once (cvxpy DPP parameters for everything that depends on the
 current state) and re-solved with new parameter values at every update. Slacks s ≥ 0
 carry the penalty ``slack_penalty``·Σs; a failed solve applies the shifted previous plan.
@@ -22,6 +25,7 @@ import warnings
 
 import numpy as np
 
+from pinnpce.smpc.active_set_qp import ActiveSetQP
 from pinnpce.smpc.box_qp import BoxQP
 from pinnpce.smpc.controller import (
     HorizonController,
@@ -33,6 +37,7 @@ from pinnpce.smpc.controller import (
 )
 from pinnpce.smpc.predictor import AffineMap, AffineOffsetMap, MomentPredictor
 from pinnpce.smpc.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
+from pinnpce.smpc.sqp import AffineMomentsModel, shift_working_set, sqp_solve
 
 __all__ = ["QPController", "QP_SOLVERS", "DenseUpdate"]
 
@@ -54,8 +59,10 @@ class QPController(HorizonController):
         blocking: move blocking (N_c free moves).
         constraints: tightened chance constraints or ``None``.
         solver: one of :data:`QP_SOLVERS`: a cvxpy solver, or ``dense``: the condensed
-            problem solved by :class:`pinnpce.smpc.box_qp.BoxQP` in numpy when there
-            is no chance constraint (bounds only); with one, CLARABEL.
+            problem in numpy, by :class:`pinnpce.smpc.box_qp.BoxQP` when there is no
+            chance constraint (bounds only), with one by the SQP of
+            :meth:`_dense_constrained` (the dual active-set method of
+            :mod:`pinnpce.smpc.active_set_qp`).
         slack_penalty: weight of Σ s in the cost (exact penalty of the softened constraints).
         per_move_penalty: charge R once per free move θ_c instead of once per horizon step
             (the paper's eq. NS_SMPC_cost charges every step: λ_a a_{k+min(i−1, N_c−1)}²).
@@ -96,6 +103,24 @@ class QPController(HorizonController):
         self._compiled: dict[int, dict] = {}
         self._gain_moments: dict[int, tuple] = {}  # n_steps -> (gain, mean, dev, blocking)
         self.n_builds = 0  # cvxpy problems built (and canonicalised) so far
+        self._dense_sqp: dict[int, tuple] = {}  # n_steps -> (mean gain, dev gain, ActiveSetQP)
+        self._dense_ws: tuple | None = None  # (time index, p, K, working set) of the last one
+
+    def _dense_constrained(self, reference: np.ndarray, warm: np.ndarray | None, start: float,
+                           n_steps: int) -> SolveResult:
+        """``qp_solver: dense`` with a chance constraint: the condensed problem by the SQP of
+        :mod:`pinnpce.smpc.sqp` on its exact quadratic cost (H = 2 AᵀA, factorised once while
+        the gains hold) and the tightened rows linearised at the plan, each QP by the
+        warm-started dual active-set method (:mod:`pinnpce.smpc.active_set_qp`); the
+        ``pce`` rows are linear with the back-off's weights fixed, so the first pass solves
+        the update and the second confirms the weights (the cvxpy route re-solves up to 3
+        times for the same). An infeasible QP is solved in the soft form with
+        ``slack_penalty`` (the cvxpy slacks' penalty) and counted (``qp_softened``,
+        status ``softened`` where the plan violates a row).
+
+        ``reference`` (N', n), N' ≥ N; ``warm`` (N'', m) the previous plan or None.
+        """
+        return _dense_constrained_update(self, reference, warm, start, n_steps)
 
     # -- linear algebra of the affine prediction ------------------------------------------
     def _affine_moments(self, n_steps: int) -> tuple[np.ndarray, ...]:
@@ -203,6 +228,8 @@ class QPController(HorizonController):
         """
         start = time.perf_counter()
         n_steps = self.horizon_now()
+        if self.solver == "dense" and self.constraints is not None:
+            return self._dense_constrained(reference, warm, start, n_steps)
         built = self._compiled.get(n_steps)
         if built is not None and "dense" in built and built["dense"].holds():
             return built["dense"].update(reference, warm, start)
@@ -410,6 +437,72 @@ class DenseUpdate:
         moves[:n] = plan[:n]
         moves[n:] = plan[n - 1]
         return self.start
+
+
+def _dense_constrained_update(qp: QPController, reference: np.ndarray,
+                              warm: np.ndarray | None, start: float, n_steps: int
+                              ) -> SolveResult:
+    """The chance-constrained update of ``qp_solver: dense`` (see
+    :meth:`QPController._dense_constrained`)."""
+    reference = np.asarray(reference, dtype=np.float64)[:n_steps]
+    mean0, mean_gain, dev0, dev_gain, b = qp._affine_moments(n_steps)
+    _, _, _, _, r_half = qp._condensed(n_steps, mean_gain, dev_gain, b)
+    constraints = qp.constraints
+    assert constraints is not None
+    cached = qp._dense_sqp.get(n_steps)
+    hold = cached is not None and cached[0] is mean_gain and cached[1] is dev_gain
+    qp_obj = cached[2] if hold else None
+    if qp_obj is None:
+        qp_obj = ActiveSetQP(np.eye(b.shape[1]))  # replaced below by the model's H
+    model = AffineMomentsModel(mean0, mean_gain, dev0, dev_gain, qp_obj, qp.cost, reference,
+                               r_half, constraints)
+    if not hold:
+        model.qp = ActiveSetQP(model.hessian())
+        if not mean_gain.flags.writeable and not dev_gain.flags.writeable:
+            qp._dense_sqp[n_steps] = (mean_gain, dev_gain, model.qp)
+    n_moves = b.shape[1] // qp.m
+    theta0 = warm_moves(warm, n_moves, qp.m, qp.inputs).reshape(-1)
+    lower = np.tile(np.atleast_1d(qp.inputs.lower), n_moves)
+    upper = np.tile(np.atleast_1d(qp.inputs.upper), n_moves)
+    n_rows, now = n_steps * constraints.n_rows, int(qp.predictor.map.time_index)
+    working_set = None
+    if qp._dense_ws is not None and now >= qp._dense_ws[0]:
+        then, rows_then, k_then, ws = qp._dense_ws
+        blocked = n_moves < n_steps
+        working_set = shift_working_set(ws, rows_then, k_then, n_rows, theta0.size,
+                                        (now - then) * constraints.n_rows,
+                                        0 if blocked else (now - then) * qp.m)
+    try:
+        res = sqp_solve(model, theta0, lower, upper, penalty=qp.slack_penalty,
+                        tol=_DENSE_SQP_TOL, max_iter=_DENSE_SQP_MAX_ITER,
+                        working_set=working_set)
+    except (ValueError, np.linalg.LinAlgError) as err:
+        logger.warning("dense constrained QP failed (%s): applying the shifted previous plan",
+                       err)
+        res = None
+    if res is not None and np.all(np.isfinite(res.x)):
+        qp._dense_ws = (now, n_rows, theta0.size, res.working_set)
+        v = moves_to_inputs(qp.inputs.clip(res.x.reshape(-1, qp.m)), qp.blocking, n_steps,
+                            qp.m)
+        status = "softened" if res.infeasible else "optimal" if res.success else \
+            f"stopped: {res.message}"
+        if res.softened:
+            logger.info("dense QP at k = %d: %d QP(s) infeasible, solved in soft form", now,
+                        res.softened)
+    else:
+        v = moves_to_inputs(warm_moves(warm, n_steps, qp.m, qp.inputs), MoveBlocking(),
+                            n_steps, qp.m)
+        status = "fallback"
+    cost, slack_max = evaluate_plan(qp.predictor, qp.cost, constraints, v, reference)
+    return SolveResult(v, cost, status, time.perf_counter() - start, slack_max,
+                       res.nit if res is not None else 0, 0,
+                       res.softened if res is not None else 0)
+
+
+#: SQP passes and stopping tolerance of the dense constrained update (the QP is exact for
+#: linear rows: the first pass solves it, the second confirms the back-off's weights)
+_DENSE_SQP_MAX_ITER = 20
+_DENSE_SQP_TOL = 1e-12
 
 
 def _set_gains(built: dict, n_steps: int, mean_gain: np.ndarray, dev_gain: np.ndarray,

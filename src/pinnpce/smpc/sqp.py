@@ -38,7 +38,8 @@ import numpy as np
 from pinnpce.smpc.active_set_qp import ActiveSetQP, ActiveSetQPResult, soften
 from pinnpce.smpc.problem import ChanceConstraints, TrackingCost
 
-__all__ = ["SQPPoint", "SQPResult", "CallbackModel", "JacobianModel", "sqp_solve",
+__all__ = ["SQPPoint", "SQPResult", "CallbackModel", "JacobianModel", "AdjointModel",
+           "AffineMomentsModel", "sqp_solve",
            "shift_working_set"]
 
 #: Armijo constant and the most step halvings of the line search
@@ -193,6 +194,119 @@ class JacobianModel:
         k_dev = np.einsum("qn,iank->iaqk", self.c_rows, dev_gain)      # (N, n_dev, q, K)
         point.jacobian = (k_mean + np.einsum("iaq,iaqk->iqk", dg_dev, k_dev)).reshape(-1, k)
         return point
+
+
+class AdjointModel(JacobianModel):
+    """:class:`JacobianModel` with a fixed Hessian and ∇J, G from one batched adjoint rollout.
+
+    For a map whose full node-state Jacobian costs K tangent rollouts (the discretized
+    map): the QP's H is a fixed positive definite matrix (the exact Gauss–Newton Hessian
+    of the map's linear part, :class:`~pinnpce.smpc.gauss_newton.LinearPartHessian`), and
+    the cost gradient and the p = N·q constraint rows' gradients are the exact
+    vector–Jacobian products of 1 + p cotangents (N, 1 + p, S, n), one adjoint rollout.
+    The SQP then converges to the same KKT point (exact ∇J and G), in more iterations of
+    lower cost.
+
+    Args:
+        nodes: θ (K,) -> (z (N, S, n), handle) as :class:`JacobianModel`.
+        adjoint: (handle, cotangents (N, B, S, n)) -> (N, B, m) the batched VJP in v.
+        hessian: the QP of H (K, K).
+        blocking: B (N·m, K) with vec(v) = B θ.
+        moments, cost, reference, r_half, constraints: as :class:`JacobianModel`.
+    """
+
+    def __init__(self, nodes: Callable[[np.ndarray], tuple[np.ndarray, Any]],
+                 adjoint: Callable[[Any, np.ndarray], np.ndarray], hessian: ActiveSetQP,
+                 blocking: np.ndarray, moments: Any, cost: TrackingCost,
+                 reference: np.ndarray, r_half: np.ndarray,
+                 constraints: ChanceConstraints) -> None:
+        super().__init__(nodes, lambda _: np.zeros(0), moments, cost, reference, r_half,
+                         constraints)
+        self._adjoint, self.qp, self.blocking = adjoint, hessian, np.asarray(blocking)
+
+    def linearize(self, point: SQPPoint) -> SQPPoint:
+        """Fill ∇J (K,), G (p, K) (one batched adjoint) and the fixed QP at a point."""
+        handle, res_mean, res_dev, res_v, dg_dev = point.data
+        n_steps, n_rows = dg_dev.shape[0], dg_dev.shape[2]
+        z_cost = (self.moments.mean_adjoint(2.0 * self.scale_mean * res_mean)
+                  + self.moments.deviations_adjoint(2.0 * self.scale_dev[:, None, :] * res_dev))
+        weights = (self.moments.mean_adjoint(np.ones((n_steps, n_rows)))
+                   + self.moments.deviations_adjoint(dg_dev))               # (N, S, q)
+        n_members, n = z_cost.shape[1], z_cost.shape[2]
+        # batch: the cost, then the rows of the last step first (ordered by last non-zero
+        # step, descending: the adjoint sweep skips those not started)
+        cot = np.zeros((n_steps, 1 + n_steps * n_rows, n_members, n))
+        cot[:, 0] = z_cost
+        steps = np.arange(n_steps)
+        for r in range(n_rows):
+            cot[steps, 1 + (n_steps - 1 - steps) * n_rows + r] = (weights[:, :, r, None]
+                                                                  * self.c_rows[r])
+        out = self._adjoint(handle, cot)                                     # (N, B, m)
+        b = self.blocking
+        point.gradient = b.T @ out[:, 0].reshape(-1) + 2.0 * (self.r_half.T @ res_v)
+        rows_out = out[:, 1:].reshape(n_steps, n_steps, n_rows, -1)[:, ::-1]  # by step i
+        rows_v = np.moveaxis(rows_out, 0, 2).reshape(n_steps * n_rows, -1)  # (p, N·m)
+        point.jacobian = rows_v @ b
+        point.qp = self.qp
+        return point
+
+
+class AffineMomentsModel(JacobianModel):
+    """:class:`JacobianModel` of a map affine in θ, given its moments' offsets and gains.
+
+    μ(θ) = μ₀ + M θ, d(θ) = d₀ + D θ (the condensed data of
+    :class:`~pinnpce.smpc.qp_controller.QPController`); J = ‖r‖² is then exactly quadratic
+    and H = 2 AᵀA exact, A the stacked residual gains; only the back-off's linear
+    weights (``pce``) or its curvature (``gaussian``, ``cantelli``) are re-linearised.
+
+    Args:
+        mean0: μ₀ (N, n); mean_gain: M (N, n, K); dev0: d₀ (N, n_dev, n);
+        dev_gain: D (N, n_dev, n, K); qp: the QP of H = 2 AᵀA (K, K) (kept by the caller
+        while the gains hold); cost, reference (N, n), r_half (n_r, K), constraints: as
+        :class:`JacobianModel`.
+    """
+
+    def __init__(self, mean0: np.ndarray, mean_gain: np.ndarray, dev0: np.ndarray,
+                 dev_gain: np.ndarray, qp: ActiveSetQP, cost: TrackingCost,
+                 reference: np.ndarray, r_half: np.ndarray,
+                 constraints: ChanceConstraints) -> None:
+        super().__init__(lambda th: (th, None), lambda _: np.zeros(0), None, cost, reference,
+                         r_half, constraints)
+        self.mean0, self.mean_gain, self.dev0, self.dev_gain = mean0, mean_gain, dev0, dev_gain
+        self.qp = qp
+        self.k_mean = np.einsum("qn,ink->iqk", self.c_rows, mean_gain)    # (N, q, K)
+        self.k_dev = np.einsum("qn,iank->iaqk", self.c_rows, dev_gain)    # (N, n_dev, q, K)
+        k = mean_gain.shape[-1]
+        self._a = np.vstack([(self.scale_mean[:, :, None] * mean_gain).reshape(-1, k),
+                             (self.scale_dev[:, None, :, None] * dev_gain).reshape(-1, k),
+                             self.r_half])
+
+    def evaluate(self, theta: np.ndarray) -> SQPPoint:
+        """J and g at θ (K,)."""
+        mean = self.mean0 + self.mean_gain @ theta
+        dev = self.dev0 + self.dev_gain @ theta
+        res_mean = self.scale_mean * (mean - self.reference)
+        res_dev = self.scale_dev[:, None, :] * dev
+        res_v = self.r_half @ theta
+        value = float(np.sum(res_mean**2) + np.sum(res_dev**2) + res_v @ res_v)
+        g, _, dg_dev = self.constraints.evaluate(mean @ self.c_rows.T, dev @ self.c_rows.T)
+        return SQPPoint(theta, value, g.reshape(-1), data=(None, res_mean, res_dev, res_v,
+                                                           dg_dev))
+
+    def linearize(self, point: SQPPoint) -> SQPPoint:
+        """Fill ∇J (K,), G (p, K) and the (fixed) QP at an evaluated point."""
+        _, res_mean, res_dev, res_v, dg_dev = point.data
+        r = np.concatenate([res_mean.reshape(-1), res_dev.reshape(-1), res_v])
+        point.gradient = 2.0 * (self._a.T @ r)
+        k = self.mean_gain.shape[-1]
+        point.jacobian = (self.k_mean + np.einsum("iaq,iaqk->iqk", dg_dev, self.k_dev)
+                          ).reshape(-1, k)
+        point.qp = self.qp
+        return point
+
+    def hessian(self) -> np.ndarray:
+        """H = 2 AᵀA (K, K) of the exact quadratic cost."""
+        return 2.0 * (self._a.T @ self._a)
 
 
 def _violation(rows: np.ndarray) -> float:
