@@ -33,7 +33,7 @@ from pinnpce.smpc.gradient_controller import GradientController
 from pinnpce.smpc.qp_controller import QPController
 
 __all__ = ["ClosedLoopResult", "run_closed_loop", "closed_loop_cost", "best_open_loop",
-           "fallback_count"]
+           "fallback_count", "softened_count"]
 
 logger = logging.getLogger(__name__)
 
@@ -244,3 +244,9 @@ def best_open_loop(
 def fallback_count(result: Any) -> int:
     """Number of updates of one closed loop whose solve failed (status ``"fallback"``)."""
     return sum(status == "fallback" for status in result.statuses)
+
+
+def softened_count(result: Any) -> int:
+    """Number of updates of one closed loop whose plan is the soft (exact-penalty) QP's:
+    no input met the chance rows (status ``"softened"``)."""
+    return sum(status == "softened" for status in result.statuses)

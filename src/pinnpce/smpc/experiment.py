@@ -42,6 +42,7 @@ from pinnpce.smpc.closed_loop import (
     best_open_loop,
     closed_loop_cost,
     fallback_count,
+    softened_count,
     run_closed_loop,
 )
 from pinnpce.smpc.closed_loop_artifact import CONSTRAINED_SUFFIX, delta_sweep_arrays
@@ -338,7 +339,8 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     ``control_min``/``control_max``, ``n_updates`` (of the controlled loop), ``n_fallback``
     (failed solves replaced by the shifted previous plan, over every closed loop of the
     experiment, δ sweep included) with ``n_fallback_controlled``/``_tightened``/``_untightened``
-    (and ``n_fallback_delta_sweep``: the sweep's own loops); with a δ sweep
+    (and ``n_fallback_delta_sweep``: the sweep's own loops), ``n_softened`` (updates of those
+    loops whose plan is the soft exact-penalty QP's: no input met the chance rows); with a δ sweep
     ``delta_sweep_max_excess`` = max over the swept δ_i of (violation_rate(δ_i) − δ_i)
     (≤ 0: every swept risk level held on the true draws); with a chance
     constraint ``violation_rate`` (tightened) and ``violation_rate_untightened``
@@ -428,6 +430,8 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
         out["delta_sweep_max_excess"] = float(np.max(sweep["violation_rate"] - sweep["deltas"]))
     for label, result in exp.constrained.items():
         out[f"n_fallback_{label}"] = float(fallback_count(result))
+    out["n_softened"] = float(sum(softened_count(result) for result in
+                                  [cl, *exp.constrained.values(), *sweep_runs]))
     constraints = exp.setup.constraints
     if constraints is not None and exp.constrained:
         out.update(chance_setting_metrics(constraints))

@@ -87,6 +87,11 @@ class BatchRun:
         """Updates whose solve failed (status ``"fallback"``), over every plant."""
         return sum(status == "fallback" for status in self.statuses())
 
+    def n_softened(self) -> int:
+        """Updates whose plan is the soft (exact-penalty) QP's because the chance rows could
+        not be met (status ``"softened"``, :mod:`pinnpce.smpc.active_set_qp`), every plant."""
+        return sum(status == "softened" for status in self.statuses())
+
 
 @dataclass
 class MeasuredExperiment(PlantBatchViews):

@@ -169,7 +169,9 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
     ``update_ms_max`` (the whole update: measurement, Bayesian update, re-projection,
     estimate, solve), ``control_min``/``control_max`` (over every plant), ``n_updates``
     (per plant), ``n_plants``, ``noise_std`` (σ_y), ``model_error_std`` (σ_m),
-    ``n_fallback`` (failed solves over every loop), ``n_nan_measurements`` (measurements with
+    ``n_fallback`` (failed solves over every loop), ``n_softened`` (updates over every loop
+    whose chance rows no input met: the soft exact-penalty QP's plan, status ``softened``),
+    ``n_nan_measurements`` (measurements with
     a non-finite value, every loop: the previous estimate was kept); NS also
     ``rmse_uncontrolled``, ``tracking_error_uncontrolled`` (the plant at the nodes without
     input) and ``tracking_reduction_pct`` = 100 (1 − tracking_error/uncontrolled);
@@ -222,6 +224,7 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
         "model_error_std": exp.measurement.model_error_std,
         "n_fallback": float(sum(r.n_fallback() for r in runs)),
         "n_fallback_controlled": float(main.n_fallback()),
+        "n_softened": float(sum(r.n_softened() for r in runs)),
         "n_nan_measurements": float(sum(int(r.stacked("nan_measurement").sum()) for r in runs)),
     }
     out.update(tracking_summary(exp, main.states()))

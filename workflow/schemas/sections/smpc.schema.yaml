@@ -15,7 +15,7 @@ properties:
     type: string
     enum: [CLARABEL, OSQP, SCS, dense]
     default: dense
-    description: "solver of the QP controller: a cvxpy solver (OSQP cannot take the tightened cone constraint), or dense: the condensed problem (K = N_c m free moves) by a numpy active-set method for updates with input bounds only (pinnpce.smpc.box_qp), CLARABEL where a chance constraint is set; the Monte Carlo baseline uses the same solver"
+    description: "solver of the QP controller: a cvxpy solver (OSQP cannot take the tightened cone constraint), or dense: the condensed problem (K = N_c m free moves) in numpy, by the primal active-set method of pinnpce.smpc.box_qp with input bounds only, and with a chance constraint by SQP passes over the warm-started dual active-set method of pinnpce.smpc.active_set_qp (exact in one pass for the linear pce rows, an infeasible QP solved in the soft form with slack_penalty and counted); the Monte Carlo baseline uses the same solver"
   horizon:
     type: integer
     minimum: 1
