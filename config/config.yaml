@@ -56,6 +56,6 @@ allen_cahn:
   decay: {}
   validate: {mc_samples: 50000, mc_seeds: 20, reference_mc_samples: 2000, reference_mc_seeds: 5, mc_stride: {t: 25, x: 16}, times: [1, 3, 5]}
   smpc: {horizon: 25, update_every: 5, input_weight: 0.01, rho: 0.0, input_bounds: [-3.0, 3.0], loop_actuators: {kind: fourier, count: 5}, tol: 1.0e-7, max_iter: 50, report_times: [1.0, 2.5, 4.0], n_true: 64,
-         # the chance constraint is off: with 5 Fourier actuators on the discretized map one constrained SLSQP update measured 3.3 s at horizon 5 and 47 s at horizon 25 (a first update, 2-core machine under load): 64 plants x 50 updates x 4 loops would take days; enabled: true runs it
-         chance: {enabled: false, sensors: [1.0], upper: 0.65, epsilon_p: measured}}
+         # chance constraint on (u <= 0.65 at x = 1): the SQP update (smpc.constrained_optimizer: sqp, pinnpce.smpc.sqp) on the discretized map, exact nodes nx 256, horizon 25, 5 Fourier actuators: median 354 ms CPU per update (6 SQP iterations; 2-core machine at load 26), where one SLSQP update took 47 s (3.3 s at horizon 5); quick-config horizon 5: 16.5 ms against SLSQP 283 ms (SLSQP stops at its 10-iteration cap)
+         chance: {sensors: [1.0], upper: 0.65, epsilon_p: measured}}
   baseline: {mc_samples: 10000, variants: [a], sample_counts: [100, 1000, 10000]}  # b, c need the shift map of a uniform input; Fourier actuators use the discretized map

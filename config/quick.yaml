@@ -44,7 +44,7 @@ ns:
   smpc: {n_true: 8, chance: {epsilon_p: measured, delta_sweep: [0.05, 0.2]}}
   baseline: {mc_samples: 2000, timed_updates: 2, sample_counts: [100, 500]}
 
-allen_cahn:  # the extra case at smoke size (SMPC: 5 updates over t in [0, 0.5], horizon 5, SLSQP capped at 10 iterations; config.yaml has the full setting)
+allen_cahn:  # the extra case at smoke size (SMPC: 5 updates over t in [0, 0.5], horizon 5, 10 SQP iterations at most, the chance constraint on; config.yaml has the full setting)
   pde: {eps_range: [0.002, 0.006]}
   quadrature: {family: legendre, n_nodes: 5}
   pce: {order: 3}
@@ -53,5 +53,5 @@ allen_cahn:  # the extra case at smoke size (SMPC: 5 updates over t in [0, 0.5],
   reference: {}
   decay: {}
   validate: {mc_samples: 1000, mc_seeds: 3, reference_mc_samples: 100, reference_mc_seeds: 2, mc_stride: {t: 25, x: 4}, times: [1, 3, 5]}
-  smpc: {horizon: 5, n_steps: 25, tol: 1.0e-7, max_iter: 10, report_times: [0.1, 0.25, 0.4], n_true: 8, chance: {epsilon_p: measured, delta_sweep: []}}
+  smpc: {horizon: 5, n_steps: 25, tol: 1.0e-7, max_iter: 10, report_times: [0.1, 0.25, 0.4], n_true: 8, chance: {epsilon_p: measured, delta_sweep: [0.05, 0.2]}}
   baseline: {mc_samples: 500, timed_updates: 2, sample_counts: [100]}

@@ -61,7 +61,7 @@ CONTRACT_NS = (
 
 def contract_keys() -> list[str]:
     """The contract's keys for the quick config's cases (``smpc.violation_rate`` only where the
-    case's chance constraint is enabled: allen_cahn's is off)."""
+    case's chance constraint is enabled)."""
     quick = quick_config()
     keys = [f"{case}.{metric}" for case in CASES for metric in CONTRACT_PER_CASE
             if metric != "smpc.violation_rate"
@@ -154,7 +154,7 @@ def test_metrics_json_has_every_contract_key(quick_run: tuple[Path, float]) -> N
         if token.startswith("<case>."):
             for case in CASES:
                 key = token.replace("<case>", case)
-                # allen_cahn's chance constraint is off: no violation rate (contract_keys)
+                # a case with its chance constraint off has no violation rate (contract_keys)
                 assert key in metrics or (token == "<case>.smpc.violation_rate"
                                           and key not in contract_keys()), key
         elif token.startswith("ns.") and "ns" in CASES:

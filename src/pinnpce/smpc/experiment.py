@@ -42,8 +42,8 @@ from pinnpce.smpc.closed_loop import (
     best_open_loop,
     closed_loop_cost,
     fallback_count,
-    softened_count,
     run_closed_loop,
+    softened_count,
 )
 from pinnpce.smpc.closed_loop_artifact import CONSTRAINED_SUFFIX, delta_sweep_arrays
 from pinnpce.smpc.metrics import (
