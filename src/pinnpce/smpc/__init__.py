@@ -16,10 +16,12 @@ Algorithm alg:pinn_pce_smpc as a library:
   (eq. smpc_input), :class:`ChanceConstraints` (eq. smpc_chance_tightened),
   :class:`MoveBlocking` (eq. NS_SMPC_cost);
 * solvers: :class:`QPController` (affine maps: the condensed bound-only QP by an active-set
-  method, :class:`~pinnpce.smpc.box_qp.BoxQP`, or cvxpy QP/SOCP, CLARABEL;
-  :mod:`~pinnpce.smpc.qp_controller`) and :class:`GradientController` (scipy L-BFGS-B /
-  SLSQP, the projected Newton update of :mod:`~pinnpce.smpc.projected_newton` (shift map),
-  or the Gauss–Newton update of :mod:`~pinnpce.smpc.gauss_newton`;
+  method, :class:`~pinnpce.smpc.box_qp.BoxQP`, the chance-constrained one by the dual
+  active-set method of :mod:`~pinnpce.smpc.active_set_qp`, or cvxpy QP/SOCP, CLARABEL;
+  :mod:`~pinnpce.smpc.qp_controller`) and :class:`GradientController` (scipy L-BFGS-B,
+  the projected Newton update of :mod:`~pinnpce.smpc.projected_newton` (shift map),
+  or the Gauss–Newton update of :mod:`~pinnpce.smpc.gauss_newton`; with chance
+  constraints the SQP of :mod:`~pinnpce.smpc.sqp` or scipy SLSQP;
   :mod:`~pinnpce.smpc.gradient_controller`);
 * closed loop: :func:`run_closed_loop` against a plant (:class:`AmplitudePlant`,
   :class:`SpectralPlant`), :func:`best_open_loop`;

@@ -1,0 +1,130 @@
+"""The chance-constrained SMPC update: the SQP of pinnpce.smpc.sqp against SLSQP (and NS's
+dense route against cvxpy + CLARABEL), side by side, each along its own closed loop.
+
+Usage::
+
+    OMP_NUM_THREADS=1 taskset -c 0 python benchmarks/constrained_update_bench.py \\
+        [--targets burgers kdv allen_cahn burgers_f16 ns] [--config config/config.yaml] \\
+        [--slsqp-updates 3] [--repeats 2]
+
+The loop timed: ``controller.solve`` (one constrained update: the tightened chance rows
+of eq. smpc_chance_tightened with ε_P = 0, the config's δ and back-off) at every update
+of ``run_closed_loop`` with one true-ξ plant (ξ = 0.3), warm-started from the shifted
+previous plan as the stage runs it; the load: the paper config's horizon, update_every
+and actuators, on the PINN-PCE-shaped fields of the exact node solutions on the config's
+grid (``smpc_bench.exact_fields``, no trained artifact needed). Targets (issue text):
+Burgers and KdV with the uniform input (shift map) <= 5 ms at horizon 100 and 20,
+Allen-Cahn (discretized map, 5 Fourier actuators, horizon 25) <= 100 ms, Burgers with
+16 Fourier actuators <= 60 ms. Each figure is the median over the loop's updates of
+wall time and of process CPU time, with /proc/loadavg beside it; old (SLSQP, or
+CLARABEL for NS) and new are run alternately ``--repeats`` times in this process;
+SLSQP on the discretized map takes seconds to a minute per update, so its loop is cut
+after ``--slsqp-updates`` updates (the figures say how many).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+from smpc_bench import exact_fields
+
+from pinnpce.config import fill_section, load_config, merge_configs, stage_params
+from pinnpce.pdes import CASES, get_case
+from pinnpce.smpc.builders import build_setup
+from pinnpce.smpc.closed_loop import closed_loop_cost, run_closed_loop
+from pinnpce.smpc.settings import ActuatorSettings, SMPCSettings
+
+#: target -> (case, actuators or None, the old and new (settings key, value), target ms)
+TARGETS = {
+    "burgers": ("burgers", None, ("constrained_optimizer", "slsqp", "sqp"), 5.0),
+    "kdv": ("kdv", None, ("constrained_optimizer", "slsqp", "sqp"), 5.0),
+    "allen_cahn": ("allen_cahn", None, ("constrained_optimizer", "slsqp", "sqp"), 100.0),
+    "burgers_f16": ("burgers", ("fourier", 16), ("constrained_optimizer", "slsqp", "sqp"), 60.0),
+    "ns": ("ns", None, ("qp_solver", "CLARABEL", "dense"), float("nan")),
+}
+
+
+class _Cut(Exception):
+    """Raised by the timed solve to end a loop after the updates asked for."""
+
+
+def load() -> str:
+    return Path("/proc/loadavg").read_text().split()[0]
+
+
+def time_loop(case, datasets, smpc: dict, actuators, max_updates: int | None) -> dict:  # noqa: ANN001
+    """One closed loop, each update timed (wall and CPU); ``max_updates``: stop after these."""
+    settings = SMPCSettings.from_section(fill_section("smpc", smpc), f"{case.name}.smpc")
+    kw = {} if actuators is None else {"actuators": ActuatorSettings(actuators[0],
+                                                                     actuators[1], None)}
+    setup = build_setup(case, datasets, settings, epsilon_p=0.0, with_constraints=True, **kw)
+    ctrl = setup.controller
+    solve = ctrl.solve
+    wall, cpu, results = [], [], []
+
+    def timed(reference: np.ndarray, warm: np.ndarray | None = None):  # noqa: ANN202
+        if max_updates is not None and len(results) >= max_updates:
+            raise _Cut
+        c0, w0 = time.process_time(), time.perf_counter()
+        res = solve(reference, warm)
+        wall.append(time.perf_counter() - w0)
+        cpu.append(time.process_time() - c0)
+        results.append(res)
+        return res
+
+    ctrl.solve = timed
+    cost = float("nan")
+    load_before = load()
+    try:
+        loop = run_closed_loop(ctrl, setup.make_plant(np.array([0.3])), setup.reference,
+                               setup.n_steps, setup.update_every)
+        cost = closed_loop_cost(setup.predictor, ctrl.cost, loop.inputs, setup.reference)
+    except _Cut:
+        pass
+    return {"wall_ms": 1e3 * np.median(wall), "cpu_ms": 1e3 * np.median(cpu),
+            "first_ms": 1e3 * wall[0], "updates": len(wall), "cost": cost,
+            "iterations": float(np.median([r.iterations for r in results])),
+            "softened": sum(r.qp_softened for r in results),
+            "statuses": sorted({r.status.split(":")[0] for r in results}),
+            "load": f"{load_before}->{load()}", "horizon": ctrl.horizon, "m": ctrl.m}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--targets", nargs="+", default=list(TARGETS), choices=list(TARGETS))
+    parser.add_argument("--config", default="config/config.yaml")
+    parser.add_argument("--slsqp-updates", type=int, default=3,
+                        help="updates of the SLSQP loop on the discretized map (slow)")
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--new-only", action="store_true", help="time only the new update")
+    args = parser.parse_args()
+    config = load_config(args.config, known_cases=list(CASES))
+    for target in args.targets:
+        name, actuators, (key, old, new), goal = TARGETS[target]
+        params = stage_params(config, name, "baseline")
+        params["grid"] = config[name]["grid"]
+        smpc = merge_configs(params["smpc"], {"chance": {"enabled": True}})
+        case = get_case(name, **params["pde"])
+        datasets = exact_fields(name, params)
+        discretized = actuators is not None or name == "allen_cahn"
+        print(f"\n== {target}: {case.name}, actuators {actuators or 'config'}, "
+              f"horizon {smpc['horizon']}, target {goal:g} ms", flush=True)
+        for rep in range(args.repeats):
+            for label, value in ((old, old), (new, new)):
+                if args.new_only and label == old:
+                    continue
+                cut = args.slsqp_updates if (label == "slsqp" and discretized) else None
+                out = time_loop(case, datasets, {**smpc, key: value}, actuators, cut)
+                print(f"  [{rep}] {key}={label:9s} median wall {out['wall_ms']:9.2f} ms, CPU "
+                      f"{out['cpu_ms']:9.2f} ms (first {out['first_ms']:.1f} ms) over "
+                      f"{out['updates']} updates (K = {out['horizon']}x{out['m']}), "
+                      f"iterations {out['iterations']:g}, softened {out['softened']}, "
+                      f"status {out['statuses']}, loop cost {out['cost']:.10g}, "
+                      f"load {out['load']}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
