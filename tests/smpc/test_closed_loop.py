@@ -11,7 +11,12 @@ from paper_sections import paper_params, paper_smpc
 from pinnpce.io import read_artifact, write_artifact
 from pinnpce.pdes import get_case
 from pinnpce.smpc.builders import build_setup
-from pinnpce.smpc.closed_loop import best_open_loop, closed_loop_cost, run_closed_loop
+from pinnpce.smpc.closed_loop import (
+    best_open_loop,
+    closed_loop_cost,
+    run_closed_loop,
+    softened_count,
+)
 from pinnpce.smpc.experiment import closed_loop_metrics, run_experiment
 from pinnpce.smpc.gradient_controller import GradientController
 from pinnpce.stages import smpc as smpc_stage
@@ -174,7 +179,9 @@ def test_infeasible_constraint_is_softened_not_fatal(ns_fields: dict) -> None:
     result = run_closed_loop(setup.controller, plant, setup.reference, 5, 1)
     assert result.slack.min() > 0.1
     assert np.all(result.inputs == pytest.approx(0.1))  # pushes A up as far as it can
-    assert all(s == "optimal" for s in result.statuses)
+    # the dense route's soft QP (the exact-penalty minimiser), reported and counted
+    assert all(s == "softened" for s in result.statuses)
+    assert softened_count(result) == len(result.statuses) == 5
 
 
 def test_forward_euler_option_runs_and_differs(kdv_fields: dict) -> None:
