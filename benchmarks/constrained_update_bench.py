@@ -100,6 +100,8 @@ def main() -> None:
                         help="updates of the SLSQP loop on the discretized map (slow)")
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--new-only", action="store_true", help="time only the new update")
+    parser.add_argument("--max-updates", type=int, default=None,
+                        help="stop every loop after this many updates")
     args = parser.parse_args()
     config = load_config(args.config, known_cases=list(CASES))
     for target in args.targets:
@@ -116,7 +118,8 @@ def main() -> None:
             for label, value in ((old, old), (new, new)):
                 if args.new_only and label == old:
                     continue
-                cut = args.slsqp_updates if (label == "slsqp" and discretized) else None
+                cut = args.slsqp_updates if (label == "slsqp" and discretized) else \
+                    args.max_updates
                 out = time_loop(case, datasets, {**smpc, key: value}, actuators, cut)
                 print(f"  [{rep}] {key}={label:9s} median wall {out['wall_ms']:9.2f} ms, CPU "
                       f"{out['cpu_ms']:9.2f} ms (first {out['first_ms']:.1f} ms) over "
