@@ -108,7 +108,7 @@ class CallbackModel:
         self.qp = hessian if isinstance(hessian, ActiveSetQP) else ActiveSetQP(hessian)
 
     def evaluate(self, theta: np.ndarray) -> SQPPoint:
-        """J and g at θ (K,) (the line search's trial point)."""
+        """J and g at ``theta`` θ (K,) (the line search's trial point)."""
         value, grad = self._objective(theta)
         g, jacobian = self._rows(theta)
         return SQPPoint(theta, float(value), np.asarray(g), data=(grad, jacobian))
@@ -159,7 +159,7 @@ class JacobianModel:
         self._cache = {} if hessian_cache is None else hessian_cache
 
     def evaluate(self, theta: np.ndarray) -> SQPPoint:
-        """J and g at θ (K,) (one forward prediction)."""
+        """J and g at ``theta`` θ (K,) (one forward prediction)."""
         z, handle = self._nodes(theta)
         mean, dev = self.moments.mean(z), self.moments.deviations(z)
         res_mean = self.scale_mean * (mean - self.reference)
@@ -212,7 +212,9 @@ class AdjointModel(JacobianModel):
         adjoint: (handle, cotangents (N, B, S, n)) -> (N, B, m) the batched VJP in v.
         hessian: the QP of H (K, K).
         blocking: B (N·m, K) with vec(v) = B θ.
-        moments, cost, reference, r_half, constraints: as :class:`JacobianModel`.
+        moments, cost, constraints: as :class:`JacobianModel`.
+        reference: (N, n) r at t_{k+1..k+N}.
+        r_half: R½ (n_r, K).
     """
 
     def __init__(self, nodes: Callable[[np.ndarray], tuple[np.ndarray, Any]],
@@ -282,7 +284,7 @@ class AffineMomentsModel(JacobianModel):
                              self.r_half])
 
     def evaluate(self, theta: np.ndarray) -> SQPPoint:
-        """J and g at θ (K,)."""
+        """J and g at ``theta`` θ (K,)."""
         mean = self.mean0 + self.mean_gain @ theta
         dev = self.dev0 + self.dev_gain @ theta
         res_mean = self.scale_mean * (mean - self.reference)
@@ -402,7 +404,7 @@ def sqp_solve(model: CallbackModel | JacobianModel, theta0: np.ndarray, lower: n
 
 def shift_working_set(working_set: np.ndarray, n_rows_old: int, k_old: int, n_rows: int, k: int,
                       row_shift: int, move_shift: int) -> np.ndarray:
-    """A working set (|W|,) of [G; I; −I] moved on by an update: rows j -> j − ``row_shift``,
+    """``working_set`` (|W|,) of [G; I; −I] moved on by an update: rows j -> j − ``row_shift``,
     moves i -> i − ``move_shift``, those that leave the horizon dropped, re-indexed for the
     new sizes (p = ``n_rows``, K = ``k``) -> (|W'|,)."""
     ws = np.asarray(working_set, dtype=np.int64).reshape(-1)
