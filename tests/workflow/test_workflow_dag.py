@@ -39,6 +39,7 @@ from pinnpce.config import (
     RULE_NAMES,
     STAGE_SPECS,
     applicable_stages,
+    load_config,
     merge_configs,
     multi_xi_cases,
 )
@@ -235,7 +236,9 @@ def test_the_longest_chain_starts_first(paper_listing: str) -> None:
     the longest of the measured run, first: its training and reference outrank every other
     ready job, its smpc every other smpc, and no job outranks one it waits for."""
     priorities = job_priorities(paper_listing)
-    assert len(priorities) == len(CASE_STAGES) * len(CASES), sorted(priorities)
+    paper_jobs = applicable_stages(load_config(["config/config.yaml"], known_cases=PDE_CASES),
+                                   dict(PDE_CASES))
+    assert len(priorities) == sum(map(len, paper_jobs.values())), sorted(priorities)
     rule_of = {spec.name: spec.rule for spec in STAGE_SPECS.values()}
     starts = {job: p for job, p in priorities.items() if job[0] in ("train_pinn", "reference")}
     assert max(starts, key=starts.__getitem__) == ("train_pinn", "burgers"), starts
@@ -326,7 +329,6 @@ def changed_stages(overlay: dict) -> set[tuple[str, str]]:
     runs = applicable_stages(merged, dict(PDE_CASES))
     changed: set[tuple[str, str]] = set()
     top = {key for key in overlay if key not in CASES and key != "run"}
-    runs = case_runs()
     for case in CASES:
         sections = set(overlay.get(case) or {})
         if "quadrature" in sections:

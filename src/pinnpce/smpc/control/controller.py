@@ -43,6 +43,10 @@ class SolveResult:
         evaluations: calls of the controller's cost-and-gradient function J(θ), ∂J/∂θ in
             this update (the gradient controller's nfev with L-BFGS-B or SLSQP; 0 for the QP
             controller and the Gauss–Newton update, which evaluate the model otherwise).
+        qp_softened: QP subproblems of this update that were infeasible (or ran out of
+            iterations) and were solved in the soft exact-penalty form instead
+            (:mod:`pinnpce.smpc.control.active_set_qp`); the update's status is ``"softened"`` where
+            its plan still violates a chance row.
         route: the code path that solved it (:data:`UPDATE_ROUTES`; ``""`` where a
             controller does not say), counted per loop in the ``smpc`` artifact.
     """
@@ -54,6 +58,7 @@ class SolveResult:
     slack_max: float
     iterations: int
     evaluations: int
+    qp_softened: int = 0
     route: str = ""
 
 
@@ -61,10 +66,12 @@ class SolveResult:
 #: precomputed condensed QP of :class:`~pinnpce.smpc.control.qp_controller.DenseUpdate` (the fast
 #: route), ``dense_rebound`` the same QP after the map handed out a new gain array found equal
 #: up to rounding, ``dense_rebuilt`` a condensed QP built anew (a new gain: new nodes or a new
-#: horizon length), ``cvxpy`` the cvxpy QP/SOCP, and the gradient controller's optimizers
-#: ``lbfgsb``, ``newton``, ``gauss_newton``, ``slsqp``.
-UPDATE_ROUTES = ("dense", "dense_rebound", "dense_rebuilt", "cvxpy", "lbfgsb", "newton",
-                 "gauss_newton", "slsqp")
+#: horizon length), ``dense_sqp`` the chance-constrained condensed QP by SQP passes over the
+#: dual active-set method, ``cvxpy`` the cvxpy QP/SOCP, and the gradient controller's
+#: optimizers ``lbfgsb``, ``newton``, ``gauss_newton``, ``sqp`` (chance constraints),
+#: ``slsqp``.
+UPDATE_ROUTES = ("dense", "dense_rebound", "dense_rebuilt", "dense_sqp", "cvxpy", "lbfgsb",
+                 "newton", "gauss_newton", "sqp", "slsqp")
 
 
 def route_counts(routes: Iterable[str]) -> dict[str, int]:
