@@ -16,12 +16,18 @@ family of any weighted grid measure by discretized Stieltjes
 (:mod:`pinnpce.pce.discrete_measure`), a family's polynomials in monomial form and their
 derivatives (:mod:`pinnpce.pce.family_polynomials`).
 
+Every public function validates its arguments (a one-line :class:`PCEError` naming the
+argument and the fix) and refuses, before allocating, a rule or basis larger than the
+size budget of :mod:`pinnpce.pce.limits` (10^7 points/terms, 2 GiB per array by
+default; ``with pce.limits.size_budget(max_points=...)`` raises it).
+
 numpy float64 throughout; a leaf of the package (imports only ``pinnpce.io``,
 lazily, in save/load).
 """
 
 from __future__ import annotations
 
+from . import limits
 from .askey import jacobi_family, laguerre_family
 from .basis import Basis, total_degree
 from .chaos import ARTIFACT_KIND, PolynomialChaos
@@ -67,6 +73,7 @@ __all__ = [
     "hyperbolic_indices",
     "jacobi_family",
     "laguerre_family",
+    "limits",
     "monomial_matrix",
     "normalised_weights",
     "project",

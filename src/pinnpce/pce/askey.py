@@ -16,7 +16,9 @@ Laguerre, ``laguerre(shape=k)``, k > 0: ξ ∈ [0, ∞) with the Gamma(k, 1) den
 ξ^{k-1} e^{-ξ}/Γ(k) (the weight of ``scipy.special.roots_genlaguerre(n, k - 1)``; k = 1 is
 the exponential measure of the classical Laguerre polynomials). Monic recurrence
 
-    a_n = 2n + k,   b_n = n (n + k - 1)   (n >= 1).
+    a_n = 2n + k,   b_n = n ((n - 1) + k)   (n >= 1),
+
+b_n evaluated in that grouping so b_1 = k holds to the last bit for a small shape.
 
 The log-normal parameter needs no family of its own: it is ν = exp(μ + σ ξ) with
 ξ ~ N(0, 1), i.e. the ``hermite`` family and an exponential map (``pinnpce.pdes``'s
@@ -105,7 +107,7 @@ def _jacobi_recurrence(alpha: float, beta: float, n: int) -> tuple[np.ndarray, n
 
 def _laguerre_recurrence(shape: float, n: int) -> tuple[np.ndarray, np.ndarray]:
     k = np.arange(n, dtype=np.float64)
-    b = k * (k + shape - 1.0)
+    b = k * ((k - 1.0) + shape)  # (k - 1) + shape keeps b_1 = shape exact for a tiny shape
     b[:1] = 1.0
     return 2.0 * k + shape, b
 

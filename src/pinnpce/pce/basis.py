@@ -13,7 +13,7 @@ import numpy as np
 
 from .errors import PCEError
 from .families import OrthonormalFamily, resolve_families
-from .multi_index import hyperbolic_indices, total_degree_indices
+from .multi_index import check_q, hyperbolic_indices, total_degree_indices
 from .validation import as_float64
 
 __all__ = ["Basis", "check_xi", "total_degree"]
@@ -32,7 +32,15 @@ class Basis:
     families: tuple[OrthonormalFamily, ...]
 
     def __post_init__(self) -> None:
-        alpha = np.asarray(self.multi_indices)
+        object.__setattr__(self, "families", resolve_families(self.families))
+        try:
+            alpha = np.asarray(self.multi_indices)
+        except (TypeError, ValueError):
+            raise PCEError(
+                f"multi_indices: expected a rectangular integer array (N_P, M={len(self.families)}"
+                f"); got ragged nested sequences (rows of unequal length): give every row M "
+                f"exponents"
+            ) from None
         if alpha.ndim != 2 or alpha.shape[0] < 1 or alpha.shape[1] != len(self.families):
             raise PCEError(
                 f"multi_indices: expected shape (N_P >= 1, M={len(self.families)}), one column "
@@ -46,8 +54,13 @@ class Basis:
     def from_multi_indices(
         cls, families: str | Sequence[str | OrthonormalFamily], multi_indices: np.ndarray
     ) -> Basis:
-        """Basis of the given families and exponents ``multi_indices (N_P, M)``."""
-        return cls(multi_indices=np.asarray(multi_indices), families=resolve_families(families))
+        """Basis of the given families and exponents ``multi_indices (N_P, M)``.
+
+        Raises:
+            PCEError: unknown families, or exponents that are not a rectangular array of
+                non-negative integers with one column per family.
+        """
+        return cls(multi_indices=multi_indices, families=resolve_families(families))
 
     def __len__(self) -> int:
         return int(self.multi_indices.shape[0])
@@ -129,8 +142,13 @@ def total_degree(
         families: one family name per dimension, e.g. ``["legendre"]``.
         order: highest total degree P.
         q: q-norm of the hyperbolic truncation, 0 < q <= 1.
+
+    Raises:
+        PCEError: unknown families, a bad order or q, or C(M+P, P) terms above the size
+            budget (:mod:`pinnpce.pce.limits`), refused before any term is built.
     """
     fams = resolve_families(families)
+    q = check_q(q)
     if q == 1.0:
         alpha = total_degree_indices(len(fams), order)
     else:

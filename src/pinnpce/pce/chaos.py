@@ -22,7 +22,8 @@ import numpy as np
 from .basis import Basis
 from .errors import PCEError
 from .families import resolve_families
-from .validation import as_float64, require_int
+from .limits import check_bytes, check_points
+from .validation import as_float64, as_generator, require_int
 
 __all__ = ["ARTIFACT_KIND", "PolynomialChaos"]
 
@@ -49,6 +50,9 @@ class PolynomialChaos:
     """
 
     def __init__(self, coefficients: np.ndarray, basis: Basis) -> None:
+        if not isinstance(basis, Basis):
+            raise PCEError(f"basis: expected a Basis (pce.total_degree or "
+                           f"Basis.from_multi_indices); got {type(basis).__name__}")
         c = as_float64(coefficients, "coefficients", f"(N_P={len(basis)}, *field)")
         if c.ndim == 0 or c.shape[0] != len(basis):
             raise PCEError(
@@ -130,6 +134,10 @@ class PolynomialChaos:
         Raises:
             PCEError: 8 F² > ``max_bytes``; the message gives F and the size.
         """
+        if (isinstance(max_bytes, bool) or not isinstance(max_bytes, int | float | np.integer
+                                                           | np.floating)
+                or not float(max_bytes) >= 0):
+            raise PCEError(f"max_bytes: expected a number of bytes >= 0; got {max_bytes!r}")
         size = int(np.prod(self.field_shape))
         needed = 8.0 * size * size
         if needed > max_bytes:
@@ -163,9 +171,16 @@ class PolynomialChaos:
 
         Returns:
             ``xi (n, M)`` and ``values (n, *field)``.
+
+        Raises:
+            PCEError: ``n`` not an int >= 0 or above the size budget
+                (:mod:`pinnpce.pce.limits`), or ``rng`` not a Generator, seed or None.
         """
         n = require_int(n, "n", 0, "number of samples")
-        generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        check_points(n, "n", "the sample")
+        check_bytes(n * max(self.dimension, int(np.prod(self.field_shape))), "n",
+                    "the (n, *field) values of the sample")
+        generator = as_generator(rng)
         xi = np.stack(
             [fam.sampler(generator, (int(n),)) for fam in self.basis.families], axis=1
         ).reshape(int(n), self.dimension)

@@ -37,6 +37,7 @@ import numpy as np
 
 from .errors import PCEError
 from .families import OrthonormalFamily
+from .validation import as_float64
 
 __all__ = [
     "effective_sample_size",
@@ -47,10 +48,13 @@ __all__ = [
 
 
 def normalised_weights(weights: np.ndarray) -> np.ndarray:
-    """``weights (G,)`` divided by their sum; PCEError if negative, non-finite or all 0."""
-    w = np.asarray(weights, dtype=np.float64)
-    total = float(np.sum(w)) if w.size else 0.0
-    if w.ndim != 1 or not np.all(np.isfinite(w)) or np.any(w < 0) or not total > 0:
+    """``weights (G,)`` divided by their sum; PCEError if negative, non-finite or all 0
+    (or summing to more than the largest float)."""
+    w = as_float64(weights, "weights", "(G,)")
+    with np.errstate(over="ignore"):
+        total = float(np.sum(w)) if w.size else 0.0
+    if (w.ndim != 1 or not np.all(np.isfinite(w)) or np.any(w < 0) or not total > 0
+            or not np.isfinite(total)):
         raise PCEError(
             "weights: a grid measure needs finite, non-negative weights (G,) with a positive "
             f"sum; got shape {w.shape}, sum {total!r}"
@@ -62,13 +66,24 @@ def effective_sample_size(weights: np.ndarray) -> float:
     """Kish's effective sample size (Σ w_g)² / Σ w_g² of grid weights ``(G,)`` (1 ≤ ESS ≤ G).
 
     It counts how many grid points carry the measure: G for equal weights, 1 when one
-    point holds all the mass. Non-finite or all-zero weights give 0.
+    point holds all the mass. Non-finite, negative or all-zero weights give 0.
+
+    Raises:
+        PCEError: ``weights`` not a real (G,) array.
     """
-    w = np.asarray(weights, dtype=np.float64)
-    if w.size == 0 or not np.all(np.isfinite(w)):
+    w = as_float64(weights, "weights", "(G,)")
+    if w.ndim != 1:
+        raise PCEError(f"weights: expected grid weights of shape (G,); got {w.shape}")
+    if w.size == 0 or not np.all(np.isfinite(w)) or np.any(w < 0):
         return 0.0
-    total, squares = float(np.sum(w)), float(np.sum(w * w))
-    return total * total / squares if squares > 0 else 0.0
+    with np.errstate(over="ignore"):
+        total, squares = float(np.sum(w)), float(np.sum(w * w))
+        ess = total * total / squares if squares > 0 else 0.0
+    if not np.isfinite(ess) or (squares == 0 and total > 0):  # over/underflow: rescale
+        w = w / np.max(w)
+        total, squares = float(np.sum(w)), float(np.sum(w * w))
+        ess = total * total / squares
+    return ess
 
 
 def stieltjes_recurrence(
@@ -89,7 +104,7 @@ def stieltjes_recurrence(
         PCEError: bad shapes or weights, or ``n`` larger than the measure supports
             (a discrete measure on m points has only m orthogonal polynomials).
     """
-    x = np.asarray(nodes, dtype=np.float64)
+    x = as_float64(nodes, "nodes", "(G,)")
     w = normalised_weights(weights)
     if x.shape != w.shape or not np.all(np.isfinite(x)):
         raise PCEError(
@@ -143,8 +158,8 @@ def family_from_recurrence(
 
     ``sampler``: ``(rng, shape)`` -> draws of ξ of that ``shape``, e.g. ``(b, 1)``.
     """
-    a = np.array(a, dtype=np.float64)
-    b = np.array(b, dtype=np.float64)
+    a = np.array(as_float64(a, "a", "(n,)"))
+    b = np.array(as_float64(b, "b", "(n,)"))
     if a.ndim != 1 or a.shape != b.shape or a.size < 1 or abs(b[0] - 1.0) > 1e-14:
         raise PCEError(
             f"a, b: expected two (n,) recurrence arrays with b_0 = 1; got {a.shape}, {b.shape}"

@@ -33,6 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import PCEError
+from .limits import check_bytes, check_points
+from .validation import as_float64, require_int
 
 __all__ = [
     "FAMILIES",
@@ -75,10 +77,42 @@ class OrthonormalFamily:
     sampler: SamplerFn
     quantile: QuantileFn | None = None
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise PCEError(f"family: name must be a non-empty string; got {self.name!r}")
+        for key in ("recurrence", "sampler"):
+            if not callable(getattr(self, key)):
+                raise PCEError(f"family {self.name!r}: {key} must be callable; got "
+                               f"{type(getattr(self, key)).__name__}")
+        if self.quantile is not None and not callable(self.quantile):
+            raise PCEError(f"family {self.name!r}: quantile must be callable or None; got "
+                           f"{type(self.quantile).__name__}")
+        try:
+            lower, upper = (float(end) for end in self.support)  # type: ignore[misc]
+        except (TypeError, ValueError):
+            lower = upper = float("nan")
+        if not lower < upper:
+            raise PCEError(f"family {self.name!r}: support must be (lower, upper) with lower < "
+                           f"upper (infinite ends allowed); got {self.support!r}")
+        object.__setattr__(self, "support", (lower, upper))
+
     def recurrence_coefficients(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """Return ``(a, b)``, each ``(n,)`` float64, the first n monic recurrence coefficients."""
-        a, b = self.recurrence(int(n))
-        return np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+        """Return ``(a, b)``, each ``(n,)`` float64, the first n monic recurrence coefficients.
+
+        Raises:
+            PCEError: ``n`` is not an int >= 0 or above the size budget
+                (:mod:`pinnpce.pce.limits`), or the recurrence returns arrays of another
+                shape.
+        """
+        n = require_int(n, "n", 0, "number of recurrence coefficients")
+        check_bytes(2 * n, "n", f"the {n} recurrence coefficients of family {self.name!r}")
+        a, b = self.recurrence(n)
+        a = as_float64(a, f"family {self.name!r}: recurrence a", f"({n},)")
+        b = as_float64(b, f"family {self.name!r}: recurrence b", f"({n},)")
+        if a.shape != (n,) or b.shape != (n,):
+            raise PCEError(f"family {self.name!r}: recurrence({n}) must return two ({n},) "
+                           f"arrays (a, b); got shapes {a.shape}, {b.shape}")
+        return a, b
 
     def evaluate(self, xi: np.ndarray, degree: int) -> np.ndarray:
         """Orthonormal ψ_0..ψ_degree at ``xi``.
@@ -89,8 +123,16 @@ class OrthonormalFamily:
 
         Returns:
             ``(*xi.shape, degree + 1)`` float64 values ψ_k(ξ).
+
+        Raises:
+            PCEError: ``xi`` not real numbers, ``degree`` not an int >= 0, or the table
+                above the size budget (:mod:`pinnpce.pce.limits`).
         """
-        x = np.asarray(xi, dtype=np.float64)
+        x = as_float64(xi, "xi", "(n,)")
+        degree = require_int(degree, "degree", 0, "highest polynomial degree")
+        check_points(degree + 1, "degree", f"the table of family {self.name!r}")
+        check_bytes(x.size * (degree + 1), "degree", f"the (*xi, degree + 1) table of "
+                    f"family {self.name!r}")
         a, b = self.recurrence_coefficients(degree + 1)
         sqrt_b = np.sqrt(b)
         out = np.empty((*x.shape, degree + 1), dtype=np.float64)
@@ -109,7 +151,7 @@ class OrthonormalFamily:
         ``xi``: ``(*shape)`` standard values of dimension ``dimension`` (any shape);
         ``argument`` names it in the message.
         """
-        x = np.asarray(xi, dtype=np.float64)
+        x = as_float64(xi, argument, "(n,)")
         finite = np.isfinite(x)
         if not finite.all():
             raise PCEError(
@@ -139,7 +181,7 @@ def _legendre_recurrence(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _hermite_recurrence(n: int) -> tuple[np.ndarray, np.ndarray]:
     b = np.arange(n, dtype=np.float64)
-    b[0] = 1.0
+    b[:1] = 1.0
     return np.zeros(n), b
 
 
@@ -240,9 +282,11 @@ def register_family_factory(factory: FamilyFactory) -> FamilyFactory:
         PCEError: the prefix is not a lower-case identifier, or it is taken
             by a registered family or another factory.
     """
+    if not isinstance(factory, FamilyFactory):
+        raise PCEError(f"factory: expected a FamilyFactory; got {type(factory).__name__}")
     prefix = factory.prefix
-    if not re.fullmatch(r"[a-z_][a-z0-9_]*", prefix) or prefix in FAMILIES \
-            or prefix in FAMILY_FACTORIES:
+    if (not isinstance(prefix, str) or not re.fullmatch(r"[a-z_][a-z0-9_]*", prefix)
+            or prefix in FAMILIES or prefix in FAMILY_FACTORIES):
         raise PCEError(f"family: cannot declare the parametrised prefix {prefix!r}: it must be "
                        "a new lower-case identifier")
     FAMILY_FACTORIES[prefix] = factory
@@ -260,8 +304,8 @@ def register_family(family: OrthonormalFamily, replace: bool = False) -> Orthono
             is false, or reserved for a parametrised family; or the recurrence
             does not give b_0 = 1 and b_k > 0.
     """
-    if not isinstance(family.name, str) or not family.name.strip():
-        raise PCEError(f"family: name must be a non-empty string; got {family.name!r}")
+    if not isinstance(family, OrthonormalFamily):
+        raise PCEError(f"family: expected an OrthonormalFamily; got {type(family).__name__}")
     key = family_key(family.name)
     prefix = key.partition("(")[0]
     if prefix in FAMILY_FACTORIES:
@@ -279,12 +323,27 @@ def register_family(family: OrthonormalFamily, replace: bool = False) -> Orthono
     return family
 
 
+#: How many recurrence coefficients :func:`register_family` checks.
+CHECKED_RECURRENCE_TERMS = 8
+
+
 def _check_recurrence(family: OrthonormalFamily) -> None:
-    _, b = family.recurrence_coefficients(4)
-    if b.shape != (4,) or abs(b[0] - 1.0) > 1e-14 or np.any(b[1:] <= 0):
+    """Refuse a recurrence whose first terms are not finite with b_0 = 1 and b_k > 0."""
+    n = CHECKED_RECURRENCE_TERMS
+    try:
+        a, b = family.recurrence_coefficients(n)
+    except PCEError:
+        raise
+    except Exception as exc:  # a user-supplied recurrence: report, do not propagate
+        raise PCEError(f"family: recurrence({n}) of {family.name!r} failed: "
+                       f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+                       ) from None
+    if (not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))) or abs(b[0] - 1.0) > 1e-14
+            or not np.all(b[1:] > 0)):
         raise PCEError(
-            f"family: recurrence of {family.name!r} must return b_0 = 1 (a probability "
-            f"measure) and b_k > 0; got b[:4] = {b.tolist()}"
+            f"family: recurrence of {family.name!r} must return finite a_k, b_0 = 1 (a "
+            f"probability measure) and b_k > 0; got a[:{n}] = {a.tolist()}, "
+            f"b[:{n}] = {b.tolist()}"
         )
 
 

@@ -18,7 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import PCEError
 from .families import OrthonormalFamily
+from .limits import check_bytes, check_points
+from .validation import as_float64, require_int
 
 __all__ = ["evaluate_with_derivative", "monomial_matrix"]
 
@@ -30,7 +33,13 @@ def monomial_matrix(family: OrthonormalFamily, degree: int) -> np.ndarray:
     (P <= ~10) on the families' natural scales (a centred, unit-scale measure). Do not
     use it for a narrow posterior family (the monomials of ξ cancel there): evaluate
     with :func:`evaluate_with_derivative` instead.
+
+    Raises:
+        PCEError: ``family`` not an OrthonormalFamily, ``degree`` not an int >= 0, or
+            the table above the size budget (:mod:`pinnpce.pce.limits`).
     """
+    degree = _check(family, degree)
+    check_bytes((degree + 1) ** 2, "degree", f"the ({degree + 1}, {degree + 1}) monomial table")
     a, b = family.recurrence_coefficients(degree + 1)
     sqrt_b = np.sqrt(b)
     table = np.zeros((degree + 1, degree + 1))
@@ -54,8 +63,14 @@ def evaluate_with_derivative(
 
     Returns:
         ``values, derivatives``, each ``(*xi.shape, degree + 1)`` float64.
+
+    Raises:
+        PCEError: ``family`` not an OrthonormalFamily, ``xi`` not real numbers, ``degree``
+            not an int >= 0, or the tables above the size budget (:mod:`pinnpce.pce.limits`).
     """
-    x = np.asarray(xi, dtype=np.float64)
+    degree = _check(family, degree)
+    x = as_float64(xi, "xi", "(n,)")
+    check_bytes(x.size * (degree + 1), "degree", "the (*xi, degree + 1) tables")
     a, b = family.recurrence_coefficients(degree + 1)
     sqrt_b = np.sqrt(b)
     values = np.zeros((*x.shape, degree + 1))
@@ -67,3 +82,12 @@ def evaluate_with_derivative(
         values[..., k + 1] = ((x - a[k]) * values[..., k] - prev_v) / sqrt_b[k + 1]
         slopes[..., k + 1] = (values[..., k] + (x - a[k]) * slopes[..., k] - prev_d) / sqrt_b[k + 1]
     return values, slopes
+
+
+def _check(family: object, degree: object) -> int:
+    if not isinstance(family, OrthonormalFamily):
+        raise PCEError(f"family: expected an OrthonormalFamily (pce.get_family(name)); got "
+                       f"{type(family).__name__}")
+    degree = require_int(degree, "degree", 0, "highest polynomial degree")
+    check_points(degree + 1, "degree", f"the polynomials of family {family.name!r}")
+    return degree

@@ -18,7 +18,7 @@ from .basis import Basis
 from .chaos import PolynomialChaos
 from .errors import PCEError
 from .quadrature import QuadratureRule
-from .validation import as_float64
+from .validation import as_float64, require_finite
 
 __all__ = ["check_exactness", "check_values", "project", "regress"]
 
@@ -36,17 +36,24 @@ def check_values(values: np.ndarray, n_nodes: int, argument: str = "values") -> 
             f"{argument}: leading axis must index the {n_nodes} nodes/samples, i.e. shape "
             f"(N={n_nodes}, *field); got shape {v.shape}"
         )
-    flat = v.reshape(n_nodes, -1)
-    finite = np.isfinite(flat)
-    if not finite.all():
-        bad = int(flat.size - np.count_nonzero(finite))
-        first = np.unravel_index(int(np.argmin(finite.ravel())), v.shape)
-        raise PCEError(
-            f"{argument}: {bad} non-finite entr{'y' if bad == 1 else 'ies'} (NaN/inf); the first "
-            f"is at index {tuple(int(i) for i in first)} (node {int(first[0])}); fix the "
-            f"model/solver evaluations at those nodes before projecting"
-        )
-    return flat
+    require_finite(v, argument, "fix the model/solver evaluations at those nodes before "
+                                "projecting")
+    return v.reshape(n_nodes, -1)
+
+
+def check_rule_and_basis(rule: object, basis: object) -> None:
+    """Raise :class:`PCEError` unless ``rule`` is a QuadratureRule and ``basis`` a Basis."""
+    if not isinstance(rule, QuadratureRule):
+        raise PCEError(f"rule: expected a QuadratureRule (pce.gauss_rule or pce.smolyak_rule); "
+                       f"got {type(rule).__name__}")
+    check_basis(basis)
+
+
+def check_basis(basis: object) -> None:
+    """Raise :class:`PCEError` unless ``basis`` is a :class:`Basis`."""
+    if not isinstance(basis, Basis):
+        raise PCEError(f"basis: expected a Basis (pce.total_degree or Basis.from_multi_indices);"
+                       f" got {type(basis).__name__}")
 
 
 def check_exactness(rule: QuadratureRule, basis: Basis) -> None:
@@ -58,8 +65,15 @@ def check_exactness(rule: QuadratureRule, basis: Basis) -> None:
     d_i = 2 N_s - 1, i.e. 2P <= 2N_s - 1.
 
     Raises:
-        PCEError: naming the order and the rule size that conflict.
+        PCEError: naming the order and the rule size that conflict (or the argument
+            that is not a rule / basis).
     """
+    check_rule_and_basis(rule, basis)
+    if rule.family_names != basis.family_names:
+        raise PCEError(
+            f"rule/basis: the quadrature families {list(rule.family_names)} differ from the "
+            f"basis families {list(basis.family_names)}; build both from the same list"
+        )
     per_dim = basis.multi_indices.max(axis=0)
     order = basis.order
     if rule.points_per_dimension is None and 2 * order > rule.total_degree:
@@ -100,7 +114,13 @@ def project(
 
     Returns:
         :class:`PolynomialChaos` with coefficients ``(N_P, *field)``.
+
+    Raises:
+        PCEError: ``rule``/``basis`` of the wrong type or of other families, a rule too
+            small for the basis (unless ``allow_aliasing``), or ``values`` of the wrong
+            shape, complex or holding NaN/inf.
     """
+    check_rule_and_basis(rule, basis)
     if rule.family_names != basis.family_names:
         raise PCEError(
             f"rule/basis: the quadrature families {list(rule.family_names)} differ from the "
@@ -126,7 +146,12 @@ def regress(xi: np.ndarray, values: np.ndarray, basis: Basis) -> PolynomialChaos
     Returns:
         :class:`PolynomialChaos` with coefficients ``(N_P, *field)`` minimising
         the sum of squared residuals at the samples.
+
+    Raises:
+        PCEError: ``basis`` not a Basis, bad ``xi`` (shape, support, NaN), fewer samples
+            than terms, bad ``values``, or a rank-deficient design.
     """
+    check_basis(basis)
     psi = basis.evaluate(xi)                                       # (n, N_P)
     if psi.shape[0] < len(basis):
         raise PCEError(

@@ -59,7 +59,8 @@ import numpy as np
 
 from .errors import PCEError
 from .families import OrthonormalFamily, resolve_families
-from .multi_index import total_degree_indices
+from .limits import check_bytes, check_points
+from .multi_index import graded_indices
 from .nested import NESTED_RULES, NestedSequence, nested_sequence
 from .quadrature import QuadratureRule, gauss_rule_1d, tensor_rule
 from .validation import require_int
@@ -96,6 +97,11 @@ class _Univariate:
         a, _ = self.family.recurrence_coefficients(8)
         lower, upper = self.family.support
         return bool(np.all(a == 0.0) and lower == -upper)
+
+    def size(self, level: int) -> int:
+        """Nodes of the univariate rule at ``level`` (without building it)."""
+        index = self.index(level)
+        return index if self.sequence is None else self.sequence.sizes[index]
 
     def index(self, level: int) -> int:
         """Gauss: the number of points; nested: the 0-based rule of the sequence."""
@@ -143,7 +149,8 @@ def _name(growth: str | Callable[[int], int]) -> str:
 def _check_growth(growth: object) -> str | Callable[[int], int]:
     if callable(growth):
         return growth
-    if growth not in GROWTH_RULES and growth not in _EXACTNESS_GROWTH:
+    if not isinstance(growth, str) or (growth not in GROWTH_RULES
+                                       and growth not in _EXACTNESS_GROWTH):
         raise PCEError(f"growth: unknown growth rule {growth!r}; known: "
                        f"{sorted([*GROWTH_RULES, *_EXACTNESS_GROWTH])} or a callable "
                        f"level -> number of points")
@@ -151,11 +158,35 @@ def _check_growth(growth: object) -> str | Callable[[int], int]:
 
 
 def _check_rules(rule: object, dimension: int) -> tuple[str, ...]:
-    names = (rule,) * dimension if isinstance(rule, str) else tuple(rule)  # type: ignore
-    if len(names) != dimension or any(name not in RULES for name in names):
+    if isinstance(rule, str):
+        names: tuple[object, ...] = (rule,) * dimension
+    elif isinstance(rule, Sequence):
+        names = tuple(rule)
+    else:
+        names = ()
+    if len(names) != dimension or any(not isinstance(name, str) or name not in RULES
+                                      for name in names):
         raise PCEError(f"rule: expected one of {list(RULES)} (or one per dimension, "
                        f"{dimension} in all); got {rule!r}")
-    return names
+    return names  # type: ignore[return-value]
+
+
+def _points_before_merging(dims: Sequence[_Univariate], level: int) -> int:
+    """Σ over the combination's level vectors (L <= |l| <= L+M-1) of Π_i n_i(l_i), exactly.
+
+    A convolution over the level sum, O(M L²) integer operations, so the size of
+    ``A(L, M)`` is known before any block is built.
+    """
+    by_sum = {0: 1}
+    for dim in dims:
+        sizes = [dim.size(lev) for lev in range(1, level + 1)]
+        grown: dict[int, int] = {}
+        for total, count in by_sum.items():
+            for lev, size in enumerate(sizes, start=1):
+                if total + lev <= level + len(dims) - 1:
+                    grown[total + lev] = grown.get(total + lev, 0) + count * size
+        by_sum = grown
+    return sum(count for total, count in by_sum.items() if total >= level)
 
 
 def _cost_table(dim: _Univariate, level: int, top: int) -> np.ndarray:
@@ -223,7 +254,9 @@ def smolyak_rule(
 
     Raises:
         PCEError: bad level/growth/rule, a rule that does not apply to a family,
-            or a level beyond the end of a nested sequence.
+            a level beyond the end of a nested sequence, or more points (counted
+            before merging) than the size budget (:mod:`pinnpce.pce.limits`),
+            refused before any node is computed.
     """
     fams = resolve_families(families)
     level = require_int(level, "level", 1, "Smolyak level")
@@ -234,11 +267,15 @@ def smolyak_rule(
     for dim in dims:
         dim.index(level)  # the largest univariate rule exists (else the error names level L)
     dimension = len(fams)
+    points = _points_before_merging(dims, level)
+    what = f"the Smolyak rule of level L={level} in M={dimension} dimensions (before merging)"
+    check_points(points, "level", what)
+    check_bytes(points * dimension, "level", what)
     budget = level + dimension - 1
 
     all_nodes: list[np.ndarray] = []
     all_weights: list[np.ndarray] = []
-    for offsets in total_degree_indices(dimension, level - 1):
+    for offsets in graded_indices(dimension, level - 1):
         levels = offsets + 1
         gap = budget - int(levels.sum())
         if gap > dimension - 1:
