@@ -9,5 +9,9 @@ class PCEError(ValueError):
     """Bad input to the polynomial-chaos engine.
 
     Every message names the offending argument, what is wrong with it and how
-    to fix it.
+    to fix it, on one line: line breaks in the message (e.g. from the repr of an
+    array argument) are folded into single spaces.
     """
+
+    def __init__(self, message: object = "") -> None:
+        super().__init__(" ".join(str(message).split()))

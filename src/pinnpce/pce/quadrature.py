@@ -120,7 +120,11 @@ def gauss_rule_1d(family: str | OrthonormalFamily, n: int) -> tuple[np.ndarray, 
     eigenvector components but keep full relative accuracy for small weights.
 
     A measure symmetric about 0 (every |a_k| <= ``SYMMETRY_TOLERANCE`` times its scale)
-    gets exactly mirrored nodes.
+    gets exactly mirrored nodes. Accuracy: the nodes carry an absolute error of about
+    ε·max|a_k| (ε = 2.2e-16), so a measure whose width √b_1 is tiny against its distance
+    from 0 (a Jacobi family with a huge exponent, a narrow posterior far from 0) has
+    ψ_k(ξ_j) and the orthonormality Σ_j ω_j ψ_k ψ_l = δ_kl accurate to
+    ~ε·max|a_k|/√b_1, not to ε.
 
     Returns:
         ``nodes (n,)`` ascending and ``weights (n,)`` summing to 1.
