@@ -490,3 +490,32 @@ def test_grid_measures_are_refused_or_have_the_grid_s_moments(seed, how, n) -> N
     assert abs(a[0] - mean) <= 1e-12 * (abs(mean) + spread)
     if n > 1:
         assert abs(b[1] - spread**2) <= 1e-10 * spread**2
+
+
+@FEW
+@given(st.sampled_from(STANDARD), st.one_of(st.integers(0, 8), JUNK),
+       st.floats(-0.9, 0.9))
+def test_monomial_form_is_refused_or_equals_the_recurrence(name, degree, x) -> None:
+    family = pce.get_family(name)
+    table = pce_error_or(lambda: pce.monomial_matrix(family, degree), "degree")
+    if table is None:
+        return
+    assert table.shape == (degree + 1, degree + 1) and np.allclose(np.triu(table, 1), 0.0)
+    xi = np.array([x, 0.5 * x + 0.5, 2.0 * x + 2.5]) if name.startswith("laguerre") else \
+        np.array([x, -x, 0.3])
+    np.testing.assert_allclose(xi[:, None] ** np.arange(degree + 1) @ table.T,
+                               family.evaluate(xi, degree), rtol=1e-9, atol=1e-9)
+
+
+@SETTINGS
+@given(st.lists(st.sampled_from(STANDARD), min_size=1, max_size=2), st.integers(1, 5),
+       st.integers(0, 5))
+def test_check_exactness_refuses_exactly_the_aliased_projections(names, n, order) -> None:
+    rule, basis = pce.gauss_rule(names, n), pce.total_degree(names, order)
+    accepted = pce_error_or(lambda: pce.check_exactness(rule, basis) or True, "order")
+    refused = accepted is None
+    assert refused == (2 * order > 2 * n - 1)
+    if not refused:  # alias-free: the projection of Ψ_α Ψ_β sums is exact
+        psi = basis.evaluate(rule.nodes)
+        np.testing.assert_allclose(psi.T @ (rule.weights[:, None] * psi), np.eye(len(basis)),
+                                   atol=1e-9)

@@ -121,6 +121,21 @@ def test_is_exact_for_wants_one_non_negative_integer_per_dimension(beta) -> None
     (lambda: pce.stieltjes_recurrence([[0, 1], [2]], [1, 1], 1), "nodes:"),
     (lambda: pce.family_from_recurrence([0, "x"], [1, 1], "f", "", (-1, 1), np.zeros), "a:"),
     (lambda: pce.register_family("legendre"), "family:"),
+    (lambda: pce.project(np.ones(3), pce.gauss_rule(["legendre"], 3),
+                         pce.total_degree(["legendre"], 1), allow_aliasing=np.ones(2)),
+     "allow_aliasing:"),
+    (lambda: pce.PolynomialChaos(np.ones(2), pce.total_degree(["legendre"], 1)).save(None),
+     "path:"),
+    (lambda: pce.PolynomialChaos(np.ones(2), pce.total_degree(["legendre"], 1)).save(
+        "x.h5", attrs=[1]), "attrs:"),
+    (lambda: pce.PolynomialChaos.load(3), "path:"),
+    (lambda: pce.QuadratureRule(None, np.ones(1), ("legendre",), (1,), 1, "a rule"), "nodes:"),
+    (lambda: pce.QuadratureRule(np.zeros((2, 1)), np.ones(3), ("legendre",), (1,), 1, ""),
+     "nodes, weights:"),
+    (lambda: pce.QuadratureRule(np.zeros((1, 1)), [np.nan], ("legendre",), (1,), 1, ""),
+     "weights:"),
+    (lambda: pce.QuadratureRule(np.zeros((1, 1)), [1.0], ("legendre",), 1, 1, ""),
+     "degree_per_dimension:"),
     (lambda: pce.register_family_factory("jacobi"), "factory:"),
 ])
 def test_raw_exceptions_are_now_one_line_pce_errors(call, argument) -> None:

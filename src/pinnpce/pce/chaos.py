@@ -222,8 +222,17 @@ class PolynomialChaos:
 
         Datasets ``coefficients (N_P, *field)``, ``multi_indices (N_P, M)``;
         attrs ``families``, ``order`` and any extra ``attrs``.
+
+        Raises:
+            PCEError: ``path`` not a non-empty str / os.PathLike, or ``attrs`` /
+                ``provenance`` not a dict (I/O failures raise ``pinnpce.io``'s errors).
         """
         from pinnpce.io import write_artifact
+
+        _check_path(path)
+        for key, value in (("attrs", attrs), ("provenance", provenance)):
+            if value is not None and not isinstance(value, dict):
+                raise PCEError(f"{key}: expected a dict or None; got {type(value).__name__}")
 
         meta = {"families": list(self.families), "order": self.basis.order, **(attrs or {})}
         write_artifact(
@@ -236,11 +245,19 @@ class PolynomialChaos:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> PolynomialChaos:
-        """Read an expansion written by :meth:`save` (raises ``ArtifactError`` on a bad file)."""
+        """Read an expansion written by :meth:`save` (raises ``ArtifactError`` on a bad file,
+        :class:`PCEError` when ``path`` is not a str / os.PathLike)."""
         from pinnpce.io import read_artifact
 
+        _check_path(path)
         art = read_artifact(path, ARTIFACT_KIND, required=("coefficients", "multi_indices"))
         basis = Basis(
             multi_indices=art["multi_indices"], families=resolve_families(art.attrs["families"])
         )
         return cls(art["coefficients"], basis)
+
+
+def _check_path(path: object) -> None:
+    if isinstance(path, bool) or not isinstance(path, str | os.PathLike) or not os.fspath(path):
+        raise PCEError(f"path: expected a non-empty file path (str or os.PathLike); got "
+                       f"{type(path).__name__} {path!r}")

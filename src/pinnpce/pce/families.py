@@ -118,7 +118,9 @@ class OrthonormalFamily:
         """Orthonormal ψ_0..ψ_degree at ``xi``.
 
         Args:
-            xi: ``(n,)`` points (any shape is accepted; the output appends an axis).
+            xi: ``(n,)`` points (any shape is accepted; the output appends an axis). Not
+                checked against the support (the recurrence is valid everywhere); NaN/inf
+                points give NaN/inf rows: :meth:`Basis.evaluate` checks its points.
             degree: highest degree, >= 0.
 
         Returns:

@@ -121,6 +121,8 @@ def project(
             shape, complex or holding NaN/inf.
     """
     check_rule_and_basis(rule, basis)
+    if not isinstance(allow_aliasing, bool | np.bool_):
+        raise PCEError(f"allow_aliasing: expected True or False; got {allow_aliasing!r}")
     if rule.family_names != basis.family_names:
         raise PCEError(
             f"rule/basis: the quadrature families {list(rule.family_names)} differ from the "

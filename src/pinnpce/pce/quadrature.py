@@ -57,6 +57,28 @@ class QuadratureRule:
     points_per_dimension: tuple[int, ...] | None = None
     level: int | None = None
 
+    def __post_init__(self) -> None:
+        families = resolve_families(self.families)
+        nodes = as_float64(self.nodes, "nodes", f"(N, M={len(families)})")
+        weights = as_float64(self.weights, "weights", "(N,)")
+        if (nodes.ndim != 2 or nodes.shape[1] != len(families) or nodes.shape[0] < 1
+                or weights.shape != (nodes.shape[0],)):
+            raise PCEError(f"nodes, weights: expected nodes (N >= 1, M={len(families)}) and "
+                           f"weights (N,); got shapes {nodes.shape}, {weights.shape}")
+        require_finite(nodes, "nodes", "pass finite nodes")
+        require_finite(weights, "weights", "pass finite weights")
+        degrees = tuple(require_int(d, "degree_per_dimension", -1, "exactness degree")
+                        for d in _as_sequence(self.degree_per_dimension, "degree_per_dimension"))
+        if len(degrees) != len(families):
+            raise PCEError(f"degree_per_dimension: expected {len(families)} degrees, one per "
+                           f"dimension; got {len(degrees)}")
+        object.__setattr__(self, "families", families)
+        object.__setattr__(self, "nodes", nodes)
+        object.__setattr__(self, "weights", weights)
+        object.__setattr__(self, "degree_per_dimension", degrees)
+        object.__setattr__(self, "total_degree",
+                           require_int(self.total_degree, "total_degree", -1, "exactness degree"))
+
     @property
     def n_nodes(self) -> int:
         """Number of nodes N."""
@@ -152,6 +174,13 @@ def gauss_rule_1d(family: str | OrthonormalFamily, n: int) -> tuple[np.ndarray, 
     psi = fam.evaluate(nodes, n - 1)
     weights = 1.0 / np.einsum("jk,jk->j", psi, psi)
     return nodes, weights / weights.sum()
+
+
+def _as_sequence(value: object, argument: str) -> Sequence[object]:
+    if isinstance(value, str | bytes) or not isinstance(value, Sequence | np.ndarray):
+        raise PCEError(f"{argument}: expected a sequence of ints, one per dimension; got "
+                       f"{type(value).__name__}")
+    return value  # type: ignore[return-value]
 
 
 def _symmetric_about_zero(a: np.ndarray, b: np.ndarray) -> bool:
