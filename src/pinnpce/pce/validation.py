@@ -28,6 +28,8 @@ def as_float64(value: object, argument: str, expected: str) -> np.ndarray:
         PCEError: ``value`` is not numeric (strings, objects), complex (the imaginary
             part would be dropped) or a ragged nested list.
     """
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        return value  # the common case, without the checks below
     try:
         raw = np.asarray(value)
         if raw.dtype.kind == "c":
