@@ -61,16 +61,67 @@ ESTIMATE_KINDS = ("measured", "blend", "offset")
 INTERPOLATIONS = ("linear", "nearest")
 
 
+def _real_array(value: object, argument: str, expected: str) -> np.ndarray:
+    """``value`` as float64, or a one-line ValueError naming ``argument`` (complex, None,
+    strings and ragged lists are refused, not converted)."""
+    try:
+        raw = np.asarray(value)
+        if raw.dtype.kind in "cUSV" or value is None or (
+                raw.dtype.kind == "O" and any(x is None or isinstance(x, complex | str)
+                                              for x in raw.ravel())):
+            raise TypeError(f"got {raw.dtype.name if raw.dtype.kind != 'O' else 'objects'}")
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        if "inhomogeneous" in text or "sequence" in text:
+            text = "got ragged nested sequences (rows of unequal length)"
+        raise ValueError(f"{argument}: expected real numbers of shape {expected}; {text}"
+                         ) from None
+
+
+def _brief(value: object) -> str:
+    """A one-line repr of ``value`` for an error message (at most 80 characters)."""
+    text = " ".join((np.array2string(value, threshold=8) if isinstance(value, np.ndarray)
+                     else repr(value)).split())
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _finite(value: object, argument: str, expected: str) -> np.ndarray:
+    array = _real_array(value, argument, expected)
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{argument}: {int(np.size(array) - np.count_nonzero(np.isfinite(array)))}"
+                         f" non-finite value(s) (NaN/inf) in the {expected} array")
+    return array
+
+
+def _state(state: object, n_state: int, argument: str = "state") -> np.ndarray:
+    """A state ``(..., n)`` whose last axis is the ``n_state`` values (NaN passes: a diverged
+    plant gives a NaN measurement, which the loop skips)."""
+    z = _real_array(state, argument, f"(..., n={n_state})")
+    if z.ndim == 0 or z.shape[-1] != n_state:
+        raise ValueError(f"{argument}: expected shape (..., n={n_state}); got {z.shape}")
+    return z
+
+
+def _generator(rng: object) -> np.random.Generator:
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng: expected a numpy.random.Generator (e.g. plant_rng(seed, p)); "
+                         f"got {type(rng).__name__}")
+    return rng
+
+
 def check_noise_std(noise_std: object, argument: str = "noise_std") -> float:
     """σ_y as a float; ValueError naming ``argument`` unless finite and > 0."""
     try:
+        if isinstance(noise_std, bool | str | bytes):
+            raise TypeError
         value = float(noise_std)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise ValueError(f"{argument}: the measurement noise σ_y must be a number; "
-                         f"got {noise_std!r}") from None
+                         f"got {_brief(noise_std)}") from None
     if not np.isfinite(value) or value <= 0:
         raise ValueError(f"{argument}: the measurement noise σ_y must be finite and > 0; "
-                         f"got {noise_std!r}")
+                         f"got {_brief(noise_std)}")
     return value
 
 
@@ -79,15 +130,19 @@ def default_noise_std(reference: np.ndarray, fraction: float = 0.01) -> float:
 
     For Navier–Stokes pass the reference *velocity* field (``TaylorGreenSensors.velocity``
     of the reference amplitude), the quantity the sensors read.
+
+    Raises:
+        ValueError: ``reference`` not real numbers, its RMS not finite and > 0, or
+            ``fraction`` not finite and > 0.
     """
-    ref = np.asarray(reference, dtype=np.float64)
+    check_noise_std(fraction, "fraction")
+    ref = _real_array(reference, "reference", "(*any)")
     rms = float(np.sqrt(np.mean(ref * ref))) if ref.size else 0.0
     if not np.isfinite(rms) or rms <= 0:
         raise ValueError(
             f"reference: the default σ_y is {fraction:g} × the reference's RMS, which is "
             f"{rms!r}; give noise_std explicitly"
         )
-    check_noise_std(fraction, "fraction")
     return fraction * rms
 
 
@@ -95,7 +150,7 @@ def plant_rng(seed: int, plant: int) -> np.random.Generator:
     """The measurement-noise generator of plant ``plant`` of a batch seeded ``seed``."""
     for name, value in (("seed", seed), ("plant", plant)):
         if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
-            raise ValueError(f"{name}: expected an int >= 0; got {value!r}")
+            raise ValueError(f"{name}: expected an int >= 0; got {_brief(value)}")
     return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(plant),)))
 
 
@@ -116,7 +171,8 @@ class _LinearSensors:
     def measure(self, state: np.ndarray, noise_std: float, rng: np.random.Generator
                 ) -> np.ndarray:
         """y = h(z) + e, ``state (n,)`` -> ``(n_y,)``."""
-        return _noisy(self.observe(state), noise_std, rng)
+        check_noise_std(noise_std)
+        return _noisy(self.observe(state), noise_std, _generator(rng))
 
 
 @dataclass(frozen=True)
@@ -125,17 +181,24 @@ class FullStateSensors(_LinearSensors):
 
     n_state: int
 
+    def __post_init__(self) -> None:
+        n = self.n_state
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+            raise ValueError(f"n_state: expected the number of state values, an int >= 1; "
+                             f"got {_brief(n)}")
+        object.__setattr__(self, "n_state", int(n))
+
     @property
     def n_outputs(self) -> int:
         return int(self.n_state)
 
     def observe(self, state: np.ndarray) -> np.ndarray:
         """Noise-free outputs of ``state (..., n)`` -> ``(..., n)``."""
-        return np.asarray(state, dtype=np.float64)
+        return _state(state, self.n_state)
 
     def output_coefficients(self, coefficients: np.ndarray) -> np.ndarray:
         """PCE coefficients of the outputs from those of the state, ``(N_P, n)`` -> ``(N_P, n)``."""
-        return np.asarray(coefficients, dtype=np.float64)
+        return _state(coefficients, self.n_state, "coefficients")
 
     @property
     def matrix(self) -> np.ndarray:
@@ -161,20 +224,24 @@ class PointSensors(_LinearSensors):
     matrix: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        grid = np.asarray(self.grid, dtype=np.float64)
+        grid = _real_array(self.grid, "grid", "(n,)")
         if grid.ndim != 1 or grid.size < 2 or not np.all(np.isfinite(grid)):
             raise ValueError(f"grid: expected a finite (n >= 2,) grid; got shape {grid.shape}")
-        length = float(self.length)
+        length_array = _real_array(self.length, "length", "()")
+        if length_array.ndim != 0 or not np.isfinite(length_array):
+            raise ValueError(f"length: expected the period L, one finite number > 0; got "
+                             f"{_brief(self.length)}")
+        length = float(length_array)
         spacing = length / grid.size
         if not length > 0 or not np.allclose(np.diff(grid), spacing, rtol=1e-9, atol=0.0):
             raise ValueError(
                 f"grid/length: PointSensors needs the uniform periodic grid x_i = x_0 + i L/n "
                 f"(spacing {spacing:g} for L={length:g}, n={grid.size})"
             )
-        if self.interpolation not in INTERPOLATIONS:
-            raise ValueError(f"interpolation: unknown {self.interpolation!r}; choose one of "
+        if not isinstance(self.interpolation, str) or self.interpolation not in INTERPOLATIONS:
+            raise ValueError(f"interpolation: unknown {_brief(self.interpolation)}; choose one of "
                              f"{', '.join(INTERPOLATIONS)}")
-        x = np.atleast_1d(np.asarray(self.positions, dtype=np.float64))
+        x = np.atleast_1d(_real_array(self.positions, "positions", "(m,)"))
         lo, hi = grid[0], grid[0] + length
         outside = ~np.isfinite(x) | (x < lo) | (x > hi)
         if x.ndim != 1 or x.size == 0 or np.any(outside):
@@ -209,7 +276,7 @@ class PointSensors(_LinearSensors):
 
     def observe(self, state: np.ndarray) -> np.ndarray:
         """H z for ``state (..., n)`` -> ``(..., m)``."""
-        return np.asarray(state, dtype=np.float64) @ self.matrix.T
+        return _state(state, self.n_state) @ self.matrix.T
 
     def output_coefficients(self, coefficients: np.ndarray) -> np.ndarray:
         """``(N_P, n)`` state coefficients -> ``(N_P, m)`` output coefficients (H is linear)."""
@@ -229,10 +296,12 @@ class TaylorGreenSensors:
     mode: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        x = np.asarray(self.x, dtype=np.float64)
-        y = np.asarray(self.y, dtype=np.float64)
+        x = _real_array(self.x, "x", "(nx,)")
+        y = _real_array(self.y, "y", "(ny,)")
         if x.ndim != 1 or y.ndim != 1 or x.size < 2 or y.size < 2:
             raise ValueError(f"x, y: expected two 1D grids; got {x.shape}, {y.shape}")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+            raise ValueError("x, y: the output grids hold NaN or inf; pass finite grids")
         xx, yy = np.meshgrid(x, y, indexing="ij")
         object.__setattr__(self, "x", x)
         object.__setattr__(self, "y", y)
@@ -267,14 +336,20 @@ class TaylorGreenSensors:
     def measure(self, state: np.ndarray, noise_std: float, rng: np.random.Generator
                 ) -> np.ndarray:
         """Â from (u, v) = A φ + e on the grid, ``state (1,)`` (the amplitude) -> ``(1,)``."""
-        a = np.asarray(state, dtype=np.float64).reshape(1)
-        return self.amplitude_of(_noisy(self.velocity(a), noise_std, rng))
+        a = _real_array(state, "state", "(1,)")
+        if a.size != 1:
+            raise ValueError(f"state: the Taylor–Green state is the amplitude, shape (1,); got "
+                             f"{a.shape}")
+        check_noise_std(noise_std)
+        return self.amplitude_of(_noisy(self.velocity(a.reshape(1)), noise_std, _generator(rng)))
 
 
 def fourier_correction(n: int, modes: int) -> np.ndarray:
     """``(n, 2K + 1)`` columns 1, cos(2πk i/n), sin(2πk i/n), k = 1..K, on the n grid indices."""
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise ValueError(f"n: expected the number of grid points, an int >= 1; got {_brief(n)}")
     if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 0:
-        raise ValueError(f"modes: expected an int >= 0; got {modes!r}")
+        raise ValueError(f"modes: expected an int >= 0; got {_brief(modes)}")
     phase = 2.0 * np.pi * np.arange(n)[:, None] * np.arange(1, modes + 1)[None] / n
     return np.concatenate([np.ones((n, 1)), np.cos(phase), np.sin(phase)], axis=1)
 
@@ -306,12 +381,18 @@ def estimate_state(
         (``blend``), and for ``offset`` the variance of the fitted correction,
         σ_y² diag(B (DᵀD)⁻¹ Bᵀ) with D = H B (the surrogate's own error not included).
     """
+    if not isinstance(kind, str) or kind not in ESTIMATE_KINDS:
+        raise ValueError(f"smpc.measurement.estimate: unknown estimate {_brief(kind)}; choose one "
+                         f"of {', '.join(ESTIMATE_KINDS)}")
     sigma = check_noise_std(noise_std)
-    y = np.asarray(measurement, dtype=np.float64)
-    m = np.asarray(prediction_mean, dtype=np.float64)
+    y = _real_array(measurement, "measurement", "(n_y,)")
+    m = _finite(prediction_mean, "prediction_mean", "(n,)")
     if not np.all(np.isfinite(y)):
         raise ValueError("measurement: non-finite values; skip this update and keep the "
                          "previous estimate")
+    if y.ndim != 1 or m.ndim != 1:
+        raise ValueError(f"measurement, prediction_mean: expected vectors (n_y,), (n,); got "
+                         f"shapes {y.shape}, {m.shape}")
     if kind == "measured":
         if y.shape != m.shape:
             raise ValueError(f"measurement: expected the state's shape {m.shape} for "
@@ -320,8 +401,8 @@ def estimate_state(
     if kind == "blend":
         if prediction_var is None:
             raise ValueError("prediction_var: 'blend' needs the prediction's variance")
-        v = np.asarray(prediction_var, dtype=np.float64)
-        if y.shape != m.shape or v.shape != m.shape or np.any(v < 0):
+        v = _real_array(prediction_var, "prediction_var", "(n,)")
+        if y.shape != m.shape or v.shape != m.shape or np.any(v < 0) or np.any(np.isnan(v)):
             raise ValueError(f"prediction_var: expected non-negative {m.shape}, matching the "
                              f"measurement {y.shape}; got {v.shape}")
         finite_v = np.where(np.isinf(v), 0.0, v)
@@ -331,7 +412,11 @@ def estimate_state(
         if sensors is None:
             raise ValueError("sensors: 'offset' needs the linear sensors that took the "
                              "measurement (PointSensors or FullStateSensors)")
-        basis = np.ones((m.size, 1)) if correction is None else np.asarray(correction, float)
+        if not isinstance(sensors, PointSensors | FullStateSensors) or sensors.n_state != m.size:
+            raise ValueError(f"sensors: 'offset' needs PointSensors or FullStateSensors of the "
+                             f"state's n={m.size} values; got {type(sensors).__name__}")
+        basis = np.ones((m.size, 1)) if correction is None else _finite(correction, "correction",
+                                                                          "(n, r)")
         if basis.ndim != 2 or basis.shape[0] != m.size or y.shape != (sensors.n_outputs,):
             raise ValueError(f"correction: expected (n={m.size}, r) and a measurement "
                              f"({sensors.n_outputs},); got {basis.shape} and {y.shape}")
@@ -345,5 +430,5 @@ def estimate_state(
         gram_inv = np.linalg.inv(design.T @ design)
         variance = sigma**2 * np.einsum("nr,rs,ns->n", basis, gram_inv, basis)
         return m + basis @ theta, variance
-    raise ValueError(f"smpc.measurement.estimate: unknown estimate {kind!r}; choose one of "
+    raise ValueError(f"smpc.measurement.estimate: unknown estimate {_brief(kind)}; choose one of "
                      f"{', '.join(ESTIMATE_KINDS)}")

@@ -53,6 +53,52 @@ __all__ = ["TrackingCost", "ChanceConstraints", "InputSet", "MoveBlocking", "tig
            "measured_output_error"]
 
 
+def _real_array(value: object, argument: str, expected: str) -> np.ndarray:
+    """``value`` as a float64 array, or a one-line ValueError naming ``argument``.
+
+    Refuses what numpy would turn into garbage: complex values (the imaginary part
+    would be dropped), None, strings, ragged nested lists. ``expected`` is the shape in
+    words, e.g. ``"(q, n)"``.
+    """
+    try:
+        raw = np.asarray(value)
+        if raw.dtype.kind in "cUSV" or value is None or (
+                raw.dtype.kind == "O" and any(x is None or isinstance(x, complex | str)
+                                              for x in raw.ravel())):
+            raise TypeError(f"got {raw.dtype.name if raw.dtype.kind != 'O' else 'objects'}")
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        if "inhomogeneous" in text or "sequence" in text:
+            text = "got ragged nested sequences (rows of unequal length)"
+        raise ValueError(f"{argument}: expected real numbers of shape {expected}; {text}"
+                         ) from None
+
+
+def _finite_at_least(value: object, argument: str, expected: str, minimum: float = 0.0,
+                     allow_inf: bool = False) -> np.ndarray:
+    """:func:`_real_array` that is also finite (``allow_inf``: not NaN) and >= ``minimum``."""
+    array = _real_array(value, argument, expected)
+    bad = np.isnan(array) if allow_inf else ~np.isfinite(array)
+    if np.any(bad) or np.any(array < minimum):
+        raise ValueError(f"{argument}: expected {'non-NaN' if allow_inf else 'finite'} values "
+                         f">= {minimum:g} of shape {expected}; got {_brief(array)}")
+    return array
+
+
+def _brief(value: object) -> str:
+    """A one-line repr of ``value`` for an error message (at most 80 characters)."""
+    text = " ".join((np.array2string(value, threshold=8) if isinstance(value, np.ndarray)
+                     else repr(value)).split())
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _steps(n_steps: object, argument: str = "n_steps") -> int:
+    if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps < 1:
+        raise ValueError(f"{argument}: the horizon N must be an int >= 1; got {_brief(n_steps)}")
+    return int(n_steps)
+
+
 def tightening_margin(
     delta: np.ndarray, std: np.ndarray, row_norm: np.ndarray, epsilon_p: float | np.ndarray
 ) -> np.ndarray:
@@ -64,8 +110,24 @@ def tightening_margin(
 
     Returns:
         The margin ``(..., q)``, the broadcast shape of the arguments.
+
+    Raises:
+        ValueError: δ outside (0, 1), a negative or non-finite σ, ‖C‖ or ε_P, or shapes
+            that do not broadcast.
     """
-    return norm.ppf(1.0 - np.asarray(delta)) * std + np.asarray(row_norm) * np.asarray(epsilon_p)
+    delta = _real_array(delta, "delta", "(q,)")
+    if not np.all((delta > 0) & (delta < 1)):
+        raise ValueError(f"delta: risk levels must lie in (0, 1); got {_brief(delta)}")
+    std = _finite_at_least(std, "std", "(..., q)")
+    row_norm = _finite_at_least(row_norm, "row_norm", "(q,)")
+    epsilon_p = _finite_at_least(epsilon_p, "epsilon_p", "() or (q,)")
+    try:
+        np.broadcast_shapes(delta.shape, std.shape, row_norm.shape, epsilon_p.shape)
+    except ValueError:
+        raise ValueError(f"delta, std, row_norm, epsilon_p: shapes {delta.shape}, {std.shape}, "
+                         f"{row_norm.shape}, {epsilon_p.shape} do not broadcast to (..., q)"
+                         ) from None
+    return norm.ppf(1.0 - delta) * std + row_norm * epsilon_p
 
 
 def measured_output_error(rows: np.ndarray, predicted: np.ndarray, reference: np.ndarray,
@@ -92,9 +154,12 @@ def measured_output_error(rows: np.ndarray, predicted: np.ndarray, reference: np
     Raises:
         ValueError: the shapes disagree, a row is zero, or a value is not finite.
     """
-    c = np.atleast_2d(np.asarray(rows, dtype=np.float64))
-    z = np.asarray(predicted, dtype=np.float64)
-    ref = np.asarray(reference, dtype=np.float64)
+    c = np.atleast_2d(_real_array(rows, "rows", "(q, n)"))
+    z = _real_array(predicted, "predicted", "(N_s, nt, n)")
+    ref = _real_array(reference, "reference", "(N_s, nt, n)")
+    if c.ndim != 2 or c.shape[0] < 1 or not np.all(np.isfinite(c)):
+        raise ValueError(f"rows: expected finite constraint rows C (q >= 1, n); got shape "
+                         f"{c.shape}")
     if z.shape != ref.shape or z.ndim != 3 or z.shape[-1] != c.shape[1]:
         raise ValueError(f"measured epsilon_P needs predicted and reference node states of "
                          f"one shape (N_s, nt, n = {c.shape[1]}), got {z.shape} and {ref.shape}")
@@ -118,7 +183,13 @@ class MoveBlocking:
 
     n_moves: int | None = None  # None: every step free (N_c = N)
 
+    def __post_init__(self) -> None:
+        if self.n_moves is not None:
+            object.__setattr__(self, "n_moves", _steps(self.n_moves, "n_moves"))
+
     def moves(self, n_steps: int) -> int:
+        """Free moves over a horizon of ``n_steps`` >= 1: min(n_moves, N)."""
+        n_steps = _steps(n_steps)
         return n_steps if self.n_moves is None else min(self.n_moves, n_steps)
 
     def matrix(self, n_steps: int) -> np.ndarray:
@@ -137,10 +208,15 @@ class InputSet:
     upper: np.ndarray
 
     def __post_init__(self) -> None:
-        lower, upper = np.atleast_1d(self.lower), np.atleast_1d(self.upper)
+        lower = np.atleast_1d(_finite_at_least(self.lower, "lower", "(m,)", -np.inf, True))
+        upper = np.atleast_1d(_finite_at_least(self.upper, "upper", "(m,)", -np.inf, True))
+        if lower.ndim != 1 or lower.size < 1:
+            raise ValueError(f"lower, upper: expected one bound per input channel (m >= 1,); "
+                             f"got shape {lower.shape}")
         if lower.shape != upper.shape or np.any(lower > upper):
             raise ValueError(
-                f"input bounds need lower <= upper per channel, got {lower} and {upper}"
+                f"input bounds need lower <= upper per channel, got {_brief(lower)} and "
+                f"{_brief(upper)}"
             )
 
     def clip(self, v: np.ndarray) -> np.ndarray:
@@ -157,9 +233,20 @@ class TrackingCost:
     variance_weight: float = 1.0
     terminal_factor: float = 1.0
 
+    def __post_init__(self) -> None:
+        for key in ("state_weight", "input_weight"):  # diagonals Q (n,), R (m,)
+            weights = _finite_at_least(getattr(self, key), key, "(n,)" if key[0] == "s" else "(m,)")
+            if weights.ndim > 1 or weights.size < 1:
+                raise ValueError(f"{key}: expected the diagonal of the weight matrix, a (k >= 1,) "
+                                 f"vector (or one number); got shape {weights.shape}")
+        for key in ("variance_weight", "terminal_factor"):
+            if _finite_at_least(getattr(self, key), key, "()").ndim != 0:
+                raise ValueError(f"{key}: expected one number >= 0; got "
+                                 f"{_brief(getattr(self, key))}")
+
     def time_weights(self, n_steps: int) -> np.ndarray:
         """w_i (N,), N = ``n_steps``: 1, and the terminal factor p at the last step."""
-        w = np.ones(n_steps)
+        w = np.ones(_steps(n_steps))
         w[-1] = self.terminal_factor
         return w
 
@@ -224,20 +311,34 @@ class ChanceConstraints:
     rule: QuantileRule | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        rows = np.atleast_2d(self.rows)
+        rows = np.atleast_2d(_real_array(self.rows, "rows", "(q, n)"))
+        if rows.ndim != 2 or rows.shape[0] < 1 or rows.shape[1] < 1 \
+                or not np.all(np.isfinite(rows)):
+            raise ValueError(f"rows: expected finite constraint rows C (q >= 1, n >= 1); got "
+                             f"shape {rows.shape}")
         check_quantile_kind(self.quantile_kind)
-        if np.any((np.asarray(self.delta) <= 0) | (np.asarray(self.delta) >= 1)):
-            raise ValueError(f"chance constraint delta must lie in (0, 1), got {self.delta}")
-        if np.asarray(self.bounds).shape != (rows.shape[0],):
+        delta = _real_array(self.delta, "delta", "() or (q,)")
+        if not np.all((delta > 0) & (delta < 1)):  # NaN fails too
+            raise ValueError(f"chance constraint delta must lie in (0, 1), got "
+                             f"{_brief(self.delta)}")
+        if delta.shape not in ((), (rows.shape[0],)):
+            raise ValueError(f"delta: expected one risk level or one per row ({rows.shape[0]},)"
+                             f"; got shape {delta.shape}")
+        bounds = _finite_at_least(self.bounds, "bounds", f"({rows.shape[0]},)", -np.inf, True)
+        if bounds.shape != (rows.shape[0],):
             raise ValueError(
                 f"bounds must be (q,) = ({rows.shape[0]},), got {np.shape(self.bounds)}"
             )
-        eps = np.asarray(self.epsilon_p, dtype=np.float64)
+        if not isinstance(self.tightened, bool | np.bool_):
+            raise ValueError(f"tightened: expected True or False; got {_brief(self.tightened)}")
+        if not isinstance(self.labels, tuple) or not all(isinstance(x, str) for x in self.labels):
+            raise ValueError(f"labels: expected a tuple of strings; got {_brief(self.labels)}")
+        eps = _real_array(self.epsilon_p, "epsilon_p", "() or (q,)")
         if eps.shape not in ((), (rows.shape[0],)):
             raise ValueError(f"epsilon_P must be one number or one per row ({rows.shape[0]},), "
                              f"got shape {eps.shape}")
         if np.any(~np.isfinite(eps)) or np.any(eps < 0):
-            raise ValueError(f"epsilon_P must be finite and >= 0, got {self.epsilon_p}")
+            raise ValueError(f"epsilon_P must be finite and >= 0, got {_brief(self.epsilon_p)}")
 
     def epsilon_rows(self) -> np.ndarray:
         """ε_{P,j} (q,): the configured bound of each row (zero rows: none)."""
