@@ -22,7 +22,8 @@ import numpy as np
 from .basis import Basis
 from .errors import PCEError
 from .families import resolve_families
-from .validation import as_float64, require_int
+from .limits import check_bytes, check_points
+from .validation import as_float64, as_generator, require_int
 
 __all__ = ["ARTIFACT_KIND", "PolynomialChaos"]
 
@@ -49,6 +50,9 @@ class PolynomialChaos:
     """
 
     def __init__(self, coefficients: np.ndarray, basis: Basis) -> None:
+        if not isinstance(basis, Basis):
+            raise PCEError(f"basis: expected a Basis (pce.total_degree or "
+                           f"Basis.from_multi_indices); got {type(basis).__name__}")
         c = as_float64(coefficients, "coefficients", f"(N_P={len(basis)}, *field)")
         if c.ndim == 0 or c.shape[0] != len(basis):
             raise PCEError(
@@ -130,6 +134,10 @@ class PolynomialChaos:
         Raises:
             PCEError: 8 F² > ``max_bytes``; the message gives F and the size.
         """
+        if (isinstance(max_bytes, bool) or not isinstance(max_bytes, int | float | np.integer
+                                                           | np.floating)
+                or not float(max_bytes) >= 0):
+            raise PCEError(f"max_bytes: expected a number of bytes >= 0; got {max_bytes!r}")
         size = int(np.prod(self.field_shape))
         needed = 8.0 * size * size
         if needed > max_bytes:
@@ -163,9 +171,16 @@ class PolynomialChaos:
 
         Returns:
             ``xi (n, M)`` and ``values (n, *field)``.
+
+        Raises:
+            PCEError: ``n`` not an int >= 0 or above the size budget
+                (:mod:`pinnpce.pce.limits`), or ``rng`` not a Generator, seed or None.
         """
         n = require_int(n, "n", 0, "number of samples")
-        generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        check_points(n, "n", "the sample")
+        check_bytes(n * max(self.dimension, int(np.prod(self.field_shape))), "n",
+                    "the (n, *field) values of the sample")
+        generator = as_generator(rng)
         xi = np.stack(
             [fam.sampler(generator, (int(n),)) for fam in self.basis.families], axis=1
         ).reshape(int(n), self.dimension)
@@ -207,8 +222,17 @@ class PolynomialChaos:
 
         Datasets ``coefficients (N_P, *field)``, ``multi_indices (N_P, M)``;
         attrs ``families``, ``order`` and any extra ``attrs``.
+
+        Raises:
+            PCEError: ``path`` not a non-empty str / os.PathLike, or ``attrs`` /
+                ``provenance`` not a dict (I/O failures raise ``pinnpce.io``'s errors).
         """
         from pinnpce.io import write_artifact
+
+        _check_path(path)
+        for key, value in (("attrs", attrs), ("provenance", provenance)):
+            if value is not None and not isinstance(value, dict):
+                raise PCEError(f"{key}: expected a dict or None; got {type(value).__name__}")
 
         meta = {"families": list(self.families), "order": self.basis.order, **(attrs or {})}
         write_artifact(
@@ -221,11 +245,19 @@ class PolynomialChaos:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> PolynomialChaos:
-        """Read an expansion written by :meth:`save` (raises ``ArtifactError`` on a bad file)."""
+        """Read an expansion written by :meth:`save` (raises ``ArtifactError`` on a bad file,
+        :class:`PCEError` when ``path`` is not a str / os.PathLike)."""
         from pinnpce.io import read_artifact
 
+        _check_path(path)
         art = read_artifact(path, ARTIFACT_KIND, required=("coefficients", "multi_indices"))
         basis = Basis(
             multi_indices=art["multi_indices"], families=resolve_families(art.attrs["families"])
         )
         return cls(art["coefficients"], basis)
+
+
+def _check_path(path: object) -> None:
+    if isinstance(path, bool) or not isinstance(path, str | os.PathLike) or not os.fspath(path):
+        raise PCEError(f"path: expected a non-empty file path (str or os.PathLike); got "
+                       f"{type(path).__name__} {path!r}")
