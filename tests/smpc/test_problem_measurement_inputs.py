@@ -9,7 +9,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pinnpce.smpc.measurement import (
+from pinnpce.smpc.control.problem import (
+    ChanceConstraints,
+    InputSet,
+    MoveBlocking,
+    TrackingCost,
+    measured_output_error,
+    tightening_margin,
+)
+from pinnpce.smpc.estimation.measurement import (
     FullStateSensors,
     PointSensors,
     TaylorGreenSensors,
@@ -17,14 +25,6 @@ from pinnpce.smpc.measurement import (
     default_noise_std,
     estimate_state,
     fourier_correction,
-)
-from pinnpce.smpc.problem import (
-    ChanceConstraints,
-    InputSet,
-    MoveBlocking,
-    TrackingCost,
-    measured_output_error,
-    tightening_margin,
 )
 
 ROWS = np.array([[1.0, 0.0], [0.0, -1.0]])

@@ -19,7 +19,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.stats import norm
 
-from pinnpce.smpc.measurement import (
+from pinnpce.smpc.control.problem import (
+    ChanceConstraints,
+    InputSet,
+    MoveBlocking,
+    TrackingCost,
+    measured_output_error,
+    tightening_margin,
+)
+from pinnpce.smpc.estimation.measurement import (
     FullStateSensors,
     PointSensors,
     TaylorGreenSensors,
@@ -28,14 +36,6 @@ from pinnpce.smpc.measurement import (
     estimate_state,
     fourier_correction,
     plant_rng,
-)
-from pinnpce.smpc.problem import (
-    ChanceConstraints,
-    InputSet,
-    MoveBlocking,
-    TrackingCost,
-    measured_output_error,
-    tightening_margin,
 )
 
 SETTINGS = settings(max_examples=50, deadline=None, derandomize=True, database=None)
