@@ -48,3 +48,8 @@ def burgers_fields() -> dict:
 @pytest.fixture(scope="session")
 def kdv_fields() -> dict:
     return exact_fields("kdv", 64)
+
+
+@pytest.fixture(scope="session")
+def allen_cahn_fields() -> dict:
+    return exact_fields("allen_cahn", 32, order=3)

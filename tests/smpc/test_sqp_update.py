@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import exact_fields
 from paper_sections import paper_smpc
 
 from pinnpce.pdes import get_case
@@ -21,11 +20,6 @@ from pinnpce.smpc.control.controller import moves_to_inputs
 from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.settings import ActuatorSettings
 from pinnpce.smpc.loops.closed_loop import run_closed_loop, softened_count
-
-
-@pytest.fixture(scope="module")
-def allen_cahn_fields() -> dict:
-    return exact_fields("allen_cahn", 32, order=3)
 
 
 def _setup(fields: dict, name: str, epsilon_p: float = 0.0, actuators: tuple | None = None,

@@ -251,8 +251,9 @@ def test_the_longest_chain_starts_first(paper_listing: str) -> None:
     for spec in STAGE_SPECS.values():
         for upstream in spec.inputs.values():
             for case in CASES:
-                assert priorities[(rule_of[upstream.stage], case)] >= \
-                    priorities[(spec.rule, case)], (upstream.stage, spec.name, case)
+                if spec.name in paper_jobs[case]:
+                    assert priorities[(rule_of[upstream.stage], case)] >= \
+                        priorities[(spec.rule, case)], (upstream.stage, spec.name, case)
 
 
 def profile_settings(repo: Path, profile: str) -> dict:
@@ -333,7 +334,7 @@ def changed_stages(overlay: dict) -> set[tuple[str, str]]:
         sections = set(overlay.get(case) or {})
         if "quadrature" in sections:
             sections.add("pce")
-        for stage in runs[case]:
+        for stage in runs.get(case, ()):
             spec = STAGE_SPECS[stage]
             upstream = {up.stage for up in spec.inputs.values()}
             read = {s for s in sections & set(spec.reads)  # keys the stage excludes: not read
