@@ -333,7 +333,20 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     this actuator set achieves for this model and cost), ``open_loop_rel_l2_max`` and
     ``tracking_rel_l2_vs_best`` = tracking_rel_l2_max / open_loop_rel_l2_max.
     """
-    name = exp.case.name
+    out = _controlled_loop_metrics(exp)
+    if isinstance(exp.case, AmplitudeMode):
+        out.update(_amplitude_tracking_metrics(exp))
+    else:
+        out.update(_field_tracking_metrics(exp))
+    out.update(_fallback_and_route_metrics(exp))
+    if exp.setup.constraints is not None and exp.constrained:
+        out.update(_constrained_loop_metrics(exp))
+    return {f"{exp.case.name}.smpc.{key}": float(value) for key, value in out.items()}
+
+
+def _controlled_loop_metrics(exp: Experiment) -> dict[str, float]:
+    """Solve times, costs, input range, update count, fallbacks and wall time of the
+    controlled loop (with the open-loop optimum also ``open_loop_cost``, ``cost_ratio``)."""
     cl = exp.controlled
     out: dict[str, float] = {
         "solve_ms_median": 1e3 * float(np.median(cl.solve_seconds)),
@@ -349,50 +362,70 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     if np.isfinite(exp.open_loop_cost):
         out["open_loop_cost"] = exp.open_loop_cost
         out["cost_ratio"] = exp.closed_loop_cost / exp.open_loop_cost
+    return out
+
+
+def _amplitude_tracking_metrics(exp: Experiment) -> dict[str, float]:
+    """NS: RMSE of the controlled, uncontrolled and predicted quadrature-mean amplitude
+    against the reference, the integrated expected tracking errors and their reduction."""
+    cl = exp.controlled
     ref = exp.reference_series()
     dt = exp.setup.dt
-    if isinstance(exp.case, AmplitudeMode):
-        mean_c = exp.quadrature_mean(cl.plant_states)[:, 0]
-        mean_u = exp.quadrature_mean(exp.uncontrolled_states)[:, 0]
-        err_c, _ = integrated_expected_error(exp.node_states(cl.plant_states)[..., 0],
-                                             exp.weights, ref[:, 0], dt)
-        err_u, _ = integrated_expected_error(exp.node_states(exp.uncontrolled_states)[..., 0],
-                                             exp.weights, ref[:, 0], dt)
-        out.update(
-            rmse_uncontrolled=amplitude_rmse(mean_u, ref[:, 0]),
-            rmse_controlled=amplitude_rmse(mean_c, ref[:, 0]),
-            rmse_controlled_predicted=amplitude_rmse(cl.predicted_mean[:, 0], ref[:, 0]),
-            tracking_error=err_c,
-            tracking_error_uncontrolled=err_u,
-            tracking_reduction_pct=100.0 * (1.0 - err_c / err_u),
-        )
-    else:
-        mean_c = exp.quadrature_mean(cl.plant_states)
-        rel_l2, rel_pt, mse, best_l2 = [], [], [], []
-        for tau in exp.setup.settings.report_times or ():
-            k = int(round(float(tau) / dt))
-            if k > exp.setup.n_steps:
-                continue
-            tag = f"t{float(tau):g}".replace(".", "p")
-            rel_l2.append(relative_l2_at(mean_c[k], ref[k]))
-            rel_pt.append(pointwise_relative_max(mean_c[k], ref[k]))
-            mse.append(mean_squared_error_at(mean_c[k], ref[k]))
-            out[f"tracking_rel_l2_{tag}"] = rel_l2[-1]
-            out[f"tracking_rel_pointwise_{tag}"] = rel_pt[-1]
-            out[f"tracking_mse_{tag}"] = mse[-1]
-            if exp.open_loop_states is not None:
-                best = exp.quadrature_mean(exp.open_loop_states)[k]
-                best_l2.append(relative_l2_at(best, ref[k]))
-                out[f"open_loop_rel_l2_{tag}"] = best_l2[-1]
-        if rel_l2:
-            out.update(tracking_rel_l2_max=max(rel_l2), tracking_rel_error_max=max(rel_pt),
-                       tracking_error=float(np.mean(mse)))
-        if best_l2:
-            out["open_loop_rel_l2_max"] = max(best_l2)
-            out["tracking_rel_l2_vs_best"] = max(rel_l2) / max(best_l2)
+    mean_c = exp.quadrature_mean(cl.plant_states)[:, 0]
+    mean_u = exp.quadrature_mean(exp.uncontrolled_states)[:, 0]
+    err_c, _ = integrated_expected_error(exp.node_states(cl.plant_states)[..., 0],
+                                         exp.weights, ref[:, 0], dt)
+    err_u, _ = integrated_expected_error(exp.node_states(exp.uncontrolled_states)[..., 0],
+                                         exp.weights, ref[:, 0], dt)
+    return {
+        "rmse_uncontrolled": amplitude_rmse(mean_u, ref[:, 0]),
+        "rmse_controlled": amplitude_rmse(mean_c, ref[:, 0]),
+        "rmse_controlled_predicted": amplitude_rmse(cl.predicted_mean[:, 0], ref[:, 0]),
+        "tracking_error": err_c,
+        "tracking_error_uncontrolled": err_u,
+        "tracking_reduction_pct": 100.0 * (1.0 - err_c / err_u),
+    }
+
+
+def _field_tracking_metrics(exp: Experiment) -> dict[str, float]:
+    """Burgers/KdV: the tracking keys at each report time τ (suffix ``t<τ>``), their
+    summaries and, with the open-loop optimum, its relative L2 errors and the ratio."""
+    out: dict[str, float] = {}
+    ref = exp.reference_series()
+    mean_c = exp.quadrature_mean(exp.controlled.plant_states)
+    rel_l2, rel_pt, mse, best_l2 = [], [], [], []
+    for tau in exp.setup.settings.report_times or ():
+        k = int(round(float(tau) / exp.setup.dt))
+        if k > exp.setup.n_steps:
+            continue
+        tag = f"t{float(tau):g}".replace(".", "p")
+        rel_l2.append(relative_l2_at(mean_c[k], ref[k]))
+        rel_pt.append(pointwise_relative_max(mean_c[k], ref[k]))
+        mse.append(mean_squared_error_at(mean_c[k], ref[k]))
+        out[f"tracking_rel_l2_{tag}"] = rel_l2[-1]
+        out[f"tracking_rel_pointwise_{tag}"] = rel_pt[-1]
+        out[f"tracking_mse_{tag}"] = mse[-1]
+        if exp.open_loop_states is not None:
+            best = exp.quadrature_mean(exp.open_loop_states)[k]
+            best_l2.append(relative_l2_at(best, ref[k]))
+            out[f"open_loop_rel_l2_{tag}"] = best_l2[-1]
+    if rel_l2:
+        out.update(tracking_rel_l2_max=max(rel_l2), tracking_rel_error_max=max(rel_pt),
+                   tracking_error=float(np.mean(mse)))
+    if best_l2:
+        out["open_loop_rel_l2_max"] = max(best_l2)
+        out["tracking_rel_l2_vs_best"] = max(rel_l2) / max(best_l2)
+    return out
+
+
+def _fallback_and_route_metrics(exp: Experiment) -> dict[str, float]:
+    """Fallback counts over every closed loop (total, per constrained loop, the δ sweep's
+    own loops), ``delta_sweep_max_excess`` and the update count of each solver route."""
+    cl = exp.controlled
+    out: dict[str, float] = {}
     sweep_runs = [r for d, r in exp.delta_sweep.items()
                   if all(r is not c for c in exp.constrained.values())]
-    out["n_fallback"] = out["n_fallback_controlled"] + float(sum(
+    out["n_fallback"] = float(fallback_count(cl)) + float(sum(
         fallback_count(result) for result in [*exp.constrained.values(), *sweep_runs]))
     if exp.delta_sweep:
         out["n_fallback_delta_sweep"] = float(sum(fallback_count(r) for r in sweep_runs))
@@ -403,19 +436,24 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     every_loop = [cl, *exp.constrained.values(), *sweep_runs]
     for route, count in route_counts(r for loop in every_loop for r in loop.routes).items():
         out[f"n_updates_route_{route}"] = float(count)
+    return out
+
+
+def _constrained_loop_metrics(exp: Experiment) -> dict[str, float]:
+    """The chance setting and, per constrained loop, its violation rates over the true
+    draws and its median solve time."""
     constraints = exp.setup.constraints
-    if constraints is not None and exp.constrained:
-        out.update(chance_setting_metrics(constraints))
-        for label, result in exp.constrained.items():
-            rates = violation_rates(constraints.rows, constraints.bounds,
-                                    exp.true_states(result.plant_states)[1:])
-            suffix = CONSTRAINED_SUFFIX[label]
-            out[f"violation_rate{suffix}"] = rates["max_step"]
-            out[f"violation_rate_pooled{suffix}"] = rates["pooled"]
-            out[f"violation_rate_any{suffix}"] = rates["any"]
-            out[f"constrained_solve_ms_median{suffix}"] = 1e3 * float(
-                np.median(result.solve_seconds))
-    return {f"{name}.smpc.{key}": float(value) for key, value in out.items()}
+    out = chance_setting_metrics(constraints)
+    for label, result in exp.constrained.items():
+        rates = violation_rates(constraints.rows, constraints.bounds,
+                                exp.true_states(result.plant_states)[1:])
+        suffix = CONSTRAINED_SUFFIX[label]
+        out[f"violation_rate{suffix}"] = rates["max_step"]
+        out[f"violation_rate_pooled{suffix}"] = rates["pooled"]
+        out[f"violation_rate_any{suffix}"] = rates["any"]
+        out[f"constrained_solve_ms_median{suffix}"] = 1e3 * float(
+            np.median(result.solve_seconds))
+    return out
 
 
 def delta_sweep_arrays(exp: Experiment) -> dict[str, np.ndarray]:
