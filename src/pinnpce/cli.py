@@ -350,85 +350,99 @@ def _one_line(err: BaseException) -> str:
     return f"{type(err).__name__}: {text}" if text else type(err).__name__
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``pinnpce`` console script; returns the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    debug = getattr(args, "debug", False)
+def _validate_config(args: argparse.Namespace) -> int:
+    """``pinnpce validate-config``: every bad key of the merged files on one line."""
+    try:
+        config = load_config(_with_base_config(args.files), known_cases=_known_cases())
+    except ConfigError as err:
+        print(str(err), file=sys.stderr)
+        return 1
+    print(f"config OK: {' + '.join(map(str, _with_base_config(args.files)))} (cases: "
+          f"{', '.join(config['cases'])})")
+    return 0
 
-    if args.command == "validate-config":
-        try:
-            config = load_config(_with_base_config(args.files), known_cases=_known_cases())
-        except ConfigError as err:
-            print(str(err), file=sys.stderr)
-            return 1
-        print(f"config OK: {' + '.join(map(str, _with_base_config(args.files)))} (cases: "
-              f"{', '.join(config['cases'])})")
-        return 0
 
-    if args.command == "config-docs":
-        from pinnpce.config import config_reference_markdown, update_config_readme
+def _config_docs(args: argparse.Namespace) -> int:
+    """``pinnpce config-docs``: print the key reference or update ``--update``'s file."""
+    from pinnpce.config import config_reference_markdown, update_config_readme
 
-        try:
-            if args.update is None:
-                print(config_reference_markdown())
-            else:
-                changed = update_config_readme(args.update)
-                print(f"{args.update}: {'updated' if changed else 'already up to date'}")
-        except ConfigError as err:
-            print(str(err), file=sys.stderr)
-            return 1
-        return 0
+    try:
+        if args.update is None:
+            print(config_reference_markdown())
+        else:
+            changed = update_config_readme(args.update)
+            print(f"{args.update}: {'updated' if changed else 'already up to date'}")
+    except ConfigError as err:
+        print(str(err), file=sys.stderr)
+        return 1
+    return 0
 
-    if args.command == "docs":
-        from pinnpce.config import stage_tables_markdown, update_generated_docs
 
-        try:
-            if not args.update and not args.check:
-                print(stage_tables_markdown())
-            for path in args.update:
-                changed = update_generated_docs(path)
-                print(f"{path}: {'updated' if changed else 'already up to date'}")
-            stale = [str(path) for path in args.check if update_generated_docs(path, check=True)]
-        except ConfigError as err:
-            print(str(err), file=sys.stderr)
-            return 1
-        if stale:
-            print(f"stale generated docs: {', '.join(stale)} (run pinnpce docs --update "
-                  f"{' '.join(stale)})", file=sys.stderr)
-            return 1
-        return 0
+def _docs(args: argparse.Namespace) -> int:
+    """``pinnpce docs``: print, update (``--update``) or check (``--check``) the generated
+    doc parts; a stale checked file exits 1 naming the command that refreshes it."""
+    from pinnpce.config import stage_tables_markdown, update_generated_docs
 
-    if args.command == "provenance":
-        from pinnpce.reporting.provenance_table import write_provenance_table
+    try:
+        if not args.update and not args.check:
+            print(stage_tables_markdown())
+        for path in args.update:
+            changed = update_generated_docs(path)
+            print(f"{path}: {'updated' if changed else 'already up to date'}")
+        stale = [str(path) for path in args.check if update_generated_docs(path, check=True)]
+    except ConfigError as err:
+        print(str(err), file=sys.stderr)
+        return 1
+    if stale:
+        print(f"stale generated docs: {', '.join(stale)} (run pinnpce docs --update "
+              f"{' '.join(stale)})", file=sys.stderr)
+        return 1
+    return 0
 
-        try:
-            rows = write_provenance_table(args.files, md=args.md, csv=args.csv)
-        except OSError as err:
-            print(f"pinnpce provenance: {_one_line(err)}", file=sys.stderr)
-            return 1
-        print(f"pinnpce provenance: {len(rows)} files -> {args.md}, {args.csv}")
-        return 0
 
-    if args.command == "ablations":
-        from pinnpce.io import ArtifactError
-        from pinnpce.reporting.ablation_table import write_ablation_table
-        from pinnpce.reporting.metrics_merge import MetricsMergeError
-        from pinnpce.reporting.paper_values import PaperValuesError
+def _provenance(args: argparse.Namespace) -> int:
+    """``pinnpce provenance``: the provenance table of the files, as Markdown and CSV."""
+    from pinnpce.reporting.provenance_table import write_provenance_table
 
-        try:
-            runs = _named_paths(args.run, "--run")
-            rows = write_ablation_table(args.paper, runs, args.paper_values,
-                                        md=args.md, csv=args.csv)
-        except (OSError, UsageError, ArtifactError, MetricsMergeError,
-                PaperValuesError) as err:
-            print(f"pinnpce ablations: {_one_line(err)}", file=sys.stderr)
-            return 1
-        print(f"pinnpce ablations: {len(runs)} run(s), {len(rows)} rows -> {args.md}, "
-              f"{args.csv}")
-        return 0
+    try:
+        rows = write_provenance_table(args.files, md=args.md, csv=args.csv)
+    except OSError as err:
+        print(f"pinnpce provenance: {_one_line(err)}", file=sys.stderr)
+        return 1
+    print(f"pinnpce provenance: {len(rows)} files -> {args.md}, {args.csv}")
+    return 0
 
+
+def _ablations(args: argparse.Namespace) -> int:
+    """``pinnpce ablations``: the ablation table of the ``--run`` metrics against the paper."""
+    from pinnpce.io import ArtifactError
+    from pinnpce.reporting.ablation_table import write_ablation_table
+    from pinnpce.reporting.metrics_merge import MetricsMergeError
+    from pinnpce.reporting.paper_values import PaperValuesError
+
+    try:
+        runs = _named_paths(args.run, "--run")
+        rows = write_ablation_table(args.paper, runs, args.paper_values,
+                                    md=args.md, csv=args.csv)
+    except (OSError, UsageError, ArtifactError, MetricsMergeError,
+            PaperValuesError) as err:
+        print(f"pinnpce ablations: {_one_line(err)}", file=sys.stderr)
+        return 1
+    print(f"pinnpce ablations: {len(runs)} run(s), {len(rows)} rows -> {args.md}, "
+          f"{args.csv}")
+    return 0
+
+
+#: the commands that run no stage, each with its handler
+_TOOL_COMMANDS = {"validate-config": _validate_config, "config-docs": _config_docs,
+                  "docs": _docs, "provenance": _provenance, "ablations": _ablations}
+
+
+def _run_stages(args: argparse.Namespace) -> int:
+    """``pinnpce run <stage>`` (one job from the command line) or ``pinnpce <stage>`` (the
+    jobs of the config); a stage error is one line on stderr (the traceback in the log)."""
     _configure_logging(args.log)
+    debug = getattr(args, "debug", False)
     stage = args.stage if args.command == "run" else args.command
     label = f"pinnpce {stage}" + (f" {args.case}" if getattr(args, "case", None) else "")
     try:
@@ -453,6 +467,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(message + ("" if debug else " (--debug for the traceback)"), file=sys.stderr)
         return 2 if isinstance(err, UsageError | StagePathError) else 1
     return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``pinnpce`` console script; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    tool = _TOOL_COMMANDS.get(args.command)
+    return tool(args) if tool is not None else _run_stages(args)
 
 
 if __name__ == "__main__":
