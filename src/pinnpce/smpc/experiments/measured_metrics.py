@@ -244,11 +244,37 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
     (the Bayesian update itself), ``update_ms_median_no_learning``.
     """
     name = exp.case.name
+    runs = _all_runs(exp)
+    out = _main_loop_metrics(exp, runs)
+    out.update(tracking_summary(exp, exp.main.states()))
+    out["tracking_error_sample_unconstrained"] = sample_tracking_error(
+        exp, exp.true_states(exp.main.states()))
+    out.update(_baseline_comparison(exp, out))
+    sweep: dict[str, float] = {}
+    if exp.setup.constraints is not None and exp.constrained:
+        out.update(_constrained_metrics(exp))
+        if exp.delta_sweep:
+            table = delta_sweep_table(exp)
+            out["delta_sweep_max_excess"] = float(np.max(table["violation_rate"]
+                                                         - table["deltas"]))
+            sweep = _delta_sweep_metrics(exp, table)
+    metrics = {f"{name}.smpc.{key}": float(value) for key, value in out.items()}
+    if not exp.learning:
+        metrics.update({f"{name}.smpc.{key}": float(v) for key, v in sweep.items()})
+        return metrics
+    learning = dict(sweep)
+    learning.update(_learning_metrics(exp, runs))
+    metrics.update({f"{name}.smpc_learning.{key}": float(v) for key, v in learning.items()})
+    return metrics
+
+
+def _main_loop_metrics(exp: MeasuredExperiment, runs: list[BatchRun]) -> dict[str, float]:
+    """The timing, input range, size, noise, fallback and solver-route keys of ``smpc``
+    (the main loop's, fallbacks and routes over every loop of ``runs``)."""
     main = exp.main
     solve = main.stacked("solve_seconds")
     update = main.stacked("update_seconds")
     inputs = main.inputs()
-    runs = _all_runs(exp)
     out: dict[str, float] = {
         "solve_ms_median": 1e3 * float(np.median(solve)),
         "solve_ms_max": 1e3 * float(np.max(solve)),
@@ -268,9 +294,17 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
     routes = (route for r in runs for loop in r.loops for route in loop.routes)
     out.update({f"n_updates_route_{route}": float(count)
                 for route, count in route_counts(routes).items()})
-    out.update(tracking_summary(exp, main.states()))
-    out["tracking_error_sample_unconstrained"] = sample_tracking_error(
-        exp, exp.true_states(main.states()))
+    return out
+
+
+def _baseline_comparison(exp: MeasuredExperiment,
+                         tracking: dict[str, float]) -> dict[str, float]:
+    """The main loop against its baselines, from its ``tracking`` keys
+    (:func:`tracking_summary`): NS against the uncontrolled node plants
+    (``rmse_uncontrolled``, ``tracking_error_uncontrolled``, ``tracking_reduction_pct``),
+    Burgers/KdV against the open-loop optimum (``open_loop_rel_l2_<t>``,
+    ``open_loop_rel_l2_max``, ``tracking_rel_l2_vs_best``)."""
+    out: dict[str, float] = {}
     ref = exp.reference_series()
     if isinstance(exp.case, AmplitudeMode):
         err_u, _ = integrated_expected_error(exp.node_states(exp.uncontrolled_states)[..., 0],
@@ -278,57 +312,57 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
         out["rmse_uncontrolled"] = amplitude_rmse(
             exp.quadrature_mean(exp.uncontrolled_states)[:, 0], ref[:, 0])
         out["tracking_error_uncontrolled"] = err_u
-        out["tracking_reduction_pct"] = 100.0 * (1.0 - out["tracking_error"] / err_u)
+        out["tracking_reduction_pct"] = 100.0 * (1.0 - tracking["tracking_error"] / err_u)
     elif exp.open_loop_states is not None:
         best = tracking_summary(exp, exp.open_loop_states)
         for key, value in best.items():
             if key.startswith("tracking_rel_l2_t"):
                 out["open_loop_rel_l2_" + key.removeprefix("tracking_rel_l2_")] = value
-        if "tracking_rel_l2_max" in best and "tracking_rel_l2_max" in out:
+        if "tracking_rel_l2_max" in best and "tracking_rel_l2_max" in tracking:
             out["open_loop_rel_l2_max"] = best["tracking_rel_l2_max"]
-            out["tracking_rel_l2_vs_best"] = out["tracking_rel_l2_max"] / best[
+            out["tracking_rel_l2_vs_best"] = tracking["tracking_rel_l2_max"] / best[
                 "tracking_rel_l2_max"]
+    return out
+
+
+def _constrained_metrics(exp: MeasuredExperiment) -> dict[str, float]:
+    """The chance setting and, per constrained loop (suffix
+    :data:`~pinnpce.smpc.experiments.plant_batch.CONSTRAINED_SUFFIX`), its violation rates,
+    sample tracking error and median solve time."""
+    out = chance_setting_metrics(exp.setup.constraints)
+    for label, run in exp.constrained.items():
+        rates = _rates(exp, run)
+        suffix = CONSTRAINED_SUFFIX[label]
+        out[f"violation_rate{suffix}"] = rates["rate"]
+        out[f"violation_rate_pooled{suffix}"] = rates["pooled"]
+        out[f"violation_rate_any{suffix}"] = rates["any"]
+        out[f"tracking_error_sample{suffix}"] = sample_tracking_error(exp, run.states())
+        out[f"constrained_solve_ms_median{suffix}"] = 1e3 * float(
+            np.median(run.stacked("solve_seconds")))
+    return out
+
+
+def _delta_sweep_metrics(exp: MeasuredExperiment,
+                         table: dict[str, np.ndarray]) -> dict[str, float]:
+    """The per-δ keys of the δ-sweep family (suffix :func:`delta_tag`) from the arrays of
+    :func:`delta_sweep_table` ``table`` (each ``(n_δ,)``)."""
     sweep: dict[str, float] = {}
-    constraints = exp.setup.constraints
-    if constraints is not None and exp.constrained:
-        out.update(chance_setting_metrics(constraints))
-        for label, run in exp.constrained.items():
-            rates = _rates(exp, run)
-            suffix = CONSTRAINED_SUFFIX[label]
-            out[f"violation_rate{suffix}"] = rates["rate"]
-            out[f"violation_rate_pooled{suffix}"] = rates["pooled"]
-            out[f"violation_rate_any{suffix}"] = rates["any"]
-            out[f"tracking_error_sample{suffix}"] = sample_tracking_error(exp, run.states())
-            out[f"constrained_solve_ms_median{suffix}"] = 1e3 * float(
-                np.median(run.stacked("solve_seconds")))
-        if exp.delta_sweep:
-            table = delta_sweep_table(exp)
-            out["delta_sweep_max_excess"] = float(np.max(table["violation_rate"]
-                                                         - table["deltas"]))
-            for i, delta in enumerate(table["deltas"]):
-                tag = delta_tag(delta)
-                sweep[f"violation_rate_{tag}"] = table["violation_rate"][i]
-                sweep[f"violation_ci_low_{tag}"] = table["violation_ci_low"][i]
-                sweep[f"violation_ci_high_{tag}"] = table["violation_ci_high"][i]
-                sweep[f"violations_{tag}"] = _rates(exp, exp.delta_sweep[delta])["count"]
-                run_constraints = exp.delta_sweep[delta].constraints
-                if run_constraints is not None:
-                    sweep[f"epsilon_p_{tag}"] = float(run_constraints.epsilon_rows().max())
-                    sweep[f"delta_xi_{tag}"] = float(run_constraints.delta_rows.max())
-                sweep[f"tracking_error_{tag}"] = sample_tracking_error(
-                    exp, exp.delta_sweep[delta].states())
-                if delta >= RATIO_MIN_DELTA - 1e-12:
-                    sweep[f"rate_over_delta_{tag}"] = table["violation_rate"][i] / delta
-                    for share in ("epsilon_share", "quantile_share", "noise_share"):
-                        sweep[f"{share}_{tag}"] = table[share][i]
-    metrics = {f"{name}.smpc.{key}": float(value) for key, value in out.items()}
-    if not exp.learning:
-        metrics.update({f"{name}.smpc.{key}": float(v) for key, v in sweep.items()})
-        return metrics
-    learning = dict(sweep)
-    learning.update(_learning_metrics(exp, runs))
-    metrics.update({f"{name}.smpc_learning.{key}": float(v) for key, v in learning.items()})
-    return metrics
+    for i, delta in enumerate(table["deltas"]):
+        tag = delta_tag(delta)
+        run = exp.delta_sweep[delta]
+        sweep[f"violation_rate_{tag}"] = table["violation_rate"][i]
+        sweep[f"violation_ci_low_{tag}"] = table["violation_ci_low"][i]
+        sweep[f"violation_ci_high_{tag}"] = table["violation_ci_high"][i]
+        sweep[f"violations_{tag}"] = _rates(exp, run)["count"]
+        if run.constraints is not None:
+            sweep[f"epsilon_p_{tag}"] = float(run.constraints.epsilon_rows().max())
+            sweep[f"delta_xi_{tag}"] = float(run.constraints.delta_rows.max())
+        sweep[f"tracking_error_{tag}"] = sample_tracking_error(exp, run.states())
+        if delta >= RATIO_MIN_DELTA - 1e-12:
+            sweep[f"rate_over_delta_{tag}"] = table["violation_rate"][i] / delta
+            for share in ("epsilon_share", "quantile_share", "noise_share"):
+                sweep[f"{share}_{tag}"] = table[share][i]
+    return sweep
 
 
 def _learning_metrics(exp: MeasuredExperiment, runs: list[BatchRun]) -> dict[str, float]:
