@@ -635,6 +635,24 @@ class ValidationResult:
             "norm": NORM_DESCRIPTION, **self.info}
 
 
+def _selected_components(field_fn: FieldFunction, comp: list[int]) -> FieldFunction:
+    """``field_fn`` (ξ ``(n, 1)`` -> ``(n, n_comp, nt, *space)``) restricted to the components
+    ``comp`` -> ``(n, len(comp), nt, *space)``."""
+    def selected(xi: np.ndarray) -> np.ndarray:
+        return field_fn(xi)[:, comp]
+
+    return selected
+
+
+def _velocity_components(case: Any, mc_names: list[str]) -> list[int]:
+    """Positions in ``mc_names`` of an amplitude-mode case's velocity components (the
+    amplitude is then checked too), or ``[]`` (not such a case, or not all of them
+    sampled)."""
+    if isinstance(case, AmplitudeMode) and set(case.mode_components) <= set(mc_names):
+        return [mc_names.index(c) for c in case.mode_components]
+    return []
+
+
 def _mc_components(case: Any, wanted: Sequence[str] | None, where: str) -> list[int]:
     """Monte Carlo components: ``wanted``, or all but the pressure ``p`` when ``None``."""
     if wanted is None:
@@ -690,7 +708,47 @@ def validate_surrogate(
                               exact.std(), grid["t"], space_w, settings)
 
     # --- PCE vs Monte Carlo (the PINN's own MC; the reference's own MC)
+    mc = _monte_carlo_checks(case, surrogate, grid, settings, rule, seed, fields, reference,
+                             reference_settings, checkpoints, progress)
+
+    # --- the error budget of Theorem lem:pce_truncation
+    budget = budget_terms(grid, weights, family, order, rule, basis, fine, exact, fine_basis,
+                          ref_nodes, pinn_nodes, ref_fine, fields["coefficients"][:, comp],
+                          _selected_components(ref_fn_full, comp), settings)
+    info = {"components": names, "order": order, "n_nodes": rule.n_nodes,
+            "fine_nodes": fine_nodes, "mc_samples": mc.n_samples,
+            "reference_mc_samples": mc.n_reference_samples, "mc_components": mc.components}
+    return ValidationResult(case, nodes, moments, mc.checks, budget, dict(grid), mc.sub_grid,
+                            np.asarray(mc.seeds), info, mc.seconds)
+
+
+@dataclass
+class _MonteCarloRuns:
+    """The PCE-vs-Monte-Carlo checks of :func:`validate_surrogate` and what describes them."""
+
+    checks: dict[str, MonteCarloCheck]
+    sub_grid: dict[str, np.ndarray]
+    seeds: list[int]
+    components: list[str]
+    n_samples: int
+    n_reference_samples: int
+    seconds: float
+
+
+def _monte_carlo_checks(
+    case: str, surrogate: Any, grid: Mapping[str, np.ndarray], settings: ValidationSettings,
+    rule: pce.QuadratureRule, seed: int, fields: Mapping[str, np.ndarray],
+    reference: Mapping[str, np.ndarray], reference_settings: Any,
+    checkpoints: Mapping[str, tuple[Path, str]] | None, progress: bool,
+) -> _MonteCarloRuns:
+    """The PINN's and the reference's own Monte Carlo runs on the strided grid against their
+    PCE (:func:`~pinnpce.analysis.mc_validation.monte_carlo_check`); arguments as in
+    :func:`validate_surrogate` (``fields``/``reference``: ``node_fields (N_s, n_comp, nt,
+    *space)``, ``mean``, ``std`` ``(n_comp, nt, *space)``, ``fields`` also ``coefficients
+    (N_P, n_comp, nt, *space)``)."""
     mc_start = time.perf_counter()
+    pde_case = surrogate.case
+    family = pde_case.parameter.pce_family
     stride = {k: int(v) for k, v in dict(settings.mc_stride).items() if k in grid}
     seeds = [seed + i for i in range(int(settings.mc_seeds))]
     ref_seeds = [seed + 1000 + i
@@ -701,14 +759,9 @@ def validate_surrogate(
     mc_comp = _mc_components(pde_case, settings.mc_components,
                              f"{case}.validate.mc_components")
     mc_names = [pde_case.components[i] for i in mc_comp]
-    velocity = ([mc_names.index(c) for c in pde_case.mode_components]
-                if isinstance(pde_case, AmplitudeMode)
-                and set(pde_case.mode_components) <= set(mc_names) else [])
-    ref_fn_sub = reference_field_function(pde_case, sub_grid, reference_settings)
-
-    def ref_sub(xi: np.ndarray) -> np.ndarray:
-        return ref_fn_sub(xi)[:, mc_comp]
-
+    velocity = _velocity_components(pde_case, mc_names)
+    ref_sub = _selected_components(
+        reference_field_function(pde_case, sub_grid, reference_settings), mc_comp)
     reference_coefficients = pce.project(reference["node_fields"], rule, pce.total_degree(
         [family], order=rule.n_nodes - 1)).coefficients
     models = {  # the model on the Monte Carlo grid, its runs and its PCE
@@ -726,17 +779,5 @@ def validate_surrogate(
             label, fn, mean_full, std_full, coefficients, run_seeds, n, int(settings.mc_chunk),
             family, sub_grid, index, mc_comp, velocity, pde_case, checkpoint=path,
             checkpoint_key=key, progress=progress, name=case, evaluation=evaluation)
-    mc_seconds = time.perf_counter() - mc_start
-
-    # --- the error budget of Theorem lem:pce_truncation
-    def ref_selected(xi: np.ndarray) -> np.ndarray:
-        return ref_fn_full(xi)[:, comp]
-
-    budget = budget_terms(grid, weights, family, order, rule, basis, fine, exact, fine_basis,
-                          ref_nodes, pinn_nodes, ref_fine, fields["coefficients"][:, comp],
-                          ref_selected, settings)
-    info = {"components": names, "order": order, "n_nodes": rule.n_nodes,
-            "fine_nodes": fine_nodes, "mc_samples": n_mc, "reference_mc_samples": n_ref_mc,
-            "mc_components": mc_names}
-    return ValidationResult(case, nodes, moments, checks, budget, dict(grid), sub_grid,
-                            np.asarray(seeds), info, mc_seconds)
+    return _MonteCarloRuns(checks, sub_grid, seeds, mc_names, n_mc, n_ref_mc,
+                           time.perf_counter() - mc_start)
