@@ -274,67 +274,78 @@ def write_paper_comparison(
     base = Path(relative_to) if relative_to is not None else None
     written: dict[str, Path] = {}
     if md_path is not None:
-        header = ["metric", "paper", "reproduced", "ratio", "verdict", "comparison",
-                  "what (paper source)", "read from / reason"]
-        body = [
-            [
-                f"`{r.claim.metric}`", r.claim.paper_text(), r.reproduced_text(), r.ratio_text(),
-                r.verdict, _COMPARISON_TEXT[r.claim.comparison],
-                f"{r.claim.description} ({r.claim.source})"
-                + (f" Note: {r.claim.note}" if r.claim.note else "")
-                + (f" {r.readings_text()}." if r.readings else ""),
-                _relative(r.read_from, base) if r.read_from else r.reason,
-            ]
-            for r in rows
-        ]
-        counts: dict[str, int] = {}
-        for r in rows:
-            counts[r.verdict] = counts.get(r.verdict, 0) + 1
-        summary = ", ".join(f"{n} {verdict}" for verdict, n in sorted(counts.items()))
-        text = (
-            "# Paper values against the reproduction\n\n"
-            "Every number the paper reports (`config/paper_values.yaml`) beside the reproduced "
-            "one from `results/tables/metrics.json`; ratio = reproduced / paper (for a range: "
-            "against each end). Timings depend on the machine.\n\n"
-            f"{len(rows)} claims: {summary}.\n\n" + markdown_table(header, body)
-        )
-        written["md"] = write_text(md_path, text)
+        written["md"] = write_text(md_path, _comparison_markdown(rows, base))
     if csv_path is not None:
-        header = ["metric", "paper_value", "paper_low", "paper_high", "approx", "comparison",
-                  "reproduced", "ratio", "ratio_low", "ratio_high", "verdict", "read_from",
-                  "reason", "description", "source", "beside_metric", "beside_value",
-                  "readings", "closest_reading"]
-        body_csv = [
-            [
-                r.claim.metric, _csv_num(r.claim.value), _csv_num(r.claim.low),
-                _csv_num(r.claim.high), r.claim.approx, r.claim.comparison,
-                _csv_num(r.reproduced), _csv_num(r.ratio), _csv_num(r.ratio_low),
-                _csv_num(r.ratio_high), r.verdict, _relative(r.read_from, base), r.reason,
-                r.claim.description, r.claim.source, r.claim.beside, _csv_num(r.beside),
-                "; ".join(f"{x.label}={_csv_num(x.value)} ({x.verdict})" for x in r.readings),
-                "" if r.closest_reading() is None else r.closest_reading().label,
-            ]
-            for r in rows
-        ]
-        written["csv"] = write_text(csv_path, csv_text(header, body_csv))
+        written["csv"] = write_text(csv_path, _comparison_csv(rows, base))
     if tex_path is not None:
-        header = ["Metric", "Paper", "Reproduced", "Ratio", "Verdict", "Read from / reason"]
-        body_tex = [
-            [r.claim.metric, r.claim.paper_text(), r.reproduced_text(), r.ratio_text(), r.verdict,
-             (_relative(r.read_from, base) if r.read_from else r.reason)
-             + (f"; {r.readings_text()}" if r.readings else "")]
-            for r in rows
-        ]
-        written["tex"] = write_text(
-            tex_path,
-            latex_tabular(
-                header, body_tex, r"lllllp{0.32\textwidth}",
-                "Numbers reported in the paper against the reproduction (ratio = reproduced / "
-                "paper).",
-                "tab:paper_comparison",
-            ),
-        )
+        written["tex"] = write_text(tex_path, _comparison_latex(rows, base))
     return written
+
+
+def _comparison_markdown(rows: Sequence[ComparisonRow], base: Path | None) -> str:
+    """The Markdown page: a verdict count over the claims, then one table row per claim."""
+    header = ["metric", "paper", "reproduced", "ratio", "verdict", "comparison",
+              "what (paper source)", "read from / reason"]
+    body = [
+        [
+            f"`{r.claim.metric}`", r.claim.paper_text(), r.reproduced_text(), r.ratio_text(),
+            r.verdict, _COMPARISON_TEXT[r.claim.comparison],
+            f"{r.claim.description} ({r.claim.source})"
+            + (f" Note: {r.claim.note}" if r.claim.note else "")
+            + (f" {r.readings_text()}." if r.readings else ""),
+            _relative(r.read_from, base) if r.read_from else r.reason,
+        ]
+        for r in rows
+    ]
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[r.verdict] = counts.get(r.verdict, 0) + 1
+    summary = ", ".join(f"{n} {verdict}" for verdict, n in sorted(counts.items()))
+    return (
+        "# Paper values against the reproduction\n\n"
+        "Every number the paper reports (`config/paper_values.yaml`) beside the reproduced "
+        "one from `results/tables/metrics.json`; ratio = reproduced / paper (for a range: "
+        "against each end). Timings depend on the machine.\n\n"
+        f"{len(rows)} claims: {summary}.\n\n" + markdown_table(header, body)
+    )
+
+
+def _comparison_csv(rows: Sequence[ComparisonRow], base: Path | None) -> str:
+    """The CSV table: every field of each claim and of its reproduction, one row per claim."""
+    header = ["metric", "paper_value", "paper_low", "paper_high", "approx", "comparison",
+              "reproduced", "ratio", "ratio_low", "ratio_high", "verdict", "read_from",
+              "reason", "description", "source", "beside_metric", "beside_value",
+              "readings", "closest_reading"]
+    body = [
+        [
+            r.claim.metric, _csv_num(r.claim.value), _csv_num(r.claim.low),
+            _csv_num(r.claim.high), r.claim.approx, r.claim.comparison,
+            _csv_num(r.reproduced), _csv_num(r.ratio), _csv_num(r.ratio_low),
+            _csv_num(r.ratio_high), r.verdict, _relative(r.read_from, base), r.reason,
+            r.claim.description, r.claim.source, r.claim.beside, _csv_num(r.beside),
+            "; ".join(f"{x.label}={_csv_num(x.value)} ({x.verdict})" for x in r.readings),
+            "" if r.closest_reading() is None else r.closest_reading().label,
+        ]
+        for r in rows
+    ]
+    return csv_text(header, body)
+
+
+def _comparison_latex(rows: Sequence[ComparisonRow], base: Path | None) -> str:
+    """The LaTeX tabular ``tab:paper_comparison``: one row per claim."""
+    header = ["Metric", "Paper", "Reproduced", "Ratio", "Verdict", "Read from / reason"]
+    body = [
+        [r.claim.metric, r.claim.paper_text(), r.reproduced_text(), r.ratio_text(), r.verdict,
+         (_relative(r.read_from, base) if r.read_from else r.reason)
+         + (f"; {r.readings_text()}" if r.readings else "")]
+        for r in rows
+    ]
+    return latex_tabular(
+        header, body, r"lllllp{0.32\textwidth}",
+        "Numbers reported in the paper against the reproduction (ratio = reproduced / "
+        "paper).",
+        "tab:paper_comparison",
+    )
 
 
 def _csv_num(value: float | None) -> str:
