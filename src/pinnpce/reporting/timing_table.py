@@ -217,24 +217,39 @@ def write_timing_table(
     lines = ["# Timing", ""]
     if timings:
         lines += totals_lines(run_totals(timings))
-        body = []
-        for t in timings:
-            shown = os.path.relpath(t.path, relative_to) if relative_to is not None else str(t.path)
-            body.append([t.stage, t.rule, t.target, format_number(t.seconds),
-                         format_number(t.cpu_seconds), format_number(t.max_rss_mb),
-                         str(t.repeats), shown])
-        lines += [
-            "## Every rule", "",
-            "Wall and CPU time (user + system, the job's processes) of each rule from "
-            "Snakemake's `benchmark:` files (means over repeats; CPU — where the job ended "
-            "before Snakemake's first sample).",
-            "",
-            markdown_table(["stage", "rule", "case / target", "wall s", "CPU s", "max RSS MB",
-                            "repeats", "benchmark file"], body),
-        ]
+        lines += _rule_lines(timings, relative_to)
     else:
         lines += ["No benchmark files were found (run the workflow with Snakemake to record them).",
                   ""]
+    lines += _speedup_lines(metrics, cases)
+    lines += speed_story_lines(metrics, cases)
+    return write_text(path, "\n".join(lines))
+
+
+def _rule_lines(timings: Sequence[StageTiming],
+                relative_to: str | os.PathLike[str] | None) -> list[str]:
+    """The ``## Every rule`` section: wall, CPU, memory and repeats of each benchmark file
+    (its path relative to ``relative_to`` when given)."""
+    body = []
+    for t in timings:
+        shown = os.path.relpath(t.path, relative_to) if relative_to is not None else str(t.path)
+        body.append([t.stage, t.rule, t.target, format_number(t.seconds),
+                     format_number(t.cpu_seconds), format_number(t.max_rss_mb),
+                     str(t.repeats), shown])
+    return [
+        "## Every rule", "",
+        "Wall and CPU time (user + system, the job's processes) of each rule from "
+        "Snakemake's `benchmark:` files (means over repeats; CPU — where the job ended "
+        "before Snakemake's first sample).",
+        "",
+        markdown_table(["stage", "rule", "case / target", "wall s", "CPU s", "max RSS MB",
+                        "repeats", "benchmark file"], body),
+    ]
+
+
+def _speedup_lines(metrics: Mapping[str, float | None], cases: Sequence[str]) -> list[str]:
+    """The ``## Speedups`` section: per case the workflow wall time and the
+    :data:`SPEEDUP_METRICS` of ``metrics`` (``not computed`` where absent)."""
     chain = " + ".join(PIPELINE_STAGES)
     header = ["case", f"workflow wall s ({chain} rules)", "PINN-PCE end to end s",
               "MC SMPC end to end s", "PINN-PCE update ms (median)", "MC (a) update ms (median)",
@@ -247,7 +262,7 @@ def write_timing_table(
 
         body.append([case, cell("timing.pipeline_seconds"),
                      *(cell(k) for k in SPEEDUP_METRICS)])
-    lines += [
+    return [
         "## Speedups", "",
         "Solve times and speedups from `results/tables/metrics.json` (Monte Carlo SMPC baseline "
         "against PINN-PCE SMPC, same problem, same machine, timed in the baseline stage's run). "
@@ -257,8 +272,6 @@ def write_timing_table(
         "",
         markdown_table(header, body),
     ]
-    lines += speed_story_lines(metrics, cases)
-    return write_text(path, "\n".join(lines))
 
 
 def _ratio(cpu: float, wall: float) -> str:
