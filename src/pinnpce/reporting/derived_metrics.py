@@ -180,28 +180,44 @@ def speed_story_metrics(case: str, values: Mapping[str, float | None]
         mc_loop = get(f"mc_smpc.closed_loop_seconds_extrapolated_{v}")
         if mc_loop is None:
             continue
-        own = get(f"mc_smpc.offline_seconds_{v}") or 0.0
-        mc_offline = own + (offline if needs_surrogate else 0.0)
-        own_text = f"{key}mc_smpc.offline_seconds_{v}" if get(
-            f"mc_smpc.offline_seconds_{v}") is not None else "0"
-        offline_text = (f"{key}smpc.offline_seconds + {own_text}" if needs_surrogate
-                        else own_text)
-        put(f"mc_smpc.loop_seconds_{v}", mc_loop,
-            f"{key}mc_smpc.closed_loop_seconds_extrapolated_{v}")
-        put(f"mc_smpc.offline_total_seconds_{v}", mc_offline, offline_text)
-        put(f"smpc.speedup_end_to_end_{v}", (mc_offline + mc_loop) / (offline + loop),
-            f"({key}mc_smpc.offline_total_seconds_{v} + {key}mc_smpc.loop_seconds_{v}) / "
-            f"({key}smpc.offline_seconds + {key}smpc.loop_seconds)")
-        if mc_loop > loop:
-            put(f"smpc.break_even_loops_{v}", max(offline - mc_offline, 0.0) / (mc_loop - loop),
-                f"max({key}smpc.offline_seconds − {key}mc_smpc.offline_total_seconds_{v}, 0) / "
-                f"({key}mc_smpc.loop_seconds_{v} − {key}smpc.loop_seconds)")
-        put(f"smpc.speedup_amortised_{v}",
-            (mc_offline + loops * mc_loop) / (offline + loops * loop),
-            f"({key}mc_smpc.offline_total_seconds_{v} + K × {key}mc_smpc.loop_seconds_{v}) / "
-            f"({key}smpc.offline_seconds + K × {key}smpc.loop_seconds), "
-            f"K = {key}smpc.reproduction_loops")
+        for name, value, formula in _variant_story(
+                key, v, needs_surrogate, mc_loop, get(f"mc_smpc.offline_seconds_{v}"),
+                offline, loop, loops):
+            put(name, value, formula)
     return out
+
+
+def _variant_story(key: str, v: str, needs_surrogate: bool, mc_loop: float,
+                   own_offline: float | None, offline: float, loop: float,
+                   loops: int) -> list[tuple[str, float, str]]:
+    """``(name, value, formula)`` of the speed-story metrics of Monte Carlo variant ``v``
+    (closed loop ``mc_loop`` s, its own offline work ``own_offline`` s or None) against the
+    PINN-PCE ``offline`` and per-loop ``loop`` seconds over ``loops`` closed loops; ``key``
+    is ``"<case>."`` (the formulas' prefix)."""
+    mc_offline = (own_offline or 0.0) + (offline if needs_surrogate else 0.0)
+    own_text = f"{key}mc_smpc.offline_seconds_{v}" if own_offline is not None else "0"
+    offline_text = (f"{key}smpc.offline_seconds + {own_text}" if needs_surrogate
+                    else own_text)
+    story = [
+        (f"mc_smpc.loop_seconds_{v}", mc_loop,
+         f"{key}mc_smpc.closed_loop_seconds_extrapolated_{v}"),
+        (f"mc_smpc.offline_total_seconds_{v}", mc_offline, offline_text),
+        (f"smpc.speedup_end_to_end_{v}", (mc_offline + mc_loop) / (offline + loop),
+         f"({key}mc_smpc.offline_total_seconds_{v} + {key}mc_smpc.loop_seconds_{v}) / "
+         f"({key}smpc.offline_seconds + {key}smpc.loop_seconds)"),
+    ]
+    if mc_loop > loop:
+        story.append(
+            (f"smpc.break_even_loops_{v}", max(offline - mc_offline, 0.0) / (mc_loop - loop),
+             f"max({key}smpc.offline_seconds − {key}mc_smpc.offline_total_seconds_{v}, 0) / "
+             f"({key}mc_smpc.loop_seconds_{v} − {key}smpc.loop_seconds)"))
+    story.append(
+        (f"smpc.speedup_amortised_{v}",
+         (mc_offline + loops * mc_loop) / (offline + loops * loop),
+         f"({key}mc_smpc.offline_total_seconds_{v} + K × {key}mc_smpc.loop_seconds_{v}) / "
+         f"({key}smpc.offline_seconds + K × {key}smpc.loop_seconds), "
+         f"K = {key}smpc.reproduction_loops"))
+    return story
 
 
 def derived_metrics(values: Mapping[str, float | None]) -> dict[str, float]:
