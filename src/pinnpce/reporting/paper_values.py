@@ -91,46 +91,14 @@ def _number(raw: Any, where: str) -> float:
 
 
 def _claim(metric: str, raw: Any, where: str) -> PaperClaim:
-    if not isinstance(raw, Mapping):
-        raise PaperValuesError(
-            f"{where}: a claim is a mapping with 'value' or 'range', got {raw!r}"
-        )
-    unknown = sorted(set(raw) - _ALLOWED_FIELDS)
-    if unknown:
-        raise PaperValuesError(
-            f"{where}: unknown field(s) {unknown}; allowed: {sorted(_ALLOWED_FIELDS)}"
-        )
-    if ("value" in raw) == ("range" in raw):
-        raise PaperValuesError(f"{where}: give exactly one of 'value' or 'range'")
+    _check_claim_fields(raw, where)
     comparison = raw.get("comparison")
     if comparison not in COMPARISONS:
         raise PaperValuesError(
             f"{where}.comparison: {comparison!r} is not one of {list(COMPARISONS)}"
         )
-    value = low = high = None
-    if "value" in raw:
-        value = _number(raw["value"], f"{where}.value")
-        if comparison == "within_range":
-            raise PaperValuesError(f"{where}: comparison 'within_range' needs 'range: [low, high]'")
-    else:
-        ends = raw["range"]
-        if not isinstance(ends, list) or len(ends) != 2:
-            raise PaperValuesError(f"{where}.range: expected [low, high], got {ends!r}")
-        low, high = (_number(e, f"{where}.range") for e in ends)
-        if not low <= high:
-            raise PaperValuesError(f"{where}.range: low {low} > high {high}")
-    beside = raw.get("beside", "")
-    if not isinstance(beside, str) or (beside and beside.count(".") < 2):
-        raise PaperValuesError(
-            f"{where}.beside: expected a metric key '<case>.<group>.<metric>', got {beside!r}"
-        )
-    readings = raw.get("readings", {})
-    if not isinstance(readings, Mapping) or not all(
-            isinstance(label, str) and isinstance(key, str) and key.count(".") >= 2
-            for label, key in readings.items()):
-        raise PaperValuesError(
-            f"{where}.readings: expected a mapping 'label: <case>.<group>.<metric>', got "
-            f"{readings!r}")
+    value, low, high = _claim_numbers(raw, comparison, where)
+    beside, readings = _claim_links(raw, where)
     for text_field in ("description", "source"):
         if not isinstance(raw.get(text_field), str) or not raw[text_field].strip():
             raise PaperValuesError(f"{where}.{text_field}: required text is missing")
@@ -148,6 +116,58 @@ def _claim(metric: str, raw: Any, where: str) -> PaperClaim:
         beside=beside,
         readings=tuple((str(label), str(key)) for label, key in readings.items()),
     )
+
+
+def _check_claim_fields(raw: Any, where: str) -> None:
+    """A claim is a mapping of known fields with exactly one of ``value`` and ``range``."""
+    if not isinstance(raw, Mapping):
+        raise PaperValuesError(
+            f"{where}: a claim is a mapping with 'value' or 'range', got {raw!r}"
+        )
+    unknown = sorted(set(raw) - _ALLOWED_FIELDS)
+    if unknown:
+        raise PaperValuesError(
+            f"{where}: unknown field(s) {unknown}; allowed: {sorted(_ALLOWED_FIELDS)}"
+        )
+    if ("value" in raw) == ("range" in raw):
+        raise PaperValuesError(f"{where}: give exactly one of 'value' or 'range'")
+
+
+def _claim_numbers(raw: Mapping[str, Any], comparison: str, where: str
+                   ) -> tuple[float | None, float | None, float | None]:
+    """``(value, low, high)`` of a claim: its ``value`` (not with ``within_range``) or its
+    ``range: [low, high]`` with low ≤ high."""
+    value = low = high = None
+    if "value" in raw:
+        value = _number(raw["value"], f"{where}.value")
+        if comparison == "within_range":
+            raise PaperValuesError(f"{where}: comparison 'within_range' needs 'range: [low, high]'")
+    else:
+        ends = raw["range"]
+        if not isinstance(ends, list) or len(ends) != 2:
+            raise PaperValuesError(f"{where}.range: expected [low, high], got {ends!r}")
+        low, high = (_number(e, f"{where}.range") for e in ends)
+        if not low <= high:
+            raise PaperValuesError(f"{where}.range: low {low} > high {high}")
+    return value, low, high
+
+
+def _claim_links(raw: Mapping[str, Any], where: str) -> tuple[str, Mapping[str, str]]:
+    """``(beside, readings)`` of a claim: the metric key shown beside it and the
+    ``label -> metric key`` readings, each key ``<case>.<group>.<metric>``."""
+    beside = raw.get("beside", "")
+    if not isinstance(beside, str) or (beside and beside.count(".") < 2):
+        raise PaperValuesError(
+            f"{where}.beside: expected a metric key '<case>.<group>.<metric>', got {beside!r}"
+        )
+    readings = raw.get("readings", {})
+    if not isinstance(readings, Mapping) or not all(
+            isinstance(label, str) and isinstance(key, str) and key.count(".") >= 2
+            for label, key in readings.items()):
+        raise PaperValuesError(
+            f"{where}.readings: expected a mapping 'label: <case>.<group>.<metric>', got "
+            f"{readings!r}")
+    return beside, readings
 
 
 def load_paper_values(path: str | os.PathLike[str]) -> list[PaperClaim]:
