@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -116,12 +117,45 @@ def control_state_figure(closed_loop: PathLike, out: Sequence[PathLike],
     edges, values = control_steps(artifact)
 
     fig, ax = new_figure(7.2, 4.6)
+    values = _plot_inputs(fig, ax, edges, values, _open_loop_control(artifact, values))
+    ax.axhline(0.0, color="0.7", lw=0.6)
+    low, high = float(np.min(values)), float(np.max(values))
+    span = (high - low) or max(abs(high), 1e-3)
+    ax.set_ylim(low - 0.1 * span, high + 1.9 * span)  # the upper part holds the insets
+    ax.set_xlim(edges[0], edges[-1])
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("control input U(t) (applied, piecewise constant)")
+    ax.set_title(title)
+
+    shown = times_in_grid(t, times, Path(closed_loop))
+    indices = nearest_time_indices(t, shown, Path(closed_loop))
+    width = 0.86 / len(indices)
+    for k, i in enumerate(indices):
+        bounds = (0.09 + k * width * 0.97, 0.50, width * 0.66, 0.42)
+        _state_inset(ax, bounds, x, t[i], mean[i], reference[i],
+                     None if plant is None else plant[i],
+                     first=k == 0, last=k == len(indices) - 1)
+        ax.axvline(t[i], color="0.6", lw=0.6, ls=":")
+    return save_figure(fig, out)
+
+
+def _open_loop_control(artifact: Artifact, values: np.ndarray) -> np.ndarray | None:
+    """The artifact's ``open_loop_control`` shaped as the applied ``values`` ``(n_steps[,
+    n_inputs])``, or None (absent, of another size, or not finite)."""
     open_loop = (np.asarray(artifact["open_loop_control"], dtype=np.float64)
                  if "open_loop_control" in artifact.datasets else None)
     if open_loop is not None:
         open_loop = open_loop.reshape(values.shape) if open_loop.size == values.size else None
     if open_loop is not None and not np.all(np.isfinite(open_loop)):
         open_loop = None
+    return open_loop
+
+
+def _plot_inputs(fig: Any, ax: Any, edges: np.ndarray, values: np.ndarray,
+                 open_loop: np.ndarray | None) -> np.ndarray:
+    """Stairs of each actuator's applied input ``values (n_steps[, n_inputs])`` over the step
+    ``edges (n_steps + 1,)`` (dashed: the best open-loop sequence ``open_loop``, same shape);
+    returns every plotted value (the y range)."""
     columns = values.reshape(len(values), -1)
     for k in range(columns.shape[1]):
         several = columns.shape[1] > 1
@@ -138,50 +172,43 @@ def control_state_figure(closed_loop: PathLike, out: Sequence[PathLike],
     if open_loop is not None or columns.shape[1] > 1:
         fig.legend(loc="outside lower center", ncols=min(3, columns.shape[1] + 1),
                    frameon=False, fontsize=7)
-    ax.axhline(0.0, color="0.7", lw=0.6)
-    low, high = float(np.min(values)), float(np.max(values))
-    span = (high - low) or max(abs(high), 1e-3)
-    ax.set_ylim(low - 0.1 * span, high + 1.9 * span)  # the upper part holds the insets
-    ax.set_xlim(edges[0], edges[-1])
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("control input U(t) (applied, piecewise constant)")
-    ax.set_title(title)
+    return values
 
-    shown = times_in_grid(t, times, Path(closed_loop))
-    indices = nearest_time_indices(t, shown, Path(closed_loop))
-    width = 0.86 / len(indices)
-    for k, i in enumerate(indices):
-        bounds = (0.09 + k * width * 0.97, 0.50, width * 0.66, 0.42)
-        inset = ax.inset_axes(bounds)
-        inset.plot(x, mean[i], "-", color=PRIMARY_COLOR, lw=1.2, label="E[u] PINN-PCE")
-        inset.plot(x, reference[i], "--", color=REFERENCE_COLOR, lw=0.9, label="u_ref")
-        if plant is not None:
-            inset.plot(x, plant[i], ":", color="tab:green", lw=1.0, label="E[u] plant")
-        inset.set_title(f"t = {t[i]:.3g} s", fontsize=7, pad=2)
-        inset.tick_params(labelsize=6, colors=PRIMARY_COLOR, axis="y")
-        inset.tick_params(labelsize=6, axis="x")
-        inset.set_xlabel("x", fontsize=6, labelpad=1)
-        if k == 0:
-            inset.set_ylabel("E[u]", fontsize=6, color=PRIMARY_COLOR, labelpad=1)
-            inset.legend(fontsize=5, frameon=False, loc="lower left")
-        with np.errstate(divide="ignore", invalid="ignore"):
-            relative = np.abs((mean[i] - reference[i]) / mean[i])
-        # A second inset on the same bounds (not twinx: a twin of an inset axes becomes a
-        # figure-level axes drawn over the inset).
-        secondary = ax.inset_axes(bounds, sharex=inset)
-        secondary.patch.set_visible(False)
-        secondary.yaxis.tick_right()
-        secondary.yaxis.set_label_position("right")
-        secondary.xaxis.set_visible(False)
-        finite = np.isfinite(relative) & (relative > 0)
-        if np.any(finite):
-            secondary.semilogy(x[finite], relative[finite], color=SECONDARY_COLOR, lw=0.8)
-        secondary.tick_params(labelsize=5, colors=SECONDARY_COLOR, which="both")
-        if k == len(indices) - 1:
-            secondary.set_ylabel("|(E[u] − u_ref)/E[u]|", fontsize=6, color=SECONDARY_COLOR,
-                                 labelpad=1)
-        ax.axvline(t[i], color="0.6", lw=0.6, ls=":")
-    return save_figure(fig, out)
+
+def _state_inset(ax: Any, bounds: tuple[float, float, float, float], x: np.ndarray,
+                 time: float, mean: np.ndarray, reference: np.ndarray,
+                 plant: np.ndarray | None, *, first: bool, last: bool) -> None:
+    """One inset at ``bounds`` of ``ax``: E[u], u_ref and the plant's E[u] (each ``(nx,)`` on
+    ``x (nx,)``) at ``time``, with the pointwise relative error |(E[u] − u_ref)/E[u]| on a
+    log axis; ``first`` labels the state axis, ``last`` the error axis."""
+    inset = ax.inset_axes(bounds)
+    inset.plot(x, mean, "-", color=PRIMARY_COLOR, lw=1.2, label="E[u] PINN-PCE")
+    inset.plot(x, reference, "--", color=REFERENCE_COLOR, lw=0.9, label="u_ref")
+    if plant is not None:
+        inset.plot(x, plant, ":", color="tab:green", lw=1.0, label="E[u] plant")
+    inset.set_title(f"t = {time:.3g} s", fontsize=7, pad=2)
+    inset.tick_params(labelsize=6, colors=PRIMARY_COLOR, axis="y")
+    inset.tick_params(labelsize=6, axis="x")
+    inset.set_xlabel("x", fontsize=6, labelpad=1)
+    if first:
+        inset.set_ylabel("E[u]", fontsize=6, color=PRIMARY_COLOR, labelpad=1)
+        inset.legend(fontsize=5, frameon=False, loc="lower left")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        relative = np.abs((mean - reference) / mean)
+    # A second inset on the same bounds (not twinx: a twin of an inset axes becomes a
+    # figure-level axes drawn over the inset).
+    secondary = ax.inset_axes(bounds, sharex=inset)
+    secondary.patch.set_visible(False)
+    secondary.yaxis.tick_right()
+    secondary.yaxis.set_label_position("right")
+    secondary.xaxis.set_visible(False)
+    finite = np.isfinite(relative) & (relative > 0)
+    if np.any(finite):
+        secondary.semilogy(x[finite], relative[finite], color=SECONDARY_COLOR, lw=0.8)
+    secondary.tick_params(labelsize=5, colors=SECONDARY_COLOR, which="both")
+    if last:
+        secondary.set_ylabel("|(E[u] − u_ref)/E[u]|", fontsize=6, color=SECONDARY_COLOR,
+                             labelpad=1)
 
 
 def fig_Burgers_control(closed_loop: PathLike, out: Sequence[PathLike],
