@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -97,14 +98,25 @@ def fig_speedup_vs_samples(mc_smpc: PathLike, closed_loop: PathLike, out: Sequen
         for ax in (ax_time, ax_speed):
             unavailable(ax, reason, mc_smpc)
         return save_figure(fig, out)
-    pce_median = float(np.median(pce_ms))
+    _solve_time_boxes(ax_time, pce_ms, variants, n_default)
+    _speedup_panel(ax_speed, mc, variants, float(np.median(pce_ms)), n_default)
+    hows = [f"({v}) {how}" for v, (_, how) in variants.items() if how]
+    if hows:
+        fig.supxlabel("\n".join(h if len(h) < 200 else h[:197] + "..." for h in hows),
+                      fontsize=6, color="0.35", ha="left", x=0.01)
+    return save_figure(fig, out)
 
+
+def _solve_time_boxes(ax: Any, pce_ms: np.ndarray, variants: dict[str, tuple[np.ndarray, str]],
+                      n_default: float | None) -> None:
+    """Log-scale boxes of the per-update solve times ``pce_ms (n,)`` of PINN-PCE and of each
+    Monte Carlo variant (``variant -> (times (m,), how)``; hatched where extrapolated)."""
     labels, data = ["PINN-PCE"], [pce_ms]
     for variant, (values, how) in variants.items():
         labels.append(f"MC ({variant})" + ("\nextrapolated" if "extrapolat" in how else ""))
         data.append(values)
-    boxes = ax_time.boxplot(data, patch_artist=True, widths=0.5)
-    ax_time.set_xticks(range(1, len(labels) + 1), labels)
+    boxes = ax.boxplot(data, patch_artist=True, widths=0.5)
+    ax.set_xticks(range(1, len(labels) + 1), labels)
     for k, patch in enumerate(boxes["boxes"]):
         variant = None if k == 0 else list(variants)[k - 1]
         patch.set_facecolor(PRIMARY_COLOR if variant is None else VARIANT_COLORS.get(variant,
@@ -112,11 +124,17 @@ def fig_speedup_vs_samples(mc_smpc: PathLike, closed_loop: PathLike, out: Sequen
         patch.set_alpha(0.6)
         if variant is not None and "extrapolat" in variants[variant][1]:
             patch.set_hatch("//")
-    ax_time.set_yscale("log")
-    ax_time.set_ylabel("wall time per SMPC update [ms]")
-    ax_time.set_title("per-update solve times" + (f" (N = {int(n_default):,} samples)"
-                                                  if n_default else ""))
+    ax.set_yscale("log")
+    ax.set_ylabel("wall time per SMPC update [ms]")
+    ax.set_title("per-update solve times" + (f" (N = {int(n_default):,} samples)"
+                                             if n_default else ""))
 
+
+def _speedup_panel(ax: Any, mc: Artifact, variants: dict[str, tuple[np.ndarray, str]],
+                   pce_median: float, n_default: float | None) -> None:
+    """The online speedup median MC / ``pce_median`` against the sample count N: the
+    measured sample sweep of ``mc`` where it has one, each variant's point at the default N
+    (dashed ∝ N guides for the sampling variants without a sweep)."""
     swept = "n_samples" in mc.datasets and np.size(mc["n_samples"]) > 1
     if swept:
         samples = np.asarray(mc["n_samples"], dtype=np.float64).reshape(-1)
@@ -127,31 +145,26 @@ def fig_speedup_vs_samples(mc_smpc: PathLike, closed_loop: PathLike, out: Sequen
             ({"a": "solve_ms_median"} if "solve_ms_median" in mc.datasets else {})
         for variant, name in sweeps.items():
             medians = np.asarray(mc[name], dtype=np.float64).reshape(-1)
-            ax_speed.loglog(samples[order], medians[order] / pce_median, "-", lw=1.0,
-                            color=VARIANT_COLORS.get(variant, "0.4"),
-                            label=f"MC ({variant}), measured sample sweep")
+            ax.loglog(samples[order], medians[order] / pce_median, "-", lw=1.0,
+                      color=VARIANT_COLORS.get(variant, "0.4"),
+                      label=f"MC ({variant}), measured sample sweep")
     for variant, (values, how) in variants.items():
         if not n_default:
             break
         speedup = float(np.median(values)) / pce_median
         color = VARIANT_COLORS.get(variant, "0.4")
         extrapolated = "extrapolat" in how
-        ax_speed.loglog([n_default], [speedup], "o", color=color, ms=6,
-                        mfc="none" if extrapolated else color,
-                        label=f"MC ({variant}){' extrapolated' if extrapolated else ''}: "
-                              f"{speedup:.3g}×")
+        ax.loglog([n_default], [speedup], "o", color=color, ms=6,
+                  mfc="none" if extrapolated else color,
+                  label=f"MC ({variant}){' extrapolated' if extrapolated else ''}: "
+                        f"{speedup:.3g}×")
         if variant in SAMPLING_VARIANTS and not swept:
             guide = np.geomspace(n_default / 100.0, n_default, 20)
-            ax_speed.loglog(guide, speedup * guide / n_default, "--", color=color, lw=0.8,
-                            alpha=0.7)
-    ax_speed.axhline(1.0, color="0.6", lw=0.6)
-    ax_speed.set_xlabel("Monte Carlo samples N")
-    ax_speed.set_ylabel("online speedup = median MC / median PINN-PCE update")
-    ax_speed.set_title("speedup vs N (measured at every N)" if swept
-                       else "speedup (dashed: ∝ N guide, not measured)")
-    ax_speed.legend(frameon=False, fontsize=7)
-    hows = [f"({v}) {how}" for v, (_, how) in variants.items() if how]
-    if hows:
-        fig.supxlabel("\n".join(h if len(h) < 200 else h[:197] + "..." for h in hows),
-                      fontsize=6, color="0.35", ha="left", x=0.01)
-    return save_figure(fig, out)
+            ax.loglog(guide, speedup * guide / n_default, "--", color=color, lw=0.8,
+                      alpha=0.7)
+    ax.axhline(1.0, color="0.6", lw=0.6)
+    ax.set_xlabel("Monte Carlo samples N")
+    ax.set_ylabel("online speedup = median MC / median PINN-PCE update")
+    ax.set_title("speedup vs N (measured at every N)" if swept
+                 else "speedup (dashed: ∝ N guide, not measured)")
+    ax.legend(frameon=False, fontsize=7)
