@@ -124,6 +124,19 @@ def fig_NS_pce_validation(validation: PathLike, decay: PathLike, out: Sequence[P
     n_mc = _mc_samples(art)
     fig, axes = new_figure(9.0, 6.6, nrows=2, ncols=2)
     (ax_a, ax_b), (ax_c, ax_d) = axes
+    _moment_panels(ax_a, ax_b, t, series, n_mc, validation)
+    _discrepancy_panel(ax_c, art, t, series, validation)
+    decay_art = load(decay, "decay", DECAY_REQUIRED)
+    draw_decay(ax_d, decay_art, order=order)
+    ax_d.set_title("(d) decay of the PCE coefficient norms")
+    return save_figure(fig, out)
+
+
+def _moment_panels(ax_a: Any, ax_b: Any, t: np.ndarray,
+                   series: dict[str, np.ndarray | None], n_mc: int | None,
+                   validation: PathLike) -> None:
+    """Panels (a) and (b): the PCE and Monte Carlo mean and std of the amplitude, each
+    ``(nt,)`` over ``t (nt,)``."""
     for ax, moment, label in ((ax_a, "mean", "E[A](t)"), (ax_b, "std", "Std[A](t)")):
         pce_values, mc_values = series[f"pce_{moment}"], series[f"mc_{moment}"]
         if pce_values is None or mc_values is None:
@@ -139,6 +152,12 @@ def fig_NS_pce_validation(validation: PathLike, decay: PathLike, out: Sequence[P
         ax.legend(frameon=False)
     ax_a.set_title("(a) mean amplitude")
     ax_b.set_title("(b) standard deviation of the amplitude")
+
+
+def _discrepancy_panel(ax: Any, art: Artifact, t: np.ndarray,
+                       series: dict[str, np.ndarray | None], validation: PathLike) -> None:
+    """Panel (c): |PCE − MC|/|MC| of the amplitude mean and std over ``t (nt,)``, thin for
+    each seeded run (``amplitude_mc_<moment>_runs (n_runs, nt)``), bold for their average."""
     drawn = False
     for moment, color in (("mean", PRIMARY_COLOR), ("std", SECONDARY_COLOR)):
         pce_values, mc_values = series[f"pce_{moment}"], series[f"mc_{moment}"]
@@ -152,26 +171,22 @@ def fig_NS_pce_validation(validation: PathLike, decay: PathLike, out: Sequence[P
                     per_run = np.abs(pce_values[None] - runs) / np.abs(runs)
                 for row in per_run:
                     keep = np.isfinite(row) & (row > 0)
-                    ax_c.semilogy(t[keep], row[keep], color=color, lw=0.4, alpha=0.35)
+                    ax.semilogy(t[keep], row[keep], color=color, lw=0.4, alpha=0.35)
         with np.errstate(divide="ignore", invalid="ignore"):
             relative = np.abs(pce_values - mc_values) / np.abs(mc_values)
         keep = np.isfinite(relative) & (relative > 0)
         overall = scalar_attr(art, f"mc_{moment}_rel")
-        ax_c.semilogy(t[keep], relative[keep], color=color, lw=1.4,
-                      label=f"{moment}, seed-averaged MC"
-                      + (f" (over the horizon: {overall:.3g})" if overall is not None else ""))
+        ax.semilogy(t[keep], relative[keep], color=color, lw=1.4,
+                    label=f"{moment}, seed-averaged MC"
+                    + (f" (over the horizon: {overall:.3g})" if overall is not None else ""))
         drawn = True
     if drawn:
-        ax_c.set_xlabel("t")
-        ax_c.set_ylabel("|PCE − MC| / |MC|")
-        ax_c.legend(frameon=False, fontsize=7)
+        ax.set_xlabel("t")
+        ax.set_ylabel("|PCE − MC| / |MC|")
+        ax.legend(frameon=False, fontsize=7)
     else:
-        unavailable(ax_c, "no PCE and MC amplitude series to compare", validation)
-    ax_c.set_title("(c) relative PCE-vs-MC discrepancy (thin: each seeded run)")
-    decay_art = load(decay, "decay", DECAY_REQUIRED)
-    draw_decay(ax_d, decay_art, order=order)
-    ax_d.set_title("(d) decay of the PCE coefficient norms")
-    return save_figure(fig, out)
+        unavailable(ax, "no PCE and MC amplitude series to compare", validation)
+    ax.set_title("(c) relative PCE-vs-MC discrepancy (thin: each seeded run)")
 
 
 def _closed_loop_series(art: Artifact) -> dict[str, Any]:
@@ -204,23 +219,8 @@ def fig_NS_control_performance(closed_loop: PathLike, out: Sequence[PathLike]) -
     art = load(closed_loop, "closed_loop", ("t", "control", "amplitude_reference",
                                             "amplitude_mean"))
     s = _closed_loop_series(art)
-    t = s["t"]
     fig, (ax_a, ax_b, ax_c) = new_figure(11.0, 3.5, ncols=3)
-    ax_a.plot(t, s["reference"], "-", color=REFERENCE_COLOR, lw=1.2, label="A_ref")
-    for key, color, label in (("uncontrolled", SECONDARY_COLOR, "uncontrolled mean"),
-                              ("controlled", PRIMARY_COLOR, "controlled mean")):
-        if s[key] is None:
-            continue
-        ax_a.plot(t, s[key], "--" if key == "uncontrolled" else "-", color=color, lw=1.3,
-                  label=label)
-        std = s[f"{key}_std"]
-        if std is not None:
-            ax_a.fill_between(t, s[key] - std, s[key] + std, color=color, alpha=0.2, lw=0)
-    ax_a.set_xlabel("t")
-    ax_a.set_ylabel("vortex amplitude A(t)")
-    ax_a.set_title("(a) amplitude")
-    ax_a.legend(frameon=False)
-
+    _amplitude_panel(ax_a, s)
     edges, values = control_steps(art)
     ax_b.stairs(values, edges, color=PRIMARY_COLOR, lw=1.3, baseline=None)
     ax_b.axhline(0.0, color="0.7", lw=0.6)
@@ -229,7 +229,34 @@ def fig_NS_control_performance(closed_loop: PathLike, out: Sequence[PathLike]) -
     ax_b.set_xlabel("t")
     ax_b.set_ylabel("a(t)")
     ax_b.set_title(f"(b) control input, range [{values.min():.3g}, {values.max():.3g}]")
+    _tracking_error_panel(ax_c, s)
+    return save_figure(fig, out)
 
+
+def _amplitude_panel(ax: Any, s: dict[str, Any]) -> None:
+    """Panel (a): A_ref and the uncontrolled and controlled mean amplitude of the
+    :func:`_closed_loop_series` ``s`` (±1 std bands where stored)."""
+    t = s["t"]
+    ax.plot(t, s["reference"], "-", color=REFERENCE_COLOR, lw=1.2, label="A_ref")
+    for key, color, label in (("uncontrolled", SECONDARY_COLOR, "uncontrolled mean"),
+                              ("controlled", PRIMARY_COLOR, "controlled mean")):
+        if s[key] is None:
+            continue
+        ax.plot(t, s[key], "--" if key == "uncontrolled" else "-", color=color, lw=1.3,
+                label=label)
+        std = s[f"{key}_std"]
+        if std is not None:
+            ax.fill_between(t, s[key] - std, s[key] + std, color=color, alpha=0.2, lw=0)
+    ax.set_xlabel("t")
+    ax.set_ylabel("vortex amplitude A(t)")
+    ax.set_title("(a) amplitude")
+    ax.legend(frameon=False)
+
+
+def _tracking_error_panel(ax: Any, s: dict[str, Any]) -> None:
+    """Panel (c): E[(A − A_ref)²](t) with and without control (stored, else
+    :func:`expected_tracking_error` of the :func:`_closed_loop_series` ``s``), log scale."""
+    t = s["t"]
     errors = {
         "with control": s["error"] if s["error"] is not None else expected_tracking_error(
             s["controlled"], s["reference"], s["controlled_std"]),
@@ -242,12 +269,11 @@ def fig_NS_control_performance(closed_loop: PathLike, out: Sequence[PathLike]) -
         if error is None:
             continue
         keep = error > 0
-        ax_c.semilogy(t[keep], error[keep], color=color, lw=1.3, label=label)
-    ax_c.set_xlabel("t")
-    ax_c.set_ylabel("E[(A − A_ref)²]")
-    ax_c.set_title("(c) expected tracking error")
-    ax_c.legend(frameon=False)
-    return save_figure(fig, out)
+        ax.semilogy(t[keep], error[keep], color=color, lw=1.3, label=label)
+    ax.set_xlabel("t")
+    ax.set_ylabel("E[(A − A_ref)²]")
+    ax.set_title("(c) expected tracking error")
+    ax.legend(frameon=False)
 
 
 def _controlled_fields(art: Artifact, indices: list[int], x: np.ndarray, y: np.ndarray
