@@ -103,7 +103,6 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
     import time
 
     from pinnpce import pce
-    from pinnpce.io import atomic_output
     from pinnpce.progress import Progress
     from pinnpce.solvers import monte_carlo_moments
 
@@ -117,18 +116,10 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
         sampler = pce.get_family(family).sampler
     except pce.PCEError as exc:
         raise AnalysisError(f"validate: {exc}") from None
-    done: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     logger = logging.getLogger("pinnpce")
-    if checkpoint is not None and Path(checkpoint).exists():
-        try:
-            with np.load(checkpoint) as stored:
-                if str(stored["key"]) == key:
-                    done = {int(sd): (m, sg) for sd, m, sg in
-                            zip(stored["seeds"], stored["means"], stored["stds"], strict=True)}
-        except (OSError, KeyError, ValueError):
-            done = {}
-        if done:
-            logger.info("%s: resuming, %d run(s) from %s", label, len(done), checkpoint)
+    done = _load_checkpoint(checkpoint, key)
+    if done:
+        logger.info("%s: resuming, %d run(s) from %s", label, len(done), checkpoint)
     bar = Progress(len(seeds) * int(n_samples), label, "sample", terminal=bool(progress),
                    initial=sum(int(s) in done for s in seeds) * int(n_samples))
     for i, seed in enumerate(seeds):  # a handful of independent runs, each chunk-vectorised
@@ -142,16 +133,41 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
         logger.info("%s: run %d/%d (seed %d, %d samples) in %.1f s", label, i + 1, len(seeds),
                     int(seed), int(n_samples), time.perf_counter() - run_start)
         if checkpoint is not None:
-            with atomic_output(checkpoint, suffix=".npz") as tmp:
-                order = sorted(done)
-                np.savez(tmp, key=np.asarray(key), seeds=np.asarray(order),
-                         means=np.stack([done[k][0] for k in order]),
-                         stds=np.stack([done[k][1] for k in order]))
+            _save_checkpoint(checkpoint, key, done)
     bar.close()
     means = np.stack([done[int(sd)][0] for sd in seeds])
     stds = np.stack([done[int(sd)][1] for sd in seeds])
     return MonteCarloRuns(means, stds, np.asarray(seeds, dtype=np.int64), int(n_samples),
                           time.perf_counter() - start)
+
+
+def _load_checkpoint(checkpoint: Path | None, key: str
+                     ) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """The finished runs ``seed -> (mean, std)`` stored in ``checkpoint`` under ``key``;
+    empty without a file, with another key, or with an unreadable file."""
+    if checkpoint is None or not Path(checkpoint).exists():
+        return {}
+    try:
+        with np.load(checkpoint) as stored:
+            if str(stored["key"]) == key:
+                return {int(sd): (m, sg) for sd, m, sg in
+                        zip(stored["seeds"], stored["means"], stored["stds"], strict=True)}
+    except (OSError, KeyError, ValueError):
+        return {}
+    return {}
+
+
+def _save_checkpoint(checkpoint: Path, key: str,
+                     done: dict[int, tuple[np.ndarray, np.ndarray]]) -> None:
+    """Write the finished runs ``seed -> (mean, std)`` under ``key`` to ``checkpoint``
+    (``.npz``, atomically)."""
+    from pinnpce.io import atomic_output
+
+    with atomic_output(checkpoint, suffix=".npz") as tmp:
+        order = sorted(done)
+        np.savez(tmp, key=np.asarray(key), seeds=np.asarray(order),
+                 means=np.stack([done[k][0] for k in order]),
+                 stds=np.stack([done[k][1] for k in order]))
 
 
 @dataclass(frozen=True)
