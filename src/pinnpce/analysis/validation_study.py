@@ -550,12 +550,8 @@ def budget_terms(grid: Mapping[str, np.ndarray], weights: np.ndarray, family: st
     m_alpha, lam = projection_weight_constants(rule, basis)
     e_p = float(node_errors(reference_nodes, pinn_nodes, weights)[0].max())
     projection = pinn_projection_error(reference_nodes, pinn_nodes, rule, basis, weights)
-    surrogate_fine = evaluate_expansion(surrogate_coefficients, basis, fine.nodes)
-    measured, measured_l1, reference_norm = measured_surrogate_error(
-        reference_fine, surrogate_fine, fine, weights)
-    coefficient_error = np.sqrt(truncation**2 + np.sum(
-        np.sum((exact_p - surrogate_coefficients) ** 2 * weights,
-               axis=tuple(range(1, exact_p.ndim)))))
+    measured, measured_l1, reference_norm, coefficient_error = _measured_surrogate_errors(
+        reference_fine, surrogate_coefficients, exact_p, basis, fine, weights, truncation)
     budget = ErrorBudget.assemble(
         order=order, n_nodes=rule.n_nodes, n_terms=len(basis), truncation=truncation,
         truncation_fit=truncation_fit, c_r=c_r, r=algebraic.rate, refinement=refinement,
@@ -564,16 +560,42 @@ def budget_terms(grid: Mapping[str, np.ndarray], weights: np.ndarray, family: st
         Lambda=lam, pinn_projection=projection, measured=measured,
         measured_coefficients=float(coefficient_error), reference_norm=reference_norm,
         measured_l1=measured_l1, domain_measure=domain_measure(grid))
-    extra = {
+    return BudgetTerms(budget, _budget_datasets(degrees, norms, refinement, geometric.rate))
+
+
+def _measured_surrogate_errors(
+    reference_fine: np.ndarray, surrogate_coefficients: np.ndarray, exact_p: np.ndarray,
+    basis: pce.Basis, fine: pce.QuadratureRule, weights: np.ndarray, truncation: float,
+) -> tuple[float, float, float, float]:
+    """``(measured, measured_l1, reference_norm, measured_coefficients)``: the surrogate
+    expansion ``surrogate_coefficients (N_P, n_sel, nt, *space)`` against the reference
+    ``reference_fine (N_f, n_sel, nt, *space)`` at the fine rule's nodes
+    (:func:`~pinnpce.analysis.error_budget.measured_surrogate_error`), and the coefficient
+    error sqrt(truncation² + Σ_α ‖c_α − ĉ_α‖²) against the reference's coefficients
+    ``exact_p`` (same shape as the surrogate's; ``weights (nt, *space)``)."""
+    surrogate_fine = evaluate_expansion(surrogate_coefficients, basis, fine.nodes)
+    measured, measured_l1, reference_norm = measured_surrogate_error(
+        reference_fine, surrogate_fine, fine, weights)
+    coefficient_error = np.sqrt(truncation**2 + np.sum(
+        np.sum((exact_p - surrogate_coefficients) ** 2 * weights,
+               axis=tuple(range(1, exact_p.ndim)))))
+    return measured, measured_l1, reference_norm, coefficient_error
+
+
+def _budget_datasets(degrees: np.ndarray, norms: np.ndarray, refinement: Any,
+                     geometric_rate: float) -> dict[str, np.ndarray]:
+    """The budget's arrays for ``validation.h5``: the reference's coefficient norms
+    ``norms (n_deg,)`` per degree ``degrees (n_deg,)``, the truncation tail per order, the
+    quadrature refinement sweep and the geometric decay rate."""
+    return {
         "budget_degree": degrees, "budget_reference_degree_norms": norms,
         "budget_truncation_by_order": np.array([truncation_tail(norms, p)
                                                 for p in range(len(norms) - 1)]),
         "budget_quadrature_n_nodes": refinement.n_nodes,
         "budget_quadrature_max_error": refinement.max_error,
         "budget_quadrature_total_error": refinement.total_error,
-        "budget_geometric_rate": np.asarray(geometric.rate),
+        "budget_geometric_rate": np.asarray(geometric_rate),
     }
-    return BudgetTerms(budget, extra)
 
 
 # --------------------------------------------------------------------------- the whole check
