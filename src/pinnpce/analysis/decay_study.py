@@ -204,10 +204,32 @@ def decay_study(case: str, pde_case: Any, grid: Mapping[str, np.ndarray],
     ref_norms, ref_comp = degree_norms(reference_nodes[:, comp], rule, basis, weights)
     degrees = np.arange(max_degree + 1)
 
+    fits, pinn_min_degree, pinn_fit_note = _decay_fits(
+        {"pinn": pinn_norms, "reference": ref_norms}, degrees, min_degree, max_degree,
+        polynomial_degree)
+    floor = noise_floor_degree(pinn_norms, ref_norms, float(settings.noise_floor_factor))
+    amplitude = {}
+    if isinstance(pde_case, AmplitudeMode):
+        amplitude = {
+            "pinn_amplitude_norms": amplitude_norms(pinn_nodes, grid, pde_case, rule, basis),
+            "reference_amplitude_norms": amplitude_norms(reference_nodes, grid, pde_case, rule,
+                                                         basis)}
+    return DecayStudy(case, family, degrees, pinn_norms, ref_norms, pinn_comp, ref_comp,
+                      rule.nodes, rule.weights, amplitude, fits, floor, min_degree,
+                      pinn_min_degree, pinn_fit_note,
+                      [pde_case.components[i] for i in comp])
+
+
+def _decay_fits(norms_by_label: dict[str, np.ndarray], degrees: np.ndarray, min_degree: int,
+                max_degree: int, polynomial_degree: int
+                ) -> tuple[dict[str, tuple[Any, Any]], int, str]:
+    """The algebraic and geometric tail fits of each label's norms ``(max_degree + 1,)`` over
+    ``degrees (max_degree + 1,)`` from ``min_degree`` (the PINN's over max(0, P−1)..P when
+    ``polynomial_degree`` P leaves fewer than two degrees): ``(fits, pinn_min_degree, note)``."""
     fits = {}
     pinn_fit_note = ""
     pinn_min_degree = min_degree
-    for label, norms in (("pinn", pinn_norms), ("reference", ref_norms)):
+    for label, norms in norms_by_label.items():
         first, top = min_degree, max_degree
         if label == "pinn" and 0 < polynomial_degree < min_degree + 1:
             first, top = max(0, polynomial_degree - 1), polynomial_degree
@@ -220,14 +242,4 @@ def decay_study(case: str, pde_case: Any, grid: Mapping[str, np.ndarray],
         resolved = _above_roundoff(norms)[kept]
         fits[label] = (fit_algebraic_decay(degrees[kept], resolved, first),
                        fit_geometric_decay(degrees[kept], resolved, first))
-    floor = noise_floor_degree(pinn_norms, ref_norms, float(settings.noise_floor_factor))
-    amplitude = {}
-    if isinstance(pde_case, AmplitudeMode):
-        amplitude = {
-            "pinn_amplitude_norms": amplitude_norms(pinn_nodes, grid, pde_case, rule, basis),
-            "reference_amplitude_norms": amplitude_norms(reference_nodes, grid, pde_case, rule,
-                                                         basis)}
-    return DecayStudy(case, family, degrees, pinn_norms, ref_norms, pinn_comp, ref_comp,
-                      rule.nodes, rule.weights, amplitude, fits, floor, min_degree,
-                      pinn_min_degree, pinn_fit_note,
-                      [pde_case.components[i] for i in comp])
+    return fits, pinn_min_degree, pinn_fit_note
