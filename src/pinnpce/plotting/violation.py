@@ -98,6 +98,31 @@ def fig_violation_rates(closed_loop: PathLike, out: Sequence[PathLike], case: st
     delta = scalar_attr(art, "delta")
     _per_step_panel(ax_t, art, delta, closed_loop)
     ax.set_title("(b) violation rate (max over steps and rows) vs δ")
+    drawn = _rates_against_delta(ax, art, delta, case, closed_loop)
+    if drawn is None:
+        return save_figure(fig, out)
+    deltas, note = drawn
+    top = max(float(np.max(deltas)) * 1.25, 1e-3)
+    ax.plot([0, top], [0, top], ":", color=REFERENCE_COLOR, lw=1.0, label="rate = δ (allowed)")
+    ax.set_xlim(0, top)
+    ax.set_ylim(-0.02 * max(ax.get_ylim()[1], top), None)
+    ax.set_xlabel("risk level δ")
+    ax.set_ylabel("violation rate")
+    n_samples = art.attrs.get("n_plant_samples")
+    if n_samples:
+        note = (note + "; " if note else "") + f"{int(n_samples)} true-ξ plant draws"
+    if note:
+        ax.text(0.02, 0.97, note, transform=ax.transAxes, ha="left", va="top", fontsize=7,
+                color="0.35")
+    ax.legend(frameon=False, loc="center right", fontsize=7)
+    return save_figure(fig, out)
+
+
+def _rates_against_delta(ax: Any, art: Artifact, delta: float | None, case: str,
+                         closed_loop: PathLike) -> tuple[np.ndarray, str] | None:
+    """Panel (b)'s data: each loop variant's violation rate against the swept ``deltas``
+    (or at the one configured ``delta``); returns ``(deltas (n_δ,), note)``, or None where
+    nothing can be drawn (the panel then says why)."""
     note = ""
     if "deltas" in art.datasets and "violation_rate" in art.datasets:
         deltas = np.asarray(art["deltas"], dtype=np.float64).reshape(-1)
@@ -113,31 +138,18 @@ def fig_violation_rates(closed_loop: PathLike, out: Sequence[PathLike], case: st
             if rates.shape != deltas.shape:
                 unavailable(ax, f"{name} has shape {rates.shape}, deltas {deltas.shape}",
                             closed_loop)
-                return save_figure(fig, out)
+                return None
             ax.plot(deltas, rates, style, color=color, ms=4, lw=1.2, label=label)
     else:
         rate = scalar_attr(art, "violation_rate")
         if delta is None or rate is None:
             unavailable(ax, f"closed_loop has no violation rates (delta/violation_rate): "
                             f"{case}.smpc sets no chance constraint", closed_loop)
-            return save_figure(fig, out)
+            return None
         deltas = np.array([delta])
         for suffix, label, color, style in _VARIANTS:
             value = scalar_attr(art, f"violation_rate{suffix}")
             if value is not None:
                 ax.plot([delta], [value], style[0], color=color, ms=6, label=label)
         note = f"one δ configured (no δ sweep in {case}.smpc)"
-    top = max(float(np.max(deltas)) * 1.25, 1e-3)
-    ax.plot([0, top], [0, top], ":", color=REFERENCE_COLOR, lw=1.0, label="rate = δ (allowed)")
-    ax.set_xlim(0, top)
-    ax.set_ylim(-0.02 * max(ax.get_ylim()[1], top), None)
-    ax.set_xlabel("risk level δ")
-    ax.set_ylabel("violation rate")
-    n_samples = art.attrs.get("n_plant_samples")
-    if n_samples:
-        note = (note + "; " if note else "") + f"{int(n_samples)} true-ξ plant draws"
-    if note:
-        ax.text(0.02, 0.97, note, transform=ax.transAxes, ha="left", va="top", fontsize=7,
-                color="0.35")
-    ax.legend(frameon=False, loc="center right", fontsize=7)
-    return save_figure(fig, out)
+    return deltas, note
