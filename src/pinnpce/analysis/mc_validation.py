@@ -29,6 +29,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -102,7 +103,6 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
     import logging
     import time
 
-    from pinnpce import pce
     from pinnpce.progress import Progress
     from pinnpce.solvers import monte_carlo_moments
 
@@ -112,10 +112,7 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
         raise AnalysisError("validate.mc_seeds: need >= 1 seed")
     start = time.perf_counter()
     key = f"{checkpoint_key}|n={int(n_samples)}|chunk={int(chunk)}|family={family}"
-    try:  # the family's own sampler: for legendre/hermite the same draws as the solvers'
-        sampler = pce.get_family(family).sampler
-    except pce.PCEError as exc:
-        raise AnalysisError(f"validate: {exc}") from None
+    sampler = _family_sampler(family)
     logger = logging.getLogger("pinnpce")
     done = _load_checkpoint(checkpoint, key)
     if done:
@@ -139,6 +136,17 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
     stds = np.stack([done[int(sd)][1] for sd in seeds])
     return MonteCarloRuns(means, stds, np.asarray(seeds, dtype=np.int64), int(n_samples),
                           time.perf_counter() - start)
+
+
+def _family_sampler(family: str) -> Any:
+    """The sampler of the ``pinnpce.pce`` family named ``family`` (for legendre/hermite the
+    same draws as the solvers'); an unknown family is an :class:`AnalysisError`."""
+    from pinnpce import pce
+
+    try:
+        return pce.get_family(family).sampler
+    except pce.PCEError as exc:
+        raise AnalysisError(f"validate: {exc}") from None
 
 
 def _load_checkpoint(checkpoint: Path | None, key: str
