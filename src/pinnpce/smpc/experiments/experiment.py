@@ -247,29 +247,42 @@ def run_experiment(
         experiment.open_loop_states = np.concatenate([plant.states()[None],
                                                       plant.advance(open_inputs)])
     if setup.constraints is not None:
-        for label, tightened in (("tightened", True), ("untightened", False)):
-            run_settings, run_eps = tightening_at(settings, settings.chance.delta, epsilon_p)
-            constrained_setup = build_setup(case, datasets,
-                                            run_settings if tightened else settings,
-                                            epsilon_p=run_eps, with_constraints=True,
-                                            tightened=tightened)
-            logger.info("%s: closed loop with the %s chance constraint", case.name, label)
-            experiment.constrained[label] = run_closed_loop(
-                constrained_setup.controller, constrained_setup.make_plant(batch),
-                constrained_setup.reference, constrained_setup.n_steps,
-                constrained_setup.update_every, progress=progress)
-        if np.any(setup.constraints.epsilon_rows() > 0):
-            eps0_setup = build_setup(case, datasets, settings, epsilon_p=0.0, with_constraints=True,
-                                     tightened=True)
-            logger.info("%s: closed loop with the tightened chance constraint, ε_P = 0",
-                        case.name)
-            experiment.constrained["tightened_eps0"] = run_closed_loop(
-                eps0_setup.controller, eps0_setup.make_plant(batch), eps0_setup.reference,
-                eps0_setup.n_steps, eps0_setup.update_every, progress=progress)
+        experiment.constrained = _run_constrained_loops(case, datasets, settings, setup, batch,
+                                                        epsilon_p, progress)
         experiment.delta_sweep = _run_delta_sweep(case, datasets, settings, batch,
                                                   epsilon_p, experiment.constrained["tightened"],
                                                   progress)
     return experiment
+
+
+def _run_constrained_loops(case: PDECase, datasets: Mapping[str, np.ndarray],
+                           settings: SMPCSettings, setup: SMPCSetup, batch: np.ndarray,
+                           epsilon_p: float | np.ndarray | ConformalMargin | None,
+                           progress: bool) -> dict[str, ClosedLoopResult]:
+    """The closed loops under the chance constraint of ``setup`` (plants at the parameters
+    ``batch (B + N_s,)``): ``tightened`` (at ``smpc.chance.delta``), ``untightened`` and,
+    where some ε_{P,j} > 0, ``tightened_eps0`` (tightened with ε_P = 0)."""
+    constrained: dict[str, ClosedLoopResult] = {}
+    for label, tightened in (("tightened", True), ("untightened", False)):
+        run_settings, run_eps = tightening_at(settings, settings.chance.delta, epsilon_p)
+        constrained_setup = build_setup(case, datasets,
+                                        run_settings if tightened else settings,
+                                        epsilon_p=run_eps, with_constraints=True,
+                                        tightened=tightened)
+        logger.info("%s: closed loop with the %s chance constraint", case.name, label)
+        constrained[label] = run_closed_loop(
+            constrained_setup.controller, constrained_setup.make_plant(batch),
+            constrained_setup.reference, constrained_setup.n_steps,
+            constrained_setup.update_every, progress=progress)
+    if np.any(setup.constraints.epsilon_rows() > 0):
+        eps0_setup = build_setup(case, datasets, settings, epsilon_p=0.0, with_constraints=True,
+                                 tightened=True)
+        logger.info("%s: closed loop with the tightened chance constraint, ε_P = 0",
+                    case.name)
+        constrained["tightened_eps0"] = run_closed_loop(
+            eps0_setup.controller, eps0_setup.make_plant(batch), eps0_setup.reference,
+            eps0_setup.n_steps, eps0_setup.update_every, progress=progress)
+    return constrained
 
 
 def _run_delta_sweep(case: PDECase, datasets: Mapping[str, np.ndarray],
