@@ -32,6 +32,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -144,14 +145,7 @@ def measured_epsilon(case: PDECase, datasets: Mapping[str, np.ndarray],
     if setup.constraints is None:
         return {"epsilon_p": np.zeros(0), "epsilon_p_untranslated": np.zeros(0)}
     step_map = surrogate_model_map(case, datasets, setup)
-    step_map.reset()
-    n_times = np.asarray(datasets["t"]).size
-    available = step_map.steps_available()
-    n_ahead = n_times - 1 if available is None else min(int(available), n_times - 1)
-    rollout = [step_map.current()[None]]
-    if n_ahead > 0:
-        rollout.append(step_map.predict(np.zeros((n_ahead, step_map.n_inputs))))
-    predicted = np.concatenate(rollout).transpose(1, 0, 2)  # (N_s, nt, n)
+    predicted = _zero_input_rollout(step_map, np.asarray(datasets["t"]).size)  # (N_s, nt, n)
     ref_states = node_states(case, reference)
     ref_states = ref_states[..., None] if ref_states.ndim == 2 else ref_states
     ref_states = ref_states[:, : predicted.shape[1]]
@@ -162,6 +156,19 @@ def measured_epsilon(case: PDECase, datasets: Mapping[str, np.ndarray],
     else:
         moving = fixed
     return {"epsilon_p": moving, "epsilon_p_untranslated": fixed}
+
+
+def _zero_input_rollout(step_map: Any, n_times: int) -> np.ndarray:
+    """The node states ``(N_s, n_t, n)`` of ``step_map`` (reset) with zero input from its
+    current state over the first ``n_t`` ≤ ``n_times`` grid times (fewer where the map has
+    fewer steps available)."""
+    step_map.reset()
+    available = step_map.steps_available()
+    n_ahead = n_times - 1 if available is None else min(int(available), n_times - 1)
+    rollout = [step_map.current()[None]]
+    if n_ahead > 0:
+        rollout.append(step_map.predict(np.zeros((n_ahead, step_map.n_inputs))))
+    return np.concatenate(rollout).transpose(1, 0, 2)
 
 
 @dataclass
