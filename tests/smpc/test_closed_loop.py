@@ -13,7 +13,12 @@ from pinnpce.pdes import get_case
 from pinnpce.smpc.control.gradient_controller import GradientController
 from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.experiment import closed_loop_metrics, run_experiment
-from pinnpce.smpc.loops.closed_loop import best_open_loop, closed_loop_cost, run_closed_loop
+from pinnpce.smpc.loops.closed_loop import (
+    best_open_loop,
+    closed_loop_cost,
+    run_closed_loop,
+    softened_count,
+)
 from pinnpce.stages import smpc as smpc_stage
 
 
@@ -57,7 +62,8 @@ def test_qp_and_gradient_controllers_agree(ns_fields: dict) -> None:
     setup = build_setup(case, ns_fields, paper_smpc("ns"))
     grad = GradientController(setup.predictor, setup.controller.cost, setup.controller.inputs,
                               15, setup.controller.blocking, max_iter=500, tol=1e-14,
-                              optimizer="lbfgsb", gn_max_iter=1, gn_cg_iter=1, gn_tol=0.0)
+                              optimizer="lbfgsb", gn_max_iter=1, gn_cg_iter=1, gn_tol=0.0,
+                              constrained_optimizer="sqp", slack_penalty=1e4)
     ref = setup.reference(1 + np.arange(15))
     a = qp.solve(ref)
     b = grad.solve(ref)
@@ -173,7 +179,9 @@ def test_infeasible_constraint_is_softened_not_fatal(ns_fields: dict) -> None:
     result = run_closed_loop(setup.controller, plant, setup.reference, 5, 1)
     assert result.slack.min() > 0.1
     assert np.all(result.inputs == pytest.approx(0.1))  # pushes A up as far as it can
-    assert all(s == "optimal" for s in result.statuses)
+    # the dense route's soft QP (the exact-penalty minimiser), reported and counted
+    assert all(s == "softened" for s in result.statuses)
+    assert softened_count(result) == len(result.statuses) == 5
 
 
 def test_forward_euler_option_runs_and_differs(kdv_fields: dict) -> None:

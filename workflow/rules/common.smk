@@ -21,10 +21,19 @@ min_version("9.0")
 
 SCHEMA = pinnpce_config.default_schema_path()  # workflow/schemas/ links to these files
 
+
+def XI_RULE_SIZE(case, pde, quadrature):
+    """Nodes of a configured Smolyak rule (the point budget check); imports the numerics
+    (and torch) only when a config sets quadrature.rule: smolyak with max_points."""
+    from pinnpce.pinn.xi_rules import rule_size
+
+    return rule_size(case, pde, quadrature)
+
+
 # A typo or a wrong type stops here, before any job, with every bad key on one line.
 try:
     VALIDATED = pinnpce_config.validate_config(
-        config, known_cases=dict(PDE_CASES), schema_path=SCHEMA
+        config, known_cases=dict(PDE_CASES), schema_path=SCHEMA, rule_size=XI_RULE_SIZE
     )
 except pinnpce_config.ConfigError as config_error:
     sys.exit(str(config_error))
@@ -44,9 +53,12 @@ if MISSING_SCHEMAS:
 
 CASE_NAMES = list(config["cases"])
 # The per-case stages each case runs (the stage registry's applies_to: e.g. actuator_sweep
-# only for a case with actuator shapes and a non-empty smpc.actuators.sweep); a stage a
+# only for a case with actuator shapes and a non-empty smpc.actuators.sweep; for a case with
+# several uncertain parameters, M > 1, none of pinnpce.config.SINGLE_XI_STAGES); a stage a
 # case cannot run gets no job, no figure and no metrics input of the tables.
 CASE_STAGE_NAMES = pinnpce_config.applicable_stages(config, dict(PDE_CASES))
+# The cases with M > 1 uncertain parameters (their one-parameter figures are left out).
+MULTI_XI_CASES = pinnpce_config.multi_xi_cases(config, dict(PDE_CASES))
 
 # The run (pinnpce.config.runs): `run: paper` writes under results/, any other run under
 # results/runs/<run>/. Its base run is the merge of the config files that name no other

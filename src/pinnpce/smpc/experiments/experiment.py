@@ -68,6 +68,7 @@ from pinnpce.smpc.loops.closed_loop import (
     closed_loop_cost,
     fallback_count,
     run_closed_loop,
+    softened_count,
 )
 from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
@@ -325,9 +326,10 @@ def closed_loop_metrics(exp: Experiment) -> dict[str, float]:
     ``control_min``/``control_max``, ``n_updates`` (of the controlled loop), ``n_fallback``
     (failed solves replaced by the shifted previous plan, over every closed loop of the
     experiment, δ sweep included) with ``n_fallback_controlled``/``_tightened``/``_untightened``
-    (and ``n_fallback_delta_sweep``: the sweep's own loops), ``n_updates_route_<route>``
-    (the updates of every closed loop of the experiment that each solver route took,
-    :data:`~pinnpce.smpc.control.controller.UPDATE_ROUTES` and ``other``),
+    (and ``n_fallback_delta_sweep``: the sweep's own loops), ``n_softened`` (updates of those
+    loops whose plan is the soft exact-penalty QP's: no input met the chance rows),
+    ``n_updates_route_<route>`` (the updates of every closed loop of the experiment that each
+    solver route took, :data:`~pinnpce.smpc.control.controller.UPDATE_ROUTES` and ``other``),
     ``closed_loop_seconds`` and ``loop_seconds_median`` (wall time of the controlled loop,
     as the measured loop's one-plant median); with a δ sweep
     ``delta_sweep_max_excess`` = max over the swept δ_i of (violation_rate(δ_i) − δ_i)
@@ -454,6 +456,7 @@ def _fallback_and_route_metrics(exp: Experiment) -> dict[str, float]:
     for label, result in exp.constrained.items():
         out[f"n_fallback_{label}"] = float(fallback_count(result))
     every_loop = [cl, *exp.constrained.values(), *sweep_runs]
+    out["n_softened"] = float(sum(softened_count(result) for result in every_loop))
     for route, count in route_counts(r for loop in every_loop for r in loop.routes).items():
         out[f"n_updates_route_{route}"] = float(count)
     return out
