@@ -253,10 +253,14 @@ def run_stage(stage: str, case: str | None, params: dict[str, Any], inputs: dict
         raise FileNotFoundError(
             f"missing input(s) {', '.join(missing_inputs)}: run the rule that makes them "
             f"(snakemake {' '.join(str(inputs[n.split('=')[0]]) for n in missing_inputs)})")
+    from pinnpce.io import remove_stale_temporaries, stage_provenance
+
     for path in outputs.values():
         path.parent.mkdir(parents=True, exist_ok=True)
-
-    from pinnpce.io import stage_provenance
+        # what an earlier attempt of this job, killed mid-write, left beside its outputs
+        for stale in remove_stale_temporaries(path):
+            LOGGER.warning("%s: removed %s (a temporary a killed earlier run left)",
+                           stage, stale)
     from pinnpce.stages import load_stage
 
     module = load_stage(stage)

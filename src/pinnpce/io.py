@@ -4,7 +4,10 @@ Every artifact the pipeline passes between rules goes through this module:
 
 * writes go to a temporary file in the destination folder and are moved into
   place with :func:`os.replace`, so a killed job never leaves a half-written
-  file that a later rule would read;
+  file that a later rule would read; a full disk or quota is one ``OSError``
+  naming the file (:class:`DiskFullError`), with nothing left behind, and the
+  temporaries a killed job left are removed when its rerun writes the same
+  file (:func:`remove_stale_temporaries`);
 * each HDF5 artifact carries its ``kind`` and a ``provenance`` attribute
   (:func:`provenance_record`: the config subsection that produced it and the
   SHA-256 of its canonical JSON, the seed, the git commit and dirty flag, the
@@ -26,13 +29,16 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import datetime as _dt
+import errno
 import functools
+import glob
 import hashlib
 import json
 import os
 import platform
 import subprocess
 import tempfile
+import uuid
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -44,6 +50,7 @@ import numpy as np
 __all__ = [
     "Artifact",
     "ArtifactError",
+    "DiskFullError",
     "PROVENANCE_PACKAGES",
     "atomic_output",
     "canonical_json",
@@ -56,9 +63,11 @@ __all__ = [
     "read_artifact",
     "read_json",
     "read_provenance",
+    "remove_stale_temporaries",
     "stage_provenance",
     "text_provenance_line",
     "write_artifact",
+    "write_bytes",
     "write_json",
 ]
 
@@ -330,30 +339,114 @@ def read_provenance(path: str | os.PathLike[str]) -> dict[str, Any]:
                         ".pt, PNG, PDF, SVG, Markdown and LaTeX files do)")
 
 
+#: errno values that mean "no room": a full file system, a full quota, a file too large.
+_NO_ROOM = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+
+
+class DiskFullError(OSError):
+    """An artifact could not be written for lack of space (ENOSPC, EDQUOT, EFBIG).
+
+    Its message is one line naming the file, says nothing was written there and what
+    to do; ``errno`` and ``filename`` are those of the failed write.
+    """
+
+
+def _temporary_prefix(final: Path) -> str:
+    return f".{final.name}.tmp."
+
+
+def remove_stale_temporaries(path: str | os.PathLike[str]) -> list[Path]:
+    """Remove the temporaries an earlier, killed writer of ``path`` left beside it.
+
+    :func:`atomic_output` removes its temporary file on any exception, but a job killed
+    by SIGKILL (or a power loss) runs no cleanup: its ``.<name>.tmp.*`` file stays in the
+    results folder. The stage CLI calls this for every output of a job before the job
+    runs; one job owns its outputs (Snakemake runs at most one job per output at a
+    time), so any such file is a dead writer's.
+
+    Returns:
+        The paths removed.
+    """
+    final = Path(path)
+    removed = []
+    with contextlib.suppress(FileNotFoundError, NotADirectoryError):
+        for stale in final.parent.glob(f"{glob.escape(_temporary_prefix(final))}*"):
+            if stale.is_file() or stale.is_symlink():
+                with contextlib.suppress(FileNotFoundError):
+                    stale.unlink()
+                    removed.append(stale)
+    return removed
+
+
+def _no_room(exc: BaseException) -> int | None:
+    """The errno of a "no space" failure anywhere in ``exc``'s chain, else None.
+
+    libhdf5 and torch report a failed write as RuntimeError text (``errno = 28``,
+    ``No space left on device``); Python's own writes raise OSError.
+    """
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, OSError) and exc.errno in _NO_ROOM:
+            return exc.errno
+        text = str(exc)
+        if "No space left on device" in text or "errno = 28" in text:
+            return errno.ENOSPC
+        if "Disk quota exceeded" in text:
+            return errno.EDQUOT
+        exc = exc.__cause__ or exc.__context__  # type: ignore[assignment]
+    return None
+
+
 @contextlib.contextmanager
 def atomic_output(path: str | os.PathLike[str], suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; move it onto ``path`` on success.
 
-    On an exception the temporary file is removed and ``path`` is untouched.
-    ``suffix`` defaults to the suffix of ``path`` (matplotlib picks the format
-    from it).
+    On an exception the temporary file is removed and ``path`` is untouched; a full
+    disk or quota (:data:`_NO_ROOM`, also as libhdf5's or torch's RuntimeError) is
+    re-raised as one :class:`DiskFullError` naming ``path``. ``suffix`` defaults to the
+    suffix of ``path`` (matplotlib picks the format from it).
     """
     final = Path(path)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(
-        prefix=f".{final.name}.tmp.",
-        suffix=final.suffix if suffix is None else suffix,
-        dir=final.parent,
-    )
+    try:
+        final.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(
+            prefix=_temporary_prefix(final),
+            suffix=final.suffix if suffix is None else suffix,
+            dir=final.parent,
+        )
+    except OSError as exc:
+        if exc.errno in _NO_ROOM:
+            raise _disk_full(final, exc.errno) from exc
+        raise
     os.close(fd)
     tmp = Path(tmp_name)
     try:
         yield tmp
         os.replace(tmp, final)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+        code = None if isinstance(exc, DiskFullError) else _no_room(exc)
+        if code is not None:
+            raise _disk_full(final, code) from exc
         raise
+
+
+def _disk_full(final: Path, code: int) -> DiskFullError:
+    return DiskFullError(code, f"{os.strerror(code)}: {final} was not written (nothing "
+                               f"half-written left; free space on the file system of "
+                               f"{final.parent} and rerun)")
+
+
+def write_bytes(path: str | os.PathLike[str], data: bytes | memoryview) -> Path:
+    """Write ``data`` to ``path`` atomically, flushed to disk before it is moved into place."""
+    final = Path(path)
+    with atomic_output(final) as tmp, open(tmp, "wb") as out:
+        out.write(data)
+        out.flush()
+        os.fsync(out.fileno())
+    return final
 
 
 def _encode_attr(value: Any) -> Any:
@@ -454,8 +547,13 @@ def write_artifact(
         raise ValueError(f"write_artifact: attribute name(s) {clash} are reserved by the format")
     prov_text = json.dumps(prov, default=_json_default, sort_keys=True)
     records: dict[str, list[Any]] = {}
+    # Built in memory (the core driver, no backing file) and written to disk in one Python
+    # write: libhdf5 never writes to disk itself, so a full disk is a clean DiskFullError
+    # (a failed write inside libhdf5 leaves it in a state that crashed the interpreter at
+    # exit); the image is byte for byte the file libhdf5 would have written.
     # libver v110+: superblock, object headers and chunk indexes carry checksums
-    with atomic_output(final) as tmp, h5py.File(tmp, "w", libver=("v110", "latest")) as h5:
+    with h5py.File(f"pinnpce-{uuid.uuid4().hex}.h5", "w", driver="core", backing_store=False,
+                   block_size=1 << 20, libver=("v110", "latest")) as h5:
         h5.attrs["pinnpce_kind"] = _stored(kind)
         h5.attrs["pinnpce_format"] = ARTIFACT_FORMAT_VERSION
         for key, value in encoded.items():
@@ -473,7 +571,9 @@ def write_artifact(
                    if key not in _FORMAT_ATTRS}
         h5.attrs["pinnpce_digest"] = _stored(_metadata_digest(
             kind, ARTIFACT_FORMAT_VERSION, decoded, prov_text, records))
-    return final
+        h5.flush()
+        image = h5.id.get_file_image()
+    return write_bytes(final, image)
 
 
 def _config_mismatches(stored: Any, expected: Mapping[str, Any], prefix: str = "") -> list[str]:

@@ -607,9 +607,22 @@ def compare_runs(local: Path, slurm: Path, head: tuple[str, bool] | None = None
                  ) -> tuple[list[str], int]:
     """Every difference between the two runs' files (module doc, step 5), and how many
     files were compared."""
+    from pinnpce.io import read_json
+
+    problems, compared = compare_files(local, slurm, head)
+    metrics = "results/tables/metrics.json"
+    problems += compare_metrics(read_json(local / metrics), read_json(slurm / metrics))
+    return problems, compared + 1
+
+
+def compare_files(local: Path, slurm: Path, head: tuple[str, bool] | None = None
+                  ) -> tuple[list[str], int]:
+    """:func:`compare_runs` less the merged metrics: the same files, none empty, every HDF5
+    artifact and model file equal, the same provenance; and how many files were compared
+    (also the check of a run of a few targets, ``benchmarks/fault_campaign.py``)."""
     import h5py
 
-    from pinnpce.io import ArtifactError, read_artifact, read_json, read_provenance
+    from pinnpce.io import ArtifactError, read_artifact, read_provenance
 
     problems = []
     files_local, files_slurm = result_files(local), result_files(slurm)
@@ -642,9 +655,7 @@ def compare_runs(local: Path, slurm: Path, head: tuple[str, bool] | None = None
         else:
             problems += compare_provenance(rel, *records, head)
         compared += 1
-    metrics = "results/tables/metrics.json"
-    problems += compare_metrics(read_json(local / metrics), read_json(slurm / metrics))
-    return problems, compared + 1
+    return problems, compared
 
 
 def check_jobs(jobs: list[dict[str, str]], expected: int) -> list[str]:

@@ -18,6 +18,7 @@ the gauge of the Taylor–Green reference (eq. NS_exact_p has zero mean).
 
 from __future__ import annotations
 
+import io
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -26,7 +27,7 @@ import numpy as np
 import torch
 
 from pinnpce import pce
-from pinnpce.io import atomic_output, provenance_record, write_artifact
+from pinnpce.io import provenance_record, write_artifact, write_bytes
 from pinnpce.pdes import get_case, periodic_grid
 from pinnpce.pdes.base import PDECase
 from pinnpce.pinn.network import NetworkConfig, ParametricMLP
@@ -65,10 +66,11 @@ def save_model(
         # git commit/dirty, the running stage's config hash, versions (pinnpce.io)
         "provenance": provenance_record(),
     }
-    final = Path(path)
-    with atomic_output(final) as tmp:
-        torch.save(payload, tmp)
-    return final
+    # serialised in memory, then one atomic write: a full disk is a DiskFullError naming
+    # the file (torch's own writer reports it as an opaque RuntimeError)
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
+    return write_bytes(Path(path), buffer.getbuffer())
 
 
 def _plain(value: Any) -> Any:

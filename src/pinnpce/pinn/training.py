@@ -43,6 +43,7 @@ attributes and runs each phase in one method (:meth:`Trainer.run_first_order`,
 
 from __future__ import annotations
 
+import io
 import json
 import logging
 import math
@@ -56,7 +57,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from pinnpce.io import atomic_output, write_artifact
+from pinnpce.io import write_artifact, write_bytes
 from pinnpce.pdes.base import PDECase, periodic_grid
 from pinnpce.pinn.collocation import CollocationPools, build_pools
 from pinnpce.pinn.config import PinnConfig
@@ -499,16 +500,17 @@ class Trainer:
         one. The dict's keys are the checkpoint format (:meth:`restore_checkpoint`)."""
         if self.checkpoint is None:
             return
-        with atomic_output(self.checkpoint) as tmp:
-            torch.save({"fingerprint": self.fingerprint, "model": self.model.state_dict(),
-                        "optimizer": self.optimizer.state_dict(),
-                        "scheduler": self.scheduler.state_dict(),
-                        "generator": self.gen.get_state(), "log": self.log, "step": self.step,
-                        "elapsed": self.wall(), "cpu": self.cpu(), "phase": self.phase,
-                        "stop_reason": self.stop_reason, "lm": self.lm.state_dict(),
-                        "lm_generator": self.lm_gen.get_state(),
-                        "best_val": self.best_val, "bad_evals": self.bad_evals,
-                        "best_state": self.best_state, "last": self.last}, tmp)
+        buffer = io.BytesIO()  # in memory, then one atomic write (a full disk: DiskFullError)
+        torch.save({"fingerprint": self.fingerprint, "model": self.model.state_dict(),
+                    "optimizer": self.optimizer.state_dict(),
+                    "scheduler": self.scheduler.state_dict(),
+                    "generator": self.gen.get_state(), "log": self.log, "step": self.step,
+                    "elapsed": self.wall(), "cpu": self.cpu(), "phase": self.phase,
+                    "stop_reason": self.stop_reason, "lm": self.lm.state_dict(),
+                    "lm_generator": self.lm_gen.get_state(),
+                    "best_val": self.best_val, "bad_evals": self.bad_evals,
+                    "best_state": self.best_state, "last": self.last}, buffer)
+        write_bytes(self.checkpoint, buffer.getbuffer())
 
     def restore_checkpoint(self, path: Path) -> bool:
         """Load the state :meth:`save_checkpoint` wrote to ``path`` when its fingerprint

@@ -33,7 +33,7 @@ import torch
 
 from pinnpce import pce
 from pinnpce.config import check_stage_paths, fill_section, global_param
-from pinnpce.io import write_json
+from pinnpce.io import remove_stale_temporaries, write_json
 from pinnpce.pdes import get_case, output_grid
 from pinnpce.pdes.base import PDECase
 from pinnpce.pinn.config import pinn_config_from_params
@@ -92,6 +92,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     nodes = rule.nodes[:, 0]
     validation = validation_set(pde_case, nodes, cfg.val_nx, cfg.val_nt)
     checkpoint = checkpoint_path_for(outputs["model"])
+    remove_stale_temporaries(checkpoint)  # a half-written checkpoint of a killed run
     LOGGER.info("train %s: %d steps (+%d L-BFGS), %d threads, device %s, checkpoint %s%s",
                 case, cfg.steps, cfg.lbfgs_steps, threads, device, checkpoint,
                 " (exists: resuming)" if checkpoint.exists() else "")

@@ -121,7 +121,7 @@ from pinnpce.analysis.settings import ValidationSettings
 from pinnpce.analysis.stage_support import load_checked_surrogate
 from pinnpce.analysis.validation_study import ROUNDOFF, validate_surrogate
 from pinnpce.config import check_stage_paths, fill_section, global_param
-from pinnpce.io import read_artifact, write_artifact, write_json
+from pinnpce.io import read_artifact, remove_stale_temporaries, write_artifact, write_json
 from pinnpce.pdes import output_grid
 
 __all__ = ["ROUNDOFF", "run"]
@@ -199,6 +199,8 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     out = Path(outputs["validation"])
     checkpoints = {label: (out.parent / f".{out.name}.mc_{label}.npz", f"{key}|{label}")
                    for label in ("pinn", "reference")}
+    for path, _ in checkpoints.values():  # half-written checkpoints of a killed run
+        remove_stale_temporaries(path)
     result = validate_surrogate(
         case, surrogate, grid, cfg, order=order, rule=rule, basis=basis, seed=seed,
         fields=fields.datasets, reference=reference.datasets, reference_settings=ref_settings,

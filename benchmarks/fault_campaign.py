@@ -1,0 +1,383 @@
+"""Fault campaign on the real workflow: SIGKILL jobs (or Snakemake) at random moments of the
+quick run, rerun after each kill, and check that the end is the clean run's end.
+
+What it does, in order:
+
+1. a clean run: ``snakemake -j2 --configfile config/quick.yaml`` in a copy of the repo
+   (``workflow_helpers.copy_repo``; the workflow profile ``profiles/default`` is loaded by
+   Snakemake itself, so ``rerun-incomplete`` is on), or ``--clean DIR`` reuses a copy that
+   already ran it. Its benchmark files give every job's duration.
+2. a kill plan, from ``--seed``: one *covering* kill per rule kind of the run, bound to a
+   random job of that rule and aimed at the job's own process; then *floating* kills up
+   to ``--kills``, each due once a uniform number of the run's jobs have finished, on a
+   random job running then. Each kill has a moment (a uniform fraction, ``--fraction``,
+   of that job's clean duration after the job is seen starting) and a target: the job's
+   process (``pinnpce.cli run <stage>``, SIGKILL to that pid: Snakemake sees the job
+   fail, lets the other running job finish and exits 1), Snakemake's main process alone
+   (its running jobs are orphaned and finish on their own; the campaign waits for them,
+   then ``snakemake --unlock``), or Snakemake's whole process group (a power loss:
+   Snakemake and every job at once, then ``--unlock``); floating kills draw it by
+   ``--weights``.
+3. the faulted run, in another copy of the same files: Snakemake is started, the process
+   tree polled (50 ms); when a job with a pending kill is running, it is killed at its
+   moment; then Snakemake is rerun, until every planned kill has happened and a last
+   rerun completes. A floating kill whose job ended before its moment takes another
+   running job; a covering kill whose job ended first is lost, and its rule kind then
+   counts as never killed (a failure). Every attempt's log is checked: the only failed
+   rule must be the killed one (no other error, no failure without a kill).
+4. the comparison (``tests/cluster/run_slurm_cluster.compare_runs``, shared with the SLURM
+   check; in its messages "local" is the clean run, "SLURM" the faulted one): the same set
+   of files under ``results/`` (a stray temporary, checkpoint or half-written file is a
+   difference), no empty file, every dataset and attribute of every HDF5 artifact
+   bitwise, the weights of every ``model.pt`` bitwise, every non-wall-clock metric of
+   ``tables/metrics.json`` exactly (``pinnpce.reporting.metric_kinds``), the same config
+   hash per file; and ``snakemake -n`` has nothing left to do.
+
+Writes ``<workdir>/campaign.json`` (the plan, every kill with the rule and case it hit,
+kills per rule kind, wall times, the comparison) and prints a summary. Exit status 0 when
+every rerun completed and the artifacts equal the clean run's, 1 otherwise.
+
+Usage (the full campaign, about 20 min on 2 cores)::
+
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/fault_campaign.py \\
+        --kills 30 --seed 0 --workdir /tmp/fault_campaign [--clean DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import psutil
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(REPO / "tests" / "workflow"), str(REPO / "tests" / "cluster")]
+
+from run_slurm_cluster import compare_files, compare_metrics  # noqa: E402
+from workflow_helpers import QUICK, copy_repo, job_env  # noqa: E402
+
+#: What a kill hits: the job's process, Snakemake's main process, or its process group.
+MODES = ("job", "snakemake", "group")
+#: Poll period of the process tree (s): a figure job lives 2-4 s.
+POLL = 0.05
+_LOG_ARG = re.compile(r"--log\s+'?(?:\S*/)?logs/([^/\s']+)/([^/\s']+)\.log")
+_ERROR_RULE = re.compile(r"^Error in rule (\S+):", re.MULTILINE)
+
+
+@dataclass(frozen=True)
+class Job:
+    """One job of the quick run: its rule and the name of its log/benchmark file."""
+
+    rule: str
+    name: str
+
+    @property
+    def label(self) -> str:
+        return f"{self.rule}/{self.name}"
+
+
+@dataclass
+class Kill:
+    """A planned kill and, once done, what it hit.
+
+    A *covering* kill is bound to one job from the start (one per rule kind); a floating
+    one becomes due once ``after_jobs`` jobs of the faulted run have finished and then
+    takes a random running job (another one if that job ends before the kill's moment).
+    """
+
+    job: Job | None
+    fraction: float
+    mode: str
+    covering: bool
+    after_jobs: int = 0
+    done: bool = False
+    hit: list[str] = field(default_factory=list)
+    after_s: float = 0.0
+    attempt: int = -1
+
+
+def snakemake_cmd(*args: str) -> list[str]:
+    return [sys.executable, "-m", "snakemake", *args]
+
+
+def run_snakemake(repo: Path, log: Path, *args: str, timeout: float = 3600) -> int:
+    with log.open("w") as out:
+        return subprocess.run(snakemake_cmd(*args), cwd=repo, env=job_env(repo), stdout=out,
+                              stderr=subprocess.STDOUT, timeout=timeout).returncode
+
+
+def job_durations(repo: Path) -> dict[Job, float]:
+    """Every job of a finished run and its wall time (s), from ``results/benchmarks``."""
+    durations = {}
+    for tsv in sorted((repo / "results" / "benchmarks").glob("*/*.tsv")):
+        rows = tsv.read_text().splitlines()
+        seconds = float(rows[1].split("\t")[0]) if len(rows) > 1 else 1.0
+        durations[Job(tsv.parent.name, tsv.stem)] = seconds
+    return durations
+
+
+def plan_kills(durations: dict[Job, float], kills: int, rng: random.Random,
+               fraction: tuple[float, float], weights: tuple[float, float, float]
+               ) -> list[Kill]:
+    """One covering kill per rule kind (a random job of it, SIGKILL to the job itself),
+    then floating kills (target drawn by ``weights``) up to ``kills``, due after a uniform
+    number of finished jobs."""
+    by_rule: dict[str, list[Job]] = {}
+    for job in sorted(durations, key=lambda j: j.label):
+        by_rule.setdefault(job.rule, []).append(job)
+    plan = [Kill(rng.choice(jobs), rng.uniform(*fraction), "job", True)
+            for _, jobs in sorted(by_rule.items())]
+    plan += [Kill(None, rng.uniform(*fraction), rng.choices(MODES, weights)[0], False,
+                  after_jobs=rng.randrange(len(durations)))
+             for _ in range(max(0, kills - len(plan)))]
+    return plan
+
+
+def running_jobs(snakemake: psutil.Process) -> dict[Job, psutil.Process]:
+    """The ``pinnpce.cli`` processes under Snakemake, by job."""
+    jobs = {}
+    try:
+        children = snakemake.children(recursive=True)
+    except psutil.Error:
+        return jobs
+    for child in children:
+        try:
+            line = " ".join(child.cmdline())
+        except psutil.Error:
+            continue
+        if "pinnpce.cli" not in line or child.name().startswith(("bash", "sh")):
+            continue
+        match = _LOG_ARG.search(line)
+        if match:
+            jobs[Job(match.group(1), match.group(2))] = child
+        elif " provenance " in line:
+            jobs[Job("provenance", "all")] = child
+    return jobs
+
+
+class Campaign:
+    """The faulted run: start Snakemake, kill by plan, rerun until done."""
+
+    def __init__(self, repo: Path, logs: Path, plan: list[Kill], durations: dict[Job, float],
+                 rng: random.Random, targets: list[str] | None = None) -> None:
+        self.repo, self.logs, self.plan, self.targets = repo, logs, plan, list(targets or [])
+        self.durations, self.rng = durations, rng
+        self.attempts: list[dict] = []
+
+    def pending(self) -> list[Kill]:
+        return [kill for kill in self.plan if not kill.done]
+
+    def finished(self, job: Job) -> bool:
+        """Whether ``job`` has finished in the faulted run (its benchmark file exists)."""
+        return (self.repo / "results" / "benchmarks" / job.rule / f"{job.name}.tsv").exists()
+
+    def finished_count(self) -> int:
+        return sum(1 for job in self.durations if self.finished(job))
+
+    def release(self) -> None:
+        """Kills whose job has finished: a covering one is missed (its rule kind is then
+        reported never killed), a floating one takes another job."""
+        for kill in self.pending():
+            if kill.job is not None and self.finished(kill.job):
+                if kill.covering:
+                    kill.done, kill.hit = True, []
+                else:
+                    kill.job = None
+
+    def attempt(self) -> dict:
+        """One Snakemake run; fires at most one planned kill. Returns its record."""
+        index = len(self.attempts)
+        log = self.logs / f"attempt_{index:02d}.log"
+        started = time.monotonic()
+        with log.open("w") as out:
+            process = subprocess.Popen(snakemake_cmd(*self.targets, "-j2", "--configfile", QUICK),
+                                       cwd=self.repo, env=job_env(self.repo), stdout=out,
+                                       stderr=subprocess.STDOUT, start_new_session=True)
+        snake = psutil.Process(process.pid)
+        seen: dict[Job, float] = {}
+        fired: Kill | None = None
+        orphans: list[psutil.Process] = []
+        done_jobs, counted = self.finished_count(), started
+        while process.poll() is None and fired is None and self.pending():
+            now = time.monotonic()
+            jobs = running_jobs(snake)
+            for job in jobs:
+                seen.setdefault(job, now)
+            for job in [j for j in seen if j not in jobs]:
+                del seen[job]
+            if now - counted > 0.5:
+                self.release()
+                done_jobs, counted = self.finished_count(), now
+            for kill in self.pending():  # a due floating kill takes a running job
+                if kill.job is None and done_jobs >= kill.after_jobs and jobs:
+                    kill.job = self.rng.choice(sorted(jobs, key=lambda j: j.label))
+            for job, proc in sorted(jobs.items(), key=lambda item: item[0].label):
+                kill = next((k for k in self.pending() if k.job == job), None)
+                if kill is None or now - seen[job] < kill.fraction * self.durations.get(job, 5.0):
+                    continue
+                kill.hit = sorted(j.label for j in jobs) if kill.mode != "job" else [job.label]
+                kill.after_s, kill.attempt = round(now - seen[job], 2), index
+                try:
+                    if kill.mode == "job":
+                        proc.send_signal(signal.SIGKILL)
+                    elif kill.mode == "snakemake":
+                        orphans = list(jobs.values())
+                        snake.send_signal(signal.SIGKILL)
+                    else:
+                        os.killpg(process.pid, signal.SIGKILL)
+                except (psutil.Error, ProcessLookupError):
+                    continue  # it ended on its own just now
+                kill.done, fired = True, kill
+                break
+            time.sleep(POLL)
+        code = process.wait()
+        if fired is not None and fired.mode == "snakemake":
+            psutil.wait_procs(orphans, timeout=3600)  # the orphaned jobs finish on their own
+        if fired is not None and fired.mode != "job":
+            subprocess.run(snakemake_cmd(*self.targets, "--unlock", "--configfile", QUICK),
+                           cwd=self.repo, env=job_env(self.repo), capture_output=True,
+                           check=True)
+        self.release()
+        text = log.read_text(errors="replace")
+        failed = sorted(set(_ERROR_RULE.findall(text)))
+        expected = {fired.job.rule} if fired is not None and fired.mode == "job" else set()
+        unexpected = sorted(set(failed) - expected)
+        if fired is None and code != 0:
+            unexpected.append(f"exit {code} without a kill")
+        record = {"attempt": index, "exit": code, "wall_s": round(time.monotonic() - started, 1),
+                  "kill": None if fired is None else asdict(fired), "failed_rules": failed,
+                  "unexpected_errors": unexpected, "log": str(log)}
+        self.attempts.append(record)
+        return record
+
+    def run(self, max_attempts: int) -> bool:
+        """Attempts until every kill happened and one ends with exit 0 (False: gave up)."""
+        while len(self.attempts) < max_attempts:
+            record = self.attempt()
+            kill = record["kill"]
+            say(f"attempt {record['attempt']}: exit {record['exit']} after "
+                f"{record['wall_s']:.0f} s" + (f"; killed {kill['mode']} "
+                f"{','.join(kill['hit'])} {kill['after_s']:.1f} s in" if kill else "")
+                + (f"; UNEXPECTED errors in {record['unexpected_errors']}"
+                   if record["unexpected_errors"] else ""))
+            if record["exit"] == 0 and kill is None:
+                for left in self.pending():  # the run ended before these: not hit
+                    left.done, left.hit = True, []
+                return True
+        return False
+
+
+def compare_results(clean: Path, faulted: Path) -> tuple[list[str], int]:
+    """Differences between the two runs' results (``compare_files`` of the SLURM check) and
+    between every ``metrics.json`` (per stage and merged: ``compare_metrics``, wall-clock
+    keys left out); and how many files were compared."""
+    from pinnpce.io import read_json
+
+    problems, compared = compare_files(clean, faulted)
+    for path in sorted((clean / "results").rglob("metrics.json")):
+        other = faulted / path.relative_to(clean)
+        if other.is_file():  # a missing one is already a difference of compare_files
+            problems += [f"{path.relative_to(clean)}: {p}"
+                         for p in compare_metrics(read_json(path), read_json(other))]
+            compared += 1
+    return problems, compared
+
+
+def say(message: str) -> None:
+    print(f"[{time.strftime('%H:%M:%S')}] fault_campaign: {message}", flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--kills", type=int, default=30, help="kills in all (default 30)")
+    parser.add_argument("--seed", type=int, default=0, help="RNG seed of the plan")
+    parser.add_argument("--workdir", type=Path, required=True,
+                        help="folder for the two repo copies, logs and campaign.json")
+    parser.add_argument("--clean", type=Path, default=None,
+                        help="a repo copy whose quick run finished (skips the clean run)")
+    parser.add_argument("--fraction", type=float, nargs=2, default=(0.05, 0.8),
+                        metavar=("LO", "HI"), help="kill moment, as a fraction of the job's "
+                        "clean duration after it starts (default 0.05 0.8)")
+    parser.add_argument("--weights", type=float, nargs=3, default=(0.7, 0.15, 0.15),
+                        metavar=("JOB", "SNAKEMAKE", "GROUP"),
+                        help="odds of each kill target (default 0.7 0.15 0.15)")
+    parser.add_argument("--targets", nargs="+", default=[], metavar="FILE",
+                        help="only these Snakemake targets (default: the whole quick run)")
+    args = parser.parse_args(argv)
+    rng = random.Random(args.seed)
+    work = args.workdir.resolve()
+    work.mkdir(parents=True, exist_ok=True)
+    began = time.monotonic()
+
+    clean = args.clean.resolve() if args.clean else work / "clean"
+    clean_wall = None
+    if args.clean is None:
+        copy_repo(clean)
+        say(f"clean run in {clean}")
+        started = time.monotonic()
+        if run_snakemake(clean, work / "clean.log", *args.targets, "-j2", "--configfile",
+                         QUICK) != 0:
+            say(f"the clean run failed: see {work / 'clean.log'}")
+            return 1
+        clean_wall = time.monotonic() - started
+        say(f"clean run done in {clean_wall:.0f} s")
+    durations = job_durations(clean)
+    plan = plan_kills(durations, args.kills, rng, tuple(args.fraction), tuple(args.weights))
+    rules = sorted({job.rule for job in durations})
+    say(f"{len(durations)} jobs of {len(rules)} rule kinds; {len(plan)} kills planned")
+
+    faulted = copy_repo(work / "faulted", source=clean)
+    logs = work / "logs"
+    logs.mkdir(exist_ok=True)
+    campaign = Campaign(faulted, logs, plan, durations, rng, args.targets)
+    started = time.monotonic()
+    completed = campaign.run(max_attempts=len(plan) * 3 + 10)
+    faulted_wall = time.monotonic() - started
+
+    done = [kill for kill in plan if kill.hit]
+    per_rule = Counter(label.split("/")[0] for kill in done for label in kill.hit)
+    per_mode = Counter(kill.mode for kill in done)
+    unexpected = [a for a in campaign.attempts if a["unexpected_errors"]]
+    problems, compared = compare_results(clean, faulted) if completed else (["not completed"], 0)
+    dry = subprocess.run(snakemake_cmd(*args.targets, "-n", "--configfile", QUICK), cwd=faulted,
+                         env=job_env(faulted), capture_output=True, text=True)
+    nothing_left = dry.returncode == 0 and "Nothing to be done" in dry.stdout + dry.stderr
+    missed_rules = sorted(set(rules) - set(per_rule))
+    ok = (completed and not problems and not unexpected and nothing_left
+          and len(done) >= args.kills and not missed_rules)
+    report = {
+        "command": " ".join([Path(sys.executable).name, *sys.argv]),
+        "seed": args.seed, "kills_planned": len(plan), "kills_done": len(done),
+        "kills_per_rule": dict(sorted(per_rule.items())), "kills_per_mode": dict(per_mode),
+        "rule_kinds": rules, "rule_kinds_never_killed": missed_rules,
+        "attempts": len(campaign.attempts), "clean_wall_s": clean_wall,
+        "faulted_wall_s": round(faulted_wall, 1), "total_wall_s": round(time.monotonic()
+                                                                        - began, 1),
+        "files_compared": compared, "differences": problems,
+        "unexpected_errors": unexpected, "nothing_left_to_do": nothing_left, "ok": ok,
+        "kills": [asdict(kill) for kill in plan], "attempt_records": campaign.attempts,
+        "load": os.getloadavg(),
+    }
+    (work / "campaign.json").write_text(json.dumps(report, indent=2, default=str) + "\n")
+    say(f"{len(done)} kills over {len(campaign.attempts)} attempts, faulted run "
+        f"{faulted_wall:.0f} s; per rule {dict(sorted(per_rule.items()))}; per mode "
+        f"{dict(per_mode)}")
+    say(f"never killed: {missed_rules or 'none'}; unexpected errors: {len(unexpected)}; "
+        f"nothing left to do: {nothing_left}; {compared} files compared, "
+        f"{len(problems)} differences" + "".join(f"\n  {p}" for p in problems[:30]))
+    say(("PASS" if ok else "FAIL") + f" (report {work / 'campaign.json'})")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
