@@ -76,7 +76,8 @@ _ERROR_RULE = re.compile(r"^Error in rule (\S+):", re.MULTILINE)
 
 @dataclass(frozen=True)
 class Job:
-    """One job of the quick run: its rule and the name of its log/benchmark file."""
+    """One job of the quick run: its rule kind (the folder of its log and benchmark file:
+    the rule, or ``figures`` for every ``figure_<name>`` rule) and the file's name."""
 
     rule: str
     name: str
@@ -84,6 +85,11 @@ class Job:
     @property
     def label(self) -> str:
         return f"{self.rule}/{self.name}"
+
+    @property
+    def snakemake_rule(self) -> str:
+        """The Snakemake rule of the job: ``figure_<name>`` for a figure, else ``rule``."""
+        return f"figure_{self.name}" if self.rule == "figures" else self.rule
 
 
 @dataclass
@@ -250,7 +256,8 @@ class Campaign:
         self.release()
         text = log.read_text(errors="replace")
         failed = sorted(set(_ERROR_RULE.findall(text)))
-        expected = {fired.job.rule} if fired is not None and fired.mode == "job" else set()
+        expected = ({fired.job.snakemake_rule} if fired is not None and fired.mode == "job"
+                    else set())
         unexpected = sorted(set(failed) - expected)
         if fired is None and code != 0:
             unexpected.append(f"exit {code} without a kill")
@@ -345,7 +352,10 @@ def main(argv: list[str] | None = None) -> int:
     faulted_wall = time.monotonic() - started
 
     done = [kill for kill in plan if kill.hit]
-    per_rule = Counter(label.split("/")[0] for kill in done for label in kill.hit)
+    # jobs a kill took down (Snakemake's main process alone kills none: its jobs finish)
+    killed = [label for kill in done if kill.mode != "snakemake" for label in kill.hit]
+    per_rule = Counter(label.split("/")[0] for label in killed)
+    per_job = Counter(killed)
     per_mode = Counter(kill.mode for kill in done)
     unexpected = [a for a in campaign.attempts if a["unexpected_errors"]]
     problems, compared = compare_results(clean, faulted) if completed else (["not completed"], 0)
@@ -359,6 +369,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
         "seed": args.seed, "kills_planned": len(plan), "kills_done": len(done),
         "kills_per_rule": dict(sorted(per_rule.items())), "kills_per_mode": dict(per_mode),
+        "kills_per_job": dict(sorted(per_job.items())),
         "rule_kinds": rules, "rule_kinds_never_killed": missed_rules,
         "attempts": len(campaign.attempts), "clean_wall_s": clean_wall,
         "faulted_wall_s": round(faulted_wall, 1), "total_wall_s": round(time.monotonic()
