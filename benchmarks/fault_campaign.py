@@ -46,6 +46,7 @@ Usage (the full campaign, about 20 min on 2 cores)::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import random
@@ -64,7 +65,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO / "tests" / "workflow"), str(REPO / "tests" / "cluster")]
 
 from run_slurm_cluster import compare_files, compare_metrics  # noqa: E402
-from workflow_helpers import QUICK, copy_repo, job_env  # noqa: E402
+from workflow_helpers import QUICK, copy_repo, job_env, job_files  # noqa: E402
 
 #: What a kill hits: the job's process, Snakemake's main process, or its process group.
 MODES = ("job", "snakemake", "group")
@@ -132,6 +133,27 @@ def job_durations(repo: Path) -> dict[Job, float]:
     return durations
 
 
+#: A job's duration (s) until the clean run has measured it (``--clean-running``): about its
+#: quick-run time on 2 quiet cores; a kill's moment is a fraction of it.
+DEFAULT_SECONDS = {"train_pinn": 40.0, "reference": 3.0, "project_pce": 12.0,
+                   "decay_check": 12.0, "validate": 30.0, "smpc": 60.0, "baseline": 20.0,
+                   "actuator_sweep": 30.0, "figures": 3.0, "tables": 5.0, "provenance": 3.0}
+
+
+def planned_jobs(repo: Path, targets: list[str]) -> dict[Job, float]:
+    """The jobs ``snakemake -n`` lists in ``repo`` (by their benchmark files), each with
+    its :data:`DEFAULT_SECONDS` (5 s for a rule not named there)."""
+    result = subprocess.run(snakemake_cmd(*targets, "-n", "--configfile", QUICK), cwd=repo,
+                            env=job_env(repo), capture_output=True, text=True, check=True)
+    jobs = {}
+    for path in job_files(result.stdout + result.stderr):
+        parts = Path(path).parts
+        if len(parts) >= 3 and parts[-3] == "benchmarks" and path.endswith(".tsv"):
+            job = Job(parts[-2], Path(path).stem)
+            jobs[job] = DEFAULT_SECONDS.get(job.rule, 5.0)
+    return jobs
+
+
 def plan_kills(durations: dict[Job, float], kills: int, rng: random.Random,
                fraction: tuple[float, float], weights: tuple[float, float, float]
                ) -> list[Kill]:
@@ -175,9 +197,10 @@ class Campaign:
     """The faulted run: start Snakemake, kill by plan, rerun until done."""
 
     def __init__(self, repo: Path, logs: Path, plan: list[Kill], durations: dict[Job, float],
-                 rng: random.Random, targets: list[str] | None = None) -> None:
+                 rng: random.Random, targets: list[str] | None = None,
+                 clean: Path | None = None) -> None:
         self.repo, self.logs, self.plan, self.targets = repo, logs, plan, list(targets or [])
-        self.durations, self.rng = durations, rng
+        self.durations, self.rng, self.clean = durations, rng, clean
         self.attempts: list[dict] = []
 
     def pending(self) -> list[Kill]:
@@ -205,6 +228,10 @@ class Campaign:
         index = len(self.attempts)
         log = self.logs / f"attempt_{index:02d}.log"
         started = time.monotonic()
+        if self.clean is not None:  # a clean run going on beside: what it has measured
+            self.durations.update({job: seconds for job, seconds
+                                   in job_durations(self.clean).items()
+                                   if job in self.durations})
         with log.open("w") as out:
             process = subprocess.Popen(snakemake_cmd(*self.targets, "-j2", "--configfile", QUICK),
                                        cwd=self.repo, env=job_env(self.repo), stdout=out,
@@ -318,6 +345,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--weights", type=float, nargs=3, default=(0.7, 0.15, 0.15),
                         metavar=("JOB", "SNAKEMAKE", "GROUP"),
                         help="odds of each kill target (default 0.7 0.15 0.15)")
+    parser.add_argument("--clean-running", type=int, default=None, metavar="PID",
+                        help="with --clean: that copy's quick run is still going (Snakemake's "
+                        "pid): the faulted run starts now beside it, its jobs from a dry run, "
+                        "and the comparison waits for the clean run")
     parser.add_argument("--targets", nargs="+", default=[], metavar="FILE",
                         help="only these Snakemake targets (default: the whole quick run)")
     args = parser.parse_args(argv)
@@ -328,6 +359,8 @@ def main(argv: list[str] | None = None) -> int:
 
     clean = args.clean.resolve() if args.clean else work / "clean"
     clean_wall = None
+    if args.clean is None and args.clean_running is not None:
+        parser.error("--clean-running needs --clean")
     if args.clean is None:
         copy_repo(clean)
         say(f"clean run in {clean}")
@@ -338,18 +371,32 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         clean_wall = time.monotonic() - started
         say(f"clean run done in {clean_wall:.0f} s")
-    durations = job_durations(clean)
+    faulted = copy_repo(work / "faulted", source=clean)
+    if args.clean_running is None:
+        durations = job_durations(clean)
+    else:  # the clean run is still going: the jobs from a dry run, durations as measured
+        durations = planned_jobs(faulted, args.targets)
     plan = plan_kills(durations, args.kills, rng, tuple(args.fraction), tuple(args.weights))
     rules = sorted({job.rule for job in durations})
     say(f"{len(durations)} jobs of {len(rules)} rule kinds; {len(plan)} kills planned")
 
-    faulted = copy_repo(work / "faulted", source=clean)
     logs = work / "logs"
     logs.mkdir(exist_ok=True)
-    campaign = Campaign(faulted, logs, plan, durations, rng, args.targets)
+    campaign = Campaign(faulted, logs, plan, durations, rng, args.targets,
+                        clean=clean if args.clean_running is not None else None)
     started = time.monotonic()
     completed = campaign.run(max_attempts=len(plan) * 3 + 10)
     faulted_wall = time.monotonic() - started
+    if args.clean_running is not None:
+        say(f"faulted run done in {faulted_wall:.0f} s; waiting for the clean run "
+            f"(pid {args.clean_running})")
+        with contextlib.suppress(psutil.NoSuchProcess):
+            psutil.Process(args.clean_running).wait()
+        check = subprocess.run(snakemake_cmd(*args.targets, "-n", "--configfile", QUICK),
+                               cwd=clean, env=job_env(clean), capture_output=True, text=True)
+        if "Nothing to be done" not in check.stdout + check.stderr:
+            say(f"the clean run in {clean} did not finish")
+            return 1
 
     done = [kill for kill in plan if kill.hit]
     # jobs a kill took down (Snakemake's main process alone kills none: its jobs finish)
