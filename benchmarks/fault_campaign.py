@@ -6,12 +6,13 @@ What it does, in order:
 1. a clean run: ``snakemake -j2 --configfile config/quick.yaml`` in a copy of the repo
    (``workflow_helpers.copy_repo``; the workflow profile ``profiles/default`` is loaded by
    Snakemake itself, so ``rerun-incomplete`` is on), or ``--clean DIR`` reuses a copy that
-   already ran it. Its benchmark files give every job's duration.
+   already ran it. Its benchmark files give every job's CPU time.
 2. a kill plan, from ``--seed``: one *covering* kill per rule kind of the run, bound to a
    random job of that rule and aimed at the job's own process; then *floating* kills up
    to ``--kills``, each due once a uniform number of the run's jobs have finished, on a
    random job running then. Each kill has a moment (a uniform fraction, ``--fraction``,
-   of that job's clean duration after the job is seen starting) and a target: the job's
+   of the CPU seconds that job took in the clean run, on the job's own CPU clock, which
+   the machine's load hardly moves) and a target: the job's
    process (``pinnpce.cli run <stage>``, SIGKILL to that pid: Snakemake sees the job
    fail, lets the other running job finish and exits 1), Snakemake's main process alone
    (its running jobs are orphaned and finish on their own; the campaign waits for them,
@@ -22,11 +23,13 @@ What it does, in order:
    tree polled (50 ms); when a job with a pending kill is running, it is killed at its
    moment; then Snakemake is rerun, until every planned kill has happened and a last
    rerun completes. A floating kill whose job ended before its moment takes another
-   running job; a covering kill whose job ended first is lost, and its rule kind then
-   counts as never killed (a failure). Every attempt's log is checked: the only failed
-   rule must be the killed one (no other error, no failure without a kill).
-4. the comparison (``tests/cluster/run_slurm_cluster.compare_runs``, shared with the SLURM
-   check; in its messages "local" is the clean run, "SLURM" the faulted one): the same set
+   running job; a covering kill, another job of its rule kind still to run, else it is
+   lost and its rule kind counts as never killed (a failure). Every attempt's log is
+   checked: the only failed rule must be the killed one (no other error, no failure
+   without a kill).
+4. the comparison (``tests/cluster/run_slurm_cluster.compare_files`` and
+   ``compare_metrics``, shared with the SLURM check; in their messages "local" is the
+   clean run, "SLURM" the faulted one): the same set
    of files under ``results/`` (a stray temporary, checkpoint or half-written file is a
    difference), no empty file, every dataset and attribute of every HDF5 artifact
    bitwise, the weights of every ``model.pt`` bitwise, every non-wall-clock metric of
@@ -110,6 +113,7 @@ class Kill:
     done: bool = False
     hit: list[str] = field(default_factory=list)
     after_s: float = 0.0
+    cpu_s: float = 0.0
     attempt: int = -1
 
 
@@ -124,20 +128,40 @@ def run_snakemake(repo: Path, log: Path, *args: str, timeout: float = 3600) -> i
 
 
 def job_durations(repo: Path) -> dict[Job, float]:
-    """Every job of a finished run and its wall time (s), from ``results/benchmarks``."""
+    """Every job of a finished run and the CPU seconds it took (``cpu_time`` of its
+    ``results/benchmarks`` file; at least :data:`MIN_CPU_SECONDS`).
+
+    A kill's moment is a fraction of this, counted on the job's own CPU clock: on a shared
+    machine a job's wall time moves with the load (the same job took 3 s and 13 s), its
+    CPU time hardly does.
+    """
     durations = {}
     for tsv in sorted((repo / "results" / "benchmarks").glob("*/*.tsv")):
-        rows = tsv.read_text().splitlines()
-        seconds = float(rows[1].split("\t")[0]) if len(rows) > 1 else 1.0
-        durations[Job(tsv.parent.name, tsv.stem)] = seconds
+        rows = [row.split("\t") for row in tsv.read_text().splitlines()]
+        if len(rows) < 2:
+            continue
+        record = dict(zip(rows[0], rows[1], strict=False))
+        seconds = float(record.get("cpu_time", record.get("s", "1")) or 1)
+        durations[Job(tsv.parent.name, tsv.stem)] = max(seconds, MIN_CPU_SECONDS)
     return durations
 
 
-#: A job's duration (s) until the clean run has measured it (``--clean-running``): about its
-#: quick-run time on 2 quiet cores; a kill's moment is a fraction of it.
-DEFAULT_SECONDS = {"train_pinn": 40.0, "reference": 3.0, "project_pce": 12.0,
-                   "decay_check": 12.0, "validate": 30.0, "smpc": 60.0, "baseline": 20.0,
-                   "actuator_sweep": 30.0, "figures": 3.0, "tables": 5.0, "provenance": 3.0}
+#: The shortest CPU time a kill's moment is drawn over (s): Snakemake samples a job's
+#: CPU time, so a job of a few seconds may be benchmarked with less than it used.
+MIN_CPU_SECONDS = 0.5
+
+
+def cpu_seconds(process: psutil.Process) -> float:
+    """CPU seconds ``process`` has used (user + system)."""
+    times = process.cpu_times()
+    return times.user + times.system
+
+
+#: A job's CPU seconds until the clean run has measured them (``--clean-running``): about
+#: its quick-run time on 2 quiet cores; a kill's moment is a fraction of it.
+DEFAULT_SECONDS = {"train_pinn": 40.0, "reference": 1.5, "project_pce": 10.0,
+                   "decay_check": 10.0, "validate": 25.0, "smpc": 50.0, "baseline": 15.0,
+                   "actuator_sweep": 25.0, "figures": 2.0, "tables": 3.0, "provenance": 1.5}
 
 
 def planned_jobs(repo: Path, targets: list[str]) -> dict[Job, float]:
@@ -218,8 +242,13 @@ class Campaign:
         reported never killed), a floating one takes another job."""
         for kill in self.pending():
             if kill.job is not None and self.finished(kill.job):
-                if kill.covering:
-                    kill.done, kill.hit = True, []
+                if kill.covering:  # another job of the same kind, if one is still to run
+                    left = sorted((j for j in self.durations if j.rule == kill.job.rule
+                                   and not self.finished(j)), key=lambda j: j.label)
+                    if left:
+                        kill.job = self.rng.choice(left)
+                    else:
+                        kill.done, kill.hit = True, []
                 else:
                     kill.job = None
 
@@ -256,10 +285,17 @@ class Campaign:
                     kill.job = self.rng.choice(sorted(jobs, key=lambda j: j.label))
             for job, proc in sorted(jobs.items(), key=lambda item: item[0].label):
                 kill = next((k for k in self.pending() if k.job == job), None)
-                if kill is None or now - seen[job] < kill.fraction * self.durations.get(job, 5.0):
+                if kill is None:
+                    continue
+                try:
+                    used = cpu_seconds(proc)
+                except psutil.Error:
+                    continue
+                if used < kill.fraction * self.durations.get(job, 5.0):
                     continue
                 kill.hit = sorted(j.label for j in jobs) if kill.mode != "job" else [job.label]
-                kill.after_s, kill.attempt = round(now - seen[job], 2), index
+                kill.after_s, kill.cpu_s, kill.attempt = round(now - seen[job], 2), \
+                    round(used, 2), index
                 try:
                     if kill.mode == "job":
                         proc.send_signal(signal.SIGKILL)
@@ -341,10 +377,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="a repo copy whose quick run finished (skips the clean run)")
     parser.add_argument("--fraction", type=float, nargs=2, default=(0.05, 0.8),
                         metavar=("LO", "HI"), help="kill moment, as a fraction of the job's "
-                        "clean duration after it starts (default 0.05 0.8)")
-    parser.add_argument("--weights", type=float, nargs=3, default=(0.7, 0.15, 0.15),
+                        "clean CPU time, on its CPU clock (default 0.05 0.8)")
+    parser.add_argument("--weights", type=float, nargs=3, default=(0.7, 0.1, 0.2),
                         metavar=("JOB", "SNAKEMAKE", "GROUP"),
-                        help="odds of each kill target (default 0.7 0.15 0.15)")
+                        help="odds of each kill target (default 0.7 0.1 0.2)")
     parser.add_argument("--clean-running", type=int, default=None, metavar="PID",
                         help="with --clean: that copy's quick run is still going (Snakemake's "
                         "pid): the faulted run starts now beside it, its jobs from a dry run, "
