@@ -347,7 +347,7 @@ class DiskFullError(OSError):
     """An artifact could not be written for lack of space (ENOSPC, EDQUOT, EFBIG).
 
     Its message is one line naming the file, says nothing was written there and what
-    to do; ``errno`` and ``filename`` are those of the failed write.
+    to do; ``errno`` is that of the failed write.
     """
 
 
@@ -550,7 +550,8 @@ def write_artifact(
     # Built in memory (the core driver, no backing file) and written to disk in one Python
     # write: libhdf5 never writes to disk itself, so a full disk is a clean DiskFullError
     # (a failed write inside libhdf5 leaves it in a state that crashed the interpreter at
-    # exit); the image is byte for byte the file libhdf5 would have written.
+    # exit); the image has the layout a file written in place would have (same libver,
+    # chunks and checksums: read_artifact cannot tell them apart).
     # libver v110+: superblock, object headers and chunk indexes carry checksums
     with h5py.File(f"pinnpce-{uuid.uuid4().hex}.h5", "w", driver="core", backing_store=False,
                    block_size=1 << 20, libver=("v110", "latest")) as h5:
