@@ -253,7 +253,8 @@ class Campaign:
                     kill.job = None
 
     def attempt(self) -> dict:
-        """One Snakemake run; fires at most one planned kill. Returns its record."""
+        """One Snakemake run; fires one planned kill (after a job kill, also the covering
+        kill of the job still running, if its moment comes). Returns its record."""
         index = len(self.attempts)
         log = self.logs / f"attempt_{index:02d}.log"
         started = time.monotonic()
@@ -268,9 +269,13 @@ class Campaign:
         snake = psutil.Process(process.pid)
         seen: dict[Job, float] = {}
         fired: Kill | None = None
+        more: list[Kill] = []  # covering kills on the job still running after a job kill
         orphans: list[psutil.Process] = []
         done_jobs, counted = self.finished_count(), started
-        while process.poll() is None and fired is None and self.pending():
+        # after a job kill Snakemake lets the other running job finish: a covering kill
+        # bound to that job may still fire (else its rule kind could go unkilled)
+        while process.poll() is None and self.pending() and (fired is None
+                                                             or fired.mode == "job"):
             now = time.monotonic()
             jobs = running_jobs(snake)
             for job in jobs:
@@ -284,7 +289,8 @@ class Campaign:
                 if kill.job is None and done_jobs >= kill.after_jobs and jobs:
                     kill.job = self.rng.choice(sorted(jobs, key=lambda j: j.label))
             for job, proc in sorted(jobs.items(), key=lambda item: item[0].label):
-                kill = next((k for k in self.pending() if k.job == job), None)
+                kill = next((k for k in self.pending() if k.job == job
+                             and (fired is None or k.covering)), None)
                 if kill is None:
                     continue
                 try:
@@ -306,7 +312,11 @@ class Campaign:
                         os.killpg(process.pid, signal.SIGKILL)
                 except (psutil.Error, ProcessLookupError):
                     continue  # it ended on its own just now
-                kill.done, fired = True, kill
+                kill.done = True
+                if fired is None:
+                    fired = kill
+                else:
+                    more.append(kill)
                 break
             time.sleep(POLL)
         code = process.wait()
@@ -319,13 +329,14 @@ class Campaign:
         self.release()
         text = log.read_text(errors="replace")
         failed = sorted(set(_ERROR_RULE.findall(text)))
-        expected = ({fired.job.snakemake_rule} if fired is not None and fired.mode == "job"
-                    else set())
+        expected = {kill.job.snakemake_rule for kill in [fired, *more]
+                    if kill is not None and kill.mode == "job"}
         unexpected = sorted(set(failed) - expected)
         if fired is None and code != 0:
             unexpected.append(f"exit {code} without a kill")
         record = {"attempt": index, "exit": code, "wall_s": round(time.monotonic() - started, 1),
-                  "kill": None if fired is None else asdict(fired), "failed_rules": failed,
+                  "kill": None if fired is None else asdict(fired),
+                  "more_kills": [asdict(kill) for kill in more], "failed_rules": failed,
                   "unexpected_errors": unexpected, "log": str(log)}
         self.attempts.append(record)
         return record
@@ -338,6 +349,8 @@ class Campaign:
             say(f"attempt {record['attempt']}: exit {record['exit']} after "
                 f"{record['wall_s']:.0f} s" + (f"; killed {kill['mode']} "
                 f"{','.join(kill['hit'])} {kill['after_s']:.1f} s in" if kill else "")
+                + "".join(f"; then job {','.join(more['hit'])} {more['after_s']:.1f} s in"
+                          for more in record["more_kills"])
                 + (f"; UNEXPECTED errors in {record['unexpected_errors']}"
                    if record["unexpected_errors"] else ""))
             if record["exit"] == 0 and kill is None:
