@@ -41,6 +41,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.stats import norm
 
+from pinnpce.smpc.array_checks import real_array
 from pinnpce.smpc.control.chance_quantile import (
     Backoff,
     QuantileRule,
@@ -53,32 +54,11 @@ __all__ = ["TrackingCost", "ChanceConstraints", "InputSet", "MoveBlocking", "tig
            "measured_output_error"]
 
 
-def _real_array(value: object, argument: str, expected: str) -> np.ndarray:
-    """``value`` as a float64 array, or a one-line ValueError naming ``argument``.
-
-    Refuses what numpy would turn into garbage: complex values (the imaginary part
-    would be dropped), None, strings, ragged nested lists. ``expected`` is the shape in
-    words, e.g. ``"(q, n)"``.
-    """
-    try:
-        raw = np.asarray(value)
-        if raw.dtype.kind in "cUSV" or value is None or (
-                raw.dtype.kind == "O" and any(x is None or isinstance(x, complex | str)
-                                              for x in raw.ravel())):
-            raise TypeError(f"got {raw.dtype.name if raw.dtype.kind != 'O' else 'objects'}")
-        return np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        if "inhomogeneous" in text or "sequence" in text:
-            text = "got ragged nested sequences (rows of unequal length)"
-        raise ValueError(f"{argument}: expected real numbers of shape {expected}; {text}"
-                         ) from None
-
-
 def _finite_at_least(value: object, argument: str, expected: str, minimum: float = 0.0,
                      allow_inf: bool = False) -> np.ndarray:
-    """:func:`_real_array` that is also finite (``allow_inf``: not NaN) and >= ``minimum``."""
-    array = _real_array(value, argument, expected)
+    """:func:`~pinnpce.smpc.array_checks.real_array` that is also finite (``allow_inf``: not
+    NaN) and >= ``minimum``."""
+    array = real_array(value, argument, expected)
     bad = np.isnan(array) if allow_inf else ~np.isfinite(array)
     if np.any(bad) or np.any(array < minimum):
         raise ValueError(f"{argument}: expected {'non-NaN' if allow_inf else 'finite'} values "
@@ -115,7 +95,7 @@ def tightening_margin(
         ValueError: δ outside (0, 1), a negative or non-finite σ, ‖C‖ or ε_P, or shapes
             that do not broadcast.
     """
-    delta = _real_array(delta, "delta", "(q,)")
+    delta = real_array(delta, "delta", "(q,)")
     if not np.all((delta > 0) & (delta < 1)):
         raise ValueError(f"delta: risk levels must lie in (0, 1); got {_brief(delta)}")
     std = _finite_at_least(std, "std", "(..., q)")
@@ -154,9 +134,9 @@ def measured_output_error(rows: np.ndarray, predicted: np.ndarray, reference: np
     Raises:
         ValueError: the shapes disagree, a row is zero, or a value is not finite.
     """
-    c = np.atleast_2d(_real_array(rows, "rows", "(q, n)"))
-    z = _real_array(predicted, "predicted", "(N_s, nt, n)")
-    ref = _real_array(reference, "reference", "(N_s, nt, n)")
+    c = np.atleast_2d(real_array(rows, "rows", "(q, n)"))
+    z = real_array(predicted, "predicted", "(N_s, nt, n)")
+    ref = real_array(reference, "reference", "(N_s, nt, n)")
     if c.ndim != 2 or c.shape[0] < 1 or not np.all(np.isfinite(c)):
         raise ValueError(f"rows: expected finite constraint rows C (q >= 1, n); got shape "
                          f"{c.shape}")
@@ -315,13 +295,13 @@ class ChanceConstraints:
     epsilon_profile: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        rows = np.atleast_2d(_real_array(self.rows, "rows", "(q, n)"))
+        rows = np.atleast_2d(real_array(self.rows, "rows", "(q, n)"))
         if rows.ndim != 2 or rows.shape[0] < 1 or rows.shape[1] < 1 \
                 or not np.all(np.isfinite(rows)):
             raise ValueError(f"rows: expected finite constraint rows C (q >= 1, n >= 1); got "
                              f"shape {rows.shape}")
         check_quantile_kind(self.quantile_kind)
-        delta = _real_array(self.delta, "delta", "() or (q,)")
+        delta = real_array(self.delta, "delta", "() or (q,)")
         if not np.all((delta > 0) & (delta < 1)):  # NaN fails too
             raise ValueError(f"chance constraint delta must lie in (0, 1), got "
                              f"{_brief(self.delta)}")
@@ -337,7 +317,7 @@ class ChanceConstraints:
             raise ValueError(f"tightened: expected True or False; got {_brief(self.tightened)}")
         if not isinstance(self.labels, tuple) or not all(isinstance(x, str) for x in self.labels):
             raise ValueError(f"labels: expected a tuple of strings; got {_brief(self.labels)}")
-        eps = _real_array(self.epsilon_p, "epsilon_p", "() or (q,)")
+        eps = real_array(self.epsilon_p, "epsilon_p", "() or (q,)")
         if eps.shape not in ((), (rows.shape[0],)):
             raise ValueError(f"epsilon_P must be one number or one per row ({rows.shape[0]},), "
                              f"got shape {eps.shape}")

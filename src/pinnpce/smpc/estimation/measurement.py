@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pinnpce.pdes.navier_stokes import taylor_green_mode_amplitude
+from pinnpce.smpc.array_checks import real_array
 
 __all__ = [
     "ESTIMATE_KINDS",
@@ -61,24 +62,6 @@ ESTIMATE_KINDS = ("measured", "blend", "offset")
 INTERPOLATIONS = ("linear", "nearest")
 
 
-def _real_array(value: object, argument: str, expected: str) -> np.ndarray:
-    """``value`` as float64, or a one-line ValueError naming ``argument`` (complex, None,
-    strings and ragged lists are refused, not converted)."""
-    try:
-        raw = np.asarray(value)
-        if raw.dtype.kind in "cUSV" or value is None or (
-                raw.dtype.kind == "O" and any(x is None or isinstance(x, complex | str)
-                                              for x in raw.ravel())):
-            raise TypeError(f"got {raw.dtype.name if raw.dtype.kind != 'O' else 'objects'}")
-        return np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        if "inhomogeneous" in text or "sequence" in text:
-            text = "got ragged nested sequences (rows of unequal length)"
-        raise ValueError(f"{argument}: expected real numbers of shape {expected}; {text}"
-                         ) from None
-
-
 def _brief(value: object) -> str:
     """A one-line repr of ``value`` for an error message (at most 80 characters)."""
     text = " ".join((np.array2string(value, threshold=8) if isinstance(value, np.ndarray)
@@ -87,7 +70,7 @@ def _brief(value: object) -> str:
 
 
 def _finite(value: object, argument: str, expected: str) -> np.ndarray:
-    array = _real_array(value, argument, expected)
+    array = real_array(value, argument, expected)
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{argument}: {int(np.size(array) - np.count_nonzero(np.isfinite(array)))}"
                          f" non-finite value(s) (NaN/inf) in the {expected} array")
@@ -97,7 +80,7 @@ def _finite(value: object, argument: str, expected: str) -> np.ndarray:
 def _state(state: object, n_state: int, argument: str = "state") -> np.ndarray:
     """A state ``(..., n)`` whose last axis is the ``n_state`` values (NaN passes: a diverged
     plant gives a NaN measurement, which the loop skips)."""
-    z = _real_array(state, argument, f"(..., n={n_state})")
+    z = real_array(state, argument, f"(..., n={n_state})")
     if z.ndim == 0 or z.shape[-1] != n_state:
         raise ValueError(f"{argument}: expected shape (..., n={n_state}); got {z.shape}")
     return z
@@ -136,7 +119,7 @@ def default_noise_std(reference: np.ndarray, fraction: float = 0.01) -> float:
             ``fraction`` not finite and > 0.
     """
     check_noise_std(fraction, "fraction")
-    ref = _real_array(reference, "reference", "(*any)")
+    ref = real_array(reference, "reference", "(*any)")
     rms = float(np.sqrt(np.mean(ref * ref))) if ref.size else 0.0
     if not np.isfinite(rms) or rms <= 0:
         raise ValueError(
@@ -224,10 +207,10 @@ class PointSensors(_LinearSensors):
     matrix: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        grid = _real_array(self.grid, "grid", "(n,)")
+        grid = real_array(self.grid, "grid", "(n,)")
         if grid.ndim != 1 or grid.size < 2 or not np.all(np.isfinite(grid)):
             raise ValueError(f"grid: expected a finite (n >= 2,) grid; got shape {grid.shape}")
-        length_array = _real_array(self.length, "length", "()")
+        length_array = real_array(self.length, "length", "()")
         if length_array.ndim != 0 or not np.isfinite(length_array):
             raise ValueError(f"length: expected the period L, one finite number > 0; got "
                              f"{_brief(self.length)}")
@@ -241,7 +224,7 @@ class PointSensors(_LinearSensors):
         if not isinstance(self.interpolation, str) or self.interpolation not in INTERPOLATIONS:
             raise ValueError(f"interpolation: unknown {_brief(self.interpolation)}; choose one of "
                              f"{', '.join(INTERPOLATIONS)}")
-        x = np.atleast_1d(_real_array(self.positions, "positions", "(m,)"))
+        x = np.atleast_1d(real_array(self.positions, "positions", "(m,)"))
         lo, hi = grid[0], grid[0] + length
         outside = ~np.isfinite(x) | (x < lo) | (x > hi)
         if x.ndim != 1 or x.size == 0 or np.any(outside):
@@ -296,8 +279,8 @@ class TaylorGreenSensors:
     mode: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        x = _real_array(self.x, "x", "(nx,)")
-        y = _real_array(self.y, "y", "(ny,)")
+        x = real_array(self.x, "x", "(nx,)")
+        y = real_array(self.y, "y", "(ny,)")
         if x.ndim != 1 or y.ndim != 1 or x.size < 2 or y.size < 2:
             raise ValueError(f"x, y: expected two 1D grids; got {x.shape}, {y.shape}")
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
@@ -336,7 +319,7 @@ class TaylorGreenSensors:
     def measure(self, state: np.ndarray, noise_std: float, rng: np.random.Generator
                 ) -> np.ndarray:
         """Â from (u, v) = A φ + e on the grid, ``state (1,)`` (the amplitude) -> ``(1,)``."""
-        a = _real_array(state, "state", "(1,)")
+        a = real_array(state, "state", "(1,)")
         if a.size != 1:
             raise ValueError(f"state: the Taylor–Green state is the amplitude, shape (1,); got "
                              f"{a.shape}")
@@ -385,7 +368,7 @@ def estimate_state(
         raise ValueError(f"smpc.measurement.estimate: unknown estimate {_brief(kind)}; choose one "
                          f"of {', '.join(ESTIMATE_KINDS)}")
     sigma = check_noise_std(noise_std)
-    y = _real_array(measurement, "measurement", "(n_y,)")
+    y = real_array(measurement, "measurement", "(n_y,)")
     m = _finite(prediction_mean, "prediction_mean", "(n,)")
     if not np.all(np.isfinite(y)):
         raise ValueError("measurement: non-finite values; skip this update and keep the "
@@ -401,7 +384,7 @@ def estimate_state(
     if kind == "blend":
         if prediction_var is None:
             raise ValueError("prediction_var: 'blend' needs the prediction's variance")
-        v = _real_array(prediction_var, "prediction_var", "(n,)")
+        v = real_array(prediction_var, "prediction_var", "(n,)")
         if y.shape != m.shape or v.shape != m.shape or np.any(v < 0) or np.any(np.isnan(v)):
             raise ValueError(f"prediction_var: expected non-negative {m.shape}, matching the "
                              f"measurement {y.shape}; got {v.shape}")
