@@ -27,6 +27,7 @@ from workflow_helpers import (
     QUICK,
     REPO,
     bumped_setting,
+    case_runs,
     dry_run,
     edit_config,
     figure_jobs,
@@ -35,10 +36,17 @@ from workflow_helpers import (
     snakemake,
 )
 
-from pinnpce.config import CASE_STAGES, RULE_NAMES, TABLE_FILES, artifact_paths, stage_params
+from pinnpce.config import (
+    RULE_NAMES,
+    TABLE_FILES,
+    artifact_paths,
+    multi_xi_cases,
+    stage_params,
+)
 from pinnpce.io import config_sha256, read_provenance
+from pinnpce.pdes import CASES as PDE_CASES
 from pinnpce.reporting.provenance_table import RECORDED_SUFFIXES
-from pinnpce.stages.figures import FIGURES
+from pinnpce.stages.figures import FIGURES, figure_applies
 
 pytestmark = [pytest.mark.e2e, pytest.mark.quick_run]
 
@@ -70,7 +78,10 @@ def contract_keys() -> list[str]:
 
 
 def expected_figures() -> list[str]:
-    return [name for name, needs in FIGURES.items() if all(c in CASES for c, _ in needs)]
+    """The figures of the quick run: every case drawn configured and running the stages
+    drawn (:func:`pinnpce.stages.figures.figure_applies`)."""
+    multi = multi_xi_cases(quick_config(), dict(PDE_CASES))
+    return [name for name in FIGURES if figure_applies(name, case_runs(), multi)]
 
 
 @pytest.fixture(scope="session")
@@ -110,7 +121,7 @@ def test_every_artifact_exists(quick_run: tuple[Path, float]) -> None:
     repo, _ = quick_run
     missing = []
     for case in CASES:
-        for stage in CASE_STAGES:
+        for stage in case_runs()[case]:
             paths = artifact_paths(case, stage, repo / "results")
             for path in [*paths["outputs"].values(), paths["log"], paths["benchmark"]]:
                 if not path.is_file() or (path.suffix != ".log" and path.stat().st_size == 0):
@@ -198,8 +209,8 @@ def test_smpc_edit_reruns_smpc_downstream_on_real_artifacts(run_copy: Path) -> N
     after = copy.deepcopy(before)
     after[case]["smpc"][key] = value
     touched = {(case, "smpc"), (case, "baseline")}
-    if stage_params(after, case, "actuator_sweep") != stage_params(before, case,
-                                                                   "actuator_sweep"):
+    if "actuator_sweep" in case_runs()[case] and stage_params(
+            after, case, "actuator_sweep") != stage_params(before, case, "actuator_sweep"):
         touched.add((case, "actuator_sweep"))  # the sweep reads smpc too (not chance)
     expected = ({(RULE_NAMES[stage], case) for _, stage in touched}
                 | {("tables", None), ("provenance", None), ("all", None)}
@@ -212,7 +223,7 @@ def test_pinn_edit_reruns_one_chain_on_real_artifacts(run_copy: Path) -> None:
     key, value = bumped_setting(case, "pinn")
     edit_config(run_copy / QUICK, case, "pinn", key, value)
     jobs = set(dry_run(run_copy, "--configfile", QUICK))
-    chain = [s for s in CASE_STAGES if s != "reference"]
+    chain = [s for s in case_runs()[case] if s != "reference"]
     expected = ({(RULE_NAMES[s], case) for s in chain}
                 | {("tables", None), ("provenance", None), ("all", None)}
                 | figure_jobs({(case, s) for s in chain}))
@@ -261,7 +272,7 @@ def test_every_artifact_records_its_provenance(quick_run: tuple[Path, float]) ->
     config = quick_config()
     expected: dict[Path, str] = {}
     for case in CASES:
-        for stage in CASE_STAGES:
+        for stage in case_runs()[case]:
             digest = config_sha256(stage_params(config, case, stage))
             for path in artifact_paths(case, stage, repo / "results")["outputs"].values():
                 expected[path] = digest
