@@ -39,7 +39,8 @@ __all__ = [
 ]
 
 #: The ``<case>.pde`` shape keys of each parameter family (pinnpce.pdes.PARAMETER_FAMILIES).
-_FAMILY_SHAPE_KEYS: dict[str, tuple[str, ...]] = {
+#: The shape keys each xi family needs (the others take none).
+FAMILY_SHAPE_KEYS: dict[str, tuple[str, ...]] = {
     "jacobi": ("jacobi_alpha", "jacobi_beta"), "laguerre": ("laguerre_shape",),
 }
 #: Pairs of keys that bound one quantity from below and above.
@@ -171,17 +172,31 @@ def family_problems(filled: Mapping[str, Any], given: Mapping[str, Any],
                 f"from {case}.quadrature.family = {quadrature_family!r}"
                 f"{'' if quadrature_given else ' (the default)'}: the quadrature must match "
                 "the distribution of xi; set both")))
-        needed = _FAMILY_SHAPE_KEYS.get(family, ()) if isinstance(family, str) else ()
-        for key in sorted({k for keys in _FAMILY_SHAPE_KEYS.values() for k in keys}):
-            where = f"{case}.pde.{key}"
-            if key in needed and key not in pde:
-                problems.append((where, (
-                    f"{where}: missing; family {family} needs "
-                    f"{' and '.join(f'{case}.pde.{k}' for k in needed)}")))
-            elif key in pde and key not in needed:
-                problems.append((where, (
-                    f"{where}: applies only to family {key.partition('_')[0]}, but "
-                    f"{case}.pde.family is {family!r}; remove the key or change the family")))
+        problems += family_shape_problems(case, pde, family)
+    return problems
+
+
+def family_shape_problems(case: str, pde: Mapping[str, Any], family: object, prefix: str = "",
+                          needed_by: str = "family") -> list[tuple[str, str]]:
+    """(key path, one-line message) for each shape key of ``pde`` (``<prefix>jacobi_alpha``,
+    ``<prefix>jacobi_beta``, ``<prefix>laguerre_shape``) that ``family`` needs and lacks, or
+    has but does not take. ``prefix``: ``""`` for ν's keys, ``"<p>_"`` for a further
+    uncertain field p; ``needed_by``: how the missing-key message names the family's key
+    (``family`` or ``<case>.pde.<p>_family``)."""
+    problems: list[tuple[str, str]] = []
+    needed = FAMILY_SHAPE_KEYS.get(family, ()) if isinstance(family, str) else ()
+    for shape in sorted({k for keys in FAMILY_SHAPE_KEYS.values() for k in keys}):
+        key = f"{prefix}{shape}"
+        where = f"{case}.pde.{key}"
+        if shape in needed and key not in pde:
+            problems.append((where, (
+                f"{where}: missing; {needed_by} {family} needs "
+                f"{' and '.join(f'{case}.pde.{prefix}{k}' for k in needed)}")))
+        elif key in pde and shape not in needed:
+            problems.append((where, (
+                f"{where}: applies only to family {shape.partition('_')[0]}, but "
+                f"{case}.pde.{prefix}family is {family!r}; remove the key or change the "
+                "family")))
     return problems
 
 

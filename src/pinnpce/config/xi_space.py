@@ -28,6 +28,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from pinnpce.config.keys import GLOBAL_KEYS
+from pinnpce.config.semantics import FAMILY_SHAPE_KEYS, family_shape_problems
 
 __all__ = ["RuleSize", "SINGLE_XI_STAGES", "multi_xi_cases", "uncertain_fields", "xi_dimension",
            "xi_space_problems"]
@@ -36,8 +37,7 @@ __all__ = ["RuleSize", "SINGLE_XI_STAGES", "multi_xi_cases", "uncertain_fields",
 #: ValueError with a one-line message).
 RuleSize = Callable[[str, Mapping[str, Any], Mapping[str, Any]], int]
 
-_SHAPE_KEYS = {"jacobi": ("jacobi_alpha", "jacobi_beta"), "laguerre": ("laguerre_shape",)}
-_ALL_SHAPE_KEYS = ("jacobi_alpha", "jacobi_beta", "laguerre_shape")
+_ALL_SHAPE_KEYS = tuple(sorted({k for keys in FAMILY_SHAPE_KEYS.values() for k in keys}))
 
 #: Stages that take one uncertain parameter only, with the reason (a run whose case has
 #: M > 1 leaves them out: :func:`pinnpce.config.registry.applicable_stages`).
@@ -89,19 +89,8 @@ def _field_problems(case: str, case_class: Any, pde: Mapping[str, Any]) -> list[
                 f"({p} stays fixed at {case}.pde.{p}); set {case}.pde.{p}_range or remove "
                 f"{', '.join(f'{case}.pde.{k}' for k in stray)}")))
             continue
-        needed = _SHAPE_KEYS.get(family, ()) if isinstance(family, str) else ()
-        for shape in _ALL_SHAPE_KEYS:
-            key = f"{p}_{shape}"
-            where = f"{case}.pde.{key}"
-            if shape in needed and key not in pde:
-                problems.append((where, (
-                    f"{where}: missing; {case}.pde.{p}_family {family} needs "
-                    f"{' and '.join(f'{case}.pde.{p}_{k}' for k in needed)}")))
-            elif key in pde and shape not in needed:
-                problems.append((where, (
-                    f"{where}: applies only to family {shape.partition('_')[0]}, but "
-                    f"{case}.pde.{p}_family is {family!r}; remove the key or change the "
-                    "family")))
+        problems += family_shape_problems(case, pde, family, prefix=f"{p}_",
+                                          needed_by=f"{case}.pde.{p}_family")
     return problems
 
 
