@@ -33,9 +33,13 @@ from smpc_bench import exact_fields
 
 from pinnpce.config import fill_section, load_config, merge_configs, stage_params
 from pinnpce.pdes import CASES, get_case
-from pinnpce.smpc.experiments.builders import build_setup
+from pinnpce.smpc.estimation.measurement import plant_rng
+from pinnpce.smpc.estimation.posterior_maps import map_at_nodes
+from pinnpce.smpc.experiments.builders import build_setup, node_states, surrogate_model_map
+from pinnpce.smpc.experiments.measured_experiment import measurement_model
 from pinnpce.smpc.experiments.settings import ActuatorSettings, SMPCSettings
 from pinnpce.smpc.loops.closed_loop import closed_loop_cost, run_closed_loop
+from pinnpce.smpc.loops.measured_loop import run_plant_loop
 
 #: target -> (case, actuators or None, the old and new (settings key, value), target ms)
 TARGETS = {
@@ -55,8 +59,26 @@ def load() -> str:
     return Path("/proc/loadavg").read_text().split()[0]
 
 
-def time_loop(case, datasets, smpc: dict, actuators, max_updates: int | None) -> dict:  # noqa: ANN001
-    """One closed loop, each update timed (wall and CPU); ``max_updates``: stop after these."""
+def _run_measured(case, datasets, setup, settings) -> float:  # noqa: ANN001
+    """One constrained measured loop as the stage's ``_run_constrained`` runs each plant
+    (learning as configured, σ_m = 0 in place of ``measured``); returns NaN (no loop cost)."""
+    measurement = measurement_model(case, datasets, settings, setup, model_error_std=0.0)
+    at_nodes = None
+    if measurement.learning:
+        at_nodes = map_at_nodes(case, setup.predictor.map, setup.predictor.moments,
+                                node_states(case, datasets),
+                                amplitude_scheme=setup.settings.amplitude_scheme,
+                                likelihood_map=surrogate_model_map(case, datasets, setup))
+    nu = case.parameter.from_standard(np.array([0.3]))
+    run_plant_loop(setup, setup.make_plant(nu), measurement, plant_rng(0, 0), at_nodes)
+    return float("nan")
+
+
+def time_loop(case, datasets, smpc: dict, actuators, max_updates: int | None,  # noqa: ANN001
+              loop: str = "closed") -> dict:
+    """One loop, each update timed (wall and CPU); ``max_updates``: stop after these;
+    ``loop``: ``closed`` (``run_closed_loop``, ξ = 0.3) or ``measured`` (the stage's default
+    loop, ``run_plant_loop``, one plant at ξ = 0.3)."""
     settings = SMPCSettings.from_section(fill_section("smpc", smpc), f"{case.name}.smpc")
     kw = {} if actuators is None else {"actuators": ActuatorSettings(actuators[0],
                                                                      actuators[1], None)}
@@ -79,9 +101,12 @@ def time_loop(case, datasets, smpc: dict, actuators, max_updates: int | None) ->
     cost = float("nan")
     load_before = load()
     try:
-        loop = run_closed_loop(ctrl, setup.make_plant(np.array([0.3])), setup.reference,
-                               setup.n_steps, setup.update_every)
-        cost = closed_loop_cost(setup.predictor, ctrl.cost, loop.inputs, setup.reference)
+        if loop == "measured":
+            cost = _run_measured(case, datasets, setup, settings)
+        else:
+            run = run_closed_loop(ctrl, setup.make_plant(np.array([0.3])), setup.reference,
+                                  setup.n_steps, setup.update_every)
+            cost = closed_loop_cost(setup.predictor, ctrl.cost, run.inputs, setup.reference)
     except _Cut:
         pass
     return {"wall_ms": 1e3 * np.median(wall), "cpu_ms": 1e3 * np.median(cpu),
@@ -102,6 +127,9 @@ def main() -> None:
     parser.add_argument("--new-only", action="store_true", help="time only the new update")
     parser.add_argument("--max-updates", type=int, default=None,
                         help="stop every loop after this many updates")
+    parser.add_argument("--loop", choices=("closed", "measured"), default="closed",
+                        help="closed: run_closed_loop (the verification loop); measured: the "
+                        "stage's default measured loop (learning as configured)")
     args = parser.parse_args()
     config = load_config(args.config, known_cases=list(CASES))
     for target in args.targets:
@@ -120,7 +148,8 @@ def main() -> None:
                     continue
                 cut = args.slsqp_updates if (label == "slsqp" and discretized) else \
                     args.max_updates
-                out = time_loop(case, datasets, {**smpc, key: value}, actuators, cut)
+                out = time_loop(case, datasets, {**smpc, key: value}, actuators, cut,
+                                args.loop)
                 print(f"  [{rep}] {key}={label:9s} median wall {out['wall_ms']:9.2f} ms, CPU "
                       f"{out['cpu_ms']:9.2f} ms (first {out['first_ms']:.1f} ms) over "
                       f"{out['updates']} updates (K = {out['horizon']}x{out['m']}), "

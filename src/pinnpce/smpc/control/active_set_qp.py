@@ -179,9 +179,16 @@ class _DualSolver:
         eye = np.eye(k)
         self.c = np.vstack([a, eye[up], -eye[down]])                     # (n_c, K)
         self.d = np.concatenate([b, hi[up], -lo[down]])                  # (n_c,)
-        self.u = np.hstack([qp.inverse @ a.T, qp.inverse[:, up], -qp.inverse[:, down]])
+        # U = H⁻¹Cᵀ (K, n_c) and c_jᵀH⁻¹c_j: the bounds' columns are ±columns of H⁻¹, the
+        # rows' are formed when a row is first looked at (:meth:`_column`; few ever are)
+        self.u = np.empty((k, self.c.shape[0]))
+        self.u[:, p:] = np.hstack([qp.inverse[:, up], -qp.inverse[:, down]])
+        self.self_dot = np.empty(self.c.shape[0])
+        self.self_dot[p:] = np.concatenate([np.diag(qp.inverse)[up], np.diag(qp.inverse)[down]])
+        self._formed = np.zeros(self.c.shape[0], dtype=bool)
+        self._formed[p:] = True
+        self._inverse = qp.inverse
         self.norm = np.linalg.norm(self.c, axis=1)
-        self.self_dot = np.einsum("ik,ki->i", self.c, self.u)           # c_jᵀ H⁻¹ c_j
         self.x = -(qp.inverse @ g)
         self.x_free = self.x.copy()  # the unconstrained minimiser −H⁻¹g
         self.scale = 1.0 + float(np.max(np.abs(np.where(np.isfinite(self.d), self.d, 0.0)),
@@ -192,6 +199,24 @@ class _DualSolver:
         self.s_inv = np.zeros((0, 0))
         self._changes = 0
 
+    def _column(self, j: int) -> np.ndarray:
+        """U's column H⁻¹c_j (K,), formed on first use (and c_jᵀH⁻¹c_j with it)."""
+        if not self._formed[j]:
+            self.u[:, j] = self._inverse @ self.c[j]
+            self.self_dot[j] = float(self.c[j] @ self.u[:, j])
+            self._formed[j] = True
+        return self.u[:, j]
+
+    def _columns(self, w: list[int]) -> np.ndarray:
+        """U's columns of ``w`` (K, |w|)."""
+        missing = [j for j in w if not self._formed[j]]
+        if missing:
+            cols = self._inverse @ self.c[missing].T
+            self.u[:, missing] = cols
+            self.self_dot[missing] = np.einsum("ik,ki->i", self.c[missing], cols)
+            self._formed[missing] = True
+        return self.u[:, w]
+
     # -- S⁻¹ ---------------------------------------------------------------------------------
     def _set(self, w: list[int]) -> bool:
         """W = ``w`` with S⁻¹ from a Cholesky factorisation; False if S is not positive definite."""
@@ -200,7 +225,7 @@ class _DualSolver:
         if not w:
             self.uw, self.s_inv = np.zeros((self.k, 0)), np.zeros((0, 0))
             return True
-        self.uw = self.u[:, w]
+        self.uw = self._columns(w)
         s = self.c[w] @ self.uw
         try:
             factor = scipy.linalg.cho_factor(0.5 * (s + s.T), lower=True, check_finite=False)
@@ -212,7 +237,7 @@ class _DualSolver:
 
     def _direction(self, j: int) -> tuple[np.ndarray, np.ndarray, float]:
         """(z (K,), r (|W|,), c_jᵀz) of raising λ_j (module docstring)."""
-        col = self.u[:, j]
+        col = self._column(j)
         if not self.w:
             return col, np.zeros(0), float(self.self_dot[j])
         r = self.s_inv @ (self.uw.T @ self.c[j])
@@ -231,7 +256,7 @@ class _DualSolver:
         new[:n, n] = new[n, :n] = -r / depth
         new[n, n] = 1.0 / depth
         self.s_inv = new
-        self.uw = np.column_stack([self.uw, self.u[:, j]])
+        self.uw = np.column_stack([self.uw, self._column(j)])
         self.w.append(j)
         self._changes += 1
         if self._changes >= self.REFRESH:

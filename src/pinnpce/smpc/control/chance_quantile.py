@@ -299,21 +299,9 @@ def _monotone_direction(bernstein: np.ndarray) -> np.ndarray:
     return np.where(up, 1, np.where(down, -1, 0))
 
 
-def pce_quantile(row_dev: np.ndarray, delta: object, rule: QuantileRule
-                 ) -> tuple[np.ndarray, np.ndarray]:
-    """The (1 − δ) quantile of D(ξ) = Σ_{α≠0} d_α Ψ_α(ξ) and its gradient in d.
-
-    Args:
-        row_dev: ``(..., n_dev)`` deviation coefficients d_α (in ``rule.basis`` order, the
-            zero index removed).
-        delta: risk levels broadcastable to ``row_dev.shape[:-1]``, each in
-            [1/(2n), 1 − 1/(2n)] (n = ``rule.n_points``).
-        rule: from :func:`quantile_rule`.
-
-    Returns:
-        ``quantile (...)`` q_{1−δ}(D) and ``gradient (..., n_dev)`` ∂q/∂d_α (module
-        docstring: exact and smooth for certified-monotone rows, piecewise for the others).
-    """
+def _checked_rows(row_dev: np.ndarray, delta: object, rule: QuantileRule
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """``row_dev (..., n_dev)`` and ``delta`` of :func:`pce_quantile` checked: (d, risk (R,))."""
     d = np.asarray(row_dev, dtype=np.float64)
     n_dev = rule.psi_dev.shape[1]
     if d.ndim == 0 or d.shape[-1] != n_dev:
@@ -335,7 +323,42 @@ def pce_quantile(row_dev: np.ndarray, delta: object, rule: QuantileRule
             f"delta: the stratified rule of n={n} points resolves risk levels in "
             f"[{0.5 / n:.3g}, {1 - 0.5 / n:.6g}]; got min {risk.min():.3g}: raise n_points"
         )
-    flat = d.reshape(-1, n_dev)
+    return d, risk
+
+
+#: the last rule's deviation basis at its quantile points: (rule, p* bytes, ψ (n_p, n_dev))
+_QUANTILE_BASIS: dict[str, tuple[QuantileRule, bytes, np.ndarray]] = {}
+
+
+def _basis_at_levels(rule: QuantileRule, levels: np.ndarray) -> np.ndarray:
+    """ψ_dev(F⁻¹(p)) (n_p, n_dev) at the distinct levels p (n_p,), kept for the last rule
+    (the SQP evaluates the rows of one update several times under one rule)."""
+    key = levels.tobytes()
+    hit = _QUANTILE_BASIS.get("last")
+    if hit is not None and hit[0] is rule and hit[1] == key:
+        return hit[2]
+    psi = rule.deviation_basis(np.clip(rule.measure.inverse_cdf(levels), *rule.support))
+    _QUANTILE_BASIS["last"] = (rule, key, psi)
+    return psi
+
+
+def pce_quantile(row_dev: np.ndarray, delta: object, rule: QuantileRule
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The (1 − δ) quantile of D(ξ) = Σ_{α≠0} d_α Ψ_α(ξ) and its gradient in d.
+
+    Args:
+        row_dev: ``(..., n_dev)`` deviation coefficients d_α (in ``rule.basis`` order, the
+            zero index removed).
+        delta: risk levels broadcastable to ``row_dev.shape[:-1]``, each in
+            [1/(2n), 1 − 1/(2n)] (n = ``rule.n_points``).
+        rule: from :func:`quantile_rule`.
+
+    Returns:
+        ``quantile (...)`` q_{1−δ}(D) and ``gradient (..., n_dev)`` ∂q/∂d_α (module
+        docstring: exact and smooth for certified-monotone rows, piecewise for the others).
+    """
+    d, risk = _checked_rows(row_dev, delta, rule)
+    flat = d.reshape(-1, d.shape[-1])
     quantile = np.empty(flat.shape[0])
     gradient = np.empty_like(flat)
     direction = _monotone_direction(flat @ rule.bernstein)
@@ -344,14 +367,13 @@ def pce_quantile(row_dev: np.ndarray, delta: object, rule: QuantileRule
         p_star = np.where(direction[mono] > 0, 1.0 - risk[mono], risk[mono])
         # one basis evaluation per distinct quantile point (a row's p* is 1 − δ or δ)
         p_unique, which = np.unique(p_star, return_inverse=True)
-        xi_star = rule.measure.inverse_cdf(p_unique)
-        psi_star = rule.deviation_basis(np.clip(xi_star, *rule.support))[which.reshape(-1)]
+        psi_star = _basis_at_levels(rule, p_unique)[which.reshape(-1)]
         gradient[mono] = psi_star
         quantile[mono] = np.einsum("ra,ra->r", flat[mono], psi_star)
     rest = ~mono
     if np.any(rest):
         quantile[rest], gradient[rest] = _stratified_quantile(flat[rest], risk[rest], rule)
-    return quantile.reshape(batch), gradient.reshape(d.shape)
+    return quantile.reshape(d.shape[:-1]), gradient.reshape(d.shape)
 
 
 def _stratified_quantile(rows: np.ndarray, risk: np.ndarray, rule: QuantileRule

@@ -388,8 +388,9 @@ class GradientController(HorizonController):
         b = blocking_matrix(self.blocking, n_steps, m)
         assert self.constraints is not None
         if self.fast_path and isinstance(step_map, GaussNewtonHessianMap):
-            hess = b.T @ step_map.gauss_newton_hessian(n_steps, self.cost,
-                                                       self.predictor.moments) @ b
+            hess = step_map.gauss_newton_hessian(n_steps, self.cost, self.predictor.moments)
+            if b.shape[0] != b.shape[1]:  # move blocking (B = I otherwise: Bᵀ H B = H)
+                hess = b.T @ hess @ b
             return CallbackModel(lambda th: self.objective(th, reference, n_steps),
                                  lambda th: self._constraint_rows(th, n_steps),
                                  ActiveSetQP(hess))

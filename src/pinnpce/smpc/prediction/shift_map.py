@@ -45,6 +45,9 @@ from pinnpce.solvers.spectral1d import parseval_weights
 
 __all__ = ["GalileanShiftMap", "ShiftObjective", "shift_kinematics"]
 
+#: the last Sᵀ diag(h_s) S of :meth:`GalileanShiftMap.gauss_newton_hessian` and its key
+_OFFSET_HESSIANS: dict[str, object] = {}
+
 
 def shift_kinematics(n_steps: int, dt: float, speed: float) -> tuple[np.ndarray, np.ndarray]:
     """Linear maps from inputs to offsets and translations over a horizon.
@@ -183,8 +186,32 @@ class GalileanShiftMap:
             + row_dx[..., None] * x_map[:, None, None, :]
         )
 
-    def _row_spectra(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(a, b) (nk, q) with C irfft(ŵ) = Re(ŵ) a + Im(ŵ) b (irfft is real-linear)."""
+    def _phase_table(self, x: np.ndarray) -> np.ndarray:
+        """e^{−iκ_m X_i} (N, nx//2+1) for translations X (N,), as powers z_i^m of
+        z_i = e^{−iκ_1 X_i} (κ_m = m κ_1) formed by repeated doubling (⌈log₂ nk⌉ vector
+        products, each power the product of at most that many roundings; the evaluation
+        and the linearisation of an SQP point share one table: kept for the last X)."""
+        cached = self.__dict__.get("_phase_cache")
+        if cached is not None and np.array_equal(cached[0], x):
+            return cached[1]
+        n_modes = self._wavenumbers.size
+        table = np.empty((n_modes, x.size), dtype=np.complex128)
+        table[0] = 1.0
+        if n_modes > 1:
+            np.exp((-1j * self._wavenumbers[1]) * x, out=table[1])
+        done = 2
+        while done < n_modes:  # z^(done−1+i) = z^(done−1) z^i, i = 1..width
+            width = min(done - 1, n_modes - done)
+            np.multiply(table[1:width + 1], table[done - 1], out=table[done: done + width])
+            done += width
+        phases = np.ascontiguousarray(table.T)
+        self._phase_cache = (x.copy(), phases)
+        return phases
+
+    def _row_spectra(self, rows: np.ndarray) -> np.ndarray:
+        """M (2·nk, 2q) with [C irfft(ŵ), C irfft(−iκŵ)] = [Re ŵ, Im ŵ] M (interleaved:
+        the real view of ŵ), from (a, b) (nk, q) with C irfft(ŵ) = Re(ŵ) a + Im(ŵ) b
+        (irfft is real-linear) and Re(−iκŵ) = κ Im ŵ, Im(−iκŵ) = −κ Re ŵ."""
         key = rows.tobytes() + bytes(str(rows.shape), "ascii")
         cached = getattr(self, "_row_spectra_cache", None)
         if cached is None or cached[0] != key:
@@ -192,8 +219,12 @@ class GalileanShiftMap:
             basis = np.eye(nk)
             a = np.fft.irfft(basis, n=self.n_state, axis=-1) @ rows.T
             b = np.fft.irfft(1j * basis, n=self.n_state, axis=-1) @ rows.T
-            cached = self._row_spectra_cache = (key, a, b)
-        return cached[1], cached[2]
+            kappa = self._wavenumbers[:, None]
+            stacked = np.empty((2 * nk, 2 * rows.shape[0]))
+            stacked[0::2] = np.hstack([a, -kappa * b])
+            stacked[1::2] = np.hstack([b, kappa * a])
+            cached = self._row_spectra_cache = (key, stacked)
+        return cached[1]
 
     def rows_linearization(self, v: np.ndarray, rows: np.ndarray
                            ) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:
@@ -201,21 +232,21 @@ class GalileanShiftMap:
         W (N, N_s, q) -> Σ_j W_ijq ∂(C z_i^(j))/∂v (N, q, N) of its exact Jacobian (the
         chain rule of the constraint through the moment map), both from the spectra without
         a transform back to the grid: C z_i = s_i (C 1) + Re(ŵ_i) a + Im(ŵ_i) b, ŵ_i the
-        translated node spectra (:meth:`_row_spectra`); ∂/∂v = (C 1) S + (C ∂z/∂X) Xv as
-        :meth:`rows_jacobian` (equal to round-off).
+        translated node spectra (:meth:`_row_spectra`, one product gives C z and C ∂z/∂X);
+        ∂/∂v = (C 1) S + (C ∂z/∂X) Xv as :meth:`rows_jacobian` (equal to round-off).
         """
         u = self._check(v)
         rows = np.atleast_2d(np.asarray(rows, dtype=np.float64))
-        a, b = self._row_spectra(rows)
+        n_rows = rows.shape[0]
         s, x = self._offsets_translations(u)
-        shifted = self._window(len(u)) * self._phases(x)[:, None, :]  # (N, N_s, nk)
+        shifted = self._window(len(u)) * self._phase_table(x)[:, None, :]  # (N, N_s, nk)
+        both = shifted.view(np.float64) @ self._row_spectra(rows)  # (N, N_s, 2q)
         row_one = rows.sum(axis=1)  # (q,)
-        values = s[:, None, None] * row_one + shifted.real @ a + shifted.imag @ b
+        values = s[:, None, None] * row_one + both[..., :n_rows]
+        row_dx = both[..., n_rows:]  # C ∂z/∂X (N, N_s, q)
         s_map, x_map = self._kinematics(len(u))
 
         def contract(weights: np.ndarray) -> np.ndarray:
-            d_shifted = -1j * self._wavenumbers * shifted
-            row_dx = d_shifted.real @ a + d_shifted.imag @ b  # (N, N_s, q)
             w_one = weights.sum(axis=1) * row_one  # (N, q)
             w_dx = np.einsum("ijq,ijq->iq", weights, row_dx)
             return w_one[:, :, None] * s_map[:, None, :] + w_dx[:, :, None] * x_map[:, None, :]
@@ -261,7 +292,7 @@ class GalileanShiftMap:
             self._ref_key, self._ref_shape = ref, ref.shape
         w_act = weights_k[active]
         kappa = self._wavenumbers[active]
-        phase = np.exp(-1j * kappa[None, :] * x[:, None])  # (N, n_active)
+        phase = self._phase_table(x)[:, active]  # (N, n_active)
         shifted = mean_hat * phase
         f_hat = shifted - self._ref_hat
         f_hat[:, 0] += self.n_state * s
@@ -283,11 +314,13 @@ class GalileanShiftMap:
         """Mean spectrum and tr Σ over the stored time range, once per moment map."""
         if getattr(self, "_moments_id", None) == id(moments):
             return
-        hat = np.moveaxis(self._hat, 0, 1)  # (nt, N_s, nk)
-        mean_all = moments.mean(hat)  # (nt, nk)
+        # the moments are real-linear per component: taken of the real view (nt, N_s, 2·nk)
+        # of the spectra (the same sums as on the complex values, several times faster)
+        hat = np.ascontiguousarray(np.moveaxis(self._hat, 0, 1)).view(np.float64)
+        mean_all = moments.mean(hat).view(np.complex128)  # (nt, nk)
         weights_k = parseval_weights(self.n_state)  # Σ_x y² = Σ_k ω_k |ŷ_k|² / n
-        trace_all = np.einsum("k,tak->t", weights_k,
-                              np.abs(moments.deviations(hat)) ** 2) / self.n_state
+        deviations = np.ascontiguousarray(moments.deviations(hat)).view(np.complex128)
+        trace_all = np.einsum("k,tak->t", weights_k, np.abs(deviations) ** 2) / self.n_state
         # modes where the mean spectrum vanishes (to 1e-15 relative) contribute the
         # constant Σ ω |r̂|² only: summed once per reference, not per evaluation
         magnitude = np.abs(mean_all).max(axis=0)
@@ -362,8 +395,18 @@ class GalileanShiftMap:
         h_s = 2.0 * self.n_state * w
         s_map, x_map = self._kinematics(n_steps)
         r_weight = float(np.asarray(cost.input_weight).reshape(-1)[0])
-        return (s_map.T * h_s) @ s_map + (x_map.T * h_x) @ x_map + 2.0 * r_weight * np.eye(
-            n_steps)
+        return self._offset_hessian(n_steps, h_s) + (x_map.T * h_x) @ x_map + 2.0 * r_weight \
+            * np.eye(n_steps)
+
+    def _offset_hessian(self, n_steps: int, h_s: np.ndarray) -> np.ndarray:
+        """Sᵀ diag(h_s) S (N, N) for the offset curvature h_s (N,): independent of the time
+        index and the moments, kept across maps of one Δt (the learning loop builds a map
+        per update)."""
+        key = (n_steps, self.dt, h_s.tobytes())
+        if _OFFSET_HESSIANS.get("key") != key:
+            s_map = self._kinematics(n_steps)[0]
+            _OFFSET_HESSIANS["key"], _OFFSET_HESSIANS["value"] = key, (s_map.T * h_s) @ s_map
+        return _OFFSET_HESSIANS["value"]
 
 
 class ShiftObjective:
