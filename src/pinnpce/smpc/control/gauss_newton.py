@@ -69,17 +69,12 @@ class TrackingResiduals:
         zero = int(moments.basis.zero_index)
         self._p0 = proj[zero]  # (S,)
         self._pd = np.delete(proj, zero, axis=0)  # (N_P − 1, S)
-        d = np.full(proj.shape[0], float(cost.variance_weight))
-        d[zero] = 1.0
+        d = cost.coefficient_weights(proj.shape[0], zero)
         self._m = proj.T @ (d[:, None] * proj)  # M = Πᵀ D Π (S, S)
         self.reference = np.asarray(reference, dtype=np.float64)
-        n_steps = self.reference.shape[0]
-        n = step_map.n_state
-        self._wq = (np.asarray(cost.time_weights(n_steps), dtype=np.float64)[:, None]
-                    * np.broadcast_to(np.asarray(cost.state_weight, dtype=np.float64), (n,)))
+        self._wq = cost.state_weights(self.reference.shape[0], step_map.n_state)  # (N, n)
         self._vw = float(cost.variance_weight)
-        self._r = np.broadcast_to(np.asarray(cost.input_weight, dtype=np.float64),
-                                  (step_map.n_inputs,))
+        self._r = cost.input_weights(step_map.n_inputs)
 
     def point(self, v: np.ndarray) -> _Point:
         """J at v (N, m) with the linearized rollout kept (one forward rollout)."""
@@ -340,8 +335,7 @@ class LinearPartHessian:
         g = a_step[:, :, None] ** lags * beta[:, :, None]  # (S, K, lag)
         proj = np.asarray(moments.projection, dtype=np.float64)
         zero = int(moments.basis.zero_index)
-        d = np.full(proj.shape[0], float(cost.variance_weight))
-        d[zero] = 1.0
+        d = cost.coefficient_weights(proj.shape[0], zero)
         lam, vec = np.linalg.eigh(proj.T @ (d[:, None] * proj))  # M = V Λ Vᵀ (S, S)
         lam = np.maximum(lam, 0.0)
         g_l = np.einsum("jl,jkt->lkt", vec * np.sqrt(lam), g)  # (S, K, lag)
@@ -360,6 +354,5 @@ class LinearPartHessian:
         h = np.einsum("k,kab,ck,dk->acbd", scale, t_mat, b.conj(), b, optimize=True).real
         m = step.n_inputs
         h = h.reshape(n_max * m, n_max * m)
-        r = np.broadcast_to(np.asarray(cost.input_weight, dtype=np.float64), (m,))
-        h[np.diag_indices_from(h)] += 2.0 * np.tile(r, n_max)
+        h[np.diag_indices_from(h)] += 2.0 * np.tile(cost.input_weights(m), n_max)
         return 0.5 * (h + h.T)

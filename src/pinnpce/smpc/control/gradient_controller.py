@@ -394,8 +394,7 @@ class GradientController(HorizonController):
             return CallbackModel(lambda th: self.objective(th, reference, n_steps),
                                  lambda th: self._constraint_rows(th, n_steps),
                                  ActiveSetQP(hess))
-        r = np.broadcast_to(np.asarray(self.cost.input_weight, dtype=np.float64), (m,))
-        r_half = np.sqrt(np.tile(r, n_steps))[:, None] * b  # (N·m, K): Σ R v², v = Bθ
+        r_half = self.cost.input_residual(n_steps, m, b)  # (N·m, K): Σ R v², v = Bθ
 
         if isinstance(step_map, LinearizableMap):
             directions = np.ascontiguousarray(b.T.reshape(b.shape[1], n_steps, m))

@@ -49,34 +49,13 @@ from pinnpce.smpc.control.chance_quantile import (
     check_quantile_kind,
     standard_kappa,
 )
+from pinnpce.smpc.tracking_cost import TrackingCost
+from pinnpce.smpc.tracking_cost import brief as _brief
+from pinnpce.smpc.tracking_cost import finite_at_least as _finite_at_least
+from pinnpce.smpc.tracking_cost import horizon_steps as _steps
 
 __all__ = ["TrackingCost", "ChanceConstraints", "InputSet", "MoveBlocking", "tightening_margin",
            "measured_output_error"]
-
-
-def _finite_at_least(value: object, argument: str, expected: str, minimum: float = 0.0,
-                     allow_inf: bool = False) -> np.ndarray:
-    """:func:`~pinnpce.smpc.array_checks.real_array` that is also finite (``allow_inf``: not
-    NaN) and >= ``minimum``."""
-    array = real_array(value, argument, expected)
-    bad = np.isnan(array) if allow_inf else ~np.isfinite(array)
-    if np.any(bad) or np.any(array < minimum):
-        raise ValueError(f"{argument}: expected {'non-NaN' if allow_inf else 'finite'} values "
-                         f">= {minimum:g} of shape {expected}; got {_brief(array)}")
-    return array
-
-
-def _brief(value: object) -> str:
-    """A one-line repr of ``value`` for an error message (at most 80 characters)."""
-    text = " ".join((np.array2string(value, threshold=8) if isinstance(value, np.ndarray)
-                     else repr(value)).split())
-    return text if len(text) <= 80 else text[:77] + "..."
-
-
-def _steps(n_steps: object, argument: str = "n_steps") -> int:
-    if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps < 1:
-        raise ValueError(f"{argument}: the horizon N must be an int >= 1; got {_brief(n_steps)}")
-    return int(n_steps)
 
 
 def tightening_margin(
@@ -202,72 +181,6 @@ class InputSet:
     def clip(self, v: np.ndarray) -> np.ndarray:
         """v (..., m) clipped to the box -> (..., m)."""
         return np.clip(v, self.lower, self.upper)
-
-
-@dataclass(frozen=True)
-class TrackingCost:
-    """Weights of eq. smpc_cost (tracking form): Q diag (n,), R diag (m,), ρ, terminal factor p."""
-
-    state_weight: np.ndarray
-    input_weight: np.ndarray
-    variance_weight: float = 1.0
-    terminal_factor: float = 1.0
-
-    def __post_init__(self) -> None:
-        for key in ("state_weight", "input_weight"):  # diagonals Q (n,), R (m,)
-            weights = _finite_at_least(getattr(self, key), key, "(n,)" if key[0] == "s" else "(m,)")
-            if weights.ndim > 1 or weights.size < 1:
-                raise ValueError(f"{key}: expected the diagonal of the weight matrix, a (k >= 1,) "
-                                 f"vector (or one number); got shape {weights.shape}")
-        for key in ("variance_weight", "terminal_factor"):
-            if _finite_at_least(getattr(self, key), key, "()").ndim != 0:
-                raise ValueError(f"{key}: expected one number >= 0; got "
-                                 f"{_brief(getattr(self, key))}")
-
-    def time_weights(self, n_steps: int) -> np.ndarray:
-        """w_i (N,), N = ``n_steps``: 1, and the terminal factor p at the last step."""
-        w = np.ones(_steps(n_steps))
-        w[-1] = self.terminal_factor
-        return w
-
-    def evaluate(
-        self, mean: np.ndarray, deviations: np.ndarray, reference: np.ndarray, v: np.ndarray
-    ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-        """J and its gradients.
-
-        Args:
-            mean: (N, n) μ_i; deviations: (N, n_dev, n); reference: (N, n) r_i; v: (N, m).
-
-        Returns:
-            (J, ∂J/∂μ (N, n), ∂J/∂d (N, n_dev, n), ∂J/∂v (N, m)).
-        """
-        w = self.time_weights(mean.shape[0])[:, None]
-        q = self.state_weight
-        err = mean - reference
-        qe = w * q * err
-        qd = (self.variance_weight * w)[:, :, None] * q * deviations
-        value = float(
-            np.sum(qe * err) + np.sum(qd * deviations) + np.sum(self.input_weight * v * v)
-        )
-        return value, 2.0 * qe, 2.0 * qd, 2.0 * self.input_weight * v
-
-    def parts(
-        self, mean: np.ndarray, deviations: np.ndarray, reference: np.ndarray, v: np.ndarray
-    ) -> dict[str, float]:
-        """The three sums of J separately: tracking, variance, input.
-
-        ``mean`` (N, n), ``deviations`` (N, n_dev, n), ``reference`` (N, n), ``v`` (N, m), as
-        :meth:`evaluate`.
-        """
-        w = self.time_weights(mean.shape[0])[:, None]
-        err = mean - reference
-        return {
-            "tracking": float(np.sum(w * self.state_weight * err * err)),
-            "variance": float(
-                self.variance_weight * np.sum(w[:, :, None] * self.state_weight * deviations**2)
-            ),
-            "input": float(np.sum(self.input_weight * v * v)),
-        }
 
 
 @dataclass(frozen=True)

@@ -146,17 +146,13 @@ class QPController(HorizonController):
         n_moves = b.shape[1]
         n = mean_gain.shape[1]
         n_dev = dev_gain.shape[1]
-        w = self.cost.time_weights(n_steps)
-        q = np.broadcast_to(np.asarray(self.cost.state_weight, dtype=np.float64), (n,))
-        scale_mean = np.sqrt(w[:, None] * q[None, :])  # (N, n)
-        scale_dev = np.sqrt(self.cost.variance_weight) * scale_mean
+        scale_mean, scale_dev = self.cost.residual_scales(n_steps, n)  # (N, n)
         a_mean = (scale_mean[:, :, None] * mean_gain).reshape(n_steps * n, n_moves)
         a_dev = (scale_dev[:, None, :, None] * dev_gain).reshape(n_steps * n_dev * n, n_moves)
-        r = np.broadcast_to(np.asarray(self.cost.input_weight, dtype=np.float64), (self.m,))
         if self.per_move_penalty:
-            r_half = np.diag(np.sqrt(np.tile(r, n_moves // self.m)))
+            r_half = np.diag(np.sqrt(np.tile(self.cost.input_weights(self.m), n_moves // self.m)))
         else:
-            r_half = np.sqrt(np.tile(r, n_steps))[:, None] * b  # (N·m, K)
+            r_half = self.cost.input_residual(n_steps, self.m, b)  # (N·m, K)
         return a_mean, a_dev, scale_mean, scale_dev, r_half
 
     def _build(self, n_steps: int, mean_gain: np.ndarray, dev_gain: np.ndarray,
@@ -348,7 +344,7 @@ class DenseUpdate:
         self.lower, self.upper = lower, upper
         self.scale_mean, self.scale_dev = scale_mean, scale_dev
         n_moves = b.shape[1]
-        r = np.broadcast_to(np.asarray(qp.cost.input_weight, dtype=np.float64), (self.m,))
+        r = qp.cost.input_weights(self.m)
         self.r_applied = np.tile(r, n_moves // self.m) * b.sum(axis=0)  # R × steps per move
         self.move_of_step = np.minimum(np.arange(n_steps), n_moves // self.m - 1)
         n = scale_mean.shape[1]

@@ -36,7 +36,8 @@ from typing import Any
 import numpy as np
 
 from pinnpce.smpc.control.active_set_qp import ActiveSetQP, ActiveSetQPResult, soften
-from pinnpce.smpc.control.problem import ChanceConstraints, TrackingCost
+from pinnpce.smpc.control.problem import ChanceConstraints
+from pinnpce.smpc.tracking_cost import TrackingCost
 
 __all__ = ["SQPPoint", "SQPResult", "CallbackModel", "JacobianModel", "AdjointModel",
            "AffineMomentsModel", "sqp_solve",
@@ -148,11 +149,7 @@ class JacobianModel:
                  hessian_cache: dict | None = None) -> None:
         self._nodes, self._jacobian, self.moments = nodes, jacobian, moments
         self.reference = np.asarray(reference, dtype=np.float64)
-        n_steps, n = self.reference.shape
-        w = cost.time_weights(n_steps)
-        q = np.broadcast_to(np.asarray(cost.state_weight, dtype=np.float64), (n,))
-        self.scale_mean = np.sqrt(w[:, None] * q[None, :])  # (N, n)
-        self.scale_dev = np.sqrt(cost.variance_weight) * self.scale_mean
+        self.scale_mean, self.scale_dev = cost.residual_scales(*self.reference.shape)  # (N, n)
         self.r_half = np.asarray(r_half, dtype=np.float64)
         self.constraints = constraints
         self.c_rows = np.atleast_2d(np.asarray(constraints.rows, dtype=np.float64))

@@ -193,10 +193,7 @@ def closed_loop_cost(
     predictor.map.reset()
     pm = predictor.predict(np.asarray(inputs, dtype=np.float64))
     ref = reference(1 + np.arange(len(inputs)))
-    err = pm.mean - ref
-    q = np.asarray(cost.state_weight)
-    value = np.sum(q * err**2) + cost.variance_weight * np.sum(q * pm.deviations**2)
-    value += np.sum(np.asarray(cost.input_weight) * np.asarray(inputs) ** 2)
+    value = cost.run_value(pm.mean, pm.deviations, ref, inputs)
     predictor.map.reset()
     return float(value)
 

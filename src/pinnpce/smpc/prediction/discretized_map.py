@@ -270,19 +270,16 @@ class SpectralStepMap:
         zero = int(moments.basis.zero_index)
         keep = [a for a in range(proj.shape[0]) if a != zero]
         n_steps = v_t.shape[0]
-        w = torch.from_numpy(np.asarray(cost.time_weights(n_steps), dtype=np.float64))[:, None]
-        q = torch.from_numpy(np.broadcast_to(np.asarray(cost.state_weight, dtype=np.float64),
-                                             (self.n_state,)).copy())
-        r = torch.from_numpy(np.broadcast_to(np.asarray(cost.input_weight, dtype=np.float64),
-                                             (self.n_inputs,)).copy())
+        wq = torch.from_numpy(cost.state_weights(n_steps, self.n_state))  # W = w Q (N, n)
+        r = torch.from_numpy(cost.input_weights(self.n_inputs).copy())
         ref = torch.from_numpy(np.asarray(reference, dtype=np.float64)[:n_steps])
         with torch.enable_grad():
             z = torch.fft.irfft(self._rollout(v_t), n=self.n_state, dim=-1)  # (N, N_s, n)
             coeff = torch.einsum("aj,ijn->ian", proj, z)
             err = coeff[:, zero] - ref
             dev = coeff[:, keep]
-            value = (torch.sum(w * q * err**2)
-                     + cost.variance_weight * torch.sum(w[:, :, None] * q * dev**2)
+            value = (torch.sum(wq * err**2)
+                     + cost.variance_weight * torch.sum(wq[:, None] * dev**2)
                      + torch.sum(r * v_t**2))
             value.backward()
         return float(value.detach()), v_t.grad.numpy().copy()

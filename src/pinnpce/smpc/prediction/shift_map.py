@@ -255,8 +255,7 @@ class GalileanShiftMap:
 
     def fused_objective_applies(self, cost: object, moments: object) -> bool:
         """:meth:`tracking_objective` needs a uniform state weight Q = q·I and a scalar R."""
-        q = np.asarray(cost.state_weight, dtype=np.float64).reshape(-1)
-        return bool(np.all(q == q[0]) and np.asarray(cost.input_weight).size == 1)
+        return cost.is_uniform()
 
     def tracking_objective(
         self, v: np.ndarray, reference: np.ndarray, cost: object, moments: object
@@ -275,8 +274,7 @@ class GalileanShiftMap:
         """
         u = self._check(v)
         n_steps = len(u)
-        q_all = np.asarray(cost.state_weight, dtype=np.float64)
-        q = float(q_all.reshape(-1)[0])
+        q, r_weight = cost.uniform_weights()  # the one cost (pinnpce.smpc.tracking_cost)
         s, x = self._offsets_translations(u)
         k = self.time_index
         self._cache_moments(moments)
@@ -299,7 +297,6 @@ class GalileanShiftMap:
         w = cost.time_weights(n_steps) * q
         energy = np.einsum("k,ik->i", w_act, f_hat.real**2 + f_hat.imag**2) / self.n_state
         energy = energy + self._ref_rest
-        r_weight = float(np.asarray(cost.input_weight).reshape(-1)[0])
         value = float(np.sum(w * energy) + cost.variance_weight * np.sum(w * trace)
                       + r_weight * np.sum(u * u))
         g_s = 2.0 * w * f_hat[:, 0].real
@@ -347,9 +344,8 @@ class GalileanShiftMap:
         n_powers = int(modes[-1]) // step if modes.size else 0
         weighted = np.zeros((n_powers, mean_all.shape[0]), dtype=np.complex128)  # ω_k m̂_k
         weighted[modes // step - 1] = (mean_all[:, 1:] * weights_k[modes]).T
-        q = float(np.asarray(cost.state_weight, dtype=np.float64).reshape(-1)[0])
+        q, r_weight = cost.uniform_weights()
         weight = np.asarray(cost.time_weights(n_steps), dtype=np.float64) * q
-        r_weight = float(np.asarray(cost.input_weight).reshape(-1)[0])
         s_map, x_map = self._kinematics(n_steps)
         kappa = self._wavenumbers[1] * step * np.arange(1, n_powers + 1)  # κ_{jd}
         tables = {
@@ -388,13 +384,12 @@ class GalileanShiftMap:
         k = self.time_index
         mean_hat = mean_all[k + 1 : k + 1 + n_steps]
         kappa = self._wavenumbers[active]
-        q = float(np.asarray(cost.state_weight, dtype=np.float64).reshape(-1)[0])
+        q, r_weight = cost.uniform_weights()
         w = cost.time_weights(n_steps) * q
         h_x = 2.0 * w * np.einsum("k,ik->i", weights_k[active] * kappa**2,
                                   np.abs(mean_hat) ** 2) / self.n_state
         h_s = 2.0 * self.n_state * w
         s_map, x_map = self._kinematics(n_steps)
-        r_weight = float(np.asarray(cost.input_weight).reshape(-1)[0])
         return self._offset_hessian(n_steps, h_s) + (x_map.T * h_x) @ x_map + 2.0 * r_weight \
             * np.eye(n_steps)
 
