@@ -326,18 +326,22 @@ def _checked_rows(row_dev: np.ndarray, delta: object, rule: QuantileRule
     return d, risk
 
 
-#: the last rule's deviation basis at its quantile points: (rule, p* bytes, ψ (n_p, n_dev))
+#: the last rule's deviation basis at the rows' quantile points:
+#: (rule, p* (R,) bytes, ψ_dev(F⁻¹(p*)) (R, n_dev))
 _QUANTILE_BASIS: dict[str, tuple[QuantileRule, bytes, np.ndarray]] = {}
 
 
-def _basis_at_levels(rule: QuantileRule, levels: np.ndarray) -> np.ndarray:
-    """ψ_dev(F⁻¹(p)) (n_p, n_dev) at the distinct levels p (n_p,), kept for the last rule
-    (the SQP evaluates the rows of one update several times under one rule)."""
-    key = levels.tobytes()
+def _basis_at_levels(rule: QuantileRule, p_star: np.ndarray) -> np.ndarray:
+    """ψ_dev(F⁻¹(p*)) (R, n_dev) at each row's quantile level p* (R,), one basis evaluation
+    per distinct level; kept for the last rule and levels (the SQP evaluates the rows of
+    one update several times under one rule with the same levels)."""
+    key = p_star.tobytes()
     hit = _QUANTILE_BASIS.get("last")
     if hit is not None and hit[0] is rule and hit[1] == key:
         return hit[2]
-    psi = rule.deviation_basis(np.clip(rule.measure.inverse_cdf(levels), *rule.support))
+    p_unique, which = np.unique(p_star, return_inverse=True)
+    xi_star = rule.measure.inverse_cdf(p_unique)
+    psi = rule.deviation_basis(np.clip(xi_star, *rule.support))[which.reshape(-1)]
     _QUANTILE_BASIS["last"] = (rule, key, psi)
     return psi
 
@@ -365,9 +369,7 @@ def pce_quantile(row_dev: np.ndarray, delta: object, rule: QuantileRule
     mono = direction != 0
     if np.any(mono):
         p_star = np.where(direction[mono] > 0, 1.0 - risk[mono], risk[mono])
-        # one basis evaluation per distinct quantile point (a row's p* is 1 − δ or δ)
-        p_unique, which = np.unique(p_star, return_inverse=True)
-        psi_star = _basis_at_levels(rule, p_unique)[which.reshape(-1)]
+        psi_star = _basis_at_levels(rule, p_star)  # a row's p* is 1 − δ or δ
         gradient[mono] = psi_star
         quantile[mono] = np.einsum("ra,ra->r", flat[mono], psi_star)
     rest = ~mono

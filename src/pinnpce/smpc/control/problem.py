@@ -37,6 +37,7 @@ them back to the inputs.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 from scipy.stats import norm
@@ -249,6 +250,10 @@ class ChanceConstraints:
     @property
     def delta_rows(self) -> np.ndarray:
         """δ_j (q,)."""
+        return self._delta_rows.copy()
+
+    @cached_property
+    def _delta_rows(self) -> np.ndarray:
         return np.broadcast_to(np.asarray(self.delta, dtype=np.float64), (self.n_rows,)).copy()
 
     def with_bounds(self, bounds: np.ndarray) -> ChanceConstraints:
@@ -291,6 +296,10 @@ class ChanceConstraints:
 
     def error_margin(self) -> np.ndarray:
         """‖C_j‖₂ ε_P (q,), zero when the tightening is switched off."""
+        return self._error_margin.copy()
+
+    @cached_property
+    def _error_margin(self) -> np.ndarray:
         if not self.tightened:
             return np.zeros(self.n_rows)
         return np.linalg.norm(np.atleast_2d(self.rows), axis=1) * self.epsilon_rows()
