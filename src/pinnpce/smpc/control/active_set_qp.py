@@ -308,6 +308,7 @@ class _DualSolver:
 
     # -- the dual method -----------------------------------------------------------------------
     def run(self, working_set: np.ndarray | None, limit: int) -> ActiveSetQPResult:
+        """The dual method from the warm start ``working_set`` (|W|,), at most ``limit`` steps."""
         self._warm(working_set)
         iterations = 0
         status = "optimal"
@@ -325,44 +326,51 @@ class _DualSolver:
             if iterations >= limit:
                 status = "iteration_limit"
                 break
-            t_j = 0.0  # the multiplier of j raised so far
-            while True:
-                iterations += 1
-                z, r, depth = self._direction(j)
-                s_j = float(self.c[j] @ self.x - self.d[j])
-                full = s_j / depth if self._independent(j, depth) else np.inf
-                partial, drop = np.inf, -1
-                if self.w:
-                    positive = r > 1e-14 * max(float(np.max(np.abs(r))), 1e-300)
-                    if np.any(positive):
-                        ratios = np.where(positive, self.lam / np.where(positive, r, 1.0), np.inf)
-                        drop = int(np.argmin(ratios))
-                        partial = max(float(ratios[drop]), 0.0)
-                if not np.isfinite(full) and not np.isfinite(partial):
-                    status = "infeasible"
-                    break
-                step = min(full, partial)
-                if np.isfinite(full):
-                    self.x = self.x - step * z
-                if self.w:
-                    self.lam = self.lam - step * r
-                t_j += step
-                if full <= partial:  # j joins W
-                    self._append(j, r, depth)
-                    self.lam = np.append(self.lam, t_j)
-                    break
-                self.lam = np.delete(self.lam, drop)  # a multiplier reached 0: it leaves W
-                if not self._remove(drop):
-                    status = "iteration_limit"  # numerically dependent rows: give up here
-                    break
-                if iterations >= limit:
-                    status = "iteration_limit"
-                    break
+            status, iterations = self._add(j, iterations, limit)
             if status != "optimal":
                 break
         if status == "optimal" and self.w:
             self._polish()
         return self._result(iterations, status)
+
+    def _step_lengths(self, j: int, r: np.ndarray, depth: float) -> tuple[float, float, int]:
+        """(full step, partial step, the member of W a partial step drops) of raising λ_j."""
+        s_j = float(self.c[j] @ self.x - self.d[j])
+        full = s_j / depth if self._independent(j, depth) else np.inf
+        partial, drop = np.inf, -1
+        if self.w:
+            positive = r > 1e-14 * max(float(np.max(np.abs(r))), 1e-300)
+            if np.any(positive):
+                ratios = np.where(positive, self.lam / np.where(positive, r, 1.0), np.inf)
+                drop = int(np.argmin(ratios))
+                partial = max(float(ratios[drop]), 0.0)
+        return full, partial, drop
+
+    def _add(self, j: int, iterations: int, limit: int) -> tuple[str, int]:
+        """Raise λ_j until j joins W (full step) or the dual proves infeasibility; partial
+        steps drop members of W on the way. Returns (status, iterations)."""
+        t_j = 0.0  # the multiplier of j raised so far
+        while True:
+            iterations += 1
+            z, r, depth = self._direction(j)
+            full, partial, drop = self._step_lengths(j, r, depth)
+            if not np.isfinite(full) and not np.isfinite(partial):
+                return "infeasible", iterations
+            step = min(full, partial)
+            if np.isfinite(full):
+                self.x = self.x - step * z
+            if self.w:
+                self.lam = self.lam - step * r
+            t_j += step
+            if full <= partial:  # j joins W
+                self._append(j, r, depth)
+                self.lam = np.append(self.lam, t_j)
+                return "optimal", iterations
+            self.lam = np.delete(self.lam, drop)  # a multiplier reached 0: it leaves W
+            if not self._remove(drop):
+                return "iteration_limit", iterations  # numerically dependent rows: give up
+            if iterations >= limit:
+                return "iteration_limit", iterations
 
     def _polish(self) -> None:
         """The minimiser on the final W from a fresh factorisation of S (the updates' round-off

@@ -148,6 +148,50 @@ def _pcg(apply_h: Callable[[np.ndarray], np.ndarray], precond: Callable[[np.ndar
     return d, n_products
 
 
+def _hessian_product(residuals: TrackingResiduals, pt: _Point,
+                     to_inputs: Callable[[np.ndarray], np.ndarray],
+                     to_moves: Callable[[np.ndarray], np.ndarray]
+                     ) -> Callable[[np.ndarray], np.ndarray]:
+    """p (K·m,) -> the Gauss–Newton product H p (K·m,) at ``pt`` (tangent + adjoint)."""
+    def apply_h(p: np.ndarray) -> np.ndarray:
+        return to_moves(residuals.gauss_newton_product(pt, to_inputs(p)))
+    return apply_h
+
+
+def _start_point(residuals: TrackingResiduals, to_inputs: Callable[[np.ndarray], np.ndarray],
+                 theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray
+                 ) -> tuple[np.ndarray, _Point]:
+    """(θ (K·m,), its point): θ₀ clipped, or v = 0 where the warm plan blows the prediction
+    up (the point's J is then still non-finite if v = 0 does too)."""
+    theta = np.clip(np.asarray(theta0, dtype=np.float64), lower, upper)
+    with np.errstate(all="ignore"):
+        pt = residuals.point(to_inputs(theta))
+    if not np.isfinite(pt.value):  # the warm plan blows the prediction up: start from v = 0
+        theta = np.clip(np.zeros_like(theta), lower, upper)
+        pt = residuals.point(to_inputs(theta))
+    return theta, pt
+
+
+def _projected_line_search(residuals: TrackingResiduals,
+                           to_inputs: Callable[[np.ndarray], np.ndarray], pt: _Point,
+                           theta: np.ndarray, step: np.ndarray, grad: np.ndarray,
+                           lower: np.ndarray, upper: np.ndarray
+                           ) -> tuple[np.ndarray | None, _Point | None]:
+    """(θ' (K·m,), its point) of the projected Armijo search along ``step`` from θ (the first
+    clip(θ + α step) with J ≤ J(θ) + 1e-4 ∇Jᵀ(θ' − θ), α = 1, ½, …), or (None, None)."""
+    alpha = 1.0
+    for _ in range(30):
+        trial = np.clip(theta + alpha * step, lower, upper)
+        predicted = float(grad @ (trial - theta))
+        if predicted < 0.0:
+            with np.errstate(all="ignore"):  # a blown-up trial is rejected (NaN > J)
+                cand = residuals.point(to_inputs(trial))
+            if cand.value <= pt.value + 1e-4 * predicted:
+                return trial, cand
+        alpha *= 0.5
+    return None, None
+
+
 def gauss_newton_solve(
     residuals: TrackingResiduals,
     theta0: np.ndarray,
@@ -175,35 +219,18 @@ def gauss_newton_solve(
         cg_max_iter, cg_tol: CG products per iteration and relative residual tolerance.
         tol: stop when an iteration reduces J by less than tol·|J|.
     """
-    theta = np.clip(np.asarray(theta0, dtype=np.float64), lower, upper)
-    with np.errstate(all="ignore"):
-        pt = residuals.point(to_inputs(theta))
-    if not np.isfinite(pt.value):  # the warm plan blows the prediction up: start from v = 0
-        theta = np.clip(np.zeros_like(theta), lower, upper)
-        pt = residuals.point(to_inputs(theta))
-        if not np.isfinite(pt.value):
-            return GaussNewtonResult(theta, pt.value, 0, 0, False, "non-finite prediction")
+    theta, pt = _start_point(residuals, to_inputs, theta0, lower, upper)
+    if not np.isfinite(pt.value):
+        return GaussNewtonResult(theta, pt.value, 0, 0, False, "non-finite prediction")
     grad = to_moves(residuals.gradient(pt))
     n_products, nit, message, success = 0, 0, "iteration limit", False
     for nit in range(1, max_iter + 1):  # noqa: B007
         free = ~(((theta <= lower) & (grad > 0)) | ((theta >= upper) & (grad < 0)))
-
-        def apply_h(p: np.ndarray, pt: _Point = pt) -> np.ndarray:
-            return to_moves(residuals.gauss_newton_product(pt, to_inputs(p)))
-
-        step, used = _pcg(apply_h, precond, -grad, free, cg_max_iter, cg_tol)
+        step, used = _pcg(_hessian_product(residuals, pt, to_inputs, to_moves), precond, -grad,
+                          free, cg_max_iter, cg_tol)
         n_products += used
-        alpha, new = 1.0, None
-        for _ in range(30):
-            trial = np.clip(theta + alpha * step, lower, upper)
-            predicted = float(grad @ (trial - theta))
-            if predicted < 0.0:
-                with np.errstate(all="ignore"):  # a blown-up trial is rejected (NaN > J)
-                    cand = residuals.point(to_inputs(trial))
-                if cand.value <= pt.value + 1e-4 * predicted:
-                    new = cand
-                    break
-            alpha *= 0.5
+        trial, new = _projected_line_search(residuals, to_inputs, pt, theta, step, grad, lower,
+                                            upper)
         if new is None:
             message, success = "line search found no decrease (stationary)", True
             break

@@ -80,6 +80,29 @@ SQP_DISCRETIZED_HESSIAN = "linear_part"
 logger = logging.getLogger(__name__)
 
 
+def _resolve_optimizer(optimizer: str, predictor: MomentPredictor, cost: TrackingCost) -> str:
+    """``smpc.optimizer`` checked against what the map allows (``auto`` resolved)."""
+    if optimizer not in OPTIMIZERS:
+        raise ValueError(f"smpc.optimizer must be one of {', '.join(OPTIMIZERS)}, "
+                         f"got {optimizer!r}")
+    gn_capable = (isinstance(predictor.map, LinearizableMap)
+                  and isinstance(predictor.moments, ProjectionMoments))
+    newton_capable = (isinstance(predictor.map, NewtonObjectiveMap)
+                      and predictor.map.fused_objective_applies(cost, predictor.moments))
+    if optimizer == "auto":
+        optimizer = ("gauss_newton" if gn_capable else "newton" if newton_capable
+                     else "lbfgsb")
+    if optimizer == "gauss_newton" and not gn_capable:
+        raise ValueError("smpc.optimizer: 'gauss_newton' needs the discretized map "
+                         "(smpc.map: discretized, or a non-uniform smpc.actuators.kind) and "
+                         "PCE moments; use optimizer: lbfgsb for this map")
+    if optimizer == "newton" and not newton_capable:
+        raise ValueError("smpc.optimizer: 'newton' needs the shift map (the uniform input, "
+                         "smpc.map: surrogate) with a uniform state weight and a scalar "
+                         "input weight; use optimizer: lbfgsb for this map")
+    return optimizer
+
+
 class GradientController(HorizonController):
     """SMPC update by L-BFGS-B or Gauss–Newton (bounds only), SLSQP (chance constraints); exact
     derivatives throughout.
@@ -142,24 +165,7 @@ class GradientController(HorizonController):
         self.constrained_optimizer = str(constrained_optimizer)
         self.slack_penalty = float(slack_penalty)
         self._sqp_state: tuple | None = None  # (time index, p, K, working set) of the last SQP
-        if optimizer not in OPTIMIZERS:
-            raise ValueError(f"smpc.optimizer must be one of {', '.join(OPTIMIZERS)}, "
-                             f"got {optimizer!r}")
-        gn_capable = (isinstance(predictor.map, LinearizableMap)
-                      and isinstance(predictor.moments, ProjectionMoments))
-        newton_capable = (isinstance(predictor.map, NewtonObjectiveMap)
-                          and predictor.map.fused_objective_applies(cost, predictor.moments))
-        if optimizer == "auto":
-            optimizer = ("gauss_newton" if gn_capable else "newton" if newton_capable
-                         else "lbfgsb")
-        if optimizer == "gauss_newton" and not gn_capable:
-            raise ValueError("smpc.optimizer: 'gauss_newton' needs the discretized map "
-                             "(smpc.map: discretized, or a non-uniform smpc.actuators.kind) and "
-                             "PCE moments; use optimizer: lbfgsb for this map")
-        if optimizer == "newton" and not newton_capable:
-            raise ValueError("smpc.optimizer: 'newton' needs the shift map (the uniform input, "
-                             "smpc.map: surrogate) with a uniform state weight and a scalar "
-                             "input weight; use optimizer: lbfgsb for this map")
+        optimizer = _resolve_optimizer(optimizer, predictor, cost)
         if min(int(gn_max_iter), int(gn_cg_iter)) < 1 or float(gn_tol) < 0:
             raise ValueError("smpc.gn_max_iter and smpc.gn_cg_iter must be >= 1 and smpc.gn_tol "
                              f">= 0, got {gn_max_iter}, {gn_cg_iter}, {gn_tol}")
@@ -491,6 +497,32 @@ class GradientController(HorizonController):
             cg_max_iter=max(self.gn_cg_iter, 20) if cold else self.gn_cg_iter,
             tol=min(self.gn_tol, 1e-8) if cold else self.gn_tol)
 
+    def _optimize(self, theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                  bounds: list, reference: np.ndarray, n_steps: int, cold: bool
+                  ) -> tuple[bool, str, object]:
+        """(ok, status, result) of the update's optimizer from θ₀ (K,) in the box l, u (K,)
+        (``bounds`` scipy's pairs), reference (N, n); ``cold``: no warm plan."""
+        fun = lambda th: self.objective(th, reference, n_steps)  # noqa: E731
+        try:
+            if self.constraints is None and self.optimizer == "newton":
+                res = self._newton(theta0, lower, upper, reference, n_steps)
+            elif self.constraints is None and self.optimizer == "gauss_newton":
+                res = self._gauss_newton(theta0, lower, upper, reference, n_steps, cold=cold)
+            elif self.constraints is None:
+                res = self._lbfgsb(fun, theta0, bounds, lower, upper, n_steps)
+            elif self.constrained_optimizer == "sqp" and self.sqp_capable():
+                res = self._sqp(theta0, lower, upper, reference, n_steps)
+            else:
+                res = self._slsqp(fun, theta0, bounds, lower, upper, n_steps)
+            ok = bool(np.all(np.isfinite(res.x)) and np.isfinite(res.fun))
+            status = "optimal" if res.success else f"stopped: {res.message}"
+            if getattr(res, "infeasible", False):
+                status = "softened"  # the exact-penalty minimiser of infeasible rows
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError) as err:
+            logger.warning("gradient SMPC solve failed: %s", err)
+            return False, "error", None
+        return ok, status, res
+
     def solve(self, reference: np.ndarray, warm: np.ndarray | None = None) -> SolveResult:
         """One update: reference (N, n) at t_{k+1..k+N}; returns the optimal plan (N, m).
 
@@ -507,26 +539,8 @@ class GradientController(HorizonController):
             upper = np.tile(np.atleast_1d(self.inputs.upper), n_moves)
             self._bounds[n_moves] = (lower, upper, list(zip(lower, upper, strict=True)))
         lower, upper, bounds = self._bounds[n_moves]
-        fun = lambda th: self.objective(th, reference, n_steps)  # noqa: E731
-        try:
-            if self.constraints is None and self.optimizer == "newton":
-                res = self._newton(theta0, lower, upper, reference, n_steps)
-            elif self.constraints is None and self.optimizer == "gauss_newton":
-                res = self._gauss_newton(theta0, lower, upper, reference, n_steps,
+        ok, status, res = self._optimize(theta0, lower, upper, bounds, reference, n_steps,
                                          cold=warm is None or not len(warm))
-            elif self.constraints is None:
-                res = self._lbfgsb(fun, theta0, bounds, lower, upper, n_steps)
-            elif self.constrained_optimizer == "sqp" and self.sqp_capable():
-                res = self._sqp(theta0, lower, upper, reference, n_steps)
-            else:
-                res = self._slsqp(fun, theta0, bounds, lower, upper, n_steps)
-            ok = bool(np.all(np.isfinite(res.x)) and np.isfinite(res.fun))
-            status = "optimal" if res.success else f"stopped: {res.message}"
-            if getattr(res, "infeasible", False):
-                status = "softened"  # the exact-penalty minimiser of infeasible rows
-        except (ValueError, np.linalg.LinAlgError, FloatingPointError) as err:
-            logger.warning("gradient SMPC solve failed: %s", err)
-            ok, status, res = False, "error", None
         if ok and res is not None:
             v = moves_to_inputs(self.inputs.clip(res.x.reshape(-1, self.m)), self.blocking,
                                  n_steps, self.m)

@@ -186,36 +186,46 @@ class QPController(HorizonController):
         built = {"theta": theta, "c_mean": c_mean, "c_dev": c_dev, "scale_mean": scale_mean,
                  "scale_dev": scale_dev, "a_mean": a_mean_p, "a_dev": a_dev_p}
         if self.constraints is not None:
-            rows = np.atleast_2d(self.constraints.rows)  # (q, n)
-            n_rows = rows.shape[0]
-            p_mean = cp.Parameter(n_steps * n_rows)
-            p_dev = cp.Parameter(n_steps * n_rows * n_dev)
-            slack = cp.Variable(n_steps * n_rows, nonneg=True)
-            margin = cp.Parameter(n_steps * n_rows)  # b − ‖C‖ε_P (− C d with a disturbance)
-            k_mean_p = cp.Parameter((n_steps * n_rows, n_moves))
-            k_dev_p = cp.Parameter((n_steps * n_rows * n_dev, n_moves))
-            built.update(k_mean_p=k_mean_p, k_dev_p=k_dev_p, rows=rows)
-            if self.constraints.quantile_kind == "pce" and self.constraints.tightened:
-                # the pce back-off m = wᵀ(C d) with w piecewise constant in d (exactly linear
-                # for a row monotone in ξ): a linear constraint, w fixed per solve
-                # (_set_pce_linearisation)
-                lin_gain = cp.Parameter((n_steps * n_rows, n_moves))
-                lin_offset = cp.Parameter(n_steps * n_rows)
-                lhs = lin_gain @ theta + lin_offset
-                built.update(lin_gain=lin_gain, lin_offset=lin_offset)
-            else:
-                kappa = np.tile(self.constraints.quantile(), n_steps)
-                lhs = k_mean_p @ theta + p_mean
-                if np.any(kappa > 0):
-                    dev_expr = cp.reshape(k_dev_p @ theta + p_dev, (n_steps * n_rows, n_dev),
-                                          order="C")
-                    lhs = lhs + cp.multiply(kappa, cp.norm(dev_expr, 2, axis=1))
-            cons.append(lhs <= margin + slack)
-            objective = objective + self.slack_penalty * cp.sum(slack)
-            built.update(p_mean=p_mean, p_dev=p_dev, slack=slack, margin=margin)
+            objective = objective + self._cvxpy_chance_rows(built, cons, theta, n_steps, n_dev,
+                                                            n_moves)
         _set_gains(built, n_steps, mean_gain, dev_gain, a_mean, a_dev)
         built["problem"] = cp.Problem(cp.Minimize(objective), cons)
         return built
+
+    def _cvxpy_chance_rows(self, built: dict, cons: list, theta: object, n_steps: int,
+                           n_dev: int, n_moves: int) -> object:
+        """The tightened rows of the cvxpy problem (appended to ``cons``, their parameters to
+        ``built``); returns the slack penalty term of the objective."""
+        import cvxpy as cp
+
+        assert self.constraints is not None
+        rows = np.atleast_2d(self.constraints.rows)  # (q, n)
+        n_rows = rows.shape[0]
+        p_mean = cp.Parameter(n_steps * n_rows)
+        p_dev = cp.Parameter(n_steps * n_rows * n_dev)
+        slack = cp.Variable(n_steps * n_rows, nonneg=True)
+        margin = cp.Parameter(n_steps * n_rows)  # b − ‖C‖ε_P (− C d with a disturbance)
+        k_mean_p = cp.Parameter((n_steps * n_rows, n_moves))
+        k_dev_p = cp.Parameter((n_steps * n_rows * n_dev, n_moves))
+        built.update(k_mean_p=k_mean_p, k_dev_p=k_dev_p, rows=rows)
+        if self.constraints.quantile_kind == "pce" and self.constraints.tightened:
+            # the pce back-off m = wᵀ(C d) with w piecewise constant in d (exactly linear
+            # for a row monotone in ξ): a linear constraint, w fixed per solve
+            # (_set_pce_linearisation)
+            lin_gain = cp.Parameter((n_steps * n_rows, n_moves))
+            lin_offset = cp.Parameter(n_steps * n_rows)
+            lhs = lin_gain @ theta + lin_offset
+            built.update(lin_gain=lin_gain, lin_offset=lin_offset)
+        else:
+            kappa = np.tile(self.constraints.quantile(), n_steps)
+            lhs = k_mean_p @ theta + p_mean
+            if np.any(kappa > 0):
+                dev_expr = cp.reshape(k_dev_p @ theta + p_dev, (n_steps * n_rows, n_dev),
+                                      order="C")
+                lhs = lhs + cp.multiply(kappa, cp.norm(dev_expr, 2, axis=1))
+        cons.append(lhs <= margin + slack)
+        built.update(p_mean=p_mean, p_dev=p_dev, slack=slack, margin=margin)
+        return self.slack_penalty * cp.sum(slack)
 
     def solve(self, reference: np.ndarray, warm: np.ndarray | None = None) -> SolveResult:
         """One update: reference (N, n) at t_{k+1..k+N} (N ≥ horizon_now()); returns the plan.
@@ -247,6 +257,14 @@ class QPController(HorizonController):
             dense = built["dense"]
             dense.adopt_gain()  # equal up to rounding: the next updates take the fast path
             return dense.update(reference, warm, start, (mean0, dev0), route=route)
+        return self._cvxpy_update(built, reference, warm, start, n_steps, mean0, dev0, b)
+
+    def _cvxpy_update(self, built: dict, reference: np.ndarray, warm: np.ndarray | None,
+                      start: float, n_steps: int, mean0: np.ndarray, dev0: np.ndarray,
+                      b: np.ndarray) -> SolveResult:
+        """The cvxpy route of :meth:`solve`: the compiled problem's parameters set from the
+        offset's moments μ₀ (N, n), d₀ (N, n_dev, n) and ``reference`` (N, n), solved (the
+        ``pce`` rows re-linearised up to ``_PCE_PASSES`` times); B (N·m, K) the blocking."""
         c_mean = (built["scale_mean"] * (mean0 - reference)).reshape(-1)
         c_dev = (built["scale_dev"][:, None, :] * dev0).reshape(-1)
         theta_warm = warm_moves(warm, b.shape[1] // self.m, self.m, self.inputs).reshape(-1)
@@ -261,6 +279,25 @@ class QPController(HorizonController):
         theta = built["theta"]
         theta.value = theta_warm
         problem = built["problem"]
+        status = self._cvxpy_passes(built, theta_warm, n_steps)
+        if status in ("optimal", "optimal_inaccurate") and theta.value is not None:
+            v = moves_to_inputs(self.inputs.clip(theta.value.reshape(-1, self.m)),
+                                 self.blocking, n_steps, self.m)
+            status = "optimal"
+        else:
+            logger.warning("QP status %s: applying the shifted previous plan", status)
+            v = moves_to_inputs(warm_moves(warm, n_steps, self.m, self.inputs),
+                                 MoveBlocking(), n_steps, self.m)
+            status = "fallback"
+        cost, slack_max = evaluate_plan(self.predictor, self.cost, self.constraints, v, reference)
+        return SolveResult(v, cost, status, time.perf_counter() - start, slack_max,
+                           int(problem.solver_stats.num_iters or 0)
+                           if problem.solver_stats is not None else 0, 0, route="cvxpy")
+
+    def _cvxpy_passes(self, built: dict, theta_warm: np.ndarray, n_steps: int) -> str:
+        """Solve the compiled problem from θ_warm (K,), re-linearising the ``pce`` back-off at
+        the solution until its weights hold; returns the last cvxpy status."""
+        theta, problem = built["theta"], built["problem"]
         status = "error"
         passes = _PCE_PASSES if "lin_gain" in built else 1
         linearised_at = theta_warm
@@ -285,19 +322,7 @@ class QPController(HorizonController):
             if np.array_equal(_pce_weights(self.constraints, built, linearised_at, n_steps),
                               weights):
                 break  # the back-off's linear weights hold at the solution: exact
-        if status in ("optimal", "optimal_inaccurate") and theta.value is not None:
-            v = moves_to_inputs(self.inputs.clip(theta.value.reshape(-1, self.m)),
-                                 self.blocking, n_steps, self.m)
-            status = "optimal"
-        else:
-            logger.warning("QP status %s: applying the shifted previous plan", status)
-            v = moves_to_inputs(warm_moves(warm, n_steps, self.m, self.inputs),
-                                 MoveBlocking(), n_steps, self.m)
-            status = "fallback"
-        cost, slack_max = evaluate_plan(self.predictor, self.cost, self.constraints, v, reference)
-        return SolveResult(v, cost, status, time.perf_counter() - start, slack_max,
-                           int(problem.solver_stats.num_iters or 0)
-                           if problem.solver_stats is not None else 0, 0, route="cvxpy")
+        return status
 
 
 class DenseUpdate:
@@ -445,39 +470,56 @@ class DenseUpdate:
         return self.start
 
 
-def _dense_constrained_update(qp: QPController, reference: np.ndarray,
-                              warm: np.ndarray | None, start: float, n_steps: int
-                              ) -> SolveResult:
-    """The chance-constrained update of ``qp_solver: dense`` (see
-    :meth:`QPController._dense_constrained`)."""
-    reference = np.asarray(reference, dtype=np.float64)[:n_steps]
+def _affine_sqp_model(qp: QPController, reference: np.ndarray, n_steps: int
+                      ) -> tuple[AffineMomentsModel, np.ndarray]:
+    """(the SQP model of the update, B (N·m, K)): the affine moments and the QP of H = 2AᵀA,
+    kept while the map hands out the same read-only gains; ``reference`` (N, n)."""
     mean0, mean_gain, dev0, dev_gain, b = qp._affine_moments(n_steps)
     _, _, _, _, r_half = qp._condensed(n_steps, mean_gain, dev_gain, b)
-    constraints = qp.constraints
-    assert constraints is not None
+    assert qp.constraints is not None
     cached = qp._dense_sqp.get(n_steps)
     hold = cached is not None and cached[0] is mean_gain and cached[1] is dev_gain
     qp_obj = cached[2] if hold else None
     if qp_obj is None:
         qp_obj = ActiveSetQP(np.eye(b.shape[1]))  # replaced below by the model's H
     model = AffineMomentsModel(mean0, mean_gain, dev0, dev_gain, qp_obj, qp.cost, reference,
-                               r_half, constraints)
+                               r_half, qp.constraints)
     if not hold:
         model.qp = ActiveSetQP(model.hessian())
         if not mean_gain.flags.writeable and not dev_gain.flags.writeable:
             qp._dense_sqp[n_steps] = (mean_gain, dev_gain, model.qp)
+    return model, b
+
+
+def _moved_working_set(qp: QPController, now: int, n_rows: int, k: int, blocked: bool
+                       ) -> np.ndarray | None:
+    """The last dense constrained update's working set moved on to time index ``now``
+    (:func:`~pinnpce.smpc.control.sqp.shift_working_set`; p = ``n_rows``, K = ``k``) ->
+    (|W|,), or None without one."""
+    if qp._dense_ws is None or now < qp._dense_ws[0]:
+        return None
+    assert qp.constraints is not None
+    then, rows_then, k_then, ws = qp._dense_ws
+    return shift_working_set(ws, rows_then, k_then, n_rows, k,
+                             (now - then) * qp.constraints.n_rows,
+                             0 if blocked else (now - then) * qp.m)
+
+
+def _dense_constrained_update(qp: QPController, reference: np.ndarray,
+                              warm: np.ndarray | None, start: float, n_steps: int
+                              ) -> SolveResult:
+    """The chance-constrained update of ``qp_solver: dense`` (see
+    :meth:`QPController._dense_constrained`)."""
+    reference = np.asarray(reference, dtype=np.float64)[:n_steps]
+    model, b = _affine_sqp_model(qp, reference, n_steps)
+    constraints = qp.constraints
+    assert constraints is not None
     n_moves = b.shape[1] // qp.m
     theta0 = warm_moves(warm, n_moves, qp.m, qp.inputs).reshape(-1)
     lower = np.tile(np.atleast_1d(qp.inputs.lower), n_moves)
     upper = np.tile(np.atleast_1d(qp.inputs.upper), n_moves)
     n_rows, now = n_steps * constraints.n_rows, int(qp.predictor.map.time_index)
-    working_set = None
-    if qp._dense_ws is not None and now >= qp._dense_ws[0]:
-        then, rows_then, k_then, ws = qp._dense_ws
-        blocked = n_moves < n_steps
-        working_set = shift_working_set(ws, rows_then, k_then, n_rows, theta0.size,
-                                        (now - then) * constraints.n_rows,
-                                        0 if blocked else (now - then) * qp.m)
+    working_set = _moved_working_set(qp, now, n_rows, theta0.size, n_moves < n_steps)
     try:
         res = sqp_solve(model, theta0, lower, upper, penalty=qp.slack_penalty,
                         tol=_DENSE_SQP_TOL, max_iter=_DENSE_SQP_MAX_ITER,

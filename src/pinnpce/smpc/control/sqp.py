@@ -341,6 +341,21 @@ def _solve_subproblem(point: SQPPoint, lower: np.ndarray, upper: np.ndarray, pen
     return soft.x[:k], soft.multipliers, soft_res, True
 
 
+def _line_search(model: CallbackModel | JacobianModel, point: SQPPoint, d: np.ndarray,
+                 slope: float, mu: float, viol: float, lower: np.ndarray, upper: np.ndarray
+                 ) -> SQPPoint | None:
+    """The Armijo backtracking on φ = J + μ Σ max(g, 0) along d (K,) from ``point`` (the first
+    trial with φ ≤ φ(θ) + ARMIJO·α·slope, α = 1, ½, …), or None after MAX_HALVINGS."""
+    merit = point.value + mu * viol
+    alpha = 1.0
+    for _ in range(MAX_HALVINGS):
+        candidate = model.evaluate(np.clip(point.theta + alpha * d, lower, upper))
+        if candidate.value + mu * _violation(candidate.rows) <= merit + ARMIJO * alpha * slope:
+            return candidate
+        alpha *= 0.5
+    return None
+
+
 def sqp_solve(model: CallbackModel | JacobianModel, theta0: np.ndarray, lower: np.ndarray,
               upper: np.ndarray, *, penalty: float, tol: float, max_iter: int,
               working_set: np.ndarray | None = None, max_qp_iter: int | None = None
@@ -381,14 +396,7 @@ def sqp_solve(model: CallbackModel | JacobianModel, theta0: np.ndarray, lower: n
         if -slope <= tol * max(abs(point.value), 1.0):
             message, success = "converged", True
             break
-        merit = point.value + mu * viol
-        alpha, trial = 1.0, None
-        for _ in range(MAX_HALVINGS):
-            candidate = model.evaluate(np.clip(point.theta + alpha * d, lower, upper))
-            if candidate.value + mu * _violation(candidate.rows) <= merit + ARMIJO * alpha * slope:
-                trial = candidate
-                break
-            alpha *= 0.5
+        trial = _line_search(model, point, d, slope, mu, viol, lower, upper)
         if trial is None:
             message = "line search failed"  # no merit decrease along d (round-off or Maratos)
             break
