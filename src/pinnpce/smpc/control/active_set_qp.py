@@ -52,6 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from scipy.linalg import lapack
 
 __all__ = ["ActiveSetQP", "ActiveSetQPResult", "SLACK_CURVATURE", "soften", "solve_qp"]
 
@@ -176,19 +177,28 @@ class _DualSolver:
         self.index = np.concatenate([np.arange(p), p + up, p + k + down])
         self.position = np.full(p + 2 * k, -1, dtype=np.int64)
         self.position[self.index] = np.arange(self.index.size)
-        eye = np.eye(k)
-        self.c = np.vstack([a, eye[up], -eye[down]])                     # (n_c, K)
+        n_up, n_c = up.size, p + up.size + down.size
+        self.c = np.zeros((n_c, k))                                       # [A; I_up; −I_down]
+        self.c[:p] = a
+        self.c[p + n_up:] = -0.0
+        self.c[p + np.arange(n_up), up] = 1.0
+        self.c[p + n_up + np.arange(down.size), down] = -1.0
         self.d = np.concatenate([b, hi[up], -lo[down]])                  # (n_c,)
         # U = H⁻¹Cᵀ (K, n_c) and c_jᵀH⁻¹c_j: the bounds' columns are ±columns of H⁻¹, the
         # rows' are formed when a row is first looked at (:meth:`_column`; few ever are)
-        self.u = np.empty((k, self.c.shape[0]))
-        self.u[:, p:] = np.hstack([qp.inverse[:, up], -qp.inverse[:, down]])
-        self.self_dot = np.empty(self.c.shape[0])
-        self.self_dot[p:] = np.concatenate([np.diag(qp.inverse)[up], np.diag(qp.inverse)[down]])
-        self._formed = np.zeros(self.c.shape[0], dtype=bool)
+        inverse = qp.inverse
+        self.u = np.empty((k, n_c))
+        self.u[:, p:p + n_up] = inverse[:, up]
+        self.u[:, p + n_up:] = -inverse[:, down]
+        self.self_dot = np.empty(n_c)
+        diagonal = np.diag(inverse)
+        self.self_dot[p:p + n_up] = diagonal[up]
+        self.self_dot[p + n_up:] = diagonal[down]
+        self._formed = np.zeros(n_c, dtype=bool)
         self._formed[p:] = True
-        self._inverse = qp.inverse
-        self.norm = np.linalg.norm(self.c, axis=1)
+        self._inverse = inverse
+        self.norm = np.ones(n_c)  # ‖±e_i‖ = 1
+        self.norm[:p] = np.linalg.norm(a, axis=1)
         self.x = -(qp.inverse @ g)
         self.x_free = self.x.copy()  # the unconstrained minimiser −H⁻¹g
         self.scale = 1.0 + float(np.max(np.abs(np.where(np.isfinite(self.d), self.d, 0.0)),
@@ -227,11 +237,11 @@ class _DualSolver:
             return True
         self.uw = self._columns(w)
         s = self.c[w] @ self.uw
-        try:
-            factor = scipy.linalg.cho_factor(0.5 * (s + s.T), lower=True, check_finite=False)
-        except np.linalg.LinAlgError:
-            return False
-        inv = scipy.linalg.cho_solve(factor, np.eye(len(w)), check_finite=False)
+        # LAPACK's potrf/potrs directly: what cho_factor/cho_solve call, without their checks
+        factor, info = lapack.dpotrf(0.5 * (s + s.T), lower=1, clean=0)
+        if info != 0:
+            return False  # S not positive definite
+        inv, _ = lapack.dpotrs(factor, np.eye(len(w)), lower=1)
         self.s_inv = 0.5 * (inv + inv.T)
         return True
 
