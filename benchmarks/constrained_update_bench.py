@@ -5,12 +5,15 @@ Usage::
 
     OMP_NUM_THREADS=1 taskset -c 0 python benchmarks/constrained_update_bench.py \\
         [--targets burgers kdv allen_cahn burgers_f16 ns] [--config config/config.yaml] \\
-        [--slsqp-updates 3] [--repeats 2]
+        [--slsqp-updates 3] [--repeats 2] [--loop closed|measured]
 
 The loop timed: ``controller.solve`` (one constrained update: the tightened chance rows
 of eq. smpc_chance_tightened with ε_P = 0, the config's δ and back-off) at every update
 of ``run_closed_loop`` with one true-ξ plant (ξ = 0.3), warm-started from the shifted
-previous plan as the stage runs it; the load: the paper config's horizon, update_every
+previous plan; with ``--loop measured`` at every update of the loop the ``smpc`` stage runs
+for each plant of its constrained batches (``run_plant_loop``: measured state, learning as
+configured, so with learning a map and moments at the posterior nodes per update, the
+per-update set-up the verification loop does not have; σ_m = 0; no loop cost); the load: the paper config's horizon, update_every
 and actuators, on the PINN-PCE-shaped fields of the exact node solutions on the config's
 grid (``smpc_bench.exact_fields``, no trained artifact needed). Targets (issue text):
 Burgers and KdV with the uniform input (shift map) <= 5 ms at horizon 100 and 20,
