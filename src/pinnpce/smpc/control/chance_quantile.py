@@ -367,6 +367,10 @@ def pce_quantile(row_dev: np.ndarray, delta: object, rule: QuantileRule
     gradient = np.empty_like(flat)
     direction = _monotone_direction(flat @ rule.bernstein)
     mono = direction != 0
+    if mono.all():  # every row certified monotone (the usual case): no row selection
+        psi_star = _basis_at_levels(rule, np.where(direction > 0, 1.0 - risk, risk))
+        return (np.einsum("ra,ra->r", flat, psi_star).reshape(d.shape[:-1]),
+                psi_star.reshape(d.shape).copy())
     if np.any(mono):
         p_star = np.where(direction[mono] > 0, 1.0 - risk[mono], risk[mono])
         psi_star = _basis_at_levels(rule, p_star)  # a row's p* is 1 − δ or δ
