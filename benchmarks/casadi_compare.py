@@ -199,8 +199,8 @@ def main() -> None:
             print(f"    CasADi {casadi.__version__} + qpOASES hotstarted, solver call: median "
                   f"{ms(rec['theirs_wall']):.4f} ms wall, {ms(rec['theirs_cpu']):.4f} ms CPU, "
                   f"iterations median {np.median(rec['iters']):g} (first {rec['iters'][0]}), "
-                  f"plans agree to {max(rec['gap']):.1e}; ratio qpOASES/pinnpce (wall) "
-                  f"{np.median(rec['theirs_wall']) / np.median(rec['ours_wall']):.2f}; "
+                  f"plans agree to {max(rec['gap']):.1e}; ratio qpOASES/pinnpce (CPU) "
+                  f"{np.median(rec['theirs_cpu']) / np.median(rec['ours_cpu']):.2f}; "
                   f"load {load()}", flush=True)
             if rep == 0:
                 cold, hinted = honours_warm_start(casadi, rec["qps"])
