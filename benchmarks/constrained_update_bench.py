@@ -14,8 +14,9 @@ previous plan; with ``--loop measured`` at every update of the loop the ``smpc``
 for each plant of its constrained batches (``run_plant_loop``: measured state, learning as
 configured, so with learning a map and moments at the posterior nodes per update, the
 per-update set-up the verification loop does not have; σ_m = 0; no loop cost); the load:
-the paper config's horizon, update_every and actuators, on the PINN-PCE-shaped fields of the exact node solutions on the config's
-grid (``smpc_bench.exact_fields``, no trained artifact needed). Targets (issue text):
+the paper config's horizon, update_every and actuators, on the PINN-PCE-shaped fields of
+the exact node solutions on the config's grid (``smpc_bench.exact_fields``, no trained
+artifact needed). Targets (issue text):
 Burgers and KdV with the uniform input (shift map) <= 5 ms at horizon 100 and 20,
 Allen-Cahn (discretized map, 5 Fourier actuators, horizon 25) <= 100 ms, Burgers with
 16 Fourier actuators <= 60 ms. Each figure is the median over the loop's updates of
