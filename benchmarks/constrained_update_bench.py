@@ -5,7 +5,7 @@ Usage::
 
     OMP_NUM_THREADS=1 taskset -c 0 python benchmarks/constrained_update_bench.py \\
         [--targets burgers kdv allen_cahn burgers_f16 ns] [--config config/config.yaml] \\
-        [--slsqp-updates 3] [--repeats 2] [--loop closed|measured]
+        [--slsqp-updates 3] [--repeats 2] [--loop measured|closed]
 
 The loop timed: ``controller.solve`` (one constrained update: the tightened chance rows
 of eq. smpc_chance_tightened with ε_P = 0, the config's δ and back-off) at every update
@@ -131,9 +131,10 @@ def main() -> None:
     parser.add_argument("--new-only", action="store_true", help="time only the new update")
     parser.add_argument("--max-updates", type=int, default=None,
                         help="stop every loop after this many updates")
-    parser.add_argument("--loop", choices=("closed", "measured"), default="closed",
-                        help="closed: run_closed_loop (the verification loop); measured: the "
-                        "stage's default measured loop (learning as configured)")
+    parser.add_argument("--loop", choices=("closed", "measured"), default="measured",
+                        help="measured (default): the loop the smpc stage runs (learning as "
+                        "configured); closed: run_closed_loop (the verification loop, with "
+                        "the whole-run loop cost)")
     args = parser.parse_args()
     config = load_config(args.config, known_cases=list(CASES))
     for target in args.targets:

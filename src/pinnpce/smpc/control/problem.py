@@ -1,5 +1,8 @@
 """The SMPC problem: cost eq. smpc_cost, inputs eq. smpc_input, eq. smpc_chance_tightened.
 
+The cost's one definition (value, gradient, Gauss–Newton pieces) is
+:class:`pinnpce.smpc.tracking_cost.TrackingCost`, re-exported here.
+
 Cost over a horizon of N steps from t_k (inputs v_0..v_{N−1}, predicted
 moments at t_{k+1}..t_{k+N}):
 
