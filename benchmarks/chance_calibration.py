@@ -13,8 +13,8 @@ about; ``nominal``: the untightened C μ ≤ b, whose rate says whether the cons
 run, the empirical violation rate (worst step: the largest share of plants violating at one
 time step, the stage's ``violation_rate``), its Clopper–Pearson 95 % interval over the
 plants, rate/δ, the tracking error of the plants
-(:func:`pinnpce.smpc.experiments.measured_metrics.sample_tracking_error`), the back-off split
-(quantile / ε_P / estimate noise, :func:`pinnpce.smpc.experiments.measured_metrics.backoff_shares`)
+(:func:`pinnpce.smpc.experiments.metrics.sample_tracking_error`), the back-off split
+(quantile / ε_P / estimate noise, :func:`pinnpce.smpc.experiments.metrics.backoff_shares`)
 and the median update time.
 
 Reads ``<results>/<case>/pce/fields.h5`` and ``reference.h5`` (no training); e.g.::
@@ -40,14 +40,12 @@ from pinnpce.config import load_config, stage_params
 from pinnpce.pdes import CASES
 from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.conformal_margin import ConformalMargin, tightening_at
-from pinnpce.smpc.experiments.measured_experiment import (
-    MeasuredExperiment,
-    measurement_model,
-    run_measured_batch,
-)
-from pinnpce.smpc.experiments.measured_metrics import backoff_shares, sample_tracking_error
+from pinnpce.smpc.experiments.experiment import Experiment, run_batch
+from pinnpce.smpc.experiments.feedback import measurement_model
 from pinnpce.smpc.experiments.metrics import (
+    backoff_shares,
     binomial_interval,
+    sample_tracking_error,
     violation_rates,
     worst_step_violations,
 )
@@ -103,15 +101,15 @@ def run_case(name: str, config: dict, results: Path, quantiles: list[str], epsil
                 model = measurement_model(case, art.datasets, settings, setup,
                                           model_error_std=sigma_m)
                 start = time.perf_counter()
-                batch = run_measured_batch(case, setup, model, nu_true, ids, seed, art.datasets)
+                batch = run_batch(case, setup, model, nu_true, ids, seed, art.datasets)
                 wall = time.perf_counter() - start
                 con = setup.constraints
                 samples = batch.states()[1:]                              # (K, B, n)
                 rate = violation_rates(con.rows, con.bounds, samples)["max_step"]
                 count = worst_step_violations(con.rows, con.bounds, samples)
                 low, high = binomial_interval(count, samples.shape[1])
-                view = MeasuredExperiment(case, setup, np.zeros(0), xi_true, model, batch,
-                                          batch.states())
+                view = Experiment(case, setup, np.zeros(0), xi_true, batch, batch.states(),
+                                  measurement=model)
                 label = f"conformal:{conformal_score}" if eps_name == "conformal" else eps_name
                 row = {"case": name, "quantile": quantile, "epsilon_p": label,
                        "delta": float(delta), "delta_xi": float(con.delta_rows.max()),

@@ -9,7 +9,7 @@ Usage::
 
 The loop timed: ``controller.solve`` (one constrained update: the tightened chance rows
 of eq. smpc_chance_tightened with ε_P = 0, the config's δ and back-off) at every update
-of ``run_closed_loop`` with one true-ξ plant (ξ = 0.3), warm-started from the shifted
+of ``run_loop`` with one true-ξ plant (ξ = 0.3), warm-started from the shifted
 previous plan as the stage runs it; the load: the paper config's horizon, update_every
 and actuators, on the PINN-PCE-shaped fields of the exact node solutions on the config's
 grid (``smpc_bench.exact_fields``, no trained artifact needed). Targets (issue text):
@@ -35,7 +35,8 @@ from pinnpce.config import fill_section, load_config, merge_configs, stage_param
 from pinnpce.pdes import CASES, get_case
 from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.settings import ActuatorSettings, SMPCSettings
-from pinnpce.smpc.loops.closed_loop import closed_loop_cost, run_closed_loop
+from pinnpce.smpc.loops.loop import LoopProblem, run_loop
+from pinnpce.smpc.loops.open_loop import closed_loop_cost
 
 #: target -> (case, actuators or None, the old and new (settings key, value), target ms)
 TARGETS = {
@@ -79,8 +80,9 @@ def time_loop(case, datasets, smpc: dict, actuators, max_updates: int | None) ->
     cost = float("nan")
     load_before = load()
     try:
-        loop = run_closed_loop(ctrl, setup.make_plant(np.array([0.3])), setup.reference,
-                               setup.n_steps, setup.update_every)
+        problem = LoopProblem(ctrl, ctrl.predictor, ctrl.constraints, setup.reference,
+                              setup.n_steps, setup.update_every)
+        loop = run_loop(problem, setup.make_plant(np.array([0.3])))
         cost = closed_loop_cost(setup.predictor, ctrl.cost, loop.inputs, setup.reference)
     except _Cut:
         pass

@@ -1,7 +1,7 @@
 """The measured-state experiment of one case without its chance-constrained loops.
 
-Runs what the ``smpc`` stage runs first (:func:`pinnpce.smpc.experiments.measured_experiment.
-run_measured_experiment` with ``constrained=False``: the uncontrolled plants, the main
+Runs what the ``smpc`` stage runs first (:func:`pinnpce.smpc.experiments.experiment.
+run_experiment` with ``constrained=False``: the uncontrolled plants, the main
 measured loop with online learning of ξ, the same loops without learning, the best open-loop
 bound) from ``<results>/<case>/pce/fields.h5`` and ``reference.h5`` (σ_m measured as the
 stage measures it), optionally with fewer true plants than ``smpc.n_true`` (the tracking
@@ -24,9 +24,9 @@ from paper_run_args import stage_rerun_parser
 from pinnpce.config import artifact_paths, load_config, stage_params
 from pinnpce.io import write_artifact, write_json
 from pinnpce.pdes import CASES
-from pinnpce.smpc.experiments.measured_artifact import measured_datasets
-from pinnpce.smpc.experiments.measured_experiment import run_measured_experiment
-from pinnpce.smpc.experiments.measured_metrics import measured_metrics
+from pinnpce.smpc.experiments.closed_loop_artifact import closed_loop_datasets
+from pinnpce.smpc.experiments.experiment import run_experiment
+from pinnpce.smpc.experiments.metrics import experiment_metrics
 from pinnpce.stages.smpc import read_case_fields, resolve_model_error, smpc_settings
 
 
@@ -46,11 +46,11 @@ def main() -> None:
     seed = int(params["seed"])
     sigma_m = resolve_model_error(smpc, inputs, case, art)
     start = time.perf_counter()
-    exp = run_measured_experiment(case, art.datasets, smpc, seed=seed, model_error_std=sigma_m,
-                                  constrained=False)
-    metrics = measured_metrics(exp)
+    exp = run_experiment(case, art.datasets, smpc, seed=seed, model_error_std=sigma_m,
+                         constrained=False, feedback="measured")
+    metrics = experiment_metrics(exp)
     metrics[f"{args.case}.smpc.wall_seconds"] = time.perf_counter() - start
-    datasets, attrs = measured_datasets(exp)
+    datasets, attrs = closed_loop_datasets(exp)
     args.out.mkdir(parents=True, exist_ok=True)
     write_artifact(args.out / "closed_loop.h5", "closed_loop", datasets, attrs=attrs,
                    provenance={"config": params, "seed": seed, "n_true": smpc.n_true})

@@ -55,14 +55,11 @@ from pinnpce.pdes.base import ClosedForm
 from pinnpce.pdes.base import exact_fields as pdes_exact_fields
 from pinnpce.smpc.experiments.baseline import run_baseline
 from pinnpce.smpc.experiments.builders import build_setup
-from pinnpce.smpc.experiments.experiment import (
-    closed_loop_metrics,
-    delta_sweep_arrays,
-    measured_epsilon,
-    run_experiment,
-)
+from pinnpce.smpc.experiments.experiment import run_experiment
+from pinnpce.smpc.experiments.metrics import delta_sweep_table, experiment_metrics
+from pinnpce.smpc.experiments.model_error import measured_epsilon
 from pinnpce.smpc.experiments.settings import ActuatorSettings, BaselineSettings, SMPCSettings
-from pinnpce.smpc.loops.closed_loop import closed_loop_cost
+from pinnpce.smpc.loops.open_loop import closed_loop_cost
 from pinnpce.solvers.spectral1d import SpectralSolver1D
 from pinnpce.stages.smpc import resolve_epsilon
 
@@ -186,8 +183,8 @@ def main() -> None:
             continue
         start = time.perf_counter()
         exp = run_experiment(case, datasets, smpc, seed=int(params["seed"]),
-                             epsilon_p=epsilon_p)
-        metrics = closed_loop_metrics(exp)
+                             epsilon_p=epsilon_p, feedback="none")
+        metrics = experiment_metrics(exp)
         print(f"\n== {name} ({source}; smpc experiment {time.perf_counter() - start:.1f} s)")
         for key, note in TARGETS.get(name, []) + COMMON:
             value = metrics.get(f"{name}.smpc.{key}")
@@ -196,7 +193,7 @@ def main() -> None:
         if "delta" in (k.split(".")[-1] for k in metrics):
             print(f"  {'delta':32s} {metrics[name + '.smpc.delta']:12.5g}")
         if exp.delta_sweep:
-            sweep = delta_sweep_arrays(exp)
+            sweep = delta_sweep_table(exp)
             print(f"  delta sweep ({exp.n_true} true draws): delta -> violation rate "
                   "tightened / untightened")
             for d, r, ru in zip(sweep["deltas"], sweep["violation_rate"],
@@ -258,8 +255,8 @@ def compare_actuators(name: str, case, datasets: dict, params: dict,  # noqa: AN
             smpc = SMPCSettings.from_section(fill_section("smpc", section), f"{name}.smpc")
             start = time.perf_counter()
             with _cpu_timed_updates() as cpu:
-                m = closed_loop_metrics(run_experiment(
-                    case, datasets, smpc, seed=int(params["seed"]),
+                m = experiment_metrics(run_experiment(
+                    case, datasets, smpc, seed=int(params["seed"]), feedback="none",
                     actuators=ActuatorSettings(kind, int(count or 1), None)))
             cpu_ms = 1e3 * np.median(cpu[:int(m[f"{name}.smpc.n_updates"])])
             g = {k.split(".")[-1]: v for k, v in m.items()}

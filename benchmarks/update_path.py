@@ -3,7 +3,7 @@
 Loads the case's sections of a config the way the ``smpc`` stage does
 (``stage_params`` -> :func:`pinnpce.stages.smpc.smpc_settings`), builds PINN-PCE-shaped fields
 from the exact node solutions (:func:`smpc_bench.exact_fields`), runs the default
-measured-state experiment (``run_measured_experiment``, one true plant, no constrained
+measured-state experiment (``run_experiment``, one true plant, no constrained
 loops) and records, with
 :func:`sys.setprofile`, every ``src/pinnpce`` file in which a Python function is called:
 
@@ -32,7 +32,7 @@ from pinnpce.config import load_config, merge_configs, stage_params
 from pinnpce.pdes import CASES, get_case
 from pinnpce.smpc.control.gradient_controller import GradientController
 from pinnpce.smpc.control.qp_controller import QPController
-from pinnpce.smpc.experiments.measured_experiment import run_measured_experiment
+from pinnpce.smpc.experiments.experiment import run_experiment
 from pinnpce.stages.smpc import smpc_settings
 
 SRC = Path(pinnpce.__file__).resolve().parent
@@ -85,9 +85,9 @@ def trace_update(case_name: str, config_path: Path) -> list[list[str]]:
     sys.setprofile(trace)
     try:
         settings = smpc_settings(case_name, params)
-        run_measured_experiment(get_case(case_name, **params["pde"]), datasets, settings, seed=0,
-                                epsilon_p=0.0, model_error_std=0.0, constrained=False,
-                                compare_no_learning=False)
+        run_experiment(get_case(case_name, **params["pde"]), datasets, settings, seed=0,
+                       epsilon_p=0.0, model_error_std=0.0, constrained=False,
+                       compare_no_learning=False, feedback="measured")
     except _SecondSolveDone:
         pass
     finally:

@@ -15,11 +15,9 @@ from paper_sections import paper_params, paper_smpc
 from pinnpce.io import read_artifact, write_artifact
 from pinnpce.pdes import get_case
 from pinnpce.smpc.control.problem import ChanceConstraints, measured_output_error
-from pinnpce.smpc.experiments.experiment import (
-    closed_loop_metrics,
-    measured_epsilon,
-    run_experiment,
-)
+from pinnpce.smpc.experiments.experiment import run_experiment
+from pinnpce.smpc.experiments.metrics import experiment_metrics
+from pinnpce.smpc.experiments.model_error import measured_epsilon
 from pinnpce.stages import smpc as smpc_stage
 
 BIAS = 0.01  # amplitude offset of the biased NS "PINN" (the node spread of A(5) is ~0.01)
@@ -156,9 +154,9 @@ def test_no_eps0_loop_without_error_bound(ns_fields: dict) -> None:
     np.testing.assert_array_equal(got["epsilon_p"], [0.0])
     exp = run_experiment(case, ns_fields, paper_smpc("ns", {"n_true": 8, "open_loop": False,
                                            "chance": {"delta_sweep": []}}),
-                         seed=0, epsilon_p=got["epsilon_p"])
+                         feedback="none", seed=0, epsilon_p=got["epsilon_p"])
     assert set(exp.constrained) == {"tightened", "untightened"}
-    assert closed_loop_metrics(exp)["ns.smpc.epsilon_p"] == 0.0
+    assert experiment_metrics(exp)["ns.smpc.epsilon_p"] == 0.0
 
 
 def test_reference_on_a_finer_time_grid_is_sampled_exactly(ns_fields: dict, tmp_path) -> None:

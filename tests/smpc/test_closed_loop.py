@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,20 +13,18 @@ from pinnpce.io import read_artifact, write_artifact
 from pinnpce.pdes import get_case
 from pinnpce.smpc.control.gradient_controller import GradientController
 from pinnpce.smpc.experiments.builders import build_setup
-from pinnpce.smpc.experiments.experiment import closed_loop_metrics, run_experiment
-from pinnpce.smpc.loops.closed_loop import (
-    best_open_loop,
-    closed_loop_cost,
-    run_closed_loop,
-    softened_count,
-)
+from pinnpce.smpc.experiments.experiment import run_experiment
+from pinnpce.smpc.experiments.metrics import experiment_metrics
+from pinnpce.smpc.loops.loop import run_loop
+from pinnpce.smpc.loops.open_loop import best_open_loop, closed_loop_cost
 from pinnpce.stages import smpc as smpc_stage
 
 
 @pytest.fixture(scope="module")
 def ns_metrics(ns_fields: dict) -> dict:
-    exp = run_experiment(get_case("ns"), ns_fields, paper_smpc("ns", {"n_true": 64}), seed=0)
-    return closed_loop_metrics(exp)
+    exp = run_experiment(get_case("ns"), ns_fields, paper_smpc("ns", {"n_true": 64}),
+                         feedback="none", seed=0)
+    return experiment_metrics(exp)
 
 
 def test_ns_closed_loop_reproduces_paper_verification(ns_metrics: dict) -> None:
@@ -97,9 +96,8 @@ def test_closed_loop_cost_near_open_loop_optimum(name: str, nx: int, limit: floa
     case = get_case(name)
     setup = build_setup(case, fields, paper_smpc(name))
     plant = setup.make_plant(case.parameter.from_standard(fields["nodes"][:, 0]))
-    result = run_closed_loop(setup.controller, plant, setup.reference, setup.n_steps,
-                             setup.update_every)
-    assert result.plant_states.shape == (setup.n_steps + 1, 5, nx)
+    result = run_loop(setup.loop_problem(), plant)
+    assert result.states.shape == (setup.n_steps + 1, 5, nx)
     j_cl = closed_loop_cost(setup.predictor, setup.controller.cost, result.inputs,
                             setup.reference)
     best = best_open_loop(setup.controller, setup.reference, setup.n_steps, warm=result.inputs)
@@ -176,12 +174,12 @@ def test_infeasible_constraint_is_softened_not_fatal(ns_fields: dict) -> None:
     setup = build_setup(get_case("ns"), ns_fields, paper_smpc("ns", {"chance": {"lower": 1.5}}),
                         with_constraints=True)
     plant = setup.make_plant(np.array([0.01]))
-    result = run_closed_loop(setup.controller, plant, setup.reference, 5, 1)
+    result = run_loop(replace(setup.loop_problem(), n_steps=5, update_every=1), plant)
     assert result.slack.min() > 0.1
     assert np.all(result.inputs == pytest.approx(0.1))  # pushes A up as far as it can
     # the dense route's soft QP (the exact-penalty minimiser), reported and counted
     assert all(s == "softened" for s in result.statuses)
-    assert softened_count(result) == len(result.statuses) == 5
+    assert result.n_softened() == len(result.statuses) == 5
 
 
 def test_forward_euler_option_runs_and_differs(kdv_fields: dict) -> None:
@@ -199,13 +197,14 @@ def test_failing_solver_falls_back_and_is_counted(ns_fields: dict, caplog) -> No
     each constrained update fails, is logged, falls back."""
     exp = run_experiment(get_case("ns"), ns_fields,
                          paper_smpc("ns", {"qp_solver": "OSQP", "n_true": 4, "open_loop": False,
-                                           "chance": {"quantile": "gaussian"}}), seed=0)
-    m = closed_loop_metrics(exp)
+                                           "chance": {"quantile": "gaussian"}}),
+                         feedback="none", seed=0)
+    m = experiment_metrics(exp)
     assert m["ns.smpc.n_fallback_controlled"] == 0  # no cone rows: OSQP solves it
     assert m["ns.smpc.n_fallback_tightened"] == m["ns.smpc.n_updates"]
     assert m["ns.smpc.n_fallback"] >= m["ns.smpc.n_updates"]
     assert "QP solve failed (OSQP)" in caplog.text
-    assert exp.constrained["tightened"].plant_states.shape[0] == 51  # the loop went on
+    assert exp.constrained["tightened"].states().shape[0] == 51  # the loop went on
 
 
 def test_dense_qp_equals_clarabel(ns_fields: dict) -> None:

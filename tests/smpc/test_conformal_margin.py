@@ -23,8 +23,8 @@ from pinnpce.smpc.experiments.conformal_margin import (
     split_risk,
     tightening_at,
 )
-from pinnpce.smpc.experiments.measured_experiment import run_measured_experiment
-from pinnpce.smpc.experiments.measured_metrics import measured_metrics
+from pinnpce.smpc.experiments.experiment import run_experiment
+from pinnpce.smpc.experiments.metrics import experiment_metrics
 from pinnpce.stages import smpc as smpc_stage
 
 
@@ -173,7 +173,7 @@ def test_measured_loops_use_the_split_and_the_window(ns_fields: dict) -> None:
                                             "epsilon_p": "conformal", "calibration_draws": 60,
                                             "model_risk_fraction": 0.5}})
     margin = calibration_scores(case, biased, settings, seed=1)
-    exp = run_measured_experiment(case, biased, settings, seed=1, epsilon_p=margin,
+    exp = run_experiment(case, biased, settings, seed=1, epsilon_p=margin,
                                   model_error_std=0.0)
     tight = exp.constrained["tightened"]
     assert tight.constraints.delta_rows[0] == pytest.approx(0.1)         # δ_ξ
@@ -187,7 +187,7 @@ def test_measured_loops_use_the_split_and_the_window(ns_fields: dict) -> None:
         np.testing.assert_allclose(used[:, u], np.broadcast_to(window, used[:, u].shape),
                                    rtol=1e-12)
     assert exp.constrained["tightened_eps0"].constraints.delta_rows[0] == pytest.approx(0.2)
-    metrics = measured_metrics(exp)
+    metrics = experiment_metrics(exp)
     assert metrics["ns.smpc.delta_xi_d0p2"] == pytest.approx(0.1)
     assert metrics["ns.smpc.epsilon_p_d0p2"] == pytest.approx(float(margin.epsilon(0.2).max()))
     shares = [metrics[f"ns.smpc.{k}_d0p2"] for k in ("epsilon_share", "quantile_share",

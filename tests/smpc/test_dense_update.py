@@ -16,7 +16,8 @@ from pinnpce.pdes import get_case
 from pinnpce.smpc.control.controller import evaluate_plan
 from pinnpce.smpc.control.qp_controller import DenseUpdate
 from pinnpce.smpc.experiments.builders import build_setup
-from pinnpce.smpc.experiments.measured_experiment import measurement_model, run_measured_batch
+from pinnpce.smpc.experiments.experiment import run_batch
+from pinnpce.smpc.experiments.feedback import measurement_model
 
 
 def _loop(ctrl, setup, updates: int) -> list:  # noqa: ANN001
@@ -183,7 +184,7 @@ def test_the_measured_loop_takes_the_dense_route_and_matches_cvxpy(ns_fields: di
         model = measurement_model(case, ns_fields, settings, setup, model_error_std=0.0,
                                   learning=False)
         nu = case.parameter.from_standard(np.array([0.3]))
-        loop = run_measured_batch(case, setup, model, nu, np.array([0]), 2, ns_fields).loops[0]
+        loop = run_batch(case, setup, model, nu, np.array([0]), 2, ns_fields).loops[0]
         plans[solver] = loop.inputs
         if solver == "dense":
             assert loop.routes[0] in ("dense_rebuilt", "dense")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -11,7 +13,8 @@ from pinnpce.pdes import get_case
 from pinnpce.smpc.control.gauss_newton import LinearPartHessian, TrackingResiduals
 from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.settings import ActuatorSettings
-from pinnpce.smpc.loops.closed_loop import closed_loop_cost, run_closed_loop
+from pinnpce.smpc.loops.loop import run_loop
+from pinnpce.smpc.loops.open_loop import closed_loop_cost
 
 
 def _setup(fields: dict, name: str, actuators: dict | None = None,
@@ -153,8 +156,8 @@ def test_gauss_newton_closed_loop_matches_lbfgsb(kdv_fields: dict) -> None:
     costs = {}
     for optimizer in ("lbfgsb", "gauss_newton"):
         setup = _setup(kdv_fields, "kdv", optimizer=optimizer, n_steps=20, update_every=4)
-        result = run_closed_loop(setup.controller, setup.make_plant(np.array([1.0])),
-                                 setup.reference, 20, 4)
+        result = run_loop(replace(setup.loop_problem(), n_steps=20, update_every=4),
+                          setup.make_plant(np.array([1.0])))
         costs[optimizer] = closed_loop_cost(setup.predictor, setup.controller.cost,
                                             result.inputs, setup.reference)
         assert "fallback" not in result.statuses
@@ -200,8 +203,8 @@ def test_receding_horizon_reuse_is_exact(kdv_fields: dict, monkeypatch: pytest.M
             return lin
 
         setup.predictor.map.linearize = counting
-        result = run_closed_loop(setup.controller, setup.make_plant(np.array([1.0])),
-                                 setup.reference, 16, 4)
+        result = run_loop(replace(setup.loop_problem(), n_steps=16, update_every=4),
+                          setup.make_plant(np.array([1.0])))
         return result.inputs, reused
 
     inputs, reused = closed_loop()

@@ -8,17 +8,13 @@ from paper_sections import paper_smpc
 
 from pinnpce.pdes import get_case
 from pinnpce.smpc.estimation.measurement import TaylorGreenSensors
-from pinnpce.smpc.experiments import measured_experiment as measured_module
+from pinnpce.smpc.experiments import feedback as feedback_module
 from pinnpce.smpc.experiments.builders import build_setup
-from pinnpce.smpc.experiments.measured_artifact import measured_datasets
-from pinnpce.smpc.experiments.measured_experiment import (
-    measurement_model,
-    run_measured_batch,
-    run_measured_experiment,
-)
-from pinnpce.smpc.experiments.measured_metrics import measured_metrics
+from pinnpce.smpc.experiments.closed_loop_artifact import closed_loop_datasets
+from pinnpce.smpc.experiments.experiment import run_batch, run_experiment
+from pinnpce.smpc.experiments.feedback import measurement_model
+from pinnpce.smpc.experiments.metrics import experiment_metrics
 from pinnpce.smpc.experiments.settings import ActuatorSettings
-from pinnpce.smpc.loops.closed_loop import run_closed_loop
 
 NS_SMALL = {"n_true": 4, "n_steps": 30, "open_loop": False,
             "chance": {"delta_sweep": [0.05, 0.2]}}
@@ -26,9 +22,9 @@ NS_SMALL = {"n_true": 4, "n_steps": 30, "open_loop": False,
 
 @pytest.fixture(scope="module")
 def ns_measured(ns_fields: dict):
-    exp = run_measured_experiment(get_case("ns"), ns_fields, paper_smpc("ns", NS_SMALL), seed=3,
+    exp = run_experiment(get_case("ns"), ns_fields, paper_smpc("ns", NS_SMALL), seed=3,
                                   epsilon_p=2e-3, model_error_std=0.0)
-    return exp, measured_metrics(exp), *measured_datasets(exp)
+    return exp, experiment_metrics(exp), *closed_loop_datasets(exp)
 
 
 def test_measured_feedback_corrects_a_biased_surrogate(ns_fields: dict) -> None:
@@ -40,15 +36,14 @@ def test_measured_feedback_corrects_a_biased_surrogate(ns_fields: dict) -> None:
     settings = paper_smpc("ns", {"chance": {"enabled": False}})
     setup = build_setup(case, biased, settings)
     nu = np.array([0.0105])
-    paper_loop = run_closed_loop(setup.controller, setup.make_plant(nu), setup.reference,
-                                 setup.n_steps, 1)
+    paper_loop = run_batch(case, setup, None, nu, np.array([0]), 0, biased).loops[0]
     ref = setup.reference(np.arange(setup.n_steps + 1))[:, 0]
-    err_paper = np.sqrt(np.mean((paper_loop.plant_states[:, 0, 0] - ref) ** 2))
+    err_paper = np.sqrt(np.mean((paper_loop.states[:, 0, 0] - ref) ** 2))
     for learning in (False, True):
         model = measurement_model(case, biased, settings, setup, model_error_std=0.02,
                                   learning=learning)
-        run = run_measured_batch(case, setup, model, nu, np.array([0]), 0, biased)
-        err = np.sqrt(np.mean((run.loops[0].states[:, 0] - ref) ** 2))
+        run = run_batch(case, setup, model, nu, np.array([0]), 0, biased)
+        err = np.sqrt(np.mean((run.loops[0].states[:, 0, 0] - ref) ** 2))
         assert err_paper > 5e-3
         assert err < 0.2 * err_paper, (learning, err, err_paper)
 
@@ -98,9 +93,9 @@ def test_plant_noise_is_seeded_per_plant(ns_fields: dict) -> None:
     setup = build_setup(case, ns_fields, settings)
     model = measurement_model(case, ns_fields, settings, setup, model_error_std=0.0)
     nu = case.parameter.from_standard(np.array([0.2, -0.4]))
-    a = run_measured_batch(case, setup, model, nu, np.array([0, 1]), 5, ns_fields)
-    b = run_measured_batch(case, setup, model, nu[1:], np.array([1]), 5, ns_fields)
-    c = run_measured_batch(case, setup, model, nu[1:], np.array([1]), 6, ns_fields)
+    a = run_batch(case, setup, model, nu, np.array([0, 1]), 5, ns_fields)
+    b = run_batch(case, setup, model, nu[1:], np.array([1]), 5, ns_fields)
+    c = run_batch(case, setup, model, nu[1:], np.array([1]), 6, ns_fields)
     np.testing.assert_array_equal(a.loops[1].inputs, b.loops[0].inputs)
     assert np.max(np.abs(a.loops[1].inputs - c.loops[0].inputs)) > 0
 
@@ -117,15 +112,15 @@ class _DroppingSensors(TaylorGreenSensors):
 
 def test_nan_measurement_keeps_the_previous_estimate_and_is_counted(
         ns_fields: dict, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(measured_module, "make_sensors",
+    monkeypatch.setattr(feedback_module, "make_sensors",
                         lambda case, datasets, settings: _DroppingSensors(datasets["x"],
                                                                            datasets["y"]))
-    exp = run_measured_experiment(get_case("ns"), ns_fields,
+    exp = run_experiment(get_case("ns"), ns_fields,
                                   paper_smpc("ns", {"n_true": 2, "open_loop": False,
                                                     "chance": {"enabled": False}}),
                                   seed=0, model_error_std=0.0)
-    ds, _ = measured_datasets(exp)
-    m = measured_metrics(exp)
+    ds, _ = closed_loop_datasets(exp)
+    m = experiment_metrics(exp)
     n_nan = int(ds["nan_measurement"].sum())
     assert n_nan > 0 and m["ns.smpc.n_nan_measurements"] >= n_nan
     assert m["ns.smpc_learning.n_nan_measurements"] == m["ns.smpc.n_nan_measurements"]
@@ -143,10 +138,10 @@ def test_discretized_map_learning_anchors_to_the_estimate(burgers_fields: dict) 
     case = get_case("burgers")
     settings = paper_smpc("burgers", {"n_true": 1, "n_steps": 24, "horizon": 20,
                                       "chance": {"enabled": False}})
-    exp = run_measured_experiment(case, burgers_fields, settings, seed=0, model_error_std=0.0,
+    exp = run_experiment(case, burgers_fields, settings, seed=0, model_error_std=0.0,
                                   actuators=ActuatorSettings("fourier", 4, None),
                                   compare_no_learning=True)
-    ds, attrs = measured_datasets(exp)
+    ds, attrs = closed_loop_datasets(exp)
     assert ds["control_plants"].shape == (6, 24, 4)
     assert np.all(ds["posterior_std"][:, -1] < ds["posterior_std"][:, 0])
     # the estimate (offset with 8 Fourier modes of 32 values) is within a few noise stds

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from paper_sections import paper_smpc
@@ -11,7 +13,8 @@ from pinnpce.smpc.control.problem import TrackingCost
 from pinnpce.smpc.control.projected_newton import projected_newton
 from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.settings import UNIFORM_INPUT, ActuatorSettings
-from pinnpce.smpc.loops.closed_loop import closed_loop_cost, run_closed_loop
+from pinnpce.smpc.loops.loop import run_loop
+from pinnpce.smpc.loops.open_loop import closed_loop_cost
 
 
 def _setup(fields: dict, name: str, actuators: ActuatorSettings = UNIFORM_INPUT,
@@ -90,8 +93,7 @@ def test_newton_closed_loop_matches_lbfgsb(name: str, burgers_fields: dict,
                                               "optimizer": optimizer}))
         before = setup.controller.n_evaluations
         plant = setup.make_plant(case.parameter.from_standard(np.zeros(1)))
-        result = run_closed_loop(setup.controller, plant,
-                                 setup.reference, 40, setup.update_every)
+        result = run_loop(replace(setup.loop_problem(), n_steps=40), plant)
         assert "fallback" not in result.statuses
         costs[optimizer] = closed_loop_cost(setup.predictor, setup.controller.cost,
                                             result.inputs, setup.reference)

@@ -11,6 +11,8 @@ their size, and the returned plan violates no tightened row by more than 1e-8.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from paper_sections import paper_smpc
@@ -19,7 +21,7 @@ from pinnpce.pdes import get_case
 from pinnpce.smpc.control.controller import moves_to_inputs
 from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.settings import ActuatorSettings
-from pinnpce.smpc.loops.closed_loop import run_closed_loop, softened_count
+from pinnpce.smpc.loops.loop import run_loop
 
 
 def _setup(fields: dict, name: str, epsilon_p: float = 0.0, actuators: tuple | None = None,
@@ -114,9 +116,9 @@ def test_infeasible_rows_are_softened_and_counted(kdv_fields: dict) -> None:
     assert res.slack_max <= _row_violation(setup, zero)
     setup = _setup(kdv_fields, "kdv", chance={"lower": 5.0}, input_bounds=[-0.5, 0.5],
                    n_steps=10, update_every=5)
-    loop = run_closed_loop(setup.controller, setup.make_plant(np.array([0.2])),
-                           setup.reference, 10, 5)
-    assert softened_count(loop) == len(loop.statuses) == 2
+    loop = run_loop(replace(setup.loop_problem(), n_steps=10, update_every=5),
+                    setup.make_plant(np.array([0.2])))
+    assert loop.n_softened() == len(loop.statuses) == 2
 
 
 def test_warm_started_closed_loop_matches_slsqp(kdv_fields: dict) -> None:
@@ -125,8 +127,8 @@ def test_warm_started_closed_loop_matches_slsqp(kdv_fields: dict) -> None:
     for choice in ("slsqp", "sqp"):
         setup = _setup(kdv_fields, "kdv", constrained_optimizer=choice, n_steps=20,
                        update_every=5, tol=1e-12, max_iter=500)
-        loop = run_closed_loop(setup.controller, setup.make_plant(np.array([0.3])),
-                               setup.reference, 20, 5)
+        loop = run_loop(replace(setup.loop_problem(), n_steps=20, update_every=5),
+                        setup.make_plant(np.array([0.3])))
         assert "fallback" not in loop.statuses
         inputs[choice] = loop.inputs
     np.testing.assert_allclose(inputs["sqp"], inputs["slsqp"], rtol=0,

@@ -18,7 +18,8 @@ from pinnpce.smpc.control.gradient_controller import GradientController
 from pinnpce.smpc.control.problem import ChanceConstraints
 from pinnpce.smpc.experiments.baseline import run_baseline, sample_counts
 from pinnpce.smpc.experiments.closed_loop_artifact import closed_loop_datasets
-from pinnpce.smpc.experiments.experiment import closed_loop_metrics, run_experiment
+from pinnpce.smpc.experiments.experiment import run_experiment
+from pinnpce.smpc.experiments.metrics import experiment_metrics
 from pinnpce.smpc.prediction.moments import SampleMoments
 from pinnpce.solvers.fd_burgers import UpwindImplicitBurgers
 from pinnpce.stages import baseline as baseline_stage
@@ -30,7 +31,8 @@ DELTAS = [0.2, 0.01, 0.05]  # unsorted on purpose: the artifact sorts them
 def ns_sweep(ns_fields: dict):
     exp = run_experiment(get_case("ns"), ns_fields,
                          paper_smpc("ns", {"n_true": 64, "open_loop": False, "verification": False,
-                          "chance": {"delta_sweep": DELTAS, "quantile": "gaussian"}}), seed=0)
+                          "chance": {"delta_sweep": DELTAS, "quantile": "gaussian"}}),
+                         feedback="none", seed=0)
     return exp, *closed_loop_datasets(exp)
 
 
@@ -62,7 +64,7 @@ def test_delta_sweep_arrays_and_risk_levels(ns_sweep) -> None:
     i = int(np.flatnonzero(deltas == 0.05)[0])
     assert ds["violation_rate"][i] == attrs["violation_rate"]
     assert exp.delta_sweep[0.05] is exp.constrained["tightened"]
-    metrics = closed_loop_metrics(exp)
+    metrics = experiment_metrics(exp)
     assert metrics["ns.smpc.delta_sweep_max_excess"] == pytest.approx(
         float(np.max(ds["violation_rate"] - deltas)))
     assert metrics["ns.smpc.delta"] == 0.05  # existing keys keep their meaning
@@ -86,11 +88,12 @@ def test_delta_sweep_bad_or_empty(ns_fields: dict) -> None:
     case = get_case("ns")
     with pytest.raises(ValueError, match="delta_sweep"):
         run_experiment(case, ns_fields, paper_smpc("ns", {"n_true": 4, "open_loop": False,
-                                         "chance": {"delta_sweep": [0.05, 1.5]}}), seed=0)
+                                         "chance": {"delta_sweep": [0.05, 1.5]}}),
+                       feedback="none", seed=0)
     exp = run_experiment(case, ns_fields, paper_smpc("ns", {"n_true": 4, "open_loop": False,
-                                           "chance": {"delta_sweep": []}}), seed=0)
+                                           "chance": {"delta_sweep": []}}), feedback="none", seed=0)
     ds, _ = closed_loop_datasets(exp)
-    assert "deltas" not in ds and "ns.smpc.delta_sweep_max_excess" not in closed_loop_metrics(exp)
+    assert "deltas" not in ds and "ns.smpc.delta_sweep_max_excess" not in experiment_metrics(exp)
 
 
 def test_violation_figure_draws_the_sweep(ns_sweep, tmp_path) -> None:
@@ -191,7 +194,8 @@ def test_cantelli_tightening_holds_every_swept_delta(ns_sweep, ns_fields: dict) 
         ChanceConstraints(np.eye(1), np.zeros(1), np.array([0.2]), quantile_kind="student")
     exp = run_experiment(get_case("ns"), ns_fields,
                          paper_smpc("ns", {"n_true": 64, "open_loop": False, "verification": False,
-                          "chance": {"delta_sweep": [0.05, 0.2], "quantile": "cantelli"}}), seed=0)
+                          "chance": {"delta_sweep": [0.05, 0.2], "quantile": "cantelli"}}),
+                         feedback="none", seed=0)
     ds, _ = closed_loop_datasets(exp)
     assert np.all(ds["violation_rate"] <= ds["deltas"]), ds["violation_rate"]
     gaussian = dict(zip(ns_sweep[1]["deltas"], ns_sweep[1]["violation_rate"], strict=True))
@@ -211,8 +215,8 @@ def test_pce_quantile_calibrates_every_swept_delta(ns_fields: dict) -> None:
     exp = run_experiment(get_case("ns"), ns_fields,
                          paper_smpc("ns", {"n_true": 64, "open_loop": False, "verification": False,
                           "chance": {"delta_sweep": [0.05, 0.1, 0.2], "quantile": "pce"}}),
-                         seed=0)
+                         feedback="none", seed=0)
     ds, _ = closed_loop_datasets(exp)
     beyond = np.array([np.mean(exp.xi_true > 1.0 - 2.0 * d) for d in ds["deltas"]])
     np.testing.assert_array_equal(ds["violation_rate"], beyond)
-    assert closed_loop_metrics(exp)["ns.smpc.n_fallback"] == 0
+    assert experiment_metrics(exp)["ns.smpc.n_fallback"] == 0

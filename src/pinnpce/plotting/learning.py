@@ -1,7 +1,7 @@
 """fig_learning_<case>: online learning of ξ in the measured-state loop (beyond the paper).
 
 Reads ``results/<case>/smpc/closed_loop.h5`` (``smpc.feedback: measured``,
-:mod:`pinnpce.smpc.experiments.measured_artifact`):
+:mod:`pinnpce.smpc.experiments.closed_loop_artifact`):
 
 * (a) the posterior mean ± 2σ of ξ after each update (``posterior_mean``/``posterior_std``
   (P, U) at the update times ``update_steps`` × Δt) for four true-ξ plants spread over the

@@ -2,7 +2,7 @@
 
 Each row reads the δ-sweep keys of the measured loop (``<case>.smpc_learning.<key>_<d>``
 with online learning, else ``<case>.smpc.<key>_<d>``, ``<d>`` = ``d0p1`` for δ = 0.1;
-:func:`pinnpce.smpc.experiments.measured_metrics.measured_metrics`): the level δ_ξ of the back-off,
+:func:`pinnpce.smpc.experiments.metrics.experiment_metrics`): the level δ_ξ of the back-off,
 the ε_P the loop used, the violation rate with its Clopper–Pearson 95 % interval and the
 count, rate/δ, the tracking error of the constrained plants and the back-off split
 (quantile / ε_P / estimate noise). A δ whose rate is absent is not a row; a missing

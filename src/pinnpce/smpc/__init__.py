@@ -23,8 +23,9 @@ Algorithm alg:pinn_pce_smpc as a library:
   or the Gauss–Newton update of :mod:`~pinnpce.smpc.control.gauss_newton`; with chance
   constraints the SQP of :mod:`~pinnpce.smpc.control.sqp` or scipy SLSQP;
   :mod:`~pinnpce.smpc.control.gradient_controller`);
-* closed loop: :func:`run_closed_loop` against a plant (:class:`AmplitudePlant`,
-  :class:`SpectralPlant`), :func:`best_open_loop`;
+* closed loop: :func:`run_loop` of a :class:`LoopProblem` against a plant
+  (:class:`AmplitudePlant`, :class:`SpectralPlant`; the paper-verification loop is its case
+  without feedback), :func:`best_open_loop`;
 * settings: :class:`SMPCSettings`, :class:`BaselineSettings` (the validated sections);
 * per-case assembly and the experiment of the ``smpc`` stage:
   :func:`build_setup`, :func:`run_experiment`, the artifact
@@ -45,12 +46,8 @@ from pinnpce.smpc.experiments.baseline import BaselineResult, run_baseline
 from pinnpce.smpc.experiments.builders import SMPCSetup, build_setup
 from pinnpce.smpc.experiments.experiment import Experiment, run_experiment
 from pinnpce.smpc.experiments.settings import BaselineSettings, SMPCSettings
-from pinnpce.smpc.loops.closed_loop import (
-    ClosedLoopResult,
-    best_open_loop,
-    closed_loop_cost,
-    run_closed_loop,
-)
+from pinnpce.smpc.loops.loop import LoopProblem, LoopRun, run_loop
+from pinnpce.smpc.loops.open_loop import best_open_loop, closed_loop_cost
 from pinnpce.smpc.loops.plant import AmplitudePlant, SpectralPlant
 from pinnpce.smpc.prediction.amplitude_map import TaylorGreenAmplitudeMap
 from pinnpce.smpc.prediction.moments import MomentMap, PCEMoments, ProjectionMoments, SampleMoments
@@ -68,13 +65,13 @@ from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
 __all__ = [
     "AffineMap", "AmplitudePlant", "BaselineResult", "BaselineSettings", "ChanceConstraints",
-    "ClosedLoopResult", "Experiment", "FusedObjectiveMap", "GalileanShiftMap",
+    "Experiment", "LoopProblem", "LoopRun", "FusedObjectiveMap", "GalileanShiftMap",
     "GaussNewtonHessianMap", "GradientController", "InputSet", "LinearizableMap", "MomentMap",
     "MomentPredictor", "MoveBlocking", "OneStepMap", "PCEMoments", "PredictedMoments",
     "ProjectionMoments", "QPController", "RowsJacobianMap", "SMPCSettings", "SMPCSetup",
     "SampleMoments", "SolveResult", "SpectralPlant", "SpectralStepMap",
     "TaylorGreenAmplitudeMap", "TrackingCost", "best_open_loop", "build_setup",
-    "closed_loop_cost", "run_baseline", "run_closed_loop", "run_experiment",
+    "closed_loop_cost", "run_baseline", "run_experiment", "run_loop",
 ]
 
 

@@ -86,19 +86,10 @@ from pinnpce.pdes import PDECase, get_case
 from pinnpce.smpc.experiments.builders import build_setup, node_states
 from pinnpce.smpc.experiments.closed_loop_artifact import closed_loop_datasets
 from pinnpce.smpc.experiments.conformal_margin import ConformalMargin, calibration_scores
-from pinnpce.smpc.experiments.experiment import (
-    closed_loop_metrics,
-    measured_epsilon,
-    run_experiment,
-    verification_fields,
-)
-from pinnpce.smpc.experiments.measured_artifact import measured_datasets
-from pinnpce.smpc.experiments.measured_experiment import (
-    make_sensors,
-    measured_model_error,
-    run_measured_experiment,
-)
-from pinnpce.smpc.experiments.measured_metrics import measured_metrics
+from pinnpce.smpc.experiments.experiment import EpsilonP, run_experiment, verification_fields
+from pinnpce.smpc.experiments.feedback import make_sensors
+from pinnpce.smpc.experiments.metrics import experiment_metrics
+from pinnpce.smpc.experiments.model_error import measured_epsilon, measured_model_error
 from pinnpce.smpc.experiments.settings import SMPCSettings
 
 __all__ = [
@@ -309,6 +300,37 @@ def resolve_model_error(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: P
     return measured_model_error(pde_case, setup, sensors, ref_states, fields.datasets)
 
 
+def _add_epsilon_source(case: str, epsilon_p: EpsilonP, eps_info: dict[str, Any],
+                        attrs: dict[str, Any], metrics: dict[str, float]) -> None:
+    """Where ε_P came from (:func:`resolve_epsilon`), into the artifact's attrs and the
+    metrics (``calibration_draws``, ``model_risk_fraction``, ``epsilon_p_measured``,
+    ``epsilon_p_untranslated``)."""
+    attrs["epsilon_p_source"] = eps_info["epsilon_p_source"]
+    if isinstance(epsilon_p, ConformalMargin):
+        attrs["calibration_draws"] = epsilon_p.n_draws
+        attrs["model_risk_fraction"] = epsilon_p.model_risk_fraction
+        metrics[f"{case}.smpc.calibration_draws"] = float(epsilon_p.n_draws)
+        metrics[f"{case}.smpc.model_risk_fraction"] = epsilon_p.model_risk_fraction
+    for key in ("epsilon_p_measured", "epsilon_p_untranslated"):
+        if key in eps_info:
+            attrs[key] = [float(v) for v in eps_info[key]]
+            metrics[f"{case}.smpc.{key}"] = float(np.max(eps_info[key]))
+
+
+def _verification_metrics(case: str, pde_case: PDECase, art: Artifact, smpc: SMPCSettings,
+                          seed: int) -> dict[str, float]:
+    """``<case>.smpc_verification.*`` with ``smpc.verification`` and a closed form: the loop
+    without feedback (node states advanced by the surrogate map), exact node fields
+    (:func:`~pinnpce.smpc.experiments.experiment.verification_fields`), no chance constraint."""
+    exact = verification_fields(pde_case, art.datasets)
+    if not smpc.verification or exact is None:
+        return {}
+    check = run_experiment(pde_case, exact,
+                           replace(smpc.with_chance(enabled=False), feedback="none"), seed=seed)
+    return {key.replace(f"{case}.smpc.", f"{case}.smpc_verification.", 1): value
+            for key, value in experiment_metrics(check).items()}
+
+
 def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
         threads: int = 1, log: Path | None = None) -> dict[str, float]:
     """Run the closed loops of ``case``; write ``closed_loop`` and ``metrics``."""
@@ -319,46 +341,16 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         smpc = smpc_settings(case, params)
         seed = int(global_param(params, "seed"))
         epsilon_p, eps_info = resolve_epsilon(smpc, inputs, pde_case, art, seed=seed)
-        if smpc.feedback == "measured":
-            sigma_m = resolve_model_error(smpc, inputs, pde_case, art)
-            measured = run_measured_experiment(pde_case, art.datasets, smpc, seed=seed,
-                                               epsilon_p=epsilon_p, model_error_std=sigma_m,
-                                               progress=True)
-            datasets, attrs = measured_datasets(measured)
-            metrics = measured_metrics(measured)
-            constrained = bool(measured.constrained)
-        else:
-            experiment = run_experiment(pde_case, art.datasets, smpc, seed=seed,
-                                        epsilon_p=epsilon_p, progress=True)
-            datasets, attrs = closed_loop_datasets(experiment)
-            attrs["feedback"] = "none"
-            metrics = closed_loop_metrics(experiment)
-            constrained = bool(experiment.constrained)
-        if constrained:
-            attrs["epsilon_p_source"] = eps_info["epsilon_p_source"]
-            if isinstance(epsilon_p, ConformalMargin):
-                attrs["calibration_draws"] = epsilon_p.n_draws
-                attrs["model_risk_fraction"] = epsilon_p.model_risk_fraction
-                metrics[f"{case}.smpc.calibration_draws"] = float(epsilon_p.n_draws)
-                metrics[f"{case}.smpc.model_risk_fraction"] = epsilon_p.model_risk_fraction
-            if "epsilon_p_measured" in eps_info:
-                attrs["epsilon_p_measured"] = [float(v) for v in eps_info["epsilon_p_measured"]]
-                metrics[f"{case}.smpc.epsilon_p_measured"] = float(
-                    np.max(eps_info["epsilon_p_measured"]))
-            if "epsilon_p_untranslated" in eps_info:
-                attrs["epsilon_p_untranslated"] = [
-                    float(v) for v in eps_info["epsilon_p_untranslated"]]
-                metrics[f"{case}.smpc.epsilon_p_untranslated"] = float(
-                    np.max(eps_info["epsilon_p_untranslated"]))
-        exact = verification_fields(pde_case, art.datasets)
-        if smpc.verification and exact is not None:
-            # the paper-verification variant: feedback none (node states advanced by the
-            # surrogate map), exact node fields, no chance constraint
-            check = run_experiment(pde_case, exact,
-                                   replace(smpc.with_chance(enabled=False), feedback="none"),
-                                   seed=seed)
-            metrics.update({key.replace(f"{case}.smpc.", f"{case}.smpc_verification.", 1): value
-                            for key, value in closed_loop_metrics(check).items()})
+        sigma_m = resolve_model_error(smpc, inputs, pde_case, art) \
+            if smpc.feedback == "measured" else None
+        experiment = run_experiment(pde_case, art.datasets, smpc, seed=seed,
+                                    epsilon_p=epsilon_p, model_error_std=sigma_m, progress=True)
+        datasets, attrs = closed_loop_datasets(experiment)
+        attrs.setdefault("feedback", "none")
+        metrics = experiment_metrics(experiment)
+        if experiment.constrained:
+            _add_epsilon_source(case, epsilon_p, eps_info, attrs, metrics)
+        metrics.update(_verification_metrics(case, pde_case, art, smpc, seed))
         write_artifact(outputs["closed_loop"], "closed_loop", datasets, attrs=attrs,
                        provenance={"config": params, "seed": seed})
         write_json(outputs["metrics"], metrics)

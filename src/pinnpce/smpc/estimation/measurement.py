@@ -45,9 +45,12 @@ import numpy as np
 
 from pinnpce.pdes.navier_stokes import taylor_green_mode_amplitude
 from pinnpce.smpc.array_checks import real_array
+from pinnpce.smpc.estimation.xi_posterior import PosteriorSettings
 
 __all__ = [
     "ESTIMATE_KINDS",
+    "MeasurementModel",
+    "Sensors",
     "FullStateSensors",
     "PointSensors",
     "TaylorGreenSensors",
@@ -415,3 +418,42 @@ def estimate_state(
         return m + basis @ theta, variance
     raise ValueError(f"smpc.measurement.estimate: unknown estimate {_brief(kind)}; choose one of "
                      f"{', '.join(ESTIMATE_KINDS)}")
+
+
+#: what reads a plant's state: the whole field, point sensors or the Taylor–Green mode
+Sensors = FullStateSensors | PointSensors | TaylorGreenSensors
+
+
+@dataclass(frozen=True)
+class MeasurementModel:
+    """How a plant is measured and its state estimated (``smpc.measurement``).
+
+    Attributes:
+        sensors: :class:`FullStateSensors`, :class:`PointSensors` or
+            :class:`TaylorGreenSensors` (``measure``, ``output_coefficients``).
+        noise_std: σ_y on every measured value (state units; NS: each velocity value).
+        output_noise_std: σ of each output (``sensors.output_noise_std(σ_y)``).
+        estimate: ``measured``, ``blend`` or ``offset`` (:func:`estimate_state`).
+        correction: (n, r) the offset estimate's correction fields B (None: a constant).
+        model_error_std: σ_m of the likelihood (the surrogate's error at the outputs).
+        posterior: settings of the posterior of ξ; None: no learning.
+    """
+
+    sensors: Sensors
+    noise_std: float
+    output_noise_std: float
+    estimate: str
+    correction: np.ndarray | None
+    model_error_std: float
+    posterior: PosteriorSettings | None
+
+    @property
+    def learning(self) -> bool:
+        return self.posterior is not None
+
+    def estimate_state(self, y: np.ndarray, mean: np.ndarray, var: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """(ẑ (n,), Var ẑ (n,)) from a finite measurement y and the prediction's mean/var (n,)."""
+        return estimate_state(self.estimate, y, mean, noise_std=self.output_noise_std,
+                              prediction_var=var + self.model_error_std**2,
+                              sensors=self.sensors, correction=self.correction)

@@ -4,7 +4,7 @@ A uniform input U(t) only sets the spatial mean and translates the wave (docs/AR
 Controls), so the paper's Burgers and KdV references are out of its reach. The sweep runs,
 for each actuator set of ``smpc.actuators.sweep`` (e.g. 1 uniform, 4 and 16 Fourier modes),
 the measured-state experiment
-(:func:`~pinnpce.smpc.experiments.measured_experiment.run_measured_experiment`,
+(:func:`~pinnpce.smpc.experiments.experiment.run_experiment` with feedback,
 without chance constraints and without the no-learning comparison; the N_s Gauss-node plants
 and ``smpc.actuators.n_true`` true-ξ plants, not ``smpc.n_true``) beside its best open-loop
 bound (the whole-horizon optimum on the PINN-PCE model under the prior, applied to the
@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import ActuatorShapes, PDECase
-from pinnpce.smpc.experiments.measured_experiment import MeasuredExperiment, run_measured_experiment
+from pinnpce.smpc.experiments.experiment import Experiment, run_experiment
 from pinnpce.smpc.experiments.metrics import relative_l2_at
 from pinnpce.smpc.experiments.settings import ActuatorSettings, SMPCSettings
 
@@ -49,10 +49,10 @@ class ActuatorSweep:
     case: PDECase
     sets: tuple[ActuatorSettings, ...]
     report_times: np.ndarray
-    experiments: list[MeasuredExperiment] = field(default_factory=list)
+    experiments: list[Experiment] = field(default_factory=list)
     note: str = ""
 
-    def report_steps(self, exp: MeasuredExperiment) -> np.ndarray:
+    def report_steps(self, exp: Experiment) -> np.ndarray:
         """The control steps k = round(t / dt) (n_report,) of the report times."""
         return np.array([int(round(float(t) / exp.setup.dt)) for t in self.report_times])
 
@@ -97,16 +97,17 @@ def run_actuator_sweep(case: PDECase, datasets: Mapping[str, np.ndarray],
         logger.info("%s: %s", case.name, sweep.note)
         return sweep
     # E over the node plants is what the sweep reports: few true plants (timing samples only)
-    free = replace(settings.with_chance(enabled=False), n_true=int(settings.actuators.n_true))
+    free = replace(settings.with_chance(enabled=False), n_true=int(settings.actuators.n_true),
+                   feedback="measured")
     for actuators in sets:
         logger.info("%s: actuator sweep, %s x %d", case.name, actuators.kind, actuators.count)
-        sweep.experiments.append(run_measured_experiment(
+        sweep.experiments.append(run_experiment(
             case, datasets, free, seed=seed, model_error_std=model_error_std,
             actuators=actuators, constrained=False, compare_no_learning=False, progress=True))
     return sweep
 
 
-def _rel_l2(exp: MeasuredExperiment, states: np.ndarray | None, steps: np.ndarray
+def _rel_l2(exp: Experiment, states: np.ndarray | None, steps: np.ndarray
             ) -> np.ndarray:
     if states is None:
         return np.full(steps.size, np.nan)

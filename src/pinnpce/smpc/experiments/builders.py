@@ -49,7 +49,8 @@ from pinnpce.smpc.control.gradient_controller import GradientController
 from pinnpce.smpc.control.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
 from pinnpce.smpc.control.qp_controller import QPController
 from pinnpce.smpc.experiments.settings import ActuatorSettings, SMPCSettings
-from pinnpce.smpc.loops.plant import AmplitudePlant, SpectralPlant
+from pinnpce.smpc.loops.loop import LoopProblem
+from pinnpce.smpc.loops.plant import AmplitudePlant, Plant, SpectralPlant
 from pinnpce.smpc.prediction.amplitude_map import AmplitudeODEMap, TaylorGreenAmplitudeMap
 from pinnpce.smpc.prediction.moments import PCEMoments
 from pinnpce.smpc.prediction.predictor import AffineMap, MomentPredictor
@@ -140,10 +141,17 @@ class SMPCSetup:
     n_steps: int
     update_every: int
     dt: float
-    make_plant: Callable[[np.ndarray], Any]
+    make_plant: Callable[[np.ndarray], Plant]
     settings: SMPCSettings
     constraints: ChanceConstraints | None
     state_grid: np.ndarray | None
+
+    def loop_problem(self) -> LoopProblem:
+        """The :class:`~pinnpce.smpc.loops.loop.LoopProblem` of this setup: its controller, the
+        predictor at the prior nodes, the constraints the controller holds (None where they are
+        switched off), the reference, K and r."""
+        return LoopProblem(self.controller, self.predictor, self.controller.constraints,
+                           self.reference, int(self.n_steps), int(self.update_every))
 
 
 def _chance_constraints(case: PDECase, settings: SMPCSettings, x: np.ndarray | None,
@@ -180,6 +188,141 @@ def _chance_constraints(case: PDECase, settings: SMPCSettings, x: np.ndarray | N
     return ChanceConstraints(np.array(rows), np.array(bounds), np.full(q, float(chance.delta)),
                              epsilon_p=epsilon_p, tightened=True, labels=tuple(labels),
                              quantile_kind=str(chance.quantile))
+
+
+@dataclass(frozen=True)
+class _StateModel:
+    """How the state of a case is predicted, tracked and simulated: the node-state map, the
+    reference r(k) (N, n), the plant factory, the state weights Q (n,) and x (nx,) (None for
+    an amplitude state)."""
+
+    step_map: Any
+    reference: Callable[[np.ndarray], np.ndarray]
+    make_plant: Callable[[np.ndarray], Plant]
+    state_weight: np.ndarray
+    x: np.ndarray | None
+
+
+def _amplitude_model(case: AmplitudeMode, settings: SMPCSettings, states: np.ndarray,
+                     nu_nodes: np.ndarray, dt: float, n_times: int) -> _StateModel:
+    """The Taylor–Green amplitude state: its map (``exact`` forced response or the
+    ``discretized`` ODE), the reference amplitude and the exact amplitude plant."""
+    if amplitude_map_kind(settings) == "discretized":
+        step_map: Any = AmplitudeODEMap(states[:, 0], nu_nodes, dt, settings.amplitude_scheme,
+                                        n_times=n_times)
+    else:
+        step_map = TaylorGreenAmplitudeMap(states, nu_nodes, dt, settings.amplitude_scheme)
+
+    def reference(k: np.ndarray) -> np.ndarray:
+        return case.reference_amplitude(np.asarray(k) * dt)[:, None]
+
+    def make_plant(nu: np.ndarray) -> Plant:
+        return AmplitudePlant(nu, dt)
+
+    return _StateModel(step_map, reference, make_plant, np.ones(1), None)
+
+
+def _field_map(case: PDECase, settings: SMPCSettings, act: ActuatorSettings, states: np.ndarray,
+               nu_nodes: np.ndarray, shapes: np.ndarray, dt: float, n_times: int) -> Any:
+    """The node-state map of a field state: ``surrogate`` (the shift map of the uniform
+    input) or ``discretized`` (the spectral step of the m actuators ``shapes (m, nx)``)."""
+    kind_map = settings.map
+    if kind_map == "auto":
+        kind_map = "surrogate" if act.kind == "uniform" else "discretized"
+    if kind_map == "surrogate":
+        if act.kind != "uniform":
+            raise ValueError("smpc.map: 'surrogate' (the shift map) needs the uniform "
+                             f"actuator; use map: discretized for actuators.kind = {act.kind!r}")
+        shift = require(case, GalileanShift,
+                        "smpc.map: surrogate (the shift map of the uniform input; "
+                        "the alternative without it: smpc.map: discretized)")
+        return GalileanShiftMap(states, case.lengths[0], shift.galilean_speed, dt)
+    if kind_map == "discretized":
+        from pinnpce.smpc.prediction.discretized_map import SpectralStepMap  # torch: only here
+
+        return SpectralStepMap(case, states[:, 0], nu_nodes, shapes, dt,
+                               int(settings.map_substeps), n_times=n_times,
+                               scheme=settings.map_scheme)
+    raise ValueError(f"smpc.map must be auto, surrogate or discretized, got {kind_map!r}")
+
+
+def _field_model(case: PDECase, settings: SMPCSettings, x: np.ndarray, states: np.ndarray,
+                 nu_nodes: np.ndarray, dt: float, n_times: int,
+                 actuators: ActuatorSettings | None) -> _StateModel:
+    """A field state over ``x (nx,)``: its map, the reference trajectory, the spectral plant
+    with the actuators and the state weights of ``smpc.state_norm``."""
+    act = settings.loop_actuators if actuators is None else actuators
+    shapes = case.actuator_shapes(act.kind, int(act.count), x, act.width)
+    step_map = _field_map(case, settings, act, states, nu_nodes, shapes, dt, n_times)
+    plant_shapes = None if act.kind == "uniform" else shapes
+
+    def reference(k: np.ndarray) -> np.ndarray:
+        return case.reference_trajectory(np.asarray(k)[:, None] * dt, x[None, :])
+
+    substeps = int(settings.plant_substeps)
+
+    def make_plant(nu: np.ndarray) -> Plant:
+        return SpectralPlant(case, nu, x, dt, substeps, shapes=plant_shapes)
+
+    norm = settings.state_norm
+    if norm not in ("sum", "mean"):
+        raise ValueError(f"smpc.state_norm must be 'sum' or 'mean', got {norm!r}")
+    state_weight = np.full(x.size, 1.0 if norm == "sum" else 1.0 / x.size)
+    return _StateModel(step_map, reference, make_plant, state_weight, x)
+
+
+def _setup_constraints(case: PDECase, settings: SMPCSettings, x: np.ndarray | None,
+                       epsilon_p: float | np.ndarray | None, with_constraints: bool,
+                       tightened: bool, family: str, moments: PCEMoments
+                       ) -> ChanceConstraints | None:
+    """The chance constraints of ``smpc.chance`` with ε_P (the config's number where
+    ``epsilon_p`` is None), the ``pce`` back-off under the prior of ξ, nominal where not
+    ``tightened``."""
+    eps = settings.chance.epsilon_p if epsilon_p is None else epsilon_p
+    if isinstance(eps, str):
+        if with_constraints:
+            raise ValueError(f"smpc.chance.epsilon_p: {eps!r} is resolved from artifacts by "
+                             "pinnpce.stages.smpc.resolve_epsilon; pass epsilon_p= (a number "
+                             "or one per constraint row) to build_setup/run_experiment")
+        eps = 0.0  # unconstrained controller (e.g. the MC baseline): ε_P is not used
+    constraints = _chance_constraints(case, settings, x, np.asarray(eps, dtype=np.float64))
+    if constraints is not None and constraints.quantile_kind == "pce":
+        # the back-off under the prior of ξ in the moments' basis (the learning loop puts
+        # the posterior's rule into each update's constraints)
+        constraints = constraints.with_rule(quantile_rule(family, moments.basis))
+    if constraints is not None and not tightened:
+        constraints = constraints.with_tightening(False)
+    return constraints
+
+
+def _controller(settings: SMPCSettings, predictor: MomentPredictor, cost: TrackingCost,
+                inputs: InputSet, active: ChanceConstraints | None
+                ) -> QPController | GradientController:
+    """The update solver of ``smpc.controller`` (``auto``: the QP for an affine map)."""
+    horizon = int(settings.horizon)
+    moves = settings.control_moves
+    if settings.input_penalty not in ("per_step", "per_move"):
+        raise ValueError("smpc.input_penalty must be 'per_step' or 'per_move', "
+                         f"got {settings.input_penalty!r}")
+    blocking = MoveBlocking(None if moves is None else int(moves))
+    kind = settings.controller
+    if kind == "auto":
+        kind = "qp" if isinstance(predictor.map, AffineMap) else "gradient"
+    if kind == "qp":
+        return QPController(predictor, cost, inputs, horizon, blocking, active,
+                            solver=settings.qp_solver,
+                            slack_penalty=float(settings.slack_penalty),
+                            per_move_penalty=settings.input_penalty == "per_move")
+    if kind == "gradient":
+        return GradientController(predictor, cost, inputs, horizon, blocking, active,
+                                  max_iter=int(settings.max_iter), tol=float(settings.tol),
+                                  optimizer=str(settings.optimizer),
+                                  gn_max_iter=int(settings.gn_max_iter),
+                                  gn_cg_iter=int(settings.gn_cg_iter),
+                                  gn_tol=float(settings.gn_tol),
+                                  constrained_optimizer=str(settings.constrained_optimizer),
+                                  slack_penalty=float(settings.slack_penalty))
+    raise ValueError(f"smpc.controller must be 'auto', 'qp' or 'gradient', got {kind!r}")
 
 
 def build_setup(
@@ -221,110 +364,23 @@ def build_setup(
                          families)
     nu_nodes = case.parameter.from_standard(np.asarray(datasets["nodes"])[:, 0])
     states = node_states(case, datasets)
-    x: np.ndarray | None
     if isinstance(case, AmplitudeMode):
-        if amplitude_map_kind(settings) == "discretized":
-            step_map: Any = AmplitudeODEMap(states[:, 0], nu_nodes, dt, settings.amplitude_scheme,
-                                            n_times=t.size)
-        else:
-            step_map = TaylorGreenAmplitudeMap(states, nu_nodes, dt, settings.amplitude_scheme)
-        x = None
-
-        def reference(k: np.ndarray) -> np.ndarray:
-            return case.reference_amplitude(np.asarray(k) * dt)[:, None]
-
-        def make_plant(nu: np.ndarray) -> Any:
-            return AmplitudePlant(nu, dt)
-
-        state_weight = np.ones(1)
+        model = _amplitude_model(case, settings, states, nu_nodes, dt, t.size)
     else:
-        x = np.asarray(datasets["x"], dtype=np.float64)
-        act = settings.loop_actuators if actuators is None else actuators
-        shapes = case.actuator_shapes(act.kind, int(act.count), x, act.width)
-        kind_map = settings.map
-        if kind_map == "auto":
-            kind_map = "surrogate" if act.kind == "uniform" else "discretized"
-        if kind_map == "surrogate":
-            if act.kind != "uniform":
-                raise ValueError("smpc.map: 'surrogate' (the shift map) needs the uniform "
-                                 "actuator; use map: discretized for "
-                                 f"actuators.kind = {act.kind!r}")
-            shift = require(case, GalileanShift,
-                            "smpc.map: surrogate (the shift map of the uniform input; "
-                            "the alternative without it: smpc.map: discretized)")
-            step_map = GalileanShiftMap(states, case.lengths[0], shift.galilean_speed, dt)
-        elif kind_map == "discretized":
-            from pinnpce.smpc.prediction.discretized_map import SpectralStepMap  # torch: only here
-
-            step_map = SpectralStepMap(case, states[:, 0], nu_nodes, shapes, dt,
-                                       int(settings.map_substeps), n_times=t.size,
-                                       scheme=settings.map_scheme)
-        else:
-            raise ValueError(f"smpc.map must be auto, surrogate or discretized, got {kind_map!r}")
-        plant_shapes = None if act.kind == "uniform" else shapes
-
-        def reference(k: np.ndarray) -> np.ndarray:
-            return case.reference_trajectory(np.asarray(k)[:, None] * dt, x[None, :])
-
-        substeps = int(settings.plant_substeps)
-
-        def make_plant(nu: np.ndarray) -> Any:
-            return SpectralPlant(case, nu, x, dt, substeps, shapes=plant_shapes)
-
-        norm = settings.state_norm
-        if norm not in ("sum", "mean"):
-            raise ValueError(f"smpc.state_norm must be 'sum' or 'mean', got {norm!r}")
-        state_weight = np.full(x.size, 1.0 if norm == "sum" else 1.0 / x.size)
-    predictor = MomentPredictor(step_map, moments)
+        model = _field_model(case, settings, np.asarray(datasets["x"], dtype=np.float64),
+                             states, nu_nodes, dt, t.size, actuators)
+    predictor = MomentPredictor(model.step_map, moments)
     bounds = settings.input_bounds
-    m = int(step_map.n_inputs)
+    m = int(model.step_map.n_inputs)
     inputs = InputSet(np.full(m, -np.inf if bounds is None else float(bounds[0])),
                       np.full(m, np.inf if bounds is None else float(bounds[1])))
-    cost = TrackingCost(state_weight, np.full(m, float(settings.input_weight)),
+    cost = TrackingCost(model.state_weight, np.full(m, float(settings.input_weight)),
                         variance_weight=1.0 + float(settings.rho), terminal_factor=1.0)
-    eps = settings.chance.epsilon_p if epsilon_p is None else epsilon_p
-    if isinstance(eps, str):
-        if with_constraints:
-            raise ValueError(f"smpc.chance.epsilon_p: {eps!r} is resolved from artifacts by "
-                             "pinnpce.stages.smpc.resolve_epsilon; pass epsilon_p= (a number "
-                             "or one per constraint row) to build_setup/run_experiment")
-        eps = 0.0  # unconstrained controller (e.g. the MC baseline): ε_P is not used
-    constraints = _chance_constraints(case, settings, x, np.asarray(eps, dtype=np.float64))
-    if constraints is not None and constraints.quantile_kind == "pce":
-        # the back-off under the prior of ξ in the moments' basis (the learning loop swaps
-        # in the posterior's rule at every update)
-        constraints = constraints.with_rule(quantile_rule(families[0], moments.basis))
-    if constraints is not None and not tightened:
-        constraints = constraints.with_tightening(False)
-    horizon = int(settings.horizon)
-    moves = settings.control_moves
-    if settings.input_penalty not in ("per_step", "per_move"):
-        raise ValueError("smpc.input_penalty must be 'per_step' or 'per_move', "
-                         f"got {settings.input_penalty!r}")
-    blocking = MoveBlocking(None if moves is None else int(moves))
-    kind = settings.controller
-    if kind == "auto":
-        kind = "qp" if isinstance(step_map, AffineMap) else "gradient"
-    active = constraints if with_constraints else None
-    controller: QPController | GradientController
-    if kind == "qp":
-        controller = QPController(predictor, cost, inputs, horizon, blocking, active,
-                                  solver=settings.qp_solver,
-                                  slack_penalty=float(settings.slack_penalty),
-                                  per_move_penalty=settings.input_penalty == "per_move")
-    elif kind == "gradient":
-        controller = GradientController(predictor, cost, inputs, horizon, blocking, active,
-                                        max_iter=int(settings.max_iter),
-                                        tol=float(settings.tol),
-                                        optimizer=str(settings.optimizer),
-                                        gn_max_iter=int(settings.gn_max_iter),
-                                        gn_cg_iter=int(settings.gn_cg_iter),
-                                        gn_tol=float(settings.gn_tol),
-                                        constrained_optimizer=str(
-                                            settings.constrained_optimizer),
-                                        slack_penalty=float(settings.slack_penalty))
-    else:
-        raise ValueError(f"smpc.controller must be 'auto', 'qp' or 'gradient', got {kind!r}")
+    constraints = _setup_constraints(case, settings, model.x, epsilon_p, with_constraints,
+                                     tightened, families[0], moments)
+    controller = _controller(settings, predictor, cost, inputs,
+                             constraints if with_constraints else None)
     n_steps = settings.n_steps or (t.size - 1)
-    return SMPCSetup(predictor, controller, reference, int(n_steps),
-                     int(settings.update_every), dt, make_plant, settings, constraints, x)
+    return SMPCSetup(predictor, controller, model.reference, int(n_steps),
+                     int(settings.update_every), dt, model.make_plant, settings, constraints,
+                     model.x)

@@ -1,10 +1,10 @@
-"""Loops: the plant and the closed loops that run a controller against it.
+"""Loops: the plant and the closed loop that runs a controller against it.
 
 * :mod:`~pinnpce.smpc.loops.plant`: the high-fidelity plant at a batch of ξ;
-* :mod:`~pinnpce.smpc.loops.measured_loop`: the default loop, one per plant (measure,
-  estimate, learn, solve, apply);
-* :mod:`~pinnpce.smpc.loops.closed_loop`: the paper-verification loop (node states
-  advanced by the surrogate) and the open-loop bound.
+* :mod:`~pinnpce.smpc.loops.loop`: the closed loop (measure, estimate, learn, solve, apply),
+  one function; the paper-verification loop is its case without feedback;
+* :mod:`~pinnpce.smpc.loops.loop_record`: what a loop records and its result;
+* :mod:`~pinnpce.smpc.loops.open_loop`: the best open-loop sequence and the whole-run cost.
 
 May import :mod:`pinnpce.smpc.control`, :mod:`~pinnpce.smpc.estimation`,
 :mod:`~pinnpce.smpc.prediction`.

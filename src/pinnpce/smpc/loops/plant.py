@@ -22,13 +22,30 @@ v (n_steps, m) and returns the states after each step, (n_steps, B, n).
 
 from __future__ import annotations
 
+from typing import Protocol, runtime_checkable
+
 import numpy as np
 
 from pinnpce.pdes.base import PDECase
 from pinnpce.solvers.closed_forms import amplitude_step
 from pinnpce.solvers.spectral1d import SpectralSolver1D
 
-__all__ = ["AmplitudePlant", "SpectralPlant"]
+__all__ = ["Plant", "AmplitudePlant", "SpectralPlant"]
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """A batch of B plants driven by one input sequence (zero-order hold per step)."""
+
+    n_inputs: int
+
+    def states(self) -> np.ndarray:
+        """The states now, (B, n) (a copy)."""
+        ...
+
+    def advance(self, v: np.ndarray) -> np.ndarray:
+        """Apply v (n_steps, m); returns the states (n_steps, B, n) after each step."""
+        ...
 
 
 class AmplitudePlant:
