@@ -34,7 +34,7 @@ then the N_s Gauss nodes), U updates per loop; "E" the Gauss quadrature over the
   constrained loops run no node plants; without, E over the nodes), the update events
   (suffix ``_tightened`` for the tightened loop) and, with feedback, ``backoff_quantile`` /
   ``backoff_quantile_first`` / ``backoff_noise (B, U, q)`` (the tightened loops' back-off
-  terms: :class:`~pinnpce.smpc.loops.loop_record.LoopRun`); the δ sweep
+  terms: :class:`~pinnpce.smpc.loops.loop.LoopRun`); the δ sweep
   (:func:`~pinnpce.smpc.experiments.metrics.delta_sweep_table`).
 
 attrs: ``case, dt, n_steps, update_every, horizon, n_plant_samples (B), solve_ms_median,

@@ -68,7 +68,7 @@ EpsilonP = float | np.ndarray | ConformalMargin | None
 @dataclass
 class BatchRun:
     """The loops of a batch of plants and the chance constraints they ran with (None: none):
-    one :class:`~pinnpce.smpc.loops.loop_record.LoopRun` per plant (with feedback) or one
+    one :class:`~pinnpce.smpc.loops.loop.LoopRun` per plant (with feedback) or one
     for the whole batch (without)."""
 
     loops: list[LoopRun]

@@ -25,7 +25,7 @@ from pinnpce.pdes.base import AmplitudeMode
 from pinnpce.smpc.control.controller import route_counts
 from pinnpce.smpc.control.problem import ChanceConstraints
 from pinnpce.smpc.experiments.plant_batch import CONSTRAINED_SUFFIX
-from pinnpce.smpc.loops.loop_record import POSTERIOR_EVENTS
+from pinnpce.smpc.loops.loop import POSTERIOR_EVENTS
 
 if TYPE_CHECKING:
     from pinnpce.smpc.experiments.experiment import BatchRun, Experiment

@@ -2,8 +2,8 @@
 
 * :mod:`~pinnpce.smpc.loops.plant`: the high-fidelity plant at a batch of ξ;
 * :mod:`~pinnpce.smpc.loops.loop`: the closed loop (measure, estimate, learn, solve, apply),
-  one function; the paper-verification loop is its case without feedback;
-* :mod:`~pinnpce.smpc.loops.loop_record`: what a loop records and its result;
+  one function, and what it records; the paper-verification loop is its case without
+  feedback;
 * :mod:`~pinnpce.smpc.loops.open_loop`: the best open-loop sequence and the whole-run cost.
 
 May import :mod:`pinnpce.smpc.control`, :mod:`~pinnpce.smpc.estimation`,
