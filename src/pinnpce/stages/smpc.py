@@ -250,30 +250,42 @@ def resolve_epsilon(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: PDECa
             info["epsilon_p_measured"] = np.asarray(measured, dtype=np.float64)
         return margin, info
     if value == "measured":
-        if "reference" not in inputs:
-            raise ValueError("smpc.chance.epsilon_p: 'measured' needs the input "
-                             "reference=reference.h5 (results/<case>/reference/reference.h5)")
-        if pde_case is None or fields is None:
-            raise ValueError("resolve_epsilon: 'measured' needs pde_case= and fields=")
-        reference = read_artifact(inputs["reference"], "reference_fields",
-                                  required=("nodes", "node_fields", "t"))
-        if reference.attrs.get("case", pde_case.name) != pde_case.name:
-            raise ValueError(f"{inputs['reference']}: reference of case "
-                             f"{reference.attrs.get('case')!r}, not {pde_case.name!r}")
-        measured = measured_epsilon(pde_case, fields.datasets, aligned_reference(fields, reference),
-                                    smpc)
-        return measured["epsilon_p"], {"epsilon_p_source": "measured",
-                                       "epsilon_p_untranslated": measured["epsilon_p_untranslated"]}
+        return _measured_epsilon(smpc, inputs, pde_case, fields)
     if value != "budget":
         raise ValueError("smpc.chance.epsilon_p must be a number >= 0, 'measured', 'conformal' "
                          f"or 'budget', got {value!r}")
+    return _budget_epsilon(inputs), {"epsilon_p_source": "budget"}
+
+
+def _measured_epsilon(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: PDECase | None,
+                      fields: Artifact | None) -> tuple[np.ndarray, dict[str, Any]]:
+    """ε_P of ``measured`` ``(q,)`` against the input ``reference`` and its info (the
+    untranslated bound ``(q,)`` beside it): :func:`resolve_epsilon`."""
+    if "reference" not in inputs:
+        raise ValueError("smpc.chance.epsilon_p: 'measured' needs the input "
+                         "reference=reference.h5 (results/<case>/reference/reference.h5)")
+    if pde_case is None or fields is None:
+        raise ValueError("resolve_epsilon: 'measured' needs pde_case= and fields=")
+    reference = read_artifact(inputs["reference"], "reference_fields",
+                              required=("nodes", "node_fields", "t"))
+    if reference.attrs.get("case", pde_case.name) != pde_case.name:
+        raise ValueError(f"{inputs['reference']}: reference of case "
+                         f"{reference.attrs.get('case')!r}, not {pde_case.name!r}")
+    measured = measured_epsilon(pde_case, fields.datasets, aligned_reference(fields, reference),
+                                smpc)
+    return measured["epsilon_p"], {"epsilon_p_source": "measured",
+                                   "epsilon_p_untranslated": measured["epsilon_p_untranslated"]}
+
+
+def _budget_epsilon(inputs: dict[str, Path]) -> float:
+    """ε_P of ``budget``: the validation artifact's ``epsilon_P_rms``, else ``epsilon_P``."""
     if "budget" not in inputs:
         raise ValueError("smpc.chance.epsilon_p: 'budget' needs the input budget=validation.h5 "
                          "(results/<case>/validation/validation.h5)")
     art = read_artifact(inputs["budget"], "validation")
     for key in ("epsilon_P_rms", "epsilon_P"):
         if key in art.attrs:
-            return float(art.attrs[key]), {"epsilon_p_source": "budget"}
+            return float(art.attrs[key])
     raise ValueError(f"{inputs['budget']}: validation artifact has no attribute epsilon_P_rms "
                      "or epsilon_P; rerun the validate rule")
 

@@ -385,39 +385,51 @@ def estimate_state(
                              f"'measured'; got {y.shape}")
         return y.copy(), np.full(y.shape, sigma**2)
     if kind == "blend":
-        if prediction_var is None:
-            raise ValueError("prediction_var: 'blend' needs the prediction's variance")
-        v = real_array(prediction_var, "prediction_var", "(n,)")
-        if y.shape != m.shape or v.shape != m.shape or np.any(v < 0) or np.any(np.isnan(v)):
-            raise ValueError(f"prediction_var: expected non-negative {m.shape}, matching the "
-                             f"measurement {y.shape}; got {v.shape}")
-        finite_v = np.where(np.isinf(v), 0.0, v)
-        gain = np.where(np.isinf(v), 1.0, finite_v / (finite_v + sigma**2))
-        return m + gain * (y - m), gain * sigma**2
-    if kind == "offset":
-        if sensors is None:
-            raise ValueError("sensors: 'offset' needs the linear sensors that took the "
-                             "measurement (PointSensors or FullStateSensors)")
-        if not isinstance(sensors, PointSensors | FullStateSensors) or sensors.n_state != m.size:
-            raise ValueError(f"sensors: 'offset' needs PointSensors or FullStateSensors of the "
-                             f"state's n={m.size} values; got {type(sensors).__name__}")
-        basis = np.ones((m.size, 1)) if correction is None else _finite(correction, "correction",
-                                                                          "(n, r)")
-        if basis.ndim != 2 or basis.shape[0] != m.size or y.shape != (sensors.n_outputs,):
-            raise ValueError(f"correction: expected (n={m.size}, r) and a measurement "
-                             f"({sensors.n_outputs},); got {basis.shape} and {y.shape}")
-        design = sensors.matrix @ basis                             # (m, r)
-        if np.linalg.matrix_rank(design) < basis.shape[1]:
-            raise ValueError(
-                f"correction: {basis.shape[1]} correction fields are not identifiable from "
-                f"{sensors.n_outputs} sensors; use fewer modes (2K + 1 <= sensors)"
-            )
-        theta, *_ = np.linalg.lstsq(design, y - sensors.observe(m), rcond=None)
-        gram_inv = np.linalg.inv(design.T @ design)
-        variance = sigma**2 * np.einsum("nr,rs,ns->n", basis, gram_inv, basis)
-        return m + basis @ theta, variance
-    raise ValueError(f"smpc.measurement.estimate: unknown estimate {_brief(kind)}; choose one of "
-                     f"{', '.join(ESTIMATE_KINDS)}")
+        return _blend_estimate(y, m, sigma, prediction_var)
+    return _offset_estimate(y, m, sigma, sensors, correction)
+
+
+def _blend_estimate(y: np.ndarray, m: np.ndarray, sigma: float,
+                    prediction_var: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """``"blend"``: ẑ = m + K (y − m), K = v / (v + σ_y²), Var ẑ = K σ_y² per value, from the
+    measurement y (n,), the prediction m (n,) and its variance v (n,)."""
+    if prediction_var is None:
+        raise ValueError("prediction_var: 'blend' needs the prediction's variance")
+    v = real_array(prediction_var, "prediction_var", "(n,)")
+    if y.shape != m.shape or v.shape != m.shape or np.any(v < 0) or np.any(np.isnan(v)):
+        raise ValueError(f"prediction_var: expected non-negative {m.shape}, matching the "
+                         f"measurement {y.shape}; got {v.shape}")
+    finite_v = np.where(np.isinf(v), 0.0, v)
+    gain = np.where(np.isinf(v), 1.0, finite_v / (finite_v + sigma**2))
+    return m + gain * (y - m), gain * sigma**2
+
+
+def _offset_estimate(y: np.ndarray, m: np.ndarray, sigma: float,
+                     sensors: PointSensors | FullStateSensors | None,
+                     correction: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """``"offset"``: ẑ = m + B θ with θ the least-squares fit of y − H m (n_y,) by D = H B,
+    Var ẑ = σ_y² diag(B (DᵀD)⁻¹ Bᵀ); m (n,) the prediction, B (n, r) the correction fields."""
+    if sensors is None:
+        raise ValueError("sensors: 'offset' needs the linear sensors that took the "
+                         "measurement (PointSensors or FullStateSensors)")
+    if not isinstance(sensors, PointSensors | FullStateSensors) or sensors.n_state != m.size:
+        raise ValueError(f"sensors: 'offset' needs PointSensors or FullStateSensors of the "
+                         f"state's n={m.size} values; got {type(sensors).__name__}")
+    basis = np.ones((m.size, 1)) if correction is None else _finite(correction, "correction",
+                                                                      "(n, r)")
+    if basis.ndim != 2 or basis.shape[0] != m.size or y.shape != (sensors.n_outputs,):
+        raise ValueError(f"correction: expected (n={m.size}, r) and a measurement "
+                         f"({sensors.n_outputs},); got {basis.shape} and {y.shape}")
+    design = sensors.matrix @ basis                             # (m, r)
+    if np.linalg.matrix_rank(design) < basis.shape[1]:
+        raise ValueError(
+            f"correction: {basis.shape[1]} correction fields are not identifiable from "
+            f"{sensors.n_outputs} sensors; use fewer modes (2K + 1 <= sensors)"
+        )
+    theta, *_ = np.linalg.lstsq(design, y - sensors.observe(m), rcond=None)
+    gram_inv = np.linalg.inv(design.T @ design)
+    variance = sigma**2 * np.einsum("nr,rs,ns->n", basis, gram_inv, basis)
+    return m + basis @ theta, variance
 
 
 #: what reads a plant's state: the whole field, point sensors or the Taylor–Green mode

@@ -213,18 +213,7 @@ class PosteriorSettings:
                                                  "the measurement noise σ_y"))
         set_(self, "model_error_std", _positive_finite(
             self.model_error_std, "model_error_std", "the model-error std σ_m", allow_zero=True))
-        if isinstance(self.prior, list | tuple):
-            if len(self.prior) != 1:
-                raise ValueError(
-                    f"prior: online learning of xi supports one uncertain parameter (M = 1); "
-                    f"got M = {len(self.prior)} families {list(self.prior)} (a tensor-grid "
-                    f"posterior for M > 1 is not implemented)"
-                )
-            set_(self, "prior", self.prior[0])
-        try:
-            set_(self, "prior", pce.get_family(self.prior))
-        except pce.PCEError as exc:
-            raise ValueError(f"prior: {exc}") from None
+        self._check_prior()
         n_nodes = _int_at_least(self.n_nodes, "n_nodes", 1, "N_s (posterior Gauss nodes)")
         order = _int_at_least(self.order, "order", 0, "the posterior basis order P")
         if order > n_nodes - 1:
@@ -239,9 +228,32 @@ class PosteriorSettings:
         n_rec = _int_at_least(n_rec, "n_recurrence", max(n_nodes, order + 1),
                               "n_recurrence (at least max(N_s, P + 1))")
         set_(self, "n_recurrence", n_rec)
+        self._check_grid(n_nodes, n_rec)
+        set_(self, "log_density_floor", _positive_finite(
+            self.log_density_floor, "log_density_floor", "T (log-density floor)"))
+        set_(self, "cdf_points", _int_at_least(self.cdf_points, "cdf_points", 64,
+                                               "cdf_points"))
+
+    def _check_prior(self) -> None:
+        """``prior``: one family name (M = 1), stored as the family object."""
+        if isinstance(self.prior, list | tuple):
+            if len(self.prior) != 1:
+                raise ValueError(
+                    f"prior: online learning of xi supports one uncertain parameter (M = 1); "
+                    f"got M = {len(self.prior)} families {list(self.prior)} (a tensor-grid "
+                    f"posterior for M > 1 is not implemented)"
+                )
+            object.__setattr__(self, "prior", self.prior[0])
+        try:
+            object.__setattr__(self, "prior", pce.get_family(self.prior))
+        except pce.PCEError as exc:
+            raise ValueError(f"prior: {exc}") from None
+
+    def _check_grid(self, n_nodes: int, n_rec: int) -> None:
+        """``grid_points`` (at least max(4 N_s, 2 n_recurrence)), ``grid`` and ``min_ess``."""
         points = _int_at_least(self.grid_points, "grid_points", max(4 * n_nodes, 2 * n_rec),
                                "grid_points (at least max(4 N_s, 2 n_recurrence))")
-        set_(self, "grid_points", points)
+        object.__setattr__(self, "grid_points", points)
         if self.grid not in GRID_KINDS:
             raise ValueError(f"grid: unknown posterior grid {self.grid!r}; choose one of "
                              f"{', '.join(GRID_KINDS)}")
@@ -256,11 +268,7 @@ class PosteriorSettings:
         min_ess = _positive_finite(min_ess, "min_ess", "the minimum effective sample size")
         if min_ess > points:
             raise ValueError(f"min_ess: {min_ess:g} exceeds grid_points={points}")
-        set_(self, "min_ess", min_ess)
-        set_(self, "log_density_floor", _positive_finite(
-            self.log_density_floor, "log_density_floor", "T (log-density floor)"))
-        set_(self, "cdf_points", _int_at_least(self.cdf_points, "cdf_points", 64,
-                                               "cdf_points"))
+        object.__setattr__(self, "min_ess", min_ess)
 
     @property
     def prior_family(self) -> pce.OrthonormalFamily:

@@ -190,6 +190,15 @@ def _chance_constraints(case: PDECase, settings: SMPCSettings, x: np.ndarray | N
                              quantile_kind=str(chance.quantile))
 
 
+def _time_grid(datasets: Mapping[str, np.ndarray]) -> tuple[np.ndarray, float]:
+    """(t (nt,), Δt) of the fields, checked uniform."""
+    t = np.asarray(datasets["t"], dtype=np.float64)
+    dt = float(t[1] - t[0])
+    if not np.allclose(np.diff(t), dt, rtol=1e-9, atol=1e-12):
+        raise ValueError("fields.h5: the time grid must be uniform (t = linspace(0, T, nt))")
+    return t, dt
+
+
 @dataclass(frozen=True)
 class _StateModel:
     """How the state of a case is predicted, tracked and simulated: the node-state map, the
@@ -271,6 +280,19 @@ def _field_model(case: PDECase, settings: SMPCSettings, x: np.ndarray, states: n
     return _StateModel(step_map, reference, make_plant, state_weight, x)
 
 
+def _inputs_and_cost(settings: SMPCSettings, model: _StateModel
+                     ) -> tuple[InputSet, TrackingCost]:
+    """The input set of ``smpc.input_bounds`` and the tracking cost (eq. smpc_cost: Q the
+    state weights, R = ``input_weight``, the covariance weight 1 + ρ)."""
+    bounds = settings.input_bounds
+    m = int(model.step_map.n_inputs)
+    inputs = InputSet(np.full(m, -np.inf if bounds is None else float(bounds[0])),
+                      np.full(m, np.inf if bounds is None else float(bounds[1])))
+    cost = TrackingCost(model.state_weight, np.full(m, float(settings.input_weight)),
+                        variance_weight=1.0 + float(settings.rho), terminal_factor=1.0)
+    return inputs, cost
+
+
 def _setup_constraints(case: PDECase, settings: SMPCSettings, x: np.ndarray | None,
                        epsilon_p: float | np.ndarray | None, with_constraints: bool,
                        tightened: bool, family: str, moments: PCEMoments
@@ -339,12 +361,10 @@ def build_setup(
     """Predictor, controller, reference and plant factory for ``case``.
 
     Args:
-        case: the PDE case.
+        case, settings: the PDE case and its validated ``smpc`` settings.
         datasets: the ``pce_fields`` datasets (``t (nt,)``, ``x (nx,)``[, ``y (ny,)``],
             ``nodes (N_s, 1)``, ``weights (N_s,)``, ``multi_indices (N_P, 1)``,
             ``node_fields (N_s, n_comp, nt, *space)``).
-        settings: the ``smpc`` settings (:meth:`SMPCSettings.from_section` of the validated
-            section).
         families: polynomial family per ξ dimension (default the case's).
         epsilon_p: ε_P of the tightening, one number ``()`` or one per constraint row
             ``(q,)`` (default ``settings.chance.epsilon_p`` when that is a number).
@@ -355,10 +375,7 @@ def build_setup(
             ``smpc.actuators.sweep`` in the actuator sweep).
     """
     settings = SMPCSettings.from_section(settings, f"{case.name}.smpc")
-    t = np.asarray(datasets["t"], dtype=np.float64)
-    dt = float(t[1] - t[0])
-    if not np.allclose(np.diff(t), dt, rtol=1e-9, atol=1e-12):
-        raise ValueError("fields.h5: the time grid must be uniform (t = linspace(0, T, nt))")
+    t, dt = _time_grid(datasets)
     families = families or [case.parameter.pce_family]
     moments = PCEMoments(datasets["nodes"], datasets["weights"], datasets["multi_indices"],
                          families)
@@ -370,12 +387,7 @@ def build_setup(
         model = _field_model(case, settings, np.asarray(datasets["x"], dtype=np.float64),
                              states, nu_nodes, dt, t.size, actuators)
     predictor = MomentPredictor(model.step_map, moments)
-    bounds = settings.input_bounds
-    m = int(model.step_map.n_inputs)
-    inputs = InputSet(np.full(m, -np.inf if bounds is None else float(bounds[0])),
-                      np.full(m, np.inf if bounds is None else float(bounds[1])))
-    cost = TrackingCost(model.state_weight, np.full(m, float(settings.input_weight)),
-                        variance_weight=1.0 + float(settings.rho), terminal_factor=1.0)
+    inputs, cost = _inputs_and_cost(settings, model)
     constraints = _setup_constraints(case, settings, model.x, epsilon_p, with_constraints,
                                      tightened, families[0], moments)
     controller = _controller(settings, predictor, cost, inputs,

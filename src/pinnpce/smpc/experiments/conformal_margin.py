@@ -79,6 +79,7 @@ import numpy as np
 
 from pinnpce import pce
 from pinnpce.smpc.experiments.builders import build_setup, surrogate_model_map
+from pinnpce.smpc.experiments.model_error import zero_input_rollout
 from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
 __all__ = ["CALIBRATION_STREAM", "ConformalMargin", "calibration_scores", "conformal_quantile",
@@ -270,6 +271,33 @@ def increment_scores(rows: np.ndarray, error: np.ndarray, *, update_every: int, 
     return laid_out
 
 
+def _chunk_scores(setup: Any, settings: Any, nu: np.ndarray, psi: np.ndarray,
+                  coefficients: np.ndarray, translations: bool) -> np.ndarray:
+    """The scores ``(b, nt', q)`` of b calibration plants at ν ``(b,)``: each plant simulated
+    with zero input against the surrogate Σ_α c_α ψ_α(ξ) (``psi (b, N_P)``, ``coefficients
+    (nt', N_P, n)``), scored by ``smpc.chance.conformal_score``."""
+    chance = settings.chance
+    n_ahead = coefficients.shape[0] - 1
+    rows = np.atleast_2d(setup.constraints.rows)
+    plant = setup.make_plant(nu)
+    states = [plant.states()[None]]
+    if n_ahead > 0:
+        states.append(plant.advance(np.zeros((n_ahead, plant.n_inputs))))
+    simulated = np.concatenate(states).transpose(1, 0, 2)            # (b, nt', n)
+    surrogate = np.einsum("ia,kan->ikn", psi, coefficients)
+    error = simulated - surrogate
+    if not np.all(np.isfinite(error)):
+        raise ValueError("epsilon_p: conformal: the calibration plants or the surrogate "
+                         "hold NaN or inf")
+    if chance.conformal_score == "increment":
+        return increment_scores(rows, error, update_every=settings.update_every,
+                                horizon=settings.horizon, translations=translations)
+    if chance.conformal_score == "absolute":
+        return row_errors(rows, error, translations=translations)
+    raise ValueError(f"smpc.chance.conformal_score: {chance.conformal_score!r}; use "
+                     "absolute or increment")
+
+
 def calibration_scores(case: Any, datasets: Any, settings: Any, seed: int) -> ConformalMargin:
     """The :class:`ConformalMargin` of ``epsilon_p: conformal`` (module docstring).
 
@@ -298,39 +326,16 @@ def calibration_scores(case: Any, datasets: Any, settings: Any, seed: int) -> Co
     if setup.constraints is None:
         return ConformalMargin(np.zeros((n_draws, 0, 0)), fraction, xi)
     step_map = surrogate_model_map(case, datasets, setup)
-    step_map.reset()
-    n_times = np.asarray(datasets["t"]).size
-    available = step_map.steps_available()
-    n_ahead = n_times - 1 if available is None else min(int(available), n_times - 1)
-    rollout = [step_map.current()[None]]
-    if n_ahead > 0:
-        rollout.append(step_map.predict(np.zeros((n_ahead, step_map.n_inputs))))
-    step_map.reset()
-    nodes_rollout = np.concatenate(rollout)                          # (nt', N_s, n)
+    nodes_rollout = np.ascontiguousarray(zero_input_rollout(
+        step_map, np.asarray(datasets["t"]).size).transpose(1, 0, 2))   # (nt', N_s, n)
     coefficients = setup.predictor.moments.coefficients(nodes_rollout)  # (nt', N_P, n)
     psi = setup.predictor.moments.basis.evaluate(xi[:, None])        # (n_draws, N_P)
-    rows = np.atleast_2d(setup.constraints.rows)
     translations = isinstance(step_map, GalileanShiftMap)
     nu = case.parameter.from_standard(xi)
-    scores = np.empty((n_draws, n_ahead + 1, rows.shape[0]))
+    scores = np.empty((n_draws, nodes_rollout.shape[0], np.atleast_2d(setup.constraints.rows)
+                       .shape[0]))
     for start in range(0, n_draws, SCORE_CHUNK):
         part = slice(start, min(start + SCORE_CHUNK, n_draws))
-        plant = setup.make_plant(nu[part])
-        states = [plant.states()[None]]
-        if n_ahead > 0:
-            states.append(plant.advance(np.zeros((n_ahead, plant.n_inputs))))
-        simulated = np.concatenate(states).transpose(1, 0, 2)        # (b, nt', n)
-        surrogate = np.einsum("ia,kan->ikn", psi[part], coefficients)
-        error = simulated - surrogate
-        if not np.all(np.isfinite(error)):
-            raise ValueError("epsilon_p: conformal: the calibration plants or the surrogate "
-                             "hold NaN or inf")
-        if chance.conformal_score == "increment":
-            scores[part] = increment_scores(rows, error, update_every=settings.update_every,
-                                            horizon=settings.horizon, translations=translations)
-        elif chance.conformal_score == "absolute":
-            scores[part] = row_errors(rows, error, translations=translations)
-        else:
-            raise ValueError(f"smpc.chance.conformal_score: {chance.conformal_score!r}; use "
-                             "absolute or increment")
+        scores[part] = _chunk_scores(setup, settings, nu[part], psi[part], coefficients,
+                                     translations)
     return ConformalMargin(scores, fraction, xi)

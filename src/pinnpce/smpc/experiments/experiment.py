@@ -241,11 +241,8 @@ def run_experiment(
     feedback: ``measured`` or ``none``).
 
     Args:
-        case, datasets: the case and its ``pce_fields`` datasets (``nodes (N_s, 1)``,
-            ``weights (N_s,)``, ``node_fields (N_s, n_comp, nt, *space)``, ...;
-            :func:`~pinnpce.smpc.experiments.builders.build_setup`).
-        seed: the true draws (:func:`~pinnpce.smpc.experiments.plant_batch.true_parameter_batch`)
-            and the noise of every plant.
+        case, datasets: the case and its ``pce_fields`` (``nodes (N_s, 1)``, ``weights (N_s,)``,
+            ``node_fields (N_s, n_comp, nt, *space)``, ...); seed: the true draws and the noise.
         epsilon_p: ε_P of the tightening (a number ``()`` or one per row ``(q,)``), or a
             :class:`~pinnpce.smpc.experiments.conformal_margin.ConformalMargin`: then every
             loop tightened at δ uses the back-off at δ_ξ and the conformal ε_P of δ_model
@@ -253,16 +250,13 @@ def run_experiment(
             its time profile over each horizon; the loop with ε_P = 0 the whole δ).
         model_error_std: σ_m of the likelihood
             (:func:`~pinnpce.smpc.experiments.feedback.measurement_model`).
-        actuators: the actuator set, in place of ``settings.loop_actuators`` (the paper's
-            uniform input unless the config names a set; the actuator sweep passes each set).
+        actuators: the actuator set, in place of ``settings.loop_actuators``.
         constrained: run the chance-constrained loops (step 5) where a constraint is set.
         compare_no_learning: with learning, also run step 3.
     """
-    settings = SMPCSettings.from_section(settings, f"{case.name}.smpc")
-    if actuators is not None:
-        settings = replace(settings, loop_actuators=actuators)
-    if feedback is not None:
-        settings = replace(settings, feedback=feedback)
+    overrides = {"loop_actuators": actuators, "feedback": feedback}
+    settings = replace(SMPCSettings.from_section(settings, f"{case.name}.smpc"),
+                       **{key: value for key, value in overrides.items() if value is not None})
     setup = build_setup(case, datasets, settings,
                         epsilon_p=epsilon_at(epsilon_p, settings.chance.delta))
     settings = setup.settings

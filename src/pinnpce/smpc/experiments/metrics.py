@@ -12,6 +12,73 @@ its interval the Clopper–Pearson 95 % interval of that count (:func:`binomial_
 The formulas come first; :func:`experiment_metrics` documents every key of an
 :class:`~pinnpce.smpc.experiments.experiment.Experiment` and :func:`delta_sweep_table` the
 δ-sweep arrays the artifact stores.
+
+The keys (:func:`experiment_metrics`)
+-------------------------------------
+
+``<case>.smpc.*`` (the main loop; its tracking keys: see :func:`tracking_summary`):
+``solve_ms_median``/``solve_ms_max`` (the
+controller's solve, over every update of every plant), ``update_ms_median``/
+``update_ms_max`` (the whole update: measurement, Bayesian update, re-projection,
+estimate, solve), ``control_min``/``control_max`` (over every plant), ``n_updates``
+(per plant), ``n_plants``, ``noise_std`` (σ_y), ``model_error_std`` (σ_m),
+``n_fallback`` (failed solves over every loop), ``n_softened`` (updates over every loop
+whose chance rows no input met: the soft exact-penalty QP's plan, status ``softened``),
+``n_nan_measurements`` (measurements with a non-finite value, every loop: the previous
+estimate was kept), ``n_updates_route_<route>`` (the updates of every loop of the
+experiment that each solver route took: :data:`~pinnpce.smpc.control.controller.
+UPDATE_ROUTES` and ``other``), ``loop_seconds_median`` (wall time of one plant's whole
+closed loop, plant steps included, median over the main loop's plants: the paper's "MPC
+simulation time"); NS also
+``rmse_uncontrolled``, ``tracking_error_uncontrolled`` (the plant at the nodes without
+input) and ``tracking_reduction_pct`` = 100 (1 − tracking_error/uncontrolled);
+Burgers/KdV with the open-loop optimum ``open_loop_rel_l2_<t>`` (the node plants driven
+by the best open-loop sequence on the PINN-PCE model: the bound of this actuator set
+without feedback), ``open_loop_rel_l2_max`` and ``tracking_rel_l2_vs_best`` =
+tracking_rel_l2_max / open_loop_rel_l2_max. With a chance constraint
+``violation_rate`` (tightened at ``smpc.chance.delta``), ``violation_rate_untightened``,
+``violation_rate_eps0`` (ε_P = 0), their ``_pooled``/``_any`` forms, ``delta``,
+``epsilon_p`` (max over rows of ε_{P,j}), ``epsilon_p_row<j>``, and with a δ sweep
+``delta_sweep_max_excess`` = max over δ of (violation_rate(δ) − δ);
+``tracking_error_sample_unconstrained`` (:func:`sample_tracking_error` of the main loop's
+B true plants) and, per constrained loop, ``tracking_error_sample[_untightened, _eps0]``
+(no suffix: the tightened loop): the same of that loop, so the price of the constraint
+and of its tightening in tracking is read on the same plants.
+
+The δ-sweep family (under ``smpc_learning`` with learning, else ``smpc``), per δ
+(suffix :func:`delta_tag`, e.g. ``d0p05``): ``violation_rate_<d>``,
+``violation_ci_low_<d>``/``violation_ci_high_<d>`` (Clopper–Pearson 95 % over the B
+plants), ``violations_<d>`` (the count at the worst step and row), ``epsilon_p_<d>`` (max
+over rows of the ε_{P,j} the loop was built with: ``conformal``'s depends on δ),
+``delta_xi_<d>`` (the level of its back-off: δ, or δ_ξ = (1 − f) δ for ``conformal``),
+``tracking_error_<d>`` (:func:`sample_tracking_error` of its B plants), and for δ ≥ 0.05
+``rate_over_delta_<d>`` and ``epsilon_share_<d>``, ``quantile_share_<d>``,
+``noise_share_<d>`` (:func:`backoff_shares`).
+
+``<case>.smpc_learning.*`` (with learning): ``posterior_std_mean``/``_max`` (the
+posterior std of ξ after the last update, mean/max over the B true plants),
+``prior_std``, ``posterior_std_ratio_max`` = posterior_std_max / prior_std,
+``posterior_abs_error_mean`` (mean over the true plants of |E[ξ | y] − ξ_b|),
+``posterior_coverage_2sigma`` (fraction of true plants with |E[ξ | y] − ξ_b| ≤ 2 std),
+``tracking_error`` and ``tracking_error_no_learning`` (``tracking_error`` of
+:func:`tracking_summary` for the learning loop and for the same loop without learning),
+``tracking_error_ratio`` (learning / no learning), Burgers/KdV ``tracking_rel_l2_max``
+and ``_no_learning``, NS ``rmse_controlled`` and ``_no_learning``;
+``n_posterior_fallbacks`` (updates whose posterior fell back to the previous one, every
+learning loop), ``n_nan_measurements`` (every loop); ``update_ms_median``/``_max`` (the
+main loop's whole update, including the Bayesian update), ``bayes_ms_median``/``_max``
+(the Bayesian update itself), ``update_ms_median_no_learning``.
+
+Without feedback (``smpc.feedback: none``, the paper-verification loop; one loop drives
+every plant): no measurement, learning, sample-tracking or δ-family keys and no
+``update_ms_*``, ``n_plants``, ``noise_std``, ``model_error_std``,
+``n_nan_measurements``; instead ``closed_loop_cost``, ``open_loop_cost`` and
+``cost_ratio`` (closed/open, both the whole-run cost of
+:func:`~pinnpce.smpc.loops.open_loop.closed_loop_cost` on the PINN-PCE model),
+``closed_loop_seconds`` (the loop's wall time), ``n_fallback_<label>`` per constrained
+loop, ``n_fallback_delta_sweep`` (the sweep's own loops) and, NS, ``rmse_controlled_predicted``
+(:func:`amplitude_rmse` of the controller's predicted mean) in place of
+``rmse_controlled_sample``.
 """
 
 from __future__ import annotations
@@ -331,71 +398,8 @@ def _all_runs(exp: Experiment) -> list[BatchRun]:
 
 
 def experiment_metrics(exp: Experiment) -> dict[str, float]:
-    """Flat ``<case>.smpc.*`` and ``<case>.smpc_learning.*`` metrics of the experiment.
-
-    ``<case>.smpc.*`` (the main loop; its tracking keys: see :func:`tracking_summary`):
-    ``solve_ms_median``/``solve_ms_max`` (the
-    controller's solve, over every update of every plant), ``update_ms_median``/
-    ``update_ms_max`` (the whole update: measurement, Bayesian update, re-projection,
-    estimate, solve), ``control_min``/``control_max`` (over every plant), ``n_updates``
-    (per plant), ``n_plants``, ``noise_std`` (σ_y), ``model_error_std`` (σ_m),
-    ``n_fallback`` (failed solves over every loop), ``n_softened`` (updates over every loop
-    whose chance rows no input met: the soft exact-penalty QP's plan, status ``softened``),
-    ``n_nan_measurements`` (measurements with a non-finite value, every loop: the previous
-    estimate was kept), ``n_updates_route_<route>`` (the updates of every loop of the
-    experiment that each solver route took: :data:`~pinnpce.smpc.control.controller.
-    UPDATE_ROUTES` and ``other``), ``loop_seconds_median`` (wall time of one plant's whole
-    closed loop, plant steps included, median over the main loop's plants: the paper's "MPC
-    simulation time"); NS also
-    ``rmse_uncontrolled``, ``tracking_error_uncontrolled`` (the plant at the nodes without
-    input) and ``tracking_reduction_pct`` = 100 (1 − tracking_error/uncontrolled);
-    Burgers/KdV with the open-loop optimum ``open_loop_rel_l2_<t>`` (the node plants driven
-    by the best open-loop sequence on the PINN-PCE model: the bound of this actuator set
-    without feedback), ``open_loop_rel_l2_max`` and ``tracking_rel_l2_vs_best`` =
-    tracking_rel_l2_max / open_loop_rel_l2_max. With a chance constraint
-    ``violation_rate`` (tightened at ``smpc.chance.delta``), ``violation_rate_untightened``,
-    ``violation_rate_eps0`` (ε_P = 0), their ``_pooled``/``_any`` forms, ``delta``,
-    ``epsilon_p`` (max over rows of ε_{P,j}), ``epsilon_p_row<j>``, and with a δ sweep
-    ``delta_sweep_max_excess`` = max over δ of (violation_rate(δ) − δ);
-    ``tracking_error_sample_unconstrained`` (:func:`sample_tracking_error` of the main loop's
-    B true plants) and, per constrained loop, ``tracking_error_sample[_untightened, _eps0]``
-    (no suffix: the tightened loop): the same of that loop, so the price of the constraint
-    and of its tightening in tracking is read on the same plants.
-
-    The δ-sweep family (under ``smpc_learning`` with learning, else ``smpc``), per δ
-    (suffix :func:`delta_tag`, e.g. ``d0p05``): ``violation_rate_<d>``,
-    ``violation_ci_low_<d>``/``violation_ci_high_<d>`` (Clopper–Pearson 95 % over the B
-    plants), ``violations_<d>`` (the count at the worst step and row), ``epsilon_p_<d>`` (max
-    over rows of the ε_{P,j} the loop was built with: ``conformal``'s depends on δ),
-    ``delta_xi_<d>`` (the level of its back-off: δ, or δ_ξ = (1 − f) δ for ``conformal``),
-    ``tracking_error_<d>`` (:func:`sample_tracking_error` of its B plants), and for δ ≥ 0.05
-    ``rate_over_delta_<d>`` and ``epsilon_share_<d>``, ``quantile_share_<d>``,
-    ``noise_share_<d>`` (:func:`backoff_shares`).
-
-    ``<case>.smpc_learning.*`` (with learning): ``posterior_std_mean``/``_max`` (the
-    posterior std of ξ after the last update, mean/max over the B true plants),
-    ``prior_std``, ``posterior_std_ratio_max`` = posterior_std_max / prior_std,
-    ``posterior_abs_error_mean`` (mean over the true plants of |E[ξ | y] − ξ_b|),
-    ``posterior_coverage_2sigma`` (fraction of true plants with |E[ξ | y] − ξ_b| ≤ 2 std),
-    ``tracking_error`` and ``tracking_error_no_learning`` (``tracking_error`` of
-    :func:`tracking_summary` for the learning loop and for the same loop without learning),
-    ``tracking_error_ratio`` (learning / no learning), Burgers/KdV ``tracking_rel_l2_max``
-    and ``_no_learning``, NS ``rmse_controlled`` and ``_no_learning``;
-    ``n_posterior_fallbacks`` (updates whose posterior fell back to the previous one, every
-    learning loop), ``n_nan_measurements`` (every loop); ``update_ms_median``/``_max`` (the
-    main loop's whole update, including the Bayesian update), ``bayes_ms_median``/``_max``
-    (the Bayesian update itself), ``update_ms_median_no_learning``.
-
-    Without feedback (``smpc.feedback: none``, the paper-verification loop; one loop drives
-    every plant): no measurement, learning, sample-tracking or δ-family keys and no
-    ``update_ms_*``, ``n_plants``, ``noise_std``, ``model_error_std``,
-    ``n_nan_measurements``; instead ``closed_loop_cost``, ``open_loop_cost`` and
-    ``cost_ratio`` (closed/open, both the whole-run cost of
-    :func:`~pinnpce.smpc.loops.open_loop.closed_loop_cost` on the PINN-PCE model),
-    ``closed_loop_seconds`` (the loop's wall time), ``n_fallback_<label>`` per constrained
-    loop, ``n_fallback_delta_sweep`` (the sweep's own loops) and, NS, ``rmse_controlled_predicted``
-    (:func:`amplitude_rmse` of the controller's predicted mean) in place of
-    ``rmse_controlled_sample``.
+    """Flat ``<case>.smpc.*`` and ``<case>.smpc_learning.*`` metrics of the experiment (every
+    key: the module docstring, "The keys").
     """
     name = exp.case.name
     runs = _all_runs(exp)
