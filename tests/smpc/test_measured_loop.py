@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from paper_sections import paper_smpc
@@ -15,6 +17,7 @@ from pinnpce.smpc.experiments.experiment import run_batch, run_experiment
 from pinnpce.smpc.experiments.feedback import measurement_model
 from pinnpce.smpc.experiments.metrics import experiment_metrics
 from pinnpce.smpc.experiments.settings import ActuatorSettings
+from pinnpce.smpc.loops.loop import UpdateView
 
 NS_SMALL = {"n_true": 4, "n_steps": 30, "open_loop": False,
             "chance": {"delta_sweep": [0.05, 0.2]}}
@@ -147,3 +150,28 @@ def test_discretized_map_learning_anchors_to_the_estimate(burgers_fields: dict) 
     # the estimate (offset with 8 Fourier modes of 32 values) is within a few noise stds
     assert np.median(ds["estimate_error"]) < 3 * attrs["output_noise_std"]
     assert np.all(np.isfinite(ds["plant_mean"]))
+
+
+def test_the_loop_leaves_the_setup_as_it_found_it(ns_fields: dict) -> None:
+    """A learning, constrained loop rebuilds the control map at the posterior's nodes every
+    update, in a new view each time: the setup's predictor (its map, its moments) and the
+    controller's problem are the same objects after the loop, the map back at k = 0; the
+    per-update view is frozen."""
+    case = get_case("ns")
+    settings = paper_smpc("ns", {"n_true": 1, "n_steps": 10, "open_loop": False})
+    setup = build_setup(case, ns_fields, settings, epsilon_p=0.0, with_constraints=True)
+    predictor, step_map, moments = setup.predictor, setup.predictor.map, setup.predictor.moments
+    constraints = setup.controller.constraints
+    model = measurement_model(case, ns_fields, settings, setup, model_error_std=0.0)
+    assert model.learning and constraints is not None
+    run = run_batch(case, setup, model, np.array([0.0105]), np.array([0]), 0, ns_fields)
+    loop = run.loops[0]
+    assert np.all(loop.posterior_event == 0)          # every update learned
+    assert np.all(loop.backoff_noise > 0)             # and tightened by the estimate noise
+    assert setup.controller.predictor is predictor
+    assert predictor.map is step_map and predictor.moments is moments
+    assert setup.controller.constraints is constraints
+    assert step_map.time_index == 0
+    view = UpdateView(predictor, None, None, None)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        view.offset = np.zeros(1)  # type: ignore[misc]

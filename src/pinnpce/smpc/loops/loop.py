@@ -173,7 +173,8 @@ class LoopRecord:
 
     def solved(self, view: UpdateView, result: SolveResult, seconds: float,
                constraints: ChanceConstraints | None, noise_margin: np.ndarray) -> None:
-        """Record one update's solve (and, with feedback and constraints, its back-off terms)."""
+        """Record one update's solve (and, with feedback and constraints, its back-off terms;
+        ``noise_margin`` (q,) the estimate-noise term of its constraints)."""
         rec = self.rec
         for key, value in (("update_seconds", seconds), ("solve_seconds", result.solve_seconds),
                            ("bayes_seconds", view.bayes_seconds), ("costs", result.cost),
@@ -189,7 +190,8 @@ class LoopRecord:
             rec["back_eps"].append(constraints.error_margin())
 
     def predicted(self, applied: PredictedMoments, offset: np.ndarray | None) -> None:
-        """Record the controller's moments at the applied steps (μ + d, √diag Σ)."""
+        """Record the controller's moments at the applied steps (μ + d, √diag Σ); ``offset``
+        (n,) d, None without feedback."""
         self.means.extend(applied.mean if offset is None else applied.mean + offset)
         self.stds.extend(np.sqrt(applied.variance()))
 
