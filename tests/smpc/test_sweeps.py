@@ -77,11 +77,12 @@ def test_delta_sweep_runs_are_real_closed_loops(ns_sweep) -> None:
     bounds = np.asarray(exp.setup.constraints.bounds)
     margins = []
     for delta in ds["deltas"]:
-        loop = exp.delta_sweep[float(delta)]
+        loop = exp.delta_sweep[float(delta)].loops[0]  # the one loop without feedback
         predicted = loop.predicted_mean[1:] @ rows.T  # (K, q) C mu of the controller
         margins.append(float(np.min(bounds[None] - predicted)))
     assert margins[0] > margins[1] > margins[2], margins
-    assert not np.allclose(exp.delta_sweep[0.01].inputs, exp.delta_sweep[0.2].inputs)
+    assert not np.allclose(exp.delta_sweep[0.01].loops[0].inputs,
+                           exp.delta_sweep[0.2].loops[0].inputs)
 
 
 def test_delta_sweep_bad_or_empty(ns_fields: dict) -> None:

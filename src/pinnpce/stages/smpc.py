@@ -11,13 +11,13 @@ kind ``pce_fields``), ``reference`` (``results/<case>/reference/reference.h5``, 
 input too, :func:`pinnpce.config.conditional_inputs`); outputs ``closed_loop``
 (``results/<case>/smpc/closed_loop.h5``, kind ``closed_loop``) and ``metrics``.
 
-``smpc.feedback: measured`` (the default): one measured-state closed loop per plant, with
-online learning of ξ (:func:`pinnpce.smpc.experiments.measured_experiment.run_measured_experiment`;
-metrics ``<case>.smpc.*`` and ``<case>.smpc_learning.*``,
-:func:`pinnpce.smpc.experiments.measured_metrics.measured_metrics`; the artifact
-:func:`pinnpce.smpc.experiments.measured_artifact.measured_datasets`). ``smpc.feedback: none``: the
-paper-verification loop (:func:`pinnpce.smpc.experiments.experiment.run_experiment`, metrics
-:func:`pinnpce.smpc.experiments.experiment.closed_loop_metrics`, the layout below). Either way, with
+One experiment (:func:`pinnpce.smpc.experiments.experiment.run_experiment`; metrics
+:func:`pinnpce.smpc.experiments.metrics.experiment_metrics`, the artifact
+:func:`pinnpce.smpc.experiments.closed_loop_artifact.closed_loop_datasets`) with the one closed
+loop (:func:`pinnpce.smpc.loops.loop.run_loop`). ``smpc.feedback: measured`` (the default): one
+measured-state loop per plant, with online learning of ξ (metrics ``<case>.smpc.*`` and
+``<case>.smpc_learning.*``). ``smpc.feedback: none``: the paper-verification loop, the same
+loop without feedback (the layout below). Either way, with
 ``smpc.verification`` (default true) also ``<case>.smpc_verification.*``: the
 paper-verification loop with the node states replaced by the closed-form solution at
 the nodes, the paper's "independent PCE-SMPC verification calculation" (NS and Burgers).
@@ -56,7 +56,7 @@ quadrature over the plant simulated at the N_s PCE nodes):
   ``smpc.chance.delta`` is reused), ``violation_rate_untightened (n_δ,)`` (the nominal
   constraint C μ ≤ b does not depend on δ: its one run, repeated), ``violation_rate_pooled
   (n_δ,)``, ``delta_sweep_solve_ms_median (n_δ,)``
-  (:func:`pinnpce.smpc.experiments.experiment.delta_sweep_arrays`; the whole layout:
+  (:func:`pinnpce.smpc.experiments.metrics.delta_sweep_table`; the whole layout:
   :func:`pinnpce.smpc.experiments.closed_loop_artifact.closed_loop_datasets`).
 
 attrs: ``case, dt, n_steps, update_every, horizon, n_plant_samples, solve_ms_median,
@@ -230,7 +230,7 @@ def resolve_epsilon(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: PDECa
       every grid translation, since its prediction is a translate of the uncontrolled
       field), z_PINN the predictor's node states from ``fields`` and z_ref the
       reference solver's node states from the input ``reference``
-      (:func:`aligned_reference`, :func:`pinnpce.smpc.experiments.experiment.measured_epsilon`).
+      (:func:`aligned_reference`, :func:`pinnpce.smpc.experiments.model_error.measured_epsilon`).
 
     Returns (ε_P: None for unset, a float, (q,), or a ``ConformalMargin``; info:
     ``{"epsilon_p_source": ...}``
@@ -294,7 +294,7 @@ def resolve_model_error(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: P
                         fields: Artifact) -> float | None:
     """σ_m of ``smpc.measurement.model_error_std``: the number, or for ``measured`` the max
     over the Gauss nodes, the fields' times and the sensor outputs of |surrogate − reference|
-    (:func:`pinnpce.smpc.experiments.measured_experiment.measured_model_error`; needs the input
+    (:func:`pinnpce.smpc.experiments.model_error.measured_model_error`; needs the input
     ``reference``)."""
     value = smpc.measurement.model_error_std
     if not isinstance(value, str):

@@ -1,6 +1,6 @@
 """Prediction maps at the posterior's nodes, and the correction of a map by a state estimate.
 
-The learning loop (:mod:`pinnpce.smpc.loops.measured_loop`) predicts with the N_s-point Gauss
+The learning loop (:mod:`pinnpce.smpc.loops.loop`) predicts with the N_s-point Gauss
 rule of the posterior p(ξ | y_0:k) (:mod:`pinnpce.smpc.estimation.xi_posterior`). Its node states
 come from the surrogate, a PCE in the prior's orthonormal basis ψ_α,
 

@@ -50,7 +50,7 @@ effective sample size is below ``min_ess``, or whose support cannot be resolved 
 float64, falls back to the previous posterior (the measurement is discarded; logged as a
 warning and counted in ``n_fallbacks``). Both are reported in ``last_event``.
 
-Closed-loop use (the measured-state loop, :mod:`pinnpce.smpc.loops.measured_loop`). Per
+Closed-loop use (the measured-state loop, :mod:`pinnpce.smpc.loops.loop`). Per
 true-ξ plant p of the batch (64): ``post_p = prior_posterior(settings)``,
 ``rng_p = plant_rng(seed, p)`` (:mod:`pinnpce.smpc.estimation.measurement`); after each update:
 

@@ -28,7 +28,7 @@ the probability being over the calibration draws and the new one together. It ne
 
 Scores (:func:`calibration_scores`): n = ``smpc.chance.calibration_draws`` draws ξ_i from
 the prior of ξ (the law of the true plants), from a seeded stream independent of the true
-plants' draws (:func:`~pinnpce.smpc.experiments.experiment.true_parameter_batch`) and of the Gauss
+plants' draws (:func:`~pinnpce.smpc.experiments.plant_batch.true_parameter_batch`) and of the Gauss
 nodes; the plant (the same simulator as the true plants) run from each with zero input over
 every time t_k the predictor reaches; z_PCE(ξ_i, t_k) = Σ_α ĉ_α(t_k) Ψ_α(ξ_i) with ĉ the
 projection (:class:`~pinnpce.smpc.prediction.moments.PCEMoments`) of the predictor's zero-input node

@@ -192,7 +192,7 @@ properties:
   measurement:
     type: object
     default: {}
-    description: "sensors, noise and state estimate of the measured-state loop (smpc.feedback: measured; pinnpce.smpc.estimation.measurement, pinnpce.smpc.loops.measured_loop)"
+    description: "sensors, noise and state estimate of the measured-state loop (smpc.feedback: measured; pinnpce.smpc.estimation.measurement, pinnpce.smpc.loops.loop)"
     properties:
       sensors:
         type: string
