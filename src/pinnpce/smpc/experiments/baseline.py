@@ -313,65 +313,16 @@ def _uniform_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: 
                       smpc: SMPCSettings, variants: list[str], xi: np.ndarray,
                       nu: np.ndarray, chunk: int, pce_runs: list, refs: list, applied: list,
                       result: BaselineResult, baseline: BaselineSettings) -> None:
-    dt = setup.dt
-    x = np.asarray(datasets["x"], dtype=np.float64)
-    ctrl = setup.controller
+    """Variants a, b, c of the uniform input (``xi``, ``nu`` (n,) the samples; ``pce_runs``,
+    ``refs``, ``applied`` the timed PCE-SMPC updates, their references and inputs)."""
     nfev = np.array([max(1, r[1]) for r in pce_runs])
-    horizon = ctrl.horizon
     if "a" in variants:
-        n_chunk = min(chunk, xi.size)
-        sub = int(baseline.fd_substeps)
-        if isinstance(case, UpwindBurgersForm):  # the paper's FD Monte Carlo solver
-            solver: Any = UpwindImplicitBurgers(case, x.size, dt / sub)
-            label = "upwind + implicit-Euler FD"
-        else:
-            sub = int(setup.settings.plant_substeps)
-            solver = SpectralSolver1D(case, x.size, dt / sub)
-            label = "Fourier spectral ETDRK4"
-        u0 = np.array([case.initial_condition(x, nu=n)[case.components[0]]
-                       for n in nu[:n_chunk]])
-        u_in = pce_runs[0][0].v[:, 0]
-        # outside the timings: the first call loads (or compiles) the FD kernel
-        solver.step_inputs(u0[:1], nu[:1], u_in[:1], n_steps=sub)
-        start = time.perf_counter()
-        solver.step_inputs(u0, nu[:n_chunk], u_in[:horizon], n_steps=sub)
-        rollout = (time.perf_counter() - start) * xi.size / n_chunk
-        result.variant_ms["a"] = 1e3 * rollout * nfev
-        result.extrapolated["a"] = True
-        result.how["a"] = (
-            f"{label} rollout of {xi.size} samples over the horizon, timed on {n_chunk} "
-            f"samples and scaled linearly, x nfev of the matching PCE-SMPC update "
-            f"(median nfev {float(np.median(nfev)):g}); gradients not counted: extrapolated "
-            "lower bound")
+        _variant_a(case, datasets, setup, xi, nu, chunk, pce_runs, nfev, result, baseline)
     if "b" in variants or "c" in variants:
         speed = require(case, GalileanShift,
                         "baseline variants b, c (the shift map over the samples)").galilean_speed
-        # one chunk of sampled fields at a time (10^4 x 251 x 256 fields would need 5 GB)
-        totals = np.zeros(len(pce_runs))
-        field_sum: np.ndarray | None = None
-        start = time.perf_counter()
-        sample = _field_sampler(datasets, case)
-        sampled_seconds = time.perf_counter() - start
-        for lo in range(0, xi.size, chunk):
-            start = time.perf_counter()
-            part = sample(xi[lo: lo + chunk])  # (n_chunk, nt, nx)
-            if "c" in variants:
-                field_sum = part.sum(axis=0) if field_sum is None else field_sum + part.sum(0)
-            sampled_seconds += time.perf_counter() - start
-            if "b" not in variants:
-                continue
-            for i, (res, _, _) in enumerate(pce_runs):
-                n_steps = res.v.shape[0]
-                smap = GalileanShiftMap(part, case.lengths[0], speed, dt)
-                _advance_to(smap, applied[:i])
-                pred = MomentPredictor(smap, SampleMoments(part.shape[0]))
-                gc = GradientController(pred, ctrl.cost, ctrl.inputs, horizon, ctrl.blocking,
-                                        **{**ctrl.optimizer_options(), "optimizer": "auto"},
-                                        fast_path=False)
-                start = time.perf_counter()
-                gc.objective(res.v[:, 0], refs[i][:n_steps], n_steps)
-                totals[i] += time.perf_counter() - start
-            del part
+        totals, field_sum, sampled_seconds = _sampled_fields(
+            case, datasets, setup, variants, xi, chunk, pce_runs, refs, applied, speed)
     if "b" in variants:
         result.variant_ms["b"] = 1e3 * totals * nfev
         result.extrapolated["b"] = True
@@ -380,22 +331,102 @@ def _uniform_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: 
             "exact gradient: one cost+gradient evaluation timed, x nfev of the matching PCE-SMPC "
             "update: extrapolated")
     if "c" in variants:
-        mean_field = (field_sum / xi.size)[None]  # (1, nt, nx)
-        offline = sampled_seconds  # sampling the fields and summing them
-        smap = GalileanShiftMap(mean_field, case.lengths[0], speed, dt)
-        pred = MomentPredictor(smap, MeanOnlyMoments())
-        gc = GradientController(pred, ctrl.cost, ctrl.inputs, horizon, ctrl.blocking,
-                                **{**ctrl.optimizer_options(), "optimizer": "auto"})
-        times, diffs = [], []
+        _variant_c(case, setup, xi, field_sum, sampled_seconds, pce_runs, refs, applied,
+                   speed, result)
+
+
+def _variant_a(case: PDECase, datasets: Mapping[str, np.ndarray], setup: Any, xi: np.ndarray,
+               nu: np.ndarray, chunk: int, pce_runs: list, nfev: np.ndarray,
+               result: BaselineResult, baseline: BaselineSettings) -> None:
+    """Variant a: the solver's rollout of the samples ``nu`` (n,) over the horizon, timed on
+    one chunk and scaled, × the nfev ``(U,)`` of each PCE-SMPC update."""
+    dt = setup.dt
+    x = np.asarray(datasets["x"], dtype=np.float64)
+    horizon = setup.controller.horizon
+    n_chunk = min(chunk, xi.size)
+    sub = int(baseline.fd_substeps)
+    if isinstance(case, UpwindBurgersForm):  # the paper's FD Monte Carlo solver
+        solver: Any = UpwindImplicitBurgers(case, x.size, dt / sub)
+        label = "upwind + implicit-Euler FD"
+    else:
+        sub = int(setup.settings.plant_substeps)
+        solver = SpectralSolver1D(case, x.size, dt / sub)
+        label = "Fourier spectral ETDRK4"
+    u0 = np.array([case.initial_condition(x, nu=n)[case.components[0]]
+                   for n in nu[:n_chunk]])
+    u_in = pce_runs[0][0].v[:, 0]
+    # outside the timings: the first call loads (or compiles) the FD kernel
+    solver.step_inputs(u0[:1], nu[:1], u_in[:1], n_steps=sub)
+    start = time.perf_counter()
+    solver.step_inputs(u0, nu[:n_chunk], u_in[:horizon], n_steps=sub)
+    rollout = (time.perf_counter() - start) * xi.size / n_chunk
+    result.variant_ms["a"] = 1e3 * rollout * nfev
+    result.extrapolated["a"] = True
+    result.how["a"] = (
+        f"{label} rollout of {xi.size} samples over the horizon, timed on {n_chunk} "
+        f"samples and scaled linearly, x nfev of the matching PCE-SMPC update "
+        f"(median nfev {float(np.median(nfev)):g}); gradients not counted: extrapolated "
+        "lower bound")
+
+
+def _sampled_fields(case: PDECase, datasets: Mapping[str, np.ndarray], setup: Any,
+                    variants: list[str], xi: np.ndarray, chunk: int, pce_runs: list,
+                    refs: list, applied: list, speed: float
+                    ) -> tuple[np.ndarray, np.ndarray | None, float]:
+    """The sampled PINN-PCE fields of ``xi`` (n,), one chunk at a time (10^4 x 251 x 256
+    fields would need 5 GB): variant b's timed cost+gradient evaluations per update
+    ``(U,)``, variant c's sum of the fields ``(nt, nx)`` and the sampling time."""
+    ctrl, dt = setup.controller, setup.dt
+    totals = np.zeros(len(pce_runs))
+    field_sum: np.ndarray | None = None
+    start = time.perf_counter()
+    sample = _field_sampler(datasets, case)
+    sampled_seconds = time.perf_counter() - start
+    for lo in range(0, xi.size, chunk):
+        start = time.perf_counter()
+        part = sample(xi[lo: lo + chunk])  # (n_chunk, nt, nx)
+        if "c" in variants:
+            field_sum = part.sum(axis=0) if field_sum is None else field_sum + part.sum(0)
+        sampled_seconds += time.perf_counter() - start
+        if "b" not in variants:
+            continue
         for i, (res, _, _) in enumerate(pce_runs):
+            n_steps = res.v.shape[0]
+            smap = GalileanShiftMap(part, case.lengths[0], speed, dt)
             _advance_to(smap, applied[:i])
-            out = gc.solve(refs[i], None if i == 0 else pce_runs[i - 1][0].v[setup.update_every:])
-            times.append(1e3 * out.solve_seconds)
-            diffs.append(float(np.max(np.abs(out.v[0] - res.v[0]))))
-        result.variant_ms["c"] = np.array(times)
-        result.extrapolated["c"] = False
-        result.offline_seconds["c"] = offline
-        result.how["c"] = (
-            f"MC mean of the uncontrolled field from {xi.size} PINN-PCE samples, precomputed "
-            "offline; online the shift of one mean field (measured updates)")
-        result.agreement["first_move_max_abs_diff_c"] = max(diffs)
+            pred = MomentPredictor(smap, SampleMoments(part.shape[0]))
+            gc = GradientController(pred, ctrl.cost, ctrl.inputs, ctrl.horizon, ctrl.blocking,
+                                    **{**ctrl.optimizer_options(), "optimizer": "auto"},
+                                    fast_path=False)
+            start = time.perf_counter()
+            gc.objective(res.v[:, 0], refs[i][:n_steps], n_steps)
+            totals[i] += time.perf_counter() - start
+        del part
+    return totals, field_sum, sampled_seconds
+
+
+def _variant_c(case: PDECase, setup: Any, xi: np.ndarray, field_sum: np.ndarray | None,
+               sampled_seconds: float, pce_runs: list, refs: list, applied: list,
+               speed: float, result: BaselineResult) -> None:
+    """Variant c: the shift of the MC mean field (``field_sum`` (nt, nx) over the n samples
+    of ``xi``), solved online at every timed update."""
+    ctrl = setup.controller
+    mean_field = (field_sum / xi.size)[None]  # (1, nt, nx)
+    offline = sampled_seconds  # sampling the fields and summing them
+    smap = GalileanShiftMap(mean_field, case.lengths[0], speed, setup.dt)
+    pred = MomentPredictor(smap, MeanOnlyMoments())
+    gc = GradientController(pred, ctrl.cost, ctrl.inputs, ctrl.horizon, ctrl.blocking,
+                            **{**ctrl.optimizer_options(), "optimizer": "auto"})
+    times, diffs = [], []
+    for i, (res, _, _) in enumerate(pce_runs):
+        _advance_to(smap, applied[:i])
+        out = gc.solve(refs[i], None if i == 0 else pce_runs[i - 1][0].v[setup.update_every:])
+        times.append(1e3 * out.solve_seconds)
+        diffs.append(float(np.max(np.abs(out.v[0] - res.v[0]))))
+    result.variant_ms["c"] = np.array(times)
+    result.extrapolated["c"] = False
+    result.offline_seconds["c"] = offline
+    result.how["c"] = (
+        f"MC mean of the uncontrolled field from {xi.size} PINN-PCE samples, precomputed "
+        "offline; online the shift of one mean field (measured updates)")
+    result.agreement["first_move_max_abs_diff_c"] = max(diffs)
