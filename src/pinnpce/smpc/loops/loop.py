@@ -312,7 +312,7 @@ class _PlantMaps:
 
     prior: OneStepMap
     model: OneStepMap
-    correction: str = field(default="offset")
+    correction: str = "offset"
 
     @staticmethod
     def of(problem: LoopProblem, feedback: Feedback | None) -> _PlantMaps:
