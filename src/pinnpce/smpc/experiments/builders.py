@@ -53,7 +53,7 @@ from pinnpce.smpc.loops.loop import LoopProblem
 from pinnpce.smpc.loops.plant import AmplitudePlant, Plant, SpectralPlant
 from pinnpce.smpc.prediction.amplitude_map import AmplitudeODEMap, TaylorGreenAmplitudeMap
 from pinnpce.smpc.prediction.moments import PCEMoments
-from pinnpce.smpc.prediction.predictor import AffineMap, MomentPredictor
+from pinnpce.smpc.prediction.predictor import AffineMap, MomentPredictor, OneStepMap
 from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
 __all__ = ["SMPCSetup", "build_setup", "node_states", "mode_indices", "amplitude_map_kind",
@@ -205,7 +205,7 @@ class _StateModel:
     reference r(k) (N, n), the plant factory, the state weights Q (n,) and x (nx,) (None for
     an amplitude state)."""
 
-    step_map: Any
+    step_map: OneStepMap
     reference: Callable[[np.ndarray], np.ndarray]
     make_plant: Callable[[np.ndarray], Plant]
     state_weight: np.ndarray
@@ -217,8 +217,8 @@ def _amplitude_model(case: AmplitudeMode, settings: SMPCSettings, states: np.nda
     """The Taylor–Green amplitude state: its map (``exact`` forced response or the
     ``discretized`` ODE), the reference amplitude and the exact amplitude plant."""
     if amplitude_map_kind(settings) == "discretized":
-        step_map: Any = AmplitudeODEMap(states[:, 0], nu_nodes, dt, settings.amplitude_scheme,
-                                        n_times=n_times)
+        step_map: OneStepMap = AmplitudeODEMap(states[:, 0], nu_nodes, dt,
+                                               settings.amplitude_scheme, n_times=n_times)
     else:
         step_map = TaylorGreenAmplitudeMap(states, nu_nodes, dt, settings.amplitude_scheme)
 
@@ -232,7 +232,8 @@ def _amplitude_model(case: AmplitudeMode, settings: SMPCSettings, states: np.nda
 
 
 def _field_map(case: PDECase, settings: SMPCSettings, act: ActuatorSettings, states: np.ndarray,
-               nu_nodes: np.ndarray, shapes: np.ndarray, dt: float, n_times: int) -> Any:
+               nu_nodes: np.ndarray, shapes: np.ndarray, dt: float, n_times: int
+               ) -> OneStepMap:
     """The node-state map of a field state: ``surrogate`` (the shift map of the uniform
     input) or ``discretized`` (the spectral step of the m actuators ``shapes (m, nx)``)."""
     kind_map = settings.map
