@@ -6,7 +6,7 @@ Usage::
         [--config config/config.yaml] [--repeats 2]
 
 For the unconstrained and the chance-constrained NS update, one measured loop is run as the
-``smpc`` stage runs each plant (:func:`pinnpce.smpc.loops.measured_loop.run_plant_loop`,
+``smpc`` stage runs each plant (:func:`pinnpce.smpc.experiments.experiment.run_batch`,
 learning as configured, σ_m = 0 in place of ``measured``, one plant at ξ = 0.3, the paper
 config's horizon, move blocking and bounds, fields from the exact node solutions,
 ``smpc_bench.exact_fields``). Each ``controller.solve`` is timed (wall and process CPU; the
@@ -39,12 +39,10 @@ from smpc_bench import exact_fields
 from pinnpce.config import fill_section, load_config, merge_configs, stage_params
 from pinnpce.pdes import CASES, get_case
 from pinnpce.smpc.control import qp_controller
-from pinnpce.smpc.estimation.measurement import plant_rng
-from pinnpce.smpc.estimation.posterior_maps import map_at_nodes
-from pinnpce.smpc.experiments.builders import build_setup, node_states, surrogate_model_map
-from pinnpce.smpc.experiments.measured_experiment import measurement_model
+from pinnpce.smpc.experiments.builders import build_setup
+from pinnpce.smpc.experiments.experiment import run_batch
+from pinnpce.smpc.experiments.feedback import measurement_model
 from pinnpce.smpc.experiments.settings import SMPCSettings
-from pinnpce.smpc.loops.measured_loop import run_plant_loop
 
 
 def load() -> str:
@@ -141,15 +139,9 @@ def run(case, datasets, section: dict, constrained: bool, casadi) -> dict:  # no
 
     ctrl.solve = timed
     measurement = measurement_model(case, datasets, settings, setup, model_error_std=0.0)
-    at_nodes = None
-    if measurement.learning:
-        at_nodes = map_at_nodes(case, setup.predictor.map, setup.predictor.moments,
-                                node_states(case, datasets),
-                                amplitude_scheme=setup.settings.amplitude_scheme,
-                                likelihood_map=surrogate_model_map(case, datasets, setup))
     nu = case.parameter.from_standard(np.array([0.3]))
     try:
-        loop = run_plant_loop(setup, setup.make_plant(nu), measurement, plant_rng(0, 0), at_nodes)
+        loop = run_batch(case, setup, measurement, nu, np.array([0]), 0, datasets).loops[0]
     finally:
         qp_controller.sqp_solve = capture._inner
     rec["loop_solve"] = list(loop.solve_seconds)

@@ -9,11 +9,12 @@ Usage::
 
 The loop timed: ``controller.solve`` (one constrained update: the tightened chance rows
 of eq. smpc_chance_tightened with ε_P = 0, the config's δ and back-off) at every update
-of ``run_closed_loop`` with one true-ξ plant (ξ = 0.3), warm-started from the shifted
-previous plan; with ``--loop measured`` at every update of the loop the ``smpc`` stage runs
-for each plant of its constrained batches (``run_plant_loop``: measured state, learning as
-configured, so with learning a map and moments at the posterior nodes per update, the
-per-update set-up the verification loop does not have; σ_m = 0; no loop cost); the load:
+of ``run_loop`` with one true-ξ plant (ξ = 0.3) and no feedback (the paper-verification
+case), warm-started from the shifted previous plan; with ``--loop measured`` at every update
+of the loop the ``smpc`` stage runs for each plant of its constrained batches
+(``experiment.run_batch``: measured state, learning as configured, so with learning a map
+and moments at the posterior nodes per update, the per-update set-up the verification case
+does not have; σ_m = 0; no loop cost); the load:
 the paper config's horizon, update_every and actuators, on the PINN-PCE-shaped fields of
 the exact node solutions on the config's grid (``smpc_bench.exact_fields``, no trained
 artifact needed). Targets (issue text):
@@ -37,13 +38,11 @@ from smpc_bench import exact_fields
 
 from pinnpce.config import fill_section, load_config, merge_configs, stage_params
 from pinnpce.pdes import CASES, get_case
-from pinnpce.smpc.estimation.measurement import plant_rng
-from pinnpce.smpc.estimation.posterior_maps import map_at_nodes
-from pinnpce.smpc.experiments.builders import build_setup, node_states, surrogate_model_map
-from pinnpce.smpc.experiments.measured_experiment import measurement_model
+from pinnpce.smpc.experiments.builders import build_setup
+from pinnpce.smpc.experiments.experiment import run_batch
+from pinnpce.smpc.experiments.feedback import measurement_model
 from pinnpce.smpc.experiments.settings import ActuatorSettings, SMPCSettings
-from pinnpce.smpc.loops.closed_loop import closed_loop_cost, run_closed_loop
-from pinnpce.smpc.loops.measured_loop import run_plant_loop
+from pinnpce.smpc.loops.open_loop import closed_loop_cost
 
 #: target -> (case, actuators or None, the old and new (settings key, value), target ms)
 TARGETS = {
@@ -64,25 +63,19 @@ def load() -> str:
 
 
 def _run_measured(case, datasets, setup, settings) -> float:  # noqa: ANN001
-    """One constrained measured loop as the stage's ``_run_constrained`` runs each plant
+    """One constrained measured loop as the stage's ``run_batch`` runs each plant
     (learning as configured, σ_m = 0 in place of ``measured``); returns NaN (no loop cost)."""
     measurement = measurement_model(case, datasets, settings, setup, model_error_std=0.0)
-    at_nodes = None
-    if measurement.learning:
-        at_nodes = map_at_nodes(case, setup.predictor.map, setup.predictor.moments,
-                                node_states(case, datasets),
-                                amplitude_scheme=setup.settings.amplitude_scheme,
-                                likelihood_map=surrogate_model_map(case, datasets, setup))
     nu = case.parameter.from_standard(np.array([0.3]))
-    run_plant_loop(setup, setup.make_plant(nu), measurement, plant_rng(0, 0), at_nodes)
+    run_batch(case, setup, measurement, nu, np.array([0]), 0, datasets)
     return float("nan")
 
 
 def time_loop(case, datasets, smpc: dict, actuators, max_updates: int | None,  # noqa: ANN001
               loop: str = "closed") -> dict:
     """One loop, each update timed (wall and CPU); ``max_updates``: stop after these;
-    ``loop``: ``closed`` (``run_closed_loop``, ξ = 0.3) or ``measured`` (the stage's default
-    loop, ``run_plant_loop``, one plant at ξ = 0.3)."""
+    ``loop``: ``closed`` (``run_loop`` without feedback, ξ = 0.3) or ``measured`` (the
+    stage's default loop with feedback, one plant at ξ = 0.3)."""
     settings = SMPCSettings.from_section(fill_section("smpc", smpc), f"{case.name}.smpc")
     kw = {} if actuators is None else {"actuators": ActuatorSettings(actuators[0],
                                                                      actuators[1], None)}
@@ -108,9 +101,9 @@ def time_loop(case, datasets, smpc: dict, actuators, max_updates: int | None,  #
         if loop == "measured":
             cost = _run_measured(case, datasets, setup, settings)
         else:
-            run = run_closed_loop(ctrl, setup.make_plant(np.array([0.3])), setup.reference,
-                                  setup.n_steps, setup.update_every)
-            cost = closed_loop_cost(setup.predictor, ctrl.cost, run.inputs, setup.reference)
+            run = run_batch(case, setup, None, np.array([0.3]), np.array([0]), 0, datasets)
+            cost = closed_loop_cost(setup.predictor, ctrl.cost, run.loops[0].inputs,
+                                    setup.reference)
     except _Cut:
         pass
     return {"wall_ms": 1e3 * np.median(wall), "cpu_ms": 1e3 * np.median(cpu),
@@ -133,7 +126,7 @@ def main() -> None:
                         help="stop every loop after this many updates")
     parser.add_argument("--loop", choices=("closed", "measured"), default="measured",
                         help="measured (default): the loop the smpc stage runs (learning as "
-                        "configured); closed: run_closed_loop (the verification loop, with "
+                        "configured); closed: run_loop without feedback (verification, with "
                         "the whole-run loop cost)")
     args = parser.parse_args()
     config = load_config(args.config, known_cases=list(CASES))

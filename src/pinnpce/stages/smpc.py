@@ -11,13 +11,13 @@ kind ``pce_fields``), ``reference`` (``results/<case>/reference/reference.h5``, 
 input too, :func:`pinnpce.config.conditional_inputs`); outputs ``closed_loop``
 (``results/<case>/smpc/closed_loop.h5``, kind ``closed_loop``) and ``metrics``.
 
-``smpc.feedback: measured`` (the default): one measured-state closed loop per plant, with
-online learning of ξ (:func:`pinnpce.smpc.experiments.measured_experiment.run_measured_experiment`;
-metrics ``<case>.smpc.*`` and ``<case>.smpc_learning.*``,
-:func:`pinnpce.smpc.experiments.measured_metrics.measured_metrics`; the artifact
-:func:`pinnpce.smpc.experiments.measured_artifact.measured_datasets`). ``smpc.feedback: none``: the
-paper-verification loop (:func:`pinnpce.smpc.experiments.experiment.run_experiment`, metrics
-:func:`pinnpce.smpc.experiments.experiment.closed_loop_metrics`, the layout below). Either way, with
+One experiment (:func:`pinnpce.smpc.experiments.experiment.run_experiment`; metrics
+:func:`pinnpce.smpc.experiments.metrics.experiment_metrics`, the artifact
+:func:`pinnpce.smpc.experiments.closed_loop_artifact.closed_loop_datasets`) with the one closed
+loop (:func:`pinnpce.smpc.loops.loop.run_loop`). ``smpc.feedback: measured`` (the default): one
+measured-state loop per plant, with online learning of ξ (metrics ``<case>.smpc.*`` and
+``<case>.smpc_learning.*``). ``smpc.feedback: none``: the paper-verification loop, the same
+loop without feedback (the layout below). Either way, with
 ``smpc.verification`` (default true) also ``<case>.smpc_verification.*``: the
 paper-verification loop with the node states replaced by the closed-form solution at
 the nodes, the paper's "independent PCE-SMPC verification calculation" (NS and Burgers).
@@ -56,7 +56,7 @@ quadrature over the plant simulated at the N_s PCE nodes):
   ``smpc.chance.delta`` is reused), ``violation_rate_untightened (n_δ,)`` (the nominal
   constraint C μ ≤ b does not depend on δ: its one run, repeated), ``violation_rate_pooled
   (n_δ,)``, ``delta_sweep_solve_ms_median (n_δ,)``
-  (:func:`pinnpce.smpc.experiments.experiment.delta_sweep_arrays`; the whole layout:
+  (:func:`pinnpce.smpc.experiments.metrics.delta_sweep_table`; the whole layout:
   :func:`pinnpce.smpc.experiments.closed_loop_artifact.closed_loop_datasets`).
 
 attrs: ``case, dt, n_steps, update_every, horizon, n_plant_samples, solve_ms_median,
@@ -86,19 +86,10 @@ from pinnpce.pdes import PDECase, get_case
 from pinnpce.smpc.experiments.builders import build_setup, node_states
 from pinnpce.smpc.experiments.closed_loop_artifact import closed_loop_datasets
 from pinnpce.smpc.experiments.conformal_margin import ConformalMargin, calibration_scores
-from pinnpce.smpc.experiments.experiment import (
-    closed_loop_metrics,
-    measured_epsilon,
-    run_experiment,
-    verification_fields,
-)
-from pinnpce.smpc.experiments.measured_artifact import measured_datasets
-from pinnpce.smpc.experiments.measured_experiment import (
-    make_sensors,
-    measured_model_error,
-    run_measured_experiment,
-)
-from pinnpce.smpc.experiments.measured_metrics import measured_metrics
+from pinnpce.smpc.experiments.experiment import EpsilonP, run_experiment, verification_fields
+from pinnpce.smpc.experiments.feedback import make_sensors
+from pinnpce.smpc.experiments.metrics import experiment_metrics
+from pinnpce.smpc.experiments.model_error import measured_epsilon, measured_model_error
 from pinnpce.smpc.experiments.settings import SMPCSettings
 
 __all__ = [
@@ -239,7 +230,7 @@ def resolve_epsilon(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: PDECa
       every grid translation, since its prediction is a translate of the uncontrolled
       field), z_PINN the predictor's node states from ``fields`` and z_ref the
       reference solver's node states from the input ``reference``
-      (:func:`aligned_reference`, :func:`pinnpce.smpc.experiments.experiment.measured_epsilon`).
+      (:func:`aligned_reference`, :func:`pinnpce.smpc.experiments.model_error.measured_epsilon`).
 
     Returns (ε_P: None for unset, a float, (q,), or a ``ConformalMargin``; info:
     ``{"epsilon_p_source": ...}``
@@ -259,30 +250,42 @@ def resolve_epsilon(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: PDECa
             info["epsilon_p_measured"] = np.asarray(measured, dtype=np.float64)
         return margin, info
     if value == "measured":
-        if "reference" not in inputs:
-            raise ValueError("smpc.chance.epsilon_p: 'measured' needs the input "
-                             "reference=reference.h5 (results/<case>/reference/reference.h5)")
-        if pde_case is None or fields is None:
-            raise ValueError("resolve_epsilon: 'measured' needs pde_case= and fields=")
-        reference = read_artifact(inputs["reference"], "reference_fields",
-                                  required=("nodes", "node_fields", "t"))
-        if reference.attrs.get("case", pde_case.name) != pde_case.name:
-            raise ValueError(f"{inputs['reference']}: reference of case "
-                             f"{reference.attrs.get('case')!r}, not {pde_case.name!r}")
-        measured = measured_epsilon(pde_case, fields.datasets, aligned_reference(fields, reference),
-                                    smpc)
-        return measured["epsilon_p"], {"epsilon_p_source": "measured",
-                                       "epsilon_p_untranslated": measured["epsilon_p_untranslated"]}
+        return _measured_epsilon(smpc, inputs, pde_case, fields)
     if value != "budget":
         raise ValueError("smpc.chance.epsilon_p must be a number >= 0, 'measured', 'conformal' "
                          f"or 'budget', got {value!r}")
+    return _budget_epsilon(inputs), {"epsilon_p_source": "budget"}
+
+
+def _measured_epsilon(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: PDECase | None,
+                      fields: Artifact | None) -> tuple[np.ndarray, dict[str, Any]]:
+    """ε_P of ``measured`` ``(q,)`` against the input ``reference`` and its info (the
+    untranslated bound ``(q,)`` beside it): :func:`resolve_epsilon`."""
+    if "reference" not in inputs:
+        raise ValueError("smpc.chance.epsilon_p: 'measured' needs the input "
+                         "reference=reference.h5 (results/<case>/reference/reference.h5)")
+    if pde_case is None or fields is None:
+        raise ValueError("resolve_epsilon: 'measured' needs pde_case= and fields=")
+    reference = read_artifact(inputs["reference"], "reference_fields",
+                              required=("nodes", "node_fields", "t"))
+    if reference.attrs.get("case", pde_case.name) != pde_case.name:
+        raise ValueError(f"{inputs['reference']}: reference of case "
+                         f"{reference.attrs.get('case')!r}, not {pde_case.name!r}")
+    measured = measured_epsilon(pde_case, fields.datasets, aligned_reference(fields, reference),
+                                smpc)
+    return measured["epsilon_p"], {"epsilon_p_source": "measured",
+                                   "epsilon_p_untranslated": measured["epsilon_p_untranslated"]}
+
+
+def _budget_epsilon(inputs: dict[str, Path]) -> float:
+    """ε_P of ``budget``: the validation artifact's ``epsilon_P_rms``, else ``epsilon_P``."""
     if "budget" not in inputs:
         raise ValueError("smpc.chance.epsilon_p: 'budget' needs the input budget=validation.h5 "
                          "(results/<case>/validation/validation.h5)")
     art = read_artifact(inputs["budget"], "validation")
     for key in ("epsilon_P_rms", "epsilon_P"):
         if key in art.attrs:
-            return float(art.attrs[key]), {"epsilon_p_source": "budget"}
+            return float(art.attrs[key])
     raise ValueError(f"{inputs['budget']}: validation artifact has no attribute epsilon_P_rms "
                      "or epsilon_P; rerun the validate rule")
 
@@ -291,7 +294,7 @@ def resolve_model_error(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: P
                         fields: Artifact) -> float | None:
     """σ_m of ``smpc.measurement.model_error_std``: the number, or for ``measured`` the max
     over the Gauss nodes, the fields' times and the sensor outputs of |surrogate − reference|
-    (:func:`pinnpce.smpc.experiments.measured_experiment.measured_model_error`; needs the input
+    (:func:`pinnpce.smpc.experiments.model_error.measured_model_error`; needs the input
     ``reference``)."""
     value = smpc.measurement.model_error_std
     if not isinstance(value, str):
@@ -309,6 +312,37 @@ def resolve_model_error(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: P
     return measured_model_error(pde_case, setup, sensors, ref_states, fields.datasets)
 
 
+def _add_epsilon_source(case: str, epsilon_p: EpsilonP, eps_info: dict[str, Any],
+                        attrs: dict[str, Any], metrics: dict[str, float]) -> None:
+    """Where ε_P came from (:func:`resolve_epsilon`), into the artifact's attrs and the
+    metrics (``calibration_draws``, ``model_risk_fraction``, ``epsilon_p_measured``,
+    ``epsilon_p_untranslated``)."""
+    attrs["epsilon_p_source"] = eps_info["epsilon_p_source"]
+    if isinstance(epsilon_p, ConformalMargin):
+        attrs["calibration_draws"] = epsilon_p.n_draws
+        attrs["model_risk_fraction"] = epsilon_p.model_risk_fraction
+        metrics[f"{case}.smpc.calibration_draws"] = float(epsilon_p.n_draws)
+        metrics[f"{case}.smpc.model_risk_fraction"] = epsilon_p.model_risk_fraction
+    for key in ("epsilon_p_measured", "epsilon_p_untranslated"):
+        if key in eps_info:
+            attrs[key] = [float(v) for v in eps_info[key]]
+            metrics[f"{case}.smpc.{key}"] = float(np.max(eps_info[key]))
+
+
+def _verification_metrics(case: str, pde_case: PDECase, art: Artifact, smpc: SMPCSettings,
+                          seed: int) -> dict[str, float]:
+    """``<case>.smpc_verification.*`` with ``smpc.verification`` and a closed form: the loop
+    without feedback (node states advanced by the surrogate map), exact node fields
+    (:func:`~pinnpce.smpc.experiments.experiment.verification_fields`), no chance constraint."""
+    exact = verification_fields(pde_case, art.datasets)
+    if not smpc.verification or exact is None:
+        return {}
+    check = run_experiment(pde_case, exact,
+                           replace(smpc.with_chance(enabled=False), feedback="none"), seed=seed)
+    return {key.replace(f"{case}.smpc.", f"{case}.smpc_verification.", 1): value
+            for key, value in experiment_metrics(check).items()}
+
+
 def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
         threads: int = 1, log: Path | None = None) -> dict[str, float]:
     """Run the closed loops of ``case``; write ``closed_loop`` and ``metrics``."""
@@ -319,46 +353,16 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         smpc = smpc_settings(case, params)
         seed = int(global_param(params, "seed"))
         epsilon_p, eps_info = resolve_epsilon(smpc, inputs, pde_case, art, seed=seed)
-        if smpc.feedback == "measured":
-            sigma_m = resolve_model_error(smpc, inputs, pde_case, art)
-            measured = run_measured_experiment(pde_case, art.datasets, smpc, seed=seed,
-                                               epsilon_p=epsilon_p, model_error_std=sigma_m,
-                                               progress=True)
-            datasets, attrs = measured_datasets(measured)
-            metrics = measured_metrics(measured)
-            constrained = bool(measured.constrained)
-        else:
-            experiment = run_experiment(pde_case, art.datasets, smpc, seed=seed,
-                                        epsilon_p=epsilon_p, progress=True)
-            datasets, attrs = closed_loop_datasets(experiment)
-            attrs["feedback"] = "none"
-            metrics = closed_loop_metrics(experiment)
-            constrained = bool(experiment.constrained)
-        if constrained:
-            attrs["epsilon_p_source"] = eps_info["epsilon_p_source"]
-            if isinstance(epsilon_p, ConformalMargin):
-                attrs["calibration_draws"] = epsilon_p.n_draws
-                attrs["model_risk_fraction"] = epsilon_p.model_risk_fraction
-                metrics[f"{case}.smpc.calibration_draws"] = float(epsilon_p.n_draws)
-                metrics[f"{case}.smpc.model_risk_fraction"] = epsilon_p.model_risk_fraction
-            if "epsilon_p_measured" in eps_info:
-                attrs["epsilon_p_measured"] = [float(v) for v in eps_info["epsilon_p_measured"]]
-                metrics[f"{case}.smpc.epsilon_p_measured"] = float(
-                    np.max(eps_info["epsilon_p_measured"]))
-            if "epsilon_p_untranslated" in eps_info:
-                attrs["epsilon_p_untranslated"] = [
-                    float(v) for v in eps_info["epsilon_p_untranslated"]]
-                metrics[f"{case}.smpc.epsilon_p_untranslated"] = float(
-                    np.max(eps_info["epsilon_p_untranslated"]))
-        exact = verification_fields(pde_case, art.datasets)
-        if smpc.verification and exact is not None:
-            # the paper-verification variant: feedback none (node states advanced by the
-            # surrogate map), exact node fields, no chance constraint
-            check = run_experiment(pde_case, exact,
-                                   replace(smpc.with_chance(enabled=False), feedback="none"),
-                                   seed=seed)
-            metrics.update({key.replace(f"{case}.smpc.", f"{case}.smpc_verification.", 1): value
-                            for key, value in closed_loop_metrics(check).items()})
+        sigma_m = resolve_model_error(smpc, inputs, pde_case, art) \
+            if smpc.feedback == "measured" else None
+        experiment = run_experiment(pde_case, art.datasets, smpc, seed=seed,
+                                    epsilon_p=epsilon_p, model_error_std=sigma_m, progress=True)
+        datasets, attrs = closed_loop_datasets(experiment)
+        attrs.setdefault("feedback", "none")
+        metrics = experiment_metrics(experiment)
+        if experiment.constrained:
+            _add_epsilon_source(case, epsilon_p, eps_info, attrs, metrics)
+        metrics.update(_verification_metrics(case, pde_case, art, smpc, seed))
         write_artifact(outputs["closed_loop"], "closed_loop", datasets, attrs=attrs,
                        provenance={"config": params, "seed": seed})
         write_json(outputs["metrics"], metrics)

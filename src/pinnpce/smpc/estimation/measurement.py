@@ -45,9 +45,12 @@ import numpy as np
 
 from pinnpce.pdes.navier_stokes import taylor_green_mode_amplitude
 from pinnpce.smpc.array_checks import real_array
+from pinnpce.smpc.estimation.xi_posterior import PosteriorSettings
 
 __all__ = [
     "ESTIMATE_KINDS",
+    "MeasurementModel",
+    "Sensors",
     "FullStateSensors",
     "PointSensors",
     "TaylorGreenSensors",
@@ -382,36 +385,87 @@ def estimate_state(
                              f"'measured'; got {y.shape}")
         return y.copy(), np.full(y.shape, sigma**2)
     if kind == "blend":
-        if prediction_var is None:
-            raise ValueError("prediction_var: 'blend' needs the prediction's variance")
-        v = real_array(prediction_var, "prediction_var", "(n,)")
-        if y.shape != m.shape or v.shape != m.shape or np.any(v < 0) or np.any(np.isnan(v)):
-            raise ValueError(f"prediction_var: expected non-negative {m.shape}, matching the "
-                             f"measurement {y.shape}; got {v.shape}")
-        finite_v = np.where(np.isinf(v), 0.0, v)
-        gain = np.where(np.isinf(v), 1.0, finite_v / (finite_v + sigma**2))
-        return m + gain * (y - m), gain * sigma**2
-    if kind == "offset":
-        if sensors is None:
-            raise ValueError("sensors: 'offset' needs the linear sensors that took the "
-                             "measurement (PointSensors or FullStateSensors)")
-        if not isinstance(sensors, PointSensors | FullStateSensors) or sensors.n_state != m.size:
-            raise ValueError(f"sensors: 'offset' needs PointSensors or FullStateSensors of the "
-                             f"state's n={m.size} values; got {type(sensors).__name__}")
-        basis = np.ones((m.size, 1)) if correction is None else _finite(correction, "correction",
-                                                                          "(n, r)")
-        if basis.ndim != 2 or basis.shape[0] != m.size or y.shape != (sensors.n_outputs,):
-            raise ValueError(f"correction: expected (n={m.size}, r) and a measurement "
-                             f"({sensors.n_outputs},); got {basis.shape} and {y.shape}")
-        design = sensors.matrix @ basis                             # (m, r)
-        if np.linalg.matrix_rank(design) < basis.shape[1]:
-            raise ValueError(
-                f"correction: {basis.shape[1]} correction fields are not identifiable from "
-                f"{sensors.n_outputs} sensors; use fewer modes (2K + 1 <= sensors)"
-            )
-        theta, *_ = np.linalg.lstsq(design, y - sensors.observe(m), rcond=None)
-        gram_inv = np.linalg.inv(design.T @ design)
-        variance = sigma**2 * np.einsum("nr,rs,ns->n", basis, gram_inv, basis)
-        return m + basis @ theta, variance
-    raise ValueError(f"smpc.measurement.estimate: unknown estimate {_brief(kind)}; choose one of "
-                     f"{', '.join(ESTIMATE_KINDS)}")
+        return _blend_estimate(y, m, sigma, prediction_var)
+    return _offset_estimate(y, m, sigma, sensors, correction)
+
+
+def _blend_estimate(y: np.ndarray, m: np.ndarray, sigma: float,
+                    prediction_var: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """``"blend"``: ẑ = m + K (y − m), K = v / (v + σ_y²), Var ẑ = K σ_y² per value, from the
+    measurement y (n,), the prediction m (n,) and its variance v (n,)."""
+    if prediction_var is None:
+        raise ValueError("prediction_var: 'blend' needs the prediction's variance")
+    v = real_array(prediction_var, "prediction_var", "(n,)")
+    if y.shape != m.shape or v.shape != m.shape or np.any(v < 0) or np.any(np.isnan(v)):
+        raise ValueError(f"prediction_var: expected non-negative {m.shape}, matching the "
+                         f"measurement {y.shape}; got {v.shape}")
+    finite_v = np.where(np.isinf(v), 0.0, v)
+    gain = np.where(np.isinf(v), 1.0, finite_v / (finite_v + sigma**2))
+    return m + gain * (y - m), gain * sigma**2
+
+
+def _offset_estimate(y: np.ndarray, m: np.ndarray, sigma: float,
+                     sensors: PointSensors | FullStateSensors | None,
+                     correction: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """``"offset"``: ẑ = m + B θ with θ the least-squares fit of y − H m (n_y,) by D = H B,
+    Var ẑ = σ_y² diag(B (DᵀD)⁻¹ Bᵀ); m (n,) the prediction, B (n, r) the correction fields."""
+    if sensors is None:
+        raise ValueError("sensors: 'offset' needs the linear sensors that took the "
+                         "measurement (PointSensors or FullStateSensors)")
+    if not isinstance(sensors, PointSensors | FullStateSensors) or sensors.n_state != m.size:
+        raise ValueError(f"sensors: 'offset' needs PointSensors or FullStateSensors of the "
+                         f"state's n={m.size} values; got {type(sensors).__name__}")
+    basis = np.ones((m.size, 1)) if correction is None else _finite(correction, "correction",
+                                                                      "(n, r)")
+    if basis.ndim != 2 or basis.shape[0] != m.size or y.shape != (sensors.n_outputs,):
+        raise ValueError(f"correction: expected (n={m.size}, r) and a measurement "
+                         f"({sensors.n_outputs},); got {basis.shape} and {y.shape}")
+    design = sensors.matrix @ basis                             # (m, r)
+    if np.linalg.matrix_rank(design) < basis.shape[1]:
+        raise ValueError(
+            f"correction: {basis.shape[1]} correction fields are not identifiable from "
+            f"{sensors.n_outputs} sensors; use fewer modes (2K + 1 <= sensors)"
+        )
+    theta, *_ = np.linalg.lstsq(design, y - sensors.observe(m), rcond=None)
+    gram_inv = np.linalg.inv(design.T @ design)
+    variance = sigma**2 * np.einsum("nr,rs,ns->n", basis, gram_inv, basis)
+    return m + basis @ theta, variance
+
+
+#: what reads a plant's state: the whole field, point sensors or the Taylor–Green mode
+Sensors = FullStateSensors | PointSensors | TaylorGreenSensors
+
+
+@dataclass(frozen=True)
+class MeasurementModel:
+    """How a plant is measured and its state estimated (``smpc.measurement``).
+
+    Attributes:
+        sensors: :class:`FullStateSensors`, :class:`PointSensors` or
+            :class:`TaylorGreenSensors` (``measure``, ``output_coefficients``).
+        noise_std: σ_y on every measured value (state units; NS: each velocity value).
+        output_noise_std: σ of each output (``sensors.output_noise_std(σ_y)``).
+        estimate: ``measured``, ``blend`` or ``offset`` (:func:`estimate_state`).
+        correction: (n, r) the offset estimate's correction fields B (None: a constant).
+        model_error_std: σ_m of the likelihood (the surrogate's error at the outputs).
+        posterior: settings of the posterior of ξ; None: no learning.
+    """
+
+    sensors: Sensors
+    noise_std: float
+    output_noise_std: float
+    estimate: str
+    correction: np.ndarray | None
+    model_error_std: float
+    posterior: PosteriorSettings | None
+
+    @property
+    def learning(self) -> bool:
+        return self.posterior is not None
+
+    def estimate_state(self, y: np.ndarray, mean: np.ndarray, var: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """(ẑ (n,), Var ẑ (n,)) from a finite measurement y and the prediction's mean/var (n,)."""
+        return estimate_state(self.estimate, y, mean, noise_std=self.output_noise_std,
+                              prediction_var=var + self.model_error_std**2,
+                              sensors=self.sensors, correction=self.correction)
