@@ -253,3 +253,41 @@ def test_tangent_and_adjoint_of_a_reaction_nonlinearity_equal_autograd() -> None
     g = rng.standard_normal(lin.states.shape)
     np.testing.assert_allclose(lin.vjp(g), np.einsum("ijnkm,ijn->km", jac, g),
                                rtol=0, atol=1e-10 * scale * np.abs(g).sum())
+
+
+@pytest.mark.parametrize(("name", "nx", "substeps"),
+                         [("allen_cahn", 256, 1), ("burgers", 256, 2), ("kdv", 64, 1)])
+def test_split_spectrum_rollouts_are_bitwise_the_full_spectrum_ones(
+        name: str, nx: int, substeps: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The tangent and adjoint rollouts of a large batch (the dealiased modes through the
+    flux stages, those above the 2/3 cut by the linear part alone, only the non-zero
+    cotangents injected) give bitwise the full-spectrum rollouts of the same batch: FFT
+    transforms (nx 256) and matrix transforms (nx 64), unit (Allen–Cahn) and complex
+    (Burgers, KdV) flux factors; narrow bump actuators, so the modes above the cut carry
+    forcing."""
+    from pinnpce.pdes.base import periodic_actuator_shapes
+    from pinnpce.smpc.prediction import discretized_map
+
+    case = get_case(name)
+    length = float(case.lengths[0])
+    x = np.arange(nx) * length / nx
+    init = np.array([0.5 * np.sin(2 * np.pi * x / length + j) for j in range(5)])
+    nu = case.parameter.from_standard(np.linspace(-0.9, 0.9, 5))
+    step_map = discretized_map.SpectralStepMap(
+        case, init, nu, periodic_actuator_shapes("bumps", 5, x, length, width=1.5 * x[1]),
+        dt=0.005 if name == "kdv" else 0.02, substeps=substeps)
+    rng = np.random.default_rng(7)
+    n_steps = 6
+    lin = step_map.linearize(0.3 * rng.standard_normal((n_steps, 5)))
+    directions = np.eye(n_steps * 5).reshape(-1, n_steps, 5)  # step-major: causal batches
+    cot = np.zeros((n_steps, 1 + n_steps, 5, nx))  # the SQP's: the cost, then one row a step
+    cot[:, 0] = rng.standard_normal((n_steps, 5, nx))
+    for i in range(n_steps):
+        cot[i, n_steps - i] = rng.standard_normal((5, nx))
+    out = {}
+    for label, min_rows in (("split", 0), ("full", 10**9)):
+        monkeypatch.setattr(discretized_map, "SPLIT_MIN_ROWS", min_rows)
+        out[label] = (lin.jvp(directions), lin.vjp(cot), lin.vjp(cot[:, 0]))
+    for split, full in zip(out["split"], out["full"], strict=True):
+        assert np.array_equal(split, full)
+    assert lin._npd["n_low"] == int(np.ceil(nx / 3))

@@ -73,7 +73,8 @@ MATRIX_TRANSFORM_MAX_NX = 128
 
 
 def _stage_transforms(npd: dict, n: int) -> dict:
-    """The four real-linear maps of a flux stage, as functions of the half spectrum.
+    """The four real-linear maps of a flux stage, as functions of the half spectrum, and
+    their restrictions to the n_low dealiased modes (:func:`_low_mode_transforms`).
 
     ``to_u``: ŵ ↦ irfft(d ŵ); ``flux_of``: y ↦ f̂_c rfft(y); ``adj_in``: ḡ ↦ irfft(conj(f̂_c)
     ḡ / c); ``adj_out``: y ↦ d c rfft(y). For n ≤ :data:`MATRIX_TRANSFORM_MAX_NX` each is a
@@ -89,29 +90,83 @@ def _stage_transforms(npd: dict, n: int) -> dict:
         "flux_of": lambda y: fl * rfft_n(y),
         "adj_in": lambda g: irfft_n(cfl * g / c),
         "adj_out": lambda y: dlc * rfft_n(y),
+        # the adjoint's maps on the scaled cotangents ḡ/c (exact: c ∈ {1, 2})
+        "adj_in_scaled": lambda g: irfft_n(cfl * g),
+        "adj_out_scaled": lambda y: dl * rfft_n(y),
     }
     if n > MATRIX_TRANSFORM_MAX_NX:
-        return fft
+        return {**fft, **_low_mode_transforms(npd, fft, n, None)}
     nk = n // 2 + 1
     unit_c = np.eye(nk, dtype=np.complex128)
     spec_in = np.empty((nk, 2, nk), dtype=np.complex128)  # interleaved basis Re, Im
     spec_in[:, 0] = unit_c
     spec_in[:, 1] = 1j * unit_c
     spec_in = spec_in.reshape(2 * nk, nk)
-    mats = {
-        "to_u": fft["to_u"](spec_in),  # (2nk, n)
-        "adj_in": fft["adj_in"](spec_in),
-        "flux_of": fft["flux_of"](np.eye(n)).view(np.float64),  # (n, 2nk)
-        "adj_out": fft["adj_out"](np.eye(n)).view(np.float64),
-    }
+    mats = {name: fft[name](spec_in) for name in ("to_u", "adj_in", "adj_in_scaled")}
+    mats.update({name: fft[name](np.eye(n)).view(np.float64)  # (n, 2nk)
+                 for name in ("flux_of", "adj_out", "adj_out_scaled")})
     to_u, adj_in = mats["to_u"], mats["adj_in"]
     flux_of, adj_out = mats["flux_of"], mats["adj_out"]
-    return {
+    adj_in_s, adj_out_s = mats["adj_in_scaled"], mats["adj_out_scaled"]
+    out = {
         "to_u": lambda w: np.ascontiguousarray(w).view(np.float64) @ to_u,
         "adj_in": lambda g: np.ascontiguousarray(g).view(np.float64) @ adj_in,
         "flux_of": lambda y: (y @ flux_of).view(np.complex128),
         "adj_out": lambda y: (y @ adj_out).view(np.complex128),
+        "adj_in_scaled": lambda g: np.ascontiguousarray(g).view(np.float64) @ adj_in_s,
+        "adj_out_scaled": lambda y: (y @ adj_out_s).view(np.complex128),
     }
+    return {**out, **_low_mode_transforms(npd, out, n, mats)}
+
+
+def _low_mode_transforms(npd: dict, full: dict, n: int, mats: dict | None) -> dict:
+    """The stage maps on the n_low leading (dealiased) modes only, bitwise their full forms.
+
+    d and f̂_c vanish above the 2/3 cut, so a stage's input is read and its flux written on
+    the n_low modes κ < n/3 alone; the modes above evolve by the linear part only. The inputs
+    come zero-padded to the half spectrum (…, nk) (the rollouts keep one buffer whose upper
+    modes stay zero), so the transform (FFT, or matrix for small n) sees the same numbers as
+    the full form's masked input: ``to_u_pad`` (…, nk) -> (…, n) (d = 1 below the cut),
+    ``flux_low`` (…, n) -> (…, n_low); ``adj_in_pad``, ``adj_out_low`` the adjoint's on the
+    scaled cotangents ḡ/c, the buffer holding ``adj_factor`` · ḡ/c (``adj_factor``
+    conj(f̂_c) below the cut, or None where that is 1 or folded into the matrix). Where d
+    is not a prefix mask, n_low = nk (no split).
+    """
+    nk = n // 2 + 1
+    dl, fl = npd["dealias"], npd["flux"]
+    n_low = int(np.count_nonzero(dl))
+    if not (np.all(dl[:n_low] == 1.0) and np.all(fl[n_low:] == 0)):
+        n_low = nk
+    if mats is None:
+        rfft_n, irfft_n = last_axis_kernels(n)
+        fl_low, cfl_low = fl[:n_low], np.conj(fl[:n_low])
+        return {"n_low": n_low, "to_u_pad": irfft_n, "adj_in_pad": irfft_n,
+                "adj_factor": None if np.all(cfl_low == 1.0) else cfl_low,
+                "flux_low": lambda y: fl_low * rfft_n(y)[..., :n_low],
+                "adj_out_low": lambda y: rfft_n(y)[..., :n_low]}
+    adj_in, adj_out = mats["adj_in_scaled"], mats["adj_out_scaled"]
+    return {"n_low": n_low, "to_u_pad": full["to_u"], "adj_factor": None,
+            "flux_low": lambda y: full["flux_of"](y)[..., :n_low],
+            "adj_in_pad": lambda b: b.view(np.float64) @ adj_in,
+            "adj_out_low": lambda y: (y @ adj_out).view(np.complex128)[..., :n_low]}
+
+
+#: the per-node step constants (S, nk) the tangent and adjoint rollouts use, split at n_low
+_SPLIT_CONSTANTS = ("E", "E2", "hE2", "twoE2", "ceE", "ceE2", "h6ceE", "h3ceE2", "hceE2",
+                    "h2ceE2")
+
+
+#: rows (directions or cotangents × N_s) from which the rollouts split the spectrum at n_low:
+#: below, the fewer numpy calls of the full-spectrum stages are faster (bitwise the same)
+SPLIT_MIN_ROWS = 32
+
+
+def _mode_split(npd: dict) -> dict:
+    """``low``, ``high``: each constant of :data:`_SPLIT_CONSTANTS` on the modes below and
+    above n_low (contiguous copies, (S, n_low) and (S, nk − n_low))."""
+    n_low = npd["n_low"]
+    return {"low": {k: np.ascontiguousarray(npd[k][..., :n_low]) for k in _SPLIT_CONSTANTS},
+            "high": {k: np.ascontiguousarray(npd[k][..., n_low:]) for k in _SPLIT_CONSTANTS}}
 
 
 class SpectralStepMap:
@@ -173,6 +228,7 @@ class SpectralStepMap:
         self._np.update(hE2=h * e_half, twoE2=2.0 * e_half, ceE=ce, ceE2=ce2,
                         h6ceE=(h / 6.0) * ce, h3ceE2=(h / 3.0) * ce2, hceE2=h * ce2,
                         h2ceE2=0.5 * h * ce2)
+        self._np.update(_mode_split(self._np))
         self.reset()
 
     def reset(self) -> None:
@@ -404,8 +460,7 @@ class LinearizedRollout:
         (bitwise the same tangents, about half the work for the whole Jacobian).
         """
         dv = np.asarray(dv, dtype=np.float64)
-        npd = self._npd
-        df_all = dv @ npd["shapes_hat"]  # (D, N, nk)
+        df_all = dv @ self._npd["shapes_hat"]  # (D, N, nk)
         n_dir, n_steps = dv.shape[0], dv.shape[1]
         started = np.any(dv != 0.0, axis=2)  # (D, N)
         first = np.where(started.any(axis=1), started.argmax(axis=1), n_steps)
@@ -413,40 +468,96 @@ class LinearizedRollout:
             n_active = np.searchsorted(first, np.arange(n_steps), side="right")  # (N,)
         else:
             n_active = np.full(n_steps, n_dir)
-        ds = np.zeros((n_dir, self.map.n_members, self._n // 2 + 1), dtype=np.complex128)
-        out = np.empty((n_dir, n_steps, *ds.shape[1:]), dtype=np.complex128)
+        out = np.zeros((n_dir, n_steps, self.map.n_members, self._n // 2 + 1),
+                       dtype=np.complex128)
         if self.map.scheme == "euler":
-            h, lin = self.map._h, npd["L"]
-            for i in range(n_steps):
-                df, gp = df_all[:, i, None, :], self._gp[i]
-                for p in range(self.map.substeps):
-                    ds = ds + h * (lin * ds + self._dnl(gp[p, 0], ds) + df)
-                out[:, i] = ds
-            return irfft_small(out, self._n)
-        # IF-RK4, the hot loop of the Gauss–Newton update: the tangent of _step, with the
-        # stage transforms and constants bound to locals (same operations in the same order)
-        to_u, flux_of = npd["to_u"], npd["flux_of"]
-        e, e2, he2, two_e2 = npd["E"], npd["E2"], npd["hE2"], npd["twoE2"]
+            self._tangent_euler(df_all, out)
+        else:
+            self._tangent_ifrk4(df_all, n_active, out)
+        return irfft_small(out, self._n)
+
+    def _tangent_euler(self, df_all: np.ndarray, out: np.ndarray) -> None:
+        """Forward-Euler tangent: forcing tangents df_all (D, N, nk) -> out (D, N, S, nk)."""
+        h, lin = self.map._h, self._npd["L"]
+        ds = np.zeros_like(out[:, 0])
+        for i in range(out.shape[1]):
+            df, gp = df_all[:, i, None, :], self._gp[i]
+            for p in range(self.map.substeps):
+                ds = ds + h * (lin * ds + self._dnl(gp[p, 0], ds) + df)
+            out[:, i] = ds
+
+    def _tangent_ifrk4(self, df_all: np.ndarray, n_active: np.ndarray,
+                       out: np.ndarray) -> None:
+        """IF-RK4 tangent of :meth:`_step` (the hot loop of the Gauss–Newton update), the
+        dealiased modes through the flux stages and, for a batch of
+        :data:`SPLIT_MIN_ROWS` rows or more, the modes above n_low by the linear part alone
+        (the flux is zero there): the same operations in the same order on each mode, so
+        bitwise the full-spectrum tangent. df_all (D, N, nk) -> out (D, N, S, nk), step i
+        for the first ``n_active[i]`` directions only."""
+        n_low, lo, hi, u_stage, flux, _, _ = self._kernels(out.shape[0] * out.shape[2])
+        e, e2, he2, two_e2 = lo["E"], lo["E2"], lo["hE2"], lo["twoE2"]
         half_h, h6 = 0.5 * self.map._h, self.map._h / 6.0
-        substeps = range(self.map.substeps)
-        for i in range(n_steps):
+        ds, pad = np.zeros_like(out[:, 0]), np.zeros_like(out[:, 0])
+        for i in range(out.shape[1]):
             active = int(n_active[i])
-            out[active:, i] = 0.0
             if not active:
                 continue
-            df, gp = df_all[:active, i, None, :], self._gp[i]
-            da = ds[:active]
-            for p in substeps:
-                g = gp[p]
-                dk1 = flux_of(g[0] * to_u(da)) + df
-                dk2 = flux_of(g[1] * to_u(e2 * (da + half_h * dk1))) + df
-                dk3 = flux_of(g[2] * to_u(e2 * da + half_h * dk2)) + df
+            df, gp, buf = df_all[:active, i, None, :], self._gp[i], pad[:active]
+            df_l, df_h = df[..., :n_low], df[..., n_low:]
+            da, da_h = ds[:active, :, :n_low], ds[:active, :, n_low:]
+            for g in gp:
+                dk1 = flux(u_stage(g[0], da, buf)) + df_l
+                dk2 = flux(u_stage(g[1], e2 * (da + half_h * dk1), buf)) + df_l
+                dk3 = flux(u_stage(g[2], e2 * da + half_h * dk2, buf)) + df_l
                 eds = e * da
-                dk4 = flux_of(g[3] * to_u(eds + he2 * dk3)) + df
+                dk4 = flux(u_stage(g[3], eds + he2 * dk3, buf)) + df_l
                 da = eds + h6 * (e * dk1 + two_e2 * (dk2 + dk3) + dk4)
-            ds[:active] = da
-            out[:active, i] = da
-        return irfft_small(out, self._n)
+                if hi is not None:
+                    da_h = hi["E"] * da_h + h6 * (hi["E"] * df_h + hi["twoE2"] * (df_h + df_h)
+                                                  + df_h)
+            ds[:active, :, :n_low], ds[:active, :, n_low:] = da, da_h
+            out[:active, i] = ds[:active]
+
+    def _kernels(self, rows: int) -> tuple:
+        """The stage maps of a tangent or adjoint rollout of ``rows`` rows: (n_low, the
+        constants (S, n_low), those above n_low or None, u_stage (g', w, buf) ↦ g' irfft(d ŵ),
+        flux y ↦ f̂_c rfft(y), adj_stage (g', k, buf) ↦ g' irfft(conj(f̂_c) k), adj_out
+        y ↦ d rfft(y)), on the n_low dealiased modes through the zero-padded buffer buf
+        (…, nk) for rows ≥ :data:`SPLIT_MIN_ROWS`, else on the whole half spectrum (n_low =
+        nk); the adjoint's on the cotangents scaled by 1/c."""
+        npd = self._npd
+        if rows < SPLIT_MIN_ROWS:
+            def u_full(gp: np.ndarray, w: np.ndarray, buf: np.ndarray) -> np.ndarray:
+                y = npd["to_u"](w)
+                y *= gp
+                return y
+
+            def adj_full(gs: np.ndarray, k: np.ndarray, buf: np.ndarray) -> np.ndarray:
+                y = npd["adj_in_scaled"](k)
+                y *= gs
+                return y
+
+            return (self._n // 2 + 1, {k: npd[k] for k in _SPLIT_CONSTANTS}, None, u_full,
+                    npd["flux_of"], adj_full, npd["adj_out_scaled"])
+        n_low, factor = npd["n_low"], npd["adj_factor"]
+
+        def u_stage(gp: np.ndarray, w: np.ndarray, buf: np.ndarray) -> np.ndarray:
+            buf[..., :n_low] = w
+            y = npd["to_u_pad"](buf)
+            y *= gp
+            return y
+
+        def adj_stage(gs: np.ndarray, k: np.ndarray, buf: np.ndarray) -> np.ndarray:
+            if factor is None:
+                buf[..., :n_low] = k
+            else:
+                np.multiply(factor, k, out=buf[..., :n_low])
+            y = npd["adj_in_pad"](buf)
+            y *= gs
+            return y
+
+        return (n_low, npd["low"], npd["high"], u_stage, npd["flux_low"], adj_stage,
+                npd["adj_out_low"])
 
     # -- adjoint ------------------------------------------------------------------------
     def _nl_t(self, gp: np.ndarray, g: np.ndarray) -> np.ndarray:
@@ -456,70 +567,106 @@ class LinearizedRollout:
         """g (N, S, n) cotangent of :attr:`states` -> (∂z/∂v)ᵀ g (N, m), exactly; or a batch
         of B cotangents g (N, B, S, n) -> (N, B, m) in one adjoint rollout."""
         g = np.asarray(g, dtype=np.float64)
-        npd, h = self._npd, self.map._h
-        n_steps = g.shape[0]
-        batch = g.shape[1:-2]
-        sbar = np.zeros((*batch, self.map.n_members, self._n // 2 + 1), dtype=np.complex128)
-        fbar = np.zeros((n_steps, *batch, self._n // 2 + 1), dtype=np.complex128)
-        g_hat = (npd["c"] / self._n) * rfft_small(g)
+        npd = self._npd
         if self.map.scheme == "euler":
-            lin_t = np.conj(npd["L"])
-            for i in range(n_steps - 1, -1, -1):
-                sbar = sbar + g_hat[i]
-                gp = self._gp[i]
-                fb = np.zeros_like(sbar)
-                for p in range(self.map.substeps - 1, -1, -1):
-                    fb = fb + h * sbar
-                    sbar = sbar + h * lin_t * sbar + self._nl_t(gp[p, 0], h * sbar)
-                fbar[i] = fb.sum(axis=-2)
-            return np.real(fbar @ np.conj(npd["shapes_hat"]).T)
-        # IF-RK4: the adjoint of _step (reverse stage order), constants bound to locals
-        adj_in, adj_out = npd["adj_in"], npd["adj_out"]
-        ce, ce2 = npd["ceE"], npd["ceE2"]
-        h6ce, h3ce2, hce2, h2ce2 = npd["h6ceE"], npd["h3ceE2"], npd["hceE2"], npd["h2ceE2"]
-        h6, half_h = h / 6.0, 0.5 * h
-        substeps = range(self.map.substeps - 1, -1, -1)
-        n_active = self._adjoint_prefix(g)
-        full = sbar
-        for i in range(n_steps - 1, -1, -1):
-            cut = slice(None) if n_active is None else slice(0, int(n_active[i]))
-            sbar = full[cut] + g_hat[i][cut]
-            gp = self._gp[i]
-            fb = None
-            for p in substeps:
-                gs = gp[p]
-                k1b = h6ce * sbar
-                k23b = h3ce2 * sbar
-                k4b = h6 * sbar
-                w4b = adj_out(gs[3] * adj_in(k4b))
-                sb = ce * sbar + ce * w4b
-                k3b = k23b + hce2 * w4b
-                w3b = adj_out(gs[2] * adj_in(k3b))
-                sb = sb + ce2 * w3b
-                k2b = k23b + half_h * w3b
-                w2b = adj_out(gs[1] * adj_in(k2b))
-                sb = sb + ce2 * w2b
-                k1b = k1b + h2ce2 * w2b
-                sb = sb + adj_out(gs[0] * adj_in(k1b))
-                stage = k1b + k2b + k3b + k4b
-                fb = stage if fb is None else fb + stage
-                sbar = sb
-            fbar[i][cut] = fb.sum(axis=-2)
-            if n_active is None:
-                full = sbar
-            else:
-                full[cut] = sbar
+            fbar = self._adjoint_euler((npd["c"] / self._n) * rfft_small(g))
+        else:  # only the non-zero (step, member) cotangents, scaled by 1/c (exact: c ∈ {1, 2})
+            nonzero = np.any(g != 0.0, axis=(-2, -1))  # (N, *B)
+            g_scaled = ((npd["c"] / self._n) * rfft_small(g[nonzero])) / npd["c"]
+            fbar = self._adjoint_ifrk4(nonzero, g_scaled) * npd["c"]
         return np.real(fbar @ np.conj(npd["shapes_hat"]).T)
 
+    def _adjoint_euler(self, g_hat: np.ndarray) -> np.ndarray:
+        """Forward-Euler adjoint: g_hat (N, *B, S, nk) -> forcing cotangents (N, *B, nk)."""
+        h, lin_t = self.map._h, np.conj(self._npd["L"])
+        sbar = np.zeros_like(g_hat[0])
+        fbar = np.zeros_like(g_hat[..., 0, :])
+        for i in range(g_hat.shape[0] - 1, -1, -1):
+            sbar = sbar + g_hat[i]
+            gp = self._gp[i]
+            fb = np.zeros_like(sbar)
+            for p in range(self.map.substeps - 1, -1, -1):
+                fb = fb + h * sbar
+                sbar = sbar + h * lin_t * sbar + self._nl_t(gp[p, 0], h * sbar)
+            fbar[i] = fb.sum(axis=-2)
+        return fbar
+
+    def _adjoint_ifrk4(self, nonzero: np.ndarray, g_scaled: np.ndarray) -> np.ndarray:
+        """IF-RK4 adjoint of :meth:`_step` (reverse stage order) on cotangents scaled by 1/c:
+        ``nonzero`` (N, *B) which cotangents are non-zero, g_scaled (nnz, S, nk) those, in
+        C order -> scaled forcing cotangents (N, *B, nk). The modes above n_low by the
+        linear part alone (:meth:`_kernels`); a member is stepped only from its last
+        non-zero step back (:meth:`_adjoint_prefix`); a zero cotangent adds nothing
+        (bitwise the full-spectrum adjoint of the dense cotangents)."""
+        (n_steps, *batch), shape = nonzero.shape, g_scaled.shape[1:]
+        kernels = self._kernels(int(np.prod(batch, dtype=int)) * shape[0])
+        n_low = kernels[0]
+        steps, *members = np.nonzero(nonzero)
+        bounds = np.searchsorted(steps, np.arange(n_steps + 1))
+        n_active = self._adjoint_prefix(nonzero)
+        sig = np.zeros((*batch, *shape), dtype=np.complex128)
+        fbar, pad = np.zeros((n_steps, *batch, shape[-1]), dtype=np.complex128), sig.copy()
+        for i in range(n_steps - 1, -1, -1):
+            cut = slice(None) if n_active is None else slice(0, int(n_active[i]))
+            s_all, injected = sig[cut], g_scaled[bounds[i]:bounds[i + 1]]  # a view: in place
+            if members:
+                s_all[members[0][bounds[i]:bounds[i + 1]]] += injected
+            elif len(injected):
+                s_all += injected[0]
+            s_low, s_high = s_all[..., :n_low], s_all[..., n_low:]
+            fb_low = fb_high = None
+            for p in range(self.map.substeps - 1, -1, -1):
+                s_low, stage = self._adjoint_stages_low(s_low, self._gp[i, p], pad[cut], kernels)
+                fb_low = stage if fb_low is None else fb_low + stage
+                if kernels[2] is not None:
+                    s_high, stage = self._adjoint_stages_high(s_high, kernels[2])
+                    fb_high = stage if fb_high is None else fb_high + stage
+            fbar[i][cut][..., :n_low] = fb_low.sum(axis=-2)
+            sig[cut][..., :n_low] = s_low
+            if fb_high is not None:
+                fbar[i][cut][..., n_low:] = fb_high.sum(axis=-2)
+                sig[cut][..., n_low:] = s_high
+        return fbar
+
+    def _adjoint_stages_low(self, sbar: np.ndarray, gs: np.ndarray, buf: np.ndarray,
+                            kernels: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """One reverse IF-RK4 substep on the modes below n_low: scaled state cotangent
+        sbar (…, S, n_low), stage fields g'(u) gs (4, S, n), a zero-padded buffer buf
+        (…, S, nk), ``kernels`` of :meth:`_kernels` -> (the previous substep's sbar, the
+        forcing cotangent k̄1 + k̄2 + k̄3 + k̄4) (…, S, n_low) each."""
+        _, lo, _, _, _, adj_in, adj_out = kernels
+        h = self.map._h
+        k1b = lo["h6ceE"] * sbar
+        k23b = lo["h3ceE2"] * sbar
+        k4b = (h / 6.0) * sbar
+        w4b = adj_out(adj_in(gs[3], k4b, buf))
+        sb = lo["ceE"] * sbar + lo["ceE"] * w4b
+        k3b = k23b + lo["hceE2"] * w4b
+        w3b = adj_out(adj_in(gs[2], k3b, buf))
+        sb = sb + lo["ceE2"] * w3b
+        k2b = k23b + (0.5 * h) * w3b
+        w2b = adj_out(adj_in(gs[1], k2b, buf))
+        sb = sb + lo["ceE2"] * w2b
+        k1b = k1b + lo["h2ceE2"] * w2b
+        sb = sb + adj_out(adj_in(gs[0], k1b, buf))
+        return sb, k1b + k2b + k3b + k4b
+
+    def _adjoint_stages_high(self, sbar: np.ndarray, hi: dict) -> tuple[np.ndarray, np.ndarray]:
+        """The reverse substep above n_low (no flux: the stages' cotangents pass through
+        the linear part only), sbar (…, S, nk − n_low), ``hi`` the constants there ->
+        (previous sbar, k̄1 + k̄2 + k̄3 + k̄4)."""
+        k23b = hi["h3ceE2"] * sbar
+        return hi["ceE"] * sbar, hi["h6ceE"] * sbar + k23b + k23b + (self.map._h / 6.0) * sbar
+
     @staticmethod
-    def _adjoint_prefix(g: np.ndarray) -> np.ndarray | None:
-        """For a batch g (N, B, S, n) ordered by its last non-zero step, descending: the
-        number of batch members still non-zero at each step (N,) (an adjoint is zero after
-        its cotangent's last step, so the reverse sweep takes only those); else None."""
-        if g.ndim != 4:
+    def _adjoint_prefix(nonzero: np.ndarray) -> np.ndarray | None:
+        """For a batch whose non-zero cotangents ``nonzero`` (N, B) are ordered by their last
+        non-zero step, descending: the number of members still non-zero at each step (N,)
+        (an adjoint is zero after its cotangent's last step, so the reverse sweep takes only
+        those); else (or unbatched) None."""
+        if nonzero.ndim != 2:
             return None
-        nonzero = np.any(g != 0.0, axis=(2, 3))  # (N, B)
-        n_steps = g.shape[0]
+        n_steps = nonzero.shape[0]
         last = np.where(nonzero.any(axis=0), n_steps - 1 - nonzero[::-1].argmax(axis=0), -1)
         if not np.all(np.diff(last) <= 0):
             return None
