@@ -14,17 +14,26 @@ and compare versions side by side::
 
     OMP_NUM_THREADS=1 taskset -c 0 python benchmarks/actuator_sweep_speed.py --case burgers \\
         --results results --out /tmp/sweep_burgers
+
+Without a finished paper run, ``--exact-fields`` runs the same measured loops on the
+PINN-PCE-shaped exact node solutions of the config's grid (``smpc_bench.exact_fields``,
+σ_m = 0: the surrogate is the node solution), the loads of the update unchanged.
 """
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 from paper_run_args import stage_rerun_parser
+from smpc_bench import exact_fields
 
-from pinnpce.config import artifact_paths, load_config, stage_params
-from pinnpce.pdes import CASES
+from pinnpce.config import artifact_paths, global_param, load_config, stage_params
+from pinnpce.io import write_json
+from pinnpce.pdes import CASES, get_case
+from pinnpce.smpc.experiments.actuator_sweep import run_actuator_sweep, sweep_metrics
 from pinnpce.stages import actuator_sweep
+from pinnpce.stages.smpc import smpc_settings
 
 
 def parse_sets(text: str) -> list[dict[str, object]]:
@@ -37,15 +46,35 @@ def parse_sets(text: str) -> list[dict[str, object]]:
     return sets
 
 
+def exact_sweep(case: str, params: dict, config: dict, out: Path) -> dict[str, float]:
+    """The sweep on the exact node fields of the config's grid (σ_m = 0); writes and returns
+    its metrics."""
+    pde_case = get_case(case, **params["pde"])
+    datasets = exact_fields(case, {**params, "grid": config[case]["grid"]})
+    smpc = smpc_settings(case, params).with_chance(enabled=False)
+    sweep = run_actuator_sweep(pde_case, datasets, smpc, seed=int(global_param(params, "seed")),
+                               model_error_std=0.0)
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = sweep_metrics(sweep)
+    write_json(out / "metrics.json", metrics)
+    return metrics
+
+
 def main() -> None:
     parser = stage_rerun_parser(__doc__.splitlines()[0],
                                 "folder for actuator_sweep.h5, metrics.json and the log")
     parser.add_argument("--sets", default="fourier:16",
                         help="actuator sets, e.g. uniform,fourier:4,fourier:16")
+    parser.add_argument("--exact-fields", action="store_true",
+                        help="the exact node solutions on the config's grid, not --results")
     args = parser.parse_args()
     config = load_config(args.config, known_cases=list(CASES))
     params = stage_params(config, args.case, "actuator_sweep")
     params["smpc"]["actuators"]["sweep"] = parse_sets(args.sets)
+    if args.exact_fields:
+        print(json.dumps(exact_sweep(args.case, params, config, args.out), indent=1,
+                         sort_keys=True))
+        return
     inputs = artifact_paths(args.case, "actuator_sweep", args.results)["inputs"]
     args.out.mkdir(parents=True, exist_ok=True)
     outputs = {"sweep": args.out / "actuator_sweep.h5", "metrics": args.out / "metrics.json"}
