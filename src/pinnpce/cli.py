@@ -35,7 +35,6 @@ from pathlib import Path
 from typing import Any
 
 from pinnpce.config import (
-    SINGLE_XI_STAGES,
     STAGES,
     ConfigError,
     StagePathError,
@@ -48,6 +47,7 @@ from pinnpce.config import (
     multi_xi_cases,
     run_layout,
     stage_params,
+    xi_stage_reason,
 )
 from pinnpce.progress import format_seconds
 
@@ -359,8 +359,8 @@ def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dic
     if args.case is None:
         raise UsageError(f"pinnpce {stage} needs --case (one of {', '.join(config['cases'])})")
     if args.case in runs and stage not in runs[args.case]:
-        raise ConfigError([f"{args.case}: the {stage} stage takes one uncertain parameter "
-                           f"({SINGLE_XI_STAGES[stage]}); this config gives {args.case} several "
+        raise ConfigError([f"{args.case}: the {stage} stage takes "
+                           f"{xi_stage_reason(stage)}; this config gives {args.case} more "
                            f"(pde <p>_range keys), so its run has only "
                            f"{', '.join(runs[args.case])}"])
     root = layout.roots.get((args.case, stage), layout.root)

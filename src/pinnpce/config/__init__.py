@@ -105,7 +105,13 @@ from pinnpce.config.settings import (
     settings_from_section,
 )
 from pinnpce.config.validation import validate_config
-from pinnpce.config.xi_space import SINGLE_XI_STAGES, multi_xi_cases
+from pinnpce.config.xi_space import (
+    SINGLE_XI_STAGES,
+    XI_DIMENSION_LIMITS,
+    multi_xi_cases,
+    stage_takes,
+    xi_stage_reason,
+)
 from pinnpce.config.yaml_files import default_schema_path, load_yaml, schema_folder
 
 __all__ = [
@@ -125,6 +131,7 @@ __all__ = [
     "RUNS_DIR",
     "RunLayout",
     "SINGLE_XI_STAGES",
+    "XI_DIMENSION_LIMITS",
     "Resources",
     "SECTIONS",
     "SectionSettings",
@@ -140,6 +147,8 @@ __all__ = [
     "applicable_stages",
     "artifact_paths",
     "multi_xi_cases",
+    "stage_takes",
+    "xi_stage_reason",
     "check_stage_paths",
     "conditional_inputs",
     "config_reference_markdown",

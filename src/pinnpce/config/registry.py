@@ -322,18 +322,19 @@ def applicable_stages(config: Mapping[str, Any], known_cases: Mapping[str, Any] 
     which hold each case's whole section). A stage runs where its spec's ``applies_to``
     allows it and, for a case with several uncertain parameters (M > 1,
     :func:`pinnpce.config.xi_space.xi_dimension`), where it is not one of
-    :data:`~pinnpce.config.xi_space.SINGLE_XI_STAGES`."""
-    from pinnpce.config.xi_space import SINGLE_XI_STAGES, xi_dimension
+    :data:`~pinnpce.config.xi_space.SINGLE_XI_STAGES` and M is within its
+    :data:`~pinnpce.config.xi_space.XI_DIMENSION_LIMITS` (smpc: M <= 2)."""
+    from pinnpce.config.xi_space import stage_takes, xi_dimension
 
     names = list(config.get("cases") or ()) if cases is None else list(cases)
     classes = known_cases or {}
     out = {}
     for case in names:
         section = config.get(case) if isinstance(config.get(case), Mapping) else {}
-        several = xi_dimension(classes.get(case), section.get("pde")) > 1
+        m = xi_dimension(classes.get(case), section.get("pde"))
         out[case] = tuple(stage for stage in CASE_STAGES
                           if stage_applies(stage, classes.get(case), section)
-                          and not (several and stage in SINGLE_XI_STAGES))
+                          and stage_takes(stage, m))
     return out
 
 

@@ -30,8 +30,8 @@ from typing import Any
 from pinnpce.config.keys import GLOBAL_KEYS
 from pinnpce.config.semantics import FAMILY_SHAPE_KEYS, family_shape_problems
 
-__all__ = ["RuleSize", "SINGLE_XI_STAGES", "multi_xi_cases", "uncertain_fields", "xi_dimension",
-           "xi_space_problems"]
+__all__ = ["XI_DIMENSION_LIMITS", "RuleSize", "SINGLE_XI_STAGES", "multi_xi_cases", "stage_takes",
+           "uncertain_fields", "xi_dimension", "xi_space_problems", "xi_stage_reason"]
 
 #: ``(case, pde, quadrature) -> number of nodes`` of the configured rule (or raises
 #: ValueError with a one-line message).
@@ -40,13 +40,34 @@ RuleSize = Callable[[str, Mapping[str, Any], Mapping[str, Any]], int]
 _ALL_SHAPE_KEYS = tuple(sorted({k for keys in FAMILY_SHAPE_KEYS.values() for k in keys}))
 
 #: Stages that take one uncertain parameter only, with the reason (a run whose case has
-#: M > 1 leaves them out: :func:`pinnpce.config.registry.applicable_stages`).
+#: M > 1 leaves them out: :func:`pinnpce.config.registry.applicable_stages`). ``smpc`` runs
+#: for M = 2 (:mod:`pinnpce.smpc.estimation.xi_posterior_nd`; its tensor-grid posterior
+#: refuses M > 2 with a one-line error).
 SINGLE_XI_STAGES: dict[str, str] = {
     "decay": "the refined-rule decay check is 1-D in xi",
-    "smpc": "the xi posterior and the chance quantile (smpc) are 1-D in xi",
     "baseline": "the Monte Carlo SMPC baseline draws one parameter per plant",
     "actuator_sweep": "the measured-state SMPC learns one parameter",
 }
+
+#: Stages that take at most so many uncertain parameters, with the reason.
+XI_DIMENSION_LIMITS: dict[str, tuple[int, str]] = {
+    "smpc": (2, "its online posterior of xi is a tensor grid, implemented for M <= 2"),
+}
+
+
+def stage_takes(stage: str, m: int) -> bool:
+    """Whether a per-case ``stage`` runs for a case with ``m`` uncertain parameters."""
+    if m <= 1:
+        return True
+    return stage not in SINGLE_XI_STAGES and m <= XI_DIMENSION_LIMITS.get(stage, (m, ""))[0]
+
+
+def xi_stage_reason(stage: str) -> str:
+    """Why ``stage`` does not take several (or this many) uncertain parameters, one phrase."""
+    if stage in SINGLE_XI_STAGES:
+        return f"one uncertain parameter only: {SINGLE_XI_STAGES[stage]}"
+    limit, reason = XI_DIMENSION_LIMITS.get(stage, (0, "no limit"))
+    return f"at most M = {limit} uncertain parameters: {reason}"
 
 
 def uncertain_fields(case_class: Any) -> tuple[str, ...]:

@@ -1,4 +1,4 @@
-"""Back-off of the chance constraints calibrated to the expansion's own distribution (M = 1).
+"""Back-off of the chance constraints calibrated to the expansion's own distribution.
 
 The tightened constraint of eq. smpc_chance_tightened is
 
@@ -40,6 +40,18 @@ How the ``pce`` quantile is computed (:func:`pce_quantile`):
    piece; it jumps where two order statistics swap, i.e. q is continuous and piecewise
    linear in the coefficients).
 
+M > 1 (:class:`MultiQuantileRule`, from :func:`quantile_rule` with an M-dimensional basis):
+no monotone certificate (the set {D_j ≤ q} is a region, not a half-line); every row takes
+the Hazen quantile of step 2 at n equally weighted points of the measure of ξ:
+
+* a prior (one family per dimension, independent): the tensor of the equiprobable points
+  F_k⁻¹((i − ½)/n_1) of each dimension, n_1 = ⌈n^{1/M}⌉;
+* the M = 2 posterior (:class:`~pinnpce.smpc.estimation.xi_posterior_nd.TensorXiPosterior`):
+  its fine grid resampled systematically (point g taken at the n positions (i − ½)/n of the
+  cumulative grid weights, so ≈ n w_g times), in the coordinates of its basis (η or ξ).
+
+The gradient is the same two-order-statistic formula (piecewise linear in d).
+
 For a general quantile of D(ξ) (M = 1) the implicit-function theorem gives
 ∂q/∂c_α = E[Ψ_α(ξ) | D(ξ) = q] = Σ_r Ψ_α(ξ_r) p(ξ_r)/|D'(ξ_r)| / Σ_r p(ξ_r)/|D'(ξ_r)|
 over the roots ξ_r of D = q; both cases above are this formula (one root; the sample
@@ -58,10 +70,12 @@ from scipy.stats import norm
 
 from pinnpce import pce
 from pinnpce.smpc.estimation.xi_posterior import XiPosterior, prior_log_density
+from pinnpce.smpc.estimation.xi_posterior_nd import TensorXiPosterior
 
 __all__ = [
     "QUANTILE_KINDS",
     "Backoff",
+    "MultiQuantileRule",
     "PriorMeasure",
     "QuantileRule",
     "ScalarMeasure",
@@ -69,6 +83,7 @@ __all__ = [
     "check_delta",
     "check_quantile_kind",
     "pce_quantile",
+    "multi_quantile_rule",
     "quantile_rule",
     "standard_kappa",
 ]
@@ -265,9 +280,19 @@ def quantile_rule(measure: object, basis: pce.Basis, n_points: int = 4096) -> Qu
             in standard deviations), M = 1, containing the zero index.
         n_points: n of the stratified rule used for non-monotone rows (>= 64).
 
+    Returns:
+        a :class:`QuantileRule` (M = 1) or a :class:`MultiQuantileRule` (M > 1: ``measure``
+        one family per dimension, or a
+        :class:`~pinnpce.smpc.estimation.xi_posterior_nd.TensorXiPosterior` with its own
+        ``basis``).
+
     Raises:
-        ValueError: M > 1, no zero index, ``n_points`` too small, unknown measure.
+        ValueError: no zero index, ``n_points`` too small, unknown measure.
     """
+    if isinstance(measure, list | tuple) and len(measure) == 1:
+        measure = measure[0]
+    if isinstance(basis, pce.Basis) and basis.dimension > 1:
+        return multi_quantile_rule(measure, basis, n_points)
     if not isinstance(basis, pce.Basis) or basis.dimension != 1:
         raise ValueError(
             "basis: the pce quantile is implemented for one uncertain parameter (M = 1); "
@@ -289,6 +314,72 @@ def quantile_rule(measure: object, basis: pce.Basis, n_points: int = 4096) -> Qu
     )
 
 
+@dataclass(frozen=True)
+class MultiQuantileRule:
+    """What :func:`pce_quantile` needs for an M-dimensional basis (M > 1), precomputed.
+
+    Attributes:
+        measure: the prior's families (one per dimension) or the M = 2 posterior.
+        basis: the expansion's basis (M dimensions, with the zero index).
+        points: ``(n, M)`` equally weighted points of the measure (module docstring), in
+            the coordinates ``basis`` is evaluated in.
+        psi_dev: ``(n, n_dev)`` the non-mean basis functions at ``points``.
+        bernstein: ``(n_dev, 0)``: no monotone certificate for M > 1.
+    """
+
+    measure: object
+    basis: pce.Basis
+    points: np.ndarray
+    psi_dev: np.ndarray
+    bernstein: np.ndarray
+
+    @property
+    def n_points(self) -> int:
+        return int(self.points.shape[0])
+
+
+def _equiprobable_points(measure: object, dimension: int, n_points: int) -> np.ndarray:
+    """``(n, M)`` equally weighted points of a product prior or of the M = 2 posterior."""
+    if isinstance(measure, TensorXiPosterior):
+        cumulative = np.cumsum(measure.grid_weights)
+        positions = (np.arange(n_points) + 0.5) / n_points * cumulative[-1]
+        picked = np.minimum(np.searchsorted(cumulative, positions), cumulative.size - 1)
+        return measure.basis_coordinates(measure.grid_nodes[picked])
+    families = list(measure) if isinstance(measure, list | tuple) else [measure] * dimension
+    if len(families) != dimension:
+        raise ValueError(f"measure: {len(families)} families for an M = {dimension} basis; "
+                         "give one family per dimension")
+    per_dim = int(np.ceil(n_points ** (1.0 / dimension) - 1e-9))
+    positions = (np.arange(per_dim) + 0.5) / per_dim
+    try:
+        axes = [PriorMeasure(pce.get_family(f)).inverse_cdf(positions) for f in families]
+    except pce.PCEError as exc:
+        raise ValueError(f"measure: {exc}") from None
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, dimension)
+
+
+def multi_quantile_rule(measure: object, basis: pce.Basis, n_points: int = 4096
+                        ) -> MultiQuantileRule:
+    """The :class:`MultiQuantileRule` of an M-dimensional ``basis`` (M > 1).
+
+    Args:
+        measure: one family (name or object) per dimension (independent priors), or a
+            :class:`~pinnpce.smpc.estimation.xi_posterior_nd.TensorXiPosterior` (then
+            ``basis`` is its ``basis``, in its whitened coordinates).
+        basis: the rows' basis, containing the zero index.
+        n_points: n of the equally weighted points (>= 64; a prior takes ⌈n^{1/M}⌉^M).
+    """
+    if basis.zero_index is None:
+        raise ValueError("basis: needs the zero index (the mean term)")
+    if isinstance(n_points, bool) or not isinstance(n_points, int | np.integer) or n_points < 64:
+        raise ValueError(f"n_points: the stratified rule needs an int >= 64; got {n_points!r}")
+    points = _equiprobable_points(measure, basis.dimension, int(n_points))
+    psi = basis.evaluate(points)
+    psi_dev = np.delete(psi, basis.zero_index, axis=1)
+    return MultiQuantileRule(measure=measure, basis=basis, points=points, psi_dev=psi_dev,
+                             bernstein=np.zeros((psi_dev.shape[1], 0)))
+
+
 def _monotone_direction(bernstein: np.ndarray) -> np.ndarray:
     """+1 increasing, −1 decreasing, 0 not certified; ``bernstein (R, p)`` -> ``(R,)``."""
     if bernstein.shape[1] == 0:
@@ -299,7 +390,7 @@ def _monotone_direction(bernstein: np.ndarray) -> np.ndarray:
     return np.where(up, 1, np.where(down, -1, 0))
 
 
-def pce_quantile(row_dev: np.ndarray, delta: object, rule: QuantileRule
+def pce_quantile(row_dev: np.ndarray, delta: object, rule: QuantileRule | MultiQuantileRule
                  ) -> tuple[np.ndarray, np.ndarray]:
     """The (1 − δ) quantile of D(ξ) = Σ_{α≠0} d_α Ψ_α(ξ) and its gradient in d.
 
@@ -308,7 +399,8 @@ def pce_quantile(row_dev: np.ndarray, delta: object, rule: QuantileRule
             zero index removed).
         delta: risk levels broadcastable to ``row_dev.shape[:-1]``, each in
             [1/(2n), 1 − 1/(2n)] (n = ``rule.n_points``).
-        rule: from :func:`quantile_rule`.
+        rule: from :func:`quantile_rule` (a :class:`QuantileRule` or, M > 1, a
+            :class:`MultiQuantileRule`).
 
     Returns:
         ``quantile (...)`` q_{1−δ}(D) and ``gradient (..., n_dev)`` ∂q/∂d_α (module
@@ -339,6 +431,8 @@ def pce_quantile(row_dev: np.ndarray, delta: object, rule: QuantileRule
     quantile = np.empty(flat.shape[0])
     gradient = np.empty_like(flat)
     direction = _monotone_direction(flat @ rule.bernstein)
+    if isinstance(rule, MultiQuantileRule):
+        direction[:] = 0                # M > 1: no monotone certificate (module docstring)
     mono = direction != 0
     if np.any(mono):
         p_star = np.where(direction[mono] > 0, 1.0 - risk[mono], risk[mono])
@@ -354,7 +448,8 @@ def pce_quantile(row_dev: np.ndarray, delta: object, rule: QuantileRule
     return quantile.reshape(batch), gradient.reshape(d.shape)
 
 
-def _stratified_quantile(rows: np.ndarray, risk: np.ndarray, rule: QuantileRule
+def _stratified_quantile(rows: np.ndarray, risk: np.ndarray,
+                         rule: QuantileRule | MultiQuantileRule
                          ) -> tuple[np.ndarray, np.ndarray]:
     """Hazen quantile of D at the stratified points, ``rows (R, n_dev)``, ``risk (R,)``."""
     n = rule.n_points
@@ -393,7 +488,7 @@ class Backoff:
 
 
 def chance_backoff(kind: str, delta: object, row_dev: np.ndarray,
-                   rule: QuantileRule | None = None) -> Backoff:
+                   rule: QuantileRule | MultiQuantileRule | None = None) -> Backoff:
     """κ, the margin κσ and its gradient for ``gaussian``, ``cantelli`` or ``pce``.
 
     Args:

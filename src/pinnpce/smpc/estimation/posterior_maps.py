@@ -45,6 +45,7 @@ import numpy as np
 
 from pinnpce.pdes.base import PDECase
 from pinnpce.smpc.estimation.xi_posterior import XiPosterior
+from pinnpce.smpc.estimation.xi_posterior_nd import TensorXiPosterior
 from pinnpce.smpc.prediction.amplitude_map import AmplitudeODEMap, TaylorGreenAmplitudeMap
 from pinnpce.smpc.prediction.moments import PCEMoments
 from pinnpce.smpc.prediction.reprojection import anchor_node_states
@@ -52,13 +53,28 @@ from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
 __all__ = ["MapAtNodes", "ShiftMapAtNodes", "AmplitudeMapAtNodes", "AmplitudeODEAtNodes",
            "SpectralMapAtNodes",
-           "map_at_nodes", "posterior_moments"]
+           "first_parameter_nodes", "map_at_nodes", "posterior_moments"]
 
 
-def posterior_moments(posterior: XiPosterior) -> PCEMoments:
-    """The posterior's moment map: its Gauss rule and orthonormal basis (eq. smpc_coeff_dyn)."""
+def posterior_moments(posterior: XiPosterior | TensorXiPosterior) -> PCEMoments:
+    """The posterior's moment map: its Gauss rule and orthonormal basis (eq. smpc_coeff_dyn).
+
+    M = 2 (:class:`~pinnpce.smpc.estimation.xi_posterior_nd.TensorXiPosterior`): the joint
+    rule's weights with its basis in the whitened coordinates, evaluated at the nodes η_j
+    (``moment_nodes (N_s, 2)``); the node states are taken at the same nodes in ξ
+    (``rule.nodes``)."""
+    if isinstance(posterior, TensorXiPosterior):
+        return PCEMoments(posterior.moment_nodes, posterior.rule.weights,
+                          posterior.basis.multi_indices, list(posterior.families))
     return PCEMoments(posterior.rule.nodes, posterior.rule.weights,
                       posterior.basis.multi_indices, [posterior.family])
+
+
+def first_parameter_nodes(posterior: XiPosterior | TensorXiPosterior) -> np.ndarray:
+    """``(N_s,)`` the first coordinate ξ_1 of the posterior's nodes (the parameter the step
+    maps take, ν; M = 2 Burgers: the second, a, enters only the initial state, which the
+    node states carry)."""
+    return posterior.rule.nodes[:, 0]
 
 
 class MapAtNodes:
@@ -156,7 +172,7 @@ class AmplitudeMapAtNodes(MapAtNodes):
         nodes; ``estimate`` ẑ (1,) unused (an ``offset`` map: None)."""
         k = model_map.time_index
         amplitude = self.psi_at(posterior) @ self.coefficients[k:].T          # (N_s, nt - k)
-        nu = self.case.parameter.from_standard(posterior.nodes)
+        nu = self.case.parameter.from_standard(first_parameter_nodes(posterior))
         out = TaylorGreenAmplitudeMap(amplitude, nu, model_map.dt, self.scheme)
         forced = np.zeros(nu.size)
         for a in np.asarray(applied, dtype=np.float64).reshape(-1):
@@ -190,7 +206,7 @@ class AmplitudeODEAtNodes(MapAtNodes):
         states = self.node_states(posterior, model_map)[:, 0]              # (N_s,)
         if estimate is not None:
             states = anchor_node_states(states[:, None], posterior.weights, estimate)[:, 0]
-        nu = self.case.parameter.from_standard(posterior.nodes)
+        nu = self.case.parameter.from_standard(first_parameter_nodes(posterior))
         return AmplitudeODEMap(states, nu, model_map.dt, self.scheme, n_times=int(horizon) + 1)
 
 
@@ -222,7 +238,7 @@ class SpectralMapAtNodes(MapAtNodes):
         states = self.node_states(posterior, model_map)                    # (N_s, nx)
         if estimate is not None:
             states = anchor_node_states(states, posterior.weights, estimate)
-        nu = self.case.parameter.from_standard(posterior.nodes)
+        nu = self.case.parameter.from_standard(first_parameter_nodes(posterior))
         return SpectralStepMap(self.case, states, nu, self.shapes, self.dt, self.substeps,
                                n_times=int(horizon) + 1, scheme=self.scheme)
 

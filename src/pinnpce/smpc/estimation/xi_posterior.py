@@ -1,5 +1,7 @@
 """Online Bayesian learning of the uncertain parameter ξ through the PINN-PCE surrogate (M = 1).
 
+(M = 2: :mod:`pinnpce.smpc.estimation.xi_posterior_nd`, dispatched from here.)
+
 Beyond the paper: the controller does not know the plant's ξ.
 After measurements y_0..y_k it holds
 
@@ -88,9 +90,13 @@ median 1.5-1.6 ms; re-projection of a 256-point state 0.24 ms; the posterior's q
 rule 1.3-1.9 ms; the ``pce`` back-off for 20 steps × 4 rows 0.4 ms (0.7-0.9 ms under the
 prior with 22 % non-monotone rows), against 0.22 ms for ``gaussian``.
 
-Only M = 1: a posterior on a tensor grid for M > 1 is not implemented (the superlevel
-set is no longer an interval union from polynomial roots); :func:`prior_posterior`
-refuses a multi-dimensional prior with a ValueError saying so.
+M = 2: :mod:`pinnpce.smpc.estimation.xi_posterior_nd` (a zoomed tensor grid that follows
+the correlated posterior, and the controller's rule from the joint posterior);
+:func:`prior_posterior` and :func:`update_posterior` hand its
+:class:`~pinnpce.smpc.estimation.xi_posterior_nd.TensorPosteriorSettings` and
+:class:`~pinnpce.smpc.estimation.xi_posterior_nd.TensorXiPosterior` on to it. M > 2 is
+refused there (the method it would take is stated in its docstring).
+:class:`PosteriorSettings` itself is one parameter: several prior families are refused.
 """
 
 from __future__ import annotations
@@ -629,6 +635,10 @@ def prior_posterior(settings: PosteriorSettings) -> XiPosterior:
     With a Legendre prior its Gauss rule is Gauss–Legendre (to rounding), with Hermite
     Gauss–Hermite (the adaptive grid truncates N(0, 1) at ±√(2T), mass ~1e-16 outside).
     """
+    from pinnpce.smpc.estimation import xi_posterior_nd
+
+    if isinstance(settings, xi_posterior_nd.TensorPosteriorSettings):
+        return xi_posterior_nd.tensor_prior_posterior(settings)  # type: ignore[return-value]
     if not isinstance(settings, PosteriorSettings):
         raise ValueError(f"settings: expected PosteriorSettings, got {type(settings).__name__}")
     statistics = LikelihoodStatistics.empty(settings.model_order + 1)  # type: ignore[operator]
@@ -682,6 +692,11 @@ def update_posterior(
     Raises:
         ValueError: shapes that do not match, non-finite model coefficients.
     """
+    from pinnpce.smpc.estimation import xi_posterior_nd
+
+    if isinstance(posterior, xi_posterior_nd.TensorXiPosterior):
+        return xi_posterior_nd.update_tensor_posterior(  # type: ignore[return-value]
+            posterior, measurement, model_coefficients)
     settings = posterior.settings
     y, model = _as_batch(measurement, model_coefficients, settings.model_order + 1)  # type: ignore[operator]
     finite = np.all(np.isfinite(y), axis=1)
@@ -708,7 +723,8 @@ def update_posterior(
 
 
 def posterior_summary(posteriors: Sequence[XiPosterior]) -> dict[str, np.ndarray]:
-    """Per-plant arrays ``(n_plants,)`` of a batch of posteriors: mean, std, ess, counters."""
+    """Per-plant arrays ``(n_plants,)`` of a batch of posteriors: mean, std, ess, counters
+    (mean and std ``(n_plants, M)`` for M = 2 posteriors)."""
     return {
         "mean": np.array([p.mean for p in posteriors]),
         "std": np.array([p.std for p in posteriors]),

@@ -43,6 +43,7 @@ from pinnpce.pdes.base import (
     GalileanShift,
     PDECase,
     require,
+    uncertain_parameters,
 )
 from pinnpce.smpc.control.chance_quantile import quantile_rule
 from pinnpce.smpc.control.gradient_controller import GradientController
@@ -127,7 +128,7 @@ class SMPCSetup:
         n_steps: K, closed-loop steps.
         update_every: steps between updates.
         dt: control step.
-        make_plant: ν (B,) -> plant at those parameters.
+        make_plant: ν (B,) (or, M > 1, the M values (B, M)) -> plant at those parameters.
         settings: the ``smpc`` settings it was built from.
         constraints: the chance constraints (also held by the controller, or None there
             when switched off).
@@ -216,7 +217,7 @@ def build_setup(
     dt = float(t[1] - t[0])
     if not np.allclose(np.diff(t), dt, rtol=1e-9, atol=1e-12):
         raise ValueError("fields.h5: the time grid must be uniform (t = linspace(0, T, nt))")
-    families = families or [case.parameter.pce_family]
+    families = families or [p.pce_family for p in uncertain_parameters(case)]
     moments = PCEMoments(datasets["nodes"], datasets["weights"], datasets["multi_indices"],
                          families)
     nu_nodes = case.parameter.from_standard(np.asarray(datasets["nodes"])[:, 0])
@@ -293,7 +294,7 @@ def build_setup(
     if constraints is not None and constraints.quantile_kind == "pce":
         # the back-off under the prior of ξ in the moments' basis (the learning loop swaps
         # in the posterior's rule at every update)
-        constraints = constraints.with_rule(quantile_rule(families[0], moments.basis))
+        constraints = constraints.with_rule(quantile_rule(families, moments.basis))
     if constraints is not None and not tightened:
         constraints = constraints.with_tightening(False)
     horizon = int(settings.horizon)

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from pinnpce.pdes.base import AmplitudeMode, PDECase
+from pinnpce.pdes.base import AmplitudeMode, PDECase, uncertain_parameters
 from pinnpce.progress import Progress
 from pinnpce.smpc.control.problem import ChanceConstraints
 from pinnpce.smpc.estimation.measurement import (
@@ -48,6 +48,7 @@ from pinnpce.smpc.estimation.measurement import (
 )
 from pinnpce.smpc.estimation.posterior_maps import map_at_nodes
 from pinnpce.smpc.estimation.xi_posterior import PosteriorSettings
+from pinnpce.smpc.estimation.xi_posterior_nd import TensorPosteriorSettings
 from pinnpce.smpc.experiments.builders import (
     SMPCSetup,
     build_setup,
@@ -55,7 +56,12 @@ from pinnpce.smpc.experiments.builders import (
     surrogate_model_map,
 )
 from pinnpce.smpc.experiments.conformal_margin import ConformalMargin, epsilon_at, tightening_at
-from pinnpce.smpc.experiments.plant_batch import PlantBatchViews, sweep_deltas, true_parameter_batch
+from pinnpce.smpc.experiments.plant_batch import (
+    PlantBatchViews,
+    physical_parameters,
+    sweep_deltas,
+    true_parameter_batch,
+)
 from pinnpce.smpc.experiments.settings import ActuatorSettings, SMPCSettings
 from pinnpce.smpc.loops.closed_loop import best_open_loop
 from pinnpce.smpc.loops.measured_loop import MeasurementModel, PlantLoop, run_plant_loop
@@ -254,7 +260,9 @@ def measurement_model(case: PDECase, datasets: Mapping[str, np.ndarray],
     output_sigma = float(sensors.output_noise_std(sigma))
     use_learning = meas.learning if learning is None else bool(learning)
     posterior = None
-    if use_learning:
+    if use_learning and np.asarray(datasets["nodes"]).shape[1] > 1:
+        posterior = _tensor_posterior_settings(case, datasets, meas, output_sigma, sigma_m, where)
+    elif use_learning:
         n_nodes = int(np.asarray(datasets["nodes"]).shape[0])
         order = int(np.asarray(datasets["multi_indices"]).sum(axis=1).max())
         try:
@@ -269,13 +277,33 @@ def measurement_model(case: PDECase, datasets: Mapping[str, np.ndarray],
                             model_error_std=float(sigma_m), posterior=posterior)
 
 
+def _tensor_posterior_settings(case: PDECase, datasets: Mapping[str, np.ndarray], meas: Any,
+                               output_sigma: float, sigma_m: float, where: str
+                               ) -> TensorPosteriorSettings:
+    """M = 2: the tensor-grid posterior (:mod:`pinnpce.smpc.estimation.xi_posterior_nd`),
+    N_s^{1/M} nodes per dimension, the fields' multi-indices as the model rows, G_1 = √(16 G)
+    grid points per dimension (G = ``grid_points``: 256 -> 64 x 64)."""
+    nodes = np.asarray(datasets["nodes"])
+    indices = np.asarray(datasets["multi_indices"])
+    per_dim = int(round(nodes.shape[0] ** (1.0 / nodes.shape[1])))
+    try:
+        return TensorPosteriorSettings(
+            noise_std=output_sigma, priors=tuple(p.pce_family for p in uncertain_parameters(case)),
+            n_nodes=per_dim, order=int(indices.sum(axis=1).max()), model_indices=indices,
+            model_error_std=float(sigma_m), grid_points=int(np.sqrt(16 * int(meas.grid_points))),
+            min_ess=meas.min_ess)
+    except ValueError as err:
+        raise ValueError(f"{where}: {err}") from None
+
+
 def run_measured_batch(case: PDECase, setup: SMPCSetup, measurement: MeasurementModel,
                        nu: np.ndarray, plant_ids: np.ndarray, seed: int,
                        datasets: Mapping[str, np.ndarray], progress: bool = False) -> BatchRun:
     """One measured loop per plant ν_p (B,), plant p drawing noise from plant_rng(seed, id_p);
     a tqdm bar over the plants with ``progress`` on a terminal, ETA lines in the stage log.
 
-    ``nu``: ``(B,)`` the plants' parameters; ``plant_ids``: ``(B,)`` their integer ids;
+    ``nu``: ``(B,)`` the plants' parameters (M > 1: ``(B, M)``); ``plant_ids``: ``(B,)``
+    their integer ids;
     ``datasets``: the ``pce_fields`` datasets (``node_fields (N_s, n_comp, nt, *space)``, ...).
     """
     at_nodes = None
@@ -335,10 +363,11 @@ def run_measured_experiment(
                         epsilon_p=epsilon_at(epsilon_p, settings.chance.delta))
     settings = setup.settings
     xi_true, nu_true = true_parameter_batch(case, int(settings.n_true), seed)
-    xi_nodes = np.asarray(datasets["nodes"], dtype=np.float64)[:, 0]
-    nu_nodes = case.parameter.from_standard(xi_nodes)
+    nodes = np.asarray(datasets["nodes"], dtype=np.float64)
+    xi_nodes = nodes[:, 0] if nodes.shape[1] == 1 else nodes
+    nu_nodes = physical_parameters(case, xi_nodes)
     batch = np.concatenate([nu_true, nu_nodes])
-    ids = np.arange(batch.size)
+    ids = np.arange(len(batch))
     weights = np.asarray(datasets["weights"], dtype=np.float64)
     plant = setup.make_plant(batch)
     uncontrolled = np.concatenate(
@@ -376,7 +405,7 @@ def _run_constrained(exp: MeasuredExperiment, case: PDECase, datasets: Mapping[s
                      epsilon_p: float | np.ndarray | ConformalMargin | None,
                      progress: bool) -> None:
     """Step 5 of the module docstring: the constrained loops over the B true plants."""
-    ids = np.arange(nu_true.size)
+    ids = np.arange(len(nu_true))
     delta0 = float(settings.chance.delta)
     deltas = sweep_deltas(settings)
     runs: list[tuple[str, float, bool, Any]] = [

@@ -19,6 +19,8 @@ import numpy as np
 
 from pinnpce.pdes.base import AmplitudeMode
 from pinnpce.smpc.control.controller import route_counts
+from pinnpce.smpc.estimation.xi_posterior_nd import parameter_metrics
+from pinnpce.smpc.estimation.xi_posterior_nd import prior_std as xi_prior_std
 from pinnpce.smpc.experiments.measured_experiment import BatchRun, MeasuredExperiment
 from pinnpce.smpc.experiments.metrics import (
     amplitude_rmse,
@@ -243,7 +245,10 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
     ``n_posterior_fallbacks`` (updates whose posterior fell back to the previous one, every
     learning loop), ``n_nan_measurements`` (every loop); ``update_ms_median``/``_max`` (the
     main loop's whole update, including the Bayesian update), ``bayes_ms_median``/``_max``
-    (the Bayesian update itself), ``update_ms_median_no_learning``.
+    (the Bayesian update itself), ``update_ms_median_no_learning``. With M > 1 uncertain
+    parameters these pool the M parameters, and ``<case>.smpc.xi_<k>_*`` give each one
+    (:func:`~pinnpce.smpc.estimation.xi_posterior_nd.parameter_metrics`: posterior std,
+    coverage, ``identified``, and the joint against the marginal rule).
     """
     name = exp.case.name
     runs = _all_runs(exp)
@@ -265,6 +270,10 @@ def measured_metrics(exp: MeasuredExperiment) -> dict[str, float]:
         metrics.update({f"{name}.smpc.{key}": float(v) for key, v in sweep.items()})
         return metrics
     learning = dict(sweep)
+    if exp.xi_true.ndim > 1:  # M > 1: per parameter, <case>.smpc.xi_<k>_* (xi_posterior_nd)
+        final = [loop.final_posterior for loop in exp.main.loops[: exp.n_true]]
+        metrics.update({f"{name}.smpc.{key}": float(v)
+                        for key, v in parameter_metrics(final, exp.xi_true).items()})
     learning.update(_learning_metrics(exp, runs))
     metrics.update({f"{name}.smpc_learning.{key}": float(v) for key, v in learning.items()})
     return metrics
@@ -374,8 +383,11 @@ def _learning_metrics(exp: MeasuredExperiment, runs: list[BatchRun]) -> dict[str
     b = exp.n_true
     std = main.stacked("posterior_std")[:b, -1]
     mean = main.stacked("posterior_mean")[:b, -1]
-    prior_std = float(exp.measurement.posterior.prior_family.recurrence_coefficients(2)[1][1]
-                      ** 0.5)
+    if exp.xi_true.ndim > 1:  # M > 1: the per-parameter keys are <case>.smpc.xi_<k>_*
+        prior_std = float(np.max(xi_prior_std(exp.measurement.posterior.priors)))
+    else:
+        prior_std = float(exp.measurement.posterior.prior_family.recurrence_coefficients(2)[1][1]
+                          ** 0.5)
     error = np.abs(mean - exp.xi_true)
     out = {
         "posterior_std_mean": float(np.mean(std)),

@@ -12,11 +12,12 @@ from __future__ import annotations
 import numpy as np
 
 from pinnpce import pce
-from pinnpce.pdes.base import PDECase
+from pinnpce.pdes.base import PDECase, parameter_values, uncertain_parameters
 from pinnpce.smpc.experiments.builders import SMPCSetup
 from pinnpce.smpc.experiments.settings import SMPCSettings
 
-__all__ = ["CONSTRAINED_SUFFIX", "PlantBatchViews", "sweep_deltas", "true_parameter_batch"]
+__all__ = ["CONSTRAINED_SUFFIX", "PlantBatchViews", "physical_parameters", "sweep_deltas",
+           "true_parameter_batch"]
 
 #: closed-loop label -> suffix of its metrics and closed_loop.h5 datasets
 CONSTRAINED_SUFFIX = {"tightened": "", "untightened": "_untightened", "tightened_eps0": "_eps0"}
@@ -24,10 +25,26 @@ CONSTRAINED_SUFFIX = {"tightened": "", "untightened": "_untightened", "tightened
 
 def true_parameter_batch(case: PDECase, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """(ξ (n,), ν(ξ) (n,)): seeded true draws of the standard variable from its family's
-    sampler (U[−1, 1]: ``rng.uniform(-1, 1, n)``; N(0, 1): ``rng.standard_normal(n)``)."""
+    sampler (U[−1, 1]: ``rng.uniform(-1, 1, n)``; N(0, 1): ``rng.standard_normal(n)``);
+    M > 1 (:func:`~pinnpce.pdes.base.uncertain_parameters`): (ξ (n, M), values (n, M))."""
     rng = np.random.default_rng(seed)
+    parameters = uncertain_parameters(case)
+    if len(parameters) > 1:  # M > 1: ξ (n, M) and the physical values (n, M), each in turn
+        xi = np.stack([pce.get_family(p.pce_family).sampler(rng, (int(n),))
+                       for p in parameters], axis=1)
+        return xi, physical_parameters(case, xi)
     xi = pce.get_family(case.parameter.pce_family).sampler(rng, (int(n),))
     return xi, case.parameter.from_standard(xi)
+
+
+def physical_parameters(case: PDECase, xi: np.ndarray) -> np.ndarray:
+    """The plants' parameters: ν(ξ) ``(n,)`` of ``xi (n,)`` (M = 1), or the M physical values
+    ``(n, M)`` of ``xi (n, M)`` in ``uncertain_parameters`` order (the plant's input)."""
+    xi = np.asarray(xi, dtype=np.float64)
+    if xi.ndim == 1:
+        return case.parameter.from_standard(xi)
+    first, further = parameter_values(uncertain_parameters(case), xi)
+    return np.column_stack([first, *further.values()])
 
 
 class PlantBatchViews:
@@ -42,7 +59,7 @@ class PlantBatchViews:
 
     @property
     def n_true(self) -> int:
-        return int(self.xi_true.size)
+        return int(self.xi_true.shape[0])
 
     def reference_series(self) -> np.ndarray:
         """(K + 1, n) the tracking target at t_0..t_K."""

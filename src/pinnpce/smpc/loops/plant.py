@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pinnpce.pdes.base import PDECase
+from pinnpce.pdes.base import PDECase, uncertain_parameters
 from pinnpce.solvers.closed_forms import amplitude_step
 from pinnpce.solvers.spectral1d import SpectralSolver1D
 
@@ -71,7 +71,8 @@ class SpectralPlant:
 
     Args:
         case: the 1D case (its initial condition and operator).
-        nu: (B,) physical parameters ν(ξ_b).
+        nu: (B,) physical parameters ν(ξ_b), or (B, M) all M uncertain parameters (the
+            first the operator's; the others, e.g. Burgers' a, enter the initial condition).
         x: (nx,) periodic grid (the surrogate's output grid).
         dt: control step Δt.
         substeps: solver steps per control step (solver dt = Δt/substeps).
@@ -88,7 +89,10 @@ class SpectralPlant:
         shapes: np.ndarray | None = None,
     ) -> None:
         self.case = case
-        self.nu = np.asarray(nu, dtype=np.float64).reshape(-1)
+        values = np.asarray(nu, dtype=np.float64)
+        names = [p.name for p in uncertain_parameters(case)] if values.ndim == 2 else []
+        self.further = {name: values[:, k] for k, name in enumerate(names[1:], start=1)}
+        self.nu = values[:, 0] if values.ndim == 2 else values.reshape(-1)
         self.x = np.asarray(x, dtype=np.float64)
         if int(substeps) < 1:
             raise ValueError(f"smpc.plant_substeps must be >= 1, got {substeps}")
@@ -101,8 +105,9 @@ class SpectralPlant:
         self.reset()
 
     def reset(self) -> None:
-        u0 = [self.case.initial_condition(self.x, nu=nu)[self.case.components[0]]
-              for nu in self.nu]
+        u0 = [self.case.initial_condition(
+            self.x, nu=nu, **{k: v[b] for k, v in self.further.items()})[self.case.components[0]]
+            for b, nu in enumerate(self.nu)]
         self.u = np.asarray(u0, dtype=np.float64)
 
     def states(self) -> np.ndarray:
