@@ -5,9 +5,10 @@
 # the validation against the closed form by Monte Carlo (pinnpce.analysis.multi_validation).
 # The initial condition depends on a as well; the hard constraint's series is 1-D in xi, so this run uses the
 # paper's soft initial condition (penalty L_IC, lambda_ic 3.0 of the paper config).
-# Stages that take one uncertain parameter only (pinnpce.config.xi_space.SINGLE_XI_STAGES: decay, smpc, baseline,
-# actuator_sweep; the xi posterior and the chance quantile of the SMPC are 1-D) are not part of this run, and
-# neither are the figures drawn from them or from the 1-D validation datasets.
+# The smpc stage learns both parameters online (a tensor-grid posterior, pinnpce.smpc.estimation.xi_posterior_nd);
+# its paper-verification loop (the closed form at the nodes) takes nu only, so it is off here. Stages that take
+# one uncertain parameter only (pinnpce.config.xi_space.SINGLE_XI_STAGES: decay, baseline, actuator_sweep) are not
+# part of this run, and neither are the figures drawn from them or from the 1-D validation datasets.
 # Run beside the paper (merged key by key over config/config.yaml):
 #   snakemake -j1 --configfile config/config.yaml config/ablations/burgers_m2.yaml
 run: burgers_m2
@@ -17,3 +18,4 @@ burgers:
   quadrature: {max_points: 64}
   pinn: {ic: soft}
   validate: {mc_seeds: 5}  # the PINN is evaluated at every draw (M > 1: no 1-D interpolant): 5 x 50,000 draws
+  smpc: {verification: false}  # the verification loop's exact node fields take nu only

@@ -222,9 +222,9 @@ class PosteriorSettings:
         if isinstance(self.prior, list | tuple):
             if len(self.prior) != 1:
                 raise ValueError(
-                    f"prior: online learning of xi supports one uncertain parameter (M = 1); "
-                    f"got M = {len(self.prior)} families {list(self.prior)} (a tensor-grid "
-                    f"posterior for M > 1 is not implemented)"
+                    f"prior: PosteriorSettings is one uncertain parameter (M = 1); got M = "
+                    f"{len(self.prior)} families {list(self.prior)}: for M = 2 use "
+                    f"TensorPosteriorSettings (pinnpce.smpc.estimation.xi_posterior_nd)"
                 )
             set_(self, "prior", self.prior[0])
         try:

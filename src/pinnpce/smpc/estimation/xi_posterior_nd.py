@@ -14,8 +14,9 @@ that follows the posterior, correlated or not: the GL tensor grid of u ∈ [−R
 to ξ = m + L u, with m and L (C = L Lᵀ) the mean and Cholesky factor of the covariance of
 the previous grid's weighted nodes, repeated until (m, L) change by < 2 %. R = 8 posterior
 standard deviations (density e^{−32}), widened while the density on the grid's edge is
-above max − 20. Weights = GL weight × |det L| × exp(log p − max), zero outside the prior's
-box. (An axis-aligned box fails here: the bounding box of a thin correlated ridge is
+above max − 20; each line of the grid is cut to the prior's box (a posterior truncated by
+U[−1, 1] stays a smooth integrand on every line). Weights = GL weight × Jacobian ×
+exp(log p − max). (An axis-aligned box fails here: the bounding box of a thin correlated ridge is
 wide, and its effective sample size falls to a few points.) The polynomial-root search of
 M = 1 has no analogue (the superlevel set is a 2-D region).
 
@@ -215,6 +216,35 @@ def _weighted_log_density(settings: TensorPosteriorSettings, statistics: Likelih
     return log_p
 
 
+def _whitened_grid(mean: np.ndarray, chol: np.ndarray, radius: float, box: np.ndarray,
+                   points: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """GL grid of ξ = m + L u (M = 2, L lower triangular), u_1 ∈ [−R, R] and, per u_1 node,
+    u_2 ∈ [−R, R], each cut to the prior's ``box (2, 2)`` (the box in u is a parallelogram:
+    the cut keeps the truncated integrand smooth on every line). Returns nodes ``(G², 2)``,
+    weights ``(G²,)`` (GL weight × Jacobian; 0 on an empty line) and the edge mask ``(G²,)``
+    (nodes at an end set by R, not by the box)."""
+    t, w = _gauss_legendre_reference(points)
+    (l11, _), (l21, l22) = chol
+    a1 = max(-radius, (box[0, 0] - mean[0]) / l11)
+    b1 = min(radius, (box[0, 1] - mean[0]) / l11)
+    if not b1 > a1:
+        raise _PosteriorFailure("the posterior's grid left the prior's support")
+    u1 = 0.5 * (a1 + b1) + 0.5 * (b1 - a1) * t
+    base = mean[1] + l21 * u1                                          # (G,)
+    a2 = np.maximum(-radius, (box[1, 0] - base) / l22)
+    b2 = np.minimum(radius, (box[1, 1] - base) / l22)
+    half2 = np.maximum(0.5 * (b2 - a2), 0.0)
+    u2 = 0.5 * (a2 + b2)[:, None] + half2[:, None] * t[None, :]        # (G, G)
+    weights = (0.5 * (b1 - a1) * w)[:, None] * half2[:, None] * w[None, :] * l11 * l22
+    xi1 = np.broadcast_to((mean[0] + l11 * u1)[:, None], u2.shape)
+    nodes = np.stack([xi1, base[:, None] + l22 * u2], axis=-1).reshape(-1, 2)
+    edge = np.zeros(u2.shape, dtype=bool)
+    edge[0, :], edge[-1, :] = a1 == -radius, b1 == radius
+    edge[:, 0] |= a2 == -radius
+    edge[:, -1] |= b2 == radius
+    return nodes, weights.ravel(), edge.ravel() & (weights.ravel() > 0)
+
+
 def _zoomed_grid(settings: TensorPosteriorSettings, statistics: LikelihoodStatistics,
                  start: tuple[np.ndarray, np.ndarray] | None
                  ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
@@ -224,10 +254,10 @@ def _zoomed_grid(settings: TensorPosteriorSettings, statistics: LikelihoodStatis
     ``start``: the previous posterior's frame (None: begin on the prior's box; kept when its
     effective sample size is >= :data:`BOX_ESS_FRACTION` G). Then, until the mean and the
     Cholesky factor L of the grid's covariance change by < 2 % (of L), at most
-    :data:`MAX_ZOOMS` passes: the GL grid u ∈ [−R, R]^M mapped to ξ = m + L u (R =
-    :data:`WHITENED_RADIUS`, widened ×1.5 while the density on the grid's edge is above
-    max − :data:`EDGE_DROP`), weights GL weight × |det L| × exp(log p − max), zero outside
-    the prior's box."""
+    :data:`MAX_ZOOMS` passes: the GL grid u ∈ [−R, R]^M mapped to ξ = m + L u and cut to
+    the prior's box (:func:`_whitened_grid`; R = :data:`WHITENED_RADIUS`, widened ×1.5 while
+    the density on the grid's edge is above max − :data:`EDGE_DROP`), weights GL weight ×
+    Jacobian × exp(log p − max)."""
     g, dim = settings.grid_points, settings.dimension
     prior_box = np.array([_prior_box(f, settings.log_density_floor) for f in settings.priors])
     if start is None:
@@ -239,17 +269,14 @@ def _zoomed_grid(settings: TensorPosteriorSettings, statistics: LikelihoodStatis
         start = _grid_moments(nodes, weights, (prior_box[:, 1] - prior_box[:, 0]) / g)
     mean, chol = start
     radius = WHITENED_RADIUS
-    unit_axis, _ = _gauss_legendre_reference(g)
-    edge = (np.abs(np.stack(np.meshgrid(*([unit_axis] * dim), indexing="ij"), -1)).max(-1)
-            == unit_axis.max()).ravel()
     for _ in range(MAX_ZOOMS):
-        unit, unit_w = _tensor_grid(np.array([[-radius, radius]] * dim), g)
-        nodes = mean + unit @ chol.T
-        inside = np.all((nodes >= prior_box[:, 0]) & (nodes <= prior_box[:, 1]), axis=1)
+        nodes, weights, edge = _whitened_grid(mean, chol, radius, prior_box, g)
+        inside = weights > 0
         log_p = _weighted_log_density(settings, statistics, nodes, inside)
         peak = float(np.max(log_p))
-        weights = unit_w * abs(np.linalg.det(chol)) * np.exp(log_p - peak)
-        if np.max(log_p[edge]) > peak - EDGE_DROP and radius < MAX_WHITENED_RADIUS:
+        weights = weights * np.exp(log_p - peak)
+        if np.any(edge) and np.max(log_p[edge]) > peak - EDGE_DROP \
+                and radius < MAX_WHITENED_RADIUS:
             radius *= 1.5
             continue
         frame = (mean, chol)
@@ -257,9 +284,9 @@ def _zoomed_grid(settings: TensorPosteriorSettings, statistics: LikelihoodStatis
         new_mean, new_chol = _grid_moments(nodes, weights, 0.05 * spacing)
         change = (np.linalg.norm(new_chol - chol) + np.linalg.norm(new_mean - mean)
                   ) / np.linalg.norm(chol)
-        mean, chol = new_mean, new_chol
         if change < 0.02:
             break
+        mean, chol, radius = new_mean, new_chol, WHITENED_RADIUS  # widening: per frame
     return nodes, weights, frame
 
 
