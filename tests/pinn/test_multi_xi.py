@@ -172,7 +172,7 @@ def test_bad_multi_parameter_config_is_one_line_before_any_job(edits: dict, mess
 def test_multi_parameter_case_leaves_out_single_xi_stages() -> None:
     config = validate_config(_burgers_only(**M2), known_cases=dict(CASES), rule_size=rule_size)
     assert applicable_stages(config, dict(CASES)) == {
-        "burgers": ("train", "reference", "project", "validate")}
+        "burgers": ("train", "reference", "project", "validate", "smpc")}
     assert multi_xi_cases(config, dict(CASES)) == ("burgers",)
     paper = load_config(["config/config.yaml"], known_cases=dict(CASES))
     from pinnpce.config import SINGLE_XI_STAGES

@@ -157,7 +157,7 @@ def test_bad_input_is_refused(uniform_rule) -> None:
         pce_quantile(np.ones(3), 1e-5, uniform_rule)
     with pytest.raises(ValueError, match="row_dev: expected"):
         pce_quantile(np.ones(2), 0.1, uniform_rule)
-    with pytest.raises(ValueError, match="M = 1"):
+    with pytest.raises(ValueError, match="measure: 1 family for an M = 2 basis; give one family"):
         quantile_rule("legendre", pce.total_degree(["legendre", "legendre"], 2))
     with pytest.raises(ValueError, match="measure"):
         quantile_rule(3.0, BASIS3)

@@ -151,3 +151,11 @@ def test_refusals_are_one_line() -> None:
     with pytest.raises(ValueError, match=r"^model_indices: "):
         TensorPosteriorSettings(noise_std=0.1, priors=("legendre", "legendre"), n_nodes=3,
                                 order=2, model_indices=np.array([[1, 0], [0, 0]]))
+
+
+def test_smpc_stage_takes_at_most_two_parameters() -> None:
+    from pinnpce.config import stage_takes, xi_stage_reason
+
+    assert stage_takes("smpc", 1) and stage_takes("smpc", 2) and not stage_takes("smpc", 3)
+    assert not stage_takes("baseline", 2) and stage_takes("baseline", 1)
+    assert "M = 2" in xi_stage_reason("smpc") and "tensor grid" in xi_stage_reason("smpc")

@@ -345,10 +345,11 @@ def _equiprobable_points(measure: object, dimension: int, n_points: int) -> np.n
         positions = (np.arange(n_points) + 0.5) / n_points * cumulative[-1]
         picked = np.minimum(np.searchsorted(cumulative, positions), cumulative.size - 1)
         return measure.basis_coordinates(measure.grid_nodes[picked])
-    families = list(measure) if isinstance(measure, list | tuple) else [measure] * dimension
+    families = list(measure) if isinstance(measure, list | tuple) else [measure]
     if len(families) != dimension:
-        raise ValueError(f"measure: {len(families)} families for an M = {dimension} basis; "
-                         "give one family per dimension")
+        raise ValueError(f"measure: {len(families)} famil{'y' if len(families) == 1 else 'ies'}"
+                         f" for an M = {dimension} basis; give one family per dimension (or the "
+                         "M = 2 posterior)")
     per_dim = int(np.ceil(n_points ** (1.0 / dimension) - 1e-9))
     positions = (np.arange(per_dim) + 0.5) / per_dim
     try:

@@ -12,7 +12,8 @@ Grid (:func:`_zoomed_grid`). G_1^M nodes (``grid_points`` per dimension): first 
 Gauss–Legendre grid on the prior's box (U[−1, 1]; N(0, 1) on ±(√(2T) + 1)), then a grid
 that follows the posterior, correlated or not: the GL tensor grid of u ∈ [−R, R]^M mapped
 to ξ = m + L u, with m and L (C = L Lᵀ) the mean and Cholesky factor of the covariance of
-the previous grid's weighted nodes, repeated until (m, L) change by < 2 %. R = 8 posterior
+the previous grid's weighted nodes (the first from the previous update's frame), repeated
+until (m, L) change by < 2 % (< 10 % with enough effective samples). R = 8 posterior
 standard deviations (density e^{−32}), widened while the density on the grid's edge is
 above max − 20; each line of the grid is cut to the prior's box (a posterior truncated by
 U[−1, 1] stays a smooth integrand on every line). Weights = GL weight × Jacobian ×
@@ -35,8 +36,13 @@ uncorrelated posterior (L diagonal) the rule is the marginal tensor rule. Where 
 node falls outside the prior's support (a wide posterior, correlated near a corner of the
 box: the surrogate is not defined there), that update takes the tensor rule of the
 marginals instead, its basis in ξ (``coordinates == "xi"``; ``"whitened"`` otherwise).
-Measured against the marginal tensor rule:
-``tests/smpc/test_xi_posterior_nd.py`` and ``benchmarks/posterior_rule_m2.py``.
+Measured against the marginal tensor rule (``tests/smpc/test_xi_posterior_nd.py``,
+``benchmarks/posterior_rule_m2.py``): Burgers M = 2 (quick-size surrogate, 5 × 5 nodes,
+P = 3), 13 point measurements (4 sensors, σ_y = 0.003) give a posterior of correlation
+0.88; against its fine grid, the joint rule reproduces the covariance of ξ to 3e-16 and
+the controller's predicted std of u at t = 1, 3, 5 within 4.9 %, its 95 % PCE quantile
+within 1.1 %; the marginal tensor rule has the covariance wrong by 64 % (correlation 0),
+the std by 185 % and the quantile by 21 %.
 
 M > 2: refused (:class:`TensorPosteriorSettings`). A tensor grid costs G_1^M points; the
 method there would be a Laplace approximation at the maximum (Newton on the polynomial log
@@ -190,7 +196,9 @@ def _tensor_grid(box: np.ndarray, points: int) -> tuple[np.ndarray, np.ndarray]:
 def _log_density(settings: TensorPosteriorSettings, statistics: LikelihoodStatistics,
                  xi: np.ndarray) -> np.ndarray:
     """log prior + log-likelihood (+ const) at ``xi (n, M)`` -> ``(n,)``."""
-    value = statistics.log_likelihood(settings.model_basis.evaluate(xi))
+    tail = settings.model_basis.evaluate(xi)[:, 1:]
+    # sᵀψ̃ − ½ ψ̃ᵀQψ̃ (LikelihoodStatistics.log_likelihood, as one matrix product)
+    value = tail @ statistics.linear - 0.5 * np.sum((tail @ statistics.quadratic) * tail, axis=1)
     for k, fam in enumerate(settings.priors):
         value = value + np.polynomial.polynomial.polyval(xi[:, k], prior_log_density(fam))
     return value
@@ -253,7 +261,8 @@ def _zoomed_grid(settings: TensorPosteriorSettings, statistics: LikelihoodStatis
 
     ``start``: the previous posterior's frame (None: begin on the prior's box; kept when its
     effective sample size is >= :data:`BOX_ESS_FRACTION` G). Then, until the mean and the
-    Cholesky factor L of the grid's covariance change by < 2 % (of L), at most
+    Cholesky factor L of the grid's covariance change by < 2 % (of L), or by < 10 % with an
+    effective sample size >= ``min_ess`` (the frame covers the posterior), at most
     :data:`MAX_ZOOMS` passes: the GL grid u ∈ [−R, R]^M mapped to ξ = m + L u and cut to
     the prior's box (:func:`_whitened_grid`; R = :data:`WHITENED_RADIUS`, widened ×1.5 while
     the density on the grid's edge is above max − :data:`EDGE_DROP`), weights GL weight ×
@@ -284,7 +293,8 @@ def _zoomed_grid(settings: TensorPosteriorSettings, statistics: LikelihoodStatis
         new_mean, new_chol = _grid_moments(nodes, weights, 0.05 * spacing)
         change = (np.linalg.norm(new_chol - chol) + np.linalg.norm(new_mean - mean)
                   ) / np.linalg.norm(chol)
-        if change < 0.02:
+        ess = pce.effective_sample_size(weights / np.sum(weights))
+        if change < 0.02 or (change < 0.1 and ess >= settings.min_ess):  # type: ignore[operator]
             break
         mean, chol, radius = new_mean, new_chol, WHITENED_RADIUS  # widening: per frame
     return nodes, weights, frame
@@ -503,8 +513,10 @@ def parameter_metrics(posteriors: list[TensorXiPosterior], xi_true: np.ndarray
     (max std / prior std), ``xi_<k>_abs_error_mean`` (|E[ξ_k | y] − ξ_k,true|),
     ``xi_<k>_coverage_2sigma`` (fraction of plants within 2 posterior std) and
     ``xi_<k>_identified`` (1 where std_ratio_max <= :data:`IDENTIFIED_STD_RATIO`, else 0);
-    ``posterior_correlation_mean`` and, for the controller's rule against the tensor rule of
-    the marginals (:func:`rule_moment_errors`, max over plants),
+    ``posterior_correlation_mean``; ``n_marginal_rule`` (plants whose final posterior took
+    the marginal tensor rule: a joint node outside the support) and, for the joint rule
+    (max over the other plants; left out where there are none) against the tensor rule of
+    the marginals (max over every plant) (:func:`rule_moment_errors`),
     ``rule_covariance_error_joint``/``_marginal`` and ``rule_correlation_error_joint``/
     ``_marginal``.
     """
@@ -524,8 +536,12 @@ def parameter_metrics(posteriors: list[TensorXiPosterior], xi_true: np.ndarray
                     f"{tag}_coverage_2sigma": float(np.mean(error[:, k] <= 2.0 * std[:, k])),
                     f"{tag}_identified": float(ratio <= IDENTIFIED_STD_RATIO)})
     out["posterior_correlation_mean"] = float(np.mean([p.correlation for p in posteriors]))
-    for name, pick in (("joint", lambda p: p.rule), ("marginal", lambda p: p.marginal_rule())):
-        errors = [rule_moment_errors(p, pick(p)) for p in posteriors]
-        out[f"rule_covariance_error_{name}"] = max(e["covariance_rel_error"] for e in errors)
-        out[f"rule_correlation_error_{name}"] = max(e["correlation_error"] for e in errors)
+    joint = [p for p in posteriors if p.coordinates == "whitened"]
+    out["n_marginal_rule"] = float(len(posteriors) - len(joint))
+    for name, group, pick in (("joint", joint, lambda p: p.rule),
+                              ("marginal", posteriors, lambda p: p.marginal_rule())):
+        errors = [rule_moment_errors(p, pick(p)) for p in group]
+        if errors:
+            out[f"rule_covariance_error_{name}"] = max(e["covariance_rel_error"] for e in errors)
+            out[f"rule_correlation_error_{name}"] = max(e["correlation_error"] for e in errors)
     return out
