@@ -36,14 +36,11 @@ def _weighted_quantile(values: np.ndarray, weights: np.ndarray, level: float) ->
 
 def _as_controller_rule(post, kind: str):  # noqa: ANN001, ANN202
     """The posterior with the rule the controller would use: its joint rule, or the tensor
-    rule of its marginals (basis in ξ)."""
+    rule of its marginals (moment basis in η as the joint one's)."""
     if kind == "joint":
         return post
     marginal = post.marginal_rule()
-    families = tuple(marginal.families)
-    return replace(post, rule=marginal, families=families, moment_nodes=marginal.nodes,
-                   basis=pce.total_degree(list(families), post.settings.order),
-                   coordinates="xi")
+    return replace(post, rule=marginal, moment_nodes=post.whiten(marginal.nodes))
 
 
 def _prediction_errors(post, kind: str, coefficients, basis) -> dict[str, float]:  # noqa: ANN001
@@ -93,7 +90,7 @@ def main() -> None:
         cpu.append(time.process_time() - start)
     basis = pce.Basis.from_multi_indices(["legendre", "legendre"], indices)
     print(f"posterior after {post.n_updates} updates: mean {post.mean}, std {post.std}, "
-          f"correlation {post.correlation:.3f}, ESS {post.ess:.0f}, rule {post.coordinates}, "
+          f"correlation {post.correlation:.3f}, ESS {post.ess:.0f}, rule {post.rule_kind}, "
           f"true xi {xi_true}; CPU per update median {1e3 * np.median(cpu):.2f} ms")
     later = coef[:, [50, 150, 250]][:, :, sensors].reshape(coef.shape[0], -1)  # t = 1, 3, 5
     for name, rule in (("joint", post.rule), ("marginal", post.marginal_rule())):

@@ -74,7 +74,7 @@ def test_posterior_quantile_of_a_gaussian_posterior_is_the_normal_quantile() -> 
     rows = (rule8.weights[:, None] * psi).T @ (rule8.nodes @ h.T)
     ys = np.array([[0.4, -0.7]]) @ h.T + sigma * np.random.default_rng(3).standard_normal((25, 2))
     post = update_posterior(prior_posterior(settings), ys, rows)
-    assert post.coordinates == "whitened" and post.correlation < -0.5
+    assert post.rule_kind == "whitened" and post.correlation < -0.5
     rule = quantile_rule(post, post.basis)
     assert isinstance(rule, MultiQuantileRule)
     linear = [i for i, a in enumerate(np.delete(post.basis.multi_indices, 0, axis=0))

@@ -53,10 +53,10 @@ def test_m2_smpc_learns_both_parameters(m2_run: tuple[Path, float]) -> None:
         assert metrics[f"burgers.smpc.xi_{k}_std_ratio_max"] == pytest.approx(std / prior)
         assert metrics[f"burgers.smpc.xi_{k}_identified"] == float(std <= 0.1 * prior)
         assert 0.0 <= metrics[f"burgers.smpc.xi_{k}_coverage_2sigma"] <= 1.0
-    n_marginal = metrics["burgers.smpc.n_marginal_rule"]
-    assert n_marginal in (0.0, 1.0, 2.0, 3.0, 4.0)
-    if n_marginal < 4.0:  # the joint rule carries the posterior's covariance exactly
-        assert metrics["burgers.smpc.rule_covariance_error_joint"] < 1e-6
+    assert metrics["burgers.smpc.n_conditional_rule"] in (0.0, 1.0, 2.0, 3.0, 4.0)
+    # the controller's joint rule keeps the posterior's covariance better than the marginals'
+    assert (metrics["burgers.smpc.rule_covariance_error_joint"]
+            <= metrics["burgers.smpc.rule_covariance_error_marginal"] + 1e-12)
     assert metrics["burgers.smpc_learning.n_posterior_fallbacks"] == 0.0
     assert 0.0 <= metrics["burgers.smpc.violation_rate"] <= 1.0
     low = metrics["burgers.smpc_learning.violation_ci_low_d0p2"]

@@ -404,7 +404,7 @@ for _case in EXTRA_FIGURE_CASES:
         ((_case, "smpc"),), _learning(_case),
         "online learning of xi: posterior mean +- 2 sigma vs the true xi, the back-off's "
         "quantile and eps_P terms over time, tracking error with and without learning",
-        _CASE_CAPTIONS["fig_learning"].format(case=_case))
+        _CASE_CAPTIONS["fig_learning"].format(case=_case), single_xi=True)  # plots one xi
     if callable(getattr(PDE_CASES[_case], "actuator_shapes", None)):
         FIGURE_SPECS[f"fig_actuator_sweep_{_case}"] = FigureSpec(
             ((_case, "actuator_sweep"),), _actuator_sweep(_case),

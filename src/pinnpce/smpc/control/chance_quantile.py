@@ -48,7 +48,7 @@ the Hazen quantile of step 2 at n equally weighted points of the measure of ξ:
   F_k⁻¹((i − ½)/n_1) of each dimension, n_1 = ⌈n^{1/M}⌉;
 * the M = 2 posterior (:class:`~pinnpce.smpc.estimation.xi_posterior_nd.TensorXiPosterior`):
   its fine grid resampled systematically (point g taken at the n positions (i − ½)/n of the
-  cumulative grid weights, so ≈ n w_g times), in the coordinates of its basis (η or ξ).
+  cumulative grid weights, so ≈ n w_g times), in the whitened coordinates η of its basis.
 
 The gradient is the same two-order-statistic formula (piecewise linear in d).
 

@@ -32,10 +32,12 @@ N_s,1-point Gauss rule; their tensor rule (N_s,1^M nodes η_j, weights ω_j) map
 basis of those families in η (``basis``, ``moment_nodes`` = η_j) is the moment map's:
 its degree-1 functions are orthonormal under the joint posterior exactly (η uncorrelated,
 unit variance), so the linear part of the predicted covariance is the joint one; for an
-uncorrelated posterior (L diagonal) the rule is the marginal tensor rule. Where a joint
-node falls outside the prior's support (a wide posterior, correlated near a corner of the
-box: the surrogate is not defined there), that update takes the tensor rule of the
-marginals instead, its basis in ξ (``coordinates == "xi"``; ``"whitened"`` otherwise).
+uncorrelated posterior (L diagonal) the rule is the marginal tensor rule. Where a whitened
+node falls outside the prior's support (a wide posterior, correlated, near a corner of the
+box: the surrogate is not defined there), that update takes the conditional Gauss rule of
+the joint posterior instead (:func:`_conditional_rule`: Gauss nodes of the ξ_1 marginal,
+and on each of their lines those of p(ξ_2 | ξ_1); every node in the box; ``rule_kind ==
+"conditional"``), with the same basis in η (the families' support is the box in η).
 Measured against the marginal tensor rule (``tests/smpc/test_xi_posterior_nd.py``,
 ``benchmarks/posterior_rule_m2.py``): Burgers M = 2 (quick-size surrogate, 5 × 5 nodes,
 P = 3), 13 point measurements (4 sensors, σ_y = 0.003) give a posterior of correlation
@@ -309,15 +311,15 @@ class TensorXiPosterior:
         grid_nodes: ``(G, M)`` the fine grid ξ_g; grid_weights: ``(G,)`` (sum 1).
         mean: ``(M,)``; covariance: ``(M, M)``; std: ``(M,)`` per parameter.
         cholesky: ``(M, M)`` L with covariance = L Lᵀ (the whitening, module docstring).
-        families: the M orthonormal families of the whitened marginals η_k (``"xi"``
-            coordinates: of the marginals ξ_k).
+        families: the M orthonormal families of the whitened marginals η_k (support: the
+            prior's box in η).
         rule: the joint rule in ξ (``rule.nodes (N_s, M)``, ``rule.weights (N_s,)``).
-        moment_nodes: ``(N_s, M)`` the same nodes in the basis' coordinates (η, or ξ).
+        moment_nodes: ``(N_s, M)`` the same nodes in η (where ``basis`` is evaluated).
         basis: total-degree basis of order P in ``families``.
         ess: effective sample size of the grid weights.
         n_updates, n_skipped, n_fallbacks, last_event: as M = 1.
-        coordinates: ``"whitened"`` (the joint rule, ``basis`` in η) or ``"xi"`` (the
-            marginal tensor rule where a joint node left the prior's support).
+        rule_kind: ``"whitened"`` (the whitened tensor rule) or ``"conditional"`` (the
+            conditional Gauss rule, where a whitened node left the prior's support).
         frame: (m ``(M,)``, L ``(M, M)``) the fine grid was built in (None: the prior's
             box); the next update starts its grid there.
     """
@@ -338,7 +340,7 @@ class TensorXiPosterior:
     n_skipped: int = 0
     n_fallbacks: int = 0
     last_event: str = "prior"
-    coordinates: str = "whitened"
+    rule_kind: str = "whitened"
     frame: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, repr=False)
 
@@ -369,8 +371,8 @@ class TensorXiPosterior:
         return np.linalg.solve(self.cholesky, centred.T).T
 
     def basis_coordinates(self, xi: np.ndarray) -> np.ndarray:
-        """``xi (n, M)`` in the coordinates ``basis`` takes (η, or ξ itself) -> ``(n, M)``."""
-        return self.whiten(xi) if self.coordinates == "whitened" else np.asarray(xi, float)
+        """``xi (n, M)`` in the coordinates ``basis`` takes (η) -> ``(n, M)``."""
+        return self.whiten(xi)
 
     def marginal_rule(self) -> pce.QuadratureRule:
         """The tensor Gauss rule of the ξ marginals (no correlation; for the comparison)."""
@@ -382,20 +384,63 @@ class TensorXiPosterior:
         return self._cache["marginal"]
 
 
-def _discrete_family(values: np.ndarray, weights: np.ndarray, n_nodes: int, name: str
-                     ) -> pce.OrthonormalFamily:
-    """Orthonormal family of the discrete measure Σ_g w_g δ(values_g), by Stieltjes."""
+def _discrete_family(values: np.ndarray, weights: np.ndarray, n_nodes: int, name: str,
+                     support: tuple[float, float] | None = None) -> pce.OrthonormalFamily:
+    """Orthonormal family of the discrete measure Σ_g w_g δ(values_g), by Stieltjes;
+    ``support`` (default the values' range): where its polynomials may be evaluated."""
     try:
         a, b = pce.stieltjes_recurrence(values, weights, n_nodes + 1)
     except ValueError as exc:
         raise _PosteriorFailure(str(exc)) from None
-    support = (float(values.min()), float(values.max()))
+    if support is None:
+        support = (float(values.min()), float(values.max()))
 
     def sampler(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
         return rng.choice(values, size=shape, p=weights)
 
     return pce.family_from_recurrence(a, b, name=name, distribution=f"posterior {name}",
                                       support=support, sampler=sampler)
+
+
+def _whitened_box(settings: TensorPosteriorSettings, mean: np.ndarray, chol: np.ndarray
+                  ) -> list[tuple[float, float]]:
+    """Per η_k the range of the prior's box (its corners) under η = L⁻¹(ξ − m): where the
+    posterior's whitened coordinates live."""
+    box = np.array([_prior_box(f, settings.log_density_floor) for f in settings.priors])
+    corners = np.stack(np.meshgrid(*box, indexing="ij"), axis=-1).reshape(-1, box.shape[0])
+    eta = np.linalg.solve(chol, (corners - mean).T).T
+    return [(float(lo), float(hi)) for lo, hi in zip(eta.min(axis=0), eta.max(axis=0),
+                                                      strict=True)]
+
+
+def _conditional_rule(settings: TensorPosteriorSettings, statistics: LikelihoodStatistics,
+                      grid: tuple[np.ndarray, np.ndarray], mean: np.ndarray,
+                      covariance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The conditional Gauss rule of the joint posterior (M = 2), inside the prior's box:
+    the N_s,1 Gauss nodes x_i (weights v_i) of the ξ_1 marginal on the grid, then on each
+    line ξ_1 = x_i the N_s,1 Gauss nodes y_ij (weights v_ij) of p(ξ_2 | x_i) (a GL line of G_1
+    points over its Gaussian-approximation range ± R σ, cut to the box, weighted by the
+    density). Returns nodes ``(N_s, 2)`` (x_i, y_ij) and weights ``(N_s,)`` v_i v_ij."""
+    n, g = settings.n_nodes, settings.grid_points
+    nodes, weights = grid
+    first = pce.gauss_rule([_discrete_family(nodes[:, 0], weights, n, "xi1")], n)
+    box = np.array([_prior_box(f, settings.log_density_floor) for f in settings.priors])
+    slope = covariance[1, 0] / covariance[0, 0]
+    spread = WHITENED_RADIUS * np.sqrt(max(covariance[1, 1] - slope * covariance[1, 0], 0.0))
+    t, w = _gauss_legendre_reference(g)
+    out_nodes, out_weights = [], []
+    for x, v in zip(first.nodes[:, 0], first.weights, strict=True):
+        centre = mean[1] + slope * (x - mean[0])
+        lo, hi = max(box[1, 0], centre - spread), min(box[1, 1], centre + spread)
+        if not hi > lo:
+            raise _PosteriorFailure("a conditional line of the posterior is empty")
+        line = 0.5 * (lo + hi) + 0.5 * (hi - lo) * t
+        log_p = _log_density(settings, statistics, np.column_stack([np.full(g, x), line]))
+        line_w = w * np.exp(log_p - np.max(log_p))
+        second = pce.gauss_rule([_discrete_family(line, line_w / line_w.sum(), n, "xi2|xi1")], n)
+        out_nodes.append(np.column_stack([np.full(n, x), second.nodes[:, 0]]))
+        out_weights.append(v * second.weights)
+    return np.concatenate(out_nodes), np.concatenate(out_weights)
 
 
 def _build(settings: TensorPosteriorSettings, statistics: LikelihoodStatistics,
@@ -420,24 +465,26 @@ def _build(settings: TensorPosteriorSettings, statistics: LikelihoodStatistics,
     eta = np.linalg.solve(chol, centred.T).T
     accepted = statistics.n_measurements
     families = tuple(_discrete_family(eta[:, k], weights, settings.n_nodes,
-                                      f"posterior@{accepted}.eta{k + 1}")
-                     for k in range(settings.dimension))
+                                      f"posterior@{accepted}.eta{k + 1}", support=support)
+                     for k, support in enumerate(_whitened_box(settings, mean, chol)))
     eta_rule = pce.gauss_rule(list(families), settings.n_nodes)
     xi_nodes = mean + eta_rule.nodes @ chol.T
     rule = replace(eta_rule, nodes=xi_nodes,
                    description=f"joint posterior rule (whitened tensor of {eta_rule.description})")
-    moment_nodes, coordinates = eta_rule.nodes, "whitened"
+    rule_kind = "whitened"
     lower, upper = np.array([f.support for f in settings.priors]).T
     if np.any(xi_nodes < lower) or np.any(xi_nodes > upper):
-        families = tuple(_discrete_family(nodes[:, k], weights, settings.n_nodes,
-                                          f"posterior@{accepted}.xi{k + 1}")
-                         for k in range(settings.dimension))
-        rule = pce.gauss_rule(list(families), settings.n_nodes)
-        moment_nodes, coordinates = rule.nodes, "xi"
+        with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+            cond_nodes, cond_weights = _conditional_rule(settings, statistics, (nodes, weights),
+                                                         mean, covariance)
+        rule = replace(eta_rule, nodes=cond_nodes, weights=cond_weights,
+                       description="joint posterior rule (conditional Gauss rule)")
+        rule_kind = "conditional"
+    moment_nodes = np.linalg.solve(chol, (rule.nodes - mean).T).T
     basis = pce.total_degree(list(families), settings.order)
     return TensorXiPosterior(settings, statistics, nodes, weights, mean, covariance, chol,
                              families, rule, moment_nodes, basis, ess,
-                             coordinates=coordinates, frame=frame, **counters)  # type: ignore[arg-type]
+                             rule_kind=rule_kind, frame=frame, **counters)  # type: ignore[arg-type]
 
 
 def tensor_prior_posterior(settings: TensorPosteriorSettings) -> TensorXiPosterior:
@@ -513,10 +560,9 @@ def parameter_metrics(posteriors: list[TensorXiPosterior], xi_true: np.ndarray
     (max std / prior std), ``xi_<k>_abs_error_mean`` (|E[ξ_k | y] − ξ_k,true|),
     ``xi_<k>_coverage_2sigma`` (fraction of plants within 2 posterior std) and
     ``xi_<k>_identified`` (1 where std_ratio_max <= :data:`IDENTIFIED_STD_RATIO`, else 0);
-    ``posterior_correlation_mean``; ``n_marginal_rule`` (plants whose final posterior took
-    the marginal tensor rule: a joint node outside the support) and, for the joint rule
-    (max over the other plants; left out where there are none) against the tensor rule of
-    the marginals (max over every plant) (:func:`rule_moment_errors`),
+    ``posterior_correlation_mean``; ``n_conditional_rule`` (plants whose final posterior
+    took the conditional Gauss rule) and, for the controller's joint rule against the tensor
+    rule of the marginals (:func:`rule_moment_errors`, max over plants),
     ``rule_covariance_error_joint``/``_marginal`` and ``rule_correlation_error_joint``/
     ``_marginal``.
     """
@@ -536,12 +582,9 @@ def parameter_metrics(posteriors: list[TensorXiPosterior], xi_true: np.ndarray
                     f"{tag}_coverage_2sigma": float(np.mean(error[:, k] <= 2.0 * std[:, k])),
                     f"{tag}_identified": float(ratio <= IDENTIFIED_STD_RATIO)})
     out["posterior_correlation_mean"] = float(np.mean([p.correlation for p in posteriors]))
-    joint = [p for p in posteriors if p.coordinates == "whitened"]
-    out["n_marginal_rule"] = float(len(posteriors) - len(joint))
-    for name, group, pick in (("joint", joint, lambda p: p.rule),
-                              ("marginal", posteriors, lambda p: p.marginal_rule())):
-        errors = [rule_moment_errors(p, pick(p)) for p in group]
-        if errors:
-            out[f"rule_covariance_error_{name}"] = max(e["covariance_rel_error"] for e in errors)
-            out[f"rule_correlation_error_{name}"] = max(e["correlation_error"] for e in errors)
+    out["n_conditional_rule"] = float(sum(p.rule_kind == "conditional" for p in posteriors))
+    for name, pick in (("joint", lambda p: p.rule), ("marginal", lambda p: p.marginal_rule())):
+        errors = [rule_moment_errors(p, pick(p)) for p in posteriors]
+        out[f"rule_covariance_error_{name}"] = max(e["covariance_rel_error"] for e in errors)
+        out[f"rule_correlation_error_{name}"] = max(e["correlation_error"] for e in errors)
     return out
