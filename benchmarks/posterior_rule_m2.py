@@ -15,17 +15,17 @@ from __future__ import annotations
 
 import argparse
 import time
-from dataclasses import replace
 
 import h5py
 import numpy as np
 
 from pinnpce import pce
 from pinnpce.pdes import get_case
-from pinnpce.smpc.control.chance_quantile import pce_quantile, quantile_rule
+from pinnpce.smpc.control.chance_quantile import MultiQuantileRule, pce_quantile, quantile_rule
 from pinnpce.smpc.estimation.posterior_maps import posterior_moments
 from pinnpce.smpc.estimation.xi_posterior import prior_posterior, update_posterior
 from pinnpce.smpc.estimation.xi_posterior_nd import TensorPosteriorSettings, rule_moment_errors
+from pinnpce.smpc.prediction.moments import PCEMoments
 
 
 def _weighted_quantile(values: np.ndarray, weights: np.ndarray, level: float) -> float:
@@ -34,25 +34,35 @@ def _weighted_quantile(values: np.ndarray, weights: np.ndarray, level: float) ->
     return float(np.interp(level, cdf / cdf[-1] * (1 - 1e-15), values[order]))
 
 
-def _as_controller_rule(post, kind: str):  # noqa: ANN001, ANN202
-    """The posterior with the rule the controller would use: its joint rule, or the tensor
-    rule of its marginals (moment basis in η as the joint one's)."""
+def _controller(post, kind: str):  # noqa: ANN001, ANN202
+    """(moments, quantile rule, nodes in ξ) of the rule the controller would use: the joint
+    rule (posterior_moments, quantile_rule of the posterior) or the tensor rule of the
+    marginals with the basis of its marginal families in ξ (the same resampled grid points
+    for the quantile, in ξ)."""
     if kind == "joint":
-        return post
+        return posterior_moments(post), quantile_rule(post, post.basis), post.rule.nodes
     marginal = post.marginal_rule()
-    return replace(post, rule=marginal, moment_nodes=post.whiten(marginal.nodes))
+    families = list(marginal.families)
+    basis = pce.total_degree(families, post.settings.order)
+    moments = PCEMoments(marginal.nodes, marginal.weights, basis.multi_indices, families)
+    cumulative = np.cumsum(post.grid_weights)
+    picked = np.minimum(np.searchsorted(cumulative, (np.arange(4096) + 0.5) / 4096
+                                        * cumulative[-1]), cumulative.size - 1)
+    points = post.grid_nodes[picked]
+    psi_dev = np.delete(basis.evaluate(points), basis.zero_index, axis=1)
+    rule = MultiQuantileRule(post, basis, points, psi_dev, np.zeros((psi_dev.shape[1], 0)))
+    return moments, rule, marginal.nodes
 
 
 def _prediction_errors(post, kind: str, coefficients, basis) -> dict[str, float]:  # noqa: ANN001
     """The controller's mean, std and 95 % PCE quantile of u = Σ c_α ψ_α(ξ) (the surrogate in
-    the prior basis ``basis``), from the rule's projection on the posterior basis
-    (posterior_moments, quantile_rule), against the fine grid (max over outputs)."""
-    used = _as_controller_rule(post, kind)
-    moments = posterior_moments(used)
-    z = (basis.evaluate(used.rule.nodes) @ coefficients)[None]             # (1, N_s, n)
+    the prior basis ``basis``), from the rule's projection, against the fine grid (max over
+    outputs)."""
+    moments, rule, nodes = _controller(post, kind)
+    z = (basis.evaluate(nodes) @ coefficients)[None]                         # (1, N_s, n)
     mean_r, dev = moments.mean(z)[0], moments.deviations(z)[0]             # (n,), (N_P-1, n)
     std_r = np.sqrt(np.sum(dev**2, axis=0))
-    q_r, _ = pce_quantile(dev.T, 0.05, quantile_rule(used, used.basis))
+    q_r, _ = pce_quantile(dev.T, 0.05, rule)
     truth = basis.evaluate(post.grid_nodes) @ coefficients                 # (G, n)
     g = post.grid_weights
     mean_t = g @ truth
@@ -68,6 +78,7 @@ def main() -> None:
     parser.add_argument("fields", help="pce_fields artifact of a burgers_m2 run")
     parser.add_argument("--noise", type=float, default=0.003, help="σ_y of the sensors")
     parser.add_argument("--truth", type=float, nargs=2, default=(0.6, -0.7), help="ξ_true")
+    parser.add_argument("--updates", type=int, default=13, help="measurements (t = 0.02, 0.06..)")
     args = parser.parse_args()
     with h5py.File(args.fields, "r") as f:
         coef = np.asarray(f["coefficients"])[:, 0]                           # (N_P, nt, nx)
@@ -83,7 +94,7 @@ def main() -> None:
     a = 1.9 + 0.6 * 0.5 * (xi_true[1] + 1.0)
     rng = np.random.default_rng(0)
     post, cpu = prior_posterior(settings), []
-    for k in range(1, 26, 2):                                                # t = 0.02 .. 0.5
+    for k in range(1, 2 * args.updates, 2):                                  # t = 0.02, 0.06..
         y = case.exact_solution(x[sensors], t[k], nu, a) + args.noise * rng.standard_normal(4)
         start = time.process_time()
         post = update_posterior(post, y, coef[:, k, sensors])

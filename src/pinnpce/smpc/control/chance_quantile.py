@@ -376,6 +376,9 @@ def multi_quantile_rule(measure: object, basis: pce.Basis, n_points: int = 4096
         raise ValueError(f"n_points: the stratified rule needs an int >= 64; got {n_points!r}")
     points = _equiprobable_points(measure, basis.dimension, int(n_points))
     psi = basis.evaluate(points)
+    transform = getattr(measure, "basis_transform", None)
+    if isinstance(measure, TensorXiPosterior) and transform is not None:
+        psi = psi @ transform.T                           # the conditional rule's φ = T ψ
     psi_dev = np.delete(psi, basis.zero_index, axis=1)
     return MultiQuantileRule(measure=measure, basis=basis, points=points, psi_dev=psi_dev,
                              bernstein=np.zeros((psi_dev.shape[1], 0)))

@@ -61,11 +61,12 @@ def posterior_moments(posterior: XiPosterior | TensorXiPosterior) -> PCEMoments:
 
     M = 2 (:class:`~pinnpce.smpc.estimation.xi_posterior_nd.TensorXiPosterior`): the joint
     rule's weights with its basis in the whitened coordinates, evaluated at the nodes η_j
-    (``moment_nodes (N_s, 2)``); the node states are taken at the same nodes in ξ
-    (``rule.nodes``)."""
+    (``moment_nodes (N_s, 2)``; the conditional rule's basis transformed by
+    ``basis_transform``); the node states are taken at the same nodes in ξ (``rule.nodes``)."""
     if isinstance(posterior, TensorXiPosterior):
         return PCEMoments(posterior.moment_nodes, posterior.rule.weights,
-                          posterior.basis.multi_indices, list(posterior.families))
+                          posterior.basis.multi_indices, list(posterior.families),
+                          transform=posterior.basis_transform)
     return PCEMoments(posterior.rule.nodes, posterior.rule.weights,
                       posterior.basis.multi_indices, [posterior.family])
 

@@ -37,7 +37,9 @@ node falls outside the prior's support (a wide posterior, correlated, near a cor
 box: the surrogate is not defined there), that update takes the conditional Gauss rule of
 the joint posterior instead (:func:`_conditional_rule`: Gauss nodes of the ξ_1 marginal,
 and on each of their lines those of p(ξ_2 | ξ_1); every node in the box; ``rule_kind ==
-"conditional"``), with the same basis in η (the families' support is the box in η).
+"conditional"``), with the same basis in η (the families' support is the box in η) made
+orthonormal for that rule's weights (``basis_transform``; the conditional rule is not a
+Gauss rule of the η families' product measure).
 Measured against the marginal tensor rule (``tests/smpc/test_xi_posterior_nd.py``,
 ``benchmarks/posterior_rule_m2.py``): Burgers M = 2 (quick-size surrogate, 5 × 5 nodes,
 P = 3), 13 point measurements (4 sensors, σ_y = 0.003) give a posterior of correlation
@@ -320,6 +322,9 @@ class TensorXiPosterior:
         n_updates, n_skipped, n_fallbacks, last_event: as M = 1.
         rule_kind: ``"whitened"`` (the whitened tensor rule) or ``"conditional"`` (the
             conditional Gauss rule, where a whitened node left the prior's support).
+        basis_transform: ``(N_P, N_P)`` T of the conditional rule: the moment basis is
+            φ = T ψ(η), orthonormal for the rule's weights (Cholesky of their Gram matrix);
+            ``None`` for the whitened tensor rule (a Gauss rule of ψ's measure).
         frame: (m ``(M,)``, L ``(M, M)``) the fine grid was built in (None: the prior's
             box); the next update starts its grid there.
     """
@@ -341,6 +346,7 @@ class TensorXiPosterior:
     n_fallbacks: int = 0
     last_event: str = "prior"
     rule_kind: str = "whitened"
+    basis_transform: np.ndarray | None = field(default=None, repr=False)
     frame: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, repr=False)
 
@@ -369,6 +375,11 @@ class TensorXiPosterior:
         """η = L⁻¹(ξ − m) of ``xi (n, M)`` -> ``(n, M)``."""
         centred = np.asarray(xi, dtype=np.float64) - self.mean
         return np.linalg.solve(self.cholesky, centred.T).T
+
+    def moment_basis(self, xi: np.ndarray) -> np.ndarray:
+        """The moment basis φ_α at ``xi (n, M)`` -> ``(n, N_P)`` (ψ(η), or T ψ(η))."""
+        psi = self.basis.evaluate(self.whiten(xi))
+        return psi if self.basis_transform is None else psi @ self.basis_transform.T
 
     def basis_coordinates(self, xi: np.ndarray) -> np.ndarray:
         """``xi (n, M)`` in the coordinates ``basis`` takes (η) -> ``(n, M)``."""
@@ -482,9 +493,17 @@ def _build(settings: TensorPosteriorSettings, statistics: LikelihoodStatistics,
         rule_kind = "conditional"
     moment_nodes = np.linalg.solve(chol, (rule.nodes - mean).T).T
     basis = pce.total_degree(list(families), settings.order)
+    transform = None
+    if rule_kind == "conditional":
+        psi = basis.evaluate(moment_nodes)
+        gram = (rule.weights[:, None] * psi).T @ psi
+        try:
+            transform = np.linalg.inv(np.linalg.cholesky(gram))
+        except np.linalg.LinAlgError:
+            raise _PosteriorFailure("the conditional rule does not resolve the basis") from None
     return TensorXiPosterior(settings, statistics, nodes, weights, mean, covariance, chol,
-                             families, rule, moment_nodes, basis, ess,
-                             rule_kind=rule_kind, frame=frame, **counters)  # type: ignore[arg-type]
+                             families, rule, moment_nodes, basis, ess, rule_kind=rule_kind,
+                             basis_transform=transform, frame=frame, **counters)  # type: ignore[arg-type]
 
 
 def tensor_prior_posterior(settings: TensorPosteriorSettings) -> TensorXiPosterior:

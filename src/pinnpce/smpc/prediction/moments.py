@@ -73,6 +73,12 @@ class PCEMoments:
         multi_indices: (N_P, M) exponents; the zero index must be present.
         families: polynomial family per dimension (``["legendre"]``; a family object, e.g.
             the posterior's, for an unregistered measure).
+        transform: optional ``(N_P, N_P)`` T, lower triangular with T[0, 0] = 1: the
+            expansion is in φ = T ψ (ψ the basis of ``multi_indices``), a basis made
+            orthonormal for a rule that is not a Gauss rule of ψ's measure (the M = 2
+            posterior's conditional rule, :mod:`pinnpce.smpc.estimation.xi_posterior_nd`).
+            ``None``: φ = ψ (M > 1 works the same way: ``nodes (N_s, M)``, the total-degree
+            or any multi-index set).
     """
 
     def __init__(
@@ -81,6 +87,7 @@ class PCEMoments:
         weights: np.ndarray,
         multi_indices: np.ndarray,
         families: list[Any] | tuple[Any, ...],
+        transform: np.ndarray | None = None,
     ) -> None:
         nodes = np.asarray(nodes, dtype=np.float64)
         weights = np.asarray(weights, dtype=np.float64)
@@ -96,6 +103,8 @@ class PCEMoments:
             raise ValueError("multi_indices must contain the zero index (the mean term)")
         psi = basis.evaluate(nodes)  # (N_s, N_P)
         projection = (weights[:, None] * psi).T  # (N_P, N_s): Π_{αj} = ω_j Ψ_α(ξ_j)
+        if transform is not None:  # Π_{αj} = ω_j φ_α(ξ_j), φ = T ψ
+            projection = np.asarray(transform, dtype=np.float64) @ projection
         self.basis = basis
         self.nodes = nodes
         self.weights = weights
