@@ -159,3 +159,26 @@ def test_smpc_stage_takes_at_most_two_parameters() -> None:
     assert stage_takes("smpc", 1) and stage_takes("smpc", 2) and not stage_takes("smpc", 3)
     assert not stage_takes("baseline", 2) and stage_takes("baseline", 1)
     assert "M = 2" in xi_stage_reason("smpc") and "tensor grid" in xi_stage_reason("smpc")
+
+
+def test_wide_correlated_posterior_takes_the_conditional_rule_inside_the_box() -> None:
+    """Few noisy measurements of a ridge near a corner: the whitened nodes would leave
+    [−1, 1]², the conditional rule stays inside and, with its orthonormalised basis, the
+    moment map reproduces the posterior's mean and covariance of ξ."""
+    settings = TensorPosteriorSettings(noise_std=0.3, priors=("legendre", "legendre"),
+                                       n_nodes=5, order=3)
+    post = learned(settings, ridge, np.array([0.9, 0.8]), 3)
+    assert post.rule_kind == "conditional" and post.basis_transform is not None
+    assert np.all(np.abs(post.rule.nodes) <= 1.0)
+    assert post.rule.weights.sum() == pytest.approx(1.0, rel=1e-12)
+    moments = posterior_moments(post)
+    z = post.rule.nodes[None]
+    dev = moments.deviations(z)[0]
+    np.testing.assert_allclose(moments.mean(z)[0], post.mean, atol=1e-4)
+    np.testing.assert_allclose(dev.T @ dev, post.covariance, rtol=1e-3, atol=1e-5)
+    # the rule's own weights see the basis orthonormal
+    phi = post.moment_basis(post.rule.nodes)
+    np.testing.assert_allclose((post.rule.weights[:, None] * phi).T @ phi, np.eye(phi.shape[1]),
+                               atol=1e-10)
+    assert rule_moment_errors(post, post.rule)["covariance_rel_error"] < 1e-3
+    assert rule_moment_errors(post, post.marginal_rule())["correlation_error"] > 0.05
