@@ -375,7 +375,7 @@ def run_measured_experiment(
     measurement = measurement_model(case, datasets, settings, setup,
                                     model_error_std=model_error_std)
     logger.info("%s: measured-state loops (%d plants, learning %s), sigma_y %.3g, sigma_m %.3g",
-                case.name, batch.size, measurement.learning, measurement.noise_std,
+                case.name, len(batch), measurement.learning, measurement.noise_std,
                 measurement.model_error_std)
     main = run_measured_batch(case, setup, measurement, batch, ids, seed, datasets, progress)
     exp = MeasuredExperiment(case, setup, weights, xi_true, measurement, main, uncontrolled,
