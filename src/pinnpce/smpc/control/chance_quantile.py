@@ -434,9 +434,8 @@ def pce_quantile(row_dev: np.ndarray, delta: object, rule: QuantileRule | MultiQ
     flat = d.reshape(-1, n_dev)
     quantile = np.empty(flat.shape[0])
     gradient = np.empty_like(flat)
-    direction = _monotone_direction(flat @ rule.bernstein)
-    if isinstance(rule, MultiQuantileRule):
-        direction[:] = 0                # M > 1: no monotone certificate (module docstring)
+    direction = (np.zeros(flat.shape[0], dtype=np.int64) if isinstance(rule, MultiQuantileRule)
+                 else _monotone_direction(flat @ rule.bernstein))  # M > 1: no certificate
     mono = direction != 0
     if np.any(mono):
         p_star = np.where(direction[mono] > 0, 1.0 - risk[mono], risk[mono])
