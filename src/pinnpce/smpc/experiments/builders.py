@@ -43,6 +43,7 @@ from pinnpce.pdes.base import (
     GalileanShift,
     PDECase,
     require,
+    uncertain_parameters,
 )
 from pinnpce.smpc.control.chance_quantile import quantile_rule
 from pinnpce.smpc.control.gradient_controller import GradientController
@@ -128,7 +129,7 @@ class SMPCSetup:
         n_steps: K, closed-loop steps.
         update_every: steps between updates.
         dt: control step.
-        make_plant: ν (B,) -> plant at those parameters.
+        make_plant: ν (B,) (or, M > 1, the M values (B, M)) -> plant at those parameters.
         settings: the ``smpc`` settings it was built from.
         constraints: the chance constraints (also held by the controller, or None there
             when switched off).
@@ -296,11 +297,11 @@ def _inputs_and_cost(settings: SMPCSettings, model: _StateModel
 
 def _setup_constraints(case: PDECase, settings: SMPCSettings, x: np.ndarray | None,
                        epsilon_p: float | np.ndarray | None, with_constraints: bool,
-                       tightened: bool, family: str, moments: PCEMoments
+                       tightened: bool, families: list, moments: PCEMoments
                        ) -> ChanceConstraints | None:
     """The chance constraints of ``smpc.chance`` with ε_P (the config's number where
-    ``epsilon_p`` is None), the ``pce`` back-off under the prior of ξ, nominal where not
-    ``tightened``."""
+    ``epsilon_p`` is None), the ``pce`` back-off under the prior of ξ (``families``: one
+    family per uncertain parameter), nominal where not ``tightened``."""
     eps = settings.chance.epsilon_p if epsilon_p is None else epsilon_p
     if isinstance(eps, str):
         if with_constraints:
@@ -312,7 +313,7 @@ def _setup_constraints(case: PDECase, settings: SMPCSettings, x: np.ndarray | No
     if constraints is not None and constraints.quantile_kind == "pce":
         # the back-off under the prior of ξ in the moments' basis (the learning loop puts
         # the posterior's rule into each update's constraints)
-        constraints = constraints.with_rule(quantile_rule(family, moments.basis))
+        constraints = constraints.with_rule(quantile_rule(families, moments.basis))
     if constraints is not None and not tightened:
         constraints = constraints.with_tightening(False)
     return constraints
@@ -377,7 +378,7 @@ def build_setup(
     """
     settings = SMPCSettings.from_section(settings, f"{case.name}.smpc")
     t, dt = _time_grid(datasets)
-    families = families or [case.parameter.pce_family]
+    families = families or [p.pce_family for p in uncertain_parameters(case)]
     moments = PCEMoments(datasets["nodes"], datasets["weights"], datasets["multi_indices"],
                          families)
     nu_nodes = case.parameter.from_standard(np.asarray(datasets["nodes"])[:, 0])
@@ -390,7 +391,7 @@ def build_setup(
     predictor = MomentPredictor(model.step_map, moments)
     inputs, cost = _inputs_and_cost(settings, model)
     constraints = _setup_constraints(case, settings, model.x, epsilon_p, with_constraints,
-                                     tightened, families[0], moments)
+                                     tightened, families, moments)
     controller = _controller(settings, predictor, cost, inputs,
                              constraints if with_constraints else None)
     n_steps = settings.n_steps or (t.size - 1)

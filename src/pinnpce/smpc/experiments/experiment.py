@@ -51,7 +51,12 @@ from pinnpce.smpc.experiments.builders import (
 )
 from pinnpce.smpc.experiments.conformal_margin import ConformalMargin, epsilon_at, tightening_at
 from pinnpce.smpc.experiments.feedback import measurement_model
-from pinnpce.smpc.experiments.plant_batch import PlantBatchViews, sweep_deltas, true_parameter_batch
+from pinnpce.smpc.experiments.plant_batch import (
+    PlantBatchViews,
+    physical_parameters,
+    sweep_deltas,
+    true_parameter_batch,
+)
 from pinnpce.smpc.experiments.settings import ActuatorSettings, SMPCSettings
 from pinnpce.smpc.loops.loop import Feedback, LoopRun, run_loop
 from pinnpce.smpc.loops.open_loop import best_open_loop, closed_loop_cost
@@ -207,10 +212,12 @@ def run_batch(case: PDECase, setup: SMPCSetup, measurement: MeasurementModel | N
 def _uncontrolled(case: PDECase, datasets: Mapping[str, np.ndarray], setup: SMPCSetup,
                   seed: int) -> tuple[Experiment, np.ndarray]:
     """(the experiment with its uncontrolled states (K + 1, B + N_s, n), ν of its plant batch
-    (B + N_s,): B seeded true draws, then the N_s nodes); the loops are the caller's."""
+    (B + N_s,) (M > 1: (B + N_s, M)): B seeded true draws, then the N_s nodes); the loops are
+    the caller's."""
     xi_true, nu_true = true_parameter_batch(case, int(setup.settings.n_true), seed)
-    xi_nodes = np.asarray(datasets["nodes"], dtype=np.float64)[:, 0]
-    batch = np.concatenate([nu_true, case.parameter.from_standard(xi_nodes)])
+    nodes = np.asarray(datasets["nodes"], dtype=np.float64)
+    xi_nodes = nodes[:, 0] if nodes.shape[1] == 1 else nodes  # M > 1: (N_s, M)
+    batch = np.concatenate([nu_true, physical_parameters(case, xi_nodes)])
     plant = setup.make_plant(batch)
     uncontrolled = np.concatenate(
         [plant.states()[None], plant.advance(np.zeros((setup.n_steps, plant.n_inputs)))])
@@ -277,13 +284,13 @@ def _run_main(exp: Experiment, datasets: Mapping[str, np.ndarray], batch: np.nda
               seed: int, compare_no_learning: bool, progress: bool) -> None:
     """Steps 2–3: the main loops over the whole batch (B + N_s,) (and without learning)."""
     case, setup, measurement = exp.case, exp.setup, exp.measurement
-    ids = np.arange(batch.size)
+    ids = np.arange(len(batch))
     if measurement is None:
         logger.info("%s: SMPC closed loop, %d steps, update every %d", case.name,
                     setup.n_steps, setup.update_every)
     else:
         logger.info("%s: measured-state loops (%d plants, learning %s), sigma_y %.3g, "
-                    "sigma_m %.3g", case.name, batch.size, measurement.learning,
+                    "sigma_m %.3g", case.name, len(batch), measurement.learning,
                     measurement.noise_std, measurement.model_error_std)
     exp.main = run_batch(case, setup, measurement, batch, ids, seed, datasets, progress)
     if measurement is None:
@@ -330,7 +337,7 @@ def _run_constrained(exp: Experiment, datasets: Mapping[str, np.ndarray],
                      progress: bool) -> None:
     """Step 5: the constrained loops over the plants ``nu`` (B',)."""
     case = exp.case
-    ids = np.arange(nu.size)
+    ids = np.arange(len(nu))
     delta0 = float(settings.chance.delta)
     for label, delta, tightened, eps in _constrained_runs(exp.setup, settings, epsilon_p):
         run_settings, run_eps = tightening_at(settings, delta, eps)

@@ -11,7 +11,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from pinnpce.pdes.base import AmplitudeMode, PDECase
+from pinnpce.pdes.base import AmplitudeMode, PDECase, uncertain_parameters
 from pinnpce.smpc.estimation.measurement import (
     FullStateSensors,
     MeasurementModel,
@@ -23,6 +23,7 @@ from pinnpce.smpc.estimation.measurement import (
     fourier_correction,
 )
 from pinnpce.smpc.estimation.xi_posterior import PosteriorSettings
+from pinnpce.smpc.estimation.xi_posterior_nd import TensorPosteriorSettings
 from pinnpce.smpc.experiments.builders import SMPCSetup
 from pinnpce.smpc.experiments.settings import SMPCSettings
 
@@ -103,10 +104,12 @@ def _correction(modes: int | None, sensors: Sensors, where: str) -> np.ndarray:
 
 def _posterior_settings(case: PDECase, datasets: Mapping[str, np.ndarray],
                         settings: SMPCSettings, output_sigma: float, sigma_m: float,
-                        where: str) -> PosteriorSettings:
+                        where: str) -> PosteriorSettings | TensorPosteriorSettings:
     """The posterior of ξ on the fields' PCE (its node count and order) with σ of each output
-    ``output_sigma`` and the model error σ_m."""
+    ``output_sigma`` and the model error σ_m (M > 1: :func:`_tensor_posterior_settings`)."""
     meas = settings.measurement
+    if np.asarray(datasets["nodes"]).shape[1] > 1:
+        return _tensor_posterior_settings(case, datasets, meas, output_sigma, sigma_m, where)
     n_nodes = int(np.asarray(datasets["nodes"]).shape[0])
     order = int(np.asarray(datasets["multi_indices"]).sum(axis=1).max())
     try:
@@ -149,3 +152,22 @@ def measurement_model(case: PDECase, datasets: Mapping[str, np.ndarray],
     return MeasurementModel(sensors=sensors, noise_std=sigma, output_noise_std=output_sigma,
                             estimate=kind, correction=correction,
                             model_error_std=float(sigma_m), posterior=posterior)
+
+
+def _tensor_posterior_settings(case: PDECase, datasets: Mapping[str, np.ndarray],
+                               meas: object, output_sigma: float, sigma_m: float, where: str
+                               ) -> TensorPosteriorSettings:
+    """M = 2: the tensor-grid posterior (:mod:`pinnpce.smpc.estimation.xi_posterior_nd`),
+    N_s^{1/M} nodes per dimension, the fields' multi-indices as the model rows, G_1 = √(16 G)
+    grid points per dimension (G = ``grid_points``: 256 -> 64 x 64)."""
+    nodes = np.asarray(datasets["nodes"])
+    indices = np.asarray(datasets["multi_indices"])
+    per_dim = int(round(nodes.shape[0] ** (1.0 / nodes.shape[1])))
+    try:
+        return TensorPosteriorSettings(
+            noise_std=output_sigma, priors=tuple(p.pce_family for p in uncertain_parameters(case)),
+            n_nodes=per_dim, order=int(indices.sum(axis=1).max()), model_indices=indices,
+            model_error_std=float(sigma_m), grid_points=int(np.sqrt(16 * int(meas.grid_points))),
+            min_ess=meas.min_ess)
+    except ValueError as err:
+        raise ValueError(f"{where}: {err}") from None

@@ -67,7 +67,10 @@ and ``_no_learning``, NS ``rmse_controlled`` and ``_no_learning``;
 ``n_posterior_fallbacks`` (updates whose posterior fell back to the previous one, every
 learning loop), ``n_nan_measurements`` (every loop); ``update_ms_median``/``_max`` (the
 main loop's whole update, including the Bayesian update), ``bayes_ms_median``/``_max``
-(the Bayesian update itself), ``update_ms_median_no_learning``.
+(the Bayesian update itself), ``update_ms_median_no_learning``. With M > 1 uncertain
+parameters these pool the M parameters, and ``<case>.smpc.xi_<k>_*`` give each one
+(:func:`~pinnpce.smpc.estimation.xi_posterior_nd.parameter_metrics`: posterior std,
+coverage, ``identified``, and the joint against the marginal rule).
 
 Without feedback (``smpc.feedback: none``, the paper-verification loop; one loop drives
 every plant): no measurement, learning, sample-tracking or δ-family keys and no
@@ -91,6 +94,8 @@ from scipy.stats import beta
 from pinnpce.pdes.base import AmplitudeMode
 from pinnpce.smpc.control.controller import route_counts
 from pinnpce.smpc.control.problem import ChanceConstraints
+from pinnpce.smpc.estimation.xi_posterior_nd import parameter_metrics
+from pinnpce.smpc.estimation.xi_posterior_nd import prior_std as xi_prior_std
 from pinnpce.smpc.experiments.plant_batch import CONSTRAINED_SUFFIX
 from pinnpce.smpc.loops.loop import POSTERIOR_EVENTS
 
@@ -424,6 +429,10 @@ def experiment_metrics(exp: Experiment) -> dict[str, float]:
         metrics.update({f"{name}.smpc.{key}": float(v) for key, v in sweep.items()})
         return metrics
     learning = dict(sweep)
+    if exp.xi_true.ndim > 1:  # M > 1: per parameter, <case>.smpc.xi_<k>_* (xi_posterior_nd)
+        final = [loop.final_posterior for loop in exp.main.loops[: exp.n_true]]
+        metrics.update({f"{name}.smpc.{key}": float(v)
+                        for key, v in parameter_metrics(final, exp.xi_true).items()})
     learning.update(_learning_metrics(exp, runs))
     metrics.update({f"{name}.smpc_learning.{key}": float(v) for key, v in learning.items()})
     return metrics
@@ -561,8 +570,11 @@ def _learning_metrics(exp: Experiment, runs: list[BatchRun]) -> dict[str, float]
     b = exp.n_true
     std = main.stacked("posterior_std")[:b, -1]
     mean = main.stacked("posterior_mean")[:b, -1]
-    prior_std = float(exp.measurement.posterior.prior_family.recurrence_coefficients(2)[1][1]
-                      ** 0.5)
+    if exp.xi_true.ndim > 1:  # M > 1: the per-parameter keys are <case>.smpc.xi_<k>_*
+        prior_std = float(np.max(xi_prior_std(exp.measurement.posterior.priors)))
+    else:
+        prior_std = float(exp.measurement.posterior.prior_family.recurrence_coefficients(2)[1][1]
+                          ** 0.5)
     error = np.abs(mean - exp.xi_true)
     out = {
         "posterior_std_mean": float(np.mean(std)),
