@@ -12,18 +12,22 @@ from pinnpce.config import ConfigError, fill_section
 from pinnpce.io import read_artifact, write_artifact
 from pinnpce.pdes import get_case
 from pinnpce.smpc.control.problem import ChanceConstraints, measured_output_error
+from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.conformal_margin import (
+    CALIBRATION_PLANT_OFFSET,
     ConformalMargin,
     calibration_scores,
     conformal_quantile,
     conformal_rank,
+    corrected_epsilon,
+    corrected_scores,
     epsilon_at,
     increment_scores,
     row_errors,
     split_risk,
     tightening_at,
 )
-from pinnpce.smpc.experiments.measured_experiment import run_measured_experiment
+from pinnpce.smpc.experiments.measured_experiment import run_measured_batch, run_measured_experiment
 from pinnpce.smpc.experiments.measured_metrics import measured_metrics
 from pinnpce.stages import smpc as smpc_stage
 
@@ -276,3 +280,63 @@ def test_window_covers_each_horizon_increment() -> None:
         s_k = np.abs(error[:, k + hs] - error[:, k:k + 1]).max(axis=1)          # (n, q)
         con = ChanceConstraints(rows, np.ones(2), np.full(2, 0.1)).with_epsilon_profile(profile)
         assert np.all(con.epsilon_window(k + 1, 6) >= conformal_quantile(s_k, 0.1) - 1e-15)
+
+
+def test_corrected_scores_by_hand() -> None:
+    """s_ik = (C z(t_k) − C ẑ(t_k) − m(u) − n(u)) / ‖C‖ with u the update before t_k."""
+    rows = np.array([[0.0, 2.0]])                                         # ‖C‖ = 2
+    states = np.zeros((1, 5, 2))
+    states[0, :, 1] = [0.0, 1.0, 2.0, 3.0, 4.0]
+    predicted = np.zeros((1, 5, 2))
+    predicted[0, :, 1] = [0.0, 0.5, 1.0, 1.0, 5.0]
+    steps = np.array([0, 2])
+    backoff = np.array([[[0.2], [0.4]]])
+    noise = np.array([[[0.1], [0.0]]])
+    scores = corrected_scores(rows, states, predicted, steps, backoff, noise)
+    expected = [(2 * 0.5 - 0.3) / 2, (2 * 1.0 - 0.3) / 2, (2 * 2.0 - 0.4) / 2,
+                (2 * -1.0 - 0.4) / 2]
+    np.testing.assert_allclose(scores[0, :, 0], expected, rtol=1e-14)
+    with pytest.raises(ValueError, match="update_steps"):
+        corrected_scores(rows, states, predicted, np.array([1, 3]), backoff, noise)
+
+
+def test_corrected_epsilon_is_the_conformal_rank_per_step_clipped_at_zero() -> None:
+    rng = np.random.default_rng(0)
+    scores = rng.normal(size=(19, 4, 2))
+    scores[:, :, 1] -= 10.0                                               # always inside
+    eps = corrected_epsilon(scores, 0.1)                                  # rank ⌈20·0.9⌉ = 18
+    np.testing.assert_array_equal(eps[0], np.sort(scores[:, :, 0], axis=0)[17].max())
+    assert eps[1] == 0.0
+    with pytest.raises(ValueError, match="calibration_draws"):
+        corrected_epsilon(scores[:5], 0.05)
+
+
+def test_corrected_score_calibrates_each_delta_in_closed_loop(ns_fields: dict) -> None:
+    """The tightened loops at δ use the back-off at δ itself and ε from the calibration
+    plants' own loops (ε = 0), recomputed here from an independent calibration batch."""
+    biased = {**ns_fields, "node_fields": 0.995 * ns_fields["node_fields"]}
+    case = get_case("ns")
+    settings = paper_smpc("ns", {"n_true": 3, "n_steps": 12, "open_loop": False,
+                                 "chance": {"delta": 0.2, "delta_sweep": [0.2],
+                                            "epsilon_p": "conformal", "calibration_draws": 9,
+                                            "conformal_score": "corrected"}})
+    margin = calibration_scores(case, biased, settings, seed=1)
+    assert margin.score == "corrected"
+    exp = run_measured_experiment(case, biased, settings, seed=1, epsilon_p=margin,
+                                  model_error_std=0.0, compare_no_learning=False)
+    tight = exp.constrained["tightened"]
+    assert tight.constraints.delta_rows[0] == pytest.approx(0.2)
+    calib = build_setup(case, biased, settings.with_chance(delta=0.2), epsilon_p=0.0,
+                        with_constraints=True, tightened=True)
+    nu = case.parameter.from_standard(margin.xi)
+    run = run_measured_batch(case, calib, exp.measurement, nu,
+                             CALIBRATION_PLANT_OFFSET + np.arange(nu.size), 1, biased)
+    scores = corrected_scores(calib.constraints.rows, np.stack([lp.states for lp in run.loops]),
+                              np.stack([lp.predicted_mean for lp in run.loops]),
+                              run.loops[0].update_steps, run.stacked("backoff_first"),
+                              run.stacked("backoff_noise"))
+    eps = corrected_epsilon(scores, 0.2)
+    np.testing.assert_array_equal(tight.constraints.epsilon_rows(), eps)
+    # in sample, at every step at most ⌊δ (n + 1)⌋ calibration plants exceed ε
+    assert np.all((scores > eps).sum(axis=0) <= math.floor(0.2 * (nu.size + 1)))
+    assert exp.delta_sweep[0.2] is tight

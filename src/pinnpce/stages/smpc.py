@@ -311,7 +311,11 @@ def resolve_model_error(smpc: SMPCSettings, inputs: dict[str, Path], pde_case: P
 
 def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
         threads: int = 1, log: Path | None = None) -> dict[str, float]:
-    """Run the closed loops of ``case``; write ``closed_loop`` and ``metrics``."""
+    """Run the closed loops of ``case``; write ``closed_loop`` and ``metrics``.
+
+    ``threads`` > 1: the measured loops' plant batches are split over that many worker
+    processes (the same results bitwise, :func:`pinnpce.smpc.experiments.plant_batch.map_plants`).
+    """
     art, pde_case = read_case_fields("smpc", case, params, inputs, outputs,
                                      ("closed_loop", "metrics"))
     handler = stage_logging(log)
@@ -323,7 +327,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
             sigma_m = resolve_model_error(smpc, inputs, pde_case, art)
             measured = run_measured_experiment(pde_case, art.datasets, smpc, seed=seed,
                                                epsilon_p=epsilon_p, model_error_std=sigma_m,
-                                               progress=True)
+                                               progress=True, processes=max(1, int(threads)))
             datasets, attrs = measured_datasets(measured)
             metrics = measured_metrics(measured)
             constrained = bool(measured.constrained)

@@ -64,9 +64,40 @@ estimate equal to the state at t_k (its noise is the loop's separate noise term;
 ``offset`` estimate removes only the low Fourier modes of the error) and, for the shift
 map, one translation over the horizon (the uniform input's shift changes within it).
 
-What neither score covers: the error of a controlled prediction beyond the shift map's
-translation argument (uniform input only), the estimate's own error (the noise term), and
-whether the back-off's quantile holds for the feedback loop's corrected prediction.
+``smpc.chance.conformal_score: corrected`` (the closed-loop score): what the tightened row
+of the measured loop sees is not the open-loop surrogate error but the residual of its
+*corrected* prediction, after the estimate's correction and the back-off. For a loop that
+tightens at δ, the n calibration plants (the draws ξ_i above, each with its own noise
+stream, :data:`CALIBRATION_PLANT_OFFSET`) run the same measured loop (learning, estimate,
+back-off m_j and noise term at level 1 − δ: ``model_risk_fraction`` is not used) with
+ε = 0, and each step t_k applied after
+the update at t_u (u < k ≤ u + r) gives the signed excess
+
+    s_ijk = (C_j z_i(t_k) − C_j ẑ_i(t_k | t_u) − m_ij(u) − n_ij(u)) / ‖C_j‖
+
+(:func:`corrected_scores`): ẑ(t_k | t_u) the loop's corrected prediction (``predicted_mean``:
+μ + d, or the anchored mean), m_ij(u) its back-off at the first predicted step and n_ij(u)
+its estimate-noise term (for k > u + 1 the first step's back-off stands in for the later
+steps', which is larger for a spreading prediction: a conservative score). The loop at δ
+then tightens by ε_j = max(0, max_k q̂_jk) with q̂_jk the split-conformal (1 − δ) quantile
+of s_·jk over the calibration plants (:func:`corrected_epsilon`). This is conformalized
+quantile regression (Romano, Patterson & Candès, "Conformalized quantile regression",
+NeurIPS 2019): the back-off is the base quantile, ε its calibrated correction, and the whole
+δ is spent on the one event s > ε, with no union bound: for each step t_k and row j,
+
+    P[C_j z(t_k) > b_j] ≤ P[s_jk > ε_j] ≤ δ
+
+for a new plant exchangeable with the calibration plants (ξ ~ prior, its own noise), when
+the plan meets its tightened row. Caveat stated, not hidden: the calibration loop runs
+with ε = 0, the tightened loop with ε_j; the guarantee transfers where the corrected
+residual's law does not depend on that constant tightening (one calibration pass, not a
+fixed point). The cost is n closed loops per δ (not an open-loop simulation), so
+``calibration_draws`` should be about the smallest n ≥ (1 − δ)/δ of the smallest δ.
+
+What none of the open-loop scores covers: the error of a controlled prediction beyond the
+shift map's translation argument (uniform input only), the estimate's own error (the noise
+term), and whether the back-off's quantile holds for the feedback loop's corrected
+prediction (the ``corrected`` score calibrates exactly that).
 """
 
 from __future__ import annotations
@@ -81,13 +112,21 @@ from pinnpce import pce
 from pinnpce.smpc.experiments.builders import build_setup, surrogate_model_map
 from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
-__all__ = ["CALIBRATION_STREAM", "ConformalMargin", "calibration_scores", "conformal_quantile",
-           "conformal_rank", "epsilon_at", "increment_scores", "row_errors", "split_risk",
-           "tightening_at"]
+__all__ = ["CALIBRATION_PLANT_OFFSET", "CALIBRATION_STREAM", "CONFORMAL_SCORES",
+           "ConformalMargin", "calibration_scores", "conformal_quantile", "conformal_rank",
+           "corrected_epsilon", "corrected_scores", "epsilon_at", "increment_scores",
+           "row_errors", "split_risk", "tightening_at"]
 
 #: Second word of the calibration draws' seed, ``default_rng([seed, CALIBRATION_STREAM])``:
 #: a stream independent of the true plants' ``default_rng(seed)``.
 CALIBRATION_STREAM = 0xC0F0
+
+#: Plant id of the first calibration plant of ``conformal_score: corrected``: its noise stream
+#: ``plant_rng(seed, CALIBRATION_PLANT_OFFSET + i)`` is none of the true plants' (ids < B).
+CALIBRATION_PLANT_OFFSET = 1 << 20
+
+#: the values of ``smpc.chance.conformal_score``
+CONFORMAL_SCORES = ("absolute", "increment", "corrected")
 
 #: Draws of the plant simulated per chunk of :func:`calibration_scores` (memory bound).
 SCORE_CHUNK = 32
@@ -157,18 +196,26 @@ class ConformalMargin:
         scores: ``(n, nt, q)`` s_ijk per calibration draw i, time t_k of the predictor's
             reach (k = 0..nt−1 on the fields' grid) and constraint row j (state units).
         model_risk_fraction: f, δ_model = f δ.
-        xi: ``(n,)`` the calibration draws of the standard variable (provenance).
+        xi: ``(n,)`` the calibration draws of the standard variable (provenance; with
+            ``corrected`` the calibration plants).
+        score: ``smpc.chance.conformal_score``; ``corrected``: the measured loop calibrates
+            ε per δ in closed loop (:func:`corrected_epsilon`), ``scores`` (the ``absolute``
+            ones) serve only the loop without feedback.
     """
 
     scores: np.ndarray
     model_risk_fraction: float
     xi: np.ndarray
+    score: str = "absolute"
 
     def __post_init__(self) -> None:
         s = np.asarray(self.scores)
         if s.ndim != 3:
             raise ValueError(f"ConformalMargin: scores must be (n, nt, q); got {s.shape}")
         split_risk(0.5, self.model_risk_fraction)
+        if self.score not in CONFORMAL_SCORES:
+            raise ValueError(f"smpc.chance.conformal_score: {self.score!r}; use one of "
+                             f"{', '.join(CONFORMAL_SCORES)}")
 
     @property
     def n_draws(self) -> int:
@@ -199,10 +246,14 @@ def tightening_at(settings: Any, delta: float, epsilon_p: Any) -> tuple[Any, Any
     """(settings, ε_P) of a loop tightened at risk level δ.
 
     For a :class:`ConformalMargin`: ``settings`` with ``chance.delta`` = δ_ξ (the level of
-    the back-off) and ε_j = the conformal (1 − δ_model) quantile; otherwise ``settings``
+    the back-off) and ε_j = the conformal (1 − δ_model) quantile (``corrected``: the back-off
+    at δ itself and ε = 0 until :func:`corrected_epsilon` calibrates it); otherwise ``settings``
     with ``chance.delta`` = δ and ``epsilon_p`` unchanged (``measured``, a number: the whole
     δ goes to the back-off). ``settings``: :class:`~pinnpce.smpc.experiments.settings.SMPCSettings`.
     """
+    if isinstance(epsilon_p, ConformalMargin) and epsilon_p.score == "corrected":
+        # the back-off at the whole δ, ε calibrated on top of it (corrected_epsilon)
+        return settings.with_chance(delta=float(delta)), 0.0
     if isinstance(epsilon_p, ConformalMargin):
         delta_xi, _ = epsilon_p.split(delta)
         return settings.with_chance(delta=delta_xi), epsilon_p.epsilon(delta)
@@ -288,6 +339,9 @@ def calibration_scores(case: Any, datasets: Any, settings: Any, seed: int) -> Co
         ``(n, 0, 0)`` without a chance constraint.
     """
     chance = settings.chance
+    if chance.conformal_score not in CONFORMAL_SCORES:
+        raise ValueError(f"smpc.chance.conformal_score: {chance.conformal_score!r}; use one of "
+                         f"{', '.join(CONFORMAL_SCORES)}")
     n_draws = int(chance.calibration_draws)
     fraction = float(chance.model_risk_fraction)
     split_risk(0.5, fraction)
@@ -296,7 +350,8 @@ def calibration_scores(case: Any, datasets: Any, settings: Any, seed: int) -> Co
     xi = np.asarray(pce.get_family(case.parameter.pce_family).sampler(rng, (n_draws,)),
                     dtype=np.float64)
     if setup.constraints is None:
-        return ConformalMargin(np.zeros((n_draws, 0, 0)), fraction, xi)
+        return ConformalMargin(np.zeros((n_draws, 0, 0)), fraction, xi,
+                               str(chance.conformal_score))
     step_map = surrogate_model_map(case, datasets, setup)
     step_map.reset()
     n_times = np.asarray(datasets["t"]).size
@@ -328,9 +383,48 @@ def calibration_scores(case: Any, datasets: Any, settings: Any, seed: int) -> Co
         if chance.conformal_score == "increment":
             scores[part] = increment_scores(rows, error, update_every=settings.update_every,
                                             horizon=settings.horizon, translations=translations)
-        elif chance.conformal_score == "absolute":
-            scores[part] = row_errors(rows, error, translations=translations)
         else:
-            raise ValueError(f"smpc.chance.conformal_score: {chance.conformal_score!r}; use "
-                             "absolute or increment")
-    return ConformalMargin(scores, fraction, xi)
+            scores[part] = row_errors(rows, error, translations=translations)
+    return ConformalMargin(scores, fraction, xi, str(chance.conformal_score))
+
+
+def corrected_scores(rows: np.ndarray, states: np.ndarray, predicted: np.ndarray,
+                     update_steps: np.ndarray, backoff: np.ndarray, noise: np.ndarray
+                     ) -> np.ndarray:
+    """s_ijk of ``conformal_score: corrected`` (module docstring): ``(n, K, q)`` for t_1..t_K.
+
+    Args:
+        rows: ``(q, n_x)`` C (the rows in the form C z ≤ b).
+        states: ``(n, K + 1, n_x)`` the calibration plants' states z_i(t_0..t_K).
+        predicted: ``(n, K + 1, n_x)`` the loop's corrected prediction ẑ_i(t_k | t_u).
+        update_steps: ``(U,)`` the update indices u (increasing, the first 0).
+        backoff: ``(n, U, q)`` m_ij(u) at the first predicted step of each update.
+        noise: ``(n, U, q)`` the estimate-noise term n_ij(u) of each update.
+    """
+    c = np.atleast_2d(np.asarray(rows, dtype=np.float64))
+    z = np.asarray(states, dtype=np.float64)
+    zhat = np.asarray(predicted, dtype=np.float64)
+    steps = np.asarray(update_steps, dtype=np.int64)
+    if z.ndim != 3 or zhat.shape != z.shape or z.shape[-1] != c.shape[1]:
+        raise ValueError(f"corrected_scores: states and predicted must both be (n, K + 1, "
+                         f"n_x = {c.shape[1]}); got {z.shape} and {zhat.shape}")
+    if steps.ndim != 1 or steps.size == 0 or steps[0] != 0 or np.any(np.diff(steps) <= 0):
+        raise ValueError(f"corrected_scores: update_steps must increase from 0; got {steps}")
+    times = np.arange(1, z.shape[1])
+    owner = np.searchsorted(steps, times, side="left") - 1              # u < k: (K,)
+    margin = np.asarray(backoff, dtype=np.float64) + np.asarray(noise, dtype=np.float64)
+    excess = (z[:, 1:] - zhat[:, 1:]) @ c.T - margin[:, owner]            # (n, K, q)
+    if not np.all(np.isfinite(excess)):
+        raise ValueError("conformal_score: corrected: a calibration loop holds NaN or inf")
+    return excess / np.linalg.norm(c, axis=1)
+
+
+def corrected_epsilon(scores: np.ndarray, delta: float) -> np.ndarray:
+    """ε_j ``(q,)`` = max(0, max_k q̂_jk), q̂_jk the split-conformal (1 − δ) quantile over the
+    n calibration plants of ``scores (n, K, q)`` (:func:`corrected_scores`) at step t_k."""
+    s = np.asarray(scores, dtype=np.float64)
+    if s.ndim != 3:
+        raise ValueError(f"corrected_epsilon: scores must be (n, K, q); got {s.shape}")
+    if s.shape[1] == 0:
+        return np.zeros(s.shape[2])
+    return np.maximum(conformal_quantile(s, float(delta)).max(axis=0), 0.0)

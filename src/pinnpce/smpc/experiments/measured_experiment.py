@@ -27,6 +27,7 @@ artifact.
 
 from __future__ import annotations
 
+import copy
 import logging
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -54,8 +55,20 @@ from pinnpce.smpc.experiments.builders import (
     node_states,
     surrogate_model_map,
 )
-from pinnpce.smpc.experiments.conformal_margin import ConformalMargin, epsilon_at, tightening_at
-from pinnpce.smpc.experiments.plant_batch import PlantBatchViews, sweep_deltas, true_parameter_batch
+from pinnpce.smpc.experiments.conformal_margin import (
+    CALIBRATION_PLANT_OFFSET,
+    ConformalMargin,
+    corrected_epsilon,
+    corrected_scores,
+    epsilon_at,
+    tightening_at,
+)
+from pinnpce.smpc.experiments.plant_batch import (
+    PlantBatchViews,
+    map_plants,
+    sweep_deltas,
+    true_parameter_batch,
+)
 from pinnpce.smpc.experiments.settings import ActuatorSettings, SMPCSettings
 from pinnpce.smpc.loops.closed_loop import best_open_loop
 from pinnpce.smpc.loops.measured_loop import MeasurementModel, PlantLoop, run_plant_loop
@@ -271,9 +284,13 @@ def measurement_model(case: PDECase, datasets: Mapping[str, np.ndarray],
 
 def run_measured_batch(case: PDECase, setup: SMPCSetup, measurement: MeasurementModel,
                        nu: np.ndarray, plant_ids: np.ndarray, seed: int,
-                       datasets: Mapping[str, np.ndarray], progress: bool = False) -> BatchRun:
+                       datasets: Mapping[str, np.ndarray], progress: bool = False,
+                       processes: int = 1, chunk: int | None = None) -> BatchRun:
     """One measured loop per plant ν_p (B,), plant p drawing noise from plant_rng(seed, id_p);
     a tqdm bar over the plants with ``progress`` on a terminal, ETA lines in the stage log.
+    ``processes`` > 1 splits the plants over worker processes in chunks of ``chunk``
+    (:func:`~pinnpce.smpc.experiments.plant_batch.map_plants`; the same loops bitwise, without
+    ``final_posterior``, which does not pickle).
 
     ``nu``: ``(B,)`` the plants' parameters; ``plant_ids``: ``(B,)`` their integer ids;
     ``datasets``: the ``pce_fields`` datasets (``node_fields (N_s, n_comp, nt, *space)``, ...).
@@ -284,14 +301,24 @@ def run_measured_batch(case: PDECase, setup: SMPCSetup, measurement: Measurement
                                 node_states(case, datasets),
                                 amplitude_scheme=setup.settings.amplitude_scheme,
                                 likelihood_map=surrogate_model_map(case, datasets, setup))
-    loops = []
+    values = np.asarray(nu, dtype=np.float64)
+    ids = np.asarray(plant_ids)
+    if values.shape != ids.shape:
+        raise ValueError(f"plant_ids: one id per plant, got {ids.shape} for nu {values.shape}")
+
+    def run_one(p: int) -> PlantLoop:
+        # every plant starts from the batch's set-up, not from the caches the plants before
+        # it left (the controller's preconditioners, working sets): results per plant only
+        own_setup, own_nodes = copy.deepcopy((setup, at_nodes))
+        plant = own_setup.make_plant(values[p: p + 1])
+        loop = run_plant_loop(own_setup, plant, measurement, plant_rng(seed, int(ids[p])),
+                              own_nodes)
+        # a worker sends its loops back pickled; the posterior's family holds closures
+        return loop if int(processes) <= 1 else replace(loop, final_posterior=None)
+
     bar = Progress(max(len(nu), 1), f"{case.name}: measured loops", "plant",
                    terminal=None if progress else False)
-    for value, ident in zip(np.asarray(nu, dtype=np.float64), plant_ids, strict=True):
-        plant = setup.make_plant(np.array([value]))
-        loops.append(run_plant_loop(setup, plant, measurement, plant_rng(seed, int(ident)),
-                                    at_nodes))
-        bar.update(1)
+    loops = map_plants(run_one, values.size, processes, chunk, bar.update)
     bar.close()
     return BatchRun(loops, setup.constraints)
 
@@ -308,6 +335,7 @@ def run_measured_experiment(
     constrained: bool = True,
     compare_no_learning: bool = True,
     progress: bool = False,
+    processes: int = 1,
 ) -> MeasuredExperiment:
     """Run the measured-state experiment of one case (module docstring).
 
@@ -326,6 +354,8 @@ def run_measured_experiment(
             uniform input unless the config names a set; the actuator sweep passes each set).
         constrained: run the chance-constrained loops (step 5) where a constraint is set.
         compare_no_learning: with learning, also run step 3.
+        processes: worker processes per batch of loops (the stage's ``--threads``; 1: in
+            this process), :func:`run_measured_batch`.
     """
     if actuators is not None:
         settings = replace(SMPCSettings.from_section(settings, f"{case.name}.smpc"),
@@ -348,7 +378,8 @@ def run_measured_experiment(
     logger.info("%s: measured-state loops (%d plants, learning %s), sigma_y %.3g, sigma_m %.3g",
                 case.name, batch.size, measurement.learning, measurement.noise_std,
                 measurement.model_error_std)
-    main = run_measured_batch(case, setup, measurement, batch, ids, seed, datasets, progress)
+    main = run_measured_batch(case, setup, measurement, batch, ids, seed, datasets, progress,
+                              processes)
     exp = MeasuredExperiment(case, setup, weights, xi_true, measurement, main, uncontrolled,
                              xi_nodes=xi_nodes)
     exp.space = {name: np.asarray(datasets[name], dtype=np.float64)
@@ -358,7 +389,7 @@ def run_measured_experiment(
                                   model_error_std=measurement.model_error_std, learning=False)
         logger.info("%s: the same loops without learning", case.name)
         exp.no_learning = run_measured_batch(case, setup, plain, batch, ids, seed, datasets,
-                                             progress)
+                                             progress, processes)
     if settings.open_loop:
         exp.open_loop_inputs = best_open_loop(setup.controller, setup.reference, setup.n_steps,
                                               warm=np.mean(main.inputs()[:, settings.n_true:],
@@ -367,14 +398,15 @@ def run_measured_experiment(
         exp.open_loop_states = np.concatenate([plant.states()[None],
                                                plant.advance(exp.open_loop_inputs)])
     if constrained and setup.constraints is not None:
-        _run_constrained(exp, case, datasets, settings, nu_true, seed, epsilon_p, progress)
+        _run_constrained(exp, case, datasets, settings, nu_true, seed, epsilon_p, progress,
+                         processes)
     return exp
 
 
 def _run_constrained(exp: MeasuredExperiment, case: PDECase, datasets: Mapping[str, np.ndarray],
                      settings: SMPCSettings, nu_true: np.ndarray, seed: int,
                      epsilon_p: float | np.ndarray | ConformalMargin | None,
-                     progress: bool) -> None:
+                     progress: bool, processes: int = 1) -> None:
     """Step 5 of the module docstring: the constrained loops over the B true plants."""
     ids = np.arange(nu_true.size)
     delta0 = float(settings.chance.delta)
@@ -390,14 +422,17 @@ def _run_constrained(exp: MeasuredExperiment, case: PDECase, datasets: Mapping[s
         run_settings, run_eps = tightening_at(settings, delta, eps)
         setup = build_setup(case, datasets, run_settings, epsilon_p=run_eps,
                             with_constraints=True, tightened=tightened)
-        if tightened and isinstance(eps, ConformalMargin):
+        if tightened and isinstance(eps, ConformalMargin) and eps.score == "corrected":
+            setup = _closed_loop_calibrated(exp, case, datasets, run_settings, setup, eps,
+                                            delta, seed, processes)
+        elif tightened and isinstance(eps, ConformalMargin):
             setup.constraints = setup.constraints.with_epsilon_profile(
                 eps.epsilon_profile(delta))
             setup.controller.constraints = setup.constraints
         logger.info("%s: measured loops with the chance constraint (%s, delta %g)", case.name,
                     label, delta)
         result = run_measured_batch(case, setup, exp.measurement, nu_true, ids, seed, datasets,
-                                    progress)
+                                    progress, processes)
         if label.startswith("delta="):
             exp.delta_sweep[delta] = result
         else:
@@ -405,3 +440,27 @@ def _run_constrained(exp: MeasuredExperiment, case: PDECase, datasets: Mapping[s
     for d in deltas:
         if np.isclose(d, delta0, rtol=1e-12, atol=0.0):
             exp.delta_sweep[d] = exp.constrained["tightened"]
+
+
+def _closed_loop_calibrated(exp: MeasuredExperiment, case: PDECase,
+                            datasets: Mapping[str, np.ndarray], settings: SMPCSettings,
+                            setup: SMPCSetup, margin: ConformalMargin, delta: float, seed: int,
+                            processes: int) -> SMPCSetup:
+    """``conformal_score: corrected``: the calibration plants' loops with ε = 0 (``setup``),
+    then the set-up tightened by their ε_j
+    (:func:`~pinnpce.smpc.experiments.conformal_margin.corrected_epsilon`)."""
+    nu = case.parameter.from_standard(np.asarray(margin.xi, dtype=np.float64))
+    ids = CALIBRATION_PLANT_OFFSET + np.arange(nu.size)
+    logger.info("%s: closed-loop calibration of eps_P at delta %g (%d plants)", case.name,
+                delta, nu.size)
+    run = run_measured_batch(case, setup, exp.measurement, nu, ids, seed, datasets,
+                             processes=processes)
+    scores = corrected_scores(setup.constraints.rows,
+                              np.stack([loop.states for loop in run.loops]),
+                              np.stack([loop.predicted_mean for loop in run.loops]),
+                              run.loops[0].update_steps, run.stacked("backoff_first"),
+                              run.stacked("backoff_noise"))
+    epsilon = corrected_epsilon(scores, delta)
+    logger.info("%s: closed-loop eps_P at delta %g: %s", case.name, delta, epsilon)
+    return build_setup(case, datasets, settings, epsilon_p=epsilon, with_constraints=True,
+                       tightened=True)

@@ -5,9 +5,20 @@ by the N_s Gauss nodes of the PCE; :class:`PlantBatchViews` reads their states
 (K + 1, B + N_s, n) as true-draw states, node states and quadrature moments. The
 chance-constrained runs are labelled (suffix :data:`CONSTRAINED_SUFFIX` of their metrics and
 datasets) and the risk sweep runs one closed loop per δ of :func:`sweep_deltas`.
+
+:func:`map_plants` runs one function per plant of a batch, in this process or split into
+chunks over a pool of worker processes (the stage's ``--threads``); each plant's result
+depends only on its own index (its noise stream is ``plant_rng(seed, index)``), so the
+results do not depend on the number of processes or the chunking.
 """
 
 from __future__ import annotations
+
+import multiprocessing
+import sys
+import traceback
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -16,7 +27,13 @@ from pinnpce.pdes.base import PDECase
 from pinnpce.smpc.experiments.builders import SMPCSetup
 from pinnpce.smpc.experiments.settings import SMPCSettings
 
-__all__ = ["CONSTRAINED_SUFFIX", "PlantBatchViews", "sweep_deltas", "true_parameter_batch"]
+__all__ = ["CONSTRAINED_SUFFIX", "PlantBatchViews", "PlantRunError", "map_plants", "plant_chunks",
+           "sweep_deltas", "true_parameter_batch"]
+
+T = TypeVar("T")
+
+#: the per-plant function of the running :func:`map_plants` (inherited by forked workers)
+_RUN_ONE: Callable[[int], Any] | None = None
 
 #: closed-loop label -> suffix of its metrics and closed_loop.h5 datasets
 CONSTRAINED_SUFFIX = {"tightened": "", "untightened": "_untightened", "tightened_eps0": "_eps0"}
@@ -77,3 +94,80 @@ def sweep_deltas(settings: SMPCSettings) -> list[float]:
         raise ValueError(f"smpc.chance.delta_sweep: every δ must lie in (0, 1), got {bad}; "
                          "e.g. delta_sweep: [0.01, 0.05, 0.1, 0.2]")
     return out
+
+
+class PlantRunError(RuntimeError):
+    """A plant of :func:`map_plants` failed in a worker process (names the plant)."""
+
+
+def plant_chunks(n: int, processes: int, chunk: int | None = None) -> list[range]:
+    """Consecutive index ranges covering 0..n−1: ``chunk`` plants each (default ⌈n / (4 P)⌉,
+    P = ``processes``, so a slow chunk holds up at most a quarter of a worker's share)."""
+    if isinstance(n, bool) or int(n) < 0:
+        raise ValueError(f"plants: need n >= 0, got {n!r}")
+    size = max(1, -(-int(n) // (4 * max(1, int(processes))))) if chunk is None else int(chunk)
+    if size < 1:
+        raise ValueError(f"plant chunk: need >= 1 plant per chunk, got {chunk!r}")
+    return [range(start, min(start + size, int(n))) for start in range(0, int(n), size)]
+
+
+def _init_worker() -> None:
+    """One thread per worker: the pool's processes are the parallelism."""
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(1)
+
+
+def _run_chunk(indices: Sequence[int]) -> tuple[list[Any], int | None, str, str]:
+    """(results, None, "", "") of the chunk's plants, or (partial, failing index,
+    ``"Type: message"``, traceback)."""
+    assert _RUN_ONE is not None, "map_plants: no per-plant function in this worker"
+    out = []
+    for index in indices:
+        try:
+            out.append(_RUN_ONE(int(index)))
+        except Exception as err:  # noqa: BLE001 - sent back to the parent, which raises it
+            return out, int(index), f"{type(err).__name__}: {err}", traceback.format_exc()
+    return out, None, "", ""
+
+
+def map_plants(run_one: Callable[[int], T], n: int, processes: int = 1,
+               chunk: int | None = None, on_done: Callable[[int], None] | None = None
+               ) -> list[T]:
+    """[run_one(0), …, run_one(n − 1)], in plant order.
+
+    ``processes`` ≤ 1: a plain loop in this process. Otherwise the plants are split into
+    :func:`plant_chunks` (``chunk`` plants each) run by a pool of ``min(processes, chunks)``
+    forked workers (each inherits ``run_one`` and its set-up, sets torch to one thread and
+    sends back only the results, which must pickle). ``run_one(p)`` must depend on p only
+    (seeds per plant), then the results equal the in-process ones bitwise. ``on_done(k)``:
+    called in this process as k more plants finish (a progress bar). A plant that raises
+    raises :class:`PlantRunError` naming it, with the worker's traceback.
+    """
+    global _RUN_ONE
+    if int(processes) <= 1 or int(n) <= 1:
+        results = []
+        for index in range(int(n)):
+            results.append(run_one(index))
+            if on_done is not None:
+                on_done(1)
+        return results
+    chunks = plant_chunks(n, processes, chunk)
+    if "fork" not in multiprocessing.get_all_start_methods():
+        raise PlantRunError("map_plants: processes > 1 needs the fork start method (Linux/"
+                            "macOS); run with --threads 1")
+    _RUN_ONE = run_one
+    results: list[T] = []
+    try:
+        context = multiprocessing.get_context("fork")
+        with context.Pool(min(int(processes), len(chunks)), initializer=_init_worker) as pool:
+            for part, failed, summary, trace in pool.imap(_run_chunk, chunks):
+                results.extend(part)
+                if on_done is not None:
+                    on_done(len(part))
+                if failed is not None:
+                    raise PlantRunError(f"plant {failed}: {summary} (in a worker process; "
+                                        f"its traceback:\n{trace.rstrip()})")
+    finally:
+        _RUN_ONE = None
+    return results

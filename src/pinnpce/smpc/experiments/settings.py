@@ -96,8 +96,9 @@ class ChanceSettings:
             surrogate error, δ_ξ = (1 − f) δ to the back-off
             (:mod:`pinnpce.smpc.experiments.conformal_margin`).
         calibration_draws: n of ``conformal``: the calibration plants.
-        conformal_score: ``absolute`` (the surrogate error per time) or ``increment`` (its
-            change over each horizon of the measured loop) of ``conformal``.
+        conformal_score: ``absolute`` (the surrogate error per time), ``increment`` (its
+            change over each horizon of the measured loop) or ``corrected`` (the measured
+            loop's corrected residual, calibrated in closed loop) of ``conformal``.
     """
 
     enabled: bool

@@ -1,0 +1,80 @@
+"""The plant batch split over worker processes: the same loops bitwise, errors name the plant."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pinnpce.config import load_config
+from pinnpce.pdes import CASES, get_case
+from pinnpce.smpc.experiments.builders import build_setup
+from pinnpce.smpc.experiments.measured_experiment import measurement_model, run_measured_batch
+from pinnpce.smpc.experiments.plant_batch import PlantRunError, map_plants, plant_chunks
+from pinnpce.smpc.experiments.settings import SMPCSettings
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+
+#: the per-plant arrays of a loop compared bitwise
+LOOP_ARRAYS = ("inputs", "states", "predicted_mean", "predicted_std", "costs", "slack",
+               "estimate_error", "posterior_mean", "posterior_std", "posterior_ess",
+               "posterior_event", "backoff_first", "backoff_mean", "backoff_noise",
+               "backoff_epsilon")
+
+
+def _quick_burgers_settings() -> SMPCSettings:
+    """The quick config's Burgers smpc section, shortened to 12 steps, ε_P a number."""
+    config = load_config([CONFIG / "config.yaml", CONFIG / "quick.yaml"], known_cases=CASES)
+    section = dict(config["burgers"]["smpc"])
+    section.update(n_steps=12, n_true=5)
+    section["chance"] = dict(section["chance"], epsilon_p=0.01, enabled=True)
+    return SMPCSettings.from_section(section, "burgers.smpc")
+
+
+def test_processes_and_chunks_give_the_same_loops_bitwise(burgers_fields: dict) -> None:
+    """1 process, then 2 processes in chunks of 1 and of 3: every plant's loop the same."""
+    case = get_case("burgers")
+    settings = _quick_burgers_settings()
+    setup = build_setup(case, burgers_fields, settings, epsilon_p=0.01, with_constraints=True)
+    assert setup.constraints is not None
+    model = measurement_model(case, burgers_fields, settings, setup, model_error_std=0.01)
+    assert model.learning
+    nu = case.parameter.from_standard(np.array([-0.8, -0.3, 0.1, 0.5, 0.9]))
+    ids = np.arange(nu.size)
+    runs = [run_measured_batch(case, setup, model, nu, ids, 7, burgers_fields)]
+    for chunk in (1, 3):
+        runs.append(run_measured_batch(case, setup, model, nu, ids, 7, burgers_fields,
+                                       processes=2, chunk=chunk))
+    reference = runs[0]
+    assert len(reference.loops) == nu.size
+    assert np.ptp(reference.states()[-1, :, 0]) > 0           # the plants differ
+    for run in runs[1:]:
+        assert len(run.loops) == nu.size
+        for p, (one, other) in enumerate(zip(reference.loops, run.loops, strict=True)):
+            for name in LOOP_ARRAYS:
+                np.testing.assert_array_equal(getattr(one, name), getattr(other, name),
+                                              err_msg=f"plant {p}: {name}")
+            assert one.statuses == other.statuses and one.routes == other.routes
+
+
+def _fails_at_two(p: int) -> int:
+    if p == 2:
+        raise FloatingPointError("diverged")
+    return p * p
+
+
+def test_map_plants_keeps_order_and_names_a_failing_plant() -> None:
+    assert map_plants(lambda p: p * p, 7, processes=2, chunk=2) == [p * p for p in range(7)]
+    assert map_plants(lambda p: p + 1, 3, processes=1) == [1, 2, 3]
+    failed = r"^plant 2: FloatingPointError: diverged \(in a worker"
+    with pytest.raises(PlantRunError, match=failed):
+        map_plants(_fails_at_two, 5, processes=2, chunk=1)
+
+
+def test_plant_chunks_cover_the_batch_in_order() -> None:
+    chunks = plant_chunks(10, 2)
+    assert [i for part in chunks for i in part] == list(range(10))
+    assert [len(c) for c in plant_chunks(5, 2, chunk=3)] == [3, 2]
+    with pytest.raises(ValueError, match="chunk"):
+        plant_chunks(5, 2, chunk=0)
