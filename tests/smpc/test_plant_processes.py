@@ -10,7 +10,11 @@ import pytest
 from pinnpce.config import load_config
 from pinnpce.pdes import CASES, get_case
 from pinnpce.smpc.experiments.builders import build_setup
-from pinnpce.smpc.experiments.measured_experiment import measurement_model, run_measured_batch
+from pinnpce.smpc.experiments.measured_experiment import (
+    BatchRun,
+    measurement_model,
+    run_measured_batch,
+)
 from pinnpce.smpc.experiments.plant_batch import PlantRunError, map_plants, plant_chunks
 from pinnpce.smpc.experiments.settings import SMPCSettings
 
@@ -23,32 +27,39 @@ LOOP_ARRAYS = ("inputs", "states", "predicted_mean", "predicted_std", "costs", "
                "backoff_epsilon")
 
 
-def _quick_burgers_settings() -> SMPCSettings:
-    """The quick config's Burgers smpc section, shortened to 12 steps, ε_P a number."""
+def _quick_settings(case: str) -> SMPCSettings:
+    """The quick config's smpc section of ``case``, shortened to 12 steps, ε_P a number."""
     config = load_config([CONFIG / "config.yaml", CONFIG / "quick.yaml"], known_cases=CASES)
-    section = dict(config["burgers"]["smpc"])
+    section = dict(config[case]["smpc"])
     section.update(n_steps=12, n_true=5)
     section["chance"] = dict(section["chance"], epsilon_p=0.01, enabled=True)
-    return SMPCSettings.from_section(section, "burgers.smpc")
+    return SMPCSettings.from_section(section, f"{case}.smpc")
 
 
-def test_processes_and_chunks_give_the_same_loops_bitwise(burgers_fields: dict) -> None:
-    """1 process, then 2 processes in chunks of 1 and of 3: every plant's loop the same."""
-    case = get_case("burgers")
-    settings = _quick_burgers_settings()
-    setup = build_setup(case, burgers_fields, settings, epsilon_p=0.01, with_constraints=True)
+@pytest.mark.parametrize("name", ["burgers", "ns"])
+def test_processes_and_chunks_give_the_same_loops_bitwise(name: str, request) -> None:
+    """1 process, then 2 processes in chunks of 1 and of 3: every plant's loop the same
+    (Burgers: the SQP route; NS: the dense QP route with its carried working set)."""
+    fields = request.getfixturevalue(f"{name}_fields")
+    case = get_case(name)
+    settings = _quick_settings(name)
+    setup = build_setup(case, fields, settings, epsilon_p=0.01 if name == "burgers" else 1e-3,
+                        with_constraints=True)
     assert setup.constraints is not None
-    model = measurement_model(case, burgers_fields, settings, setup, model_error_std=0.01)
+    model = measurement_model(case, fields, settings, setup, model_error_std=0.01)
     assert model.learning
     nu = case.parameter.from_standard(np.array([-0.8, -0.3, 0.1, 0.5, 0.9]))
     ids = np.arange(nu.size)
-    runs = [run_measured_batch(case, setup, model, nu, ids, 7, burgers_fields)]
+    runs = [run_measured_batch(case, setup, model, nu, ids, 7, fields)]
     for chunk in (1, 3):
-        runs.append(run_measured_batch(case, setup, model, nu, ids, 7, burgers_fields,
+        runs.append(run_measured_batch(case, setup, model, nu, ids, 7, fields,
                                        processes=2, chunk=chunk))
     reference = runs[0]
     assert len(reference.loops) == nu.size
     assert np.ptp(reference.states()[-1, :, 0]) > 0           # the plants differ
+    # the in-process batch again, in another order of plants: the same loop per plant
+    again = run_measured_batch(case, setup, model, nu[::-1], ids[::-1], 7, fields)
+    runs.append(BatchRun(again.loops[::-1]))
     for run in runs[1:]:
         assert len(run.loops) == nu.size
         for p, (one, other) in enumerate(zip(reference.loops, run.loops, strict=True)):

@@ -27,7 +27,6 @@ artifact.
 
 from __future__ import annotations
 
-import copy
 import logging
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -66,6 +65,7 @@ from pinnpce.smpc.experiments.conformal_margin import (
 from pinnpce.smpc.experiments.plant_batch import (
     PlantBatchViews,
     map_plants,
+    reset_warm_state,
     sweep_deltas,
     true_parameter_batch,
 )
@@ -307,12 +307,10 @@ def run_measured_batch(case: PDECase, setup: SMPCSetup, measurement: Measurement
         raise ValueError(f"plant_ids: one id per plant, got {ids.shape} for nu {values.shape}")
 
     def run_one(p: int) -> PlantLoop:
-        # every plant starts from the batch's set-up, not from the caches the plants before
-        # it left (the controller's preconditioners, working sets): results per plant only
-        own_setup, own_nodes = copy.deepcopy((setup, at_nodes))
-        plant = own_setup.make_plant(values[p: p + 1])
-        loop = run_plant_loop(own_setup, plant, measurement, plant_rng(seed, int(ids[p])),
-                              own_nodes)
+        # every plant starts without the warm state the plants before it left
+        reset_warm_state(setup.controller)
+        plant = setup.make_plant(values[p: p + 1])
+        loop = run_plant_loop(setup, plant, measurement, plant_rng(seed, int(ids[p])), at_nodes)
         # a worker sends its loops back pickled; the posterior's family holds closures
         return loop if int(processes) <= 1 else replace(loop, final_posterior=None)
 

@@ -27,8 +27,17 @@ from pinnpce.pdes.base import PDECase
 from pinnpce.smpc.experiments.builders import SMPCSetup
 from pinnpce.smpc.experiments.settings import SMPCSettings
 
-__all__ = ["CONSTRAINED_SUFFIX", "PlantBatchViews", "PlantRunError", "map_plants", "plant_chunks",
-           "sweep_deltas", "true_parameter_batch"]
+__all__ = ["CONSTRAINED_SUFFIX", "WARM_STATE", "PlantBatchViews", "PlantRunError", "map_plants",
+           "plant_chunks", "reset_warm_state", "sweep_deltas", "true_parameter_batch"]
+
+#: What a controller carries from one solve to the next that depends on the plant it
+#: controlled (attribute -> its empty value): the last SQP's / dense QP's working set (time
+#: index, rows, moves, set) and the Gauss-Newton preconditioners, built from the moments of
+#: the first solve that needed them (with learning, a plant's posterior). Caches of plant-
+#: independent data (condensed gains, factorised Hessians of the prior map) are kept.
+WARM_STATE: dict[str, Callable[[], Any]] = {"_sqp_state": lambda: None,
+                                            "_dense_ws": lambda: None,
+                                            "_gn_precond": dict}
 
 T = TypeVar("T")
 
@@ -94,6 +103,14 @@ def sweep_deltas(settings: SMPCSettings) -> list[float]:
         raise ValueError(f"smpc.chance.delta_sweep: every δ must lie in (0, 1), got {bad}; "
                          "e.g. delta_sweep: [0.01, 0.05, 0.1, 0.2]")
     return out
+
+
+def reset_warm_state(controller: Any) -> None:
+    """Drop the :data:`WARM_STATE` a controller holds, so that the next plant's loop does
+    not depend on the plants run before it (nor on the batch's chunking)."""
+    for name, empty in WARM_STATE.items():
+        if name in vars(controller):
+            setattr(controller, name, empty())
 
 
 class PlantRunError(RuntimeError):
