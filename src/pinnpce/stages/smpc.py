@@ -345,7 +345,11 @@ def _verification_metrics(case: str, pde_case: PDECase, art: Artifact, smpc: SMP
 
 def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
         threads: int = 1, log: Path | None = None) -> dict[str, float]:
-    """Run the closed loops of ``case``; write ``closed_loop`` and ``metrics``."""
+    """Run the closed loops of ``case``; write ``closed_loop`` and ``metrics``.
+
+    ``threads`` > 1: the measured loops' plant batches are split over that many worker
+    processes (the same results bitwise, :func:`pinnpce.smpc.experiments.plant_batch.map_plants`).
+    """
     art, pde_case = read_case_fields("smpc", case, params, inputs, outputs,
                                      ("closed_loop", "metrics"))
     handler = stage_logging(log)
@@ -356,7 +360,8 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         sigma_m = resolve_model_error(smpc, inputs, pde_case, art) \
             if smpc.feedback == "measured" else None
         experiment = run_experiment(pde_case, art.datasets, smpc, seed=seed,
-                                    epsilon_p=epsilon_p, model_error_std=sigma_m, progress=True)
+                                    epsilon_p=epsilon_p, model_error_std=sigma_m, progress=True,
+                                    processes=max(1, int(threads)))
         datasets, attrs = closed_loop_datasets(experiment)
         attrs.setdefault("feedback", "none")
         metrics = experiment_metrics(experiment)

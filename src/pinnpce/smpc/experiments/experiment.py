@@ -49,11 +49,20 @@ from pinnpce.smpc.experiments.builders import (
     node_states,
     surrogate_model_map,
 )
-from pinnpce.smpc.experiments.conformal_margin import ConformalMargin, epsilon_at, tightening_at
+from pinnpce.smpc.experiments.conformal_margin import (
+    CALIBRATION_PLANT_OFFSET,
+    ConformalMargin,
+    corrected_epsilon,
+    corrected_scores,
+    epsilon_at,
+    tightening_at,
+)
 from pinnpce.smpc.experiments.feedback import measurement_model
 from pinnpce.smpc.experiments.plant_batch import (
     PlantBatchViews,
+    map_plants,
     physical_parameters,
+    reset_warm_state,
     sweep_deltas,
     true_parameter_batch,
 )
@@ -126,6 +135,8 @@ class Experiment(PlantBatchViews):
     #: without feedback: the whole-run cost of the main loop's and the open-loop inputs
     closed_loop_cost: float = float("nan")
     open_loop_cost: float = float("nan")
+    #: worker processes per batch of measured loops (:func:`run_batch`)
+    processes: int = 1
 
     @property
     def verification(self) -> bool:
@@ -177,10 +188,17 @@ def verification_fields(case: PDECase, datasets: Mapping[str, np.ndarray]
 
 def run_batch(case: PDECase, setup: SMPCSetup, measurement: MeasurementModel | None,
               nu: np.ndarray, plant_ids: np.ndarray, seed: int,
-              datasets: Mapping[str, np.ndarray], progress: bool = False) -> BatchRun:
+              datasets: Mapping[str, np.ndarray], progress: bool = False,
+              processes: int = 1, chunk: int | None = None) -> BatchRun:
     """The loops of the plants ν_p (B,) under ``setup``: with a measurement one loop per
-    plant, plant p drawing noise from plant_rng(seed, id_p); without, one loop for the batch.
-    A tqdm bar with ``progress`` on a terminal, ETA lines in the stage log either way.
+    plant, plant p drawing noise from plant_rng(seed, id_p) and starting without the warm
+    state the plants before it left (:func:`~pinnpce.smpc.experiments.plant_batch.
+    reset_warm_state`); without, one loop for the batch. A tqdm bar with ``progress`` on a
+    terminal, ETA lines in the stage log either way. ``processes`` > 1 splits the measured
+    plants over worker processes in chunks of ``chunk``
+    (:func:`~pinnpce.smpc.experiments.plant_batch.map_plants`: the same loops bitwise, without
+    ``final_posterior``, which does not pickle; M > 1, whose metrics read it, stays in this
+    process).
 
     ``nu``: ``(B,)`` the plants' parameters; ``plant_ids``: ``(B,)`` their integer ids;
     ``datasets``: the ``pce_fields`` datasets (``node_fields (N_s, n_comp, nt, *space)``, ...).
@@ -199,12 +217,21 @@ def run_batch(case: PDECase, setup: SMPCSetup, measurement: MeasurementModel | N
                                 node_states(case, datasets),
                                 amplitude_scheme=setup.settings.amplitude_scheme,
                                 likelihood_map=surrogate_model_map(case, datasets, setup))
-    loops = []
+    values = np.asarray(nu, dtype=np.float64)
+    ids = np.asarray(plant_ids)
+    if len(values) != len(ids):
+        raise ValueError(f"plant_ids: one id per plant, got {ids.shape} for nu {values.shape}")
+    pooled = int(processes) > 1 and values.ndim == 1
+
+    def run_one(p: int) -> LoopRun:
+        reset_warm_state(setup.controller)  # plant p's loop depends on p only
+        feedback = Feedback(measurement, plant_rng(seed, int(ids[p])), at_nodes)
+        loop = run_loop(problem, setup.make_plant(values[p: p + 1]), feedback)
+        # a worker sends its loop back pickled; the posterior's family holds closures
+        return replace(loop, final_posterior=None) if pooled else loop
+
     bar = Progress(max(len(nu), 1), f"{case.name}: measured loops", "plant", terminal=terminal)
-    for value, ident in zip(np.asarray(nu, dtype=np.float64), plant_ids, strict=True):
-        feedback = Feedback(measurement, plant_rng(seed, int(ident)), at_nodes)
-        loops.append(run_loop(problem, setup.make_plant(np.array([value])), feedback))
-        bar.update(1)
+    loops = map_plants(run_one, len(values), int(processes) if pooled else 1, chunk, bar.update)
     bar.close()
     return BatchRun(loops, setup.constraints)
 
@@ -242,6 +269,7 @@ def run_experiment(
     compare_no_learning: bool = True,
     progress: bool = False,
     feedback: str | None = None,
+    processes: int = 1,
 ) -> Experiment:
     """Run the experiment of one case (module docstring) with ``settings`` (the validated
     ``smpc`` section; ``settings.feedback``, or ``feedback`` where given, picks the loops'
@@ -260,6 +288,8 @@ def run_experiment(
         actuators: the actuator set, in place of ``settings.loop_actuators``.
         constrained: run the chance-constrained loops (step 5) where a constraint is set.
         compare_no_learning: with learning, also run step 3.
+        processes: worker processes per batch of measured loops (the stage's ``--threads``;
+            1: in this process), :func:`run_batch`.
     """
     overrides = {"loop_actuators": actuators, "feedback": feedback}
     settings = replace(SMPCSettings.from_section(settings, f"{case.name}.smpc"),
@@ -268,6 +298,7 @@ def run_experiment(
                         epsilon_p=epsilon_at(epsilon_p, settings.chance.delta))
     settings = setup.settings
     exp, batch = _uncontrolled(case, datasets, setup, seed)
+    exp.processes = max(1, int(processes))
     if settings.feedback != "none":
         exp.measurement = measurement_model(case, datasets, settings, setup,
                                             model_error_std=model_error_std)
@@ -292,14 +323,16 @@ def _run_main(exp: Experiment, datasets: Mapping[str, np.ndarray], batch: np.nda
         logger.info("%s: measured-state loops (%d plants, learning %s), sigma_y %.3g, "
                     "sigma_m %.3g", case.name, len(batch), measurement.learning,
                     measurement.noise_std, measurement.model_error_std)
-    exp.main = run_batch(case, setup, measurement, batch, ids, seed, datasets, progress)
+    exp.main = run_batch(case, setup, measurement, batch, ids, seed, datasets, progress,
+                         exp.processes)
     if measurement is None:
         exp.closed_loop_cost = closed_loop_cost(setup.predictor, setup.controller.cost,
                                                 exp.main.loops[0].inputs, setup.reference)
     elif measurement.learning and compare_no_learning:
         plain = replace(measurement, posterior=None)
         logger.info("%s: the same loops without learning", case.name)
-        exp.no_learning = run_batch(case, setup, plain, batch, ids, seed, datasets, progress)
+        exp.no_learning = run_batch(case, setup, plain, batch, ids, seed, datasets, progress,
+                                    exp.processes)
 
 
 def _run_open_loop(exp: Experiment, batch: np.ndarray) -> None:
@@ -343,13 +376,17 @@ def _run_constrained(exp: Experiment, datasets: Mapping[str, np.ndarray],
         run_settings, run_eps = tightening_at(settings, delta, eps)
         setup = build_setup(case, datasets, run_settings, epsilon_p=run_eps,
                             with_constraints=True, tightened=tightened)
-        if tightened and isinstance(eps, ConformalMargin) and not exp.verification:
+        if (tightened and isinstance(eps, ConformalMargin) and not exp.verification
+                and eps.score == "corrected"):
+            setup = _closed_loop_calibrated(exp, datasets, run_settings, setup, eps, delta, seed)
+        elif tightened and isinstance(eps, ConformalMargin) and not exp.verification:
             setup.constraints = setup.constraints.with_epsilon_profile(
                 eps.epsilon_profile(delta))
             setup.controller.constraints = setup.constraints
         logger.info("%s: loops with the chance constraint (%s, delta %g)", case.name, label,
                     delta)
-        result = run_batch(case, setup, exp.measurement, nu, ids, seed, datasets, progress)
+        result = run_batch(case, setup, exp.measurement, nu, ids, seed, datasets, progress,
+                           exp.processes)
         if label.startswith("delta="):
             exp.delta_sweep[delta] = result
         else:
@@ -357,3 +394,27 @@ def _run_constrained(exp: Experiment, datasets: Mapping[str, np.ndarray],
     for d in sweep_deltas(settings):
         if np.isclose(d, delta0, rtol=1e-12, atol=0.0):
             exp.delta_sweep[d] = exp.constrained["tightened"]
+
+
+def _closed_loop_calibrated(exp: Experiment, datasets: Mapping[str, np.ndarray],
+                            settings: SMPCSettings, setup: SMPCSetup, margin: ConformalMargin,
+                            delta: float, seed: int) -> SMPCSetup:
+    """``conformal_score: corrected``: the calibration plants' loops with ε = 0 (``setup``),
+    then the set-up tightened by their ε_j
+    (:func:`~pinnpce.smpc.experiments.conformal_margin.corrected_epsilon`)."""
+    case = exp.case
+    nu = case.parameter.from_standard(np.asarray(margin.xi, dtype=np.float64))
+    ids = CALIBRATION_PLANT_OFFSET + np.arange(nu.size)
+    logger.info("%s: closed-loop calibration of eps_P at delta %g (%d plants)", case.name,
+                delta, nu.size)
+    run = run_batch(case, setup, exp.measurement, nu, ids, seed, datasets,
+                    processes=exp.processes)
+    scores = corrected_scores(setup.constraints.rows,
+                              np.stack([loop.states for loop in run.loops]),
+                              np.stack([loop.predicted_mean for loop in run.loops]),
+                              run.loops[0].update_steps, run.stacked("backoff_first"),
+                              run.stacked("backoff_noise"))
+    epsilon = corrected_epsilon(scores, delta)
+    logger.info("%s: closed-loop eps_P at delta %g: %s", case.name, delta, epsilon)
+    return build_setup(case, datasets, settings, epsilon_p=epsilon, with_constraints=True,
+                       tightened=True)
