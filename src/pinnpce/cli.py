@@ -342,7 +342,9 @@ def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dic
             name for name, needs in figures.items()
             if all(case not in runs or src in runs[case] for case, src in needs)
             and not (figure_stage.FIGURE_SPECS[name].single_xi
-                     and any(case in multi for case, _ in needs))]
+                     and any(case in multi for case, _ in needs))
+            and not (figure_stage.FIGURE_SPECS[name].multi_xi
+                     and any(case not in multi for case, _ in needs))]
         unknown = [name for name in names if name not in figures]
         if unknown:
             raise ConfigError([f"--figure {unknown[0]!r} is not a figure; known: "

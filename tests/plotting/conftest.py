@@ -183,6 +183,17 @@ def _budget_datasets() -> dict[str, np.ndarray]:
             "budget_quadrature_max_error": 10.0 * n_nodes ** -9.0}
 
 
+def _sobol_datasets() -> dict[str, np.ndarray]:
+    """The M > 1 validate stage's Sobol datasets (pinnpce.analysis.sobol_study), M = 2."""
+    first = np.array([[0.62, 0.62, 0.58], [0.35, 0.37, 0.42]])
+    total = first + 0.01
+    return {"sobol_times": np.array([1.0, 3.0, 5.0]), "sobol_pce_first": first,
+            "sobol_pce_total": total, "sobol_reference_first": first + 1e-4,
+            "sobol_reference_total": total + 1e-4, "sobol_mc_first": first - 0.003,
+            "sobol_mc_total": total + 0.004, "sobol_mc_first_halfwidth": np.full((2, 3), 0.01),
+            "sobol_mc_total_halfwidth": np.full((2, 3), 0.009)}
+
+
 def _train_log(path: Path) -> None:
     steps = np.arange(0, 1000, 10)
     wall = steps * 0.01
@@ -237,7 +248,8 @@ def write_all(results: Path) -> dict[tuple[str, str, str], Path]:
         _fields_1d(paths[(case, "reference", "fields")], "reference_fields", t, x, mean,
                    0.1 * np.abs(mean))
         write_artifact(paths[(case, "validate", "validation")], "validation",
-                       {"t": t, "mean_rel_l2_t": 0.02 + 0.001 * t, **_budget_datasets()})
+                       {"t": t, "mean_rel_l2_t": 0.02 + 0.001 * t, **_budget_datasets(),
+                        **_sobol_datasets()}, attrs={"sobol_parameters": ["nu", "a"]})
         _closed_loop_1d(paths[(case, "smpc", "closed_loop")], t_end[case],
                         sweep=case == "burgers")
         sweep_path = artifact_paths(case, "actuator_sweep", results)["outputs"]["sweep"]

@@ -24,7 +24,7 @@ PAPER_LABELS = (
 )
 EXTRA_PREFIXES = ("fig_violation_rates_", "fig_time_to_accuracy_", "fig_speedup_vs_samples_",
                   "fig_error_budget_", "fig_learning_", "fig_actuator_sweep_", "fig_forward_",
-                  "fig_controlled_")
+                  "fig_controlled_", "fig_sobol_")
 
 
 def test_registry_names_every_paper_figure_and_the_extras() -> None:

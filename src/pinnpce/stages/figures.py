@@ -95,7 +95,9 @@ class FigureSpec:
     of a per-case figure, generated with the case's name; ``None`` for the paper figures,
     whose captions are the hand-written ``workflow/report/<name>.rst``. ``single_xi``: the
     figure draws a one-parameter quantity (the error budget of the 1-D validation), so a run
-    whose case has M > 1 uncertain parameters leaves it out (:func:`figure_applies`).
+    whose case has M > 1 uncertain parameters leaves it out (:func:`figure_applies`);
+    ``multi_xi``: the figure draws an M > 1 quantity (the Sobol indices), so only a run
+    whose drawn cases all have M > 1 includes it.
     """
 
     needs: tuple[tuple[str, str], ...]
@@ -103,6 +105,7 @@ class FigureSpec:
     description: str
     caption: str | None = None
     single_xi: bool = False
+    multi_xi: bool = False
 
     def report_caption(self, name: str, pdf: str | Path) -> str | None:
         """The generated caption ``**name** (pdf). caption`` (None for a paper figure)."""
@@ -268,6 +271,16 @@ def _error_budget(case: str) -> Callable[[FigureContext], list[Path]]:
     return draw
 
 
+def _sobol_case(case: str) -> Callable[[FigureContext], list[Path]]:
+    def draw(ctx: FigureContext) -> list[Path]:
+        from pinnpce.plotting.sobol import fig_sobol_case
+
+        return fig_sobol_case(ctx.artifact(case, "validate", "validation"), ctx.outputs,
+                              case=case)
+
+    return draw
+
+
 #: Every figure: name -> what it reads and how it is drawn.
 FIGURE_SPECS: dict[str, FigureSpec] = {
     "fig_Burgers_analysis": FigureSpec(
@@ -349,6 +362,15 @@ _CASE_CAPTIONS: dict[str, str] = {
         "form and in the paper's form, and the measured L2(D x Xi) error of the PINN-PCE "
         "surrogate (dashed line). A bound bar ending left of the dashed line does not hold. "
         "(Not in the paper.)"),
+    "fig_sobol": (
+        "Sobol indices of case {case} (M > 1 uncertain parameters; beyond the paper): the "
+        "space-aggregated first-order (a) and total (b) index of each parameter, the share of "
+        "the integral over x of the field's variance, summed over the compared components, at "
+        "the validate report times; the PINN-PCE indices from the coefficients (lines), the "
+        "closed form projected on the same rule and basis (hollow squares) and the pick-freeze "
+        "Monte Carlo estimate of the closed form (Saltelli first order, Jansen total, "
+        "validate.sobol_samples draws) with its CLT 95 % interval (error bars). (Not in the "
+        "paper.)"),
     "fig_learning": (
         'Online Bayesian learning of xi in the measured-state SMPC of case {case} '
         '(smpc.feedback: measured, smpc.measurement.learning; beyond the paper). (a) The '
@@ -400,6 +422,10 @@ for _case in EXTRA_FIGURE_CASES:
         ((_case, "validate"),), _error_budget(_case),
         "terms of Theorem lem:pce_truncation, the bound and the measured error",
         _CASE_CAPTIONS["fig_error_budget"].format(case=_case), single_xi=True)
+    FIGURE_SPECS[f"fig_sobol_{_case}"] = FigureSpec(
+        ((_case, "validate"),), _sobol_case(_case),
+        "first and total Sobol indices per parameter over time: PINN-PCE vs pick-freeze MC",
+        _CASE_CAPTIONS["fig_sobol"].format(case=_case), multi_xi=True)
     FIGURE_SPECS[f"fig_learning_{_case}"] = FigureSpec(
         ((_case, "smpc"),), _learning(_case),
         "online learning of xi: posterior mean +- 2 sigma vs the true xi, the back-off's "
@@ -422,14 +448,16 @@ def figure_applies(name: str, case_stages: Mapping[str, Sequence[str]],
                    multi_xi: Collection[str] = ()) -> bool:
     """Whether figure ``name`` is part of a run whose cases run ``case_stages`` (case -> its
     stages, :func:`pinnpce.config.applicable_stages`): every case it draws is configured and
-    runs the stages drawn, and a ``single_xi`` figure draws no case of ``multi_xi`` (the cases
-    with M > 1, :func:`pinnpce.config.multi_xi_cases`)."""
+    runs the stages drawn, a ``single_xi`` figure draws no case of ``multi_xi`` (the cases
+    with M > 1, :func:`pinnpce.config.multi_xi_cases`) and a ``multi_xi`` figure only those."""
     spec = FIGURE_SPECS[name]
     for case, stage in spec.needs:
         stages = case_stages.get(case)
         if stages is None or stage not in stages:
             return False
         if spec.single_xi and case in multi_xi:
+            return False
+        if spec.multi_xi and case not in multi_xi:
             return False
     return True
 

@@ -119,6 +119,7 @@ from pinnpce import pce
 from pinnpce.analysis import AnalysisError, aliasing_safe
 from pinnpce.analysis.multi_validation import validate_multi_parameter
 from pinnpce.analysis.settings import ValidationSettings
+from pinnpce.analysis.sobol_study import sobol_for_validation
 from pinnpce.analysis.stage_support import load_checked_surrogate
 from pinnpce.analysis.validation_study import ROUNDOFF, validate_surrogate
 from pinnpce.config import check_stage_paths, fill_section, global_param
@@ -152,7 +153,9 @@ def _checkpoint_key(model: Path, params: Mapping[str, Any], ref_settings: Any) -
 def _run_multi_parameter(case: str, params: Mapping[str, Any], inputs: Mapping[str, Path],
                          outputs: Mapping[str, Path], cfg: ValidationSettings, surrogate: Any,
                          seed: int, start: float) -> dict[str, float]:
-    """The stage for M > 1 uncertain parameters (:mod:`pinnpce.analysis.multi_validation`)."""
+    """The stage for M > 1 uncertain parameters (:mod:`pinnpce.analysis.multi_validation`;
+    the Sobol indices against pick-freeze, metrics ``<case>.sobol.*`` and datasets ``sobol_*``:
+    :mod:`pinnpce.analysis.sobol_study`)."""
     pde_case = surrogate.case
     grid = output_grid(pde_case, params.get("grid"))
     fields = read_artifact(inputs["fields"], "pce_fields", _FIELDS_REQUIRED)
@@ -177,9 +180,12 @@ def _run_multi_parameter(case: str, params: Mapping[str, Any], inputs: Mapping[s
         case, surrogate, grid, cfg, seed=seed, fields=fields.datasets,
         reference=reference.datasets, reference_settings=ref_settings,
         checkpoints={"pinn": checkpoint}, progress=sys.stderr.isatty())
-    write_artifact(outputs["validation"], "validation", result.datasets(), attrs=result.attrs(),
+    sobol = sobol_for_validation(case, pde_case, grid, cfg, fields.datasets,
+                                 reference.datasets, rule, ref_settings, seed=seed)
+    write_artifact(outputs["validation"], "validation", result.datasets() | sobol.datasets(),
+                   attrs=result.attrs() | sobol.attrs(),
                    provenance={"config": params, "seed": seed})
-    metrics = result.metrics()
+    metrics = result.metrics() | sobol.metrics()
     metrics[f"{case}.validate.seconds"] = time.perf_counter() - start
     write_json(outputs["metrics"], metrics)
     checkpoint[0].unlink(missing_ok=True)

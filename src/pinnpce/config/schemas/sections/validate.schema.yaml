@@ -102,4 +102,13 @@ properties:
     minItems: 2
     default: [2, 3, 4, 5, 6, 7, 8]
     description: Gauss sizes N_s of the refinement giving C_quad and kappa (the configured N_s is added)
+  sobol_samples:
+    type: integer
+    minimum: 2
+    default: 50000
+    description: >-
+      M > 1 only: N of the pick-freeze Monte Carlo estimate of the closed form's
+      space-aggregated Sobol indices at validate.times (Saltelli first order, Jansen total,
+      CLT 95 % interval; N (M + 2) closed-form evaluations, seed + 2000), against which the
+      PINN-PCE indices are checked (metrics <case>.sobol.*)
 additionalProperties: false
