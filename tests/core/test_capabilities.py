@@ -32,7 +32,7 @@ IMPLEMENTED = {
     base.ConservedQuantity: {"kdv"},
     base.ParameterLowerBound: {"burgers", "kdv", "ns"},
     base.ReferenceResolution: {"burgers", "kdv", "ns"},
-    base.MultiParameterCase: {"burgers"},
+    base.MultiParameterCase: {"burgers", "ns"},
 }
 
 

@@ -12,6 +12,10 @@ sin x cos y), the solution keeps the Taylor–Green shape with amplitude
 A' = −2νA + a (eq. NS_amplitude); for a = 0, A = exp(−2νt) (eqs. ns_u, ns_v)
 and p = −A²/4 (cos 2x + cos 2y) (eq. NS_exact_p).
 
+Beyond the paper (MultiParameterCase, ``uncertain_fields = ("nu", "amplitude")``): the
+initial amplitude A_0 of the mode (1 in the paper) may be a second uncertain parameter
+(``pde.amplitude_range``); the unforced solution is then A = A_0 exp(−2νt), still closed form.
+
 Capabilities (:mod:`pinnpce.pdes.base`): ClosedForm, AmplitudeMode (the SMPC
 state is A; :meth:`TaylorGreen.mode_amplitude` is the one projection on the
 mode), ForcedNavierStokes2D, ParameterLowerBound (ν > 0), ReferenceResolution.
@@ -85,6 +89,14 @@ class TaylorGreen:
     jacobi_alpha: float | None = None
     jacobi_beta: float | None = None
     laguerre_shape: float | None = None
+    #: A_0, the initial amplitude of the Taylor–Green mode (1 in the paper); ``amplitude_range``
+    #: makes it a second uncertain parameter (MultiParameterCase)
+    amplitude: float = 1.0
+    amplitude_range: tuple[float, float] | None = None
+    amplitude_family: str = "legendre"
+    amplitude_jacobi_alpha: float | None = None
+    amplitude_jacobi_beta: float | None = None
+    amplitude_laguerre_shape: float | None = None
     name: str = "ns"
     components: tuple[str, ...] = ("u", "v", "p")
     ic_components: tuple[str, ...] = ("u", "v")
@@ -97,6 +109,8 @@ class TaylorGreen:
         default_factory=lambda: {"nx": 64, "ny": 64, "nt": 51}
     )
 
+    #: MultiParameterCase: the fields that may be uncertain, in xi order
+    uncertain_fields: ClassVar[tuple[str, ...]] = ("nu", "amplitude")
     #: AmplitudeMode: the mode has velocity components only
     mode_components: ClassVar[tuple[str, ...]] = ("u", "v")
     #: ParameterLowerBound: the viscosity must be positive
@@ -113,15 +127,24 @@ class TaylorGreen:
     def parameter(self) -> UncertainParameter:
         return uncertain_parameter(self)
 
-    def exact_solution(self, x: Any, y: Any, t: Any, nu: Any) -> tuple[np.ndarray, ...]:
-        """Unforced Taylor–Green (u, v, p) (eqs. ns_u, ns_v, NS_exact_p)."""
-        return taylor_green_fields(x, y, taylor_green_amplitude(t, nu))
+    def exact_solution(self, x: Any, y: Any, t: Any, nu: Any,
+                       amplitude: Any = None) -> tuple[np.ndarray, ...]:
+        """Unforced Taylor–Green (u, v, p) (eqs. ns_u, ns_v, NS_exact_p) with A = A_0 e^{−2νt};
+        x, y, t, nu (and ``amplitude`` A_0, None: the field, the paper's 1) broadcast ->
+        three arrays ``(*broadcast)``."""
+        a = taylor_green_amplitude(t, nu)
+        if amplitude is not None or self.amplitude != 1.0:
+            a = a * np.asarray(self.amplitude if amplitude is None else amplitude,
+                               dtype=np.float64)
+        return taylor_green_fields(x, y, a)
 
-    def initial_condition(self, *coords: np.ndarray, nu: Any = None) -> dict[str, np.ndarray]:
-        """Taylor–Green at A = 1 (independent of ν): ``coords == (x, y)`` broadcast
-        (e.g. ``(nx, 1)``, ``(1, ny)``) -> ``{"u", "v": (*broadcast)}``."""
+    def initial_condition(self, *coords: np.ndarray, nu: Any = None,
+                          amplitude: Any = None) -> dict[str, np.ndarray]:
+        """Taylor–Green at A = A_0 (independent of ν; ``amplitude`` None: the field, the
+        paper's 1): ``coords == (x, y)`` broadcast (e.g. ``(nx, 1)``, ``(1, ny)``; A_0 with
+        them) -> ``{"u", "v": (*broadcast)}``."""
         x, y = coords
-        u, v, _ = taylor_green_fields(x, y, 1.0)
+        u, v, _ = taylor_green_fields(x, y, self.amplitude if amplitude is None else amplitude)
         return {"u": u, "v": v}
 
     def forcing_shape(self, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -129,10 +152,12 @@ class TaylorGreen:
         u, v, _ = taylor_green_fields(x, y, 1.0)
         return u, v
 
-    def residual(self, d: Mapping[str, Any], nu: Any, forcing: Any = 0.0) -> tuple[Any, ...]:
+    def residual(self, d: Mapping[str, Any], nu: Any, forcing: Any = 0.0,
+                 amplitude: Any = None) -> tuple[Any, ...]:
         """Momentum x, momentum y and continuity residuals (eqs. NS_u, NS_v, NS_cont).
 
-        ``forcing`` is a pair (f_x, f_y) at the points, or 0.
+        ``forcing`` is a pair (f_x, f_y) at the points, or 0; ``amplitude`` (A_0) enters only
+        through the initial condition (accepted, unused).
         """
         if isinstance(forcing, tuple):
             fx, fy = forcing

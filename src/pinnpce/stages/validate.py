@@ -117,6 +117,7 @@ import torch
 
 from pinnpce import pce
 from pinnpce.analysis import AnalysisError, aliasing_safe
+from pinnpce.analysis.multi_amplitude import amplitude_moments
 from pinnpce.analysis.multi_validation import validate_multi_parameter
 from pinnpce.analysis.settings import ValidationSettings
 from pinnpce.analysis.sobol_study import sobol_for_validation
@@ -125,7 +126,7 @@ from pinnpce.analysis.validation_study import ROUNDOFF, validate_surrogate
 from pinnpce.config import check_stage_paths, fill_section, global_param
 from pinnpce.io import read_artifact, remove_stale_temporaries, write_artifact, write_json
 from pinnpce.pdes import output_grid
-from pinnpce.pdes.base import uncertain_parameters
+from pinnpce.pdes.base import AmplitudeMode, uncertain_parameters
 from pinnpce.pinn.xi_rules import quadrature_rule
 
 __all__ = ["ROUNDOFF", "run"]
@@ -155,7 +156,8 @@ def _run_multi_parameter(case: str, params: Mapping[str, Any], inputs: Mapping[s
                          seed: int, start: float) -> dict[str, float]:
     """The stage for M > 1 uncertain parameters (:mod:`pinnpce.analysis.multi_validation`;
     the Sobol indices against pick-freeze, metrics ``<case>.sobol.*`` and datasets ``sobol_*``:
-    :mod:`pinnpce.analysis.sobol_study`)."""
+    :mod:`pinnpce.analysis.sobol_study`; for an AmplitudeMode case the amplitude moments
+    against the closed form, ``<case>.amplitude.*``: :mod:`pinnpce.analysis.multi_amplitude`)."""
     pde_case = surrogate.case
     grid = output_grid(pde_case, params.get("grid"))
     fields = read_artifact(inputs["fields"], "pce_fields", _FIELDS_REQUIRED)
@@ -182,10 +184,16 @@ def _run_multi_parameter(case: str, params: Mapping[str, Any], inputs: Mapping[s
         checkpoints={"pinn": checkpoint}, progress=sys.stderr.isatty())
     sobol = sobol_for_validation(case, pde_case, grid, cfg, fields.datasets,
                                  reference.datasets, rule, ref_settings, seed=seed)
-    write_artifact(outputs["validation"], "validation", result.datasets() | sobol.datasets(),
+    extra_datasets, extra_metrics = sobol.datasets(), sobol.metrics()
+    if isinstance(pde_case, AmplitudeMode):  # Taylor-Green: E and Std of A(t) vs closed form
+        amplitude = amplitude_moments(case, pde_case, grid, fields.datasets, ref_settings,
+                                      int(cfg.fine_nodes), cfg.times or ())
+        extra_datasets |= amplitude.datasets()
+        extra_metrics |= amplitude.metrics()
+    write_artifact(outputs["validation"], "validation", result.datasets() | extra_datasets,
                    attrs=result.attrs() | sobol.attrs(),
                    provenance={"config": params, "seed": seed})
-    metrics = result.metrics() | sobol.metrics()
+    metrics = result.metrics() | extra_metrics
     metrics[f"{case}.validate.seconds"] = time.perf_counter() - start
     write_json(outputs["metrics"], metrics)
     checkpoint[0].unlink(missing_ok=True)

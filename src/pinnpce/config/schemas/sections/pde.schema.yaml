@@ -45,12 +45,23 @@ properties:
     description: "Burgers: the constant a of the Cole-Hopf potential a + exp(-pi^2 nu (t - 5)) cos(pi x) (2 in the
       paper's u_an); it must exceed exp(5 pi^2 nu) at the largest nu so that u_an stays exact. Fixed unless
       a_range is set"
+  amplitude:
+    type: number
+    exclusiveMinimum: 0
+    description: "Navier-Stokes: the initial amplitude A_0 of the Taylor-Green mode (1 in the paper; the unforced
+      solution is A_0 exp(-2 nu t) times the mode). Fixed unless amplitude_range is set"
   speeds:
     type: array
     items: {type: number, exclusiveMinimum: 0}
     minItems: 1
     description: KdV soliton speeds of the initial condition
 patternProperties:
+  "^b[2-5]$":
+    title: b2, b3, b4, b5
+    type: number
+    description: "Burgers: the amplitude b_k of the further heat mode b_k exp(-k^2 pi^2 nu t) cos(k pi x) of the
+      Cole-Hopf potential (0 in the paper); a must exceed exp(5 pi^2 nu) + sum_k max|b_k| so that u stays exact.
+      Fixed unless b<k>_range is set (each one more dimension of xi: the M-scaling study)"
   "^[a-z][a-z0-9]*_range$":
     title: <p>_range
     type: array

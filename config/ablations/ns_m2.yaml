@@ -1,0 +1,18 @@
+# Ablation (beyond the paper, whose cases all have M = 1): Navier-Stokes (Taylor-Green) with M = 2 uncertain
+# parameters, the viscosity nu ~ U[0.008, 0.012] and the initial amplitude A_0 ~ U[0.9, 1.1] of the Taylor-Green
+# mode (1 in the paper), so the unforced solution is A_0 exp(-2 nu t) times the mode: the closed form stays exact
+# (pinnpce.pdes.navier_stokes, uncertain_fields = (nu, amplitude)). Through the PINN (x, y, t, xi_1, xi_2), the
+# tensor Gauss rule of 5 x 5 nodes, the total-degree basis of order 3 (N_P = 10), and the validate stage for M > 1:
+# PCE vs the closed form by Monte Carlo, the amplitude moments E[A](t), Std[A](t) against the closed form's
+# (metrics ns.amplitude.*, pinnpce.analysis.multi_amplitude; target: both within 1 %) and the Sobol indices.
+# The initial condition depends on A_0, and the hard constraint's series and the PCE-structured output are 1-D in
+# xi: this run uses the soft initial condition (penalty L_IC) and no PCE output layer.
+# Stages that take one uncertain parameter only (pinnpce.config.xi_space.SINGLE_XI_STAGES) are not part of it.
+# Run beside the paper (merged key by key over config/config.yaml):
+#   snakemake -j1 --configfile config/config.yaml config/ablations/ns_m2.yaml
+run: ns_m2
+cases: [ns]
+ns:
+  pde: {amplitude_range: [0.9, 1.1]}
+  quadrature: {max_points: 64}
+  pinn: {ic: soft, pce_output: 0, lambda_ic: 10.0}
