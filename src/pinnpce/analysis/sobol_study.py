@@ -3,8 +3,9 @@
 At each report time t of ``validate.times`` (nearest output times) the space-aggregated
 first and total Sobol indices S_i(t), S_{T,i}(t) of the field (:mod:`pinnpce.analysis.sobol`:
 the share of Σ_c ∫_Ω Var w(x, t) dx explained by ξ_i, summed over the compared components,
-those of ``validate.mc_components``, default all but the pressure, on the full output x grid)
-are computed three ways:
+those of ``validate.mc_components``, default all but the pressure, over the spatial points
+of the Monte Carlo grid: every ``validate.mc_stride`` x-th (and y-th) point of the output grid,
+the same points for all three) are computed three ways:
 
 * ``sobol.first_<p>_t<time>`` / ``sobol.total_<p>_t<time>``: from the PINN-PCE coefficients of
   ``fields.h5`` (<p> the parameter's name, e.g. ``nu``, ``a``; '.' in the time written 'p');
@@ -185,7 +186,7 @@ def sobol_for_validation(case: str, pde_case: Any, grid: Mapping[str, np.ndarray
     Args:
         grid: the output grid ``{"t": (nt,), "x": (nx,)[, "y": (ny,)]}``; cfg: the
             :class:`~pinnpce.analysis.settings.ValidationSettings` (times, mc_components,
-            sobol_samples, mc_chunk).
+            mc_stride (its space strides), sobol_samples, mc_chunk).
         fields: ``fields.h5`` datasets, ``coefficients (N_P, n_comp, nt, *space)``,
             ``multi_indices (N_P, M)``.
         reference: ``reference.h5`` datasets, ``node_fields (N_s, n_comp, nt, *space)`` at
@@ -200,9 +201,15 @@ def sobol_for_validation(case: str, pde_case: Any, grid: Mapping[str, np.ndarray
     t = np.asarray(grid["t"], dtype=np.float64)
     times = np.asarray(cfg.times if cfg.times else (float(t[-1]),), dtype=np.float64)
     t_index = np.array([int(np.argmin(np.abs(t - when))) for when in times])
-    report_grid = {**{k: np.asarray(v) for k, v in grid.items()}, "t": t[t_index]}
+    strides = [int(dict(cfg.mc_stride).get(name, 1)) for name in pde_case.space_names]
+    space = tuple(slice(None, None, step) for step in strides)
+    report_grid = {"t": t[t_index], **{name: np.asarray(grid[name])[::step] for name, step
+                                       in zip(pde_case.space_names, strides, strict=True)}}
     compared = [i for i, c in enumerate(pde_case.components)
                 if (c in cfg.mc_components if cfg.mc_components else c != "p")]
+    fields = {"coefficients": np.asarray(fields["coefficients"])[(..., *space)],
+              "multi_indices": fields["multi_indices"]}
+    reference = {"node_fields": np.asarray(reference["node_fields"])[(..., *space)]}
     return compare_sobol(
         case, [p.name for p in parameters], t[t_index], t_index, compared, fields, reference,
         rule, families, exact_model_at(pde_case, report_grid, reference_settings, compared),

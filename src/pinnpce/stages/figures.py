@@ -365,12 +365,12 @@ _CASE_CAPTIONS: dict[str, str] = {
     "fig_sobol": (
         "Sobol indices of case {case} (M > 1 uncertain parameters; beyond the paper): the "
         "space-aggregated first-order (a) and total (b) index of each parameter, the share of "
-        "the integral over x of the field's variance, summed over the compared components, at "
-        "the validate report times; the PINN-PCE indices from the coefficients (lines), the "
-        "closed form projected on the same rule and basis (hollow squares) and the pick-freeze "
-        "Monte Carlo estimate of the closed form (Saltelli first order, Jansen total, "
-        "validate.sobol_samples draws) with its CLT 95 % interval (error bars). (Not in the "
-        "paper.)"),
+        "the integral over x of the field's variance (on the spatial points of the Monte "
+        "Carlo grid), summed over the compared components, at the validate report times; "
+        "the PINN-PCE indices from the coefficients (lines), the closed form projected on "
+        "the same rule and basis (hollow squares) and the pick-freeze Monte Carlo estimate "
+        "of the closed form (Saltelli first order, Jansen total, validate.sobol_samples "
+        "draws) with its CLT 95 % interval (error bars). (Not in the paper.)"),
     "fig_learning": (
         'Online Bayesian learning of xi in the measured-state SMPC of case {case} '
         '(smpc.feedback: measured, smpc.measurement.learning; beyond the paper). (a) The '

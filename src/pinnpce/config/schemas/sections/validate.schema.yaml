@@ -108,7 +108,7 @@ properties:
     default: 50000
     description: >-
       M > 1 only: N of the pick-freeze Monte Carlo estimate of the closed form's
-      space-aggregated Sobol indices at validate.times (Saltelli first order, Jansen total,
+      space-aggregated Sobol indices (over the spatial points of mc_stride) at validate.times (Saltelli first order, Jansen total,
       CLT 95 % interval; N (M + 2) closed-form evaluations, seed + 2000), against which the
       PINN-PCE indices are checked (metrics <case>.sobol.*)
 additionalProperties: false
