@@ -64,10 +64,13 @@ class AmplitudeMoments:
         return out
 
     def datasets(self) -> dict[str, np.ndarray]:
-        """``validation.h5``: ``amplitude_t``, ``amplitude_{pce,exact}_{mean,std}`` ``(nt,)``."""
-        return {"amplitude_t": self.t, "amplitude_pce_mean": self.pce_mean,
-                "amplitude_pce_std": self.pce_std, "amplitude_exact_mean": self.exact_mean,
-                "amplitude_exact_std": self.exact_std}
+        """``validation.h5``: ``amplitude_full_t`` and ``amplitude_full_{pce,exact}_{mean,std}``
+        ``(nt,)`` on every output time (``full``: not the 1-D path's ``amplitude_*`` of the
+        Monte Carlo times)."""
+        return {"amplitude_full_t": self.t, "amplitude_full_pce_mean": self.pce_mean,
+                "amplitude_full_pce_std": self.pce_std,
+                "amplitude_full_exact_mean": self.exact_mean,
+                "amplitude_full_exact_std": self.exact_std}
 
 
 def amplitude_moments(case: str, pde_case: Any, grid: Mapping[str, np.ndarray],
