@@ -106,7 +106,9 @@ def range_lower_bounds(known_cases: Any) -> dict[str, dict[str, float]]:
     """``{case: {"<p>_range": bound}}``: the ``*_range`` fields of each case dataclass in
     ``known_cases`` (name -> class) whose class declares ``parameter_lower_bound`` (the
     ParameterLowerBound capability, pinnpce.pdes.base); the lower end of such a range must
-    exceed the bound. A plain list of names (no classes) gives no bounds."""
+    exceed the bound. The bound is the first parameter's: the ranges of a MultiParameterCase's
+    further ``uncertain_fields`` (Burgers' mode amplitudes b_k, which may be negative) are
+    left out. A plain list of names (no classes) gives no bounds."""
     if not isinstance(known_cases, Mapping):
         return {}
     bounds: dict[str, dict[str, float]] = {}
@@ -114,7 +116,9 @@ def range_lower_bounds(known_cases: Any) -> dict[str, dict[str, float]]:
         bound = getattr(cls, "parameter_lower_bound", None)
         if not dataclasses.is_dataclass(cls) or not _is_number(bound):
             continue
-        ranges = [f.name for f in dataclasses.fields(cls) if f.name.endswith("_range")]
+        further = {f"{p}_range" for p in tuple(getattr(cls, "uncertain_fields", ()))[1:]}
+        ranges = [f.name for f in dataclasses.fields(cls)
+                  if f.name.endswith("_range") and f.name not in further]
         bounds[name] = {key: float(bound) for key in ranges}
     return bounds
 
