@@ -103,7 +103,7 @@ def test_burgers_m2_closed_form_projection_is_within_its_pick_freeze_interval() 
     fields = {"coefficients": np.asarray(pce.project(nodes, rule, basis).coefficients),
               "multi_indices": basis.multi_indices}
     cfg = ValidationSettings.from_section(fill_section("validate", {
-        "times": [1, 5], "sobol_samples": 6000, "mc_stride": {"t": 1, "x": 1}}),
+        "times": [1, 5], "mc_samples": 6000, "mc_stride": {"t": 1, "x": 1}}),
         "burgers.validate")
     out = sobol_for_validation("burgers", case, grid, cfg, fields, {"node_fields": nodes}, rule,
                                settings, seed=0)

@@ -54,8 +54,7 @@ class ValidationSettings(SectionSettings):
             Carlo comparison (None = all, resp. all but the pressure);
         std_floor: relative std norm below which a time is skipped;
         fine_nodes, max_degree, fit_min_degree, quadrature_sweep: the error budget's
-            fine rule, degrees, fit start and quadrature refinement;
-        sobol_samples: N of the pick-freeze Sobol estimate (M > 1).
+            fine rule, degrees, fit start and quadrature refinement.
     """
 
     SECTION: ClassVar[str] = "validate"
@@ -75,4 +74,3 @@ class ValidationSettings(SectionSettings):
     max_degree: int
     fit_min_degree: int
     quadrature_sweep: tuple[int, ...]
-    sobol_samples: int

@@ -13,7 +13,8 @@ the same points for all three) are computed three ways:
   closed form at the same rule's nodes (``reference.h5``) on the same basis: the indices with
   the PINN error removed, the projection's own error left;
 * ``sobol.mc_first_<p>_t<time>`` / ``mc_total_...`` and their ``..._halfwidth_t<time>``: the
-  pick-freeze Monte Carlo estimate of the closed form (``validate.sobol_samples`` = N, seed
+  pick-freeze Monte Carlo estimate of the closed form (N = ``validate.mc_samples``, the size
+  of one Monte Carlo run, 50,000 in config.yaml; seed
   seed + SOBOL_SEED_OFFSET, N (M + 2) closed-form evaluations) and its CLT 95 % half-width.
 
 Checks (1 or 0): ``sobol.within_ci`` (every PINN-PCE index, first and total, every parameter
@@ -186,7 +187,7 @@ def sobol_for_validation(case: str, pde_case: Any, grid: Mapping[str, np.ndarray
     Args:
         grid: the output grid ``{"t": (nt,), "x": (nx,)[, "y": (ny,)]}``; cfg: the
             :class:`~pinnpce.analysis.settings.ValidationSettings` (times, mc_components,
-            mc_stride (its space strides), sobol_samples, mc_chunk).
+            mc_stride (its space strides), mc_samples (the pick-freeze N), mc_chunk).
         fields: ``fields.h5`` datasets, ``coefficients (N_P, n_comp, nt, *space)``,
             ``multi_indices (N_P, M)``.
         reference: ``reference.h5`` datasets, ``node_fields (N_s, n_comp, nt, *space)`` at
@@ -213,5 +214,5 @@ def sobol_for_validation(case: str, pde_case: Any, grid: Mapping[str, np.ndarray
     return compare_sobol(
         case, [p.name for p in parameters], t[t_index], t_index, compared, fields, reference,
         rule, families, exact_model_at(pde_case, report_grid, reference_settings, compared),
-        xi_sampler(families), n_samples=int(cfg.sobol_samples), seed=seed + SOBOL_SEED_OFFSET,
+        xi_sampler(families), n_samples=int(cfg.mc_samples), seed=seed + SOBOL_SEED_OFFSET,
         chunk=int(cfg.mc_chunk))

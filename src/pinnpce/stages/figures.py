@@ -369,7 +369,7 @@ _CASE_CAPTIONS: dict[str, str] = {
         "Carlo grid), summed over the compared components, at the validate report times; "
         "the PINN-PCE indices from the coefficients (lines), the closed form projected on "
         "the same rule and basis (hollow squares) and the pick-freeze Monte Carlo estimate "
-        "of the closed form (Saltelli first order, Jansen total, validate.sobol_samples "
+        "of the closed form (Saltelli first order, Jansen total, validate.mc_samples "
         "draws) with its CLT 95 % interval (error bars). (Not in the paper.)"),
     "fig_learning": (
         'Online Bayesian learning of xi in the measured-state SMPC of case {case} '

@@ -7,7 +7,7 @@ properties:
     type: integer
     minimum: 2
     default: 50000
-    description: Monte Carlo samples of xi per run for the PINN (the paper's 5e4)
+    description: Monte Carlo samples of xi per run for the PINN (the paper's 5e4); with M > 1 also the N of the pick-freeze Sobol estimate of the closed form (N (M + 2) evaluations, metrics <case>.sobol.*)
   mc_seeds:
     type: integer
     minimum: 1
@@ -102,13 +102,4 @@ properties:
     minItems: 2
     default: [2, 3, 4, 5, 6, 7, 8]
     description: Gauss sizes N_s of the refinement giving C_quad and kappa (the configured N_s is added)
-  sobol_samples:
-    type: integer
-    minimum: 2
-    default: 50000
-    description: >-
-      M > 1 only: N of the pick-freeze Monte Carlo estimate of the closed form's
-      space-aggregated Sobol indices (over the spatial points of mc_stride) at validate.times (Saltelli first order, Jansen total,
-      CLT 95 % interval; N (M + 2) closed-form evaluations, seed + 2000), against which the
-      PINN-PCE indices are checked (metrics <case>.sobol.*)
 additionalProperties: false
