@@ -64,9 +64,11 @@ class AmplitudeMoments:
         return out
 
     def datasets(self) -> dict[str, np.ndarray]:
-        """``validation.h5``: ``amplitude_full_t`` and ``amplitude_full_{pce,exact}_{mean,std}``
-        ``(nt,)`` on every output time (``full``: not the 1-D path's ``amplitude_*`` of the
-        Monte Carlo times)."""
+        """``validation.h5`` datasets, each ``(nt,)``: ``amplitude_full_t``, ``..._{pce,exact}_*``.
+
+        ``full``: every output time, not the 1-D path's ``amplitude_*`` of the Monte Carlo
+        times; ``*`` is ``mean`` or ``std``.
+        """
         return {"amplitude_full_t": self.t, "amplitude_full_pce_mean": self.pce_mean,
                 "amplitude_full_pce_std": self.pce_std,
                 "amplitude_full_exact_mean": self.exact_mean,
