@@ -33,7 +33,7 @@ def fig_sobol_case(validation: PathLike, out: Sequence[PathLike], case: str) -> 
     times = np.asarray(art["sobol_times"])
     names = list(art.attrs.get("sobol_parameters")
                  or [f"xi_{k + 1}" for k in range(art["sobol_pce_first"].shape[0])])
-    fig, axes = new_figure(9.0, 3.6, ncols=2, sharey=True)
+    fig, axes = new_figure(11.0, 3.8, ncols=2, sharey=True)
     colors = [f"C{k}" for k in range(len(names))]
     for ax, kind, title in zip(axes, ("first", "total"), ("(a) first-order S_i(t)",
                                                           "(b) total S_T,i(t)"), strict=True):
@@ -50,6 +50,7 @@ def fig_sobol_case(validation: PathLike, out: Sequence[PathLike], case: str) -> 
         ax.set_title(title)
         ax.set_ylim(0.0, 1.05)
     axes[0].set_ylabel("share of ∫_Ω Var w dx")
-    axes[1].legend(fontsize=7, loc="best")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="outside right upper")
     fig.suptitle(f"{case}: Sobol indices of the field (space-aggregated)")
     return save_figure(fig, out)
