@@ -7,7 +7,7 @@ properties:
     type: integer
     minimum: 2
     default: 50000
-    description: Monte Carlo samples of xi per run for the PINN (the paper's 5e4)
+    description: Monte Carlo samples of xi per run for the PINN (the paper's 5e4); with M > 1 also the N of the pick-freeze Sobol estimate of the closed form (N (M + 2) evaluations, metrics <case>.sobol.*)
   mc_seeds:
     type: integer
     minimum: 1
