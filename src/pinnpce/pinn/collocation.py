@@ -139,10 +139,7 @@ def build_pools(
         node_fraction: share of points at the nodes for ``"mixed"`` (0..1).
         seed: seed of the Latin hypercubes.
     """
-    if xi_sampling not in XI_SAMPLING:
-        raise ValueError(f"pinn.xi_sampling: {xi_sampling!r} is not one of {XI_SAMPLING}")
-    if not 0.0 <= node_fraction <= 1.0:
-        raise ValueError(f"pinn.node_fraction must be in [0, 1], got {node_fraction}")
+    _check_xi_sampling(xi_sampling, node_fraction)
     parameters = uncertain_parameters(case)
     if len(parameters) > 1:
         return _build_pools_multi(case, nodes, n_interior, n_ic, n_bc, xi_sampling,
@@ -165,12 +162,29 @@ def build_pools(
     ic_targets = np.column_stack([np.broadcast_to(w0[c], xi.shape) for c in case.ic_components])
 
     u, xi = _sample(n_s * n_bc, n_space + 1, nodes, xi_sampling, node_fraction, family, rng)
-    low = np.column_stack([u[:, :n_space] * lengths, u[:, n_space] * case.T, xi])
+    low, high, face = _boundary_pairs(u, xi, lengths, case.T)
+    return CollocationPools(interior, ic, ic_targets.astype(np.float64), low, high, face)
+
+
+def _check_xi_sampling(xi_sampling: str, node_fraction: float) -> None:
+    """Raise a one-line ValueError naming ``pinn.xi_sampling`` / ``pinn.node_fraction``."""
+    if xi_sampling not in XI_SAMPLING:
+        raise ValueError(f"pinn.xi_sampling: {xi_sampling!r} is not one of {XI_SAMPLING}")
+    if not 0.0 <= node_fraction <= 1.0:
+        raise ValueError(f"pinn.node_fraction must be in [0, 1], got {node_fraction}")
+
+
+def _boundary_pairs(u: np.ndarray, xi: np.ndarray, lengths: np.ndarray, T: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Periodic boundary point pairs from unit samples ``u`` (P, n_space + 1) and ξ (P,):
+    ``(low (P, n_space + 2), high (P, n_space + 2), face (P,))``, point p on face p mod n_space."""
+    n_space = len(lengths)
+    low = np.column_stack([u[:, :n_space] * lengths, u[:, n_space] * T, xi])
     face = np.arange(len(u)) % n_space  # which coordinate sits on its boundary
     low[np.arange(len(u)), face] = 0.0
     high = low.copy()
     high[np.arange(len(u)), face] = lengths[face]
-    return CollocationPools(interior, ic, ic_targets.astype(np.float64), low, high, face)
+    return low, high, face
 
 
 def _build_pools_multi(

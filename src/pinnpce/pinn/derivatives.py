@@ -76,6 +76,36 @@ def _activation_jet(kind: str, a: torch.Tensor, order: int) -> list[torch.Tensor
     return jet[: order + 1]
 
 
+def _column_orders(requests: dict[str, tuple[int, tuple[int, ...]]]) -> dict[int, int]:
+    """Input column -> highest derivative order the parsed ``requests`` need (pure, order <= 3)."""
+    orders: dict[int, int] = {}
+    for name, (_, cols) in requests.items():
+        if len(set(cols)) > 1:
+            raise ValueError(f"derivative {name!r}: mixed derivatives need derivatives='autograd'")
+        if len(cols) > 3:
+            raise ValueError(f"derivative {name!r}: orders above 3 need derivatives='autograd'")
+        if cols:
+            orders[cols[0]] = max(orders.get(cols[0], 0), len(cols))
+    return orders
+
+
+def _activation_chain_rule(sig: list[torch.Tensor], a: torch.Tensor, orders: dict[int, int],
+                           slot: dict[tuple[int, int], int]) -> torch.Tensor:
+    """Jet of σ(a) by Faà di Bruno up to order 3: ``sig`` the σ^(i)(a_0) (each (N, width)),
+    ``a`` the pre-activation jet (S, N, width); returns (S, N, width) in the same slots."""
+    out = [sig[0]]
+    for column, order in orders.items():
+        a1 = a[slot[(column, 1)]]
+        out.append(sig[1] * a1)
+        if order >= 2:
+            a2 = a[slot[(column, 2)]]
+            out.append(sig[2] * a1 * a1 + sig[1] * a2)
+        if order >= 3:
+            a3 = a[slot[(column, 3)]]
+            out.append(sig[3] * a1 * a1 * a1 + 3.0 * sig[2] * a1 * a2 + sig[1] * a3)
+    return torch.stack(out)
+
+
 def taylor_derivatives(
     model: ParametricMLP,
     inputs: torch.Tensor,
@@ -92,14 +122,7 @@ def taylor_derivatives(
     ∂f/∂W = Σ_s (∂f/∂a_s)ᵀ h_s and ∂f/∂b = ∂f/∂a_0 for any f of the outputs
     (:mod:`pinnpce.pinn.residual_rows` builds per-point Jacobians from them)."""
     requests = {n: parse_derivative(n, components, space_names) for n in names}
-    orders: dict[int, int] = {}
-    for name, (_, cols) in requests.items():
-        if len(set(cols)) > 1:
-            raise ValueError(f"derivative {name!r}: mixed derivatives need derivatives='autograd'")
-        if len(cols) > 3:
-            raise ValueError(f"derivative {name!r}: orders above 3 need derivatives='autograd'")
-        if cols:
-            orders[cols[0]] = max(orders.get(cols[0], 0), len(cols))
+    orders = _column_orders(requests)
     h, dh = model.embed_with_derivatives(inputs, orders)
     keys = list(dh)  # (column, k), k = 1..orders[column], grouped by column
     stream = torch.stack([h, *(dh[k] for k in keys)])  # (S, N, F)
@@ -116,17 +139,7 @@ def taylor_derivatives(
             stream = model.output_jet(inputs, stream, keys)  # hard IC: w = w_0 + φ(t) N
             break
         sig = _activation_jet(model.activation, value, max_order)
-        out = [sig[0]]
-        for column, order in orders.items():
-            a1 = a[slot[(column, 1)]]
-            out.append(sig[1] * a1)
-            if order >= 2:
-                a2 = a[slot[(column, 2)]]
-                out.append(sig[2] * a1 * a1 + sig[1] * a2)
-            if order >= 3:
-                a3 = a[slot[(column, 3)]]
-                out.append(sig[3] * a1 * a1 * a1 + 3.0 * sig[2] * a1 * a2 + sig[1] * a3)
-        stream = torch.stack(out)
+        stream = _activation_chain_rule(sig, a, orders, slot)
     result: dict[str, torch.Tensor] = {}
     for name, (comp, cols) in requests.items():
         row = 0 if not cols else slot[(cols[0], len(cols))]

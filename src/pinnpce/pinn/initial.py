@@ -105,6 +105,46 @@ def _w0_on_grid(case: PDECase, n_grid: int, xi: float) -> np.ndarray:
                      for c in case.ic_components])
 
 
+def _ic_spectra(case: PDECase, n_grid: int, xi_nodes: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised FFTs of w_0 at the ξ nodes (M,): ``(M, n_ic, n_grid, ...)`` and the nodes,
+    both cut to the first node when w_0 does not depend on ν."""
+    d = len(case.lengths)
+    samples = [_w0_on_grid(case, n_grid, x) for x in xi_nodes]
+    if not all(np.all(np.isfinite(w)) for w in samples):
+        raise ICFitError(f"case {case.name!r}: the initial condition is not finite on the "
+                         "periodic grid; fix it (pinn.ic: hard needs w_0 in closed form)")
+    spectra = np.stack([np.fft.fftn(w, axes=tuple(range(1, d + 1))) / n_grid**d
+                        for w in samples])  # (M, n_ic, n_grid, ...)
+    if np.max(np.abs(spectra - spectra[:1])) <= 1e-15 * np.max(np.abs(spectra)):
+        spectra, xi_nodes = spectra[:1], xi_nodes[:1]  # w_0 does not depend on ν
+    return spectra, xi_nodes
+
+
+def _kept_modes(name: str, k: np.ndarray, amp: np.ndarray, n_grid: int
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Mask of the wavevectors ``k`` (modes, d) kept and their weights (modes,), from the
+    per-mode amplitude ``amp`` (modes,); raises ICFitError when the upper band is not empty."""
+    top = float(amp.max())
+    if top == 0.0:
+        keep = np.zeros(len(amp), dtype=bool)
+        keep[0] = True
+    else:
+        keep = amp > _KEEP * top
+        high = np.max(np.abs(k), axis=1) >= n_grid // 4
+        if np.any(amp[high] > 1e-13 * top):
+            raise ICFitError(
+                f"case {name!r}: the initial condition is not resolved by {n_grid} Fourier "
+                f"points per dimension (upper-band amplitude {amp[high].max() / top:.1e}); it "
+                "must be smooth and periodic on the box")
+    # Real fields: ĉ_{−k} = conj(ĉ_k), so keep the half-space k ≻ 0 (first nonzero entry
+    # positive) with weight 2 and k = 0 with weight 1: Re Σ over all k is unchanged.
+    first = np.array([row[np.nonzero(row)[0][0]] if np.any(row) else 0 for row in k])
+    keep &= first >= 0
+    weight = np.where(first > 0, 2.0, 1.0)
+    return keep, weight
+
+
 def fit_initial_condition(case: PDECase, n_grid: int = 0, xi_points: int = 24,
                           tol: float = 1e-10) -> ICSeries:
     """Fourier series of ``case.initial_condition``, Chebyshev-interpolated in ξ (module docstring).
@@ -125,35 +165,11 @@ def fit_initial_condition(case: PDECase, n_grid: int = 0, xi_points: int = 24,
     if xi_points < 1:
         raise ICFitError(f"pinn.ic_xi_points must be >= 1, got {xi_points}")
     xi_nodes = _chebyshev_points(xi_points, lo, hi)
-    samples = [_w0_on_grid(case, n_grid, x) for x in xi_nodes]
-    if not all(np.all(np.isfinite(w)) for w in samples):
-        raise ICFitError(f"case {case.name!r}: the initial condition is not finite on the "
-                         "periodic grid; fix it (pinn.ic: hard needs w_0 in closed form)")
-    spectra = np.stack([np.fft.fftn(w, axes=tuple(range(1, d + 1))) / n_grid**d
-                        for w in samples])  # (M, n_ic, n_grid, ...)
-    if np.max(np.abs(spectra - spectra[:1])) <= 1e-15 * np.max(np.abs(spectra)):
-        spectra, xi_nodes = spectra[:1], xi_nodes[:1]  # w_0 does not depend on ν
+    spectra, xi_nodes = _ic_spectra(case, n_grid, xi_nodes)
     freqs = np.meshgrid(*([np.fft.fftfreq(n_grid, 1.0 / n_grid)] * d), indexing="ij")
     k = np.stack([f.reshape(-1) for f in freqs], axis=1).astype(np.int64)  # (n_grid^d, d)
     flat = spectra.reshape(len(xi_nodes), len(case.ic_components), -1)  # (M, n_ic, modes)
-    amp = np.max(np.abs(flat), axis=(0, 1))
-    top = float(amp.max())
-    if top == 0.0:
-        keep = np.zeros(len(amp), dtype=bool)
-        keep[0] = True
-    else:
-        keep = amp > _KEEP * top
-        high = np.max(np.abs(k), axis=1) >= n_grid // 4
-        if np.any(amp[high] > 1e-13 * top):
-            raise ICFitError(
-                f"case {case.name!r}: the initial condition is not resolved by {n_grid} Fourier "
-                f"points per dimension (upper-band amplitude {amp[high].max() / top:.1e}); it "
-                "must be smooth and periodic on the box")
-    # Real fields: ĉ_{−k} = conj(ĉ_k), so keep the half-space k ≻ 0 (first nonzero entry
-    # positive) with weight 2 and k = 0 with weight 1: Re Σ over all k is unchanged.
-    first = np.array([row[np.nonzero(row)[0][0]] if np.any(row) else 0 for row in k])
-    keep &= first >= 0
-    weight = np.where(first > 0, 2.0, 1.0)
+    keep, weight = _kept_modes(case.name, k, np.max(np.abs(flat), axis=(0, 1)), n_grid)
     coef = flat[:, :, keep] * weight[keep]  # (M, n_ic, n_modes) complex
     m = len(xi_nodes)
     z = (2.0 * xi_nodes - (lo + hi)) / (hi - lo)

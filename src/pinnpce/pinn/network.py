@@ -253,14 +253,41 @@ class ParametricMLP(nn.Module):
         """
         cfg = self.config
         n_space = cfg.n_space
-        dtype = inputs.dtype
         blocks: list[torch.Tensor] = []
         # derivative blocks per (column, k): list aligned with ``blocks``
         deriv_blocks: dict[tuple[int, int], list[torch.Tensor]] = {
             (c, k): [] for c, kmax in orders.items() for k in range(1, kmax + 1)
         }
         n = inputs.shape[0]
-        for s in range(n_space):
+        self._append_space_features(inputs, blocks, deriv_blocks)
+        t_col, xi_col = n_space, n_space + 1
+        blocks.append(2.0 * inputs[:, t_col : t_col + 1] / cfg.T - 1.0)
+        if not cfg.pce_order:  # with pce_output ξ enters through ψ_k(ξ) only
+            blocks.append(inputs[:, xi_col : xi_col + 1] / cfg.xi_scale)
+            for j, scale in enumerate(cfg.xi_scales, start=1):  # ξ_2..ξ_M (M > 1)
+                blocks.append(inputs[:, xi_col + j : xi_col + j + 1] / scale)
+        for (c, k), out in deriv_blocks.items():
+            out.append(inputs.new_full((n, 1), 2.0 / cfg.T if (c == t_col and k == 1) else 0.0))
+            if not cfg.pce_order:
+                out.append(inputs.new_full((n, 1), 1.0 / cfg.xi_scale if (c == xi_col and k == 1)
+                                           else 0.0))
+                for j, scale in enumerate(cfg.xi_scales, start=1):
+                    out.append(inputs.new_full((n, 1), 1.0 / scale
+                                               if (c == xi_col + j and k == 1) else 0.0))
+        features = torch.cat(blocks, dim=1)
+        return features, {key: torch.cat(out, dim=1) for key, out in deriv_blocks.items()}
+
+    def _append_space_features(
+        self, inputs: torch.Tensor, blocks: list[torch.Tensor],
+        deriv_blocks: dict[tuple[int, int], list[torch.Tensor]],
+    ) -> None:
+        """Append the space features of ``inputs`` (N, n_space + 1 + M) to ``blocks`` and their
+        derivatives to ``deriv_blocks[(column, k)]`` (each block (N, F_s)): the periodic
+        Fourier embedding with ``bc: fourier``, else the coordinate scaled to [-1, 1]."""
+        cfg = self.config
+        dtype = inputs.dtype
+        n = inputs.shape[0]
+        for s in range(cfg.n_space):
             coord = inputs[:, s : s + 1]
             if cfg.bc == "fourier":
                 omega = self.wavenumbers[s].to(dtype)
@@ -279,22 +306,6 @@ class ParametricMLP(nn.Module):
                 for (c, k), out in deriv_blocks.items():
                     value = 2.0 / cfg.lengths[s] if (c == s and k == 1) else 0.0
                     out.append(inputs.new_full((n, 1), value))
-        t_col, xi_col = n_space, n_space + 1
-        blocks.append(2.0 * inputs[:, t_col : t_col + 1] / cfg.T - 1.0)
-        if not cfg.pce_order:  # with pce_output ξ enters through ψ_k(ξ) only
-            blocks.append(inputs[:, xi_col : xi_col + 1] / cfg.xi_scale)
-            for j, scale in enumerate(cfg.xi_scales, start=1):  # ξ_2..ξ_M (M > 1)
-                blocks.append(inputs[:, xi_col + j : xi_col + j + 1] / scale)
-        for (c, k), out in deriv_blocks.items():
-            out.append(inputs.new_full((n, 1), 2.0 / cfg.T if (c == t_col and k == 1) else 0.0))
-            if not cfg.pce_order:
-                out.append(inputs.new_full((n, 1), 1.0 / cfg.xi_scale if (c == xi_col and k == 1)
-                                           else 0.0))
-                for j, scale in enumerate(cfg.xi_scales, start=1):
-                    out.append(inputs.new_full((n, 1), 1.0 / scale
-                                               if (c == xi_col + j and k == 1) else 0.0))
-        features = torch.cat(blocks, dim=1)
-        return features, {key: torch.cat(out, dim=1) for key, out in deriv_blocks.items()}
 
     def set_initial_condition(self, series: Any) -> None:
         """Fill the hard-IC tables from an :class:`pinnpce.pinn.initial.ICSeries`."""
@@ -356,6 +367,15 @@ class ParametricMLP(nn.Module):
         space_orders = {c: k for c, k in orders.items() if c < t_col}
         w0, dw0 = evaluate_series(self.hard_ic.tables(), inputs, space_orders)
         phi = self.time_factor(inputs[:, t_col], orders.get(t_col, 0))
+        return self._hard_ic_rows(stream, keys, w0, dw0, phi)
+
+    def _hard_ic_rows(self, stream: torch.Tensor, keys: list[tuple[int, int]],
+                      w0: torch.Tensor, dw0: dict[tuple[int, int], torch.Tensor],
+                      phi: list[torch.Tensor]) -> torch.Tensor:
+        """The jet of w = w_0 + φ(t) N from the MLP jet ``stream`` (S, N, n_outputs) (layout of
+        :meth:`output_jet`), w_0 ``(N, n_ic)`` and its space derivatives ``dw0`` (same keys),
+        φ and its time derivatives ``phi`` (each (N,)); returns ``(S, N, n_outputs)``."""
+        t_col = self.config.n_space
         idx = list(self.config.ic_index)
         slot = {key: i + 1 for i, key in enumerate(keys)}
         rows = []

@@ -433,19 +433,7 @@ class Trainer:
         pools = build_pools(case, self.nodes, cfg.n_interior, cfg.n_ic, cfg.n_bc,
                             cfg.xi_sampling, cfg.node_fraction, seed)
         self.pool = _to_tensors(pools, self.device, self.dtype)
-        opt_cls = torch.optim.AdamW if cfg.optimizer == "adamw" else torch.optim.Adam
-        self.optimizer = opt_cls(self.model.parameters(), lr=cfg.lr,
-                                 weight_decay=cfg.weight_decay)
-        self.scheduler: Any
-        if cfg.schedule == "cosine":
-            self.scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(
-                self.optimizer, T_max=cfg.steps, eta_min=cfg.lr_min)
-        else:
-            self.scheduler = torch.optim.lr_scheduler.LambdaLR(self.optimizer, lambda _: 1.0)
-        self.gen = torch.Generator().manual_seed(seed + 1)
-        self.lm = LevenbergMarquardt(self.model, LMSettings(
-            steps=cfg.lm_steps, damping=cfg.lm_damping, average=cfg.lm_average))
-        self.lm_gen = torch.Generator().manual_seed(seed + 3)
+        self._set_up_optimisers()
         self.log: dict[str, list[float]] = {k: [] for k in (*LOG_ROW_KEYS, *LOG_VAL_KEYS)}
         self.step, self.elapsed_before, self.cpu_before = 0, 0.0, 0.0
         self.best_val, self.bad_evals = np.inf, 0
@@ -459,6 +447,24 @@ class Trainer:
         if self.checkpoint is not None and resume and self.checkpoint.exists():
             self.restore_checkpoint(self.checkpoint)
         self.resumed_from = self.step
+
+    def _set_up_optimisers(self) -> None:
+        """The first-order optimiser and its schedule, the LM optimiser and the batch
+        generators (seeded seed + 1 and seed + 3) of ``self.model`` under ``self.cfg``."""
+        cfg, seed = self.cfg, self.seed
+        opt_cls = torch.optim.AdamW if cfg.optimizer == "adamw" else torch.optim.Adam
+        self.optimizer = opt_cls(self.model.parameters(), lr=cfg.lr,
+                                 weight_decay=cfg.weight_decay)
+        self.scheduler: Any
+        if cfg.schedule == "cosine":
+            self.scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(
+                self.optimizer, T_max=cfg.steps, eta_min=cfg.lr_min)
+        else:
+            self.scheduler = torch.optim.lr_scheduler.LambdaLR(self.optimizer, lambda _: 1.0)
+        self.gen = torch.Generator().manual_seed(seed + 1)
+        self.lm = LevenbergMarquardt(self.model, LMSettings(
+            steps=cfg.lm_steps, damping=cfg.lm_damping, average=cfg.lm_average))
+        self.lm_gen = torch.Generator().manual_seed(seed + 3)
 
     # -- clocks, checkpoints, validation, log -------------------------------------------------
 

@@ -155,44 +155,71 @@ def advance_semilinear(
         v after ``n_steps`` steps, ``(*broadcast)`` the broadcast shape of v and the
         coefficients (v itself, unchanged, when ``n_steps == 0``).
     """
-    N = nonlinear
     if scheme == "etdrk4":
-        c: ETDRK4Coefficients = coeffs
-        if n_steps == 0:
-            return v
-        two_f2 = 2.0 * c.f2
-        # Work arrays of the broadcast shape, reused every step (no temporaries); N's
-        # outputs are only read (N may return a shared array, e.g. a constant source).
-        shape = np.broadcast_shapes(np.shape(v), c.E.shape)
-        dtype = np.result_type(v, c.E)
-        e2v, a, b, cc, term = (np.empty(shape, dtype) for _ in range(5))
-        states = (np.empty(shape, dtype), np.empty(shape, dtype))
-        for step in range(n_steps):
-            nv = N(v, forcing)
-            np.multiply(c.E2, v, out=e2v)
-            np.multiply(c.Q, nv, out=a)
-            a += e2v
-            na = N(a, forcing)
-            np.multiply(c.Q, na, out=b)
-            b += e2v
-            nb = N(b, forcing)
-            np.multiply(nb, 2.0, out=cc)
-            cc -= nv
-            cc *= c.Q
-            np.multiply(c.E2, a, out=term)
-            cc += term
-            nc = N(cc, forcing)
-            new = states[step % 2]
-            np.multiply(c.E, v, out=new)
-            np.multiply(c.f1, nv, out=term)
-            new += term
-            np.add(na, nb, out=term)
-            term *= two_f2
-            new += term
-            np.multiply(c.f3, nc, out=term)
-            new += term
-            v = new
+        return _etdrk4_steps(nonlinear, v, coeffs, forcing, n_steps)
+    return _ifrk4_steps(nonlinear, v, coeffs, h, forcing, n_steps)
+
+
+def _etdrk4_steps(
+    N: Callable[[np.ndarray, Any], np.ndarray],
+    v: np.ndarray,
+    c: ETDRK4Coefficients,
+    forcing: Any,
+    n_steps: int,
+) -> np.ndarray:
+    """``n_steps`` Cox & Matthews ETDRK4 steps of v' = L v + N(v) (:func:`advance_semilinear`).
+
+    v: ``(*shape)`` broadcastable with the coefficient arrays; returns ``(*broadcast)``.
+    """
+    if n_steps == 0:
         return v
+    two_f2 = 2.0 * c.f2
+    # Work arrays of the broadcast shape, reused every step (no temporaries); N's
+    # outputs are only read (N may return a shared array, e.g. a constant source).
+    shape = np.broadcast_shapes(np.shape(v), c.E.shape)
+    dtype = np.result_type(v, c.E)
+    e2v, a, b, cc, term = (np.empty(shape, dtype) for _ in range(5))
+    states = (np.empty(shape, dtype), np.empty(shape, dtype))
+    for step in range(n_steps):
+        nv = N(v, forcing)
+        np.multiply(c.E2, v, out=e2v)
+        np.multiply(c.Q, nv, out=a)
+        a += e2v
+        na = N(a, forcing)
+        np.multiply(c.Q, na, out=b)
+        b += e2v
+        nb = N(b, forcing)
+        np.multiply(nb, 2.0, out=cc)
+        cc -= nv
+        cc *= c.Q
+        np.multiply(c.E2, a, out=term)
+        cc += term
+        nc = N(cc, forcing)
+        new = states[step % 2]
+        np.multiply(c.E, v, out=new)
+        np.multiply(c.f1, nv, out=term)
+        new += term
+        np.add(na, nb, out=term)
+        term *= two_f2
+        new += term
+        np.multiply(c.f3, nc, out=term)
+        new += term
+        v = new
+    return v
+
+
+def _ifrk4_steps(
+    N: Callable[[np.ndarray, Any], np.ndarray],
+    v: np.ndarray,
+    coeffs: Any,
+    h: float,
+    forcing: Any,
+    n_steps: int,
+) -> np.ndarray:
+    """``n_steps`` integrating-factor RK4 steps with ``coeffs`` = (E, E2) = (e^{hL}, e^{hL/2}).
+
+    v: ``(*shape)`` broadcastable with E; returns ``(*broadcast)``.
+    """
     E, E2 = coeffs
     for _ in range(n_steps):
         k1 = N(v, forcing)

@@ -98,6 +98,16 @@ def standard_samples(rng: np.random.Generator, n: int, dim: int,
     raise ValueError(f"family must be one of {FAMILIES}, got {family!r}")
 
 
+def _check_mc_arguments(n_samples: int, chunk: int, family: str | Sampler) -> None:
+    """Raise a one-line ValueError for a bad sample count, chunk size or family."""
+    if int(n_samples) != n_samples or n_samples < 2:
+        raise ValueError(f"n_samples must be an integer >= 2, got {n_samples}")
+    if int(chunk) != chunk or chunk < 1:
+        raise ValueError(f"chunk must be a positive integer, got {chunk}")
+    if not callable(family) and family not in FAMILIES:
+        raise ValueError(f"family must be one of {FAMILIES} or a sampler, got {family!r}")
+
+
 def monte_carlo_moments(
     fn: Callable[[np.ndarray], np.ndarray],
     n_samples: int,
@@ -124,12 +134,7 @@ def monte_carlo_moments(
     Returns:
         :class:`MCMoments` with mean, var (ddof = 1), std of shape (*field,), n = N.
     """
-    if int(n_samples) != n_samples or n_samples < 2:
-        raise ValueError(f"n_samples must be an integer >= 2, got {n_samples}")
-    if int(chunk) != chunk or chunk < 1:
-        raise ValueError(f"chunk must be a positive integer, got {chunk}")
-    if not callable(family) and family not in FAMILIES:
-        raise ValueError(f"family must be one of {FAMILIES} or a sampler, got {family!r}")
+    _check_mc_arguments(n_samples, chunk, family)
     rng = np.random.default_rng(seed)
     totals = StreamingMoments()
     remaining = int(n_samples)

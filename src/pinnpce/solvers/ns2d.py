@@ -183,16 +183,7 @@ class SpectralNS2D:
         t_out = np.asarray(t_out, dtype=np.float64)
         if t_out.ndim != 1 or t_out.size < 1 or np.any(np.diff(t_out) <= 0):
             raise SolverInputError("t_out must be a strictly increasing (nt,) array")
-        if u0 is None or v0 is None:
-            X, Y = np.meshgrid(self.x, self.y, indexing="ij")
-            ic = self.case.initial_condition(X, Y)
-            u0, v0 = ic["u"], ic["v"]
-        u0, v0 = np.asarray(u0, dtype=np.float64), np.asarray(v0, dtype=np.float64)
-        if u0.shape[-2:] != (self.n, self.n) or v0.shape != u0.shape or u0.ndim not in (2, 3):
-            raise SolverInputError(
-                f"u0, v0 must both be (n, n) or (B, n, n) with n={self.n}, "
-                f"got {u0.shape}, {v0.shape}"
-            )
+        u0, v0 = self._initial_velocity(u0, v0)
         batch = max(nu_col.shape[0], u0.shape[0] if u0.ndim == 3 else 1)
         mean_u = np.broadcast_to(u0.mean(axis=(-2, -1)), (batch,))[:, None, None]
         mean_v = np.broadcast_to(v0.mean(axis=(-2, -1)), (batch,))[:, None, None]
@@ -206,15 +197,36 @@ class SpectralNS2D:
 
         record(0, w)
         for j in range(1, t_out.size):
-            span = t_out[j] - t_out[j - 1]
-            n_sub = max(1, int(np.ceil(span / self.dt - 1e-9)))
-            h = span / n_sub
-            coeffs = self._coefficients(nu_col, h)
-            if forcing is None:
-                w = self._advance(w, coeffs, h, None, n_sub)
-            else:
-                for i in range(n_sub):
-                    src = self._source(forcing(t_out[j - 1] + i * h), batch)
-                    w = self._advance(w, coeffs, h, src, 1)
+            w = self._advance_interval(w, nu_col, t_out[j - 1], t_out[j] - t_out[j - 1],
+                                       forcing, batch)
             record(j, w)
         return out
+
+    def _initial_velocity(self, u0: np.ndarray | None,
+                          v0: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """float64 ``(u0, v0)``, each (n, n) or (B, n, n); the case's IC when either is None."""
+        if u0 is None or v0 is None:
+            X, Y = np.meshgrid(self.x, self.y, indexing="ij")
+            ic = self.case.initial_condition(X, Y)
+            u0, v0 = ic["u"], ic["v"]
+        u0, v0 = np.asarray(u0, dtype=np.float64), np.asarray(v0, dtype=np.float64)
+        if u0.shape[-2:] != (self.n, self.n) or v0.shape != u0.shape or u0.ndim not in (2, 3):
+            raise SolverInputError(
+                f"u0, v0 must both be (n, n) or (B, n, n) with n={self.n}, "
+                f"got {u0.shape}, {v0.shape}"
+            )
+        return u0, v0
+
+    def _advance_interval(self, w: np.ndarray, nu_col: np.ndarray, t0: float, span: float,
+                          forcing: Callable[[float], Any] | None, batch: int) -> np.ndarray:
+        """Vorticity ``w`` (B, n, n//2 + 1) advanced over [t0, t0 + span] in
+        ceil(span/dt) equal steps, the forcing held constant over each step."""
+        n_sub = max(1, int(np.ceil(span / self.dt - 1e-9)))
+        h = span / n_sub
+        coeffs = self._coefficients(nu_col, h)
+        if forcing is None:
+            return self._advance(w, coeffs, h, None, n_sub)
+        for i in range(n_sub):
+            src = self._source(forcing(t0 + i * h), batch)
+            w = self._advance(w, coeffs, h, src, 1)
+        return w

@@ -164,6 +164,40 @@ def _spectral_2d(case: PDECase, nu: np.ndarray, grid: Mapping[str, np.ndarray],
     return out
 
 
+def _checked_parameter(case: PDECase, nu: Any) -> np.ndarray:
+    """``nu`` as a finite float64 (B,) array inside the case's parameter domain."""
+    nu = np.atleast_1d(np.asarray(nu, dtype=np.float64))
+    if nu.ndim != 1 or not np.all(np.isfinite(nu)):
+        raise SolverInputError(f"nu must be a finite scalar or (B,) array, got shape {nu.shape}")
+    if isinstance(case, ParameterLowerBound) and np.any(nu <= case.parameter_lower_bound):
+        raise SolverInputError(
+            f"{case.name}: the parameter {case.parameter.name} must be > "
+            f"{case.parameter_lower_bound:g}, got min = {nu.min():g} (the hermite and laguerre "
+            "families can map xi to an unbounded parameter; use legendre, jacobi, lognormal or "
+            f"a narrower pde.{case.parameter.name}_range)"
+        )
+    return nu
+
+
+def _checked_grid(case: PDECase, grid: Mapping[str, Any]) -> np.ndarray:
+    """The (nt,) times of ``grid`` after checking its space axes are the periodic output grid."""
+    missing = [k for k in ("t", *case.space_names) if k not in grid]
+    if missing:
+        raise SolverInputError(f"grid lacks {missing}; build it with pinnpce.pdes.output_grid")
+    t = np.asarray(grid["t"], dtype=np.float64)
+    if t.ndim != 1 or t.size < 1:
+        raise SolverInputError(f"grid['t'] must be a non-empty (nt,) array, got shape {t.shape}")
+    for name, length in zip(case.space_names, case.lengths, strict=True):
+        x = np.asarray(grid[name], dtype=np.float64)
+        expected = np.arange(x.size) * (length / x.size)
+        if x.ndim != 1 or not np.allclose(x, expected, rtol=0, atol=1e-12 * length):
+            raise SolverInputError(
+                f"grid[{name!r}] must be the periodic grid of {x.size} points on [0, {length}) "
+                "without endpoint (pinnpce.pdes.output_grid)"
+            )
+    return t
+
+
 def reference_solution(case: PDECase, nu: Any, grid: Mapping[str, Any],
                        settings: ReferenceSettings | Mapping[str, Any],
                        extra: Mapping[str, Any] | None = None) -> np.ndarray:
@@ -183,30 +217,8 @@ def reference_solution(case: PDECase, nu: Any, grid: Mapping[str, Any],
         (B, n_comp, nt, *space) float64, components in ``case.components`` order.
     """
     s = resolve_settings(case, settings)
-    nu = np.atleast_1d(np.asarray(nu, dtype=np.float64))
-    if nu.ndim != 1 or not np.all(np.isfinite(nu)):
-        raise SolverInputError(f"nu must be a finite scalar or (B,) array, got shape {nu.shape}")
-    if isinstance(case, ParameterLowerBound) and np.any(nu <= case.parameter_lower_bound):
-        raise SolverInputError(
-            f"{case.name}: the parameter {case.parameter.name} must be > "
-            f"{case.parameter_lower_bound:g}, got min = {nu.min():g} (the hermite and laguerre "
-            "families can map xi to an unbounded parameter; use legendre, jacobi, lognormal or "
-            f"a narrower pde.{case.parameter.name}_range)"
-        )
-    missing = [k for k in ("t", *case.space_names) if k not in grid]
-    if missing:
-        raise SolverInputError(f"grid lacks {missing}; build it with pinnpce.pdes.output_grid")
-    t = np.asarray(grid["t"], dtype=np.float64)
-    if t.ndim != 1 or t.size < 1:
-        raise SolverInputError(f"grid['t'] must be a non-empty (nt,) array, got shape {t.shape}")
-    for name, length in zip(case.space_names, case.lengths, strict=True):
-        x = np.asarray(grid[name], dtype=np.float64)
-        expected = np.arange(x.size) * (length / x.size)
-        if x.ndim != 1 or not np.allclose(x, expected, rtol=0, atol=1e-12 * length):
-            raise SolverInputError(
-                f"grid[{name!r}] must be the periodic grid of {x.size} points on [0, {length}) "
-                "without endpoint (pinnpce.pdes.output_grid)"
-            )
+    nu = _checked_parameter(case, nu)
+    t = _checked_grid(case, grid)
     if extra:
         if s.method != "closed_form":
             raise SolverInputError(

@@ -360,11 +360,7 @@ class SpectralSolver1D:
         if t_out.ndim != 1 or t_out.size < 1 or np.any(np.diff(t_out) <= 0):
             raise SolverInputError("t_out must be a strictly increasing (nt,) array")
         batch = u0.shape[0]
-        intervals = []
-        for j in range(1, t_out.size):
-            span = t_out[j] - t_out[j - 1]
-            n = max(1, int(np.ceil(span / self.dt - 1e-9)))
-            intervals.append((n, span / n, self._coefficients(nu_col, span / n)))
+        intervals = self._output_intervals(t_out, nu_col)
 
         def solve_rows(rows: slice) -> np.ndarray:
             u_rows = u0[rows]
@@ -384,3 +380,14 @@ class SpectralSolver1D:
             return out
 
         return self.chunks.run(solve_rows, batch)
+
+    def _output_intervals(self, t_out: np.ndarray, nu_col: np.ndarray
+                          ) -> list[tuple[int, float, _SplitCoefficients]]:
+        """Per output interval of ``t_out`` (nt,): (steps n = ceil(Δt_out/dt), step size,
+        the split coefficients for that step size and the (B, 1) parameters ``nu_col``)."""
+        intervals = []
+        for j in range(1, t_out.size):
+            span = t_out[j] - t_out[j - 1]
+            n = max(1, int(np.ceil(span / self.dt - 1e-9)))
+            intervals.append((n, span / n, self._coefficients(nu_col, span / n)))
+        return intervals

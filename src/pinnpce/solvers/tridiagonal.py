@@ -20,6 +20,29 @@ from scipy.linalg.lapack import dgtsv as _dgtsv
 __all__ = ["solve_cyclic_tridiagonal"]
 
 
+def _checked_systems(
+    lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: np.ndarray, overwrite: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """float64 (B, n) copies of the bands (views when ``overwrite`` allows) and the rhs.
+
+    Raises ValueError unless all four share one (B, n) shape with n >= 3.
+    """
+    def prepared(v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, dtype=np.float64)
+        return v if overwrite and v.flags.c_contiguous and v.flags.writeable else v.copy()
+
+    a, b, c = prepared(lower), prepared(diag), prepared(upper)
+    r = np.asarray(rhs, dtype=np.float64)
+    if not (a.shape == b.shape == c.shape == r.shape) or b.ndim != 2:
+        raise ValueError(
+            f"lower, diag, upper, rhs must share one (B, n) shape, got "
+            f"{a.shape}, {b.shape}, {c.shape}, {r.shape}"
+        )
+    if b.shape[1] < 3:
+        raise ValueError(f"cyclic tridiagonal solve needs n >= 3 unknowns, got {b.shape[1]}")
+    return a, b, c, r
+
+
 def solve_cyclic_tridiagonal(
     lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: np.ndarray,
     overwrite: bool = False,
@@ -41,20 +64,8 @@ def solve_cyclic_tridiagonal(
     with zero couplings between blocks; the Sherman–Morrison vector is a second
     right-hand side of the same LAPACK ``dgtsv`` call (one factorisation).
     """
-    def prepared(v: np.ndarray) -> np.ndarray:
-        v = np.asarray(v, dtype=np.float64)
-        return v if overwrite and v.flags.c_contiguous and v.flags.writeable else v.copy()
-
-    a, b, c = prepared(lower), prepared(diag), prepared(upper)
-    r = np.asarray(rhs, dtype=np.float64)
-    if not (a.shape == b.shape == c.shape == r.shape) or b.ndim != 2:
-        raise ValueError(
-            f"lower, diag, upper, rhs must share one (B, n) shape, got "
-            f"{a.shape}, {b.shape}, {c.shape}, {r.shape}"
-        )
+    a, b, c, r = _checked_systems(lower, diag, upper, rhs, overwrite)
     batch, n = b.shape
-    if n < 3:
-        raise ValueError(f"cyclic tridiagonal solve needs n >= 3 unknowns, got {n}")
     beta = a[:, 0].copy()  # row 0, column n−1
     alpha = c[:, n - 1].copy()  # row n−1, column 0
     gamma = -b[:, 0]
