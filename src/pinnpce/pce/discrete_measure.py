@@ -86,6 +86,28 @@ def effective_sample_size(weights: np.ndarray) -> float:
     return ess
 
 
+def _scaled_stieltjes(t: np.ndarray, w: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Stieltjes procedure on points ``t`` (G,) scaled to [-1, 1] with normalised weights ``w``
+    (G,): the first ``n`` monic recurrence coefficients ``a (n,)``, ``b (n,)`` in t."""
+    a = np.empty(n)
+    b = np.ones(n)
+    q_prev = np.zeros_like(t)
+    q = np.ones_like(t)
+    for k in range(n):
+        a[k] = float(np.dot(w, t * q * q))
+        if k + 1 == n:
+            break
+        r = (t - a[k]) * q - np.sqrt(b[k]) * q_prev
+        b[k + 1] = float(np.dot(w, r * r))
+        if not b[k + 1] > 0:
+            raise PCEError(
+                f"n: the grid measure supports only {k + 1} orthogonal polynomials (b_{k + 1} "
+                f"= {b[k + 1]!r}); ask for fewer recurrence coefficients"
+            )
+        q_prev, q = q, r / np.sqrt(b[k + 1])
+    return a, b
+
+
 def stieltjes_recurrence(
     nodes: np.ndarray, weights: np.ndarray, n: int
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -120,22 +142,7 @@ def stieltjes_recurrence(
     centre, half_width = 0.5 * (lo + hi), 0.5 * (hi - lo)
     scale = half_width if half_width > 0 else 1.0
     t = (x - centre) / scale
-    a = np.empty(n)
-    b = np.ones(n)
-    q_prev = np.zeros_like(t)
-    q = np.ones_like(t)
-    for k in range(n):
-        a[k] = float(np.dot(w, t * q * q))
-        if k + 1 == n:
-            break
-        r = (t - a[k]) * q - np.sqrt(b[k]) * q_prev
-        b[k + 1] = float(np.dot(w, r * r))
-        if not b[k + 1] > 0:
-            raise PCEError(
-                f"n: the grid measure supports only {k + 1} orthogonal polynomials (b_{k + 1} "
-                f"= {b[k + 1]!r}); ask for fewer recurrence coefficients"
-            )
-        q_prev, q = q, r / np.sqrt(b[k + 1])
+    a, b = _scaled_stieltjes(t, w, n)
     a = centre + scale * a
     b[1:] *= scale * scale
     return a, b

@@ -225,6 +225,59 @@ def _exactness(dims: Sequence[_Univariate], level: int) -> tuple[int, tuple[int,
     return total, per_dimension
 
 
+def _univariate_dimensions(fams: Sequence[OrthonormalFamily], names: Sequence[str],
+                           growth: str | Callable[[int], int], level: int
+                           ) -> list[_Univariate]:
+    """The M univariate rule sequences of a Smolyak rule of ``level``, after checking that
+    the largest rule exists and the points before merging fit the size budget."""
+    dims = [_Univariate(f, name, growth, None if name == "gauss" else nested_sequence(name, f))
+            for f, name in zip(fams, names, strict=True)]
+    for dim in dims:
+        dim.index(level)  # the largest univariate rule exists (else the error names level L)
+    dimension = len(fams)
+    points = _points_before_merging(dims, level)
+    what = f"the Smolyak rule of level L={level} in M={dimension} dimensions (before merging)"
+    check_points(points, "level", what)
+    check_bytes(points * dimension, "level", what)
+    return dims
+
+
+def _combination_terms(dims: Sequence[_Univariate], level: int
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """All tensor terms of the Smolyak combination formula, concatenated before merging:
+    nodes ``(P, M)`` and signed weights ``(P,)`` (factor (−1)^gap C(M − 1, gap) applied)."""
+    dimension = len(dims)
+    budget = level + dimension - 1
+    all_nodes: list[np.ndarray] = []
+    all_weights: list[np.ndarray] = []
+    for offsets in graded_indices(dimension, level - 1):
+        levels = offsets + 1
+        gap = budget - int(levels.sum())
+        if gap > dimension - 1:
+            continue
+        factor = (-1) ** gap * comb(dimension - 1, gap)
+        nodes, weights = tensor_rule([dim.rule_at(int(k)) for dim, k in zip(dims, levels,
+                                                                             strict=True)])
+        all_nodes.append(nodes)
+        all_weights.append(factor * weights)
+    return np.concatenate(all_nodes), np.concatenate(all_weights)
+
+
+def _merged_nodes(nodes: np.ndarray, weights: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Merge coincident ``nodes`` (P, M) summing their ``weights`` (P,): the unique nodes
+    ``(U, M)``, merged weights ``(U,)`` and the mask ``(U,)`` of weights that did not cancel."""
+    keys = np.round(nodes, _MERGE_DECIMALS) + 0.0  # + 0.0 turns -0.0 into 0.0
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    unique = nodes[first]  # exact coordinates; the rounded keys only decide identity
+    merged = np.bincount(inverse.ravel(), weights=weights, minlength=unique.shape[0])
+    # drop nodes whose weights cancel to round-off, not nodes with small weights
+    # (Hermite tail nodes carry 1e-18 and matter for high-degree exactness)
+    magnitude = np.bincount(inverse.ravel(), weights=np.abs(weights), minlength=unique.shape[0])
+    keep = np.abs(merged) > _CANCELLED * magnitude
+    return unique, merged, keep
+
+
 def smolyak_rule(
     families: str | Sequence[str | OrthonormalFamily],
     level: int,
@@ -262,39 +315,8 @@ def smolyak_rule(
     level = require_int(level, "level", 1, "Smolyak level")
     growth = _check_growth(growth)
     names = _check_rules(rule, len(fams))
-    dims = [_Univariate(f, name, growth, None if name == "gauss" else nested_sequence(name, f))
-            for f, name in zip(fams, names, strict=True)]
-    for dim in dims:
-        dim.index(level)  # the largest univariate rule exists (else the error names level L)
-    dimension = len(fams)
-    points = _points_before_merging(dims, level)
-    what = f"the Smolyak rule of level L={level} in M={dimension} dimensions (before merging)"
-    check_points(points, "level", what)
-    check_bytes(points * dimension, "level", what)
-    budget = level + dimension - 1
-
-    all_nodes: list[np.ndarray] = []
-    all_weights: list[np.ndarray] = []
-    for offsets in graded_indices(dimension, level - 1):
-        levels = offsets + 1
-        gap = budget - int(levels.sum())
-        if gap > dimension - 1:
-            continue
-        factor = (-1) ** gap * comb(dimension - 1, gap)
-        nodes, weights = tensor_rule([dim.rule_at(int(k)) for dim, k in zip(dims, levels,
-                                                                             strict=True)])
-        all_nodes.append(nodes)
-        all_weights.append(factor * weights)
-    nodes = np.concatenate(all_nodes)
-    weights = np.concatenate(all_weights)
-    keys = np.round(nodes, _MERGE_DECIMALS) + 0.0  # + 0.0 turns -0.0 into 0.0
-    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    unique = nodes[first]  # exact coordinates; the rounded keys only decide identity
-    merged = np.bincount(inverse.ravel(), weights=weights, minlength=unique.shape[0])
-    # drop nodes whose weights cancel to round-off, not nodes with small weights
-    # (Hermite tail nodes carry 1e-18 and matter for high-degree exactness)
-    magnitude = np.bincount(inverse.ravel(), weights=np.abs(weights), minlength=unique.shape[0])
-    keep = np.abs(merged) > _CANCELLED * magnitude
+    dims = _univariate_dimensions(fams, names, growth, level)
+    unique, merged, keep = _merged_nodes(*_combination_terms(dims, level))
     total, per_dimension = _exactness(dims, level)
     rule_name = names[0] if len(set(names)) == 1 else "/".join(names)
     return QuadratureRule(
