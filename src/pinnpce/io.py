@@ -512,40 +512,21 @@ def _metadata_digest(kind: str, version: int, attrs: Mapping[str, Any], provenan
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def write_artifact(
-    path: str | os.PathLike[str],
-    kind: str,
-    datasets: Mapping[str, np.ndarray],
-    attrs: Mapping[str, Any] | None = None,
-    provenance: Mapping[str, Any] | None = None,
-) -> Path:
-    """Write an HDF5 artifact atomically.
-
-    Args:
-        path: destination ``.h5`` file.
-        kind: artifact kind (e.g. ``"pce_fields"``), checked on read.
-        datasets: name -> array of any shape ``(*shape)`` and any dtype h5py stores;
-            non-finite values are allowed (they are data).
-        attrs: small metadata; non-scalars are stored as JSON strings.
-        provenance: ``{"config": dict, "seed": int, ...}``; the rest of
-            :func:`provenance_record` (git commit and dirty flag, the SHA-256 of
-            the config's canonical JSON, versions, creation time) is added here.
-
-    Returns:
-        The final path.
-    """
-    import h5py
-
+def _completed_provenance(provenance: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``provenance`` with every key of :func:`provenance_record` it lacks filled in."""
     prov = dict(provenance or {})
     record = provenance_record(prov["config"]) if "config" in prov else provenance_record()
     for key, value in record.items():
         prov.setdefault(key, value)
-    final = Path(path)
-    encoded = {str(key): _encode_attr(value) for key, value in (attrs or {}).items()}
-    clash = sorted(set(encoded) & set(_FORMAT_ATTRS))
-    if clash:
-        raise ValueError(f"write_artifact: attribute name(s) {clash} are reserved by the format")
-    prov_text = json.dumps(prov, default=_json_default, sort_keys=True)
+    return prov
+
+
+def _artifact_image(kind: str, encoded: Mapping[str, Any], prov_text: str,
+                    datasets: Mapping[str, np.ndarray]) -> bytes:
+    """The bytes of the HDF5 artifact: format attributes, ``encoded`` attributes, the
+    provenance JSON, the datasets (checksummed where possible) and the metadata digest."""
+    import h5py
+
     records: dict[str, list[Any]] = {}
     # Built in memory (the core driver, no backing file) and written to disk in one Python
     # write: libhdf5 never writes to disk itself, so a full disk is a clean DiskFullError
@@ -573,7 +554,39 @@ def write_artifact(
         h5.attrs["pinnpce_digest"] = _stored(_metadata_digest(
             kind, ARTIFACT_FORMAT_VERSION, decoded, prov_text, records))
         h5.flush()
-        image = h5.id.get_file_image()
+        return h5.id.get_file_image()
+
+
+def write_artifact(
+    path: str | os.PathLike[str],
+    kind: str,
+    datasets: Mapping[str, np.ndarray],
+    attrs: Mapping[str, Any] | None = None,
+    provenance: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write an HDF5 artifact atomically.
+
+    Args:
+        path: destination ``.h5`` file.
+        kind: artifact kind (e.g. ``"pce_fields"``), checked on read.
+        datasets: name -> array of any shape ``(*shape)`` and any dtype h5py stores;
+            non-finite values are allowed (they are data).
+        attrs: small metadata; non-scalars are stored as JSON strings.
+        provenance: ``{"config": dict, "seed": int, ...}``; the rest of
+            :func:`provenance_record` (git commit and dirty flag, the SHA-256 of
+            the config's canonical JSON, versions, creation time) is added here.
+
+    Returns:
+        The final path.
+    """
+    prov = _completed_provenance(provenance)
+    final = Path(path)
+    encoded = {str(key): _encode_attr(value) for key, value in (attrs or {}).items()}
+    clash = sorted(set(encoded) & set(_FORMAT_ATTRS))
+    if clash:
+        raise ValueError(f"write_artifact: attribute name(s) {clash} are reserved by the format")
+    prov_text = json.dumps(prov, default=_json_default, sort_keys=True)
+    image = _artifact_image(kind, encoded, prov_text, datasets)
     return write_bytes(final, image)
 
 
@@ -595,6 +608,71 @@ def _config_mismatches(stored: Any, expected: Mapping[str, Any], prefix: str = "
             ):
                 diffs.append(f"{name}: file has {have!r}, config has {want!r}")
     return diffs
+
+
+def _check_artifact_file(p: Path, kind: str, producer: str) -> None:
+    """Raise ArtifactError unless ``p`` exists and is a regular file."""
+    if not p.exists():
+        raise ArtifactError(f"{p}: missing artifact of kind {kind!r}; run {producer}")
+    if not p.is_file():
+        raise ArtifactError(f"{p}: expected an HDF5 file of kind {kind!r} but found a "
+                            f"directory or special file; remove it and run {producer}")
+
+
+def _verified_contents(h5: Any, p: Path, kind: str, producer: str
+                       ) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """Datasets, attributes and provenance of the open ``h5`` file at ``p`` after checking its
+    kind, its format version and (format >= 2) its metadata digest."""
+    import h5py
+
+    found = _decode_attr(h5.attrs.get("pinnpce_kind", ""))
+    if found != kind:
+        raise ArtifactError(
+            f"{p}: expected an artifact of kind {kind!r} but found "
+            f"{repr(found) + ' (another artifact)' if found else 'a foreign HDF5 file'}"
+            f"; rerun {producer}"
+        )
+    version = _decode_attr(h5.attrs.get("pinnpce_format", 1))
+    if not isinstance(version, int) or version > ARTIFACT_FORMAT_VERSION:
+        raise ArtifactError(
+            f"{p}: artifact format {version!r} is newer than this pinnpce reads "
+            f"({ARTIFACT_FORMAT_VERSION}); rerun {producer} with this version"
+        )
+    datasets = {name: h5[name][()] for name in h5 if isinstance(h5[name], h5py.Dataset)}
+    attrs = {k: _decode_attr(v) for k, v in h5.attrs.items() if k not in _FORMAT_ATTRS}
+    prov_raw = _decode_attr(h5.attrs.get("provenance", "{}"))
+    provenance = json.loads(prov_raw)
+    stored_digest = _decode_attr(h5.attrs.get("pinnpce_digest", ""))
+    if version >= 2 or stored_digest:
+        records = {name: _dataset_record(np.asarray(data))
+                   for name, data in datasets.items()}
+        digest = _metadata_digest(kind, version, attrs, prov_raw, records)
+        if stored_digest != digest:
+            raise ArtifactError(
+                f"{p}: corrupted HDF5 artifact (its metadata digest does not match its "
+                f"attributes and datasets); delete it and rerun {producer}"
+            )
+    return datasets, attrs, provenance
+
+
+def _check_datasets_and_config(p: Path, kind: str, producer: str, datasets: Mapping[str, Any],
+                               provenance: Mapping[str, Any], required: Iterable[str],
+                               expect_config: Mapping[str, Any] | None) -> None:
+    """Raise ArtifactError when a ``required`` dataset is missing or the provenance config
+    differs from ``expect_config``."""
+    missing = [name for name in required if name not in datasets]
+    if missing:
+        raise ArtifactError(
+            f"{p}: artifact of kind {kind!r} lacks datasets {missing}; "
+            f"it was written by an incompatible version: rerun {producer}"
+        )
+    if expect_config is not None:
+        diffs = _config_mismatches(provenance.get("config"), expect_config)
+        if diffs:
+            raise ArtifactError(
+                f"{p}: artifact of kind {kind!r} was written by an incompatible config "
+                f"({'; '.join(diffs)}); rerun {producer}"
+            )
 
 
 def read_artifact(
@@ -624,40 +702,10 @@ def read_artifact(
 
     p = Path(path)
     producer = PRODUCER.get(kind, "the rule that writes it")
-    if not p.exists():
-        raise ArtifactError(f"{p}: missing artifact of kind {kind!r}; run {producer}")
-    if not p.is_file():
-        raise ArtifactError(f"{p}: expected an HDF5 file of kind {kind!r} but found a "
-                            f"directory or special file; remove it and run {producer}")
+    _check_artifact_file(p, kind, producer)
     try:
         with h5py.File(p, "r") as h5:
-            found = _decode_attr(h5.attrs.get("pinnpce_kind", ""))
-            if found != kind:
-                raise ArtifactError(
-                    f"{p}: expected an artifact of kind {kind!r} but found "
-                    f"{repr(found) + ' (another artifact)' if found else 'a foreign HDF5 file'}"
-                    f"; rerun {producer}"
-                )
-            version = _decode_attr(h5.attrs.get("pinnpce_format", 1))
-            if not isinstance(version, int) or version > ARTIFACT_FORMAT_VERSION:
-                raise ArtifactError(
-                    f"{p}: artifact format {version!r} is newer than this pinnpce reads "
-                    f"({ARTIFACT_FORMAT_VERSION}); rerun {producer} with this version"
-                )
-            datasets = {name: h5[name][()] for name in h5 if isinstance(h5[name], h5py.Dataset)}
-            attrs = {k: _decode_attr(v) for k, v in h5.attrs.items() if k not in _FORMAT_ATTRS}
-            prov_raw = _decode_attr(h5.attrs.get("provenance", "{}"))
-            provenance = json.loads(prov_raw)
-            stored_digest = _decode_attr(h5.attrs.get("pinnpce_digest", ""))
-            if version >= 2 or stored_digest:
-                records = {name: _dataset_record(np.asarray(data))
-                           for name, data in datasets.items()}
-                digest = _metadata_digest(kind, version, attrs, prov_raw, records)
-                if stored_digest != digest:
-                    raise ArtifactError(
-                        f"{p}: corrupted HDF5 artifact (its metadata digest does not match its "
-                        f"attributes and datasets); delete it and rerun {producer}"
-                    )
+            datasets, attrs, provenance = _verified_contents(h5, p, kind, producer)
     except ArtifactError:
         raise
     except Exception as exc:  # h5py raises OSError, KeyError, RuntimeError, TypeError, ...
@@ -665,19 +713,7 @@ def read_artifact(
             f"{p}: unreadable, truncated or corrupted HDF5 file ({exc}); delete it and rerun "
             f"{producer}"
         ) from exc
-    missing = [name for name in required if name not in datasets]
-    if missing:
-        raise ArtifactError(
-            f"{p}: artifact of kind {kind!r} lacks datasets {missing}; "
-            f"it was written by an incompatible version: rerun {producer}"
-        )
-    if expect_config is not None:
-        diffs = _config_mismatches(provenance.get("config"), expect_config)
-        if diffs:
-            raise ArtifactError(
-                f"{p}: artifact of kind {kind!r} was written by an incompatible config "
-                f"({'; '.join(diffs)}); rerun {producer}"
-            )
+    _check_datasets_and_config(p, kind, producer, datasets, provenance, required, expect_config)
     return Artifact(path=p, kind=kind, datasets=datasets, attrs=attrs, provenance=provenance)
 
 

@@ -65,6 +65,44 @@ def _figure_sections(config: Mapping[str, Any],
     return {case: dict(sorted(chosen.items())) for case, chosen in sections.items()}
 
 
+def _figure_params(config: Mapping[str, Any], figure: str | None,
+                   figure_cases: Sequence[str] | None,
+                   figure_needs: Sequence[tuple[str, str]] | None) -> dict[str, Any]:
+    """:func:`stage_params` of one ``figures`` job."""
+    if not figure:
+        raise ConfigError(["stage 'figures' needs a figure name"])
+    if figure_needs is not None:
+        sections = _figure_sections(config, figure_needs)
+        return copy.deepcopy({"figure": figure, "cases": sorted(sections), **sections})
+    cases = list(figure_cases if figure_cases is not None else config.get("cases", []))
+    return copy.deepcopy({"figure": figure, "cases": cases,
+                          **{name: _case_section(config, name) for name in cases}})
+
+
+def _tables_params(config: Mapping[str, Any]) -> dict[str, Any]:
+    """:func:`stage_params` of the ``tables`` job: every case's whole section."""
+    cases = list(config.get("cases", []))
+    return copy.deepcopy({
+        "cases": cases, "seed": _global(config, "seed"),
+        "paper_values": _global(config, "paper_values"),
+        **{name: _case_section(config, name) for name in cases},
+    })
+
+
+def _pce_params(section: Mapping[str, Any], case: str) -> dict[str, Any]:
+    """The ``pce`` params of a stage: the pce section with the quadrature family, N_s and
+    (where set) the keys of a non-tensor rule riding along."""
+    quadrature = fill_section("quadrature", section.get("quadrature"),
+                              where=f"{case}.quadrature")
+    return {
+        **section.get("pce", {}),
+        "family": quadrature["family"],
+        "n_nodes": quadrature["n_nodes"],
+        # the rule's keys ride along only where set (a tensor rule's params unchanged)
+        **{key: quadrature[key] for key in QUADRATURE_RULE_KEYS if key in quadrature},
+    }
+
+
 def stage_params(config: Mapping[str, Any], case: str | None, stage: str, *,
                  figure: str | None = None,
                  figure_cases: Sequence[str] | None = None,
@@ -85,21 +123,9 @@ def stage_params(config: Mapping[str, Any], case: str | None, stage: str, *,
     reruns exactly the rules whose params changed.
     """
     if stage == "figures":
-        if not figure:
-            raise ConfigError(["stage 'figures' needs a figure name"])
-        if figure_needs is not None:
-            sections = _figure_sections(config, figure_needs)
-            return copy.deepcopy({"figure": figure, "cases": sorted(sections), **sections})
-        cases = list(figure_cases if figure_cases is not None else config.get("cases", []))
-        return copy.deepcopy({"figure": figure, "cases": cases,
-                              **{name: _case_section(config, name) for name in cases}})
+        return _figure_params(config, figure, figure_cases, figure_needs)
     if stage == "tables":
-        cases = list(config.get("cases", []))
-        return copy.deepcopy({
-            "cases": cases, "seed": _global(config, "seed"),
-            "paper_values": _global(config, "paper_values"),
-            **{name: _case_section(config, name) for name in cases},
-        })
+        return _tables_params(config)
     spec = stage_spec(stage)
     if case is None:
         raise ConfigError([f"stage {stage!r} needs a case"])
@@ -109,15 +135,7 @@ def stage_params(config: Mapping[str, Any], case: str | None, stage: str, *,
         if key in GLOBAL_KEYS:
             params[key] = _global(config, key)
         elif key == "pce":
-            quadrature = fill_section("quadrature", section.get("quadrature"),
-                                      where=f"{case}.quadrature")
-            params["pce"] = {
-                **section.get("pce", {}),
-                "family": quadrature["family"],
-                "n_nodes": quadrature["n_nodes"],
-                # the rule's keys ride along only where set (a tensor rule's params unchanged)
-                **{key: quadrature[key] for key in QUADRATURE_RULE_KEYS if key in quadrature},
-            }
+            params["pce"] = _pce_params(section, case)
         else:
             params[key] = _read_section(stage, key, section.get(key, {}))
     return copy.deepcopy(params)

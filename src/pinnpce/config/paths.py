@@ -78,6 +78,41 @@ def conditional_inputs(config: Mapping[str, Any], case: str | None, stage: str,
             for extra in spec.conditional if extra.applies(params)}
 
 
+def _tables_paths(spec: StageSpec, root: Path, cases: Sequence[str],
+                  paper_values: str | Path | None, roots: Roots | None,
+                  case_stages: Mapping[str, Sequence[str]] | None) -> dict[str, Any]:
+    """:func:`artifact_paths` of the ``tables`` job: every case's metrics and benchmarks."""
+    inputs: dict[str, Path] = {}
+    for name in cases:
+        for src in _stages_of(case_stages, name):
+            src_root = _root_of(roots, root, name, src)
+            inputs[f"{name}_{src}_metrics"] = stage_files(name, src, src_root)["metrics"]
+            inputs[f"{name}_{src}_benchmark"] = (
+                src_root / "benchmarks" / STAGE_SPECS[src].rule / f"{name}.tsv")
+    if paper_values is not None:
+        inputs["paper_values"] = Path(paper_values)
+    return {"inputs": inputs,
+            "outputs": {key: root / spec.folder / file for key, file in spec.outputs.items()},
+            **_job_log_paths(spec, root, "all")}
+
+
+def _figures_paths(spec: StageSpec, root: Path, figure: str | None,
+                   figure_inputs: Sequence[tuple[str, str]], roots: Roots | None
+                   ) -> dict[str, Any]:
+    """:func:`artifact_paths` of one ``figures`` job: the artifacts the figure draws."""
+    if not figure:
+        raise ConfigError(["stage 'figures' needs a figure name"])
+    inputs = {}
+    for name, src in figure_inputs:
+        for out, path in stage_files(name, src, _root_of(roots, root, name, src)).items():
+            if out != "metrics":
+                inputs[f"{name}_{src}_{out}"] = path
+    return {"inputs": inputs,
+            "outputs": {key: root / spec.folder / file.format(figure=figure)
+                        for key, file in spec.outputs.items()},
+            **_job_log_paths(spec, root, figure)}
+
+
 def artifact_paths(
     case: str | None,
     stage: str,
@@ -123,30 +158,9 @@ def artifact_paths(
         return {"inputs": inputs, "outputs": stage_files(case, stage, root),
                 **_job_log_paths(spec, root, case)}
     if stage == "tables":
-        inputs: dict[str, Path] = {}
-        for name in cases:
-            for src in _stages_of(case_stages, name):
-                src_root = _root_of(roots, root, name, src)
-                inputs[f"{name}_{src}_metrics"] = stage_files(name, src, src_root)["metrics"]
-                inputs[f"{name}_{src}_benchmark"] = (
-                    src_root / "benchmarks" / STAGE_SPECS[src].rule / f"{name}.tsv")
-        if paper_values is not None:
-            inputs["paper_values"] = Path(paper_values)
-        return {"inputs": inputs,
-                "outputs": {key: root / spec.folder / file for key, file in spec.outputs.items()},
-                **_job_log_paths(spec, root, "all")}
+        return _tables_paths(spec, root, cases, paper_values, roots, case_stages)
     if stage == "figures":
-        if not figure:
-            raise ConfigError(["stage 'figures' needs a figure name"])
-        inputs = {}
-        for name, src in figure_inputs:
-            for out, path in stage_files(name, src, _root_of(roots, root, name, src)).items():
-                if out != "metrics":
-                    inputs[f"{name}_{src}_{out}"] = path
-        return {"inputs": inputs,
-                "outputs": {key: root / spec.folder / file.format(figure=figure)
-                            for key, file in spec.outputs.items()},
-                **_job_log_paths(spec, root, figure)}
+        return _figures_paths(spec, root, figure, figure_inputs, roots)
     raise ConfigError([f"stage {stage!r}: a whole-run stage without a path layout in "
                        "pinnpce.config.paths.artifact_paths"])
 
@@ -158,6 +172,57 @@ def _unknown(kind: str, names: Iterable[str], allowed: Sequence[str], stage: str
         problems.append(f"unknown {kind} {name!r}"
                         + (f" (did you mean {close[0]!r}?)" if close else "")
                         + f"; {stage} takes {', '.join(allowed) or 'none'}")
+    return problems
+
+
+def _per_case_input_problems(spec: StageSpec, stage: str, inputs: Mapping[str, Any],
+                             params: Mapping[str, Any] | None) -> list[str]:
+    """Unknown and missing ``--input`` names of a per-case stage (:func:`check_stage_paths`)."""
+    given_in = list(inputs)
+    allowed = list(spec.input_names)
+    problems = _unknown("--input", [n for n in given_in if n not in allowed], allowed, stage)
+    required = dict(spec.inputs)
+    if params is not None:
+        required |= {c.name: c.source for c in spec.conditional if c.applies(params)}
+    for name, up in required.items():
+        if name not in inputs:
+            file = STAGE_SPECS[up.stage]
+            problems.append(
+                f"missing --input {name} (results/<case>/{file.folder}/"
+                f"{file.output_files[up.output]}, from stage {up.stage})")
+    return problems
+
+
+def _figures_input_problems(inputs: Mapping[str, Any],
+                            figure_inputs: Sequence[tuple[str, str]] | None) -> list[str]:
+    """Unknown and missing ``--input`` names of a ``figures`` job (:func:`check_stage_paths`)."""
+    given_in = list(inputs)
+    if figure_inputs is not None:
+        expected = list(artifact_paths(None, "figures", figure="f",
+                                       figure_inputs=figure_inputs)["inputs"])
+        problems = _unknown("--input", [n for n in given_in if n not in expected],
+                            expected, "figures")
+        return problems + [f"missing --input {n} (the figure draws it)"
+                           for n in expected if n not in inputs]
+    endings = [f"_{s}_{o}" for s in CASE_STAGES for o in STAGE_SPECS[s].outputs]
+    return [f"unknown --input {n!r}; figures take <case>_<stage>_<output> "
+            f"(<stage>_<output> one of {', '.join(e[1:] for e in endings)})"
+            for n in given_in if not any(n.endswith(e) for e in endings)]
+
+
+def _tables_input_problems(inputs: Mapping[str, Any], cases: Sequence[str] | None,
+                           case_stages: Mapping[str, Sequence[str]] | None) -> list[str]:
+    """Unknown and missing ``--input`` names of the ``tables`` job (:func:`check_stage_paths`)."""
+    endings = [f"_{s}_{kind}" for s in CASE_STAGES for kind in ("metrics", "benchmark")]
+    problems = [f"unknown --input {n!r}; tables take paper_values and "
+                f"<case>_<stage>_metrics / <case>_<stage>_benchmark"
+                for n in inputs
+                if n != "paper_values" and not any(n.endswith(e) for e in endings)]
+    for name in cases or ():
+        problems += [f"missing --input {name}_{s}_metrics (results/{name}/"
+                     f"{STAGE_SPECS[s].folder}/metrics.json)"
+                     for s in _stages_of(case_stages, name)
+                     if f"{name}_{s}_metrics" not in inputs]
     return problems
 
 
@@ -184,45 +249,13 @@ def check_stage_paths(stage: str, inputs: Mapping[str, Any], outputs: Mapping[st
     """
     spec = stage_spec(stage)
     problems: list[str] = []
-    given_in, given_out = list(inputs), list(outputs)
+    given_out = list(outputs)
     if spec.per_case:
-        allowed = list(spec.input_names)
-        problems += _unknown("--input", [n for n in given_in if n not in allowed], allowed,
-                             stage)
-        required = dict(spec.inputs)
-        if params is not None:
-            required |= {c.name: c.source for c in spec.conditional if c.applies(params)}
-        for name, up in required.items():
-            if name not in inputs:
-                file = STAGE_SPECS[up.stage]
-                problems.append(
-                    f"missing --input {name} (results/<case>/{file.folder}/"
-                    f"{file.output_files[up.output]}, from stage {up.stage})")
+        problems += _per_case_input_problems(spec, stage, inputs, params)
     elif stage == "figures":
-        if figure_inputs is not None:
-            expected = list(artifact_paths(None, "figures", figure="f",
-                                           figure_inputs=figure_inputs)["inputs"])
-            problems += _unknown("--input", [n for n in given_in if n not in expected],
-                                 expected, stage)
-            problems += [f"missing --input {n} (the figure draws it)"
-                         for n in expected if n not in inputs]
-        else:
-            endings = [f"_{s}_{o}" for s in CASE_STAGES
-                       for o in STAGE_SPECS[s].outputs]
-            problems += [f"unknown --input {n!r}; figures take <case>_<stage>_<output> "
-                         f"(<stage>_<output> one of {', '.join(e[1:] for e in endings)})"
-                         for n in given_in if not any(n.endswith(e) for e in endings)]
+        problems += _figures_input_problems(inputs, figure_inputs)
     else:  # tables
-        endings = [f"_{s}_{kind}" for s in CASE_STAGES for kind in ("metrics", "benchmark")]
-        problems += [f"unknown --input {n!r}; tables take paper_values and "
-                     f"<case>_<stage>_metrics / <case>_<stage>_benchmark"
-                     for n in given_in
-                     if n != "paper_values" and not any(n.endswith(e) for e in endings)]
-        for name in cases or ():
-            problems += [f"missing --input {name}_{s}_metrics (results/{name}/"
-                         f"{STAGE_SPECS[s].folder}/metrics.json)"
-                         for s in _stages_of(case_stages, name)
-                         if f"{name}_{s}_metrics" not in inputs]
+        problems += _tables_input_problems(inputs, cases, case_stages)
     expected_out = list(spec.output_files)
     problems += _unknown("--output", [n for n in given_out if n not in expected_out],
                          expected_out, stage)

@@ -213,6 +213,46 @@ def case_families(known_cases: Any) -> dict[str, str]:
     return families
 
 
+def _range_problems(case: str, where: str, key: str, value: Any,
+                    lower_bounds: Mapping[str, float]) -> list[tuple[str, str]]:
+    """A ``*_range`` / ``*bounds`` pair [low, high] out of order, or below the case's bound."""
+    problems: list[tuple[str, str]] = []
+    pair = isinstance(value, list) and len(value) == 2 and all(map(_is_number, value))
+    if pair and (key.endswith("_range") or key.endswith("bounds")):
+        low, high = value
+        strict = key.endswith("_range")
+        if (low >= high) if strict else (low > high):
+            relation = "below" if strict else "at most"
+            problems.append((where, (
+                f"{where}: lower end {low} must be {relation} the upper end {high} "
+                "(write [low, high])")))
+        elif key in lower_bounds and low <= lower_bounds[key]:
+            bound = lower_bounds[key]
+            relation = "positive" if bound == 0 else f"above {bound:g}"
+            problems.append((where, (
+                f"{where}: must be {relation}, got [{low}, {high}] (the {case} case "
+                f"declares parameter_lower_bound = {bound:g})")))
+    return problems
+
+
+def _bound_pair_problems(section: Mapping[str, Any], parent: tuple[str, ...], key: str,
+                         value: Any, where: str) -> list[tuple[str, str]]:
+    """A lower-bound key (:data:`_BOUND_SUFFIXES`) above its upper-bound partner key."""
+    problems: list[tuple[str, str]] = []
+    for low_suffix, high_suffix in _BOUND_SUFFIXES:
+        if key.endswith(low_suffix) or key == low_suffix.lstrip("_"):
+            partner = key[: -len(low_suffix)] + high_suffix if key.endswith(
+                low_suffix) else high_suffix.lstrip("_")
+            parent_section = _get(section, parent[1:])
+            high = parent_section.get(partner) if isinstance(parent_section, dict) else None
+            if _is_number(value) and _is_number(high) and value > high:
+                high_where = ".".join((*parent, partner))
+                problems.append((where, (
+                    f"{where} = {value} is above {high_where} = {high}: "
+                    "the lower bound must not exceed the upper bound")))
+    return problems
+
+
 def value_problems(case: str, section: Mapping[str, Any],
                    lower_bounds: Mapping[str, float] | None = None) -> list[tuple[str, str]]:
     """Ranges, bounds, horizons and risk levels anywhere inside one case section.
@@ -228,21 +268,7 @@ def value_problems(case: str, section: Mapping[str, Any],
         if any(isinstance(v, float) and not math.isfinite(v) for v in items):
             problems.append((where, f"{where}: must be a finite number, got {value!r}"))
             continue
-        pair = isinstance(value, list) and len(value) == 2 and all(map(_is_number, value))
-        if pair and (key.endswith("_range") or key.endswith("bounds")):
-            low, high = value
-            strict = key.endswith("_range")
-            if (low >= high) if strict else (low > high):
-                relation = "below" if strict else "at most"
-                problems.append((where, (
-                    f"{where}: lower end {low} must be {relation} the upper end {high} "
-                    "(write [low, high])")))
-            elif key in lower_bounds and low <= lower_bounds[key]:
-                bound = lower_bounds[key]
-                relation = "positive" if bound == 0 else f"above {bound:g}"
-                problems.append((where, (
-                    f"{where}: must be {relation}, got [{low}, {high}] (the {case} case "
-                    f"declares parameter_lower_bound = {bound:g})")))
+        problems += _range_problems(case, where, key, value, lower_bounds)
         if key == "horizon" or key.endswith("_horizon"):
             if _is_number(value) and value < 1:
                 problems.append((where, (
@@ -254,17 +280,7 @@ def value_problems(case: str, section: Mapping[str, Any],
                 problems.append((where, (
                     f"{where}: risk level delta must lie in the open interval (0, 1), "
                     f"got {bad[0] if not isinstance(value, list) else value}")))
-        for low_suffix, high_suffix in _BOUND_SUFFIXES:
-            if key.endswith(low_suffix) or key == low_suffix.lstrip("_"):
-                partner = key[: -len(low_suffix)] + high_suffix if key.endswith(
-                    low_suffix) else high_suffix.lstrip("_")
-                parent_section = _get(section, parent[1:])
-                high = parent_section.get(partner) if isinstance(parent_section, dict) else None
-                if _is_number(value) and _is_number(high) and value > high:
-                    high_where = ".".join((*parent, partner))
-                    problems.append((where, (
-                        f"{where} = {value} is above {high_where} = {high}: "
-                        "the lower bound must not exceed the upper bound")))
+        problems += _bound_pair_problems(section, parent, key, value, where)
     return problems
 
 
@@ -297,6 +313,58 @@ def _case_lengths(case_class: Any, section: Mapping[str, Any]) -> tuple[float, .
         return None
 
 
+def _sensor_position_problems(case: str, lengths: tuple[float, ...] | None,
+                              smpc: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """Point sensors on a domain that is not 1D; sensor/chance positions outside [0, L]."""
+    problems: list[tuple[str, str]] = []
+    measurement = smpc.get("measurement") if isinstance(smpc.get("measurement"), dict) else {}
+    chance = smpc.get("chance") if isinstance(smpc.get("chance"), dict) else {}
+    if measurement.get("sensors") == "points" and lengths is not None and len(lengths) != 1:
+        where = f"{case}.smpc.measurement.sensors"
+        problems.append((where, f"{where}: point sensors need a 1D field state; the {case} "
+                                "state is measured as a whole (sensors: full)"))
+    for where, values in ((f"{case}.smpc.measurement.positions", measurement.get("positions")),
+                          (f"{case}.smpc.chance.sensors", chance.get("sensors"))):
+        if not isinstance(values, list) or lengths is None or len(lengths) != 1:
+            continue
+        outside = [v for v in values if _is_number(v) and not 0.0 <= v <= lengths[0]]
+        if outside:
+            problems.append((where, (
+                f"{where}: position(s) {outside} lie outside the domain [0, {lengths[0]:g}] "
+                f"of {case}; give x inside it")))
+    return problems
+
+
+def _actuator_sweep_problems(case: str, case_class: Any,
+                             smpc: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """An actuator sweep on a case without actuator shapes, a uniform item with count != 1,
+    or repeated counts."""
+    problems: list[tuple[str, str]] = []
+    actuators = smpc.get("actuators") if isinstance(smpc.get("actuators"), dict) else {}
+    sweep = actuators.get("sweep")
+    if not isinstance(sweep, list) or not sweep:
+        return problems
+    where = f"{case}.smpc.actuators.sweep"
+    if not callable(getattr(case_class, "actuator_shapes", None)):
+        problems.append((where, f"{where}: case {case} has no actuator shapes (its state is "
+                                "not a field over x): remove the sweep"))
+        return problems
+    counts = []
+    for i, item in enumerate(sweep):
+        if not isinstance(item, dict):
+            continue
+        count = item.get("count")  # filled by the schema (smpc.actuators.sweep items)
+        if item.get("kind") == "uniform" and count not in (None, 1):
+            problems.append((f"{where}[{i}]", (
+                f"{where}[{i}]: the uniform input is one actuator; drop count or set 1")))
+        counts.append(1 if item.get("kind") == "uniform" else count)
+    if len(set(map(str, counts))) != len(counts):
+        problems.append((where, (
+            f"{where}: actuator counts must be distinct (metrics <case>.actuators.m<count>),"
+            f" got {counts}")))
+    return problems
+
+
 def smpc_problems(config: Mapping[str, Any], known_cases: Any) -> list[tuple[str, str]]:
     """``<case>.smpc`` checks that need the case: sensor positions inside the domain [0, L]
     (``measurement.positions``, ``chance.sensors``), point sensors only on a 1D domain,
@@ -310,46 +378,11 @@ def smpc_problems(config: Mapping[str, Any], known_cases: Any) -> list[tuple[str
         if not isinstance(smpc, dict):
             continue
         lengths = _case_lengths(case_class, section)
-        measurement = smpc.get("measurement") if isinstance(smpc.get("measurement"), dict) else {}
-        chance = smpc.get("chance") if isinstance(smpc.get("chance"), dict) else {}
-        if measurement.get("sensors") == "points" and lengths is not None and len(lengths) != 1:
-            where = f"{case}.smpc.measurement.sensors"
-            problems.append((where, f"{where}: point sensors need a 1D field state; the {case} "
-                                    "state is measured as a whole (sensors: full)"))
-        for where, values in ((f"{case}.smpc.measurement.positions", measurement.get("positions")),
-                              (f"{case}.smpc.chance.sensors", chance.get("sensors"))):
-            if not isinstance(values, list) or lengths is None or len(lengths) != 1:
-                continue
-            outside = [v for v in values if _is_number(v) and not 0.0 <= v <= lengths[0]]
-            if outside:
-                problems.append((where, (
-                    f"{where}: position(s) {outside} lie outside the domain [0, {lengths[0]:g}] "
-                    f"of {case}; give x inside it")))
+        problems += _sensor_position_problems(case, lengths, smpc)
         problems += _loop_actuator_problems(case, case_class, smpc)
         problems += _field_state_problems(case, case_class, smpc)
         problems += _baseline_variant_problems(case, case_class, section.get("baseline"))
-        actuators = smpc.get("actuators") if isinstance(smpc.get("actuators"), dict) else {}
-        sweep = actuators.get("sweep")
-        if not isinstance(sweep, list) or not sweep:
-            continue
-        where = f"{case}.smpc.actuators.sweep"
-        if not callable(getattr(case_class, "actuator_shapes", None)):
-            problems.append((where, f"{where}: case {case} has no actuator shapes (its state is "
-                                    "not a field over x): remove the sweep"))
-            continue
-        counts = []
-        for i, item in enumerate(sweep):
-            if not isinstance(item, dict):
-                continue
-            count = item.get("count")  # filled by the schema (smpc.actuators.sweep items)
-            if item.get("kind") == "uniform" and count not in (None, 1):
-                problems.append((f"{where}[{i}]", (
-                    f"{where}[{i}]: the uniform input is one actuator; drop count or set 1")))
-            counts.append(1 if item.get("kind") == "uniform" else count)
-        if len(set(map(str, counts))) != len(counts):
-            problems.append((where, (
-                f"{where}: actuator counts must be distinct (metrics <case>.actuators.m<count>),"
-                f" got {counts}")))
+        problems += _actuator_sweep_problems(case, case_class, smpc)
     return problems
 
 

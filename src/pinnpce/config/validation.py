@@ -28,6 +28,28 @@ from pinnpce.config.yaml_files import default_schema_path
 __all__ = ["validate_config"]
 
 
+def _schema_problems(validator: Any, filled: dict[str, Any],
+                     unknown_top: set[str]) -> list[tuple[str, str]]:
+    """(path, message) of every schema error of ``filled`` (the validator fills defaults
+    into it), skipping those under the unknown top-level keys ``unknown_top``."""
+    schema_problems = []
+    try:
+        errors = sorted(validator.iter_errors(filled), key=lambda e: [str(p) for p in e.path])
+    except Exception as err:  # a broken or missing section schema, wrapped by `referencing`
+        cause: BaseException | None = err
+        while cause is not None and not isinstance(cause, ConfigError):
+            cause = cause.__cause__ or cause.__context__
+        if isinstance(cause, ConfigError):
+            raise ConfigError(cause.problems) from None
+        raise ConfigError([f"schema {validator.schema.get('$id')}: {err}"]) from None
+    for error in errors:
+        path = list(error.absolute_path)
+        if path and str(path[0]) in unknown_top:
+            continue
+        schema_problems.append(schema_problem(error))
+    return schema_problems
+
+
 def validate_config(
     config: Mapping[str, Any],
     *,
@@ -61,21 +83,7 @@ def validate_config(
                                   else known)
                 + pde_key_problems(filled, case_keys) + run_name_problems(filled))
     unknown_top = {path for path, _ in semantic if path in filled and path not in GLOBAL_KEYS}
-    schema_problems = []
-    try:
-        errors = sorted(validator.iter_errors(filled), key=lambda e: [str(p) for p in e.path])
-    except Exception as err:  # a broken or missing section schema, wrapped by `referencing`
-        cause: BaseException | None = err
-        while cause is not None and not isinstance(cause, ConfigError):
-            cause = cause.__cause__ or cause.__context__
-        if isinstance(cause, ConfigError):
-            raise ConfigError(cause.problems) from None
-        raise ConfigError([f"schema {validator.schema.get('$id')}: {err}"]) from None
-    for error in errors:
-        path = list(error.absolute_path)
-        if path and str(path[0]) in unknown_top:
-            continue
-        schema_problems.append(schema_problem(error))
+    schema_problems = _schema_problems(validator, filled, unknown_top)
     # after the schema filled the defaults:
     semantic += chance_problems(filled) + family_problems(
         filled, config, case_families(known_cases)) + smpc_problems(filled, known_cases)
