@@ -90,23 +90,9 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser (sub-commands ``run``, ``validate-config`` and one per stage)."""
-    parser = argparse.ArgumentParser(
-        prog="pinnpce",
-        description="PINN + polynomial chaos + stochastic MPC: run one pipeline stage.",
-    )
-    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
-    run = commands.add_parser("run", help="run a stage with explicit params and paths "
-                                          "(what the Snakemake rules call)")
-    run.add_argument("stage", choices=STAGES)
-    run.add_argument("--case", default=None, help="case name (per-case stages)")
-    run.add_argument("--params", required=True, help="the stage params as a JSON object")
-    run.add_argument("--input", action="append", metavar="NAME=PATH", default=[])
-    run.add_argument("--output", action="append", metavar="NAME=PATH", default=[])
-    _add_common(run)
-
+def _add_tool_commands(commands: Any) -> None:
+    """The sub-commands besides the stages: validate-config, config-docs, docs, provenance,
+    ablations (``commands`` the parser's sub-parser action)."""
     check = commands.add_parser("validate-config", help="validate config file(s), merged "
                                                         "left to right over config/config.yaml")
     check.add_argument("files", nargs="+", type=Path)
@@ -143,6 +129,9 @@ def build_parser() -> argparse.ArgumentParser:
     ablations.add_argument("--md", type=Path, required=True, help="Markdown table to write")
     ablations.add_argument("--csv", type=Path, required=True, help="CSV table to write")
 
+
+def _add_standalone_stage_commands(commands: Any) -> None:
+    """One sub-command per stage that reads its params and paths from the config."""
     for stage in STAGES:
         standalone = commands.add_parser(
             stage, help=f"run the {stage} stage with params and paths from the config")
@@ -158,6 +147,27 @@ def build_parser() -> argparse.ArgumentParser:
             standalone.add_argument("--figure", action="append", default=None,
                                     help="figure name (repeatable; default: all)")
         _add_common(standalone)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (sub-commands ``run``, ``validate-config`` and one per stage)."""
+    parser = argparse.ArgumentParser(
+        prog="pinnpce",
+        description="PINN + polynomial chaos + stochastic MPC: run one pipeline stage.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = commands.add_parser("run", help="run a stage with explicit params and paths "
+                                          "(what the Snakemake rules call)")
+    run.add_argument("stage", choices=STAGES)
+    run.add_argument("--case", default=None, help="case name (per-case stages)")
+    run.add_argument("--params", required=True, help="the stage params as a JSON object")
+    run.add_argument("--input", action="append", metavar="NAME=PATH", default=[])
+    run.add_argument("--output", action="append", metavar="NAME=PATH", default=[])
+    _add_common(run)
+
+    _add_tool_commands(commands)
+    _add_standalone_stage_commands(commands)
     return parser
 
 
@@ -317,6 +327,35 @@ def _with_base_config(files: Sequence[Path]) -> list[Path]:
     return files
 
 
+def _figure_jobs(args: argparse.Namespace, config: dict[str, Any], layout: Any,
+                 runs: dict[str, Any]) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+    """The (params, paths) of every figure job: ``--figure`` names, or each figure whose
+    stages the config runs (single-parameter figures only for single-parameter cases)."""
+    from pinnpce.stages import load_stage
+
+    figure_stage = load_stage("figures")
+    figures = figure_stage.FIGURES
+    multi = multi_xi_cases(config, _known_cases())
+    names = args.figure or [
+        name for name, needs in figures.items()
+        if all(case not in runs or src in runs[case] for case, src in needs)
+        and not (figure_stage.FIGURE_SPECS[name].single_xi
+                 and any(case in multi for case, _ in needs))]
+    unknown = [name for name in names if name not in figures]
+    if unknown:
+        raise ConfigError([f"--figure {unknown[0]!r} is not a figure; known: "
+                           f"{', '.join(figures)}"])
+    jobs = []
+    for name in names:
+        needs = [(case, src) for case, src in figures[name] if case in config["cases"]]
+        jobs.append((
+            stage_params(config, None, "figures", figure=name, figure_needs=needs),
+            artifact_paths(None, "figures", layout.figure_root(config, name, needs),
+                           figure=name, figure_inputs=needs, roots=layout.roots),
+        ))
+    return jobs
+
+
 def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dict[str, Any]]]:
     """[(params, artifact_paths), ...] of a standalone stage command, from the config."""
     files = _with_base_config(args.config)
@@ -333,29 +372,7 @@ def _standalone_jobs(args: argparse.Namespace) -> list[tuple[dict[str, Any], dic
                                         roots=layout.roots,
                                         case_stages=applicable_stages(config, _known_cases())))]
     if stage == "figures":
-        from pinnpce.stages import load_stage
-
-        figure_stage = load_stage("figures")
-        figures = figure_stage.FIGURES
-        multi = multi_xi_cases(config, _known_cases())
-        names = args.figure or [
-            name for name, needs in figures.items()
-            if all(case not in runs or src in runs[case] for case, src in needs)
-            and not (figure_stage.FIGURE_SPECS[name].single_xi
-                     and any(case in multi for case, _ in needs))]
-        unknown = [name for name in names if name not in figures]
-        if unknown:
-            raise ConfigError([f"--figure {unknown[0]!r} is not a figure; known: "
-                               f"{', '.join(figures)}"])
-        jobs = []
-        for name in names:
-            needs = [(case, src) for case, src in figures[name] if case in config["cases"]]
-            jobs.append((
-                stage_params(config, None, "figures", figure=name, figure_needs=needs),
-                artifact_paths(None, "figures", layout.figure_root(config, name, needs),
-                               figure=name, figure_inputs=needs, roots=layout.roots),
-            ))
-        return jobs
+        return _figure_jobs(args, config, layout, runs)
     if args.case is None:
         raise UsageError(f"pinnpce {stage} needs --case (one of {', '.join(config['cases'])})")
     if args.case in runs and stage not in runs[args.case]:

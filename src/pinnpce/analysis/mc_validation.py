@@ -80,6 +80,48 @@ class MonteCarloRuns:
     seconds: float
 
 
+def _run_key(checkpoint_key: str, n_samples: int, chunk: int, family: str, dim: int) -> str:
+    """The checkpoint key of :func:`run_monte_carlo`: the caller's key with the settings a
+    run depends on (``|dim=M`` only for M != 1, so M = 1 keys are those of before)."""
+    key = f"{checkpoint_key}|n={int(n_samples)}|chunk={int(chunk)}|family={family}"
+    if dim != 1:
+        key += f"|dim={int(dim)}"
+    return key
+
+
+def _finished_runs(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int], chunk: int,
+                   sampler: Callable[..., np.ndarray], dim: int, progress: bool, label: str,
+                   checkpoint: Path | None, key: str) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """seed -> (mean, std) ``(*field,)`` of every run of :func:`run_monte_carlo`: those in a
+    checkpoint of the same ``key`` reused, the others run (and checkpointed) in seed order."""
+    import logging
+    import time
+
+    from pinnpce.progress import Progress
+    from pinnpce.solvers import monte_carlo_moments
+
+    logger = logging.getLogger("pinnpce")
+    done = _load_checkpoint(checkpoint, key)
+    if done:
+        logger.info("%s: resuming, %d run(s) from %s", label, len(done), checkpoint)
+    bar = Progress(len(seeds) * n_samples, label, "sample", terminal=bool(progress),
+                   initial=sum(int(s) in done for s in seeds) * n_samples)
+    for i, seed in enumerate(seeds):  # a handful of independent runs, each chunk-vectorised
+        if int(seed) in done:
+            continue
+        run_start = time.perf_counter()
+        moments = monte_carlo_moments(field_fn, n_samples=n_samples, seed=int(seed),
+                                      chunk=chunk, family=sampler, dim=dim, progress=bar)
+        done[int(seed)] = (np.asarray(moments.mean, dtype=np.float64),
+                           np.asarray(moments.std, dtype=np.float64))
+        logger.info("%s: run %d/%d (seed %d, %d samples) in %.1f s", label, i + 1, len(seeds),
+                    int(seed), n_samples, time.perf_counter() - run_start)
+        if checkpoint is not None:
+            _save_checkpoint(checkpoint, key, done)
+    bar.close()
+    return done
+
+
 def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int], chunk: int,
                     family: str = "legendre", progress: bool = False,
                     label: str = "Monte Carlo", checkpoint: Path | None = None,
@@ -105,45 +147,20 @@ def run_monte_carlo(field_fn: FieldFunction, n_samples: int, seeds: Sequence[int
     (several uncertain parameters, :func:`pinnpce.analysis.multi_validation.xi_sampler`);
     ``family`` then only labels the checkpoint key.
     """
-    import logging
     import time
-
-    from pinnpce.progress import Progress
-    from pinnpce.solvers import monte_carlo_moments
 
     if n_samples < 2:
         raise AnalysisError(f"validate.mc_samples: need >= 2 samples, got {n_samples}")
     if len(seeds) < 1:
         raise AnalysisError("validate.mc_seeds: need >= 1 seed")
     start = time.perf_counter()
-    key = f"{checkpoint_key}|n={int(n_samples)}|chunk={int(chunk)}|family={family}"
-    if sampler is None:
-        sampler = _family_sampler(family)
-    if dim != 1:
-        key += f"|dim={int(dim)}"
-    logger = logging.getLogger("pinnpce")
-    done = _load_checkpoint(checkpoint, key)
-    if done:
-        logger.info("%s: resuming, %d run(s) from %s", label, len(done), checkpoint)
-    bar = Progress(len(seeds) * int(n_samples), label, "sample", terminal=bool(progress),
-                   initial=sum(int(s) in done for s in seeds) * int(n_samples))
-    for i, seed in enumerate(seeds):  # a handful of independent runs, each chunk-vectorised
-        if int(seed) in done:
-            continue
-        run_start = time.perf_counter()
-        moments = monte_carlo_moments(field_fn, n_samples=int(n_samples), seed=int(seed),
-                                      chunk=int(chunk), family=sampler, dim=int(dim),
-                                      progress=bar)
-        done[int(seed)] = (np.asarray(moments.mean, dtype=np.float64),
-                           np.asarray(moments.std, dtype=np.float64))
-        logger.info("%s: run %d/%d (seed %d, %d samples) in %.1f s", label, i + 1, len(seeds),
-                    int(seed), int(n_samples), time.perf_counter() - run_start)
-        if checkpoint is not None:
-            _save_checkpoint(checkpoint, key, done)
-    bar.close()
-    means = np.stack([done[int(sd)][0] for sd in seeds])
-    stds = np.stack([done[int(sd)][1] for sd in seeds])
-    return MonteCarloRuns(means, stds, np.asarray(seeds, dtype=np.int64), int(n_samples),
+    key = _run_key(checkpoint_key, n_samples, chunk, family, dim)
+    done = _finished_runs(field_fn, int(n_samples), seeds, int(chunk),
+                          sampler if sampler is not None else _family_sampler(family), int(dim),
+                          progress, label, checkpoint, key)
+    return MonteCarloRuns(np.stack([done[int(sd)][0] for sd in seeds]),
+                          np.stack([done[int(sd)][1] for sd in seeds]),
+                          np.asarray(seeds, dtype=np.int64), int(n_samples),
                           time.perf_counter() - start)
 
 

@@ -45,7 +45,7 @@ from pinnpce.reporting import (
 )
 from pinnpce.reporting.derived_metrics import derived_metrics_with_formulas
 from pinnpce.reporting.risk_table import write_risk_table
-from pinnpce.reporting.timing_table import read_benchmark_file
+from pinnpce.reporting.timing_table import StageTiming, read_benchmark_file
 
 __all__ = ["OUTPUT_KEYS", "run", "scaling_spec"]
 
@@ -93,6 +93,23 @@ def scaling_spec(case: str, section: Mapping[str, Any]) -> dict[str, Any]:
     return spec
 
 
+def _benchmark_timings(inputs: Mapping[str, Path]) -> list[StageTiming]:
+    """The Snakemake benchmark files among ``inputs`` (``*_benchmark``) that exist, read;
+    a warning names those absent (a standalone run has none)."""
+    timings, absent = [], []
+    for name, path in sorted(inputs.items()):
+        if name.endswith("_benchmark"):
+            if Path(path).exists():
+                timings.append(read_benchmark_file(path))
+            else:
+                absent.append(str(path))
+    if absent:
+        LOGGER.warning("tables: %d benchmark file(s) not found (Snakemake writes them; a "
+                       "standalone run has none), their timings are not computed: %s",
+                       len(absent), ", ".join(absent))
+    return timings
+
+
 def run(case: str | None, params: dict[str, Any], inputs: dict[str, Path],
         outputs: dict[str, Path], threads: int = 1, log: Path | None = None
         ) -> dict[str, float]:
@@ -109,17 +126,7 @@ def run(case: str | None, params: dict[str, Any], inputs: dict[str, Path],
     for key, value in scaling_metrics(rows).items():
         merged.add(key, value, config_source)
 
-    timings, absent = [], []
-    for name, path in sorted(inputs.items()):
-        if name.endswith("_benchmark"):
-            if Path(path).exists():
-                timings.append(read_benchmark_file(path))
-            else:
-                absent.append(str(path))
-    if absent:
-        LOGGER.warning("tables: %d benchmark file(s) not found (Snakemake writes them; a "
-                       "standalone run has none), their timings are not computed: %s",
-                       len(absent), ", ".join(absent))
+    timings = _benchmark_timings(inputs)
     by_file = {f"{t.target}.timing.{t.stage}_{kind}": str(t.path) for t in timings
                for kind in ("seconds", "cpu_seconds")}
     for key, value in timing_metrics(timings, cases).items():

@@ -187,6 +187,49 @@ def _run_multi_parameter(case: str, params: Mapping[str, Any], inputs: Mapping[s
     return metrics
 
 
+def _pce_order_and_nodes(case: str, cfg: ValidationSettings,
+                         pce_params: Mapping[str, Any]) -> tuple[int, int]:
+    """(P, N_s) of the pce params, after checking ``validate.max_degree`` against the fine
+    rule (no aliasing) and P (the truncation tail needs degrees beyond P)."""
+    for key in ("order", "n_nodes"):
+        if pce_params.get(key) is None:
+            raise AnalysisError(f"validate stage: pce params lack {key!r} "
+                                "(expected {order, family, n_nodes})")
+    order, n_nodes = int(pce_params["order"]), int(pce_params["n_nodes"])
+    fine_nodes, max_degree = int(cfg.fine_nodes), int(cfg.max_degree)
+    if not aliasing_safe(max_degree, fine_nodes):
+        raise AnalysisError(f"{case}.validate.max_degree={max_degree} needs fine_nodes >= "
+                            f"{max_degree + 1}, got fine_nodes={fine_nodes}")
+    if max_degree <= order:
+        raise AnalysisError(f"{case}.validate.max_degree={max_degree} must exceed pce.order="
+                            f"{order} (the truncation tail needs degrees beyond P)")
+    return order, n_nodes
+
+
+def _mc_checkpoints(out: Path, key: str) -> dict[str, tuple[Path, str]]:
+    """label -> (checkpoint file beside ``out``, its key) of the PINN and reference Monte
+    Carlo runs, after removing half-written checkpoints of a killed run."""
+    checkpoints = {label: (out.parent / f".{out.name}.mc_{label}.npz", f"{key}|{label}")
+                   for label in ("pinn", "reference")}
+    for path, _ in checkpoints.values():
+        remove_stale_temporaries(path)
+    return checkpoints
+
+
+def _check_at_gauss_rule(case: str, fields: Any, reference: Any, rule: Any, n_basis: int,
+                         order: int) -> None:
+    """Raise AnalysisError unless both artifacts sit at the (N_s,) Gauss nodes of ``rule`` and
+    the fields carry ``n_basis`` coefficients."""
+    n_nodes = rule.nodes.shape[0]
+    for art, label in ((fields, "fields"), (reference, "reference")):
+        if art["nodes"].shape != rule.nodes.shape or not np.allclose(art["nodes"], rule.nodes):
+            raise AnalysisError(f"validate stage: {art.path} ({label}) is not at the "
+                                f"{n_nodes} Gauss nodes of {case}.quadrature; rerun its rule")
+    if fields["coefficients"].shape[0] != n_basis:
+        raise AnalysisError(f"validate stage: {fields.path} has {fields['coefficients'].shape[0]}"
+                            f" coefficients, pce.order={order} needs {n_basis}; rerun project")
+
+
 def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
         threads: int = 1, log: Path | None = None) -> dict[str, float]:
     """Validate the PINN-PCE surrogate of ``case``; writes ``validation`` and ``metrics``."""
@@ -197,19 +240,8 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         fill_section("validate", params.get("validate"), where=f"{case}.validate"),
         f"{case}.validate")
     pce_params = dict(params.get("pce") or {})
-    for key in ("order", "n_nodes"):
-        if pce_params.get(key) is None:
-            raise AnalysisError(f"validate stage: pce params lack {key!r} "
-                                "(expected {order, family, n_nodes})")
-    order, n_nodes = int(pce_params["order"]), int(pce_params["n_nodes"])
+    order, n_nodes = _pce_order_and_nodes(case, cfg, pce_params)
     seed = int(global_param(params, "seed"))
-    fine_nodes, max_degree = int(cfg.fine_nodes), int(cfg.max_degree)
-    if not aliasing_safe(max_degree, fine_nodes):
-        raise AnalysisError(f"{case}.validate.max_degree={max_degree} needs fine_nodes >= "
-                            f"{max_degree + 1}, got fine_nodes={fine_nodes}")
-    if max_degree <= order:
-        raise AnalysisError(f"{case}.validate.max_degree={max_degree} must exceed pce.order="
-                            f"{order} (the truncation tail needs degrees beyond P)")
 
     surrogate = load_checked_surrogate(inputs["model"], case, params.get("pde"), "validate")
     pde_case = surrogate.case
@@ -227,23 +259,13 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
     _check_grid(reference, grid, "reference")
     rule = pce.gauss_rule([family], n=n_nodes)
     basis = pce.total_degree([family], order=order)
-    for art, label in ((fields, "fields"), (reference, "reference")):
-        if art["nodes"].shape != rule.nodes.shape or not np.allclose(art["nodes"], rule.nodes):
-            raise AnalysisError(f"validate stage: {art.path} ({label}) is not at the "
-                                f"{n_nodes} Gauss nodes of {case}.quadrature; rerun its rule")
-    if fields["coefficients"].shape[0] != len(basis):
-        raise AnalysisError(f"validate stage: {fields.path} has {fields['coefficients'].shape[0]}"
-                            f" coefficients, pce.order={order} needs {len(basis)}; rerun project")
+    _check_at_gauss_rule(case, fields, reference, rule, len(basis), order)
     ref_settings = fill_section("reference", reference.attrs.get("settings") or (
         reference.provenance.get("config") or {}).get("reference"), where=f"{case}.reference")
 
     # The Monte Carlo runs resume from checkpoints beside the output (removed at the end).
-    key = _checkpoint_key(inputs["model"], params, ref_settings)
-    out = Path(outputs["validation"])
-    checkpoints = {label: (out.parent / f".{out.name}.mc_{label}.npz", f"{key}|{label}")
-                   for label in ("pinn", "reference")}
-    for path, _ in checkpoints.values():  # half-written checkpoints of a killed run
-        remove_stale_temporaries(path)
+    checkpoints = _mc_checkpoints(Path(outputs["validation"]),
+                                  _checkpoint_key(inputs["model"], params, ref_settings))
     result = validate_surrogate(
         case, surrogate, grid, cfg, order=order, rule=rule, basis=basis, seed=seed,
         fields=fields.datasets, reference=reference.datasets, reference_settings=ref_settings,
