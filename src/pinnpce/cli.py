@@ -49,6 +49,7 @@ from pinnpce.config import (
     run_layout,
     stage_params,
 )
+from pinnpce.config.keys import SECTIONS
 from pinnpce.progress import format_seconds
 
 __all__ = ["main", "build_parser", "summary_line"]
@@ -81,6 +82,11 @@ def _parse_params(text: str) -> dict[str, Any]:
         raise UsageError(f"--params is not valid JSON ({err.msg} at column {err.colno})") from None
     if not isinstance(params, dict):
         raise UsageError(f"--params must be a JSON object, got {type(params).__name__}")
+    # a case sub-section (pde, grid, smpc, ...) is an object: the stages read its keys
+    for key in SECTIONS:
+        if params.get(key) is not None and not isinstance(params[key], dict):
+            raise UsageError(f"--params: {key} must be a JSON object (the {key} section), "
+                             f"got {type(params[key]).__name__} {json.dumps(params[key])[:40]}")
     return params
 
 

@@ -15,7 +15,8 @@ in a checkout links to it).
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping
+import numbers
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -104,6 +105,26 @@ def cached_validator(schema_path: Path) -> Any:
 _SECTION_VALIDATORS: dict[tuple[Any, ...], Any] = {}
 
 
+#: Python types of the values a config section holds (what YAML and JSON produce; numpy
+#: reals pass too, for the schema's type check to name them).
+_JSON_SCALARS = (str, int, float, bool, type(None))
+
+
+def _non_json_values(value: Any, where: str) -> Iterator[str]:
+    """A message per value inside ``value`` that no config file can hold (a complex number,
+    an arbitrary object): the schema cannot check those, so they are refused first."""
+    if isinstance(value, Mapping):
+        for key, item in value.items():
+            yield from _non_json_values(item, f"{where}.{key}")
+    elif isinstance(value, list | tuple):
+        for i, item in enumerate(value):
+            yield from _non_json_values(item, f"{where}[{i}]")
+    elif not isinstance(value, _JSON_SCALARS) and not isinstance(value, numbers.Real):
+        text = " ".join(repr(value).split())[:40]
+        yield (f"{where}: must be a number, string, boolean, null, list or mapping, got "
+               f"{type(value).__name__} {text}")
+
+
 def fill_section(name: str, section: Mapping[str, Any] | None, *, where: str | None = None,
                  schema_path: str | Path | None = None) -> dict[str, Any]:
     """One case sub-section validated against its schema, with the schema's defaults filled.
@@ -133,6 +154,9 @@ def fill_section(name: str, section: Mapping[str, Any] | None, *, where: str | N
         _SECTION_VALIDATORS[key] = _filling_validator_class()(schema)
     filled = copy.deepcopy(dict(section or {}))
     prefix = tuple((where or name).split("."))
+    foreign = list(_non_json_values(filled, ".".join(prefix)))
+    if foreign:  # jsonschema's range keywords raise a TypeError on e.g. a complex number
+        raise ConfigError(foreign)
     errors = sorted(_SECTION_VALIDATORS[key].iter_errors(filled),
                     key=lambda e: [str(p) for p in e.path])
     problems = [schema_problem(error, prefix)[1] for error in errors]

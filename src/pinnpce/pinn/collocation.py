@@ -27,18 +27,24 @@ one-parameter pools, draw for draw).
 
 from __future__ import annotations
 
+import numbers
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.stats import norm, qmc
 
 from pinnpce import pce
 from pinnpce.pdes.base import PDECase, parameter_values, uncertain_parameters
+from pinnpce.pinn.config import PinnConfigError
 
 __all__ = ["CollocationPools", "build_pools", "XI_SAMPLING"]
 
 XI_SAMPLING = ("mixed", "nodes")
+
+#: Largest number of points of one pool (interior, IC or boundary), refused before allocation.
+MAX_POOL_POINTS = 10**8
 
 
 @dataclass(frozen=True)
@@ -90,6 +96,9 @@ def _sample(
 
     ``nodes``: ``(N_s,)`` with one ``family`` name, ``(N_s, M)`` with a list of M names.
     """
+    if n_total == 0:  # e.g. n_bc = 0 (bc: fourier needs no boundary points)
+        n_xi = 1 if isinstance(family, str) else len(family)
+        return np.empty((0, n_coords)), np.empty((0,) if n_xi == 1 else (0, n_xi))
     n_at_nodes = n_total if xi_sampling == "nodes" else int(round(node_fraction * n_total))
     n_free = n_total - n_at_nodes
     parts_u, parts_xi = [], []
@@ -140,11 +149,16 @@ def build_pools(
         seed: seed of the Latin hypercubes.
     """
     _check_xi_sampling(xi_sampling, node_fraction)
+    _check_pool_arguments(nodes, {"n_interior": n_interior, "n_ic": n_ic, "n_bc": n_bc}, seed)
     parameters = uncertain_parameters(case)
     if len(parameters) > 1:
         return _build_pools_multi(case, nodes, n_interior, n_ic, n_bc, xi_sampling,
                                   node_fraction, seed)
-    nodes = np.asarray(nodes, dtype=np.float64).reshape(-1)
+    nodes = np.asarray(nodes, dtype=np.float64)
+    if nodes.ndim == 2 and nodes.shape[1] != 1:
+        raise PinnConfigError(f"nodes must have shape (N_s,) or (N_s, 1) for the one uncertain "
+                              f"parameter of case {case.name!r}, got {nodes.shape}")
+    nodes = nodes.reshape(-1)
     rng = np.random.default_rng(seed)
     lengths = np.asarray(case.lengths, dtype=np.float64)
     n_space = len(lengths)
@@ -167,11 +181,40 @@ def build_pools(
 
 
 def _check_xi_sampling(xi_sampling: str, node_fraction: float) -> None:
-    """Raise a one-line ValueError naming ``pinn.xi_sampling`` / ``pinn.node_fraction``."""
-    if xi_sampling not in XI_SAMPLING:
-        raise ValueError(f"pinn.xi_sampling: {xi_sampling!r} is not one of {XI_SAMPLING}")
-    if not 0.0 <= node_fraction <= 1.0:
-        raise ValueError(f"pinn.node_fraction must be in [0, 1], got {node_fraction}")
+    """Raise a one-line PinnConfigError naming ``pinn.xi_sampling`` / ``pinn.node_fraction``."""
+    if not isinstance(xi_sampling, str) or xi_sampling not in XI_SAMPLING:
+        raise PinnConfigError(f"pinn.xi_sampling: {xi_sampling!r:.40} is not one of "
+                              f"{XI_SAMPLING}")
+    if (isinstance(node_fraction, bool) or not isinstance(node_fraction, numbers.Real)
+            or not 0.0 <= node_fraction <= 1.0):
+        raise PinnConfigError(f"pinn.node_fraction must be in [0, 1], got "
+                              f"{node_fraction!r:.40}")
+
+
+def _check_pool_arguments(nodes: Any, counts: dict[str, Any], seed: Any) -> None:
+    """Raise a one-line PinnConfigError for nodes that are not finite reals ``(N_s,)`` or
+    ``(N_s, M)`` with N_s >= 1, counts that are not integers (``n_interior``, ``n_ic`` >= 1,
+    ``n_bc`` >= 0) or above :data:`MAX_POOL_POINTS` points, or a seed that is not >= 0."""
+    try:
+        array = np.asarray(nodes)
+        ok = array.dtype.kind in "biuf" and array.ndim in (1, 2) and array.shape[0] >= 1
+        ok = ok and bool(np.all(np.isfinite(array.astype(np.float64))))
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise PinnConfigError(f"nodes must be finite quadrature nodes (N_s,) or (N_s, M) with "
+                              f"N_s >= 1, got {' '.join(repr(nodes).split())[:60]}")
+    for name, count in counts.items():
+        least = 0 if name == "n_bc" else 1
+        if not isinstance(count, numbers.Integral) or isinstance(count, bool) or count < least:
+            raise PinnConfigError(f"pinn.{name} must be an integer >= {least}, got {count!r:.40}")
+        if count * array.shape[0] > MAX_POOL_POINTS:
+            raise PinnConfigError(
+                f"pinn.{name} = {count} at {array.shape[0]} nodes gives {count * array.shape[0]} "
+                f"points, above the pool budget of {MAX_POOL_POINTS} "
+                "(pinnpce.pinn.collocation.MAX_POOL_POINTS)")
+    if not isinstance(seed, numbers.Integral) or isinstance(seed, bool) or seed < 0:
+        raise PinnConfigError(f"seed must be an integer >= 0, got {seed!r:.40}")
 
 
 def _boundary_pairs(u: np.ndarray, xi: np.ndarray, lengths: np.ndarray, T: float
@@ -196,8 +239,8 @@ def _build_pools_multi(
     m = len(parameters)
     nodes = np.asarray(nodes, dtype=np.float64)
     if nodes.ndim != 2 or nodes.shape[1] != m:
-        raise ValueError(f"nodes must have shape (N_s, {m}) for the {m} uncertain parameters of "
-                         f"case {case.name!r}, got {nodes.shape}")
+        raise PinnConfigError(f"nodes must have shape (N_s, {m}) for the {m} uncertain "
+                              f"parameters of case {case.name!r}, got {nodes.shape}")
     rng = np.random.default_rng(seed)
     lengths = np.asarray(case.lengths, dtype=np.float64)
     n_space = len(lengths)

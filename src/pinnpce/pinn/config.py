@@ -11,6 +11,7 @@ stage's settings, it is built from the section filled with the schema's defaults
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -101,6 +102,9 @@ class PinnConfig(SectionSettings):
             "schedule": ("cosine", "constant"), "ic": ("soft", "hard"),
             "ic_time": ("linear", "exp"),
         }
+        for key, value in self.as_dict().items():
+            if isinstance(value, float) and not math.isfinite(value):
+                raise PinnConfigError(f"pinn.{key} must be a finite number, got {value}")
         for key, allowed in choices.items():
             if getattr(self, key) not in allowed:
                 raise PinnConfigError(

@@ -33,6 +33,7 @@ and refuse M > 1.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -49,6 +50,61 @@ IC_TIME = ("linear", "exp")
 
 class NetworkConfigError(ValueError):
     """An invalid ``pinn`` network setting (the message names the key)."""
+
+
+#: Largest number of weights a network may have (refused before any layer is allocated).
+MAX_NETWORK_PARAMETERS = 10**8
+
+
+def _is_int(value: Any) -> bool:
+    """An integer (Python or numpy), not a bool."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def _is_positive_real(value: Any) -> bool:
+    """A finite real number > 0 (Python or numpy), not a bool."""
+    return (isinstance(value, numbers.Real) and not isinstance(value, bool)
+            and math.isfinite(value) and value > 0)
+
+
+def _check_field_types(cfg: Any) -> None:
+    """Raise NetworkConfigError naming the first field of a :class:`NetworkConfig` of the
+    wrong type (sizes not integers, lengths and scales not positive finite numbers, names
+    not strings) or a network above :data:`MAX_NETWORK_PARAMETERS` weights."""
+    lengths = cfg.lengths
+    if (not isinstance(lengths, tuple | list) or not lengths
+            or not all(_is_positive_real(v) for v in lengths)):
+        raise NetworkConfigError(f"lengths must be positive box lengths, got {lengths!r:.40}")
+    for name in ("T", "xi_scale", "pce_ratio"):
+        if not _is_positive_real(getattr(cfg, name)):
+            raise NetworkConfigError(f"{name} must be a positive number, got "
+                                     f"{getattr(cfg, name)!r:.40}")
+    for name, least in (("n_outputs", 1), ("n_xi", 1), ("fourier_modes", None),
+                        ("pce_order", None)):
+        value = getattr(cfg, name)
+        if not _is_int(value) or (least is not None and value < least):
+            bound = "" if least is None else f" >= {least}"
+            raise NetworkConfigError(f"{name} must be an integer{bound}, got {value!r:.40}")
+    for name in ("activation", "bc", "ic", "ic_time", "pce_family"):
+        if not isinstance(getattr(cfg, name), str):
+            raise NetworkConfigError(f"pinn.{name} must be a name, got {getattr(cfg, name)!r:.40}")
+    for name in ("hidden", "ic_index", "ic_table_shape"):
+        if not isinstance(getattr(cfg, name), tuple | list) or not all(
+                _is_int(v) for v in getattr(cfg, name)):
+            raise NetworkConfigError(f"{'pinn.' * (name == 'hidden')}{name} must be a list of "
+                                     f"integers, got {getattr(cfg, name)!r:.40}")
+    for name in ("output_scale", "xi_scales"):
+        if not isinstance(getattr(cfg, name), tuple | list) or not all(
+                _is_positive_real(v) for v in getattr(cfg, name)):
+            raise NetworkConfigError(f"{name} must be positive numbers, got "
+                                     f"{getattr(cfg, name)!r:.40}")
+    widths = [2 * cfg.fourier_modes * len(lengths) + 1 + cfg.n_xi, *cfg.hidden,
+              cfg.n_outputs * (cfg.pce_order + 1)]
+    weights = sum((int(a) + 1) * int(b) for a, b in zip(widths[:-1], widths[1:], strict=True))
+    if weights > MAX_NETWORK_PARAMETERS:
+        raise NetworkConfigError(
+            f"pinn.hidden {tuple(cfg.hidden)} gives {weights} weights, above the budget of "
+            f"{MAX_NETWORK_PARAMETERS} (pinnpce.pinn.network.MAX_NETWORK_PARAMETERS)")
 
 
 @dataclass(frozen=True)
@@ -101,6 +157,7 @@ class NetworkConfig:
     xi_scales: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
+        _check_field_types(self)
         if self.n_xi < 1 or len(self.xi_scales) != self.n_xi - 1:
             raise NetworkConfigError(
                 f"n_xi = {self.n_xi} needs n_xi - 1 further xi scales, got {self.xi_scales}")

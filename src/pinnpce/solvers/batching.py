@@ -19,6 +19,8 @@ block size, :mod:`pinnpce.solvers.fft`; tests/solvers/test_solver_batching.py).
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -31,7 +33,8 @@ __all__ = ["BatchChunks", "batch_rows", "check_chunking"]
 def check_chunking(chunk: Any, workers: Any) -> tuple[int, int]:
     """``(chunk, workers)`` as positive ints; ValueError naming the argument otherwise."""
     for name, value in (("chunk", chunk), ("workers", workers)):
-        if isinstance(value, bool) or int(value) != value or value < 1:
+        if (isinstance(value, bool) or not isinstance(value, numbers.Real)
+                or not math.isfinite(value) or int(value) != value or value < 1):
             raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
     return int(chunk), int(workers)
 

@@ -11,12 +11,15 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from typing import Any
 
 import numpy as np
 
 from pinnpce.pdes.burgers import cole_hopf_solution
 from pinnpce.pdes.navier_stokes import taylor_green_amplitude, taylor_green_fields
+from pinnpce.solvers.arguments import SolverInputError, finite_array, shown
 
 __all__ = [
     "cole_hopf_solution",
@@ -52,6 +55,14 @@ def amplitude_coefficients(nu: Any, dt: float, scheme: str = "exact"
     raise ValueError(f"scheme must be 'exact' or 'euler', got {scheme!r}")
 
 
+def _step_size(dt: Any) -> float:
+    """``dt`` as a finite float >= 0; SolverInputError naming it otherwise."""
+    if (isinstance(dt, bool) or not isinstance(dt, numbers.Real)
+            or not (math.isfinite(float(dt)) and float(dt) >= 0)):
+        raise SolverInputError(f"dt must be a finite number >= 0, got {shown(dt)}")
+    return float(dt)
+
+
 def amplitude_step(A: Any, nu: Any, a: Any, dt: float) -> np.ndarray:
     """Exact step of eq. NS_amplitude, A' = −2νA + a, with a constant over [t, t + Δt]:
 
@@ -64,9 +75,13 @@ def amplitude_step(A: Any, nu: Any, a: Any, dt: float) -> np.ndarray:
     Returns:
         A(t + Δt), float64, ``(*broadcast)`` the broadcast shape of A, nu, a (e.g. ``(B,)``).
     """
-    if not dt >= 0:
-        raise ValueError(f"amplitude_step: dt must be >= 0, got {dt}")
-    A, nu, a = (np.asarray(v, dtype=np.float64) for v in (A, nu, a))
+    dt = _step_size(dt)
+    A, nu, a = (finite_array(v, name) for v, name in ((A, "A"), (nu, "nu"), (a, "a")))
+    try:
+        np.broadcast_shapes(A.shape, nu.shape, a.shape)
+    except ValueError:
+        raise SolverInputError(f"A, nu, a of shapes {A.shape}, {nu.shape}, {a.shape} do not "
+                               "broadcast") from None
     decay, gain = amplitude_coefficients(nu, dt)
     return A * decay + a * gain
 
@@ -86,14 +101,22 @@ def amplitude_trajectory(A0: Any, nu: Any, a_seq: Any, dt: float) -> np.ndarray:
     The recursion A_{k+1} = e^{−2νΔt} A_k + a_k (1 − e^{−2νΔt})/(2ν) runs over time
     (K steps), vectorised over the batch.
     """
-    A0 = np.atleast_1d(np.asarray(A0, dtype=np.float64))
-    nu = np.atleast_1d(np.asarray(nu, dtype=np.float64))
-    a = np.asarray(a_seq, dtype=np.float64)
+    dt = _step_size(dt)
+    A0 = np.atleast_1d(finite_array(A0, "A0"))
+    nu = np.atleast_1d(finite_array(nu, "nu"))
+    a = finite_array(a_seq, "a_seq")
     if a.ndim == 1:
         a = a[None, :]
     if a.ndim != 2:
-        raise ValueError(f"amplitude_trajectory: a_seq must be (K,) or (B, K), got {a.shape}")
-    batch = np.broadcast_shapes(A0.shape, nu.shape, a.shape[:1])[0]
+        raise SolverInputError(f"a_seq must be (K,) or (B, K) (amplitude_trajectory), got "
+                               f"{a.shape}")
+    if A0.ndim != 1 or nu.ndim != 1:
+        raise SolverInputError(f"A0 and nu must be scalars or (B,), got {A0.shape}, {nu.shape}")
+    try:
+        batch = np.broadcast_shapes(A0.shape, nu.shape, a.shape[:1])[0]
+    except ValueError:
+        raise SolverInputError(f"A0, nu and a_seq have batch sizes {A0.shape[0]}, "
+                               f"{nu.shape[0]}, {a.shape[0]} that do not broadcast") from None
     A0, nu = np.broadcast_to(A0, (batch,)), np.broadcast_to(nu, (batch,))
     a = np.broadcast_to(a, (batch, a.shape[1]))
     K = a.shape[1]

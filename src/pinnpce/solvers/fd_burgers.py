@@ -39,6 +39,14 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import PDECase, UpwindBurgersForm, periodic_grid, require
+from pinnpce.solvers.arguments import (
+    check_choice,
+    check_grid_size,
+    check_non_negative_int,
+    check_parameter_bound,
+    check_positive_step,
+    finite_array,
+)
 from pinnpce.solvers.batching import BatchChunks, batch_rows
 from pinnpce.solvers.fd_kernel import HAVE_NUMBA, implicit_upwind_steps
 from pinnpce.solvers.spectral1d import (
@@ -71,16 +79,13 @@ class UpwindImplicitBurgers:
     def __init__(self, case: PDECase, nx: int, dt: float, picard_iterations: int = 1,
                  chunk: int = 128, workers: int = 1, backend: str = "auto") -> None:
         require(case, UpwindBurgersForm, "the upwind implicit-Euler finite differences")
-        if int(nx) != nx or nx < 3:
-            raise SolverInputError(f"nx must be an integer >= 3, got {nx}")
-        if not (np.isfinite(dt) and dt > 0):
-            raise SolverInputError(f"dt must be a positive number, got {dt}")
-        if int(picard_iterations) != picard_iterations or picard_iterations < 1:
+        nx = check_grid_size(nx, "nx", 3)
+        dt = check_positive_step(dt, "dt")
+        if check_non_negative_int(picard_iterations, "picard_iterations") < 1:
             raise SolverInputError(
                 f"picard_iterations must be an integer >= 1, got {picard_iterations}"
             )
-        if backend not in FD_BACKENDS:
-            raise SolverInputError(f"backend must be one of {FD_BACKENDS}, got {backend!r}")
+        backend = check_choice(backend, "backend", FD_BACKENDS)
         if backend == "numba" and not HAVE_NUMBA:
             raise SolverInputError("backend 'numba' needs numba: pip install numba, "
                                    "or use backend='numpy'")
@@ -98,7 +103,7 @@ class UpwindImplicitBurgers:
         self.dx = self.length / self.nx
 
     def _forcing_field(self, forcing: Any, batch: int) -> np.ndarray:
-        f = np.asarray(0.0 if forcing is None else forcing, dtype=np.float64)
+        f = finite_array(0.0 if forcing is None else forcing, "forcing")
         if f.ndim == 0:
             return np.full((batch, 1), float(f))
         if f.ndim == 1 and f.shape[0] in (1, batch):
@@ -135,7 +140,8 @@ class UpwindImplicitBurgers:
 
     def _check(self, u: Any, nu: Any) -> tuple[np.ndarray, np.ndarray]:
         """(u (B, nx), the diffusion coefficient μ(ν) as a (B, 1) column)."""
-        nu_col = as_batch_parameter(self.case.viscosity(nu))
+        nu_col = as_batch_parameter(self.case.viscosity(
+            check_parameter_bound(self.case, as_batch_parameter(nu))[:, 0]))
         return check_batch_state(u, nu_col, self.nx), nu_col
 
     def step(self, u: Any, nu: Any, forcing: Any = 0.0, n_steps: int = 1) -> np.ndarray:
@@ -157,8 +163,7 @@ class UpwindImplicitBurgers:
         without their transposes. Returns the (B, nx) final state.
         """
         u, nu_col = self._check(u, nu)
-        if int(n_steps) != n_steps or n_steps < 0:
-            raise SolverInputError(f"n_steps must be a non-negative integer, got {n_steps}")
+        n_steps = check_non_negative_int(n_steps, "n_steps")
         fields = [self._forcing_field(f, u.shape[0]) for f in inputs]
 
         def advance_rows(rows: slice) -> np.ndarray:
@@ -180,7 +185,7 @@ class UpwindImplicitBurgers:
         pure function of t).
         """
         u, nu_col = self._check(u0, nu)
-        t_out = np.asarray(t_out, dtype=np.float64)
+        t_out = finite_array(t_out, "t_out")
         if t_out.ndim != 1 or t_out.size < 1 or np.any(np.diff(t_out) <= 0):
             raise SolverInputError("t_out must be a strictly increasing (nt,) array")
         def solve_rows(rows: slice) -> np.ndarray:

@@ -14,6 +14,14 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import periodic_grid
+from pinnpce.solvers.arguments import (
+    SolverInputError,
+    check_grid_size,
+    check_positive_step,
+    finite_array,
+    float_array,
+    shown,
+)
 
 __all__ = ["fourier_shift", "fourier_resample"]
 
@@ -29,10 +37,22 @@ def fourier_shift(values: np.ndarray, length: float, shift: Any) -> np.ndarray:
     Returns:
         (..., n) float64.
     """
-    values = np.asarray(values, dtype=np.float64)
+    values = float_array(values, "values")
+    if values.ndim < 1 or values.shape[-1] < 1:
+        raise SolverInputError(f"values must be (..., n) samples with n >= 1, got {values.shape}")
     n = values.shape[-1]
+    length = check_positive_step(length, "length")
+    shift = finite_array(shift, "shift")
+    try:
+        np.broadcast_shapes(shift.shape, values.shape[:-1])
+    except ValueError:
+        raise SolverInputError(f"shift of shape {shift.shape} does not broadcast to the "
+                               f"batch shape {values.shape[:-1]} of values") from None
+    # u is L-periodic: a shift beyond one period is reduced first (fmod is exact), so k·X
+    # keeps its digits; |X| <= L is used as given
+    shift = np.where(np.abs(shift) > length, np.fmod(shift, length), shift)
     k = 2.0 * np.pi / length * np.arange(n // 2 + 1)
-    phase = np.exp(-1j * k * np.asarray(shift, dtype=np.float64)[..., None])
+    phase = np.exp(-1j * k * shift[..., None])
     return np.fft.irfft(np.fft.rfft(values, axis=-1) * phase, n=n, axis=-1)
 
 
@@ -53,8 +73,19 @@ def fourier_resample(values: np.ndarray, length: float, n_out: int, axis: int = 
     Returns:
         ``(..., n_out, ...)``: ``values`` with that axis of length n_out.
     """
-    values = np.moveaxis(np.asarray(values, dtype=np.float64), axis, -1)
+    values = float_array(values, "values")
+    if values.ndim < 1:
+        raise SolverInputError(f"values must have the periodic axis {axis}, got a scalar")
+    length = check_positive_step(length, "length")
+    n_out = check_grid_size(n_out, "n_out", 1)
+    if (isinstance(axis, bool) or not isinstance(axis, int | np.integer)
+            or not -values.ndim <= axis < values.ndim):
+        raise SolverInputError(f"axis must be an axis of values (ndim {values.ndim}), "
+                               f"got {shown(axis)}")
+    values = np.moveaxis(values, axis, -1)
     n_in = values.shape[-1]
+    if n_in < 1:
+        raise SolverInputError(f"values must have n_in >= 1 samples along axis {axis}")
     if n_in == n_out:
         out = values
     elif n_in % n_out == 0:

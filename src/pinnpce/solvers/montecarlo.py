@@ -16,10 +16,18 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from pinnpce.progress import Progress
+from pinnpce.solvers.arguments import (
+    MAX_GRID_POINTS,
+    SolverInputError,
+    check_non_negative_int,
+    float_array,
+    shown,
+)
 
 __all__ = ["MCMoments", "monte_carlo_moments", "StreamingMoments", "standard_samples"]
 
@@ -95,17 +103,28 @@ def standard_samples(rng: np.random.Generator, n: int, dim: int,
         return rng.uniform(-1.0, 1.0, size=(n, dim))
     if family == "hermite":
         return rng.standard_normal(size=(n, dim))
-    raise ValueError(f"family must be one of {FAMILIES}, got {family!r}")
+    raise ValueError(f"family must be one of {FAMILIES}, got {shown(family)}")
 
 
-def _check_mc_arguments(n_samples: int, chunk: int, family: str | Sampler) -> None:
-    """Raise a one-line ValueError for a bad sample count, chunk size or family."""
-    if int(n_samples) != n_samples or n_samples < 2:
-        raise ValueError(f"n_samples must be an integer >= 2, got {n_samples}")
-    if int(chunk) != chunk or chunk < 1:
-        raise ValueError(f"chunk must be a positive integer, got {chunk}")
-    if not callable(family) and family not in FAMILIES:
-        raise ValueError(f"family must be one of {FAMILIES} or a sampler, got {family!r}")
+def _check_mc_arguments(n_samples: int, seed: Any, chunk: int, family: str | Sampler,
+                        dim: int) -> None:
+    """Raise a one-line SolverInputError for a bad sample count, seed, chunk size, family
+    or dimension (the samples of one chunk, chunk x dim, are budgeted like a grid)."""
+    if check_non_negative_int(n_samples, "n_samples") < 2:
+        raise SolverInputError(f"n_samples must be an integer >= 2, got {n_samples}")
+    if not isinstance(seed, np.random.SeedSequence | np.random.BitGenerator):
+        check_non_negative_int(seed, "seed")
+    if check_non_negative_int(chunk, "chunk") < 1:
+        raise SolverInputError(f"chunk must be a positive integer, got {chunk}")
+    if not callable(family) and (not isinstance(family, str) or family not in FAMILIES):
+        raise SolverInputError(f"family must be one of {FAMILIES} or a sampler, "
+                               f"got {shown(family)}")
+    if check_non_negative_int(dim, "dim") < 1:
+        raise SolverInputError(f"dim must be an integer >= 1, got {dim}")
+    if min(int(chunk), int(n_samples)) * int(dim) > MAX_GRID_POINTS:
+        raise SolverInputError(
+            f"chunk = {chunk} samples of dim = {dim} exceed the budget of {MAX_GRID_POINTS} "
+            "values per chunk (pinnpce.solvers.arguments.MAX_GRID_POINTS); lower chunk")
 
 
 def monte_carlo_moments(
@@ -134,7 +153,7 @@ def monte_carlo_moments(
     Returns:
         :class:`MCMoments` with mean, var (ddof = 1), std of shape (*field,), n = N.
     """
-    _check_mc_arguments(n_samples, chunk, family)
+    _check_mc_arguments(n_samples, seed, chunk, family, dim)
     rng = np.random.default_rng(seed)
     totals = StreamingMoments()
     remaining = int(n_samples)
@@ -144,9 +163,10 @@ def monte_carlo_moments(
     while remaining > 0:
         b = min(int(chunk), remaining)
         xi = standard_samples(rng, b, dim, family)
-        values = np.asarray(fn(xi), dtype=np.float64)
-        if values.shape[0] != b:
-            raise ValueError(f"fn must return (b, *field) with b={b} samples, got {values.shape}")
+        values = float_array(fn(xi), "fn")
+        if values.ndim < 1 or values.shape[0] != b:
+            raise SolverInputError(
+                f"fn must return (b, *field) with b={b} samples, got {values.shape}")
         totals.update(values)
         remaining -= b
         if bar is not None:

@@ -26,6 +26,14 @@ from typing import Any
 import numpy as np
 
 from pinnpce.pdes.base import ForcedNavierStokes2D, PDECase, periodic_grid, require
+from pinnpce.solvers.arguments import (
+    check_choice,
+    check_grid_size,
+    check_non_negative_int,
+    check_parameter_bound,
+    check_positive_step,
+    finite_array,
+)
 from pinnpce.solvers.exponential import advance_semilinear, scheme_coefficients
 from pinnpce.solvers.spectral1d import SCHEMES, SolverInputError, as_batch_parameter
 
@@ -51,12 +59,9 @@ class SpectralNS2D:
         require(case, ForcedNavierStokes2D, "the 2D pseudo-spectral Navier-Stokes solver")
         if abs(case.lengths[0] - case.lengths[1]) > 1e-12:
             raise SolverInputError(f"SpectralNS2D needs a square box, got lengths {case.lengths}")
-        if int(n) != n or n < 8 or n % 2:
-            raise SolverInputError(f"n must be an even integer >= 8, got {n}")
-        if not (np.isfinite(dt) and dt > 0):
-            raise SolverInputError(f"dt must be a positive number, got {dt}")
-        if scheme not in SCHEMES:
-            raise SolverInputError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+        n = check_grid_size(n, "n", 8, even=True, dimensions=2)
+        dt = check_positive_step(dt, "dt")
+        scheme = check_choice(scheme, "scheme", SCHEMES)
         self.case = case
         self.n = int(n)
         self.dt = float(dt)
@@ -128,7 +133,7 @@ class SpectralNS2D:
         return n_hat if source is None else n_hat + source
 
     def _source(self, a: Any, batch: int) -> np.ndarray | None:
-        a = np.asarray(0.0 if a is None else a, dtype=np.float64)
+        a = finite_array(0.0 if a is None else a, "forcing")
         if a.ndim > 1 or (a.ndim == 1 and a.shape[0] not in (1, batch)):
             raise SolverInputError(
                 f"forcing amplitude a must be a scalar or (B,)=({batch},), got shape {a.shape}"
@@ -143,14 +148,16 @@ class SpectralNS2D:
     def step(self, omega: Any, nu: Any, forcing: Any = 0.0, n_steps: int = 1) -> np.ndarray:
         """Advance the vorticity ``omega`` (B, n, n) by n_steps·dt with amplitude a = ``forcing``
         (scalar or (B,)) held constant. Returns (B, n, n)."""
-        nu_col = as_batch_parameter(nu)
-        omega = np.asarray(omega, dtype=np.float64)
+        nu_col = check_parameter_bound(self.case, as_batch_parameter(nu))
+        omega = finite_array(omega, "omega")
         if omega.ndim != 3 or omega.shape[1:] != (self.n, self.n):
             raise SolverInputError(
                 f"omega must have shape (B, {self.n}, {self.n}), got {omega.shape}"
             )
-        if int(n_steps) != n_steps or n_steps < 0:
-            raise SolverInputError(f"n_steps must be a non-negative integer, got {n_steps}")
+        n_steps = check_non_negative_int(n_steps, "n_steps")
+        if nu_col.shape[0] not in (1, omega.shape[0]) and omega.shape[0] != 1:
+            raise SolverInputError(
+                f"nu has {nu_col.shape[0]} values but omega has batch size {omega.shape[0]}")
         batch = max(omega.shape[0], nu_col.shape[0])
         w = np.broadcast_to(self._fft(omega), (batch, self.n, self.n // 2 + 1))
         w = self._advance(w, self._coefficients(nu_col, self.dt), self.dt,
@@ -179,8 +186,8 @@ class SpectralNS2D:
         Returns:
             (B, 3, nt, n, n): components (u, v, p), spatial order [x, y].
         """
-        nu_col = as_batch_parameter(nu)
-        t_out = np.asarray(t_out, dtype=np.float64)
+        nu_col = check_parameter_bound(self.case, as_batch_parameter(nu))
+        t_out = finite_array(t_out, "t_out")
         if t_out.ndim != 1 or t_out.size < 1 or np.any(np.diff(t_out) <= 0):
             raise SolverInputError("t_out must be a strictly increasing (nt,) array")
         u0, v0 = self._initial_velocity(u0, v0)
@@ -209,7 +216,7 @@ class SpectralNS2D:
             X, Y = np.meshgrid(self.x, self.y, indexing="ij")
             ic = self.case.initial_condition(X, Y)
             u0, v0 = ic["u"], ic["v"]
-        u0, v0 = np.asarray(u0, dtype=np.float64), np.asarray(v0, dtype=np.float64)
+        u0, v0 = finite_array(u0, "u0"), finite_array(v0, "v0")
         if u0.shape[-2:] != (self.n, self.n) or v0.shape != u0.shape or u0.ndim not in (2, 3):
             raise SolverInputError(
                 f"u0, v0 must both be (n, n) or (B, n, n) with n={self.n}, "

@@ -35,6 +35,16 @@ import numpy as np
 
 from pinnpce.pdes.base import PDECase, SpectralModel, periodic_grid, require
 from pinnpce.solvers import fft
+from pinnpce.solvers.arguments import (
+    SolverInputError,
+    check_choice,
+    check_grid_size,
+    check_non_negative_int,
+    check_parameter_bound,
+    check_positive_step,
+    finite_array,
+    float_array,
+)
 from pinnpce.solvers.batching import BatchChunks, batch_rows
 from pinnpce.solvers.exponential import (
     advance_semilinear,
@@ -48,10 +58,6 @@ __all__ = ["SpectralSolver1D", "SpectralOperators1D", "spectral_model", "spectra
 
 SCHEMES = ("etdrk4", "ifrk4")
 _CACHE_SIZE = 8
-
-
-class SolverInputError(ValueError):
-    """Bad argument to a solver (the message names the argument and the fix)."""
 
 
 def spectral_model(case: PDECase) -> SpectralModel:
@@ -117,7 +123,7 @@ def parseval_weights(nx: int) -> np.ndarray:
 
 def as_batch_parameter(nu: Any, name: str = "nu") -> np.ndarray:
     """ν as a float64 column (B, 1) from a scalar or a (B,) array."""
-    nu_arr = np.asarray(nu, dtype=np.float64)
+    nu_arr = float_array(nu, name)
     if nu_arr.ndim == 0:
         nu_arr = nu_arr[None]
     if nu_arr.ndim != 1:
@@ -129,8 +135,8 @@ def as_batch_parameter(nu: Any, name: str = "nu") -> np.ndarray:
 
 def check_batch_state(u: Any, nu_col: np.ndarray, nx: int) -> np.ndarray:
     """``u`` as a float64 (B, nx) array, checked against the (B', 1) column ``nu_col``
-    (B' ∈ {1, B}); raises :class:`SolverInputError` otherwise."""
-    u = np.asarray(u, dtype=np.float64)
+    (B' ∈ {1, B}); raises :class:`SolverInputError` otherwise (NaN/inf entries included)."""
+    u = finite_array(u, "u")
     if u.ndim != 2 or u.shape[1] != nx:
         raise SolverInputError(f"u must have shape (B, nx=(..., {nx})), got {u.shape}")
     if nu_col.shape[0] not in (1, u.shape[0]):
@@ -171,12 +177,9 @@ class SpectralSolver1D:
                  chunk: int = 128, workers: int = 1) -> None:
         if len(case.space_names) != 1:
             raise SolverInputError(f"SpectralSolver1D needs a 1D case, got {case.name!r}")
-        if int(nx) != nx or nx < 8 or nx % 2:
-            raise SolverInputError(f"nx must be an even integer >= 8, got {nx}")
-        if not (np.isfinite(dt) and dt > 0):
-            raise SolverInputError(f"dt must be a positive number, got {dt}")
-        if scheme not in SCHEMES:
-            raise SolverInputError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+        nx = check_grid_size(nx, "nx", 8, even=True)
+        dt = check_positive_step(dt, "dt")
+        scheme = check_choice(scheme, "scheme", SCHEMES)
         try:
             self.chunks = BatchChunks(chunk, workers)
         except ValueError as err:
@@ -231,7 +234,7 @@ class SpectralSolver1D:
         nx·f, the only nonzero mode), (B, nx) field -> (B, n_modes); None if zero."""
         if forcing is None:
             return None
-        f = np.asarray(forcing, dtype=np.float64)
+        f = finite_array(forcing, "forcing")
         if f.ndim == 0 or f.ndim == 1:
             if f.ndim == 1 and f.shape[0] not in (1, batch):
                 raise SolverInputError(
@@ -316,10 +319,9 @@ class SpectralSolver1D:
         K = 1); the state stays in Fourier space between inputs, so this equals K successive
         :meth:`step` calls without their transforms. Returns the (B, nx) final state.
         """
-        nu_col = as_batch_parameter(nu)
+        nu_col = check_parameter_bound(self.case, as_batch_parameter(nu))
         u = self._check_state(u, nu_col)
-        if int(n_steps) != n_steps or n_steps < 0:
-            raise SolverInputError(f"n_steps must be a non-negative integer, got {n_steps}")
+        n_steps = check_non_negative_int(n_steps, "n_steps")
         f_hats = [self.forcing_hat(f, u.shape[0]) for f in inputs]
         coeffs = self._coefficients(nu_col, self.dt)
 
@@ -354,9 +356,9 @@ class SpectralSolver1D:
         Returns:
             (B, nt, nx) with out[:, 0] = u0.
         """
-        nu_col = as_batch_parameter(nu)
+        nu_col = check_parameter_bound(self.case, as_batch_parameter(nu))
         u0 = self._check_state(u0, nu_col)
-        t_out = np.asarray(t_out, dtype=np.float64)
+        t_out = finite_array(t_out, "t_out")
         if t_out.ndim != 1 or t_out.size < 1 or np.any(np.diff(t_out) <= 0):
             raise SolverInputError("t_out must be a strictly increasing (nt,) array")
         batch = u0.shape[0]
