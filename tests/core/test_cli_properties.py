@@ -120,7 +120,7 @@ def check_outcome(status: int, stderr: str, folder: Path, stage: str) -> None:
 @SETTINGS
 @given(st.data())
 def test_run_command_refuses_bad_arguments_with_a_library_error(data) -> None:
-    stage = data.draw(st.one_of(st.sampled_from(STAGES), st.sampled_from(["trian", "", "run"])))
+    stage = data.draw(st.sampled_from([*STAGES, *STAGES, "trian", "", "run"]))
     spec = STAGE_SPECS.get(stage)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)

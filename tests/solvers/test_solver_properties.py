@@ -78,7 +78,7 @@ def solver_error_or(call, *arguments: str):
 
 def _state(draw, batch: int, shape: tuple[int, ...]):
     """A finite small field ``(batch, *shape)``, or one with a NaN/inf, or a wrong shape."""
-    kind = draw(st.sampled_from(["ok", "ok", "ok", "nan", "inf", "shape", "junk"]))
+    kind = draw(st.sampled_from(["ok", "ok", "ok", "nan", "nan", "inf", "shape", "junk"]))
     rng = np.random.default_rng(draw(st.integers(0, 3)))
     u = 0.3 * rng.standard_normal((batch, *shape))
     if kind == "nan":
@@ -122,9 +122,7 @@ def test_spectral_1d_refuses_bad_input_or_steps_correctly(data) -> None:
     scheme = data.draw(or_junk(st.sampled_from(["etdrk4", "ifrk4"])))
     chunk = data.draw(or_junk(st.one_of(st.just(128), st.just(2))))
     solver = solver_error_or(lambda: SpectralSolver1D(case, nx, dt, scheme, chunk=chunk),
-                             "nx", "dt", "scheme", "chunk")
-    if solver is None:
-        return
+                             "nx", "dt", "scheme", "chunk") or SpectralSolver1D(case, 16, 1e-3)
     batch = data.draw(st.integers(1, 3))
     u = _state(data.draw, batch, (solver.nx,))
     low, high = sorted(case.parameter.from_standard(np.array([-1.0, 1.0])))
@@ -152,9 +150,7 @@ def test_upwind_burgers_refuses_bad_input_or_steps_correctly(data) -> None:
     solver = solver_error_or(
         lambda: UpwindImplicitBurgers(BURGERS, nx, dt, picard_iterations=picard,
                                       backend=backend),
-        "nx", "dt", "picard_iterations", "backend")
-    if solver is None:
-        return
+        "nx", "dt", "picard_iterations", "backend") or UpwindImplicitBurgers(BURGERS, 8, 1e-3)
     batch = data.draw(st.integers(1, 3))
     u = _state(data.draw, batch, (solver.nx,))
     nu = _parameter(data.draw, 0.01, 0.1, batch)
@@ -172,9 +168,8 @@ def test_spectral_ns2d_refuses_bad_input_or_steps_correctly(data) -> None:
     n = data.draw(or_junk(st.one_of(st.sampled_from([8, 16]), st.just(7))))
     dt = data.draw(or_junk(st.just(1e-2)))
     scheme = data.draw(or_junk(st.just("etdrk4")))
-    solver = solver_error_or(lambda: SpectralNS2D(NS, n, dt, scheme), "n", "dt", "scheme")
-    if solver is None:
-        return
+    solver = solver_error_or(lambda: SpectralNS2D(NS, n, dt, scheme), "n", "dt",
+                             "scheme") or SpectralNS2D(NS, 8, 1e-2)
     batch = data.draw(st.integers(1, 2))
     omega = _state(data.draw, batch, (solver.n, solver.n))
     nu = _parameter(data.draw, 0.01, 0.1, batch)

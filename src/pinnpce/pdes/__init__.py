@@ -22,6 +22,8 @@ imported, so set it in the environment of everything that runs the case (pytest,
 from __future__ import annotations
 
 import importlib
+import math
+import numbers
 import os
 import pkgutil
 from collections.abc import Iterable, Mapping
@@ -166,6 +168,25 @@ def get_case(name: str, **overrides: Any) -> PDECase:
     return case
 
 
+#: Largest output grid (nt times the space points) :func:`output_grid` builds.
+MAX_OUTPUT_GRID_POINTS = 10**8
+
+
+def _checked_grid(grid: Any) -> dict[str, int]:
+    """The ``grid`` section (None: empty) after checking it maps nt/nx/ny to integers >= 2
+    (the grid schema's rules, for params that did not come through the config)."""
+    if grid is None:
+        return {}
+    if not isinstance(grid, Mapping):
+        raise PDEConfigError(f"grid must be a mapping of nt, nx[, ny], got {grid!r:.40}")
+    for key, value in grid.items():
+        if key not in ("nt", "nx", "ny"):
+            raise PDEConfigError(f"grid.{key}: unknown key; the grid takes nt, nx and ny")
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 2:
+            raise PDEConfigError(f"grid.{key} must be an integer >= 2, got {value!r:.40}")
+    return dict(grid)
+
+
 def output_grid(case: PDECase, grid: dict[str, int] | None = None) -> dict[str, Any]:
     """The output grid of a case: ``{"t": (nt,), "x": (nx,)[, "y": (ny,)]}``.
 
@@ -175,7 +196,12 @@ def output_grid(case: PDECase, grid: dict[str, int] | None = None) -> dict[str, 
     import numpy as np
 
     spec = dict(case.default_grid)
-    spec.update(grid or {})
+    spec.update(_checked_grid(grid))
+    n_points = int(spec["nt"]) * math.prod(int(spec[f"n{name}"]) for name in case.space_names)
+    if n_points > MAX_OUTPUT_GRID_POINTS:
+        raise PDEConfigError(
+            f"grid: {dict(spec)} has {n_points} points (nt x space), above the budget of "
+            f"{MAX_OUTPUT_GRID_POINTS} (pinnpce.pdes.MAX_OUTPUT_GRID_POINTS)")
     out: dict[str, Any] = {"t": np.linspace(0.0, case.T, int(spec["nt"]))}
     for name, length in zip(case.space_names, case.lengths, strict=True):
         out[name] = periodic_grid(length, int(spec[f"n{name}"]))

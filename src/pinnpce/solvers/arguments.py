@@ -79,8 +79,8 @@ def check_choice(value: Any, name: str, choices: tuple[str, ...]) -> str:
 
 
 def float_array(value: Any, name: str) -> np.ndarray:
-    """``value`` as a float64 array (any shape); SolverInputError naming ``name`` when it is
-    not real numbers (None, a string, a ragged list, a complex value)."""
+    """``value`` as a float64 array ``(*shape)``, the shape of ``value``; SolverInputError
+    naming ``name`` when it is not real numbers (None, a string, a ragged list, complex)."""
     if value is None or isinstance(value, str | bytes):
         raise SolverInputError(f"{name} must be real numbers, got {shown(value)}")
     try:
@@ -94,7 +94,8 @@ def float_array(value: Any, name: str) -> np.ndarray:
 
 
 def finite_array(value: Any, name: str) -> np.ndarray:
-    """:func:`float_array` whose every entry is finite (an initial state, output times)."""
+    """:func:`float_array` ``(*shape)`` whose every entry is finite (an initial state,
+    output times); SolverInputError naming ``name`` otherwise."""
     array = float_array(value, name)
     if not np.all(np.isfinite(array)):
         raise SolverInputError(f"{name} must be finite, got {int(np.sum(~np.isfinite(array)))} "

@@ -35,7 +35,8 @@ def check_chunking(chunk: Any, workers: Any) -> tuple[int, int]:
     for name, value in (("chunk", chunk), ("workers", workers)):
         if (isinstance(value, bool) or not isinstance(value, numbers.Real)
                 or not math.isfinite(value) or int(value) != value or value < 1):
-            raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+            shown = " ".join(repr(value).split())[:60]
+            raise ValueError(f"{name} must be an integer >= 1, got {shown}")
     return int(chunk), int(workers)
 
 
