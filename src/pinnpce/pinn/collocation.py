@@ -154,11 +154,7 @@ def build_pools(
     if len(parameters) > 1:
         return _build_pools_multi(case, nodes, n_interior, n_ic, n_bc, xi_sampling,
                                   node_fraction, seed)
-    nodes = np.asarray(nodes, dtype=np.float64)
-    if nodes.ndim == 2 and nodes.shape[1] != 1:
-        raise PinnConfigError(f"nodes must have shape (N_s,) or (N_s, 1) for the one uncertain "
-                              f"parameter of case {case.name!r}, got {nodes.shape}")
-    nodes = nodes.reshape(-1)
+    nodes = _single_parameter_nodes(case, nodes)
     rng = np.random.default_rng(seed)
     lengths = np.asarray(case.lengths, dtype=np.float64)
     n_space = len(lengths)
@@ -178,6 +174,15 @@ def build_pools(
     u, xi = _sample(n_s * n_bc, n_space + 1, nodes, xi_sampling, node_fraction, family, rng)
     low, high, face = _boundary_pairs(u, xi, lengths, case.T)
     return CollocationPools(interior, ic, ic_targets.astype(np.float64), low, high, face)
+
+
+def _single_parameter_nodes(case: PDECase, nodes: Any) -> np.ndarray:
+    """Nodes ``(N_s,)`` or ``(N_s, 1)`` of a one-parameter case as a float64 ``(N_s,)``."""
+    nodes = np.asarray(nodes, dtype=np.float64)
+    if nodes.ndim == 2 and nodes.shape[1] != 1:
+        raise PinnConfigError(f"nodes must have shape (N_s,) or (N_s, 1) for the one uncertain "
+                              f"parameter of case {case.name!r}, got {nodes.shape}")
+    return nodes.reshape(-1)
 
 
 def _check_xi_sampling(xi_sampling: str, node_fraction: float) -> None:
