@@ -81,6 +81,8 @@ def check_choice(value: Any, name: str, choices: tuple[str, ...]) -> str:
 def float_array(value: Any, name: str) -> np.ndarray:
     """``value`` as a float64 array ``(*shape)``, the shape of ``value``; SolverInputError
     naming ``name`` when it is not real numbers (None, a string, a ragged list, complex)."""
+    if type(value) is np.ndarray and value.dtype == np.float64:  # the solvers' hot path
+        return value
     if value is None or isinstance(value, str | bytes):
         raise SolverInputError(f"{name} must be real numbers, got {shown(value)}")
     try:
@@ -97,7 +99,11 @@ def finite_array(value: Any, name: str) -> np.ndarray:
     """:func:`float_array` ``(*shape)`` whose every entry is finite (an initial state,
     output times); SolverInputError naming ``name`` otherwise."""
     array = float_array(value, name)
-    if not np.all(np.isfinite(array)):
+    # a NaN/inf makes the sum NaN/inf (one pass, no temporary); only then (or on an
+    # overflow of finite values) the exact check runs
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = array.sum()
+    if not math.isfinite(total) and not np.isfinite(array).all():
         raise SolverInputError(f"{name} must be finite, got {int(np.sum(~np.isfinite(array)))} "
                                "NaN/inf entries")
     return array
@@ -108,7 +114,7 @@ def check_parameter_bound(case: Any, nu_col: np.ndarray, name: str = "nu") -> np
     ``parameter_lower_bound`` (the :class:`~pinnpce.pdes.base.ParameterLowerBound`
     capability, e.g. a viscosity > 0) where the case declares one."""
     bound = getattr(case, "parameter_lower_bound", None)
-    if isinstance(bound, numbers.Real) and nu_col.size and np.any(nu_col <= bound):
+    if type(bound) in (int, float) and nu_col.size and (nu_col <= bound).any():
         raise SolverInputError(
             f"{name} must be > {float(bound):g} for the {case.name} case (its "
             f"parameter_lower_bound), got min = {float(nu_col.min()):g}")

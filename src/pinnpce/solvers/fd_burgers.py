@@ -140,8 +140,8 @@ class UpwindImplicitBurgers:
 
     def _check(self, u: Any, nu: Any) -> tuple[np.ndarray, np.ndarray]:
         """(u (B, nx), the diffusion coefficient μ(ν) as a (B, 1) column)."""
-        nu_col = as_batch_parameter(self.case.viscosity(
-            check_parameter_bound(self.case, as_batch_parameter(nu))[:, 0]))
+        nu_col = check_parameter_bound(self.case, as_batch_parameter(nu))
+        nu_col = np.asarray(self.case.viscosity(nu_col), dtype=np.float64)  # (B, 1)
         return check_batch_state(u, nu_col, self.nx), nu_col
 
     def step(self, u: Any, nu: Any, forcing: Any = 0.0, n_steps: int = 1) -> np.ndarray:
