@@ -33,6 +33,7 @@ and refuse M > 1.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -49,6 +50,61 @@ IC_TIME = ("linear", "exp")
 
 class NetworkConfigError(ValueError):
     """An invalid ``pinn`` network setting (the message names the key)."""
+
+
+#: Largest number of weights a network may have (refused before any layer is allocated).
+MAX_NETWORK_PARAMETERS = 10**8
+
+
+def _is_int(value: Any) -> bool:
+    """An integer (Python or numpy), not a bool."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def _is_positive_real(value: Any) -> bool:
+    """A finite real number > 0 (Python or numpy), not a bool."""
+    return (isinstance(value, numbers.Real) and not isinstance(value, bool)
+            and math.isfinite(value) and value > 0)
+
+
+def _check_field_types(cfg: Any) -> None:
+    """Raise NetworkConfigError naming the first field of a :class:`NetworkConfig` of the
+    wrong type (sizes not integers, lengths and scales not positive finite numbers, names
+    not strings) or a network above :data:`MAX_NETWORK_PARAMETERS` weights."""
+    lengths = cfg.lengths
+    if (not isinstance(lengths, tuple | list) or not lengths
+            or not all(_is_positive_real(v) for v in lengths)):
+        raise NetworkConfigError(f"lengths must be positive box lengths, got {lengths!r:.40}")
+    for name in ("T", "xi_scale", "pce_ratio"):
+        if not _is_positive_real(getattr(cfg, name)):
+            raise NetworkConfigError(f"{name} must be a positive number, got "
+                                     f"{getattr(cfg, name)!r:.40}")
+    for name, least in (("n_outputs", 1), ("n_xi", 1), ("fourier_modes", None),
+                        ("pce_order", None)):
+        value = getattr(cfg, name)
+        if not _is_int(value) or (least is not None and value < least):
+            bound = "" if least is None else f" >= {least}"
+            raise NetworkConfigError(f"{name} must be an integer{bound}, got {value!r:.40}")
+    for name in ("activation", "bc", "ic", "ic_time", "pce_family"):
+        if not isinstance(getattr(cfg, name), str):
+            raise NetworkConfigError(f"pinn.{name} must be a name, got {getattr(cfg, name)!r:.40}")
+    for name in ("hidden", "ic_index", "ic_table_shape"):
+        if not isinstance(getattr(cfg, name), tuple | list) or not all(
+                _is_int(v) for v in getattr(cfg, name)):
+            raise NetworkConfigError(f"{'pinn.' * (name == 'hidden')}{name} must be a list of "
+                                     f"integers, got {getattr(cfg, name)!r:.40}")
+    for name in ("output_scale", "xi_scales"):
+        if not isinstance(getattr(cfg, name), tuple | list) or not all(
+                _is_positive_real(v) for v in getattr(cfg, name)):
+            raise NetworkConfigError(f"{name} must be positive numbers, got "
+                                     f"{getattr(cfg, name)!r:.40}")
+    widths = [2 * cfg.fourier_modes * len(lengths) + 1 + cfg.n_xi, *cfg.hidden,
+              cfg.n_outputs * (cfg.pce_order + 1)]
+    weights = sum((int(a) + 1) * int(b) for a, b in zip(widths[:-1], widths[1:], strict=True))
+    if weights > MAX_NETWORK_PARAMETERS:
+        raise NetworkConfigError(
+            f"pinn.hidden {tuple(cfg.hidden)} gives {weights} weights, above the budget of "
+            f"{MAX_NETWORK_PARAMETERS} (pinnpce.pinn.network.MAX_NETWORK_PARAMETERS)")
 
 
 @dataclass(frozen=True)
@@ -101,6 +157,7 @@ class NetworkConfig:
     xi_scales: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
+        _check_field_types(self)
         if self.n_xi < 1 or len(self.xi_scales) != self.n_xi - 1:
             raise NetworkConfigError(
                 f"n_xi = {self.n_xi} needs n_xi - 1 further xi scales, got {self.xi_scales}")
@@ -253,14 +310,41 @@ class ParametricMLP(nn.Module):
         """
         cfg = self.config
         n_space = cfg.n_space
-        dtype = inputs.dtype
         blocks: list[torch.Tensor] = []
         # derivative blocks per (column, k): list aligned with ``blocks``
         deriv_blocks: dict[tuple[int, int], list[torch.Tensor]] = {
             (c, k): [] for c, kmax in orders.items() for k in range(1, kmax + 1)
         }
         n = inputs.shape[0]
-        for s in range(n_space):
+        self._append_space_features(inputs, blocks, deriv_blocks)
+        t_col, xi_col = n_space, n_space + 1
+        blocks.append(2.0 * inputs[:, t_col : t_col + 1] / cfg.T - 1.0)
+        if not cfg.pce_order:  # with pce_output ξ enters through ψ_k(ξ) only
+            blocks.append(inputs[:, xi_col : xi_col + 1] / cfg.xi_scale)
+            for j, scale in enumerate(cfg.xi_scales, start=1):  # ξ_2..ξ_M (M > 1)
+                blocks.append(inputs[:, xi_col + j : xi_col + j + 1] / scale)
+        for (c, k), out in deriv_blocks.items():
+            out.append(inputs.new_full((n, 1), 2.0 / cfg.T if (c == t_col and k == 1) else 0.0))
+            if not cfg.pce_order:
+                out.append(inputs.new_full((n, 1), 1.0 / cfg.xi_scale if (c == xi_col and k == 1)
+                                           else 0.0))
+                for j, scale in enumerate(cfg.xi_scales, start=1):
+                    out.append(inputs.new_full((n, 1), 1.0 / scale
+                                               if (c == xi_col + j and k == 1) else 0.0))
+        features = torch.cat(blocks, dim=1)
+        return features, {key: torch.cat(out, dim=1) for key, out in deriv_blocks.items()}
+
+    def _append_space_features(
+        self, inputs: torch.Tensor, blocks: list[torch.Tensor],
+        deriv_blocks: dict[tuple[int, int], list[torch.Tensor]],
+    ) -> None:
+        """Append the space features of ``inputs`` (N, n_space + 1 + M) to ``blocks`` and their
+        derivatives to ``deriv_blocks[(column, k)]`` (each block (N, F_s)): the periodic
+        Fourier embedding with ``bc: fourier``, else the coordinate scaled to [-1, 1]."""
+        cfg = self.config
+        dtype = inputs.dtype
+        n = inputs.shape[0]
+        for s in range(cfg.n_space):
             coord = inputs[:, s : s + 1]
             if cfg.bc == "fourier":
                 omega = self.wavenumbers[s].to(dtype)
@@ -279,22 +363,6 @@ class ParametricMLP(nn.Module):
                 for (c, k), out in deriv_blocks.items():
                     value = 2.0 / cfg.lengths[s] if (c == s and k == 1) else 0.0
                     out.append(inputs.new_full((n, 1), value))
-        t_col, xi_col = n_space, n_space + 1
-        blocks.append(2.0 * inputs[:, t_col : t_col + 1] / cfg.T - 1.0)
-        if not cfg.pce_order:  # with pce_output ξ enters through ψ_k(ξ) only
-            blocks.append(inputs[:, xi_col : xi_col + 1] / cfg.xi_scale)
-            for j, scale in enumerate(cfg.xi_scales, start=1):  # ξ_2..ξ_M (M > 1)
-                blocks.append(inputs[:, xi_col + j : xi_col + j + 1] / scale)
-        for (c, k), out in deriv_blocks.items():
-            out.append(inputs.new_full((n, 1), 2.0 / cfg.T if (c == t_col and k == 1) else 0.0))
-            if not cfg.pce_order:
-                out.append(inputs.new_full((n, 1), 1.0 / cfg.xi_scale if (c == xi_col and k == 1)
-                                           else 0.0))
-                for j, scale in enumerate(cfg.xi_scales, start=1):
-                    out.append(inputs.new_full((n, 1), 1.0 / scale
-                                               if (c == xi_col + j and k == 1) else 0.0))
-        features = torch.cat(blocks, dim=1)
-        return features, {key: torch.cat(out, dim=1) for key, out in deriv_blocks.items()}
 
     def set_initial_condition(self, series: Any) -> None:
         """Fill the hard-IC tables from an :class:`pinnpce.pinn.initial.ICSeries`."""
@@ -356,6 +424,15 @@ class ParametricMLP(nn.Module):
         space_orders = {c: k for c, k in orders.items() if c < t_col}
         w0, dw0 = evaluate_series(self.hard_ic.tables(), inputs, space_orders)
         phi = self.time_factor(inputs[:, t_col], orders.get(t_col, 0))
+        return self._hard_ic_rows(stream, keys, w0, dw0, phi)
+
+    def _hard_ic_rows(self, stream: torch.Tensor, keys: list[tuple[int, int]],
+                      w0: torch.Tensor, dw0: dict[tuple[int, int], torch.Tensor],
+                      phi: list[torch.Tensor]) -> torch.Tensor:
+        """The jet of w = w_0 + φ(t) N from the MLP jet ``stream`` (S, N, n_outputs) (layout of
+        :meth:`output_jet`), w_0 ``(N, n_ic)`` and its space derivatives ``dw0`` (same keys),
+        φ and its time derivatives ``phi`` (each (N,)); returns ``(S, N, n_outputs)``."""
+        t_col = self.config.n_space
         idx = list(self.config.ic_index)
         slot = {key: i + 1 for i, key in enumerate(keys)}
         rows = []
