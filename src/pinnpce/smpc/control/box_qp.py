@@ -85,11 +85,9 @@ class BoxQP:
         h = np.asarray(hessian, dtype=np.float64)
         if h.ndim != 2 or h.shape[0] != h.shape[1]:
             raise ValueError(f"BoxQP: H must be (K, K), got {h.shape}")
-        self.hessian = np.ascontiguousarray(0.5 * (h + h.T))
         self.k = h.shape[0]
-        self.scale_h = float(np.max(np.abs(self.hessian), initial=0.0))
         self.max_sets = int(max_sets)
-        self._sets: dict[bytes, _WorkingSet] = {}
+        self.set_hessian(h)
         self._x = np.empty(self.k)
         self._grad = np.empty(self.k)
         self._at_lower = np.empty(self.k, dtype=bool)
@@ -97,6 +95,16 @@ class BoxQP:
         self._held = np.empty(self.k, dtype=bool)
         self._abs = np.empty(self.k)
         self._checked: tuple = (None, None)  # the bound arrays last checked (l ≤ u)
+
+    def set_hessian(self, hessian: np.ndarray) -> None:
+        """Replace H by ``hessian`` (K, K) of the same size (symmetrised on entry), dropping
+        the kept factorisations; the work arrays stay (a learning loop's new nodes)."""
+        h = np.asarray(hessian, dtype=np.float64)
+        if h.shape != (self.k, self.k):
+            raise ValueError(f"BoxQP.set_hessian: H must be ({self.k}, {self.k}), got {h.shape}")
+        self.hessian = np.ascontiguousarray(0.5 * (h + h.T))
+        self.scale_h = float(np.max(np.abs(self.hessian), initial=0.0))
+        self._sets: dict[bytes, _WorkingSet] = {}
 
     @property
     def n_factorisations(self) -> int:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import logging
 import time
 import warnings
+from typing import NamedTuple
 
 import numpy as np
 
@@ -45,6 +46,21 @@ logger = logging.getLogger(__name__)
 
 #: cvxpy solvers accepted by :class:`QPController` (no ECOS; OSQP has no cone support).
 QP_SOLVERS = ("CLARABEL", "OSQP", "SCS", "dense")
+
+
+class _HorizonData(NamedTuple):
+    """The parts of one horizon's condensed QP that the map's gains leave alone: the cost,
+    blocking B (N·m, K) and input set they came from, the row scales √(w q), √ρ'√(w q)
+    (N, n), R½ (N·m or K, K) and the bounds of θ (K,)."""
+
+    cost: TrackingCost
+    b: np.ndarray
+    inputs: InputSet
+    scale_mean: np.ndarray
+    scale_dev: np.ndarray
+    r_half: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
 
 
 class QPController(HorizonController):
@@ -105,6 +121,7 @@ class QPController(HorizonController):
         self.n_builds = 0  # cvxpy problems built (and canonicalised) so far
         self._dense_sqp: dict[int, tuple] = {}  # n_steps -> (mean gain, dev gain, ActiveSetQP)
         self._dense_ws: tuple | None = None  # (time index, p, K, working set) of the last one
+        self._horizon: dict[tuple, _HorizonData] = {}  # (N, n, per move) -> what gains leave
 
     def _dense_constrained(self, reference: np.ndarray, warm: np.ndarray | None, start: float,
                            n_steps: int) -> SolveResult:
@@ -146,14 +163,31 @@ class QPController(HorizonController):
         n_moves = b.shape[1]
         n = mean_gain.shape[1]
         n_dev = dev_gain.shape[1]
-        scale_mean, scale_dev = self.cost.residual_scales(n_steps, n)  # (N, n)
+        fixed = self._horizon_data(n_steps, n, b)
+        scale_mean, scale_dev = fixed.scale_mean, fixed.scale_dev  # (N, n)
         a_mean = (scale_mean[:, :, None] * mean_gain).reshape(n_steps * n, n_moves)
         a_dev = (scale_dev[:, None, :, None] * dev_gain).reshape(n_steps * n_dev * n, n_moves)
+        return a_mean, a_dev, scale_mean, scale_dev, fixed.r_half
+
+    def _horizon_data(self, n_steps: int, n: int, b: np.ndarray) -> _HorizonData:
+        """What the condensed QP of ``n_steps`` needs besides the map's gains (kept while the
+        cost, blocking, inputs and B (N·m, K) are the same objects; n the state size)."""
+        key = (n_steps, n, self.per_move_penalty)
+        found = self._horizon.get(key)
+        if found is not None and found.cost is self.cost and found.b is b \
+                and found.inputs is self.inputs:
+            return found
+        n_moves = b.shape[1]
+        scale_mean, scale_dev = self.cost.residual_scales(n_steps, n)
         if self.per_move_penalty:
             r_half = np.diag(np.sqrt(np.tile(self.cost.input_weights(self.m), n_moves // self.m)))
         else:
             r_half = self.cost.input_residual(n_steps, self.m, b)  # (N·m, K)
-        return a_mean, a_dev, scale_mean, scale_dev, r_half
+        found = _HorizonData(self.cost, b, self.inputs, scale_mean, scale_dev, r_half,
+                             np.tile(np.atleast_1d(self.inputs.lower), n_moves // self.m),
+                             np.tile(np.atleast_1d(self.inputs.upper), n_moves // self.m))
+        self._horizon[key] = found
+        return found
 
     def _build(self, n_steps: int, mean_gain: np.ndarray, dev_gain: np.ndarray,
                b: np.ndarray) -> dict:
@@ -162,12 +196,17 @@ class QPController(HorizonController):
         n_moves = b.shape[1]
         n = mean_gain.shape[1]
         n_dev = dev_gain.shape[1]
-        lower = np.tile(np.atleast_1d(self.inputs.lower), n_moves // self.m)
-        upper = np.tile(np.atleast_1d(self.inputs.upper), n_moves // self.m)
+        fixed = self._horizon_data(n_steps, n, b)
+        lower, upper = fixed.lower, fixed.upper
         if self.solver == "dense" and self.constraints is None:
-            return {"dense": DenseUpdate(self, n_steps, a_mean, a_dev, r_half, b, scale_mean,
-                                         scale_dev, lower, upper),
-                    "mean_gain": mean_gain, "dev_gain": dev_gain}
+            before = self._compiled.get(n_steps, {}).get("dense")
+            if before is not None and before.keeps(b, scale_mean, lower):
+                before.rebind(a_mean, a_dev, r_half)  # new nodes, same horizon: reuse the rest
+                dense = before
+            else:
+                dense = DenseUpdate(self, n_steps, a_mean, a_dev, r_half, b, scale_mean,
+                                    scale_dev, lower, upper)
+            return {"dense": dense, "mean_gain": mean_gain, "dev_gain": dev_gain}
         import cvxpy as cp  # only here: the dense path never imports it (0.1 s)
 
         # cvxpy: everything that moves with the state or the map's nodes is a DPP parameter,
@@ -360,12 +399,6 @@ class DenseUpdate:
         self.qp = qp
         self.n_steps = n_steps
         self.m = qp.m
-        self.map = qp.predictor.map
-        self.moments = qp.predictor.moments
-        hessian = 2.0 * (a_mean.T @ a_mean + a_dev.T @ a_dev + r_half.T @ r_half)
-        self.box = BoxQP(0.5 * (hessian + hessian.T))
-        self.a = np.ascontiguousarray(np.vstack([a_mean, a_dev]))  # (n_res, K)
-        self.a_t2 = np.ascontiguousarray(2.0 * self.a.T)
         self.lower, self.upper = lower, upper
         self.scale_mean, self.scale_dev = scale_mean, scale_dev
         n_moves = b.shape[1]
@@ -374,17 +407,38 @@ class DenseUpdate:
         self.move_of_step = np.minimum(np.arange(n_steps), n_moves // self.m - 1)
         n = scale_mean.shape[1]
         self.n_mean_rows = n_steps * n
+        self.g = np.empty(n_moves)
+        self.theta_sq = np.empty(n_moves)
+        self.start = np.empty(n_moves)
+        self._r_half, self._b = r_half, b
+        self.rebind(a_mean, a_dev, r_half)
+
+    def rebind(self, a_mean: np.ndarray, a_dev: np.ndarray, r_half: np.ndarray) -> None:
+        """Take new residual gains A_μ (N·n, K), A_d (N·n_dev·n, K) and the controller's
+        current map and moments (the learning loop's map at new nodes), keeping what depends
+        on the horizon only (bounds, scales, R, the work arrays of the same sizes)."""
+        qp, n_steps, n = self.qp, self.n_steps, self.scale_mean.shape[1]
+        self.map = qp.predictor.map
+        self.moments = qp.predictor.moments
+        hessian = 2.0 * (a_mean.T @ a_mean + a_dev.T @ a_dev + r_half.T @ r_half)
+        symmetric = 0.5 * (hessian + hessian.T)
+        if getattr(self, "box", None) is None:
+            self.box = BoxQP(symmetric)
+        else:
+            self.box.set_hessian(symmetric)
+        a = np.vstack([a_mean, a_dev])  # (n_res, K)
+        if getattr(self, "a", None) is None or self.a.shape != a.shape:
+            self.r0 = np.empty(a.shape[0])
+            self.resid = np.empty(a.shape[0])
+        self.a = np.ascontiguousarray(a)
+        self.a_t2 = np.ascontiguousarray(2.0 * self.a.T)
         self.gain = self.map.input_gain(n_steps) if isinstance(self.map, AffineOffsetMap) \
             else None
         n_off = n_steps * self.map.n_members * n
-        self.z = np.zeros(n_off + n_steps * n)  # [vec(offset); vec(reference)]
-        self.offset = self.z[:n_off].reshape(n_steps, self.map.n_members, n)
-        self.ref = self.z[n_off:].reshape(n_steps, n)
-        self.r0 = np.empty(self.a.shape[0])
-        self.g = np.empty(n_moves)
-        self.resid = np.empty(self.a.shape[0])
-        self.theta_sq = np.empty(n_moves)
-        self.start = np.empty(n_moves)
+        if getattr(self, "_n_off", None) != n_off:
+            self.z = np.zeros(n_off + n_steps * n)  # [vec(offset); vec(reference)]
+            self.offset = self.z[:n_off].reshape(n_steps, self.map.n_members, n)
+            self.ref = self.z[n_off:].reshape(n_steps, n)
         # E is formed on the first update that can use it (the fast route): an update
         # rebuilt at new nodes (the learning loop) has the offset's moments already
         self.e: np.ndarray | None = None
@@ -401,6 +455,11 @@ class DenseUpdate:
         ref_cols = np.zeros((self.a.shape[0], self.ref.size))
         ref_cols[: self.n_mean_rows] = -np.diag(self.scale_mean.reshape(-1))
         return np.ascontiguousarray(np.hstack([np.vstack([mean_rows, dev_rows]), ref_cols]))
+
+    def keeps(self, b: np.ndarray, scale_mean: np.ndarray, lower: np.ndarray) -> bool:
+        """Whether this update's horizon data are the ones of B (N·m, K), the scales
+        √(w q) (N, n) and the lower bounds (K,) given (the same objects)."""
+        return self._b is b and self.scale_mean is scale_mean and self.lower is lower
 
     def holds(self) -> bool:
         """Whether the precomputed data still hold without recomputing the gain: the map
