@@ -54,7 +54,8 @@ class _WorkingSet:
     def __init__(self, hessian: np.ndarray, held: np.ndarray) -> None:
         self.free = np.flatnonzero(~held)
         self.held = np.flatnonzero(held)
-        h_ff = hessian[np.ix_(self.free, self.free)]
+        all_free = not self.held.size
+        h_ff = hessian.copy() if all_free else hessian[np.ix_(self.free, self.free)]
         if self.free.size:
             chol = np.linalg.cholesky(h_ff)  # LinAlgError: H is not positive definite
             inv_l = np.linalg.inv(chol)
@@ -62,8 +63,9 @@ class _WorkingSet:
             self.inverse = np.ascontiguousarray(0.5 * (inverse + inverse.T))
         else:
             self.inverse = np.zeros((0, 0))
-        self.h_fw = np.ascontiguousarray(hessian[np.ix_(self.free, self.held)])
-        self.all_free = not self.held.size  # W empty: x, l, u need no gathering
+        self.h_fw = np.zeros((self.free.size, 0)) if all_free else np.ascontiguousarray(
+            hessian[np.ix_(self.free, self.held)])
+        self.all_free = all_free  # W empty: x, l, u need no gathering
         self.rhs = np.empty(self.free.size)  # g_F + H_FW θ_W
         self.target = np.empty(self.free.size)  # the minimiser on W
         self.x_free = np.empty(self.free.size)

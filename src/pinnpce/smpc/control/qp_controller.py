@@ -149,9 +149,9 @@ class QPController(HorizonController):
             mean_gain, dev_gain, b = cached[1:]
         else:
             b = blocking_matrix(self.blocking, n_steps, self.m)
-            g_t = np.moveaxis(gain @ b, -1, 1)  # (N, K, S, n)
-            mean_gain = np.moveaxis(moments.mean(g_t), 1, -1)  # (N, n, K)
-            dev_gain = np.moveaxis(moments.deviations(g_t), 1, -1)  # (N, n_dev, n, K)
+            g_t = (gain @ b).transpose(0, 3, 1, 2)  # (N, K, S, n): moveaxis(·, -1, 1)
+            mean_gain = moments.mean(g_t).transpose(0, 2, 1)  # (N, n, K)
+            dev_gain = moments.deviations(g_t).transpose(0, 2, 3, 1)  # (N, n_dev, n, K)
             if not gain.flags.writeable:  # only a read-only gain is safe to key by identity
                 self._gain_moments[n_steps] = (gain, mean_gain, dev_gain, b)
         return moments.mean(offset), mean_gain, moments.deviations(offset), dev_gain, b
@@ -426,14 +426,15 @@ class DenseUpdate:
             self.box = BoxQP(symmetric)
         else:
             self.box.set_hessian(symmetric)
-        a = np.vstack([a_mean, a_dev])  # (n_res, K)
-        if getattr(self, "a", None) is None or self.a.shape != a.shape:
-            self.r0 = np.empty(a.shape[0])
-            self.resid = np.empty(a.shape[0])
-        self.a = np.ascontiguousarray(a)
-        self.a_t2 = np.ascontiguousarray(2.0 * self.a.T)
-        self.gain = self.map.input_gain(n_steps) if isinstance(self.map, AffineOffsetMap) \
-            else None
+        n_res = a_mean.shape[0] + a_dev.shape[0]
+        if getattr(self, "a", None) is None or self.a.shape[0] != n_res:
+            self.r0, self.resid = np.empty(n_res), np.empty(n_res)
+            self.a = np.empty((n_res, a_mean.shape[1]))  # [A_μ; A_d] (n_res, K)
+            self.a_t2 = np.empty((a_mean.shape[1], n_res))
+        self.a[: a_mean.shape[0]] = a_mean
+        self.a[a_mean.shape[0]:] = a_dev
+        np.multiply(self.a.T, 2.0, out=self.a_t2)
+        self.gain = self.map.input_gain(n_steps) if _offset_map(self.map) else None
         n_off = n_steps * self.map.n_members * n
         if getattr(self, "_n_off", None) != n_off:
             self.z = np.zeros(n_off + n_steps * n)  # [vec(offset); vec(reference)]
@@ -527,6 +528,20 @@ class DenseUpdate:
         moves[:n] = plan[:n]
         moves[n:] = plan[n - 1]
         return self.start
+
+
+#: whether a map type is an AffineOffsetMap (the runtime protocol check, once per type)
+_OFFSET_MAP_TYPES: dict[type, bool] = {}
+
+
+def _offset_map(step_map: object) -> bool:
+    """``isinstance(step_map, AffineOffsetMap)``, remembered per type (the protocol's check
+    looks every member up: a few microseconds an update)."""
+    kind = type(step_map)
+    found = _OFFSET_MAP_TYPES.get(kind)
+    if found is None:
+        found = _OFFSET_MAP_TYPES[kind] = isinstance(step_map, AffineOffsetMap)
+    return found
 
 
 def _affine_sqp_model(qp: QPController, reference: np.ndarray, n_steps: int
