@@ -51,7 +51,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 from scipy.linalg import lapack
 
 __all__ = ["ActiveSetQP", "ActiveSetQPResult", "SLACK_CURVATURE", "soften", "solve_qp"]
@@ -109,14 +108,15 @@ class ActiveSetQP:
             raise ValueError("ActiveSetQP: H holds NaN or inf")
         self.hessian = 0.5 * (h + h.T)
         self.k = h.shape[0]
-        try:
-            factor = scipy.linalg.cho_factor(self.hessian, lower=True)
-        except np.linalg.LinAlgError:
+        # LAPACK's potrf/potrs directly: what cho_factor/cho_solve call (lower, clean=False),
+        # without their checks (H is checked finite above): one QP per update in a learning loop
+        factor, info = lapack.dpotrf(self.hessian, lower=1, clean=0)
+        if info != 0:
             raise ValueError("ActiveSetQP: H must be positive definite (a strictly convex QP); "
-                             "add a small multiple of I to the Hessian") from None
-        self._factor = factor
-        self.inverse = scipy.linalg.cho_solve(factor, np.eye(self.k))
-        self.inverse = 0.5 * (self.inverse + self.inverse.T)
+                             "add a small multiple of I to the Hessian")
+        self._factor = (factor, True)
+        inverse, _ = lapack.dpotrs(factor, np.eye(self.k), lower=1)
+        self.inverse = 0.5 * (inverse + inverse.T)
 
     def solve(self, gradient: np.ndarray, lower: np.ndarray, upper: np.ndarray,
               rows: np.ndarray | None = None, rhs: np.ndarray | None = None,

@@ -553,9 +553,7 @@ def _affine_sqp_model(qp: QPController, reference: np.ndarray, n_steps: int
     assert qp.constraints is not None
     cached = qp._dense_sqp.get(n_steps)
     hold = cached is not None and cached[0] is mean_gain and cached[1] is dev_gain
-    qp_obj = cached[2] if hold else None
-    if qp_obj is None:
-        qp_obj = ActiveSetQP(np.eye(b.shape[1]))  # replaced below by the model's H
+    qp_obj = cached[2] if hold else None  # None: set below from the model's H
     model = AffineMomentsModel(mean0, mean_gain, dev0, dev_gain, qp_obj, qp.cost, reference,
                                r_half, qp.constraints)
     if not hold:
@@ -590,8 +588,8 @@ def _dense_constrained_update(qp: QPController, reference: np.ndarray,
     assert constraints is not None
     n_moves = b.shape[1] // qp.m
     theta0 = warm_moves(warm, n_moves, qp.m, qp.inputs).reshape(-1)
-    lower = np.tile(np.atleast_1d(qp.inputs.lower), n_moves)
-    upper = np.tile(np.atleast_1d(qp.inputs.upper), n_moves)
+    fixed = qp._horizon_data(n_steps, reference.shape[1], b)
+    lower, upper = fixed.lower, fixed.upper
     n_rows, now = n_steps * constraints.n_rows, int(qp.predictor.map.time_index)
     working_set = _moved_working_set(qp, now, n_rows, theta0.size, n_moves < n_steps)
     try:

@@ -261,12 +261,13 @@ class AffineMomentsModel(JacobianModel):
     Args:
         mean0: μ₀ (N, n); mean_gain: M (N, n, K); dev0: d₀ (N, n_dev, n);
         dev_gain: D (N, n_dev, n, K); qp: the QP of H = 2 AᵀA (K, K) (kept by the caller
-        while the gains hold); cost, reference (N, n), r_half (n_r, K), constraints: as
+        while the gains hold; None: the caller sets it from :meth:`hessian` before solving);
+        cost, reference (N, n), r_half (n_r, K), constraints: as
         :class:`JacobianModel`.
     """
 
     def __init__(self, mean0: np.ndarray, mean_gain: np.ndarray, dev0: np.ndarray,
-                 dev_gain: np.ndarray, qp: ActiveSetQP, cost: TrackingCost,
+                 dev_gain: np.ndarray, qp: ActiveSetQP | None, cost: TrackingCost,
                  reference: np.ndarray, r_half: np.ndarray,
                  constraints: ChanceConstraints) -> None:
         super().__init__(lambda th: (th, None), lambda _: np.zeros(0), None, cost, reference,
