@@ -208,6 +208,7 @@ class _DualSolver:
         self.uw = np.zeros((k, 0))
         self.s_inv = np.zeros((0, 0))
         self._changes = 0
+        self._fresh = True
 
     def _column(self, j: int) -> np.ndarray:
         """U's column H⁻¹c_j (K,), formed on first use (and c_jᵀH⁻¹c_j with it)."""
@@ -232,6 +233,7 @@ class _DualSolver:
         """W = ``w`` with S⁻¹ from a Cholesky factorisation; False if S is not positive definite."""
         self.w = list(w)
         self._changes = 0
+        self._fresh = True  # S⁻¹ of this W straight from its factorisation (no updates since)
         if not w:
             self.uw, self.s_inv = np.zeros((self.k, 0)), np.zeros((0, 0))
             return True
@@ -269,6 +271,7 @@ class _DualSolver:
         self.uw = np.column_stack([self.uw, self._column(j)])
         self.w.append(j)
         self._changes += 1
+        self._fresh = False
         if self._changes >= self.REFRESH:
             self._set(self.w)
 
@@ -280,6 +283,7 @@ class _DualSolver:
         self.uw = self.uw[:, keep]
         del self.w[i]
         self._changes += 1
+        self._fresh = False
         if self._changes >= self.REFRESH:
             return self._set(self.w)
         return True
@@ -339,7 +343,9 @@ class _DualSolver:
             status, iterations = self._add(j, iterations, limit)
             if status != "optimal":
                 break
-        if status == "optimal" and self.w:
+        # no dual step after a warm start whose S⁻¹ is fresh: the warm start's minimiser is the
+        # polished one already (the same factorisation, the same formulas)
+        if status == "optimal" and self.w and not (iterations == 0 and self._fresh):
             self._polish()
         return self._result(iterations, status)
 
