@@ -464,9 +464,10 @@ class DenseUpdate:
 
     def holds(self) -> bool:
         """Whether the precomputed data still hold without recomputing the gain: the map
-        hands out the same gain array and the controller the same moment map."""
-        return (self.gain is not None and self.qp.predictor.moments is self.moments
-                and self.map.input_gain(self.n_steps) is self.gain)
+        hands out the same gain array and the controller the same map and moment map."""
+        predictor = self.qp.predictor
+        return (self.gain is not None and predictor.moments is self.moments
+                and predictor.map is self.map and self.map.input_gain(self.n_steps) is self.gain)
 
     def adopt_gain(self) -> None:
         """Take the map's current gain as this one's (the caller found it equal up to

@@ -266,6 +266,10 @@ class AffineMomentsModel(JacobianModel):
         :class:`JacobianModel`.
     """
 
+    #: H is the exact Hessian of J and the ``pce`` rows are affine while the back-off's
+    #: weights hold: :func:`sqp_solve` may stop after a full step that is a KKT point
+    exact_qp = True
+
     def __init__(self, mean0: np.ndarray, mean_gain: np.ndarray, dev0: np.ndarray,
                  dev_gain: np.ndarray, qp: ActiveSetQP | None, cost: TrackingCost,
                  reference: np.ndarray, r_half: np.ndarray,
@@ -307,6 +311,41 @@ class AffineMomentsModel(JacobianModel):
     def hessian(self) -> np.ndarray:
         """H = 2 AᵀA (K, K) of the exact quadratic cost."""
         return 2.0 * (self._a.T @ self._a)
+
+
+#: relative KKT residual under which a full step of an exact QP is taken as the solution
+KKT_TOL = 1e-10
+
+
+def _kkt_holds(before: SQPPoint, after: SQPPoint, lam: np.ndarray, bound_lam: np.ndarray,
+               lower: np.ndarray, upper: np.ndarray) -> bool:
+    """Whether the linearised point ``after`` is a KKT point of the update's problem with the
+    multipliers λ (p,) and bound multipliers ν (K,) (positive at an upper bound) of the QP
+    solved at ``before``: the rows' linearisation unchanged (G bitwise equal: the ``pce``
+    back-off's weights held), ∇J + Gᵀλ + ν = 0, g ≤ 0, λ_j > 0 only on rows with g_j = 0
+    and ν_i ≠ 0 only at a bound, each to :data:`KKT_TOL` relative; l, u (K,) the bounds.
+
+    For a model whose QP is the problem itself where G holds (``exact_qp``: H the exact
+    Hessian of a quadratic J), the next SQP iteration would then solve for d = 0 and stop.
+    """
+    assert before.jacobian is not None and after.jacobian is not None
+    assert after.gradient is not None
+    if not np.array_equal(after.jacobian, before.jacobian):
+        return False
+    row_force = after.jacobian.T @ lam
+    residual = after.gradient + row_force + bound_lam
+    scale = max(1.0, float(np.max(np.abs(after.gradient))), float(np.max(np.abs(row_force))),
+                float(np.max(np.abs(bound_lam))))
+    if float(np.max(np.abs(residual))) > KKT_TOL * scale:
+        return False
+    rows = after.rows
+    row_tol = KKT_TOL * (1.0 + float(np.max(np.abs(rows), initial=0.0)))
+    if float(np.max(rows, initial=0.0)) > row_tol or np.any((lam > 0) & (rows < -row_tol)):
+        return False
+    theta = after.theta
+    gap = KKT_TOL * (1.0 + np.abs(theta))
+    return not (np.any((bound_lam > 0) & (theta < upper - gap))
+                or np.any((bound_lam < 0) & (theta > lower + gap)))
 
 
 def _violation(rows: np.ndarray) -> float:
@@ -401,7 +440,12 @@ def sqp_solve(model: CallbackModel | JacobianModel, theta0: np.ndarray, lower: n
         if trial is None:
             message = "line search failed"  # no merit decrease along d (round-off or Maratos)
             break
-        point = model.linearize(trial)
+        new = model.linearize(trial)
+        if getattr(model, "exact_qp", False) and not soft and _kkt_holds(
+                point, new, lam, qp_res.bound_multipliers, lower, upper):
+            point, message, success = new, "converged", True  # the confirming QP skipped
+            break
+        point = new
     max_violation = float(np.max(point.rows, initial=0.0))
     return SQPResult(point.theta.copy(), point.value, nit, qp_iterations, softened,
                      max_violation > 1e-8, success, message,
