@@ -692,5 +692,7 @@ def _same_gain(compiled: np.ndarray, current: np.ndarray) -> bool:
     """
     if compiled.shape != current.shape:
         return False
-    scale = max(float(np.max(np.abs(compiled), initial=0.0)), 1e-300)
-    return bool(np.max(np.abs(compiled - current), initial=0.0) <= 1e-12 * scale)
+    if not compiled.size:
+        return True
+    scale = max(float(np.abs(compiled).max()), 1e-300)
+    return bool(np.abs(compiled - current).max() <= 1e-12 * scale)

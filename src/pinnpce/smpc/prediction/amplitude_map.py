@@ -35,6 +35,22 @@ from pinnpce.solvers.closed_forms import amplitude_coefficients
 __all__ = ["TaylorGreenAmplitudeMap", "AmplitudeODEMap"]
 
 
+#: (max(i−1−l, 0) (N, N) and i−1−l ≥ 0 (N, 1, N)) by N: the Toeplitz pattern of input_gain
+_LAGS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _lags(n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """The lag table of :meth:`TaylorGreenAmplitudeMap.input_gain` for N = ``n_steps``: the
+    clipped lags i−1−l (N, N) and the causal mask (N, 1, N), made once per N."""
+    found = _LAGS.get(n_steps)
+    if found is None:
+        lag = np.arange(1, n_steps + 1)[:, None] - 1 - np.arange(n_steps)[None, :]
+        found = _LAGS[n_steps] = (np.maximum(lag, 0), lag[:, None, :] >= 0)
+        for table in found:
+            table.setflags(write=False)
+    return found
+
+
 class TaylorGreenAmplitudeMap:
     """Controlled Taylor–Green amplitudes at the nodes: uncontrolled surrogate + forced response.
 
@@ -142,11 +158,9 @@ class TaylorGreenAmplitudeMap:
         gain = cached[2].get(n_steps)
         if gain is not None:
             return gain
-        i = np.arange(1, n_steps + 1)
-        lag = i[:, None] - 1 - np.arange(n_steps)[None, :]  # i−1−l
+        lag, causal = _lags(n_steps)
         table = self.phi[None, :] ** np.arange(n_steps)[:, None]  # (N, N_s) φ^k
-        gain = np.where(lag[:, None, :] >= 0,
-                        np.moveaxis(table[np.maximum(lag, 0)], 1, 2) * self.gamma[None, :, None],
+        gain = np.where(causal, table[lag].transpose(0, 2, 1) * self.gamma[None, :, None],
                         0.0)[:, :, None, :]  # (N, N_s, 1, N)
         gain.setflags(write=False)
         cached[2][n_steps] = gain
