@@ -414,9 +414,14 @@ class DenseUpdate:
         self.rebind(a_mean, a_dev, r_half)
 
     def rebind(self, a_mean: np.ndarray, a_dev: np.ndarray, r_half: np.ndarray) -> None:
-        """Take new residual gains A_μ (N·n, K), A_d (N·n_dev·n, K) and the controller's
-        current map and moments (the learning loop's map at new nodes), keeping what depends
-        on the horizon only (bounds, scales, R, the work arrays of the same sizes)."""
+        """Take new residual gains and the controller's current map and moments (the
+        learning loop's map at new nodes), keeping what depends on the horizon only (bounds,
+        scales, R, the work arrays of the same sizes).
+
+        Args:
+            a_mean: A_μ (N·n, K); a_dev: A_d (N·n_dev·n, K).
+            r_half: R½ (N·m or K, K) of the input penalty.
+        """
         qp, n_steps, n = self.qp, self.n_steps, self.scale_mean.shape[1]
         self.map = qp.predictor.map
         self.moments = qp.predictor.moments
@@ -458,8 +463,11 @@ class DenseUpdate:
         return np.ascontiguousarray(np.hstack([np.vstack([mean_rows, dev_rows]), ref_cols]))
 
     def keeps(self, b: np.ndarray, scale_mean: np.ndarray, lower: np.ndarray) -> bool:
-        """Whether this update's horizon data are the ones of B (N·m, K), the scales
-        √(w q) (N, n) and the lower bounds (K,) given (the same objects)."""
+        """Whether this update's horizon data are the given ones (the same objects).
+
+        Args:
+            b: the blocking B (N·m, K); scale_mean: √(w q) (N, n); lower: the bounds (K,).
+        """
         return self._b is b and self.scale_mean is scale_mean and self.lower is lower
 
     def holds(self) -> bool:
