@@ -51,7 +51,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 from scipy.linalg import lapack
 
 __all__ = ["ActiveSetQP", "ActiveSetQPResult", "SLACK_CURVATURE", "soften", "solve_qp"]
@@ -109,14 +108,15 @@ class ActiveSetQP:
             raise ValueError("ActiveSetQP: H holds NaN or inf")
         self.hessian = 0.5 * (h + h.T)
         self.k = h.shape[0]
-        try:
-            factor = scipy.linalg.cho_factor(self.hessian, lower=True)
-        except np.linalg.LinAlgError:
+        # LAPACK's potrf/potrs directly: what cho_factor/cho_solve call (lower, clean=False),
+        # without their checks (H is checked finite above): one QP per update in a learning loop
+        factor, info = lapack.dpotrf(self.hessian, lower=1, clean=0)
+        if info != 0:
             raise ValueError("ActiveSetQP: H must be positive definite (a strictly convex QP); "
-                             "add a small multiple of I to the Hessian") from None
-        self._factor = factor
-        self.inverse = scipy.linalg.cho_solve(factor, np.eye(self.k))
-        self.inverse = 0.5 * (self.inverse + self.inverse.T)
+                             "add a small multiple of I to the Hessian")
+        self._factor = (factor, True)
+        inverse, _ = lapack.dpotrs(factor, np.eye(self.k), lower=1)
+        self.inverse = 0.5 * (inverse + inverse.T)
 
     def solve(self, gradient: np.ndarray, lower: np.ndarray, upper: np.ndarray,
               rows: np.ndarray | None = None, rhs: np.ndarray | None = None,
@@ -208,6 +208,7 @@ class _DualSolver:
         self.uw = np.zeros((k, 0))
         self.s_inv = np.zeros((0, 0))
         self._changes = 0
+        self._fresh = True
 
     def _column(self, j: int) -> np.ndarray:
         """U's column H⁻¹c_j (K,), formed on first use (and c_jᵀH⁻¹c_j with it)."""
@@ -232,6 +233,7 @@ class _DualSolver:
         """W = ``w`` with S⁻¹ from a Cholesky factorisation; False if S is not positive definite."""
         self.w = list(w)
         self._changes = 0
+        self._fresh = True  # S⁻¹ of this W straight from its factorisation (no updates since)
         if not w:
             self.uw, self.s_inv = np.zeros((self.k, 0)), np.zeros((0, 0))
             return True
@@ -269,6 +271,7 @@ class _DualSolver:
         self.uw = np.column_stack([self.uw, self._column(j)])
         self.w.append(j)
         self._changes += 1
+        self._fresh = False
         if self._changes >= self.REFRESH:
             self._set(self.w)
 
@@ -280,6 +283,7 @@ class _DualSolver:
         self.uw = self.uw[:, keep]
         del self.w[i]
         self._changes += 1
+        self._fresh = False
         if self._changes >= self.REFRESH:
             return self._set(self.w)
         return True
@@ -339,7 +343,9 @@ class _DualSolver:
             status, iterations = self._add(j, iterations, limit)
             if status != "optimal":
                 break
-        if status == "optimal" and self.w:
+        # no dual step after a warm start whose S⁻¹ is fresh: the warm start's minimiser is the
+        # polished one already (the same factorisation, the same formulas)
+        if status == "optimal" and self.w and not (iterations == 0 and self._fresh):
             self._polish()
         return self._result(iterations, status)
 
