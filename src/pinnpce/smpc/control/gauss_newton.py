@@ -38,7 +38,8 @@ import scipy.sparse.csgraph
 if TYPE_CHECKING:  # the map module imports torch; this one stays numpy/scipy only
     from pinnpce.smpc.prediction.discretized_map import LinearStep
 
-__all__ = ["GaussNewtonResult", "TrackingResiduals", "gauss_newton_solve", "LinearPartHessian"]
+__all__ = ["GaussNewtonResult", "TrackingResiduals", "gauss_newton_solve", "LinearPartHessian",
+           "galerkin_linear_hessian"]
 
 
 @dataclass(frozen=True)
@@ -383,3 +384,72 @@ class LinearPartHessian:
         h = h.reshape(n_max * m, n_max * m)
         h[np.diag_indices_from(h)] += 2.0 * np.tile(cost.input_weights(m), n_max)
         return 0.5 * (h + h.T)
+
+
+def _galerkin_step(symbol: np.ndarray, flux: np.ndarray, derivative: np.ndarray,
+                   shapes: np.ndarray, dt: float, max_mode: int
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(F (S, d, d), Γ (S, d, m)): one control step δa' = F δa + Γ v of the linearisation
+    δu_t = 𝓛 δu + 𝓜(ḡ'_j(x) δu) + Σ_k b_k v_k at each node j, Galerkin-projected on the real
+    orthonormal Fourier basis Φ (nx, d) of the wave numbers 0..``max_mode`` (d = 2·max_mode+1),
+    exactly integrated over dt with v held: exp(dt [[A, ΦᵀBᵀ], [0, 0]]).
+
+    ``symbol`` (S, nk) L̂; ``flux`` (nk,) 𝓜̂; ``derivative`` (S, nx) ḡ'_j(x); ``shapes`` (m, nx).
+    """
+    nx = shapes.shape[1]
+    x = 2.0 * np.pi * np.arange(nx) / nx
+    kk = np.arange(1, max_mode + 1)
+    phi = np.hstack([np.full((nx, 1), 1.0 / np.sqrt(nx)),
+                     np.sqrt(2.0 / nx) * np.cos(np.outer(x, kk)),
+                     np.sqrt(2.0 / nx) * np.sin(np.outer(x, kk))])  # (nx, d)
+    lin = np.fft.irfft(symbol[:, :, None] * np.fft.rfft(phi, axis=0)[None], n=nx, axis=1)
+    react = np.fft.irfft(flux[None, :, None] * np.fft.rfft(derivative[:, :, None] * phi[None],
+                                                         axis=1), n=nx, axis=1)
+    a = np.einsum("xa,sxb->sab", phi, lin + react)  # (S, d, d)
+    d, m = phi.shape[1], shapes.shape[0]
+    aug = np.zeros((a.shape[0], d + m, d + m))
+    aug[:, :d, :d] = dt * a
+    aug[:, :d, d:] = dt * (phi.T @ shapes.T)
+    e = scipy.linalg.expm(aug)
+    return e[:, :d, :d], e[:, :d, d:]
+
+
+def galerkin_linear_hessian(symbol: np.ndarray, flux: np.ndarray, derivative: np.ndarray,
+                            shapes: np.ndarray, dt: float, n_steps: int, max_mode: int,
+                            cost: object, moments: object) -> np.ndarray:
+    """Gauss–Newton Hessian H (N·m, N·m) (natural order i·m + k) of the tracking cost through
+    the Galerkin linearisation of :func:`_galerkin_step`:
+
+    Args:
+        symbol: (S, nk) L̂ per node; flux: (nk,) 𝓜̂ (with its 2/3 mask).
+        derivative: (S, nx) ḡ'_j(x), e.g. the rollout mean of g'(u).
+        shapes: (m, nx) actuator shapes b_k; dt: the control step.
+        n_steps: N; max_mode: the highest wave number of the basis (d = 2·max_mode + 1).
+        cost, moments: the tracking cost (Q, R, ρ', terminal factor) and the moment map.
+
+    Returns H:
+
+        H = 2 q̄ Σ_t w_t Σ_{jj'} M_jj' (F_j^{t−i} Γ_j e_k)ᵀ (F_j'^{t−i'} Γ_j' e_k') + 2 R
+            (sum over t ≥ max(i, i'), M = Πᵀ diag(1, ρ', …) Π (S, S), q̄ the mean state weight).
+
+    Unlike :class:`LinearPartHessian` it keeps the x-dependence of g'(u) (for Allen–Cahn the
+    reaction's 1 − 3u², damping where |u| > 1/√3) within the modes up to ``max_mode``.
+    """
+    f, gam = _galerkin_step(symbol, flux, derivative, shapes, dt, max_mode)
+    g = np.empty((n_steps, *gam.shape))  # (lag, S, d, m)
+    g[0] = gam
+    for lag in range(1, n_steps):
+        g[lag] = f @ g[lag - 1]
+    proj = np.asarray(moments.projection, dtype=np.float64)
+    dw = cost.coefficient_weights(proj.shape[0], int(moments.basis.zero_index))
+    lam, vec = np.linalg.eigh(proj.T @ (dw[:, None] * proj))
+    g = np.einsum("jl,tjak->tlak", vec * np.sqrt(np.maximum(lam, 0.0)), g)
+    lags = np.arange(n_steps)[:, None] - np.arange(n_steps)[None, :]  # t − i
+    p = np.where((lags >= 0)[:, :, None, None, None], g[np.clip(lags, 0, None)], 0.0)
+    p *= np.sqrt(np.asarray(cost.time_weights(n_steps), dtype=np.float64))[:, None, None,
+                                                                            None, None]
+    p = np.moveaxis(p, 1, 3).reshape(-1, n_steps * shapes.shape[0])  # (t·S·d, i·m)
+    q_bar = float(np.mean(np.asarray(cost.state_weight, dtype=np.float64)))
+    h = 2.0 * q_bar * (p.T @ p)
+    h[np.diag_indices_from(h)] += 2.0 * np.tile(cost.input_weights(shapes.shape[0]), n_steps)
+    return 0.5 * (h + h.T)

@@ -26,6 +26,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -44,6 +45,7 @@ from pinnpce.smpc.control.gauss_newton import (
     GaussNewtonResult,
     LinearPartHessian,
     TrackingResiduals,
+    galerkin_linear_hessian,
     gauss_newton_solve,
 )
 from pinnpce.smpc.control.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
@@ -73,9 +75,20 @@ OPTIMIZERS = ("auto", "lbfgsb", "gauss_newton", "newton")
 #: ``smpc.constrained_optimizer`` choices of the update with chance constraints
 CONSTRAINED_OPTIMIZERS = ("sqp", "slsqp")
 #: the SQP's QP Hessian on the discretized map: "gauss_newton" (exact, one batched tangent
-#: rollout of K directions per iteration) or "linear_part" (the fixed exact Gauss–Newton
-#: Hessian of the map's linear part; ∇J and G by one batched adjoint rollout)
-SQP_DISCRETIZED_HESSIAN = "linear_part"
+#: rollout of K directions per iteration), "linear_part" (the fixed exact Gauss–Newton
+#: Hessian of the map's linear part 𝓛; ∇J and G by one batched adjoint rollout),
+#: "galerkin" (the Gauss–Newton Hessian of the linearisation 𝓛 + 𝓜 g'(ū(x)) about the
+#: update's first rollout, ū its mean over the horizon, Galerkin-projected on the low Fourier
+#: modes: built once per update, kept for its iterations; for Allen–Cahn it sees the
+#: reaction's damping 1 − 3u² that 𝓛 = ε∂² + 1 alone misses) or "auto" ("galerkin" where
+#: N·m <= GALERKIN_MAX_INPUTS, else "linear_part"). All but "gauss_newton" keep the exact
+#: ∇J and G, so the SQP converges to the same KKT point; only the iterations change.
+SQP_DISCRETIZED_HESSIAN = "auto"
+#: the largest N·m for which "auto" builds the Galerkin Hessian (its cost grows as N (N·m)²:
+#: 4 ms CPU per update at N·m = 25·5, Allen–Cahn nx 256)
+GALERKIN_MAX_INPUTS = 200
+#: the Galerkin basis: the wave numbers 0..max(GALERKIN_MIN_MODE, 2 × the actuators' highest)
+GALERKIN_MIN_MODE = 8
 
 logger = logging.getLogger(__name__)
 
@@ -413,12 +426,9 @@ class GradientController(HorizonController):
             def jacobian(lin: object) -> np.ndarray:
                 return np.moveaxis(lin.jvp(directions), 0, -1)  # (N, S, n, K)
 
-            if SQP_DISCRETIZED_HESSIAN == "linear_part":
-                if self._linear_hessian is None:
-                    self._linear_hessian = LinearPartHessian(step_map.linear_step())
-                h_lin = b.T @ self._linear_hessian.hessian(n_steps, self.cost,
-                                                           self.predictor.moments) @ b
-                return AdjointModel(nodes, lambda lin, cot: lin.vjp(cot), ActiveSetQP(h_lin), b,
+            if SQP_DISCRETIZED_HESSIAN in ("linear_part", "galerkin", "auto"):
+                return AdjointModel(nodes, lambda lin, cot: lin.vjp(cot),
+                                    self._sqp_linear_hessian(n_steps, b), b,
                                     self.predictor.moments, self.cost, reference, r_half,
                                     self.constraints)
         else:
@@ -434,6 +444,35 @@ class GradientController(HorizonController):
                 return gain_b
         return JacobianModel(nodes, jacobian, self.predictor.moments, self.cost, reference,
                              r_half, self.constraints)
+
+    def _sqp_linear_hessian(self, n_steps: int, b: np.ndarray
+                            ) -> ActiveSetQP | Callable[[Any], ActiveSetQP]:
+        """The QP of Bᵀ H B (K, K) for :class:`~pinnpce.smpc.control.sqp.AdjointModel`
+        (B (N·m, K) the move blocking): H of the map's linear part (``linear_part``), or
+        rollout -> the QP of the Galerkin Hessian about it (``galerkin``; see
+        SQP_DISCRETIZED_HESSIAN)."""
+        step_map, moments = self.predictor.map, self.predictor.moments
+        kind = SQP_DISCRETIZED_HESSIAN
+        if kind == "auto":
+            kind = "galerkin" if n_steps * self.m <= GALERKIN_MAX_INPUTS else "linear_part"
+        if self._linear_hessian is None:
+            self._linear_hessian = LinearPartHessian(step_map.linear_step())
+        step = self._linear_hessian.step
+        if kind == "linear_part" or step.flux is None:
+            return ActiveSetQP(b.T @ self._linear_hessian.hessian(n_steps, self.cost, moments)
+                               @ b)
+        shapes = np.fft.irfft(step.shapes_hat, n=step.n_state, axis=-1)  # (m, nx)
+        acted = np.flatnonzero(np.max(np.abs(step.shapes_hat), axis=0)
+                               > 1e-12 * np.max(np.abs(step.shapes_hat)))
+        max_mode = min(step.n_state // 2 - 1, max(GALERKIN_MIN_MODE, 2 * int(acted.max())))
+
+        def about(lin: Any) -> ActiveSetQP:
+            h = galerkin_linear_hessian(step.symbol, step.flux, lin.mean_nonlinearity_derivative(),
+                                        shapes, step.h * step.substeps, n_steps, max_mode,
+                                        self.cost, moments)
+            return ActiveSetQP(b.T @ h @ b)
+
+        return about
 
     def _sqp(self, theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
              reference: np.ndarray, n_steps: int):  # noqa: ANN202

@@ -198,7 +198,9 @@ class AdjointModel(JacobianModel):
 
     For a map whose full node-state Jacobian costs K tangent rollouts (the discretized
     map): the QP's H is a fixed positive definite matrix (the exact Gauss–Newton Hessian
-    of the map's linear part, :class:`~pinnpce.smpc.control.gauss_newton.LinearPartHessian`), and
+    of the map's linear part, :class:`~pinnpce.smpc.control.gauss_newton.LinearPartHessian`,
+    either of 𝓛 alone or of the constant-coefficient linearisation about the update's
+    first rollout, built then by ``hessian(handle)`` and kept for the update), and
     the cost gradient and the p = N·q constraint rows' gradients are the exact
     vector–Jacobian products of 1 + p cotangents (N, 1 + p, S, n), one adjoint rollout.
     The SQP then converges to the same KKT point (exact ∇J and G), in more iterations of
@@ -207,7 +209,8 @@ class AdjointModel(JacobianModel):
     Args:
         nodes: θ (K,) -> (z (N, S, n), handle) as :class:`JacobianModel`.
         adjoint: (handle, cotangents (N, B, S, n)) -> (N, B, m) the batched VJP in v.
-        hessian: the QP of H (K, K).
+        hessian: the QP of H (K, K), or handle -> that QP (called once, at the first
+            linearised point).
         blocking: B (N·m, K) with vec(v) = B θ.
         moments, cost, constraints: as :class:`JacobianModel`.
         reference: (N, n) r at t_{k+1..k+N}.
@@ -215,13 +218,16 @@ class AdjointModel(JacobianModel):
     """
 
     def __init__(self, nodes: Callable[[np.ndarray], tuple[np.ndarray, Any]],
-                 adjoint: Callable[[Any, np.ndarray], np.ndarray], hessian: ActiveSetQP,
+                 adjoint: Callable[[Any, np.ndarray], np.ndarray],
+                 hessian: ActiveSetQP | Callable[[Any], ActiveSetQP],
                  blocking: np.ndarray, moments: Any, cost: TrackingCost,
                  reference: np.ndarray, r_half: np.ndarray,
                  constraints: ChanceConstraints) -> None:
         super().__init__(nodes, lambda _: np.zeros(0), moments, cost, reference, r_half,
                          constraints)
-        self._adjoint, self.qp, self.blocking = adjoint, hessian, np.asarray(blocking)
+        self._adjoint, self.blocking = adjoint, np.asarray(blocking)
+        self.qp: ActiveSetQP | None = hessian if isinstance(hessian, ActiveSetQP) else None
+        self._hessian_of = hessian
 
     def linearize(self, point: SQPPoint) -> SQPPoint:
         """Fill ∇J (K,), G (p, K) (one batched adjoint) and the fixed QP at a point."""
@@ -246,6 +252,8 @@ class AdjointModel(JacobianModel):
         rows_out = out[:, 1:].reshape(n_steps, n_steps, n_rows, -1)[:, ::-1]  # by step i
         rows_v = np.moveaxis(rows_out, 0, 2).reshape(n_steps * n_rows, -1)  # (p, N·m)
         point.jacobian = rows_v @ b
+        if self.qp is None:
+            self.qp = self._hessian_of(handle)
         point.qp = self.qp
         return point
 

@@ -53,6 +53,7 @@ class LinearStep:
         h: substep Δt/substeps; substeps; scheme: ``ifrk4`` or ``euler``.
         shapes_hat: (m, nk) rfft of the actuator shapes; parseval: (nk,) Parseval weights.
         n_state: nx; n_inputs: m.
+        flux: (nk,) the flux factor 𝓜̂ of N̂ = 𝓜̂ FFT(g(u)) with its 2/3 mask (None: not given).
     """
 
     symbol: np.ndarray
@@ -65,6 +66,7 @@ class LinearStep:
     parseval: np.ndarray
     n_state: int
     n_inputs: int
+    flux: np.ndarray | None = None
 
 
 #: grids up to this size apply the stage transforms of LinearizedRollout as real matrices
@@ -361,7 +363,7 @@ class SpectralStepMap:
         return LinearStep(symbol=npd["L"], E=npd["E"], E2=npd["E2"], h=self._h,
                           substeps=self.substeps, scheme=self.scheme,
                           shapes_hat=npd["shapes_hat"], parseval=npd["c"],
-                          n_state=self.n_state, n_inputs=self.n_inputs)
+                          n_state=self.n_state, n_inputs=self.n_inputs, flux=npd["flux"])
 
     def advance(self, v: np.ndarray) -> None:
         """Apply v (r, m): the node states move on by the numpy rollout (the same step as the
@@ -408,6 +410,12 @@ class LinearizedRollout:
             state = self._step(state, forcing[i], self._gp[i])
             self.hats[i] = state
         self.states = irfft_small(self.hats, self._n)  # (N, S, n)
+
+    def mean_nonlinearity_derivative(self) -> np.ndarray:
+        """(S, n) the mean of g'(u) at node j and grid point x over the rollout's steps and
+        stages (the stored stage fields; the state the SQP's Galerkin Hessian,
+        :func:`pinnpce.smpc.control.gauss_newton.galerkin_linear_hessian`, linearises about)."""
+        return np.mean(self._gp, axis=(0, 1, 2))
 
     def _reuse(self, previous: LinearizedRollout | None, state: np.ndarray) -> int:
         """Copy the steps shared with ``previous`` (see SpectralStepMap.linearize); count."""
