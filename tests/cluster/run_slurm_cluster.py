@@ -554,13 +554,21 @@ def compare_arrays(label: str, one: dict, two: dict) -> list[str]:
     return problems
 
 
+#: artifact attributes that record how a run got to its result, not the result: the step a
+#: training resumed from (``train_log.h5``; 0 for a run never interrupted). A run killed and
+#: resumed ends with the same weights and datasets bitwise (compared), yet says where it
+#: resumed, so the fault campaign's runs differ from the clean one there by design.
+RUN_HISTORY_ATTRS = frozenset({"resumed_from_step"})
+
+
 def compare_attrs(label: str, one: dict, two: dict) -> list[str]:
-    """Differences between two artifacts' attributes (as canonical JSON), timing names out."""
+    """Differences between two artifacts' attributes (as canonical JSON), timing names and
+    :data:`RUN_HISTORY_ATTRS` out."""
     from pinnpce.io import canonical_json
 
     return [f"{label}: attribute {name}: local {one.get(name)!r}, SLURM {two.get(name)!r}"
             for name in sorted(one.keys() | two.keys())
-            if not is_timing(name)
+            if not is_timing(name) and name not in RUN_HISTORY_ATTRS
             and canonical_json(one.get(name)) != canonical_json(two.get(name))]
 
 

@@ -130,3 +130,14 @@ def test_job_check_refuses_gpus_and_failures() -> None:
     assert driver.check_jobs([done], expected=2)
     assert driver.check_jobs([{**done, "state": "FAILED"}], expected=1)
     assert driver.check_jobs([{**done, "gres": "gres/gpu:1"}], expected=1)
+
+
+def test_attribute_comparison_leaves_out_only_timings_and_run_history() -> None:
+    """A resumed training says where it resumed (``resumed_from_step``): no difference; any
+    other attribute that differs is one."""
+    clean = {"resumed_from_step": 0, "val_rel_l2": 0.01, "cpu_seconds": 3.0}
+    resumed = {"resumed_from_step": 250, "val_rel_l2": 0.01, "cpu_seconds": 5.0}
+    assert driver.compare_attrs("train_log.h5", clean, resumed) == []
+    moved = {**resumed, "val_rel_l2": 0.02}
+    problems = driver.compare_attrs("train_log.h5", clean, moved)
+    assert len(problems) == 1 and "val_rel_l2" in problems[0]
