@@ -58,7 +58,7 @@ from pinnpce.smpc.prediction.predictor import AffineMap, MomentPredictor, OneSte
 from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
 __all__ = ["SMPCSetup", "build_setup", "node_states", "mode_indices", "amplitude_map_kind",
-           "surrogate_model_map"]
+           "amplitude_plant", "surrogate_model_map"]
 
 
 def mode_indices(case: AmplitudeMode) -> list[int]:
@@ -227,9 +227,25 @@ def _amplitude_model(case: AmplitudeMode, settings: SMPCSettings, states: np.nda
         return case.reference_amplitude(np.asarray(k) * dt)[:, None]
 
     def make_plant(nu: np.ndarray) -> Plant:
-        return AmplitudePlant(nu, dt)
+        return amplitude_plant(case, nu, dt)
 
     return _StateModel(step_map, reference, make_plant, np.ones(1), None)
+
+
+def amplitude_plant(case: AmplitudeMode, parameters: np.ndarray, dt: float) -> AmplitudePlant:
+    """The exact amplitude plants at ``parameters``: ν (B,), every plant starting at the case's
+    fixed A_0 (``pde.amplitude``, the paper's 1), or the M = 2 values (B, 2) = (ν, A_0) in
+    :func:`~pinnpce.pdes.base.uncertain_parameters` order, each plant starting at its own A_0
+    (eq. NS_amplitude from A(0) = A_0)."""
+    values = np.asarray(parameters, dtype=np.float64)
+    if values.ndim == 1:
+        return AmplitudePlant(values, dt, float(getattr(case, "amplitude", 1.0)))
+    names = tuple(p.name for p in uncertain_parameters(case))
+    if names != ("nu", "amplitude") or values.shape[1] != 2:
+        raise ValueError(f"{case.name}.pde: the amplitude plant takes the uncertain parameters "
+                         f"(nu, amplitude), got {names} with values {values.shape}; leave the "
+                         "other ranges unset")
+    return AmplitudePlant(values, dt)
 
 
 def _field_map(case: PDECase, settings: SMPCSettings, act: ActuatorSettings, states: np.ndarray,

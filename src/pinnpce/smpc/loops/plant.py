@@ -49,24 +49,42 @@ class Plant(Protocol):
 
 
 class AmplitudePlant:
-    """Exact forced Taylor–Green amplitudes at a batch of viscosities.
+    """Exact forced Taylor–Green amplitudes at a batch of viscosities (and initial amplitudes).
+
+    Each plant b starts at its own A_b(0) and takes the exact zero-order-hold step of
+    eq. NS_amplitude, A_b(t + Δt) = A_b e^{−2ν_b Δt} + a (1 − e^{−2ν_b Δt})/(2ν_b).
 
     Args:
-        nu: (B,) viscosities ν(ξ_b).
+        nu: (B,) viscosities ν(ξ_b), or (B, 2) the M = 2 parameters (ν_b, A_{0,b}) of
+            :class:`~pinnpce.pdes.navier_stokes.TaylorGreen` (``uncertain_fields`` order):
+            then plant b starts at its own initial amplitude A_{0,b}.
         dt: control step Δt_c.
-        initial: A(0) (the initial condition has A = 1).
+        initial: A(0) of every plant, or (B,) one per plant (the paper's initial condition
+            has A = 1); with ``nu`` (B, 2) its second column is A(0) and ``initial`` is unused.
     """
 
     n_inputs = 1
     n_state = 1
 
-    def __init__(self, nu: np.ndarray, dt: float, initial: float = 1.0) -> None:
-        self.nu = np.asarray(nu, dtype=np.float64).reshape(-1)
+    def __init__(self, nu: np.ndarray, dt: float, initial: float | np.ndarray = 1.0) -> None:
+        values = np.asarray(nu, dtype=np.float64)
+        if values.ndim == 2 and values.shape[1] != 2:
+            raise ValueError(f"AmplitudePlant: nu must be (B,) or (B, 2) = (nu, A_0), got "
+                             f"{values.shape}")
+        self.nu = values[:, 0].copy() if values.ndim == 2 else values.reshape(-1)
         self.dt = float(dt)
-        self.initial = float(initial)
+        start = values[:, 1] if values.ndim == 2 else np.asarray(initial, dtype=np.float64)
+        if start.ndim == 0:
+            self.initial: float | np.ndarray = float(start)
+        elif start.shape == self.nu.shape:
+            self.initial = start.copy()
+        else:
+            raise ValueError(f"AmplitudePlant: initial must be a number or one per plant "
+                             f"({self.nu.size},), got {start.shape}")
         self.reset()
 
     def reset(self) -> None:
+        """Back to A(0): every plant at its initial amplitude."""
         self.amplitude = np.full(self.nu.shape, self.initial)
 
     def states(self) -> np.ndarray:
