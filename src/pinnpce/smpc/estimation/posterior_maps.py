@@ -73,8 +73,9 @@ def posterior_moments(posterior: XiPosterior | TensorXiPosterior) -> PCEMoments:
 
 def first_parameter_nodes(posterior: XiPosterior | TensorXiPosterior) -> np.ndarray:
     """``(N_s,)`` the first coordinate ξ_1 of the posterior's nodes (the parameter the step
-    maps take, ν; M = 2 Burgers: the second, a, enters only the initial state, which the
-    node states carry)."""
+    maps take, ν; M = 2 Burgers: the second, a, and M = 2 Navier–Stokes: the second, the
+    initial amplitude A_0, enter only the initial state, which the node states carry: their
+    PCE in the prior basis evaluated at the posterior's nodes in both coordinates)."""
     return posterior.rule.nodes[:, 0]
 
 

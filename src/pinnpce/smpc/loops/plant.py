@@ -10,7 +10,8 @@ step Δt (zero-order hold).
 * :class:`AmplitudePlant` — the forced Taylor–Green vortex, whose velocity is
   A(t)·(−sin y cos x, sin x cos y) with A' = −2ν(ξ)A + a exactly
   (eq. NS_amplitude); the state is the amplitude, stepped exactly by
-  :func:`pinnpce.solvers.closed_forms.amplitude_step`.
+  :func:`pinnpce.solvers.closed_forms.amplitude_step` from A(0) (with M = 2, ν and the
+  initial amplitude A_0 uncertain, each plant from its own A_0).
 * :class:`SpectralPlant` — Burgers or KdV with a uniform input U(t) or m
   actuators Σ_k v_k b_k(x), stepped by the Fourier pseudo-spectral solver
   (:class:`pinnpce.solvers.spectral1d.SpectralSolver1D`, ETDRK4) with
