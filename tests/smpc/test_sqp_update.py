@@ -18,7 +18,7 @@ import pytest
 from paper_sections import paper_smpc
 
 from pinnpce.pdes import get_case
-from pinnpce.smpc.control.controller import moves_to_inputs
+from pinnpce.smpc.control.controller import evaluate_plan, moves_to_inputs
 from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.settings import ActuatorSettings
 from pinnpce.smpc.loops.loop import run_loop
@@ -101,6 +101,20 @@ def test_affine_ns_dense_matches_clarabel(ns_fields: dict) -> None:
     """NS amplitude map, pce back-off: the dense active-set route against cvxpy + CLARABEL."""
     out = _compare(ns_fields, "ns", {}, 1e-6, key="qp_solver", choices=("CLARABEL", "dense"))
     assert out["dense"][0].iterations <= 3  # exact in one pass, the next confirms
+
+
+def test_affine_ns_dense_reports_the_plan_cost_and_excess(ns_fields: dict) -> None:
+    """The dense constrained update reports the SQP's J and max(g, 0) at its plan: the cost
+    and the row excess of that plan as predicted (evaluate_plan), up to rounding."""
+    setup = _setup(ns_fields, "ns", qp_solver="dense")
+    ctrl = setup.controller
+    reference = setup.reference(1 + np.arange(ctrl.horizon_now()))
+    res = ctrl.solve(reference, None)
+    assert res.status == "optimal" and res.route == "dense_sqp"
+    cost, slack = evaluate_plan(ctrl.predictor, ctrl.cost, ctrl.constraints, res.v,
+                                reference[:ctrl.horizon_now()])
+    assert abs(res.cost - cost) <= 1e-12 * abs(cost)
+    assert abs(res.slack_max - slack) <= 1e-12
 
 
 def test_infeasible_rows_are_softened_and_counted(kdv_fields: dict) -> None:

@@ -133,7 +133,10 @@ class QPController(HorizonController):
         the update and the second confirms the weights (the cvxpy route re-solves up to 3
         times for the same). An infeasible QP is solved in the soft form with
         ``slack_penalty`` (the cvxpy slacks' penalty) and counted (``qp_softened``,
-        status ``softened`` where the plan violates a row).
+        status ``softened`` where the plan violates a row). The reported cost and row excess
+        are the SQP's J and max(g, 0) at its plan (the same quantities as
+        :func:`~pinnpce.smpc.control.controller.evaluate_plan`, from the condensed moments;
+        ``per_move`` input penalties and the fallback plan are re-evaluated).
 
         ``reference`` (N', n), N' ≥ N; ``warm`` (N'', m) the previous plan or None.
         """
@@ -622,7 +625,11 @@ def _dense_constrained_update(qp: QPController, reference: np.ndarray,
         v = moves_to_inputs(warm_moves(warm, n_steps, qp.m, qp.inputs), MoveBlocking(),
                             n_steps, qp.m)
         status = "fallback"
-    cost, slack_max = evaluate_plan(qp.predictor, qp.cost, constraints, v, reference)
+    if status != "fallback" and not qp.per_move_penalty:  # the SQP's J and max g at the plan
+        assert res is not None
+        cost, slack_max = res.fun, res.max_violation
+    else:
+        cost, slack_max = evaluate_plan(qp.predictor, qp.cost, constraints, v, reference)
     return SolveResult(v, cost, status, time.perf_counter() - start, slack_max,
                        res.nit if res is not None else 0, 0,
                        res.softened if res is not None else 0, route="dense_sqp")
