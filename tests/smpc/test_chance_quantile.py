@@ -10,6 +10,7 @@ from pinnpce import pce
 from pinnpce.smpc.control.chance_quantile import (
     _stratified_quantile,
     chance_backoff,
+    pce_backoff,
     pce_quantile,
     quantile_rule,
     standard_kappa,
@@ -161,3 +162,34 @@ def test_bad_input_is_refused(uniform_rule) -> None:
         quantile_rule("legendre", pce.total_degree(["legendre", "legendre"], 2))
     with pytest.raises(ValueError, match="measure"):
         quantile_rule(3.0, BASIS3)
+
+
+def _assert_same_backoff(fast, reference) -> None:  # noqa: ANN001
+    for name in ("kappa", "margin", "d_margin"):
+        a, b = getattr(fast, name), getattr(reference, name)
+        assert a.shape == b.shape and np.array_equal(a, b), name
+
+
+def test_pce_backoff_is_bitwise_chance_backoff(uniform_rule) -> None:
+    """The checked-risk route gives chance_backoff's numbers bit for bit: every row
+    certified monotone (either sign), one row that is not (the stratified rows), a zero row."""
+    rng = np.random.default_rng(3)
+    risk = np.array([0.05, 0.2])
+    dev = rng.normal(size=(6, 3, 2)) * np.array([1.0, 0.05, 0.01])[None, :, None]
+    dev[:, 0, 1] *= -1.0                                 # decreasing rows in the second column
+    _assert_same_backoff(pce_backoff(dev, risk, uniform_rule),
+                         chance_backoff("pce", risk, dev, uniform_rule))
+    dev[2, :, 0] = legendre_dev(0.0, 1.0)                # ξ²: not monotone on [−1, 1]
+    dev[4, :, 1] = 0.0
+    _assert_same_backoff(pce_backoff(dev, risk, uniform_rule),
+                         chance_backoff("pce", risk, dev, uniform_rule))
+
+
+def test_pce_backoff_refuses_what_chance_backoff_refuses(uniform_rule) -> None:
+    dev = np.ones((2, 3, 1))
+    with pytest.raises(ValueError, match="resolves risk levels"):
+        pce_backoff(dev, np.array([1e-6]), uniform_rule)
+    with pytest.raises(ValueError, match="non-finite"):
+        pce_backoff(np.full((2, 3, 1), np.nan), np.array([0.1]), uniform_rule)
+    with pytest.raises(ValueError, match="n_dev=3"):
+        pce_backoff(np.ones((2, 4, 1)), np.array([0.1]), uniform_rule)

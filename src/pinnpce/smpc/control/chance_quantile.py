@@ -82,6 +82,7 @@ __all__ = [
     "chance_backoff",
     "check_delta",
     "check_quantile_kind",
+    "pce_backoff",
     "pce_quantile",
     "multi_quantile_rule",
     "quantile_rule",
@@ -388,9 +389,9 @@ def _monotone_direction(bernstein: np.ndarray) -> np.ndarray:
     """+1 increasing, −1 decreasing, 0 not certified; ``bernstein (R, p)`` -> ``(R,)``."""
     if bernstein.shape[1] == 0:
         return np.ones(bernstein.shape[0], dtype=np.int64)
-    tol = 1e-12 * np.max(np.abs(bernstein), axis=1, keepdims=True)
-    up = np.all(bernstein >= -tol, axis=1)
-    down = np.all(bernstein <= tol, axis=1)
+    tol = 1e-12 * np.abs(bernstein).max(axis=1, keepdims=True)  # the methods: no dispatch
+    up = (bernstein >= -tol).all(axis=1)
+    down = (bernstein <= tol).all(axis=1)
     return np.where(up, 1, np.where(down, -1, 0))
 
 
@@ -516,6 +517,42 @@ class Backoff:
     kappa: np.ndarray
     margin: np.ndarray
     d_margin: np.ndarray
+
+
+def pce_backoff(row_dev: np.ndarray, risk: np.ndarray, rule: QuantileRule | MultiQuantileRule
+                ) -> Backoff:
+    """``chance_backoff("pce", risk, row_dev, rule)`` for risk levels already checked to lie
+    in (0, 1), bitwise the same, with fewer array passes where every row is certified
+    monotone (the usual case: m_ij = ψ_dev(F⁻¹(p*))ᵀ C_j d_i, p* = 1 − δ_j or δ_j); any other
+    case (a row not certified, M > 1, bad shapes or values) goes through
+    :func:`chance_backoff`, which raises its errors.
+
+    Args:
+        row_dev: ``(N, n_dev, q)`` C_j d_α for each prediction step and row.
+        risk: ``(q,)`` δ_j, each in (0, 1) (e.g. :attr:`ChanceConstraints.delta_rows`).
+        rule: the :class:`QuantileRule` of the measure.
+
+    Returns:
+        :class:`Backoff`, as :func:`chance_backoff`.
+    """
+    dev = np.asarray(row_dev, dtype=np.float64)
+    n = rule.n_points
+    if isinstance(rule, MultiQuantileRule) or dev.ndim != 3 \
+            or dev.shape[1] != rule.psi_dev.shape[1] or risk.shape != (dev.shape[2],) \
+            or risk.min() < 0.5 / n or risk.max() > 1.0 - 0.5 / n \
+            or not np.isfinite(dev).all():
+        return chance_backoff("pce", risk, dev, rule)
+    d = dev.transpose(0, 2, 1)                                  # (N, q, n_dev)
+    flat = d.reshape(-1, d.shape[-1])
+    direction = _monotone_direction(flat @ rule.bernstein)
+    if not (direction != 0).all():
+        return chance_backoff("pce", risk, dev, rule)
+    risk_rows = np.broadcast_to(risk, d.shape[:-1]).reshape(-1)
+    psi_star = _basis_at_levels(rule, np.where(direction > 0, 1.0 - risk_rows, risk_rows))
+    quantile = np.einsum("ra,ra->r", flat, psi_star).reshape(d.shape[:-1])
+    std = np.sqrt(np.sum(dev**2, axis=1))                      # (N, q)
+    kappa = np.where(std > 0, quantile / np.where(std > 0, std, 1.0), 0.0)
+    return Backoff(kappa, quantile, psi_star.reshape(d.shape).copy().transpose(0, 2, 1))
 
 
 def chance_backoff(kind: str, delta: object, row_dev: np.ndarray,

@@ -51,6 +51,7 @@ from pinnpce.smpc.control.chance_quantile import (
     QuantileRule,
     chance_backoff,
     check_quantile_kind,
+    pce_backoff,
     standard_kappa,
 )
 from pinnpce.smpc.tracking_cost import TrackingCost
@@ -295,6 +296,8 @@ class ChanceConstraints:
         if self.quantile_kind == "pce" and self.rule is None:
             raise ValueError("smpc.chance.quantile: 'pce' needs the quantile rule of the measure "
                              "of xi (ChanceConstraints.with_rule(quantile_rule(...)))")
+        if self.quantile_kind == "pce":
+            return pce_backoff(dev, self._delta_rows, self.rule)
         return chance_backoff(self.quantile_kind, self.delta_rows, dev, self.rule)
 
     def error_margin(self) -> np.ndarray:
