@@ -551,7 +551,8 @@ def pce_backoff(row_dev: np.ndarray, risk: np.ndarray, rule: QuantileRule | Mult
     psi_star = _basis_at_levels(rule, np.where(direction > 0, 1.0 - risk_rows, risk_rows))
     quantile = np.einsum("ra,ra->r", flat, psi_star).reshape(d.shape[:-1])
     std = np.sqrt(np.sum(dev**2, axis=1))                      # (N, q)
-    kappa = np.where(std > 0, quantile / np.where(std > 0, std, 1.0), 0.0)
+    spread = std > 0
+    kappa = np.where(spread, quantile / np.where(spread, std, 1.0), 0.0)
     return Backoff(kappa, quantile, psi_star.reshape(d.shape).copy().transpose(0, 2, 1))
 
 

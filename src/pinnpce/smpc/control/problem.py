@@ -345,5 +345,5 @@ class ChanceConstraints:
         Returns (g, ∂g/∂(Cμ) (N, q) (= 1), ∂g/∂(C d) (N, n_dev, q)); g ≤ 0 is feasible.
         """
         back = self.backoff(row_dev)
-        g = row_mean + back.margin + self.error_margin() - self.bounds
+        g = row_mean + back.margin + self._error_margin - self.bounds  # read, not copied
         return g, np.ones_like(row_mean), back.d_margin
