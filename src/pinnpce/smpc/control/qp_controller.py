@@ -561,7 +561,7 @@ def _affine_sqp_model(qp: QPController, reference: np.ndarray, n_steps: int
     """(the SQP model of the update, B (N·m, K)): the affine moments and the QP of H = 2AᵀA,
     kept while the map hands out the same read-only gains; ``reference`` (N, n)."""
     mean0, mean_gain, dev0, dev_gain, b = qp._affine_moments(n_steps)
-    _, _, _, _, r_half = qp._condensed(n_steps, mean_gain, dev_gain, b)
+    r_half = qp._horizon_data(n_steps, mean_gain.shape[1], b).r_half  # (the model forms A)
     assert qp.constraints is not None
     cached = qp._dense_sqp.get(n_steps)
     hold = cached is not None and cached[0] is mean_gain and cached[1] is dev_gain
