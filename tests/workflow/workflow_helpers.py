@@ -17,7 +17,7 @@ from pathlib import Path
 
 import yaml
 
-from pinnpce.stages.figures import FIGURES
+from pinnpce.stages.figures import FIGURES, figure_applies
 
 REPO = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
@@ -172,10 +172,15 @@ def edit_config(path: Path, case: str | None, section: str, key: str, value: obj
 
 def figure_jobs(touched: set[tuple[str, str]]) -> set[tuple[str, None]]:
     """Figure jobs that read an artifact of one of the (case, stage) pairs in ``touched``
-    (figures of a stage a case does not run have no job)."""
+    (figures of a stage a case does not run have no job, nor have multi-parameter figures
+    of a case with M = 1 or single-parameter ones of a case with M > 1: ``figure_applies``)."""
+    from pinnpce.config import multi_xi_cases
+    from pinnpce.pdes import CASES as PDE_CASES
+
     runs = case_runs()
+    multi = multi_xi_cases(quick_config(), dict(PDE_CASES))
     return {(f"figure_{name}", None) for name, needs in FIGURES.items()
-            if all(case in CASES and stage in runs[case] for case, stage in needs)
+            if all(case in CASES for case, _ in needs) and figure_applies(name, runs, multi)
             and any(tuple(need) in touched for need in needs)}
 
 
