@@ -331,7 +331,8 @@ def test_corrected_score_calibrates_each_delta_in_closed_loop(ns_fields: dict) -
     nu = case.parameter.from_standard(margin.xi)
     run = run_batch(case, calib, exp.measurement, nu,
                              CALIBRATION_PLANT_OFFSET + np.arange(nu.size), 1, biased)
-    scores = corrected_scores(calib.constraints.rows, np.stack([lp.states for lp in run.loops]),
+    scores = corrected_scores(calib.constraints.rows,
+                              np.stack([lp.states[:, 0] for lp in run.loops]),
                               np.stack([lp.predicted_mean for lp in run.loops]),
                               run.loops[0].update_steps, run.stacked("backoff_first"),
                               run.stacked("backoff_noise"))

@@ -94,8 +94,9 @@ def test_dag_has_every_stage_for_every_case_that_runs_it(fresh_listing: str) -> 
         assert {case for rule, case in dry_jobs if rule == RULE_NAMES[stage]} == cases, stage
         assert counts[RULE_NAMES[stage]] == len(cases), (stage, counts)
     assert counts["tables"] == 1 and counts["provenance"] == 1 and counts["all"] == 1
+    multi = multi_xi_cases(quick_config(), dict(PDE_CASES))
     figures = [name for name, needs in FIGURES.items()
-               if all(c in CASES and s in runs[c] for c, s in needs)]
+               if all(c in CASES for c, _ in needs) and figure_applies(name, runs, multi)]
     assert figures, "no figure rule in the quick DAG"
     for name in figures:
         assert counts[f"figure_{name}"] == 1, name

@@ -160,7 +160,7 @@ def _known_prior_density(family: pce.OrthonormalFamily) -> np.ndarray | None:
     return known
 
 
-def _positive_finite(value: object, argument: str, what: str, allow_zero: bool = False) -> float:
+def positive_finite(value: object, argument: str, what: str, allow_zero: bool = False) -> float:
     try:
         number = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
@@ -171,7 +171,7 @@ def _positive_finite(value: object, argument: str, what: str, allow_zero: bool =
     return number
 
 
-def _int_at_least(value: object, argument: str, minimum: int, what: str) -> int:
+def int_at_least(value: object, argument: str, minimum: int, what: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
         raise ValueError(f"{argument}: {what} must be an int >= {minimum}; got {value!r}")
     return int(value)
@@ -215,29 +215,29 @@ class PosteriorSettings:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "noise_std", _positive_finite(self.noise_std, "noise_std",
+        set_(self, "noise_std", positive_finite(self.noise_std, "noise_std",
                                                  "the measurement noise σ_y"))
-        set_(self, "model_error_std", _positive_finite(
+        set_(self, "model_error_std", positive_finite(
             self.model_error_std, "model_error_std", "the model-error std σ_m", allow_zero=True))
         self._check_prior()
-        n_nodes = _int_at_least(self.n_nodes, "n_nodes", 1, "N_s (posterior Gauss nodes)")
-        order = _int_at_least(self.order, "order", 0, "the posterior basis order P")
+        n_nodes = int_at_least(self.n_nodes, "n_nodes", 1, "N_s (posterior Gauss nodes)")
+        order = int_at_least(self.order, "order", 0, "the posterior basis order P")
         if order > n_nodes - 1:
             raise ValueError(
                 f"order: P={order} needs N_s >= P + 1 = {order + 1} posterior nodes for an "
                 f"alias-free projection; got n_nodes={n_nodes}"
             )
         model_order = order if self.model_order is None else self.model_order
-        set_(self, "model_order", _int_at_least(model_order, "model_order", 0,
+        set_(self, "model_order", int_at_least(model_order, "model_order", 0,
                                                 "the model coefficients' order P_m"))
         n_rec = n_nodes + 1 if self.n_recurrence is None else self.n_recurrence
-        n_rec = _int_at_least(n_rec, "n_recurrence", max(n_nodes, order + 1),
+        n_rec = int_at_least(n_rec, "n_recurrence", max(n_nodes, order + 1),
                               "n_recurrence (at least max(N_s, P + 1))")
         set_(self, "n_recurrence", n_rec)
         self._check_grid(n_nodes, n_rec)
-        set_(self, "log_density_floor", _positive_finite(
+        set_(self, "log_density_floor", positive_finite(
             self.log_density_floor, "log_density_floor", "T (log-density floor)"))
-        set_(self, "cdf_points", _int_at_least(self.cdf_points, "cdf_points", 64,
+        set_(self, "cdf_points", int_at_least(self.cdf_points, "cdf_points", 64,
                                                "cdf_points"))
 
     def _check_prior(self) -> None:
@@ -257,7 +257,7 @@ class PosteriorSettings:
 
     def _check_grid(self, n_nodes: int, n_rec: int) -> None:
         """``grid_points`` (at least max(4 N_s, 2 n_recurrence)), ``grid`` and ``min_ess``."""
-        points = _int_at_least(self.grid_points, "grid_points", max(4 * n_nodes, 2 * n_rec),
+        points = int_at_least(self.grid_points, "grid_points", max(4 * n_nodes, 2 * n_rec),
                                "grid_points (at least max(4 N_s, 2 n_recurrence))")
         object.__setattr__(self, "grid_points", points)
         if self.grid not in GRID_KINDS:
@@ -271,7 +271,7 @@ class PosteriorSettings:
                 f"grid='prior'"
             )
         min_ess = 2.0 * n_nodes if self.min_ess is None else self.min_ess
-        min_ess = _positive_finite(min_ess, "min_ess", "the minimum effective sample size")
+        min_ess = positive_finite(min_ess, "min_ess", "the minimum effective sample size")
         if min_ess > points:
             raise ValueError(f"min_ess: {min_ess:g} exceeds grid_points={points}")
         object.__setattr__(self, "min_ess", min_ess)
@@ -344,12 +344,12 @@ class LikelihoodStatistics:
         return out
 
 
-class _PosteriorFailure(Exception):
+class PosteriorFailure(Exception):
     """An update that cannot be represented; the caller falls back to the previous posterior."""
 
 
 @lru_cache(maxsize=64)
-def _gauss_legendre_reference(n: int) -> tuple[np.ndarray, np.ndarray]:
+def gauss_legendre_reference(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.polynomial.legendre.leggauss(n)
 
 
@@ -430,7 +430,7 @@ class _PosteriorDensity:
         lo, hi = self.box
         coef = self.polynomial()
         if not np.all(np.isfinite(coef)):
-            raise _PosteriorFailure("non-finite log-likelihood coefficients")
+            raise PosteriorFailure("non-finite log-likelihood coefficients")
         # rounding-level top coefficients (relative to the ξ-dependent ones) give spurious roots
         scale = np.max(np.abs(coef[1:])) if coef.size > 1 else 0.0
         coef[1:][np.abs(coef[1:]) <= 1e-15 * scale] = 0.0
@@ -456,20 +456,20 @@ class _PosteriorDensity:
             else:
                 intervals.append([float(left), float(right)])
         if not intervals:
-            raise _PosteriorFailure("no interval above the log-density floor (roots lost)")
+            raise PosteriorFailure("no interval above the log-density floor (roots lost)")
         ends = np.array([e for pair in intervals for e in pair])
         low_finite, high_finite = self.finite_support
         at_box_end = ((ends == lo) & low_finite) | ((ends == hi) & high_finite)
         slack = self.log_unnormalised(ends) - level
         if np.any(slack[~at_box_end] > 1.0):
-            raise _PosteriorFailure(
+            raise PosteriorFailure(
                 "the posterior's support cannot be resolved in float64 (density at an "
                 "interval end is above the floor): the posterior is too narrow"
             )
         widths = np.array([r - left for left, r in intervals])
         resolution = 1e-12 * max(1.0, float(np.max(np.abs(ends))))
         if np.any(widths <= resolution):
-            raise _PosteriorFailure(f"posterior support narrower than {resolution:.1e}")
+            raise PosteriorFailure(f"posterior support narrower than {resolution:.1e}")
         return peak, tuple((float(a), float(b)) for a, b in intervals)
 
     def adaptive_grid(self) -> tuple[np.ndarray, np.ndarray]:
@@ -478,7 +478,7 @@ class _PosteriorDensity:
         nodes, weights = [], []
         for (a, b), count in zip(intervals, _split(self.settings.grid_points, lengths, 16),
                                  strict=True):
-            t, w = _gauss_legendre_reference(count)
+            t, w = gauss_legendre_reference(count)
             x = 0.5 * (a + b) + 0.5 * (b - a) * t
             nodes.append(x)
             weights.append(0.5 * (b - a) * w * np.exp(self.log_unnormalised(x) - peak))
@@ -604,18 +604,18 @@ def _build(settings: PosteriorSettings, statistics: LikelihoodStatistics, accept
         else:
             nodes, weights = density.prior_grid()
     if not (np.all(np.isfinite(weights)) and np.sum(weights) > 0):
-        raise _PosteriorFailure("non-finite or zero grid weights")
+        raise PosteriorFailure("non-finite or zero grid weights")
     weights = weights / np.sum(weights)
     ess = pce.effective_sample_size(weights)
     if ess < settings.min_ess:  # type: ignore[operator]
-        raise _PosteriorFailure(
+        raise PosteriorFailure(
             f"effective sample size {ess:.3g} < min_ess {settings.min_ess:g} on the "
             f"{settings.grid!r} grid"
         )
     try:
         a, b = pce.stieltjes_recurrence(nodes, weights, settings.n_recurrence)  # type: ignore[arg-type]
     except ValueError as exc:
-        raise _PosteriorFailure(str(exc)) from None
+        raise PosteriorFailure(str(exc)) from None
     prior = settings.prior_family
 
     def sampler(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
@@ -653,7 +653,7 @@ def prior_posterior(settings: PosteriorSettings) -> XiPosterior:
     return _build(settings, statistics, 0, {})
 
 
-def _as_batch(measurement: object, model_coefficients: object, n_terms: int
+def as_batch(measurement: object, model_coefficients: object, n_terms: int
               ) -> tuple[np.ndarray, np.ndarray]:
     try:
         y = np.asarray(measurement, dtype=np.float64)
@@ -706,7 +706,7 @@ def update_posterior(
         return xi_posterior_nd.update_tensor_posterior(  # type: ignore[return-value]
             posterior, measurement, model_coefficients)
     settings = posterior.settings
-    y, model = _as_batch(measurement, model_coefficients, settings.model_order + 1)  # type: ignore[operator]
+    y, model = as_batch(measurement, model_coefficients, settings.model_order + 1)  # type: ignore[operator]
     finite = np.all(np.isfinite(y), axis=1)
     skipped = int(np.count_nonzero(~finite))
     counters = {"n_updates": posterior.n_updates + y.shape[0],
@@ -721,7 +721,7 @@ def update_posterior(
     accepted = statistics.n_measurements
     try:
         new = _build(settings, statistics, accepted, counters)
-    except _PosteriorFailure as failure:
+    except PosteriorFailure as failure:
         LOG.warning("xi posterior: update %d falls back to the previous posterior (%s)",
                     counters["n_updates"], failure)
         counters["n_fallbacks"] = posterior.n_fallbacks + 1

@@ -69,11 +69,11 @@ import numpy as np
 from pinnpce import pce
 from pinnpce.smpc.estimation.xi_posterior import (
     LikelihoodStatistics,
-    _as_batch,
-    _gauss_legendre_reference,
-    _int_at_least,
-    _positive_finite,
-    _PosteriorFailure,
+    PosteriorFailure,
+    as_batch,
+    gauss_legendre_reference,
+    int_at_least,
+    positive_finite,
     prior_log_density,
 )
 
@@ -126,8 +126,8 @@ class TensorPosteriorSettings:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "noise_std", _positive_finite(self.noise_std, "noise_std", "σ_y"))
-        set_(self, "model_error_std", _positive_finite(
+        set_(self, "noise_std", positive_finite(self.noise_std, "noise_std", "σ_y"))
+        set_(self, "model_error_std", positive_finite(
             self.model_error_std, "model_error_std", "σ_m", allow_zero=True))
         priors = tuple(self.priors) if isinstance(self.priors, list | tuple) else (self.priors,)
         if not 2 <= len(priors) <= MAX_DIMENSION:
@@ -143,16 +143,16 @@ class TensorPosteriorSettings:
                 raise ValueError(f"priors: the tensor-grid posterior needs each prior's "
                                  f"density (legendre, hermite); {fam.name!r} has none here")
         set_(self, "priors", families)
-        n = _int_at_least(self.n_nodes, "n_nodes", 1, "N_s per dimension")
-        order = _int_at_least(self.order, "order", 0, "the posterior basis order P")
+        n = int_at_least(self.n_nodes, "n_nodes", 1, "N_s per dimension")
+        order = int_at_least(self.order, "order", 0, "the posterior basis order P")
         if order > n - 1:
             raise ValueError(f"order: P={order} needs n_nodes >= {order + 1} per dimension")
         set_(self, "model_indices", _model_indices(self.model_indices, families, order))
-        set_(self, "grid_points", _int_at_least(self.grid_points, "grid_points", 4 * n,
+        set_(self, "grid_points", int_at_least(self.grid_points, "grid_points", 4 * n,
                                                 "grid_points per dimension (>= 4 N_s)"))
         min_ess = 2.0 * n ** len(families) if self.min_ess is None else self.min_ess
-        set_(self, "min_ess", _positive_finite(min_ess, "min_ess", "the minimum ESS"))
-        set_(self, "log_density_floor", _positive_finite(
+        set_(self, "min_ess", positive_finite(min_ess, "min_ess", "the minimum ESS"))
+        set_(self, "log_density_floor", positive_finite(
             self.log_density_floor, "log_density_floor", "T (log-density floor)"))
 
     @property
@@ -189,7 +189,7 @@ def _prior_box(family: pce.OrthonormalFamily, floor: float) -> tuple[float, floa
 
 def _tensor_grid(box: np.ndarray, points: int) -> tuple[np.ndarray, np.ndarray]:
     """GL tensor grid on ``box (M, 2)``: nodes ``(G^M, M)``, weights ``(G^M,)`` (box volume)."""
-    t, w = _gauss_legendre_reference(points)
+    t, w = gauss_legendre_reference(points)
     axes = [0.5 * (lo + hi) + 0.5 * (hi - lo) * t for lo, hi in box]
     scales = [0.5 * (hi - lo) * w for lo, hi in box]
     nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, box.shape[0])
@@ -224,7 +224,7 @@ def _weighted_log_density(settings: TensorPosteriorSettings, statistics: Likelih
     log_p = np.full(nodes.shape[0], -np.inf)
     log_p[inside] = _log_density(settings, statistics, nodes[inside])
     if not np.all(np.isfinite(log_p[inside])) or not np.any(inside):
-        raise _PosteriorFailure("non-finite log density on the grid")
+        raise PosteriorFailure("non-finite log density on the grid")
     return log_p
 
 
@@ -235,12 +235,12 @@ def _whitened_grid(mean: np.ndarray, chol: np.ndarray, radius: float, box: np.nd
     the cut keeps the truncated integrand smooth on every line). Returns nodes ``(G², 2)``,
     weights ``(G²,)`` (GL weight × Jacobian; 0 on an empty line) and the edge mask ``(G²,)``
     (nodes at an end set by R, not by the box)."""
-    t, w = _gauss_legendre_reference(points)
+    t, w = gauss_legendre_reference(points)
     (l11, _), (l21, l22) = chol
     a1 = max(-radius, (box[0, 0] - mean[0]) / l11)
     b1 = min(radius, (box[0, 1] - mean[0]) / l11)
     if not b1 > a1:
-        raise _PosteriorFailure("the posterior's grid left the prior's support")
+        raise PosteriorFailure("the posterior's grid left the prior's support")
     u1 = 0.5 * (a1 + b1) + 0.5 * (b1 - a1) * t
     base = mean[1] + l21 * u1                                          # (G,)
     a2 = np.maximum(-radius, (box[1, 0] - base) / l22)
@@ -402,7 +402,7 @@ def _discrete_family(values: np.ndarray, weights: np.ndarray, n_nodes: int, name
     try:
         a, b = pce.stieltjes_recurrence(values, weights, n_nodes + 1)
     except ValueError as exc:
-        raise _PosteriorFailure(str(exc)) from None
+        raise PosteriorFailure(str(exc)) from None
     if support is None:
         support = (float(values.min()), float(values.max()))
 
@@ -438,13 +438,13 @@ def _conditional_rule(settings: TensorPosteriorSettings, statistics: LikelihoodS
     box = np.array([_prior_box(f, settings.log_density_floor) for f in settings.priors])
     slope = covariance[1, 0] / covariance[0, 0]
     spread = WHITENED_RADIUS * np.sqrt(max(covariance[1, 1] - slope * covariance[1, 0], 0.0))
-    t, w = _gauss_legendre_reference(g)
+    t, w = gauss_legendre_reference(g)
     out_nodes, out_weights = [], []
     for x, v in zip(first.nodes[:, 0], first.weights, strict=True):
         centre = mean[1] + slope * (x - mean[0])
         lo, hi = max(box[1, 0], centre - spread), min(box[1, 1], centre + spread)
         if not hi > lo:
-            raise _PosteriorFailure("a conditional line of the posterior is empty")
+            raise PosteriorFailure("a conditional line of the posterior is empty")
         line = 0.5 * (lo + hi) + 0.5 * (hi - lo) * t
         log_p = _log_density(settings, statistics, np.column_stack([np.full(g, x), line]))
         line_w = w * np.exp(log_p - np.max(log_p))
@@ -460,11 +460,11 @@ def _build(settings: TensorPosteriorSettings, statistics: LikelihoodStatistics,
     with np.errstate(over="ignore", invalid="ignore", under="ignore"):
         nodes, weights, frame = _zoomed_grid(settings, statistics, start)
     if not (np.all(np.isfinite(weights)) and np.sum(weights) > 0):
-        raise _PosteriorFailure("non-finite or zero grid weights")
+        raise PosteriorFailure("non-finite or zero grid weights")
     weights = weights / np.sum(weights)
     ess = pce.effective_sample_size(weights)
     if ess < settings.min_ess:  # type: ignore[operator]
-        raise _PosteriorFailure(f"effective sample size {ess:.3g} < min_ess "
+        raise PosteriorFailure(f"effective sample size {ess:.3g} < min_ess "
                                 f"{settings.min_ess:g} on the tensor grid")
     mean = weights @ nodes
     centred = nodes - mean
@@ -472,7 +472,7 @@ def _build(settings: TensorPosteriorSettings, statistics: LikelihoodStatistics,
     try:
         chol = np.linalg.cholesky(covariance)
     except np.linalg.LinAlgError:
-        raise _PosteriorFailure("singular posterior covariance") from None
+        raise PosteriorFailure("singular posterior covariance") from None
     eta = np.linalg.solve(chol, centred.T).T
     accepted = statistics.n_measurements
     families = tuple(_discrete_family(eta[:, k], weights, settings.n_nodes,
@@ -500,7 +500,7 @@ def _build(settings: TensorPosteriorSettings, statistics: LikelihoodStatistics,
         try:
             transform = np.linalg.inv(np.linalg.cholesky(gram))
         except np.linalg.LinAlgError:
-            raise _PosteriorFailure("the conditional rule does not resolve the basis") from None
+            raise PosteriorFailure("the conditional rule does not resolve the basis") from None
     return TensorXiPosterior(settings, statistics, nodes, weights, mean, covariance, chol,
                              families, rule, moment_nodes, basis, ess, rule_kind=rule_kind,
                              basis_transform=transform, frame=frame, **counters)  # type: ignore[arg-type]
@@ -522,7 +522,7 @@ def update_tensor_posterior(posterior: TensorXiPosterior, measurement: np.ndarra
     skips and fallbacks as :func:`~pinnpce.smpc.estimation.xi_posterior.update_posterior`."""
     settings = posterior.settings
     n_terms = settings.model_indices.shape[0]  # type: ignore[union-attr]
-    y, model = _as_batch(measurement, model_coefficients, n_terms)
+    y, model = as_batch(measurement, model_coefficients, n_terms)
     finite = np.all(np.isfinite(y), axis=1)
     skipped = int(np.count_nonzero(~finite))
     counters = {"n_updates": posterior.n_updates + y.shape[0],
@@ -534,7 +534,7 @@ def update_tensor_posterior(posterior: TensorXiPosterior, measurement: np.ndarra
                                                settings.likelihood_variance)
     try:
         new = _build(settings, statistics, counters, posterior.frame)
-    except _PosteriorFailure as failure:
+    except PosteriorFailure as failure:
         LOG.warning("xi posterior (M = 2): update %d falls back (%s)", counters["n_updates"],
                     failure)
         counters["n_fallbacks"] = posterior.n_fallbacks + 1

@@ -410,7 +410,7 @@ def _closed_loop_calibrated(exp: Experiment, datasets: Mapping[str, np.ndarray],
     run = run_batch(case, setup, exp.measurement, nu, ids, seed, datasets,
                     processes=exp.processes)
     scores = corrected_scores(setup.constraints.rows,
-                              np.stack([loop.states for loop in run.loops]),
+                              np.stack([loop.states[:, 0] for loop in run.loops]),
                               np.stack([loop.predicted_mean for loop in run.loops]),
                               run.loops[0].update_steps, run.stacked("backoff_first"),
                               run.stacked("backoff_noise"))
