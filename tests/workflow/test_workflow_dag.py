@@ -349,13 +349,11 @@ def changed_stages(overlay: dict) -> set[tuple[str, str]]:
 
 
 def run_figure_jobs(overlay: dict, changed: set[tuple[str, str]]) -> set[tuple[str, None]]:
-    """:func:`figure_jobs` of ``changed``, less the figures the overlaid run leaves out
-    (:func:`pinnpce.stages.figures.figure_applies`: a case with M > 1 parameters)."""
+    """:func:`figure_jobs` of ``changed`` in the overlaid run (its M > 1 cases draw their
+    multi-parameter figures and none of the single-parameter ones:
+    :func:`pinnpce.stages.figures.figure_applies`)."""
     merged = merge_configs(quick_config(), {k: v for k, v in overlay.items() if k != "run"})
-    runs = applicable_stages(merged, dict(PDE_CASES))
-    return {job for job in figure_jobs(changed)
-            if figure_applies(job[0].removeprefix("figure_"), runs,
-                              multi_xi_cases(merged, dict(PDE_CASES)))}
+    return figure_jobs(changed, merged)
 
 
 @pytest.mark.parametrize("ablation", ABLATIONS, ids=lambda path: path.stem)

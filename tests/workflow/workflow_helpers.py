@@ -170,15 +170,18 @@ def edit_config(path: Path, case: str | None, section: str, key: str, value: obj
     path.write_text(yaml.safe_dump(data, sort_keys=False))
 
 
-def figure_jobs(touched: set[tuple[str, str]]) -> set[tuple[str, None]]:
+def figure_jobs(touched: set[tuple[str, str]], config: dict | None = None
+                ) -> set[tuple[str, None]]:
     """Figure jobs that read an artifact of one of the (case, stage) pairs in ``touched``
-    (figures of a stage a case does not run have no job, nor have multi-parameter figures
-    of a case with M = 1 or single-parameter ones of a case with M > 1: ``figure_applies``)."""
-    from pinnpce.config import multi_xi_cases
+    in the run of ``config`` (default: the quick config): figures of a stage a case does
+    not run have no job, nor have multi-parameter figures of a case with M = 1 or
+    single-parameter ones of a case with M > 1 (``figure_applies``)."""
+    from pinnpce.config import applicable_stages, multi_xi_cases
     from pinnpce.pdes import CASES as PDE_CASES
 
-    runs = case_runs()
-    multi = multi_xi_cases(quick_config(), dict(PDE_CASES))
+    config = quick_config() if config is None else config
+    runs = applicable_stages(config, dict(PDE_CASES))
+    multi = multi_xi_cases(config, dict(PDE_CASES))
     return {(f"figure_{name}", None) for name, needs in FIGURES.items()
             if all(case in CASES for case, _ in needs) and figure_applies(name, runs, multi)
             and any(tuple(need) in touched for need in needs)}
