@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from paper_sections import paper_smpc
+from update_loops import receding_updates
 
 from pinnpce.pdes import get_case
 from pinnpce.smpc.control.controller import evaluate_plan
@@ -18,20 +19,6 @@ from pinnpce.smpc.control.qp_controller import DenseUpdate
 from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.experiment import run_batch
 from pinnpce.smpc.experiments.feedback import measurement_model
-
-
-def _loop(ctrl, setup, updates: int) -> list:  # noqa: ANN001
-    """``updates`` receding-horizon updates along the controller's own plans."""
-    amap = ctrl.predictor.map
-    amap.reset()
-    plan, out = None, []
-    for _ in range(updates):
-        res = ctrl.solve(setup.reference(amap.time_index + 1 + np.arange(ctrl.horizon_now())),
-                         plan)
-        out.append(res)
-        amap.advance(res.v[:1])
-        plan = res.v[1:]
-    return out
 
 
 def test_affine_offset_is_the_affine_offset_bit_for_bit(ns_fields: dict) -> None:
@@ -57,7 +44,7 @@ def test_dense_loop_equals_the_moment_path_and_the_cost_its_plan(ns_fields: dict
                             ([-0.1, 0.1], "per_move")):
         smpc = {"input_bounds": bounds, "input_penalty": penalty}
         setup = build_setup(case, ns_fields, paper_smpc("ns", smpc))
-        fast = _loop(setup.controller, setup, 30)
+        fast = receding_updates(setup.controller, setup.reference, 30)
         dense = setup.controller._compiled[15]["dense"]
         assert isinstance(dense, DenseUpdate) and dense.e is not None
         assert all(r.status == "optimal" for r in fast)
@@ -65,7 +52,7 @@ def test_dense_loop_equals_the_moment_path_and_the_cost_its_plan(ns_fields: dict
         slow_ctrl = slow_setup.controller
         slow_ctrl.solve(slow_setup.reference(1 + np.arange(15)))
         slow_ctrl._compiled[15]["dense"].e = None  # r₀ through the moment maps
-        slow = _loop(slow_ctrl, slow_setup, 30)
+        slow = receding_updates(slow_ctrl, slow_setup.reference, 30)
         for a, b in zip(fast, slow, strict=True):
             np.testing.assert_allclose(a.v, b.v, rtol=0, atol=1e-12)
         amap = setup.predictor.map
@@ -84,11 +71,12 @@ def test_warm_started_update_reuses_its_working_set(ns_fields: dict) -> None:
     after the first updates, one active-set iteration per update and no new factorisation."""
     setup = build_setup(get_case("ns"), ns_fields,
                         paper_smpc("ns", {"input_bounds": [-0.01, 0.01]}))
-    results = _loop(setup.controller, setup, 40)
+    results = receding_updates(setup.controller, setup.reference, 40)
     box = setup.controller._compiled[15]["dense"].box
     factorised = box.n_factorisations
     assert 1 < factorised < 2**5  # the bound held on some moves, not every pattern met
-    more = _loop(setup.controller, setup, 40)  # the same loop again: nothing new to factorise
+    # the same loop again: nothing new to factorise
+    more = receding_updates(setup.controller, setup.reference, 40)
     assert box.n_factorisations == factorised
     assert [r.iterations for r in more] == [r.iterations for r in results]
     assert np.median([r.iterations for r in more[5:]]) == 1

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from paper_sections import paper_smpc
+from update_loops import receding_updates
 
 from pinnpce.pdes import get_case
 from pinnpce.smpc.control import sqp
@@ -47,16 +48,7 @@ def test_a_rebuilt_update_rebinds_and_equals_a_fresh_build(ns_fields: dict) -> N
 def _constrained_loop(ns_fields: dict, updates: int) -> list:
     setup = build_setup(get_case("ns"), ns_fields, paper_smpc("ns", {"n_true": 2}),
                         epsilon_p=0.0, with_constraints=True)
-    ctrl = setup.controller
-    amap = ctrl.predictor.map
-    plan, out = None, []
-    for _ in range(updates):
-        res = ctrl.solve(setup.reference(amap.time_index + 1 + np.arange(ctrl.horizon_now())),
-                         plan)
-        out.append(res)
-        amap.advance(res.v[:1])
-        plan = res.v[1:]
-    return out
+    return receding_updates(setup.controller, setup.reference, updates)
 
 
 def test_the_exact_sqp_skips_the_confirming_qp_with_the_same_plans(
