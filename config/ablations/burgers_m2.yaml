@@ -6,9 +6,10 @@
 # The initial condition depends on a as well; the hard constraint's series is 1-D in xi, so this run uses the
 # paper's soft initial condition (penalty L_IC, lambda_ic 3.0 of the paper config).
 # The smpc stage learns both parameters online (a tensor-grid posterior, pinnpce.smpc.estimation.xi_posterior_nd);
-# its paper-verification loop (the closed form at the nodes) takes nu only, so it is off here. Stages that take
-# one uncertain parameter only (pinnpce.config.xi_space.SINGLE_XI_STAGES: decay, baseline, actuator_sweep) are not
-# part of this run, and neither are the figures drawn from them or from the 1-D validation datasets.
+# its paper-verification loop takes the closed form at both parameters of each node (burgers.smpc_verification.*).
+# Stages that take one uncertain parameter only (pinnpce.config.xi_space.SINGLE_XI_STAGES: decay, baseline,
+# actuator_sweep) are not part of this run, and neither are the figures drawn from them or from the 1-D validation
+# datasets.
 # Run beside the paper (merged key by key over config/config.yaml):
 #   snakemake -j1 --configfile config/config.yaml config/ablations/burgers_m2.yaml
 run: burgers_m2
@@ -18,4 +19,3 @@ burgers:
   quadrature: {max_points: 64}
   pinn: {ic: soft}
   validate: {mc_seeds: 5}  # the PINN is evaluated at every draw (M > 1: no 1-D interpolant): 5 x 50,000 draws
-  smpc: {verification: false}  # the verification loop's exact node fields take nu only

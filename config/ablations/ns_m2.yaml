@@ -9,7 +9,7 @@
 # xi: this run uses the soft initial condition (penalty L_IC) and no PCE output layer.
 # The smpc stage learns both parameters online (a tensor-grid posterior, pinnpce.smpc.estimation.xi_posterior_nd);
 # each true plant starts at its own A_0 (pinnpce.smpc.experiments.builders.amplitude_plant); its paper-verification
-# loop (the closed form at the nodes) takes nu only, so it is off here.
+# loop takes the closed form at both parameters (nu, A_0) of each node (ns.smpc_verification.*).
 # Stages that take one uncertain parameter only (pinnpce.config.xi_space.SINGLE_XI_STAGES) are not part of it.
 # Run beside the paper (merged key by key over config/config.yaml):
 #   snakemake -j1 --configfile config/config.yaml config/ablations/ns_m2.yaml
@@ -19,4 +19,3 @@ ns:
   pde: {amplitude_range: [0.9, 1.1]}
   quadrature: {max_points: 64}
   pinn: {ic: soft, pce_output: 0, lambda_ic: 10.0}
-  smpc: {verification: false}  # the verification loop's exact node fields take nu only

@@ -58,6 +58,9 @@ def test_m2_smpc_learns_both_parameters(m2_run: tuple[Path, float]) -> None:
     assert (metrics["burgers.smpc.rule_covariance_error_joint"]
             <= metrics["burgers.smpc.rule_covariance_error_marginal"] + 1e-12)
     assert metrics["burgers.smpc_learning.n_posterior_fallbacks"] == 0.0
+    # the paper-verification loop, at the closed form of both parameters of each node
+    assert metrics["burgers.smpc_verification.n_updates"] > 0
+    assert metrics["burgers.smpc_verification.n_fallback"] == 0.0
     assert 0.0 <= metrics["burgers.smpc.violation_rate"] <= 1.0
     low = metrics["burgers.smpc_learning.violation_ci_low_d0p2"]
     high = metrics["burgers.smpc_learning.violation_ci_high_d0p2"]

@@ -38,7 +38,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from pinnpce.pdes.base import ClosedForm, PDECase, exact_fields
+from pinnpce.pdes.base import (
+    ClosedForm,
+    PDECase,
+    exact_fields,
+    parameter_values,
+    uncertain_parameters,
+)
 from pinnpce.progress import Progress
 from pinnpce.smpc.control.problem import ChanceConstraints
 from pinnpce.smpc.estimation.measurement import MeasurementModel, plant_rng
@@ -166,24 +172,39 @@ def verification_fields(case: PDECase, datasets: Mapping[str, np.ndarray]
 
     The paper's "independent PCE-SMPC verification calculation": the same SMPC with
     a surrogate-error-free prediction, for a case with a
-    :class:`~pinnpce.pdes.base.ClosedForm` (Taylor–Green A = e^{−2νt} on the mode, eqs.
+    :class:`~pinnpce.pdes.base.ClosedForm` (Taylor–Green A = A_0 e^{−2νt} on the mode, eqs.
     ns_u–ns_v; Burgers Cole–Hopf, eq. burgers_analytical): ``node_fields`` =
-    :func:`~pinnpce.pdes.base.exact_fields` on the fields' grid at ν(ξ_j). ``None`` for
-    cases without a closed form (KdV).
+    :func:`~pinnpce.pdes.base.exact_fields` on the fields' grid at ν(ξ_j) and, with M > 1
+    uncertain parameters (:func:`~pinnpce.pdes.base.uncertain_parameters`), at every further
+    parameter of node j as well (Burgers' a, Taylor–Green's A_0). ``None`` for cases without
+    a closed form (KdV).
 
     Args:
-        datasets: the ``pce_fields`` datasets (``nodes (N_s, 1)``, the grid axes ``t (nt,)``,
+        datasets: the ``pce_fields`` datasets (``nodes (N_s, M)``, the grid axes ``t (nt,)``,
             ``x (nx,)``[, ``y (ny,)``], ``node_fields (N_s, n_comp, nt, *space)``, ...).
 
     Returns:
         ``datasets`` with ``node_fields`` ``(N_s, n_comp, nt, *space)`` replaced, or None.
+
+    Raises:
+        ValueError: ``nodes`` has another number of columns than the case's M.
     """
     if not isinstance(case, ClosedForm):
         return None
-    nu = case.parameter.from_standard(np.asarray(datasets["nodes"])[:, 0])
+    nodes = np.asarray(datasets["nodes"], dtype=np.float64)
     grid = {name: np.asarray(datasets[name], dtype=np.float64)
             for name in ("t", *case.space_names)}
-    return {**datasets, "node_fields": exact_fields(case, grid, nu)}
+    parameters = uncertain_parameters(case)
+    if len(parameters) == 1:
+        nu = case.parameter.from_standard(np.asarray(datasets["nodes"])[:, 0])
+        return {**datasets, "node_fields": exact_fields(case, grid, nu)}
+    if nodes.ndim != 2 or nodes.shape[1] != len(parameters):
+        raise ValueError(
+            f"{case.name}: the fields' nodes have shape {nodes.shape}, the case has M = "
+            f"{len(parameters)} uncertain parameters {[p.name for p in parameters]}: project "
+            "the fields with the same pde section")
+    nu, extra = parameter_values(parameters, nodes)
+    return {**datasets, "node_fields": exact_fields(case, grid, nu, **extra)}
 
 
 def run_batch(case: PDECase, setup: SMPCSetup, measurement: MeasurementModel | None,
