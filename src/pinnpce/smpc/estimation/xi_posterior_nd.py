@@ -48,6 +48,11 @@ the controller's predicted std of u at t = 1, 3, 5 within 4.9 %, its 95 % PCE qu
 within 1.1 %; the marginal tensor rule has the covariance wrong by 64 % (correlation 0),
 the std by 185 % and the quantile by 21 %.
 
+Cost (``benchmarks/update_time_m.py``: Burgers, closed-form fields at 5 x 5 nodes, P = 3, the
+quick horizon, one core, CPU clock): the whole M = 2 update is about 2.4 x the M = 1 update of
+the same case (7.5 ms against 3.0 ms); the conditional rule's lines take one log-density
+evaluation and one batched Stieltjes / Golub–Welsch (:func:`_line_gauss_rules`).
+
 M > 2: refused (:class:`TensorPosteriorSettings`). A tensor grid costs G_1^M points; the
 method there would be a Laplace approximation at the maximum (Newton on the polynomial log
 density) refined by a Smolyak or importance-sampled particle set in the whitened
@@ -424,6 +429,54 @@ def _whitened_box(settings: TensorPosteriorSettings, mean: np.ndarray, chol: np.
                                                       strict=True)]
 
 
+def _line_gauss_rules(lines: np.ndarray, weights: np.ndarray, n: int
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """The n-point Gauss rules of L discrete measures at once: ``lines (L, G)`` points and
+    ``weights (L, G)`` (each row normalised here). Per row, as
+    :func:`~pinnpce.pce.discrete_measure.stieltjes_recurrence` and
+    :func:`~pinnpce.pce.quadrature.gauss_rule_1d` (Golub–Welsch, Christoffel weights
+    ω_j = 1 / Σ_{k<n} ψ_k(t_j)²) in the coordinate t of the row scaled to [−1, 1], batched:
+    Stieltjes on the (L, G) table, the eigenvalues of the L Jacobi matrices in one call.
+    Returns nodes ``(L, n)`` ascending and weights ``(L, n)`` (rows summing to 1).
+
+    Raises:
+        PosteriorFailure: a row with non-finite or no positive weights, or supporting fewer
+            than n orthogonal polynomials.
+    """
+    w = weights / np.sum(weights, axis=1, keepdims=True)
+    if not (np.all(np.isfinite(w)) and np.all(w >= 0)):
+        raise PosteriorFailure("a conditional line's weights are not a measure")
+    lo = np.min(np.where(w > 0, lines, np.inf), axis=1, keepdims=True)
+    hi = np.max(np.where(w > 0, lines, -np.inf), axis=1, keepdims=True)
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    scale = np.where(half > 0, half, 1.0)
+    t = (lines - centre) / scale
+    a, b = np.empty((len(t), n)), np.ones((len(t), n))
+    q_prev, q = np.zeros_like(t), np.ones_like(t)
+    for k in range(n):
+        a[:, k] = np.sum(w * t * q * q, axis=1)
+        if k + 1 == n:
+            break
+        r = (t - a[:, k:k + 1]) * q - np.sqrt(b[:, k:k + 1]) * q_prev
+        b[:, k + 1] = np.sum(w * r * r, axis=1)
+        if not np.all(b[:, k + 1] > 0):
+            raise PosteriorFailure(f"a conditional line supports only {k + 1} orthogonal "
+                                   "polynomials")
+        q_prev, q = q, r / np.sqrt(b[:, k + 1:k + 2])
+    off = np.sqrt(b[:, 1:])
+    jacobi = np.zeros((len(t), n, n))
+    jacobi[:, np.arange(n), np.arange(n)] = a
+    jacobi[:, np.arange(1, n), np.arange(n - 1)] = off
+    nodes = np.linalg.eigvalsh(jacobi)                                        # (L, n)
+    psi_prev, psi, christoffel = np.zeros_like(nodes), np.ones_like(nodes), np.ones_like(nodes)
+    for k in range(n - 1):
+        psi_prev, psi = psi, ((nodes - a[:, k:k + 1]) * psi - np.sqrt(b[:, k:k + 1]) * psi_prev
+                              ) / off[:, k:k + 1]
+        christoffel = christoffel + psi * psi
+    rule_weights = 1.0 / christoffel
+    return centre + scale * nodes, rule_weights / np.sum(rule_weights, axis=1, keepdims=True)
+
+
 def _conditional_rule(settings: TensorPosteriorSettings, statistics: LikelihoodStatistics,
                       grid: tuple[np.ndarray, np.ndarray], mean: np.ndarray,
                       covariance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -431,27 +484,28 @@ def _conditional_rule(settings: TensorPosteriorSettings, statistics: LikelihoodS
     the N_s,1 Gauss nodes x_i (weights v_i) of the ξ_1 marginal on the grid, then on each
     line ξ_1 = x_i the N_s,1 Gauss nodes y_ij (weights v_ij) of p(ξ_2 | x_i) (a GL line of G_1
     points over its Gaussian-approximation range ± R σ, cut to the box, weighted by the
-    density). Returns nodes ``(N_s, 2)`` (x_i, y_ij) and weights ``(N_s,)`` v_i v_ij."""
+    density; the N_s,1 lines' densities in one evaluation, their rules at once,
+    :func:`_line_gauss_rules`). Returns nodes ``(N_s, 2)`` (x_i, y_ij) and weights
+    ``(N_s,)`` v_i v_ij."""
     n, g = settings.n_nodes, settings.grid_points
     nodes, weights = grid
-    first = pce.gauss_rule([_discrete_family(nodes[:, 0], weights, n, "xi1")], n)
+    first_nodes, first_weights = pce.gauss_rule_1d(
+        _discrete_family(nodes[:, 0], weights, n, "xi1"), n)
     box = np.array([_prior_box(f, settings.log_density_floor) for f in settings.priors])
     slope = covariance[1, 0] / covariance[0, 0]
     spread = WHITENED_RADIUS * np.sqrt(max(covariance[1, 1] - slope * covariance[1, 0], 0.0))
     t, w = gauss_legendre_reference(g)
-    out_nodes, out_weights = [], []
-    for x, v in zip(first.nodes[:, 0], first.weights, strict=True):
-        centre = mean[1] + slope * (x - mean[0])
-        lo, hi = max(box[1, 0], centre - spread), min(box[1, 1], centre + spread)
-        if not hi > lo:
-            raise PosteriorFailure("a conditional line of the posterior is empty")
-        line = 0.5 * (lo + hi) + 0.5 * (hi - lo) * t
-        log_p = _log_density(settings, statistics, np.column_stack([np.full(g, x), line]))
-        line_w = w * np.exp(log_p - np.max(log_p))
-        second = pce.gauss_rule([_discrete_family(line, line_w / line_w.sum(), n, "xi2|xi1")], n)
-        out_nodes.append(np.column_stack([np.full(n, x), second.nodes[:, 0]]))
-        out_weights.append(v * second.weights)
-    return np.concatenate(out_nodes), np.concatenate(out_weights)
+    centre = mean[1] + slope * (first_nodes - mean[0])                      # (N_s,1,)
+    lo, hi = np.maximum(box[1, 0], centre - spread), np.minimum(box[1, 1], centre + spread)
+    if not np.all(hi > lo):
+        raise PosteriorFailure("a conditional line of the posterior is empty")
+    lines = 0.5 * (lo + hi)[:, None] + 0.5 * (hi - lo)[:, None] * t[None, :]  # (N_s,1, G_1)
+    points = np.column_stack([np.repeat(first_nodes, g), lines.ravel()])
+    log_p = _log_density(settings, statistics, points).reshape(n, g)
+    line_w = w[None, :] * np.exp(log_p - np.max(log_p, axis=1, keepdims=True))
+    second_nodes, second_weights = _line_gauss_rules(lines, line_w, n)       # (N_s,1, N_s,1)
+    out_nodes = np.stack([np.repeat(first_nodes, n), second_nodes.ravel()], axis=1)
+    return out_nodes, (first_weights[:, None] * second_weights).ravel()
 
 
 def _build(settings: TensorPosteriorSettings, statistics: LikelihoodStatistics,
