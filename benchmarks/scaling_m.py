@@ -22,7 +22,15 @@ For each M, with the total-degree basis of order P (N_P = C(M + P, P)):
   its PINN-PCE and closed-form PCE errors are within 1.1 x the tensor rule's or within
   2 x the Monte Carlo floor.
 
-The online SMPC update time of M > 1 is not measured here (another stage's work).
+* the online SMPC update (:mod:`update_time_m`, the smpc stage's measured loop of
+  ``UPDATE_PLANTS`` seeded true plants on the tensor rule's PINN-PCE fields, the quick config's
+  Burgers ``smpc`` section over ``UPDATE_STEPS`` steps, sigma_m = ``UPDATE_SIGMA_M``): the median
+  CPU time per update, ``update_ms_learning`` with the online learning of xi (M = 1: the 1-D
+  posterior; M = 2: the tensor-grid posterior) and ``update_ms_no_learning`` without it (the
+  M-dimensional PCE moments of the N_s node states, the state estimate and the solve). The
+  smpc stage refuses to learn M > 2 parameters (its posterior is a tensor grid, M <= 2), so at
+  M = 3, 4, 6 only the update without learning is measured (``update_ms_learning`` None).
+
 Outputs: ``--json`` (every number), ``--table`` (Markdown), ``--figure`` (pdf and png).
 
 Usage::
@@ -44,6 +52,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from update_time_m import cpu_clock, quick_smpc_section, update_seconds
 
 from pinnpce import pce
 from pinnpce.analysis.multi_validation import xi_sampler
@@ -54,6 +63,7 @@ from pinnpce.pinn.config import pinn_config_from_params
 from pinnpce.pinn.surrogate import ParametricSurrogate
 from pinnpce.pinn.training import train
 from pinnpce.pinn.xi_rules import pce_basis, quadrature_rule
+from pinnpce.smpc.estimation.xi_posterior_nd import MAX_DIMENSION
 from pinnpce.solvers import monte_carlo_moments, reference_solution, resolve_settings
 
 M_VALUES = (1, 2, 3, 4, 6)
@@ -65,6 +75,9 @@ RANGES = (("nu_range", (0.008, 0.012)), ("a_range", (2.3, 2.9)), ("b2_range", (-
 PINN = {"hidden": [32, 32], "fourier_modes": 8, "ic": "soft", "n_interior": 1000, "n_ic": 60,
         "n_bc": 20, "batch_interior": 512, "batch_ic": 128, "lr": 3.0e-3, "lm_steps": 0,
         "lbfgs_batch": 4096, "node_fraction": 0.0, "dtype": "float32"}
+#: The online update's loop: steps (dt = 0.1 of the output grid), true plants, sigma_m (the
+#: quick Burgers PINN's measured value, for every M alike).
+UPDATE_STEPS, UPDATE_PLANTS, UPDATE_SIGMA_M = 40, 8, 0.06
 
 
 def case_for(m: int) -> Any:
@@ -89,6 +102,22 @@ def closed_form(case: Any, grid: dict[str, np.ndarray], settings: Any):  # noqa:
         return np.asarray(reference_solution(case, first, grid, settings, extra=extra))
 
     return model
+
+
+def online_update(case: Any, grid: dict[str, np.ndarray], rule: pce.QuadratureRule,
+                  basis: pce.Basis, node_fields: np.ndarray) -> dict[str, float | None]:
+    """Median CPU ms per SMPC update with and without learning (module docstring) on the
+    PINN-PCE fields ``node_fields (N_s, 1, nt, nx)`` at ``rule`` (``nodes (N_s, M)``)."""
+    datasets = {**grid, "nodes": rule.nodes, "weights": rule.weights,
+                "multi_indices": basis.multi_indices, "node_fields": node_fields}
+    section = quick_smpc_section("burgers", {"n_steps": UPDATE_STEPS, "n_true": UPDATE_PLANTS})
+    out: dict[str, float | None] = {"update_ms_learning": None}
+    with cpu_clock():
+        for learning in (False, True) if rule.nodes.shape[1] <= MAX_DIMENSION else (False,):
+            seconds = update_seconds(case, datasets, section, learning, UPDATE_SIGMA_M)
+            out[f"update_ms_{'learning' if learning else 'no_learning'}"] = \
+                1e3 * float(np.median(seconds))
+    return out
 
 
 def rel_error_max(estimate: np.ndarray, truth: np.ndarray) -> float:
@@ -137,8 +166,11 @@ def study_one(m: int, order: int, steps: int, lbfgs_steps: int, mc_samples: int,
     surrogate = ParametricSurrogate(result.model, case, pde)
     for name, rule in the_rules.items():
         start = time.perf_counter()
-        pinn_pc = pce.project(surrogate.evaluate(grid, rule.nodes), rule, basis)
+        node_fields = surrogate.evaluate(grid, rule.nodes)
+        pinn_pc = pce.project(node_fields, rule, basis)
         row[f"{name}_project_s"] = time.perf_counter() - start
+        if name == "tensor":
+            row.update(online_update(case, grid, rule, basis, node_fields))
         exact_pc = pce.project(exact(rule.nodes), rule, basis)
         row[f"{name}_N_s"] = int(rule.n_nodes)
         for label, pc in (("pinn", pinn_pc), ("exact", exact_pc)):
@@ -170,11 +202,19 @@ def break_even(rows: list[dict[str, Any]]) -> int | None:
     return found
 
 
+def update_cell(row: dict[str, Any]) -> str:
+    """The online-update cell: ``on / off`` ms, ``refused / off`` where M > 2 (no learning)."""
+    learning = row["update_ms_learning"]
+    on = "refused (M > 2)" if learning is None else f"{learning:.2f}"
+    return f"{on} / {row['update_ms_no_learning']:.2f}"
+
+
 def table(rows: list[dict[str, Any]], command: str, load: str) -> str:
     """The Markdown table of the study (every number from ``rows``)."""
     head = ("| M | N_P | N_s tensor | N_s Smolyak | train s | project s tensor | project s "
             "Smolyak | PINN-PCE mean err T / S | PINN-PCE std err T / S | closed-form PCE mean "
-            "err T / S | closed-form PCE std err T / S | MC floor mean / std | online update |")
+            "err T / S | closed-form PCE std err T / S | MC floor mean / std | online update ms, "
+            "learning on / off |")
     lines = [head, "|" + "---|" * 13]
     for r in rows:
         def pair(k: str, r: dict[str, Any] = r) -> str:
@@ -185,7 +225,7 @@ def table(rows: list[dict[str, Any]], command: str, load: str) -> str:
             f"{r['train_s']:.1f} | {r['tensor_project_s']:.3f} | {r['smolyak_project_s']:.3f} "
             f"| {pair('pinn_mean_err')} | {pair('pinn_std_err')} | {pair('exact_mean_err')} | "
             f"{pair('exact_std_err')} | {r['mc_mean_noise']:.1e} / {r['mc_std_noise']:.1e} | "
-            "not measured |")
+            f"{update_cell(r)} |")
     m = break_even(rows)
     answer = (f"The Smolyak rule pays from M = {m} on: from there it needs fewer PINN evaluations "
               "than the tensor Gauss rule at the same PCE accuracy." if m is not None else
@@ -193,16 +233,23 @@ def table(rows: list[dict[str, Any]], command: str, load: str) -> str:
     return "\n".join([
         "# Scaling in M (tensor Gauss vs Smolyak sparse grid)", "",
         f"Produced by `{command}` ({load}); errors: max over t = 1, 3, 5 of the relative L2 "
-        "error over x against the closed form's Monte Carlo moments; T = tensor, S = Smolyak.",
+        "error over x against the closed form's Monte Carlo moments; T = tensor, S = Smolyak. "
+        f"Online update: median CPU ms per SMPC update of the measured loop ({UPDATE_PLANTS} "
+        f"true plants, {UPDATE_STEPS} steps of the quick Burgers smpc section, one thread) on "
+        "the tensor rule's PINN-PCE fields, with the online learning of xi (on) and without it "
+        "(off: the M-dimensional PCE moments, state estimate and solve); the smpc stage learns "
+        "at most M = 2 parameters (its tensor-grid posterior), so M > 2 has the update without "
+        "learning only.",
         "", *lines, "", f"**Answer.** {answer}", ""])
 
 
 def figure(rows: list[dict[str, Any]], stem: Path) -> list[Path]:
-    """fig_scaling_m: (a) N_s of both rules and N_P against M, (b) the PCE std errors."""
+    """fig_scaling_m: (a) N_s of both rules and N_P against M, (b) the PCE std errors, (c) the
+    online update time with learning (M <= 2) and without."""
     from pinnpce.plotting.common import new_figure, save_figure
 
     m = [r["M"] for r in rows]
-    fig, (left, right) = new_figure(9.0, 3.6, ncols=2)
+    fig, (left, right, timing) = new_figure(13.5, 3.6, ncols=3)
     left.semilogy(m, [r["tensor_N_s"] for r in rows], "o-", label="N_s tensor Gauss")
     left.semilogy(m, [r["smolyak_N_s"] for r in rows], "s-", label="N_s Smolyak (Patterson)")
     left.semilogy(m, [r["N_P"] for r in rows], "k:", label="N_P = C(M+P, P)")
@@ -214,7 +261,13 @@ def figure(rows: list[dict[str, Any]], stem: Path) -> list[Path]:
                        mfc="none", label=f"closed-form PCE std, {rule}")
     right.semilogy(m, [r["mc_std_noise"] for r in rows], "k:", label="MC floor (std)")
     right.set(xlabel="M", ylabel="max_t rel. L2 error", title="(b) PCE std error vs MC")
-    for ax in (left, right):
+    learned = [r for r in rows if r["update_ms_learning"] is not None]
+    timing.semilogy([r["M"] for r in learned], [r["update_ms_learning"] for r in learned], "o-",
+                    label="learning xi (smpc stage: M <= 2)")
+    timing.semilogy(m, [r["update_ms_no_learning"] for r in rows], "s--",
+                    label="without learning")
+    timing.set(xlabel="M", ylabel="median CPU ms per update", title="(c) online SMPC update")
+    for ax in (left, right, timing):
         ax.legend(fontsize=7)
     return save_figure(fig, [stem.with_suffix(".pdf"), stem.with_suffix(".png")])
 
@@ -243,7 +296,9 @@ def main() -> None:
                f"{' '.join(map(str, args.m))} --order {args.order} --steps {args.steps} "
                f"--lbfgs-steps {args.lbfgs_steps} --mc-samples {args.mc_samples}")
     write_json(args.json, {"rows": rows, "break_even_M": break_even(rows), "command": command,
-                           "load": load, "online_update": "not measured"})
+                           "load": load, "online_update": (
+                               "median CPU ms per SMPC update, update_ms_learning (None: the "
+                               "smpc stage does not learn M > 2) and update_ms_no_learning")})
     with atomic_output(args.table) as tmp:
         tmp.write_text(table(rows, command, load))
     figure(rows, args.figure)
