@@ -109,14 +109,16 @@ from typing import Any
 import numpy as np
 
 from pinnpce import pce
+from pinnpce.pdes.base import uncertain_parameters
 from pinnpce.smpc.experiments.builders import build_setup, surrogate_model_map
 from pinnpce.smpc.experiments.model_error import zero_input_rollout
+from pinnpce.smpc.experiments.plant_batch import physical_parameters
 from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
 __all__ = ["CALIBRATION_PLANT_OFFSET", "CALIBRATION_STREAM", "CONFORMAL_SCORES",
-           "ConformalMargin", "calibration_scores", "conformal_quantile", "conformal_rank",
-           "corrected_epsilon", "corrected_scores", "epsilon_at", "increment_scores",
-           "row_errors", "split_risk", "tightening_at"]
+           "ConformalMargin", "calibration_draws", "calibration_scores", "conformal_quantile",
+           "conformal_rank", "corrected_epsilon", "corrected_scores", "epsilon_at",
+           "increment_scores", "row_errors", "split_risk", "tightening_at"]
 
 #: Second word of the calibration draws' seed, ``default_rng([seed, CALIBRATION_STREAM])``:
 #: a stream independent of the true plants' ``default_rng(seed)``.
@@ -197,8 +199,8 @@ class ConformalMargin:
         scores: ``(n, nt, q)`` s_ijk per calibration draw i, time t_k of the predictor's
             reach (k = 0..nt−1 on the fields' grid) and constraint row j (state units).
         model_risk_fraction: f, δ_model = f δ.
-        xi: ``(n,)`` the calibration draws of the standard variable (provenance; with
-            ``corrected`` the calibration plants).
+        xi: ``(n,)`` the calibration draws of the standard variable (M > 1: ``(n, M)``;
+            provenance; with ``corrected`` the calibration plants).
         score: ``smpc.chance.conformal_score``; ``corrected``: the measured loop calibrates
             ε per δ in closed loop (:func:`corrected_epsilon`), ``scores`` (the ``absolute``
             ones) serve only the loop without feedback.
@@ -351,13 +353,33 @@ def _chunk_scores(setup: Any, settings: Any, nu: np.ndarray, psi: np.ndarray,
                      "absolute, increment or corrected")
 
 
+def calibration_draws(case: Any, n_draws: int, seed: int) -> np.ndarray:
+    """The calibration draws of ξ from its prior, from the stream ``default_rng([seed,
+    CALIBRATION_STREAM])``, each column from its family's sampler in turn (as
+    :func:`~pinnpce.smpc.experiments.plant_batch.true_parameter_batch`).
+
+    Returns:
+        ``(n,)`` for one uncertain parameter; ``(n, M)`` for M > 1
+        (:func:`~pinnpce.pdes.base.uncertain_parameters` order).
+    """
+    rng = np.random.default_rng([int(seed), CALIBRATION_STREAM])
+    parameters = uncertain_parameters(case)
+    if len(parameters) == 1:
+        return np.asarray(pce.get_family(case.parameter.pce_family).sampler(rng, (n_draws,)),
+                          dtype=np.float64)
+    return np.stack([pce.get_family(p.pce_family).sampler(rng, (n_draws,))
+                     for p in parameters], axis=1).astype(np.float64)
+
+
 def calibration_scores(case: Any, datasets: Any, settings: Any, seed: int) -> ConformalMargin:
     """The :class:`ConformalMargin` of ``epsilon_p: conformal`` (module docstring).
 
     Args:
         case: the PDE case.
-        datasets: the ``pce_fields`` datasets (``t (nt,)``, ``nodes (N_s, 1)``, ``weights
-            (N_s,)``, ``multi_indices (N_P, 1)``, ``node_fields (N_s, n_comp, nt, *space)``).
+        datasets: the ``pce_fields`` datasets (``t (nt,)``, ``nodes (N_s, M)``, ``weights
+            (N_s,)``, ``multi_indices (N_P, M)``, ``node_fields (N_s, n_comp, nt, *space)``);
+            M > 1: the draws ξ_i ``(n, M)`` from the prior of every parameter
+            (:func:`calibration_draws`), each calibration plant at all M of its values.
         settings: the ``smpc`` settings (``chance.calibration_draws``,
             ``chance.model_risk_fraction``, ``chance.conformal_score``: ``absolute`` the
             scores s_ijk of the module docstring, ``increment`` those of
@@ -376,9 +398,7 @@ def calibration_scores(case: Any, datasets: Any, settings: Any, seed: int) -> Co
     fraction = float(chance.model_risk_fraction)
     split_risk(0.5, fraction)
     setup = build_setup(case, datasets, settings.with_chance(epsilon_p=0.0), epsilon_p=0.0)
-    rng = np.random.default_rng([int(seed), CALIBRATION_STREAM])
-    xi = np.asarray(pce.get_family(case.parameter.pce_family).sampler(rng, (n_draws,)),
-                    dtype=np.float64)
+    xi = calibration_draws(case, n_draws, seed)
     if setup.constraints is None:
         return ConformalMargin(np.zeros((n_draws, 0, 0)), fraction, xi,
                                str(chance.conformal_score))
@@ -386,9 +406,9 @@ def calibration_scores(case: Any, datasets: Any, settings: Any, seed: int) -> Co
     nodes_rollout = np.ascontiguousarray(zero_input_rollout(
         step_map, np.asarray(datasets["t"]).size).transpose(1, 0, 2))   # (nt', N_s, n)
     coefficients = setup.predictor.moments.coefficients(nodes_rollout)  # (nt', N_P, n)
-    psi = setup.predictor.moments.basis.evaluate(xi[:, None])        # (n_draws, N_P)
-    translations = isinstance(step_map, GalileanShiftMap)
-    nu = case.parameter.from_standard(xi)
+    psi = setup.predictor.moments.basis.evaluate(xi[:, None] if xi.ndim == 1 else xi)
+    translations = isinstance(step_map, GalileanShiftMap)                # psi (n_draws, N_P)
+    nu = physical_parameters(case, xi)                                   # (n,) or (n, M)
     scores = np.empty((n_draws, nodes_rollout.shape[0], np.atleast_2d(setup.constraints.rows)
                        .shape[0]))
     for start in range(0, n_draws, SCORE_CHUNK):

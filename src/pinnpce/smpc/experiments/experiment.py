@@ -424,10 +424,10 @@ def _closed_loop_calibrated(exp: Experiment, datasets: Mapping[str, np.ndarray],
     then the set-up tightened by their ε_j
     (:func:`~pinnpce.smpc.experiments.conformal_margin.corrected_epsilon`)."""
     case = exp.case
-    nu = case.parameter.from_standard(np.asarray(margin.xi, dtype=np.float64))
-    ids = CALIBRATION_PLANT_OFFSET + np.arange(nu.size)
+    nu = physical_parameters(case, np.asarray(margin.xi, dtype=np.float64))  # (n,) or (n, M)
+    ids = CALIBRATION_PLANT_OFFSET + np.arange(len(nu))
     logger.info("%s: closed-loop calibration of eps_P at delta %g (%d plants)", case.name,
-                delta, nu.size)
+                delta, len(nu))
     run = run_batch(case, setup, exp.measurement, nu, ids, seed, datasets,
                     processes=exp.processes)
     scores = corrected_scores(setup.constraints.rows,
