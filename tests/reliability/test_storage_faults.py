@@ -13,10 +13,10 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import subprocess
 from pathlib import Path
 
 import pytest
+from small_disk import remount, small_tmpfs
 from workflow_helpers import quick_config, shared_quick_run
 
 from pinnpce import cli
@@ -67,24 +67,18 @@ def test_full_disk_is_one_line_naming_the_file_and_a_rerun_recovers(
         inputs: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "figures"
     out.mkdir()
-    mount = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16k", "tmpfs", str(out)],
-                           capture_output=True, text=True)
-    if mount.returncode != 0:
-        pytest.skip(f"cannot mount a small tmpfs here (needs root): {mount.stderr.strip()}")
-    try:
+    with small_tmpfs(out, "16k"):
         assert run_figure(inputs, out) == 1
         line = one_line(capsys.readouterr().err)
         assert "DiskFullError" in line and "No space left on device" in line, line
         assert str(out / FIGURE) in line and "was not written" in line, line
         assert files_under(out) == [], "a half-written file or temporary was left"
         # the fault gone: the same mount with room
-        subprocess.run(["mount", "-o", "remount,size=16m", str(out)], check=True)
+        remount(out, "16m")
         assert run_figure(inputs, out) == 0, capsys.readouterr().err
         assert files_under(out) == [f"{FIGURE}.pdf", f"{FIGURE}.png"]
         for kind in ("pdf", "png"):
             assert read_provenance(out / f"{FIGURE}.{kind}")["config_sha256"]
-    finally:
-        subprocess.run(["umount", str(out)], check=False)
 
 
 @pytest.mark.parametrize("fault", ["truncated", "directory"])

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from small_disk import small_tmpfs
 
 from pinnpce import cli, io
 from pinnpce.io import DiskFullError, read_artifact, remove_stale_temporaries, write_artifact
@@ -109,11 +110,7 @@ FULL_DISK_WRITER = textwrap.dedent("""
 def test_a_full_tmpfs_is_one_line_and_a_clean_exit(tmp_path: Path, kind: str) -> None:
     folder = tmp_path / "small"
     folder.mkdir()
-    mount = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(folder)],
-                           capture_output=True, text=True)
-    if mount.returncode != 0:
-        pytest.skip(f"cannot mount a small tmpfs here (needs root): {mount.stderr.strip()}")
-    try:
+    with small_tmpfs(folder, "64k"):
         result = subprocess.run([sys.executable, "-c", FULL_DISK_WRITER, str(folder), kind],
                                 capture_output=True, text=True, timeout=300)
         assert result.returncode == 1, (result.returncode, result.stderr[-3000:])
@@ -122,5 +119,3 @@ def test_a_full_tmpfs_is_one_line_and_a_clean_exit(tmp_path: Path, kind: str) ->
         name = "fields.h5" if kind == "h5" else "model.pt"
         assert f"{folder}/{name} was not written" in lines[0]
         assert os.listdir(folder) == []
-    finally:
-        subprocess.run(["umount", str(folder)], check=False)
