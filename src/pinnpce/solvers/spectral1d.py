@@ -323,8 +323,31 @@ class SpectralSolver1D:
         u = self._check_state(u, nu_col)
         n_steps = check_non_negative_int(n_steps, "n_steps")
         f_hats = [self.forcing_hat(f, u.shape[0]) for f in inputs]
+        return self._step_checked(u, self._coefficients(nu_col, self.dt), f_hats, n_steps)
+
+    def stepper(self, nu: Any) -> Callable[[np.ndarray, Any, int], np.ndarray]:
+        """:meth:`step` at fixed parameters ``nu`` (scalar or (B,)), checked once here.
+
+        Returns ``step(u, forcing, n_steps)`` with ``u`` (B, nx) and ``forcing`` as in
+        :meth:`step`; each call checks ``u`` and the forcing (finite, shapes) but not ν
+        again, and computes bitwise what :meth:`step` does (the same arithmetic), without
+        its per-call parameter checks and coefficient look-up (the plant of a closed loop
+        steps one ν thousands of times).
+        """
+        nu_col = check_parameter_bound(self.case, as_batch_parameter(nu))
         coeffs = self._coefficients(nu_col, self.dt)
 
+        def step(u: np.ndarray, forcing: Any, n_steps: int) -> np.ndarray:
+            u = self._check_state(u, nu_col)
+            f_hat = self.forcing_hat(forcing, u.shape[0])
+            return self._step_checked(u, coeffs, [f_hat], int(n_steps))
+
+        return step
+
+    def _step_checked(self, u: np.ndarray, coeffs: _SplitCoefficients,
+                      f_hats: list[np.ndarray | None], n_steps: int) -> np.ndarray:
+        """:meth:`step_inputs` for checked ``u`` (B, nx), its coefficients and the forcing
+        spectra ``f_hats`` (from :meth:`forcing_hat`, one per input)."""
         def advance_rows(rows: slice) -> np.ndarray:
             v = np.fft.rfft(u[rows], axis=-1)
             for f_hat in f_hats:

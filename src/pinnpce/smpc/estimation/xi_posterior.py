@@ -325,8 +325,7 @@ class LikelihoodStatistics:
     def log_likelihood(self, psi: np.ndarray) -> np.ndarray:
         """sᵀψ̃ − ½ ψ̃ᵀQψ̃ at ``psi (..., N_m)`` (rows ψ_0..ψ_{P_m}) -> ``(...)`` (+ const in ξ)."""
         tail = psi[..., 1:]
-        return tail @ self.linear - 0.5 * np.einsum("...a,ab,...b->...", tail, self.quadratic,
-                                                    tail)
+        return tail @ self.linear - 0.5 * _quadratic_form(tail, self.quadratic)
 
     def polynomial(self, transform: np.ndarray) -> np.ndarray:
         """:meth:`log_likelihood` as ascending monomial coefficients ``(2 N_m − 1,)``.
@@ -342,6 +341,44 @@ class LikelihoodStatistics:
         out = -0.5 * quadratic
         out[: linear.size] += linear
         return out
+
+
+#: from this many points on, :func:`_quadratic_form` sums by columns (einsum's order)
+_COLUMN_SUM_POINTS = 512
+
+
+def _quadratic_form(tail: np.ndarray, quadratic: np.ndarray) -> np.ndarray:
+    """ψ̃ᵀQψ̃ at ``tail (..., A)`` for ``quadratic (A, A)`` -> ``(...)``.
+
+    ``einsum("...a,ab,...b->...")``; on many points (the CDF's dense grid) the same sum
+    Σ_a Σ_b (ψ̃_a Q_ab) ψ̃_b in the same order (a outer, b inner, from 0) by whole columns,
+    bitwise equal (tests/smpc/test_posterior_fast_paths.py) and several times faster.
+    """
+    if tail.ndim != 2 or tail.shape[0] < _COLUMN_SUM_POINTS:
+        return np.einsum("...a,ab,...b->...", tail, quadratic, tail)
+    out = np.zeros(tail.shape[0])
+    product = np.empty(tail.shape[0])
+    columns = [tail[:, a] for a in range(tail.shape[1])]
+    for a, left in enumerate(columns):
+        for b, right in enumerate(columns):
+            np.multiply(left, quadratic[a, b], out=product)
+            product *= right
+            out += product
+    return out
+
+
+def _powers(xi: np.ndarray, n_terms: int) -> np.ndarray:
+    """``np.vander(xi, n_terms, increasing=True)`` (n, n_terms) for ``xi (n,)``, bitwise (each
+    column the previous times ξ, as its cumulative product), without its strided pass."""
+    if xi.ndim != 1:
+        raise ValueError(f"xi: expected (n,) points, got shape {xi.shape}")
+    out = np.empty((xi.size, n_terms))
+    out[:, 0] = 1.0
+    if n_terms > 1:
+        out[:, 1] = xi
+    for m in range(2, n_terms):
+        np.multiply(out[:, m - 1], xi, out=out[:, m])
+    return out
 
 
 class PosteriorFailure(Exception):
@@ -401,7 +438,7 @@ class _PosteriorDensity:
 
     def prior_basis(self, xi: np.ndarray) -> np.ndarray:
         """ψ_0..ψ_{P_m} of the prior at ``xi (n,)`` -> ``(n, N_m)`` (monomial form, unit scale)."""
-        return np.vander(xi, self.transform.shape[0], increasing=True) @ self.transform.T
+        return _powers(xi, self.transform.shape[0]) @ self.transform.T
 
     def log_unnormalised(self, xi: np.ndarray) -> np.ndarray:
         """log p(ξ) + log-likelihood (+ const) at ``xi (n,)`` -> ``(n,)``."""

@@ -49,6 +49,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 import numpy as np
 from scipy.stats import norm
@@ -490,7 +491,8 @@ def _update_constraints(problem: LoopProblem, view: UpdateView, k: int
     if view.offset is None:
         return base, noise_margin  # no feedback: the constraints as built
     if base.tightened:
-        noise_margin = norm.ppf(1.0 - base.delta_rows) * np.sqrt((rows**2) @ view.variance)
+        noise_margin = _noise_quantiles(base.delta_rows.tobytes()) * np.sqrt(
+            (rows**2) @ view.variance)
     constraints = base.with_bounds(base.bounds - rows @ view.offset - noise_margin)
     if base.tightened and base.epsilon_profile is not None:
         # the per-step conformal bound over the times this horizon predicts
@@ -499,6 +501,15 @@ def _update_constraints(problem: LoopProblem, view: UpdateView, k: int
     if view.posterior is not None and constraints.quantile_kind == "pce":
         constraints = constraints.with_rule(quantile_rule(view.posterior, view.posterior.basis))
     return constraints, noise_margin
+
+
+@lru_cache(maxsize=16)
+def _noise_quantiles(risk: bytes) -> np.ndarray:
+    """Φ⁻¹(1 − δ_j) (q,) of the risk levels δ (q,) given as float64 bytes (fixed over a
+    loop: one scipy call per constraint set, not per update); read-only."""
+    quantiles = np.asarray(norm.ppf(1.0 - np.frombuffer(risk, dtype=np.float64)))
+    quantiles.setflags(write=False)
+    return quantiles
 
 
 def _apply(problem: LoopProblem, maps: _PlantMaps, plant: Plant, view: UpdateView,

@@ -135,6 +135,7 @@ class SpectralPlant:
         self.substeps = int(substeps)
         self.dt = float(dt)
         self.solver = SpectralSolver1D(case, self.x.size, self.dt / self.substeps)
+        self._step = self.solver.stepper(self.nu)  # ν checked once, not per control step
         self.shapes = None if shapes is None else np.asarray(shapes, dtype=np.float64)
         self.n_inputs = 1 if self.shapes is None else self.shapes.shape[0]
         self.n_state = self.x.size
@@ -160,7 +161,6 @@ class SpectralPlant:
         v = np.asarray(v, dtype=np.float64).reshape(-1, self.n_inputs)
         out = np.empty((len(v), *self.u.shape))
         for i, vi in enumerate(v):
-            self.u = self.solver.step(self.u, self.nu, forcing=self._forcing(vi),
-                                      n_steps=self.substeps)
+            self.u = self._step(self.u, self._forcing(vi), self.substeps)
             out[i] = self.u
         return out

@@ -1,0 +1,125 @@
+"""CPU per plant of the smpc stage's constrained measured loop, and how much of it is the QP.
+
+Usage::
+
+    OMP_NUM_THREADS=1 taskset -c 0 python benchmarks/plant_loop_cost.py \\
+        [--cases burgers kdv ns] [--plants 2] [--repeats 3] [--config config/config.yaml]
+
+Run it once per code version with that version first on ``PYTHONPATH`` (e.g.
+``PYTHONPATH=/work/main/src`` and ``PYTHONPATH=<worktree>/src``), alternately, to compare.
+
+The load: one batch of ``experiment.run_batch`` per case, as the ``smpc`` stage runs its
+constrained batches (measured state, learning as configured, chance rows with the pce
+quantile, ε_P = 0, σ_m = 0), on the paper config's horizon, update_every and actuators, on
+the PINN-PCE-shaped fields of the exact node solutions (``smpc_bench.exact_fields``, no
+trained artifact needed), at ``--plants`` true ξ evenly spread in [−0.8, 0.8] (standard
+coordinates), plant indices 0..n−1 (the stage's seeds). The set-up (fields, maps, the
+measurement model) is built once per case, outside the timing.
+
+Reported per case (min over ``--repeats`` of process CPU seconds / plants, and the
+/proc/loadavg before the case): ``total`` the whole run_batch, ``solve`` the controller's
+solves (``loop.solve_update``), ``qp`` the QP subproblems inside them
+(``ActiveSetQP.solve``), ``rest = total − qp`` (everything but the QP), and the updates
+per plant. The timers wrap those two functions (one ``process_time`` pair per call).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from smpc_bench import exact_fields  # noqa: E402
+
+from pinnpce.config import fill_section, load_config, merge_configs, stage_params  # noqa: E402
+from pinnpce.pdes import CASES, get_case  # noqa: E402
+from pinnpce.smpc.control import active_set_qp  # noqa: E402
+from pinnpce.smpc.experiments import experiment  # noqa: E402
+from pinnpce.smpc.experiments.builders import build_setup  # noqa: E402
+from pinnpce.smpc.experiments.feedback import measurement_model  # noqa: E402
+from pinnpce.smpc.experiments.settings import SMPCSettings  # noqa: E402
+from pinnpce.smpc.loops import loop  # noqa: E402
+
+TIMERS: dict[str, float] = {"solve": 0.0, "qp": 0.0, "updates": 0.0}
+
+
+def _timed(function, name: str, count: bool = False):
+    def wrapper(*args, **kwargs):
+        start = time.process_time()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            TIMERS[name] += time.process_time() - start
+            if count:
+                TIMERS["updates"] += 1
+
+    return wrapper
+
+
+def install_timers() -> None:
+    """Wrap the solve of an update (``run_loop`` calls ``loop.solve_update`` by name) and
+    the QP subproblem (``ActiveSetQP.solve``)."""
+    loop.solve_update = _timed(loop.solve_update, "solve", count=True)
+    active_set_qp.ActiveSetQP.solve = _timed(active_set_qp.ActiveSetQP.solve, "qp")
+
+
+def case_load(name: str, config: dict, n_plants: int):
+    """The stage's constrained measured batch of ``name``: (case, setup, measurement, ν,
+    datasets)."""
+    params = stage_params(config, name, "baseline")
+    params["grid"] = config[name]["grid"]
+    smpc = merge_configs(params["smpc"], {"chance": {"enabled": True}})
+    case = get_case(name, **params["pde"])
+    datasets = exact_fields(name, params)
+    settings = SMPCSettings.from_section(fill_section("smpc", smpc), f"{case.name}.smpc")
+    setup = build_setup(case, datasets, settings, epsilon_p=0.0, with_constraints=True)
+    measurement = measurement_model(case, datasets, settings, setup, model_error_std=0.0)
+    nu = case.parameter.from_standard(np.linspace(-0.8, 0.8, n_plants))
+    return case, setup, measurement, nu, datasets
+
+
+def time_batch(load, n_plants: int) -> dict[str, float]:
+    """One run_batch of the load: CPU seconds per plant (total, solve, qp, rest), updates."""
+    case, setup, measurement, nu, datasets = load
+    for key in TIMERS:
+        TIMERS[key] = 0.0
+    start = time.process_time()
+    experiment.run_batch(case, setup, measurement, nu, np.arange(n_plants), 0, datasets)
+    total = time.process_time() - start
+    out = {"total": total, "solve": TIMERS["solve"], "qp": TIMERS["qp"]}
+    out = {key: value / n_plants for key, value in out.items()}
+    out["rest"] = out["total"] - out["qp"]
+    out["updates"] = TIMERS["updates"] / n_plants
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", nargs="+", default=["burgers", "kdv", "ns"])
+    parser.add_argument("--plants", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--config", default="config/config.yaml")
+    args = parser.parse_args()
+    import pinnpce
+
+    config = load_config(args.config, known_cases=list(CASES))
+    install_timers()
+    print(f"pinnpce from {Path(pinnpce.__file__).parent}; {args.plants} plants, "
+          f"min of {args.repeats}; CPU s per plant")
+    for name in args.cases:
+        load = case_load(name, config, args.plants)
+        loadavg = Path("/proc/loadavg").read_text().split()[:3]
+        runs = [time_batch(load, args.plants) for _ in range(args.repeats)]
+        best = {key: min(run[key] for run in runs) for key in runs[0]}
+        print(f"{name:8s} total {best['total']:.3f}  solve {best['solve']:.3f}  "
+              f"qp {best['qp']:.3f}  rest {best['rest']:.3f}  updates {best['updates']:.0f}"
+              f"  (load {' '.join(loadavg)})", flush=True)
+
+
+if __name__ == "__main__":
+    main()
