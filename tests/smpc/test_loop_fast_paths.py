@@ -100,3 +100,33 @@ def test_noise_quantiles_cached_equal_scipy() -> None:
     np.testing.assert_array_equal(first, norm.ppf(1.0 - delta))
     assert loop._noise_quantiles(delta.copy().tobytes()) is first
     assert not first.flags.writeable
+
+
+def test_offset_fit_kept_is_the_fresh_fit_bitwise() -> None:
+    from pinnpce.smpc.estimation import measurement
+
+    n = 64
+    sensors = measurement.FullStateSensors(n)
+    x = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    correction = np.stack([np.ones(n), np.sin(x), np.cos(x)], axis=1)
+    rng = np.random.default_rng(5)
+    m, y = rng.normal(size=n), rng.normal(size=n)
+    first = measurement._offset_estimate(y, m, 0.1, sensors, correction)
+    kept = measurement._offset_estimate(y, m, 0.1, sensors, correction)
+    measurement._OFFSET_FIT.clear()
+    fresh = measurement._offset_estimate(y, m, 0.1, sensors, correction)
+    for a, b, c in zip(first, kept, fresh, strict=True):
+        np.testing.assert_array_equal(a, c)
+        np.testing.assert_array_equal(b, c)
+    design = sensors.matrix @ correction
+    theta, *_ = np.linalg.lstsq(design, y - m, rcond=None)
+    np.testing.assert_array_equal(fresh[0], m + correction @ theta)
+    other = correction.copy()
+    other[:, 1] = np.sin(2.0 * x) * (1.0 + 0.5 * np.cos(x))  # other fields: a new fit
+    changed = measurement._offset_estimate(y, m, 0.1, sensors, other)
+    assert not np.array_equal(changed[1], fresh[1])
+    fresh[1][:] = 0.0  # the returned variance is the caller's copy
+    np.testing.assert_array_equal(measurement._offset_estimate(y, m, 0.1, sensors, other)[1],
+                                  changed[1])
+    with pytest.raises(ValueError, match="correction: .* not identifiable"):
+        measurement._offset_estimate(y, m, 0.1, sensors, np.ones((n, 2)))

@@ -415,21 +415,49 @@ def _offset_estimate(y: np.ndarray, m: np.ndarray, sigma: float,
     if not isinstance(sensors, PointSensors | FullStateSensors) or sensors.n_state != m.size:
         raise ValueError(f"sensors: 'offset' needs PointSensors or FullStateSensors of the "
                          f"state's n={m.size} values; got {type(sensors).__name__}")
-    basis = np.ones((m.size, 1)) if correction is None else _finite(correction, "correction",
-                                                                      "(n, r)")
-    if basis.ndim != 2 or basis.shape[0] != m.size or y.shape != (sensors.n_outputs,):
+    basis, design, variance = _offset_fit(m.size, sigma, sensors, correction, y.shape)
+    if y.shape != (sensors.n_outputs,):
         raise ValueError(f"correction: expected (n={m.size}, r) and a measurement "
                          f"({sensors.n_outputs},); got {basis.shape} and {y.shape}")
+    theta, *_ = np.linalg.lstsq(design, y - sensors.observe(m), rcond=None)
+    return m + basis @ theta, variance.copy()
+
+
+#: the last offset fit: (sensors, correction, its bytes, n, σ) -> (B, D = H B, Var ẑ)
+_OFFSET_FIT: dict[str, tuple[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+
+
+def _offset_fit(n: int, sigma: float, sensors: PointSensors | FullStateSensors,
+                correction: np.ndarray | None, y_shape: tuple[int, ...]
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(B (n, r), D = H B (n_y, r), Var ẑ = σ² diag(B (DᵀD)⁻¹ Bᵀ) (n,)) of
+    :func:`_offset_estimate`, checked (finite B, identifiable D); they do not change over a
+    loop (fixed sensors, correction fields and σ), so the last one is kept (the same
+    objects and bytes: the same arrays, bitwise)."""
+    key_bytes = None if correction is None else np.asarray(correction).tobytes()
+    hit = _OFFSET_FIT.get("last")
+    if hit is not None:
+        (h_sensors, h_correction, h_bytes, h_n, h_sigma), fit = hit
+        if (h_sensors is sensors and h_correction is correction and h_bytes == key_bytes
+                and h_n == n and h_sigma == sigma):
+            return fit
+    basis = np.ones((n, 1)) if correction is None else _finite(correction, "correction",
+                                                               "(n, r)")
+    if basis.ndim != 2 or basis.shape[0] != n:
+        raise ValueError(f"correction: expected (n={n}, r) and a measurement "
+                         f"({sensors.n_outputs},); got {basis.shape} and {y_shape}")
     design = sensors.matrix @ basis                             # (m, r)
     if np.linalg.matrix_rank(design) < basis.shape[1]:
         raise ValueError(
             f"correction: {basis.shape[1]} correction fields are not identifiable from "
             f"{sensors.n_outputs} sensors; use fewer modes (2K + 1 <= sensors)"
         )
-    theta, *_ = np.linalg.lstsq(design, y - sensors.observe(m), rcond=None)
     gram_inv = np.linalg.inv(design.T @ design)
     variance = sigma**2 * np.einsum("nr,rs,ns->n", basis, gram_inv, basis)
-    return m + basis @ theta, variance
+    for array in (basis, design, variance):
+        array.setflags(write=False)
+    _OFFSET_FIT["last"] = ((sensors, correction, key_bytes, n, sigma), (basis, design, variance))
+    return basis, design, variance
 
 
 #: what reads a plant's state: the whole field, point sensors or the Taylor–Green mode
