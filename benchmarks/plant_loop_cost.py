@@ -20,7 +20,10 @@ Reported per case (min over ``--repeats`` of process CPU seconds / plants, and t
 /proc/loadavg before the case): ``total`` the whole run_batch, ``solve`` the controller's
 solves (``loop.solve_update``), ``qp`` the QP subproblems inside them
 (``ActiveSetQP.solve``), ``rest = total − qp`` (everything but the QP), and the updates
-per plant. The timers wrap those two functions (one ``process_time`` pair per call).
+per plant. The timers wrap those two functions (one ``process_time`` pair per call);
+``--breakdown`` adds the loop's steps (``_measured_view`` = measure + learn + estimate,
+``_learn``, ``_update_constraints``, ``_apply`` (which holds ``plant``), ``LoopRecord.solved``
+= ``record`` and the plant's ``advance``), each min over the repeats.
 """
 
 from __future__ import annotations
@@ -44,8 +47,11 @@ from pinnpce.smpc.experiments.builders import build_setup  # noqa: E402
 from pinnpce.smpc.experiments.feedback import measurement_model  # noqa: E402
 from pinnpce.smpc.experiments.settings import SMPCSettings  # noqa: E402
 from pinnpce.smpc.loops import loop  # noqa: E402
+from pinnpce.smpc.loops import plant as plant_module  # noqa: E402
 
 TIMERS: dict[str, float] = {"solve": 0.0, "qp": 0.0, "updates": 0.0}
+#: with --breakdown: the loop's steps (loop.py functions, looked up by name at each call)
+PHASES = ("_measured_view", "_learn", "_update_constraints", "_apply")
 
 
 def _timed(function, name: str, count: bool = False):
@@ -61,11 +67,21 @@ def _timed(function, name: str, count: bool = False):
     return wrapper
 
 
-def install_timers() -> None:
+def install_timers(breakdown: bool) -> None:
     """Wrap the solve of an update (``run_loop`` calls ``loop.solve_update`` by name) and
-    the QP subproblem (``ActiveSetQP.solve``)."""
+    the QP subproblem (``ActiveSetQP.solve``); with ``breakdown`` also the loop's steps
+    (:data:`PHASES`, ``LoopRecord.solved`` and the plant's ``advance``)."""
     loop.solve_update = _timed(loop.solve_update, "solve", count=True)
     active_set_qp.ActiveSetQP.solve = _timed(active_set_qp.ActiveSetQP.solve, "qp")
+    if not breakdown:
+        return
+    for name in PHASES:
+        TIMERS[name] = 0.0
+        setattr(loop, name, _timed(getattr(loop, name), name))
+    TIMERS["record"] = TIMERS["plant"] = 0.0
+    loop.LoopRecord.solved = _timed(loop.LoopRecord.solved, "record")
+    for cls in (plant_module.SpectralPlant, plant_module.AmplitudePlant):
+        cls.advance = _timed(cls.advance, "plant")
 
 
 def case_load(name: str, config: dict, n_plants: int):
@@ -91,7 +107,7 @@ def time_batch(load, n_plants: int) -> dict[str, float]:
     start = time.process_time()
     experiment.run_batch(case, setup, measurement, nu, np.arange(n_plants), 0, datasets)
     total = time.process_time() - start
-    out = {"total": total, "solve": TIMERS["solve"], "qp": TIMERS["qp"]}
+    out = {"total": total, **{key: value for key, value in TIMERS.items() if key != "updates"}}
     out = {key: value / n_plants for key, value in out.items()}
     out["rest"] = out["total"] - out["qp"]
     out["updates"] = TIMERS["updates"] / n_plants
@@ -104,11 +120,14 @@ def main() -> None:
     parser.add_argument("--plants", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--config", default="config/config.yaml")
+    parser.add_argument("--breakdown", action="store_true",
+                        help="also time the loop's steps (measure+learn+estimate, learn, "
+                             "constraints, apply, record, plant)")
     args = parser.parse_args()
     import pinnpce
 
     config = load_config(args.config, known_cases=list(CASES))
-    install_timers()
+    install_timers(args.breakdown)
     print(f"pinnpce from {Path(pinnpce.__file__).parent}; {args.plants} plants, "
           f"min of {args.repeats}; CPU s per plant")
     for name in args.cases:
@@ -119,6 +138,9 @@ def main() -> None:
         print(f"{name:8s} total {best['total']:.3f}  solve {best['solve']:.3f}  "
               f"qp {best['qp']:.3f}  rest {best['rest']:.3f}  updates {best['updates']:.0f}"
               f"  (load {' '.join(loadavg)})", flush=True)
+        if args.breakdown:
+            print("         " + "  ".join(f"{key.strip('_')} {best[key]:.3f}"
+                                        for key in (*PHASES, "record", "plant")), flush=True)
 
 
 if __name__ == "__main__":

@@ -130,3 +130,29 @@ def test_offset_fit_kept_is_the_fresh_fit_bitwise() -> None:
                                   changed[1])
     with pytest.raises(ValueError, match="correction: .* not identifiable"):
         measurement._offset_estimate(y, m, 0.1, sensors, np.ones((n, 2)))
+
+
+def test_shift_maps_share_row_spectra_and_kinematics_bitwise() -> None:
+    """Maps rebuilt at every update share the rows' spectra and the kinematic matrices: the
+    same values as a map computing them alone, read-only."""
+    from pinnpce.smpc.prediction import shift_map
+
+    rng = np.random.default_rng(7)
+    fields = rng.normal(size=(3, 12, 32))
+    rows = rng.normal(size=(2, 32))
+    v = rng.normal(size=(6, 1)) * 0.1
+    first = shift_map.GalileanShiftMap(fields, 2.0 * np.pi, 0.5, 0.01)
+    values_first, _ = first.rows_linearization(v, rows)
+    second = shift_map.GalileanShiftMap(fields * 1.5, 2.0 * np.pi, 0.5, 0.01)
+    second.rows_linearization(v, rows)
+    assert second._row_spectra(rows) is first._row_spectra(rows)
+    assert second._kinematics(6)[0] is first._kinematics(6)[0]
+    assert not first._row_spectra(rows).flags.writeable
+    np.testing.assert_array_equal(
+        first._row_spectra(rows), shift_map._row_spectra(rows, 32, first._wavenumbers))
+    for kept, fresh in zip(first._kinematics(6), shift_map.shift_kinematics(6, 0.01, 0.5),
+                           strict=True):
+        np.testing.assert_array_equal(kept, fresh)
+    shift_map._ROW_SPECTRA.clear()
+    alone = shift_map.GalileanShiftMap(fields, 2.0 * np.pi, 0.5, 0.01)
+    np.testing.assert_array_equal(alone.rows_linearization(v, rows)[0], values_first)

@@ -183,8 +183,10 @@ class LoopRecord:
                            ("routes", result.route), ("nan", not view.finite)):
             rec[key].append(value)
         if self.measured and self.rows is not None and constraints is not None:
-            planned = view.predictor.predict(result.v)
-            back = constraints.backoff(planned.deviations @ self.rows.T)
+            # the plan's deviations only (the predictor's, without its mean)
+            predictor = view.predictor
+            deviations = predictor.moments.deviations(predictor.map.predict(result.v))
+            back = constraints.backoff(deviations @ self.rows.T)
             rec["back_first"].append(back.margin[0])
             rec["back_mean"].append(back.margin.mean(axis=0))
             rec["back_noise"].append(noise_margin)

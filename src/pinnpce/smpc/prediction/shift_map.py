@@ -38,6 +38,7 @@ Shapes: uncontrolled node fields ``(N_s, nt, nx)`` on t_k = k·Δt, k = 0..nt−
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import lru_cache
 
 import numpy as np
 
@@ -47,6 +48,34 @@ __all__ = ["GalileanShiftMap", "ShiftObjective", "shift_kinematics"]
 
 #: the last Sᵀ diag(h_s) S of :meth:`GalileanShiftMap.gauss_newton_hessian` and its key
 _OFFSET_HESSIANS: dict[str, object] = {}
+
+
+#: :meth:`GalileanShiftMap._row_spectra` by (rows bytes and shape, nx, wavenumbers bytes)
+_ROW_SPECTRA: dict[tuple[bytes, int, bytes], np.ndarray] = {}
+
+
+def _row_spectra(rows: np.ndarray, n_state: int, wavenumbers: np.ndarray) -> np.ndarray:
+    """M (2·nk, 2q) of :meth:`GalileanShiftMap._row_spectra` for rows C (q, n) on ``n_state``
+    points with wavenumbers κ (nk,); read-only."""
+    nk = wavenumbers.size
+    basis = np.eye(nk)
+    a = np.fft.irfft(basis, n=n_state, axis=-1) @ rows.T
+    b = np.fft.irfft(1j * basis, n=n_state, axis=-1) @ rows.T
+    kappa = wavenumbers[:, None]
+    stacked = np.empty((2 * nk, 2 * rows.shape[0]))
+    stacked[0::2] = np.hstack([a, -kappa * b])
+    stacked[1::2] = np.hstack([b, kappa * a])
+    stacked.setflags(write=False)
+    return stacked
+
+
+@lru_cache(maxsize=32)
+def _shared_kinematics(n_steps: int, dt: float, speed: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`shift_kinematics`, kept for the maps rebuilt at every update (read-only)."""
+    s_map, x_map = shift_kinematics(n_steps, dt, speed)
+    s_map.setflags(write=False)
+    x_map.setflags(write=False)
+    return s_map, x_map
 
 
 def shift_kinematics(n_steps: int, dt: float, speed: float) -> tuple[np.ndarray, np.ndarray]:
@@ -108,7 +137,7 @@ class GalileanShiftMap:
 
     def _kinematics(self, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
         if n_steps not in self._cache:
-            self._cache[n_steps] = shift_kinematics(n_steps, self.dt, self.speed)
+            self._cache[n_steps] = _shared_kinematics(n_steps, self.dt, self.speed)
         return self._cache[n_steps]
 
     def _offsets_translations(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -215,14 +244,14 @@ class GalileanShiftMap:
         key = rows.tobytes() + bytes(str(rows.shape), "ascii")
         cached = getattr(self, "_row_spectra_cache", None)
         if cached is None or cached[0] != key:
-            nk = self._wavenumbers.size
-            basis = np.eye(nk)
-            a = np.fft.irfft(basis, n=self.n_state, axis=-1) @ rows.T
-            b = np.fft.irfft(1j * basis, n=self.n_state, axis=-1) @ rows.T
-            kappa = self._wavenumbers[:, None]
-            stacked = np.empty((2 * nk, 2 * rows.shape[0]))
-            stacked[0::2] = np.hstack([a, -kappa * b])
-            stacked[1::2] = np.hstack([b, kappa * a])
+            # the maps rebuilt at every update share rows, grid and period: kept per module
+            shared = (key, self.n_state, self._wavenumbers.tobytes())
+            stacked = _ROW_SPECTRA.get(shared)
+            if stacked is None:
+                stacked = _row_spectra(rows, self.n_state, self._wavenumbers)
+                if len(_ROW_SPECTRA) >= 8:
+                    _ROW_SPECTRA.pop(next(iter(_ROW_SPECTRA)))
+                _ROW_SPECTRA[shared] = stacked
             cached = self._row_spectra_cache = (key, stacked)
         return cached[1]
 
