@@ -326,13 +326,17 @@ class SpectralSolver1D:
         return self._step_checked(u, self._coefficients(nu_col, self.dt), f_hats, n_steps)
 
     def stepper(self, nu: Any) -> Callable[[np.ndarray, Any, int], np.ndarray]:
-        """:meth:`step` at fixed parameters ``nu`` (scalar or (B,)), checked once here.
+        """:meth:`step` at fixed parameters, checked once (a closed loop's plant steps one ν
+        thousands of times).
 
-        Returns ``step(u, forcing, n_steps)`` with ``u`` (B, nx) and ``forcing`` as in
-        :meth:`step`; each call checks ``u`` and the forcing (finite, shapes) but not ν
-        again, and computes bitwise what :meth:`step` does (the same arithmetic), without
-        its per-call parameter checks and coefficient look-up (the plant of a closed loop
-        steps one ν thousands of times).
+        Args:
+            nu: scalar or (B,) viscosity/dispersion, checked here and not again per call.
+
+        Returns:
+            ``step(u, forcing, n_steps) -> (B, nx)``: u (B, nx) and forcing as in
+            :meth:`step` (both checked at every call: finite, shapes), bitwise the state
+            :meth:`step` returns (the same arithmetic, without its parameter checks and
+            coefficient look-up).
         """
         nu_col = check_parameter_bound(self.case, as_batch_parameter(nu))
         coeffs = self._coefficients(nu_col, self.dt)
