@@ -156,3 +156,38 @@ def test_shift_maps_share_row_spectra_and_kinematics_bitwise() -> None:
     shift_map._ROW_SPECTRA.clear()
     alone = shift_map.GalileanShiftMap(fields, 2.0 * np.pi, 0.5, 0.01)
     np.testing.assert_array_equal(alone.rows_linearization(v, rows)[0], values_first)
+
+
+def test_posterior_gauss_rule_is_pce_gauss_rule_bitwise() -> None:
+    settings = xi_posterior.PosteriorSettings(noise_std=0.02, n_nodes=5, order=3)
+    post = xi_posterior.prior_posterior(settings)
+    rng = np.random.default_rng(11)
+    model = rng.normal(size=(4, 32)) * np.array([[1.0], [0.2], [0.05], [0.01]])
+    for _ in range(3):
+        post = xi_posterior.update_posterior(post, model[0] + 0.4 * model[1], model)
+    for n in (1, 2, 5, 6):
+        mine = xi_posterior._gauss_rule(post.family, n)
+        reference = xi_posterior.pce.gauss_rule([post.family], n)
+        np.testing.assert_array_equal(mine.nodes, reference.nodes)
+        np.testing.assert_array_equal(mine.weights, reference.weights)
+        assert mine.nodes.shape == reference.nodes.shape == (n, 1)
+        for name in ("families", "degree_per_dimension", "total_degree", "description",
+                     "points_per_dimension", "level"):
+            assert getattr(mine, name) == getattr(reference, name), name
+
+
+def test_bernstein_collocation_kept_per_order() -> None:
+    from math import comb
+
+    from pinnpce.smpc.control import chance_quantile
+
+    for order in (1, 2, 3, 5):
+        t, collocation = chance_quantile._bernstein_collocation(order)
+        fresh_t = 0.5 - 0.5 * np.cos(np.pi * (np.arange(order) + 0.5) / order)
+        k = np.arange(order)
+        fresh = (np.array([comb(order - 1, int(j)) for j in k])
+                 * fresh_t[:, None] ** k * (1.0 - fresh_t[:, None]) ** (order - 1 - k))
+        np.testing.assert_array_equal(t, fresh_t)
+        np.testing.assert_array_equal(collocation, fresh)
+        assert chance_quantile._bernstein_collocation(order)[1] is collocation
+        assert not collocation.flags.writeable

@@ -61,7 +61,7 @@ analogue). It is smooth wherever the number of roots does not change.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from math import comb
 from typing import Protocol
 
@@ -259,15 +259,24 @@ def _bernstein_of_derivative(basis: pce.Basis, support: tuple[float, float]) -> 
     if order == 0:
         return np.zeros((degrees.size, 0))
     lo, hi = support
-    # p = order coefficients of the degree-(order − 1) derivative, from its values at
-    # Chebyshev points t_i of [0, 1] through the Bernstein collocation matrix.
+    t, collocation = _bernstein_collocation(order)
+    _, slopes = pce.evaluate_with_derivative(basis.families[0], lo + (hi - lo) * t, order)
+    derivative = slopes[:, degrees]                        # (p, n_dev) Ψ'_α(ξ_i)
+    return np.linalg.solve(collocation, derivative).T     # (n_dev, p)
+
+
+@lru_cache(maxsize=16)
+def _bernstein_collocation(order: int) -> tuple[np.ndarray, np.ndarray]:
+    """(t (p,), the Bernstein collocation matrix (p, p)) for p = ``order`` coefficients of the
+    degree-(p − 1) derivative from its values at the Chebyshev points t_i of [0, 1] (they
+    depend on p only: computed once, read-only)."""
     t = 0.5 - 0.5 * np.cos(np.pi * (np.arange(order) + 0.5) / order)
     k = np.arange(order)
     collocation = (np.array([comb(order - 1, int(j)) for j in k])
                    * t[:, None] ** k * (1.0 - t[:, None]) ** (order - 1 - k))
-    _, slopes = pce.evaluate_with_derivative(basis.families[0], lo + (hi - lo) * t, order)
-    derivative = slopes[:, degrees]                        # (p, n_dev) Ψ'_α(ξ_i)
-    return np.linalg.solve(collocation, derivative).T     # (n_dev, p)
+    t.setflags(write=False)
+    collocation.setflags(write=False)
+    return t, collocation
 
 
 def quantile_rule(measure: object, basis: pce.Basis, n_points: int = 4096) -> QuantileRule:

@@ -664,13 +664,25 @@ def _build(settings: PosteriorSettings, statistics: LikelihoodStatistics, accept
         a, b, name=f"posterior@{accepted}", distribution=f"p(xi | data) under {prior.distribution}",
         support=prior.support, sampler=sampler,
     )
-    rule = pce.gauss_rule([family], settings.n_nodes)
+    rule = _gauss_rule(family, settings.n_nodes)  # type: ignore[arg-type]
     basis = pce.total_degree([family], settings.order)
     return XiPosterior(
         settings=settings, statistics=statistics, grid_nodes=nodes, grid_weights=weights,
         recurrence=(a, b), family=family, rule=rule, basis=basis, mean=float(a[0]),
         std=float(np.sqrt(b[1])) if b.size > 1 else 0.0, ess=ess, density=density,
         **counters,  # type: ignore[arg-type]
+    )
+
+
+def _gauss_rule(family: pce.OrthonormalFamily, n: int) -> pce.QuadratureRule:
+    """``pce.gauss_rule([family], n)`` field for field, bitwise (its one-dimensional tensor
+    product: nodes (n, 1), weights 1·ω), without the multi-dimensional checks it repeats
+    around :func:`~pinnpce.pce.gauss_rule_1d` (a posterior family per update)."""
+    nodes, weights = pce.gauss_rule_1d(family, n)
+    return pce.QuadratureRule(
+        nodes=nodes[:, None].copy(), weights=weights.copy(), families=(family,),
+        degree_per_dimension=(2 * n - 1,), total_degree=2 * n - 1,
+        description=f"tensor Gauss n={(n,)}", points_per_dimension=(n,),
     )
 
 
