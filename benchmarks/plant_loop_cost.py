@@ -25,11 +25,11 @@ per plant. The timers wrap those two functions (one ``process_time`` pair per ca
 ``_learn``, ``_update_constraints``, ``_apply`` (which holds ``plant``), ``LoopRecord.solved``
 = ``record`` and the plant's ``advance``), each min over the repeats.
 
-Measured (2-core machine shared with other runs, load average 3.7-4.7, taskset -c 0,
-2 plants, min of 3, two alternating rounds): rest (all but the QP) per plant, 37bd03c ->
-the loop fast paths (plant stepper, dense-grid log density, kept offset fit, shared shift-map
-tables): Burgers 0.92 -> 0.74-0.82 s, KdV 0.22-0.26 -> 0.19-0.23 s, NS 0.32-0.35 ->
-0.25-0.27 s; the results are bitwise those of 37bd03c.
+Measured (2-core machine shared with other runs, load average 4.7-5.4, taskset -c 0,
+2 plants, min of 3, two alternating rounds), rest (all but the QP) per plant, 37bd03c ->
+the loop fast paths: Burgers 0.78 -> 0.65 and 0.88 -> 0.77 s, KdV 0.215 -> 0.172 and
+0.210 -> 0.205 s, NS 0.259 -> 0.233 and 0.278 -> 0.246 s (the chance rows' set-up
+-35 %, the state estimate -55 %); results bitwise those of 37bd03c.
 """
 
 from __future__ import annotations
