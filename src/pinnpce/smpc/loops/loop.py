@@ -150,6 +150,27 @@ _PER_UPDATE = ("update_steps", "update_seconds", "solve_seconds", "bayes_seconds
                "post_ess", "post_event", "back_first", "back_mean", "back_noise", "back_eps")
 
 
+def _plan_row_deviations(predictor: MomentPredictor, v: np.ndarray, rows: np.ndarray
+                         ) -> np.ndarray:
+    """C d_α,i (N, P, q) of the plan v (N, m) for rows C (q, n): the predictor's deviations
+    (without its mean) in the constraint rows, from what the solve already formed where the
+    map keeps it (equal to C applied to the deviations of ``predict(v)`` to round-off):
+    the shift map's spectral rows (``rows_linearization``: C z without a transform back to
+    the grid, its phase table kept from the solve's last evaluation at v), or the node
+    states of the discretized map's last linearized rollout when it was of v at this time
+    index; else the full prediction."""
+    step_map = predictor.map
+    if hasattr(step_map, "rows_linearization"):
+        return predictor.moments.deviations(step_map.rows_linearization(v, rows)[0])
+    last = getattr(step_map, "_last_rollout", None)  # SpectralStepMap.linearize keeps it
+    if (last is not None and last.map is step_map and last.start == step_map.time_index
+            and np.array_equal(last.v, v)):
+        states = last.states
+    else:
+        states = step_map.predict(v)
+    return predictor.moments.deviations(states) @ rows.T
+
+
 class LoopRecord:
     """The trajectories and per-update records of one running loop (one list per quantity).
 
@@ -183,10 +204,8 @@ class LoopRecord:
                            ("routes", result.route), ("nan", not view.finite)):
             rec[key].append(value)
         if self.measured and self.rows is not None and constraints is not None:
-            # the plan's deviations only (the predictor's, without its mean)
-            predictor = view.predictor
-            deviations = predictor.moments.deviations(predictor.map.predict(result.v))
-            back = constraints.backoff(deviations @ self.rows.T)
+            back = constraints.backoff(_plan_row_deviations(view.predictor, result.v,
+                                                            self.rows))
             rec["back_first"].append(back.margin[0])
             rec["back_mean"].append(back.margin.mean(axis=0))
             rec["back_noise"].append(noise_margin)

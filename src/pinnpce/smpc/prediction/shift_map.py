@@ -176,7 +176,9 @@ class GalileanShiftMap:
         """v (N, 1) -> node states (N, N_s, nx) at t_{k+1..k+N}."""
         u = self._check(v)
         s, x = self._offsets_translations(u)
-        shifted = self._window(len(u)) * self._phases(x)[:, None, :]
+        # the phases as powers by repeated doubling (:meth:`_phase_table`, equal to the
+        # exponentials to round-off; kept for the last X, shared with the linearisation)
+        shifted = self._window(len(u)) * self._phase_table(x)[:, None, :]
         return s[:, None, None] + np.fft.irfft(shifted, n=self.n_state, axis=-1)
 
     def vjp(self, v: np.ndarray, g: np.ndarray) -> np.ndarray:
