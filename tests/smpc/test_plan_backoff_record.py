@@ -8,6 +8,7 @@ numbers to round-off, and the fresh prediction where the rollout is of another p
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from paper_sections import paper_smpc
 
 from pinnpce.pdes import get_case
@@ -79,3 +80,34 @@ def test_discretized_map_rows_from_the_last_rollout(allen_cahn_fields: dict) -> 
     other = v + 0.1  # not the rollout's plan: the fresh prediction
     np.testing.assert_array_equal(loop._plan_row_deviations(predictor, other, rows),
                                   _full(predictor, other, rows))
+
+
+def test_shift_map_at_posterior_nodes_from_the_coefficient_spectra() -> None:
+    """The learning loop's map at the posterior nodes, built from the PCE coefficients'
+    spectra, equals the map of the node fields (ψ(ξ)ᵀ c) to round-off."""
+    from pinnpce import pce
+    from pinnpce.smpc.estimation import posterior_maps, xi_posterior
+    from pinnpce.smpc.prediction.moments import PCEMoments
+
+    rule = pce.gauss_rule(["legendre"], n=5)
+    basis = pce.total_degree(["legendre"], order=3)
+    moments = PCEMoments(rule.nodes, rule.weights, basis.multi_indices, ["legendre"])
+    rng = np.random.default_rng(21)
+    fields = rng.normal(size=(5, 30, 64)) * np.exp(-0.2 * np.arange(64))
+    at_nodes = posterior_maps.ShiftMapAtNodes(moments, fields)
+    model = GalileanShiftMap(fields, 2.0 * np.pi, 1.0, 0.02)
+    model.advance(np.full((4, 1), 0.3))
+    post = xi_posterior.prior_posterior(xi_posterior.PosteriorSettings(
+        noise_std=0.05, n_nodes=5, order=3))
+    built = at_nodes.build(post, model, np.full((4, 1), 0.3), 10, None)
+    coefficients = moments.coefficients(fields.transpose(1, 0, 2))[4:15]
+    node_fields = np.einsum("sa,tan->stn", at_nodes.psi_at(post), coefficients)
+    expected = GalileanShiftMap(node_fields, 2.0 * np.pi, 1.0, 0.02)
+    expected.offset, expected.translation = model.offset, model.translation
+    v = rng.uniform(-1, 1, (10, 1))
+    np.testing.assert_allclose(built.predict(v), expected.predict(v), rtol=0,
+                               atol=1e-14 * np.abs(fields).max())
+    np.testing.assert_allclose(built._hat, expected._hat, rtol=0,
+                               atol=1e-13 * np.abs(expected._hat).max())
+    with pytest.raises(ValueError, match="spectra must be complex"):
+        GalileanShiftMap.from_spectra(built._hat.real, 64, 2.0 * np.pi, 1.0, 0.02)

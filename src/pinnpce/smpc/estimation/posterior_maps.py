@@ -135,16 +135,24 @@ class ShiftMapAtNodes(MapAtNodes):
     def __init__(self, prior_moments: PCEMoments, uncontrolled: np.ndarray) -> None:
         super().__init__(prior_moments)
         fields = np.asarray(uncontrolled, dtype=np.float64)
-        self.coefficients = prior_moments.coefficients(fields.transpose(1, 0, 2))  # (nt, N_P, nx)
+        coefficients = prior_moments.coefficients(fields.transpose(1, 0, 2))  # (nt, N_P, nx)
+        self.n_state = fields.shape[-1]
+        # their spectra (nt, N_P, nx//2+1), once: a node field's spectrum is ψ(ξ)ᵀ of them
+        self.coefficient_spectra = np.fft.rfft(coefficients, axis=-1)
 
     def build(self, posterior: XiPosterior, model_map: GalileanShiftMap, applied: np.ndarray,
               horizon: int, estimate: np.ndarray | None) -> GalileanShiftMap:
         """:meth:`MapAtNodes.build`: ``applied`` (k, 1) (its effect is the model map's
         offset and translation, copied); ``estimate`` ẑ (n,) unused (an ``offset`` map: None)."""
         k = model_map.time_index
-        window = self.coefficients[k : k + horizon + 1]
-        fields = np.einsum("sa,tan->stn", self.psi_at(posterior), window)
-        out = GalileanShiftMap(fields, model_map.length, model_map.speed, model_map.dt)
+        window = self.coefficient_spectra[k : k + horizon + 1]
+        # ŵ^(j) = Σ_α ψ_α(ξ^(j)) ĉ_α: rfft is linear (equal to the spectra of the node
+        # fields to round-off), taken on the real view of the spectra
+        hat = np.empty((posterior.rule.nodes.shape[0], *window.shape[::2]), dtype=np.complex128)
+        np.einsum("sa,tan->stn", self.psi_at(posterior), window.view(np.float64),
+                  out=hat.view(np.float64))
+        out = GalileanShiftMap.from_spectra(hat, self.n_state, model_map.length,
+                                            model_map.speed, model_map.dt)
         out.offset, out.translation = model_map.offset, model_map.translation
         return out
 

@@ -114,11 +114,35 @@ class GalileanShiftMap:
         if speed is None:
             raise ValueError("speed: the Galilean speed c is needed (a GalileanShift case's "
                              "galilean_speed)")
-        self.n_members, self.n_times, self.n_state = fields.shape
+        self._set_spectra(np.fft.rfft(fields, axis=-1), fields.shape[-1], length, speed, dt)
+
+    @classmethod
+    def from_spectra(cls, spectra: np.ndarray, n_state: int, length: float, speed: float,
+                     dt: float) -> GalileanShiftMap:
+        """The map of the node fields whose spectra (rfft over x on ``n_state`` points) are
+        ``spectra`` (N_s, nt, n_state//2+1), complex, owned by the map from then on (the
+        learning loop's maps at posterior nodes: the spectra of the node fields are the same
+        combination of the PCE coefficients' spectra, no transform per map); the other
+        arguments as the constructor's. The Nyquist mode is dropped as there."""
+        hat = np.asarray(spectra)
+        if hat.ndim != 3 or hat.dtype != np.complex128 or hat.shape[-1] != n_state // 2 + 1:
+            raise ValueError(f"spectra must be complex (N_s, nt, {n_state // 2 + 1}) for "
+                             f"n_state = {n_state}, got {hat.dtype} {hat.shape}")
+        if speed is None:
+            raise ValueError("speed: the Galilean speed c is needed (a GalileanShift case's "
+                             "galilean_speed)")
+        out = cls.__new__(cls)
+        out._set_spectra(hat, int(n_state), length, speed, dt)
+        return out
+
+    def _set_spectra(self, hat: np.ndarray, n_state: int, length: float, speed: float,
+                     dt: float) -> None:
+        self.n_members, self.n_times = hat.shape[:2]
+        self.n_state = n_state
         self.dt = float(dt)
         self.speed = float(speed)
         self.length = float(length)
-        self._hat = np.fft.rfft(fields, axis=-1)  # (N_s, nt, nx//2+1)
+        self._hat = hat  # (N_s, nt, nx//2+1)
         if self.n_state % 2 == 0:
             # a real Nyquist mode cannot be translated by a non-integer shift: drop it, so
             # every translation is exact and energy preserving (smooth fields: it is ~0)
