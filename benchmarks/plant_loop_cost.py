@@ -30,6 +30,14 @@ Measured (2-core machine shared with other runs, load average 4.7-5.4, taskset -
 the loop fast paths: Burgers 0.78 -> 0.65 and 0.88 -> 0.77 s, KdV 0.215 -> 0.172 and
 0.210 -> 0.205 s, NS 0.259 -> 0.233 and 0.278 -> 0.246 s (the chance rows' set-up
 -35 %, the state estimate -55 %); results bitwise those of 37bd03c.
+
+Then (load 1.7-3.1, same protocol), 526ce7f -> the record's back-off rows from the solve's
+spectral rows or last rollout and the learning maps from the coefficients' spectra:
+``record`` Burgers 0.092 -> 0.031 and 0.097 -> 0.028 s, KdV 0.015 -> 0.009 and 0.013 ->
+0.008 s, Allen–Cahn (``--cases allen_cahn --plants 1 --repeats 1``) 0.369 -> 0.018 s;
+rest Burgers 0.740 -> 0.716 and 0.767 -> 0.657 s, KdV 0.213 -> 0.192 and 0.197 ->
+0.177 s (NS's paths unchanged: 0.285 -> 0.268 and 0.271 -> 0.260 s is the noise);
+results move at round-off only (the record ~1e-14 relative; with learning the plans).
 """
 
 from __future__ import annotations
