@@ -62,7 +62,8 @@ def test_qp_and_gradient_controllers_agree(ns_fields: dict) -> None:
     grad = GradientController(setup.predictor, setup.controller.cost, setup.controller.inputs,
                               15, setup.controller.blocking, max_iter=500, tol=1e-14,
                               optimizer="lbfgsb", gn_max_iter=1, gn_cg_iter=1, gn_tol=0.0,
-                              constrained_optimizer="sqp", slack_penalty=1e4)
+                              constrained_optimizer="sqp", slack_penalty=1e4,
+                              qp_backend="daqp")
     ref = setup.reference(1 + np.arange(15))
     a = qp.solve(ref)
     b = grad.solve(ref)

@@ -11,8 +11,8 @@ separable cost, or, for a
 moments, the bounded Gauss–Newton real-time iteration of :mod:`pinnpce.smpc.control.gauss_newton`
 (``smpc.optimizer``). With chance constraints (``smpc.constrained_optimizer``): ``sqp``
 (default), the SQP update of :mod:`pinnpce.smpc.control.sqp` (Gauss–Newton QPs on the rows
-linearised with their exact Jacobian, solved by the warm-started dual active-set method of
-:mod:`pinnpce.smpc.control.active_set_qp`, l1-merit line search, the soft QP counted where a
+linearised with their exact Jacobian, solved by a warm-started dual active-set method,
+DAQP or :mod:`pinnpce.smpc.control.active_set_qp` by ``smpc.qp_backend``, l1-merit line search, the soft QP counted where a
 linearisation is infeasible), for the shift map (its Gauss–Newton Hessian), the
 discretized map (its exact batched tangent rollout) and affine maps; or ``slsqp``, scipy
 SLSQP with exact constraint Jacobians (a :class:`~pinnpce.smpc.prediction.predictor.RowsJacobianMap`
@@ -32,7 +32,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from pinnpce.smpc.control.active_set_qp import ActiveSetQP
+from pinnpce.smpc.control.daqp_qp import QP_BACKENDS, CondensedQP, condensed_qp
 from pinnpce.smpc.control.controller import (
     HorizonController,
     SolveResult,
@@ -147,6 +147,9 @@ class GradientController(HorizonController):
             or ``"slsqp"`` (scipy; ``max_iter``, ``ftol`` = ``tol``); a map that has neither
             a Gauss–Newton Hessian nor an exact linearisation takes SLSQP.
         slack_penalty: ρ of the soft QP where an SQP linearisation is infeasible.
+        qp_backend: ``smpc.qp_backend``, the solver of the SQP's condensed QPs (``daqp``:
+            :class:`~pinnpce.smpc.control.daqp_qp.DaqpQP`, ``active_set``:
+            :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQP`).
     """
 
     def __init__(
@@ -166,6 +169,7 @@ class GradientController(HorizonController):
         gn_tol: float,
         constrained_optimizer: str,
         slack_penalty: float,
+        qp_backend: str,
         fast_path: bool = True,
         precondition: bool = True,
     ) -> None:
@@ -177,6 +181,9 @@ class GradientController(HorizonController):
             raise ValueError(f"smpc.slack_penalty must be > 0, got {slack_penalty}")
         self.constrained_optimizer = str(constrained_optimizer)
         self.slack_penalty = float(slack_penalty)
+        if qp_backend not in QP_BACKENDS:
+            raise ValueError(f"smpc.qp_backend must be one of {QP_BACKENDS}, got {qp_backend!r}")
+        self.qp_backend = str(qp_backend)
         self._sqp_state: tuple | None = None  # (time index, p, K, working set) of the last SQP
         optimizer = _resolve_optimizer(optimizer, predictor, cost)
         if min(int(gn_max_iter), int(gn_cg_iter)) < 1 or float(gn_tol) < 0:
@@ -202,7 +209,7 @@ class GradientController(HorizonController):
         return {"max_iter": self.max_iter, "tol": self.tol, "optimizer": self.optimizer,
                 "gn_max_iter": self.gn_max_iter, "gn_cg_iter": self.gn_cg_iter,
                 "gn_tol": self.gn_tol, "constrained_optimizer": self.constrained_optimizer,
-                "slack_penalty": self.slack_penalty}
+                "slack_penalty": self.slack_penalty, "qp_backend": self.qp_backend}
 
     def objective(self, theta: np.ndarray, reference: np.ndarray, n_steps: int
                   ) -> tuple[float, np.ndarray]:
@@ -412,7 +419,7 @@ class GradientController(HorizonController):
                 hess = b.T @ hess @ b
             return CallbackModel(lambda th: self.objective(th, reference, n_steps),
                                  lambda th: self._constraint_rows(th, n_steps),
-                                 ActiveSetQP(hess))
+                                 condensed_qp(hess, self.qp_backend))
         r_half = self.cost.input_residual(n_steps, m, b)  # (N·m, K): Σ R v², v = Bθ
 
         if isinstance(step_map, LinearizableMap):
@@ -443,10 +450,10 @@ class GradientController(HorizonController):
             def jacobian(_: object) -> np.ndarray:
                 return gain_b
         return JacobianModel(nodes, jacobian, self.predictor.moments, self.cost, reference,
-                             r_half, self.constraints)
+                             r_half, self.constraints, qp_backend=self.qp_backend)
 
     def _sqp_linear_hessian(self, n_steps: int, b: np.ndarray
-                            ) -> ActiveSetQP | Callable[[Any], ActiveSetQP]:
+                            ) -> CondensedQP | Callable[[Any], CondensedQP]:
         """The QP of Bᵀ H B (K, K) for :class:`~pinnpce.smpc.control.sqp.AdjointModel`
         (B (N·m, K) the move blocking): H of the map's linear part (``linear_part``), or
         rollout -> the QP of the Galerkin Hessian about it (``galerkin``; see
@@ -459,18 +466,18 @@ class GradientController(HorizonController):
             self._linear_hessian = LinearPartHessian(step_map.linear_step())
         step = self._linear_hessian.step
         if kind == "linear_part" or step.flux is None:
-            return ActiveSetQP(b.T @ self._linear_hessian.hessian(n_steps, self.cost, moments)
-                               @ b)
+            return condensed_qp(b.T @ self._linear_hessian.hessian(n_steps, self.cost, moments)
+                                @ b, self.qp_backend)
         shapes = np.fft.irfft(step.shapes_hat, n=step.n_state, axis=-1)  # (m, nx)
         acted = np.flatnonzero(np.max(np.abs(step.shapes_hat), axis=0)
                                > 1e-12 * np.max(np.abs(step.shapes_hat)))
         max_mode = min(step.n_state // 2 - 1, max(GALERKIN_MIN_MODE, 2 * int(acted.max())))
 
-        def about(lin: Any) -> ActiveSetQP:
+        def about(lin: Any) -> CondensedQP:
             h = galerkin_linear_hessian(step.symbol, step.flux, lin.mean_nonlinearity_derivative(),
                                         shapes, step.h * step.substeps, n_steps, max_mode,
                                         self.cost, moments)
-            return ActiveSetQP(b.T @ h @ b)
+            return condensed_qp(b.T @ h @ b, self.qp_backend)
 
         return about
 

@@ -9,8 +9,9 @@ chance constraint eq. smpc_chance_tightened is a second-order cone constraint,
 so one update is a QP/SOCP solved by cvxpy with the solver named explicitly
 (CLARABEL, OSQP only without cone constraints, SCS), or (``dense``, the default) the
 condensed problem in numpy: with input bounds only by the active-set method of
-:mod:`pinnpce.smpc.control.box_qp`, with a chance constraint by SQP passes over the dual
-active-set method of :mod:`pinnpce.smpc.control.active_set_qp` (exact in one pass for the
+:mod:`pinnpce.smpc.control.box_qp`, with a chance constraint by SQP passes over a dual
+active-set method (``smpc.qp_backend``: DAQP, :mod:`pinnpce.smpc.control.daqp_qp`, or
+:mod:`pinnpce.smpc.control.active_set_qp`) (exact in one pass for the
 linear ``pce`` rows; the cone rows of ``gaussian``/``cantelli`` are linearised).
 The problem is compiled once (cvxpy DPP parameters for everything that depends on the
 current state) and re-solved with new parameter values at every update. Slacks s ≥ 0
@@ -26,7 +27,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pinnpce.smpc.control.active_set_qp import ActiveSetQP
 from pinnpce.smpc.control.box_qp import BoxQP
 from pinnpce.smpc.control.controller import (
     HorizonController,
@@ -36,6 +36,7 @@ from pinnpce.smpc.control.controller import (
     moves_to_inputs,
     warm_moves,
 )
+from pinnpce.smpc.control.daqp_qp import QP_BACKENDS, condensed_qp
 from pinnpce.smpc.control.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
 from pinnpce.smpc.control.sqp import AffineMomentsModel, shift_working_set, sqp_solve
 from pinnpce.smpc.prediction.predictor import AffineMap, AffineOffsetMap, MomentPredictor
@@ -77,9 +78,11 @@ class QPController(HorizonController):
         solver: one of :data:`QP_SOLVERS`: a cvxpy solver, or ``dense``: the condensed
             problem in numpy, by :class:`pinnpce.smpc.control.box_qp.BoxQP` when there is no
             chance constraint (bounds only), with one by the SQP of
-            :meth:`_dense_constrained` (the dual active-set method of
-            :mod:`pinnpce.smpc.control.active_set_qp`).
+            :meth:`_dense_constrained` (the dual active-set method of ``qp_backend``).
         slack_penalty: weight of Σ s in the cost (exact penalty of the softened constraints).
+        qp_backend: ``smpc.qp_backend``, the solver of the chance-constrained condensed QPs
+            of ``dense`` (``daqp``: :class:`~pinnpce.smpc.control.daqp_qp.DaqpQP`,
+            ``active_set``: :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQP`).
         per_move_penalty: charge R once per free move θ_c instead of once per horizon step
             (the paper's eq. NS_SMPC_cost charges every step: λ_a a_{k+min(i−1, N_c−1)}²).
     """
@@ -95,6 +98,7 @@ class QPController(HorizonController):
         *,
         solver: str,
         slack_penalty: float,
+        qp_backend: str,
         per_move_penalty: bool,
     ) -> None:
         if not isinstance(predictor.map, AffineMap):
@@ -115,11 +119,14 @@ class QPController(HorizonController):
         self.solver = solver
         self._cvxpy_solver = "CLARABEL" if solver == "dense" else solver
         self.slack_penalty = float(slack_penalty)
+        if qp_backend not in QP_BACKENDS:
+            raise ValueError(f"smpc.qp_backend must be one of {QP_BACKENDS}, got {qp_backend!r}")
+        self.qp_backend = str(qp_backend)
         self.per_move_penalty = bool(per_move_penalty)
         self._compiled: dict[int, dict] = {}
         self._gain_moments: dict[int, tuple] = {}  # n_steps -> (gain, mean, dev, blocking)
         self.n_builds = 0  # cvxpy problems built (and canonicalised) so far
-        self._dense_sqp: dict[int, tuple] = {}  # n_steps -> (mean gain, dev gain, ActiveSetQP)
+        self._dense_sqp: dict[int, tuple] = {}  # n_steps -> (mean gain, dev gain, QP object)
         self._dense_ws: tuple | None = None  # (time index, p, K, working set) of the last one
         self._horizon: dict[tuple, _HorizonData] = {}  # (N, n, per move) -> what gains leave
 
@@ -128,7 +135,8 @@ class QPController(HorizonController):
         """``qp_solver: dense`` with a chance constraint: the condensed problem by the SQP of
         :mod:`pinnpce.smpc.control.sqp` on its exact quadratic cost (H = 2 AᵀA, factorised once
         while the gains hold) and the tightened rows linearised at the plan, each QP by the
-        warm-started dual active-set method (:mod:`pinnpce.smpc.control.active_set_qp`); the
+        warm-started dual active-set method of ``qp_backend`` (DAQP or
+        :mod:`pinnpce.smpc.control.active_set_qp`); the
         ``pce`` rows are linear with the back-off's weights fixed, so the first pass solves
         the update and the second confirms the weights (the cvxpy route re-solves up to 3
         times for the same). An infeasible QP is solved in the soft form with
@@ -569,7 +577,7 @@ def _affine_sqp_model(qp: QPController, reference: np.ndarray, n_steps: int
     model = AffineMomentsModel(mean0, mean_gain, dev0, dev_gain, qp_obj, qp.cost, reference,
                                r_half, qp.constraints)
     if not hold:
-        model.qp = ActiveSetQP(model.hessian())
+        model.qp = condensed_qp(model.hessian(), qp.qp_backend)
         if not mean_gain.flags.writeable and not dev_gain.flags.writeable:
             qp._dense_sqp[n_steps] = (mean_gain, dev_gain, model.qp)
     return model, b

@@ -11,10 +11,11 @@ G = ∂g/∂θ the exact Jacobian of the rows (through the map and the back-off;
 back-off is linear in the row's expansion with weights fixed on each piece, so G is its
 exact derivative there) and H the Gauss–Newton Hessian of J (J = ‖r(θ)‖², H = 2 JᵣᵀJᵣ:
 the map's ``gauss_newton_hessian`` for the shift map, the exact Jacobian of the node
-states otherwise), by the warm-started dual active-set method of
-:mod:`pinnpce.smpc.control.active_set_qp`. Where that QP is infeasible (no input satisfies the
+states otherwise), by a warm-started dual active-set method: DAQP
+(:mod:`pinnpce.smpc.control.daqp_qp`) or the own one of
+:mod:`pinnpce.smpc.control.active_set_qp` (``smpc.qp_backend``). Where that QP is infeasible (no input satisfies the
 linearised rows) or its iteration cap runs out, the soft form (slacks with the exact
-l1 penalty ρ = ``smpc.slack_penalty``) is solved instead and counted. The step is
+l1 penalty ρ = ``smpc.slack_penalty``) is solved instead, by the same backend, and counted. The step is
 globalised by a backtracking (Armijo) line search on the l1 exact-penalty merit
 φ(θ) = J(θ) + μ Σ max(g(θ), 0), μ ≥ 1.1 max λ (the QP multipliers; never decreased), and
 the iteration stops when the predicted merit decrease falls below ``tol``·max(|J|, 1).
@@ -36,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from pinnpce.smpc.control.active_set_qp import ActiveSetQP, ActiveSetQPResult, soften
+from pinnpce.smpc.control.daqp_qp import CondensedQP, DaqpQP, condensed_qp
 from pinnpce.smpc.control.problem import ChanceConstraints
 from pinnpce.smpc.tracking_cost import TrackingCost
 
@@ -58,7 +60,8 @@ class SQPPoint:
         gradient: ∇J (K,) (None until linearised).
         rows: g (p,).
         jacobian: G (p, K) (None until linearised).
-        qp: the :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQP` of H (K, K).
+        qp: the QP object of H (K, K): :class:`~pinnpce.smpc.control.daqp_qp.DaqpQP` or
+            :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQP`.
         data: what the model keeps to linearise at this point without recomputing.
     """
 
@@ -67,7 +70,7 @@ class SQPPoint:
     rows: np.ndarray
     gradient: np.ndarray | None = None
     jacobian: np.ndarray | None = None
-    qp: ActiveSetQP | None = None
+    qp: CondensedQP | None = None
     data: Any = None
 
 
@@ -99,14 +102,17 @@ class CallbackModel:
     Args:
         objective: θ (K,) -> (J, ∇J (K,)).
         rows: θ (K,) -> (g (p,), a function returning G (p, K) at the same θ).
-        hessian: H (K, K), positive definite (or its ActiveSetQP).
+        hessian: H (K, K), positive definite, or its QP object (ActiveSetQP or DaqpQP).
+        qp_backend: ``smpc.qp_backend`` of the QP of an H given as an array (None: only a
+            QP object is accepted).
     """
 
     def __init__(self, objective: Callable[[np.ndarray], tuple[float, np.ndarray]],
                  rows: Callable[[np.ndarray], tuple[np.ndarray, Callable[[], np.ndarray]]],
-                 hessian: np.ndarray | ActiveSetQP) -> None:
+                 hessian: np.ndarray | CondensedQP, qp_backend: str | None = None) -> None:
         self._objective, self._rows = objective, rows
-        self.qp = hessian if isinstance(hessian, ActiveSetQP) else ActiveSetQP(hessian)
+        self.qp = hessian if isinstance(hessian, (ActiveSetQP, DaqpQP)) else condensed_qp(
+            hessian, qp_backend)
 
     def evaluate(self, theta: np.ndarray) -> SQPPoint:
         """J and g at ``theta`` θ (K,) (the line search's trial point)."""
@@ -139,15 +145,19 @@ class JacobianModel:
         reference: (N, n) r at t_{k+1..k+N}.
         r_half: R½ (n_r, K), the input residual r_v = R½ θ.
         constraints: the chance constraints (rows C (q, n)).
-        hessian_cache: a dict the model may keep the last ActiveSetQP in, keyed by the
+        hessian_cache: a dict the model may keep the last QP object in, keyed by the
             Jacobian's identity (an affine map hands out one read-only gain).
+        qp_backend: ``smpc.qp_backend``, the backend of the QPs this model forms
+            (:func:`~pinnpce.smpc.control.daqp_qp.condensed_qp`; None in the subclasses
+            that are given their QP).
     """
 
     def __init__(self, nodes: Callable[[np.ndarray], tuple[np.ndarray, Any]],
                  jacobian: Callable[[Any], np.ndarray], moments: Any, cost: TrackingCost,
                  reference: np.ndarray, r_half: np.ndarray, constraints: ChanceConstraints,
-                 hessian_cache: dict | None = None) -> None:
+                 hessian_cache: dict | None = None, qp_backend: str | None = None) -> None:
         self._nodes, self._jacobian, self.moments = nodes, jacobian, moments
+        self.qp_backend = qp_backend
         self.reference = np.asarray(reference, dtype=np.float64)
         self.scale_mean, self.scale_dev = cost.residual_scales(*self.reference.shape)  # (N, n)
         self.r_half = np.asarray(r_half, dtype=np.float64)
@@ -184,7 +194,7 @@ class JacobianModel:
         if cached is not None and cached[0] is jac:
             point.qp = cached[1]
         else:
-            point.qp = ActiveSetQP(2.0 * (a.T @ a))
+            point.qp = condensed_qp(2.0 * (a.T @ a), self.qp_backend)
             if not jac.flags.writeable:  # only a read-only Jacobian is safe to key by identity
                 self._cache["qp"] = (jac, point.qp)
         k_mean = np.einsum("qn,ink->iqk", self.c_rows, mean_gain)      # (N, q, K)
@@ -219,14 +229,15 @@ class AdjointModel(JacobianModel):
 
     def __init__(self, nodes: Callable[[np.ndarray], tuple[np.ndarray, Any]],
                  adjoint: Callable[[Any, np.ndarray], np.ndarray],
-                 hessian: ActiveSetQP | Callable[[Any], ActiveSetQP],
+                 hessian: CondensedQP | Callable[[Any], CondensedQP],
                  blocking: np.ndarray, moments: Any, cost: TrackingCost,
                  reference: np.ndarray, r_half: np.ndarray,
                  constraints: ChanceConstraints) -> None:
         super().__init__(nodes, lambda _: np.zeros(0), moments, cost, reference, r_half,
                          constraints)
         self._adjoint, self.blocking = adjoint, np.asarray(blocking)
-        self.qp: ActiveSetQP | None = hessian if isinstance(hessian, ActiveSetQP) else None
+        self.qp: CondensedQP | None = hessian if isinstance(hessian, (ActiveSetQP, DaqpQP)) \
+            else None
         self._hessian_of = hessian
 
     def linearize(self, point: SQPPoint) -> SQPPoint:
@@ -279,7 +290,7 @@ class AffineMomentsModel(JacobianModel):
     exact_qp = True
 
     def __init__(self, mean0: np.ndarray, mean_gain: np.ndarray, dev0: np.ndarray,
-                 dev_gain: np.ndarray, qp: ActiveSetQP | None, cost: TrackingCost,
+                 dev_gain: np.ndarray, qp: CondensedQP | None, cost: TrackingCost,
                  reference: np.ndarray, r_half: np.ndarray,
                  constraints: ChanceConstraints) -> None:
         super().__init__(lambda th: (th, None), lambda _: np.zeros(0), None, cost, reference,
@@ -373,8 +384,8 @@ def _solve_subproblem(point: SQPPoint, lower: np.ndarray, upper: np.ndarray, pen
     k, p = point.theta.size, point.rows.size
     h_y, g_y, l_y, u_y, a_y = soften(point.qp.hessian, point.gradient, lo, hi, point.jacobian,
                                      penalty)
-    soft = ActiveSetQP(h_y).solve(g_y, l_y, u_y, a_y, -point.rows, None,
-                                  None if max_qp_iter is None else 4 * max_qp_iter)
+    soft = type(point.qp)(h_y).solve(g_y, l_y, u_y, a_y, -point.rows, None,  # same backend
+                                     None if max_qp_iter is None else 4 * max_qp_iter)
     # the soft problem's bounds are indexed over (x, s): map x's back, drop the slacks'
     ws = soft.working_set
     n_y = k + p

@@ -290,7 +290,7 @@ def _ns_variants(case: PDECase, datasets: Mapping[str, np.ndarray], setup: Any,
         offline = time.perf_counter() - start
         mc = QPController(MomentPredictor(amap, SampleMoments(xi.size)), ctrl.cost, ctrl.inputs,
                           ctrl.horizon, ctrl.blocking, None, solver=ctrl.solver,
-                          slack_penalty=ctrl.slack_penalty,
+                          slack_penalty=ctrl.slack_penalty, qp_backend=ctrl.qp_backend,
                           per_move_penalty=ctrl.per_move_penalty)
         amap.reset()
         mc.solve(refs[0], None)  # compile outside the timings, as for the PCE-SMPC

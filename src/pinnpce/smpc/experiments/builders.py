@@ -352,6 +352,7 @@ def _controller(settings: SMPCSettings, predictor: MomentPredictor, cost: Tracki
         return QPController(predictor, cost, inputs, horizon, blocking, active,
                             solver=settings.qp_solver,
                             slack_penalty=float(settings.slack_penalty),
+                            qp_backend=str(settings.qp_backend),
                             per_move_penalty=settings.input_penalty == "per_move")
     if kind == "gradient":
         return GradientController(predictor, cost, inputs, horizon, blocking, active,
@@ -361,7 +362,8 @@ def _controller(settings: SMPCSettings, predictor: MomentPredictor, cost: Tracki
                                   gn_cg_iter=int(settings.gn_cg_iter),
                                   gn_tol=float(settings.gn_tol),
                                   constrained_optimizer=str(settings.constrained_optimizer),
-                                  slack_penalty=float(settings.slack_penalty))
+                                  slack_penalty=float(settings.slack_penalty),
+                                  qp_backend=str(settings.qp_backend))
     raise ValueError(f"smpc.controller must be 'auto', 'qp' or 'gradient', got {kind!r}")
 
 

@@ -122,6 +122,7 @@ class SMPCSettings(SectionSettings):
 
     controller: str
     qp_solver: str
+    qp_backend: str
     horizon: int
     control_moves: int | None
     update_every: int

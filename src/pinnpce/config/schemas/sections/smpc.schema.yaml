@@ -16,6 +16,11 @@ properties:
     enum: [CLARABEL, OSQP, SCS, dense]
     default: dense
     description: "solver of the QP controller: a cvxpy solver (OSQP cannot take the tightened cone constraint), or dense: the condensed problem (K = N_c m free moves) in numpy, by the primal active-set method of pinnpce.smpc.control.box_qp with input bounds only, and with a chance constraint by SQP passes over the warm-started dual active-set method of pinnpce.smpc.control.active_set_qp (exact in one pass for the linear pce rows, an infeasible QP solved in the soft form with slack_penalty and counted); the Monte Carlo baseline uses the same solver"
+  qp_backend:
+    type: string
+    enum: [daqp, active_set]
+    default: daqp
+    description: "solver of the condensed QPs with chance rows (the SQP subproblems of the gradient controller's sqp for Burgers, KdV, Allen-Cahn, the qp_solver dense chance-constrained route of NS, and the soft-form QP where one is infeasible): daqp (the C dual active-set solver DAQP, Arnstrom, Bemporad, Axehill, IEEE TAC 2022, pinnpce.smpc.control.daqp_qp, warm-started from the previous working set) or active_set (the own pure-Python Goldfarb-Idnani method of pinnpce.smpc.control.active_set_qp); the same minimiser to round-off, the infeasible and iteration-limit cases taking the soft form either way"
   horizon:
     type: integer
     minimum: 1

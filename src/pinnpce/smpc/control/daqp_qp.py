@@ -1,0 +1,178 @@
+"""The condensed SMPC QP by DAQP, the C dual active-set solver, behind the interface of
+:class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQP`.
+
+Solves the same problem as :mod:`pinnpce.smpc.control.active_set_qp`,
+
+    min_x  ½ xᵀ H x + gᵀ x   subject to   l ≤ x ≤ u,   A x ≤ b,
+
+H (K, K) symmetric positive definite, A (p, K) the tightened chance rows of
+eq. smpc_chance_tightened linearised at the current plan (the SQP subproblem of
+:mod:`pinnpce.smpc.control.sqp` and the dense NS route), or the soft form of
+:func:`~pinnpce.smpc.control.active_set_qp.soften`. The constraints are indexed as there:
+C = [A; I; −I], d = [b; u; −l], and a working set W holds indices into it (0..p−1 the
+rows, p..p+K−1 the upper bounds, p+K..p+2K−1 the lower bounds).
+
+Method: DAQP (Arnström, Bemporad, Axehill, "A dual active-set solver for embedded
+quadratic programming using recursive LDL' updates", IEEE Trans. Automatic Control 67(8),
+2022), the dual active-set method of Goldfarb and Idnani on the least-distance problem
+min ½‖v‖² over M v ≤ d̃ (v = R x + R⁻ᵀ g, H = RᵀR, M = A R⁻¹), with the LDLᵀ factors of
+M_W M_Wᵀ updated recursively when a constraint joins or leaves W, the simple bounds kept
+as bounds (rows of R⁻¹). It is called through ``daqp.solve`` with the bounds first (DAQP's
+simple bounds) and the rows after them, b's lower side −∞.
+
+Warm start: the members of the previous working set enter DAQP's first working set
+(``sense`` = 1, active; with the LOWER flag 2 for a lower bound); DAQP drops those whose
+multiplier turns negative, as :class:`ActiveSetQP` does. The returned working set is the
+constraints with a non-zero multiplier (an active constraint with a zero multiplier, a
+degenerate one, is not carried: it only costs the next solve an iteration).
+
+Multipliers: DAQP's λ (p + K) has, for each two-sided constraint, the sign of the side it
+holds (positive at the upper side, negative at the lower), with Hx + g + [I; A]ᵀλ = 0:
+the rows' λ ≥ 0 and the bounds' ν, positive at an upper and negative at a lower bound,
+the conventions of :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQPResult`.
+
+Exit flags: 1 ``optimal``; −1 ``infeasible`` (the dual is unbounded: a proof); −4
+(iteration limit), −2 (cycling), −6 (an over-determined initial working set) and any
+other failure ``iteration_limit``: the caller treats both non-optimal statuses alike
+(the soft form of :mod:`pinnpce.smpc.control.sqp`), as it does those of ActiveSetQP.
+"""
+
+from __future__ import annotations
+
+import daqp
+import numpy as np
+from scipy.linalg import lapack
+
+from pinnpce.smpc.control.active_set_qp import ActiveSetQP, ActiveSetQPResult
+
+__all__ = ["CondensedQP", "DaqpQP", "QP_BACKENDS", "condensed_qp"]
+
+#: the values of ``smpc.qp_backend``: the solver of the condensed QPs with rows
+QP_BACKENDS = ("daqp", "active_set")
+
+#: DAQP's primal feasibility tolerance (on its normalised constraints): tight, so that a
+#: row is not left violated by more than round-off (DAQP's default is 1e-6)
+PRIMAL_TOL = 1e-10
+
+#: DAQP's exit flags and the status each one maps to (module docstring)
+_STATUS = {1: "optimal", -1: "infeasible"}
+
+#: DAQP's sense flags of a warm-start member: active (1), at its lower side (2)
+_ACTIVE, _LOWER = 1, 2
+
+
+class DaqpQP:
+    """The QPs of one Hessian H (K, K) by DAQP, re-solved for new g, bounds, rows and warm
+    starts; the interface of :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQP`.
+
+    Args:
+        hessian: H (K, K), symmetric positive definite (symmetrised on entry).
+
+    Raises:
+        ValueError: H is not square, not finite, or not positive definite.
+    """
+
+    def __init__(self, hessian: np.ndarray) -> None:
+        h = np.asarray(hessian, dtype=np.float64)
+        if h.ndim != 2 or h.shape[0] != h.shape[1]:
+            raise ValueError(f"DaqpQP: H must be (K, K), got {h.shape}")
+        if not np.all(np.isfinite(h)):
+            raise ValueError("DaqpQP: H holds NaN or inf")
+        self.hessian = np.ascontiguousarray(0.5 * (h + h.T))
+        self.k = h.shape[0]
+        _, info = lapack.dpotrf(self.hessian, lower=1, clean=0)
+        if info != 0:
+            raise ValueError("DaqpQP: H must be positive definite (a strictly convex QP); "
+                             "add a small multiple of I to the Hessian")
+
+    def solve(self, gradient: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+              rows: np.ndarray | None = None, rhs: np.ndarray | None = None,
+              working_set: np.ndarray | None = None, max_iter: int | None = None
+              ) -> ActiveSetQPResult:
+        """Minimise ½xᵀHx + gᵀx over l ≤ x ≤ u, A x ≤ b (module docstring).
+
+        Args:
+            gradient: g (K,).
+            lower, upper: bounds (K,) with l ≤ u (±inf allowed).
+            rows: A (p, K) (None: no rows, p = 0).
+            rhs: b (p,).
+            working_set: warm start W (|W|,), indices into [A; I; −I] (e.g. the previous
+                result's ``working_set``); out-of-range entries and infinite bounds are
+                dropped.
+            max_iter: DAQP iterations allowed (default 10·(K + p) + 10, as ActiveSetQP).
+
+        Returns:
+            :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQPResult`.
+        """
+        k = self.k
+        g = np.asarray(gradient, dtype=np.float64).reshape(-1)
+        lo = np.asarray(lower, dtype=np.float64).reshape(-1)
+        hi = np.asarray(upper, dtype=np.float64).reshape(-1)
+        a = np.zeros((0, k)) if rows is None else np.atleast_2d(np.asarray(rows, np.float64))
+        b = np.zeros(0) if rhs is None else np.asarray(rhs, dtype=np.float64).reshape(-1)
+        if g.shape != (k,) or lo.shape != (k,) or hi.shape != (k,) or a.shape[1:] != (k,) \
+                or b.shape != (a.shape[0],):
+            raise ValueError(f"DaqpQP.solve: H {self.hessian.shape}, g {g.shape}, l "
+                             f"{lo.shape}, u {hi.shape}, A {a.shape}, b {b.shape} must be "
+                             "(K, K), (K,), (K,), (K,), (p, K), (p,)")
+        if (lo > hi).any():
+            raise ValueError("DaqpQP.solve: every lower bound must be <= its upper bound")
+        if not (np.isfinite(g).all() and np.isfinite(a).all() and not np.isnan(b).any()):
+            raise ValueError("DaqpQP.solve: g, A, b must be finite")
+        p = a.shape[0]
+        limit = 10 * (k + p) + 10 if max_iter is None else int(max_iter)
+        bupper = np.concatenate([hi, b])
+        blower = np.concatenate([lo, np.full(p, -np.inf)])
+        sense = _sense(working_set, k, p, lo, hi)
+        x, _, exitflag, info = daqp.solve(self.hessian, g, np.ascontiguousarray(a), bupper,
+                                          blower, sense, primal_tol=PRIMAL_TOL,
+                                          iter_limit=max(limit, 1), eps_prox=0)
+        status = _STATUS.get(int(exitflag), "iteration_limit")
+        return _result(np.array(x, dtype=np.float64), np.asarray(info["lam"]), k, p,
+                       int(info["iterations"]), status)
+
+
+def _sense(working_set: np.ndarray | None, k: int, p: int, lo: np.ndarray, hi: np.ndarray
+           ) -> np.ndarray:
+    """DAQP's sense flags (K + p,) (int32: bounds first, then the rows) of the warm start
+    ``working_set`` (|W|,) of [A; I; −I]; bounds ``lo``, ``hi`` (K,)."""
+    sense = np.zeros(k + p, dtype=np.int32)
+    if working_set is None or not len(working_set):
+        return sense
+    ws = np.asarray(working_set, dtype=np.int64).reshape(-1)
+    member = np.zeros(p + 2 * k, dtype=bool)
+    member[ws[(ws >= 0) & (ws < p + 2 * k)]] = True
+    sense[k:] = member[:p]
+    up = member[p:p + k] & (hi < np.inf)
+    down = member[p + k:] & (lo > -np.inf) & ~up  # l = u in both: the upper side
+    sense[:k] = up + (_ACTIVE | _LOWER) * down
+    return sense
+
+
+def _result(x: np.ndarray, lam: np.ndarray, k: int, p: int, iterations: int, status: str
+            ) -> ActiveSetQPResult:
+    """The :class:`ActiveSetQPResult` of DAQP's x (K,) and λ (K + p,) (bounds first)."""
+    if status != "optimal":  # DAQP's λ is not a dual solution then
+        return ActiveSetQPResult(x, np.zeros(p), np.zeros(k), np.zeros(0, dtype=np.int64),
+                                 iterations, status)
+    active = lam.nonzero()[0]
+    bound = active[active < k]
+    working_set = np.concatenate([active[active >= k] - k,
+                                  p + bound + k * (lam[bound] < 0)]).astype(np.int64)
+    nu, row_lam = lam[:k].copy(), np.maximum(lam[k:], 0.0)
+    return ActiveSetQPResult(x, row_lam, nu, working_set, iterations, status)
+
+
+def condensed_qp(hessian: np.ndarray, backend: str) -> ActiveSetQP | DaqpQP:
+    """The QP object of H (K, K) for ``smpc.qp_backend`` ``backend`` (one of
+    :data:`QP_BACKENDS`): :class:`DaqpQP` or the own
+    :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQP`."""
+    if backend == "daqp":
+        return DaqpQP(hessian)
+    if backend == "active_set":
+        return ActiveSetQP(hessian)
+    raise ValueError(f"smpc.qp_backend must be one of {QP_BACKENDS}, got {backend!r}")
+
+
+#: the QP object of either backend (the same ``solve`` and result)
+CondensedQP = ActiveSetQP | DaqpQP
