@@ -29,6 +29,7 @@ dependencies:
       - contourpy==1.3.3
       - cvxpy==1.9.4
       - cycler==0.12.1
+      - daqp==0.11.0
       - docutils==0.22.4
       - dpath==2.2.0
       - execnet==2.1.2
