@@ -157,6 +157,30 @@ def test_iteration_limit_and_soft_form() -> None:
     np.testing.assert_allclose(res.x[:k], ref.x[:k], rtol=0, atol=1e-6)
 
 
+def test_one_object_re_solves_changing_problems_without_stale_state() -> None:
+    """One DaqpQP (its DAQP workspaces kept per row count) over a sequence of problems with
+    new g, bounds, rows and row counts (none, some, infeasible ones, a free optimum, warm
+    starts from the previous result): every result that of a fresh ActiveSetQP."""
+    rng = np.random.default_rng(31)
+    h, *_ = _random_qp(rng, 10, 0)
+    qp, previous, seen = DaqpQP(h), None, set()
+    for step in range(40):
+        p = (0, 5, 12, 5)[step % 4]
+        _, g, lo, hi, a, b = _random_qp(rng, 10, p)
+        if step % 3 == 1 and p:
+            a[1], b[1] = -a[0], -b[0] - 0.5  # rows 0 and 1 contradict: infeasible
+        g = (0.01 if step % 5 == 0 else 3.0) * g  # now and then the free minimiser is inside
+        res = qp.solve(g, lo, hi, a, b, working_set=previous)
+        ref = ActiveSetQP(h).solve(g, lo, hi, a, b)
+        assert res.status == ref.status
+        seen.add(res.status if res.iterations else "free")
+        if ref.optimal:
+            _check_kkt(res, h, g, lo, hi, a, b)
+            _agree(res, ref)
+        previous = res.working_set if p == 5 else None
+    assert {"optimal", "infeasible", "free"} <= seen
+
+
 def test_bad_input_is_one_line_error() -> None:
     with pytest.raises(ValueError, match="positive definite"):
         DaqpQP(-np.eye(3))

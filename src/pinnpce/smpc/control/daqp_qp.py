@@ -17,8 +17,12 @@ quadratic programming using recursive LDL' updates", IEEE Trans. Automatic Contr
 2022), the dual active-set method of Goldfarb and Idnani on the least-distance problem
 min ½‖v‖² over M v ≤ d̃ (v = R x + R⁻ᵀ g, H = RᵀR, M = A R⁻¹), with the LDLᵀ factors of
 M_W M_Wᵀ updated recursively when a constraint joins or leaves W, the simple bounds kept
-as bounds (rows of R⁻¹). It is called through ``daqp.solve`` with the bounds first (DAQP's
-simple bounds) and the rows after them, b's lower side −∞.
+as bounds (rows of R⁻¹). It is given the bounds first (DAQP's
+simple bounds) and the rows after them, b's lower side −∞, through one ``daqp.Model``
+workspace per row count p (set up once: H's factor and the workspace kept, each solve
+an ``update`` of g, A, the bounds and the warm start). Where the free minimiser −H⁻¹g
+meets every constraint it is the optimum and DAQP is not called (DAQP's own first
+iterate, without the O(pK²) set-up of M).
 
 Warm start: the members of the previous working set enter DAQP's first working set
 (``sense`` = 1, active; with the LOWER flag 2 for a lower bound); DAQP drops those whose
@@ -80,10 +84,16 @@ class DaqpQP:
             raise ValueError("DaqpQP: H holds NaN or inf")
         self.hessian = np.ascontiguousarray(0.5 * (h + h.T))
         self.k = h.shape[0]
-        _, info = lapack.dpotrf(self.hessian, lower=1, clean=0)
+        factor, info = lapack.dpotrf(self.hessian, lower=1, clean=0)
         if info != 0:
             raise ValueError("DaqpQP: H must be positive definite (a strictly convex QP); "
                              "add a small multiple of I to the Hessian")
+        self._factor = factor  # the Cholesky factor L of H (lower; the free minimiser −H⁻¹g)
+        self._models: dict[int, tuple[daqp.Model, int]] = {}  # p -> (workspace, iter_limit)
+
+    def __getstate__(self) -> dict:
+        """Pickled without DAQP's workspaces (C memory; rebuilt on the next solve)."""
+        return {**self.__dict__, "_models": {}}
 
     def solve(self, gradient: np.ndarray, lower: np.ndarray, upper: np.ndarray,
               rows: np.ndarray | None = None, rhs: np.ndarray | None = None,
@@ -104,11 +114,31 @@ class DaqpQP:
         Returns:
             :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQPResult`.
         """
+        g, lo, hi, a, b = self._checked(gradient, lower, upper, rows, rhs)
+        k, p = self.k, a.shape[0]
+        free = self._free_minimiser(g, lo, hi, a, b)
+        if free is not None:
+            return free
+        limit = max(10 * (k + p) + 10 if max_iter is None else int(max_iter), 1)
+        bupper = np.concatenate([hi, b])
+        blower = np.concatenate([lo, np.full(p, -np.inf)])
+        model = self._workspace(g, a, bupper, blower, _sense(working_set, k, p, lo, hi), limit)
+        if model is None:  # DAQP refused the data (numerically): the caller's soft form
+            return _result(np.zeros(k), np.zeros(k + p), k, p, 0, "iteration_limit")
+        x, _, exitflag, info = model.solve()
+        status = _STATUS.get(int(exitflag), "iteration_limit")
+        return _result(np.asarray(x, dtype=np.float64), np.asarray(info["lam"]), k, p,
+                       int(info["iterations"]), status)
+
+    def _checked(self, gradient: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                 rows: np.ndarray | None, rhs: np.ndarray | None) -> tuple[np.ndarray, ...]:
+        """(g (K,), l (K,), u (K,), A (p, K) C-contiguous, b (p,)), checked (one-line errors)."""
         k = self.k
         g = np.asarray(gradient, dtype=np.float64).reshape(-1)
         lo = np.asarray(lower, dtype=np.float64).reshape(-1)
         hi = np.asarray(upper, dtype=np.float64).reshape(-1)
-        a = np.zeros((0, k)) if rows is None else np.atleast_2d(np.asarray(rows, np.float64))
+        a = np.zeros((0, k)) if rows is None else np.ascontiguousarray(
+            np.atleast_2d(np.asarray(rows, np.float64)))
         b = np.zeros(0) if rhs is None else np.asarray(rhs, dtype=np.float64).reshape(-1)
         if g.shape != (k,) or lo.shape != (k,) or hi.shape != (k,) or a.shape[1:] != (k,) \
                 or b.shape != (a.shape[0],):
@@ -119,17 +149,39 @@ class DaqpQP:
             raise ValueError("DaqpQP.solve: every lower bound must be <= its upper bound")
         if not (np.isfinite(g).all() and np.isfinite(a).all() and not np.isnan(b).any()):
             raise ValueError("DaqpQP.solve: g, A, b must be finite")
+        return g, lo, hi, a, b
+
+    def _free_minimiser(self, g: np.ndarray, lo: np.ndarray, hi: np.ndarray, a: np.ndarray,
+                        b: np.ndarray) -> ActiveSetQPResult | None:
+        """The optimum −H⁻¹g (K,) where it meets every bound and row (no constraint active:
+        DAQP's first iterate, without DAQP's set-up of M = A R⁻¹), else None."""
+        x, _ = lapack.dpotrs(self._factor, -g, lower=1)
+        if (x > hi).any() or (x < lo).any() or (a.shape[0] and (a @ x > b).any()):
+            return None
+        return _result(x, np.zeros(self.k + a.shape[0]), self.k, a.shape[0], 0, "optimal")
+
+    def _workspace(self, g: np.ndarray, a: np.ndarray, bupper: np.ndarray,
+                   blower: np.ndarray, sense: np.ndarray, limit: int) -> daqp.Model | None:
+        """DAQP's workspace of H with p = A's rows (set up once: H's factor kept), given this
+        solve's g (K,), A (p, K), bounds (K + p,), sense (K + p,) and iteration limit; None
+        where DAQP refuses the data."""
         p = a.shape[0]
-        limit = 10 * (k + p) + 10 if max_iter is None else int(max_iter)
-        bupper = np.concatenate([hi, b])
-        blower = np.concatenate([lo, np.full(p, -np.inf)])
-        sense = _sense(working_set, k, p, lo, hi)
-        x, _, exitflag, info = daqp.solve(self.hessian, g, np.ascontiguousarray(a), bupper,
-                                          blower, sense, primal_tol=PRIMAL_TOL,
-                                          iter_limit=max(limit, 1), eps_prox=0)
-        status = _STATUS.get(int(exitflag), "iteration_limit")
-        return _result(np.array(x, dtype=np.float64), np.asarray(info["lam"]), k, p,
-                       int(info["iterations"]), status)
+        kept = self._models.get(p)
+        if kept is None:
+            model = daqp.Model()
+            model.settings = {"primal_tol": PRIMAL_TOL, "eps_prox": 0.0, "iter_limit": limit}
+            flag, _ = model.setup(self.hessian, g, a, bupper, blower, sense)
+        else:
+            model, kept_limit = kept
+            if kept_limit != limit:
+                model.settings = {"iter_limit": limit}
+            flag = model.update(f=g, A=a if p else None, bupper=bupper, blower=blower,
+                                sense=sense)
+        if flag < 0:
+            self._models.pop(p, None)
+            return None
+        self._models[p] = (model, limit)
+        return model
 
 
 def _sense(working_set: np.ndarray | None, k: int, p: int, lo: np.ndarray, hi: np.ndarray
