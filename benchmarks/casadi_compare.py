@@ -24,6 +24,13 @@ between calls of one object: its hotstart) and is also given x0, lam_x0 and lam_
 previous solution. Whether qpOASES honours those is checked separately: each recorded QP
 solved by a fresh object without and with the previous solution as x0/lam (the iteration
 counts are printed). The solver call alone is timed on the CasADi side (no set-up).
+The constrained loop runs once per ``smpc.qp_backend`` (``daqp``, then ``active_set``: the
+same loop, the backend the only difference, so its update times are before/after). After
+each loop the recorded QPs are re-solved alone by :class:`~pinnpce.smpc.control.daqp_qp.DaqpQP`
+cold and warm-started from the previous QP's working set, and by the solver the route uses
+otherwise (unconstrained: the route's :class:`~pinnpce.smpc.control.box_qp.BoxQP` from the
+update's start; constrained: :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQP`,
+cold and warm), each the best of 5 calls, medians over the loop's QPs.
 Medians with /proc/loadavg beside them; casadi is optional (a message and exit 0 without).
 """
 
@@ -39,6 +46,9 @@ from smpc_bench import exact_fields
 from pinnpce.config import fill_section, load_config, merge_configs, stage_params
 from pinnpce.pdes import CASES, get_case
 from pinnpce.smpc.control import qp_controller
+from pinnpce.smpc.control.active_set_qp import ActiveSetQP
+from pinnpce.smpc.control.box_qp import BoxQP
+from pinnpce.smpc.control.daqp_qp import DaqpQP
 from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.experiment import run_batch
 from pinnpce.smpc.experiments.feedback import measurement_model
@@ -53,7 +63,7 @@ def _box_qp(ctrl) -> dict:  # noqa: ANN001
     """The unconstrained update's condensed QP (H, g, bounds) as it was just solved."""
     dense = ctrl._compiled[ctrl.horizon_now()]["dense"]
     return {"h": dense.box.hessian, "g": dense.g.copy(), "lbx": dense.lower,
-            "ubx": dense.upper}
+            "ubx": dense.upper, "start": dense.start.copy()}
 
 
 class _FirstSQPQP:
@@ -101,9 +111,11 @@ def _warm_of(out: dict, qp: dict) -> dict:
     return warm
 
 
-def run(case, datasets, section: dict, constrained: bool, casadi) -> dict:  # noqa: ANN001
+def run(case, datasets, section: dict, constrained: bool, casadi, backend: str  # noqa: ANN001
+          ) -> dict:
     """One measured loop (module docstring); per update our times and qpOASES's."""
-    merged = merge_configs(section, {"chance": {"enabled": constrained}, "qp_solver": "dense"})
+    merged = merge_configs(section, {"chance": {"enabled": constrained}, "qp_solver": "dense",
+                                     "qp_backend": backend})
     settings = SMPCSettings.from_section(fill_section("smpc", merged), f"{case.name}.smpc")
     setup = build_setup(case, datasets, settings, epsilon_p=0.0, with_constraints=constrained)
     ctrl = setup.controller
@@ -121,9 +133,10 @@ def run(case, datasets, section: dict, constrained: bool, casadi) -> dict:  # no
         rec["ours_cpu"].append(time.process_time() - cpu - capture.spent[1])
         rec["ours_wall"].append(time.perf_counter() - wall - capture.spent[0])
         rec["routes"].append(res.route)
-        if casadi is None:
-            return res
         qp = capture.last if constrained else _box_qp(ctrl)
+        if casadi is None:
+            rec["qps"].append((qp, None))
+            return res
         if state["solver"] is None:
             state["solver"] = _qpoases(casadi, qp, options)
         out, w, c = _call(state["solver"], qp, state["warm"])
@@ -146,6 +159,44 @@ def run(case, datasets, section: dict, constrained: bool, casadi) -> dict:  # no
         qp_controller.sqp_solve = capture._inner
     rec["loop_solve"] = list(loop.solve_seconds)
     return rec
+
+
+def _best_us(solve, n: int = 5) -> float:  # noqa: ANN001
+    best = np.inf
+    for _ in range(n):
+        wall = time.perf_counter()
+        solve()
+        best = min(best, time.perf_counter() - wall)
+    return 1e6 * best
+
+
+def solvers_alone(qps: list, constrained: bool) -> dict[str, float]:
+    """Median µs per recorded QP: DAQP cold and warm (the previous QP's working set), and the
+    route's other solver (BoxQP from the update's start; ActiveSetQP cold and warm)."""
+    times: dict[str, list[float]] = {}
+    objects: dict[tuple, object] = {}
+    previous: dict[str, np.ndarray | None] = {"daqp": None, "active_set": None}
+    for qp, _ in qps:
+        rows = (qp["a"], qp["uba"]) if constrained else (None, None)
+        args = (qp["g"], qp["lbx"], qp["ubx"], *rows)
+        kinds = {"daqp": DaqpQP, "active_set": ActiveSetQP} if constrained else {
+            "daqp": DaqpQP, "box_qp": BoxQP}
+        for name, kind in kinds.items():
+            key = (name, id(qp["h"]))
+            if key not in objects:
+                objects[key] = kind(qp["h"])
+            solver = objects[key]
+            if name == "box_qp":
+                times.setdefault("box_qp", []).append(_best_us(
+                    lambda s=solver, q=qp: s.solve(q["g"], q["lbx"], q["ubx"], q["start"])))
+                continue
+            times.setdefault(f"{name}_cold", []).append(_best_us(
+                lambda s=solver, a=args: s.solve(*a)))
+            ws = previous[name]
+            times.setdefault(f"{name}_warm", []).append(_best_us(
+                lambda s=solver, a=args, ws=ws: s.solve(*a, working_set=ws)))
+            previous[name] = solver.solve(*args, working_set=ws).working_set
+    return {name: float(np.median(values)) for name, values in times.items()}
 
 
 def honours_warm_start(casadi, qps: list) -> tuple[float, float]:  # noqa: ANN001
@@ -176,16 +227,21 @@ def main() -> None:
     case = get_case("ns", **params["pde"])
     datasets = exact_fields("ns", params)
     for rep in range(args.repeats):
-        for constrained in (False, True):
-            rec = run(case, datasets, params["smpc"], constrained, casadi)
+        for constrained, backend in ((False, "daqp"), (True, "daqp"), (True, "active_set")):
+            rec = run(case, datasets, params["smpc"], constrained, casadi, backend)
             ms = lambda xs: 1e3 * float(np.median(xs)) if xs else float("nan")  # noqa: E731
             routes = {r: rec["routes"].count(r) for r in sorted(set(rec["routes"]))}
+            alone = solvers_alone(rec["qps"], constrained)
             print(f"[{rep}] {'constrained' if constrained else 'unconstrained':13s} "
-                  f"{len(rec['ours_wall'])} updates, routes {routes}; pinnpce update median "
+                  f"qp_backend {backend} {len(rec['ours_wall'])} updates, routes {routes}; "
+                  "pinnpce update median "
                   f"{ms(rec['ours_wall']):.4f} ms wall, {ms(rec['ours_cpu']):.4f} ms CPU "
                   f"(the loop's solve_seconds {ms(rec['loop_solve']):.4f} ms, with the QP "
                   f"capture of the constrained route); load {load()}",
                   flush=True)
+            print("    solvers alone on the recorded QPs, median us: " + ", ".join(
+                f"{name} {value:.1f}" for name, value in alone.items()) + f"; load {load()}",
+                flush=True)
             if casadi is None:
                 continue
             print(f"    CasADi {casadi.__version__} + qpOASES hotstarted, solver call: median "

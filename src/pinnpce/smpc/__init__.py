@@ -16,8 +16,9 @@ Algorithm alg:pinn_pce_smpc as a library:
   (eq. smpc_input), :class:`ChanceConstraints` (eq. smpc_chance_tightened),
   :class:`MoveBlocking` (eq. NS_SMPC_cost);
 * solvers: :class:`QPController` (affine maps: the condensed bound-only QP by an active-set
-  method, :class:`~pinnpce.smpc.control.box_qp.BoxQP`, the chance-constrained one by the dual
-  active-set method of :mod:`~pinnpce.smpc.control.active_set_qp`, or cvxpy QP/SOCP, CLARABEL;
+  method, :class:`~pinnpce.smpc.control.box_qp.BoxQP`, the chance-constrained one by a dual
+  active-set method, DAQP (:mod:`~pinnpce.smpc.control.daqp_qp`) or
+  :mod:`~pinnpce.smpc.control.active_set_qp` (``smpc.qp_backend``), or cvxpy QP/SOCP, CLARABEL;
   :mod:`~pinnpce.smpc.control.qp_controller`) and :class:`GradientController` (scipy L-BFGS-B,
   the projected Newton update of :mod:`~pinnpce.smpc.control.projected_newton` (shift map),
   or the Gauss–Newton update of :mod:`~pinnpce.smpc.control.gauss_newton`; with chance

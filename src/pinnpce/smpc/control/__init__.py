@@ -7,7 +7,10 @@
   warm starts);
 * :mod:`~pinnpce.smpc.control.qp_controller` with :mod:`~pinnpce.smpc.control.box_qp`: the QP of
   an affine map; :mod:`~pinnpce.smpc.control.gradient_controller` with
-  :mod:`~pinnpce.smpc.control.projected_newton` and :mod:`~pinnpce.smpc.control.gauss_newton`.
+  :mod:`~pinnpce.smpc.control.projected_newton` and :mod:`~pinnpce.smpc.control.gauss_newton`;
+* :mod:`~pinnpce.smpc.control.sqp` over the condensed QPs with rows of
+  :mod:`~pinnpce.smpc.control.daqp_qp` (DAQP) or :mod:`~pinnpce.smpc.control.active_set_qp`
+  (``smpc.qp_backend``).
 
 May import :mod:`pinnpce.smpc.estimation` and :mod:`pinnpce.smpc.prediction`.
 """

@@ -216,9 +216,16 @@ def _result(x: np.ndarray, lam: np.ndarray, k: int, p: int, iterations: int, sta
 
 
 def condensed_qp(hessian: np.ndarray, backend: str) -> ActiveSetQP | DaqpQP:
-    """The QP object of H (K, K) for ``smpc.qp_backend`` ``backend`` (one of
-    :data:`QP_BACKENDS`): :class:`DaqpQP` or the own
-    :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQP`."""
+    """The QP object of H for ``smpc.qp_backend`` ``backend``.
+
+    Args:
+        hessian: H (K, K), symmetric positive definite.
+        backend: one of :data:`QP_BACKENDS`: ``daqp`` (:class:`DaqpQP`) or ``active_set``
+            (the own :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQP`).
+
+    Returns:
+        The QP object (same ``solve`` and result type either way).
+    """
     if backend == "daqp":
         return DaqpQP(hessian)
     if backend == "active_set":

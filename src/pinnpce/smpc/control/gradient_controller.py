@@ -12,9 +12,10 @@ moments, the bounded Gauss–Newton real-time iteration of :mod:`pinnpce.smpc.co
 (``smpc.optimizer``). With chance constraints (``smpc.constrained_optimizer``): ``sqp``
 (default), the SQP update of :mod:`pinnpce.smpc.control.sqp` (Gauss–Newton QPs on the rows
 linearised with their exact Jacobian, solved by a warm-started dual active-set method,
-DAQP or :mod:`pinnpce.smpc.control.active_set_qp` by ``smpc.qp_backend``, l1-merit line search, the soft QP counted where a
-linearisation is infeasible), for the shift map (its Gauss–Newton Hessian), the
-discretized map (its exact batched tangent rollout) and affine maps; or ``slsqp``, scipy
+DAQP or :mod:`pinnpce.smpc.control.active_set_qp` by ``smpc.qp_backend``, l1-merit line
+search, the soft QP counted where a linearisation is infeasible), for the shift map (its
+Gauss–Newton Hessian), the discretized map (its exact batched tangent rollout) and affine
+maps; or ``slsqp``, scipy
 SLSQP with exact constraint Jacobians (a :class:`~pinnpce.smpc.prediction.predictor.RowsJacobianMap`
 gives them cheaply), also the route of a map with neither.
 Move blocking, box bounds and warm starts as in :mod:`pinnpce.smpc.control.controller`; a
@@ -32,7 +33,6 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from pinnpce.smpc.control.daqp_qp import QP_BACKENDS, CondensedQP, condensed_qp
 from pinnpce.smpc.control.controller import (
     HorizonController,
     SolveResult,
@@ -41,6 +41,7 @@ from pinnpce.smpc.control.controller import (
     moves_to_inputs,
     warm_moves,
 )
+from pinnpce.smpc.control.daqp_qp import QP_BACKENDS, CondensedQP, condensed_qp
 from pinnpce.smpc.control.gauss_newton import (
     GaussNewtonResult,
     LinearPartHessian,

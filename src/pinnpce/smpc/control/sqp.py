@@ -13,10 +13,11 @@ exact derivative there) and H the Gauss–Newton Hessian of J (J = ‖r(θ)‖²
 the map's ``gauss_newton_hessian`` for the shift map, the exact Jacobian of the node
 states otherwise), by a warm-started dual active-set method: DAQP
 (:mod:`pinnpce.smpc.control.daqp_qp`) or the own one of
-:mod:`pinnpce.smpc.control.active_set_qp` (``smpc.qp_backend``). Where that QP is infeasible (no input satisfies the
-linearised rows) or its iteration cap runs out, the soft form (slacks with the exact
-l1 penalty ρ = ``smpc.slack_penalty``) is solved instead, by the same backend, and counted. The step is
-globalised by a backtracking (Armijo) line search on the l1 exact-penalty merit
+:mod:`pinnpce.smpc.control.active_set_qp` (``smpc.qp_backend``). Where that QP is
+infeasible (no input satisfies the linearised rows) or its iteration cap runs out, the
+soft form (slacks with the exact l1 penalty ρ = ``smpc.slack_penalty``) is solved
+instead, by the same backend, and counted. The step is globalised by a backtracking
+(Armijo) line search on the l1 exact-penalty merit
 φ(θ) = J(θ) + μ Σ max(g(θ), 0), μ ≥ 1.1 max λ (the QP multipliers; never decreased), and
 the iteration stops when the predicted merit decrease falls below ``tol``·max(|J|, 1).
 For an affine map with linear rows (the NS amplitude map with the ``pce`` back-off) the
