@@ -32,6 +32,14 @@ otherwise (unconstrained: the route's :class:`~pinnpce.smpc.control.box_qp.BoxQP
 update's start; constrained: :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQP`,
 cold and warm), each the best of 5 calls, medians over the loop's QPs.
 Medians with /proc/loadavg beside them; casadi is optional (a message and exit 0 without).
+
+Measured 2026-12-25 (``--repeats 2``, paper config, taskset -c 0, load 2.8-2.9; each line
+names its backend): unconstrained (route ``dense_rebuilt``, BoxQP whatever the backend)
+update 0.357/0.330 ms CPU, the recorded box QPs alone BoxQP 14.4/14.0 us, DAQP 32.4/31.7
+cold, 32.2/31.5 warm (so the bound-only route keeps BoxQP), qpOASES 0.167 ms per call;
+constrained (route ``dense_sqp``) update 1.010/0.960 ms CPU with ``daqp``, 1.163/1.113
+with ``active_set``; its QPs alone DAQP 58/58 us cold, 72/71 warm, ActiveSetQP 256/250
+cold, 235/226 warm; qpOASES hotstarted 0.26 ms per call.
 """
 
 from __future__ import annotations

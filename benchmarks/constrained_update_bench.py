@@ -25,6 +25,14 @@ wall time and of process CPU time, with /proc/loadavg beside it; old (SLSQP, or
 CLARABEL for NS) and new are run alternately ``--repeats`` times in this process;
 SLSQP on the discretized map takes seconds to a minute per update, so its loop is cut
 after ``--slsqp-updates`` updates (the figures say how many).
+
+The SQP's condensed QPs are solved by the config's ``smpc.qp_backend`` (default ``daqp``,
+:mod:`pinnpce.smpc.control.daqp_qp`; ``active_set`` the own solver). Measured 2026-12-25,
+``--targets burgers kdv allen_cahn --new-only --repeats 1 --max-updates 30``, paper
+config, taskset -c 0, load 3.6-3.7, median CPU ms per update, two alternating runs each:
+before (main 37bd03c, the own ``active_set`` solver) burgers 7.61/7.72, kdv 4.59/4.72,
+allen_cahn 76.9/76.3; after (``daqp``) burgers 6.55/6.69, kdv 3.78/3.94, allen_cahn
+75.3/72.8 (first update burgers 23 -> 13 ms).
 """
 
 from __future__ import annotations

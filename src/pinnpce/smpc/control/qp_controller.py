@@ -82,7 +82,10 @@ class QPController(HorizonController):
         slack_penalty: weight of Σ s in the cost (exact penalty of the softened constraints).
         qp_backend: ``smpc.qp_backend``, the solver of the chance-constrained condensed QPs
             of ``dense`` (``daqp``: :class:`~pinnpce.smpc.control.daqp_qp.DaqpQP`,
-            ``active_set``: :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQP`).
+            ``active_set``: :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQP`); the
+            bound-only QP keeps :class:`~pinnpce.smpc.control.box_qp.BoxQP` either way (its
+            cached factorisations: 14 µs against DAQP's 32 µs per NS update,
+            ``benchmarks/casadi_compare.py``).
         per_move_penalty: charge R once per free move θ_c instead of once per horizon step
             (the paper's eq. NS_SMPC_cost charges every step: λ_a a_{k+min(i−1, N_c−1)}²).
     """

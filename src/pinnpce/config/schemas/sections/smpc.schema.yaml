@@ -20,7 +20,7 @@ properties:
     type: string
     enum: [daqp, active_set]
     default: daqp
-    description: "solver of the condensed QPs with chance rows (the SQP subproblems of the gradient controller's sqp for Burgers, KdV, Allen-Cahn, the qp_solver dense chance-constrained route of NS, and the soft-form QP where one is infeasible): daqp (the C dual active-set solver DAQP, Arnstrom, Bemporad, Axehill, IEEE TAC 2022, pinnpce.smpc.control.daqp_qp, warm-started from the previous working set) or active_set (the own pure-Python Goldfarb-Idnani method of pinnpce.smpc.control.active_set_qp); the same minimiser to round-off, the infeasible and iteration-limit cases taking the soft form either way"
+    description: "solver of the condensed QPs with chance rows (the SQP subproblems of the gradient controller's sqp for Burgers, KdV, Allen-Cahn, the qp_solver dense chance-constrained route of NS, and the soft-form QP where one is infeasible): daqp (the C dual active-set solver DAQP, Arnstrom, Bemporad, Axehill, IEEE TAC 2022, pinnpce.smpc.control.daqp_qp, warm-started from the previous working set) or active_set (the own pure-Python Goldfarb-Idnani method of pinnpce.smpc.control.active_set_qp); the same minimiser to round-off, the infeasible and iteration-limit cases taking the soft form either way; the bound-only dense route keeps the primal method of pinnpce.smpc.control.box_qp, faster there (NS: 14 us against DAQP's 32 us per QP)"
   horizon:
     type: integer
     minimum: 1
