@@ -10,6 +10,8 @@ infeasibility is confirmed by scipy's HiGHS LP.
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pytest
 from test_active_set_qp import _check_kkt, _clarabel, _lp_feasible, _random_qp
@@ -179,6 +181,10 @@ def test_one_object_re_solves_changing_problems_without_stale_state() -> None:
             _agree(res, ref)
         previous = res.working_set if p == 5 else None
     assert {"optimal", "infeasible", "free"} <= seen
+    # bitwise the result of a fresh object (pickled: without the workspaces, rebuilt on use)
+    again = pickle.loads(pickle.dumps(qp))
+    _, g, lo, hi, a, b = _random_qp(rng, 10, 5)
+    np.testing.assert_array_equal(again.solve(g, lo, hi, a, b).x, qp.solve(g, lo, hi, a, b).x)
 
 
 def test_bad_input_is_one_line_error() -> None:

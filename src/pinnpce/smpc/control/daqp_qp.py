@@ -20,7 +20,8 @@ M_W M_Wᵀ updated recursively when a constraint joins or leaves W, the simple b
 as bounds (rows of R⁻¹). It is given the bounds first (DAQP's
 simple bounds) and the rows after them, b's lower side −∞, through one ``daqp.Model``
 workspace per row count p (set up once: H's factor and the workspace kept, each solve
-an ``update`` of g, A, the bounds and the warm start). Where the free minimiser −H⁻¹g
+an ``update`` of g, A, the bounds and the warm start, the first one too, so that a result
+is a function of its data alone). Where the free minimiser −H⁻¹g
 meets every constraint it is the optimum and DAQP is not called (DAQP's own first
 iterate, without the O(pK²) set-up of M).
 
@@ -171,12 +172,16 @@ class DaqpQP:
             model = daqp.Model()
             model.settings = {"primal_tol": PRIMAL_TOL, "eps_prox": 0.0, "iter_limit": limit}
             flag, _ = model.setup(self.hessian, g, a, bupper, blower, sense)
+            if flag < 0:
+                return None
         else:
             model, kept_limit = kept
             if kept_limit != limit:
                 model.settings = {"iter_limit": limit}
-            flag = model.update(f=g, A=a if p else None, bupper=bupper, blower=blower,
-                                sense=sense)
+        # every solve through ``update`` (the first after the set-up too): DAQP's set-up forms
+        # v and M with another rounding than its update does, and a result must depend on its
+        # data only, not on whether this workspace was new (a cached QP reused across loops)
+        flag = model.update(f=g, A=a if p else None, bupper=bupper, blower=blower, sense=sense)
         if flag < 0:
             self._models.pop(p, None)
             return None
