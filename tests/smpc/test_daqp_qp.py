@@ -181,10 +181,13 @@ def test_one_object_re_solves_changing_problems_without_stale_state() -> None:
             _agree(res, ref)
         previous = res.working_set if p == 5 else None
     assert {"optimal", "infeasible", "free"} <= seen
-    # bitwise the result of a fresh object (pickled: without the workspaces, rebuilt on use)
-    again = pickle.loads(pickle.dumps(qp))
+    # a fresh() copy and a pickled one (without the workspaces) solve bitwise as a new
+    # object; the used object (DAQP's update path) to round-off
     _, g, lo, hi, a, b = _random_qp(rng, 10, 5)
-    np.testing.assert_array_equal(again.solve(g, lo, hi, a, b).x, qp.solve(g, lo, hi, a, b).x)
+    new = DaqpQP(h).solve(g, lo, hi, a, b).x
+    for copy in (qp.fresh(), pickle.loads(pickle.dumps(qp))):
+        np.testing.assert_array_equal(copy.solve(g, lo, hi, a, b).x, new)
+    np.testing.assert_allclose(qp.solve(g, lo, hi, a, b).x, new, rtol=0, atol=1e-13)
 
 
 def test_bad_input_is_one_line_error() -> None:

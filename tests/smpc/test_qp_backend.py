@@ -92,3 +92,4 @@ def test_warm_started_closed_loop_kdv(kdv_fields: dict) -> None:
 def test_qp_backend_key_is_checked(kdv_fields: dict) -> None:
     with pytest.raises(ValueError, match="qp_backend"):
         _setup(kdv_fields, "kdv", qp_backend="quadprog")
+

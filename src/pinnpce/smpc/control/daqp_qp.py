@@ -19,9 +19,14 @@ min ½‖v‖² over M v ≤ d̃ (v = R x + R⁻ᵀ g, H = RᵀR, M = A R⁻¹),
 M_W M_Wᵀ updated recursively when a constraint joins or leaves W, the simple bounds kept
 as bounds (rows of R⁻¹). It is given the bounds first (DAQP's
 simple bounds) and the rows after them, b's lower side −∞, through one ``daqp.Model``
-workspace per row count p (set up once: H's factor and the workspace kept, each solve
-an ``update`` of g, A, the bounds and the warm start, the first one too, so that a result
-is a function of its data alone). Where the free minimiser −H⁻¹g
+workspace per row count p (set up at the first solve with p rows: H's factor and the
+workspace kept, each later solve an ``update`` of g, A, the bounds and the warm start).
+DAQP's set-up forms its v and M with another rounding than its update does (~1e-15
+relative), so a result is a function of its data and of whether the object solved a
+problem with p rows before: the SMPC builds one object per update and per H (the dense
+NS route's cached one is handed out as :meth:`DaqpQP.fresh` each update), so that its
+plans depend on the update's data only (the plant order and the worker processes do not
+move them). Where the free minimiser −H⁻¹g
 meets every constraint it is the optimum and DAQP is not called (DAQP's own first
 iterate, without the O(pK²) set-up of M).
 
@@ -91,6 +96,14 @@ class DaqpQP:
                              "add a small multiple of I to the Hessian")
         self._factor = factor  # the Cholesky factor L of H (lower; the free minimiser −H⁻¹g)
         self._models: dict[int, tuple[daqp.Model, int]] = {}  # p -> (workspace, iter_limit)
+
+    def fresh(self) -> DaqpQP:
+        """This QP without its DAQP workspaces (H and its factor shared): solves as a new
+        object does (module docstring), without re-checking H."""
+        new = object.__new__(DaqpQP)
+        new.__dict__.update(self.__dict__)
+        new._models = {}
+        return new
 
     def __getstate__(self) -> dict:
         """Pickled without DAQP's workspaces (C memory; rebuilt on the next solve)."""
@@ -172,16 +185,12 @@ class DaqpQP:
             model = daqp.Model()
             model.settings = {"primal_tol": PRIMAL_TOL, "eps_prox": 0.0, "iter_limit": limit}
             flag, _ = model.setup(self.hessian, g, a, bupper, blower, sense)
-            if flag < 0:
-                return None
         else:
             model, kept_limit = kept
             if kept_limit != limit:
                 model.settings = {"iter_limit": limit}
-        # every solve through ``update`` (the first after the set-up too): DAQP's set-up forms
-        # v and M with another rounding than its update does, and a result must depend on its
-        # data only, not on whether this workspace was new (a cached QP reused across loops)
-        flag = model.update(f=g, A=a if p else None, bupper=bupper, blower=blower, sense=sense)
+            flag = model.update(f=g, A=a if p else None, bupper=bupper, blower=blower,
+                                sense=sense)
         if flag < 0:
             self._models.pop(p, None)
             return None

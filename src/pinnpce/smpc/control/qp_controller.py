@@ -36,7 +36,7 @@ from pinnpce.smpc.control.controller import (
     moves_to_inputs,
     warm_moves,
 )
-from pinnpce.smpc.control.daqp_qp import QP_BACKENDS, condensed_qp
+from pinnpce.smpc.control.daqp_qp import QP_BACKENDS, DaqpQP, condensed_qp
 from pinnpce.smpc.control.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
 from pinnpce.smpc.control.sqp import AffineMomentsModel, shift_working_set, sqp_solve
 from pinnpce.smpc.prediction.predictor import AffineMap, AffineOffsetMap, MomentPredictor
@@ -577,6 +577,8 @@ def _affine_sqp_model(qp: QPController, reference: np.ndarray, n_steps: int
     cached = qp._dense_sqp.get(n_steps)
     hold = cached is not None and cached[0] is mean_gain and cached[1] is dev_gain
     qp_obj = cached[2] if hold else None  # None: set below from the model's H
+    if isinstance(qp_obj, DaqpQP):  # a DAQP workspace per update: the plan is the data's only
+        qp_obj = qp_obj.fresh()
     model = AffineMomentsModel(mean0, mean_gain, dev0, dev_gain, qp_obj, qp.cost, reference,
                                r_half, qp.constraints)
     if not hold:
