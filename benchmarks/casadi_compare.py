@@ -33,13 +33,13 @@ update's start; constrained: :class:`~pinnpce.smpc.control.active_set_qp.ActiveS
 cold and warm), each the best of 5 calls, medians over the loop's QPs.
 Medians with /proc/loadavg beside them; casadi is optional (a message and exit 0 without).
 
-Measured 2026-12-25 (``--repeats 2``, paper config, taskset -c 0, load 2.8-2.9; each line
+Measured 2026-12-25 (``--repeats 2``, paper config, taskset -c 0, load 1.5; each line
 names its backend): unconstrained (route ``dense_rebuilt``, BoxQP whatever the backend)
-update 0.357/0.330 ms CPU, the recorded box QPs alone BoxQP 14.4/14.0 us, DAQP 32.4/31.7
-cold, 32.2/31.5 warm (so the bound-only route keeps BoxQP), qpOASES 0.167 ms per call;
-constrained (route ``dense_sqp``) update 1.010/0.960 ms CPU with ``daqp``, 1.163/1.113
-with ``active_set``; its QPs alone DAQP 58/58 us cold, 72/71 warm, ActiveSetQP 256/250
-cold, 235/226 warm; qpOASES hotstarted 0.26 ms per call.
+update 0.385/0.361 ms CPU, the recorded box QPs alone BoxQP 13.9/13.7 us, DAQP 31.3/31.4
+cold, 31.4/31.2 warm (so the bound-only route keeps BoxQP), qpOASES 0.20 ms per call;
+constrained (route ``dense_sqp``) update 1.092/1.111 ms CPU with ``daqp``, 1.292/1.270
+with ``active_set``; its QPs alone DAQP 60/58 us cold, 72/72 warm (the warm start does
+not pay here), ActiveSetQP 247/254 cold, 228/227 warm; qpOASES hotstarted 0.35 ms per call.
 """
 
 from __future__ import annotations

@@ -29,10 +29,12 @@ after ``--slsqp-updates`` updates (the figures say how many).
 The SQP's condensed QPs are solved by the config's ``smpc.qp_backend`` (default ``daqp``,
 :mod:`pinnpce.smpc.control.daqp_qp`; ``active_set`` the own solver). Measured 2026-12-25,
 ``--targets burgers kdv allen_cahn --new-only --repeats 1 --max-updates 30``, paper
-config, taskset -c 0, load 3.6-3.7, median CPU ms per update, two alternating runs each:
-before (main 37bd03c, the own ``active_set`` solver) burgers 7.61/7.72, kdv 4.59/4.72,
-allen_cahn 76.9/76.3; after (``daqp``) burgers 6.55/6.69, kdv 3.78/3.94, allen_cahn
-75.3/72.8 (first update burgers 23 -> 13 ms).
+config, taskset -c 0, median CPU ms per update, main (37bd03c, ``active_set``) and the
+``daqp`` branch alternately, two runs each. Uncontended (load 3.6, wall = CPU): before
+burgers 7.61/7.72, kdv 4.59/4.72, allen_cahn 76.9/76.3; after burgers 6.55/6.69, kdv
+3.78/3.94, allen_cahn 75.3/72.8 (first update burgers 23 -> 13 ms). Reruns while core 0
+was shared (wall about 2x CPU, load 1.6-3.8) put before and after within each other's
+noise (burgers 8.4-9.4 against 7.7-9.9 ms).
 """
 
 from __future__ import annotations
