@@ -19,7 +19,7 @@ measurement model) is built once per case, outside the timing.
 Reported per case (min over ``--repeats`` of process CPU seconds / plants, and the
 /proc/loadavg before the case): ``total`` the whole run_batch, ``solve`` the controller's
 solves (``loop.solve_update``), ``qp`` the QP subproblems inside them
-(``ActiveSetQP.solve``), ``rest = total − qp`` (everything but the QP), and the updates
+(``DaqpQP.solve`` and ``ActiveSetQP.solve``, whichever ``smpc.qp_backend`` picks), ``rest = total − qp`` (everything but the QP), and the updates
 per plant. The timers wrap those two functions (one ``process_time`` pair per call);
 ``--breakdown`` adds the loop's steps (``_measured_view`` = measure + learn + estimate,
 ``_learn``, ``_update_constraints``, ``_apply`` (which holds ``plant``), ``LoopRecord.solved``
@@ -55,7 +55,7 @@ from smpc_bench import exact_fields  # noqa: E402
 
 from pinnpce.config import fill_section, load_config, merge_configs, stage_params  # noqa: E402
 from pinnpce.pdes import CASES, get_case  # noqa: E402
-from pinnpce.smpc.control import active_set_qp  # noqa: E402
+from pinnpce.smpc.control import active_set_qp, daqp_qp  # noqa: E402
 from pinnpce.smpc.experiments import experiment  # noqa: E402
 from pinnpce.smpc.experiments.builders import build_setup  # noqa: E402
 from pinnpce.smpc.experiments.feedback import measurement_model  # noqa: E402
@@ -83,10 +83,11 @@ def _timed(function, name: str, count: bool = False):
 
 def install_timers(breakdown: bool) -> None:
     """Wrap the solve of an update (``run_loop`` calls ``loop.solve_update`` by name) and
-    the QP subproblem (``ActiveSetQP.solve``); with ``breakdown`` also the loop's steps
+    the QP subproblem (``DaqpQP.solve``, ``ActiveSetQP.solve``); with ``breakdown`` also the loop's steps
     (:data:`PHASES`, ``LoopRecord.solved`` and the plant's ``advance``)."""
     loop.solve_update = _timed(loop.solve_update, "solve", count=True)
     active_set_qp.ActiveSetQP.solve = _timed(active_set_qp.ActiveSetQP.solve, "qp")
+    daqp_qp.DaqpQP.solve = _timed(daqp_qp.DaqpQP.solve, "qp")
     if not breakdown:
         return
     for name in PHASES:
