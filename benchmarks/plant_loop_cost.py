@@ -19,8 +19,9 @@ measurement model) is built once per case, outside the timing.
 Reported per case (min over ``--repeats`` of process CPU seconds / plants, and the
 /proc/loadavg before the case): ``total`` the whole run_batch, ``solve`` the controller's
 solves (``loop.solve_update``), ``qp`` the QP subproblems inside them
-(``DaqpQP.solve`` and ``ActiveSetQP.solve``, whichever ``smpc.qp_backend`` picks), ``rest = total − qp`` (everything but the QP), and the updates
-per plant. The timers wrap those two functions (one ``process_time`` pair per call);
+(``DaqpQP.solve`` and ``ActiveSetQP.solve``, whichever ``smpc.qp_backend`` picks),
+``rest = total − qp`` (everything but the QP), and the updates per plant. The timers
+wrap those functions (one ``process_time`` pair per call);
 ``--breakdown`` adds the loop's steps (``_measured_view`` = measure + learn + estimate,
 ``_learn``, ``_update_constraints``, ``_apply`` (which holds ``plant``), ``LoopRecord.solved``
 = ``record`` and the plant's ``advance``), each min over the repeats.
@@ -83,8 +84,8 @@ def _timed(function, name: str, count: bool = False):
 
 def install_timers(breakdown: bool) -> None:
     """Wrap the solve of an update (``run_loop`` calls ``loop.solve_update`` by name) and
-    the QP subproblem (``DaqpQP.solve``, ``ActiveSetQP.solve``); with ``breakdown`` also the loop's steps
-    (:data:`PHASES`, ``LoopRecord.solved`` and the plant's ``advance``)."""
+    the QP subproblem (``DaqpQP.solve``, ``ActiveSetQP.solve``); with ``breakdown`` also
+    the loop's steps (:data:`PHASES`, ``LoopRecord.solved`` and the plant's ``advance``)."""
     loop.solve_update = _timed(loop.solve_update, "solve", count=True)
     active_set_qp.ActiveSetQP.solve = _timed(active_set_qp.ActiveSetQP.solve, "qp")
     daqp_qp.DaqpQP.solve = _timed(daqp_qp.DaqpQP.solve, "qp")
