@@ -5,7 +5,7 @@ Usage::
 
     OMP_NUM_THREADS=1 taskset -c 0 python benchmarks/constrained_update_bench.py \\
         [--targets burgers kdv allen_cahn burgers_f16 ns] [--config config/config.yaml] \\
-        [--slsqp-updates 3] [--repeats 2] [--loop measured|closed]
+        [--slsqp-updates 3] [--repeats 2] [--loop measured|closed] [--adjoint-rows]
 
 The loop timed: ``controller.solve`` (one constrained update: the tightened chance rows
 of eq. smpc_chance_tightened with ε_P = 0, the config's δ and back-off) at every update
@@ -114,6 +114,46 @@ def time_loop(case, datasets, smpc: dict, actuators, max_updates: int | None,  #
             "load": f"{load_before}->{load()}", "horizon": ctrl.horizon, "m": ctrl.m}
 
 
+def adjoint_rows_probe(case, datasets, smpc: dict, actuators, max_updates: int,  # noqa: ANN001
+                       row_counts: tuple[int, ...] = (0, 1, 3, 5, 10)) -> None:
+    """On the discretized map: how near the chance rows are to active at the SQP's
+    linearised points (g > −τ), and the CPU of one batched adjoint (``vjp``) with the cost
+    cotangent and the rows of the last r steps only, against all rows (the work is
+    proportional to the rows: each is stepped from its own step back)."""
+    from pinnpce.smpc.control import sqp
+    from pinnpce.smpc.prediction import discretized_map
+
+    calls, rows = [], []
+    vjp, linearize = discretized_map.LinearizedRollout.vjp, sqp.AdjointModel.linearize
+
+    def keep_vjp(lin, g):  # noqa: ANN001, ANN202
+        calls.append((lin, np.array(g)))
+        return vjp(lin, g)
+
+    def keep_rows(model, point):  # noqa: ANN001, ANN202
+        rows.append(np.array(point.rows))
+        return linearize(model, point)
+
+    discretized_map.LinearizedRollout.vjp, sqp.AdjointModel.linearize = keep_vjp, keep_rows
+    try:
+        time_loop(case, datasets, smpc, actuators, max_updates, "measured")
+    finally:
+        discretized_map.LinearizedRollout.vjp, sqp.AdjointModel.linearize = vjp, linearize
+    n_rows = calls[0][1].shape[1] - 1  # the full horizon's (the last updates' are shorter)
+    for tau in (1e-1, 3e-2, 1e-2, 1e-8):
+        near = np.array([np.sum(g > -tau) for g in rows])
+        print(f"  rows with g > -{tau:g}: median {np.median(near):g}, max {near.max()} of "
+              f"{n_rows} over {len(rows)} linearised points", flush=True)
+    calls = [(lin, cot) for lin, cot in calls if cot.shape[1] == n_rows + 1]
+    for r in (*[c for c in row_counts if c < n_rows], n_rows):
+        c0 = time.process_time()
+        for lin, cot in calls:
+            vjp(lin, cot[:, :1 + r])
+        print(f"  vjp with the cost and {r:3d} rows: "
+              f"{1e3 * (time.process_time() - c0) / len(calls):7.2f} ms CPU, load {load()}",
+              flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--targets", nargs="+", default=list(TARGETS), choices=list(TARGETS))
@@ -128,6 +168,9 @@ def main() -> None:
                         help="measured (default): the loop the smpc stage runs (learning as "
                         "configured); closed: run_loop without feedback (verification, with "
                         "the whole-run loop cost)")
+    parser.add_argument("--adjoint-rows", action="store_true",
+                        help="discretized-map targets: the near-active rows and the adjoint's "
+                        "CPU against the number of cotangent rows (see adjoint_rows_probe)")
     args = parser.parse_args()
     config = load_config(args.config, known_cases=list(CASES))
     for target in args.targets:
@@ -140,6 +183,9 @@ def main() -> None:
         discretized = actuators is not None or name == "allen_cahn"
         print(f"\n== {target}: {case.name}, actuators {actuators or 'config'}, "
               f"horizon {smpc['horizon']}, target {goal:g} ms", flush=True)
+        if args.adjoint_rows and discretized:
+            adjoint_rows_probe(case, datasets, {**smpc, key: new}, actuators,
+                               args.max_updates or 15)
         for rep in range(args.repeats):
             for label, value in ((old, old), (new, new)):
                 if args.new_only and label == old:
