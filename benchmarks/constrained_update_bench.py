@@ -25,6 +25,20 @@ wall time and of process CPU time, with /proc/loadavg beside it; old (SLSQP, or
 CLARABEL for NS) and new are run alternately ``--repeats`` times in this process;
 SLSQP on the discretized map takes seconds to a minute per update, so its loop is cut
 after ``--slsqp-updates`` updates (the figures say how many).
+
+``--adjoint-rows`` and ``--screen-rows TAU`` (discretized-map targets) look at where the
+SQP update's time goes there. Measured at 526ce7f, Allen-Cahn, paper config, one plant at
+ξ = 0.3, 50 updates, taskset -c 0, load 4-5.6 (2-core machine shared): the batched
+adjoint (3.4 per update, ~60 of ~85-95 ms CPU; the rest the rollouts ~13, the Galerkin
+Hessian ~4, the QP ~2) costs 5.6 ms with the cost cotangent alone and 25 ms with all 25
+chance rows (its FFTs, already one call per stage over all rows and nodes, are most of
+it: pocketfft at ~0.6 µs per length-256 transform, torch's no faster); no row is active
+at any of the 151 linearised points (largest g −0.0068; g > −0.03 at a median of 0, at
+most 18 of 25). The prototype screening with τ = 0.03: 94.7 -> 36.0 ms CPU median per
+update, plans equal to 2.7e-14. With the bound tightened to 0.45 (rows active at every
+update) it gains nothing (87 vs 97 ms) and the plans differ by up to 3.8e-4 (another
+SQP path stopping within the merit tolerance); the quick config (horizon 5, rows active):
+11.1 vs 11.1 ms, plans equal to 1.5e-14.
 """
 
 from __future__ import annotations
