@@ -5,7 +5,7 @@ Usage::
 
     OMP_NUM_THREADS=1 taskset -c 0 python benchmarks/constrained_update_bench.py \\
         [--targets burgers kdv allen_cahn burgers_f16 ns] [--config config/config.yaml] \\
-        [--slsqp-updates 3] [--repeats 2] [--loop measured|closed]
+        [--slsqp-updates 3] [--repeats 2] [--loop measured|closed] [--adjoint-rows]
 
 The loop timed: ``controller.solve`` (one constrained update: the tightened chance rows
 of eq. smpc_chance_tightened with ε_P = 0, the config's δ and back-off) at every update
@@ -35,6 +35,20 @@ burgers 7.61/7.72, kdv 4.59/4.72, allen_cahn 76.9/76.3; after burgers 6.55/6.69,
 3.78/3.94, allen_cahn 75.3/72.8 (first update burgers 23 -> 13 ms). Reruns while core 0
 was shared (wall about 2x CPU, load 1.6-3.8) put before and after within each other's
 noise (burgers 8.4-9.4 against 7.7-9.9 ms).
+
+``--adjoint-rows`` and ``--screen-rows TAU`` (discretized-map targets) look at where the
+SQP update's time goes there. Measured at 526ce7f, Allen-Cahn, paper config, one plant at
+ξ = 0.3, 50 updates, taskset -c 0, load 4-5.6 (2-core machine shared): the batched
+adjoint (3.4 per update, ~60 of ~85-95 ms CPU; the rest the rollouts ~13, the Galerkin
+Hessian ~4, the QP ~2) costs 5.6 ms with the cost cotangent alone and 25 ms with all 25
+chance rows (its FFTs, already one call per stage over all rows and nodes, are most of
+it: pocketfft at ~0.6 µs per length-256 transform, torch's no faster); no row is active
+at any of the 151 linearised points (largest g −0.0068; g > −0.03 at a median of 0, at
+most 18 of 25). The prototype screening with τ = 0.03: 94.7 -> 36.0 ms CPU median per
+update, plans equal to 2.7e-14. With the bound tightened to 0.45 (rows active at every
+update) it gains nothing (87 vs 97 ms) and the plans differ by up to 3.8e-4 (another
+SQP path stopping within the merit tolerance); the quick config (horizon 5, rows active):
+11.1 vs 11.1 ms, plans equal to 1.5e-14.
 """
 
 from __future__ import annotations
@@ -121,13 +135,111 @@ def time_loop(case, datasets, smpc: dict, actuators, max_updates: int | None,  #
             "iterations": float(np.median([r.iterations for r in results])),
             "softened": sum(r.qp_softened for r in results),
             "statuses": sorted({r.status.split(":")[0] for r in results}),
-            "load": f"{load_before}->{load()}", "horizon": ctrl.horizon, "m": ctrl.m}
+            "load": f"{load_before}->{load()}", "horizon": ctrl.horizon, "m": ctrl.m,
+            "plans": [np.asarray(r.v) for r in results]}
+
+
+def adjoint_rows_probe(case, datasets, smpc: dict, actuators, max_updates: int,  # noqa: ANN001
+                       row_counts: tuple[int, ...] = (0, 1, 3, 5, 10)) -> None:
+    """On the discretized map: how near the chance rows are to active at the SQP's
+    linearised points (g > −τ), and the CPU of one batched adjoint (``vjp``) with the cost
+    cotangent and the rows of the last r steps only, against all rows (the work is
+    proportional to the rows: each is stepped from its own step back)."""
+    from pinnpce.smpc.control import sqp
+    from pinnpce.smpc.prediction import discretized_map
+
+    calls, rows = [], []
+    vjp, linearize = discretized_map.LinearizedRollout.vjp, sqp.AdjointModel.linearize
+
+    def keep_vjp(lin, g):  # noqa: ANN001, ANN202
+        calls.append((lin, np.array(g)))
+        return vjp(lin, g)
+
+    def keep_rows(model, point):  # noqa: ANN001, ANN202
+        rows.append(np.array(point.rows))
+        return linearize(model, point)
+
+    discretized_map.LinearizedRollout.vjp, sqp.AdjointModel.linearize = keep_vjp, keep_rows
+    try:
+        time_loop(case, datasets, smpc, actuators, max_updates, "measured")
+    finally:
+        discretized_map.LinearizedRollout.vjp, sqp.AdjointModel.linearize = vjp, linearize
+    n_rows = calls[0][1].shape[1] - 1  # the full horizon's (the last updates' are shorter)
+    for tau in (1e-1, 3e-2, 1e-2, 1e-8):
+        near = np.array([np.sum(g > -tau) for g in rows])
+        print(f"  rows with g > -{tau:g}: median {np.median(near):g}, max {near.max()} of "
+              f"{n_rows} over {len(rows)} linearised points", flush=True)
+    calls = [(lin, cot) for lin, cot in calls if cot.shape[1] == n_rows + 1]
+    for r in (*[c for c in row_counts if c < n_rows], n_rows):
+        c0 = time.process_time()
+        for lin, cot in calls:
+            vjp(lin, cot[:, :1 + r])
+        print(f"  vjp with the cost and {r:3d} rows: "
+              f"{1e3 * (time.process_time() - c0) / len(calls):7.2f} ms CPU, load {load()}",
+              flush=True)
+
+
+def screened_linearize(tau: float):  # noqa: ANN201
+    """A PROTOTYPE of ``sqp.AdjointModel.linearize`` (benchmark only, not the library's):
+    the rows' gradients G only for the chance rows with g > −τ at the point, the others'
+    left zero (their linearisation g + 0·d ≤ 0 holds for every step; the line search
+    evaluates them exactly and the next linearisation takes those that came near). The
+    cost gradient and the kept rows are the same batched adjoint with fewer cotangents."""
+    def linearize(self, point):  # noqa: ANN001, ANN202
+        handle, res_mean, res_dev, res_v, dg_dev = point.data
+        n_steps, n_rows = dg_dev.shape[0], dg_dev.shape[2]
+        z_cost = (self.moments.mean_adjoint(2.0 * self.scale_mean * res_mean)
+                  + self.moments.deviations_adjoint(2.0 * self.scale_dev[:, None, :] * res_dev))
+        weights = (self.moments.mean_adjoint(np.ones((n_steps, n_rows)))
+                   + self.moments.deviations_adjoint(dg_dev))               # (N, S, q)
+        near = point.rows.reshape(n_steps, n_rows) > -tau
+        kept = [(i, r) for i in range(n_steps - 1, -1, -1) for r in range(n_rows)
+                if near[i, r]]  # by last step, descending (the adjoint's prefix order)
+        cot = np.zeros((n_steps, 1 + len(kept), *z_cost.shape[1:]))
+        cot[:, 0] = z_cost
+        for col, (i, r) in enumerate(kept, start=1):
+            cot[i, col] = weights[i, :, r, None] * self.c_rows[r]
+        out = self._adjoint(handle, cot)                                     # (N, B, m)
+        b = self.blocking
+        point.gradient = b.T @ out[:, 0].reshape(-1) + 2.0 * (self.r_half.T @ res_v)
+        point.jacobian = np.zeros((n_steps * n_rows, b.shape[1]))
+        for col, (i, r) in enumerate(kept, start=1):
+            point.jacobian[i * n_rows + r] = out[:, col].reshape(-1) @ b
+        if self.qp is None:
+            self.qp = self._hessian_of(handle)
+        point.qp = self.qp
+        return point
+
+    return linearize
+
+
+def compare_screened(case, datasets, smpc: dict, actuators, max_updates: int,  # noqa: ANN001
+                     tau: float) -> None:
+    """The loop with all rows' gradients and with :func:`screened_linearize`: CPU per update
+    of each and the largest difference of the plans (applied inputs) update by update."""
+    from pinnpce.smpc.control import sqp
+
+    full = time_loop(case, datasets, smpc, actuators, max_updates, "measured")
+    original = sqp.AdjointModel.linearize
+    sqp.AdjointModel.linearize = screened_linearize(tau)
+    try:
+        screened = time_loop(case, datasets, smpc, actuators, max_updates, "measured")
+    finally:
+        sqp.AdjointModel.linearize = original
+    diff = max(float(np.max(np.abs(a - b))) for a, b in zip(full["plans"], screened["plans"],
+                                                             strict=True))
+    for label, out in (("all rows", full), (f"rows g > -{tau:g}", screened)):
+        print(f"  {label:16s} CPU {out['cpu_ms']:8.2f} ms median over {out['updates']} "
+              f"updates, iterations {out['iterations']:g}, load {out['load']}", flush=True)
+    print(f"  max |v_screened - v_all| over the updates' plans: {diff:.3e}", flush=True)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--targets", nargs="+", default=list(TARGETS), choices=list(TARGETS))
-    parser.add_argument("--config", default="config/config.yaml")
+    parser.add_argument("--config", nargs="+", default=["config/config.yaml"],
+                        help="config files, later ones overriding (e.g. config/config.yaml "
+                        "config/quick.yaml)")
     parser.add_argument("--slsqp-updates", type=int, default=3,
                         help="updates of the SLSQP loop on the discretized map (slow)")
     parser.add_argument("--repeats", type=int, default=2)
@@ -138,6 +250,12 @@ def main() -> None:
                         help="measured (default): the loop the smpc stage runs (learning as "
                         "configured); closed: run_loop without feedback (verification, with "
                         "the whole-run loop cost)")
+    parser.add_argument("--adjoint-rows", action="store_true",
+                        help="discretized-map targets: the near-active rows and the adjoint's "
+                        "CPU against the number of cotangent rows (see adjoint_rows_probe)")
+    parser.add_argument("--screen-rows", type=float, default=None, metavar="TAU",
+                        help="discretized-map targets: also run the loop with the prototype "
+                        "row screening of screened_linearize(TAU) and compare")
     args = parser.parse_args()
     config = load_config(args.config, known_cases=list(CASES))
     for target in args.targets:
@@ -150,6 +268,12 @@ def main() -> None:
         discretized = actuators is not None or name == "allen_cahn"
         print(f"\n== {target}: {case.name}, actuators {actuators or 'config'}, "
               f"horizon {smpc['horizon']}, target {goal:g} ms", flush=True)
+        if args.adjoint_rows and discretized:
+            adjoint_rows_probe(case, datasets, {**smpc, key: new}, actuators,
+                               args.max_updates or 15)
+        if args.screen_rows is not None and discretized:
+            compare_screened(case, datasets, {**smpc, key: new}, actuators,
+                             args.max_updates or 15, args.screen_rows)
         for rep in range(args.repeats):
             for label, value in ((old, old), (new, new)):
                 if args.new_only and label == old:
