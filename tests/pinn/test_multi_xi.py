@@ -96,9 +96,9 @@ def test_network_takes_m_xi_columns(case, assert_taylor_matches_autograd) -> Non
     assert_taylor_matches_autograd(model, case, points)
     restored = ParametricMLP(NetworkConfig.from_dict(model.config.to_dict()))
     assert restored.config == model.config
-    with pytest.raises(NetworkConfigError, match="pinn.ic: hard and pinn.pce_output are one-"):
-        NetworkConfig(lengths=(4.0,), T=5.0, n_outputs=1, ic="hard", n_xi=2, xi_scales=(1.0,),
-                      ic_index=(0,), ic_table_shape=(3, 1, 4))
+    with pytest.raises(NetworkConfigError, match="pinn.pce_output is one-dimensional in xi"):
+        NetworkConfig(lengths=(4.0,), T=5.0, n_outputs=1, n_xi=2, xi_scales=(1.0,),
+                      pce_order=2)
 
 
 @pytest.mark.parametrize("quadrature", [{"n_nodes": 4},
@@ -145,8 +145,10 @@ M2 = {"pde__a_range": list(A_RANGE), "pinn__ic": "soft"}
 
 
 @pytest.mark.parametrize(("edits", "message"), [
-    ({"pde__a_range": list(A_RANGE)}, "burgers.pinn.ic: hard (the default) fits the initial "
-                                      "condition as a series in one xi"),
+    ({"pde__a_range": list(A_RANGE), "pinn__ic_xi_points": 65},
+     "burgers.pinn.ic_xi_points = 65: the hard initial condition's Chebyshev interpolant in "
+     "M = 2 dimensions has 65^2 = 4225 nodes, above the budget of 4096"),
+    ({**M2, "pinn__pce_output": 2}, "burgers.pinn.pce_output: the PCE-structured output is 1-D"),
     ({**M2, "pde__b_range": [1.0, 2.0]}, "burgers.pde.b_range: the burgers case has no "
                                          "parameter 'b_range'"),
     ({**M2, "pde__a_jacobi_alpha": 1.0}, "burgers.pde.a_jacobi_alpha: applies only to family "

@@ -14,8 +14,9 @@ Checked here before any job, each problem one line:
   rule's node count is checked by the ``rule_size`` callback where the caller passes one
   (the Snakefile and ``pinnpce validate-config`` pass
   :func:`pinnpce.pinn.xi_rules.rule_size`; config imports nothing of the numerics);
-* with M > 1: ``pinn.ic: hard`` or ``pinn.pce_output`` (both one-dimensional in xi), and a
-  reference other than a closed form (the solvers take one parameter per sample).
+* with M > 1: ``pinn.ic: hard`` whose tensor Chebyshev interpolant in xi has more than
+  :data:`MAX_IC_XI_NODES` nodes (``pinn.ic_xi_points``^M), ``pinn.pce_output`` (one-dimensional
+  in xi), and a reference other than a closed form (the solvers take one parameter per sample).
 
 A pde key the case does not have (``b_range``) is :func:`~pinnpce.config.semantics.
 pde_key_problems`'s.
@@ -30,8 +31,9 @@ from typing import Any
 from pinnpce.config.keys import GLOBAL_KEYS
 from pinnpce.config.semantics import FAMILY_SHAPE_KEYS, family_shape_problems
 
-__all__ = ["XI_DIMENSION_LIMITS", "RuleSize", "SINGLE_XI_STAGES", "multi_xi_cases", "stage_takes",
-           "uncertain_fields", "xi_dimension", "xi_space_problems", "xi_stage_reason"]
+__all__ = ["MAX_IC_XI_NODES", "XI_DIMENSION_LIMITS", "RuleSize", "SINGLE_XI_STAGES",
+           "multi_xi_cases", "stage_takes", "uncertain_fields", "xi_dimension",
+           "xi_space_problems", "xi_stage_reason"]
 
 #: ``(case, pde, quadrature) -> number of nodes`` of the configured rule (or raises
 #: ValueError with a one-line message).
@@ -48,6 +50,13 @@ SINGLE_XI_STAGES: dict[str, str] = {
     "baseline": "the Monte Carlo SMPC baseline draws one parameter per plant",
     "actuator_sweep": "the measured-state SMPC learns one parameter",
 }
+
+#: Most tensor Chebyshev nodes in xi of the hard initial condition's series (``pinn.ic_xi_points``
+#: per dimension, to the power M; :mod:`pinnpce.pinn.initial`): each node is one FFT of w_0, and
+#: every network evaluation contracts the series over all of them. The config-time copy of
+#: ``pinnpce.pinn.initial.MAX_IC_XI_NODES`` (config imports nothing of the numerics; a test
+#: holds the two equal).
+MAX_IC_XI_NODES = 4096
 
 #: Stages that take at most so many uncertain parameters, with the reason.
 XI_DIMENSION_LIMITS: dict[str, tuple[int, str]] = {
@@ -168,14 +177,19 @@ def _construction_problems(case: str, case_class: Any, pde: Mapping[str, Any]
 
 def _single_xi_problems(case: str, section: Mapping[str, Any], m: int, case_class: Any
                         ) -> list[tuple[str, str]]:
-    """What M > 1 cannot take yet: the hard IC, the PCE output, a solver reference."""
+    """What M > 1 cannot take yet: a hard IC over the node budget, the PCE output, a solver
+    reference."""
     pinn = section.get("pinn") if isinstance(section.get("pinn"), dict) else {}
     problems = []
-    if pinn.get("ic") == "hard":  # the schema-filled config: the default is there
-        where = f"{case}.pinn.ic"
+    points = pinn.get("ic_xi_points")  # the schema-filled config: the defaults are there
+    if pinn.get("ic") == "hard" and isinstance(points, int) and points**m > MAX_IC_XI_NODES:
+        where = f"{case}.pinn.ic_xi_points"
+        most = int(MAX_IC_XI_NODES ** (1.0 / m) + 1e-9)
         problems.append((where, (
-            f"{where}: hard (the default) fits the initial condition as a series in one xi; "
-            f"with M = {m} uncertain parameters set {where}: soft")))
+            f"{where} = {points}: the hard initial condition's Chebyshev interpolant in M = {m} "
+            f"dimensions has {points}^{m} = {points**m} nodes, above the budget of "
+            f"{MAX_IC_XI_NODES} (pinnpce.config.xi_space.MAX_IC_XI_NODES); set it <= {most} or "
+            f"{case}.pinn.ic: soft")))
     if pinn.get("pce_output"):
         where = f"{case}.pinn.pce_output"
         problems.append((where, f"{where}: the PCE-structured output is 1-D in xi; with M = "

@@ -127,7 +127,8 @@ class NetworkConfig:
         ic_time: φ(t) of the hard constraint, ``"linear"`` or ``"exp"``.
         ic_time_scale: s in φ = 1 − exp(−t/(s T)).
         ic_index: output columns of the IC components (hard only).
-        ic_table_shape: ``(n_modes, n_ic, M)`` of the series tables (hard only).
+        ic_table_shape: ``(n_modes, n_ic, Q)`` of the series tables (hard only; Q Chebyshev
+            coefficients in ξ, a tensor interpolant with n_xi > 1: :mod:`pinnpce.pinn.initial`).
         pce_order: P of the PCE-structured output (0: off; :mod:`pinnpce.pinn.pce_output`).
         pce_ratio: r, coefficient k is scaled by output_scale · r^k.
         pce_family: the ``pinnpce.pce`` family name of ξ (``"legendre"``, ``"hermite"``,
@@ -161,10 +162,10 @@ class NetworkConfig:
         if self.n_xi < 1 or len(self.xi_scales) != self.n_xi - 1:
             raise NetworkConfigError(
                 f"n_xi = {self.n_xi} needs n_xi - 1 further xi scales, got {self.xi_scales}")
-        if self.n_xi > 1 and (self.ic == "hard" or self.pce_order):
+        if self.n_xi > 1 and self.pce_order:
             raise NetworkConfigError(
-                f"pinn.ic: hard and pinn.pce_output are one-dimensional in xi; with M = "
-                f"{self.n_xi} uncertain parameters set pinn.ic: soft and pinn.pce_output: 0")
+                f"pinn.pce_output is one-dimensional in xi; with M = {self.n_xi} uncertain "
+                "parameters set pinn.pce_output: 0")
         if self.activation not in ACTIVATIONS:
             raise NetworkConfigError(
                 f"pinn.activation: {self.activation!r} is not supported; use one of {ACTIVATIONS}"
@@ -238,13 +239,17 @@ class HardICTables(nn.Module):
     hold the series to round-off; :meth:`tables` casts them per call.
     """
 
-    def __init__(self, n_modes: int, n_ic: int, m: int, n_space: int) -> None:
+    def __init__(self, n_modes: int, n_ic: int, m: int, n_space: int, n_xi: int = 1) -> None:
         super().__init__()
         f64 = torch.float64
         self.register_buffer("wavevectors", torch.zeros(n_modes, n_space, dtype=f64))
         self.register_buffer("coef_re", torch.zeros(n_modes, n_ic, m, dtype=f64))
         self.register_buffer("coef_im", torch.zeros(n_modes, n_ic, m, dtype=f64))
-        self.register_buffer("xi_range", torch.tensor([-1.0, 1.0], dtype=f64))
+        if n_xi == 1:
+            self.register_buffer("xi_range", torch.tensor([-1.0, 1.0], dtype=f64))
+        else:  # a tensor interpolant: the interval and the point count of each ξ_k
+            self.register_buffer("xi_range", torch.zeros(n_xi, 2, dtype=f64))
+            self.register_buffer("xi_points", torch.ones(n_xi, dtype=f64))
         self.register_buffer("lengths", torch.ones(n_space, dtype=f64))
 
     def _apply(self, fn: Any, recurse: bool = True) -> HardICTables:  # noqa: ARG002
@@ -290,7 +295,7 @@ class ParametricMLP(nn.Module):
         self.hard_ic: HardICTables | None = None
         if config.ic == "hard":
             n_modes, n_ic, m = config.ic_table_shape
-            self.hard_ic = HardICTables(n_modes, n_ic, m, config.n_space)
+            self.hard_ic = HardICTables(n_modes, n_ic, m, config.n_space, config.n_xi)
 
     @property
     def activation(self) -> str:
