@@ -5,8 +5,11 @@
 # tensor Gauss rule of 5 x 5 nodes, the total-degree basis of order 3 (N_P = 10), and the validate stage for M > 1:
 # PCE vs the closed form by Monte Carlo, the amplitude moments E[A](t), Std[A](t) against the closed form's
 # (metrics ns.amplitude.*, pinnpce.analysis.multi_amplitude; target: both within 1 %) and the Sobol indices.
-# The initial condition depends on A_0, and the hard constraint's series and the PCE-structured output are 1-D in
-# xi: this run uses the soft initial condition (penalty L_IC) and no PCE output layer.
+# The initial condition depends on A_0: the hard constraint (the paper run's pinn.ic: hard) takes it as a tensor
+# Chebyshev series in (xi_1, xi_2) (pinnpce.pinn.initial; one point in nu, on which w_0 does not depend, 24 in A_0).
+# The PCE-structured output is 1-D in xi: no PCE output layer (pce_output: 0). Measured (paper sizes, seed 0):
+# amplitude mean within 0.02 % and std within 0.56 % of the closed form over t in [0, 5]; the soft initial condition
+# (ic: soft, lambda_ic: 10) reached the mean within 0.30 % but the std only within 11.3 %, growing with t.
 # The smpc stage learns both parameters online (a tensor-grid posterior, pinnpce.smpc.estimation.xi_posterior_nd);
 # each true plant starts at its own A_0 (pinnpce.smpc.experiments.builders.amplitude_plant); its paper-verification
 # loop takes the closed form at both parameters (nu, A_0) of each node (ns.smpc_verification.*).
@@ -18,4 +21,4 @@ cases: [ns]
 ns:
   pde: {amplitude_range: [0.9, 1.1]}
   quadrature: {max_points: 64}
-  pinn: {ic: soft, pce_output: 0, lambda_ic: 10.0}
+  pinn: {pce_output: 0}
