@@ -57,7 +57,7 @@ properties:
     type: integer
     minimum: 1
     default: 24
-    description: Chebyshev points in xi interpolating the Fourier coefficients of an initial condition that depends on nu (hard IC; Burgers 24 -> 6e-15 relative, 16 -> 4e-10); a fit worse than 1e-10 is refused
+    description: Chebyshev points per uncertain parameter interpolating the Fourier coefficients of an initial condition that depends on it (hard IC; with M > 1 a tensor interpolant, a parameter the IC does not depend on keeps one point, at most 4096 points in all; Burgers 24 -> 6e-15 relative, 16 -> 4e-10; Burgers M = 2 needs >= 32); a fit worse than 1e-10 is refused
   pce_output:
     type: integer
     minimum: 0
