@@ -53,7 +53,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
-__all__ = ["ActiveSetQP", "ActiveSetQPResult", "SLACK_CURVATURE", "soften", "solve_qp"]
+__all__ = ["ActiveSetQP", "ActiveSetQPResult", "SLACK_CURVATURE", "hessian_factor", "soften",
+           "solve_qp"]
 
 #: ε/ρ of the soft form's slack curvature ½ ε Σ s² (module docstring)
 SLACK_CURVATURE = 1e-6
@@ -90,6 +91,34 @@ class ActiveSetQPResult:
         return self.status == "optimal"
 
 
+def hessian_factor(hessian: np.ndarray, who: str) -> tuple[np.ndarray, np.ndarray]:
+    """The checked QP Hessian H (K, K), symmetrised ½(H + Hᵀ), and its lower Cholesky factor
+    L (K, K), H = L Lᵀ (LAPACK's potrf directly: what ``cho_factor`` calls, lower, without
+    its checks, H being checked finite here: one QP per update in a learning loop).
+
+    Args:
+        hessian: H (K, K).
+        who: the class named in the error messages.
+
+    Returns:
+        (½(H + Hᵀ) (K, K), L (K, K)).
+
+    Raises:
+        ValueError: naming ``who``: H not square, not finite, or not positive definite.
+    """
+    h = np.asarray(hessian, dtype=np.float64)
+    if h.ndim != 2 or h.shape[0] != h.shape[1]:
+        raise ValueError(f"{who}: H must be (K, K), got {h.shape}")
+    if not np.all(np.isfinite(h)):
+        raise ValueError(f"{who}: H holds NaN or inf")
+    symmetric = 0.5 * (h + h.T)
+    factor, info = lapack.dpotrf(symmetric, lower=1, clean=0)
+    if info != 0:
+        raise ValueError(f"{who}: H must be positive definite (a strictly convex QP); "
+                         "add a small multiple of I to the Hessian")
+    return symmetric, factor
+
+
 class ActiveSetQP:
     """The QPs of one Hessian H (K, K), re-solved for new g, bounds, rows and warm starts.
 
@@ -101,19 +130,8 @@ class ActiveSetQP:
     """
 
     def __init__(self, hessian: np.ndarray) -> None:
-        h = np.asarray(hessian, dtype=np.float64)
-        if h.ndim != 2 or h.shape[0] != h.shape[1]:
-            raise ValueError(f"ActiveSetQP: H must be (K, K), got {h.shape}")
-        if not np.all(np.isfinite(h)):
-            raise ValueError("ActiveSetQP: H holds NaN or inf")
-        self.hessian = 0.5 * (h + h.T)
-        self.k = h.shape[0]
-        # LAPACK's potrf/potrs directly: what cho_factor/cho_solve call (lower, clean=False),
-        # without their checks (H is checked finite above): one QP per update in a learning loop
-        factor, info = lapack.dpotrf(self.hessian, lower=1, clean=0)
-        if info != 0:
-            raise ValueError("ActiveSetQP: H must be positive definite (a strictly convex QP); "
-                             "add a small multiple of I to the Hessian")
+        self.hessian, factor = hessian_factor(hessian, "ActiveSetQP")
+        self.k = self.hessian.shape[0]
         self._factor = (factor, True)
         inverse, _ = lapack.dpotrs(factor, np.eye(self.k), lower=1)
         self.inverse = 0.5 * (inverse + inverse.T)

@@ -53,7 +53,7 @@ import daqp
 import numpy as np
 from scipy.linalg import lapack
 
-from pinnpce.smpc.control.active_set_qp import ActiveSetQP, ActiveSetQPResult
+from pinnpce.smpc.control.active_set_qp import ActiveSetQP, ActiveSetQPResult, hessian_factor
 
 __all__ = ["CondensedQP", "DaqpQP", "QP_BACKENDS", "condensed_qp"]
 
@@ -83,17 +83,9 @@ class DaqpQP:
     """
 
     def __init__(self, hessian: np.ndarray) -> None:
-        h = np.asarray(hessian, dtype=np.float64)
-        if h.ndim != 2 or h.shape[0] != h.shape[1]:
-            raise ValueError(f"DaqpQP: H must be (K, K), got {h.shape}")
-        if not np.all(np.isfinite(h)):
-            raise ValueError("DaqpQP: H holds NaN or inf")
-        self.hessian = np.ascontiguousarray(0.5 * (h + h.T))
-        self.k = h.shape[0]
-        factor, info = lapack.dpotrf(self.hessian, lower=1, clean=0)
-        if info != 0:
-            raise ValueError("DaqpQP: H must be positive definite (a strictly convex QP); "
-                             "add a small multiple of I to the Hessian")
+        symmetric, factor = hessian_factor(hessian, "DaqpQP")
+        self.hessian = np.ascontiguousarray(symmetric)
+        self.k = self.hessian.shape[0]
         self._factor = factor  # the Cholesky factor L of H (lower; the free minimiser −H⁻¹g)
         self._models: dict[int, tuple[daqp.Model, int]] = {}  # p -> (workspace, iter_limit)
 
