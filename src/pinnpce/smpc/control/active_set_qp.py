@@ -53,8 +53,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
-__all__ = ["ActiveSetQP", "ActiveSetQPResult", "SLACK_CURVATURE", "hessian_factor", "soften",
-           "solve_qp"]
+__all__ = ["ActiveSetQP", "ActiveSetQPResult", "SLACK_CURVATURE", "hessian_factor", "qp_data",
+           "soften", "solve_qp"]
 
 #: ε/ρ of the soft form's slack curvature ½ ε Σ s² (module docstring)
 SLACK_CURVATURE = 1e-6
@@ -119,6 +119,39 @@ def hessian_factor(hessian: np.ndarray, who: str) -> tuple[np.ndarray, np.ndarra
     return symmetric, factor
 
 
+def qp_data(k: int, who: str, gradient: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+            rows: np.ndarray | None, rhs: np.ndarray | None) -> tuple[np.ndarray, ...]:
+    """The checked data of one QP solve (one-line errors naming ``who``).
+
+    Args:
+        k: K, the number of variables; gradient: g (K,); lower, upper: l, u (K,), l ≤ u
+            (±inf allowed); rows: A (p, K) or None (p = 0); rhs: b (p,) or None.
+        who: the method named in the error messages.
+
+    Returns:
+        (g (K,), l (K,), u (K,), A (p, K) C-contiguous, b (p,)), float64.
+
+    Raises:
+        ValueError: wrong shapes, a lower bound above its upper bound, or g, A, b not finite
+            (b may hold +inf: a row that never binds).
+    """
+    g = np.asarray(gradient, dtype=np.float64).reshape(-1)
+    lo = np.asarray(lower, dtype=np.float64).reshape(-1)
+    hi = np.asarray(upper, dtype=np.float64).reshape(-1)
+    a = np.zeros((0, k)) if rows is None else np.ascontiguousarray(
+        np.atleast_2d(np.asarray(rows, np.float64)))
+    b = np.zeros(0) if rhs is None else np.asarray(rhs, dtype=np.float64).reshape(-1)
+    if g.shape != (k,) or lo.shape != (k,) or hi.shape != (k,) or a.shape[1:] != (k,) \
+            or b.shape != (a.shape[0],):
+        raise ValueError(f"{who}: H {(k, k)}, g {g.shape}, l {lo.shape}, u {hi.shape}, A "
+                         f"{a.shape}, b {b.shape} must be (K, K), (K,), (K,), (K,), (p, K), (p,)")
+    if np.any(lo > hi):
+        raise ValueError(f"{who}: every lower bound must be <= its upper bound")
+    if not (np.all(np.isfinite(g)) and np.all(np.isfinite(a)) and not np.any(np.isnan(b))):
+        raise ValueError(f"{who}: g, A, b must be finite")
+    return g, lo, hi, a, b
+
+
 class ActiveSetQP:
     """The QPs of one Hessian H (K, K), re-solved for new g, bounds, rows and warm starts.
 
@@ -155,20 +188,7 @@ class ActiveSetQP:
             :class:`ActiveSetQPResult`.
         """
         k = self.k
-        g = np.asarray(gradient, dtype=np.float64).reshape(-1)
-        lo = np.asarray(lower, dtype=np.float64).reshape(-1)
-        hi = np.asarray(upper, dtype=np.float64).reshape(-1)
-        a = np.zeros((0, k)) if rows is None else np.atleast_2d(np.asarray(rows, np.float64))
-        b = np.zeros(0) if rhs is None else np.asarray(rhs, dtype=np.float64).reshape(-1)
-        if g.shape != (k,) or lo.shape != (k,) or hi.shape != (k,) or a.shape[1:] != (k,) \
-                or b.shape != (a.shape[0],):
-            raise ValueError(f"ActiveSetQP.solve: H {self.hessian.shape}, g {g.shape}, l "
-                             f"{lo.shape}, u {hi.shape}, A {a.shape}, b {b.shape} must be "
-                             "(K, K), (K,), (K,), (K,), (p, K), (p,)")
-        if np.any(lo > hi):
-            raise ValueError("ActiveSetQP.solve: every lower bound must be <= its upper bound")
-        if not (np.all(np.isfinite(g)) and np.all(np.isfinite(a)) and not np.any(np.isnan(b))):
-            raise ValueError("ActiveSetQP.solve: g, A, b must be finite")
+        g, lo, hi, a, b = qp_data(k, "ActiveSetQP.solve", gradient, lower, upper, rows, rhs)
         p = a.shape[0]
         limit = 10 * (k + p) + 10 if max_iter is None else int(max_iter)
         return _DualSolver(self, g, lo, hi, a, b).run(working_set, limit)

@@ -53,7 +53,12 @@ import daqp
 import numpy as np
 from scipy.linalg import lapack
 
-from pinnpce.smpc.control.active_set_qp import ActiveSetQP, ActiveSetQPResult, hessian_factor
+from pinnpce.smpc.control.active_set_qp import (
+    ActiveSetQP,
+    ActiveSetQPResult,
+    hessian_factor,
+    qp_data,
+)
 
 __all__ = ["CondensedQP", "DaqpQP", "QP_BACKENDS", "condensed_qp"]
 
@@ -139,23 +144,7 @@ class DaqpQP:
     def _checked(self, gradient: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                  rows: np.ndarray | None, rhs: np.ndarray | None) -> tuple[np.ndarray, ...]:
         """(g (K,), l (K,), u (K,), A (p, K) C-contiguous, b (p,)), checked (one-line errors)."""
-        k = self.k
-        g = np.asarray(gradient, dtype=np.float64).reshape(-1)
-        lo = np.asarray(lower, dtype=np.float64).reshape(-1)
-        hi = np.asarray(upper, dtype=np.float64).reshape(-1)
-        a = np.zeros((0, k)) if rows is None else np.ascontiguousarray(
-            np.atleast_2d(np.asarray(rows, np.float64)))
-        b = np.zeros(0) if rhs is None else np.asarray(rhs, dtype=np.float64).reshape(-1)
-        if g.shape != (k,) or lo.shape != (k,) or hi.shape != (k,) or a.shape[1:] != (k,) \
-                or b.shape != (a.shape[0],):
-            raise ValueError(f"DaqpQP.solve: H {self.hessian.shape}, g {g.shape}, l "
-                             f"{lo.shape}, u {hi.shape}, A {a.shape}, b {b.shape} must be "
-                             "(K, K), (K,), (K,), (K,), (p, K), (p,)")
-        if (lo > hi).any():
-            raise ValueError("DaqpQP.solve: every lower bound must be <= its upper bound")
-        if not (np.isfinite(g).all() and np.isfinite(a).all() and not np.isnan(b).any()):
-            raise ValueError("DaqpQP.solve: g, A, b must be finite")
-        return g, lo, hi, a, b
+        return qp_data(self.k, "DaqpQP.solve", gradient, lower, upper, rows, rhs)
 
     def _free_minimiser(self, g: np.ndarray, lo: np.ndarray, hi: np.ndarray, a: np.ndarray,
                         b: np.ndarray) -> ActiveSetQPResult | None:
