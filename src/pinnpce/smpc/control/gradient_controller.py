@@ -94,6 +94,11 @@ GALERKIN_MIN_MODE = 8
 logger = logging.getLogger(__name__)
 
 
+def _take_rows(jacobian: np.ndarray, index: np.ndarray | None) -> np.ndarray:
+    """The rows W (|W|,) of G (p, K) -> (|W|, K) (all of them for None)."""
+    return jacobian if index is None else jacobian[index]
+
+
 def _resolve_optimizer(optimizer: str, predictor: MomentPredictor, cost: TrackingCost) -> str:
     """``smpc.optimizer`` checked against what the map allows (``auto`` resolved)."""
     if optimizer not in OPTIMIZERS:
@@ -151,6 +156,9 @@ class GradientController(HorizonController):
         qp_backend: ``smpc.qp_backend``, the solver of the SQP's condensed QPs (``daqp``:
             :class:`~pinnpce.smpc.control.daqp_qp.DaqpQP`, ``active_set``:
             :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQP`).
+        row_screening: ``smpc.row_screening``, τ of the SQP's chance-row screening (only the
+            rows with g > −τ and those kept before get Jacobian rows and QP rows, with the
+            safeguard of :func:`~pinnpce.smpc.control.sqp.sqp_solve`; None or 0: all rows).
     """
 
     def __init__(
@@ -171,6 +179,7 @@ class GradientController(HorizonController):
         constrained_optimizer: str,
         slack_penalty: float,
         qp_backend: str,
+        row_screening: float | None = None,
         fast_path: bool = True,
         precondition: bool = True,
     ) -> None:
@@ -185,6 +194,10 @@ class GradientController(HorizonController):
         if qp_backend not in QP_BACKENDS:
             raise ValueError(f"smpc.qp_backend must be one of {QP_BACKENDS}, got {qp_backend!r}")
         self.qp_backend = str(qp_backend)
+        if row_screening is not None and not (np.isfinite(row_screening) and row_screening >= 0):
+            raise ValueError("smpc.row_screening must be null, 0 (off) or a finite tau > 0, "
+                             f"got {row_screening}")
+        self.row_screening = float(row_screening) if row_screening else None
         self._sqp_state: tuple | None = None  # (time index, p, K, working set) of the last SQP
         optimizer = _resolve_optimizer(optimizer, predictor, cost)
         if min(int(gn_max_iter), int(gn_cg_iter)) < 1 or float(gn_tol) < 0:
@@ -210,7 +223,8 @@ class GradientController(HorizonController):
         return {"max_iter": self.max_iter, "tol": self.tol, "optimizer": self.optimizer,
                 "gn_max_iter": self.gn_max_iter, "gn_cg_iter": self.gn_cg_iter,
                 "gn_tol": self.gn_tol, "constrained_optimizer": self.constrained_optimizer,
-                "slack_penalty": self.slack_penalty, "qp_backend": self.qp_backend}
+                "slack_penalty": self.slack_penalty, "qp_backend": self.qp_backend,
+                "row_screening": self.row_screening}
 
     def objective(self, theta: np.ndarray, reference: np.ndarray, n_steps: int
                   ) -> tuple[float, np.ndarray]:
@@ -380,7 +394,8 @@ class GradientController(HorizonController):
     def _constraint_rows(self, theta: np.ndarray, n_steps: int
                          ) -> tuple[np.ndarray, Callable[[], np.ndarray]]:
         """g (N·q,) of eq. smpc_chance_tightened at θ (K,) and a function giving its Jacobian
-        G (N·q, K) at the same θ (as :meth:`constraint_values`); the rows' node values from
+        G (N·q, K) at the same θ (as :meth:`constraint_values`), or given W (|W|,) the rows W
+        only (the SQP's row screening); the rows' node values from
         the map's ``rows_linearization`` where it has one (the shift map: no full
         prediction, and G contracted over the members before it is formed)."""
         assert self.constraints is not None
@@ -389,7 +404,8 @@ class GradientController(HorizonController):
             rows = np.atleast_2d(self.constraints.rows)
             pm = self.predictor.predict(moves_to_inputs(theta, self.blocking, n_steps, self.m))
             g = self.constraints.evaluate(pm.mean @ rows.T, pm.deviations @ rows.T)[0]
-            return g.reshape(-1), lambda: self.constraint_values(theta, n_steps)[1]
+            return g.reshape(-1), lambda index=None: _take_rows(
+                self.constraint_values(theta, n_steps)[1], index)
         v = moves_to_inputs(theta, self.blocking, n_steps, self.m)
         members, contract = step_map.rows_linearization(
             v, np.atleast_2d(self.constraints.rows))  # (N, S, q), W -> (N, q, N·m)
@@ -397,10 +413,11 @@ class GradientController(HorizonController):
         g, dg_mean, dg_dev = self.constraints.evaluate(moments.mean(members),
                                                        moments.deviations(members))
 
-        def jacobian() -> np.ndarray:
+        def jacobian(index: np.ndarray | None = None) -> np.ndarray:
             # ∂g_iq/∂(C z_i^(j)): the moment maps' adjoints of ∂g/∂(Cμ) and ∂g/∂(C d)
             weights = moments.mean_adjoint(dg_mean) + moments.deviations_adjoint(dg_dev)
-            jac = contract(weights).reshape(n_steps * self.constraints.n_rows, -1)
+            jac = _take_rows(contract(weights).reshape(n_steps * self.constraints.n_rows, -1),
+                             index)
             if self.blocking.moves(n_steps) == n_steps:
                 return jac
             return jac @ blocking_matrix(self.blocking, n_steps, self.m)
@@ -501,7 +518,7 @@ class GradientController(HorizonController):
                                             0 if blocked else shift * self.m)
         res = sqp_solve(self._sqp_model(reference, n_steps), theta0, lower, upper,
                         penalty=self.slack_penalty, tol=self.tol, max_iter=self.max_iter,
-                        working_set=working_set)
+                        working_set=working_set, row_screening=self.row_screening)
         self._sqp_state = (now, n_rows, k, res.working_set)
         if res.softened:
             logger.info("SQP update at k = %d: %d QP(s) infeasible, solved in soft form "

@@ -40,6 +40,7 @@ import numpy as np
 from pinnpce.smpc.control.active_set_qp import ActiveSetQP, ActiveSetQPResult, soften
 from pinnpce.smpc.control.daqp_qp import CondensedQP, DaqpQP, condensed_qp
 from pinnpce.smpc.control.problem import ChanceConstraints
+from pinnpce.smpc.control.row_screening import RowScreen
 from pinnpce.smpc.tracking_cost import TrackingCost
 
 __all__ = ["SQPPoint", "SQPResult", "CallbackModel", "JacobianModel", "AdjointModel",
@@ -53,14 +54,16 @@ MAX_HALVINGS = 30
 
 @dataclass
 class SQPPoint:
-    """J, ∇J (K,), g (p,), G (p, K) and the QP's Hessian at a plan θ (K,).
+    """J, ∇J (K,), g (p,), G (p, K) or its screened rows G_W (|W|, K) and the QP at θ (K,).
 
     Attributes:
         theta: θ (K,).
         value: J(θ).
         gradient: ∇J (K,) (None until linearised).
-        rows: g (p,).
-        jacobian: G (p, K) (None until linearised).
+        rows: g (p,), every row (the exact evaluation).
+        jacobian: G (p, K), or G_W (|W|, K) the rows ``row_index`` only (None until
+            linearised).
+        row_index: W (|W|,) the ascending indices of the linearised rows (None: all p).
         qp: the QP object of H (K, K): :class:`~pinnpce.smpc.control.daqp_qp.DaqpQP` or
             :class:`~pinnpce.smpc.control.active_set_qp.ActiveSetQP`.
         data: what the model keeps to linearise at this point without recomputing.
@@ -73,6 +76,7 @@ class SQPPoint:
     jacobian: np.ndarray | None = None
     qp: CondensedQP | None = None
     data: Any = None
+    row_index: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -82,7 +86,10 @@ class SQPResult:
     ``softened``: QP subproblems solved in soft form (slack fallbacks); ``infeasible``:
     the returned plan still violates a row by more than 1e-8 (the exact-penalty minimiser
     of an infeasible linearisation); ``working_set`` (|W|,) the last QP's, indices into
-    [G; I; −I] (the warm start of the next update).
+    [G; I; −I] of all p rows (the warm start of the next update); ``rows_linearized``:
+    the chance rows' Jacobian rows formed over the update's ``linearizations`` (p each
+    without row screening); ``screen_resolves``: QPs re-solved at the same point after the
+    screening safeguard added rows (:func:`sqp_solve`).
     """
 
     x: np.ndarray
@@ -95,6 +102,9 @@ class SQPResult:
     message: str
     working_set: np.ndarray
     max_violation: float
+    rows_linearized: int = 0
+    linearizations: int = 0
+    screen_resolves: int = 0
 
 
 class CallbackModel:
@@ -102,7 +112,8 @@ class CallbackModel:
 
     Args:
         objective: θ (K,) -> (J, ∇J (K,)).
-        rows: θ (K,) -> (g (p,), a function returning G (p, K) at the same θ).
+        rows: θ (K,) -> (g (p,), a function returning G (p, K) at the same θ, or, called
+            with W (|W|,) ascending row indices, G_W (|W|, K) those rows only).
         hessian: H (K, K), positive definite, or its QP object (ActiveSetQP or DaqpQP).
         qp_backend: ``smpc.qp_backend`` of the QP of an H given as an array (None: only a
             QP object is accepted).
@@ -115,16 +126,22 @@ class CallbackModel:
         self.qp = hessian if isinstance(hessian, (ActiveSetQP, DaqpQP)) else condensed_qp(
             hessian, qp_backend)
 
+    #: G can be formed for a subset of the rows (the row screening of :func:`sqp_solve`)
+    screens_rows = True
+
     def evaluate(self, theta: np.ndarray) -> SQPPoint:
         """J and g at ``theta`` θ (K,) (the line search's trial point)."""
         value, grad = self._objective(theta)
         g, jacobian = self._rows(theta)
         return SQPPoint(theta, float(value), np.asarray(g), data=(grad, jacobian))
 
-    def linearize(self, point: SQPPoint) -> SQPPoint:
-        """Fill ∇J (K,), G (p, K) and the QP of an evaluated point."""
+    def linearize(self, point: SQPPoint, rows: np.ndarray | None = None) -> SQPPoint:
+        """Fill ∇J (K,), G (p, K) and the QP of an evaluated point; ``rows`` W (|W|,)
+        ascending: G_W (|W|, K) only (the rows callback's Jacobian function is then called
+        with W)."""
         point.gradient, jacobian = point.data
-        point.jacobian = jacobian()
+        point.jacobian = jacobian() if rows is None else jacobian(rows)
+        point.row_index = rows
         point.qp = self.qp
         return point
 
@@ -241,8 +258,12 @@ class AdjointModel(JacobianModel):
             else None
         self._hessian_of = hessian
 
-    def linearize(self, point: SQPPoint) -> SQPPoint:
-        """Fill ∇J (K,), G (p, K) (one batched adjoint) and the fixed QP at a point."""
+    #: G costs one adjoint cotangent per row: the row screening of :func:`sqp_solve` applies
+    screens_rows = True
+
+    def linearize(self, point: SQPPoint, rows: np.ndarray | None = None) -> SQPPoint:
+        """Fill ∇J (K,), G (p, K) (one batched adjoint) and the fixed QP at a point;
+        ``rows`` W (|W|,) ascending: G_W (|W|, K), only those rows' cotangents batched."""
         handle, res_mean, res_dev, res_v, dg_dev = point.data
         n_steps, n_rows = dg_dev.shape[0], dg_dev.shape[2]
         z_cost = (self.moments.mean_adjoint(2.0 * self.scale_mean * res_mean)
@@ -250,20 +271,22 @@ class AdjointModel(JacobianModel):
         weights = (self.moments.mean_adjoint(np.ones((n_steps, n_rows)))
                    + self.moments.deviations_adjoint(dg_dev))               # (N, S, q)
         n_members, n = z_cost.shape[1], z_cost.shape[2]
+        index = np.arange(n_steps * n_rows) if rows is None else np.asarray(rows)
+        step, row = np.divmod(index, n_rows)
         # batch: the cost, then the rows of the last step first (ordered by last non-zero
         # step, descending: the adjoint sweep skips those not started)
-        cot = np.zeros((n_steps, 1 + n_steps * n_rows, n_members, n))
+        order = np.lexsort((row, -step))
+        cot = np.zeros((n_steps, 1 + index.size, n_members, n))
         cot[:, 0] = z_cost
-        steps = np.arange(n_steps)
-        for r in range(n_rows):
-            cot[steps, 1 + (n_steps - 1 - steps) * n_rows + r] = (weights[:, :, r, None]
-                                                                  * self.c_rows[r])
+        cot[step[order], 1 + np.arange(index.size)] = (weights[step[order], :, row[order], None]
+                                                       * self.c_rows[row[order]][:, None, :])
         out = self._adjoint(handle, cot)                                     # (N, B, m)
         b = self.blocking
         point.gradient = b.T @ out[:, 0].reshape(-1) + 2.0 * (self.r_half.T @ res_v)
-        rows_out = out[:, 1:].reshape(n_steps, n_steps, n_rows, -1)[:, ::-1]  # by step i
-        rows_v = np.moveaxis(rows_out, 0, 2).reshape(n_steps * n_rows, -1)  # (p, N·m)
+        rows_v = np.empty((index.size, out.shape[0] * out.shape[2]))         # (|W|, N·m)
+        rows_v[order] = np.moveaxis(out[:, 1:], 1, 0).reshape(rows_v.shape)
         point.jacobian = rows_v @ b
+        point.row_index = rows
         if self.qp is None:
             self.qp = self._hessian_of(handle)
         point.qp = self.qp
@@ -372,20 +395,22 @@ def _violation(rows: np.ndarray) -> float:
     return float(np.sum(np.maximum(rows, 0.0)))
 
 
-def _solve_subproblem(point: SQPPoint, lower: np.ndarray, upper: np.ndarray, penalty: float,
-                      working_set: np.ndarray | None, max_qp_iter: int | None
+def _solve_subproblem(point: SQPPoint, rows: np.ndarray, lower: np.ndarray,
+                      upper: np.ndarray, penalty: float, working_set: np.ndarray | None,
+                      max_qp_iter: int | None
                       ) -> tuple[np.ndarray, np.ndarray, ActiveSetQPResult, bool]:
-    """(d (K,), λ (p,), the QP result, softened) of one SQP iteration."""
+    """(d (K,), λ (|W|,), the QP result, softened) of one SQP iteration on the rows g_W
+    (|W|,) = ``rows`` of ``point.jacobian`` G_W (|W|, K)."""
     assert point.qp is not None and point.gradient is not None and point.jacobian is not None
     lo, hi = lower - point.theta, upper - point.theta
-    res = point.qp.solve(point.gradient, lo, hi, point.jacobian, -point.rows, working_set,
+    res = point.qp.solve(point.gradient, lo, hi, point.jacobian, -rows, working_set,
                          max_qp_iter)
     if res.optimal:
         return res.x, res.multipliers, res, False
-    k, p = point.theta.size, point.rows.size
+    k, p = point.theta.size, rows.size
     h_y, g_y, l_y, u_y, a_y = soften(point.qp.hessian, point.gradient, lo, hi, point.jacobian,
                                      penalty)
-    soft = type(point.qp)(h_y).solve(g_y, l_y, u_y, a_y, -point.rows, None,  # same backend
+    soft = type(point.qp)(h_y).solve(g_y, l_y, u_y, a_y, -rows, None,  # same backend
                                      None if max_qp_iter is None else 4 * max_qp_iter)
     # the soft problem's bounds are indexed over (x, s): map x's back, drop the slacks'
     ws = soft.working_set
@@ -403,24 +428,76 @@ def _solve_subproblem(point: SQPPoint, lower: np.ndarray, upper: np.ndarray, pen
 
 def _line_search(model: CallbackModel | JacobianModel, point: SQPPoint, d: np.ndarray,
                  slope: float, mu: float, viol: float, lower: np.ndarray, upper: np.ndarray
-                 ) -> SQPPoint | None:
+                 ) -> tuple[SQPPoint | None, np.ndarray]:
     """The Armijo backtracking on φ = J + μ Σ max(g, 0) along d (K,) from ``point`` (the first
-    trial with φ ≤ φ(θ) + ARMIJO·α·slope, α = 1, ½, …), or None after MAX_HALVINGS."""
+    trial with φ ≤ φ(θ) + ARMIJO·α·slope, α = 1, ½, …), or None after MAX_HALVINGS; and the
+    largest g (p,) of each row over the trials evaluated."""
     merit = point.value + mu * viol
     alpha = 1.0
+    worst = np.full(point.rows.shape, -np.inf)
     for _ in range(MAX_HALVINGS):
         candidate = model.evaluate(np.clip(point.theta + alpha * d, lower, upper))
+        np.maximum(worst, candidate.rows, out=worst)
         if candidate.value + mu * _violation(candidate.rows) <= merit + ARMIJO * alpha * slope:
-            return candidate
+            return candidate, worst
         alpha *= 0.5
-    return None
+    return None, worst
+
+
+class _Linearizer:
+    """The model's linearisation on the working set of a :class:`RowScreen` (rule (a) of
+    :func:`sqp_solve`: the rows with g > −τ at the point join W first), counted."""
+
+    def __init__(self, model: CallbackModel | JacobianModel, screen: RowScreen) -> None:
+        self.model, self.screen = model, screen
+        self.rows, self.calls = 0, 0
+
+    def __call__(self, point: SQPPoint) -> SQPPoint:
+        self.calls += 1
+        if not self.screen.on:
+            self.rows += point.rows.size
+            return self.model.linearize(point)
+        self.screen.grow(self.screen.near_outside(point.rows))
+        index = self.screen.index()
+        assert index is not None
+        self.rows += index.size
+        return self.model.linearize(point, index)  # type: ignore[call-arg]
+
+
+def _safeguard_rows(screen: RowScreen, trial: SQPPoint | None, worst: np.ndarray
+                    ) -> np.ndarray | None:
+    """Rule (b) of :func:`sqp_solve`: where the line search failed, or its accepted trial
+    violates a row outside W, the rows outside W with g > −τ at some trial (p,) mask (the
+    QP is re-solved at the same point with them); None where the step stands."""
+    if not screen.on or (trial is not None and not screen.violated_outside(trial.rows).any()):
+        return None
+    add = screen.near_outside(worst) | (screen.violated_outside(trial.rows)
+                                        if trial is not None else False)
+    return add if add.any() else None
 
 
 def sqp_solve(model: CallbackModel | JacobianModel, theta0: np.ndarray, lower: np.ndarray,
               upper: np.ndarray, *, penalty: float, tol: float, max_iter: int,
-              working_set: np.ndarray | None = None, max_qp_iter: int | None = None
-              ) -> SQPResult:
+              working_set: np.ndarray | None = None, max_qp_iter: int | None = None,
+              row_screening: float | None = None) -> SQPResult:
     """The SQP update of the module docstring from the warm start θ₀ (K,).
+
+    Row screening (``row_screening`` τ > 0, models with ``screens_rows``): the QPs carry
+    the rows of a working set W only (:class:`~pinnpce.smpc.control.row_screening.RowScreen`;
+    W starts with the warm working set's rows and only grows), G_W (|W|, K) formed for them
+    alone. Every evaluation still gives all p rows' exact g, and: (a) before each
+    linearisation, every row with g > −τ at the point joins W; (b) where the line search
+    fails, or the step it accepts violates a row outside W (g > 0), the rows outside W with
+    g > −τ at some trial join W and the QP is re-solved at the same point instead of
+    stepping (W grows each time, so at most p re-solves, not counted in ``max_iter``);
+    (c) the update stops only when the screened QP's test holds and every row outside W is
+    strictly inactive, g ≤ −τ < 0 (by (a), true at every linearised point). Then the
+    result is a KKT point of the full problem to the same tolerance: the screened QP's
+    stationarity ∇J + G_Wᵀλ_W + ν ≈ 0, feasibility and complementarity on W are those of
+    the full problem with λ_j = 0 for j ∉ W, since such a row adds nothing to the
+    stationarity, is feasible (g_j ≤ −τ) and complementary (λ_j g_j = 0); and as g_j stays
+    negative within τ/‖∇g_j‖ of the point, a local minimiser of the W-problem there is
+    one of the full problem. The merit and the infeasibility flag always use all p rows.
 
     Args:
         model: :class:`CallbackModel` or :class:`JacobianModel`.
@@ -432,36 +509,49 @@ def sqp_solve(model: CallbackModel | JacobianModel, theta0: np.ndarray, lower: n
         working_set: the first QP's warm working set (|W|,) (e.g. :func:`shift_working_set`
             of the previous update's).
         max_qp_iter: dual steps per QP (default that of the active-set solver).
+        row_screening: τ of the screening (``smpc.row_screening``; None or 0: every row).
 
     Returns:
         :class:`SQPResult`. Raises ``numpy.linalg.LinAlgError`` only if the soft QP, which
         is always feasible, also fails (the controller then applies the shifted plan).
     """
     theta = np.clip(np.asarray(theta0, dtype=np.float64), lower, upper)
-    point = model.linearize(model.evaluate(theta))
-    mu, softened, qp_iterations, nit = 0.0, 0, 0, 0
+    first = model.evaluate(theta)
+    screen = RowScreen(first.rows.size, theta.size,
+                       row_screening if getattr(model, "screens_rows", False) else None)
+    screen.add_working_rows(working_set)
+    linearize = _Linearizer(model, screen)
+    point = linearize(first)
+    mu, softened, qp_iterations, nit, resolves = 0.0, 0, 0, 0, 0
     message, success = "iteration limit", False
     ws = working_set
-    for iteration in range(1, max_iter + 1):
-        nit = iteration
-        d, lam, qp_res, soft = _solve_subproblem(point, lower, upper, penalty, ws, max_qp_iter)
+    while nit < max_iter:
+        nit += 1
+        rows_w, rows_out = screen.restrict(point.rows)
+        d, lam, qp_res, soft = _solve_subproblem(point, rows_w, lower, upper, penalty,
+                                                 screen.to_qp(ws), max_qp_iter)
         softened += soft
         qp_iterations += qp_res.iterations
-        ws = qp_res.working_set
+        ws = screen.from_qp(qp_res.working_set)
         mu = max(mu, 1.1 * float(np.max(lam, initial=0.0)))
         viol = _violation(point.rows)
         assert point.gradient is not None and point.jacobian is not None
-        slope = float(point.gradient @ d) + mu * (_violation(point.rows + point.jacobian @ d)
-                                                  - viol)
-        if -slope <= tol * max(abs(point.value), 1.0):
+        slope = float(point.gradient @ d) + mu * (_violation(rows_w + point.jacobian @ d)
+                                                  + _violation(rows_out) - viol)
+        if -slope <= tol * max(abs(point.value), 1.0) and screen.inactive_outside(point.rows):
             message, success = "converged", True
             break
-        trial = _line_search(model, point, d, slope, mu, viol, lower, upper)
+        trial, worst = _line_search(model, point, d, slope, mu, viol, lower, upper)
+        added = _safeguard_rows(screen, trial, worst)
+        if added is not None:
+            screen.grow(added)
+            point, nit, resolves = linearize(point), nit - 1, resolves + 1
+            continue
         if trial is None:
             message = "line search failed"  # no merit decrease along d (round-off or Maratos)
             break
-        new = model.linearize(trial)
-        if getattr(model, "exact_qp", False) and not soft and _kkt_holds(
+        new = linearize(trial)
+        if getattr(model, "exact_qp", False) and not soft and not screen.on and _kkt_holds(
                 point, new, lam, qp_res.bound_multipliers, lower, upper):
             point, message, success = new, "converged", True  # the confirming QP skipped
             break
@@ -469,7 +559,8 @@ def sqp_solve(model: CallbackModel | JacobianModel, theta0: np.ndarray, lower: n
     max_violation = float(np.max(point.rows, initial=0.0))
     return SQPResult(point.theta.copy(), point.value, nit, qp_iterations, softened,
                      max_violation > 1e-8, success, message,
-                     np.asarray(ws if ws is not None else [], dtype=np.int64), max_violation)
+                     np.asarray(ws if ws is not None else [], dtype=np.int64), max_violation,
+                     linearize.rows, linearize.calls, resolves)
 
 
 def shift_working_set(working_set: np.ndarray, n_rows_old: int, k_old: int, n_rows: int, k: int,

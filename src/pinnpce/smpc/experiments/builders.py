@@ -363,7 +363,8 @@ def _controller(settings: SMPCSettings, predictor: MomentPredictor, cost: Tracki
                                   gn_tol=float(settings.gn_tol),
                                   constrained_optimizer=str(settings.constrained_optimizer),
                                   slack_penalty=float(settings.slack_penalty),
-                                  qp_backend=str(settings.qp_backend))
+                                  qp_backend=str(settings.qp_backend),
+                                  row_screening=settings.row_screening)
     raise ValueError(f"smpc.controller must be 'auto', 'qp' or 'gradient', got {kind!r}")
 
 

@@ -123,6 +123,7 @@ class SMPCSettings(SectionSettings):
     controller: str
     qp_solver: str
     qp_backend: str
+    row_screening: float | None
     horizon: int
     control_moves: int | None
     update_every: int

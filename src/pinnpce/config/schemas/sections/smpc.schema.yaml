@@ -21,6 +21,11 @@ properties:
     enum: [daqp, active_set]
     default: daqp
     description: "solver of the condensed QPs with chance rows (the SQP subproblems of the gradient controller's sqp for Burgers, KdV, Allen-Cahn, the qp_solver dense chance-constrained route of NS, and the soft-form QP where one is infeasible): daqp (the C dual active-set solver DAQP, Arnstrom, Bemporad, Axehill, IEEE TAC 2022, pinnpce.smpc.control.daqp_qp, warm-started from the previous working set) or active_set (the own pure-Python Goldfarb-Idnani method of pinnpce.smpc.control.active_set_qp); the same minimiser to round-off, the infeasible and iteration-limit cases taking the soft form either way; the bound-only dense route keeps the primal method of pinnpce.smpc.control.box_qp, faster there (NS: 14 us against DAQP's 32 us per QP)"
+  row_screening:
+    type: [number, "null"]
+    minimum: 0
+    default: 0.03
+    description: "tau of the chance-row screening of the gradient controller's sqp (pinnpce.smpc.control.row_screening): each SQP iteration forms the Jacobian and QP rows only of the tightened chance rows with g > -tau at the point, those kept before in the same update and those of the warm working set (the discretized map's batched adjoint then carries fewer cotangents; the shift map's QPs fewer rows); every trial point still evaluates all rows exactly, a failed line search or an accepted step that violates a screened-out row re-solves the QP at the same point with those rows, and the update stops only with every screened-out row at g <= -tau, so the result is a KKT point of the full problem (pinnpce.smpc.control.sqp.sqp_solve); 0 or null = off, every row linearised"
   horizon:
     type: integer
     minimum: 1
