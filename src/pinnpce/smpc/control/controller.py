@@ -49,6 +49,9 @@ class SolveResult:
             its plan still violates a chance row.
         route: the code path that solved it (:data:`UPDATE_ROUTES`; ``""`` where a
             controller does not say), counted per loop in the ``smpc`` artifact.
+        rows_linearized: chance rows' Jacobian rows the SQP formed in this update, summed
+            over its linearisations (fewer than p per linearisation with
+            ``smpc.row_screening``; 0 for the other routes).
     """
 
     v: np.ndarray
@@ -60,6 +63,7 @@ class SolveResult:
     evaluations: int
     qp_softened: int = 0
     route: str = ""
+    rows_linearized: int = 0
 
 
 #: The code paths of one update, as :attr:`SolveResult.route` names them: ``dense`` the

@@ -626,4 +626,5 @@ class GradientController(HorizonController):
         return SolveResult(v, cost, status, time.perf_counter() - start, slack_max, iterations,
                            self.n_evaluations - evaluations_before,
                            int(getattr(res, "softened", 0) or 0) if res is not None else 0,
-                           route=route)
+                           route=route,
+                           rows_linearized=int(getattr(res, "rows_linearized", 0) or 0))
