@@ -136,6 +136,7 @@ def time_loop(case, datasets, smpc: dict, actuators, max_updates: int | None,  #
             "softened": sum(r.qp_softened for r in results),
             "statuses": sorted({r.status.split(":")[0] for r in results}),
             "load": f"{load_before}->{load()}", "horizon": ctrl.horizon, "m": ctrl.m,
+            "rows": float(np.mean([r.rows_linearized for r in results])),
             "plans": [np.asarray(r.v) for r in results]}
 
 
@@ -179,58 +180,21 @@ def adjoint_rows_probe(case, datasets, smpc: dict, actuators, max_updates: int, 
               flush=True)
 
 
-def screened_linearize(tau: float):  # noqa: ANN201
-    """A PROTOTYPE of ``sqp.AdjointModel.linearize`` (benchmark only, not the library's):
-    the rows' gradients G only for the chance rows with g > −τ at the point, the others'
-    left zero (their linearisation g + 0·d ≤ 0 holds for every step; the line search
-    evaluates them exactly and the next linearisation takes those that came near). The
-    cost gradient and the kept rows are the same batched adjoint with fewer cotangents."""
-    def linearize(self, point):  # noqa: ANN001, ANN202
-        handle, res_mean, res_dev, res_v, dg_dev = point.data
-        n_steps, n_rows = dg_dev.shape[0], dg_dev.shape[2]
-        z_cost = (self.moments.mean_adjoint(2.0 * self.scale_mean * res_mean)
-                  + self.moments.deviations_adjoint(2.0 * self.scale_dev[:, None, :] * res_dev))
-        weights = (self.moments.mean_adjoint(np.ones((n_steps, n_rows)))
-                   + self.moments.deviations_adjoint(dg_dev))               # (N, S, q)
-        near = point.rows.reshape(n_steps, n_rows) > -tau
-        kept = [(i, r) for i in range(n_steps - 1, -1, -1) for r in range(n_rows)
-                if near[i, r]]  # by last step, descending (the adjoint's prefix order)
-        cot = np.zeros((n_steps, 1 + len(kept), *z_cost.shape[1:]))
-        cot[:, 0] = z_cost
-        for col, (i, r) in enumerate(kept, start=1):
-            cot[i, col] = weights[i, :, r, None] * self.c_rows[r]
-        out = self._adjoint(handle, cot)                                     # (N, B, m)
-        b = self.blocking
-        point.gradient = b.T @ out[:, 0].reshape(-1) + 2.0 * (self.r_half.T @ res_v)
-        point.jacobian = np.zeros((n_steps * n_rows, b.shape[1]))
-        for col, (i, r) in enumerate(kept, start=1):
-            point.jacobian[i * n_rows + r] = out[:, col].reshape(-1) @ b
-        if self.qp is None:
-            self.qp = self._hessian_of(handle)
-        point.qp = self.qp
-        return point
-
-    return linearize
-
-
 def compare_screened(case, datasets, smpc: dict, actuators, max_updates: int,  # noqa: ANN001
                      tau: float) -> None:
-    """The loop with all rows' gradients and with :func:`screened_linearize`: CPU per update
-    of each and the largest difference of the plans (applied inputs) update by update."""
-    from pinnpce.smpc.control import sqp
-
-    full = time_loop(case, datasets, smpc, actuators, max_updates, "measured")
-    original = sqp.AdjointModel.linearize
-    sqp.AdjointModel.linearize = screened_linearize(tau)
-    try:
-        screened = time_loop(case, datasets, smpc, actuators, max_updates, "measured")
-    finally:
-        sqp.AdjointModel.linearize = original
+    """The loop with all rows linearised (``smpc.row_screening: 0``) and with the library's
+    screening at τ: CPU per update of each, the rows linearised per update, and the largest
+    difference of the plans (applied inputs) update by update."""
+    full = time_loop(case, datasets, {**smpc, "row_screening": 0.0}, actuators, max_updates,
+                     "measured")
+    screened = time_loop(case, datasets, {**smpc, "row_screening": tau}, actuators,
+                         max_updates, "measured")
     diff = max(float(np.max(np.abs(a - b))) for a, b in zip(full["plans"], screened["plans"],
                                                              strict=True))
     for label, out in (("all rows", full), (f"rows g > -{tau:g}", screened)):
         print(f"  {label:16s} CPU {out['cpu_ms']:8.2f} ms median over {out['updates']} "
-              f"updates, iterations {out['iterations']:g}, load {out['load']}", flush=True)
+              f"updates, iterations {out['iterations']:g}, rows linearised per update "
+              f"{out['rows']:.1f}, load {out['load']}", flush=True)
     print(f"  max |v_screened - v_all| over the updates' plans: {diff:.3e}", flush=True)
 
 
@@ -254,8 +218,11 @@ def main() -> None:
                         help="discretized-map targets: the near-active rows and the adjoint's "
                         "CPU against the number of cotangent rows (see adjoint_rows_probe)")
     parser.add_argument("--screen-rows", type=float, default=None, metavar="TAU",
-                        help="discretized-map targets: also run the loop with the prototype "
-                        "row screening of screened_linearize(TAU) and compare")
+                        help="also run the loop with all rows linearised and with "
+                        "smpc.row_screening TAU, and compare plans and CPU")
+    parser.add_argument("--row-screening", type=float, default=None, metavar="TAU",
+                        help="smpc.row_screening of the timed loops (default: the config's; "
+                        "0: off)")
     args = parser.parse_args()
     config = load_config(args.config, known_cases=list(CASES))
     for target in args.targets:
@@ -263,6 +230,8 @@ def main() -> None:
         params = stage_params(config, name, "baseline")
         params["grid"] = config[name]["grid"]
         smpc = merge_configs(params["smpc"], {"chance": {"enabled": True}})
+        if args.row_screening is not None:
+            smpc["row_screening"] = args.row_screening
         case = get_case(name, **params["pde"])
         datasets = exact_fields(name, params)
         discretized = actuators is not None or name == "allen_cahn"
@@ -271,7 +240,7 @@ def main() -> None:
         if args.adjoint_rows and discretized:
             adjoint_rows_probe(case, datasets, {**smpc, key: new}, actuators,
                                args.max_updates or 15)
-        if args.screen_rows is not None and discretized:
+        if args.screen_rows is not None:
             compare_screened(case, datasets, {**smpc, key: new}, actuators,
                              args.max_updates or 15, args.screen_rows)
         for rep in range(args.repeats):
@@ -287,6 +256,7 @@ def main() -> None:
                       f"{out['updates']} updates (K = {out['horizon']}x{out['m']}), "
                       f"iterations {out['iterations']:g}, softened {out['softened']}, "
                       f"status {out['statuses']}, loop cost {out['cost']:.10g}, "
+                      f"rows/update {out['rows']:.1f}, "
                       f"load {out['load']}", flush=True)
 
 

@@ -54,7 +54,8 @@ class CurvedRows:
     def model(self, hessian_scale: float) -> CallbackModel:
         """H = 2·scale·I (scale 1: the exact Hessian of J; 2: half steps, more iterations)."""
         return CallbackModel(self.objective, self.rows,
-                             2.0 * hessian_scale * np.eye(self.target.size), "daqp")
+                             2.0 * hessian_scale * np.eye(self.target.size), "daqp",
+                             screens_rows=True)
 
 
 def _problem(b0: float) -> CurvedRows:

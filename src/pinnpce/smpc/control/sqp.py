@@ -117,17 +117,20 @@ class CallbackModel:
         hessian: H (K, K), positive definite, or its QP object (ActiveSetQP or DaqpQP).
         qp_backend: ``smpc.qp_backend`` of the QP of an H given as an array (None: only a
             QP object is accepted).
+        screens_rows: whether :func:`sqp_solve`'s row screening applies (the Jacobian
+            function then takes W). The controller leaves it off for the shift map: its G
+            costs little beside g and the back-off, and screening measured no faster there
+            (Burgers 5.8 ms either way, KdV 3.4 -> 3.6 ms per constrained update).
     """
 
     def __init__(self, objective: Callable[[np.ndarray], tuple[float, np.ndarray]],
-                 rows: Callable[[np.ndarray], tuple[np.ndarray, Callable[[], np.ndarray]]],
-                 hessian: np.ndarray | CondensedQP, qp_backend: str | None = None) -> None:
+                 rows: Callable[[np.ndarray], tuple[np.ndarray, Callable[..., np.ndarray]]],
+                 hessian: np.ndarray | CondensedQP, qp_backend: str | None = None,
+                 screens_rows: bool = False) -> None:
         self._objective, self._rows = objective, rows
         self.qp = hessian if isinstance(hessian, (ActiveSetQP, DaqpQP)) else condensed_qp(
             hessian, qp_backend)
-
-    #: G can be formed for a subset of the rows (the row screening of :func:`sqp_solve`)
-    screens_rows = True
+        self.screens_rows = bool(screens_rows)
 
     def evaluate(self, theta: np.ndarray) -> SQPPoint:
         """J and g at ``theta`` θ (K,) (the line search's trial point)."""
@@ -427,17 +430,18 @@ def _solve_subproblem(point: SQPPoint, rows: np.ndarray, lower: np.ndarray,
 
 
 def _line_search(model: CallbackModel | JacobianModel, point: SQPPoint, d: np.ndarray,
-                 slope: float, mu: float, viol: float, lower: np.ndarray, upper: np.ndarray
-                 ) -> tuple[SQPPoint | None, np.ndarray]:
+                 slope: float, mu: float, viol: float, lower: np.ndarray, upper: np.ndarray,
+                 track_rows: bool = False) -> tuple[SQPPoint | None, np.ndarray]:
     """The Armijo backtracking on φ = J + μ Σ max(g, 0) along d (K,) from ``point`` (the first
-    trial with φ ≤ φ(θ) + ARMIJO·α·slope, α = 1, ½, …), or None after MAX_HALVINGS; and the
-    largest g (p,) of each row over the trials evaluated."""
+    trial with φ ≤ φ(θ) + ARMIJO·α·slope, α = 1, ½, …), or None after MAX_HALVINGS; and,
+    with ``track_rows``, the largest g (p,) of each row over the trials evaluated."""
     merit = point.value + mu * viol
     alpha = 1.0
     worst = np.full(point.rows.shape, -np.inf)
     for _ in range(MAX_HALVINGS):
         candidate = model.evaluate(np.clip(point.theta + alpha * d, lower, upper))
-        np.maximum(worst, candidate.rows, out=worst)
+        if track_rows:
+            np.maximum(worst, candidate.rows, out=worst)
         if candidate.value + mu * _violation(candidate.rows) <= merit + ARMIJO * alpha * slope:
             return candidate, worst
         alpha *= 0.5
@@ -541,7 +545,7 @@ def sqp_solve(model: CallbackModel | JacobianModel, theta0: np.ndarray, lower: n
         if -slope <= tol * max(abs(point.value), 1.0) and screen.inactive_outside(point.rows):
             message, success = "converged", True
             break
-        trial, worst = _line_search(model, point, d, slope, mu, viol, lower, upper)
+        trial, worst = _line_search(model, point, d, slope, mu, viol, lower, upper, screen.on)
         added = _safeguard_rows(screen, trial, worst)
         if added is not None:
             screen.grow(added)
