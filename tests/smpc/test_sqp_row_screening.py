@@ -21,7 +21,7 @@ from paper_sections import paper_smpc
 
 from pinnpce.pdes import get_case
 from pinnpce.smpc.control.row_screening import RowScreen
-from pinnpce.smpc.control.sqp import CallbackModel, _safeguard_rows, sqp_solve
+from pinnpce.smpc.control.sqp import CallbackModel, sqp_solve
 from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.settings import ActuatorSettings
 
@@ -144,7 +144,7 @@ def test_without_the_safeguard_the_violating_step_would_be_taken() -> None:
     screen.grow(screen.near_outside(problem.values(np.zeros(3))))
     assert not screen.kept.any()
     trial = problem.model(1.0).evaluate(problem.target)
-    added = _safeguard_rows(screen, trial, trial.rows)
+    added = screen.safeguard(trial.rows, trial.rows)
     assert added is not None and list(np.flatnonzero(added)) == [0]
 
 
@@ -154,9 +154,9 @@ def test_failed_line_search_adds_the_rows_near_at_its_trials() -> None:
     screen = RowScreen(4, 2, 0.1)
     screen.grow(np.array([True, False, False, False]))
     worst = np.array([0.5, -0.05, -0.5, 0.2])
-    added = _safeguard_rows(screen, None, worst)
+    added = screen.safeguard(None, worst)
     assert added is not None and list(np.flatnonzero(added)) == [1, 3]
-    assert _safeguard_rows(screen, None, np.array([0.5, -0.2, -0.5, -0.3])) is None
+    assert screen.safeguard(None, np.array([0.5, -0.2, -0.5, -0.3])) is None
 
 
 def test_stop_needs_every_screened_out_row_strictly_inactive() -> None:

@@ -63,8 +63,30 @@ class RowScreen:
         self.kept |= new
         return bool(new.any())
 
+    def safeguard(self, trial_rows: np.ndarray | None, worst: np.ndarray) -> np.ndarray | None:
+        """Rule (b) of :func:`~pinnpce.smpc.control.sqp.sqp_solve` -> the rows to add (p,).
+
+        Args:
+            trial_rows: g (p,) at the line search's accepted trial (None: it failed).
+            worst: (p,) each row's largest g over the trials evaluated.
+
+        Returns:
+            Where the search failed or ``trial_rows`` violates a row outside W, the mask
+            (p,) of the rows outside W with g > −τ at some trial (to add before re-solving
+            the QP at the same point); None where the step stands, or nothing is left to
+            add (a true failure).
+        """
+        if self.tau is None:
+            return None
+        if trial_rows is not None and not self.violated_outside(trial_rows).any():
+            return None
+        add = self.near_outside(worst)
+        if trial_rows is not None:
+            add |= self.violated_outside(trial_rows)
+        return add if add.any() else None
+
     def add_working_rows(self, working_set: np.ndarray | None) -> None:
-        """Add the rows of a warm working set (|W₀|,) over [G; I; −I] to W."""
+        """Add the rows of a warm ``working_set`` (|W₀|,) over [G; I; −I] to W."""
         if self.tau is None or working_set is None:
             return
         ws = np.asarray(working_set, dtype=np.int64).reshape(-1)
@@ -77,8 +99,8 @@ class RowScreen:
         return rows[self.kept], rows[~self.kept]
 
     def to_qp(self, working_set: np.ndarray | None) -> np.ndarray | None:
-        """A working set (|W₀|,) over [G; I; −I] -> the same over [G_W; I; −I] (rows outside
-        W dropped)."""
+        """``working_set`` (|W₀|,) over [G; I; −I] -> the same over [G_W; I; −I] (rows
+        outside W dropped)."""
         if self.tau is None or working_set is None:
             return working_set
         ws = np.asarray(working_set, dtype=np.int64).reshape(-1)
@@ -89,7 +111,7 @@ class RowScreen:
         return np.concatenate([rows, bounds]).astype(np.int64)
 
     def from_qp(self, working_set: np.ndarray) -> np.ndarray:
-        """A QP's working set (|W₀|,) over [G_W; I; −I] -> the same over [G; I; −I]."""
+        """A QP's ``working_set`` (|W₀|,) over [G_W; I; −I] -> the same over [G; I; −I]."""
         if self.tau is None:
             return working_set
         ws = np.asarray(working_set, dtype=np.int64).reshape(-1)

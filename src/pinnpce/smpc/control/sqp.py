@@ -468,18 +468,6 @@ class _Linearizer:
         return self.model.linearize(point, index)  # type: ignore[call-arg]
 
 
-def _safeguard_rows(screen: RowScreen, trial: SQPPoint | None, worst: np.ndarray
-                    ) -> np.ndarray | None:
-    """Rule (b) of :func:`sqp_solve`: where the line search failed, or its accepted trial
-    violates a row outside W, the rows outside W with g > −τ at some trial (p,) mask (the
-    QP is re-solved at the same point with them); None where the step stands."""
-    if not screen.on or (trial is not None and not screen.violated_outside(trial.rows).any()):
-        return None
-    add = screen.near_outside(worst) | (screen.violated_outside(trial.rows)
-                                        if trial is not None else False)
-    return add if add.any() else None
-
-
 def sqp_solve(model: CallbackModel | JacobianModel, theta0: np.ndarray, lower: np.ndarray,
               upper: np.ndarray, *, penalty: float, tol: float, max_iter: int,
               working_set: np.ndarray | None = None, max_qp_iter: int | None = None,
@@ -546,7 +534,7 @@ def sqp_solve(model: CallbackModel | JacobianModel, theta0: np.ndarray, lower: n
             message, success = "converged", True
             break
         trial, worst = _line_search(model, point, d, slope, mu, viol, lower, upper, screen.on)
-        added = _safeguard_rows(screen, trial, worst)
+        added = screen.safeguard(None if trial is None else trial.rows, worst)
         if added is not None:
             screen.grow(added)
             point, nit, resolves = linearize(point), nit - 1, resolves + 1
