@@ -44,11 +44,19 @@ Hessian ~4, the QP ~2) costs 5.6 ms with the cost cotangent alone and 25 ms with
 chance rows (its FFTs, already one call per stage over all rows and nodes, are most of
 it: pocketfft at ~0.6 µs per length-256 transform, torch's no faster); no row is active
 at any of the 151 linearised points (largest g −0.0068; g > −0.03 at a median of 0, at
-most 18 of 25). The prototype screening with τ = 0.03: 94.7 -> 36.0 ms CPU median per
-update, plans equal to 2.7e-14. With the bound tightened to 0.45 (rows active at every
-update) it gains nothing (87 vs 97 ms) and the plans differ by up to 3.8e-4 (another
-SQP path stopping within the merit tolerance); the quick config (horizon 5, rows active):
-11.1 vs 11.1 ms, plans equal to 1.5e-14.
+most 18 of 25). The row screening (``smpc.row_screening``, default τ = 0.03, with its
+safeguard, :func:`pinnpce.smpc.control.sqp.sqp_solve`; ``--screen-rows TAU`` compares it
+with all rows, ``--row-screening TAU`` sets it for the timed loops), measured 2026-12-25,
+``--targets burgers kdv allen_cahn --new-only --repeats 1 --max-updates 30``, paper config,
+taskset -c 0, load 1.98-2.07 (wall = CPU), ``--row-screening 0`` and ``0.03`` alternately,
+three runs each, median CPU ms per update: Allen-Cahn 63.3/64.6/63.9 -> 25.5/25.4/26.0
+(rows linearised per update 79.2 -> 6.2, 25 per linearisation unscreened; no re-solve of the
+safeguard in 50 updates; plans equal to 2.9e-14). On the shift map's CallbackModel
+(screened by the Jacobian's rows) it did not pay: Burgers 5.81/5.81/5.78 against
+5.71/5.79/5.84, KdV 3.37/3.39/3.38 against 3.60/3.61/3.61, so the controller leaves the
+shift map unscreened. Burgers with 16 Fourier actuators at the paper's horizon 100
+(K = 1600): the first (cold) constrained update takes 141 s CPU with or without screening
+(200 SQP iterations, the iteration limit; the K = 1600 QPs, not the rows, are its cost).
 """
 
 from __future__ import annotations

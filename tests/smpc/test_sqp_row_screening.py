@@ -229,3 +229,9 @@ def test_screened_discretized_update_is_the_unscreened_plan(allen_cahn_fields: d
     assert out[0.03].rows_linearized <= out[None].rows_linearized
     if upper == 0.6:  # rows far from active: screened out
         assert out[0.03].rows_linearized < out[None].rows_linearized
+
+
+def test_bad_row_screening_is_a_one_line_error_naming_the_key(allen_cahn_fields: dict) -> None:
+    with pytest.raises(Exception, match="row_screening") as err:
+        _allen_cahn(allen_cahn_fields, 4, -0.5, 0.3)
+    assert "\n" not in str(err.value).strip()
