@@ -14,6 +14,8 @@ same plan as the unscreened one to 1e-9 with fewer rows linearised.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import scipy.optimize
@@ -24,6 +26,7 @@ from pinnpce.smpc.control.row_screening import RowScreen
 from pinnpce.smpc.control.sqp import CallbackModel, sqp_solve
 from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.settings import ActuatorSettings
+from pinnpce.smpc.loops.loop import run_loop
 
 #: the rows' curvature c of g_j = a_jᵀθ + c‖θ‖² − b_j
 CURVATURE = 0.1
@@ -235,3 +238,25 @@ def test_bad_row_screening_is_a_one_line_error_naming_the_key(allen_cahn_fields:
     with pytest.raises(Exception, match="row_screening") as err:
         _allen_cahn(allen_cahn_fields, 4, -0.5, 0.3)
     assert "\n" not in str(err.value).strip()
+
+
+def test_screened_warm_started_closed_loop_is_the_unscreened_loop(allen_cahn_fields: dict
+                                                                  ) -> None:
+    """A closed loop on the discretized map (shifted plans and working sets, whose rows join
+    the next update's W): the screened loop's inputs equal the unscreened to 1e-9."""
+    inputs, rows = {}, {}
+    for tau in (None, 0.03):
+        setup = _allen_cahn(allen_cahn_fields, 6, tau, 0.45)
+        solve, results = setup.controller.solve, []
+
+        def recorded(*args, solve=solve, results=results):  # noqa: ANN002, ANN202
+            results.append(solve(*args))
+            return results[-1]
+
+        setup.controller.solve = recorded
+        loop = run_loop(replace(setup.loop_problem(), n_steps=12, update_every=3),
+                        setup.make_plant(np.array([0.3])))
+        assert "fallback" not in loop.statuses
+        inputs[tau], rows[tau] = loop.inputs, sum(r.rows_linearized for r in results)
+    np.testing.assert_allclose(inputs[0.03], inputs[None], rtol=0, atol=1e-9)
+    assert rows[0.03] < rows[None]
