@@ -22,6 +22,11 @@ instead, by the same backend, and counted. The step is globalised by a backtrack
 the iteration stops when the predicted merit decrease falls below ``tol``·max(|J|, 1).
 For an affine map with linear rows (the NS amplitude map with the ``pce`` back-off) the
 QP is the update itself: the first step is exact and the second confirms it.
+With ``smpc.row_screening`` τ > 0 the models that say ``screens_rows`` (the discretized
+map's :class:`AdjointModel`, one adjoint cotangent per row) linearise only a working set W
+of the rows (g > −τ, and those kept before), the QP carrying G_W alone; the exact values of
+all rows at every trial point guard it (:func:`sqp_solve`), so the update still stops at
+a KKT point of the full problem.
 
 Models (what one iteration needs from the map), :class:`CallbackModel` (J, ∇J and g, G
 from the controller's exact evaluations, a fixed H: the shift map) and
