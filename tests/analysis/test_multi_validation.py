@@ -1,6 +1,8 @@
 """Validation with M = 2 uncertain parameters (pinnpce.analysis.multi_validation): the closed
 form's Monte Carlo moments against its tensor-Gauss moments, and the PINN-PCE moments against
-Monte Carlo of the same (tiny, briefly trained) PINN. A few seconds."""
+Monte Carlo of the same (tiny, briefly trained) PINN; the tensor-interpolant Monte Carlo
+(validate.mc_evaluation: interpolant, the default) against the direct one on the same draws,
+and the node budget's fallback to direct. A few seconds."""
 
 from __future__ import annotations
 
@@ -46,17 +48,20 @@ def validated(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
                                grid, tmp_path_factory.mktemp("m2") / "fields.h5")
     settings = resolve_settings(case, fill_section("reference", {"method": "closed_form"}))
     reference = reference_at_nodes(case, rule, grid, settings)
-    cfg = ValidationSettings.from_section(fill_section("validate", {
-        "mc_samples": 4000, "mc_seeds": 2, "mc_stride": {"t": 5, "x": 4}, "times": [1, 3, 5]}),
-        "burgers.validate")
-    out = validate_multi_parameter(
-        "burgers", surrogate, grid, cfg, seed=0, fields=fields,
-        reference={"node_fields": reference.node_fields}, reference_settings=settings)
-    return out, fields, reference, grid
+    runs = {}
+    for name, extra in (("interpolant", {}), ("direct", {"mc_evaluation": "direct"}),
+                        ("over_budget", {"mc_interpolation_max_points": 80})):
+        cfg = ValidationSettings.from_section(fill_section("validate", {
+            "mc_samples": 4000, "mc_seeds": 2, "mc_stride": {"t": 5, "x": 4},
+            "times": [1, 3, 5], **extra}), "burgers.validate")
+        runs[name] = validate_multi_parameter(
+            "burgers", surrogate, grid, cfg, seed=0, fields=fields,
+            reference={"node_fields": reference.node_fields}, reference_settings=settings)
+    return runs["interpolant"], fields, reference, grid, runs
 
 
 def test_closed_form_monte_carlo_matches_its_gauss_moments(validated) -> None:  # noqa: ANN001
-    out, _, reference, grid = validated
+    out, _, reference, grid, _ = validated
     t_index = [int(np.argmin(np.abs(grid["t"] - t))) for t in (1, 3, 5)]
     gauss_mean, gauss_std = reference.mean[:, t_index], reference.std[:, t_index]
     mean_error = np.linalg.norm(out.exact_mean - gauss_mean) / np.linalg.norm(gauss_mean)
@@ -68,7 +73,7 @@ def test_closed_form_monte_carlo_matches_its_gauss_moments(validated) -> None:  
 
 
 def test_pce_of_the_pinn_matches_its_monte_carlo(validated) -> None:  # noqa: ANN001
-    out, fields, _, _ = validated
+    out, fields, _, _, _ = validated
     assert out.nodes.shape == (36, 2) and out.node_rel_l2.shape == (36,)
     assert np.all(out.mc_mean_rel < 4.0 * out.mc_mean_noise + 1e-3)
     assert np.all(out.mc_std_rel < 2.5 / np.sqrt(4000))  # measured 0.011, 0.010
@@ -79,3 +84,39 @@ def test_pce_of_the_pinn_matches_its_monte_carlo(validated) -> None:  # noqa: AN
     assert metrics["burgers.pinn.Ep"] == pytest.approx(float(out.node_abs_l2.max()))
     assert set(out.datasets()) >= {"nodes", "exact_mc_mean", "mc_pinn_mean", "mc_t", "mc_x"}
     assert "M = 2" in out.attrs()["verdict"]
+
+
+_STATISTICS = ("exact_mean", "exact_std", "mean_rel_t", "std_rel_t", "pinn_means", "pinn_stds",
+               "mc_mean_rel", "mc_std_rel")
+
+
+def test_interpolated_monte_carlo_equals_the_direct_one(validated) -> None:  # noqa: ANN001
+    """The same draws through the tensor interpolants and through the models: every Monte
+    Carlo statistic to rounding; both interpolants measured and reported."""
+    out, direct = validated[0], validated[4]["direct"]
+    for name in _STATISTICS:
+        np.testing.assert_allclose(getattr(out, name), getattr(direct, name), rtol=1e-10,
+                                   atol=1e-13, err_msg=name)
+    metrics, direct_metrics = out.metrics(), direct.metrics()
+    for label in ("pinn", "reference"):
+        g = f"burgers.validate.mc_{label}_"
+        assert metrics[g + "interpolated"] == 1.0 and direct_metrics[g + "interpolated"] == 0.0
+        assert metrics[g + "interpolation_deviation"] <= 1e-12
+        degrees = [metrics[g + f"interpolation_degree_{p}"] for p in ("nu", "a")]
+        assert set(degrees) <= {8, 16, 32, 64} and metrics[g + "interpolation_degree"] == max(
+            degrees)
+        assert metrics[g + "interpolation_points"] == np.prod([d + 1 for d in degrees]) + 64
+        assert g + "interpolation_degree" not in direct_metrics
+    assert out.attrs()["mc_pinn_evaluation"].startswith("tensor Chebyshev interpolant")
+
+
+def test_over_the_node_budget_the_models_are_evaluated_directly(validated) -> None:  # noqa: ANN001
+    """mc_interpolation_max_points 80 < 9 x 9: no interpolant is built, the statistics are
+    the direct ones bitwise and the metrics say so."""
+    over, direct = validated[4]["over_budget"], validated[4]["direct"]
+    for name in _STATISTICS:
+        np.testing.assert_array_equal(getattr(over, name), getattr(direct, name), err_msg=name)
+    metrics = over.metrics()
+    assert metrics["burgers.validate.mc_pinn_interpolated"] == 0.0
+    assert metrics["burgers.validate.mc_reference_interpolated"] == 0.0
+    assert over.attrs()["mc_pinn_evaluation"].startswith("direct")

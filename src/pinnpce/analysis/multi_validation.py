@@ -16,11 +16,21 @@ case's closed form (the config requires it), so the PCE moments are checked agai
 * ``mc.mean_rel`` / ``mc.std_rel`` (and ``_seed_std``, ``_seed_min``, ``_seed_max``,
   ``mc.mean_noise``): the PINN-PCE moments against Monte Carlo of the *same PINN* on the
   ``mc_stride`` grid (:mod:`pinnpce.analysis.mc_validation`; seeds seed, seed + 1, ...), the
-  projection error of the surrogate actually used. The network is evaluated directly at
-  every draw (``validate.mc_evaluation`` is not read: the Chebyshev interpolant of
-  :mod:`pinnpce.analysis.xi_interpolation` is 1-D in ξ; a tensor interpolant of the same
-  accuracy in M = 2 needs ~33^2 nodes and a (b, 33^2) @ (33^2, F) product per chunk, no
-  cheaper than the network on the strided grid);
+  projection error of the surrogate actually used;
+* how both Monte Carlo runs (the PINN's and the closed form's) evaluate their model at the
+  draws (``validate.mc_evaluation``): ``interpolant`` (the default), where every ξ_k is
+  bounded, through the model's tensor Chebyshev interpolant in (ξ_1, ..., ξ_M)
+  (:func:`pinnpce.analysis.xi_interpolation.tensor_chebyshev_interpolant`: degrees 8, 16,
+  32, ... per axis, the M = 1 threshold 1e-12 on the last coefficients along every axis and
+  on the deviation at :data:`CHECK_DRAWS` independent draws, seeded seed +
+  :data:`CHECK_SEED_OFFSET` (+ 1 for the closed form)), at most
+  ``validate.mc_interpolation_max_points`` tensor nodes; beyond that budget, or for an
+  unbounded ξ_k, or with ``direct``, the model at every draw. The draws are the same either
+  way. Metrics ``validate.mc_<model>_interpolated`` (1 or 0) and, when 1,
+  ``validate.mc_<model>_interpolation_degree`` (the largest N_k),
+  ``..._interpolation_degree_<p>`` (N_k of parameter p), ``..._interpolation_deviation``
+  and ``..._interpolation_points`` (the model evaluations it took), <model> ``pinn`` or
+  ``reference``;
 * ``validate.mc_seconds``, ``validate.mc_pinn_seconds``, ``validate.mc_reference_seconds``.
 
 The error budget of Theorem lem:pce_truncation (fine rule, truncation tail, quadrature
@@ -32,8 +42,9 @@ Shapes: node arrays ``(N_s, n_comp, nt, *space)``; moment fields ``(n_comp, nt, 
 
 from __future__ import annotations
 
+import logging
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -44,12 +55,21 @@ from pinnpce.analysis.field_functions import strided_grid, subsample
 from pinnpce.analysis.mc_validation import compare_moments, run_monte_carlo
 from pinnpce.analysis.settings import ValidationSettings
 from pinnpce.analysis.spacetime_norms import AnalysisError, l2_norm, spacetime_weights
+from pinnpce.analysis.xi_interpolation import tensor_chebyshev_interpolant
 from pinnpce.pdes.base import parameter_values, uncertain_parameters
 
-__all__ = ["MultiParameterValidation", "validate_multi_parameter", "xi_sampler"]
+__all__ = ["MultiParameterValidation", "TensorEvaluation", "multi_monte_carlo_function",
+           "validate_multi_parameter", "xi_sampler"]
 
 #: The closed form's Monte Carlo runs use seeds seed + EXACT_SEED_OFFSET, + 1, ...
 EXACT_SEED_OFFSET = 1000
+#: Independent check draws of the interpolants: seed + CHECK_SEED_OFFSET (the PINN's), + 1
+#: (the closed form's); the pick-freeze Sobol draws use seed + 2000.
+CHECK_SEED_OFFSET = 3000
+#: Check draws of each interpolant (as M = 1, pinnpce.analysis.validation_study.CHECK_DRAWS).
+CHECK_DRAWS = 64
+
+FieldFunction = Callable[[np.ndarray], np.ndarray]
 
 
 def xi_sampler(families: list[str]) -> Callable[[np.random.Generator, tuple[int, ...]],
@@ -72,6 +92,76 @@ def xi_sampler(families: list[str]) -> Callable[[np.random.Generator, tuple[int,
 
 
 @dataclass(frozen=True)
+class TensorEvaluation:
+    """How one model's Monte Carlo runs evaluated it at the draws of ξ (module docstring).
+
+    Attributes:
+        method: ``"interpolant"`` or ``"direct"``; degrees: (N_1, ..., N_M) of the tensor
+        interpolant, max_deviation: its max |p − w| / max |w| at the check draws,
+        model_evaluations: the model's evaluations it took (None for ``direct``).
+    """
+
+    method: str
+    degrees: tuple[int, ...] | None = None
+    max_deviation: float | None = None
+    model_evaluations: int | None = None
+
+    def metrics(self, case: str, label: str, names: Sequence[str]) -> dict[str, float]:
+        """``<case>.validate.mc_<label>_interpolated`` and, for an interpolant, its
+        ``_interpolation_degree`` (max N_k), ``_degree_<name>``, ``_deviation``, ``_points``."""
+        g = f"{case}.validate.mc_{label}_"
+        out = {g + "interpolated": float(self.method == "interpolant")}
+        if self.method != "interpolant" or self.degrees is None:
+            return out
+        out[g + "interpolation_degree"] = float(max(self.degrees))
+        out |= {g + f"interpolation_degree_{name}": float(n)
+                for name, n in zip(names, self.degrees, strict=True)}
+        out[g + "interpolation_deviation"] = float(self.max_deviation or 0.0)
+        out[g + "interpolation_points"] = float(self.model_evaluations or 0)
+        return out
+
+    def describe(self) -> str:
+        """One line for ``validation.h5``'s ``mc_<label>_evaluation`` attribute."""
+        if self.method != "interpolant" or self.degrees is None:
+            return "direct: every draw evaluated by the model"
+        return (f"tensor Chebyshev interpolant in xi of degrees {list(self.degrees)} "
+                f"({self.model_evaluations} model evaluations), max deviation "
+                f"{self.max_deviation:.2e} of max |w| from the model at {CHECK_DRAWS} "
+                "independent draws")
+
+
+def multi_monte_carlo_function(fn: FieldFunction, families: Sequence[str],
+                               cfg: ValidationSettings, check_seed: int, label: str
+                               ) -> tuple[FieldFunction, TensorEvaluation]:
+    """The field function one model's Monte Carlo runs evaluate, and how (module docstring).
+
+    Args:
+        fn: ξ ``(b, M)`` -> ``(b, *field)``, the model on its Monte Carlo grid.
+        families: the M pce families; cfg: ``mc_evaluation``, ``mc_interpolation_max_points``.
+        check_seed: the generator seed of the check draws; label: ``"pinn"`` or
+            ``"reference"`` (messages).
+    """
+    if cfg.mc_evaluation == "direct":
+        return fn, TensorEvaluation("direct")
+    supports = [tuple(float(v) for v in pce.get_family(f).support) for f in families]
+    low, high = np.array([s[0] for s in supports]), np.array([s[1] for s in supports])
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+        return fn, TensorEvaluation("direct")
+    check_xi = xi_sampler(list(families))(np.random.default_rng(check_seed),
+                                          (CHECK_DRAWS, len(families)))
+    budget = int(cfg.mc_interpolation_max_points)
+    interpolant = tensor_chebyshev_interpolant(fn, low, high, check_xi, max_points=budget)
+    if interpolant is None:
+        logging.getLogger("pinnpce").warning(
+            "validate: the %s's tensor Chebyshev interpolant in xi did not reach 1e-12 within "
+            "%d nodes (validate.mc_interpolation_max_points); its Monte Carlo evaluates it "
+            "directly", label, budget)
+        return fn, TensorEvaluation("direct")
+    return interpolant, TensorEvaluation("interpolant", interpolant.degrees,
+                                         interpolant.max_deviation, interpolant.evaluations)
+
+
+@dataclass(frozen=True)
 class MultiParameterValidation:
     """What :func:`validate_multi_parameter` measured (module docstring for each quantity).
 
@@ -82,7 +172,10 @@ class MultiParameterValidation:
         moments there; mean_rel_t, std_rel_t: ``(n_times,)``; exact_mean_noise: float.
         mc_grid: the strided grid; pce_mean_mc, pce_std_mc: ``(n_comp, nt_mc, *space_mc)``;
         pinn_means, pinn_stds: ``(S, n_comp, nt_mc, *space_mc)``; mc_mean_rel, mc_std_rel:
-        ``(S,)``; mc_mean_noise: float. seconds: ``{"mc_pinn", "mc_reference"}``.
+        ``(S,)``; mc_mean_noise: float. seconds: ``{"mc_pinn", "mc_reference"}`` and the
+        interpolants' ``{"mc_pinn_interpolant", "mc_reference_interpolant"}``.
+        parameter_names: the M names; evaluations: ``{"pinn", "reference"}`` how each
+        Monte Carlo evaluated its model.
     """
 
     case: str
@@ -106,6 +199,8 @@ class MultiParameterValidation:
     mc_std_rel: np.ndarray
     mc_mean_noise: float
     seconds: dict[str, float]
+    parameter_names: tuple[str, ...] = ()
+    evaluations: Mapping[str, TensorEvaluation] | None = None
 
     def metrics(self) -> dict[str, float]:
         """The stage's metrics ``<case>.<group>.<name>`` (module docstring)."""
@@ -127,6 +222,8 @@ class MultiParameterValidation:
             out[f"{c}.mc.{name}_seed_min"] = float(np.min(values))
             out[f"{c}.mc.{name}_seed_max"] = float(np.max(values))
         out[f"{c}.mc.mean_noise"] = self.mc_mean_noise
+        for label, evaluation in (self.evaluations or {}).items():
+            out |= evaluation.metrics(c, label, self.parameter_names)
         out[f"{c}.validate.mc_seconds"] = sum(self.seconds.values())
         out |= {f"{c}.validate.{k}_seconds": v for k, v in self.seconds.items()}
         return out
@@ -156,7 +253,9 @@ class MultiParameterValidation:
                             f"({self.exact_samples} draws): mean rel L2 <= {worst[0]:.3g}, std "
                             f"rel L2 <= {worst[1]:.3g} at t = "
                             f"{', '.join(f'{t:g}' for t in self.times)}"),
-                "budget_table": "error budget: not computed for M > 1 (one-dimensional)"}
+                "budget_table": "error budget: not computed for M > 1 (one-dimensional)",
+                **{f"mc_{label}_evaluation": e.describe()
+                   for label, e in (self.evaluations or {}).items()}}
 
 
 def _node_errors(node_fields: np.ndarray, reference: np.ndarray,
@@ -209,9 +308,13 @@ def validate_multi_parameter(
     from pinnpce.solvers import monte_carlo_moments
 
     start = time.perf_counter()
+    exact_mc_fn, exact_evaluation = multi_monte_carlo_function(
+        exact_fn, families, cfg, seed + CHECK_SEED_OFFSET + 1, "closed form")
+    exact_interpolant_seconds = time.perf_counter() - start
+    start = time.perf_counter()
     seeds = [seed + EXACT_SEED_OFFSET + k for k in range(int(cfg.mc_seeds))]
-    runs = [monte_carlo_moments(exact_fn, int(cfg.mc_samples), s, chunk, family=draw, dim=m)
-            for s in seeds]
+    runs = [monte_carlo_moments(exact_mc_fn, int(cfg.mc_samples), s, chunk, family=draw,
+                                dim=m) for s in seeds]
     exact_mean = np.mean([r.mean for r in runs], axis=0)  # equal-size runs: the pooled mean
     # pooled variance: mean of the run variances plus the spread of the run means
     exact_var = np.mean([r.var for r in runs], axis=0) + np.var([r.mean for r in runs], axis=0)
@@ -238,8 +341,12 @@ def validate_multi_parameter(
         return surrogate.evaluate(mc_grid, np.asarray(xi).reshape(len(xi), m))[:, compared]
 
     checkpoint = (checkpoints or {}).get("pinn")
+    start = time.perf_counter()
+    pinn_mc_fn, pinn_evaluation = multi_monte_carlo_function(
+        pinn_fn, families, cfg, seed + CHECK_SEED_OFFSET, "PINN")
+    pinn_interpolant_seconds = time.perf_counter() - start
     pinn_runs = run_monte_carlo(
-        pinn_fn, int(cfg.mc_samples), [seed + k for k in range(int(cfg.mc_seeds))], chunk,
+        pinn_mc_fn, int(cfg.mc_samples), [seed + k for k in range(int(cfg.mc_seeds))], chunk,
         family=_family_label(families), progress=progress, label="Monte Carlo (PINN, M > 1)",
         checkpoint=None if checkpoint is None else checkpoint[0],
         checkpoint_key="" if checkpoint is None else checkpoint[1], sampler=draw, dim=m)
@@ -254,7 +361,11 @@ def validate_multi_parameter(
         pinn_means=pinn_runs.means, pinn_stds=pinn_runs.stds, mc_seeds=pinn_runs.seeds,
         mc_mean_rel=comparison.mean_rel, mc_std_rel=comparison.std_rel,
         mc_mean_noise=comparison.mean_noise,
-        seconds={"mc_pinn": pinn_runs.seconds, "mc_reference": reference_seconds})
+        seconds={"mc_pinn": pinn_runs.seconds, "mc_reference": reference_seconds,
+                 "mc_pinn_interpolant": pinn_interpolant_seconds,
+                 "mc_reference_interpolant": exact_interpolant_seconds},
+        parameter_names=tuple(p.name for p in parameters),
+        evaluations={"pinn": pinn_evaluation, "reference": exact_evaluation})
 
 
 def _family_label(families: list[str]) -> str:

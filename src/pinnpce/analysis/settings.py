@@ -48,6 +48,7 @@ class ValidationSettings(SectionSettings):
             (None = the PINN's);
         mc_chunk: samples per vectorised call; mc_evaluation: ``"interpolant"`` (each
             model through its verified Chebyshev interpolant in ξ) or ``"direct"``;
+            mc_interpolation_max_points: the most tensor nodes of an interpolant for M > 1;
             mc_stride: ``{"t", "x"[, "y"]}`` strides of the Monte Carlo grid; times: report
             times (None = max over time only);
         components, mc_components: components of the error norms and of the Monte
@@ -65,6 +66,7 @@ class ValidationSettings(SectionSettings):
     reference_mc_seeds: int | None
     mc_chunk: int
     mc_evaluation: str
+    mc_interpolation_max_points: int
     mc_stride: Mapping[str, int]
     times: tuple[float, ...] | None
     components: tuple[str, ...] | None

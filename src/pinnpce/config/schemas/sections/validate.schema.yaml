@@ -40,7 +40,24 @@ properties:
       <case>.validate.mc_<model>_interpolation_degree / _deviation); a model that does not
       converge by degree 256, or an unbounded xi, is evaluated directly. direct: every draw
       evaluated by the model itself (the network, the solver, the closed form). Both use
-      the same draws of xi, so the Monte Carlo statistics agree to rounding.
+      the same draws of xi, so the Monte Carlo statistics agree to rounding. With M > 1
+      uncertain parameters (all bounded) the same for the PINN and the closed form through
+      the tensor Chebyshev interpolant in (xi_1..xi_M): degrees 8, 16, 32, ... per axis, each
+      doubled while the last coefficients along it exceed 1e-12 of the largest, then the
+      same check at 64 independent draws (metrics <case>.validate.mc_<model>_interpolated,
+      _interpolation_degree, _interpolation_degree_<parameter>, _interpolation_deviation,
+      _interpolation_points), within mc_interpolation_max_points nodes, else direct.
+  mc_interpolation_max_points:
+    type: integer
+    minimum: 1
+    default: 4225
+    description: >-
+      with M > 1 uncertain parameters, the most tensor nodes prod_k (N_k + 1) (model
+      evaluations) of a Monte Carlo interpolant (mc_evaluation: interpolant); a model that
+      needs more is evaluated directly at every draw (metric
+      <case>.validate.mc_<model>_interpolated 0). 4225 = 65^2: degree 64 in both axes of M = 2,
+      the size of the budget pinn.initial.MAX_IC_XI_NODES = 4096 of the hard initial condition.
+      Not read for M = 1
   mc_stride:
     type: object
     properties:
