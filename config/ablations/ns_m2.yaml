@@ -5,6 +5,10 @@
 # tensor Gauss rule of 5 x 5 nodes, the total-degree basis of order 3 (N_P = 10), and the validate stage for M > 1:
 # PCE vs the closed form by Monte Carlo, the amplitude moments E[A](t), Std[A](t) against the closed form's
 # (metrics ns.amplitude.*, pinnpce.analysis.multi_amplitude; target: both within 1 %) and the Sobol indices.
+# Its Monte Carlo (50,000 draws x 4 seeds) evaluates the PINN and the closed form through their tensor Chebyshev
+# interpolants in (nu, A_0) (validate.mc_evaluation: interpolant; measured, seed 0: the PINN's degrees 16 x 16, 353
+# network evaluations, 3.4e-15 max deviation at the check draws): the stage took 1 min 48 s wall, where the network
+# at every draw (~0.11 s per draw on the Monte Carlo grid, hard IC series included) was estimated at 5 h 42 min.
 # The initial condition depends on A_0: the hard constraint (the paper run's pinn.ic: hard) takes it as a tensor
 # Chebyshev series in (xi_1, xi_2) (pinnpce.pinn.initial; one point in nu, on which w_0 does not depend, 24 in A_0).
 # The PCE-structured output is 1-D in xi: no PCE output layer (pce_output: 0). Measured (paper sizes, seed 0):
