@@ -305,22 +305,8 @@ def validate_multi_parameter(
         return np.asarray(reference_solution(pde_case, first, report_grid, reference_settings,
                                              extra=extra), dtype=np.float64)
 
-    from pinnpce.solvers import monte_carlo_moments
-
-    start = time.perf_counter()
-    exact_mc_fn, exact_evaluation = multi_monte_carlo_function(
-        exact_fn, families, cfg, seed + CHECK_SEED_OFFSET + 1, "closed form")
-    exact_interpolant_seconds = time.perf_counter() - start
-    start = time.perf_counter()
-    seeds = [seed + EXACT_SEED_OFFSET + k for k in range(int(cfg.mc_seeds))]
-    runs = [monte_carlo_moments(exact_mc_fn, int(cfg.mc_samples), s, chunk, family=draw,
-                                dim=m) for s in seeds]
-    exact_mean = np.mean([r.mean for r in runs], axis=0)  # equal-size runs: the pooled mean
-    # pooled variance: mean of the run variances plus the spread of the run means
-    exact_var = np.mean([r.var for r in runs], axis=0) + np.var([r.mean for r in runs], axis=0)
-    exact_std = np.sqrt(exact_var)
-    exact_samples = int(cfg.mc_samples) * len(seeds)
-    reference_seconds = time.perf_counter() - start
+    exact = _closed_form_moments(exact_fn, families, cfg, seed, draw)
+    exact_mean, exact_std, exact_samples = exact.mean, exact.std, exact.samples
     space_axes = tuple(range(2, exact_mean.ndim))
     pce_mean = np.asarray(fields["mean"])[:, t_index]
     pce_std = np.asarray(fields["std"])[:, t_index]
@@ -361,11 +347,47 @@ def validate_multi_parameter(
         pinn_means=pinn_runs.means, pinn_stds=pinn_runs.stds, mc_seeds=pinn_runs.seeds,
         mc_mean_rel=comparison.mean_rel, mc_std_rel=comparison.std_rel,
         mc_mean_noise=comparison.mean_noise,
-        seconds={"mc_pinn": pinn_runs.seconds, "mc_reference": reference_seconds,
+        seconds={"mc_pinn": pinn_runs.seconds, "mc_reference": exact.seconds,
                  "mc_pinn_interpolant": pinn_interpolant_seconds,
-                 "mc_reference_interpolant": exact_interpolant_seconds},
+                 "mc_reference_interpolant": exact.interpolant_seconds},
         parameter_names=tuple(p.name for p in parameters),
-        evaluations={"pinn": pinn_evaluation, "reference": exact_evaluation})
+        evaluations={"pinn": pinn_evaluation, "reference": exact.evaluation})
+
+
+@dataclass(frozen=True)
+class _ClosedFormMoments:
+    """The closed form's pooled Monte Carlo moments ``(n_comp, n_times, *space)``."""
+
+    mean: np.ndarray
+    std: np.ndarray
+    samples: int
+    evaluation: TensorEvaluation
+    interpolant_seconds: float
+    seconds: float
+
+
+def _closed_form_moments(exact_fn: FieldFunction, families: Sequence[str],
+                         cfg: ValidationSettings, seed: int,
+                         draw: Callable[[np.random.Generator, tuple[int, ...]], np.ndarray]
+                         ) -> _ClosedFormMoments:
+    """``mc_seeds`` runs of ``mc_samples`` draws (seeds seed + EXACT_SEED_OFFSET, ...) of
+    ``exact_fn`` (ξ ``(b, M)`` -> ``(b, n_comp, n_times, *space)``), through its interpolant
+    where ``cfg`` asks for one, pooled: the mean of the run means, and the mean of the run
+    variances plus the spread of the run means (equal-size runs)."""
+    from pinnpce.solvers import monte_carlo_moments
+
+    start = time.perf_counter()
+    exact_mc_fn, evaluation = multi_monte_carlo_function(
+        exact_fn, families, cfg, seed + CHECK_SEED_OFFSET + 1, "closed form")
+    interpolant_seconds = time.perf_counter() - start
+    start = time.perf_counter()
+    seeds = [seed + EXACT_SEED_OFFSET + k for k in range(int(cfg.mc_seeds))]
+    runs = [monte_carlo_moments(exact_mc_fn, int(cfg.mc_samples), s, int(cfg.mc_chunk),
+                                family=draw, dim=len(families)) for s in seeds]
+    mean = np.mean([r.mean for r in runs], axis=0)
+    var = np.mean([r.var for r in runs], axis=0) + np.var([r.mean for r in runs], axis=0)
+    return _ClosedFormMoments(mean, np.sqrt(var), int(cfg.mc_samples) * len(seeds), evaluation,
+                              interpolant_seconds, time.perf_counter() - start)
 
 
 def _family_label(families: list[str]) -> str:
