@@ -55,7 +55,7 @@ from pinnpce.analysis.field_functions import strided_grid, subsample
 from pinnpce.analysis.mc_validation import compare_moments, run_monte_carlo
 from pinnpce.analysis.settings import ValidationSettings
 from pinnpce.analysis.spacetime_norms import AnalysisError, l2_norm, spacetime_weights
-from pinnpce.analysis.xi_interpolation import tensor_chebyshev_interpolant
+from pinnpce.analysis.xi_interpolation import CHECK_DRAWS, tensor_chebyshev_interpolant
 from pinnpce.pdes.base import parameter_values, uncertain_parameters
 
 __all__ = ["MultiParameterValidation", "TensorEvaluation", "multi_monte_carlo_function",
@@ -66,8 +66,6 @@ EXACT_SEED_OFFSET = 1000
 #: Independent check draws of the interpolants: seed + CHECK_SEED_OFFSET (the PINN's), + 1
 #: (the closed form's); the pick-freeze Sobol draws use seed + 2000.
 CHECK_SEED_OFFSET = 3000
-#: Check draws of each interpolant (as M = 1, pinnpce.analysis.validation_study.CHECK_DRAWS).
-CHECK_DRAWS = 64
 
 FieldFunction = Callable[[np.ndarray], np.ndarray]
 

@@ -78,7 +78,7 @@ from pinnpce.analysis.spacetime_norms import (
     spacetime_weights,
 )
 from pinnpce.analysis.stage_support import case_components
-from pinnpce.analysis.xi_interpolation import chebyshev_interpolant
+from pinnpce.analysis.xi_interpolation import CHECK_DRAWS, chebyshev_interpolant
 from pinnpce.pdes.base import AmplitudeMode
 
 __all__ = [
@@ -100,9 +100,8 @@ __all__ = [
 #: Coefficient norms / quadrature errors at or below ROUNDOFF × ‖c_0‖ are round-off of the
 #: Gauss sums: left out of the fitted rates.
 ROUNDOFF = 1e-12
-#: Independent draws of ξ at which an interpolant is checked against its model (seeded by
+#: The seed offset of the interpolants' check draws (:data:`CHECK_DRAWS` of them, seeded by
 #: the stage seed + CHECK_SEED_OFFSET; the PINN runs use seed.., the reference seed+1000..).
-CHECK_DRAWS = 64
 CHECK_SEED_OFFSET = 2000
 
 FieldFunction = Callable[[np.ndarray], np.ndarray]

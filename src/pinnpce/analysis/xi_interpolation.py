@@ -44,8 +44,13 @@ import numpy as np
 
 from pinnpce.analysis.spacetime_norms import AnalysisError
 
-__all__ = ["ChebyshevInterpolant", "TensorChebyshevInterpolant", "chebyshev_interpolant",
-           "lobatto_points", "tensor_chebyshev_interpolant"]
+__all__ = ["CHECK_DRAWS", "ChebyshevInterpolant", "TensorChebyshevInterpolant",
+           "chebyshev_interpolant", "lobatto_points", "tensor_chebyshev_interpolant"]
+
+#: Independent draws of ξ at which a validate stage checks an interpolant against its model
+#: (M = 1, :mod:`pinnpce.analysis.validation_study`, and M > 1,
+#: :mod:`pinnpce.analysis.multi_validation`).
+CHECK_DRAWS = 64
 
 FieldFunction = Callable[[np.ndarray], np.ndarray]
 
@@ -270,7 +275,7 @@ def tensor_chebyshev_interpolant(fn: FieldFunction, low: np.ndarray, high: np.nd
     values = values.reshape(*[n + 1 for n in degrees], *values.shape[1:])
     while True:
         coefficients = _tensor_coefficients(values, m)
-        refine = [k for k in range(m) if _axis_tails(coefficients, m)[k] > tolerance]
+        refine = [int(k) for k in np.flatnonzero(_axis_tails(coefficients, m) > tolerance)]
         if not refine:
             interpolant = TensorChebyshevInterpolant(coefficients, low, high, 0.0, 0)
             deviation = float(np.max(np.abs(interpolant(check_xi) - truth_values))) / scale
