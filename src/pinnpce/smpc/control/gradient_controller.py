@@ -51,6 +51,7 @@ from pinnpce.smpc.control.gauss_newton import (
 )
 from pinnpce.smpc.control.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
 from pinnpce.smpc.control.projected_newton import projected_newton
+from pinnpce.smpc.control.row_screening import screening_tau
 from pinnpce.smpc.control.sqp import (
     AdjointModel,
     CallbackModel,
@@ -194,10 +195,7 @@ class GradientController(HorizonController):
         if qp_backend not in QP_BACKENDS:
             raise ValueError(f"smpc.qp_backend must be one of {QP_BACKENDS}, got {qp_backend!r}")
         self.qp_backend = str(qp_backend)
-        if row_screening is not None and not (np.isfinite(row_screening) and row_screening >= 0):
-            raise ValueError("smpc.row_screening must be null, 0 (off) or a finite tau > 0, "
-                             f"got {row_screening}")
-        self.row_screening = float(row_screening) if row_screening else None
+        self.row_screening = screening_tau(row_screening)
         self._sqp_state: tuple | None = None  # (time index, p, K, working set) of the last SQP
         optimizer = _resolve_optimizer(optimizer, predictor, cost)
         if min(int(gn_max_iter), int(gn_cg_iter)) < 1 or float(gn_tol) < 0:

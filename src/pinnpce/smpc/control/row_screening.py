@@ -14,7 +14,15 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["RowScreen"]
+__all__ = ["RowScreen", "screening_tau"]
+
+
+def screening_tau(tau: float | None) -> float | None:
+    """``smpc.row_screening`` checked: τ > 0 as a float, or None for off (None or 0); any
+    other value (negative, NaN, infinite) a one-line error naming the key."""
+    if tau is not None and not (np.isfinite(tau) and float(tau) >= 0):
+        raise ValueError(f"smpc.row_screening must be null, 0 (off) or a finite tau > 0, got {tau}")
+    return float(tau) if tau else None
 
 
 class RowScreen:
@@ -27,10 +35,8 @@ class RowScreen:
     """
 
     def __init__(self, n_rows: int, n_moves: int, tau: float | None) -> None:
-        if tau is not None and not (float(tau) >= 0 and np.isfinite(tau)):
-            raise ValueError(f"smpc.row_screening must be null, 0 or a finite tau > 0, got {tau}")
         self.n_rows, self.n_moves = int(n_rows), int(n_moves)
-        self.tau = float(tau) if tau else None
+        self.tau = screening_tau(tau)
         self.kept = np.ones(self.n_rows, dtype=bool) if self.tau is None \
             else np.zeros(self.n_rows, dtype=bool)
 
