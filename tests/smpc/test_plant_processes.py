@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,12 @@ from pinnpce.pdes import CASES, get_case
 from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.experiment import BatchRun, run_batch
 from pinnpce.smpc.experiments.feedback import measurement_model
-from pinnpce.smpc.experiments.plant_batch import PlantRunError, map_plants, plant_chunks
+from pinnpce.smpc.experiments.plant_batch import (
+    PlantRunError,
+    map_plants,
+    plant_chunks,
+    worker_chunks,
+)
 from pinnpce.smpc.experiments.settings import SMPCSettings
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
@@ -33,7 +39,7 @@ def _quick_settings(case: str) -> SMPCSettings:
     return SMPCSettings.from_section(section, f"{case}.smpc")
 
 
-@pytest.mark.parametrize("name", ["burgers", "ns"])
+@pytest.mark.parametrize("name", ["burgers", "ns", "allen_cahn"])
 def test_processes_and_chunks_give_the_same_loops_bitwise(name: str, request) -> None:
     """1 process, then 2 processes in chunks of 1 and of 3: every plant's loop the same
     (Burgers: the SQP route; NS: the dense QP route with its carried working set)."""
@@ -86,3 +92,42 @@ def test_plant_chunks_cover_the_batch_in_order() -> None:
     assert [len(c) for c in plant_chunks(5, 2, chunk=3)] == [3, 2]
     with pytest.raises(ValueError, match="chunk"):
         plant_chunks(5, 2, chunk=0)
+
+
+def test_worker_chunks_is_a_fixed_round_robin() -> None:
+    assert worker_chunks(7, 2) == [[0, 2, 4, 6], [1, 3, 5]]
+    assert worker_chunks(3, 4) == [[0], [1], [2], []]
+    assert sorted(c for own in worker_chunks(11, 3) for c in own) == list(range(11))
+
+
+#: plants this process has run: a result that depends on the process's history
+_SEEN: list[int] = []
+
+
+def _history_sensitive(p: int) -> tuple[int, tuple[int, ...]]:
+    _SEEN.append(p)
+    return p, tuple(_SEEN)
+
+
+def test_split_plants_see_the_same_process_history_in_every_run() -> None:
+    """A plant's result that depends on what its process ran before (as the discretized
+    map's FFT path does at round-off) is the same in every run: each worker runs its fixed
+    chunks in order, whatever the scheduling."""
+    _SEEN.clear()
+    runs = [map_plants(_history_sensitive, 10, processes=2, chunk=2) for _ in range(3)]
+    assert runs[0] == runs[1] == runs[2]
+    assert [p for p, _ in runs[0]] == list(range(10))
+    # worker 0 runs chunks 0, 2, 4 (plants 0-1, 4-5, 8-9), worker 1 chunks 1, 3
+    assert runs[0][5][1] == (0, 1, 4, 5) and runs[0][3][1] == (2, 3)
+    assert _SEEN == []  # the parent ran none of them
+
+
+def _dies_at_three(p: int) -> int:
+    if p == 3:
+        os._exit(3)  # a worker killed (out of memory, a signal): no result, no traceback
+    return p
+
+
+def test_a_worker_that_dies_without_a_result_is_an_error_not_a_hang() -> None:
+    with pytest.raises(PlantRunError, match="worker processes ended"):
+        map_plants(_dies_at_three, 6, processes=2, chunk=1)

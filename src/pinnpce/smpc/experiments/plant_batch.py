@@ -7,9 +7,18 @@ chance-constrained runs are labelled (suffix :data:`CONSTRAINED_SUFFIX` of their
 datasets) and the risk sweep runs one closed loop per δ of :func:`sweep_deltas`.
 
 :func:`map_plants` runs one function per plant of a batch, in this process or split into
-chunks over a pool of worker processes (the stage's ``--threads``); each plant's result
-depends only on its own index (its noise stream is ``plant_rng(seed, index)``), so the
-results do not depend on the number of processes or the chunking.
+chunks over forked worker processes (the stage's ``--threads``); each plant's inputs depend
+only on its own index (its noise stream is ``plant_rng(seed, index)``, the controller's warm
+state reset before it). Its arithmetic can still depend, at round-off, on what its process
+computed before it (not tracked down; numpy's SIMD loops can round by the operands' memory
+alignment, which follows the process's allocation history). Measured: none on the shift and
+amplitude maps and on the discretized map with matrix stage transforms (grids up to
+``discretized_map.MATRIX_TRANSFORM_MAX_NX``; tests/smpc/test_plant_processes.py, bitwise
+for any split); the discretized map's FFT path (paper KdV actuator sweep, nx 256, 4 Fourier
+actuators) moved the loops' arrays by up to 1e-12 relative between 1 and 2 processes. So
+the chunks go to the workers in a fixed order (worker w runs chunks w, w + P, ...; all
+forked at once): for a given number of processes every run gives the same results bitwise,
+whatever the scheduling.
 """
 
 from __future__ import annotations
@@ -29,7 +38,7 @@ from pinnpce.smpc.experiments.settings import SMPCSettings
 
 __all__ = ["CONSTRAINED_SUFFIX", "WARM_STATE", "PlantBatchViews", "PlantRunError", "map_plants",
            "physical_parameters", "plant_chunks", "reset_warm_state", "sweep_deltas",
-           "true_parameter_batch"]
+           "true_parameter_batch", "worker_chunks"]
 
 #: What a controller carries from one solve to the next that depends on the plant it
 #: controlled (attribute -> its empty value): the last SQP's / dense QP's working set (time
@@ -171,9 +180,10 @@ def map_plants(run_one: Callable[[int], T], n: int, processes: int = 1,
     """[run_one(0), …, run_one(n − 1)], in plant order.
 
     ``processes`` ≤ 1: a plain loop in this process. Otherwise the plants are split into
-    :func:`plant_chunks` (``chunk`` plants each) run by a pool of ``min(processes, chunks)``
-    forked workers (each inherits ``run_one`` and its set-up, sets torch to one thread and
-    sends back only the results, which must pickle). ``run_one(p)`` must depend on p only
+    :func:`plant_chunks` (``chunk`` plants each) run by ``min(processes, chunks)`` workers
+    forked at once, each with its fixed :func:`worker_chunks` (each inherits ``run_one`` and
+    its set-up, sets torch to one thread and sends back only the results, which must
+    pickle). ``run_one(p)`` must depend on p only
     (seeds per plant), then the results equal the in-process ones bitwise. ``on_done(k)``:
     called in this process as k more plants finish (a progress bar). A plant that raises
     raises :class:`PlantRunError` naming it, with the worker's traceback.
@@ -187,21 +197,75 @@ def map_plants(run_one: Callable[[int], T], n: int, processes: int = 1,
                 on_done(1)
         return results
     chunks = plant_chunks(n, processes, chunk)
+    _RUN_ONE = run_one
+    try:
+        parts = _run_fixed_workers(chunks, min(int(processes), len(chunks)), on_done)
+    finally:
+        _RUN_ONE = None
+    return [result for part in parts for result in part]
+
+
+def worker_chunks(n_chunks: int, workers: int) -> list[list[int]]:
+    """The chunks each worker runs, in order: worker w gets chunks w, w + P, w + 2P, ...
+    (P = ``workers``), a fixed assignment, so a plant's process history never depends on
+    the scheduling."""
+    return [list(range(w, int(n_chunks), int(workers))) for w in range(int(workers))]
+
+
+def _worker_main(chunks: Sequence[range], first: Sequence[int], queue: Any) -> None:
+    """A worker: its chunks in order, each result put on ``queue`` as (chunk number,
+    results, failing index, summary, traceback); stops after a failing plant."""
+    _init_worker()
+    for number, indices in zip(first, chunks, strict=True):
+        part, failed, summary, trace = _run_chunk(indices)
+        queue.put((number, part, failed, summary, trace))
+        if failed is not None:
+            return
+
+
+def _run_fixed_workers(chunks: list[range], workers: int,
+                       on_done: Callable[[int], None] | None) -> list[list[Any]]:
+    """The chunks' results in chunk order, from ``workers`` processes forked at once, each
+    running its :func:`worker_chunks`; a failing plant raises :class:`PlantRunError`, a
+    worker that dies without a result too."""
     if "fork" not in multiprocessing.get_all_start_methods():
         raise PlantRunError("map_plants: processes > 1 needs the fork start method (Linux/"
                             "macOS); run with --threads 1")
-    _RUN_ONE = run_one
-    results: list[T] = []
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    plan = worker_chunks(len(chunks), workers)
+    procs = [context.Process(target=_worker_main, args=([chunks[c] for c in own], own, queue),
+                             daemon=True) for own in plan]
+    for proc in procs:  # all forked before any result comes back: the same history each
+        proc.start()
+    parts: list[list[Any] | None] = [None] * len(chunks)
     try:
-        context = multiprocessing.get_context("fork")
-        with context.Pool(min(int(processes), len(chunks)), initializer=_init_worker) as pool:
-            for part, failed, summary, trace in pool.imap(_run_chunk, chunks):
-                results.extend(part)
-                if on_done is not None:
-                    on_done(len(part))
-                if failed is not None:
-                    raise PlantRunError(f"plant {failed}: {summary} (in a worker process; "
-                                        f"its traceback:\n{trace.rstrip()})")
+        for _ in range(len(chunks)):
+            number, part, failed, summary, trace = _next_result(queue, procs)
+            parts[number] = part
+            if on_done is not None:
+                on_done(len(part))
+            if failed is not None:
+                raise PlantRunError(f"plant {failed}: {summary} (in a worker process; "
+                                    f"its traceback:\n{trace.rstrip()})")
     finally:
-        _RUN_ONE = None
-    return results
+        for proc in procs:
+            if proc.is_alive():
+                proc.terminate()
+            proc.join()
+    return [part if part is not None else [] for part in parts]
+
+
+def _next_result(queue: Any, procs: list[Any]) -> tuple:
+    """The next chunk result from ``queue``; PlantRunError where every worker has ended
+    (a worker killed, or out of memory) and none is left to send it."""
+    import queue as queue_module
+
+    while True:
+        try:
+            return queue.get(timeout=1.0)
+        except queue_module.Empty:
+            if not any(proc.is_alive() for proc in procs):
+                codes = [proc.exitcode for proc in procs]
+                raise PlantRunError(f"map_plants: the worker processes ended (exit codes "
+                                    f"{codes}) before sending every chunk") from None
