@@ -47,6 +47,7 @@ from pinnpce.config import (
     multi_xi_cases,
     run_layout,
     stage_params,
+    stage_spec,
     xi_stage_reason,
 )
 from pinnpce.config.keys import SECTIONS
@@ -277,14 +278,24 @@ def check_job_paths(stage: str, params: dict[str, Any], inputs: dict[str, Path],
                       case_stages=applicable_stages(params, _known_cases()) if tables else None)
 
 
+def _cpu_seconds() -> float:
+    """CPU seconds of this process and of its ended child processes (the worker processes of
+    a stage that splits its plants over ``--threads`` processes), user + system."""
+    times = os.times()
+    return time.process_time() + times.children_user + times.children_system
+
+
 def run_stage(stage: str, case: str | None, params: dict[str, Any], inputs: dict[str, Path],
               outputs: dict[str, Path], threads: int, log: Path | None) -> dict[str, float]:
     """Import ``pinnpce.stages.<stage>``, run it, and check that it wrote every output."""
     if threads < 1:
         raise UsageError(f"--threads must be >= 1, got {threads}")
     check_job_paths(stage, params, inputs, outputs)
-    for variable in _THREAD_VARIABLES:  # before numpy/torch are imported by the stage
-        os.environ[variable] = str(threads)
+    # before numpy/torch are imported by the stage; a stage whose threads are worker
+    # processes keeps one BLAS thread per process
+    blas_threads = 1 if stage_spec(stage).resources.processes else threads
+    for variable in _THREAD_VARIABLES:
+        os.environ[variable] = str(blas_threads)
     missing_inputs = [f"{name}={path}" for name, path in inputs.items() if not path.exists()]
     if missing_inputs:
         raise FileNotFoundError(
@@ -303,10 +314,10 @@ def run_stage(stage: str, case: str | None, params: dict[str, Any], inputs: dict
     module = load_stage(stage)
     LOGGER.info("start %s case=%s threads=%d params=%s", stage, case, threads,
                 json.dumps(params, sort_keys=True))
-    started, cpu_started = time.perf_counter(), time.process_time()
+    started, cpu_started = time.perf_counter(), _cpu_seconds()
     with stage_provenance(params):  # model files and figures record these params' hash
         metrics = module.run(case, params, inputs, outputs, threads=threads, log=log)
-    elapsed, cpu = time.perf_counter() - started, time.process_time() - cpu_started
+    elapsed, cpu = time.perf_counter() - started, _cpu_seconds() - cpu_started
     not_written = [f"{name}={path}" for name, path in outputs.items() if not path.exists()]
     if not_written:
         raise RuntimeError(f"stage {stage!r} finished without writing {', '.join(not_written)}")

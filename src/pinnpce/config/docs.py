@@ -116,7 +116,8 @@ def _expected(spec: StageSpec) -> str:
 def _stage_row(spec: StageSpec) -> str:
     params = (_code(spec.reads) if spec.per_case else f"`{spec.params_note}`")
     res = spec.resources
-    return (f"| `{spec.name}` | `{spec.rule}` | {spec.summary} | {params} | {res.threads} | "
+    threads = f"{res.threads} (processes)" if res.processes else str(res.threads)
+    return (f"| `{spec.name}` | `{spec.rule}` | {spec.summary} | {params} | {threads} | "
             f"{res.mem_mb} | {res.runtime} | {_expected(spec)} |")
 
 
@@ -160,7 +161,8 @@ def stage_tables_markdown() -> str:
     lines = [INTERFACES_BEGIN, "",
              "Stages (`pinnpce.config.STAGE_SPECS`; params: the case sub-sections and global "
              f"keys ({', '.join(k for k in GLOBAL_KEYS if k not in ('cases', 'run'))}) of "
-             "`stage_params`; resources of one job: threads, mem_mb, runtime in minutes; "
+             "`stage_params`; resources of one job: threads (\"processes\": worker "
+             "processes of one thread each), mem_mb, runtime in minutes; "
              "expected s: the seconds one job took in a measured paper run, per case, from "
              "which `pinnpce.config.stage_priority` orders the scheduler, longest chain "
              "first):", "",

@@ -62,14 +62,20 @@ class Resources:
     """What one job of the stage asks the scheduler for (Snakemake ``threads``/``resources``).
 
     Attributes:
-        threads: CPU threads (``--threads`` of the job; the stage sets torch/BLAS to it).
+        threads: CPU threads (``--threads`` of the job; the stage sets torch/BLAS to it, or
+            with ``processes`` runs that many worker processes).
         mem_mb: memory in MB.
         runtime: wall-time limit in minutes.
+        processes: the stage spends its threads as worker processes of one torch/BLAS thread
+            each (the plant batches of ``smpc`` and ``actuator_sweep``,
+            :func:`pinnpce.smpc.experiments.plant_batch.map_plants`), so ``pinnpce run`` sets
+            the BLAS thread variables to 1, not to ``threads`` (no oversubscription).
     """
 
     threads: int
     mem_mb: int
     runtime: int
+    processes: bool = False
 
 
 @dataclass(frozen=True)
@@ -242,7 +248,9 @@ STAGE_SPECS: dict[str, StageSpec] = {spec.name: spec for spec in (
         excludes={"smpc": ("actuators",)},
         # paper run on 2 cores, quiet (8115486): wall s per job
         expected_seconds={"burgers": 676, "allen_cahn": 409, "ns": 172, "kdv": 111},
-        resources=Resources(threads=1, mem_mb=4000, runtime=60)),
+        # two worker processes over the plant batches: the longest jobs of the run take both
+        # cores of a 2-core machine instead of running alone on one at the end
+        resources=Resources(threads=2, mem_mb=4000, runtime=60, processes=True)),
     StageSpec(
         name="baseline", rule="mc_smpc_baseline", folder="baseline",
         summary="Monte Carlo SMPC on the same problem (same cost, horizon, optimiser, plant)",
@@ -268,7 +276,7 @@ STAGE_SPECS: dict[str, StageSpec] = {spec.name: spec for spec in (
         # paper run on 2 cores, quiet (8115486): burgers 237 s wall (175 CPU s), the
         # other sweeps 18 CPU s together
         expected_seconds={"burgers": 237, "*": 18},
-        resources=Resources(threads=1, mem_mb=4000, runtime=240)),
+        resources=Resources(threads=2, mem_mb=4000, runtime=240, processes=True)),
     StageSpec(
         name="figures", rule="figures", folder="figures", per_case=False,
         summary="one job per figure of pinnpce.stages.figures.FIGURES (rule figure_<name>)",

@@ -41,7 +41,8 @@ __all__ = ["run"]
 
 def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dict[str, Path],
         threads: int = 1, log: Path | None = None) -> dict[str, float]:
-    """Sweep the actuator sets of ``case``; write ``sweep`` and ``metrics``."""
+    """Sweep the actuator sets of ``case``; write ``sweep`` and ``metrics``; ``threads`` > 1
+    splits each set's plants over that many worker processes (the same results bitwise)."""
     art, pde_case = read_case_fields("actuator_sweep", case, params, inputs, outputs,
                                      ("sweep", "metrics"))
     handler = stage_logging(log)
@@ -52,7 +53,7 @@ def run(case: str, params: dict[str, Any], inputs: dict[str, Path], outputs: dic
         if smpc.actuators.sweep and isinstance(pde_case, ActuatorShapes):
             sigma_m = resolve_model_error(smpc, inputs, pde_case, art)
         sweep = run_actuator_sweep(pde_case, art.datasets, smpc, seed=seed,
-                                   model_error_std=sigma_m)
+                                   model_error_std=sigma_m, processes=max(1, int(threads)))
         datasets, attrs = sweep_datasets(sweep)
         write_artifact(outputs["sweep"], "actuator_sweep", datasets, attrs=attrs,
                        provenance={"config": params, "seed": seed})

@@ -79,13 +79,17 @@ def check_sweep(case: PDECase, settings: SMPCSettings) -> tuple[ActuatorSettings
 
 def run_actuator_sweep(case: PDECase, datasets: Mapping[str, np.ndarray],
                        settings: SMPCSettings, *, seed: int,
-                       model_error_std: float | None = None) -> ActuatorSweep:
+                       model_error_std: float | None = None,
+                       processes: int = 1) -> ActuatorSweep:
     """The measured-state loop with each actuator set (module docstring); chance constraints
     off. An empty sweep (or a case without actuator shapes and an empty sweep) returns an
     :class:`ActuatorSweep` with no experiments and a note saying so.
 
     ``datasets``: the ``pce_fields`` datasets (``node_fields (N_s, n_comp, nt, *space)``,
     ``nodes (N_s, 1)``, ...; :func:`~pinnpce.smpc.experiments.builders.build_setup`).
+    ``processes``: worker processes per batch of measured loops (the stage's ``--threads``;
+    :func:`~pinnpce.smpc.experiments.experiment.run_batch`: the same loops bitwise for any
+    number).
     """
     sets = check_sweep(case, settings)
     times = np.asarray(settings.report_times or (), dtype=np.float64)
@@ -103,7 +107,8 @@ def run_actuator_sweep(case: PDECase, datasets: Mapping[str, np.ndarray],
         logger.info("%s: actuator sweep, %s x %d", case.name, actuators.kind, actuators.count)
         sweep.experiments.append(run_experiment(
             case, datasets, free, seed=seed, model_error_std=model_error_std,
-            actuators=actuators, constrained=False, compare_no_learning=False, progress=True))
+            actuators=actuators, constrained=False, compare_no_learning=False, progress=True,
+            processes=processes))
     return sweep
 
 
