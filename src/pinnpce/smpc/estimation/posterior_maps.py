@@ -52,7 +52,7 @@ from pinnpce.smpc.prediction.reprojection import anchor_node_states
 from pinnpce.smpc.prediction.shift_map import GalileanShiftMap
 
 __all__ = ["MapAtNodes", "ShiftMapAtNodes", "AmplitudeMapAtNodes", "AmplitudeODEAtNodes",
-           "SpectralMapAtNodes",
+           "SpectralMapAtNodes", "coefficient_moments",
            "first_parameter_nodes", "map_at_nodes", "posterior_moments"]
 
 
@@ -110,7 +110,8 @@ class MapAtNodes:
         return self.psi_at(posterior) @ self.model_coefficients(model_map)
 
     def build(self, posterior: XiPosterior, model_map: Any, applied: np.ndarray,
-              horizon: int, estimate: np.ndarray | None) -> Any:
+              horizon: int, estimate: np.ndarray | None,
+              moments: PCEMoments | None = None) -> Any:
         """The map at the posterior's nodes at the model map's time.
 
         Args:
@@ -120,6 +121,10 @@ class MapAtNodes:
             horizon: N, the steps the map must cover from now (at most what the model map
                 covers).
             estimate: ẑ (n,) (``anchor`` maps), None for ``offset`` maps.
+            moments: the posterior's moment map the controller takes with the map
+                (:func:`posterior_moments`); a map that can form its moments from the PCE
+                it is built of keeps them (None, or a map that cannot: taken from its node
+                states when first asked).
         """
         raise NotImplementedError
 
@@ -140,21 +145,65 @@ class ShiftMapAtNodes(MapAtNodes):
         # their spectra (nt, N_P, nx//2+1), once: a node field's spectrum is ψ(ξ)ᵀ of them
         self.coefficient_spectra = np.fft.rfft(coefficients, axis=-1)
 
-    def build(self, posterior: XiPosterior, model_map: GalileanShiftMap, applied: np.ndarray,
-              horizon: int, estimate: np.ndarray | None) -> GalileanShiftMap:
+    def build(self, posterior: XiPosterior | TensorXiPosterior, model_map: GalileanShiftMap,
+              applied: np.ndarray, horizon: int, estimate: np.ndarray | None,
+              moments: PCEMoments | None = None) -> GalileanShiftMap:
         """:meth:`MapAtNodes.build`: ``applied`` (k, 1) (its effect is the model map's
-        offset and translation, copied); ``estimate`` ẑ (n,) unused (an ``offset`` map: None)."""
+        offset and translation, copied); ``estimate`` ẑ (n,) unused (an ``offset`` map: None).
+
+        ŵ^(j) = Σ_α ψ_α(ξ^(j)) ĉ_α (rfft is linear: equal to the spectra of the node fields
+        to round-off), on the real view of the spectra, stored time-major (nt, N_s, nk) so
+        that the map's moment sums read them without a transposed copy. M = 1: the node
+        sums of ``np.einsum`` (bitwise the node-by-node products). M = 2
+        (:class:`~pinnpce.smpc.estimation.xi_posterior_nd.TensorXiPosterior`, N_s = 25
+        nodes of N_P = 10 coefficients): one matrix product, and with ``moments`` the map's
+        mean and deviation spectra from the coefficients (:func:`coefficient_moments`)
+        rather than from the 25 node spectra (equal to round-off)."""
         k = model_map.time_index
-        window = self.coefficient_spectra[k : k + horizon + 1]
-        # ŵ^(j) = Σ_α ψ_α(ξ^(j)) ĉ_α: rfft is linear (equal to the spectra of the node
-        # fields to round-off), taken on the real view of the spectra
-        hat = np.empty((posterior.rule.nodes.shape[0], *window.shape[::2]), dtype=np.complex128)
-        np.einsum("sa,tan->stn", self.psi_at(posterior), window.view(np.float64),
-                  out=hat.view(np.float64))
-        out = GalileanShiftMap.from_spectra(hat, self.n_state, model_map.length,
-                                            model_map.speed, model_map.dt)
+        window = self.coefficient_spectra[k : k + horizon + 1].view(np.float64)
+        psi = self.psi_at(posterior)                                      # (N_s, N_P)
+        hat = np.empty((window.shape[0], psi.shape[0], self.coefficient_spectra.shape[-1]),
+                       dtype=np.complex128)                               # (nt, N_s, nk)
+        tensor = isinstance(posterior, TensorXiPosterior)
+        if tensor:
+            np.matmul(psi, window, out=hat.view(np.float64))
+        else:
+            np.einsum("sa,tan->tsn", psi, window, out=hat.view(np.float64))
+        out = GalileanShiftMap.from_spectra(hat.transpose(1, 0, 2), self.n_state,
+                                            model_map.length, model_map.speed, model_map.dt)
         out.offset, out.translation = model_map.offset, model_map.translation
+        if tensor and moments is not None:
+            out.preset_moments(moments, *coefficient_moments(moments, psi, window,
+                                                             self.n_state))
         return out
+
+
+def coefficient_moments(moments: PCEMoments, psi: np.ndarray, coefficient_spectra: np.ndarray,
+                        n_state: int) -> tuple[np.ndarray, np.ndarray]:
+    """The mean and deviation spectra of node spectra ŵ^(j) = Σ_α ψ_α(ξ^(j)) ĉ_α from the
+    coefficients' spectra: with Π (N_P', N_s) the moments' projection (eq. smpc_coeff_dyn),
+    the posterior coefficients of the node fields are (Π ψ) ĉ, so μ̂ = (Π ψ)_0 ĉ and the
+    deviations d̂_α = (Π ψ)_α ĉ, |α| > 0 (eq. smpc_cov_dyn), an (N_P' × N_P) combination
+    in place of N_s node sums (equal to the moments of the node spectra to round-off).
+
+    Args:
+        moments: the moment map (``projection`` (N_P', N_s), ``basis.zero_index``).
+        psi: (N_s, N_P) the spectra's basis at the nodes.
+        coefficient_spectra: (nt, N_P, 2·nk) the real view of the coefficients' spectra.
+        n_state: nx (even: the Nyquist mode is set to 0, as the map drops it).
+
+    Returns:
+        μ̂ (nt, nk) and d̂ (nt, N_P' − 1, nk), complex, C-contiguous.
+    """
+    combination = moments.projection @ psi                              # (N_P', N_P)
+    zero = moments.basis.zero_index
+    mean = np.matmul(combination[zero], coefficient_spectra).view(np.complex128)
+    deviations = np.matmul(np.delete(combination, zero, axis=0),
+                           coefficient_spectra).view(np.complex128)
+    if n_state % 2 == 0:
+        mean[..., -1] = 0.0
+        deviations[..., -1] = 0.0
+    return mean, deviations
 
 
 class AmplitudeMapAtNodes(MapAtNodes):
@@ -176,10 +225,10 @@ class AmplitudeMapAtNodes(MapAtNodes):
         self.scheme = scheme
 
     def build(self, posterior: XiPosterior, model_map: TaylorGreenAmplitudeMap,
-              applied: np.ndarray, horizon: int, estimate: np.ndarray | None
-              ) -> TaylorGreenAmplitudeMap:
+              applied: np.ndarray, horizon: int, estimate: np.ndarray | None,
+              moments: PCEMoments | None = None) -> TaylorGreenAmplitudeMap:
         """:meth:`MapAtNodes.build`: the forced response of ``applied`` (k, 1) at the new
-        nodes; ``estimate`` ẑ (1,) unused (an ``offset`` map: None)."""
+        nodes; ``estimate`` ẑ (1,) unused (an ``offset`` map: None); ``moments`` unused."""
         k = model_map.time_index
         amplitude = self.psi_at(posterior) @ self.coefficients[k:].T          # (N_s, nt - k)
         nu = self.case.parameter.from_standard(first_parameter_nodes(posterior))
@@ -210,9 +259,11 @@ class AmplitudeODEAtNodes(MapAtNodes):
         self.likelihood_map = likelihood_map
 
     def build(self, posterior: XiPosterior, model_map: AmplitudeODEMap, applied: np.ndarray,
-              horizon: int, estimate: np.ndarray | None) -> AmplitudeODEMap:
+              horizon: int, estimate: np.ndarray | None,
+              moments: PCEMoments | None = None) -> AmplitudeODEMap:
         """:meth:`MapAtNodes.build`: ``applied`` (k, 1) unused (the model map's state holds
-        it); ``estimate`` ẑ (1,) anchors the node states (None: not anchored)."""
+        it); ``estimate`` ẑ (1,) anchors the node states (None: not anchored); ``moments``
+        unused."""
         states = self.node_states(posterior, model_map)[:, 0]              # (N_s,)
         if estimate is not None:
             states = anchor_node_states(states[:, None], posterior.weights, estimate)[:, 0]
@@ -240,9 +291,10 @@ class SpectralMapAtNodes(MapAtNodes):
         self.dt, self.substeps, self.scheme = float(dt), int(substeps), scheme
 
     def build(self, posterior: XiPosterior, model_map: Any, applied: np.ndarray, horizon: int,
-              estimate: np.ndarray | None) -> Any:
+              estimate: np.ndarray | None, moments: PCEMoments | None = None) -> Any:
         """:meth:`MapAtNodes.build`: ``applied`` (k, m) unused (the model map's state holds
-        it); ``estimate`` ẑ (nx,) anchors the node states (None: not anchored)."""
+        it); ``estimate`` ẑ (nx,) anchors the node states (None: not anchored);
+        ``moments`` unused."""
         from pinnpce.smpc.prediction.discretized_map import SpectralStepMap  # torch: only here
 
         states = self.node_states(posterior, model_map)                    # (N_s, nx)

@@ -496,7 +496,7 @@ def _learn(problem: LoopProblem, feedback: Feedback, maps: _PlantMaps, view: Upd
             y, moments.mean(raw)[0], np.einsum("an,an->n", dev, dev))
         view = replace(view, estimate=estimate, variance=variance)
         anchor_to = estimate
-    control_map = at_nodes.build(posterior, maps.prior, applied, horizon, anchor_to)
+    control_map = at_nodes.build(posterior, maps.prior, applied, horizon, anchor_to, moments)
     return replace(view, predictor=MomentPredictor(control_map, moments))
 
 

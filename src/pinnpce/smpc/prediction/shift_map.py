@@ -370,8 +370,18 @@ class GalileanShiftMap:
         # of the spectra (the same sums as on the complex values, several times faster)
         hat = np.ascontiguousarray(np.moveaxis(self._hat, 0, 1)).view(np.float64)
         mean_all = moments.mean(hat).view(np.complex128)  # (nt, nk)
-        weights_k = parseval_weights(self.n_state)  # Σ_x y² = Σ_k ω_k |ŷ_k|² / n
         deviations = np.ascontiguousarray(moments.deviations(hat)).view(np.complex128)
+        self.preset_moments(moments, mean_all, deviations)
+
+    def preset_moments(self, moments: object, mean_spectra: np.ndarray,
+                       deviation_spectra: np.ndarray) -> None:
+        """Keep the mean spectrum ``mean_spectra`` (nt, nk) and the deviation spectra
+        ``deviation_spectra`` (nt, n_dev, nk) (complex, Nyquist mode 0) of ``moments`` over
+        the stored time range, as :meth:`_cache_moments` takes them from the node spectra:
+        for a map whose node spectra are a known linear combination, its builder forms them
+        from the combination's terms (:mod:`pinnpce.smpc.estimation.posterior_maps`)."""
+        mean_all, deviations = mean_spectra, deviation_spectra
+        weights_k = parseval_weights(self.n_state)  # Σ_x y² = Σ_k ω_k |ŷ_k|² / n
         trace_all = np.einsum("k,tak->t", weights_k, np.abs(deviations) ** 2) / self.n_state
         # modes where the mean spectrum vanishes (to 1e-15 relative) contribute the
         # constant Σ ω |r̂|² only: summed once per reference, not per evaluation
