@@ -69,6 +69,30 @@ def _row_spectra(rows: np.ndarray, n_state: int, wavenumbers: np.ndarray) -> np.
     return stacked
 
 
+#: :func:`_input_tables` by (N, Δt, c, nx, W bytes, R)
+_INPUT_TABLES: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _input_tables(n_steps: int, dt: float, speed: float, n_state: int, weight: np.ndarray,
+                  input_weight: float) -> tuple[np.ndarray, np.ndarray]:
+    """[S; Xv] (2N, N) and Sᵀ diag(2 n W) S + 2R I (N, N) of :class:`ShiftObjective` for the
+    time weights W (N,) and the input weight R: independent of the map's fields, time index
+    and moments, so kept across the maps the learning loop builds at every update (the same
+    products, computed once per horizon and cost); read-only."""
+    key = (n_steps, dt, speed, n_state, weight.tobytes(), input_weight)
+    if key not in _INPUT_TABLES:
+        s_map, x_map = _shared_kinematics(n_steps, dt, speed)
+        kinematics = np.ascontiguousarray(np.vstack([s_map, x_map]))
+        s_part = (s_map.T * (2.0 * n_state * weight)) @ s_map + 2.0 * input_weight \
+            * np.eye(n_steps)
+        kinematics.setflags(write=False)
+        s_part.setflags(write=False)
+        if len(_INPUT_TABLES) >= 256:  # every horizon of a few costs: bounded anyway
+            _INPUT_TABLES.clear()
+        _INPUT_TABLES[key] = (kinematics, s_part)
+    return _INPUT_TABLES[key]
+
+
 @lru_cache(maxsize=32)
 def _shared_kinematics(n_steps: int, dt: float, speed: float) -> tuple[np.ndarray, np.ndarray]:
     """:func:`shift_kinematics`, kept for the maps rebuilt at every update (read-only)."""
@@ -411,7 +435,8 @@ class GalileanShiftMap:
         weighted[modes // step - 1] = (mean_all[:, 1:] * weights_k[modes]).T
         q, r_weight = cost.uniform_weights()
         weight = np.asarray(cost.time_weights(n_steps), dtype=np.float64) * q
-        s_map, x_map = self._kinematics(n_steps)
+        kinematics, s_part = _input_tables(n_steps, self.dt, self.speed, self.n_state, weight,
+                                           float(r_weight))
         kappa = self._wavenumbers[1] * step * np.arange(1, n_powers + 1)  # κ_{jd}
         tables = {
             "modes": step * np.arange(1, n_powers + 1), "weighted_mean": weighted,
@@ -420,10 +445,8 @@ class GalileanShiftMap:
             "variance": float(cost.variance_weight) * trace_all,
             "reduce": np.stack([-np.ones(n_powers), kappa**2, -kappa]),
             "base_wavenumber": float(self._wavenumbers[1] * step),
-            "kinematics": np.ascontiguousarray(np.vstack([s_map, x_map])),
-            "weight": weight, "input_weight": r_weight,
-            "s_part": (s_map.T * (2.0 * self.n_state * weight)) @ s_map
-            + 2.0 * r_weight * np.eye(n_steps),
+            "kinematics": kinematics, "weight": weight, "input_weight": r_weight,
+            "s_part": s_part,
         }
         if len(cache) > 2 * self.n_times:  # every horizon of a few costs: bounded anyway
             cache.clear()
