@@ -22,6 +22,10 @@ loop's, which has none)::
 
     OMP_NUM_THREADS=1 taskset -c 0 .venv/bin/python benchmarks/update_time_m.py --rounds 5
 
+``--config paper``: the paper config's Burgers ``smpc`` section (horizon 100, the whole
+time grid of 250 steps) and grid (nx 256, nt 251), M = 2 with the a range of
+``config/ablations/burgers_m2.yaml`` (the same as :data:`M2_PDE`).
+
 Prints per round the medians (ms) and their ratio M = 2 / M = 1, then the median over rounds
 and the load average before and after.
 """
@@ -54,13 +58,35 @@ REPO = Path(__file__).resolve().parents[1]
 M2_PDE = {"a_range": [1.9, 2.5]}
 
 
+#: The configuration files of ``--config``: the quick run's, or the paper run's.
+CONFIG_FILES = {"quick": ("config.yaml", "quick.yaml"), "paper": ("config.yaml",)}
+#: The quick comparison's output grid (``--config paper``: the paper config's Burgers grid).
+QUICK_GRID = {"nx": 64, "nt": 251}
+
+
+def smpc_section(case: str, overrides: dict[str, Any], config: str = "quick"
+                 ) -> dict[str, Any]:
+    """The ``<case>.smpc`` section of ``config`` (:data:`CONFIG_FILES`, every key filled)
+    with ``overrides`` deep-merged over it."""
+    loaded = load_config([REPO / "config" / name for name in CONFIG_FILES[config]],
+                         known_cases=list(CASES))
+    section = merge_configs(stage_params(loaded, case, "smpc")["smpc"], overrides)
+    return fill_section("smpc", section, where=f"{case}.smpc")
+
+
 def quick_smpc_section(case: str, overrides: dict[str, Any]) -> dict[str, Any]:
     """The quick config's ``<case>.smpc`` section (config/config.yaml + config/quick.yaml,
     every key filled) with ``overrides`` deep-merged over it."""
-    config = load_config([REPO / "config" / "config.yaml", REPO / "config" / "quick.yaml"],
-                         known_cases=list(CASES))
-    section = merge_configs(stage_params(config, case, "smpc")["smpc"], overrides)
-    return fill_section("smpc", section, where=f"{case}.smpc")
+    return smpc_section(case, overrides, "quick")
+
+
+def comparison_grid(case: Any, config: str) -> dict[str, np.ndarray]:
+    """The output grid of the comparison: :data:`QUICK_GRID`, or the paper config's
+    ``burgers.grid`` (nx 256, nt 251)."""
+    if config == "quick":
+        return output_grid(case, QUICK_GRID)
+    loaded = load_config([REPO / "config" / "config.yaml"], known_cases=list(CASES))
+    return output_grid(case, loaded["burgers"]["grid"])
 
 
 def closed_form_fields(case: Any, grid: dict[str, np.ndarray], n_nodes: int, order: int
@@ -120,17 +146,24 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--nodes", type=int, default=5)
     parser.add_argument("--order", type=int, default=3)
-    parser.add_argument("--n-steps", type=int, default=80)
+    parser.add_argument("--n-steps", type=int, default=None,
+                        help="closed-loop steps (default: 80 with --config quick, the whole "
+                             "time grid with --config paper)")
     parser.add_argument("--n-true", type=int, default=8)
+    parser.add_argument("--config", choices=tuple(CONFIG_FILES), default="quick",
+                        help="the smpc section and grid: the quick run's (horizon 25, nx 64) "
+                             "or the paper run's (horizon 100, nx 256; M = 2 its ablation "
+                             "config/ablations/burgers_m2.yaml's a range)")
     parser.add_argument("--clock", choices=("cpu", "wall"), default="cpu")
     parser.add_argument("--model-error-std", type=float, default=0.06,
                         help="sigma_m of the likelihood (the closed-form fields have none; "
                              "0.06: the quick Burgers PINN's measured value)")
     args = parser.parse_args()
     load_before = os.getloadavg()
-    section = quick_smpc_section("burgers", {"n_steps": args.n_steps, "n_true": args.n_true})
+    n_steps = 80 if args.n_steps is None and args.config == "quick" else args.n_steps
+    section = smpc_section("burgers", {"n_steps": n_steps, "n_true": args.n_true}, args.config)
     cases = {1: get_case("burgers"), 2: get_case("burgers", **M2_PDE)}
-    grid = output_grid(cases[1], {"nx": 64, "nt": 251})
+    grid = comparison_grid(cases[1], args.config)
     fields = {m: closed_form_fields(c, grid, args.nodes, args.order) for m, c in cases.items()}
     medians: dict[int, list[float]] = {1: [], 2: []}
     for r in range(args.rounds):
@@ -145,7 +178,7 @@ def main() -> None:
     print(f"median over {args.rounds} rounds: M = 1 {np.median(medians[1]):.2f} ms, M = 2 "
           f"{np.median(medians[2]):.2f} ms, ratio {np.median(ratios):.2f} "
           f"(min {ratios.min():.2f}, max {ratios.max():.2f}); N_s = {args.nodes}^M, "
-          f"P = {args.order}, {args.n_steps} steps, {args.n_true} true plants, sigma_m "
+          f"P = {args.order}, {n_steps or 'all'} steps, {args.n_true} true plants, sigma_m "
           f"{args.model_error_std}, {args.clock} clock; load average "
           f"before {load_before[0]:.2f}, after {os.getloadavg()[0]:.2f}")
 
