@@ -7,7 +7,9 @@
   its node spectra to round-off, and a map built without the moment map takes them from its
   nodes when asked;
 * the input tables of the shift map's Newton objective are kept across maps (keyed by the
-  horizon, Δt, c, nx and the cost's weights) and equal the products they replace.
+  horizon, Δt, c, nx and the cost's weights) and equal the products they replace;
+* the posterior's quantile rule forms its stratified points when a row not certified
+  monotone first needs them, equal to the rule that forms them at once.
 """
 
 from __future__ import annotations
@@ -181,3 +183,31 @@ def test_newton_input_tables_are_kept_across_maps_and_keyed() -> None:
                                rtol=0, atol=1e-12)
     slower = GalileanShiftMap(fields, LENGTH, SPEED, 2 * DT)._newton_tables(12, cost, prior)
     assert not np.array_equal(slower["kinematics"], one["kinematics"])
+
+
+def test_quantile_rule_forms_its_stratified_points_only_when_a_row_needs_them() -> None:
+    from pinnpce.smpc.control.chance_quantile import pce_backoff, quantile_rule
+
+    post = _m1_posterior()
+    rule = quantile_rule(post, post.basis, n_points=512)
+    assert "points" not in rule.__dict__ and rule.n_dev == 3
+    monotone = np.zeros((4, 3, 2))
+    monotone[:, 0, :] = np.array([1.0, -0.5])                    # linear in ξ: certified
+    risk = np.array([0.05, 0.1])
+    first = pce_backoff(monotone, risk, rule)
+    assert "points" not in rule.__dict__ and "psi_dev" not in rule.__dict__
+    bumpy = monotone.copy()
+    bumpy[:, 1, 0] = 3.0                                         # a quadratic term: not
+    second = pce_backoff(bumpy, risk, rule)
+    assert "psi_dev" in rule.__dict__
+    # the points, and the back-offs, are those of a rule that forms them at once
+    positions = (np.arange(512) + 0.5) / 512
+    points = np.asarray(post.inverse_cdf(positions))
+    np.testing.assert_array_equal(rule.points, points)
+    np.testing.assert_array_equal(rule.psi_dev, post.basis.evaluate(points[:, None])[:, 1:])
+    eager = quantile_rule(post, post.basis, n_points=512)
+    _ = eager.psi_dev
+    for mine, theirs in ((first, pce_backoff(monotone, risk, eager)),
+                         (second, pce_backoff(bumpy, risk, eager))):
+        np.testing.assert_array_equal(mine.margin, theirs.margin)
+        np.testing.assert_array_equal(mine.d_margin, theirs.d_margin)

@@ -224,28 +224,43 @@ def _as_measure(measure: object) -> ScalarMeasure:
 
 @dataclass(frozen=True)
 class QuantileRule:
-    """What :func:`pce_quantile` needs for one measure and one basis (M = 1), precomputed.
+    """What :func:`pce_quantile` needs for one measure and one basis (M = 1).
 
     Attributes:
         measure: the law of ξ.
         basis: the expansion's basis (one dimension; the zero index is the mean term).
-        points: ``(n,)`` ascending ξ_i = F⁻¹((i − ½)/n).
-        psi_dev: ``(n, n_dev)`` the non-mean basis functions at ``points``.
         support: ``(lo, hi)`` where monotonicity is certified.
         bernstein: ``(n_dev, p)`` maps deviation coefficients d (n_dev,) to the p Bernstein
             coefficients of D' on ``support`` (p = basis order; zero columns for order 0).
+        n_points: n of the stratified rule.
+        points: ``(n,)`` ascending ξ_i = F⁻¹((i − ½)/n), and psi_dev: ``(n, n_dev)`` the
+            non-mean basis functions at ``points``: formed when first read (only rows not
+            certified monotone need them; the learning loop makes a rule per update, and
+            the Burgers and Navier–Stokes rows are all certified).
     """
 
     measure: ScalarMeasure
     basis: pce.Basis
-    points: np.ndarray
-    psi_dev: np.ndarray
     support: tuple[float, float]
     bernstein: np.ndarray
+    n_points: int
 
     @property
-    def n_points(self) -> int:
-        return int(self.points.size)
+    def n_dev(self) -> int:
+        """The deviation coefficients per row (the basis without its zero index)."""
+        return len(self.basis) - 1
+
+    @cached_property
+    def points(self) -> np.ndarray:
+        """``(n,)`` ascending ξ_i = F⁻¹((i − ½)/n) (the class docstring)."""
+        positions = (np.arange(self.n_points) + 0.5) / self.n_points
+        return np.asarray(self.measure.inverse_cdf(positions), dtype=np.float64)
+
+    @cached_property
+    def psi_dev(self) -> np.ndarray:
+        """``(n, n_dev)`` the non-mean basis functions at :attr:`points`."""
+        psi = self.basis.evaluate(self.points[:, None])
+        return np.delete(psi, self.basis.zero_index, axis=1)
 
     def deviation_basis(self, xi: np.ndarray) -> np.ndarray:
         """Non-mean basis functions at ``xi (n,)`` -> ``(n, n_dev)``."""
@@ -313,14 +328,11 @@ def quantile_rule(measure: object, basis: pce.Basis, n_points: int = 4096) -> Qu
     if isinstance(n_points, bool) or not isinstance(n_points, int | np.integer) or n_points < 64:
         raise ValueError(f"n_points: the stratified rule needs an int >= 64; got {n_points!r}")
     law = _as_measure(measure)
-    positions = (np.arange(n_points) + 0.5) / n_points
-    points = np.asarray(law.inverse_cdf(positions), dtype=np.float64)
     support = tuple(float(s) for s in law.support)
-    psi = basis.evaluate(points[:, None])
     return QuantileRule(
-        measure=law, basis=basis, points=points,
-        psi_dev=np.delete(psi, basis.zero_index, axis=1), support=support,  # type: ignore[arg-type]
+        measure=law, basis=basis, support=support,  # type: ignore[arg-type]
         bernstein=_bernstein_of_derivative(basis, support),  # type: ignore[arg-type]
+        n_points=int(n_points),
     )
 
 
@@ -346,6 +358,11 @@ class MultiQuantileRule:
     @property
     def n_points(self) -> int:
         return int(self.points.shape[0])
+
+    @property
+    def n_dev(self) -> int:
+        """The deviation coefficients per row."""
+        return int(self.psi_dev.shape[1])
 
 
 def _equiprobable_points(measure: object, dimension: int, n_points: int) -> np.ndarray:
@@ -408,7 +425,7 @@ def _checked_rows(row_dev: np.ndarray, delta: object, rule: QuantileRule | Multi
                   ) -> tuple[np.ndarray, np.ndarray]:
     """``row_dev (..., n_dev)`` and ``delta`` of :func:`pce_quantile` checked: (d, risk (R,))."""
     d = np.asarray(row_dev, dtype=np.float64)
-    n_dev = rule.psi_dev.shape[1]
+    n_dev = rule.n_dev
     if d.ndim == 0 or d.shape[-1] != n_dev:
         raise ValueError(
             f"row_dev: expected (..., n_dev={n_dev}) deviation coefficients; got {d.shape}"
@@ -547,7 +564,7 @@ def pce_backoff(row_dev: np.ndarray, risk: np.ndarray, rule: QuantileRule | Mult
     dev = np.asarray(row_dev, dtype=np.float64)
     n = rule.n_points
     if isinstance(rule, MultiQuantileRule) or dev.ndim != 3 \
-            or dev.shape[1] != rule.psi_dev.shape[1] or risk.shape != (dev.shape[2],) \
+            or dev.shape[1] != rule.n_dev or risk.shape != (dev.shape[2],) \
             or risk.min() < 0.5 / n or risk.max() > 1.0 - 0.5 / n \
             or not np.isfinite(dev).all():
         return chance_backoff("pce", risk, dev, rule)
