@@ -444,7 +444,7 @@ class _PosteriorDensity:
         """log p(ξ) + log-likelihood (+ const) at ``xi (n,)`` -> ``(n,)``."""
         x = np.asarray(xi, dtype=np.float64)
         value = self.statistics.log_likelihood(self.prior_basis(x))
-        if self.prior_poly is not None:
+        if self.prior_poly is not None and np.any(self.prior_poly):  # Legendre: log p(ξ) = 0
             value = value + np.polynomial.polynomial.polyval(x, self.prior_poly)
         return value
 

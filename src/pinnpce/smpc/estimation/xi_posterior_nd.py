@@ -209,7 +209,9 @@ def _log_density(settings: TensorPosteriorSettings, statistics: LikelihoodStatis
     # sᵀψ̃ − ½ ψ̃ᵀQψ̃ (LikelihoodStatistics.log_likelihood, as one matrix product)
     value = tail @ statistics.linear - 0.5 * np.sum((tail @ statistics.quadratic) * tail, axis=1)
     for k, fam in enumerate(settings.priors):
-        value = value + np.polynomial.polynomial.polyval(xi[:, k], prior_log_density(fam))
+        log_prior = prior_log_density(fam)
+        if np.any(log_prior):  # Legendre: log p(ξ_k) = 0
+            value = value + np.polynomial.polynomial.polyval(xi[:, k], log_prior)
     return value
 
 
