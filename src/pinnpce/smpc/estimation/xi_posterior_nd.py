@@ -48,10 +48,14 @@ the controller's predicted std of u at t = 1, 3, 5 within 4.9 %, its 95 % PCE qu
 within 1.1 %; the marginal tensor rule has the covariance wrong by 64 % (correlation 0),
 the std by 185 % and the quantile by 21 %.
 
-Cost (``benchmarks/update_time_m.py``: Burgers, closed-form fields at 5 x 5 nodes, P = 3, the
-quick horizon, one core, CPU clock): the whole M = 2 update is about 2.4 x the M = 1 update of
-the same case (7.5 ms against 3.0 ms); the conditional rule's lines take one log-density
-evaluation and one batched Stieltjes / Golub–Welsch (:func:`_line_gauss_rules`).
+Cost (``benchmarks/update_time_m.py --config paper``: Burgers, closed-form fields at 5 x 5
+nodes, P = 3, the paper's horizon 100 and grid nx 256, one core, CPU clock, medians of 8
+rounds at load ~12): the whole M = 2 update is about 2.0 x the M = 1 update of the same case
+(9.0 ms against 4.4 ms; about half of it this posterior's update, the shift map at its 25
+nodes taking its moments from the PCE coefficients,
+:func:`~pinnpce.smpc.estimation.posterior_maps.coefficient_moments`); the conditional rule's
+lines take one log-density evaluation and one batched Stieltjes / Golub–Welsch
+(:func:`_line_gauss_rules`).
 
 M > 2: refused (:class:`TensorPosteriorSettings`). A tensor grid costs G_1^M points; the
 method there would be a Laplace approximation at the maximum (Newton on the polynomial log
