@@ -69,6 +69,30 @@ def _row_spectra(rows: np.ndarray, n_state: int, wavenumbers: np.ndarray) -> np.
     return stacked
 
 
+#: :func:`_input_tables` by (N, Δt, c, nx, W bytes, R)
+_INPUT_TABLES: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _input_tables(n_steps: int, dt: float, speed: float, n_state: int, weight: np.ndarray,
+                  input_weight: float) -> tuple[np.ndarray, np.ndarray]:
+    """[S; Xv] (2N, N) and Sᵀ diag(2 n W) S + 2R I (N, N) of :class:`ShiftObjective` for the
+    time weights W (N,) and the input weight R: independent of the map's fields, time index
+    and moments, so kept across the maps the learning loop builds at every update (the same
+    products, computed once per horizon and cost); read-only."""
+    key = (n_steps, dt, speed, n_state, weight.tobytes(), input_weight)
+    if key not in _INPUT_TABLES:
+        s_map, x_map = _shared_kinematics(n_steps, dt, speed)
+        kinematics = np.ascontiguousarray(np.vstack([s_map, x_map]))
+        s_part = (s_map.T * (2.0 * n_state * weight)) @ s_map + 2.0 * input_weight \
+            * np.eye(n_steps)
+        kinematics.setflags(write=False)
+        s_part.setflags(write=False)
+        if len(_INPUT_TABLES) >= 256:  # every horizon of a few costs: bounded anyway
+            _INPUT_TABLES.clear()
+        _INPUT_TABLES[key] = (kinematics, s_part)
+    return _INPUT_TABLES[key]
+
+
 @lru_cache(maxsize=32)
 def _shared_kinematics(n_steps: int, dt: float, speed: float) -> tuple[np.ndarray, np.ndarray]:
     """:func:`shift_kinematics`, kept for the maps rebuilt at every update (read-only)."""
@@ -370,8 +394,18 @@ class GalileanShiftMap:
         # of the spectra (the same sums as on the complex values, several times faster)
         hat = np.ascontiguousarray(np.moveaxis(self._hat, 0, 1)).view(np.float64)
         mean_all = moments.mean(hat).view(np.complex128)  # (nt, nk)
-        weights_k = parseval_weights(self.n_state)  # Σ_x y² = Σ_k ω_k |ŷ_k|² / n
         deviations = np.ascontiguousarray(moments.deviations(hat)).view(np.complex128)
+        self.preset_moments(moments, mean_all, deviations)
+
+    def preset_moments(self, moments: object, mean_spectra: np.ndarray,
+                       deviation_spectra: np.ndarray) -> None:
+        """Keep the mean spectrum ``mean_spectra`` (nt, nk) and the deviation spectra
+        ``deviation_spectra`` (nt, n_dev, nk) (complex, Nyquist mode 0) of ``moments`` over
+        the stored time range, as :meth:`_cache_moments` takes them from the node spectra:
+        for a map whose node spectra are a known linear combination, its builder forms them
+        from the combination's terms (:mod:`pinnpce.smpc.estimation.posterior_maps`)."""
+        mean_all, deviations = mean_spectra, deviation_spectra
+        weights_k = parseval_weights(self.n_state)  # Σ_x y² = Σ_k ω_k |ŷ_k|² / n
         trace_all = np.einsum("k,tak->t", weights_k, np.abs(deviations) ** 2) / self.n_state
         # modes where the mean spectrum vanishes (to 1e-15 relative) contribute the
         # constant Σ ω |r̂|² only: summed once per reference, not per evaluation
@@ -401,7 +435,8 @@ class GalileanShiftMap:
         weighted[modes // step - 1] = (mean_all[:, 1:] * weights_k[modes]).T
         q, r_weight = cost.uniform_weights()
         weight = np.asarray(cost.time_weights(n_steps), dtype=np.float64) * q
-        s_map, x_map = self._kinematics(n_steps)
+        kinematics, s_part = _input_tables(n_steps, self.dt, self.speed, self.n_state, weight,
+                                           float(r_weight))
         kappa = self._wavenumbers[1] * step * np.arange(1, n_powers + 1)  # κ_{jd}
         tables = {
             "modes": step * np.arange(1, n_powers + 1), "weighted_mean": weighted,
@@ -410,10 +445,8 @@ class GalileanShiftMap:
             "variance": float(cost.variance_weight) * trace_all,
             "reduce": np.stack([-np.ones(n_powers), kappa**2, -kappa]),
             "base_wavenumber": float(self._wavenumbers[1] * step),
-            "kinematics": np.ascontiguousarray(np.vstack([s_map, x_map])),
-            "weight": weight, "input_weight": r_weight,
-            "s_part": (s_map.T * (2.0 * self.n_state * weight)) @ s_map
-            + 2.0 * r_weight * np.eye(n_steps),
+            "kinematics": kinematics, "weight": weight, "input_weight": r_weight,
+            "s_part": s_part,
         }
         if len(cache) > 2 * self.n_times:  # every horizon of a few costs: bounded anyway
             cache.clear()
