@@ -28,7 +28,13 @@ from pathlib import Path
 from paper_run_args import stage_rerun_parser
 from smpc_bench import exact_fields
 
-from pinnpce.config import artifact_paths, global_param, load_config, stage_params
+from pinnpce.config import (
+    artifact_paths,
+    global_param,
+    load_config,
+    merge_configs,
+    stage_params,
+)
 from pinnpce.io import write_json
 from pinnpce.pdes import CASES, get_case
 from pinnpce.smpc.experiments.actuator_sweep import run_actuator_sweep, sweep_metrics
@@ -65,11 +71,14 @@ def main() -> None:
                                 "folder for actuator_sweep.h5, metrics.json and the log")
     parser.add_argument("--sets", default="fourier:16",
                         help="actuator sets, e.g. uniform,fourier:4,fourier:16")
+    parser.add_argument("--smpc", default="{}", metavar="JSON",
+                        help='overrides of the smpc section, e.g. {"optimizer": "gauss_newton"}')
     parser.add_argument("--exact-fields", action="store_true",
                         help="the exact node solutions on the config's grid, not --results")
     args = parser.parse_args()
     config = load_config(args.config, known_cases=list(CASES))
     params = stage_params(config, args.case, "actuator_sweep")
+    params["smpc"] = merge_configs(params["smpc"], json.loads(args.smpc))
     params["smpc"]["actuators"]["sweep"] = parse_sets(args.sets)
     if args.exact_fields:
         print(json.dumps(exact_sweep(args.case, params, config, args.out), indent=1,

@@ -4,6 +4,7 @@ Usage::
 
     OMP_NUM_THREADS=1 taskset -c 0 python benchmarks/plant_loop_cost.py \\
         [--cases burgers kdv ns] [--plants 2] [--repeats 3] [--config config/config.yaml]
+        [--unconstrained] [--smpc '{"optimizer": "gauss_newton"}']
 
 Run it once per code version with that version first on ``PYTHONPATH`` (e.g.
 ``PYTHONPATH=/work/main/src`` and ``PYTHONPATH=<worktree>/src``), alternately, to compare.
@@ -44,6 +45,7 @@ results move at round-off only (the record ~1e-14 relative; with learning the pl
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -100,16 +102,19 @@ def install_timers(breakdown: bool) -> None:
         cls.advance = _timed(cls.advance, "plant")
 
 
-def case_load(name: str, config: dict, n_plants: int):
-    """The stage's constrained measured batch of ``name``: (case, setup, measurement, ν,
-    datasets)."""
+def case_load(name: str, config: dict, n_plants: int, constrained: bool = True,
+              overrides: dict | None = None):
+    """The stage's measured batch of ``name`` (constrained, or with the chance constraint
+    off; ``overrides`` of the smpc section): (case, setup, measurement, ν, datasets)."""
     params = stage_params(config, name, "baseline")
     params["grid"] = config[name]["grid"]
-    smpc = merge_configs(params["smpc"], {"chance": {"enabled": True}})
+    smpc = merge_configs(params["smpc"], {"chance": {"enabled": constrained},
+                                          **(overrides or {})})
     case = get_case(name, **params["pde"])
     datasets = exact_fields(name, params)
     settings = SMPCSettings.from_section(fill_section("smpc", smpc), f"{case.name}.smpc")
-    setup = build_setup(case, datasets, settings, epsilon_p=0.0, with_constraints=True)
+    setup = build_setup(case, datasets, settings, epsilon_p=0.0,
+                        with_constraints=constrained)
     measurement = measurement_model(case, datasets, settings, setup, model_error_std=0.0)
     nu = case.parameter.from_standard(np.linspace(-0.8, 0.8, n_plants))
     return case, setup, measurement, nu, datasets
@@ -139,15 +144,22 @@ def main() -> None:
     parser.add_argument("--breakdown", action="store_true",
                         help="also time the loop's steps (measure+learn+estimate, learn, "
                              "constraints, apply, record, plant)")
+    parser.add_argument("--unconstrained", action="store_true",
+                        help="the chance constraint off (the bound-only update, e.g. "
+                             "Allen-Cahn's smpc loops on the paper config)")
+    parser.add_argument("--smpc", default="{}", metavar="JSON",
+                        help='overrides of the smpc section, e.g. {"optimizer": "box_sqp"}')
     args = parser.parse_args()
     import pinnpce
 
     config = load_config(args.config, known_cases=list(CASES))
     install_timers(args.breakdown)
     print(f"pinnpce from {Path(pinnpce.__file__).parent}; {args.plants} plants, "
-          f"min of {args.repeats}; CPU s per plant")
+          f"min of {args.repeats}; CPU s per plant"
+          + ("; chance constraint off" if args.unconstrained else "") + f"; smpc {args.smpc}")
     for name in args.cases:
-        load = case_load(name, config, args.plants)
+        load = case_load(name, config, args.plants, not args.unconstrained,
+                         json.loads(args.smpc))
         loadavg = Path("/proc/loadavg").read_text().split()[:3]
         runs = [time_batch(load, args.plants) for _ in range(args.repeats)]
         best = {key: min(run[key] for run in runs) for key in runs[0]}

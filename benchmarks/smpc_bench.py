@@ -136,7 +136,7 @@ def main() -> None:
                         help="instead of the paper set-up, compare actuator sets, e.g. "
                              "uniform:1 fourier:4 fourier:16 (tracking vs the best open loop)")
     parser.add_argument("--optimizers", nargs="+", default=None,
-                        choices=["lbfgsb", "gauss_newton", "newton"],
+                        choices=["lbfgsb", "gauss_newton", "newton", "box_sqp"],
                         help="with --actuators: run each non-uniform actuator set with each "
                              "smpc.optimizer (median update time, closed-loop cost, tracking "
                              "vs best); with --updates: the Burgers/KdV optimizers compared "

@@ -72,10 +72,10 @@ class SolveResult:
 #: up to rounding, ``dense_rebuilt`` a condensed QP built anew (a new gain: new nodes or a new
 #: horizon length), ``dense_sqp`` the chance-constrained condensed QP by SQP passes over the
 #: dual active-set method, ``cvxpy`` the cvxpy QP/SOCP, and the gradient controller's
-#: optimizers ``lbfgsb``, ``newton``, ``gauss_newton``, ``sqp`` (chance constraints),
-#: ``slsqp``.
+#: optimizers ``lbfgsb``, ``newton``, ``gauss_newton``, ``box_sqp`` (bounds only, the
+#: discretized map), ``sqp`` (chance constraints), ``slsqp``.
 UPDATE_ROUTES = ("dense", "dense_rebound", "dense_rebuilt", "dense_sqp", "cvxpy", "lbfgsb",
-                 "newton", "gauss_newton", "sqp", "slsqp")
+                 "newton", "gauss_newton", "box_sqp", "sqp", "slsqp")
 
 
 def route_counts(routes: Iterable[str]) -> dict[str, int]:

@@ -35,11 +35,13 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse.csgraph
 
+from pinnpce.smpc.control.sqp import SQPPoint
+
 if TYPE_CHECKING:  # the map module imports torch; this one stays numpy/scipy only
     from pinnpce.smpc.prediction.discretized_map import LinearStep
 
 __all__ = ["GaussNewtonResult", "TrackingResiduals", "gauss_newton_solve", "LinearPartHessian",
-           "galerkin_linear_hessian"]
+           "galerkin_linear_hessian", "FixedHessianBoxModel", "start_point"]
 
 
 @dataclass(frozen=True)
@@ -159,7 +161,7 @@ def _hessian_product(residuals: TrackingResiduals, pt: _Point,
     return apply_h
 
 
-def _start_point(residuals: TrackingResiduals, to_inputs: Callable[[np.ndarray], np.ndarray],
+def start_point(residuals: TrackingResiduals, to_inputs: Callable[[np.ndarray], np.ndarray],
                  theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray
                  ) -> tuple[np.ndarray, _Point]:
     """(θ (K·m,), its point): θ₀ clipped, or v = 0 where the warm plan blows the prediction
@@ -220,7 +222,7 @@ def gauss_newton_solve(
         cg_max_iter, cg_tol: CG products per iteration and relative residual tolerance.
         tol: stop when an iteration reduces J by less than tol·|J|.
     """
-    theta, pt = _start_point(residuals, to_inputs, theta0, lower, upper)
+    theta, pt = start_point(residuals, to_inputs, theta0, lower, upper)
     if not np.isfinite(pt.value):
         return GaussNewtonResult(theta, pt.value, 0, 0, False, "non-finite prediction")
     grad = to_moves(residuals.gradient(pt))
@@ -243,6 +245,55 @@ def gauss_newton_solve(
         if nit < max_iter:
             grad = to_moves(residuals.gradient(pt))
     return GaussNewtonResult(theta, pt.value, nit, n_products, success, message)
+
+
+class FixedHessianBoxModel:
+    """The bound-only update as an SQP model with no rows (:func:`~pinnpce.smpc.control.sqp
+    .sqp_solve`): each iteration the box QP
+
+        min_d ½ dᵀ H d + ∇J(θ)ᵀ d   s.t.  l − θ ≤ d ≤ u − θ,
+
+    ∇J exact (one adjoint rollout, :meth:`TrackingResiduals.gradient`), H a fixed positive
+    definite model of the Gauss–Newton Hessian (K, K): that of the map's linear part, or of
+    the Galerkin linearisation about the update's first rollout, built once at the first
+    linearised point and kept. A fixed H changes the iterations, not the stationary point
+    (exact ∇J), and costs no tangent rollout, where Gauss–Newton's CG takes one tangent and
+    one adjoint per product.
+
+    Args:
+        residuals: the cost through the rollout.
+        to_inputs: θ (K,) -> v (N, m); to_moves: ∂J/∂v (N, m) -> ∂J/∂θ (K,) (Bᵀ).
+        hessian: the QP object of H, or rollout -> that QP object (called once).
+        first: the already evaluated point of the start θ (reused by the first ``evaluate``).
+    """
+
+    def __init__(self, residuals: TrackingResiduals, to_inputs: Callable[[np.ndarray], np.ndarray],
+                 to_moves: Callable[[np.ndarray], np.ndarray], hessian: object,
+                 first: _Point | None = None) -> None:
+        self.residuals, self.to_inputs, self.to_moves = residuals, to_inputs, to_moves
+        self._hessian_of = hessian
+        self.qp = None if callable(hessian) and not hasattr(hessian, "solve") else hessian
+        self._first = first
+
+    def evaluate(self, theta: np.ndarray) -> SQPPoint:
+        """J at θ (K,) (one forward rollout, kept for the gradient); no rows."""
+        first, self._first = self._first, None
+        if first is not None and np.array_equal(first.v, self.to_inputs(theta)):
+            pt = first
+        else:
+            with np.errstate(all="ignore"):  # a blown-up trial is rejected (NaN merit)
+                pt = self.residuals.point(self.to_inputs(theta))
+        return SQPPoint(theta, pt.value, np.zeros(0), data=pt)
+
+    def linearize(self, point: SQPPoint, rows: np.ndarray | None = None) -> SQPPoint:
+        """Fill ∇J (K,) (one adjoint), the empty row Jacobian (0, K) and the fixed QP."""
+        pt = point.data
+        point.gradient = self.to_moves(self.residuals.gradient(pt))
+        point.jacobian = np.zeros((0, point.theta.size))
+        if self.qp is None:
+            self.qp = self._hessian_of(pt.lin)
+        point.qp = self.qp
+        return point
 
 
 class LinearPartHessian:

@@ -9,7 +9,10 @@ the projected Newton update of :mod:`pinnpce.smpc.control.projected_newton` on i
 separable cost, or, for a
 :class:`~pinnpce.smpc.prediction.predictor.LinearizableMap` (the ``discretized`` map) with PCE
 moments, the bounded Gauss–Newton real-time iteration of :mod:`pinnpce.smpc.control.gauss_newton`
-(``smpc.optimizer``). With chance constraints (``smpc.constrained_optimizer``): ``sqp``
+or the SQP of :mod:`pinnpce.smpc.control.sqp` with no chance rows (``box_sqp``: box QPs of
+the fixed Galerkin or linear-part Hessian, the exact gradient by one adjoint, no tangent
+rollout; ``auto``'s choice where N·m <= GALERKIN_MAX_INPUTS) (``smpc.optimizer``).
+With chance constraints (``smpc.constrained_optimizer``): ``sqp``
 (default), the SQP update of :mod:`pinnpce.smpc.control.sqp` (Gauss–Newton QPs on the rows
 linearised with their exact Jacobian, solved by a warm-started dual active-set method,
 DAQP or :mod:`pinnpce.smpc.control.active_set_qp` by ``smpc.qp_backend``, l1-merit line
@@ -43,11 +46,13 @@ from pinnpce.smpc.control.controller import (
 )
 from pinnpce.smpc.control.daqp_qp import QP_BACKENDS, CondensedQP, condensed_qp
 from pinnpce.smpc.control.gauss_newton import (
+    FixedHessianBoxModel,
     GaussNewtonResult,
     LinearPartHessian,
     TrackingResiduals,
     galerkin_linear_hessian,
     gauss_newton_solve,
+    start_point,
 )
 from pinnpce.smpc.control.problem import ChanceConstraints, InputSet, MoveBlocking, TrackingCost
 from pinnpce.smpc.control.projected_newton import projected_newton
@@ -73,7 +78,7 @@ from pinnpce.smpc.prediction.predictor import (
 __all__ = ["GradientController", "OPTIMIZERS", "CONSTRAINED_OPTIMIZERS"]
 
 #: ``smpc.optimizer`` choices of the update without chance constraints
-OPTIMIZERS = ("auto", "lbfgsb", "gauss_newton", "newton")
+OPTIMIZERS = ("auto", "lbfgsb", "gauss_newton", "newton", "box_sqp")
 #: ``smpc.constrained_optimizer`` choices of the update with chance constraints
 CONSTRAINED_OPTIMIZERS = ("sqp", "slsqp")
 #: the SQP's QP Hessian on the discretized map: "gauss_newton" (exact, one batched tangent
@@ -100,8 +105,11 @@ def _take_rows(jacobian: np.ndarray, index: np.ndarray | None) -> np.ndarray:
     return jacobian if index is None else jacobian[index]
 
 
-def _resolve_optimizer(optimizer: str, predictor: MomentPredictor, cost: TrackingCost) -> str:
-    """``smpc.optimizer`` checked against what the map allows (``auto`` resolved)."""
+def _resolve_optimizer(optimizer: str, predictor: MomentPredictor, cost: TrackingCost,
+                       n_inputs: int) -> str:
+    """``smpc.optimizer`` checked against what the map allows (``auto`` resolved; on the
+    discretized map by the horizon's inputs N·m = ``n_inputs``: ``box_sqp`` where the Galerkin
+    Hessian is built, N·m <= GALERKIN_MAX_INPUTS, else ``gauss_newton``)."""
     if optimizer not in OPTIMIZERS:
         raise ValueError(f"smpc.optimizer must be one of {', '.join(OPTIMIZERS)}, "
                          f"got {optimizer!r}")
@@ -110,10 +118,10 @@ def _resolve_optimizer(optimizer: str, predictor: MomentPredictor, cost: Trackin
     newton_capable = (isinstance(predictor.map, NewtonObjectiveMap)
                       and predictor.map.fused_objective_applies(cost, predictor.moments))
     if optimizer == "auto":
-        optimizer = ("gauss_newton" if gn_capable else "newton" if newton_capable
-                     else "lbfgsb")
-    if optimizer == "gauss_newton" and not gn_capable:
-        raise ValueError("smpc.optimizer: 'gauss_newton' needs the discretized map "
+        optimizer = (("box_sqp" if n_inputs <= GALERKIN_MAX_INPUTS else "gauss_newton")
+                     if gn_capable else "newton" if newton_capable else "lbfgsb")
+    if optimizer in ("gauss_newton", "box_sqp") and not gn_capable:
+        raise ValueError(f"smpc.optimizer: {optimizer!r} needs the discretized map "
                          "(smpc.map: discretized, or a non-uniform smpc.actuators.kind) and "
                          "PCE moments; use optimizer: lbfgsb for this map")
     if optimizer == "newton" and not newton_capable:
@@ -143,9 +151,10 @@ class GradientController(HorizonController):
             Gauss–Newton / real-time iteration of :mod:`pinnpce.smpc.control.gauss_newton`, for a
             :class:`~pinnpce.smpc.prediction.predictor.LinearizableMap`, i.e. the ``discretized``
             map,
-            and :class:`~pinnpce.smpc.prediction.moments.ProjectionMoments`); ``"auto"``:
-            gauss_newton
-            or newton where the map allows it, else lbfgsb.
+            and :class:`~pinnpce.smpc.prediction.moments.ProjectionMoments`), ``"box_sqp"``
+            (the same map: :meth:`_box_sqp`); ``"auto"``: on the discretized map box_sqp
+            where the horizon's N·m <= GALERKIN_MAX_INPUTS, else gauss_newton; newton
+            where the map allows it, else lbfgsb.
             Either way ``constrained_optimizer`` takes over when chance constraints are active.
         gn_max_iter, gn_cg_iter, gn_tol: Gauss–Newton iterations per update, CG products
             per iteration, and the relative reduction of J below which it stops.
@@ -197,7 +206,7 @@ class GradientController(HorizonController):
         self.qp_backend = str(qp_backend)
         self.row_screening = screening_tau(row_screening)
         self._sqp_state: tuple | None = None  # (time index, p, K, working set) of the last SQP
-        optimizer = _resolve_optimizer(optimizer, predictor, cost)
+        optimizer = _resolve_optimizer(optimizer, predictor, cost, self.horizon * self.m)
         if min(int(gn_max_iter), int(gn_cg_iter)) < 1 or float(gn_tol) < 0:
             raise ValueError("smpc.gn_max_iter and smpc.gn_cg_iter must be >= 1 and smpc.gn_tol "
                              f">= 0, got {gn_max_iter}, {gn_cg_iter}, {gn_tol}")
@@ -205,6 +214,8 @@ class GradientController(HorizonController):
         self.gn_max_iter, self.gn_cg_iter, self.gn_tol = int(gn_max_iter), int(gn_cg_iter), \
             float(gn_tol)
         self._gn_precond: dict[tuple[int, int], tuple[TrackingCost, object]] = {}
+        self._box_qp: dict[tuple[int, int], tuple[TrackingCost, CondensedQP]] = {}
+        self._box_state: tuple | None = None  # (time index, K, working set) of the last box SQP
         self._linear_hessian: LinearPartHessian | None = None  # of the map's linear part
         self.n_evaluations = 0  # calls of objective() so far (SolveResult.evaluations)
         self._bounds: dict[int, tuple] = {}  # n_moves -> (lower, upper, scipy bounds)
@@ -468,7 +479,7 @@ class GradientController(HorizonController):
         return JacobianModel(nodes, jacobian, self.predictor.moments, self.cost, reference,
                              r_half, self.constraints, qp_backend=self.qp_backend)
 
-    def _sqp_linear_hessian(self, n_steps: int, b: np.ndarray
+    def _sqp_linear_hessian(self, n_steps: int, b: np.ndarray, keep: dict | None = None
                             ) -> CondensedQP | Callable[[Any], CondensedQP]:
         """The QP of Bᵀ H B (K, K) for :class:`~pinnpce.smpc.control.sqp.AdjointModel`
         (B (N·m, K) the move blocking): H of the map's linear part (``linear_part``), or
@@ -482,8 +493,15 @@ class GradientController(HorizonController):
             self._linear_hessian = LinearPartHessian(step_map.linear_step())
         step = self._linear_hessian.step
         if kind == "linear_part" or step.flux is None:
-            return condensed_qp(b.T @ self._linear_hessian.hessian(n_steps, self.cost, moments)
-                                @ b, self.qp_backend)
+            key = (n_steps, b.shape[1])
+            kept = None if keep is None else keep.get(key)
+            if kept is not None and kept[0] is self.cost:
+                return kept[1]
+            qp = condensed_qp(b.T @ self._linear_hessian.hessian(n_steps, self.cost, moments)
+                              @ b, self.qp_backend)
+            if keep is not None:
+                keep[key] = (self.cost, qp)
+            return qp
         shapes = np.fft.irfft(step.shapes_hat, n=step.n_state, axis=-1)  # (m, nx)
         acted = np.flatnonzero(np.max(np.abs(step.shapes_hat), axis=0)
                                > 1e-12 * np.max(np.abs(step.shapes_hat)))
@@ -559,6 +577,35 @@ class GradientController(HorizonController):
             cg_max_iter=max(self.gn_cg_iter, 20) if cold else self.gn_cg_iter,
             tol=min(self.gn_tol, 1e-8) if cold else self.gn_tol)
 
+    def _box_sqp(self, theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                 reference: np.ndarray, n_steps: int, cold: bool = False):  # noqa: ANN202
+        """The bound-only update by :func:`~pinnpce.smpc.control.sqp.sqp_solve` with no rows
+        (:class:`~pinnpce.smpc.control.gauss_newton.FixedHessianBoxModel`: box QPs of a fixed
+        Hessian, exact gradient), warm-started from the shifted plan and the previous
+        update's active bounds moved on by the steps since."""
+        m = self.m
+        blocked = self.blocking.moves(n_steps) < n_steps
+        b = blocking_matrix(self.blocking, n_steps, m)
+        residuals = TrackingResiduals(self.predictor.map, self.predictor.moments, self.cost,
+                                      reference)
+        to_inputs = lambda th: moves_to_inputs(th, self.blocking, n_steps, m)  # noqa: E731
+        to_moves = (lambda g: b.T @ g.reshape(-1)) if blocked else (lambda g: g.reshape(-1))
+        theta, first = start_point(residuals, to_inputs, theta0, lower, upper)
+        if not np.isfinite(first.value):
+            raise FloatingPointError("non-finite prediction at the warm and the zero plan")
+        model = FixedHessianBoxModel(residuals, to_inputs, to_moves,
+                                     self._sqp_linear_hessian(n_steps, b, self._box_qp), first)
+        now, k = int(self.predictor.map.time_index), theta.size
+        working_set = None
+        if self._box_state is not None and now >= self._box_state[0] and not cold:
+            then, k_then, ws = self._box_state
+            working_set = shift_working_set(ws, 0, k_then, 0, k, 0,
+                                            0 if blocked else (now - then) * m)
+        res = sqp_solve(model, theta, lower, upper, penalty=self.slack_penalty, tol=self.tol,
+                        max_iter=self.max_iter, working_set=working_set)
+        self._box_state = (now, k, res.working_set)
+        return res
+
     def _optimize(self, theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                   bounds: list, reference: np.ndarray, n_steps: int, cold: bool
                   ) -> tuple[bool, str, object]:
@@ -568,6 +615,8 @@ class GradientController(HorizonController):
         try:
             if self.constraints is None and self.optimizer == "newton":
                 res = self._newton(theta0, lower, upper, reference, n_steps)
+            elif self.constraints is None and self.optimizer == "box_sqp":
+                res = self._box_sqp(theta0, lower, upper, reference, n_steps, cold=cold)
             elif self.constraints is None and self.optimizer == "gauss_newton":
                 res = self._gauss_newton(theta0, lower, upper, reference, n_steps, cold=cold)
             elif self.constraints is None:

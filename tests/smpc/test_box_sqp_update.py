@@ -1,0 +1,91 @@
+"""The bound-only SQP update of the discretized map (``smpc.optimizer: box_sqp``): box QPs of a
+fixed Hessian (the Galerkin or linear-part Gauss–Newton Hessian) with the exact gradient.
+
+It must reach the L-BFGS-B optimum from a cold start (bounds active or not, move
+blocking), keep the whole-run closed-loop cost of the Gauss–Newton update, and recover
+from a warm plan that blows the prediction up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from paper_sections import paper_smpc
+
+import pinnpce.smpc.control.gradient_controller as gradient_controller
+from pinnpce.pdes import get_case
+from pinnpce.smpc.experiments.builders import build_setup
+from pinnpce.smpc.experiments.settings import ActuatorSettings
+from pinnpce.smpc.loops.loop import run_loop
+from pinnpce.smpc.loops.open_loop import closed_loop_cost
+
+
+def _setup(fields: dict, name: str, **smpc: object):  # noqa: ANN202
+    base = {"horizon": 8, "chance": {"enabled": False}, "n_true": 2}
+    return build_setup(get_case(name), fields, paper_smpc(name, {**base, **smpc}),
+                       actuators=ActuatorSettings("fourier", 5, None))
+
+
+@pytest.mark.parametrize(("bounds", "moves"), [(None, None), ([-0.4, 0.4], None), (None, 3)])
+def test_box_sqp_reaches_the_lbfgsb_optimum(bounds: list | None, moves: int | None,
+                                            kdv_fields: dict) -> None:
+    """From a cold start, the SQP iterated to convergence matches L-BFGS-B's cost to 1e-6
+    (relative) and its plan to 1e-3 of its size (the Galerkin Hessian); with bounds, some
+    bound is active."""
+    out = {}
+    for optimizer in ("lbfgsb", "box_sqp"):
+        setup = _setup(kdv_fields, "kdv", input_bounds=bounds, optimizer=optimizer,
+                       control_moves=moves, tol=1e-15, max_iter=5000)
+        out[optimizer] = setup.controller.solve(setup.reference(1 + np.arange(8)), None)
+    lb, sqp = out["lbfgsb"], out["box_sqp"]
+    assert sqp.status == "optimal" and lb.status != "fallback" and sqp.route == "box_sqp"
+    assert sqp.cost <= lb.cost * (1 + 1e-6)
+    assert abs(sqp.cost - lb.cost) <= 1e-6 * lb.cost
+    np.testing.assert_allclose(sqp.v, lb.v, rtol=0, atol=1e-3 * np.abs(lb.v).max())
+    if bounds is not None:
+        assert np.isclose(np.abs(sqp.v).max(), 0.4)
+
+
+def test_box_sqp_closed_loop_matches_gauss_newton(kdv_fields: dict) -> None:
+    """In the closed loop (warm starts, the shifted active bounds) the whole-run cost is
+    within 0.5 % of the Gauss–Newton closed loop's and no update falls back."""
+    costs = {}
+    for optimizer in ("gauss_newton", "box_sqp"):
+        setup = _setup(kdv_fields, "kdv", optimizer=optimizer, input_bounds=[-0.5, 0.5])
+        result = run_loop(replace(setup.loop_problem(), n_steps=20, update_every=4),
+                          setup.make_plant(np.array([1.0])))
+        costs[optimizer] = closed_loop_cost(setup.predictor, setup.controller.cost,
+                                            result.inputs, setup.reference)
+        assert "fallback" not in result.statuses
+    assert abs(costs["box_sqp"] / costs["gauss_newton"] - 1.0) < 5e-3
+
+
+def test_box_sqp_recovers_from_a_blown_up_warm_plan(kdv_fields: dict) -> None:
+    """A warm plan whose prediction is not finite: the update restarts from v = 0 and returns
+    a finite plan at a finite cost."""
+    setup = _setup(kdv_fields, "kdv", optimizer="box_sqp")
+    warm = np.full((8, setup.controller.m), 1e4)
+    with np.errstate(all="ignore"):
+        assert not np.isfinite(setup.predictor.predict(warm).mean).all()
+    result = setup.controller.solve(setup.reference(1 + np.arange(8)), warm)
+    assert result.status != "fallback" and np.isfinite(result.cost)
+    assert np.all(np.isfinite(result.v)) and np.abs(result.v).max() < 10
+
+
+def test_auto_takes_box_sqp_where_the_galerkin_hessian_is_built(
+        kdv_fields: dict, monkeypatch: pytest.MonkeyPatch) -> None:
+    """auto on the discretized map: box_sqp for N·m <= GALERKIN_MAX_INPUTS, else
+    gauss_newton."""
+    assert _setup(kdv_fields, "kdv").controller.optimizer == "box_sqp"  # N·m = 8·5
+    monkeypatch.setattr(gradient_controller, "GALERKIN_MAX_INPUTS", 39)
+    assert _setup(kdv_fields, "kdv").controller.optimizer == "gauss_newton"
+
+
+def test_box_sqp_needs_the_discretized_map(kdv_fields: dict) -> None:
+    with pytest.raises(ValueError, match="smpc.optimizer: 'box_sqp' needs the discretized"):
+        build_setup(get_case("kdv"), kdv_fields,
+                    paper_smpc("kdv", {"horizon": 8, "chance": {"enabled": False},
+                                       "n_true": 2, "optimizer": "box_sqp"}),
+                    actuators=ActuatorSettings("uniform", 1, None))
