@@ -74,13 +74,14 @@ def test_box_sqp_recovers_from_a_blown_up_warm_plan(kdv_fields: dict) -> None:
     assert np.all(np.isfinite(result.v)) and np.abs(result.v).max() < 10
 
 
-def test_auto_takes_box_sqp_where_the_galerkin_hessian_is_built(
-        kdv_fields: dict, monkeypatch: pytest.MonkeyPatch) -> None:
-    """auto on the discretized map: box_sqp for N·m <= GALERKIN_MAX_INPUTS, else
-    gauss_newton."""
-    assert _setup(kdv_fields, "kdv").controller.optimizer == "box_sqp"  # N·m = 8·5
-    monkeypatch.setattr(gradient_controller, "GALERKIN_MAX_INPUTS", 39)
-    assert _setup(kdv_fields, "kdv").controller.optimizer == "gauss_newton"
+def test_auto_takes_box_sqp_for_a_reaction_where_the_galerkin_hessian_is_built(
+        kdv_fields: dict, allen_cahn_fields: dict, monkeypatch: pytest.MonkeyPatch) -> None:
+    """auto on the discretized map: box_sqp for Allen–Cahn's reaction (real flux factor) at
+    N·m <= GALERKIN_MAX_INPUTS, gauss_newton above it and for KdV's transport term."""
+    assert _setup(allen_cahn_fields, "allen_cahn").controller.optimizer == "box_sqp"
+    assert _setup(kdv_fields, "kdv").controller.optimizer == "gauss_newton"  # 𝓜 = −∂ₓ
+    monkeypatch.setattr(gradient_controller, "GALERKIN_MAX_INPUTS", 39)  # N·m = 8·5
+    assert _setup(allen_cahn_fields, "allen_cahn").controller.optimizer == "gauss_newton"
 
 
 def test_box_sqp_needs_the_discretized_map(kdv_fields: dict) -> None:

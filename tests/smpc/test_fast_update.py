@@ -167,7 +167,7 @@ def test_gauss_newton_closed_loop_matches_lbfgsb(kdv_fields: dict) -> None:
 def test_optimizer_key_is_checked(kdv_fields: dict) -> None:
     with pytest.raises(ValueError, match="smpc.optimizer"):
         _setup(kdv_fields, "kdv", optimizer="newtonian")
-    assert _setup(kdv_fields, "kdv").controller.optimizer == "box_sqp"  # auto, N·m = 8·5
+    assert _setup(kdv_fields, "kdv").controller.optimizer == "gauss_newton"  # auto
     uniform = _setup(kdv_fields, "kdv", actuators={"kind": "uniform"})
     assert uniform.controller.optimizer == "newton"  # auto: the shift map
     with pytest.raises(ValueError, match="smpc.optimizer: 'gauss_newton' needs the discretized"):

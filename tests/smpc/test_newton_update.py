@@ -127,12 +127,11 @@ def test_projected_newton_on_a_nonconvex_cost_takes_the_convex_model() -> None:
 
 
 def test_optimizer_choices_are_checked(kdv_fields: dict) -> None:
-    """auto: newton for the shift map, box_sqp for the discretized map at N·m <= 200
-    (gauss_newton above); newton on the discretized map is refused with one line naming the
-    key."""
+    """auto: newton for the shift map, gauss_newton for the discretized map; newton on the
+    discretized map is refused with one line naming the key."""
     assert _setup(kdv_fields, "kdv").controller.optimizer == "newton"
     discretized = {"actuators": ActuatorSettings("fourier", 3, None)}
-    assert _setup(kdv_fields, "kdv", **discretized).controller.optimizer == "box_sqp"
+    assert _setup(kdv_fields, "kdv", **discretized).controller.optimizer == "gauss_newton"
     with pytest.raises(ValueError, match="smpc.optimizer: 'newton' needs the shift map"):
         _setup(kdv_fields, "kdv", optimizer="newton", **discretized)
     assert _setup(kdv_fields, "kdv", optimizer="lbfgsb").controller.optimizer == "lbfgsb"

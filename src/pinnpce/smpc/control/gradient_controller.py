@@ -11,7 +11,8 @@ separable cost, or, for a
 moments, the bounded Gauss–Newton real-time iteration of :mod:`pinnpce.smpc.control.gauss_newton`
 or the SQP of :mod:`pinnpce.smpc.control.sqp` with no chance rows (``box_sqp``: box QPs of
 the fixed Galerkin or linear-part Hessian, the exact gradient by one adjoint, no tangent
-rollout; ``auto``'s choice where N·m <= GALERKIN_MAX_INPUTS) (``smpc.optimizer``).
+rollout; ``auto``'s choice where N·m <= GALERKIN_MAX_INPUTS and the nonlinearity is a
+reaction, Allen–Cahn) (``smpc.optimizer``).
 With chance constraints (``smpc.constrained_optimizer``): ``sqp``
 (default), the SQP update of :mod:`pinnpce.smpc.control.sqp` (Gauss–Newton QPs on the rows
 linearised with their exact Jacobian, solved by a warm-started dual active-set method,
@@ -105,11 +106,26 @@ def _take_rows(jacobian: np.ndarray, index: np.ndarray | None) -> np.ndarray:
     return jacobian if index is None else jacobian[index]
 
 
+def _box_sqp_wins(step_map: LinearizableMap, n_inputs: int) -> bool:
+    """Whether ``auto`` takes ``box_sqp`` on the discretized map: the Galerkin Hessian is
+    built (N·m = ``n_inputs`` <= GALERKIN_MAX_INPUTS) and the nonlinearity enters without a
+    transport term (the flux factor 𝓜̂ (nk,) real: a reaction, Allen–Cahn's 𝓜 = 1).
+
+    Measured (paper config): Allen–Cahn (25 × 5) 2.8-3.1 -> 2.2-2.5 s CPU per plant loop;
+    KdV with 4 Fourier actuators (20 × 4, 𝓜 = −∂ₓ) slower (solve median 456 -> 703 ms,
+    load 15) and its tracking 0.17 % worse, the transported state making the fixed
+    Hessian about the horizon's mean state a poorer model than Gauss–Newton's."""
+    if n_inputs > GALERKIN_MAX_INPUTS:
+        return False
+    flux = step_map.linear_step().flux
+    return flux is not None and not np.any(np.imag(flux))
+
+
 def _resolve_optimizer(optimizer: str, predictor: MomentPredictor, cost: TrackingCost,
                        n_inputs: int) -> str:
     """``smpc.optimizer`` checked against what the map allows (``auto`` resolved; on the
-    discretized map by the horizon's inputs N·m = ``n_inputs``: ``box_sqp`` where the Galerkin
-    Hessian is built, N·m <= GALERKIN_MAX_INPUTS, else ``gauss_newton``)."""
+    discretized map ``box_sqp`` where :func:`_box_sqp_wins` for the horizon's inputs
+    N·m = ``n_inputs``, else ``gauss_newton``)."""
     if optimizer not in OPTIMIZERS:
         raise ValueError(f"smpc.optimizer must be one of {', '.join(OPTIMIZERS)}, "
                          f"got {optimizer!r}")
@@ -118,7 +134,7 @@ def _resolve_optimizer(optimizer: str, predictor: MomentPredictor, cost: Trackin
     newton_capable = (isinstance(predictor.map, NewtonObjectiveMap)
                       and predictor.map.fused_objective_applies(cost, predictor.moments))
     if optimizer == "auto":
-        optimizer = (("box_sqp" if n_inputs <= GALERKIN_MAX_INPUTS else "gauss_newton")
+        optimizer = (("box_sqp" if _box_sqp_wins(predictor.map, n_inputs) else "gauss_newton")
                      if gn_capable else "newton" if newton_capable else "lbfgsb")
     if optimizer in ("gauss_newton", "box_sqp") and not gn_capable:
         raise ValueError(f"smpc.optimizer: {optimizer!r} needs the discretized map "
@@ -153,7 +169,7 @@ class GradientController(HorizonController):
             map,
             and :class:`~pinnpce.smpc.prediction.moments.ProjectionMoments`), ``"box_sqp"``
             (the same map: :meth:`_box_sqp`); ``"auto"``: on the discretized map box_sqp
-            where the horizon's N·m <= GALERKIN_MAX_INPUTS, else gauss_newton; newton
+            where :func:`_box_sqp_wins`, else gauss_newton; newton
             where the map allows it, else lbfgsb.
             Either way ``constrained_optimizer`` takes over when chance constraints are active.
         gn_max_iter, gn_cg_iter, gn_tol: Gauss–Newton iterations per update, CG products
