@@ -84,6 +84,15 @@ def test_auto_takes_box_sqp_for_a_reaction_where_the_galerkin_hessian_is_built(
     assert _setup(allen_cahn_fields, "allen_cahn").controller.optimizer == "gauss_newton"
 
 
+def test_auto_is_resolved_again_for_the_whole_run_open_loop(allen_cahn_fields: dict) -> None:
+    """best_open_loop solves the whole run with the same controller: auto then takes
+    gauss_newton above GALERKIN_MAX_INPUTS inputs (41·5 > 200), an explicit box_sqp stays."""
+    auto = _setup(allen_cahn_fields, "allen_cahn").controller
+    assert auto.optimizer_for(8) == "box_sqp" and auto.optimizer_for(41) == "gauss_newton"
+    fixed = _setup(allen_cahn_fields, "allen_cahn", optimizer="box_sqp").controller
+    assert fixed.optimizer_for(41) == "box_sqp"
+
+
 def test_box_sqp_needs_the_discretized_map(kdv_fields: dict) -> None:
     with pytest.raises(ValueError, match="smpc.optimizer: 'box_sqp' needs the discretized"):
         build_setup(get_case("kdv"), kdv_fields,

@@ -222,11 +222,16 @@ class GradientController(HorizonController):
         self.qp_backend = str(qp_backend)
         self.row_screening = screening_tau(row_screening)
         self._sqp_state: tuple | None = None  # (time index, p, K, working set) of the last SQP
+        self._optimizer_choice = str(optimizer)
         optimizer = _resolve_optimizer(optimizer, predictor, cost, self.horizon * self.m)
         if min(int(gn_max_iter), int(gn_cg_iter)) < 1 or float(gn_tol) < 0:
             raise ValueError("smpc.gn_max_iter and smpc.gn_cg_iter must be >= 1 and smpc.gn_tol "
                              f">= 0, got {gn_max_iter}, {gn_cg_iter}, {gn_tol}")
         self.optimizer = optimizer
+        # auto on the discretized map: box_sqp or gauss_newton chosen again for each solve's
+        # horizon (best_open_loop solves the whole run with this controller)
+        self._auto_discretized = (self._optimizer_choice == "auto"
+                                  and optimizer in ("box_sqp", "gauss_newton"))
         self.gn_max_iter, self.gn_cg_iter, self.gn_tol = int(gn_max_iter), int(gn_cg_iter), \
             float(gn_tol)
         self._gn_precond: dict[tuple[int, int], tuple[TrackingCost, object]] = {}
@@ -241,6 +246,15 @@ class GradientController(HorizonController):
                  and predictor.map.fused_objective_applies(cost, predictor.moments))
         self.fast_path = bool(fast_path and fused)
         self.precondition = bool(precondition)
+
+    def optimizer_for(self, n_steps: int) -> str:
+        """The bound-only optimizer of a solve over ``n_steps`` steps: ``auto`` on the
+        discretized map re-resolved for N·m = n_steps·m (:func:`_box_sqp_wins`), else the
+        resolved :attr:`optimizer`."""
+        if not self._auto_discretized:
+            return self.optimizer
+        return "box_sqp" if _box_sqp_wins(self.predictor.map, n_steps * self.m) \
+            else "gauss_newton"
 
     def optimizer_options(self) -> dict[str, object]:
         """The optimizer settings (keyword arguments of the constructor), to build a controller
@@ -629,11 +643,12 @@ class GradientController(HorizonController):
         (``bounds`` scipy's pairs), reference (N, n); ``cold``: no warm plan."""
         fun = lambda th: self.objective(th, reference, n_steps)  # noqa: E731
         try:
-            if self.constraints is None and self.optimizer == "newton":
+            optimizer = self.optimizer_for(n_steps)
+            if self.constraints is None and optimizer == "newton":
                 res = self._newton(theta0, lower, upper, reference, n_steps)
-            elif self.constraints is None and self.optimizer == "box_sqp":
+            elif self.constraints is None and optimizer == "box_sqp":
                 res = self._box_sqp(theta0, lower, upper, reference, n_steps, cold=cold)
-            elif self.constraints is None and self.optimizer == "gauss_newton":
+            elif self.constraints is None and optimizer == "gauss_newton":
                 res = self._gauss_newton(theta0, lower, upper, reference, n_steps, cold=cold)
             elif self.constraints is None:
                 res = self._lbfgsb(fun, theta0, bounds, lower, upper, n_steps)
@@ -684,7 +699,7 @@ class GradientController(HorizonController):
         else:
             cost, slack_max = evaluate_plan(self.predictor, self.cost, self.constraints, v,
                                             reference)
-        route = self.optimizer if self.constraints is None else (
+        route = self.optimizer_for(n_steps) if self.constraints is None else (
             "sqp" if self.constrained_optimizer == "sqp" and self.sqp_capable() else "slsqp")
         return SolveResult(v, cost, status, time.perf_counter() - start, slack_max, iterations,
                            self.n_evaluations - evaluations_before,
