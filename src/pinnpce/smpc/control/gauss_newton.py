@@ -164,8 +164,9 @@ def _hessian_product(residuals: TrackingResiduals, pt: _Point,
 def start_point(residuals: TrackingResiduals, to_inputs: Callable[[np.ndarray], np.ndarray],
                  theta0: np.ndarray, lower: np.ndarray, upper: np.ndarray
                  ) -> tuple[np.ndarray, _Point]:
-    """(θ (K·m,), its point): θ₀ clipped, or v = 0 where the warm plan blows the prediction
-    up (the point's J is then still non-finite if v = 0 does too)."""
+    """(θ (K·m,), its point): ``theta0`` (K·m,) clipped to ``lower``, ``upper`` (K·m,), or
+    v = 0 where the warm plan blows the prediction up (the point's J is then still
+    non-finite if v = 0 does too); ``to_inputs`` maps θ (K·m,) to v (N, m)."""
     theta = np.clip(np.asarray(theta0, dtype=np.float64), lower, upper)
     with np.errstate(all="ignore"):
         pt = residuals.point(to_inputs(theta))
@@ -276,7 +277,7 @@ class FixedHessianBoxModel:
         self._first = first
 
     def evaluate(self, theta: np.ndarray) -> SQPPoint:
-        """J at θ (K,) (one forward rollout, kept for the gradient); no rows."""
+        """J at ``theta`` θ (K,) (one forward rollout, kept for the gradient); no rows."""
         first, self._first = self._first, None
         if first is not None and np.array_equal(first.v, self.to_inputs(theta)):
             pt = first
@@ -286,7 +287,8 @@ class FixedHessianBoxModel:
         return SQPPoint(theta, pt.value, np.zeros(0), data=pt)
 
     def linearize(self, point: SQPPoint, rows: np.ndarray | None = None) -> SQPPoint:
-        """Fill ∇J (K,) (one adjoint), the empty row Jacobian (0, K) and the fixed QP."""
+        """Fill ∇J (K,) (one adjoint), the empty row Jacobian (0, K) and the fixed QP
+        (``rows`` W (0,) or None: there are no rows to screen)."""
         pt = point.data
         point.gradient = self.to_moves(self.residuals.gradient(pt))
         point.jacobian = np.zeros((0, point.theta.size))
