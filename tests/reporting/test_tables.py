@@ -449,3 +449,16 @@ def test_paper_speedup_claims_name_their_readings(tmp_path: Path) -> None:
                    "readings: [kdv.smpc.y]}\n")
     with pytest.raises(PaperValuesError, match=r"kdv.smpc.x.readings: expected a mapping"):
         load_paper_values(bad)
+
+
+def test_timing_says_where_the_sampled_cpu_misses_worker_processes(tmp_path: Path) -> None:
+    from pinnpce.reporting.timing_table import StageTiming, write_timing_table
+
+    timing = StageTiming(rule="smpc", stage="smpc", target="burgers", seconds=10.0,
+                         max_rss_mb=1.0, repeats=1, path=tmp_path / "smpc.tsv",
+                         cpu_seconds=6.0)
+    with_note = write_timing_table(tmp_path / "a.md", [timing], {}, ["burgers"],
+                                   worker_rules=["smpc"]).read_text()
+    assert "The rules `smpc` run their plants in worker processes" in with_note
+    plain = write_timing_table(tmp_path / "b.md", [timing], {}, ["burgers"]).read_text()
+    assert "worker processes" not in plain

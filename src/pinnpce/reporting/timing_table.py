@@ -211,12 +211,14 @@ def write_timing_table(
     metrics: Mapping[str, float | None],
     cases: Sequence[str],
     relative_to: str | os.PathLike[str] | None = None,
+    worker_rules: Sequence[str] = (),
 ) -> Path:
     """Write ``timing.md``: the longest jobs and the totals, wall and CPU time per (stage,
-    target), then per-case speedups."""
+    target), then per-case speedups; ``worker_rules``: the rules whose jobs run worker
+    processes (their sampled CPU reads low, said under the totals)."""
     lines = ["# Timing", ""]
     if timings:
-        lines += totals_lines(run_totals(timings))
+        lines += totals_lines(run_totals(timings), worker_rules)
         lines += _rule_lines(timings, relative_to)
     else:
         lines += ["No benchmark files were found (run the workflow with Snakemake to record them).",
@@ -278,7 +280,7 @@ def _ratio(cpu: float, wall: float) -> str:
     return format_number(cpu / wall) if math.isfinite(cpu) and wall > 0 else "—"
 
 
-def totals_lines(totals: RunTotals) -> list[str]:
+def totals_lines(totals: RunTotals, worker_rules: Sequence[str] = ()) -> list[str]:
     """The opening of ``timing.md``: the longest jobs and the totals of the run."""
     body = [[str(rank), t.rule, t.target, format_number(t.seconds * t.repeats),
              format_number(t.cpu_seconds * t.repeats), _ratio(t.cpu_seconds, t.seconds)]
@@ -299,11 +301,24 @@ def totals_lines(totals: RunTotals) -> list[str]:
         "them reads short), without Snakemake's start-up and the jobs not "
         "counted here (in the workflow: this tables job, and the figure jobs); across "
         "invocations it spans them all, pauses included. CPU/wall well below 1 on a "
-        "one-thread job: it waited (for a core, or for I/O).", "",
+        "one-thread job: it waited (for a core, or for I/O)." + _worker_cpu_note(worker_rules),
+        "",
         f"The {len(totals.longest)} longest jobs:", "",
         markdown_table(["#", "rule", "case / target", "wall s", "CPU s", "CPU / wall"], body),
         "",
     ]
+
+
+def _worker_cpu_note(worker_rules: Sequence[str]) -> str:
+    """What the CPU column misses for the rules whose jobs spend their threads as worker
+    processes (the stage registry's ``Resources.processes``)."""
+    if not worker_rules:
+        return ""
+    rules = ", ".join(f"`{rule}`" for rule in worker_rules)
+    return (f" The rules {rules} run their plants in worker processes: Snakemake samples a "
+            "job's process tree at intervals and misses the CPU of workers that end between "
+            "two samples, so their CPU reads low (the stage log's summary line, `done in ... "
+            "CPU`, counts the workers), and their CPU / wall can exceed 1.")
 
 
 def speed_story_lines(metrics: Mapping[str, float | None], cases: Sequence[str]) -> list[str]:

@@ -28,7 +28,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from pinnpce.config import global_param
+from pinnpce.config import STAGE_SPECS, global_param
 from pinnpce.io import write_json
 from pinnpce.pdes import get_case
 from pinnpce.pinn.xi_rules import pce_basis, quadrature_rule, xi_parameters
@@ -153,5 +153,7 @@ def run(case: str | None, params: dict[str, Any], inputs: dict[str, Path],
     write_scaling_table(rows, outputs["scaling_parameters_md"],
                         outputs["scaling_parameters_tex"])
     write_timing_table(outputs["timing_md"], timings, merged.values, cases,
-                       relative_to=relative_to)
+                       relative_to=relative_to,
+                       worker_rules=[spec.rule for spec in STAGE_SPECS.values()
+                                     if spec.resources.processes])
     return {key: value for key, value in values.items() if value is not None}
