@@ -24,6 +24,7 @@ whatever the scheduling.
 from __future__ import annotations
 
 import multiprocessing
+import queue as queue_module
 import sys
 import traceback
 from collections.abc import Callable, Sequence
@@ -184,7 +185,9 @@ def map_plants(run_one: Callable[[int], T], n: int, processes: int = 1,
     forked at once, each with its fixed :func:`worker_chunks` (each inherits ``run_one`` and
     its set-up, sets torch to one thread and sends back only the results, which must
     pickle). ``run_one(p)`` must depend on p only
-    (seeds per plant), then the results equal the in-process ones bitwise. ``on_done(k)``:
+    (seeds per plant); then the results equal the in-process ones bitwise wherever a plant's
+    arithmetic does not depend on its process's history (module docstring), and a given
+    ``processes`` gives the same results in every run. ``on_done(k)``:
     called in this process as k more plants finish (a progress bar). A plant that raises
     raises :class:`PlantRunError` naming it, with the worker's traceback.
     """
@@ -259,8 +262,6 @@ def _run_fixed_workers(chunks: list[range], workers: int,
 def _next_result(queue: Any, procs: list[Any]) -> tuple:
     """The next chunk result from ``queue``; PlantRunError where every worker has ended
     (a worker killed, or out of memory) and none is left to send it."""
-    import queue as queue_module
-
     while True:
         try:
             return queue.get(timeout=1.0)
