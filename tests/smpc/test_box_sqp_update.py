@@ -2,24 +2,22 @@
 fixed Hessian (the Galerkin or linear-part Gauss–Newton Hessian) with the exact gradient.
 
 It must reach the L-BFGS-B optimum from a cold start (bounds active or not, move
-blocking), keep the whole-run closed-loop cost of the Gauss–Newton update, and recover
-from a warm plan that blows the prediction up.
+blocking) and keep the whole-run closed-loop cost of the Gauss–Newton update; its recovery
+from a warm plan that blows the prediction up is tested with Gauss–Newton's
+(tests/smpc/test_fast_update.py).
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 from paper_sections import paper_smpc
+from update_loops import closed_loop_run_cost
 
 import pinnpce.smpc.control.gradient_controller as gradient_controller
 from pinnpce.pdes import get_case
 from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.settings import ActuatorSettings
-from pinnpce.smpc.loops.loop import run_loop
-from pinnpce.smpc.loops.open_loop import closed_loop_cost
 
 
 def _setup(fields: dict, name: str, **smpc: object):  # noqa: ANN202
@@ -54,24 +52,9 @@ def test_box_sqp_closed_loop_matches_gauss_newton(kdv_fields: dict) -> None:
     costs = {}
     for optimizer in ("gauss_newton", "box_sqp"):
         setup = _setup(kdv_fields, "kdv", optimizer=optimizer, input_bounds=[-0.5, 0.5])
-        result = run_loop(replace(setup.loop_problem(), n_steps=20, update_every=4),
-                          setup.make_plant(np.array([1.0])))
-        costs[optimizer] = closed_loop_cost(setup.predictor, setup.controller.cost,
-                                            result.inputs, setup.reference)
-        assert "fallback" not in result.statuses
+        costs[optimizer], statuses = closed_loop_run_cost(setup, 20, 4)
+        assert "fallback" not in statuses
     assert abs(costs["box_sqp"] / costs["gauss_newton"] - 1.0) < 5e-3
-
-
-def test_box_sqp_recovers_from_a_blown_up_warm_plan(kdv_fields: dict) -> None:
-    """A warm plan whose prediction is not finite: the update restarts from v = 0 and returns
-    a finite plan at a finite cost."""
-    setup = _setup(kdv_fields, "kdv", optimizer="box_sqp")
-    warm = np.full((8, setup.controller.m), 1e4)
-    with np.errstate(all="ignore"):
-        assert not np.isfinite(setup.predictor.predict(warm).mean).all()
-    result = setup.controller.solve(setup.reference(1 + np.arange(8)), warm)
-    assert result.status != "fallback" and np.isfinite(result.cost)
-    assert np.all(np.isfinite(result.v)) and np.abs(result.v).max() < 10
 
 
 def test_auto_takes_box_sqp_for_a_reaction_where_the_galerkin_hessian_is_built(

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 import torch
 from paper_sections import paper_smpc
+from update_loops import closed_loop_run_cost
 
 from pinnpce.pdes import get_case
 from pinnpce.smpc.control.gauss_newton import LinearPartHessian, TrackingResiduals
 from pinnpce.smpc.experiments.builders import build_setup
 from pinnpce.smpc.experiments.settings import ActuatorSettings
 from pinnpce.smpc.loops.loop import run_loop
-from pinnpce.smpc.loops.open_loop import closed_loop_cost
 
 
 def _setup(fields: dict, name: str, actuators: dict | None = None,
@@ -156,11 +156,8 @@ def test_gauss_newton_closed_loop_matches_lbfgsb(kdv_fields: dict) -> None:
     costs = {}
     for optimizer in ("lbfgsb", "gauss_newton"):
         setup = _setup(kdv_fields, "kdv", optimizer=optimizer, n_steps=20, update_every=4)
-        result = run_loop(replace(setup.loop_problem(), n_steps=20, update_every=4),
-                          setup.make_plant(np.array([1.0])))
-        costs[optimizer] = closed_loop_cost(setup.predictor, setup.controller.cost,
-                                            result.inputs, setup.reference)
-        assert "fallback" not in result.statuses
+        costs[optimizer], statuses = closed_loop_run_cost(setup, 20, 4)
+        assert "fallback" not in statuses
     assert abs(costs["gauss_newton"] / costs["lbfgsb"] - 1.0) < 5e-3
 
 
@@ -174,10 +171,13 @@ def test_optimizer_key_is_checked(kdv_fields: dict) -> None:
         _setup(kdv_fields, "kdv", optimizer="gauss_newton", actuators={"kind": "uniform"})
 
 
-def test_gauss_newton_recovers_from_a_blown_up_warm_plan(kdv_fields: dict) -> None:
-    """A warm plan whose prediction is not finite: the update restarts from v = 0 and returns
-    a finite plan at a finite cost (no NaN reaches the loop)."""
-    setup = _setup(kdv_fields, "kdv", optimizer="gauss_newton")
+@pytest.mark.parametrize("optimizer", ["gauss_newton", "box_sqp"])
+def test_discretized_update_recovers_from_a_blown_up_warm_plan(kdv_fields: dict,
+                                                               optimizer: str) -> None:
+    """A warm plan whose prediction is not finite: the update (Gauss–Newton, or the box SQP)
+    restarts from v = 0 and returns a finite plan at a finite cost (no NaN reaches the
+    loop)."""
+    setup = _setup(kdv_fields, "kdv", optimizer=optimizer)
     warm = np.full((8, setup.controller.m), 1e4)
     with np.errstate(all="ignore"):
         assert not np.isfinite(setup.predictor.predict(warm).mean).all()

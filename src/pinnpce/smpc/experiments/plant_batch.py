@@ -43,11 +43,13 @@ __all__ = ["CONSTRAINED_SUFFIX", "WARM_STATE", "PlantBatchViews", "PlantRunError
 
 #: What a controller carries from one solve to the next that depends on the plant it
 #: controlled (attribute -> its empty value): the last SQP's / dense QP's working set (time
-#: index, rows, moves, set) and the Gauss-Newton preconditioners, built from the moments of
-#: the first solve that needed them (with learning, a plant's posterior). Caches of plant-
-#: independent data (condensed gains, factorised Hessians of the prior map) are kept.
+#: index, rows, moves, set), the box SQP's active bounds (``box_sqp``: time index, moves,
+#: set) and the Gauss-Newton preconditioners, built from the moments of the first solve
+#: that needed them (with learning, a plant's posterior). Caches of plant-independent data
+#: (condensed gains, factorised Hessians of the prior map) are kept.
 WARM_STATE: dict[str, Callable[[], Any]] = {"_sqp_state": lambda: None,
                                             "_dense_ws": lambda: None,
+                                            "_box_state": lambda: None,
                                             "_gn_precond": dict}
 
 T = TypeVar("T")
